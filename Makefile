@@ -1,0 +1,41 @@
+# Set-up and checks. `make test` and `make paper` each create .venv on first use, build the
+# extension once in release mode, and reuse that build for cargo tests and pytest.
+VENV    := .venv
+PY      := $(abspath $(VENV))/bin/python
+STAMP   := $(VENV)/.installed
+# cargo and maturin must agree on the interpreter, or each rebuilds pyo3 for the other.
+export PYO3_PYTHON := $(PY)
+export VIRTUAL_ENV := $(abspath $(VENV))
+PYTHON3 ?= python3
+OUT     ?= paper-out
+
+.PHONY: all build test test-rust test-python paper bench clean
+
+all: build
+
+$(STAMP): pyproject.toml
+	$(PYTHON3) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "maturin>=1.16,<2" "numpy>=1.24" "scipy>=1.11" "pytest>=8" "hypothesis>=6" "matplotlib>=3.7"
+	touch $@
+
+build: $(STAMP)
+	$(VENV)/bin/maturin develop --release --quiet
+
+test-rust: $(STAMP)
+	cargo test --release --workspace --exclude rom-py
+
+test-python: build
+	$(PY) -m pytest -q
+
+test: build test-rust test-python
+
+paper: build
+	$(PY) -m lcorom paper --out $(OUT)
+
+bench: build
+	cargo bench
+	$(PY) benches/python_vs_scipy.py
+
+clean:
+	rm -rf $(VENV) target

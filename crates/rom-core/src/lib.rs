@@ -1,0 +1,19 @@
+//! Nonlinear reduced-order modelling of limit-cycle oscillation by eigenmode projection,
+//! after Gai & Timme, "Nonlinear reduced-order modelling for limit-cycle oscillation
+//! analysis", Nonlinear Dynamics 84 (2016).
+//!
+//! The modules follow the method: a full-order [`model`] Ẇ = R(W, Θ) (the built-in
+//! [`aerofoil`], driven by a [`gust`]) → [`ode`], the Dormand–Prince integrator that serves
+//! every model.
+
+pub mod aerofoil;
+pub mod error;
+pub mod gust;
+pub mod model;
+pub mod ode;
+
+pub use aerofoil::{Aerofoil, AerofoilParams};
+pub use error::{Error, Failure, Result};
+pub use gust::Gust;
+pub use model::{Residual, Theta};
+pub use ode::{Options, Stats, Trajectory};

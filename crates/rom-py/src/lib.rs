@@ -1,0 +1,48 @@
+//! Python bindings of rom-core: argument checking, numpy conversion and GIL release only.
+
+use pyo3::create_exception;
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use rom_core::{Error, Failure};
+
+mod convert;
+mod gust;
+mod models;
+mod solution;
+
+create_exception!(
+    _core,
+    IntegrationError,
+    PyRuntimeError,
+    "Numerical failure of a time integration: divergence, non-finite state, step-size underflow or step limit."
+);
+
+/// Converts a rom-core error into the natural Python exception.
+pub(crate) fn py_err(e: Error) -> PyErr {
+    match &e {
+        Error::InvalidArgument { .. } => PyValueError::new_err(e.to_string()),
+        Error::Integration {
+            failure: Failure::Interrupted,
+            ..
+        } => PyKeyboardInterrupt::new_err(e.to_string()),
+        Error::Integration { .. } => IntegrationError::new_err(e.to_string()),
+        Error::DefectiveMode { .. } => PyValueError::new_err(e.to_string()),
+        _ => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+/// A stop callback for long computations that releases the GIL: every call re-attaches
+/// briefly and checks for pending signals (Ctrl-C).
+pub(crate) fn signal_check() -> impl FnMut(f64) -> bool {
+    |_t| Python::attach(|py| py.check_signals().is_err())
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("IntegrationError", m.py().get_type::<IntegrationError>())?;
+    m.add_class::<models::PyAerofoil>()?;
+    m.add_class::<solution::PySolution>()?;
+    gust::register(m)?;
+    Ok(())
+}

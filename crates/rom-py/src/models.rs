@@ -1,0 +1,255 @@
+//! The built-in full-order models.
+
+use crate::convert::{matrix, scalar, vector};
+use crate::gust::PyGust;
+use crate::solution::PySolution;
+use crate::{py_err, signal_check};
+use numpy::PyArray2;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use rom_core::model::{self, initial_forcing_for, Residual};
+use rom_core::{Aerofoil, AerofoilParams, Options, Theta};
+
+/// Integration settings shared by every `simulate`.
+pub struct SimArgs {
+    pub t_end: f64,
+    pub t_eval: Option<Vec<f64>>,
+    pub opts: Options,
+}
+
+impl SimArgs {
+    pub fn new(
+        t_end: f64,
+        t_eval: Option<&Bound<'_, PyAny>>,
+        rtol: f64,
+        atol: f64,
+        max_step: Option<f64>,
+    ) -> PyResult<Self> {
+        let t_end = scalar("t_end", t_end)?;
+        if t_end < 0.0 {
+            return Err(PyValueError::new_err(format!(
+                "t_end: must be non-negative, got {t_end}"
+            )));
+        }
+        let t_eval = t_eval.map(|a| vector("t_eval", a, None)).transpose()?;
+        if let Some(te) = &t_eval {
+            rom_core::ode::check_t_eval(te, 0.0, t_end).map_err(py_err)?;
+        }
+        let opts = Options {
+            rtol,
+            atol,
+            max_step: max_step.unwrap_or(f64::INFINITY),
+            ..Options::default()
+        };
+        opts.validate().map_err(py_err)?;
+        Ok(SimArgs {
+            t_end,
+            t_eval,
+            opts,
+        })
+    }
+}
+
+/// The initial full-order state from `w0`, or from `alpha0`/`xi0` with all else zero.
+pub fn initial_state(
+    names: &[String],
+    alpha0: f64,
+    xi0: f64,
+    w0: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Vec<f64>> {
+    let n = names.len();
+    match w0 {
+        Some(w) => {
+            if alpha0 != 0.0 || xi0 != 0.0 {
+                return Err(PyValueError::new_err(
+                    "w0: give either w0 or alpha0/xi0, not both",
+                ));
+            }
+            vector("w0", w, Some(n))
+        }
+        None => {
+            let mut w = vec![0.0; n];
+            for (name, v) in [("xi", xi0), ("alpha", alpha0)] {
+                let v = scalar(if name == "xi" { "xi0" } else { "alpha0" }, v)?;
+                if v != 0.0 {
+                    let i = names.iter().position(|s| s == name).ok_or_else(|| {
+                        PyValueError::new_err(format!(
+                            "{name}0: this model has no state `{name}`; pass w0"
+                        ))
+                    })?;
+                    w[i] = v;
+                }
+            }
+            Ok(w)
+        }
+    }
+}
+
+/// The pitch–plunge aerofoil of Gai & Timme (2016), Sect. 3: n = 10 states
+/// `[xi, alpha, xi_dot, alpha_dot, w1, …, w6]`, Wagner and Küssner aerodynamics and the
+/// pitch spring f_α = α + β₃α³ + β₅α⁵. Parameters default to the paper's.
+#[pyclass(name = "Aerofoil", module = "lcorom._core", frozen)]
+pub struct PyAerofoil {
+    pub inner: Aerofoil,
+}
+
+#[pymethods]
+impl PyAerofoil {
+    #[new]
+    #[pyo3(signature = (omega_bar=0.2, mu=100.0, a_h=-0.5, x_alpha=0.25, r_alpha=0.5,
+                        zeta_xi=0.0, zeta_alpha=0.0, beta3=0.0, beta5=0.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        omega_bar: f64,
+        mu: f64,
+        a_h: f64,
+        x_alpha: f64,
+        r_alpha: f64,
+        zeta_xi: f64,
+        zeta_alpha: f64,
+        beta3: f64,
+        beta5: f64,
+    ) -> PyResult<Self> {
+        let p = AerofoilParams {
+            omega_bar,
+            mu,
+            a_h,
+            x_alpha,
+            r_alpha,
+            zeta_xi,
+            zeta_alpha,
+            beta3,
+            beta5,
+        };
+        Ok(PyAerofoil {
+            inner: Aerofoil::new(p).map_err(py_err)?,
+        })
+    }
+
+    /// Number of states.
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.dim()
+    }
+
+    /// Names of the states, in order.
+    #[getter]
+    fn state_names(&self) -> Vec<String> {
+        self.inner.state_names()
+    }
+
+    /// The parameters as a dict.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let p = &self.inner.params;
+        let d = pyo3::types::PyDict::new(py);
+        for (k, v) in [
+            ("omega_bar", p.omega_bar),
+            ("mu", p.mu),
+            ("a_h", p.a_h),
+            ("x_alpha", p.x_alpha),
+            ("r_alpha", p.r_alpha),
+            ("zeta_xi", p.zeta_xi),
+            ("zeta_alpha", p.zeta_alpha),
+            ("beta3", p.beta3),
+            ("beta5", p.beta5),
+        ] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// The pitch-spring polynomial f_α(α) = α + β₃α³ + β₅α⁵ (Eq. 15), α in radians.
+    fn spring(&self, alpha: f64) -> f64 {
+        self.inner.spring(alpha)
+    }
+
+    /// The residual R(W, Θ) + b_a(τ) of Eq. (31) at state `w`, reduced velocity `u`, gust
+    /// velocity `wg` and time `t`; the initial-condition term b_a(τ) is that of the initial
+    /// state `w0` (none when `w0` is omitted).
+    #[pyo3(signature = (w, u, wg=0.0, t=0.0, w0=None))]
+    fn residual<'py>(
+        &self,
+        py: Python<'py>,
+        w: &Bound<'py, PyAny>,
+        u: f64,
+        wg: f64,
+        t: f64,
+        w0: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let n = self.inner.dim();
+        let w = vector("w", w, Some(n))?;
+        let u = self.inner.check_u(u).map_err(py_err)?;
+        let (wg, t) = (scalar("wg", wg)?, scalar("t", t)?);
+        let mut out = vec![0.0; n];
+        self.inner.residual(&w, Theta { u, wg }, &mut out);
+        if let Some(w0) = w0 {
+            let w0 = vector("w0", w0, Some(n))?;
+            for (rate, dir) in initial_forcing_for(&self.inner, &w0) {
+                let e = (-rate * t).exp();
+                out.iter_mut().zip(&dir).for_each(|(o, d)| *o += e * d);
+            }
+        }
+        Ok(numpy::PyArray1::from_vec(py, out))
+    }
+
+    /// The Jacobian A(ū) = ∂R/∂W at the trivial equilibrium (Eq. 32), shape (n, n).
+    fn jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let u = self.inner.check_u(u).map_err(py_err)?;
+        let a = model::jacobian(&self.inner, u);
+        Ok(matrix(py, a.nrows(), a.ncols(), |i, j| a[(i, j)]))
+    }
+
+    /// Integrates the full-order model with Dormand–Prince RK45 from τ = 0 to `t_end`.
+    ///
+    /// The initial state is `w0`, or pitch `alpha0` (rad) and plunge `xi0` with every other
+    /// state zero. Output at `t_eval` (sorted, within [0, t_end]) or at every step.
+    /// Raises `IntegrationError` on divergence or numerical failure.
+    #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
+                        rtol=1e-8, atol=1e-10, max_step=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate(
+        &self,
+        py: Python<'_>,
+        u: f64,
+        t_end: f64,
+        alpha0: f64,
+        xi0: f64,
+        w0: Option<&Bound<'_, PyAny>>,
+        gust: Option<PyRef<'_, PyGust>>,
+        t_eval: Option<&Bound<'_, PyAny>>,
+        rtol: f64,
+        atol: f64,
+        max_step: Option<f64>,
+    ) -> PyResult<PySolution> {
+        let names = self.inner.state_names();
+        let u = self.inner.check_u(u).map_err(py_err)?;
+        let w0 = initial_state(&names, alpha0, xi0, w0)?;
+        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?;
+        let g = gust.as_ref().map(|g| g.inner.clone());
+        let model = &self.inner;
+        let tr = py
+            .detach(|| {
+                model::simulate(
+                    model,
+                    u,
+                    args.t_end,
+                    &w0,
+                    g.as_ref(),
+                    args.t_eval.as_deref(),
+                    &args.opts,
+                    &mut signal_check(),
+                )
+            })
+            .map_err(py_err)?;
+        PySolution::new(py, &tr, names, None, &[])
+    }
+
+    fn __repr__(&self) -> String {
+        let p = &self.inner.params;
+        format!(
+            "Aerofoil(omega_bar={}, mu={}, a_h={}, x_alpha={}, r_alpha={}, zeta_xi={}, zeta_alpha={}, beta3={}, beta5={})",
+            p.omega_bar, p.mu, p.a_h, p.x_alpha, p.r_alpha, p.zeta_xi, p.zeta_alpha, p.beta3, p.beta5
+        )
+    }
+}

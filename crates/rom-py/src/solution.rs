@@ -1,0 +1,107 @@
+//! The result of a time integration, shaped like `scipy.integrate.solve_ivp`'s.
+
+use num_complex::Complex64 as C64;
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::exceptions::PyAttributeError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rom_core::Trajectory;
+
+/// A time history: `t` (nt,), `y` (n, nt) full-order states, `stats` counters, and for
+/// reduced-order models `z` (m, nt) the complex modal amplitudes.
+#[pyclass(name = "Solution", module = "lcorom._core", frozen)]
+pub struct PySolution {
+    t: Py<PyArray1<f64>>,
+    y: Py<PyArray2<f64>>,
+    z: Option<Py<PyArray2<C64>>>,
+    stats: Py<PyDict>,
+    names: Vec<String>,
+}
+
+impl PySolution {
+    /// Wraps a full-order trajectory (`y` time-major) and optional modal amplitudes
+    /// (`z` time-major, `m` per time).
+    pub fn new(
+        py: Python<'_>,
+        tr: &Trajectory,
+        names: Vec<String>,
+        z: Option<(&[C64], usize)>,
+        extra: &[(&str, usize)],
+    ) -> PyResult<Self> {
+        let (n, nt) = (tr.n, tr.t.len());
+        let y = crate::convert::matrix(py, n, nt, |i, k| tr.y[k * n + i]);
+        let z = z.map(|(zs, m)| crate::convert::matrix(py, m, nt, |i, k| zs[k * m + i]).unbind());
+        let stats = PyDict::new(py);
+        stats.set_item("nfev", tr.stats.nfev)?;
+        stats.set_item("accepted", tr.stats.accepted)?;
+        stats.set_item("rejected", tr.stats.rejected)?;
+        for (k, v) in extra {
+            stats.set_item(*k, *v)?;
+        }
+        Ok(PySolution {
+            t: PyArray1::from_slice(py, &tr.t).unbind(),
+            y: y.unbind(),
+            z,
+            stats: stats.unbind(),
+            names,
+        })
+    }
+
+    fn row<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let i = self.names.iter().position(|s| s == name).ok_or_else(|| {
+            PyAttributeError::new_err(format!("this model has no state `{name}`"))
+        })?;
+        let y = self.y.bind(py).readonly();
+        Ok(PyArray1::from_vec(py, y.as_array().row(i).to_vec()))
+    }
+}
+
+#[pymethods]
+impl PySolution {
+    /// Output times, shape (nt,).
+    #[getter]
+    fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.t.bind(py).clone()
+    }
+    /// Full-order states, shape (n, nt).
+    #[getter]
+    fn y<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.y.bind(py).clone()
+    }
+    /// Modal amplitudes of a reduced-order model, shape (m, nt); `None` for a full-order run.
+    #[getter]
+    fn z<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<C64>>> {
+        self.z.as_ref().map(|z| z.bind(py).clone())
+    }
+    /// Plunge ξ, shape (nt,).
+    #[getter]
+    fn xi<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.row(py, "xi")
+    }
+    /// Pitch α in radians, shape (nt,).
+    #[getter]
+    fn alpha<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.row(py, "alpha")
+    }
+    /// Counters: `nfev`, `accepted`, `rejected` (steps).
+    #[getter]
+    fn stats<'py>(&self, py: Python<'py>) -> Bound<'py, PyDict> {
+        self.stats.bind(py).clone()
+    }
+    /// Names of the rows of `y`.
+    #[getter]
+    fn state_names(&self) -> Vec<String> {
+        self.names.clone()
+    }
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let t = self.t.bind(py).readonly();
+        let t = t.as_slice().unwrap_or(&[]);
+        format!(
+            "Solution(nt={}, t=[{}, {}], reduced={})",
+            t.len(),
+            t.first().copied().unwrap_or(0.0),
+            t.last().copied().unwrap_or(0.0),
+            self.z.is_some()
+        )
+    }
+}

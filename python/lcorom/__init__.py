@@ -1,0 +1,28 @@
+"""lcorom: nonlinear reduced-order models for limit-cycle oscillation.
+
+An implementation of Gai & Timme, "Nonlinear reduced-order modelling for limit-cycle
+oscillation analysis", Nonlinear Dynamics 84 (2016). Time is nondimensional (τ), velocity
+is the reduced velocity ū, and pitch is in radians throughout.
+"""
+
+from ._core import (
+    Aerofoil,
+    Gust,
+    IntegrationError,
+    OneMinusCosine,
+    SharpEdgedGust,
+    Solution,
+    TabulatedGust,
+    __version__,
+)
+
+__all__ = [
+    "Aerofoil",
+    "Gust",
+    "IntegrationError",
+    "OneMinusCosine",
+    "SharpEdgedGust",
+    "Solution",
+    "TabulatedGust",
+    "__version__",
+]

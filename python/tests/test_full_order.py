@@ -1,0 +1,166 @@
+"""The full-order aerofoil against an independent numpy transcription of the paper's
+equations (reference.py) integrated by scipy's DOP853."""
+
+import numpy as np
+import pytest
+
+import lcorom
+from reference import RefAerofoil, one_minus_cosine
+
+RTOL, ATOL = 1e-10, 1e-12
+
+CASES = {
+    # Sect. 4.2, Fig. 5: supercritical, 5° initial pitch, 5 % above flutter.
+    "supercritical": dict(params=dict(beta3=3.0), u=6.599, alpha0=np.radians(5.0), gust=None),
+    # Sect. 4.3, Fig. 10: subcritical, 13° initial pitch, 3 % below flutter.
+    "subcritical": dict(
+        params=dict(beta3=-3.0, beta5=20.0), u=6.097, alpha0=np.radians(13.0), gust=None
+    ),
+    # Sect. 4.2, Fig. 6: 1-cosine gust from rest, W0 = 0.1, L_g = 20, tau0 = 10.
+    "gust": dict(params=dict(beta3=3.0), u=6.599, alpha0=0.0, gust=(0.1, 20.0, 10.0)),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_simulate_matches_scipy_dop853(name):
+    c = CASES[name]
+    t_end = 400.0
+    t_eval = np.linspace(0.0, t_end, 2001)
+    af = lcorom.Aerofoil(**c["params"])
+    ref = RefAerofoil(**c["params"])
+    w0 = np.zeros(10)
+    w0[1] = c["alpha0"]
+    gust = lcorom.OneMinusCosine(*c["gust"]) if c["gust"] else None
+    ref_gust = one_minus_cosine(*c["gust"]) if c["gust"] else None
+    sol = af.simulate(c["u"], t_end, w0=w0, gust=gust, t_eval=t_eval, rtol=RTOL, atol=ATOL)
+    exp = ref.simulate(c["u"], t_end, w0, gust=ref_gust, t_eval=t_eval, rtol=RTOL, atol=ATOL)
+    assert exp.success
+    assert sol.y.shape == (10, t_eval.size)
+    np.testing.assert_array_equal(sol.t, t_eval)
+    scale = np.max(np.abs(exp.y), axis=1, keepdims=True)
+    scale[scale == 0.0] = 1.0  # gust states without a gust are exactly zero in both
+    # Both integrators hold a local error of ~1e-10 relative; over ~5 periods the global
+    # difference stays below 1e-7 of each state's range.
+    err = np.max(np.abs(sol.y - exp.y) / scale)
+    assert err < 1e-7, err
+    assert np.max(np.abs(sol.alpha)) > 0.01  # the response is not trivially zero
+
+
+def test_residual_matches_reference_including_initial_condition_terms():
+    rng = np.random.default_rng(1)
+    for a_h in (-0.5, -0.2, 0.0):
+        kw = dict(a_h=a_h, beta3=-3.0, beta5=20.0, zeta_xi=0.01, zeta_alpha=0.02)
+        af, ref = lcorom.Aerofoil(**kw), RefAerofoil(**kw)
+        for _ in range(5):
+            w, w0 = rng.normal(size=10) * 0.3, rng.normal(size=10) * 0.3
+            u, wg, t = rng.uniform(2, 8), rng.normal() * 0.1, rng.uniform(0, 30)
+            got = af.residual(w, u, wg=wg, t=t, w0=w0)
+            exp = ref.residual(w, u, wg, t, w0)
+            np.testing.assert_allclose(got, exp, rtol=1e-12, atol=1e-13)
+
+
+def test_jacobian_matches_reference_differences():
+    for a_h in (-0.5, -0.2, 0.0):
+        af, ref = lcorom.Aerofoil(a_h=a_h), RefAerofoil(a_h=a_h)
+        for u in (3.0, 6.2851):
+            np.testing.assert_allclose(af.jacobian(u), ref.jacobian_fd(u), rtol=1e-7, atol=1e-9)
+
+
+def test_supercritical_response_settles_on_a_limit_cycle():
+    af = lcorom.Aerofoil(beta3=3.0)
+    t = np.linspace(0.0, 4000.0, 80001)
+    sol = af.simulate(6.599, 4000.0, alpha0=np.radians(5.0), t_eval=t)
+    a = sol.alpha
+    peaks = np.flatnonzero((a[1:-1] > a[:-2]) & (a[1:-1] >= a[2:])) + 1
+    amp = a[peaks]
+    assert amp.size > 40
+    # Successive peaks converge: the last ten agree to 1e-6 rad while the growth from 5°
+    # to the limit cycle (~11.5°, reference.py reproduces it independently) is far larger.
+    assert np.ptp(amp[-10:]) < 1e-6
+    assert abs(np.degrees(amp[-1]) - np.degrees(amp[0])) > 3.0
+    assert 11.0 < np.degrees(amp[-1]) < 12.0
+
+
+def test_gust_breakpoints_are_honoured():
+    """A short gust inside a long, smooth stretch is not stepped over."""
+    af = lcorom.Aerofoil()
+    gust = lcorom.OneMinusCosine(0.1, 0.5, 500.0)
+    sol = af.simulate(3.0, 600.0, gust=gust)
+    assert np.any((sol.t > 500.0) & (sol.t < 500.5))
+    assert np.max(np.abs(sol.y[8])) > 0.0  # w5 responded to the gust
+
+
+def test_sharp_edged_and_tabulated_gusts_agree_with_one_minus_cosine_samples():
+    af = lcorom.Aerofoil(beta3=3.0)
+    g = lcorom.OneMinusCosine(0.1, 20.0, 10.0)
+    ts = np.linspace(0.0, 40.0, 4001)
+    tab = lcorom.TabulatedGust(ts, g(ts))
+    np.testing.assert_allclose(tab(ts), g(ts))
+    a = af.simulate(6.0, 60.0, gust=g, t_eval=[60.0])
+    b = af.simulate(6.0, 60.0, gust=tab, t_eval=[60.0])
+    # Linear interpolation with spacing 0.01 errs by ~h²/8·W'' ≈ 1e-7 of the gust.
+    np.testing.assert_allclose(a.y, b.y, rtol=1e-5, atol=1e-9)
+    s = lcorom.SharpEdgedGust(0.05, 5.0)
+    assert s(4.999) == 0.0 and s(5.0) == 0.05
+    sol = af.simulate(6.0, 20.0, gust=s)
+    assert np.all(sol.y[8][sol.t <= 5.0] == 0.0) and sol.y[8][-1] > 0.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(mu=0.0), "mu"),
+        (dict(mu=-1.0), "mu"),
+        (dict(r_alpha=0.0), "r_alpha"),
+        (dict(omega_bar=-0.2), "omega_bar"),
+        (dict(beta3=float("nan")), "beta3"),
+        (dict(beta5=float("inf")), "beta5"),
+        (dict(a_h=float("nan")), "a_h"),
+        (dict(zeta_xi=-0.1), "zeta_xi"),
+    ],
+)
+def test_invalid_parameters_raise_value_error(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        lcorom.Aerofoil(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(u=0.0), "u"),
+        (dict(u=-1.0), "u"),
+        (dict(u=float("nan")), "u"),
+        (dict(w0=np.zeros(9)), "w0"),
+        (dict(w0=np.full(10, np.nan)), "w0"),
+        (dict(rtol=0.0), "rtol"),
+        (dict(atol=-1.0), "atol"),
+        (dict(t_eval=[0.0, 2.0, 1.0]), "t_eval"),
+        (dict(t_eval=[0.0, 20.0]), "t_eval"),
+        (dict(t_end=-1.0), "t_end"),
+        (dict(alpha0=float("nan")), "alpha0"),
+        (dict(max_step=0.0), "max_step"),
+    ],
+)
+def test_invalid_simulate_arguments_raise_value_error(kwargs, name):
+    af = lcorom.Aerofoil()
+    args = dict(u=6.0, t_end=10.0)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=name):
+        af.simulate(**args)
+
+
+def test_invalid_gusts_raise_value_error():
+    with pytest.raises(ValueError, match="length"):
+        lcorom.OneMinusCosine(0.1, 0.0, 10.0)
+    with pytest.raises(ValueError, match="w0"):
+        lcorom.OneMinusCosine(float("nan"), 20.0, 10.0)
+    with pytest.raises(ValueError, match="t"):
+        lcorom.TabulatedGust([0.0, 0.0], [1.0, 2.0])
+
+
+def test_divergence_is_an_integration_error():
+    # Cubic softening without quintic hardening above flutter diverges.
+    af = lcorom.Aerofoil(beta3=-3.0)
+    with pytest.raises(lcorom.IntegrationError, match="diverged"):
+        af.simulate(7.0, 5000.0, alpha0=np.radians(10.0))
+    assert issubclass(lcorom.IntegrationError, RuntimeError)

@@ -1,0 +1,109 @@
+//! Dormand–Prince RK45 on a linear system with a closed-form solution.
+//!
+//! ẏ = A y with A = [[σ, −ω, 0], [ω, σ, 0], [0, 0, −κ]] has the matrix exponential
+//! e^{At} = blockdiag(e^{σt} R(ωt), e^{−κt}), R the rotation matrix.
+
+use lcorom::ode::{integrate, OdeSystem, Options};
+
+const SIGMA: f64 = -0.1;
+const OMEGA: f64 = 2.0;
+const KAPPA: f64 = 0.7;
+
+struct Linear;
+impl OdeSystem for Linear {
+    fn dim(&self) -> usize {
+        3
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        dy[0] = SIGMA * y[0] - OMEGA * y[1];
+        dy[1] = OMEGA * y[0] + SIGMA * y[1];
+        dy[2] = -KAPPA * y[2];
+    }
+}
+
+fn exact(t: f64, y0: &[f64; 3]) -> [f64; 3] {
+    let (c, s) = ((OMEGA * t).cos(), (OMEGA * t).sin());
+    let g = (SIGMA * t).exp();
+    [
+        g * (c * y0[0] - s * y0[1]),
+        g * (s * y0[0] + c * y0[1]),
+        (-KAPPA * t).exp() * y0[2],
+    ]
+}
+
+fn error_with_fixed_step(h: f64) -> f64 {
+    // Tolerances so loose that every step is accepted: the step is fixed at h.
+    let o = Options {
+        rtol: 1e6,
+        atol: 1e6,
+        first_step: Some(h),
+        max_step: h,
+        ..Options::default()
+    };
+    let y0 = [1.0, 0.0, 1.0];
+    let tr = integrate(&Linear, 0.0, &y0, 4.0, None, &o).unwrap();
+    assert_eq!(tr.stats.rejected, 0);
+    let y = tr.state(tr.t.len() - 1);
+    let e = exact(4.0, &y0);
+    (0..3).map(|i| (y[i] - e[i]).abs()).fold(0.0, f64::max)
+}
+
+/// Halving a fixed step divides the global error by 2⁵.
+#[test]
+fn converges_at_fifth_order() {
+    let hs = [0.2, 0.1, 0.05, 0.025];
+    let errs: Vec<f64> = hs.iter().map(|&h| error_with_fixed_step(h)).collect();
+    for w in errs.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!(
+            (4.7..5.4).contains(&order),
+            "observed order {order}, errors {errs:?}"
+        );
+    }
+}
+
+/// Output at t_eval between steps (the continuous extension) matches e^{At} y₀ to the
+/// tolerance, and requesting it costs no extra evaluations.
+#[test]
+fn dense_output_matches_exact_solution_between_steps() {
+    let y0 = [0.3, -1.0, 2.0];
+    let o = Options {
+        rtol: 1e-10,
+        atol: 1e-12,
+        ..Options::default()
+    };
+    let t_eval: Vec<f64> = (0..=4985).map(|k| k as f64 * 0.002).collect();
+    let dense = integrate(&Linear, 0.0, &y0, 9.97, Some(&t_eval), &o).unwrap();
+    let steps = integrate(&Linear, 0.0, &y0, 9.97, None, &o).unwrap();
+    assert_eq!(dense.stats, steps.stats);
+    assert!(
+        steps.t.len() < t_eval.len() / 4,
+        "outputs lie between steps"
+    );
+    for (k, &t) in t_eval.iter().enumerate() {
+        let e = exact(t, &y0);
+        for i in 0..3 {
+            let d = (dense.state(k)[i] - e[i]).abs();
+            assert!(d < 1e-8, "t={t} i={i} error {d}");
+        }
+    }
+}
+
+/// A blow-up ẏ = y² is reported as an error, not as non-finite output.
+#[test]
+fn finite_time_blow_up_is_an_error() {
+    struct Blow;
+    impl OdeSystem for Blow {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            dy[0] = y[0] * y[0];
+        }
+    }
+    let r = integrate(&Blow, 0.0, &[1.0], 2.0, None, &Options::default());
+    match r {
+        Err(lcorom::Error::Integration { t, .. }) => assert!(t < 1.0 && t > 0.99),
+        other => panic!("expected an integration error, got {other:?}"),
+    }
+}
