@@ -7,6 +7,9 @@ is the reduced velocity ū, and pitch is in radians throughout.
 
 from ._core import (
     Aerofoil,
+    Eigen,
+    Flutter,
+    Model,
     Gust,
     IntegrationError,
     OneMinusCosine,
@@ -18,6 +21,9 @@ from ._core import (
 
 __all__ = [
     "Aerofoil",
+    "Eigen",
+    "Flutter",
+    "Model",
     "Gust",
     "IntegrationError",
     "OneMinusCosine",

@@ -7,10 +7,15 @@
 //! every model.
 
 pub mod aerofoil;
+pub mod eigen;
 pub mod error;
 pub mod gust;
 pub mod model;
 pub mod ode;
+
+/// The dense linear-algebra crate of the public API (Jacobians are `faer::Mat`).
+pub use faer;
+pub use num_complex;
 
 pub use aerofoil::{Aerofoil, AerofoilParams};
 pub use error::{Error, Failure, Result};

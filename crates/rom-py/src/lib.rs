@@ -41,7 +41,10 @@ pub(crate) fn signal_check() -> impl FnMut(f64) -> bool {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("IntegrationError", m.py().get_type::<IntegrationError>())?;
+    m.add_class::<models::PyModel>()?;
     m.add_class::<models::PyAerofoil>()?;
+    m.add_class::<models::PyEigen>()?;
+    m.add_class::<models::PyFlutter>()?;
     m.add_class::<solution::PySolution>()?;
     gust::register(m)?;
     Ok(())

@@ -4,11 +4,15 @@ use crate::convert::{matrix, scalar, vector};
 use crate::gust::PyGust;
 use crate::solution::PySolution;
 use crate::{py_err, signal_check};
+use num_complex::Complex64 as C64;
 use numpy::PyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::PyClassInitializer;
+use rom_core::eigen::{self, Eigen};
 use rom_core::model::{self, initial_forcing_for, Residual};
 use rom_core::{Aerofoil, AerofoilParams, Options, Theta};
+use std::sync::Arc;
 
 /// Integration settings shared by every `simulate`.
 pub struct SimArgs {
@@ -85,12 +89,232 @@ pub fn initial_state(
     }
 }
 
+/// A full-order model Ẇ = R(W, Θ) + b_a(τ): the base class of the built-in models.
+///
+/// Its methods work for every model: residual and Jacobian, eigen-analysis, flutter point,
+/// eigenvalue tracing and time integration.
+#[pyclass(name = "Model", module = "lcorom._core", subclass, frozen)]
+pub struct PyModel {
+    pub inner: Arc<dyn Residual + Send + Sync>,
+}
+
+impl PyModel {
+    fn u(&self, u: f64) -> PyResult<f64> {
+        self.inner.check_u(u).map_err(py_err)
+    }
+}
+
+/// Eigenpairs of A(ū): `values` (n,), right eigenvectors φ and left eigenvectors ψ as the
+/// columns of `right` and `left` (n, n), scaled so that Ψᴴ Φ = I and Ψᴴ Φ̄ = O, with
+/// ψᴴφ = ½ and real vectors for a real eigenvalue. `overlap` is |ψᴴφ|/(|ψ||φ|) before
+/// scaling (near zero flags a defective eigenvalue). Unpacks as `values, right, left`.
+#[pyclass(name = "Eigen", module = "lcorom._core", frozen)]
+pub struct PyEigen {
+    #[pyo3(get)]
+    values: Py<numpy::PyArray1<C64>>,
+    #[pyo3(get)]
+    right: Py<PyArray2<C64>>,
+    #[pyo3(get)]
+    left: Py<PyArray2<C64>>,
+    #[pyo3(get)]
+    overlap: Py<numpy::PyArray1<f64>>,
+}
+
+impl PyEigen {
+    pub fn new(py: Python<'_>, e: &Eigen) -> Self {
+        let n = e.values.len();
+        PyEigen {
+            values: numpy::PyArray1::from_slice(py, &e.values).unbind(),
+            right: matrix(py, n, n, |i, j| e.right[(i, j)]).unbind(),
+            left: matrix(py, n, n, |i, j| e.left[(i, j)]).unbind(),
+            overlap: numpy::PyArray1::from_slice(py, &e.overlap).unbind(),
+        }
+    }
+}
+
+#[pymethods]
+impl PyEigen {
+    fn __iter__(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let t = (
+            self.values.clone_ref(py),
+            self.right.clone_ref(py),
+            self.left.clone_ref(py),
+        );
+        Ok(t.into_pyobject(py)?.try_iter()?.into_any().unbind())
+    }
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!(
+            "Eigen(values={})",
+            self.values
+                .bind(py)
+                .repr()
+                .map(|r| r.to_string())
+                .unwrap_or_default()
+        )
+    }
+}
+
+/// The Hopf (flutter) point: `u` the flutter speed ū_L, `frequency` Im λ per unit τ
+/// (times ū it is ω/ω_α), `eigenvalue` the critical λ (real part ≈ 0).
+#[pyclass(name = "Flutter", module = "lcorom._core", frozen, get_all)]
+pub struct PyFlutter {
+    u: f64,
+    frequency: f64,
+    eigenvalue: C64,
+}
+
+#[pymethods]
+impl PyFlutter {
+    fn __repr__(&self) -> String {
+        format!(
+            "Flutter(u={:.6}, frequency={:.6}, eigenvalue={:.3e}{:+.6}j)",
+            self.u, self.frequency, self.eigenvalue.re, self.eigenvalue.im
+        )
+    }
+}
+
+#[pymethods]
+impl PyModel {
+    /// Number of states.
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.dim()
+    }
+
+    /// Names of the states, in order.
+    #[getter]
+    fn state_names(&self) -> Vec<String> {
+        self.inner.state_names()
+    }
+
+    /// The residual R(W, Θ) + b_a(τ) of Eq. (31) at state `w`, reduced velocity `u`, gust
+    /// velocity `wg` and time `t`; the initial-condition term b_a(τ) is that of the initial
+    /// state `w0` (none when `w0` is omitted).
+    #[pyo3(signature = (w, u, wg=0.0, t=0.0, w0=None))]
+    fn residual<'py>(
+        &self,
+        py: Python<'py>,
+        w: &Bound<'py, PyAny>,
+        u: f64,
+        wg: f64,
+        t: f64,
+        w0: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let n = self.inner.dim();
+        let w = vector("w", w, Some(n))?;
+        let u = self.u(u)?;
+        let (wg, t) = (scalar("wg", wg)?, scalar("t", t)?);
+        let mut out = vec![0.0; n];
+        self.inner.residual(&w, Theta { u, wg }, &mut out);
+        if let Some(w0) = w0 {
+            let w0 = vector("w0", w0, Some(n))?;
+            for (rate, dir) in initial_forcing_for(&*self.inner, &w0) {
+                let e = (-rate * t).exp();
+                out.iter_mut().zip(&dir).for_each(|(o, d)| *o += e * d);
+            }
+        }
+        Ok(numpy::PyArray1::from_vec(py, out))
+    }
+
+    /// The Jacobian A(ū) = ∂R/∂W at the equilibrium (Eq. 32), shape (n, n).
+    fn jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let a = model::jacobian(&*self.inner, self.u(u)?);
+        Ok(matrix(py, a.nrows(), a.ncols(), |i, j| a[(i, j)]))
+    }
+
+    /// All n eigenpairs of A(ū), sorted by decreasing real part (see `Eigen`).
+    fn eigen(&self, py: Python<'_>, u: f64) -> PyResult<PyEigen> {
+        let e = eigen::eigen(&*self.inner, self.u(u)?).map_err(py_err)?;
+        Ok(PyEigen::new(py, &e))
+    }
+
+    /// The first Hopf (flutter) point in (`u_min`, `u_max`]: where the real part of a complex
+    /// pair crosses zero, located by bracketing and Newton steps on dλ/dū.
+    #[pyo3(signature = (u_min=0.5, u_max=20.0))]
+    fn flutter(&self, py: Python<'_>, u_min: f64, u_max: f64) -> PyResult<PyFlutter> {
+        let m = &*self.inner;
+        let f = py
+            .detach(|| eigen::flutter(m, u_min, u_max))
+            .map_err(py_err)?;
+        Ok(PyFlutter {
+            u: f.u,
+            frequency: f.frequency,
+            eigenvalue: f.lambda,
+        })
+    }
+
+    /// The flutter speed ū_L (see `flutter`).
+    #[pyo3(signature = (u_min=0.5, u_max=20.0))]
+    fn flutter_speed(&self, py: Python<'_>, u_min: f64, u_max: f64) -> PyResult<f64> {
+        Ok(self.flutter(py, u_min, u_max)?.u)
+    }
+
+    /// Eigenvalues at each ū of `us`, shape (len(us), n); each column is one continuous
+    /// branch, followed by eigenvector overlap and eigenvalue distance.
+    fn trace_eigenvalues<'py>(
+        &self,
+        py: Python<'py>,
+        us: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<C64>>> {
+        let us = vector("us", us, None)?;
+        let m = &*self.inner;
+        let rows = py.detach(|| eigen::trace(m, &us)).map_err(py_err)?;
+        Ok(matrix(py, rows.len(), m.dim(), |i, j| rows[i][j]))
+    }
+
+    /// Integrates the full-order model with Dormand–Prince RK45 from τ = 0 to `t_end`.
+    ///
+    /// The initial state is `w0`, or pitch `alpha0` (rad) and plunge `xi0` with every other
+    /// state zero. Output at `t_eval` (sorted, within [0, t_end]) or at every step; `max_step`
+    /// bounds the step, and steps end on the gust's breakpoints. Raises `IntegrationError`
+    /// on divergence or numerical failure.
+    #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
+                        rtol=1e-8, atol=1e-10, max_step=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate(
+        &self,
+        py: Python<'_>,
+        u: f64,
+        t_end: f64,
+        alpha0: f64,
+        xi0: f64,
+        w0: Option<&Bound<'_, PyAny>>,
+        gust: Option<PyRef<'_, PyGust>>,
+        t_eval: Option<&Bound<'_, PyAny>>,
+        rtol: f64,
+        atol: f64,
+        max_step: Option<f64>,
+    ) -> PyResult<PySolution> {
+        let names = self.inner.state_names();
+        let u = self.u(u)?;
+        let w0 = initial_state(&names, alpha0, xi0, w0)?;
+        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?;
+        let g = gust.as_ref().map(|g| g.inner.clone());
+        let m = &*self.inner;
+        let tr = py
+            .detach(|| {
+                model::simulate(
+                    m,
+                    u,
+                    args.t_end,
+                    &w0,
+                    g.as_ref(),
+                    args.t_eval.as_deref(),
+                    &args.opts,
+                    &mut signal_check(),
+                )
+            })
+            .map_err(py_err)?;
+        PySolution::new(py, &tr, names, None, &[])
+    }
+}
+
 /// The pitch–plunge aerofoil of Gai & Timme (2016), Sect. 3: n = 10 states
 /// `[xi, alpha, xi_dot, alpha_dot, w1, …, w6]`, Wagner and Küssner aerodynamics and the
 /// pitch spring f_α = α + β₃α³ + β₅α⁵. Parameters default to the paper's.
-#[pyclass(name = "Aerofoil", module = "lcorom._core", frozen)]
+#[pyclass(name = "Aerofoil", module = "lcorom._core", extends = PyModel, frozen)]
 pub struct PyAerofoil {
-    pub inner: Aerofoil,
+    af: Aerofoil,
 }
 
 #[pymethods]
@@ -109,7 +333,7 @@ impl PyAerofoil {
         zeta_alpha: f64,
         beta3: f64,
         beta5: f64,
-    ) -> PyResult<Self> {
+    ) -> PyResult<PyClassInitializer<Self>> {
         let p = AerofoilParams {
             omega_bar,
             mu,
@@ -121,27 +345,17 @@ impl PyAerofoil {
             beta3,
             beta5,
         };
-        Ok(PyAerofoil {
-            inner: Aerofoil::new(p).map_err(py_err)?,
+        let af = Aerofoil::new(p).map_err(py_err)?;
+        Ok(PyClassInitializer::from(PyModel {
+            inner: Arc::new(af.clone()),
         })
-    }
-
-    /// Number of states.
-    #[getter]
-    fn n(&self) -> usize {
-        self.inner.dim()
-    }
-
-    /// Names of the states, in order.
-    #[getter]
-    fn state_names(&self) -> Vec<String> {
-        self.inner.state_names()
+        .add_subclass(PyAerofoil { af }))
     }
 
     /// The parameters as a dict.
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-        let p = &self.inner.params;
+        let p = &self.af.params;
         let d = pyo3::types::PyDict::new(py);
         for (k, v) in [
             ("omega_bar", p.omega_bar),
@@ -161,92 +375,11 @@ impl PyAerofoil {
 
     /// The pitch-spring polynomial f_α(α) = α + β₃α³ + β₅α⁵ (Eq. 15), α in radians.
     fn spring(&self, alpha: f64) -> f64 {
-        self.inner.spring(alpha)
-    }
-
-    /// The residual R(W, Θ) + b_a(τ) of Eq. (31) at state `w`, reduced velocity `u`, gust
-    /// velocity `wg` and time `t`; the initial-condition term b_a(τ) is that of the initial
-    /// state `w0` (none when `w0` is omitted).
-    #[pyo3(signature = (w, u, wg=0.0, t=0.0, w0=None))]
-    fn residual<'py>(
-        &self,
-        py: Python<'py>,
-        w: &Bound<'py, PyAny>,
-        u: f64,
-        wg: f64,
-        t: f64,
-        w0: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-        let n = self.inner.dim();
-        let w = vector("w", w, Some(n))?;
-        let u = self.inner.check_u(u).map_err(py_err)?;
-        let (wg, t) = (scalar("wg", wg)?, scalar("t", t)?);
-        let mut out = vec![0.0; n];
-        self.inner.residual(&w, Theta { u, wg }, &mut out);
-        if let Some(w0) = w0 {
-            let w0 = vector("w0", w0, Some(n))?;
-            for (rate, dir) in initial_forcing_for(&self.inner, &w0) {
-                let e = (-rate * t).exp();
-                out.iter_mut().zip(&dir).for_each(|(o, d)| *o += e * d);
-            }
-        }
-        Ok(numpy::PyArray1::from_vec(py, out))
-    }
-
-    /// The Jacobian A(ū) = ∂R/∂W at the trivial equilibrium (Eq. 32), shape (n, n).
-    fn jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let u = self.inner.check_u(u).map_err(py_err)?;
-        let a = model::jacobian(&self.inner, u);
-        Ok(matrix(py, a.nrows(), a.ncols(), |i, j| a[(i, j)]))
-    }
-
-    /// Integrates the full-order model with Dormand–Prince RK45 from τ = 0 to `t_end`.
-    ///
-    /// The initial state is `w0`, or pitch `alpha0` (rad) and plunge `xi0` with every other
-    /// state zero. Output at `t_eval` (sorted, within [0, t_end]) or at every step.
-    /// Raises `IntegrationError` on divergence or numerical failure.
-    #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
-                        rtol=1e-8, atol=1e-10, max_step=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn simulate(
-        &self,
-        py: Python<'_>,
-        u: f64,
-        t_end: f64,
-        alpha0: f64,
-        xi0: f64,
-        w0: Option<&Bound<'_, PyAny>>,
-        gust: Option<PyRef<'_, PyGust>>,
-        t_eval: Option<&Bound<'_, PyAny>>,
-        rtol: f64,
-        atol: f64,
-        max_step: Option<f64>,
-    ) -> PyResult<PySolution> {
-        let names = self.inner.state_names();
-        let u = self.inner.check_u(u).map_err(py_err)?;
-        let w0 = initial_state(&names, alpha0, xi0, w0)?;
-        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?;
-        let g = gust.as_ref().map(|g| g.inner.clone());
-        let model = &self.inner;
-        let tr = py
-            .detach(|| {
-                model::simulate(
-                    model,
-                    u,
-                    args.t_end,
-                    &w0,
-                    g.as_ref(),
-                    args.t_eval.as_deref(),
-                    &args.opts,
-                    &mut signal_check(),
-                )
-            })
-            .map_err(py_err)?;
-        PySolution::new(py, &tr, names, None, &[])
+        self.af.spring(alpha)
     }
 
     fn __repr__(&self) -> String {
-        let p = &self.inner.params;
+        let p = &self.af.params;
         format!(
             "Aerofoil(omega_bar={}, mu={}, a_h={}, x_alpha={}, r_alpha={}, zeta_xi={}, zeta_alpha={}, beta3={}, beta5={})",
             p.omega_bar, p.mu, p.a_h, p.x_alpha, p.r_alpha, p.zeta_xi, p.zeta_alpha, p.beta3, p.beta5

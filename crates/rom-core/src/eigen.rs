@@ -1,0 +1,442 @@
+//! The linear stability problem (Sect. 2.2, Eqs. 5–9): right and left eigenvectors of the
+//! Jacobian A(ū), their biorthonormal scaling, eigenvalue tracing over ū, the flutter (Hopf)
+//! point, and the choice of modes for a reduced-order model.
+//!
+//! Right eigenvectors satisfy Aφ = λφ, left eigenvectors Aᴴψ = λ̄ψ. For distinct eigenvalues
+//! ψᵢᴴφⱼ = 0 (i ≠ j) holds by construction; each pair is scaled so that ψᴴφ = 1 for a
+//! complex λ (hence Ψᴴ Φ = I and Ψᴴ Φ̄ = O, Eq. 8) and ψᴴφ = ½ with real φ, ψ for a real λ
+//! (footnote 1), so that w = Φz + Φ̄z̄ holds for every mode. Each φ has unit 2-norm and its
+//! largest component real and positive.
+
+use crate::error::{Error, Result};
+use crate::model::{jacobian, Residual};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::evd::{self, ComputeEigenvectors};
+use faer::{Mat, MatRef, Par};
+use num_complex::Complex64 as C64;
+
+/// Relative size of |ψᴴφ| / (|ψ||φ|) below which a mode counts as defective.
+pub const DEFECTIVE_OVERLAP: f64 = 1e-8;
+
+/// Imaginary parts below this (relative to |λ|) count as a real eigenvalue.
+const REAL_TOL: f64 = 1e-12;
+
+/// All eigenpairs of a real matrix, scaled as Eq. (8) and footnote 1.
+#[derive(Debug, Clone)]
+pub struct Eigen {
+    /// Eigenvalues, sorted by decreasing real part, then decreasing imaginary part.
+    pub values: Vec<C64>,
+    /// Right eigenvectors φ as columns (n × n).
+    pub right: Mat<C64>,
+    /// Left eigenvectors ψ as columns (n × n).
+    pub left: Mat<C64>,
+    /// |ψᴴφ| / (|ψ||φ|) before scaling: near zero for a defective or repeated eigenvalue.
+    pub overlap: Vec<f64>,
+}
+
+fn is_real(l: C64) -> bool {
+    l.im.abs() <= REAL_TOL * l.norm().max(1e-300)
+}
+
+fn dot_h(a: &[C64], b: &[C64]) -> C64 {
+    a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
+}
+
+fn col(m: &Mat<C64>, j: usize) -> Vec<C64> {
+    (0..m.nrows()).map(|i| m[(i, j)]).collect()
+}
+
+fn norm(v: &[C64]) -> f64 {
+    v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt()
+}
+
+/// Unpacks faer's real Schur-form eigenvectors (a complex pair occupies two real columns,
+/// v = re + i·im for the member with positive imaginary part).
+fn unpack(u: &Mat<f64>, im: &[f64]) -> Vec<Vec<C64>> {
+    let n = u.nrows();
+    let mut out = Vec::with_capacity(n);
+    let mut j = 0;
+    while j < n {
+        if im[j] == 0.0 {
+            out.push((0..n).map(|i| C64::new(u[(i, j)], 0.0)).collect());
+            j += 1;
+        } else {
+            let v: Vec<C64> = (0..n).map(|i| C64::new(u[(i, j)], u[(i, j + 1)])).collect();
+            let conj: Vec<C64> = v.iter().map(|x| x.conj()).collect();
+            out.push(v);
+            out.push(conj);
+            j += 2;
+        }
+    }
+    out
+}
+
+/// Eigen-decomposition of a real square matrix with left and right eigenvectors from one
+/// Schur factorisation, scaled biorthonormally.
+pub fn decompose(a: MatRef<'_, f64>) -> Result<Eigen> {
+    let n = a.nrows();
+    if a.ncols() != n {
+        return Err(Error::invalid("a", "must be square"));
+    }
+    if (0..n).any(|i| (0..n).any(|j| !a[(i, j)].is_finite())) {
+        return Err(Error::invalid("a", "must be finite"));
+    }
+    let (mut s_re, mut s_im) = (
+        faer::diag::Diag::<f64>::zeros(n),
+        faer::diag::Diag::<f64>::zeros(n),
+    );
+    let (mut ul, mut ur) = (Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, n));
+    let par = Par::Seq;
+    let mut mem = MemBuffer::new(evd::evd_scratch::<f64>(
+        n,
+        ComputeEigenvectors::Yes,
+        ComputeEigenvectors::Yes,
+        par,
+        Default::default(),
+    ));
+    evd::evd_real(
+        a,
+        s_re.as_mut(),
+        s_im.as_mut(),
+        Some(ul.as_mut()),
+        Some(ur.as_mut()),
+        par,
+        MemStack::new(&mut mem),
+        Default::default(),
+    )
+    .map_err(|_| Error::EigenFailed)?;
+    let re: Vec<f64> = (0..n).map(|i| s_re[i]).collect();
+    let im: Vec<f64> = (0..n).map(|i| s_im[i]).collect();
+    let vals: Vec<C64> = (0..n).map(|i| C64::new(re[i], im[i])).collect();
+    // faer returns left vectors with wᴴA = λwᴴ, i.e. Aᴴw = λ̄w: already the ψ of Eq. (6).
+    let rights = unpack(&ur, &im);
+    let lefts = unpack(&ul, &im);
+
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| {
+        (vals[j].re, vals[j].im)
+            .partial_cmp(&(vals[i].re, vals[i].im))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let mut values = Vec::with_capacity(n);
+    let mut right = Mat::<C64>::zeros(n, n);
+    let mut left = Mat::<C64>::zeros(n, n);
+    let mut overlap = Vec::with_capacity(n);
+    for (k, &j) in order.iter().enumerate() {
+        let real = is_real(vals[j]);
+        let lambda = if real {
+            C64::new(vals[j].re, 0.0)
+        } else {
+            vals[j]
+        };
+        let mut phi = rights[j].clone();
+        let mut psi = lefts[j].clone();
+        if real {
+            phi.iter_mut().for_each(|x| x.im = 0.0);
+            psi.iter_mut().for_each(|x| x.im = 0.0);
+        }
+        // φ: unit norm, largest component real positive.
+        let big = phi
+            .iter()
+            .copied()
+            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+            .unwrap_or(C64::new(1.0, 0.0));
+        let phase = big.conj() / big.norm();
+        let nphi = norm(&phi);
+        phi.iter_mut().for_each(|x| *x = *x * phase / nphi);
+        let c = dot_h(&psi, &phi);
+        let ov = c.norm() / (norm(&psi) * norm(&phi)).max(1e-300);
+        if ov > DEFECTIVE_OVERLAP {
+            let target = if real { 0.5 } else { 1.0 };
+            let s = (C64::new(target, 0.0) / c).conj();
+            psi.iter_mut().for_each(|x| *x *= s);
+        } else {
+            let np = norm(&psi);
+            psi.iter_mut().for_each(|x| *x /= np);
+        }
+        for i in 0..n {
+            right[(i, k)] = phi[i];
+            left[(i, k)] = psi[i];
+        }
+        values.push(lambda);
+        overlap.push(ov);
+    }
+    Ok(Eigen {
+        values,
+        right,
+        left,
+        overlap,
+    })
+}
+
+/// The eigen-decomposition of a model's Jacobian A(ū).
+pub fn eigen<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Eigen> {
+    let u = model.check_u(u)?;
+    decompose(jacobian(model, u).as_ref())
+}
+
+impl Eigen {
+    /// The right eigenvector of mode `k`.
+    pub fn phi(&self, k: usize) -> Vec<C64> {
+        col(&self.right, k)
+    }
+
+    /// The left eigenvector of mode `k`.
+    pub fn psi(&self, k: usize) -> Vec<C64> {
+        col(&self.left, k)
+    }
+
+    /// Whether mode `k` has a real eigenvalue.
+    pub fn is_real(&self, k: usize) -> bool {
+        self.values[k].im == 0.0
+    }
+
+    /// `Ok` when mode `k` can be used in a projection (its ψᴴφ does not vanish).
+    pub fn check_mode(&self, k: usize) -> Result<()> {
+        if self.overlap[k] > DEFECTIVE_OVERLAP {
+            Ok(())
+        } else {
+            Err(Error::DefectiveMode {
+                lambda: format!("{:.6}", self.values[k]),
+                overlap: self.overlap[k],
+            })
+        }
+    }
+}
+
+/// How modes are chosen at ū₀.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModeSelector {
+    /// The least-damped complex pair: the one whose real part crosses zero at a Hopf point.
+    Critical,
+    /// The eigenvalue nearest to a target; a complex pair is represented by its member with
+    /// positive imaginary part.
+    Near(C64),
+}
+
+/// A target matches an eigenvalue within this fraction of its modulus (plus 1e-6).
+pub const TARGET_TOLERANCE: f64 = 0.25;
+
+/// Indices (into `eig.values`) of the selected modes, each with Im λ ≥ 0, in the given
+/// order; every selected mode is checked for defectiveness.
+pub fn select_modes(eig: &Eigen, selectors: &[ModeSelector]) -> Result<Vec<usize>> {
+    if selectors.is_empty() {
+        return Err(Error::invalid("modes", "must select at least one mode"));
+    }
+    let n = eig.values.len();
+    let mut out: Vec<usize> = Vec::with_capacity(selectors.len());
+    for s in selectors {
+        let k = match *s {
+            ModeSelector::Critical => (0..n)
+                .filter(|&k| eig.values[k].im > 0.0)
+                .max_by(|&a, &b| eig.values[a].re.total_cmp(&eig.values[b].re))
+                .ok_or_else(|| {
+                    Error::invalid("modes", "\"critical\": the spectrum has no complex pair")
+                })?,
+            ModeSelector::Near(t) => {
+                if !(t.re.is_finite() && t.im.is_finite()) {
+                    return Err(Error::invalid("modes", format!("target {t} is not finite")));
+                }
+                let t = C64::new(t.re, t.im.abs());
+                let k = (0..n)
+                    .filter(|&k| eig.values[k].im >= 0.0)
+                    .min_by(|&a, &b| {
+                        (eig.values[a] - t)
+                            .norm()
+                            .total_cmp(&(eig.values[b] - t).norm())
+                    })
+                    .ok_or_else(|| Error::invalid("modes", "empty spectrum"))?;
+                let d = (eig.values[k] - t).norm();
+                if d > TARGET_TOLERANCE * t.norm() + 1e-6 {
+                    return Err(Error::invalid(
+                        "modes",
+                        format!(
+                            "target {t} matches no eigenvalue (nearest {:.6}, distance {d:.3e})",
+                            eig.values[k]
+                        ),
+                    ));
+                }
+                k
+            }
+        };
+        if out.contains(&k) {
+            return Err(Error::invalid(
+                "modes",
+                format!("eigenvalue {:.6} is selected twice", eig.values[k]),
+            ));
+        }
+        eig.check_mode(k)?;
+        out.push(k);
+    }
+    Ok(out)
+}
+
+/// Eigenvalues over a sequence of ū, one continuous branch per column: each branch at the
+/// next ū takes the eigenpair that best matches it in eigenvector overlap and eigenvalue
+/// distance (a greedy assignment on the combined cost).
+pub fn trace<M: Residual + ?Sized>(model: &M, us: &[f64]) -> Result<Vec<Vec<C64>>> {
+    let mut out: Vec<Vec<C64>> = Vec::with_capacity(us.len());
+    let mut prev: Option<Eigen> = None;
+    for (i, &u) in us.iter().enumerate() {
+        model
+            .check_u(u)
+            .map_err(|_| Error::invalid("us", format!("entry {i} must be positive, got {u}")))?;
+        let e = eigen(model, u)?;
+        let n = e.values.len();
+        let row = match &prev {
+            None => {
+                let r = e.values.clone();
+                prev = Some(e);
+                r
+            }
+            Some(p) => {
+                let scale = p.values.iter().map(|l| l.norm()).fold(1e-12, f64::max);
+                let mut cost = vec![vec![0.0; n]; n];
+                for (a, ca) in cost.iter_mut().enumerate() {
+                    let pa = p.phi(a);
+                    for (b, cab) in ca.iter_mut().enumerate() {
+                        let ov = dot_h(&pa, &e.phi(b)).norm();
+                        *cab = (1.0 - ov) + (p.values[a] - e.values[b]).norm() / scale;
+                    }
+                }
+                let mut assign = vec![usize::MAX; n];
+                let mut taken = vec![false; n];
+                for _ in 0..n {
+                    let mut best = (f64::INFINITY, 0, 0);
+                    for a in (0..n).filter(|&a| assign[a] == usize::MAX) {
+                        for b in (0..n).filter(|&b| !taken[b]) {
+                            if cost[a][b] < best.0 {
+                                best = (cost[a][b], a, b);
+                            }
+                        }
+                    }
+                    assign[best.1] = best.2;
+                    taken[best.2] = true;
+                }
+                // Reorder the new decomposition to follow the previous branches.
+                let mut values = Vec::with_capacity(n);
+                let mut right = Mat::<C64>::zeros(n, n);
+                let mut left = Mat::<C64>::zeros(n, n);
+                let mut overlap = Vec::with_capacity(n);
+                for (a, &b) in assign.iter().enumerate() {
+                    values.push(e.values[b]);
+                    overlap.push(e.overlap[b]);
+                    for r in 0..n {
+                        right[(r, a)] = e.right[(r, b)];
+                        left[(r, a)] = e.left[(r, b)];
+                    }
+                }
+                let r = values.clone();
+                prev = Some(Eigen {
+                    values,
+                    right,
+                    left,
+                    overlap,
+                });
+                r
+            }
+        };
+        out.push(row);
+    }
+    Ok(out)
+}
+
+/// The Hopf (flutter) point: reduced velocity, frequency and eigenvalue.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flutter {
+    /// Flutter speed ū_L.
+    pub u: f64,
+    /// Frequency Im λ in radians per unit of τ (times ū gives ω/ω_α).
+    pub frequency: f64,
+    /// The critical eigenvalue at ū_L (real part ≈ 0).
+    pub lambda: C64,
+}
+
+/// The largest real part among complex eigenvalues, and the index of that eigenvalue.
+fn critical(e: &Eigen) -> Option<usize> {
+    (0..e.values.len())
+        .filter(|&k| e.values[k].im > 0.0)
+        .max_by(|&a, &b| e.values[a].re.total_cmp(&e.values[b].re))
+}
+
+/// dλ/dū = ψᴴ(∂A/∂ū)φ / ψᴴφ for mode `k`, with ∂A/∂ū analytic when the model provides it.
+pub fn eigenvalue_derivative<M: Residual + ?Sized>(model: &M, u: f64, e: &Eigen, k: usize) -> C64 {
+    let n = e.values.len();
+    let phi = e.phi(k);
+    let psi = e.psi(k);
+    let mut aphi = vec![C64::new(0.0, 0.0); n];
+    if !model.form(1, 1, u, &[&phi], &mut aphi) {
+        let h = 1e-6 * u.max(1.0);
+        let (ap, am) = (jacobian(model, u + h), jacobian(model, u - h));
+        for (i, v) in aphi.iter_mut().enumerate() {
+            *v = (0..n)
+                .map(|j| phi[j] * ((ap[(i, j)] - am[(i, j)]) / (2.0 * h)))
+                .sum();
+        }
+    }
+    dot_h(&psi, &aphi) / dot_h(&psi, &phi)
+}
+
+/// The first ū in (`u_min`, `u_max`] where the real part of a complex pair crosses zero
+/// from below: bracketed on a grid, then refined by safeguarded Newton steps with
+/// dλ/dū = ψᴴ(∂A/∂ū)φ/ψᴴφ.
+pub fn flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Result<Flutter> {
+    let u_min = model
+        .check_u(u_min)
+        .map_err(|_| Error::invalid("u_min", format!("must be positive, got {u_min}")))?;
+    if !(u_max > u_min && u_max.is_finite()) {
+        return Err(Error::invalid(
+            "u_max",
+            format!("must be finite and greater than u_min, got {u_max}"),
+        ));
+    }
+    let growth = |u: f64| -> Result<(f64, Eigen, usize)> {
+        let e = eigen(model, u)?;
+        let k = critical(&e)
+            .ok_or_else(|| Error::NotFound(format!("no complex eigenvalue pair at u = {u}")))?;
+        Ok((e.values[k].re, e, k))
+    };
+    let steps = 200;
+    let mut lo = u_min;
+    let (mut g_lo, _, _) = growth(lo)?;
+    let mut hi = f64::NAN;
+    for s in 1..=steps {
+        let u = u_min + (u_max - u_min) * s as f64 / steps as f64;
+        let (g, _, _) = growth(u)?;
+        if g_lo < 0.0 && g >= 0.0 {
+            hi = u;
+            break;
+        }
+        lo = u;
+        g_lo = g;
+    }
+    if hi.is_nan() {
+        return Err(Error::NotFound(format!(
+            "no flutter point in [{u_min}, {u_max}]: no complex pair becomes unstable"
+        )));
+    }
+    let mut u = 0.5 * (lo + hi);
+    for _ in 0..100 {
+        let (g, e, k) = growth(u)?;
+        if g < 0.0 {
+            lo = u;
+        } else {
+            hi = u;
+        }
+        let d = eigenvalue_derivative(model, u, &e, k).re;
+        let mut next = u - g / d;
+        if !(next > lo && next < hi) || !next.is_finite() {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - u).abs() <= 1e-14 * u || hi - lo <= 1e-14 * u {
+            let (_, e, k) = growth(next)?;
+            return Ok(Flutter {
+                u: next,
+                frequency: e.values[k].im,
+                lambda: e.values[k],
+            });
+        }
+        u = next;
+    }
+    Err(Error::NotFound("the flutter point did not converge".into()))
+}

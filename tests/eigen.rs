@@ -1,0 +1,217 @@
+//! Eigenpairs, biorthonormal scaling, the flutter point and the modal round trip.
+
+use lcorom::eigen::{decompose, eigen, flutter, select_modes, ModeSelector};
+use lcorom::{Aerofoil, AerofoilParams};
+use num_complex::Complex64 as C64;
+
+fn dot_h(a: &[C64], b: &[C64]) -> C64 {
+    a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
+}
+
+/// A deterministic pseudo-random non-symmetric matrix (a linear congruential generator).
+fn random_matrix(n: usize, seed: u64) -> lcorom::faer::Mat<f64> {
+    let mut s = seed;
+    lcorom::faer::Mat::from_fn(n, n, |_, _| {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    })
+}
+
+fn check_residuals(a: &lcorom::faer::Mat<f64>) -> (usize, usize) {
+    let n = a.nrows();
+    let e = decompose(a.as_ref()).unwrap();
+    let (mut n_real, mut n_cplx) = (0, 0);
+    for k in 0..n {
+        let (phi, psi, l) = (e.phi(k), e.psi(k), e.values[k]);
+        let mut r_right: f64 = 0.0;
+        let mut r_left: f64 = 0.0;
+        for i in 0..n {
+            let aphi: C64 = (0..n).map(|j| phi[j] * a[(i, j)]).sum();
+            // (Aᴴψ)_i = Σ_j A_ji ψ_j for real A.
+            let ahpsi: C64 = (0..n).map(|j| psi[j] * a[(j, i)]).sum();
+            r_right = r_right.max((aphi - l * phi[i]).norm());
+            r_left = r_left.max((ahpsi - l.conj() * psi[i]).norm());
+        }
+        let psi_norm = psi.iter().map(|x| x.norm()).fold(0.0, f64::max);
+        assert!(r_right < 1e-13, "mode {k}: |Aφ − λφ| = {r_right:e}");
+        assert!(
+            r_left < 1e-13 * psi_norm.max(1.0),
+            "mode {k}: |Aᴴψ − λ̄ψ| = {r_left:e}"
+        );
+        if e.is_real(k) {
+            n_real += 1;
+            assert!(phi.iter().chain(&psi).all(|x| x.im == 0.0));
+        } else {
+            n_cplx += 1;
+        }
+        for j in 0..n {
+            let expected = if j != k {
+                0.0
+            } else if e.is_real(k) {
+                0.5
+            } else {
+                1.0
+            };
+            let d = dot_h(&psi, &e.phi(j));
+            assert!(
+                (d - expected).norm() < 1e-12 * psi_norm.max(1.0),
+                "ψ{k}ᴴφ{j} = {d}"
+            );
+            if !e.is_real(j) {
+                let conj: Vec<C64> = e.phi(j).iter().map(|x| x.conj()).collect();
+                let d = dot_h(&psi, &conj);
+                // ψₖᴴφ̄ⱼ = 0 unless φ̄ⱼ is mode k itself (the conjugate member of a pair).
+                if (e.values[j].conj() - e.values[k]).norm() > 1e-12 {
+                    assert!(d.norm() < 1e-12 * psi_norm.max(1.0), "ψ{k}ᴴφ̄{j} = {d}");
+                }
+            }
+        }
+    }
+    (n_real, n_cplx)
+}
+
+#[test]
+fn random_nonsymmetric_matrices_have_biorthonormal_pairs() {
+    let (mut any_real, mut any_cplx) = (false, false);
+    for seed in 1..6 {
+        let (r, c) = check_residuals(&random_matrix(9, seed));
+        any_real |= r > 0;
+        any_cplx |= c > 0;
+    }
+    assert!(any_real && any_cplx);
+}
+
+#[test]
+fn aerofoil_pairs_are_biorthonormal() {
+    let af = Aerofoil::new(AerofoilParams::default()).unwrap();
+    check_residuals(&lcorom::model::jacobian(&af, 6.2851));
+}
+
+/// Paper Sect. 4.1: ū_L ≈ 6.285 (Lee et al. 1999: 6.2851); Sect. 4.2: at flutter the
+/// spectrum holds the Küssner rates −0.1393 and −1.802, the Wagner-mode eigenvalue
+/// −0.03178, and the Wagner time constants −0.0455 and −0.3 exactly.
+#[test]
+fn flutter_point_and_spectrum_match_the_paper() {
+    let af = Aerofoil::new(AerofoilParams::default()).unwrap();
+    let f = flutter(&af, 1.0, 20.0).unwrap();
+    assert!((f.u - 6.2851).abs() < 5e-5, "u_L = {}", f.u);
+    assert!(f.lambda.re.abs() < 1e-12);
+    // The reference implementation (python/tests/reference.py) gives 0.084044.
+    assert!((f.frequency - 0.08404).abs() < 5e-5, "ω = {}", f.frequency);
+    let e = eigen(&af, f.u).unwrap();
+    let has = |x: f64, tol: f64| {
+        e.values
+            .iter()
+            .any(|l| l.im == 0.0 && (l.re - x).abs() < tol)
+    };
+    for (x, tol) in [
+        (-0.1393, 1e-12),
+        (-1.802, 1e-12),
+        (-0.0455, 1e-12),
+        (-0.3, 1e-12),
+    ] {
+        assert!(has(x, tol), "missing {x} in {:?}", e.values);
+    }
+    assert!(
+        has(-0.03178, 5e-6),
+        "missing the Wagner mode in {:?}",
+        e.values
+    );
+    assert_eq!(e.values.iter().filter(|l| l.im > 0.0).count(), 2);
+}
+
+/// At a_h = −1/2 the circulatory moment terms vanish; at a_h = −0.2 they do not, and the
+/// flutter speed is 4.5396 (the reference numpy model of python/tests/reference.py gives
+/// 4.539593).
+#[test]
+fn flutter_speed_off_mid_chord_elastic_axis() {
+    let af = Aerofoil::new(AerofoilParams {
+        a_h: -0.2,
+        ..Default::default()
+    })
+    .unwrap();
+    let f = flutter(&af, 1.0, 20.0).unwrap();
+    assert!((f.u - 4.5396).abs() < 5e-5, "u_L = {}", f.u);
+}
+
+fn round_trip_pitch(af: &Aerofoil, u: f64, selectors: &[ModeSelector]) -> f64 {
+    let e = eigen(af, u).unwrap();
+    let modes = select_modes(&e, selectors).unwrap();
+    let mut w0 = [C64::new(0.0, 0.0); 10];
+    w0[1] = C64::new(5f64.to_radians(), 0.0);
+    let mut alpha = 0.0;
+    for &k in &modes {
+        let z = dot_h(&e.psi(k), &w0);
+        // w = φz + φ̄z̄ = 2 Re(φz).
+        alpha += 2.0 * (e.phi(k)[1] * z).re;
+    }
+    alpha.to_degrees()
+}
+
+/// Paper Sect. 4.2: projecting 5° of pitch on the critical mode and back gives about 3°;
+/// the two structural modes recover much more of it.
+#[test]
+fn projection_round_trip_loses_pitch_with_the_critical_mode_only() {
+    let af = Aerofoil::new(AerofoilParams::default()).unwrap();
+    let u = flutter(&af, 1.0, 20.0).unwrap().u;
+    let one = round_trip_pitch(&af, u, &[ModeSelector::Critical]);
+    let two = round_trip_pitch(
+        &af,
+        u,
+        &[
+            ModeSelector::Critical,
+            ModeSelector::Near(C64::new(-0.0438, 0.0759)),
+        ],
+    );
+    assert!((2.5..3.5).contains(&one), "critical mode alone: {one}°");
+    assert!(
+        (two - 5.0).abs() < 0.5 * (one - 5.0).abs(),
+        "two modes: {two}°"
+    );
+}
+
+#[test]
+fn mode_selection_errors_name_the_problem() {
+    let af = Aerofoil::new(AerofoilParams::default()).unwrap();
+    let e = eigen(&af, 6.2851).unwrap();
+    let err = select_modes(
+        &e,
+        &[
+            ModeSelector::Critical,
+            ModeSelector::Near(C64::new(0.0, 0.084)),
+        ],
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("twice"), "{err}");
+    let err = select_modes(&e, &[ModeSelector::Near(C64::new(5.0, 0.0))]).unwrap_err();
+    assert!(err.to_string().contains("matches no eigenvalue"), "{err}");
+    assert!(select_modes(&e, &[]).is_err());
+}
+
+/// A Jordan block has one eigenvector whose left and right vectors are orthogonal; it is
+/// reported only when selected.
+#[test]
+fn defective_mode_is_an_error_only_when_selected() {
+    let a = lcorom::faer::Mat::from_fn(3, 3, |i, j| match (i, j) {
+        (0, 0) | (1, 1) => -1.0,
+        (0, 1) => 1.0,
+        (2, 2) => -0.5,
+        _ => 0.0,
+    });
+    let e = decompose(a.as_ref()).unwrap();
+    let k_ok = e
+        .values
+        .iter()
+        .position(|l| (l.re + 0.5).abs() < 1e-12)
+        .unwrap();
+    assert!(e.check_mode(k_ok).is_ok());
+    let k_bad = e
+        .values
+        .iter()
+        .position(|l| (l.re + 1.0).abs() < 1e-6)
+        .unwrap();
+    let err = e.check_mode(k_bad).unwrap_err();
+    assert!(err.to_string().contains("defective"), "{err}");
+}
