@@ -10,8 +10,12 @@ pub mod aerofoil;
 pub mod eigen;
 pub mod error;
 pub mod gust;
+pub mod hopf;
 pub mod model;
 pub mod ode;
+pub mod poly;
+pub mod rom;
+pub mod tensor;
 
 /// The dense linear-algebra crate of the public API (Jacobians are `faer::Mat`).
 pub use faer;
@@ -20,5 +24,6 @@ pub use num_complex;
 pub use aerofoil::{Aerofoil, AerofoilParams};
 pub use error::{Error, Failure, Result};
 pub use gust::Gust;
+pub use hopf::HopfNormalForm;
 pub use model::{Residual, Theta};
 pub use ode::{Options, Stats, Trajectory};

@@ -8,6 +8,7 @@ use rom_core::{Error, Failure};
 mod convert;
 mod gust;
 mod models;
+mod rom;
 mod solution;
 
 create_exception!(
@@ -43,7 +44,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("IntegrationError", m.py().get_type::<IntegrationError>())?;
     m.add_class::<models::PyModel>()?;
     m.add_class::<models::PyAerofoil>()?;
+    m.add_class::<models::PyHopf>()?;
     m.add_class::<models::PyEigen>()?;
+    m.add_class::<rom::PyRom>()?;
     m.add_class::<models::PyFlutter>()?;
     m.add_class::<solution::PySolution>()?;
     gust::register(m)?;

@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::PyClassInitializer;
 use rom_core::eigen::{self, Eigen};
 use rom_core::model::{self, initial_forcing_for, Residual};
-use rom_core::{Aerofoil, AerofoilParams, Options, Theta};
+use rom_core::{Aerofoil, AerofoilParams, HopfNormalForm, Options, Theta};
 use std::sync::Arc;
 
 /// Integration settings shared by every `simulate`.
@@ -383,6 +383,37 @@ impl PyAerofoil {
         format!(
             "Aerofoil(omega_bar={}, mu={}, a_h={}, x_alpha={}, r_alpha={}, zeta_xi={}, zeta_alpha={}, beta3={}, beta5={})",
             p.omega_bar, p.mu, p.a_h, p.x_alpha, p.r_alpha, p.zeta_xi, p.zeta_alpha, p.beta3, p.beta5
+        )
+    }
+}
+
+/// The Hopf normal form ṙ = μr + a r³ + b r⁵, φ̇ = ω with μ = ū − ū_c, in Cartesian
+/// states `[x, y]`; gust velocity enters ẋ. A model with a known answer: its limit cycles
+/// have a r² + b r⁴ = −μ.
+#[pyclass(name = "HopfNormalForm", module = "lcorom._core", extends = PyModel, frozen)]
+pub struct PyHopf {
+    h: HopfNormalForm,
+}
+
+#[pymethods]
+impl PyHopf {
+    #[new]
+    #[pyo3(signature = (omega=1.0, a=-1.0, b=0.0, u_c=1.0))]
+    fn new(omega: f64, a: f64, b: f64, u_c: f64) -> PyResult<PyClassInitializer<Self>> {
+        let h = HopfNormalForm::new(omega, a, b, u_c).map_err(py_err)?;
+        Ok(PyClassInitializer::from(PyModel { inner: Arc::new(h) }).add_subclass(PyHopf { h }))
+    }
+
+    /// Limit-cycle radii at ū (the positive roots of a r² + b r⁴ = −μ), ascending.
+    fn lco_radii(&self, u: f64) -> PyResult<Vec<f64>> {
+        Ok(self.h.lco_radii(scalar("u", u)?))
+    }
+
+    fn __repr__(&self) -> String {
+        let h = &self.h;
+        format!(
+            "HopfNormalForm(omega={}, a={}, b={}, u_c={})",
+            h.omega, h.a, h.b, h.u_c
         )
     }
 }

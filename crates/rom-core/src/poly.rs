@@ -1,0 +1,124 @@
+//! The reduced dynamics as one sparse polynomial map: ż = Σ_t c_t(θ) Π_{v ∈ t} y_v with
+//! y = (z, z̄) (z̄ only for complex modes). Each monomial is stored once with sorted variables (the symmetric
+//! storage of Appendix 2, Eqs. 49–52); its m output coefficients carry one series in θ,
+//! c_t(θ) = Σ_j θʲ/j! c_t^{(j)}, which is summed once per parameter value.
+
+use num_complex::Complex64 as C64;
+use std::collections::BTreeMap;
+
+/// Largest supported number of modes; the evaluation works on stack arrays of ≤ 2m entries.
+pub const MAX_MODES: usize = 16;
+
+/// A sparse polynomial (ℂ^{≤2m} → ℂ^m) with parameter-series coefficients.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReducedPoly {
+    /// Number of outputs m.
+    pub m: usize,
+    /// Highest ū-derivative stored.
+    pub param_order: usize,
+    vars: Vec<u8>,
+    start: Vec<usize>,
+    /// `coefs[j][t * m + i]`: output i of term t, j-th θ-derivative.
+    coefs: Vec<Vec<C64>>,
+}
+
+/// Coefficients of a [`ReducedPoly`] summed at one parameter value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Collapsed<'a> {
+    poly: &'a ReducedPoly,
+    coefs: Vec<C64>,
+}
+
+impl ReducedPoly {
+    /// Builds from a map monomial → (θ-derivative → m coefficients); monomials whose
+    /// coefficients are all exactly zero are dropped.
+    pub fn from_terms(
+        m: usize,
+        param_order: usize,
+        terms: BTreeMap<Vec<u8>, Vec<Vec<C64>>>,
+    ) -> Self {
+        let mut keys: Vec<&Vec<u8>> = terms.keys().collect();
+        keys.sort_by(|a, b| a.len().cmp(&b.len()).then(a.cmp(b)));
+        let mut p = ReducedPoly {
+            m,
+            param_order,
+            vars: Vec::new(),
+            start: vec![0],
+            coefs: vec![Vec::new(); param_order + 1],
+        };
+        for key in keys {
+            let c = &terms[key];
+            if c.iter()
+                .all(|cj| cj.iter().all(|x| *x == C64::new(0.0, 0.0)))
+            {
+                continue;
+            }
+            p.vars.extend_from_slice(key);
+            p.start.push(p.vars.len());
+            for (j, cj) in c.iter().enumerate().take(param_order + 1) {
+                p.coefs[j].extend_from_slice(cj);
+            }
+        }
+        p
+    }
+
+    /// Number of stored monomials.
+    pub fn len(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    /// Whether no monomial is stored.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The variables of term `t`.
+    pub fn monomial(&self, t: usize) -> &[u8] {
+        &self.vars[self.start[t]..self.start[t + 1]]
+    }
+
+    /// Number of stored monomials of degree k.
+    pub fn count_of_degree(&self, k: usize) -> usize {
+        (0..self.len())
+            .filter(|&t| self.monomial(t).len() == k)
+            .count()
+    }
+
+    /// The m coefficients of term `t` for θ-derivative `j`.
+    pub fn coefficient(&self, j: usize, t: usize) -> &[C64] {
+        &self.coefs[j][t * self.m..(t + 1) * self.m]
+    }
+
+    /// The coefficients summed at parameter increment θ.
+    pub fn at(&self, theta: f64) -> Collapsed<'_> {
+        let mut coefs = self.coefs[0].clone();
+        let mut w = 1.0;
+        for j in 1..=self.param_order {
+            w *= theta / j as f64;
+            coefs
+                .iter_mut()
+                .zip(&self.coefs[j])
+                .for_each(|(c, d)| *c += d * w);
+        }
+        Collapsed { poly: self, coefs }
+    }
+}
+
+impl Collapsed<'_> {
+    /// Adds the polynomial at y = (z, z̄) to `out` (length m); cost one complex product per
+    /// variable of each monomial plus m multiply–adds per monomial.
+    pub fn eval_add(&self, y: &[C64], out: &mut [C64]) {
+        let p = self.poly;
+        let m = p.m;
+        for t in 0..p.len() {
+            let mut prod = C64::new(1.0, 0.0);
+            for &v in &p.vars[p.start[t]..p.start[t + 1]] {
+                prod *= y[v as usize];
+            }
+            let c = &self.coefs[t * m..(t + 1) * m];
+            for (o, ci) in out.iter_mut().zip(c) {
+                *o += ci * prod;
+            }
+        }
+    }
+}
