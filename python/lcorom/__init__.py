@@ -7,6 +7,8 @@ is the reduced velocity ū, and pitch is in radians throughout.
 
 from ._core import (
     Aerofoil,
+    Amplitude,
+    Branch,
     Eigen,
     Flutter,
     HopfNormalForm,
@@ -19,10 +21,16 @@ from ._core import (
     Solution,
     TabulatedGust,
     __version__,
+    critical_alpha0,
+    lco_amplitude,
+    stable_branch,
+    unstable_branch,
 )
 
 __all__ = [
     "Aerofoil",
+    "Amplitude",
+    "Branch",
     "Eigen",
     "Flutter",
     "HopfNormalForm",
@@ -35,4 +43,8 @@ __all__ = [
     "Solution",
     "TabulatedGust",
     "__version__",
+    "critical_alpha0",
+    "lco_amplitude",
+    "stable_branch",
+    "unstable_branch",
 ]

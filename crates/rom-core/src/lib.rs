@@ -11,6 +11,7 @@ pub mod eigen;
 pub mod error;
 pub mod gust;
 pub mod hopf;
+pub mod lco;
 pub mod model;
 pub mod ode;
 pub mod poly;

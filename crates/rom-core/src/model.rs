@@ -198,7 +198,7 @@ pub fn simulate<M: Residual + ?Sized>(
     gust: Option<&Gust>,
     t_eval: Option<&[f64]>,
     opts: &crate::ode::Options,
-    stop: &mut dyn FnMut(f64) -> bool,
+    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
 ) -> Result<crate::ode::Trajectory> {
     let sys = FullOrder::new(model, u, w0, gust)?;
     crate::ode::integrate_with(&sys, 0.0, w0, t_end, t_eval, opts, stop)

@@ -243,10 +243,10 @@ pub fn integrate<S: OdeSystem + ?Sized>(
     t_eval: Option<&[f64]>,
     opts: &Options,
 ) -> Result<Trajectory> {
-    integrate_with(sys, t0, y0, t_end, t_eval, opts, &mut |_| false)
+    integrate_with(sys, t0, y0, t_end, t_eval, opts, &mut |_, _| false)
 }
 
-/// As [`integrate`], calling `stop(t)` every few hundred steps; integration ends with
+/// As [`integrate`], calling `stop(t, y)` after every accepted step; integration ends with
 /// [`Failure::Interrupted`] when it returns `true`.
 #[allow(clippy::too_many_arguments)]
 pub fn integrate_with<S: OdeSystem + ?Sized>(
@@ -256,7 +256,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
     t_end: f64,
     t_eval: Option<&[f64]>,
     opts: &Options,
-    stop: &mut dyn FnMut(f64) -> bool,
+    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
 ) -> Result<Trajectory> {
     opts.validate()?;
     let n = sys.dim();
@@ -460,7 +460,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                 h_abs *= (0.9 * norm.powf(-0.2)).max(0.2);
             }
         }
-        if out.stats.accepted % 256 == 0 && stop(t) {
+        if stop(t, &y) {
             return Err(Error::Integration {
                 t,
                 failure: Failure::Interrupted,

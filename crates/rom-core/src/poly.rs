@@ -1,7 +1,10 @@
-//! The reduced dynamics as one sparse polynomial map: ż = Σ_t c_t(θ) Π_{v ∈ t} y_v with
-//! y = (z, z̄) (z̄ only for complex modes). Each monomial is stored once with sorted variables (the symmetric
-//! storage of Appendix 2, Eqs. 49–52); its m output coefficients carry one series in θ,
-//! c_t(θ) = Σ_j θʲ/j! c_t^{(j)}, which is summed once per parameter value.
+//! The reduced dynamics as one sparse polynomial map ż = Σ_t c_t(θ) Π_{v ∈ t} x_v in the
+//! real modal coordinates x of w = Σ x_r e_r (w = Φz + Φ̄z̄ is real, so x is: for a complex
+//! mode x = (2 Re z, −2 Im z) scaled, for a real one 2z scaled). Each monomial is stored
+//! once with sorted variables — the symmetric storage of Appendix 2 (Eqs. 49–52), with the
+//! same C(q+k−1, k) terms per order — and its m complex output coefficients carry one
+//! series in θ, c_t(θ) = Σ_j θʲ/j! c_t^{(j)}, summed once per parameter value. Real
+//! variables make each term cost k − 1 real products and m complex-by-real multiply–adds.
 
 use num_complex::Complex64 as C64;
 use std::collections::BTreeMap;
@@ -9,7 +12,7 @@ use std::collections::BTreeMap;
 /// Largest supported number of modes; the evaluation works on stack arrays of ≤ 2m entries.
 pub const MAX_MODES: usize = 16;
 
-/// A sparse polynomial (ℂ^{≤2m} → ℂ^m) with parameter-series coefficients.
+/// A sparse polynomial ℝ^q → ℂ^m with parameter-series coefficients.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReducedPoly {
     /// Number of outputs m.
@@ -105,17 +108,15 @@ impl ReducedPoly {
 }
 
 impl Collapsed<'_> {
-    /// Adds the polynomial at y = (z, z̄) to `out` (length m); cost one complex product per
-    /// variable of each monomial plus m multiply–adds per monomial.
-    pub fn eval_add(&self, y: &[C64], out: &mut [C64]) {
+    /// Adds the polynomial at real coordinates `x` to `out` (length m).
+    pub fn eval_add(&self, x: &[f64], out: &mut [C64]) {
         let p = self.poly;
         let m = p.m;
-        for t in 0..p.len() {
-            let mut prod = C64::new(1.0, 0.0);
+        for (t, c) in self.coefs.chunks_exact(m).enumerate() {
+            let mut prod = 1.0;
             for &v in &p.vars[p.start[t]..p.start[t + 1]] {
-                prod *= y[v as usize];
+                prod *= x[v as usize];
             }
-            let c = &self.coefs[t * m..(t + 1) * m];
             for (o, ci) in out.iter_mut().zip(c) {
                 *o += ci * prod;
             }

@@ -4,10 +4,11 @@
 //!     + Ψᴴ b_e W_g(τ) + Ψᴴ b_a(τ),   θ = ū − ū₀,  w = Φz + Φ̄z̄,
 //!
 //! with F truncated at `order` K ≤ 5 and p = `param_order` ≤ 3. The Taylor terms come from
-//! [`crate::tensor`] on a real basis of the modes' span (Re φ, Im φ for a complex mode, φ for a
-//! real one), are projected with Ψᴴ, and are rewritten in y = (z, z̄) by substituting
-//! x = L y for the real coordinates. The linear θ⁰ term is the exact Λ (λ/2 on z and z̄ for a
-//! real mode, footnote 1).
+//! [`crate::tensor`] on a real basis e_r of the modes' span (Re φ, Im φ for a complex mode, φ
+//! for a real one), are projected with Ψᴴ, and are kept as a polynomial in the real
+//! coordinates x of w = Φz + Φ̄z̄ = Σ x_r e_r: the same terms as Eqs. (46)–(52) in (z, z̄),
+//! since x is a linear function of them, but evaluated in real arithmetic. The linear θ⁰
+//! term is the exact Λz (for a real mode ψᴴAφ(z + z̄) = λz, footnote 1).
 
 use crate::eigen::{self, ModeSelector};
 use crate::error::{positive, Error, Result};
@@ -37,9 +38,10 @@ pub struct TermCount {
     pub direct: usize,
     /// Terms exploiting symmetry, C(2m+k−1, k) (Table 1).
     pub symmetric: usize,
-    /// Monomials actually stored: the non-zero ones over the m + (complex modes) variables
-    /// (a real mode's z̄ = z merges with z, so stored ≤ symmetric, with equality for
-    /// complex modes and non-vanishing forms).
+    /// Monomials actually stored: the non-zero ones in the q real coordinates (q = 2m for
+    /// complex modes, one per real mode), so stored ≤ symmetric, with equality for complex
+    /// modes and non-vanishing forms. Order 1 counts only ū-derivative terms; Λ is stored as
+    /// its diagonal.
     pub stored: usize,
 }
 
@@ -56,8 +58,8 @@ pub struct Rom {
     pub eigenvalues: Vec<C64>,
     /// Which modes have real eigenvalues.
     pub real: Vec<bool>,
-    /// The complex modes, in the order of their conjugate variables y_{m+c} = z̄.
-    pub conj_modes: Vec<usize>,
+    /// Real coordinates of w: x_r = Re(κ_r z_{j_r}) as (j_r, κ_r).
+    pub coords: Vec<(usize, C64)>,
     /// Right eigenvectors φ (m × n).
     pub phi: Vec<Vec<C64>>,
     /// Left eigenvectors ψ (m × n).
@@ -85,14 +87,13 @@ fn dot_h(a: &[C64], b: &[f64]) -> C64 {
     a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
 }
 
-/// The real basis of the modes' span with unit max-norm vectors, and the map x = L y from
-/// the reduced variables to real coordinates. The variables are y = (z₁…z_m, z̄ of each
-/// complex mode): a real mode's amplitude is real (footnote 1), so its z̄ = z needs no
-/// variable of its own. Row r of L lists (variable, coefficient) pairs.
-fn real_basis(phi: &[Vec<C64>], real: &[bool]) -> Result<(Vec<Vec<f64>>, Vec<Vec<(usize, C64)>>)> {
-    let m = phi.len();
+/// The real basis of the modes' span with unit max-norm vectors, and the coordinates of
+/// w = Φz + Φ̄z̄ = Σ x_r e_r in it: x_r = Re(κ_r z_{j_r}), listed as (j_r, κ_r). A complex
+/// mode gives e = Re φ/s_re with κ = 2s_re and e = Im φ/s_im with κ = 2i·s_im; a real mode
+/// (real z, footnote 1) gives e = φ/s with κ = 2s.
+fn real_basis(phi: &[Vec<C64>], real: &[bool]) -> Result<(Vec<Vec<f64>>, Vec<(usize, C64)>)> {
     let mut basis = Vec::new();
-    let mut lmap = Vec::new();
+    let mut coords = Vec::new();
     let unit = |v: Vec<f64>| -> Result<(Vec<f64>, f64)> {
         let s = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         if !(s > 0.0) {
@@ -103,66 +104,35 @@ fn real_basis(phi: &[Vec<C64>], real: &[bool]) -> Result<(Vec<Vec<f64>>, Vec<Vec
         }
         Ok((v.iter().map(|x| x / s).collect(), s))
     };
-    let mut conj = m;
-    for j in 0..m {
-        let (e_re, s_re) = unit(phi[j].iter().map(|x| x.re).collect())?;
+    for (j, ph) in phi.iter().enumerate() {
+        let (e_re, s_re) = unit(ph.iter().map(|x| x.re).collect())?;
         basis.push(e_re);
-        if real[j] {
-            // w = φz + φz̄ = 2 s e z for real z.
-            lmap.push(vec![(j, C64::new(2.0 * s_re, 0.0))]);
-        } else {
-            // w = φz + φ̄z̄ = s_re e_re (z + z̄) + s_im e_im · i(z − z̄).
-            let (e_im, s_im) = unit(phi[j].iter().map(|x| x.im).collect())?;
+        coords.push((j, C64::new(2.0 * s_re, 0.0)));
+        if !real[j] {
+            let (e_im, s_im) = unit(ph.iter().map(|x| x.im).collect())?;
             basis.push(e_im);
-            lmap.push(vec![(j, C64::new(s_re, 0.0)), (conj, C64::new(s_re, 0.0))]);
-            lmap.push(vec![(j, C64::new(0.0, s_im)), (conj, C64::new(0.0, -s_im))]);
-            conj += 1;
+            coords.push((j, C64::new(0.0, 2.0 * s_im)));
         }
     }
-    Ok((basis, lmap))
+    Ok((basis, coords))
 }
 
-/// Rewrites the projected real-coordinate polynomial in the reduced variables y.
-fn substitute(
-    tc: &TaylorCoefficients,
-    psi: &[Vec<C64>],
-    lmap: &[Vec<(usize, C64)>],
-) -> BTreeMap<Vec<u8>, Vec<Vec<C64>>> {
-    let m = psi.len();
-    let p = tc.param_order;
-    let mut terms: BTreeMap<Vec<u8>, Vec<Vec<C64>>> = BTreeMap::new();
+/// The projected Taylor terms Ψᴴ a^{(j)}_β as monomials in the real coordinates, except the
+/// θ⁰ linear part (which is Λ).
+fn project_terms(tc: &TaylorCoefficients, psi: &[Vec<C64>]) -> BTreeMap<Vec<u8>, Vec<Vec<C64>>> {
+    let mut terms = BTreeMap::new();
     for k in 0..=tc.order {
         for (b, idx) in multi_indices(tc.q, k).iter().enumerate() {
-            let proj: Vec<Vec<C64>> = (0..=p)
-                .map(|j| psi.iter().map(|ps| dot_h(ps, tc.get(j, k, b))).collect())
+            let proj: Vec<Vec<C64>> = (0..=tc.param_order)
+                .map(|j| {
+                    if k == 1 && j == 0 {
+                        vec![C64::new(0.0, 0.0); psi.len()]
+                    } else {
+                        psi.iter().map(|ps| dot_h(ps, tc.get(j, k, b))).collect()
+                    }
+                })
                 .collect();
-            if proj.iter().all(|pj| pj.iter().all(|x| x.norm() == 0.0)) {
-                continue;
-            }
-            // Expand Π_s (L_{r_s, ·} · y) over the choices of variable in each factor.
-            let mut expanded: Vec<(Vec<u8>, C64)> =
-                vec![(Vec::with_capacity(k), C64::new(1.0, 0.0))];
-            for &r in idx {
-                expanded = expanded
-                    .into_iter()
-                    .flat_map(|(vars, c)| {
-                        lmap[r].iter().map(move |&(v, l)| {
-                            let mut vars = vars.clone();
-                            vars.push(v as u8);
-                            (vars, c * l)
-                        })
-                    })
-                    .collect();
-            }
-            for (mut vars, coef) in expanded {
-                vars.sort_unstable();
-                let entry = terms
-                    .entry(vars)
-                    .or_insert_with(|| vec![vec![C64::new(0.0, 0.0); m]; p + 1]);
-                for (ej, pj) in entry.iter_mut().zip(&proj) {
-                    ej.iter_mut().zip(pj).for_each(|(e, x)| *e += x * coef);
-                }
-            }
+            terms.insert(idx.iter().map(|&r| r as u8).collect(), proj);
         }
     }
     terms
@@ -229,7 +199,7 @@ impl Rom {
         let psi: Vec<Vec<C64>> = sel.iter().map(|&k| eig.psi(k)).collect();
         let eigenvalues: Vec<C64> = sel.iter().map(|&k| eig.values[k]).collect();
         let real: Vec<bool> = sel.iter().map(|&k| eig.is_real(k)).collect();
-        let (basis, lmap) = real_basis(&phi, &real)?;
+        let (basis, coords) = real_basis(&phi, &real)?;
 
         let n = model.dim();
         let (tc, gust_b, extra_evals, fd_error) = match method {
@@ -250,23 +220,7 @@ impl Rom {
                 (tc, crate::model::gust_input(&bb, u0), 2 + more, err)
             }
         };
-        let mut terms = substitute(&tc, &psi, &lmap);
-        // The θ⁰ linear part is Λ exactly (Eq. 9; for a real mode ψᴴAφ(z + z̄) = λz by
-        // footnote 1).
-        let conj_modes: Vec<usize> = (0..m).filter(|&j| !real[j]).collect();
-        let nvars = m + conj_modes.len();
-        for v in 0..nvars {
-            let e = terms
-                .entry(vec![v as u8])
-                .or_insert_with(|| vec![vec![C64::new(0.0, 0.0); m]; param_order + 1]);
-            for (i, c) in e[0].iter_mut().enumerate() {
-                *c = if v == i {
-                    eigenvalues[i]
-                } else {
-                    C64::new(0.0, 0.0)
-                };
-            }
-        }
+        let terms = project_terms(&tc, &psi);
         let poly = ReducedPoly::from_terms(m, param_order, terms);
         let term_counts = (0..=order)
             .map(|k| TermCount {
@@ -292,7 +246,7 @@ impl Rom {
             param_order,
             eigenvalues,
             real,
-            conj_modes,
+            coords,
             phi,
             psi,
             poly,
@@ -368,7 +322,8 @@ impl Rom {
     }
 
     /// Integrates the reduced model from z₀ = Ψᴴ w₀ and reconstructs w = Φz + Φ̄z̄ at every
-    /// output time. Returns the full-order trajectory and z (time-major, m per time).
+    /// output time; `stop(t, w)` sees the reconstructed state after every step. Returns the
+    /// full-order trajectory and z (time-major, m per time).
     #[allow(clippy::too_many_arguments)]
     pub fn simulate(
         &self,
@@ -378,7 +333,7 @@ impl Rom {
         gust: Option<&Gust>,
         t_eval: Option<&[f64]>,
         opts: &Options,
-        stop: &mut dyn FnMut(f64) -> bool,
+        stop: &mut dyn FnMut(f64, &[f64]) -> bool,
     ) -> Result<(Trajectory, Vec<C64>)> {
         let sys = self.system(u, w0, gust)?;
         let z0 = self.project(w0)?;
@@ -388,7 +343,19 @@ impl Rom {
             y0[j] = z.re;
             y0[m + j] = if self.real[j] { 0.0 } else { z.im };
         }
-        let tr = integrate_with(&sys, 0.0, &y0, t_end, t_eval, opts, stop)?;
+        // The caller watches the reconstructed full-order state.
+        let mut w = vec![0.0; self.n()];
+        let mut watch = |t: f64, s: &[f64]| {
+            w.iter_mut().for_each(|x| *x = 0.0);
+            for (j, ph) in self.phi.iter().enumerate() {
+                let zj = C64::new(s[j], s[m + j]);
+                for (wi, p) in w.iter_mut().zip(ph) {
+                    *wi += 2.0 * (p * zj).re;
+                }
+            }
+            stop(t, &w)
+        };
+        let tr = integrate_with(&sys, 0.0, &y0, t_end, t_eval, opts, &mut watch)?;
         let nt = tr.t.len();
         let mut z = Vec::with_capacity(nt * m);
         let mut w = Vec::with_capacity(nt * self.n());
@@ -421,15 +388,15 @@ pub struct ReducedSystem<'a> {
 impl ReducedSystem<'_> {
     /// ż at time t for complex z, into `out` (length m).
     pub fn zdot(&self, t: f64, z: &[C64], out: &mut [C64]) {
-        let m = z.len();
-        let conj = &self.rom.conj_modes;
-        let mut y = [C64::new(0.0, 0.0); 2 * MAX_MODES];
-        y[..m].copy_from_slice(z);
-        for (c, &j) in conj.iter().enumerate() {
-            y[m + c] = z[j].conj();
+        let rom = self.rom;
+        let mut x = [0.0; 2 * MAX_MODES];
+        for (xr, &(j, k)) in x.iter_mut().zip(&rom.coords) {
+            *xr = (k * z[j]).re;
         }
-        out.iter_mut().for_each(|o| *o = C64::new(0.0, 0.0));
-        self.poly.eval_add(&y[..m + conj.len()], out);
+        for ((o, l), zi) in out.iter_mut().zip(&rom.eigenvalues).zip(z) {
+            *o = l * zi;
+        }
+        self.poly.eval_add(&x[..rom.coords.len()], out);
         if let Some(g) = self.gust {
             let wg = g.value(t);
             if wg != 0.0 {

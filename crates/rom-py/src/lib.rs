@@ -7,6 +7,7 @@ use rom_core::{Error, Failure};
 
 mod convert;
 mod gust;
+mod lco;
 mod models;
 mod rom;
 mod solution;
@@ -32,10 +33,14 @@ pub(crate) fn py_err(e: Error) -> PyErr {
     }
 }
 
-/// A stop callback for long computations that releases the GIL: every call re-attaches
-/// briefly and checks for pending signals (Ctrl-C).
-pub(crate) fn signal_check() -> impl FnMut(f64) -> bool {
-    |_t| Python::attach(|py| py.check_signals().is_err())
+/// A stop callback for long computations that release the GIL: every 512th call
+/// re-attaches briefly and checks for pending signals (Ctrl-C).
+pub(crate) fn signal_check() -> impl FnMut(f64, &[f64]) -> bool {
+    let mut calls = 0u32;
+    move |_t, _w| {
+        calls = calls.wrapping_add(1);
+        calls % 512 == 0 && Python::attach(|py| py.check_signals().is_err())
+    }
 }
 
 #[pymodule]
@@ -49,6 +54,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<rom::PyRom>()?;
     m.add_class::<models::PyFlutter>()?;
     m.add_class::<solution::PySolution>()?;
+    m.add_class::<lco::PyAmplitude>()?;
+    m.add_class::<lco::PyBranch>()?;
+    m.add_function(wrap_pyfunction!(lco::lco_amplitude, m)?)?;
+    m.add_function(wrap_pyfunction!(lco::stable_branch, m)?)?;
+    m.add_function(wrap_pyfunction!(lco::critical_alpha0, m)?)?;
+    m.add_function(wrap_pyfunction!(lco::unstable_branch, m)?)?;
     gust::register(m)?;
     Ok(())
 }

@@ -47,6 +47,16 @@ impl PySolution {
         })
     }
 
+    /// The output times as a vector.
+    pub fn times(&self, py: Python<'_>) -> Vec<f64> {
+        self.t.bind(py).readonly().as_array().to_vec()
+    }
+
+    /// The history of a named state as a vector.
+    pub fn state(&self, py: Python<'_>, name: &str) -> PyResult<Vec<f64>> {
+        Ok(self.row(py, name)?.readonly().as_array().to_vec())
+    }
+
     fn row<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let i = self.names.iter().position(|s| s == name).ok_or_else(|| {
             PyAttributeError::new_err(format!("this model has no state `{name}`"))

@@ -1,0 +1,515 @@
+//! Limit-cycle analysis (Sects. 4.2–4.3): amplitudes of a response, the stable LCO branch
+//! over ū, and the paper's unstable branch — the smallest initial disturbance whose
+//! response ends on the large stable LCO — for the full-order model or any ROM.
+//!
+//! The amplitude of a signal is half its peak-to-peak value over the settled end of a
+//! response; a response that decays has amplitude 0 and one that diverges is reported as
+//! such. Sweeps over ū run in parallel (rayon).
+
+use crate::error::{positive, Error, Failure, Result};
+use crate::gust::Gust;
+use crate::model::{simulate, Residual};
+use crate::ode::{Options, Trajectory};
+use crate::rom::Rom;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// What a response did by its end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// The oscillation died out: amplitude 0.
+    Decayed,
+    /// Successive cycles agree: a limit cycle.
+    Settled,
+    /// Still growing or decaying at the end of the record: a transient amplitude.
+    Unsettled,
+    /// The response diverged (integration failed beyond the divergence guard).
+    Diverged,
+}
+
+impl Status {
+    /// Lower-case name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Decayed => "decayed",
+            Status::Settled => "settled",
+            Status::Unsettled => "unsettled",
+            Status::Diverged => "diverged",
+        }
+    }
+}
+
+/// Amplitudes of some signals over the end of a response.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Amplitude {
+    /// Half peak-to-peak per signal (0 when decayed, +∞ when diverged).
+    pub values: Vec<f64>,
+    /// Mean spacing of successive maxima of the first signal over the window (0 when
+    /// there are fewer than two maxima).
+    pub period: f64,
+    /// Settled, decayed, unsettled or diverged.
+    pub status: Status,
+}
+
+/// Settings of the amplitude extraction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AmplitudeOptions {
+    /// Start of the analysed window as a fraction of the record (0.75: the last quarter).
+    pub window: f64,
+    /// Relative change of successive peak-to-peak values below which the cycle is settled.
+    pub settle_tol: f64,
+    /// Amplitude, relative to the largest excursion of the record, below which the
+    /// response counts as decayed.
+    pub decay_tol: f64,
+}
+
+impl Default for AmplitudeOptions {
+    fn default() -> Self {
+        AmplitudeOptions {
+            window: 0.75,
+            settle_tol: 1e-3,
+            decay_tol: 1e-3,
+        }
+    }
+}
+
+/// Cycle heights (max − min between successive maxima) of `y` over indices `from..`.
+fn cycles(y: &[f64], from: usize) -> (Vec<usize>, Vec<f64>) {
+    let mut peaks = Vec::new();
+    for i in from.max(1)..y.len().saturating_sub(1) {
+        if y[i] > y[i - 1] && y[i] >= y[i + 1] {
+            peaks.push(i);
+        }
+    }
+    let heights = peaks
+        .windows(2)
+        .map(|p| {
+            let seg = &y[p[0]..=p[1]];
+            let lo = seg.iter().copied().fold(f64::INFINITY, f64::min);
+            y[p[1]].max(y[p[0]]) - lo
+        })
+        .collect();
+    (peaks, heights)
+}
+
+/// Amplitudes of `signals` sampled at times `t`.
+pub fn amplitude(t: &[f64], signals: &[&[f64]], opts: &AmplitudeOptions) -> Result<Amplitude> {
+    if t.len() < 3 {
+        return Err(Error::invalid("sol", "needs at least three output times"));
+    }
+    if signals.iter().any(|s| s.len() != t.len()) {
+        return Err(Error::invalid("sol", "signals and times differ in length"));
+    }
+    if !(opts.window >= 0.0 && opts.window < 1.0) {
+        return Err(Error::invalid(
+            "window",
+            format!("must be in [0, 1), got {}", opts.window),
+        ));
+    }
+    positive("settle_tol", opts.settle_tol)?;
+    positive("decay_tol", opts.decay_tol)?;
+    let t_from = t[0] + opts.window * (t[t.len() - 1] - t[0]);
+    let from = t.partition_point(|&x| x < t_from);
+    let half_ptp = |s: &[f64]| {
+        let w = &s[from..];
+        let (lo, hi) = w
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        0.5 * (hi - lo)
+    };
+    let mut values: Vec<f64> = signals.iter().map(|s| half_ptp(s)).collect();
+    let excursion = |s: &[f64]| s.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let decayed = signals
+        .iter()
+        .zip(&values)
+        .all(|(s, &a)| a <= opts.decay_tol * excursion(s) || a == 0.0);
+    let (peaks, heights) = cycles(signals[0], from);
+    let period = if peaks.len() >= 2 {
+        (t[peaks[peaks.len() - 1]] - t[peaks[0]]) / (peaks.len() - 1) as f64
+    } else {
+        0.0
+    };
+    let status = if decayed {
+        values.iter_mut().for_each(|v| *v = 0.0);
+        Status::Decayed
+    } else if heights.len() >= 3 {
+        let n = heights.len();
+        let last = heights[n - 1];
+        let change = (heights[n - 1] - heights[n - 3]).abs() / last.max(1e-300);
+        if change < opts.settle_tol {
+            Status::Settled
+        } else {
+            Status::Unsettled
+        }
+    } else {
+        Status::Unsettled
+    };
+    Ok(Amplitude {
+        values,
+        period,
+        status,
+    })
+}
+
+/// Anything that produces full-order time histories: a full-order model or a ROM.
+pub trait Simulator: Sync {
+    /// Full-order state length.
+    fn n(&self) -> usize;
+    /// Names of the full-order states.
+    fn state_names(&self) -> Vec<String>;
+    /// Integrates from `w0` at `u`; `watch(t, w)` sees the full-order state after every
+    /// step and ends the run early by returning `true`.
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        &self,
+        u: f64,
+        t_end: f64,
+        w0: &[f64],
+        gust: Option<&Gust>,
+        t_eval: Option<&[f64]>,
+        opts: &Options,
+        watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+    ) -> Result<Trajectory>;
+}
+
+/// A full-order model as a [`Simulator`].
+pub struct FullOrderSim<'a, M: ?Sized>(pub &'a M);
+
+impl<M: Residual + ?Sized> Simulator for FullOrderSim<'_, M> {
+    fn n(&self) -> usize {
+        self.0.dim()
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.0.state_names()
+    }
+    fn run(
+        &self,
+        u: f64,
+        t_end: f64,
+        w0: &[f64],
+        gust: Option<&Gust>,
+        t_eval: Option<&[f64]>,
+        opts: &Options,
+        watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+    ) -> Result<Trajectory> {
+        simulate(self.0, u, t_end, w0, gust, t_eval, opts, watch)
+    }
+}
+
+impl Simulator for Rom {
+    fn n(&self) -> usize {
+        Rom::n(self)
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.state_names.clone()
+    }
+    fn run(
+        &self,
+        u: f64,
+        t_end: f64,
+        w0: &[f64],
+        gust: Option<&Gust>,
+        t_eval: Option<&[f64]>,
+        opts: &Options,
+        watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+    ) -> Result<Trajectory> {
+        self.simulate(u, t_end, w0, gust, t_eval, opts, watch)
+            .map(|(tr, _)| tr)
+    }
+}
+
+/// Settings shared by the branch computations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepOptions {
+    /// Length of each response.
+    pub t_end: f64,
+    /// Output spacing of each response (for the amplitude extraction).
+    pub dt: f64,
+    /// Integration tolerances.
+    pub ode: Options,
+    /// Amplitude extraction.
+    pub amplitude: AmplitudeOptions,
+}
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        SweepOptions {
+            t_end: 3000.0,
+            dt: 0.1,
+            ode: Options::default(),
+            amplitude: AmplitudeOptions::default(),
+        }
+    }
+}
+
+/// Index of a named state.
+pub fn state_index(sim: &dyn Simulator, name: &str) -> Result<usize> {
+    sim.state_names()
+        .iter()
+        .position(|s| s == name)
+        .ok_or_else(|| Error::invalid("component", format!("the model has no state `{name}`")))
+}
+
+/// One point of a branch: amplitudes of the probed states and the status.
+pub type BranchPoint = Amplitude;
+
+/// Progress callback: (points done, total).
+pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+
+/// The stable LCO branch: for each ū, the response from `w0` (typically a large initial
+/// pitch) and its amplitudes in the `probes` states. Points run in parallel; a diverged
+/// point has status `Diverged` and infinite amplitudes, without failing the others.
+pub fn stable_branch(
+    sim: &dyn Simulator,
+    us: &[f64],
+    w0: &[f64],
+    probes: &[usize],
+    opts: &SweepOptions,
+    progress: Progress<'_>,
+) -> Result<Vec<BranchPoint>> {
+    crate::error::finite_vector("w0", w0, sim.n())?;
+    positive("t_end", opts.t_end)?;
+    positive("dt", opts.dt)?;
+    opts.ode.validate()?;
+    if let Some(i) = us.iter().position(|u| !u.is_finite()) {
+        return Err(Error::invalid("us", format!("entry {i} is not finite")));
+    }
+    let steps = (opts.t_end / opts.dt).round().max(2.0) as usize;
+    let t_eval: Vec<f64> = (0..=steps)
+        .map(|k| opts.t_end * k as f64 / steps as f64)
+        .collect();
+    let done = AtomicUsize::new(0);
+    us.par_iter()
+        .map(|&u| {
+            let r = sim.run(
+                u,
+                opts.t_end,
+                w0,
+                None,
+                Some(&t_eval),
+                &opts.ode,
+                &mut |_, _| false,
+            );
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
+            match r {
+                Ok(tr) => {
+                    let sig: Vec<Vec<f64>> = probes.iter().map(|&i| tr.component(i)).collect();
+                    let refs: Vec<&[f64]> = sig.iter().map(|s| s.as_slice()).collect();
+                    amplitude(&tr.t, &refs, &opts.amplitude)
+                }
+                Err(Error::Integration {
+                    failure: Failure::Diverged { .. } | Failure::NonFinite,
+                    ..
+                }) => Ok(Amplitude {
+                    values: vec![f64::INFINITY; probes.len()],
+                    period: 0.0,
+                    status: Status::Diverged,
+                }),
+                Err(e) => Err(e),
+            }
+        })
+        .collect()
+}
+
+/// Where a response from a given disturbance ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fate {
+    Decays,
+    Large,
+}
+
+/// Runs from `w0` until the response is classified: `Large` once |w_probe| exceeds
+/// `large`, `Decays` once ‖w‖∞ has fallen below `small` (the linearly stable basin) or the
+/// run ends below `large`. Divergence also counts as `Large` (no bounded LCO above).
+fn fate(
+    sim: &dyn Simulator,
+    u: f64,
+    w0: &[f64],
+    probe: usize,
+    large: f64,
+    small: f64,
+    opts: &SweepOptions,
+) -> Result<Fate> {
+    let mut verdict = Fate::Decays;
+    let r = sim.run(
+        u,
+        opts.t_end,
+        w0,
+        None,
+        Some(&[]),
+        &opts.ode,
+        &mut |_, w| {
+            if w[probe].abs() > large {
+                verdict = Fate::Large;
+                return true;
+            }
+            w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small
+        },
+    );
+    match r {
+        Ok(_) => Ok(verdict),
+        Err(Error::Integration {
+            failure: Failure::Interrupted,
+            ..
+        }) => Ok(verdict),
+        Err(Error::Integration {
+            failure: Failure::Diverged { .. } | Failure::NonFinite,
+            ..
+        }) => Ok(Fate::Large),
+        Err(e) => Err(e),
+    }
+}
+
+/// The paper's unstable branch at one ū: the smallest initial value of state `probe`
+/// (all other states zero) in (`lo`, `hi`] whose response ends on the large stable LCO,
+/// by bisection to `tol`. `large` is the |w_probe| that counts as having reached the
+/// large cycle; when `None` it is half the amplitude reached from `hi`.
+#[allow(clippy::too_many_arguments)]
+pub fn critical_disturbance(
+    sim: &dyn Simulator,
+    u: f64,
+    probe: usize,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+    opts: &SweepOptions,
+) -> Result<f64> {
+    positive("tol", tol)?;
+    crate::error::finite("lo", lo)?;
+    crate::error::finite("hi", hi)?;
+    if !(hi > lo) || lo < 0.0 {
+        return Err(Error::invalid(
+            "hi",
+            format!("must exceed lo ≥ 0, got lo = {lo}, hi = {hi}"),
+        ));
+    }
+    let n = sim.n();
+    let start = |a: f64| {
+        let mut w = vec![0.0; n];
+        w[probe] = a;
+        w
+    };
+    // The large cycle's size from the top of the bracket.
+    let steps = (opts.t_end / opts.dt).round().max(2.0) as usize;
+    let t_eval: Vec<f64> = (0..=steps)
+        .map(|k| opts.t_end * k as f64 / steps as f64)
+        .collect();
+    let top = match sim.run(
+        u,
+        opts.t_end,
+        &start(hi),
+        None,
+        Some(&t_eval),
+        &opts.ode,
+        &mut |_, _| false,
+    ) {
+        Ok(tr) => {
+            let s = tr.component(probe);
+            amplitude(&tr.t, &[&s], &opts.amplitude)?.values[0]
+        }
+        Err(Error::Integration {
+            failure: Failure::Diverged { .. } | Failure::NonFinite,
+            ..
+        }) => f64::INFINITY,
+        Err(e) => return Err(e),
+    };
+    if top == 0.0 {
+        return Err(Error::NotFound(format!(
+            "at u = {u} the response from hi = {hi} decays: no large LCO to reach"
+        )));
+    }
+    let large = if top.is_finite() {
+        0.5 * top
+    } else {
+        10.0 * hi
+    };
+    // A response whose every state has fallen below a quarter of a disturbance known to
+    // decay is taken to be inside the basin of the equilibrium.
+    let small = |a: f64| if a > 0.0 { 0.25 * a } else { 1e-2 * tol };
+    let (mut a, mut b) = (lo, hi);
+    if lo > 0.0 && fate(sim, u, &start(lo), probe, large, 1e-2 * tol, opts)? == Fate::Large {
+        return Err(Error::NotFound(format!(
+            "at u = {u} the response from lo = {lo} already reaches the large LCO"
+        )));
+    }
+    while b - a > tol {
+        let mid = 0.5 * (a + b);
+        match fate(sim, u, &start(mid), probe, large, small(a), opts)? {
+            Fate::Large => b = mid,
+            Fate::Decays => a = mid,
+        }
+    }
+    Ok(0.5 * (a + b))
+}
+
+/// The unstable branch over ū for several probed states (each bisected on its own, the
+/// others zero), in parallel over ū. A point where the response from `hi` decays (no
+/// large LCO, e.g. below the fold) is reported as `None`.
+#[allow(clippy::too_many_arguments)]
+pub fn unstable_branch(
+    sim: &dyn Simulator,
+    us: &[f64],
+    probes: &[usize],
+    lo: f64,
+    hi: &[f64],
+    tol: f64,
+    opts: &SweepOptions,
+    progress: Progress<'_>,
+) -> Result<Vec<Vec<Option<f64>>>> {
+    if hi.len() != probes.len() {
+        return Err(Error::invalid(
+            "hi",
+            "needs one bracket top per probed state",
+        ));
+    }
+    let done = AtomicUsize::new(0);
+    us.par_iter()
+        .map(|&u| {
+            let row = probes
+                .iter()
+                .zip(hi)
+                .map(
+                    |(&p, &h)| match critical_disturbance(sim, u, p, lo, h, tol, opts) {
+                        Ok(a) => Ok(Some(a)),
+                        Err(Error::NotFound(_)) => Ok(None),
+                        Err(e) => Err(e),
+                    },
+                )
+                .collect::<Result<Vec<_>>>();
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
+            row
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(t_end: f64, n: usize) -> Vec<f64> {
+        (0..=n).map(|k| t_end * k as f64 / n as f64).collect()
+    }
+
+    #[test]
+    fn sinusoid_has_its_amplitude_and_period() {
+        let t = grid(200.0, 20000);
+        let y: Vec<f64> = t.iter().map(|&x| 0.3 * (0.5 * x).sin() + 0.1).collect();
+        let a = amplitude(&t, &[&y], &AmplitudeOptions::default()).unwrap();
+        assert_eq!(a.status, Status::Settled);
+        assert!((a.values[0] - 0.3).abs() < 1e-6);
+        assert!((a.period - 4.0 * std::f64::consts::PI).abs() < 1e-2);
+    }
+
+    #[test]
+    fn decaying_and_growing_signals_are_recognised() {
+        let t = grid(2000.0, 200000);
+        let d: Vec<f64> = t.iter().map(|&x| (-0.01 * x).exp() * x.sin()).collect();
+        let a = amplitude(&t, &[&d], &AmplitudeOptions::default()).unwrap();
+        assert_eq!((a.status, a.values[0]), (Status::Decayed, 0.0));
+        let g: Vec<f64> = t.iter().map(|&x| (1e-3 * x).exp() * x.sin()).collect();
+        let a = amplitude(&t, &[&g], &AmplitudeOptions::default()).unwrap();
+        assert_eq!(a.status, Status::Unsettled);
+    }
+}

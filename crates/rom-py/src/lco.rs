@@ -1,0 +1,293 @@
+//! Limit-cycle analysis: amplitudes, stable and unstable branches, sweeps.
+
+use crate::convert::vector;
+use crate::models::{PyModel, SimArgs};
+use crate::py_err;
+use crate::rom::PyRom;
+use crate::solution::PySolution;
+use numpy::PyArray1;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use rom_core::lco::{self, AmplitudeOptions, FullOrderSim, Simulator, SweepOptions};
+use rom_core::model::Residual;
+use rom_core::rom::Rom;
+use std::io::Write;
+use std::sync::Arc;
+
+/// A full-order model or a ROM, as passed from Python.
+enum Target {
+    Model(Arc<dyn Residual + Send + Sync>),
+    Rom(Arc<Rom>),
+}
+
+impl Target {
+    fn from(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
+        if let Ok(m) = obj.cast::<PyModel>() {
+            return Ok(Target::Model(m.get().inner.clone()));
+        }
+        if let Ok(r) = obj.cast::<PyRom>() {
+            return Ok(Target::Rom(r.get().inner.clone()));
+        }
+        Err(PyValueError::new_err(
+            "model_or_rom: must be an lcorom model (e.g. Aerofoil) or a Rom",
+        ))
+    }
+
+    fn with<T>(&self, f: impl FnOnce(&dyn Simulator) -> T) -> T {
+        match self {
+            Target::Model(m) => f(&FullOrderSim(&**m)),
+            Target::Rom(r) => f(&**r),
+        }
+    }
+}
+
+fn probe(sim: &dyn Simulator, name: &str) -> PyResult<usize> {
+    lco::state_index(sim, name).map_err(py_err)
+}
+
+/// Progress on stderr, when it is a terminal (or when asked).
+fn progress_printer(
+    py: Python<'_>,
+    progress: Option<bool>,
+    what: &'static str,
+) -> PyResult<impl Fn(usize, usize) + Sync> {
+    let show = match progress {
+        Some(p) => p,
+        None => py
+            .import("sys")?
+            .getattr("stderr")?
+            .call_method0("isatty")?
+            .extract::<bool>()
+            .unwrap_or(false),
+    };
+    Ok(move |done: usize, total: usize| {
+        if show {
+            let mut e = std::io::stderr().lock();
+            let _ = write!(e, "\r{what}: {done}/{total} points");
+            if done == total {
+                let _ = writeln!(e);
+            }
+            let _ = e.flush();
+        }
+    })
+}
+
+fn sweep_options(t_end: f64, dt: f64, rtol: f64, atol: f64) -> PyResult<SweepOptions> {
+    let args = SimArgs::new(t_end, None, rtol, atol, None)?;
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "dt: must be positive, got {dt}"
+        )));
+    }
+    Ok(SweepOptions {
+        t_end: args.t_end,
+        dt,
+        ode: args.opts,
+        amplitude: AmplitudeOptions::default(),
+    })
+}
+
+/// Amplitudes of a response: half peak-to-peak of plunge and pitch (rad) over the settled
+/// end of the record, the period, and the status ("settled", "unsettled", "decayed" with
+/// amplitudes 0, or "diverged" with infinite amplitudes).
+#[pyclass(name = "Amplitude", module = "lcorom._core", frozen, get_all)]
+pub struct PyAmplitude {
+    plunge: f64,
+    pitch: f64,
+    period: f64,
+    status: &'static str,
+}
+
+#[pymethods]
+impl PyAmplitude {
+    /// Whether the response settled on a limit cycle.
+    #[getter]
+    fn settled(&self) -> bool {
+        self.status == "settled"
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "Amplitude(plunge={:.6}, pitch={:.6} rad ({:.4}°), period={:.4}, status={:?})",
+            self.plunge,
+            self.pitch,
+            self.pitch.to_degrees(),
+            self.period,
+            self.status
+        )
+    }
+}
+
+/// The amplitudes of `sol` (see `Amplitude`), analysed over the last `1 - window` of the
+/// record; settled when successive cycle heights change by less than `settle_tol`,
+/// decayed when below `decay_tol` of the largest excursion.
+#[pyfunction]
+#[pyo3(signature = (sol, window=0.75, settle_tol=1e-3, decay_tol=1e-3))]
+pub fn lco_amplitude(
+    py: Python<'_>,
+    sol: PyRef<'_, PySolution>,
+    window: f64,
+    settle_tol: f64,
+    decay_tol: f64,
+) -> PyResult<PyAmplitude> {
+    let t = sol.times(py);
+    let xi = sol.state(py, "xi")?;
+    let alpha = sol.state(py, "alpha")?;
+    let opts = AmplitudeOptions {
+        window,
+        settle_tol,
+        decay_tol,
+    };
+    let a = lco::amplitude(&t, &[&alpha, &xi], &opts).map_err(py_err)?;
+    Ok(PyAmplitude {
+        plunge: a.values[1],
+        pitch: a.values[0],
+        period: a.period,
+        status: a.status.name(),
+    })
+}
+
+/// Amplitudes over reduced velocity: `u`, `plunge`, `pitch` (rad) arrays, and per point a
+/// `status`. For an unstable branch, `plunge` and `pitch` are the critical initial plunge
+/// and pitch, NaN where no large LCO exists to be reached.
+#[pyclass(name = "Branch", module = "lcorom._core", frozen, get_all)]
+pub struct PyBranch {
+    u: Py<PyArray1<f64>>,
+    plunge: Py<PyArray1<f64>>,
+    pitch: Py<PyArray1<f64>>,
+    status: Vec<&'static str>,
+}
+
+#[pymethods]
+impl PyBranch {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!("Branch(points={})", self.u.bind(py).len().unwrap_or(0))
+    }
+    fn __len__(&self) -> usize {
+        self.status.len()
+    }
+}
+
+/// The stable LCO branch: at each ū of `us`, the response from initial pitch `alpha0`
+/// (rad; or plunge `xi0`, or a full state `w0`) over `t_end`, and its amplitudes. Points run
+/// in parallel with the GIL released; divergence is a per-point status ("diverged", with
+/// infinite amplitudes), not an exception.
+#[pyfunction]
+#[pyo3(signature = (model_or_rom, us, alpha0=0.0, xi0=0.0, w0=None, t_end=3000.0, dt=0.1,
+                    rtol=1e-8, atol=1e-10, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn stable_branch(
+    py: Python<'_>,
+    model_or_rom: &Bound<'_, PyAny>,
+    us: &Bound<'_, PyAny>,
+    alpha0: f64,
+    xi0: f64,
+    w0: Option<&Bound<'_, PyAny>>,
+    t_end: f64,
+    dt: f64,
+    rtol: f64,
+    atol: f64,
+    progress: Option<bool>,
+) -> PyResult<PyBranch> {
+    let target = Target::from(model_or_rom)?;
+    let us = vector("us", us, None)?;
+    let opts = sweep_options(t_end, dt, rtol, atol)?;
+    let names = target.with(|s| s.state_names());
+    let w0 = crate::models::initial_state(&names, alpha0, xi0, w0)?;
+    if w0.iter().all(|&x| x == 0.0) {
+        return Err(PyValueError::new_err(
+            "alpha0: the initial disturbance is zero; give alpha0, xi0 or w0",
+        ));
+    }
+    let show = progress_printer(py, progress, "stable branch")?;
+    let (pa, px) = target.with(|s| Ok::<_, PyErr>((probe(s, "alpha")?, probe(s, "xi")?)))?;
+    let pts = py
+        .detach(|| target.with(|s| lco::stable_branch(s, &us, &w0, &[pa, px], &opts, &show)))
+        .map_err(py_err)?;
+    Ok(PyBranch {
+        u: PyArray1::from_slice(py, &us).unbind(),
+        plunge: PyArray1::from_vec(py, pts.iter().map(|p| p.values[1]).collect()).unbind(),
+        pitch: PyArray1::from_vec(py, pts.iter().map(|p| p.values[0]).collect()).unbind(),
+        status: pts.iter().map(|p| p.status.name()).collect(),
+    })
+}
+
+/// The smallest initial value of `component` ("alpha" by default; all other states zero)
+/// in (`lo`, `hi`] whose response at ū = `u` ends on the large stable LCO, by bisection to
+/// `tol` (the paper's unstable branch). `hi` defaults to 0.5 (rad for pitch); the response
+/// from `hi` must reach the large LCO and the one from `lo` must decay.
+#[pyfunction]
+#[pyo3(signature = (model_or_rom, u, lo=0.0, hi=None, tol=1e-4, component="alpha",
+                    t_end=3000.0, rtol=1e-8, atol=1e-10))]
+#[allow(clippy::too_many_arguments)]
+pub fn critical_alpha0(
+    py: Python<'_>,
+    model_or_rom: &Bound<'_, PyAny>,
+    u: f64,
+    lo: f64,
+    hi: Option<f64>,
+    tol: f64,
+    component: &str,
+    t_end: f64,
+    rtol: f64,
+    atol: f64,
+) -> PyResult<f64> {
+    let target = Target::from(model_or_rom)?;
+    let opts = sweep_options(t_end, 0.1, rtol, atol)?;
+    let p = target.with(|s| probe(s, component))?;
+    let hi = hi.unwrap_or(0.5);
+    py.detach(|| target.with(|s| lco::critical_disturbance(s, u, p, lo, hi, tol, &opts)))
+        .map_err(py_err)
+}
+
+/// The unstable branch over `us`: critical initial pitch (bisected in (`lo`, `hi_alpha`])
+/// and, separately, critical initial plunge (in (`lo`, `hi_xi`]); NaN with status "none"
+/// where the response from the top of the bracket decays (no large LCO, e.g. below the
+/// fold). Parallel over ū with the GIL released.
+#[pyfunction]
+#[pyo3(signature = (model_or_rom, us, lo=0.0, hi_alpha=0.5, hi_xi=3.0, tol=1e-4, t_end=3000.0,
+                    rtol=1e-8, atol=1e-10, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn unstable_branch(
+    py: Python<'_>,
+    model_or_rom: &Bound<'_, PyAny>,
+    us: &Bound<'_, PyAny>,
+    lo: f64,
+    hi_alpha: f64,
+    hi_xi: f64,
+    tol: f64,
+    t_end: f64,
+    rtol: f64,
+    atol: f64,
+    progress: Option<bool>,
+) -> PyResult<PyBranch> {
+    let target = Target::from(model_or_rom)?;
+    let us = vector("us", us, None)?;
+    let opts = sweep_options(t_end, 0.1, rtol, atol)?;
+    let (pa, px) = target.with(|s| Ok::<_, PyErr>((probe(s, "alpha")?, probe(s, "xi")?)))?;
+    let show = progress_printer(py, progress, "unstable branch")?;
+    let rows = py
+        .detach(|| {
+            target.with(|s| {
+                lco::unstable_branch(s, &us, &[pa, px], lo, &[hi_alpha, hi_xi], tol, &opts, &show)
+            })
+        })
+        .map_err(py_err)?;
+    let get = |i: usize| -> Vec<f64> { rows.iter().map(|r| r[i].unwrap_or(f64::NAN)).collect() };
+    Ok(PyBranch {
+        u: PyArray1::from_slice(py, &us).unbind(),
+        plunge: PyArray1::from_vec(py, get(1)).unbind(),
+        pitch: PyArray1::from_vec(py, get(0)).unbind(),
+        status: rows
+            .iter()
+            .map(|r| {
+                if r.iter().all(|x| x.is_some()) {
+                    "found"
+                } else if r.iter().any(|x| x.is_some()) {
+                    "partial"
+                } else {
+                    "none"
+                }
+            })
+            .collect(),
+    })
+}
