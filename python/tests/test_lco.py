@@ -1,0 +1,111 @@
+"""LCO amplitudes and branches (Sects. 4.2–4.3)."""
+
+import numpy as np
+import pytest
+
+import lcorom
+
+SUB = dict(beta3=-3.0, beta5=20.0)
+MODES3 = ["critical", -0.0438 + 0.0759j, -0.03178]
+
+
+@pytest.fixture(scope="module")
+def sub():
+    af = lcorom.Aerofoil(**SUB)
+    return af, af.flutter_speed()
+
+
+def test_amplitude_of_a_linear_response():
+    """Below flutter the linear aerofoil decays (amplitude 0); at flutter the critical
+    mode is undamped and the response settles on a cycle of the critical frequency."""
+    af = lcorom.Aerofoil()
+    flutter = af.flutter()
+    t = np.linspace(0.0, 3000.0, 30001)
+    a = lcorom.lco_amplitude(af.simulate(0.8 * flutter.u, 3000.0, alpha0=0.1, t_eval=t))
+    assert (a.status, a.pitch, a.plunge) == ("decayed", 0.0, 0.0)
+    a = lcorom.lco_amplitude(af.simulate(flutter.u, 3000.0, alpha0=0.1, t_eval=t))
+    assert a.status == "settled" and a.pitch > 0.0
+    assert a.period == pytest.approx(2 * np.pi / flutter.frequency, rel=1e-3)
+
+
+def test_growing_response_is_unsettled():
+    af = lcorom.Aerofoil(beta3=3.0)  # slow growth towards the LCO from a tiny pitch
+    sol = af.simulate(6.4, 1000.0, alpha0=1e-3, t_eval=np.linspace(0, 1000, 10001))
+    assert lcorom.lco_amplitude(sol).status == "unsettled"
+
+
+def test_subcritical_split_below_flutter(sub):
+    """Sect. 4.3: below the fold every response decays; at 0.97 ū_L a response from 13°
+    ends on the large LCO, one from 2° decays, and critical_alpha0 separates them."""
+    af, u_l = sub
+    t = np.linspace(0.0, 3000.0, 30001)
+    for a0 in (2.0, 13.0, 25.0):
+        sol = af.simulate(0.90 * u_l, 3000.0, alpha0=np.radians(a0), t_eval=t)
+        assert lcorom.lco_amplitude(sol).status == "decayed"
+    u = 0.97 * u_l
+    big = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=np.radians(13.0), t_eval=t))
+    small = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=np.radians(2.0), t_eval=t))
+    assert big.status == "settled" and np.degrees(big.pitch) > 20.0
+    assert small.status == "decayed"
+    c = lcorom.critical_alpha0(af, u, tol=1e-4)
+    assert np.radians(2.0) < c < np.radians(13.0)
+    above = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=c + 5e-3, t_eval=t))
+    below = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=c - 5e-3, t_eval=t))
+    assert above.status == "settled" and np.degrees(above.pitch) > 20.0
+    assert below.status == "decayed"
+    with pytest.raises(RuntimeError, match="decays"):
+        lcorom.critical_alpha0(af, 0.90 * u_l)  # no large LCO to reach below the fold
+
+
+def test_stable_branch_matches_long_direct_integrations(sub):
+    af, u_l = sub
+    us = np.array([0.96, 1.05, 1.15]) * u_l
+    br = lcorom.stable_branch(af, us, alpha0=np.radians(20.0), t_end=3000.0)
+    t = np.linspace(0.0, 6000.0, 60001)
+    for u, pitch, plunge, status in zip(br.u, br.pitch, br.plunge, br.status):
+        ref = lcorom.lco_amplitude(af.simulate(u, 6000.0, alpha0=np.radians(20.0), t_eval=t))
+        assert status == "settled" == ref.status
+        assert pitch == pytest.approx(ref.pitch, rel=1e-4)
+        assert plunge == pytest.approx(ref.plunge, rel=1e-4)
+
+
+def test_rom_branches_agree_with_the_full_order_model(sub):
+    """Fig. 13: the three-mode ROM (two structural modes + Wagner mode, p = 3) follows the
+    full-order stable branch (pitch within 1 %) and the unstable branch near flutter."""
+    af, u_l = sub
+    rom = lcorom.Rom.build(af, u_l, MODES3, order=5, param_order=3)
+    us = np.array([0.96, 0.98, 1.05, 1.15]) * u_l
+    kw = dict(alpha0=np.radians(20.0), t_end=3000.0)
+    fom, red = lcorom.stable_branch(af, us, **kw), lcorom.stable_branch(rom, us, **kw)
+    np.testing.assert_allclose(red.pitch, fom.pitch, rtol=0.01)
+    uu = np.array([0.97, 0.99]) * u_l
+    fu, ru = lcorom.unstable_branch(af, uu, tol=1e-4), lcorom.unstable_branch(rom, uu, tol=1e-4)
+    # The critical initial pitch depends on the states the ROM cannot represent (its
+    # projected initial condition differs), so agreement is looser than on the LCO itself.
+    np.testing.assert_allclose(ru.pitch, fu.pitch, rtol=0.1)
+    assert list(fu.status) == ["found", "found"]
+
+
+def test_sweep_reports_divergence_per_point():
+    """Cubic softening without quintic hardening diverges above flutter; the sweep keeps
+    the decaying points below it."""
+    af = lcorom.Aerofoil(beta3=-3.0)
+    u_l = af.flutter_speed()
+    us = np.array([0.8, 0.9, 1.05, 1.1]) * u_l
+    br = lcorom.stable_branch(af, us, alpha0=np.radians(3.0), t_end=2000.0)
+    assert list(br.status) == ["decayed", "decayed", "diverged", "diverged"]
+    assert np.all(br.pitch[:2] == 0.0) and np.all(np.isinf(br.pitch[2:]))
+
+
+def test_branch_arguments_are_checked(sub):
+    af, u_l = sub
+    with pytest.raises(ValueError, match="model_or_rom"):
+        lcorom.stable_branch("aerofoil", [6.0], alpha0=0.1)
+    with pytest.raises(ValueError, match="alpha0"):
+        lcorom.stable_branch(af, [6.0])
+    with pytest.raises(ValueError, match="us"):
+        lcorom.stable_branch(af, [6.0, float("nan")], alpha0=0.1)
+    with pytest.raises(ValueError, match="hi"):
+        lcorom.critical_alpha0(af, 6.0, lo=0.3, hi=0.1)
+    with pytest.raises(ValueError, match="component"):
+        lcorom.critical_alpha0(af, 6.0, component="theta")
