@@ -359,12 +359,12 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
             // Stages at a breakpoint see the input's left limit.
             let stage_cap = if hits_bound { bound.next_down() } else { t_new };
             for s in 1..7 {
-                for i in 0..n {
-                    let mut acc = 0.0;
-                    for (j, kj) in k.iter().enumerate().take(s) {
-                        acc += A[s][j] * kj[i];
+                tmp.copy_from_slice(&y);
+                for (j, kj) in k.iter().enumerate().take(s) {
+                    let a = h * A[s][j];
+                    if a != 0.0 {
+                        tmp.iter_mut().zip(kj).for_each(|(x, d)| *x += a * d);
                     }
-                    tmp[i] = y[i] + h * acc;
                 }
                 let ts = (t + C[s] * h).min(stage_cap);
                 if s == 6 {
@@ -373,12 +373,12 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                 sys.rhs(ts, &tmp, &mut k[s]);
             }
             out.stats.nfev += 6;
-            for i in 0..n {
-                let mut e = 0.0;
-                for (s, ks) in k.iter().enumerate() {
-                    e += E[s] * ks[i];
+            err.iter_mut().for_each(|e| *e = 0.0);
+            for (ks, &es) in k.iter().zip(&E) {
+                let a = h * es;
+                if a != 0.0 {
+                    err.iter_mut().zip(ks).for_each(|(e, d)| *e += a * d);
                 }
-                err[i] = h * e;
             }
             let norm = rms_scaled(&err, &y, &y_new, opts);
             if !norm.is_finite() || y_new.iter().any(|v| !v.is_finite()) {

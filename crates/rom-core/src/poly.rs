@@ -21,6 +21,9 @@ pub struct ReducedPoly {
     pub param_order: usize,
     vars: Vec<u8>,
     start: Vec<usize>,
+    /// The variables of each term padded to five slots, and its degree, for evaluation.
+    padded: Vec<[u8; 5]>,
+    degree: Vec<u8>,
     /// `coefs[j][t * m + i]`: output i of term t, j-th θ-derivative.
     coefs: Vec<Vec<C64>>,
 }
@@ -47,6 +50,8 @@ impl ReducedPoly {
             param_order,
             vars: Vec::new(),
             start: vec![0],
+            padded: Vec::new(),
+            degree: Vec::new(),
             coefs: vec![Vec::new(); param_order + 1],
         };
         for key in keys {
@@ -58,6 +63,10 @@ impl ReducedPoly {
             }
             p.vars.extend_from_slice(key);
             p.start.push(p.vars.len());
+            let mut pad = [0u8; 5];
+            pad[..key.len()].copy_from_slice(key);
+            p.padded.push(pad);
+            p.degree.push(key.len() as u8);
             for (j, cj) in c.iter().enumerate().take(param_order + 1) {
                 p.coefs[j].extend_from_slice(cj);
             }
@@ -112,14 +121,34 @@ impl Collapsed<'_> {
     pub fn eval_add(&self, x: &[f64], out: &mut [C64]) {
         let p = self.poly;
         let m = p.m;
-        for (t, c) in self.coefs.chunks_exact(m).enumerate() {
-            let mut prod = 1.0;
-            for &v in &p.vars[p.start[t]..p.start[t + 1]] {
-                prod *= x[v as usize];
-            }
-            for (o, ci) in out.iter_mut().zip(c) {
-                *o += ci * prod;
+        let mut acc = [C64::new(0.0, 0.0); MAX_MODES];
+        let acc = &mut acc[..m];
+        for ((c, vars), &deg) in self.coefs.chunks_exact(m).zip(&p.padded).zip(&p.degree) {
+            // Unused slots of `vars` point at x[0] and are masked by the degree.
+            let prod = match deg {
+                0 => 1.0,
+                1 => x[vars[0] as usize],
+                2 => x[vars[0] as usize] * x[vars[1] as usize],
+                3 => x[vars[0] as usize] * x[vars[1] as usize] * x[vars[2] as usize],
+                4 => {
+                    x[vars[0] as usize]
+                        * x[vars[1] as usize]
+                        * x[vars[2] as usize]
+                        * x[vars[3] as usize]
+                }
+                _ => {
+                    x[vars[0] as usize]
+                        * x[vars[1] as usize]
+                        * x[vars[2] as usize]
+                        * x[vars[3] as usize]
+                        * x[vars[4] as usize]
+                }
+            };
+            for (o, ci) in acc.iter_mut().zip(c) {
+                o.re += ci.re * prod;
+                o.im += ci.im * prod;
             }
         }
+        out.iter_mut().zip(acc.iter()).for_each(|(o, a)| *o += a);
     }
 }
