@@ -12,7 +12,7 @@ use crate::model::{simulate, Residual};
 use crate::ode::{Options, Trajectory};
 use crate::rom::Rom;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// What a response did by its end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -255,8 +255,26 @@ pub fn state_index(sim: &dyn Simulator, name: &str) -> Result<usize> {
 /// One point of a branch: amplitudes of the probed states and the status.
 pub type BranchPoint = Amplitude;
 
-/// Progress callback: (points done, total).
-pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+/// Progress reporting and cancellation of a sweep.
+pub struct Control<'a> {
+    /// Called with (points done, total) as points finish.
+    pub progress: &'a (dyn Fn(usize, usize) + Sync),
+    /// When set, running integrations stop with [`Failure::Interrupted`].
+    pub cancel: &'a AtomicBool,
+}
+
+impl Control<'_> {
+    fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+
+    fn interrupted(&self) -> Error {
+        Error::Integration {
+            t: 0.0,
+            failure: Failure::Interrupted,
+        }
+    }
+}
 
 /// The stable LCO branch: for each ū, the response from `w0` (typically a large initial
 /// pitch) and its amplitudes in the `probes` states. Points run in parallel; a diverged
@@ -267,7 +285,7 @@ pub fn stable_branch(
     w0: &[f64],
     probes: &[usize],
     opts: &SweepOptions,
-    progress: Progress<'_>,
+    ctl: &Control<'_>,
 ) -> Result<Vec<BranchPoint>> {
     crate::error::finite_vector("w0", w0, sim.n())?;
     positive("t_end", opts.t_end)?;
@@ -290,9 +308,9 @@ pub fn stable_branch(
                 None,
                 Some(&t_eval),
                 &opts.ode,
-                &mut |_, _| false,
+                &mut |_, _| ctl.cancelled(),
             );
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
+            (ctl.progress)(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
             match r {
                 Ok(tr) => {
                     let sig: Vec<Vec<f64>> = probes.iter().map(|&i| tr.component(i)).collect();
@@ -331,6 +349,7 @@ fn fate(
     large: f64,
     small: f64,
     opts: &SweepOptions,
+    ctl: &Control<'_>,
 ) -> Result<Fate> {
     let mut verdict = Fate::Decays;
     let r = sim.run(
@@ -341,6 +360,9 @@ fn fate(
         Some(&[]),
         &opts.ode,
         &mut |_, w| {
+            if ctl.cancelled() {
+                return true;
+            }
             if w[probe].abs() > large {
                 verdict = Fate::Large;
                 return true;
@@ -348,6 +370,9 @@ fn fate(
             w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small
         },
     );
+    if ctl.cancelled() {
+        return Err(ctl.interrupted());
+    }
     match r {
         Ok(_) => Ok(verdict),
         Err(Error::Integration {
@@ -375,6 +400,7 @@ pub fn critical_disturbance(
     hi: f64,
     tol: f64,
     opts: &SweepOptions,
+    ctl: &Control<'_>,
 ) -> Result<f64> {
     positive("tol", tol)?;
     crate::error::finite("lo", lo)?;
@@ -403,7 +429,7 @@ pub fn critical_disturbance(
         None,
         Some(&t_eval),
         &opts.ode,
-        &mut |_, _| false,
+        &mut |_, _| ctl.cancelled(),
     ) {
         Ok(tr) => {
             let s = tr.component(probe);
@@ -429,14 +455,14 @@ pub fn critical_disturbance(
     // decay is taken to be inside the basin of the equilibrium.
     let small = |a: f64| if a > 0.0 { 0.25 * a } else { 1e-2 * tol };
     let (mut a, mut b) = (lo, hi);
-    if lo > 0.0 && fate(sim, u, &start(lo), probe, large, 1e-2 * tol, opts)? == Fate::Large {
+    if lo > 0.0 && fate(sim, u, &start(lo), probe, large, 1e-2 * tol, opts, ctl)? == Fate::Large {
         return Err(Error::NotFound(format!(
             "at u = {u} the response from lo = {lo} already reaches the large LCO"
         )));
     }
     while b - a > tol {
         let mid = 0.5 * (a + b);
-        match fate(sim, u, &start(mid), probe, large, small(a), opts)? {
+        match fate(sim, u, &start(mid), probe, large, small(a), opts, ctl)? {
             Fate::Large => b = mid,
             Fate::Decays => a = mid,
         }
@@ -456,7 +482,7 @@ pub fn unstable_branch(
     hi: &[f64],
     tol: f64,
     opts: &SweepOptions,
-    progress: Progress<'_>,
+    ctl: &Control<'_>,
 ) -> Result<Vec<Vec<Option<f64>>>> {
     if hi.len() != probes.len() {
         return Err(Error::invalid(
@@ -471,14 +497,14 @@ pub fn unstable_branch(
                 .iter()
                 .zip(hi)
                 .map(
-                    |(&p, &h)| match critical_disturbance(sim, u, p, lo, h, tol, opts) {
+                    |(&p, &h)| match critical_disturbance(sim, u, p, lo, h, tol, opts, ctl) {
                         Ok(a) => Ok(Some(a)),
                         Err(Error::NotFound(_)) => Ok(None),
                         Err(e) => Err(e),
                     },
                 )
                 .collect::<Result<Vec<_>>>();
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
+            (ctl.progress)(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
             row
         })
         .collect()

@@ -146,6 +146,10 @@ pub fn initial_forcing_for<M: Residual + ?Sized>(model: &M, w0: &[f64]) -> Vec<(
         .collect()
 }
 
+/// A decaying forcing term is dropped once exp(−rate·τ) < 1e-16 (rate·τ > 36.84): it has
+/// then fallen below double-precision resolution of its own initial size.
+pub const FORCING_CUTOFF: f64 = 36.84;
+
 /// The full-order system Ẇ = R(W, (ū, W_g(τ))) + b_a(τ; W(0)) as an ODE right-hand side.
 pub struct FullOrder<'a, M: Residual + ?Sized> {
     model: &'a M,
@@ -177,9 +181,12 @@ impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
         let wg = self.gust.map_or(0.0, |g| g.value(t));
         self.model.residual(w, Theta { u: self.u, wg }, dw);
         for (rate, dir) in &self.forcing {
-            let e = (-rate * t).exp();
-            for (d, b) in dw.iter_mut().zip(dir) {
-                *d += e * b;
+            let x = rate * t;
+            if x < FORCING_CUTOFF {
+                let e = (-x).exp();
+                for (d, b) in dw.iter_mut().zip(dir) {
+                    *d += e * b;
+                }
             }
         }
     }

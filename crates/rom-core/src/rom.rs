@@ -180,7 +180,7 @@ impl Rom {
         if param_order > 3 {
             return Err(Error::invalid(
                 "param_order",
-                format!("must be in 0..=3, got {param_order}"),
+                format!("must be an integer in 0..=3, got {}", param_order as i64),
             ));
         }
         if modes.len() > MAX_MODES {
@@ -406,8 +406,11 @@ impl ReducedSystem<'_> {
             }
         }
         for (rate, h) in &self.forcing {
-            let e = (-rate * t).exp();
-            out.iter_mut().zip(h).for_each(|(o, x)| *o += x * e);
+            let x = rate * t;
+            if x < crate::model::FORCING_CUTOFF {
+                let e = (-x).exp();
+                out.iter_mut().zip(h).for_each(|(o, f)| *o += f * e);
+            }
         }
     }
 }

@@ -8,11 +8,14 @@ use crate::solution::PySolution;
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use rom_core::lco::Control;
 use rom_core::lco::{self, AmplitudeOptions, FullOrderSim, Simulator, SweepOptions};
 use rom_core::model::Residual;
 use rom_core::rom::Rom;
 use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::time::Duration;
 
 /// A full-order model or a ROM, as passed from Python.
 enum Target {
@@ -38,6 +41,38 @@ impl Target {
             Target::Model(m) => f(&FullOrderSim(&**m)),
             Target::Rom(r) => f(&**r),
         }
+    }
+}
+
+/// Runs `f` on a worker thread with the GIL released while this thread polls for signals
+/// every 20 ms; on Ctrl-C the worker is cancelled and `KeyboardInterrupt` is raised.
+fn interruptible<R: Send>(
+    py: Python<'_>,
+    f: impl FnOnce(&AtomicBool) -> rom_core::Result<R> + Send,
+) -> PyResult<R> {
+    let cancel = AtomicBool::new(false);
+    let mut signal: Option<PyErr> = None;
+    let result = std::thread::scope(|s| {
+        let worker = s.spawn(|| f(&cancel));
+        while !worker.is_finished() {
+            py.detach(|| std::thread::sleep(Duration::from_millis(20)));
+            if signal.is_none() {
+                if let Err(e) = py.check_signals() {
+                    cancel.store(true, Ordering::Relaxed);
+                    signal = Some(e);
+                }
+            }
+        }
+        worker.join()
+    });
+    if let Some(e) = signal {
+        return Err(e);
+    }
+    match result {
+        Ok(r) => r.map_err(py_err),
+        Err(_) => Err(pyo3::exceptions::PyRuntimeError::new_err(
+            "internal error in a sweep worker",
+        )),
     }
 }
 
@@ -200,9 +235,13 @@ pub fn stable_branch(
     }
     let show = progress_printer(py, progress, "stable branch")?;
     let (pa, px) = target.with(|s| Ok::<_, PyErr>((probe(s, "alpha")?, probe(s, "xi")?)))?;
-    let pts = py
-        .detach(|| target.with(|s| lco::stable_branch(s, &us, &w0, &[pa, px], &opts, &show)))
-        .map_err(py_err)?;
+    let pts = interruptible(py, |cancel| {
+        let ctl = Control {
+            progress: &show,
+            cancel,
+        };
+        target.with(|s| lco::stable_branch(s, &us, &w0, &[pa, px], &opts, &ctl))
+    })?;
     Ok(PyBranch {
         u: PyArray1::from_slice(py, &us).unbind(),
         plunge: PyArray1::from_vec(py, pts.iter().map(|p| p.values[1]).collect()).unbind(),
@@ -235,8 +274,13 @@ pub fn critical_alpha0(
     let opts = sweep_options(t_end, 0.1, rtol, atol)?;
     let p = target.with(|s| probe(s, component))?;
     let hi = hi.unwrap_or(0.5);
-    py.detach(|| target.with(|s| lco::critical_disturbance(s, u, p, lo, hi, tol, &opts)))
-        .map_err(py_err)
+    interruptible(py, |cancel| {
+        let ctl = Control {
+            progress: &|_, _| {},
+            cancel,
+        };
+        target.with(|s| lco::critical_disturbance(s, u, p, lo, hi, tol, &opts, &ctl))
+    })
 }
 
 /// The unstable branch over `us`: critical initial pitch (bisected in (`lo`, `hi_alpha`])
@@ -265,13 +309,15 @@ pub fn unstable_branch(
     let opts = sweep_options(t_end, 0.1, rtol, atol)?;
     let (pa, px) = target.with(|s| Ok::<_, PyErr>((probe(s, "alpha")?, probe(s, "xi")?)))?;
     let show = progress_printer(py, progress, "unstable branch")?;
-    let rows = py
-        .detach(|| {
-            target.with(|s| {
-                lco::unstable_branch(s, &us, &[pa, px], lo, &[hi_alpha, hi_xi], tol, &opts, &show)
-            })
+    let rows = interruptible(py, |cancel| {
+        let ctl = Control {
+            progress: &show,
+            cancel,
+        };
+        target.with(|s| {
+            lco::unstable_branch(s, &us, &[pa, px], lo, &[hi_alpha, hi_xi], tol, &opts, &ctl)
         })
-        .map_err(py_err)?;
+    })?;
     let get = |i: usize| -> Vec<f64> { rows.iter().map(|r| r[i].unwrap_or(f64::NAN)).collect() };
     Ok(PyBranch {
         u: PyArray1::from_slice(py, &us).unbind(),

@@ -70,13 +70,16 @@ impl PyRom {
         model: PyRef<'_, PyModel>,
         u0: f64,
         modes: Option<Bound<'_, PyAny>>,
-        order: usize,
-        param_order: usize,
+        order: i64,
+        param_order: i64,
         method: &str,
         fd_step: Option<f64>,
         fd_param_step: Option<f64>,
         fd_error: bool,
     ) -> PyResult<Self> {
+        // Negative values are reported by rom-core's range checks, not as overflow.
+        let order = usize::try_from(order).unwrap_or(usize::MAX);
+        let param_order = usize::try_from(param_order).unwrap_or(usize::MAX);
         let sel = match &modes {
             Some(m) => selectors(m)?,
             None => vec![ModeSelector::Critical],

@@ -1,0 +1,172 @@
+"""Every bad input gets a ValueError naming the argument; numerical failure is an
+IntegrationError; long runs can be interrupted."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import lcorom
+
+NAN, INF = float("nan"), float("inf")
+AF = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
+U_L = 6.285092
+
+
+def rom():
+    return lcorom.Rom.build(AF, U_L, ["critical", -0.0438 + 0.0759j])
+
+
+CASES = [
+    # (callable, argument name expected in the message)
+    (lambda: lcorom.Aerofoil(mu=0.0), "mu"),
+    (lambda: lcorom.Aerofoil(mu=NAN), "mu"),
+    (lambda: lcorom.Aerofoil(r_alpha=-0.5), "r_alpha"),
+    (lambda: lcorom.Aerofoil(omega_bar=0.0), "omega_bar"),
+    (lambda: lcorom.Aerofoil(beta3=INF), "beta3"),
+    (lambda: lcorom.Aerofoil(beta5=NAN), "beta5"),
+    (lambda: lcorom.Aerofoil(x_alpha=NAN), "x_alpha"),
+    (lambda: lcorom.Aerofoil(x_alpha=5.0), "x_alpha"),  # mass matrix not positive definite
+    (lambda: lcorom.Aerofoil(zeta_alpha=-1.0), "zeta_alpha"),
+    (lambda: AF.simulate(0.0, 10.0, alpha0=0.1), "u"),
+    (lambda: AF.simulate(-6.0, 10.0, alpha0=0.1), "u"),
+    (lambda: AF.simulate(6.0, -1.0, alpha0=0.1), "t_end"),
+    (lambda: AF.simulate(6.0, NAN, alpha0=0.1), "t_end"),
+    (lambda: AF.simulate(6.0, 10.0, alpha0=NAN), "alpha0"),
+    (lambda: AF.simulate(6.0, 10.0, xi0=INF), "xi0"),
+    (lambda: AF.simulate(6.0, 10.0, w0=np.zeros(3)), "w0"),
+    (lambda: AF.simulate(6.0, 10.0, w0=np.full(10, NAN)), "w0"),
+    (lambda: AF.simulate(6.0, 10.0, w0=np.zeros((10, 2))), "w0"),
+    (lambda: AF.simulate(6.0, 10.0, alpha0=0.1, rtol=0.0), "rtol"),
+    (lambda: AF.simulate(6.0, 10.0, alpha0=0.1, atol=-1e-9), "atol"),
+    (lambda: AF.simulate(6.0, 10.0, alpha0=0.1, t_eval=[0.0, 5.0, 2.0]), "t_eval"),
+    (lambda: AF.simulate(6.0, 10.0, alpha0=0.1, t_eval=[-1.0, 5.0]), "t_eval"),
+    (lambda: AF.simulate(6.0, 10.0, alpha0=0.1, t_eval=[5.0, 11.0]), "t_eval"),
+    (lambda: AF.simulate(6.0, 10.0, alpha0=0.1, max_step=-1.0), "max_step"),
+    (lambda: AF.residual(np.zeros(9), 6.0), "w"),
+    (lambda: AF.jacobian(0.0), "u"),
+    (lambda: lcorom.OneMinusCosine(0.1, 0.0, 10.0), "length"),
+    (lambda: lcorom.OneMinusCosine(0.1, -20.0, 10.0), "length"),
+    (lambda: lcorom.OneMinusCosine(NAN, 20.0, 10.0), "w0"),
+    (lambda: lcorom.OneMinusCosine(0.1, 20.0, INF), "t0"),
+    (lambda: lcorom.SharpEdgedGust(INF, 0.0), "w0"),
+    (lambda: lcorom.TabulatedGust([0.0, 1.0], [0.0]), "w"),
+    (lambda: lcorom.TabulatedGust([1.0, 0.0], [0.0, 1.0]), "t"),
+    (lambda: lcorom.Rom.build(AF, U_L, "critical", order=0), "order"),
+    (lambda: lcorom.Rom.build(AF, U_L, "critical", order=6), "order"),
+    (lambda: lcorom.Rom.build(AF, U_L, "critical", param_order=4), "param_order"),
+    (lambda: lcorom.Rom.build(AF, U_L, "critical", param_order=-1), "param_order"),
+    (lambda: lcorom.Rom.build(AF, U_L, []), "modes"),
+    (lambda: lcorom.Rom.build(AF, U_L, ["critical", "critical"]), "modes"),
+    (lambda: lcorom.Rom.build(AF, U_L, ["slowest"]), "modes"),
+    (lambda: lcorom.Rom.build(AF, U_L, [3.0 + 1.0j]), "modes"),
+    (lambda: lcorom.Rom.build(AF, U_L, [NAN]), "modes"),
+    (lambda: lcorom.Rom.build(AF, 0.0, "critical"), "u0"),
+    (lambda: lcorom.Rom.build(AF, U_L, "critical", method="symbolic"), "method"),
+    (lambda: rom().simulate(0.0, 10.0, alpha0=0.1), "u"),
+    (lambda: rom().simulate(6.0, 10.0, w0=np.zeros(4)), "w0"),
+    (lambda: rom().reconstruct(np.zeros(3)), "z"),
+    (lambda: rom().project(np.zeros(11)), "w"),
+    (lambda: lcorom.stable_branch(AF, [6.0], alpha0=0.1, t_end=0.0), "t_end"),
+    (lambda: lcorom.stable_branch(AF, [6.0], alpha0=0.1, rtol=-1.0), "rtol"),
+    (lambda: lcorom.critical_alpha0(AF, 6.0, tol=0.0), "tol"),
+    (lambda: AF.flutter(u_min=5.0, u_max=4.0), "u_max"),
+]
+
+
+@pytest.mark.parametrize("call, name", CASES, ids=[f"{i}-{n}" for i, (_, n) in enumerate(CASES)])
+def test_invalid_input_raises_value_error_naming_the_argument(call, name):
+    with pytest.raises(ValueError) as info:
+        call()
+    assert name in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize("make", [lambda: lcorom.Aerofoil(beta3=-3.0), None])
+def test_divergence_raises_integration_error_quickly(make):
+    """Cubic softening without quintic hardening above flutter diverges (paper Sect. 4.2,
+    Fig. 9): the full-order model and a ROM report it within seconds."""
+    af = lcorom.Aerofoil(beta3=-3.0)
+    model = af if make is not None else lcorom.Rom.build(af, U_L, ["critical", -0.0438 + 0.0759j])
+    start = time.perf_counter()
+    with pytest.raises(lcorom.IntegrationError) as info:
+        model.simulate(1.1 * U_L, 1e5, alpha0=np.radians(5.0))
+    assert time.perf_counter() - start < 5.0
+    assert "diverged" in str(info.value) and "t = " in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        "af.simulate(6.599, 1e8, alpha0=0.1, t_eval=[])",
+        "lcorom.stable_branch(af, [6.6, 6.7, 6.8, 6.9], alpha0=0.1, t_end=1e8, dt=1e4)",
+    ],
+)
+def test_keyboard_interrupt_stops_a_long_run(call):
+    """SIGINT during a long simulate or sweep (GIL released) raises KeyboardInterrupt
+    promptly."""
+    code = (
+        "import lcorom, time, sys\n"
+        "af = lcorom.Aerofoil(beta3=3.0)\n"
+        "print('ready', flush=True)\n"
+        "try:\n"
+        f"    {call}\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', flush=True)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(0.5)
+    start = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=20)
+    assert "interrupted" in out
+    assert time.perf_counter() - start < 5.0
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    omega_bar=st.floats(0.05, 2.0),
+    mu=st.floats(5.0, 500.0),
+    a_h=st.floats(-0.8, 0.8),
+    x_alpha=st.floats(-0.3, 0.3),
+    r_alpha=st.floats(0.35, 1.0),
+    u=st.floats(0.5, 15.0),
+)
+def test_random_valid_parameters_give_finite_jacobian_and_sorted_spectrum(
+    omega_bar, mu, a_h, x_alpha, r_alpha, u
+):
+    af = lcorom.Aerofoil(omega_bar=omega_bar, mu=mu, a_h=a_h, x_alpha=x_alpha, r_alpha=r_alpha)
+    a = af.jacobian(u)
+    assert np.all(np.isfinite(a))
+    v = af.eigen(u).values
+    assert np.all(np.isfinite(v)) and np.all(np.diff(v.real) <= 0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    field=st.sampled_from(["omega_bar", "mu", "r_alpha"]),
+    value=st.one_of(st.floats(max_value=0.0), st.just(NAN), st.just(INF)),
+)
+def test_random_invalid_parameters_raise_value_error(field, value):
+    with pytest.raises(ValueError, match=field):
+        lcorom.Aerofoil(**{field: value})
+
+
+@settings(max_examples=25, deadline=None)
+@given(w=st.lists(st.floats(-10, 10), min_size=10, max_size=10), u=st.floats(3.0, 9.0))
+def test_project_then_reconstruct_with_all_modes_is_the_identity(w, u):
+    values = AF.eigen(u).values
+    modes = [complex(x) for x in values if x.imag >= 0]
+    r = lcorom.Rom.build(AF, u, modes, order=1, param_order=0)
+    w = np.array(w)
+    np.testing.assert_allclose(r.reconstruct(r.project(w)), w, atol=1e-9 * (1 + np.abs(w).max()))
