@@ -72,8 +72,8 @@ impl Residual for HopfNormalForm {
         vec!["x".into(), "y".into()]
     }
 
-    fn check_u(&self, u: f64) -> Result<f64> {
-        finite("u", u)
+    fn positive_u(&self) -> bool {
+        false
     }
 
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) {

@@ -65,9 +65,15 @@ pub trait Residual: Sync {
     /// Writes R(W, Θ) into `out` (length n). Must not allocate.
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]);
 
-    /// Checks that `u` is a reduced velocity the model accepts.
+    /// Whether ū must be positive (a reduced velocity); a model whose parameter may take
+    /// any finite value (a general bifurcation parameter) returns `false`.
+    fn positive_u(&self) -> bool {
+        true
+    }
+
+    /// Checks that `u` is a parameter value the model accepts.
     fn check_u(&self, u: f64) -> Result<f64> {
-        crate::error::positive("u", u)
+        check_u(self.positive_u(), u)
     }
 
     /// The analytic Jacobian A(ū) = ∂R/∂W at the equilibrium, if the model knows it.
@@ -93,6 +99,15 @@ pub trait Residual: Sync {
     /// The initial-condition forcing b_a(τ) as decaying terms; none by default.
     fn initial_forcing(&self) -> Vec<DecayingForcing> {
         Vec::new()
+    }
+}
+
+/// `Ok(u)` when `u` is finite, and positive if `positive` is set; errors name "u".
+pub fn check_u(positive: bool, u: f64) -> Result<f64> {
+    if positive {
+        crate::error::positive("u", u)
+    } else {
+        crate::error::finite("u", u)
     }
 }
 

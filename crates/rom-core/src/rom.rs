@@ -11,7 +11,7 @@
 //! term is the exact Λz (for a real mode ψᴴAφ(z + z̄) = λz, footnote 1).
 
 use crate::eigen::{self, ModeSelector};
-use crate::error::{positive, Error, Result};
+use crate::error::{Error, Result};
 use crate::gust::Gust;
 use crate::model::{Residual, Theta};
 use crate::ode::{integrate_with, OdeSystem, Options, Trajectory};
@@ -81,6 +81,8 @@ pub struct Rom {
     pub method: Method,
     /// Names of the full-order states.
     pub state_names: Vec<String>,
+    /// Whether the model requires ū > 0 ([`Residual::positive_u`]).
+    pub positive_u: bool,
 }
 
 fn dot_h(a: &[C64], b: &[f64]) -> C64 {
@@ -152,6 +154,9 @@ impl<M: Residual + ?Sized> Residual for BlackBox<'_, M> {
     }
     fn check_u(&self, u: f64) -> Result<f64> {
         self.model.check_u(u)
+    }
+    fn positive_u(&self) -> bool {
+        self.model.positive_u()
     }
 }
 
@@ -257,6 +262,7 @@ impl Rom {
             term_counts,
             method,
             state_names: model.state_names(),
+            positive_u: model.positive_u(),
         })
     }
 
@@ -303,7 +309,7 @@ impl Rom {
         w0: &[f64],
         gust: Option<&'a Gust>,
     ) -> Result<ReducedSystem<'a>> {
-        positive("u", u)?;
+        crate::model::check_u(self.positive_u, u)?;
         crate::error::finite_vector("w0", w0, self.n())?;
         let forcing = self
             .forcing

@@ -220,11 +220,15 @@ pub struct FdOptions {
 
 impl Default for FdOptions {
     /// The state step h = 0.2 spans (with l up to 3) perturbations of the size of the
-    /// oscillations the reduced model is used for; for a residual polynomial of degree ≤ 2L
-    /// (the aerofoil) the stencil is exact and the large step only reduces the ε/hᵏ
-    /// round-off (about 1e-8 relative on the quintic terms). The ū step of 0.3 % balances
-    /// the O(h²) truncation of the third ū-derivative against its ε/h³ round-off (both
-    /// near 1e-4 of that term for the aerofoil's 1/ū² dependence).
+    /// oscillations the reduced model is used for. The stencil with half-width L is exact
+    /// for residuals polynomial of degree ≤ 2L: for the quintic aerofoil that holds at
+    /// K = 5 (L = 3), where the large step only reduces the ε/hᵏ round-off (about 1e-8
+    /// relative on the quintic terms). At K = 3, 4 (L = 2) the quintic terms leak into the
+    /// cubic ones as O(h²) — about 1 % for the subcritical aerofoil at this h — and at
+    /// K = 1, 2 the cubic into ∂ʲA (about 1e-3); build with K = 5, a smaller step, or
+    /// check `estimate_error`. The ū step of 0.3 % puts the O(h²) truncation of the third
+    /// ū-derivative near 7e-5 of that term (7.5(h_ū/ū)² for the aerofoil's 1/ū²); on the
+    /// quintic terms its ε/h³ round-off is larger, about 2e-3.
     fn default() -> Self {
         FdOptions {
             state: 0.2,
