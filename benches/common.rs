@@ -20,7 +20,7 @@ pub fn flutter_speed(af: &Aerofoil) -> f64 {
     lcorom::eigen::flutter(af, 1.0, 20.0).unwrap().u
 }
 
-/// The paper's modes in order: critical, second structural, gust, Wagner (DESIGN.md).
+/// The paper's modes in order: critical, second structural, gust, Wagner (paper Sect. 4).
 pub fn paper_modes(m: usize) -> Vec<ModeSelector> {
     [
         ModeSelector::Critical,

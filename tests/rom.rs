@@ -644,8 +644,8 @@ fn invalid_name(r: lcorom::Result<Rom>) -> String {
     }
 }
 
-/// Expected: `Error::InvalidArgument` naming the offending argument (DESIGN.md: "Invalid
-/// arguments raise ValueError with a message naming the argument").
+/// Expected: `Error::InvalidArgument` naming the offending argument (the API contract:
+/// invalid arguments are errors that name the argument).
 #[test]
 fn invalid_arguments_name_the_argument() {
     let af = subcritical();

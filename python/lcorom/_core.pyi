@@ -106,3 +106,126 @@ class Flutter:
     u: float
     frequency: float
     eigenvalue: complex
+
+class HopfNormalForm(Model):
+    """ṙ = μr + a r³ + b r⁵, φ̇ = ω with μ = ū − ū_c, in Cartesian states [x, y]."""
+
+    def __init__(self, omega: float = 1.0, a: float = -1.0, b: float = 0.0, u_c: float = 1.0) -> None: ...
+    def lco_radii(self, u: float) -> list[float]: ...
+
+class Rom:
+    """A nonlinear reduced-order model (Eq. 11) built once at ū₀ on a few eigenmodes."""
+
+    @staticmethod
+    def build(
+        model: Model,
+        u0: float,
+        modes: str | Sequence[str | complex] | None = None,
+        order: int = 5,
+        param_order: int = 3,
+        method: str = "analytic",
+        fd_step: float | None = None,
+        fd_param_step: float | None = None,
+        fd_error: bool = False,
+    ) -> Rom: ...
+    def simulate(
+        self,
+        u: float,
+        t_end: float,
+        alpha0: float = 0.0,
+        xi0: float = 0.0,
+        w0: ArrayLike | None = None,
+        gust: Gust | None = None,
+        t_eval: ArrayLike | None = None,
+        rtol: float = 1e-8,
+        atol: float = 1e-10,
+        max_step: float | None = None,
+    ) -> Solution: ...
+    def project(self, w: ArrayLike) -> ComplexArray: ...
+    def reconstruct(self, z: ArrayLike) -> FloatArray: ...
+    @property
+    def eigenvalues(self) -> ComplexArray: ...
+    @property
+    def phi(self) -> ComplexArray: ...
+    @property
+    def psi(self) -> ComplexArray: ...
+    @property
+    def term_counts(self) -> dict[int, dict[str, int]]: ...
+    @property
+    def residual_evals(self) -> int: ...
+    @property
+    def fd_error(self) -> FloatArray | None: ...
+    @property
+    def u0(self) -> float: ...
+    @property
+    def order(self) -> int: ...
+    @property
+    def param_order(self) -> int: ...
+    @property
+    def m(self) -> int: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def state_names(self) -> list[str]: ...
+    @property
+    def n_terms(self) -> int: ...
+
+class Amplitude:
+    """Half peak-to-peak of plunge and pitch (rad) over the settled end of a response."""
+
+    plunge: float
+    pitch: float
+    period: float
+    status: str
+    @property
+    def settled(self) -> bool: ...
+
+class Branch:
+    """Amplitudes (or critical initial values) over reduced velocity."""
+
+    u: FloatArray
+    plunge: FloatArray
+    pitch: FloatArray
+    status: list[str]
+    def __len__(self) -> int: ...
+
+def lco_amplitude(
+    sol: Solution, window: float = 0.75, settle_tol: float = 1e-3, decay_tol: float = 1e-3
+) -> Amplitude: ...
+def stable_branch(
+    model_or_rom: Model | Rom,
+    us: ArrayLike,
+    alpha0: float = 0.0,
+    xi0: float = 0.0,
+    w0: ArrayLike | None = None,
+    t_end: float = 3000.0,
+    dt: float = 0.1,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    progress: bool | None = None,
+) -> Branch: ...
+def critical_alpha0(
+    model_or_rom: Model | Rom,
+    u: float,
+    lo: float = 0.0,
+    hi: float | None = None,
+    tol: float = 1e-4,
+    component: str = "alpha",
+    t_end: float = 3000.0,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+) -> float: ...
+def unstable_branch(
+    model_or_rom: Model | Rom,
+    us: ArrayLike,
+    lo: float = 0.0,
+    hi_alpha: float = 0.5,
+    hi_xi: float = 3.0,
+    tol: float = 1e-4,
+    t_end: float = 3000.0,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    progress: bool | None = None,
+) -> Branch: ...

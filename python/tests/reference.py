@@ -9,7 +9,7 @@ equations (13)-(14) are written as a 2x2 linear system in the accelerations [xi'
 (C_L and C_M contain the accelerations through their non-circulatory parts) and that system is
 solved with ``numpy.linalg.solve``.
 
-Conventions (as in DESIGN.md): state
+Conventions (as in lcorom): state
 ``W = [xi, alpha, xi_dot, alpha_dot, w1, w2, w3, w4, w5, w6]`` (n = 10), nondimensional time
 tau, reduced velocity u, pitch in radians.
 

@@ -338,9 +338,12 @@ enum Fate {
     Large,
 }
 
-/// Runs from `w0` until the response is classified: `Large` once |w_probe| exceeds
-/// `large`, `Decays` once ‖w‖∞ has fallen below `small` (the linearly stable basin) or the
-/// run ends below `large`. Divergence also counts as `Large` (no bounded LCO above).
+/// Runs from `w0` until the response is classified. `Large` once |w_probe| exceeds both
+/// `large` and 1.25 times its initial value (the response has grown past its start towards
+/// the large cycle), or when the largest |w_probe| over the last fifth of the run exceeds
+/// `large`; `Decays` once ‖w‖∞ has fallen below `small` (inside the linearly stable basin)
+/// or otherwise at the end. Divergence counts as `Large` (there is no bounded cycle above).
+#[allow(clippy::too_many_arguments)]
 fn fate(
     sim: &dyn Simulator,
     u: f64,
@@ -352,6 +355,9 @@ fn fate(
     ctl: &Control<'_>,
 ) -> Result<Fate> {
     let mut verdict = Fate::Decays;
+    let grown = large.max(1.25 * w0[probe].abs());
+    let tail_from = 0.8 * opts.t_end;
+    let mut tail_max = 0.0f64;
     let r = sim.run(
         u,
         opts.t_end,
@@ -359,17 +365,24 @@ fn fate(
         None,
         Some(&[]),
         &opts.ode,
-        &mut |_, w| {
+        &mut |t, w| {
             if ctl.cancelled() {
                 return true;
             }
-            if w[probe].abs() > large {
+            let a = w[probe].abs();
+            if a > grown {
                 verdict = Fate::Large;
                 return true;
+            }
+            if t >= tail_from {
+                tail_max = tail_max.max(a);
             }
             w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small
         },
     );
+    if verdict == Fate::Decays && tail_max > large {
+        verdict = Fate::Large;
+    }
     if ctl.cancelled() {
         return Err(ctl.interrupted());
     }

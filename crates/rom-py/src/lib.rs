@@ -13,7 +13,7 @@ mod rom;
 mod solution;
 
 create_exception!(
-    _core,
+    lcorom,
     IntegrationError,
     PyRuntimeError,
     "Numerical failure of a time integration: divergence, non-finite state, step-size underflow or step limit."
