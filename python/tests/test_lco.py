@@ -109,3 +109,18 @@ def test_branch_arguments_are_checked(sub):
         lcorom.critical_alpha0(af, 6.0, lo=0.3, hi=0.1)
     with pytest.raises(ValueError, match="component"):
         lcorom.critical_alpha0(af, 6.0, component="theta")
+
+
+def test_critical_pitch_near_the_fold_exceeds_half_the_lco(sub):
+    """Near the fold (0.95 ū_L) the critical α(0) (about 16°) exceeds half the large LCO
+    amplitude (about 10°): the bisection must classify by the response, not by the start."""
+    af, u_l = sub
+    u = 0.95 * u_l
+    c = lcorom.critical_alpha0(af, u, tol=1e-4)
+    t = np.linspace(0.0, 3000.0, 30001)
+    lco = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=np.radians(25.0), t_eval=t))
+    assert c > 0.5 * lco.pitch
+    above = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=c + 5e-3, t_eval=t))
+    below = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=c - 5e-3, t_eval=t))
+    assert above.status == "settled" and above.pitch == pytest.approx(lco.pitch, rel=1e-3)
+    assert below.status == "decayed"
