@@ -170,24 +170,11 @@ impl Rom {
         param_order: usize,
         method: Method,
     ) -> Result<Rom> {
-        let u0 = model.check_u(u0).map_err(|_| {
-            Error::invalid(
-                "u0",
-                format!("must be a positive reduced velocity, got {u0}"),
-            )
+        let u0 = model.check_u(u0).map_err(|e| match e {
+            Error::InvalidArgument { reason, .. } => Error::invalid("u0", reason),
+            e => e,
         })?;
-        if !(1..=5).contains(&order) {
-            return Err(Error::invalid(
-                "order",
-                format!("must be in 1..=5, got {order}"),
-            ));
-        }
-        if param_order > 3 {
-            return Err(Error::invalid(
-                "param_order",
-                format!("must be an integer in 0..=3, got {}", param_order as i64),
-            ));
-        }
+        tensor::check_orders(order, param_order)?;
         if modes.len() > MAX_MODES {
             return Err(Error::invalid(
                 "modes",

@@ -148,17 +148,19 @@ impl TaylorCoefficients {
     }
 }
 
-fn check_orders(order: usize, param_order: usize) -> Result<()> {
+/// `Ok` when the state order K ∈ 1..=5 and the ū order p ∈ 0..=3.
+pub fn check_orders(order: usize, param_order: usize) -> Result<()> {
+    // Printed as signed: a negative request arrives here wrapped to a huge usize.
     if !(1..=5).contains(&order) {
         return Err(Error::invalid(
             "order",
-            format!("must be in 1..=5, got {order}"),
+            format!("must be an integer in 1..=5, got {}", order as i64),
         ));
     }
     if param_order > 3 {
         return Err(Error::invalid(
             "param_order",
-            format!("must be in 0..=3, got {param_order}"),
+            format!("must be an integer in 0..=3, got {}", param_order as i64),
         ));
     }
     Ok(())

@@ -77,9 +77,8 @@ impl PyRom {
         fd_param_step: Option<f64>,
         fd_error: bool,
     ) -> PyResult<Self> {
-        // Negative values are reported by rom-core's range checks, not as overflow.
-        let order = usize::try_from(order).unwrap_or(usize::MAX);
-        let param_order = usize::try_from(param_order).unwrap_or(usize::MAX);
+        // Negative values wrap to huge ones, which rom-core's range checks report as given.
+        let (order, param_order) = (order as usize, param_order as usize);
         let sel = match &modes {
             Some(m) => selectors(m)?,
             None => vec![ModeSelector::Critical],
