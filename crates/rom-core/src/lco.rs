@@ -172,6 +172,17 @@ pub trait Simulator: Sync {
         opts: &Options,
         watch: &mut dyn FnMut(f64, &[f64]) -> bool,
     ) -> Result<Trajectory>;
+
+    /// The largest real part of the spectrum of the linearisation about the equilibrium
+    /// at `u`: positive when every disturbance grows.
+    fn growth_rate(&self, u: f64) -> Result<f64>;
+}
+
+fn largest_real_part(a: faer::MatRef<'_, f64>) -> Result<f64> {
+    Ok(crate::eigen::decompose(a)?
+        .values
+        .iter()
+        .fold(f64::NEG_INFINITY, |m, l| m.max(l.re)))
 }
 
 /// A full-order model as a [`Simulator`].
@@ -196,6 +207,10 @@ impl<M: Residual + ?Sized> Simulator for FullOrderSim<'_, M> {
     ) -> Result<Trajectory> {
         simulate(self.0, u, t_end, w0, gust, t_eval, opts, watch)
     }
+    fn growth_rate(&self, u: f64) -> Result<f64> {
+        let u = self.0.check_u(u)?;
+        largest_real_part(crate::model::jacobian(self.0, u).as_ref())
+    }
 }
 
 impl Simulator for Rom {
@@ -217,6 +232,29 @@ impl Simulator for Rom {
     ) -> Result<Trajectory> {
         self.simulate(u, t_end, w0, gust, t_eval, opts, watch)
             .map(|(tr, _)| tr)
+    }
+    /// From the reduced dynamics' Jacobian at z = 0 in (Re z, Im z), by central
+    /// differences (the nonlinear terms are O(|z|³), so a small step gives the linear part).
+    fn growth_rate(&self, u: f64) -> Result<f64> {
+        use crate::ode::OdeSystem;
+        let sys = self.system(u, &vec![0.0; Rom::n(self)], None)?;
+        let d = sys.dim();
+        let h = 1e-7;
+        let (mut yp, mut ym) = (vec![0.0; d], vec![0.0; d]);
+        let (mut fp, mut fm) = (vec![0.0; d], vec![0.0; d]);
+        let mut a = faer::Mat::zeros(d, d);
+        for j in 0..d {
+            yp[j] = h;
+            ym[j] = -h;
+            sys.rhs(0.0, &yp, &mut fp);
+            sys.rhs(0.0, &ym, &mut fm);
+            yp[j] = 0.0;
+            ym[j] = 0.0;
+            for i in 0..d {
+                a[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
+            }
+        }
+        largest_real_part(a.as_ref())
     }
 }
 
@@ -402,8 +440,10 @@ fn fate(
 
 /// The paper's unstable branch at one ū: the smallest initial value of state `probe`
 /// (all other states zero) in (`lo`, `hi`] whose response ends on the large stable LCO,
-/// by bisection to `tol`. `large` is the |w_probe| that counts as having reached the
-/// large cycle; when `None` it is half the amplitude reached from `hi`.
+/// by bisection to `tol`; a response counts as having reached the large cycle when its
+/// |w_probe| exceeds half the amplitude reached from `hi`. Where the equilibrium is
+/// linearly unstable (above the flutter speed) every disturbance grows and the result is
+/// `lo`.
 #[allow(clippy::too_many_arguments)]
 pub fn critical_disturbance(
     sim: &dyn Simulator,
@@ -430,24 +470,39 @@ pub fn critical_disturbance(
         w[probe] = a;
         w
     };
-    // The large cycle's size from the top of the bracket.
-    let steps = (opts.t_end / opts.dt).round().max(2.0) as usize;
-    let t_eval: Vec<f64> = (0..=steps)
-        .map(|k| opts.t_end * k as f64 / steps as f64)
-        .collect();
+    // Above the flutter speed the equilibrium itself is unstable: every disturbance grows.
+    if sim.growth_rate(u)? > 0.0 {
+        return Ok(lo);
+    }
+    // The large cycle's size from the top of the bracket: the largest |w_probe| over the
+    // last fifth of the run (0 when the response has decayed).
+    let tail_from = 0.8 * opts.t_end;
+    let mut tail_max = 0.0f64;
+    let small = 1e-3 * hi;
+    let mut decayed = false;
     let top = match sim.run(
         u,
         opts.t_end,
         &start(hi),
         None,
-        Some(&t_eval),
+        Some(&[]),
         &opts.ode,
-        &mut |_, _| ctl.cancelled(),
+        &mut |t, w| {
+            if ctl.cancelled() {
+                return true;
+            }
+            if t >= tail_from {
+                tail_max = tail_max.max(w[probe].abs());
+            }
+            decayed = w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small;
+            decayed
+        },
     ) {
-        Ok(tr) => {
-            let s = tr.component(probe);
-            amplitude(&tr.t, &[&s], &opts.amplitude)?.values[0]
-        }
+        Ok(_) => tail_max,
+        Err(Error::Integration {
+            failure: Failure::Interrupted,
+            ..
+        }) if !ctl.cancelled() && decayed => 0.0,
         Err(Error::Integration {
             failure: Failure::Diverged { .. } | Failure::NonFinite,
             ..

@@ -22,6 +22,13 @@ pub trait OdeSystem {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+    /// The norm of a local error estimate `e` between states `y` and `y_new` in which
+    /// steps are accepted (below one) and sized: by default scipy's root-mean-square of
+    /// eᵢ/(atol + rtol·max(|yᵢ|, |y_newᵢ|)). A system whose state is a change of coordinates
+    /// of the quantities of interest may measure the error in those instead.
+    fn error_norm(&self, e: &[f64], y: &[f64], y_new: &[f64], opts: &Options) -> f64 {
+        rms_scaled(e, y, y_new, opts)
+    }
 }
 
 /// Integration tolerances and limits.
@@ -195,7 +202,8 @@ const P: [[f64; 4]; 7] = [
     ],
 ];
 
-fn rms_scaled(e: &[f64], y: &[f64], y_new: &[f64], o: &Options) -> f64 {
+/// scipy's error norm: RMS of eᵢ/(atol + rtol·max(|yᵢ|, |y_newᵢ|)).
+pub fn rms_scaled(e: &[f64], y: &[f64], y_new: &[f64], o: &Options) -> f64 {
     let n = e.len().max(1) as f64;
     let s: f64 = e
         .iter()
@@ -380,7 +388,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                     err.iter_mut().zip(ks).for_each(|(e, d)| *e += a * d);
                 }
             }
-            let norm = rms_scaled(&err, &y, &y_new, opts);
+            let norm = sys.error_norm(&err, &y, &y_new, opts);
             if !norm.is_finite() || y_new.iter().any(|v| !v.is_finite()) {
                 // A non-finite trial state: shrink the step; fail if it cannot shrink.
                 out.stats.rejected += 1;

@@ -431,4 +431,32 @@ impl OdeSystem for ReducedSystem<'_> {
     fn breakpoints(&self) -> Vec<f64> {
         self.gust.map_or_else(Vec::new, |g| g.breakpoints())
     }
+
+    /// The local error is controlled on the reconstructed full-order state w = 2 Re(Φz),
+    /// so that rtol and atol mean what they mean for the full-order model.
+    fn error_norm(&self, e: &[f64], y: &[f64], y_new: &[f64], opts: &Options) -> f64 {
+        let rom = self.rom;
+        let m = rom.m();
+        let n = rom.n();
+        let mut w = [[0.0; 3]; 64];
+        if n > w.len() {
+            return crate::ode::rms_scaled(e, y, y_new, opts);
+        }
+        for (j, ph) in rom.phi.iter().enumerate() {
+            let zs = [e, y, y_new].map(|s| C64::new(s[j], s[m + j]));
+            for (wi, p) in w.iter_mut().zip(ph) {
+                for (x, z) in wi.iter_mut().zip(zs) {
+                    *x += 2.0 * (p * z).re;
+                }
+            }
+        }
+        let sum: f64 = w[..n]
+            .iter()
+            .map(|[err, a, b]| {
+                let q = err / (opts.atol + opts.rtol * a.abs().max(b.abs()));
+                q * q
+            })
+            .sum();
+        (sum / n as f64).sqrt()
+    }
 }

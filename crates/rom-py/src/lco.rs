@@ -284,9 +284,10 @@ pub fn critical_alpha0(
 }
 
 /// The unstable branch over `us`: critical initial pitch (bisected in (`lo`, `hi_alpha`])
-/// and, separately, critical initial plunge (in (`lo`, `hi_xi`]); NaN with status "none"
-/// where the response from the top of the bracket decays (no large LCO, e.g. below the
-/// fold). Parallel over ū with the GIL released.
+/// and, separately, critical initial plunge (in (`lo`, `hi_xi`]). Status "found" for both,
+/// "partial" when only one exists, "none" (values NaN) where the response from the top of
+/// the bracket decays (no large LCO, e.g. below the fold). Above the flutter speed the
+/// equilibrium is unstable and the values are `lo`. Parallel over ū with the GIL released.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, lo=0.0, hi_alpha=0.5, hi_xi=3.0, tol=1e-4, t_end=3000.0,
                     rtol=1e-8, atol=1e-10, progress=None))]
