@@ -45,7 +45,10 @@ pub fn matrix<'py, T: numpy::Element + Copy>(
     cols: usize,
     f: impl Fn(usize, usize) -> T,
 ) -> Bound<'py, PyArray2<T>> {
-    let data: Vec<T> = (0..rows * cols).map(|k| f(k / cols, k % cols)).collect();
+    let mut data = Vec::with_capacity(rows * cols);
+    for i in 0..rows {
+        data.extend((0..cols).map(|j| f(i, j)));
+    }
     PyArray1::from_vec(py, data)
         .reshape([rows, cols])
         .expect("rows * cols elements")
