@@ -111,7 +111,11 @@ def test_divergence_raises_integration_error_quickly(make):
 def test_keyboard_interrupt_stops_a_long_run(call):
     """SIGINT during a long simulate or sweep (GIL released) raises KeyboardInterrupt
     promptly."""
+    # A shell may start background jobs with SIGINT ignored, and Python then keeps it
+    # ignored; install the interactive handler explicitly.
     code = (
+        "import signal\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "import lcorom, time, sys\n"
         "af = lcorom.Aerofoil(beta3=3.0)\n"
         "print('ready', flush=True)\n"
