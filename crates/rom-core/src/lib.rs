@@ -2,9 +2,31 @@
 //! after Gai & Timme, "Nonlinear reduced-order modelling for limit-cycle oscillation
 //! analysis", Nonlinear Dynamics 84 (2016).
 //!
-//! The modules follow the method: a full-order [`model`] Ẇ = R(W, Θ) (the built-in
-//! [`aerofoil`], driven by a [`gust`]) → [`ode`], the Dormand–Prince integrator that serves
-//! every model.
+//! The modules follow the method:
+//!
+//! * [`model`]: the full-order model Ẇ = R(W, Θ) as the [`Residual`] trait; built in are the
+//!   pitch–plunge [`aerofoil`] and the [`hopf`] normal form, driven by a [`gust`];
+//! * [`eigen`]: left and right eigenvectors, biorthonormal scaling, tracing, flutter point;
+//! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
+//! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
+//! * [`ode`]: the Dormand–Prince integrator that serves every model;
+//! * [`lco`]: limit-cycle amplitudes and branches.
+//!
+//! ```
+//! use rom_core::{eigen, lco, rom::{Method, Rom}, Aerofoil, AerofoilParams};
+//! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
+//! let flutter = eigen::flutter(&af, 1.0, 20.0)?;
+//! assert!((flutter.u - 6.2851).abs() < 1e-4);
+//! let rom = Rom::build(&af, flutter.u, &[eigen::ModeSelector::Critical], 5, 3, Method::Analytic)?;
+//! let mut w0 = vec![0.0; 10];
+//! w0[1] = 5f64.to_radians();
+//! let t: Vec<f64> = (0..=3000).map(|k| k as f64).collect();
+//! let (tr, _z) = rom.simulate(6.599, 3000.0, &w0, None, Some(&t), &Default::default(), &mut |_, _| false)?;
+//! let pitch = tr.component(1);
+//! let a = lco::amplitude(&tr.t, &[&pitch], &Default::default())?;
+//! assert_eq!(a.status, lco::Status::Settled);
+//! # Ok::<(), rom_core::Error>(())
+//! ```
 
 pub mod aerofoil;
 pub mod eigen;
