@@ -82,7 +82,7 @@ def spring(models: Mapping[str, Any], alpha_max_deg: float = 30.0):
     fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
     ax.plot(np.degrees(alpha), np.degrees(alpha), **_style(0), label=r"linear, $f_\alpha = \alpha$")
     for i, (label, model) in enumerate(models.items(), start=1):
-        f = np.array([model.spring(float(a)) for a in alpha])
+        f = np.asarray(model.spring(alpha))
         ax.plot(np.degrees(alpha), np.degrees(f), **_style(i), label=label)
     ax.set_xlabel(r"pitch $\alpha$ (deg)")
     ax.set_ylabel(r"spring $f_\alpha$ (deg)")

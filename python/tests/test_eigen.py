@@ -105,6 +105,18 @@ def test_modal_round_trip_of_five_degrees_pitch():
     np.testing.assert_allclose(w, w0, atol=1e-14)
 
 
+def test_coarse_trace_follows_the_fine_one():
+    """With the first-order eigenvalue prediction a grid of 13 points over [3, 9] (Δū = 0.5)
+    follows the same branches as a fine grid of 481 points (Δū = 0.0125, containing it)."""
+    af = lcorom.Aerofoil()
+    fine_us = np.linspace(3.0, 9.0, 481)
+    fine = af.trace_eigenvalues(fine_us)
+    us = np.linspace(3.0, 9.0, 13)
+    coarse = af.trace_eigenvalues(us)
+    idx = [int(np.argmin(np.abs(fine_us - u))) for u in us]
+    np.testing.assert_allclose(coarse, fine[idx], atol=1e-12)
+
+
 def test_eigen_rejects_invalid_velocity():
     af = lcorom.Aerofoil()
     for bad in (0.0, -1.0, float("nan")):

@@ -272,8 +272,8 @@ pub fn select_modes(eig: &Eigen, selectors: &[ModeSelector]) -> Result<Vec<usize
 }
 
 /// Eigenvalues over a sequence of ū, one continuous branch per column: each branch at the
-/// next ū takes the eigenpair that best matches it in eigenvector overlap and eigenvalue
-/// distance (a greedy assignment on the combined cost).
+/// next ū takes the eigenpair that best matches it in eigenvector overlap and distance from
+/// its first-order prediction λ + (dλ/dū)Δū (a greedy assignment on the combined cost).
 pub fn trace<M: Residual + ?Sized>(model: &M, us: &[f64]) -> Result<Vec<Vec<C64>>> {
     let mut out: Vec<Vec<C64>> = Vec::with_capacity(us.len());
     let mut prev: Option<Eigen> = None;
@@ -291,12 +291,25 @@ pub fn trace<M: Residual + ?Sized>(model: &M, us: &[f64]) -> Result<Vec<Vec<C64>
             }
             Some(p) => {
                 let scale = p.values.iter().map(|l| l.norm()).fold(1e-12, f64::max);
+                // First-order prediction λ(u) ≈ λ(u_prev) + (dλ/dū)(u − u_prev).
+                let du = u - us[i - 1];
+                let predicted: Vec<C64> = (0..n)
+                    .map(|a| {
+                        let d = eigenvalue_derivative(model, us[i - 1], p, a) * du;
+                        if d.re.is_finite() && d.im.is_finite() && p.overlap[a] > DEFECTIVE_OVERLAP
+                        {
+                            p.values[a] + d
+                        } else {
+                            p.values[a]
+                        }
+                    })
+                    .collect();
                 let mut cost = vec![vec![0.0; n]; n];
                 for (a, ca) in cost.iter_mut().enumerate() {
                     let pa = p.phi(a);
                     for (b, cab) in ca.iter_mut().enumerate() {
                         let ov = dot_h(&pa, &e.phi(b)).norm();
-                        *cab = (1.0 - ov) + (p.values[a] - e.values[b]).norm() / scale;
+                        *cab = (1.0 - ov) + (predicted[a] - e.values[b]).norm() / scale;
                     }
                 }
                 let mut assign = vec![usize::MAX; n];

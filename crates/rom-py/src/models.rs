@@ -373,9 +373,21 @@ impl PyAerofoil {
         Ok(d)
     }
 
-    /// The pitch-spring polynomial f_α(α) = α + β₃α³ + β₅α⁵ (Eq. 15), α in radians.
-    fn spring(&self, alpha: f64) -> f64 {
-        self.af.spring(alpha)
+    /// The pitch-spring polynomial f_α(α) = α + β₃α³ + β₅α⁵ (Eq. 15), α in radians (a
+    /// float or an array).
+    fn spring<'py>(
+        &self,
+        py: Python<'py>,
+        alpha: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        if let Ok(a) = alpha.extract::<f64>() {
+            return Ok(self.af.spring(a).into_pyobject(py)?.into_any());
+        }
+        let a = vector("alpha", alpha, None)?;
+        Ok(
+            numpy::PyArray1::from_vec(py, a.iter().map(|&x| self.af.spring(x)).collect())
+                .into_any(),
+        )
     }
 
     fn __repr__(&self) -> String {
