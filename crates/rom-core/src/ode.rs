@@ -202,6 +202,56 @@ const P: [[f64; 4]; 7] = [
     ],
 ];
 
+/// tmp = y + h Σ_{j<s} A[s][j] k_j, one pass over the state.
+#[inline]
+fn stage(tmp: &mut [f64], y: &[f64], k: &[Vec<f64>], s: usize, h: f64) {
+    let n = y.len();
+    let a: [f64; 6] = A[s].map(|x| h * x);
+    let (k0, k1, k2, k3, k4, k5) = (
+        &k[0][..n],
+        &k[1][..n],
+        &k[2][..n],
+        &k[3][..n],
+        &k[4][..n],
+        &k[5][..n],
+    );
+    let tmp = &mut tmp[..n];
+    match s {
+        1 => (0..n).for_each(|i| tmp[i] = y[i] + a[0] * k0[i]),
+        2 => (0..n).for_each(|i| tmp[i] = y[i] + a[0] * k0[i] + a[1] * k1[i]),
+        3 => (0..n).for_each(|i| tmp[i] = y[i] + a[0] * k0[i] + a[1] * k1[i] + a[2] * k2[i]),
+        4 => (0..n).for_each(|i| {
+            tmp[i] = y[i] + a[0] * k0[i] + a[1] * k1[i] + a[2] * k2[i] + a[3] * k3[i]
+        }),
+        5 => (0..n).for_each(|i| {
+            tmp[i] = y[i] + a[0] * k0[i] + a[1] * k1[i] + a[2] * k2[i] + a[3] * k3[i] + a[4] * k4[i]
+        }),
+        // A[6][1] = 0.
+        _ => (0..n).for_each(|i| {
+            tmp[i] = y[i] + a[0] * k0[i] + a[2] * k2[i] + a[3] * k3[i] + a[4] * k4[i] + a[5] * k5[i]
+        }),
+    }
+}
+
+/// err = h Σ_s E_s k_s (E_1 = 0), one pass over the state.
+#[inline]
+fn error_estimate(err: &mut [f64], k: &[Vec<f64>], h: f64) {
+    let n = err.len();
+    let e: [f64; 7] = E.map(|x| h * x);
+    let (k0, k2, k3, k4, k5, k6) = (
+        &k[0][..n],
+        &k[2][..n],
+        &k[3][..n],
+        &k[4][..n],
+        &k[5][..n],
+        &k[6][..n],
+    );
+    for i in 0..n {
+        err[i] =
+            e[0] * k0[i] + e[2] * k2[i] + e[3] * k3[i] + e[4] * k4[i] + e[5] * k5[i] + e[6] * k6[i];
+    }
+}
+
 /// scipy's error norm: RMS of eᵢ/(atol + rtol·max(|yᵢ|, |y_newᵢ|)).
 pub fn rms_scaled(e: &[f64], y: &[f64], y_new: &[f64], o: &Options) -> f64 {
     let n = e.len().max(1) as f64;
@@ -367,13 +417,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
             // Stages at a breakpoint see the input's left limit.
             let stage_cap = if hits_bound { bound.next_down() } else { t_new };
             for s in 1..7 {
-                tmp.copy_from_slice(&y);
-                for (j, kj) in k.iter().enumerate().take(s) {
-                    let a = h * A[s][j];
-                    if a != 0.0 {
-                        tmp.iter_mut().zip(kj).for_each(|(x, d)| *x += a * d);
-                    }
-                }
+                stage(&mut tmp, &y, &k, s, h);
                 let ts = (t + C[s] * h).min(stage_cap);
                 if s == 6 {
                     y_new.copy_from_slice(&tmp);
@@ -381,13 +425,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                 sys.rhs(ts, &tmp, &mut k[s]);
             }
             out.stats.nfev += 6;
-            err.iter_mut().for_each(|e| *e = 0.0);
-            for (ks, &es) in k.iter().zip(&E) {
-                let a = h * es;
-                if a != 0.0 {
-                    err.iter_mut().zip(ks).for_each(|(e, d)| *e += a * d);
-                }
-            }
+            error_estimate(&mut err, &k, h);
             let norm = sys.error_norm(&err, &y, &y_new, opts);
             if !norm.is_finite() || y_new.iter().any(|v| !v.is_finite()) {
                 // A non-finite trial state: shrink the step; fail if it cannot shrink.
