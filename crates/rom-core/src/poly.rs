@@ -19,9 +19,7 @@ pub struct ReducedPoly {
     pub m: usize,
     /// Highest ū-derivative stored.
     pub param_order: usize,
-    vars: Vec<u8>,
-    start: Vec<usize>,
-    /// The variables of each term padded to five slots, and its degree, for evaluation.
+    /// The sorted variables of each term padded to five slots, and its degree.
     padded: Vec<[u8; 5]>,
     degree: Vec<u8>,
     /// `coefs[j][t * m + i]`: output i of term t, j-th θ-derivative.
@@ -48,8 +46,6 @@ impl ReducedPoly {
         let mut p = ReducedPoly {
             m,
             param_order,
-            vars: Vec::new(),
-            start: vec![0],
             padded: Vec::new(),
             degree: Vec::new(),
             coefs: vec![Vec::new(); param_order + 1],
@@ -61,8 +57,6 @@ impl ReducedPoly {
             {
                 continue;
             }
-            p.vars.extend_from_slice(key);
-            p.start.push(p.vars.len());
             let mut pad = [0u8; 5];
             pad[..key.len()].copy_from_slice(key);
             p.padded.push(pad);
@@ -76,7 +70,7 @@ impl ReducedPoly {
 
     /// Number of stored monomials.
     pub fn len(&self) -> usize {
-        self.start.len() - 1
+        self.degree.len()
     }
 
     /// Whether no monomial is stored.
@@ -86,7 +80,7 @@ impl ReducedPoly {
 
     /// The variables of term `t`.
     pub fn monomial(&self, t: usize) -> &[u8] {
-        &self.vars[self.start[t]..self.start[t + 1]]
+        &self.padded[t][..self.degree[t] as usize]
     }
 
     /// Number of stored monomials of degree k.
