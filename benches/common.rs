@@ -49,7 +49,7 @@ impl lcorom::Residual for HopfChain {
     fn dim(&self) -> usize {
         8
     }
-    fn residual(&self, w: &[f64], th: lcorom::Theta, out: &mut [f64]) {
+    fn residual(&self, w: &[f64], th: lcorom::Theta, out: &mut [f64]) -> lcorom::Result<()> {
         let e: f64 = w.iter().map(|x| x * x).sum();
         for k in 0..4 {
             let (x, y) = (w[2 * k], w[2 * k + 1]);
@@ -58,6 +58,7 @@ impl lcorom::Residual for HopfChain {
             out[2 * k] = s * x - omega * y + if k == 0 { th.wg } else { 0.0 };
             out[2 * k + 1] = s * y + omega * x;
         }
+        Ok(())
     }
     fn check_u(&self, u: f64) -> lcorom::Result<f64> {
         lcorom::error::finite("u", u)

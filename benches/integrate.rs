@@ -22,7 +22,9 @@ struct Peer<'a> {
 impl System<f64, SVector<f64, 10>> for Peer<'_> {
     fn system(&self, t: f64, y: &SVector<f64, 10>, dy: &mut SVector<f64, 10>) {
         use lcorom::ode::OdeSystem;
-        self.sys.rhs(t, y.as_slice(), dy.as_mut_slice());
+        self.sys
+            .rhs(t, y.as_slice(), dy.as_mut_slice())
+            .expect("the aerofoil residual does not fail");
     }
 }
 

@@ -13,8 +13,8 @@ fn fd_jacobian(af: &Aerofoil, w: &[f64], u: f64) -> Vec<Vec<f64>> {
             let mut wm = w.to_vec();
             wp[j] += h;
             wm[j] -= h;
-            af.residual(&wp, Theta::at(u), &mut rp);
-            af.residual(&wm, Theta::at(u), &mut rm);
+            af.residual(&wp, Theta::at(u), &mut rp).unwrap();
+            af.residual(&wm, Theta::at(u), &mut rm).unwrap();
             (0..n).map(|i| (rp[i] - rm[i]) / (2.0 * h)).collect()
         })
         .collect()

@@ -86,7 +86,7 @@ fn random_nonsymmetric_matrices_have_biorthonormal_pairs() {
 #[test]
 fn aerofoil_pairs_are_biorthonormal() {
     let af = Aerofoil::new(AerofoilParams::default()).unwrap();
-    check_residuals(&lcorom::model::jacobian(&af, 6.2851));
+    check_residuals(&lcorom::model::jacobian(&af, 6.2851).unwrap());
 }
 
 /// Paper Sect. 4.1: ū_L ≈ 6.285 (Lee et al. 1999: 6.2851); Sect. 4.2: at flutter the

@@ -14,10 +14,11 @@ impl OdeSystem for Linear {
     fn dim(&self) -> usize {
         3
     }
-    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) -> lcorom::Result<()> {
         dy[0] = SIGMA * y[0] - OMEGA * y[1];
         dy[1] = OMEGA * y[0] + SIGMA * y[1];
         dy[2] = -KAPPA * y[2];
+        Ok(())
     }
 }
 
@@ -97,8 +98,9 @@ fn finite_time_blow_up_is_an_error() {
         fn dim(&self) -> usize {
             1
         }
-        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) -> lcorom::Result<()> {
             dy[0] = y[0] * y[0];
+            Ok(())
         }
     }
     let r = integrate(&Blow, 0.0, &[1.0], 2.0, None, &Options::default());

@@ -58,7 +58,7 @@ fn residual_and_reduced_dynamics_accept_any_input_without_panicking() {
             u: g.next(),
             wg: g.next(),
         };
-        af.residual(&w, th, &mut out);
+        af.residual(&w, th, &mut out).unwrap();
         let all_finite = w.iter().all(|x| x.is_finite()) && th.u.is_finite() && th.wg.is_finite();
         if all_finite && th.u.abs() > 1e-3 && w.iter().all(|x| x.abs() < 1e3) {
             assert!(

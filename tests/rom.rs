@@ -564,7 +564,7 @@ fn hopf_rom_lco_radius_matches_the_normal_form() {
                 sys.zdot(0.0, &z, &mut zd);
                 let wd = rom.reconstruct(&zd).unwrap();
                 let mut r = [0.0; 2];
-                h.residual(&w, Theta::at(u), &mut r);
+                h.residual(&w, Theta::at(u), &mut r).unwrap();
                 field = field.max(max_diff(&wd, &r));
             }
             let tol = 2.0 * (integ + field) / slope.abs();

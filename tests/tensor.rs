@@ -363,7 +363,7 @@ impl<'a, M: Residual + ?Sized> Noisy<'a, M> {
     fn new(model: &'a M, u0: f64, seed: u64) -> Self {
         Noisy {
             model,
-            a: jacobian(model, u0),
+            a: jacobian(model, u0).unwrap(),
             u0,
             seed,
         }
@@ -374,8 +374,8 @@ impl<M: Residual + ?Sized> Residual for Noisy<'_, M> {
     fn dim(&self) -> usize {
         self.model.dim()
     }
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) {
-        self.model.residual(w, theta, out);
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        self.model.residual(w, theta, out)?;
         let mut at_u0 = vec![0.0; out.len()];
         self.model.residual(
             w,
@@ -384,7 +384,7 @@ impl<M: Residual + ?Sized> Residual for Noisy<'_, M> {
                 ..theta
             },
             &mut at_u0,
-        );
+        )?;
         let sign = w.iter().find(|x| **x != 0.0).map_or(0.0, |x| x.signum());
         let key_w = w.iter().fold(self.seed, |h, x| {
             (h ^ x.abs().to_bits()).wrapping_mul(0x100000001B3)
@@ -402,6 +402,7 @@ impl<M: Residual + ?Sized> Residual for Noisy<'_, M> {
             }
             *o += sign * delta * hash_uniform(key);
         }
+        Ok(())
     }
     fn check_u(&self, u: f64) -> Result<f64> {
         self.model.check_u(u)
@@ -653,7 +654,7 @@ impl<M: Residual + ?Sized> Residual for Counting<'_, M> {
     fn dim(&self) -> usize {
         self.model.dim()
     }
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) {
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
         self.calls.fetch_add(1, Ordering::Relaxed);
         self.model.residual(w, theta, out)
     }

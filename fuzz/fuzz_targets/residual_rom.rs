@@ -55,7 +55,7 @@ fuzz_target!(|data: &[u8]| {
     };
     if let Ok(af) = Aerofoil::new(p) {
         let mut out = [0.0; 10];
-        af.residual(w, th, &mut out);
+        let _ = af.residual(w, th, &mut out);
         let _ = af.check_u(th.u);
     }
     let rom = rom();

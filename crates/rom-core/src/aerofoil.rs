@@ -269,7 +269,7 @@ impl Residual for Aerofoil {
         .to_vec()
     }
 
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) {
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> crate::Result<()> {
         let [_, _, eps1, eps2] = WAGNER;
         let [_, _, eps3, eps4] = KUSSNER;
         let u = theta.u;
@@ -304,6 +304,7 @@ impl Residual for Aerofoil {
         out[7] = x[1] - eps2 * w[7];
         out[8] = theta.wg - eps3 * w[8];
         out[9] = theta.wg - eps4 * w[9];
+        Ok(())
     }
 
     fn jacobian(&self, u: f64) -> Option<Mat<f64>> {
@@ -378,7 +379,7 @@ mod tests {
         })
         .unwrap();
         let mut out = [1.0; N];
-        af.residual(&[0.0; N], Theta::at(6.0), &mut out);
+        af.residual(&[0.0; N], Theta::at(6.0), &mut out).unwrap();
         assert!(out.iter().all(|&x| x == 0.0));
         assert!((af.spring(0.1) - (0.1 - 3e-3 + 20e-5)).abs() < 1e-15);
     }

@@ -172,7 +172,7 @@ pub fn decompose(a: MatRef<'_, f64>) -> Result<Eigen> {
 /// The eigen-decomposition of a model's Jacobian A(ū).
 pub fn eigen<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Eigen> {
     let u = model.check_u(u)?;
-    decompose(jacobian(model, u).as_ref())
+    decompose(jacobian(model, u)?.as_ref())
 }
 
 impl Eigen {
@@ -295,15 +295,19 @@ pub fn trace<M: Residual + ?Sized>(model: &M, us: &[f64]) -> Result<Vec<Vec<C64>
                 let du = u - us[i - 1];
                 let predicted: Vec<C64> = (0..n)
                     .map(|a| {
-                        let d = eigenvalue_derivative(model, us[i - 1], p, a) * du;
-                        if d.re.is_finite() && d.im.is_finite() && p.overlap[a] > DEFECTIVE_OVERLAP
-                        {
-                            p.values[a] + d
-                        } else {
-                            p.values[a]
-                        }
+                        let d = eigenvalue_derivative(model, us[i - 1], p, a)? * du;
+                        Ok(
+                            if d.re.is_finite()
+                                && d.im.is_finite()
+                                && p.overlap[a] > DEFECTIVE_OVERLAP
+                            {
+                                p.values[a] + d
+                            } else {
+                                p.values[a]
+                            },
+                        )
                     })
-                    .collect();
+                    .collect::<Result<_>>()?;
                 let mut cost = vec![vec![0.0; n]; n];
                 for (a, ca) in cost.iter_mut().enumerate() {
                     let pa = p.phi(a);
@@ -373,21 +377,26 @@ fn critical(e: &Eigen) -> Option<usize> {
 }
 
 /// dλ/dū = ψᴴ(∂A/∂ū)φ / ψᴴφ for mode `k`, with ∂A/∂ū analytic when the model provides it.
-pub fn eigenvalue_derivative<M: Residual + ?Sized>(model: &M, u: f64, e: &Eigen, k: usize) -> C64 {
+pub fn eigenvalue_derivative<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    e: &Eigen,
+    k: usize,
+) -> Result<C64> {
     let n = e.values.len();
     let phi = e.phi(k);
     let psi = e.psi(k);
     let mut aphi = vec![C64::new(0.0, 0.0); n];
     if !model.form(1, 1, u, &[&phi], &mut aphi) {
         let h = 1e-6 * u.max(1.0);
-        let (ap, am) = (jacobian(model, u + h), jacobian(model, u - h));
+        let (ap, am) = (jacobian(model, u + h)?, jacobian(model, u - h)?);
         for (i, v) in aphi.iter_mut().enumerate() {
             *v = (0..n)
                 .map(|j| phi[j] * ((ap[(i, j)] - am[(i, j)]) / (2.0 * h)))
                 .sum();
         }
     }
-    dot_h(&psi, &aphi) / dot_h(&psi, &phi)
+    Ok(dot_h(&psi, &aphi) / dot_h(&psi, &phi))
 }
 
 /// The first ū in (`u_min`, `u_max`] where the real part of a complex pair crosses zero
@@ -436,7 +445,7 @@ pub fn flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Resul
         } else {
             hi = u;
         }
-        let d = eigenvalue_derivative(model, u, &e, k).re;
+        let d = eigenvalue_derivative(model, u, &e, k)?.re;
         let mut next = u - g / d;
         if !(next > lo && next < hi) || !next.is_finite() {
             next = 0.5 * (lo + hi);

@@ -30,6 +30,35 @@ impl std::fmt::Display for Failure {
     }
 }
 
+/// The cause of a failed residual evaluation: a message, or the model's own error value
+/// (for example an exception raised in a user's Python function), kept so that a caller
+/// can recover it by downcasting.
+#[derive(Debug, Clone)]
+pub struct ModelError(pub std::sync::Arc<dyn std::error::Error + Send + Sync>);
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl PartialEq for ModelError {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0) || self.to_string() == other.to_string()
+    }
+}
+
+#[derive(Debug)]
+struct Message(String);
+
+impl std::fmt::Display for Message {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Message {}
+
 /// Errors of lcorom.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {
@@ -51,6 +80,13 @@ pub enum Error {
     /// A root search (e.g. for the flutter speed) found no sign change or did not converge.
     #[error("{0}")]
     NotFound(String),
+    /// The model's residual failed or returned non-finite values; `evaluation` is the index
+    /// of the evaluation (within the batch or build that asked for it) where known.
+    #[error("the residual failed{}: {cause}", evaluation.map(|i| format!(" at evaluation {i}")).unwrap_or_default())]
+    Residual {
+        evaluation: Option<usize>,
+        cause: ModelError,
+    },
 }
 
 impl Error {
@@ -59,6 +95,34 @@ impl Error {
         Error::InvalidArgument {
             name: name.into(),
             reason: reason.into(),
+        }
+    }
+
+    /// An [`Error::Residual`] with a message.
+    pub fn residual(message: impl Into<String>) -> Self {
+        Error::Residual {
+            evaluation: None,
+            cause: ModelError(std::sync::Arc::new(Message(message.into()))),
+        }
+    }
+
+    /// An [`Error::Residual`] carrying the model's own error value.
+    pub fn from_model(cause: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Error::Residual {
+            evaluation: None,
+            cause: ModelError(std::sync::Arc::new(cause)),
+        }
+    }
+
+    /// Shifts the evaluation index of a residual error by `offset` (a batch's place in a
+    /// larger set of evaluations), or sets it when unknown; other errors pass unchanged.
+    pub fn at_evaluation(self, offset: usize) -> Self {
+        match self {
+            Error::Residual { evaluation, cause } => Error::Residual {
+                evaluation: Some(evaluation.map_or(offset, |i| i + offset)),
+                cause,
+            },
+            e => e,
         }
     }
 }

@@ -76,11 +76,12 @@ impl Residual for HopfNormalForm {
         false
     }
 
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) {
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> crate::Result<()> {
         let r2 = w[0] * w[0] + w[1] * w[1];
         let s = theta.u - self.u_c + r2 * (self.a + self.b * r2);
         out[0] = s * w[0] - self.omega * w[1] + theta.wg;
         out[1] = s * w[1] + self.omega * w[0];
+        Ok(())
     }
 
     fn jacobian(&self, u: f64) -> Option<Mat<f64>> {

@@ -209,7 +209,7 @@ impl<M: Residual + ?Sized> Simulator for FullOrderSim<'_, M> {
     }
     fn growth_rate(&self, u: f64) -> Result<f64> {
         let u = self.0.check_u(u)?;
-        largest_real_part(crate::model::jacobian(self.0, u).as_ref())
+        largest_real_part(crate::model::jacobian(self.0, u)?.as_ref())
     }
 }
 
@@ -246,8 +246,8 @@ impl Simulator for Rom {
         for j in 0..d {
             yp[j] = h;
             ym[j] = -h;
-            sys.rhs(0.0, &yp, &mut fp);
-            sys.rhs(0.0, &ym, &mut fm);
+            sys.rhs(0.0, &yp, &mut fp)?;
+            sys.rhs(0.0, &ym, &mut fm)?;
             yp[j] = 0.0;
             ym[j] = 0.0;
             for i in 0..d {

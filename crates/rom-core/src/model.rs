@@ -6,8 +6,9 @@
 //! Jacobian and the reduced-order model to matrix-free finite-difference forms. A model that
 //! knows its derivatives analytically overrides [`Residual::jacobian`] and [`Residual::form`].
 
-use crate::error::{finite_vector, Result};
+use crate::error::{finite_vector, Error, Result};
 use crate::gust::Gust;
+use faer::sparse::SparseColMat;
 use faer::Mat;
 use num_complex::Complex64 as C64;
 
@@ -45,9 +46,38 @@ pub struct DecayingForcing {
     pub direction: Vec<f64>,
 }
 
+/// A named linear output of the state, y = Σ c_i W_i (for example a tip deflection or the
+/// aerofoil's pitch): amplitudes and branches can be asked of it by name, and a reduced
+/// model evaluates it as y = 2 Re(Σ_j (c·φ_j) z_j) without reconstructing W.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Output {
+    /// Name of the output.
+    pub name: String,
+    /// Sparse weights (state index, c_i).
+    pub weights: Vec<(usize, f64)>,
+}
+
+impl Output {
+    /// The output that is state `index` itself.
+    pub fn state(name: impl Into<String>, index: usize) -> Self {
+        Output {
+            name: name.into(),
+            weights: vec![(index, 1.0)],
+        }
+    }
+
+    /// y = c·w.
+    pub fn eval(&self, w: &[f64]) -> f64 {
+        self.weights.iter().map(|&(i, c)| c * w[i]).sum()
+    }
+}
+
 /// A full-order model Ẇ = R(W, Θ) + b_a(τ; W(0)) about the equilibrium W₀ = 0.
 ///
 /// The state is expressed as an increment from the equilibrium, so `residual(0, Θ₀)` = 0.
+/// Only [`Residual::dim`] and [`Residual::residual`] are required. A residual may fail
+/// (a solver that does not converge, an exception in a user's code): the error reaches
+/// the caller as [`Error::Residual`], with the evaluation it came from.
 pub trait Residual: Sync {
     /// Number of states n.
     fn dim(&self) -> usize;
@@ -57,13 +87,52 @@ pub trait Residual: Sync {
         (0..self.dim()).map(|i| format!("w{i}")).collect()
     }
 
-    /// Names of the parameters Θ.
-    fn parameter_names(&self) -> [&'static str; 2] {
-        Theta::NAMES
+    /// Name of the bifurcation parameter ū (with its unit where it has one).
+    fn parameter_name(&self) -> String {
+        "u".into()
     }
 
-    /// Writes R(W, Θ) into `out` (length n). Must not allocate.
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]);
+    /// Named linear outputs besides the states; none by default.
+    fn outputs(&self) -> Vec<Output> {
+        Vec::new()
+    }
+
+    /// Writes R(W, Θ) into `out` (length n).
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()>;
+
+    /// R at k points at once: `w` holds the states point-major (k·n), `theta` the k
+    /// parameter values, `out` receives k·n values. A model that is cheaper called once per
+    /// batch (vectorised, remote) overrides this; the default loops over
+    /// [`Residual::residual`]. A failure names the point (its index within the batch).
+    fn residual_batch(&self, w: &[f64], theta: &[Theta], out: &mut [f64]) -> Result<()> {
+        let n = self.dim();
+        for (i, th) in theta.iter().enumerate() {
+            self.residual(&w[i * n..(i + 1) * n], *th, &mut out[i * n..(i + 1) * n])
+                .map_err(|e| e.at_evaluation(i))?;
+        }
+        Ok(())
+    }
+
+    /// The Jacobian-vector product ∂R/∂W(W, Θ)·v at any state, into `out`. The default is
+    /// a central difference with step h = √ε·(1 + ‖W‖∞)/‖v‖∞ (two residuals).
+    fn jvp(&self, w: &[f64], theta: Theta, v: &[f64], out: &mut [f64]) -> Result<()> {
+        let vn = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if vn == 0.0 {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            return Ok(());
+        }
+        let wn = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let h = 1.5e-8 * (1.0 + wn) / vn;
+        let wp: Vec<f64> = w.iter().zip(v).map(|(a, b)| a + h * b).collect();
+        let wm: Vec<f64> = w.iter().zip(v).map(|(a, b)| a - h * b).collect();
+        let mut rm = vec![0.0; out.len()];
+        self.residual(&wp, theta, out)?;
+        self.residual(&wm, theta, &mut rm)?;
+        out.iter_mut()
+            .zip(&rm)
+            .for_each(|(o, m)| *o = (*o - m) / (2.0 * h));
+        Ok(())
+    }
 
     /// Whether ū must be positive (a reduced velocity); a model whose parameter may take
     /// any finite value (a general bifurcation parameter) returns `false`.
@@ -78,6 +147,12 @@ pub trait Residual: Sync {
 
     /// The analytic Jacobian A(ū) = ∂R/∂W at the equilibrium, if the model knows it.
     fn jacobian(&self, _u: f64) -> Option<Mat<f64>> {
+        None
+    }
+
+    /// The Jacobian A(ū) at the equilibrium as a sparse matrix, if the model has one; used
+    /// in preference to a dense one by the large-model paths (shift-invert eigen-analysis).
+    fn sparse_jacobian(&self, _u: f64) -> Option<SparseColMat<usize, f64>> {
         None
     }
 
@@ -102,6 +177,31 @@ pub trait Residual: Sync {
     }
 }
 
+/// R(W, Θ), checked: a non-finite entry is an [`Error::Residual`] naming the entry.
+pub fn residual_checked<M: Residual + ?Sized>(
+    model: &M,
+    w: &[f64],
+    theta: Theta,
+    out: &mut [f64],
+) -> Result<()> {
+    model.residual(w, theta, out)?;
+    check_residual_finite(out, model.dim(), 0)
+}
+
+/// `Ok` when the k·n residual values are finite; otherwise an [`Error::Residual`] naming
+/// the first non-finite entry and its point (`offset` + its index in the batch).
+pub fn check_residual_finite(out: &[f64], n: usize, offset: usize) -> Result<()> {
+    match out.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(Error::residual(format!(
+            "the residual returned {} in entry {}",
+            out[i],
+            i % n.max(1)
+        ))
+        .at_evaluation(offset + i / n.max(1))),
+    }
+}
+
 /// `Ok(u)` when `u` is finite, and positive if `positive` is set; errors name "u".
 pub fn check_u(positive: bool, u: f64) -> Result<f64> {
     if positive {
@@ -111,41 +211,42 @@ pub fn check_u(positive: bool, u: f64) -> Result<f64> {
     }
 }
 
-/// The Jacobian A(ū) at the equilibrium: analytic when the model provides it, otherwise by
-/// second-order central differences of the residual (2n evaluations).
-pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Mat<f64> {
+/// The Jacobian A(ū) at the equilibrium: analytic when the model provides it, otherwise
+/// column by column from [`Residual::jvp`] along the unit vectors (2n residuals by
+/// default). Dense n × n: for small models.
+pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Mat<f64>> {
     if let Some(a) = model.jacobian(u) {
-        return a;
+        return Ok(a);
     }
     let n = model.dim();
-    let h = 1e-6;
+    let w = vec![0.0; n];
+    let mut e = vec![0.0; n];
+    let mut col = vec![0.0; n];
     let mut a = Mat::zeros(n, n);
-    let (mut w, mut rp, mut rm) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     for j in 0..n {
-        w[j] = h;
-        model.residual(&w, Theta::at(u), &mut rp);
-        w[j] = -h;
-        model.residual(&w, Theta::at(u), &mut rm);
-        w[j] = 0.0;
+        e[j] = 1.0;
+        model.jvp(&w, Theta::at(u), &e, &mut col)?;
+        e[j] = 0.0;
+        check_residual_finite(&col, n, 0)?;
         for i in 0..n {
-            a[(i, j)] = (rp[i] - rm[i]) / (2.0 * h);
+            a[(i, j)] = col[i];
         }
     }
-    a
+    Ok(a)
 }
 
 /// The gust input ∂R/∂W_g at the equilibrium: analytic when known, otherwise by a central
 /// difference in W_g (exact for an input that enters linearly).
-pub fn gust_input<M: Residual + ?Sized>(model: &M, u: f64) -> Vec<f64> {
+pub fn gust_input<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Vec<f64>> {
     if let Some(b) = model.gust_input(u) {
-        return b;
+        return Ok(b);
     }
     let n = model.dim();
     let w = vec![0.0; n];
     let (mut rp, mut rm) = (vec![0.0; n], vec![0.0; n]);
-    model.residual(&w, Theta { u, wg: 1.0 }, &mut rp);
-    model.residual(&w, Theta { u, wg: -1.0 }, &mut rm);
-    rp.iter().zip(&rm).map(|(p, m)| 0.5 * (p - m)).collect()
+    residual_checked(model, &w, Theta { u, wg: 1.0 }, &mut rp)?;
+    residual_checked(model, &w, Theta { u, wg: -1.0 }, &mut rm)?;
+    Ok(rp.iter().zip(&rm).map(|(p, m)| 0.5 * (p - m)).collect())
 }
 
 /// The decaying initial-condition forcing evaluated for a given W(0):
@@ -192,9 +293,9 @@ impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
         self.model.dim()
     }
 
-    fn rhs(&self, t: f64, w: &[f64], dw: &mut [f64]) {
+    fn rhs(&self, t: f64, w: &[f64], dw: &mut [f64]) -> Result<()> {
         let wg = self.gust.map_or(0.0, |g| g.value(t));
-        self.model.residual(w, Theta { u: self.u, wg }, dw);
+        self.model.residual(w, Theta { u: self.u, wg }, dw)?;
         for (rate, dir) in &self.forcing {
             let x = rate * t;
             if x < FORCING_CUTOFF {
@@ -204,6 +305,7 @@ impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
                 }
             }
         }
+        Ok(())
     }
 
     fn breakpoints(&self) -> Vec<f64> {

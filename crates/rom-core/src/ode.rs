@@ -16,8 +16,9 @@ use crate::error::{finite, non_negative, positive, Error, Failure, Result};
 pub trait OdeSystem {
     /// Length of the state.
     fn dim(&self) -> usize;
-    /// Writes f(t, y) into `dy`.
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]);
+    /// Writes f(t, y) into `dy`; a failure (of a model's residual) ends the integration
+    /// with that error.
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()>;
     /// Times where f is not smooth in t; steps end exactly there.
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
@@ -366,7 +367,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
     let mut tmp = vec![0.0; n];
     let mut err = vec![0.0; n];
     let mut t = t0;
-    sys.rhs(t, &y, &mut k[0]);
+    sys.rhs(t, &y, &mut k[0])?;
     out.stats.nfev += 1;
     if k[0].iter().any(|v| !v.is_finite()) {
         return Err(Error::Integration {
@@ -378,7 +379,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
     let mut h_abs = match opts.first_step {
         Some(h) => h,
         None => {
-            let h = initial_step(sys, t, &y, &k[0], opts, &mut tmp, &mut y_new);
+            let h = initial_step(sys, t, &y, &k[0], opts, &mut tmp, &mut y_new)?;
             out.stats.nfev += 1;
             h
         }
@@ -422,7 +423,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                 if s == 6 {
                     y_new.copy_from_slice(&tmp);
                 }
-                sys.rhs(ts, &tmp, &mut k[s]);
+                sys.rhs(ts, &tmp, &mut k[s])?;
             }
             out.stats.nfev += 6;
             error_estimate(&mut err, &k, h);
@@ -492,7 +493,7 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                     next_bp = (next_bp + 1).min(bps.len() - 1);
                     // The input may jump here: restart from the right limit.
                     if t < t_end {
-                        sys.rhs(t, &y, &mut k[0]);
+                        sys.rhs(t, &y, &mut k[0])?;
                         out.stats.nfev += 1;
                     }
                 } else {
@@ -525,7 +526,7 @@ fn initial_step<S: OdeSystem + ?Sized>(
     o: &Options,
     y1: &mut [f64],
     f1: &mut [f64],
-) -> f64 {
+) -> Result<f64> {
     let n = y.len().max(1) as f64;
     let scale = |i: usize| o.atol + y[i].abs() * o.rtol;
     let norm =
@@ -540,7 +541,7 @@ fn initial_step<S: OdeSystem + ?Sized>(
     for i in 0..y.len() {
         y1[i] = y[i] + h0 * f0[i];
     }
-    sys.rhs(t + h0, y1, f1);
+    sys.rhs(t + h0, y1, f1)?;
     let d2 = norm(&|i| (f1[i] - f0[i]) / scale(i)) / h0;
     let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
         (h0 * 1e-3).max(1e-6)
@@ -548,11 +549,7 @@ fn initial_step<S: OdeSystem + ?Sized>(
         (0.01 / d1.max(d2)).powf(0.2)
     };
     let h = (100.0 * h0).min(h1);
-    if h.is_finite() && h > 0.0 {
-        h
-    } else {
-        1e-6
-    }
+    Ok(if h.is_finite() && h > 0.0 { h } else { 1e-6 })
 }
 
 #[cfg(test)]
@@ -565,9 +562,10 @@ mod tests {
         fn dim(&self) -> usize {
             2
         }
-        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
             dy[0] = -0.1 * y[0] - 2.0 * y[1];
             dy[1] = 2.0 * y[0] - 0.1 * y[1];
+            Ok(())
         }
     }
 

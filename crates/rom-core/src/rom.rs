@@ -149,7 +149,7 @@ impl<M: Residual + ?Sized> Residual for BlackBox<'_, M> {
     fn dim(&self) -> usize {
         self.model.dim()
     }
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) {
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
         self.model.residual(w, theta, out)
     }
     fn check_u(&self, u: f64) -> Result<f64> {
@@ -197,7 +197,7 @@ impl Rom {
         let (tc, gust_b, extra_evals, fd_error) = match method {
             Method::Analytic => {
                 let tc = tensor::analytic(model, &basis, u0, order, param_order)?;
-                (tc, crate::model::gust_input(model, u0), 0, None)
+                (tc, crate::model::gust_input(model, u0)?, 0, None)
             }
             Method::FiniteDifference(fd) => {
                 let bb = BlackBox { model };
@@ -209,7 +209,7 @@ impl Rom {
                     (None, 0)
                 };
                 // ∂R/∂W_g by a central difference (exact for a linear gust input).
-                (tc, crate::model::gust_input(&bb, u0), 2 + more, err)
+                (tc, crate::model::gust_input(&bb, u0)?, 2 + more, err)
             }
         };
         let terms = project_terms(&tc, &psi);
@@ -413,7 +413,7 @@ impl OdeSystem for ReducedSystem<'_> {
         2 * self.rom.m()
     }
 
-    fn rhs(&self, t: f64, s: &[f64], ds: &mut [f64]) {
+    fn rhs(&self, t: f64, s: &[f64], ds: &mut [f64]) -> Result<()> {
         let m = self.rom.m();
         let mut z = [C64::new(0.0, 0.0); MAX_MODES];
         for j in 0..m {
@@ -426,6 +426,7 @@ impl OdeSystem for ReducedSystem<'_> {
             // A real mode's amplitude stays real (footnote 1).
             ds[m + j] = if self.rom.real[j] { 0.0 } else { out[j].im };
         }
+        Ok(())
     }
 
     fn breakpoints(&self) -> Vec<f64> {

@@ -330,15 +330,15 @@ pub fn finite_difference<M: Residual + ?Sized>(
             .check_u(u)
             .map_err(|_| Error::invalid("fd_param_step", format!("the stencil reaches u = {u}")))?;
         let th = Theta::at(u);
-        model.residual(&w, th, &mut r0[pt]);
+        model.residual(&w, th, &mut r0[pt])?;
         evals += 1;
         for (di, d) in dirs.iter().enumerate() {
             for l in 1..=l_max {
                 let s = l as f64 * h;
                 w.iter_mut().zip(d).for_each(|(x, y)| *x = s * y);
-                model.residual(&w, th, &mut rp);
+                model.residual(&w, th, &mut rp)?;
                 w.iter_mut().zip(d).for_each(|(x, y)| *x = -s * y);
-                model.residual(&w, th, &mut rm);
+                model.residual(&w, th, &mut rm)?;
                 evals += 2;
                 for k in 1..=order {
                     let wk = sw[k - 1][l - 1] / h.powi(k as i32);

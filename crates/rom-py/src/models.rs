@@ -205,7 +205,9 @@ impl PyModel {
         let u = self.u(u)?;
         let (wg, t) = (scalar("wg", wg)?, scalar("t", t)?);
         let mut out = vec![0.0; n];
-        self.inner.residual(&w, Theta { u, wg }, &mut out);
+        self.inner
+            .residual(&w, Theta { u, wg }, &mut out)
+            .map_err(py_err)?;
         if let Some(w0) = w0 {
             let w0 = vector("w0", w0, Some(n))?;
             for (rate, dir) in initial_forcing_for(&*self.inner, &w0) {
@@ -218,7 +220,7 @@ impl PyModel {
 
     /// The Jacobian A(ū) = ∂R/∂W at the equilibrium (Eq. 32), shape (n, n).
     fn jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let a = model::jacobian(&*self.inner, self.u(u)?);
+        let a = model::jacobian(&*self.inner, self.u(u)?).map_err(py_err)?;
         Ok(matrix(py, a.nrows(), a.ncols(), |i, j| a[(i, j)]))
     }
 
