@@ -41,7 +41,7 @@ fn jacobian_matches_central_differences() {
             })
             .unwrap();
             for u in [2.0, 4.5, 6.2851, 8.0] {
-                let a = af.jacobian(u).unwrap();
+                let a = af.jacobian(u).unwrap().unwrap();
                 for w in &states {
                     if beta.0 != 0.0 && w.iter().any(|&x| x != 0.0) {
                         continue;

@@ -76,6 +76,14 @@ fn fd() -> Method {
     Method::FiniteDifference(FdOptions::default())
 }
 
+/// The finite-difference build that keeps every term, round-off included.
+fn fd_all_terms() -> Method {
+    Method::FiniteDifference(FdOptions {
+        drop_tolerance: 0.0,
+        ..Default::default()
+    })
+}
+
 /// One response: the model (full or reduced) at `u` from `w0`, with an optional gust.
 struct Case<'a> {
     u: f64,
@@ -243,7 +251,7 @@ fn duhamel_bound(rom: &Rom, other: &Rom, case: &Case) -> f64 {
 /// only. Expected value: the full-order response (`model::simulate`). Tolerance, analytic
 /// build: 1.5·(e_full + e_rom), the two integrations' own global errors at rtol = 1e-9
 /// (measured against rtol = 1e-12), with 50 % for the reference runs and for the
-/// different error weighting of the two coordinate systems. FD build: its j = 0
+/// different error weighting of the two coordinate systems. FD build keeping every term: its j = 0
 /// coefficients carry round-off (tensor.rs), bounded by [`duhamel_bound`], added on top.
 fn check_full_rom<M: Residual + ?Sized>(
     label: &str,
@@ -258,7 +266,7 @@ fn check_full_rom<M: Residual + ?Sized>(
         e.values.iter().filter(|l| l.im >= 0.0).count()
     });
     let an = Rom::build(model, u0, &modes, 5, param_order, Method::Analytic).unwrap();
-    let fdr = Rom::build(model, u0, &modes, 5, param_order, fd()).unwrap();
+    let fdr = Rom::build(model, u0, &modes, 5, param_order, fd_all_terms()).unwrap();
     assert_eq!(
         an.coords.len(),
         model.dim(),
@@ -391,7 +399,7 @@ fn term_counts_match_table_1() {
                 m * (4 * m.pow(4) + 20 * m.pow(3) + 35 * m * m + 25 * m + 6) / 15,
             ),
         ];
-        for method in [Method::Analytic, fd()] {
+        for method in [Method::Analytic, fd_all_terms()] {
             for p in [0, 3] {
                 let rom = Rom::build(&af, uf, &paper[..m], 5, p, method).unwrap();
                 let q = rom.coords.len();
@@ -703,7 +711,7 @@ fn invalid_arguments_name_the_argument() {
     });
     assert_eq!(
         invalid_name(Rom::build(&af, u0, &crit, 5, 1, bad_step)),
-        "fd_step"
+        "FdOptions::state"
     );
     let bad_param = Method::FiniteDifference(FdOptions {
         param: 0.0,
@@ -711,7 +719,7 @@ fn invalid_arguments_name_the_argument() {
     });
     assert_eq!(
         invalid_name(Rom::build(&af, u0, &crit, 5, 1, bad_param)),
-        "fd_param_step"
+        "FdOptions::param"
     );
     // A valid build for contrast.
     assert!(Rom::build(&af, u0, &crit, 5, 1, Method::Analytic).is_ok());
@@ -739,4 +747,67 @@ fn rom_accepts_every_u_its_model_accepts() {
     let (full, e_full) = case.full_with_error(&h);
     let (red, e_rom) = case.reduced_with_error(&rom);
     assert!(max_diff(&full.y, &red.y) <= 1.5 * (e_full + e_rom));
+}
+
+/// The finite-difference build drops terms that are round-off (`FdOptions::drop_tolerance`),
+/// so that it is as sparse as the analytic build. Expected values: the analytic build's
+/// monomials. With β₅ = 0 the aerofoil's residual has no quintic terms, and the FD build
+/// must store exactly the analytic monomials (24 for two modes, 62 for four), where keeping
+/// every term stores all C(q+k−1, k) (80 and 314). With β₅ ≠ 0 the only terms it may drop
+/// are those too small for the stencil to resolve: the largest analytic quintic coefficient
+/// it drops must be below 1e-6 of the largest quintic coefficient.
+#[test]
+fn fd_build_drops_round_off_terms() {
+    let paper = [
+        ModeSelector::Critical,
+        ModeSelector::Near(C64::new(-0.0438, 0.0759)),
+        ModeSelector::Near(C64::new(-0.1393, 0.0)),
+        ModeSelector::Near(C64::new(-0.03178, 0.0)),
+    ];
+    let monomials = |r: &Rom| -> std::collections::BTreeSet<Vec<u8>> {
+        (0..r.poly.len())
+            .map(|t| r.poly.monomial(t).to_vec())
+            .collect()
+    };
+    for (beta3, beta5, m, analytic_terms, all_terms) in
+        [(3.0, 0.0, 2, 24, 80), (3.0, 0.0, 4, 62, 314)]
+    {
+        let af = Aerofoil::new(AerofoilParams {
+            beta3,
+            beta5,
+            ..Default::default()
+        })
+        .unwrap();
+        let uf = flutter(&af, 1.0, 20.0).unwrap().u;
+        let an = Rom::build(&af, uf, &paper[..m], 5, 3, Method::Analytic).unwrap();
+        let fdr = Rom::build(&af, uf, &paper[..m], 5, 3, fd()).unwrap();
+        let kept = Rom::build(&af, uf, &paper[..m], 5, 3, fd_all_terms()).unwrap();
+        assert_eq!(an.poly.len(), analytic_terms, "m = {m}");
+        assert_eq!(kept.poly.len(), all_terms, "m = {m}");
+        assert_eq!(monomials(&fdr), monomials(&an), "m = {m}");
+    }
+    let af = subcritical();
+    let uf = flutter(&af, 1.0, 20.0).unwrap().u;
+    let an = Rom::build(&af, uf, &paper, 5, 3, Method::Analytic).unwrap();
+    let fdr = Rom::build(&af, uf, &paper, 5, 3, fd()).unwrap();
+    let kept = monomials(&fdr);
+    assert!(kept.is_subset(&monomials(&an)));
+    let (mut largest, mut dropped) = (0.0f64, 0.0f64);
+    for t in 0..an.poly.len() {
+        let mono = an.poly.monomial(t);
+        if mono.len() == 5 {
+            let c = (0..=3)
+                .flat_map(|j| an.poly.coefficient(j, t).iter().map(|x| x.norm()))
+                .fold(0.0f64, f64::max);
+            largest = largest.max(c);
+            if !kept.contains(mono) {
+                dropped = dropped.max(c);
+            }
+        }
+    }
+    assert!(largest > 0.0);
+    assert!(
+        dropped < 1e-6 * largest,
+        "dropped a quintic term of size {dropped:e} (largest {largest:e})"
+    );
 }

@@ -135,7 +135,7 @@ fn polarisation_roundoff(tc: &TaylorCoefficients, j: usize, k: usize, args: &[&[
         .map(|r| args.iter().map(|a| a[r].norm()).sum())
         .collect();
     let idx = multi_indices(q, k);
-    let mut acc = vec![0.0f64; tc.n];
+    let mut acc = vec![0.0f64; tc.len];
     for (b, beta) in idx.iter().enumerate() {
         let mono: f64 = beta.iter().map(|&r| sigma[r]).product();
         for (o, a) in acc.iter_mut().zip(tc.get(j, k, b)) {

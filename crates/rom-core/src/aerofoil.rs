@@ -252,6 +252,10 @@ impl Residual for Aerofoil {
         N
     }
 
+    fn description(&self) -> String {
+        format!("{:?}", self.params)
+    }
+
     fn state_names(&self) -> Vec<String> {
         [
             "xi",
@@ -307,8 +311,8 @@ impl Residual for Aerofoil {
         Ok(())
     }
 
-    fn jacobian(&self, u: f64) -> Option<Mat<f64>> {
-        Some(self.linear_part(u, 0))
+    fn jacobian(&self, u: f64) -> Result<Option<Mat<f64>>> {
+        Ok(Some(self.linear_part(u, 0)))
     }
 
     fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {
@@ -338,11 +342,11 @@ impl Residual for Aerofoil {
         true
     }
 
-    fn gust_input(&self, _u: f64) -> Option<Vec<f64>> {
+    fn gust_input(&self, _u: f64) -> Result<Option<Vec<f64>>> {
         let mut b = vec![0.0; N];
         b[8] = 1.0;
         b[9] = 1.0;
-        Some(b)
+        Ok(Some(b))
     }
 
     fn initial_forcing(&self) -> Vec<DecayingForcing> {

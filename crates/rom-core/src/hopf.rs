@@ -68,6 +68,10 @@ impl Residual for HopfNormalForm {
         2
     }
 
+    fn description(&self) -> String {
+        format!("{self:?}")
+    }
+
     fn state_names(&self) -> Vec<String> {
         vec!["x".into(), "y".into()]
     }
@@ -84,13 +88,13 @@ impl Residual for HopfNormalForm {
         Ok(())
     }
 
-    fn jacobian(&self, u: f64) -> Option<Mat<f64>> {
+    fn jacobian(&self, u: f64) -> crate::Result<Option<Mat<f64>>> {
         let mu = u - self.u_c;
-        Some(Mat::from_fn(2, 2, |i, j| match (i, j) {
+        Ok(Some(Mat::from_fn(2, 2, |i, j| match (i, j) {
             (0, 0) | (1, 1) => mu,
             (0, 1) => -self.omega,
             _ => self.omega,
-        }))
+        })))
     }
 
     /// T₃(x,y,z) = 2a[(x·y)z + (x·z)y + (y·z)x]; T₅ = 8b Σ over the 15 ways of pairing four
@@ -130,7 +134,7 @@ impl Residual for HopfNormalForm {
         true
     }
 
-    fn gust_input(&self, _u: f64) -> Option<Vec<f64>> {
-        Some(vec![1.0, 0.0])
+    fn gust_input(&self, _u: f64) -> crate::Result<Option<Vec<f64>>> {
+        Ok(Some(vec![1.0, 0.0]))
     }
 }

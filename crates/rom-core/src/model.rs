@@ -87,6 +87,12 @@ pub trait Residual: Sync {
         (0..self.dim()).map(|i| format!("w{i}")).collect()
     }
 
+    /// A one-line description of the model and its parameters (recorded with a reduced
+    /// model built from it).
+    fn description(&self) -> String {
+        format!("model with {} states", self.dim())
+    }
+
     /// Name of the bifurcation parameter ū (with its unit where it has one).
     fn parameter_name(&self) -> String {
         "u".into()
@@ -145,15 +151,16 @@ pub trait Residual: Sync {
         check_u(self.positive_u(), u)
     }
 
-    /// The analytic Jacobian A(ū) = ∂R/∂W at the equilibrium, if the model knows it.
-    fn jacobian(&self, _u: f64) -> Option<Mat<f64>> {
-        None
+    /// The analytic Jacobian A(ū) = ∂R/∂W at the equilibrium, if the model knows it
+    /// (`Ok(None)` otherwise; an error if computing it failed).
+    fn jacobian(&self, _u: f64) -> Result<Option<Mat<f64>>> {
+        Ok(None)
     }
 
     /// The Jacobian A(ū) at the equilibrium as a sparse matrix, if the model has one; used
     /// in preference to a dense one by the large-model paths (shift-invert eigen-analysis).
-    fn sparse_jacobian(&self, _u: f64) -> Option<SparseColMat<usize, f64>> {
-        None
+    fn sparse_jacobian(&self, _u: f64) -> Result<Option<SparseColMat<usize, f64>>> {
+        Ok(None)
     }
 
     /// Analytic derivative forms at the equilibrium, if the model knows them:
@@ -167,8 +174,8 @@ pub trait Residual: Sync {
     }
 
     /// ∂R/∂W_g at the equilibrium (the gust input b_e per unit gust velocity), if known.
-    fn gust_input(&self, _u: f64) -> Option<Vec<f64>> {
-        None
+    fn gust_input(&self, _u: f64) -> Result<Option<Vec<f64>>> {
+        Ok(None)
     }
 
     /// The initial-condition forcing b_a(τ) as decaying terms; none by default.
@@ -215,7 +222,7 @@ pub fn check_u(positive: bool, u: f64) -> Result<f64> {
 /// column by column from [`Residual::jvp`] along the unit vectors (2n residuals by
 /// default). Dense n × n: for small models.
 pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Mat<f64>> {
-    if let Some(a) = model.jacobian(u) {
+    if let Some(a) = model.jacobian(u)? {
         return Ok(a);
     }
     let n = model.dim();
@@ -238,7 +245,7 @@ pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Mat<f64>> {
 /// The gust input ∂R/∂W_g at the equilibrium: analytic when known, otherwise by a central
 /// difference in W_g (exact for an input that enters linearly).
 pub fn gust_input<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Vec<f64>> {
-    if let Some(b) = model.gust_input(u) {
+    if let Some(b) = model.gust_input(u)? {
         return Ok(b);
     }
     let n = model.dim();

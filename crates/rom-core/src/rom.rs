@@ -16,7 +16,10 @@ use crate::gust::Gust;
 use crate::model::{Residual, Theta};
 use crate::ode::{integrate_with, OdeSystem, Options, Trajectory};
 use crate::poly::{Collapsed, ReducedPoly, MAX_MODES};
-use crate::tensor::{self, binomial, multi_indices, FdOptions, TaylorCoefficients};
+use crate::tensor::{
+    self, binomial, multi_indices, EvalPoint, Evaluations, FdOptions, FdPlan, Projection,
+    TaylorCoefficients,
+};
 use num_complex::Complex64 as C64;
 use std::collections::BTreeMap;
 
@@ -45,8 +48,196 @@ pub struct TermCount {
     pub stored: usize,
 }
 
+/// The modes a reduced model is built on: eigenvalues at ū₀ (Im λ ≥ 0) with right and left
+/// eigenvectors scaled as in Eq. (8): ψᴴφ = 1 and ψᴴφ̄ = 0 for a complex mode; a real mode
+/// has real vectors with ψᴴφ = ½, so that w = Φz + Φ̄z̄ holds for every mode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Modes {
+    /// Eigenvalues λ_j.
+    pub eigenvalues: Vec<C64>,
+    /// Right eigenvectors φ_j (m × n).
+    pub phi: Vec<Vec<C64>>,
+    /// Left eigenvectors ψ_j (m × n).
+    pub psi: Vec<Vec<C64>>,
+}
+
+/// Relative tolerance of the biorthonormality check of [`Modes::new`].
+pub const BIORTHONORMAL_TOL: f64 = 1e-8;
+
+impl Modes {
+    /// The modes chosen by `selectors` from the dense eigen-decomposition of A(ū₀).
+    pub fn select<M: Residual + ?Sized>(
+        model: &M,
+        u0: f64,
+        selectors: &[ModeSelector],
+    ) -> Result<Modes> {
+        let eig = eigen::eigen(model, u0)?;
+        let sel = eigen::select_modes(&eig, selectors)?;
+        Ok(Modes {
+            eigenvalues: sel.iter().map(|&k| eig.values[k]).collect(),
+            phi: sel.iter().map(|&k| eig.phi(k)).collect(),
+            psi: sel.iter().map(|&k| eig.psi(k)).collect(),
+        })
+    }
+
+    /// Modes computed elsewhere, checked: finite, of one length n, Im λ ≥ 0, real vectors
+    /// for a real eigenvalue, and biorthonormal — |ψ_iᴴφ_j − δ_ij s_j| and |ψ_iᴴφ̄_j| below
+    /// [`BIORTHONORMAL_TOL`]·|ψ_i||φ_j| (s_j = 1, or ½ for a real mode; ψ_iᴴφ̄_j is not
+    /// checked for i = j real, where it equals ψᴴφ).
+    pub fn new(eigenvalues: Vec<C64>, phi: Vec<Vec<C64>>, psi: Vec<Vec<C64>>) -> Result<Modes> {
+        let m = eigenvalues.len();
+        if m == 0 {
+            return Err(Error::invalid("eigenvalues", "needs at least one mode"));
+        }
+        if m > MAX_MODES {
+            return Err(Error::invalid(
+                "eigenvalues",
+                format!("at most {MAX_MODES} modes are supported, got {m}"),
+            ));
+        }
+        if phi.len() != m || psi.len() != m {
+            return Err(Error::invalid(
+                "right",
+                format!(
+                    "needs one right and one left vector per eigenvalue: {m} eigenvalues, {} right, {} left",
+                    phi.len(),
+                    psi.len()
+                ),
+            ));
+        }
+        let n = phi[0].len();
+        let finite = |v: &[C64]| v.iter().all(|x| x.re.is_finite() && x.im.is_finite());
+        for (j, l) in eigenvalues.iter().enumerate() {
+            if !finite(&[*l]) {
+                return Err(Error::invalid(
+                    "eigenvalues",
+                    format!("entry {j} is not finite"),
+                ));
+            }
+            if l.im < 0.0 {
+                return Err(Error::invalid(
+                    "eigenvalues",
+                    format!("entry {j} = {l}: give the member of a pair with Im λ ≥ 0"),
+                ));
+            }
+            for (name, v) in [("right", &phi[j]), ("left", &psi[j])] {
+                if v.len() != n || n == 0 {
+                    return Err(Error::invalid(
+                        name,
+                        format!("vector {j} has length {}, expected {n}", v.len()),
+                    ));
+                }
+                if !finite(v) {
+                    return Err(Error::invalid(name, format!("vector {j} is not finite")));
+                }
+                if l.im == 0.0 && v.iter().any(|x| x.im != 0.0) {
+                    return Err(Error::invalid(
+                        name,
+                        format!("vector {j} belongs to the real eigenvalue {l} and must be real"),
+                    ));
+                }
+            }
+        }
+        let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+        for i in 0..m {
+            for j in 0..m {
+                let scale = BIORTHONORMAL_TOL * norm(&psi[i]) * norm(&phi[j]);
+                let expect = if i != j {
+                    0.0
+                } else if eigenvalues[j].im == 0.0 {
+                    0.5
+                } else {
+                    1.0
+                };
+                let d = dot_hc(&psi[i], &phi[j]);
+                if (d - expect).norm() > scale.max(BIORTHONORMAL_TOL * expect) {
+                    return Err(Error::invalid(
+                        "left",
+                        format!(
+                            "the modes are not biorthonormal: ψ_{i}ᴴφ_{j} = {d:.3e}, expected {expect}"
+                        ),
+                    ));
+                }
+                let real_self = i == j && eigenvalues[j].im == 0.0;
+                let conj: Vec<C64> = phi[j].iter().map(|x| x.conj()).collect();
+                let dc = dot_hc(&psi[i], &conj);
+                if !real_self && dc.norm() > scale {
+                    return Err(Error::invalid(
+                        "left",
+                        format!(
+                            "the modes are not biorthonormal: ψ_{i}ᴴφ̄_{j} = {dc:.3e}, expected 0"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(Modes {
+            eigenvalues,
+            phi,
+            psi,
+        })
+    }
+
+    /// Number of modes m.
+    pub fn len(&self) -> usize {
+        self.eigenvalues.len()
+    }
+
+    /// Whether there are no modes.
+    pub fn is_empty(&self) -> bool {
+        self.eigenvalues.is_empty()
+    }
+
+    /// Which modes have real eigenvalues.
+    pub fn real(&self) -> Vec<bool> {
+        self.eigenvalues.iter().map(|l| l.im == 0.0).collect()
+    }
+
+    /// The projection rows (Re ψ_j, Im ψ_j) per mode: Ψᴴ r = v_{2j} − i v_{2j+1}.
+    fn projection(&self) -> Projection {
+        Projection::Rows(
+            self.psi
+                .iter()
+                .flat_map(|ps| {
+                    [
+                        ps.iter().map(|x| x.re).collect(),
+                        ps.iter().map(|x| x.im).collect(),
+                    ]
+                })
+                .collect(),
+        )
+    }
+}
+
+fn dot_hc(a: &[C64], b: &[C64]) -> C64 {
+    a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
+}
+
+/// Where a reduced model came from: what a ROM file records besides the model itself.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Provenance {
+    /// The full-order model's description ([`Residual::description`]).
+    pub model: String,
+    /// Name of the parameter ū ([`Residual::parameter_name`]).
+    pub parameter: String,
+    /// Residual evaluations spent building the model (0 when analytic).
+    pub residual_evals: usize,
+    /// The crate version that built it.
+    pub version: String,
+}
+
+/// A named linear output y = c·w of the full-order state, as y = 2 Re(Σ_j c_j z_j) with
+/// c_j = c·φ_j.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModalOutput {
+    /// The output's name.
+    pub name: String,
+    /// c·φ_j per mode.
+    pub weights: Vec<C64>,
+}
+
 /// A reduced-order model built at ū₀.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Rom {
     /// Reduced velocity of the expansion.
     pub u0: f64,
@@ -73,7 +264,8 @@ pub struct Rom {
     /// Residual evaluations spent building the model (0 when analytic).
     pub residual_evals: usize,
     /// For a finite-difference build with error estimation: `fd_error[j][k]`, the estimated
-    /// error of the real-basis Taylor coefficients of state order k and ū-derivative j.
+    /// error (max over the block) of the projected Taylor coefficients Ψᴴa^{(j)}_β of state
+    /// order k and ū-derivative j, in Re/Im parts.
     pub fd_error: Option<Vec<Vec<f64>>>,
     /// Term counts per order 0..=K.
     pub term_counts: Vec<TermCount>,
@@ -81,12 +273,45 @@ pub struct Rom {
     pub method: Method,
     /// Names of the full-order states.
     pub state_names: Vec<String>,
+    /// The model's named outputs, in modal form.
+    pub outputs: Vec<ModalOutput>,
     /// Whether the model requires ū > 0 ([`Residual::positive_u`]).
     pub positive_u: bool,
+    /// Gram matrix G = BᵀB of the reconstruction w = B s, s = (Re z, Im z) (2m × 2m,
+    /// row-major): ‖w‖² = sᵀGs without forming w.
+    pub gram: Vec<f64>,
+    /// Where the model came from.
+    pub provenance: Provenance,
+}
+
+/// G = BᵀB for the reconstruction w = B s, s = (Re z, Im z): columns b_j = 2 Re φ_j and
+/// b_{m+j} = −2 Im φ_j (row-major 2m × 2m).
+fn gram_matrix(phi: &[Vec<C64>]) -> Vec<f64> {
+    let m = phi.len();
+    let col = |c: usize| -> Vec<f64> {
+        if c < m {
+            phi[c].iter().map(|x| 2.0 * x.re).collect()
+        } else {
+            phi[c - m].iter().map(|x| -2.0 * x.im).collect()
+        }
+    };
+    let cols: Vec<Vec<f64>> = (0..2 * m).map(col).collect();
+    let mut g = vec![0.0; 4 * m * m];
+    for i in 0..2 * m {
+        for j in 0..2 * m {
+            g[i * 2 * m + j] = cols[i].iter().zip(&cols[j]).map(|(a, b)| a * b).sum();
+        }
+    }
+    g
 }
 
 fn dot_h(a: &[C64], b: &[f64]) -> C64 {
     a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
+}
+
+/// Ψᴴ r from the projected values (Re ψ_j·r, Im ψ_j·r).
+fn from_projected(v: &[f64]) -> Vec<C64> {
+    v.chunks_exact(2).map(|c| C64::new(c[0], -c[1])).collect()
 }
 
 /// The real basis of the modes' span with unit max-norm vectors, and the coordinates of
@@ -120,27 +345,49 @@ fn real_basis(phi: &[Vec<C64>], real: &[bool]) -> Result<(Vec<Vec<f64>>, Vec<(us
 }
 
 /// The projected Taylor terms Ψᴴ a^{(j)}_β as monomials in the real coordinates, except the
-/// θ⁰ linear part (which is Λ).
-fn project_terms(tc: &TaylorCoefficients, psi: &[Vec<C64>]) -> BTreeMap<Vec<u8>, Vec<Vec<C64>>> {
+/// θ⁰ linear part (which is Λ). With `noise` (finite-difference builds), a monomial whose
+/// every coefficient lies within `tol` times its round-off bound is left out.
+fn project_terms(
+    tc: &TaylorCoefficients,
+    noise: Option<(&[Vec<Vec<f64>>], &Projection, f64)>,
+) -> BTreeMap<Vec<u8>, Vec<Vec<C64>>> {
     let mut terms = BTreeMap::new();
+    let m = tc.len / 2;
     for k in 0..=tc.order {
         for (b, idx) in multi_indices(tc.q, k).iter().enumerate() {
             let proj: Vec<Vec<C64>> = (0..=tc.param_order)
                 .map(|j| {
                     if k == 1 && j == 0 {
-                        vec![C64::new(0.0, 0.0); psi.len()]
+                        vec![C64::new(0.0, 0.0); m]
                     } else {
-                        psi.iter().map(|ps| dot_h(ps, tc.get(j, k, b))).collect()
+                        from_projected(tc.get(j, k, b))
                     }
                 })
                 .collect();
+            if let Some((bound, p, tol)) = noise {
+                // The θ⁰ linear term is Λ, not stored.
+                let is_noise = (0..=tc.param_order).all(|j| {
+                    if k == 1 && j == 0 {
+                        return true;
+                    }
+                    let nb = bound[j][k][b] * tol;
+                    tc.get(j, k, b)
+                        .iter()
+                        .enumerate()
+                        .all(|(i, c)| c.abs() <= nb * p.row_norm1(i))
+                });
+                if is_noise {
+                    continue;
+                }
+            }
             terms.insert(idx.iter().map(|&r| r as u8).collect(), proj);
         }
     }
     terms
 }
 
-/// A model wrapper that counts residual evaluations and hides analytic derivatives.
+/// A model wrapper that hides analytic derivatives, so that a finite-difference build sees
+/// only the residual.
 struct BlackBox<'a, M: ?Sized> {
     model: &'a M,
 }
@@ -152,6 +399,9 @@ impl<M: Residual + ?Sized> Residual for BlackBox<'_, M> {
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
         self.model.residual(w, theta, out)
     }
+    fn residual_batch(&self, w: &[f64], theta: &[Theta], out: &mut [f64]) -> Result<()> {
+        self.model.residual_batch(w, theta, out)
+    }
     fn check_u(&self, u: f64) -> Result<f64> {
         self.model.check_u(u)
     }
@@ -160,8 +410,186 @@ impl<M: Residual + ?Sized> Residual for BlackBox<'_, M> {
     }
 }
 
+/// A finite-difference ROM build laid out as plan → evaluate → assemble: the evaluation
+/// points of the build (and, with error estimation, of its doubled-step pass), the basis
+/// and projection they need, and the assembly into a [`Rom`]. [`Rom::from_modes`] runs it
+/// in-process; a caller can instead evaluate the points anywhere (a process pool, a
+/// cluster, MPI) with [`tensor::evaluate_batch`] and hand the values to [`FdBuild::finish`].
+#[derive(Debug, Clone)]
+pub struct FdBuild {
+    /// The build's plan, and the doubled-step plan when the error is estimated.
+    pub plans: Vec<FdPlan>,
+    /// The real basis of the modes' span (q vectors of length n).
+    pub basis: Vec<Vec<f64>>,
+    /// The projection onto the left eigenvectors applied to every residual.
+    pub projection: Projection,
+    modes: Modes,
+    coords: Vec<(usize, C64)>,
+    u0: f64,
+    fd: FdOptions,
+}
+
+impl FdBuild {
+    /// Plans the build of a reduced model of `model` at `u0` on `modes`.
+    pub fn new<M: Residual + ?Sized>(
+        model: &M,
+        u0: f64,
+        modes: Modes,
+        order: usize,
+        param_order: usize,
+        fd: FdOptions,
+    ) -> Result<FdBuild> {
+        let u0 = check_u0(model, u0)?;
+        tensor::check_orders(order, param_order)?;
+        if modes.phi[0].len() != model.dim() {
+            return Err(Error::invalid(
+                "modes",
+                format!(
+                    "the mode vectors have length {}, the model has {} states",
+                    modes.phi[0].len(),
+                    model.dim()
+                ),
+            ));
+        }
+        let (basis, coords) = real_basis(&modes.phi, &modes.real())?;
+        let check = |u: f64| model.check_u(u);
+        let mut plans = vec![FdPlan::new(
+            basis.len(),
+            u0,
+            order,
+            param_order,
+            fd,
+            true,
+            &check,
+        )?];
+        if fd.estimate_error {
+            plans.push(FdPlan::new(
+                basis.len(),
+                u0,
+                order,
+                param_order,
+                tensor::doubled(fd),
+                false,
+                &check,
+            )?);
+        }
+        Ok(FdBuild {
+            plans,
+            projection: modes.projection(),
+            basis,
+            modes,
+            coords,
+            u0,
+            fd,
+        })
+    }
+
+    /// Total residual evaluations of the build.
+    pub fn len(&self) -> usize {
+        self.plans.iter().map(|p| p.len()).sum()
+    }
+
+    /// Whether the build needs no evaluations (never).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The `i`-th evaluation point over all plans, in order.
+    pub fn point(&self, mut i: usize) -> Result<EvalPoint> {
+        for p in &self.plans {
+            if i < p.len() {
+                return p.point(i);
+            }
+            i -= p.len();
+        }
+        Err(Error::invalid(
+            "i",
+            format!("the build has {} points, got index {i}", self.len()),
+        ))
+    }
+
+    /// Evaluates every point in-process, in parallel batches (rayon).
+    pub fn evaluate<M: Residual + ?Sized>(
+        &self,
+        model: &M,
+        batch_size: usize,
+    ) -> Result<Evaluations> {
+        let mut all = Evaluations {
+            values: Vec::with_capacity(self.len() * self.projection.len()),
+            scales: Vec::with_capacity(self.len()),
+            len: self.projection.len(),
+        };
+        let mut offset = 0;
+        for p in &self.plans {
+            let e = p
+                .evaluate(model, &self.basis, &self.projection, batch_size)
+                .map_err(|e| e.at_evaluation(offset))?;
+            all.values.extend(e.values);
+            all.scales.extend(e.scales);
+            offset += p.len();
+        }
+        Ok(all)
+    }
+
+    /// Assembles the reduced model from the evaluations of every point (in order).
+    pub fn finish<M: Residual + ?Sized>(&self, model: &M, evals: &Evaluations) -> Result<Rom> {
+        let len = self.projection.len();
+        if evals.len != len || evals.scales.len() != self.len() {
+            return Err(Error::invalid(
+                "evals",
+                format!(
+                    "must hold {} evaluations projected to length {len}, got {} of length {}",
+                    self.len(),
+                    evals.scales.len(),
+                    evals.len
+                ),
+            ));
+        }
+        let mut offset = 0;
+        let mut forms = Vec::new();
+        for p in &self.plans {
+            let part = Evaluations {
+                values: evals.values[offset * len..(offset + p.len()) * len].to_vec(),
+                scales: evals.scales[offset..offset + p.len()].to_vec(),
+                len,
+            };
+            forms.push(p.assemble(&part).map_err(|e| e.at_evaluation(offset))?);
+            offset += p.len();
+        }
+        let first = &forms[0];
+        let fd_error = forms
+            .get(1)
+            .map(|second| tensor::block_differences(&first.coefficients, &second.coefficients));
+        let gust = from_projected(first.gust_input.as_deref().unwrap_or(&[]));
+        let terms = project_terms(
+            &first.coefficients,
+            Some((&first.noise, &self.projection, self.fd.drop_tolerance)),
+        );
+        Rom::assemble(
+            model,
+            self.u0,
+            self.modes.clone(),
+            self.coords.clone(),
+            &first.coefficients,
+            terms,
+            gust,
+            Method::FiniteDifference(self.fd),
+            self.len(),
+            fd_error,
+        )
+    }
+}
+
+fn check_u0<M: Residual + ?Sized>(model: &M, u0: f64) -> Result<f64> {
+    model.check_u(u0).map_err(|e| match e {
+        Error::InvalidArgument { reason, .. } => Error::invalid("u0", reason),
+        e => e,
+    })
+}
+
 impl Rom {
-    /// Builds the reduced model of `model` at `u0` on the selected modes.
+    /// Builds the reduced model of `model` at `u0` on the modes chosen by `modes` from the
+    /// dense eigen-decomposition of A(ū₀).
     pub fn build<M: Residual + ?Sized>(
         model: &M,
         u0: f64,
@@ -170,10 +598,7 @@ impl Rom {
         param_order: usize,
         method: Method,
     ) -> Result<Rom> {
-        let u0 = model.check_u(u0).map_err(|e| match e {
-            Error::InvalidArgument { reason, .. } => Error::invalid("u0", reason),
-            e => e,
-        })?;
+        let u0 = check_u0(model, u0)?;
         tensor::check_orders(order, param_order)?;
         if modes.len() > MAX_MODES {
             return Err(Error::invalid(
@@ -184,35 +609,56 @@ impl Rom {
                 ),
             ));
         }
-        let eig = eigen::eigen(model, u0)?;
-        let sel = eigen::select_modes(&eig, modes)?;
-        let m = sel.len();
-        let phi: Vec<Vec<C64>> = sel.iter().map(|&k| eig.phi(k)).collect();
-        let psi: Vec<Vec<C64>> = sel.iter().map(|&k| eig.psi(k)).collect();
-        let eigenvalues: Vec<C64> = sel.iter().map(|&k| eig.values[k]).collect();
-        let real: Vec<bool> = sel.iter().map(|&k| eig.is_real(k)).collect();
-        let (basis, coords) = real_basis(&phi, &real)?;
+        let modes = Modes::select(model, u0, modes)?;
+        Rom::from_modes(model, u0, modes, order, param_order, method)
+    }
 
-        let n = model.dim();
-        let (tc, gust_b, extra_evals, fd_error) = match method {
+    /// Builds the reduced model on modes computed elsewhere (see [`Modes::new`]); nothing
+    /// of lcorom's eigen-analysis is used. A finite-difference build evaluates in parallel.
+    pub fn from_modes<M: Residual + ?Sized>(
+        model: &M,
+        u0: f64,
+        modes: Modes,
+        order: usize,
+        param_order: usize,
+        method: Method,
+    ) -> Result<Rom> {
+        match method {
             Method::Analytic => {
-                let tc = tensor::analytic(model, &basis, u0, order, param_order)?;
-                (tc, crate::model::gust_input(model, u0)?, 0, None)
+                let u0 = check_u0(model, u0)?;
+                let (basis, coords) = real_basis(&modes.phi, &modes.real())?;
+                let projection = modes.projection();
+                let tc =
+                    tensor::analytic_projected(model, &basis, &projection, u0, order, param_order)?;
+                let b = crate::model::gust_input(model, u0)?;
+                let gust = modes.psi.iter().map(|ps| dot_h(ps, &b)).collect();
+                let terms = project_terms(&tc, None);
+                Rom::assemble(model, u0, modes, coords, &tc, terms, gust, method, 0, None)
             }
             Method::FiniteDifference(fd) => {
                 let bb = BlackBox { model };
-                let tc = tensor::finite_difference(&bb, &basis, u0, order, param_order, fd)?;
-                let (err, more) = if fd.estimate_error {
-                    let (e, k) = tensor::finite_difference_error(&bb, &basis, u0, fd, &tc)?;
-                    (Some(e), k)
-                } else {
-                    (None, 0)
-                };
-                // ∂R/∂W_g by a central difference (exact for a linear gust input).
-                (tc, crate::model::gust_input(&bb, u0)?, 2 + more, err)
+                let build = FdBuild::new(&bb, u0, modes, order, param_order, fd)?;
+                let evals = build.evaluate(&bb, tensor::default_batch_size(model.dim()))?;
+                build.finish(model, &evals)
             }
-        };
-        let terms = project_terms(&tc, &psi);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn assemble<M: Residual + ?Sized>(
+        model: &M,
+        u0: f64,
+        modes: Modes,
+        coords: Vec<(usize, C64)>,
+        tc: &TaylorCoefficients,
+        terms: BTreeMap<Vec<u8>, Vec<Vec<C64>>>,
+        gust_input: Vec<C64>,
+        method: Method,
+        residual_evals: usize,
+        fd_error: Option<Vec<Vec<f64>>>,
+    ) -> Result<Rom> {
+        let m = modes.len();
+        let (order, param_order) = (tc.order, tc.param_order);
         let poly = ReducedPoly::from_terms(m, param_order, terms);
         let term_counts = (0..=order)
             .map(|k| TermCount {
@@ -222,7 +668,7 @@ impl Rom {
                 stored: poly.count_of_degree(k),
             })
             .collect();
-        let gust_input = psi.iter().map(|ps| dot_h(ps, &gust_b)).collect();
+        let psi = &modes.psi;
         let forcing = model
             .initial_forcing()
             .into_iter()
@@ -231,25 +677,46 @@ impl Rom {
                 (f.rate, f.weights, h)
             })
             .collect();
-        debug_assert_eq!(n, basis[0].len());
+        let outputs = model
+            .outputs()
+            .into_iter()
+            .map(|o| ModalOutput {
+                weights: modes
+                    .phi
+                    .iter()
+                    .map(|ph| o.weights.iter().map(|&(i, c)| ph[i] * c).sum())
+                    .collect(),
+                name: o.name,
+            })
+            .collect();
+        let real = modes.real();
+        let gram = gram_matrix(&modes.phi);
         Ok(Rom {
             u0,
             order,
             param_order,
-            eigenvalues,
+            eigenvalues: modes.eigenvalues,
             real,
             coords,
-            phi,
-            psi,
+            phi: modes.phi,
+            psi: modes.psi,
             poly,
             gust_input,
             forcing,
-            residual_evals: tc.residual_evals + extra_evals,
+            residual_evals,
             fd_error,
             term_counts,
             method,
             state_names: model.state_names(),
+            outputs,
             positive_u: model.positive_u(),
+            gram,
+            provenance: Provenance {
+                model: model.description(),
+                parameter: model.parameter_name(),
+                residual_evals,
+                version: env!("CARGO_PKG_VERSION").to_string(),
+            },
         })
     }
 
@@ -433,31 +900,29 @@ impl OdeSystem for ReducedSystem<'_> {
         self.gust.map_or_else(Vec::new, |g| g.breakpoints())
     }
 
-    /// The local error is controlled on the reconstructed full-order state w = 2 Re(Φz),
-    /// so that rtol and atol mean what they mean for the full-order model.
+    /// The local error is controlled on the reconstructed full-order state w = B s,
+    /// s = (Re z, Im z), in the root-mean-square norm ‖w_e‖/√n over atol + rtol·‖w‖/√n,
+    /// through the Gram matrix G = BᵀB: O(m²) per step for any n.
     fn error_norm(&self, e: &[f64], y: &[f64], y_new: &[f64], opts: &Options) -> f64 {
         let rom = self.rom;
-        let m = rom.m();
-        let n = rom.n();
-        let mut w = [[0.0; 3]; 64];
-        if n > w.len() {
-            return crate::ode::rms_scaled(e, y, y_new, opts);
-        }
-        for (j, ph) in rom.phi.iter().enumerate() {
-            let zs = [e, y, y_new].map(|s| C64::new(s[j], s[m + j]));
-            for (wi, p) in w.iter_mut().zip(ph) {
-                for (x, z) in wi.iter_mut().zip(zs) {
-                    *x += 2.0 * (p * z).re;
-                }
+        let n = rom.n().max(1) as f64;
+        let g = &rom.gram;
+        let quad = |s: &[f64]| -> f64 {
+            let d = s.len();
+            let mut acc = 0.0;
+            for i in 0..d {
+                let gi = &g[i * d..(i + 1) * d];
+                acc += s[i] * gi.iter().zip(s).map(|(a, b)| a * b).sum::<f64>();
             }
-        }
-        let sum: f64 = w[..n]
-            .iter()
-            .map(|[err, a, b]| {
-                let q = err / (opts.atol + opts.rtol * a.abs().max(b.abs()));
-                q * q
-            })
-            .sum();
-        (sum / n as f64).sqrt()
+            // G is positive semidefinite: clip round-off below zero, keep NaN (a rejected
+            // step).
+            if acc < 0.0 {
+                0.0
+            } else {
+                acc
+            }
+        };
+        let scale = quad(y).max(quad(y_new));
+        (quad(e) / n).sqrt() / (opts.atol + opts.rtol * (scale / n).sqrt())
     }
 }

@@ -101,19 +101,68 @@ pub fn polarize(args: &[&[C64]], mut diag: impl FnMut(&[C64]) -> Vec<C64>) -> Ve
         .collect()
 }
 
-/// Taylor coefficients of a residual on a real subspace (see the module docs).
+/// A real linear map P applied to each residual as soon as it is evaluated, so that a
+/// build keeps `len()` numbers per evaluation instead of n: the reduced-order model projects
+/// onto the left eigenvectors (rows Re ψ_j, Im ψ_j, giving Ψᴴ R = P R with alternating
+/// signs folded in by the caller); the identity keeps the full residual (a diagnostic that
+/// costs n numbers per evaluation and per coefficient).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Projection {
+    /// P = I (n × n).
+    Identity(usize),
+    /// The rows of P, each of length n.
+    Rows(Vec<Vec<f64>>),
+}
+
+impl Projection {
+    /// Number of projected values per residual.
+    pub fn len(&self) -> usize {
+        match self {
+            Projection::Identity(n) => *n,
+            Projection::Rows(r) => r.len(),
+        }
+    }
+
+    /// Whether the projection has no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Writes P r into `out` (length `len()`).
+    pub fn apply(&self, r: &[f64], out: &mut [f64]) {
+        match self {
+            Projection::Identity(_) => out.copy_from_slice(r),
+            Projection::Rows(rows) => {
+                for (o, row) in out.iter_mut().zip(rows) {
+                    *o = row.iter().zip(r).map(|(a, b)| a * b).sum();
+                }
+            }
+        }
+    }
+
+    /// ‖P_i‖₁: bounds |P_i δ| by ‖P_i‖₁ ‖δ‖∞ (for the round-off estimate).
+    pub fn row_norm1(&self, i: usize) -> f64 {
+        match self {
+            Projection::Identity(_) => 1.0,
+            Projection::Rows(rows) => rows[i].iter().map(|x| x.abs()).sum(),
+        }
+    }
+}
+
+/// Taylor coefficients of a residual on a real subspace (see the module docs), each
+/// projected by a [`Projection`] (of length n for the identity).
 #[derive(Debug, Clone)]
 pub struct TaylorCoefficients {
     /// Number of real basis vectors q.
     pub q: usize,
-    /// Residual length n.
-    pub n: usize,
+    /// Length of each coefficient vector (the projection's length; n for the identity).
+    pub len: usize,
     /// Highest state order K.
     pub order: usize,
     /// Highest ū-derivative p.
     pub param_order: usize,
     /// `coef[j][k]`: for each sorted index of degree k (order of [`multi_indices`]), the
-    /// n-vector a^{(j)}_β, flattened (index-major).
+    /// vector P a^{(j)}_β, flattened (index-major).
     pub coef: Vec<Vec<Vec<f64>>>,
     /// Residual evaluations spent (0 for the analytic path).
     pub residual_evals: usize,
@@ -122,13 +171,13 @@ pub struct TaylorCoefficients {
 impl TaylorCoefficients {
     /// a^{(j)}_β for the `b`-th multi-index of degree k.
     pub fn get(&self, j: usize, k: usize, b: usize) -> &[f64] {
-        &self.coef[j][k][b * self.n..(b + 1) * self.n]
+        &self.coef[j][k][b * self.len..(b + 1) * self.len]
     }
 
     /// ∂ʲ_ū Tₖ(s, …, s) at subspace coordinates `s` (complex, length q):
     /// k! Σ_β a_β s^β.
     pub fn diagonal(&self, j: usize, k: usize, s: &[C64]) -> Vec<C64> {
-        let mut out = vec![C64::new(0.0, 0.0); self.n];
+        let mut out = vec![C64::new(0.0, 0.0); self.len];
         let fact: f64 = (1..=k).product::<usize>() as f64;
         for (b, idx) in multi_indices(self.q, k).iter().enumerate() {
             let mono: C64 = idx.iter().map(|&r| s[r]).product::<C64>() * fact;
@@ -166,7 +215,18 @@ pub fn check_orders(order: usize, param_order: usize) -> Result<()> {
     Ok(())
 }
 
-/// Taylor coefficients from the model's analytic forms ([`Residual::form`]).
+/// Checks a real basis: q ≥ 1 vectors of one length n, finite.
+pub fn check_basis(basis: &[Vec<f64>], n: usize) -> Result<()> {
+    if basis.is_empty() {
+        return Err(Error::invalid("basis", "needs at least one vector"));
+    }
+    for (r, e) in basis.iter().enumerate() {
+        crate::error::finite_vector(&format!("basis[{r}]"), e, n)?;
+    }
+    Ok(())
+}
+
+/// Taylor coefficients from the model's analytic forms ([`Residual::form`]), full length.
 pub fn analytic<M: Residual + ?Sized>(
     model: &M,
     basis: &[Vec<f64>],
@@ -174,14 +234,37 @@ pub fn analytic<M: Residual + ?Sized>(
     order: usize,
     param_order: usize,
 ) -> Result<TaylorCoefficients> {
+    analytic_projected(
+        model,
+        basis,
+        &Projection::Identity(model.dim()),
+        u0,
+        order,
+        param_order,
+    )
+}
+
+/// Taylor coefficients from the model's analytic forms, each projected as it is computed
+/// (memory O(len) per coefficient).
+pub fn analytic_projected<M: Residual + ?Sized>(
+    model: &M,
+    basis: &[Vec<f64>],
+    projection: &Projection,
+    u0: f64,
+    order: usize,
+    param_order: usize,
+) -> Result<TaylorCoefficients> {
     check_orders(order, param_order)?;
     let n = model.dim();
+    check_basis(basis, n)?;
     let q = basis.len();
     let cb: Vec<Vec<C64>> = basis
         .iter()
         .map(|e| e.iter().map(|&x| C64::new(x, 0.0)).collect())
         .collect();
     let mut out = vec![C64::new(0.0, 0.0); n];
+    let mut re = vec![0.0; n];
+    let mut proj = vec![0.0; projection.len()];
     let mut coef = vec![vec![Vec::new(); order + 1]; param_order + 1];
     for (j, cj) in coef.iter_mut().enumerate() {
         for (k, ck) in cj.iter_mut().enumerate() {
@@ -190,17 +273,20 @@ pub fn analytic<M: Residual + ?Sized>(
                 if !model.form(k, j, u0, &args, &mut out) {
                     return Err(Error::invalid(
                         "method",
-                        "\"analytic\" needs a model with analytic forms; use \"fd\"",
+                        "Method::Analytic needs a model with analytic forms (Residual::form); \
+                         use Method::FiniteDifference",
                     ));
                 }
                 let w = multiplicity_factorial(&idx);
-                ck.extend(out.iter().map(|v| v.re / w));
+                re.iter_mut().zip(&out).for_each(|(r, v)| *r = v.re / w);
+                projection.apply(&re, &mut proj);
+                ck.extend_from_slice(&proj);
             }
         }
     }
     Ok(TaylorCoefficients {
         q,
-        n,
+        len: projection.len(),
         order,
         param_order,
         coef,
@@ -218,6 +304,12 @@ pub struct FdOptions {
     /// Also estimate the error of every term by a second pass with doubled steps
     /// (doubles the residual evaluations).
     pub estimate_error: bool,
+    /// Terms of the reduced model whose every coefficient is within `drop_tolerance` times
+    /// its round-off level are dropped as noise (0 keeps every term). The level is
+    /// σ = ‖P_i‖₁ ε (Σ_p w_p² ‖R_p‖∞²)^½ over the stencil weights w_p that make the
+    /// coefficient from the evaluations R_p (independent errors of relative size ε): a
+    /// coefficient within 10σ is indistinguishable from round-off at this step.
+    pub drop_tolerance: f64,
 }
 
 impl Default for FdOptions {
@@ -230,12 +322,15 @@ impl Default for FdOptions {
     /// K = 1, 2 the cubic into ∂ʲA (about 1e-3); build with K = 5, a smaller step, or
     /// check `estimate_error`. The ū step of 0.3 % puts the O(h²) truncation of the third
     /// ū-derivative near 7e-5 of that term (7.5(h_ū/ū)² for the aerofoil's 1/ū²); on the
-    /// quintic terms its ε/h³ round-off is larger, about 2e-3.
+    /// quintic terms its ε/h³ round-off is larger, about 2e-3. For a residual that is not
+    /// polynomial, the stencils' truncation error is O(h²) relative to the next terms of
+    /// the Taylor series: scale h to the states' physical range.
     fn default() -> Self {
         FdOptions {
             state: 0.2,
             param: 0.003,
             estimate_error: false,
+            drop_tolerance: 10.0,
         }
     }
 }
@@ -285,7 +380,432 @@ fn param_weights(param_order: usize) -> (usize, Vec<Vec<f64>>) {
     (half, w)
 }
 
-/// Taylor coefficients by matrix-free central finite differences of the residual only.
+/// One evaluation point of a finite-difference plan: W = Σ_r coords_r e_r at Θ = (u, wg).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalPoint {
+    /// Coordinates in the basis (length q).
+    pub coords: Vec<f64>,
+    /// Parameter value ū.
+    pub u: f64,
+    /// Gust velocity.
+    pub wg: f64,
+}
+
+/// The residual evaluations of a plan, projected: `values[p * len..(p + 1) * len]` = P R_p
+/// and `scales[p]` = ‖R_p‖∞ (for the round-off bound), in the plan's point order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluations {
+    /// Projected residuals, point-major.
+    pub values: Vec<f64>,
+    /// Max-norm of each full residual.
+    pub scales: Vec<f64>,
+    /// Projected length.
+    pub len: usize,
+}
+
+/// The result of assembling a plan's evaluations.
+#[derive(Debug, Clone)]
+pub struct FdForms {
+    /// The projected Taylor coefficients.
+    pub coefficients: TaylorCoefficients,
+    /// `noise[j][k][b]`: the round-off level of coefficient (j, k, β_b) per unit ‖P_i‖₁: the
+    /// standard deviation for independent errors of size ε‖R_p‖∞ in the evaluations.
+    pub noise: Vec<Vec<Vec<f64>>>,
+    /// P ∂R/∂W_g at the equilibrium (central difference in W_g), when the plan has it.
+    pub gust_input: Option<Vec<f64>>,
+}
+
+/// The matrix-free finite-difference build as plan → evaluate → assemble.
+///
+/// The plan lists the evaluation points (states as coordinates in the real basis, and
+/// parameter values); the evaluations can be made anywhere, in any order, and in batches
+/// ([`FdPlan::evaluate`] does it in parallel with rayon; [`evaluate_batch`] is the kernel a
+/// remote worker runs), each projected as it arrives; [`FdPlan::assemble`] then solves for
+/// the coefficients. The result depends only on the values, so it is bit-identical however
+/// the evaluations were distributed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FdPlan {
+    q: usize,
+    order: usize,
+    param_order: usize,
+    l_max: usize,
+    h: f64,
+    hu: f64,
+    u0: f64,
+    p_half: usize,
+    lattice: Vec<Vec<usize>>,
+    gust: bool,
+    /// The steps the plan was made with.
+    pub steps: FdOptions,
+}
+
+impl FdPlan {
+    /// The plan for q basis vectors at ū₀, with the two W_g = ±1 points of the gust input
+    /// when `gust` is set; `check_u` validates every parameter value of the stencil.
+    pub fn new(
+        q: usize,
+        u0: f64,
+        order: usize,
+        param_order: usize,
+        steps: FdOptions,
+        gust: bool,
+        check_u: &dyn Fn(f64) -> Result<f64>,
+    ) -> Result<FdPlan> {
+        check_orders(order, param_order)?;
+        crate::error::positive("FdOptions::state", steps.state)?;
+        crate::error::positive("FdOptions::param", steps.param)?;
+        crate::error::non_negative("FdOptions::drop_tolerance", steps.drop_tolerance)?;
+        if q == 0 {
+            return Err(Error::invalid("basis", "needs at least one vector"));
+        }
+        let (p_half, _) = param_weights(param_order);
+        let hu = steps.param * u0.abs().max(1e-3);
+        let plan = FdPlan {
+            q,
+            order,
+            param_order,
+            l_max: half_width(order),
+            h: steps.state,
+            hu,
+            u0,
+            p_half,
+            lattice: multi_indices(q, order),
+            gust,
+            steps,
+        };
+        for pt in 0..plan.u_points() {
+            let u = plan.u_at(pt);
+            check_u(u).map_err(|_| {
+                Error::invalid(
+                    "FdOptions::param",
+                    format!("the ū stencil reaches u = {u}, outside the model's domain"),
+                )
+            })?;
+        }
+        Ok(plan)
+    }
+
+    fn u_points(&self) -> usize {
+        2 * self.p_half + 1
+    }
+
+    fn u_at(&self, pt: usize) -> f64 {
+        self.u0 + (pt as f64 - self.p_half as f64) * self.hu
+    }
+
+    fn per_u_point(&self) -> usize {
+        1 + self.lattice.len() * 2 * self.l_max
+    }
+
+    /// Number of residual evaluations: (1 + C(q+K−1, K)·2L) per ū point, plus 2 for the
+    /// gust input.
+    pub fn len(&self) -> usize {
+        self.u_points() * self.per_u_point() + if self.gust { 2 } else { 0 }
+    }
+
+    /// Whether the plan has no points (never: it always has the base point).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Number of basis vectors q.
+    pub fn q(&self) -> usize {
+        self.q
+    }
+
+    /// The `i`-th evaluation point. Order: for each ū point, the base state, then for each
+    /// lattice direction d and l = 1..L the states +l h d and −l h d; last the gust points.
+    pub fn point(&self, i: usize) -> Result<EvalPoint> {
+        if i >= self.len() {
+            return Err(Error::invalid(
+                "i",
+                format!("the plan has {} points, got index {i}", self.len()),
+            ));
+        }
+        let mut coords = vec![0.0; self.q];
+        let stencil = self.u_points() * self.per_u_point();
+        if i >= stencil {
+            let wg = if i == stencil { 1.0 } else { -1.0 };
+            return Ok(EvalPoint {
+                coords,
+                u: self.u0,
+                wg,
+            });
+        }
+        let (pt, off) = (i / self.per_u_point(), i % self.per_u_point());
+        if off > 0 {
+            let r = off - 1;
+            let (di, rest) = (r / (2 * self.l_max), r % (2 * self.l_max));
+            let (l, sign) = (rest / 2 + 1, if rest % 2 == 0 { 1.0 } else { -1.0 });
+            let s = sign * l as f64 * self.h / self.order as f64;
+            for &b in &self.lattice[di] {
+                coords[b] += s;
+            }
+        }
+        Ok(EvalPoint {
+            coords,
+            u: self.u_at(pt),
+            wg: 0.0,
+        })
+    }
+
+    /// Evaluates every point of the plan on `model`, in parallel batches of `batch_size`
+    /// points (rayon), projecting each residual as it arrives. The first failing point (in
+    /// plan order) is reported, with its index.
+    pub fn evaluate<M: Residual + ?Sized>(
+        &self,
+        model: &M,
+        basis: &[Vec<f64>],
+        projection: &Projection,
+        batch_size: usize,
+    ) -> Result<Evaluations> {
+        use rayon::prelude::*;
+        check_basis(basis, model.dim())?;
+        if basis.len() != self.q {
+            return Err(Error::invalid(
+                "basis",
+                format!("the plan has {} basis vectors, got {}", self.q, basis.len()),
+            ));
+        }
+        let total = self.len();
+        let bs = batch_size.max(1);
+        let len = projection.len();
+        let mut values = vec![0.0; total * len];
+        let mut scales = vec![0.0; total];
+        let results: Vec<Result<()>> = values
+            .par_chunks_mut(bs * len.max(1))
+            .zip(scales.par_chunks_mut(bs))
+            .enumerate()
+            .map(|(c, (vals, sc))| {
+                let first = c * bs;
+                let k = sc.len();
+                let points: Vec<EvalPoint> = (first..first + k)
+                    .map(|i| self.point(i))
+                    .collect::<Result<_>>()?;
+                evaluate_batch(model, basis, projection, &points, vals, sc)
+                    .map_err(|e| e.at_evaluation(first))
+            })
+            .collect();
+        results.into_iter().collect::<Result<Vec<()>>>()?;
+        Ok(Evaluations {
+            values,
+            scales,
+            len,
+        })
+    }
+
+    /// Solves the evaluations for the Taylor coefficients (and the gust input), with their
+    /// round-off bounds. `evals` must hold every point of the plan.
+    pub fn assemble(&self, evals: &Evaluations) -> Result<FdForms> {
+        let total = self.len();
+        let len = evals.len;
+        if evals.values.len() != total * len || evals.scales.len() != total {
+            return Err(Error::invalid(
+                "evals",
+                format!(
+                    "must hold {total} evaluations of length {len}, got {} values and {} scales",
+                    evals.values.len(),
+                    evals.scales.len()
+                ),
+            ));
+        }
+        if let Some(i) = evals.values.iter().position(|x| !x.is_finite()) {
+            return Err(Error::residual(format!(
+                "the projected residual is {} (entry {})",
+                evals.values[i],
+                i % len.max(1)
+            ))
+            .at_evaluation(i / len.max(1)));
+        }
+        let eps = f64::EPSILON;
+        let value = |p: usize| &evals.values[p * len..(p + 1) * len];
+        let variance: Vec<f64> = evals.scales.iter().map(|s| (eps * s).powi(2)).collect();
+        let coef = self.solve(len, &|p| value(p), false)?;
+        let noise = self.solve(1, &|p| &variance[p..p + 1], true).map(|c| {
+            c.into_iter()
+                .map(|cj| {
+                    cj.into_iter()
+                        .map(|ck| ck.iter().map(|v| v.sqrt()).collect())
+                        .collect()
+                })
+                .collect()
+        })?;
+        let gust_input = self.gust.then(|| {
+            let base = self.u_points() * self.per_u_point();
+            value(base)
+                .iter()
+                .zip(value(base + 1))
+                .map(|(p, m)| 0.5 * (p - m))
+                .collect()
+        });
+        Ok(FdForms {
+            coefficients: TaylorCoefficients {
+                q: self.q,
+                len,
+                order: self.order,
+                param_order: self.param_order,
+                coef,
+                residual_evals: total,
+            },
+            noise,
+            gust_input,
+        })
+    }
+
+    /// The linear map from evaluations to coefficients, applied to `vals(p)` (length
+    /// `len`); with `squares`, every weight is replaced by its square and the values are
+    /// taken to be variances, so that the result is the variance of each coefficient for
+    /// independent errors of the evaluations.
+    fn solve<'a>(
+        &self,
+        len: usize,
+        vals: &dyn Fn(usize) -> &'a [f64],
+        squares: bool,
+    ) -> Result<Vec<Vec<Vec<f64>>>> {
+        let f = |x: f64| if squares { x * x } else { x };
+        let q = self.q;
+        let order = self.order;
+        let l_max = self.l_max;
+        let sw = stencil_weights(l_max);
+        let (_, pw) = param_weights(self.param_order);
+        let npts = self.u_points();
+        let ndir = self.lattice.len();
+        let idx = |pt: usize, di: usize, l: usize, minus: bool| {
+            pt * self.per_u_point() + 1 + (di * l_max + (l - 1)) * 2 + minus as usize
+        };
+        // g[pt][dir][k-1]: directional terms at each ū point.
+        let mut g = vec![vec![vec![vec![0.0; len]; order]; ndir]; npts];
+        for (pt, gp) in g.iter_mut().enumerate() {
+            let r0 = vals(pt * self.per_u_point());
+            for (di, gd) in gp.iter_mut().enumerate() {
+                for l in 1..=l_max {
+                    let (rp, rm) = (vals(idx(pt, di, l, false)), vals(idx(pt, di, l, true)));
+                    for k in 1..=order {
+                        let wk = f(sw[k - 1][l - 1] / self.h.powi(k as i32));
+                        let gk = &mut gd[k - 1];
+                        for i in 0..len {
+                            let sym = match (k % 2 == 1, squares) {
+                                (true, false) => 0.5 * (rp[i] - rm[i]),
+                                (false, false) => 0.5 * (rp[i] + rm[i]) - r0[i],
+                                (true, true) => 0.25 * (rp[i] + rm[i]),
+                                (false, true) => 0.25 * (rp[i] + rm[i]) + r0[i],
+                            };
+                            gk[i] += wk * sym;
+                        }
+                    }
+                }
+            }
+        }
+        // Lattice points in basis coordinates, (a_r/K).
+        let coords: Vec<Vec<f64>> = self
+            .lattice
+            .iter()
+            .map(|idx| {
+                let mut c = vec![0.0; q];
+                idx.iter().for_each(|&r| c[r] += 1.0 / order as f64);
+                c
+            })
+            .collect();
+        // The j-th ū-derivative of a quantity sampled at the ū points.
+        let hu = self.hu;
+        let combine = |j: usize, v: &dyn Fn(usize) -> f64| -> f64 {
+            (0..npts).map(|pt| f(pw[j][pt]) * v(pt)).sum::<f64>() / f(hu.powi(j as i32))
+        };
+        let np = self.param_order + 1;
+        let mut coef = vec![vec![Vec::new(); order + 1]; np];
+        for (j, cj) in coef.iter_mut().enumerate() {
+            cj[0] = (0..len)
+                .map(|i| combine(j, &|pt| vals(pt * self.per_u_point())[i]))
+                .collect();
+        }
+        // Least squares per order on the lattice: rows are directions, columns monomials;
+        // the pseudo-inverse V⁺ is formed once per order.
+        for k in 1..=order {
+            let monos = multi_indices(q, k);
+            let v = Mat::from_fn(ndir, monos.len(), |a, b| {
+                monos[b].iter().map(|&r| coords[a][r]).product::<f64>()
+            });
+            let pinv = v.qr().solve_lstsq(Mat::<f64>::identity(ndir, ndir));
+            for (j, cj) in coef.iter_mut().enumerate() {
+                let rhs: Vec<Vec<f64>> = (0..ndir)
+                    .map(|a| {
+                        (0..len)
+                            .map(|i| combine(j, &|pt| g[pt][a][k - 1][i]))
+                            .collect()
+                    })
+                    .collect();
+                let mut flat = vec![0.0; monos.len() * len];
+                for b in 0..monos.len() {
+                    let out = &mut flat[b * len..(b + 1) * len];
+                    for (a, ra) in rhs.iter().enumerate() {
+                        let w = f(pinv[(b, a)]);
+                        out.iter_mut().zip(ra).for_each(|(o, x)| *o += w * x);
+                    }
+                }
+                cj[k] = flat;
+            }
+        }
+        Ok(coef)
+    }
+}
+
+/// W = Σ_r c_r e_r into `w` (the state of an evaluation point), in a fixed order.
+pub fn combine(basis: &[Vec<f64>], coords: &[f64], w: &mut [f64]) {
+    w.iter_mut().for_each(|x| *x = 0.0);
+    for (e, &c) in basis.iter().zip(coords) {
+        if c != 0.0 {
+            w.iter_mut().zip(e).for_each(|(x, y)| *x += c * y);
+        }
+    }
+}
+
+/// The evaluation kernel: R at each point (one [`Residual::residual_batch`] call), checked
+/// for finite values, projected into `values` (k × len) with ‖R‖∞ into `scales` (k).
+/// Errors name the point's index within the batch.
+pub fn evaluate_batch<M: Residual + ?Sized>(
+    model: &M,
+    basis: &[Vec<f64>],
+    projection: &Projection,
+    points: &[EvalPoint],
+    values: &mut [f64],
+    scales: &mut [f64],
+) -> Result<()> {
+    let n = model.dim();
+    let k = points.len();
+    let len = projection.len();
+    if values.len() != k * len || scales.len() != k {
+        return Err(Error::invalid(
+            "values",
+            format!("must have room for {k} × {len} values and {k} scales"),
+        ));
+    }
+    let mut w = vec![0.0; k * n];
+    let thetas: Vec<Theta> = points
+        .iter()
+        .zip(w.chunks_exact_mut(n.max(1)))
+        .map(|(p, wp)| {
+            combine(basis, &p.coords, wp);
+            Theta { u: p.u, wg: p.wg }
+        })
+        .collect();
+    let mut r = vec![0.0; k * n];
+    model.residual_batch(&w, &thetas, &mut r)?;
+    crate::model::check_residual_finite(&r, n, 0)?;
+    for (p, rp) in r.chunks_exact(n.max(1)).enumerate() {
+        projection.apply(rp, &mut values[p * len..(p + 1) * len]);
+        scales[p] = rp.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    }
+    Ok(())
+}
+
+/// Default points per batch: large enough to amortise a call, small enough that a batch of
+/// states stays near 8 MB (k·n ≤ 10⁶).
+pub fn default_batch_size(n: usize) -> usize {
+    (1_000_000 / n.max(1)).clamp(1, 256)
+}
+
+/// Full-length Taylor coefficients by matrix-free central finite differences of the
+/// residual only (plan, evaluate in parallel, assemble with the identity projection).
 pub fn finite_difference<M: Residual + ?Sized>(
     model: &M,
     basis: &[Vec<f64>],
@@ -294,131 +814,19 @@ pub fn finite_difference<M: Residual + ?Sized>(
     param_order: usize,
     steps: FdOptions,
 ) -> Result<TaylorCoefficients> {
-    check_orders(order, param_order)?;
-    crate::error::positive("fd_step", steps.state)?;
-    crate::error::positive("fd_param_step", steps.param)?;
-    let n = model.dim();
-    let q = basis.len();
-    let l_max = half_width(order);
-    let sw = stencil_weights(l_max);
-    let (p_half, pw) = param_weights(param_order);
-    let hu = steps.param * u0.abs().max(1e-3);
-    let h = steps.state;
-    let lattice = multi_indices(q, order);
-    let dirs: Vec<Vec<f64>> = lattice
-        .iter()
-        .map(|idx| {
-            let mut d = vec![0.0; n];
-            for &r in idx {
-                for (x, e) in d.iter_mut().zip(&basis[r]) {
-                    *x += e / order as f64;
-                }
-            }
-            d
-        })
-        .collect();
-    let mut evals = 0usize;
-    let npts = 2 * p_half + 1;
-    // g[pt][dir][k-1]: directional terms at each ū point; r0[pt] = R(W₀; ū_pt).
-    let mut g = vec![vec![vec![vec![0.0; n]; order]; dirs.len()]; npts];
-    let mut r0 = vec![vec![0.0; n]; npts];
-    let mut w = vec![0.0; n];
-    let (mut rp, mut rm) = (vec![0.0; n], vec![0.0; n]);
-    for pt in 0..npts {
-        let u = u0 + (pt as f64 - p_half as f64) * hu;
-        model
-            .check_u(u)
-            .map_err(|_| Error::invalid("fd_param_step", format!("the stencil reaches u = {u}")))?;
-        let th = Theta::at(u);
-        model.residual(&w, th, &mut r0[pt])?;
-        evals += 1;
-        for (di, d) in dirs.iter().enumerate() {
-            for l in 1..=l_max {
-                let s = l as f64 * h;
-                w.iter_mut().zip(d).for_each(|(x, y)| *x = s * y);
-                model.residual(&w, th, &mut rp)?;
-                w.iter_mut().zip(d).for_each(|(x, y)| *x = -s * y);
-                model.residual(&w, th, &mut rm)?;
-                evals += 2;
-                for k in 1..=order {
-                    let wk = sw[k - 1][l - 1] / h.powi(k as i32);
-                    let gk = &mut g[pt][di][k - 1];
-                    for i in 0..n {
-                        let sym = if k % 2 == 1 {
-                            0.5 * (rp[i] - rm[i])
-                        } else {
-                            0.5 * (rp[i] + rm[i]) - r0[pt][i]
-                        };
-                        gk[i] += wk * sym;
-                    }
-                }
-            }
-            w.iter_mut().for_each(|x| *x = 0.0);
-        }
-    }
-    if g.iter()
-        .flatten()
-        .flatten()
-        .flatten()
-        .chain(r0.iter().flatten())
-        .any(|x| !x.is_finite())
-    {
-        return Err(Error::invalid(
-            "fd_step",
-            "the residual returned non-finite values on the stencil",
-        ));
-    }
-    // Least squares per order on the lattice: rows are directions, columns monomials.
-    let coords: Vec<Vec<f64>> = lattice
-        .iter()
-        .map(|idx| {
-            let mut c = vec![0.0; q];
-            idx.iter().for_each(|&r| c[r] += 1.0 / order as f64);
-            c
-        })
-        .collect();
-    // The j-th ū-derivative of a quantity sampled at the ū points.
-    let combine = |j: usize, vals: &dyn Fn(usize) -> f64| -> f64 {
-        (0..npts).map(|pt| pw[j][pt] * vals(pt)).sum::<f64>() / hu.powi(j as i32)
-    };
-    let np = param_order + 1;
-    let mut coef = vec![vec![Vec::new(); order + 1]; np];
-    for (j, cj) in coef.iter_mut().enumerate() {
-        cj[0] = (0..n).map(|i| combine(j, &|pt| r0[pt][i])).collect();
-    }
-    for k in 1..=order {
-        let monos = multi_indices(q, k);
-        let v = Mat::from_fn(dirs.len(), monos.len(), |a, b| {
-            monos[b].iter().map(|&r| coords[a][r]).product::<f64>()
-        });
-        // One factorisation per order serves every ū-derivative: columns (j, i).
-        let rhs = Mat::from_fn(dirs.len(), n * np, |a, c| {
-            let (j, i) = (c / n, c % n);
-            combine(j, &|pt| g[pt][a][k - 1][i])
-        });
-        let sol = v.qr().solve_lstsq(rhs);
-        for (j, cj) in coef.iter_mut().enumerate() {
-            let mut flat = Vec::with_capacity(monos.len() * n);
-            for b in 0..monos.len() {
-                flat.extend((0..n).map(|i| sol[(b, j * n + i)]));
-            }
-            cj[k] = flat;
-        }
-    }
-    Ok(TaylorCoefficients {
-        q,
-        n,
-        order,
-        param_order,
-        coef,
-        residual_evals: evals,
-    })
+    let plan = FdPlan::new(basis.len(), u0, order, param_order, steps, false, &|u| {
+        model.check_u(u)
+    })?;
+    let proj = Projection::Identity(model.dim());
+    let evals = plan.evaluate(model, basis, &proj, default_batch_size(model.dim()))?;
+    Ok(plan.assemble(&evals)?.coefficients)
 }
 
 /// Estimated error of each block of finite-difference coefficients, `err[j][k]` =
 /// max |a(h) − a(2h)| over the block's entries, from a second pass with doubled steps
 /// (for the O(h²) truncation of the stencils this is about three times the error at h;
-/// where round-off dominates it is an upper bound).
+/// where round-off dominates it is an upper bound). Returns the estimate and the
+/// evaluations spent.
 pub fn finite_difference_error<M: Residual + ?Sized>(
     model: &M,
     basis: &[Vec<f64>],
@@ -426,28 +834,43 @@ pub fn finite_difference_error<M: Residual + ?Sized>(
     steps: FdOptions,
     first: &TaylorCoefficients,
 ) -> Result<(Vec<Vec<f64>>, usize)> {
-    let doubled = FdOptions {
+    let second = finite_difference(
+        model,
+        basis,
+        u0,
+        first.order,
+        first.param_order,
+        doubled(steps),
+    )?;
+    Ok((block_differences(first, &second), second.residual_evals))
+}
+
+/// The steps of the error-estimating second pass.
+pub fn doubled(steps: FdOptions) -> FdOptions {
+    FdOptions {
         state: 2.0 * steps.state,
         param: 2.0 * steps.param,
         estimate_error: false,
-    };
-    let second = finite_difference(model, basis, u0, first.order, first.param_order, doubled)?;
-    let err = first
-        .coef
+        ..steps
+    }
+}
+
+/// `d[j][k]` = max |a − b| over the entries of block (j, k).
+pub fn block_differences(a: &TaylorCoefficients, b: &TaylorCoefficients) -> Vec<Vec<f64>> {
+    a.coef
         .iter()
-        .zip(&second.coef)
+        .zip(&b.coef)
         .map(|(cj, dj)| {
             cj.iter()
                 .zip(dj)
-                .map(|(a, b)| {
-                    a.iter()
-                        .zip(b)
-                        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+                .map(|(x, y)| {
+                    x.iter()
+                        .zip(y)
+                        .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()))
                 })
                 .collect()
         })
-        .collect();
-    Ok((err, second.residual_evals))
+        .collect()
 }
 
 #[cfg(test)]

@@ -90,6 +90,7 @@ impl PyRom {
                 state: fd_step.unwrap_or(d.state),
                 param: fd_param_step.unwrap_or(d.param),
                 estimate_error: fd_error,
+                ..d
             }),
             other => {
                 return Err(PyValueError::new_err(format!(
