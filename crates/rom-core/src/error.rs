@@ -80,6 +80,12 @@ pub enum Error {
     /// A root search (e.g. for the flutter speed) found no sign change or did not converge.
     #[error("{0}")]
     NotFound(String),
+    /// A file could not be read or written (the operating system's message).
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+    /// A file is not a valid lcorom file: damaged, foreign, or of a newer format version.
+    #[error("{path}: {reason}")]
+    File { path: String, reason: String },
     /// The model's residual failed or returned non-finite values; `evaluation` is the index
     /// of the evaluation (within the batch or build that asked for it) where known.
     #[error("the residual failed{}: {cause}", evaluation.map(|i| format!(" at evaluation {i}")).unwrap_or_default())]

@@ -38,6 +38,7 @@ pub mod model;
 pub mod ode;
 pub mod poly;
 pub mod rom;
+pub mod rom_file;
 pub mod tensor;
 
 /// The dense linear-algebra crate of the public API (Jacobians are `faer::Mat`).

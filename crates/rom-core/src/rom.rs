@@ -220,8 +220,6 @@ pub struct Provenance {
     pub model: String,
     /// Name of the parameter ū ([`Residual::parameter_name`]).
     pub parameter: String,
-    /// Residual evaluations spent building the model (0 when analytic).
-    pub residual_evals: usize,
     /// The crate version that built it.
     pub version: String,
 }
@@ -234,6 +232,19 @@ pub struct ModalOutput {
     pub name: String,
     /// c·φ_j per mode.
     pub weights: Vec<C64>,
+}
+
+/// Term counts per order 0..=K of a reduced polynomial on m = `poly.m` modes.
+pub(crate) fn term_counts(poly: &ReducedPoly, order: usize) -> Vec<TermCount> {
+    let m = poly.m;
+    (0..=order)
+        .map(|k| TermCount {
+            order: k,
+            direct: (2 * m).pow(k as u32),
+            symmetric: binomial(2 * m + k - 1, k),
+            stored: poly.count_of_degree(k),
+        })
+        .collect()
 }
 
 /// A reduced-order model built at ū₀.
@@ -286,7 +297,7 @@ pub struct Rom {
 
 /// G = BᵀB for the reconstruction w = B s, s = (Re z, Im z): columns b_j = 2 Re φ_j and
 /// b_{m+j} = −2 Im φ_j (row-major 2m × 2m).
-fn gram_matrix(phi: &[Vec<C64>]) -> Vec<f64> {
+pub(crate) fn gram_matrix(phi: &[Vec<C64>]) -> Vec<f64> {
     let m = phi.len();
     let col = |c: usize| -> Vec<f64> {
         if c < m {
@@ -660,14 +671,7 @@ impl Rom {
         let m = modes.len();
         let (order, param_order) = (tc.order, tc.param_order);
         let poly = ReducedPoly::from_terms(m, param_order, terms);
-        let term_counts = (0..=order)
-            .map(|k| TermCount {
-                order: k,
-                direct: (2 * m).pow(k as u32),
-                symmetric: binomial(2 * m + k - 1, k),
-                stored: poly.count_of_degree(k),
-            })
-            .collect();
+        let term_counts = term_counts(&poly, order);
         let psi = &modes.psi;
         let forcing = model
             .initial_forcing()
@@ -714,7 +718,6 @@ impl Rom {
             provenance: Provenance {
                 model: model.description(),
                 parameter: model.parameter_name(),
-                residual_evals,
                 version: env!("CARGO_PKG_VERSION").to_string(),
             },
         })
