@@ -66,14 +66,19 @@ def test_project_and_reconstruct(flutter_speed):
 
 def test_all_modes_reproduce_the_full_order_model_at_u0(flutter_speed):
     """The aerofoil residual is exactly quintic in W: with all n modes and K = 5 the ROM at
-    ū = ū₀ is the full-order model in other coordinates."""
+    ū = ū₀ is the full-order model in other coordinates. The FD build keeps every term here
+    (fd_drop_tolerance=0): dropping the terms at round-off level is the default and is tested
+    on its own (tests/rom.rs); with all ten modes and the large lag states their sum reaches
+    ~1e-6 of the response."""
     af = lcorom.Aerofoil(**SUB)
     every = [complex(v) for v in af.eigen(flutter_speed).values if v.imag >= 0]
     t = np.linspace(0.0, 300.0, 301)
     kw = dict(t_eval=t, rtol=1e-10, atol=1e-12)
     gust = lcorom.OneMinusCosine(0.1, 20.0, 10.0)
-    for method in ("analytic", "fd"):
-        rom = lcorom.Rom.build(af, flutter_speed, every, order=5, param_order=0, method=method)
+    for method, extra in (("analytic", {}), ("fd", dict(fd_drop_tolerance=0.0))):
+        rom = lcorom.Rom.build(
+            af, flutter_speed, every, order=5, param_order=0, method=method, **extra
+        )
         for args in (dict(alpha0=np.radians(13.0)), dict(gust=gust)):
             fom = af.simulate(flutter_speed, 300.0, **args, **kw)
             sol = rom.simulate(flutter_speed, 300.0, **args, **kw)

@@ -13,7 +13,7 @@
 use crate::eigen::{self, ModeSelector};
 use crate::error::{Error, Result};
 use crate::gust::Gust;
-use crate::model::{Residual, Theta};
+use crate::model::Residual;
 use crate::ode::{integrate_with, OdeSystem, Options, Trajectory};
 use crate::poly::{Collapsed, ReducedPoly, MAX_MODES};
 use crate::tensor::{
@@ -397,30 +397,6 @@ fn project_terms(
     terms
 }
 
-/// A model wrapper that hides analytic derivatives, so that a finite-difference build sees
-/// only the residual.
-struct BlackBox<'a, M: ?Sized> {
-    model: &'a M,
-}
-
-impl<M: Residual + ?Sized> Residual for BlackBox<'_, M> {
-    fn dim(&self) -> usize {
-        self.model.dim()
-    }
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
-        self.model.residual(w, theta, out)
-    }
-    fn residual_batch(&self, w: &[f64], theta: &[Theta], out: &mut [f64]) -> Result<()> {
-        self.model.residual_batch(w, theta, out)
-    }
-    fn check_u(&self, u: f64) -> Result<f64> {
-        self.model.check_u(u)
-    }
-    fn positive_u(&self) -> bool {
-        self.model.positive_u()
-    }
-}
-
 /// A finite-difference ROM build laid out as plan → evaluate → assemble: the evaluation
 /// points of the build (and, with error estimation, of its doubled-step pass), the basis
 /// and projection they need, and the assembly into a [`Rom`]. [`Rom::from_modes`] runs it
@@ -647,9 +623,9 @@ impl Rom {
                 Rom::assemble(model, u0, modes, coords, &tc, terms, gust, method, 0, None)
             }
             Method::FiniteDifference(fd) => {
-                let bb = BlackBox { model };
-                let build = FdBuild::new(&bb, u0, modes, order, param_order, fd)?;
-                let evals = build.evaluate(&bb, tensor::default_batch_size(model.dim()))?;
+                // The build calls only the residual: the model's analytic forms are unused.
+                let build = FdBuild::new(model, u0, modes, order, param_order, fd)?;
+                let evals = build.evaluate(model, tensor::default_batch_size(model.dim()))?;
                 build.finish(model, &evals)
             }
         }

@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 use rom_core::{Error, Failure};
 
 mod convert;
+mod function_model;
 mod gust;
 mod lco;
 mod models;
@@ -19,9 +20,24 @@ create_exception!(
     "Numerical failure of a time integration: divergence, non-finite state, step-size underflow or step limit."
 );
 
-/// Converts a rom-core error into the natural Python exception.
+/// Converts a rom-core error into the natural Python exception. An exception raised by a
+/// model's own Python function comes back as itself, with a note naming the evaluation.
 pub(crate) fn py_err(e: Error) -> PyErr {
+    if let Error::Residual { evaluation, cause } = &e {
+        if let Some(cb) = cause.0.downcast_ref::<function_model::PyCallbackError>() {
+            return Python::attach(|py| {
+                let err = cb.0.clone_ref(py);
+                if let Some(i) = evaluation {
+                    let note = format!("lcorom: raised in residual evaluation {i}");
+                    let _ = err.value(py).call_method1("add_note", (note,));
+                }
+                err
+            });
+        }
+    }
     match &e {
+        Error::File { .. } | Error::Residual { .. } => PyValueError::new_err(e.to_string()),
+        Error::Io { .. } => pyo3::exceptions::PyOSError::new_err(e.to_string()),
         Error::InvalidArgument { .. } => PyValueError::new_err(e.to_string()),
         Error::Integration {
             failure: Failure::Interrupted,
@@ -56,6 +72,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<solution::PySolution>()?;
     m.add_class::<lco::PyAmplitude>()?;
     m.add_class::<lco::PyBranch>()?;
+    m.add_function(wrap_pyfunction!(models::_model_from_spec, m)?)?;
+    m.add_function(wrap_pyfunction!(rom::_fd_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(lco::lco_amplitude, m)?)?;
     m.add_function(wrap_pyfunction!(lco::stable_branch, m)?)?;
     m.add_function(wrap_pyfunction!(lco::critical_alpha0, m)?)?;

@@ -96,6 +96,16 @@ pub fn initial_state(
 #[pyclass(name = "Model", module = "lcorom._core", subclass, frozen)]
 pub struct PyModel {
     pub inner: Arc<dyn Residual + Send + Sync>,
+    /// How to rebuild a model defined by Python functions when it is pickled (sent to a
+    /// worker process): the arguments of `Model.from_function`.
+    pub spec: Option<Py<PyAny>>,
+}
+
+impl PyModel {
+    /// A built-in model (pickled by its subclass's `__reduce__`).
+    pub fn builtin(inner: Arc<dyn Residual + Send + Sync>) -> Self {
+        PyModel { inner, spec: None }
+    }
 }
 
 impl PyModel {
@@ -175,6 +185,142 @@ impl PyFlutter {
 
 #[pymethods]
 impl PyModel {
+    /// A model defined by a Python function: ``residual(w, u, wg) -> (n,)`` gives
+    /// R(W, Θ) at state ``w`` (n,), parameter ``u`` and gust velocity ``wg``, with the
+    /// equilibrium at W = 0 (so that ``residual(0, u, 0)`` = 0). With
+    /// ``vectorized=True`` it is called once per batch as ``residual(W (n, k), u (k,),
+    /// wg (k,)) -> (n, k)``.
+    ///
+    /// Optional: ``state_names`` (n names; default ``w0 … w{n-1}``), ``outputs`` (a dict
+    /// {name: weights (n,)} of linear outputs y = c·w, usable wherever a state name is),
+    /// ``parameter`` (the name of the bifurcation parameter), ``positive`` (whether the
+    /// parameter must be positive), ``jacobian(u) -> (n, n)`` (∂R/∂W at the
+    /// equilibrium; otherwise by finite differences of the residual), ``gust_input`` (∂R/∂W_g
+    /// at the equilibrium: an array (n,) or a function of u; otherwise by a difference in
+    /// wg). The model works everywhere a built-in one does; its reduced models are built by
+    /// finite differences (``method="fd"``), need no Python afterwards and can be saved.
+    /// Exceptions raised by the functions reach the caller unchanged (with a note naming the
+    /// evaluation); results of the wrong shape or dtype raise ValueError. To pickle the model
+    /// (process pools, Dask), the functions must be picklable.
+    #[staticmethod]
+    #[pyo3(signature = (residual, n, *, state_names=None, outputs=None, parameter="u",
+                        positive=true, jacobian=None, gust_input=None, vectorized=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_function(
+        py: Python<'_>,
+        residual: Bound<'_, PyAny>,
+        n: i64,
+        state_names: Option<Vec<String>>,
+        outputs: Option<Bound<'_, pyo3::types::PyDict>>,
+        parameter: &str,
+        positive: bool,
+        jacobian: Option<Bound<'_, PyAny>>,
+        gust_input: Option<Bound<'_, PyAny>>,
+        vectorized: bool,
+    ) -> PyResult<Self> {
+        if !residual.is_callable() {
+            return Err(PyValueError::new_err("residual: must be callable"));
+        }
+        if n < 1 {
+            return Err(PyValueError::new_err(format!(
+                "n: must be a positive integer, got {n}"
+            )));
+        }
+        let n = n as usize;
+        let names = match state_names.clone() {
+            Some(s) if s.len() != n => {
+                return Err(PyValueError::new_err(format!(
+                    "state_names: must have {n} names, got {}",
+                    s.len()
+                )))
+            }
+            Some(s) => s,
+            None => (0..n).map(|i| format!("w{i}")).collect(),
+        };
+        if let Some(j) = &jacobian {
+            if !j.is_callable() {
+                return Err(PyValueError::new_err(
+                    "jacobian: must be callable, jacobian(u) -> (n, n)",
+                ));
+            }
+        }
+        let outs = crate::function_model::outputs(&names, outputs.as_ref())?;
+        let name = residual
+            .getattr("__qualname__")
+            .or_else(|_| residual.getattr("__name__"))
+            .map(|q| q.to_string())
+            .unwrap_or_else(|_| "<callable>".into());
+        let kwargs = pyo3::types::PyDict::new(py);
+        kwargs.set_item("state_names", state_names)?;
+        kwargs.set_item("outputs", outputs.clone())?;
+        kwargs.set_item("parameter", parameter)?;
+        kwargs.set_item("positive", positive)?;
+        kwargs.set_item("jacobian", jacobian.clone())?;
+        kwargs.set_item("gust_input", gust_input.clone())?;
+        kwargs.set_item("vectorized", vectorized)?;
+        let spec = (residual.clone(), n, kwargs)
+            .into_pyobject(py)?
+            .into_any()
+            .unbind();
+        let model = crate::function_model::FunctionModel {
+            residual: residual.unbind(),
+            n,
+            state_names: names,
+            outputs: outs,
+            parameter: parameter.to_string(),
+            positive,
+            jacobian: jacobian.map(|j| j.unbind()),
+            gust_input: gust_input.map(|g| g.unbind()),
+            vectorized,
+            name,
+        };
+        Ok(PyModel {
+            inner: Arc::new(model),
+            spec: Some(spec),
+        })
+    }
+
+    /// Subclassing in Python is refused: the residual is evaluated in Rust, so a Python
+    /// override would be ignored. Define a model with `Model.from_function`.
+    #[classmethod]
+    #[pyo3(signature = (**_kwargs))]
+    fn __init_subclass__(
+        _cls: &Bound<'_, pyo3::types::PyType>,
+        _kwargs: Option<&Bound<'_, pyo3::types::PyDict>>,
+    ) -> PyResult<()> {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "lcorom models cannot be subclassed in Python (an overridden residual would be ignored \
+             by the Rust core); wrap your function with Model.from_function(residual, n)",
+        ))
+    }
+
+    fn __reduce__(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        match &self.spec {
+            Some(spec) => {
+                let f = py.import("lcorom._core")?.getattr("_model_from_spec")?;
+                Ok((f, (spec.clone_ref(py),))
+                    .into_pyobject(py)?
+                    .into_any()
+                    .unbind())
+            }
+            None => Err(pyo3::exceptions::PyTypeError::new_err(
+                "this model cannot be pickled",
+            )),
+        }
+    }
+
+    /// Names of the named outputs (besides the states).
+    #[getter]
+    fn outputs(&self) -> Vec<String> {
+        self.inner.outputs().into_iter().map(|o| o.name).collect()
+    }
+
+    /// Name of the bifurcation parameter.
+    #[getter]
+    fn parameter(&self) -> String {
+        self.inner.parameter_name()
+    }
+
     /// Number of states.
     #[getter]
     fn n(&self) -> usize {
@@ -348,10 +494,26 @@ impl PyAerofoil {
             beta5,
         };
         let af = Aerofoil::new(p).map_err(py_err)?;
-        Ok(PyClassInitializer::from(PyModel {
-            inner: Arc::new(af.clone()),
-        })
-        .add_subclass(PyAerofoil { af }))
+        Ok(
+            PyClassInitializer::from(PyModel::builtin(Arc::new(af.clone())))
+                .add_subclass(PyAerofoil { af }),
+        )
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        let p = &slf.get().af.params;
+        let args = (
+            p.omega_bar,
+            p.mu,
+            p.a_h,
+            p.x_alpha,
+            p.r_alpha,
+            p.zeta_xi,
+            p.zeta_alpha,
+            p.beta3,
+            p.beta5,
+        );
+        Ok((slf.get_type(), args).into_pyobject(slf.py())?.into_any())
     }
 
     /// The parameters as a dict.
@@ -415,7 +577,13 @@ impl PyHopf {
     #[pyo3(signature = (omega=1.0, a=-1.0, b=0.0, u_c=1.0))]
     fn new(omega: f64, a: f64, b: f64, u_c: f64) -> PyResult<PyClassInitializer<Self>> {
         let h = HopfNormalForm::new(omega, a, b, u_c).map_err(py_err)?;
-        Ok(PyClassInitializer::from(PyModel { inner: Arc::new(h) }).add_subclass(PyHopf { h }))
+        Ok(PyClassInitializer::from(PyModel::builtin(Arc::new(h))).add_subclass(PyHopf { h }))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        let h = &slf.get().h;
+        let args = (h.omega, h.a, h.b, h.u_c);
+        Ok((slf.get_type(), args).into_pyobject(slf.py())?.into_any())
     }
 
     /// Limit-cycle radii at ū (the positive roots of a r² + b r⁴ = −μ), ascending.
@@ -430,4 +598,28 @@ impl PyHopf {
             h.omega, h.a, h.b, h.u_c
         )
     }
+}
+
+/// Rebuilds a pickled `Model.from_function` model from its arguments.
+#[pyfunction]
+pub fn _model_from_spec(py: Python<'_>, spec: &Bound<'_, PyAny>) -> PyResult<PyModel> {
+    let (residual, n, kw): (Bound<'_, PyAny>, i64, Bound<'_, pyo3::types::PyDict>) =
+        spec.extract()?;
+    let get = |k: &str| -> PyResult<Option<Bound<'_, PyAny>>> {
+        Ok(kw.get_item(k)?.filter(|v| !v.is_none()))
+    };
+    PyModel::from_function(
+        py,
+        residual,
+        n,
+        get("state_names")?.map(|v| v.extract()).transpose()?,
+        get("outputs")?
+            .map(|v| v.cast_into().map_err(PyErr::from))
+            .transpose()?,
+        &get("parameter")?.map_or(Ok("u".to_string()), |v| v.extract())?,
+        get("positive")?.map_or(Ok(true), |v| v.extract())?,
+        get("jacobian")?,
+        get("gust_input")?,
+        get("vectorized")?.map_or(Ok(false), |v| v.extract())?,
+    )
 }

@@ -11,8 +11,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use rom_core::eigen::ModeSelector;
-use rom_core::rom::{Method, Rom};
-use rom_core::tensor::FdOptions;
+use rom_core::rom::{FdBuild, Method, Modes, Rom};
+use rom_core::tensor::{EvalPoint, Evaluations, FdOptions, Projection};
 use std::sync::Arc;
 
 /// Parses `modes`: "critical", or a sequence of "critical" and eigenvalue targets.
@@ -42,6 +42,218 @@ fn selectors(modes: &Bound<'_, PyAny>) -> PyResult<Vec<ModeSelector>> {
     items.map(|x| one(&x?)).collect()
 }
 
+/// `method` with its finite-difference settings.
+fn parse_method(
+    method: &str,
+    fd_step: Option<f64>,
+    fd_param_step: Option<f64>,
+    fd_error: bool,
+    fd_drop_tolerance: Option<f64>,
+) -> PyResult<Method> {
+    let d = FdOptions::default();
+    let given =
+        fd_step.is_some() || fd_param_step.is_some() || fd_error || fd_drop_tolerance.is_some();
+    match method {
+        "analytic" if given => Err(PyValueError::new_err(
+            "method: fd_step, fd_param_step, fd_error and fd_drop_tolerance need method=\"fd\"",
+        )),
+        "analytic" => Ok(Method::Analytic),
+        "fd" => {
+            let check = |name: &str, v: Option<f64>, dflt: f64, zero_ok: bool| -> PyResult<f64> {
+                let x = v.unwrap_or(dflt);
+                if x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0)) {
+                    Ok(x)
+                } else {
+                    Err(PyValueError::new_err(format!(
+                        "{name}: must be {} and finite, got {x}",
+                        if zero_ok { "non-negative" } else { "positive" }
+                    )))
+                }
+            };
+            Ok(Method::FiniteDifference(FdOptions {
+                state: check("fd_step", fd_step, d.state, false)?,
+                param: check("fd_param_step", fd_param_step, d.param, false)?,
+                estimate_error: fd_error,
+                drop_tolerance: check(
+                    "fd_drop_tolerance",
+                    fd_drop_tolerance,
+                    d.drop_tolerance,
+                    true,
+                )?,
+            }))
+        }
+        other => Err(PyValueError::new_err(format!(
+            "method: must be \"analytic\" or \"fd\", got {other:?}"
+        ))),
+    }
+}
+
+/// An invalid-argument error renamed to the Python argument it concerns.
+fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
+    match e {
+        rom_core::Error::InvalidArgument { reason, .. } => rom_core::Error::invalid(name, reason),
+        e => e,
+    }
+}
+
+/// Builds on chosen modes: analytic, or FD evaluated in threads or on an executor.
+#[allow(clippy::too_many_arguments)]
+fn build_on(
+    py: Python<'_>,
+    model: &Bound<'_, PyModel>,
+    u0: f64,
+    modes: Modes,
+    order: i64,
+    param_order: i64,
+    method: Method,
+    executor: Option<Bound<'_, PyAny>>,
+    batch_size: Option<i64>,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<PyRom> {
+    // Negative values wrap to huge ones, which rom-core's range checks report as given.
+    let (order, param_order) = (order as usize, param_order as usize);
+    let inner = model.get().inner.clone();
+    let batch = match batch_size {
+        None => rom_core::tensor::default_batch_size(inner.dim()),
+        Some(b) if b >= 1 => b as usize,
+        Some(b) => {
+            return Err(PyValueError::new_err(format!(
+                "batch_size: must be a positive integer, got {b}"
+            )))
+        }
+    };
+    let fd = match method {
+        Method::Analytic => {
+            if executor.is_some() {
+                return Err(PyValueError::new_err(
+                    "executor: only a method=\"fd\" build spends residual evaluations",
+                ));
+            }
+            let rom = py
+                .detach(|| Rom::from_modes(&*inner, u0, modes, order, param_order, method))
+                .map_err(py_err)?;
+            return Ok(PyRom {
+                inner: Arc::new(rom),
+            });
+        }
+        Method::FiniteDifference(fd) => fd,
+    };
+    let build = FdBuild::new(&*inner, u0, modes, order, param_order, fd)
+        .map_err(|e| py_err(rename_fd(e)))?;
+    let evals = match executor {
+        None => py
+            .detach(|| build.evaluate(&*inner, batch))
+            .map_err(py_err)?,
+        Some(ex) => {
+            let total = build.len();
+            let q = build.basis.len();
+            let points = (0..total)
+                .map(|i| build.point(i))
+                .collect::<rom_core::Result<Vec<_>>>()
+                .map_err(py_err)?;
+            let coords = matrix(py, total, q, |i, r| points[i].coords[r]);
+            let us = PyArray1::from_iter(py, points.iter().map(|p| p.u));
+            let wgs = PyArray1::from_iter(py, points.iter().map(|p| p.wg));
+            let n = inner.dim();
+            let basis = matrix(py, q, n, |r, i| build.basis[r][i]);
+            let Projection::Rows(rows) = &build.projection else {
+                unreachable!("a ROM build projects onto its left eigenvectors")
+            };
+            let rows = matrix(py, rows.len(), n, |r, i| rows[r][i]);
+            let out = py
+                .import("lcorom._distribute")?
+                .getattr("evaluate")?
+                .call1((ex, model, basis, rows, coords, us, wgs, batch, progress))?;
+            let (values, scales): (numpy::PyReadonlyArray2<f64>, numpy::PyReadonlyArray1<f64>) =
+                out.extract()?;
+            Evaluations {
+                len: values.as_array().ncols(),
+                values: values.as_array().iter().copied().collect(),
+                scales: scales.as_array().to_vec(),
+            }
+        }
+    };
+    let rom = py
+        .detach(|| build.finish(&*inner, &evals))
+        .map_err(py_err)?;
+    Ok(PyRom {
+        inner: Arc::new(rom),
+    })
+}
+
+/// rom-core's names of the FD settings, in the Python spelling.
+fn rename_fd(e: rom_core::Error) -> rom_core::Error {
+    match e {
+        rom_core::Error::InvalidArgument { name, reason } => {
+            let py = match name.as_str() {
+                "FdOptions::state" => "fd_step",
+                "FdOptions::param" => "fd_param_step",
+                "FdOptions::drop_tolerance" => "fd_drop_tolerance",
+                other => other,
+            };
+            rom_core::Error::invalid(py, reason)
+        }
+        e => e,
+    }
+}
+
+/// The evaluation kernel of a finite-difference build for a worker: the residuals of
+/// `model` at the states W = Σ_r coords[i, r] basis[r] and parameters (u[i], wg[i]),
+/// projected by `rows`: returns (values (k, L), scales (k,)) with scales the max-norm of
+/// each residual; errors name the evaluation as `offset` + its index in the batch. Used by
+/// `Rom.build(..., executor=...)`.
+#[pyfunction]
+pub fn _fd_evaluate<'py>(
+    py: Python<'py>,
+    model: PyRef<'py, PyModel>,
+    basis: numpy::PyReadonlyArray2<'py, f64>,
+    rows: numpy::PyReadonlyArray2<'py, f64>,
+    coords: numpy::PyReadonlyArray2<'py, f64>,
+    u: numpy::PyReadonlyArray1<'py, f64>,
+    wg: numpy::PyReadonlyArray1<'py, f64>,
+    offset: usize,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+    let to_rows = |a: &numpy::PyReadonlyArray2<'py, f64>| -> Vec<Vec<f64>> {
+        a.as_array()
+            .rows()
+            .into_iter()
+            .map(|r| r.to_vec())
+            .collect()
+    };
+    let (basis, rows, coords) = (to_rows(&basis), to_rows(&rows), to_rows(&coords));
+    let (u, wg) = (u.as_array().to_vec(), wg.as_array().to_vec());
+    if coords.len() != u.len() || u.len() != wg.len() {
+        return Err(PyValueError::new_err(
+            "coords: u, wg and coords must describe the same points",
+        ));
+    }
+    let points: Vec<EvalPoint> = coords
+        .into_iter()
+        .zip(u.iter().zip(&wg))
+        .map(|(c, (&u, &wg))| EvalPoint { coords: c, u, wg })
+        .collect();
+    let k = points.len();
+    let len = rows.len();
+    let projection = Projection::Rows(rows);
+    let inner = model.inner.clone();
+    let (mut values, mut scales) = (vec![0.0; k * len], vec![0.0; k]);
+    py.detach(|| {
+        rom_core::tensor::evaluate_batch(
+            &*inner,
+            &basis,
+            &projection,
+            &points,
+            &mut values,
+            &mut scales,
+        )
+    })
+    .map_err(|e| py_err(e.at_evaluation(offset)))?;
+    Ok((
+        matrix(py, k, len, |i, j| values[i * len + j]),
+        PyArray1::from_vec(py, scales),
+    ))
+}
+
 /// A nonlinear reduced-order model (Eq. 11) built once at ū₀ on a few eigenmodes.
 ///
 /// Build it with `Rom.build`; simulate it at any ū and gust without the full-order model.
@@ -56,18 +268,29 @@ impl PyRom {
     ///
     /// `modes` is "critical" (the default: the least-damped complex pair) or a list of "critical" and
     /// eigenvalue targets, each selecting the eigenvalue nearest to it (a complex pair by its
-    /// member with positive imaginary part). `order` K ∈ 1..5 is the highest state
-    /// derivative kept, `param_order` p ∈ 0..3 the highest ū-derivative. `method` is
-    /// "analytic" (the model's own derivative forms) or "fd" (matrix-free finite
-    /// differences of the residual only, with state step `fd_step` on unit max-norm
-    /// directions and relative ū step `fd_param_step`; `fd_error=True` adds an error
-    /// estimate from a second pass at doubled steps).
+    /// member with positive imaginary part; a target matches within 25 % of its modulus).
+    /// `order` K ∈ 1..5 is the highest state derivative kept, `param_order` p ∈ 0..3 the
+    /// highest ū-derivative. `method` is "analytic" (the model's own derivative forms) or
+    /// "fd" (matrix-free finite differences of the residual only, with state step `fd_step`
+    /// on unit max-norm directions and relative ū step `fd_param_step`; `fd_error=True` adds
+    /// an error estimate from a second pass at doubled steps; terms within
+    /// `fd_drop_tolerance` times their round-off level are dropped, 0 keeps all).
+    ///
+    /// The FD build's residual evaluations run in parallel threads, or, with `executor`
+    /// (anything with `concurrent.futures.Executor.submit`: a thread or process pool, a Dask
+    /// `Client` or `client.get_executor()`, an MPI pool), in batches of `batch_size` points on
+    /// it; the model (and for Dask the basis, scattered once) is sent with each batch. The
+    /// result is bit-identical however the evaluations were distributed. `progress`: None
+    /// (shown on a terminal), False, True, or a callable(done, total). Ctrl-C cancels the
+    /// outstanding batches; a failed batch re-raises its exception and cancels the rest.
     #[staticmethod]
-    #[pyo3(signature = (model, u0, modes=None, order=5, param_order=3, method="analytic", fd_step=None, fd_param_step=None, fd_error=false))]
+    #[pyo3(signature = (model, u0, modes=None, order=5, param_order=3, method="analytic",
+                        fd_step=None, fd_param_step=None, fd_error=false, fd_drop_tolerance=None,
+                        executor=None, batch_size=None, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn build(
         py: Python<'_>,
-        model: PyRef<'_, PyModel>,
+        model: &Bound<'_, PyModel>,
         u0: f64,
         modes: Option<Bound<'_, PyAny>>,
         order: i64,
@@ -76,35 +299,173 @@ impl PyRom {
         fd_step: Option<f64>,
         fd_param_step: Option<f64>,
         fd_error: bool,
+        fd_drop_tolerance: Option<f64>,
+        executor: Option<Bound<'_, PyAny>>,
+        batch_size: Option<i64>,
+        progress: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        // Negative values wrap to huge ones, which rom-core's range checks report as given.
-        let (order, param_order) = (order as usize, param_order as usize);
         let sel = match &modes {
             Some(m) => selectors(m)?,
             None => vec![ModeSelector::Critical],
         };
-        let d = FdOptions::default();
-        let method = match method {
-            "analytic" => Method::Analytic,
-            "fd" => Method::FiniteDifference(FdOptions {
-                state: fd_step.unwrap_or(d.state),
-                param: fd_param_step.unwrap_or(d.param),
-                estimate_error: fd_error,
-                ..d
-            }),
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "method: must be \"analytic\" or \"fd\", got {other:?}"
-                )))
-            }
-        };
-        let m = model.inner.clone();
-        let rom = py
-            .detach(|| Rom::build(&*m, u0, &sel, order, param_order, method))
+        let method = parse_method(method, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
+        let inner = model.get().inner.clone();
+        let u0 = inner.check_u(u0).map_err(|e| py_err(rename(e, "u0")))?;
+        if sel.len() > rom_core::poly::MAX_MODES {
+            return Err(PyValueError::new_err(format!(
+                "modes: at most {} modes are supported, got {}",
+                rom_core::poly::MAX_MODES,
+                sel.len()
+            )));
+        }
+        let chosen = py
+            .detach(|| Modes::select(&*inner, u0, &sel))
             .map_err(py_err)?;
+        build_on(
+            py,
+            model,
+            u0,
+            chosen,
+            order,
+            param_order,
+            method,
+            executor,
+            batch_size,
+            progress,
+        )
+    }
+
+    /// Builds the reduced model on modes computed elsewhere: `eigenvalues` (m,) with Im λ ≥ 0,
+    /// right eigenvectors φ and left eigenvectors ψ as the columns of `right` and `left`
+    /// (n, m), scaled so that Ψᴴ Φ = I and Ψᴴ Φ̄ = O (a real eigenvalue's vectors real with
+    /// ψᴴφ = ½); this is checked. Other arguments as in `Rom.build`.
+    #[staticmethod]
+    #[pyo3(signature = (model, u0, eigenvalues, right, left, order=5, param_order=3,
+                        method="analytic", fd_step=None, fd_param_step=None, fd_error=false,
+                        fd_drop_tolerance=None, executor=None, batch_size=None, progress=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_modes(
+        py: Python<'_>,
+        model: &Bound<'_, PyModel>,
+        u0: f64,
+        eigenvalues: &Bound<'_, PyAny>,
+        right: &Bound<'_, PyAny>,
+        left: &Bound<'_, PyAny>,
+        order: i64,
+        param_order: i64,
+        method: &str,
+        fd_step: Option<f64>,
+        fd_param_step: Option<f64>,
+        fd_error: bool,
+        fd_drop_tolerance: Option<f64>,
+        executor: Option<Bound<'_, PyAny>>,
+        batch_size: Option<i64>,
+        progress: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let method = parse_method(method, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
+        let lam: Vec<C64> = eigenvalues
+            .extract::<numpy::PyArrayLike1<C64, numpy::AllowTypeChange>>()
+            .map_err(|_| {
+                PyValueError::new_err("eigenvalues: must be a 1-D array of complex numbers")
+            })?
+            .as_array()
+            .to_vec();
+        let n = model.get().inner.dim();
+        let cols = |name: &str, a: &Bound<'_, PyAny>| -> PyResult<Vec<Vec<C64>>> {
+            let arr = a
+                .extract::<numpy::PyArrayLike2<C64, numpy::AllowTypeChange>>()
+                .map_err(|_| {
+                    PyValueError::new_err(format!("{name}: must be a 2-D complex array (n, m)"))
+                })?;
+            let v = arr.as_array();
+            if v.shape() != [n, lam.len()] {
+                return Err(PyValueError::new_err(format!(
+                    "{name}: must have shape ({n}, {}), got {:?}",
+                    lam.len(),
+                    v.shape()
+                )));
+            }
+            Ok((0..lam.len()).map(|j| v.column(j).to_vec()).collect())
+        };
+        let modes =
+            Modes::new(lam.clone(), cols("right", right)?, cols("left", left)?).map_err(py_err)?;
+        build_on(
+            py,
+            model,
+            u0,
+            modes,
+            order,
+            param_order,
+            method,
+            executor,
+            batch_size,
+            progress,
+        )
+    }
+
+    /// Saves the reduced model to `path` (an ``.npz`` archive that ``numpy.load`` opens: a
+    /// JSON ``metadata`` record and the arrays of the model; see the documentation of
+    /// the file format). The write is atomic: no partial file is left after a failure.
+    fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
+        let r = &*self.inner;
+        py.detach(|| r.save(&path)).map_err(py_err)
+    }
+
+    /// Loads a reduced model saved by `Rom.save`; the full-order model is not needed.
+    /// A damaged, foreign or newer-version file raises ValueError naming the file.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        if !path.exists() {
+            return Err(pyo3::exceptions::PyFileNotFoundError::new_err(format!(
+                "{}: no such file",
+                path.display()
+            )));
+        }
+        let rom = py.detach(|| Rom::load(&path)).map_err(py_err)?;
         Ok(PyRom {
             inner: Arc::new(rom),
         })
+    }
+
+    /// The reduced polynomial for inspection: a list of (exponents, coefficients), one per
+    /// stored monomial, with `exponents` (q,) the powers of the real modal coordinates x
+    /// and `coefficients` (p+1, m) complex the θʲ-derivatives of its coefficient in ż.
+    #[getter]
+    fn terms<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<Vec<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<C64>>)>> {
+        let r = &*self.inner;
+        let q = r.coords.len();
+        (0..r.poly.len())
+            .map(|t| {
+                let mut e = vec![0i64; q];
+                r.poly.monomial(t).iter().for_each(|&v| e[v as usize] += 1);
+                let c = matrix(py, r.poly.param_order + 1, r.m(), |j, i| {
+                    r.poly.coefficient(j, t)[i]
+                });
+                Ok((PyArray1::from_vec(py, e), c))
+            })
+            .collect()
+    }
+
+    /// Where the model came from: model description, parameter name, method and steps,
+    /// residual evaluations, lcorom version.
+    #[getter]
+    fn provenance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let r = &*self.inner;
+        let d = PyDict::new(py);
+        d.set_item("model", &r.provenance.model)?;
+        d.set_item("parameter", &r.provenance.parameter)?;
+        d.set_item("method", self.method())?;
+        if let Method::FiniteDifference(fd) = r.method {
+            d.set_item("fd_step", fd.state)?;
+            d.set_item("fd_param_step", fd.param)?;
+            d.set_item("fd_drop_tolerance", fd.drop_tolerance)?;
+        }
+        d.set_item("residual_evals", r.residual_evals)?;
+        d.set_item("lcorom_version", &r.provenance.version)?;
+        Ok(d)
     }
 
     /// Integrates the reduced model from z₀ = Ψᴴw₀ (same arguments as `Model.simulate`);

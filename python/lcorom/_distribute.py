@@ -1,0 +1,122 @@
+"""Residual evaluations of a finite-difference build, spread over an executor.
+
+The build's evaluation points are sent in batches: each task runs the evaluation kernel
+``lcorom._core._fd_evaluate`` (residuals at the batch's states, projected onto the left
+eigenvectors) on a worker and returns O(m) numbers per point. The driver only collects
+them in order, so the result does not depend on where or in which order batches ran.
+
+An executor is anything with ``submit(fn, *args)`` returning a future with ``result()``
+and ``done()``: ``concurrent.futures`` pools, ``mpi4py.futures.MPIPoolExecutor``, a Dask
+``Client`` or ``client.get_executor()``. With Dask, the model, basis and projection are
+scattered to every worker once; other executors receive them with each batch.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from . import _core
+
+
+def _scatter(executor):
+    """The Dask client behind `executor`, if any (for scattering constant data once)."""
+    for obj in (executor, getattr(executor, "_client", None)):
+        if obj is not None and callable(getattr(obj, "scatter", None)):
+            return obj
+    return None
+
+
+class _Progress:
+    """Evaluations done / total on stderr (with an ETA), or through a callback."""
+
+    def __init__(self, progress, total, what="FD build"):
+        self.total, self.what, self.start = total, what, time.monotonic()
+        self.callback = progress if callable(progress) else None
+        if progress is None:
+            isatty = getattr(sys.stderr, "isatty", lambda: False)
+            self.show = bool(isatty()) or "ipykernel" in sys.modules
+        else:
+            self.show = bool(progress) and self.callback is None
+
+    def __call__(self, done):
+        if self.callback is not None:
+            self.callback(done, self.total)
+        elif self.show:
+            elapsed = time.monotonic() - self.start
+            eta = elapsed / done * (self.total - done) if done else float("nan")
+            end = "\n" if done == self.total else ""
+            sys.stderr.write(
+                f"\r{self.what}: {done}/{self.total} evaluations, ETA {eta:5.1f} s{end}"
+            )
+            sys.stderr.flush()
+
+
+def _note(exc, text):
+    if hasattr(exc, "add_note"):
+        exc.add_note(text)
+
+
+def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=None):
+    """Evaluates every point on `executor`; returns (values (N, L), scales (N,)).
+
+    Raises the first failing batch's exception (with a note naming its evaluations) after
+    cancelling the outstanding batches; KeyboardInterrupt cancels them too. No partial
+    result is ever returned.
+    """
+    if not callable(getattr(executor, "submit", None)):
+        raise ValueError(
+            "executor: must have a submit(fn, *args) method (a concurrent.futures "
+            f"executor or a Dask Client), got {type(executor).__name__}"
+        )
+    total = len(u)
+    starts = list(range(0, total, batch_size))
+    client = _scatter(executor)
+    if client is not None:
+        consts = client.scatter([model, basis, rows], broadcast=True)
+        submit = client.submit
+    else:
+        consts = [model, basis, rows]
+        submit = executor.submit
+    futures = []
+    report = _Progress(progress, total)
+    failed = None
+    try:
+        for s in starts:
+            e = min(s + batch_size, total)
+            args = (*consts, coords[s:e], u[s:e], wg[s:e], s)
+            if client is not None:
+                futures.append(submit(_core._fd_evaluate, *args, pure=False))
+            else:
+                futures.append(submit(_core._fd_evaluate, *args))
+        parts = [None] * len(futures)
+        count = 0
+        while any(p is None for p in parts):
+            progressed = False
+            for i, f in enumerate(futures):
+                if parts[i] is None and f.done():
+                    failed = i
+                    parts[i] = f.result()  # raises the batch's exception here
+                    failed = None
+                    progressed = True
+                    count += min(batch_size, total - starts[i])
+            if progressed:
+                report(count)
+            else:
+                time.sleep(0.005)
+    except BaseException as exc:
+        for f in futures:
+            f.cancel()
+        if failed is not None:
+            s = starts[failed]
+            _note(
+                exc,
+                f"lcorom: in the batch of residual evaluations {s}..{min(s + batch_size, total) - 1}; "
+                "the build was cancelled and no model was assembled",
+            )
+        raise
+    values = np.concatenate([p[0] for p in parts], axis=0)
+    scales = np.concatenate([p[1] for p in parts])
+    return values, scales
