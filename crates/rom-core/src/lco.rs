@@ -8,7 +8,7 @@
 
 use crate::error::{positive, Error, Failure, Result};
 use crate::gust::Gust;
-use crate::model::{simulate, Residual};
+use crate::model::{simulate, Output, Residual};
 use crate::ode::{Options, Trajectory};
 use crate::rom::Rom;
 use rayon::prelude::*;
@@ -159,6 +159,8 @@ pub trait Simulator: Sync {
     fn n(&self) -> usize;
     /// Names of the full-order states.
     fn state_names(&self) -> Vec<String>;
+    /// The model's named linear outputs besides the states.
+    fn outputs(&self) -> Vec<Output>;
     /// Integrates from `w0` at `u`; `watch(t, w)` sees the full-order state after every
     /// step and ends the run early by returning `true`.
     #[allow(clippy::too_many_arguments)]
@@ -195,6 +197,9 @@ impl<M: Residual + ?Sized> Simulator for FullOrderSim<'_, M> {
     fn state_names(&self) -> Vec<String> {
         self.0.state_names()
     }
+    fn outputs(&self) -> Vec<Output> {
+        self.0.outputs()
+    }
     fn run(
         &self,
         u: f64,
@@ -219,6 +224,9 @@ impl Simulator for Rom {
     }
     fn state_names(&self) -> Vec<String> {
         self.state_names.clone()
+    }
+    fn outputs(&self) -> Vec<Output> {
+        self.outputs.clone()
     }
     fn run(
         &self,
@@ -287,7 +295,38 @@ pub fn state_index(sim: &dyn Simulator, name: &str) -> Result<usize> {
     sim.state_names()
         .iter()
         .position(|s| s == name)
-        .ok_or_else(|| Error::invalid("component", format!("the model has no state `{name}`")))
+        .ok_or_else(|| Error::invalid("name", format!("the model has no state `{name}`")))
+}
+
+/// A named state or output of the model as a linear output y = c·w.
+pub fn probe(sim: &dyn Simulator, name: &str) -> Result<Output> {
+    if let Ok(i) = state_index(sim, name) {
+        return Ok(Output::state(name, i));
+    }
+    let outputs = sim.outputs();
+    outputs
+        .iter()
+        .find(|o| o.name == name)
+        .cloned()
+        .ok_or_else(|| {
+            let mut all = sim.state_names();
+            all.extend(outputs.iter().map(|o| o.name.clone()));
+            Error::invalid(
+                "name",
+                format!("the model has no state or output `{name}` (it has {all:?})"),
+            )
+        })
+}
+
+/// Checks that an output only names states 0..n.
+fn check_probe(p: &Output, n: usize) -> Result<()> {
+    match p.weights.iter().find(|(i, c)| *i >= n || !c.is_finite()) {
+        Some((i, c)) => Err(Error::invalid(
+            "probe",
+            format!("output `{}` has weight {c} on state {i} of {n}", p.name),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// One point of a branch: amplitudes of the probed states and the status.
@@ -315,17 +354,26 @@ impl Control<'_> {
 }
 
 /// The stable LCO branch: for each ū, the response from `w0` (typically a large initial
-/// pitch) and its amplitudes in the `probes` states. Points run in parallel; a diverged
+/// pitch) and its amplitudes in the `probes` outputs. Points run in parallel; a diverged
 /// point has status `Diverged` and infinite amplitudes, without failing the others.
 pub fn stable_branch(
     sim: &dyn Simulator,
     us: &[f64],
     w0: &[f64],
-    probes: &[usize],
+    probes: &[Output],
     opts: &SweepOptions,
     ctl: &Control<'_>,
 ) -> Result<Vec<BranchPoint>> {
     crate::error::finite_vector("w0", w0, sim.n())?;
+    if probes.is_empty() {
+        return Err(Error::invalid(
+            "probes",
+            "needs at least one output to measure",
+        ));
+    }
+    for p in probes {
+        check_probe(p, sim.n())?;
+    }
     positive("t_end", opts.t_end)?;
     positive("dt", opts.dt)?;
     opts.ode.validate()?;
@@ -351,7 +399,10 @@ pub fn stable_branch(
             (ctl.progress)(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
             match r {
                 Ok(tr) => {
-                    let sig: Vec<Vec<f64>> = probes.iter().map(|&i| tr.component(i)).collect();
+                    let sig: Vec<Vec<f64>> = probes
+                        .iter()
+                        .map(|p| (0..tr.t.len()).map(|k| p.eval(tr.state(k))).collect())
+                        .collect();
                     let refs: Vec<&[f64]> = sig.iter().map(|s| s.as_slice()).collect();
                     amplitude(&tr.t, &refs, &opts.amplitude)
                 }
@@ -376,24 +427,25 @@ enum Fate {
     Large,
 }
 
-/// Runs from `w0` until the response is classified. `Large` once |w_probe| exceeds both
-/// `large` and 1.25 times its initial value (the response has grown past its start towards
-/// the large cycle), or when the largest |w_probe| over the last fifth of the run exceeds
-/// `large`; `Decays` once ‖w‖∞ has fallen below `small` (inside the linearly stable basin)
-/// or otherwise at the end. Divergence counts as `Large` (there is no bounded cycle above).
+/// Runs from `w0` until the response is classified. `Large` once |y| (y the probe)
+/// exceeds both `large` and 1.25 times its initial value (the response has grown past its
+/// start towards the large cycle), or when the largest |y| over the last fifth of the run
+/// exceeds `large`; `Decays` once ‖w‖∞ has fallen below `small` (inside the linearly
+/// stable basin) or otherwise at the end. Divergence counts as `Large` (there is no
+/// bounded cycle above).
 #[allow(clippy::too_many_arguments)]
 fn fate(
     sim: &dyn Simulator,
     u: f64,
     w0: &[f64],
-    probe: usize,
+    probe: &Output,
     large: f64,
     small: f64,
     opts: &SweepOptions,
     ctl: &Control<'_>,
 ) -> Result<Fate> {
     let mut verdict = Fate::Decays;
-    let grown = large.max(1.25 * w0[probe].abs());
+    let grown = large.max(1.25 * probe.eval(w0).abs());
     let tail_from = 0.8 * opts.t_end;
     let mut tail_max = 0.0f64;
     let r = sim.run(
@@ -407,7 +459,7 @@ fn fate(
             if ctl.cancelled() {
                 return true;
             }
-            let a = w[probe].abs();
+            let a = probe.eval(w).abs();
             if a > grown {
                 verdict = Fate::Large;
                 return true;
@@ -438,23 +490,55 @@ fn fate(
     }
 }
 
-/// The paper's unstable branch at one ū: the smallest initial value of state `probe`
-/// (all other states zero) in (`lo`, `hi`] whose response ends on the large stable LCO,
-/// by bisection to `tol`; a response counts as having reached the large cycle when its
-/// |w_probe| exceeds half the amplitude reached from `hi`. Where the equilibrium is
-/// linearly unstable (above the flutter speed) every disturbance grows and the result is
-/// `lo`.
+/// A search for the critical disturbance: initial states a·`direction`, classified by
+/// the output `probe` (for the paper's unstable branch: the pitch, all other states zero,
+/// measured by the pitch), with a in (lo, `hi`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Disturbance {
+    /// The initial state per unit a (length n).
+    pub direction: Vec<f64>,
+    /// The output that tells the large cycle from decay.
+    pub probe: Output,
+    /// Top of the bracket: the response from hi·direction must reach the large cycle.
+    pub hi: f64,
+}
+
+impl Disturbance {
+    /// The disturbance of state `index` alone, measured by that state.
+    pub fn of_state(name: &str, index: usize, n: usize, hi: f64) -> Self {
+        let mut direction = vec![0.0; n];
+        if index < n {
+            direction[index] = 1.0;
+        }
+        Disturbance {
+            direction,
+            probe: Output::state(name, index),
+            hi,
+        }
+    }
+}
+
+/// The paper's unstable branch at one ū: the smallest a in (`lo`, `d.hi`] for which the
+/// response from a·direction ends on the large stable LCO, by bisection to `tol`; a
+/// response counts as having reached the large cycle when its |y| (y the probe) exceeds
+/// half the amplitude reached from `hi`. Where the equilibrium is linearly unstable (above
+/// the flutter speed) every disturbance grows and the result is `lo`.
 #[allow(clippy::too_many_arguments)]
 pub fn critical_disturbance(
     sim: &dyn Simulator,
     u: f64,
-    probe: usize,
+    d: &Disturbance,
     lo: f64,
-    hi: f64,
     tol: f64,
     opts: &SweepOptions,
     ctl: &Control<'_>,
 ) -> Result<f64> {
+    let (probe, hi) = (&d.probe, d.hi);
+    crate::error::finite_vector("direction", &d.direction, sim.n())?;
+    if d.direction.iter().all(|&x| x == 0.0) {
+        return Err(Error::invalid("direction", "must not be zero"));
+    }
+    check_probe(probe, sim.n())?;
     positive("tol", tol)?;
     crate::error::finite("lo", lo)?;
     crate::error::finite("hi", hi)?;
@@ -464,12 +548,7 @@ pub fn critical_disturbance(
             format!("must exceed lo ≥ 0, got lo = {lo}, hi = {hi}"),
         ));
     }
-    let n = sim.n();
-    let start = |a: f64| {
-        let mut w = vec![0.0; n];
-        w[probe] = a;
-        w
-    };
+    let start = |a: f64| -> Vec<f64> { d.direction.iter().map(|x| a * x).collect() };
     // Above the flutter speed the equilibrium itself is unstable: every disturbance grows.
     if sim.growth_rate(u)? > 0.0 {
         return Ok(lo);
@@ -492,7 +571,7 @@ pub fn critical_disturbance(
                 return true;
             }
             if t >= tail_from {
-                tail_max = tail_max.max(w[probe].abs());
+                tail_max = tail_max.max(probe.eval(w).abs());
             }
             decayed = w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small;
             decayed
@@ -538,34 +617,25 @@ pub fn critical_disturbance(
     Ok(0.5 * (a + b))
 }
 
-/// The unstable branch over ū for several probed states (each bisected on its own, the
-/// others zero), in parallel over ū. A point where the response from `hi` decays (no
-/// large LCO, e.g. below the fold) is reported as `None`.
-#[allow(clippy::too_many_arguments)]
+/// The unstable branch over ū for several disturbances (each bisected on its own), in
+/// parallel over ū. A point where the response from `hi` decays (no large LCO, e.g. below
+/// the fold) is reported as `None`.
 pub fn unstable_branch(
     sim: &dyn Simulator,
     us: &[f64],
-    probes: &[usize],
+    searches: &[Disturbance],
     lo: f64,
-    hi: &[f64],
     tol: f64,
     opts: &SweepOptions,
     ctl: &Control<'_>,
 ) -> Result<Vec<Vec<Option<f64>>>> {
-    if hi.len() != probes.len() {
-        return Err(Error::invalid(
-            "hi",
-            "needs one bracket top per probed state",
-        ));
-    }
     let done = AtomicUsize::new(0);
     us.par_iter()
         .map(|&u| {
-            let row = probes
+            let row = searches
                 .iter()
-                .zip(hi)
                 .map(
-                    |(&p, &h)| match critical_disturbance(sim, u, p, lo, h, tol, opts, ctl) {
+                    |d| match critical_disturbance(sim, u, d, lo, tol, opts, ctl) {
                         Ok(a) => Ok(Some(a)),
                         Err(Error::NotFound(_)) => Ok(None),
                         Err(e) => Err(e),

@@ -13,7 +13,7 @@
 use crate::eigen::{self, ModeSelector};
 use crate::error::{Error, Result};
 use crate::gust::Gust;
-use crate::model::Residual;
+use crate::model::{Output, Residual};
 use crate::ode::{integrate_with, OdeSystem, Options, Trajectory};
 use crate::poly::{Collapsed, ReducedPoly, MAX_MODES};
 use crate::tensor::{
@@ -224,16 +224,6 @@ pub struct Provenance {
     pub version: String,
 }
 
-/// A named linear output y = c·w of the full-order state, as y = 2 Re(Σ_j c_j z_j) with
-/// c_j = c·φ_j.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ModalOutput {
-    /// The output's name.
-    pub name: String,
-    /// c·φ_j per mode.
-    pub weights: Vec<C64>,
-}
-
 /// Term counts per order 0..=K of a reduced polynomial on m = `poly.m` modes.
 pub(crate) fn term_counts(poly: &ReducedPoly, order: usize) -> Vec<TermCount> {
     let m = poly.m;
@@ -284,8 +274,9 @@ pub struct Rom {
     pub method: Method,
     /// Names of the full-order states.
     pub state_names: Vec<String>,
-    /// The model's named outputs, in modal form.
-    pub outputs: Vec<ModalOutput>,
+    /// The model's named outputs y = c·w (evaluated on the reduced state as
+    /// y = 2 Re Σ_j (c·φ_j) z_j by [`Rom::output_weights`]).
+    pub outputs: Vec<Output>,
     /// Whether the model requires ū > 0 ([`Residual::positive_u`]).
     pub positive_u: bool,
     /// Gram matrix G = BᵀB of the reconstruction w = B s, s = (Re z, Im z) (2m × 2m,
@@ -657,18 +648,20 @@ impl Rom {
                 (f.rate, f.weights, h)
             })
             .collect();
-        let outputs = model
-            .outputs()
-            .into_iter()
-            .map(|o| ModalOutput {
-                weights: modes
-                    .phi
-                    .iter()
-                    .map(|ph| o.weights.iter().map(|&(i, c)| ph[i] * c).sum())
-                    .collect(),
-                name: o.name,
-            })
-            .collect();
+        let outputs = model.outputs();
+        if let Some(o) = outputs
+            .iter()
+            .find(|o| o.weights.iter().any(|&(i, _)| i >= model.dim()))
+        {
+            return Err(Error::invalid(
+                "outputs",
+                format!(
+                    "output `{}` names a state beyond the model's {}",
+                    o.name,
+                    model.dim()
+                ),
+            ));
+        }
         let real = modes.real();
         let gram = gram_matrix(&modes.phi);
         Ok(Rom {
@@ -697,6 +690,14 @@ impl Rom {
                 version: env!("CARGO_PKG_VERSION").to_string(),
             },
         })
+    }
+
+    /// The modal weights c·φ_j of a linear output y = c·w, so that y = 2 Re Σ_j c_j z_j.
+    pub fn output_weights(&self, output: &Output) -> Vec<C64> {
+        self.phi
+            .iter()
+            .map(|ph| output.weights.iter().map(|&(i, c)| ph[i] * c).sum())
+            .collect()
     }
 
     /// Number of modes m.

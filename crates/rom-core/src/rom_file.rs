@@ -14,7 +14,7 @@
 //! | `coefficients` | complex128, (p+1, T, m) | θʲ-derivative coefficients of each term |
 //! | `gust_input` | complex128, (m,) | Ψᴴ b_e |
 //! | `forcing_weights`, `forcing_projected` | float64 (F, n), complex128 (F, m) | initial-condition forcing |
-//! | `output_weights` | complex128, (O, m) | c·φ_j of each named output |
+//! | `output_weights` | float64, (O, n) | c of each named output y = c·w |
 //! | `fd_error` | float64, (p+1, K+1) | FD error estimate (present only if estimated) |
 //!
 //! Coefficients are stored in binary, so a loaded model reproduces the original's
@@ -25,8 +25,9 @@
 //! and what is wrong.
 
 use crate::error::{Error, Result};
+use crate::model::Output;
 use crate::poly::ReducedPoly;
-use crate::rom::{gram_matrix, term_counts, Method, ModalOutput, Modes, Provenance, Rom};
+use crate::rom::{gram_matrix, term_counts, Method, Modes, Provenance, Rom};
 use crate::tensor::FdOptions;
 use num_complex::Complex64 as C64;
 use serde_json::{json, Value};
@@ -217,9 +218,16 @@ fn arrays(rom: &Rom) -> Vec<(&'static str, Array)> {
         ),
         (
             "output_weights",
-            Array::C64(
-                vec![rom.outputs.len(), m],
-                rom.outputs.iter().flat_map(|o| o.weights.clone()).collect(),
+            Array::F64(
+                vec![rom.outputs.len(), n],
+                rom.outputs
+                    .iter()
+                    .flat_map(|o| {
+                        let mut c = vec![0.0; n];
+                        o.weights.iter().for_each(|&(i, w)| c[i] += w);
+                        c
+                    })
+                    .collect(),
             ),
         ),
     ];
@@ -602,13 +610,18 @@ pub fn load(path: &Path) -> Result<Rom> {
         })
         .collect();
     let output_names = strings("outputs")?;
-    let (_, ow) = ar.c64s("output_weights", &[Some(output_names.len()), Some(m)])?;
+    let (_, ow) = ar.f64s("output_weights", &[Some(output_names.len()), Some(n)])?;
     let outputs = output_names
         .into_iter()
         .enumerate()
-        .map(|(i, name)| ModalOutput {
+        .map(|(i, name)| Output {
             name,
-            weights: ow[i * m..(i + 1) * m].to_vec(),
+            weights: ow[i * n..(i + 1) * n]
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| **c != 0.0)
+                .map(|(j, &c)| (j, c))
+                .collect(),
         })
         .collect();
     let fd_error = if ar.arrays.contains_key("fd_error") {

@@ -76,10 +76,6 @@ fn interruptible<R: Send>(
     }
 }
 
-fn probe(sim: &dyn Simulator, name: &str) -> PyResult<usize> {
-    lco::state_index(sim, name).map_err(py_err)
-}
-
 /// Progress on stderr, when it is a terminal (or when asked).
 fn progress_printer(
     py: Python<'_>,
@@ -181,34 +177,116 @@ pub fn lco_amplitude(
     })
 }
 
-/// Amplitudes over reduced velocity: `u`, `plunge`, `pitch` (rad) arrays, and per point a
-/// `status`. For an unstable branch, `plunge` and `pitch` are the critical initial plunge
-/// and pitch, NaN where no large LCO exists to be reached.
-#[pyclass(name = "Branch", module = "lcorom._core", frozen, get_all)]
+/// Amplitudes over the parameter: `u`, per point a `status`, and per measured state or
+/// output an array, read with `amplitude(name)`; `pitch` and `plunge` are those of the
+/// states "alpha" and "xi" (the aerofoil's). For an unstable branch the arrays are the
+/// critical initial disturbances, NaN where no large LCO exists to be reached.
+#[pyclass(name = "Branch", module = "lcorom._core", frozen)]
 pub struct PyBranch {
+    #[pyo3(get)]
     u: Py<PyArray1<f64>>,
-    plunge: Py<PyArray1<f64>>,
-    pitch: Py<PyArray1<f64>>,
+    #[pyo3(get)]
     status: Vec<&'static str>,
+    /// The measured states and outputs, in order.
+    #[pyo3(get)]
+    names: Vec<String>,
+    values: Vec<Py<PyArray1<f64>>>,
+}
+
+impl PyBranch {
+    fn new(
+        py: Python<'_>,
+        us: &[f64],
+        names: Vec<String>,
+        values: Vec<Vec<f64>>,
+        status: Vec<&'static str>,
+    ) -> Self {
+        PyBranch {
+            u: PyArray1::from_slice(py, us).unbind(),
+            status,
+            names,
+            values: values
+                .into_iter()
+                .map(|v| PyArray1::from_vec(py, v).unbind())
+                .collect(),
+        }
+    }
 }
 
 #[pymethods]
 impl PyBranch {
+    /// The values of state or output `name` at every point.
+    fn amplitude(&self, py: Python<'_>, name: &str) -> PyResult<Py<PyArray1<f64>>> {
+        match self.names.iter().position(|n| n == name) {
+            Some(i) => Ok(self.values[i].clone_ref(py)),
+            None => Err(PyValueError::new_err(format!(
+                "name: the branch measured {:?}, not `{name}`",
+                self.names
+            ))),
+        }
+    }
+    /// The values of the state "alpha" (the aerofoil's pitch, rad).
+    #[getter]
+    fn pitch(&self, py: Python<'_>) -> PyResult<Py<PyArray1<f64>>> {
+        self.amplitude(py, "alpha")
+    }
+    /// The values of the state "xi" (the aerofoil's plunge).
+    #[getter]
+    fn plunge(&self, py: Python<'_>) -> PyResult<Py<PyArray1<f64>>> {
+        self.amplitude(py, "xi")
+    }
     fn __repr__(&self, py: Python<'_>) -> String {
-        format!("Branch(points={})", self.u.bind(py).len().unwrap_or(0))
+        format!(
+            "Branch(points={}, names={:?})",
+            self.u.bind(py).len().unwrap_or(0),
+            self.names
+        )
     }
     fn __len__(&self) -> usize {
         self.status.len()
     }
 }
 
-/// The stable LCO branch: at each ū of `us`, the response from initial pitch `alpha0`
-/// (rad; or plunge `xi0`, or a full state `w0`) over `t_end`, and its amplitudes. Points run
-/// in parallel with the GIL released; divergence is a per-point status ("diverged", with
-/// infinite amplitudes), not an exception.
+/// The states and outputs named by `states`, or by default every state and output.
+fn probes(
+    sim: &dyn Simulator,
+    states: Option<Vec<String>>,
+) -> PyResult<Vec<rom_core::model::Output>> {
+    let names = match states {
+        Some(s) if s.is_empty() => {
+            return Err(PyValueError::new_err(
+                "states: name at least one state or output",
+            ))
+        }
+        Some(s) => s,
+        None => {
+            let mut all = sim.state_names();
+            all.extend(sim.outputs().into_iter().map(|o| o.name));
+            all
+        }
+    };
+    names
+        .iter()
+        .map(|n| lco::probe(sim, n).map_err(|e| py_err(rename(e, "states"))))
+        .collect()
+}
+
+fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
+    match e {
+        rom_core::Error::InvalidArgument { reason, .. } => rom_core::Error::invalid(name, reason),
+        e => e,
+    }
+}
+
+/// The stable LCO branch: at each ū of `us`, the response from the initial state — pitch
+/// `alpha0` (rad) and plunge `xi0` for the aerofoil, or any full state `w0` — over `t_end`,
+/// sampled every `dt` (the amplitude is read from these samples), and the amplitudes (half
+/// peak-to-peak over the settled end) of the `states` (names of states or outputs; default
+/// all). Points run in parallel with the GIL released; divergence is a per-point status
+/// ("diverged", with infinite amplitudes), not an exception.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, alpha0=0.0, xi0=0.0, w0=None, t_end=3000.0, dt=0.1,
-                    rtol=1e-8, atol=1e-10, progress=None))]
+                    rtol=1e-8, atol=1e-10, progress=None, states=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn stable_branch(
     py: Python<'_>,
@@ -222,6 +300,7 @@ pub fn stable_branch(
     rtol: f64,
     atol: f64,
     progress: Option<bool>,
+    states: Option<Vec<String>>,
 ) -> PyResult<PyBranch> {
     let target = Target::from(model_or_rom)?;
     let us = vector("us", us, None)?;
@@ -234,29 +313,34 @@ pub fn stable_branch(
         ));
     }
     let show = progress_printer(py, progress, "stable branch")?;
-    let (pa, px) = target.with(|s| Ok::<_, PyErr>((probe(s, "alpha")?, probe(s, "xi")?)))?;
+    let outs = target.with(|s| probes(s, states))?;
     let pts = interruptible(py, |cancel| {
         let ctl = Control {
             progress: &show,
             cancel,
         };
-        target.with(|s| lco::stable_branch(s, &us, &w0, &[pa, px], &opts, &ctl))
+        target.with(|s| lco::stable_branch(s, &us, &w0, &outs, &opts, &ctl))
     })?;
-    Ok(PyBranch {
-        u: PyArray1::from_slice(py, &us).unbind(),
-        plunge: PyArray1::from_vec(py, pts.iter().map(|p| p.values[1]).collect()).unbind(),
-        pitch: PyArray1::from_vec(py, pts.iter().map(|p| p.values[0]).collect()).unbind(),
-        status: pts.iter().map(|p| p.status.name()).collect(),
-    })
+    Ok(PyBranch::new(
+        py,
+        &us,
+        outs.iter().map(|o| o.name.clone()).collect(),
+        (0..outs.len())
+            .map(|i| pts.iter().map(|p| p.values[i]).collect())
+            .collect(),
+        pts.iter().map(|p| p.status.name()).collect(),
+    ))
 }
 
-/// The smallest initial value of `component` ("alpha" by default; all other states zero)
-/// in (`lo`, `hi`] whose response at ū = `u` ends on the large stable LCO, by bisection to
-/// `tol` (the paper's unstable branch). `hi` defaults to 0.5 (rad for pitch); the response
-/// from `hi` must reach the large LCO and the one from `lo` must decay.
+/// The critical disturbance at ū = `u` (the paper's unstable branch): the smallest a in
+/// (`lo`, `hi`] whose response from a·`direction` ends on the large stable LCO, by bisection
+/// to `tol`; the large cycle is told from decay by the state or output `probe`. By default
+/// the disturbance is state `component` alone ("alpha": initial pitch in rad, all other
+/// states zero), measured by itself. `hi` defaults to 0.5; the response from `hi` must reach
+/// the large LCO and the one from `lo` must decay.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, u, lo=0.0, hi=None, tol=1e-4, component="alpha",
-                    t_end=3000.0, rtol=1e-8, atol=1e-10))]
+                    t_end=3000.0, rtol=1e-8, atol=1e-10, direction=None, probe=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn critical_alpha0(
     py: Python<'_>,
@@ -269,28 +353,59 @@ pub fn critical_alpha0(
     t_end: f64,
     rtol: f64,
     atol: f64,
+    direction: Option<&Bound<'_, PyAny>>,
+    probe: Option<&str>,
 ) -> PyResult<f64> {
     let target = Target::from(model_or_rom)?;
     let opts = sweep_options(t_end, 0.1, rtol, atol)?;
-    let p = target.with(|s| probe(s, component))?;
     let hi = hi.unwrap_or(0.5);
+    let n = target.with(|s| s.n());
+    let d = match direction {
+        None => {
+            let i = target
+                .with(|s| lco::state_index(s, component))
+                .map_err(|e| py_err(rename(e, "component")))?;
+            let mut d = lco::Disturbance::of_state(component, i, n, hi);
+            if let Some(p) = probe {
+                d.probe = target
+                    .with(|s| lco::probe(s, p))
+                    .map_err(|e| py_err(rename(e, "probe")))?;
+            }
+            d
+        }
+        Some(dir) => {
+            let p = probe.ok_or_else(|| {
+                PyValueError::new_err(
+                    "probe: name the state or output that measures the response to `direction`",
+                )
+            })?;
+            lco::Disturbance {
+                direction: vector("direction", dir, Some(n))?,
+                probe: target
+                    .with(|s| lco::probe(s, p))
+                    .map_err(|e| py_err(rename(e, "probe")))?,
+                hi,
+            }
+        }
+    };
     interruptible(py, |cancel| {
         let ctl = Control {
             progress: &|_, _| {},
             cancel,
         };
-        target.with(|s| lco::critical_disturbance(s, u, p, lo, hi, tol, &opts, &ctl))
+        target.with(|s| lco::critical_disturbance(s, u, &d, lo, tol, &opts, &ctl))
     })
 }
 
-/// The unstable branch over `us`: critical initial pitch (bisected in (`lo`, `hi_alpha`])
-/// and, separately, critical initial plunge (in (`lo`, `hi_xi`]). Status "found" for both,
-/// "partial" when only one exists, "none" (values NaN) where the response from the top of
-/// the bracket decays (no large LCO, e.g. below the fold). Above the flutter speed the
-/// equilibrium is unstable and the values are `lo`. Parallel over ū with the GIL released.
+/// The unstable branch over `us`: for each of `states` (default "alpha" and "xi"), the
+/// critical initial value of that state alone (bisected in (`lo`, hi]; hi is `hi_alpha` for
+/// "alpha", `hi_xi` for "xi", or given per state by `hi`). Status "found" for all, "partial"
+/// when only some exist, "none" (values NaN) where the response from the top of the bracket
+/// decays (no large LCO, e.g. below the fold). Above the flutter speed the equilibrium is
+/// unstable and the values are `lo`. Parallel over ū with the GIL released.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, lo=0.0, hi_alpha=0.5, hi_xi=3.0, tol=1e-4, t_end=3000.0,
-                    rtol=1e-8, atol=1e-10, progress=None))]
+                    rtol=1e-8, atol=1e-10, progress=None, states=None, hi=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn unstable_branch(
     py: Python<'_>,
@@ -304,28 +419,60 @@ pub fn unstable_branch(
     rtol: f64,
     atol: f64,
     progress: Option<bool>,
+    states: Option<Vec<String>>,
+    hi: Option<Vec<f64>>,
 ) -> PyResult<PyBranch> {
     let target = Target::from(model_or_rom)?;
     let us = vector("us", us, None)?;
     let opts = sweep_options(t_end, 0.1, rtol, atol)?;
-    let (pa, px) = target.with(|s| Ok::<_, PyErr>((probe(s, "alpha")?, probe(s, "xi")?)))?;
+    let states = states.unwrap_or_else(|| vec!["alpha".into(), "xi".into()]);
+    let tops = match hi {
+        Some(h) if h.len() != states.len() => {
+            return Err(PyValueError::new_err(format!(
+                "hi: needs one bracket top per state ({}), got {}",
+                states.len(),
+                h.len()
+            )))
+        }
+        Some(h) => h,
+        None => states
+            .iter()
+            .map(|s| match s.as_str() {
+                "alpha" => Ok(hi_alpha),
+                "xi" => Ok(hi_xi),
+                other => Err(PyValueError::new_err(format!(
+                    "hi: give the bracket top for state `{other}`"
+                ))),
+            })
+            .collect::<PyResult<_>>()?,
+    };
+    let n = target.with(|s| s.n());
+    let searches = states
+        .iter()
+        .zip(&tops)
+        .map(|(s, &h)| {
+            let i = target
+                .with(|t| lco::state_index(t, s))
+                .map_err(|e| py_err(rename(e, "states")))?;
+            Ok(lco::Disturbance::of_state(s, i, n, h))
+        })
+        .collect::<PyResult<Vec<_>>>()?;
     let show = progress_printer(py, progress, "unstable branch")?;
     let rows = interruptible(py, |cancel| {
         let ctl = Control {
             progress: &show,
             cancel,
         };
-        target.with(|s| {
-            lco::unstable_branch(s, &us, &[pa, px], lo, &[hi_alpha, hi_xi], tol, &opts, &ctl)
-        })
+        target.with(|s| lco::unstable_branch(s, &us, &searches, lo, tol, &opts, &ctl))
     })?;
-    let get = |i: usize| -> Vec<f64> { rows.iter().map(|r| r[i].unwrap_or(f64::NAN)).collect() };
-    Ok(PyBranch {
-        u: PyArray1::from_slice(py, &us).unbind(),
-        plunge: PyArray1::from_vec(py, get(1)).unbind(),
-        pitch: PyArray1::from_vec(py, get(0)).unbind(),
-        status: rows
-            .iter()
+    Ok(PyBranch::new(
+        py,
+        &us,
+        states,
+        (0..searches.len())
+            .map(|i| rows.iter().map(|r| r[i].unwrap_or(f64::NAN)).collect())
+            .collect(),
+        rows.iter()
             .map(|r| {
                 if r.iter().all(|x| x.is_some()) {
                     "found"
@@ -336,5 +483,5 @@ pub fn unstable_branch(
                 }
             })
             .collect(),
-    })
+    ))
 }
