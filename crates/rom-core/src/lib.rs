@@ -8,6 +8,8 @@
 //!   pitch–plunge [`aerofoil`] and the [`hopf`] normal form, driven by a [`gust`];
 //! * [`eigen`]: left and right eigenvectors, biorthonormal scaling, tracing, flutter point;
 //! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
+//! * [`normal_form`]: the Hopf normal form at a flutter point, Lyapunov coefficients and
+//!   the limit-cycle amplitude near onset;
 //! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
 //! * [`ode`]: the Dormand–Prince integrator that serves every model;
 //! * [`lco`]: limit-cycle amplitudes and branches.
@@ -35,6 +37,7 @@ pub mod gust;
 pub mod hopf;
 pub mod lco;
 pub mod model;
+pub mod normal_form;
 pub mod ode;
 pub mod poly;
 pub mod rom;
