@@ -439,3 +439,173 @@ fn nonlinear_change_of_coordinates_keeps_lyapunov_coefficients() {
     }
 }
 
+
+
+// ---------------------------------------------------------------------------------------
+// 4. The aerofoil.
+// ---------------------------------------------------------------------------------------
+
+fn aerofoil(beta3: f64, beta5: f64) -> Aerofoil {
+    Aerofoil::new(AerofoilParams {
+        beta3,
+        beta5,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+/// Expected: analytic and finite-difference forms give the same coefficients (the residual
+/// is a polynomial of degree 5, so only round-off separates them); with B = D = 0,
+/// c₁ = ½pᴴC(q,q,q̄) is linear in β₃ and c₂ = β₃²X + β₅Y, so c₁ flips sign with β₃ and
+/// c₂(−3, 20) − c₂(3, 0) = c₂(0, 20).
+#[test]
+fn aerofoil_coefficients_analytic_and_fd_agree() {
+    let (sup, sub, quintic) = (aerofoil(3.0, 0.0), aerofoil(-3.0, 20.0), aerofoil(0.0, 20.0));
+    let u = eigen::flutter(&sup, 1.0, 20.0).unwrap().u;
+    let nf = |m: &Aerofoil| normal_form::hopf(m, u, &Options::default()).unwrap();
+    let (a, b, c) = (nf(&sup), nf(&sub), nf(&quintic));
+    for (m, exact) in [(&sup, &a), (&sub, &b)] {
+        let f = normal_form::hopf(&BlackBox(m), u, &fd()).unwrap();
+        println!(
+            "fd step {:?}: c1 rel. error {:.2e}, c2 rel. error {:.2e}, dλ/dū rel. error {:.2e}, \
+             estimate {:?}, {} evals",
+            f.fd_step,
+            crel(f.c1, exact.c1),
+            crel(f.c2, exact.c2),
+            crel(f.dlambda_du, exact.dlambda_du),
+            f.fd_error,
+            f.residual_evals
+        );
+        assert!(crel(f.c1, exact.c1) < 1e-9);
+        assert!(crel(f.c2, exact.c2) < 1e-6);
+        assert!(crel(f.dlambda_du, exact.dlambda_du) < 1e-7);
+        assert_eq!(f.criticality, exact.criticality);
+    }
+    assert_eq!(a.criticality, Criticality::Supercritical);
+    assert_eq!(b.criticality, Criticality::Subcritical);
+    assert!(a.alpha1() > 0.0);
+    assert!(crel(b.c1, -a.c1) < 1e-12);
+    assert!(crel(b.c2 - a.c2, c.c2) < 1e-10);
+    assert_eq!(c.criticality, Criticality::Degenerate);
+    // The quintic truncation of the subcritical case has a fold below the flutter speed.
+    let (uf, af) = b.fold_amplitude("alpha").unwrap().unwrap();
+    println!(
+        "supercritical: c1 = {:.6e}, c2 = {:.6e}, l1 = {:.6e}, l2 = {:.6e}",
+        a.c1, a.c2, a.l1, a.l2
+    );
+    println!(
+        "subcritical: c1 = {:.6e}, c2 = {:.6e}, l1 = {:.6e}, l2 = {:.6e}, fold u/u_L = {:.6}, \
+         alpha = {:.5} rad",
+        b.c1,
+        b.c2,
+        b.l1,
+        b.l2,
+        uf / u,
+        af
+    );
+    println!("u_L = {u:.10}, omega = {:.10}, dλ/dū = {:.6e}", a.omega, a.dlambda_du);
+    assert!(uf < u && af > 0.0);
+}
+
+/// Expected: a ROM on every mode is the full-order polynomial system in other coordinates,
+/// so its c₁, c₂ equal the full model's up to the scaling of q (|σ|² from the ratio of
+/// the pitch gains |c·q|), and its amplitude predictions are the same. A ROM on the
+/// critical mode alone keeps c₁ (B = 0, so c₁ involves only C on the critical mode) but
+/// not c₂, which needs h₂₁ in the other modes' directions (a Galerkin projection does not
+/// slave them).
+#[test]
+fn rom_normal_form_matches_the_full_order_model() {
+    let af = aerofoil(-3.0, 20.0);
+    let u = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let full = normal_form::hopf(&af, u, &Options::default()).unwrap();
+    let e = eigen::eigen(&af, u).unwrap();
+    let all: Vec<eigen::ModeSelector> = e
+        .values
+        .iter()
+        .filter(|l| l.im >= 0.0)
+        .map(|&l| eigen::ModeSelector::Near(l))
+        .collect();
+    for (modes, whole) in [(all, true), (vec![eigen::ModeSelector::Critical], false)] {
+        let rom = Rom::build(&af, u, &modes, 5, 3, Method::Analytic).unwrap();
+        let nr = normal_form::hopf_rom(&rom, u, &Options::default()).unwrap();
+        let s2 = (full.gain("alpha").unwrap() / nr.gain("alpha").unwrap()).powi(2);
+        println!(
+            "ROM on {} modes: c1 rel. error {:.2e}, c2 rel. error {:.2e}, dλ/dū rel. error {:.2e}",
+            rom.m(),
+            crel(nr.c1 * s2, full.c1),
+            crel(nr.c2 * s2 * s2, full.c2),
+            crel(nr.dlambda_du, full.dlambda_du)
+        );
+        assert!(crel(nr.c1 * s2, full.c1) < 1e-9);
+        assert!(crel(nr.dlambda_du, full.dlambda_du) < 1e-9);
+        if whole {
+            assert!(crel(nr.c2 * s2 * s2, full.c2) < 1e-8);
+        } else {
+            assert!(crel(nr.c2 * s2 * s2, full.c2) > 0.1);
+        }
+        let (a, b) = (
+            full.amplitude(1.01 * u, "xi", 3).unwrap(),
+            nr.amplitude(1.01 * u, "xi", 3).unwrap(),
+        );
+        assert_eq!(a.len(), b.len());
+        assert!(a.iter().zip(&b).all(|(x, y)| rel(*y, *x) < 1e-8));
+    }
+}
+
+/// Expected: the settled half peak-to-peak of α from long-time integration of the
+/// full-order model; the cubic prediction's relative error must shrink like O(ū − ū_L),
+/// i.e. by about 4 for each fourfold step of ū/ū_L − 1.
+#[test]
+fn aerofoil_cubic_amplitude_converges_to_simulation() {
+    let af = aerofoil(3.0, 0.0);
+    let ul = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let nf = normal_form::hopf(&af, ul, &Options::default()).unwrap();
+    let period = 2.0 * std::f64::consts::PI / nf.omega;
+    let mut errors = Vec::new();
+    for ratio in [1.001, 1.004, 1.016] {
+        let u = ul * ratio;
+        let pred = nf.amplitude(u, "alpha", 3).unwrap();
+        assert_eq!(pred.len(), 1);
+        // Start on the prediction: the remaining error decays like exp(−2α₁μt).
+        let t_end = 12.0 / (nf.alpha1() * (u - ul));
+        let t_eval: Vec<f64> = (0..=(6.0 * period / 0.1) as usize)
+            .map(|i| t_end - 6.0 * period + i as f64 * 0.1)
+            .collect();
+        let mut w0 = vec![0.0; 10];
+        w0[1] = pred[0];
+        let opts = lcorom::Options {
+            rtol: 1e-10,
+            atol: 1e-12,
+            max_steps: 10_000_000,
+            ..Default::default()
+        };
+        let tr = simulate(&af, u, t_end, &w0, None, Some(&t_eval), &opts, &mut |_, _| false)
+            .unwrap();
+        let amp = lco::amplitude(
+            &tr.t,
+            &[&tr.component(1)],
+            &lco::AmplitudeOptions {
+                window: 0.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(amp.status, lco::Status::Settled);
+        let err = (pred[0] - amp.values[0]).abs() / amp.values[0];
+        let quintic = nf.amplitude(u, "alpha", 5).unwrap()[0];
+        println!(
+            "u/u_L = {ratio}: simulated {:.6e}, cubic {:.6e} (error {err:.3e}), quintic {:.6e} \
+             (error {:.3e})",
+            amp.values[0],
+            pred[0],
+            quintic,
+            (quintic - amp.values[0]).abs() / amp.values[0]
+        );
+        errors.push(err);
+    }
+    assert!(errors[0] < 1e-3);
+    for w in errors.windows(2) {
+        let ratio = w[1] / w[0];
+        assert!((3.0..5.0).contains(&ratio), "error ratio {ratio}");
+    }
+}

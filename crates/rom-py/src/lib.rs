@@ -9,6 +9,7 @@ mod convert;
 mod gust;
 mod lco;
 mod models;
+mod normal_form;
 mod rom;
 mod solution;
 
@@ -60,6 +61,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lco::stable_branch, m)?)?;
     m.add_function(wrap_pyfunction!(lco::critical_alpha0, m)?)?;
     m.add_function(wrap_pyfunction!(lco::unstable_branch, m)?)?;
+    m.add_class::<normal_form::PyNormalForm>()?;
+    m.add_function(wrap_pyfunction!(normal_form::hopf_normal_form, m)?)?;
     gust::register(m)?;
     Ok(())
 }
