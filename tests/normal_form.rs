@@ -109,7 +109,10 @@ fn check_hopf_exact(nf: &NormalForm, hopf: &HopfNormalForm, tol: f64) {
         assert!(rel(af, (-a / (2.0 * b)).sqrt()) < tol);
     } else if let Some((uf, _)) = nf.fold() {
         // Only the finite-difference residue c₂ ~ 1e-11 of b = 0 can put a fold, far away.
-        assert!(b == 0.0 && !nf.analytic && (uf - hopf.u_c).abs() > 1e3, "fold at {uf}");
+        assert!(
+            b == 0.0 && !nf.analytic && (uf - hopf.u_c).abs() > 1e3,
+            "fold at {uf}"
+        );
     }
 }
 
@@ -179,7 +182,11 @@ fn finite_difference_forms_match_analytic_forms() {
     let approx = Forms::finite_difference(&bb, u, 0.02).unwrap();
     let mut g = Lcg(7);
     let args: Vec<Vec<C64>> = (0..5)
-        .map(|_| (0..10).map(|_| C64::new(g.uniform(), g.uniform())).collect())
+        .map(|_| {
+            (0..10)
+                .map(|_| C64::new(g.uniform(), g.uniform()))
+                .collect()
+        })
         .collect();
     for k in 1..=5 {
         let a: Vec<&[C64]> = args[..k].iter().map(|v| v.as_slice()).collect();
@@ -287,7 +294,11 @@ fn check_transformed(orig: &NormalForm, tr: &NormalForm, t: &Mat<f64>, names: &[
         crel(tr.c2 * s2 * s2, orig.c2)
     );
     // Analytic: round-off only; finite differences: the measured accuracy of the forms.
-    let (t1, t2) = if tr.analytic { (1e-9, 1e-8) } else { (1e-8, 1e-5) };
+    let (t1, t2) = if tr.analytic {
+        (1e-9, 1e-8)
+    } else {
+        (1e-8, 1e-5)
+    };
     assert!(crel(tr.c1 * s2, orig.c1) < t1);
     assert!(crel(tr.c2 * s2 * s2, orig.c2) < t2);
     assert!(rel(tr.omega, orig.omega) < 1e-10);
@@ -439,8 +450,6 @@ fn nonlinear_change_of_coordinates_keeps_lyapunov_coefficients() {
     }
 }
 
-
-
 // ---------------------------------------------------------------------------------------
 // 4. The aerofoil.
 // ---------------------------------------------------------------------------------------
@@ -460,7 +469,11 @@ fn aerofoil(beta3: f64, beta5: f64) -> Aerofoil {
 /// c₂(−3, 20) − c₂(3, 0) = c₂(0, 20).
 #[test]
 fn aerofoil_coefficients_analytic_and_fd_agree() {
-    let (sup, sub, quintic) = (aerofoil(3.0, 0.0), aerofoil(-3.0, 20.0), aerofoil(0.0, 20.0));
+    let (sup, sub, quintic) = (
+        aerofoil(3.0, 0.0),
+        aerofoil(-3.0, 20.0),
+        aerofoil(0.0, 20.0),
+    );
     let u = eigen::flutter(&sup, 1.0, 20.0).unwrap().u;
     let nf = |m: &Aerofoil| normal_form::hopf(m, u, &Options::default()).unwrap();
     let (a, b, c) = (nf(&sup), nf(&sub), nf(&quintic));
@@ -503,7 +516,10 @@ fn aerofoil_coefficients_analytic_and_fd_agree() {
         uf / u,
         af
     );
-    println!("u_L = {u:.10}, omega = {:.10}, dλ/dū = {:.6e}", a.omega, a.dlambda_du);
+    println!(
+        "u_L = {u:.10}, omega = {:.10}, dλ/dū = {:.6e}",
+        a.omega, a.dlambda_du
+    );
     assert!(uf < u && af > 0.0);
 }
 
@@ -579,8 +595,17 @@ fn aerofoil_cubic_amplitude_converges_to_simulation() {
             max_steps: 10_000_000,
             ..Default::default()
         };
-        let tr = simulate(&af, u, t_end, &w0, None, Some(&t_eval), &opts, &mut |_, _| false)
-            .unwrap();
+        let tr = simulate(
+            &af,
+            u,
+            t_end,
+            &w0,
+            None,
+            Some(&t_eval),
+            &opts,
+            &mut |_, _| false,
+        )
+        .unwrap();
         let amp = lco::amplitude(
             &tr.t,
             &[&tr.component(1)],

@@ -38,15 +38,31 @@
 //! quintic the positive roots of Re c₂ r⁴ + Re c₁ r² + α₁μ = 0, with a fold of cycles at
 //! r² = −Re c₁/(2 Re c₂), μ = (Re c₁)²/(4 α₁ Re c₂) when Re c₁ Re c₂ < 0. An output
 //! y = c·W oscillates with half peak-to-peak 2r|c·q| to leading order. These are local
-//! predictions, with relative errors O(μ): far from ū₀, or near a flutter point whose
-//! neighbouring mode is close, the quintic truncation can be worse than the cubic one, and
-//! a fold far from ū₀ is out of their reach.
+//! predictions. The cubic one has relative error O(μ). The quintic truncation leaves out
+//! μ ∂_ū(Re c₁) r² and μ² ∂²_ū(Re λ)/2, which are of the same order as Re c₂ r⁴ when
+//! r² = O(μ); it is consistent only near a degenerate point (small l₁, where μ ~ l₁² and
+//! r² ~ l₁ make them higher order). Elsewhere it can be worse than the cubic one (for the
+//! supercritical aerofoil at ū/ū_L = 1.001 the cubic error is 4e-4, the quintic 1e-2),
+//! in particular near a flutter point whose neighbouring mode is close, and a fold far
+//! from ū₀ is out of its reach.
 //!
 //! **Forms.** The forms come from [`Residual::form`] when the model has them, otherwise
 //! from [`Forms`]' matrix-free finite differences of the residual: each complex argument
 //! tuple is reduced by the polarisation identity ([`crate::tensor::polarize`]) to diagonal
 //! values Tₖ(s, …, s), each of those by a discrete Fourier sum to real directional
 //! derivatives along Re(e^{−iθ}s), and each of those by one central stencil.
+//!
+//! ```
+//! use rom_core::{normal_form, HopfNormalForm};
+//! // ṙ = μr + a r³ in the plane: l₁ = 2a/ω, amplitude √(−μ/a).
+//! let model = HopfNormalForm::new(1.0, -0.5, 0.0, 2.0)?;
+//! let nf = normal_form::hopf(&model, 2.0, &Default::default())?;
+//! assert_eq!(nf.criticality, normal_form::Criticality::Supercritical);
+//! assert!((nf.l1 + 1.0).abs() < 1e-12);
+//! let amp = nf.amplitude(2.01, "x", 3)?;
+//! assert!((amp[0] - 0.02f64.sqrt()).abs() < 1e-12);
+//! # Ok::<(), rom_core::Error>(())
+//! ```
 
 use crate::eigen::{self, Eigen, ModeSelector};
 use crate::error::{Error, Result};
@@ -212,7 +228,7 @@ impl<'a, M: Residual + ?Sized> Forms<'a, M> {
         if nu == 0.0 {
             return Ok(vec![ZERO; n]);
         }
-        let big_n = if k % 2 == 0 { k + 1 } else { k + 2 };
+        let big_n = k + 1 + (k & 1);
         let mut acc = vec![ZERO; n];
         let mut d = vec![0.0; n];
         for t in 0..big_n {
@@ -663,6 +679,7 @@ struct Coefficients {
     error: Option<(f64, f64)>,
 }
 
+#[allow(clippy::too_many_arguments)]
 fn coefficients_by<M: Residual + ?Sized>(
     model: &M,
     u: f64,
@@ -809,7 +826,10 @@ fn normal_form<M: Residual + ?Sized>(
         .iter()
         .any(|x| !(x.re.is_finite() && x.im.is_finite()))
     {
-        return Err(Error::invalid("u", "the normal-form coefficients are not finite"));
+        return Err(Error::invalid(
+            "u",
+            "the normal-form coefficients are not finite",
+        ));
     }
     Ok(nf)
 }
