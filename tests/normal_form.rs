@@ -148,6 +148,20 @@ fn linear_model_is_degenerate_and_bad_arguments_are_rejected() {
     assert!(nf.amplitude(0.6, "x", 3).unwrap().is_empty());
     assert!(nf.amplitude(0.6, "x", 4).is_err());
     assert!(nf.amplitude(0.6, "alpha", 3).is_err());
+    // A Bautin point (a = 0): degenerate with analytic and with finite-difference forms;
+    // the quintic truncation alone predicts A⁴ = −μ/b.
+    let bautin = HopfNormalForm::new(1.0, 0.0, -2.0, 0.5).unwrap();
+    for nf in [
+        normal_form::hopf(&bautin, 0.5, &Options::default()).unwrap(),
+        normal_form::hopf(&BlackBox(&bautin), 0.5, &fd()).unwrap(),
+    ] {
+        assert_eq!(nf.criticality, Criticality::Degenerate, "c1 = {}", nf.c1);
+        assert!(nf.amplitude(0.6, "x", 3).unwrap().is_empty());
+        let a = nf.amplitude(0.6, "x", 5).unwrap();
+        assert_eq!(a.len(), 1);
+        assert!(rel(a[0], (0.1f64 / 2.0).powf(0.25)) < 1e-8);
+        assert!(nf.fold().is_none());
+    }
     // Not a Hopf point.
     assert!(normal_form::hopf(&hopf, 0.7, &Options::default()).is_err());
     // No analytic forms to be had.

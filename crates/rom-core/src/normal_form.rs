@@ -109,7 +109,7 @@ pub struct Options {
     /// candidate steps [`MODEL_STEPS`] (six computations; the differences to the
     /// neighbouring steps are reported as `fd_error`), for a reduced model [`ROM_STEP`].
     pub fd_step: Option<f64>,
-    /// l₁ is degenerate when |Re c₁| ≤ `degenerate_tol` × Σ|terms of Re c₁| (see
+    /// l₁ is degenerate when |Re c₁| ≤ `degenerate_tol` × Σ|terms of c₁| (see
     /// [`Criticality`]).
     pub degenerate_tol: f64,
 }
@@ -305,8 +305,10 @@ pub enum Criticality {
     Supercritical,
     /// l₁ > 0: unstable limit cycles exist on the stable side.
     Subcritical,
-    /// |Re c₁| ≤ tol × Σ|terms of Re c₁| (all terms zero included): a Bautin point, or a
-    /// linear model; the quintic coefficient decides.
+    /// |Re c₁| ≤ tol × Σ|terms of c₁| (all terms zero included), or, with automatically
+    /// stepped finite-difference forms, ≤ 10 × the estimated error of c₁: a Bautin point,
+    /// or a linear model; the quintic coefficient decides, and the predictions take
+    /// Re c₁ = 0.
     Degenerate,
 }
 
@@ -367,12 +369,21 @@ impl NormalForm {
         self.dlambda_du.re
     }
 
+    /// Re c₁ as the predictions use it: zero when l₁ is degenerate.
+    fn re_c1(&self) -> f64 {
+        if self.criticality == Criticality::Degenerate {
+            0.0
+        } else {
+            self.c1.re
+        }
+    }
+
     /// The limit-cycle radii r > 0 predicted at ū by the cubic (`order` 3) or quintic
     /// (`order` 5) truncation, ascending; empty where there are none.
     pub fn radii(&self, u: f64, order: usize) -> Result<Vec<f64>> {
         let u = crate::error::finite("u", u)?;
         let mu = u - self.u;
-        let (a, b, c) = (self.c2.re, self.c1.re, self.alpha1() * mu);
+        let (a, b, c) = (self.c2.re, self.re_c1(), self.alpha1() * mu);
         // Roots ρ = r² of a ρ² + b ρ + c = 0.
         let mut rho = Vec::new();
         match order {
@@ -444,7 +455,7 @@ impl NormalForm {
 
     /// The fold of cycles of the quintic truncation, (ū, r), when Re c₁ Re c₂ < 0.
     pub fn fold(&self) -> Option<(f64, f64)> {
-        let (b, a, al) = (self.c1.re, self.c2.re, self.alpha1());
+        let (b, a, al) = (self.re_c1(), self.c2.re, self.alpha1());
         if b * a < 0.0 && al != 0.0 {
             let u = self.u + b * b / (4.0 * a * al);
             let r = (-b / (2.0 * a)).sqrt();
@@ -796,7 +807,10 @@ fn normal_form<M: Residual + ?Sized>(
     let co = coefficients_by(model, u, plan, &a, &e, &q, &p, omega)?;
     let (c1, c2, c1_scale) = (co.c1, co.c2, co.c1_scale);
     let dlambda_du = eigen::eigenvalue_derivative(model, u, &e, k)?;
-    let criticality = if c1.re.abs() <= opts.degenerate_tol * c1_scale || c1_scale == 0.0 {
+    // Finite differences: also below ten times the estimated error of c₁.
+    let noise = co.error.map_or(0.0, |e| 10.0 * e.0);
+    let threshold = (opts.degenerate_tol * c1_scale).max(noise);
+    let criticality = if c1.re.abs() <= threshold || c1_scale == 0.0 {
         Criticality::Degenerate
     } else if c1.re < 0.0 {
         Criticality::Supercritical
