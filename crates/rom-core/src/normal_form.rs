@@ -995,8 +995,8 @@ impl Residual for RomModel<'_> {
         Ok(())
     }
 
-    fn jacobian(&self, u: f64) -> Option<Mat<f64>> {
-        self.jacobian_at(u).ok()
+    fn jacobian(&self, u: f64) -> Result<Option<Mat<f64>>> {
+        self.jacobian_at(u).map(Some)
     }
 
     /// Only the ū-derivative of the Jacobian (k = 1, j = 1), by the five-point stencil,
