@@ -1,5 +1,6 @@
 """Type stubs of the compiled extension `lcorom._core`."""
 
+import os
 from typing import Any, Sequence
 
 import numpy as np
@@ -48,10 +49,27 @@ class Solution:
 class Model:
     """A full-order model Ẇ = R(W, Θ) + b_a(τ); base class of the built-in models."""
 
+    @staticmethod
+    def from_function(
+        residual: Any,
+        n: int,
+        *,
+        state_names: Sequence[str] | None = None,
+        outputs: dict[str, ArrayLike] | None = None,
+        parameter: str = "u",
+        positive: bool = True,
+        jacobian: Any | None = None,
+        gust_input: Any | None = None,
+        vectorized: bool = False,
+    ) -> Model: ...
     @property
     def n(self) -> int: ...
     @property
     def state_names(self) -> list[str]: ...
+    @property
+    def outputs(self) -> list[str]: ...
+    @property
+    def parameter(self) -> str: ...
     def residual(
         self, w: ArrayLike, u: float, wg: float = 0.0, t: float = 0.0, w0: ArrayLike | None = None
     ) -> FloatArray: ...
@@ -127,7 +145,36 @@ class Rom:
         fd_step: float | None = None,
         fd_param_step: float | None = None,
         fd_error: bool = False,
+        fd_drop_tolerance: float | None = None,
+        executor: Any | None = None,
+        batch_size: int | None = None,
+        progress: Any | None = None,
     ) -> Rom: ...
+    @staticmethod
+    def from_modes(
+        model: Model,
+        u0: float,
+        eigenvalues: ArrayLike,
+        right: ArrayLike,
+        left: ArrayLike,
+        order: int = 5,
+        param_order: int = 3,
+        method: str = "analytic",
+        fd_step: float | None = None,
+        fd_param_step: float | None = None,
+        fd_error: bool = False,
+        fd_drop_tolerance: float | None = None,
+        executor: Any | None = None,
+        batch_size: int | None = None,
+        progress: Any | None = None,
+    ) -> Rom: ...
+    def save(self, path: str | os.PathLike[str]) -> None: ...
+    @staticmethod
+    def load(path: str | os.PathLike[str]) -> Rom: ...
+    @property
+    def terms(self) -> list[tuple[npt.NDArray[np.int64], ComplexArray]]: ...
+    @property
+    def provenance(self) -> dict[str, Any]: ...
     def simulate(
         self,
         u: float,
@@ -183,12 +230,16 @@ class Amplitude:
     def settled(self) -> bool: ...
 
 class Branch:
-    """Amplitudes (or critical initial values) over reduced velocity."""
+    """Amplitudes (or critical initial values) of named states or outputs over ū."""
 
     u: FloatArray
-    plunge: FloatArray
-    pitch: FloatArray
     status: list[str]
+    names: list[str]
+    def amplitude(self, name: str) -> FloatArray: ...
+    @property
+    def plunge(self) -> FloatArray: ...
+    @property
+    def pitch(self) -> FloatArray: ...
     def __len__(self) -> int: ...
 
 def lco_amplitude(
@@ -205,6 +256,7 @@ def stable_branch(
     rtol: float = 1e-8,
     atol: float = 1e-10,
     progress: bool | None = None,
+    states: Sequence[str] | None = None,
 ) -> Branch: ...
 def critical_alpha0(
     model_or_rom: Model | Rom,
@@ -216,6 +268,8 @@ def critical_alpha0(
     t_end: float = 3000.0,
     rtol: float = 1e-8,
     atol: float = 1e-10,
+    direction: ArrayLike | None = None,
+    probe: str | None = None,
 ) -> float: ...
 def unstable_branch(
     model_or_rom: Model | Rom,
@@ -228,6 +282,8 @@ def unstable_branch(
     rtol: float = 1e-8,
     atol: float = 1e-10,
     progress: bool | None = None,
+    states: Sequence[str] | None = None,
+    hi: Sequence[float] | None = None,
 ) -> Branch: ...
 
 class NormalForm:
