@@ -450,7 +450,7 @@ pub fn flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Resul
         if !(next > lo && next < hi) || !next.is_finite() {
             next = 0.5 * (lo + hi);
         }
-        if (next - u).abs() <= 1e-14 * u || hi - lo <= 1e-14 * u {
+        if (next - u).abs() <= 1e-14 * u.abs().max(1.0) || hi - lo <= 1e-14 * u.abs().max(1.0) {
             let (_, e, k) = growth(next)?;
             return Ok(Flutter {
                 u: next,

@@ -10,7 +10,9 @@
 //! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
 //! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
 //! * [`ode`]: the Dormand–Prince integrator that serves every model;
-//! * [`lco`]: limit-cycle amplitudes and branches.
+//! * [`lco`]: limit-cycle amplitudes and branches;
+//! * [`orbit`] and [`continuation`]: periodic orbits by shooting, Floquet multipliers, and
+//!   their branches from a Hopf point through folds.
 //!
 //! ```
 //! use rom_core::{eigen, lco, rom::{Method, Rom}, Aerofoil, AerofoilParams};
@@ -29,6 +31,7 @@
 //! ```
 
 pub mod aerofoil;
+pub mod continuation;
 pub mod eigen;
 pub mod error;
 pub mod gust;
@@ -36,6 +39,7 @@ pub mod hopf;
 pub mod lco;
 pub mod model;
 pub mod ode;
+pub mod orbit;
 pub mod poly;
 pub mod rom;
 pub mod tensor;

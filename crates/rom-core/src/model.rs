@@ -311,6 +311,11 @@ impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
     fn breakpoints(&self) -> Vec<f64> {
         self.gust.map_or_else(Vec::new, |g| g.breakpoints())
     }
+
+    fn jvp(&self, t: f64, w: &[f64], v: &[f64], out: &mut [f64]) -> Result<()> {
+        let wg = self.gust.map_or(0.0, |g| g.value(t));
+        self.model.jvp(w, Theta { u: self.u, wg }, v, out)
+    }
 }
 
 /// Integrates the full-order model from `w0` at reduced velocity `u` to `t_end`.

@@ -30,6 +30,29 @@ pub trait OdeSystem {
     fn error_norm(&self, e: &[f64], y: &[f64], y_new: &[f64], opts: &Options) -> f64 {
         rms_scaled(e, y, y_new, opts)
     }
+    /// The Jacobian-vector product ∂f/∂y(t, y)·v into `out`. The default is a central
+    /// difference (two right-hand sides) with step h = ε^(1/3)·(1 + ‖y‖∞)/‖v‖∞, which balances
+    /// its O(h²) truncation against rounding; a system that knows its derivative overrides it.
+    fn jvp(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64]) -> Result<()> {
+        let vn = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if vn == 0.0 {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            return Ok(());
+        }
+        let yn = y.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let h = 6e-6 * (1.0 + yn) / vn;
+        let mut ys: Vec<f64> = y.iter().zip(v).map(|(a, b)| a + h * b).collect();
+        self.rhs(t, &ys, out)?;
+        ys.iter_mut()
+            .zip(y.iter().zip(v))
+            .for_each(|(s, (a, b))| *s = a - h * b);
+        let mut fm = vec![0.0; out.len()];
+        self.rhs(t, &ys, &mut fm)?;
+        out.iter_mut()
+            .zip(&fm)
+            .for_each(|(o, m)| *o = (*o - m) / (2.0 * h));
+        Ok(())
+    }
 }
 
 /// Integration tolerances and limits.
