@@ -229,3 +229,63 @@ def unstable_branch(
     atol: float = 1e-10,
     progress: bool | None = None,
 ) -> Branch: ...
+
+class OrbitBranch:
+    """A branch of periodic orbits (limit cycles) from a Hopf point, in arclength order."""
+
+    @property
+    def u(self) -> FloatArray: ...
+    @property
+    def period(self) -> FloatArray: ...
+    @property
+    def stable(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def multipliers(self) -> ComplexArray:
+        """(points, dim) Floquet multipliers: trivial (≈ 1) first, then by decreasing modulus."""
+    @property
+    def trivial_error(self) -> FloatArray: ...
+    @property
+    def du_ds(self) -> FloatArray: ...
+    @property
+    def y0(self) -> FloatArray: ...
+    @property
+    def names(self) -> list[str]: ...
+    @property
+    def state(self) -> str:
+        """The state whose amplitude `folds` reports."""
+    @property
+    def hopf(self) -> tuple[float, float]:
+        """(u, omega) of the Hopf point."""
+    @property
+    def stop_reason(self) -> str: ...
+    @property
+    def shots(self) -> int: ...
+    @property
+    def folds(self) -> list[tuple[float, float]]:
+        """Located folds of cycles as (u, amplitude of `state`)."""
+    @property
+    def bifurcations(self) -> list[dict[str, Any]]:
+        """Detected bifurcations: kind, u, period, amplitude {name: value}, multipliers,
+        located, after."""
+    def amplitude(self, state: str) -> FloatArray: ...
+    def __len__(self) -> int: ...
+
+def continue_orbits(
+    model_or_rom: Model | Rom,
+    u_min: float,
+    u_max: float,
+    *,
+    state: str | None = None,
+    epsilon: float = 1e-3,
+    ds: float = 0.01,
+    ds_min: float = 1e-6,
+    ds_max: float = 0.05,
+    max_points: int = 200,
+    max_amplitude: float = ...,
+    samples: int = 256,
+    locate: bool = True,
+    rtol: float = 1e-9,
+    atol: float = 1e-12,
+    tol: float = 1e-7,
+    max_iter: int = 10,
+) -> OrbitBranch: ...

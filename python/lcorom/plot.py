@@ -16,7 +16,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["amplitude_diagram", "eigenvalue_traces", "spring", "term_counts", "time_histories"]
+__all__ = [
+    "amplitude_diagram",
+    "eigenvalue_traces",
+    "orbit_branches",
+    "spring",
+    "term_counts",
+    "time_histories",
+]
 
 _TAU = r"nondimensional time $\tau$"
 _PLUNGE = r"plunge $\xi$"
@@ -297,4 +304,72 @@ def amplitude_diagram(
         axes[0].legend(handles=kinds, loc="upper left", fontsize="small")
     if title:
         fig.suptitle(title)
+    return fig
+
+
+def _segments(stable: np.ndarray) -> list[tuple[int, int, bool]]:
+    """Runs [i, j] of equal stability, each sharing its end point with the next run."""
+    runs, start = [], 0
+    for k in range(1, len(stable) + 1):
+        if k == len(stable) or stable[k] != stable[start]:
+            runs.append((start, min(k, len(stable) - 1), bool(stable[start])))
+            start = k
+    return runs
+
+
+def orbit_branches(
+    branches: Mapping[str, Any] | Any,
+    state: str | None = None,
+    flutter_speed: float | None = None,
+    ax=None,
+    title: str | None = None,
+):
+    """Amplitude of `state` along branches of periodic orbits (from ``continue_orbits``)
+    against ū, or ū/ū_L when `flutter_speed` is given: stable orbits solid, unstable dashed,
+    folds of cycles marked (x), period doublings (s) and Neimark–Sacker points (d), and the
+    Hopf point (o) on the axis. `branches` is one OrbitBranch or a mapping label → branch;
+    `state` defaults to each branch's own (``branch.state``). A pitch ("alpha") is drawn in
+    degrees. Draws into `ax` when given."""
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+
+    if not isinstance(branches, Mapping):
+        branches = {"": branches}
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.4, 4.6), constrained_layout=True)
+    else:
+        fig = ax.figure
+    scale = 1.0 if flutter_speed is None else 1.0 / flutter_speed
+    markers = {"fold": "x", "period_doubling": "s", "neimark_sacker": "d", "branch_point": "+"}
+    name = None
+    for i, (label, br) in enumerate(branches.items()):
+        name = state or br.state
+        conv = np.degrees if name == "alpha" else (lambda v: v)
+        colour = _COLOURS[i % len(_COLOURS)]
+        u = np.asarray(br.u) * scale
+        a = conv(np.asarray(br.amplitude(name)))
+        hu = br.hopf[0] * scale
+        u = np.concatenate([[hu], u])
+        a = np.concatenate([[0.0], a])
+        stable = np.concatenate([[bool(br.stable[0])], np.asarray(br.stable, dtype=bool)])
+        for j, (s, e, st) in enumerate(_segments(stable)):
+            ax.plot(u[s:e + 1], a[s:e + 1], color=colour, linestyle="-" if st else "--",
+                    linewidth=1.6, label=label if (label and j == 0) else None)
+        ax.plot([hu], [0.0], marker="o", color=colour, linestyle="none", markersize=4)
+        for b in br.bifurcations:
+            ax.plot([b["u"] * scale], [conv(b["amplitude"][name])], linestyle="none",
+                    marker=markers.get(b["kind"], "*"), color=colour, markersize=8,
+                    markeredgewidth=1.6)
+    ax.set_xlabel(r"reduced velocity $\bar u$" if flutter_speed is None else r"$\bar u / \bar u_L$")
+    ax.set_ylabel(_PITCH.replace("pitch", "pitch amplitude") if name == "alpha"
+                  else f"amplitude of {name}")
+    ax.set_ylim(bottom=0.0)
+    ax.grid(True, alpha=0.3)
+    kinds = [Line2D([], [], color="0.3", linestyle="-", label="stable"),
+             Line2D([], [], color="0.3", linestyle="--", label="unstable"),
+             Line2D([], [], color="0.3", marker="x", linestyle="none", label="fold")]
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + kinds, loc="upper left", fontsize="small")
+    if title:
+        ax.set_title(title)
     return fig

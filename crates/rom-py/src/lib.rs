@@ -9,6 +9,7 @@ mod convert;
 mod gust;
 mod lco;
 mod models;
+mod orbit;
 mod rom;
 mod solution;
 
@@ -60,6 +61,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lco::stable_branch, m)?)?;
     m.add_function(wrap_pyfunction!(lco::critical_alpha0, m)?)?;
     m.add_function(wrap_pyfunction!(lco::unstable_branch, m)?)?;
+    m.add_class::<orbit::PyOrbitBranch>()?;
+    m.add_function(wrap_pyfunction!(orbit::continue_orbits, m)?)?;
     gust::register(m)?;
     Ok(())
 }
