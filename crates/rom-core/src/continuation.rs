@@ -95,7 +95,7 @@ impl ContinuationOptions {
         if self.max_points < 2 {
             return Err(Error::invalid("max_points", "must be at least 2"));
         }
-        if !(self.max_amplitude > 0.0) {
+        if self.max_amplitude.is_nan() || self.max_amplitude <= 0.0 {
             return Err(Error::invalid(
                 "max_amplitude",
                 format!("must be positive, got {}", self.max_amplitude),
@@ -248,10 +248,10 @@ impl OrbitBranch {
 struct Scale(Vec<f64>);
 
 impl Scale {
-    fn to_hat(&self, x: &[f64]) -> Vec<f64> {
+    fn hat(&self, x: &[f64]) -> Vec<f64> {
         x.iter().zip(&self.0).map(|(v, d)| v * d).collect()
     }
-    fn from_hat(&self, x: &[f64]) -> Vec<f64> {
+    fn unhat(&self, x: &[f64]) -> Vec<f64> {
         x.iter().zip(&self.0).map(|(v, d)| v / d).collect()
     }
 }
@@ -347,7 +347,7 @@ impl Tracer<'_, '_> {
         rhs[n + 1] = 1.0;
         let v = solve(&bordered(&orbit.shot, section, &row), &rhs)
             .ok_or_else(|| Error::NotFound("singular branch tangent".into()))?;
-        let tangent = unit(self.scale.to_hat(&v));
+        let tangent = unit(self.scale.hat(&v));
         let amplitude = amplitudes(
             self.family,
             orbit.u,
@@ -391,13 +391,13 @@ impl Tracer<'_, '_> {
 
     /// The orbit at arclength σ from `from` along its tangent.
     fn step(&mut self, from: &Node, section: &Section, sigma: f64) -> Result<Node> {
-        let xh = self.scale.to_hat(&from.x);
+        let xh = self.scale.hat(&from.x);
         let pred_h: Vec<f64> = xh
             .iter()
             .zip(&from.tangent)
             .map(|(x, t)| x + sigma * t)
             .collect();
-        let guess = self.scale.from_hat(&pred_h);
+        let guess = self.scale.unhat(&pred_h);
         let row: Vec<f64> = from
             .tangent
             .iter()
@@ -407,7 +407,7 @@ impl Tracer<'_, '_> {
         let value = dot(&row, &guess);
         let node = self.solve(&guess, section, &Constraint { row, value }, &from.tangent)?;
         // A correction that lands far from its prediction has jumped: reject it.
-        let moved = self.scale.to_hat(&node.x);
+        let moved = self.scale.hat(&node.x);
         let dist = moved
             .iter()
             .zip(&xh)
@@ -436,9 +436,9 @@ impl Tracer<'_, '_> {
             &a.tangent,
             &self
                 .scale
-                .to_hat(&b.x)
+                .hat(&b.x)
                 .iter()
-                .zip(self.scale.to_hat(&a.x))
+                .zip(self.scale.hat(&a.x))
                 .map(|(p, q)| p - q)
                 .collect::<Vec<_>>(),
         );
@@ -505,7 +505,7 @@ pub fn continue_orbits(
 ) -> Result<OrbitBranch> {
     opts.validate()?;
     let hopf = family.hopf(u_min, u_max)?;
-    if !(hopf.omega > 0.0) {
+    if hopf.omega.is_nan() || hopf.omega <= 0.0 {
         return Err(Error::NotFound(format!(
             "the Hopf point at u = {} has no positive frequency",
             hopf.u
@@ -538,7 +538,7 @@ pub fn continue_orbits(
     guess.extend([t_h, hopf.u]);
     let mut dir = re_phi.clone();
     dir.extend([0.0, 0.0]);
-    let dir = unit(tr.scale.to_hat(&dir));
+    let dir = unit(tr.scale.hat(&dir));
     let row: Vec<f64> = dir.iter().zip(&tr.scale.0).map(|(t, d)| t * d).collect();
     let value = dot(&row, &guess);
     let first = tr

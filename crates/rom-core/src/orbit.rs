@@ -553,7 +553,7 @@ pub fn correct(
     let mut last = f64::INFINITY;
     for it in 0..opts.max_iter {
         let (y0, period, u) = (&x[..n], x[n], x[n + 1]);
-        if !(period > 0.0) || family.check_u(u).is_err() {
+        if period.is_nan() || period <= 0.0 || family.check_u(u).is_err() {
             return Err(Error::NotFound(format!(
                 "the orbit iteration left the domain (T = {period}, u = {u})"
             )));
@@ -691,13 +691,12 @@ fn periodic_extremum(s: &[f64], sign: f64) -> f64 {
         sign * s[(k + 1) % n],
     );
     let curv = a - 2.0 * b + c;
-    let peak = if curv < 0.0 {
+    if curv < 0.0 {
         let p = 0.5 * (a - c) / curv;
         b - 0.25 * (a - c) * p
     } else {
         b
-    };
-    peak
+    }
 }
 
 #[cfg(test)]
