@@ -294,3 +294,115 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
     ));
     let _ = BifurcationKind::Fold.name();
 }
+
+/// A Hopf oscillator (x₁, y₁) with cycles r₁² = μ = ū (ω = 1, T = 2π) driving a transverse
+/// pair w = (x₂, y₂) that stays zero on the cycle:
+///
+/// * `twist = false`: ẇ = ((−d + c r₁²) I + ω₂ J) w, so the transverse multipliers are
+///   exp(T(−d + cμ) ± iω₂T): a Neimark–Sacker point at μ = d/c;
+/// * `twist = true`: ẇ = (−d I + c [[x₁, y₁], [y₁, −x₁]] + ½J) w. In the frame rotating by
+///   half the oscillator's phase, w' = R(−θ/2) w, this is ẇ' = diag(−d + c r₁, −d − c r₁) w',
+///   and one period turns the frame by π, so the multipliers are −exp(T(−d ± c√μ)): a
+///   period doubling at μ = (d/c)².
+///
+/// The radial multiplier is exp(−2μT) in both.
+struct Transverse {
+    twist: bool,
+    d: f64,
+    c: f64,
+}
+
+impl lcorom::Residual for Transverse {
+    fn dim(&self) -> usize {
+        4
+    }
+    fn positive_u(&self) -> bool {
+        false
+    }
+    fn residual(&self, w: &[f64], th: lcorom::Theta, out: &mut [f64]) -> lcorom::Result<()> {
+        let (x1, y1, x2, y2) = (w[0], w[1], w[2], w[3]);
+        let r2 = x1 * x1 + y1 * y1;
+        let s = th.u - r2;
+        out[0] = s * x1 - y1;
+        out[1] = s * y1 + x1;
+        if self.twist {
+            let (a, b) = (self.c * x1, self.c * y1);
+            out[2] = -self.d * x2 + a * x2 + b * y2 - 0.5 * y2;
+            out[3] = -self.d * y2 + b * x2 - a * y2 + 0.5 * x2;
+        } else {
+            let (g, w2) = (-self.d + self.c * r2, 2f64.sqrt());
+            out[2] = g * x2 - w2 * y2;
+            out[3] = g * y2 + w2 * x2;
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn period_doubling_and_neimark_sacker_points_are_located() {
+    let t = 2.0 * PI;
+    for (twist, kind, mu_exact) in [
+        (
+            true,
+            BifurcationKind::PeriodDoubling,
+            (0.2f64 / 1.0).powi(2),
+        ),
+        (false, BifurcationKind::NeimarkSacker, 0.2 / 1.0),
+    ] {
+        let m = Transverse {
+            twist,
+            d: 0.2,
+            c: 1.0,
+        };
+        let br = continue_orbits(
+            &ModelFamily::new(&m),
+            -0.5,
+            0.5,
+            &Default::default(),
+            &mut never,
+        )
+        .unwrap();
+        assert_eq!(br.bifurcations.len(), 1, "{:?}", br.bifurcations);
+        let b = &br.bifurcations[0];
+        assert_eq!(b.kind, kind);
+        assert!(b.located);
+        println!(
+            "{kind:?}: u = {:.10} (exact {mu_exact}), multipliers {:?}",
+            b.point.u, b.point.multipliers
+        );
+        assert!((b.point.u - mu_exact).abs() < 1e-6);
+        // The stability changes there, and the crossing multipliers lie on the unit circle.
+        let k = b.after;
+        assert!(br.points[..k].iter().all(|p| p.stable));
+        assert!(br.points[k..].iter().all(|p| !p.stable));
+        let crossing = &b.point.multipliers[1..];
+        assert!(crossing.iter().any(|z| (z.norm() - 1.0).abs() < 1e-6));
+        // Exact multipliers along the branch: 1, exp(−2μT) and the transverse ones.
+        for p in &br.points {
+            let mu = p.u;
+            let mut exact = vec![C64::new((-2.0 * mu * t).exp(), 0.0)];
+            if twist {
+                for s in [1.0, -1.0] {
+                    exact.push(C64::new(-(t * (-0.2 + s * mu.max(0.0).sqrt())).exp(), 0.0));
+                }
+            } else {
+                let g = (t * (-0.2 + mu)).exp();
+                let ph = 2f64.sqrt() * t;
+                exact.push(C64::from_polar(g, ph));
+                exact.push(C64::from_polar(g, -ph));
+            }
+            assert!((p.multipliers[0] - 1.0).norm() < 1e-6);
+            for e in exact {
+                let d = p.multipliers[1..]
+                    .iter()
+                    .map(|z| (z - e).norm())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    d < 1e-6 * e.norm().max(1.0),
+                    "u = {mu}: {e} not among {:?}",
+                    p.multipliers
+                );
+            }
+        }
+    }
+}

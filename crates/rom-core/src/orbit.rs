@@ -736,6 +736,32 @@ mod tests {
     }
 
     #[test]
+    fn default_jvp_matches_the_exact_derivative() {
+        // ẏ = (y₁², sin y₀): J(y)v = (2y₁v₁, cos y₀ v₀), exact, against the central difference.
+        struct S;
+        impl OdeSystem for S {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+                dy[0] = y[1] * y[1];
+                dy[1] = y[0].sin();
+                Ok(())
+            }
+        }
+        let (y, v) = ([0.7, -1.3], [0.4, 2.0]);
+        let mut out = [0.0; 2];
+        S.jvp(0.0, &y, &v, &mut out).unwrap();
+        let exact = [2.0 * y[1] * v[1], y[0].cos() * v[0]];
+        for i in 0..2 {
+            assert!(
+                (out[i] - exact[i]).abs() < 1e-9 * exact[i].abs().max(1.0),
+                "{out:?}"
+            );
+        }
+    }
+
+    #[test]
     fn floquet_puts_the_trivial_multiplier_first() {
         let m = Mat::from_fn(3, 3, |i, j| match (i, j) {
             (0, 0) => 0.5,
