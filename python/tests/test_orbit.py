@@ -102,7 +102,7 @@ def test_multipliers_against_finite_differences_of_the_flow(sub):
 def test_rom_branch_follows_the_full_order_branch(sub):
     af, ul, br = sub
     rom = lcorom.Rom.build(af, ul, MODES3)
-    red = lcorom.continue_orbits(rom, 0.93 * ul, 1.0 * ul, ds_max=0.1)
+    red = lcorom.continue_orbits(rom, 0.93 * ul, 1.01 * ul, ds_max=0.1)
     assert red.multipliers.shape[1] == 5  # two complex modes and one real one
     (u_f, a_f), = br.folds
     (u_r, a_r), = red.folds
