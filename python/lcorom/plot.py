@@ -342,6 +342,7 @@ def orbit_branches(
     scale = 1.0 if flutter_speed is None else 1.0 / flutter_speed
     markers = {"fold": "x", "period_doubling": "s", "neimark_sacker": "d", "branch_point": "+"}
     name = None
+    labelled = []
     for i, (label, br) in enumerate(branches.items()):
         name = state or br.state
         conv = np.degrees if name == "alpha" else (lambda v: v)
@@ -352,9 +353,11 @@ def orbit_branches(
         u = np.concatenate([[hu], u])
         a = np.concatenate([[0.0], a])
         stable = np.concatenate([[bool(br.stable[0])], np.asarray(br.stable, dtype=bool)])
-        for j, (s, e, st) in enumerate(_segments(stable)):
+        for s, e, st in _segments(stable):
             ax.plot(u[s:e + 1], a[s:e + 1], color=colour, linestyle="-" if st else "--",
-                    linewidth=1.6, label=label if (label and j == 0) else None)
+                    linewidth=1.6)
+        if label:
+            labelled.append(Line2D([], [], color=colour, linestyle="-", label=label))
         ax.plot([hu], [0.0], marker="o", color=colour, linestyle="none", markersize=4)
         for b in br.bifurcations:
             ax.plot([b["u"] * scale], [conv(b["amplitude"][name])], linestyle="none",
@@ -368,8 +371,7 @@ def orbit_branches(
     kinds = [Line2D([], [], color="0.3", linestyle="-", label="stable"),
              Line2D([], [], color="0.3", linestyle="--", label="unstable"),
              Line2D([], [], color="0.3", marker="x", linestyle="none", label="fold")]
-    handles, labels = ax.get_legend_handles_labels()
-    ax.legend(handles=handles + kinds, loc="upper left", fontsize="small")
+    ax.legend(handles=labelled + kinds, loc="upper left", fontsize="small")
     if title:
         ax.set_title(title)
     return fig
