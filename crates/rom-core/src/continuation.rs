@@ -29,8 +29,8 @@
 
 use crate::error::{Error, Result};
 use crate::orbit::{
-    amplitudes, bordered, correct, is_convergence_failure, solve, Constraint, Family, HopfPoint,
-    Orbit, OrbitOptions, Section,
+    amplitudes, bordered, correct_counted, is_convergence_failure, solve, Constraint, Family,
+    HopfPoint, Orbit, OrbitOptions, Section,
 };
 use num_complex::Complex64 as C64;
 
@@ -316,22 +316,15 @@ impl Tracer<'_, '_> {
         orient: &[f64],
     ) -> Result<Node> {
         self.corrections += 1;
-        let orbit = correct(
+        let orbit = correct_counted(
             self.family,
             guess,
             section,
             constraint,
             &self.opts.orbit,
             &mut *self.stop,
-        );
-        let orbit = match orbit {
-            Ok(o) => o,
-            Err(e) => {
-                self.shots += self.opts.orbit.max_iter;
-                return Err(e);
-            }
-        };
-        self.shots += orbit.iterations;
+            &mut self.shots,
+        )?;
         self.node(orbit, section, orient)
     }
 

@@ -542,6 +542,19 @@ pub fn correct(
     opts: &OrbitOptions,
     stop: &mut dyn FnMut(f64, &[f64]) -> bool,
 ) -> Result<Orbit> {
+    correct_counted(family, guess, section, constraint, opts, stop, &mut 0)
+}
+
+/// [`correct`], adding the shots it takes (whether or not it converges) to `shots`.
+pub(crate) fn correct_counted(
+    family: &dyn Family,
+    guess: &[f64],
+    section: &Section,
+    constraint: &Constraint,
+    opts: &OrbitOptions,
+    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    shots: &mut usize,
+) -> Result<Orbit> {
     opts.validate()?;
     let n = family.dim();
     finite_vector("guess", guess, n + 2)?;
@@ -558,6 +571,7 @@ pub fn correct(
                 "the orbit iteration left the domain (T = {period}, u = {u})"
             )));
         }
+        *shots += 1;
         let shot = shoot(family, u, y0, period, &opts.ode, stop)?;
         let gap: Vec<f64> = shot.y_end.iter().zip(y0).map(|(a, b)| a - b).collect();
         let scale = norm(y0).max(floor);
