@@ -15,8 +15,9 @@
 //!   equations, the section through yₖ normal to f(yₖ), and τ̂ₖ·(X̂ − X̂_pred) = 0. The
 //!   tangent at the new point is the null vector of the orbit equations' Jacobian oriented by
 //!   τ̂ₖ, so the branch passes folds in ū without special treatment. ds shrinks by half on a
-//!   failed correction and grows by 1.5 after a fast one (at most three shots), within
-//!   [ds_min, ds_max].
+//!   failed correction (or one that lands more than 3 ds from its prediction), by 0.7 after
+//!   a slow one (six shots or more), and grows by 1.5 after a fast one (at most three
+//!   shots), within [ds_min, ds_max].
 //! * *End.* At ū_min or ū_max (the last orbit is corrected onto the bound), when the
 //!   largest amplitude exceeds `max_amplitude`, after `max_points` orbits, or when ds falls
 //!   below ds_min.
