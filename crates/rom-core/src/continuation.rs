@@ -2,21 +2,19 @@
 //! stability and the location of folds, period doublings and Neimark–Sacker points.
 //!
 //! The branch is a curve X(s) = (y₀, T, ū) of solutions of the orbit equations of
-//! [`crate::orbit`]. Distances are measured in scaled variables X̂ = (Cy₀, T/T_H, ū/ū_s) = ĈX,
-//! with C the family's linear [`Family::metric_state`] (the identity for a full-order
-//! model, the reconstructed full-order state for a ROM, so that both are parametrised
-//! alike), T_H = 2π/ω the Hopf period and ū_s = max(|ū_H|, 1), so that a step ds moves the
-//! state, the period and the parameter by comparable relative amounts.
+//! [`crate::orbit`]. Distances are measured in scaled variables X̂ = (y₀, T/T_H, ū/ū_s),
+//! T_H = 2π/ω the Hopf period and ū_s = max(|ū_H|, 1), so that a step ds moves the state,
+//! the period and the parameter by comparable relative amounts.
 //!
 //! * *Start.* Near the Hopf point the orbits are y(t) ≈ 2ε Re(φ e^{iωt}) with period T_H
-//!   at ū ≈ ū_H, and the branch leaves the equilibrium along X ∝ (Re φ, 0, 0). The first
+//!   at ū ≈ ū_H, and the branch leaves the equilibrium along X̂ ∝ (Re φ, 0, 0). The first
 //!   orbit is corrected from that prediction with the arclength condition along this
 //!   direction, which fixes its size to ε (whichever side of ū_H it lies on); the branch is
 //!   then followed in the direction of growing amplitude.
-//! * *Step.* Predictor Xₖ + ds·vₖ along the tangent vₖ (Ĉvₖ = τ̂ₖ of unit length);
-//!   corrector: Newton on the orbit equations, the section through yₖ normal to f(yₖ), and
-//!   τ̂ₖ·Ĉ(X − X_pred) = 0. The tangent at the new point is the null vector of the orbit
-//!   equations' Jacobian oriented by τ̂ₖ, so the branch passes folds in ū without special treatment. ds shrinks by half on a
+//! * *Step.* Predictor X̂ₖ + ds·τ̂ₖ along the unit tangent τ̂ₖ; corrector: Newton on the orbit
+//!   equations, the section through yₖ normal to f(yₖ), and τ̂ₖ·(X̂ − X̂_pred) = 0. The
+//!   tangent at the new point is the null vector of the orbit equations' Jacobian oriented by
+//!   τ̂ₖ, so the branch passes folds in ū without special treatment. ds shrinks by half on a
 //!   failed correction (or one that lands more than 3 ds from its prediction), by 0.7 after
 //!   a slow one (six shots or more), and grows by 1.5 after a fast one (at most three
 //!   shots), within [ds_min, ds_max].
@@ -247,47 +245,21 @@ impl OrbitBranch {
     }
 }
 
-/// The linear map Ĉ of X = (y₀, T, ū) to the scaled variables X̂, as a dense matrix.
-struct Metric {
-    /// Columns Ĉe_j, j = 0..n+2.
-    cols: Vec<Vec<f64>>,
+/// The scaling of X = (y₀, T, ū): X̂ = D∘X.
+struct Scale(Vec<f64>);
+
+impl Scale {
+    fn hat(&self, x: &[f64]) -> Vec<f64> {
+        x.iter().zip(&self.0).map(|(v, d)| v * d).collect()
+    }
+    fn unhat(&self, x: &[f64]) -> Vec<f64> {
+        x.iter().zip(&self.0).map(|(v, d)| v / d).collect()
+    }
 }
 
-impl Metric {
-    fn new(family: &dyn Family, d_t: f64, d_u: f64) -> Self {
-        let n = family.dim();
-        let cols = (0..n + 2)
-            .map(|j| {
-                let mut e = vec![0.0; n];
-                if j < n {
-                    e[j] = 1.0;
-                }
-                let mut c = family.metric_state(&e);
-                c.push(if j == n { d_t } else { 0.0 });
-                c.push(if j == n + 1 { d_u } else { 0.0 });
-                c
-            })
-            .collect();
-        Metric { cols }
-    }
-    /// ĈX.
-    fn hat(&self, x: &[f64]) -> Vec<f64> {
-        let mut h = vec![0.0; self.cols[0].len()];
-        for (c, xj) in self.cols.iter().zip(x) {
-            h.iter_mut().zip(c).for_each(|(hi, ci)| *hi += ci * xj);
-        }
-        h
-    }
-    /// Ĉᵀτ̂: the row of X whose product with X is τ̂·ĈX.
-    fn row(&self, tangent: &[f64]) -> Vec<f64> {
-        self.cols.iter().map(|c| dot(c, tangent)).collect()
-    }
-    /// ‖Ĉ(a − b)‖.
-    fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
-        let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
-        let h = self.hat(&d);
-        dot(&h, &h).sqrt()
-    }
+fn unit(v: Vec<f64>) -> Vec<f64> {
+    let s = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    v.into_iter().map(|x| x / s).collect()
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -298,10 +270,8 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[derive(Clone)]
 struct Node {
     x: Vec<f64>,
-    /// Unit tangent in scaled variables, τ̂ = Ĉv.
+    /// Unit tangent in scaled variables.
     tangent: Vec<f64>,
-    /// The tangent in X.
-    v: Vec<f64>,
     point: BranchPoint,
 }
 
@@ -330,7 +300,7 @@ fn complex_count(p: &BranchPoint) -> usize {
 struct Tracer<'a, 'b> {
     family: &'a dyn Family,
     opts: &'a ContinuationOptions,
-    metric: Metric,
+    scale: Scale,
     n: usize,
     stop: &'b mut dyn FnMut(f64, &[f64]) -> bool,
     corrections: usize,
@@ -361,16 +331,17 @@ impl Tracer<'_, '_> {
 
     fn node(&mut self, orbit: Orbit, section: &Section, orient: &[f64]) -> Result<Node> {
         let n = self.n;
-        // Tangent: the null vector of the orbit equations, normalised by orient·Ĉv = 1.
-        let row = self.metric.row(orient);
+        // Tangent: the null vector of the orbit equations, normalised by orient·v̂ = 1.
+        let row: Vec<f64> = orient
+            .iter()
+            .zip(&self.scale.0)
+            .map(|(t, d)| t * d)
+            .collect();
         let mut rhs = vec![0.0; n + 2];
         rhs[n + 1] = 1.0;
-        let mut v = solve(&bordered(&orbit.shot, section, &row), &rhs)
+        let v = solve(&bordered(&orbit.shot, section, &row), &rhs)
             .ok_or_else(|| Error::NotFound("singular branch tangent".into()))?;
-        let mut tangent = self.metric.hat(&v);
-        let s = dot(&tangent, &tangent).sqrt();
-        tangent.iter_mut().for_each(|t| *t /= s);
-        v.iter_mut().for_each(|t| *t /= s);
+        let tangent = unit(self.scale.hat(&v));
         let amplitude = amplitudes(
             self.family,
             orbit.u,
@@ -391,12 +362,11 @@ impl Tracer<'_, '_> {
                 multipliers: orbit.floquet.multipliers,
                 trivial_error: orbit.floquet.trivial_error,
                 stable: orbit.floquet.stable,
-                du_ds: tangent[tangent.len() - 1],
+                du_ds: tangent[n + 1],
                 iterations: orbit.iterations,
             },
             x,
             tangent,
-            v,
         })
     }
 
@@ -415,17 +385,29 @@ impl Tracer<'_, '_> {
 
     /// The orbit at arclength σ from `from` along its tangent.
     fn step(&mut self, from: &Node, section: &Section, sigma: f64) -> Result<Node> {
-        let guess: Vec<f64> = from
-            .x
+        let xh = self.scale.hat(&from.x);
+        let pred_h: Vec<f64> = xh
             .iter()
-            .zip(&from.v)
+            .zip(&from.tangent)
             .map(|(x, t)| x + sigma * t)
             .collect();
-        let row = self.metric.row(&from.tangent);
+        let guess = self.scale.unhat(&pred_h);
+        let row: Vec<f64> = from
+            .tangent
+            .iter()
+            .zip(&self.scale.0)
+            .map(|(t, d)| t * d)
+            .collect();
         let value = dot(&row, &guess);
         let node = self.solve(&guess, section, &Constraint { row, value }, &from.tangent)?;
         // A correction that lands far from its prediction has jumped: reject it.
-        let dist = self.metric.distance(&node.x, &from.x);
+        let moved = self.scale.hat(&node.x);
+        let dist = moved
+            .iter()
+            .zip(&xh)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
         if dist > 3.0 * sigma.abs() + 1e-12 {
             return Err(Error::NotFound(
                 "the correction jumped away from the predicted orbit".into(),
@@ -444,8 +426,16 @@ impl Tracer<'_, '_> {
         gb: f64,
     ) -> Result<(BranchPoint, bool, f64)> {
         let section = self.section(a)?;
-        let diff: Vec<f64> = b.x.iter().zip(&a.x).map(|(p, q)| p - q).collect();
-        let sb = dot(&a.tangent, &self.metric.hat(&diff));
+        let sb = dot(
+            &a.tangent,
+            &self
+                .scale
+                .hat(&b.x)
+                .iter()
+                .zip(self.scale.hat(&a.x))
+                .map(|(p, q)| p - q)
+                .collect::<Vec<_>>(),
+        );
         let (mut lo, mut glo, mut hi, mut ghi) = (0.0, ga, sb, gb);
         let mut side = 0i8;
         let mut best: Option<(BranchPoint, f64)> = None;
@@ -517,10 +507,13 @@ pub fn continue_orbits(
     }
     let n = family.dim();
     let t_h = 2.0 * std::f64::consts::PI / hopf.omega;
+    let mut d = vec![1.0; n + 2];
+    d[n] = 1.0 / t_h;
+    d[n + 1] = 1.0 / hopf.u.abs().max(1.0);
     let mut tr = Tracer {
         family,
         opts,
-        metric: Metric::new(family, 1.0 / t_h, 1.0 / hopf.u.abs().max(1.0)),
+        scale: Scale(d),
         n,
         stop,
         corrections: 0,
@@ -539,10 +532,8 @@ pub fn continue_orbits(
     guess.extend([t_h, hopf.u]);
     let mut dir = re_phi.clone();
     dir.extend([0.0, 0.0]);
-    let mut dir = tr.metric.hat(&dir);
-    let s = dot(&dir, &dir).sqrt();
-    dir.iter_mut().for_each(|t| *t /= s);
-    let row = tr.metric.row(&dir);
+    let dir = unit(tr.scale.hat(&dir));
+    let row: Vec<f64> = dir.iter().zip(&tr.scale.0).map(|(t, d)| t * d).collect();
     let value = dot(&row, &guess);
     let first = tr
         .solve(&guess, &section, &Constraint { row, value }, &dir)

@@ -63,11 +63,6 @@ pub trait Family: Sync {
     fn observe(&self, y: &[f64], out: &mut [f64]);
     /// The first Hopf point of the equilibrium y = 0 in (`u_min`, `u_max`].
     fn hopf(&self, u_min: f64, u_max: f64) -> Result<HopfPoint>;
-    /// A linear map of the state to the coordinates in which a continuation measures
-    /// distances along a branch: the state itself by default.
-    fn metric_state(&self, y: &[f64]) -> Vec<f64> {
-        y.to_vec()
-    }
 }
 
 /// A Hopf point of the equilibrium: ū_H, the critical eigenvalue λ = iω and its right
@@ -262,13 +257,6 @@ impl Family for RomFamily<'_> {
     }
     fn hopf(&self, u_min: f64, u_max: f64) -> Result<HopfPoint> {
         hopf_point(&RomResidual(self), u_min, u_max)
-    }
-    /// The reconstructed full-order state, so that a ROM's branch is parametrised like the
-    /// full model's (modal coordinates of non-normal modes can be much larger than w).
-    fn metric_state(&self, y: &[f64]) -> Vec<f64> {
-        let mut w = vec![0.0; self.rom.n()];
-        self.observe(y, &mut w);
-        w
     }
 }
 
