@@ -12,7 +12,9 @@
 //!   the limit-cycle amplitude near onset;
 //! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
 //! * [`ode`]: the Dormand–Prince integrator that serves every model;
-//! * [`lco`]: limit-cycle amplitudes and branches.
+//! * [`lco`]: limit-cycle amplitudes and branches;
+//! * [`orbit`] and [`continuation`]: periodic orbits by shooting, Floquet multipliers, and
+//!   their branches from a Hopf point through folds.
 //!
 //! ```
 //! use rom_core::{eigen, lco, rom::{Method, Rom}, Aerofoil, AerofoilParams};
@@ -31,6 +33,7 @@
 //! ```
 
 pub mod aerofoil;
+pub mod continuation;
 pub mod eigen;
 pub mod error;
 pub mod gust;
@@ -39,6 +42,7 @@ pub mod lco;
 pub mod model;
 pub mod normal_form;
 pub mod ode;
+pub mod orbit;
 pub mod poly;
 pub mod rom;
 pub mod rom_file;

@@ -11,6 +11,7 @@ mod gust;
 mod lco;
 mod models;
 mod normal_form;
+mod orbit;
 mod rom;
 mod solution;
 
@@ -81,6 +82,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lco::unstable_branch, m)?)?;
     m.add_class::<normal_form::PyNormalForm>()?;
     m.add_function(wrap_pyfunction!(normal_form::hopf_normal_form, m)?)?;
+    m.add_class::<orbit::PyOrbitBranch>()?;
+    m.add_function(wrap_pyfunction!(orbit::continue_orbits, m)?)?;
     gust::register(m)?;
     Ok(())
 }
