@@ -21,14 +21,16 @@ pub const DEFECTIVE_OVERLAP: f64 = 1e-8;
 /// Imaginary parts below this (relative to |λ|) count as a real eigenvalue.
 const REAL_TOL: f64 = 1e-12;
 
-/// All eigenpairs of a real matrix, scaled as Eq. (8) and footnote 1.
+/// Eigenpairs of a real matrix (all of them, or a computed subset), scaled as Eq. (8) and
+/// footnote 1.
 #[derive(Debug, Clone)]
 pub struct Eigen {
     /// Eigenvalues, sorted by decreasing real part, then decreasing imaginary part.
     pub values: Vec<C64>,
-    /// Right eigenvectors φ as columns (n × n).
+    /// Right eigenvectors φ as columns (n × m: all n modes from [`decompose`], or the m
+    /// modes a partial solver such as [`crate::shift_invert`] computed).
     pub right: Mat<C64>,
-    /// Left eigenvectors ψ as columns (n × n).
+    /// Left eigenvectors ψ as columns (n × m).
     pub left: Mat<C64>,
     /// |ψᴴφ| / (|ψ||φ|) before scaling: near zero for a defective or repeated eigenvalue.
     pub overlap: Vec<f64>,
@@ -38,7 +40,7 @@ fn is_real(l: C64) -> bool {
     l.im.abs() <= REAL_TOL * l.norm().max(1e-300)
 }
 
-fn dot_h(a: &[C64], b: &[C64]) -> C64 {
+pub(crate) fn dot_h(a: &[C64], b: &[C64]) -> C64 {
     a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
 }
 
@@ -46,8 +48,50 @@ fn col(m: &Mat<C64>, j: usize) -> Vec<C64> {
     (0..m.nrows()).map(|i| m[(i, j)]).collect()
 }
 
-fn norm(v: &[C64]) -> f64 {
+pub(crate) fn norm(v: &[C64]) -> f64 {
     v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt()
+}
+
+/// Rotates `v` so that its largest component is real and positive.
+fn rotate_largest_real(v: &mut [C64]) {
+    let big = v
+        .iter()
+        .copied()
+        .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+        .unwrap_or(C64::new(1.0, 0.0));
+    if big.norm() > 0.0 {
+        let phase = big.conj() / big.norm();
+        v.iter_mut().for_each(|x| *x *= phase);
+    }
+}
+
+/// Scales one eigenpair by the convention of this module and returns its overlap
+/// |ψᴴφ| / (|ψ||φ|) before scaling: φ gets unit norm with its largest component real and
+/// positive; ψ is scaled so that ψᴴφ = 1 (complex λ) or ψᴴφ = ½ with φ, ψ real (`real`:
+/// the imaginary parts left after rotating each vector's largest component real are
+/// dropped). A defective pair (overlap ≤ [`DEFECTIVE_OVERLAP`]) keeps a unit-norm ψ.
+pub(crate) fn scale_pair(phi: &mut [C64], psi: &mut [C64], real: bool) -> f64 {
+    if real {
+        rotate_largest_real(psi);
+        psi.iter_mut().for_each(|x| x.im = 0.0);
+    }
+    rotate_largest_real(phi);
+    if real {
+        phi.iter_mut().for_each(|x| x.im = 0.0);
+    }
+    let nphi = norm(phi);
+    phi.iter_mut().for_each(|x| *x /= nphi);
+    let c = dot_h(psi, phi);
+    let ov = c.norm() / (norm(psi) * norm(phi)).max(1e-300);
+    if ov > DEFECTIVE_OVERLAP {
+        let target = if real { 0.5 } else { 1.0 };
+        let s = (C64::new(target, 0.0) / c).conj();
+        psi.iter_mut().for_each(|x| *x *= s);
+    } else {
+        let np = norm(psi);
+        psi.iter_mut().for_each(|x| *x /= np);
+    }
+    ov
 }
 
 /// Unpacks faer's real Schur-form eigenvectors (a complex pair occupies two real columns,
@@ -131,29 +175,7 @@ pub fn decompose(a: MatRef<'_, f64>) -> Result<Eigen> {
         };
         let mut phi = rights[j].clone();
         let mut psi = lefts[j].clone();
-        if real {
-            phi.iter_mut().for_each(|x| x.im = 0.0);
-            psi.iter_mut().for_each(|x| x.im = 0.0);
-        }
-        // φ: unit norm, largest component real positive.
-        let big = phi
-            .iter()
-            .copied()
-            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
-            .unwrap_or(C64::new(1.0, 0.0));
-        let phase = big.conj() / big.norm();
-        let nphi = norm(&phi);
-        phi.iter_mut().for_each(|x| *x = *x * phase / nphi);
-        let c = dot_h(&psi, &phi);
-        let ov = c.norm() / (norm(&psi) * norm(&phi)).max(1e-300);
-        if ov > DEFECTIVE_OVERLAP {
-            let target = if real { 0.5 } else { 1.0 };
-            let s = (C64::new(target, 0.0) / c).conj();
-            psi.iter_mut().for_each(|x| *x *= s);
-        } else {
-            let np = norm(&psi);
-            psi.iter_mut().for_each(|x| *x /= np);
-        }
+        let ov = scale_pair(&mut phi, &mut psi, real);
         for i in 0..n {
             right[(i, k)] = phi[i];
             left[(i, k)] = psi[i];

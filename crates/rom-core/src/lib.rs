@@ -7,6 +7,7 @@
 //! * [`model`]: the full-order model Ẇ = R(W, Θ) as the [`Residual`] trait; built in are the
 //!   pitch–plunge [`aerofoil`] and the [`hopf`] normal form, driven by a [`gust`];
 //! * [`eigen`]: left and right eigenvectors, biorthonormal scaling, tracing, flutter point;
+//! * [`shift_invert`]: a few eigenpairs of a large sparse Jacobian, and its flutter point;
 //! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
 //! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
 //! * [`ode`]: the Dormand–Prince integrator that serves every model;
@@ -38,6 +39,7 @@ pub mod model;
 pub mod ode;
 pub mod poly;
 pub mod rom;
+pub mod shift_invert;
 pub mod tensor;
 
 /// The dense linear-algebra crate of the public API (Jacobians are `faer::Mat`).

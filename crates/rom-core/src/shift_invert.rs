@@ -1,0 +1,726 @@
+//! A few eigenpairs of a large sparse Jacobian by shift-invert Krylov–Schur, and the flutter
+//! point by Newton iteration on one tracked eigenvalue.
+//!
+//! For a shift σ ∈ ℂ the operator (A − σI)⁻¹ has the eigenvalues μ = 1/(λ − σ) with the same
+//! eigenvectors as A, so its eigenvalues of largest modulus belong to the λ nearest σ.
+//! faer's Krylov–Schur ([`faer::matrix_free::eigen::partial_eigen`]) finds them, with each
+//! application of the operator one pair of triangular solves with the sparse LU of A − σI.
+//! The left eigenvectors (Aᴴψ = λ̄ψ) come from the same factorisation: (A − σI)⁻ᴴ =
+//! (Aᴴ − σ̄I)⁻¹ has the eigenvalues μ̄ and the eigenvectors ψ. Each left vector is matched to
+//! its right one by eigenvalue, each eigenvalue is refined by the two-sided Rayleigh quotient
+//! λ = ψᴴAφ/ψᴴφ, and the pairs are scaled biorthonormally as in [`crate::eigen`]: ψᴴφ = 1 for
+//! a complex λ, φ and ψ real with ψᴴφ = ½ for a real one.
+//!
+//! Nothing on this path is dense n × n when the model provides
+//! [`Residual::sparse_jacobian`]: memory is O(n·m + nnz(LU)), with a Krylov space of m =
+//! max(64, 2k + 4) vectors (faer's minimum). A model without a sparse Jacobian falls back
+//! to the dense [`crate::model::jacobian`], converted to sparse: fine for small models only.
+//! (For n ≤ m faer itself finishes with a dense decomposition of the n × n operator.)
+
+use crate::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
+use crate::error::{finite, positive, Error, Result};
+use crate::model::{jacobian, Residual};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::solvers::SolveCore;
+use faer::matrix_free::eigen::{partial_eigen, partial_eigen_scratch, PartialEigenParams};
+use faer::matrix_free::LinOp;
+use faer::sparse::linalg::solvers::Lu;
+use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
+use faer::{Col, Conj, Mat, MatMut, MatRef, Par};
+use num_complex::Complex64 as C64;
+
+/// Tolerances and limits of the shift-invert solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Krylov–Schur convergence: a Ritz pair of (A − σI)⁻¹ is accepted when its residual is
+    /// below `tol` times the largest |μ| (estimated by a few power steps).
+    pub tol: f64,
+    /// Largest number of Krylov–Schur restarts.
+    pub max_restarts: usize,
+    /// Eigenvalues with |Im λ| ≤ `real_tol`·|λ| count as real (their vectors are made real).
+    pub real_tol: f64,
+    /// Newton iteration of [`flutter`]: convergence when |Δū| ≤ `u_tol`·ū.
+    pub u_tol: f64,
+    /// Largest number of Newton steps of [`flutter`].
+    pub max_newton: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            tol: 1e-12,
+            max_restarts: 1000,
+            real_tol: 1e-9,
+            u_tol: 1e-13,
+            max_newton: 60,
+        }
+    }
+}
+
+impl Options {
+    /// Checks every field, naming the offending one.
+    pub fn validate(&self) -> Result<()> {
+        positive("tol", self.tol)?;
+        positive("real_tol", self.real_tol)?;
+        positive("u_tol", self.u_tol)?;
+        if self.max_restarts == 0 {
+            return Err(Error::invalid("max_restarts", "must be at least 1"));
+        }
+        if self.max_newton == 0 {
+            return Err(Error::invalid("max_newton", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// The Jacobian A(ū) as a sparse matrix: the model's [`Residual::sparse_jacobian`], or its
+/// dense [`jacobian`] with the zeros dropped (small models).
+pub fn sparse_jacobian<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+) -> Result<SparseColMat<usize, f64>> {
+    let n = model.dim();
+    if let Some(a) = model.sparse_jacobian(u) {
+        if a.nrows() != n || a.ncols() != n {
+            return Err(Error::residual(format!(
+                "sparse_jacobian returned a {} × {} matrix for a model of dimension {n}",
+                a.nrows(),
+                a.ncols()
+            )));
+        }
+        return Ok(a);
+    }
+    let d = jacobian(model, u)?;
+    let mut t = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            if d[(i, j)] != 0.0 {
+                t.push(Triplet::new(i, j, d[(i, j)]));
+            }
+        }
+    }
+    SparseColMat::try_new_from_triplets(n, n, &t)
+        .map_err(|e| Error::residual(format!("jacobian: {e:?}")))
+}
+
+/// y = A x for a real sparse A and a complex x.
+pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
+    y.iter_mut().for_each(|v| *v = C64::new(0.0, 0.0));
+    let (s, val) = (a.symbolic(), a.val());
+    let rows = s.row_idx();
+    for (j, &xj) in x.iter().enumerate().take(a.ncols()) {
+        for p in s.col_range(j) {
+            y[rows[p]] += xj * val[p];
+        }
+    }
+}
+
+/// The sparse LU factorisation of A − σI, for solves with A − σI and with its adjoint
+/// Aᴴ − σ̄I.
+#[derive(Debug, Clone)]
+pub struct ShiftedLu {
+    lu: Lu<usize, C64>,
+    n: usize,
+    sigma: C64,
+}
+
+impl ShiftedLu {
+    /// Factorises A − σI (A square, finite).
+    pub fn new(a: SparseColMatRef<'_, usize, f64>, sigma: C64) -> Result<Self> {
+        let n = a.nrows();
+        if a.ncols() != n {
+            return Err(Error::invalid("a", "must be square"));
+        }
+        finite("sigma", sigma.re)?;
+        finite("sigma", sigma.im)?;
+        if let Some(v) = a.val().iter().find(|v| !v.is_finite()) {
+            return Err(Error::invalid("a", format!("must be finite, has {v}")));
+        }
+        let (s, val) = (a.symbolic(), a.val());
+        let rows = s.row_idx();
+        let mut t = Vec::with_capacity(val.len() + n);
+        for j in 0..n {
+            for p in s.col_range(j) {
+                t.push(Triplet::new(rows[p], j, C64::new(val[p], 0.0)));
+            }
+            t.push(Triplet::new(j, j, -sigma));
+        }
+        let m = SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t)
+            .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
+        let lu = m.sp_lu().map_err(|_| singular(sigma))?;
+        let f = ShiftedLu { lu, n, sigma };
+        // A zero pivot shows as a non-finite solution.
+        let mut x = vec![C64::new(1.0, 0.0); n];
+        f.solve(&mut x)?;
+        Ok(f)
+    }
+
+    /// The shift σ.
+    pub fn sigma(&self) -> C64 {
+        self.sigma
+    }
+
+    /// x ← (A − σI)⁻¹ x.
+    pub fn solve(&self, x: &mut [C64]) -> Result<()> {
+        self.lu
+            .solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(x, self.n, 1));
+        check_solution(x, self.sigma)
+    }
+
+    /// x ← (A − σI)⁻ᴴ x = (Aᴴ − σ̄I)⁻¹ x.
+    pub fn solve_adjoint(&self, x: &mut [C64]) -> Result<()> {
+        self.lu.solve_transpose_in_place_with_conj(
+            Conj::Yes,
+            MatMut::from_column_major_slice_mut(x, self.n, 1),
+        );
+        check_solution(x, self.sigma)
+    }
+}
+
+fn singular(sigma: C64) -> Error {
+    Error::invalid(
+        "sigma",
+        format!("A − σI is singular at σ = {sigma}: σ is an eigenvalue; move the shift"),
+    )
+}
+
+fn check_solution(x: &[C64], sigma: C64) -> Result<()> {
+    if x.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+        Ok(())
+    } else {
+        Err(singular(sigma))
+    }
+}
+
+/// (A − σI)⁻¹ or (A − σI)⁻ᴴ as a matrix-free operator for faer's Krylov–Schur.
+#[derive(Debug)]
+struct Inverse<'a> {
+    f: &'a ShiftedLu,
+    adjoint: bool,
+}
+
+impl LinOp<C64> for Inverse<'_> {
+    fn apply_scratch(&self, _rhs_ncols: usize, _par: Par) -> StackReq {
+        StackReq::EMPTY
+    }
+
+    fn nrows(&self) -> usize {
+        self.f.n
+    }
+
+    fn ncols(&self) -> usize {
+        self.f.n
+    }
+
+    fn apply(&self, mut out: MatMut<'_, C64>, rhs: MatRef<'_, C64>, _par: Par, _s: &mut MemStack) {
+        out.copy_from(rhs);
+        if self.adjoint {
+            self.f.lu.solve_transpose_in_place_with_conj(Conj::Yes, out);
+        } else {
+            self.f.lu.solve_in_place_with_conj(Conj::No, out);
+        }
+    }
+
+    fn conj_apply(
+        &self,
+        mut out: MatMut<'_, C64>,
+        rhs: MatRef<'_, C64>,
+        _par: Par,
+        _s: &mut MemStack,
+    ) {
+        // conj((A − σI)⁻¹) = conj(A − σI)⁻¹; conj((A − σI)⁻ᴴ) = (A − σI)⁻ᵀ.
+        out.copy_from(rhs);
+        if self.adjoint {
+            self.f.lu.solve_transpose_in_place_with_conj(Conj::No, out);
+        } else {
+            self.f.lu.solve_in_place_with_conj(Conj::Yes, out);
+        }
+    }
+}
+
+/// A fixed, well-spread start vector (a Weyl sequence: no zero entries, no structure).
+fn start_vector(n: usize) -> Vec<C64> {
+    let g = 0.618_033_988_749_894_9;
+    (0..n)
+        .map(|i| {
+            let x = (i as f64 * g).fract();
+            let y = (i as f64 * g * g + 0.3).fract();
+            C64::new(0.5 + x, y - 0.5)
+        })
+        .collect()
+}
+
+/// The `m` eigenpairs of largest |μ| of the operator, as (μ, vector) with vectors n-long.
+fn krylov(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
+    let n = op.f.n;
+    // |μ|max estimated by three power steps, to make the tolerance relative.
+    let mut x = start_vector(n);
+    let mut scale = 0.0;
+    for _ in 0..3 {
+        let nx = norm(&x);
+        x.iter_mut().for_each(|v| *v /= nx);
+        if op.adjoint {
+            op.f.solve_adjoint(&mut x)?;
+        } else {
+            op.f.solve(&mut x)?;
+        }
+        scale = norm(&x);
+    }
+    let v0 = Col::<C64>::from_fn(n, |i| x[i]);
+    let params = PartialEigenParams {
+        min_dim: (m + 2).max(32),
+        max_dim: (2 * m + 4).max(64),
+        max_restarts: opts.max_restarts,
+        ..Default::default()
+    };
+    let par = Par::Seq;
+    let mut mem = MemBuffer::new(partial_eigen_scratch(op, m, par, params));
+    let mut vecs = Mat::<C64>::zeros(n, m);
+    let mut vals = vec![C64::new(0.0, 0.0); m];
+    let info = partial_eigen(
+        vecs.as_mut(),
+        &mut vals,
+        op,
+        v0.as_ref(),
+        opts.tol * scale,
+        par,
+        MemStack::new(&mut mem),
+        params,
+    );
+    if info.n_converged_eigen < m {
+        return Err(Error::NotFound(format!(
+            "shift-invert Krylov–Schur converged {} of {m} eigenpairs in {} restarts",
+            info.n_converged_eigen, opts.max_restarts
+        )));
+    }
+    Ok((0..m)
+        .map(|j| (vals[j], (0..n).map(|i| vecs[(i, j)]).collect()))
+        .collect())
+}
+
+/// ψᴴAφ / ψᴴφ.
+fn rayleigh(a: SparseColMatRef<'_, usize, f64>, phi: &[C64], psi: &[C64]) -> C64 {
+    let mut aphi = vec![C64::new(0.0, 0.0); phi.len()];
+    apply(a, phi, &mut aphi);
+    dot_h(psi, &aphi) / dot_h(psi, phi)
+}
+
+/// The `k` eigenpairs of the sparse matrix A nearest the shift σ, with left eigenvectors,
+/// scaled biorthonormally; `values` sorted as in [`crate::eigen::decompose`] (decreasing
+/// real part, then decreasing imaginary part). A real σ gives complex eigenvalues in
+/// conjugate pairs; a σ in the upper half-plane favours the members with Im λ > 0 (the
+/// ones [`crate::eigen::select_modes`] uses).
+pub fn nearest_matrix(
+    a: SparseColMatRef<'_, usize, f64>,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Eigen> {
+    opts.validate()?;
+    let n = a.nrows();
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    let f = ShiftedLu::new(a, sigma)?;
+    // Two spare pairs so that the k nearest appear in both the right and the left set.
+    let m = (k + 2).min(n);
+    let right = krylov(&f_op(&f, false), m, opts)?;
+    let left = krylov(&f_op(&f, true), m, opts)?;
+    let lam = |mu: C64| sigma + C64::new(1.0, 0.0) / mu;
+    // Right eigenvalues, nearest σ first.
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&i, &j| right[j].0.norm().total_cmp(&right[i].0.norm()));
+    let left_lam: Vec<C64> = left.iter().map(|(nu, _)| lam(nu.conj())).collect();
+    let mut taken = vec![false; m];
+    let mut pairs = Vec::with_capacity(k);
+    for &j in order.iter().take(k) {
+        let l = lam(right[j].0);
+        let phi = &right[j].1;
+        // The left vector of the same eigenvalue: nearest in λ, and among equally near
+        // ones (a repeated eigenvalue) the one most parallel to φ in ψᴴφ.
+        let tol = 1e-6 * (1.0 + l.norm());
+        let best = (0..m)
+            .filter(|&i| !taken[i] && (left_lam[i] - l).norm() <= tol)
+            .max_by(|&a, &b| {
+                let oa = dot_h(&left[a].1, phi).norm() / norm(&left[a].1);
+                let ob = dot_h(&left[b].1, phi).norm() / norm(&left[b].1);
+                oa.total_cmp(&ob)
+            })
+            .ok_or_else(|| {
+                Error::NotFound(format!(
+                    "no left eigenvector matches the right eigenvalue {l:.6} (σ = {sigma})"
+                ))
+            })?;
+        taken[best] = true;
+        pairs.push((phi.clone(), left[best].1.clone()));
+    }
+    finish(a, pairs, opts)
+}
+
+fn f_op(f: &ShiftedLu, adjoint: bool) -> Inverse<'_> {
+    Inverse { f, adjoint }
+}
+
+/// Refines each eigenvalue by its two-sided Rayleigh quotient, scales each pair, sorts.
+fn finish(
+    a: SparseColMatRef<'_, usize, f64>,
+    pairs: Vec<(Vec<C64>, Vec<C64>)>,
+    opts: &Options,
+) -> Result<Eigen> {
+    let n = a.nrows();
+    let mut modes: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = pairs
+        .into_iter()
+        .map(|(mut phi, mut psi)| {
+            let mut l = rayleigh(a, &phi, &psi);
+            let real = l.im.abs() <= opts.real_tol * l.norm();
+            if real {
+                l.im = 0.0;
+            }
+            let ov = scale_pair(&mut phi, &mut psi, real);
+            (l, phi, psi, ov)
+        })
+        .collect();
+    if modes
+        .iter()
+        .any(|m| !(m.0.re.is_finite() && m.0.im.is_finite()))
+    {
+        return Err(Error::EigenFailed);
+    }
+    modes.sort_by(|x, y| {
+        (y.0.re, y.0.im)
+            .partial_cmp(&(x.0.re, x.0.im))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let k = modes.len();
+    let right = Mat::<C64>::from_fn(n, k, |i, j| modes[j].1[i]);
+    let left = Mat::<C64>::from_fn(n, k, |i, j| modes[j].2[i]);
+    Ok(Eigen {
+        values: modes.iter().map(|m| m.0).collect(),
+        right,
+        left,
+        overlap: modes.iter().map(|m| m.3).collect(),
+    })
+}
+
+/// The `k` eigenpairs of a model's Jacobian A(ū) nearest σ (see [`nearest_matrix`]).
+pub fn nearest<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Eigen> {
+    let u = model.check_u(u)?;
+    nearest_matrix(sparse_jacobian(model, u)?.as_ref(), k, sigma, opts)
+}
+
+/// The critical mode in a frequency band without the full spectrum: the complex eigenvalue
+/// with the largest real part among those with ω_lo ≤ Im λ ≤ ω_hi, searched with `k`
+/// eigenpairs nearest each of `shifts` shifts σ = iω spread evenly over the band. Returns
+/// the decomposition from the shift that found it and the mode's index in it.
+///
+/// A mode of the band is found when it is among the `k` nearest some shift: take
+/// `shifts`·`k` above the number of eigenvalues in the band's neighbourhood.
+pub fn critical<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    band: (f64, f64),
+    k: usize,
+    shifts: usize,
+    opts: &Options,
+) -> Result<(Eigen, usize)> {
+    let u = model.check_u(u)?;
+    let (lo, hi) = band;
+    if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+        return Err(Error::invalid(
+            "band",
+            format!("must be finite with 0 ≤ low ≤ high, got ({lo}, {hi})"),
+        ));
+    }
+    if shifts == 0 {
+        return Err(Error::invalid("shifts", "must be at least 1"));
+    }
+    let a = sparse_jacobian(model, u)?;
+    let mut best: Option<(Eigen, usize)> = None;
+    for s in 0..shifts {
+        let w = if shifts == 1 {
+            0.5 * (lo + hi)
+        } else {
+            lo + (hi - lo) * s as f64 / (shifts - 1) as f64
+        };
+        let e = nearest_matrix(a.as_ref(), k, C64::new(0.0, w), opts)?;
+        let found = (0..e.values.len())
+            .filter(|&j| e.values[j].im > 0.0 && (lo..=hi).contains(&e.values[j].im))
+            .max_by(|&x, &y| e.values[x].re.total_cmp(&e.values[y].re));
+        if let Some(j) = found {
+            let better = match &best {
+                None => true,
+                Some((b, i)) => e.values[j].re > b.values[*i].re,
+            };
+            if better {
+                best = Some((e, j));
+            }
+        }
+    }
+    best.ok_or_else(|| {
+        Error::NotFound(format!(
+            "no complex eigenvalue with imaginary part in [{lo}, {hi}] at u = {u}"
+        ))
+    })
+}
+
+/// One tracked eigenpair: λ, φ, ψ (ψᴴφ = 1) at ū.
+#[derive(Debug, Clone)]
+struct Tracked {
+    u: f64,
+    lambda: C64,
+    phi: Vec<C64>,
+    psi: Vec<C64>,
+}
+
+/// dλ/dū = ψᴴ(∂A/∂ū)φ / ψᴴφ, with (∂A/∂ū)φ from the model's form(1, 1, ..) when it has
+/// one, else from a central difference of two sparse Jacobians applied to φ.
+pub fn eigenvalue_derivative<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    phi: &[C64],
+    psi: &[C64],
+) -> Result<C64> {
+    let n = phi.len();
+    let mut dphi = vec![C64::new(0.0, 0.0); n];
+    if !model.form(1, 1, u, &[phi], &mut dphi) {
+        let h = 1e-6 * u.abs().max(1.0);
+        let (ap, am) = (sparse_jacobian(model, u + h)?, sparse_jacobian(model, u - h)?);
+        let mut yp = vec![C64::new(0.0, 0.0); n];
+        apply(ap.as_ref(), phi, &mut yp);
+        apply(am.as_ref(), phi, &mut dphi);
+        dphi.iter_mut()
+            .zip(&yp)
+            .for_each(|(d, p)| *d = (*p - *d) / (2.0 * h));
+    }
+    Ok(dot_h(psi, &dphi) / dot_h(psi, phi))
+}
+
+/// Two-sided Rayleigh-quotient iteration at ū from the shift σ (a prediction of λ) and the
+/// vectors of a nearby ū: φ ← (A − σI)⁻¹φ, ψ ← (A − σI)⁻ᴴψ, σ ← λ = ψᴴAφ/ψᴴφ, one sparse
+/// LU and two solves a sweep, until λ settles (cubic convergence near the eigenpair).
+fn inverse_iteration(
+    a: SparseColMatRef<'_, usize, f64>,
+    u: f64,
+    sigma: C64,
+    mut phi: Vec<C64>,
+    mut psi: Vec<C64>,
+) -> Result<Tracked> {
+    let mut lambda = sigma;
+    for _ in 0..12 {
+        let f = match ShiftedLu::new(a, lambda) {
+            Ok(f) => f,
+            // λ is an eigenvalue to working precision: the vectors are converged.
+            Err(Error::InvalidArgument { .. }) => break,
+            Err(e) => return Err(e),
+        };
+        if f.solve(&mut phi).is_err() || f.solve_adjoint(&mut psi).is_err() {
+            return Err(Error::NotFound(format!("inverse iteration at u = {u} broke down")));
+        }
+        let (np, nq) = (norm(&phi), norm(&psi));
+        phi.iter_mut().for_each(|x| *x /= np);
+        psi.iter_mut().for_each(|x| *x /= nq);
+        let next = rayleigh(a, &phi, &psi);
+        let done = (next - lambda).norm() <= 1e-13 * (1.0 + next.norm());
+        lambda = next;
+        if done {
+            let c = dot_h(&psi, &phi);
+            if c.norm() <= DEFECTIVE_OVERLAP {
+                return Err(Error::DefectiveMode {
+                    lambda: format!("{lambda:.6}"),
+                    overlap: c.norm(),
+                });
+            }
+            let s = (C64::new(1.0, 0.0) / c).conj();
+            psi.iter_mut().for_each(|x| *x *= s);
+            return Ok(Tracked {
+                u,
+                lambda,
+                phi,
+                psi,
+            });
+        }
+    }
+    Err(Error::NotFound(format!(
+        "inverse iteration at u = {u} did not converge from the shift {sigma:.6}"
+    )))
+}
+
+/// The complex eigenvalue (Im λ > 0) with the largest real part among the `k` nearest σ.
+fn critical_near<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Tracked> {
+    let a = sparse_jacobian(model, u)?;
+    let e = nearest_matrix(a.as_ref(), k, sigma, opts)?;
+    let j = (0..e.values.len())
+        .filter(|&j| e.values[j].im > 0.0)
+        .max_by(|&x, &y| e.values[x].re.total_cmp(&e.values[y].re))
+        .ok_or_else(|| {
+            Error::NotFound(format!(
+                "no complex eigenvalue among the {k} nearest {sigma} at u = {u}"
+            ))
+        })?;
+    Ok(Tracked {
+        u,
+        lambda: e.values[j],
+        phi: e.phi(j),
+        psi: e.psi(j),
+    })
+}
+
+/// The flutter (Hopf) point nearest `u0` within `range` = (ū_lo, ū_hi), by Newton iteration
+/// on Re λ(ū) of one tracked complex eigenvalue, without full decompositions.
+///
+/// At `u0` the critical mode is the complex eigenvalue (Im λ > 0) with the largest real
+/// part among the `k` nearest the shift `sigma` (a guess of that eigenvalue at `u0`, say
+/// iω). Until Re λ has changed sign the steps march towards the crossing (up from a stable
+/// `u0`, down from an unstable one): a Newton step ū − Re λ / Re(dλ/dū)
+/// ([`eigenvalue_derivative`]) when it points that way within a reach that doubles on
+/// each step, else the reach; at each such point the critical mode is taken afresh from
+/// the `k` eigenpairs nearest iω̂, ω̂ the predicted frequency (modes may exchange the lead,
+/// as in coalescence flutter). Once Re λ has changed sign, Newton steps stay inside the
+/// bracket (bisection otherwise), and each predicts λ to first order, factorises A − λ̂I
+/// once and follows the same mode by two-sided inverse iteration (a few solves).
+/// Returns [`Error::NotFound`] when no mode crosses inside `range`, or the mode becomes
+/// real or cannot be followed inside the bracket.
+pub fn flutter<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    range: (f64, f64),
+    sigma: C64,
+    k: usize,
+    opts: &Options,
+) -> Result<Flutter> {
+    opts.validate()?;
+    let (u_lo, u_hi) = range;
+    if !(u_lo.is_finite() && u_hi.is_finite() && u_lo < u_hi) || model.check_u(u_lo).is_err() {
+        return Err(Error::invalid(
+            "range",
+            format!("must be valid parameters with low < high, got ({u_lo}, {u_hi})"),
+        ));
+    }
+    let u0 = model.check_u(u0)?;
+    if !(u_lo..=u_hi).contains(&u0) {
+        return Err(Error::invalid(
+            "u0",
+            format!("must lie in the range [{u_lo}, {u_hi}], got {u0}"),
+        ));
+    }
+    let mut cur = critical_near(model, u0, k, sigma, opts)?;
+    // The last ū with Re λ < 0 and with Re λ ≥ 0.
+    let (mut neg, mut pos) = if cur.lambda.re < 0.0 {
+        (Some(u0), None)
+    } else {
+        (None, Some(u0))
+    };
+    let mut reach = 0.05 * (u_hi - u_lo);
+    for _ in 0..opts.max_newton {
+        let d = eigenvalue_derivative(model, cur.u, &cur.phi, &cur.psi)?;
+        let newton = cur.u - cur.lambda.re / d.re;
+        let bracket = match (neg, pos) {
+            (Some(a), Some(b)) => Some((a.min(b), a.max(b))),
+            _ => None,
+        };
+        let next = match bracket {
+            Some((a, b)) if newton.is_finite() && newton > a && newton < b => newton,
+            Some((a, b)) => 0.5 * (a + b),
+            None => {
+                // Marching: up from a stable point, down from an unstable one.
+                let (far, ahead) = if neg.is_some() {
+                    ((cur.u + reach).min(u_hi), newton > cur.u)
+                } else {
+                    ((cur.u - reach).max(u_lo), newton < cur.u)
+                };
+                if newton.is_finite() && ahead && (newton - cur.u).abs() < (far - cur.u).abs() {
+                    newton
+                } else {
+                    far
+                }
+            }
+        };
+        let predicted = cur.lambda + d * (next - cur.u);
+        let t = match bracket {
+            // Marching: the critical mode afresh (it may be another mode than the last),
+            // among the k nearest the imaginary-axis point of the predicted frequency.
+            None => critical_near(model, next, k, C64::new(0.0, predicted.im.abs()), opts),
+            // Inside the bracket: the same mode, followed by inverse iteration.
+            Some(_) => {
+                let a = sparse_jacobian(model, next)?;
+                inverse_iteration(a.as_ref(), next, predicted, cur.phi.clone(), cur.psi.clone())
+            }
+        };
+        let t = match t {
+            Ok(t)
+                if bracket.is_none()
+                    || (t.lambda.im > opts.real_tol * t.lambda.norm()
+                        && dot_h(&cur.phi, &t.phi).norm()
+                            >= 0.5 * norm(&cur.phi) * norm(&t.phi)) =>
+            {
+                t
+            }
+            // Lost inside the bracket: the critical mode afresh.
+            Ok(_) | Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. })
+                if bracket.is_some() =>
+            {
+                critical_near(model, next, k, C64::new(0.0, predicted.im.abs()), opts)?
+            }
+            Err(Error::NotFound(_)) if (next - cur.u).abs() > 1e-6 * (u_hi - u_lo) => {
+                reach = 0.25 * (next - cur.u).abs();
+                continue;
+            }
+            Ok(t) => t,
+            Err(e) => return Err(e),
+        };
+        let step = (t.u - cur.u).abs();
+        if t.lambda.re < 0.0 {
+            neg = Some(t.u);
+        } else {
+            pos = Some(t.u);
+        }
+        if bracket.is_none() {
+            reach *= 2.0;
+            let at_end = if t.lambda.re < 0.0 { t.u >= u_hi } else { t.u <= u_lo };
+            if at_end && (neg.is_none() || pos.is_none()) {
+                return Err(Error::NotFound(format!(
+                    "no flutter point in [{u_lo}, {u_hi}]: the tracked eigenvalue is {:.6} at u = {}",
+                    t.lambda, t.u
+                )));
+            }
+        }
+        cur = t;
+        let width = match (neg, pos) {
+            (Some(a), Some(b)) => (a - b).abs(),
+            _ => f64::INFINITY,
+        };
+        if step <= opts.u_tol * cur.u.abs() || width <= opts.u_tol * cur.u.abs() {
+            if width.is_infinite() {
+                // Converged without a sign change: Re λ touches zero, no crossing.
+                return Err(Error::NotFound(format!(
+                    "Re λ has a minimum {:.3e} without crossing zero near u = {}",
+                    cur.lambda.re, cur.u
+                )));
+            }
+            return Ok(Flutter {
+                u: cur.u,
+                frequency: cur.lambda.im,
+                lambda: cur.lambda,
+            });
+        }
+    }
+    Err(Error::NotFound(format!(
+        "the flutter point did not converge in {} Newton steps",
+        opts.max_newton
+    )))
+}

@@ -1,0 +1,198 @@
+//! Shift-invert Krylov–Schur eigenpairs and the Newton flutter point against the dense
+//! decomposition (`eigen::eigen`, faer's full real Schur form) and `eigen::flutter`.
+
+mod support;
+
+use lcorom::eigen::{self, select_modes, Eigen, ModeSelector};
+use lcorom::model::Residual;
+use lcorom::num_complex::Complex64 as C64;
+use lcorom::shift_invert::{self, Options};
+use lcorom::{Aerofoil, AerofoilParams};
+use support::chain::Chain;
+
+fn dot_h(a: &[C64], b: &[C64]) -> C64 {
+    a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
+}
+
+fn aerofoil() -> Aerofoil {
+    Aerofoil::new(AerofoilParams {
+        beta3: 3.0,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+fn max_diff(a: &[C64], b: &[C64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max)
+}
+
+/// Every sparse eigenpair equals the dense one of the same eigenvalue: λ to `tol_l`
+/// (relative to 1 + |λ|), φ and ψ to `tol_v` (same scaling convention, so no free factor),
+/// and Ψᴴ Φ = I (½ on the diagonal for a real λ) on the computed set.
+fn check_against_dense(s: &Eigen, d: &Eigen, tol_l: f64, tol_v: f64) {
+    for j in 0..s.values.len() {
+        let l = s.values[j];
+        let i = (0..d.values.len())
+            .min_by(|&a, &b| (d.values[a] - l).norm().total_cmp(&(d.values[b] - l).norm()))
+            .unwrap();
+        let dl = (d.values[i] - l).norm();
+        assert!(dl < tol_l * (1.0 + l.norm()), "λ = {l}: dense {} (|Δ| = {dl:e})", d.values[i]);
+        assert_eq!(s.is_real(j), d.is_real(i), "λ = {l}: real/complex differ");
+        let (dp, dq) = (max_diff(&s.phi(j), &d.phi(i)), max_diff(&s.psi(j), &d.psi(i)));
+        let qn = d.psi(i).iter().map(|x| x.norm()).fold(0.0, f64::max);
+        assert!(dp < tol_v, "λ = {l}: |Δφ| = {dp:e}");
+        assert!(dq < tol_v * qn.max(1.0), "λ = {l}: |Δψ| = {dq:e}");
+        if s.is_real(j) {
+            assert!(s.phi(j).iter().chain(&s.psi(j)).all(|x| x.im == 0.0));
+        }
+        for k in 0..s.values.len() {
+            let expected = match (j == k, s.is_real(j)) {
+                (false, _) => 0.0,
+                (true, true) => 0.5,
+                (true, false) => 1.0,
+            };
+            let p = dot_h(&s.psi(j), &s.phi(k));
+            assert!((p - expected).norm() < 1e-10 * qn.max(1.0), "ψ{j}ᴴφ{k} = {p}");
+        }
+    }
+}
+
+#[test]
+fn aerofoil_matches_dense_near_a_complex_shift() {
+    let af = aerofoil();
+    let u = 5.0;
+    let dense = eigen::eigen(&af, u).unwrap();
+    // Expected values: the dense Schur decomposition of the same Jacobian.
+    let s = shift_invert::nearest(&af, u, 4, C64::new(0.0, 0.1), &Options::default()).unwrap();
+    assert_eq!(s.values.len(), 4);
+    assert_eq!((s.right.nrows(), s.right.ncols()), (10, 4));
+    check_against_dense(&s, &dense, 1e-10, 1e-8);
+    // The four are the dense eigenvalues nearest σ.
+    let mut dist: Vec<f64> = dense.values.iter().map(|l| (l - C64::new(0.0, 0.1)).norm()).collect();
+    dist.sort_by(f64::total_cmp);
+    for l in &s.values {
+        assert!((l - C64::new(0.0, 0.1)).norm() <= dist[3] * (1.0 + 1e-12));
+    }
+    // Mode selection on the partial set picks what the dense set picks.
+    let sel_s = select_modes(&s, &[ModeSelector::Critical]).unwrap();
+    let sel_d = select_modes(&dense, &[ModeSelector::Critical]).unwrap();
+    assert!((s.values[sel_s[0]] - dense.values[sel_d[0]]).norm() < 1e-10);
+}
+
+#[test]
+fn aerofoil_matches_dense_with_real_modes() {
+    // A real shift among the Wagner and Küssner lags: real eigenvalues with real vectors
+    // and ψᴴφ = ½, and complex pairs with both members.
+    let af = aerofoil();
+    let dense = eigen::eigen(&af, 4.0).unwrap();
+    let s = shift_invert::nearest(&af, 4.0, 6, C64::new(-0.05, 0.0), &Options::default()).unwrap();
+    assert!((0..6).any(|j| s.is_real(j)), "{:?}", s.values);
+    check_against_dense(&s, &dense, 1e-10, 1e-8);
+    let all = shift_invert::nearest(&af, 4.0, 10, C64::new(-0.05, 0.0), &Options::default()).unwrap();
+    check_against_dense(&all, &dense, 1e-10, 1e-8);
+}
+
+#[test]
+fn aerofoil_flutter_matches_dense() {
+    let af = aerofoil();
+    // Expected: the dense scan-and-Newton flutter point (6.285092… in the paper's units).
+    let d = eigen::flutter(&af, 1.0, 20.0).unwrap();
+    let s = shift_invert::flutter(&af, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 4, &Options::default()).unwrap();
+    assert!((s.u - d.u).abs() < 1e-10 * d.u, "sparse {} dense {}", s.u, d.u);
+    assert!((s.lambda - d.lambda).norm() < 1e-10, "{} vs {}", s.lambda, d.lambda);
+    assert!((s.u - 6.285092).abs() < 1e-6);
+}
+
+#[test]
+fn chain_matches_dense_at_moderate_size() {
+    let ch = Chain::new(490, 0.01);
+    assert_eq!(ch.dim(), 500);
+    let u = 5.5;
+    // The sparse Jacobian equals the dense one, and the dense one the residual's own
+    // finite-difference Jacobian (the test model is consistent).
+    let sp = shift_invert::sparse_jacobian(&ch, u).unwrap();
+    let de = ch.jacobian(u).unwrap();
+    struct NoJac<'a>(&'a Chain);
+    impl Residual for NoJac<'_> {
+        fn dim(&self) -> usize {
+            self.0.dim()
+        }
+        fn residual(&self, w: &[f64], t: lcorom::Theta, o: &mut [f64]) -> lcorom::Result<()> {
+            self.0.residual(w, t, o)
+        }
+    }
+    let fd = lcorom::model::jacobian(&NoJac(&ch), u).unwrap();
+    let dsp = sp.to_dense();
+    for i in 0..500 {
+        for j in 0..500 {
+            assert_eq!(dsp[(i, j)], de[(i, j)]);
+            assert!((fd[(i, j)] - de[(i, j)]).abs() < 1e-7, "({i}, {j})");
+        }
+    }
+    let dense = eigen::eigen(&ch, u).unwrap();
+    let s = shift_invert::nearest(&ch, u, 6, C64::new(0.0, 0.1), &Options::default()).unwrap();
+    check_against_dense(&s, &dense, 1e-10, 1e-8);
+    // The band search finds the dense critical mode without the full spectrum.
+    let (e, j) = shift_invert::critical(&ch, u, (0.02, 0.3), 4, 3, &Options::default()).unwrap();
+    let c = select_modes(&dense, &[ModeSelector::Critical]).unwrap()[0];
+    assert!((e.values[j] - dense.values[c]).norm() < 1e-10);
+}
+
+#[test]
+fn chain_flutter_is_a_zero_crossing_of_the_dense_spectrum() {
+    let mut ch = Chain::new(490, 0.01);
+    let f = shift_invert::flutter(&ch, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 6, &Options::default()).unwrap();
+    // Expected: at ū_F the dense spectrum's critical eigenvalue is f.λ with Re λ = 0, and
+    // its real part changes sign across ū_F.
+    let crit = |u: f64| {
+        let d = eigen::eigen(&ch, u).unwrap();
+        d.values[select_modes(&d, &[ModeSelector::Critical]).unwrap()[0]]
+    };
+    let l = crit(f.u);
+    assert!((l - f.lambda).norm() < 1e-10, "{l} vs {}", f.lambda);
+    assert!(l.re.abs() < 1e-12, "Re λ = {:e}", l.re);
+    assert!(crit(f.u * (1.0 - 1e-6)).re < 0.0 && crit(f.u * (1.0 + 1e-6)).re > 0.0);
+    // The coupling moves the flutter point off the aerofoil's own.
+    let af = eigen::flutter(&aerofoil(), 1.0, 20.0).unwrap();
+    assert!((f.u - af.u).abs() > 1e-8);
+    // ∂A/∂ū·φ by a difference of two sparse Jacobians instead of the analytic form.
+    ch.du_form = false;
+    let g = shift_invert::flutter(&ch, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 6, &Options::default()).unwrap();
+    assert!((g.u - f.u).abs() < 1e-10 * f.u, "{} vs {}", g.u, f.u);
+}
+
+#[test]
+fn bad_arguments_are_errors() {
+    let af = aerofoil();
+    let o = Options::default();
+    let name = |r: lcorom::Result<Eigen>| match r {
+        Err(lcorom::Error::InvalidArgument { name, .. }) => name,
+        other => panic!("expected an invalid argument, got {other:?}"),
+    };
+    assert_eq!(name(shift_invert::nearest(&af, 5.0, 0, C64::new(0.0, 0.1), &o)), "k");
+    assert_eq!(name(shift_invert::nearest(&af, 5.0, 11, C64::new(0.0, 0.1), &o)), "k");
+    assert_eq!(name(shift_invert::nearest(&af, 5.0, 2, C64::new(f64::NAN, 0.1), &o)), "sigma");
+    assert_eq!(name(shift_invert::nearest(&af, -1.0, 2, C64::new(0.0, 0.1), &o)), "u");
+    let bad = Options { tol: 0.0, ..o };
+    assert_eq!(name(shift_invert::nearest(&af, 5.0, 2, C64::new(0.0, 0.1), &bad)), "tol");
+    // σ exactly an eigenvalue: A − σI is singular.
+    let a = lcorom::faer::sparse::SparseColMat::<usize, f64>::try_new_from_triplets(
+        2,
+        2,
+        &[
+            lcorom::faer::sparse::Triplet::new(0, 0, 0.0),
+            lcorom::faer::sparse::Triplet::new(1, 1, -1.0),
+        ],
+    )
+    .unwrap();
+    assert_eq!(name(shift_invert::nearest_matrix(a.as_ref(), 1, C64::new(0.0, 0.0), &o)), "sigma");
+    // No crossing in the range, and a range that starts unstable.
+    assert!(matches!(
+        shift_invert::flutter(&af, 2.0, (1.0, 3.0), C64::new(0.0, 0.3), 4, &o),
+        Err(lcorom::Error::NotFound(_))
+    ));
+    assert!(matches!(
+        shift_invert::flutter(&af, 8.0, (7.0, 9.0), C64::new(0.0, 0.1), 4, &o),
+        Err(lcorom::Error::NotFound(_))
+    ));
+}
