@@ -24,7 +24,7 @@ use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::SolveCore;
 use faer::matrix_free::eigen::{partial_eigen, partial_eigen_scratch, PartialEigenParams};
 use faer::matrix_free::LinOp;
-use faer::sparse::linalg::solvers::Lu;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
 use faer::{Col, Conj, Mat, MatMut, MatRef, Par};
 use num_complex::Complex64 as C64;
@@ -116,10 +116,14 @@ pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
 }
 
 /// The sparse LU factorisation of A − σI, for solves with A − σI and with its adjoint
-/// Aᴴ − σ̄I.
+/// Aᴴ − σ̄I; the shift can be moved at the cost of a numeric refactorisation only.
 #[derive(Debug, Clone)]
 pub struct ShiftedLu {
     lu: Lu<usize, C64>,
+    symbolic: SymbolicLu<usize>,
+    /// A − σI, and the positions of its diagonal entries in its values.
+    shifted: SparseColMat<usize, C64>,
+    diagonal: Vec<usize>,
     n: usize,
     sigma: C64,
 }
@@ -145,14 +149,53 @@ impl ShiftedLu {
             }
             t.push(Triplet::new(j, j, -sigma));
         }
-        let m = SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t)
+        let shifted = SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t)
             .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
-        let lu = m.sp_lu().map_err(|_| singular(sigma))?;
-        let f = ShiftedLu { lu, n, sigma };
-        // A zero pivot shows as a non-finite solution.
-        let mut x = vec![C64::new(1.0, 0.0); n];
-        f.solve(&mut x)?;
+        let diagonal = {
+            let s = shifted.symbolic();
+            (0..n)
+                .map(|j| {
+                    s.col_range(j)
+                        .find(|&p| s.row_idx()[p] == j)
+                        .expect("the diagonal was inserted")
+                })
+                .collect()
+        };
+        let symbolic = SymbolicLu::try_new(shifted.symbolic())
+            .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
+        let lu = Lu::try_new_with_symbolic(symbolic.clone(), shifted.as_ref())
+            .map_err(|_| singular(sigma))?;
+        let f = ShiftedLu {
+            lu,
+            symbolic,
+            shifted,
+            diagonal,
+            n,
+            sigma,
+        };
+        f.check()?;
         Ok(f)
+    }
+
+    /// Moves the shift to `sigma`: the diagonal changes, the symbolic analysis is kept.
+    pub fn reshift(&mut self, sigma: C64) -> Result<()> {
+        finite("sigma", sigma.re)?;
+        finite("sigma", sigma.im)?;
+        let d = self.sigma - sigma;
+        let val = self.shifted.val_mut();
+        for &p in &self.diagonal {
+            val[p] += d;
+        }
+        self.sigma = sigma;
+        self.lu = Lu::try_new_with_symbolic(self.symbolic.clone(), self.shifted.as_ref())
+            .map_err(|_| singular(sigma))?;
+        self.check()
+    }
+
+    /// A zero pivot shows as a non-finite solution.
+    fn check(&self) -> Result<()> {
+        let mut x = vec![C64::new(1.0, 0.0); self.n];
+        self.solve(&mut x)
     }
 
     /// The shift σ.
@@ -505,8 +548,9 @@ pub fn eigenvalue_derivative<M: Residual + ?Sized>(
 }
 
 /// Two-sided Rayleigh-quotient iteration at ū from the shift σ (a prediction of λ) and the
-/// vectors of a nearby ū: φ ← (A − σI)⁻¹φ, ψ ← (A − σI)⁻ᴴψ, σ ← λ = ψᴴAφ/ψᴴφ, one sparse
-/// LU and two solves a sweep, until λ settles (cubic convergence near the eigenpair).
+/// vectors of a nearby ū: φ ← (A − σI)⁻¹φ, ψ ← (A − σI)⁻ᴴψ, σ ← λ = ψᴴAφ/ψᴴφ, one numeric
+/// LU (the symbolic analysis is kept) and two solves a sweep, until λ settles (cubic
+/// convergence near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
 fn inverse_iteration(
     a: SparseColMatRef<'_, usize, f64>,
     u: f64,
@@ -515,86 +559,133 @@ fn inverse_iteration(
     mut psi: Vec<C64>,
 ) -> Result<Tracked> {
     let mut lambda = sigma;
+    let mut lu: Option<ShiftedLu> = None;
+    let mut converged = false;
     for _ in 0..12 {
-        let f = match ShiftedLu::new(a, lambda) {
+        let shifted = match lu.as_mut() {
+            None => ShiftedLu::new(a, lambda).map(|g| &*lu.insert(g)),
+            Some(g) => g.reshift(lambda).map(|_| &*g),
+        };
+        let f = match shifted {
             Ok(f) => f,
             // λ is an eigenvalue to working precision: the vectors are converged.
-            Err(Error::InvalidArgument { .. }) => break,
+            Err(Error::InvalidArgument { .. }) => {
+                converged = true;
+                break;
+            }
             Err(e) => return Err(e),
         };
         if f.solve(&mut phi).is_err() || f.solve_adjoint(&mut psi).is_err() {
-            return Err(Error::NotFound(format!("inverse iteration at u = {u} broke down")));
+            converged = true;
+            break;
         }
         let (np, nq) = (norm(&phi), norm(&psi));
         phi.iter_mut().for_each(|x| *x /= np);
         psi.iter_mut().for_each(|x| *x /= nq);
         let next = rayleigh(a, &phi, &psi);
-        let done = (next - lambda).norm() <= 1e-13 * (1.0 + next.norm());
+        converged = (next - lambda).norm() <= 1e-13 * (1.0 + next.norm());
         lambda = next;
-        if done {
-            let c = dot_h(&psi, &phi);
-            if c.norm() <= DEFECTIVE_OVERLAP {
-                return Err(Error::DefectiveMode {
-                    lambda: format!("{lambda:.6}"),
-                    overlap: c.norm(),
-                });
-            }
-            let s = (C64::new(1.0, 0.0) / c).conj();
-            psi.iter_mut().for_each(|x| *x *= s);
-            return Ok(Tracked {
-                u,
-                lambda,
-                phi,
-                psi,
-            });
+        if converged {
+            break;
         }
     }
-    Err(Error::NotFound(format!(
-        "inverse iteration at u = {u} did not converge from the shift {sigma:.6}"
-    )))
+    if !converged {
+        return Err(Error::NotFound(format!(
+            "inverse iteration at u = {u} did not converge from the shift {sigma:.6}"
+        )));
+    }
+    let c = dot_h(&psi, &phi);
+    if c.norm() <= DEFECTIVE_OVERLAP {
+        return Err(Error::DefectiveMode {
+            lambda: format!("{lambda:.6}"),
+            overlap: c.norm(),
+        });
+    }
+    let s = (C64::new(1.0, 0.0) / c).conj();
+    psi.iter_mut().for_each(|x| *x *= s);
+    Ok(Tracked {
+        u,
+        lambda,
+        phi,
+        psi,
+    })
 }
 
-/// The complex eigenvalue (Im λ > 0) with the largest real part among the `k` nearest σ.
-fn critical_near<M: Residual + ?Sized>(
+/// The mode `m` followed from its ū to `u` (Jacobian `a`) from the first-order prediction
+/// λ + (dλ/dū)Δū, or `None` when it is lost: no convergence, a real eigenvalue, or an
+/// eigenvector turned by more than 60°.
+fn follow(
+    a: SparseColMatRef<'_, usize, f64>,
+    m: &Tracked,
+    dlambda: C64,
+    u: f64,
+    opts: &Options,
+) -> Result<Option<Tracked>> {
+    let predicted = m.lambda + dlambda * (u - m.u);
+    match inverse_iteration(a, u, predicted, m.phi.clone(), m.psi.clone()) {
+        Ok(t)
+            if t.lambda.im > opts.real_tol * t.lambda.norm()
+                && dot_h(&m.phi, &t.phi).norm() >= 0.5 * norm(&m.phi) * norm(&t.phi) =>
+        {
+            Ok(Some(t))
+        }
+        Ok(_) | Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+/// The complex modes (Im λ > 0) among the `k` eigenpairs nearest σ at ū.
+fn complex_modes<M: Residual + ?Sized>(
     model: &M,
     u: f64,
     k: usize,
     sigma: C64,
     opts: &Options,
-) -> Result<Tracked> {
+) -> Result<Vec<Tracked>> {
     let a = sparse_jacobian(model, u)?;
     let e = nearest_matrix(a.as_ref(), k, sigma, opts)?;
-    let j = (0..e.values.len())
+    let modes: Vec<Tracked> = (0..e.values.len())
         .filter(|&j| e.values[j].im > 0.0)
-        .max_by(|&x, &y| e.values[x].re.total_cmp(&e.values[y].re))
-        .ok_or_else(|| {
-            Error::NotFound(format!(
-                "no complex eigenvalue among the {k} nearest {sigma} at u = {u}"
-            ))
-        })?;
-    Ok(Tracked {
-        u,
-        lambda: e.values[j],
-        phi: e.phi(j),
-        psi: e.psi(j),
-    })
+        .map(|j| Tracked {
+            u,
+            lambda: e.values[j],
+            phi: e.phi(j),
+            psi: e.psi(j),
+        })
+        .collect();
+    if modes.is_empty() {
+        return Err(Error::NotFound(format!(
+            "no complex eigenvalue among the {k} nearest {sigma} at u = {u}"
+        )));
+    }
+    Ok(modes)
+}
+
+/// Index of the mode with the largest real part.
+fn leading(modes: &[Tracked]) -> usize {
+    (0..modes.len())
+        .max_by(|&x, &y| modes[x].lambda.re.total_cmp(&modes[y].lambda.re))
+        .unwrap_or(0)
 }
 
 /// The flutter (Hopf) point nearest `u0` within `range` = (ū_lo, ū_hi), by Newton iteration
-/// on Re λ(ū) of one tracked complex eigenvalue, without full decompositions.
+/// on the real part of the critical eigenvalue, without full decompositions.
 ///
-/// At `u0` the critical mode is the complex eigenvalue (Im λ > 0) with the largest real
-/// part among the `k` nearest the shift `sigma` (a guess of that eigenvalue at `u0`, say
-/// iω). Until Re λ has changed sign the steps march towards the crossing (up from a stable
-/// `u0`, down from an unstable one): a Newton step ū − Re λ / Re(dλ/dū)
-/// ([`eigenvalue_derivative`]) when it points that way within a reach that doubles on
-/// each step, else the reach; at each such point the critical mode is taken afresh from
-/// the `k` eigenpairs nearest iω̂, ω̂ the predicted frequency (modes may exchange the lead,
-/// as in coalescence flutter). Once Re λ has changed sign, Newton steps stay inside the
-/// bracket (bisection otherwise), and each predicts λ to first order, factorises A − λ̂I
-/// once and follows the same mode by two-sided inverse iteration (a few solves).
-/// Returns [`Error::NotFound`] when no mode crosses inside `range`, or the mode becomes
-/// real or cannot be followed inside the bracket.
+/// At `u0` the `k` eigenpairs nearest the shift `sigma` (a guess of the critical eigenvalue
+/// there, say iω) are computed once by [`nearest`]; its complex members (Im λ > 0) are
+/// the candidate modes, and the critical one is the candidate with the largest real part.
+/// Every step moves ū by Newton's ū − Re λ / Re(dλ/dū) ([`eigenvalue_derivative`]) and
+/// follows each candidate to the new ū by two-sided Rayleigh-quotient iteration from its
+/// first-order prediction (a few sparse factorisations and solves per mode, the shift
+/// updated to the current λ); candidates that become real or are lost are dropped, so
+/// the critical mode may change from step to step, as in coalescence flutter.
+///
+/// Until Re λ has changed sign the steps march towards the crossing (up from a stable
+/// `u0`, down from an unstable one), a Newton step when it points that way within a reach
+/// that doubles on each success and shrinks when every candidate is lost, else the reach.
+/// Once it has, only the critical mode is followed, and Newton steps outside the bracket
+/// of the sign change are replaced by bisection. Returns [`Error::NotFound`] when no
+/// candidate crosses inside `range` or the modes cannot be followed.
 pub fn flutter<M: Residual + ?Sized>(
     model: &M,
     u0: f64,
@@ -618,17 +709,19 @@ pub fn flutter<M: Residual + ?Sized>(
             format!("must lie in the range [{u_lo}, {u_hi}], got {u0}"),
         ));
     }
-    let mut cur = critical_near(model, u0, k, sigma, opts)?;
-    // The last ū with Re λ < 0 and with Re λ ≥ 0.
-    let (mut neg, mut pos) = if cur.lambda.re < 0.0 {
-        (Some(u0), None)
-    } else {
-        (None, Some(u0))
-    };
+    let mut modes = complex_modes(model, u0, k, sigma, opts)?;
+    let mut c = leading(&modes);
+    let up = modes[c].lambda.re < 0.0;
+    // The last ū with Re λ < 0 and with Re λ ≥ 0 of the critical mode.
+    let (mut neg, mut pos) = if up { (Some(u0), None) } else { (None, Some(u0)) };
     let mut reach = 0.05 * (u_hi - u_lo);
     for _ in 0..opts.max_newton {
-        let d = eigenvalue_derivative(model, cur.u, &cur.phi, &cur.psi)?;
-        let newton = cur.u - cur.lambda.re / d.re;
+        let u = modes[c].u;
+        let derivs: Vec<C64> = modes
+            .iter()
+            .map(|m| eigenvalue_derivative(model, u, &m.phi, &m.psi))
+            .collect::<Result<_>>()?;
+        let newton = u - modes[c].lambda.re / derivs[c].re;
         let bracket = match (neg, pos) {
             (Some(a), Some(b)) => Some((a.min(b), a.max(b))),
             _ => None,
@@ -637,85 +730,75 @@ pub fn flutter<M: Residual + ?Sized>(
             Some((a, b)) if newton.is_finite() && newton > a && newton < b => newton,
             Some((a, b)) => 0.5 * (a + b),
             None => {
-                // Marching: up from a stable point, down from an unstable one.
-                let (far, ahead) = if neg.is_some() {
-                    ((cur.u + reach).min(u_hi), newton > cur.u)
+                let far = if up {
+                    (u + reach).min(u_hi)
                 } else {
-                    ((cur.u - reach).max(u_lo), newton < cur.u)
+                    (u - reach).max(u_lo)
                 };
-                if newton.is_finite() && ahead && (newton - cur.u).abs() < (far - cur.u).abs() {
+                let ahead = if up { newton > u } else { newton < u };
+                if newton.is_finite() && ahead && (newton - u).abs() < (far - u).abs() {
                     newton
                 } else {
                     far
                 }
             }
         };
-        let predicted = cur.lambda + d * (next - cur.u);
-        let t = match bracket {
-            // Marching: the critical mode afresh (it may be another mode than the last),
-            // among the k nearest the imaginary-axis point of the predicted frequency.
-            None => critical_near(model, next, k, C64::new(0.0, predicted.im.abs()), opts),
-            // Inside the bracket: the same mode, followed by inverse iteration.
-            Some(_) => {
-                let a = sparse_jacobian(model, next)?;
-                inverse_iteration(a.as_ref(), next, predicted, cur.phi.clone(), cur.psi.clone())
+        let a = sparse_jacobian(model, next)?;
+        let followed: Vec<Tracked> = if bracket.is_some() {
+            // Inside the bracket: the critical mode only.
+            follow(a.as_ref(), &modes[c], derivs[c], next, opts)?
+                .into_iter()
+                .collect()
+        } else {
+            let mut v = Vec::with_capacity(modes.len());
+            for (m, d) in modes.iter().zip(&derivs) {
+                if let Some(t) = follow(a.as_ref(), m, *d, next, opts)? {
+                    v.push(t);
+                }
             }
+            v
         };
-        let t = match t {
-            Ok(t)
-                if bracket.is_none()
-                    || (t.lambda.im > opts.real_tol * t.lambda.norm()
-                        && dot_h(&cur.phi, &t.phi).norm()
-                            >= 0.5 * norm(&cur.phi) * norm(&t.phi)) =>
-            {
-                t
-            }
-            // Lost inside the bracket: the critical mode afresh.
-            Ok(_) | Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. })
-                if bracket.is_some() =>
-            {
-                critical_near(model, next, k, C64::new(0.0, predicted.im.abs()), opts)?
-            }
-            Err(Error::NotFound(_)) if (next - cur.u).abs() > 1e-6 * (u_hi - u_lo) => {
-                reach = 0.25 * (next - cur.u).abs();
+        if followed.is_empty() {
+            if bracket.is_none() && (next - u).abs() > 1e-6 * (u_hi - u_lo) {
+                reach = 0.25 * (next - u).abs();
                 continue;
             }
-            Ok(t) => t,
-            Err(e) => return Err(e),
-        };
-        let step = (t.u - cur.u).abs();
-        if t.lambda.re < 0.0 {
-            neg = Some(t.u);
+            return Err(Error::NotFound(format!(
+                "the critical mode could not be followed from u = {u} to {next}"
+            )));
+        }
+        modes = followed;
+        c = leading(&modes);
+        let l = modes[c].lambda;
+        if l.re < 0.0 {
+            neg = Some(next);
         } else {
-            pos = Some(t.u);
+            pos = Some(next);
         }
         if bracket.is_none() {
             reach *= 2.0;
-            let at_end = if t.lambda.re < 0.0 { t.u >= u_hi } else { t.u <= u_lo };
+            let at_end = if up { next >= u_hi } else { next <= u_lo };
             if at_end && (neg.is_none() || pos.is_none()) {
                 return Err(Error::NotFound(format!(
-                    "no flutter point in [{u_lo}, {u_hi}]: the tracked eigenvalue is {:.6} at u = {}",
-                    t.lambda, t.u
+                    "no flutter point in [{u_lo}, {u_hi}]: the critical eigenvalue is {l:.6} at u = {next}"
                 )));
             }
         }
-        cur = t;
         let width = match (neg, pos) {
             (Some(a), Some(b)) => (a - b).abs(),
             _ => f64::INFINITY,
         };
-        if step <= opts.u_tol * cur.u.abs() || width <= opts.u_tol * cur.u.abs() {
+        if (next - u).abs() <= opts.u_tol * next.abs() || width <= opts.u_tol * next.abs() {
             if width.is_infinite() {
-                // Converged without a sign change: Re λ touches zero, no crossing.
                 return Err(Error::NotFound(format!(
-                    "Re λ has a minimum {:.3e} without crossing zero near u = {}",
-                    cur.lambda.re, cur.u
+                    "Re λ has a minimum {:.3e} without crossing zero near u = {next}",
+                    l.re
                 )));
             }
             return Ok(Flutter {
-                u: cur.u,
-                frequency: cur.lambda.im,
-                lambda: cur.lambda,
+                u: next,
+                frequency: l.im,
+                lambda: l,
             });
         }
     }
