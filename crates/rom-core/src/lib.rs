@@ -11,6 +11,7 @@
 //! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
 //! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
 //! * [`ode`]: the Dormand–Prince integrator that serves every model;
+//! * [`implicit`]: a BDF integrator with sparse LU for stiff full-order models;
 //! * [`lco`]: limit-cycle amplitudes and branches.
 //!
 //! ```
@@ -34,6 +35,7 @@ pub mod eigen;
 pub mod error;
 pub mod gust;
 pub mod hopf;
+pub mod implicit;
 pub mod lco;
 pub mod model;
 pub mod ode;

@@ -1,0 +1,340 @@
+//! An implicit (BDF) integrator for stiff full-order models, by diffsol with faer's sparse
+//! LU.
+//!
+//! The system is the same Ẇ = R(W, ū) + b_a(τ; W(0)) as [`crate::model::simulate`] runs
+//! with the explicit Dormand–Prince method. diffsol's variable-order BDF method (orders 1
+//! to 5) solves each step's implicit equations by Newton's method with the iteration
+//! matrix I − hγJ, factorised by faer's sparse LU. The Jacobian J = ∂R/∂W is evaluated at
+//! the current state, by Jacobian-vector products ([`Residual::jvp`]: the model's own, or
+//! the default central difference) on a column colouring of its sparsity pattern: columns
+//! that share no row are probed together, so a banded or block-sparse J costs a few
+//! products, not n. The pattern is that of [`Residual::sparse_jacobian`] at the equilibrium
+//! (assumed to hold the structural non-zeros at every state), or full for a model without
+//! one (small models). diffsol refreshes J only when Newton's convergence slows.
+
+use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
+use crate::model::{FullOrder, Residual, Theta};
+use crate::ode::{check_t_eval, OdeSystem, Stats, Trajectory};
+use diffsol::{
+    FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, OdeBuilder,
+    OdeEquations, OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op, ParameterisedOp,
+    UnitCallable, Vector,
+};
+use faer::sparse::SymbolicSparseColMat;
+use std::cell::{Cell, RefCell};
+
+type M = FaerSparseMat<f64>;
+type V = FaerVec<f64>;
+
+/// Largest number of BDF steps.
+pub const MAX_STEPS: usize = 2_000_000;
+
+/// The full-order system as diffsol equations.
+struct Equations<'m> {
+    model: &'m dyn Residual,
+    sys: &'m dyn OdeSystem,
+    theta: Theta,
+    w0: Vec<f64>,
+    sparsity: SymbolicSparseColMat<usize>,
+    coloring: JacobianColoring<M>,
+    /// The first failure of the model, reported after the step that met it.
+    error: RefCell<Option<Error>>,
+    nfev: Cell<usize>,
+    ctx: FaerContext,
+}
+
+impl Equations<'_> {
+    fn fail(&self, e: Error, y: &mut [f64]) {
+        // NaN makes diffsol reject the step; the error is reported after it.
+        y.iter_mut().for_each(|v| *v = f64::NAN);
+        self.error.borrow_mut().get_or_insert(e);
+    }
+}
+
+macro_rules! op_types {
+    () => {
+        type T = f64;
+        type V = V;
+        type M = M;
+        type C = FaerContext;
+    };
+}
+
+impl Op for Equations<'_> {
+    op_types!();
+    fn context(&self) -> &FaerContext {
+        &self.ctx
+    }
+    fn nstates(&self) -> usize {
+        self.w0.len()
+    }
+    fn nout(&self) -> usize {
+        self.w0.len()
+    }
+    fn nparams(&self) -> usize {
+        0
+    }
+}
+
+/// R(W, ū) + b_a(τ) and its Jacobian.
+struct Rhs<'a, 'm>(&'a Equations<'m>);
+/// W(0).
+struct Init<'a, 'm>(&'a Equations<'m>);
+
+macro_rules! sub_op {
+    ($name:ident) => {
+        impl Op for $name<'_, '_> {
+            op_types!();
+            fn context(&self) -> &FaerContext {
+                &self.0.ctx
+            }
+            fn nstates(&self) -> usize {
+                self.0.w0.len()
+            }
+            fn nout(&self) -> usize {
+                self.0.w0.len()
+            }
+            fn nparams(&self) -> usize {
+                0
+            }
+        }
+    };
+}
+sub_op!(Rhs);
+sub_op!(Init);
+
+impl diffsol::NonLinearOp for Rhs<'_, '_> {
+    fn call_inplace(&self, x: &V, t: f64, y: &mut V) {
+        let e = self.0;
+        e.nfev.set(e.nfev.get() + 1);
+        y.for_each_batch_host([x], |y, [x], _| {
+            if let Err(err) = e.sys.rhs(t, x, y) {
+                e.fail(err, y);
+            }
+        });
+    }
+}
+
+impl diffsol::NonLinearOpJacobian for Rhs<'_, '_> {
+    fn jac_mul_inplace(&self, x: &V, _t: f64, v: &V, y: &mut V) {
+        let e = self.0;
+        y.for_each_batch_host([x, v], |y, [x, v], _| {
+            if let Err(err) = e.model.jvp(x, e.theta, v, y) {
+                e.fail(err, y);
+            }
+        });
+    }
+
+    fn jacobian_inplace(&self, x: &V, t: f64, y: &mut M) {
+        self.0.coloring.jacobian_inplace(self, x, t, y);
+    }
+
+    fn jacobian_sparsity(&self) -> Option<SymbolicSparseColMat<usize>> {
+        Some(self.0.sparsity.clone())
+    }
+}
+
+impl diffsol::ConstantOp for Init<'_, '_> {
+    fn call_inplace(&self, _t: f64, y: &mut V) {
+        let w0 = &self.0.w0;
+        y.for_each_batch_host([], |y, [], _| y.copy_from_slice(w0));
+    }
+}
+
+impl<'a, 'm> OdeEquationsRef<'a> for Equations<'m> {
+    type Mass = ParameterisedOp<'a, UnitCallable<M>>;
+    type Rhs = Rhs<'a, 'm>;
+    type Root = ParameterisedOp<'a, UnitCallable<M>>;
+    type Init = Init<'a, 'm>;
+    type Out = ParameterisedOp<'a, UnitCallable<M>>;
+    type Reset = ParameterisedOp<'a, UnitCallable<M>>;
+}
+
+impl<'m> OdeEquations for Equations<'m> {
+    fn rhs(&self) -> Rhs<'_, 'm> {
+        Rhs(self)
+    }
+    fn mass(&self) -> Option<ParameterisedOp<'_, UnitCallable<M>>> {
+        None
+    }
+    fn init(&self) -> Init<'_, 'm> {
+        Init(self)
+    }
+    fn set_params(&mut self, _p: &V) {}
+    fn get_params(&self, _p: &mut V) {}
+}
+
+/// The structural pattern of the Jacobian: the model's sparse one, else full.
+fn pattern<S: Residual + ?Sized>(model: &S, u: f64) -> Result<Vec<(usize, usize)>> {
+    let n = model.dim();
+    match model.sparse_jacobian(u) {
+        Some(a) => {
+            if a.nrows() != n || a.ncols() != n {
+                return Err(Error::residual(format!(
+                    "sparse_jacobian returned a {} × {} matrix for a model of dimension {n}",
+                    a.nrows(),
+                    a.ncols()
+                )));
+            }
+            let s = a.symbolic();
+            let mut nz: Vec<(usize, usize)> = (0..n)
+                .flat_map(|j| s.col_range(j).map(move |p| (p, j)))
+                .map(|(p, j)| (s.row_idx()[p], j))
+                .collect();
+            // The diagonal always: the iteration matrix I − hγJ has it.
+            nz.extend((0..n).map(|i| (i, i)));
+            nz.sort_unstable_by_key(|&(i, j)| (j, i));
+            nz.dedup();
+            Ok(nz)
+        }
+        None => Ok((0..n).flat_map(|j| (0..n).map(move |i| (i, j))).collect()),
+    }
+}
+
+/// Integrates the full-order model from `w0` at reduced velocity `u` to `t_end` with the
+/// BDF method (relative tolerance `rtol`, absolute `atol`), returning the state at `t_eval`
+/// (sorted, within [0, `t_end`]) or at every step. `stats.accepted` counts steps,
+/// `stats.rejected` the error-test and Newton failures, `stats.nfev` right-hand sides
+/// (the Jacobian-vector products of the Jacobian evaluations not included).
+///
+/// Fails with [`Error::Integration`] when the state leaves the divergence guard 1e4 (as
+/// [`crate::ode::Options`]), becomes non-finite or the step size collapses, and with the
+/// model's [`Error::Residual`] when its residual fails.
+pub fn simulate<S: Residual + ?Sized>(
+    model: &S,
+    u: f64,
+    t_end: f64,
+    w0: &[f64],
+    t_eval: Option<&[f64]>,
+    rtol: f64,
+    atol: f64,
+) -> Result<Trajectory> {
+    let n = model.dim();
+    positive("t_end", t_end)?;
+    positive("rtol", rtol)?;
+    positive("atol", atol)?;
+    finite_vector("w0", w0, n)?;
+    if let Some(te) = t_eval {
+        check_t_eval(te, 0.0, t_end)?;
+        non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
+    }
+    let sys = FullOrder::new(model, u, w0, None)?;
+    let nz = pattern(model, u)?;
+    let ctx = FaerContext::default();
+    let sparsity = <SymbolicSparseColMat<usize> as diffsol::matrix::sparsity::MatrixSparsity<
+        M,
+    >>::try_from_indices(n, n, nz.clone())
+    .map_err(|e| Error::residual(format!("sparsity pattern: {e}")))?;
+    let coloring = JacobianColoring::new(&sparsity, &nz, ctx.clone());
+    let wrapped = Wrap(model);
+    let eqn = Equations {
+        model: &wrapped,
+        sys: &sys,
+        theta: Theta::at(u),
+        w0: w0.to_vec(),
+        sparsity,
+        coloring,
+        error: RefCell::new(None),
+        nfev: Cell::new(0),
+        ctx,
+    };
+    let problem = OdeBuilder::<M>::new()
+        .rtol(rtol)
+        .atol([atol])
+        .build_from_eqn(eqn)
+        .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
+    let eqn = &problem.eqn;
+    let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
+    let mut solver = problem
+        .bdf::<FaerSparseLU<f64>>()
+        .map_err(|_| eqn.error.borrow_mut().take().unwrap_or(fail(0.0, Failure::NonFinite)))?;
+    solver
+        .set_stop_time(t_end)
+        .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
+
+    let guard = crate::ode::Options::default().divergence_guard;
+    let (mut ts, mut ys) = (Vec::new(), Vec::new());
+    let mut next_out = 0;
+    if let Some(te) = t_eval {
+        while next_out < te.len() && te[next_out] <= 0.0 {
+            ts.push(te[next_out]);
+            ys.extend_from_slice(w0);
+            next_out += 1;
+        }
+    } else {
+        ts.push(0.0);
+        ys.extend_from_slice(w0);
+    }
+    loop {
+        let step = solver.step();
+        if let Some(e) = eqn.error.borrow_mut().take() {
+            return Err(e);
+        }
+        let state = solver.state();
+        let t = state.t;
+        let reason = step.map_err(|_| {
+            let y = state.y.clone_as_vec();
+            if y.iter().all(|v| v.is_finite()) {
+                fail(t, Failure::StepUnderflow { h: state.h })
+            } else {
+                fail(t, Failure::NonFinite)
+            }
+        })?;
+        let y = state.y.clone_as_vec();
+        if !y.iter().all(|v| v.is_finite()) {
+            return Err(fail(t, Failure::NonFinite));
+        }
+        let big = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if big > guard {
+            return Err(fail(t, Failure::Diverged { norm: big, guard }));
+        }
+        match t_eval {
+            Some(te) => {
+                while next_out < te.len() && te[next_out] <= t {
+                    let w = solver
+                        .interpolate(te[next_out])
+                        .map_err(|_| fail(t, Failure::NonFinite))?;
+                    ts.push(te[next_out]);
+                    ys.extend(w.clone_as_vec());
+                    next_out += 1;
+                }
+            }
+            None => {
+                ts.push(t);
+                ys.extend_from_slice(&y);
+            }
+        }
+        let st = solver.get_statistics();
+        if matches!(reason, OdeSolverStopReason::TstopReached) || t >= t_end {
+            let stats = Stats {
+                nfev: eqn.nfev.get(),
+                accepted: st.number_of_steps,
+                rejected: st.number_of_error_test_failures + st.number_of_nonlinear_solver_fails,
+            };
+            return Ok(Trajectory {
+                t: ts,
+                y: ys,
+                n,
+                stats,
+            });
+        }
+        if st.number_of_steps >= MAX_STEPS {
+            return Err(fail(t, Failure::StepLimit { steps: MAX_STEPS }));
+        }
+    }
+}
+
+/// A `Residual` as a trait object.
+struct Wrap<'a, S: Residual + ?Sized>(&'a S);
+
+impl<S: Residual + ?Sized> Residual for Wrap<'_, S> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        self.0.residual(w, theta, out)
+    }
+    fn jvp(&self, w: &[f64], theta: Theta, v: &[f64], out: &mut [f64]) -> Result<()> {
+        self.0.jvp(w, theta, v, out)
+    }
+}
