@@ -105,7 +105,7 @@ impl PyModel {
 }
 
 /// Eigenpairs of A(ū): `values` (n,), right eigenvectors φ and left eigenvectors ψ as the
-/// columns of `right` and `left` (n, n), scaled so that Ψᴴ Φ = I and Ψᴴ Φ̄ = O, with
+/// columns of `right` and `left` (n, n; (n, k) for the k pairs of `eigen(u, k)`), scaled so that Ψᴴ Φ = I and Ψᴴ Φ̄ = O, with
 /// ψᴴφ = ½ and real vectors for a real eigenvalue. `overlap` is |ψᴴφ|/(|ψ||φ|) before
 /// scaling (near zero flags a defective eigenvalue). Unpacks as `values, right, left`.
 #[pyclass(name = "Eigen", module = "lcorom._core", frozen)]
@@ -122,11 +122,11 @@ pub struct PyEigen {
 
 impl PyEigen {
     pub fn new(py: Python<'_>, e: &Eigen) -> Self {
-        let n = e.values.len();
+        let (n, k) = (e.right.nrows(), e.right.ncols());
         PyEigen {
             values: numpy::PyArray1::from_slice(py, &e.values).unbind(),
-            right: matrix(py, n, n, |i, j| e.right[(i, j)]).unbind(),
-            left: matrix(py, n, n, |i, j| e.left[(i, j)]).unbind(),
+            right: matrix(py, n, k, |i, j| e.right[(i, j)]).unbind(),
+            left: matrix(py, n, k, |i, j| e.left[(i, j)]).unbind(),
             overlap: numpy::PyArray1::from_slice(py, &e.overlap).unbind(),
         }
     }
@@ -224,9 +224,43 @@ impl PyModel {
         Ok(matrix(py, a.nrows(), a.ncols(), |i, j| a[(i, j)]))
     }
 
-    /// All n eigenpairs of A(ū), sorted by decreasing real part (see `Eigen`).
-    fn eigen(&self, py: Python<'_>, u: f64) -> PyResult<PyEigen> {
-        let e = eigen::eigen(&*self.inner, self.u(u)?).map_err(py_err)?;
+    /// Eigenpairs of A(ū), sorted by decreasing real part (see `Eigen`).
+    ///
+    /// With `k` None (the default), all n pairs by the dense decomposition. With `k`, the
+    /// k pairs nearest the complex shift `sigma` by shift-invert Krylov–Schur on the sparse
+    /// Jacobian (the model's sparse one, else the dense one converted), left vectors from
+    /// the same factorisation; `right` and `left` are then (n, k). `sigma` defaults to 0:
+    /// the k eigenvalues of smallest modulus, the slowest modes. A `sigma` in the upper
+    /// half-plane, say 1j·ω near a frequency ω of interest, yields the members with
+    /// Im λ > 0 of the complex pairs near ω. Raises ValueError when `sigma` is an
+    /// eigenvalue (move it) or is given without `k`.
+    #[pyo3(signature = (u, k=None, sigma=None))]
+    fn eigen(
+        &self,
+        py: Python<'_>,
+        u: f64,
+        k: Option<usize>,
+        sigma: Option<C64>,
+    ) -> PyResult<PyEigen> {
+        let u = self.u(u)?;
+        let m = &*self.inner;
+        let e = match k {
+            None => {
+                if sigma.is_some() {
+                    return Err(PyValueError::new_err(
+                        "sigma: a shift needs k, the number of eigenpairs to compute",
+                    ));
+                }
+                eigen::eigen(m, u)
+            }
+            Some(k) => {
+                let sigma = sigma.unwrap_or(C64::new(0.0, 0.0));
+                py.detach(|| {
+                    rom_core::shift_invert::nearest(m, u, k, sigma, &Default::default())
+                })
+            }
+        }
+        .map_err(py_err)?;
         Ok(PyEigen::new(py, &e))
     }
 

@@ -1,0 +1,47 @@
+"""The k eigenpairs nearest a shift (shift-invert Krylov–Schur) against the dense result."""
+
+import numpy as np
+import pytest
+
+import lcorom
+
+
+def _match(values, dense):
+    """Index of the dense eigenvalue nearest each of ``values``."""
+    return np.array([np.argmin(np.abs(dense - v)) for v in values])
+
+
+@pytest.mark.parametrize("sigma, k", [(0.1j, 4), (-0.05, 6), (None, 3)])
+def test_nearest_pairs_equal_the_dense_ones(sigma, k):
+    af = lcorom.Aerofoil(beta3=3.0)
+    u = 5.0
+    # Expected: the dense decomposition of the same Jacobian.
+    dv, dr, dl = af.eigen(u)
+    e = af.eigen(u, k=k, sigma=sigma)
+    values, right, left = e
+    assert values.shape == (k,) and right.shape == (10, k) and left.shape == (10, k)
+    idx = _match(values, dv)
+    np.testing.assert_allclose(values, dv[idx], atol=1e-10)
+    # The k nearest the shift (0 by default).
+    s = 0.0 if sigma is None else sigma
+    assert np.max(np.abs(values - s)) <= np.sort(np.abs(dv - s))[k - 1] * (1 + 1e-12)
+    # Same scaling convention, so the same vectors.
+    np.testing.assert_allclose(right, dr[:, idx], atol=1e-8)
+    np.testing.assert_allclose(left, dl[:, idx], atol=1e-8 * max(1.0, np.abs(dl).max()))
+    real = values.imag == 0
+    np.testing.assert_allclose(left.conj().T @ right, np.diag(np.where(real, 0.5, 1.0)), atol=1e-10)
+    a = af.jacobian(u)
+    np.testing.assert_allclose(a @ right, right * values, atol=1e-10)
+    np.testing.assert_allclose(a.T @ left, left * values.conj(), atol=1e-9)
+
+
+def test_bad_arguments_raise_value_error():
+    af = lcorom.Aerofoil()
+    with pytest.raises(ValueError, match="sigma"):
+        af.eigen(5.0, sigma=0.1j)
+    with pytest.raises(ValueError, match="k"):
+        af.eigen(5.0, k=0)
+    with pytest.raises(ValueError, match="k"):
+        af.eigen(5.0, k=11)
+    with pytest.raises(ValueError, match="sigma"):
+        af.eigen(5.0, k=2, sigma=complex("nan"))
