@@ -20,13 +20,17 @@ fn main() {
     match what {
         "eigen" => {
             let e = shift_invert::nearest(&ch, 5.5, 6, C64::new(0.0, 0.1), &o).unwrap();
-            println!("n = {n}: k = 6 eigenpairs in {:.3} s", t.elapsed().as_secs_f64());
+            println!(
+                "n = {n}: k = 6 eigenpairs in {:.3} s",
+                t.elapsed().as_secs_f64()
+            );
             for l in &e.values {
                 println!("  {l:.10}");
             }
         }
         _ => {
-            let f = shift_invert::flutter(&ch, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 6, &o).unwrap();
+            let f =
+                shift_invert::flutter(&ch, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 6, &o).unwrap();
             println!(
                 "n = {n}: flutter u = {:.12}, λ = {:.3e} in {:.3} s",
                 f.u,

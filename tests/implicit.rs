@@ -9,7 +9,15 @@ use lcorom::ode::Options;
 use lcorom::{Aerofoil, AerofoilParams, Error, Result};
 use support::chain::Chain;
 
-fn rk45(m: &dyn Residual, u: f64, t_end: f64, w0: &[f64], t: &[f64], rtol: f64, atol: f64) -> lcorom::Trajectory {
+fn rk45(
+    m: &dyn Residual,
+    u: f64,
+    t_end: f64,
+    w0: &[f64],
+    t: &[f64],
+    rtol: f64,
+    atol: f64,
+) -> lcorom::Trajectory {
     struct D<'a>(&'a dyn Residual);
     impl Residual for D<'_> {
         fn dim(&self) -> usize {
@@ -22,19 +30,30 @@ fn rk45(m: &dyn Residual, u: f64, t_end: f64, w0: &[f64], t: &[f64], rtol: f64, 
             self.0.initial_forcing()
         }
     }
-    let o = Options { rtol, atol, ..Default::default() };
+    let o = Options {
+        rtol,
+        atol,
+        ..Default::default()
+    };
     model::simulate(&D(m), u, t_end, w0, None, Some(t), &o, &mut |_, _| false).unwrap()
 }
 
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
 fn aerofoil_lco_agrees_with_rk45() {
     // Above the flutter speed 6.2851 the hardening spring (β₃ = 3) gives a limit cycle;
     // the start at 5° pitch includes the Wagner initial-condition forcing.
-    let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() }).unwrap();
+    let af = Aerofoil::new(AerofoilParams {
+        beta3: 3.0,
+        ..Default::default()
+    })
+    .unwrap();
     let mut w0 = vec![0.0; 10];
     w0[1] = 5f64.to_radians();
     let t: Vec<f64> = (0..=300).map(|k| k as f64).collect();
@@ -69,7 +88,9 @@ struct Stiff {
 impl Stiff {
     fn new(n: usize) -> Self {
         Stiff {
-            lambda: (0..n).map(|i| 10f64.powf(-1.0 + 6.0 * i as f64 / (n - 1) as f64)).collect(),
+            lambda: (0..n)
+                .map(|i| 10f64.powf(-1.0 + 6.0 * i as f64 / (n - 1) as f64))
+                .collect(),
         }
     }
 }
@@ -86,7 +107,9 @@ impl Residual for Stiff {
     }
     fn sparse_jacobian(&self, _u: f64) -> Option<SparseColMat<usize, f64>> {
         let n = self.dim();
-        let mut t: Vec<_> = (0..n).map(|i| Triplet::new(i, i, -self.lambda[i])).collect();
+        let mut t: Vec<_> = (0..n)
+            .map(|i| Triplet::new(i, i, -self.lambda[i]))
+            .collect();
         t.extend((1..n).map(|i| Triplet::new(i, i - 1, 1.0)));
         SparseColMat::try_new_from_triplets(n, n, &t).ok()
     }
@@ -99,7 +122,10 @@ fn stiff_system_takes_far_fewer_steps() {
     let t = [1.0, 5.0, 20.0];
     let r = rk45(&s, 1.0, 20.0, &w0, &t, 1e-8, 1e-10);
     let b = implicit::simulate(&s, 1.0, 20.0, &w0, Some(&t), 1e-8, 1e-10).unwrap();
-    let (nr, nb) = (r.stats.accepted + r.stats.rejected, b.stats.accepted + b.stats.rejected);
+    let (nr, nb) = (
+        r.stats.accepted + r.stats.rejected,
+        b.stats.accepted + b.stats.rejected,
+    );
     // RK45 is held near its stability limit h ≈ 3.3/1e5 for all of t ∈ [0, 20]: ~6e5
     // steps; BDF steps by accuracy alone.
     assert!(nr > 100 * nb, "RK45 {nr} steps, BDF {nb} steps");
@@ -115,11 +141,42 @@ fn bad_input_and_failing_residual_are_errors() {
         Err(Error::InvalidArgument { name, .. }) => name,
         other => panic!("expected an invalid argument, got {other:?}"),
     };
-    assert_eq!(name(implicit::simulate(&af, 6.0, 10.0, &w0[..3], None, 1e-6, 1e-9)), "w0");
-    assert_eq!(name(implicit::simulate(&af, 6.0, 10.0, &w0, None, 0.0, 1e-9)), "rtol");
-    assert_eq!(name(implicit::simulate(&af, 6.0, -1.0, &w0, None, 1e-6, 1e-9)), "t_end");
-    assert_eq!(name(implicit::simulate(&af, -6.0, 10.0, &w0, None, 1e-6, 1e-9)), "u");
-    assert_eq!(name(implicit::simulate(&af, 6.0, 10.0, &w0, Some(&[2.0, 1.0]), 1e-6, 1e-9)), "t_eval");
+    assert_eq!(
+        name(implicit::simulate(
+            &af,
+            6.0,
+            10.0,
+            &w0[..3],
+            None,
+            1e-6,
+            1e-9
+        )),
+        "w0"
+    );
+    assert_eq!(
+        name(implicit::simulate(&af, 6.0, 10.0, &w0, None, 0.0, 1e-9)),
+        "rtol"
+    );
+    assert_eq!(
+        name(implicit::simulate(&af, 6.0, -1.0, &w0, None, 1e-6, 1e-9)),
+        "t_end"
+    );
+    assert_eq!(
+        name(implicit::simulate(&af, -6.0, 10.0, &w0, None, 1e-6, 1e-9)),
+        "u"
+    );
+    assert_eq!(
+        name(implicit::simulate(
+            &af,
+            6.0,
+            10.0,
+            &w0,
+            Some(&[2.0, 1.0]),
+            1e-6,
+            1e-9
+        )),
+        "t_eval"
+    );
     struct Failing;
     impl Residual for Failing {
         fn dim(&self) -> usize {
@@ -148,5 +205,14 @@ fn bad_input_and_failing_residual_are_errors() {
         }
     }
     let r = implicit::simulate(&Growing, 1.0, 100.0, &[1.0], None, 1e-6, 1e-9);
-    assert!(matches!(r, Err(Error::Integration { failure: lcorom::Failure::Diverged { .. }, .. })), "{r:?}");
+    assert!(
+        matches!(
+            r,
+            Err(Error::Integration {
+                failure: lcorom::Failure::Diverged { .. },
+                ..
+            })
+        ),
+        "{r:?}"
+    );
 }

@@ -23,7 +23,10 @@ fn aerofoil() -> Aerofoil {
 }
 
 fn max_diff(a: &[C64], b: &[C64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).norm())
+        .fold(0.0, f64::max)
 }
 
 /// Every sparse eigenpair equals the dense one of the same eigenvalue: λ to `tol_l`
@@ -33,12 +36,23 @@ fn check_against_dense(s: &Eigen, d: &Eigen, tol_l: f64, tol_v: f64) {
     for j in 0..s.values.len() {
         let l = s.values[j];
         let i = (0..d.values.len())
-            .min_by(|&a, &b| (d.values[a] - l).norm().total_cmp(&(d.values[b] - l).norm()))
+            .min_by(|&a, &b| {
+                (d.values[a] - l)
+                    .norm()
+                    .total_cmp(&(d.values[b] - l).norm())
+            })
             .unwrap();
         let dl = (d.values[i] - l).norm();
-        assert!(dl < tol_l * (1.0 + l.norm()), "λ = {l}: dense {} (|Δ| = {dl:e})", d.values[i]);
+        assert!(
+            dl < tol_l * (1.0 + l.norm()),
+            "λ = {l}: dense {} (|Δ| = {dl:e})",
+            d.values[i]
+        );
         assert_eq!(s.is_real(j), d.is_real(i), "λ = {l}: real/complex differ");
-        let (dp, dq) = (max_diff(&s.phi(j), &d.phi(i)), max_diff(&s.psi(j), &d.psi(i)));
+        let (dp, dq) = (
+            max_diff(&s.phi(j), &d.phi(i)),
+            max_diff(&s.psi(j), &d.psi(i)),
+        );
         let qn = d.psi(i).iter().map(|x| x.norm()).fold(0.0, f64::max);
         assert!(dp < tol_v, "λ = {l}: |Δφ| = {dp:e}");
         assert!(dq < tol_v * qn.max(1.0), "λ = {l}: |Δψ| = {dq:e}");
@@ -52,7 +66,10 @@ fn check_against_dense(s: &Eigen, d: &Eigen, tol_l: f64, tol_v: f64) {
                 (true, false) => 1.0,
             };
             let p = dot_h(&s.psi(j), &s.phi(k));
-            assert!((p - expected).norm() < 1e-10 * qn.max(1.0), "ψ{j}ᴴφ{k} = {p}");
+            assert!(
+                (p - expected).norm() < 1e-10 * qn.max(1.0),
+                "ψ{j}ᴴφ{k} = {p}"
+            );
         }
     }
 }
@@ -68,7 +85,11 @@ fn aerofoil_matches_dense_near_a_complex_shift() {
     assert_eq!((s.right.nrows(), s.right.ncols()), (10, 4));
     check_against_dense(&s, &dense, 1e-10, 1e-8);
     // The four are the dense eigenvalues nearest σ.
-    let mut dist: Vec<f64> = dense.values.iter().map(|l| (l - C64::new(0.0, 0.1)).norm()).collect();
+    let mut dist: Vec<f64> = dense
+        .values
+        .iter()
+        .map(|l| (l - C64::new(0.0, 0.1)).norm())
+        .collect();
     dist.sort_by(f64::total_cmp);
     for l in &s.values {
         assert!((l - C64::new(0.0, 0.1)).norm() <= dist[3] * (1.0 + 1e-12));
@@ -88,7 +109,8 @@ fn aerofoil_matches_dense_with_real_modes() {
     let s = shift_invert::nearest(&af, 4.0, 6, C64::new(-0.05, 0.0), &Options::default()).unwrap();
     assert!((0..6).any(|j| s.is_real(j)), "{:?}", s.values);
     check_against_dense(&s, &dense, 1e-10, 1e-8);
-    let all = shift_invert::nearest(&af, 4.0, 10, C64::new(-0.05, 0.0), &Options::default()).unwrap();
+    let all =
+        shift_invert::nearest(&af, 4.0, 10, C64::new(-0.05, 0.0), &Options::default()).unwrap();
     check_against_dense(&all, &dense, 1e-10, 1e-8);
 }
 
@@ -97,9 +119,27 @@ fn aerofoil_flutter_matches_dense() {
     let af = aerofoil();
     // Expected: the dense scan-and-Newton flutter point (6.285092… in the paper's units).
     let d = eigen::flutter(&af, 1.0, 20.0).unwrap();
-    let s = shift_invert::flutter(&af, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 4, &Options::default()).unwrap();
-    assert!((s.u - d.u).abs() < 1e-10 * d.u, "sparse {} dense {}", s.u, d.u);
-    assert!((s.lambda - d.lambda).norm() < 1e-10, "{} vs {}", s.lambda, d.lambda);
+    let s = shift_invert::flutter(
+        &af,
+        5.0,
+        (1.0, 20.0),
+        C64::new(0.0, 0.1),
+        4,
+        &Options::default(),
+    )
+    .unwrap();
+    assert!(
+        (s.u - d.u).abs() < 1e-10 * d.u,
+        "sparse {} dense {}",
+        s.u,
+        d.u
+    );
+    assert!(
+        (s.lambda - d.lambda).norm() < 1e-10,
+        "{} vs {}",
+        s.lambda,
+        d.lambda
+    );
     assert!((s.u - 6.285092).abs() < 1e-6);
 }
 
@@ -141,7 +181,15 @@ fn chain_matches_dense_at_moderate_size() {
 #[test]
 fn chain_flutter_is_a_zero_crossing_of_the_dense_spectrum() {
     let mut ch = Chain::new(490, 0.01);
-    let f = shift_invert::flutter(&ch, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 6, &Options::default()).unwrap();
+    let f = shift_invert::flutter(
+        &ch,
+        5.0,
+        (1.0, 20.0),
+        C64::new(0.0, 0.1),
+        6,
+        &Options::default(),
+    )
+    .unwrap();
     // Expected: at ū_F the dense spectrum's critical eigenvalue is f.λ with Re λ = 0, and
     // its real part changes sign across ū_F.
     let crit = |u: f64| {
@@ -157,7 +205,15 @@ fn chain_flutter_is_a_zero_crossing_of_the_dense_spectrum() {
     assert!((f.u - af.u).abs() > 1e-8);
     // ∂A/∂ū·φ by a difference of two sparse Jacobians instead of the analytic form.
     ch.du_form = false;
-    let g = shift_invert::flutter(&ch, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 6, &Options::default()).unwrap();
+    let g = shift_invert::flutter(
+        &ch,
+        5.0,
+        (1.0, 20.0),
+        C64::new(0.0, 0.1),
+        6,
+        &Options::default(),
+    )
+    .unwrap();
     assert!((g.u - f.u).abs() < 1e-10 * f.u, "{} vs {}", g.u, f.u);
 }
 
@@ -169,12 +225,33 @@ fn bad_arguments_are_errors() {
         Err(lcorom::Error::InvalidArgument { name, .. }) => name,
         other => panic!("expected an invalid argument, got {other:?}"),
     };
-    assert_eq!(name(shift_invert::nearest(&af, 5.0, 0, C64::new(0.0, 0.1), &o)), "k");
-    assert_eq!(name(shift_invert::nearest(&af, 5.0, 11, C64::new(0.0, 0.1), &o)), "k");
-    assert_eq!(name(shift_invert::nearest(&af, 5.0, 2, C64::new(f64::NAN, 0.1), &o)), "sigma");
-    assert_eq!(name(shift_invert::nearest(&af, -1.0, 2, C64::new(0.0, 0.1), &o)), "u");
+    assert_eq!(
+        name(shift_invert::nearest(&af, 5.0, 0, C64::new(0.0, 0.1), &o)),
+        "k"
+    );
+    assert_eq!(
+        name(shift_invert::nearest(&af, 5.0, 11, C64::new(0.0, 0.1), &o)),
+        "k"
+    );
+    assert_eq!(
+        name(shift_invert::nearest(
+            &af,
+            5.0,
+            2,
+            C64::new(f64::NAN, 0.1),
+            &o
+        )),
+        "sigma"
+    );
+    assert_eq!(
+        name(shift_invert::nearest(&af, -1.0, 2, C64::new(0.0, 0.1), &o)),
+        "u"
+    );
     let bad = Options { tol: 0.0, ..o };
-    assert_eq!(name(shift_invert::nearest(&af, 5.0, 2, C64::new(0.0, 0.1), &bad)), "tol");
+    assert_eq!(
+        name(shift_invert::nearest(&af, 5.0, 2, C64::new(0.0, 0.1), &bad)),
+        "tol"
+    );
     // σ exactly an eigenvalue: A − σI is singular.
     let a = lcorom::faer::sparse::SparseColMat::<usize, f64>::try_new_from_triplets(
         2,
@@ -185,7 +262,15 @@ fn bad_arguments_are_errors() {
         ],
     )
     .unwrap();
-    assert_eq!(name(shift_invert::nearest_matrix(a.as_ref(), 1, C64::new(0.0, 0.0), &o)), "sigma");
+    assert_eq!(
+        name(shift_invert::nearest_matrix(
+            a.as_ref(),
+            1,
+            C64::new(0.0, 0.0),
+            &o
+        )),
+        "sigma"
+    );
     // No crossing in the range, and a range that starts unstable.
     assert!(matches!(
         shift_invert::flutter(&af, 2.0, (1.0, 3.0), C64::new(0.0, 0.3), 4, &o),

@@ -50,7 +50,10 @@ impl Chain {
 
     /// The Jacobian's entries as triplets (the aerofoil block from its analytic Jacobian).
     fn triplets(&self, u: f64) -> Vec<Triplet<usize, usize, f64>> {
-        let ja = self.af.jacobian(u).expect("the aerofoil has an analytic Jacobian");
+        let ja = self
+            .af
+            .jacobian(u)
+            .expect("the aerofoil has an analytic Jacobian");
         let mut t = Vec::with_capacity(NA * NA + 3 * self.m + 2);
         for j in 0..NA {
             for i in 0..NA {

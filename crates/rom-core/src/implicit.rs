@@ -16,9 +16,9 @@ use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result
 use crate::model::{FullOrder, Residual, Theta};
 use crate::ode::{check_t_eval, OdeSystem, Stats, Trajectory};
 use diffsol::{
-    FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, OdeBuilder,
-    OdeEquations, OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op, ParameterisedOp,
-    UnitCallable, Vector,
+    FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, OdeBuilder, OdeEquations,
+    OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op, ParameterisedOp, UnitCallable,
+    Vector,
 };
 use faer::sparse::SymbolicSparseColMat;
 use std::cell::{Cell, RefCell};
@@ -225,7 +225,7 @@ pub fn simulate<S: Residual + ?Sized>(
         M,
     >>::try_from_indices(n, n, nz.clone())
     .map_err(|e| Error::residual(format!("sparsity pattern: {e}")))?;
-    let coloring = JacobianColoring::new(&sparsity, &nz, ctx.clone());
+    let coloring = JacobianColoring::new(&sparsity, &nz, ctx);
     let wrapped = Wrap(model);
     let eqn = Equations {
         model: &wrapped,
@@ -245,9 +245,12 @@ pub fn simulate<S: Residual + ?Sized>(
         .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
     let eqn = &problem.eqn;
     let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
-    let mut solver = problem
-        .bdf::<FaerSparseLU<f64>>()
-        .map_err(|_| eqn.error.borrow_mut().take().unwrap_or(fail(0.0, Failure::NonFinite)))?;
+    let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(|_| {
+        eqn.error
+            .borrow_mut()
+            .take()
+            .unwrap_or(fail(0.0, Failure::NonFinite))
+    })?;
     solver
         .set_stop_time(t_end)
         .map_err(|e| Error::invalid("t_end", format!("{e}")))?;

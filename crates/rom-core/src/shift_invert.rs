@@ -536,7 +536,10 @@ pub fn eigenvalue_derivative<M: Residual + ?Sized>(
     let mut dphi = vec![C64::new(0.0, 0.0); n];
     if !model.form(1, 1, u, &[phi], &mut dphi) {
         let h = 1e-6 * u.abs().max(1.0);
-        let (ap, am) = (sparse_jacobian(model, u + h)?, sparse_jacobian(model, u - h)?);
+        let (ap, am) = (
+            sparse_jacobian(model, u + h)?,
+            sparse_jacobian(model, u - h)?,
+        );
         let mut yp = vec![C64::new(0.0, 0.0); n];
         apply(ap.as_ref(), phi, &mut yp);
         apply(am.as_ref(), phi, &mut dphi);
@@ -713,7 +716,11 @@ pub fn flutter<M: Residual + ?Sized>(
     let mut c = leading(&modes);
     let up = modes[c].lambda.re < 0.0;
     // The last ū with Re λ < 0 and with Re λ ≥ 0 of the critical mode.
-    let (mut neg, mut pos) = if up { (Some(u0), None) } else { (None, Some(u0)) };
+    let (mut neg, mut pos) = if up {
+        (Some(u0), None)
+    } else {
+        (None, Some(u0))
+    };
     let mut reach = 0.05 * (u_hi - u_lo);
     for _ in 0..opts.max_newton {
         let u = modes[c].u;

@@ -255,9 +255,7 @@ impl PyModel {
             }
             Some(k) => {
                 let sigma = sigma.unwrap_or(C64::new(0.0, 0.0));
-                py.detach(|| {
-                    rom_core::shift_invert::nearest(m, u, k, sigma, &Default::default())
-                })
+                py.detach(|| rom_core::shift_invert::nearest(m, u, k, sigma, &Default::default()))
             }
         }
         .map_err(py_err)?;
