@@ -172,6 +172,11 @@ fn chain_matches_dense_at_moderate_size() {
     let dense = eigen::eigen(&ch, u).unwrap();
     let s = shift_invert::nearest(&ch, u, 6, C64::new(0.0, 0.1), &Options::default()).unwrap();
     check_against_dense(&s, &dense, 1e-10, 1e-8);
+    // Inside the chain's cluster of real eigenvalues (spacing ~1e-3 at −0.6): many
+    // restarts, and real vectors throughout.
+    let s = shift_invert::nearest(&ch, u, 12, C64::new(-0.6, 0.0), &Options::default()).unwrap();
+    assert!((0..12).all(|j| s.is_real(j)));
+    check_against_dense(&s, &dense, 1e-10, 1e-8);
     // The band search finds the dense critical mode without the full spectrum.
     let (e, j) = shift_invert::critical(&ch, u, (0.02, 0.3), 4, 3, &Options::default()).unwrap();
     let c = select_modes(&dense, &[ModeSelector::Critical]).unwrap()[0];

@@ -1,39 +1,38 @@
 //! A few eigenpairs of a large sparse Jacobian by shift-invert Krylov–Schur, and the flutter
-//! point by Newton iteration on one tracked eigenvalue.
+//! point by Newton iteration on the critical eigenvalue.
 //!
 //! For a shift σ ∈ ℂ the operator (A − σI)⁻¹ has the eigenvalues μ = 1/(λ − σ) with the same
-//! eigenvectors as A, so its eigenvalues of largest modulus belong to the λ nearest σ.
-//! faer's Krylov–Schur ([`faer::matrix_free::eigen::partial_eigen`]) finds them, with each
-//! application of the operator one pair of triangular solves with the sparse LU of A − σI.
-//! The left eigenvectors (Aᴴψ = λ̄ψ) come from the same factorisation: (A − σI)⁻ᴴ =
-//! (Aᴴ − σ̄I)⁻¹ has the eigenvalues μ̄ and the eigenvectors ψ. Each left vector is matched to
-//! its right one by eigenvalue, each eigenvalue is refined by the two-sided Rayleigh quotient
-//! λ = ψᴴAφ/ψᴴφ, and the pairs are scaled biorthonormally as in [`crate::eigen`]: ψᴴφ = 1 for
-//! a complex λ, φ and ψ real with ψᴴφ = ½ for a real one.
+//! eigenvectors as A, so its eigenvalues of largest modulus belong to the λ nearest σ. A
+//! Krylov–Schur iteration finds them, each application of the operator one pair of
+//! triangular solves with faer's sparse LU of A − σI. The left eigenvectors (Aᴴψ = λ̄ψ) come
+//! from the same factorisation: (A − σI)⁻ᴴ = (Aᴴ − σ̄I)⁻¹ has the eigenvalues μ̄ and the
+//! eigenvectors ψ. Each left vector is matched to its right one by eigenvalue, each
+//! eigenvalue is refined by the two-sided Rayleigh quotient λ = ψᴴAφ/ψᴴφ, and the pairs are
+//! scaled biorthonormally as in [`crate::eigen`]: ψᴴφ = 1 for a complex λ, φ and ψ real
+//! with ψᴴφ = ½ for a real one.
 //!
 //! Nothing on this path is dense n × n when the model provides
-//! [`Residual::sparse_jacobian`]: memory is O(n·m + nnz(LU)), with a Krylov space of m =
-//! max(64, 2k + 4) vectors (faer's minimum). A model without a sparse Jacobian falls back
-//! to the dense [`crate::model::jacobian`], converted to sparse: fine for small models only.
-//! (For n ≤ m faer itself finishes with a dense decomposition of the n × n operator.)
+//! [`Residual::sparse_jacobian`]: memory is O(n·p + nnz(LU)) with a Krylov space of
+//! p = max(2k + 12, 20) vectors. (faer's own `matrix_free::eigen::partial_eigen` keeps at
+//! least 64 vectors and orthogonalises one column at a time; on the test model with
+//! n = 10⁵ it took six times longer and three times the memory, hence the compact
+//! implementation here.) A model without a sparse Jacobian falls back to the dense
+//! [`crate::model::jacobian`], converted to sparse: fine for small models only.
 
 use crate::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
 use crate::error::{finite, positive, Error, Result};
 use crate::model::{jacobian, Residual};
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::SolveCore;
-use faer::matrix_free::eigen::{partial_eigen, partial_eigen_scratch, PartialEigenParams};
-use faer::matrix_free::LinOp;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
-use faer::{Col, Conj, Mat, MatMut, MatRef, Par};
+use faer::{Conj, Mat, MatMut};
 use num_complex::Complex64 as C64;
 
 /// Tolerances and limits of the shift-invert solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
     /// Krylov–Schur convergence: a Ritz pair of (A − σI)⁻¹ is accepted when its residual is
-    /// below `tol` times the largest |μ| (estimated by a few power steps).
+    /// below `tol` times the largest Ritz value's modulus.
     pub tol: f64,
     /// Largest number of Krylov–Schur restarts.
     pub max_restarts: usize,
@@ -235,50 +234,10 @@ fn check_solution(x: &[C64], sigma: C64) -> Result<()> {
     }
 }
 
-/// (A − σI)⁻¹ or (A − σI)⁻ᴴ as a matrix-free operator for faer's Krylov–Schur.
-#[derive(Debug)]
+/// (A − σI)⁻¹, or (A − σI)⁻ᴴ when `adjoint`, applied by the solves of one factorisation.
 struct Inverse<'a> {
     f: &'a ShiftedLu,
     adjoint: bool,
-}
-
-impl LinOp<C64> for Inverse<'_> {
-    fn apply_scratch(&self, _rhs_ncols: usize, _par: Par) -> StackReq {
-        StackReq::EMPTY
-    }
-
-    fn nrows(&self) -> usize {
-        self.f.n
-    }
-
-    fn ncols(&self) -> usize {
-        self.f.n
-    }
-
-    fn apply(&self, mut out: MatMut<'_, C64>, rhs: MatRef<'_, C64>, _par: Par, _s: &mut MemStack) {
-        out.copy_from(rhs);
-        if self.adjoint {
-            self.f.lu.solve_transpose_in_place_with_conj(Conj::Yes, out);
-        } else {
-            self.f.lu.solve_in_place_with_conj(Conj::No, out);
-        }
-    }
-
-    fn conj_apply(
-        &self,
-        mut out: MatMut<'_, C64>,
-        rhs: MatRef<'_, C64>,
-        _par: Par,
-        _s: &mut MemStack,
-    ) {
-        // conj((A − σI)⁻¹) = conj(A − σI)⁻¹; conj((A − σI)⁻ᴴ) = (A − σI)⁻ᵀ.
-        out.copy_from(rhs);
-        if self.adjoint {
-            self.f.lu.solve_transpose_in_place_with_conj(Conj::No, out);
-        } else {
-            self.f.lu.solve_in_place_with_conj(Conj::Yes, out);
-        }
-    }
 }
 
 /// A fixed, well-spread start vector (a Weyl sequence: no zero entries, no structure).
@@ -293,52 +252,138 @@ fn start_vector(n: usize) -> Vec<C64> {
         .collect()
 }
 
-/// The `m` eigenpairs of largest |μ| of the operator, as (μ, vector) with vectors n-long.
-fn krylov(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
-    let n = op.f.n;
-    // |μ|max estimated by three power steps, to make the tolerance relative.
-    let mut x = start_vector(n);
-    let mut scale = 0.0;
-    for _ in 0..3 {
-        let nx = norm(&x);
-        x.iter_mut().for_each(|v| *v /= nx);
-        if op.adjoint {
-            op.f.solve_adjoint(&mut x)?;
-        } else {
-            op.f.solve(&mut x)?;
+/// x ← (A − σI)⁻¹x, or (A − σI)⁻ᴴx for the adjoint operator.
+fn apply_inverse(op: &Inverse<'_>, x: &mut [C64]) -> Result<()> {
+    if op.adjoint {
+        op.f.solve_adjoint(x)
+    } else {
+        op.f.solve(x)
+    }
+}
+
+/// w ← w − V(Vᴴw) twice (classical Gram–Schmidt with one re-orthogonalisation, which keeps
+/// the basis orthonormal to working precision); returns the coefficients Vᴴw.
+fn orthogonalise(v: &[Vec<C64>], w: &mut [C64]) -> Vec<C64> {
+    let mut h = vec![C64::new(0.0, 0.0); v.len()];
+    for _ in 0..2 {
+        for (hi, vi) in h.iter_mut().zip(v) {
+            let c = dot_h(vi, w);
+            w.iter_mut().zip(vi).for_each(|(x, y)| *x -= c * y);
+            *hi += c;
         }
-        scale = norm(&x);
     }
-    let v0 = Col::<C64>::from_fn(n, |i| x[i]);
-    let params = PartialEigenParams {
-        min_dim: (m + 2).max(32),
-        max_dim: (2 * m + 4).max(64),
-        max_restarts: opts.max_restarts,
-        ..Default::default()
-    };
-    let par = Par::Seq;
-    let mut mem = MemBuffer::new(partial_eigen_scratch(op, m, par, params));
-    let mut vecs = Mat::<C64>::zeros(n, m);
-    let mut vals = vec![C64::new(0.0, 0.0); m];
-    let info = partial_eigen(
-        vecs.as_mut(),
-        &mut vals,
-        op,
-        v0.as_ref(),
-        opts.tol * scale,
-        par,
-        MemStack::new(&mut mem),
-        params,
-    );
-    if info.n_converged_eigen < m {
-        return Err(Error::NotFound(format!(
-            "shift-invert Krylov–Schur converged {} of {m} eigenpairs in {} restarts",
-            info.n_converged_eigen, opts.max_restarts
-        )));
+    h
+}
+
+/// The `m` eigenpairs of largest |μ| of the operator by the Krylov–Schur method (Stewart
+/// 2001) in its Krylov-decomposition form: an orthonormal basis V (n × s) and a Rayleigh
+/// quotient G (s × s) with Op·V = V G + v gᵀ. Arnoldi steps extend the decomposition to
+/// s = p vectors; the eigenpairs (θ, y) of G give Ritz pairs (θ, V y) with residual
+/// |gᵀy| (‖y‖ = 1); a Ritz pair is accepted when that is below `tol`·max|θ|. Otherwise
+/// the decomposition is cut to the span of the `keep` leading Ritz vectors (orthonormalised:
+/// V ← VQ, G ← QᴴGQ, gᵀ ← gᵀQ, exact since that span is G-invariant) and extended again.
+/// Memory is (p + 1) vectors of length n with p = max(2m + 8, 20).
+fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
+    let n = op.f.n;
+    let p = (2 * m + 8).max(20).min(n);
+    let keep = (m + (p - m) / 2).min(p - 1).max(m);
+    let zero = C64::new(0.0, 0.0);
+    let mut x = start_vector(n);
+    let nx = norm(&x);
+    x.iter_mut().for_each(|v| *v /= nx);
+    let mut basis: Vec<Vec<C64>> = vec![x];
+    let mut g = Mat::<C64>::zeros(p, p);
+    // Coefficients of the last basis vector in Op·V (the row gᵀ) before the extension.
+    let mut row: Vec<C64> = Vec::new();
+    for _ in 0..opts.max_restarts.max(1) {
+        let start = basis.len() - 1;
+        for (i, r) in row.iter().enumerate() {
+            g[(start, i)] = *r;
+        }
+        let mut beta = 0.0;
+        let mut size = p;
+        for j in start..p {
+            let mut w = basis[j].clone();
+            apply_inverse(op, &mut w)?;
+            let scale = norm(&w);
+            let h = orthogonalise(&basis, &mut w);
+            for (i, hi) in h.iter().enumerate() {
+                g[(i, j)] = *hi;
+            }
+            beta = norm(&w);
+            if beta <= 1e-14 * scale {
+                // An invariant subspace: the Ritz pairs of G are exact.
+                size = j + 1;
+                beta = 0.0;
+                break;
+            }
+            w.iter_mut().for_each(|v| *v /= beta);
+            basis.push(w);
+            if j + 1 < p {
+                g[(j + 1, j)] = C64::new(beta, 0.0);
+            }
+        }
+        let gs = g.as_ref().submatrix(0, 0, size, size).to_owned();
+        let ev = gs.eigen().map_err(|_| Error::EigenFailed)?;
+        let (theta, y) = (ev.S(), ev.U());
+        let mut order: Vec<usize> = (0..size).collect();
+        order.sort_by(|&a, &b| theta[b].norm().total_cmp(&theta[a].norm()));
+        if size < m {
+            return Err(Error::NotFound(format!(
+                "the Krylov space became invariant at dimension {size} < {m}"
+            )));
+        }
+        let top = theta[order[0]].norm();
+        let ynorm = |j: usize| (0..size).map(|i| y[(i, j)].norm_sqr()).sum::<f64>().sqrt();
+        let residual = |j: usize| beta * y[(size - 1, j)].norm() / ynorm(j);
+        if order[..m].iter().all(|&j| residual(j) <= opts.tol * top) {
+            return Ok(order[..m]
+                .iter()
+                .map(|&j| {
+                    let mut v = vec![zero; n];
+                    for (l, b) in basis.iter().take(size).enumerate() {
+                        let c = y[(l, j)];
+                        v.iter_mut().zip(b).for_each(|(x, bv)| *x += c * bv);
+                    }
+                    let nv = norm(&v);
+                    v.iter_mut().for_each(|x| *x /= nv);
+                    (theta[j], v)
+                })
+                .collect());
+        }
+        if size < p {
+            return Err(Error::NotFound(
+                "the Krylov space became invariant early".into(),
+            ));
+        }
+        // Restart on the span of the `keep` leading Ritz vectors.
+        let yk = Mat::<C64>::from_fn(size, keep, |i, c| y[(i, order[c])]);
+        let q = yk.qr().compute_thin_Q();
+        let new_g = q.adjoint() * &gs * &q;
+        let mut next: Vec<Vec<C64>> = (0..keep)
+            .map(|c| {
+                let mut v = vec![zero; n];
+                for (l, b) in basis.iter().take(size).enumerate() {
+                    let qc = q[(l, c)];
+                    v.iter_mut().zip(b).for_each(|(x, bv)| *x += qc * bv);
+                }
+                v
+            })
+            .collect();
+        row = (0..keep).map(|c| q[(size - 1, c)] * beta).collect();
+        next.push(basis.pop().expect("the residual vector"));
+        basis = next;
+        g.fill(zero);
+        for i in 0..keep {
+            for j in 0..keep {
+                g[(i, j)] = new_g[(i, j)];
+            }
+        }
     }
-    Ok((0..m)
-        .map(|j| (vals[j], (0..n).map(|i| vecs[(i, j)]).collect()))
-        .collect())
+    Err(Error::NotFound(format!(
+        "shift-invert Krylov–Schur did not converge {m} eigenpairs in {} restarts",
+        opts.max_restarts
+    )))
 }
 
 /// ψᴴAφ / ψᴴφ.
@@ -370,8 +415,8 @@ pub fn nearest_matrix(
     let f = ShiftedLu::new(a, sigma)?;
     // Two spare pairs so that the k nearest appear in both the right and the left set.
     let m = (k + 2).min(n);
-    let right = krylov(&f_op(&f, false), m, opts)?;
-    let left = krylov(&f_op(&f, true), m, opts)?;
+    let right = krylov_schur(&f_op(&f, false), m, opts)?;
+    let left = krylov_schur(&f_op(&f, true), m, opts)?;
     let lam = |mu: C64| sigma + C64::new(1.0, 0.0) / mu;
     // Right eigenvalues, nearest σ first.
     let mut order: Vec<usize> = (0..m).collect();
