@@ -1,5 +1,5 @@
 //! Timing of the shift-invert path on the aerofoil-plus-chain test model:
-//! `cargo run --release --example sparse_scaling -- <m> [eigen|flutter]` (n = 10 + m).
+//! `cargo run --release --example sparse_scaling -- <m> [eigen|flutter|implicit]` (n = 10 + m).
 //! Run under `/usr/bin/time -v` for the peak memory.
 
 #[path = "../tests/support/chain.rs"]
@@ -27,6 +27,18 @@ fn main() {
             for l in &e.values {
                 println!("  {l:.10}");
             }
+        }
+        "implicit" => {
+            let mut w0 = vec![0.0; n];
+            w0[1] = 5f64.to_radians();
+            let t_eval: Vec<f64> = (0..=100).map(|k| k as f64).collect();
+            let tr = lcorom::implicit::simulate(&ch, 6.6, 100.0, &w0, Some(&t_eval), 1e-8, 1e-10)
+                .unwrap();
+            println!(
+                "n = {n}: BDF to t = 100 in {:.3} s, {:?}",
+                t.elapsed().as_secs_f64(),
+                tr.stats
+            );
         }
         _ => {
             let f =
