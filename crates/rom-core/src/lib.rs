@@ -7,6 +7,7 @@
 //! * [`model`]: the full-order model Ẇ = R(W, Θ) as the [`Residual`] trait; built in are the
 //!   pitch–plunge [`aerofoil`] and the [`hopf`] normal form, driven by a [`gust`];
 //! * [`eigen`]: left and right eigenvectors, biorthonormal scaling, tracing, flutter point;
+//! * [`shift_invert`]: a few eigenpairs of a large sparse Jacobian, and its flutter point;
 //! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
 //! * [`normal_form`]: the Hopf normal form at a flutter point, Lyapunov coefficients and
 //!   the limit-cycle amplitude near onset;
@@ -15,6 +16,8 @@
 //! * [`lco`]: limit-cycle amplitudes and branches;
 //! * [`orbit`] and [`continuation`]: periodic orbits by shooting, Floquet multipliers, and
 //!   their branches from a Hopf point through folds.
+//! * [`implicit`]: a BDF integrator with sparse LU for stiff full-order models;
+//! * [`lco`]: limit-cycle amplitudes and branches.
 //!
 //! ```
 //! use rom_core::{eigen, lco, rom::{Method, Rom}, Aerofoil, AerofoilParams};
@@ -38,6 +41,7 @@ pub mod eigen;
 pub mod error;
 pub mod gust;
 pub mod hopf;
+pub mod implicit;
 pub mod lco;
 pub mod model;
 pub mod normal_form;
@@ -46,6 +50,7 @@ pub mod orbit;
 pub mod poly;
 pub mod rom;
 pub mod rom_file;
+pub mod shift_invert;
 pub mod tensor;
 
 /// The dense linear-algebra crate of the public API (Jacobians are `faer::Mat`).

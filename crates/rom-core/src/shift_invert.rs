@@ -1,0 +1,861 @@
+//! A few eigenpairs of a large sparse Jacobian by shift-invert Krylov–Schur, and the flutter
+//! point by Newton iteration on the critical eigenvalue.
+//!
+//! For a shift σ ∈ ℂ the operator (A − σI)⁻¹ has the eigenvalues μ = 1/(λ − σ) with the same
+//! eigenvectors as A, so its eigenvalues of largest modulus belong to the λ nearest σ. A
+//! Krylov–Schur iteration finds them, each application of the operator one pair of
+//! triangular solves with faer's sparse LU of A − σI. The left eigenvectors (Aᴴψ = λ̄ψ) come
+//! from the same factorisation: (A − σI)⁻ᴴ = (Aᴴ − σ̄I)⁻¹ has the eigenvalues μ̄ and the
+//! eigenvectors ψ. Each left vector is matched to its right one by eigenvalue, each
+//! eigenvalue is refined by the two-sided Rayleigh quotient λ = ψᴴAφ/ψᴴφ, and the pairs are
+//! scaled biorthonormally as in [`crate::eigen`]: ψᴴφ = 1 for a complex λ, φ and ψ real
+//! with ψᴴφ = ½ for a real one.
+//!
+//! Nothing on this path is dense n × n when the model provides
+//! [`Residual::sparse_jacobian`]: memory is O(n·p + nnz(LU)) with a Krylov space of
+//! p = max(2k + 12, 20) vectors. (faer's own `matrix_free::eigen::partial_eigen` keeps at
+//! least 64 vectors and orthogonalises one column at a time; on the test model with
+//! n = 10⁵ it took six times longer and three times the memory, hence the compact
+//! implementation here.) A model without a sparse Jacobian falls back to the dense
+//! [`crate::model::jacobian`], converted to sparse: fine for small models only.
+
+use crate::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
+use crate::error::{finite, positive, Error, Result};
+use crate::model::{jacobian, Residual};
+use faer::linalg::solvers::SolveCore;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
+use faer::{Conj, Mat, MatMut};
+use num_complex::Complex64 as C64;
+
+/// Tolerances and limits of the shift-invert solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Krylov–Schur convergence: a Ritz pair of (A − σI)⁻¹ is accepted when its residual is
+    /// below `tol` times the largest Ritz value's modulus.
+    pub tol: f64,
+    /// Largest number of Krylov–Schur restarts.
+    pub max_restarts: usize,
+    /// Eigenvalues with |Im λ| ≤ `real_tol`·|λ| count as real (their vectors are made real).
+    pub real_tol: f64,
+    /// Newton iteration of [`flutter`]: convergence when |Δū| ≤ `u_tol`·ū.
+    pub u_tol: f64,
+    /// Largest number of Newton steps of [`flutter`].
+    pub max_newton: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            tol: 1e-12,
+            max_restarts: 1000,
+            real_tol: 1e-9,
+            u_tol: 1e-13,
+            max_newton: 60,
+        }
+    }
+}
+
+impl Options {
+    /// Checks every field, naming the offending one.
+    pub fn validate(&self) -> Result<()> {
+        positive("tol", self.tol)?;
+        positive("real_tol", self.real_tol)?;
+        positive("u_tol", self.u_tol)?;
+        if self.max_restarts == 0 {
+            return Err(Error::invalid("max_restarts", "must be at least 1"));
+        }
+        if self.max_newton == 0 {
+            return Err(Error::invalid("max_newton", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// The Jacobian A(ū) as a sparse matrix: the model's [`Residual::sparse_jacobian`], or its
+/// dense [`jacobian`] with the zeros dropped (small models).
+pub fn sparse_jacobian<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+) -> Result<SparseColMat<usize, f64>> {
+    let n = model.dim();
+    if let Some(a) = model.sparse_jacobian(u)? {
+        if a.nrows() != n || a.ncols() != n {
+            return Err(Error::residual(format!(
+                "sparse_jacobian returned a {} × {} matrix for a model of dimension {n}",
+                a.nrows(),
+                a.ncols()
+            )));
+        }
+        return Ok(a);
+    }
+    let d = jacobian(model, u)?;
+    let mut t = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            if d[(i, j)] != 0.0 {
+                t.push(Triplet::new(i, j, d[(i, j)]));
+            }
+        }
+    }
+    SparseColMat::try_new_from_triplets(n, n, &t)
+        .map_err(|e| Error::residual(format!("jacobian: {e:?}")))
+}
+
+/// y = A x for a real sparse A and a complex x.
+pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
+    y.iter_mut().for_each(|v| *v = C64::new(0.0, 0.0));
+    let (s, val) = (a.symbolic(), a.val());
+    let rows = s.row_idx();
+    for (j, &xj) in x.iter().enumerate().take(a.ncols()) {
+        for p in s.col_range(j) {
+            y[rows[p]] += xj * val[p];
+        }
+    }
+}
+
+/// The sparse LU factorisation of A − σI, for solves with A − σI and with its adjoint
+/// Aᴴ − σ̄I; the shift can be moved at the cost of a numeric refactorisation only.
+#[derive(Debug, Clone)]
+pub struct ShiftedLu {
+    lu: Lu<usize, C64>,
+    symbolic: SymbolicLu<usize>,
+    /// A − σI, and the positions of its diagonal entries in its values.
+    shifted: SparseColMat<usize, C64>,
+    diagonal: Vec<usize>,
+    n: usize,
+    sigma: C64,
+}
+
+impl ShiftedLu {
+    /// Factorises A − σI (A square, finite).
+    pub fn new(a: SparseColMatRef<'_, usize, f64>, sigma: C64) -> Result<Self> {
+        let n = a.nrows();
+        if a.ncols() != n {
+            return Err(Error::invalid("a", "must be square"));
+        }
+        finite("sigma", sigma.re)?;
+        finite("sigma", sigma.im)?;
+        if let Some(v) = a.val().iter().find(|v| !v.is_finite()) {
+            return Err(Error::invalid("a", format!("must be finite, has {v}")));
+        }
+        let (s, val) = (a.symbolic(), a.val());
+        let rows = s.row_idx();
+        let mut t = Vec::with_capacity(val.len() + n);
+        for j in 0..n {
+            for p in s.col_range(j) {
+                t.push(Triplet::new(rows[p], j, C64::new(val[p], 0.0)));
+            }
+            t.push(Triplet::new(j, j, -sigma));
+        }
+        let shifted = SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t)
+            .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
+        let diagonal = {
+            let s = shifted.symbolic();
+            (0..n)
+                .map(|j| {
+                    s.col_range(j)
+                        .find(|&p| s.row_idx()[p] == j)
+                        .expect("the diagonal was inserted")
+                })
+                .collect()
+        };
+        let symbolic = SymbolicLu::try_new(shifted.symbolic())
+            .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
+        let lu = Lu::try_new_with_symbolic(symbolic.clone(), shifted.as_ref())
+            .map_err(|_| singular(sigma))?;
+        let f = ShiftedLu {
+            lu,
+            symbolic,
+            shifted,
+            diagonal,
+            n,
+            sigma,
+        };
+        f.check()?;
+        Ok(f)
+    }
+
+    /// Moves the shift to `sigma`: the diagonal changes, the symbolic analysis is kept.
+    pub fn reshift(&mut self, sigma: C64) -> Result<()> {
+        finite("sigma", sigma.re)?;
+        finite("sigma", sigma.im)?;
+        let d = self.sigma - sigma;
+        let val = self.shifted.val_mut();
+        for &p in &self.diagonal {
+            val[p] += d;
+        }
+        self.sigma = sigma;
+        self.lu = Lu::try_new_with_symbolic(self.symbolic.clone(), self.shifted.as_ref())
+            .map_err(|_| singular(sigma))?;
+        self.check()
+    }
+
+    /// A zero pivot shows as a non-finite solution.
+    fn check(&self) -> Result<()> {
+        let mut x = vec![C64::new(1.0, 0.0); self.n];
+        self.solve(&mut x)
+    }
+
+    /// The shift σ.
+    pub fn sigma(&self) -> C64 {
+        self.sigma
+    }
+
+    /// x ← (A − σI)⁻¹ x.
+    pub fn solve(&self, x: &mut [C64]) -> Result<()> {
+        self.lu
+            .solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(x, self.n, 1));
+        check_solution(x, self.sigma)
+    }
+
+    /// x ← (A − σI)⁻ᴴ x = (Aᴴ − σ̄I)⁻¹ x.
+    pub fn solve_adjoint(&self, x: &mut [C64]) -> Result<()> {
+        self.lu.solve_transpose_in_place_with_conj(
+            Conj::Yes,
+            MatMut::from_column_major_slice_mut(x, self.n, 1),
+        );
+        check_solution(x, self.sigma)
+    }
+}
+
+fn singular(sigma: C64) -> Error {
+    Error::invalid(
+        "sigma",
+        format!("A − σI is singular at σ = {sigma}: σ is an eigenvalue; move the shift"),
+    )
+}
+
+fn check_solution(x: &[C64], sigma: C64) -> Result<()> {
+    if x.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+        Ok(())
+    } else {
+        Err(singular(sigma))
+    }
+}
+
+/// (A − σI)⁻¹, or (A − σI)⁻ᴴ when `adjoint`, applied by the solves of one factorisation.
+struct Inverse<'a> {
+    f: &'a ShiftedLu,
+    adjoint: bool,
+}
+
+/// A fixed, well-spread start vector (a Weyl sequence: no zero entries, no structure).
+fn start_vector(n: usize) -> Vec<C64> {
+    let g = 0.618_033_988_749_894_9;
+    (0..n)
+        .map(|i| {
+            let x = (i as f64 * g).fract();
+            let y = (i as f64 * g * g + 0.3).fract();
+            C64::new(0.5 + x, y - 0.5)
+        })
+        .collect()
+}
+
+/// x ← (A − σI)⁻¹x, or (A − σI)⁻ᴴx for the adjoint operator.
+fn apply_inverse(op: &Inverse<'_>, x: &mut [C64]) -> Result<()> {
+    if op.adjoint {
+        op.f.solve_adjoint(x)
+    } else {
+        op.f.solve(x)
+    }
+}
+
+/// w ← w − V(Vᴴw) twice (classical Gram–Schmidt with one re-orthogonalisation, which keeps
+/// the basis orthonormal to working precision); returns the coefficients Vᴴw.
+fn orthogonalise(v: &[Vec<C64>], w: &mut [C64]) -> Vec<C64> {
+    let mut h = vec![C64::new(0.0, 0.0); v.len()];
+    for _ in 0..2 {
+        for (hi, vi) in h.iter_mut().zip(v) {
+            let c = dot_h(vi, w);
+            w.iter_mut().zip(vi).for_each(|(x, y)| *x -= c * y);
+            *hi += c;
+        }
+    }
+    h
+}
+
+/// The `m` eigenpairs of largest |μ| of the operator by the Krylov–Schur method (Stewart
+/// 2001) in its Krylov-decomposition form: an orthonormal basis V (n × s) and a Rayleigh
+/// quotient G (s × s) with Op·V = V G + v gᵀ. Arnoldi steps extend the decomposition to
+/// s = p vectors; the eigenpairs (θ, y) of G give Ritz pairs (θ, V y) with residual
+/// |gᵀy| (‖y‖ = 1); a Ritz pair is accepted when that is below `tol`·max|θ|. Otherwise
+/// the decomposition is cut to the span of the `keep` leading Ritz vectors (orthonormalised:
+/// V ← VQ, G ← QᴴGQ, gᵀ ← gᵀQ, exact since that span is G-invariant) and extended again.
+/// Memory is (p + 1) vectors of length n with p = max(2m + 8, 20).
+fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
+    let n = op.f.n;
+    let p = (2 * m + 8).max(20).min(n);
+    let keep = (m + (p - m) / 2).min(p - 1).max(m);
+    let zero = C64::new(0.0, 0.0);
+    let mut x = start_vector(n);
+    let nx = norm(&x);
+    x.iter_mut().for_each(|v| *v /= nx);
+    let mut basis: Vec<Vec<C64>> = vec![x];
+    let mut g = Mat::<C64>::zeros(p, p);
+    // Coefficients of the last basis vector in Op·V (the row gᵀ) before the extension.
+    let mut row: Vec<C64> = Vec::new();
+    for _ in 0..opts.max_restarts.max(1) {
+        let start = basis.len() - 1;
+        for (i, r) in row.iter().enumerate() {
+            g[(start, i)] = *r;
+        }
+        let mut beta = 0.0;
+        let mut size = p;
+        for j in start..p {
+            let mut w = basis[j].clone();
+            apply_inverse(op, &mut w)?;
+            let scale = norm(&w);
+            let h = orthogonalise(&basis, &mut w);
+            for (i, hi) in h.iter().enumerate() {
+                g[(i, j)] = *hi;
+            }
+            beta = norm(&w);
+            if beta <= 1e-14 * scale {
+                // An invariant subspace: the Ritz pairs of G are exact.
+                size = j + 1;
+                beta = 0.0;
+                break;
+            }
+            w.iter_mut().for_each(|v| *v /= beta);
+            basis.push(w);
+            if j + 1 < p {
+                g[(j + 1, j)] = C64::new(beta, 0.0);
+            }
+        }
+        let gs = g.as_ref().submatrix(0, 0, size, size).to_owned();
+        let ev = gs.eigen().map_err(|_| Error::EigenFailed)?;
+        let (theta, y) = (ev.S(), ev.U());
+        let mut order: Vec<usize> = (0..size).collect();
+        order.sort_by(|&a, &b| theta[b].norm().total_cmp(&theta[a].norm()));
+        if size < m {
+            return Err(Error::NotFound(format!(
+                "the Krylov space became invariant at dimension {size} < {m}"
+            )));
+        }
+        let top = theta[order[0]].norm();
+        let ynorm = |j: usize| (0..size).map(|i| y[(i, j)].norm_sqr()).sum::<f64>().sqrt();
+        let residual = |j: usize| beta * y[(size - 1, j)].norm() / ynorm(j);
+        if order[..m].iter().all(|&j| residual(j) <= opts.tol * top) {
+            return Ok(order[..m]
+                .iter()
+                .map(|&j| {
+                    let mut v = vec![zero; n];
+                    for (l, b) in basis.iter().take(size).enumerate() {
+                        let c = y[(l, j)];
+                        v.iter_mut().zip(b).for_each(|(x, bv)| *x += c * bv);
+                    }
+                    let nv = norm(&v);
+                    v.iter_mut().for_each(|x| *x /= nv);
+                    (theta[j], v)
+                })
+                .collect());
+        }
+        if size < p {
+            return Err(Error::NotFound(
+                "the Krylov space became invariant early".into(),
+            ));
+        }
+        // Restart on the span of the `keep` leading Ritz vectors.
+        let yk = Mat::<C64>::from_fn(size, keep, |i, c| y[(i, order[c])]);
+        let q = yk.qr().compute_thin_Q();
+        let new_g = q.adjoint() * &gs * &q;
+        let mut next: Vec<Vec<C64>> = (0..keep)
+            .map(|c| {
+                let mut v = vec![zero; n];
+                for (l, b) in basis.iter().take(size).enumerate() {
+                    let qc = q[(l, c)];
+                    v.iter_mut().zip(b).for_each(|(x, bv)| *x += qc * bv);
+                }
+                v
+            })
+            .collect();
+        row = (0..keep).map(|c| q[(size - 1, c)] * beta).collect();
+        next.push(basis.pop().expect("the residual vector"));
+        basis = next;
+        g.fill(zero);
+        for i in 0..keep {
+            for j in 0..keep {
+                g[(i, j)] = new_g[(i, j)];
+            }
+        }
+    }
+    Err(Error::NotFound(format!(
+        "shift-invert Krylov–Schur did not converge {m} eigenpairs in {} restarts",
+        opts.max_restarts
+    )))
+}
+
+/// ψᴴAφ / ψᴴφ.
+fn rayleigh(a: SparseColMatRef<'_, usize, f64>, phi: &[C64], psi: &[C64]) -> C64 {
+    let mut aphi = vec![C64::new(0.0, 0.0); phi.len()];
+    apply(a, phi, &mut aphi);
+    dot_h(psi, &aphi) / dot_h(psi, phi)
+}
+
+/// The `k` eigenpairs of the sparse matrix A nearest the shift σ, with left eigenvectors,
+/// scaled biorthonormally; `values` sorted as in [`crate::eigen::decompose`] (decreasing
+/// real part, then decreasing imaginary part). A real σ gives complex eigenvalues in
+/// conjugate pairs; a σ in the upper half-plane favours the members with Im λ > 0 (the
+/// ones [`crate::eigen::select_modes`] uses).
+pub fn nearest_matrix(
+    a: SparseColMatRef<'_, usize, f64>,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Eigen> {
+    opts.validate()?;
+    let n = a.nrows();
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    let f = ShiftedLu::new(a, sigma)?;
+    // Two spare pairs so that the k nearest appear in both the right and the left set.
+    let m = (k + 2).min(n);
+    let right = krylov_schur(&f_op(&f, false), m, opts)?;
+    let left = krylov_schur(&f_op(&f, true), m, opts)?;
+    let lam = |mu: C64| sigma + C64::new(1.0, 0.0) / mu;
+    // Right eigenvalues, nearest σ first.
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&i, &j| right[j].0.norm().total_cmp(&right[i].0.norm()));
+    let left_lam: Vec<C64> = left.iter().map(|(nu, _)| lam(nu.conj())).collect();
+    let mut taken = vec![false; m];
+    let mut pairs = Vec::with_capacity(k);
+    for &j in order.iter().take(k) {
+        let l = lam(right[j].0);
+        let phi = &right[j].1;
+        // The left vector of the same eigenvalue: nearest in λ, and among equally near
+        // ones (a repeated eigenvalue) the one most parallel to φ in ψᴴφ.
+        let tol = 1e-6 * (1.0 + l.norm());
+        let best = (0..m)
+            .filter(|&i| !taken[i] && (left_lam[i] - l).norm() <= tol)
+            .max_by(|&a, &b| {
+                let oa = dot_h(&left[a].1, phi).norm() / norm(&left[a].1);
+                let ob = dot_h(&left[b].1, phi).norm() / norm(&left[b].1);
+                oa.total_cmp(&ob)
+            })
+            .ok_or_else(|| {
+                Error::NotFound(format!(
+                    "no left eigenvector matches the right eigenvalue {l:.6} (σ = {sigma})"
+                ))
+            })?;
+        taken[best] = true;
+        pairs.push((phi.clone(), left[best].1.clone()));
+    }
+    finish(a, pairs, opts)
+}
+
+fn f_op(f: &ShiftedLu, adjoint: bool) -> Inverse<'_> {
+    Inverse { f, adjoint }
+}
+
+/// Refines each eigenvalue by its two-sided Rayleigh quotient, scales each pair, sorts.
+fn finish(
+    a: SparseColMatRef<'_, usize, f64>,
+    pairs: Vec<(Vec<C64>, Vec<C64>)>,
+    opts: &Options,
+) -> Result<Eigen> {
+    let n = a.nrows();
+    let mut modes: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = pairs
+        .into_iter()
+        .map(|(mut phi, mut psi)| {
+            let mut l = rayleigh(a, &phi, &psi);
+            let real = l.im.abs() <= opts.real_tol * l.norm();
+            if real {
+                l.im = 0.0;
+            }
+            let ov = scale_pair(&mut phi, &mut psi, real);
+            (l, phi, psi, ov)
+        })
+        .collect();
+    if modes
+        .iter()
+        .any(|m| !(m.0.re.is_finite() && m.0.im.is_finite()))
+    {
+        return Err(Error::EigenFailed);
+    }
+    modes.sort_by(|x, y| {
+        (y.0.re, y.0.im)
+            .partial_cmp(&(x.0.re, x.0.im))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let k = modes.len();
+    let right = Mat::<C64>::from_fn(n, k, |i, j| modes[j].1[i]);
+    let left = Mat::<C64>::from_fn(n, k, |i, j| modes[j].2[i]);
+    Ok(Eigen {
+        values: modes.iter().map(|m| m.0).collect(),
+        right,
+        left,
+        overlap: modes.iter().map(|m| m.3).collect(),
+    })
+}
+
+/// The `k` eigenpairs of a model's Jacobian A(ū) nearest σ (see [`nearest_matrix`]).
+pub fn nearest<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Eigen> {
+    let u = model.check_u(u)?;
+    nearest_matrix(sparse_jacobian(model, u)?.as_ref(), k, sigma, opts)
+}
+
+/// The critical mode in a frequency band without the full spectrum: the complex eigenvalue
+/// with the largest real part among those with ω_lo ≤ Im λ ≤ ω_hi, searched with `k`
+/// eigenpairs nearest each of `shifts` shifts σ = iω spread evenly over the band. Returns
+/// the decomposition from the shift that found it and the mode's index in it.
+///
+/// A mode of the band is found when it is among the `k` nearest some shift: take
+/// `shifts`·`k` above the number of eigenvalues in the band's neighbourhood.
+pub fn critical<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    band: (f64, f64),
+    k: usize,
+    shifts: usize,
+    opts: &Options,
+) -> Result<(Eigen, usize)> {
+    let u = model.check_u(u)?;
+    let (lo, hi) = band;
+    if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+        return Err(Error::invalid(
+            "band",
+            format!("must be finite with 0 ≤ low ≤ high, got ({lo}, {hi})"),
+        ));
+    }
+    if shifts == 0 {
+        return Err(Error::invalid("shifts", "must be at least 1"));
+    }
+    let a = sparse_jacobian(model, u)?;
+    let mut best: Option<(Eigen, usize)> = None;
+    for s in 0..shifts {
+        let w = if shifts == 1 {
+            0.5 * (lo + hi)
+        } else {
+            lo + (hi - lo) * s as f64 / (shifts - 1) as f64
+        };
+        let e = nearest_matrix(a.as_ref(), k, C64::new(0.0, w), opts)?;
+        let found = (0..e.values.len())
+            .filter(|&j| e.values[j].im > 0.0 && (lo..=hi).contains(&e.values[j].im))
+            .max_by(|&x, &y| e.values[x].re.total_cmp(&e.values[y].re));
+        if let Some(j) = found {
+            let better = match &best {
+                None => true,
+                Some((b, i)) => e.values[j].re > b.values[*i].re,
+            };
+            if better {
+                best = Some((e, j));
+            }
+        }
+    }
+    best.ok_or_else(|| {
+        Error::NotFound(format!(
+            "no complex eigenvalue with imaginary part in [{lo}, {hi}] at u = {u}"
+        ))
+    })
+}
+
+/// One tracked eigenpair: λ, φ, ψ (ψᴴφ = 1) at ū.
+#[derive(Debug, Clone)]
+struct Tracked {
+    u: f64,
+    lambda: C64,
+    phi: Vec<C64>,
+    psi: Vec<C64>,
+}
+
+/// dλ/dū = ψᴴ(∂A/∂ū)φ / ψᴴφ, with (∂A/∂ū)φ from the model's form(1, 1, ..) when it has
+/// one, else from a central difference of two sparse Jacobians applied to φ.
+pub fn eigenvalue_derivative<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    phi: &[C64],
+    psi: &[C64],
+) -> Result<C64> {
+    let n = phi.len();
+    let mut dphi = vec![C64::new(0.0, 0.0); n];
+    if !model.form(1, 1, u, &[phi], &mut dphi) {
+        let h = 1e-6 * u.abs().max(1.0);
+        let (ap, am) = (
+            sparse_jacobian(model, u + h)?,
+            sparse_jacobian(model, u - h)?,
+        );
+        let mut yp = vec![C64::new(0.0, 0.0); n];
+        apply(ap.as_ref(), phi, &mut yp);
+        apply(am.as_ref(), phi, &mut dphi);
+        dphi.iter_mut()
+            .zip(&yp)
+            .for_each(|(d, p)| *d = (*p - *d) / (2.0 * h));
+    }
+    Ok(dot_h(psi, &dphi) / dot_h(psi, phi))
+}
+
+/// Two-sided Rayleigh-quotient iteration at ū from the shift σ (a prediction of λ) and the
+/// vectors of a nearby ū: φ ← (A − σI)⁻¹φ, ψ ← (A − σI)⁻ᴴψ, σ ← λ = ψᴴAφ/ψᴴφ, one numeric
+/// LU (the symbolic analysis is kept) and two solves a sweep, until λ settles (cubic
+/// convergence near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
+fn inverse_iteration(
+    a: SparseColMatRef<'_, usize, f64>,
+    u: f64,
+    sigma: C64,
+    mut phi: Vec<C64>,
+    mut psi: Vec<C64>,
+) -> Result<Tracked> {
+    let mut lambda = sigma;
+    let mut lu: Option<ShiftedLu> = None;
+    let mut converged = false;
+    for _ in 0..12 {
+        let shifted = match lu.as_mut() {
+            None => ShiftedLu::new(a, lambda).map(|g| &*lu.insert(g)),
+            Some(g) => g.reshift(lambda).map(|_| &*g),
+        };
+        let f = match shifted {
+            Ok(f) => f,
+            // λ is an eigenvalue to working precision: the vectors are converged.
+            Err(Error::InvalidArgument { .. }) => {
+                converged = true;
+                break;
+            }
+            Err(e) => return Err(e),
+        };
+        if f.solve(&mut phi).is_err() || f.solve_adjoint(&mut psi).is_err() {
+            converged = true;
+            break;
+        }
+        let (np, nq) = (norm(&phi), norm(&psi));
+        phi.iter_mut().for_each(|x| *x /= np);
+        psi.iter_mut().for_each(|x| *x /= nq);
+        let next = rayleigh(a, &phi, &psi);
+        converged = (next - lambda).norm() <= 1e-13 * (1.0 + next.norm());
+        lambda = next;
+        if converged {
+            break;
+        }
+    }
+    if !converged {
+        return Err(Error::NotFound(format!(
+            "inverse iteration at u = {u} did not converge from the shift {sigma:.6}"
+        )));
+    }
+    let c = dot_h(&psi, &phi);
+    if c.norm() <= DEFECTIVE_OVERLAP {
+        return Err(Error::DefectiveMode {
+            lambda: format!("{lambda:.6}"),
+            overlap: c.norm(),
+        });
+    }
+    let s = (C64::new(1.0, 0.0) / c).conj();
+    psi.iter_mut().for_each(|x| *x *= s);
+    Ok(Tracked {
+        u,
+        lambda,
+        phi,
+        psi,
+    })
+}
+
+/// The mode `m` followed from its ū to `u` (Jacobian `a`) from the first-order prediction
+/// λ + (dλ/dū)Δū, or `None` when it is lost: no convergence, a real eigenvalue, or an
+/// eigenvector turned by more than 60°.
+fn follow(
+    a: SparseColMatRef<'_, usize, f64>,
+    m: &Tracked,
+    dlambda: C64,
+    u: f64,
+    opts: &Options,
+) -> Result<Option<Tracked>> {
+    let predicted = m.lambda + dlambda * (u - m.u);
+    match inverse_iteration(a, u, predicted, m.phi.clone(), m.psi.clone()) {
+        Ok(t)
+            if t.lambda.im > opts.real_tol * t.lambda.norm()
+                && dot_h(&m.phi, &t.phi).norm() >= 0.5 * norm(&m.phi) * norm(&t.phi) =>
+        {
+            Ok(Some(t))
+        }
+        Ok(_) | Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+/// The complex modes (Im λ > 0) among the `k` eigenpairs nearest σ at ū.
+fn complex_modes<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Vec<Tracked>> {
+    let a = sparse_jacobian(model, u)?;
+    let e = nearest_matrix(a.as_ref(), k, sigma, opts)?;
+    let modes: Vec<Tracked> = (0..e.values.len())
+        .filter(|&j| e.values[j].im > 0.0)
+        .map(|j| Tracked {
+            u,
+            lambda: e.values[j],
+            phi: e.phi(j),
+            psi: e.psi(j),
+        })
+        .collect();
+    if modes.is_empty() {
+        return Err(Error::NotFound(format!(
+            "no complex eigenvalue among the {k} nearest {sigma} at u = {u}"
+        )));
+    }
+    Ok(modes)
+}
+
+/// Index of the mode with the largest real part.
+fn leading(modes: &[Tracked]) -> usize {
+    (0..modes.len())
+        .max_by(|&x, &y| modes[x].lambda.re.total_cmp(&modes[y].lambda.re))
+        .unwrap_or(0)
+}
+
+/// The flutter (Hopf) point nearest `u0` within `range` = (ū_lo, ū_hi), by Newton iteration
+/// on the real part of the critical eigenvalue, without full decompositions.
+///
+/// At `u0` the `k` eigenpairs nearest the shift `sigma` (a guess of the critical eigenvalue
+/// there, say iω) are computed once by [`nearest`]; its complex members (Im λ > 0) are
+/// the candidate modes, and the critical one is the candidate with the largest real part.
+/// Every step moves ū by Newton's ū − Re λ / Re(dλ/dū) ([`eigenvalue_derivative`]) and
+/// follows each candidate to the new ū by two-sided Rayleigh-quotient iteration from its
+/// first-order prediction (a few sparse factorisations and solves per mode, the shift
+/// updated to the current λ); candidates that become real or are lost are dropped, so
+/// the critical mode may change from step to step, as in coalescence flutter.
+///
+/// Until Re λ has changed sign the steps march towards the crossing (up from a stable
+/// `u0`, down from an unstable one), a Newton step when it points that way within a reach
+/// that doubles on each success and shrinks when every candidate is lost, else the reach.
+/// Once it has, only the critical mode is followed, and Newton steps outside the bracket
+/// of the sign change are replaced by bisection. Returns [`Error::NotFound`] when no
+/// candidate crosses inside `range` or the modes cannot be followed.
+pub fn flutter<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    range: (f64, f64),
+    sigma: C64,
+    k: usize,
+    opts: &Options,
+) -> Result<Flutter> {
+    opts.validate()?;
+    let (u_lo, u_hi) = range;
+    if !(u_lo.is_finite() && u_hi.is_finite() && u_lo < u_hi) || model.check_u(u_lo).is_err() {
+        return Err(Error::invalid(
+            "range",
+            format!("must be valid parameters with low < high, got ({u_lo}, {u_hi})"),
+        ));
+    }
+    let u0 = model.check_u(u0)?;
+    if !(u_lo..=u_hi).contains(&u0) {
+        return Err(Error::invalid(
+            "u0",
+            format!("must lie in the range [{u_lo}, {u_hi}], got {u0}"),
+        ));
+    }
+    let mut modes = complex_modes(model, u0, k, sigma, opts)?;
+    let mut c = leading(&modes);
+    let up = modes[c].lambda.re < 0.0;
+    // The last ū with Re λ < 0 and with Re λ ≥ 0 of the critical mode.
+    let (mut neg, mut pos) = if up {
+        (Some(u0), None)
+    } else {
+        (None, Some(u0))
+    };
+    let mut reach = 0.05 * (u_hi - u_lo);
+    for _ in 0..opts.max_newton {
+        let u = modes[c].u;
+        let derivs: Vec<C64> = modes
+            .iter()
+            .map(|m| eigenvalue_derivative(model, u, &m.phi, &m.psi))
+            .collect::<Result<_>>()?;
+        let newton = u - modes[c].lambda.re / derivs[c].re;
+        let bracket = match (neg, pos) {
+            (Some(a), Some(b)) => Some((a.min(b), a.max(b))),
+            _ => None,
+        };
+        let next = match bracket {
+            Some((a, b)) if newton.is_finite() && newton > a && newton < b => newton,
+            Some((a, b)) => 0.5 * (a + b),
+            None => {
+                let far = if up {
+                    (u + reach).min(u_hi)
+                } else {
+                    (u - reach).max(u_lo)
+                };
+                let ahead = if up { newton > u } else { newton < u };
+                if newton.is_finite() && ahead && (newton - u).abs() < (far - u).abs() {
+                    newton
+                } else {
+                    far
+                }
+            }
+        };
+        let a = sparse_jacobian(model, next)?;
+        let followed: Vec<Tracked> = if bracket.is_some() {
+            // Inside the bracket: the critical mode only.
+            follow(a.as_ref(), &modes[c], derivs[c], next, opts)?
+                .into_iter()
+                .collect()
+        } else {
+            let mut v = Vec::with_capacity(modes.len());
+            for (m, d) in modes.iter().zip(&derivs) {
+                if let Some(t) = follow(a.as_ref(), m, *d, next, opts)? {
+                    v.push(t);
+                }
+            }
+            v
+        };
+        if followed.is_empty() {
+            if bracket.is_none() && (next - u).abs() > 1e-6 * (u_hi - u_lo) {
+                reach = 0.25 * (next - u).abs();
+                continue;
+            }
+            return Err(Error::NotFound(format!(
+                "the critical mode could not be followed from u = {u} to {next}"
+            )));
+        }
+        modes = followed;
+        c = leading(&modes);
+        let l = modes[c].lambda;
+        if l.re < 0.0 {
+            neg = Some(next);
+        } else {
+            pos = Some(next);
+        }
+        if bracket.is_none() {
+            reach *= 2.0;
+            let at_end = if up { next >= u_hi } else { next <= u_lo };
+            if at_end && (neg.is_none() || pos.is_none()) {
+                return Err(Error::NotFound(format!(
+                    "no flutter point in [{u_lo}, {u_hi}]: the critical eigenvalue is {l:.6} at u = {next}"
+                )));
+            }
+        }
+        let width = match (neg, pos) {
+            (Some(a), Some(b)) => (a - b).abs(),
+            _ => f64::INFINITY,
+        };
+        if (next - u).abs() <= opts.u_tol * next.abs() || width <= opts.u_tol * next.abs() {
+            if width.is_infinite() {
+                return Err(Error::NotFound(format!(
+                    "Re λ has a minimum {:.3e} without crossing zero near u = {next}",
+                    l.re
+                )));
+            }
+            return Ok(Flutter {
+                u: next,
+                frequency: l.im,
+                lambda: l,
+            });
+        }
+    }
+    Err(Error::NotFound(format!(
+        "the flutter point did not converge in {} Newton steps",
+        opts.max_newton
+    )))
+}
