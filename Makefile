@@ -16,7 +16,7 @@ all: build
 $(STAMP): pyproject.toml
 	$(PYTHON3) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "maturin>=1.16,<2" "numpy>=1.24" "scipy>=1.11" "pytest>=8" "hypothesis>=6" "matplotlib>=3.7"
+	$(PY) -m pip install -q "maturin>=1.16,<2" "numpy>=1.24" "scipy>=1.11" "pytest>=8" "hypothesis>=6" "matplotlib>=3.7" "dask[distributed]>=2024.1"
 	touch $@
 
 build: $(STAMP)

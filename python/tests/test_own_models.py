@@ -1,0 +1,534 @@
+"""Models written in Python (`Model.from_function`): agreement with the built-in aerofoil,
+FD builds on executors (bit-identical), faults during builds, ROM files, and the FD path
+on a non-polynomial residual.
+
+The reference model is python/tests/reference.py, an independent numpy transcription of
+the aerofoil's equations (13)-(25) that does not use the paper's coefficient tables; the
+built-in `lcorom.Aerofoil` is coded from those tables (Appendix 1). Agreement between the
+two therefore checks both the Python-model machinery and the equations.
+"""
+
+import concurrent.futures as cf
+import json
+import math
+import multiprocessing
+import os
+import pickle
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+import lcorom
+import own_models as om
+from reference import N_STATES
+
+SUB = dict(beta3=-3.0, beta5=20.0)
+STRUCT2 = -0.0438 + 0.0759j
+TESTS = os.path.dirname(os.path.abspath(__file__))
+# The small build that the executor tests distribute: two modes (q = 4), K = 3, p = 1:
+# 3 ū points × (1 + C(6, 3)·4) + 2 gust points = 245 evaluations.
+SMALL = dict(order=3, param_order=1, method="fd", batch_size=16)
+TIMEOUT = 120.0  # seconds: a build that takes longer than this has hung
+
+
+def spawn_pool(workers=2):
+    """A process pool whose workers start fresh (no fork of this threaded process)."""
+    return cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def within(timeout, fn, *args, **kwargs):
+    """fn(*args, **kwargs) run on a helper thread; fails the test if it takes longer than
+    `timeout` (a hang), else returns its result or raises its exception."""
+    runner = cf.ThreadPoolExecutor(1)
+    try:
+        return runner.submit(fn, *args, **kwargs).result(timeout=timeout)
+    except cf.TimeoutError:
+        pytest.fail(f"no result after {timeout} s: the build hung")
+    finally:
+        runner.shutdown(wait=False)
+
+
+def same_rom(a, b):
+    """Bit-identical reduced models: the same monomials, coefficients and eigenvalues."""
+    ta, tb = a.terms, b.terms
+    return (
+        np.array_equal(a.eigenvalues, b.eigenvalues)
+        and len(ta) == len(tb)
+        and all(np.array_equal(ea, eb) and np.array_equal(ca, cb) for (ea, ca), (eb, cb) in zip(ta, tb))
+    )
+
+
+def dict_terms(rom):
+    return {tuple(int(x) for x in e): c for e, c in rom.terms}
+
+
+@pytest.fixture(scope="module")
+def af():
+    return lcorom.Aerofoil(**SUB)
+
+
+@pytest.fixture(scope="module")
+def uf(af):
+    return af.flutter_speed()
+
+
+@pytest.fixture(scope="module")
+def pym():
+    return om.reference_model(**SUB)
+
+
+@pytest.fixture(scope="module")
+def pyv():
+    return om.reference_model(vectorized=True, **SUB)
+
+
+@pytest.fixture(scope="module")
+def modes(af, uf):
+    """The critical and second structural modes of the built-in model at flutter."""
+    e = af.eigen(uf)
+    vals = e.values
+    crit = int(np.argmax(np.where(vals.imag > 0, vals.real, -np.inf)))
+    struct = int(np.argmin(np.abs(vals - STRUCT2)))
+    idx = [crit, struct]
+    return vals[idx], e.right[:, idx], e.left[:, idx]
+
+
+@pytest.fixture(scope="module")
+def small_serial(pym, uf, modes):
+    return lcorom.Rom.from_modes(pym, uf, *modes, **SMALL)
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    from distributed import Client, LocalCluster
+
+    # Spawned workers get this process's sys.path (multiprocessing passes it on), so
+    # they import `own_models` and `reference` from the tests directory like we do.
+    cluster = LocalCluster(
+        n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+    )
+    client = Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+# --------------------------------------------------------------- the reference aerofoil
+def test_scalar_and_vectorized_forms_agree_with_the_builtin_residual(af, pym, pyv):
+    rng = np.random.default_rng(1)
+    W = rng.normal(scale=0.3, size=(N_STATES, 7))
+    u = rng.uniform(3.0, 8.0, size=7)
+    wg = rng.normal(scale=0.1, size=7)
+    batch = om.RefResidualBatch(**SUB)(W, u, wg)
+    for p in range(7):
+        scalar = pym.residual(W[:, p], u[p], wg[p])
+        # The vectorised function solves the same 2x2 systems as a stack: round-off only.
+        np.testing.assert_allclose(pyv.residual(W[:, p], u[p], wg[p]), scalar, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(batch[:, p], scalar, rtol=1e-13, atol=1e-15)
+        # Independent transcription vs the coefficient tables of the built-in model.
+        np.testing.assert_allclose(af.residual(W[:, p], u[p], wg[p]), scalar, rtol=1e-11, atol=1e-13)
+    assert pym.state_names == af.state_names and pym.n == N_STATES and pym.parameter == "u"
+
+
+def test_python_models_pickle_and_refuse_subclassing(pym):
+    back = pickle.loads(pickle.dumps(pym))
+    w = np.linspace(-0.1, 0.1, N_STATES)
+    np.testing.assert_array_equal(back.residual(w, 5.0, 0.01), pym.residual(w, 5.0, 0.01))
+    with pytest.raises(TypeError, match="from_function"):
+
+        class Mine(lcorom.Model):  # noqa: F841
+            pass
+
+    # A lambda is not picklable, so neither is a model made from it (pickle's own error).
+    with pytest.raises((AttributeError, pickle.PicklingError)):
+        pickle.dumps(lcorom.Model.from_function(lambda w, u, wg: -w, 2))
+
+
+def test_flutter_point_and_eigenpairs_match_the_builtin_model(af, uf, pym, pyv):
+    # Expected: the built-in model's analytic Jacobian; the Python model's Jacobian is a
+    # central difference of the residual (linear part exact, cubic leaks h² ≈ 1e-12).
+    for m in (pym, pyv):
+        f = m.flutter()
+        assert f.u == pytest.approx(uf, rel=1e-9)
+        assert f.frequency == pytest.approx(af.flutter().frequency, rel=1e-9)
+    e, ep = af.eigen(uf), pym.eigen(uf)
+    np.testing.assert_allclose(ep.values, e.values, rtol=1e-8, atol=1e-10)
+    # Eigenvectors are defined up to a factor: compare the spectral projectors φ ψᴴ.
+    for j in range(N_STATES):
+        P = np.outer(e.right[:, j], e.left[:, j].conj())
+        Pp = np.outer(ep.right[:, j], ep.left[:, j].conj())
+        np.testing.assert_allclose(Pp, P, atol=1e-6 * np.abs(P).max())
+
+
+def test_fd_rom_on_the_same_modes_reproduces_the_builtin_fd_rom(af, uf, pym, modes):
+    # Same modes, same evaluation points: the two ROMs differ only by the round-off of the
+    # two residual implementations, amplified by the stencil weights ~ 1/(h^k h_u^j).
+    opts = dict(order=5, param_order=3, method="fd", fd_drop_tolerance=0.0)
+    r_b = lcorom.Rom.from_modes(af, uf, *modes, **opts)
+    r_p = lcorom.Rom.from_modes(pym, uf, *modes, **opts)
+    assert r_p.residual_evals == r_b.residual_evals
+    np.testing.assert_array_equal(r_p.eigenvalues, r_b.eigenvalues)
+    # Terms that are exactly zero are not stored even with fd_drop_tolerance=0: the
+    # built-in residual's even differences cancel exactly, the reference's (a numerical
+    # 2x2 solve) to round-off. A missing term counts as zero.
+    tb, tp = dict_terms(r_b), dict_terms(r_p)
+    assert set(tb) <= set(tp)
+    h, hu = 0.2 / 5, 0.003 * uf  # the stencil's smallest state step h/K and the ū step
+    for e, cp in tp.items():
+        cb = tb.get(e, np.zeros_like(cp))
+        k = sum(e)
+        for j in range(4):
+            # Round-off scale ε ‖R‖ / (h^k h_u^j) with ‖R‖ ≈ 1 (the largest difference
+            # measured is 0.06 of it).
+            tol = np.finfo(float).eps / (h**k * hu**j)
+            np.testing.assert_allclose(cp[j], cb[j], rtol=0, atol=tol)
+    assert r_p.provenance["model"].startswith("Model.from_function(")
+    assert r_b.provenance["method"] == r_p.provenance["method"] == "fd"
+
+
+def test_lco_amplitude_of_a_simulation_matches_the_builtin_model():
+    # Supercritical aerofoil above flutter: the response grows to a stable LCO (about
+    # 11.5° at ū = 6.599, test_full_order.py). Started from a pitch rate only, so that
+    # the built-in model's initial-condition forcing (weights ξ(0), α(0)) is zero and both
+    # integrate the same ODE.
+    af, pym = lcorom.Aerofoil(beta3=3.0), om.reference_model(beta3=3.0)
+    u, t_end = 6.599, 1500.0
+    w0 = np.zeros(N_STATES)
+    w0[3] = 0.02
+    t = np.linspace(0.0, t_end, 15001)
+    s_b = af.simulate(u, t_end, w0=w0, t_eval=t)
+    s_p = pym.simulate(u, t_end, w0=w0, t_eval=t)
+    np.testing.assert_allclose(s_p.alpha, s_b.alpha, atol=1e-6)
+    a_b, a_p = (lcorom.lco_amplitude(s) for s in (s_b, s_p))
+    assert a_b.settled and a_p.settled
+    assert a_p.pitch == pytest.approx(a_b.pitch, rel=1e-5)
+    assert a_p.plunge == pytest.approx(a_b.plunge, rel=1e-5)
+    assert 11.0 < np.degrees(a_b.pitch) < 12.0
+
+
+# ------------------------------------------------------------------- executors: identical
+def test_thread_process_and_dask_builds_are_bit_identical(pym, pyv, uf, modes, small_serial, dask_client):
+    # Expected: the serial (in-process, rayon) build. Each evaluation is computed alone
+    # and assembled in plan order, so nothing depends on where it ran.
+    assert small_serial.residual_evals == 245
+    with cf.ThreadPoolExecutor(2) as ex:
+        threads = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **SMALL)
+    with spawn_pool() as ex:
+        procs = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **SMALL)
+    dask = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=dask_client, **SMALL)
+    dask_ex = within(
+        TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=dask_client.get_executor(), **SMALL
+    )
+    for rom in (threads, procs, dask, dask_ex):
+        assert same_rom(rom, small_serial)
+    # The vectorised form, on one worker process and serially, gives the same ROM as itself.
+    vs = lcorom.Rom.from_modes(pyv, uf, *modes, **SMALL)
+    vd = within(TIMEOUT, lcorom.Rom.from_modes, pyv, uf, *modes, executor=dask_client, **SMALL)
+    assert same_rom(vs, vd)
+
+
+# ------------------------------------------------------------------------------- faults
+def test_dask_worker_killed_during_a_build(pym, uf, modes, small_serial, dask_client, tmp_path):
+    marker = tmp_path / "killed"
+    killer = lcorom.Model.from_function(om.KillOnce(om.RefResidual(**SUB), marker), N_STATES)
+    try:
+        rom = within(TIMEOUT, lcorom.Rom.from_modes, killer, uf, *modes, executor=dask_client, **SMALL)
+    except Exception as exc:  # a clear error is acceptable; a partial ROM is not
+        assert str(exc) or type(exc).__name__
+    else:
+        # Dask reran the lost batch on the restarted worker: the same ROM.
+        assert same_rom(rom, small_serial)
+    assert marker.exists()  # a worker really died
+    dask_client.wait_for_workers(2, timeout=60)
+
+
+def test_process_pool_worker_death_is_a_broken_pool(uf, modes, tmp_path):
+    marker = tmp_path / "killed"
+    killer = lcorom.Model.from_function(om.KillOnce(om.RefResidual(**SUB), marker), N_STATES)
+    with spawn_pool() as ex:
+        with pytest.raises(cf.process.BrokenProcessPool) as info:
+            within(TIMEOUT, lcorom.Rom.from_modes, killer, uf, *modes, executor=ex, **SMALL)
+    assert marker.exists()
+    assert any("no model was assembled" in n for n in info.value.__notes__)
+
+
+@pytest.mark.parametrize("where", ["serial", "threads", "processes"])
+def test_a_raising_residual_raises_the_users_exception(uf, modes, where):
+    f = om.RaiseAfter(om.RefResidual(**SUB), after=20)
+    m = lcorom.Model.from_function(f, N_STATES)
+    if where == "serial":
+        with pytest.raises(om.ModelFailure) as info:
+            lcorom.Rom.from_modes(m, uf, *modes, **SMALL)
+    else:
+        pool = cf.ThreadPoolExecutor(1) if where == "threads" else spawn_pool(1)
+        with pool as ex:
+            with pytest.raises(om.ModelFailure) as info:
+                within(TIMEOUT, lcorom.Rom.from_modes, m, uf, *modes, executor=ex, **SMALL)
+    notes = info.value.__notes__
+    assert any("residual evaluation" in n for n in notes), notes
+    if where != "serial":
+        assert any("batch of residual evaluations" in n for n in notes), notes
+    if where == "threads":
+        # One worker thread: the batches after the failing one were cancelled, not run
+        # (245 evaluations in 16 batches; it failed in the second).
+        assert f.calls < 3 * 16 + 1
+
+
+def _bad(value, vectorized=False):
+    return lcorom.Model.from_function(om.Returns(value), 3, vectorized=vectorized)
+
+
+@pytest.mark.parametrize(
+    "value, match",
+    [
+        (np.zeros(4), r"residual: returned an array of shape \[4\], expected \[3\]"),
+        (np.zeros((3, 1)), r"residual: returned an array of shape \[3, 1\]"),
+        (np.zeros(3, dtype=complex), r"residual: returned an array of dtype complex128"),
+        (np.array([0.0, "a", None], dtype=object), r"residual: returned an array of dtype object"),
+        ("abc", r"residual: returned an array of dtype <U3"),
+        (np.array([0.0, np.nan, 0.0]), r"residual returned nan in entry 1"),
+        (np.array([0.0, 0.0, np.inf]), r"residual returned inf in entry 2"),
+    ],
+)
+def test_bad_residual_values_are_value_errors(value, match):
+    m = _bad(value)
+    with pytest.raises(ValueError, match=match):
+        within(30, m.residual, np.zeros(3), 1.0)
+    with pytest.raises(ValueError, match=match):
+        within(30, lcorom.Rom.build, m, 1.0, "critical", method="fd")
+
+
+def test_bad_values_of_a_vectorized_residual_are_value_errors():
+    with pytest.raises(ValueError, match=r"residual: returned an array of shape \[3\], expected \[3, 1\]"):
+        _bad(np.zeros(3), vectorized=True).residual(np.zeros(3), 1.0)
+    m = lcorom.Model.from_function(om.NanAt(om.TanhSin(), 1), 2)
+    with pytest.raises(ValueError, match=r"residual.*nan in entry 1"):
+        within(30, lcorom.Rom.build, m, 1.0, "critical", method="fd")
+
+
+class Recording:
+    """An executor that remembers the futures it handed out."""
+
+    def __init__(self, inner):
+        self.inner, self.futures = inner, []
+
+    def submit(self, fn, *args, **kwargs):
+        f = self.inner.submit(fn, *args, **kwargs)
+        self.futures.append(f)
+        return f
+
+
+def test_keyboard_interrupt_from_a_worker_cancels_the_build(uf, modes):
+    # A residual on a worker thread sends SIGINT to this process, as Ctrl-C would.
+    f = om.Interrupt(om.RefResidual(**SUB), after=20, pid=os.getpid())
+    m = lcorom.Model.from_function(f, N_STATES)
+    with cf.ThreadPoolExecutor(1) as pool:
+        ex = Recording(pool)
+        with pytest.raises(KeyboardInterrupt):
+            lcorom.Rom.from_modes(m, uf, *modes, executor=ex, **SMALL)
+    assert len(ex.futures) == 16
+    assert sum(fu.cancelled() for fu in ex.futures) >= 10  # the queued batches never ran
+    assert f.calls < 245
+
+
+def test_keyboard_interrupt_from_progress_cancels_the_build(pym, uf, modes):
+    def progress(done, total):
+        assert total == 245
+        if done >= 32:
+            raise KeyboardInterrupt
+
+    with cf.ThreadPoolExecutor(1) as pool:
+        ex = Recording(pool)
+        with pytest.raises(KeyboardInterrupt):
+            lcorom.Rom.from_modes(pym, uf, *modes, executor=ex, progress=progress, **SMALL)
+    assert all(fu.done() for fu in ex.futures)
+    assert sum(fu.cancelled() for fu in ex.futures) >= 10
+
+
+# ---------------------------------------------------------------------------- ROM files
+@pytest.fixture(scope="module")
+def saved(small_serial, tmp_path_factory):
+    path = tmp_path_factory.mktemp("roms") / "rom.npz"
+    small_serial.save(path)
+    return path
+
+
+def test_save_and_load_round_trip_is_bit_identical(small_serial, saved, uf, tmp_path):
+    back = lcorom.Rom.load(saved)
+    assert same_rom(back, small_serial)
+    assert back.provenance == small_serial.provenance
+    args = (1.02 * uf, 300.0)
+    kw = dict(alpha0=0.05, t_eval=np.linspace(0.0, 300.0, 301))
+    expect = small_serial.simulate(*args, **kw)
+    np.testing.assert_array_equal(back.simulate(*args, **kw).y, expect.y)
+    # In a fresh interpreter, without the full-order model.
+    out = tmp_path / "y.npy"
+    code = (
+        "import sys, numpy as np, lcorom\n"
+        "rom = lcorom.Rom.load(sys.argv[1])\n"
+        f"s = rom.simulate({args[0]!r}, {args[1]!r}, alpha0=0.05, t_eval=np.linspace(0.0, 300.0, 301))\n"
+        "np.save(sys.argv[2], s.y)\n"
+    )
+    subprocess.run([sys.executable, "-c", code, str(saved), str(out)], check=True, timeout=60)
+    np.testing.assert_array_equal(np.load(out), expect.y)
+
+
+def test_saved_file_is_an_npz_with_json_metadata(small_serial, saved):
+    with np.load(saved) as z:
+        meta = json.loads(str(z["metadata"]))
+        assert meta["format"] == "lcorom-rom" and meta["format_version"] == 1
+        assert meta["u0"] == small_serial.u0 and meta["order"] == 3
+        np.testing.assert_array_equal(z["eigenvalues"], small_serial.eigenvalues)
+        np.testing.assert_array_equal(z["right"].T, small_serial.phi)
+
+
+def _arrays(path):
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _meta(arrays, **changes):
+    d = json.loads(str(arrays["metadata"]))
+    d.update(changes)
+    return dict(arrays, metadata=np.array(json.dumps(d)))
+
+
+def _damaged(saved):
+    """(name, writer) pairs, each writing a damaged or foreign file to a path."""
+    good = _arrays(saved)
+    raw = saved.read_bytes()
+
+    def save(arrays):
+        return lambda p: np.savez(p, **arrays)
+
+    def drop(name):
+        return save({k: v for k, v in good.items() if k != name})
+
+    def change(name, fn):
+        return save(dict(good, **{name: fn(good[name])}))
+
+    def nan_coefficient(c):
+        c = c.copy()
+        c.flat[3] = complex(np.nan, 0.0)
+        return c
+
+    def flip_byte(p):
+        # A byte of the coefficient data flipped: the zip's CRC-32 no longer matches.
+        with zipfile.ZipFile(saved) as z:
+            info = z.getinfo("coefficients.npy")
+        b = bytearray(raw)
+        b[info.header_offset + 30 + len(info.filename) + info.extra.__len__() + 200] ^= 0xFF
+        p.write_bytes(bytes(b))
+
+    return [
+        ("truncated", lambda p: p.write_bytes(raw[: len(raw) // 2])),
+        ("empty", lambda p: p.write_bytes(b"")),
+        ("random bytes", lambda p: p.write_bytes(np.random.default_rng(0).bytes(4096))),
+        ("foreign npz", lambda p: np.savez(p, a=np.arange(3), b=np.eye(2))),
+        ("flipped byte", flip_byte),
+        ("format name", save(_meta(good, format="other-rom"))),
+        ("newer version", save(_meta(good, format_version=99))),
+        ("metadata not JSON", save(dict(good, metadata=np.array("{not json")))),
+        ("missing coefficients", drop("coefficients")),
+        ("missing left", drop("left")),
+        ("coefficients float64", change("coefficients", lambda c: c.real.copy())),
+        ("eigenvalues wrong shape", change("eigenvalues", lambda e: np.append(e, 0.1j))),
+        ("monomials wrong shape", change("monomials", lambda m: m[:, :3].copy())),
+        ("non-finite coefficient", change("coefficients", nan_coefficient)),
+        ("left scaled wrongly", change("left", lambda l: 1.5 * l)),
+    ]
+
+
+def test_damaged_and_foreign_files_are_value_errors_naming_the_file(saved, tmp_path):
+    # Control: re-writing the same arrays with numpy gives a file that loads.
+    ok = tmp_path / "same.npz"
+    np.savez(ok, **_arrays(saved))
+    lcorom.Rom.load(ok)
+    cases = _damaged(saved)
+    assert len(cases) >= 10
+    for i, (name, write) in enumerate(cases):
+        p = tmp_path / f"bad{i}.npz"
+        write(p)
+        with pytest.raises(ValueError) as info:
+            lcorom.Rom.load(p)
+        assert str(p) in str(info.value), (name, str(info.value))
+    with pytest.raises(FileNotFoundError, match="nowhere.npz"):
+        lcorom.Rom.load(tmp_path / "nowhere.npz")
+
+
+# ------------------------------------------------------------------- modes given by hand
+def test_from_modes_checks_its_modes(pym, uf, modes):
+    lam, right, left = modes
+    cases = [
+        ((lam, right, 1.01 * left), "left"),  # ψᴴφ = 1.01, not 1
+        ((lam, right, left[:, ::-1]), "left"),  # ψ paired with the wrong φ
+        ((lam, right, left.conj()), "left"),  # ψ̄ᴴφ̄ ≠ 0 pattern broken
+        ((lam.conj(), right, left), "eigenvalues"),  # Im λ < 0
+        ((lam, right[:5], left), "right"),  # (5, 2), not (10, 2)
+        ((lam, right, left[:, :1]), "left"),  # one left vector for two modes
+        ((lam[:1], right, left), "right"),  # two vectors for one eigenvalue
+        ((np.array([np.nan + 1j, lam[1]]), right, left), "eigenvalues"),
+    ]
+    for args, name in cases:
+        with pytest.raises(ValueError, match=rf"^{name}: "):
+            lcorom.Rom.from_modes(pym, uf, *args, method="fd", order=3, param_order=0)
+
+
+# ------------------------------------------------- FD on a non-polynomial residual (tanh)
+def tanh_rom(model, h, order=5, fd_error=False):
+    return lcorom.Rom.build(
+        model, 1.0, "critical", order=order, param_order=1, method="fd", fd_step=h,
+        fd_error=fd_error, fd_drop_tolerance=0.0,
+    )
+
+
+def tanh_errors(model, rom):
+    """max |FD − exact| over the θ⁰ coefficients of each state order k (Re and Im parts),
+    the exact ones from the closed-form Taylor series projected on the ROM's own modes."""
+    phi, psi = rom.phi[:, 0], rom.psi[:, 0]
+    # The ROM's real basis (rom.rs `real_basis`): e1 = Re φ/‖Re φ‖∞, e2 = Im φ/‖Im φ‖∞.
+    e1, e2 = phi.real / np.abs(phi.real).max(), phi.imag / np.abs(phi.imag).max()
+    exact = om.tanh_sin_exact_terms(model, phi, psi, e1, e2)
+    err = {}
+    for e, c in rom.terms:
+        k = int(e.sum())
+        if k < 2:
+            continue
+        d = c[0, 0] - exact[(int(e[0]), int(e[1]))]
+        err[k] = max(err.get(k, 0.0), abs(d.real), abs(d.imag))
+    return err
+
+
+def test_fd_coefficients_of_a_non_polynomial_residual_converge_at_second_order():
+    tm = om.TanhSin()
+    model = lcorom.Model.from_function(tm, 2, jacobian=tm.jacobian)
+    hs = [0.2, 0.1, 0.05]
+    # K = 5 (half-width L = 3): exact for degree ≤ 6, so the x⁷ terms leak into the
+    # quintic coefficients as O(h²) and into the cubic ones as O(h⁴).
+    e5 = [tanh_errors(tm, tanh_rom(model, h)) for h in hs]
+    for a, b in zip(e5, e5[1:]):
+        assert 3.5 < a[5] / b[5] < 4.5, (a, b)  # 2² per halving
+        assert 12.0 < a[3] / b[3] < 20.0, (a, b)  # 2⁴
+    # K = 3 (L = 2): the quintic terms leak into the cubic ones as O(h²).
+    e3 = [tanh_errors(tm, tanh_rom(model, h, order=3)) for h in hs]
+    for a, b in zip(e3, e3[1:]):
+        assert 3.5 < a[3] / b[3] < 4.5, (a, b)
+    # The default step (h = 0.2) is accurate to about 1e-3 relative for this model: the
+    # quintic coefficients are ~0.1, the cubic ~0.2.
+    default = tanh_errors(tm, lcorom.Rom.build(model, 1.0, "critical", order=5, param_order=1, method="fd"))
+    assert default[5] < 2e-3 and default[3] < 1e-4 and default[2] < 1e-9 and default[4] < 1e-9
+
+
+def test_fd_error_estimate_bounds_the_actual_error():
+    tm = om.TanhSin()
+    model = lcorom.Model.from_function(tm, 2, jacobian=tm.jacobian)
+    for h, order in [(0.2, 5), (0.1, 5), (0.2, 3)]:
+        rom = tanh_rom(model, h, order=order, fd_error=True)
+        est = rom.fd_error  # (p+1, K+1): max |a(h) − a(2h)| per block
+        err = tanh_errors(tm, rom)
+        for k in (3, 5) if order == 5 else (3,):
+            # For O(h²) truncation |a(h) − a(2h)| ≈ 3 × the error at h (and 15× for O(h⁴)).
+            assert err[k] <= est[0, k] <= 20 * err[k], (h, order, k, err[k], est[0, k])
