@@ -75,7 +75,10 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
     starts = list(range(0, total, batch_size))
     client = _scatter(executor)
     if client is not None:
-        consts = client.scatter([model, basis, rows], broadcast=True)
+        # Fresh keys (hash=False): content-hashed keys would repeat those of an earlier
+        # build with the same basis, which the scheduler may still be releasing, and a
+        # task waiting on a released key never runs.
+        consts = client.scatter([model, basis, rows], broadcast=True, hash=False)
         submit = client.submit
     else:
         consts = [model, basis, rows]

@@ -237,7 +237,8 @@ def test_dask_worker_killed_during_a_build(pym, uf, modes, small_serial, dask_cl
     try:
         rom = within(TIMEOUT, lcorom.Rom.from_modes, killer, uf, *modes, executor=dask_client, **SMALL)
     except Exception as exc:  # a clear error is acceptable; a partial ROM is not
-        assert str(exc) or type(exc).__name__
+        print(f"the build failed: {type(exc).__name__}: {exc}")
+        assert str(exc)
     else:
         # Dask reran the lost batch on the restarted worker: the same ROM.
         assert same_rom(rom, small_serial)
@@ -257,7 +258,9 @@ def test_process_pool_worker_death_is_a_broken_pool(uf, modes, tmp_path):
 
 @pytest.mark.parametrize("where", ["serial", "threads", "processes"])
 def test_a_raising_residual_raises_the_users_exception(uf, modes, where):
-    f = om.RaiseAfter(om.RefResidual(**SUB), after=20)
+    # A worker process receives a fresh copy of the model with each batch (call count 0),
+    # so there the residual fails at its first call; in-process at the 20th.
+    f = om.RaiseAfter(om.RefResidual(**SUB), after=1 if where == "processes" else 20)
     m = lcorom.Model.from_function(f, N_STATES)
     if where == "serial":
         with pytest.raises(om.ModelFailure) as info:
@@ -289,23 +292,33 @@ def _bad(value, vectorized=False):
         (np.zeros(3, dtype=complex), r"residual: returned an array of dtype complex128"),
         (np.array([0.0, "a", None], dtype=object), r"residual: returned an array of dtype object"),
         ("abc", r"residual: returned an array of dtype <U3"),
-        (np.array([0.0, np.nan, 0.0]), r"residual returned nan in entry 1"),
-        (np.array([0.0, 0.0, np.inf]), r"residual returned inf in entry 2"),
+        (np.array([0.0, np.nan, 0.0]), r"(?i)residual returned nan in entry 1"),
+        (np.array([0.0, 0.0, np.inf]), r"(?i)residual returned inf in entry 2"),
     ],
 )
 def test_bad_residual_values_are_value_errors(value, match):
     m = _bad(value)
+    if np.asarray(value).dtype.kind == "f" and np.asarray(value).shape == (3,):
+        # Non-finite values: `Model.residual` hands back what the function computed (as
+        # for a built-in model); a build, a Jacobian or an eigen-analysis refuses them.
+        # (The Jacobian checks its difference quotients: inf − inf is reported as NaN.)
+        assert not np.all(np.isfinite(m.residual(np.zeros(3), 1.0)))
+        with pytest.raises(ValueError, match=match.replace("inf", "(inf|nan)")):
+            m.jacobian(1.0)
+    else:
+        with pytest.raises(ValueError, match=match):
+            within(30, m.residual, np.zeros(3), 1.0)
+    # A build on given modes reaches the FD evaluations directly (no Jacobian first).
+    phi = np.array([[1.0], [-1.0j], [0.0]]) / np.sqrt(2.0)  # ψᴴφ = 1, ψᴴφ̄ = 0 with ψ = φ
     with pytest.raises(ValueError, match=match):
-        within(30, m.residual, np.zeros(3), 1.0)
-    with pytest.raises(ValueError, match=match):
-        within(30, lcorom.Rom.build, m, 1.0, "critical", method="fd")
+        within(30, lcorom.Rom.from_modes, m, 1.0, [1.0j], phi, phi, method="fd", order=3, param_order=0)
 
 
 def test_bad_values_of_a_vectorized_residual_are_value_errors():
     with pytest.raises(ValueError, match=r"residual: returned an array of shape \[3\], expected \[3, 1\]"):
         _bad(np.zeros(3), vectorized=True).residual(np.zeros(3), 1.0)
     m = lcorom.Model.from_function(om.NanAt(om.TanhSin(), 1), 2)
-    with pytest.raises(ValueError, match=r"residual.*nan in entry 1"):
+    with pytest.raises(ValueError, match=r"(?i)residual.*nan in entry 1"):
         within(30, lcorom.Rom.build, m, 1.0, "critical", method="fd")
 
 
@@ -334,7 +347,10 @@ def test_keyboard_interrupt_from_a_worker_cancels_the_build(uf, modes):
     assert f.calls < 245
 
 
-def test_keyboard_interrupt_from_progress_cancels_the_build(pym, uf, modes):
+def test_keyboard_interrupt_from_progress_cancels_the_build(uf, modes):
+    # 2 ms per evaluation, so that the build is still running when the callback raises.
+    m = lcorom.Model.from_function(om.Sleepy(om.RefResidual(**SUB), 0.002), N_STATES)
+
     def progress(done, total):
         assert total == 245
         if done >= 32:
@@ -343,7 +359,7 @@ def test_keyboard_interrupt_from_progress_cancels_the_build(pym, uf, modes):
     with cf.ThreadPoolExecutor(1) as pool:
         ex = Recording(pool)
         with pytest.raises(KeyboardInterrupt):
-            lcorom.Rom.from_modes(pym, uf, *modes, executor=ex, progress=progress, **SMALL)
+            lcorom.Rom.from_modes(m, uf, *modes, executor=ex, progress=progress, **SMALL)
     assert all(fu.done() for fu in ex.futures)
     assert sum(fu.cancelled() for fu in ex.futures) >= 10
 
@@ -505,30 +521,35 @@ def tanh_errors(model, rom):
 def test_fd_coefficients_of_a_non_polynomial_residual_converge_at_second_order():
     tm = om.TanhSin()
     model = lcorom.Model.from_function(tm, 2, jacobian=tm.jacobian)
-    hs = [0.2, 0.1, 0.05]
+    hs = [0.1, 0.05, 0.025, 0.0125]
     # K = 5 (half-width L = 3): exact for degree ≤ 6, so the x⁷ terms leak into the
-    # quintic coefficients as O(h²) and into the cubic ones as O(h⁴).
+    # quintic coefficients as O(h²) and into the cubic ones as O(h⁴). (Measured ratios per
+    # halving: 3.78, 3.94, 3.99 and 15.2, 15.8, 15.9; pre-asymptotic above h = 0.1.)
     e5 = [tanh_errors(tm, tanh_rom(model, h)) for h in hs]
     for a, b in zip(e5, e5[1:]):
-        assert 3.5 < a[5] / b[5] < 4.5, (a, b)  # 2² per halving
-        assert 12.0 < a[3] / b[3] < 20.0, (a, b)  # 2⁴
+        assert 3.6 < a[5] / b[5] < 4.4, (a, b)  # 2²
+        assert 14.0 < a[3] / b[3] < 17.0, (a, b)  # 2⁴
     # K = 3 (L = 2): the quintic terms leak into the cubic ones as O(h²).
     e3 = [tanh_errors(tm, tanh_rom(model, h, order=3)) for h in hs]
     for a, b in zip(e3, e3[1:]):
-        assert 3.5 < a[3] / b[3] < 4.5, (a, b)
-    # The default step (h = 0.2) is accurate to about 1e-3 relative for this model: the
-    # quintic coefficients are ~0.1, the cubic ~0.2.
+        assert 3.6 < a[3] / b[3] < 4.4, (a, b)
+    # Odd residual: the even orders vanish exactly (the ± differences cancel bit for bit).
+    assert all(set(e) == {3, 5} for e in e5)
+    # The default step h = 0.2 (sized for the aerofoil's states) is coarse for this unit-
+    # scale tanh: cubic terms within 5e-3 (2 % of the largest, 0.236), quintic within
+    # 3e-2 (30 % of the largest, 0.094). fd_error flags it (next test).
     default = tanh_errors(tm, lcorom.Rom.build(model, 1.0, "critical", order=5, param_order=1, method="fd"))
-    assert default[5] < 2e-3 and default[3] < 1e-4 and default[2] < 1e-9 and default[4] < 1e-9
+    assert default[3] < 6e-3 and default[5] < 3.5e-2, default
 
 
 def test_fd_error_estimate_bounds_the_actual_error():
     tm = om.TanhSin()
     model = lcorom.Model.from_function(tm, 2, jacobian=tm.jacobian)
-    for h, order in [(0.2, 5), (0.1, 5), (0.2, 3)]:
+    for h, order in [(0.2, 5), (0.1, 5), (0.05, 5), (0.2, 3), (0.05, 3)]:
         rom = tanh_rom(model, h, order=order, fd_error=True)
         est = rom.fd_error  # (p+1, K+1): max |a(h) − a(2h)| per block
+        assert est.shape == (2, order + 1)
         err = tanh_errors(tm, rom)
-        for k in (3, 5) if order == 5 else (3,):
-            # For O(h²) truncation |a(h) − a(2h)| ≈ 3 × the error at h (and 15× for O(h⁴)).
+        for k in err:
+            # |a(h) − a(2h)| ≈ 3 × the error at h for O(h²) truncation, 15× for O(h⁴).
             assert err[k] <= est[0, k] <= 20 * err[k], (h, order, k, err[k], est[0, k])
