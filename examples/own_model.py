@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -76,9 +77,8 @@ def residual(W, u, wg, gamma3=GAMMA3):
     )
 
 
-def model(gamma3=GAMMA3):
-    if gamma3 != GAMMA3:
-        raise ValueError("gamma3: this example's model is defined with a module constant")
+def model():
+    """The aerofoil with the cubic plunge spring as an lcorom model."""
     return lcorom.Model.from_function(residual, 10, state_names=STATES, vectorized=True)
 
 
@@ -113,7 +113,8 @@ def branch(rom_path, png, us, t_end):
     ax2.plot(us, plunge, "s--", color="C1", label="plunge")
     ax2.set_ylabel("plunge LCO amplitude")
     ax.set_title(f"aerofoil with cubic plunge spring γ₃ = {GAMMA3}")
-    ax.legend()
+    lines = ax.get_lines() + ax2.get_lines()
+    ax.legend(lines, [ln.get_label() for ln in lines], loc="upper left")
     fig.tight_layout()
     fig.savefig(png, dpi=120)
     print(f"wrote {png}")
@@ -136,7 +137,9 @@ def main():
     f = m.flutter()
     print(f"flutter: ū_L = {f.u:.6f}, frequency {f.frequency:.6f} per unit τ")
     order, param_order = (3, 1) if args.quick else (5, 3)
-    with cf.ProcessPoolExecutor(2) as pool:
+    # Spawned workers import this file as a module (hence the __main__ guard below) and
+    # unpickle the model, whose residual is this module's `residual`.
+    with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         rom = lcorom.Rom.build(
             m, f.u, ["critical", -0.0438 + 0.0759j], order=order, param_order=param_order,
             method="fd", executor=pool, progress=False,
@@ -148,6 +151,11 @@ def main():
     print(f"saved {path}")
     us = np.linspace(f.u, 1.06 * f.u, 3 if args.quick else 7)
     t_end = 1500.0 if args.quick else 3000.0
+    # One point of the branch from the full-order model itself, for comparison.
+    t = np.arange(0.0, t_end, 0.1)
+    full = lcorom.lco_amplitude(m.simulate(us[-1], t_end, alpha0=np.radians(2.0), t_eval=t))
+    print(f"full-order model at ū = {us[-1]:.4f}: LCO pitch {np.degrees(full.pitch):.3f}°, "
+          f"plunge {full.plunge:.4f} ({full.status})")
     png = os.path.join(args.out, "own_model_branch.png")
     cmd = [sys.executable, os.path.abspath(__file__), "--branch", path, png,
            "--us", ",".join(repr(float(u)) for u in us[1:]), "--t-end", str(t_end)]

@@ -553,3 +553,27 @@ def test_fd_error_estimate_bounds_the_actual_error():
         for k in err:
             # |a(h) − a(2h)| ≈ 3 × the error at h for O(h²) truncation, 15× for O(h⁴).
             assert err[k] <= est[0, k] <= 20 * err[k], (h, order, k, err[k], est[0, k])
+
+
+# ------------------------------------------------------------------------------ example
+def test_own_model_example_runs(tmp_path):
+    # examples/own_model.py --quick: flutter point, K = 3 build on a process pool, save,
+    # branch in a fresh process, PNG. Its full-order LCO at the last ū (printed by the
+    # example from a direct simulation) is the expected value for the ROM's.
+    script = os.path.join(TESTS, "..", "..", "examples", "own_model.py")
+    out = subprocess.run(
+        [sys.executable, script, "--quick", "--out", str(tmp_path)],
+        check=True, capture_output=True, text=True, timeout=120,
+    ).stdout
+    png = tmp_path / "own_model_branch.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lines = out.splitlines()
+    full = next(line for line in lines if line.startswith("full-order model"))
+    last = [line for line in lines if line.strip().startswith("ū =")][-1]
+
+    def pitch(line):
+        return float(line.split("LCO pitch ")[1].split("°")[0])
+
+    assert full.split("ū = ")[1][:6] == last.split("ū = ")[1][:6]  # the same ū
+    assert pitch(last) == pytest.approx(pitch(full), rel=0.06)  # K = 3, p = 1: a few %
+    assert "(settled)" in last and "(settled)" in full
