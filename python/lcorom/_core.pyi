@@ -1,6 +1,7 @@
 """Type stubs of the compiled extension `lcorom._core`."""
 
-from typing import Any, Sequence
+import os
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -60,6 +61,23 @@ class Model:
     def flutter(self, u_min: float = 0.5, u_max: float = 20.0) -> Flutter: ...
     def flutter_speed(self, u_min: float = 0.5, u_max: float = 20.0) -> float: ...
     def trace_eigenvalues(self, us: ArrayLike) -> ComplexArray: ...
+    @staticmethod
+    def from_function(
+        residual: Callable[..., Any],
+        n: int,
+        *,
+        state_names: Sequence[str] | None = None,
+        outputs: dict[str, ArrayLike] | None = None,
+        parameter: str = "u",
+        positive: bool = True,
+        jacobian: Callable[[float], ArrayLike] | None = None,
+        gust_input: ArrayLike | Callable[[float], ArrayLike] | None = None,
+        vectorized: bool = False,
+    ) -> Model: ...
+    @property
+    def outputs(self) -> list[str]: ...
+    @property
+    def parameter(self) -> str: ...
     def simulate(
         self,
         u: float,
@@ -127,7 +145,36 @@ class Rom:
         fd_step: float | None = None,
         fd_param_step: float | None = None,
         fd_error: bool = False,
+        fd_drop_tolerance: float | None = None,
+        executor: Any | None = None,
+        batch_size: int | None = None,
+        progress: bool | Callable[[int, int], Any] | None = None,
     ) -> Rom: ...
+    @staticmethod
+    def from_modes(
+        model: Model,
+        u0: float,
+        eigenvalues: ArrayLike,
+        right: ArrayLike,
+        left: ArrayLike,
+        order: int = 5,
+        param_order: int = 3,
+        method: str = "analytic",
+        fd_step: float | None = None,
+        fd_param_step: float | None = None,
+        fd_error: bool = False,
+        fd_drop_tolerance: float | None = None,
+        executor: Any | None = None,
+        batch_size: int | None = None,
+        progress: bool | Callable[[int, int], Any] | None = None,
+    ) -> Rom: ...
+    def save(self, path: str | os.PathLike[str]) -> None: ...
+    @staticmethod
+    def load(path: str | os.PathLike[str]) -> Rom: ...
+    @property
+    def terms(self) -> list[tuple[npt.NDArray[np.int64], ComplexArray]]: ...
+    @property
+    def provenance(self) -> dict[str, Any]: ...
     def simulate(
         self,
         u: float,

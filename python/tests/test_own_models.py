@@ -230,6 +230,18 @@ def test_thread_process_and_dask_builds_are_bit_identical(pym, pyv, uf, modes, s
     assert same_rom(vs, vd)
 
 
+def test_executor_builds_split_into_many_batches_by_default(pym, uf, modes, small_serial):
+    # Without batch_size an executor build is cut into ⌈245/64⌉ = 4-point batches (62 of
+    # them), so that two workers share an expensive model's work evenly; the size of the
+    # batches does not change the result (each evaluation is computed alone).
+    opts = {k: v for k, v in SMALL.items() if k != "batch_size"}
+    with cf.ThreadPoolExecutor(2) as pool:
+        ex = Recording(pool)
+        rom = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **opts)
+    assert len(ex.futures) == 62
+    assert same_rom(rom, small_serial)
+
+
 # ------------------------------------------------------------------------------- faults
 def test_dask_worker_killed_during_a_build(pym, uf, modes, small_serial, dask_client, tmp_path):
     marker = tmp_path / "killed"

@@ -799,9 +799,10 @@ pub fn evaluate_batch<M: Residual + ?Sized>(
 }
 
 /// Default points per batch: large enough to amortise a call, small enough that a batch of
-/// states stays near 8 MB (k·n ≤ 10⁶).
+/// states stays near 2 MB (k·n ≤ 2.5·10⁵): a batch's states and residuals, and whatever
+/// a vectorised model allocates per batch, are live at once in every thread.
 pub fn default_batch_size(n: usize) -> usize {
-    (1_000_000 / n.max(1)).clamp(1, 256)
+    (250_000 / n.max(1)).clamp(1, 256)
 }
 
 /// Full-length Taylor coefficients by matrix-free central finite differences of the

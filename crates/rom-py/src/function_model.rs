@@ -44,14 +44,17 @@ pub struct FunctionModel {
     pub name: String,
 }
 
-/// `value` as a float64 array of exactly `shape`, or a ValueError naming `what`: the
-/// function's result must be real (integer or floating dtype) and of the right shape.
+/// `value` as a C-contiguous float64 array, or a ValueError naming `what`: the function's
+/// result must be real (integer or floating dtype) and of exactly `shape`. With
+/// `transpose` its axes are reversed first, so that a column-major result (as numpy makes
+/// from the transposed batch it was given) needs no copy.
 fn real_array<'py>(
     py: Python<'py>,
     what: &str,
     value: Bound<'py, PyAny>,
     shape: &[usize],
-) -> Result<Vec<f64>> {
+    transpose: bool,
+) -> Result<Bound<'py, numpy::PyArrayDyn<f64>>> {
     let np = py.import("numpy").map_err(callback)?;
     let arr = np.call_method1("asarray", (value,)).map_err(callback)?;
     let kind: String = arr
@@ -76,17 +79,29 @@ fn real_array<'py>(
             format!("returned an array of shape {got:?}, expected {shape:?}"),
         ));
     }
+    let arr = if transpose {
+        arr.getattr("T").map_err(callback)?
+    } else {
+        arr
+    };
     let arr = np
         .call_method1("ascontiguousarray", (arr, "float64"))
         .map_err(callback)?;
-    let arr = arr
-        .cast::<numpy::PyArrayDyn<f64>>()
-        .map_err(|e| callback(e.into()))?;
-    Ok(arr
-        .readonly()
-        .as_slice()
-        .map_err(|e| callback(e.into()))?
-        .to_vec())
+    arr.cast_into::<numpy::PyArrayDyn<f64>>()
+        .map_err(|e| callback(e.into()))
+}
+
+/// Copies a contiguous array's data into `out` (of the same length).
+fn copy_into(arr: &Bound<'_, numpy::PyArrayDyn<f64>>, out: &mut [f64]) -> Result<()> {
+    let r = arr.readonly();
+    out.copy_from_slice(r.as_slice().map_err(|e| callback(e.into()))?);
+    Ok(())
+}
+
+/// A contiguous array's data as a vector.
+fn to_vec(arr: &Bound<'_, numpy::PyArrayDyn<f64>>) -> Result<Vec<f64>> {
+    let r = arr.readonly();
+    Ok(r.as_slice().map_err(|e| callback(e.into()))?.to_vec())
 }
 
 impl Residual for FunctionModel {
@@ -123,8 +138,10 @@ impl Residual for FunctionModel {
                 .residual
                 .call1(py, (PyArray1::from_slice(py, w), theta.u, theta.wg))
                 .map_err(callback)?;
-            out.copy_from_slice(&real_array(py, "residual", r.into_bound(py), &[self.n])?);
-            Ok(())
+            copy_into(
+                &real_array(py, "residual", r.into_bound(py), &[self.n], false)?,
+                out,
+            )
         })
     }
 
@@ -147,13 +164,11 @@ impl Residual for FunctionModel {
             let us = PyArray1::from_iter(py, theta.iter().map(|t| t.u));
             let wgs = PyArray1::from_iter(py, theta.iter().map(|t| t.wg));
             let r = self.residual.call1(py, (wt, us, wgs)).map_err(callback)?;
-            let r = real_array(py, "residual", r.into_bound(py), &[n, k])?;
-            for p in 0..k {
-                for i in 0..n {
-                    out[p * n + i] = r[i * k + p];
-                }
-            }
-            Ok(())
+            // (n, k) seen as its transpose (k, n): point-major, as `out`.
+            copy_into(
+                &real_array(py, "residual", r.into_bound(py), &[n, k], true)?,
+                out,
+            )
         })
     }
 
@@ -163,7 +178,13 @@ impl Residual for FunctionModel {
         };
         Python::attach(|py| {
             let a = f.call1(py, (u,)).map_err(callback)?;
-            let a = real_array(py, "jacobian", a.into_bound(py), &[self.n, self.n])?;
+            let a = to_vec(&real_array(
+                py,
+                "jacobian",
+                a.into_bound(py),
+                &[self.n, self.n],
+                false,
+            )?)?;
             Ok(Some(Mat::from_fn(self.n, self.n, |i, j| a[i * self.n + j])))
         })
     }
@@ -178,12 +199,13 @@ impl Residual for FunctionModel {
             } else {
                 f.clone_ref(py)
             };
-            Ok(Some(real_array(
+            Ok(Some(to_vec(&real_array(
                 py,
                 "gust_input",
                 b.into_bound(py),
                 &[self.n],
-            )?))
+                false,
+            )?)?))
         })
     }
 }

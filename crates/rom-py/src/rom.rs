@@ -96,6 +96,10 @@ fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
     }
 }
 
+/// How many batches an executor build is split into (at most) when `batch_size` is not
+/// given and the batch-size cap allows.
+const EXECUTOR_BATCHES: usize = 64;
+
 /// Builds on chosen modes: analytic, or FD evaluated in threads or on an executor.
 #[allow(clippy::too_many_arguments)]
 fn build_on(
@@ -146,6 +150,12 @@ fn build_on(
             .map_err(py_err)?,
         Some(ex) => {
             let total = build.len();
+            // By default ⌈N/EXECUTOR_BATCHES⌉ points (N evaluations) under the size cap, so
+            // that the work spreads evenly over the workers even when the cap gives few.
+            let batch = match batch_size {
+                None => batch.min(total.div_ceil(EXECUTOR_BATCHES)).max(1),
+                Some(_) => batch,
+            };
             let q = build.basis.len();
             let points = (0..total)
                 .map(|i| build.point(i))
@@ -279,9 +289,10 @@ impl PyRom {
     /// The FD build's residual evaluations run in parallel threads, or, with `executor`
     /// (anything with `concurrent.futures.Executor.submit`: a thread or process pool, a Dask
     /// `Client` or `client.get_executor()`, an MPI pool), in batches of `batch_size` points on
-    /// it; the model (and for Dask the basis, scattered once) is sent with each batch. The
-    /// result is bit-identical however the evaluations were distributed. `progress`: None
-    /// (shown on a terminal), False, True, or a callable(done, total). Ctrl-C cancels the
+    /// it (by default ⌈N/64⌉ of the N points, capped near 2 MB of states); the model (and
+    /// for Dask the basis, scattered once) is sent with each batch. The result is
+    /// bit-identical however the evaluations were distributed. `progress`: None (shown on a
+    /// terminal), False, True, or a callable(done, total). Ctrl-C cancels the
     /// outstanding batches; a failed batch re-raises its exception and cancels the rest.
     #[staticmethod]
     #[pyo3(signature = (model, u0, modes=None, order=5, param_order=3, method="analytic",
