@@ -119,6 +119,7 @@ def section_sleepy():
         client.submit(int, 0).result()
         t_d, r_d = timed(build, executor=client)
         t_d16, _ = timed(build, executor=client, batch_size=16)
+        t_d256, _ = timed(build, executor=client, batch_size=256)
     finally:
         client.close()
         cluster.close()
@@ -132,6 +133,7 @@ def section_sleepy():
         ("in-process (2 rayon threads; sleep releases the GIL)", t_in),
         ("Dask LocalCluster, 2 workers, default batches", t_d),
         ("Dask LocalCluster, 2 workers, batch_size=16", t_d16),
+        ("Dask LocalCluster, 2 workers, batch_size=256 (2 batches)", t_d256),
     ]:
         print(f"| {name} | {t:.2f} | {t_1 / t:.2f}× |")
 
