@@ -10,12 +10,12 @@ two therefore checks both the Python-model machinery and the equations.
 
 import concurrent.futures as cf
 import json
-import math
 import multiprocessing
 import os
 import pickle
 import subprocess
 import sys
+import threading
 import zipfile
 
 import numpy as np
@@ -40,15 +40,25 @@ def spawn_pool(workers=2):
 
 
 def within(timeout, fn, *args, **kwargs):
-    """fn(*args, **kwargs) run on a helper thread; fails the test if it takes longer than
-    `timeout` (a hang), else returns its result or raises its exception."""
-    runner = cf.ThreadPoolExecutor(1)
-    try:
-        return runner.submit(fn, *args, **kwargs).result(timeout=timeout)
-    except cf.TimeoutError:
+    """fn(*args, **kwargs) run on a daemon thread (which cannot keep the test process alive);
+    fails the test if it takes longer than `timeout` (a hang), else returns its result or
+    raises its exception."""
+    box = {}
+
+    def run():
+        try:
+            box["value"] = fn(*args, **kwargs)
+        except BaseException as exc:  # handed to the caller
+            box["error"] = exc
+
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    t.join(timeout)
+    if t.is_alive():
         pytest.fail(f"no result after {timeout} s: the build hung")
-    finally:
-        runner.shutdown(wait=False)
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
 
 
 def same_rom(a, b):

@@ -159,8 +159,8 @@ impl Residual for FunctionModel {
             // Point-major (k, n) data seen as its transpose, (n, k).
             let wk = PyArray1::from_slice(py, w)
                 .reshape([k, n])
-                .map_err(|e| callback(e.into()))?;
-            let wt = wk.transpose().map_err(|e| callback(e.into()))?;
+                .map_err(callback)?;
+            let wt = wk.transpose().map_err(callback)?;
             let us = PyArray1::from_iter(py, theta.iter().map(|t| t.u));
             let wgs = PyArray1::from_iter(py, theta.iter().map(|t| t.wg));
             let r = self.residual.call1(py, (wt, us, wgs)).map_err(callback)?;
