@@ -1,7 +1,7 @@
 """Type stubs of the compiled extension `lcorom._core`."""
 
 import os
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -78,6 +78,23 @@ class Model:
     def flutter(self, u_min: float = 0.5, u_max: float = 20.0) -> Flutter: ...
     def flutter_speed(self, u_min: float = 0.5, u_max: float = 20.0) -> float: ...
     def trace_eigenvalues(self, us: ArrayLike) -> ComplexArray: ...
+    @staticmethod
+    def from_function(
+        residual: Callable[..., Any],
+        n: int,
+        *,
+        state_names: Sequence[str] | None = None,
+        outputs: dict[str, ArrayLike] | None = None,
+        parameter: str = "u",
+        positive: bool = True,
+        jacobian: Callable[[float], ArrayLike] | None = None,
+        gust_input: ArrayLike | Callable[[float], ArrayLike] | None = None,
+        vectorized: bool = False,
+    ) -> Model: ...
+    @property
+    def outputs(self) -> list[str]: ...
+    @property
+    def parameter(self) -> str: ...
     def simulate(
         self,
         u: float,
@@ -148,7 +165,7 @@ class Rom:
         fd_drop_tolerance: float | None = None,
         executor: Any | None = None,
         batch_size: int | None = None,
-        progress: Any | None = None,
+        progress: bool | Callable[[int, int], Any] | None = None,
     ) -> Rom: ...
     @staticmethod
     def from_modes(
@@ -166,7 +183,7 @@ class Rom:
         fd_drop_tolerance: float | None = None,
         executor: Any | None = None,
         batch_size: int | None = None,
-        progress: Any | None = None,
+        progress: bool | Callable[[int, int], Any] | None = None,
     ) -> Rom: ...
     def save(self, path: str | os.PathLike[str]) -> None: ...
     @staticmethod
