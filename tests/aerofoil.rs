@@ -97,3 +97,91 @@ fn velocity_derivatives_of_the_jacobian_match_differences() {
         }
     }
 }
+
+/// The aerofoil in vacuo: μ = 10¹² makes every aerodynamic term O(10⁻¹²) and x_α = 0
+/// decouples plunge from pitch, leaving α̈ + 2ζ_α(1/ū)α̇ + α/ū² = 0 and
+/// ξ̈ + 2ζ_ξ(ω̄/ū)ξ̇ + (ω̄/ū)²ξ = 0 (module docs of `aerofoil`).
+fn in_vacuo(zeta_xi: f64, zeta_alpha: f64, pd: lcorom::PitchDamping) -> Aerofoil {
+    Aerofoil::new(AerofoilParams {
+        mu: 1e12,
+        x_alpha: 0.0,
+        r_alpha: 0.5,
+        zeta_xi,
+        zeta_alpha,
+        pitch_damping: pd,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+/// Expected: a damped oscillator with natural frequency ω and damping ratio ζ has the
+/// eigenvalues −ζω ± iω√(1 − ζ²). The derived pitch damping gives ζ = ζ_α; the printed
+/// Eq. (14) gives ζ_α/r_α.
+#[test]
+fn structural_damping_ratios_in_vacuo_are_the_requested_ones() {
+    use lcorom::PitchDamping;
+    use num_complex::Complex64 as C64;
+    let (zx, za, u) = (0.03, 0.05, 4.0);
+    let omega_bar = AerofoilParams::default().omega_bar;
+    for (pd, ratio) in [
+        (PitchDamping::Derived, za),
+        (PitchDamping::AsPrinted, za / 0.5),
+    ] {
+        let af = in_vacuo(zx, za, pd);
+        let e = lcorom::eigen::eigen(&af, u).unwrap();
+        for (zeta, w) in [(ratio, 1.0 / u), (zx, omega_bar / u)] {
+            let want = C64::new(-zeta * w, w * (1.0 - zeta * zeta).sqrt());
+            let got = e
+                .values
+                .iter()
+                .copied()
+                .min_by(|a, b| (a - want).norm().total_cmp(&(b - want).norm()))
+                .unwrap();
+            assert!(
+                (got - want).norm() < 1e-9,
+                "{pd:?}: eigenvalue {got} should be {want}"
+            );
+        }
+    }
+}
+
+/// A free oscillation from α(0) (or ξ(0)) follows the exact damped solution
+/// x(τ) = x₀e^{−ζωτ}(cos ω_dτ + ζ/√(1−ζ²) sin ω_dτ), ω_d = ω√(1−ζ²), and its logarithmic
+/// decrement over one period is 2πζ/√(1−ζ²).
+#[test]
+fn free_oscillation_in_vacuo_decays_with_the_requested_damping_ratio() {
+    let (zx, za, u) = (0.02, 0.04, 3.0);
+    let omega_bar = AerofoilParams::default().omega_bar;
+    let af = in_vacuo(zx, za, lcorom::PitchDamping::Derived);
+    for (state, zeta, w) in [(1usize, za, 1.0 / u), (0, zx, omega_bar / u)] {
+        let wd = w * (1.0 - zeta * zeta).sqrt();
+        let period = 2.0 * std::f64::consts::PI / wd;
+        let t: Vec<f64> = (0..=300).map(|k| period * k as f64 / 100.0).collect();
+        let mut w0 = vec![0.0; 10];
+        w0[state] = 0.1;
+        let opts = lcorom::Options::default();
+        let tr =
+            lcorom::model::simulate(&af, u, t[300], &w0, None, Some(&t), &opts, &mut |_, _| {
+                false
+            })
+            .unwrap();
+        let x = tr.component(state);
+        for (k, &tk) in t.iter().enumerate() {
+            let exact = 0.1
+                * (-zeta * w * tk).exp()
+                * ((wd * tk).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * tk).sin());
+            assert!(
+                (x[k] - exact).abs() < 1e-7,
+                "state {state} at t = {tk}: {} vs {exact}",
+                x[k]
+            );
+        }
+        // Log decrement over one period: t[100] = T exactly, where the phase repeats.
+        let d = (x[0] / x[100]).ln();
+        let want = 2.0 * std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt();
+        assert!(
+            (d - want).abs() < 1e-6,
+            "state {state}: log decrement {d} vs {want}"
+        );
+    }
+}

@@ -99,6 +99,7 @@ fn constructors_and_integration_reject_bad_input_without_panicking() {
             zeta_alpha: g.next(),
             beta3: g.next(),
             beta5: g.next(),
+            pitch_damping: Default::default(),
         };
         let _ = Aerofoil::new(p);
         let _ = Gust::one_minus_cosine(g.next(), g.next(), g.next());

@@ -47,6 +47,7 @@ fuzz_target!(|data: &[u8]| {
         zeta_alpha: v[6],
         beta3: v[7],
         beta5: v[8],
+        pitch_damping: Default::default(),
     };
     let w = &v[10..20];
     let th = Theta {

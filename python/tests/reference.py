@@ -86,6 +86,7 @@ class RefAerofoil:
         zeta_alpha: float = 0.0,
         beta3: float = 0.0,
         beta5: float = 0.0,
+        pitch_damping: str = "derived",
         # Wagner function constants, Eq. (19)
         psi1: float = 0.165,
         psi2: float = 0.335,
@@ -106,6 +107,9 @@ class RefAerofoil:
         self.zeta_alpha = float(zeta_alpha)
         self.beta3 = float(beta3)
         self.beta5 = float(beta5)
+        if pitch_damping not in ("derived", "as-printed"):
+            raise ValueError("pitch_damping must be 'derived' or 'as-printed'")
+        self.pitch_damping = pitch_damping
         self.psi1, self.psi2, self.eps1, self.eps2 = map(float, (psi1, psi2, eps1, eps2))
         self.psi3, self.psi4, self.eps3, self.eps4 = map(float, (psi3, psi4, eps3, eps4))
 
@@ -194,11 +198,16 @@ class RefAerofoil:
             + (wb / u) ** 2 * xi
             + cl / (math.pi * self.mu)
         )
-        # Eq. (14), pitch, damping term taken literally as 2 zeta_alpha (r_alpha / u) alpha_dot
+        # Eq. (14), pitch. Damping: with the dimensional c_alpha = 2 zeta_alpha I_alpha
+        # omega_alpha, tau = U t / b, u = U / (b omega_alpha) and division by m U^2
+        # (I_alpha = m b^2 r_alpha^2) the term is 2 zeta_alpha (r_alpha^2 / u) alpha_dot
+        # ("derived"); Eq. (14) prints 2 zeta_alpha (r_alpha / u) alpha_dot ("as-printed").
+        # The plunge term of Eq. (13) follows the same way from c_h = 2 zeta_xi m omega_h.
+        r_damp = self.r_alpha**2 if self.pitch_damping == "derived" else self.r_alpha
         e14 = (
             self.x_alpha * acc[0]
             + self.r_alpha**2 * acc[1]
-            + 2.0 * self.zeta_alpha * (self.r_alpha / u) * alpha_dot
+            + 2.0 * self.zeta_alpha * (r_damp / u) * alpha_dot
             + (self.r_alpha**2 / u**2) * self.pitch_spring(alpha)
             - 2.0 * cm / (math.pi * self.mu)
         )

@@ -59,6 +59,58 @@ def test_residual_matches_reference_including_initial_condition_terms():
             np.testing.assert_allclose(got, exp, rtol=1e-12, atol=1e-13)
 
 
+@pytest.mark.parametrize("pitch_damping", ["derived", "as-printed"])
+def test_residual_matches_reference_for_both_pitch_damping_forms(pitch_damping):
+    rng = np.random.default_rng(2)
+    kw = dict(a_h=-0.3, r_alpha=0.6, zeta_xi=0.03, zeta_alpha=0.05, pitch_damping=pitch_damping)
+    af, ref = lcorom.Aerofoil(**kw), RefAerofoil(**kw)
+    assert af.params["pitch_damping"] == pitch_damping
+    for _ in range(5):
+        w = rng.normal(size=10) * 0.3
+        u = rng.uniform(2, 8)
+        np.testing.assert_allclose(af.residual(w, u), ref.residual(w, u), rtol=1e-12, atol=1e-13)
+    # The two forms differ exactly in the pitch damping term (r_alpha^2 against r_alpha).
+    other = "as-printed" if pitch_damping == "derived" else "derived"
+    w = np.zeros(10)
+    w[3] = 1.0
+    d = af.residual(w, 4.0) - lcorom.Aerofoil(**{**kw, "pitch_damping": other}).residual(w, 4.0)
+    assert np.max(np.abs(d)) > 1e-4
+
+
+@pytest.mark.parametrize("state, zeta", [("alpha", 0.04), ("xi", 0.02)])
+def test_free_oscillation_in_vacuo_decays_with_the_requested_damping_ratio(state, zeta):
+    # mu = 1e12 switches the aerodynamics off (every aerodynamic term is O(1/mu)) and
+    # x_alpha = 0 decouples the two degrees of freedom, leaving x'' + 2 zeta w x' + w^2 x = 0
+    # with w = 1/u (pitch) or omega_bar/u (plunge). Expected, from that equation: the
+    # eigenvalues -zeta w +- i w sqrt(1 - zeta^2) and the logarithmic decrement
+    # 2 pi zeta / sqrt(1 - zeta^2) over one damped period.
+    u, omega_bar = 3.0, 0.2
+    af = lcorom.Aerofoil(mu=1e12, x_alpha=0.0, zeta_xi=0.02, zeta_alpha=0.04)
+    w = 1.0 / u if state == "alpha" else omega_bar / u
+    want = complex(-zeta * w, w * np.sqrt(1.0 - zeta**2))
+    vals = af.eigen(u).values
+    assert np.min(np.abs(vals - want)) < 1e-9
+    period = 2.0 * np.pi / want.imag
+    t = np.linspace(0.0, 3.0 * period, 301)
+    t[-1] = 3.0 * period
+    sol = af.simulate(u, t[-1], t_eval=t, **{f"{state}0": 0.1})
+    x = getattr(sol, state)
+    delta = np.log(x[0] / x[100])  # t[100] = one damped period: same phase
+    assert abs(delta - 2.0 * np.pi * zeta / np.sqrt(1.0 - zeta**2)) < 1e-6
+    # and the pitch form as printed damps at zeta_alpha / r_alpha instead
+    if state == "alpha":
+        printed = lcorom.Aerofoil(
+            mu=1e12, x_alpha=0.0, zeta_alpha=0.04, pitch_damping="as-printed"
+        ).eigen(u).values
+        z = 0.04 / 0.5
+        assert np.min(np.abs(printed - complex(-z * w, w * np.sqrt(1 - z * z)))) < 1e-9
+
+
+def test_invalid_pitch_damping_names_the_argument():
+    with pytest.raises(ValueError, match="pitch_damping"):
+        lcorom.Aerofoil(pitch_damping="printed")
+
+
 def test_jacobian_matches_reference_differences():
     for a_h in (-0.5, -0.2, 0.0):
         af, ref = lcorom.Aerofoil(a_h=a_h), RefAerofoil(a_h=a_h)

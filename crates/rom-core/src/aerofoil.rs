@@ -10,7 +10,7 @@
 //! with X = [ξ, α] and, writing s_i = Ψ_i ε_i, S = s₁ + s₂, c = ½ − a_h, e = 2a_h + 1:
 //!
 //! * M   = [[1 + 1/μ, x_α − a_h/μ], [x_α − a_h/μ, r_α² + (a_h² + 1/8)/μ]]
-//! * C_a = [[1/μ, (1 + c)/μ], [−e/(2μ), c²/μ]],  C_s = diag(2ζ_ξ ω̄, 2ζ_α r_α)
+//! * C_a = [[1/μ, (1 + c)/μ], [−e/(2μ), c²/μ]],  C_s = diag(2ζ_ξ ω̄, 2ζ_α r_α²) (see below)
 //! * K_a = [[2S/μ, (1 + 2cS)/μ], [−eS/μ, −e(½ + cS)/μ]],  K_s = diag(ω̄², r_α²)
 //! * k_N = [0, r_α²(β₃α³ + β₅α⁵)]
 //! * D_f = [2/μ, −e/μ]ᵀ ⊗ [−s₁ε₁, −s₂ε₂, s₁(1 − cε₁), s₂(1 − cε₂), Ψ₃ε₃, Ψ₄ε₄]
@@ -20,9 +20,23 @@
 //! two integrations by parts, Q = ½w₀.₇₅(τ) + Σ s_i[w_{α,i} + ξ − ε_i w_{ξ,i} + c(α − ε_i w_{α,i})]
 //! − (ξ(0) + cα(0)) Σ s_i e^{−ε_iτ}; the last term is f_a, which therefore enters the
 //! right-hand side with a positive sign (b_a = +M⁻¹f_a). The gust load is
-//! Q_g = Ψ₃ε₃w₅ + Ψ₄ε₄w₆ since Ψ_k(0) = 0. The pitch damping follows Eq. (14) as printed,
-//! 2ζ_α(r_α/ū)α̇ (Lee et al. write 2ζ_α r_α²/ū; both vanish for the paper's ζ_α = 0).
+//! Q_g = Ψ₃ε₃w₅ + Ψ₄ε₄w₆ since Ψ_k(0) = 0.
 //! The aerodynamic states obey Eq. (25): ẇ₁ = ξ − ε₁w₁, …, ẇ₆ = W_g − ε₄w₆.
+//!
+//! # Structural damping
+//!
+//! ζ_ξ and ζ_α are fractions of critical damping of the uncoupled structure in vacuo. In
+//! dimensional form the pitch equation is I_α α'' + c_α α' + K_α α + … = M with
+//! c_α = 2ζ_α I_α ω_α and ω_α² = K_α/I_α. With τ = Ut/b, ū = U/(bω_α) and division by mU²
+//! (I_α = m b² r_α²): c_α (U/b)/(mU²) = 2ζ_α r_α²/ū, so the pitch row of Eq. (14) reads
+//! r_α²α̈ + 2ζ_α(r_α²/ū)α̇ + (r_α²/ū²)f_α, and in vacuo α̈ + 2ζ_α(1/ū)α̇ + α/ū² = 0 decays
+//! with damping ratio exactly ζ_α at frequency 1/ū. This derived form is the default
+//! ([`PitchDamping::Derived`], C_s = diag(2ζ_ξω̄, 2ζ_α r_α²)). Eq. (14) as printed has
+//! 2ζ_α(r_α/ū)α̇, whose damping ratio in vacuo is ζ_α/r_α; it is kept as
+//! [`PitchDamping::AsPrinted`] (C_s = diag(2ζ_ξω̄, 2ζ_α r_α)). Both vanish for the paper's
+//! ζ_α = 0. The plunge term of Eq. (13) is consistent as printed: c_h = 2ζ_ξ m ω_h gives
+//! c_h (U/b)·b/(mU²) = 2ζ_ξ ω̄/ū, and ξ̈ + 2ζ_ξ(ω̄/ū)ξ̇ + (ω̄/ū)²ξ = 0 has damping ratio ζ_ξ at
+//! frequency ω̄/ū.
 
 use crate::error::{finite, positive, Result};
 use crate::model::{DecayingForcing, Residual, Theta};
@@ -37,6 +51,38 @@ pub const KUSSNER: [f64; 4] = [0.5792, 0.4208, 0.1393, 1.802];
 /// Number of states.
 pub const N: usize = 10;
 
+/// How the pitch structural damping ζ_α enters Eq. (14) (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PitchDamping {
+    /// 2ζ_α(r_α²/ū)α̇, from c_α = 2ζ_α I_α ω_α: ζ_α is the pitch damping ratio in vacuo.
+    #[default]
+    Derived,
+    /// 2ζ_α(r_α/ū)α̇ as printed in Eq. (14): the damping ratio in vacuo is ζ_α/r_α.
+    AsPrinted,
+}
+
+impl PitchDamping {
+    /// The name used by the Python API: `"derived"` or `"as-printed"`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PitchDamping::Derived => "derived",
+            PitchDamping::AsPrinted => "as-printed",
+        }
+    }
+
+    /// Parses [`PitchDamping::name`]; `name` is the argument reported on failure.
+    pub fn parse(name: &str, value: &str) -> Result<Self> {
+        match value {
+            "derived" => Ok(PitchDamping::Derived),
+            "as-printed" => Ok(PitchDamping::AsPrinted),
+            _ => Err(crate::error::Error::invalid(
+                name,
+                format!("must be \"derived\" or \"as-printed\", got {value:?}"),
+            )),
+        }
+    }
+}
+
 /// Physical parameters of the aerofoil; defaults are the paper's (Sect. 4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AerofoilParams {
@@ -50,14 +96,17 @@ pub struct AerofoilParams {
     pub x_alpha: f64,
     /// Radius of gyration about the elastic axis, in semi-chords.
     pub r_alpha: f64,
-    /// Plunge structural damping ratio.
+    /// Plunge structural damping ratio ζ_ξ (fraction of critical, in vacuo).
     pub zeta_xi: f64,
-    /// Pitch structural damping ratio.
+    /// Pitch structural damping ratio ζ_α (fraction of critical, in vacuo, with
+    /// [`PitchDamping::Derived`]).
     pub zeta_alpha: f64,
     /// Cubic pitch-spring coefficient β₃.
     pub beta3: f64,
     /// Quintic pitch-spring coefficient β₅.
     pub beta5: f64,
+    /// Form of the pitch damping term of Eq. (14).
+    pub pitch_damping: PitchDamping,
 }
 
 impl Default for AerofoilParams {
@@ -72,6 +121,7 @@ impl Default for AerofoilParams {
             zeta_alpha: 0.0,
             beta3: 0.0,
             beta5: 0.0,
+            pitch_damping: PitchDamping::Derived,
         }
     }
 }
@@ -181,7 +231,10 @@ impl Aerofoil {
             c_a,
             c_s: [
                 2.0 * p.zeta_xi * p.omega_bar,
-                2.0 * p.zeta_alpha * p.r_alpha,
+                match p.pitch_damping {
+                    PitchDamping::Derived => 2.0 * p.zeta_alpha * p.r_alpha.powi(2),
+                    PitchDamping::AsPrinted => 2.0 * p.zeta_alpha * p.r_alpha,
+                },
             ],
             k_a,
             k_s: [p.omega_bar.powi(2), p.r_alpha.powi(2)],

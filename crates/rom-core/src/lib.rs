@@ -44,7 +44,7 @@ pub mod tensor;
 pub use faer;
 pub use num_complex;
 
-pub use aerofoil::{Aerofoil, AerofoilParams};
+pub use aerofoil::{Aerofoil, AerofoilParams, PitchDamping};
 pub use error::{Error, Failure, Result};
 pub use gust::Gust;
 pub use hopf::HopfNormalForm;

@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::PyClassInitializer;
 use rom_core::eigen::{self, Eigen};
 use rom_core::model::{self, initial_forcing_for, Residual};
-use rom_core::{Aerofoil, AerofoilParams, HopfNormalForm, Options, Theta};
+use rom_core::{Aerofoil, AerofoilParams, HopfNormalForm, Options, PitchDamping, Theta};
 use std::sync::Arc;
 
 /// Integration settings shared by every `simulate`.
@@ -313,7 +313,35 @@ impl PyModel {
 
 /// The pitch–plunge aerofoil of Gai & Timme (2016), Sect. 3: n = 10 states
 /// `[xi, alpha, xi_dot, alpha_dot, w1, …, w6]`, Wagner and Küssner aerodynamics and the
-/// pitch spring f_α = α + β₃α³ + β₅α⁵. Parameters default to the paper's.
+/// pitch spring f_α = α + β₃α³ + β₅α⁵. Parameters default to the paper's (Sect. 4).
+///
+/// Parameters
+/// ----------
+/// omega_bar : float
+///     ω̄ = ω_ξ/ω_α, uncoupled plunge-to-pitch natural frequency ratio (> 0).
+/// mu : float
+///     μ = m/(πρb²), aerofoil-to-air mass ratio (> 0).
+/// a_h : float
+///     a_h, elastic-axis position aft of mid-chord, in semi-chords b.
+/// x_alpha : float
+///     x_α, centre-of-gravity offset aft of the elastic axis, in semi-chords.
+/// r_alpha : float
+///     r_α, radius of gyration about the elastic axis, in semi-chords (> 0; the mass
+///     matrix must be positive definite, roughly r_α² > x_α²).
+/// zeta_xi : float
+///     ζ_ξ, plunge structural damping ratio (fraction of critical, ≥ 0): the term
+///     2ζ_ξ(ω̄/ū)ξ̇ of Eq. (13).
+/// zeta_alpha : float
+///     ζ_α, pitch structural damping ratio (fraction of critical, ≥ 0).
+/// beta3 : float
+///     β₃, cubic coefficient of the pitch spring f_α (Eq. 15).
+/// beta5 : float
+///     β₅, quintic coefficient of the pitch spring f_α (Eq. 15).
+/// pitch_damping : str
+///     How ζ_α enters Eq. (14). ``"derived"`` (default): 2ζ_α(r_α²/ū)α̇, from the
+///     dimensional c_α = 2ζ_α I_α ω_α, so that the structure in vacuo decays with damping
+///     ratio exactly ζ_α. ``"as-printed"``: 2ζ_α(r_α/ū)α̇ as Eq. (14) is printed, whose
+///     damping ratio in vacuo is ζ_α/r_α. Both vanish for the paper's ζ_α = 0.
 #[pyclass(name = "Aerofoil", module = "lcorom._core", extends = PyModel, frozen)]
 pub struct PyAerofoil {
     af: Aerofoil,
@@ -323,7 +351,8 @@ pub struct PyAerofoil {
 impl PyAerofoil {
     #[new]
     #[pyo3(signature = (omega_bar=0.2, mu=100.0, a_h=-0.5, x_alpha=0.25, r_alpha=0.5,
-                        zeta_xi=0.0, zeta_alpha=0.0, beta3=0.0, beta5=0.0))]
+                        zeta_xi=0.0, zeta_alpha=0.0, beta3=0.0, beta5=0.0,
+                        pitch_damping="derived"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         omega_bar: f64,
@@ -335,6 +364,7 @@ impl PyAerofoil {
         zeta_alpha: f64,
         beta3: f64,
         beta5: f64,
+        pitch_damping: &str,
     ) -> PyResult<PyClassInitializer<Self>> {
         let p = AerofoilParams {
             omega_bar,
@@ -346,6 +376,7 @@ impl PyAerofoil {
             zeta_alpha,
             beta3,
             beta5,
+            pitch_damping: PitchDamping::parse("pitch_damping", pitch_damping).map_err(py_err)?,
         };
         let af = Aerofoil::new(p).map_err(py_err)?;
         Ok(PyClassInitializer::from(PyModel {
@@ -354,7 +385,8 @@ impl PyAerofoil {
         .add_subclass(PyAerofoil { af }))
     }
 
-    /// The parameters as a dict.
+    /// The parameters as a dict (keys as in the constructor, so that
+    /// `Aerofoil(**af.params)` rebuilds the same aerofoil).
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         let p = &self.af.params;
@@ -372,6 +404,7 @@ impl PyAerofoil {
         ] {
             d.set_item(k, v)?;
         }
+        d.set_item("pitch_damping", p.pitch_damping.name())?;
         Ok(d)
     }
 
@@ -395,8 +428,9 @@ impl PyAerofoil {
     fn __repr__(&self) -> String {
         let p = &self.af.params;
         format!(
-            "Aerofoil(omega_bar={}, mu={}, a_h={}, x_alpha={}, r_alpha={}, zeta_xi={}, zeta_alpha={}, beta3={}, beta5={})",
-            p.omega_bar, p.mu, p.a_h, p.x_alpha, p.r_alpha, p.zeta_xi, p.zeta_alpha, p.beta3, p.beta5
+            "Aerofoil(omega_bar={}, mu={}, a_h={}, x_alpha={}, r_alpha={}, zeta_xi={}, zeta_alpha={}, beta3={}, beta5={}, pitch_damping={:?})",
+            p.omega_bar, p.mu, p.a_h, p.x_alpha, p.r_alpha, p.zeta_xi, p.zeta_alpha, p.beta3, p.beta5,
+            p.pitch_damping.name()
         )
     }
 }
