@@ -90,6 +90,44 @@ fn dense_output_matches_exact_solution_between_steps() {
     }
 }
 
+/// The step sequence does not depend on the output times, so the value at an output time
+/// is the same floating-point number whether it is requested alone, with many others in
+/// the same step, or at a step's end (where it equals the step's own state).
+#[test]
+fn dense_output_values_do_not_depend_on_the_other_output_times() {
+    let y0 = [0.3, -1.0, 2.0];
+    let o = Options::default();
+    let all: Vec<f64> = (0..=20_000).map(|k| k as f64 * 5e-4).collect();
+    let full = integrate(&Linear, 0.0, &y0, 10.0, Some(&all), &o).unwrap();
+    assert_eq!(full.y.len(), all.len() * 3);
+    for pick in [
+        vec![7usize],
+        vec![1, 2, 3, 4000, 19_999],
+        (0..20_001).step_by(97).collect(),
+    ] {
+        let te: Vec<f64> = pick.iter().map(|&k| all[k]).collect();
+        let some = integrate(&Linear, 0.0, &y0, 10.0, Some(&te), &o).unwrap();
+        assert_eq!(some.t, te);
+        for (j, &k) in pick.iter().enumerate() {
+            for i in 0..3 {
+                assert_eq!(
+                    some.state(j)[i].to_bits(),
+                    full.state(k)[i].to_bits(),
+                    "t = {}",
+                    all[k]
+                );
+            }
+        }
+    }
+    // At t_end the continuous extension (x = 1) reproduces the step's end state.
+    let steps = integrate(&Linear, 0.0, &y0, 10.0, None, &o).unwrap();
+    let last = full.state(all.len() - 1);
+    let end = steps.state(steps.t.len() - 1);
+    for i in 0..3 {
+        assert!((last[i] - end[i]).abs() <= 1e-15 * (1.0 + end[i].abs()));
+    }
+}
+
 /// A blow-up ẏ = y² is reported as an error, not as non-finite output.
 #[test]
 fn finite_time_blow_up_is_an_error() {

@@ -253,6 +253,66 @@ fn error_estimate(err: &mut [f64], k: &[Vec<f64>], h: f64) {
     }
 }
 
+/// Appends y(tᵢ) for every output time tᵢ of one accepted step (t, t + h] to `out`:
+/// y(t + xh) = y + h Σₛ bₛ(x) kₛ with bₛ(x) = Σⱼ P[s][j] x^(j+1), the fourth-order continuous
+/// extension. One pass over the step's output times, written straight into the (reserved)
+/// output buffer; the sums run in the same order for every time, so each value is the
+/// same floating-point number whichever times share a step.
+#[inline]
+fn dense_output(out: &mut Vec<f64>, times: &[f64], t: f64, h: f64, y: &[f64], k: &[Vec<f64>]) {
+    let n = y.len();
+    let (k0, k1, k2, k3, k4, k5, k6) = (
+        &k[0][..n],
+        &k[1][..n],
+        &k[2][..n],
+        &k[3][..n],
+        &k[4][..n],
+        &k[5][..n],
+        &k[6][..n],
+    );
+    let start = out.len();
+    out.resize(start + times.len() * n, 0.0);
+    for (row, &ti) in out[start..].chunks_exact_mut(n).zip(times) {
+        let x = (ti - t) / h;
+        // bₛ accumulated over j in order, all seven s side by side.
+        let mut b = [0.0; 7];
+        let mut xp = x;
+        for pj in &P_T {
+            for (bs, p) in b.iter_mut().zip(pj) {
+                *bs += p * xp;
+            }
+            xp *= x;
+        }
+        let row = &mut row[..n];
+        for i in 0..n {
+            let acc = 0.0
+                + b[0] * k0[i]
+                + b[1] * k1[i]
+                + b[2] * k2[i]
+                + b[3] * k3[i]
+                + b[4] * k4[i]
+                + b[5] * k5[i]
+                + b[6] * k6[i];
+            row[i] = y[i] + h * acc;
+        }
+    }
+}
+
+/// [`P`] transposed: `P_T[j][s] = P[s][j]`.
+const P_T: [[f64; 7]; 4] = {
+    let mut t = [[0.0; 7]; 4];
+    let mut s = 0;
+    while s < 7 {
+        let mut j = 0;
+        while j < 4 {
+            t[j][s] = P[s][j];
+            j += 1;
+        }
+        s += 1;
+    }
+    t
+};
+
 /// scipy's error norm: RMS of eᵢ/(atol + rtol·max(|yᵢ|, |y_newᵢ|)).
 pub fn rms_scaled(e: &[f64], y: &[f64], y_new: &[f64], o: &Options) -> f64 {
     let n = e.len().max(1) as f64;
@@ -337,9 +397,11 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
     bps.push(t_end);
     let mut next_bp = 0;
 
+    // With t_eval the output size is known: reserve it once.
+    let rows = t_eval.map_or(0, <[f64]>::len);
     let mut out = Trajectory {
-        t: Vec::new(),
-        y: Vec::new(),
+        t: Vec::with_capacity(rows),
+        y: Vec::with_capacity(rows * n),
         n,
         stats: Stats::default(),
     };
@@ -452,25 +514,12 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                 }
                 // Dense output on (t, t_new].
                 if let Some(te) = t_eval {
-                    while te_idx < te.len() && te[te_idx] <= t_new {
-                        let x = (te[te_idx] - t) / h;
-                        let mut b = [0.0; 7];
-                        for (s, bs) in b.iter_mut().enumerate() {
-                            let mut xp = x;
-                            for j in 0..4 {
-                                *bs += P[s][j] * xp;
-                                xp *= x;
-                            }
-                        }
-                        for i in 0..n {
-                            let mut acc = 0.0;
-                            for s in 0..7 {
-                                acc += b[s] * k[s][i];
-                            }
-                            tmp[i] = y[i] + h * acc;
-                        }
-                        emit(&mut out, te[te_idx], &tmp);
-                        te_idx += 1;
+                    let end = te_idx + te[te_idx..].partition_point(|&s| s <= t_new);
+                    if end > te_idx {
+                        let times = &te[te_idx..end];
+                        dense_output(&mut out.y, times, t, h, &y, &k);
+                        out.t.extend_from_slice(times);
+                        te_idx = end;
                     }
                 }
                 out.stats.accepted += 1;

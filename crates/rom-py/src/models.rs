@@ -307,7 +307,7 @@ impl PyModel {
                 )
             })
             .map_err(py_err)?;
-        PySolution::new(py, &tr, names, None, &[])
+        PySolution::new(py, tr, names, None, &[])
     }
 }
 

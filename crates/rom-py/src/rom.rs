@@ -143,7 +143,7 @@ impl PyRom {
                 )
             })
             .map_err(py_err)?;
-        PySolution::new(py, &tr, rom.state_names.clone(), Some((&z, rom.m())), &[])
+        PySolution::new(py, tr, rom.state_names.clone(), Some((z, rom.m())), &[])
     }
 
     /// Modal amplitudes z = Ψᴴw of a full-order state, shape (m,).

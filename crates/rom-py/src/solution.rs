@@ -18,19 +18,30 @@ pub struct PySolution {
     names: Vec<String>,
 }
 
+/// A time-major buffer (`nt` rows of `n` values) as a state-major (n, nt) array without a
+/// copy: numpy takes ownership of the vector, shaped (nt, n), and the result is its
+/// transpose, a Fortran-ordered view.
+fn state_major<'py, T: numpy::Element>(
+    py: Python<'py>,
+    data: Vec<T>,
+    n: usize,
+    nt: usize,
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    PyArray1::from_vec(py, data).reshape([nt, n])?.transpose()
+}
+
 impl PySolution {
     /// Wraps a full-order trajectory (`y` time-major) and optional modal amplitudes
-    /// (`z` time-major, `m` per time).
+    /// (`z` time-major, `m` per time). The buffers become the numpy arrays as they are:
+    /// `t` and the time-major states are not copied, `y` is their (n, nt) transpose.
     pub fn new(
         py: Python<'_>,
-        tr: &Trajectory,
+        tr: Trajectory,
         names: Vec<String>,
-        z: Option<(&[C64], usize)>,
+        z: Option<(Vec<C64>, usize)>,
         extra: &[(&str, usize)],
     ) -> PyResult<Self> {
         let (n, nt) = (tr.n, tr.t.len());
-        let y = crate::convert::matrix(py, n, nt, |i, k| tr.y[k * n + i]);
-        let z = z.map(|(zs, m)| crate::convert::matrix(py, m, nt, |i, k| zs[k * m + i]).unbind());
         let stats = PyDict::new(py);
         stats.set_item("nfev", tr.stats.nfev)?;
         stats.set_item("accepted", tr.stats.accepted)?;
@@ -38,8 +49,12 @@ impl PySolution {
         for (k, v) in extra {
             stats.set_item(*k, *v)?;
         }
+        let y = state_major(py, tr.y, n, nt)?;
+        let z = z
+            .map(|(zs, m)| state_major(py, zs, m, nt).map(Bound::unbind))
+            .transpose()?;
         Ok(PySolution {
-            t: PyArray1::from_slice(py, &tr.t).unbind(),
+            t: PyArray1::from_vec(py, tr.t).unbind(),
             y: y.unbind(),
             z,
             stats: stats.unbind(),
@@ -73,7 +88,9 @@ impl PySolution {
     fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.t.bind(py).clone()
     }
-    /// Full-order states, shape (n, nt).
+    /// Full-order states, shape (n, nt): row i is the history of state i. (A view of the
+    /// integrator's time-major output, so Fortran-ordered; `numpy.ascontiguousarray(sol.y)`
+    /// gives a C-ordered copy.)
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         self.y.bind(py).clone()
