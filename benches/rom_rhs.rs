@@ -23,7 +23,7 @@ fn rom_rhs(c: &mut Criterion) {
         // Multiply–adds: one real product per extra variable of a monomial, one
         // complex-by-real multiply–add (2 flops) per output.
         let madds: usize = (0..rom.poly.len())
-            .map(|t| rom.poly.monomial(t).len().saturating_sub(1) + 2 * m)
+            .map(|t| rom.poly.monomial(t).unwrap().len().saturating_sub(1) + 2 * m)
             .sum();
         println!(
             "m={m}: {} stored terms, {madds} multiply-adds per evaluation",

@@ -165,7 +165,7 @@ fn free_oscillation_in_vacuo_decays_with_the_requested_damping_ratio() {
                 false
             })
             .unwrap();
-        let x = tr.component(state);
+        let x = tr.component(state).unwrap();
         for (k, &tk) in t.iter().enumerate() {
             let exact = 0.1
                 * (-zeta * w * tk).exp()

@@ -24,7 +24,7 @@ fn check_residuals(a: &lcorom::faer::Mat<f64>) -> (usize, usize) {
     let e = decompose(a.as_ref()).unwrap();
     let (mut n_real, mut n_cplx) = (0, 0);
     for k in 0..n {
-        let (phi, psi, l) = (e.phi(k), e.psi(k), e.values[k]);
+        let (phi, psi, l) = (e.phi(k).unwrap(), e.psi(k).unwrap(), e.values[k]);
         let mut r_right: f64 = 0.0;
         let mut r_left: f64 = 0.0;
         for i in 0..n {
@@ -40,7 +40,7 @@ fn check_residuals(a: &lcorom::faer::Mat<f64>) -> (usize, usize) {
             r_left < 1e-13 * psi_norm.max(1.0),
             "mode {k}: |Aᴴψ − λ̄ψ| = {r_left:e}"
         );
-        if e.is_real(k) {
+        if e.is_real(k).unwrap() {
             n_real += 1;
             assert!(phi.iter().chain(&psi).all(|x| x.im == 0.0));
         } else {
@@ -49,18 +49,18 @@ fn check_residuals(a: &lcorom::faer::Mat<f64>) -> (usize, usize) {
         for j in 0..n {
             let expected = if j != k {
                 0.0
-            } else if e.is_real(k) {
+            } else if e.is_real(k).unwrap() {
                 0.5
             } else {
                 1.0
             };
-            let d = dot_h(&psi, &e.phi(j));
+            let d = dot_h(&psi, &e.phi(j).unwrap());
             assert!(
                 (d - expected).norm() < 1e-12 * psi_norm.max(1.0),
                 "ψ{k}ᴴφ{j} = {d}"
             );
-            if !e.is_real(j) {
-                let conj: Vec<C64> = e.phi(j).iter().map(|x| x.conj()).collect();
+            if !e.is_real(j).unwrap() {
+                let conj: Vec<C64> = e.phi(j).unwrap().iter().map(|x| x.conj()).collect();
                 let d = dot_h(&psi, &conj);
                 // ψₖᴴφ̄ⱼ = 0 unless φ̄ⱼ is mode k itself (the conjugate member of a pair).
                 if (e.values[j].conj() - e.values[k]).norm() > 1e-12 {
@@ -143,9 +143,9 @@ fn round_trip_pitch(af: &Aerofoil, u: f64, selectors: &[ModeSelector]) -> f64 {
     w0[1] = C64::new(5f64.to_radians(), 0.0);
     let mut alpha = 0.0;
     for &k in &modes {
-        let z = dot_h(&e.psi(k), &w0);
+        let z = dot_h(&e.psi(k).unwrap(), &w0);
         // w = φz + φ̄z̄ = 2 Re(φz).
-        alpha += 2.0 * (e.phi(k)[1] * z).re;
+        alpha += 2.0 * (e.phi(k).unwrap()[1] * z).re;
     }
     alpha.to_degrees()
 }

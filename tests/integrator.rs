@@ -44,7 +44,7 @@ fn error_with_fixed_step(h: f64) -> f64 {
     let y0 = [1.0, 0.0, 1.0];
     let tr = integrate(&Linear, 0.0, &y0, 4.0, None, &o).unwrap();
     assert_eq!(tr.stats.rejected, 0);
-    let y = tr.state(tr.t.len() - 1);
+    let y = tr.state(tr.t.len() - 1).unwrap();
     let e = exact(4.0, &y0);
     (0..3).map(|i| (y[i] - e[i]).abs()).fold(0.0, f64::max)
 }
@@ -84,7 +84,7 @@ fn dense_output_matches_exact_solution_between_steps() {
     for (k, &t) in t_eval.iter().enumerate() {
         let e = exact(t, &y0);
         for i in 0..3 {
-            let d = (dense.state(k)[i] - e[i]).abs();
+            let d = (dense.state(k).unwrap()[i] - e[i]).abs();
             assert!(d < 1e-8, "t={t} i={i} error {d}");
         }
     }
@@ -111,8 +111,8 @@ fn dense_output_values_do_not_depend_on_the_other_output_times() {
         for (j, &k) in pick.iter().enumerate() {
             for i in 0..3 {
                 assert_eq!(
-                    some.state(j)[i].to_bits(),
-                    full.state(k)[i].to_bits(),
+                    some.state(j).unwrap()[i].to_bits(),
+                    full.state(k).unwrap()[i].to_bits(),
                     "t = {}",
                     all[k]
                 );
@@ -121,8 +121,8 @@ fn dense_output_values_do_not_depend_on_the_other_output_times() {
     }
     // At t_end the continuous extension (x = 1) reproduces the step's end state.
     let steps = integrate(&Linear, 0.0, &y0, 10.0, None, &o).unwrap();
-    let last = full.state(all.len() - 1);
-    let end = steps.state(steps.t.len() - 1);
+    let last = full.state(all.len() - 1).unwrap();
+    let end = steps.state(steps.t.len() - 1).unwrap();
     for i in 0..3 {
         assert!((last[i] - end[i]).abs() <= 1e-15 * (1.0 + end[i].abs()));
     }

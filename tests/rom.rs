@@ -163,7 +163,7 @@ fn duhamel_bound(rom: &Rom, other: &Rom, case: &Case) -> f64 {
     let to_w = |tr: &Trajectory| -> Vec<f64> {
         (0..tr.t.len())
             .flat_map(|k| {
-                let s = tr.state(k);
+                let s = tr.state(k).unwrap();
                 let zk: Vec<C64> = (0..m).map(|j| C64::new(s[j], s[m + j])).collect();
                 rom.reconstruct(&zk).unwrap()
             })
@@ -548,7 +548,7 @@ fn hopf_rom_lco_radius_matches_the_normal_form() {
                 .unwrap();
             let r_err = (0..tr.t.len())
                 .map(|k| {
-                    let s = tr.state(k);
+                    let s = tr.state(k).unwrap();
                     (s[0].hypot(s[1]) - r_star).abs()
                 })
                 .fold(0.0f64, f64::max);
@@ -611,7 +611,7 @@ fn fd_and_analytic_roms_agree_on_the_subcritical_transient() {
     let (rf, e_f) = case.reduced_with_error(&fdr);
     let d = max_diff(&ra.y, &rf.y);
     let amp = max_abs(&ra.y);
-    let pitch_amp = max_abs(&ra.component(1)[500..]).to_degrees();
+    let pitch_amp = max_abs(&ra.component(1).unwrap()[500..]).to_degrees();
     println!(
         "two-mode ROM at u = 6.097: max|w| = {amp:.3e}, late pitch amplitude ≈ {pitch_amp:.2}°, \
          |FD − analytic| = {d:.2e} (integration errors {e_a:.1e}, {e_f:.1e}); FD build {} evaluations",

@@ -73,9 +73,9 @@ fn modal_basis<M: Residual + ?Sized>(
     };
     let mut basis = Vec::new();
     for k in select_modes(&e, selectors).unwrap() {
-        let p = e.phi(k);
+        let p = e.phi(k).unwrap();
         basis.push(unit(p.iter().map(|x| x.re).collect()));
-        if !e.is_real(k) {
+        if !e.is_real(k).unwrap() {
             basis.push(unit(p.iter().map(|x| x.im).collect()));
         }
     }

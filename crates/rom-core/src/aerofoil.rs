@@ -323,6 +323,7 @@ impl Residual for Aerofoil {
     }
 
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> crate::Result<()> {
+        let (w, out) = crate::error::states::<N>(w, out)?;
         let [_, _, eps1, eps2] = WAGNER;
         let [_, _, eps3, eps4] = KUSSNER;
         let u = theta.u;
@@ -364,7 +365,11 @@ impl Residual for Aerofoil {
         Some(self.linear_part(u, 0))
     }
 
+    /// Analytic forms; `false` (none available) for arguments of the wrong number or length.
     fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {
+        if !crate::error::form_shapes(N, k, args, out) {
+            return false;
+        }
         out.iter_mut().for_each(|o| *o = C64::new(0.0, 0.0));
         match k {
             0 => {}

@@ -176,29 +176,46 @@ pub fn eigen<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Eigen> {
 }
 
 impl Eigen {
+    /// `Ok(k)` when `k` indexes a mode.
+    fn index(&self, k: usize) -> Result<usize> {
+        if k < self.values.len() {
+            Ok(k)
+        } else {
+            Err(Error::invalid(
+                "k",
+                format!(
+                    "must be below the number of modes {}, got {k}",
+                    self.values.len()
+                ),
+            ))
+        }
+    }
+
     /// The right eigenvector of mode `k`.
-    pub fn phi(&self, k: usize) -> Vec<C64> {
-        col(&self.right, k)
+    pub fn phi(&self, k: usize) -> Result<Vec<C64>> {
+        Ok(col(&self.right, self.index(k)?))
     }
 
     /// The left eigenvector of mode `k`.
-    pub fn psi(&self, k: usize) -> Vec<C64> {
-        col(&self.left, k)
+    pub fn psi(&self, k: usize) -> Result<Vec<C64>> {
+        Ok(col(&self.left, self.index(k)?))
     }
 
     /// Whether mode `k` has a real eigenvalue.
-    pub fn is_real(&self, k: usize) -> bool {
-        self.values[k].im == 0.0
+    pub fn is_real(&self, k: usize) -> Result<bool> {
+        Ok(self.values[self.index(k)?].im == 0.0)
     }
 
     /// `Ok` when mode `k` can be used in a projection (its ψᴴφ does not vanish).
     pub fn check_mode(&self, k: usize) -> Result<()> {
-        if self.overlap[k] > DEFECTIVE_OVERLAP {
+        let k = self.index(k)?;
+        let overlap = self.overlap.get(k).copied().unwrap_or(0.0);
+        if overlap > DEFECTIVE_OVERLAP {
             Ok(())
         } else {
             Err(Error::DefectiveMode {
                 lambda: format!("{:.6}", self.values[k]),
-                overlap: self.overlap[k],
+                overlap,
             })
         }
     }
@@ -219,13 +236,13 @@ pub const TARGET_TOLERANCE: f64 = 0.25;
 
 /// Indices (into `eig.values`) of the selected modes, each with Im λ ≥ 0, in the given
 /// order; every selected mode is checked for defectiveness.
-pub fn select_modes(eig: &Eigen, selectors: &[ModeSelector]) -> Result<Vec<usize>> {
-    if selectors.is_empty() {
+pub fn select_modes(eig: &Eigen, modes: &[ModeSelector]) -> Result<Vec<usize>> {
+    if modes.is_empty() {
         return Err(Error::invalid("modes", "must select at least one mode"));
     }
     let n = eig.values.len();
-    let mut out: Vec<usize> = Vec::with_capacity(selectors.len());
-    for s in selectors {
+    let mut out: Vec<usize> = Vec::with_capacity(modes.len());
+    for s in modes {
         let k = match *s {
             ModeSelector::Critical => (0..n)
                 .filter(|&k| eig.values[k].im > 0.0)
@@ -310,9 +327,9 @@ pub fn trace<M: Residual + ?Sized>(model: &M, us: &[f64]) -> Result<Vec<Vec<C64>
                     .collect::<Result<_>>()?;
                 let mut cost = vec![vec![0.0; n]; n];
                 for (a, ca) in cost.iter_mut().enumerate() {
-                    let pa = p.phi(a);
+                    let pa = col(&p.right, a);
                     for (b, cab) in ca.iter_mut().enumerate() {
-                        let ov = dot_h(&pa, &e.phi(b)).norm();
+                        let ov = dot_h(&pa, &col(&e.right, b)).norm();
                         *cab = (1.0 - ov) + (predicted[a] - e.values[b]).norm() / scale;
                     }
                 }
@@ -384,8 +401,19 @@ pub fn eigenvalue_derivative<M: Residual + ?Sized>(
     k: usize,
 ) -> Result<C64> {
     let n = e.values.len();
-    let phi = e.phi(k);
-    let psi = e.psi(k);
+    if n != model.dim() || e.right.nrows() != n || e.left.nrows() != n {
+        return Err(Error::invalid(
+            "e",
+            format!(
+                "holds {n} modes of length {}, the model has {} states",
+                e.right.nrows(),
+                model.dim()
+            ),
+        ));
+    }
+    let u = model.check_u(u)?;
+    let phi = e.phi(k)?;
+    let psi = e.psi(k)?;
     let mut aphi = vec![C64::new(0.0, 0.0); n];
     if !model.form(1, 1, u, &[&phi], &mut aphi) {
         let h = 1e-6 * u.max(1.0);

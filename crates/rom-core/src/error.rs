@@ -179,3 +179,26 @@ pub fn finite_vector(name: &str, v: &[f64], n: usize) -> Result<()> {
     }
     Ok(())
 }
+
+/// `w` and `out` as arrays of the model's length, or an error naming the one that is not.
+pub(crate) fn states<'a, const M: usize>(
+    w: &'a [f64],
+    out: &'a mut [f64],
+) -> Result<(&'a [f64; M], &'a mut [f64; M])> {
+    let len = |name: &str, l: usize| Error::invalid(name, format!("must have length {M}, got {l}"));
+    let (lw, lo) = (w.len(), out.len());
+    Ok((
+        w.try_into().map_err(|_| len("w", lw))?,
+        out.try_into().map_err(|_| len("out", lo))?,
+    ))
+}
+
+/// Whether `args` holds `k` vectors of length `n` and `out` has length `n`.
+pub(crate) fn form_shapes(
+    n: usize,
+    k: usize,
+    args: &[&[num_complex::Complex64]],
+    out: &[num_complex::Complex64],
+) -> bool {
+    args.len() == k && out.len() == n && args.iter().all(|a| a.len() == n)
+}

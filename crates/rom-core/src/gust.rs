@@ -54,12 +54,15 @@ impl Gust {
         Ok(Gust::Tabulated { t, w })
     }
 
-    /// W_g(τ).
+    /// W_g(τ). A profile built from the variants directly rather than through the checked
+    /// constructors still evaluates without panicking: a 1-cosine gust of non-positive
+    /// length is zero everywhere, and a table uses its first min(len t, len w) samples
+    /// (an empty table is no gust).
     pub fn value(&self, tau: f64) -> f64 {
         match self {
             Gust::OneMinusCosine { w0, length, t0 } => {
                 let s = tau - t0;
-                if (0.0..=*length).contains(&s) {
+                if *length > 0.0 && (0.0..=*length).contains(&s) {
                     0.5 * w0 * (1.0 - (2.0 * std::f64::consts::PI * s / length).cos())
                 } else {
                     0.0
@@ -73,14 +76,19 @@ impl Gust {
                 }
             }
             Gust::Tabulated { t, w } => {
-                let n = t.len();
+                let n = t.len().min(w.len());
+                if n == 0 {
+                    return 0.0;
+                }
+                let t = &t[..n];
                 if tau <= t[0] {
                     return w[0];
                 }
                 if tau >= t[n - 1] {
                     return w[n - 1];
                 }
-                let i = t.partition_point(|&x| x <= tau) - 1;
+                // n ≥ 2 here; the clamp keeps an unsorted table (unchecked) in bounds.
+                let i = t.partition_point(|&x| x <= tau).clamp(1, n - 1) - 1;
                 let f = (tau - t[i]) / (t[i + 1] - t[i]);
                 w[i] + f * (w[i + 1] - w[i])
             }

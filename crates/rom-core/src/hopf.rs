@@ -77,6 +77,7 @@ impl Residual for HopfNormalForm {
     }
 
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> crate::Result<()> {
+        let (w, out) = crate::error::states::<2>(w, out)?;
         let r2 = w[0] * w[0] + w[1] * w[1];
         let s = theta.u - self.u_c + r2 * (self.a + self.b * r2);
         out[0] = s * w[0] - self.omega * w[1] + theta.wg;
@@ -95,7 +96,11 @@ impl Residual for HopfNormalForm {
 
     /// T₃(x,y,z) = 2a[(x·y)z + (x·z)y + (y·z)x]; T₅ = 8b Σ over the 15 ways of pairing four
     /// arguments, (x_a·x_b)(x_c·x_d) x_l, with the bilinear dot product.
+    /// `false` (no analytic form) for arguments of the wrong number or length.
     fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {
+        if !crate::error::form_shapes(2, k, args, out) {
+            return false;
+        }
         let zero = C64::new(0.0, 0.0);
         out.iter_mut().for_each(|o| *o = zero);
         match (k, j) {

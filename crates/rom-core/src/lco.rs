@@ -95,10 +95,23 @@ fn cycles(y: &[f64], from: usize) -> (Vec<usize>, Vec<f64>) {
 /// Amplitudes of `signals` sampled at times `t`.
 pub fn amplitude(t: &[f64], signals: &[&[f64]], opts: &AmplitudeOptions) -> Result<Amplitude> {
     if t.len() < 3 {
-        return Err(Error::invalid("sol", "needs at least three output times"));
+        return Err(Error::invalid(
+            "t",
+            format!("needs at least three output times, got {}", t.len()),
+        ));
     }
-    if signals.iter().any(|s| s.len() != t.len()) {
-        return Err(Error::invalid("sol", "signals and times differ in length"));
+    if signals.is_empty() {
+        return Err(Error::invalid("signals", "needs at least one signal"));
+    }
+    if let Some(i) = signals.iter().position(|s| s.len() != t.len()) {
+        return Err(Error::invalid(
+            "signals",
+            format!(
+                "signal {i} has {} samples, t has {}",
+                signals[i].len(),
+                t.len()
+            ),
+        ));
     }
     if !(opts.window >= 0.0 && opts.window < 1.0) {
         return Err(Error::invalid(
@@ -351,7 +364,10 @@ pub fn stable_branch(
             (ctl.progress)(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
             match r {
                 Ok(tr) => {
-                    let sig: Vec<Vec<f64>> = probes.iter().map(|&i| tr.component(i)).collect();
+                    let sig: Vec<Vec<f64>> = probes
+                        .iter()
+                        .map(|&i| tr.component(i))
+                        .collect::<Result<_>>()?;
                     let refs: Vec<&[f64]> = sig.iter().map(|s| s.as_slice()).collect();
                     amplitude(&tr.t, &refs, &opts.amplitude)
                 }

@@ -22,7 +22,7 @@
 //! w0[1] = 5f64.to_radians();
 //! let t: Vec<f64> = (0..=3000).map(|k| k as f64).collect();
 //! let (tr, _z) = rom.simulate(6.599, 3000.0, &w0, None, Some(&t), &Default::default(), &mut |_, _| false)?;
-//! let pitch = tr.component(1);
+//! let pitch = tr.component(1)?;
 //! let a = lco::amplitude(&tr.t, &[&pitch], &Default::default())?;
 //! assert_eq!(a.status, lco::Status::Settled);
 //! # Ok::<(), rom_core::Error>(())

@@ -109,14 +109,31 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    /// The state at output index `k`.
-    pub fn state(&self, k: usize) -> &[f64] {
-        &self.y[k * self.n..(k + 1) * self.n]
+    /// The state at output index `k` (`k` < `t.len()`).
+    pub fn state(&self, k: usize) -> Result<&[f64]> {
+        if k >= self.t.len() {
+            return Err(Error::invalid(
+                "k",
+                format!(
+                    "must be below the number of output times {}, got {k}",
+                    self.t.len()
+                ),
+            ));
+        }
+        self.y
+            .get(k * self.n..(k + 1) * self.n)
+            .ok_or_else(|| Error::invalid("k", "the trajectory holds fewer states than times"))
     }
 
-    /// Component `i` at every output time.
-    pub fn component(&self, i: usize) -> Vec<f64> {
-        self.y.iter().skip(i).step_by(self.n).copied().collect()
+    /// Component `i` (`i` < `n`) at every output time.
+    pub fn component(&self, i: usize) -> Result<Vec<f64>> {
+        if i >= self.n {
+            return Err(Error::invalid(
+                "i",
+                format!("must be below the state length {}, got {i}", self.n),
+            ));
+        }
+        Ok(self.y.iter().skip(i).step_by(self.n).copied().collect())
     }
 }
 
@@ -625,7 +642,7 @@ mod tests {
         // 1 initial + 1 for the initial step + 6 per attempted step.
         let attempts = tr.stats.accepted + tr.stats.rejected;
         assert_eq!(tr.stats.nfev, 2 + 6 * attempts);
-        let y = tr.state(tr.t.len() - 1);
+        let y = tr.state(tr.t.len() - 1).unwrap();
         let exact = [(-1.0f64).exp() * 20f64.cos(), (-1.0f64).exp() * 20f64.sin()];
         assert!((y[0] - exact[0]).abs() < 1e-7 && (y[1] - exact[1]).abs() < 1e-7);
     }

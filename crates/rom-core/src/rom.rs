@@ -187,10 +187,10 @@ impl Rom {
         let eig = eigen::eigen(model, u0)?;
         let sel = eigen::select_modes(&eig, modes)?;
         let m = sel.len();
-        let phi: Vec<Vec<C64>> = sel.iter().map(|&k| eig.phi(k)).collect();
-        let psi: Vec<Vec<C64>> = sel.iter().map(|&k| eig.psi(k)).collect();
+        let phi: Vec<Vec<C64>> = sel.iter().map(|&k| eig.phi(k)).collect::<Result<_>>()?;
+        let psi: Vec<Vec<C64>> = sel.iter().map(|&k| eig.psi(k)).collect::<Result<_>>()?;
         let eigenvalues: Vec<C64> = sel.iter().map(|&k| eig.values[k]).collect();
-        let real: Vec<bool> = sel.iter().map(|&k| eig.is_real(k)).collect();
+        let real: Vec<bool> = sel.iter().map(|&k| eig.is_real(k)).collect::<Result<_>>()?;
         let (basis, coords) = real_basis(&phi, &real)?;
 
         let n = model.dim();
@@ -213,7 +213,7 @@ impl Rom {
             }
         };
         let terms = project_terms(&tc, &psi);
-        let poly = ReducedPoly::from_terms(m, param_order, terms);
+        let poly = ReducedPoly::from_terms(m, param_order, terms)?;
         let term_counts = (0..=order)
             .map(|k| TermCount {
                 order: k,
@@ -353,7 +353,7 @@ impl Rom {
         let mut z = Vec::with_capacity(nt * m);
         let mut w = Vec::with_capacity(nt * self.n());
         for k in 0..nt {
-            let s = tr.state(k);
+            let s = tr.state(k)?;
             let zk: Vec<C64> = (0..m).map(|j| C64::new(s[j], s[m + j])).collect();
             w.extend(self.reconstruct(&zk)?);
             z.extend(zk);
@@ -389,7 +389,9 @@ impl ReducedSystem<'_> {
         for ((o, l), zi) in out.iter_mut().zip(&rom.eigenvalues).zip(z) {
             *o = l * zi;
         }
-        self.poly.eval_add(&x[..rom.coords.len()], out);
+        self.poly
+            .eval_add(&x[..rom.coords.len()], out)
+            .expect("x holds every real coordinate");
         if let Some(g) = self.gust {
             let wg = g.value(t);
             if wg != 0.0 {
