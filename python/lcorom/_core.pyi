@@ -174,10 +174,12 @@ class Rom:
     def n_terms(self) -> int: ...
 
 class Amplitude:
-    """Half peak-to-peak of plunge and pitch (rad) over the settled end of a response."""
+    """Half peak-to-peak amplitudes over the settled end of a response."""
 
-    plunge: float
-    pitch: float
+    plunge: float | None
+    pitch: float | None
+    value: float | None
+    values: list[float]
     period: float
     status: str
     @property
@@ -193,7 +195,12 @@ class Branch:
     def __len__(self) -> int: ...
 
 def lco_amplitude(
-    sol: Solution, window: float = 0.75, settle_tol: float = 1e-3, decay_tol: float = 1e-3
+    sol: Solution | tuple[ArrayLike, ArrayLike],
+    state: str | None = None,
+    tail: float | None = None,
+    settle_tol: float = 1e-3,
+    decay_tol: float = 1e-3,
+    window: float | None = None,
 ) -> Amplitude: ...
 def stable_branch(
     model_or_rom: Model | Rom,

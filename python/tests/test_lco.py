@@ -28,6 +28,71 @@ def test_amplitude_of_a_linear_response():
     assert a.period == pytest.approx(2 * np.pi / flutter.frequency, rel=1e-3)
 
 
+@pytest.mark.parametrize("h", [0.5, 2.0, 5.0, 10.0])
+def test_amplitude_of_a_plain_signal_at_coarse_sampling(h):
+    # An analytic cycle A sin(w t + phi) + c at the aerofoil's LCO frequency (period ~75):
+    # settled at every output step, amplitude within the parabolic sampling bound
+    # 0.0235 A (w h)^4 of the exact A (see lcorom's amplitude docs), period 2 pi / w.
+    amp, w = 0.2, 0.084
+    t = np.arange(0.0, 3000.0 + h / 2, h)
+    y = amp * np.sin(w * t + 0.3) + 0.05
+    a = lcorom.lco_amplitude((t, y))
+    assert a.status == "settled"
+    assert abs(a.value - amp) <= 0.0235 * amp * (w * h) ** 4
+    assert a.plunge is None and a.pitch is None and a.values == [a.value]
+    assert a.period == pytest.approx(2 * np.pi / w, rel=1e-2)
+    # Growth by 1 % per two cycles is not mistaken for a limit cycle (5 % at h = 10, where
+    # the sampling allowance 4 * (H/2) (w h)^4 / 40 is 2.5 % of the height H).
+    growth = 1.05 if h == 10.0 else 1.01
+    g = np.exp(np.log(growth) / (2 * 2 * np.pi / w) * t) * np.sin(w * t)
+    assert lcorom.lco_amplitude((t, g)).status == "unsettled"
+    # Rows of a 2-D y are separate signals; the first decides the status.
+    two = lcorom.lco_amplitude((t, np.vstack([y, 2 * y])))
+    assert two.value is None and two.values[1] == pytest.approx(2 * two.values[0], rel=1e-12)
+
+
+def test_settled_aerofoil_cycle_from_coarse_output_matches_fine_output():
+    # The same run sampled every 0.1 and every 2 time units: both settled, same pitch
+    # amplitude to the sampling bound (period ~ 75.6 at u = 6.599, w h = 0.166).
+    af = lcorom.Aerofoil(beta3=3.0)
+    fine = af.simulate(6.599, 4000.0, alpha0=np.radians(5.0), t_eval=np.linspace(0, 4000, 40001))
+    coarse = af.simulate(6.599, 4000.0, alpha0=np.radians(5.0), t_eval=np.arange(0, 4001, 2.0))
+    a, b = lcorom.lco_amplitude(fine), lcorom.lco_amplitude(coarse)
+    assert a.status == b.status == "settled"
+    assert abs(a.pitch - b.pitch) <= 0.0235 * a.pitch * (2 * np.pi / a.period * 2.0) ** 4 + 1e-9
+    # state= analyses one named state: the same numbers as the aerofoil pair.
+    s = lcorom.lco_amplitude(coarse, state="alpha")
+    assert s.value == b.pitch and s.plunge is None
+    x = lcorom.lco_amplitude((coarse.t, coarse.xi))
+    assert x.value == pytest.approx(b.plunge, rel=1e-12)
+
+
+def test_amplitude_window_is_the_older_spelling_of_one_minus_tail():
+    t = np.linspace(0.0, 2000.0, 20001)
+    y = np.where(t < 1000.0, 0.3, 0.1) * np.sin(0.5 * t)
+    assert lcorom.lco_amplitude((t, y)).value == pytest.approx(0.1, abs=1e-6)
+    assert lcorom.lco_amplitude((t, y), tail=0.9).value == pytest.approx(0.3, abs=1e-6)
+    assert lcorom.lco_amplitude((t, y), window=0.1).value == lcorom.lco_amplitude((t, y), tail=0.9).value
+    for kw, name in [
+        (dict(tail=0.5, window=0.5), "window"),
+        (dict(tail=0.0), "tail"),
+        (dict(window=1.0), "window"),
+        (dict(settle_tol=-1.0), "settle_tol"),
+        (dict(state="alpha"), "state"),
+    ]:
+        with pytest.raises(ValueError, match=name):
+            lcorom.lco_amplitude((t, y), **kw)
+    with pytest.raises(ValueError, match="sol"):
+        lcorom.lco_amplitude((t, y[:-1]))
+    with pytest.raises(ValueError, match="sol"):
+        lcorom.lco_amplitude(3.0)
+    h = lcorom.HopfNormalForm().simulate(1.5, 50.0, w0=[0.1, 0.0])
+    with pytest.raises(ValueError, match="state"):
+        lcorom.lco_amplitude(h)
+    with pytest.raises(ValueError, match="state"):
+        lcorom.lco_amplitude(h, state="z")
+
+
 def test_growing_response_is_unsettled():
     af = lcorom.Aerofoil(beta3=3.0)  # slow growth towards the LCO from a tiny pitch
     sol = af.simulate(6.4, 1000.0, alpha0=1e-3, t_eval=np.linspace(0, 1000, 10001))

@@ -54,9 +54,12 @@ pub struct Amplitude {
 /// Settings of the amplitude extraction.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AmplitudeOptions {
-    /// Start of the analysed window as a fraction of the record (0.75: the last quarter).
-    pub window: f64,
-    /// Relative change of successive peak-to-peak values below which the cycle is settled.
+    /// The fraction of the record, at its end, that is analysed (0.25: the last quarter).
+    /// (This replaces a `window` field that gave the fraction skipped: `window: w` is now
+    /// `tail: 1 − w`.)
+    pub tail: f64,
+    /// Relative change of successive peak-to-peak values below which the cycle is settled
+    /// (beyond the sampling error of the peak estimates, see [`amplitude`]).
     pub settle_tol: f64,
     /// Amplitude, relative to the largest excursion of the record, below which the
     /// response counts as decayed.
@@ -66,33 +69,86 @@ pub struct AmplitudeOptions {
 impl Default for AmplitudeOptions {
     fn default() -> Self {
         AmplitudeOptions {
-            window: 0.75,
+            tail: 0.25,
             settle_tol: 1e-3,
             decay_tol: 1e-3,
         }
     }
 }
 
-/// Cycle heights (max − min between successive maxima) of `y` over indices `from..`.
-fn cycles(y: &[f64], from: usize) -> (Vec<usize>, Vec<f64>) {
-    let mut peaks = Vec::new();
-    for i in from.max(1)..y.len().saturating_sub(1) {
-        if y[i] > y[i - 1] && y[i] >= y[i + 1] {
-            peaks.push(i);
-        }
+/// The extremum of the parabola through the samples i − 1, i, i + 1 (any spacing): its
+/// time and value, or the sample itself at either end of the record or where the three
+/// samples are collinear.
+fn vertex(t: &[f64], y: &[f64], i: usize) -> (f64, f64) {
+    if i == 0 || i + 1 >= y.len() {
+        return (t[i], y[i]);
     }
-    let heights = peaks
-        .windows(2)
-        .map(|p| {
-            let seg = &y[p[0]..=p[1]];
-            let lo = seg.iter().copied().fold(f64::INFINITY, f64::min);
-            y[p[1]].max(y[p[0]]) - lo
-        })
-        .collect();
-    (peaks, heights)
+    // y = y_i + b s + a s² with s = τ − t_i through (s₀, y_{i−1}) and (s₂, y_{i+1}).
+    let (s0, s2) = (t[i - 1] - t[i], t[i + 1] - t[i]);
+    let (d0, d2) = ((y[i - 1] - y[i]) / s0, (y[i + 1] - y[i]) / s2);
+    let a = (d2 - d0) / (s2 - s0);
+    let b = d0 - a * s0;
+    let s = -b / (2.0 * a);
+    if !(a != 0.0 && s.is_finite()) {
+        return (t[i], y[i]);
+    }
+    let s = s.clamp(s0, s2);
+    (t[i] + s, y[i] + s * (b + a * s))
 }
 
-/// Amplitudes of `signals` sampled at times `t`.
+/// One cycle: from one maximum to the next, with the lowest point between them.
+struct Cycle {
+    /// Time of the closing maximum.
+    t_max: f64,
+    /// Peak-to-peak height: the larger of the two maxima minus the minimum between them.
+    height: f64,
+}
+
+/// The refined extremes of `y` over indices `from..`: times of the maxima, the cycles
+/// between successive maxima, and the highest and lowest values.
+fn cycles(t: &[f64], y: &[f64], from: usize) -> (Vec<f64>, Vec<Cycle>, f64, f64) {
+    let mut peaks: Vec<(usize, f64, f64)> = Vec::new();
+    let (mut hi, mut lo) = (f64::NEG_INFINITY, f64::INFINITY);
+    for &x in &y[from..] {
+        hi = hi.max(x);
+        lo = lo.min(x);
+    }
+    for i in from.max(1)..y.len().saturating_sub(1) {
+        if y[i] > y[i - 1] && y[i] >= y[i + 1] {
+            let (tp, yp) = vertex(t, y, i);
+            hi = hi.max(yp);
+            peaks.push((i, tp, yp));
+        } else if y[i] < y[i - 1] && y[i] <= y[i + 1] {
+            lo = lo.min(vertex(t, y, i).1);
+        }
+    }
+    let cycles = peaks
+        .windows(2)
+        .map(|p| {
+            let (a, b) = (p[0].0, p[1].0);
+            let k = (a..=b).min_by(|&i, &j| y[i].total_cmp(&y[j])).unwrap_or(a);
+            let low = vertex(t, y, k).1.min(y[k]);
+            Cycle {
+                t_max: p[1].1,
+                height: p[0].2.max(p[1].2) - low,
+            }
+        })
+        .collect();
+    (peaks.iter().map(|p| p.1).collect(), cycles, hi, lo)
+}
+
+/// Amplitudes of `signals` sampled at times `t` (strictly increasing, any spacing).
+///
+/// Over the last `opts.tail` of the record, each signal's amplitude is half its
+/// peak-to-peak value, every local extremum refined by the parabola through its three
+/// samples. The first signal decides the status: decayed when every amplitude is below
+/// `decay_tol` of its signal's largest excursion (the amplitudes are then 0); settled when
+/// the heights of the last and the last but two cycles differ by less than `settle_tol` of
+/// the last height plus the sampling error of the four extremes involved; otherwise
+/// unsettled. The sampling error: for a sinusoid of amplitude A and angular frequency ω
+/// (2π/period) sampled at spacing h, the parabolic estimate of an extremum errs by at most
+/// 0.0235·A(ωh)⁴ (over every sampling offset; A(ωh)⁴/40 is allowed), so a settled cycle is
+/// recognised from coarse output (a few samples per cycle) as from fine output.
 pub fn amplitude(t: &[f64], signals: &[&[f64]], opts: &AmplitudeOptions) -> Result<Amplitude> {
     if t.len() < 3 {
         return Err(Error::invalid(
@@ -113,45 +169,55 @@ pub fn amplitude(t: &[f64], signals: &[&[f64]], opts: &AmplitudeOptions) -> Resu
             ),
         ));
     }
-    if !(opts.window >= 0.0 && opts.window < 1.0) {
+    if !(opts.tail > 0.0 && opts.tail <= 1.0) {
         return Err(Error::invalid(
-            "window",
-            format!("must be in [0, 1), got {}", opts.window),
+            "opts.tail",
+            format!("must be in (0, 1], got {}", opts.tail),
         ));
     }
-    positive("settle_tol", opts.settle_tol)?;
-    positive("decay_tol", opts.decay_tol)?;
-    let t_from = t[0] + opts.window * (t[t.len() - 1] - t[0]);
-    let from = t.partition_point(|&x| x < t_from);
-    let half_ptp = |s: &[f64]| {
-        let w = &s[from..];
-        let (lo, hi) = w
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                (a.min(x), b.max(x))
-            });
-        0.5 * (hi - lo)
-    };
-    let mut values: Vec<f64> = signals.iter().map(|s| half_ptp(s)).collect();
+    positive("opts.settle_tol", opts.settle_tol)?;
+    positive("opts.decay_tol", opts.decay_tol)?;
+    if !t.iter().all(|x| x.is_finite()) || t.windows(2).any(|p| p[1] <= p[0]) {
+        return Err(Error::invalid(
+            "t",
+            "must be finite and strictly increasing",
+        ));
+    }
+    let t_end = t[t.len() - 1];
+    let t_from = t_end - opts.tail * (t_end - t[0]);
+    let from = t.partition_point(|&x| x < t_from).min(t.len() - 1);
+    let analysed: Vec<_> = signals.iter().map(|s| cycles(t, s, from)).collect();
+    let mut values: Vec<f64> = analysed
+        .iter()
+        .map(|(_, _, hi, lo)| 0.5 * (hi - lo))
+        .collect();
     let excursion = |s: &[f64]| s.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let decayed = signals
         .iter()
         .zip(&values)
         .all(|(s, &a)| a <= opts.decay_tol * excursion(s) || a == 0.0);
-    let (peaks, heights) = cycles(signals[0], from);
+    let (peaks, cycles, _, _) = &analysed[0];
     let period = if peaks.len() >= 2 {
-        (t[peaks[peaks.len() - 1]] - t[peaks[0]]) / (peaks.len() - 1) as f64
+        (peaks[peaks.len() - 1] - peaks[0]) / (peaks.len() - 1) as f64
     } else {
         0.0
     };
     let status = if decayed {
         values.iter_mut().for_each(|v| *v = 0.0);
         Status::Decayed
-    } else if heights.len() >= 3 {
-        let n = heights.len();
-        let last = heights[n - 1];
-        let change = (heights[n - 1] - heights[n - 3]).abs() / last.max(1e-300);
-        if change < opts.settle_tol {
+    } else if cycles.len() >= 3 {
+        let n = cycles.len();
+        let (last, earlier) = (&cycles[n - 1], &cycles[n - 3]);
+        // The widest sample spacing since the earlier cycle began.
+        let start = t.partition_point(|&x| x < earlier.t_max - period).max(1);
+        let h = t[start - 1..]
+            .windows(2)
+            .map(|p| p[1] - p[0])
+            .fold(0.0f64, f64::max);
+        let wh = 2.0 * std::f64::consts::PI / period * h;
+        let sampling = 4.0 * (0.5 * last.height) * wh.powi(4) / 40.0;
+        let change = (last.height - earlier.height).abs();
+        if change < opts.settle_tol * last.height + sampling {
             Status::Settled
         } else {
             Status::Unsettled
@@ -610,6 +676,81 @@ mod tests {
         assert_eq!(a.status, Status::Settled);
         assert!((a.values[0] - 0.3).abs() < 1e-6);
         assert!((a.period - 4.0 * std::f64::consts::PI).abs() < 1e-2);
+    }
+
+    /// A sinusoid A sin(ωt + φ) at the aerofoil's LCO frequency (ω ≈ 0.084, period ≈ 75)
+    /// sampled every h = 2, 5, 10: settled, with the amplitude within the parabolic
+    /// sampling bound 0.0235·A(ωh)⁴ and the period within the same order. (Sample peaks
+    /// alone err by up to A(ωh)²/8, 3.6·10⁻³ A at h = 2: heights jitter by more than
+    /// settle_tol and the cycle looked unsettled.)
+    #[test]
+    fn settled_cycles_are_recognised_from_coarse_output() {
+        let (amp, w) = (0.2, 0.084);
+        for h in [2.0, 5.0, 10.0] {
+            let n = (3000.0 / h) as usize;
+            let t = grid(n as f64 * h, n);
+            let y: Vec<f64> = t
+                .iter()
+                .map(|&x| amp * (w * x + 0.3).sin() - 0.05)
+                .collect();
+            let a = amplitude(&t, &[&y], &AmplitudeOptions::default()).unwrap();
+            let wh4 = (w * h).powi(4);
+            assert_eq!(a.status, Status::Settled, "h = {h}");
+            assert!(
+                (a.values[0] - amp).abs() <= 0.0235 * amp * wh4,
+                "h = {h}: {} vs {amp}",
+                a.values[0]
+            );
+            let period = 2.0 * std::f64::consts::PI / w;
+            assert!(
+                (a.period - period).abs() < 1e-2 * period * (1.0 + wh4),
+                "h = {h}"
+            );
+        }
+    }
+
+    /// Growth by 1 % per two cycles (rate ln(1.01)/(2T)) is not settled at any of these
+    /// spacings: the sampling allowance 4·½H(ωh)⁴/40 stays below 0.5 % of H up to ωh = 0.56.
+    #[test]
+    fn slow_growth_is_unsettled_at_coarse_output() {
+        let w = 0.084;
+        let period = 2.0 * std::f64::consts::PI / w;
+        let rate = 1.01f64.ln() / (2.0 * period);
+        for h in [0.5, 2.0, 5.0] {
+            let n = (3000.0 / h) as usize;
+            let t = grid(n as f64 * h, n);
+            let y: Vec<f64> = t
+                .iter()
+                .map(|&x| 0.1 * (rate * x).exp() * (w * x).sin())
+                .collect();
+            let a = amplitude(&t, &[&y], &AmplitudeOptions::default()).unwrap();
+            assert_eq!(a.status, Status::Unsettled, "h = {h}");
+        }
+    }
+
+    #[test]
+    fn tail_selects_the_analysed_end_of_the_record() {
+        // 0.3 sin(t/2) for t < 1000, 0.1 sin(t/2) after: the last quarter sees 0.1 only,
+        // a tail of 0.9 reaches back into the 0.3 part.
+        let t = grid(2000.0, 20000);
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&x| if x < 1000.0 { 0.3 } else { 0.1 } * (0.5 * x).sin())
+            .collect();
+        let opts = |tail| AmplitudeOptions {
+            tail,
+            ..Default::default()
+        };
+        let last = amplitude(&t, &[&y], &opts(0.25)).unwrap();
+        assert!((last.values[0] - 0.1).abs() < 1e-6);
+        let most = amplitude(&t, &[&y], &opts(0.9)).unwrap();
+        assert!((most.values[0] - 0.3).abs() < 1e-6);
+        for bad in [0.0, -0.1, 1.5, f64::NAN] {
+            assert!(amplitude(&t, &[&y], &opts(bad)).is_err());
+        }
+        let mut unsorted = t.clone();
+        unsorted.swap(3, 4);
+        assert!(amplitude(&unsorted, &[&y], &opts(0.25)).is_err());
     }
 
     #[test]

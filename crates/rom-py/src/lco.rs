@@ -122,13 +122,19 @@ fn sweep_options(t_end: f64, dt: f64, rtol: f64, atol: f64) -> PyResult<SweepOpt
     })
 }
 
-/// Amplitudes of a response: half peak-to-peak of plunge and pitch (rad) over the settled
-/// end of the record, the period, and the status ("settled", "unsettled", "decayed" with
-/// amplitudes 0, or "diverged" with infinite amplitudes).
+/// Amplitudes of a response: half peak-to-peak over the settled end of the record, the
+/// period of the first analysed signal and the status ("settled", "unsettled", "decayed"
+/// with amplitudes 0, or "diverged" with infinite amplitudes).
+///
+/// `plunge` and `pitch` (rad) are those of an aerofoil solution (None otherwise); `value`
+/// is the amplitude of the one signal analysed (a 1-D `y`, or `state=` of a Solution; None
+/// otherwise); `values` holds one amplitude per analysed signal.
 #[pyclass(name = "Amplitude", module = "lcorom._core", frozen, get_all)]
 pub struct PyAmplitude {
-    plunge: f64,
-    pitch: f64,
+    plunge: Option<f64>,
+    pitch: Option<f64>,
+    value: Option<f64>,
+    values: Vec<f64>,
     period: f64,
     status: &'static str,
 }
@@ -141,41 +147,181 @@ impl PyAmplitude {
         self.status == "settled"
     }
     fn __repr__(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(x) = self.plunge {
+            parts.push(format!("plunge={x:.6}"));
+        }
+        if let Some(a) = self.pitch {
+            parts.push(format!("pitch={a:.6} rad ({:.4}°)", a.to_degrees()));
+        }
+        if let Some(v) = self.value {
+            parts.push(format!("value={v:.6}"));
+        } else if self.plunge.is_none() {
+            parts.push(format!("values={:?}", self.values));
+        }
         format!(
-            "Amplitude(plunge={:.6}, pitch={:.6} rad ({:.4}°), period={:.4}, status={:?})",
-            self.plunge,
-            self.pitch,
-            self.pitch.to_degrees(),
+            "Amplitude({}, period={:.4}, status={:?})",
+            parts.join(", "),
             self.period,
             self.status
         )
     }
 }
 
-/// The amplitudes of `sol` (see `Amplitude`), analysed over the last `1 - window` of the
-/// record; settled when successive cycle heights change by less than `settle_tol`,
-/// decayed when below `decay_tol` of the largest excursion.
+/// The signals to analyse, with the names of the aerofoil's plunge and pitch among them.
+struct Signals {
+    t: Vec<f64>,
+    rows: Vec<Vec<f64>>,
+    /// Row indices of plunge and pitch, for an aerofoil solution analysed as a whole.
+    aerofoil: Option<(usize, usize)>,
+    /// Whether exactly one signal was asked for (a 1-D `y` or `state=`).
+    single: bool,
+}
+
+fn signals(py: Python<'_>, sol: &Bound<'_, PyAny>, state: Option<&str>) -> PyResult<Signals> {
+    if let Ok(s) = sol.cast::<PySolution>() {
+        let s = s.get();
+        let t = s.times(py);
+        return match state {
+            Some(name) => Ok(Signals {
+                t,
+                rows: vec![s.state(py, name).map_err(|_| {
+                    PyValueError::new_err(format!("state: the solution has no state `{name}`"))
+                })?],
+                aerofoil: None,
+                single: true,
+            }),
+            None => {
+                let (xi, alpha) = (s.state(py, "xi"), s.state(py, "alpha"));
+                match (xi, alpha) {
+                    (Ok(xi), Ok(alpha)) => Ok(Signals {
+                        t,
+                        rows: vec![alpha, xi],
+                        aerofoil: Some((1, 0)),
+                        single: false,
+                    }),
+                    _ => Err(PyValueError::new_err(
+                        "state: this solution has no `xi` and `alpha`; name the state to analyse",
+                    )),
+                }
+            }
+        };
+    }
+    if state.is_some() {
+        return Err(PyValueError::new_err(
+            "state: only a Solution has named states; pass (t, y) with y 1-D instead",
+        ));
+    }
+    let (t, y): (Bound<'_, PyAny>, Bound<'_, PyAny>) = sol
+        .extract()
+        .map_err(|_| PyValueError::new_err("sol: must be a Solution or a pair (t, y) of arrays"))?;
+    let t = vector("sol", &t, None)?;
+    if let Ok(row) = vector("sol", &y, Some(t.len())) {
+        return Ok(Signals {
+            t,
+            rows: vec![row],
+            aerofoil: None,
+            single: true,
+        });
+    }
+    let arr: numpy::PyArrayLike2<f64, numpy::AllowTypeChange> = y.extract().map_err(|_| {
+        PyValueError::new_err(format!(
+            "sol: y must be a finite 1-D array of length len(t) = {} or a 2-D array (signals, len(t))",
+            t.len()
+        ))
+    })?;
+    let a = arr.as_array();
+    if a.ncols() != t.len() || a.nrows() == 0 {
+        return Err(PyValueError::new_err(format!(
+            "sol: y must have shape (signals, {}), got {:?}",
+            t.len(),
+            a.shape()
+        )));
+    }
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err("sol: y must be finite"));
+    }
+    let single = a.nrows() == 1;
+    Ok(Signals {
+        t,
+        rows: a.rows().into_iter().map(|r| r.to_vec()).collect(),
+        aerofoil: None,
+        single,
+    })
+}
+
+/// The amplitudes of a response (see `Amplitude`).
+///
+/// `sol` is a Solution or a pair `(t, y)` of arrays with `y` 1-D (one signal) or 2-D (one
+/// signal per row). A Solution is analysed in plunge and pitch (an aerofoil), or in the
+/// state named by `state`. The last `tail` of the record is analysed (0.25: the last
+/// quarter); each extremum is refined by the parabola through its three samples. The
+/// response is settled when successive cycle heights change by less than `settle_tol`
+/// (beyond the sampling error of the peak estimates, so coarse output works), decayed when
+/// below `decay_tol` of the largest excursion. `window`, the fraction of the record to
+/// skip, is the older spelling of `1 - tail`.
 #[pyfunction]
-#[pyo3(signature = (sol, window=0.75, settle_tol=1e-3, decay_tol=1e-3))]
+#[pyo3(signature = (sol, state=None, tail=None, settle_tol=1e-3, decay_tol=1e-3, window=None))]
 pub fn lco_amplitude(
     py: Python<'_>,
-    sol: PyRef<'_, PySolution>,
-    window: f64,
+    sol: &Bound<'_, PyAny>,
+    state: Option<&str>,
+    tail: Option<f64>,
     settle_tol: f64,
     decay_tol: f64,
+    window: Option<f64>,
 ) -> PyResult<PyAmplitude> {
-    let t = sol.times(py);
-    let xi = sol.state(py, "xi")?;
-    let alpha = sol.state(py, "alpha")?;
+    let tail = match (tail, window) {
+        (Some(_), Some(_)) => {
+            return Err(PyValueError::new_err(
+                "window: give tail or window (= 1 - tail), not both",
+            ))
+        }
+        (Some(t), None) => t,
+        (None, Some(w)) => {
+            if !(0.0..1.0).contains(&w) {
+                return Err(PyValueError::new_err(format!(
+                    "window: must be in [0, 1), got {w}"
+                )));
+            }
+            1.0 - w
+        }
+        (None, None) => AmplitudeOptions::default().tail,
+    };
+    if !(tail > 0.0 && tail <= 1.0) {
+        return Err(PyValueError::new_err(format!(
+            "tail: must be in (0, 1], got {tail}"
+        )));
+    }
+    for (name, v) in [("settle_tol", settle_tol), ("decay_tol", decay_tol)] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "{name}: must be positive and finite, got {v}"
+            )));
+        }
+    }
+    let sig = signals(py, sol, state)?;
+    if sig.t.len() < 3 {
+        return Err(PyValueError::new_err(format!(
+            "sol: needs at least three output times, got {}",
+            sig.t.len()
+        )));
+    }
+    if sig.t.windows(2).any(|p| p[1] <= p[0]) {
+        return Err(PyValueError::new_err("sol: t must be strictly increasing"));
+    }
     let opts = AmplitudeOptions {
-        window,
+        tail,
         settle_tol,
         decay_tol,
     };
-    let a = lco::amplitude(&t, &[&alpha, &xi], &opts).map_err(py_err)?;
+    let refs: Vec<&[f64]> = sig.rows.iter().map(|r| r.as_slice()).collect();
+    let a = lco::amplitude(&sig.t, &refs, &opts).map_err(py_err)?;
     Ok(PyAmplitude {
-        plunge: a.values[1],
-        pitch: a.values[0],
+        plunge: sig.aerofoil.map(|(x, _)| a.values[x]),
+        pitch: sig.aerofoil.map(|(_, p)| a.values[p]),
+        value: sig.single.then(|| a.values[0]),
+        values: a.values,
         period: a.period,
         status: a.status.name(),
     })
