@@ -1,6 +1,6 @@
 """Type stubs of the compiled extension `lcorom._core`."""
 
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -212,7 +212,7 @@ def stable_branch(
     dt: float = 0.1,
     rtol: float = 1e-8,
     atol: float = 1e-10,
-    progress: bool | None = None,
+    progress: bool | Callable[[int, int], object] | None = None,
 ) -> Branch: ...
 def critical_alpha0(
     model_or_rom: Model | Rom,
@@ -235,5 +235,5 @@ def unstable_branch(
     t_end: float = 3000.0,
     rtol: float = 1e-8,
     atol: float = 1e-10,
-    progress: bool | None = None,
+    progress: bool | Callable[[int, int], object] | None = None,
 ) -> Branch: ...

@@ -216,3 +216,15 @@ def test_divergence_is_an_integration_error():
     with pytest.raises(lcorom.IntegrationError, match="diverged"):
         af.simulate(7.0, 5000.0, alpha0=np.radians(10.0))
     assert issubclass(lcorom.IntegrationError, RuntimeError)
+
+
+def test_gusts_accept_lists_and_integer_arrays():
+    g = lcorom.OneMinusCosine(0.1, 20.0, 10.0)
+    want = g(np.array([0.0, 15.0, 20.0]))
+    np.testing.assert_array_equal(g([0, 15, 20]), want)
+    np.testing.assert_array_equal(g(np.array([0, 15, 20], dtype=np.int64)), want)
+    assert g(20) == pytest.approx(0.1) and want[2] == pytest.approx(0.1)
+    tab = lcorom.TabulatedGust([0, 1, 3], np.array([0, 2, 1]))
+    np.testing.assert_array_equal(tab([0, 2, 9]), [0.0, 1.5, 1.0])
+    with pytest.raises(ValueError, match="t"):
+        g(["a"])

@@ -189,3 +189,38 @@ def test_critical_pitch_near_the_fold_exceeds_half_the_lco(sub):
     below = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=c - 5e-3, t_eval=t))
     assert above.status == "settled" and above.pitch == pytest.approx(lco.pitch, rel=1e-3)
     assert below.status == "decayed"
+
+
+def test_progress_callback_silence_and_stderr(sub, capsys):
+    af, u_l = sub
+    us = np.array([0.9, 1.1]) * u_l
+    calls = []
+    br = lcorom.stable_branch(af, us, alpha0=0.1, t_end=200.0, progress=lambda d, n: calls.append((d, n)))
+    assert len(br) == 2
+    # Reported on the calling thread as points finish; the last report is (total, total).
+    assert calls and calls[-1] == (2, 2) and all(n == 2 for _, n in calls)
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+    capsys.readouterr()
+    lcorom.stable_branch(af, us, alpha0=0.1, t_end=200.0, progress=False)
+    assert capsys.readouterr().err == ""
+    # Printed through sys.stderr (so Jupyter shows it), ending with the total and a newline.
+    lcorom.stable_branch(af, us, alpha0=0.1, t_end=200.0, progress=True)
+    err = capsys.readouterr().err
+    assert "stable branch: 2/2 points" in err and err.endswith("\n")
+    lcorom.unstable_branch(af, us[:1], t_end=200.0, progress=True)
+    assert "unstable branch: 1/1 points" in capsys.readouterr().err
+    # Not a terminal under pytest: automatic progress stays silent.
+    lcorom.stable_branch(af, us, alpha0=0.1, t_end=200.0)
+    assert capsys.readouterr().err == ""
+
+
+def test_progress_callback_exception_stops_the_sweep(sub):
+    af, u_l = sub
+
+    def boom(done, total):
+        raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        lcorom.stable_branch(af, np.linspace(0.9, 1.1, 8) * u_l, alpha0=0.1, t_end=3000.0, progress=boom)
+    with pytest.raises(ValueError, match="progress"):
+        lcorom.stable_branch(af, [u_l], alpha0=0.1, progress="yes")

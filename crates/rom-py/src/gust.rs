@@ -2,7 +2,7 @@
 
 use crate::convert::{scalar, vector};
 use crate::py_err;
-use numpy::{PyArray1, PyReadonlyArray1};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::PyClassInitializer;
 use rom_core::Gust;
@@ -17,16 +17,15 @@ pub struct PyGust {
 
 #[pymethods]
 impl PyGust {
-    /// W_g at time(s) `t`.
+    /// W_g at time `t`: a float for a number, a 1-D array for a sequence (list, tuple or
+    /// array of floats or integers).
     fn __call__<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         if let Ok(x) = t.extract::<f64>() {
             return Ok(self.inner.value(x).into_pyobject(py)?.into_any());
         }
-        let arr: PyReadonlyArray1<f64> = t.extract()?;
-        let v: Vec<f64> = arr
-            .as_array()
-            .iter()
-            .map(|&x| self.inner.value(x))
+        let v: Vec<f64> = vector("t", t, None)?
+            .into_iter()
+            .map(|x| self.inner.value(x))
             .collect();
         Ok(PyArray1::from_vec(py, v).into_any())
     }

@@ -2,6 +2,7 @@
 
 use crate::convert::vector;
 use crate::models::{PyModel, SimArgs};
+use crate::progress::Progress;
 use crate::py_err;
 use crate::rom::PyRom;
 use crate::solution::PySolution;
@@ -12,7 +13,6 @@ use rom_core::lco::Control;
 use rom_core::lco::{self, AmplitudeOptions, FullOrderSim, Simulator, SweepOptions};
 use rom_core::model::Residual;
 use rom_core::rom::Rom;
-use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -44,10 +44,12 @@ impl Target {
     }
 }
 
-/// Runs `f` on a worker thread with the GIL released while this thread polls for signals
-/// every 20 ms; on Ctrl-C the worker is cancelled and `KeyboardInterrupt` is raised.
+/// Runs `f` on a worker thread with the GIL released while this thread polls every
+/// 20 ms for signals and reports `progress`; on Ctrl-C (or an exception from a progress
+/// callback) the worker is cancelled and the exception raised.
 fn interruptible<R: Send>(
     py: Python<'_>,
+    progress: Option<&Progress>,
     f: impl FnOnce(&AtomicBool) -> rom_core::Result<R> + Send,
 ) -> PyResult<R> {
     let cancel = AtomicBool::new(false);
@@ -57,7 +59,10 @@ fn interruptible<R: Send>(
         while !worker.is_finished() {
             py.detach(|| std::thread::sleep(Duration::from_millis(20)));
             if signal.is_none() {
-                if let Err(e) = py.check_signals() {
+                let polled = py
+                    .check_signals()
+                    .and_then(|_| progress.map_or(Ok(()), |p| p.report(py)));
+                if let Err(e) = polled {
                     cancel.store(true, Ordering::Relaxed);
                     signal = Some(e);
                 }
@@ -67,6 +72,9 @@ fn interruptible<R: Send>(
     });
     if let Some(e) = signal {
         return Err(e);
+    }
+    if let Some(p) = progress {
+        p.report(py)?;
     }
     match result {
         Ok(r) => r.map_err(py_err),
@@ -78,33 +86,6 @@ fn interruptible<R: Send>(
 
 fn probe(sim: &dyn Simulator, name: &str) -> PyResult<usize> {
     lco::state_index(sim, name).map_err(py_err)
-}
-
-/// Progress on stderr, when it is a terminal (or when asked).
-fn progress_printer(
-    py: Python<'_>,
-    progress: Option<bool>,
-    what: &'static str,
-) -> PyResult<impl Fn(usize, usize) + Sync> {
-    let show = match progress {
-        Some(p) => p,
-        None => py
-            .import("sys")?
-            .getattr("stderr")?
-            .call_method0("isatty")?
-            .extract::<bool>()
-            .unwrap_or(false),
-    };
-    Ok(move |done: usize, total: usize| {
-        if show {
-            let mut e = std::io::stderr().lock();
-            let _ = write!(e, "\r{what}: {done}/{total} points");
-            if done == total {
-                let _ = writeln!(e);
-            }
-            let _ = e.flush();
-        }
-    })
 }
 
 fn sweep_options(t_end: f64, dt: f64, rtol: f64, atol: f64) -> PyResult<SweepOptions> {
@@ -349,9 +330,16 @@ impl PyBranch {
 }
 
 /// The stable LCO branch: at each ū of `us`, the response from initial pitch `alpha0`
-/// (rad; or plunge `xi0`, or a full state `w0`) over `t_end`, and its amplitudes. Points run
-/// in parallel with the GIL released; divergence is a per-point status ("diverged", with
-/// infinite amplitudes), not an exception.
+/// (rad; or plunge `xi0`, or a full state `w0`) over `t_end`, and its amplitudes
+/// (`lco_amplitude` over the last quarter of the run). The response is sampled every `dt`
+/// time units for the amplitude extraction (the integrator's steps are chosen by `rtol`
+/// and `atol` alone; `dt` only sets the output grid, whose extremes are refined by
+/// parabolic interpolation). Points run in parallel with the GIL released; divergence is
+/// a per-point status ("diverged", with infinite amplitudes), not an exception.
+/// `progress`: None prints progress with an estimate of the time left to `sys.stderr`
+/// when it is a terminal or a Jupyter stream, False is silent, True always prints, a
+/// callable is called as `progress(done, total)` instead (an exception from it stops the
+/// sweep and is raised).
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, alpha0=0.0, xi0=0.0, w0=None, t_end=3000.0, dt=0.1,
                     rtol=1e-8, atol=1e-10, progress=None))]
@@ -367,7 +355,7 @@ pub fn stable_branch(
     dt: f64,
     rtol: f64,
     atol: f64,
-    progress: Option<bool>,
+    progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyBranch> {
     let target = Target::from(model_or_rom)?;
     let us = vector("us", us, None)?;
@@ -379,11 +367,11 @@ pub fn stable_branch(
             "alpha0: the initial disturbance is zero; give alpha0, xi0 or w0",
         ));
     }
-    let show = progress_printer(py, progress, "stable branch")?;
+    let show = Progress::new(py, progress, "stable branch")?;
     let (pa, px) = target.with(|s| Ok::<_, PyErr>((probe(s, "alpha")?, probe(s, "xi")?)))?;
-    let pts = interruptible(py, |cancel| {
+    let pts = interruptible(py, Some(&show), |cancel| {
         let ctl = Control {
-            progress: &show,
+            progress: &|d, t| show.update(d, t),
             cancel,
         };
         target.with(|s| lco::stable_branch(s, &us, &w0, &[pa, px], &opts, &ctl))
@@ -420,7 +408,7 @@ pub fn critical_alpha0(
     let opts = sweep_options(t_end, 0.1, rtol, atol)?;
     let p = target.with(|s| probe(s, component))?;
     let hi = hi.unwrap_or(0.5);
-    interruptible(py, |cancel| {
+    interruptible(py, None, |cancel| {
         let ctl = Control {
             progress: &|_, _| {},
             cancel,
@@ -434,6 +422,7 @@ pub fn critical_alpha0(
 /// "partial" when only one exists, "none" (values NaN) where the response from the top of
 /// the bracket decays (no large LCO, e.g. below the fold). Above the flutter speed the
 /// equilibrium is unstable and the values are `lo`. Parallel over ū with the GIL released.
+/// `progress` as for `stable_branch`.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, lo=0.0, hi_alpha=0.5, hi_xi=3.0, tol=1e-4, t_end=3000.0,
                     rtol=1e-8, atol=1e-10, progress=None))]
@@ -449,16 +438,16 @@ pub fn unstable_branch(
     t_end: f64,
     rtol: f64,
     atol: f64,
-    progress: Option<bool>,
+    progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyBranch> {
     let target = Target::from(model_or_rom)?;
     let us = vector("us", us, None)?;
     let opts = sweep_options(t_end, 0.1, rtol, atol)?;
     let (pa, px) = target.with(|s| Ok::<_, PyErr>((probe(s, "alpha")?, probe(s, "xi")?)))?;
-    let show = progress_printer(py, progress, "unstable branch")?;
-    let rows = interruptible(py, |cancel| {
+    let show = Progress::new(py, progress, "unstable branch")?;
+    let rows = interruptible(py, Some(&show), |cancel| {
         let ctl = Control {
-            progress: &show,
+            progress: &|d, t| show.update(d, t),
             cancel,
         };
         target.with(|s| {

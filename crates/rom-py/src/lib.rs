@@ -9,6 +9,7 @@ mod convert;
 mod gust;
 mod lco;
 mod models;
+mod progress;
 mod rom;
 mod solution;
 

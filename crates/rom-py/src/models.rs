@@ -188,8 +188,14 @@ impl PyModel {
     }
 
     /// The residual R(W, Θ) + b_a(τ) of Eq. (31) at state `w`, reduced velocity `u`, gust
-    /// velocity `wg` and time `t`; the initial-condition term b_a(τ) is that of the initial
-    /// state `w0` (none when `w0` is omitted).
+    /// velocity `wg` and time `t`.
+    ///
+    /// `w0` is the initial state of a run: `simulate(w0=...)` (and `alpha0`/`xi0`) integrate
+    /// Ẇ = R(W, Θ) + b_a(τ; W(0)), where b_a is the model's decaying initial-condition
+    /// forcing; for the aerofoil the Wagner lags' memory of the initial plunge and pitch,
+    /// b_a(τ) = M⁻¹[2/μ, −(1 + 2a_h)/μ]ᵀ (ξ(0) + (½ − a_h)α(0)) Σᵢ Ψᵢεᵢ e^{−εᵢτ} in the
+    /// accelerations (Eq. 41). Pass the same `w0` and `t` here to evaluate exactly the
+    /// right-hand side the integrator sees; without `w0` the forcing is omitted.
     #[pyo3(signature = (w, u, wg=0.0, t=0.0, w0=None))]
     fn residual<'py>(
         &self,
@@ -352,7 +358,8 @@ impl PyAerofoil {
     #[new]
     #[pyo3(signature = (omega_bar=0.2, mu=100.0, a_h=-0.5, x_alpha=0.25, r_alpha=0.5,
                         zeta_xi=0.0, zeta_alpha=0.0, beta3=0.0, beta5=0.0,
-                        pitch_damping="derived"))]
+                        pitch_damping="derived"),
+           text_signature = "(omega_bar=0.2, mu=100.0, a_h=-0.5, x_alpha=0.25, r_alpha=0.5, zeta_xi=0.0, zeta_alpha=0.0, beta3=0.0, beta5=0.0, pitch_damping='derived')")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         omega_bar: f64,
@@ -446,7 +453,8 @@ pub struct PyHopf {
 #[pymethods]
 impl PyHopf {
     #[new]
-    #[pyo3(signature = (omega=1.0, a=-1.0, b=0.0, u_c=1.0))]
+    #[pyo3(signature = (omega=1.0, a=-1.0, b=0.0, u_c=1.0),
+           text_signature = "(omega=1.0, a=-1.0, b=0.0, u_c=1.0)")]
     fn new(omega: f64, a: f64, b: f64, u_c: f64) -> PyResult<PyClassInitializer<Self>> {
         let h = HopfNormalForm::new(omega, a, b, u_c).map_err(py_err)?;
         Ok(PyClassInitializer::from(PyModel { inner: Arc::new(h) }).add_subclass(PyHopf { h }))

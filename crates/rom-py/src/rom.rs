@@ -56,7 +56,8 @@ impl PyRom {
     ///
     /// `modes` is "critical" (the default: the least-damped complex pair) or a list of "critical" and
     /// eigenvalue targets, each selecting the eigenvalue nearest to it (a complex pair by its
-    /// member with positive imaginary part). `order` K ∈ 1..5 is the highest state
+    /// member with positive imaginary part; a target matches when the eigenvalue lies within
+    /// 0.25·|target| + 1e-6 of it, else `ValueError`). `order` K ∈ 1..5 is the highest state
     /// derivative kept, `param_order` p ∈ 0..3 the highest ū-derivative. `method` is
     /// "analytic" (the model's own derivative forms) or "fd" (matrix-free finite
     /// differences of the residual only, with state step `fd_step` on unit max-norm

@@ -1,0 +1,129 @@
+//! Progress of long calls: workers record it without the GIL; the thread that waits for
+//! them (holding the GIL between polls) reports it through Python's `sys.stderr`, so that
+//! it shows in terminals and in Jupyter alike, or hands it to a user callback.
+
+use pyo3::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+enum Mode {
+    Silent,
+    Print,
+    Call(Py<PyAny>),
+}
+
+/// A progress reporter for `progress=`: `None` automatic (printed when `sys.stderr` is a
+/// terminal or a Jupyter stream), `False` silent, `True` printed, a callable
+/// `callback(done, total)` called instead of printing.
+pub struct Progress {
+    mode: Mode,
+    what: &'static str,
+    done: AtomicUsize,
+    total: AtomicUsize,
+    shown: AtomicUsize,
+    start: Instant,
+}
+
+fn interactive(py: Python<'_>) -> PyResult<bool> {
+    let stderr = py.import("sys")?.getattr("stderr")?;
+    if stderr.is_none() {
+        return Ok(false);
+    }
+    let tty = stderr
+        .call_method0("isatty")
+        .and_then(|r| r.extract::<bool>())
+        .unwrap_or(false);
+    let module: String = stderr
+        .get_type()
+        .getattr("__module__")
+        .and_then(|m| m.extract())
+        .unwrap_or_default();
+    Ok(tty || module.starts_with("ipykernel"))
+}
+
+impl Progress {
+    /// Reads the `progress` argument of a call that reports on `what`.
+    pub fn new(
+        py: Python<'_>,
+        progress: Option<&Bound<'_, PyAny>>,
+        what: &'static str,
+    ) -> PyResult<Self> {
+        let mode = match progress {
+            None => {
+                if interactive(py)? {
+                    Mode::Print
+                } else {
+                    Mode::Silent
+                }
+            }
+            Some(p) if p.is_none() => {
+                if interactive(py)? {
+                    Mode::Print
+                } else {
+                    Mode::Silent
+                }
+            }
+            Some(p) if p.is_instance_of::<pyo3::types::PyBool>() => {
+                if p.extract::<bool>()? {
+                    Mode::Print
+                } else {
+                    Mode::Silent
+                }
+            }
+            Some(p) if p.is_callable() => Mode::Call(p.clone().unbind()),
+            Some(_) => {
+                return Err(pyo3::exceptions::PyValueError::new_err(
+                    "progress: must be None, True, False or a callable(done, total)",
+                ))
+            }
+        };
+        Ok(Progress {
+            mode,
+            what,
+            done: AtomicUsize::new(0),
+            total: AtomicUsize::new(0),
+            shown: AtomicUsize::new(0),
+            start: Instant::now(),
+        })
+    }
+
+    /// Records that `done` of `total` items are finished (from any thread, no GIL).
+    pub fn update(&self, done: usize, total: usize) {
+        self.total.store(total, Ordering::Relaxed);
+        self.done.fetch_max(done, Ordering::Relaxed);
+    }
+
+    /// Reports progress made since the last report (on the waiting thread, with the GIL).
+    pub fn report(&self, py: Python<'_>) -> PyResult<()> {
+        let (done, total) = (
+            self.done.load(Ordering::Relaxed),
+            self.total.load(Ordering::Relaxed),
+        );
+        if total == 0 || self.shown.swap(done, Ordering::Relaxed) == done {
+            return Ok(());
+        }
+        match &self.mode {
+            Mode::Silent => Ok(()),
+            Mode::Call(f) => f.bind(py).call1((done, total)).map(|_| ()),
+            Mode::Print => {
+                let elapsed = self.start.elapsed().as_secs_f64();
+                let eta = if done > 0 && done < total {
+                    format!(
+                        ", about {:.0} s left",
+                        elapsed / done as f64 * (total - done) as f64
+                    )
+                } else {
+                    format!(" in {elapsed:.1} s")
+                };
+                let end = if done >= total { "\n" } else { "" };
+                let line = format!("\r{}: {done}/{total} points{eta}{end}", self.what);
+                let stderr = py.import("sys")?.getattr("stderr")?;
+                if !stderr.is_none() {
+                    stderr.call_method1("write", (line,))?;
+                    stderr.call_method0("flush")?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
