@@ -1,5 +1,6 @@
 # Set-up and checks. `make test` and `make paper` each create .venv on first use, build the
-# extension once in release mode, and reuse that build for cargo tests and pytest.
+# release wheel once (one abi3 wheel for CPython >= 3.10, in target/wheels) and pip-install
+# it into .venv, so that pytest runs against what users install; cargo tests reuse the build.
 VENV    := .venv
 PY      := $(abspath $(VENV))/bin/python
 STAMP   := $(VENV)/.installed
@@ -19,8 +20,12 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q "maturin>=1.16,<2" "numpy>=1.24" "scipy>=1.11" "pytest>=8" "hypothesis>=6" "matplotlib>=3.7"
 	touch $@
 
+WHEELS  := target/wheels
+
 build: $(STAMP)
-	$(VENV)/bin/maturin develop --release --quiet
+	rm -f $(WHEELS)/lcorom-*.whl
+	$(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
+	$(PY) -m pip install --quiet --force-reinstall --no-deps $(WHEELS)/lcorom-*.whl
 
 test-rust: $(STAMP)
 	cargo test --release --workspace --exclude rom-py
