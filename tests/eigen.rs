@@ -215,3 +215,48 @@ fn defective_mode_is_an_error_only_when_selected() {
     let err = e.check_mode(k_bad).unwrap_err();
     assert!(err.to_string().contains("defective"), "{err}");
 }
+
+/// dλ/dū = ψᴴ(∂A/∂ū)φ/ψᴴφ against a central difference of the eigenvalue itself,
+/// (λ(ū + h) − λ(ū − h))/2h with h = 10⁻⁵ (error O(h²) ≈ 10⁻¹⁰ times λ'''), each eigenvalue
+/// at ū ± h matched as the nearest one. Aerofoil (analytic ∂A/∂ū) at several ū and a_h,
+/// and the Hopf normal form, whose λ = ū − ū_c ± iω has dλ/dū = 1 exactly.
+#[test]
+fn eigenvalue_derivative_matches_a_difference_of_eigenvalues() {
+    use lcorom::eigen::eigenvalue_derivative;
+    let h = 1e-5;
+    for a_h in [-0.5, -0.2] {
+        let af = Aerofoil::new(AerofoilParams {
+            a_h,
+            zeta_xi: 0.01,
+            zeta_alpha: 0.02,
+            ..Default::default()
+        })
+        .unwrap();
+        for u in [3.0, 6.2851, 8.0] {
+            let e = eigen(&af, u).unwrap();
+            let (ep, em) = (eigen(&af, u + h).unwrap(), eigen(&af, u - h).unwrap());
+            let nearest = |s: &lcorom::eigen::Eigen, l: C64| {
+                s.values
+                    .iter()
+                    .copied()
+                    .min_by(|a, b| (a - l).norm().total_cmp(&(b - l).norm()))
+                    .unwrap()
+            };
+            for k in 0..e.values.len() {
+                let l = e.values[k];
+                let fd = (nearest(&ep, l) - nearest(&em, l)) / (2.0 * h);
+                let d = eigenvalue_derivative(&af, u, &e, k).unwrap();
+                assert!(
+                    (d - fd).norm() < 1e-6 * (1.0 + fd.norm()),
+                    "a_h = {a_h}, u = {u}, λ = {l}: dλ/dū = {d}, difference {fd}"
+                );
+            }
+        }
+    }
+    let hopf = lcorom::HopfNormalForm::new(0.7, -1.0, 0.5, 1.0).unwrap();
+    let e = eigen(&hopf, 1.3).unwrap();
+    for k in 0..2 {
+        let d = eigenvalue_derivative(&hopf, 1.3, &e, k).unwrap();
+        assert!((d - C64::new(1.0, 0.0)).norm() < 1e-12, "{d}");
+    }
+}

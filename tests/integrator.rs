@@ -147,3 +147,50 @@ fn finite_time_blow_up_is_an_error() {
         other => panic!("expected an integration error, got {other:?}"),
     }
 }
+
+/// The step limit: a run that needs more attempted steps than `max_steps` fails with
+/// `StepLimit` (this run needs hundreds of steps at rtol 1e-10).
+#[test]
+fn step_limit_is_an_integration_error() {
+    let o = Options {
+        rtol: 1e-10,
+        atol: 1e-12,
+        max_steps: 20,
+        ..Options::default()
+    };
+    match integrate(&Linear, 0.0, &[1.0, 0.0, 1.0], 10.0, None, &o) {
+        Err(lcorom::Error::Integration {
+            failure: lcorom::Failure::StepLimit { steps: 20 },
+            t,
+        }) => assert!(t > 0.0 && t < 10.0),
+        other => panic!("expected the step limit, got {other:?}"),
+    }
+}
+
+/// Step-size underflow: a right-hand side that jumps by 10³⁰ at t = 0.5 (not declared as
+/// a breakpoint) makes every step across the jump fail the error test until the step is
+/// below the resolution of t, 10 ulp(0.5) ≈ 10⁻¹⁵ (the error of a step h across the jump
+/// is ≈ 10³⁰·h/40 ≫ tolerance for any representable h).
+#[test]
+fn step_size_underflow_is_an_integration_error() {
+    struct Jump;
+    impl OdeSystem for Jump {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn rhs(&self, t: f64, _y: &[f64], dy: &mut [f64]) -> lcorom::Result<()> {
+            dy[0] = if t < 0.5 { 0.0 } else { 1e30 };
+            Ok(())
+        }
+    }
+    match integrate(&Jump, 0.0, &[0.0], 1.0, None, &Options::default()) {
+        Err(lcorom::Error::Integration {
+            failure: lcorom::Failure::StepUnderflow { h },
+            t,
+        }) => {
+            assert!((t - 0.5).abs() < 1e-12, "t = {t}");
+            assert!(h < 1e-14, "h = {h}");
+        }
+        other => panic!("expected a step-size underflow, got {other:?}"),
+    }
+}

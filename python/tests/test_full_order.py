@@ -127,10 +127,17 @@ def test_supercritical_response_settles_on_a_limit_cycle():
     amp = a[peaks]
     assert amp.size > 40
     # Successive peaks converge: the last ten agree to 1e-6 rad while the growth from 5°
-    # to the limit cycle (~11.5°, reference.py reproduces it independently) is far larger.
+    # to the limit cycle (~11.5°) is far larger.
     assert np.ptp(amp[-10:]) < 1e-6
     assert abs(np.degrees(amp[-1]) - np.degrees(amp[0])) > 3.0
-    assert 11.0 < np.degrees(amp[-1]) < 12.0
+    # The LCO amplitude against the independent transcription (reference.py) integrated by
+    # scipy's DOP853 on the same output grid: half peak-to-peak of the last quarter.
+    ref = RefAerofoil(beta3=3.0).simulate(6.599, 4000.0, sol.y[:, 0], t_eval=t, rtol=1e-8, atol=1e-10)
+    assert ref.success
+    want = 0.5 * np.ptp(ref.y[1][t >= 3000.0])
+    got = 0.5 * np.ptp(a[t >= 3000.0])
+    assert got == pytest.approx(want, rel=1e-5)
+    assert lcorom.lco_amplitude(sol).pitch == pytest.approx(want, rel=1e-5)
 
 
 def test_gust_breakpoints_are_honoured():
@@ -228,3 +235,45 @@ def test_gusts_accept_lists_and_integer_arrays():
     np.testing.assert_array_equal(tab([0, 2, 9]), [0.0, 1.5, 1.0])
     with pytest.raises(ValueError, match="t"):
         g(["a"])
+
+
+def test_solution_stats_count_the_steps_and_evaluations_as_scipy_does():
+    # scipy's RK45 on the same right-hand side (the residual with the initial-condition
+    # forcing) takes the same steps: same error norm, step control and first step.
+    from scipy.integrate import solve_ivp
+
+    af = lcorom.Aerofoil(beta3=3.0)
+    w0 = np.zeros(10)
+    w0[1] = 0.1
+    sol = af.simulate(6.599, 200.0, w0=w0)
+    exp = solve_ivp(lambda t, w: af.residual(w, 6.599, t=t, w0=w0), (0.0, 200.0), w0, rtol=1e-8, atol=1e-10)
+    st = sol.stats
+    assert set(st) == {"nfev", "accepted", "rejected"}
+    assert st["nfev"] == exp.nfev
+    assert st["accepted"] == len(exp.t) - 1 == len(sol.t) - 1
+    # 1 evaluation at t0, 1 for the first-step estimate, 6 per attempted step (FSAL).
+    assert st["nfev"] == 2 + 6 * (st["accepted"] + st["rejected"])
+    np.testing.assert_allclose(sol.y[:, -1], exp.y[:, -1], rtol=1e-6, atol=1e-9)
+    # Dense output costs no steps.
+    assert af.simulate(6.599, 200.0, w0=w0, t_eval=np.linspace(0, 200, 999)).stats == st
+
+
+def test_params_round_trip_and_spring_matches_the_reference():
+    kw = dict(omega_bar=0.3, mu=50.0, a_h=-0.3, x_alpha=0.2, r_alpha=0.6, zeta_xi=0.01,
+              zeta_alpha=0.02, beta3=-3.0, beta5=20.0, pitch_damping="as-printed")
+    af = lcorom.Aerofoil(**kw)
+    assert af.params == kw
+    np.testing.assert_array_equal(lcorom.Aerofoil(**af.params).jacobian(5.0), af.jacobian(5.0))
+    alpha = np.linspace(-0.5, 0.5, 11)
+    np.testing.assert_allclose(af.spring(alpha), RefAerofoil(**kw).pitch_spring(alpha), rtol=1e-15)
+    assert af.spring(0.2) == pytest.approx(0.2 - 3.0 * 0.2**3 + 20.0 * 0.2**5, rel=1e-15)
+    with pytest.raises(ValueError, match="alpha"):
+        af.spring([0.1, float("nan")])
+
+
+def test_initial_state_from_both_w0_and_alpha0_is_rejected():
+    af = lcorom.Aerofoil()
+    with pytest.raises(ValueError, match="w0"):
+        af.simulate(5.0, 10.0, alpha0=0.1, w0=np.zeros(10))
+    with pytest.raises(ValueError, match="w0"):
+        af.simulate(5.0, 10.0, xi0=0.1, w0=np.zeros(10))

@@ -110,13 +110,22 @@ def test_subcritical_split_below_flutter(sub):
     u = 0.97 * u_l
     big = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=np.radians(13.0), t_eval=t))
     small = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=np.radians(2.0), t_eval=t))
-    assert big.status == "settled" and np.degrees(big.pitch) > 20.0
+    # The large LCO against the independent transcription (reference.py, scipy DOP853):
+    # half peak-to-peak of pitch over the last quarter on the same grid (lcorom refines
+    # the peaks, which moves them by at most (w h)^2 / 8 ~ 1e-5 relative at h = 0.1).
+    from reference import RefAerofoil
+
+    w0 = np.zeros(10)
+    w0[1] = np.radians(13.0)
+    ref = RefAerofoil(**SUB).simulate(u, 3000.0, w0, t_eval=t, rtol=1e-8, atol=1e-10)
+    lco_pitch = 0.5 * np.ptp(ref.y[1][t >= 2250.0])
+    assert big.status == "settled" and big.pitch == pytest.approx(lco_pitch, rel=1e-4)
     assert small.status == "decayed"
     c = lcorom.critical_alpha0(af, u, tol=1e-4)
     assert np.radians(2.0) < c < np.radians(13.0)
     above = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=c + 5e-3, t_eval=t))
     below = lcorom.lco_amplitude(af.simulate(u, 3000.0, alpha0=c - 5e-3, t_eval=t))
-    assert above.status == "settled" and np.degrees(above.pitch) > 20.0
+    assert above.status == "settled" and above.pitch == pytest.approx(lco_pitch, rel=1e-4)
     assert below.status == "decayed"
     with pytest.raises(RuntimeError, match="decays"):
         lcorom.critical_alpha0(af, 0.90 * u_l)  # no large LCO to reach below the fold

@@ -144,14 +144,25 @@ finite = st.floats(allow_nan=False, allow_infinity=False)
     a_h=st.floats(-0.8, 0.8),
     x_alpha=st.floats(-0.3, 0.3),
     r_alpha=st.floats(0.35, 1.0),
+    zeta_xi=st.floats(0.0, 0.2),
+    zeta_alpha=st.floats(0.0, 0.2),
+    pitch_damping=st.sampled_from(["derived", "as-printed"]),
     u=st.floats(0.5, 15.0),
 )
-def test_random_valid_parameters_give_finite_jacobian_and_sorted_spectrum(
-    omega_bar, mu, a_h, x_alpha, r_alpha, u
+def test_random_aerofoils_have_the_reference_jacobian_and_a_sorted_spectrum(
+    omega_bar, mu, a_h, x_alpha, r_alpha, zeta_xi, zeta_alpha, pitch_damping, u
 ):
-    af = lcorom.Aerofoil(omega_bar=omega_bar, mu=mu, a_h=a_h, x_alpha=x_alpha, r_alpha=r_alpha)
+    # Expected: central differences of the independent transcription of Eqs. (13)-(25)
+    # (reference.py), which solves the 2x2 structural system at every call.
+    from reference import RefAerofoil
+
+    kw = dict(omega_bar=omega_bar, mu=mu, a_h=a_h, x_alpha=x_alpha, r_alpha=r_alpha,
+              zeta_xi=zeta_xi, zeta_alpha=zeta_alpha, pitch_damping=pitch_damping)
+    af = lcorom.Aerofoil(**kw)
     a = af.jacobian(u)
     assert np.all(np.isfinite(a))
+    ref = RefAerofoil(**kw).jacobian_fd(u)
+    np.testing.assert_allclose(a, ref, rtol=1e-6, atol=1e-8 * (1.0 + np.abs(ref).max()))
     v = af.eigen(u).values
     assert np.all(np.isfinite(v)) and np.all(np.diff(v.real) <= 0)
 
@@ -174,3 +185,21 @@ def test_project_then_reconstruct_with_all_modes_is_the_identity(w, u):
     r = lcorom.Rom.build(AF, u, modes, order=1, param_order=0)
     w = np.array(w)
     np.testing.assert_allclose(r.reconstruct(r.project(w)), w, atol=1e-9 * (1 + np.abs(w).max()))
+
+
+def test_no_flutter_crossing_in_the_range_is_an_error():
+    # Below ~6.29 every eigenvalue of the paper's aerofoil is damped: no crossing in [1, 5].
+    with pytest.raises(RuntimeError, match="no flutter point"):
+        AF.flutter(u_min=1.0, u_max=5.0)
+
+
+def test_eigen_overlap_is_the_scale_free_cosine_of_each_pair():
+    # overlap_k = |psi_k^H phi_k| / (|psi_k| |phi_k|) does not depend on the scaling, so it
+    # can be recomputed from the scaled vectors; far from zero for the aerofoil's simple
+    # eigenvalues, and 1 for a normal matrix (the Hopf form, psi = phi).
+    e = AF.eigen(5.0)
+    r, l = e.right, e.left
+    cos = np.abs(np.sum(l.conj() * r, axis=0)) / (np.linalg.norm(l, axis=0) * np.linalg.norm(r, axis=0))
+    np.testing.assert_allclose(e.overlap, cos, rtol=1e-10)
+    assert np.all(e.overlap > 1e-3)
+    np.testing.assert_allclose(lcorom.HopfNormalForm().eigen(1.2).overlap, 1.0, rtol=1e-12)
