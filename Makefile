@@ -41,6 +41,7 @@ paper: build
 bench: build
 	cargo bench
 	$(PY) benches/python_vs_scipy.py
+	$(PY) benches/dense_output.py
 
 clean:
 	rm -rf $(VENV) target

@@ -27,6 +27,16 @@ def main(repeats=9):
             _ = sol.y
             times[name].append(time.perf_counter() - t0)
             del sol
+    # The floor: allocating and writing the same number of doubles in fresh memory.
+    floor = {}
+    for n_out in (60_001, 600_001):
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            a = np.ones((n_out, af.n))
+            ts.append(time.perf_counter() - t0)
+            del a
+        floor[n_out] = statistics.median(ts)
     med = {k: statistics.median(v) for k, v in times.items()}
     base = med["t_eval=[3000]"]
     print(f"{'output':<16} {'median':>10} {'ratio to every step':>20} {'ns per value':>13}")
@@ -35,6 +45,8 @@ def main(repeats=9):
         if te is not None and te.size > 1:
             per = f"{(med[name] - base) / (te.size * af.n) * 1e9:13.2f}"
         print(f"{name:<16} {med[name] * 1e3:8.2f} ms {med[name] / med['every step']:20.1f} {per:>13}")
+    for n_out, f in floor.items():
+        print(f"floor: numpy.ones(({n_out}, {af.n})) {f * 1e3:8.2f} ms = {f / (n_out * af.n) * 1e9:.2f} ns per value")
 
 
 if __name__ == "__main__":
