@@ -20,33 +20,40 @@ def main(repeats=9):
     for n_out in (60_001, 600_001):
         grids[f"t_eval: {n_out}"] = np.linspace(0.0, 3000.0, n_out)
     times = {k: [] for k in grids}
+    cpu = {k: [] for k in grids}
     for _ in range(repeats):
         for name, te in grids.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             sol = af.simulate(6.599, 3000.0, alpha0=0.0873, t_eval=te)
             _ = sol.y
             times[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
             del sol
     # The floor: allocating and writing the same number of doubles in fresh memory.
     floor = {}
     for n_out in (60_001, 600_001):
-        ts = []
+        ts, cs = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             a = np.ones((n_out, af.n))
             ts.append(time.perf_counter() - t0)
+            cs.append(time.process_time() - c0)
             del a
-        floor[n_out] = statistics.median(ts)
+        floor[n_out] = (statistics.median(ts), statistics.median(cs))
     med = {k: statistics.median(v) for k, v in times.items()}
-    base = med["t_eval=[3000]"]
-    print(f"{'output':<16} {'median':>10} {'ratio to every step':>20} {'ns per value':>13}")
+    mcpu = {k: statistics.median(v) for k, v in cpu.items()}
+    base, cbase = med["t_eval=[3000]"], mcpu["t_eval=[3000]"]
+    print(f"{'output':<16} {'wall':>10} {'cpu':>10} {'wall / every step':>18} {'ns/value wall':>14} {'ns/value cpu':>13}")
     for name, te in grids.items():
-        per = ""
+        per = cper = ""
         if te is not None and te.size > 1:
-            per = f"{(med[name] - base) / (te.size * af.n) * 1e9:13.2f}"
-        print(f"{name:<16} {med[name] * 1e3:8.2f} ms {med[name] / med['every step']:20.1f} {per:>13}")
-    for n_out, f in floor.items():
-        print(f"floor: numpy.ones(({n_out}, {af.n})) {f * 1e3:8.2f} ms = {f / (n_out * af.n) * 1e9:.2f} ns per value")
+            per = f"{(med[name] - base) / (te.size * af.n) * 1e9:.2f}"
+            cper = f"{(mcpu[name] - cbase) / (te.size * af.n) * 1e9:.2f}"
+        print(f"{name:<16} {med[name] * 1e3:7.2f} ms {mcpu[name] * 1e3:7.2f} ms "
+              f"{med[name] / med['every step']:18.1f} {per:>14} {cper:>13}")
+    for n_out, (f, c) in floor.items():
+        print(f"floor numpy.ones(({n_out}, {af.n})): wall {f * 1e3:.2f} ms, cpu {c * 1e3:.2f} ms"
+              f" = {f / (n_out * af.n) * 1e9:.2f} / {c / (n_out * af.n) * 1e9:.2f} ns per value")
 
 
 if __name__ == "__main__":

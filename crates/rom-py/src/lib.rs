@@ -5,6 +5,7 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rom_core::{Error, Failure};
 
+mod alloc;
 mod convert;
 mod gust;
 mod lco;
@@ -12,6 +13,9 @@ mod models;
 mod progress;
 mod rom;
 mod solution;
+
+#[global_allocator]
+static ALLOCATOR: alloc::HugePageHint = alloc::HugePageHint;
 
 create_exception!(
     lcorom,
