@@ -181,6 +181,7 @@ pub fn finite_vector(name: &str, v: &[f64], n: usize) -> Result<()> {
 }
 
 /// `w` and `out` as arrays of the model's length, or an error naming the one that is not.
+#[inline]
 pub(crate) fn states<'a, const M: usize>(
     w: &'a [f64],
     out: &'a mut [f64],
@@ -194,6 +195,7 @@ pub(crate) fn states<'a, const M: usize>(
 }
 
 /// Whether `args` holds `k` vectors of length `n` and `out` has length `n`.
+#[inline]
 pub(crate) fn form_shapes(
     n: usize,
     k: usize,
