@@ -24,7 +24,7 @@ fn check_residuals(a: &lcorom::faer::Mat<f64>) -> (usize, usize) {
     let e = decompose(a.as_ref()).unwrap();
     let (mut n_real, mut n_cplx) = (0, 0);
     for k in 0..n {
-        let (phi, psi, l) = (e.phi(k), e.psi(k), e.values[k]);
+        let (phi, psi, l) = (e.phi(k).unwrap(), e.psi(k).unwrap(), e.values[k]);
         let mut r_right: f64 = 0.0;
         let mut r_left: f64 = 0.0;
         for i in 0..n {
@@ -40,7 +40,7 @@ fn check_residuals(a: &lcorom::faer::Mat<f64>) -> (usize, usize) {
             r_left < 1e-13 * psi_norm.max(1.0),
             "mode {k}: |Aᴴψ − λ̄ψ| = {r_left:e}"
         );
-        if e.is_real(k) {
+        if e.is_real(k).unwrap() {
             n_real += 1;
             assert!(phi.iter().chain(&psi).all(|x| x.im == 0.0));
         } else {
@@ -49,18 +49,18 @@ fn check_residuals(a: &lcorom::faer::Mat<f64>) -> (usize, usize) {
         for j in 0..n {
             let expected = if j != k {
                 0.0
-            } else if e.is_real(k) {
+            } else if e.is_real(k).unwrap() {
                 0.5
             } else {
                 1.0
             };
-            let d = dot_h(&psi, &e.phi(j));
+            let d = dot_h(&psi, &e.phi(j).unwrap());
             assert!(
                 (d - expected).norm() < 1e-12 * psi_norm.max(1.0),
                 "ψ{k}ᴴφ{j} = {d}"
             );
-            if !e.is_real(j) {
-                let conj: Vec<C64> = e.phi(j).iter().map(|x| x.conj()).collect();
+            if !e.is_real(j).unwrap() {
+                let conj: Vec<C64> = e.phi(j).unwrap().iter().map(|x| x.conj()).collect();
                 let d = dot_h(&psi, &conj);
                 // ψₖᴴφ̄ⱼ = 0 unless φ̄ⱼ is mode k itself (the conjugate member of a pair).
                 if (e.values[j].conj() - e.values[k]).norm() > 1e-12 {
@@ -143,9 +143,9 @@ fn round_trip_pitch(af: &Aerofoil, u: f64, selectors: &[ModeSelector]) -> f64 {
     w0[1] = C64::new(5f64.to_radians(), 0.0);
     let mut alpha = 0.0;
     for &k in &modes {
-        let z = dot_h(&e.psi(k), &w0);
+        let z = dot_h(&e.psi(k).unwrap(), &w0);
         // w = φz + φ̄z̄ = 2 Re(φz).
-        alpha += 2.0 * (e.phi(k)[1] * z).re;
+        alpha += 2.0 * (e.phi(k).unwrap()[1] * z).re;
     }
     alpha.to_degrees()
 }
@@ -214,4 +214,49 @@ fn defective_mode_is_an_error_only_when_selected() {
         .unwrap();
     let err = e.check_mode(k_bad).unwrap_err();
     assert!(err.to_string().contains("defective"), "{err}");
+}
+
+/// dλ/dū = ψᴴ(∂A/∂ū)φ/ψᴴφ against a central difference of the eigenvalue itself,
+/// (λ(ū + h) − λ(ū − h))/2h with h = 10⁻⁵ (error O(h²) ≈ 10⁻¹⁰ times λ'''), each eigenvalue
+/// at ū ± h matched as the nearest one. Aerofoil (analytic ∂A/∂ū) at several ū and a_h,
+/// and the Hopf normal form, whose λ = ū − ū_c ± iω has dλ/dū = 1 exactly.
+#[test]
+fn eigenvalue_derivative_matches_a_difference_of_eigenvalues() {
+    use lcorom::eigen::eigenvalue_derivative;
+    let h = 1e-5;
+    for a_h in [-0.5, -0.2] {
+        let af = Aerofoil::new(AerofoilParams {
+            a_h,
+            zeta_xi: 0.01,
+            zeta_alpha: 0.02,
+            ..Default::default()
+        })
+        .unwrap();
+        for u in [3.0, 6.2851, 8.0] {
+            let e = eigen(&af, u).unwrap();
+            let (ep, em) = (eigen(&af, u + h).unwrap(), eigen(&af, u - h).unwrap());
+            let nearest = |s: &lcorom::eigen::Eigen, l: C64| {
+                s.values
+                    .iter()
+                    .copied()
+                    .min_by(|a, b| (a - l).norm().total_cmp(&(b - l).norm()))
+                    .unwrap()
+            };
+            for k in 0..e.values.len() {
+                let l = e.values[k];
+                let fd = (nearest(&ep, l) - nearest(&em, l)) / (2.0 * h);
+                let d = eigenvalue_derivative(&af, u, &e, k).unwrap();
+                assert!(
+                    (d - fd).norm() < 1e-6 * (1.0 + fd.norm()),
+                    "a_h = {a_h}, u = {u}, λ = {l}: dλ/dū = {d}, difference {fd}"
+                );
+            }
+        }
+    }
+    let hopf = lcorom::HopfNormalForm::new(0.7, -1.0, 0.5, 1.0).unwrap();
+    let e = eigen(&hopf, 1.3).unwrap();
+    for k in 0..2 {
+        let d = eigenvalue_derivative(&hopf, 1.3, &e, k).unwrap();
+        assert!((d - C64::new(1.0, 0.0)).norm() < 1e-12, "{d}");
+    }
 }

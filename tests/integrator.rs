@@ -44,7 +44,7 @@ fn error_with_fixed_step(h: f64) -> f64 {
     let y0 = [1.0, 0.0, 1.0];
     let tr = integrate(&Linear, 0.0, &y0, 4.0, None, &o).unwrap();
     assert_eq!(tr.stats.rejected, 0);
-    let y = tr.state(tr.t.len() - 1);
+    let y = tr.state(tr.t.len() - 1).unwrap();
     let e = exact(4.0, &y0);
     (0..3).map(|i| (y[i] - e[i]).abs()).fold(0.0, f64::max)
 }
@@ -84,9 +84,47 @@ fn dense_output_matches_exact_solution_between_steps() {
     for (k, &t) in t_eval.iter().enumerate() {
         let e = exact(t, &y0);
         for i in 0..3 {
-            let d = (dense.state(k)[i] - e[i]).abs();
+            let d = (dense.state(k).unwrap()[i] - e[i]).abs();
             assert!(d < 1e-8, "t={t} i={i} error {d}");
         }
+    }
+}
+
+/// The step sequence does not depend on the output times, so the value at an output time
+/// is the same floating-point number whether it is requested alone, with many others in
+/// the same step, or at a step's end (where it equals the step's own state).
+#[test]
+fn dense_output_values_do_not_depend_on_the_other_output_times() {
+    let y0 = [0.3, -1.0, 2.0];
+    let o = Options::default();
+    let all: Vec<f64> = (0..=20_000).map(|k| k as f64 * 5e-4).collect();
+    let full = integrate(&Linear, 0.0, &y0, 10.0, Some(&all), &o).unwrap();
+    assert_eq!(full.y.len(), all.len() * 3);
+    for pick in [
+        vec![7usize],
+        vec![1, 2, 3, 4000, 19_999],
+        (0..20_001).step_by(97).collect(),
+    ] {
+        let te: Vec<f64> = pick.iter().map(|&k| all[k]).collect();
+        let some = integrate(&Linear, 0.0, &y0, 10.0, Some(&te), &o).unwrap();
+        assert_eq!(some.t, te);
+        for (j, &k) in pick.iter().enumerate() {
+            for i in 0..3 {
+                assert_eq!(
+                    some.state(j).unwrap()[i].to_bits(),
+                    full.state(k).unwrap()[i].to_bits(),
+                    "t = {}",
+                    all[k]
+                );
+            }
+        }
+    }
+    // At t_end the continuous extension (x = 1) reproduces the step's end state.
+    let steps = integrate(&Linear, 0.0, &y0, 10.0, None, &o).unwrap();
+    let last = full.state(all.len() - 1).unwrap();
+    let end = steps.state(steps.t.len() - 1).unwrap();
+    for i in 0..3 {
+        assert!((last[i] - end[i]).abs() <= 1e-15 * (1.0 + end[i].abs()));
     }
 }
 
@@ -107,5 +145,52 @@ fn finite_time_blow_up_is_an_error() {
     match r {
         Err(lcorom::Error::Integration { t, .. }) => assert!(t < 1.0 && t > 0.99),
         other => panic!("expected an integration error, got {other:?}"),
+    }
+}
+
+/// The step limit: a run that needs more attempted steps than `max_steps` fails with
+/// `StepLimit` (this run needs hundreds of steps at rtol 1e-10).
+#[test]
+fn step_limit_is_an_integration_error() {
+    let o = Options {
+        rtol: 1e-10,
+        atol: 1e-12,
+        max_steps: 20,
+        ..Options::default()
+    };
+    match integrate(&Linear, 0.0, &[1.0, 0.0, 1.0], 10.0, None, &o) {
+        Err(lcorom::Error::Integration {
+            failure: lcorom::Failure::StepLimit { steps: 20 },
+            t,
+        }) => assert!(t > 0.0 && t < 10.0),
+        other => panic!("expected the step limit, got {other:?}"),
+    }
+}
+
+/// Step-size underflow: a right-hand side that jumps by 10³⁰ at t = 0.5 (not declared as
+/// a breakpoint) makes every step across the jump fail the error test until the step is
+/// below the resolution of t, 10 ulp(0.5) ≈ 10⁻¹⁵ (the error of a step h across the jump
+/// is ≈ 10³⁰·h/40 ≫ tolerance for any representable h).
+#[test]
+fn step_size_underflow_is_an_integration_error() {
+    struct Jump;
+    impl OdeSystem for Jump {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn rhs(&self, t: f64, _y: &[f64], dy: &mut [f64]) -> lcorom::Result<()> {
+            dy[0] = if t < 0.5 { 0.0 } else { 1e30 };
+            Ok(())
+        }
+    }
+    match integrate(&Jump, 0.0, &[0.0], 1.0, None, &Options::default()) {
+        Err(lcorom::Error::Integration {
+            failure: lcorom::Failure::StepUnderflow { h },
+            t,
+        }) => {
+            assert!((t - 0.5).abs() < 1e-12, "t = {t}");
+            assert!(h < 1e-14, "h = {h}");
+        }
+        other => panic!("expected a step-size underflow, got {other:?}"),
     }
 }

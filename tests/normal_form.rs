@@ -622,9 +622,9 @@ fn aerofoil_cubic_amplitude_converges_to_simulation() {
         .unwrap();
         let amp = lco::amplitude(
             &tr.t,
-            &[&tr.component(1)],
+            &[&tr.component(1).unwrap()],
             &lco::AmplitudeOptions {
-                window: 0.0,
+                tail: 1.0,
                 ..Default::default()
             },
         )

@@ -67,7 +67,7 @@ fn simulated_pitch(af: &Aerofoil, u: f64, alpha0: f64, t_end: f64) -> (f64, Stat
         ..Default::default()
     };
     let tr = simulate(af, u, t_end, &w0, None, Some(&t), &o, &mut never).unwrap();
-    let pitch = tr.component(1);
+    let pitch = tr.component(1).unwrap();
     let a = lco::amplitude(&tr.t, &[&pitch], &Default::default()).unwrap();
     (a.values[0], a.status)
 }

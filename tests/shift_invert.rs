@@ -48,24 +48,38 @@ fn check_against_dense(s: &Eigen, d: &Eigen, tol_l: f64, tol_v: f64) {
             "λ = {l}: dense {} (|Δ| = {dl:e})",
             d.values[i]
         );
-        assert_eq!(s.is_real(j), d.is_real(i), "λ = {l}: real/complex differ");
-        let (dp, dq) = (
-            max_diff(&s.phi(j), &d.phi(i)),
-            max_diff(&s.psi(j), &d.psi(i)),
+        assert_eq!(
+            s.is_real(j).unwrap(),
+            d.is_real(i).unwrap(),
+            "λ = {l}: real/complex differ"
         );
-        let qn = d.psi(i).iter().map(|x| x.norm()).fold(0.0, f64::max);
+        let (dp, dq) = (
+            max_diff(&s.phi(j).unwrap(), &d.phi(i).unwrap()),
+            max_diff(&s.psi(j).unwrap(), &d.psi(i).unwrap()),
+        );
+        let qn = d
+            .psi(i)
+            .unwrap()
+            .iter()
+            .map(|x| x.norm())
+            .fold(0.0, f64::max);
         assert!(dp < tol_v, "λ = {l}: |Δφ| = {dp:e}");
         assert!(dq < tol_v * qn.max(1.0), "λ = {l}: |Δψ| = {dq:e}");
-        if s.is_real(j) {
-            assert!(s.phi(j).iter().chain(&s.psi(j)).all(|x| x.im == 0.0));
+        if s.is_real(j).unwrap() {
+            assert!(s
+                .phi(j)
+                .unwrap()
+                .iter()
+                .chain(&s.psi(j).unwrap())
+                .all(|x| x.im == 0.0));
         }
         for k in 0..s.values.len() {
-            let expected = match (j == k, s.is_real(j)) {
+            let expected = match (j == k, s.is_real(j).unwrap()) {
                 (false, _) => 0.0,
                 (true, true) => 0.5,
                 (true, false) => 1.0,
             };
-            let p = dot_h(&s.psi(j), &s.phi(k));
+            let p = dot_h(&s.psi(j).unwrap(), &s.phi(k).unwrap());
             assert!(
                 (p - expected).norm() < 1e-10 * qn.max(1.0),
                 "ψ{j}ᴴφ{k} = {p}"
@@ -107,7 +121,7 @@ fn aerofoil_matches_dense_with_real_modes() {
     let af = aerofoil();
     let dense = eigen::eigen(&af, 4.0).unwrap();
     let s = shift_invert::nearest(&af, 4.0, 6, C64::new(-0.05, 0.0), &Options::default()).unwrap();
-    assert!((0..6).any(|j| s.is_real(j)), "{:?}", s.values);
+    assert!((0..6).any(|j| s.is_real(j).unwrap()), "{:?}", s.values);
     check_against_dense(&s, &dense, 1e-10, 1e-8);
     let all =
         shift_invert::nearest(&af, 4.0, 10, C64::new(-0.05, 0.0), &Options::default()).unwrap();
@@ -175,7 +189,7 @@ fn chain_matches_dense_at_moderate_size() {
     // Inside the chain's cluster of real eigenvalues (spacing ~1e-3 at −0.6): many
     // restarts, and real vectors throughout.
     let s = shift_invert::nearest(&ch, u, 12, C64::new(-0.6, 0.0), &Options::default()).unwrap();
-    assert!((0..12).all(|j| s.is_real(j)));
+    assert!((0..12).all(|j| s.is_real(j).unwrap()));
     check_against_dense(&s, &dense, 1e-10, 1e-8);
     // The band search finds the dense critical mode without the full spectrum.
     let (e, j) = shift_invert::critical(&ch, u, (0.02, 0.3), 4, 3, &Options::default()).unwrap();

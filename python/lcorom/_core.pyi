@@ -123,9 +123,10 @@ class Aerofoil(Model):
         zeta_alpha: float = 0.0,
         beta3: float = 0.0,
         beta5: float = 0.0,
+        pitch_damping: str = "derived",
     ) -> None: ...
     @property
-    def params(self) -> dict[str, float]: ...
+    def params(self) -> dict[str, float | str]: ...
     def spring(self, alpha: float | ArrayLike) -> Any: ...
 
 class Eigen:
@@ -237,10 +238,12 @@ class Rom:
     def n_terms(self) -> int: ...
 
 class Amplitude:
-    """Half peak-to-peak of plunge and pitch (rad) over the settled end of a response."""
+    """Half peak-to-peak amplitudes over the settled end of a response."""
 
-    plunge: float
-    pitch: float
+    plunge: float | None
+    pitch: float | None
+    value: float | None
+    values: list[float]
     period: float
     status: str
     @property
@@ -260,7 +263,12 @@ class Branch:
     def __len__(self) -> int: ...
 
 def lco_amplitude(
-    sol: Solution, window: float = 0.75, settle_tol: float = 1e-3, decay_tol: float = 1e-3
+    sol: Solution | tuple[ArrayLike, ArrayLike],
+    state: str | None = None,
+    tail: float | None = None,
+    settle_tol: float = 1e-3,
+    decay_tol: float = 1e-3,
+    window: float | None = None,
 ) -> Amplitude: ...
 def stable_branch(
     model_or_rom: Model | Rom,
@@ -272,7 +280,7 @@ def stable_branch(
     dt: float = 0.1,
     rtol: float = 1e-8,
     atol: float = 1e-10,
-    progress: bool | None = None,
+    progress: bool | Callable[[int, int], object] | None = None,
     states: Sequence[str] | None = None,
 ) -> Branch: ...
 def critical_alpha0(
@@ -298,7 +306,7 @@ def unstable_branch(
     t_end: float = 3000.0,
     rtol: float = 1e-8,
     atol: float = 1e-10,
-    progress: bool | None = None,
+    progress: bool | Callable[[int, int], object] | None = None,
     states: Sequence[str] | None = None,
     hi: Sequence[float] | None = None,
 ) -> Branch: ...

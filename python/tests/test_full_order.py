@@ -59,6 +59,58 @@ def test_residual_matches_reference_including_initial_condition_terms():
             np.testing.assert_allclose(got, exp, rtol=1e-12, atol=1e-13)
 
 
+@pytest.mark.parametrize("pitch_damping", ["derived", "as-printed"])
+def test_residual_matches_reference_for_both_pitch_damping_forms(pitch_damping):
+    rng = np.random.default_rng(2)
+    kw = dict(a_h=-0.3, r_alpha=0.6, zeta_xi=0.03, zeta_alpha=0.05, pitch_damping=pitch_damping)
+    af, ref = lcorom.Aerofoil(**kw), RefAerofoil(**kw)
+    assert af.params["pitch_damping"] == pitch_damping
+    for _ in range(5):
+        w = rng.normal(size=10) * 0.3
+        u = rng.uniform(2, 8)
+        np.testing.assert_allclose(af.residual(w, u), ref.residual(w, u), rtol=1e-12, atol=1e-13)
+    # The two forms differ exactly in the pitch damping term (r_alpha^2 against r_alpha).
+    other = "as-printed" if pitch_damping == "derived" else "derived"
+    w = np.zeros(10)
+    w[3] = 1.0
+    d = af.residual(w, 4.0) - lcorom.Aerofoil(**{**kw, "pitch_damping": other}).residual(w, 4.0)
+    assert np.max(np.abs(d)) > 1e-4
+
+
+@pytest.mark.parametrize("state, zeta", [("alpha", 0.04), ("xi", 0.02)])
+def test_free_oscillation_in_vacuo_decays_with_the_requested_damping_ratio(state, zeta):
+    # mu = 1e12 switches the aerodynamics off (every aerodynamic term is O(1/mu)) and
+    # x_alpha = 0 decouples the two degrees of freedom, leaving x'' + 2 zeta w x' + w^2 x = 0
+    # with w = 1/u (pitch) or omega_bar/u (plunge). Expected, from that equation: the
+    # eigenvalues -zeta w +- i w sqrt(1 - zeta^2) and the logarithmic decrement
+    # 2 pi zeta / sqrt(1 - zeta^2) over one damped period.
+    u, omega_bar = 3.0, 0.2
+    af = lcorom.Aerofoil(mu=1e12, x_alpha=0.0, zeta_xi=0.02, zeta_alpha=0.04)
+    w = 1.0 / u if state == "alpha" else omega_bar / u
+    want = complex(-zeta * w, w * np.sqrt(1.0 - zeta**2))
+    vals = af.eigen(u).values
+    assert np.min(np.abs(vals - want)) < 1e-9
+    period = 2.0 * np.pi / want.imag
+    t = np.linspace(0.0, 3.0 * period, 301)
+    t[-1] = 3.0 * period
+    sol = af.simulate(u, t[-1], t_eval=t, **{f"{state}0": 0.1})
+    x = getattr(sol, state)
+    delta = np.log(x[0] / x[100])  # t[100] = one damped period: same phase
+    assert abs(delta - 2.0 * np.pi * zeta / np.sqrt(1.0 - zeta**2)) < 1e-6
+    # and the pitch form as printed damps at zeta_alpha / r_alpha instead
+    if state == "alpha":
+        printed = lcorom.Aerofoil(
+            mu=1e12, x_alpha=0.0, zeta_alpha=0.04, pitch_damping="as-printed"
+        ).eigen(u).values
+        z = 0.04 / 0.5
+        assert np.min(np.abs(printed - complex(-z * w, w * np.sqrt(1 - z * z)))) < 1e-9
+
+
+def test_invalid_pitch_damping_names_the_argument():
+    with pytest.raises(ValueError, match="pitch_damping"):
+        lcorom.Aerofoil(pitch_damping="printed")
+
+
 def test_jacobian_matches_reference_differences():
     for a_h in (-0.5, -0.2, 0.0):
         af, ref = lcorom.Aerofoil(a_h=a_h), RefAerofoil(a_h=a_h)
@@ -75,10 +127,17 @@ def test_supercritical_response_settles_on_a_limit_cycle():
     amp = a[peaks]
     assert amp.size > 40
     # Successive peaks converge: the last ten agree to 1e-6 rad while the growth from 5°
-    # to the limit cycle (~11.5°, reference.py reproduces it independently) is far larger.
+    # to the limit cycle (~11.5°) is far larger.
     assert np.ptp(amp[-10:]) < 1e-6
     assert abs(np.degrees(amp[-1]) - np.degrees(amp[0])) > 3.0
-    assert 11.0 < np.degrees(amp[-1]) < 12.0
+    # The LCO amplitude against the independent transcription (reference.py) integrated by
+    # scipy's DOP853 on the same output grid: half peak-to-peak of the last quarter.
+    ref = RefAerofoil(beta3=3.0).simulate(6.599, 4000.0, sol.y[:, 0], t_eval=t, rtol=1e-8, atol=1e-10)
+    assert ref.success
+    want = 0.5 * np.ptp(ref.y[1][t >= 3000.0])
+    got = 0.5 * np.ptp(a[t >= 3000.0])
+    assert got == pytest.approx(want, rel=1e-5)
+    assert lcorom.lco_amplitude(sol).pitch == pytest.approx(want, rel=1e-5)
 
 
 def test_gust_breakpoints_are_honoured():
@@ -164,3 +223,57 @@ def test_divergence_is_an_integration_error():
     with pytest.raises(lcorom.IntegrationError, match="diverged"):
         af.simulate(7.0, 5000.0, alpha0=np.radians(10.0))
     assert issubclass(lcorom.IntegrationError, RuntimeError)
+
+
+def test_gusts_accept_lists_and_integer_arrays():
+    g = lcorom.OneMinusCosine(0.1, 20.0, 10.0)
+    want = g(np.array([0.0, 15.0, 20.0]))
+    np.testing.assert_array_equal(g([0, 15, 20]), want)
+    np.testing.assert_array_equal(g(np.array([0, 15, 20], dtype=np.int64)), want)
+    assert g(20) == pytest.approx(0.1) and want[2] == pytest.approx(0.1)
+    tab = lcorom.TabulatedGust([0, 1, 3], np.array([0, 2, 1]))
+    np.testing.assert_array_equal(tab([0, 2, 9]), [0.0, 1.5, 1.0])
+    with pytest.raises(ValueError, match="t"):
+        g(["a"])
+
+
+def test_solution_stats_count_the_steps_and_evaluations_as_scipy_does():
+    # scipy's RK45 on the same right-hand side (the residual with the initial-condition
+    # forcing) takes the same steps: same error norm, step control and first step.
+    from scipy.integrate import solve_ivp
+
+    af = lcorom.Aerofoil(beta3=3.0)
+    w0 = np.zeros(10)
+    w0[1] = 0.1
+    sol = af.simulate(6.599, 200.0, w0=w0)
+    exp = solve_ivp(lambda t, w: af.residual(w, 6.599, t=t, w0=w0), (0.0, 200.0), w0, rtol=1e-8, atol=1e-10)
+    st = sol.stats
+    assert set(st) == {"nfev", "accepted", "rejected"}
+    assert st["nfev"] == exp.nfev
+    assert st["accepted"] == len(exp.t) - 1 == len(sol.t) - 1
+    # 1 evaluation at t0, 1 for the first-step estimate, 6 per attempted step (FSAL).
+    assert st["nfev"] == 2 + 6 * (st["accepted"] + st["rejected"])
+    np.testing.assert_allclose(sol.y[:, -1], exp.y[:, -1], rtol=1e-6, atol=1e-9)
+    # Dense output costs no steps.
+    assert af.simulate(6.599, 200.0, w0=w0, t_eval=np.linspace(0, 200, 999)).stats == st
+
+
+def test_params_round_trip_and_spring_matches_the_reference():
+    kw = dict(omega_bar=0.3, mu=50.0, a_h=-0.3, x_alpha=0.2, r_alpha=0.6, zeta_xi=0.01,
+              zeta_alpha=0.02, beta3=-3.0, beta5=20.0, pitch_damping="as-printed")
+    af = lcorom.Aerofoil(**kw)
+    assert af.params == kw
+    np.testing.assert_array_equal(lcorom.Aerofoil(**af.params).jacobian(5.0), af.jacobian(5.0))
+    alpha = np.linspace(-0.5, 0.5, 11)
+    np.testing.assert_allclose(af.spring(alpha), RefAerofoil(**kw).pitch_spring(alpha), rtol=1e-15)
+    assert af.spring(0.2) == pytest.approx(0.2 - 3.0 * 0.2**3 + 20.0 * 0.2**5, rel=1e-15)
+    with pytest.raises(ValueError, match="alpha"):
+        af.spring([0.1, float("nan")])
+
+
+def test_initial_state_from_both_w0_and_alpha0_is_rejected():
+    af = lcorom.Aerofoil()
+    with pytest.raises(ValueError, match="w0"):
+        af.simulate(5.0, 10.0, alpha0=0.1, w0=np.zeros(10))
+    with pytest.raises(ValueError, match="w0"):
+        af.simulate(5.0, 10.0, xi0=0.1, w0=np.zeros(10))

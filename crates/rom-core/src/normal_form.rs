@@ -803,7 +803,7 @@ fn normal_form<M: Residual + ?Sized>(
         ));
     }
     let omega = lambda.im;
-    let (q, p) = (e.phi(k), e.psi(k));
+    let (q, p) = (e.phi(k)?, e.psi(k)?);
     let co = coefficients_by(model, u, plan, &a, &e, &q, &p, omega)?;
     let (c1, c2, c1_scale) = (co.c1, co.c2, co.c1_scale);
     let dlambda_du = eigen::eigenvalue_derivative(model, u, &e, k)?;

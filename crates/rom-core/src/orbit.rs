@@ -99,7 +99,7 @@ pub fn hopf_point<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Re
         u,
         omega: frequency,
         lambda,
-        phi: e.phi(k),
+        phi: e.phi(k)?,
     })
 }
 
@@ -345,7 +345,7 @@ pub fn shoot(
         s0[(j + 1) * n + j] = 1.0;
     }
     let tr = integrate_with(&var, 0.0, &s0, period, Some(&[period]), opts, stop)?;
-    let s = tr.state(0);
+    let s = tr.state(0)?;
     let mut f_end = vec![0.0; n];
     f.rhs(period, &s[..n], &mut f_end)?;
     Ok(Shot {
@@ -683,7 +683,7 @@ pub fn amplitudes(
     let names = family.observables().len();
     let mut obs = vec![0.0; names * samples];
     for k in 0..samples {
-        family.observe(tr.state(k), &mut obs[k * names..(k + 1) * names]);
+        family.observe(tr.state(k)?, &mut obs[k * names..(k + 1) * names]);
     }
     Ok((0..names)
         .map(|i| {
@@ -730,7 +730,7 @@ mod tests {
         let flow = |y: &[f64], u: f64| {
             let tr = crate::ode::integrate(&*fam.system(u).unwrap(), 0.0, y, t, Some(&[t]), &opts)
                 .unwrap();
-            tr.state(0).to_vec()
+            tr.state(0).unwrap().to_vec()
         };
         let h = 1e-5;
         for j in 0..2 {

@@ -75,8 +75,8 @@ impl Modes {
         let sel = eigen::select_modes(&eig, selectors)?;
         Ok(Modes {
             eigenvalues: sel.iter().map(|&k| eig.values[k]).collect(),
-            phi: sel.iter().map(|&k| eig.phi(k)).collect(),
-            psi: sel.iter().map(|&k| eig.psi(k)).collect(),
+            phi: sel.iter().map(|&k| eig.phi(k)).collect::<Result<_>>()?,
+            psi: sel.iter().map(|&k| eig.psi(k)).collect::<Result<_>>()?,
         })
     }
 
@@ -637,7 +637,7 @@ impl Rom {
     ) -> Result<Rom> {
         let m = modes.len();
         let (order, param_order) = (tc.order, tc.param_order);
-        let poly = ReducedPoly::from_terms(m, param_order, terms);
+        let poly = ReducedPoly::from_terms(m, param_order, terms)?;
         let term_counts = term_counts(&poly, order);
         let psi = &modes.psi;
         let forcing = model
@@ -800,7 +800,7 @@ impl Rom {
         let mut z = Vec::with_capacity(nt * m);
         let mut w = Vec::with_capacity(nt * self.n());
         for k in 0..nt {
-            let s = tr.state(k);
+            let s = tr.state(k)?;
             let zk: Vec<C64> = (0..m).map(|j| C64::new(s[j], s[m + j])).collect();
             w.extend(self.reconstruct(&zk)?);
             z.extend(zk);
@@ -836,7 +836,9 @@ impl ReducedSystem<'_> {
         for ((o, l), zi) in out.iter_mut().zip(&rom.eigenvalues).zip(z) {
             *o = l * zi;
         }
-        self.poly.eval_add(&x[..rom.coords.len()], out);
+        self.poly
+            .eval_add(&x[..rom.coords.len()], out)
+            .expect("x holds every real coordinate");
         if let Some(g) = self.gust {
             let wg = g.value(t);
             if wg != 0.0 {

@@ -124,7 +124,7 @@ pub fn save(rom: &Rom, path: &Path) -> Result<()> {
         let mut zip = zip::ZipWriter::new(file);
         let opts = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Stored);
-        for (name, array) in arrays(rom) {
+        for (name, array) in arrays(rom)? {
             zip.start_file(format!("{name}.npy"), opts)
                 .map_err(|e| io(std::io::Error::other(e)))?;
             zip.write_all(&array.npy()).map_err(io)?;
@@ -152,7 +152,7 @@ fn method_json(method: &Method) -> Value {
     }
 }
 
-fn arrays(rom: &Rom) -> Vec<(&'static str, Array)> {
+fn arrays(rom: &Rom) -> Result<Vec<(&'static str, Array)>> {
     let (m, n) = (rom.m(), rom.n());
     let p = rom.poly.param_order;
     let t = rom.poly.len();
@@ -177,13 +177,13 @@ fn arrays(rom: &Rom) -> Vec<(&'static str, Array)> {
     let flat = |v: &[Vec<C64>]| v.iter().flatten().copied().collect::<Vec<_>>();
     let mut monomials = Vec::with_capacity(5 * t);
     for k in 0..t {
-        let mono = rom.poly.monomial(k);
+        let mono = rom.poly.monomial(k)?;
         monomials.extend((0..5).map(|i| mono.get(i).map_or(-1, |&v| v as i64)));
     }
     let mut coefs = Vec::with_capacity((p + 1) * t * m);
     for j in 0..=p {
         for k in 0..t {
-            coefs.extend_from_slice(rom.poly.coefficient(j, k));
+            coefs.extend_from_slice(rom.poly.coefficient(j, k)?);
         }
     }
     let nf = rom.forcing.len();
@@ -238,7 +238,7 @@ fn arrays(rom: &Rom) -> Vec<(&'static str, Array)> {
             Array::F64(vec![e.len(), cols], e.iter().flatten().copied().collect()),
         ));
     }
-    out
+    Ok(out)
 }
 
 /// An array read back: dtype code, shape and raw little-endian data.
@@ -587,7 +587,7 @@ pub fn load(path: &Path) -> Result<Rom> {
             return Err(ar.bad(format!("term {k} repeats a monomial")));
         }
     }
-    let poly = ReducedPoly::from_terms(m, param_order, terms);
+    let poly = ReducedPoly::from_terms(m, param_order, terms).map_err(|e| ar.bad(e.to_string()))?;
     if poly.len() != t {
         return Err(ar.bad("the polynomial has all-zero terms"));
     }

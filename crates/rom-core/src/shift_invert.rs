@@ -694,13 +694,15 @@ fn complex_modes<M: Residual + ?Sized>(
     let e = nearest_matrix(a.as_ref(), k, sigma, opts)?;
     let modes: Vec<Tracked> = (0..e.values.len())
         .filter(|&j| e.values[j].im > 0.0)
-        .map(|j| Tracked {
-            u,
-            lambda: e.values[j],
-            phi: e.phi(j),
-            psi: e.psi(j),
+        .map(|j| {
+            Ok(Tracked {
+                u,
+                lambda: e.values[j],
+                phi: e.phi(j)?,
+                psi: e.psi(j)?,
+            })
         })
-        .collect();
+        .collect::<Result<_>>()?;
     if modes.is_empty() {
         return Err(Error::NotFound(format!(
             "no complex eigenvalue among the {k} nearest {sigma} at u = {u}"

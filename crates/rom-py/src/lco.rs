@@ -2,6 +2,7 @@
 
 use crate::convert::vector;
 use crate::models::{PyModel, SimArgs};
+use crate::progress::Progress;
 use crate::py_err;
 use crate::rom::PyRom;
 use crate::solution::PySolution;
@@ -12,7 +13,6 @@ use rom_core::lco::Control;
 use rom_core::lco::{self, AmplitudeOptions, FullOrderSim, Simulator, SweepOptions};
 use rom_core::model::Residual;
 use rom_core::rom::Rom;
-use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -44,10 +44,12 @@ impl Target {
     }
 }
 
-/// Runs `f` on a worker thread with the GIL released while this thread polls for signals
-/// every 20 ms; on Ctrl-C the worker is cancelled and `KeyboardInterrupt` is raised.
+/// Runs `f` on a worker thread with the GIL released while this thread polls every
+/// 20 ms for signals and reports `progress`; on Ctrl-C (or an exception from a progress
+/// callback) the worker is cancelled and the exception raised.
 fn interruptible<R: Send>(
     py: Python<'_>,
+    progress: Option<&Progress>,
     f: impl FnOnce(&AtomicBool) -> rom_core::Result<R> + Send,
 ) -> PyResult<R> {
     let cancel = AtomicBool::new(false);
@@ -57,7 +59,10 @@ fn interruptible<R: Send>(
         while !worker.is_finished() {
             py.detach(|| std::thread::sleep(Duration::from_millis(20)));
             if signal.is_none() {
-                if let Err(e) = py.check_signals() {
+                let polled = py
+                    .check_signals()
+                    .and_then(|_| progress.map_or(Ok(()), |p| p.report(py)));
+                if let Err(e) = polled {
                     cancel.store(true, Ordering::Relaxed);
                     signal = Some(e);
                 }
@@ -68,39 +73,15 @@ fn interruptible<R: Send>(
     if let Some(e) = signal {
         return Err(e);
     }
+    if let Some(p) = progress {
+        p.report(py)?;
+    }
     match result {
         Ok(r) => r.map_err(py_err),
         Err(_) => Err(pyo3::exceptions::PyRuntimeError::new_err(
             "internal error in a sweep worker",
         )),
     }
-}
-
-/// Progress on stderr, when it is a terminal (or when asked).
-fn progress_printer(
-    py: Python<'_>,
-    progress: Option<bool>,
-    what: &'static str,
-) -> PyResult<impl Fn(usize, usize) + Sync> {
-    let show = match progress {
-        Some(p) => p,
-        None => py
-            .import("sys")?
-            .getattr("stderr")?
-            .call_method0("isatty")?
-            .extract::<bool>()
-            .unwrap_or(false),
-    };
-    Ok(move |done: usize, total: usize| {
-        if show {
-            let mut e = std::io::stderr().lock();
-            let _ = write!(e, "\r{what}: {done}/{total} points");
-            if done == total {
-                let _ = writeln!(e);
-            }
-            let _ = e.flush();
-        }
-    })
 }
 
 fn sweep_options(t_end: f64, dt: f64, rtol: f64, atol: f64) -> PyResult<SweepOptions> {
@@ -118,13 +99,19 @@ fn sweep_options(t_end: f64, dt: f64, rtol: f64, atol: f64) -> PyResult<SweepOpt
     })
 }
 
-/// Amplitudes of a response: half peak-to-peak of plunge and pitch (rad) over the settled
-/// end of the record, the period, and the status ("settled", "unsettled", "decayed" with
-/// amplitudes 0, or "diverged" with infinite amplitudes).
+/// Amplitudes of a response: half peak-to-peak over the settled end of the record, the
+/// period of the first analysed signal and the status ("settled", "unsettled", "decayed"
+/// with amplitudes 0, or "diverged" with infinite amplitudes).
+///
+/// `plunge` and `pitch` (rad) are those of an aerofoil solution (None otherwise); `value`
+/// is the amplitude of the one signal analysed (a 1-D `y`, or `state=` of a Solution; None
+/// otherwise); `values` holds one amplitude per analysed signal.
 #[pyclass(name = "Amplitude", module = "lcorom._core", frozen, get_all)]
 pub struct PyAmplitude {
-    plunge: f64,
-    pitch: f64,
+    plunge: Option<f64>,
+    pitch: Option<f64>,
+    value: Option<f64>,
+    values: Vec<f64>,
     period: f64,
     status: &'static str,
 }
@@ -137,41 +124,181 @@ impl PyAmplitude {
         self.status == "settled"
     }
     fn __repr__(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(x) = self.plunge {
+            parts.push(format!("plunge={x:.6}"));
+        }
+        if let Some(a) = self.pitch {
+            parts.push(format!("pitch={a:.6} rad ({:.4}°)", a.to_degrees()));
+        }
+        if let Some(v) = self.value {
+            parts.push(format!("value={v:.6}"));
+        } else if self.plunge.is_none() {
+            parts.push(format!("values={:?}", self.values));
+        }
         format!(
-            "Amplitude(plunge={:.6}, pitch={:.6} rad ({:.4}°), period={:.4}, status={:?})",
-            self.plunge,
-            self.pitch,
-            self.pitch.to_degrees(),
+            "Amplitude({}, period={:.4}, status={:?})",
+            parts.join(", "),
             self.period,
             self.status
         )
     }
 }
 
-/// The amplitudes of `sol` (see `Amplitude`), analysed over the last `1 - window` of the
-/// record; settled when successive cycle heights change by less than `settle_tol`,
-/// decayed when below `decay_tol` of the largest excursion.
+/// The signals to analyse, with the names of the aerofoil's plunge and pitch among them.
+struct Signals {
+    t: Vec<f64>,
+    rows: Vec<Vec<f64>>,
+    /// Row indices of plunge and pitch, for an aerofoil solution analysed as a whole.
+    aerofoil: Option<(usize, usize)>,
+    /// Whether exactly one signal was asked for (a 1-D `y` or `state=`).
+    single: bool,
+}
+
+fn signals(py: Python<'_>, sol: &Bound<'_, PyAny>, state: Option<&str>) -> PyResult<Signals> {
+    if let Ok(s) = sol.cast::<PySolution>() {
+        let s = s.get();
+        let t = s.times(py);
+        return match state {
+            Some(name) => Ok(Signals {
+                t,
+                rows: vec![s.state(py, name).map_err(|_| {
+                    PyValueError::new_err(format!("state: the solution has no state `{name}`"))
+                })?],
+                aerofoil: None,
+                single: true,
+            }),
+            None => {
+                let (xi, alpha) = (s.state(py, "xi"), s.state(py, "alpha"));
+                match (xi, alpha) {
+                    (Ok(xi), Ok(alpha)) => Ok(Signals {
+                        t,
+                        rows: vec![alpha, xi],
+                        aerofoil: Some((1, 0)),
+                        single: false,
+                    }),
+                    _ => Err(PyValueError::new_err(
+                        "state: this solution has no `xi` and `alpha`; name the state to analyse",
+                    )),
+                }
+            }
+        };
+    }
+    if state.is_some() {
+        return Err(PyValueError::new_err(
+            "state: only a Solution has named states; pass (t, y) with y 1-D instead",
+        ));
+    }
+    let (t, y): (Bound<'_, PyAny>, Bound<'_, PyAny>) = sol
+        .extract()
+        .map_err(|_| PyValueError::new_err("sol: must be a Solution or a pair (t, y) of arrays"))?;
+    let t = vector("sol", &t, None)?;
+    if let Ok(row) = vector("sol", &y, Some(t.len())) {
+        return Ok(Signals {
+            t,
+            rows: vec![row],
+            aerofoil: None,
+            single: true,
+        });
+    }
+    let arr: numpy::PyArrayLike2<f64, numpy::AllowTypeChange> = y.extract().map_err(|_| {
+        PyValueError::new_err(format!(
+            "sol: y must be a finite 1-D array of length len(t) = {} or a 2-D array (signals, len(t))",
+            t.len()
+        ))
+    })?;
+    let a = arr.as_array();
+    if a.ncols() != t.len() || a.nrows() == 0 {
+        return Err(PyValueError::new_err(format!(
+            "sol: y must have shape (signals, {}), got {:?}",
+            t.len(),
+            a.shape()
+        )));
+    }
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err("sol: y must be finite"));
+    }
+    let single = a.nrows() == 1;
+    Ok(Signals {
+        t,
+        rows: a.rows().into_iter().map(|r| r.to_vec()).collect(),
+        aerofoil: None,
+        single,
+    })
+}
+
+/// The amplitudes of a response (see `Amplitude`).
+///
+/// `sol` is a Solution or a pair `(t, y)` of arrays with `y` 1-D (one signal) or 2-D (one
+/// signal per row). A Solution is analysed in plunge and pitch (an aerofoil), or in the
+/// state named by `state`. The last `tail` of the record is analysed (0.25: the last
+/// quarter); each extremum is refined by the parabola through its three samples. The
+/// response is settled when successive cycle heights change by less than `settle_tol`
+/// (beyond the sampling error of the peak estimates, so coarse output works), decayed when
+/// below `decay_tol` of the largest excursion. `window`, the fraction of the record to
+/// skip, is the older spelling of `1 - tail`.
 #[pyfunction]
-#[pyo3(signature = (sol, window=0.75, settle_tol=1e-3, decay_tol=1e-3))]
+#[pyo3(signature = (sol, state=None, tail=None, settle_tol=1e-3, decay_tol=1e-3, window=None))]
 pub fn lco_amplitude(
     py: Python<'_>,
-    sol: PyRef<'_, PySolution>,
-    window: f64,
+    sol: &Bound<'_, PyAny>,
+    state: Option<&str>,
+    tail: Option<f64>,
     settle_tol: f64,
     decay_tol: f64,
+    window: Option<f64>,
 ) -> PyResult<PyAmplitude> {
-    let t = sol.times(py);
-    let xi = sol.state(py, "xi")?;
-    let alpha = sol.state(py, "alpha")?;
+    let tail = match (tail, window) {
+        (Some(_), Some(_)) => {
+            return Err(PyValueError::new_err(
+                "window: give tail or window (= 1 - tail), not both",
+            ))
+        }
+        (Some(t), None) => t,
+        (None, Some(w)) => {
+            if !(0.0..1.0).contains(&w) {
+                return Err(PyValueError::new_err(format!(
+                    "window: must be in [0, 1), got {w}"
+                )));
+            }
+            1.0 - w
+        }
+        (None, None) => AmplitudeOptions::default().tail,
+    };
+    if !(tail > 0.0 && tail <= 1.0) {
+        return Err(PyValueError::new_err(format!(
+            "tail: must be in (0, 1], got {tail}"
+        )));
+    }
+    for (name, v) in [("settle_tol", settle_tol), ("decay_tol", decay_tol)] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "{name}: must be positive and finite, got {v}"
+            )));
+        }
+    }
+    let sig = signals(py, sol, state)?;
+    if sig.t.len() < 3 {
+        return Err(PyValueError::new_err(format!(
+            "sol: needs at least three output times, got {}",
+            sig.t.len()
+        )));
+    }
+    if sig.t.windows(2).any(|p| p[1] <= p[0]) {
+        return Err(PyValueError::new_err("sol: t must be strictly increasing"));
+    }
     let opts = AmplitudeOptions {
-        window,
+        tail,
         settle_tol,
         decay_tol,
     };
-    let a = lco::amplitude(&t, &[&alpha, &xi], &opts).map_err(py_err)?;
+    let refs: Vec<&[f64]> = sig.rows.iter().map(|r| r.as_slice()).collect();
+    let a = lco::amplitude(&sig.t, &refs, &opts).map_err(py_err)?;
     Ok(PyAmplitude {
-        plunge: a.values[1],
-        pitch: a.values[0],
+        plunge: sig.aerofoil.map(|(x, _)| a.values[x]),
+        pitch: sig.aerofoil.map(|(_, p)| a.values[p]),
+        value: sig.single.then(|| a.values[0]),
+        values: a.values,
         period: a.period,
         status: a.status.name(),
     })
@@ -282,8 +409,13 @@ fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
 /// `alpha0` (rad) and plunge `xi0` for the aerofoil, or any full state `w0` — over `t_end`,
 /// sampled every `dt` (the amplitude is read from these samples), and the amplitudes (half
 /// peak-to-peak over the settled end) of the `states` (names of states or outputs; default
-/// all). Points run in parallel with the GIL released; divergence is a per-point status
-/// ("diverged", with infinite amplitudes), not an exception.
+/// all; extremes are refined by parabolic interpolation; the integrator's steps are chosen
+/// by `rtol` and `atol` alone). Points run in parallel with the GIL released; divergence is
+/// a per-point status ("diverged", with infinite amplitudes), not an exception.
+/// `progress`: None prints progress with an estimate of the time left to `sys.stderr`
+/// when it is a terminal or a Jupyter stream, False is silent, True always prints, a
+/// callable is called as `progress(done, total)` instead (an exception from it stops the
+/// sweep and is raised).
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, alpha0=0.0, xi0=0.0, w0=None, t_end=3000.0, dt=0.1,
                     rtol=1e-8, atol=1e-10, progress=None, states=None))]
@@ -299,7 +431,7 @@ pub fn stable_branch(
     dt: f64,
     rtol: f64,
     atol: f64,
-    progress: Option<bool>,
+    progress: Option<&Bound<'_, PyAny>>,
     states: Option<Vec<String>>,
 ) -> PyResult<PyBranch> {
     let target = Target::from(model_or_rom)?;
@@ -312,11 +444,11 @@ pub fn stable_branch(
             "alpha0: the initial disturbance is zero; give alpha0, xi0 or w0",
         ));
     }
-    let show = progress_printer(py, progress, "stable branch")?;
+    let show = Progress::new(py, progress, "stable branch")?;
     let outs = target.with(|s| probes(s, states))?;
-    let pts = interruptible(py, |cancel| {
+    let pts = interruptible(py, Some(&show), |cancel| {
         let ctl = Control {
-            progress: &show,
+            progress: &|d, t| show.update(d, t),
             cancel,
         };
         target.with(|s| lco::stable_branch(s, &us, &w0, &outs, &opts, &ctl))
@@ -388,7 +520,7 @@ pub fn critical_alpha0(
             }
         }
     };
-    interruptible(py, |cancel| {
+    interruptible(py, None, |cancel| {
         let ctl = Control {
             progress: &|_, _| {},
             cancel,
@@ -402,7 +534,8 @@ pub fn critical_alpha0(
 /// "alpha", `hi_xi` for "xi", or given per state by `hi`). Status "found" for all, "partial"
 /// when only some exist, "none" (values NaN) where the response from the top of the bracket
 /// decays (no large LCO, e.g. below the fold). Above the flutter speed the equilibrium is
-/// unstable and the values are `lo`. Parallel over ū with the GIL released.
+/// unstable and the values are `lo`. Parallel over ū with the GIL released. `progress` as
+/// for `stable_branch`.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, lo=0.0, hi_alpha=0.5, hi_xi=3.0, tol=1e-4, t_end=3000.0,
                     rtol=1e-8, atol=1e-10, progress=None, states=None, hi=None))]
@@ -418,7 +551,7 @@ pub fn unstable_branch(
     t_end: f64,
     rtol: f64,
     atol: f64,
-    progress: Option<bool>,
+    progress: Option<&Bound<'_, PyAny>>,
     states: Option<Vec<String>>,
     hi: Option<Vec<f64>>,
 ) -> PyResult<PyBranch> {
@@ -457,10 +590,10 @@ pub fn unstable_branch(
             Ok(lco::Disturbance::of_state(s, i, n, h))
         })
         .collect::<PyResult<Vec<_>>>()?;
-    let show = progress_printer(py, progress, "unstable branch")?;
-    let rows = interruptible(py, |cancel| {
+    let show = Progress::new(py, progress, "unstable branch")?;
+    let rows = interruptible(py, Some(&show), |cancel| {
         let ctl = Control {
-            progress: &show,
+            progress: &|d, t| show.update(d, t),
             cancel,
         };
         target.with(|s| lco::unstable_branch(s, &us, &searches, lo, tol, &opts, &ctl))

@@ -5,6 +5,7 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rom_core::{Error, Failure};
 
+mod alloc;
 mod convert;
 mod function_model;
 mod gust;
@@ -12,8 +13,12 @@ mod lco;
 mod models;
 mod normal_form;
 mod orbit;
+mod progress;
 mod rom;
 mod solution;
+
+#[global_allocator]
+static ALLOCATOR: alloc::HugePageHint = alloc::HugePageHint;
 
 create_exception!(
     lcorom,

@@ -278,7 +278,8 @@ impl PyRom {
     ///
     /// `modes` is "critical" (the default: the least-damped complex pair) or a list of "critical" and
     /// eigenvalue targets, each selecting the eigenvalue nearest to it (a complex pair by its
-    /// member with positive imaginary part; a target matches within 25 % of its modulus).
+    /// member with positive imaginary part; a target matches when the eigenvalue lies within
+    /// 0.25·|target| + 1e-6 of it, else `ValueError`).
     /// `order` K ∈ 1..5 is the highest state derivative kept, `param_order` p ∈ 0..3 the
     /// highest ū-derivative. `method` is "analytic" (the model's own derivative forms) or
     /// "fd" (matrix-free finite differences of the residual only, with state step `fd_step`
@@ -451,10 +452,16 @@ impl PyRom {
         (0..r.poly.len())
             .map(|t| {
                 let mut e = vec![0i64; q];
-                r.poly.monomial(t).iter().for_each(|&v| e[v as usize] += 1);
-                let c = matrix(py, r.poly.param_order + 1, r.m(), |j, i| {
-                    r.poly.coefficient(j, t)[i]
-                });
+                r.poly
+                    .monomial(t)
+                    .map_err(py_err)?
+                    .iter()
+                    .for_each(|&v| e[v as usize] += 1);
+                let rows = (0..=r.poly.param_order)
+                    .map(|j| r.poly.coefficient(j, t).map(|c| c.to_vec()))
+                    .collect::<rom_core::Result<Vec<_>>>()
+                    .map_err(py_err)?;
+                let c = matrix(py, rows.len(), r.m(), |j, i| rows[j][i]);
                 Ok((PyArray1::from_vec(py, e), c))
             })
             .collect()
@@ -516,7 +523,7 @@ impl PyRom {
                 )
             })
             .map_err(py_err)?;
-        PySolution::new(py, &tr, rom.state_names.clone(), Some((&z, rom.m())), &[])
+        PySolution::new(py, tr, rom.state_names.clone(), Some((z, rom.m())), &[])
     }
 
     /// Modal amplitudes z = Ψᴴw of a full-order state, shape (m,).
