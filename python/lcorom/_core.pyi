@@ -410,7 +410,7 @@ def continue_orbits(
     ds_min: float = 1e-6,
     ds_max: float = 0.05,
     max_points: int = 200,
-    max_amplitude: float = ...,
+    max_amplitude: float | None = None,
     samples: int = 256,
     locate: bool = True,
     rtol: float = 1e-9,

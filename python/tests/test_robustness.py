@@ -126,7 +126,8 @@ def test_keyboard_interrupt_stops_a_long_run(call):
     )
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "ready"
-    time.sleep(0.5)
+    # Early enough to land inside the call: its 2·10⁶-step limit takes about 0.5 s here.
+    time.sleep(0.1)
     start = time.perf_counter()
     p.send_signal(signal.SIGINT)
     out, _ = p.communicate(timeout=20)

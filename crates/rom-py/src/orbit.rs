@@ -168,12 +168,12 @@ impl PyOrbitBranch {
 /// `epsilon` (y ≈ 2ε Re(φ e^{iωt}), ‖φ‖ = 1); steps `ds` within [`ds_min`, `ds_max`] are in
 /// scaled arclength (state, period/T_H, u/max(|u_H|, 1)). The branch ends at `u_min` or
 /// `u_max` (its last orbit on the bound), after `max_points` orbits, or past an orbit whose
-/// largest amplitude exceeds `max_amplitude`. `samples` per period give the amplitudes;
+/// largest amplitude exceeds `max_amplitude` (None: no limit). `samples` per period give the amplitudes;
 /// `rtol`, `atol` control the integration and `tol` the Newton iteration (relative closure
 /// and step) with at most `max_iter` shots per orbit. Releases the GIL; Ctrl-C interrupts.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, u_min, u_max, *, state=None, epsilon=1e-3, ds=0.01,
-    ds_min=1e-6, ds_max=0.05, max_points=200, max_amplitude=f64::INFINITY, samples=256,
+    ds_min=1e-6, ds_max=0.05, max_points=200, max_amplitude=None, samples=256,
     locate=true, rtol=1e-9, atol=1e-12, tol=1e-7, max_iter=10))]
 #[allow(clippy::too_many_arguments)]
 pub fn continue_orbits(
@@ -187,7 +187,7 @@ pub fn continue_orbits(
     ds_min: f64,
     ds_max: f64,
     max_points: usize,
-    max_amplitude: f64,
+    max_amplitude: Option<f64>,
     samples: usize,
     locate: bool,
     rtol: f64,
@@ -201,7 +201,7 @@ pub fn continue_orbits(
         ds_min,
         ds_max,
         max_points,
-        max_amplitude,
+        max_amplitude: max_amplitude.unwrap_or(f64::INFINITY),
         samples,
         locate,
         orbit: OrbitOptions {
