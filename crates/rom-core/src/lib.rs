@@ -5,7 +5,8 @@
 //! The modules follow the method:
 //!
 //! * [`model`]: the full-order model Ẇ = R(W, Θ) as the [`Residual`] trait; built in are the
-//!   pitch–plunge [`aerofoil`] and the [`hopf`] normal form, driven by a [`gust`];
+//!   pitch–plunge [`aerofoil`], the flexible [`wing`] and the [`hopf`] normal form, driven by a
+//!   [`gust`];
 //! * [`eigen`]: left and right eigenvectors, biorthonormal scaling, tracing, flutter point;
 //! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
 //! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
@@ -39,6 +40,7 @@ pub mod ode;
 pub mod poly;
 pub mod rom;
 pub mod tensor;
+pub mod wing;
 
 /// The dense linear-algebra crate of the public API (Jacobians are `faer::Mat`).
 pub use faer;
@@ -50,3 +52,4 @@ pub use gust::Gust;
 pub use hopf::HopfNormalForm;
 pub use model::{Residual, Theta};
 pub use ode::{Options, Stats, Trajectory};
+pub use wing::{Wing, WingParams};

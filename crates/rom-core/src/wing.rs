@@ -1,0 +1,985 @@
+//! A flexible cantilever wing (the Goland wing by default) in SI units: Euler–Bernoulli
+//! bending and linear torsion finite elements, unsteady strip-theory aerodynamics with the
+//! same Wagner and Küssner indicial functions as the [`aerofoil`](crate::aerofoil), and an
+//! optional polynomial torsion spring at the root.
+//!
+//! # Conventions
+//! * Span coordinate y ∈ [0, L] from the root; bending deflection w(y, t) positive **up**,
+//!   twist θ(y, t) positive **nose up**; time t in seconds; the bifurcation parameter is the
+//!   flight speed U in m/s; the gust velocity `Theta::wg` is an upward gust in m/s.
+//! * Semi-chord b = c/2; the elastic axis lies a semi-chords aft of mid-chord
+//!   (a = 2·`elastic_axis` − 1 with `elastic_axis` the fraction of chord from the leading
+//!   edge); the centre of gravity lies x_θ = (`centre_of_gravity` − `elastic_axis`)·c aft of
+//!   the elastic axis; m is the mass per unit span and I_θ the mass moment of inertia per
+//!   unit span about the elastic axis.
+//! * Degrees of freedom per node: [w, w′ = ∂w/∂y, θ], node by node from the root. A clamped
+//!   root removes node 0; with a root spring the root twist θ₀ is kept as DOF 0 (bending
+//!   stays clamped). There are n_q = 3N (+1) DOFs q.
+//!
+//! # Structure
+//! Per unit span the kinetic and strain energies are
+//! T = ½∫(m ẇ² − 2 m x_θ ẇ θ̇ + I_θ θ̇²) dy (the c.g. moves by w − x_θθ) and
+//! V = ½∫(EI w″² + GJ θ′²) dy + ½k_θθ₀² + k_θ(β₃θ₀⁴/4 + β₅θ₀⁶/6).
+//! With element length h, w interpolated by the Hermite cubics H (on DOFs w₁, w′₁, w₂, w′₂)
+//! and θ by the linear functions Λ (on θ₁, θ₂), the element Gram matrices are
+//! G_ww = ∫HᵀH = h/420·[156, 22h, 54, −13h; 22h, 4h², 13h, −3h²; 54, 13h, 156, −22h;
+//! −13h, −3h², −22h, 4h²], G_wθ = ∫HᵀΛ = h·[7/20, 3/20; h/20, h/30; 3/20, 7/20; −h/30, −h/20],
+//! G_θθ = ∫ΛᵀΛ = h/6·[2, 1; 1, 2], and
+//!
+//! * M_s = [m G_ww, −m x_θ G_wθ; −m x_θ G_θw, I_θ G_θθ],
+//! * K_s = [EI/h³·[12, 6h, −12, 6h; 6h, 4h², −6h, 2h²; −12, −6h, 12, −6h; 6h, 2h², −6h, 4h²], 0;
+//!   0, GJ/h·[1, −1; −1, 1]] (+ k_θ on θ₀),
+//! * C_s = α M_s + β K_s (Rayleigh damping, `damping_mass` α in 1/s, `damping_stiffness` β in s).
+//!
+//! # Aerodynamics
+//! On each strip, with Q = −ẇ + Uθ + b(½ − a)θ̇ the downwash at three-quarter chord and
+//! s = Ut/b the reduced time, Theodorsen's loads per unit span in Wagner's indicial form are
+//!
+//! * lift (up) L = πρb²(−ẅ + Uθ̇ − baθ̈) + 2πρUb·Q_W,
+//! * moment about the elastic axis (nose up) M = πρb²(−baẅ − Ub(½ − a)θ̇ − b²(⅛ + a²)θ̈)
+//!   + b(½ + a)·2πρUb·Q_W,
+//!
+//! where Q_W(s) = Q(0)Φ(s) + ∫₀ˢ Q′(σ)Φ(s − σ)dσ with Jones's Wagner function
+//! Φ(s) = 1 − Ψ₁e^{−ε₁s} − Ψ₂e^{−ε₂s} ([`WAGNER`]). One integration by parts gives
+//! Q_W = Φ(0)Q + Σᵢ Ψᵢεᵢzᵢ with the lag states dzᵢ/dt = (U/b)(Q − εᵢzᵢ), zᵢ(0) = 0: the
+//! lag states filter Q itself, so no initial-condition forcing arises
+//! ([`Residual::initial_forcing`] is empty) for any initial state. In the frequency domain
+//! this is Theodorsen's theory with Jones's C(k) = 1 − Ψ₁ik/(ik + ε₁) − Ψ₂ik/(ik + ε₂).
+//!
+//! Because Q is linear in the DOFs, the lag fields zᵢ(y) are interpolated with the same
+//! shape functions as the motion, with two lag states per DOF (q_z,i filters
+//! E_v q̇ + U E_p q, E_v = −1 on w, w′ and b(½ − a) on θ; E_p = 1 on θ, 0 elsewhere). The
+//! model is then the exact Galerkin discretisation of strip theory with Jones's C(k). The
+//! consistent loads are Fᵀδq = ∫(L δw + M δθ)dy, which gives with
+//! P = [G_ww, G_wθ; b(½ + a)G_θw, b(½ + a)G_θθ] (the lift acts at the quarter chord):
+//!
+//! * apparent mass M_a = πρb²[G_ww, ba G_wθ; ba G_θw, b²(⅛ + a²)G_θθ],
+//! * apparent damping C_nc = [0, −πρb²G_wθ; 0, πρb³(½ − a)G_θθ] (times U),
+//! * circulatory load 2πρbU P(Φ(0)(E_v q̇ + U E_p q) + Σᵢ Ψᵢεᵢ q_z,i).
+//!
+//! The gust (Küssner function [`KUSSNER`], Ψ(0) = 0) arrives at once along the whole span
+//! (no penetration delay): its lift 2πρUb Σₖ Ψₖεₖgₖ with dgₖ/dt = (U/b)(w_g − εₖgₖ) acts at
+//! the quarter chord of every strip, loading the DOFs through ℓ = ∫[H, b(½ + a)Λ]ᵀdy.
+//!
+//! # First-order system
+//! With M = M_s + M_a and W = [q, q̇, q_z,1, q_z,2, g₁, g₂] (n = 4n_q + 2 states):
+//!
+//! * q̇ = v,
+//! * M v̇ = −K_s q − C_s v + U(F_v v + Σᵢ 2πρbΨᵢεᵢ P q_z,i + 2πρb Σₖ Ψₖεₖ gₖ ℓ) + U² F_q q
+//!   − k_θ(β₃θ₀³ + β₅θ₀⁵)e_θ₀, with F_v = −C_nc + 2πρbΦ(0) P E_v and F_q = 2πρbΦ(0) P E_p,
+//! * q̇_z,i = (U/b)(E_v v − εᵢ q_z,i) + (U²/b) E_p q,
+//! * ġₖ = (U/b)(w_g − εₖ gₖ).
+//!
+//! The linear part is A(U) = A₀ + U A₁ + U² A₂ exactly, which gives the ∂ʲ/∂Uʲ forms. The
+//! residual costs sparse products and one banded sparse Cholesky solve with M: O(n). The
+//! Jacobian's velocity rows are M⁻¹(·), which is full because M⁻¹ is; the pair
+//! [`Wing::descriptor`] (E Ẇ = Â W with E = diag(I, M, I)) is sparse for large models.
+
+use crate::aerofoil::{KUSSNER, WAGNER};
+use crate::error::{finite, non_negative, positive, Error, Result};
+use crate::model::{Output, Residual, Theta};
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::Llt;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, MatMut, Par, Side};
+use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, SMatrix, Vector2, Vector4};
+use num_complex::Complex64 as C64;
+use std::f64::consts::PI;
+
+/// The largest number of elements accepted.
+pub const MAX_ELEMENTS: usize = 100_000;
+
+type Matrix6 = SMatrix<f64, 6, 6>;
+type Vector6 = SMatrix<f64, 6, 1>;
+
+/// Parameters of the wing; the defaults are the Goland wing (Goland 1945) at sea level.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WingParams {
+    /// Number of finite elements N along the semi-span.
+    pub n_elements: usize,
+    /// Semi-span L (m).
+    pub semi_span: f64,
+    /// Chord c (m); the semi-chord is b = c/2.
+    pub chord: f64,
+    /// Elastic-axis position as a fraction of the chord from the leading edge.
+    pub elastic_axis: f64,
+    /// Centre-of-gravity position as a fraction of the chord from the leading edge.
+    pub centre_of_gravity: f64,
+    /// Mass per unit span m (kg/m).
+    pub mass: f64,
+    /// Mass moment of inertia per unit span about the elastic axis I_θ (kg·m²/m).
+    pub inertia: f64,
+    /// Bending stiffness EI (N·m²).
+    pub ei: f64,
+    /// Torsional stiffness GJ (N·m²).
+    pub gj: f64,
+    /// Air density ρ (kg/m³).
+    pub rho: f64,
+    /// Root torsion-spring stiffness k_θ (N·m/rad); `None` clamps the root.
+    pub root_stiffness: Option<f64>,
+    /// Cubic root-spring coefficient β₃ (1/rad²).
+    pub beta3: f64,
+    /// Quintic root-spring coefficient β₅ (1/rad⁴).
+    pub beta5: f64,
+    /// Mass-proportional Rayleigh damping α (1/s).
+    pub damping_mass: f64,
+    /// Stiffness-proportional Rayleigh damping β (s).
+    pub damping_stiffness: f64,
+}
+
+impl Default for WingParams {
+    fn default() -> Self {
+        WingParams {
+            n_elements: 16,
+            semi_span: 6.096,
+            chord: 1.8288,
+            elastic_axis: 0.33,
+            centre_of_gravity: 0.43,
+            mass: 35.71,
+            inertia: 8.64,
+            ei: 9.77e6,
+            gj: 0.987e6,
+            rho: 1.225,
+            root_stiffness: None,
+            beta3: 0.0,
+            beta5: 0.0,
+            damping_mass: 0.0,
+            damping_stiffness: 0.0,
+        }
+    }
+}
+
+impl WingParams {
+    /// Semi-chord b (m).
+    pub fn semi_chord(&self) -> f64 {
+        0.5 * self.chord
+    }
+
+    /// Elastic-axis position a in semi-chords aft of mid-chord.
+    pub fn a(&self) -> f64 {
+        2.0 * self.elastic_axis - 1.0
+    }
+
+    /// Centre-of-gravity offset x_θ aft of the elastic axis (m).
+    pub fn x_theta(&self) -> f64 {
+        (self.centre_of_gravity - self.elastic_axis) * self.chord
+    }
+}
+
+/// A sparse matrix in compressed rows, for the residual's matrix–vector products.
+#[derive(Debug, Clone, PartialEq)]
+struct Csr {
+    nrows: usize,
+    ncols: usize,
+    ptr: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl Csr {
+    /// Sums duplicate entries of the triplets (row, column, value).
+    fn from_triplets(nrows: usize, ncols: usize, mut t: Vec<(usize, usize, f64)>) -> Self {
+        t.sort_unstable_by_key(|&(r, c, _)| (r, c));
+        let mut ptr = vec![0; nrows + 1];
+        let (mut col, mut val): (Vec<usize>, Vec<f64>) = (Vec::new(), Vec::new());
+        let mut last = None;
+        for (r, c, v) in t {
+            if last == Some((r, c)) {
+                *val.last_mut().expect("entry") += v;
+            } else {
+                col.push(c);
+                val.push(v);
+                ptr[r + 1] += 1;
+                last = Some((r, c));
+            }
+        }
+        for r in 0..nrows {
+            ptr[r + 1] += ptr[r];
+        }
+        Csr {
+            nrows,
+            ncols,
+            ptr,
+            col,
+            val,
+        }
+    }
+
+    /// y += α A x.
+    fn mul_add(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
+        if alpha == 0.0 {
+            return;
+        }
+        for (r, yr) in y.iter_mut().enumerate().take(self.nrows) {
+            let mut s = 0.0;
+            for k in self.ptr[r]..self.ptr[r + 1] {
+                s += self.val[k] * x[self.col[k]];
+            }
+            *yr += alpha * s;
+        }
+    }
+
+    /// The entries (row, column, value).
+    fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        (0..self.nrows).flat_map(move |r| {
+            (self.ptr[r]..self.ptr[r + 1]).map(move |k| (r, self.col[k], self.val[k]))
+        })
+    }
+
+    fn to_dense(&self) -> Mat<f64> {
+        let mut a = Mat::zeros(self.nrows, self.ncols);
+        for (r, c, v) in self.entries() {
+            a[(r, c)] += v;
+        }
+        a
+    }
+
+    fn to_faer(&self) -> SparseColMat<usize, f64> {
+        let t: Vec<_> = self
+            .entries()
+            .map(|(r, c, v)| Triplet::new(r, c, v))
+            .collect();
+        SparseColMat::try_new_from_triplets(self.nrows, self.ncols, &t)
+            .expect("valid, duplicate-free triplets")
+    }
+}
+
+/// The element matrices of one element of length h (see the module documentation).
+struct Element {
+    /// ∫HᵀH.
+    gww: Matrix4<f64>,
+    /// ∫HᵀΛ.
+    gwt: Matrix4x2<f64>,
+    /// ∫ΛᵀΛ.
+    gtt: Matrix2<f64>,
+    /// ∫H″ᵀH″.
+    kb: Matrix4<f64>,
+    /// ∫Λ′ᵀΛ′.
+    kt: Matrix2<f64>,
+    /// ∫Hᵀ.
+    iw: Vector4<f64>,
+    /// ∫Λᵀ.
+    it: Vector2<f64>,
+}
+
+impl Element {
+    fn new(h: f64) -> Self {
+        let h2 = h * h;
+        Element {
+            gww: Matrix4::new(
+                156.0,
+                22.0 * h,
+                54.0,
+                -13.0 * h,
+                22.0 * h,
+                4.0 * h2,
+                13.0 * h,
+                -3.0 * h2,
+                54.0,
+                13.0 * h,
+                156.0,
+                -22.0 * h,
+                -13.0 * h,
+                -3.0 * h2,
+                -22.0 * h,
+                4.0 * h2,
+            ) * (h / 420.0),
+            gwt: Matrix4x2::new(
+                7.0 / 20.0,
+                3.0 / 20.0,
+                h / 20.0,
+                h / 30.0,
+                3.0 / 20.0,
+                7.0 / 20.0,
+                -h / 30.0,
+                -h / 20.0,
+            ) * h,
+            gtt: Matrix2::new(2.0, 1.0, 1.0, 2.0) * (h / 6.0),
+            kb: Matrix4::new(
+                12.0,
+                6.0 * h,
+                -12.0,
+                6.0 * h,
+                6.0 * h,
+                4.0 * h2,
+                -6.0 * h,
+                2.0 * h2,
+                -12.0,
+                -6.0 * h,
+                12.0,
+                -6.0 * h,
+                6.0 * h,
+                2.0 * h2,
+                -6.0 * h,
+                4.0 * h2,
+            ) / (h2 * h),
+            kt: Matrix2::new(1.0, -1.0, -1.0, 1.0) / h,
+            iw: Vector4::new(0.5, h / 12.0, 0.5, -h / 12.0) * h,
+            it: Vector2::new(0.5, 0.5) * h,
+        }
+    }
+}
+
+/// Local element DOFs [w₁, w′₁, θ₁, w₂, w′₂, θ₂]: where the Hermite (bending) and the
+/// linear (torsion) shape functions sit.
+const BENDING: [usize; 4] = [0, 1, 3, 4];
+const TORSION: [usize; 2] = [2, 5];
+
+/// The 6 × 6 element matrix with bending–bending, bending–torsion, torsion–bending and
+/// torsion–torsion blocks.
+fn blocks(
+    ww: &Matrix4<f64>,
+    wt: &Matrix4x2<f64>,
+    tw: &Matrix2x4<f64>,
+    tt: &Matrix2<f64>,
+) -> Matrix6 {
+    let mut e = Matrix6::zeros();
+    for (i, &r) in BENDING.iter().enumerate() {
+        for (j, &c) in BENDING.iter().enumerate() {
+            e[(r, c)] = ww[(i, j)];
+        }
+        for (j, &c) in TORSION.iter().enumerate() {
+            e[(r, c)] = wt[(i, j)];
+            e[(c, r)] = tw[(j, i)];
+        }
+    }
+    for (i, &r) in TORSION.iter().enumerate() {
+        for (j, &c) in TORSION.iter().enumerate() {
+            e[(r, c)] = tt[(i, j)];
+        }
+    }
+    e
+}
+
+/// The Goland-type cantilever wing as a full-order model Ẇ = R(W, Θ).
+#[derive(Debug)]
+pub struct Wing {
+    /// The parameters it was built from.
+    pub params: WingParams,
+    /// Number of structural DOFs n_q.
+    nq: usize,
+    /// Structural mass M_s and stiffness K_s (with k_θ).
+    ms: Csr,
+    ks: Csr,
+    /// Total mass M = M_s + M_a and its sparse Cholesky factor.
+    m: Csr,
+    m_llt: Llt<usize, f64>,
+    /// Structural damping C_s.
+    cs: Csr,
+    /// F_v, F_q and P of the module documentation.
+    fv: Csr,
+    fq: Csr,
+    p: Csr,
+    /// E_v and E_p as diagonals.
+    ev: Vec<f64>,
+    ep: Vec<f64>,
+    /// Gust load vector ℓ.
+    gust_load: Vec<f64>,
+    /// Index of θ₀ among the DOFs (root spring only) and M⁻¹e_θ₀.
+    root: Option<(usize, Vec<f64>)>,
+}
+
+/// Kind of a nodal DOF.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Dof {
+    W = 0,
+    Slope = 1,
+    Twist = 2,
+}
+
+impl Wing {
+    /// Builds the wing. Every length, mass, inertia and stiffness must be positive and
+    /// finite, the axis positions within the chord, I_θ > m x_θ² (a positive-definite mass
+    /// matrix), ρ and the damping coefficients non-negative, `n_elements` in
+    /// 1..=[`MAX_ELEMENTS`]; β₃ and β₅ need a root spring.
+    pub fn new(p: WingParams) -> Result<Self> {
+        if p.n_elements == 0 || p.n_elements > MAX_ELEMENTS {
+            return Err(Error::invalid(
+                "n_elements",
+                format!("must be in 1..={MAX_ELEMENTS}, got {}", p.n_elements),
+            ));
+        }
+        positive("semi_span", p.semi_span)?;
+        positive("chord", p.chord)?;
+        for (name, x) in [
+            ("elastic_axis", p.elastic_axis),
+            ("centre_of_gravity", p.centre_of_gravity),
+        ] {
+            if !(0.0..=1.0).contains(&x) {
+                return Err(Error::invalid(
+                    name,
+                    format!("must be a fraction of the chord in [0, 1], got {x}"),
+                ));
+            }
+        }
+        positive("mass", p.mass)?;
+        positive("inertia", p.inertia)?;
+        positive("ei", p.ei)?;
+        positive("gj", p.gj)?;
+        non_negative("rho", p.rho)?;
+        non_negative("damping_mass", p.damping_mass)?;
+        non_negative("damping_stiffness", p.damping_stiffness)?;
+        finite("beta3", p.beta3)?;
+        finite("beta5", p.beta5)?;
+        match p.root_stiffness {
+            Some(k) => {
+                positive("root_stiffness", k)?;
+            }
+            None => {
+                for (name, x) in [("beta3", p.beta3), ("beta5", p.beta5)] {
+                    if x != 0.0 {
+                        return Err(Error::invalid(
+                            name,
+                            "acts on the root spring: give root_stiffness, or leave it 0 for a clamped root",
+                        ));
+                    }
+                }
+            }
+        }
+        let xt = p.x_theta();
+        if !(p.inertia > p.mass * xt * xt) {
+            return Err(Error::invalid(
+                "inertia",
+                format!(
+                    "must exceed mass·x_theta² = {} (the inertia about the c.g. must be positive), got {}",
+                    p.mass * xt * xt,
+                    p.inertia
+                ),
+            ));
+        }
+
+        let n_el = p.n_elements;
+        let nq = 3 * n_el + usize::from(p.root_stiffness.is_some());
+        let el = Element::new(p.semi_span / n_el as f64);
+        let (b, a, rho, m) = (p.semi_chord(), p.a(), p.rho, p.mass);
+        let z2 = Matrix2x4::zeros();
+        let z4 = Matrix4x2::zeros();
+        let nc = PI * rho * b * b;
+        let arm = b * (0.5 + a);
+        let ms_e = blocks(
+            &(el.gww * m),
+            &(el.gwt * (-m * xt)),
+            &(el.gwt.transpose() * (-m * xt)),
+            &(el.gtt * p.inertia),
+        );
+        let ks_e = blocks(&(el.kb * p.ei), &z4, &z2, &(el.kt * p.gj));
+        let ma_e = blocks(
+            &(el.gww * nc),
+            &(el.gwt * (nc * b * a)),
+            &(el.gwt.transpose() * (nc * b * a)),
+            &(el.gtt * (nc * b * b * (0.125 + a * a))),
+        );
+        let cnc_e = blocks(
+            &Matrix4::zeros(),
+            &(el.gwt * (-nc)),
+            &z2,
+            &(el.gtt * (nc * b * (0.5 - a))),
+        );
+        let p_e = blocks(
+            &el.gww,
+            &el.gwt,
+            &(el.gwt.transpose() * arm),
+            &(el.gtt * arm),
+        );
+        let mut l_e = Vector6::zeros();
+        for (i, &r) in BENDING.iter().enumerate() {
+            l_e[r] = el.iw[i];
+        }
+        for (i, &r) in TORSION.iter().enumerate() {
+            l_e[r] = arm * el.it[i];
+        }
+
+        let root_spring = p.root_stiffness.is_some();
+        let dof = |node: usize, kind: Dof| -> Option<usize> {
+            match (node, root_spring) {
+                (0, false) => None,
+                (0, true) => (kind == Dof::Twist).then_some(0),
+                (i, s) => Some(usize::from(s) + 3 * (i - 1) + kind as usize),
+            }
+        };
+        let local = |e: usize| -> [Option<usize>; 6] {
+            [
+                dof(e, Dof::W),
+                dof(e, Dof::Slope),
+                dof(e, Dof::Twist),
+                dof(e + 1, Dof::W),
+                dof(e + 1, Dof::Slope),
+                dof(e + 1, Dof::Twist),
+            ]
+        };
+        let assemble = |e6: &Matrix6, extra: &[(usize, usize, f64)]| -> Csr {
+            let mut t = Vec::with_capacity(36 * n_el + extra.len());
+            for e in 0..n_el {
+                let map = local(e);
+                for (i, gi) in map.iter().enumerate() {
+                    for (j, gj) in map.iter().enumerate() {
+                        if let (Some(r), Some(c)) = (gi, gj) {
+                            if e6[(i, j)] != 0.0 {
+                                t.push((*r, *c, e6[(i, j)]));
+                            }
+                        }
+                    }
+                }
+            }
+            t.extend_from_slice(extra);
+            Csr::from_triplets(nq, nq, t)
+        };
+        let root_k: Vec<(usize, usize, f64)> = p
+            .root_stiffness
+            .map(|k| vec![(0, 0, k)])
+            .unwrap_or_default();
+        let ms = assemble(&ms_e, &[]);
+        let ks = assemble(&ks_e, &root_k);
+        let mtot = assemble(&(ms_e + ma_e), &[]);
+        let cs = assemble(
+            &(ms_e * p.damping_mass + ks_e * p.damping_stiffness),
+            &root_k
+                .iter()
+                .map(|&(r, c, k)| (r, c, k * p.damping_stiffness))
+                .collect::<Vec<_>>(),
+        );
+        let pm = assemble(&p_e, &[]);
+        let mut gust_load = vec![0.0; nq];
+        for e in 0..n_el {
+            for (i, g) in local(e).iter().enumerate() {
+                if let Some(r) = g {
+                    gust_load[*r] += l_e[i];
+                }
+            }
+        }
+        let twist = |i: usize| (i + 3 - usize::from(root_spring)) % 3 == 2;
+        let ev: Vec<f64> = (0..nq)
+            .map(|i| if twist(i) { b * (0.5 - a) } else { -1.0 })
+            .collect();
+        let ep: Vec<f64> = (0..nq).map(|i| f64::from(u8::from(twist(i)))).collect();
+        // F_v = −C_nc + 2πρbΦ(0) P E_v and F_q = 2πρbΦ(0) P E_p (column scalings of P).
+        let phi0 = 1.0 - WAGNER[0] - WAGNER[1];
+        let circ = 2.0 * PI * rho * b * phi0;
+        let cnc = assemble(&cnc_e, &[]);
+        let mut fv_t: Vec<_> = cnc.entries().map(|(r, c, v)| (r, c, -v)).collect();
+        fv_t.extend(pm.entries().map(|(r, c, v)| (r, c, circ * v * ev[c])));
+        let fv = Csr::from_triplets(nq, nq, fv_t);
+        let fq = Csr::from_triplets(
+            nq,
+            nq,
+            pm.entries()
+                .filter(|&(_, c, _)| ep[c] != 0.0)
+                .map(|(r, c, v)| (r, c, circ * v))
+                .collect(),
+        );
+        let m_llt = mtot
+            .to_faer()
+            .sp_cholesky(Side::Lower)
+            .map_err(|_| Error::invalid("inertia", "the mass matrix is not positive definite"))?;
+        let mut wing = Wing {
+            params: p,
+            nq,
+            ms,
+            ks,
+            m: mtot,
+            m_llt,
+            cs,
+            fv,
+            fq,
+            p: pm,
+            ev,
+            ep,
+            gust_load,
+            root: None,
+        };
+        if root_spring {
+            let mut e0 = vec![0.0; nq];
+            e0[0] = 1.0;
+            wing.solve_mass(&mut e0);
+            wing.root = Some((0, e0));
+        }
+        Ok(wing)
+    }
+
+    /// Number of structural DOFs n_q (3 per node; +1 for the root twist with a root spring).
+    pub fn n_dofs(&self) -> usize {
+        self.nq
+    }
+
+    /// Names of the structural DOFs: `w{i}`, `slope{i}`, `theta{i}` at node i (node 0 is
+    /// the root).
+    pub fn dof_names(&self) -> Vec<String> {
+        let mut names = Vec::with_capacity(self.nq);
+        if self.root.is_some() {
+            names.push("theta0".to_string());
+        }
+        for i in 1..=self.params.n_elements {
+            names.extend([format!("w{i}"), format!("slope{i}"), format!("theta{i}")]);
+        }
+        names
+    }
+
+    /// The structural mass matrix M_s (n_q × n_q, dense: for small models).
+    pub fn structural_mass(&self) -> Mat<f64> {
+        self.ms.to_dense()
+    }
+
+    /// The structural stiffness matrix K_s including k_θ (n_q × n_q, dense).
+    pub fn structural_stiffness(&self) -> Mat<f64> {
+        self.ks.to_dense()
+    }
+
+    /// The `k` lowest in-vacuo natural frequencies (rad/s, ascending) from the generalized
+    /// symmetric problem K_s x = ω² M_s x, solved dense (M_s = LLᵀ, eigenvalues of
+    /// L⁻¹K_sL⁻ᵀ): O(n_q³), for small models.
+    pub fn natural_frequencies(&self, k: usize) -> Result<Vec<f64>> {
+        if k == 0 || k > self.nq {
+            return Err(Error::invalid(
+                "k",
+                format!("must be in 1..={}, got {k}", self.nq),
+            ));
+        }
+        let llt = self.ms.to_dense().llt(Side::Lower).map_err(|_| {
+            Error::invalid("inertia", "the structural mass is not positive definite")
+        })?;
+        let l = llt.L();
+        let mut x = self.ks.to_dense();
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, x.as_mut(), Par::Seq);
+        let mut s = x.transpose().to_owned();
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, s.as_mut(), Par::Seq);
+        let ev = s
+            .self_adjoint_eigenvalues(Side::Lower)
+            .map_err(|_| Error::EigenFailed)?;
+        Ok(ev.iter().take(k).map(|&l| l.max(0.0).sqrt()).collect())
+    }
+
+    /// The descriptor form E Ẇ = Â(U) W of the linear part, E = diag(I, M, I) with
+    /// M = M_s + M_a: both sparse, so that shift-invert eigen-analysis can factor
+    /// Â − σE without forming M⁻¹. A(U) = E⁻¹Â(U).
+    pub fn descriptor(&self, u: f64) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>) {
+        let n = self.dim();
+        let nq = self.nq;
+        let mut e: Vec<Triplet<usize, usize, f64>> = Vec::new();
+        for i in 0..n {
+            if !(nq..2 * nq).contains(&i) {
+                e.push(Triplet::new(i, i, 1.0));
+            }
+        }
+        e.extend(
+            self.m
+                .entries()
+                .map(|(r, c, v)| Triplet::new(nq + r, nq + c, v)),
+        );
+        let mut a: Vec<(usize, usize, f64)> = Vec::new();
+        let block = |a: &mut Vec<(usize, usize, f64)>, csr: &Csr, s: f64, r0: usize, c0: usize| {
+            a.extend(csr.entries().map(|(r, c, v)| (r0 + r, c0 + c, s * v)));
+        };
+        let b = self.params.semi_chord();
+        let u2 = u * u;
+        let (qo, vo) = (0, nq);
+        a.extend((0..nq).map(|i| (qo + i, vo + i, 1.0)));
+        block(&mut a, &self.ks, -1.0, vo, qo);
+        block(&mut a, &self.fq, u2, vo, qo);
+        block(&mut a, &self.cs, -1.0, vo, vo);
+        block(&mut a, &self.fv, u, vo, vo);
+        let [psi1, psi2, eps1, eps2] = WAGNER;
+        let circ = 2.0 * PI * self.params.rho * b;
+        for (i, (psi, eps)) in [(psi1, eps1), (psi2, eps2)].into_iter().enumerate() {
+            let zo = (2 + i) * nq;
+            block(&mut a, &self.p, u * circ * psi * eps, vo, zo);
+            for d in 0..nq {
+                a.push((zo + d, vo + d, u / b * self.ev[d]));
+                a.push((zo + d, qo + d, u2 / b * self.ep[d]));
+                a.push((zo + d, zo + d, -u / b * eps));
+            }
+        }
+        let [psi3, psi4, eps3, eps4] = KUSSNER;
+        for (k, (psi, eps)) in [(psi3, eps3), (psi4, eps4)].into_iter().enumerate() {
+            let g = 4 * nq + k;
+            a.extend((0..nq).map(|d| (vo + d, g, u * circ * psi * eps * self.gust_load[d])));
+            a.push((g, g, -u / b * eps));
+        }
+        a.retain(|t| t.2 != 0.0);
+        let a = Csr::from_triplets(n, n, a).to_faer();
+        let e = SparseColMat::try_new_from_triplets(n, n, &e).expect("valid triplets");
+        (e, a)
+    }
+
+    /// x ← M⁻¹x.
+    fn solve_mass(&self, x: &mut [f64]) {
+        let nq = self.nq;
+        self.m_llt
+            .solve_in_place(MatMut::from_column_major_slice_mut(x, nq, 1));
+    }
+
+    /// out = (c₀A₀ + c₁A₁ + c₂A₂)x + [0, −M⁻¹ e_θ₀ f_root, 0], with A(U) = A₀ + UA₁ + U²A₂.
+    fn apply(&self, c: [f64; 3], x: &[f64], f_root: f64, out: &mut [f64]) {
+        let nq = self.nq;
+        let b = self.params.semi_chord();
+        let (q, rest) = x.split_at(nq);
+        let (v, rest) = rest.split_at(nq);
+        let (z1, rest) = rest.split_at(nq);
+        let (z2, g) = rest.split_at(nq);
+        let (oq, orest) = out.split_at_mut(nq);
+        let (ov, orest) = orest.split_at_mut(nq);
+        let (oz1, orest) = orest.split_at_mut(nq);
+        let (oz2, og) = orest.split_at_mut(nq);
+        for (o, vi) in oq.iter_mut().zip(v) {
+            *o = c[0] * vi;
+        }
+        ov.iter_mut().for_each(|o| *o = 0.0);
+        self.ks.mul_add(-c[0], q, ov);
+        self.cs.mul_add(-c[0], v, ov);
+        self.fv.mul_add(c[1], v, ov);
+        self.fq.mul_add(c[2], q, ov);
+        let [psi1, psi2, eps1, eps2] = WAGNER;
+        let [psi3, psi4, eps3, eps4] = KUSSNER;
+        let circ = 2.0 * PI * self.params.rho * b;
+        self.p.mul_add(c[1] * circ * psi1 * eps1, z1, ov);
+        self.p.mul_add(c[1] * circ * psi2 * eps2, z2, ov);
+        let gust = c[1] * circ * (psi3 * eps3 * g[0] + psi4 * eps4 * g[1]);
+        if gust != 0.0 {
+            for (o, l) in ov.iter_mut().zip(&self.gust_load) {
+                *o += gust * l;
+            }
+        }
+        if let Some((i, _)) = &self.root {
+            ov[*i] -= f_root;
+        }
+        self.solve_mass(ov);
+        let (c1b, c2b) = (c[1] / b, c[2] / b);
+        for (oz, z, eps) in [(oz1, z1, eps1), (oz2, z2, eps2)] {
+            for d in 0..nq {
+                oz[d] = c1b * (self.ev[d] * v[d] - eps * z[d]) + c2b * self.ep[d] * q[d];
+            }
+        }
+        og[0] = -c1b * eps3 * g[0];
+        og[1] = -c1b * eps4 * g[1];
+    }
+
+    /// The coefficients (c₀, c₁, c₂) of ∂ʲA/∂Uʲ = c₀A₀ + c₁A₁ + c₂A₂.
+    fn coefficients(j: usize, u: f64) -> [f64; 3] {
+        match j {
+            0 => [1.0, u, u * u],
+            1 => [0.0, 1.0, 2.0 * u],
+            2 => [0.0, 0.0, 2.0],
+            _ => [0.0; 3],
+        }
+    }
+
+    /// The columns of ∂ʲA/∂Uʲ, one per call of `each(column index, column)`.
+    fn columns(&self, j: usize, u: f64, mut each: impl FnMut(usize, &[f64])) {
+        let n = self.dim();
+        let c = Self::coefficients(j, u);
+        let mut e = vec![0.0; n];
+        let mut col = vec![0.0; n];
+        for k in 0..n {
+            e[k] = 1.0;
+            self.apply(c, &e, 0.0, &mut col);
+            e[k] = 0.0;
+            each(k, &col);
+        }
+    }
+}
+
+impl Residual for Wing {
+    fn dim(&self) -> usize {
+        4 * self.nq + 2
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        let dofs = self.dof_names();
+        let mut names = dofs.clone();
+        names.extend(dofs.iter().map(|d| format!("{d}_dot")));
+        for i in 1..=2 {
+            names.extend(dofs.iter().map(|d| format!("z{i}_{d}")));
+        }
+        names.extend(["g1".to_string(), "g2".to_string()]);
+        names
+    }
+
+    fn parameter_name(&self) -> String {
+        "U [m/s]".into()
+    }
+
+    fn outputs(&self) -> Vec<Output> {
+        let s = usize::from(self.root.is_some());
+        let tip = s + 3 * (self.params.n_elements - 1);
+        let mut out = vec![
+            Output::state("tip_bending", tip),
+            Output::state("tip_twist", tip + 2),
+        ];
+        if self.root.is_some() {
+            out.push(Output::state("root_pitch", 0));
+        }
+        out
+    }
+
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        let u = theta.u;
+        let f_root = match (&self.root, self.params.root_stiffness) {
+            (Some((i, _)), Some(k)) => {
+                let t = w[*i];
+                let t2 = t * t;
+                k * t * t2 * (self.params.beta3 + self.params.beta5 * t2)
+            }
+            _ => 0.0,
+        };
+        self.apply([1.0, u, u * u], w, f_root, out);
+        let ub = u / self.params.semi_chord();
+        let n = self.dim();
+        out[n - 2] += ub * theta.wg;
+        out[n - 1] += ub * theta.wg;
+        Ok(())
+    }
+
+    fn jacobian(&self, u: f64) -> Option<Mat<f64>> {
+        let n = self.dim();
+        let mut a = Mat::zeros(n, n);
+        self.columns(0, u, |k, col| {
+            for (i, v) in col.iter().enumerate() {
+                a[(i, k)] = *v;
+            }
+        });
+        Some(a)
+    }
+
+    fn sparse_jacobian(&self, u: f64) -> Option<SparseColMat<usize, f64>> {
+        let n = self.dim();
+        let mut t = Vec::new();
+        self.columns(0, u, |k, col| {
+            t.extend(
+                col.iter()
+                    .enumerate()
+                    .filter(|(_, v)| **v != 0.0)
+                    .map(|(i, v)| Triplet::new(i, k, *v)),
+            );
+        });
+        SparseColMat::try_new_from_triplets(n, n, &t).ok()
+    }
+
+    fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {
+        out.iter_mut().for_each(|o| *o = C64::new(0.0, 0.0));
+        match k {
+            1 => {
+                let c = Self::coefficients(j, u);
+                let n = self.dim();
+                let (mut xr, mut xi) = (vec![0.0; n], vec![0.0; n]);
+                for (i, x) in args[0].iter().enumerate() {
+                    xr[i] = x.re;
+                    xi[i] = x.im;
+                }
+                let (mut yr, mut yi) = (vec![0.0; n], vec![0.0; n]);
+                self.apply(c, &xr, 0.0, &mut yr);
+                self.apply(c, &xi, 0.0, &mut yi);
+                for (o, (r, i)) in out.iter_mut().zip(yr.iter().zip(&yi)) {
+                    *o = C64::new(*r, *i);
+                }
+            }
+            3 | 5 if j == 0 => {
+                // Dᵏ(k_θ β θ₀ᵏ)[x₁…x_k] = k! k_θ β Π x_{i,θ₀}, entering as −M⁻¹e_θ₀ (·).
+                if let (Some((i, minv_e)), Some(kt)) = (&self.root, self.params.root_stiffness) {
+                    let (beta, fact) = if k == 3 {
+                        (self.params.beta3, 6.0)
+                    } else {
+                        (self.params.beta5, 120.0)
+                    };
+                    let prod: C64 = args.iter().map(|x| x[*i]).product();
+                    let s = prod * (fact * kt * beta);
+                    for (o, m) in out[self.nq..2 * self.nq].iter_mut().zip(minv_e) {
+                        *o = -s * m;
+                    }
+                }
+            }
+            _ => {}
+        }
+        true
+    }
+
+    fn gust_input(&self, u: f64) -> Option<Vec<f64>> {
+        let n = self.dim();
+        let mut b = vec![0.0; n];
+        let ub = u / self.params.semi_chord();
+        b[n - 2] = ub;
+        b[n - 1] = ub;
+        Some(b)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Gauss–Legendre nodes and weights on [0, 1] (5 points: exact to degree 9).
+    fn gauss5() -> [(f64, f64); 5] {
+        let x = [
+            0.0,
+            -0.538_469_310_105_683,
+            0.538_469_310_105_683,
+            -0.906_179_845_938_664,
+            0.906_179_845_938_664,
+        ];
+        let w = [
+            0.568_888_888_888_889,
+            0.478_628_670_499_366,
+            0.478_628_670_499_366,
+            0.236_926_885_056_189,
+            0.236_926_885_056_189,
+        ];
+        std::array::from_fn(|i| (0.5 * (1.0 + x[i]), 0.5 * w[i]))
+    }
+
+    #[test]
+    fn element_matrices_match_quadrature_of_the_shape_functions() {
+        // Expected values: Gauss quadrature of the Hermite cubics H and linear Λ on [0, h].
+        let h = 0.37;
+        let el = Element::new(h);
+        let hf = |s: f64| {
+            [
+                1.0 - 3.0 * s * s + 2.0 * s.powi(3),
+                h * (s - 2.0 * s * s + s.powi(3)),
+                3.0 * s * s - 2.0 * s.powi(3),
+                h * (s.powi(3) - s * s),
+            ]
+        };
+        let hpp = |s: f64| {
+            [
+                (-6.0 + 12.0 * s) / (h * h),
+                (-4.0 + 6.0 * s) / h,
+                (6.0 - 12.0 * s) / (h * h),
+                (-2.0 + 6.0 * s) / h,
+            ]
+        };
+        let lf = |s: f64| [1.0 - s, s];
+        let mut err = 0.0f64;
+        for i in 0..4 {
+            let (mut iw, mut gwt) = (0.0, [0.0; 2]);
+            for j in 0..4 {
+                let (mut g, mut k) = (0.0, 0.0);
+                for (s, w) in gauss5() {
+                    g += w * h * hf(s)[i] * hf(s)[j];
+                    k += w * h * hpp(s)[i] * hpp(s)[j];
+                }
+                err = err.max((g - el.gww[(i, j)]).abs() / h);
+                err = err.max((k - el.kb[(i, j)]).abs() * h.powi(3));
+            }
+            for (s, w) in gauss5() {
+                iw += w * h * hf(s)[i];
+                for (jj, g) in gwt.iter_mut().enumerate() {
+                    *g += w * h * hf(s)[i] * lf(s)[jj];
+                }
+            }
+            err = err.max((iw - el.iw[i]).abs() / h);
+            for jj in 0..2 {
+                err = err.max((gwt[jj] - el.gwt[(i, jj)]).abs() / h);
+            }
+        }
+        for i in 0..2 {
+            for j in 0..2 {
+                let g: f64 = gauss5()
+                    .iter()
+                    .map(|&(s, w)| w * h * lf(s)[i] * lf(s)[j])
+                    .sum();
+                err = err.max((g - el.gtt[(i, j)]).abs() / h);
+                let k = if i == j { 1.0 / h } else { -1.0 / h };
+                err = err.max((k - el.kt[(i, j)]).abs() * h);
+            }
+        }
+        assert!(err < 1e-12, "element matrices differ by {err}");
+    }
+}
