@@ -113,6 +113,35 @@ class HopfNormalForm(Model):
     def __init__(self, omega: float = 1.0, a: float = -1.0, b: float = 0.0, u_c: float = 1.0) -> None: ...
     def lco_radii(self, u: float) -> list[float]: ...
 
+class Wing(Model):
+    """A cantilever wing in SI units (time s, speed U m/s, frequencies rad/s); Goland by default."""
+
+    def __init__(
+        self,
+        n_elements: int = 16,
+        rho: float = 1.225,
+        root_stiffness: float | None = None,
+        beta3: float = 0.0,
+        beta5: float = 0.0,
+        semi_span: float = 6.096,
+        chord: float = 1.8288,
+        elastic_axis: float = 0.33,
+        centre_of_gravity: float = 0.43,
+        mass: float = 35.71,
+        inertia: float = 8.64,
+        ei: float = 9.77e6,
+        gj: float = 0.987e6,
+        damping_mass: float = 0.0,
+        damping_stiffness: float = 0.0,
+    ) -> None: ...
+    @property
+    def params(self) -> dict[str, float | int | None]: ...
+    @property
+    def dof_names(self) -> list[str]: ...
+    def natural_frequencies(self, k: int = 3) -> list[float]: ...
+    def mass_matrix(self) -> FloatArray: ...
+    def stiffness_matrix(self) -> FloatArray: ...
+
 class Rom:
     """A nonlinear reduced-order model (Eq. 11) built once at ū₀ on a few eigenmodes."""
 

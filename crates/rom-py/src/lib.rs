@@ -11,6 +11,7 @@ mod lco;
 mod models;
 mod rom;
 mod solution;
+mod wing;
 
 create_exception!(
     lcorom,
@@ -50,6 +51,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<models::PyModel>()?;
     m.add_class::<models::PyAerofoil>()?;
     m.add_class::<models::PyHopf>()?;
+    m.add_class::<wing::PyWing>()?;
     m.add_class::<models::PyEigen>()?;
     m.add_class::<rom::PyRom>()?;
     m.add_class::<models::PyFlutter>()?;

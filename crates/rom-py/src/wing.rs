@@ -1,0 +1,146 @@
+//! The flexible cantilever wing.
+
+use crate::convert::matrix;
+use crate::models::PyModel;
+use crate::py_err;
+use numpy::PyArray2;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use pyo3::PyClassInitializer;
+use rom_core::{Wing, WingParams};
+use std::sync::Arc;
+
+/// A cantilever wing in SI units (time in s, speed U in m/s, frequencies in rad/s; the
+/// Goland wing by default): N Hermite bending and linear torsion elements along the
+/// semi-span, Wagner/Küssner strip aerodynamics with apparent mass, and a clamped root or
+/// a root held in torsion by k_θ(θ + β₃θ³ + β₅θ⁵).
+///
+/// States: the DOFs q (node by node from the root: `w{i}`, `slope{i}`, `theta{i}`; with a
+/// root spring `theta0` first), their velocities, two lag states per DOF and two gust lag
+/// states. Outputs `tip_bending` (m), `tip_twist` (rad) and, with a root spring,
+/// `root_pitch` (rad). Pass `u_min`/`u_max` in m/s to `flutter`, e.g. 50 and 250.
+#[pyclass(name = "Wing", module = "lcorom._core", extends = PyModel, frozen)]
+pub struct PyWing {
+    wing: Arc<Wing>,
+}
+
+#[pymethods]
+impl PyWing {
+    #[new]
+    #[pyo3(signature = (n_elements=16, rho=1.225, root_stiffness=None, beta3=0.0, beta5=0.0,
+                        semi_span=6.096, chord=1.8288, elastic_axis=0.33, centre_of_gravity=0.43,
+                        mass=35.71, inertia=8.64, ei=9.77e6, gj=0.987e6, damping_mass=0.0,
+                        damping_stiffness=0.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        n_elements: i64,
+        rho: f64,
+        root_stiffness: Option<f64>,
+        beta3: f64,
+        beta5: f64,
+        semi_span: f64,
+        chord: f64,
+        elastic_axis: f64,
+        centre_of_gravity: f64,
+        mass: f64,
+        inertia: f64,
+        ei: f64,
+        gj: f64,
+        damping_mass: f64,
+        damping_stiffness: f64,
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let n_elements = usize::try_from(n_elements).map_err(|_| {
+            PyValueError::new_err(format!("n_elements: must be positive, got {n_elements}"))
+        })?;
+        let p = WingParams {
+            n_elements,
+            semi_span,
+            chord,
+            elastic_axis,
+            centre_of_gravity,
+            mass,
+            inertia,
+            ei,
+            gj,
+            rho,
+            root_stiffness,
+            beta3,
+            beta5,
+            damping_mass,
+            damping_stiffness,
+        };
+        let wing = Arc::new(Wing::new(p).map_err(py_err)?);
+        Ok(PyClassInitializer::from(PyModel {
+            inner: wing.clone(),
+        })
+        .add_subclass(PyWing { wing }))
+    }
+
+    /// The parameters as a dict.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = &self.wing.params;
+        let d = PyDict::new(py);
+        d.set_item("n_elements", p.n_elements)?;
+        for (k, v) in [
+            ("rho", p.rho),
+            ("beta3", p.beta3),
+            ("beta5", p.beta5),
+            ("semi_span", p.semi_span),
+            ("chord", p.chord),
+            ("elastic_axis", p.elastic_axis),
+            ("centre_of_gravity", p.centre_of_gravity),
+            ("mass", p.mass),
+            ("inertia", p.inertia),
+            ("ei", p.ei),
+            ("gj", p.gj),
+            ("damping_mass", p.damping_mass),
+            ("damping_stiffness", p.damping_stiffness),
+        ] {
+            d.set_item(k, v)?;
+        }
+        d.set_item("root_stiffness", p.root_stiffness)?;
+        Ok(d)
+    }
+
+    /// Names of the structural DOFs q, in order.
+    #[getter]
+    fn dof_names(&self) -> Vec<String> {
+        self.wing.dof_names()
+    }
+
+    /// The `k` lowest in-vacuo natural frequencies (rad/s, ascending) of K x = ω² M x,
+    /// solved as a dense generalized symmetric problem (O(n_q³): for small N).
+    #[pyo3(signature = (k=3))]
+    fn natural_frequencies(&self, py: Python<'_>, k: i64) -> PyResult<Vec<f64>> {
+        let k = usize::try_from(k)
+            .map_err(|_| PyValueError::new_err(format!("k: must be positive, got {k}")))?;
+        let w = &self.wing;
+        py.detach(|| w.natural_frequencies(k)).map_err(py_err)
+    }
+
+    /// The structural mass matrix M_s over the DOFs `dof_names` (dense, (n_q, n_q)).
+    fn mass_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let m = self.wing.structural_mass();
+        matrix(py, m.nrows(), m.ncols(), |i, j| m[(i, j)])
+    }
+
+    /// The structural stiffness matrix K_s (with the linear root spring k_θ) over the DOFs
+    /// `dof_names` (dense, (n_q, n_q)).
+    fn stiffness_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let k = self.wing.structural_stiffness();
+        matrix(py, k.nrows(), k.ncols(), |i, j| k[(i, j)])
+    }
+
+    fn __repr__(&self) -> String {
+        let p = &self.wing.params;
+        let root = p
+            .root_stiffness
+            .map_or_else(|| "None".to_string(), |k| k.to_string());
+        format!(
+            "Wing(n_elements={}, rho={}, root_stiffness={}, beta3={}, beta5={})",
+            p.n_elements, p.rho, root, p.beta3, p.beta5
+        )
+    }
+}

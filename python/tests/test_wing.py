@@ -1,0 +1,154 @@
+"""The cantilever (Goland) wing: in-vacuo frequencies against the exact coupled solution,
+flutter against an independent frequency-domain solution and the published Goland result,
+derivatives against finite differences, and argument checks."""
+
+import lcorom
+import numpy as np
+import pytest
+import wing_reference as ref
+
+
+def rel(a, b):
+    return np.abs(np.asarray(a) - np.asarray(b)) / np.abs(np.asarray(b))
+
+
+def structural(p):
+    return {k: v for k, v in p.items() if k != "rho"}
+
+
+def test_natural_frequencies_converge_to_the_exact_coupled_solution():
+    # Expected: roots of the exact characteristic determinant of the coupled ODEs
+    # (wing_reference.exact_frequencies). Hermite bending converges as h^4 but the linear
+    # torsion elements as h^2, and every Goland mode has torsion in it: the observed order
+    # is 2. The first frequency lies below the uncoupled first bending frequency
+    # 1.8751^2 sqrt(EI/m)/L^2 = 49.49 rad/s, as inertial coupling must make it.
+    exact = ref.exact_frequencies(3)
+    assert exact[0] < 1.87510407**2 * np.sqrt(9.77e6 / 35.71) / 6.096**2
+    errs = np.array([rel(lcorom.Wing(n_elements=n).natural_frequencies(3), exact) for n in (2, 4, 8, 16)])
+    assert np.all(errs[1:] < errs[:-1])
+    order = np.log2(errs[2] / errs[3])
+    assert np.all((order > 1.9) & (order < 2.1)), order
+    assert np.all(errs[3] < 3e-3)
+    # Both FE frequencies bound the exact ones from above (Rayleigh-Ritz, consistent mass).
+    assert np.all(np.array(lcorom.Wing(n_elements=16).natural_frequencies(3)) > exact)
+
+
+def test_uncoupled_bending_converges_as_h4_and_torsion_as_h2():
+    # Expected: with the c.g. on the elastic axis the exact solution decouples (same exact
+    # determinant); modes 1 and 4 are bending (Hermite: error O(h^4)), 2 and 3 torsion and
+    # second bending... identified by the exact values 49.49 (1st bending, 1.8751^2
+    # sqrt(EI/m)/L^2), 87.09 (1st torsion, pi/(2L) sqrt(GJ/I)).
+    p = dict(ref.GOLAND, centre_of_gravity=ref.GOLAND["elastic_axis"])
+    exact = ref.exact_frequencies(4, p)
+    assert abs(exact[0] - 1.87510407**2 * np.sqrt(9.77e6 / 35.71) / 6.096**2) < 1e-8 * exact[0]
+    assert abs(exact[1] - np.pi / (2 * 6.096) * np.sqrt(0.987e6 / 8.64)) < 1e-8 * exact[1]
+    e8, e16 = (rel(lcorom.Wing(n_elements=n, **structural(p)).natural_frequencies(4), exact) for n in (8, 16))
+    order = np.log2(e8 / e16)
+    assert 3.8 < order[0] < 4.2 and 3.8 < order[3] < 4.2, order
+    assert 1.9 < order[1] < 2.1, order
+
+
+def test_root_spring_frequencies_converge_to_the_exact_solution():
+    # Expected: exact determinant with the root condition GJ theta'(0) = k theta(0).
+    k = 2.0e6
+    exact = ref.exact_frequencies(3, root_stiffness=k)
+    e8, e16 = (rel(lcorom.Wing(n_elements=n, root_stiffness=k).natural_frequencies(3), exact) for n in (8, 16))
+    order = np.log2(e8 / e16)
+    assert np.all((order > 1.9) & (order < 2.1)), order
+    assert np.all(e16 < 3e-3)
+
+
+def test_flutter_matches_the_frequency_domain_solution_with_jones_function():
+    # Expected: the p-k solution (wing_reference.flutter) built independently from
+    # Theodorsen's loads with Jones's rational C(k), on the same structural matrices. At the
+    # flutter point (a purely imaginary eigenvalue) eliminating the lag states gives exactly
+    # that C(k), so the two agree to solver precision.
+    for n in (4, 8):
+        w = lcorom.Wing(n_elements=n)
+        f = w.flutter(125.0, 155.0)
+        uj, oj = ref.flutter(w, ref.jones, 120.0, 160.0)
+        assert rel(f.u, uj) < 1e-6 and rel(f.frequency, oj) < 1e-6, (f, uj, oj)
+        assert abs(f.eigenvalue.real) < 1e-8 * f.frequency
+
+
+def test_flutter_converges_toward_the_published_goland_result():
+    # Expected: Goland (1945) and later strip-theory analyses, 137.2 m/s and 70.7 rad/s at sea
+    # level. Measured (benches/wing_convergence.py): the speed converges as h^2 to about
+    # 137.33 m/s with Jones's C(k) and 137.0 m/s with Theodorsen's; the frequency to 69.35
+    # and 70.0 rad/s. Jones's approximation moves the speed by +0.27 % and the frequency by
+    # -0.96 % relative to Theodorsen's exact C(k) (p-k on the same discretisation).
+    us, omegas = [], []
+    for n in (4, 8, 16):
+        f = lcorom.Wing(n_elements=n).flutter(125.0, 155.0)
+        us.append(f.u)
+        omegas.append(f.frequency)
+    d = np.abs(np.diff(us))
+    assert d[1] < 0.3 * d[0]  # h^2: the change shrinks by about 4 per halving
+    assert rel(us[-1], 137.2) < 3e-3
+    assert rel(omegas[-1], 70.7) < 2.5e-2
+    w = lcorom.Wing(n_elements=8)
+    ut, ot = ref.flutter(w, ref.theodorsen, 120.0, 160.0)
+    uj, oj = ref.flutter(w, ref.jones, 120.0, 160.0)
+    assert rel(ut, 137.2) < 2e-3 and rel(ot, 70.7) < 1.5e-2
+    assert 1e-3 < (uj - ut) / ut < 5e-3
+    assert -1.5e-2 < (oj - ot) / ot < -5e-3
+
+
+def test_residual_and_jacobian_against_central_differences():
+    # Expected: R(0) = 0 (equilibrium) and central differences of R (exact for the linear
+    # part up to rounding).
+    w = lcorom.Wing(n_elements=2, root_stiffness=3e5, beta3=20.0, beta5=100.0, damping_mass=0.2)
+    n = w.n
+    u = 100.0
+    assert np.all(w.residual(np.zeros(n), u) == 0.0)
+    a = w.jacobian(u)
+    h = 1e-6
+    fd = np.column_stack(
+        [(w.residual(h * e, u) - w.residual(-h * e, u)) / (2 * h) for e in np.eye(n)]
+    )
+    assert np.max(np.abs(fd - a)) < 1e-7 * np.max(np.abs(a))
+
+
+def test_state_layout_params_and_simulation():
+    w = lcorom.Wing(n_elements=3, root_stiffness=1e6)
+    assert w.dof_names == ["theta0"] + [f"{k}{i}" for i in (1, 2, 3) for k in ("w", "slope", "theta")]
+    assert w.n == 4 * 10 + 2 and len(w.state_names) == w.n
+    assert w.params["root_stiffness"] == 1e6 and w.params["n_elements"] == 3
+    assert lcorom.Wing().params["root_stiffness"] is None
+    # Below the flutter speed a tip disturbance decays; the state is SI (m, rad).
+    w = lcorom.Wing(n_elements=2)
+    w0 = np.zeros(w.n)
+    w0[w.state_names.index("theta2")] = 0.01
+    sol = w.simulate(100.0, 2.0, w0=w0, t_eval=np.linspace(0.0, 2.0, 201))
+    tip = sol.y[w.state_names.index("theta2")]
+    assert np.max(np.abs(tip[-50:])) < 0.5 * np.max(np.abs(tip[:50]))
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(n_elements=0), "n_elements"),
+        (dict(n_elements=-3), "n_elements"),
+        (dict(rho=-1.0), "rho"),
+        (dict(root_stiffness=-5.0), "root_stiffness"),
+        (dict(beta3=2.0), "beta3"),
+        (dict(root_stiffness=1e5, beta5=float("nan")), "beta5"),
+        (dict(chord=0.0), "chord"),
+        (dict(elastic_axis=1.5), "elastic_axis"),
+        (dict(inertia=0.5), "inertia"),
+        (dict(ei=-1.0), "ei"),
+        (dict(gj=float("inf")), "gj"),
+        (dict(damping_stiffness=-1e-3), "damping_stiffness"),
+    ],
+)
+def test_invalid_parameters_raise(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        lcorom.Wing(**kwargs)
+
+
+def test_natural_frequencies_argument():
+    w = lcorom.Wing(n_elements=2)
+    with pytest.raises(ValueError, match="k"):
+        w.natural_frequencies(0)
+    with pytest.raises(ValueError, match="k"):
+        w.natural_frequencies(7)
