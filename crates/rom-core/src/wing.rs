@@ -74,6 +74,24 @@
 //! residual costs sparse products and one banded sparse Cholesky solve with M: O(n). The
 //! Jacobian's velocity rows are M⁻¹(·), which is full because M⁻¹ is; the pair
 //! [`Wing::descriptor`] (E Ẇ = Â W with E = diag(I, M, I)) is sparse for large models.
+//!
+//! # Accuracy
+//! The in-vacuo frequencies converge from above to the exact coupled solution at the rate
+//! of the torsion elements, O(h²) (bending alone converges as O(h⁴)); with the Goland data
+//! the exact values are 48.152, 95.703, 243.73 rad/s (the coupled first mode lies below the
+//! uncoupled first bending frequency 49.49 rad/s). The flutter point converges as O(h²) to
+//! about 137.33 m/s and 69.35 rad/s with Jones's C(k) (Theodorsen's exact C(k) on the same
+//! discretisation: about 137.0 m/s and 70.0 rad/s; Goland's published 137.2 m/s, 70.7 rad/s).
+//!
+//! ```
+//! use rom_core::{eigen, Wing, WingParams};
+//! let wing = Wing::new(WingParams { n_elements: 4, ..Default::default() })?;
+//! let omega = wing.natural_frequencies(2)?; // rad/s, in vacuo
+//! assert!((omega[0] - 48.1762).abs() < 1e-3);
+//! let f = eigen::flutter(&wing, 125.0, 155.0)?; // U in m/s
+//! assert!((f.u - 138.6034).abs() < 1e-3 && (f.frequency - 69.5677).abs() < 1e-3);
+//! # Ok::<(), rom_core::Error>(())
+//! ```
 
 use crate::aerofoil::{KUSSNER, WAGNER};
 use crate::error::{finite, non_negative, positive, Error, Result};
@@ -437,7 +455,7 @@ impl Wing {
             }
         }
         let xt = p.x_theta();
-        if !(p.inertia > p.mass * xt * xt) {
+        if p.inertia <= p.mass * xt * xt {
             return Err(Error::invalid(
                 "inertia",
                 format!(
@@ -965,8 +983,8 @@ mod tests {
                 }
             }
             err = err.max((iw - el.iw[i]).abs() / h);
-            for jj in 0..2 {
-                err = err.max((gwt[jj] - el.gwt[(i, jj)]).abs() / h);
+            for (jj, g) in gwt.iter().enumerate() {
+                err = err.max((g - el.gwt[(i, jj)]).abs() / h);
             }
         }
         for i in 0..2 {
