@@ -113,11 +113,16 @@ impl PyWing {
     /// The `k` lowest in-vacuo natural frequencies (rad/s, ascending) of K x = ω² M x,
     /// solved as a dense generalized symmetric problem (O(n_q³): for small N).
     #[pyo3(signature = (k=3))]
-    fn natural_frequencies(&self, py: Python<'_>, k: i64) -> PyResult<Vec<f64>> {
+    fn natural_frequencies<'py>(
+        &self,
+        py: Python<'py>,
+        k: i64,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
         let k = usize::try_from(k)
             .map_err(|_| PyValueError::new_err(format!("k: must be positive, got {k}")))?;
         let w = &self.wing;
-        py.detach(|| w.natural_frequencies(k)).map_err(py_err)
+        let f = py.detach(|| w.natural_frequencies(k)).map_err(py_err)?;
+        Ok(numpy::PyArray1::from_vec(py, f))
     }
 
     /// The structural mass matrix M_s over the DOFs `dof_names` (dense, (n_q, n_q)).
