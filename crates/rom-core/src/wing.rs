@@ -83,6 +83,13 @@
 //! about 137.33 m/s and 69.35 rad/s with Jones's C(k) (Theodorsen's exact C(k) on the same
 //! discretisation: about 137.0 m/s and 70.0 rad/s; Goland's published 137.2 m/s, 70.7 rad/s).
 //!
+//! The first-order system is stiff: ‖A‖ grows like ω_max² ∝ N⁴ (about 5·10¹² at N = 32 and
+//! 1.5·10¹⁴ at N = 64). The dense path (`model::jacobian` with `eigen::decompose`, which does
+//! not balance) agrees with the frequency-domain flutter solution to 10⁻⁸ up to N = 16, to
+//! 3·10⁻⁶ at N = 32, and at N = 64 returns spurious unstable high-frequency eigenvalues
+//! (a balanced LAPACK eigensolver on the same Jacobian does not). For large N use the sparse
+//! [`Wing::descriptor`] pencil with shift-invert about the frequencies of interest.
+//!
 //! ```
 //! use rom_core::{eigen, Wing, WingParams};
 //! let wing = Wing::new(WingParams { n_elements: 4, ..Default::default() })?;
