@@ -16,6 +16,7 @@ mod orbit;
 mod progress;
 mod rom;
 mod solution;
+mod wing;
 
 #[global_allocator]
 static ALLOCATOR: alloc::HugePageHint = alloc::HugePageHint;
@@ -73,6 +74,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<models::PyModel>()?;
     m.add_class::<models::PyAerofoil>()?;
     m.add_class::<models::PyHopf>()?;
+    m.add_class::<wing::PyWing>()?;
     m.add_class::<models::PyEigen>()?;
     m.add_class::<rom::PyRom>()?;
     m.add_class::<models::PyFlutter>()?;
