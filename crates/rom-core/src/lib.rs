@@ -31,6 +31,7 @@
 //! ```
 
 pub mod aerofoil;
+pub mod cases;
 pub mod eigen;
 pub mod error;
 pub mod gust;

@@ -1,0 +1,311 @@
+//! Grids of independent responses (cases), run in parallel: one integration per case,
+//! each from its own ū, initial state and gust, with a per-case outcome instead of one
+//! failure ending the batch.
+//!
+//! A case's summary is gathered while it integrates: the running maximum of |y| for every
+//! probed output y over the initial state and every accepted step, and the samples of the
+//! analysed window (the last quarter by default) from which [`lco::amplitude`] reads the
+//! limit-cycle amplitude. Only the summaries are kept unless histories are asked for, so
+//! the memory of a batch is O(cases) beyond one window per worker.
+
+use crate::error::{finite, finite_vector, positive, Error, Failure, Result};
+use crate::gust::Gust;
+use crate::lco::{self, Amplitude, AmplitudeOptions, Control, Simulator};
+use crate::model::Output;
+use crate::ode::{Options, Trajectory};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// One response to compute: from the full-order state `w0` at ū = `u`, driven by `gust`,
+/// over [0, `t_end`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    /// The parameter ū.
+    pub u: f64,
+    /// The initial full-order state.
+    pub w0: Vec<f64>,
+    /// An optional gust input.
+    pub gust: Option<Gust>,
+    /// Length of the response.
+    pub t_end: f64,
+}
+
+/// Settings shared by every case of a batch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseOptions {
+    /// Output times (cut at each case's `t_end`). In a summary run they are the samples
+    /// the amplitude is read from; `None` samples the analysed window every `dt`, or, when
+    /// histories are kept, outputs every step.
+    pub t_eval: Option<Vec<f64>>,
+    /// Keep each case's full trajectory.
+    pub histories: bool,
+    /// Sample spacing of the analysed window when `t_eval` is `None` (summary runs).
+    pub dt: f64,
+    /// Integration tolerances.
+    pub ode: Options,
+    /// Amplitude extraction.
+    pub amplitude: AmplitudeOptions,
+}
+
+impl Default for CaseOptions {
+    fn default() -> Self {
+        CaseOptions {
+            t_eval: None,
+            histories: false,
+            dt: 0.1,
+            ode: Options::default(),
+            amplitude: AmplitudeOptions::default(),
+        }
+    }
+}
+
+/// What one case gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// `None` when the integration reached `t_end`; otherwise why it stopped (divergence,
+    /// step limit, step-size underflow, a failing residual).
+    pub failure: Option<Error>,
+    /// max |y| per probe over the initial state and every accepted step (NaN on failure).
+    pub peak: Vec<f64>,
+    /// The amplitudes of the probes over the analysed window ([`lco::amplitude`]); `None`
+    /// on failure or when the window holds fewer than two samples.
+    pub amplitude: Option<Amplitude>,
+    /// The trajectory, when histories were asked for and the case succeeded.
+    pub history: Option<Trajectory>,
+}
+
+fn check(sim: &dyn Simulator, i: usize, c: &Case) -> Result<()> {
+    let name = |k: &str| format!("cases[{i}].{k}");
+    finite(&name("u"), c.u).map_err(|e| rename(e, &name("u")))?;
+    finite_vector(&name("w0"), &c.w0, sim.n()).map_err(|e| rename(e, &name("w0")))?;
+    positive(&name("t_end"), c.t_end).map_err(|e| rename(e, &name("t_end")))?;
+    Ok(())
+}
+
+fn rename(e: Error, name: &str) -> Error {
+    match e {
+        Error::InvalidArgument { reason, .. } => Error::invalid(name, reason),
+        e => e,
+    }
+}
+
+/// Runs every case of `cases` (in parallel) and summarises each in the `probes`. A case
+/// whose integration fails numerically, or whose residual fails, has that failure in its
+/// outcome; invalid input (naming the case as `cases[i].field`) and cancellation through
+/// `ctl` fail the batch.
+pub fn run(
+    sim: &dyn Simulator,
+    cases: &[Case],
+    probes: &[Output],
+    opts: &CaseOptions,
+    ctl: &Control<'_>,
+) -> Result<Vec<Outcome>> {
+    opts.ode.validate()?;
+    positive("dt", opts.dt)?;
+    if let Some(p) = probes
+        .iter()
+        .find(|p| p.weights.iter().any(|&(i, c)| i >= sim.n() || !c.is_finite()))
+    {
+        return Err(Error::invalid(
+            "probes",
+            format!("output `{}` has a weight outside the state", p.name),
+        ));
+    }
+    for (i, c) in cases.iter().enumerate() {
+        check(sim, i, c)?;
+    }
+    if let Some(te) = &opts.t_eval {
+        let t_max = cases.iter().fold(0.0f64, |m, c| m.max(c.t_end));
+        crate::ode::check_t_eval(te, 0.0, t_max)?;
+    }
+    let done = AtomicUsize::new(0);
+    cases
+        .par_iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let r = one(sim, c, probes, opts, ctl);
+            (ctl.progress)(done.fetch_add(1, Ordering::Relaxed) + 1, cases.len());
+            r.map_err(|e| match e {
+                Error::InvalidArgument { name, reason } => {
+                    Error::invalid(format!("cases[{i}].{name}"), reason)
+                }
+                e => e,
+            })
+        })
+        .collect()
+}
+
+/// The samples the amplitude is read from, for a case of length `t_end`.
+fn samples(opts: &CaseOptions, t_end: f64) -> Option<Vec<f64>> {
+    match &opts.t_eval {
+        Some(te) => Some(te.iter().copied().filter(|&t| t <= t_end).collect()),
+        None if opts.histories => None,
+        None => {
+            let from = opts.amplitude.window * t_end;
+            let k = ((t_end - from) / opts.dt).ceil().max(1.0) as usize;
+            Some(
+                (0..=k)
+                    .map(|j| from + (t_end - from) * j as f64 / k as f64)
+                    .collect(),
+            )
+        }
+    }
+}
+
+fn one(
+    sim: &dyn Simulator,
+    c: &Case,
+    probes: &[Output],
+    opts: &CaseOptions,
+    ctl: &Control<'_>,
+) -> Result<Outcome> {
+    let mut peak: Vec<f64> = probes.iter().map(|p| p.eval(&c.w0).abs()).collect();
+    let t_eval = samples(opts, c.t_end);
+    let r = sim.run(
+        c.u,
+        c.t_end,
+        &c.w0,
+        c.gust.as_ref(),
+        t_eval.as_deref(),
+        &opts.ode,
+        &mut |_, w| {
+            for (m, p) in peak.iter_mut().zip(probes) {
+                *m = m.max(p.eval(w).abs());
+            }
+            ctl.cancel.load(Ordering::Relaxed)
+        },
+    );
+    if ctl.cancel.load(Ordering::Relaxed) {
+        return Err(Error::Integration {
+            t: 0.0,
+            failure: Failure::Interrupted,
+        });
+    }
+    let tr = match r {
+        Ok(tr) => tr,
+        Err(
+            e @ (Error::Integration { .. } | Error::Residual { .. } | Error::EigenFailed),
+        ) => {
+            return Ok(Outcome {
+                failure: Some(e),
+                peak: vec![f64::NAN; probes.len()],
+                amplitude: None,
+                history: None,
+            })
+        }
+        Err(e) => return Err(e),
+    };
+    let amplitude = window_amplitude(&tr, probes, &peak, c.t_end, &opts.amplitude);
+    Ok(Outcome {
+        failure: None,
+        peak,
+        amplitude,
+        history: opts.histories.then_some(tr),
+    })
+}
+
+/// [`lco::amplitude`] of the probes over the window of `tr`. The record before the window
+/// is represented by one sample at t = 0 holding the running maximum, so that the decay
+/// test (window amplitude against the largest excursion of the whole response) sees the
+/// transient that was not stored.
+fn window_amplitude(
+    tr: &Trajectory,
+    probes: &[Output],
+    peak: &[f64],
+    t_end: f64,
+    opts: &AmplitudeOptions,
+) -> Option<Amplitude> {
+    let from = tr.t.partition_point(|&t| t < opts.window * t_end);
+    if tr.t.len() - from < 2 {
+        return None;
+    }
+    let mut t = vec![0.0];
+    t.extend_from_slice(&tr.t[from..]);
+    if t.len() < 3 || t[1] <= 0.0 {
+        return None;
+    }
+    // Stretch the record to [0, t_end] so that the window starts where it did.
+    let sig: Vec<Vec<f64>> = probes
+        .iter()
+        .zip(peak)
+        .map(|(p, &m)| {
+            let mut s = vec![m];
+            s.extend((from..tr.t.len()).map(|k| p.eval(tr.state(k))));
+            s
+        })
+        .collect();
+    let refs: Vec<&[f64]> = sig.iter().map(|s| s.as_slice()).collect();
+    let o = AmplitudeOptions {
+        window: (opts.window * t_end / t[t.len() - 1]).min(0.999_999),
+        ..*opts
+    };
+    lco::amplitude(&t, &refs, &o).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hopf::HopfNormalForm;
+    use crate::lco::FullOrderSim;
+    use crate::model::Residual;
+    use std::sync::atomic::AtomicBool;
+
+    fn ctl_run(sim: &dyn Simulator, cases: &[Case], opts: &CaseOptions) -> Vec<Outcome> {
+        let cancel = AtomicBool::new(false);
+        let ctl = Control {
+            progress: &|_, _| {},
+            cancel: &cancel,
+        };
+        let probes = vec![Output::state("x", 0)];
+        run(sim, cases, &probes, opts, &ctl).unwrap()
+    }
+
+    #[test]
+    fn batch_matches_single_runs_and_reports_divergence() {
+        // The Hopf normal form ṙ = (u − u_c) r − 2 r³: a cycle of radius sqrt((u − u_c)/2)
+        // above u_c, decay below; at u = 1e9 the cycle lies beyond the divergence guard.
+        let hopf = HopfNormalForm::new(1.0, -2.0, 0.0, 1.0).unwrap();
+        let sim = FullOrderSim(&hopf);
+        let case = |u: f64, x0: f64| Case {
+            u,
+            w0: {
+                let mut w = vec![0.0; hopf.dim()];
+                w[0] = x0;
+                w
+            },
+            gust: None,
+            t_end: 200.0,
+        };
+        let cases = vec![case(1.5, 0.1), case(0.5, 0.1), case(1e9, 0.1)];
+        let out = ctl_run(&sim, &cases, &CaseOptions::default());
+        // Peaks against a single run with output at every step (same steps: t_eval does
+        // not change the step sequence).
+        for (c, o) in cases.iter().zip(&out).take(2) {
+            let tr = crate::model::simulate(
+                &hopf,
+                c.u,
+                c.t_end,
+                &c.w0,
+                None,
+                None,
+                &Options::default(),
+                &mut |_, _| false,
+            )
+            .unwrap();
+            let m = tr.component(0).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            assert_eq!(o.peak[0], m);
+            assert!(o.failure.is_none());
+        }
+        // At u = 1.5 the cycle of radius 0.5 is reached; at u = 0.5 the response decays.
+        let a = out[0].amplitude.as_ref().unwrap();
+        assert_eq!(a.status, lco::Status::Settled);
+        assert!((a.values[0] - 0.5).abs() < 1e-3, "{a:?}");
+        assert_eq!(
+            out[1].amplitude.as_ref().unwrap().status,
+            lco::Status::Decayed
+        );
+        // The divergence is a per-case failure.
+        assert!(matches!(out[2].failure, Some(Error::Integration { .. })));
+        assert!(out[2].peak[0].is_nan());
+    }
+}
