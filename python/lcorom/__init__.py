@@ -21,13 +21,16 @@ from ._core import (
     SharpEdgedGust,
     Solution,
     TabulatedGust,
+    TaylorForms,
     __version__,
     critical_alpha0,
     hopf_normal_form,
     lco_amplitude,
     stable_branch,
+    taylor_forms,
     unstable_branch,
 )
+from ._cases import CaseResults, simulate_many
 
 __all__ = [
     "Aerofoil",
@@ -51,4 +54,8 @@ __all__ = [
     "lco_amplitude",
     "stable_branch",
     "unstable_branch",
+    "TaylorForms",
+    "taylor_forms",
+    "CaseResults",
+    "simulate_many",
 ]

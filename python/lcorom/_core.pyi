@@ -116,6 +116,7 @@ class HopfNormalForm(Model):
 class Rom:
     """A nonlinear reduced-order model (Eq. 11) built once at ū₀ on a few eigenmodes."""
 
+    def __reduce__(self) -> tuple[object, tuple[bytes]]: ...
     @staticmethod
     def build(
         model: Model,
@@ -278,3 +279,46 @@ def hopf_normal_form(
     fd_step: float | None = None,
     degenerate_tol: float = 1e-6,
 ) -> NormalForm: ...
+
+def _rom_from_bytes(data: bytes) -> Rom: ...
+def _simulate_many(
+    model_or_rom: Model | Rom,
+    cases: list[dict[str, object]],
+    t_end: float,
+    t_eval: FloatArray | None = None,
+    keep: str = "summary",
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    progress: bool | None = None,
+) -> tuple[
+    list[str], list[str], FloatArray, FloatArray, list[str | None], list[Solution | None] | None
+]: ...
+
+class TaylorForms:
+    """Taylor coefficients a^(j)_β of R(Bx, ū) about (0, ū₀) on the span of a basis B."""
+
+    @property
+    def q(self) -> int: ...
+    @property
+    def order(self) -> int: ...
+    @property
+    def param_order(self) -> int: ...
+    @property
+    def residual_evals(self) -> int: ...
+    @property
+    def error(self) -> FloatArray | None: ...
+    def indices(self, k: int) -> npt.NDArray[np.int64]: ...
+    def coef(self, j: int, k: int) -> FloatArray: ...
+    def form(self, k: int, j: int, *x: npt.ArrayLike) -> ComplexArray: ...
+
+def taylor_forms(
+    model: Model,
+    u0: float,
+    basis: FloatArray,
+    order: int = 5,
+    param_order: int = 3,
+    method: str = "analytic",
+    fd_step: float | None = None,
+    fd_param_step: float | None = None,
+    fd_error: bool = False,
+) -> TaylorForms: ...

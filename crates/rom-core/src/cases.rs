@@ -65,7 +65,7 @@ pub struct Outcome {
     /// `None` when the integration reached `t_end`; otherwise why it stopped (divergence,
     /// step limit, step-size underflow, a failing residual).
     pub failure: Option<Error>,
-    /// max |y| per probe over the initial state and every accepted step (NaN on failure).
+    /// max |y| per probe over the state at t = 0 and every accepted step (NaN on failure).
     pub peak: Vec<f64>,
     /// The amplitudes of the probes over the analysed window ([`lco::amplitude`]); `None`
     /// on failure or when the window holds fewer than two samples.
@@ -159,8 +159,18 @@ fn one(
     opts: &CaseOptions,
     ctl: &Control<'_>,
 ) -> Result<Outcome> {
-    let mut peak: Vec<f64> = probes.iter().map(|p| p.eval(&c.w0).abs()).collect();
-    let t_eval = samples(opts, c.t_end);
+    // The state at t = 0 as the model sees it (a ROM starts from the reconstruction of
+    // its projection of w0) seeds the running maxima: an output at t = 0 is added to the
+    // samples when they lack it, and removed again afterwards.
+    let mut t_eval = samples(opts, c.t_end);
+    let added0 = match &mut t_eval {
+        Some(te) if te.first() != Some(&0.0) => {
+            te.insert(0, 0.0);
+            true
+        }
+        _ => false,
+    };
+    let mut peak = vec![0.0f64; probes.len()];
     let r = sim.run(
         c.u,
         c.t_end,
@@ -181,7 +191,7 @@ fn one(
             failure: Failure::Interrupted,
         });
     }
-    let tr = match r {
+    let mut tr = match r {
         Ok(tr) => tr,
         Err(
             e @ (Error::Integration { .. } | Error::Residual { .. } | Error::EigenFailed),
@@ -195,6 +205,15 @@ fn one(
         }
         Err(e) => return Err(e),
     };
+    if let Some(w) = (!tr.t.is_empty()).then(|| tr.state(0)) {
+        for (m, p) in peak.iter_mut().zip(probes) {
+            *m = m.max(p.eval(w).abs());
+        }
+    }
+    if added0 {
+        tr.t.remove(0);
+        tr.y.drain(..tr.n);
+    }
     let amplitude = window_amplitude(&tr, probes, &peak, c.t_end, &opts.amplitude);
     Ok(Outcome {
         failure: None,
@@ -224,7 +243,7 @@ fn window_amplitude(
     if t.len() < 3 || t[1] <= 0.0 {
         return None;
     }
-    // Stretch the record to [0, t_end] so that the window starts where it did.
+    // The probes over the window, after the sample standing for the transient.
     let sig: Vec<Vec<f64>> = probes
         .iter()
         .zip(peak)

@@ -18,13 +18,13 @@ use std::sync::Arc;
 use std::time::Duration;
 
 /// A full-order model or a ROM, as passed from Python.
-enum Target {
+pub(crate) enum Target {
     Model(Arc<dyn Residual + Send + Sync>),
     Rom(Arc<Rom>),
 }
 
 impl Target {
-    fn from(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
+    pub(crate) fn from(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
         if let Ok(m) = obj.cast::<PyModel>() {
             return Ok(Target::Model(m.get().inner.clone()));
         }
@@ -36,7 +36,7 @@ impl Target {
         ))
     }
 
-    fn with<T>(&self, f: impl FnOnce(&dyn Simulator) -> T) -> T {
+    pub(crate) fn with<T>(&self, f: impl FnOnce(&dyn Simulator) -> T) -> T {
         match self {
             Target::Model(m) => f(&FullOrderSim(&**m)),
             Target::Rom(r) => f(&**r),
@@ -46,7 +46,7 @@ impl Target {
 
 /// Runs `f` on a worker thread with the GIL released while this thread polls for signals
 /// every 20 ms; on Ctrl-C the worker is cancelled and `KeyboardInterrupt` is raised.
-fn interruptible<R: Send>(
+pub(crate) fn interruptible<R: Send>(
     py: Python<'_>,
     f: impl FnOnce(&AtomicBool) -> rom_core::Result<R> + Send,
 ) -> PyResult<R> {
@@ -77,7 +77,7 @@ fn interruptible<R: Send>(
 }
 
 /// Progress on stderr, when it is a terminal (or when asked).
-fn progress_printer(
+pub(crate) fn progress_printer(
     py: Python<'_>,
     progress: Option<bool>,
     what: &'static str,

@@ -5,7 +5,9 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rom_core::{Error, Failure};
 
+mod cases;
 mod convert;
+mod forms;
 mod function_model;
 mod gust;
 mod lco;
@@ -76,6 +78,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(models::_model_from_spec, m)?)?;
     m.add_function(wrap_pyfunction!(rom::_fd_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(lco::lco_amplitude, m)?)?;
+    m.add_function(wrap_pyfunction!(cases::_simulate_many, m)?)?;
+    m.add_class::<forms::PyTaylorForms>()?;
+    m.add_function(wrap_pyfunction!(forms::taylor_forms, m)?)?;
+    m.add_function(wrap_pyfunction!(rom::_rom_from_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(lco::stable_branch, m)?)?;
     m.add_function(wrap_pyfunction!(lco::critical_alpha0, m)?)?;
     m.add_function(wrap_pyfunction!(lco::unstable_branch, m)?)?;

@@ -403,6 +403,25 @@ impl PyRom {
         )
     }
 
+    /// Pickling: the model's file contents (see `save`), so that a ROM can be sent to a
+    /// worker process.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let path = temp_path();
+        let r = &*self.inner;
+        let bytes = py
+            .detach(|| {
+                r.save(&path)?;
+                std::fs::read(&path).map_err(|e| rom_core::Error::Io {
+                    path: path.display().to_string(),
+                    message: e.to_string(),
+                })
+            })
+            .map_err(py_err);
+        let _ = std::fs::remove_file(&path);
+        let f = py.import("lcorom._core")?.getattr("_rom_from_bytes")?;
+        (f, (pyo3::types::PyBytes::new(py, &bytes?),)).into_pyobject(py).map(|t| t.into_any())
+    }
+
     /// Saves the reduced model to `path` (an ``.npz`` archive that ``numpy.load`` opens: a
     /// JSON ``metadata`` record and the arrays of the model; see the documentation of
     /// the file format). The write is atomic: no partial file is left after a failure.
@@ -648,4 +667,35 @@ impl PyRom {
                 .collect::<Vec<_>>()
         )
     }
+}
+
+/// A fresh file name in the temporary directory.
+fn temp_path() -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    std::env::temp_dir().join(format!(
+        "lcorom-rom-{}-{}-{nanos}.npz",
+        std::process::id(),
+        COUNT.fetch_add(1, Ordering::Relaxed)
+    ))
+}
+
+/// Unpickling of a `Rom`: the contents of a ROM file.
+#[pyfunction]
+pub fn _rom_from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<PyRom> {
+    let path = temp_path();
+    let rom = py.detach(|| {
+        std::fs::write(&path, data).map_err(|e| rom_core::Error::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Rom::load(&path)
+    });
+    let _ = std::fs::remove_file(&path);
+    Ok(PyRom {
+        inner: Arc::new(rom.map_err(py_err)?),
+    })
 }
