@@ -1,4 +1,4 @@
-"""A grid of 1-cosine gusts (length × intensity): a serial loop of `simulate` calls against
+"""A grid of 1-cosine gusts (length 5–50 × intensity 0.005–0.05, t0 = 5): a serial loop of `simulate` calls against
 one `simulate_many` call, for the full aerofoil and a four-mode ROM.
 
 Usage: .venv/bin/python benches/gust_grid.py [points per axis, default 100]
@@ -14,9 +14,12 @@ import lcorom
 
 def main(k=100):
     af = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
-    u = 0.95 * af.flutter_speed()
+    u_l = af.flutter_speed()
+    u = 0.95 * u_l
     t_end = 300.0
-    rom = lcorom.Rom.build(af, u, ["critical", -0.0438 + 0.0759j, -0.1393, -0.03178])
+    # The paper's four modes, selected at the flutter speed (where their eigenvalues are
+    # quoted); the parameter terms carry the ROM to 0.95 u_L.
+    rom = lcorom.Rom.build(af, u_l, ["critical", -0.0438 + 0.0759j, -0.1393, -0.03178])
     lengths = np.linspace(5.0, 50.0, k)
     intensities = np.linspace(0.005, 0.05, k)
     cases = [
