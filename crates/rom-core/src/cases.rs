@@ -102,10 +102,11 @@ pub fn run(
 ) -> Result<Vec<Outcome>> {
     opts.ode.validate()?;
     positive("dt", opts.dt)?;
-    if let Some(p) = probes
-        .iter()
-        .find(|p| p.weights.iter().any(|&(i, c)| i >= sim.n() || !c.is_finite()))
-    {
+    if let Some(p) = probes.iter().find(|p| {
+        p.weights
+            .iter()
+            .any(|&(i, c)| i >= sim.n() || !c.is_finite())
+    }) {
         return Err(Error::invalid(
             "probes",
             format!("output `{}` has a weight outside the state", p.name),
@@ -193,9 +194,7 @@ fn one(
     }
     let mut tr = match r {
         Ok(tr) => tr,
-        Err(
-            e @ (Error::Integration { .. } | Error::Residual { .. } | Error::EigenFailed),
-        ) => {
+        Err(e @ (Error::Integration { .. } | Error::Residual { .. } | Error::EigenFailed)) => {
             return Ok(Outcome {
                 failure: Some(e),
                 peak: vec![f64::NAN; probes.len()],

@@ -340,6 +340,21 @@ pub struct Control<'a> {
     pub cancel: &'a AtomicBool,
 }
 
+fn no_progress(_done: usize, _total: usize) {}
+
+/// A cancel flag that is never set.
+static NEVER: AtomicBool = AtomicBool::new(false);
+
+impl Default for Control<'static> {
+    /// No progress reporting and no cancellation.
+    fn default() -> Self {
+        Control {
+            progress: &no_progress,
+            cancel: &NEVER,
+        }
+    }
+}
+
 impl Control<'_> {
     fn cancelled(&self) -> bool {
         self.cancel.load(Ordering::Relaxed)
@@ -356,6 +371,22 @@ impl Control<'_> {
 /// The stable LCO branch: for each ū, the response from `w0` (typically a large initial
 /// pitch) and its amplitudes in the `probes` outputs. Points run in parallel; a diverged
 /// point has status `Diverged` and infinite amplitudes, without failing the others.
+///
+/// ```
+/// use rom_core::prelude::*;
+/// // The supercritical aerofoil (β₃ = 3) beyond its flutter speed 6.2851: an LCO whose
+/// // amplitude grows with ū.
+/// let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
+/// let rom = Rom::build(&af, 6.2851, &[ModeSelector::Critical], 3, 1, Method::Analytic)?;
+/// let mut w0 = vec![0.0; 10];
+/// w0[1] = 5f64.to_radians();
+/// let pitch = lco::probe(&rom, "alpha")?;
+/// let opts = SweepOptions { t_end: 3000.0, ..Default::default() };
+/// let pts = lco::stable_branch(&rom, &[6.6, 7.0], &w0, &[pitch], &opts, &Control::default())?;
+/// assert!(pts.iter().all(|p| p.status == lco::Status::Settled));
+/// assert!(pts[1].values[0] > pts[0].values[0]);
+/// # Ok::<(), rom_core::Error>(())
+/// ```
 pub fn stable_branch(
     sim: &dyn Simulator,
     us: &[f64],

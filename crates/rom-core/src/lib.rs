@@ -55,3 +55,17 @@ pub use gust::Gust;
 pub use hopf::HopfNormalForm;
 pub use model::{Residual, Theta};
 pub use ode::{Options, Stats, Trajectory};
+
+/// The names a library user needs, in one import: `use rom_core::prelude::*;`.
+pub mod prelude {
+    pub use crate::aerofoil::{Aerofoil, AerofoilParams};
+    pub use crate::cases::{Case, CaseOptions};
+    pub use crate::eigen::{self, ModeSelector};
+    pub use crate::error::{Error, Result};
+    pub use crate::gust::Gust;
+    pub use crate::lco::{self, AmplitudeOptions, Control, Simulator, SweepOptions};
+    pub use crate::model::{Output, Residual, Theta};
+    pub use crate::ode::{Options, Trajectory};
+    pub use crate::rom::{Method, Modes, Rom};
+    pub use crate::tensor::FdOptions;
+}

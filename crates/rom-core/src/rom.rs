@@ -568,6 +568,19 @@ fn check_u0<M: Residual + ?Sized>(model: &M, u0: f64) -> Result<f64> {
 impl Rom {
     /// Builds the reduced model of `model` at `u0` on the modes chosen by `modes` from the
     /// dense eigen-decomposition of A(ū₀).
+    ///
+    /// ```
+    /// use rom_core::prelude::*;
+    /// let af = Aerofoil::new(AerofoilParams::default())?;
+    /// // The critical pair and the gust mode of the paper, cubic terms, linear in ū.
+    /// let modes = [ModeSelector::Critical, ModeSelector::Near((-0.1393).into())];
+    /// let rom = Rom::build(&af, 6.2851, &modes, 3, 1, Method::Analytic)?;
+    /// assert_eq!((rom.m(), rom.n()), (2, 10));
+    /// // The same from residual evaluations alone.
+    /// let fd = Rom::build(&af, 6.2851, &modes, 3, 1, Method::FiniteDifference(FdOptions::default()))?;
+    /// assert_eq!(fd.m(), 2);
+    /// # Ok::<(), rom_core::Error>(())
+    /// ```
     pub fn build<M: Residual + ?Sized>(
         model: &M,
         u0: f64,
@@ -764,6 +777,22 @@ impl Rom {
     /// Integrates the reduced model from z₀ = Ψᴴ w₀ and reconstructs w = Φz + Φ̄z̄ at every
     /// output time; `stop(t, w)` sees the reconstructed state after every step. Returns the
     /// full-order trajectory and z (time-major, m per time).
+    ///
+    /// ```
+    /// use rom_core::prelude::*;
+    /// let af = Aerofoil::new(AerofoilParams::default())?;
+    /// let rom = Rom::build(&af, 6.2851, &[ModeSelector::Critical], 3, 1, Method::Analytic)?;
+    /// // A 1-cosine gust below the flutter speed, output every unit of time.
+    /// let gust = Gust::one_minus_cosine(0.05, 20.0, 5.0)?;
+    /// let t: Vec<f64> = (0..=100).map(f64::from).collect();
+    /// let (tr, z) = rom.simulate(6.0, 100.0, &[0.0; 10], Some(&gust), Some(&t), &Options::default(), &mut |_, _| false)?;
+    /// assert_eq!(tr.t.len(), 101);
+    /// assert_eq!(z.len(), 101 * rom.m());
+    /// // The response starts from rest and is excited by the gust.
+    /// assert_eq!(tr.state(0)[1], 0.0);
+    /// assert!(tr.component(1).iter().any(|a| a.abs() > 1e-4));
+    /// # Ok::<(), rom_core::Error>(())
+    /// ```
     #[allow(clippy::too_many_arguments)]
     pub fn simulate(
         &self,

@@ -13,12 +13,7 @@ use rom_core::model::Output;
 
 const KEYS: [&str; 6] = ["u", "alpha0", "xi0", "w0", "gust", "t_end"];
 
-fn case(
-    i: usize,
-    obj: &Bound<'_, PyAny>,
-    names: &[String],
-    t_end: f64,
-) -> PyResult<Case> {
+fn case(i: usize, obj: &Bound<'_, PyAny>, names: &[String], t_end: f64) -> PyResult<Case> {
     let d = obj
         .cast::<PyDict>()
         .map_err(|_| PyValueError::new_err(format!("cases[{i}]: must be a dict")))?;
@@ -35,15 +30,21 @@ fn case(
             Some(v) => v
                 .extract::<f64>()
                 .map_err(|_| PyValueError::new_err(format!("cases[{i}].{k}: must be a number"))),
-            None => default.ok_or_else(|| {
-                PyValueError::new_err(format!("cases[{i}]: missing key `{k}`"))
-            }),
+            None => default
+                .ok_or_else(|| PyValueError::new_err(format!("cases[{i}]: missing key `{k}`"))),
         }
     };
     let u = f("u", None)?;
     let w0 = d.get_item("w0")?;
-    let w0 = crate::models::initial_state(names, f("alpha0", Some(0.0))?, f("xi0", Some(0.0))?, w0.as_ref())
-        .map_err(|e| Python::attach(|py| PyValueError::new_err(format!("cases[{i}].{}", e.value(py)))))?;
+    let w0 = crate::models::initial_state(
+        names,
+        f("alpha0", Some(0.0))?,
+        f("xi0", Some(0.0))?,
+        w0.as_ref(),
+    )
+    .map_err(|e| {
+        Python::attach(|py| PyValueError::new_err(format!("cases[{i}].{}", e.value(py))))
+    })?;
     let gust = match d.get_item("gust")? {
         None => None,
         Some(g) if g.is_none() => None,

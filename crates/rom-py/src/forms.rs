@@ -46,9 +46,9 @@ impl PyTaylorForms {
     /// each block (j, k), max |a(h) − a(2h)|; otherwise None.
     #[getter]
     fn error<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
-        self.error.as_ref().map(|e| {
-            crate::convert::matrix(py, e.len(), e[0].len(), |j, k| e[j][k])
-        })
+        self.error
+            .as_ref()
+            .map(|e| crate::convert::matrix(py, e.len(), e[0].len(), |j, k| e[j][k]))
     }
 
     /// The sorted multi-indices β (r₁ ≤ … ≤ r_k) of degree `k`, shape (terms, k), in the
@@ -56,16 +56,25 @@ impl PyTaylorForms {
     fn indices<'py>(&self, py: Python<'py>, k: usize) -> PyResult<Bound<'py, PyArray2<i64>>> {
         self.check_k(k)?;
         let idx = tensor::multi_indices(self.tc.q, k);
-        Ok(crate::convert::matrix(py, idx.len(), k, |b, r| idx[b][r] as i64))
+        Ok(crate::convert::matrix(py, idx.len(), k, |b, r| {
+            idx[b][r] as i64
+        }))
     }
 
     /// The coefficients a^(j)_β, shape (terms, n), rows as `indices(k)`.
-    fn coef<'py>(&self, py: Python<'py>, j: usize, k: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn coef<'py>(
+        &self,
+        py: Python<'py>,
+        j: usize,
+        k: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.check_j(j)?;
         self.check_k(k)?;
         let terms = tensor::multi_indices(self.tc.q, k).len();
         let n = self.tc.len;
-        Ok(crate::convert::matrix(py, terms, n, |b, i| self.tc.get(j, k, b)[i]))
+        Ok(crate::convert::matrix(py, terms, n, |b, i| {
+            self.tc.get(j, k, b)[i]
+        }))
     }
 
     /// T_k(B x₁, …, B x_k) with `j` ū-derivatives, shape (n,) complex; each x_i (q,) in
@@ -167,9 +176,13 @@ pub fn taylor_forms(
 ) -> PyResult<PyTaylorForms> {
     let m = model.inner.clone();
     let n = m.dim();
-    let u0 = m.check_u(crate::convert::scalar("u0", u0)?).map_err(py_err)?;
+    let u0 = m
+        .check_u(crate::convert::scalar("u0", u0)?)
+        .map_err(py_err)?;
     let b: PyReadonlyArray2<f64> = basis.extract().map_err(|_| {
-        PyValueError::new_err(format!("basis: must be a real 2-D array of shape (n = {n}, q)"))
+        PyValueError::new_err(format!(
+            "basis: must be a real 2-D array of shape (n = {n}, q)"
+        ))
     })?;
     let b = b.as_array();
     if b.nrows() != n || b.ncols() == 0 {
@@ -203,8 +216,7 @@ pub fn taylor_forms(
             .detach(|| {
                 let tc = tensor::finite_difference(&*m, &cols, u0, order, param_order, steps)?;
                 if fd_error {
-                    let (e, extra) =
-                        tensor::finite_difference_error(&*m, &cols, u0, steps, &tc)?;
+                    let (e, extra) = tensor::finite_difference_error(&*m, &cols, u0, steps, &tc)?;
                     let mut tc = tc;
                     tc.residual_evals += extra;
                     Ok((tc, Some(e)))

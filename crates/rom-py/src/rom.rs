@@ -419,7 +419,9 @@ impl PyRom {
             .map_err(py_err);
         let _ = std::fs::remove_file(&path);
         let f = py.import("lcorom._core")?.getattr("_rom_from_bytes")?;
-        (f, (pyo3::types::PyBytes::new(py, &bytes?),)).into_pyobject(py).map(|t| t.into_any())
+        (f, (pyo3::types::PyBytes::new(py, &bytes?),))
+            .into_pyobject(py)
+            .map(|t| t.into_any())
     }
 
     /// Saves the reduced model to `path` (an ``.npz`` archive that ``numpy.load`` opens: a
