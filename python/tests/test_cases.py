@@ -115,3 +115,19 @@ def test_rom_pickles_through_its_file_format():
     a = rom.simulate(U, 20.0, alpha0=0.05)
     b = back.simulate(U, 20.0, alpha0=0.05)
     np.testing.assert_array_equal(a.y, b.y)
+
+
+def test_a_python_model_runs_in_the_batch():
+    # ẋ = s x − y, ẏ = x + s y with s = (u − 1) − 2r²: in polar form ṙ = (u − 1) r − 2r³,
+    # a cycle of radius √((u − 1)/2) = 0.5 at u = 1.5 and decay at u = 0.5.
+    def residual(w, u, wg):
+        x, y = w
+        s = (u - 1.0) - 2.0 * (x * x + y * y)
+        return np.array([s * x - y, x + s * y])
+
+    m = lcorom.Model.from_function(residual, 2, state_names=["x", "y"])
+    res = lcorom.simulate_many(m, [dict(u=1.5, w0=[0.1, 0.0]), dict(u=0.5, w0=[0.1, 0.0])], 100.0)
+    assert res.status == ["ok", "ok"]
+    assert res.lco_status == ["settled", "decayed"]
+    assert res.amplitude("x")[0] == pytest.approx(0.5, rel=1e-3)
+    assert res.amplitude("x")[1] == 0.0
