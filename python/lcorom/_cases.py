@@ -77,15 +77,15 @@ class CaseResults:
         )
 
 
-def _chunk_task(model_or_rom, cases, t_end, t_eval, keep, rtol, atol):
+def _chunk_task(model_or_rom, cases, t_end, t_eval, keep, rtol, atol, dt):
     return simulate_many(
         model_or_rom, cases, t_end, t_eval=t_eval, keep=keep, rtol=rtol, atol=atol,
-        progress=False,
+        progress=False, dt=dt,
     )
 
 
 def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rtol=1e-8,
-                  atol=1e-10, executor=None, progress=None, chunks=None):
+                  atol=1e-10, executor=None, progress=None, chunks=None, dt=0.1):
     """Responses of `model_or_rom` (a model or a Rom) for every case of `cases`, in parallel.
 
     A case is a dict with keys among ``u`` (required), ``alpha0``, ``xi0``, ``w0`` (the
@@ -96,7 +96,7 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
     every state and output and the LCO amplitude over the last quarter are computed while
     integrating; `keep="histories"` also keeps each ``Solution`` (output at `t_eval`, or
     every step). The amplitude is read from the samples at `t_eval` when given, else from
-    samples every 0.1 over the window (summary) or every step (histories).
+    samples every `dt` over the window (summary) or every step (histories).
 
     `executor` (anything with ``submit``: concurrent.futures pools, Dask's
     ``client.get_executor()``) receives the grid in `chunks` pieces (default: 4 per worker,
@@ -107,7 +107,7 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
     cases = list(cases)
     if executor is None:
         out = _core._simulate_many(model_or_rom, cases, t_end, t_eval=t_eval, keep=keep,
-                                   rtol=rtol, atol=atol, progress=progress)
+                                   rtol=rtol, atol=atol, progress=progress, dt=dt)
         return CaseResults(*out)
     if not callable(getattr(executor, "submit", None)):
         raise ValueError("executor: must have a submit(fn, *args) method")
@@ -117,7 +117,7 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
     chunks = max(1, min(int(chunks), len(cases)))
     bounds = np.linspace(0, len(cases), chunks + 1).round().astype(int)
     futures = [
-        executor.submit(_chunk_task, model_or_rom, cases[a:b], t_end, t_eval, keep, rtol, atol)
+        executor.submit(_chunk_task, model_or_rom, cases[a:b], t_end, t_eval, keep, rtol, atol, dt)
         for a, b in zip(bounds[:-1], bounds[1:])
     ]
     parts = []

@@ -290,6 +290,7 @@ def _simulate_many(
     rtol: float = 1e-8,
     atol: float = 1e-10,
     progress: bool | None = None,
+    dt: float = 0.1,
 ) -> tuple[
     list[str], list[str], FloatArray, FloatArray, list[str | None], list[Solution | None] | None
 ]: ...

@@ -71,7 +71,7 @@ fn case(i: usize, obj: &Bound<'_, PyAny>, names: &[String], t_end: f64) -> PyRes
 /// lco_status, solutions or None).
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, cases, t_end, t_eval=None, keep="summary",
-                    rtol=1e-8, atol=1e-10, progress=None))]
+                    rtol=1e-8, atol=1e-10, progress=None, dt=0.1))]
 #[allow(clippy::too_many_arguments)]
 pub fn _simulate_many<'py>(
     py: Python<'py>,
@@ -83,6 +83,7 @@ pub fn _simulate_many<'py>(
     rtol: f64,
     atol: f64,
     progress: Option<bool>,
+    dt: f64,
 ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
     let target = Target::from(model_or_rom)?;
     let histories = match keep {
@@ -117,6 +118,7 @@ pub fn _simulate_many<'py>(
     let opts = CaseOptions {
         t_eval,
         histories,
+        dt,
         ode: args.opts,
         ..Default::default()
     };
