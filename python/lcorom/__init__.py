@@ -23,14 +23,17 @@ from ._core import (
     Solution,
     TabulatedGust,
     Wing,
+    TaylorForms,
     __version__,
     continue_orbits,
     critical_alpha0,
     hopf_normal_form,
     lco_amplitude,
     stable_branch,
+    taylor_forms,
     unstable_branch,
 )
+from ._cases import CaseResults, simulate_many
 
 __all__ = [
     "Aerofoil",
@@ -57,4 +60,8 @@ __all__ = [
     "lco_amplitude",
     "stable_branch",
     "unstable_branch",
+    "TaylorForms",
+    "taylor_forms",
+    "CaseResults",
+    "simulate_many",
 ]

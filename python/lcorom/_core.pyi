@@ -51,15 +51,15 @@ class Model:
 
     @staticmethod
     def from_function(
-        residual: Any,
+        residual: Callable[..., Any],
         n: int,
         *,
         state_names: Sequence[str] | None = None,
         outputs: dict[str, ArrayLike] | None = None,
         parameter: str = "u",
         positive: bool = True,
-        jacobian: Any | None = None,
-        gust_input: Any | None = None,
+        jacobian: Callable[[float], ArrayLike] | None = None,
+        gust_input: ArrayLike | Callable[[float], ArrayLike] | None = None,
         vectorized: bool = False,
     ) -> Model: ...
     @property
@@ -78,23 +78,6 @@ class Model:
     def flutter(self, u_min: float = 0.5, u_max: float = 20.0) -> Flutter: ...
     def flutter_speed(self, u_min: float = 0.5, u_max: float = 20.0) -> float: ...
     def trace_eigenvalues(self, us: ArrayLike) -> ComplexArray: ...
-    @staticmethod
-    def from_function(
-        residual: Callable[..., Any],
-        n: int,
-        *,
-        state_names: Sequence[str] | None = None,
-        outputs: dict[str, ArrayLike] | None = None,
-        parameter: str = "u",
-        positive: bool = True,
-        jacobian: Callable[[float], ArrayLike] | None = None,
-        gust_input: ArrayLike | Callable[[float], ArrayLike] | None = None,
-        vectorized: bool = False,
-    ) -> Model: ...
-    @property
-    def outputs(self) -> list[str]: ...
-    @property
-    def parameter(self) -> str: ...
     def simulate(
         self,
         u: float,
@@ -181,6 +164,7 @@ class Wing(Model):
 class Rom:
     """A nonlinear reduced-order model (Eq. 11) built once at ū₀ on a few eigenmodes."""
 
+    def __reduce__(self) -> tuple[object, tuple[bytes]]: ...
     @staticmethod
     def build(
         model: Model,
@@ -447,3 +431,47 @@ def continue_orbits(
     tol: float = 1e-7,
     max_iter: int = 10,
 ) -> OrbitBranch: ...
+
+def _rom_from_bytes(data: bytes) -> Rom: ...
+def _simulate_many(
+    model_or_rom: Model | Rom,
+    cases: list[dict[str, object]],
+    t_end: float,
+    t_eval: FloatArray | None = None,
+    keep: str = "summary",
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    progress: bool | None = None,
+    dt: float = 0.1,
+) -> tuple[
+    list[str], list[str], FloatArray, FloatArray, list[str | None], list[Solution | None] | None
+]: ...
+
+class TaylorForms:
+    """Taylor coefficients a^(j)_β of R(Bx, ū) about (0, ū₀) on the span of a basis B."""
+
+    @property
+    def q(self) -> int: ...
+    @property
+    def order(self) -> int: ...
+    @property
+    def param_order(self) -> int: ...
+    @property
+    def residual_evals(self) -> int: ...
+    @property
+    def error(self) -> FloatArray | None: ...
+    def indices(self, k: int) -> npt.NDArray[np.int64]: ...
+    def coef(self, j: int, k: int) -> FloatArray: ...
+    def form(self, k: int, j: int, *x: npt.ArrayLike) -> ComplexArray: ...
+
+def taylor_forms(
+    model: Model,
+    u0: float,
+    basis: FloatArray,
+    order: int = 5,
+    param_order: int = 3,
+    method: str = "analytic",
+    fd_step: float | None = None,
+    fd_param_step: float | None = None,
+    fd_error: bool = False,
+) -> TaylorForms: ...

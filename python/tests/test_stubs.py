@@ -21,10 +21,14 @@ def _params(fn: ast.FunctionDef, drop_self: bool):
         ast.literal_eval(d) for d in a.defaults
     ]
     out = list(zip([x.arg for x in args], defaults))
+    if a.vararg is not None:
+        out.append((a.vararg.arg, inspect.Parameter.empty))
     out += [
         (x.arg, inspect.Parameter.empty if d is None else ast.literal_eval(d))
         for x, d in zip(a.kwonlyargs, a.kw_defaults)
     ]
+    if a.kwarg is not None:
+        out.append((a.kwarg.arg, inspect.Parameter.empty))
     if drop_self and out and out[0][0] == "self":
         out = out[1:]
     return out

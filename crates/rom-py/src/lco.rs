@@ -18,13 +18,13 @@ use std::sync::Arc;
 use std::time::Duration;
 
 /// A full-order model or a ROM, as passed from Python.
-enum Target {
+pub(crate) enum Target {
     Model(Arc<dyn Residual + Send + Sync>),
     Rom(Arc<Rom>),
 }
 
 impl Target {
-    fn from(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
+    pub(crate) fn from(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
         if let Ok(m) = obj.cast::<PyModel>() {
             return Ok(Target::Model(m.get().inner.clone()));
         }
@@ -36,7 +36,7 @@ impl Target {
         ))
     }
 
-    fn with<T>(&self, f: impl FnOnce(&dyn Simulator) -> T) -> T {
+    pub(crate) fn with<T>(&self, f: impl FnOnce(&dyn Simulator) -> T) -> T {
         match self {
             Target::Model(m) => f(&FullOrderSim(&**m)),
             Target::Rom(r) => f(&**r),
@@ -47,7 +47,7 @@ impl Target {
 /// Runs `f` on a worker thread with the GIL released while this thread polls every
 /// 20 ms for signals and reports `progress`; on Ctrl-C (or an exception from a progress
 /// callback) the worker is cancelled and the exception raised.
-fn interruptible<R: Send>(
+pub(crate) fn interruptible<R: Send>(
     py: Python<'_>,
     progress: Option<&Progress>,
     f: impl FnOnce(&AtomicBool) -> rom_core::Result<R> + Send,
