@@ -55,6 +55,11 @@ fn integrate(c: &mut Criterion) {
             .unwrap()
         })
     });
+    // The peer below stores the state at every accepted step (ode_solvers' `Sparse` output
+    // pushes each step): the equal-work comparison is lcorom with output at every step.
+    g.bench_function("full_order/lcorom_every_step", |b| {
+        b.iter(|| simulate(&af, u, T_END, &w0, None, None, &opts, &mut |_, _| false).unwrap())
+    });
 
     let peer_run = |report: bool| {
         let sys = lcorom::model::FullOrder::new(&af, u, &w0, None).unwrap();
