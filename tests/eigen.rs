@@ -260,3 +260,39 @@ fn eigenvalue_derivative_matches_a_difference_of_eigenvalues() {
         assert!((d - C64::new(1.0, 0.0)).norm() < 1e-12, "{d}");
     }
 }
+
+/// A badly scaled matrix keeps its eigenvalues: A = S M S⁻¹ with S = diag(10^{2k}),
+/// k = 0..7, M a full, well-scaled 8 × 8 matrix. Expected: the eigenvalues of M itself (a
+/// well-conditioned decomposition); A has the same spectrum exactly, but its entries span
+/// 28 decades, so without balancing its eigenvalues carry errors of order ε‖A‖ ≈ 1e-2.
+#[test]
+fn badly_scaled_matrix_keeps_its_eigenvalues() {
+    let n = 8;
+    let mut seed = 0x2545F4914F6CDD1Du64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let m = lcorom::faer::Mat::from_fn(n, n, |_, _| next());
+    let scale = |k: usize| 10f64.powi(2 * k as i32);
+    let a = lcorom::faer::Mat::from_fn(n, n, |i, j| scale(i) * m[(i, j)] / scale(j));
+    let want = decompose(m.as_ref()).unwrap();
+    let got = decompose(a.as_ref()).unwrap();
+    for (g, w) in got.values.iter().zip(&want.values) {
+        assert!((g - w).norm() < 1e-10 * w.norm().max(1.0), "{g} vs {w}");
+    }
+    // The eigenvectors are those of A: A φ = λ φ, row by row relative to that row's scale.
+    for k in 0..n {
+        let (phi, lam) = (got.phi(k).unwrap(), got.values[k]);
+        for i in 0..n {
+            let row: f64 = (0..n).map(|j| (a[(i, j)] * phi[j]).norm()).sum();
+            let r: C64 = (0..n).map(|j| phi[j] * a[(i, j)]).sum::<C64>() - lam * phi[i];
+            assert!(
+                r.norm() <= 1e-10 * row.max(1e-300),
+                "mode {k}, row {i}: {r}"
+            );
+        }
+    }
+}

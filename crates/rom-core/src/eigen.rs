@@ -115,8 +115,60 @@ fn unpack(u: &Mat<f64>, im: &[f64]) -> Vec<Vec<C64>> {
     out
 }
 
+/// Balances a square matrix by a diagonal similarity B = D⁻¹AD with D_ii powers of two
+/// (exact in floating point), so that each row and column have comparable norms — the
+/// scaling of LAPACK's `gebal` (Parlett & Reinsch 1969). Eigenvalues are unchanged; the
+/// eigenvectors of A are φ = Dx and ψ = D⁻¹y for those of B. Without it, a stiff model
+/// (entries spanning many decades, e.g. a finely discretised structure) loses its small
+/// eigenvalues to round-off relative to the largest entries.
+fn balance(a: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
+    let n = a.nrows();
+    let mut b = a.to_owned();
+    let mut d = vec![1.0f64; n];
+    const RADIX: f64 = 2.0;
+    for _sweep in 0..100 {
+        let mut converged = true;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0f64, 0.0f64);
+            for j in 0..n {
+                if j != i {
+                    c += b[(j, i)].abs();
+                    r += b[(i, j)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let s = c + r;
+            let mut f = 1.0;
+            let mut g = r / RADIX;
+            while c < g {
+                f *= RADIX;
+                c *= RADIX * RADIX;
+            }
+            g = r * RADIX;
+            while c > g {
+                f /= RADIX;
+                c /= RADIX * RADIX;
+            }
+            if (c + r) / f < 0.95 * s {
+                converged = false;
+                for j in 0..n {
+                    b[(i, j)] /= f;
+                    b[(j, i)] *= f;
+                }
+                d[i] *= f;
+            }
+        }
+        if converged {
+            break;
+        }
+    }
+    (b, d)
+}
+
 /// Eigen-decomposition of a real square matrix with left and right eigenvectors from one
-/// Schur factorisation, scaled biorthonormally.
+/// Schur factorisation of the balanced matrix, scaled biorthonormally.
 pub fn decompose(a: MatRef<'_, f64>) -> Result<Eigen> {
     let n = a.nrows();
     if a.ncols() != n {
@@ -130,6 +182,7 @@ pub fn decompose(a: MatRef<'_, f64>) -> Result<Eigen> {
         faer::diag::Diag::<f64>::zeros(n),
     );
     let (mut ul, mut ur) = (Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, n));
+    let (b, d) = balance(a);
     let par = Par::Seq;
     let mut mem = MemBuffer::new(evd::evd_scratch::<f64>(
         n,
@@ -139,7 +192,7 @@ pub fn decompose(a: MatRef<'_, f64>) -> Result<Eigen> {
         Default::default(),
     ));
     evd::evd_real(
-        a,
+        b.as_ref(),
         s_re.as_mut(),
         s_im.as_mut(),
         Some(ul.as_mut()),
@@ -152,6 +205,13 @@ pub fn decompose(a: MatRef<'_, f64>) -> Result<Eigen> {
     let re: Vec<f64> = (0..n).map(|i| s_re[i]).collect();
     let im: Vec<f64> = (0..n).map(|i| s_im[i]).collect();
     let vals: Vec<C64> = (0..n).map(|i| C64::new(re[i], im[i])).collect();
+    // Back from the balanced matrix: φ = Dx, ψ = D⁻¹y.
+    for i in 0..n {
+        for j in 0..n {
+            ur[(i, j)] *= d[i];
+            ul[(i, j)] /= d[i];
+        }
+    }
     // faer returns left vectors with wᴴA = λwᴴ, i.e. Aᴴw = λ̄w: already the ψ of Eq. (6).
     let rights = unpack(&ur, &im);
     let lefts = unpack(&ul, &im);
