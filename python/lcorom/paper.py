@@ -22,58 +22,43 @@ import numpy as np
 
 import lcorom
 
-# The paper's mode targets at ū_L (Sect. 4).
-CRIT, STRUCT2, GUST, WAGNER = "critical", -0.0438 + 0.0759j, -0.1393, -0.03178
-PAPER_REAL_EIGENVALUES = (-0.1393, -1.802, -0.03178, -0.0455, -0.3)
-SUPER = dict(beta3=3.0)
-SUB = dict(beta3=-3.0, beta5=20.0)
-# Fig. 14: two further fifth-order springs besides the baseline (our choice; the paper does
-# not list its values). Scaling α → sα maps (β3, β5) to (s²β3, s⁴β5), and the rest of the
-# model is linear, so only κ = β5/β3² shapes the branches (amplitudes scale by 1/s): the
-# choices differ in κ (baseline 2.22) and in the spring's minimum secant stiffness
-# min f_α/α = 1 − 1/(4κ) (baseline 0.8875): 0.85 and 0.925.
-FIG14_EXTRA = (dict(beta3=-3.0, beta5=15.0), dict(beta3=-3.0, beta5=30.0))
-SUB_QUICK = (0.86, 0.95, 0.97, 0.99, 1.1, 1.2)  # --quick ū/ū_L points of Figs. 12–14
-FIG9_SUPER = (1.0, 2.0, 3.0, 5.0)
-FIG9_SOFT = (-1.0, -2.0, -3.0)
+from . import paper_cases, paper_compute, paper_figures, paper_report
+from .paper_cases import (
+    CRIT,
+    FIG9_SOFT,
+    FIG9_SUPER,
+    FIG14_EXTRA,
+    FOM,
+    GUST,
+    MODESETS,
+    PAPER_REAL_EIGENVALUES,
+    STRUCT2,
+    SUB,
+    SUB_QUICK,
+    SUB_ROM,
+    SUPER,
+    TRANSIENT,
+    WAGNER,
+    Config,
+)
+from .paper_cases import key as _key
+from .paper_compute import FdBuildRecord, FlutterRecord, SubcriticalOrbitsRecord
+from .paper_report import table as _table
 
-MODESETS: dict[str, list[Any]] = {
-    "critical": [CRIT],
-    "2-mode": [CRIT, STRUCT2],
-    "3-mode (+gust)": [CRIT, STRUCT2, GUST],
-    "4-mode (+gust, Wagner)": [CRIT, STRUCT2, GUST, WAGNER],
-    "3-mode (+Wagner)": [CRIT, STRUCT2, WAGNER],
-}
-FOM = "full order"
-TRANSIENT = 200.0  # τ window of the transient error tables
+__all__ = ["CRIT", "GUST", "STRUCT2", "WAGNER", "PAPER_REAL_EIGENVALUES", "Config", "PaperResults", "compute", "run"]
 
 
 @dataclass
-class Config:
-    quick: bool
-    n_grid: int
-    t_end: float
-    dt: float = 0.1
-    plot_window: float = 1000.0
-    zoom: float = 200.0
-    fd_all: bool = True
-    n_trace: int = 401
+class PaperResults:
+    """Result records of one ``lcorom paper`` run (numbers, not Markdown) and the files written."""
 
-    @classmethod
-    def make(cls, quick: bool) -> "Config":
-        if quick:
-            return cls(quick=True, n_grid=5, t_end=1500.0, fd_all=False)
-        return cls(quick=False, n_grid=40, t_end=3000.0)
-
-    def grid(self, lo: float, hi: float, quick_points: tuple[float, ...]) -> np.ndarray:
-        """ū/ū_L points of a sweep: `n_grid` evenly spaced, or for --quick a few chosen ones."""
-        if self.quick:
-            return np.asarray(quick_points, dtype=float)
-        return np.linspace(lo, hi, self.n_grid)
-
-    @property
-    def t_eval(self) -> np.ndarray:
-        return np.linspace(0.0, self.t_end, int(round(self.t_end / self.dt)) + 1)
+    config: Config
+    flutter: FlutterRecord
+    fd_builds: list[FdBuildRecord]
+    orbits: SubcriticalOrbitsRecord
+    figures: list[str]
+    report: str  # path of report.md
+    seconds: float
 
 
 @dataclass
@@ -86,24 +71,6 @@ class SimpleBranch:
     status: list[str]
 
 
-def _key(params: dict[str, float]) -> str:
-    b3, b5 = params.get("beta3", 0.0), params.get("beta5", 0.0)
-    return f"β3 = {b3:g}" + (f", β5 = {b5:g}" if b5 else "")
-
-
-def _table(headers: list[str], rows: list[list[Any]]) -> list[str]:
-    def fmt(x: Any) -> str:
-        if isinstance(x, float):
-            if not math.isfinite(x):
-                return "—" if math.isnan(x) else ("∞" if x > 0 else "−∞")
-            return f"{x:.4g}"
-        return str(x)
-
-    out = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    out += ["| " + " | ".join(fmt(x) for x in r) + " |" for r in rows]
-    return out + [""]
-
-
 class Paper:
     def __init__(self, out: str, cfg: Config):
         self.out = out
@@ -113,7 +80,8 @@ class Paper:
         self.roms: dict[tuple, Any] = {}
         self.build_time: dict[tuple, float] = {}
         self.models: dict[str, Any] = {}
-        self.fd_cases: dict[tuple, tuple[dict, float, str]] = {}
+        self.figures: list[str] = []
+        self.sub_p3: dict[str, Any] = {}  # Fig. 13 branches (stable, unstable) by model label
         self.threads = max(1, os.cpu_count() or 1)
         base = lcorom.Aerofoil()
         self.flutter = base.flutter()
@@ -148,38 +116,22 @@ class Paper:
         self.timings.append([what, model, time.perf_counter() - t0])
         return r
 
-    def save(self, fig, name: str) -> None:
+    def save(self, fig, name: str, link: bool = True) -> None:
         import matplotlib.pyplot as plt
 
         path = os.path.join(self.out, name)
         fig.savefig(path, dpi=110)
         plt.close(fig)
-        self.md(f"![{name}]({name})", "")
+        self.figures.append(name)
+        if link:
+            self.md(f"![{name}]({name})", "")
 
     # ------------------------------------------------------------ sections
-    def flutter_section(self) -> None:
+    def flutter_section(self) -> FlutterRecord:
         self.say("[flutter] flutter point and eigenvalues")
-        fl = self.flutter
-        self.md(
-            "## Flutter point (Sect. 4.1)",
-            "",
-            f"- flutter speed ū_L = **{fl.u:.5f}** (paper: about 6.285; Lee et al. 1999: 6.2851)",
-            f"- flutter frequency ω = **{fl.frequency:.5f}** (critical eigenvalue "
-            f"{fl.eigenvalue.real:+.2e} {fl.eigenvalue.imag:+.5f}i; paper's critical mode ≈ 0.0840i)",
-            "",
-        )
-        vals = np.asarray(self.aerofoil({}).eigen(self.uL).values)
-        order = np.argsort(vals.real)[::-1]
-        rows = [[i + 1, f"{vals[k].real:+.5f} {vals[k].imag:+.5f}i"] for i, k in enumerate(order)]
-        self.md("All eigenvalues of A(ū_L):", "")
-        self.md(*_table(["#", "λ"], rows))
-        rows = []
-        for target in [0.0840j, STRUCT2, *PAPER_REAL_EIGENVALUES]:
-            k = int(np.argmin(np.abs(vals - target)))
-            rows.append([f"{complex(target):.5g}".strip("()"), f"{vals[k]:.5g}".strip("()"),
-                         float(abs(vals[k] - target))])
-        self.md("Comparison with the paper's values (nearest computed eigenvalue):", "")
-        self.md(*_table(["paper", "lcorom", "|difference|"], rows))
+        rec = paper_compute.flutter_point(self.aerofoil({}))
+        self.md(*paper_report.flutter(rec))
+        return rec
 
     def fig1(self) -> None:
         from . import plot
@@ -248,7 +200,6 @@ class Paper:
                                         lambda: rom.simulate(u, cfg.t_end, **kw))
             except lcorom.IntegrationError as e:
                 self.md(f"- ROM {name} failed: {e}")
-            self.fd_cases.setdefault((_key(params), name, p), (params, u, "gust" if gust else "alpha0"))
         ref = sols[FOM]
         tr = ref.t <= TRANSIENT
         a_ref = lcorom.lco_amplitude(ref)
@@ -372,7 +323,6 @@ class Paper:
             branches = {FOM: (fom, None)}
             for name in ("critical", "2-mode"):
                 rom = self.rom(SUPER, name, p)
-                self.fd_cases.setdefault((_key(SUPER), name, p), (SUPER, 6.599, "alpha0"))
                 branches[f"ROM {name}"] = (self.stable(rom, us, a0, f"Fig. {fig_no} stable sweep", f"ROM {name}"), None)
             self.md(
                 f"## Fig. {fig_no} — supercritical LCO amplitude, p = {p}",
@@ -459,8 +409,6 @@ class Paper:
         out[FOM] = self._fom_cache[key]
         for name in modesets:
             rom = self.rom(params, name, p)
-            if params is SUB:
-                self.fd_cases.setdefault((_key(params), name, p), (params, 6.097, "alpha0"))
             s = self.stable(rom, us, a0s, f"{what} stable sweep", f"ROM {name} {_key(params)}")
             un = self.unstable(rom, us, f"{what} unstable sweep", f"ROM {name} {_key(params)}")
             out[f"ROM {name}"] = (s, un)
@@ -472,7 +420,9 @@ class Paper:
         us = self.uL * self.cfg.grid(0.85, 1.2, SUB_QUICK)
         for fig_no, p in ((12, 1), (13, 3)):
             self.say(f"[fig {fig_no}] subcritical stable and unstable branches, p = {p}")
-            branches = self.sub_branches(SUB, ["critical", "2-mode", "3-mode (+Wagner)"], p, us, f"Fig. {fig_no}")
+            branches = self.sub_branches(SUB, ["critical", "2-mode", SUB_ROM], p, us, f"Fig. {fig_no}")
+            if p == 3:
+                self.sub_p3 = branches
             self.md(
                 f"## Fig. {fig_no} — subcritical LCO amplitude, p = {p}",
                 "",
@@ -523,40 +473,44 @@ class Paper:
             self.amplitude_tables(14, b, FOM)
 
     # --------------------------------------------------------------- FD builds
-    def fd_section(self) -> None:
+    def fd_section(self) -> list[FdBuildRecord]:
         cfg = self.cfg
         self.say("[fd] finite-difference ROM builds")
-        cases = list(self.fd_cases.items())
+        cases = paper_cases.fd_cases()
         if not cfg.fd_all:
-            cases = [c for c in cases if c[0][0] == _key(SUB) and c[0][1] == "2-mode"][:1] or cases[:1]
+            cases = [c for c in cases if c.params is SUB and c.modes == "2-mode"][:1]
         rows = []
-        for (pk, name, p), (params, u, kind) in cases:
-            an = self.rom(params, name, p)
-            fd = self.rom(params, name, p, method="fd")
+        for c in cases:
+            pk = _key(c.params)
+            an = self.rom(c.params, c.modes, c.p)
+            fd = self.rom(c.params, c.modes, c.p, method="fd")
             kw: dict[str, Any] = dict(t_eval=cfg.t_eval)
-            if kind == "gust":
+            if c.kind == "gust":
                 kw["gust"] = lcorom.OneMinusCosine(0.1, 20.0, 10.0)
             else:
-                kw["alpha0"] = np.radians(5.0 if params is SUPER else 13.0)
-            sa = an.simulate(u, cfg.t_end, **kw)
-            sf = fd.simulate(u, cfg.t_end, **kw)
-            rel = float(np.max(np.abs(sf.y - sa.y)) / np.max(np.abs(sa.y)))
+                kw["alpha0"] = np.radians(5.0 if c.params is SUPER else 13.0)
+            sa = an.simulate(c.u, cfg.t_end, **kw)
+            sf = fd.simulate(c.u, cfg.t_end, **kw)
             amp_a, amp_f = lcorom.lco_amplitude(sa), lcorom.lco_amplitude(sf)
-            rows.append([pk, name, p, an.m, fd.residual_evals, self.build_time[(pk, name, p, "analytic")] * 1e3,
-                         self.build_time[(pk, name, p, "fd")] * 1e3, f"{kind} at ū = {u}",
-                         float(np.degrees(np.max(np.abs(sf.alpha - sa.alpha)))),
-                         float(np.max(np.abs(sf.xi - sa.xi))), rel, _pct(amp_f.pitch, amp_a.pitch)])
-        self.md(
-            "## Finite-difference (matrix-free) ROM builds",
-            "",
-            "Each ROM of Figs. 5–8 and 10–13 (K = 5, p = 1 and 3) rebuilt with `method=\"fd\"` (residual evaluations only) and "
-            f"run on its configuration's time-history case (Fig. 5/6 or 10/11) over τ ∈ [0, {cfg.t_end:g}], against the analytic build."
-            + ("" if cfg.fd_all else " (--quick: one build only.)"),
-            "",
-        )
-        self.md(*_table(["configuration", "modes", "p", "m", "residual evals", "analytic build (ms)",
-                         "fd build (ms)", "case", "max |Δα| (deg)", "max |Δξ|", "max |Δy| / max |y|",
-                         "pitch amp. diff %"], rows))
+            rows.append(FdBuildRecord(
+                configuration=pk, modes=c.modes, p=c.p, m=an.m, residual_evals=fd.residual_evals,
+                analytic_ms=self.build_time[(pk, c.modes, c.p, "analytic")] * 1e3,
+                fd_ms=self.build_time[(pk, c.modes, c.p, "fd")] * 1e3, case=f"{c.kind} at ū = {c.u}",
+                max_dalpha_deg=float(np.degrees(np.max(np.abs(sf.alpha - sa.alpha)))),
+                max_dxi=float(np.max(np.abs(sf.xi - sa.xi))),
+                rel_dy=float(np.max(np.abs(sf.y - sa.y)) / np.max(np.abs(sa.y))),
+                pitch_amp_diff_pct=_pct(amp_f.pitch, amp_a.pitch)))
+        self.md(*paper_report.fd_builds(rows, cfg.t_end, cfg.fd_all))
+        return rows
+
+    def orbits_section(self, critical_pitch: dict[str, Any]) -> SubcriticalOrbitsRecord:
+        self.say("[fig 15] subcritical periodic orbits by continuation")
+        rec = self.timed("Fig. 15 continuation", FOM, lambda: paper_compute.subcritical_orbits(
+            self.aerofoil(SUB), self.rom(SUB, SUB_ROM, 3), (FOM, f"ROM {SUB_ROM}"), critical_pitch))
+        name = "fig15_subcritical_orbits.png"
+        self.md(*paper_report.subcritical_orbits(rec, name))
+        self.save(paper_figures.subcritical_orbits(rec), name, link=False)
+        return rec
 
     def timing_section(self, total: float) -> None:
         self.md("## Timings (time.perf_counter, wall clock)", "")
@@ -630,8 +584,9 @@ def _ratio(u: Any, uL: float) -> Any:
     return u / uL if isinstance(u, float) and math.isfinite(u) else u
 
 
-def run(out: str, quick: bool) -> int:
-    """Writes the paper's figures (PNG) and report.md into `out`; returns an exit status."""
+def compute(out: str, quick: bool) -> PaperResults:
+    """Computes every figure and table, writes the figures (PNG) and report.md into `out`, and
+    returns the result records."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -640,8 +595,8 @@ def run(out: str, quick: bool) -> int:
     cfg = Config.make(quick)
     p = Paper(out, cfg)
     gust = lcorom.OneMinusCosine(0.1, 20.0, 10.0)
-    all_modes = ["critical", "2-mode", "3-mode (+gust)", "4-mode (+gust, Wagner)"]
-    p.flutter_section()
+    all_modes = paper_cases.ALL_MODES
+    flutter = p.flutter_section()
     p.fig1()
     p.fig3()
     p.fig4()
@@ -655,14 +610,20 @@ def run(out: str, quick: bool) -> int:
     p.transient(11, "subcritical LCO from a 1−cos gust, ū = 6.097", SUB, 6.097, all_modes, gust=gust)
     p.fig12_13()
     p.fig14()
-    p.fd_section()
+    orbits = p.orbits_section({lab: p.sub_p3[lab][1] for lab in (FOM, f"ROM {SUB_ROM}")})
+    fd = p.fd_section()
     total = time.perf_counter() - start
     p.timing_section(total)
     path = os.path.join(out, "report.md")
     with open(path, "w", encoding="utf-8") as f:
         f.write(p.report(total))
-    print(f"wrote {path} and {sum(n.endswith('.png') for n in os.listdir(out))} figures in {total:.1f} s",
-          flush=True)
+    print(f"wrote {path} and {len(p.figures)} figures in {total:.1f} s", flush=True)
+    return PaperResults(cfg, flutter, fd, orbits, list(p.figures), path, total)
+
+
+def run(out: str, quick: bool) -> int:
+    """Writes the paper's figures (PNG) and report.md into `out`; returns an exit status."""
+    compute(out, quick)
     return 0
 
 
