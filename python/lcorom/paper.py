@@ -1,7 +1,10 @@
 """Reproduce the figures and numbers of Gai & Timme (2016), Sect. 4, on the built-in aerofoil.
 
-``run(out, quick)`` writes ``fig01_term_counts.png`` … ``fig14_fifth_order_configurations.png``
-and ``report.md`` into `out`. All reduced models are built once at the flutter point ū_L and
+``compute(out, quick)`` writes ``fig01_term_counts.png`` … ``fig15_subcritical_orbits.png``
+and ``report.md`` into `out` and returns the result records (``PaperResults``); ``run`` is the
+command-line entry. Layout: ``paper_cases`` (parameter sets, mode sets, grids, settings),
+``paper_compute`` (computations returning records), ``paper_report`` (records → Markdown),
+``paper_figures`` (records → figures); the sections here drive them. All reduced models are built once at the flutter point ū_L and
 compared with the full-order model (FOM) at other ū and under a gust, as in the paper. The
 command line is ``python -m lcorom paper --out DIR [--quick]``.
 

@@ -131,7 +131,7 @@ def _nf_amplitudes(nf: Any, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def subcritical_orbits(
-    aerofoil: Any, rom: Any, labels: tuple[str, str], critical_pitch: dict[str, Any], n_nf: int = 121
+    aerofoil: Any, rom: Any, labels: tuple[str, str], critical_pitch: dict[str, Any], n_nf: int = 801
 ) -> SubcriticalOrbitsRecord:
     """Continues the LCO branch from the flutter point for `aerofoil` and `rom` over
     ū/ū_L ∈ ORBIT_RANGE, and evaluates the cubic and quintic normal forms of `aerofoil`."""

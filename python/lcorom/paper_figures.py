@@ -20,9 +20,11 @@ def subcritical_orbits(rec: SubcriticalOrbitsRecord):
     ax.plot(x, np.degrees(rec.nf_quintic[:, 0]), color="k", linestyle="-.", linewidth=1.0,
             label="normal form, quintic")
     ax.plot(x, np.degrees(rec.nf_quintic[:, 1]), color="k", linestyle="-.", linewidth=1.0)
-    for (label, b), colour in zip(rec.critical_pitch.items(), ("tab:red", "tab:purple")):
-        ax.plot(np.asarray(b.u) / ul, np.degrees(np.asarray(b.pitch, dtype=float)), color=colour, marker="s",
-                linestyle="none", markersize=4, label=f"critical α(0), {label}")
+    styles = (dict(marker="s", color="tab:green", markersize=5),
+              dict(marker="o", markerfacecolor="none", color="tab:purple", markersize=8))
+    for (label, b), st in zip(rec.critical_pitch.items(), styles):
+        ax.plot(np.asarray(b.u) / ul, np.degrees(np.asarray(b.pitch, dtype=float)), linestyle="none", **st,
+                label=f"critical α(0), {label}")
     top = max(float(np.nanmax(np.degrees(m.pitch()))) for m in rec.models)
     ax.set_ylim(0.0, 1.15 * top)
     old = ax.get_legend()

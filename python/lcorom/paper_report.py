@@ -83,10 +83,10 @@ def subcritical_orbits(rec: SubcriticalOrbitsRecord, figure: str) -> list[str]:
         "x: fold of cycles), for the full-order model and the 3-mode ROM of Figs. 12–14 (2 structural + "
         "Wagner −0.03178, K = 5, p = 3, built at ū_L); the Hopf normal form's cubic (l1 = "
         f"{rec.l1:.4g}) and quintic (l2 = {rec.l2:.4g}) amplitude predictions (`hopf_normal_form`); and the "
-        "paper's critical initial pitch of Fig. 13 (`unstable_branch`, squares). The critical initial "
+        "paper's critical initial pitch of Fig. 13 (`unstable_branch`, markers). The critical initial "
         "pitch is a point on the basin boundary — the stable manifold of the unstable cycle — reached "
         "along the pitch axis with all other states zero; it is therefore not the unstable cycle's "
-        "pitch amplitude (it lies above it), but both curves meet the large stable cycle at the fold, "
+        "pitch amplitude (in the table below it lies above it), but both curves meet the large stable cycle at the fold, "
         "where the unstable and stable cycles merge and the basin boundary closes up.",
         "",
         f"![{figure}]({figure})",
@@ -102,6 +102,12 @@ def subcritical_orbits(rec: SubcriticalOrbitsRecord, figure: str) -> list[str]:
         rows.append(["normal form, quintic", "", "", rec.nf_fold[0] / ul, float(np.degrees(rec.nf_fold[1])), ""])
     lines += ["Folds of cycles (turning point of the LCO branch):", ""]
     lines += table(["model", "points", "stop reason", "fold ū/ū_L", "fold pitch amp. (deg)", "continuation (s)"], rows)
+    f0 = rec.models[0].fold
+    if f0 and rec.nf_fold:
+        lines += [f"The normal form is a local expansion at ū_L: it follows the unstable cycle near ū_L, but "
+                  f"its quintic fold (ū/ū_L = {rec.nf_fold[0] / ul:.4g}, {np.degrees(rec.nf_fold[1]):.3g}°) "
+                  f"misses the true one ({rec.models[0].label}: ū/ū_L = {f0[0] / ul:.4g}, "
+                  f"{np.degrees(f0[1]):.3g}°), which lies at amplitudes where the r⁵ truncation no longer holds.", ""]
     # Amplitudes at a few ū below flutter: unstable and stable cycle, quintic NF, critical pitch.
     fom = rec.models[0]
     fold = fom.fold

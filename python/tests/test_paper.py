@@ -81,8 +81,8 @@ def test_subcritical_fold_against_direct_continuation(res):
 
 def test_critical_pitch_lies_between_the_cycles(res):
     # The critical initial pitch is a point of the unstable cycle's stable manifold on the pitch
-    # axis: between the fold and ū_L it lies above the zero equilibrium and below the large
-    # stable cycle, and it tends to the fold amplitude at the fold.
+    # axis: between the fold and ū_L it lies below the large stable cycle's amplitude and (for
+    # this case; measured, not a theorem) above the unstable cycle's.
     from lcorom.paper_report import _cycles_at
 
     rec = res.orbits
@@ -94,7 +94,7 @@ def test_critical_pitch_lies_between_the_cycles(res):
         if not (u_f < u < rec.u_flutter and math.isfinite(a0)):
             continue
         unstable, stable = _cycles_at(fom, u)
-        assert 0 < a0 < stable
+        assert unstable < a0 < stable
         checked += 1
     assert checked >= 2
 
