@@ -93,7 +93,23 @@ class OrbitModelRecord:
         return (float(folds[0][0]), float(folds[0][1])) if folds else None
 
     def pitch(self) -> np.ndarray:
+        """Pitch amplitude (rad) at each point of the branch."""
         return np.asarray(self.branch.amplitude("alpha"))
+
+    def cycles_at(self, u: float) -> tuple[float, float]:
+        """Pitch amplitudes (rad) of the unstable and the stable cycle at ū, linearly
+        interpolated along each part of the branch (NaN where that part does not reach ū)."""
+        bu, amp, stable = np.asarray(self.branch.u), self.pitch(), np.asarray(self.branch.stable)
+        out = []
+        for want in (False, True):
+            uu, aa = bu[stable == want], amp[stable == want]
+            if uu.size < 2:
+                out.append(math.nan)
+                continue
+            order = np.argsort(uu)
+            uu, aa = uu[order], aa[order]
+            out.append(float(np.interp(u, uu, aa)) if uu[0] <= u <= uu[-1] else math.nan)
+        return out[0], out[1]
 
 
 @dataclass

@@ -117,7 +117,7 @@ def subcritical_orbits(rec: SubcriticalOrbitsRecord, figure: str) -> list[str]:
         for u in u_pts:
             row: list[Any] = [u / ul]
             for m in rec.models:
-                un, st = _cycles_at(m, u)
+                un, st = m.cycles_at(u)
                 row += [float(np.degrees(un)), float(np.degrees(st))]
             k = int(np.argmin(np.abs(rec.nf_u - u)))
             row += [float(np.degrees(rec.nf_quintic[k, 0])), float(np.degrees(rec.nf_cubic[k]))]
@@ -134,20 +134,3 @@ def subcritical_orbits(rec: SubcriticalOrbitsRecord, figure: str) -> list[str]:
         lines += table(head, rows)
     return lines
 
-
-def _cycles_at(m: Any, u: float) -> tuple[float, float]:
-    """Pitch amplitudes of the unstable and the stable cycle of branch record `m` at ū (linear
-    interpolation along each of the two parts of the branch split at the fold)."""
-    br = m.branch
-    bu, amp, stable = np.asarray(br.u), m.pitch(), np.asarray(br.stable)
-    out = []
-    for want in (False, True):
-        sel = stable == want
-        uu, aa = bu[sel], amp[sel]
-        if uu.size < 2:
-            out.append(math.nan)
-            continue
-        order = np.argsort(uu)
-        uu, aa = uu[order], aa[order]
-        out.append(float(np.interp(u, uu, aa)) if uu[0] <= u <= uu[-1] else math.nan)
-    return out[0], out[1]

@@ -83,8 +83,6 @@ def test_critical_pitch_lies_between_the_cycles(res):
     # The critical initial pitch is a point of the unstable cycle's stable manifold on the pitch
     # axis: between the fold and ū_L it lies below the large stable cycle's amplitude and (for
     # this case; measured, not a theorem) above the unstable cycle's.
-    from lcorom.paper_report import _cycles_at
-
     rec = res.orbits
     fom = rec.model(FOM)
     u_f = fom.fold[0]
@@ -93,7 +91,7 @@ def test_critical_pitch_lies_between_the_cycles(res):
     for u, a0 in zip(np.asarray(b.u), np.asarray(b.pitch, dtype=float)):
         if not (u_f < u < rec.u_flutter and math.isfinite(a0)):
             continue
-        unstable, stable = _cycles_at(fom, u)
+        unstable, stable = fom.cycles_at(u)
         assert unstable < a0 < stable
         checked += 1
     assert checked >= 2
