@@ -7,14 +7,22 @@ them in order, so the result does not depend on where or in which order batches 
 
 An executor is anything with ``submit(fn, *args)`` returning a future with ``result()``
 and ``done()``: ``concurrent.futures`` pools, ``mpi4py.futures.MPIPoolExecutor``, a Dask
-``Client`` or ``client.get_executor()``. With Dask, the model, basis and projection are
-scattered to every worker once; other executors receive them with each batch.
+``Client`` or ``client.get_executor()``. The basis and the projection (2·q·n numbers) are
+not sent with every batch where that can be avoided: Dask scatters them (and the model) to
+every worker once; a local ``ProcessPoolExecutor`` reads them from one temporary ``.npy``
+file that each worker process memory-maps once; other executors (an MPI pool, say) receive
+them with each batch.
 """
 
 from __future__ import annotations
 
+import functools
+import os
+import shutil
 import sys
+import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -54,6 +62,19 @@ class _Progress:
             sys.stderr.flush()
 
 
+@functools.lru_cache(maxsize=4)
+def _constants(path, q):
+    """The basis (first q rows) and projection of a build, read once per worker process."""
+    data = np.load(path, mmap_mode="r")
+    return np.ascontiguousarray(data[:q]), np.ascontiguousarray(data[q:])
+
+
+def _fd_evaluate_shared(model, path, q, coords, u, wg, offset):
+    """`_core._fd_evaluate` with the basis and projection read from the build's file."""
+    basis, rows = _constants(path, q)
+    return _core._fd_evaluate(model, basis, rows, coords, u, wg, offset)
+
+
 def _note(exc, text):
     if hasattr(exc, "add_note"):
         exc.add_note(text)
@@ -81,8 +102,17 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
         consts = client.scatter([model, basis, rows], broadcast=True, hash=False)
         submit = client.submit
     else:
-        consts = [model, basis, rows]
         submit = executor.submit
+    shared = None
+    if client is None and isinstance(executor, ProcessPoolExecutor):
+        shared = tempfile.mkdtemp(prefix="lcorom-fd-")
+        path = os.path.join(shared, "constants.npy")
+        np.save(path, np.vstack([basis, rows]))
+        task, consts = _fd_evaluate_shared, [model, path, len(basis)]
+    elif client is None:
+        task, consts = _core._fd_evaluate, [model, basis, rows]
+    else:
+        task = _core._fd_evaluate
     futures = []
     report = _Progress(progress, total)
     failed = None
@@ -91,9 +121,9 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
             e = min(s + batch_size, total)
             args = (*consts, coords[s:e], u[s:e], wg[s:e], s)
             if client is not None:
-                futures.append(submit(_core._fd_evaluate, *args, pure=False))
+                futures.append(submit(task, *args, pure=False))
             else:
-                futures.append(submit(_core._fd_evaluate, *args))
+                futures.append(submit(task, *args))
         parts = [None] * len(futures)
         count = 0
         while any(p is None for p in parts):
@@ -120,6 +150,9 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
                 "the build was cancelled and no model was assembled",
             )
         raise
+    finally:
+        if shared is not None:
+            shutil.rmtree(shared, ignore_errors=True)
     values = np.concatenate([p[0] for p in parts], axis=0)
     scales = np.concatenate([p[1] for p in parts])
     return values, scales

@@ -599,3 +599,27 @@ def test_own_model_example_runs(tmp_path):
     assert full.split("ū = ")[1][:6] == last.split("ū = ")[1][:6]  # the same ū
     assert pitch(last) == pytest.approx(pitch(full), rel=0.06)  # K = 3, p = 1: a few %
     assert "(settled)" in last and "(settled)" in full
+
+
+def test_process_pool_batches_do_not_carry_the_basis(pym, uf, modes, small_serial):
+    # A local process pool reads the basis and projection from one temporary file per build
+    # (memory-mapped once per worker); the batches carry only their points. Expected: the
+    # serial build, bit for bit, with no (·, n) array among any batch's arguments and the
+    # temporary file removed afterwards.
+    submitted = []
+
+    class Recording(cf.ProcessPoolExecutor):
+        def submit(self, fn, *args, **kwargs):
+            submitted.append(args)
+            return super().submit(fn, *args, **kwargs)
+
+    with Recording(2, mp_context=multiprocessing.get_context("spawn")) as ex:
+        rom = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **SMALL)
+    for a, b in zip(rom.terms, small_serial.terms):
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert len(submitted) > 1
+    n = pym.n
+    for args in submitted:
+        assert not any(isinstance(x, np.ndarray) and x.ndim == 2 and x.shape[1] == n for x in args)
+        path = next(x for x in args if isinstance(x, str))
+        assert not os.path.exists(path)
