@@ -3,6 +3,7 @@
 //! `ode_solvers` crate's Dopri5 as a peer on the same right-hand side.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use lcorom::model::Simulation;
 use lcorom::model::{simulate, Residual};
 use lcorom::rom::{Method, Rom};
 use lcorom::{Options, Theta};
@@ -42,23 +43,25 @@ fn integrate(c: &mut Criterion) {
     let mut g = c.benchmark_group("integrate");
     g.sample_size(20);
 
-    let run = simulate(&af, u, T_END, &w0, None, Some(&[]), &opts, &mut |_, _| {
-        false
-    })
+    let run = simulate(
+        &af,
+        &Simulation::new(u, T_END, &w0).t_eval(&[]).options(opts),
+    )
     .unwrap();
     println!("full-order lcorom: {:?}", run.stats);
     g.bench_function("full_order/lcorom", |b| {
         b.iter(|| {
-            simulate(&af, u, T_END, &w0, None, Some(&[]), &opts, &mut |_, _| {
-                false
-            })
+            simulate(
+                &af,
+                &Simulation::new(u, T_END, &w0).t_eval(&[]).options(opts),
+            )
             .unwrap()
         })
     });
     // The peer below stores the state at every accepted step (ode_solvers' `Sparse` output
     // pushes each step): the equal-work comparison is lcorom with output at every step.
     g.bench_function("full_order/lcorom_every_step", |b| {
-        b.iter(|| simulate(&af, u, T_END, &w0, None, None, &opts, &mut |_, _| false).unwrap())
+        b.iter(|| simulate(&af, &Simulation::new(u, T_END, &w0).options(opts)).unwrap())
     });
 
     let peer_run = |report: bool| {
@@ -86,12 +89,12 @@ fn integrate(c: &mut Criterion) {
     ] {
         let rom = Rom::build(&af, u_l, &modes, 5, 3, Method::Analytic).unwrap();
         let (tr, _) = rom
-            .simulate(u, T_END, &w0, None, Some(&[]), &opts, &mut |_, _| false)
+            .simulate(&Simulation::new(u, T_END, &w0).t_eval(&[]).options(opts))
             .unwrap();
         println!("{name}: {:?}, {} stored terms", tr.stats, rom.poly.len());
         g.bench_function(name, |b| {
             b.iter(|| {
-                rom.simulate(u, T_END, &w0, None, Some(&[]), &opts, &mut |_, _| false)
+                rom.simulate(&Simulation::new(u, T_END, &w0).t_eval(&[]).options(opts))
                     .unwrap()
             })
         });

@@ -11,6 +11,7 @@
 //!
 //! Run with `cargo run --release --example custom_model`.
 
+use lcorom::model::Simulation;
 use rom_core::prelude::*;
 
 /// The oscillator; `u` is the bifurcation parameter.
@@ -58,15 +59,7 @@ fn main() -> Result<()> {
     let u = 1.1;
     let t_end = 400.0;
     let t: Vec<f64> = (0..=4000).map(|k| k as f64 * t_end / 4000.0).collect();
-    let (tr, _z) = rom.simulate(
-        u,
-        t_end,
-        &[0.01, 0.0],
-        None,
-        Some(&t),
-        &Options::default(),
-        &mut |_, _| false,
-    )?;
+    let (tr, _z) = rom.simulate(&Simulation::new(u, t_end, &[0.01, 0.0]).t_eval(&t))?;
     let x = tr.component(0)?;
     let a = lco::amplitude(&tr.t, &[&x], &Default::default())?;
     let exact = ((u - 1.0) / model.c).sqrt();

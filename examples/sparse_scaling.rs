@@ -5,6 +5,7 @@
 #[path = "../tests/support/chain.rs"]
 mod chain;
 
+use lcorom::model::Simulation;
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::shift_invert::{self, Options};
 use std::time::Instant;
@@ -32,8 +33,17 @@ fn main() {
             let mut w0 = vec![0.0; n];
             w0[1] = 5f64.to_radians();
             let t_eval: Vec<f64> = (0..=100).map(|k| k as f64).collect();
-            let tr = lcorom::implicit::simulate(&ch, 6.6, 100.0, &w0, Some(&t_eval), 1e-8, 1e-10)
-                .unwrap();
+            let tr = lcorom::implicit::simulate(
+                &ch,
+                &Simulation::new(6.6, 100.0, &w0)
+                    .t_eval(&t_eval)
+                    .options(lcorom::Options {
+                        rtol: 1e-8,
+                        atol: 1e-10,
+                        ..Default::default()
+                    }),
+            )
+            .unwrap();
             println!(
                 "n = {n}: BDF to t = 100 in {:.3} s, {:?}",
                 t.elapsed().as_secs_f64(),

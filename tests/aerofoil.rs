@@ -1,6 +1,7 @@
 //! The aerofoil's analytic Jacobian against central finite differences of its residual.
 
 use lcorom::model::Residual;
+use lcorom::model::Simulation;
 use lcorom::{Aerofoil, AerofoilParams, Theta};
 
 fn fd_jacobian(af: &Aerofoil, w: &[f64], u: f64) -> Vec<Vec<f64>> {
@@ -160,11 +161,11 @@ fn free_oscillation_in_vacuo_decays_with_the_requested_damping_ratio() {
         let mut w0 = vec![0.0; 10];
         w0[state] = 0.1;
         let opts = lcorom::Options::default();
-        let tr =
-            lcorom::model::simulate(&af, u, t[300], &w0, None, Some(&t), &opts, &mut |_, _| {
-                false
-            })
-            .unwrap();
+        let tr = lcorom::model::simulate(
+            &af,
+            &Simulation::new(u, t[300], &w0).t_eval(&t).options(opts),
+        )
+        .unwrap();
         let x = tr.component(state).unwrap();
         for (k, &tk) in t.iter().enumerate() {
             let exact = 0.1

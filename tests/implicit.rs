@@ -4,6 +4,7 @@ mod support;
 
 use lcorom::faer::sparse::{SparseColMat, Triplet};
 use lcorom::implicit;
+use lcorom::model::Simulation;
 use lcorom::model::{self, Residual, Theta};
 use lcorom::ode::Options;
 use lcorom::{Aerofoil, AerofoilParams, Error, Result};
@@ -35,7 +36,7 @@ fn rk45(
         atol,
         ..Default::default()
     };
-    model::simulate(&D(m), u, t_end, w0, None, Some(t), &o, &mut |_, _| false).unwrap()
+    model::simulate(&D(m), &Simulation::new(u, t_end, w0).t_eval(t).options(o)).unwrap()
 }
 
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -59,7 +60,17 @@ fn aerofoil_lco_agrees_with_rk45() {
     let t: Vec<f64> = (0..=300).map(|k| k as f64).collect();
     // Expected: the explicit RK45 at tight tolerance.
     let r = rk45(&af, 6.6, 300.0, &w0, &t, 1e-11, 1e-13);
-    let b = implicit::simulate(&af, 6.6, 300.0, &w0, Some(&t), 1e-9, 1e-12).unwrap();
+    let b = implicit::simulate(
+        &af,
+        &Simulation::new(6.6, 300.0, &w0)
+            .t_eval(&t)
+            .options(Options {
+                rtol: 1e-9,
+                atol: 1e-12,
+                ..Options::default()
+            }),
+    )
+    .unwrap();
     assert_eq!(b.t, t);
     let d = max_abs_diff(&b.y, &r.y);
     assert!(d < 1e-6, "max |W_bdf − W_rk45| = {d:e}");
@@ -74,7 +85,17 @@ fn sparse_nonlinear_model_agrees_with_rk45() {
     w0[10] = 0.1;
     let t: Vec<f64> = (0..=100).map(|k| k as f64).collect();
     let r = rk45(&ch, 6.6, 100.0, &w0, &t, 1e-11, 1e-13);
-    let b = implicit::simulate(&ch, 6.6, 100.0, &w0, Some(&t), 1e-9, 1e-12).unwrap();
+    let b = implicit::simulate(
+        &ch,
+        &Simulation::new(6.6, 100.0, &w0)
+            .t_eval(&t)
+            .options(Options {
+                rtol: 1e-9,
+                atol: 1e-12,
+                ..Options::default()
+            }),
+    )
+    .unwrap();
     let d = max_abs_diff(&b.y, &r.y);
     assert!(d < 1e-6, "max |W_bdf − W_rk45| = {d:e}");
 }
@@ -121,7 +142,15 @@ fn stiff_system_takes_far_fewer_steps() {
     let w0 = vec![1.0; 40];
     let t = [1.0, 5.0, 20.0];
     let r = rk45(&s, 1.0, 20.0, &w0, &t, 1e-8, 1e-10);
-    let b = implicit::simulate(&s, 1.0, 20.0, &w0, Some(&t), 1e-8, 1e-10).unwrap();
+    let b = implicit::simulate(
+        &s,
+        &Simulation::new(1.0, 20.0, &w0).t_eval(&t).options(Options {
+            rtol: 1e-8,
+            atol: 1e-10,
+            ..Options::default()
+        }),
+    )
+    .unwrap();
     let (nr, nb) = (
         r.stats.accepted + r.stats.rejected,
         b.stats.accepted + b.stats.rejected,
@@ -144,36 +173,57 @@ fn bad_input_and_failing_residual_are_errors() {
     assert_eq!(
         name(implicit::simulate(
             &af,
-            6.0,
-            10.0,
-            &w0[..3],
-            None,
-            1e-6,
-            1e-9
+            &Simulation::new(6.0, 10.0, &w0[..3]).options(Options {
+                rtol: 1e-6,
+                atol: 1e-9,
+                ..Options::default()
+            })
         )),
         "w0"
     );
     assert_eq!(
-        name(implicit::simulate(&af, 6.0, 10.0, &w0, None, 0.0, 1e-9)),
+        name(implicit::simulate(
+            &af,
+            &Simulation::new(6.0, 10.0, &w0).options(Options {
+                rtol: 0.0,
+                atol: 1e-9,
+                ..Options::default()
+            })
+        )),
         "rtol"
     );
     assert_eq!(
-        name(implicit::simulate(&af, 6.0, -1.0, &w0, None, 1e-6, 1e-9)),
+        name(implicit::simulate(
+            &af,
+            &Simulation::new(6.0, -1.0, &w0).options(Options {
+                rtol: 1e-6,
+                atol: 1e-9,
+                ..Options::default()
+            })
+        )),
         "t_end"
     );
     assert_eq!(
-        name(implicit::simulate(&af, -6.0, 10.0, &w0, None, 1e-6, 1e-9)),
+        name(implicit::simulate(
+            &af,
+            &Simulation::new(-6.0, 10.0, &w0).options(Options {
+                rtol: 1e-6,
+                atol: 1e-9,
+                ..Options::default()
+            })
+        )),
         "u"
     );
     assert_eq!(
         name(implicit::simulate(
             &af,
-            6.0,
-            10.0,
-            &w0,
-            Some(&[2.0, 1.0]),
-            1e-6,
-            1e-9
+            &Simulation::new(6.0, 10.0, &w0)
+                .t_eval(&[2.0, 1.0])
+                .options(Options {
+                    rtol: 1e-6,
+                    atol: 1e-9,
+                    ..Options::default()
+                })
         )),
         "t_eval"
     );
@@ -191,7 +241,14 @@ fn bad_input_and_failing_residual_are_errors() {
             Ok(())
         }
     }
-    let r = implicit::simulate(&Failing, 1.0, 10.0, &[1.0, 1.0], None, 1e-6, 1e-9);
+    let r = implicit::simulate(
+        &Failing,
+        &Simulation::new(1.0, 10.0, &[1.0, 1.0]).options(Options {
+            rtol: 1e-6,
+            atol: 1e-9,
+            ..Options::default()
+        }),
+    );
     assert!(matches!(r, Err(Error::Residual { .. })), "{r:?}");
     // An unstable linear system runs into the divergence guard.
     struct Growing;
@@ -204,7 +261,14 @@ fn bad_input_and_failing_residual_are_errors() {
             Ok(())
         }
     }
-    let r = implicit::simulate(&Growing, 1.0, 100.0, &[1.0], None, 1e-6, 1e-9);
+    let r = implicit::simulate(
+        &Growing,
+        &Simulation::new(1.0, 100.0, &[1.0]).options(Options {
+            rtol: 1e-6,
+            atol: 1e-9,
+            ..Options::default()
+        }),
+    );
     assert!(
         matches!(
             r,

@@ -3,7 +3,7 @@
 //! ẏ = A y with A = [[σ, −ω, 0], [ω, σ, 0], [0, 0, −κ]] has the matrix exponential
 //! e^{At} = blockdiag(e^{σt} R(ωt), e^{−κt}), R the rotation matrix.
 
-use lcorom::ode::{integrate, OdeSystem, Options};
+use lcorom::ode::{OdeSystem, Options, Problem};
 
 const SIGMA: f64 = -0.1;
 const OMEGA: f64 = 2.0;
@@ -42,7 +42,7 @@ fn error_with_fixed_step(h: f64) -> f64 {
         ..Options::default()
     };
     let y0 = [1.0, 0.0, 1.0];
-    let tr = integrate(&Linear, 0.0, &y0, 4.0, None, &o).unwrap();
+    let tr = Problem::new(&Linear, &y0, 4.0).options(o).solve().unwrap();
     assert_eq!(tr.stats.rejected, 0);
     let y = tr.state(tr.t.len() - 1).unwrap();
     let e = exact(4.0, &y0);
@@ -74,8 +74,12 @@ fn dense_output_matches_exact_solution_between_steps() {
         ..Options::default()
     };
     let t_eval: Vec<f64> = (0..=4985).map(|k| k as f64 * 0.002).collect();
-    let dense = integrate(&Linear, 0.0, &y0, 9.97, Some(&t_eval), &o).unwrap();
-    let steps = integrate(&Linear, 0.0, &y0, 9.97, None, &o).unwrap();
+    let dense = Problem::new(&Linear, &y0, 9.97)
+        .t_eval(&t_eval)
+        .options(o)
+        .solve()
+        .unwrap();
+    let steps = Problem::new(&Linear, &y0, 9.97).options(o).solve().unwrap();
     assert_eq!(dense.stats, steps.stats);
     assert!(
         steps.t.len() < t_eval.len() / 4,
@@ -98,7 +102,11 @@ fn dense_output_values_do_not_depend_on_the_other_output_times() {
     let y0 = [0.3, -1.0, 2.0];
     let o = Options::default();
     let all: Vec<f64> = (0..=20_000).map(|k| k as f64 * 5e-4).collect();
-    let full = integrate(&Linear, 0.0, &y0, 10.0, Some(&all), &o).unwrap();
+    let full = Problem::new(&Linear, &y0, 10.0)
+        .t_eval(&all)
+        .options(o)
+        .solve()
+        .unwrap();
     assert_eq!(full.y.len(), all.len() * 3);
     for pick in [
         vec![7usize],
@@ -106,7 +114,11 @@ fn dense_output_values_do_not_depend_on_the_other_output_times() {
         (0..20_001).step_by(97).collect(),
     ] {
         let te: Vec<f64> = pick.iter().map(|&k| all[k]).collect();
-        let some = integrate(&Linear, 0.0, &y0, 10.0, Some(&te), &o).unwrap();
+        let some = Problem::new(&Linear, &y0, 10.0)
+            .t_eval(&te)
+            .options(o)
+            .solve()
+            .unwrap();
         assert_eq!(some.t, te);
         for (j, &k) in pick.iter().enumerate() {
             for i in 0..3 {
@@ -120,7 +132,7 @@ fn dense_output_values_do_not_depend_on_the_other_output_times() {
         }
     }
     // At t_end the continuous extension (x = 1) reproduces the step's end state.
-    let steps = integrate(&Linear, 0.0, &y0, 10.0, None, &o).unwrap();
+    let steps = Problem::new(&Linear, &y0, 10.0).options(o).solve().unwrap();
     let last = full.state(all.len() - 1).unwrap();
     let end = steps.state(steps.t.len() - 1).unwrap();
     for i in 0..3 {
@@ -141,7 +153,7 @@ fn finite_time_blow_up_is_an_error() {
             Ok(())
         }
     }
-    let r = integrate(&Blow, 0.0, &[1.0], 2.0, None, &Options::default());
+    let r = Problem::new(&Blow, &[1.0], 2.0).solve();
     match r {
         Err(lcorom::Error::Integration { t, .. }) => assert!(t < 1.0 && t > 0.99),
         other => panic!("expected an integration error, got {other:?}"),
@@ -158,7 +170,10 @@ fn step_limit_is_an_integration_error() {
         max_steps: 20,
         ..Options::default()
     };
-    match integrate(&Linear, 0.0, &[1.0, 0.0, 1.0], 10.0, None, &o) {
+    match Problem::new(&Linear, &[1.0, 0.0, 1.0], 10.0)
+        .options(o)
+        .solve()
+    {
         Err(lcorom::Error::Integration {
             failure: lcorom::Failure::StepLimit { steps: 20 },
             t,
@@ -183,7 +198,7 @@ fn step_size_underflow_is_an_integration_error() {
             Ok(())
         }
     }
-    match integrate(&Jump, 0.0, &[0.0], 1.0, None, &Options::default()) {
+    match Problem::new(&Jump, &[0.0], 1.0).solve() {
         Err(lcorom::Error::Integration {
             failure: lcorom::Failure::StepUnderflow { h },
             t,

@@ -5,8 +5,9 @@
 use lcorom::eigen::{self, ModeSelector};
 use lcorom::lco::{self, AmplitudeOptions};
 use lcorom::model::Residual;
+use lcorom::model::Simulation;
 use lcorom::num_complex::Complex64 as C64;
-use lcorom::ode::{integrate, OdeSystem, Options};
+use lcorom::ode::{OdeSystem, Options, Problem};
 use lcorom::poly::ReducedPoly;
 use lcorom::{Aerofoil, AerofoilParams, Error, Gust, HopfNormalForm, Theta};
 use std::collections::BTreeMap;
@@ -58,17 +59,7 @@ fn trajectory_component_and_state_out_of_range() {
     let af = aerofoil();
     let mut w0 = vec![0.0; 10];
     w0[1] = 0.1;
-    let tr = lcorom::model::simulate(
-        &af,
-        5.0,
-        1.0,
-        &w0,
-        None,
-        None,
-        &Options::default(),
-        &mut |_, _| false,
-    )
-    .unwrap();
+    let tr = lcorom::model::simulate(&af, &Simulation::new(5.0, 1.0, &w0)).unwrap();
     // Component 10 of a 10-state trajectory used to return component 0 shifted by a row.
     names(tr.component(10), "i");
     names(tr.state(tr.t.len()), "k");
@@ -190,17 +181,23 @@ fn integrator_rejects_bad_lengths_and_ranges() {
         }
     }
     let o = Options::default();
-    names(integrate(&Two, 0.0, &[1.0], 1.0, None, &o), "y0");
+    names(Problem::new(&Two, &[1.0], 1.0).options(o).solve(), "y0");
     names(
-        integrate(&Two, 0.0, &[1.0, 0.0], -1.0, None, &o),
+        Problem::new(&Two, &[1.0, 0.0], -1.0).options(o).solve(),
         "t_end - t0",
     );
     names(
-        integrate(&Two, 0.0, &[1.0, 0.0], 1.0, Some(&[2.0]), &o),
+        Problem::new(&Two, &[1.0, 0.0], 1.0)
+            .t_eval(&[2.0])
+            .options(o)
+            .solve(),
         "t_eval",
     );
     names(
-        integrate(&Two, 0.0, &[1.0, 0.0], 1.0, Some(&[f64::NAN]), &o),
+        Problem::new(&Two, &[1.0, 0.0], 1.0)
+            .t_eval(&[f64::NAN])
+            .options(o)
+            .solve(),
         "t_eval",
     );
     let bad = Options {
@@ -208,7 +205,7 @@ fn integrator_rejects_bad_lengths_and_ranges() {
         ..o
     };
     names(
-        integrate(&Two, 0.0, &[1.0, 0.0], 1.0, None, &bad),
+        Problem::new(&Two, &[1.0, 0.0], 1.0).options(bad).solve(),
         "max_step",
     );
 }

@@ -7,6 +7,7 @@
 
 use lcorom::eigen;
 use lcorom::faer::Mat;
+use lcorom::model::Simulation;
 use lcorom::model::{simulate, Output, Residual};
 use lcorom::normal_form::{self, Criticality, Forms, FormsMethod, NormalForm, Options};
 use lcorom::num_complex::Complex64 as C64;
@@ -611,13 +612,7 @@ fn aerofoil_cubic_amplitude_converges_to_simulation() {
         };
         let tr = simulate(
             &af,
-            u,
-            t_end,
-            &w0,
-            None,
-            Some(&t_eval),
-            &opts,
-            &mut |_, _| false,
+            &Simulation::new(u, t_end, &w0).t_eval(&t_eval).options(opts),
         )
         .unwrap();
         let amp = lco::amplitude(

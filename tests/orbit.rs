@@ -7,7 +7,8 @@
 use lcorom::continuation::{continue_orbits, BifurcationKind, ContinuationOptions, OrbitBranch};
 use lcorom::eigen::{flutter, ModeSelector};
 use lcorom::lco::{self, Status};
-use lcorom::model::simulate;
+use lcorom::model::simulate_watched;
+use lcorom::model::Simulation;
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::orbit::{amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily};
 use lcorom::rom::{Method, Rom};
@@ -66,7 +67,12 @@ fn simulated_pitch(af: &Aerofoil, u: f64, alpha0: f64, t_end: f64) -> (f64, Stat
         atol: 1e-13,
         ..Default::default()
     };
-    let tr = simulate(af, u, t_end, &w0, None, Some(&t), &o, &mut never).unwrap();
+    let tr = simulate_watched(
+        af,
+        &Simulation::new(u, t_end, &w0).t_eval(&t).options(o),
+        &mut never,
+    )
+    .unwrap();
     let pitch = tr.component(1).unwrap();
     let a = lco::amplitude(&tr.t, &[&pitch], &Default::default()).unwrap();
     (a.values[0], a.status)

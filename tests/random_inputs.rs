@@ -4,6 +4,7 @@
 
 use lcorom::eigen::ModeSelector;
 use lcorom::model::Residual;
+use lcorom::model::Simulation;
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::rom::{Method, Rom};
 use lcorom::{Aerofoil, AerofoilParams, Gust, Options, Theta};
@@ -116,13 +117,7 @@ fn constructors_and_integration_reject_bad_input_without_panicking() {
         };
         let r = lcorom::model::simulate(
             &af,
-            g.next(),
-            50.0 * g.next().abs().min(10.0),
-            &w0,
-            None,
-            None,
-            &opts,
-            &mut |_, _| false,
+            &Simulation::new(g.next(), 50.0 * g.next().abs().min(10.0), &w0).options(opts),
         );
         if let Ok(tr) = r {
             assert!(

@@ -6,8 +6,9 @@
 
 use lcorom::eigen::{eigen, flutter, ModeSelector};
 use lcorom::model::simulate;
+use lcorom::model::Simulation;
 use lcorom::num_complex::Complex64 as C64;
-use lcorom::ode::Trajectory;
+use lcorom::ode::{Problem, Trajectory};
 use lcorom::rom::{Method, Rom};
 use lcorom::tensor::FdOptions;
 use lcorom::{Aerofoil, AerofoilParams, Error, Gust, HopfNormalForm, Options, Residual, Theta};
@@ -97,27 +98,23 @@ impl Case<'_> {
     fn full<M: Residual + ?Sized>(&self, model: &M, rtol: f64) -> Trajectory {
         simulate(
             model,
-            self.u,
-            self.t_end,
-            &self.w0,
-            self.gust,
-            Some(&self.t_eval),
-            &opts(rtol),
-            &mut |_, _| false,
+            &Simulation {
+                gust: self.gust,
+                ..Simulation::new(self.u, self.t_end, &self.w0)
+                    .t_eval(&self.t_eval)
+                    .options(opts(rtol))
+            },
         )
         .unwrap()
     }
 
     fn reduced(&self, rom: &Rom, w0: &[f64], rtol: f64) -> (Trajectory, Vec<C64>) {
-        rom.simulate(
-            self.u,
-            self.t_end,
-            w0,
-            self.gust,
-            Some(&self.t_eval),
-            &opts(rtol),
-            &mut |_, _| false,
-        )
+        rom.simulate(&Simulation {
+            gust: self.gust,
+            ..Simulation::new(self.u, self.t_end, w0)
+                .t_eval(&self.t_eval)
+                .options(opts(rtol))
+        })
         .unwrap()
     }
 
@@ -194,7 +191,11 @@ fn duhamel_bound(rom: &Rom, other: &Rom, case: &Case) -> f64 {
             let sub = &te[i0..];
             let run = |y: &[f64]| {
                 to_w(
-                    &lcorom::ode::integrate(&sa, te[i0], y, case.t_end, Some(sub), &opts(rtol))
+                    &Problem::new(&sa, y, case.t_end)
+                        .t0(te[i0])
+                        .t_eval(sub)
+                        .options(opts(rtol))
+                        .solve()
                         .unwrap(),
                 )
             };
@@ -545,13 +546,9 @@ fn hopf_rom_lco_radius_matches_the_normal_form() {
             let r0 = if a < 0.0 { 0.5 * r_star } else { 1.2 * r_star };
             let (tr, _) = rom
                 .simulate(
-                    u,
-                    t_end,
-                    &[r0, 0.0],
-                    None,
-                    Some(&t_eval),
-                    &opts(rtol),
-                    &mut |_, _| false,
+                    &Simulation::new(u, t_end, &[r0, 0.0])
+                        .t_eval(&t_eval)
+                        .options(opts(rtol)),
                 )
                 .unwrap();
             let r_err = (0..tr.t.len())

@@ -2,6 +2,7 @@
 //! files are refused with an error that names the file.
 
 use lcorom::eigen::ModeSelector;
+use lcorom::model::Simulation;
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::rom::{Method, Rom};
 use lcorom::tensor::FdOptions;
@@ -39,15 +40,7 @@ fn trajectory(r: &Rom) -> Vec<f64> {
     let gust = Gust::one_minus_cosine(0.05, 20.0, 10.0).unwrap();
     let t: Vec<f64> = (0..=400).map(|k| k as f64 * 0.5).collect();
     let (tr, z) = r
-        .simulate(
-            6.5,
-            200.0,
-            &w0,
-            Some(&gust),
-            Some(&t),
-            &Default::default(),
-            &mut |_, _| false,
-        )
+        .simulate(&Simulation::new(6.5, 200.0, &w0).gust(&gust).t_eval(&t))
         .unwrap();
     tr.y.into_iter()
         .chain(z.into_iter().flat_map(|c| [c.re, c.im]))

@@ -11,7 +11,7 @@
 use crate::error::{finite, finite_vector, positive, Error, Failure, Result};
 use crate::gust::Gust;
 use crate::lco::{self, Amplitude, AmplitudeOptions, Control, Simulator};
-use crate::model::Output;
+use crate::model::{Output, Record, Simulation};
 use crate::ode::{Options, Trajectory};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -171,21 +171,30 @@ fn one(
         }
         _ => false,
     };
+    // Histories keep the full state; otherwise only the probes are recorded (for a ROM,
+    // without reconstructing the state).
+    let record = if opts.histories {
+        Record::States
+    } else {
+        Record::Outputs(probes)
+    };
+    let probe = |i: usize, row: &[f64]| match record {
+        Record::States => probes[i].eval(row),
+        Record::Outputs(_) => row[i],
+    };
+    let mut run = Simulation::new(c.u, c.t_end, &c.w0)
+        .record(record)
+        .options(opts.ode)
+        .cancel(ctl.cancel);
+    run.gust = c.gust.as_ref();
+    run.t_eval = t_eval.as_deref();
     let mut peak = vec![0.0f64; probes.len()];
-    let r = sim.run(
-        c.u,
-        c.t_end,
-        &c.w0,
-        c.gust.as_ref(),
-        t_eval.as_deref(),
-        &opts.ode,
-        &mut |_, w| {
-            for (m, p) in peak.iter_mut().zip(probes) {
-                *m = m.max(p.eval(w).abs());
-            }
-            ctl.cancel.load(Ordering::Relaxed)
-        },
-    );
+    let r = sim.run(&run, &mut |_, w| {
+        for (i, m) in peak.iter_mut().enumerate() {
+            *m = m.max(probe(i, w).abs());
+        }
+        false
+    });
     if ctl.cancel.load(Ordering::Relaxed) {
         return Err(Error::Integration {
             t: 0.0,
@@ -205,15 +214,15 @@ fn one(
         Err(e) => return Err(e),
     };
     if let Some(w) = (!tr.t.is_empty()).then(|| tr.state(0)).transpose()? {
-        for (m, p) in peak.iter_mut().zip(probes) {
-            *m = m.max(p.eval(w).abs());
+        for (i, m) in peak.iter_mut().enumerate() {
+            *m = m.max(probe(i, w).abs());
         }
     }
     if added0 {
         tr.t.remove(0);
         tr.y.drain(..tr.n);
     }
-    let amplitude = window_amplitude(&tr, probes, &peak, c.t_end, &opts.amplitude);
+    let amplitude = window_amplitude(&tr, &probe, &peak, c.t_end, &opts.amplitude);
     Ok(Outcome {
         failure: None,
         peak,
@@ -227,7 +236,7 @@ fn one(
 /// which also covers the transient that was not stored.
 fn window_amplitude(
     tr: &Trajectory,
-    probes: &[Output],
+    probe: &dyn Fn(usize, &[f64]) -> f64,
     peak: &[f64],
     t_end: f64,
     opts: &AmplitudeOptions,
@@ -236,11 +245,10 @@ fn window_amplitude(
     if tr.t.len() - from < 3 {
         return None;
     }
-    let sig: Vec<Vec<f64>> = probes
-        .iter()
-        .map(|p| {
+    let sig: Vec<Vec<f64>> = (0..peak.len())
+        .map(|i| {
             (from..tr.t.len())
-                .map(|k| Some(p.eval(tr.state(k).ok()?)))
+                .map(|k| Some(probe(i, tr.state(k).ok()?)))
                 .collect::<Option<Vec<f64>>>()
         })
         .collect::<Option<_>>()?;
@@ -298,17 +306,7 @@ mod tests {
         // Peaks against a single run with output at every step (same steps: t_eval does
         // not change the step sequence).
         for (c, o) in cases.iter().zip(&out).take(2) {
-            let tr = crate::model::simulate(
-                &hopf,
-                c.u,
-                c.t_end,
-                &c.w0,
-                None,
-                None,
-                &Options::default(),
-                &mut |_, _| false,
-            )
-            .unwrap();
+            let tr = crate::model::simulate(&hopf, &Simulation::new(c.u, c.t_end, &c.w0)).unwrap();
             let m = tr
                 .component(0)
                 .unwrap()

@@ -13,7 +13,7 @@
 //! one (small models). diffsol refreshes J only when Newton's convergence slows.
 
 use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
-use crate::model::{FullOrder, Residual, Theta};
+use crate::model::{FullOrder, Residual, Simulation, Theta};
 use crate::ode::{check_t_eval, OdeSystem, Stats, Trajectory};
 use diffsol::{
     FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, OdeBuilder, OdeEquations,
@@ -22,12 +22,10 @@ use diffsol::{
 };
 use faer::sparse::SymbolicSparseColMat;
 use std::cell::{Cell, RefCell};
+use std::sync::atomic::Ordering;
 
 type M = FaerSparseMat<f64>;
 type V = FaerVec<f64>;
-
-/// Largest number of BDF steps.
-pub const MAX_STEPS: usize = 2_000_000;
 
 /// The full-order system as diffsol equations.
 struct Equations<'m> {
@@ -191,29 +189,28 @@ fn pattern<S: Residual + ?Sized>(model: &S, u: f64) -> Result<Vec<(usize, usize)
     }
 }
 
-/// Integrates the full-order model from `w0` at reduced velocity `u` to `t_end` with the
-/// BDF method (relative tolerance `rtol`, absolute `atol`), returning the state at `t_eval`
-/// (sorted, within [0, `t_end`]) or at every step. `stats.accepted` counts steps,
+/// Integrates the full-order model as `sim` asks (no gust) with the BDF method, at the
+/// tolerances, step limit and divergence guard of `sim.options` (its step-size settings
+/// do not apply), returning what `sim.record` names at `sim.t_eval` or at every step. `stats.accepted` counts steps,
 /// `stats.rejected` the error-test and Newton failures, `stats.nfev` right-hand sides
 /// (the Jacobian-vector products of the Jacobian evaluations not included).
 ///
-/// Fails with [`Error::Integration`] when the state leaves the divergence guard 1e4 (as
-/// [`crate::ode::Options`]), becomes non-finite or the step size collapses, and with the
+/// Fails with [`Error::Integration`] when the state leaves the divergence guard, becomes non-finite or the step size collapses, and with the
 /// model's [`Error::Residual`] when its residual fails.
-pub fn simulate<S: Residual + ?Sized>(
-    model: &S,
-    u: f64,
-    t_end: f64,
-    w0: &[f64],
-    t_eval: Option<&[f64]>,
-    rtol: f64,
-    atol: f64,
-) -> Result<Trajectory> {
+pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result<Trajectory> {
     let n = model.dim();
+    let (u, t_end, w0, t_eval) = (sim.u, sim.t_end, sim.w0, sim.t_eval);
+    let opts = &sim.options;
+    opts.validate()?;
     positive("t_end", t_end)?;
-    positive("rtol", rtol)?;
-    positive("atol", atol)?;
     finite_vector("w0", w0, n)?;
+    sim.check_record(n)?;
+    if sim.gust.is_some() {
+        return Err(Error::invalid(
+            "gust",
+            "the implicit integrator runs responses without a gust; use the explicit one",
+        ));
+    }
     if let Some(te) = t_eval {
         check_t_eval(te, 0.0, t_end)?;
         non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
@@ -239,8 +236,8 @@ pub fn simulate<S: Residual + ?Sized>(
         ctx,
     };
     let problem = OdeBuilder::<M>::new()
-        .rtol(rtol)
-        .atol([atol])
+        .rtol(opts.rtol)
+        .atol([opts.atol])
         .build_from_eqn(eqn)
         .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
     let eqn = &problem.eqn;
@@ -255,7 +252,7 @@ pub fn simulate<S: Residual + ?Sized>(
         .set_stop_time(t_end)
         .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
 
-    let guard = crate::ode::Options::default().divergence_guard;
+    let guard = opts.divergence_guard;
     let (mut ts, mut ys) = (Vec::new(), Vec::new());
     let mut next_out = 0;
     if let Some(te) = t_eval {
@@ -314,15 +311,27 @@ pub fn simulate<S: Residual + ?Sized>(
                 accepted: st.number_of_steps,
                 rejected: st.number_of_error_test_failures + st.number_of_nonlinear_solver_fails,
             };
-            return Ok(Trajectory {
+            let mut tr = Trajectory {
                 t: ts,
                 y: ys,
                 n,
                 stats,
-            });
+                events: Vec::new(),
+                end: crate::ode::End::Completed,
+            };
+            sim.record.apply(&mut tr);
+            return Ok(tr);
         }
-        if st.number_of_steps >= MAX_STEPS {
-            return Err(fail(t, Failure::StepLimit { steps: MAX_STEPS }));
+        if st.number_of_steps >= opts.max_steps {
+            return Err(fail(
+                t,
+                Failure::StepLimit {
+                    steps: opts.max_steps,
+                },
+            ));
+        }
+        if sim.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Err(fail(t, Failure::Interrupted));
         }
     }
 }

@@ -7,8 +7,7 @@
 //! such. Sweeps over ū run in parallel (rayon).
 
 use crate::error::{positive, Error, Failure, Result};
-use crate::gust::Gust;
-use crate::model::{simulate, Output, Residual};
+use crate::model::{simulate_watched, Output, Record, Residual, Simulation};
 use crate::ode::{Options, Trajectory};
 use crate::rom::Rom;
 use rayon::prelude::*;
@@ -240,17 +239,11 @@ pub trait Simulator: Sync {
     fn state_names(&self) -> Vec<String>;
     /// The model's named linear outputs besides the states.
     fn outputs(&self) -> Vec<Output>;
-    /// Integrates from `w0` at `u`; `watch(t, w)` sees the full-order state after every
-    /// step and ends the run early by returning `true`.
-    #[allow(clippy::too_many_arguments)]
+    /// Integrates as `sim` asks; `watch(t, recorded)` sees what `sim.record` names after
+    /// every step and ends the run there, keeping the trajectory, by returning `true`.
     fn run(
         &self,
-        u: f64,
-        t_end: f64,
-        w0: &[f64],
-        gust: Option<&Gust>,
-        t_eval: Option<&[f64]>,
-        opts: &Options,
+        sim: &Simulation<'_>,
         watch: &mut dyn FnMut(f64, &[f64]) -> bool,
     ) -> Result<Trajectory>;
 
@@ -281,15 +274,10 @@ impl<M: Residual + ?Sized> Simulator for FullOrderSim<'_, M> {
     }
     fn run(
         &self,
-        u: f64,
-        t_end: f64,
-        w0: &[f64],
-        gust: Option<&Gust>,
-        t_eval: Option<&[f64]>,
-        opts: &Options,
+        sim: &Simulation<'_>,
         watch: &mut dyn FnMut(f64, &[f64]) -> bool,
     ) -> Result<Trajectory> {
-        simulate(self.0, u, t_end, w0, gust, t_eval, opts, watch)
+        simulate_watched(self.0, sim, watch)
     }
     fn growth_rate(&self, u: f64) -> Result<f64> {
         let u = self.0.check_u(u)?;
@@ -309,16 +297,10 @@ impl Simulator for Rom {
     }
     fn run(
         &self,
-        u: f64,
-        t_end: f64,
-        w0: &[f64],
-        gust: Option<&Gust>,
-        t_eval: Option<&[f64]>,
-        opts: &Options,
+        sim: &Simulation<'_>,
         watch: &mut dyn FnMut(f64, &[f64]) -> bool,
     ) -> Result<Trajectory> {
-        self.simulate(u, t_end, w0, gust, t_eval, opts, watch)
-            .map(|(tr, _)| tr)
+        self.simulate_watched(sim, watch).map(|(tr, _)| tr)
     }
     /// From the reduced dynamics' Jacobian at z = 0 in (Re z, Im z), by central
     /// differences (the nonlinear terms are O(|z|³), so a small step gives the linear part).
@@ -497,25 +479,17 @@ pub fn stable_branch(
     let done = AtomicUsize::new(0);
     us.par_iter()
         .map(|&u| {
-            let r = sim.run(
-                u,
-                opts.t_end,
-                w0,
-                None,
-                Some(&t_eval),
-                &opts.ode,
-                &mut |_, _| ctl.cancelled(),
-            );
+            let run = Simulation::new(u, opts.t_end, w0)
+                .t_eval(&t_eval)
+                .record(Record::Outputs(probes))
+                .options(opts.ode)
+                .cancel(ctl.cancel);
+            let r = sim.run(&run, &mut |_, _| false);
             (ctl.progress)(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
             match r {
                 Ok(tr) => {
-                    let sig: Vec<Vec<f64>> = probes
-                        .iter()
-                        .map(|p| {
-                            (0..tr.t.len())
-                                .map(|k| Ok(p.eval(tr.state(k)?)))
-                                .collect::<Result<Vec<f64>>>()
-                        })
+                    let sig: Vec<Vec<f64>> = (0..probes.len())
+                        .map(|i| tr.component(i))
                         .collect::<Result<_>>()?;
                     let refs: Vec<&[f64]> = sig.iter().map(|s| s.as_slice()).collect();
                     amplitude(&tr.t, &refs, &opts.amplitude)
@@ -562,28 +536,21 @@ fn fate(
     let grown = large.max(1.25 * probe.eval(w0).abs());
     let tail_from = 0.8 * opts.t_end;
     let mut tail_max = 0.0f64;
-    let r = sim.run(
-        u,
-        opts.t_end,
-        w0,
-        None,
-        Some(&[]),
-        &opts.ode,
-        &mut |t, w| {
-            if ctl.cancelled() {
-                return true;
-            }
-            let a = probe.eval(w).abs();
-            if a > grown {
-                verdict = Fate::Large;
-                return true;
-            }
-            if t >= tail_from {
-                tail_max = tail_max.max(a);
-            }
-            w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small
-        },
-    );
+    let run = Simulation::new(u, opts.t_end, w0)
+        .t_eval(&[])
+        .options(opts.ode)
+        .cancel(ctl.cancel);
+    let r = sim.run(&run, &mut |t, w| {
+        let a = probe.eval(w).abs();
+        if a > grown {
+            verdict = Fate::Large;
+            return true;
+        }
+        if t >= tail_from {
+            tail_max = tail_max.max(a);
+        }
+        w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small
+    });
     if verdict == Fate::Decays && tail_max > large {
         verdict = Fate::Large;
     }
@@ -592,10 +559,6 @@ fn fate(
     }
     match r {
         Ok(_) => Ok(verdict),
-        Err(Error::Integration {
-            failure: Failure::Interrupted,
-            ..
-        }) => Ok(verdict),
         Err(Error::Integration {
             failure: Failure::Diverged { .. } | Failure::NonFinite,
             ..
@@ -673,29 +636,20 @@ pub fn critical_disturbance(
     let mut tail_max = 0.0f64;
     let small = 1e-3 * hi;
     let mut decayed = false;
-    let top = match sim.run(
-        u,
-        opts.t_end,
-        &start(hi),
-        None,
-        Some(&[]),
-        &opts.ode,
-        &mut |t, w| {
-            if ctl.cancelled() {
-                return true;
-            }
-            if t >= tail_from {
-                tail_max = tail_max.max(probe.eval(w).abs());
-            }
-            decayed = w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small;
-            decayed
-        },
-    ) {
+    let w_hi = start(hi);
+    let run = Simulation::new(u, opts.t_end, &w_hi)
+        .t_eval(&[])
+        .options(opts.ode)
+        .cancel(ctl.cancel);
+    let top = match sim.run(&run, &mut |t, w| {
+        if t >= tail_from {
+            tail_max = tail_max.max(probe.eval(w).abs());
+        }
+        decayed = w.iter().fold(0.0f64, |m, x| m.max(x.abs())) < small;
+        decayed
+    }) {
+        Ok(_) if decayed => 0.0,
         Ok(_) => tail_max,
-        Err(Error::Integration {
-            failure: Failure::Interrupted,
-            ..
-        }) if !ctl.cancelled() && decayed => 0.0,
         Err(Error::Integration {
             failure: Failure::Diverged { .. } | Failure::NonFinite,
             ..

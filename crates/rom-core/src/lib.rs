@@ -13,15 +13,15 @@
 //! * [`normal_form`]: the Hopf normal form at a flutter point, Lyapunov coefficients and
 //!   the limit-cycle amplitude near onset;
 //! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
-//! * [`ode`]: the Dormand–Prince integrator that serves every model;
+//! * [`ode`]: the Dormand–Prince integrator that serves every model, as an initial-value
+//!   [`ode::Problem`] solved at once (with events) or stepped one step at a time;
 //! * [`lco`]: limit-cycle amplitudes and branches;
 //! * [`orbit`] and [`continuation`]: periodic orbits by shooting, Floquet multipliers, and
-//!   their branches from a Hopf point through folds.
-//! * [`implicit`]: a BDF integrator with sparse LU for stiff full-order models;
-//! * [`lco`]: limit-cycle amplitudes and branches.
+//!   their branches from a Hopf point through folds;
+//! * [`implicit`]: a BDF integrator with sparse LU for stiff full-order models.
 //!
 //! ```
-//! use rom_core::{eigen, lco, rom::{Method, Rom}, Aerofoil, AerofoilParams};
+//! use rom_core::{eigen, lco, rom::{Method, Rom}, Aerofoil, AerofoilParams, Simulation};
 //! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
 //! let flutter = eigen::flutter(&af, 1.0, 20.0)?;
 //! assert!((flutter.u - 6.2851).abs() < 1e-4);
@@ -29,7 +29,7 @@
 //! let mut w0 = vec![0.0; 10];
 //! w0[1] = 5f64.to_radians();
 //! let t: Vec<f64> = (0..=3000).map(|k| k as f64).collect();
-//! let (tr, _z) = rom.simulate(6.599, 3000.0, &w0, None, Some(&t), &Default::default(), &mut |_, _| false)?;
+//! let (tr, _z) = rom.simulate(&Simulation::new(6.599, 3000.0, &w0).t_eval(&t))?;
 //! let pitch = tr.component(1)?;
 //! let a = lco::amplitude(&tr.t, &[&pitch], &Default::default())?;
 //! assert_eq!(a.status, lco::Status::Settled);
@@ -64,7 +64,7 @@ pub use aerofoil::{Aerofoil, AerofoilParams, PitchDamping};
 pub use error::{Error, Failure, Result};
 pub use gust::Gust;
 pub use hopf::HopfNormalForm;
-pub use model::{Residual, Theta};
+pub use model::{Record, Residual, Simulation, Theta};
 pub use ode::{Options, Stats, Trajectory};
 pub use wing::{Wing, WingParams};
 
@@ -76,7 +76,7 @@ pub mod prelude {
     pub use crate::error::{Error, Result};
     pub use crate::gust::Gust;
     pub use crate::lco::{self, AmplitudeOptions, Control, Simulator, SweepOptions};
-    pub use crate::model::{Output, Residual, Theta};
+    pub use crate::model::{Output, Record, Residual, Simulation, Theta};
     pub use crate::ode::{Options, Trajectory};
     pub use crate::rom::{Method, Modes, Rom};
     pub use crate::tensor::FdOptions;

@@ -11,6 +11,7 @@ use crate::gust::Gust;
 use faer::sparse::SparseColMat;
 use faer::Mat;
 use num_complex::Complex64 as C64;
+use std::sync::atomic::AtomicBool;
 
 /// The system parameters Θ = (ū, W_g): reduced velocity and gust velocity.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -325,17 +326,189 @@ impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
     }
 }
 
-/// Integrates the full-order model from `w0` at reduced velocity `u` to `t_end`.
+/// One response to compute, of a full-order model or of a reduced-order model of it: the
+/// system at parameter `u` from W(0) = `w0` (with the initial-condition forcing b_a that
+/// W(0) implies), driven by an optional gust, to `t_end`; what to record and how to
+/// integrate.
+///
+/// ```
+/// use rom_core::{model::{self, Simulation}, Aerofoil, AerofoilParams};
+/// let af = Aerofoil::new(AerofoilParams::default())?;
+/// let mut w0 = vec![0.0; 10];
+/// w0[1] = 0.05;
+/// let t: Vec<f64> = (0..=100).map(|k| k as f64).collect();
+/// let tr = model::simulate(&af, &Simulation::new(5.0, 100.0, &w0).t_eval(&t))?;
+/// assert_eq!(tr.t.len(), 101);
+/// # Ok::<(), rom_core::Error>(())
+/// ```
+#[derive(Clone, Copy)]
+pub struct Simulation<'a> {
+    /// The bifurcation parameter (reduced velocity ū for the aerofoil).
+    pub u: f64,
+    /// Final time.
+    pub t_end: f64,
+    /// Initial full-order state W(0).
+    pub w0: &'a [f64],
+    /// The gust W_g(τ), if any.
+    pub gust: Option<&'a Gust>,
+    /// Output times (sorted, within [0, t_end]); `None`: 0 and every accepted step.
+    pub t_eval: Option<&'a [f64]>,
+    /// What the trajectory holds.
+    pub record: Record<'a>,
+    /// Integration tolerances and limits.
+    pub options: crate::ode::Options,
+    /// When the flag is set, the run ends with [`crate::Failure::Interrupted`].
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+/// What a simulated trajectory holds at every output time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Record<'a> {
+    /// The full-order state (reconstructed by a reduced-order model: O(n·m) per time).
+    States,
+    /// Only these linear outputs y = c·W (O(m) each per time for a reduced-order model).
+    Outputs(&'a [Output]),
+}
+
+impl Record<'_> {
+    /// Replaces the full-order states of `tr` by what this record names.
+    pub fn apply(&self, tr: &mut crate::ode::Trajectory) {
+        if let Record::Outputs(outs) = self {
+            tr.y =
+                tr.y.chunks_exact(tr.n.max(1))
+                    .flat_map(|w| outs.iter().map(move |o| o.eval(w)))
+                    .collect();
+            tr.n = outs.len();
+        }
+    }
+}
+
+impl<'a> Simulation<'a> {
+    /// The response at `u` from `w0` to `t_end`: no gust, output at every step, the full
+    /// state recorded, default tolerances.
+    pub fn new(u: f64, t_end: f64, w0: &'a [f64]) -> Self {
+        Simulation {
+            u,
+            t_end,
+            w0,
+            gust: None,
+            t_eval: None,
+            record: Record::States,
+            options: crate::ode::Options::default(),
+            cancel: None,
+        }
+    }
+    /// Driven by `gust`.
+    pub fn gust(self, gust: &'a Gust) -> Self {
+        Simulation {
+            gust: Some(gust),
+            ..self
+        }
+    }
+    /// Output at `t_eval` only.
+    pub fn t_eval(self, t_eval: &'a [f64]) -> Self {
+        Simulation {
+            t_eval: Some(t_eval),
+            ..self
+        }
+    }
+    /// Records `record`.
+    pub fn record(self, record: Record<'a>) -> Self {
+        Simulation { record, ..self }
+    }
+    /// Integrates with `options`.
+    pub fn options(self, options: crate::ode::Options) -> Self {
+        Simulation { options, ..self }
+    }
+    /// Ends with [`crate::Failure::Interrupted`] once `flag` is set.
+    pub fn cancel(self, flag: &'a AtomicBool) -> Self {
+        Simulation {
+            cancel: Some(flag),
+            ..self
+        }
+    }
+
+    /// The number of recorded values per time for a model with `n` states.
+    pub fn recorded_len(&self, n: usize) -> usize {
+        match self.record {
+            Record::States => n,
+            Record::Outputs(o) => o.len(),
+        }
+    }
+
+    /// Checks the recorded outputs' indices against the state length `n`.
+    pub fn check_record(&self, n: usize) -> Result<()> {
+        if let Record::Outputs(outs) = self.record {
+            for o in outs {
+                if let Some(&(i, _)) = o.weights.iter().find(|(i, _)| *i >= n) {
+                    return Err(Error::invalid(
+                        "record",
+                        format!(
+                            "output {:?} weights state {i}, beyond the {n} states",
+                            o.name
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The integration problem for the state `y0` of `system`, with this run's end, output
+    /// times, options and cancel flag.
+    pub fn problem<'s, S: crate::ode::OdeSystem + ?Sized>(
+        &self,
+        system: &'s S,
+        y0: &'s [f64],
+    ) -> crate::ode::Problem<'s, S>
+    where
+        'a: 's,
+    {
+        crate::ode::Problem {
+            system,
+            t0: 0.0,
+            y0,
+            t_end: self.t_end,
+            t_eval: self.t_eval,
+            options: self.options,
+            cancel: self.cancel,
+        }
+    }
+}
+
+/// Integrates the full-order model as `sim` asks (explicit Dormand–Prince; see
+/// [`crate::implicit::simulate`] for stiff models). The trajectory holds what `sim.record`
+/// names.
 pub fn simulate<M: Residual + ?Sized>(
     model: &M,
-    u: f64,
-    t_end: f64,
-    w0: &[f64],
-    gust: Option<&Gust>,
-    t_eval: Option<&[f64]>,
-    opts: &crate::ode::Options,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    sim: &Simulation<'_>,
 ) -> Result<crate::ode::Trajectory> {
-    let sys = FullOrder::new(model, u, w0, gust)?;
-    crate::ode::integrate_with(&sys, 0.0, w0, t_end, t_eval, opts, stop)
+    simulate_watched(model, sim, &mut |_, _| false)
+}
+
+/// As [`simulate`], calling `watch(t, recorded)` after every step; the run ends there,
+/// keeping what it has computed ([`crate::ode::End::Stopped`]), when it returns `true`.
+pub fn simulate_watched<M: Residual + ?Sized>(
+    model: &M,
+    sim: &Simulation<'_>,
+    watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+) -> Result<crate::ode::Trajectory> {
+    let n = model.dim();
+    sim.check_record(n)?;
+    let sys = FullOrder::new(model, sim.u, sim.w0, sim.gust)?;
+    let problem = sim.problem(&sys, sim.w0);
+    match sim.record {
+        Record::States => problem.solve_with(&mut [], watch),
+        Record::Outputs(outs) => {
+            let mut y = vec![0.0; outs.len()];
+            let mut tr = problem.solve_with(&mut [], &mut |t, w| {
+                for (yi, o) in y.iter_mut().zip(outs) {
+                    *yi = o.eval(w);
+                }
+                watch(t, &y)
+            })?;
+            sim.record.apply(&mut tr);
+            Ok(tr)
+        }
+    }
 }

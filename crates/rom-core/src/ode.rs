@@ -11,6 +11,7 @@
 //! left limit.
 
 use crate::error::{finite, non_negative, positive, Error, Failure, Result};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A first-order system ẏ = f(t, y) with real state.
 pub trait OdeSystem {
@@ -129,6 +130,10 @@ pub struct Trajectory {
     pub n: usize,
     /// Counters.
     pub stats: Stats,
+    /// The located zeros of the events, in time order.
+    pub events: Vec<EventHit>,
+    /// How the integration ended.
+    pub end: End,
 }
 
 impl Trajectory {
@@ -392,108 +397,410 @@ pub fn check_t_eval(t_eval: &[f64], t0: f64, t_end: f64) -> Result<()> {
     Ok(())
 }
 
-/// Integrates `sys` from `(t0, y0)` to `t_end`; outputs at `t_eval` or, when `None`, at
-/// every accepted step (and at `t0`).
-pub fn integrate<S: OdeSystem + ?Sized>(
-    sys: &S,
-    t0: f64,
-    y0: &[f64],
-    t_end: f64,
-    t_eval: Option<&[f64]>,
-    opts: &Options,
-) -> Result<Trajectory> {
-    integrate_with(sys, t0, y0, t_end, t_eval, opts, &mut |_, _| false)
+/// An initial-value problem ẏ = f(t, y), y(t₀) = y₀ on [t₀, t_end]: the system, its start,
+/// its end, where the solution is wanted and how it is integrated.
+///
+/// ```
+/// use rom_core::ode::{OdeSystem, Problem};
+/// struct Decay;
+/// impl OdeSystem for Decay {
+///     fn dim(&self) -> usize { 1 }
+///     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) -> rom_core::Result<()> {
+///         dy[0] = -y[0];
+///         Ok(())
+///     }
+/// }
+/// let t = [0.5, 1.0];
+/// let tr = Problem::new(&Decay, &[1.0], 1.0).t_eval(&t).solve()?;
+/// assert!((tr.state(1)?[0] - (-1f64).exp()).abs() < 1e-8);
+/// # Ok::<(), rom_core::Error>(())
+/// ```
+pub struct Problem<'a, S: ?Sized> {
+    /// The system f.
+    pub system: &'a S,
+    /// Initial time t₀.
+    pub t0: f64,
+    /// Initial state y₀.
+    pub y0: &'a [f64],
+    /// Final time.
+    pub t_end: f64,
+    /// Output times (sorted, within [t₀, t_end]); `None`: t₀ and every accepted step.
+    pub t_eval: Option<&'a [f64]>,
+    /// Tolerances and limits.
+    pub options: Options,
+    /// When the flag is set, the integration ends with [`Failure::Interrupted`].
+    pub cancel: Option<&'a AtomicBool>,
 }
 
-/// As [`integrate`], calling `stop(t, y)` after every accepted step; integration ends with
-/// [`Failure::Interrupted`] when it returns `true`.
-#[allow(clippy::too_many_arguments)]
-pub fn integrate_with<S: OdeSystem + ?Sized>(
-    sys: &S,
-    t0: f64,
-    y0: &[f64],
-    t_end: f64,
-    t_eval: Option<&[f64]>,
-    opts: &Options,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
-) -> Result<Trajectory> {
-    opts.validate()?;
-    let n = sys.dim();
-    finite("t0", t0)?;
-    finite("t_end", t_end)?;
-    non_negative("t_end - t0", t_end - t0)?;
-    crate::error::finite_vector("y0", y0, n)?;
-    if let Some(te) = t_eval {
-        check_t_eval(te, t0, t_end)?;
+impl<S: ?Sized> Clone for Problem<'_, S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<S: ?Sized> Copy for Problem<'_, S> {}
+
+impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
+    /// ẏ = f(t, y) from y(0) = `y0` to `t_end`, output at every step, default options.
+    pub fn new(system: &'a S, y0: &'a [f64], t_end: f64) -> Self {
+        Problem {
+            system,
+            t0: 0.0,
+            y0,
+            t_end,
+            t_eval: None,
+            options: Options::default(),
+            cancel: None,
+        }
+    }
+    /// Starts at `t0` instead of 0.
+    pub fn t0(self, t0: f64) -> Self {
+        Problem { t0, ..self }
+    }
+    /// Output at `t_eval` only.
+    pub fn t_eval(self, t_eval: &'a [f64]) -> Self {
+        Problem {
+            t_eval: Some(t_eval),
+            ..self
+        }
+    }
+    /// Integrates with `options`.
+    pub fn options(self, options: Options) -> Self {
+        Problem { options, ..self }
+    }
+    /// Ends with [`Failure::Interrupted`] once `flag` is set (polled after every step).
+    pub fn cancel(self, flag: &'a AtomicBool) -> Self {
+        Problem {
+            cancel: Some(flag),
+            ..self
+        }
     }
 
-    let mut bps: Vec<f64> = sys
-        .breakpoints()
-        .into_iter()
-        .filter(|&b| b > t0 && b < t_end)
-        .collect();
-    bps.sort_by(f64::total_cmp);
-    bps.dedup();
-    bps.push(t_end);
-    let mut next_bp = 0;
+    /// A stepper positioned at (t₀, y₀), for stepping one accepted step at a time.
+    pub fn stepper(&self) -> Result<Stepper<'a, S>> {
+        Stepper::new(self)
+    }
 
-    // With t_eval the output size is known: reserve it once.
-    let rows = t_eval.map_or(0, <[f64]>::len);
-    let mut out = Trajectory {
-        t: Vec::with_capacity(rows),
-        y: Vec::with_capacity(rows * n),
-        n,
-        stats: Stats::default(),
-    };
-    let mut te_idx = 0;
-    let emit = |out: &mut Trajectory, t: f64, y: &[f64]| {
-        out.t.push(t);
-        out.y.extend_from_slice(y);
-    };
-    match t_eval {
-        None => emit(&mut out, t0, y0),
-        Some(te) => {
-            while te_idx < te.len() && te[te_idx] == t0 {
-                emit(&mut out, t0, y0);
-                te_idx += 1;
+    /// Integrates to `t_end` (see [`Problem::solve_with`]).
+    pub fn solve(&self) -> Result<Trajectory> {
+        self.solve_with(&mut [], &mut |_, _| false)
+    }
+
+    /// Integrates to `t_end`, or until a terminal event or `watch`. After every accepted
+    /// step each event's g is evaluated; a sign change in its direction is located on the
+    /// continuous extension (Illinois false position to a few ulps of t) and recorded; a
+    /// terminal one ends the trajectory there ([`End::Event`]). Then `watch(t, y)` sees the
+    /// step's end and ends the trajectory there by returning `true` ([`End::Stopped`]).
+    /// Either way the trajectory computed so far is returned.
+    pub fn solve_with(
+        &self,
+        events: &mut [Event<'_>],
+        watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+    ) -> Result<Trajectory> {
+        let mut st = self.stepper()?;
+        let n = st.y.len();
+        let t_eval = self.t_eval;
+        let rows = t_eval.map_or(0, <[f64]>::len);
+        let mut out = Trajectory {
+            t: Vec::with_capacity(rows),
+            y: Vec::with_capacity(rows * n),
+            n,
+            stats: Stats::default(),
+            events: Vec::new(),
+            end: End::Completed,
+        };
+        let mut te_idx = 0;
+        match t_eval {
+            None => {
+                out.t.push(st.t);
+                out.y.extend_from_slice(&st.y);
+            }
+            Some(te) => {
+                while te_idx < te.len() && te[te_idx] == st.t {
+                    out.t.push(st.t);
+                    out.y.extend_from_slice(&st.y);
+                    te_idx += 1;
+                }
             }
         }
+        let mut g_prev: Vec<f64> = events.iter_mut().map(|e| (e.g)(st.t, &st.y)).collect();
+        while st.step()? {
+            // A terminal event cuts the step at its time.
+            let mut t_stop = st.t;
+            let mut end = End::Completed;
+            let first_hit = out.events.len();
+            for (i, e) in events.iter_mut().enumerate() {
+                let g = (e.g)(st.t, &st.y);
+                if e.direction.crosses(g_prev[i], g) {
+                    let (tc, yc) = st.locate(&mut *e.g, g_prev[i], g)?;
+                    if tc <= t_stop {
+                        out.events.push(EventHit {
+                            event: i,
+                            t: tc,
+                            y: yc,
+                        });
+                        if e.terminal {
+                            t_stop = tc;
+                            end = End::Event(i);
+                        }
+                    }
+                }
+                g_prev[i] = g;
+            }
+            out.events[first_hit..].sort_by(|a, b| a.t.total_cmp(&b.t));
+            out.events.retain(|h| h.t <= t_stop);
+            match t_eval {
+                Some(te) => {
+                    let stop = te_idx + te[te_idx..].partition_point(|&s| s <= t_stop);
+                    if stop > te_idx {
+                        st.interpolate_into(&te[te_idx..stop], &mut out.y);
+                        out.t.extend_from_slice(&te[te_idx..stop]);
+                        te_idx = stop;
+                    }
+                }
+                None if t_stop < st.t => {
+                    let start = out.y.len();
+                    out.y.resize(start + n, 0.0);
+                    st.interpolate(t_stop, &mut out.y[start..])?;
+                    out.t.push(t_stop);
+                }
+                None => {
+                    out.t.push(st.t);
+                    out.y.extend_from_slice(&st.y);
+                }
+            }
+            if end != End::Completed {
+                out.end = end;
+                break;
+            }
+            if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return Err(Error::Integration {
+                    t: st.t,
+                    failure: Failure::Interrupted,
+                });
+            }
+            if watch(st.t, &st.y) {
+                out.end = End::Stopped;
+                break;
+            }
+        }
+        out.stats = st.stats;
+        Ok(out)
     }
-    if t_end == t0 {
-        return Ok(out);
-    }
+}
 
-    let mut k = vec![vec![0.0; n]; 7];
-    let mut y = y0.to_vec();
-    let mut y_new = vec![0.0; n];
-    let mut tmp = vec![0.0; n];
-    let mut err = vec![0.0; n];
-    let mut t = t0;
-    sys.rhs(t, &y, &mut k[0])?;
-    out.stats.nfev += 1;
-    if k[0].iter().any(|v| !v.is_finite()) {
-        return Err(Error::Integration {
-            t,
-            failure: Failure::NonFinite,
-        });
-    }
+/// An event function g(t, y).
+pub type EventFn<'a> = Box<dyn FnMut(f64, &[f64]) -> f64 + 'a>;
 
-    let mut h_abs = match opts.first_step {
-        Some(h) => h,
-        None => {
-            let h = initial_step(sys, t, &y, &k[0], opts, &mut tmp, &mut y_new)?;
-            out.stats.nfev += 1;
-            h
+/// A scalar function g(t, y) whose zeros are located during an integration (as scipy's
+/// `solve_ivp` events).
+pub struct Event<'a> {
+    /// g(t, y).
+    pub g: EventFn<'a>,
+    /// Which sign changes count.
+    pub direction: Direction,
+    /// Whether the integration ends at the first zero.
+    pub terminal: bool,
+}
+
+impl<'a> Event<'a> {
+    /// A non-terminal event at the zeros of `g` crossed in `direction`.
+    pub fn new(g: impl FnMut(f64, &[f64]) -> f64 + 'a, direction: Direction) -> Self {
+        Event {
+            g: Box::new(g),
+            direction,
+            terminal: false,
         }
     }
-    .min(opts.max_step);
+    /// The same event, ending the integration at its first zero.
+    pub fn terminal(self) -> Self {
+        Event {
+            terminal: true,
+            ..self
+        }
+    }
+}
 
-    let mut steps = 0usize;
-    while t < t_end {
-        let bound = bps[next_bp];
+/// The sign changes of an event function that count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// From negative to non-negative.
+    Rising,
+    /// From positive to non-positive.
+    Falling,
+    /// Either.
+    Either,
+}
+
+impl Direction {
+    fn crosses(self, before: f64, after: f64) -> bool {
+        let rising = before < 0.0 && after >= 0.0;
+        let falling = before > 0.0 && after <= 0.0;
+        match self {
+            Direction::Rising => rising,
+            Direction::Falling => falling,
+            Direction::Either => rising || falling,
+        }
+    }
+}
+
+/// A located zero of an event function.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventHit {
+    /// Index of the event in the list passed to [`Problem::solve_with`].
+    pub event: usize,
+    /// Its time.
+    pub t: f64,
+    /// The state there.
+    pub y: Vec<f64>,
+}
+
+/// How an integration ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum End {
+    /// At `t_end`.
+    #[default]
+    Completed,
+    /// At a terminal event (its index).
+    Event(usize),
+    /// Where the watch asked to stop.
+    Stopped,
+}
+
+/// The Dormand–Prince method advanced one accepted step at a time; between steps the last
+/// step's continuous extension gives the solution anywhere in it.
+pub struct Stepper<'a, S: ?Sized> {
+    sys: &'a S,
+    opts: Options,
+    t_end: f64,
+    /// Breakpoints after t₀, ending with t_end.
+    bps: Vec<f64>,
+    next_bp: usize,
+    t: f64,
+    y: Vec<f64>,
+    /// Start of the last accepted step and its state (for the continuous extension).
+    t_prev: f64,
+    y_prev: Vec<f64>,
+    /// Stage derivatives of the last accepted step.
+    k: Vec<Vec<f64>>,
+    tmp: Vec<f64>,
+    err: Vec<f64>,
+    h_abs: f64,
+    /// Whether the last step ended on a breakpoint (the next starts from the right limit).
+    restart: bool,
+    started: bool,
+    attempts: usize,
+    stats: Stats,
+}
+
+impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
+    fn new(p: &Problem<'a, S>) -> Result<Self> {
+        let opts = p.options;
+        opts.validate()?;
+        let sys = p.system;
+        let n = sys.dim();
+        let (t0, t_end) = (p.t0, p.t_end);
+        finite("t0", t0)?;
+        finite("t_end", t_end)?;
+        non_negative("t_end - t0", t_end - t0)?;
+        crate::error::finite_vector("y0", p.y0, n)?;
+        if let Some(te) = p.t_eval {
+            check_t_eval(te, t0, t_end)?;
+        }
+        let mut bps: Vec<f64> = sys
+            .breakpoints()
+            .into_iter()
+            .filter(|&b| b > t0 && b < t_end)
+            .collect();
+        bps.sort_by(f64::total_cmp);
+        bps.dedup();
+        bps.push(t_end);
+        Ok(Stepper {
+            sys,
+            opts,
+            t_end,
+            bps,
+            next_bp: 0,
+            t: t0,
+            y: p.y0.to_vec(),
+            t_prev: t0,
+            y_prev: p.y0.to_vec(),
+            k: vec![vec![0.0; n]; 7],
+            tmp: vec![0.0; n],
+            err: vec![0.0; n],
+            h_abs: 0.0,
+            restart: false,
+            started: false,
+            attempts: 0,
+            stats: Stats::default(),
+        })
+    }
+
+    /// The current time.
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+    /// The current state.
+    pub fn y(&self) -> &[f64] {
+        &self.y
+    }
+    /// Counters so far.
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+    /// The interval (t_prev, t] of the last accepted step.
+    pub fn last_step(&self) -> (f64, f64) {
+        (self.t_prev, self.t)
+    }
+
+    /// f at the current point, failing on a non-finite value.
+    fn restart_derivative(&mut self) -> Result<()> {
+        self.sys.rhs(self.t, &self.y, &mut self.k[0])?;
+        self.stats.nfev += 1;
+        if self.k[0].iter().any(|v| !v.is_finite()) {
+            return Err(Error::Integration {
+                t: self.t,
+                failure: Failure::NonFinite,
+            });
+        }
+        Ok(())
+    }
+
+    /// Takes one accepted step; `Ok(false)` once t_end has been reached.
+    pub fn step(&mut self) -> Result<bool> {
+        if !self.started {
+            self.started = true;
+            if self.t_end == self.t {
+                return Ok(false);
+            }
+            self.restart_derivative()?;
+            self.h_abs = match self.opts.first_step {
+                Some(h) => h,
+                None => {
+                    let (tmp, y_new) = (&mut self.tmp, &mut self.y_prev);
+                    let h = initial_step(
+                        self.sys, self.t, &self.y, &self.k[0], &self.opts, tmp, y_new,
+                    )?;
+                    self.stats.nfev += 1;
+                    h
+                }
+            }
+            .min(self.opts.max_step);
+        } else if self.t >= self.t_end {
+            return Ok(false);
+        } else if self.restart {
+            // The input may jump at the breakpoint: restart from the right limit.
+            self.restart_derivative()?;
+        } else {
+            // First same as last.
+            self.k.swap(0, 6);
+        }
+        let (sys, opts, t) = (self.sys, &self.opts, self.t);
+        let bound = self.bps[self.next_bp];
         let min_step = 10.0 * (t.next_up() - t);
-        h_abs = h_abs.min(opts.max_step).max(min_step);
+        let mut h_abs = self.h_abs.min(opts.max_step).max(min_step);
         let mut rejected = false;
+        let y_new = &mut self.y_prev;
         loop {
             if h_abs < min_step {
                 return Err(Error::Integration {
@@ -501,8 +808,8 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                     failure: Failure::StepUnderflow { h: h_abs },
                 });
             }
-            steps += 1;
-            if steps > opts.max_steps {
+            self.attempts += 1;
+            if self.attempts > opts.max_steps {
                 return Err(Error::Integration {
                     t,
                     failure: Failure::StepLimit {
@@ -520,19 +827,19 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
             // Stages at a breakpoint see the input's left limit.
             let stage_cap = if hits_bound { bound.next_down() } else { t_new };
             for s in 1..7 {
-                stage(&mut tmp, &y, &k, s, h);
+                stage(&mut self.tmp, &self.y, &self.k, s, h);
                 let ts = (t + C[s] * h).min(stage_cap);
                 if s == 6 {
-                    y_new.copy_from_slice(&tmp);
+                    y_new.copy_from_slice(&self.tmp);
                 }
-                sys.rhs(ts, &tmp, &mut k[s])?;
+                sys.rhs(ts, &self.tmp, &mut self.k[s])?;
             }
-            out.stats.nfev += 6;
-            error_estimate(&mut err, &k, h);
-            let norm = sys.error_norm(&err, &y, &y_new, opts);
+            self.stats.nfev += 6;
+            error_estimate(&mut self.err, &self.k, h);
+            let norm = sys.error_norm(&self.err, &self.y, y_new, opts);
             if !norm.is_finite() || y_new.iter().any(|v| !v.is_finite()) {
                 // A non-finite trial state: shrink the step; fail if it cannot shrink.
-                out.stats.rejected += 1;
+                self.stats.rejected += 1;
                 rejected = true;
                 h_abs *= 0.2;
                 if h_abs < min_step {
@@ -552,58 +859,112 @@ pub fn integrate_with<S: OdeSystem + ?Sized>(
                 if rejected {
                     factor = factor.min(1.0);
                 }
-                // Dense output on (t, t_new].
-                if let Some(te) = t_eval {
-                    let end = te_idx + te[te_idx..].partition_point(|&s| s <= t_new);
-                    if end > te_idx {
-                        let times = &te[te_idx..end];
-                        dense_output(&mut out.y, times, t, h, &y, &k);
-                        out.t.extend_from_slice(times);
-                        te_idx = end;
-                    }
+                self.stats.accepted += 1;
+                self.t_prev = t;
+                self.t = t_new;
+                std::mem::swap(&mut self.y, y_new);
+                self.restart = hits_bound;
+                if hits_bound {
+                    self.next_bp = (self.next_bp + 1).min(self.bps.len() - 1);
                 }
-                out.stats.accepted += 1;
-                t = t_new;
-                std::mem::swap(&mut y, &mut y_new);
-                if t_eval.is_none() {
-                    emit(&mut out, t, &y);
-                }
-                let big = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                self.h_abs = h_abs * factor;
+                let big = self.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 if big > opts.divergence_guard {
                     return Err(Error::Integration {
-                        t,
+                        t: t_new,
                         failure: Failure::Diverged {
                             norm: big,
                             guard: opts.divergence_guard,
                         },
                     });
                 }
-                if hits_bound {
-                    next_bp = (next_bp + 1).min(bps.len() - 1);
-                    // The input may jump here: restart from the right limit.
-                    if t < t_end {
-                        sys.rhs(t, &y, &mut k[0])?;
-                        out.stats.nfev += 1;
-                    }
-                } else {
-                    k.swap(0, 6);
-                }
-                h_abs *= factor;
-                break;
-            } else {
-                out.stats.rejected += 1;
-                rejected = true;
-                h_abs *= (0.9 * norm.powf(-0.2)).max(0.2);
+                return Ok(true);
             }
-        }
-        if stop(t, &y) {
-            return Err(Error::Integration {
-                t,
-                failure: Failure::Interrupted,
-            });
+            self.stats.rejected += 1;
+            rejected = true;
+            h_abs *= (0.9 * norm.powf(-0.2)).max(0.2);
         }
     }
-    Ok(out)
+
+    /// Appends y(tᵢ) for times tᵢ in the last step (t_prev, t] to `out`, time-major.
+    pub fn interpolate_into(&self, times: &[f64], out: &mut Vec<f64>) {
+        let h = self.t - self.t_prev;
+        dense_output(out, times, self.t_prev, h, &self.y_prev, &self.k);
+    }
+
+    /// y(`t`) into `out`, for `t` within the last step [t_prev, t].
+    pub fn interpolate(&self, t: f64, out: &mut [f64]) -> Result<()> {
+        if !(self.t_prev..=self.t).contains(&t) {
+            return Err(Error::invalid(
+                "t",
+                format!(
+                    "must lie in the last step [{}, {}], got {t}",
+                    self.t_prev, self.t
+                ),
+            ));
+        }
+        let n = self.y.len();
+        if out.len() != n {
+            return Err(Error::invalid(
+                "out",
+                format!("must have length {n}, got {}", out.len()),
+            ));
+        }
+        if t == self.t {
+            out.copy_from_slice(&self.y);
+            return Ok(());
+        }
+        let mut row = Vec::with_capacity(n);
+        self.interpolate_into(&[t], &mut row);
+        out.copy_from_slice(&row);
+        Ok(())
+    }
+
+    /// The zero of `g` in the last step, where g changes sign from `g0` (at t_prev) to `g1`
+    /// (at t): Illinois false position on the continuous extension.
+    fn locate(
+        &self,
+        g: &mut dyn FnMut(f64, &[f64]) -> f64,
+        g0: f64,
+        g1: f64,
+    ) -> Result<(f64, Vec<f64>)> {
+        let n = self.y.len();
+        let (mut a, mut b) = (self.t_prev, self.t);
+        let (mut ga, mut gb) = (g0, g1);
+        let mut y = vec![0.0; n];
+        let mut side = 0i8;
+        for _ in 0..100 {
+            if b - a <= 4.0 * f64::EPSILON * b.abs().max(a.abs()).max(f64::MIN_POSITIVE) {
+                break;
+            }
+            let mut c = b - gb * (b - a) / (gb - ga);
+            if !(c > a && c < b) {
+                c = 0.5 * (a + b);
+            }
+            self.interpolate(c, &mut y)?;
+            let gc = g(c, &y);
+            if gc == 0.0 {
+                return Ok((c, y));
+            }
+            if (gc < 0.0) == (ga < 0.0) {
+                a = c;
+                ga = gc;
+                if side == -1 {
+                    gb *= 0.5;
+                }
+                side = -1;
+            } else {
+                b = c;
+                gb = gc;
+                if side == 1 {
+                    ga *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        self.interpolate(b, &mut y)?;
+        Ok((b, y))
+    }
 }
 
 /// The first step of scipy's `select_initial_step` (Hairer, Nørsett & Wanner, II.4).
@@ -660,8 +1021,9 @@ mod tests {
 
     #[test]
     fn reaches_end_and_counts_fsal_evaluations() {
-        let tr = integrate(&Spiral, 0.0, &[1.0, 0.0], 10.0, None, &Options::default()).unwrap();
+        let tr = Problem::new(&Spiral, &[1.0, 0.0], 10.0).solve().unwrap();
         assert_eq!(*tr.t.last().unwrap(), 10.0);
+        assert_eq!(tr.end, End::Completed);
         // 1 initial + 1 for the initial step + 6 per attempted step.
         let attempts = tr.stats.accepted + tr.stats.rejected;
         assert_eq!(tr.stats.nfev, 2 + 6 * attempts);
@@ -672,9 +1034,112 @@ mod tests {
 
     #[test]
     fn rejects_unsorted_t_eval_and_bad_tolerances() {
-        let o = Options::default();
-        assert!(integrate(&Spiral, 0.0, &[1.0, 0.0], 1.0, Some(&[0.5, 0.2]), &o).is_err());
-        let bad = Options { rtol: 0.0, ..o };
-        assert!(integrate(&Spiral, 0.0, &[1.0, 0.0], 1.0, None, &bad).is_err());
+        let y0 = [1.0, 0.0];
+        let p = Problem::new(&Spiral, &y0, 1.0);
+        assert!(p.t_eval(&[0.5, 0.2]).solve().is_err());
+        let bad = Options {
+            rtol: 0.0,
+            ..Options::default()
+        };
+        assert!(p.options(bad).solve().is_err());
+    }
+
+    #[test]
+    fn stepping_by_hand_matches_solve() {
+        // The stepper is the integrator: the same steps, bit for bit.
+        let y0 = [1.0, 0.0];
+        let p = Problem::new(&Spiral, &y0, 5.0);
+        let tr = p.solve().unwrap();
+        let mut st = p.stepper().unwrap();
+        let mut k = 0;
+        while st.step().unwrap() {
+            k += 1;
+            assert_eq!(st.t(), tr.t[k]);
+            assert_eq!(st.y(), tr.state(k).unwrap());
+        }
+        assert_eq!(k + 1, tr.t.len());
+        assert_eq!(st.stats(), tr.stats);
+    }
+
+    #[test]
+    fn events_are_located_on_the_continuous_extension() {
+        // y₂ = e^{-0.1t} sin 2t vanishes at t = kπ/2; rising (y₁ > 0) at t = kπ.
+        let y0 = [1.0, 0.0];
+        let o = Options {
+            rtol: 1e-10,
+            atol: 1e-12,
+            ..Options::default()
+        };
+        let p = Problem::new(&Spiral, &y0, 10.0).options(o);
+        let mut ev = [
+            Event::new(|_, y| y[1], Direction::Either),
+            Event::new(|_, y| y[1], Direction::Rising),
+        ];
+        let tr = p.solve_with(&mut ev, &mut |_, _| false).unwrap();
+        let either: Vec<f64> = tr
+            .events
+            .iter()
+            .filter(|h| h.event == 0)
+            .map(|h| h.t)
+            .collect();
+        let rising: Vec<f64> = tr
+            .events
+            .iter()
+            .filter(|h| h.event == 1)
+            .map(|h| h.t)
+            .collect();
+        assert_eq!(either.len(), 6); // π/2 … 3π < 10
+        assert_eq!(rising.len(), 3);
+        for (k, t) in either.iter().enumerate() {
+            assert!(
+                (t - (k + 1) as f64 * std::f64::consts::FRAC_PI_2).abs() < 1e-8,
+                "{t}"
+            );
+        }
+        for (k, t) in rising.iter().enumerate() {
+            assert!(
+                (t - (k + 1) as f64 * std::f64::consts::PI).abs() < 1e-8,
+                "{t}"
+            );
+        }
+        assert!(tr.events.windows(2).all(|w| w[0].t <= w[1].t));
+        // A terminal event ends the trajectory at its time, with the state there.
+        let mut ev = [Event::new(|_, y| y[1], Direction::Falling).terminal()];
+        let tr = p.solve_with(&mut ev, &mut |_, _| false).unwrap();
+        let t_hit = std::f64::consts::FRAC_PI_2; // the first fall of sin 2t
+        assert_eq!(tr.end, End::Event(0));
+        assert!((tr.t.last().unwrap() - t_hit).abs() < 1e-8);
+        let y = tr.state(tr.t.len() - 1).unwrap();
+        assert!(
+            y[1].abs() < 1e-9 && (y[0] - (-0.1 * t_hit).exp() * (2.0 * t_hit).cos()).abs() < 1e-8
+        );
+        // With output times, none after the event.
+        let te: Vec<f64> = (0..=100).map(|k| 0.1 * k as f64).collect();
+        let tr = p
+            .t_eval(&te)
+            .solve_with(&mut ev, &mut |_, _| false)
+            .unwrap();
+        assert_eq!(tr.t.len(), te.iter().filter(|&&t| t <= t_hit).count());
+    }
+
+    #[test]
+    fn a_watch_stops_early_and_keeps_the_trajectory() {
+        let y0 = [1.0, 0.0];
+        let p = Problem::new(&Spiral, &y0, 10.0);
+        let tr = p.solve_with(&mut [], &mut |t, _| t > 2.0).unwrap();
+        assert_eq!(tr.end, End::Stopped);
+        let last = *tr.t.last().unwrap();
+        assert!(last > 2.0 && last < 10.0);
+        assert_eq!(tr.y.len(), tr.t.len() * 2);
+        // A cancel flag ends it with an error instead.
+        let flag = AtomicBool::new(true);
+        let r = p.cancel(&flag).solve();
+        assert!(matches!(
+            r,
+            Err(Error::Integration {
+                failure: Failure::Interrupted,
+                ..
+            })
+        ));
     }
 }

@@ -40,7 +40,7 @@
 use crate::eigen::{self, Flutter};
 use crate::error::{finite_vector, Error, Failure, Result};
 use crate::model::{FullOrder, Output, Residual, Theta};
-use crate::ode::{integrate_with, OdeSystem, Options, Stats};
+use crate::ode::{End, OdeSystem, Options, Problem, Stats, Trajectory};
 use crate::poly::MAX_MODES;
 use crate::rom::Rom;
 use faer::linalg::solvers::Solve;
@@ -313,6 +313,27 @@ pub struct Shot {
     pub stats: Stats,
 }
 
+/// The flow from `y0` over `period`, output at `t_eval`; `stop` returning `true` ends it
+/// with [`Failure::Interrupted`].
+fn flow<S: OdeSystem + ?Sized>(
+    sys: &S,
+    y0: &[f64],
+    period: f64,
+    t_eval: &[f64],
+    opts: &Options,
+    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+) -> Result<Trajectory> {
+    let problem = Problem::new(sys, y0, period).t_eval(t_eval).options(*opts);
+    let tr = problem.solve_with(&mut [], stop)?;
+    if tr.end == End::Stopped {
+        return Err(Error::Integration {
+            t: tr.t.last().copied().unwrap_or(0.0),
+            failure: Failure::Interrupted,
+        });
+    }
+    Ok(tr)
+}
+
 /// Integrates the orbit from `y0` over `period` at `u` with its variational equations.
 pub fn shoot(
     family: &dyn Family,
@@ -344,7 +365,7 @@ pub fn shoot(
     for j in 0..n {
         s0[(j + 1) * n + j] = 1.0;
     }
-    let tr = integrate_with(&var, 0.0, &s0, period, Some(&[period]), opts, stop)?;
+    let tr = flow(&var, &s0, period, &[period], opts, stop)?;
     let s = tr.state(0)?;
     let mut f_end = vec![0.0; n];
     f.rhs(period, &s[..n], &mut f_end)?;
@@ -679,7 +700,7 @@ pub fn amplitudes(
     let t: Vec<f64> = (0..samples)
         .map(|k| period * k as f64 / samples as f64)
         .collect();
-    let tr = integrate_with(&*sys, 0.0, y0, period, Some(&t), opts, stop)?;
+    let tr = flow(&*sys, y0, period, &t, opts, stop)?;
     let names = family.observables().len();
     let mut obs = vec![0.0; names * samples];
     for k in 0..samples {
@@ -728,7 +749,12 @@ mod tests {
         let (u, y0, t) = (-0.1, [0.5, 0.2], 3.0);
         let shot = shoot(&fam, u, &y0, t, &opts, &mut |_, _| false).unwrap();
         let flow = |y: &[f64], u: f64| {
-            let tr = crate::ode::integrate(&*fam.system(u).unwrap(), 0.0, y, t, Some(&[t]), &opts)
+            let sys = fam.system(u).unwrap();
+            let te = [t];
+            let tr = Problem::new(&*sys, y, t)
+                .t_eval(&te)
+                .options(opts)
+                .solve()
                 .unwrap();
             tr.state(0).unwrap().to_vec()
         };

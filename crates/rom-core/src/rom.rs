@@ -14,7 +14,8 @@ use crate::eigen::{self, ModeSelector};
 use crate::error::{Error, Result};
 use crate::gust::Gust;
 use crate::model::{Output, Residual};
-use crate::ode::{integrate_with, OdeSystem, Options, Trajectory};
+use crate::model::{Record, Simulation};
+use crate::ode::{OdeSystem, Options, Trajectory};
 use crate::poly::{Collapsed, ReducedPoly, MAX_MODES};
 use crate::tensor::{
     self, binomial, multi_indices, EvalPoint, Evaluations, FdOptions, FdPlan, Projection,
@@ -774,9 +775,10 @@ impl Rom {
         })
     }
 
-    /// Integrates the reduced model from z₀ = Ψᴴ w₀ and reconstructs w = Φz + Φ̄z̄ at every
-    /// output time; `stop(t, w)` sees the reconstructed state after every step. Returns the
-    /// full-order trajectory and z (time-major, m per time).
+    /// Integrates the reduced model from z₀ = Ψᴴ w₀ as `sim` asks. Returns the trajectory
+    /// of what `sim.record` names — the reconstructed w = Φz + Φ̄z̄ (O(n·m) per output time)
+    /// or only the chosen outputs c·w = 2 Re((cᵀΦ) z) (O(m) each) — and z (time-major, m
+    /// per time).
     ///
     /// ```
     /// use rom_core::prelude::*;
@@ -785,7 +787,8 @@ impl Rom {
     /// // A 1-cosine gust below the flutter speed, output every unit of time.
     /// let gust = Gust::one_minus_cosine(0.05, 20.0, 5.0)?;
     /// let t: Vec<f64> = (0..=100).map(f64::from).collect();
-    /// let (tr, z) = rom.simulate(6.0, 100.0, &[0.0; 10], Some(&gust), Some(&t), &Options::default(), &mut |_, _| false)?;
+    /// let w0 = [0.0; 10];
+    /// let (tr, z) = rom.simulate(&Simulation::new(6.0, 100.0, &w0).gust(&gust).t_eval(&t))?;
     /// assert_eq!(tr.t.len(), 101);
     /// assert_eq!(z.len(), 101 * rom.m());
     /// // The response starts from rest and is excited by the gust.
@@ -793,56 +796,75 @@ impl Rom {
     /// assert!(tr.component(1)?.iter().any(|a| a.abs() > 1e-4));
     /// # Ok::<(), rom_core::Error>(())
     /// ```
-    #[allow(clippy::too_many_arguments)]
-    pub fn simulate(
+    pub fn simulate(&self, sim: &Simulation<'_>) -> Result<(Trajectory, Vec<C64>)> {
+        self.simulate_watched(sim, &mut |_, _| false)
+    }
+
+    /// As [`Rom::simulate`], calling `watch(t, recorded)` after every step; the run ends
+    /// there, keeping what it has computed ([`crate::ode::End::Stopped`]), when it returns
+    /// `true`.
+    pub fn simulate_watched(
         &self,
-        u: f64,
-        t_end: f64,
-        w0: &[f64],
-        gust: Option<&Gust>,
-        t_eval: Option<&[f64]>,
-        opts: &Options,
-        stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+        sim: &Simulation<'_>,
+        watch: &mut dyn FnMut(f64, &[f64]) -> bool,
     ) -> Result<(Trajectory, Vec<C64>)> {
-        let sys = self.system(u, w0, gust)?;
-        let z0 = self.project(w0)?;
+        sim.check_record(self.n())?;
+        let sys = self.system(sim.u, sim.w0, sim.gust)?;
+        let z0 = self.project(sim.w0)?;
         let m = self.m();
         let mut y0 = vec![0.0; 2 * m];
         for (j, z) in z0.iter().enumerate() {
             y0[j] = z.re;
             y0[m + j] = if self.real[j] { 0.0 } else { z.im };
         }
-        // The caller watches the reconstructed full-order state.
-        let mut w = vec![0.0; self.n()];
-        let mut watch = |t: f64, s: &[f64]| {
-            w.iter_mut().for_each(|x| *x = 0.0);
-            for (j, ph) in self.phi.iter().enumerate() {
-                let zj = C64::new(s[j], s[m + j]);
-                for (wi, p) in w.iter_mut().zip(ph) {
-                    *wi += 2.0 * (p * zj).re;
+        // Output weights in modal coordinates: y = Σⱼ 2 Re(aⱼ zⱼ).
+        let weights: Vec<Vec<C64>> = match sim.record {
+            Record::States => Vec::new(),
+            Record::Outputs(outs) => outs
+                .iter()
+                .map(|o| {
+                    self.phi
+                        .iter()
+                        .map(|ph| o.weights.iter().map(|&(i, c)| c * ph[i]).sum())
+                        .collect()
+                })
+                .collect(),
+        };
+        let len = sim.recorded_len(self.n());
+        let record = |s: &[f64], out: &mut [f64]| match sim.record {
+            Record::States => {
+                out.iter_mut().for_each(|x| *x = 0.0);
+                for (j, ph) in self.phi.iter().enumerate() {
+                    let zj = C64::new(s[j], s[m + j]);
+                    for (wi, p) in out.iter_mut().zip(ph) {
+                        *wi += 2.0 * (p * zj).re;
+                    }
                 }
             }
-            stop(t, &w)
+            Record::Outputs(_) => {
+                for (o, a) in out.iter_mut().zip(&weights) {
+                    *o = a
+                        .iter()
+                        .enumerate()
+                        .map(|(j, aj)| 2.0 * (aj * C64::new(s[j], s[m + j])).re)
+                        .sum();
+                }
+            }
         };
-        let tr = integrate_with(&sys, 0.0, &y0, t_end, t_eval, opts, &mut watch)?;
+        let mut buf = vec![0.0; len];
+        let tr = sim.problem(&sys, &y0).solve_with(&mut [], &mut |t, s| {
+            record(s, &mut buf);
+            watch(t, &buf)
+        })?;
         let nt = tr.t.len();
         let mut z = Vec::with_capacity(nt * m);
-        let mut w = Vec::with_capacity(nt * self.n());
+        let mut y = vec![0.0; nt * len];
         for k in 0..nt {
             let s = tr.state(k)?;
-            let zk: Vec<C64> = (0..m).map(|j| C64::new(s[j], s[m + j])).collect();
-            w.extend(self.reconstruct(&zk)?);
-            z.extend(zk);
+            record(s, &mut y[k * len..(k + 1) * len]);
+            z.extend((0..m).map(|j| C64::new(s[j], s[m + j])));
         }
-        Ok((
-            Trajectory {
-                t: tr.t,
-                y: w,
-                n: self.n(),
-                stats: tr.stats,
-            },
-            z,
-        ))
+        Ok((Trajectory { y, n: len, ..tr }, z))
     }
 }
 

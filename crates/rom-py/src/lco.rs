@@ -44,9 +44,10 @@ impl Target {
     }
 }
 
-/// Runs `f` on a worker thread with the GIL released while this thread polls every
-/// 20 ms for signals and reports `progress`; on Ctrl-C (or an exception from a progress
-/// callback) the worker is cancelled and the exception raised.
+/// Runs `f` on a worker thread with the GIL released while this thread wakes every 20 ms
+/// (and at once when the worker finishes) to check for signals and report `progress`; on
+/// Ctrl-C (or an exception from a progress callback) the worker is cancelled through the
+/// flag it is given and the exception raised.
 pub(crate) fn interruptible<R: Send>(
     py: Python<'_>,
     progress: Option<&Progress>,
@@ -54,10 +55,18 @@ pub(crate) fn interruptible<R: Send>(
 ) -> PyResult<R> {
     let cancel = AtomicBool::new(false);
     let mut signal: Option<PyErr> = None;
+    let waiting = std::thread::current();
     let result = std::thread::scope(|s| {
-        let worker = s.spawn(|| f(&cancel));
+        let worker = s.spawn(|| {
+            let r = f(&cancel);
+            waiting.unpark();
+            r
+        });
         while !worker.is_finished() {
-            py.detach(|| std::thread::sleep(Duration::from_millis(20)));
+            py.detach(|| std::thread::park_timeout(Duration::from_millis(20)));
+            if worker.is_finished() {
+                break;
+            }
             if signal.is_none() {
                 let polled = py
                     .check_signals()

@@ -2,15 +2,18 @@
 
 use crate::convert::{matrix, scalar, vector};
 use crate::gust::PyGust;
+use crate::lco::interruptible;
+use crate::py_err;
 use crate::solution::PySolution;
-use crate::{py_err, signal_check};
 use num_complex::Complex64 as C64;
 use numpy::PyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::PyClassInitializer;
 use rom_core::eigen::{self, Eigen};
-use rom_core::model::{self, initial_forcing_for, Residual};
+use rom_core::lco::{self, FullOrderSim, Simulator};
+use rom_core::model::{self, initial_forcing_for, Output, Record, Residual, Simulation};
+use rom_core::Gust;
 use rom_core::{Aerofoil, AerofoilParams, HopfNormalForm, Options, PitchDamping, Theta};
 use std::sync::Arc;
 
@@ -19,6 +22,8 @@ pub struct SimArgs {
     pub t_end: f64,
     pub t_eval: Option<Vec<f64>>,
     pub opts: Options,
+    /// The outputs to record instead of the full state, with their names.
+    pub outputs: Option<(Vec<Output>, Vec<String>)>,
 }
 
 impl SimArgs {
@@ -50,7 +55,53 @@ impl SimArgs {
             t_end,
             t_eval,
             opts,
+            outputs: None,
         })
+    }
+
+    /// Records only the states or outputs named by `names` (`outputs=` of `simulate`).
+    pub fn outputs(mut self, sim: &dyn Simulator, names: Option<Vec<String>>) -> PyResult<Self> {
+        if let Some(names) = names {
+            if names.is_empty() {
+                return Err(PyValueError::new_err(
+                    "outputs: name at least one state or output, or pass None",
+                ));
+            }
+            let outs = names
+                .iter()
+                .map(|n| {
+                    lco::probe(sim, n).map_err(|e| match e {
+                        rom_core::Error::InvalidArgument { reason, .. } => {
+                            PyValueError::new_err(format!("outputs: {reason}"))
+                        }
+                        e => py_err(e),
+                    })
+                })
+                .collect::<PyResult<Vec<_>>>()?;
+            self.outputs = Some((outs, names));
+        }
+        Ok(self)
+    }
+
+    /// The run at `u` from `w0` with `gust`, as these settings ask.
+    pub fn simulation<'a>(
+        &'a self,
+        u: f64,
+        w0: &'a [f64],
+        gust: Option<&'a Gust>,
+    ) -> Simulation<'a> {
+        let mut sim = Simulation::new(u, self.t_end, w0).options(self.opts);
+        sim.gust = gust;
+        sim.t_eval = self.t_eval.as_deref();
+        if let Some((outs, _)) = &self.outputs {
+            sim = sim.record(Record::Outputs(outs));
+        }
+        sim
+    }
+
+    /// The names of the recorded rows: the outputs', or the model's states.
+    pub fn row_names(&self, states: Vec<String>) -> Vec<String> {
+        self.outputs.as_ref().map_or(states, |(_, n)| n.clone())
     }
 }
 
@@ -448,14 +499,17 @@ impl PyModel {
         Ok(matrix(py, rows.len(), m.dim(), |i, j| rows[i][j]))
     }
 
-    /// Integrates the full-order model with Dormand–Prince RK45 from τ = 0 to `t_end`.
+    /// Integrates the full-order model from τ = 0 to `t_end`.
     ///
     /// The initial state is `w0`, or pitch `alpha0` (rad) and plunge `xi0` with every other
     /// state zero. Output at `t_eval` (sorted, within [0, t_end]) or at every step; `max_step`
-    /// bounds the step, and steps end on the gust's breakpoints. Raises `IntegrationError`
-    /// on divergence or numerical failure.
+    /// bounds the step, and steps end on the gust's breakpoints. `outputs` (names of
+    /// states or outputs) records only those rows in `y` instead of every state. `method`
+    /// is ``"RK45"`` (Dormand–Prince, explicit) or ``"BDF"`` (implicit, with sparse LU, for
+    /// stiff models such as a finely discretised wing; no gust, `max_step` ignored).
+    /// Raises `IntegrationError` on divergence or numerical failure; Ctrl-C interrupts.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
-                        rtol=1e-8, atol=1e-10, max_step=None))]
+                        rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None, method="RK45"))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -470,28 +524,35 @@ impl PyModel {
         rtol: f64,
         atol: f64,
         max_step: Option<f64>,
+        outputs: Option<Vec<String>>,
+        method: &str,
     ) -> PyResult<PySolution> {
         let names = self.inner.state_names();
         let u = self.u(u)?;
         let w0 = initial_state(&names, alpha0, xi0, w0)?;
-        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?;
-        let g = gust.as_ref().map(|g| g.inner.clone());
         let m = &*self.inner;
-        let tr = py
-            .detach(|| {
-                model::simulate(
-                    m,
-                    u,
-                    args.t_end,
-                    &w0,
-                    g.as_ref(),
-                    args.t_eval.as_deref(),
-                    &args.opts,
-                    &mut signal_check(),
-                )
-            })
-            .map_err(py_err)?;
-        PySolution::new(py, tr, names, None, &[])
+        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?
+            .outputs(&FullOrderSim(m), outputs)?;
+        let implicit = match method {
+            "RK45" | "rk45" => false,
+            "BDF" | "bdf" => true,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "method: must be \"RK45\" or \"BDF\", got {method:?}"
+                )))
+            }
+        };
+        let g = gust.as_ref().map(|g| g.inner.clone());
+        let sim = args.simulation(u, &w0, g.as_ref());
+        let tr = interruptible(py, None, |cancel| {
+            let sim = sim.cancel(cancel);
+            if implicit {
+                rom_core::implicit::simulate(m, &sim)
+            } else {
+                model::simulate(m, &sim)
+            }
+        })?;
+        PySolution::new(py, tr, args.row_names(names), None, &[])
     }
 }
 

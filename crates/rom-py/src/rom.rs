@@ -2,9 +2,10 @@
 
 use crate::convert::{matrix, vector};
 use crate::gust::PyGust;
+use crate::lco::interruptible;
 use crate::models::{initial_state, PyModel, SimArgs};
+use crate::py_err;
 use crate::solution::PySolution;
-use crate::{py_err, signal_check};
 use num_complex::Complex64 as C64;
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
@@ -509,9 +510,11 @@ impl PyRom {
 
     /// Integrates the reduced model from z₀ = Ψᴴw₀ (same arguments as `Model.simulate`);
     /// the solution holds the reconstructed full-order states `y` and the modal
-    /// amplitudes `z`.
+    /// amplitudes `z`. With `outputs` (names of states or outputs) `y` holds only those
+    /// rows, computed from z without reconstructing the state: O(m) per value instead of
+    /// O(n·m) per time, which is what a ROM of a large model wants.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
-                        rtol=1e-8, atol=1e-10, max_step=None))]
+                        rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -526,25 +529,21 @@ impl PyRom {
         rtol: f64,
         atol: f64,
         max_step: Option<f64>,
+        outputs: Option<Vec<String>>,
     ) -> PyResult<PySolution> {
         let rom = &*self.inner;
         let w0 = initial_state(&rom.state_names, alpha0, xi0, w0)?;
-        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?;
+        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?.outputs(rom, outputs)?;
         let g = gust.as_ref().map(|g| g.inner.clone());
-        let (tr, z) = py
-            .detach(|| {
-                rom.simulate(
-                    u,
-                    args.t_end,
-                    &w0,
-                    g.as_ref(),
-                    args.t_eval.as_deref(),
-                    &args.opts,
-                    &mut signal_check(),
-                )
-            })
-            .map_err(py_err)?;
-        PySolution::new(py, tr, rom.state_names.clone(), Some((z, rom.m())), &[])
+        let sim = args.simulation(u, &w0, g.as_ref());
+        let (tr, z) = interruptible(py, None, |cancel| rom.simulate(&sim.cancel(cancel)))?;
+        PySolution::new(
+            py,
+            tr,
+            args.row_names(rom.state_names.clone()),
+            Some((z, rom.m())),
+            &[],
+        )
     }
 
     /// Modal amplitudes z = Ψᴴw of a full-order state, shape (m,).
