@@ -112,15 +112,17 @@ def _structural_columns(tr: np.ndarray) -> list[int]:
     return keep
 
 
-def eigenvalue_traces(model, us, flutter_speed: float | None = None, structural_only: bool = True):
+def eigenvalue_traces(model, us, flutter_speed: float | None = None, structural_only: bool = True,
+                      trace=None):
     """Fig. 4: real and imaginary parts of the eigenvalues of A(ū) along `us`, traced as
     continuous branches (`model.trace_eigenvalues`; use a fine grid so the tracer follows
     the branches through their near-crossing). By default only the branches of the two
     structural modes are drawn, named after the state (plunge ξ or pitch α) that dominates
-    their eigenvector at the first ū; `flutter_speed` adds a marker line."""
+    their eigenvector at the first ū; `flutter_speed` adds a marker line. `trace` is
+    ``model.trace_eigenvalues(us)`` if already computed."""
     plt = _pyplot()
     us = np.asarray(us, dtype=float)
-    tr = np.asarray(model.trace_eigenvalues(us))
+    tr = np.asarray(model.trace_eigenvalues(us) if trace is None else trace)
     if structural_only:
         cols = _structural_columns(tr)
     else:
