@@ -184,10 +184,11 @@ def compute(out: str, quick: bool) -> PaperResults:
         o.md(pr.subcritical_amplitudes(rec, name))
 
     _say("[fig 14] fifth-order spring configurations")
-    springs = []
-    for params in (SUB, *FIG14_EXTRA):
-        fom = fom_sub if params is SUB else pc.subcritical_reference(models, cfg, params, "Fig. 14")
-        springs.append(pc.subcritical_amplitudes(models, cfg, 14, params, ["3-mode (+Wagner)"], 3, fom))
+    # The baseline's branches are those of Fig. 13 (same three-mode ROM, p = 3, same grid).
+    springs = [pc.amplitude_record(14, SUB, 3, cfg, ul, [fom_sub, amplitudes[13].pair(f"ROM {SUB_ROM}")])]
+    for params in FIG14_EXTRA:
+        fom = pc.subcritical_reference(models, cfg, params, "Fig. 14")
+        springs.append(pc.subcritical_amplitudes(models, cfg, 14, params, [SUB_ROM], 3, fom))
     name = "fig14_fifth_order_configurations.png"
     o.save(pf.fifth_order_springs(springs), name)
     o.md(pr.fifth_order_springs(springs, name))
@@ -211,8 +212,8 @@ def compute(out: str, quick: bool) -> PaperResults:
     # full-order branches are timed in their own records).
     timed = [traces, transients[5], transients[6], fom_super, amplitudes[7], amplitudes[8], beta3,
              transients[10], transients[11], fom_sub, amplitudes[12], amplitudes[13]]
-    for rec in springs:
-        timed += [rec] if rec.reference is fom_sub else [rec.reference, rec]
+    for rec in springs[1:]:
+        timed += [rec.reference, rec]
     timed.append(orbits)
     total = time.perf_counter() - start
     timing = pc.timing_summary([t for rec in timed for t in rec.timings], models.builds, total, max(1, os.cpu_count() or 1), cfg.quick)

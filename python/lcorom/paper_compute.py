@@ -6,8 +6,9 @@ errors against the full-order model (Figs. 7–9, 12–14), the periodic-orbit c
 subcritical case (Fig. 15), finite-difference ROM builds and the run's timings.
 
 Every function takes its inputs explicitly (a ``Models`` builder, the run's ``Config``, and the
-records of earlier sections it depends on) and returns a record; each record lists the wall
-times of its own calls in ``timings``."""
+records of earlier sections it depends on) and returns a record; records of timed computations
+(sweeps, time histories, traces, continuation) list the wall times of their own calls in
+``timings``, and ``Models.builds`` records every ROM build."""
 
 from __future__ import annotations
 
@@ -196,6 +197,7 @@ class EigenTraceRecord:
 
 
 def eigenvalue_trace(aerofoil: Any, us: np.ndarray) -> EigenTraceRecord:
+    """Eigenvalues of A(ū) of `aerofoil` along `us`, traced as continuous branches."""
     timings: list[Timing] = []
     us = np.asarray(us, dtype=float)
     tr = _timed(timings, "eigenvalue trace", "full order", lambda: np.asarray(aerofoil.trace_eigenvalues(us)))
@@ -410,6 +412,7 @@ class BranchErrors:
 
 
 def branch_errors(pair: BranchPair, ref: BranchPair) -> BranchErrors:
+    """Errors of `pair` (a ROM's branches) against `ref` (the full order's) on the same grid."""
     ep, mis = rel_errors(pair.stable.pitch, ref.stable.pitch)
     ex, _ = rel_errors(pair.stable.plunge, ref.stable.plunge)
     e = BranchErrors(pair.label, _max(ep), _mean(ep), _max(ex), _mean(ex), mis, pair.stable.fold,
@@ -457,8 +460,11 @@ class AmplitudeRecord:
         return [t for b in self.pairs[1:] for t in b.timings]
 
 
-def _amplitude_record(fig_no: int, params: dict, p: int, us: np.ndarray, cfg: Config, u_flutter: float,
-                      pairs: list[BranchPair]) -> AmplitudeRecord:
+def amplitude_record(fig_no: int, params: dict, p: int, cfg: Config, u_flutter: float,
+                     pairs: list[BranchPair]) -> AmplitudeRecord:
+    """The record of a figure from branches already swept (the full order first, all on one
+    grid) and each ROM's errors against the full order."""
+    us = pairs[0].stable.u
     return AmplitudeRecord(fig_no, key(params), p, us, u_flutter, cfg.t_end, pairs,
                            [branch_errors(b, pairs[0]) for b in pairs[1:]])
 
@@ -490,7 +496,7 @@ def supercritical_amplitudes(models: Models, cfg: Config, fig_no: int, p: int, f
     for name in ("critical", "2-mode"):
         pairs.append(branch_pair(models.rom(SUPER, name, p), f"ROM {name}", fom.stable.u, cfg, models.u_flutter,
                                  f"Fig. {fig_no}", list(SUPER_ALPHA0)))
-    return _amplitude_record(fig_no, SUPER, p, fom.stable.u, cfg, models.u_flutter, pairs)
+    return amplitude_record(fig_no, SUPER, p, cfg, models.u_flutter, pairs)
 
 
 def subcritical_reference(models: Models, cfg: Config, params: dict, what: str) -> BranchPair:
@@ -510,7 +516,7 @@ def subcritical_amplitudes(models: Models, cfg: Config, fig_no: int, params: dic
         pairs.append(branch_pair(models.rom(params, name, p), f"ROM {name}", fom.stable.u, cfg, models.u_flutter,
                                  f"Fig. {fig_no}", list(SUB_ALPHA0), unstable=True,
                                  timing_label=f"ROM {name} {key(params)}"))
-    return _amplitude_record(fig_no, params, p, fom.stable.u, cfg, models.u_flutter, pairs)
+    return amplitude_record(fig_no, params, p, cfg, models.u_flutter, pairs)
 
 
 @dataclass
@@ -529,6 +535,8 @@ class Beta3Errors:
 
 @dataclass
 class Beta3Entry:
+    """Fig. 9, one β3: full-order and ROM branches and the ROM's errors."""
+
     beta3: float
     fom: BranchPair
     rom: BranchPair
