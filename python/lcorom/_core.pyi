@@ -1,7 +1,7 @@
 """Type stubs of the compiled extension `lcorom._core`."""
 
 import os
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -90,6 +90,9 @@ class Model:
         rtol: float = 1e-8,
         atol: float = 1e-10,
         max_step: float | None = None,
+        *,
+        outputs: Sequence[str] | None = None,
+        method: Literal["RK45", "BDF"] = "RK45",
     ) -> Solution: ...
 
 class Aerofoil(Model):
@@ -218,6 +221,8 @@ class Rom:
         rtol: float = 1e-8,
         atol: float = 1e-10,
         max_step: float | None = None,
+        *,
+        outputs: Sequence[str] | None = None,
     ) -> Solution: ...
     def project(self, w: ArrayLike) -> ComplexArray: ...
     def reconstruct(self, z: ArrayLike) -> FloatArray: ...
