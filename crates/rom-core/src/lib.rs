@@ -68,6 +68,11 @@ pub use model::{Record, Residual, Simulation, Theta};
 pub use ode::{Options, Stats, Trajectory};
 pub use wing::{Wing, WingParams};
 
+/// The README's Rust example, compiled and run as a doc test.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeExample;
+
 /// The names a library user needs, in one import: `use rom_core::prelude::*;`.
 pub mod prelude {
     pub use crate::aerofoil::{Aerofoil, AerofoilParams};
