@@ -13,7 +13,9 @@ use rom_core::lco::Control;
 use rom_core::lco::{self, AmplitudeOptions, FullOrderSim, Simulator, SweepOptions};
 use rom_core::model::Residual;
 use rom_core::rom::Rom;
+use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -44,27 +46,32 @@ impl Target {
     }
 }
 
-/// Runs `f` on a worker thread with the GIL released while this thread wakes every 20 ms
-/// (and at once when the worker finishes) to check for signals and report `progress`; on
-/// Ctrl-C (or an exception from a progress callback) the worker is cancelled through the
-/// flag it is given and the exception raised.
+/// Runs `f` on a worker of the thread pool with the GIL released while this thread wakes
+/// every 20 ms (and at once when the worker finishes) to check for signals and report
+/// `progress`; on Ctrl-C (or an exception from a progress callback) the worker is
+/// cancelled through the flag it is given and the exception raised.
 pub(crate) fn interruptible<R: Send>(
     py: Python<'_>,
     progress: Option<&Progress>,
     f: impl FnOnce(&AtomicBool) -> rom_core::Result<R> + Send,
 ) -> PyResult<R> {
     let cancel = AtomicBool::new(false);
-    let mut signal: Option<PyErr> = None;
+    let done = AtomicBool::new(false);
+    let outcome = Mutex::new(None);
     let waiting = std::thread::current();
-    let result = std::thread::scope(|s| {
-        let worker = s.spawn(|| {
-            let r = f(&cancel);
-            waiting.unpark();
-            r
-        });
-        while !worker.is_finished() {
+    let mut signal: Option<PyErr> = None;
+    let work = || {
+        let r = std::panic::catch_unwind(AssertUnwindSafe(|| f(&cancel)));
+        if let Ok(mut slot) = outcome.lock() {
+            *slot = Some(r);
+        }
+        done.store(true, Ordering::Release);
+        waiting.unpark();
+    };
+    let mut wait = || {
+        while !done.load(Ordering::Acquire) {
             py.detach(|| std::thread::park_timeout(Duration::from_millis(20)));
-            if worker.is_finished() {
+            if done.load(Ordering::Acquire) {
                 break;
             }
             if signal.is_none() {
@@ -77,18 +84,30 @@ pub(crate) fn interruptible<R: Send>(
                 }
             }
         }
-        worker.join()
-    });
+    };
+    if rayon::current_thread_index().is_some() {
+        // Called from inside the pool (a model's Python code calling lcorom): a thread of
+        // its own, so that waiting cannot starve the pool.
+        std::thread::scope(|s| {
+            s.spawn(work);
+            wait();
+        });
+    } else {
+        rayon::in_place_scope(|s| {
+            s.spawn(|_| work());
+            wait();
+        });
+    }
     if let Some(e) = signal {
         return Err(e);
     }
     if let Some(p) = progress {
         p.report(py)?;
     }
-    match result {
-        Ok(r) => r.map_err(py_err),
-        Err(_) => Err(pyo3::exceptions::PyRuntimeError::new_err(
-            "internal error in a sweep worker",
+    match outcome.into_inner().ok().flatten() {
+        Some(Ok(r)) => r.map_err(py_err),
+        _ => Err(pyo3::exceptions::PyRuntimeError::new_err(
+            "internal error in a worker",
         )),
     }
 }
