@@ -416,19 +416,6 @@ impl Default for Control<'static> {
     }
 }
 
-impl Control<'_> {
-    fn cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
-    }
-
-    fn interrupted(&self) -> Error {
-        Error::Integration {
-            t: 0.0,
-            failure: Failure::Interrupted,
-        }
-    }
-}
-
 /// The stable LCO branch: for each ū, the response from `w0` (typically a large initial
 /// pitch) and its amplitudes in the `probes` outputs. Points run in parallel; a diverged
 /// point has status `Diverged` and infinite amplitudes, without failing the others.
@@ -515,32 +502,36 @@ enum Fate {
     Large,
 }
 
-/// Runs from `w0` until the response is classified. `Large` once |y| (y the probe)
-/// exceeds both `large` and 1.25 times its initial value (the response has grown past its
-/// start towards the large cycle), or when the largest |y| over the last fifth of the run
-/// exceeds `large`; `Decays` once ‖w‖∞ has fallen below `small` (inside the linearly
-/// stable basin) or otherwise at the end. Divergence counts as `Large` (there is no
-/// bounded cycle above).
-#[allow(clippy::too_many_arguments)]
+/// A response to classify: from `w0` at `u` over the sweep's time, no stored output.
+fn classify_run<'a>(
+    u: f64,
+    w0: &'a [f64],
+    opts: &SweepOptions,
+    ctl: &Control<'a>,
+) -> Simulation<'a> {
+    Simulation::new(u, opts.t_end, w0)
+        .t_eval(&[])
+        .options(opts.ode)
+        .cancel(ctl.cancel)
+}
+
+/// Runs `run` until the response is classified. `Large` once |y| (y the probe) exceeds
+/// both `large` and 1.25 times its initial value (the response has grown past its start
+/// towards the large cycle), or when the largest |y| over the last fifth of the run exceeds
+/// `large`; `Decays` once ‖w‖∞ has fallen below `small` (inside the linearly stable basin)
+/// or otherwise at the end. Divergence counts as `Large` (there is no bounded cycle above).
 fn fate(
     sim: &dyn Simulator,
-    u: f64,
-    w0: &[f64],
+    run: &Simulation<'_>,
     probe: &Output,
     large: f64,
     small: f64,
-    opts: &SweepOptions,
-    ctl: &Control<'_>,
 ) -> Result<Fate> {
     let mut verdict = Fate::Decays;
-    let grown = large.max(1.25 * probe.eval(w0).abs());
-    let tail_from = 0.8 * opts.t_end;
+    let grown = large.max(1.25 * probe.eval(run.w0).abs());
+    let tail_from = 0.8 * run.t_end;
     let mut tail_max = 0.0f64;
-    let run = Simulation::new(u, opts.t_end, w0)
-        .t_eval(&[])
-        .options(opts.ode)
-        .cancel(ctl.cancel);
-    let r = sim.run(&run, &mut |t, w| {
+    let r = sim.run(run, &mut |t, w| {
         let a = probe.eval(w).abs();
         if a > grown {
             verdict = Fate::Large;
@@ -554,9 +545,6 @@ fn fate(
     if verdict == Fate::Decays && tail_max > large {
         verdict = Fate::Large;
     }
-    if ctl.cancelled() {
-        return Err(ctl.interrupted());
-    }
     match r {
         Ok(_) => Ok(verdict),
         Err(Error::Integration {
@@ -569,19 +557,24 @@ fn fate(
 
 /// A search for the critical disturbance: initial states a·`direction`, classified by
 /// the output `probe` (for the paper's unstable branch: the pitch, all other states zero,
-/// measured by the pitch), with a in (lo, `hi`].
+/// measured by the pitch), with a in (`lo`, `hi`] bisected to `tol`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Disturbance {
     /// The initial state per unit a (length n).
     pub direction: Vec<f64>,
     /// The output that tells the large cycle from decay.
     pub probe: Output,
+    /// Bottom of the bracket (≥ 0).
+    pub lo: f64,
     /// Top of the bracket: the response from hi·direction must reach the large cycle.
     pub hi: f64,
+    /// Width to which the bracket is bisected.
+    pub tol: f64,
 }
 
 impl Disturbance {
-    /// The disturbance of state `index` alone, measured by that state.
+    /// The disturbance of state `index` alone, measured by that state, in (0, `hi`] to
+    /// 1e-4.
     pub fn of_state(name: &str, index: usize, n: usize, hi: f64) -> Self {
         let mut direction = vec![0.0; n];
         if index < n {
@@ -590,27 +583,26 @@ impl Disturbance {
         Disturbance {
             direction,
             probe: Output::state(name, index),
+            lo: 0.0,
             hi,
+            tol: 1e-4,
         }
     }
 }
 
-/// The paper's unstable branch at one ū: the smallest a in (`lo`, `d.hi`] for which the
-/// response from a·direction ends on the large stable LCO, by bisection to `tol`; a
+/// The paper's unstable branch at one ū: the smallest a in (`d.lo`, `d.hi`] for which the
+/// response from a·direction ends on the large stable LCO, by bisection to `d.tol`; a
 /// response counts as having reached the large cycle when its |y| (y the probe) exceeds
 /// half the amplitude reached from `hi`. Where the equilibrium is linearly unstable (above
 /// the flutter speed) every disturbance grows and the result is `lo`.
-#[allow(clippy::too_many_arguments)]
 pub fn critical_disturbance(
     sim: &dyn Simulator,
     u: f64,
     d: &Disturbance,
-    lo: f64,
-    tol: f64,
     opts: &SweepOptions,
     ctl: &Control<'_>,
 ) -> Result<f64> {
-    let (probe, hi) = (&d.probe, d.hi);
+    let (probe, lo, hi, tol) = (&d.probe, d.lo, d.hi, d.tol);
     crate::error::finite_vector("direction", &d.direction, sim.n())?;
     if d.direction.iter().all(|&x| x == 0.0) {
         return Err(Error::invalid("direction", "must not be zero"));
@@ -670,14 +662,28 @@ pub fn critical_disturbance(
     // decay is taken to be inside the basin of the equilibrium.
     let small = |a: f64| if a > 0.0 { 0.25 * a } else { 1e-2 * tol };
     let (mut a, mut b) = (lo, hi);
-    if lo > 0.0 && fate(sim, u, &start(lo), probe, large, 1e-2 * tol, opts, ctl)? == Fate::Large {
+    if lo > 0.0
+        && fate(
+            sim,
+            &classify_run(u, &start(lo), opts, ctl),
+            probe,
+            large,
+            1e-2 * tol,
+        )? == Fate::Large
+    {
         return Err(Error::NotFound(format!(
             "at u = {u} the response from lo = {lo} already reaches the large LCO"
         )));
     }
     while b - a > tol {
         let mid = 0.5 * (a + b);
-        match fate(sim, u, &start(mid), probe, large, small(a), opts, ctl)? {
+        match fate(
+            sim,
+            &classify_run(u, &start(mid), opts, ctl),
+            probe,
+            large,
+            small(a),
+        )? {
             Fate::Large => b = mid,
             Fate::Decays => a = mid,
         }
@@ -692,8 +698,6 @@ pub fn unstable_branch(
     sim: &dyn Simulator,
     us: &[f64],
     searches: &[Disturbance],
-    lo: f64,
-    tol: f64,
     opts: &SweepOptions,
     ctl: &Control<'_>,
 ) -> Result<Vec<Vec<Option<f64>>>> {
@@ -702,13 +706,11 @@ pub fn unstable_branch(
         .map(|&u| {
             let row = searches
                 .iter()
-                .map(
-                    |d| match critical_disturbance(sim, u, d, lo, tol, opts, ctl) {
-                        Ok(a) => Ok(Some(a)),
-                        Err(Error::NotFound(_)) => Ok(None),
-                        Err(e) => Err(e),
-                    },
-                )
+                .map(|d| match critical_disturbance(sim, u, d, opts, ctl) {
+                    Ok(a) => Ok(Some(a)),
+                    Err(Error::NotFound(_)) => Ok(None),
+                    Err(e) => Err(e),
+                })
                 .collect::<Result<Vec<_>>>();
             (ctl.progress)(done.fetch_add(1, Ordering::Relaxed) + 1, us.len());
             row

@@ -15,8 +15,8 @@ use rom_core::model::Residual;
 use rom_core::rom::Rom;
 use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Mutex;
 use std::sync::Arc;
+use std::sync::Mutex;
 use std::time::Duration;
 
 /// A full-order model or a ROM, as passed from Python.
@@ -525,7 +525,11 @@ pub fn critical_alpha0(
             let i = target
                 .with(|s| lco::state_index(s, component))
                 .map_err(|e| py_err(rename(e, "component")))?;
-            let mut d = lco::Disturbance::of_state(component, i, n, hi);
+            let mut d = lco::Disturbance {
+                lo,
+                tol,
+                ..lco::Disturbance::of_state(component, i, n, hi)
+            };
             if let Some(p) = probe {
                 d.probe = target
                     .with(|s| lco::probe(s, p))
@@ -544,7 +548,9 @@ pub fn critical_alpha0(
                 probe: target
                     .with(|s| lco::probe(s, p))
                     .map_err(|e| py_err(rename(e, "probe")))?,
+                lo,
                 hi,
+                tol,
             }
         }
     };
@@ -553,7 +559,7 @@ pub fn critical_alpha0(
             progress: &|_, _| {},
             cancel,
         };
-        target.with(|s| lco::critical_disturbance(s, u, &d, lo, tol, &opts, &ctl))
+        target.with(|s| lco::critical_disturbance(s, u, &d, &opts, &ctl))
     })
 }
 
@@ -615,7 +621,11 @@ pub fn unstable_branch(
             let i = target
                 .with(|t| lco::state_index(t, s))
                 .map_err(|e| py_err(rename(e, "states")))?;
-            Ok(lco::Disturbance::of_state(s, i, n, h))
+            Ok(lco::Disturbance {
+                lo,
+                tol,
+                ..lco::Disturbance::of_state(s, i, n, h)
+            })
         })
         .collect::<PyResult<Vec<_>>>()?;
     let show = Progress::new(py, progress, "unstable branch")?;
@@ -624,7 +634,7 @@ pub fn unstable_branch(
             progress: &|d, t| show.update(d, t),
             cancel,
         };
-        target.with(|s| lco::unstable_branch(s, &us, &searches, lo, tol, &opts, &ctl))
+        target.with(|s| lco::unstable_branch(s, &us, &searches, &opts, &ctl))
     })?;
     Ok(PyBranch::new(
         py,
