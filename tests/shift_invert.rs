@@ -300,3 +300,107 @@ fn bad_arguments_are_errors() {
         Err(lcorom::Error::NotFound(_))
     ));
 }
+
+fn goland(n_elements: usize) -> lcorom::Wing {
+    lcorom::Wing::new(lcorom::WingParams {
+        n_elements,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+#[test]
+fn wing_descriptor_pencil_matches_the_dense_spectrum() {
+    // Expected: the dense balanced decomposition of the Jacobian A = E⁻¹Â (model::jacobian).
+    // The shift-invert path factors Â − σE of the descriptor pair without forming A.
+    let w = goland(4);
+    let u = 120.0;
+    let d = eigen::eigen(&w, u).unwrap();
+    let s = shift_invert::nearest(&w, u, 6, C64::new(0.0, 70.0), &Options::default()).unwrap();
+    for (j, l) in s.values.iter().enumerate() {
+        let i = (0..d.values.len())
+            .min_by(|&a, &b| (d.values[a] - l).norm().total_cmp(&(d.values[b] - l).norm()))
+            .unwrap();
+        assert!((d.values[i] - l).norm() < 1e-9 * l.norm(), "{l} vs {}", d.values[i]);
+        if l.im == 0.0 {
+            // The lag states' real eigenvalues near −U ε₁/b lie within 4·10⁻³ of each other:
+            // their vectors are ill-conditioned for either solver; the values are checked.
+            continue;
+        }
+        // Same scaling convention: the same right and (ψᴴφ = 1) left vectors.
+        let phi = s.phi(j).unwrap();
+        let dphi = d.phi(i).unwrap();
+        assert!(max_diff(&phi, &dphi) < 1e-7, "right vector {j}");
+        let psi = s.psi(j).unwrap();
+        let dpsi = d.psi(i).unwrap();
+        let scale = dpsi.iter().fold(0.0f64, |m, x| m.max(x.norm()));
+        assert!(max_diff(&psi, &dpsi) < 1e-7 * scale, "left vector {j}");
+    }
+}
+
+#[test]
+fn wing_flutter_sparse_path_matches_the_dense_scan() {
+    // Expected: the dense scan-and-Newton flutter point (eigen::flutter, full decompositions)
+    // on the same model; the sparse path (shift-invert over the wing's frequency band,
+    // Newton on the critical eigenvalue) must find the same crossing to solver precision.
+    for n in [4, 8] {
+        let w = goland(n);
+        let (lo, hi) = w.flutter_range();
+        let d = eigen::flutter(&w, lo, hi).unwrap();
+        let freqs = w.mode_frequencies(3).unwrap();
+        let s = shift_invert::flutter_near(&w, (lo, hi), &freqs, &Options::default()).unwrap();
+        assert!((s.u - d.u).abs() < 1e-8 * d.u, "N = {n}: {} vs {}", s.u, d.u);
+        assert!(
+            (s.frequency - d.frequency).abs() < 1e-8 * d.frequency,
+            "N = {n}: {} vs {}",
+            s.frequency,
+            d.frequency
+        );
+        // The dispatching entry point takes the dense path at N = 4 (n = 50) and the
+        // sparse one at N = 8 (n = 98); both give the same point.
+        let f = lcorom::stability::flutter(&w, None, None).unwrap();
+        assert!((f.u - d.u).abs() < 1e-8 * d.u && (f.frequency - d.frequency).abs() < 1e-8 * d.frequency);
+    }
+}
+
+#[test]
+fn rightmost_eigenvalues_match_the_dense_spectrum() {
+    // Expected: the dense decomposition's complex eigenvalues nearest the shifts iω at the
+    // wing's three lowest in-vacuo frequencies, in decreasing real part. (Not the rightmost
+    // of the whole spectrum: at N = 8 a mode at 1807 rad/s has Re λ = −0.29 at 60 m/s,
+    // right of every low mode; the sparse path looks at the low modes only.)
+    let w = goland(8);
+    let freqs = w.mode_frequencies(3).unwrap();
+    for u in [60.0, 150.0] {
+        let d = eigen::eigen(&w, u).unwrap();
+        let mut top: Vec<C64> = freqs
+            .iter()
+            .map(|&f| {
+                let s = C64::new(0.0, f);
+                d.values
+                    .iter()
+                    .copied()
+                    .filter(|l| l.im > 0.0)
+                    .min_by(|a, b| (a - s).norm().total_cmp(&(b - s).norm()))
+                    .unwrap()
+            })
+            .collect();
+        top.sort_by(|a, b| b.re.total_cmp(&a.re));
+        let s = lcorom::stability::rightmost(&w, u, 3).unwrap();
+        assert_eq!(s.values.len(), 3);
+        for (a, b) in s.values.iter().zip(&top) {
+            assert!((a - b).norm() < 1e-8 * b.norm().max(1.0), "u = {u}: {a} vs {b}");
+        }
+    }
+}
+
+#[test]
+#[ignore = "timing of the large wing; run with --ignored --nocapture"]
+fn wing_flutter_timing() {
+    for n in [16usize, 64, 1000, 10000] {
+        let t = std::time::Instant::now();
+        let w = goland(n);
+        let f = lcorom::stability::flutter(&w, None, None).unwrap();
+        println!("N = {n}: u = {:.6} omega = {:.6} in {:.2?}", f.u, f.frequency, t.elapsed());
+    }
+}

@@ -53,6 +53,7 @@ pub mod poly;
 pub mod rom;
 pub mod rom_file;
 pub mod shift_invert;
+pub mod stability;
 pub mod tensor;
 pub mod wing;
 

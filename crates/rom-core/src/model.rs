@@ -163,6 +163,30 @@ pub trait Residual: Sync {
         Ok(None)
     }
 
+    /// The linear part in descriptor form E Ẇ = Â(ū) W at the equilibrium, as the sparse
+    /// pair (E, Â) with E invertible and A(ū) = E⁻¹Â(ū), if the model has one. For models
+    /// whose Jacobian is dense although E and Â are sparse (a structure with a mass matrix):
+    /// the large-model paths (shift-invert eigen-analysis, flutter) then factor Â − σE
+    /// instead of forming A, and prefer it to [`Residual::sparse_jacobian`].
+    fn sparse_descriptor(&self, _u: f64) -> Result<Option<SparseDescriptor>> {
+        Ok(None)
+    }
+
+    /// The parameter interval searched for a flutter point when the caller gives none.
+    /// The default (0.5, 20) suits reduced velocities ū = U/(bω_α) of the order of the
+    /// aerofoil's; a model in other units overrides it.
+    fn flutter_range(&self) -> (f64, f64) {
+        (0.5, 20.0)
+    }
+
+    /// Up to `count` frequencies ω (Im λ) near which the modes that may become unstable lie
+    /// (the lowest in-vacuo natural frequencies of an aeroelastic model), ascending, if the
+    /// model knows them. The large-model paths start their inverse iterations at the shifts
+    /// iω; without them they start from the slowest modes.
+    fn mode_frequencies(&self, _count: usize) -> Option<Vec<f64>> {
+        None
+    }
+
     /// Analytic derivative forms at the equilibrium, if the model knows them:
     /// writes ∂ʲ/∂ūʲ DᵏR(W₀; ū)[x₁, …, x_k] into `out` and returns `true`.
     ///
@@ -183,6 +207,9 @@ pub trait Residual: Sync {
         Vec::new()
     }
 }
+
+/// The descriptor pair (E, Â) of [`Residual::sparse_descriptor`].
+pub type SparseDescriptor = (SparseColMat<usize, f64>, SparseColMat<usize, f64>);
 
 /// R(W, Θ), checked: a non-finite entry is an [`Error::Residual`] naming the entry.
 pub fn residual_checked<M: Residual + ?Sized>(

@@ -18,6 +18,11 @@
 //! n = 10⁵ it took six times longer and three times the memory, hence the compact
 //! implementation here.) A model without a sparse Jacobian falls back to the dense
 //! [`crate::model::jacobian`], converted to sparse: fine for small models only.
+//!
+//! A model with a descriptor form E Ẇ = Â W ([`Residual::sparse_descriptor`], A = E⁻¹Â)
+//! is solved without forming A, whose rows E⁻¹(·) may be dense: (A − σI)⁻¹ = (Â − σE)⁻¹E
+//! and (A − σI)⁻ᴴ = Eᴴ(Â − σE)⁻ᴴ, one sparse LU of Â − σE, and Ax = E⁻¹(Âx) by a sparse
+//! LU of E ([`Linear`]).
 
 use crate::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
 use crate::error::{finite, positive, Error, Result};
@@ -102,6 +107,119 @@ pub fn sparse_jacobian<M: Residual + ?Sized>(
         .map_err(|e| Error::residual(format!("jacobian: {e:?}")))
 }
 
+/// The linear part A(ū) of a model as the shift-invert solves see it: a sparse matrix A,
+/// or a sparse descriptor pair (E, Â) with A = E⁻¹Â never formed.
+#[derive(Debug, Clone)]
+pub struct Linear {
+    /// A, or Â of the descriptor pair.
+    a: SparseColMat<usize, f64>,
+    /// E and its LU factorisation (None: E = I).
+    e: Option<(SparseColMat<usize, f64>, Lu<usize, C64>)>,
+}
+
+impl Linear {
+    /// A sparse square matrix A.
+    pub fn matrix(a: SparseColMat<usize, f64>) -> Result<Self> {
+        if a.nrows() != a.ncols() {
+            return Err(Error::invalid("a", "must be square"));
+        }
+        Ok(Linear { a, e: None })
+    }
+
+    /// The pencil E Ẇ = Â W: A = E⁻¹Â with E invertible (factorised here).
+    pub fn descriptor(e: SparseColMat<usize, f64>, a: SparseColMat<usize, f64>) -> Result<Self> {
+        let n = a.nrows();
+        if a.ncols() != n || e.nrows() != n || e.ncols() != n {
+            return Err(Error::invalid(
+                "e",
+                format!(
+                    "E ({} × {}) and Â ({} × {}) must be square of one size",
+                    e.nrows(),
+                    e.ncols(),
+                    a.nrows(),
+                    a.ncols()
+                ),
+            ));
+        }
+        if let Some(v) = e.val().iter().find(|v| !v.is_finite()) {
+            return Err(Error::invalid("e", format!("must be finite, has {v}")));
+        }
+        let ec = complex(e.as_ref())?;
+        let symbolic = SymbolicLu::try_new(ec.symbolic())
+            .map_err(|e| Error::invalid("e", format!("symbolic LU failed: {e:?}")))?;
+        let lu = Lu::try_new_with_symbolic(symbolic, ec.as_ref())
+            .map_err(|_| Error::invalid("e", "is singular"))?;
+        let mut x = vec![C64::new(1.0, 0.0); n];
+        lu.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(&mut x, n, 1));
+        if !x.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+            return Err(Error::invalid("e", "is singular"));
+        }
+        Ok(Linear { a, e: Some((e, lu)) })
+    }
+
+    /// The dimension n.
+    pub fn dim(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// y = A x (Âx followed by a solve with E for a descriptor pair).
+    pub fn apply(&self, x: &[C64], y: &mut [C64]) {
+        apply(self.a.as_ref(), x, y);
+        if let Some((_, lu)) = &self.e {
+            let n = self.dim();
+            lu.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(y, n, 1));
+        }
+    }
+
+    /// The factorisation of A − σI.
+    pub fn shifted(&self, sigma: C64) -> Result<ShiftedLu> {
+        ShiftedLu::build(self.a.as_ref(), self.e.as_ref().map(|(e, _)| e.as_ref()), sigma)
+    }
+}
+
+/// The linear part of a model at ū: its [`Residual::sparse_descriptor`] when it has one,
+/// else [`sparse_jacobian`].
+pub fn linear<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Linear> {
+    if let Some((e, a)) = model.sparse_descriptor(u)? {
+        return Linear::descriptor(e, a).map_err(|err| {
+            Error::residual(format!("sparse_descriptor returned an unusable pair: {err}"))
+        });
+    }
+    Linear::matrix(sparse_jacobian(model, u)?)
+}
+
+/// A copy of a sparse matrix.
+fn owned(a: SparseColMatRef<'_, usize, f64>) -> Result<SparseColMat<usize, f64>> {
+    let s = a
+        .symbolic()
+        .to_owned()
+        .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
+    Ok(SparseColMat::new(s, a.val().to_vec()))
+}
+
+/// A real sparse matrix as a complex one.
+fn complex(a: SparseColMatRef<'_, usize, f64>) -> Result<SparseColMat<usize, C64>> {
+    let (s, val) = (a.symbolic(), a.val());
+    let rows = s.row_idx();
+    let mut t = Vec::with_capacity(val.len());
+    for j in 0..a.ncols() {
+        for p in s.col_range(j) {
+            t.push(Triplet::new(rows[p], j, C64::new(val[p], 0.0)));
+        }
+    }
+    SparseColMat::try_new_from_triplets(a.nrows(), a.ncols(), &t)
+        .map_err(|e| Error::invalid("a", format!("{e:?}")))
+}
+
+/// y = Aᵀ x for a real sparse A and a complex x.
+fn apply_transpose(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
+    let (s, val) = (a.symbolic(), a.val());
+    let rows = s.row_idx();
+    for (j, yj) in y.iter_mut().enumerate().take(a.ncols()) {
+        *yj = s.col_range(j).map(|p| x[rows[p]] * val[p]).sum();
+    }
+}
+
 /// y = A x for a real sparse A and a complex x.
 pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
     y.iter_mut().for_each(|v| *v = C64::new(0.0, 0.0));
@@ -115,14 +233,16 @@ pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
 }
 
 /// The sparse LU factorisation of A − σI, for solves with A − σI and with its adjoint
-/// Aᴴ − σ̄I; the shift can be moved at the cost of a numeric refactorisation only.
+/// Aᴴ − σ̄I; the shift can be moved at the cost of a numeric refactorisation only. For a
+/// descriptor pair (A = E⁻¹Â) it factorises Â − σE and applies E around the solves.
 #[derive(Debug, Clone)]
 pub struct ShiftedLu {
     lu: Lu<usize, C64>,
     symbolic: SymbolicLu<usize>,
-    /// A − σI, and the positions of its diagonal entries in its values.
+    /// Â − σE, and the positions of E's entries in its values with their values.
     shifted: SparseColMat<usize, C64>,
-    diagonal: Vec<usize>,
+    shift_entries: Vec<(usize, f64)>,
+    e: Option<SparseColMat<usize, f64>>,
     n: usize,
     sigma: C64,
 }
@@ -130,6 +250,15 @@ pub struct ShiftedLu {
 impl ShiftedLu {
     /// Factorises A − σI (A square, finite).
     pub fn new(a: SparseColMatRef<'_, usize, f64>, sigma: C64) -> Result<Self> {
+        Self::build(a, None, sigma)
+    }
+
+    /// Factorises Â − σE (E = I when `None`).
+    fn build(
+        a: SparseColMatRef<'_, usize, f64>,
+        e: Option<SparseColMatRef<'_, usize, f64>>,
+        sigma: C64,
+    ) -> Result<Self> {
         let n = a.nrows();
         if a.ncols() != n {
             return Err(Error::invalid("a", "must be square"));
@@ -141,22 +270,39 @@ impl ShiftedLu {
         }
         let (s, val) = (a.symbolic(), a.val());
         let rows = s.row_idx();
-        let mut t = Vec::with_capacity(val.len() + n);
+        // E's entries (i, j, e_ij): the identity's diagonal without a descriptor.
+        let e_entries: Vec<(usize, usize, f64)> = match e {
+            None => (0..n).map(|j| (j, j, 1.0)).collect(),
+            Some(e) => {
+                let (es, ev) = (e.symbolic(), e.val());
+                (0..n)
+                    .flat_map(|j| es.col_range(j).map(move |p| (es.row_idx()[p], j, ev[p])))
+                    .collect()
+            }
+        };
+        let mut t = Vec::with_capacity(val.len() + e_entries.len());
         for j in 0..n {
             for p in s.col_range(j) {
                 t.push(Triplet::new(rows[p], j, C64::new(val[p], 0.0)));
             }
-            t.push(Triplet::new(j, j, -sigma));
         }
+        t.extend(
+            e_entries
+                .iter()
+                .map(|&(i, j, v)| Triplet::new(i, j, -sigma * v)),
+        );
         let shifted = SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t)
             .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
-        let diagonal = {
+        let shift_entries = {
             let s = shifted.symbolic();
-            (0..n)
-                .map(|j| {
-                    s.col_range(j)
-                        .find(|&p| s.row_idx()[p] == j)
-                        .expect("the diagonal was inserted")
+            e_entries
+                .iter()
+                .map(|&(i, j, v)| {
+                    let p = s
+                        .col_range(j)
+                        .find(|&p| s.row_idx()[p] == i)
+                        .expect("the entry was inserted");
+                    (p, v)
                 })
                 .collect()
         };
@@ -168,7 +314,8 @@ impl ShiftedLu {
             lu,
             symbolic,
             shifted,
-            diagonal,
+            shift_entries,
+            e: e.map(owned).transpose()?,
             n,
             sigma,
         };
@@ -182,8 +329,8 @@ impl ShiftedLu {
         finite("sigma", sigma.im)?;
         let d = self.sigma - sigma;
         let val = self.shifted.val_mut();
-        for &p in &self.diagonal {
-            val[p] += d;
+        for &(p, v) in &self.shift_entries {
+            val[p] += d * v;
         }
         self.sigma = sigma;
         self.lu = Lu::try_new_with_symbolic(self.symbolic.clone(), self.shifted.as_ref())
@@ -202,19 +349,27 @@ impl ShiftedLu {
         self.sigma
     }
 
-    /// x ← (A − σI)⁻¹ x.
+    /// x ← (A − σI)⁻¹ x (= (Â − σE)⁻¹E x).
     pub fn solve(&self, x: &mut [C64]) -> Result<()> {
+        if let Some(e) = &self.e {
+            let t = x.to_vec();
+            apply(e.as_ref(), &t, x);
+        }
         self.lu
             .solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(x, self.n, 1));
         check_solution(x, self.sigma)
     }
 
-    /// x ← (A − σI)⁻ᴴ x = (Aᴴ − σ̄I)⁻¹ x.
+    /// x ← (A − σI)⁻ᴴ x = (Aᴴ − σ̄I)⁻¹ x (= Eᵀ(Â − σE)⁻ᴴ x).
     pub fn solve_adjoint(&self, x: &mut [C64]) -> Result<()> {
         self.lu.solve_transpose_in_place_with_conj(
             Conj::Yes,
             MatMut::from_column_major_slice_mut(x, self.n, 1),
         );
+        if let Some(e) = &self.e {
+            let t = x.to_vec();
+            apply_transpose(e.as_ref(), &t, x);
+        }
         check_solution(x, self.sigma)
     }
 }
@@ -387,9 +542,9 @@ fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, 
 }
 
 /// ψᴴAφ / ψᴴφ.
-fn rayleigh(a: SparseColMatRef<'_, usize, f64>, phi: &[C64], psi: &[C64]) -> C64 {
+fn rayleigh(a: &Linear, phi: &[C64], psi: &[C64]) -> C64 {
     let mut aphi = vec![C64::new(0.0, 0.0); phi.len()];
-    apply(a, phi, &mut aphi);
+    a.apply(phi, &mut aphi);
     dot_h(psi, &aphi) / dot_h(psi, phi)
 }
 
@@ -404,15 +559,21 @@ pub fn nearest_matrix(
     sigma: C64,
     opts: &Options,
 ) -> Result<Eigen> {
+    nearest_linear(&Linear::matrix(owned(a)?)?, k, sigma, opts)
+}
+
+/// The `k` eigenpairs of A nearest σ as [`nearest_matrix`], for a matrix or a descriptor
+/// pair.
+pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen> {
     opts.validate()?;
-    let n = a.nrows();
+    let n = a.dim();
     if k == 0 || k > n {
         return Err(Error::invalid(
             "k",
             format!("must be between 1 and n = {n}, got {k}"),
         ));
     }
-    let f = ShiftedLu::new(a, sigma)?;
+    let f = a.shifted(sigma)?;
     // Two spare pairs so that the k nearest appear in both the right and the left set.
     let m = (k + 2).min(n);
     let right = krylov_schur(&f_op(&f, false), m, opts)?;
@@ -453,12 +614,8 @@ fn f_op(f: &ShiftedLu, adjoint: bool) -> Inverse<'_> {
 }
 
 /// Refines each eigenvalue by its two-sided Rayleigh quotient, scales each pair, sorts.
-fn finish(
-    a: SparseColMatRef<'_, usize, f64>,
-    pairs: Vec<(Vec<C64>, Vec<C64>)>,
-    opts: &Options,
-) -> Result<Eigen> {
-    let n = a.nrows();
+fn finish(a: &Linear, pairs: Vec<(Vec<C64>, Vec<C64>)>, opts: &Options) -> Result<Eigen> {
+    let n = a.dim();
     let mut modes: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = pairs
         .into_iter()
         .map(|(mut phi, mut psi)| {
@@ -502,7 +659,7 @@ pub fn nearest<M: Residual + ?Sized>(
     opts: &Options,
 ) -> Result<Eigen> {
     let u = model.check_u(u)?;
-    nearest_matrix(sparse_jacobian(model, u)?.as_ref(), k, sigma, opts)
+    nearest_linear(&linear(model, u)?, k, sigma, opts)
 }
 
 /// The critical mode in a frequency band without the full spectrum: the complex eigenvalue
@@ -531,7 +688,7 @@ pub fn critical<M: Residual + ?Sized>(
     if shifts == 0 {
         return Err(Error::invalid("shifts", "must be at least 1"));
     }
-    let a = sparse_jacobian(model, u)?;
+    let a = linear(model, u)?;
     let mut best: Option<(Eigen, usize)> = None;
     for s in 0..shifts {
         let w = if shifts == 1 {
@@ -539,7 +696,7 @@ pub fn critical<M: Residual + ?Sized>(
         } else {
             lo + (hi - lo) * s as f64 / (shifts - 1) as f64
         };
-        let e = nearest_matrix(a.as_ref(), k, C64::new(0.0, w), opts)?;
+        let e = nearest_linear(&a, k, C64::new(0.0, w), opts)?;
         let found = (0..e.values.len())
             .filter(|&j| e.values[j].im > 0.0 && (lo..=hi).contains(&e.values[j].im))
             .max_by(|&x, &y| e.values[x].re.total_cmp(&e.values[y].re));
@@ -581,13 +738,10 @@ pub fn eigenvalue_derivative<M: Residual + ?Sized>(
     let mut dphi = vec![C64::new(0.0, 0.0); n];
     if !model.form(1, 1, u, &[phi], &mut dphi) {
         let h = 1e-6 * u.abs().max(1.0);
-        let (ap, am) = (
-            sparse_jacobian(model, u + h)?,
-            sparse_jacobian(model, u - h)?,
-        );
+        let (ap, am) = (linear(model, u + h)?, linear(model, u - h)?);
         let mut yp = vec![C64::new(0.0, 0.0); n];
-        apply(ap.as_ref(), phi, &mut yp);
-        apply(am.as_ref(), phi, &mut dphi);
+        ap.apply(phi, &mut yp);
+        am.apply(phi, &mut dphi);
         dphi.iter_mut()
             .zip(&yp)
             .for_each(|(d, p)| *d = (*p - *d) / (2.0 * h));
@@ -600,7 +754,7 @@ pub fn eigenvalue_derivative<M: Residual + ?Sized>(
 /// LU (the symbolic analysis is kept) and two solves a sweep, until λ settles (cubic
 /// convergence near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
 fn inverse_iteration(
-    a: SparseColMatRef<'_, usize, f64>,
+    a: &Linear,
     u: f64,
     sigma: C64,
     mut phi: Vec<C64>,
@@ -609,9 +763,10 @@ fn inverse_iteration(
     let mut lambda = sigma;
     let mut lu: Option<ShiftedLu> = None;
     let mut converged = false;
+    let mut last = f64::INFINITY;
     for _ in 0..12 {
         let shifted = match lu.as_mut() {
-            None => ShiftedLu::new(a, lambda).map(|g| &*lu.insert(g)),
+            None => a.shifted(lambda).map(|g| &*lu.insert(g)),
             Some(g) => g.reshift(lambda).map(|_| &*g),
         };
         let f = match shifted {
@@ -631,7 +786,13 @@ fn inverse_iteration(
         phi.iter_mut().for_each(|x| *x /= np);
         psi.iter_mut().for_each(|x| *x /= nq);
         let next = rayleigh(a, &phi, &psi);
-        converged = (next - lambda).norm() <= 1e-13 * (1.0 + next.norm());
+        // Converged: the change below 10⁻¹³|λ|, or stalled (no longer halving) below
+        // 10⁻⁷|λ| — the rounding level of a stiff model's Rayleigh quotient, about
+        // ε‖Â‖/‖E‖ (5·10⁻¹³|λ| for the wing at N = 16).
+        let change = (next - lambda).norm();
+        let scale = 1.0 + next.norm();
+        converged = change <= 1e-13 * scale || (change <= 1e-7 * scale && change >= 0.5 * last);
+        last = change;
         lambda = next;
         if converged {
             break;
@@ -663,7 +824,7 @@ fn inverse_iteration(
 /// λ + (dλ/dū)Δū, or `None` when it is lost: no convergence, a real eigenvalue, or an
 /// eigenvector turned by more than 60°.
 fn follow(
-    a: SparseColMatRef<'_, usize, f64>,
+    a: &Linear,
     m: &Tracked,
     dlambda: C64,
     u: f64,
@@ -690,8 +851,7 @@ fn complex_modes<M: Residual + ?Sized>(
     sigma: C64,
     opts: &Options,
 ) -> Result<Vec<Tracked>> {
-    let a = sparse_jacobian(model, u)?;
-    let e = nearest_matrix(a.as_ref(), k, sigma, opts)?;
+    let e = nearest_linear(&linear(model, u)?, k, sigma, opts)?;
     let modes: Vec<Tracked> = (0..e.values.len())
         .filter(|&j| e.values[j].im > 0.0)
         .map(|j| {
@@ -745,13 +905,8 @@ pub fn flutter<M: Residual + ?Sized>(
     opts: &Options,
 ) -> Result<Flutter> {
     opts.validate()?;
+    check_range(model, range)?;
     let (u_lo, u_hi) = range;
-    if !(u_lo.is_finite() && u_hi.is_finite() && u_lo < u_hi) || model.check_u(u_lo).is_err() {
-        return Err(Error::invalid(
-            "range",
-            format!("must be valid parameters with low < high, got ({u_lo}, {u_hi})"),
-        ));
-    }
     let u0 = model.check_u(u0)?;
     if !(u_lo..=u_hi).contains(&u0) {
         return Err(Error::invalid(
@@ -759,8 +914,138 @@ pub fn flutter<M: Residual + ?Sized>(
             format!("must lie in the range [{u_lo}, {u_hi}], got {u0}"),
         ));
     }
-    let mut modes = complex_modes(model, u0, k, sigma, opts)?;
+    let modes = complex_modes(model, u0, k, sigma, opts)?;
+    march(model, modes, range, opts)
+}
+
+/// `Ok` for a range (ū_lo, ū_hi) of valid parameters with ū_lo < ū_hi.
+fn check_range<M: Residual + ?Sized>(model: &M, range: (f64, f64)) -> Result<()> {
+    let (u_lo, u_hi) = range;
+    if !(u_lo.is_finite() && u_hi.is_finite() && u_lo < u_hi) || model.check_u(u_lo).is_err() {
+        return Err(Error::invalid(
+            "range",
+            format!("must be valid parameters with low < high, got ({u_lo}, {u_hi})"),
+        ));
+    }
+    Ok(())
+}
+
+/// The first flutter point above ū_lo of the modes near given frequencies: as [`flutter`]
+/// from ū₀ = ū_lo, with as candidates the complex modes found by [`modes_near`] from the
+/// shifts iω for ω in `frequencies`. The march upwards follows all of them, so the
+/// crossing found is that of the largest real part among them, whichever mode that is.
+pub fn flutter_near<M: Residual + ?Sized>(
+    model: &M,
+    range: (f64, f64),
+    frequencies: &[f64],
+    opts: &Options,
+) -> Result<Flutter> {
+    opts.validate()?;
+    check_range(model, range)?;
+    let modes = modes_near(model, range.0, frequencies, opts)?;
+    if modes.is_empty() {
+        return Err(Error::NotFound(format!(
+            "no complex eigenvalue found near the frequencies {frequencies:?} at u = {}",
+            range.0
+        )));
+    }
+    march(model, modes, range, opts)
+}
+
+/// Inverse iterations from the shifts iω/(A − iωI)⁻¹ applied four times to a fixed start
+/// vector (and its adjoint to the left one), then two-sided Rayleigh-quotient iteration:
+/// the eigenpair nearest each shift, when the nearest is well separated from the next (as
+/// an aeroelastic model's low modes are from each other and from its lag eigenvalues, whose
+/// near-repeated clusters defeat a Krylov method asked for all eigenvalues nearest a
+/// shift). Returns the distinct complex modes found (Im λ > 0).
+fn modes_near<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    frequencies: &[f64],
+    opts: &Options,
+) -> Result<Vec<Tracked>> {
+    let u = model.check_u(u)?;
+    if let Some(w) = frequencies.iter().find(|w| !w.is_finite()) {
+        return Err(Error::invalid(
+            "frequencies",
+            format!("must be finite, has {w}"),
+        ));
+    }
+    let a = linear(model, u)?;
+    let n = a.dim();
+    let mut found: Vec<Tracked> = Vec::new();
+    for &w in frequencies {
+        let f = a.shifted(C64::new(0.0, w))?;
+        let (mut phi, mut psi) = (start_vector(n), start_vector(n));
+        for _ in 0..4 {
+            f.solve(&mut phi)?;
+            f.solve_adjoint(&mut psi)?;
+            let (np, nq) = (norm(&phi), norm(&psi));
+            phi.iter_mut().for_each(|x| *x /= np);
+            psi.iter_mut().for_each(|x| *x /= nq);
+        }
+        let guess = rayleigh(&a, &phi, &psi);
+        let t = match inverse_iteration(&a, u, guess, phi, psi) {
+            Ok(t) => t,
+            Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => continue,
+            Err(e) => return Err(e),
+        };
+        let l = t.lambda;
+        let new = found
+            .iter()
+            .all(|m| (m.lambda - l).norm() > 1e-8 * (1.0 + l.norm()));
+        if l.im > opts.real_tol * l.norm() && new {
+            found.push(t);
+        }
+    }
+    Ok(found)
+}
+
+/// The `k` complex eigenpairs (Im λ > 0) of largest real part among those [`modes_near`]
+/// finds from the shifts iω, ω in `frequencies`; scaled and sorted as in
+/// [`crate::eigen::decompose`]. The rightmost eigenvalues when they belong to modes near
+/// those frequencies, as an aeroelastic model's low modes do below and near flutter.
+pub fn rightmost_near<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    frequencies: &[f64],
+    opts: &Options,
+) -> Result<Eigen> {
+    opts.validate()?;
+    let n = model.dim();
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    let modes = modes_near(model, u, frequencies, opts)?;
+    if modes.len() < k {
+        return Err(Error::NotFound(format!(
+            "only {} complex modes found near the frequencies {frequencies:?}, fewer than k = {k}",
+            modes.len()
+        )));
+    }
+    let a = linear(model, u)?;
+    let mut e = finish(&a, modes.into_iter().map(|m| (m.phi, m.psi)).collect(), opts)?;
+    e.values.truncate(k);
+    e.overlap.truncate(k);
+    e.right = e.right.subcols(0, k).to_owned();
+    e.left = e.left.subcols(0, k).to_owned();
+    Ok(e)
+}
+
+/// The march and Newton iteration of [`flutter`] from the candidate modes at one ū.
+fn march<M: Residual + ?Sized>(
+    model: &M,
+    mut modes: Vec<Tracked>,
+    range: (f64, f64),
+    opts: &Options,
+) -> Result<Flutter> {
+    let (u_lo, u_hi) = range;
     let mut c = leading(&modes);
+    let u0 = modes[c].u;
     let up = modes[c].lambda.re < 0.0;
     // The last ū with Re λ < 0 and with Re λ ≥ 0 of the critical mode.
     let (mut neg, mut pos) = if up {
@@ -797,16 +1082,24 @@ pub fn flutter<M: Residual + ?Sized>(
                 }
             }
         };
-        let a = sparse_jacobian(model, next)?;
+        let mut next = next;
         let followed: Vec<Tracked> = if bracket.is_some() {
-            // Inside the bracket: the critical mode only.
-            follow(a.as_ref(), &modes[c], derivs[c], next, opts)?
-                .into_iter()
-                .collect()
+            // Inside the bracket: the critical mode only, halving the step towards ū
+            // while the mode is lost (a long Newton or bisection step past a strongly
+            // curved branch).
+            loop {
+                let a = linear(model, next)?;
+                let f = follow(&a, &modes[c], derivs[c], next, opts)?;
+                if f.is_some() || (next - u).abs() <= 1e-6 * (u_hi - u_lo) {
+                    break f.into_iter().collect();
+                }
+                next = u + 0.5 * (next - u);
+            }
         } else {
+            let a = linear(model, next)?;
             let mut v = Vec::with_capacity(modes.len());
             for (m, d) in modes.iter().zip(&derivs) {
-                if let Some(t) = follow(a.as_ref(), m, *d, next, opts)? {
+                if let Some(t) = follow(&a, m, *d, next, opts)? {
                     v.push(t);
                 }
             }

@@ -114,6 +114,10 @@ use std::f64::consts::PI;
 /// The largest number of elements accepted.
 pub const MAX_ELEMENTS: usize = 100_000;
 
+/// Elements of the coarse copy on which [`Residual::mode_frequencies`] computes the wing's
+/// low natural frequencies.
+pub const BAND_ELEMENTS: usize = 16;
+
 type Matrix6 = SMatrix<f64, 6, 6>;
 type Vector6 = SMatrix<f64, 6, 1>;
 
@@ -883,6 +887,35 @@ impl Residual for Wing {
                     format!("the sparse Jacobian could not be assembled: {e:?}"),
                 )
             })
+    }
+
+    fn sparse_descriptor(&self, u: f64) -> Result<Option<crate::model::SparseDescriptor>> {
+        Ok(Some(self.descriptor(u)))
+    }
+
+    /// (10, 400) m/s: from well below to well above the Goland wing's 137 m/s, up to the
+    /// speeds where incompressible strip theory has long stopped applying (Mach 1.2 at sea
+    /// level).
+    fn flutter_range(&self) -> (f64, f64) {
+        (10.0, 400.0)
+    }
+
+    /// The lowest in-vacuo natural frequencies, computed on a copy with at most
+    /// [`BAND_ELEMENTS`] elements (the low frequencies converge long before: 0.3 % at
+    /// N = 16), so that they cost the same at any N.
+    fn mode_frequencies(&self, count: usize) -> Option<Vec<f64>> {
+        let coarse;
+        let w = if self.params.n_elements <= BAND_ELEMENTS {
+            self
+        } else {
+            coarse = Wing::new(WingParams {
+                n_elements: BAND_ELEMENTS,
+                ..self.params
+            })
+            .ok()?;
+            &coarse
+        };
+        w.natural_frequencies(count.clamp(1, w.nq)).ok()
     }
 
     fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {

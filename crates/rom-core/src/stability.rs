@@ -1,0 +1,127 @@
+//! The flutter point and the rightmost eigenvalues of any model, by the path that suits its
+//! size.
+//!
+//! A small model, or one with neither [`Residual::sparse_descriptor`] nor
+//! [`Residual::sparse_jacobian`], takes the dense path: the full decomposition
+//! ([`eigen::eigen`]) and, for the flutter point, [`eigen::flutter`]'s scan of 200 full
+//! decompositions over the range, then Newton steps. A model with more than
+//! [`DENSE_MAX_DIM`] states and a sparse linear part takes the shift-invert path of
+//! [`shift_invert`]: inverse iterations from shifts iω at the model's mode frequencies
+//! ([`Residual::mode_frequencies`]; without them, the frequencies of the slowest modes),
+//! then [`shift_invert::flutter_near`]'s march and Newton iteration on the critical
+//! eigenvalue. Both return the first crossing of max Re λ through zero above the range's
+//! lower end, so they agree when the critical mode is among those found from the shifts
+//! (the dense scan looks at every mode, the sparse path at the [`MODES`] lowest).
+
+use crate::eigen::{self, Eigen, Flutter};
+use crate::error::{Error, Result};
+use crate::model::Residual;
+use crate::shift_invert::{self, Options};
+use num_complex::Complex64 as C64;
+
+/// Models with at most this many states take the dense path. The dense decomposition
+/// costs O(n³) and the flutter scan 200 of them: for the wing (n = 12N + 2) it takes 0.02 s
+/// at N = 4 (n = 50), 0.1 s at N = 8 (n = 98) and 0.9 s at N = 16 (n = 194) against
+/// 0.03, 0.04 and 0.06 s on the sparse path; the crossover is near n = 50, and the dense
+/// path is kept below it because it examines every mode.
+pub const DENSE_MAX_DIM: usize = 64;
+
+/// Modes looked for by the sparse path: the lowest [`MODES`] of the model's
+/// [`Residual::mode_frequencies`] (at least `k` for [`rightmost`]).
+pub const MODES: usize = 3;
+
+/// Whether `model` at `u` takes the dense path.
+pub fn is_dense<M: Residual + ?Sized>(model: &M, u: f64) -> Result<bool> {
+    if model.dim() <= DENSE_MAX_DIM {
+        return Ok(true);
+    }
+    Ok(model.sparse_descriptor(u)?.is_none() && model.sparse_jacobian(u)?.is_none())
+}
+
+/// The frequencies where the sparse path starts its inverse iterations at `u`: the
+/// model's [`Residual::mode_frequencies`], else the imaginary parts of the complex members
+/// among the slowest modes (the 2`count` + 4 eigenvalues nearest 0).
+pub fn frequencies<M: Residual + ?Sized>(model: &M, u: f64, count: usize) -> Result<Vec<f64>> {
+    if let Some(f) = model.mode_frequencies(count) {
+        return Ok(f);
+    }
+    let e = shift_invert::nearest(
+        model,
+        u,
+        (2 * count + 4).min(model.dim()),
+        C64::new(0.0, 0.0),
+        &Options::default(),
+    )?;
+    let f: Vec<f64> = e.values.iter().filter(|l| l.im > 0.0).map(|l| l.im).collect();
+    if f.is_empty() {
+        return Err(Error::NotFound(format!(
+            "no complex eigenvalue among the slowest modes at u = {u} to place the shifts"
+        )));
+    }
+    Ok(f)
+}
+
+/// The first flutter (Hopf) point in (`u_min`, `u_max`]: where max Re λ over the complex
+/// pairs crosses zero from below. Missing ends default to [`Residual::flutter_range`].
+pub fn flutter<M: Residual + ?Sized>(
+    model: &M,
+    u_min: Option<f64>,
+    u_max: Option<f64>,
+) -> Result<Flutter> {
+    let (lo, hi) = model.flutter_range();
+    let (lo, hi) = (u_min.unwrap_or(lo), u_max.unwrap_or(hi));
+    let lo = model
+        .check_u(lo)
+        .map_err(|_| Error::invalid("u_min", format!("must be a valid parameter, got {lo}")))?;
+    if !(hi > lo && hi.is_finite()) {
+        return Err(Error::invalid(
+            "u_max",
+            format!("must be finite and greater than u_min = {lo}, got {hi}"),
+        ));
+    }
+    if is_dense(model, lo)? {
+        return eigen::flutter(model, lo, hi);
+    }
+    let f = frequencies(model, lo, MODES)?;
+    shift_invert::flutter_near(model, (lo, hi), &f, &Options::default())
+}
+
+/// The `k` eigenpairs with Im λ ≥ 0 (one member of each complex pair) of largest real
+/// part at `u`, sorted by decreasing real part: from the full decomposition on the dense
+/// path; on the sparse one the complex modes of largest real part among those found from
+/// the model's lowest max(`k`, [`MODES`]) mode frequencies ([`shift_invert::rightmost_near`]),
+/// which leaves out real eigenvalues (an aeroelastic model's lag states).
+pub fn rightmost<M: Residual + ?Sized>(model: &M, u: f64, k: usize) -> Result<Eigen> {
+    let u = model.check_u(u)?;
+    let n = model.dim();
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    if !is_dense(model, u)? {
+        let f = frequencies(model, u, k.max(MODES))?;
+        return shift_invert::rightmost_near(model, u, k, &f, &Options::default());
+    }
+    let e = eigen::eigen(model, u)?;
+    let keep: Vec<usize> = (0..e.values.len())
+        .filter(|&j| e.values[j].im >= 0.0)
+        .take(k)
+        .collect();
+    if keep.len() < k {
+        return Err(Error::invalid(
+            "k",
+            format!(
+                "the model has {} eigenvalues with Im λ ≥ 0, fewer than k = {k}",
+                keep.len()
+            ),
+        ));
+    }
+    Ok(Eigen {
+        values: keep.iter().map(|&j| e.values[j]).collect(),
+        right: faer::Mat::from_fn(n, k, |i, c| e.right[(i, keep[c])]),
+        left: faer::Mat::from_fn(n, k, |i, c| e.left[(i, keep[c])]),
+        overlap: keep.iter().map(|&j| e.overlap[j]).collect(),
+    })
+}
