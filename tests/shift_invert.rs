@@ -347,7 +347,9 @@ fn wing_flutter_sparse_path_matches_the_dense_scan() {
         let w = goland(n);
         let (lo, hi) = w.flutter_range();
         let d = eigen::flutter(&w, lo, hi).unwrap();
-        let freqs = w.mode_frequencies(3).unwrap();
+        // Five shifts for three modes, as stability::rightmost uses; two shifts may find the
+    // same mode (past flutter both lowest shifts are nearest the unstable one).
+    let freqs = w.mode_frequencies(5).unwrap();
         let s = shift_invert::flutter_near(&w, (lo, hi), &freqs, &Options::default()).unwrap();
         assert!((s.u - d.u).abs() < 1e-8 * d.u, "N = {n}: {} vs {}", s.u, d.u);
         assert!(
@@ -370,7 +372,9 @@ fn rightmost_eigenvalues_match_the_dense_spectrum() {
     // of the whole spectrum: at N = 8 a mode at 1807 rad/s has Re λ = −0.29 at 60 m/s,
     // right of every low mode; the sparse path looks at the low modes only.)
     let w = goland(8);
-    let freqs = w.mode_frequencies(3).unwrap();
+    // Five shifts for three modes, as stability::rightmost uses; two shifts may find the
+    // same mode (past flutter both lowest shifts are nearest the unstable one).
+    let freqs = w.mode_frequencies(5).unwrap();
     for u in [60.0, 150.0] {
         let d = eigen::eigen(&w, u).unwrap();
         let mut top: Vec<C64> = freqs
@@ -386,6 +390,7 @@ fn rightmost_eigenvalues_match_the_dense_spectrum() {
             })
             .collect();
         top.sort_by(|a, b| b.re.total_cmp(&a.re));
+        top.dedup();
         let s = lcorom::stability::rightmost(&w, u, 3).unwrap();
         assert_eq!(s.values.len(), 3);
         for (a, b) in s.values.iter().zip(&top) {
@@ -397,7 +402,10 @@ fn rightmost_eigenvalues_match_the_dense_spectrum() {
 #[test]
 #[ignore = "timing of the large wing; run with --ignored --nocapture"]
 fn wing_flutter_timing() {
-    for n in [16usize, 64, 1000, 10000] {
+    let sizes: Vec<usize> = std::env::var("WING_SIZES").map_or(vec![16, 64, 1000, 10000], |s| {
+        s.split(',').map(|x| x.trim().parse().unwrap()).collect()
+    });
+    for n in sizes {
         let t = std::time::Instant::now();
         let w = goland(n);
         let f = lcorom::stability::flutter(&w, None, None).unwrap();

@@ -152,3 +152,69 @@ def test_natural_frequencies_argument():
         w.natural_frequencies(0)
     with pytest.raises(ValueError, match="k"):
         w.natural_frequencies(7)
+
+
+def test_default_flutter_matches_the_frequency_domain_solution_on_both_paths():
+    # Expected: the independent p-k solution with Jones's C(k) (wing_reference.flutter), as
+    # in the test above. Without a range the search covers the wing's default (10, 400) m/s;
+    # N = 4 (n = 50) takes the dense scan, N = 8 (n = 98) the shift-invert path (the two
+    # agree to 1e-8 with each other: tests/shift_invert.rs).
+    for n in (4, 8):
+        w = lcorom.Wing(n_elements=n)
+        f = w.flutter()
+        uj, oj = ref.flutter(w, ref.jones, 120.0, 160.0)
+        assert rel(f.u, uj) < 1e-6 and rel(f.frequency, oj) < 1e-6, (n, f, uj, oj)
+        assert abs(f.eigenvalue.real) < 1e-8 * f.frequency
+        assert w.flutter_speed() == f.u
+
+
+def test_eigen_without_shift_gives_the_rightmost_low_modes():
+    # Expected: the dense decomposition of the same Jacobian. At N = 2 (n = 26, dense path)
+    # the k eigenvalues with Im >= 0 of largest real part exactly; at N = 8 (sparse path)
+    # the dense complex eigenvalues nearest i*omega_j for the three lowest in-vacuo
+    # frequencies omega_j, by decreasing real part.
+    w = lcorom.Wing(n_elements=2)
+    dv = w.eigen(100.0)[0]
+    e = w.eigen(100.0, k=4)
+    top = dv[dv.imag >= 0][:4]
+    np.testing.assert_allclose(e.values, top, rtol=1e-10)
+    w = lcorom.Wing(n_elements=8)
+    dv = w.eigen(100.0)[0]
+    near = [dv[dv.imag > 0][np.argmin(np.abs(dv[dv.imag > 0] - 1j * f))] for f in w.natural_frequencies(3)]
+    near = sorted(near, key=lambda l: -l.real)
+    e = w.eigen(100.0, k=3)
+    np.testing.assert_allclose(e.values, near, rtol=1e-9)
+    a = w.jacobian(100.0)
+    np.testing.assert_allclose(a @ e.right, e.right * e.values, rtol=0, atol=1e-6 * np.abs(a).max() ** 0.5)
+
+
+def test_wing_pickles_to_an_equal_model():
+    # Expected: the original wing itself. Equal parameters give the same matrices, so the
+    # residual of the copy is bit-identical at any state.
+    import pickle
+
+    w = lcorom.Wing(n_elements=3, root_stiffness=2.0e6, beta3=3.0, beta5=-1.0, rho=1.0, damping_mass=0.2)
+    c = pickle.loads(pickle.dumps(w))
+    assert type(c) is lcorom.Wing and c.params == w.params and repr(c) == repr(w)
+    x = np.sin(np.arange(w.n) * 0.7) * 1e-2
+    for u, wg in ((50.0, 0.0), (137.0, 0.3)):
+        assert np.array_equal(c.residual(x, u, wg), w.residual(x, u, wg))
+
+
+def test_wing_reduced_model_builds_identically_in_a_process_pool():
+    # Expected: the serial finite-difference build; each worker process receives the pickled
+    # wing, and every evaluation is assembled in plan order, so the ROM is bit-identical.
+    import concurrent.futures as cf
+    import multiprocessing
+
+    w = lcorom.Wing(n_elements=2, root_stiffness=2.0e6, beta3=3.0)
+    u0 = 120.0
+    e = w.eigen(u0, k=2, sigma=60j)
+    opts = dict(order=3, param_order=1, method="fd", batch_size=16)
+    serial = lcorom.Rom.from_modes(w, u0, e.values, e.right, e.left, **opts)
+    with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
+        pooled = lcorom.Rom.from_modes(w, u0, e.values, e.right, e.left, executor=ex, **opts)
+    assert np.array_equal(pooled.eigenvalues, serial.eigenvalues)
+    ts, tp = serial.terms, pooled.terms
+    assert len(ts) == len(tp) and len(ts) > 0
+    assert all(np.array_equal(a, b) and np.array_equal(c, d) for (a, c), (b, d) in zip(ts, tp))

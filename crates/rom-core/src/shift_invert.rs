@@ -787,11 +787,12 @@ fn inverse_iteration(
         psi.iter_mut().for_each(|x| *x /= nq);
         let next = rayleigh(a, &phi, &psi);
         // Converged: the change below 10⁻¹³|λ|, or stalled (no longer halving) below
-        // 10⁻⁷|λ| — the rounding level of a stiff model's Rayleigh quotient, about
-        // ε‖Â‖/‖E‖ (5·10⁻¹³|λ| for the wing at N = 16).
+        // 10⁻⁴|λ| — the rounding level of a stiff model's Rayleigh quotient, which grows
+        // like the stiffness (for the wing, 5·10⁻¹³|λ| at N = 16, about N⁴ times more).
         let change = (next - lambda).norm();
+        if std::env::var("RQI_DEBUG").is_ok() { eprintln!("rqi u={u} {next} d={change:e}"); }
         let scale = 1.0 + next.norm();
-        converged = change <= 1e-13 * scale || (change <= 1e-7 * scale && change >= 0.5 * last);
+        converged = change <= 1e-13 * scale || (change <= 1e-4 * scale && change >= 0.5 * last);
         last = change;
         lambda = next;
         if converged {
@@ -985,7 +986,8 @@ fn modes_near<M: Residual + ?Sized>(
             psi.iter_mut().for_each(|x| *x /= nq);
         }
         let guess = rayleigh(&a, &phi, &psi);
-        let t = match inverse_iteration(&a, u, guess, phi, psi) {
+        let r = inverse_iteration(&a, u, guess, phi, psi);
+        let t = match r {
             Ok(t) => t,
             Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => continue,
             Err(e) => return Err(e),

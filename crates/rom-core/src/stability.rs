@@ -89,7 +89,7 @@ pub fn flutter<M: Residual + ?Sized>(
 /// The `k` eigenpairs with Im λ ≥ 0 (one member of each complex pair) of largest real
 /// part at `u`, sorted by decreasing real part: from the full decomposition on the dense
 /// path; on the sparse one the complex modes of largest real part among those found from
-/// the model's lowest max(`k`, [`MODES`]) mode frequencies ([`shift_invert::rightmost_near`]),
+/// the model's lowest max(`k`, [`MODES`]) + 2 mode frequencies ([`shift_invert::rightmost_near`]),
 /// which leaves out real eigenvalues (an aeroelastic model's lag states).
 pub fn rightmost<M: Residual + ?Sized>(model: &M, u: f64, k: usize) -> Result<Eigen> {
     let u = model.check_u(u)?;
@@ -101,7 +101,7 @@ pub fn rightmost<M: Residual + ?Sized>(model: &M, u: f64, k: usize) -> Result<Ei
         ));
     }
     if !is_dense(model, u)? {
-        let f = frequencies(model, u, k.max(MODES))?;
+        let f = frequencies(model, u, k.max(MODES) + 2)?;
         return shift_invert::rightmost_near(model, u, k, &f, &Options::default());
     }
     let e = eigen::eigen(model, u)?;

@@ -380,12 +380,16 @@ impl PyModel {
     ///
     /// With `k` None (the default), all n pairs by the dense decomposition. With `k`, the
     /// k pairs nearest the complex shift `sigma` by shift-invert Krylov–Schur on the sparse
-    /// Jacobian (the model's sparse one, else the dense one converted), left vectors from
-    /// the same factorisation; `right` and `left` are then (n, k). `sigma` defaults to 0:
-    /// the k eigenvalues of smallest modulus, the slowest modes. A `sigma` in the upper
-    /// half-plane, say 1j·ω near a frequency ω of interest, yields the members with
-    /// Im λ > 0 of the complex pairs near ω. Raises ValueError when `sigma` is an
-    /// eigenvalue (move it) or is given without `k`.
+    /// linear part (the model's descriptor pair or sparse Jacobian, else the dense Jacobian
+    /// converted), left vectors from the same factorisation; `right` and `left` are then
+    /// (n, k). A `sigma` in the upper half-plane, say 1j·ω near a frequency ω of interest,
+    /// yields the members with Im λ > 0 of the complex pairs near ω. With `sigma` None, the
+    /// k eigenvalues with Im λ ≥ 0 of largest real part: from the dense decomposition for
+    /// n ≤ 64 or a model without a sparse linear part; otherwise the complex modes of
+    /// largest real part among those found by inverse iteration from the model's lowest
+    /// mode frequencies (a wing's in-vacuo ones), which omits real eigenvalues and modes far
+    /// above those frequencies. Raises ValueError when `sigma` is an eigenvalue (move it) or
+    /// is given without `k`.
     #[pyo3(signature = (u, k=None, sigma=None))]
     fn eigen(
         &self,
@@ -405,22 +409,39 @@ impl PyModel {
                 }
                 eigen::eigen(m, u)
             }
-            Some(k) => {
-                let sigma = sigma.unwrap_or(C64::new(0.0, 0.0));
-                py.detach(|| rom_core::shift_invert::nearest(m, u, k, sigma, &Default::default()))
-            }
+            Some(k) => match sigma {
+                Some(sigma) => py.detach(|| {
+                    rom_core::shift_invert::nearest(m, u, k, sigma, &Default::default())
+                }),
+                None => py.detach(|| rom_core::stability::rightmost(m, u, k)),
+            },
         }
         .map_err(py_err)?;
         Ok(PyEigen::new(py, &e))
     }
 
-    /// The first Hopf (flutter) point in (`u_min`, `u_max`]: where the real part of a complex
-    /// pair crosses zero, located by bracketing and Newton steps on dλ/dū.
-    #[pyo3(signature = (u_min=0.5, u_max=20.0))]
-    fn flutter(&self, py: Python<'_>, u_min: f64, u_max: f64) -> PyResult<PyFlutter> {
+    /// The first Hopf (flutter) point in (`u_min`, `u_max`]: where the largest real part of
+    /// a complex pair crosses zero from below. A missing end takes the model's default
+    /// range: (0.5, 20) for reduced velocities (the aerofoil, most models), (10, 400) m/s
+    /// for the wing.
+    ///
+    /// For n ≤ 64, or a model without a sparse linear part, a scan of 200 dense
+    /// decompositions brackets the crossing and Newton steps on dλ/dū refine it. Larger
+    /// models with a sparse linear part (the wing from 6 elements) use shift-invert:
+    /// inverse iteration from shifts at the model's lowest mode frequencies (for the wing
+    /// its three lowest in-vacuo frequencies), then a march and Newton iteration on the
+    /// critical eigenvalue, each step a few sparse LU factorisations, O(n) memory. The two
+    /// agree to 1e-8 where both run (tested at N = 4, 8).
+    #[pyo3(signature = (u_min=None, u_max=None))]
+    fn flutter(
+        &self,
+        py: Python<'_>,
+        u_min: Option<f64>,
+        u_max: Option<f64>,
+    ) -> PyResult<PyFlutter> {
         let m = &*self.inner;
         let f = py
-            .detach(|| eigen::flutter(m, u_min, u_max))
+            .detach(|| rom_core::stability::flutter(m, u_min, u_max))
             .map_err(py_err)?;
         Ok(PyFlutter {
             u: f.u,
@@ -430,8 +451,13 @@ impl PyModel {
     }
 
     /// The flutter speed ū_L (see `flutter`).
-    #[pyo3(signature = (u_min=0.5, u_max=20.0))]
-    fn flutter_speed(&self, py: Python<'_>, u_min: f64, u_max: f64) -> PyResult<f64> {
+    #[pyo3(signature = (u_min=None, u_max=None))]
+    fn flutter_speed(
+        &self,
+        py: Python<'_>,
+        u_min: Option<f64>,
+        u_max: Option<f64>,
+    ) -> PyResult<f64> {
         Ok(self.flutter(py, u_min, u_max)?.u)
     }
 

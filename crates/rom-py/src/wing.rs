@@ -19,7 +19,10 @@ use std::sync::Arc;
 /// States: the DOFs q (node by node from the root: `w{i}`, `slope{i}`, `theta{i}`; with a
 /// root spring `theta0` first), their velocities, two lag states per DOF and two gust lag
 /// states. Outputs `tip_bending` (m), `tip_twist` (rad) and, with a root spring,
-/// `root_pitch` (rad). Pass `u_min`/`u_max` in m/s to `flutter`, e.g. 50 and 250.
+/// `root_pitch` (rad). `flutter()` searches (10, 400) m/s by default (shift-invert above
+/// N = 5, cost O(N)); `eigen(u, k)` without `sigma` gives the k complex modes of largest
+/// real part among those near the three lowest in-vacuo frequencies. Picklable (rebuilt
+/// from `params`).
 #[pyclass(name = "Wing", module = "lcorom._core", extends = PyModel, frozen)]
 pub struct PyWing {
     wing: Arc<Wing>,
@@ -74,7 +77,15 @@ impl PyWing {
         Ok(PyClassInitializer::from(PyModel::builtin(wing.clone())).add_subclass(PyWing { wing }))
     }
 
-    /// The parameters as a dict.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
+        let kwargs = slf.get().params(py)?;
+        let f = py.import("lcorom._core")?.getattr("_wing_from_params")?;
+        Ok((f, (kwargs,)).into_pyobject(py)?.into_any())
+    }
+
+    /// The parameters as a dict (keys as in the constructor, so that `Wing(**w.params)`
+    /// rebuilds the same wing).
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let p = &self.wing.params;
@@ -145,4 +156,15 @@ impl PyWing {
             p.n_elements, p.rho, root, p.beta3, p.beta5
         )
     }
+}
+
+/// Rebuilds a pickled `Wing` from its `params`.
+#[pyfunction]
+pub fn _wing_from_params(
+    py: Python<'_>,
+    params: &Bound<'_, PyDict>,
+) -> PyResult<Py<PyWing>> {
+    let cls = py.get_type::<PyWing>();
+    let w = cls.call((), Some(params))?;
+    Ok(w.cast_into::<PyWing>()?.unbind())
 }
