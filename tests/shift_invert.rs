@@ -319,9 +319,17 @@ fn wing_descriptor_pencil_matches_the_dense_spectrum() {
     let s = shift_invert::nearest(&w, u, 6, C64::new(0.0, 70.0), &Options::default()).unwrap();
     for (j, l) in s.values.iter().enumerate() {
         let i = (0..d.values.len())
-            .min_by(|&a, &b| (d.values[a] - l).norm().total_cmp(&(d.values[b] - l).norm()))
+            .min_by(|&a, &b| {
+                (d.values[a] - l)
+                    .norm()
+                    .total_cmp(&(d.values[b] - l).norm())
+            })
             .unwrap();
-        assert!((d.values[i] - l).norm() < 1e-9 * l.norm(), "{l} vs {}", d.values[i]);
+        assert!(
+            (d.values[i] - l).norm() < 1e-9 * l.norm(),
+            "{l} vs {}",
+            d.values[i]
+        );
         if l.im == 0.0 {
             // The lag states' real eigenvalues near −U ε₁/b lie within 4·10⁻³ of each other:
             // their vectors are ill-conditioned for either solver; the values are checked.
@@ -348,10 +356,15 @@ fn wing_flutter_sparse_path_matches_the_dense_scan() {
         let (lo, hi) = w.flutter_range();
         let d = eigen::flutter(&w, lo, hi).unwrap();
         // Five shifts for three modes, as stability::rightmost uses; two shifts may find the
-    // same mode (past flutter both lowest shifts are nearest the unstable one).
-    let freqs = w.mode_frequencies(5).unwrap();
+        // same mode (past flutter both lowest shifts are nearest the unstable one).
+        let freqs = w.mode_frequencies(5).unwrap();
         let s = shift_invert::flutter_near(&w, (lo, hi), &freqs, &Options::default()).unwrap();
-        assert!((s.u - d.u).abs() < 1e-8 * d.u, "N = {n}: {} vs {}", s.u, d.u);
+        assert!(
+            (s.u - d.u).abs() < 1e-8 * d.u,
+            "N = {n}: {} vs {}",
+            s.u,
+            d.u
+        );
         assert!(
             (s.frequency - d.frequency).abs() < 1e-8 * d.frequency,
             "N = {n}: {} vs {}",
@@ -361,7 +374,10 @@ fn wing_flutter_sparse_path_matches_the_dense_scan() {
         // The dispatching entry point takes the dense path at N = 4 (n = 50) and the
         // sparse one at N = 8 (n = 98); both give the same point.
         let f = lcorom::stability::flutter(&w, None, None).unwrap();
-        assert!((f.u - d.u).abs() < 1e-8 * d.u && (f.frequency - d.frequency).abs() < 1e-8 * d.frequency);
+        assert!(
+            (f.u - d.u).abs() < 1e-8 * d.u
+                && (f.frequency - d.frequency).abs() < 1e-8 * d.frequency
+        );
     }
 }
 
@@ -394,7 +410,10 @@ fn rightmost_eigenvalues_match_the_dense_spectrum() {
         let s = lcorom::stability::rightmost(&w, u, 3).unwrap();
         assert_eq!(s.values.len(), 3);
         for (a, b) in s.values.iter().zip(&top) {
-            assert!((a - b).norm() < 1e-8 * b.norm().max(1.0), "u = {u}: {a} vs {b}");
+            assert!(
+                (a - b).norm() < 1e-8 * b.norm().max(1.0),
+                "u = {u}: {a} vs {b}"
+            );
         }
     }
 }
@@ -405,10 +424,29 @@ fn wing_flutter_timing() {
     let sizes: Vec<usize> = std::env::var("WING_SIZES").map_or(vec![16, 64, 1000, 10000], |s| {
         s.split(',').map(|x| x.trim().parse().unwrap()).collect()
     });
+    for n in [4usize, 8, 16] {
+        let w = goland(n);
+        let t = std::time::Instant::now();
+        let d = eigen::flutter(&w, 10.0, 400.0).unwrap();
+        let td = t.elapsed();
+        let t = std::time::Instant::now();
+        let f = w.mode_frequencies(3).unwrap();
+        shift_invert::flutter_near(&w, (10.0, 400.0), &f, &Options::default()).unwrap();
+        println!(
+            "N = {n}: dense {td:.2?} (u = {:.6}), sparse {:.2?}",
+            d.u,
+            t.elapsed()
+        );
+    }
     for n in sizes {
         let t = std::time::Instant::now();
         let w = goland(n);
         let f = lcorom::stability::flutter(&w, None, None).unwrap();
-        println!("N = {n}: u = {:.6} omega = {:.6} in {:.2?}", f.u, f.frequency, t.elapsed());
+        println!(
+            "N = {n}: u = {:.6} omega = {:.6} in {:.2?}",
+            f.u,
+            f.frequency,
+            t.elapsed()
+        );
     }
 }

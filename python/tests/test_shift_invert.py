@@ -22,9 +22,13 @@ def test_nearest_pairs_equal_the_dense_ones(sigma, k):
     assert values.shape == (k,) and right.shape == (10, k) and left.shape == (10, k)
     idx = _match(values, dv)
     np.testing.assert_allclose(values, dv[idx], atol=1e-10)
-    # The k nearest the shift (0 by default).
-    s = 0.0 if sigma is None else sigma
-    assert np.max(np.abs(values - s)) <= np.sort(np.abs(dv - s))[k - 1] * (1 + 1e-12)
+    if sigma is None:
+        # Without a shift: the k eigenvalues with Im >= 0 of largest real part (DESIGN.md),
+        # from the dense decomposition for a model this small.
+        np.testing.assert_allclose(values, dv[dv.imag >= 0][:k], atol=1e-12)
+    else:
+        # The k nearest the shift.
+        assert np.max(np.abs(values - sigma)) <= np.sort(np.abs(dv - sigma))[k - 1] * (1 + 1e-12)
     # Same scaling convention, so the same vectors.
     np.testing.assert_allclose(right, dr[:, idx], atol=1e-8)
     np.testing.assert_allclose(left, dl[:, idx], atol=1e-8 * max(1.0, np.abs(dl).max()))

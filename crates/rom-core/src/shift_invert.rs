@@ -154,7 +154,10 @@ impl Linear {
         if !x.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
             return Err(Error::invalid("e", "is singular"));
         }
-        Ok(Linear { a, e: Some((e, lu)) })
+        Ok(Linear {
+            a,
+            e: Some((e, lu)),
+        })
     }
 
     /// The dimension n.
@@ -173,7 +176,11 @@ impl Linear {
 
     /// The factorisation of A − σI.
     pub fn shifted(&self, sigma: C64) -> Result<ShiftedLu> {
-        ShiftedLu::build(self.a.as_ref(), self.e.as_ref().map(|(e, _)| e.as_ref()), sigma)
+        ShiftedLu::build(
+            self.a.as_ref(),
+            self.e.as_ref().map(|(e, _)| e.as_ref()),
+            sigma,
+        )
     }
 }
 
@@ -182,7 +189,9 @@ impl Linear {
 pub fn linear<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Linear> {
     if let Some((e, a)) = model.sparse_descriptor(u)? {
         return Linear::descriptor(e, a).map_err(|err| {
-            Error::residual(format!("sparse_descriptor returned an unusable pair: {err}"))
+            Error::residual(format!(
+                "sparse_descriptor returned an unusable pair: {err}"
+            ))
         });
     }
     Linear::matrix(sparse_jacobian(model, u)?)
@@ -541,13 +550,6 @@ fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, 
     )))
 }
 
-/// ψᴴAφ / ψᴴφ.
-fn rayleigh(a: &Linear, phi: &[C64], psi: &[C64]) -> C64 {
-    let mut aphi = vec![C64::new(0.0, 0.0); phi.len()];
-    a.apply(phi, &mut aphi);
-    dot_h(psi, &aphi) / dot_h(psi, phi)
-}
-
 /// The `k` eigenpairs of the sparse matrix A nearest the shift σ, with left eigenvectors,
 /// scaled biorthonormally; `values` sorted as in [`crate::eigen::decompose`] (decreasing
 /// real part, then decreasing imaginary part). A real σ gives complex eigenvalues in
@@ -606,7 +608,15 @@ pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Resul
         taken[best] = true;
         pairs.push((phi.clone(), left[best].1.clone()));
     }
-    finish(a, pairs, opts)
+    // Each eigenvalue refined by one more two-sided inverse step with the same shift.
+    let refined = pairs
+        .into_iter()
+        .map(|(mut phi, mut psi)| {
+            let l = inverse_step(&f, &mut phi, &mut psi)?;
+            Ok((l, phi, psi))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    finish(n, refined, opts)
 }
 
 fn f_op(f: &ShiftedLu, adjoint: bool) -> Inverse<'_> {
@@ -614,12 +624,10 @@ fn f_op(f: &ShiftedLu, adjoint: bool) -> Inverse<'_> {
 }
 
 /// Refines each eigenvalue by its two-sided Rayleigh quotient, scales each pair, sorts.
-fn finish(a: &Linear, pairs: Vec<(Vec<C64>, Vec<C64>)>, opts: &Options) -> Result<Eigen> {
-    let n = a.dim();
+fn finish(n: usize, pairs: Vec<(C64, Vec<C64>, Vec<C64>)>, opts: &Options) -> Result<Eigen> {
     let mut modes: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = pairs
         .into_iter()
-        .map(|(mut phi, mut psi)| {
-            let mut l = rayleigh(a, &phi, &psi);
+        .map(|(mut l, mut phi, mut psi)| {
             let real = l.im.abs() <= opts.real_tol * l.norm();
             if real {
                 l.im = 0.0;
@@ -749,6 +757,29 @@ pub fn eigenvalue_derivative<M: Residual + ?Sized>(
     Ok(dot_h(psi, &dphi) / dot_h(psi, phi))
 }
 
+/// One step of two-sided inverse iteration with the shift σ of `f`: φ′ = (A − σI)⁻¹φ,
+/// ψ′ = (A − σI)⁻ᴴψ, returned normalised, and the eigenvalue estimate σ + ψᴴφ′/ψ′ᴴφ′ —
+/// the two-sided Rayleigh quotient of (A − σI)⁻¹ at (φ′, ψ), which never multiplies by A.
+/// (ψᴴAφ amplifies the rounding in φ by ‖A‖: for the wing at N = 10⁴, ‖A‖ ≈ 10²⁰, it left
+/// λ uncertain by 3·10⁻⁴|λ|; this estimate amplifies it by |λ − σ| only.) Falls back to
+/// ψᴴAφ/ψᴴφ when ψ′ᴴφ′ vanishes.
+fn inverse_step(f: &ShiftedLu, phi: &mut [C64], psi: &mut [C64]) -> Result<C64> {
+    let old = psi.to_vec();
+    f.solve(phi)?;
+    f.solve_adjoint(psi)?;
+    let l = f.sigma() + dot_h(&old, phi) / dot_h(psi, phi);
+    let (np, nq) = (norm(phi), norm(psi));
+    phi.iter_mut().for_each(|x| *x /= np);
+    psi.iter_mut().for_each(|x| *x /= nq);
+    if l.re.is_finite() && l.im.is_finite() {
+        Ok(l)
+    } else {
+        Err(Error::NotFound(
+            "the inverse-iteration estimate is not finite".into(),
+        ))
+    }
+}
+
 /// Two-sided Rayleigh-quotient iteration at ū from the shift σ (a prediction of λ) and the
 /// vectors of a nearby ū: φ ← (A − σI)⁻¹φ, ψ ← (A − σI)⁻ᴴψ, σ ← λ = ψᴴAφ/ψᴴφ, one numeric
 /// LU (the symbolic analysis is kept) and two solves a sweep, until λ settles (cubic
@@ -778,19 +809,17 @@ fn inverse_iteration(
             }
             Err(e) => return Err(e),
         };
-        if f.solve(&mut phi).is_err() || f.solve_adjoint(&mut psi).is_err() {
-            converged = true;
-            break;
-        }
-        let (np, nq) = (norm(&phi), norm(&psi));
-        phi.iter_mut().for_each(|x| *x /= np);
-        psi.iter_mut().for_each(|x| *x /= nq);
-        let next = rayleigh(a, &phi, &psi);
+        let next = match inverse_step(f, &mut phi, &mut psi) {
+            Ok(l) => l,
+            Err(_) => {
+                converged = true;
+                break;
+            }
+        };
         // Converged: the change below 10⁻¹³|λ|, or stalled (no longer halving) below
-        // 10⁻⁴|λ| — the rounding level of a stiff model's Rayleigh quotient, which grows
-        // like the stiffness (for the wing, 5·10⁻¹³|λ| at N = 16, about N⁴ times more).
+        // 10⁻⁴|λ|, at the rounding level of a stiff model's solves (for the wing about
+        // 5·10⁻¹³|λ| at N = 16 and 1.5·10⁻⁶|λ| at N = 1000, where 10⁻⁵ loses the mode).
         let change = (next - lambda).norm();
-        if std::env::var("RQI_DEBUG").is_ok() { eprintln!("rqi u={u} {next} d={change:e}"); }
         let scale = 1.0 + next.norm();
         converged = change <= 1e-13 * scale || (change <= 1e-4 * scale && change >= 0.5 * last);
         last = change;
@@ -978,14 +1007,10 @@ fn modes_near<M: Residual + ?Sized>(
     for &w in frequencies {
         let f = a.shifted(C64::new(0.0, w))?;
         let (mut phi, mut psi) = (start_vector(n), start_vector(n));
+        let mut guess = f.sigma();
         for _ in 0..4 {
-            f.solve(&mut phi)?;
-            f.solve_adjoint(&mut psi)?;
-            let (np, nq) = (norm(&phi), norm(&psi));
-            phi.iter_mut().for_each(|x| *x /= np);
-            psi.iter_mut().for_each(|x| *x /= nq);
+            guess = inverse_step(&f, &mut phi, &mut psi)?;
         }
-        let guess = rayleigh(&a, &phi, &psi);
         let r = inverse_iteration(&a, u, guess, phi, psi);
         let t = match r {
             Ok(t) => t,
@@ -1029,8 +1054,14 @@ pub fn rightmost_near<M: Residual + ?Sized>(
             modes.len()
         )));
     }
-    let a = linear(model, u)?;
-    let mut e = finish(&a, modes.into_iter().map(|m| (m.phi, m.psi)).collect(), opts)?;
+    let mut e = finish(
+        n,
+        modes
+            .into_iter()
+            .map(|m| (m.lambda, m.phi, m.psi))
+            .collect(),
+        opts,
+    )?;
     e.values.truncate(k);
     e.overlap.truncate(k);
     e.right = e.right.subcols(0, k).to_owned();

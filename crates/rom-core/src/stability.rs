@@ -19,11 +19,12 @@ use crate::model::Residual;
 use crate::shift_invert::{self, Options};
 use num_complex::Complex64 as C64;
 
-/// Models with at most this many states take the dense path. The dense decomposition
-/// costs O(n³) and the flutter scan 200 of them: for the wing (n = 12N + 2) it takes 0.02 s
-/// at N = 4 (n = 50), 0.1 s at N = 8 (n = 98) and 0.9 s at N = 16 (n = 194) against
-/// 0.03, 0.04 and 0.06 s on the sparse path; the crossover is near n = 50, and the dense
-/// path is kept below it because it examines every mode.
+/// Models with at most this many states take the dense path. The dense flutter scan costs
+/// 200 O(n³) decompositions: for the wing (n = 12N + 2) over (10, 400) m/s it took 0.13 s
+/// at N = 4 (n = 50), 0.35 s at N = 8 and 1.4 s at N = 16, against 0.008, 0.02 and 0.03 s
+/// on the sparse path. The sparse path is faster at every size, but it looks only at the
+/// modes found from the model's mode frequencies; below this size the dense path, which
+/// examines every mode, costs a fraction of a second and is kept.
 pub const DENSE_MAX_DIM: usize = 64;
 
 /// Modes looked for by the sparse path: the lowest [`MODES`] of the model's
@@ -52,7 +53,12 @@ pub fn frequencies<M: Residual + ?Sized>(model: &M, u: f64, count: usize) -> Res
         C64::new(0.0, 0.0),
         &Options::default(),
     )?;
-    let f: Vec<f64> = e.values.iter().filter(|l| l.im > 0.0).map(|l| l.im).collect();
+    let f: Vec<f64> = e
+        .values
+        .iter()
+        .filter(|l| l.im > 0.0)
+        .map(|l| l.im)
+        .collect();
     if f.is_empty() {
         return Err(Error::NotFound(format!(
             "no complex eigenvalue among the slowest modes at u = {u} to place the shifts"

@@ -160,10 +160,7 @@ impl PyWing {
 
 /// Rebuilds a pickled `Wing` from its `params`.
 #[pyfunction]
-pub fn _wing_from_params(
-    py: Python<'_>,
-    params: &Bound<'_, PyDict>,
-) -> PyResult<Py<PyWing>> {
+pub fn _wing_from_params(py: Python<'_>, params: &Bound<'_, PyDict>) -> PyResult<Py<PyWing>> {
     let cls = py.get_type::<PyWing>();
     let w = cls.call((), Some(params))?;
     Ok(w.cast_into::<PyWing>()?.unbind())
