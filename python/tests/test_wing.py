@@ -171,17 +171,18 @@ def test_default_flutter_matches_the_frequency_domain_solution_on_both_paths():
 def test_eigen_without_shift_gives_the_rightmost_low_modes():
     # Expected: the dense decomposition of the same Jacobian. At N = 2 (n = 26, dense path)
     # the k eigenvalues with Im >= 0 of largest real part exactly; at N = 8 (sparse path)
-    # the dense complex eigenvalues nearest i*omega_j for the three lowest in-vacuo
-    # frequencies omega_j, by decreasing real part.
+    # the dense complex eigenvalues nearest i*omega_j for the k + 2 lowest in-vacuo
+    # frequencies omega_j (distinct ones), the k of largest real part.
     w = lcorom.Wing(n_elements=2)
-    dv = w.eigen(100.0)[0]
+    dv = w.eigen(100.0).values
     e = w.eigen(100.0, k=4)
     top = dv[dv.imag >= 0][:4]
     np.testing.assert_allclose(e.values, top, rtol=1e-10)
     w = lcorom.Wing(n_elements=8)
-    dv = w.eigen(100.0)[0]
-    near = [dv[dv.imag > 0][np.argmin(np.abs(dv[dv.imag > 0] - 1j * f))] for f in w.natural_frequencies(3)]
-    near = sorted(near, key=lambda l: -l.real)
+    dv = w.eigen(100.0).values
+    cx = dv[dv.imag > 0]
+    near = {complex(cx[np.argmin(np.abs(cx - 1j * f))]) for f in w.natural_frequencies(5)}
+    near = sorted(near, key=lambda l: -l.real)[:3]
     e = w.eigen(100.0, k=3)
     np.testing.assert_allclose(e.values, near, rtol=1e-9)
     a = w.jacobian(100.0)

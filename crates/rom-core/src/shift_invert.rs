@@ -7,7 +7,8 @@
 //! triangular solves with faer's sparse LU of A − σI. The left eigenvectors (Aᴴψ = λ̄ψ) come
 //! from the same factorisation: (A − σI)⁻ᴴ = (Aᴴ − σ̄I)⁻¹ has the eigenvalues μ̄ and the
 //! eigenvectors ψ. Each left vector is matched to its right one by eigenvalue, each
-//! eigenvalue is refined by the two-sided Rayleigh quotient λ = ψᴴAφ/ψᴴφ, and the pairs are
+//! eigenvalue is refined by one two-sided inverse step (the Rayleigh quotient of
+//! (A − σI)⁻¹, which unlike ψᴴAφ/ψᴴφ never multiplies a stiff A), and the pairs are
 //! scaled biorthonormally as in [`crate::eigen`]: ψᴴφ = 1 for a complex λ, φ and ψ real
 //! with ψᴴφ = ½ for a real one.
 //!
@@ -781,7 +782,7 @@ fn inverse_step(f: &ShiftedLu, phi: &mut [C64], psi: &mut [C64]) -> Result<C64> 
 }
 
 /// Two-sided Rayleigh-quotient iteration at ū from the shift σ (a prediction of λ) and the
-/// vectors of a nearby ū: φ ← (A − σI)⁻¹φ, ψ ← (A − σI)⁻ᴴψ, σ ← λ = ψᴴAφ/ψᴴφ, one numeric
+/// vectors of a nearby ū: φ ← (A − σI)⁻¹φ, ψ ← (A − σI)⁻ᴴψ, σ ← λ by [`inverse_step`], one numeric
 /// LU (the symbolic analysis is kept) and two solves a sweep, until λ settles (cubic
 /// convergence near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
 fn inverse_iteration(

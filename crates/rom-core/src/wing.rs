@@ -87,8 +87,12 @@
 //! 1.5·10¹⁴ at N = 64). The dense path (`model::jacobian` with `eigen::decompose`, which does
 //! not balance) agrees with the frequency-domain flutter solution to 10⁻⁸ up to N = 16, to
 //! 3·10⁻⁶ at N = 32, and at N = 64 returns spurious unstable high-frequency eigenvalues
-//! (a balanced LAPACK eigensolver on the same Jacobian does not). For large N use the sparse
-//! [`Wing::descriptor`] pencil with shift-invert about the frequencies of interest.
+//! (a balanced LAPACK eigensolver on the same Jacobian does not; `eigen::decompose` now
+//! balances). For large N, [`crate::stability::flutter`] uses the sparse
+//! [`Wing::descriptor`] pencil ([`Residual::sparse_descriptor`]) with shift-invert about
+//! the in-vacuo frequencies ([`Residual::mode_frequencies`]): 0.1 s at N = 64 and 3.5 s at
+//! N = 1000 (137.3375 m/s). The solves' rounding grows with the stiffness (about
+//! 1.5·10⁻⁶|λ| at N = 1000), and at N = 10⁴ the flutter mode is lost.
 //!
 //! ```
 //! use rom_core::{eigen, Wing, WingParams};
