@@ -238,11 +238,13 @@ pub fn simulate<S: Residual + ?Sized>(
         nfev: Cell::new(0),
         ctx,
     };
-    let problem = OdeBuilder::<M>::new()
+    let mut problem = OdeBuilder::<M>::new()
         .rtol(rtol)
         .atol([atol])
         .build_from_eqn(eqn)
         .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
+    // diffsol stops at 5000 steps by default; the limit here is MAX_STEPS.
+    problem.ode_options.max_number_timesteps = MAX_STEPS + 1;
     let eqn = &problem.eqn;
     let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
     let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(|_| {
