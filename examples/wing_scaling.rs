@@ -182,7 +182,7 @@ fn pencil_flutter(w: &Wing, u0: f64, sigma0: C64) -> (f64, Pair, usize) {
         p = inverse_iteration(&e, &a, p.lambda + d * (next - u), p.phi, p.chi);
         let du = (next - u).abs();
         u = next;
-        if du <= 1e-11 * u {
+        if du <= 1e-9 * u {
             return (u, p, step);
         }
     }

@@ -15,8 +15,7 @@
 //! at 1.05 U_F (a 1.65× larger supercritical amplitude) it was 4.9 % low, the O(a²) scaling
 //! (1.8 % × 1.65² ≈ 4.9 %). 3 % allows for that error with margin; the integration errors
 //! (BDF at rtol 10⁻⁷, RK45 at 10⁻⁸) and the amplitude extraction (settled to 10⁻³) are
-//! far smaller. A ROM without the two neighbours, or an error in a Taylor form, a mode or
-//! the projection, shows as a larger difference.
+//! far smaller.
 
 use lcorom::eigen::{self, ModeSelector};
 use lcorom::model::{Output, Residual};

@@ -1,0 +1,87 @@
+"""Cost of the wing's analyses versus its size: runs examples/wing_scaling.rs in a fresh
+process per N, fits the exponent of each cost against n (least squares on log-log), and
+prints a Markdown table.
+
+Run: python3 benches/wing_scaling.py [N ...]   (default N = 10 100 1000 10000)
+The example is built first (cargo build --release --example wing_scaling).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+EXE = os.path.join(ROOT, "target", "release", "examples", "wing_scaling")
+
+# (key in the example's JSON, label, unit scale, unit)
+COLUMNS = [
+    ("eigen_s", "(a) 6 pairs, shift_invert", 1.0, "s"),
+    ("flutter_s", "(b) flutter, shift_invert", 1.0, "s"),
+    ("pencil_modes_s", "(a′) 3 pairs, pencil", 1.0, "s"),
+    ("pencil_flutter_s", "(b′) flutter, pencil", 1.0, "s"),
+    ("rom_s", "(c) FD ROM build", 1.0, "s"),
+    ("rom_mb", "(c) peak memory", 1.0, "MB"),
+    ("residual_s", "(d) residual", 1e6, "µs"),
+    ("rom_rhs_s", "(d) ROM rhs", 1e6, "µs"),
+    ("rom_lco_s", "(e) ROM LCO run", 1.0, "s"),
+    ("full_lco_s", "(e) full-order BDF", 1.0, "s"),
+]
+
+
+def run(n_el: int) -> dict:
+    out = subprocess.run([EXE, str(n_el)], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def slope(xs: list[float], ys: list[float]) -> float | None:
+    pts = [(math.log(x), math.log(y)) for x, y in zip(xs, ys) if y and y > 0]
+    if len(pts) < 2:
+        return None
+    mx = sum(p[0] for p in pts) / len(pts)
+    my = sum(p[1] for p in pts) / len(pts)
+    sxx = sum((p[0] - mx) ** 2 for p in pts)
+    return sum((p[0] - mx) * (p[1] - my) for p in pts) / sxx
+
+
+def main(argv: list[str]) -> None:
+    ns = [int(a) for a in argv] or [10, 100, 1000, 10000]
+    subprocess.run(["cargo", "build", "--release", "--example", "wing_scaling"], cwd=ROOT, check=True)
+    rows = []
+    for n_el in ns:
+        r = run(n_el)
+        print(json.dumps(r), file=sys.stderr, flush=True)
+        rows.append(r)
+    cols = [c for c in COLUMNS if any(c[0] in r for r in rows)]
+    print("| N | n | " + " | ".join(f"{c[1]} ({c[3]})" for c in cols) + " |")
+    print("|---" * (2 + len(cols)) + "|")
+    for r in rows:
+        cells = [f"{r[c[0]] * c[2]:.3g}" if r.get(c[0]) is not None and c[0] in r else "–" for c in cols]
+        print(f"| {r['N']} | {r['n']} | " + " | ".join(cells) + " |")
+    fit = []
+    for c in cols:
+        xs = [r["n"] for r in rows if c[0] in r]
+        ys = [r[c[0]] for r in rows if c[0] in r]
+        s = slope(xs, ys)
+        fit.append("–" if s is None else f"n^{s:.2f}")
+    print("| exponent | | " + " | ".join(fit) + " |")
+    print()
+    print("| N | FD evaluations | stored terms | U_F pencil (m/s) | ω_F (rad/s) | U_F shift_invert | "
+          "ROM tip twist | full tip twist | speed-up |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        def g(k, fmt="{}"):
+            v = r.get(k)
+            return "–" if v is None else fmt.format(v)
+        print(
+            f"| {r['N']} | {g('rom_evals')} | {g('rom_terms')} | {g('pencil_flutter_u', '{:.6f}')} | "
+            f"{g('pencil_flutter_omega', '{:.6f}')} | {g('flutter_u', '{:.6f}')}{' (' + r['flutter_error'] + ')' if 'flutter_error' in r else ''} | "
+            f"{g('rom_lco_tip_twist', '{:.5f}')} | {g('full_lco_tip_twist', '{:.5f}')} | {g('speedup', '{:.0f}×')} |"
+        )
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
