@@ -2,7 +2,7 @@
 process per N, fits the exponent of each cost against n (least squares on log-log), and
 prints a Markdown table.
 
-Run: python3 benches/wing_scaling.py [N ...]   (default N = 10 100 1000 10000)
+Run: python3 benches/wing_scaling.py [N ...]   (default N = 10 30 100 300 1000 3000 10000)
 The example is built first (cargo build --release --example wing_scaling).
 """
 
@@ -48,7 +48,7 @@ def slope(xs: list[float], ys: list[float]) -> float | None:
 
 
 def main(argv: list[str]) -> None:
-    ns = [int(a) for a in argv] or [10, 100, 1000, 10000]
+    ns = [int(a) for a in argv] or [10, 30, 100, 300, 1000, 3000, 10000]
     subprocess.run(["cargo", "build", "--release", "--example", "wing_scaling"], cwd=ROOT, check=True)
     rows = []
     for n_el in ns:

@@ -11,7 +11,8 @@
 //!   flutter point by Newton's method on Re λ(U) — written here because `shift_invert` works on
 //!   the Jacobian A = E⁻¹Â, whose velocity rows are full for the wing;
 //! * `rom`: (c) the three-mode (critical + its two neighbours) K = 5, p = 3 FD ROM build at
-//!   U_F on the pencil's modes; evaluation count and memory;
+//!   U_F on the pencil's modes (left vectors biorthonormalised against the rounding of
+//!   large N, the defect reported); evaluation count and memory;
 //! * `eval`: (d) one full-order residual and one reduced right-hand side (medians);
 //! * `lco`: (e) an LCO of the ROM at 1.05 U_F (supercritical root spring);
 //! * `full`: the same LCO of the full-order model by implicit BDF, and the speed-up.
@@ -19,10 +20,10 @@
 //! Each part reports wall time (s) and the peak resident memory while it ran (MB, VmHWM
 //! from /proc/self/status after resetting it through /proc/self/clear_refs).
 
-use lcorom::faer::linalg::solvers::SolveCore;
+use lcorom::faer::linalg::solvers::{DenseSolveCore, SolveCore};
 use lcorom::faer::sparse::linalg::solvers::Lu;
 use lcorom::faer::sparse::{SparseColMat, Triplet};
-use lcorom::faer::{Conj, MatMut};
+use lcorom::faer::{Conj, Mat, MatMut};
 use lcorom::model::Residual;
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::ode::{self, OdeSystem};
@@ -40,9 +41,11 @@ const BETA5: f64 = 0.0;
 /// torsion modes (ζ = βω/2, 0.3 % at the flutter frequency) so that the implicit
 /// integrator can step over them.
 const DAMPING: f64 = 1e-4;
+/// FD state step of the ROM build (see the build).
+const FD_STEP: f64 = 5.0;
 /// Largest N at which the Jacobian-based shift-invert parts run by default: the wing's
 /// `sparse_jacobian` has n_q full rows (O(n²) memory, O(n³) LU fill).
-const MAX_N_JACOBIAN: usize = 300;
+const MAX_N_JACOBIAN: usize = 100;
 /// Largest N at which `all` includes the full-order BDF run.
 const MAX_N_FULL: usize = 16;
 
@@ -100,7 +103,8 @@ struct Pair {
 }
 
 /// Inverse iteration on the pencil at shift σ from (φ, χ): φ ← (Â − σE)⁻¹Eφ,
-/// χ ← (Â − σE)⁻ᴴEᵀχ, λ = χᴴÂφ / χᴴEφ, until λ settles. One sparse LU of Â − σE.
+/// χ ← (Â − σE)⁻ᴴEᵀχ, λ = χᴴÂφ / χᴴEφ, until λ and both vectors settle. One sparse LU
+/// of Â − σE.
 fn inverse_iteration(
     e: &SparseColMat<usize, f64>,
     a: &SparseColMat<usize, f64>,
@@ -122,23 +126,33 @@ fn inverse_iteration(
     let lu: Lu<usize, C64> = shifted.sp_lu().expect("Â − σE is not singular");
     let mut tmp = vec![C64::new(0.0, 0.0); n];
     let mut lambda = sigma;
-    for _ in 0..50 {
+    // The change of a unit vector up to its phase.
+    let moved = |new: &[C64], old: &[C64]| {
+        let c = dot_h(old, new);
+        let p = if c.norm() > 0.0 { c / c.norm() } else { C64::new(1.0, 0.0) };
+        new.iter().zip(old).map(|(a, b)| (a - p * b).norm_sqr()).sum::<f64>().sqrt()
+    };
+    for _ in 0..200 {
+        normalise(&mut phi);
+        normalise(&mut chi);
         shift_invert::apply(e.as_ref(), &phi, &mut tmp);
         lu.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(&mut tmp, n, 1));
+        normalise(&mut tmp);
+        let d_phi = moved(&tmp, &phi);
         std::mem::swap(&mut phi, &mut tmp);
-        normalise(&mut phi);
         shift_invert::apply(e.as_ref(), &chi, &mut tmp);
         lu.solve_transpose_in_place_with_conj(
             Conj::Yes,
             MatMut::from_column_major_slice_mut(&mut tmp, n, 1),
         );
+        normalise(&mut tmp);
+        let d_chi = moved(&tmp, &chi);
         std::mem::swap(&mut chi, &mut tmp);
-        normalise(&mut chi);
         shift_invert::apply(a.as_ref(), &phi, &mut tmp);
         let num = dot_h(&chi, &tmp);
         shift_invert::apply(e.as_ref(), &phi, &mut tmp);
         let next = num / dot_h(&chi, &tmp);
-        let done = (next - lambda).norm() <= 1e-13 * next.norm();
+        let done = (next - lambda).norm() <= 1e-13 * next.norm() && d_phi.max(d_chi) < 1e-11;
         lambda = next;
         if done {
             break;
@@ -156,6 +170,39 @@ fn inverse_iteration(
     }
 }
 
+/// Makes the left vectors biorthonormal to the right ones and their conjugates, as
+/// `Modes::new` requires: with V = [Φ, Φ̄], W = [Ψ, Ψ̄] and G = WᴴV, W ← WG⁻ᴴ gives WᴴV = I
+/// (G keeps the conjugate block structure, so Ψ̄ stays the conjugate of Ψ). Returns the
+/// largest |G − I| corrected: the eigenvectors' own inaccuracy.
+fn biorthonormalise(pairs: &mut [Pair]) -> f64 {
+    let m = pairs.len();
+    let col = |k: usize, left: bool| -> Vec<C64> {
+        let v = if left { &pairs[k % m].psi } else { &pairs[k % m].phi };
+        if k < m {
+            v.clone()
+        } else {
+            v.iter().map(|x| x.conj()).collect()
+        }
+    };
+    let g = Mat::<C64>::from_fn(2 * m, 2 * m, |i, j| dot_h(&col(i, true), &col(j, false)));
+    let defect = (0..2 * m)
+        .flat_map(|i| (0..2 * m).map(move |j| (i, j)))
+        .map(|(i, j)| (g[(i, j)] - if i == j { 1.0 } else { 0.0 }).norm())
+        .fold(0.0, f64::max);
+    let h = g.adjoint().to_owned().partial_piv_lu().inverse();
+    let w: Vec<Vec<C64>> = (0..2 * m).map(|k| col(k, true)).collect();
+    for i in 0..m {
+        let n = w[0].len();
+        let mut psi = vec![C64::new(0.0, 0.0); n];
+        for (k, wk) in w.iter().enumerate() {
+            let c = h[(k, i)];
+            psi.iter_mut().zip(wk).for_each(|(p, x)| *p += c * x);
+        }
+        pairs[i].psi = psi;
+    }
+    defect
+}
+
 /// A fixed start vector without structure.
 fn start(n: usize) -> Vec<C64> {
     (0..n)
@@ -168,25 +215,26 @@ fn start(n: usize) -> Vec<C64> {
 
 /// The flutter point by Newton's method on Re λ(U) of the pencil's critical mode from
 /// (U₀, σ₀): dλ/dU = ψᴴ(∂A/∂U)φ / ψᴴφ ([`shift_invert::eigenvalue_derivative`]), each new U
-/// one inverse iteration from the previous vectors at the predicted λ. Returns the pair at
-/// U_F and the number of Newton steps.
+/// one inverse iteration from the previous vectors at the predicted λ, until |ΔU| ≤ 10⁻⁶U
+/// (the rounding of the residual, which grows as N⁴, limits U_F to about 10⁻⁵ relative at
+/// N = 1000). Returns the pair at U_F and the number of Newton steps (15 at most).
 fn pencil_flutter(w: &Wing, u0: f64, sigma0: C64) -> (f64, Pair, usize) {
     let n = w.dim();
     let (e, a) = w.descriptor(u0);
     let mut p = inverse_iteration(&e, &a, sigma0, start(n), start(n));
     let mut u = u0;
-    for step in 1..=30 {
+    for step in 1..=15 {
         let d = shift_invert::eigenvalue_derivative(w, u, &p.phi, &p.psi).expect("dλ/dU");
         let next = u - p.lambda.re / d.re;
         let (e, a) = w.descriptor(next);
         p = inverse_iteration(&e, &a, p.lambda + d * (next - u), p.phi, p.chi);
         let du = (next - u).abs();
         u = next;
-        if du <= 1e-9 * u {
+        if du <= 1e-6 * u {
             return (u, p, step);
         }
     }
-    (u, p, 30)
+    (u, p, 15)
 }
 
 /// Reference flutter point and neighbouring eigenvalues of the benchmark wing at small N
@@ -340,6 +388,8 @@ fn main() {
                 (u_f, v)
             }
         };
+        let mut pairs = pairs;
+        put("biorthonormal_defect", json_num(biorthonormalise(&mut pairs)));
         let m = Modes::new(
             pairs.iter().map(|p| p.lambda).collect(),
             pairs.iter().map(|p| p.phi.clone()).collect(),
@@ -347,7 +397,13 @@ fn main() {
         )
         .expect("biorthonormal modes");
         drop(pairs);
-        let fd = FdOptions::default();
+        // The residual is a polynomial of degree 5 in the state, so the K = 5 stencils are exact
+        // for any step: a large one (directions have unit max-norm, dominated by velocities
+        // and lag states) keeps the rounding of the stiff residual out of the quintic terms.
+        let fd = FdOptions {
+            state: FD_STEP,
+            ..FdOptions::default()
+        };
         let (built, t, mem) =
             measure(|| Rom::from_modes(&w, u_f, m, 5, 3, Method::FiniteDifference(fd)));
         let built = built.expect("FD build");
