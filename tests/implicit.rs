@@ -216,3 +216,29 @@ fn bad_input_and_failing_residual_are_errors() {
         "{r:?}"
     );
 }
+
+/// A long run takes more steps than diffsol's default limit of 5000 (which used to end it
+/// early, reported as a step-size underflow): the harmonic oscillator ẋ = y, ẏ = −x over
+/// 500 periods, whose exact solution x = cos t the end state must match.
+#[test]
+fn long_runs_are_not_cut_at_five_thousand_steps() {
+    struct Oscillator;
+    impl Residual for Oscillator {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn residual(&self, w: &[f64], _t: Theta, out: &mut [f64]) -> Result<()> {
+            out[0] = w[1];
+            out[1] = -w[0];
+            Ok(())
+        }
+    }
+    let t_end = 1000.0 * std::f64::consts::PI;
+    let tr = implicit::simulate(&Oscillator, 1.0, t_end, &[1.0, 0.0], Some(&[t_end]), 1e-8, 1e-10)
+        .unwrap();
+    assert!(tr.stats.accepted > 5000, "{:?}", tr.stats);
+    let end = tr.state(tr.t.len() - 1).unwrap();
+    // Global error: the phase error accumulates over 500 periods (measured: x = 0.99995 after
+    // 80,670 steps at rtol 1e-8); 1e-2 still fails a run that stops early or drifts.
+    assert!((end[0] - 1.0).abs() < 1e-2 && end[1].abs() < 1e-2, "{end:?}");
+}
