@@ -129,14 +129,25 @@ fn inverse_iteration(
     // The change of a unit vector up to its phase.
     let moved = |new: &[C64], old: &[C64]| {
         let c = dot_h(old, new);
-        let p = if c.norm() > 0.0 { c / c.norm() } else { C64::new(1.0, 0.0) };
-        new.iter().zip(old).map(|(a, b)| (a - p * b).norm_sqr()).sum::<f64>().sqrt()
+        let p = if c.norm() > 0.0 {
+            c / c.norm()
+        } else {
+            C64::new(1.0, 0.0)
+        };
+        new.iter()
+            .zip(old)
+            .map(|(a, b)| (a - p * b).norm_sqr())
+            .sum::<f64>()
+            .sqrt()
     };
     for _ in 0..200 {
         normalise(&mut phi);
         normalise(&mut chi);
         shift_invert::apply(e.as_ref(), &phi, &mut tmp);
-        lu.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(&mut tmp, n, 1));
+        lu.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut tmp, n, 1),
+        );
         normalise(&mut tmp);
         let d_phi = moved(&tmp, &phi);
         std::mem::swap(&mut phi, &mut tmp);
@@ -177,7 +188,11 @@ fn inverse_iteration(
 fn biorthonormalise(pairs: &mut [Pair]) -> f64 {
     let m = pairs.len();
     let col = |k: usize, left: bool| -> Vec<C64> {
-        let v = if left { &pairs[k % m].psi } else { &pairs[k % m].phi };
+        let v = if left {
+            &pairs[k % m].psi
+        } else {
+            &pairs[k % m].phi
+        };
         if k < m {
             v.clone()
         } else {
@@ -208,7 +223,10 @@ fn start(n: usize) -> Vec<C64> {
     (0..n)
         .map(|i| {
             let x = i as f64 * 0.618_033_988_749_895;
-            C64::new(0.5 + x.fract(), (x * 0.618_033_988_749_895 + 0.3).fract() - 0.5)
+            C64::new(
+                0.5 + x.fract(),
+                (x * 0.618_033_988_749_895 + 0.3).fract() - 0.5,
+            )
         })
         .collect()
 }
@@ -331,8 +349,9 @@ fn main() {
         }
     }
     if has("flutter") {
-        let (f, t, mem) =
-            measure(|| shift_invert::flutter(&w, 0.9 * r.u_f, (0.5 * r.u_f, 1.5 * r.u_f), sigma, 6, &o));
+        let (f, t, mem) = measure(|| {
+            shift_invert::flutter(&w, 0.9 * r.u_f, (0.5 * r.u_f, 1.5 * r.u_f), sigma, 6, &o)
+        });
         put("flutter_s", json_num(t));
         put("flutter_mb", json_num(mem));
         match f {
@@ -353,7 +372,13 @@ fn main() {
         put("pencil_newton_steps", steps.to_string());
         let (pairs, t, mem) = measure(|| {
             let (e, a) = w.descriptor(u_f);
-            let mut v = vec![inverse_iteration(&e, &a, crit.lambda, crit.phi.clone(), crit.chi.clone())];
+            let mut v = vec![inverse_iteration(
+                &e,
+                &a,
+                crit.lambda,
+                crit.phi.clone(),
+                crit.chi.clone(),
+            )];
             for l in &r.lambdas[1..] {
                 v.push(inverse_iteration(&e, &a, *l, start(n), start(n)));
             }
@@ -389,7 +414,10 @@ fn main() {
             }
         };
         let mut pairs = pairs;
-        put("biorthonormal_defect", json_num(biorthonormalise(&mut pairs)));
+        put(
+            "biorthonormal_defect",
+            json_num(biorthonormalise(&mut pairs)),
+        );
         let m = Modes::new(
             pairs.iter().map(|p| p.lambda).collect(),
             pairs.iter().map(|p| p.phi.clone()).collect(),
@@ -430,7 +458,9 @@ fn main() {
         times.sort_by(f64::total_cmp);
         put("residual_s", json_num(times[3]));
         if let Some(rom) = &rom {
-            let sys = rom.system(1.02 * rom.u0, &vec![0.0; n], None).expect("system");
+            let sys = rom
+                .system(1.02 * rom.u0, &vec![0.0; n], None)
+                .expect("system");
             let d = sys.dim();
             let s: Vec<f64> = (0..d).map(|i| 1e-3 * (i as f64 + 1.0)).collect();
             let mut ds = vec![0.0; d];
@@ -454,7 +484,11 @@ fn main() {
     let mut rom_time = f64::NAN;
     if parts.contains(&"lco") {
         let rom = rom.as_ref().expect("rom");
-        let twist = w.outputs().into_iter().find(|o| o.name == "tip_twist").expect("output");
+        let twist = w
+            .outputs()
+            .into_iter()
+            .find(|o| o.name == "tip_twist")
+            .expect("output");
         let c = rom.output_weights(&twist);
         let ((amp, steps), t, mem) = measure(|| {
             let sys = rom.system(u_lco, &w0, None).expect("system");
@@ -470,7 +504,9 @@ fn main() {
             let y: Vec<f64> = (0..tr.t.len())
                 .map(|k| {
                     let s = tr.state(k).expect("state");
-                    (0..m).map(|j| 2.0 * (c[j] * C64::new(s[j], s[m + j])).re).sum()
+                    (0..m)
+                        .map(|j| 2.0 * (c[j] * C64::new(s[j], s[m + j])).re)
+                        .sum()
                 })
                 .collect();
             let a = lco::amplitude(&tr.t, &[&y], &Default::default()).expect("amplitude");
@@ -484,16 +520,24 @@ fn main() {
         put("rom_lco_status", format!("\"{}\"", amp.status.name()));
     }
     if parts.contains(&"full") {
-        let (res, t, mem) = measure(|| {
-            implicit::simulate(&w, u_lco, t_end, &w0, Some(&t_eval), 1e-6, 1e-9)
-        });
+        let (res, t, mem) =
+            measure(|| implicit::simulate(&w, u_lco, t_end, &w0, Some(&t_eval), 1e-6, 1e-9));
         put("full_lco_s", json_num(t));
         put("full_lco_mb", json_num(mem));
         match res {
             Ok(tr) => {
-                let i = w.outputs().into_iter().find(|o| o.name == "tip_twist").expect("output");
+                let i = w
+                    .outputs()
+                    .into_iter()
+                    .find(|o| o.name == "tip_twist")
+                    .expect("output");
                 let y: Vec<f64> = (0..tr.t.len())
-                    .map(|k| i.weights.iter().map(|&(j, c)| c * tr.state(k).unwrap()[j]).sum())
+                    .map(|k| {
+                        i.weights
+                            .iter()
+                            .map(|&(j, c)| c * tr.state(k).unwrap()[j])
+                            .sum()
+                    })
                     .collect();
                 let a = lco::amplitude(&tr.t, &[&y], &Default::default()).expect("amplitude");
                 put("full_lco_steps", tr.stats.accepted.to_string());

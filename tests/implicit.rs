@@ -234,11 +234,22 @@ fn long_runs_are_not_cut_at_five_thousand_steps() {
         }
     }
     let t_end = 1000.0 * std::f64::consts::PI;
-    let tr = implicit::simulate(&Oscillator, 1.0, t_end, &[1.0, 0.0], Some(&[t_end]), 1e-8, 1e-10)
-        .unwrap();
+    let tr = implicit::simulate(
+        &Oscillator,
+        1.0,
+        t_end,
+        &[1.0, 0.0],
+        Some(&[t_end]),
+        1e-8,
+        1e-10,
+    )
+    .unwrap();
     assert!(tr.stats.accepted > 5000, "{:?}", tr.stats);
     let end = tr.state(tr.t.len() - 1).unwrap();
     // Global error: the phase error accumulates over 500 periods (measured: x = 0.99995 after
     // 80,670 steps at rtol 1e-8); 1e-2 still fails a run that stops early or drifts.
-    assert!((end[0] - 1.0).abs() < 1e-2 && end[1].abs() < 1e-2, "{end:?}");
+    assert!(
+        (end[0] - 1.0).abs() < 1e-2 && end[1].abs() < 1e-2,
+        "{end:?}"
+    );
 }

@@ -117,12 +117,18 @@ fn amplitudes(beta3: f64, beta5: f64, ratio: f64, theta0: f64, t_end: f64) -> (f
 fn supercritical_lco_amplitude_matches_the_full_order_wing() {
     let (rom, full) = amplitudes(100.0, 0.0, 1.02, 0.02, 30.0);
     let rel = (rom - full).abs() / full;
-    assert!(rel < 0.03, "ROM {rom}, full {full}: relative difference {rel}");
+    assert!(
+        rel < 0.03,
+        "ROM {rom}, full {full}: relative difference {rel}"
+    );
 }
 
 #[test]
 fn subcritical_lco_amplitude_matches_the_full_order_wing() {
     let (rom, full) = amplitudes(-100.0, 1e4, 1.02, 0.02, 30.0);
     let rel = (rom - full).abs() / full;
-    assert!(rel < 0.03, "ROM {rom}, full {full}: relative difference {rel}");
+    assert!(
+        rel < 0.03,
+        "ROM {rom}, full {full}: relative difference {rel}"
+    );
 }
