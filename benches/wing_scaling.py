@@ -3,6 +3,7 @@ process per N, fits the exponent of each cost against n (least squares on log-lo
 prints a Markdown table.
 
 Run: python3 benches/wing_scaling.py [N ...]   (default N = 10 30 100 300 1000 3000 10000)
+     python3 benches/wing_scaling.py --from FILE ...   (tabulate saved JSON lines)
 The example is built first (cargo build --release --example wing_scaling).
 """
 
@@ -21,6 +22,8 @@ EXE = os.path.join(ROOT, "target", "release", "examples", "wing_scaling")
 COLUMNS = [
     ("eigen_s", "(a) 6 pairs, shift_invert", 1.0, "s"),
     ("flutter_s", "(b) flutter, shift_invert", 1.0, "s"),
+    ("lu_s", "pencil LU", 1.0, "s"),
+    ("solve_s", "pencil solve", 1e3, "ms"),
     ("pencil_modes_s", "(a′) 3 pairs, pencil", 1.0, "s"),
     ("pencil_flutter_s", "(b′) flutter, pencil", 1.0, "s"),
     ("rom_s", "(c) FD ROM build", 1.0, "s"),
@@ -33,7 +36,7 @@ COLUMNS = [
 
 
 def run(n_el: int) -> dict:
-    out = subprocess.run([EXE, str(n_el)], capture_output=True, text=True, check=True)
+    out = subprocess.run([EXE, str(n_el)], capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -48,13 +51,21 @@ def slope(xs: list[float], ys: list[float]) -> float | None:
 
 
 def main(argv: list[str]) -> None:
-    ns = [int(a) for a in argv] or [10, 30, 100, 300, 1000, 3000, 10000]
-    subprocess.run(["cargo", "build", "--release", "--example", "wing_scaling"], cwd=ROOT, check=True)
-    rows = []
-    for n_el in ns:
-        r = run(n_el)
-        print(json.dumps(r), file=sys.stderr, flush=True)
-        rows.append(r)
+    if argv[:1] == ["--from"]:
+        # Tabulate JSON lines saved from earlier runs (one file or more).
+        rows = []
+        for path in argv[1:]:
+            with open(path, encoding="utf-8") as fh:
+                rows += [json.loads(line) for line in fh if line.startswith("{")]
+        rows.sort(key=lambda r: r["n"])
+    else:
+        ns = [int(a) for a in argv] or [10, 30, 100, 300, 1000, 3000, 10000]
+        subprocess.run(["cargo", "build", "--release", "--example", "wing_scaling"], cwd=ROOT, check=True)
+        rows = []
+        for n_el in ns:
+            r = run(n_el)
+            print(json.dumps(r), file=sys.stderr, flush=True)
+            rows.append(r)
     cols = [c for c in COLUMNS if any(c[0] in r for r in rows)]
     print("| N | n | " + " | ".join(f"{c[1]} ({c[3]})" for c in cols) + " |")
     print("|---" * (2 + len(cols)) + "|")

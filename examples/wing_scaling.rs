@@ -6,6 +6,7 @@
 //!
 //! * `eigen`: (a) the k = 6 eigenpairs nearest iω_F by [`shift_invert::nearest`];
 //! * `flutter`: (b) the flutter point by [`shift_invert::flutter`];
+//! * `lu`: one sparse LU of Â − σE and one solve with it, the unit costs of shift-invert;
 //! * `pencil`: (a′, b′) the same from the sparse descriptor pencil (Â − σE) of
 //!   [`Wing::descriptor`] — three eigenpairs by inverse iteration, one sparse LU each, and the
 //!   flutter point by Newton's method on Re λ(U) — written here because `shift_invert` works on
@@ -47,7 +48,7 @@ const FD_STEP: f64 = 5.0;
 /// `sparse_jacobian` has n_q full rows (O(n²) memory, O(n³) LU fill).
 const MAX_N_JACOBIAN: usize = 100;
 /// Largest N at which `all` includes the full-order BDF run.
-const MAX_N_FULL: usize = 16;
+const MAX_N_FULL: usize = 10;
 
 fn wing(n_elements: usize) -> Wing {
     Wing::new(WingParams {
@@ -103,8 +104,8 @@ struct Pair {
 }
 
 /// Inverse iteration on the pencil at shift σ from (φ, χ): φ ← (Â − σE)⁻¹Eφ,
-/// χ ← (Â − σE)⁻ᴴEᵀχ, λ = χᴴÂφ / χᴴEφ, until λ and both vectors settle. One sparse LU
-/// of Â − σE.
+/// χ ← (Â − σE)⁻ᴴEᵀχ, λ = χᴴÂφ / χᴴEφ, until λ and both vectors settle, or the vectors
+/// stop contracting (the rounding floor of large N). One sparse LU of Â − σE.
 fn inverse_iteration(
     e: &SparseColMat<usize, f64>,
     a: &SparseColMat<usize, f64>,
@@ -140,6 +141,7 @@ fn inverse_iteration(
             .sum::<f64>()
             .sqrt()
     };
+    let mut last = f64::INFINITY;
     for _ in 0..200 {
         normalise(&mut phi);
         normalise(&mut chi);
@@ -163,9 +165,13 @@ fn inverse_iteration(
         let num = dot_h(&chi, &tmp);
         shift_invert::apply(e.as_ref(), &phi, &mut tmp);
         let next = num / dot_h(&chi, &tmp);
-        let done = (next - lambda).norm() <= 1e-13 * next.norm() && d_phi.max(d_chi) < 1e-11;
+        // Converged, or at the rounding floor: the vectors no longer contract.
+        let d = d_phi.max(d_chi);
+        let settled = (next - lambda).norm() <= 1e-13 * next.norm();
+        let floor = d < 1e-5 && d > 0.5 * last;
+        last = d;
         lambda = next;
-        if done {
+        if (settled && d < 1e-11) || floor {
             break;
         }
     }
@@ -233,14 +239,16 @@ fn start(n: usize) -> Vec<C64> {
 
 /// The flutter point by Newton's method on Re λ(U) of the pencil's critical mode from
 /// (U₀, σ₀): dλ/dU = ψᴴ(∂A/∂U)φ / ψᴴφ ([`shift_invert::eigenvalue_derivative`]), each new U
-/// one inverse iteration from the previous vectors at the predicted λ, until |ΔU| ≤ 10⁻⁶U
-/// (the rounding of the residual, which grows as N⁴, limits U_F to about 10⁻⁵ relative at
-/// N = 1000). Returns the pair at U_F and the number of Newton steps (15 at most).
+/// one inverse iteration from the previous vectors at the predicted λ, until |ΔU| ≤ 10⁻¹⁰U
+/// or the steps stop shrinking below 10⁻⁵U (the rounding of the residual, which grows as
+/// N⁴, limits U_F to about 10⁻⁵ relative at N = 1000). Returns the pair at U_F and the
+/// number of Newton steps (15 at most).
 fn pencil_flutter(w: &Wing, u0: f64, sigma0: C64) -> (f64, Pair, usize) {
     let n = w.dim();
     let (e, a) = w.descriptor(u0);
     let mut p = inverse_iteration(&e, &a, sigma0, start(n), start(n));
     let mut u = u0;
+    let mut last = f64::INFINITY;
     for step in 1..=15 {
         let d = shift_invert::eigenvalue_derivative(w, u, &p.phi, &p.psi).expect("dλ/dU");
         let next = u - p.lambda.re / d.re;
@@ -248,9 +256,11 @@ fn pencil_flutter(w: &Wing, u0: f64, sigma0: C64) -> (f64, Pair, usize) {
         p = inverse_iteration(&e, &a, p.lambda + d * (next - u), p.phi, p.chi);
         let du = (next - u).abs();
         u = next;
-        if du <= 1e-6 * u {
+        // Converged, or at the rounding floor: the steps no longer shrink.
+        if du <= 1e-10 * u || (du <= 1e-5 * u && du > 0.5 * last) {
             return (u, p, step);
         }
+        last = du;
     }
     (u, p, 15)
 }
@@ -313,7 +323,7 @@ fn main() {
     let n_el: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10);
     let what = args.get(2).map(String::as_str).unwrap_or("all");
     let parts: Vec<&str> = if what == "all" {
-        let mut v = vec!["pencil", "rom", "eval", "lco"];
+        let mut v = vec!["lu", "pencil", "rom", "eval", "lco"];
         if n_el <= MAX_N_JACOBIAN {
             v.splice(0..0, ["eigen", "flutter"]);
         }
@@ -325,8 +335,17 @@ fn main() {
         what.split(',').collect()
     };
     let has = |p: &str| parts.contains(&p) || (p == "pencil" && parts.contains(&"rom"));
-    let mut out: Vec<(String, String)> = Vec::new();
-    let mut put = |k: &str, v: String| out.push((k.to_string(), v));
+    // A failing part ends the run, still printing what was measured with the failure.
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| info.payload().downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default();
+        put("error", format!("{msg:?}"));
+        print_json();
+    }));
     let r = reference();
     let (w, t, mem) = measure(|| wing(n_el));
     let n = w.dim();
@@ -361,6 +380,38 @@ fn main() {
             }
             Err(e) => put("flutter_error", format!("{:?}", e.to_string())),
         }
+    }
+    if has("lu") {
+        // The unit costs of every shift-invert iteration on the pencil: one sparse LU of
+        // Â − σE (complex) and one solve with it.
+        let (e, a) = w.descriptor(r.u_f);
+        let ((lu, mat), t, mem) = measure(|| {
+            let mut t = Vec::new();
+            for (m, s) in [(&a, C64::new(1.0, 0.0)), (&e, -r.lambdas[0])] {
+                let sym = m.symbolic();
+                for j in 0..n {
+                    for p in sym.col_range(j) {
+                        t.push(Triplet::new(sym.row_idx()[p], j, s * m.val()[p]));
+                    }
+                }
+            }
+            let mat =
+                SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t).expect("triplets");
+            (mat.sp_lu().expect("LU"), mat)
+        });
+        put("lu_s", json_num(t));
+        put("lu_mb", json_num(mem));
+        put("pencil_nnz", mat.val().len().to_string());
+        let mut x = start(n);
+        let t0 = Instant::now();
+        for _ in 0..10 {
+            lu.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut x, n, 1),
+            );
+            normalise(&mut x);
+        }
+        put("solve_s", json_num(t0.elapsed().as_secs_f64() / 10.0));
     }
     let mut modes: Option<(f64, Vec<Pair>)> = None;
     if has("pencil") {
@@ -548,6 +599,21 @@ fn main() {
             Err(e) => put("full_lco_error", format!("{:?}", e.to_string())),
         }
     }
-    let body: Vec<String> = out.iter().map(|(k, v)| format!("\"{k}\": {v}")).collect();
-    println!("{{{}}}", body.join(", "));
+    print_json();
+}
+
+/// The measurements, in order, as (key, JSON value).
+static OUT: std::sync::Mutex<Vec<(String, String)>> = std::sync::Mutex::new(Vec::new());
+
+fn put(k: &str, v: String) {
+    if let Ok(mut o) = OUT.lock() {
+        o.push((k.to_string(), v));
+    }
+}
+
+fn print_json() {
+    if let Ok(o) = OUT.lock() {
+        let body: Vec<String> = o.iter().map(|(k, v)| format!("\"{k}\": {v}")).collect();
+        println!("{{{}}}", body.join(", "));
+    }
 }

@@ -12,7 +12,8 @@
 //!
 //! Tolerance: at 1.02 U_F the tip-twist amplitudes are about 0.054 rad (supercritical) and
 //! 0.25 rad (subcritical, on the large branch beyond the fold) and the ROM is 1.6–1.8 % low;
-//! at 1.05 U_F (a 1.65× larger supercritical amplitude) it was 4.9 % low, the O(a²) scaling
+//! at 1.05 U_F (a 1.65× larger supercritical amplitude; N = 10, FD-built ROM in
+//! examples/wing_scaling.rs: 0.0885 against 0.0930 rad) it was 4.8 % low, the O(a²) scaling
 //! (1.8 % × 1.65² ≈ 4.9 %). 3 % allows for that error with margin; the integration errors
 //! (BDF at rtol 10⁻⁷, RK45 at 10⁻⁸) and the amplitude extraction (settled to 10⁻³) are
 //! far smaller.
