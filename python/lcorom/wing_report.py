@@ -284,7 +284,8 @@ def compute(out: str, quick: bool = False) -> WingResults:
     us = np.linspace(0.6 * u_f, 1.15 * u_f, 12 if quick else 30)
     locus, fallbacks = root_locus(locus_n, us, 1j * flutter[-1][1])
     lco_n = 4 if quick else 8
-    ratios = np.array([0.9, 0.95, 1.0, 1.02, 1.05, 1.1]) if quick else np.linspace(0.85, 1.15, 13)
+    # Not at U_F itself, where the response decays too slowly to settle.
+    ratios = np.array([0.9, 0.95, 0.99, 1.02, 1.05, 1.1]) if quick else np.linspace(0.8625, 1.1625, 13)
     lco_flutter, branches, costs = lco_branches(lco_n, ratios, 20.0 if quick else 30.0)
     r = WingResults(
         ns=ns,
