@@ -127,8 +127,12 @@ def lco_branches(n: int, ratios: np.ndarray, t_end: float) -> tuple[float, dict,
             rom.simulate(1.05 * f.u, t_end, w0=w0, t_eval=np.linspace(0.0, t_end, 4001))
             costs["ROM LCO run"] = time.perf_counter() - t0
             t0 = time.perf_counter()
-            w.simulate(1.05 * f.u, t_end, w0=w0, t_eval=np.linspace(0.0, t_end, 4001))
-            costs["full-order LCO run"] = time.perf_counter() - t0
+            try:
+                w.simulate(1.05 * f.u, t_end, w0=w0, t_eval=np.linspace(0.0, t_end, 4001))
+                costs["full-order LCO run"] = time.perf_counter() - t0
+            except lcorom.IntegrationError:
+                # RK45 on the stiff full model (‖A‖ ∝ N⁴) can reach its step limit.
+                costs["full-order LCO run"] = math.nan
     return f.u, branches, costs
 
 
@@ -259,10 +263,15 @@ def _report(r: WingResults) -> str:
     ]
     lines += [f"| {k} | {v:.3g} |" for k, v in r.costs.items()]
     ratio = r.costs["full-order LCO run"] / r.costs["ROM LCO run"]
+    verdict = (
+        f"the ROM is {ratio:.0f}× faster at N = {r.lco_n}"
+        if math.isfinite(ratio)
+        else f"the full-order RK45 run reached its step limit at N = {r.lco_n}"
+    )
     lines += [
         "",
         f"One LCO run at 1.05 U_F (same time span, output grid and tolerances; full order by RK45): "
-        f"the ROM is {ratio:.0f}× faster at N = {r.lco_n}. Cost versus n for large wings: "
+        f"{verdict}. Cost versus n for large wings (BDF for the full order): "
         "BENCHMARKS.md, \"Wing: cost versus n\".",
         "",
     ]
@@ -283,10 +292,10 @@ def compute(out: str, quick: bool = False) -> WingResults:
     u_f = flutter[-1][0]
     us = np.linspace(0.6 * u_f, 1.15 * u_f, 12 if quick else 30)
     locus, fallbacks = root_locus(locus_n, us, 1j * flutter[-1][1])
-    lco_n = 4 if quick else 8
+    lco_n = 4 if quick else 6
     # Not at U_F itself, where the response decays too slowly to settle.
     ratios = np.array([0.9, 0.95, 0.99, 1.02, 1.05, 1.1]) if quick else np.linspace(0.8625, 1.1625, 13)
-    lco_flutter, branches, costs = lco_branches(lco_n, ratios, 20.0 if quick else 30.0)
+    lco_flutter, branches, costs = lco_branches(lco_n, ratios, 20.0)
     r = WingResults(
         ns=ns,
         frequencies=freqs,
