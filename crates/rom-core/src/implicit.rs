@@ -235,11 +235,13 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
         nfev: Cell::new(0),
         ctx,
     };
-    let problem = OdeBuilder::<M>::new()
+    let mut problem = OdeBuilder::<M>::new()
         .rtol(opts.rtol)
         .atol([opts.atol])
         .build_from_eqn(eqn)
         .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
+    // diffsol stops at 5000 steps by default; the limit here is the options' max_steps.
+    problem.ode_options.max_number_timesteps = opts.max_steps + 1;
     let eqn = &problem.eqn;
     let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
     let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(|_| {
