@@ -15,10 +15,12 @@
 //!
 //! ẏ = f(y; ū),  Ẏ = J(y)Y, Y(0) = I,  ṗ = J(y)p + ∂f/∂ū, p(0) = 0,
 //!
-//! with J(y)·v by [`OdeSystem::jvp`] (one per column per stage) and ∂f/∂ū by a central
-//! difference in ū. A stage costs n + 1 Jacobian-vector products (2n + 5 right-hand sides
-//! with central differences) and O(n²) storage, so the work per period grows as n² times
-//! the cost of f: fine for n up to about 20, the size of the aerofoil and of every ROM.
+//! with f(y) and J(y) formed once per stage by [`Member::linearise`] and applied to the n + 1 columns
+//! (Y, p), and ∂f/∂ū by a central difference in ū. The Jacobian costs n Jacobian-vector
+//! products by default ([`OdeSystem::jvp`], two right-hand sides each with central
+//! differences) and one pass over the polynomial for a reduced-order model (exact). A stage
+//! thus costs about 2n + 3 right-hand sides by default plus O(n³) flops and O(n²) storage:
+//! fine for n up to about 20, the size of the aerofoil and of every ROM.
 //!
 //! *Why single shooting:* the systems here are small and non-stiff, and their cycles only
 //! mildly unstable (multipliers of modest size), so one shot over the whole period loses
@@ -42,7 +44,7 @@ use crate::error::{finite_vector, Error, Failure, Result};
 use crate::model::{FullOrder, Output, Residual, Theta};
 use crate::ode::{integrate_with, OdeSystem, Options, Stats};
 use crate::poly::MAX_MODES;
-use crate::rom::Rom;
+use crate::rom::{ReducedSystem, Rom};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef};
 use num_complex::Complex64 as C64;
@@ -56,7 +58,7 @@ pub trait Family: Sync {
     /// Checks that `u` is a parameter value the family accepts.
     fn check_u(&self, u: f64) -> Result<f64>;
     /// The system at `u`, without gust or initial-condition forcing.
-    fn system(&self, u: f64) -> Result<Box<dyn OdeSystem + '_>>;
+    fn system(&self, u: f64) -> Result<Box<dyn Member + '_>>;
     /// Names of the observed quantities (states of the model, then its outputs).
     fn observables(&self) -> Vec<String>;
     /// Writes the observed quantities at state `y` into `out`.
@@ -64,6 +66,27 @@ pub trait Family: Sync {
     /// The first Hopf point of the equilibrium y = 0 in (`u_min`, `u_max`].
     fn hopf(&self, u_min: f64, u_max: f64) -> Result<HopfPoint>;
 }
+
+/// A member of a [`Family`] at one ū: an [`OdeSystem`] that also gives its whole Jacobian,
+/// which the variational equations apply to n + 1 vectors at every stage.
+pub trait Member: OdeSystem {
+    /// f(t, y) into `f` and ∂f/∂y(t, y) into `jac` (n × n, column-major: column j is
+    /// J e_j). The default takes [`OdeSystem::rhs`] and one [`OdeSystem::jvp`] per unit
+    /// vector; a system that forms both in one pass overrides it.
+    fn linearise(&self, t: f64, y: &[f64], f: &mut [f64], jac: &mut [f64]) -> Result<()> {
+        let n = self.dim();
+        self.rhs(t, y, f)?;
+        let mut e = vec![0.0; n];
+        for (j, col) in jac.chunks_exact_mut(n).enumerate() {
+            e[j] = 1.0;
+            self.jvp(t, y, &e, col)?;
+            e[j] = 0.0;
+        }
+        Ok(())
+    }
+}
+
+impl<M: Residual + ?Sized> Member for FullOrder<'_, M> {}
 
 /// A Hopf point of the equilibrium: ū_H, the critical eigenvalue λ = iω and its right
 /// eigenvector φ (unit 2-norm, largest component real) in the family's coordinates. Small
@@ -128,7 +151,7 @@ impl<M: Residual + ?Sized> Family for ModelFamily<'_, M> {
     fn check_u(&self, u: f64) -> Result<f64> {
         self.model.check_u(u)
     }
-    fn system(&self, u: f64) -> Result<Box<dyn OdeSystem + '_>> {
+    fn system(&self, u: f64) -> Result<Box<dyn Member + '_>> {
         // From a zero initial state the initial-condition forcing vanishes.
         Ok(Box::new(FullOrder::new(self.model, u, &self.zeros, None)?))
     }
@@ -208,6 +231,44 @@ impl<S: OdeSystem> OdeSystem for Restricted<'_, S> {
         self.inner
             .error_norm(&s[0][..full], &s[1][..full], &s[2][..full], opts)
     }
+    /// The reduced system's own (exact) product, frozen parts zero.
+    fn jvp(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64]) -> Result<()> {
+        let (mut s, mut dv, mut o) = ([0.0; 2 * MAX_MODES], [0.0; 2 * MAX_MODES], [0.0; 2 * MAX_MODES]);
+        let full = self.inner.dim();
+        for (k, &i) in self.active.iter().enumerate() {
+            s[i] = y[k];
+            dv[i] = v[k];
+        }
+        self.inner.jvp(t, &s[..full], &dv[..full], &mut o[..full])?;
+        for (&i, d) in self.active.iter().zip(out.iter_mut()) {
+            *d = o[i];
+        }
+        Ok(())
+    }
+}
+
+/// The active rows and columns of the reduced system's exact linearisation.
+impl Member for Restricted<'_, ReducedSystem<'_>> {
+    fn linearise(&self, t: f64, y: &[f64], f: &mut [f64], jac: &mut [f64]) -> Result<()> {
+        let full = self.inner.dim();
+        let (mut s, mut ds) = ([0.0; 2 * MAX_MODES], [0.0; 2 * MAX_MODES]);
+        for (&i, v) in self.active.iter().zip(y) {
+            s[i] = *v;
+        }
+        let mut j = [0.0; 4 * MAX_MODES * MAX_MODES];
+        self.inner
+            .linearise(t, &s[..full], &mut ds[..full], &mut j[..full * full])?;
+        for (&i, d) in self.active.iter().zip(f.iter_mut()) {
+            *d = ds[i];
+        }
+        let n = self.active.len();
+        for (c, &jc) in self.active.iter().enumerate() {
+            for (r, &ir) in self.active.iter().enumerate() {
+                jac[c * n + r] = j[jc * full + ir];
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The reduced dynamics as a [`Residual`] (for the Hopf search on its own Jacobian).
@@ -232,7 +293,7 @@ impl Family for RomFamily<'_> {
     fn check_u(&self, u: f64) -> Result<f64> {
         crate::model::check_u(self.rom.positive_u, u)
     }
-    fn system(&self, u: f64) -> Result<Box<dyn OdeSystem + '_>> {
+    fn system(&self, u: f64) -> Result<Box<dyn Member + '_>> {
         Ok(Box::new(Restricted {
             inner: self.rom.system(u, &self.zeros, None)?,
             active: &self.active,
@@ -262,9 +323,9 @@ impl Family for RomFamily<'_> {
 
 /// The orbit with its variational equations: state (y, Y column by column, p), n(n+2).
 struct Variational<'a> {
-    f: &'a dyn OdeSystem,
-    f_plus: &'a dyn OdeSystem,
-    f_minus: &'a dyn OdeSystem,
+    f: &'a dyn Member,
+    f_plus: &'a dyn Member,
+    f_minus: &'a dyn Member,
     /// Step of the central difference in ū.
     hu: f64,
     n: usize,
@@ -277,10 +338,14 @@ impl OdeSystem for Variational<'_> {
     fn rhs(&self, t: f64, s: &[f64], ds: &mut [f64]) -> Result<()> {
         let n = self.n;
         let y = &s[..n];
-        self.f.rhs(t, y, &mut ds[..n])?;
-        for j in 1..=n + 1 {
-            let cols = j * n..(j + 1) * n;
-            self.f.jvp(t, y, &s[cols.clone()], &mut ds[cols])?;
+        let mut jac = vec![0.0; n * n];
+        let (f, cols) = ds.split_at_mut(n);
+        self.f.linearise(t, y, f, &mut jac)?;
+        for (v, out) in s[n..].chunks_exact(n).zip(cols.chunks_exact_mut(n)) {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            for (col, vc) in jac.chunks_exact(n).zip(v) {
+                out.iter_mut().zip(col).for_each(|(o, a)| *o += a * vc);
+            }
         }
         let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
         self.f_plus.rhs(t, y, &mut fp)?;

@@ -163,17 +163,148 @@ impl ReducedPoly {
 }
 
 impl Collapsed<'_> {
+    fn check_x(&self, x: &[f64]) -> Result<()> {
+        if x.len() < self.poly.vars {
+            return Err(Error::invalid(
+                "x",
+                format!(
+                    "needs at least {} coordinates, got {}",
+                    self.poly.vars,
+                    x.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Calls `visit(c, vars, g, prod)` for every term c·Π_{i<k} x_{v_i} of degree k ≥ 1 with
+    /// its m coefficients c, its variable slots v (k of them), the partial derivatives of
+    /// the monomial by the slots, gᵢ = Π_{j≠i} x_{v_j} (a variable held in several slots
+    /// collects the sum of theirs), and its value. gᵢ is the product of a prefix and a
+    /// suffix product (3k − 2 real products per term, no division, exact at x_v = 0); the
+    /// loops are unrolled per degree.
+    #[inline(always)]
+    fn visit_gradients(&self, x: &[f64], mut visit: impl FnMut(&[C64], &[u8], &[f64], f64)) {
+        #[inline(always)]
+        fn gradient<const K: usize>(x: &[f64], vars: &[u8; 5]) -> ([f64; K], f64) {
+            let mut g = [1.0; K];
+            let mut pre = 1.0;
+            for i in 0..K {
+                g[i] = pre;
+                pre *= x[vars[i] as usize];
+            }
+            let mut suf = 1.0;
+            for i in (0..K).rev() {
+                g[i] *= suf;
+                suf *= x[vars[i] as usize];
+            }
+            (g, pre)
+        }
+        let p = self.poly;
+        for ((c, vars), &deg) in self.coefs.chunks_exact(p.m).zip(&p.padded).zip(&p.degree) {
+            match deg {
+                0 => {}
+                1 => {
+                    let (g, v) = gradient::<1>(x, vars);
+                    visit(c, &vars[..1], &g, v)
+                }
+                2 => {
+                    let (g, v) = gradient::<2>(x, vars);
+                    visit(c, &vars[..2], &g, v)
+                }
+                3 => {
+                    let (g, v) = gradient::<3>(x, vars);
+                    visit(c, &vars[..3], &g, v)
+                }
+                4 => {
+                    let (g, v) = gradient::<4>(x, vars);
+                    visit(c, &vars[..4], &g, v)
+                }
+                _ => {
+                    let (g, v) = gradient::<5>(x, vars);
+                    visit(c, &vars[..5], &g, v)
+                }
+            }
+        }
+    }
+
+    /// The constant term's coefficients (zero when there is none): terms are stored by
+    /// increasing degree, so it is the first.
+    fn constant(&self) -> &[C64] {
+        let p = self.poly;
+        if p.degree.first() == Some(&0) {
+            &self.coefs[..p.m]
+        } else {
+            &[]
+        }
+    }
+
+    /// Adds the directional derivative Dp(x)·v = Σ_t c_t Σ_{u∈t} ∂_u(Π_{w∈t} x_w) v_u at real
+    /// coordinates `x` in the direction `v` (both at least [`ReducedPoly::vars`] long) to
+    /// `out` (its first min(len, m) entries). Exact: the derivative of each monomial.
+    pub fn jvp_add(&self, x: &[f64], v: &[f64], out: &mut [C64]) -> Result<()> {
+        self.check_x(x)?;
+        self.check_x(v)?;
+        let m = self.poly.m;
+        let mut acc = [C64::new(0.0, 0.0); MAX_MODES];
+        let acc = &mut acc[..m];
+        self.visit_gradients(x, |c, vars, g, _| {
+            let s: f64 = vars.iter().zip(g).map(|(&u, d)| d * v[u as usize]).sum();
+            for (o, ci) in acc.iter_mut().zip(c) {
+                o.re += ci.re * s;
+                o.im += ci.im * s;
+            }
+        });
+        out.iter_mut().zip(acc.iter()).for_each(|(o, a)| *o += a);
+        Ok(())
+    }
+
+    /// Adds the polynomial at real coordinates `x` (at least [`ReducedPoly::vars`] of them)
+    /// to `out` (its first min(len, m) entries) and its Jacobian ∂p/∂x to `jac`, column by
+    /// column: ∂p/∂x_u in `jac[u * m..(u + 1) * m]` for u < [`ReducedPoly::vars`] (`jac`
+    /// needs m·vars entries). One pass over the terms, each adding c_t Π x to the value and
+    /// c_t ∂_u(Π x) to the column of each of its variables u.
+    pub fn eval_jacobian_add(&self, x: &[f64], out: &mut [C64], jac: &mut [C64]) -> Result<()> {
+        self.check_x(x)?;
+        let m = self.poly.m;
+        if jac.len() < m * self.poly.vars {
+            return Err(Error::invalid(
+                "jac",
+                format!(
+                    "needs {} entries (m · vars), got {}",
+                    m * self.poly.vars,
+                    jac.len()
+                ),
+            ));
+        }
+        let mut acc = [C64::new(0.0, 0.0); MAX_MODES];
+        let acc = &mut acc[..m];
+        acc.iter_mut()
+            .zip(self.constant())
+            .for_each(|(a, c)| *a += c);
+        self.visit_gradients(x, |c, vars, g, prod| {
+            for (o, ci) in acc.iter_mut().zip(c) {
+                o.re += ci.re * prod;
+                o.im += ci.im * prod;
+            }
+            for (&u, &d) in vars.iter().zip(g) {
+                let col = &mut jac[u as usize * m..(u as usize + 1) * m];
+                for (o, ci) in col.iter_mut().zip(c) {
+                    o.re += ci.re * d;
+                    o.im += ci.im * d;
+                }
+            }
+        });
+        out.iter_mut().zip(acc.iter()).for_each(|(o, a)| *o += a);
+        Ok(())
+    }
+
     /// Adds the polynomial at real coordinates `x` (at least [`ReducedPoly::vars`] of them)
     /// to `out` (its first min(len, m) entries).
     pub fn eval_add(&self, x: &[f64], out: &mut [C64]) -> Result<()> {
         let p = self.poly;
         let m = p.m;
-        if x.len() < p.vars {
-            return Err(Error::invalid(
-                "x",
-                format!("needs at least {} coordinates, got {}", p.vars, x.len()),
-            ));
-        }
+        self.check_x(x)?;
 
         let mut acc = [C64::new(0.0, 0.0); MAX_MODES];
         let acc = &mut acc[..m];
@@ -205,5 +336,136 @@ impl Collapsed<'_> {
         }
         out.iter_mut().zip(acc.iter()).for_each(|(o, a)| *o += a);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every monomial of degree 0..=5 in `q` variables, coefficients from a fixed
+    /// pseudo-random sequence in [−1, 1) (m outputs, no parameter dependence).
+    fn dense(q: u8, m: usize) -> ReducedPoly {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        let mut terms = BTreeMap::new();
+        let mut stack: Vec<Vec<u8>> = vec![vec![]];
+        while let Some(key) = stack.pop() {
+            if key.len() < 5 {
+                for v in key.last().copied().unwrap_or(0)..q {
+                    let mut k = key.clone();
+                    k.push(v);
+                    stack.push(k);
+                }
+            }
+            let c: Vec<C64> = (0..m).map(|_| C64::new(next(), next())).collect();
+            terms.insert(key, vec![c]);
+        }
+        ReducedPoly::from_terms(m, 0, terms).unwrap()
+    }
+
+    #[test]
+    fn derivatives_of_a_monomial_with_repeated_variables_are_exact() {
+        // p = (2 − i) x₀³x₂ + 3 x₁²: ∂p/∂x = ((2 − i)·3x₀²x₂, 6x₁, (2 − i)x₀³), by hand.
+        let mut terms = BTreeMap::new();
+        terms.insert(vec![0, 0, 0, 2], vec![vec![C64::new(2.0, -1.0)]]);
+        terms.insert(vec![1, 1], vec![vec![C64::new(3.0, 0.0)]]);
+        let p = ReducedPoly::from_terms(1, 0, terms).unwrap();
+        let c = p.at(0.0);
+        let x = [0.7, -1.3, 0.4];
+        let a = C64::new(2.0, -1.0);
+        let exact = [a * 3.0 * x[0] * x[0] * x[2], C64::new(6.0 * x[1], 0.0), a * x[0].powi(3)];
+        let mut jac = [C64::new(0.0, 0.0); 3];
+        let mut val = [C64::new(0.0, 0.0)];
+        c.eval_jacobian_add(&x, &mut val, &mut jac).unwrap();
+        let val_exact = a * x[0].powi(3) * x[2] + 3.0 * x[1] * x[1];
+        assert!((val[0] - val_exact).norm() < 1e-15 * val_exact.norm());
+        let v = [0.3, 2.0, -0.5];
+        let mut dv = [C64::new(0.0, 0.0)];
+        c.jvp_add(&x, &v, &mut dv).unwrap();
+        let dv_exact: C64 = exact.iter().zip(&v).map(|(e, b)| e * b).sum();
+        for (j, e) in jac.iter().zip(&exact) {
+            assert!((j - e).norm() < 1e-15 * e.norm().max(1.0), "{jac:?}");
+        }
+        assert!((dv[0] - dv_exact).norm() < 1e-15 * dv_exact.norm().max(1.0));
+        // A zero coordinate: the products are formed without division.
+        let x0 = [0.0, 1.0, 2.0];
+        let mut jac = [C64::new(0.0, 0.0); 3];
+        c.eval_jacobian_add(&x0, &mut [C64::new(0.0, 0.0)], &mut jac)
+            .unwrap();
+        assert_eq!(jac, [C64::new(0.0, 0.0), C64::new(6.0, 0.0), C64::new(0.0, 0.0)]);
+    }
+
+    #[test]
+    fn derivatives_agree_with_central_differences_to_truncation_order() {
+        // Independent check: central differences of `eval_add` on the dense quintic in four
+        // variables (126 terms, 3 outputs). For a polynomial the central difference is
+        // D p·v + h²/6 D³p[v,v,v] + h⁴/120 D⁵p[v⁵] exactly, so at h = 1e-3 it agrees with the
+        // exact derivative to O(h²) ≈ 1e-6 relative (rounding ε/h ≈ 1e-13 is negligible), and
+        // halving h divides the disagreement by 4 (3.99–4.01 here).
+        let p = dense(4, 3);
+        assert_eq!(p.len(), 126);
+        let c = p.at(0.0);
+        let x = [0.31, -0.62, 0.45, 0.27];
+        let v = [0.5, 0.8, -0.3, 1.1];
+        let eval = |y: &[f64]| {
+            let mut o = [C64::new(0.0, 0.0); 3];
+            c.eval_add(y, &mut o).unwrap();
+            o
+        };
+        let fd = |dir: &[f64], h: f64| {
+            let yp: Vec<f64> = x.iter().zip(dir).map(|(a, b)| a + h * b).collect();
+            let ym: Vec<f64> = x.iter().zip(dir).map(|(a, b)| a - h * b).collect();
+            let (fp, fm) = (eval(&yp), eval(&ym));
+            [0, 1, 2].map(|i| (fp[i] - fm[i]) / (2.0 * h))
+        };
+        let err = |a: &[C64; 3], b: &[C64; 3]| -> f64 {
+            let d: f64 = a.iter().zip(b).map(|(x, y)| (x - y).norm_sqr()).sum();
+            let s: f64 = b.iter().map(|y| y.norm_sqr()).sum();
+            (d / s).sqrt()
+        };
+        let mut jv = [C64::new(0.0, 0.0); 3];
+        c.jvp_add(&x, &v, &mut jv).unwrap();
+        let (e1, e2) = (err(&fd(&v, 1e-3), &jv), err(&fd(&v, 5e-4), &jv));
+        assert!(e1 < 1e-5 && e1 > 0.0, "{e1}");
+        assert!((e1 / e2 - 4.0).abs() < 0.01, "{e1} {e2}");
+        // The Jacobian column by column, and J·v against the directional derivative.
+        // The value from the same pass equals `eval_add`'s to rounding.
+        let mut jac = [C64::new(0.0, 0.0); 12];
+        let mut val = [C64::new(0.0, 0.0); 3];
+        c.eval_jacobian_add(&x, &mut val, &mut jac).unwrap();
+        assert!(err(&val, &eval(&x)) < 1e-14);
+        let mut jv2 = [C64::new(0.0, 0.0); 3];
+        for u in 0..4 {
+            let mut e = [0.0; 4];
+            e[u] = 1.0;
+            let col = [jac[3 * u], jac[3 * u + 1], jac[3 * u + 2]];
+            let (e1, e2) = (err(&fd(&e, 1e-3), &col), err(&fd(&e, 5e-4), &col));
+            assert!(e1 < 1e-5, "column {u}: {e1}");
+            assert!((e1 / e2 - 4.0).abs() < 0.01, "column {u}: {e1} {e2}");
+            for i in 0..3 {
+                jv2[i] += col[i] * v[u];
+            }
+        }
+        assert!(err(&jv2, &jv) < 1e-14, "{}", err(&jv2, &jv));
+    }
+
+    #[test]
+    fn derivatives_check_their_arguments() {
+        let p = dense(3, 2);
+        let c = p.at(0.0);
+        let mut out = [C64::new(0.0, 0.0); 2];
+        assert!(c.jvp_add(&[0.0; 2], &[0.0; 3], &mut out).is_err());
+        assert!(c.jvp_add(&[0.0; 3], &[0.0; 2], &mut out).is_err());
+        let mut jac = [C64::new(0.0, 0.0); 5];
+        assert!(c.eval_jacobian_add(&[0.0; 3], &mut out, &mut jac).is_err());
+        assert!(c
+            .eval_jacobian_add(&[0.0; 2], &mut out, &mut [C64::new(0.0, 0.0); 6])
+            .is_err());
     }
 }

@@ -855,19 +855,36 @@ pub struct ReducedSystem<'a> {
 }
 
 impl ReducedSystem<'_> {
-    /// ż at time t for complex z, into `out` (length m).
-    pub fn zdot(&self, t: f64, z: &[C64], out: &mut [C64]) {
-        let rom = self.rom;
+    /// The real coordinates x_r = Re(κ_r z_{j_r}) of w = Σ x_r e_r.
+    fn real_coordinates(&self, z: &[C64]) -> [f64; 2 * MAX_MODES] {
         let mut x = [0.0; 2 * MAX_MODES];
-        for (xr, &(j, k)) in x.iter_mut().zip(&rom.coords) {
+        for (xr, &(j, k)) in x.iter_mut().zip(&self.rom.coords) {
             *xr = (k * z[j]).re;
         }
-        for ((o, l), zi) in out.iter_mut().zip(&rom.eigenvalues).zip(z) {
-            *o = l * zi;
+        x
+    }
+
+    /// z = Re z + i Im z from the real state s = (Re z, Im z).
+    fn complex_state(&self, s: &[f64]) -> [C64; MAX_MODES] {
+        let m = self.rom.m();
+        let mut z = [C64::new(0.0, 0.0); MAX_MODES];
+        for j in 0..m {
+            z[j] = C64::new(s[j], s[m + j]);
         }
-        self.poly
-            .eval_add(&x[..rom.coords.len()], out)
-            .expect("x holds every real coordinate");
+        z
+    }
+
+    /// ṡ = (Re ż, Im ż) from ż; a real mode's amplitude stays real (footnote 1).
+    fn real_rates(&self, zdot: &[C64], ds: &mut [f64]) {
+        let m = self.rom.m();
+        for (j, (w, &real)) in zdot.iter().zip(&self.rom.real).enumerate() {
+            ds[j] = w.re;
+            ds[m + j] = if real { 0.0 } else { w.im };
+        }
+    }
+
+    /// The gust and initial-condition forcing terms of ż at time t, added to `out`.
+    fn add_inputs(&self, t: f64, out: &mut [C64]) {
         if let Some(g) = self.gust {
             let wg = g.value(t);
             if wg != 0.0 {
@@ -884,6 +901,76 @@ impl ReducedSystem<'_> {
             }
         }
     }
+
+    /// The right-hand side ṡ at (t, s), s = (Re z, Im z) (length 2m), into `ds` and its
+    /// Jacobian ∂ṡ/∂s into `jac` (2m × 2m, column-major: column c is ∂ṡ/∂s_c), exact.
+    /// With ż = Λz + p(x) + g(t) and x_r = Re(κ_r z_{j_r}) = Re κ_r Re z_{j_r} − Im κ_r Im z_{j_r}:
+    ///
+    /// ∂ż_i/∂Re z_j = λ_i δ_ij + Σ_{r: j_r = j} ∂p_i/∂x_r Re κ_r,
+    /// ∂ż_i/∂Im z_j = iλ_i δ_ij − Σ_{r: j_r = j} ∂p_i/∂x_r Im κ_r,
+    ///
+    /// with p and ∂p/∂x from one pass over the polynomial ([`Collapsed::eval_jacobian_add`]);
+    /// the rows of a real mode's Im z are zero, as its ṡ is. The gust and the
+    /// initial-condition forcing do not depend on the state.
+    pub fn linearise(&self, t: f64, s: &[f64], ds: &mut [f64], jac: &mut [f64]) -> Result<()> {
+        let rom = self.rom;
+        let (m, d) = (rom.m(), 2 * rom.m());
+        if s.len() != d || ds.len() != d || jac.len() != d * d {
+            return Err(Error::invalid(
+                "jac",
+                format!(
+                    "needs a state and rates of length {d} and {} entries, got {}, {} and {}",
+                    d * d,
+                    s.len(),
+                    ds.len(),
+                    jac.len()
+                ),
+            ));
+        }
+        let z = self.complex_state(s);
+        let x = self.real_coordinates(&z[..m]);
+        let q = rom.coords.len();
+        let mut zdot = [C64::new(0.0, 0.0); MAX_MODES];
+        for ((o, l), zi) in zdot.iter_mut().zip(&rom.eigenvalues).zip(&z[..m]) {
+            *o = l * zi;
+        }
+        let mut p = [C64::new(0.0, 0.0); 2 * MAX_MODES * MAX_MODES];
+        self.poly
+            .eval_jacobian_add(&x[..q], &mut zdot[..m], &mut p[..q * m])?;
+        self.add_inputs(t, &mut zdot[..m]);
+        self.real_rates(&zdot[..m], ds);
+        // ∂ż/∂s as complex columns, then split into real rows.
+        let mut dz = [C64::new(0.0, 0.0); 2 * MAX_MODES * MAX_MODES];
+        let dz = &mut dz[..d * m];
+        for (j, l) in rom.eigenvalues.iter().enumerate() {
+            dz[j * m + j] += l;
+            dz[(m + j) * m + j] += C64::new(0.0, 1.0) * l;
+        }
+        for (r, &(j, k)) in rom.coords.iter().enumerate() {
+            for i in 0..m {
+                let pr = p[r * m + i];
+                dz[j * m + i] += pr * k.re;
+                dz[(m + j) * m + i] -= pr * k.im;
+            }
+        }
+        for (col, dzc) in jac.chunks_exact_mut(d).zip(dz.chunks_exact(m)) {
+            self.real_rates(dzc, col);
+        }
+        Ok(())
+    }
+
+    /// ż at time t for complex z, into `out` (length m).
+    pub fn zdot(&self, t: f64, z: &[C64], out: &mut [C64]) {
+        let rom = self.rom;
+        let x = self.real_coordinates(z);
+        for ((o, l), zi) in out.iter_mut().zip(&rom.eigenvalues).zip(z) {
+            *o = l * zi;
+        }
+        self.poly
+            .eval_add(&x[..rom.coords.len()], out)
+            .expect("x holds every real coordinate");
+        self.add_inputs(t, out);
+    }
 }
 
 impl OdeSystem for ReducedSystem<'_> {
@@ -893,22 +980,35 @@ impl OdeSystem for ReducedSystem<'_> {
 
     fn rhs(&self, t: f64, s: &[f64], ds: &mut [f64]) -> Result<()> {
         let m = self.rom.m();
-        let mut z = [C64::new(0.0, 0.0); MAX_MODES];
-        for j in 0..m {
-            z[j] = C64::new(s[j], s[m + j]);
-        }
+        let z = self.complex_state(s);
         let mut out = [C64::new(0.0, 0.0); MAX_MODES];
         self.zdot(t, &z[..m], &mut out[..m]);
-        for j in 0..m {
-            ds[j] = out[j].re;
-            // A real mode's amplitude stays real (footnote 1).
-            ds[m + j] = if self.rom.real[j] { 0.0 } else { out[j].im };
-        }
+        self.real_rates(&out[..m], ds);
         Ok(())
     }
 
     fn breakpoints(&self) -> Vec<f64> {
         self.gust.map_or_else(Vec::new, |g| g.breakpoints())
+    }
+
+    /// Exact: dż = Λ dz + Dp(x)·dx with dz = v_Re + i v_Im and dx_r = Re(κ_r dz_{j_r})
+    /// ([`Collapsed::jvp_add`], one pass over the polynomial); a real mode's Im row is zero.
+    fn jvp(&self, _t: f64, s: &[f64], v: &[f64], out: &mut [f64]) -> Result<()> {
+        let rom = self.rom;
+        let m = rom.m();
+        let (z, dz) = (self.complex_state(s), self.complex_state(v));
+        let (x, dx) = (
+            self.real_coordinates(&z[..m]),
+            self.real_coordinates(&dz[..m]),
+        );
+        let q = rom.coords.len();
+        let mut dzdot = [C64::new(0.0, 0.0); MAX_MODES];
+        for ((o, l), d) in dzdot.iter_mut().zip(&rom.eigenvalues).zip(&dz[..m]) {
+            *o = l * d;
+        }
+        self.poly.jvp_add(&x[..q], &dx[..q], &mut dzdot[..m])?;
+        self.real_rates(&dzdot[..m], out);
+        Ok(())
     }
 
     /// The local error is controlled on the reconstructed full-order state w = B s,
