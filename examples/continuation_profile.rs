@@ -41,9 +41,19 @@ impl OdeSystem for Counted<'_> {
 }
 
 impl Member for Counted<'_> {
-    fn linearise(&self, t: f64, y: &[f64], f: &mut [f64], jac: &mut [f64]) -> Result<()> {
+    fn gives_parameter_derivative(&self) -> bool {
+        self.0.gives_parameter_derivative()
+    }
+    fn linearise(
+        &self,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        jac: &mut [f64],
+        du: &mut [f64],
+    ) -> Result<()> {
         JAC.with(|c| c.set(c.get() + 1));
-        self.0.linearise(t, y, f, jac)
+        self.0.linearise(t, y, f, jac, du)
     }
 }
 
@@ -76,13 +86,14 @@ fn run(name: &str, fam: &dyn Family, ul: f64) {
         ..Default::default()
     };
     let never = &mut |_: f64, _: &[f64]| false;
-    // Time uncounted (best of three), then count once.
-    let mut best = f64::INFINITY;
+    // Time uncounted (best of three, wall and CPU), then count once.
+    let (mut best, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
     let mut br = None;
     for _ in 0..3 {
         let t = Instant::now();
-        br = Some(continue_orbits(fam, 0.8 * ul, 1.2 * ul, &opts, never).unwrap());
+        let cpu = cpu_time(|| br = Some(continue_orbits(fam, 0.8 * ul, 1.2 * ul, &opts, never).unwrap()));
         best = best.min(t.elapsed().as_secs_f64());
+        best_cpu = best_cpu.min(cpu);
     }
     let br = br.unwrap();
     RHS.with(|c| c.set(0));
@@ -103,10 +114,11 @@ fn run(name: &str, fam: &dyn Family, ul: f64) {
     let stages = jac;
     let iters: Vec<usize> = br.points.iter().map(|p| p.iterations).collect();
     println!(
-        "{name} (n = {n}): {:.3} s best of 3; {} orbits, {} corrections, {} shots \
+        "{name} (n = {n}): {:.3} s wall, {:.3} s CPU (best of 3); {} orbits, {} corrections, {} shots \
          ({:.2} per correction); {} variational stages (~{} steps, {:.0} steps/shot, \
          {} error norms -> {} attempted steps); rhs {rhs}, jvp {jvp} (outside Jacobians); iterations/orbit {:?}",
         best,
+        best_cpu,
         br.points.len(),
         br.corrections,
         br.shots,
@@ -159,15 +171,33 @@ impl OdeSystem for RhsOnly<'_> {
     }
 }
 
-/// Nanoseconds per call of `f`, best of five batches of `k` calls.
+/// CPU time of this thread in seconds (Linux scheduler statistics; wall time elsewhere),
+/// which a loaded machine inflates less than wall time.
+fn cpu_seconds(start: Instant) -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or_else(|| start.elapsed().as_secs_f64(), |ns| ns * 1e-9)
+}
+
+/// Seconds of CPU time `f` takes.
+fn cpu_time(mut f: impl FnMut()) -> f64 {
+    let start = Instant::now();
+    let t0 = cpu_seconds(start);
+    f();
+    cpu_seconds(start) - t0
+}
+
+/// CPU nanoseconds per call of `f`, best of five batches of `k` calls.
 fn per_call(k: usize, mut f: impl FnMut()) -> f64 {
     (0..5)
         .map(|_| {
-            let t = Instant::now();
-            for _ in 0..k {
-                f();
-            }
-            t.elapsed().as_secs_f64() * 1e9 / k as f64
+            cpu_time(|| {
+                for _ in 0..k {
+                    f();
+                }
+            }) * 1e9
+                / k as f64
         })
         .fold(f64::INFINITY, f64::min)
 }
@@ -179,14 +209,14 @@ fn kernels(name: &str, fam: &dyn Family, u: f64) {
     let n = sys.dim();
     let y: Vec<f64> = (0..n).map(|i| 0.05 * (i as f64 + 1.0)).collect();
     let v: Vec<f64> = (0..n).map(|i| 1.0 - 0.1 * i as f64).collect();
-    let (mut out, mut jac) = (vec![0.0; n], vec![0.0; n * n]);
-    let k = 20_000;
+    let (mut out, mut jac, mut du) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n]);
+    let k = 100_000;
     let rhs = per_call(k, || sys.rhs(0.0, black_box(&y), &mut out).unwrap());
     let jvp = per_call(k, || sys.jvp(0.0, black_box(&y), &v, &mut out).unwrap());
     let fd = RhsOnly(&*sys);
     let jvp_fd = per_call(k, || fd.jvp(0.0, black_box(&y), &v, &mut out).unwrap());
     let j = per_call(k, || {
-        sys.linearise(0.0, black_box(&y), &mut out, &mut jac)
+        sys.linearise(0.0, black_box(&y), &mut out, &mut jac, &mut du)
             .unwrap()
     });
     println!(
@@ -214,6 +244,13 @@ fn main() {
     if std::env::args().any(|a| a == "--kernels") {
         return;
     }
-    run("full order", &ModelFamily::new(&af), ul);
-    run("three-mode ROM", &RomFamily::new(&rom), ul);
+    // `fom` or `rom` runs one branch only.
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let both = !args.iter().any(|a| a == "fom" || a == "rom");
+    if both || args.iter().any(|a| a == "fom") {
+        run("full order", &ModelFamily::new(&af), ul);
+    }
+    if both || args.iter().any(|a| a == "rom") {
+        run("three-mode ROM", &RomFamily::new(&rom), ul);
+    }
 }

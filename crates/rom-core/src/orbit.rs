@@ -16,7 +16,8 @@
 //! ẏ = f(y; ū),  Ẏ = J(y)Y, Y(0) = I,  ṗ = J(y)p + ∂f/∂ū, p(0) = 0,
 //!
 //! with f(y) and J(y) formed once per stage by [`Member::linearise`] and applied to the n + 1 columns
-//! (Y, p), and ∂f/∂ū by a central difference in ū. The Jacobian costs n Jacobian-vector
+//! (Y, p), and ∂f/∂ū from the system when it knows it ([`Member::gives_parameter_derivative`],
+//! exact for a reduced-order model), otherwise by a central difference in ū. The Jacobian costs n Jacobian-vector
 //! products by default ([`OdeSystem::jvp`], two right-hand sides each with central
 //! differences) and one pass over the polynomial for a reduced-order model (exact). A stage
 //! thus costs about 2n + 3 right-hand sides by default plus O(n³) flops and O(n²) storage:
@@ -70,10 +71,23 @@ pub trait Family: Sync {
 /// A member of a [`Family`] at one ū: an [`OdeSystem`] that also gives its whole Jacobian,
 /// which the variational equations apply to n + 1 vectors at every stage.
 pub trait Member: OdeSystem {
-    /// f(t, y) into `f` and ∂f/∂y(t, y) into `jac` (n × n, column-major: column j is
-    /// J e_j). The default takes [`OdeSystem::rhs`] and one [`OdeSystem::jvp`] per unit
-    /// vector; a system that forms both in one pass overrides it.
-    fn linearise(&self, t: f64, y: &[f64], f: &mut [f64], jac: &mut [f64]) -> Result<()> {
+    /// Whether [`Member::linearise`] also gives ∂f/∂ū; otherwise (the default) the
+    /// variational equations take a central difference of the family in ū.
+    fn gives_parameter_derivative(&self) -> bool {
+        false
+    }
+    /// f(t, y) into `f`, ∂f/∂y(t, y) into `jac` (n × n, column-major: column j is J e_j)
+    /// and, when [`Member::gives_parameter_derivative`], ∂f/∂ū(t, y) into `du`. The
+    /// default takes [`OdeSystem::rhs`] and one [`OdeSystem::jvp`] per unit vector and
+    /// leaves `du` alone; a system that forms them in one pass overrides it.
+    fn linearise(
+        &self,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        jac: &mut [f64],
+        _du: &mut [f64],
+    ) -> Result<()> {
         let n = self.dim();
         self.rhs(t, y, f)?;
         let mut e = vec![0.0; n];
@@ -249,17 +263,34 @@ impl<S: OdeSystem> OdeSystem for Restricted<'_, S> {
 
 /// The active rows and columns of the reduced system's exact linearisation.
 impl Member for Restricted<'_, ReducedSystem<'_>> {
-    fn linearise(&self, t: f64, y: &[f64], f: &mut [f64], jac: &mut [f64]) -> Result<()> {
+    fn gives_parameter_derivative(&self) -> bool {
+        true
+    }
+    fn linearise(
+        &self,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        jac: &mut [f64],
+        du: &mut [f64],
+    ) -> Result<()> {
         let full = self.inner.dim();
-        let (mut s, mut ds) = ([0.0; 2 * MAX_MODES], [0.0; 2 * MAX_MODES]);
+        let mut s = [[0.0; 2 * MAX_MODES]; 3];
         for (&i, v) in self.active.iter().zip(y) {
-            s[i] = *v;
+            s[0][i] = *v;
         }
         let mut j = [0.0; 4 * MAX_MODES * MAX_MODES];
-        self.inner
-            .linearise(t, &s[..full], &mut ds[..full], &mut j[..full * full])?;
-        for (&i, d) in self.active.iter().zip(f.iter_mut()) {
-            *d = ds[i];
+        let [s, ds, dus] = &mut s;
+        self.inner.linearise(
+            t,
+            &s[..full],
+            &mut ds[..full],
+            &mut j[..full * full],
+            &mut dus[..full],
+        )?;
+        for (k, &i) in self.active.iter().enumerate() {
+            f[k] = ds[i];
+            du[k] = dus[i];
         }
         let n = self.active.len();
         for (c, &jc) in self.active.iter().enumerate() {
@@ -324,10 +355,8 @@ impl Family for RomFamily<'_> {
 /// The orbit with its variational equations: state (y, Y column by column, p), n(n+2).
 struct Variational<'a> {
     f: &'a dyn Member,
-    f_plus: &'a dyn Member,
-    f_minus: &'a dyn Member,
-    /// Step of the central difference in ū.
-    hu: f64,
+    /// The family at ū ± h and h, for a central difference in ū when f does not give ∂f/∂ū.
+    shifted: Option<(Box<dyn Member + 'a>, Box<dyn Member + 'a>, f64)>,
     n: usize,
 }
 
@@ -338,21 +367,28 @@ impl OdeSystem for Variational<'_> {
     fn rhs(&self, t: f64, s: &[f64], ds: &mut [f64]) -> Result<()> {
         let n = self.n;
         let y = &s[..n];
-        let mut jac = vec![0.0; n * n];
+        let mut work = vec![0.0; n * (n + 2)];
+        let (jac, rest) = work.split_at_mut(n * n);
+        let (fu, fm) = rest.split_at_mut(n);
         let (f, cols) = ds.split_at_mut(n);
-        self.f.linearise(t, y, f, &mut jac)?;
+        self.f.linearise(t, y, f, jac, fu)?;
+        if let Some((plus, minus, hu)) = &self.shifted {
+            plus.rhs(t, y, fu)?;
+            minus.rhs(t, y, fm)?;
+            fu.iter_mut()
+                .zip(&*fm)
+                .for_each(|(p, m)| *p = (*p - m) / (2.0 * hu));
+        }
         for (v, out) in s[n..].chunks_exact(n).zip(cols.chunks_exact_mut(n)) {
             out.iter_mut().for_each(|o| *o = 0.0);
             for (col, vc) in jac.chunks_exact(n).zip(v) {
                 out.iter_mut().zip(col).for_each(|(o, a)| *o += a * vc);
             }
         }
-        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-        self.f_plus.rhs(t, y, &mut fp)?;
-        self.f_minus.rhs(t, y, &mut fm)?;
-        for ((d, p), m) in ds[(n + 1) * n..].iter_mut().zip(&fp).zip(&fm) {
-            *d += (p - m) / (2.0 * self.hu);
-        }
+        cols[n * n..]
+            .iter_mut()
+            .zip(&*fu)
+            .for_each(|(d, g)| *d += g);
         Ok(())
     }
     /// Steps are controlled on the orbit alone, in the system's own norm, as in a
@@ -391,17 +427,16 @@ pub fn shoot(
     finite_vector("y0", y0, n)?;
     crate::error::positive("period", period)?;
     let u = family.check_u(u)?;
-    let hu = 6e-6 * u.abs().max(1.0);
-    let (f, f_plus, f_minus) = (
-        family.system(u)?,
-        family.system(u + hu)?,
-        family.system(u - hu)?,
-    );
+    let f = family.system(u)?;
+    let shifted = if f.gives_parameter_derivative() {
+        None
+    } else {
+        let hu = 6e-6 * u.abs().max(1.0);
+        Some((family.system(u + hu)?, family.system(u - hu)?, hu))
+    };
     let var = Variational {
         f: &*f,
-        f_plus: &*f_plus,
-        f_minus: &*f_minus,
-        hu,
+        shifted,
         n,
     };
     let mut s0 = vec![0.0; n * (n + 2)];

@@ -29,11 +29,13 @@ pub struct ReducedPoly {
     coefs: Vec<Vec<C64>>,
 }
 
-/// Coefficients of a [`ReducedPoly`] summed at one parameter value.
+/// Coefficients of a [`ReducedPoly`] summed at one parameter value: c_t(θ) and their rates
+/// dc_t/dθ = Σ_{j≥1} θ^{j−1}/(j−1)! c_t^{(j)}.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Collapsed<'a> {
     poly: &'a ReducedPoly,
     coefs: Vec<C64>,
+    rates: Vec<C64>,
 }
 
 impl ReducedPoly {
@@ -147,18 +149,25 @@ impl ReducedPoly {
         self.vars
     }
 
-    /// The coefficients summed at parameter increment θ.
+    /// The coefficients and their θ-rates summed at parameter increment θ.
     pub fn at(&self, theta: f64) -> Collapsed<'_> {
         let mut coefs = self.coefs[0].clone();
+        let mut rates = vec![C64::new(0.0, 0.0); coefs.len()];
+        // w = θʲ/j!, w_prev = θ^{j−1}/(j−1)!.
         let mut w = 1.0;
         for j in 1..=self.param_order {
+            let w_prev = w;
             w *= theta / j as f64;
-            coefs
-                .iter_mut()
-                .zip(&self.coefs[j])
-                .for_each(|(c, d)| *c += d * w);
+            for ((c, r), d) in coefs.iter_mut().zip(rates.iter_mut()).zip(&self.coefs[j]) {
+                *c += d * w;
+                *r += d * w_prev;
+            }
         }
-        Collapsed { poly: self, coefs }
+        Collapsed {
+            poly: self,
+            coefs,
+            rates,
+        }
     }
 }
 
@@ -177,14 +186,18 @@ impl Collapsed<'_> {
         Ok(())
     }
 
-    /// Calls `visit(c, vars, g, prod)` for every term c·Π_{i<k} x_{v_i} of degree k ≥ 1 with
-    /// its m coefficients c, its variable slots v (k of them), the partial derivatives of
+    /// Calls `visit(c, r, vars, g, prod)` for every term c·Π_{i<k} x_{v_i} of degree k ≥ 1:
+    /// its m coefficients c and their θ-rates r, its variable slots v (k of them), the partial derivatives of
     /// the monomial by the slots, gᵢ = Π_{j≠i} x_{v_j} (a variable held in several slots
     /// collects the sum of theirs), and its value. gᵢ is the product of a prefix and a
     /// suffix product (3k − 2 real products per term, no division, exact at x_v = 0); the
     /// loops are unrolled per degree.
     #[inline(always)]
-    fn visit_gradients(&self, x: &[f64], mut visit: impl FnMut(&[C64], &[u8], &[f64], f64)) {
+    fn visit_gradients(
+        &self,
+        x: &[f64],
+        mut visit: impl FnMut(&[C64], &[C64], &[u8], &[f64], f64),
+    ) {
         #[inline(always)]
         fn gradient<const K: usize>(x: &[f64], vars: &[u8; 5]) -> ([f64; K], f64) {
             let mut g = [1.0; K];
@@ -201,42 +214,37 @@ impl Collapsed<'_> {
             (g, pre)
         }
         let p = self.poly;
-        for ((c, vars), &deg) in self.coefs.chunks_exact(p.m).zip(&p.padded).zip(&p.degree) {
+        let coefs = self.coefs.chunks_exact(p.m).zip(self.rates.chunks_exact(p.m));
+        for ((c, r), (vars, &deg)) in coefs.zip(p.padded.iter().zip(&p.degree)) {
             match deg {
                 0 => {}
                 1 => {
                     let (g, v) = gradient::<1>(x, vars);
-                    visit(c, &vars[..1], &g, v)
+                    visit(c, r, &vars[..1], &g, v)
                 }
                 2 => {
                     let (g, v) = gradient::<2>(x, vars);
-                    visit(c, &vars[..2], &g, v)
+                    visit(c, r, &vars[..2], &g, v)
                 }
                 3 => {
                     let (g, v) = gradient::<3>(x, vars);
-                    visit(c, &vars[..3], &g, v)
+                    visit(c, r, &vars[..3], &g, v)
                 }
                 4 => {
                     let (g, v) = gradient::<4>(x, vars);
-                    visit(c, &vars[..4], &g, v)
+                    visit(c, r, &vars[..4], &g, v)
                 }
                 _ => {
                     let (g, v) = gradient::<5>(x, vars);
-                    visit(c, &vars[..5], &g, v)
+                    visit(c, r, &vars[..5], &g, v)
                 }
             }
         }
     }
 
-    /// The constant term's coefficients (zero when there is none): terms are stored by
-    /// increasing degree, so it is the first.
-    fn constant(&self) -> &[C64] {
-        let p = self.poly;
-        if p.degree.first() == Some(&0) {
-            &self.coefs[..p.m]
-        } else {
-            &[]
-        }
+    /// Whether the first term is the constant one (terms are stored by increasing degree).
+    fn has_constant(&self) -> bool {
+        self.poly.degree.first() == Some(&0)
     }
 
     /// Adds the directional derivative Dp(x)·v = Σ_t c_t Σ_{u∈t} ∂_u(Π_{w∈t} x_w) v_u at real
@@ -248,7 +256,7 @@ impl Collapsed<'_> {
         let m = self.poly.m;
         let mut acc = [C64::new(0.0, 0.0); MAX_MODES];
         let acc = &mut acc[..m];
-        self.visit_gradients(x, |c, vars, g, _| {
+        self.visit_gradients(x, |c, _, vars, g, _| {
             let s: f64 = vars.iter().zip(g).map(|(&u, d)| d * v[u as usize]).sum();
             for (o, ci) in acc.iter_mut().zip(c) {
                 o.re += ci.re * s;
@@ -260,11 +268,19 @@ impl Collapsed<'_> {
     }
 
     /// Adds the polynomial at real coordinates `x` (at least [`ReducedPoly::vars`] of them)
-    /// to `out` (its first min(len, m) entries) and its Jacobian ∂p/∂x to `jac`, column by
-    /// column: ∂p/∂x_u in `jac[u * m..(u + 1) * m]` for u < [`ReducedPoly::vars`] (`jac`
-    /// needs m·vars entries). One pass over the terms, each adding c_t Π x to the value and
-    /// c_t ∂_u(Π x) to the column of each of its variables u.
-    pub fn eval_jacobian_add(&self, x: &[f64], out: &mut [C64], jac: &mut [C64]) -> Result<()> {
+    /// to `out`, its Jacobian ∂p/∂x to `jac`, column by column (∂p/∂x_u in
+    /// `jac[u * m..(u + 1) * m]` for u < [`ReducedPoly::vars`]; `jac` needs m·vars
+    /// entries), and its parameter derivative ∂p/∂θ = Σ_t (dc_t/dθ) Π x to `du` (`out` and
+    /// `du`: their first min(len, m) entries). One pass over the terms, each adding c_t Π x
+    /// to the value, c_t ∂_u(Π x) to the column of each of its variables u and
+    /// (dc_t/dθ) Π x to the parameter derivative.
+    pub fn eval_jacobian_add(
+        &self,
+        x: &[f64],
+        out: &mut [C64],
+        jac: &mut [C64],
+        du: &mut [C64],
+    ) -> Result<()> {
         self.check_x(x)?;
         let m = self.poly.m;
         if jac.len() < m * self.poly.vars {
@@ -277,26 +293,59 @@ impl Collapsed<'_> {
                 ),
             ));
         }
-        let mut acc = [C64::new(0.0, 0.0); MAX_MODES];
-        let acc = &mut acc[..m];
-        acc.iter_mut()
-            .zip(self.constant())
-            .for_each(|(a, c)| *a += c);
-        self.visit_gradients(x, |c, vars, g, prod| {
-            for (o, ci) in acc.iter_mut().zip(c) {
-                o.re += ci.re * prod;
-                o.im += ci.im * prod;
-            }
-            for (&u, &d) in vars.iter().zip(g) {
-                let col = &mut jac[u as usize * m..(u as usize + 1) * m];
-                for (o, ci) in col.iter_mut().zip(c) {
-                    o.re += ci.re * d;
-                    o.im += ci.im * d;
+        // Unrolled for the usual small numbers of modes.
+        match m {
+            1 => self.eval_jacobian::<1>(x, out, jac, du),
+            2 => self.eval_jacobian::<2>(x, out, jac, du),
+            3 => self.eval_jacobian::<3>(x, out, jac, du),
+            4 => self.eval_jacobian::<4>(x, out, jac, du),
+            _ => self.eval_jacobian::<0>(x, out, jac, du),
+        }
+        Ok(())
+    }
+
+    /// [`Collapsed::eval_jacobian_add`] for M = m modes (M = 0: any m).
+    #[inline(always)]
+    fn eval_jacobian<const M: usize>(
+        &self,
+        x: &[f64],
+        out: &mut [C64],
+        jac: &mut [C64],
+        du: &mut [C64],
+    ) {
+        /// o += c·s over the m entries.
+        #[inline(always)]
+        fn axpy<const M: usize>(o: &mut [C64], c: &[C64], s: f64) {
+            if M > 0 {
+                let (o, c) = (&mut o[..M], &c[..M]);
+                for i in 0..M {
+                    o[i].re += c[i].re * s;
+                    o[i].im += c[i].im * s;
                 }
+            } else {
+                for (o, c) in o.iter_mut().zip(c) {
+                    o.re += c.re * s;
+                    o.im += c.im * s;
+                }
+            }
+        }
+        let m = self.poly.m;
+        let zero = C64::new(0.0, 0.0);
+        let (mut acc, mut rate) = ([zero; MAX_MODES], [zero; MAX_MODES]);
+        let (acc, rate) = (&mut acc[..m], &mut rate[..m]);
+        if self.has_constant() {
+            acc.copy_from_slice(&self.coefs[..m]);
+            rate.copy_from_slice(&self.rates[..m]);
+        }
+        self.visit_gradients(x, |c, r, vars, g, prod| {
+            axpy::<M>(acc, c, prod);
+            axpy::<M>(rate, r, prod);
+            for (&u, &d) in vars.iter().zip(g) {
+                axpy::<M>(&mut jac[u as usize * m..], c, d);
             }
         });
         out.iter_mut().zip(acc.iter()).for_each(|(o, a)| *o += a);
-        Ok(())
+        du.iter_mut().zip(rate.iter()).for_each(|(o, a)| *o += a);
     }
 
     /// Adds the polynomial at real coordinates `x` (at least [`ReducedPoly::vars`] of them)
@@ -343,9 +392,9 @@ impl Collapsed<'_> {
 mod tests {
     use super::*;
 
-    /// Every monomial of degree 0..=5 in `q` variables, coefficients from a fixed
-    /// pseudo-random sequence in [−1, 1) (m outputs, no parameter dependence).
-    fn dense(q: u8, m: usize) -> ReducedPoly {
+    /// Every monomial of degree 0..=5 in `q` variables, coefficients c^{(0..=p)} from a fixed
+    /// pseudo-random sequence in [−1, 1) (m outputs).
+    fn dense(q: u8, m: usize, p: usize) -> ReducedPoly {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
         let mut next = move || {
             seed ^= seed << 13;
@@ -363,10 +412,12 @@ mod tests {
                     stack.push(k);
                 }
             }
-            let c: Vec<C64> = (0..m).map(|_| C64::new(next(), next())).collect();
-            terms.insert(key, vec![c]);
+            let c: Vec<Vec<C64>> = (0..=p)
+                .map(|_| (0..m).map(|_| C64::new(next(), next())).collect())
+                .collect();
+            terms.insert(key, c);
         }
-        ReducedPoly::from_terms(m, 0, terms).unwrap()
+        ReducedPoly::from_terms(m, p, terms).unwrap()
     }
 
     #[test]
@@ -382,7 +433,7 @@ mod tests {
         let exact = [a * 3.0 * x[0] * x[0] * x[2], C64::new(6.0 * x[1], 0.0), a * x[0].powi(3)];
         let mut jac = [C64::new(0.0, 0.0); 3];
         let mut val = [C64::new(0.0, 0.0)];
-        c.eval_jacobian_add(&x, &mut val, &mut jac).unwrap();
+        c.eval_jacobian_add(&x, &mut val, &mut jac, &mut []).unwrap();
         let val_exact = a * x[0].powi(3) * x[2] + 3.0 * x[1] * x[1];
         assert!((val[0] - val_exact).norm() < 1e-15 * val_exact.norm());
         let v = [0.3, 2.0, -0.5];
@@ -396,7 +447,7 @@ mod tests {
         // A zero coordinate: the products are formed without division.
         let x0 = [0.0, 1.0, 2.0];
         let mut jac = [C64::new(0.0, 0.0); 3];
-        c.eval_jacobian_add(&x0, &mut [C64::new(0.0, 0.0)], &mut jac)
+        c.eval_jacobian_add(&x0, &mut [C64::new(0.0, 0.0)], &mut jac, &mut [])
             .unwrap();
         assert_eq!(jac, [C64::new(0.0, 0.0), C64::new(6.0, 0.0), C64::new(0.0, 0.0)]);
     }
@@ -408,7 +459,7 @@ mod tests {
         // D p·v + h²/6 D³p[v,v,v] + h⁴/120 D⁵p[v⁵] exactly, so at h = 1e-3 it agrees with the
         // exact derivative to O(h²) ≈ 1e-6 relative (rounding ε/h ≈ 1e-13 is negligible), and
         // halving h divides the disagreement by 4 (3.99–4.01 here).
-        let p = dense(4, 3);
+        let p = dense(4, 3, 0);
         assert_eq!(p.len(), 126);
         let c = p.at(0.0);
         let x = [0.31, -0.62, 0.45, 0.27];
@@ -438,7 +489,7 @@ mod tests {
         // The value from the same pass equals `eval_add`'s to rounding.
         let mut jac = [C64::new(0.0, 0.0); 12];
         let mut val = [C64::new(0.0, 0.0); 3];
-        c.eval_jacobian_add(&x, &mut val, &mut jac).unwrap();
+        c.eval_jacobian_add(&x, &mut val, &mut jac, &mut []).unwrap();
         assert!(err(&val, &eval(&x)) < 1e-14);
         let mut jv2 = [C64::new(0.0, 0.0); 3];
         for u in 0..4 {
@@ -457,15 +508,49 @@ mod tests {
 
     #[test]
     fn derivatives_check_their_arguments() {
-        let p = dense(3, 2);
+        let p = dense(3, 2, 0);
         let c = p.at(0.0);
         let mut out = [C64::new(0.0, 0.0); 2];
         assert!(c.jvp_add(&[0.0; 2], &[0.0; 3], &mut out).is_err());
         assert!(c.jvp_add(&[0.0; 3], &[0.0; 2], &mut out).is_err());
         let mut jac = [C64::new(0.0, 0.0); 5];
-        assert!(c.eval_jacobian_add(&[0.0; 3], &mut out, &mut jac).is_err());
         assert!(c
-            .eval_jacobian_add(&[0.0; 2], &mut out, &mut [C64::new(0.0, 0.0); 6])
+            .eval_jacobian_add(&[0.0; 3], &mut out, &mut jac, &mut [])
             .is_err());
+        assert!(c
+            .eval_jacobian_add(&[0.0; 2], &mut out, &mut [C64::new(0.0, 0.0); 6], &mut [])
+            .is_err());
+    }
+
+    #[test]
+    fn parameter_rate_agrees_with_central_differences_in_theta() {
+        // ∂p/∂θ from the collapsed rates against central differences of `at(θ ± h)`: c_t(θ)
+        // is a cubic in θ, so the difference is ∂p/∂θ + h²/6 ∂³p/∂θ³ exactly (relative
+        // O(h²) ≈ 1e-7 at h = 1e-3, quartering when h halves). The value from the same pass
+        // is `eval_add`'s at θ.
+        let p = dense(3, 2, 3);
+        let (theta, x) = (0.37, [0.4, -0.7, 0.25]);
+        let eval = |th: f64| {
+            let mut o = [C64::new(0.0, 0.0); 2];
+            p.at(th).eval_add(&x, &mut o).unwrap();
+            o
+        };
+        let (mut val, mut du) = ([C64::new(0.0, 0.0); 2], [C64::new(0.0, 0.0); 2]);
+        let mut jac = [C64::new(0.0, 0.0); 6];
+        p.at(theta)
+            .eval_jacobian_add(&x, &mut val, &mut jac, &mut du)
+            .unwrap();
+        let rel = |a: &[C64; 2], b: &[C64; 2]| {
+            ((a[0] - b[0]).norm_sqr() + (a[1] - b[1]).norm_sqr()).sqrt()
+                / (b[0].norm_sqr() + b[1].norm_sqr()).sqrt()
+        };
+        assert!(rel(&val, &eval(theta)) < 1e-14);
+        let fd = |h: f64| {
+            let (a, b) = (eval(theta + h), eval(theta - h));
+            [0, 1].map(|i| (a[i] - b[i]) / (2.0 * h))
+        };
+        let (e1, e2) = (rel(&fd(1e-3), &du), rel(&fd(5e-4), &du));
+        assert!(e1 < 1e-6, "{e1}");
+        assert!((e1 / e2 - 4.0).abs() < 0.01, "{e1} {e2}");
     }
 }

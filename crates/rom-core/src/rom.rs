@@ -902,27 +902,39 @@ impl ReducedSystem<'_> {
         }
     }
 
-    /// The right-hand side ṡ at (t, s), s = (Re z, Im z) (length 2m), into `ds` and its
-    /// Jacobian ∂ṡ/∂s into `jac` (2m × 2m, column-major: column c is ∂ṡ/∂s_c), exact.
+    /// The right-hand side ṡ at (t, s), s = (Re z, Im z) (length 2m), into `ds`, its
+    /// Jacobian ∂ṡ/∂s into `jac` (2m × 2m, column-major: column c is ∂ṡ/∂s_c) and its
+    /// derivative in ū, ∂ṡ/∂ū = (Re, Im) ∂p/∂θ (θ = ū − ū₀; Λ and the inputs do not depend
+    /// on ū), into `du` (length 2m), all exact.
     /// With ż = Λz + p(x) + g(t) and x_r = Re(κ_r z_{j_r}) = Re κ_r Re z_{j_r} − Im κ_r Im z_{j_r}:
     ///
     /// ∂ż_i/∂Re z_j = λ_i δ_ij + Σ_{r: j_r = j} ∂p_i/∂x_r Re κ_r,
     /// ∂ż_i/∂Im z_j = iλ_i δ_ij − Σ_{r: j_r = j} ∂p_i/∂x_r Im κ_r,
     ///
-    /// with p and ∂p/∂x from one pass over the polynomial ([`Collapsed::eval_jacobian_add`]);
+    /// with p, ∂p/∂x and ∂p/∂θ from one pass over the polynomial
+    /// ([`Collapsed::eval_jacobian_add`]);
     /// the rows of a real mode's Im z are zero, as its ṡ is. The gust and the
     /// initial-condition forcing do not depend on the state.
-    pub fn linearise(&self, t: f64, s: &[f64], ds: &mut [f64], jac: &mut [f64]) -> Result<()> {
+    pub fn linearise(
+        &self,
+        t: f64,
+        s: &[f64],
+        ds: &mut [f64],
+        jac: &mut [f64],
+        du: &mut [f64],
+    ) -> Result<()> {
         let rom = self.rom;
         let (m, d) = (rom.m(), 2 * rom.m());
-        if s.len() != d || ds.len() != d || jac.len() != d * d {
+        if s.len() != d || ds.len() != d || du.len() != d || jac.len() != d * d {
             return Err(Error::invalid(
                 "jac",
                 format!(
-                    "needs a state and rates of length {d} and {} entries, got {}, {} and {}",
+                    "needs a state, rates and ū-derivative of length {d} and {} entries, got \
+                     {}, {}, {} and {}",
                     d * d,
                     s.len(),
                     ds.len(),
+                    du.len(),
                     jac.len()
                 ),
             ));
@@ -935,10 +947,16 @@ impl ReducedSystem<'_> {
             *o = l * zi;
         }
         let mut p = [C64::new(0.0, 0.0); 2 * MAX_MODES * MAX_MODES];
-        self.poly
-            .eval_jacobian_add(&x[..q], &mut zdot[..m], &mut p[..q * m])?;
+        let mut dtheta = [C64::new(0.0, 0.0); MAX_MODES];
+        self.poly.eval_jacobian_add(
+            &x[..q],
+            &mut zdot[..m],
+            &mut p[..q * m],
+            &mut dtheta[..m],
+        )?;
         self.add_inputs(t, &mut zdot[..m]);
         self.real_rates(&zdot[..m], ds);
+        self.real_rates(&dtheta[..m], du);
         // ∂ż/∂s as complex columns, then split into real rows.
         let mut dz = [C64::new(0.0, 0.0); 2 * MAX_MODES * MAX_MODES];
         let dz = &mut dz[..d * m];
