@@ -279,15 +279,10 @@ impl Member for Restricted<'_, ReducedSystem<'_>> {
         for (&i, v) in self.active.iter().zip(y) {
             s[0][i] = *v;
         }
-        let mut j = [0.0; 4 * MAX_MODES * MAX_MODES];
+        let mut j = vec![0.0; full * full];
         let [s, ds, dus] = &mut s;
-        self.inner.linearise(
-            t,
-            &s[..full],
-            &mut ds[..full],
-            &mut j[..full * full],
-            &mut dus[..full],
-        )?;
+        self.inner
+            .linearise(t, &s[..full], &mut ds[..full], &mut j, &mut dus[..full])?;
         for (k, &i) in self.active.iter().enumerate() {
             f[k] = ds[i];
             du[k] = dus[i];

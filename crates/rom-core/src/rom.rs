@@ -946,20 +946,16 @@ impl ReducedSystem<'_> {
         for ((o, l), zi) in zdot.iter_mut().zip(&rom.eigenvalues).zip(&z[..m]) {
             *o = l * zi;
         }
-        let mut p = [C64::new(0.0, 0.0); 2 * MAX_MODES * MAX_MODES];
-        let mut dtheta = [C64::new(0.0, 0.0); MAX_MODES];
-        self.poly.eval_jacobian_add(
-            &x[..q],
-            &mut zdot[..m],
-            &mut p[..q * m],
-            &mut dtheta[..m],
-        )?;
+        let zero = C64::new(0.0, 0.0);
+        let mut p = vec![zero; q * m];
+        let mut dtheta = [zero; MAX_MODES];
+        self.poly
+            .eval_jacobian_add(&x[..q], &mut zdot[..m], &mut p, &mut dtheta[..m])?;
         self.add_inputs(t, &mut zdot[..m]);
         self.real_rates(&zdot[..m], ds);
         self.real_rates(&dtheta[..m], du);
         // ∂ż/∂s as complex columns, then split into real rows.
-        let mut dz = [C64::new(0.0, 0.0); 2 * MAX_MODES * MAX_MODES];
-        let dz = &mut dz[..d * m];
+        let mut dz = vec![zero; d * m];
         for (j, l) in rom.eigenvalues.iter().enumerate() {
             dz[j * m + j] += l;
             dz[(m + j) * m + j] += C64::new(0.0, 1.0) * l;
