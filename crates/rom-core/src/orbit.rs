@@ -15,12 +15,13 @@
 //!
 //! ẏ = f(y; ū),  Ẏ = J(y)Y, Y(0) = I,  ṗ = J(y)p + ∂f/∂ū, p(0) = 0,
 //!
-//! with f(y) and J(y) formed once per stage by [`Member::linearise`] and applied to the n + 1 columns
-//! (Y, p), and ∂f/∂ū from the system when it knows it ([`Member::gives_parameter_derivative`],
-//! exact for a reduced-order model), otherwise by a central difference in ū. The Jacobian costs n Jacobian-vector
-//! products by default ([`OdeSystem::jvp`], two right-hand sides each with central
-//! differences) and one pass over the polynomial for a reduced-order model (exact). A stage
-//! thus costs about 2n + 3 right-hand sides by default plus O(n³) flops and O(n²) storage:
+//! with f(y) and J(y) formed once per stage by [`Member::linearise`] and applied to the
+//! n + 1 columns (Y, p), and ∂f/∂ū from the same call when the system knows it
+//! ([`Member::gives_parameter_derivative`]), otherwise by a central difference in ū. By
+//! default J costs n Jacobian-vector products ([`OdeSystem::jvp`], two right-hand sides
+//! each with central differences), so a stage costs 2n + 3 right-hand sides; a
+//! reduced-order model gives f, J and ∂f/∂ū exactly in one pass over its polynomial
+//! (about four right-hand sides for any n). On top come O(n³) flops and O(n²) storage:
 //! fine for n up to about 20, the size of the aerofoil and of every ROM.
 //!
 //! *Why single shooting:* the systems here are small and non-stiff, and their cycles only
@@ -868,6 +869,87 @@ mod tests {
                 "{out:?}"
             );
         }
+    }
+
+    #[test]
+    fn reduced_linearisation_agrees_with_central_differences() {
+        // The three-mode ROM of the subcritical aerofoil (K = 5, p = 3): its exact JVP,
+        // Jacobian and ū-derivative against central differences of its right-hand side (an
+        // independent computation). The reduced dynamics are polynomial of degree 5 in the
+        // state and 3 in ū, so a central difference with step h is the derivative plus
+        // h²/6 times a third derivative plus O(h⁴): at h = 1e-3 (state entries ≈ 0.3) it
+        // agrees to ≈ 1e-7 relative or better, and halving h divides the disagreement by 4
+        // (rounding, ε‖f‖/h ≈ 1e-13, is negligible above 1e-10).
+        use crate::aerofoil::{Aerofoil, AerofoilParams};
+        use crate::eigen::ModeSelector;
+        use crate::rom::Method;
+        let af = Aerofoil::new(AerofoilParams {
+            beta3: -3.0,
+            beta5: 20.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let ul = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+        let modes = [
+            ModeSelector::Critical,
+            ModeSelector::Near(C64::new(-0.0438, 0.0759)),
+            ModeSelector::Near(C64::new(-0.03178, 0.0)),
+        ];
+        let rom = Rom::build(&af, ul, &modes, 5, 3, Method::Analytic).unwrap();
+        let fam = RomFamily::new(&rom);
+        let n = fam.dim();
+        let u = 0.95 * ul;
+        let sys = fam.system(u).unwrap();
+        assert!(sys.gives_parameter_derivative());
+        let y = [0.31, -0.22, 0.05, 0.17, -0.28];
+        let v = [0.4, 1.0, -0.6, 0.3, 0.8];
+        let (mut f, mut jac, mut du) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n]);
+        sys.linearise(0.0, &y, &mut f, &mut jac, &mut du).unwrap();
+        let mut f0 = vec![0.0; n];
+        sys.rhs(0.0, &y, &mut f0).unwrap();
+        assert_eq!(f, f0);
+        let rel = |a: &[f64], b: &[f64]| {
+            let d: f64 = a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum();
+            (d / b.iter().map(|q| q * q).sum::<f64>()).sqrt()
+        };
+        // Central difference of the right-hand side along `dir` (state) or in ū.
+        let fd_y = |dir: &[f64], h: f64| {
+            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+            let yp: Vec<f64> = y.iter().zip(dir).map(|(p, q)| p + h * q).collect();
+            let ym: Vec<f64> = y.iter().zip(dir).map(|(p, q)| p - h * q).collect();
+            sys.rhs(0.0, &yp, &mut a).unwrap();
+            sys.rhs(0.0, &ym, &mut b).unwrap();
+            a.iter().zip(&b).map(|(p, q)| (p - q) / (2.0 * h)).collect::<Vec<_>>()
+        };
+        let check = |exact: &[f64], fd: &dyn Fn(f64) -> Vec<f64>, what: &str| {
+            let (e1, e2) = (rel(&fd(1e-3), exact), rel(&fd(5e-4), exact));
+            println!("{what}: relative disagreement {e1:.2e} at h = 1e-3, {e2:.2e} at h/2");
+            assert!(e1 < 1e-5, "{what}: {e1}");
+            // The ratio is only meaningful well above rounding (a column dominated by the
+            // linear part agrees to ≈ 1e-12 already).
+            assert!(e1 < 1e-10 || (e1 / e2 - 4.0).abs() < 0.05, "{what}: {e1} {e2}");
+        };
+        let mut jv = vec![0.0; n];
+        sys.jvp(0.0, &y, &v, &mut jv).unwrap();
+        check(&jv, &|h| fd_y(&v, h), "jvp");
+        for j in 0..n {
+            let mut e = [0.0; 5];
+            e[j] = 1.0;
+            check(&jac[j * n..(j + 1) * n], &|h| fd_y(&e, h), "jacobian column");
+        }
+        // J·v from the Jacobian equals the directional derivative to rounding.
+        let jv2: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| jac[j * n + i] * v[j]).sum())
+            .collect();
+        assert!(rel(&jv2, &jv) < 1e-13, "{}", rel(&jv2, &jv));
+        let fd_u = |h: f64| {
+            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+            fam.system(u + h).unwrap().rhs(0.0, &y, &mut a).unwrap();
+            fam.system(u - h).unwrap().rhs(0.0, &y, &mut b).unwrap();
+            a.iter().zip(&b).map(|(p, q)| (p - q) / (2.0 * h)).collect::<Vec<_>>()
+        };
+        // ū is about 6: the same relative steps.
+        check(&du, &|h| fd_u(6.0 * h), "du");
     }
 
     #[test]
