@@ -91,7 +91,8 @@ fn run(name: &str, fam: &dyn Family, ul: f64) {
     let mut br = None;
     for _ in 0..3 {
         let t = Instant::now();
-        let cpu = cpu_time(|| br = Some(continue_orbits(fam, 0.8 * ul, 1.2 * ul, &opts, never).unwrap()));
+        let cpu =
+            cpu_time(|| br = Some(continue_orbits(fam, 0.8 * ul, 1.2 * ul, &opts, never).unwrap()));
         best = best.min(t.elapsed().as_secs_f64());
         best_cpu = best_cpu.min(cpu);
     }
@@ -138,7 +139,13 @@ fn run(name: &str, fam: &dyn Family, ul: f64) {
             let (mut wa, mut wb) = (vec![0.0; no], vec![0.0; no]);
             fam.observe(&a.y0, &mut wa);
             fam.observe(&b.y0, &mut wb);
-            let d = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
+            let d = |x: &[f64], y: &[f64]| {
+                x.iter()
+                    .zip(y)
+                    .map(|(p, q)| (p - q) * (p - q))
+                    .sum::<f64>()
+                    .sqrt()
+            };
             println!(
                 "  step {k}: |dy| {:.4} |dw| {:.4} |w| {:.4} dT/T_H {:.4} du/u_s {:.4}",
                 d(&a.y0, &b.y0),
@@ -149,12 +156,21 @@ fn run(name: &str, fam: &dyn Family, ul: f64) {
             );
         }
     }
-    let u: Vec<String> = br.points.iter().map(|p| format!("{:.4}", p.u / ul)).collect();
+    let u: Vec<String> = br
+        .points
+        .iter()
+        .map(|p| format!("{:.4}", p.u / ul))
+        .collect();
     println!("  u/u_L: {}", u.join(" "));
     let a: Vec<String> = br
         .points
         .iter()
-        .map(|p| format!("{:.2}", p.amplitude[br.index("alpha").unwrap()].to_degrees()))
+        .map(|p| {
+            format!(
+                "{:.2}",
+                p.amplitude[br.index("alpha").unwrap()].to_degrees()
+            )
+        })
         .collect();
     println!("  alpha deg: {}", a.join(" "));
 }

@@ -248,7 +248,11 @@ impl<S: OdeSystem> OdeSystem for Restricted<'_, S> {
     }
     /// The reduced system's own (exact) product, frozen parts zero.
     fn jvp(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64]) -> Result<()> {
-        let (mut s, mut dv, mut o) = ([0.0; 2 * MAX_MODES], [0.0; 2 * MAX_MODES], [0.0; 2 * MAX_MODES]);
+        let (mut s, mut dv, mut o) = (
+            [0.0; 2 * MAX_MODES],
+            [0.0; 2 * MAX_MODES],
+            [0.0; 2 * MAX_MODES],
+        );
         let full = self.inner.dim();
         for (k, &i) in self.active.iter().enumerate() {
             s[i] = y[k];
@@ -430,11 +434,7 @@ pub fn shoot(
         let hu = 6e-6 * u.abs().max(1.0);
         Some((family.system(u + hu)?, family.system(u - hu)?, hu))
     };
-    let var = Variational {
-        f: &*f,
-        shifted,
-        n,
-    };
+    let var = Variational { f: &*f, shifted, n };
     let mut s0 = vec![0.0; n * (n + 2)];
     s0[..n].copy_from_slice(y0);
     for j in 0..n {
@@ -919,7 +919,10 @@ mod tests {
             let ym: Vec<f64> = y.iter().zip(dir).map(|(p, q)| p - h * q).collect();
             sys.rhs(0.0, &yp, &mut a).unwrap();
             sys.rhs(0.0, &ym, &mut b).unwrap();
-            a.iter().zip(&b).map(|(p, q)| (p - q) / (2.0 * h)).collect::<Vec<_>>()
+            a.iter()
+                .zip(&b)
+                .map(|(p, q)| (p - q) / (2.0 * h))
+                .collect::<Vec<_>>()
         };
         let check = |exact: &[f64], fd: &dyn Fn(f64) -> Vec<f64>, what: &str| {
             let (e1, e2) = (rel(&fd(1e-3), exact), rel(&fd(5e-4), exact));
@@ -927,7 +930,10 @@ mod tests {
             assert!(e1 < 1e-5, "{what}: {e1}");
             // The ratio is only meaningful well above rounding (a column dominated by the
             // linear part agrees to ≈ 1e-12 already).
-            assert!(e1 < 1e-10 || (e1 / e2 - 4.0).abs() < 0.05, "{what}: {e1} {e2}");
+            assert!(
+                e1 < 1e-10 || (e1 / e2 - 4.0).abs() < 0.05,
+                "{what}: {e1} {e2}"
+            );
         };
         let mut jv = vec![0.0; n];
         sys.jvp(0.0, &y, &v, &mut jv).unwrap();
@@ -935,7 +941,11 @@ mod tests {
         for j in 0..n {
             let mut e = [0.0; 5];
             e[j] = 1.0;
-            check(&jac[j * n..(j + 1) * n], &|h| fd_y(&e, h), "jacobian column");
+            check(
+                &jac[j * n..(j + 1) * n],
+                &|h| fd_y(&e, h),
+                "jacobian column",
+            );
         }
         // J·v from the Jacobian equals the directional derivative to rounding.
         let jv2: Vec<f64> = (0..n)
@@ -946,7 +956,10 @@ mod tests {
             let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
             fam.system(u + h).unwrap().rhs(0.0, &y, &mut a).unwrap();
             fam.system(u - h).unwrap().rhs(0.0, &y, &mut b).unwrap();
-            a.iter().zip(&b).map(|(p, q)| (p - q) / (2.0 * h)).collect::<Vec<_>>()
+            a.iter()
+                .zip(&b)
+                .map(|(p, q)| (p - q) / (2.0 * h))
+                .collect::<Vec<_>>()
         };
         // ū is about 6: the same relative steps.
         check(&du, &|h| fd_u(6.0 * h), "du");

@@ -187,9 +187,9 @@ impl Collapsed<'_> {
     }
 
     /// Calls `visit(c, r, vars, g, prod)` for every term c·Π_{i<k} x_{v_i} of degree k ≥ 1:
-    /// its m coefficients c and their θ-rates r, its variable slots v (k of them), the partial derivatives of
-    /// the monomial by the slots, gᵢ = Π_{j≠i} x_{v_j} (a variable held in several slots
-    /// collects the sum of theirs), and its value. gᵢ is the product of a prefix and a
+    /// its m coefficients c and their θ-rates r, its variable slots v (k of them, sorted),
+    /// the partial derivatives by the slots, gᵢ = Π_{j≠i} x_{v_j} (∂/∂x_u of the monomial is
+    /// the sum of gᵢ over the slots holding u), and its value. gᵢ is the product of a prefix and a
     /// suffix product (3k − 2 real products per term, no division, exact at x_v = 0); the
     /// loops are unrolled per degree.
     #[inline(always)]
@@ -214,7 +214,10 @@ impl Collapsed<'_> {
             (g, pre)
         }
         let p = self.poly;
-        let coefs = self.coefs.chunks_exact(p.m).zip(self.rates.chunks_exact(p.m));
+        let coefs = self
+            .coefs
+            .chunks_exact(p.m)
+            .zip(self.rates.chunks_exact(p.m));
         for ((c, r), (vars, &deg)) in coefs.zip(p.padded.iter().zip(&p.degree)) {
             match deg {
                 0 => {}
@@ -340,9 +343,17 @@ impl Collapsed<'_> {
         self.visit_gradients(x, |c, r, vars, g, prod| {
             axpy::<M>(acc, c, prod);
             axpy::<M>(rate, r, prod);
-            for (&u, &d) in vars.iter().zip(g) {
-                axpy::<M>(&mut jac[u as usize * m..], c, d);
+            // Slots holding the same variable are adjacent (sorted): one update per variable.
+            let mut d = g[0];
+            for i in 1..vars.len() {
+                if vars[i] == vars[i - 1] {
+                    d += g[i];
+                } else {
+                    axpy::<M>(&mut jac[vars[i - 1] as usize * m..], c, d);
+                    d = g[i];
+                }
             }
+            axpy::<M>(&mut jac[vars[vars.len() - 1] as usize * m..], c, d);
         });
         out.iter_mut().zip(acc.iter()).for_each(|(o, a)| *o += a);
         du.iter_mut().zip(rate.iter()).for_each(|(o, a)| *o += a);
@@ -430,10 +441,15 @@ mod tests {
         let c = p.at(0.0);
         let x = [0.7, -1.3, 0.4];
         let a = C64::new(2.0, -1.0);
-        let exact = [a * 3.0 * x[0] * x[0] * x[2], C64::new(6.0 * x[1], 0.0), a * x[0].powi(3)];
+        let exact = [
+            a * 3.0 * x[0] * x[0] * x[2],
+            C64::new(6.0 * x[1], 0.0),
+            a * x[0].powi(3),
+        ];
         let mut jac = [C64::new(0.0, 0.0); 3];
         let mut val = [C64::new(0.0, 0.0)];
-        c.eval_jacobian_add(&x, &mut val, &mut jac, &mut []).unwrap();
+        c.eval_jacobian_add(&x, &mut val, &mut jac, &mut [])
+            .unwrap();
         let val_exact = a * x[0].powi(3) * x[2] + 3.0 * x[1] * x[1];
         assert!((val[0] - val_exact).norm() < 1e-15 * val_exact.norm());
         let v = [0.3, 2.0, -0.5];
@@ -449,7 +465,10 @@ mod tests {
         let mut jac = [C64::new(0.0, 0.0); 3];
         c.eval_jacobian_add(&x0, &mut [C64::new(0.0, 0.0)], &mut jac, &mut [])
             .unwrap();
-        assert_eq!(jac, [C64::new(0.0, 0.0), C64::new(6.0, 0.0), C64::new(0.0, 0.0)]);
+        assert_eq!(
+            jac,
+            [C64::new(0.0, 0.0), C64::new(6.0, 0.0), C64::new(0.0, 0.0)]
+        );
     }
 
     #[test]
@@ -489,7 +508,8 @@ mod tests {
         // The value from the same pass equals `eval_add`'s to rounding.
         let mut jac = [C64::new(0.0, 0.0); 12];
         let mut val = [C64::new(0.0, 0.0); 3];
-        c.eval_jacobian_add(&x, &mut val, &mut jac, &mut []).unwrap();
+        c.eval_jacobian_add(&x, &mut val, &mut jac, &mut [])
+            .unwrap();
         assert!(err(&val, &eval(&x)) < 1e-14);
         let mut jv2 = [C64::new(0.0, 0.0); 3];
         for u in 0..4 {
