@@ -355,9 +355,16 @@ impl Family for RomFamily<'_> {
 /// The orbit with its variational equations: state (y, Y column by column, p), n(n+2).
 struct Variational<'a> {
     f: &'a dyn Member,
-    /// The family at ū ± h and h, for a central difference in ū when f does not give ∂f/∂ū.
-    shifted: Option<(Box<dyn Member + 'a>, Box<dyn Member + 'a>, f64)>,
+    /// For a central difference in ū when f does not give ∂f/∂ū.
+    shifted: Option<Shifted<'a>>,
     n: usize,
+}
+
+/// The family at ū + h and ū − h.
+struct Shifted<'a> {
+    plus: Box<dyn Member + 'a>,
+    minus: Box<dyn Member + 'a>,
+    h: f64,
 }
 
 impl OdeSystem for Variational<'_> {
@@ -372,12 +379,12 @@ impl OdeSystem for Variational<'_> {
         let (fu, fm) = rest.split_at_mut(n);
         let (f, cols) = ds.split_at_mut(n);
         self.f.linearise(t, y, f, jac, fu)?;
-        if let Some((plus, minus, hu)) = &self.shifted {
+        if let Some(Shifted { plus, minus, h }) = &self.shifted {
             plus.rhs(t, y, fu)?;
             minus.rhs(t, y, fm)?;
             fu.iter_mut()
                 .zip(&*fm)
-                .for_each(|(p, m)| *p = (*p - m) / (2.0 * hu));
+                .for_each(|(p, m)| *p = (*p - m) / (2.0 * h));
         }
         for (v, out) in s[n..].chunks_exact(n).zip(cols.chunks_exact_mut(n)) {
             out.iter_mut().for_each(|o| *o = 0.0);
@@ -431,8 +438,12 @@ pub fn shoot(
     let shifted = if f.gives_parameter_derivative() {
         None
     } else {
-        let hu = 6e-6 * u.abs().max(1.0);
-        Some((family.system(u + hu)?, family.system(u - hu)?, hu))
+        let h = 6e-6 * u.abs().max(1.0);
+        Some(Shifted {
+            plus: family.system(u + h)?,
+            minus: family.system(u - h)?,
+            h,
+        })
     };
     let var = Variational { f: &*f, shifted, n };
     let mut s0 = vec![0.0; n * (n + 2)];
