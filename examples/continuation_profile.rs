@@ -117,7 +117,7 @@ fn run(name: &str, fam: &dyn Family, ul: f64) {
     println!(
         "{name} (n = {n}): {:.3} s wall, {:.3} s CPU (best of 3); {} orbits, {} corrections, {} shots \
          ({:.2} per correction); {} variational stages (~{} steps, {:.0} steps/shot, \
-         {} error norms -> {} attempted steps); rhs {rhs}, jvp {jvp} (outside Jacobians); iterations/orbit {:?}",
+         {} error norms: steps attempted, amplitude integrations included); rhs {rhs}, jvp {jvp} (outside Jacobians); iterations/orbit {:?}",
         best,
         best_cpu,
         br.points.len(),
@@ -128,34 +128,8 @@ fn run(name: &str, fam: &dyn Family, ul: f64) {
         stages / 6,
         stages as f64 / 6.0 / br.shots as f64,
         norm,
-        norm,
         iters
     );
-    if std::env::var("STEPS").is_ok() {
-        let no = fam.observables().len();
-        let t_h = 2.0 * std::f64::consts::PI / br.hopf.omega;
-        for k in (1..br.points.len()).step_by(10) {
-            let (a, b) = (&br.points[k - 1], &br.points[k]);
-            let (mut wa, mut wb) = (vec![0.0; no], vec![0.0; no]);
-            fam.observe(&a.y0, &mut wa);
-            fam.observe(&b.y0, &mut wb);
-            let d = |x: &[f64], y: &[f64]| {
-                x.iter()
-                    .zip(y)
-                    .map(|(p, q)| (p - q) * (p - q))
-                    .sum::<f64>()
-                    .sqrt()
-            };
-            println!(
-                "  step {k}: |dy| {:.4} |dw| {:.4} |w| {:.4} dT/T_H {:.4} du/u_s {:.4}",
-                d(&a.y0, &b.y0),
-                d(&wa[..10], &wb[..10]),
-                d(&wb[..10], &[0.0; 10]),
-                (b.period - a.period) / t_h,
-                (b.u - a.u) / br.hopf.u
-            );
-        }
-    }
     let u: Vec<String> = br
         .points
         .iter()

@@ -20,8 +20,9 @@
 //! ([`Member::gives_parameter_derivative`]), otherwise by a central difference in ū. By
 //! default J costs n Jacobian-vector products ([`OdeSystem::jvp`], two right-hand sides
 //! each with central differences), so a stage costs 2n + 3 right-hand sides; a
-//! reduced-order model gives f, J and ∂f/∂ū exactly in one pass over its polynomial
-//! (about four right-hand sides for any n). On top come O(n³) flops and O(n²) storage:
+//! reduced-order model gives f, J and ∂f/∂ū exactly in one pass over its polynomial (the
+//! cost of about 3.5 right-hand sides for the three-mode quintic ROM, independent of n). On
+//! top come O(n³) flops and O(n²) storage:
 //! fine for n up to about 20, the size of the aerofoil and of every ROM.
 //!
 //! *Why single shooting:* the systems here are small and non-stiff, and their cycles only
