@@ -15,10 +15,15 @@
 //!
 //! ẏ = f(y; ū),  Ẏ = J(y)Y, Y(0) = I,  ṗ = J(y)p + ∂f/∂ū, p(0) = 0,
 //!
-//! with J(y)·v by [`OdeSystem::jvp`] (one per column per stage) and ∂f/∂ū by a central
-//! difference in ū. A stage costs n + 1 Jacobian-vector products (2n + 5 right-hand sides
-//! with central differences) and O(n²) storage, so the work per period grows as n² times
-//! the cost of f: fine for n up to about 20, the size of the aerofoil and of every ROM.
+//! with f(y) and J(y) formed once per stage by [`Member::linearise`] and applied to the
+//! n + 1 columns (Y, p), and ∂f/∂ū from the same call when the system knows it
+//! ([`Member::gives_parameter_derivative`]), otherwise by a central difference in ū. By
+//! default J costs n Jacobian-vector products ([`OdeSystem::jvp`], two right-hand sides
+//! each with central differences), so a stage costs 2n + 3 right-hand sides; a
+//! reduced-order model gives f, J and ∂f/∂ū exactly in one pass over its polynomial (the
+//! cost of about 3.5 right-hand sides for the three-mode quintic ROM, independent of n). On
+//! top come O(n³) flops and O(n²) storage:
+//! fine for n up to about 20, the size of the aerofoil and of every ROM.
 //!
 //! *Why single shooting:* the systems here are small and non-stiff, and their cycles only
 //! mildly unstable (multipliers of modest size), so one shot over the whole period loses
@@ -42,7 +47,7 @@ use crate::error::{finite_vector, Error, Failure, Result};
 use crate::model::{FullOrder, Output, Residual, Theta};
 use crate::ode::{End, OdeSystem, Options, Problem, Stats, Trajectory};
 use crate::poly::MAX_MODES;
-use crate::rom::Rom;
+use crate::rom::{ReducedSystem, Rom};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef};
 use num_complex::Complex64 as C64;
@@ -56,7 +61,7 @@ pub trait Family: Sync {
     /// Checks that `u` is a parameter value the family accepts.
     fn check_u(&self, u: f64) -> Result<f64>;
     /// The system at `u`, without gust or initial-condition forcing.
-    fn system(&self, u: f64) -> Result<Box<dyn OdeSystem + '_>>;
+    fn system(&self, u: f64) -> Result<Box<dyn Member + '_>>;
     /// Names of the observed quantities (states of the model, then its outputs).
     fn observables(&self) -> Vec<String>;
     /// Writes the observed quantities at state `y` into `out`.
@@ -64,6 +69,40 @@ pub trait Family: Sync {
     /// The first Hopf point of the equilibrium y = 0 in (`u_min`, `u_max`].
     fn hopf(&self, u_min: f64, u_max: f64) -> Result<HopfPoint>;
 }
+
+/// A member of a [`Family`] at one ū: an [`OdeSystem`] that also gives its whole Jacobian,
+/// which the variational equations apply to n + 1 vectors at every stage.
+pub trait Member: OdeSystem {
+    /// Whether [`Member::linearise`] also gives ∂f/∂ū; otherwise (the default) the
+    /// variational equations take a central difference of the family in ū.
+    fn gives_parameter_derivative(&self) -> bool {
+        false
+    }
+    /// f(t, y) into `f`, ∂f/∂y(t, y) into `jac` (n × n, column-major: column j is J e_j)
+    /// and, when [`Member::gives_parameter_derivative`], ∂f/∂ū(t, y) into `du`. The
+    /// default takes [`OdeSystem::rhs`] and one [`OdeSystem::jvp`] per unit vector and
+    /// leaves `du` alone; a system that forms them in one pass overrides it.
+    fn linearise(
+        &self,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        jac: &mut [f64],
+        _du: &mut [f64],
+    ) -> Result<()> {
+        let n = self.dim();
+        self.rhs(t, y, f)?;
+        let mut e = vec![0.0; n];
+        for (j, col) in jac.chunks_exact_mut(n).enumerate() {
+            e[j] = 1.0;
+            self.jvp(t, y, &e, col)?;
+            e[j] = 0.0;
+        }
+        Ok(())
+    }
+}
+
+impl<M: Residual + ?Sized> Member for FullOrder<'_, M> {}
 
 /// A Hopf point of the equilibrium: ū_H, the critical eigenvalue λ = iω and its right
 /// eigenvector φ (unit 2-norm, largest component real) in the family's coordinates. Small
@@ -128,7 +167,7 @@ impl<M: Residual + ?Sized> Family for ModelFamily<'_, M> {
     fn check_u(&self, u: f64) -> Result<f64> {
         self.model.check_u(u)
     }
-    fn system(&self, u: f64) -> Result<Box<dyn OdeSystem + '_>> {
+    fn system(&self, u: f64) -> Result<Box<dyn Member + '_>> {
         // From a zero initial state the initial-condition forcing vanishes.
         Ok(Box::new(FullOrder::new(self.model, u, &self.zeros, None)?))
     }
@@ -208,6 +247,60 @@ impl<S: OdeSystem> OdeSystem for Restricted<'_, S> {
         self.inner
             .error_norm(&s[0][..full], &s[1][..full], &s[2][..full], opts)
     }
+    /// The reduced system's own (exact) product, frozen parts zero.
+    fn jvp(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64]) -> Result<()> {
+        let (mut s, mut dv, mut o) = (
+            [0.0; 2 * MAX_MODES],
+            [0.0; 2 * MAX_MODES],
+            [0.0; 2 * MAX_MODES],
+        );
+        let full = self.inner.dim();
+        for (k, &i) in self.active.iter().enumerate() {
+            s[i] = y[k];
+            dv[i] = v[k];
+        }
+        self.inner.jvp(t, &s[..full], &dv[..full], &mut o[..full])?;
+        for (&i, d) in self.active.iter().zip(out.iter_mut()) {
+            *d = o[i];
+        }
+        Ok(())
+    }
+}
+
+/// The active rows and columns of the reduced system's exact linearisation.
+impl Member for Restricted<'_, ReducedSystem<'_>> {
+    fn gives_parameter_derivative(&self) -> bool {
+        true
+    }
+    fn linearise(
+        &self,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        jac: &mut [f64],
+        du: &mut [f64],
+    ) -> Result<()> {
+        let full = self.inner.dim();
+        let mut s = [[0.0; 2 * MAX_MODES]; 3];
+        for (&i, v) in self.active.iter().zip(y) {
+            s[0][i] = *v;
+        }
+        let mut j = vec![0.0; full * full];
+        let [s, ds, dus] = &mut s;
+        self.inner
+            .linearise(t, &s[..full], &mut ds[..full], &mut j, &mut dus[..full])?;
+        for (k, &i) in self.active.iter().enumerate() {
+            f[k] = ds[i];
+            du[k] = dus[i];
+        }
+        let n = self.active.len();
+        for (c, &jc) in self.active.iter().enumerate() {
+            for (r, &ir) in self.active.iter().enumerate() {
+                jac[c * n + r] = j[jc * full + ir];
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The reduced dynamics as a [`Residual`] (for the Hopf search on its own Jacobian).
@@ -232,7 +325,7 @@ impl Family for RomFamily<'_> {
     fn check_u(&self, u: f64) -> Result<f64> {
         crate::model::check_u(self.rom.positive_u, u)
     }
-    fn system(&self, u: f64) -> Result<Box<dyn OdeSystem + '_>> {
+    fn system(&self, u: f64) -> Result<Box<dyn Member + '_>> {
         Ok(Box::new(Restricted {
             inner: self.rom.system(u, &self.zeros, None)?,
             active: &self.active,
@@ -262,12 +355,17 @@ impl Family for RomFamily<'_> {
 
 /// The orbit with its variational equations: state (y, Y column by column, p), n(n+2).
 struct Variational<'a> {
-    f: &'a dyn OdeSystem,
-    f_plus: &'a dyn OdeSystem,
-    f_minus: &'a dyn OdeSystem,
-    /// Step of the central difference in ū.
-    hu: f64,
+    f: &'a dyn Member,
+    /// For a central difference in ū when f does not give ∂f/∂ū.
+    shifted: Option<Shifted<'a>>,
     n: usize,
+}
+
+/// The family at ū + h and ū − h.
+struct Shifted<'a> {
+    plus: Box<dyn Member + 'a>,
+    minus: Box<dyn Member + 'a>,
+    h: f64,
 }
 
 impl OdeSystem for Variational<'_> {
@@ -277,17 +375,28 @@ impl OdeSystem for Variational<'_> {
     fn rhs(&self, t: f64, s: &[f64], ds: &mut [f64]) -> Result<()> {
         let n = self.n;
         let y = &s[..n];
-        self.f.rhs(t, y, &mut ds[..n])?;
-        for j in 1..=n + 1 {
-            let cols = j * n..(j + 1) * n;
-            self.f.jvp(t, y, &s[cols.clone()], &mut ds[cols])?;
+        let mut work = vec![0.0; n * (n + 2)];
+        let (jac, rest) = work.split_at_mut(n * n);
+        let (fu, fm) = rest.split_at_mut(n);
+        let (f, cols) = ds.split_at_mut(n);
+        self.f.linearise(t, y, f, jac, fu)?;
+        if let Some(Shifted { plus, minus, h }) = &self.shifted {
+            plus.rhs(t, y, fu)?;
+            minus.rhs(t, y, fm)?;
+            fu.iter_mut()
+                .zip(&*fm)
+                .for_each(|(p, m)| *p = (*p - m) / (2.0 * h));
         }
-        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-        self.f_plus.rhs(t, y, &mut fp)?;
-        self.f_minus.rhs(t, y, &mut fm)?;
-        for ((d, p), m) in ds[(n + 1) * n..].iter_mut().zip(&fp).zip(&fm) {
-            *d += (p - m) / (2.0 * self.hu);
+        for (v, out) in s[n..].chunks_exact(n).zip(cols.chunks_exact_mut(n)) {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            for (col, vc) in jac.chunks_exact(n).zip(v) {
+                out.iter_mut().zip(col).for_each(|(o, a)| *o += a * vc);
+            }
         }
+        cols[n * n..]
+            .iter_mut()
+            .zip(&*fu)
+            .for_each(|(d, g)| *d += g);
         Ok(())
     }
     /// Steps are controlled on the orbit alone, in the system's own norm, as in a
@@ -347,19 +456,18 @@ pub fn shoot(
     finite_vector("y0", y0, n)?;
     crate::error::positive("period", period)?;
     let u = family.check_u(u)?;
-    let hu = 6e-6 * u.abs().max(1.0);
-    let (f, f_plus, f_minus) = (
-        family.system(u)?,
-        family.system(u + hu)?,
-        family.system(u - hu)?,
-    );
-    let var = Variational {
-        f: &*f,
-        f_plus: &*f_plus,
-        f_minus: &*f_minus,
-        hu,
-        n,
+    let f = family.system(u)?;
+    let shifted = if f.gives_parameter_derivative() {
+        None
+    } else {
+        let h = 6e-6 * u.abs().max(1.0);
+        Some(Shifted {
+            plus: family.system(u + h)?,
+            minus: family.system(u - h)?,
+            h,
+        })
     };
+    let var = Variational { f: &*f, shifted, n };
     let mut s0 = vec![0.0; n * (n + 2)];
     s0[..n].copy_from_slice(y0);
     for j in 0..n {
@@ -799,6 +907,100 @@ mod tests {
                 "{out:?}"
             );
         }
+    }
+
+    #[test]
+    fn reduced_linearisation_agrees_with_central_differences() {
+        // The three-mode ROM of the subcritical aerofoil (K = 5, p = 3): its exact JVP,
+        // Jacobian and ū-derivative against central differences of its right-hand side (an
+        // independent computation). The reduced dynamics are polynomial of degree 5 in the
+        // state and 3 in ū, so a central difference with step h is the derivative plus
+        // h²/6 times a third derivative plus O(h⁴): at h = 1e-3 (state entries ≈ 0.3) it
+        // agrees to ≈ 1e-7 relative or better, and halving h divides the disagreement by 4
+        // (rounding, ε‖f‖/h ≈ 1e-13, is negligible above 1e-10).
+        use crate::aerofoil::{Aerofoil, AerofoilParams};
+        use crate::eigen::ModeSelector;
+        use crate::rom::Method;
+        let af = Aerofoil::new(AerofoilParams {
+            beta3: -3.0,
+            beta5: 20.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let ul = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+        let modes = [
+            ModeSelector::Critical,
+            ModeSelector::Near(C64::new(-0.0438, 0.0759)),
+            ModeSelector::Near(C64::new(-0.03178, 0.0)),
+        ];
+        let rom = Rom::build(&af, ul, &modes, 5, 3, Method::Analytic).unwrap();
+        let fam = RomFamily::new(&rom);
+        let n = fam.dim();
+        let u = 0.95 * ul;
+        let sys = fam.system(u).unwrap();
+        assert!(sys.gives_parameter_derivative());
+        let y = [0.31, -0.22, 0.05, 0.17, -0.28];
+        let v = [0.4, 1.0, -0.6, 0.3, 0.8];
+        let (mut f, mut jac, mut du) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n]);
+        sys.linearise(0.0, &y, &mut f, &mut jac, &mut du).unwrap();
+        let mut f0 = vec![0.0; n];
+        sys.rhs(0.0, &y, &mut f0).unwrap();
+        assert_eq!(f, f0);
+        let rel = |a: &[f64], b: &[f64]| {
+            let d: f64 = a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum();
+            (d / b.iter().map(|q| q * q).sum::<f64>()).sqrt()
+        };
+        // Central difference of the right-hand side along `dir` (state) or in ū.
+        let fd_y = |dir: &[f64], h: f64| {
+            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+            let yp: Vec<f64> = y.iter().zip(dir).map(|(p, q)| p + h * q).collect();
+            let ym: Vec<f64> = y.iter().zip(dir).map(|(p, q)| p - h * q).collect();
+            sys.rhs(0.0, &yp, &mut a).unwrap();
+            sys.rhs(0.0, &ym, &mut b).unwrap();
+            a.iter()
+                .zip(&b)
+                .map(|(p, q)| (p - q) / (2.0 * h))
+                .collect::<Vec<_>>()
+        };
+        let check = |exact: &[f64], fd: &dyn Fn(f64) -> Vec<f64>, what: &str| {
+            let (e1, e2) = (rel(&fd(1e-3), exact), rel(&fd(5e-4), exact));
+            println!("{what}: relative disagreement {e1:.2e} at h = 1e-3, {e2:.2e} at h/2");
+            assert!(e1 < 1e-5, "{what}: {e1}");
+            // The ratio is only meaningful well above rounding (a column dominated by the
+            // linear part agrees to ≈ 1e-12 already).
+            assert!(
+                e1 < 1e-10 || (e1 / e2 - 4.0).abs() < 0.05,
+                "{what}: {e1} {e2}"
+            );
+        };
+        let mut jv = vec![0.0; n];
+        sys.jvp(0.0, &y, &v, &mut jv).unwrap();
+        check(&jv, &|h| fd_y(&v, h), "jvp");
+        for j in 0..n {
+            let mut e = [0.0; 5];
+            e[j] = 1.0;
+            check(
+                &jac[j * n..(j + 1) * n],
+                &|h| fd_y(&e, h),
+                "jacobian column",
+            );
+        }
+        // J·v from the Jacobian equals the directional derivative to rounding.
+        let jv2: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| jac[j * n + i] * v[j]).sum())
+            .collect();
+        assert!(rel(&jv2, &jv) < 1e-13, "{}", rel(&jv2, &jv));
+        let fd_u = |h: f64| {
+            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+            fam.system(u + h).unwrap().rhs(0.0, &y, &mut a).unwrap();
+            fam.system(u - h).unwrap().rhs(0.0, &y, &mut b).unwrap();
+            a.iter()
+                .zip(&b)
+                .map(|(p, q)| (p - q) / (2.0 * h))
+                .collect::<Vec<_>>()
+        };
+        // ū is about 6: the same relative steps.
+        check(&du, &|h| fd_u(6.0 * h), "du");
     }
 
     #[test]
