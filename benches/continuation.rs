@@ -9,14 +9,14 @@ use lcorom::lco::{stable_branch, Control, FullOrderSim, SweepOptions};
 use lcorom::orbit::{amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily};
 use lcorom::rom::{Method, Rom};
 use std::sync::atomic::AtomicBool;
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 #[path = "common.rs"]
 mod common;
 
-fn never(_: f64, _: &[f64]) -> bool {
-    false
-}
+/// A cancel flag that is never set.
+static NEVER: AtomicBool = AtomicBool::new(false);
 
 /// Options giving ≥ 40 orbits on the full-order branch.
 fn options() -> ContinuationOptions {
@@ -45,14 +45,14 @@ fn pitch_at(fam: &dyn Family, br: &OrbitBranch, u: f64, stable: bool) -> f64 {
         .collect();
     let period = p[k - 1].period + f * (p[k].period - p[k - 1].period);
     let o = OrbitOptions::default();
-    let orb = periodic_orbit(fam, u, &y0, period, &o, &mut never).unwrap();
-    let a = amplitudes(fam, u, &orb.y0, orb.period, 256, &o.ode, &mut never).unwrap();
+    let orb = periodic_orbit(fam, u, &y0, period, &o, &NEVER).unwrap();
+    let a = amplitudes(fam, u, &orb.y0, orb.period, 256, &o.ode, &NEVER).unwrap();
     a[br.index("alpha").unwrap()].to_degrees()
 }
 
 fn report(name: &str, fam: &dyn Family, ul: f64) -> OrbitBranch {
     let t = Instant::now();
-    let br = continue_orbits(fam, 0.8 * ul, 1.2 * ul, &options(), &mut never).unwrap();
+    let br = continue_orbits(fam, 0.8 * ul, 1.2 * ul, &options(), &NEVER).unwrap();
     let dt = t.elapsed();
     let f = br.folds().next().expect("a fold");
     let alpha = br.index("alpha").unwrap();
@@ -84,10 +84,10 @@ fn continuation(c: &mut Criterion) {
     let mut g = c.benchmark_group("continuation");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     g.bench_function("full_order_branch", |b| {
-        b.iter(|| continue_orbits(&fom, 0.8 * ul, 1.2 * ul, &options(), &mut never).unwrap())
+        b.iter(|| continue_orbits(&fom, 0.8 * ul, 1.2 * ul, &options(), &NEVER).unwrap())
     });
     g.bench_function("rom3_branch", |b| {
-        b.iter(|| continue_orbits(&red, 0.8 * ul, 1.2 * ul, &options(), &mut never).unwrap())
+        b.iter(|| continue_orbits(&red, 0.8 * ul, 1.2 * ul, &options(), &NEVER).unwrap())
     });
     // The transient alternative at the same ū points (stable amplitudes only).
     let us: Vec<f64> = br.points.iter().map(|p| p.u).collect();

@@ -7,17 +7,17 @@
 use lcorom::continuation::{continue_orbits, BifurcationKind, ContinuationOptions, OrbitBranch};
 use lcorom::eigen::{flutter, ModeSelector};
 use lcorom::lco::{self, Status};
-use lcorom::model::simulate_watched;
+use lcorom::model::simulate;
 use lcorom::model::Simulation;
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::orbit::{amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily};
 use lcorom::rom::{Method, Rom};
 use lcorom::{Aerofoil, AerofoilParams, Error, HopfNormalForm, Options};
 use std::f64::consts::PI;
+use std::sync::atomic::AtomicBool;
 
-fn never(_: f64, _: &[f64]) -> bool {
-    false
-}
+/// A cancel flag that is never set.
+static NEVER: AtomicBool = AtomicBool::new(false);
 
 fn aerofoil(beta3: f64, beta5: f64) -> Aerofoil {
     Aerofoil::new(AerofoilParams {
@@ -49,9 +49,9 @@ fn orbit_at(family: &dyn Family, br: &OrbitBranch, u: f64, stable: bool) -> Vec<
         .collect();
     let period = lerp(p[k - 1].period, p[k].period);
     let o = OrbitOptions::default();
-    let orbit = periodic_orbit(family, u, &y0, period, &o, &mut never).unwrap();
+    let orbit = periodic_orbit(family, u, &y0, period, &o, &NEVER).unwrap();
     assert_eq!(orbit.floquet.stable, stable);
-    amplitudes(family, u, &orbit.y0, orbit.period, 256, &o.ode, &mut never).unwrap()
+    amplitudes(family, u, &orbit.y0, orbit.period, 256, &o.ode, &NEVER).unwrap()
 }
 
 /// The settled half peak-to-peak of the pitch of a long simulation from α(0) = `alpha0`.
@@ -67,12 +67,7 @@ fn simulated_pitch(af: &Aerofoil, u: f64, alpha0: f64, t_end: f64) -> (f64, Stat
         atol: 1e-13,
         ..Default::default()
     };
-    let tr = simulate_watched(
-        af,
-        &Simulation::new(u, t_end, &w0).t_eval(&t).options(o),
-        &mut never,
-    )
-    .unwrap();
+    let tr = simulate(af, &Simulation::new(u, t_end, &w0).t_eval(&t).options(o)).unwrap();
     let pitch = tr.component(1).unwrap();
     let a = lco::amplitude(&tr.t, &[&pitch], &Default::default()).unwrap();
     (a.values[0], a.status)
@@ -90,7 +85,7 @@ fn hopf_normal_form_branch_is_exact() {
         -1.0,
         1.0,
         &ContinuationOptions::default(),
-        &mut never,
+        &NEVER,
     )
     .unwrap();
     assert!(br.points.len() > 20);
@@ -144,7 +139,7 @@ fn subcritical_aerofoil_branch_matches_long_simulations() {
         0.8 * ul,
         1.2 * ul,
         &ContinuationOptions::default(),
-        &mut never,
+        &NEVER,
     )
     .unwrap();
     let alpha = br.index("alpha").unwrap();
@@ -203,7 +198,7 @@ fn supercritical_aerofoil_branch_matches_long_simulations() {
         ds_max: 0.1,
         ..Default::default()
     };
-    let br = continue_orbits(&fam, 0.8 * ul, 1.2 * ul, &opts, &mut never).unwrap();
+    let br = continue_orbits(&fam, 0.8 * ul, 1.2 * ul, &opts, &NEVER).unwrap();
     let alpha = br.index("alpha").unwrap();
     // Supercritical: stable cycles above ū_L, no fold.
     assert!(br
@@ -238,8 +233,8 @@ fn reduced_model_branch_follows_the_full_order_branch() {
     };
     let (fom, rf) = (ModelFamily::new(&af), RomFamily::new(&rom));
     assert_eq!(rf.dim(), 5);
-    let full = continue_orbits(&fom, 0.9 * ul, 1.1 * ul, &opts, &mut never).unwrap();
-    let red = continue_orbits(&rf, 0.9 * ul, 1.1 * ul, &opts, &mut never).unwrap();
+    let full = continue_orbits(&fom, 0.9 * ul, 1.1 * ul, &opts, &NEVER).unwrap();
+    let red = continue_orbits(&rf, 0.9 * ul, 1.1 * ul, &opts, &NEVER).unwrap();
     assert!((red.hopf.u - full.hopf.u).abs() < 1e-6 * ul);
     let alpha = full.index("alpha").unwrap();
     assert_eq!(red.index("alpha").unwrap(), alpha);
@@ -266,9 +261,8 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
     let af = aerofoil(3.0, 0.0);
     let fam = ModelFamily::new(&af);
     let o = ContinuationOptions::default();
-    let bad = |o: ContinuationOptions, name: &str| match continue_orbits(
-        &fam, 5.0, 7.0, &o, &mut never,
-    ) {
+    let bad = |o: ContinuationOptions, name: &str| match continue_orbits(&fam, 5.0, 7.0, &o, &NEVER)
+    {
         Err(Error::InvalidArgument { name: n, .. }) => assert_eq!(n, name),
         r => panic!("expected an invalid {name}, got {r:?}"),
     };
@@ -277,20 +271,16 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
     bad(ContinuationOptions { max_points: 1, ..o }, "max_points");
     bad(ContinuationOptions { samples: 2, ..o }, "samples");
     assert!(matches!(
-        continue_orbits(&fam, 7.0, 5.0, &o, &mut never),
+        continue_orbits(&fam, 7.0, 5.0, &o, &NEVER),
         Err(Error::InvalidArgument { .. })
     ));
     // The flutter speed is 6.285: no Hopf point below 6.
     assert!(matches!(
-        continue_orbits(&fam, 2.0, 6.0, &o, &mut never),
+        continue_orbits(&fam, 2.0, 6.0, &o, &NEVER),
         Err(Error::NotFound(_))
     ));
-    // An interrupt ends the continuation with that failure.
-    let mut calls = 0;
-    let r = continue_orbits(&fam, 5.0, 7.0, &o, &mut |_, _| {
-        calls += 1;
-        calls > 50
-    });
+    // A cancel flag that is set ends the continuation with an interrupt.
+    let r = continue_orbits(&fam, 5.0, 7.0, &o, &AtomicBool::new(true));
     assert!(matches!(
         r,
         Err(Error::Integration {
@@ -365,7 +355,7 @@ fn period_doubling_and_neimark_sacker_points_are_located() {
             -0.5,
             0.5,
             &Default::default(),
-            &mut never,
+            &NEVER,
         )
         .unwrap();
         assert_eq!(br.bifurcations.len(), 1, "{:?}", br.bifurcations);

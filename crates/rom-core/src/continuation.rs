@@ -34,6 +34,7 @@ use crate::orbit::{
     HopfPoint, Orbit, OrbitOptions, Section,
 };
 use num_complex::Complex64 as C64;
+use std::sync::atomic::AtomicBool;
 
 /// Settings of the continuation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -302,7 +303,7 @@ struct Tracer<'a, 'b> {
     opts: &'a ContinuationOptions,
     scale: Scale,
     n: usize,
-    stop: &'b mut dyn FnMut(f64, &[f64]) -> bool,
+    cancel: &'b AtomicBool,
     corrections: usize,
     shots: usize,
 }
@@ -323,7 +324,7 @@ impl Tracer<'_, '_> {
             section,
             constraint,
             &self.opts.orbit,
-            &mut *self.stop,
+            self.cancel,
             &mut self.shots,
         )?;
         self.node(orbit, section, orient)
@@ -349,7 +350,7 @@ impl Tracer<'_, '_> {
             orbit.period,
             self.opts.samples,
             &self.opts.orbit.ode,
-            &mut *self.stop,
+            self.cancel,
         )?;
         let mut x = orbit.y0.clone();
         x.extend([orbit.period, orbit.u]);
@@ -488,14 +489,14 @@ impl Tracer<'_, '_> {
 }
 
 /// Continues the periodic orbits born at the first Hopf point of `family` in
-/// (`u_min`, `u_max`] (see the module docs). `stop` is polled during every integration; when
-/// it returns `true` the continuation ends with [`Failure::Interrupted`].
+/// (`u_min`, `u_max`] (see the module docs). Setting `cancel` ends the continuation with
+/// [`Failure::Interrupted`] (it is polled during every integration).
 pub fn continue_orbits(
     family: &dyn Family,
     u_min: f64,
     u_max: f64,
     opts: &ContinuationOptions,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    cancel: &AtomicBool,
 ) -> Result<OrbitBranch> {
     opts.validate()?;
     let hopf = family.hopf(u_min, u_max)?;
@@ -515,7 +516,7 @@ pub fn continue_orbits(
         opts,
         scale: Scale(d),
         n,
-        stop,
+        cancel,
         corrections: 0,
         shots: 0,
     };

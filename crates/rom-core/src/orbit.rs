@@ -45,12 +45,13 @@
 use crate::eigen::{self, Flutter};
 use crate::error::{finite_vector, Error, Failure, Result};
 use crate::model::{FullOrder, Output, Residual, Theta};
-use crate::ode::{End, OdeSystem, Options, Problem, Stats, Trajectory};
+use crate::ode::{OdeSystem, Options, Problem, Stats, Trajectory};
 use crate::poly::MAX_MODES;
 use crate::rom::{ReducedSystem, Rom};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef};
 use num_complex::Complex64 as C64;
+use std::sync::atomic::AtomicBool;
 
 /// A family of autonomous systems ẏ = f(y; ū) with real state, the object whose periodic
 /// orbits are computed: a full-order model ([`ModelFamily`]) or a reduced-order model
@@ -422,25 +423,21 @@ pub struct Shot {
     pub stats: Stats,
 }
 
-/// The flow from `y0` over `period`, output at `t_eval`; `stop` returning `true` ends it
-/// with [`Failure::Interrupted`].
+/// The flow from `y0` over `period`, output at `t_eval`; setting `cancel` ends it with
+/// [`Failure::Interrupted`].
 fn flow<S: OdeSystem + ?Sized>(
     sys: &S,
     y0: &[f64],
     period: f64,
     t_eval: &[f64],
     opts: &Options,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    cancel: &AtomicBool,
 ) -> Result<Trajectory> {
-    let problem = Problem::new(sys, y0, period).t_eval(t_eval).options(*opts);
-    let tr = problem.solve_with(&mut [], stop)?;
-    if tr.end == End::Stopped {
-        return Err(Error::Integration {
-            t: tr.t.last().copied().unwrap_or(0.0),
-            failure: Failure::Interrupted,
-        });
-    }
-    Ok(tr)
+    Problem::new(sys, y0, period)
+        .t_eval(t_eval)
+        .options(*opts)
+        .cancel(cancel)
+        .solve()
 }
 
 /// Integrates the orbit from `y0` over `period` at `u` with its variational equations.
@@ -450,7 +447,7 @@ pub fn shoot(
     y0: &[f64],
     period: f64,
     opts: &Options,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    cancel: &AtomicBool,
 ) -> Result<Shot> {
     let n = family.dim();
     finite_vector("y0", y0, n)?;
@@ -473,7 +470,7 @@ pub fn shoot(
     for j in 0..n {
         s0[(j + 1) * n + j] = 1.0;
     }
-    let tr = flow(&var, &s0, period, &[period], opts, stop)?;
+    let tr = flow(&var, &s0, period, &[period], opts, cancel)?;
     let s = tr.state(0)?;
     let mut f_end = vec![0.0; n];
     f.rhs(period, &s[..n], &mut f_end)?;
@@ -669,9 +666,9 @@ pub fn correct(
     section: &Section,
     constraint: &Constraint,
     opts: &OrbitOptions,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    cancel: &AtomicBool,
 ) -> Result<Orbit> {
-    correct_counted(family, guess, section, constraint, opts, stop, &mut 0)
+    correct_counted(family, guess, section, constraint, opts, cancel, &mut 0)
 }
 
 /// [`correct`], adding the shots it takes (whether or not it converges) to `shots`.
@@ -681,7 +678,7 @@ pub(crate) fn correct_counted(
     section: &Section,
     constraint: &Constraint,
     opts: &OrbitOptions,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    cancel: &AtomicBool,
     shots: &mut usize,
 ) -> Result<Orbit> {
     opts.validate()?;
@@ -701,7 +698,7 @@ pub(crate) fn correct_counted(
             )));
         }
         *shots += 1;
-        let shot = shoot(family, u, y0, period, &opts.ode, stop)?;
+        let shot = shoot(family, u, y0, period, &opts.ode, cancel)?;
         let gap: Vec<f64> = shot.y_end.iter().zip(y0).map(|(a, b)| a - b).collect();
         let scale = norm(y0).max(floor);
         let closure = norm(&gap) / scale;
@@ -762,7 +759,7 @@ pub fn periodic_orbit(
     y0: &[f64],
     period: f64,
     opts: &OrbitOptions,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    cancel: &AtomicBool,
 ) -> Result<Orbit> {
     let n = family.dim();
     finite_vector("y0", y0, n)?;
@@ -785,7 +782,7 @@ pub fn periodic_orbit(
         &section,
         &Constraint::fixed_u(n, u),
         opts,
-        stop,
+        cancel,
     )
 }
 
@@ -799,7 +796,7 @@ pub fn amplitudes(
     period: f64,
     samples: usize,
     opts: &Options,
-    stop: &mut dyn FnMut(f64, &[f64]) -> bool,
+    cancel: &AtomicBool,
 ) -> Result<Vec<f64>> {
     if samples < 8 {
         return Err(Error::invalid("samples", "must be at least 8"));
@@ -808,7 +805,7 @@ pub fn amplitudes(
     let t: Vec<f64> = (0..samples)
         .map(|k| period * k as f64 / samples as f64)
         .collect();
-    let tr = flow(&*sys, y0, period, &t, opts, stop)?;
+    let tr = flow(&*sys, y0, period, &t, opts, cancel)?;
     let names = family.observables().len();
     let mut obs = vec![0.0; names * samples];
     for k in 0..samples {
@@ -855,7 +852,7 @@ mod tests {
         let fam = ModelFamily::new(&hnf);
         let opts = OrbitOptions::default().ode;
         let (u, y0, t) = (-0.1, [0.5, 0.2], 3.0);
-        let shot = shoot(&fam, u, &y0, t, &opts, &mut |_, _| false).unwrap();
+        let shot = shoot(&fam, u, &y0, t, &opts, &AtomicBool::new(false)).unwrap();
         let flow = |y: &[f64], u: f64| {
             let sys = fam.system(u).unwrap();
             let te = [t];

@@ -59,16 +59,6 @@ pub(crate) fn py_err(e: Error) -> PyErr {
     }
 }
 
-/// A stop callback for long computations that release the GIL: every 512th call
-/// re-attaches briefly and checks for pending signals (Ctrl-C).
-pub(crate) fn signal_check() -> impl FnMut(f64, &[f64]) -> bool {
-    let mut calls = 0u32;
-    move |_t, _w| {
-        calls = calls.wrapping_add(1);
-        calls % 512 == 0 && Python::attach(|py| py.check_signals().is_err())
-    }
-}
-
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -1,9 +1,10 @@
 //! Periodic orbits: branches of limit cycles by continuation from the Hopf point.
 
 use crate::convert::matrix;
+use crate::lco::interruptible;
 use crate::models::PyModel;
+use crate::py_err;
 use crate::rom::PyRom;
-use crate::{py_err, signal_check};
 use num_complex::Complex64 as C64;
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
@@ -228,9 +229,9 @@ pub fn continue_orbits(
             None if names.iter().any(|n| n == "alpha") => "alpha".into(),
             None => names.first().cloned().unwrap_or_default(),
         };
-        let inner = py
-            .detach(|| continuation::continue_orbits(fam, u_min, u_max, &opts, &mut signal_check()))
-            .map_err(py_err)?;
+        let inner = interruptible(py, None, |cancel| {
+            continuation::continue_orbits(fam, u_min, u_max, &opts, cancel)
+        })?;
         Ok(PyOrbitBranch { inner, state })
     };
     if let Ok(m) = model_or_rom.cast::<PyModel>() {
