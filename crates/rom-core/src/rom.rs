@@ -797,7 +797,7 @@ impl Rom {
     /// # Ok::<(), rom_core::Error>(())
     /// ```
     pub fn simulate(&self, sim: &Simulation<'_>) -> Result<(Trajectory, Vec<C64>)> {
-        self.simulate_watched(sim, &mut |_, _| false)
+        self.run_reduced(sim, None)
     }
 
     /// As [`Rom::simulate`], calling `watch(t, recorded)` after every step; the run ends
@@ -807,6 +807,15 @@ impl Rom {
         &self,
         sim: &Simulation<'_>,
         watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+    ) -> Result<(Trajectory, Vec<C64>)> {
+        self.run_reduced(sim, Some(watch))
+    }
+
+    /// The run behind both: what is recorded is formed after each step only for a watch.
+    fn run_reduced(
+        &self,
+        sim: &Simulation<'_>,
+        mut watch: Option<&mut dyn FnMut(f64, &[f64]) -> bool>,
     ) -> Result<(Trajectory, Vec<C64>)> {
         sim.check_record(self.n())?;
         let sys = self.system(sim.u, sim.w0, sim.gust)?;
@@ -852,10 +861,15 @@ impl Rom {
             }
         };
         let mut buf = vec![0.0; len];
-        let tr = sim.problem(&sys, &y0).solve_with(&mut [], &mut |t, s| {
-            record(s, &mut buf);
-            watch(t, &buf)
-        })?;
+        let tr = sim
+            .problem(&sys, &y0)
+            .solve_with(&mut [], &mut |t, s| match &mut watch {
+                Some(w) => {
+                    record(s, &mut buf);
+                    w(t, &buf)
+                }
+                None => false,
+            })?;
         let nt = tr.t.len();
         let mut z = Vec::with_capacity(nt * m);
         let mut y = vec![0.0; nt * len];
