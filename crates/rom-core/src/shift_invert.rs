@@ -1019,14 +1019,33 @@ fn modes_near<M: Residual + ?Sized>(
             Err(e) => return Err(e),
         };
         let l = t.lambda;
-        let new = found
-            .iter()
-            .all(|m| (m.lambda - l).norm() > 1e-8 * (1.0 + l.norm()));
+        let new = found.iter().all(|m| !same_mode(m, &t));
         if l.im > opts.real_tol * l.norm() && new {
             found.push(t);
         }
     }
     Ok(found)
+}
+
+/// Whether two converged pairs are one mode: equal eigenvalues, or close ones (within
+/// 1e-3 relative, where a large model's rounding can leave the same mode) whose vectors
+/// are not biorthogonal: |ψ_aᴴφ_b| is at least half of |ψ_aᴴφ_a| relative to the norms
+/// (distinct modes have ψ_aᴴφ_b = 0 up to the rounding defect).
+fn same_mode(a: &Tracked, b: &Tracked) -> bool {
+    let d = (a.lambda - b.lambda).norm();
+    let scale = 1.0 + b.lambda.norm();
+    if d <= 1e-8 * scale {
+        return true;
+    }
+    if d > 1e-3 * scale {
+        return false;
+    }
+    let dot = |x: &[C64], y: &[C64]| -> f64 {
+        x.iter().zip(y).map(|(p, q)| p.conj() * q).sum::<C64>().norm()
+    };
+    let norm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+    let (na, nb) = (norm(&a.psi) * norm(&a.phi), norm(&a.psi) * norm(&b.phi));
+    na > 0.0 && nb > 0.0 && dot(&a.psi, &b.phi) / nb >= 0.5 * dot(&a.psi, &a.phi) / na
 }
 
 /// The `k` complex eigenpairs (Im λ > 0) of largest real part among those [`modes_near`]
