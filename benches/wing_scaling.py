@@ -20,12 +20,11 @@ EXE = os.path.join(ROOT, "target", "release", "examples", "wing_scaling")
 
 # (key in the example's JSON, label, unit scale, unit)
 COLUMNS = [
-    ("eigen_s", "(a) 6 pairs, shift_invert", 1.0, "s"),
-    ("flutter_s", "(b) flutter, shift_invert", 1.0, "s"),
+    ("eigen_s", "(a) 6 pairs, shift_invert::nearest", 1.0, "s"),
+    ("flutter_s", "(b) stability::flutter", 1.0, "s"),
     ("lu_s", "pencil LU", 1.0, "s"),
     ("solve_s", "pencil solve", 1e3, "ms"),
-    ("pencil_modes_s", "(a′) 3 pairs, pencil", 1.0, "s"),
-    ("pencil_flutter_s", "(b′) flutter, pencil", 1.0, "s"),
+    ("modes_s", "(c′) 3 ROM modes, stability::rightmost", 1.0, "s"),
     ("rom_s", "(c) FD ROM build", 1.0, "s"),
     ("rom_mb", "(c) peak memory", 1.0, "MB"),
     ("residual_s", "(d) residual", 1e6, "µs"),
@@ -80,17 +79,19 @@ def main(argv: list[str]) -> None:
         fit.append("–" if s is None else f"n^{s:.2f}")
     print("| exponent | | " + " | ".join(fit) + " |")
     print()
-    print("| N | FD evaluations | stored terms | U_F pencil (m/s) | ω_F (rad/s) | U_F shift_invert | "
-          "ROM tip twist | full tip twist | speed-up |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| N | U_F (m/s) | ω_F (rad/s) | biorthonormal defect | FD evaluations | stored terms | "
+          "ROM tip twist | full tip twist | speed-up | error |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         def g(k, fmt="{}"):
             v = r.get(k)
             return "–" if v is None else fmt.format(v)
+        errors = "; ".join(f"{k}: {r[k]}" for k in r if k == "error" or k.endswith("_error")) or "–"
         print(
-            f"| {r['N']} | {g('rom_evals')} | {g('rom_terms')} | {g('pencil_flutter_u', '{:.6f}')} | "
-            f"{g('pencil_flutter_omega', '{:.6f}')} | {g('flutter_u', '{:.6f}')}{' (' + r['flutter_error'] + ')' if 'flutter_error' in r else ''} | "
-            f"{g('rom_lco_tip_twist', '{:.5f}')} | {g('full_lco_tip_twist', '{:.5f}')} | {g('speedup', '{:.0f}×')} |"
+            f"| {r['N']} | {g('flutter_u', '{:.6f}')} | {g('flutter_omega', '{:.6f}')} | "
+            f"{g('biorthonormal_defect', '{:.1e}')} | {g('rom_evals')} | {g('rom_terms')} | "
+            f"{g('rom_lco_tip_twist', '{:.5f}')} | {g('full_lco_tip_twist', '{:.5f}')} | {g('speedup', '{:.0f}×')} | "
+            f"{errors} |"
         )
 
 

@@ -2,36 +2,31 @@
 //! `cargo run --release --example wing_scaling -- N [what]` prints one JSON line.
 //!
 //! `what` is a comma-separated list of parts (default `all` = every part below; `full` is
-//! only run when named or with `all` at N ≤ 16):
+//! only run when named or with `all` at N ≤ 10). Every eigen-analysis works on the wing's
+//! sparse descriptor pencil (Â − σE) through [`shift_invert::linear`]:
 //!
 //! * `eigen`: (a) the k = 6 eigenpairs nearest iω_F by [`shift_invert::nearest`];
-//! * `flutter`: (b) the flutter point by [`shift_invert::flutter`];
-//! * `lu`: one sparse LU of Â − σE and one solve with it, the unit costs of shift-invert;
-//! * `pencil`: (a′, b′) the same from the sparse descriptor pencil (Â − σE) of
-//!   [`Wing::descriptor`] — three eigenpairs by inverse iteration, one sparse LU each, and the
-//!   flutter point by Newton's method on Re λ(U) — written here because `shift_invert` works on
-//!   the Jacobian A = E⁻¹Â, whose velocity rows are full for the wing;
-//! * `rom`: (c) the three-mode (critical + its two neighbours) K = 5, p = 3 FD ROM build at
-//!   U_F on the pencil's modes (left vectors biorthonormalised against the rounding of
-//!   large N, the defect reported); evaluation count and memory;
+//! * `flutter`: (b) the flutter point by [`stability::flutter`];
+//! * `lu`: one sparse LU of Â − σE ([`Linear::shifted`]) and one solve with it, the unit
+//!   costs of shift-invert;
+//! * `rom`: (c) the ROM's modes at U_F — the critical mode and its two least-damped
+//!   neighbours by [`stability::rightmost`], their biorthonormality defect reported as
+//!   computed — and the K = 5, p = 3 FD ROM build on them; evaluation count and memory;
 //! * `eval`: (d) one full-order residual and one reduced right-hand side (medians);
-//! * `lco`: (e) an LCO of the ROM at 1.05 U_F (supercritical root spring);
+//! * `lco`: (e) an LCO of the ROM at 1.05 U_F (supercritical root spring), recording only
+//!   the tip twist;
 //! * `full`: the same LCO of the full-order model by implicit BDF, and the speed-up.
 //!
 //! Each part reports wall time (s) and the peak resident memory while it ran (MB, VmHWM
 //! from /proc/self/status after resetting it through /proc/self/clear_refs).
 
-use lcorom::faer::linalg::solvers::{DenseSolveCore, SolveCore};
-use lcorom::faer::sparse::linalg::solvers::Lu;
-use lcorom::faer::sparse::{SparseColMat, Triplet};
-use lcorom::faer::{Conj, Mat, MatMut};
-use lcorom::model::{Residual, Simulation};
+use lcorom::model::{Output, Record, Residual, Simulation};
 use lcorom::num_complex::Complex64 as C64;
-use lcorom::ode::{self, OdeSystem};
+use lcorom::ode::OdeSystem;
 use lcorom::rom::{Method, Modes, Rom};
-use lcorom::shift_invert::{self, Options};
+use lcorom::shift_invert::{self, Linear, Options};
 use lcorom::tensor::FdOptions;
-use lcorom::{implicit, lco, Theta, Wing, WingParams};
+use lcorom::{implicit, lco, stability, Theta, Wing, WingParams};
 use std::time::Instant;
 
 /// Root torsion spring of the benchmark wing (N·m/rad) and its supercritical cubic term.
@@ -44,9 +39,6 @@ const BETA5: f64 = 0.0;
 const DAMPING: f64 = 1e-4;
 /// FD state step of the ROM build (see the build).
 const FD_STEP: f64 = 5.0;
-/// Largest N at which the Jacobian-based shift-invert parts run by default: the wing's
-/// `sparse_jacobian` has n_q full rows (O(n²) memory, O(n³) LU fill).
-const MAX_N_JACOBIAN: usize = 100;
 /// Largest N at which `all` includes the full-order BDF run.
 const MAX_N_FULL: usize = 10;
 
@@ -88,140 +80,22 @@ fn dot_h(a: &[C64], b: &[C64]) -> C64 {
     a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
 }
 
-fn normalise(x: &mut [C64]) {
-    let s = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
-    x.iter_mut().for_each(|v| *v /= s);
-}
-
-/// One eigenpair of the pencil Âφ = λEφ (χᴴÂ = λχᴴE) of the wing at U.
-#[derive(Clone)]
-struct Pair {
-    lambda: C64,
-    phi: Vec<C64>,
-    /// Left eigenvector of A = E⁻¹Â: ψ = Eᵀχ, scaled to ψᴴφ = 1.
-    psi: Vec<C64>,
-    chi: Vec<C64>,
-}
-
-/// Inverse iteration on the pencil at shift σ from (φ, χ): φ ← (Â − σE)⁻¹Eφ,
-/// χ ← (Â − σE)⁻ᴴEᵀχ, λ = χᴴÂφ / χᴴEφ, until λ and both vectors settle, or the vectors
-/// stop contracting (the rounding floor of large N). One sparse LU of Â − σE.
-fn inverse_iteration(
-    e: &SparseColMat<usize, f64>,
-    a: &SparseColMat<usize, f64>,
-    sigma: C64,
-    mut phi: Vec<C64>,
-    mut chi: Vec<C64>,
-) -> Pair {
-    let n = a.nrows();
-    let mut t = Vec::new();
-    for (m, s) in [(a, C64::new(1.0, 0.0)), (e, -sigma)] {
-        let sym = m.symbolic();
-        for j in 0..n {
-            for p in sym.col_range(j) {
-                t.push(Triplet::new(sym.row_idx()[p], j, s * m.val()[p]));
-            }
+/// The largest biorthonormality defect of the modes relative to |ψ_i||φ_j|, as
+/// [`Modes::new`] checks it: |ψ_iᴴφ_j − δ_ij| and |ψ_iᴴφ̄_j| (complex modes).
+fn biorthonormal_defect(phi: &[Vec<C64>], psi: &[Vec<C64>]) -> f64 {
+    let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+    let mut d = 0.0f64;
+    for (i, ps) in psi.iter().enumerate() {
+        for (j, ph) in phi.iter().enumerate() {
+            let s = norm(ps) * norm(ph);
+            let delta = if i == j { 1.0 } else { 0.0 };
+            let conj: Vec<C64> = ph.iter().map(|x| x.conj()).collect();
+            d = d
+                .max((dot_h(ps, ph) - delta).norm() / s)
+                .max(dot_h(ps, &conj).norm() / s);
         }
     }
-    let shifted = SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t).expect("triplets");
-    let lu: Lu<usize, C64> = shifted.sp_lu().expect("Â − σE is not singular");
-    let mut tmp = vec![C64::new(0.0, 0.0); n];
-    let mut lambda = sigma;
-    // The change of a unit vector up to its phase.
-    let moved = |new: &[C64], old: &[C64]| {
-        let c = dot_h(old, new);
-        let p = if c.norm() > 0.0 {
-            c / c.norm()
-        } else {
-            C64::new(1.0, 0.0)
-        };
-        new.iter()
-            .zip(old)
-            .map(|(a, b)| (a - p * b).norm_sqr())
-            .sum::<f64>()
-            .sqrt()
-    };
-    let mut last = f64::INFINITY;
-    for _ in 0..200 {
-        normalise(&mut phi);
-        normalise(&mut chi);
-        shift_invert::apply(e.as_ref(), &phi, &mut tmp);
-        lu.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut tmp, n, 1),
-        );
-        normalise(&mut tmp);
-        let d_phi = moved(&tmp, &phi);
-        std::mem::swap(&mut phi, &mut tmp);
-        shift_invert::apply(e.as_ref(), &chi, &mut tmp);
-        lu.solve_transpose_in_place_with_conj(
-            Conj::Yes,
-            MatMut::from_column_major_slice_mut(&mut tmp, n, 1),
-        );
-        normalise(&mut tmp);
-        let d_chi = moved(&tmp, &chi);
-        std::mem::swap(&mut chi, &mut tmp);
-        shift_invert::apply(a.as_ref(), &phi, &mut tmp);
-        let num = dot_h(&chi, &tmp);
-        shift_invert::apply(e.as_ref(), &phi, &mut tmp);
-        let next = num / dot_h(&chi, &tmp);
-        // Converged, or at the rounding floor: the vectors no longer contract.
-        let d = d_phi.max(d_chi);
-        let settled = (next - lambda).norm() <= 1e-13 * next.norm();
-        let floor = d < 1e-5 && d > 0.5 * last;
-        last = d;
-        lambda = next;
-        if (settled && d < 1e-11) || floor {
-            break;
-        }
-    }
-    let mut psi = vec![C64::new(0.0, 0.0); n];
-    shift_invert::apply(e.as_ref(), &chi, &mut psi);
-    let c = dot_h(&psi, &phi);
-    psi.iter_mut().for_each(|x| *x /= c.conj());
-    Pair {
-        lambda,
-        phi,
-        psi,
-        chi,
-    }
-}
-
-/// Makes the left vectors biorthonormal to the right ones and their conjugates, as
-/// `Modes::new` requires: with V = [Φ, Φ̄], W = [Ψ, Ψ̄] and G = WᴴV, W ← WG⁻ᴴ gives WᴴV = I
-/// (G keeps the conjugate block structure, so Ψ̄ stays the conjugate of Ψ). Returns the
-/// largest |G − I| corrected: the eigenvectors' own inaccuracy.
-fn biorthonormalise(pairs: &mut [Pair]) -> f64 {
-    let m = pairs.len();
-    let col = |k: usize, left: bool| -> Vec<C64> {
-        let v = if left {
-            &pairs[k % m].psi
-        } else {
-            &pairs[k % m].phi
-        };
-        if k < m {
-            v.clone()
-        } else {
-            v.iter().map(|x| x.conj()).collect()
-        }
-    };
-    let g = Mat::<C64>::from_fn(2 * m, 2 * m, |i, j| dot_h(&col(i, true), &col(j, false)));
-    let defect = (0..2 * m)
-        .flat_map(|i| (0..2 * m).map(move |j| (i, j)))
-        .map(|(i, j)| (g[(i, j)] - if i == j { 1.0 } else { 0.0 }).norm())
-        .fold(0.0, f64::max);
-    let h = g.adjoint().to_owned().partial_piv_lu().inverse();
-    let w: Vec<Vec<C64>> = (0..2 * m).map(|k| col(k, true)).collect();
-    for i in 0..m {
-        let n = w[0].len();
-        let mut psi = vec![C64::new(0.0, 0.0); n];
-        for (k, wk) in w.iter().enumerate() {
-            let c = h[(k, i)];
-            psi.iter_mut().zip(wk).for_each(|(p, x)| *p += c * x);
-        }
-        pairs[i].psi = psi;
-    }
-    defect
+    d
 }
 
 /// A fixed start vector without structure.
@@ -237,66 +111,10 @@ fn start(n: usize) -> Vec<C64> {
         .collect()
 }
 
-/// The flutter point by Newton's method on Re λ(U) of the pencil's critical mode from
-/// (U₀, σ₀): dλ/dU = ψᴴ(∂A/∂U)φ / ψᴴφ ([`shift_invert::eigenvalue_derivative`]), each new U
-/// one inverse iteration from the previous vectors at the predicted λ, until |ΔU| ≤ 10⁻¹⁰U
-/// or the steps stop shrinking below 10⁻⁵U (the rounding of the residual, which grows as
-/// N⁴, limits U_F to about 10⁻⁵ relative at N = 1000). Returns the pair at U_F and the
-/// number of Newton steps (15 at most).
-fn pencil_flutter(w: &Wing, u0: f64, sigma0: C64) -> (f64, Pair, usize) {
-    let n = w.dim();
-    let (e, a) = w.descriptor(u0);
-    let mut p = inverse_iteration(&e, &a, sigma0, start(n), start(n));
-    let mut u = u0;
-    let mut last = f64::INFINITY;
-    for step in 1..=15 {
-        let d = shift_invert::eigenvalue_derivative(w, u, &p.phi, &p.psi).expect("dλ/dU");
-        let next = u - p.lambda.re / d.re;
-        let (e, a) = w.descriptor(next);
-        p = inverse_iteration(&e, &a, p.lambda + d * (next - u), p.phi, p.chi);
-        let du = (next - u).abs();
-        u = next;
-        // Converged, or at the rounding floor: the steps no longer shrink.
-        if du <= 1e-10 * u || (du <= 1e-5 * u && du > 0.5 * last) {
-            return (u, p, step);
-        }
-        last = du;
-    }
-    (u, p, 15)
-}
-
-/// Reference flutter point and neighbouring eigenvalues of the benchmark wing at small N
-/// (dense analysis), scaled as predictions for the shifts.
-struct Reference {
-    u_f: f64,
-    lambdas: [C64; 3],
-}
-
-fn reference() -> Reference {
-    let w = wing(8);
-    let f = lcorom::eigen::flutter(&w, 40.0, 200.0).expect("flutter of the reference wing");
-    let e = lcorom::eigen::eigen(&w, f.u).expect("eigenvalues");
-    let near = |target: C64| {
-        *e.values
-            .iter()
-            .filter(|l| l.im > 0.0)
-            .min_by(|x, y| (**x - target).norm().total_cmp(&(**y - target).norm()))
-            .expect("a complex mode")
-    };
-    let crit = f.lambda;
-    // The other branch of the coalescing pair, and the next structural mode above.
-    let other = e
-        .values
-        .iter()
-        .filter(|l| l.im > 0.0 && l.im < crit.im && l.re < -1.0)
-        .max_by(|x, y| x.im.total_cmp(&y.im))
-        .copied()
-        .unwrap_or_else(|| near(crit * 0.85));
-    let second = near(C64::new(-10.0, 3.5 * crit.im));
-    Reference {
-        u_f: f.u,
-        lambdas: [crit, other, second],
-    }
+/// Reference flutter point of the benchmark wing at small N (dense analysis): the range
+/// of the flutter searches and the shift iω_F.
+fn reference() -> lcorom::eigen::Flutter {
+    lcorom::eigen::flutter(&wing(8), 40.0, 200.0).expect("flutter of the reference wing")
 }
 
 /// The state of a rigid twist θ (rad) of the whole wing, root included, at rest.
@@ -318,15 +136,21 @@ fn json_num(x: f64) -> String {
     }
 }
 
+fn json_err(e: impl std::fmt::Display) -> String {
+    format!("{:?}", e.to_string())
+}
+
+/// The ROM's modes at `u`: the critical pair and its two least-damped neighbours.
+fn rom_modes(w: &Wing, u: f64) -> lcorom::Result<lcorom::eigen::Eigen> {
+    stability::rightmost(w, u, 3)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let n_el: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10);
     let what = args.get(2).map(String::as_str).unwrap_or("all");
     let parts: Vec<&str> = if what == "all" {
-        let mut v = vec!["lu", "pencil", "rom", "eval", "lco"];
-        if n_el <= MAX_N_JACOBIAN {
-            v.splice(0..0, ["eigen", "flutter"]);
-        }
+        let mut v = vec!["eigen", "flutter", "lu", "rom", "eval", "lco"];
         if n_el <= MAX_N_FULL {
             v.push("full");
         }
@@ -334,7 +158,7 @@ fn main() {
     } else {
         what.split(',').collect()
     };
-    let has = |p: &str| parts.contains(&p) || (p == "pencil" && parts.contains(&"rom"));
+    let has = |p: &str| parts.contains(&p);
     // A failing part ends the run, still printing what was measured with the failure.
     std::panic::set_hook(Box::new(|info| {
         let msg = info
@@ -347,6 +171,7 @@ fn main() {
         print_json();
     }));
     let r = reference();
+    let range = (0.5 * r.u, 1.5 * r.u);
     let (w, t, mem) = measure(|| wing(n_el));
     let n = w.dim();
     put("N", n_el.to_string());
@@ -354,9 +179,9 @@ fn main() {
     put("setup_s", json_num(t));
     put("setup_mb", json_num(mem));
     let o = Options::default();
-    let sigma = C64::new(0.0, r.lambdas[0].im);
+    let sigma = C64::new(0.0, r.frequency);
     if has("eigen") {
-        let (e, t, mem) = measure(|| shift_invert::nearest(&w, r.u_f, 6, sigma, &o));
+        let (e, t, mem) = measure(|| shift_invert::nearest(&w, r.u, 6, sigma, &o));
         put("eigen_s", json_num(t));
         put("eigen_mb", json_num(mem));
         match e {
@@ -364,118 +189,70 @@ fn main() {
                 let best = e.values.iter().fold(f64::NEG_INFINITY, |m, l| m.max(l.re));
                 put("eigen_max_re", json_num(best));
             }
-            Err(e) => put("eigen_error", format!("{:?}", e.to_string())),
+            Err(e) => put("eigen_error", json_err(e)),
         }
     }
+    let mut u_f: Option<f64> = None;
+    let flutter_point = || stability::flutter(&w, Some(range.0), Some(range.1));
     if has("flutter") {
-        let (f, t, mem) = measure(|| {
-            shift_invert::flutter(&w, 0.9 * r.u_f, (0.5 * r.u_f, 1.5 * r.u_f), sigma, 6, &o)
-        });
+        let (f, t, mem) = measure(flutter_point);
         put("flutter_s", json_num(t));
         put("flutter_mb", json_num(mem));
         match f {
             Ok(f) => {
                 put("flutter_u", format!("{:.10}", f.u));
                 put("flutter_omega", format!("{:.10}", f.frequency));
+                u_f = Some(f.u);
             }
-            Err(e) => put("flutter_error", format!("{:?}", e.to_string())),
+            Err(e) => put("flutter_error", json_err(e)),
         }
     }
     if has("lu") {
         // The unit costs of every shift-invert iteration on the pencil: one sparse LU of
         // Â − σE (complex) and one solve with it.
-        let (e, a) = w.descriptor(r.u_f);
-        let ((lu, mat), t, mem) = measure(|| {
-            let mut t = Vec::new();
-            for (m, s) in [(&a, C64::new(1.0, 0.0)), (&e, -r.lambdas[0])] {
-                let sym = m.symbolic();
-                for j in 0..n {
-                    for p in sym.col_range(j) {
-                        t.push(Triplet::new(sym.row_idx()[p], j, s * m.val()[p]));
-                    }
-                }
-            }
-            let mat =
-                SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t).expect("triplets");
-            (mat.sp_lu().expect("LU"), mat)
-        });
+        let (lin, t, _) = measure(|| shift_invert::linear(&w, r.u).expect("linear part"));
+        put("linear_s", json_num(t));
+        let (lu, t, mem) = measure(|| Linear::shifted(&lin, r.lambda).expect("LU"));
         put("lu_s", json_num(t));
         put("lu_mb", json_num(mem));
-        put("pencil_nnz", mat.val().len().to_string());
         let mut x = start(n);
         let t0 = Instant::now();
         for _ in 0..10 {
-            lu.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(&mut x, n, 1),
-            );
-            normalise(&mut x);
+            lu.solve(&mut x).expect("solve");
+            let s = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+            x.iter_mut().for_each(|v| *v /= s);
         }
         put("solve_s", json_num(t0.elapsed().as_secs_f64() / 10.0));
     }
-    let mut modes: Option<(f64, Vec<Pair>)> = None;
-    if has("pencil") {
-        let ((u_f, crit, steps), t, mem) = measure(|| pencil_flutter(&w, r.u_f, r.lambdas[0]));
-        put("pencil_flutter_s", json_num(t));
-        put("pencil_flutter_mb", json_num(mem));
-        put("pencil_flutter_u", format!("{u_f:.10}"));
-        put("pencil_flutter_omega", format!("{:.10}", crit.lambda.im));
-        put("pencil_newton_steps", steps.to_string());
-        let (pairs, t, mem) = measure(|| {
-            let (e, a) = w.descriptor(u_f);
-            let mut v = vec![inverse_iteration(
-                &e,
-                &a,
-                crit.lambda,
-                crit.phi.clone(),
-                crit.chi.clone(),
-            )];
-            for l in &r.lambdas[1..] {
-                v.push(inverse_iteration(&e, &a, *l, start(n), start(n)));
-            }
-            v
-        });
-        put("pencil_modes_s", json_num(t));
-        put("pencil_modes_mb", json_num(mem));
+    let mut rom: Option<Rom> = None;
+    if has("rom") || has("eval") || has("lco") {
+        let u_f = u_f.unwrap_or_else(|| flutter_point().expect("flutter point").u);
+        let (e, t, mem) = measure(|| rom_modes(&w, u_f).expect("ROM modes"));
+        put("modes_s", json_num(t));
+        put("modes_mb", json_num(mem));
         put(
-            "pencil_lambdas",
+            "modes_lambdas",
             format!(
                 "[{}]",
-                pairs
+                e.values
                     .iter()
-                    .map(|p| format!("[{:.8}, {:.8}]", p.lambda.re, p.lambda.im))
+                    .map(|l| format!("[{:.8}, {:.8}]", l.re, l.im))
                     .collect::<Vec<_>>()
                     .join(", ")
             ),
         );
-        modes = Some((u_f, pairs));
-    }
-    let mut rom: Option<Rom> = None;
-    if parts.contains(&"rom") || parts.contains(&"eval") || parts.contains(&"lco") {
-        let (u_f, pairs) = match modes.take() {
-            Some(m) => m,
-            None => {
-                let (u_f, crit, _) = pencil_flutter(&w, r.u_f, r.lambdas[0]);
-                let (e, a) = w.descriptor(u_f);
-                let mut v = vec![crit];
-                for l in &r.lambdas[1..] {
-                    v.push(inverse_iteration(&e, &a, *l, start(n), start(n)));
-                }
-                (u_f, v)
-            }
-        };
-        let mut pairs = pairs;
+        let phi: Vec<Vec<C64>> = (0..e.values.len())
+            .map(|k| e.phi(k).expect("right vector"))
+            .collect();
+        let psi: Vec<Vec<C64>> = (0..e.values.len())
+            .map(|k| e.psi(k).expect("left vector"))
+            .collect();
         put(
             "biorthonormal_defect",
-            json_num(biorthonormalise(&mut pairs)),
+            json_num(biorthonormal_defect(&phi, &psi)),
         );
-        let m = Modes::new(
-            pairs.iter().map(|p| p.lambda).collect(),
-            pairs.iter().map(|p| p.phi.clone()).collect(),
-            pairs.iter().map(|p| p.psi.clone()).collect(),
-        )
-        .expect("biorthonormal modes");
-        drop(pairs);
+        let m = Modes::new(e.values.clone(), phi, psi).expect("biorthonormal modes");
+        drop(e);
         // The residual is a polynomial of degree 5 in the state, so the K = 5 stencils are exact
         // for any step: a large one (directions have unit max-norm, dominated by velocities
         // and lag states) keeps the rounding of the stiff residual out of the quintic terms.
@@ -493,7 +270,7 @@ fn main() {
         put("rom_u0", format!("{u_f:.10}"));
         rom = Some(built);
     }
-    if parts.contains(&"eval") {
+    if has("eval") {
         let x: Vec<f64> = start(n).iter().map(|c| 1e-3 * c.re).collect();
         let mut y = vec![0.0; n];
         let reps = (2_000_000 / n).clamp(5, 20_000);
@@ -528,40 +305,25 @@ fn main() {
             put("rom_rhs_s", json_num(times[3]));
         }
     }
-    let u_lco = rom.as_ref().map_or(1.05 * r.u_f, |r| 1.05 * r.u0);
+    let u_lco = rom.as_ref().map_or(1.05 * r.u, |r| 1.05 * r.u0);
     let t_end = 20.0;
     let t_eval: Vec<f64> = (0..=8000).map(|k| k as f64 * t_end / 8000.0).collect();
     let w0 = initial_twist(&w, 0.02);
+    let twist: Vec<Output> = w
+        .outputs()
+        .into_iter()
+        .filter(|o| o.name == "tip_twist")
+        .collect();
+    assert_eq!(twist.len(), 1, "the wing has one tip_twist output");
+    let lco_run = Simulation::new(u_lco, t_end, &w0)
+        .t_eval(&t_eval)
+        .record(Record::Outputs(&twist));
     let mut rom_time = f64::NAN;
-    if parts.contains(&"lco") {
+    if has("lco") {
         let rom = rom.as_ref().expect("rom");
-        let twist = w
-            .outputs()
-            .into_iter()
-            .find(|o| o.name == "tip_twist")
-            .expect("output");
-        let c = rom.output_weights(&twist);
         let ((amp, steps), t, mem) = measure(|| {
-            let sys = rom.system(u_lco, &w0, None).expect("system");
-            let z0 = rom.project(&w0).expect("project");
-            let m = rom.m();
-            let mut y0 = vec![0.0; 2 * m];
-            for (j, z) in z0.iter().enumerate() {
-                y0[j] = z.re;
-                y0[m + j] = z.im;
-            }
-            let tr = ode::Problem::new(&sys, &y0, t_end)
-                .t_eval(&t_eval)
-                .solve()
-                .expect("ROM LCO run");
-            let y: Vec<f64> = (0..tr.t.len())
-                .map(|k| {
-                    let s = tr.state(k).expect("state");
-                    (0..m)
-                        .map(|j| 2.0 * (c[j] * C64::new(s[j], s[m + j])).re)
-                        .sum()
-                })
-                .collect();
+            let (tr, _) = rom.simulate(&lco_run).expect("ROM LCO run");
+            let y = tr.component(0).expect("tip twist");
             let a = lco::amplitude(&tr.t, &[&y], &Default::default()).expect("amplitude");
             (a, tr.stats.accepted)
         });
@@ -572,43 +334,29 @@ fn main() {
         put("rom_lco_tip_twist", json_num(amp.values[0]));
         put("rom_lco_status", format!("\"{}\"", amp.status.name()));
     }
-    if parts.contains(&"full") {
+    if has("full") {
         let (res, t, mem) = measure(|| {
             implicit::simulate(
                 &w,
-                &Simulation::new(u_lco, t_end, &w0)
-                    .t_eval(&t_eval)
-                    .options(lcorom::Options {
-                        rtol: 1e-6,
-                        atol: 1e-9,
-                        ..Default::default()
-                    }),
+                &lco_run.options(lcorom::Options {
+                    rtol: 1e-6,
+                    atol: 1e-9,
+                    ..Default::default()
+                }),
             )
         });
         put("full_lco_s", json_num(t));
         put("full_lco_mb", json_num(mem));
         match res {
             Ok(tr) => {
-                let i = w
-                    .outputs()
-                    .into_iter()
-                    .find(|o| o.name == "tip_twist")
-                    .expect("output");
-                let y: Vec<f64> = (0..tr.t.len())
-                    .map(|k| {
-                        i.weights
-                            .iter()
-                            .map(|&(j, c)| c * tr.state(k).unwrap()[j])
-                            .sum()
-                    })
-                    .collect();
+                let y = tr.component(0).expect("tip twist");
                 let a = lco::amplitude(&tr.t, &[&y], &Default::default()).expect("amplitude");
                 put("full_lco_steps", tr.stats.accepted.to_string());
                 put("full_lco_tip_twist", json_num(a.values[0]));
                 put("full_lco_status", format!("\"{}\"", a.status.name()));
                 put("speedup", json_num(t / rom_time));
             }
-            Err(e) => put("full_lco_error", format!("{:?}", e.to_string())),
+            Err(e) => put("full_lco_error", json_err(e)),
         }
     }
     print_json();
