@@ -1041,7 +1041,11 @@ fn same_mode(a: &Tracked, b: &Tracked) -> bool {
         return false;
     }
     let dot = |x: &[C64], y: &[C64]| -> f64 {
-        x.iter().zip(y).map(|(p, q)| p.conj() * q).sum::<C64>().norm()
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| p.conj() * q)
+            .sum::<C64>()
+            .norm()
     };
     let norm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
     let (na, nb) = (norm(&a.psi) * norm(&a.phi), norm(&a.psi) * norm(&b.phi));
