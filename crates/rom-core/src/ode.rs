@@ -9,6 +9,11 @@
 //! costs no extra steps or evaluations. Steps end exactly on the system's breakpoints
 //! (where an input jumps or kinks), and stages that land on a breakpoint see the input's
 //! left limit.
+//!
+//! An integration is a [`Problem`] (system, start, end, output times, options, cancel flag),
+//! solved at once ([`Problem::solve`], [`Problem::solve_with`] for events located on the
+//! continuous extension and early stops that keep the trajectory) or advanced one accepted
+//! step at a time by its [`Stepper`]; both are the same code.
 
 use crate::error::{finite, non_negative, positive, Error, Failure, Result};
 use std::sync::atomic::{AtomicBool, Ordering};
