@@ -490,7 +490,7 @@ impl Tracer<'_, '_> {
 
 /// Continues the periodic orbits born at the first Hopf point of `family` in
 /// (`u_min`, `u_max`] (see the module docs). Setting `cancel` ends the continuation with
-/// [`Failure::Interrupted`] (it is polled during every integration).
+/// [`crate::Failure::Interrupted`] (it is polled during every integration).
 pub fn continue_orbits(
     family: &dyn Family,
     u_min: f64,

@@ -11,7 +11,7 @@
 //!
 //! Newton's method needs ∂φ/∂y₀ = Y(T), the monodromy matrix M, ∂φ/∂T = f(φ(T)) and
 //! ∂φ/∂ū = p(T). They come from the variational equations integrated with the orbit by the
-//! crate's Dormand–Prince integrator ([`crate::ode::integrate`]) as one system of n(n+2) states:
+//! crate's Dormand–Prince integrator ([`crate::ode::Problem`]) as one system of n(n+2) states:
 //!
 //! ẏ = f(y; ū),  Ẏ = J(y)Y, Y(0) = I,  ṗ = J(y)p + ∂f/∂ū, p(0) = 0,
 //!

@@ -962,7 +962,7 @@ fn check_range<M: Residual + ?Sized>(model: &M, range: (f64, f64)) -> Result<()>
 }
 
 /// The first flutter point above ū_lo of the modes near given frequencies: as [`flutter`]
-/// from ū₀ = ū_lo, with as candidates the complex modes found by [`modes_near`] from the
+/// from ū₀ = ū_lo, with as candidates the complex modes found by inverse iteration from the
 /// shifts iω for ω in `frequencies`. The march upwards follows all of them, so the
 /// crossing found is that of the largest real part among them, whichever mode that is.
 pub fn flutter_near<M: Residual + ?Sized>(
@@ -1052,7 +1052,7 @@ fn same_mode(a: &Tracked, b: &Tracked) -> bool {
     na > 0.0 && nb > 0.0 && dot(&a.psi, &b.phi) / nb >= 0.5 * dot(&a.psi, &a.phi) / na
 }
 
-/// The `k` complex eigenpairs (Im λ > 0) of largest real part among those [`modes_near`]
+/// The `k` complex eigenpairs (Im λ > 0) of largest real part among those inverse iteration
 /// finds from the shifts iω, ω in `frequencies`; scaled and sorted as in
 /// [`crate::eigen::decompose`]. The rightmost eigenvalues when they belong to modes near
 /// those frequencies, as an aeroelastic model's low modes do below and near flutter.
