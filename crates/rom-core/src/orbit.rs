@@ -440,6 +440,13 @@ fn flow<S: OdeSystem + ?Sized>(
         .solve()
 }
 
+/// Checks a start (ū, y₀, T) of an orbit computation, returning the accepted ū.
+fn check_start(family: &dyn Family, u: f64, y0: &[f64], period: f64) -> Result<f64> {
+    finite_vector("y0", y0, family.dim())?;
+    crate::error::positive("period", period)?;
+    family.check_u(u)
+}
+
 /// Integrates the orbit from `y0` over `period` at `u` with its variational equations.
 pub fn shoot(
     family: &dyn Family,
@@ -450,9 +457,7 @@ pub fn shoot(
     cancel: &AtomicBool,
 ) -> Result<Shot> {
     let n = family.dim();
-    finite_vector("y0", y0, n)?;
-    crate::error::positive("period", period)?;
-    let u = family.check_u(u)?;
+    let u = check_start(family, u, y0, period)?;
     let f = family.system(u)?;
     let shifted = if f.gives_parameter_derivative() {
         None
@@ -762,9 +767,7 @@ pub fn periodic_orbit(
     cancel: &AtomicBool,
 ) -> Result<Orbit> {
     let n = family.dim();
-    finite_vector("y0", y0, n)?;
-    crate::error::positive("period", period)?;
-    let u = family.check_u(u)?;
+    let u = check_start(family, u, y0, period)?;
     let mut normal = vec![0.0; n];
     family.system(u)?.rhs(0.0, y0, &mut normal)?;
     if norm(&normal) == 0.0 {
