@@ -120,7 +120,7 @@ fn reference() -> lcorom::eigen::Flutter {
 /// The state of a rigid twist θ (rad) of the whole wing, root included, at rest.
 fn initial_twist(w: &Wing, theta: f64) -> Vec<f64> {
     let mut w0 = vec![0.0; w.dim()];
-    for (i, name) in w.dof_names().iter().enumerate() {
+    for (i, name) in w.strain_names().iter().enumerate() {
         if name.starts_with("theta") {
             w0[i] = theta;
         }

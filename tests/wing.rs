@@ -78,7 +78,8 @@ fn jacobian_matches_central_differences_and_sparse_equals_dense() {
     }
 }
 
-/// E·A(U) = Â(U) for the descriptor pair (up to rounding of M·M⁻¹).
+/// E·A(U) = Â(U) for the descriptor pair (up to rounding of M·M⁻¹), with E carrying the
+/// stiffness-proportional damping βK_q.
 #[test]
 fn descriptor_pair_reproduces_the_jacobian() {
     let w = wing(4, Some(3.0e5), 0.0, 0.0);
@@ -234,18 +235,87 @@ fn in_vacuo_eigenvalues_are_the_natural_frequencies() {
     }
 }
 
-/// Outputs name the tip DOFs (and the root twist with a root spring).
+/// Outputs: the tip twist and the root twist are states; the tip deflection is the
+/// curvatures integrated from the root, checked on the nodal DOFs of a known deflection.
 #[test]
 fn outputs_are_the_tip_and_root_dofs() {
     let w = wing(5, Some(1e5), 0.0, 0.0);
     let names = w.state_names();
     let outs = w.outputs();
-    let by = |n: &str| outs.iter().find(|o| o.name == n).unwrap().weights[0].0;
-    assert_eq!(names[by("tip_bending")], "w5");
-    assert_eq!(names[by("tip_twist")], "theta5");
-    assert_eq!(names[by("root_pitch")], "theta0");
+    let by = |n: &str| outs.iter().find(|o| o.name == n).unwrap();
+    assert_eq!(names[by("tip_twist").weights[0].0], "theta5");
+    assert_eq!(names[by("root_pitch").weights[0].0], "theta0");
+    // w(y) = y²(3L − y)/6 (tip load on a cantilever, cubic: exact in the Hermite
+    // elements) with w(L) = L³/3; the twist θ(y) = y/L is not part of the deflection.
+    let l = w.params.semi_span;
+    let dofs: Vec<f64> = w
+        .dof_names()
+        .iter()
+        .map(|d| {
+            let node = |p: &str| d[p.len()..].parse::<f64>().unwrap() * l / 5.0;
+            if d.starts_with("slope") {
+                let y = node("slope");
+                y * (2.0 * l - y) / 2.0
+            } else if d.starts_with('w') {
+                let y = node("w");
+                y * y * (3.0 * l - y) / 6.0
+            } else {
+                node("theta") / l
+            }
+        })
+        .collect();
+    let mut state = vec![0.0; w.dim()];
+    let q = w.strains(&dofs).unwrap();
+    state[..q.len()].copy_from_slice(&q);
+    let tip = by("tip_bending").eval(&state);
+    assert!((tip - l.powi(3) / 3.0).abs() < 1e-12 * l.powi(3), "{tip}");
+    assert_eq!(state[by("tip_twist").weights[0].0], 1.0);
+    // The curvature w″ = L − y at both ends of each element.
+    for (name, k) in w.strain_names().iter().zip(&q) {
+        if let Some(i) = name
+            .strip_prefix("kappa")
+            .and_then(|r| r.strip_suffix("_in"))
+        {
+            let y0 = (i.parse::<f64>().unwrap() - 1.0) * l / 5.0;
+            assert!((k - (l - y0)).abs() < 1e-12 * l, "{name} = {k}");
+        }
+    }
+    let back = w.displacements(&q).unwrap();
+    let err = max_abs(back.iter().zip(&dofs).map(|(a, b)| a - b));
+    assert!(err < 1e-12 * l.powi(3), "round trip differs by {err}");
+    assert!(w.strains(&[0.0; 3]).is_err() && w.displacements(&[]).is_err());
     assert_eq!(w.parameter_name(), "U [m/s]");
     assert_eq!(wing(5, None, 0.0, 0.0).outputs().len(), 2);
+}
+
+/// The strain form's elastic loads are the nodal stiffness: K_q S = K_s, so that
+/// A(U) is the nodal model's in the strain coordinates q = S d. Checked by applying the
+/// residual to strains of nodal displacements d: M v̇ = −K_s d (in vacuo, at rest).
+#[test]
+fn strain_form_loads_equal_the_nodal_stiffness() {
+    let w = Wing::new(WingParams {
+        n_elements: 6,
+        rho: 0.0,
+        root_stiffness: Some(3e5),
+        ..Default::default()
+    })
+    .unwrap();
+    let nq = w.n_dofs();
+    let d = state(nq, 1e-3);
+    let mut x = vec![0.0; w.dim()];
+    x[..nq].copy_from_slice(&w.strains(&d).unwrap());
+    let r = residual(&w, &x, 0.0, 0.0);
+    // M v̇ against −K_s d with M = M_s in vacuo.
+    let (ms, ks) = (w.structural_mass(), w.structural_stiffness());
+    let mut err = 0.0f64;
+    let mut scale = 0.0f64;
+    for i in 0..nq {
+        let lhs: f64 = (0..nq).map(|j| ms[(i, j)] * r[nq + j]).sum();
+        let rhs: f64 = -(0..nq).map(|j| ks[(i, j)] * d[j]).sum::<f64>();
+        err = err.max((lhs - rhs).abs());
+        scale = scale.max(rhs.abs());
+    }
+    assert!(err < 1e-9 * scale, "M v̇ + K_s d = {err} (scale {scale})");
 }
 
 /// Every invalid parameter is rejected with its name.

@@ -44,7 +44,7 @@ fn wing(beta3: f64, beta5: f64) -> Wing {
 /// A rigid twist of the whole wing (root included), at rest.
 fn twist(w: &Wing, theta: f64) -> Vec<f64> {
     let mut w0 = vec![0.0; w.dim()];
-    for (i, name) in w.dof_names().iter().enumerate() {
+    for (i, name) in w.strain_names().iter().enumerate() {
         if name.starts_with("theta") {
             w0[i] = theta;
         }

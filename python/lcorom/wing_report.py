@@ -61,7 +61,7 @@ class WingResults:
 def _twist_state(wing: lcorom.Wing, theta: float) -> np.ndarray:
     """A rigid twist θ of the whole wing (root included), at rest."""
     w0 = np.zeros(wing.n)
-    for i, name in enumerate(wing.dof_names):
+    for i, name in enumerate(wing.strain_names):
         if name.startswith("theta"):
             w0[i] = theta
     return w0

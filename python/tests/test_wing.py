@@ -113,6 +113,11 @@ def test_state_layout_params_and_simulation():
     w = lcorom.Wing(n_elements=3, root_stiffness=1e6)
     assert w.dof_names == ["theta0"] + [f"{k}{i}" for i in (1, 2, 3) for k in ("w", "slope", "theta")]
     assert w.n == 4 * 10 + 2 and len(w.state_names) == w.n
+    assert w.strain_names == ["theta0"] + [
+        f"{k}{i}{e}" for i in (1, 2, 3) for k, e in (("kappa", "_in"), ("kappa", "_out"), ("theta", ""))
+    ]
+    assert w.state_names[: len(w.dof_names)] == w.strain_names
+    assert w.state_names[len(w.dof_names)] == "theta0_dot"
     assert w.params["root_stiffness"] == 1e6 and w.params["n_elements"] == 3
     assert lcorom.Wing().params["root_stiffness"] is None
     # Below the flutter speed a tip disturbance decays; the state is SI (m, rad).
@@ -219,3 +224,44 @@ def test_wing_reduced_model_builds_identically_in_a_process_pool():
     ts, tp = serial.terms, pooled.terms
     assert len(ts) == len(tp) and len(ts) > 0
     assert all(np.array_equal(a, b) and np.array_equal(c, d) for (a, c), (b, d) in zip(ts, tp))
+
+
+def test_strains_and_displacements_are_inverse_and_give_the_tip_deflection():
+    # Expected: w(y) = y^2 (3L - y) / 6, the cantilever's shape under a tip load, is cubic and
+    # so exact in the Hermite elements; its curvature is L - y and w(L) = L^3 / 3.
+    w = lcorom.Wing(n_elements=7)
+    L = w.params["semi_span"]
+    node = lambda name: float(name.lstrip("wslopeta")) * L / 7
+    d = np.array(
+        [
+            node(n) ** 2 * (3 * L - node(n)) / 6 if n.startswith("w")
+            else node(n) * (2 * L - node(n)) / 2 if n.startswith("slope")
+            else 0.01 * node(n)
+            for n in w.dof_names
+        ]
+    )
+    q = w.strains(d)
+    kin = [i for i, n in enumerate(w.strain_names) if n.endswith("_in")]
+    y_in = np.array([(float(w.strain_names[i][5:-3]) - 1) * L / 7 for i in kin])
+    assert np.max(np.abs(q[kin] - (L - y_in))) < 1e-12 * L
+    assert np.max(np.abs(w.displacements(q) - d)) < 1e-12 * L**3
+    state = np.zeros(w.n)
+    state[: len(q)] = q
+    sol = w.simulate(50.0, 1e-9, w0=1e-3 * state, t_eval=[0.0], outputs=["tip_bending"])
+    assert abs(sol.y[0, 0] - 1e-3 * L**3 / 3) < 1e-12 * L**3
+    with pytest.raises(ValueError, match="dofs"):
+        w.strains(np.zeros(3))
+    with pytest.raises(ValueError, match="q"):
+        w.displacements([np.nan] * len(q))
+
+
+def test_large_wing_keeps_the_bending_frequency_to_rounding():
+    # Expected: with the c.g. on the elastic axis the first mode is pure bending,
+    # 1.8751^2 sqrt(EI/m) / L^2 = 49.4895 rad/s, and the Hermite elements' O(h^4) error is
+    # below 1e-13 at N = 3000. Nodal deflections would leave it to rounding of order
+    # eps (omega_max / omega_1)^2, about 1e-3 here; the strain states keep it to ~1e-9.
+    w = lcorom.Wing(n_elements=3000, rho=0.0, centre_of_gravity=0.33)
+    exact = 1.8751040687119611**2 * np.sqrt(9.77e6 / 35.71) / 6.096**2
+    e = w.eigen(50.0, k=1, sigma=49.5j)
+    assert abs(e.values[0].imag - exact) < 1e-8 * exact, e.values[0]
+    assert abs(e.values[0].real) < 1e-8 * exact

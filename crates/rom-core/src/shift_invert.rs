@@ -14,7 +14,7 @@
 //!
 //! Nothing on this path is dense n × n when the model provides
 //! [`Residual::sparse_jacobian`]: memory is O(n·p + nnz(LU)) with a Krylov space of
-//! p = max(2k + 12, 20) vectors. (faer's own `matrix_free::eigen::partial_eigen` keeps at
+//! p = max(2k + 12, 48) vectors. (faer's own `matrix_free::eigen::partial_eigen` keeps at
 //! least 64 vectors and orthogonalises one column at a time; on the test model with
 //! n = 10⁵ it took six times longer and three times the memory, hence the compact
 //! implementation here.) A model without a sparse Jacobian falls back to the dense
@@ -33,6 +33,12 @@ use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
 use faer::{Conj, Mat, MatMut};
 use num_complex::Complex64 as C64;
+use std::sync::OnceLock;
+
+/// |ψᴴφ| / (|ψ||φ|) above which a left vector belongs to a right one: the inverse of the
+/// largest eigenvalue condition number accepted (a left vector of another eigenvalue is
+/// orthogonal to φ up to rounding).
+const MATCH_OVERLAP: f64 = 1e-6;
 
 /// Tolerances and limits of the shift-invert solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,8 +120,11 @@ pub fn sparse_jacobian<M: Residual + ?Sized>(
 pub struct Linear {
     /// A, or Â of the descriptor pair.
     a: SparseColMat<usize, f64>,
-    /// E and its LU factorisation (None: E = I).
-    e: Option<(SparseColMat<usize, f64>, Lu<usize, C64>)>,
+    /// E and, once [`Linear::apply`] needs it, its LU factorisation (None: E = I).
+    e: Option<(SparseColMat<usize, f64>, OnceLock<Lu<usize, C64>>)>,
+    /// The symbolic LU analysis of Â − σE, one for every σ (and every ū with the same
+    /// sparsity pattern, [`Linear::share_analysis`]).
+    analysis: OnceLock<SymbolicLu<usize>>,
 }
 
 impl Linear {
@@ -124,10 +133,14 @@ impl Linear {
         if a.nrows() != a.ncols() {
             return Err(Error::invalid("a", "must be square"));
         }
-        Ok(Linear { a, e: None })
+        Ok(Linear {
+            a,
+            e: None,
+            analysis: OnceLock::new(),
+        })
     }
 
-    /// The pencil E Ẇ = Â W: A = E⁻¹Â with E invertible (factorised here).
+    /// The pencil E Ẇ = Â W: A = E⁻¹Â with E invertible (factorised when first needed).
     pub fn descriptor(e: SparseColMat<usize, f64>, a: SparseColMat<usize, f64>) -> Result<Self> {
         let n = a.nrows();
         if a.ncols() != n || e.nrows() != n || e.ncols() != n {
@@ -145,20 +158,30 @@ impl Linear {
         if let Some(v) = e.val().iter().find(|v| !v.is_finite()) {
             return Err(Error::invalid("e", format!("must be finite, has {v}")));
         }
-        let ec = complex(e.as_ref())?;
-        let symbolic = SymbolicLu::try_new(ec.symbolic())
-            .map_err(|e| Error::invalid("e", format!("symbolic LU failed: {e:?}")))?;
-        let lu = Lu::try_new_with_symbolic(symbolic, ec.as_ref())
-            .map_err(|_| Error::invalid("e", "is singular"))?;
-        let mut x = vec![C64::new(1.0, 0.0); n];
-        lu.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(&mut x, n, 1));
-        if !x.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
-            return Err(Error::invalid("e", "is singular"));
-        }
         Ok(Linear {
             a,
-            e: Some((e, lu)),
+            e: Some((e, OnceLock::new())),
+            analysis: OnceLock::new(),
         })
+    }
+
+    /// Takes over the symbolic analysis of `other` (the same model at another ū) when the
+    /// two have the same sparsity pattern, so that a factorisation here is numeric only.
+    pub fn share_analysis(&self, other: &Linear) {
+        let same = |x: SparseColMatRef<'_, usize, f64>, y: SparseColMatRef<'_, usize, f64>| {
+            let (x, y) = (x.symbolic(), y.symbolic());
+            x.nrows() == y.nrows() && x.col_ptr() == y.col_ptr() && x.row_idx() == y.row_idx()
+        };
+        let e_same = match (&self.e, &other.e) {
+            (None, None) => true,
+            (Some((x, _)), Some((y, _))) => same(x.as_ref(), y.as_ref()),
+            _ => false,
+        };
+        if let Some(s) = other.analysis.get() {
+            if e_same && same(self.a.as_ref(), other.a.as_ref()) {
+                let _ = self.analysis.set(s.clone());
+            }
+        }
     }
 
     /// The dimension n.
@@ -167,12 +190,27 @@ impl Linear {
     }
 
     /// y = A x (Âx followed by a solve with E for a descriptor pair).
-    pub fn apply(&self, x: &[C64], y: &mut [C64]) {
+    pub fn apply(&self, x: &[C64], y: &mut [C64]) -> Result<()> {
         apply(self.a.as_ref(), x, y);
-        if let Some((_, lu)) = &self.e {
+        if let Some((e, lu)) = &self.e {
             let n = self.dim();
+            let lu = match lu.get() {
+                Some(lu) => lu,
+                None => {
+                    let ec = complex(e.as_ref())?;
+                    let symbolic = SymbolicLu::try_new(ec.symbolic())
+                        .map_err(|e| Error::invalid("e", format!("symbolic LU failed: {e:?}")))?;
+                    let f = Lu::try_new_with_symbolic(symbolic, ec.as_ref())
+                        .map_err(|_| Error::invalid("e", "is singular"))?;
+                    lu.get_or_init(|| f)
+                }
+            };
             lu.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(y, n, 1));
+            if !y.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+                return Err(Error::invalid("e", "is singular"));
+            }
         }
+        Ok(())
     }
 
     /// The factorisation of A − σI.
@@ -181,6 +219,7 @@ impl Linear {
             self.a.as_ref(),
             self.e.as_ref().map(|(e, _)| e.as_ref()),
             sigma,
+            &self.analysis,
         )
     }
 }
@@ -260,14 +299,16 @@ pub struct ShiftedLu {
 impl ShiftedLu {
     /// Factorises A − σI (A square, finite).
     pub fn new(a: SparseColMatRef<'_, usize, f64>, sigma: C64) -> Result<Self> {
-        Self::build(a, None, sigma)
+        Self::build(a, None, sigma, &OnceLock::new())
     }
 
-    /// Factorises Â − σE (E = I when `None`).
+    /// Factorises Â − σE (E = I when `None`), with the symbolic analysis in `analysis`
+    /// (computed here when empty).
     fn build(
         a: SparseColMatRef<'_, usize, f64>,
         e: Option<SparseColMatRef<'_, usize, f64>>,
         sigma: C64,
+        analysis: &OnceLock<SymbolicLu<usize>>,
     ) -> Result<Self> {
         let n = a.nrows();
         if a.ncols() != n {
@@ -316,8 +357,14 @@ impl ShiftedLu {
                 })
                 .collect()
         };
-        let symbolic = SymbolicLu::try_new(shifted.symbolic())
-            .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
+        let symbolic = match analysis.get() {
+            Some(s) => s.clone(),
+            None => {
+                let s = SymbolicLu::try_new(shifted.symbolic())
+                    .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
+                analysis.get_or_init(|| s).clone()
+            }
+        };
         let lu = Lu::try_new_with_symbolic(symbolic.clone(), shifted.as_ref())
             .map_err(|_| singular(sigma))?;
         let f = ShiftedLu {
@@ -447,10 +494,12 @@ fn orthogonalise(v: &[Vec<C64>], w: &mut [C64]) -> Vec<C64> {
 /// |gᵀy| (‖y‖ = 1); a Ritz pair is accepted when that is below `tol`·max|θ|. Otherwise
 /// the decomposition is cut to the span of the `keep` leading Ritz vectors (orthonormalised:
 /// V ← VQ, G ← QᴴGQ, gᵀ ← gᵀQ, exact since that span is G-invariant) and extended again.
-/// Memory is (p + 1) vectors of length n with p = max(2m + 8, 20).
+/// Memory is (p + 1) vectors of length n with p = max(2m + 8, 48): a space wider than 2m
+/// converges much faster next to a cluster (the wing's lag states: 3.2 s against 17 s for
+/// six pairs at n = 12006).
 fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
     let n = op.f.n;
-    let p = (2 * m + 8).max(20).min(n);
+    let p = (2 * m + 8).max(48).min(n);
     let keep = (m + (p - m) / 2).min(p - 1).max(m);
     let zero = C64::new(0.0, 0.0);
     let mut x = start_vector(n);
@@ -591,21 +640,24 @@ pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Resul
     for &j in order.iter().take(k) {
         let l = lam(right[j].0);
         let phi = &right[j].1;
-        // The left vector of the same eigenvalue: nearest in λ, and among equally near
-        // ones (a repeated eigenvalue) the one most parallel to φ in ψᴴφ.
-        let tol = 1e-6 * (1.0 + l.norm());
+        // The left vector of the same eigenvalue: among the left pairs near λ (the two
+        // Krylov runs agree to the eigenvalue's condition, which is poor in the lag states'
+        // clusters) the one least orthogonal to φ, since ψᵢᴴφⱼ = 0 for λᵢ ≠ λⱼ.
+        let near = 1e-3 * (1.0 + l.norm());
+        let overlap = |i: usize| dot_h(&left[i].1, phi).norm() / (norm(&left[i].1) * norm(phi));
         let best = (0..m)
-            .filter(|&i| !taken[i] && (left_lam[i] - l).norm() <= tol)
-            .max_by(|&a, &b| {
-                let oa = dot_h(&left[a].1, phi).norm() / norm(&left[a].1);
-                let ob = dot_h(&left[b].1, phi).norm() / norm(&left[b].1);
-                oa.total_cmp(&ob)
-            })
+            .filter(|&i| !taken[i] && (left_lam[i] - l).norm() <= near)
+            .map(|i| (i, overlap(i)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .filter(|&(_, ov)| ov > MATCH_OVERLAP)
             .ok_or_else(|| {
                 Error::NotFound(format!(
-                    "no left eigenvector matches the right eigenvalue {l:.6} (σ = {sigma})"
+                    "no left eigenvector matches the right eigenvalue {l:.6} (σ = {sigma}): \
+                     it lies in a cluster the two Krylov runs resolved differently; ask for \
+                     fewer pairs or another shift"
                 ))
-            })?;
+            })?
+            .0;
         taken[best] = true;
         pairs.push((phi.clone(), left[best].1.clone()));
     }
@@ -749,8 +801,8 @@ pub fn eigenvalue_derivative<M: Residual + ?Sized>(
         let h = 1e-6 * u.abs().max(1.0);
         let (ap, am) = (linear(model, u + h)?, linear(model, u - h)?);
         let mut yp = vec![C64::new(0.0, 0.0); n];
-        ap.apply(phi, &mut yp);
-        am.apply(phi, &mut dphi);
+        ap.apply(phi, &mut yp)?;
+        am.apply(phi, &mut dphi)?;
         dphi.iter_mut()
             .zip(&yp)
             .for_each(|(d, p)| *d = (*p - *d) / (2.0 * h));
@@ -781,10 +833,13 @@ fn inverse_step(f: &ShiftedLu, phi: &mut [C64], psi: &mut [C64]) -> Result<C64> 
     }
 }
 
-/// Two-sided Rayleigh-quotient iteration at ū from the shift σ (a prediction of λ) and the
-/// vectors of a nearby ū: φ ← (A − σI)⁻¹φ, ψ ← (A − σI)⁻ᴴψ, σ ← λ by [`inverse_step`], one numeric
-/// LU (the symbolic analysis is kept) and two solves a sweep, until λ settles (cubic
-/// convergence near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
+/// Two-sided inverse iteration at ū from the shift σ (a prediction of λ) and the vectors of
+/// a nearby ū: φ ← (A − sI)⁻¹φ, ψ ← (A − sI)⁻ᴴψ and λ from [`inverse_step`], two solves a
+/// sweep, until λ settles. The shift s stays at σ while that converges fast (λ within 1 %
+/// and each change below a tenth of the last: a good prediction costs one LU); otherwise
+/// s ← λ, a
+/// Rayleigh-quotient step (one numeric LU, the symbolic analysis kept; cubic convergence
+/// near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
 fn inverse_iteration(
     a: &Linear,
     u: f64,
@@ -796,20 +851,32 @@ fn inverse_iteration(
     let mut lu: Option<ShiftedLu> = None;
     let mut converged = false;
     let mut last = f64::INFINITY;
-    for _ in 0..12 {
-        let shifted = match lu.as_mut() {
-            None => a.shifted(lambda).map(|g| &*lu.insert(g)),
-            Some(g) => g.reshift(lambda).map(|_| &*g),
-        };
-        let f = match shifted {
-            Ok(f) => f,
-            // λ is an eigenvalue to working precision: the vectors are converged.
-            Err(Error::InvalidArgument { .. }) => {
-                converged = true;
+    let mut refactor = true;
+    let mut factorisations = 0;
+    for _ in 0..24 {
+        // Whether this sweep's shift is the current estimate (a Rayleigh-quotient step).
+        let fresh = refactor;
+        if refactor {
+            if factorisations == 12 {
                 break;
             }
-            Err(e) => return Err(e),
-        };
+            factorisations += 1;
+            let shifted = if let Some(g) = lu.as_mut() {
+                g.reshift(lambda)
+            } else {
+                a.shifted(lambda).map(|g| lu = Some(g))
+            };
+            match shifted {
+                Ok(()) => {}
+                // λ is an eigenvalue to working precision: the vectors are converged.
+                Err(Error::InvalidArgument { .. }) => {
+                    converged = true;
+                    break;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let f = lu.as_ref().expect("factorised above");
         let next = match inverse_step(f, &mut phi, &mut psi) {
             Ok(l) => l,
             Err(_) => {
@@ -817,12 +884,13 @@ fn inverse_iteration(
                 break;
             }
         };
-        // Converged: the change below 10⁻¹³|λ|, or stalled (no longer halving) below
-        // 10⁻⁴|λ|, at the rounding level of a stiff model's solves (for the wing about
-        // 5·10⁻¹³|λ| at N = 16 and 1.5·10⁻⁶|λ| at N = 1000, where 10⁻⁵ loses the mode).
+        // Converged: the change below 10⁻¹³|λ|, or Rayleigh-quotient steps stalled (no
+        // longer halving) below 10⁻⁴|λ|, at the rounding level of a stiff model's solves.
         let change = (next - lambda).norm();
         let scale = 1.0 + next.norm();
-        converged = change <= 1e-13 * scale || (change <= 1e-4 * scale && change >= 0.5 * last);
+        converged =
+            change <= 1e-13 * scale || (fresh && change <= 1e-4 * scale && change >= 0.5 * last);
+        refactor = change > 0.1 * last || change > 1e-2 * scale;
         last = change;
         lambda = next;
         if converged {
@@ -1111,6 +1179,15 @@ fn march<M: Residual + ?Sized>(
         (None, Some(u0))
     };
     let mut reach = 0.05 * (u_hi - u_lo);
+    // The last ū's linear part, whose symbolic analysis the next ū's factorisations reuse.
+    let mut previous: Option<Linear> = None;
+    let at = |u: f64, previous: &Option<Linear>| -> Result<Linear> {
+        let a = linear(model, u)?;
+        if let Some(p) = previous {
+            a.share_analysis(p);
+        }
+        Ok(a)
+    };
     for _ in 0..opts.max_newton {
         let u = modes[c].u;
         let derivs: Vec<C64> = modes
@@ -1145,21 +1222,23 @@ fn march<M: Residual + ?Sized>(
             // while the mode is lost (a long Newton or bisection step past a strongly
             // curved branch).
             loop {
-                let a = linear(model, next)?;
+                let a = at(next, &previous)?;
                 let f = follow(&a, &modes[c], derivs[c], next, opts)?;
+                previous = Some(a);
                 if f.is_some() || (next - u).abs() <= 1e-6 * (u_hi - u_lo) {
                     break f.into_iter().collect();
                 }
                 next = u + 0.5 * (next - u);
             }
         } else {
-            let a = linear(model, next)?;
+            let a = at(next, &previous)?;
             let mut v = Vec::with_capacity(modes.len());
             for (m, d) in modes.iter().zip(&derivs) {
                 if let Some(t) = follow(&a, m, *d, next, opts)? {
                     v.push(t);
                 }
             }
+            previous = Some(a);
             v
         };
         if followed.is_empty() {
@@ -1193,7 +1272,8 @@ fn march<M: Residual + ?Sized>(
             _ => f64::INFINITY,
         };
         if (next - u).abs() <= opts.u_tol * next.abs() || width <= opts.u_tol * next.abs() {
-            if width.is_infinite() {
+            // Newton may converge from one side: a zero of Re λ to rounding is a crossing.
+            if width.is_infinite() && l.re.abs() > 1e-10 * l.norm() {
                 return Err(Error::NotFound(format!(
                     "Re λ has a minimum {:.3e} without crossing zero near u = {next}",
                     l.re

@@ -14,7 +14,12 @@
 //!   unit span about the elastic axis.
 //! * Degrees of freedom per node: [w, w′ = ∂w/∂y, θ], node by node from the root. A clamped
 //!   root removes node 0; with a root spring the root twist θ₀ is kept as DOF 0 (bending
-//!   stays clamped). There are n_q = 3N (+1) DOFs q.
+//!   stays clamped). There are n_q = 3N (+1) nodal DOFs d.
+//! * The state holds the **strains** q = S d instead of d ([`Wing::strains`],
+//!   [`Wing::displacements`]): in the bending slots of node i the curvatures w″ at the two
+//!   ends of element i (κ_in, κ_out: w″ is linear on a Hermite element,
+//!   [κ_in, κ_out] = D_κ[w, w′]ₑ with D_κ = h⁻²[−6, −4h, 6, −2h; 6, 2h, −6, 4h]); the twists
+//!   stay nodal. Velocities, lag states and loads stay on the nodal DOFs.
 //!
 //! # Structure
 //! Per unit span the kinetic and strain energies are
@@ -28,7 +33,9 @@
 //!
 //! * M_s = [m G_ww, −m x_θ G_wθ; −m x_θ G_θw, I_θ G_θθ],
 //! * K_s = [EI/h³·[12, 6h, −12, 6h; 6h, 4h², −6h, 2h²; −12, −6h, 12, −6h; 6h, 2h², −6h, 4h²], 0;
-//!   0, GJ/h·[1, −1; −1, 1]] (+ k_θ on θ₀),
+//!   0, GJ/h·[1, −1; −1, 1]] (+ k_θ on θ₀); on the strains the bending part is
+//!   D_κᵀ·EI G_κ·D_κ with ∫w″² = κᵀG_κκ, G_κ = h/6·[2, 1; 1, 2], so that K_s = K_q S with
+//!   K_q = [D_κᵀ EI G_κ, 0; 0, GJ/h·[1, −1; −1, 1]] (+ k_θ),
 //! * C_s = α M_s + β K_s (Rayleigh damping, `damping_mass` α in 1/s, `damping_stiffness` β in s).
 //!
 //! # Aerodynamics
@@ -47,27 +54,28 @@
 //! this is Theodorsen's theory with Jones's C(k) = 1 − Ψ₁ik/(ik + ε₁) − Ψ₂ik/(ik + ε₂).
 //!
 //! Because Q is linear in the DOFs, the lag fields zᵢ(y) are interpolated with the same
-//! shape functions as the motion, with two lag states per DOF (q_z,i filters
-//! E_v q̇ + U E_p q, E_v = −1 on w, w′ and b(½ − a) on θ; E_p = 1 on θ, 0 elsewhere). The
+//! shape functions as the motion, with two lag states per nodal DOF (q_z,i filters
+//! E_v ḋ + U E_p d, E_v = −1 on w, w′ and b(½ − a) on θ; E_p = 1 on θ, 0 elsewhere). The
 //! model is then the exact Galerkin discretisation of strip theory with Jones's C(k). The
 //! consistent loads are Fᵀδq = ∫(L δw + M δθ)dy, which gives with
 //! P = [G_ww, G_wθ; b(½ + a)G_θw, b(½ + a)G_θθ] (the lift acts at the quarter chord):
 //!
 //! * apparent mass M_a = πρb²[G_ww, ba G_wθ; ba G_θw, b²(⅛ + a²)G_θθ],
 //! * apparent damping C_nc = [0, −πρb²G_wθ; 0, πρb³(½ − a)G_θθ] (times U),
-//! * circulatory load 2πρbU P(Φ(0)(E_v q̇ + U E_p q) + Σᵢ Ψᵢεᵢ q_z,i).
+//! * circulatory load 2πρbU P(Φ(0)(E_v ḋ + U E_p d) + Σᵢ Ψᵢεᵢ q_z,i).
 //!
 //! The gust (Küssner function [`KUSSNER`], Ψ(0) = 0) arrives at once along the whole span
 //! (no penetration delay): its lift 2πρUb Σₖ Ψₖεₖgₖ with dgₖ/dt = (U/b)(w_g − εₖgₖ) acts at
 //! the quarter chord of every strip, loading the DOFs through ℓ = ∫[H, b(½ + a)Λ]ᵀdy.
 //!
 //! # First-order system
-//! With M = M_s + M_a and W = [q, q̇, q_z,1, q_z,2, g₁, g₂] (n = 4n_q + 2 states):
+//! With M = M_s + M_a, v = ḋ the nodal velocities and W = [q, v, q_z,1, q_z,2, g₁, g₂]
+//! (n = 4n_q + 2 states):
 //!
-//! * q̇ = v,
-//! * M v̇ = −K_s q − C_s v + U(F_v v + Σᵢ 2πρbΨᵢεᵢ P q_z,i + 2πρb Σₖ Ψₖεₖ gₖ ℓ) + U² F_q q
+//! * q̇ = S v,
+//! * M v̇ = −K_q(q + β S v) − α M_s v + U(F_v v + Σᵢ 2πρbΨᵢεᵢ P q_z,i + 2πρb Σₖ Ψₖεₖ gₖ ℓ) + U² F_q q
 //!   − k_θ(β₃θ₀³ + β₅θ₀⁵)e_θ₀, with F_v = −C_nc + 2πρbΦ(0) P E_v and F_q = 2πρbΦ(0) P E_p,
-//! * q̇_z,i = (U/b)(E_v v − εᵢ q_z,i) + (U²/b) E_p q,
+//! * q̇_z,i = (U/b)(E_v v − εᵢ q_z,i) + (U²/b) E_p q (E_p picks the twists, which q keeps),
 //! * ġₖ = (U/b)(w_g − εₖ gₖ).
 //!
 //! The linear part is A(U) = A₀ + U A₁ + U² A₂ exactly, which gives the ∂ʲ/∂Uʲ forms. The
@@ -83,6 +91,14 @@
 //! about 137.33 m/s and 69.35 rad/s with Jones's C(k) (Theodorsen's exact C(k) on the same
 //! discretisation: about 137.0 m/s and 70.0 rad/s; Goland's published 137.2 m/s, 70.7 rad/s).
 //!
+//! Why strains: with nodal deflections as states the elastic load −K_s d of a smooth shape
+//! is the near-cancelling sum of entries of size EI/h³, so rounding perturbs the low
+//! modes by about ε(ω_max/ω₁)² ∝ εN⁴: 10⁻⁵ relative at N = 1000, 40 % at N = 10⁴ (first
+//! bending frequency by shift-invert on the pencil). On the strains S and K_q each lose
+//! only about εN², the same pencil gives 3·10⁻¹³ at N = 1000 and 3·10⁻¹⁰ at N = 10⁴, and
+//! stiffness-proportional damping is applied as βK_q(Sv) rather than through an assembled
+//! βK_s (which would bring the N⁴ back in the damping).
+//!
 //! The first-order system is stiff: ‖A‖ grows like ω_max² ∝ N⁴ (about 5·10¹² at N = 32 and
 //! 1.5·10¹⁴ at N = 64). The dense path (`model::jacobian` with `eigen::decompose`, which does
 //! not balance) agrees with the frequency-domain flutter solution to 10⁻⁸ up to N = 16, to
@@ -90,9 +106,7 @@
 //! (a balanced LAPACK eigensolver on the same Jacobian does not; `eigen::decompose` now
 //! balances). For large N, [`crate::stability::flutter`] uses the sparse
 //! [`Wing::descriptor`] pencil ([`Residual::sparse_descriptor`]) with shift-invert about
-//! the in-vacuo frequencies ([`Residual::mode_frequencies`]): 0.1 s at N = 64 and 3.5 s at
-//! N = 1000 (137.3375 m/s). The solves' rounding grows with the stiffness (about
-//! 1.5·10⁻⁶|λ| at N = 1000), and at N = 10⁴ the flutter mode is lost.
+//! the in-vacuo frequencies ([`Residual::mode_frequencies`]).
 //!
 //! ```
 //! use rom_core::{eigen, Wing, WingParams};
@@ -287,6 +301,11 @@ struct Element {
     gtt: Matrix2<f64>,
     /// ∫H″ᵀH″.
     kb: Matrix4<f64>,
+    /// The end curvatures [w″(0), w″(h)] = D_κ[w₁, w′₁, w₂, w′₂] (w″ is linear on the
+    /// element).
+    curvature: Matrix2x4<f64>,
+    /// ∫w″² = κᵀG_κκ for the end curvatures κ: G_κ = h/6·[2, 1; 1, 2].
+    gkk: Matrix2<f64>,
     /// ∫Λ′ᵀΛ′.
     kt: Matrix2<f64>,
     /// ∫Hᵀ.
@@ -346,6 +365,9 @@ impl Element {
                 -6.0 * h,
                 4.0 * h2,
             ) / (h2 * h),
+            curvature: Matrix2x4::new(-6.0, -4.0 * h, 6.0, -2.0 * h, 6.0, 2.0 * h, -6.0, 4.0 * h)
+                / h2,
+            gkk: Matrix2::new(2.0, 1.0, 1.0, 2.0) * (h / 6.0),
             kt: Matrix2::new(1.0, -1.0, -1.0, 1.0) / h,
             iw: Vector4::new(0.5, h / 12.0, 0.5, -h / 12.0) * h,
             it: Vector2::new(0.5, 0.5) * h,
@@ -391,13 +413,19 @@ pub struct Wing {
     pub params: WingParams,
     /// Number of structural DOFs n_q.
     nq: usize,
-    /// Structural mass M_s and stiffness K_s (with k_θ).
+    /// Structural mass M_s and stiffness K_s (with k_θ) on the nodal DOFs.
     ms: Csr,
     ks: Csr,
+    /// The strain rates from the nodal velocities, q̇ = S v (D_κ on the curvatures, the
+    /// identity on the twists).
+    kin: Csr,
+    /// The elastic loads from the strains, K_q q (D_κᵀEI G_κ on the curvatures, GJ K_θθ and
+    /// k_θ on the twists), with K_q S = K_s.
+    kq: Csr,
     /// Total mass M = M_s + M_a and its sparse Cholesky factor.
     m: Csr,
     m_llt: Llt<usize, f64>,
-    /// Structural damping C_s.
+    /// Mass-proportional damping α M_s (the stiffness-proportional part acts through K_q).
     cs: Csr,
     /// F_v, F_q and P of the module documentation.
     fv: Csr,
@@ -564,13 +592,45 @@ impl Wing {
         let ms = assemble(&ms_e, &[]);
         let ks = assemble(&ks_e, &root_k);
         let mtot = assemble(&(ms_e + ma_e), &[]);
-        let cs = assemble(
-            &(ms_e * p.damping_mass + ks_e * p.damping_stiffness),
-            &root_k
-                .iter()
-                .map(|&(r, c, k)| (r, c, k * p.damping_stiffness))
-                .collect::<Vec<_>>(),
-        );
+        let cs = assemble(&(ms_e * p.damping_mass), &[]);
+        // Strains: element e's end curvatures sit in the bending slots of its outboard
+        // node e + 1; the twists stay nodal.
+        let ei_gkk = el.gkk * p.ei;
+        let loads = el.curvature.transpose() * ei_gkk;
+        let (mut kin_t, mut kq_t) = (Vec::new(), root_k.clone());
+        for e in 0..n_el {
+            let slots =
+                [dof(e + 1, Dof::W), dof(e + 1, Dof::Slope)].map(|d| d.expect("node e + 1 > 0"));
+            let nodal = [
+                dof(e, Dof::W),
+                dof(e, Dof::Slope),
+                dof(e + 1, Dof::W),
+                dof(e + 1, Dof::Slope),
+            ];
+            for (r, &slot) in slots.iter().enumerate() {
+                for (j, d) in nodal.iter().enumerate() {
+                    if let Some(d) = *d {
+                        kin_t.push((slot, d, el.curvature[(r, j)]));
+                        kq_t.push((d, slot, loads[(j, r)]));
+                    }
+                }
+            }
+            let twists = [dof(e, Dof::Twist), dof(e + 1, Dof::Twist)];
+            for (i, ti) in twists.iter().enumerate() {
+                for (j, tj) in twists.iter().enumerate() {
+                    if let (Some(r), Some(c)) = (ti, tj) {
+                        kq_t.push((*r, *c, p.gj * el.kt[(i, j)]));
+                    }
+                }
+            }
+        }
+        for i in 0..=n_el {
+            if let Some(t) = dof(i, Dof::Twist) {
+                kin_t.push((t, t, 1.0));
+            }
+        }
+        let kin = Csr::from_triplets(nq, nq, kin_t);
+        let kq = Csr::from_triplets(nq, nq, kq_t);
         let pm = assemble(&p_e, &[]);
         let mut gust_load = vec![0.0; nq];
         for e in 0..n_el {
@@ -609,6 +669,8 @@ impl Wing {
             nq,
             ms,
             ks,
+            kin,
+            kq,
             m: mtot,
             m_llt,
             cs,
@@ -647,6 +709,63 @@ impl Wing {
         names
     }
 
+    /// Names of the strains q, the first n_q states: `kappa{i}_in` and `kappa{i}_out`, the
+    /// curvature w″ (1/m) at the inboard and outboard end of element i (between nodes i − 1
+    /// and i), where the DOFs `w{i}` and `slope{i}` sit; the twists `theta{i}` as in
+    /// [`Wing::dof_names`].
+    pub fn strain_names(&self) -> Vec<String> {
+        self.dof_names()
+            .into_iter()
+            .map(|d| {
+                if let Some(i) = d.strip_prefix("slope") {
+                    format!("kappa{i}_out")
+                } else if let Some(i) = d.strip_prefix('w') {
+                    format!("kappa{i}_in")
+                } else {
+                    d
+                }
+            })
+            .collect()
+    }
+
+    /// The strains q = S d (end curvatures and twists) of the nodal DOFs d
+    /// ([`Wing::dof_names`] order); O(n_q).
+    pub fn strains(&self, dofs: &[f64]) -> Result<Vec<f64>> {
+        self.check_dofs("dofs", dofs)?;
+        let mut q = vec![0.0; self.nq];
+        self.kin.mul_add(1.0, dofs, &mut q);
+        Ok(q)
+    }
+
+    /// The nodal DOFs d of the strains q, the inverse of [`Wing::strains`]: the slopes and
+    /// deflections integrated from the clamped root, w′ᵢ = w′ᵢ₋₁ + h(κ_in + κ_out)/2 and
+    /// wᵢ = wᵢ₋₁ + h w′ᵢ₋₁ + h²(κ_in/3 + κ_out/6) over element i; O(n_q).
+    pub fn displacements(&self, strains: &[f64]) -> Result<Vec<f64>> {
+        self.check_dofs("strains", strains)?;
+        let s = usize::from(self.root.is_some());
+        let h = self.params.semi_span / self.params.n_elements as f64;
+        let mut d = strains.to_vec();
+        let (mut w, mut slope) = (0.0, 0.0);
+        for e in 0..self.params.n_elements {
+            let (k_in, k_out) = (strains[s + 3 * e], strains[s + 3 * e + 1]);
+            w += h * slope + h * h * (k_in / 3.0 + k_out / 6.0);
+            slope += 0.5 * h * (k_in + k_out);
+            d[s + 3 * e] = w;
+            d[s + 3 * e + 1] = slope;
+        }
+        Ok(d)
+    }
+
+    fn check_dofs(&self, name: &str, x: &[f64]) -> Result<()> {
+        if x.len() != self.nq {
+            return Err(Error::invalid(
+                name,
+                format!("must have n_dofs = {} entries, got {}", self.nq, x.len()),
+            ));
+        }
+        Ok(())
+    }
+
     /// The structural mass matrix M_s (n_q × n_q, dense: for small models).
     pub fn structural_mass(&self) -> Mat<f64> {
         self.ms.to_dense()
@@ -681,9 +800,10 @@ impl Wing {
         Ok(ev.iter().take(k).map(|&l| l.max(0.0).sqrt()).collect())
     }
 
-    /// The descriptor form E Ẇ = Â(U) W of the linear part, E = diag(I, M, I) with
-    /// M = M_s + M_a: both sparse, so that shift-invert eigen-analysis can factor
-    /// Â − σE without forming M⁻¹. A(U) = E⁻¹Â(U).
+    /// The descriptor form E Ẇ = Â(U) W of the linear part, E = [I, 0, 0; βK_q, M, 0;
+    /// 0, 0, I] with M = M_s + M_a (the stiffness-proportional damping βK_q q̇ of the
+    /// strain rates moved to the left): both sparse, so that shift-invert eigen-analysis
+    /// can factor Â − σE without forming M⁻¹. A(U) = E⁻¹Â(U).
     pub fn descriptor(&self, u: f64) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>) {
         let n = self.dim();
         let nq = self.nq;
@@ -698,6 +818,14 @@ impl Wing {
                 .entries()
                 .map(|(r, c, v)| Triplet::new(nq + r, nq + c, v)),
         );
+        let beta = self.params.damping_stiffness;
+        if beta != 0.0 {
+            e.extend(
+                self.kq
+                    .entries()
+                    .map(|(r, c, v)| Triplet::new(nq + r, c, beta * v)),
+            );
+        }
         let mut a: Vec<(usize, usize, f64)> = Vec::new();
         let block = |a: &mut Vec<(usize, usize, f64)>, csr: &Csr, s: f64, r0: usize, c0: usize| {
             a.extend(csr.entries().map(|(r, c, v)| (r0 + r, c0 + c, s * v)));
@@ -705,8 +833,8 @@ impl Wing {
         let b = self.params.semi_chord();
         let u2 = u * u;
         let (qo, vo) = (0, nq);
-        a.extend((0..nq).map(|i| (qo + i, vo + i, 1.0)));
-        block(&mut a, &self.ks, -1.0, vo, qo);
+        block(&mut a, &self.kin, 1.0, qo, vo);
+        block(&mut a, &self.kq, -1.0, vo, qo);
         block(&mut a, &self.fq, u2, vo, qo);
         block(&mut a, &self.cs, -1.0, vo, vo);
         block(&mut a, &self.fv, u, vo, vo);
@@ -740,7 +868,8 @@ impl Wing {
             .solve_in_place(MatMut::from_column_major_slice_mut(x, nq, 1));
     }
 
-    /// out = (c₀A₀ + c₁A₁ + c₂A₂)x + [0, −M⁻¹ e_θ₀ f_root, 0], with A(U) = A₀ + UA₁ + U²A₂.
+    /// out = (c₀A₀ + c₁A₁ + c₂A₂)x + [0, −M⁻¹ e_θ₀ f_root, 0], with A(U) = A₀ + UA₁ + U²A₂:
+    /// q̇ = Sv and Mv̇ = −K_q(q + βSv) − αM_s v + (aerodynamic and gust loads).
     fn apply(&self, c: [f64; 3], x: &[f64], f_root: f64, out: &mut [f64]) {
         let nq = self.nq;
         let b = self.params.semi_chord();
@@ -752,11 +881,13 @@ impl Wing {
         let (ov, orest) = orest.split_at_mut(nq);
         let (oz1, orest) = orest.split_at_mut(nq);
         let (oz2, og) = orest.split_at_mut(nq);
-        for (o, vi) in oq.iter_mut().zip(v) {
-            *o = c[0] * vi;
-        }
+        oq.iter_mut().for_each(|o| *o = 0.0);
+        self.kin.mul_add(1.0, v, oq);
         ov.iter_mut().for_each(|o| *o = 0.0);
-        self.ks.mul_add(-c[0], q, ov);
+        self.kq.mul_add(-c[0], q, ov);
+        self.kq
+            .mul_add(-c[0] * self.params.damping_stiffness, oq, ov);
+        oq.iter_mut().for_each(|o| *o *= c[0]);
         self.cs.mul_add(-c[0], v, ov);
         self.fv.mul_add(c[1], v, ov);
         self.fq.mul_add(c[2], q, ov);
@@ -817,7 +948,7 @@ impl Residual for Wing {
 
     fn state_names(&self) -> Vec<String> {
         let dofs = self.dof_names();
-        let mut names = dofs.clone();
+        let mut names = self.strain_names();
         names.extend(dofs.iter().map(|d| format!("{d}_dot")));
         for i in 1..=2 {
             names.extend(dofs.iter().map(|d| format!("z{i}_{d}")));
@@ -832,9 +963,24 @@ impl Residual for Wing {
 
     fn outputs(&self) -> Vec<Output> {
         let s = usize::from(self.root.is_some());
-        let tip = s + 3 * (self.params.n_elements - 1);
+        let n_el = self.params.n_elements;
+        let tip = s + 3 * (n_el - 1);
+        // w_N of [`Wing::displacements`]: each curvature's weight in the tip deflection.
+        let h = self.params.semi_span / n_el as f64;
+        let bending = (0..n_el)
+            .flat_map(|e| {
+                let outboard = (n_el - 1 - e) as f64 * 0.5 * h * h;
+                [
+                    (s + 3 * e, h * h / 3.0 + outboard),
+                    (s + 3 * e + 1, h * h / 6.0 + outboard),
+                ]
+            })
+            .collect();
         let mut out = vec![
-            Output::state("tip_bending", tip),
+            Output {
+                name: "tip_bending".into(),
+                weights: bending,
+            },
             Output::state("tip_twist", tip + 2),
         ];
         if self.root.is_some() {

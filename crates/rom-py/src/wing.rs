@@ -1,6 +1,6 @@
 //! The flexible cantilever wing.
 
-use crate::convert::matrix;
+use crate::convert::{matrix, vector};
 use crate::models::PyModel;
 use crate::py_err;
 use numpy::PyArray2;
@@ -16,9 +16,11 @@ use std::sync::Arc;
 /// semi-span, Wagner/Küssner strip aerodynamics with apparent mass, and a clamped root or
 /// a root held in torsion by k_θ(θ + β₃θ³ + β₅θ⁵).
 ///
-/// States: the DOFs q (node by node from the root: `w{i}`, `slope{i}`, `theta{i}`; with a
-/// root spring `theta0` first), their velocities, two lag states per DOF and two gust lag
-/// states. Outputs `tip_bending` (m), `tip_twist` (rad) and, with a root spring,
+/// States: the strains q (`strain_names`: the curvatures `kappa{i}_in`, `kappa{i}_out` at
+/// the ends of element i and the twists `theta{i}`; with a root spring `theta0` first),
+/// the velocities of the nodal DOFs (`dof_names`: `w{i}`, `slope{i}`, `theta{i}` node by
+/// node from the root), two lag states per DOF and two gust lag states. `strains(d)` and
+/// `displacements(q)` convert between nodal DOFs and strains. Outputs `tip_bending` (m), `tip_twist` (rad) and, with a root spring,
 /// `root_pitch` (rad). `flutter()` searches (10, 400) m/s by default (shift-invert above
 /// N = 5, cost O(N)); `eigen(u, k)` without `sigma` gives the k complex modes of largest
 /// real part among those near the three lowest in-vacuo frequencies. Picklable (rebuilt
@@ -116,6 +118,38 @@ impl PyWing {
     #[getter]
     fn dof_names(&self) -> Vec<String> {
         self.wing.dof_names()
+    }
+
+    /// Names of the strains q, the first `n_dofs` states: the curvatures w″ (1/m)
+    /// `kappa{i}_in`, `kappa{i}_out` at the inboard and outboard end of element i, and the
+    /// twists `theta{i}` (rad).
+    #[getter]
+    fn strain_names(&self) -> Vec<String> {
+        self.wing.strain_names()
+    }
+
+    /// The strains q (the first `len(dof_names)` states) of nodal DOFs `dofs` (in
+    /// `dof_names` order: deflections in m, slopes, twists in rad).
+    fn strains<'py>(
+        &self,
+        py: Python<'py>,
+        dofs: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let d = vector("dofs", dofs, Some(self.wing.n_dofs()))?;
+        let q = self.wing.strains(&d).map_err(py_err)?;
+        Ok(numpy::PyArray1::from_vec(py, q))
+    }
+
+    /// The nodal DOFs (`dof_names` order) of strains `q`, integrated from the root: the
+    /// deflection and slope shape of a state or a mode (`q = state[:len(dof_names)]`).
+    fn displacements<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let q = vector("q", q, Some(self.wing.n_dofs()))?;
+        let d = self.wing.displacements(&q).map_err(py_err)?;
+        Ok(numpy::PyArray1::from_vec(py, d))
     }
 
     /// The `k` lowest in-vacuo natural frequencies (rad/s, ascending) of K x = ω² M x,
