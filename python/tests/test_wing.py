@@ -2,6 +2,8 @@
 flutter against an independent frequency-domain solution and the published Goland result,
 derivatives against finite differences, and argument checks."""
 
+import re
+
 import lcorom
 import numpy as np
 import pytest
@@ -231,7 +233,7 @@ def test_strains_and_displacements_are_inverse_and_give_the_tip_deflection():
     # so exact in the Hermite elements; its curvature is L - y and w(L) = L^3 / 3.
     w = lcorom.Wing(n_elements=7)
     L = w.params["semi_span"]
-    node = lambda name: float(name.lstrip("wslopeta")) * L / 7
+    node = lambda name: float(re.sub(r"\D", "", name)) * L / 7
     d = np.array(
         [
             node(n) ** 2 * (3 * L - node(n)) / 6 if n.startswith("w")
@@ -242,7 +244,7 @@ def test_strains_and_displacements_are_inverse_and_give_the_tip_deflection():
     )
     q = w.strains(d)
     kin = [i for i, n in enumerate(w.strain_names) if n.endswith("_in")]
-    y_in = np.array([(float(w.strain_names[i][5:-3]) - 1) * L / 7 for i in kin])
+    y_in = np.array([(float(re.sub(r"\D", "", w.strain_names[i])) - 1) * L / 7 for i in kin])
     assert np.max(np.abs(q[kin] - (L - y_in))) < 1e-12 * L
     assert np.max(np.abs(w.displacements(q) - d)) < 1e-12 * L**3
     state = np.zeros(w.n)

@@ -1181,6 +1181,9 @@ fn march<M: Residual + ?Sized>(
     let mut reach = 0.05 * (u_hi - u_lo);
     // The last ū's linear part, whose symbolic analysis the next ū's factorisations reuse.
     let mut previous: Option<Linear> = None;
+    // The bracketed iterate of smallest |Re λ|, and the steps since |Re λ| last fell tenfold.
+    let mut best: Option<Flutter> = None;
+    let mut stalls = 0;
     let at = |u: f64, previous: &Option<Linear>| -> Result<Linear> {
         let a = linear(model, u)?;
         if let Some(p) = previous {
@@ -1271,6 +1274,31 @@ fn march<M: Residual + ?Sized>(
             (Some(a), Some(b)) => (a - b).abs(),
             _ => f64::INFINITY,
         };
+        // Inside the bracket and below 10⁻⁶|λ|, Newton makes Re λ fall tenfold a step until
+        // it reaches the rounding of the solves (about 10⁻¹⁰|λ| for the wing at N = 3000);
+        // three steps without that end the iteration at the best iterate, rather than
+        // bisecting rounding noise.
+        if width.is_finite() {
+            let last = best
+                .as_ref()
+                .map_or(f64::INFINITY, |b: &Flutter| b.lambda.re.abs());
+            let small = l.re.abs() <= 1e-6 * l.norm();
+            stalls = if small && l.re.abs() > 0.1 * last {
+                stalls + 1
+            } else {
+                0
+            };
+            if l.re.abs() < last {
+                best = Some(Flutter {
+                    u: next,
+                    frequency: l.im,
+                    lambda: l,
+                });
+            }
+            if stalls >= 3 {
+                return Ok(best.expect("set at the first bracketed step"));
+            }
+        }
         if (next - u).abs() <= opts.u_tol * next.abs() || width <= opts.u_tol * next.abs() {
             // Newton may converge from one side: a zero of Re λ to rounding is a crossing.
             if width.is_infinite() && l.re.abs() > 1e-10 * l.norm() {

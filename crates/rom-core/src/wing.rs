@@ -129,6 +129,9 @@ use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, SMatrix, Vector2, Vector4
 use num_complex::Complex64 as C64;
 use std::f64::consts::PI;
 
+/// The largest number of DOFs whose [`Wing::natural_frequencies`] are computed dense.
+pub const DENSE_DOFS: usize = 400;
+
 /// The largest number of elements accepted.
 pub const MAX_ELEMENTS: usize = 100_000;
 
@@ -776,9 +779,11 @@ impl Wing {
         self.ks.to_dense()
     }
 
-    /// The `k` lowest in-vacuo natural frequencies (rad/s, ascending) from the generalized
-    /// symmetric problem K_s x = ω² M_s x, solved dense (M_s = LLᵀ, eigenvalues of
-    /// L⁻¹K_sL⁻ᵀ): O(n_q³), for small models.
+    /// The `k` lowest in-vacuo natural frequencies (rad/s, ascending). Up to
+    /// [`DENSE_DOFS`] DOFs from the generalized symmetric problem K_s x = ω² M_s x solved
+    /// dense (M_s = LLᵀ, eigenvalues of L⁻¹K_sL⁻ᵀ, O(n_q³)); above, by shift-invert about 0
+    /// on the in-vacuo pencil of the strains, [I, 0; 0, M_s](q̇, v̇) = [0, S; −K_q, 0](q, v),
+    /// whose eigenvalues are ±iω: O(n_q) work and memory.
     pub fn natural_frequencies(&self, k: usize) -> Result<Vec<f64>> {
         if k == 0 || k > self.nq {
             return Err(Error::invalid(
@@ -786,6 +791,14 @@ impl Wing {
                 format!("must be in 1..={}, got {k}", self.nq),
             ));
         }
+        if self.nq <= DENSE_DOFS {
+            self.natural_frequencies_dense(k)
+        } else {
+            self.natural_frequencies_sparse(k)
+        }
+    }
+
+    fn natural_frequencies_dense(&self, k: usize) -> Result<Vec<f64>> {
         let llt = self.ms.to_dense().llt(Side::Lower).map_err(|_| {
             Error::invalid("inertia", "the structural mass is not positive definite")
         })?;
@@ -798,6 +811,45 @@ impl Wing {
             .self_adjoint_eigenvalues(Side::Lower)
             .map_err(|_| Error::EigenFailed)?;
         Ok(ev.iter().take(k).map(|&l| l.max(0.0).sqrt()).collect())
+    }
+
+    fn natural_frequencies_sparse(&self, k: usize) -> Result<Vec<f64>> {
+        let nq = self.nq;
+        let mut e: Vec<Triplet<usize, usize, f64>> =
+            (0..nq).map(|i| Triplet::new(i, i, 1.0)).collect();
+        e.extend(
+            self.ms
+                .entries()
+                .map(|(r, c, v)| Triplet::new(nq + r, nq + c, v)),
+        );
+        let mut a: Vec<(usize, usize, f64)> =
+            self.kin.entries().map(|(r, c, v)| (r, nq + c, v)).collect();
+        a.extend(self.kq.entries().map(|(r, c, v)| (nq + r, c, -v)));
+        let e = SparseColMat::try_new_from_triplets(2 * nq, 2 * nq, &e).expect("valid triplets");
+        let a = Csr::from_triplets(2 * nq, 2 * nq, a).to_faer();
+        let pencil = crate::shift_invert::Linear::descriptor(e, a)?;
+        // ±iω in pairs: the 2k eigenvalues nearest 0.
+        let eig = crate::shift_invert::nearest_linear(
+            &pencil,
+            (2 * k).min(2 * nq),
+            C64::new(0.0, 0.0),
+            &crate::shift_invert::Options::default(),
+        )?;
+        let mut omega: Vec<f64> = eig
+            .values
+            .iter()
+            .filter(|l| l.im > 0.0)
+            .map(|l| l.im)
+            .collect();
+        omega.sort_by(f64::total_cmp);
+        if omega.len() < k {
+            return Err(Error::NotFound(format!(
+                "found {} of the {k} lowest natural frequencies",
+                omega.len()
+            )));
+        }
+        omega.truncate(k);
+        Ok(omega)
     }
 
     /// The descriptor form E Ẇ = Â(U) W of the linear part, E = [I, 0, 0; βK_q, M, 0;
@@ -1137,6 +1189,29 @@ mod tests {
             0.236_926_885_056_189,
         ];
         std::array::from_fn(|i| (0.5 * (1.0 + x[i]), 0.5 * w[i]))
+    }
+
+    /// The shift-invert path of the natural frequencies equals the dense one (two
+    /// independent computations: a non-symmetric first-order pencil on the strains against
+    /// the symmetric nodal K_s x = ω²M_s x), at N = 16 where the dense path's own rounding
+    /// (∝ N⁴ on the nodal K_s) is still below 10⁻⁹; at N = 40 it is 1.4·10⁻⁹.
+    #[test]
+    fn sparse_natural_frequencies_equal_the_dense_ones() {
+        for root in [None, Some(3e5)] {
+            let w = Wing::new(WingParams {
+                n_elements: 16,
+                root_stiffness: root,
+                ..Default::default()
+            })
+            .unwrap();
+            let (d, s) = (
+                w.natural_frequencies_dense(5).unwrap(),
+                w.natural_frequencies_sparse(5).unwrap(),
+            );
+            for (a, b) in d.iter().zip(&s) {
+                assert!((a - b).abs() < 1e-9 * a, "{d:?} vs {s:?}");
+            }
+        }
     }
 
     #[test]

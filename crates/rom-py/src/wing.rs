@@ -152,8 +152,8 @@ impl PyWing {
         Ok(numpy::PyArray1::from_vec(py, d))
     }
 
-    /// The `k` lowest in-vacuo natural frequencies (rad/s, ascending) of K x = ω² M x,
-    /// solved as a dense generalized symmetric problem (O(n_q³): for small N).
+    /// The `k` lowest in-vacuo natural frequencies (rad/s, ascending) of K x = ω² M x:
+    /// dense up to 400 DOFs, above by shift-invert on the in-vacuo pencil (O(N)).
     #[pyo3(signature = (k=3))]
     fn natural_frequencies<'py>(
         &self,
