@@ -11,16 +11,21 @@
 //! products, not n. The pattern is that of [`Residual::sparse_jacobian`] at the equilibrium
 //! (assumed to hold the structural non-zeros at every state), or full for a model without
 //! one (small models). diffsol refreshes J only when Newton's convergence slows.
+//!
+//! A model with a descriptor form E Ẇ = Â W ([`Residual::sparse_descriptor`]) is
+//! integrated as E Ẇ = E R(W) with E as diffsol's mass matrix: the iteration matrix
+//! E − hγEJ then has the pattern of Â ∪ E, sparse even where J's rows E⁻¹(·) are full (the
+//! wing's velocity rows), so that each step costs O(n) at any size.
 
 use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
 use crate::model::{FullOrder, Residual, Simulation, Theta};
 use crate::ode::{check_t_eval, OdeSystem, Stats, Trajectory};
 use diffsol::{
-    FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, OdeBuilder, OdeEquations,
-    OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op, ParameterisedOp, UnitCallable,
-    Vector,
+    FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, LinearOp, Matrix,
+    OdeBuilder, OdeEquations, OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op,
+    ParameterisedOp, UnitCallable, Vector,
 };
-use faer::sparse::SymbolicSparseColMat;
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use std::cell::{Cell, RefCell};
 use std::sync::atomic::Ordering;
 
@@ -35,6 +40,11 @@ struct Equations<'m> {
     w0: Vec<f64>,
     sparsity: SymbolicSparseColMat<usize>,
     coloring: JacobianColoring<M>,
+    /// The descriptor form E Ẇ = E R(W): E and diffsol's copy of it; the right-hand side
+    /// and its Jacobian-vector products are then E R and E J, whose pattern is Â's.
+    mass: Option<(SparseColMat<usize, f64>, M)>,
+    /// Scratch for R(W) before the product with E.
+    scratch: RefCell<Vec<f64>>,
     /// The first failure of the model, reported after the step that met it.
     error: RefCell<Option<Error>>,
     nfev: Cell<usize>,
@@ -42,6 +52,15 @@ struct Equations<'m> {
 }
 
 impl Equations<'_> {
+    /// y ← E y in the descriptor form (nothing otherwise).
+    fn times_mass(&self, y: &mut [f64]) {
+        if let Some((e, _)) = &self.mass {
+            let mut x = self.scratch.borrow_mut();
+            x.copy_from_slice(y);
+            mass_product(e, &x, 0.0, y);
+        }
+    }
+
     fn fail(&self, e: Error, y: &mut [f64]) {
         // NaN makes diffsol reject the step; the error is reported after it.
         y.iter_mut().for_each(|v| *v = f64::NAN);
@@ -78,6 +97,8 @@ impl Op for Equations<'_> {
 struct Rhs<'a, 'm>(&'a Equations<'m>);
 /// W(0).
 struct Init<'a, 'm>(&'a Equations<'m>);
+/// E of the descriptor form.
+struct Mass<'a, 'm>(&'a Equations<'m>);
 
 macro_rules! sub_op {
     ($name:ident) => {
@@ -100,15 +121,57 @@ macro_rules! sub_op {
 }
 sub_op!(Rhs);
 sub_op!(Init);
+sub_op!(Mass);
+
+/// y = E x + βy.
+fn mass_product(e: &SparseColMat<usize, f64>, x: &[f64], beta: f64, y: &mut [f64]) {
+    if beta == 0.0 {
+        y.iter_mut().for_each(|v| *v = 0.0);
+    } else {
+        y.iter_mut().for_each(|v| *v *= beta);
+    }
+    let (s, val) = (e.symbolic(), e.val());
+    for (j, xj) in x.iter().enumerate() {
+        for p in s.col_range(j) {
+            y[s.row_idx()[p]] += val[p] * xj;
+        }
+    }
+}
+
+impl LinearOp for Mass<'_, '_> {
+    fn gemv_inplace(&self, x: &V, _t: f64, beta: f64, y: &mut V) {
+        let (e, _) = self
+            .0
+            .mass
+            .as_ref()
+            .expect("a mass operator only with a descriptor");
+        y.for_each_batch_host([x], |y, [x], _| mass_product(e, x, beta, y));
+    }
+
+    fn matrix_inplace(&self, _t: f64, y: &mut M) {
+        let (_, m) = self
+            .0
+            .mass
+            .as_ref()
+            .expect("a mass operator only with a descriptor");
+        y.copy_from(m);
+    }
+
+    fn sparsity(&self) -> Option<SymbolicSparseColMat<usize>> {
+        self.0
+            .mass
+            .as_ref()
+            .map(|(e, _)| e.symbolic().to_owned().expect("valid pattern"))
+    }
+}
 
 impl diffsol::NonLinearOp for Rhs<'_, '_> {
     fn call_inplace(&self, x: &V, t: f64, y: &mut V) {
         let e = self.0;
         e.nfev.set(e.nfev.get() + 1);
-        y.for_each_batch_host([x], |y, [x], _| {
-            if let Err(err) = e.sys.rhs(t, x, y) {
-                e.fail(err, y);
-            }
+        y.for_each_batch_host([x], |y, [x], _| match e.sys.rhs(t, x, y) {
+            Ok(()) => e.times_mass(y),
+            Err(err) => e.fail(err, y),
         });
     }
 }
@@ -116,10 +179,9 @@ impl diffsol::NonLinearOp for Rhs<'_, '_> {
 impl diffsol::NonLinearOpJacobian for Rhs<'_, '_> {
     fn jac_mul_inplace(&self, x: &V, _t: f64, v: &V, y: &mut V) {
         let e = self.0;
-        y.for_each_batch_host([x, v], |y, [x, v], _| {
-            if let Err(err) = e.model.jvp(x, e.theta, v, y) {
-                e.fail(err, y);
-            }
+        y.for_each_batch_host([x, v], |y, [x, v], _| match e.model.jvp(x, e.theta, v, y) {
+            Ok(()) => e.times_mass(y),
+            Err(err) => e.fail(err, y),
         });
     }
 
@@ -140,7 +202,7 @@ impl diffsol::ConstantOp for Init<'_, '_> {
 }
 
 impl<'a, 'm> OdeEquationsRef<'a> for Equations<'m> {
-    type Mass = ParameterisedOp<'a, UnitCallable<M>>;
+    type Mass = Mass<'a, 'm>;
     type Rhs = Rhs<'a, 'm>;
     type Root = ParameterisedOp<'a, UnitCallable<M>>;
     type Init = Init<'a, 'm>;
@@ -152,8 +214,8 @@ impl<'m> OdeEquations for Equations<'m> {
     fn rhs(&self) -> Rhs<'_, 'm> {
         Rhs(self)
     }
-    fn mass(&self) -> Option<ParameterisedOp<'_, UnitCallable<M>>> {
-        None
+    fn mass(&self) -> Option<Mass<'_, 'm>> {
+        self.mass.as_ref().map(|_| Mass(self))
     }
     fn init(&self) -> Init<'_, 'm> {
         Init(self)
@@ -162,31 +224,45 @@ impl<'m> OdeEquations for Equations<'m> {
     fn get_params(&self, _p: &mut V) {}
 }
 
-/// The structural pattern of the Jacobian: the model's sparse one, else full.
-fn pattern<S: Residual + ?Sized>(model: &S, u: f64) -> Result<Vec<(usize, usize)>> {
-    let n = model.dim();
-    match model.sparse_jacobian(u)? {
-        Some(a) => {
-            if a.nrows() != n || a.ncols() != n {
-                return Err(Error::residual(format!(
-                    "sparse_jacobian returned a {} × {} matrix for a model of dimension {n}",
-                    a.nrows(),
-                    a.ncols()
-                )));
-            }
-            let s = a.symbolic();
-            let mut nz: Vec<(usize, usize)> = (0..n)
-                .flat_map(|j| s.col_range(j).map(move |p| (p, j)))
-                .map(|(p, j)| (s.row_idx()[p], j))
-                .collect();
-            // The diagonal always: the iteration matrix I − hγJ has it.
-            nz.extend((0..n).map(|i| (i, i)));
-            nz.sort_unstable_by_key(|&(i, j)| (j, i));
-            nz.dedup();
-            Ok(nz)
-        }
-        None => Ok((0..n).flat_map(|j| (0..n).map(move |i| (i, j))).collect()),
+/// The (row, column) entries of a sparse matrix, checked to be n × n.
+fn entries(a: &SparseColMat<usize, f64>, n: usize, what: &str) -> Result<Vec<(usize, usize)>> {
+    if a.nrows() != n || a.ncols() != n {
+        return Err(Error::residual(format!(
+            "{what} returned a {} × {} matrix for a model of dimension {n}",
+            a.nrows(),
+            a.ncols()
+        )));
     }
+    let s = a.symbolic();
+    Ok((0..n)
+        .flat_map(|j| s.col_range(j).map(move |p| (s.row_idx()[p], j)))
+        .collect())
+}
+
+/// The structural pattern of the Jacobian of the right-hand side diffsol sees, with the
+/// diagonal (the iteration matrix E − hγJ has it): Â ∪ E of the descriptor form, else the
+/// model's sparse Jacobian, else full.
+fn pattern<S: Residual + ?Sized>(
+    model: &S,
+    u: f64,
+    descriptor: Option<&crate::model::SparseDescriptor>,
+) -> Result<Vec<(usize, usize)>> {
+    let n = model.dim();
+    let mut nz = match descriptor {
+        Some((e, a)) => {
+            let mut nz = entries(a, n, "sparse_descriptor")?;
+            nz.extend(entries(e, n, "sparse_descriptor")?);
+            nz
+        }
+        None => match model.sparse_jacobian(u)? {
+            Some(a) => entries(&a, n, "sparse_jacobian")?,
+            None => return Ok((0..n).flat_map(|j| (0..n).map(move |i| (i, j))).collect()),
+        },
+    };
+    nz.extend((0..n).map(|i| (i, i)));
+    nz.sort_unstable_by_key(|&(i, j)| (j, i));
+    nz.dedup();
+    Ok(nz)
 }
 
 /// Integrates the full-order model as `sim` asks (no gust) with the BDF method, at the
@@ -216,8 +292,26 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
         non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
     }
     let sys = FullOrder::new(model, u, w0, None)?;
-    let nz = pattern(model, u)?;
+    let descriptor = model.sparse_descriptor(u)?;
+    let nz = pattern(model, u, descriptor.as_ref())?;
     let ctx = FaerContext::default();
+    let mass = match descriptor {
+        Some((e, _)) => {
+            let (idx, val): (Vec<_>, Vec<_>) = (0..n)
+                .flat_map(|j| {
+                    let s = e.symbolic();
+                    s.col_range(j)
+                        .map(move |p| ((s.row_idx()[p], j), p))
+                        .collect::<Vec<_>>()
+                })
+                .map(|(ij, p)| (ij, e.val()[p]))
+                .unzip();
+            let m = M::try_from_triplets(n, n, idx, val, ctx)
+                .map_err(|err| Error::residual(format!("sparse_descriptor: {err}")))?;
+            Some((e, m))
+        }
+        None => None,
+    };
     let sparsity = <SymbolicSparseColMat<usize> as diffsol::matrix::sparsity::MatrixSparsity<
         M,
     >>::try_from_indices(n, n, nz.clone())
@@ -231,6 +325,8 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
         w0: w0.to_vec(),
         sparsity,
         coloring,
+        mass,
+        scratch: RefCell::new(vec![0.0; n]),
         error: RefCell::new(None),
         nfev: Cell::new(0),
         ctx,
