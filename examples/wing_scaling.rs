@@ -2,7 +2,7 @@
 //! `cargo run --release --example wing_scaling -- N [what]` prints one JSON line.
 //!
 //! `what` is a comma-separated list of parts (default `all` = every part below; `full` is
-//! only run when named or with `all` at N ≤ 10). Every eigen-analysis works on the wing's
+//! only run when named or with `all` at N ≤ 100). Every eigen-analysis works on the wing's
 //! sparse descriptor pencil (Â − σE) through [`shift_invert::linear`]:
 //!
 //! * `eigen`: (a) the k = 6 eigenpairs nearest iω_F by [`shift_invert::nearest`];
@@ -40,7 +40,7 @@ const DAMPING: f64 = 1e-4;
 /// FD state step of the ROM build (see the build).
 const FD_STEP: f64 = 5.0;
 /// Largest N at which `all` includes the full-order BDF run.
-const MAX_N_FULL: usize = 10;
+const MAX_N_FULL: usize = 100;
 
 fn wing(n_elements: usize) -> Wing {
     Wing::new(WingParams {

@@ -356,12 +356,12 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
     if let Some(te) = t_eval {
         while next_out < te.len() && te[next_out] <= 0.0 {
             ts.push(te[next_out]);
-            ys.extend_from_slice(w0);
+            sim.record.push(w0, &mut ys);
             next_out += 1;
         }
     } else {
         ts.push(0.0);
-        ys.extend_from_slice(w0);
+        sim.record.push(w0, &mut ys);
     }
     loop {
         let step = solver.step();
@@ -393,13 +393,13 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
                         .interpolate(te[next_out])
                         .map_err(|_| fail(t, Failure::NonFinite))?;
                     ts.push(te[next_out]);
-                    ys.extend(w.clone_as_vec());
+                    sim.record.push(&w.clone_as_vec(), &mut ys);
                     next_out += 1;
                 }
             }
             None => {
                 ts.push(t);
-                ys.extend_from_slice(&y);
+                sim.record.push(&y, &mut ys);
             }
         }
         let st = solver.get_statistics();
@@ -409,16 +409,14 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
                 accepted: st.number_of_steps,
                 rejected: st.number_of_error_test_failures + st.number_of_nonlinear_solver_fails,
             };
-            let mut tr = Trajectory {
+            return Ok(Trajectory {
                 t: ts,
                 y: ys,
-                n,
+                n: sim.recorded_len(n),
                 stats,
                 events: Vec::new(),
                 end: crate::ode::End::Completed,
-            };
-            sim.record.apply(&mut tr);
-            return Ok(tr);
+            });
         }
         if st.number_of_steps >= opts.max_steps {
             return Err(fail(

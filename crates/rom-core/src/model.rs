@@ -401,11 +401,21 @@ impl Record<'_> {
     /// Replaces the full-order states of `tr` by what this record names.
     pub fn apply(&self, tr: &mut crate::ode::Trajectory) {
         if let Record::Outputs(outs) = self {
-            tr.y =
-                tr.y.chunks_exact(tr.n.max(1))
-                    .flat_map(|w| outs.iter().map(move |o| o.eval(w)))
-                    .collect();
+            let mut y = Vec::with_capacity(tr.t.len() * outs.len());
+            for w in tr.y.chunks_exact(tr.n.max(1)) {
+                self.push(w, &mut y);
+            }
+            tr.y = y;
             tr.n = outs.len();
+        }
+    }
+
+    /// Appends what this record names of the state `w` to `y` (recording as the
+    /// integration goes keeps memory at O(n) for outputs).
+    pub fn push(&self, w: &[f64], y: &mut Vec<f64>) {
+        match self {
+            Record::States => y.extend_from_slice(w),
+            Record::Outputs(outs) => y.extend(outs.iter().map(|o| o.eval(w))),
         }
     }
 }

@@ -33,6 +33,7 @@ use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
 use faer::{Conj, Mat, MatMut};
 use num_complex::Complex64 as C64;
+use rayon::prelude::*;
 use std::sync::OnceLock;
 
 /// |ψᴴφ| / (|ψ||φ|) above which a left vector belongs to a right one: the inverse of the
@@ -114,6 +115,9 @@ pub fn sparse_jacobian<M: Residual + ?Sized>(
         .map_err(|e| Error::residual(format!("jacobian: {e:?}")))
 }
 
+/// An LU factorisation computed when first needed.
+type LazyLu = OnceLock<Lu<usize, C64>>;
+
 /// The linear part A(ū) of a model as the shift-invert solves see it: a sparse matrix A,
 /// or a sparse descriptor pair (E, Â) with A = E⁻¹Â never formed.
 #[derive(Debug, Clone)]
@@ -121,7 +125,7 @@ pub struct Linear {
     /// A, or Â of the descriptor pair.
     a: SparseColMat<usize, f64>,
     /// E and, once [`Linear::apply`] needs it, its LU factorisation (None: E = I).
-    e: Option<(SparseColMat<usize, f64>, OnceLock<Lu<usize, C64>>)>,
+    e: Option<(SparseColMat<usize, f64>, LazyLu)>,
     /// The symbolic LU analysis of Â − σE, one for every σ (and every ū with the same
     /// sparsity pattern, [`Linear::share_analysis`]).
     analysis: OnceLock<SymbolicLu<usize>>,
@@ -628,8 +632,11 @@ pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Resul
     let f = a.shifted(sigma)?;
     // Two spare pairs so that the k nearest appear in both the right and the left set.
     let m = (k + 2).min(n);
-    let right = krylov_schur(&f_op(&f, false), m, opts)?;
-    let left = krylov_schur(&f_op(&f, true), m, opts)?;
+    let (right, left) = rayon::join(
+        || krylov_schur(&f_op(&f, false), m, opts),
+        || krylov_schur(&f_op(&f, true), m, opts),
+    );
+    let (right, left) = (right?, left?);
     let lam = |mu: C64| sigma + C64::new(1.0, 0.0) / mu;
     // Right eigenvalues, nearest σ first.
     let mut order: Vec<usize> = (0..m).collect();
@@ -833,25 +840,40 @@ fn inverse_step(f: &ShiftedLu, phi: &mut [C64], psi: &mut [C64]) -> Result<C64> 
     }
 }
 
+/// ‖b − a·c/|c|‖ for unit vectors a, b with c = aᴴb: how far b moved from a's direction.
+fn vector_change(a: &[C64], b: &[C64]) -> f64 {
+    let c = dot_h(a, b);
+    let rot = if c.norm() > 0.0 {
+        c / c.norm()
+    } else {
+        C64::new(1.0, 0.0)
+    };
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (y - x * rot).norm_sqr())
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// Two-sided inverse iteration at ū from the shift σ (a prediction of λ) and the vectors of
 /// a nearby ū: φ ← (A − sI)⁻¹φ, ψ ← (A − sI)⁻ᴴψ and λ from [`inverse_step`], two solves a
-/// sweep, until λ settles. The shift s stays at σ while that converges fast (λ within 1 %
-/// and each change below a tenth of the last: a good prediction costs one LU); otherwise
-/// s ← λ, a
-/// Rayleigh-quotient step (one numeric LU, the symbolic analysis kept; cubic convergence
-/// near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
+/// sweep, until λ settles. The shift s (that of `lu` when given, else σ) stays while that
+/// converges fast (λ within 1 % and each change below a tenth of the last: a good
+/// prediction costs one LU); otherwise s ← λ, a Rayleigh-quotient step (one numeric LU,
+/// the symbolic analysis kept; cubic convergence near the eigenpair). Returns ψ scaled to
+/// ψᴴφ = 1.
 fn inverse_iteration(
     a: &Linear,
     u: f64,
     sigma: C64,
-    mut phi: Vec<C64>,
-    mut psi: Vec<C64>,
+    (mut phi, mut psi): (Vec<C64>, Vec<C64>),
+    mut lu: Option<ShiftedLu>,
 ) -> Result<Tracked> {
     let mut lambda = sigma;
-    let mut lu: Option<ShiftedLu> = None;
     let mut converged = false;
     let mut last = f64::INFINITY;
-    let mut refactor = true;
+    let mut last_moved = f64::INFINITY;
+    let mut refactor = lu.is_none();
     let mut factorisations = 0;
     for _ in 0..24 {
         // Whether this sweep's shift is the current estimate (a Rayleigh-quotient step).
@@ -877,6 +899,7 @@ fn inverse_iteration(
             }
         }
         let f = lu.as_ref().expect("factorised above");
+        let before = phi.clone();
         let next = match inverse_step(f, &mut phi, &mut psi) {
             Ok(l) => l,
             Err(_) => {
@@ -884,14 +907,20 @@ fn inverse_iteration(
                 break;
             }
         };
-        // Converged: the change below 10⁻¹³|λ|, or Rayleigh-quotient steps stalled (no
-        // longer halving) below 10⁻⁴|λ|, at the rounding level of a stiff model's solves.
+        // Converged: the change of λ below 10⁻¹³|λ|, or Rayleigh-quotient steps stalled (no
+        // longer halving) below 10⁻⁴|λ|, at the rounding level of a stiff model's solves;
+        // and φ settled too (λ, a two-sided quotient, converges twice as fast as the
+        // vectors on a fixed shift): its change below 10⁻¹² or no longer halving.
         let change = (next - lambda).norm();
         let scale = 1.0 + next.norm();
-        converged =
-            change <= 1e-13 * scale || (fresh && change <= 1e-4 * scale && change >= 0.5 * last);
+        let moved = vector_change(&before, &phi);
+        let settled = moved <= 1e-12 || moved >= 0.5 * last_moved;
+        converged = settled
+            && (change <= 1e-13 * scale
+                || (fresh && change <= 1e-4 * scale && change >= 0.5 * last));
         refactor = change > 0.1 * last || change > 1e-2 * scale;
         last = change;
+        last_moved = moved;
         lambda = next;
         if converged {
             break;
@@ -930,7 +959,7 @@ fn follow(
     opts: &Options,
 ) -> Result<Option<Tracked>> {
     let predicted = m.lambda + dlambda * (u - m.u);
-    match inverse_iteration(a, u, predicted, m.phi.clone(), m.psi.clone()) {
+    match inverse_iteration(a, u, predicted, (m.phi.clone(), m.psi.clone()), None) {
         Ok(t)
             if t.lambda.im > opts.real_tol * t.lambda.norm()
                 && dot_h(&m.phi, &t.phi).norm() >= 0.5 * norm(&m.phi) * norm(&t.phi) =>
@@ -1072,20 +1101,26 @@ fn modes_near<M: Residual + ?Sized>(
     }
     let a = linear(model, u)?;
     let n = a.dim();
+    // The shifts in parallel, each with its own factorisation; then the distinct modes in
+    // the order of the frequencies.
+    let converged: Vec<Option<Tracked>> = frequencies
+        .par_iter()
+        .map(|&w| {
+            let f = a.shifted(C64::new(0.0, w))?;
+            let (mut phi, mut psi) = (start_vector(n), start_vector(n));
+            let mut guess = f.sigma();
+            for _ in 0..4 {
+                guess = inverse_step(&f, &mut phi, &mut psi)?;
+            }
+            match inverse_iteration(&a, u, guess, (phi, psi), Some(f)) {
+                Ok(t) => Ok(Some(t)),
+                Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => Ok(None),
+                Err(e) => Err(e),
+            }
+        })
+        .collect::<Result<_>>()?;
     let mut found: Vec<Tracked> = Vec::new();
-    for &w in frequencies {
-        let f = a.shifted(C64::new(0.0, w))?;
-        let (mut phi, mut psi) = (start_vector(n), start_vector(n));
-        let mut guess = f.sigma();
-        for _ in 0..4 {
-            guess = inverse_step(&f, &mut phi, &mut psi)?;
-        }
-        let r = inverse_iteration(&a, u, guess, phi, psi);
-        let t = match r {
-            Ok(t) => t,
-            Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => continue,
-            Err(e) => return Err(e),
-        };
+    for t in converged.into_iter().flatten() {
         let l = t.lambda;
         let new = found.iter().all(|m| !same_mode(m, &t));
         if l.im > opts.real_tol * l.norm() && new {
@@ -1235,14 +1270,13 @@ fn march<M: Residual + ?Sized>(
             }
         } else {
             let a = at(next, &previous)?;
-            let mut v = Vec::with_capacity(modes.len());
-            for (m, d) in modes.iter().zip(&derivs) {
-                if let Some(t) = follow(&a, m, *d, next, opts)? {
-                    v.push(t);
-                }
-            }
+            let v: Vec<Option<Tracked>> = modes
+                .par_iter()
+                .zip(&derivs)
+                .map(|(m, d)| follow(&a, m, *d, next, opts))
+                .collect::<Result<_>>()?;
             previous = Some(a);
-            v
+            v.into_iter().flatten().collect()
         };
         if followed.is_empty() {
             if bracket.is_none() && (next - u).abs() > 1e-6 * (u_hi - u_lo) {
