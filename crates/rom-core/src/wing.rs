@@ -81,7 +81,8 @@
 //! The linear part is A(U) = A₀ + U A₁ + U² A₂ exactly, which gives the ∂ʲ/∂Uʲ forms. The
 //! residual costs sparse products and one banded sparse Cholesky solve with M: O(n). The
 //! Jacobian's velocity rows are M⁻¹(·), which is full because M⁻¹ is; the pair
-//! [`Wing::descriptor`] (E Ẇ = Â W with E = diag(I, M, I)) is sparse for large models.
+//! [`Wing::descriptor`] (E Ẇ = Â W, E = [I, 0, 0; βK_q, M, 0; 0, 0, I]) is sparse for
+//! large models; [`crate::implicit`] integrates it with E as the mass matrix.
 //!
 //! # Accuracy
 //! The in-vacuo frequencies converge from above to the exact coupled solution at the rate
@@ -94,8 +95,9 @@
 //! Why strains: with nodal deflections as states the elastic load −K_s d of a smooth shape
 //! is the near-cancelling sum of entries of size EI/h³, so rounding perturbs the low
 //! modes by about ε(ω_max/ω₁)² ∝ εN⁴: 10⁻⁵ relative at N = 1000, 40 % at N = 10⁴ (first
-//! bending frequency by shift-invert on the pencil). On the strains S and K_q each lose
-//! only about εN², the same pencil gives 3·10⁻¹³ at N = 1000 and 3·10⁻¹⁰ at N = 10⁴, and
+//! bending frequency by shift-invert on the pencil, `benches/beam_conditioning.py`). On the
+//! strains S and K_q each lose only about εN², the same pencil gives 3·10⁻¹³ at N = 1000
+//! and 3·10⁻¹⁰ at N = 10⁴ (the flutter point at N = 10⁴: 137.334693 m/s), and
 //! stiffness-proportional damping is applied as βK_q(Sv) rather than through an assembled
 //! βK_s (which would bring the N⁴ back in the damping).
 //!
@@ -106,7 +108,9 @@
 //! (a balanced LAPACK eigensolver on the same Jacobian does not; `eigen::decompose` now
 //! balances). For large N, [`crate::stability::flutter`] uses the sparse
 //! [`Wing::descriptor`] pencil ([`Residual::sparse_descriptor`]) with shift-invert about
-//! the in-vacuo frequencies ([`Residual::mode_frequencies`]).
+//! the in-vacuo frequencies ([`Residual::mode_frequencies`]), and
+//! [`Wing::natural_frequencies`] above [`DENSE_DOFS`] uses shift-invert on the in-vacuo
+//! pencil.
 //!
 //! ```
 //! use rom_core::{eigen, Wing, WingParams};
