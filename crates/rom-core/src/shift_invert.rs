@@ -6,8 +6,8 @@
 //! Krylov–Schur iteration finds them, each application of the operator one pair of
 //! triangular solves with faer's sparse LU of A − σI. The left eigenvectors (Aᴴψ = λ̄ψ) come
 //! from the same factorisation: (A − σI)⁻ᴴ = (Aᴴ − σ̄I)⁻¹ has the eigenvalues μ̄ and the
-//! eigenvectors ψ. Each left vector is matched to its right one by eigenvalue, each
-//! eigenvalue is refined by one two-sided inverse step (the Rayleigh quotient of
+//! eigenvectors ψ (the two Krylov runs go in parallel). Each left vector is matched to its
+//! right one by eigenvalue and overlap (ψᵢᴴφⱼ = 0 for λᵢ ≠ λⱼ), each eigenvalue is refined by one two-sided inverse step (the Rayleigh quotient of
 //! (A − σI)⁻¹, which unlike ψᴴAφ/ψᴴφ never multiplies a stiff A), and the pairs are
 //! scaled biorthonormally as in [`crate::eigen`]: ψᴴφ = 1 for a complex λ, φ and ψ real
 //! with ψᴴφ = ½ for a real one.
