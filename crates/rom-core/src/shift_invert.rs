@@ -30,11 +30,11 @@ use crate::error::{finite, positive, Error, Result};
 use crate::model::{jacobian, Residual};
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
-use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::{Conj, Mat, MatMut};
 use num_complex::Complex64 as C64;
 use rayon::prelude::*;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 /// |ψᴴφ| / (|ψ||φ|) above which a left vector belongs to a right one: the inverse of the
 /// largest eigenvalue condition number accepted (a left vector of another eigenvalue is
@@ -125,10 +125,20 @@ pub struct Linear {
     /// A, or Â of the descriptor pair.
     a: SparseColMat<usize, f64>,
     /// E and, once [`Linear::apply`] needs it, its LU factorisation (None: E = I).
-    e: Option<(SparseColMat<usize, f64>, LazyLu)>,
-    /// The symbolic LU analysis of Â − σE, one for every σ (and every ū with the same
-    /// sparsity pattern, [`Linear::share_analysis`]).
-    analysis: OnceLock<SymbolicLu<usize>>,
+    e: Option<(Arc<SparseColMat<usize, f64>>, LazyLu)>,
+    /// The sparsity of Â − σE, one for every σ (and every ū with the same sparsity
+    /// pattern, [`Linear::share_analysis`]).
+    shape: OnceLock<Arc<Shape>>,
+}
+
+/// The sparsity of Â − σE for every σ: the merged pattern, where Â's and E's entries sit in
+/// its values, and its symbolic LU analysis.
+#[derive(Debug)]
+struct Shape {
+    pattern: SymbolicSparseColMat<usize>,
+    a_pos: Vec<usize>,
+    e_pos: Vec<usize>,
+    analysis: SymbolicLu<usize>,
 }
 
 impl Linear {
@@ -140,7 +150,7 @@ impl Linear {
         Ok(Linear {
             a,
             e: None,
-            analysis: OnceLock::new(),
+            shape: OnceLock::new(),
         })
     }
 
@@ -164,13 +174,13 @@ impl Linear {
         }
         Ok(Linear {
             a,
-            e: Some((e, OnceLock::new())),
-            analysis: OnceLock::new(),
+            e: Some((Arc::new(e), OnceLock::new())),
+            shape: OnceLock::new(),
         })
     }
 
-    /// Takes over the symbolic analysis of `other` (the same model at another ū) when the
-    /// two have the same sparsity pattern, so that a factorisation here is numeric only.
+    /// Takes over the sparsity and symbolic analysis of `other` (the same model at another
+    /// ū) when the two have the same pattern, so that a factorisation here is numeric only.
     pub fn share_analysis(&self, other: &Linear) {
         let same = |x: SparseColMatRef<'_, usize, f64>, y: SparseColMatRef<'_, usize, f64>| {
             let (x, y) = (x.symbolic(), y.symbolic());
@@ -178,12 +188,12 @@ impl Linear {
         };
         let e_same = match (&self.e, &other.e) {
             (None, None) => true,
-            (Some((x, _)), Some((y, _))) => same(x.as_ref(), y.as_ref()),
+            (Some((x, _)), Some((y, _))) => same((**x).as_ref(), (**y).as_ref()),
             _ => false,
         };
-        if let Some(s) = other.analysis.get() {
+        if let Some(s) = other.shape.get() {
             if e_same && same(self.a.as_ref(), other.a.as_ref()) {
-                let _ = self.analysis.set(s.clone());
+                let _ = self.shape.set(s.clone());
             }
         }
     }
@@ -201,7 +211,7 @@ impl Linear {
             let lu = match lu.get() {
                 Some(lu) => lu,
                 None => {
-                    let ec = complex(e.as_ref())?;
+                    let ec = complex((**e).as_ref())?;
                     let symbolic = SymbolicLu::try_new(ec.symbolic())
                         .map_err(|e| Error::invalid("e", format!("symbolic LU failed: {e:?}")))?;
                     let f = Lu::try_new_with_symbolic(symbolic, ec.as_ref())
@@ -217,13 +227,24 @@ impl Linear {
         Ok(())
     }
 
+    /// Computes the sparsity and symbolic analysis of Â − σE now, once for the factorisations
+    /// that follow (which may run in parallel).
+    pub fn analyse(&self) -> Result<()> {
+        if self.shape.get().is_none() {
+            let e_entries = e_entries(self.a.nrows(), self.e.as_ref().map(|(e, _)| e));
+            let sh = Arc::new(Shape::new(self.a.as_ref(), &e_entries)?);
+            let _ = self.shape.set(sh);
+        }
+        Ok(())
+    }
+
     /// The factorisation of A − σI.
     pub fn shifted(&self, sigma: C64) -> Result<ShiftedLu> {
         ShiftedLu::build(
             self.a.as_ref(),
-            self.e.as_ref().map(|(e, _)| e.as_ref()),
+            self.e.as_ref().map(|(e, _)| e),
             sigma,
-            &self.analysis,
+            &self.shape,
         )
     }
 }
@@ -295,9 +316,63 @@ pub struct ShiftedLu {
     /// Â − σE, and the positions of E's entries in its values with their values.
     shifted: SparseColMat<usize, C64>,
     shift_entries: Vec<(usize, f64)>,
-    e: Option<SparseColMat<usize, f64>>,
+    e: Option<Arc<SparseColMat<usize, f64>>>,
     n: usize,
     sigma: C64,
+}
+
+/// E's entries (i, j, e_ij) column by column: the identity's diagonal without a descriptor.
+fn e_entries(n: usize, e: Option<&Arc<SparseColMat<usize, f64>>>) -> Vec<(usize, usize, f64)> {
+    match e {
+        None => (0..n).map(|j| (j, j, 1.0)).collect(),
+        Some(e) => {
+            let (es, ev) = (e.symbolic(), e.val());
+            (0..n)
+                .flat_map(|j| es.col_range(j).map(move |p| (es.row_idx()[p], j, ev[p])))
+                .collect()
+        }
+    }
+}
+
+impl Shape {
+    /// The merged pattern of Â and E's entries, their positions in it, and its analysis.
+    fn new(a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> Result<Self> {
+        let n = a.nrows();
+        let s = a.symbolic();
+        let a_entries: Vec<(usize, usize)> = (0..n)
+            .flat_map(|j| s.col_range(j).map(move |p| (s.row_idx()[p], j)))
+            .collect();
+        let t: Vec<Triplet<usize, usize, f64>> = a_entries
+            .iter()
+            .copied()
+            .chain(e_entries.iter().map(|&(i, j, _)| (i, j)))
+            .map(|(i, j)| Triplet::new(i, j, 0.0))
+            .collect();
+        let merged = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &t)
+            .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
+        let pattern = merged
+            .symbolic()
+            .to_owned()
+            .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
+        let at = |(i, j): (usize, usize)| -> usize {
+            let range = pattern.col_range(j);
+            let start = range.start;
+            start
+                + pattern.row_idx()[range]
+                    .binary_search(&i)
+                    .expect("the entry was inserted")
+        };
+        let a_pos = a_entries.into_iter().map(at).collect();
+        let e_pos = e_entries.iter().map(|&(i, j, _)| at((i, j))).collect();
+        let analysis = SymbolicLu::try_new(pattern.as_ref())
+            .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
+        Ok(Shape {
+            pattern,
+            a_pos,
+            e_pos,
+            analysis,
+        })
+    }
 }
 
 impl ShiftedLu {
@@ -306,13 +381,13 @@ impl ShiftedLu {
         Self::build(a, None, sigma, &OnceLock::new())
     }
 
-    /// Factorises Â − σE (E = I when `None`), with the symbolic analysis in `analysis`
-    /// (computed here when empty).
+    /// Factorises Â − σE (E = I when `None`) on the sparsity `shape` (computed here when
+    /// empty): the values are filled in place, the symbolic analysis reused.
     fn build(
         a: SparseColMatRef<'_, usize, f64>,
-        e: Option<SparseColMatRef<'_, usize, f64>>,
+        e: Option<&Arc<SparseColMat<usize, f64>>>,
         sigma: C64,
-        analysis: &OnceLock<SymbolicLu<usize>>,
+        shape: &OnceLock<Arc<Shape>>,
     ) -> Result<Self> {
         let n = a.nrows();
         if a.ncols() != n {
@@ -324,51 +399,30 @@ impl ShiftedLu {
             return Err(Error::invalid("a", format!("must be finite, has {v}")));
         }
         let (s, val) = (a.symbolic(), a.val());
-        let rows = s.row_idx();
-        // E's entries (i, j, e_ij): the identity's diagonal without a descriptor.
-        let e_entries: Vec<(usize, usize, f64)> = match e {
-            None => (0..n).map(|j| (j, j, 1.0)).collect(),
-            Some(e) => {
-                let (es, ev) = (e.symbolic(), e.val());
-                (0..n)
-                    .flat_map(|j| es.col_range(j).map(move |p| (es.row_idx()[p], j, ev[p])))
-                    .collect()
-            }
-        };
-        let mut t = Vec::with_capacity(val.len() + e_entries.len());
-        for j in 0..n {
-            for p in s.col_range(j) {
-                t.push(Triplet::new(rows[p], j, C64::new(val[p], 0.0)));
-            }
-        }
-        t.extend(
-            e_entries
-                .iter()
-                .map(|&(i, j, v)| Triplet::new(i, j, -sigma * v)),
-        );
-        let shifted = SparseColMat::<usize, C64>::try_new_from_triplets(n, n, &t)
-            .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
-        let shift_entries = {
-            let s = shifted.symbolic();
-            e_entries
-                .iter()
-                .map(|&(i, j, v)| {
-                    let p = s
-                        .col_range(j)
-                        .find(|&p| s.row_idx()[p] == i)
-                        .expect("the entry was inserted");
-                    (p, v)
-                })
-                .collect()
-        };
-        let symbolic = match analysis.get() {
-            Some(s) => s.clone(),
+        let e_entries = e_entries(n, e);
+        let shape = match shape.get() {
+            Some(sh) => sh.clone(),
             None => {
-                let s = SymbolicLu::try_new(shifted.symbolic())
-                    .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
-                analysis.get_or_init(|| s).clone()
+                let sh = Arc::new(Shape::new(a, &e_entries)?);
+                shape.get_or_init(|| sh).clone()
             }
         };
+        let mut values = vec![C64::new(0.0, 0.0); shape.pattern.compute_nnz()];
+        for (p, v) in shape.a_pos.iter().zip(val) {
+            values[*p] += C64::new(*v, 0.0);
+        }
+        for (p, &(_, _, v)) in shape.e_pos.iter().zip(&e_entries) {
+            values[*p] -= sigma * v;
+        }
+        let shifted = SparseColMat::new(shape.pattern.clone(), values);
+        let shift_entries = shape
+            .e_pos
+            .iter()
+            .zip(&e_entries)
+            .map(|(p, &(_, _, v))| (*p, v))
+            .collect();
+        debug_assert_eq!(s.compute_nnz(), shape.a_pos.len());
+        let symbolic = shape.analysis.clone();
         let lu = Lu::try_new_with_symbolic(symbolic.clone(), shifted.as_ref())
             .map_err(|_| singular(sigma))?;
         let f = ShiftedLu {
@@ -376,7 +430,7 @@ impl ShiftedLu {
             symbolic,
             shifted,
             shift_entries,
-            e: e.map(owned).transpose()?,
+            e: e.cloned(),
             n,
             sigma,
         };
@@ -414,7 +468,7 @@ impl ShiftedLu {
     pub fn solve(&self, x: &mut [C64]) -> Result<()> {
         if let Some(e) = &self.e {
             let t = x.to_vec();
-            apply(e.as_ref(), &t, x);
+            apply((**e).as_ref(), &t, x);
         }
         self.lu
             .solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(x, self.n, 1));
@@ -429,7 +483,7 @@ impl ShiftedLu {
         );
         if let Some(e) = &self.e {
             let t = x.to_vec();
-            apply_transpose(e.as_ref(), &t, x);
+            apply_transpose((**e).as_ref(), &t, x);
         }
         check_solution(x, self.sigma)
     }
@@ -910,11 +964,11 @@ fn inverse_iteration(
         // Converged: the change of λ below 10⁻¹³|λ|, or Rayleigh-quotient steps stalled (no
         // longer halving) below 10⁻⁴|λ|, at the rounding level of a stiff model's solves;
         // and φ settled too (λ, a two-sided quotient, converges twice as fast as the
-        // vectors on a fixed shift): its change below 10⁻¹² or no longer halving.
+        // vectors on a fixed shift): its change below 10⁻¹⁰ or no longer halving.
         let change = (next - lambda).norm();
         let scale = 1.0 + next.norm();
         let moved = vector_change(&before, &phi);
-        let settled = moved <= 1e-12 || moved >= 0.5 * last_moved;
+        let settled = moved <= 1e-10 || moved >= 0.5 * last_moved;
         converged = settled
             && (change <= 1e-13 * scale
                 || (fresh && change <= 1e-4 * scale && change >= 0.5 * last));
@@ -1043,7 +1097,7 @@ pub fn flutter<M: Residual + ?Sized>(
         ));
     }
     let modes = complex_modes(model, u0, k, sigma, opts)?;
-    march(model, modes, range, opts)
+    march(model, modes, None, range, opts)
 }
 
 /// `Ok` for a range (ū_lo, ū_hi) of valid parameters with ū_lo < ū_hi.
@@ -1070,14 +1124,14 @@ pub fn flutter_near<M: Residual + ?Sized>(
 ) -> Result<Flutter> {
     opts.validate()?;
     check_range(model, range)?;
-    let modes = modes_near(model, range.0, frequencies, opts)?;
+    let (modes, linear_lo) = modes_near(model, range.0, frequencies, opts)?;
     if modes.is_empty() {
         return Err(Error::NotFound(format!(
             "no complex eigenvalue found near the frequencies {frequencies:?} at u = {}",
             range.0
         )));
     }
-    march(model, modes, range, opts)
+    march(model, modes, Some(linear_lo), range, opts)
 }
 
 /// Inverse iterations from the shifts iω/(A − iωI)⁻¹ applied four times to a fixed start
@@ -1085,13 +1139,14 @@ pub fn flutter_near<M: Residual + ?Sized>(
 /// the eigenpair nearest each shift, when the nearest is well separated from the next (as
 /// an aeroelastic model's low modes are from each other and from its lag eigenvalues, whose
 /// near-repeated clusters defeat a Krylov method asked for all eigenvalues nearest a
-/// shift). Returns the distinct complex modes found (Im λ > 0).
+/// shift). Returns the distinct complex modes found (Im λ > 0), and the linear part at ū
+/// (whose analysis the next ū can share).
 fn modes_near<M: Residual + ?Sized>(
     model: &M,
     u: f64,
     frequencies: &[f64],
     opts: &Options,
-) -> Result<Vec<Tracked>> {
+) -> Result<(Vec<Tracked>, Linear)> {
     let u = model.check_u(u)?;
     if let Some(w) = frequencies.iter().find(|w| !w.is_finite()) {
         return Err(Error::invalid(
@@ -1100,6 +1155,7 @@ fn modes_near<M: Residual + ?Sized>(
         ));
     }
     let a = linear(model, u)?;
+    a.analyse()?;
     let n = a.dim();
     // The shifts in parallel, each with its own factorisation; then the distinct modes in
     // the order of the frequencies.
@@ -1127,7 +1183,7 @@ fn modes_near<M: Residual + ?Sized>(
             found.push(t);
         }
     }
-    Ok(found)
+    Ok((found, a))
 }
 
 /// Whether two converged pairs are one mode: equal eigenvalues, or close ones (within
@@ -1174,7 +1230,7 @@ pub fn rightmost_near<M: Residual + ?Sized>(
             format!("must be between 1 and n = {n}, got {k}"),
         ));
     }
-    let modes = modes_near(model, u, frequencies, opts)?;
+    let (modes, _) = modes_near(model, u, frequencies, opts)?;
     if modes.len() < k {
         return Err(Error::NotFound(format!(
             "only {} complex modes found near the frequencies {frequencies:?}, fewer than k = {k}",
@@ -1200,6 +1256,7 @@ pub fn rightmost_near<M: Residual + ?Sized>(
 fn march<M: Residual + ?Sized>(
     model: &M,
     mut modes: Vec<Tracked>,
+    mut previous: Option<Linear>,
     range: (f64, f64),
     opts: &Options,
 ) -> Result<Flutter> {
@@ -1214,8 +1271,7 @@ fn march<M: Residual + ?Sized>(
         (None, Some(u0))
     };
     let mut reach = 0.05 * (u_hi - u_lo);
-    // The last ū's linear part, whose symbolic analysis the next ū's factorisations reuse.
-    let mut previous: Option<Linear> = None;
+    // `previous`: the last ū's linear part, whose analysis the next ū's factorisations reuse.
     // The bracketed iterate of smallest |Re λ|, and the steps since |Re λ| last fell tenfold.
     let mut best: Option<Flutter> = None;
     let mut stalls = 0;
@@ -1224,6 +1280,7 @@ fn march<M: Residual + ?Sized>(
         if let Some(p) = previous {
             a.share_analysis(p);
         }
+        a.analyse()?;
         Ok(a)
     };
     for _ in 0..opts.max_newton {
