@@ -59,21 +59,26 @@ fn aerofoil_lco_agrees_with_rk45() {
     w0[1] = 5f64.to_radians();
     let t: Vec<f64> = (0..=300).map(|k| k as f64).collect();
     // Expected: the explicit RK45 at tight tolerance.
-    let r = rk45(&af, 6.6, 300.0, &w0, &t, 1e-11, 1e-13);
+    let d = bdf_against_rk45(&af, &w0, &t);
+    assert!(d < 1e-6, "max |W_bdf − W_rk45| = {d:e}");
+}
+
+/// max |W_bdf − W_rk45| at ū = 6.6 over the output times `t` (from 0): BDF at rtol 1e-9,
+/// atol 1e-12 against RK45 at 1e-11, 1e-13; the output times are checked to be `t`.
+fn bdf_against_rk45<M: Residual>(model: &M, w0: &[f64], t: &[f64]) -> f64 {
+    let t_end = *t.last().unwrap();
+    let r = rk45(model, 6.6, t_end, w0, t, 1e-11, 1e-13);
     let b = implicit::simulate(
-        &af,
-        &Simulation::new(6.6, 300.0, &w0)
-            .t_eval(&t)
-            .options(Options {
-                rtol: 1e-9,
-                atol: 1e-12,
-                ..Options::default()
-            }),
+        model,
+        &Simulation::new(6.6, t_end, w0).t_eval(t).options(Options {
+            rtol: 1e-9,
+            atol: 1e-12,
+            ..Options::default()
+        }),
     )
     .unwrap();
     assert_eq!(b.t, t);
-    let d = max_abs_diff(&b.y, &r.y);
-    assert!(d < 1e-6, "max |W_bdf − W_rk45| = {d:e}");
+    max_abs_diff(&b.y, &r.y)
 }
 
 #[test]
@@ -84,19 +89,7 @@ fn sparse_nonlinear_model_agrees_with_rk45() {
     w0[1] = 5f64.to_radians();
     w0[10] = 0.1;
     let t: Vec<f64> = (0..=100).map(|k| k as f64).collect();
-    let r = rk45(&ch, 6.6, 100.0, &w0, &t, 1e-11, 1e-13);
-    let b = implicit::simulate(
-        &ch,
-        &Simulation::new(6.6, 100.0, &w0)
-            .t_eval(&t)
-            .options(Options {
-                rtol: 1e-9,
-                atol: 1e-12,
-                ..Options::default()
-            }),
-    )
-    .unwrap();
-    let d = max_abs_diff(&b.y, &r.y);
+    let d = bdf_against_rk45(&ch, &w0, &t);
     assert!(d < 1e-6, "max |W_bdf − W_rk45| = {d:e}");
 }
 

@@ -297,16 +297,9 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
     let ctx = FaerContext::default();
     let mass = match descriptor {
         Some((e, _)) => {
-            let (idx, val): (Vec<_>, Vec<_>) = (0..n)
-                .flat_map(|j| {
-                    let s = e.symbolic();
-                    s.col_range(j)
-                        .map(move |p| ((s.row_idx()[p], j), p))
-                        .collect::<Vec<_>>()
-                })
-                .map(|(ij, p)| (ij, e.val()[p]))
-                .unzip();
-            let m = M::try_from_triplets(n, n, idx, val, ctx)
+            // `entries` lists E's (row, column) in the order of its values.
+            let idx = entries(&e, n, "sparse_descriptor")?;
+            let m = M::try_from_triplets(n, n, idx, e.val().to_vec(), ctx)
                 .map_err(|err| Error::residual(format!("sparse_descriptor: {err}")))?;
             Some((e, m))
         }
