@@ -123,20 +123,25 @@ class RaiseAfter:
 
 
 class Interrupt:
-    """Sends SIGINT to the process `pid` (the driver) on its `after`-th call, as Ctrl-C
-    would; counts its calls."""
+    """The inner residual, held at its `after`-th call: that call sends SIGINT to the
+    process `pid` (the driver) as Ctrl-C would, unless `pid` is None, and it and every
+    later call wait for `release` (up to a minute), which the test sets once lcorom has
+    raised. The work therefore cannot finish before the interrupt is handled. Counts its
+    calls."""
 
-    def __init__(self, inner, after, pid):
-        self.inner, self.after, self.pid, self.calls = inner, after, pid, 0
+    def __init__(self, inner, after, release, pid=None):
+        self.inner, self.after, self.release, self.pid = inner, after, release, pid
+        self.calls = 0
         self.lock = threading.Lock()
 
     def __call__(self, w, u, wg):
         with self.lock:
             self.calls += 1
             c = self.calls
-        if c == self.after:
+        if c == self.after and self.pid is not None:
             os.kill(self.pid, signal.SIGINT)
-        time.sleep(0.002)
+        if c >= self.after:
+            self.release.wait(60.0)
         return self.inner(w, u, wg)
 
 

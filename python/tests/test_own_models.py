@@ -357,21 +357,29 @@ class Recording:
 
 
 def test_keyboard_interrupt_from_a_worker_cancels_the_build(uf, modes):
-    # A residual on a worker thread sends SIGINT to this process, as Ctrl-C would.
-    f = om.Interrupt(om.RefResidual(**SUB), after=20, pid=os.getpid())
+    # A residual on a worker thread sends SIGINT to this process, as Ctrl-C would, and is
+    # held until lcorom has raised, so the build cannot finish first.
+    release = threading.Event()
+    f = om.Interrupt(om.RefResidual(**SUB), after=20, release=release, pid=os.getpid())
     m = lcorom.Model.from_function(f, N_STATES)
     with cf.ThreadPoolExecutor(1) as pool:
         ex = Recording(pool)
-        with pytest.raises(KeyboardInterrupt):
-            lcorom.Rom.from_modes(m, uf, *modes, executor=ex, **SMALL)
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                lcorom.Rom.from_modes(m, uf, *modes, executor=ex, **SMALL)
+        finally:
+            release.set()
     assert len(ex.futures) == 16
-    assert sum(fu.cancelled() for fu in ex.futures) >= 10  # the queued batches never ran
-    assert f.calls < 245
+    # The batch of call 20 (the second) was running; the 14 queued after it never ran.
+    assert sum(fu.cancelled() for fu in ex.futures) == 14
+    assert f.calls == 32
 
 
 def test_keyboard_interrupt_from_progress_cancels_the_build(uf, modes):
-    # 2 ms per evaluation, so that the build is still running when the callback raises.
-    m = lcorom.Model.from_function(om.Sleepy(om.RefResidual(**SUB), 0.002), N_STATES)
+    # The third batch is held until lcorom has raised, so the build is still running when
+    # the callback raises after the second.
+    release = threading.Event()
+    m = lcorom.Model.from_function(om.Interrupt(om.RefResidual(**SUB), 33, release), N_STATES)
 
     def progress(done, total):
         assert total == 245
@@ -380,10 +388,13 @@ def test_keyboard_interrupt_from_progress_cancels_the_build(uf, modes):
 
     with cf.ThreadPoolExecutor(1) as pool:
         ex = Recording(pool)
-        with pytest.raises(KeyboardInterrupt):
-            lcorom.Rom.from_modes(m, uf, *modes, executor=ex, progress=progress, **SMALL)
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                lcorom.Rom.from_modes(m, uf, *modes, executor=ex, progress=progress, **SMALL)
+        finally:
+            release.set()
     assert all(fu.done() for fu in ex.futures)
-    assert sum(fu.cancelled() for fu in ex.futures) >= 10
+    assert sum(fu.cancelled() for fu in ex.futures) == 13
 
 
 # ---------------------------------------------------------------------------- ROM files
