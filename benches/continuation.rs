@@ -9,7 +9,6 @@ use lcorom::lco::{stable_branch, Control, FullOrderSim, SweepOptions};
 use lcorom::orbit::{amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily};
 use lcorom::rom::{Method, Rom};
 use std::sync::atomic::AtomicBool;
-use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 #[path = "common.rs"]

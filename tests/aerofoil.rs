@@ -42,7 +42,7 @@ fn jacobian_matches_central_differences() {
             })
             .unwrap();
             for u in [2.0, 4.5, 6.2851, 8.0] {
-                let a = af.jacobian(u).unwrap().unwrap();
+                let a = lcorom::model::jacobian(&af, u).unwrap();
                 for w in &states {
                     if beta.0 != 0.0 && w.iter().any(|&x| x != 0.0) {
                         continue;

@@ -119,13 +119,15 @@ impl Residual for Stiff {
         }
         Ok(())
     }
-    fn sparse_jacobian(&self, _u: f64) -> Result<Option<SparseColMat<usize, f64>>> {
+    fn linear_part(&self, _u: f64) -> Result<lcorom::model::LinearPart> {
         let n = self.dim();
         let mut t: Vec<_> = (0..n)
             .map(|i| Triplet::new(i, i, -self.lambda[i]))
             .collect();
         t.extend((1..n).map(|i| Triplet::new(i, i - 1, 1.0)));
-        Ok(SparseColMat::try_new_from_triplets(n, n, &t).ok())
+        SparseColMat::try_new_from_triplets(n, n, &t)
+            .map(lcorom::model::LinearPart::Sparse)
+            .map_err(|e| lcorom::Error::residual(format!("{e:?}")))
     }
 }
 

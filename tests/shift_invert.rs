@@ -165,7 +165,7 @@ fn chain_matches_dense_at_moderate_size() {
     // The sparse Jacobian equals the dense one, and the dense one the residual's own
     // finite-difference Jacobian (the test model is consistent).
     let sp = shift_invert::sparse_jacobian(&ch, u).unwrap();
-    let de = ch.jacobian(u).unwrap().unwrap();
+    let de = lcorom::model::jacobian(&ch, u).unwrap();
     struct NoJac<'a>(&'a Chain);
     impl Residual for NoJac<'_> {
         fn dim(&self) -> usize {
@@ -271,7 +271,8 @@ fn bad_arguments_are_errors() {
         name(shift_invert::nearest(&af, 5.0, 2, C64::new(0.0, 0.1), &bad)),
         "tol"
     );
-    // σ exactly an eigenvalue: A − σI is singular.
+    // σ exactly an eigenvalue (A − σI singular): the shift is moved off it, and that
+    // eigenvalue comes back first (diag(0, −1): both are exact).
     let a = lcorom::faer::sparse::SparseColMat::<usize, f64>::try_new_from_triplets(
         2,
         2,
@@ -281,15 +282,10 @@ fn bad_arguments_are_errors() {
         ],
     )
     .unwrap();
-    assert_eq!(
-        name(shift_invert::nearest_matrix(
-            a.as_ref(),
-            1,
-            C64::new(0.0, 0.0),
-            &o
-        )),
-        "sigma"
-    );
+    for target in [0.0, -1.0] {
+        let e = shift_invert::nearest_matrix(a.as_ref(), 1, C64::new(target, 0.0), &o).unwrap();
+        assert!((e.values[0] - target).norm() < 1e-12, "{:?}", e.values);
+    }
     // No crossing in the range, and a range that starts unstable.
     assert!(matches!(
         shift_invert::flutter(&af, 2.0, (1.0, 3.0), C64::new(0.0, 0.3), 4, &o),

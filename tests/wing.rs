@@ -49,7 +49,7 @@ fn jacobian_matches_central_differences_and_sparse_equals_dense() {
         assert!(residual(&w, &vec![0.0; n], u, 0.0)
             .iter()
             .all(|&x| x == 0.0));
-        let a = model::jacobian(&w, u).unwrap();
+        let a = w.jacobian(u);
         let zero = vec![0.0; n];
         let scale = max_abs(
             (0..n)
@@ -68,13 +68,25 @@ fn jacobian_matches_central_differences_and_sparse_equals_dense() {
             }
         }
         assert!(err < 1e-7 * scale, "Jacobian error {err} (scale {scale})");
-        let s = w.sparse_jacobian(u).unwrap().unwrap().to_dense();
+        let s = w.sparse_jacobian(u).unwrap().to_dense();
         let diff = max_abs(
             (0..n)
                 .flat_map(|i| (0..n).map(move |j| (i, j)))
                 .map(|(i, j)| s[(i, j)] - a[(i, j)]),
         );
         assert_eq!(diff, 0.0);
+        // The generic dense path solves the descriptor pair, E⁻¹Â, by LU: the same to
+        // the solve's rounding.
+        let d = model::jacobian(&w, u).unwrap();
+        let diff = max_abs(
+            (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| d[(i, j)] - a[(i, j)]),
+        );
+        assert!(
+            diff < 1e-12 * scale,
+            "E⁻¹Â differs by {diff} (scale {scale})"
+        );
     }
 }
 

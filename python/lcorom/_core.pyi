@@ -58,10 +58,24 @@ class Model:
         outputs: dict[str, ArrayLike] | None = None,
         parameter: str = "u",
         positive: bool = True,
-        jacobian: Callable[[float], ArrayLike] | None = None,
+        jacobian: Callable[[float], Any] | None = None,
         gust_input: ArrayLike | Callable[[float], ArrayLike] | None = None,
         vectorized: bool = False,
-    ) -> Model: ...
+        jac_sparsity: Any | None = None,
+        jvp: Callable[[FloatArray, float, FloatArray], ArrayLike] | None = None,
+        mass: Any | None = None,
+        u_range: tuple[float, float] | None = None,
+    ) -> Model:
+        """A model from ``residual(w, u, wg) -> (n,)``. The linear part, in the order used:
+        ``jacobian(u)`` (a dense array or any scipy.sparse matrix); ``jac_sparsity`` (an
+        (n, n) array-like or scipy.sparse pattern: the sparse Jacobian by coloured central
+        differences, 2 evaluations per colour, batched); else dense differences (up to
+        3000 states; larger models without a pattern are refused with ValueError naming
+        ``jac_sparsity``). ``jvp(w, u, v)`` replaces the difference Jacobian-vector
+        product. With ``mass`` (a constant (n, n) matrix E, dense or sparse) the model is
+        E Ẇ = F(W, u): ``residual`` gives F, ``jacobian``/``jac_sparsity``/``jvp`` are of
+        F, and the eigen-analysis factors Â − σE. ``u_range`` is the parameter interval
+        searched by default (flutter)."""
     @property
     def n(self) -> int: ...
     @property
@@ -74,6 +88,10 @@ class Model:
         self, w: ArrayLike, u: float, wg: float = 0.0, t: float = 0.0, w0: ArrayLike | None = None
     ) -> FloatArray: ...
     def jacobian(self, u: float) -> FloatArray: ...
+    def sparse_jacobian(self, u: float) -> Any:
+        """A(u) as a scipy.sparse.csc_array."""
+    def sparse_descriptor(self, u: float) -> tuple[Any, Any] | None:
+        """(E, A_hat) as scipy.sparse.csc_array for a model with a mass matrix, else None."""
     def eigen(self, u: float, k: int | None = None, sigma: complex | None = None) -> Eigen: ...
     def flutter(self, u_min: float | None = None, u_max: float | None = None) -> Flutter: ...
     def flutter_speed(self, u_min: float | None = None, u_max: float | None = None) -> float: ...
@@ -166,6 +184,8 @@ class Wing(Model):
     def strains(self, dofs: ArrayLike) -> FloatArray: ...
     def displacements(self, q: ArrayLike) -> FloatArray: ...
     def natural_frequencies(self, k: int = 3) -> FloatArray: ...
+    def descriptor_residual(self, w: ArrayLike, u: float, wg: float = 0.0) -> FloatArray:
+        """F(W, u) of the descriptor form E dW/dt = F (E from sparse_descriptor)."""
     def mass_matrix(self) -> FloatArray: ...
     def stiffness_matrix(self) -> FloatArray: ...
 
@@ -376,8 +396,8 @@ def hopf_normal_form(
     model_or_rom: Model | Rom,
     u: float | None = None,
     *,
-    u_min: float = 0.5,
-    u_max: float = 20.0,
+    u_min: float | None = None,
+    u_max: float | None = None,
     method: str = "auto",
     fd_step: float | None = None,
     degenerate_tol: float = 1e-6,

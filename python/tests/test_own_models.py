@@ -321,10 +321,11 @@ def _bad(value, vectorized=False):
 def test_bad_residual_values_are_value_errors(value, match):
     m = _bad(value)
     if np.asarray(value).dtype.kind == "f" and np.asarray(value).shape == (3,):
-        # Non-finite values: `Model.residual` hands back what the function computed (as
-        # for a built-in model); a build, a Jacobian or an eigen-analysis refuses them.
-        # (The Jacobian checks its difference quotients: inf − inf is reported as NaN.)
-        assert not np.all(np.isfinite(m.residual(np.zeros(3), 1.0)))
+        # Non-finite values are the residual's failure, in `Model.residual` itself as in
+        # a build, a Jacobian or an eigen-analysis. (The Jacobian checks its difference
+        # quotients: inf − inf is reported as NaN.)
+        with pytest.raises(ValueError, match=match):
+            m.residual(np.zeros(3), 1.0)
         with pytest.raises(ValueError, match=match.replace("inf", "(inf|nan)")):
             m.jacobian(1.0)
     else:

@@ -9,7 +9,6 @@
 #![allow(dead_code)]
 
 use lcorom::faer::sparse::{SparseColMat, Triplet};
-use lcorom::faer::Mat;
 use lcorom::model::{Residual, Theta};
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::{Aerofoil, AerofoilParams, Result};
@@ -50,12 +49,7 @@ impl Chain {
 
     /// The Jacobian's entries as triplets (the aerofoil block from its analytic Jacobian).
     fn triplets(&self, u: f64) -> Vec<Triplet<usize, usize, f64>> {
-        let ja = self
-            .af
-            .jacobian(u)
-            .ok()
-            .flatten()
-            .expect("the aerofoil has an analytic Jacobian");
+        let ja = lcorom::model::jacobian(&self.af, u).expect("the aerofoil's analytic Jacobian");
         let mut t = Vec::with_capacity(NA * NA + 3 * self.m + 2);
         for j in 0..NA {
             for i in 0..NA {
@@ -115,18 +109,11 @@ impl Residual for Chain {
         Ok(())
     }
 
-    fn jacobian(&self, u: f64) -> lcorom::Result<Option<Mat<f64>>> {
+    fn linear_part(&self, u: f64) -> lcorom::Result<lcorom::model::LinearPart> {
         let n = self.dim();
-        let mut a = Mat::zeros(n, n);
-        for t in self.triplets(u) {
-            a[(t.row, t.col)] += t.val;
-        }
-        Ok(Some(a))
-    }
-
-    fn sparse_jacobian(&self, u: f64) -> lcorom::Result<Option<SparseColMat<usize, f64>>> {
-        let n = self.dim();
-        Ok(SparseColMat::try_new_from_triplets(n, n, &self.triplets(u)).ok())
+        SparseColMat::try_new_from_triplets(n, n, &self.triplets(u))
+            .map(lcorom::model::LinearPart::Sparse)
+            .map_err(|e| lcorom::Error::residual(format!("{e:?}")))
     }
 
     fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {

@@ -257,7 +257,7 @@ impl Aerofoil {
 
     /// ∂ʲ/∂ūʲ of the 4×4 structural block [[0, I], [−M⁻¹K, −M⁻¹C]] and the coupling
     /// blocks, written into the full 10×10 matrix `a` (j = 0 gives A(ū) of Eq. 32).
-    fn linear_part(&self, u: f64, j: usize) -> Mat<f64> {
+    fn linear_matrix(&self, u: f64, j: usize) -> Mat<f64> {
         let mut a = Mat::zeros(N, N);
         let inv_u = du_inv_pow(1, j, u);
         let inv_u2 = du_inv_pow(2, j, u);
@@ -365,8 +365,8 @@ impl Residual for Aerofoil {
         Ok(())
     }
 
-    fn jacobian(&self, u: f64) -> Result<Option<Mat<f64>>> {
-        Ok(Some(self.linear_part(u, 0)))
+    fn linear_part(&self, u: f64) -> Result<crate::model::LinearPart> {
+        Ok(crate::model::LinearPart::Dense(self.linear_matrix(u, 0)))
     }
 
     /// Analytic forms; `false` (none available) for arguments of the wrong number or length.
@@ -378,7 +378,7 @@ impl Residual for Aerofoil {
         match k {
             0 => {}
             1 => {
-                let a = self.linear_part(u, j);
+                let a = self.linear_matrix(u, j);
                 for r in 0..N {
                     out[r] = (0..N).map(|c| args[0][c] * a[(r, c)]).sum();
                 }

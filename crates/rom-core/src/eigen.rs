@@ -9,7 +9,7 @@
 //! largest component real and positive.
 
 use crate::error::{Error, Result};
-use crate::model::{jacobian, Residual};
+use crate::model::{jacobian, Residual, Theta};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self, ComputeEigenvectors};
 use faer::{Mat, MatRef, Par};
@@ -392,21 +392,27 @@ pub fn trace<M: Residual + ?Sized>(model: &M, us: &[f64]) -> Result<Vec<Vec<C64>
                 let scale = p.values.iter().map(|l| l.norm()).fold(1e-12, f64::max);
                 // First-order prediction λ(u) ≈ λ(u_prev) + (dλ/dū)(u − u_prev).
                 let du = u - us[i - 1];
-                let predicted: Vec<C64> = (0..n)
-                    .map(|a| {
-                        let d = eigenvalue_derivative(model, us[i - 1], p, a)? * du;
-                        Ok(
-                            if d.re.is_finite()
-                                && d.im.is_finite()
-                                && p.overlap[a] > DEFECTIVE_OVERLAP
-                            {
-                                p.values[a] + d
-                            } else {
-                                p.values[a]
-                            },
-                        )
-                    })
+                // dλ/dū of every mode at once (one batch of residuals), from the modes
+                // that can be scaled; a defective one is predicted to stay put.
+                let good: Vec<usize> = (0..n)
+                    .filter(|&a| p.overlap[a] > DEFECTIVE_OVERLAP)
+                    .collect();
+                let vecs: Vec<(Vec<C64>, Vec<C64>)> = good
+                    .iter()
+                    .map(|&a| Ok((p.phi(a)?, p.psi(a)?)))
                     .collect::<Result<_>>()?;
+                let refs: Vec<(&[C64], &[C64])> = vecs
+                    .iter()
+                    .map(|(f, g)| (f.as_slice(), g.as_slice()))
+                    .collect();
+                let slopes = eigenvalue_derivatives(model, us[i - 1], &refs)?;
+                let mut predicted = p.values.clone();
+                for (&a, d) in good.iter().zip(slopes) {
+                    let d = d * du;
+                    if d.re.is_finite() && d.im.is_finite() {
+                        predicted[a] += d;
+                    }
+                }
                 let mut cost = vec![vec![0.0; n]; n];
                 for (a, ca) in cost.iter_mut().enumerate() {
                     let pa = col(&p.right, a);
@@ -475,7 +481,7 @@ fn critical(e: &Eigen) -> Option<usize> {
         .max_by(|&a, &b| e.values[a].re.total_cmp(&e.values[b].re))
 }
 
-/// dλ/dū = ψᴴ(∂A/∂ū)φ / ψᴴφ for mode `k`, with ∂A/∂ū analytic when the model provides it.
+/// dλ/dū of the eigenpair `k` of the decomposition `e` of A(ū) ([`eigenvalue_derivatives`]).
 pub fn eigenvalue_derivative<M: Residual + ?Sized>(
     model: &M,
     u: f64,
@@ -494,19 +500,100 @@ pub fn eigenvalue_derivative<M: Residual + ?Sized>(
         ));
     }
     let u = model.check_u(u)?;
-    let phi = e.phi(k)?;
-    let psi = e.psi(k)?;
-    let mut aphi = vec![C64::new(0.0, 0.0); n];
-    if !model.form(1, 1, u, &[&phi], &mut aphi) {
-        let h = 1e-6 * u.max(1.0);
-        let (ap, am) = (jacobian(model, u + h)?, jacobian(model, u - h)?);
-        for (i, v) in aphi.iter_mut().enumerate() {
-            *v = (0..n)
-                .map(|j| phi[j] * ((ap[(i, j)] - am[(i, j)]) / (2.0 * h)))
-                .sum();
+    let (phi, psi) = (e.phi(k)?, e.psi(k)?);
+    Ok(eigenvalue_derivatives(model, u, &[(&phi, &psi)])?[0])
+}
+
+/// dλ/dū = ψᴴ(∂A/∂ū)φ / ψᴴφ of each eigenpair (φ, ψ) of A(ū): with (∂A/∂ū)φ from the
+/// model's form(1, 1, ..) when it has one, else from the mixed central difference of the
+/// residual at the equilibrium along the real and imaginary parts d of φ,
+///
+///   (∂A/∂ū) d ≈ [R(hd, ū+δ) − R(−hd, ū+δ) − R(hd, ū−δ) + R(−hd, ū−δ)] / (4hδ),
+///
+/// with h = ε^(1/4)/‖d‖∞ and δ = ε^(1/4)·max(|ū|, 1) (truncation O(h² + δ²) against
+/// rounding O(ε/(hδ))), all pairs' points in one batched call. Never forms a Jacobian.
+pub fn eigenvalue_derivatives<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    pairs: &[(&[C64], &[C64])],
+) -> Result<Vec<C64>> {
+    let n = model.dim();
+    if let Some((phi, _)) = pairs
+        .iter()
+        .find(|(phi, psi)| phi.len() != n || psi.len() != n)
+    {
+        return Err(Error::invalid(
+            "e",
+            format!(
+                "holds modes of length {}, the model has {n} states",
+                phi.len()
+            ),
+        ));
+    }
+    let u = model.check_u(u)?;
+    let ratio = |dphi: &[C64], (phi, psi): &(&[C64], &[C64])| dot_h(psi, dphi) / dot_h(psi, phi);
+    let mut dphi = vec![C64::new(0.0, 0.0); n];
+    if let Some(first) = pairs.first() {
+        if model.form(1, 1, u, &[first.0], &mut dphi) {
+            let mut out = vec![ratio(&dphi, first)];
+            for pair in &pairs[1..] {
+                if !model.form(1, 1, u, &[pair.0], &mut dphi) {
+                    return Err(Error::invalid(
+                        "model",
+                        "form(1, 1) is not available for every mode",
+                    ));
+                }
+                out.push(ratio(&dphi, pair));
+            }
+            return Ok(out);
         }
     }
-    Ok(dot_h(&psi, &aphi) / dot_h(&psi, &phi))
+    const EPS4: f64 = 1.220703125e-4; // ε^(1/4)
+    let mut delta = EPS4 * u.abs().max(1.0);
+    if model.positive_u() {
+        delta = delta.min(0.5 * u);
+    }
+    // Per pair, the directions Re φ and Im φ, each at four points.
+    let mut points = crate::error::try_zeros(8 * n * pairs.len(), "the difference points")?;
+    let mut thetas = Vec::with_capacity(8 * pairs.len());
+    let mut steps = Vec::with_capacity(2 * pairs.len());
+    for (p, (phi, _)) in pairs.iter().enumerate() {
+        for (part, im) in [false, true].into_iter().enumerate() {
+            let d: Vec<f64> = phi.iter().map(|z| if im { z.im } else { z.re }).collect();
+            let dn = d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let h = if dn > 0.0 { EPS4 / dn } else { 0.0 };
+            steps.push(h);
+            for (s, (sw, su)) in [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)]
+                .iter()
+                .enumerate()
+            {
+                let at = ((p * 2 + part) * 4 + s) * n;
+                for (x, di) in points[at..at + n].iter_mut().zip(&d) {
+                    *x = sw * h * di;
+                }
+                thetas.push(Theta::at(u + su * delta));
+            }
+        }
+    }
+    let mut out = crate::error::try_zeros(points.len(), "the difference residuals")?;
+    model.residual_batch(&points, &thetas, &mut out)?;
+    crate::model::check_residual_finite(&out, n, 0)?;
+    let mut result = Vec::with_capacity(pairs.len());
+    for (p, pair) in pairs.iter().enumerate() {
+        for (i, d) in dphi.iter_mut().enumerate() {
+            let part = |k: usize| -> f64 {
+                let h = steps[2 * p + k];
+                if h == 0.0 {
+                    return 0.0;
+                }
+                let at = |s: usize| out[((p * 2 + k) * 4 + s) * n + i];
+                (at(0) - at(1) - at(2) + at(3)) / (4.0 * h * delta)
+            };
+            *d = C64::new(part(0), part(1));
+        }
+        result.push(ratio(&dphi, pair));
+    }
+    Ok(result)
 }
 
 /// The first ū in (`u_min`, `u_max`] where the real part of a complex pair crosses zero

@@ -93,6 +93,21 @@ pub enum Error {
         evaluation: Option<usize>,
         cause: ModelError,
     },
+    /// Memory for `what` (`bytes` bytes) could not be allocated.
+    #[error("out of memory: {what} needs {bytes} bytes")]
+    OutOfMemory { what: String, bytes: usize },
+}
+
+/// A vector of `len` zeros, or [`Error::OutOfMemory`] naming `what` when the allocation
+/// fails (a size a user controls must not abort the process).
+pub fn try_zeros(len: usize, what: &str) -> Result<Vec<f64>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| Error::OutOfMemory {
+        what: what.into(),
+        bytes: len.saturating_mul(std::mem::size_of::<f64>()),
+    })?;
+    v.resize(len, 0.0);
+    Ok(v)
 }
 
 impl Error {

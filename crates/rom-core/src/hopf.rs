@@ -89,13 +89,17 @@ impl Residual for HopfNormalForm {
         Ok(())
     }
 
-    fn jacobian(&self, u: f64) -> crate::Result<Option<Mat<f64>>> {
+    fn linear_part(&self, u: f64) -> crate::Result<crate::model::LinearPart> {
         let mu = u - self.u_c;
-        Ok(Some(Mat::from_fn(2, 2, |i, j| match (i, j) {
-            (0, 0) | (1, 1) => mu,
-            (0, 1) => -self.omega,
-            _ => self.omega,
-        })))
+        Ok(crate::model::LinearPart::Dense(Mat::from_fn(
+            2,
+            2,
+            |i, j| match (i, j) {
+                (0, 0) | (1, 1) => mu,
+                (0, 1) => -self.omega,
+                _ => self.omega,
+            },
+        )))
     }
 
     /// T₃(x,y,z) = 2a[(x·y)z + (x·z)y + (y·z)x]; T₅ = 8b Σ over the 15 ways of pairing four

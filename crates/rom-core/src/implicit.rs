@@ -8,17 +8,19 @@
 //! the current state, by Jacobian-vector products ([`Residual::jvp`]: the model's own, or
 //! the default central difference) on a column colouring of its sparsity pattern: columns
 //! that share no row are probed together, so a banded or block-sparse J costs a few
-//! products, not n. The pattern is that of [`Residual::sparse_jacobian`] at the equilibrium
-//! (assumed to hold the structural non-zeros at every state), or full for a model without
-//! one (small models). diffsol refreshes J only when Newton's convergence slows.
+//! products, not n. The pattern is that of the model's sparse [`Residual::linear_part`]
+//! at the equilibrium (a sparse Jacobian or a pattern; assumed to hold the structural
+//! non-zeros at every state: where it does not, as for a nonlinearity that couples every
+//! state away from equilibrium, Newton's method runs with the partial Jacobian and only
+//! converges more slowly), or full for a model without one (small models). diffsol refreshes J only when Newton's convergence slows.
 //!
-//! A model with a descriptor form E Ẇ = Â W ([`Residual::sparse_descriptor`]) is
+//! A model with a descriptor form E Ẇ = Â W ([`LinearPart::Descriptor`]) is
 //! integrated as E Ẇ = E R(W) with E as diffsol's mass matrix: the iteration matrix
 //! E − hγEJ then has the pattern of Â ∪ E, sparse even where J's rows E⁻¹(·) are full (the
 //! wing's velocity rows), so that each step costs O(n) at any size.
 
 use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
-use crate::model::{FullOrder, Residual, Simulation, Theta};
+use crate::model::{FullOrder, LinearPart, Residual, Simulation, Theta};
 use crate::ode::{check_t_eval, OdeSystem, Stats, Trajectory};
 use diffsol::{
     FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, LinearOp, Matrix,
@@ -250,13 +252,14 @@ fn pattern<S: Residual + ?Sized>(
     let n = model.dim();
     let mut nz = match descriptor {
         Some((e, a)) => {
-            let mut nz = entries(a, n, "sparse_descriptor")?;
-            nz.extend(entries(e, n, "sparse_descriptor")?);
+            let mut nz = entries(a, n, "the descriptor matrix Â")?;
+            nz.extend(entries(e, n, "the mass matrix E")?);
             nz
         }
-        None => match model.sparse_jacobian(u)? {
-            Some(a) => entries(&a, n, "sparse_jacobian")?,
-            None => return Ok((0..n).flat_map(|j| (0..n).map(move |i| (i, j))).collect()),
+        None => match model.linear_part(u)? {
+            LinearPart::Sparse(a) => entries(&a, n, "the sparse Jacobian")?,
+            LinearPart::Pattern(p) => p.entries(),
+            _ => return Ok((0..n).flat_map(|j| (0..n).map(move |i| (i, j))).collect()),
         },
     };
     nz.extend((0..n).map(|i| (i, i)));
@@ -292,15 +295,18 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
         non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
     }
     let sys = FullOrder::new(model, u, w0, None)?;
-    let descriptor = model.sparse_descriptor(u)?;
+    let descriptor = match crate::model::linear_part(model, u)? {
+        LinearPart::Descriptor(e, a) => Some((e, a)),
+        _ => None,
+    };
     let nz = pattern(model, u, descriptor.as_ref())?;
     let ctx = FaerContext::default();
     let mass = match descriptor {
         Some((e, _)) => {
             // `entries` lists E's (row, column) in the order of its values.
-            let idx = entries(&e, n, "sparse_descriptor")?;
+            let idx = entries(&e, n, "the mass matrix E")?;
             let m = M::try_from_triplets(n, n, idx, e.val().to_vec(), ctx)
-                .map_err(|err| Error::residual(format!("sparse_descriptor: {err}")))?;
+                .map_err(|err| Error::residual(format!("the mass matrix E: {err}")))?;
             Some((e, m))
         }
         None => None,

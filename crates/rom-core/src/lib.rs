@@ -7,6 +7,8 @@
 //! * [`model`]: the full-order model Ẇ = R(W, Θ) as the [`Residual`] trait; built in are the
 //!   pitch–plunge [`aerofoil`], the flexible [`wing`] and the [`hopf`] normal form, driven by a
 //!   [`gust`];
+//! * [`fd_jacobian`]: sparse Jacobians of models that can only be evaluated, by coloured
+//!   central differences of a sparsity pattern;
 //! * [`eigen`]: left and right eigenvectors, biorthonormal scaling, tracing, flutter point;
 //! * [`shift_invert`]: a few eigenpairs of a large sparse Jacobian, and its flutter point;
 //! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
@@ -41,6 +43,7 @@ pub mod cases;
 pub mod continuation;
 pub mod eigen;
 pub mod error;
+pub mod fd_jacobian;
 pub mod gust;
 pub mod hopf;
 pub mod implicit;

@@ -4,14 +4,19 @@
 //! Any model plugs into lcorom by implementing [`Residual`]. Only [`Residual::dim`] and
 //! [`Residual::residual`] are required: the eigen-analysis falls back to a finite-difference
 //! Jacobian and the reduced-order model to matrix-free finite-difference forms. A model that
-//! knows its derivatives analytically overrides [`Residual::jacobian`] and [`Residual::form`].
+//! knows its linear part (a dense or sparse Jacobian, a descriptor pair, or only the
+//! sparsity pattern, from which lcorom differences a sparse Jacobian in a few batched
+//! evaluations) says so in [`Residual::linear_part`]; one that knows its derivative forms
+//! analytically overrides [`Residual::form`].
 
 use crate::error::{finite_vector, Error, Result};
+pub use crate::fd_jacobian::Pattern;
 use crate::gust::Gust;
 use faer::sparse::SparseColMat;
 use faer::Mat;
 use num_complex::Complex64 as C64;
 use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 /// The system parameters Θ = (ū, W_g): reduced velocity and gust velocity.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -152,25 +157,12 @@ pub trait Residual: Sync {
         check_u(self.positive_u(), u)
     }
 
-    /// The analytic Jacobian A(ū) = ∂R/∂W at the equilibrium, if the model knows it
-    /// (`Ok(None)` otherwise; an error if computing it failed).
-    fn jacobian(&self, _u: f64) -> Result<Option<Mat<f64>>> {
-        Ok(None)
-    }
-
-    /// The Jacobian A(ū) at the equilibrium as a sparse matrix, if the model has one; used
-    /// in preference to a dense one by the large-model paths (shift-invert eigen-analysis).
-    fn sparse_jacobian(&self, _u: f64) -> Result<Option<SparseColMat<usize, f64>>> {
-        Ok(None)
-    }
-
-    /// The linear part in descriptor form E Ẇ = Â(ū) W at the equilibrium, as the sparse
-    /// pair (E, Â) with E invertible and A(ū) = E⁻¹Â(ū), if the model has one. For models
-    /// whose Jacobian is dense although E and Â are sparse (a structure with a mass matrix):
-    /// the large-model paths (shift-invert eigen-analysis, flutter) then factor Â − σE
-    /// instead of forming A, and prefer it to [`Residual::sparse_jacobian`].
-    fn sparse_descriptor(&self, _u: f64) -> Result<Option<SparseDescriptor>> {
-        Ok(None)
+    /// What the model knows of its linear part A(ū) = ∂R/∂W at the equilibrium (see
+    /// [`LinearPart`]); an error if computing it failed. The default,
+    /// [`LinearPart::Unknown`], leaves lcorom to difference the residual along every unit
+    /// vector: n dense columns, refused above [`DENSE_FD_MAX_DIM`] states.
+    fn linear_part(&self, _u: f64) -> Result<LinearPart> {
+        Ok(LinearPart::Unknown)
     }
 
     /// The parameter interval searched for a flutter point when the caller gives none.
@@ -209,8 +201,215 @@ pub trait Residual: Sync {
     }
 }
 
-/// The descriptor pair (E, Â) of [`Residual::sparse_descriptor`].
+/// The descriptor pair (E, Â) of [`LinearPart::Descriptor`].
 pub type SparseDescriptor = (SparseColMat<usize, f64>, SparseColMat<usize, f64>);
+
+/// The linear part of a model at the equilibrium, A(ū) = ∂R/∂W(0, ū), as the model can
+/// give it; every analysis takes the path its size and this allow (dense below a few
+/// dozen states, sparse LU and shift-invert above).
+#[derive(Debug, Clone)]
+pub enum LinearPart {
+    /// Nothing is known: lcorom differences the residual along each unit vector (dense,
+    /// 2n evaluations; small models only).
+    Unknown,
+    /// A(ū) as a dense matrix.
+    Dense(Mat<f64>),
+    /// A(ū) as a sparse matrix.
+    Sparse(SparseColMat<usize, f64>),
+    /// Where A(ū) may have nonzeros: lcorom computes the values by coloured central
+    /// differences of the residual (2 evaluations per colour, in batches).
+    Pattern(Arc<Pattern>),
+    /// The descriptor form E Ẇ = Â(ū) W of a model with a mass matrix, as the sparse pair
+    /// (E, Â) with E invertible and A = E⁻¹Â. For models whose A is dense although E and Â
+    /// are sparse (a structure): the large-model paths factor Â − σE and never form A.
+    Descriptor(SparseColMat<usize, f64>, SparseColMat<usize, f64>),
+}
+
+impl LinearPart {
+    /// Whether the linear part is sparse (a sparse matrix, a pattern or a descriptor
+    /// pair), so that the large-model paths apply.
+    pub fn is_sparse(&self) -> bool {
+        matches!(
+            self,
+            LinearPart::Sparse(_) | LinearPart::Pattern(_) | LinearPart::Descriptor(..)
+        )
+    }
+}
+
+/// The constant mass matrix E of a model given in descriptor form E Ẇ = F(W, Θ), with
+/// its sparse LU, so that the residual R = E⁻¹F can be evaluated for any number of points.
+pub struct MassMatrix {
+    e: SparseColMat<usize, f64>,
+    lu: faer::sparse::linalg::solvers::Lu<usize, f64>,
+}
+
+impl MassMatrix {
+    /// E, factorised; an error naming `mass` if it is not square or is singular.
+    pub fn new(e: SparseColMat<usize, f64>) -> Result<MassMatrix> {
+        use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+        if e.nrows() != e.ncols() {
+            return Err(Error::invalid(
+                "mass",
+                format!("must be square, got {} × {}", e.nrows(), e.ncols()),
+            ));
+        }
+        if e.val().iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid("mass", "has non-finite entries"));
+        }
+        let symbolic = SymbolicLu::try_new(e.symbolic())
+            .map_err(|err| Error::invalid("mass", format!("symbolic LU failed: {err:?}")))?;
+        let lu = Lu::try_new_with_symbolic(symbolic, e.as_ref())
+            .map_err(|_| Error::invalid("mass", "is singular"))?;
+        let m = MassMatrix { e, lu };
+        let mut probe = vec![1.0; m.dim()];
+        m.solve(&mut probe)?;
+        Ok(m)
+    }
+
+    /// The dimension n.
+    pub fn dim(&self) -> usize {
+        self.e.nrows()
+    }
+
+    /// E itself.
+    pub fn matrix(&self) -> &SparseColMat<usize, f64> {
+        &self.e
+    }
+
+    /// Overwrites the k·n values `x` (k points, point-major) with E⁻¹x; an error naming
+    /// `mass` if the solve is not finite (a singular E).
+    pub fn solve(&self, x: &mut [f64]) -> Result<()> {
+        use faer::linalg::solvers::SolveCore;
+        let n = self.dim();
+        let k = x.len() / n.max(1);
+        self.lu.solve_in_place_with_conj(
+            faer::Conj::No,
+            faer::MatMut::from_column_major_slice_mut(x, n, k),
+        );
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid("mass", "is singular"));
+        }
+        Ok(())
+    }
+}
+
+/// Above this many states a model that knows nothing of its linear part is refused by
+/// the analyses that need it, rather than differenced column by column: 2n residual
+/// evaluations and 8n² bytes (72 MB at 3000 states) grow past what a user would wait for.
+pub const DENSE_FD_MAX_DIM: usize = 3000;
+
+/// The error for a model of `n` states whose linear part would have to be differenced
+/// densely (names `jac_sparsity`, the argument that avoids it).
+pub fn too_large_for_dense(n: usize) -> Error {
+    Error::invalid(
+        "jac_sparsity",
+        format!(
+            "the model has {n} states and no sparse linear part: differencing its Jacobian \
+             densely would take {} residual evaluations and {:.1} GB; give the model its \
+             Jacobian's sparsity pattern (jac_sparsity), its sparse Jacobian (jacobian) or \
+             its descriptor form (mass)",
+            2 * n,
+            8.0 * (n as f64).powi(2) / 1e9
+        ),
+    )
+}
+
+/// The sparse A(ū) of a [`LinearPart::Pattern`], by coloured central differences of the
+/// model's batched residual at the equilibrium.
+pub fn coloured_jacobian<M: Residual + ?Sized>(
+    model: &M,
+    pattern: &Pattern,
+    u: f64,
+) -> Result<SparseColMat<usize, f64>> {
+    let n = model.dim();
+    if pattern.dim() != n {
+        return Err(Error::invalid(
+            "jac_sparsity",
+            format!("is {0} × {0} for a model of {n} states", pattern.dim()),
+        ));
+    }
+    pattern.jacobian(
+        &vec![0.0; n],
+        Theta::at(u),
+        crate::fd_jacobian::CENTRAL_STEP,
+        &mut |w, th, out| model.residual_batch(w, th, out),
+    )
+}
+
+/// Checks that a matrix `what` returned by a model is n × n.
+fn check_square(what: &str, rows: usize, cols: usize, n: usize) -> Result<()> {
+    if rows != n || cols != n {
+        return Err(Error::residual(format!(
+            "{what} is {rows} × {cols} for a model of dimension {n}"
+        )));
+    }
+    Ok(())
+}
+
+/// A(ū) as a sparse matrix, for any model: its sparse Jacobian, the coloured difference
+/// of its pattern, its dense Jacobian with the zeros dropped, or (up to
+/// [`DENSE_FD_MAX_DIM`] states) the dense difference. A descriptor pair is refused (its
+/// A = E⁻¹Â is dense; use [`linear_part`] and factor Â − σE).
+pub fn sparse_jacobian<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+) -> Result<SparseColMat<usize, f64>> {
+    let n = model.dim();
+    let dense = |d: Mat<f64>| -> Result<SparseColMat<usize, f64>> {
+        check_square("the Jacobian", d.nrows(), d.ncols(), n)?;
+        Ok(sparse_from_dense(&d))
+    };
+    match linear_part(model, u)? {
+        LinearPart::Sparse(a) => Ok(a),
+        LinearPart::Dense(d) => dense(d),
+        LinearPart::Unknown => dense(jacobian(model, u)?),
+        LinearPart::Pattern(_) => unreachable!("linear_part resolves a pattern"),
+        LinearPart::Descriptor(..) => Err(Error::invalid(
+            "model",
+            "has a descriptor form E dW/dt = Â W, whose A = E⁻¹Â is not sparse",
+        )),
+    }
+}
+
+/// The nonzero entries of a dense matrix as a sparse one.
+pub fn sparse_from_dense(d: &Mat<f64>) -> SparseColMat<usize, f64> {
+    let (rows, cols) = (d.nrows(), d.ncols());
+    let mut col_ptr = Vec::with_capacity(cols + 1);
+    let (mut row_idx, mut val) = (Vec::new(), Vec::new());
+    col_ptr.push(0);
+    for j in 0..cols {
+        for i in 0..rows {
+            if d[(i, j)] != 0.0 {
+                row_idx.push(i);
+                val.push(d[(i, j)]);
+            }
+        }
+        col_ptr.push(row_idx.len());
+    }
+    let symbolic =
+        faer::sparse::SymbolicSparseColMat::new_checked(rows, cols, col_ptr, None, row_idx);
+    SparseColMat::new(symbolic, val)
+}
+
+/// The model's [`Residual::linear_part`] at `u`, checked for size, with a pattern resolved
+/// into the sparse matrix of its coloured difference.
+pub fn linear_part<M: Residual + ?Sized>(model: &M, u: f64) -> Result<LinearPart> {
+    let n = model.dim();
+    let part = model.linear_part(u)?;
+    match &part {
+        LinearPart::Dense(a) => check_square("the Jacobian", a.nrows(), a.ncols(), n)?,
+        LinearPart::Sparse(a) => check_square("the sparse Jacobian", a.nrows(), a.ncols(), n)?,
+        LinearPart::Descriptor(e, a) => {
+            check_square("the mass matrix E", e.nrows(), e.ncols(), n)?;
+            check_square("the descriptor matrix Â", a.nrows(), a.ncols(), n)?;
+        }
+        LinearPart::Pattern(p) => {
+            return Ok(LinearPart::Sparse(coloured_jacobian(model, p, u)?));
+        }
+        LinearPart::Unknown => {}
+    }
+    Ok(part)
+}
 
 /// R(W, Θ), checked: a non-finite entry is an [`Error::Residual`] naming the entry.
 pub fn residual_checked<M: Residual + ?Sized>(
@@ -246,14 +445,25 @@ pub fn check_u(positive: bool, u: f64) -> Result<f64> {
     }
 }
 
-/// The Jacobian A(ū) at the equilibrium: analytic when the model provides it, otherwise
-/// column by column from [`Residual::jvp`] along the unit vectors (2n residuals by
-/// default). Dense n × n: for small models.
+/// The Jacobian A(ū) at the equilibrium, dense n × n (for small models): from the model's
+/// [`LinearPart`] (a descriptor pair solved as E⁻¹Â), otherwise column by column from
+/// [`Residual::jvp`] along the unit vectors (2n residuals by default), which is refused
+/// above [`DENSE_FD_MAX_DIM`] states.
 pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Mat<f64>> {
-    if let Some(a) = model.jacobian(u)? {
-        return Ok(a);
-    }
     let n = model.dim();
+    match linear_part(model, u)? {
+        LinearPart::Dense(a) => return Ok(a),
+        LinearPart::Sparse(a) => return Ok(a.to_dense()),
+        LinearPart::Descriptor(e, a) => {
+            use faer::linalg::solvers::Solve;
+            return Ok(e.to_dense().partial_piv_lu().solve(a.to_dense()));
+        }
+        LinearPart::Pattern(_) => unreachable!("linear_part resolves a pattern"),
+        LinearPart::Unknown => {}
+    }
+    if n > DENSE_FD_MAX_DIM {
+        return Err(too_large_for_dense(n));
+    }
     let w = vec![0.0; n];
     let mut e = vec![0.0; n];
     let mut col = vec![0.0; n];

@@ -64,7 +64,7 @@
 //! # Ok::<(), rom_core::Error>(())
 //! ```
 
-use crate::eigen::{self, Eigen, ModeSelector};
+use crate::eigen::{self, ModeSelector};
 use crate::error::{Error, Result};
 use crate::model::{jacobian, residual_checked, Residual, Theta};
 use crate::ode::OdeSystem;
@@ -562,44 +562,172 @@ fn nonlinear<M: Residual + ?Sized>(
     Ok((acc, scale))
 }
 
-/// Solves (σ I − A) x = b densely.
-fn solve_shifted(a: &Mat<f64>, sigma: C64, b: &[C64]) -> Vec<C64> {
-    let n = a.nrows();
-    let m = Mat::from_fn(n, n, |i, j| {
-        let d = if i == j { sigma } else { ZERO };
-        d - a[(i, j)]
-    });
-    let rhs = Mat::from_fn(n, 1, |i, _| b[i]);
-    let x = m.full_piv_lu().solve(&rhs);
-    (0..n).map(|i| x[(i, 0)]).collect()
+/// The linear solves of the centre-manifold recursion at a Hopf point λ = iω with
+/// A q = iωq, pᴴA = iωpᴴ, pᴴq = 1: (imωI − A) x = b for m = 0, 2, 3, and the bordered
+/// system [[iωI − A, q], [pᴴ, 0]] [x; s] = [b; 0], i.e. s = pᴴb and x with pᴴx = 0. Each
+/// matrix is factorised once, for all the steps of a finite-difference plan.
+enum LinearSolves {
+    /// Dense LUs (small models): of imωI − A for m = 0, 2, 3, and of the bordered matrix.
+    Dense {
+        shifted: Vec<faer::linalg::solvers::FullPivLu<C64>>,
+        bordered: faer::linalg::solvers::FullPivLu<C64>,
+    },
+    /// Sparse LUs of the model's linear part (a matrix or a descriptor pair): of A − imωI,
+    /// and of A − σI at σ = iω(1 + η) next to the critical eigenvalue, where the singular
+    /// bordered system is solved by deflation: x = P(σI − A)⁻¹P(b − sq) with P = I − qpᴴ,
+    /// refined with the exact operator until the residual stops falling.
+    Sparse {
+        linear: crate::shift_invert::Linear,
+        shifted: Vec<crate::shift_invert::ShiftedLu>,
+        near: crate::shift_invert::ShiftedLu,
+        q: Vec<C64>,
+        p: Vec<C64>,
+        omega: f64,
+    },
 }
 
-/// Solves the bordered system [[iωI − A, q], [pᴴ, 0]] [x; s] = [b; 0]: x with pᴴx = 0 and
-/// s = pᴴb (the part of b along q that (iωI − A) cannot produce).
-fn solve_bordered(a: &Mat<f64>, omega: f64, q: &[C64], p: &[C64], b: &[C64]) -> (Vec<C64>, C64) {
-    let n = a.nrows();
-    let sigma = C64::new(0.0, omega);
-    let m = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
-        (true, true) => (if i == j { sigma } else { ZERO }) - a[(i, j)],
-        (true, false) => q[i],
-        (false, true) => p[j].conj(),
-        (false, false) => ZERO,
-    });
-    let rhs = Mat::from_fn(n + 1, 1, |i, _| if i < n { b[i] } else { ZERO });
-    let x = m.full_piv_lu().solve(&rhs);
-    ((0..n).map(|i| x[(i, 0)]).collect(), x[(n, 0)])
+/// The relative offset η of the deflation shift iω(1 + η) from the critical eigenvalue.
+const DEFLATION_OFFSET: f64 = 1e-7;
+
+/// The multiples m of iω at which (imωI − A) is solved.
+const MULTIPLES: [usize; 3] = [0, 2, 3];
+
+impl LinearSolves {
+    fn dense(a: &Mat<f64>, omega: f64, q: &[C64], p: &[C64]) -> Self {
+        let n = a.nrows();
+        let shifted = MULTIPLES
+            .iter()
+            .map(|&m| {
+                let sigma = C64::new(0.0, m as f64 * omega);
+                Mat::from_fn(n, n, |i, j| (if i == j { sigma } else { ZERO }) - a[(i, j)])
+                    .full_piv_lu()
+            })
+            .collect();
+        let sigma = C64::new(0.0, omega);
+        let bordered = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+            (true, true) => (if i == j { sigma } else { ZERO }) - a[(i, j)],
+            (true, false) => q[i],
+            (false, true) => p[j].conj(),
+            (false, false) => ZERO,
+        })
+        .full_piv_lu();
+        LinearSolves::Dense { shifted, bordered }
+    }
+
+    fn sparse(
+        linear: crate::shift_invert::Linear,
+        omega: f64,
+        q: &[C64],
+        p: &[C64],
+    ) -> Result<Self> {
+        let shifted = MULTIPLES
+            .iter()
+            .map(|&m| linear.shifted(C64::new(0.0, m as f64 * omega)))
+            .collect::<Result<Vec<_>>>()
+            .map_err(|e| match e {
+                Error::InvalidArgument { .. } => Error::invalid(
+                    "u",
+                    "the Hopf normal form is undefined: A has an eigenvalue at 0, 2iω or 3iω \
+                     (resonance)",
+                ),
+                e => e,
+            })?;
+        let near = linear.shifted(C64::new(0.0, omega * (1.0 + DEFLATION_OFFSET)))?;
+        Ok(LinearSolves::Sparse {
+            linear,
+            shifted,
+            near,
+            q: q.to_vec(),
+            p: p.to_vec(),
+            omega,
+        })
+    }
+
+    /// x = (imωI − A)⁻¹ b for m in [`MULTIPLES`].
+    fn shifted(&self, m: usize, b: &[C64]) -> Result<Vec<C64>> {
+        let i = MULTIPLES
+            .iter()
+            .position(|&x| x == m)
+            .expect("a multiple in MULTIPLES");
+        match self {
+            LinearSolves::Dense { shifted, .. } => {
+                let rhs = Mat::from_fn(b.len(), 1, |r, _| b[r]);
+                let x = shifted[i].solve(&rhs);
+                Ok((0..b.len()).map(|r| x[(r, 0)]).collect())
+            }
+            LinearSolves::Sparse { shifted, .. } => {
+                // (A − σI)⁻¹ of the factorisation, negated.
+                let mut x = b.to_vec();
+                shifted[i].solve(&mut x)?;
+                x.iter_mut().for_each(|v| *v = -*v);
+                Ok(x)
+            }
+        }
+    }
+
+    /// The bordered solve: (x, s) with (iωI − A)x + sq = b and pᴴx = 0.
+    fn bordered(&self, b: &[C64]) -> Result<(Vec<C64>, C64)> {
+        match self {
+            LinearSolves::Dense { bordered, .. } => {
+                let n = b.len();
+                let rhs = Mat::from_fn(n + 1, 1, |i, _| if i < n { b[i] } else { ZERO });
+                let x = bordered.solve(&rhs);
+                Ok(((0..n).map(|i| x[(i, 0)]).collect(), x[(n, 0)]))
+            }
+            LinearSolves::Sparse {
+                linear,
+                near,
+                q,
+                p,
+                omega,
+                ..
+            } => {
+                let s = dot_h(p, b);
+                let project = |v: &mut Vec<C64>| {
+                    let c = dot_h(p, v);
+                    v.iter_mut().zip(q).for_each(|(x, qi)| *x -= c * qi);
+                };
+                // r = b − sq lies in the range of iωI − A (pᴴr = 0).
+                let mut r: Vec<C64> = b.iter().zip(q).map(|(bi, qi)| bi - s * qi).collect();
+                let scale = max_norm(&r).max(1e-300);
+                let mut x = vec![ZERO; b.len()];
+                let mut ax = vec![ZERO; b.len()];
+                let mut last = f64::INFINITY;
+                for _ in 0..8 {
+                    // dx = −(A − σ'I)⁻¹ r, projected: the near-singular direction q removed.
+                    let mut dx = r.clone();
+                    near.solve(&mut dx)?;
+                    dx.iter_mut().for_each(|v| *v = -*v);
+                    project(&mut dx);
+                    x.iter_mut().zip(&dx).for_each(|(a, d)| *a += d);
+                    // r = b − sq − (iωI − A)x with the exact operator.
+                    linear.apply(&x, &mut ax)?;
+                    let iw = C64::new(0.0, *omega);
+                    r = b
+                        .iter()
+                        .zip(q)
+                        .zip(x.iter().zip(&ax))
+                        .map(|((bi, qi), (xi, axi))| bi - s * qi - (iw * xi - axi))
+                        .collect();
+                    project(&mut r);
+                    let res = max_norm(&r) / scale;
+                    if res <= 1e-14 || res >= 0.5 * last {
+                        break;
+                    }
+                    last = res;
+                }
+                Ok((x, s))
+            }
+        }
+    }
 }
 
 /// `Ok` when σ = i m ω is not an eigenvalue of A (no strong resonance 1:m with the
 /// critical pair, and no zero eigenvalue for m = 0), judged by the eigenvalue distance.
-fn check_nonresonant(e: &Eigen, omega: f64, m: usize) -> Result<()> {
+fn check_nonresonant(values: &[C64], omega: f64, m: usize) -> Result<()> {
     let sigma = C64::new(0.0, m as f64 * omega);
-    let scale = e.values.iter().fold(omega.abs(), |s, l| s.max(l.norm()));
-    if let Some(l) = e
-        .values
-        .iter()
-        .find(|l| (*l - sigma).norm() <= 1e-8 * scale)
-    {
+    let scale = values.iter().fold(omega.abs(), |s, l| s.max(l.norm()));
+    if let Some(l) = values.iter().find(|l| (*l - sigma).norm() <= 1e-8 * scale) {
         return Err(Error::invalid(
             "u",
             format!(
@@ -613,15 +741,10 @@ fn check_nonresonant(e: &Eigen, omega: f64, m: usize) -> Result<()> {
 /// The complex normal-form coefficients c₁, c₂ and the scale of c₁'s terms.
 fn coefficients<M: Residual + ?Sized>(
     forms: &Forms<'_, M>,
-    a: &Mat<f64>,
-    e: &Eigen,
+    solves: &LinearSolves,
     q: &[C64],
     p: &[C64],
-    omega: f64,
 ) -> Result<(C64, C64, f64)> {
-    for m in [0, 2, 3] {
-        check_nonresonant(e, omega, m)?;
-    }
     let mut mf = Manifold { h: BTreeMap::new() };
     mf.h.insert((1, 0), q.to_vec());
     // c[l] is the coefficient of z^{l+1} z̄^l.
@@ -650,14 +773,14 @@ fn coefficients<M: Residual + ?Sized>(
             }
         }
         let h = if j == k + 1 {
-            let (h, s) = solve_bordered(a, omega, q, p, &rhs);
+            let (h, s) = solves.bordered(&rhs)?;
             c.push(s / jk);
             if (j, k) == (2, 1) {
                 c1_scale = scale / jk;
             }
             h
         } else {
-            solve_shifted(a, C64::new(0.0, (j - k) as f64 * omega), &rhs)
+            solves.shifted(j - k, &rhs)?
         };
         if h.iter().any(|x| !(x.re.is_finite() && x.im.is_finite())) {
             return Err(Error::invalid(
@@ -672,6 +795,20 @@ fn coefficients<M: Residual + ?Sized>(
 
 /// Relative size of |Re λ|/|λ| above which ū is not accepted as a Hopf point.
 pub const HOPF_TOL: f64 = 1e-6;
+
+/// `Ok` when the critical eigenvalue λ at `u` lies on the imaginary axis (to [`HOPF_TOL`]).
+fn check_hopf(u: f64, lambda: C64) -> Result<()> {
+    if lambda.re.abs() > HOPF_TOL * lambda.norm() {
+        return Err(Error::invalid(
+            "u",
+            format!(
+                "{u} is not a Hopf point: the critical eigenvalue is {lambda:.6e}; \
+                 use the flutter point"
+            ),
+        ));
+    }
+    Ok(())
+}
 
 /// How the forms of one normal-form computation are obtained.
 enum FormsPlan {
@@ -695,8 +832,7 @@ fn coefficients_by<M: Residual + ?Sized>(
     model: &M,
     u: f64,
     plan: &FormsPlan,
-    a: &Mat<f64>,
-    e: &Eigen,
+    solves: &LinearSolves,
     q: &[C64],
     p: &[C64],
     omega: f64,
@@ -704,7 +840,7 @@ fn coefficients_by<M: Residual + ?Sized>(
     let steps = match plan {
         FormsPlan::Analytic => {
             let forms = Forms::analytic(model, u)?;
-            let (c1, c2, c1_scale) = coefficients(&forms, a, e, q, p, omega)?;
+            let (c1, c2, c1_scale) = coefficients(&forms, solves, q, p)?;
             return Ok(Coefficients {
                 c1,
                 c2,
@@ -721,7 +857,7 @@ fn coefficients_by<M: Residual + ?Sized>(
     let mut first_err = None;
     for &h in steps {
         let forms = Forms::finite_difference(model, u, h)?;
-        let r = coefficients(&forms, a, e, q, p, omega);
+        let r = coefficients(&forms, solves, q, p);
         evals += forms.residual_evals();
         match r {
             Ok(c) => runs.push((h, c)),
@@ -789,24 +925,33 @@ fn normal_form<M: Residual + ?Sized>(
     opts: &Options,
     gains: impl Fn(&[C64]) -> Vec<(String, f64)>,
 ) -> Result<NormalForm> {
-    let a = jacobian(model, u)?;
-    let e = eigen::decompose(a.as_ref())?;
-    let k = eigen::select_modes(&e, &[ModeSelector::Critical])?[0];
-    let lambda = e.values[k];
-    if lambda.re.abs() > HOPF_TOL * lambda.norm() {
-        return Err(Error::invalid(
-            "u",
-            format!(
-                "{u} is not a Hopf point: the critical eigenvalue is {lambda:.6e}; \
-                 use the flutter point"
-            ),
-        ));
-    }
+    // The critical pair and the solves: from the full decomposition of a small model,
+    // by shift-invert on the sparse linear part of a large one (no n × n matrix).
+    let (lambda, q, p, solves) = if crate::stability::is_dense(model, u)? {
+        let a = jacobian(model, u)?;
+        let e = eigen::decompose(a.as_ref())?;
+        let k = eigen::select_modes(&e, &[ModeSelector::Critical])?[0];
+        let lambda = e.values[k];
+        check_hopf(u, lambda)?;
+        for m in MULTIPLES {
+            check_nonresonant(&e.values, lambda.im, m)?;
+        }
+        let (q, p) = (e.phi(k)?, e.psi(k)?);
+        let solves = LinearSolves::dense(&a, lambda.im, &q, &p);
+        (lambda, q, p, solves)
+    } else {
+        let e = crate::stability::rightmost(model, u, 1)?;
+        let lambda = e.values[0];
+        check_hopf(u, lambda)?;
+        let (q, p) = (e.phi(0)?, e.psi(0)?);
+        let linear = crate::shift_invert::linear(model, u)?;
+        let solves = LinearSolves::sparse(linear, lambda.im, &q, &p)?;
+        (lambda, q, p, solves)
+    };
     let omega = lambda.im;
-    let (q, p) = (e.phi(k)?, e.psi(k)?);
-    let co = coefficients_by(model, u, plan, &a, &e, &q, &p, omega)?;
+    let co = coefficients_by(model, u, plan, &solves, &q, &p, omega)?;
     let (c1, c2, c1_scale) = (co.c1, co.c2, co.c1_scale);
-    let dlambda_du = eigen::eigenvalue_derivative(model, u, &e, k)?;
+    let dlambda_du = eigen::eigenvalue_derivatives(model, u, &[(&q, &p)])?[0];
     // Finite differences: also below ten times the estimated error of c₁.
     let noise = co.error.map_or(0.0, |e| 10.0 * e.0);
     let threshold = (opts.degenerate_tol * c1_scale).max(noise);
@@ -995,8 +1140,8 @@ impl Residual for RomModel<'_> {
         Ok(())
     }
 
-    fn jacobian(&self, u: f64) -> Result<Option<Mat<f64>>> {
-        self.jacobian_at(u).map(Some)
+    fn linear_part(&self, u: f64) -> Result<crate::model::LinearPart> {
+        self.jacobian_at(u).map(crate::model::LinearPart::Dense)
     }
 
     /// Only the ū-derivative of the Jacobian (k = 1, j = 1), by the five-point stencil,

@@ -21,6 +21,8 @@ use crate::tensor::{
     self, binomial, multi_indices, EvalPoint, Evaluations, FdOptions, FdPlan, Projection,
     TaylorCoefficients,
 };
+use crate::{shift_invert, stability};
+use faer::Mat;
 use num_complex::Complex64 as C64;
 use std::collections::BTreeMap;
 
@@ -65,14 +67,85 @@ pub struct Modes {
 /// Relative tolerance of the biorthonormality check of [`Modes::new`].
 pub const BIORTHONORMAL_TOL: f64 = 1e-8;
 
+/// The eigenpairs among which `selectors` choose on a large model: the rightmost complex
+/// pair if one selector is `Critical`, and the pair nearest each target (Im ≥ 0), found
+/// by shift-invert on the model's sparse linear part; a pair found twice is kept once.
+fn candidates<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    selectors: &[ModeSelector],
+) -> Result<eigen::Eigen> {
+    let opts = shift_invert::Options::default();
+    let mut found: Vec<eigen::Eigen> = Vec::new();
+    if selectors.contains(&ModeSelector::Critical) {
+        found.push(stability::rightmost(model, u0, 1)?);
+    }
+    let targets: Vec<C64> = selectors
+        .iter()
+        .filter_map(|s| match *s {
+            ModeSelector::Near(t) => Some(t),
+            ModeSelector::Critical => None,
+        })
+        .collect();
+    if let Some(t) = targets
+        .iter()
+        .find(|t| !(t.re.is_finite() && t.im.is_finite()))
+    {
+        return Err(Error::invalid("modes", format!("target {t} is not finite")));
+    }
+    if !targets.is_empty() {
+        let linear = shift_invert::linear(model, u0)?;
+        for t in targets {
+            found.push(shift_invert::nearest_linear(
+                &linear,
+                1,
+                C64::new(t.re, t.im.abs()),
+                &opts,
+            )?);
+        }
+    }
+    let n = model.dim();
+    let mut keep: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = Vec::new();
+    for e in &found {
+        for j in 0..e.values.len() {
+            let l = e.values[j];
+            if keep
+                .iter()
+                .any(|(k, ..)| (k - l).norm() <= 1e-8 * l.norm().max(1.0))
+            {
+                continue;
+            }
+            keep.push((
+                l,
+                (0..n).map(|i| e.right[(i, j)]).collect(),
+                (0..n).map(|i| e.left[(i, j)]).collect(),
+                e.overlap[j],
+            ));
+        }
+    }
+    Ok(eigen::Eigen {
+        values: keep.iter().map(|k| k.0).collect(),
+        right: Mat::from_fn(n, keep.len(), |i, j| keep[j].1[i]),
+        left: Mat::from_fn(n, keep.len(), |i, j| keep[j].2[i]),
+        overlap: keep.iter().map(|k| k.3).collect(),
+    })
+}
+
 impl Modes {
-    /// The modes chosen by `selectors` from the dense eigen-decomposition of A(ū₀).
+    /// The modes chosen by `selectors` at ū₀: from the dense eigen-decomposition of A(ū₀)
+    /// for a small model, otherwise (a model with a sparse linear part) from a few
+    /// eigenpairs by shift-invert, never the full spectrum: for `Critical` the rightmost
+    /// complex pair ([`stability::rightmost`]), for `Near(t)` the eigenpair nearest t.
     pub fn select<M: Residual + ?Sized>(
         model: &M,
         u0: f64,
         selectors: &[ModeSelector],
     ) -> Result<Modes> {
-        let eig = eigen::eigen(model, u0)?;
+        let eig = if stability::is_dense(model, u0)? {
+            eigen::eigen(model, u0)?
+        } else {
+            candidates(model, u0, selectors)?
+        };
         let sel = eigen::select_modes(&eig, selectors)?;
         Ok(Modes {
             eigenvalues: sel.iter().map(|&k| eig.values[k]).collect(),

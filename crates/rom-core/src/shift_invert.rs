@@ -27,7 +27,7 @@
 
 use crate::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
 use crate::error::{finite, positive, Error, Result};
-use crate::model::{jacobian, Residual};
+use crate::model::{LinearPart, Residual};
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
@@ -85,35 +85,8 @@ impl Options {
     }
 }
 
-/// The Jacobian A(ū) as a sparse matrix: the model's [`Residual::sparse_jacobian`], or its
-/// dense [`jacobian`] with the zeros dropped (small models).
-pub fn sparse_jacobian<M: Residual + ?Sized>(
-    model: &M,
-    u: f64,
-) -> Result<SparseColMat<usize, f64>> {
-    let n = model.dim();
-    if let Some(a) = model.sparse_jacobian(u)? {
-        if a.nrows() != n || a.ncols() != n {
-            return Err(Error::residual(format!(
-                "sparse_jacobian returned a {} × {} matrix for a model of dimension {n}",
-                a.nrows(),
-                a.ncols()
-            )));
-        }
-        return Ok(a);
-    }
-    let d = jacobian(model, u)?;
-    let mut t = Vec::new();
-    for j in 0..n {
-        for i in 0..n {
-            if d[(i, j)] != 0.0 {
-                t.push(Triplet::new(i, j, d[(i, j)]));
-            }
-        }
-    }
-    SparseColMat::try_new_from_triplets(n, n, &t)
-        .map_err(|e| Error::residual(format!("jacobian: {e:?}")))
-}
+/// The Jacobian A(ū) as a sparse matrix ([`crate::model::sparse_jacobian`]).
+pub use crate::model::sparse_jacobian;
 
 /// An LU factorisation computed when first needed.
 type LazyLu = OnceLock<Lu<usize, C64>>;
@@ -249,17 +222,17 @@ impl Linear {
     }
 }
 
-/// The linear part of a model at ū: its [`Residual::sparse_descriptor`] when it has one,
-/// else [`sparse_jacobian`].
+/// The linear part of a model at ū as the pencil that shift-invert factors: its
+/// descriptor pair (E, Â) when it has one, else its sparse Jacobian
+/// ([`crate::model::linear_part`]).
 pub fn linear<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Linear> {
-    if let Some((e, a)) = model.sparse_descriptor(u)? {
-        return Linear::descriptor(e, a).map_err(|err| {
-            Error::residual(format!(
-                "sparse_descriptor returned an unusable pair: {err}"
-            ))
-        });
+    match crate::model::linear_part(model, u)? {
+        LinearPart::Descriptor(e, a) => Linear::descriptor(e, a).map_err(|err| {
+            Error::residual(format!("the descriptor pair (E, Â) is unusable: {err}"))
+        }),
+        LinearPart::Sparse(a) => Linear::matrix(a),
+        _ => Linear::matrix(sparse_jacobian(model, u)?),
     }
-    Linear::matrix(sparse_jacobian(model, u)?)
 }
 
 /// A copy of a sparse matrix.
@@ -683,6 +656,30 @@ pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Resul
             format!("must be between 1 and n = {n}, got {k}"),
         ));
     }
+    match nearest_at(a, k, sigma, opts) {
+        // σ on (or within rounding of) an eigenvalue: A − σI is singular, or the Krylov
+        // space of its huge inverse collapses onto that one eigenvector. A shift moved by
+        // 10⁻⁷|σ| off the eigenvalue finds it as the nearest.
+        Err(Error::InvalidArgument { name, .. }) if name == "sigma" => {
+            nearest_at(a, k, nudged(sigma), opts)
+        }
+        Err(Error::NotFound(msg)) if msg.contains("invariant") => {
+            nearest_at(a, k, nudged(sigma), opts)
+        }
+        r => r,
+    }
+}
+
+/// A shift moved off an eigenvalue it may sit on: by 10⁻⁷·max(|σ|, 1) at 45° (off the real
+/// axis, so that a real eigenvalue's conjugate-symmetric neighbours are not favoured).
+fn nudged(sigma: C64) -> C64 {
+    let d = 1e-7 * sigma.norm().max(1.0) * std::f64::consts::FRAC_1_SQRT_2;
+    sigma + C64::new(d, d)
+}
+
+/// [`nearest_linear`] at one shift.
+fn nearest_at(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen> {
+    let n = a.dim();
     let f = a.shifted(sigma)?;
     // Two spare pairs so that the k nearest appear in both the right and the left set.
     let m = (k + 2).min(n);
@@ -846,29 +843,6 @@ struct Tracked {
     lambda: C64,
     phi: Vec<C64>,
     psi: Vec<C64>,
-}
-
-/// dλ/dū = ψᴴ(∂A/∂ū)φ / ψᴴφ, with (∂A/∂ū)φ from the model's form(1, 1, ..) when it has
-/// one, else from a central difference of two sparse Jacobians applied to φ.
-pub fn eigenvalue_derivative<M: Residual + ?Sized>(
-    model: &M,
-    u: f64,
-    phi: &[C64],
-    psi: &[C64],
-) -> Result<C64> {
-    let n = phi.len();
-    let mut dphi = vec![C64::new(0.0, 0.0); n];
-    if !model.form(1, 1, u, &[phi], &mut dphi) {
-        let h = 1e-6 * u.abs().max(1.0);
-        let (ap, am) = (linear(model, u + h)?, linear(model, u - h)?);
-        let mut yp = vec![C64::new(0.0, 0.0); n];
-        ap.apply(phi, &mut yp)?;
-        am.apply(phi, &mut dphi)?;
-        dphi.iter_mut()
-            .zip(&yp)
-            .for_each(|(d, p)| *d = (*p - *d) / (2.0 * h));
-    }
-    Ok(dot_h(psi, &dphi) / dot_h(psi, phi))
 }
 
 /// One step of two-sided inverse iteration with the shift σ of `f`: φ′ = (A − σI)⁻¹φ,
@@ -1285,10 +1259,11 @@ fn march<M: Residual + ?Sized>(
     };
     for _ in 0..opts.max_newton {
         let u = modes[c].u;
-        let derivs: Vec<C64> = modes
+        let pairs: Vec<(&[C64], &[C64])> = modes
             .iter()
-            .map(|m| eigenvalue_derivative(model, u, &m.phi, &m.psi))
-            .collect::<Result<_>>()?;
+            .map(|m| (m.phi.as_slice(), m.psi.as_slice()))
+            .collect();
+        let derivs = crate::eigen::eigenvalue_derivatives(model, u, &pairs)?;
         let newton = u - modes[c].lambda.re / derivs[c].re;
         let bracket = match (neg, pos) {
             (Some(a), Some(b)) => Some((a.min(b), a.max(b))),

@@ -1,8 +1,7 @@
 //! The flutter point and the rightmost eigenvalues of any model, by the path that suits its
 //! size.
 //!
-//! A small model, or one with neither [`Residual::sparse_descriptor`] nor
-//! [`Residual::sparse_jacobian`], takes the dense path: the full decomposition
+//! A small model, or one without a sparse [`Residual::linear_part`], takes the dense path: the full decomposition
 //! ([`eigen::eigen`]) and, for the flutter point, [`eigen::flutter`]'s scan of 200 full
 //! decompositions over the range, then Newton steps. A model with more than
 //! [`DENSE_MAX_DIM`] states and a sparse linear part takes the shift-invert path of
@@ -36,36 +35,66 @@ pub fn is_dense<M: Residual + ?Sized>(model: &M, u: f64) -> Result<bool> {
     if model.dim() <= DENSE_MAX_DIM {
         return Ok(true);
     }
-    Ok(model.sparse_descriptor(u)?.is_none() && model.sparse_jacobian(u)?.is_none())
+    Ok(!model.linear_part(u)?.is_sparse())
 }
 
 /// The frequencies where the sparse path starts its inverse iterations at `u`: the
 /// model's [`Residual::mode_frequencies`], else the imaginary parts of the complex members
-/// among the slowest modes (the 2`count` + 4 eigenvalues nearest 0).
+/// among the slowest modes (the 2`count` + 4 eigenvalues nearest 0). Where those are all
+/// real (a model whose lag states are slower than its oscillations, as an aeroelastic
+/// model's aerodynamic states are), shifts iω climb the imaginary axis from the largest of
+/// their moduli r in factors of [`SWEEP_FACTOR`] (at most [`SWEEP_SHIFTS`] of them, one LU
+/// each) until complex modes appear.
 pub fn frequencies<M: Residual + ?Sized>(model: &M, u: f64, count: usize) -> Result<Vec<f64>> {
     if let Some(f) = model.mode_frequencies(count) {
         return Ok(f);
     }
-    let e = shift_invert::nearest(
-        model,
-        u,
-        (2 * count + 4).min(model.dim()),
-        C64::new(0.0, 0.0),
-        &Options::default(),
-    )?;
-    let f: Vec<f64> = e
-        .values
-        .iter()
-        .filter(|l| l.im > 0.0)
-        .map(|l| l.im)
-        .collect();
+    let opts = Options::default();
+    let linear = shift_invert::linear(model, u)?;
+    let k = (2 * count + 4).min(model.dim());
+    let e = shift_invert::nearest_linear(&linear, k, C64::new(0.0, 0.0), &opts)?;
+    let complex = |values: &[C64]| -> Vec<f64> {
+        values.iter().filter(|l| l.im > 0.0).map(|l| l.im).collect()
+    };
+    let f = complex(&e.values);
+    if !f.is_empty() {
+        return Ok(f);
+    }
+    let mut f: Vec<f64> = Vec::new();
+    let mut omega = e.values.iter().fold(0.0f64, |m, l| m.max(l.norm()));
+    let mut shifts = 0;
+    while f.len() < count.max(1) && omega > 0.0 && shifts < SWEEP_SHIFTS {
+        omega *= SWEEP_FACTOR;
+        shifts += 1;
+        let sigma = C64::new(0.0, omega);
+        match shift_invert::nearest_linear(&linear, k.min(count + 2), sigma, &opts) {
+            Ok(e) => {
+                for w in complex(&e.values) {
+                    if !f.iter().any(|x| (x - w).abs() <= 1e-8 * w) {
+                        f.push(w);
+                    }
+                }
+            }
+            // σ on an eigenvalue: the next shift.
+            Err(Error::InvalidArgument { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
     if f.is_empty() {
         return Err(Error::NotFound(format!(
-            "no complex eigenvalue among the slowest modes at u = {u} to place the shifts"
+            "no complex eigenvalue among the slowest modes at u = {u} nor near the imaginary \
+             axis up to {omega:.3e} to place the shifts"
         )));
     }
+    f.sort_by(f64::total_cmp);
     Ok(f)
 }
+
+/// The factor between successive shifts iω of the sweep in [`frequencies`].
+pub const SWEEP_FACTOR: f64 = 4.0;
+
+/// At most this many shifts of the sweep in [`frequencies`] (a range of 4¹² ≈ 1.7·10⁷).
+pub const SWEEP_SHIFTS: usize = 12;
 
 /// The first flutter (Hopf) point in (`u_min`, `u_max`]: where max Re λ over the complex
 /// pairs crosses zero from below. Missing ends default to [`Residual::flutter_range`].

@@ -927,6 +927,12 @@ impl Wing {
     /// out = (c₀A₀ + c₁A₁ + c₂A₂)x + [0, −M⁻¹ e_θ₀ f_root, 0], with A(U) = A₀ + UA₁ + U²A₂:
     /// q̇ = Sv and Mv̇ = −K_q(q + βSv) − αM_s v + (aerodynamic and gust loads).
     fn apply(&self, c: [f64; 3], x: &[f64], f_root: f64, out: &mut [f64]) {
+        self.apply_form(c, x, f_root, out, true);
+    }
+
+    /// As [`Wing::apply`]; with `explicit` false, the velocity rows are left as the loads
+    /// of the descriptor form (no damping term βK_q q̇, no solve with M).
+    fn apply_form(&self, c: [f64; 3], x: &[f64], f_root: f64, out: &mut [f64], explicit: bool) {
         let nq = self.nq;
         let b = self.params.semi_chord();
         let (q, rest) = x.split_at(nq);
@@ -941,8 +947,10 @@ impl Wing {
         self.kin.mul_add(1.0, v, oq);
         ov.iter_mut().for_each(|o| *o = 0.0);
         self.kq.mul_add(-c[0], q, ov);
-        self.kq
-            .mul_add(-c[0] * self.params.damping_stiffness, oq, ov);
+        if explicit {
+            self.kq
+                .mul_add(-c[0] * self.params.damping_stiffness, oq, ov);
+        }
         oq.iter_mut().for_each(|o| *o *= c[0]);
         self.cs.mul_add(-c[0], v, ov);
         self.fv.mul_add(c[1], v, ov);
@@ -961,7 +969,9 @@ impl Wing {
         if let Some((i, _)) = &self.root {
             ov[*i] -= f_root;
         }
-        self.solve_mass(ov);
+        if explicit {
+            self.solve_mass(ov);
+        }
         let (c1b, c2b) = (c[1] / b, c[2] / b);
         for (oz, z, eps) in [(oz1, z1, eps1), (oz2, z2, eps2)] {
             for d in 0..nq {
@@ -994,6 +1004,71 @@ impl Wing {
             e[k] = 0.0;
             each(k, &col);
         }
+    }
+
+    /// The right-hand side F of the descriptor form E Ẇ = F(W, Θ) (E of
+    /// [`Wing::descriptor`]): the residual before the solve with the mass matrix, so that
+    /// E·R(W) = F(W) and ∂F/∂W at W = 0 is Â.
+    pub fn descriptor_residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        crate::error::finite_vector("w", w, self.dim())?;
+        if out.len() != self.dim() {
+            return Err(Error::invalid(
+                "out",
+                format!("has length {}, expected {}", out.len(), self.dim()),
+            ));
+        }
+        self.evaluate(w, theta, out, false)
+    }
+
+    /// R (`explicit`) or F of the descriptor form at (W, Θ).
+    fn evaluate(&self, w: &[f64], theta: Theta, out: &mut [f64], explicit: bool) -> Result<()> {
+        let u = theta.u;
+        let f_root = match (&self.root, self.params.root_stiffness) {
+            (Some((i, _)), Some(k)) => {
+                let t = w[*i];
+                let t2 = t * t;
+                k * t * t2 * (self.params.beta3 + self.params.beta5 * t2)
+            }
+            _ => 0.0,
+        };
+        self.apply_form([1.0, u, u * u], w, f_root, out, explicit);
+        let ub = u / self.params.semi_chord();
+        let n = self.dim();
+        out[n - 2] += ub * theta.wg;
+        out[n - 1] += ub * theta.wg;
+        Ok(())
+    }
+
+    /// The explicit Jacobian A(ū) = E⁻¹Â, dense (small N).
+    pub fn jacobian(&self, u: f64) -> Mat<f64> {
+        let n = self.dim();
+        let mut a = Mat::zeros(n, n);
+        self.columns(0, u, |k, col| {
+            for (i, v) in col.iter().enumerate() {
+                a[(i, k)] = *v;
+            }
+        });
+        a
+    }
+
+    /// The explicit Jacobian A(ū) as a sparse matrix (full velocity rows: small N).
+    pub fn sparse_jacobian(&self, u: f64) -> Result<SparseColMat<usize, f64>> {
+        let n = self.dim();
+        let mut t = Vec::new();
+        self.columns(0, u, |k, col| {
+            t.extend(
+                col.iter()
+                    .enumerate()
+                    .filter(|(_, v)| **v != 0.0)
+                    .map(|(i, v)| Triplet::new(i, k, *v)),
+            );
+        });
+        SparseColMat::try_new_from_triplets(n, n, &t).map_err(|e| {
+            Error::invalid(
+                "u",
+                format!("the sparse Jacobian could not be assembled: {e:?}"),
+            )
+        })
     }
 }
 
@@ -1046,57 +1121,13 @@ impl Residual for Wing {
     }
 
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
-        let u = theta.u;
-        let f_root = match (&self.root, self.params.root_stiffness) {
-            (Some((i, _)), Some(k)) => {
-                let t = w[*i];
-                let t2 = t * t;
-                k * t * t2 * (self.params.beta3 + self.params.beta5 * t2)
-            }
-            _ => 0.0,
-        };
-        self.apply([1.0, u, u * u], w, f_root, out);
-        let ub = u / self.params.semi_chord();
-        let n = self.dim();
-        out[n - 2] += ub * theta.wg;
-        out[n - 1] += ub * theta.wg;
-        Ok(())
+        self.evaluate(w, theta, out, true)
     }
 
-    fn jacobian(&self, u: f64) -> Result<Option<Mat<f64>>> {
-        let n = self.dim();
-        let mut a = Mat::zeros(n, n);
-        self.columns(0, u, |k, col| {
-            for (i, v) in col.iter().enumerate() {
-                a[(i, k)] = *v;
-            }
-        });
-        Ok(Some(a))
-    }
-
-    fn sparse_jacobian(&self, u: f64) -> Result<Option<SparseColMat<usize, f64>>> {
-        let n = self.dim();
-        let mut t = Vec::new();
-        self.columns(0, u, |k, col| {
-            t.extend(
-                col.iter()
-                    .enumerate()
-                    .filter(|(_, v)| **v != 0.0)
-                    .map(|(i, v)| Triplet::new(i, k, *v)),
-            );
-        });
-        SparseColMat::try_new_from_triplets(n, n, &t)
-            .map(Some)
-            .map_err(|e| {
-                Error::invalid(
-                    "u",
-                    format!("the sparse Jacobian could not be assembled: {e:?}"),
-                )
-            })
-    }
-
-    fn sparse_descriptor(&self, u: f64) -> Result<Option<crate::model::SparseDescriptor>> {
-        Ok(Some(self.descriptor(u)))
+    /// The descriptor pair (E, Â): the explicit Jacobian E⁻¹Â has full velocity rows.
+    fn linear_part(&self, u: f64) -> Result<crate::model::LinearPart> {
+        let (e, a) = self.descriptor(u);
+        Ok(crate::model::LinearPart::Descriptor(e, a))
     }
 
     /// (10, 400) m/s: from well below to well above the Goland wing's 137 m/s, up to the

@@ -3,6 +3,7 @@
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 
 /// A 1-D float array argument as a vector, checked for length (when given) and finiteness.
 pub fn vector(name: &str, a: &Bound<'_, PyAny>, len: Option<usize>) -> PyResult<Vec<f64>> {
@@ -52,4 +53,78 @@ pub fn matrix<'py, T: numpy::Element + Copy>(
     PyArray1::from_vec(py, data)
         .reshape([rows, cols])
         .expect("rows * cols elements")
+}
+
+/// `value` (a scipy.sparse matrix or anything `scipy.sparse.csc_array` accepts) as an
+/// n × n sparse matrix of its nonzero entries; a ValueError naming `name` if it is not
+/// n × n, not real or not finite.
+pub fn sparse_matrix(
+    py: Python<'_>,
+    name: &str,
+    value: &Bound<'_, PyAny>,
+    n: usize,
+) -> PyResult<rom_core::faer::sparse::SparseColMat<usize, f64>> {
+    use rom_core::faer::sparse::{SparseColMat, Triplet};
+    let sp = py.import("scipy.sparse")?;
+    let np = py.import("numpy")?;
+    let coo = sp
+        .call_method1("coo_array", (value,))
+        .map_err(|e| PyValueError::new_err(format!("{name}: not a matrix ({e})")))?;
+    let shape: (usize, usize) = coo.getattr("shape")?.extract()?;
+    if shape != (n, n) {
+        return Err(PyValueError::new_err(format!(
+            "{name}: must be {n} × {n}, got {} × {}",
+            shape.0, shape.1
+        )));
+    }
+    let kind: String = coo.getattr("dtype")?.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "f" | "i" | "u" | "b") {
+        return Err(PyValueError::new_err(format!(
+            "{name}: must be real, got dtype {}",
+            coo.getattr("dtype")?
+        )));
+    }
+    let index = |a: Bound<'_, PyAny>| -> PyResult<Vec<usize>> {
+        np.call_method1("asarray", (a, "int64"))?
+            .extract::<numpy::PyReadonlyArray1<i64>>()
+            .map(|r| r.as_array().iter().map(|&x| x as usize).collect())
+    };
+    let rows = index(coo.getattr("row")?)?;
+    let cols = index(coo.getattr("col")?)?;
+    let data: Vec<f64> = np
+        .call_method1("asarray", (coo.getattr("data")?, "float64"))?
+        .extract::<numpy::PyReadonlyArray1<f64>>()?
+        .as_array()
+        .to_vec();
+    if let Some(p) = data.iter().position(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{name}: entry ({}, {}) is {}",
+            rows[p], cols[p], data[p]
+        )));
+    }
+    let t: Vec<Triplet<usize, usize, f64>> = rows
+        .iter()
+        .zip(&cols)
+        .zip(&data)
+        .filter(|(_, v)| **v != 0.0)
+        .map(|((&i, &j), &v)| Triplet::new(i, j, v))
+        .collect();
+    SparseColMat::try_new_from_triplets(n, n, &t)
+        .map_err(|e| PyValueError::new_err(format!("{name}: {e:?}")))
+}
+
+/// A sparse matrix as a `scipy.sparse.csc_array`.
+pub fn to_scipy<'py>(
+    py: Python<'py>,
+    a: &rom_core::faer::sparse::SparseColMat<usize, f64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let s = a.symbolic();
+    let indptr = PyArray1::from_iter(py, s.col_ptr().iter().map(|&p| p as i64));
+    let indices = PyArray1::from_iter(py, s.row_idx().iter().map(|&i| i as i64));
+    let data = PyArray1::from_slice(py, a.val());
+    py.import("scipy.sparse")?.call_method(
+        "csc_array",
+        ((data, indices, indptr),),
+        Some(&[("shape", (a.nrows(), a.ncols()))].into_py_dict(py)?),
+    )
 }

@@ -6,8 +6,10 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rom_core::faer::Mat;
-use rom_core::model::Output;
+use rom_core::fd_jacobian::{Pattern, CENTRAL_STEP};
+use rom_core::model::{LinearPart, MassMatrix, Output};
 use rom_core::{Error, Residual, Result, Theta};
+use std::sync::Arc;
 
 /// A Python exception raised inside a model's function, carried through rom-core so that
 /// the caller sees the user's own exception.
@@ -38,7 +40,17 @@ pub struct FunctionModel {
     pub outputs: Vec<Output>,
     pub parameter: String,
     pub positive: bool,
+    /// ∂R/∂W at the equilibrium (∂F/∂W = Â for a model with a mass matrix), dense or
+    /// scipy.sparse.
     pub jacobian: Option<Py<PyAny>>,
+    /// Where ∂R/∂W (Â) may be nonzero: the sparse Jacobian by coloured differences.
+    pub pattern: Option<Arc<Pattern>>,
+    /// jvp(w, u, v) -> ∂R/∂W(w)·v (∂F/∂W·v with a mass matrix).
+    pub jvp: Option<Py<PyAny>>,
+    /// E of a model given as E Ẇ = F(W, Θ): `residual` is then F, and R = E⁻¹F.
+    pub mass: Option<MassMatrix>,
+    /// The parameter interval searched by default.
+    pub u_range: Option<(f64, f64)>,
     pub gust_input: Option<Py<PyAny>>,
     pub vectorized: bool,
     pub name: String,
@@ -104,6 +116,108 @@ fn to_vec(arr: &Bound<'_, numpy::PyArrayDyn<f64>>) -> Result<Vec<f64>> {
     Ok(r.as_slice().map_err(|e| callback(e.into()))?.to_vec())
 }
 
+impl FunctionModel {
+    /// The function given as `residual` at one point (R, or F with a mass matrix).
+    fn call(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        if self.vectorized {
+            return self.call_batch(w, &[theta], out);
+        }
+        Python::attach(|py| {
+            let r = self
+                .residual
+                .call1(py, (PyArray1::from_slice(py, w), theta.u, theta.wg))
+                .map_err(callback)?;
+            copy_into(
+                &real_array(py, "residual", r.into_bound(py), &[self.n], false)?,
+                out,
+            )
+        })
+    }
+
+    /// The function at k points (point-major); vectorised: one call with W (n, k),
+    /// u (k,), wg (k,) returning (n, k).
+    fn call_batch(&self, w: &[f64], theta: &[Theta], out: &mut [f64]) -> Result<()> {
+        let (n, k) = (self.n, theta.len());
+        if !self.vectorized {
+            for (i, th) in theta.iter().enumerate() {
+                self.call(&w[i * n..(i + 1) * n], *th, &mut out[i * n..(i + 1) * n])
+                    .map_err(|e| e.at_evaluation(i))?;
+            }
+            return Ok(());
+        }
+        Python::attach(|py| {
+            // Point-major (k, n) data seen as its transpose, (n, k).
+            let wk = PyArray1::from_slice(py, w)
+                .reshape([k, n])
+                .map_err(callback)?;
+            let wt = wk.transpose().map_err(callback)?;
+            let us = PyArray1::from_iter(py, theta.iter().map(|t| t.u));
+            let wgs = PyArray1::from_iter(py, theta.iter().map(|t| t.wg));
+            let r = self.residual.call1(py, (wt, us, wgs)).map_err(callback)?;
+            // (n, k) seen as its transpose (k, n): point-major, as `out`.
+            copy_into(
+                &real_array(py, "residual", r.into_bound(py), &[n, k], true)?,
+                out,
+            )
+        })
+    }
+
+    /// R = E⁻¹F in place for a model with a mass matrix (k points, point-major).
+    fn solve_mass(&self, out: &mut [f64]) -> Result<()> {
+        match &self.mass {
+            Some(m) => m.solve(out),
+            None => Ok(()),
+        }
+    }
+
+    /// The function given as `jacobian(u)`: a dense array or a scipy.sparse matrix, checked
+    /// for shape and finiteness.
+    fn user_jacobian(&self, f: &Py<PyAny>, u: f64) -> Result<LinearPart> {
+        let n = self.n;
+        Python::attach(|py| {
+            let a = f.call1(py, (u,)).map_err(callback)?.into_bound(py);
+            let sparse = py
+                .import("scipy.sparse")
+                .and_then(|sp| sp.call_method1("issparse", (&a,)))
+                .and_then(|b| b.extract::<bool>())
+                .map_err(callback)?;
+            if sparse {
+                return crate::convert::sparse_matrix(py, "jacobian", &a, n)
+                    .map(LinearPart::Sparse)
+                    .map_err(|e| bad_output("jacobian", format!("at u = {u}: {e}")));
+            }
+            let a = to_vec(&real_array(py, "jacobian", a, &[n, n], false)?)?;
+            if let Some(p) = a.iter().position(|x| !x.is_finite()) {
+                return Err(bad_output(
+                    "jacobian",
+                    format!("entry ({}, {}) is {} at u = {u}", p / n, p % n, a[p]),
+                ));
+            }
+            Ok(LinearPart::Dense(Mat::from_fn(n, n, |i, j| a[i * n + j])))
+        })
+    }
+}
+
+/// The trait's default Jacobian-vector product, for a model without `jvp=`.
+fn jvp_default(
+    m: &FunctionModel,
+    w: &[f64],
+    theta: Theta,
+    v: &[f64],
+    out: &mut [f64],
+) -> Result<()> {
+    struct Plain<'a>(&'a FunctionModel);
+    impl Residual for Plain<'_> {
+        fn dim(&self) -> usize {
+            self.0.n
+        }
+        fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+            self.0.residual(w, theta, out)
+        }
+    }
+    Plain(m).jvp(w, theta, v, out)
+}
+
 impl Residual for FunctionModel {
     fn dim(&self) -> usize {
         self.n
@@ -130,63 +244,87 @@ impl Residual for FunctionModel {
     }
 
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
-        if self.vectorized {
-            return self.residual_batch(w, &[theta], out);
-        }
-        Python::attach(|py| {
-            let r = self
-                .residual
-                .call1(py, (PyArray1::from_slice(py, w), theta.u, theta.wg))
-                .map_err(callback)?;
-            copy_into(
-                &real_array(py, "residual", r.into_bound(py), &[self.n], false)?,
-                out,
-            )
-        })
+        self.call(w, theta, out)?;
+        self.solve_mass(out)
     }
 
-    /// Vectorised: one call with W (n, k), u (k,), wg (k,) returning (n, k).
     fn residual_batch(&self, w: &[f64], theta: &[Theta], out: &mut [f64]) -> Result<()> {
-        let (n, k) = (self.n, theta.len());
-        if !self.vectorized {
-            for (i, th) in theta.iter().enumerate() {
-                self.residual(&w[i * n..(i + 1) * n], *th, &mut out[i * n..(i + 1) * n])
-                    .map_err(|e| e.at_evaluation(i))?;
-            }
-            return Ok(());
-        }
-        Python::attach(|py| {
-            // Point-major (k, n) data seen as its transpose, (n, k).
-            let wk = PyArray1::from_slice(py, w)
-                .reshape([k, n])
-                .map_err(callback)?;
-            let wt = wk.transpose().map_err(callback)?;
-            let us = PyArray1::from_iter(py, theta.iter().map(|t| t.u));
-            let wgs = PyArray1::from_iter(py, theta.iter().map(|t| t.wg));
-            let r = self.residual.call1(py, (wt, us, wgs)).map_err(callback)?;
-            // (n, k) seen as its transpose (k, n): point-major, as `out`.
-            copy_into(
-                &real_array(py, "residual", r.into_bound(py), &[n, k], true)?,
-                out,
-            )
-        })
+        self.call_batch(w, theta, out)?;
+        self.solve_mass(out)
     }
 
-    fn jacobian(&self, u: f64) -> Result<Option<Mat<f64>>> {
-        let Some(f) = &self.jacobian else {
-            return Ok(None);
+    fn jvp(&self, w: &[f64], theta: Theta, v: &[f64], out: &mut [f64]) -> Result<()> {
+        let Some(f) = &self.jvp else {
+            return jvp_default(self, w, theta, v, out);
         };
         Python::attach(|py| {
-            let a = f.call1(py, (u,)).map_err(callback)?;
-            let a = to_vec(&real_array(
-                py,
-                "jacobian",
-                a.into_bound(py),
-                &[self.n, self.n],
-                false,
-            )?)?;
-            Ok(Some(Mat::from_fn(self.n, self.n, |i, j| a[i * self.n + j])))
-        })
+            let r = f
+                .call1(
+                    py,
+                    (
+                        PyArray1::from_slice(py, w),
+                        theta.u,
+                        PyArray1::from_slice(py, v),
+                    ),
+                )
+                .map_err(callback)?;
+            copy_into(
+                &real_array(py, "jvp", r.into_bound(py), &[self.n], false)?,
+                out,
+            )
+        })?;
+        if let Some(i) = out.iter().position(|x| !x.is_finite()) {
+            return Err(bad_output(
+                "jvp",
+                format!("returned {} in entry {i} at u = {}", out[i], theta.u),
+            ));
+        }
+        self.solve_mass(out)
+    }
+
+    fn flutter_range(&self) -> (f64, f64) {
+        self.u_range.unwrap_or((0.5, 20.0))
+    }
+
+    fn linear_part(&self, u: f64) -> Result<LinearPart> {
+        let given = match &self.jacobian {
+            Some(f) => Some(self.user_jacobian(f, u)?),
+            None => None,
+        };
+        let Some(mass) = &self.mass else {
+            return Ok(match (given, &self.pattern) {
+                (Some(a), _) => a,
+                (None, Some(p)) => LinearPart::Pattern(p.clone()),
+                (None, None) => LinearPart::Unknown,
+            });
+        };
+        // Â = ∂F/∂W: given, or by coloured (for a small model without a pattern, dense)
+        // differences of F.
+        let a = match given {
+            Some(LinearPart::Sparse(a)) => a,
+            Some(LinearPart::Dense(d)) => rom_core::model::sparse_from_dense(&d),
+            Some(_) => unreachable!("user_jacobian gives a dense or sparse matrix"),
+            None => {
+                let dense;
+                let p = match &self.pattern {
+                    Some(p) => &**p,
+                    None if self.n > rom_core::model::DENSE_FD_MAX_DIM => {
+                        return Err(rom_core::model::too_large_for_dense(self.n));
+                    }
+                    None => {
+                        dense = Pattern::dense(self.n);
+                        &dense
+                    }
+                };
+                p.jacobian(
+                    &vec![0.0; self.n],
+                    Theta::at(u),
+                    CENTRAL_STEP,
+                    &mut |w, th, out| self.call_batch(w, th, out),
+                )?
+            }
+        };
+        Ok(LinearPart::Descriptor(mass.matrix().clone(), a))
     }
 
     fn gust_input(&self, u: f64) -> Result<Option<Vec<f64>>> {

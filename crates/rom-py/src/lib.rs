@@ -55,6 +55,7 @@ pub(crate) fn py_err(e: Error) -> PyErr {
         } => PyKeyboardInterrupt::new_err(e.to_string()),
         Error::Integration { .. } => IntegrationError::new_err(e.to_string()),
         Error::DefectiveMode { .. } => PyValueError::new_err(e.to_string()),
+        Error::OutOfMemory { .. } => pyo3::exceptions::PyMemoryError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
     }
 }

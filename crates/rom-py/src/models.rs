@@ -255,7 +255,8 @@ impl PyModel {
     /// (process pools, Dask), the functions must be picklable.
     #[staticmethod]
     #[pyo3(signature = (residual, n, *, state_names=None, outputs=None, parameter="u",
-                        positive=true, jacobian=None, gust_input=None, vectorized=false))]
+                        positive=true, jacobian=None, gust_input=None, vectorized=false,
+                        jac_sparsity=None, jvp=None, mass=None, u_range=None))]
     #[allow(clippy::too_many_arguments)]
     fn from_function(
         py: Python<'_>,
@@ -268,6 +269,10 @@ impl PyModel {
         jacobian: Option<Bound<'_, PyAny>>,
         gust_input: Option<Bound<'_, PyAny>>,
         vectorized: bool,
+        jac_sparsity: Option<Bound<'_, PyAny>>,
+        jvp: Option<Bound<'_, PyAny>>,
+        mass: Option<Bound<'_, PyAny>>,
+        u_range: Option<(f64, f64)>,
     ) -> PyResult<Self> {
         if !residual.is_callable() {
             return Err(PyValueError::new_err("residual: must be callable"));
@@ -291,8 +296,45 @@ impl PyModel {
         if let Some(j) = &jacobian {
             if !j.is_callable() {
                 return Err(PyValueError::new_err(
-                    "jacobian: must be callable, jacobian(u) -> (n, n)",
+                    "jacobian: must be callable, jacobian(u) -> (n, n) array or scipy.sparse matrix",
                 ));
+            }
+        }
+        if let Some(j) = &jvp {
+            if !j.is_callable() {
+                return Err(PyValueError::new_err(
+                    "jvp: must be callable, jvp(w, u, v) -> (n,)",
+                ));
+            }
+        }
+        let pattern = match &jac_sparsity {
+            Some(p) => {
+                let a = crate::convert::sparse_matrix(py, "jac_sparsity", p, n)?;
+                Some(Arc::new(
+                    rom_core::fd_jacobian::Pattern::of(
+                        &a.symbolic()
+                            .to_owned()
+                            .map_err(|e| PyValueError::new_err(format!("jac_sparsity: {e:?}")))?,
+                        "jac_sparsity",
+                    )
+                    .map_err(py_err)?,
+                ))
+            }
+            None => None,
+        };
+        let mass_matrix = match &mass {
+            Some(e) => Some(
+                rom_core::model::MassMatrix::new(crate::convert::sparse_matrix(py, "mass", e, n)?)
+                    .map_err(py_err)?,
+            ),
+            None => None,
+        };
+        if let Some((lo, hi)) = u_range {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) || (positive && lo <= 0.0) {
+                return Err(PyValueError::new_err(format!(
+                    "u_range: must be finite (u_min, u_max) with u_min < u_max{}, got ({lo}, {hi})",
+                    if positive { " and u_min > 0" } else { "" }
+                )));
             }
         }
         let outs = crate::function_model::outputs(&names, outputs.as_ref())?;
@@ -309,6 +351,10 @@ impl PyModel {
         kwargs.set_item("jacobian", jacobian.clone())?;
         kwargs.set_item("gust_input", gust_input.clone())?;
         kwargs.set_item("vectorized", vectorized)?;
+        kwargs.set_item("jac_sparsity", jac_sparsity)?;
+        kwargs.set_item("jvp", jvp.clone())?;
+        kwargs.set_item("mass", mass)?;
+        kwargs.set_item("u_range", u_range)?;
         let spec = (residual.clone(), n, kwargs)
             .into_pyobject(py)?
             .into_any()
@@ -321,6 +367,10 @@ impl PyModel {
             parameter: parameter.to_string(),
             positive,
             jacobian: jacobian.map(|j| j.unbind()),
+            pattern,
+            jvp: jvp.map(|j| j.unbind()),
+            mass: mass_matrix,
+            u_range,
             gust_input: gust_input.map(|g| g.unbind()),
             vectorized,
             name,
@@ -408,9 +458,7 @@ impl PyModel {
         let u = self.u(u)?;
         let (wg, t) = (scalar("wg", wg)?, scalar("t", t)?);
         let mut out = vec![0.0; n];
-        self.inner
-            .residual(&w, Theta { u, wg }, &mut out)
-            .map_err(py_err)?;
+        model::residual_checked(&*self.inner, &w, Theta { u, wg }, &mut out).map_err(py_err)?;
         if let Some(w0) = w0 {
             let w0 = vector("w0", w0, Some(n))?;
             for (rate, dir) in initial_forcing_for(&*self.inner, &w0) {
@@ -427,6 +475,55 @@ impl PyModel {
         Ok(matrix(py, a.nrows(), a.ncols(), |i, j| a[(i, j)]))
     }
 
+    /// The Jacobian A(ū) at the equilibrium as a ``scipy.sparse.csc_array`` (n, n): the
+    /// model's sparse Jacobian, the coloured finite difference of its ``jac_sparsity``
+    /// (2 residual evaluations per colour), or its dense Jacobian with the zeros dropped.
+    /// A model in descriptor form (``mass``, the wing) has a dense A = E⁻¹Â: it is formed
+    /// only up to 3000 states (see `sparse_descriptor`). Raises ValueError naming
+    /// ``jac_sparsity`` for a larger model that knows nothing of its Jacobian.
+    fn sparse_jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyAny>> {
+        let u = self.u(u)?;
+        let m = &*self.inner;
+        let a = py
+            .detach(|| match model::linear_part(m, u)? {
+                model::LinearPart::Descriptor(..) if m.dim() > model::DENSE_FD_MAX_DIM => {
+                    Err(rom_core::Error::invalid(
+                        "u",
+                        "the model is in descriptor form E dW/dt = Â W, whose A = E⁻¹Â is \
+                         dense: use sparse_descriptor",
+                    ))
+                }
+                model::LinearPart::Descriptor(..) => {
+                    Ok(model::sparse_from_dense(&model::jacobian(m, u)?))
+                }
+                _ => model::sparse_jacobian(m, u),
+            })
+            .map_err(py_err)?;
+        crate::convert::to_scipy(py, &a)
+    }
+
+    /// The descriptor form E Ẇ = Â(ū) W of the linear part as the pair ``(E, A_hat)`` of
+    /// ``scipy.sparse.csc_array`` (n, n), for a model with a mass matrix (``mass`` of
+    /// `Model.from_function`, the wing); None for other models.
+    fn sparse_descriptor<'py>(
+        &self,
+        py: Python<'py>,
+        u: f64,
+    ) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let u = self.u(u)?;
+        let m = &*self.inner;
+        match py.detach(|| model::linear_part(m, u)).map_err(py_err)? {
+            model::LinearPart::Descriptor(e, a) => {
+                let pair = (
+                    crate::convert::to_scipy(py, &e)?,
+                    crate::convert::to_scipy(py, &a)?,
+                );
+                Ok(Some(pair.into_pyobject(py)?.into_any()))
+            }
+            _ => Ok(None),
+        }
+    }
+
     /// Eigenpairs of A(ū), sorted by decreasing real part (see `Eigen`).
     ///
     /// With `k` None (the default), all n pairs by the dense decomposition. With `k`, the
@@ -439,8 +536,9 @@ impl PyModel {
     /// n ≤ 64 or a model without a sparse linear part; otherwise the complex modes of
     /// largest real part among those found by inverse iteration from the model's lowest
     /// mode frequencies (a wing's in-vacuo ones), which omits real eigenvalues and modes far
-    /// above those frequencies. Raises ValueError when `sigma` is an eigenvalue (move it) or
-    /// is given without `k`.
+    /// above those frequencies. A `sigma` exactly on an eigenvalue is moved off it by
+    /// 10⁻⁷|σ|, so that eigenvalue is returned first. Raises ValueError when `sigma` is
+    /// given without `k`.
     #[pyo3(signature = (u, k=None, sigma=None))]
     fn eigen(
         &self,
@@ -782,5 +880,9 @@ pub fn _model_from_spec(py: Python<'_>, spec: &Bound<'_, PyAny>) -> PyResult<PyM
         get("jacobian")?,
         get("gust_input")?,
         get("vectorized")?.map_or(Ok(false), |v| v.extract())?,
+        get("jac_sparsity")?,
+        get("jvp")?,
+        get("mass")?,
+        get("u_range")?.map(|v| v.extract()).transpose()?,
     )
 }

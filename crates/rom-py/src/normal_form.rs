@@ -162,8 +162,9 @@ fn checked_order(order: i64) -> PyResult<usize> {
 
 /// The Hopf normal form of a model or a ROM at its flutter point.
 ///
-/// `u=None` locates the flutter point first: for a model in (`u_min`, `u_max`], for a
-/// ROM within 10 % of its expansion point ū₀. `method` is "auto" (the model's analytic
+/// `u=None` locates the flutter point first: for a model in (`u_min`, `u_max`] (by default
+/// the model's own range: 0.5–20 for the aerofoil, 10–400 m/s for the wing, `u_range` of
+/// `Model.from_function`), for a ROM within 10 % of its expansion point ū₀. `method` is "auto" (the model's analytic
 /// forms when it has them), "analytic" or "fd" (finite differences of the residual; a ROM
 /// always uses them, with a step at which its polynomial is differentiated exactly).
 /// `fd_step` fixes the finite-difference step (state units, unit max-norm directions);
@@ -171,14 +172,14 @@ fn checked_order(order: i64) -> PyResult<usize> {
 /// steps, and `fd_error` reports the estimated error. l₁ counts as zero ("degenerate")
 /// when |Re c₁| ≤ `degenerate_tol` times the sum of the magnitudes of its terms.
 #[pyfunction]
-#[pyo3(signature = (model_or_rom, u=None, *, u_min=0.5, u_max=20.0, method="auto", fd_step=None, degenerate_tol=1e-6))]
+#[pyo3(signature = (model_or_rom, u=None, *, u_min=None, u_max=None, method="auto", fd_step=None, degenerate_tol=1e-6))]
 #[allow(clippy::too_many_arguments)]
 pub fn hopf_normal_form(
     py: Python<'_>,
     model_or_rom: &Bound<'_, PyAny>,
     u: Option<f64>,
-    u_min: f64,
-    u_max: f64,
+    u_min: Option<f64>,
+    u_max: Option<f64>,
     method: &str,
     fd_step: Option<f64>,
     degenerate_tol: f64,
@@ -218,7 +219,7 @@ pub fn hopf_normal_form(
         py.detach(|| {
             let u = match u {
                 Some(u) => u,
-                None => eigen::flutter(&*model, u_min, u_max)?.u,
+                None => rom_core::stability::flutter(&*model, u_min, u_max)?.u,
             };
             normal_form::hopf(&*model, u, &opts)
         })

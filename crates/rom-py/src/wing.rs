@@ -167,6 +167,31 @@ impl PyWing {
         Ok(numpy::PyArray1::from_vec(py, f))
     }
 
+    /// The right-hand side F(W, Θ) of the wing's descriptor form E Ẇ = F(W, Θ), with E the
+    /// first matrix of `sparse_descriptor(u)` (constant in u): the residual before the
+    /// solve with the mass matrix, so that E·residual(w, u, wg) = F. With E and the pattern
+    /// of Â, the wing can be wrapped as a black box:
+    /// ``Model.from_function(wing.descriptor_residual, wing.n, mass=E, jac_sparsity=A != 0)``.
+    #[pyo3(signature = (w, u, wg=0.0))]
+    fn descriptor_residual<'py>(
+        &self,
+        py: Python<'py>,
+        w: &Bound<'py, PyAny>,
+        u: f64,
+        wg: f64,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        use rom_core::Residual;
+        let n = self.wing.dim();
+        let w = vector("w", w, Some(n))?;
+        let u = self.wing.check_u(u).map_err(py_err)?;
+        let wg = crate::convert::scalar("wg", wg)?;
+        let mut out = vec![0.0; n];
+        self.wing
+            .descriptor_residual(&w, rom_core::Theta { u, wg }, &mut out)
+            .map_err(py_err)?;
+        Ok(numpy::PyArray1::from_vec(py, out))
+    }
+
     /// The structural mass matrix M_s over the DOFs `dof_names` (dense, (n_q, n_q)).
     fn mass_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let m = self.wing.structural_mass();
