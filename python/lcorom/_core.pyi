@@ -207,9 +207,28 @@ class Rom:
         batch_size: int | None = None,
         progress: bool | Callable[[int, int], Any] | None = None,
     ) -> Rom: ...
-    def save(self, path: str | os.PathLike[str]) -> None: ...
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Saves the model to `path`, an ``.npz`` archive that ``numpy.load`` opens.
+
+        Atomic: the archive goes to a new, randomly named ``.NAME.<hex>.tmp`` in the target's
+        directory (created exclusively, never through an existing file or link), is fsynced
+        and renamed over the target; a failure removes it and leaves the target as it was,
+        and concurrent saves to one path leave one complete file (the last). The target must
+        be absent or a regular file: a directory, device, FIFO or socket raises ValueError
+        naming `path`, untouched. A symbolic link is written through (the regular file it
+        names is replaced, keeping its permissions, and the link stays); a dangling link is
+        refused. OSError when the directory cannot be written.
+        """
     @staticmethod
-    def load(path: str | os.PathLike[str]) -> Rom: ...
+    def load(path: str | os.PathLike[str]) -> Rom:
+        """Loads a model saved by `Rom.save`; the full-order model is not needed.
+
+        A damaged, foreign or newer-version file, one over 4 GiB, one with compressed
+        members (``numpy.savez_compressed``: re-save with ``numpy.savez``) or repeated
+        members, or metadata out of range raises ValueError naming the file; a path that is
+        not a regular file (directory, FIFO, device) raises ValueError naming `path` before
+        it is opened; a missing file raises FileNotFoundError.
+        """
     @property
     def terms(self) -> list[tuple[npt.NDArray[np.int64], ComplexArray]]: ...
     @property

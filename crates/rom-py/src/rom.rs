@@ -416,37 +416,40 @@ impl PyRom {
         )
     }
 
-    /// Pickling: the model's file contents (see `save`), so that a ROM can be sent to a
-    /// worker process.
+    /// Pickling: the model's file contents (see `save`), made in memory (no temporary
+    /// file), so that a ROM can be sent to a worker process.
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let path = temp_path();
         let r = &*self.inner;
-        let bytes = py
-            .detach(|| {
-                r.save(&path)?;
-                std::fs::read(&path).map_err(|e| rom_core::Error::Io {
-                    path: path.display().to_string(),
-                    message: e.to_string(),
-                })
-            })
-            .map_err(py_err);
-        let _ = std::fs::remove_file(&path);
+        let bytes = py.detach(|| r.to_bytes()).map_err(py_err)?;
         let f = py.import("lcorom._core")?.getattr("_rom_from_bytes")?;
-        (f, (pyo3::types::PyBytes::new(py, &bytes?),))
+        (f, (pyo3::types::PyBytes::new(py, &bytes),))
             .into_pyobject(py)
             .map(|t| t.into_any())
     }
 
     /// Saves the reduced model to `path` (an ``.npz`` archive that ``numpy.load`` opens: a
     /// JSON ``metadata`` record and the arrays of the model; see the documentation of
-    /// the file format). The write is atomic: no partial file is left after a failure.
+    /// the file format).
+    ///
+    /// The write is atomic: the archive goes to a new, randomly named ``.NAME.<hex>.tmp``
+    /// in the target's directory (created exclusively, never through an existing file or
+    /// link), is fsynced and renamed over the target. A failure removes it and leaves the
+    /// target as it was; concurrent saves to one path leave one complete file (the last).
+    /// The target must be absent or a regular file: a directory, device, FIFO or socket
+    /// raises ValueError naming `path`, untouched. A symbolic link is written through: the
+    /// regular file it names is replaced (keeping its permissions) and the link stays; a
+    /// dangling link is refused. OSError when the directory cannot be written.
     fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
         let r = &*self.inner;
         py.detach(|| r.save(&path)).map_err(py_err)
     }
 
     /// Loads a reduced model saved by `Rom.save`; the full-order model is not needed.
-    /// A damaged, foreign or newer-version file raises ValueError naming the file.
+    /// A damaged, foreign or newer-version file, one over 4 GiB, one with compressed
+    /// members (``numpy.savez_compressed``: re-save with ``numpy.savez``) or repeated
+    /// members, or metadata out of range raises ValueError naming the file; a path that is
+    /// not a regular file (directory, FIFO, device) raises ValueError naming `path`, before
+    /// it is opened; a missing file raises FileNotFoundError.
     #[staticmethod]
     fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
         if !path.exists() {
@@ -688,33 +691,13 @@ impl PyRom {
     }
 }
 
-/// A fresh file name in the temporary directory.
-fn temp_path() -> std::path::PathBuf {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    static COUNT: AtomicUsize = AtomicUsize::new(0);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos());
-    std::env::temp_dir().join(format!(
-        "lcorom-rom-{}-{}-{nanos}.npz",
-        std::process::id(),
-        COUNT.fetch_add(1, Ordering::Relaxed)
-    ))
-}
-
-/// Unpickling of a `Rom`: the contents of a ROM file.
+/// Unpickling of a `Rom`: the contents of a ROM file, parsed in memory (no temporary file).
 #[pyfunction]
 pub fn _rom_from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<PyRom> {
-    let path = temp_path();
-    let rom = py.detach(|| {
-        std::fs::write(&path, data).map_err(|e| rom_core::Error::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        Rom::load(&path)
-    });
-    let _ = std::fs::remove_file(&path);
+    let rom = py
+        .detach(|| Rom::from_bytes(data, "<pickled Rom>"))
+        .map_err(py_err)?;
     Ok(PyRom {
-        inner: Arc::new(rom.map_err(py_err)?),
+        inner: Arc::new(rom),
     })
 }
