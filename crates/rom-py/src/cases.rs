@@ -1,9 +1,10 @@
 //! Grids of independent responses run in parallel (`lcorom.simulate_many`).
 
 use crate::gust::PyGust;
-use crate::lco::{interruptible, Target};
+use crate::lco::Target;
 use crate::progress::Progress;
 use crate::py_err;
+use crate::run::interruptible;
 use crate::solution::PySolution;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;

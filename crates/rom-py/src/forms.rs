@@ -208,23 +208,20 @@ pub fn taylor_forms(
     }
     let (tc, error) = match method {
         "analytic" => (
-            py.detach(|| tensor::analytic(&*m, &cols, u0, order, param_order))
-                .map_err(py_err)?,
+            crate::run::released(py, || tensor::analytic(&*m, &cols, u0, order, param_order))?,
             None,
         ),
-        "fd" => py
-            .detach(|| {
-                let tc = tensor::finite_difference(&*m, &cols, u0, order, param_order, steps)?;
-                if fd_error {
-                    let (e, extra) = tensor::finite_difference_error(&*m, &cols, u0, steps, &tc)?;
-                    let mut tc = tc;
-                    tc.residual_evals += extra;
-                    Ok((tc, Some(e)))
-                } else {
-                    Ok((tc, None))
-                }
-            })
-            .map_err(py_err)?,
+        "fd" => crate::run::released(py, || {
+            let tc = tensor::finite_difference(&*m, &cols, u0, order, param_order, steps)?;
+            if fd_error {
+                let (e, extra) = tensor::finite_difference_error(&*m, &cols, u0, steps, &tc)?;
+                let mut tc = tc;
+                tc.residual_evals += extra;
+                Ok((tc, Some(e)))
+            } else {
+                Ok((tc, None))
+            }
+        })?,
         other => {
             return Err(PyValueError::new_err(format!(
                 "method: must be \"analytic\" or \"fd\", got {other:?}"

@@ -5,6 +5,7 @@ use crate::models::{PyModel, SimArgs};
 use crate::progress::Progress;
 use crate::py_err;
 use crate::rom::PyRom;
+use crate::run::interruptible;
 use crate::solution::PySolution;
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
@@ -13,11 +14,7 @@ use rom_core::lco::Control;
 use rom_core::lco::{self, AmplitudeOptions, FullOrderSim, Simulator, SweepOptions};
 use rom_core::model::Residual;
 use rom_core::rom::Rom;
-use std::panic::AssertUnwindSafe;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::sync::Mutex;
-use std::time::Duration;
 
 /// A full-order model or a ROM, as passed from Python.
 pub(crate) enum Target {
@@ -43,72 +40,6 @@ impl Target {
             Target::Model(m) => f(&FullOrderSim(&**m)),
             Target::Rom(r) => f(&**r),
         }
-    }
-}
-
-/// Runs `f` on a worker of the thread pool with the GIL released while this thread wakes
-/// every 20 ms (and at once when the worker finishes) to check for signals and report
-/// `progress`; on Ctrl-C (or an exception from a progress callback) the worker is
-/// cancelled through the flag it is given and the exception raised.
-pub(crate) fn interruptible<R: Send>(
-    py: Python<'_>,
-    progress: Option<&Progress>,
-    f: impl FnOnce(&AtomicBool) -> rom_core::Result<R> + Send,
-) -> PyResult<R> {
-    let cancel = AtomicBool::new(false);
-    let done = AtomicBool::new(false);
-    let outcome = Mutex::new(None);
-    let waiting = std::thread::current();
-    let mut signal: Option<PyErr> = None;
-    let work = || {
-        let r = std::panic::catch_unwind(AssertUnwindSafe(|| f(&cancel)));
-        if let Ok(mut slot) = outcome.lock() {
-            *slot = Some(r);
-        }
-        done.store(true, Ordering::Release);
-        waiting.unpark();
-    };
-    let mut wait = || {
-        while !done.load(Ordering::Acquire) {
-            py.detach(|| std::thread::park_timeout(Duration::from_millis(20)));
-            if done.load(Ordering::Acquire) {
-                break;
-            }
-            if signal.is_none() {
-                let polled = py
-                    .check_signals()
-                    .and_then(|_| progress.map_or(Ok(()), |p| p.report(py)));
-                if let Err(e) = polled {
-                    cancel.store(true, Ordering::Relaxed);
-                    signal = Some(e);
-                }
-            }
-        }
-    };
-    if rayon::current_thread_index().is_some() {
-        // Called from inside the pool (a model's Python code calling lcorom): a thread of
-        // its own, so that waiting cannot starve the pool.
-        std::thread::scope(|s| {
-            s.spawn(work);
-            wait();
-        });
-    } else {
-        rayon::in_place_scope(|s| {
-            s.spawn(|_| work());
-            wait();
-        });
-    }
-    if let Some(e) = signal {
-        return Err(e);
-    }
-    if let Some(p) = progress {
-        p.report(py)?;
-    }
-    match outcome.into_inner().ok().flatten() {
-        Some(Ok(r)) => r.map_err(py_err),
-        _ => Err(pyo3::exceptions::PyRuntimeError::new_err(
-            "internal error in a worker",
-        )),
     }
 }
 

@@ -17,6 +17,7 @@ mod normal_form;
 mod orbit;
 mod progress;
 mod rom;
+mod run;
 mod solution;
 mod wing;
 

@@ -2,8 +2,8 @@
 
 use crate::convert::{matrix, scalar, vector};
 use crate::gust::PyGust;
-use crate::lco::interruptible;
 use crate::py_err;
+use crate::run::interruptible;
 use crate::solution::PySolution;
 use num_complex::Complex64 as C64;
 use numpy::PyArray2;
@@ -471,7 +471,8 @@ impl PyModel {
 
     /// The Jacobian A(ū) = ∂R/∂W at the equilibrium (Eq. 32), shape (n, n).
     fn jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let a = model::jacobian(&*self.inner, self.u(u)?).map_err(py_err)?;
+        let (m, u) = (&*self.inner, self.u(u)?);
+        let a = crate::run::released(py, || model::jacobian(m, u))?;
         Ok(matrix(py, a.nrows(), a.ncols(), |i, j| a[(i, j)]))
     }
 
@@ -484,21 +485,19 @@ impl PyModel {
     fn sparse_jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyAny>> {
         let u = self.u(u)?;
         let m = &*self.inner;
-        let a = py
-            .detach(|| match model::linear_part(m, u)? {
-                model::LinearPart::Descriptor(..) if m.dim() > model::DENSE_FD_MAX_DIM => {
-                    Err(rom_core::Error::invalid(
-                        "u",
-                        "the model is in descriptor form E dW/dt = Â W, whose A = E⁻¹Â is \
+        let a = crate::run::released(py, || match model::linear_part(m, u)? {
+            model::LinearPart::Descriptor(..) if m.dim() > model::DENSE_FD_MAX_DIM => {
+                Err(rom_core::Error::invalid(
+                    "u",
+                    "the model is in descriptor form E dW/dt = Â W, whose A = E⁻¹Â is \
                          dense: use sparse_descriptor",
-                    ))
-                }
-                model::LinearPart::Descriptor(..) => {
-                    Ok(model::sparse_from_dense(&model::jacobian(m, u)?))
-                }
-                _ => model::sparse_jacobian(m, u),
-            })
-            .map_err(py_err)?;
+                ))
+            }
+            model::LinearPart::Descriptor(..) => {
+                Ok(model::sparse_from_dense(&model::jacobian(m, u)?))
+            }
+            _ => model::sparse_jacobian(m, u),
+        })?;
         crate::convert::to_scipy(py, &a)
     }
 
@@ -512,7 +511,7 @@ impl PyModel {
     ) -> PyResult<Option<Bound<'py, PyAny>>> {
         let u = self.u(u)?;
         let m = &*self.inner;
-        match py.detach(|| model::linear_part(m, u)).map_err(py_err)? {
+        match crate::run::released(py, || model::linear_part(m, u))? {
             model::LinearPart::Descriptor(e, a) => {
                 let pair = (
                     crate::convert::to_scipy(py, &e)?,
@@ -549,23 +548,18 @@ impl PyModel {
     ) -> PyResult<PyEigen> {
         let u = self.u(u)?;
         let m = &*self.inner;
-        let e = match k {
-            None => {
-                if sigma.is_some() {
-                    return Err(PyValueError::new_err(
-                        "sigma: a shift needs k, the number of eigenpairs to compute",
-                    ));
-                }
-                eigen::eigen(m, u)
-            }
-            Some(k) => match sigma {
-                Some(sigma) => py.detach(|| {
-                    rom_core::shift_invert::nearest(m, u, k, sigma, &Default::default())
-                }),
-                None => py.detach(|| rom_core::stability::rightmost(m, u, k)),
-            },
+        if k.is_none() && sigma.is_some() {
+            return Err(PyValueError::new_err(
+                "sigma: a shift needs k, the number of eigenpairs to compute",
+            ));
         }
-        .map_err(py_err)?;
+        let e = crate::run::released(py, || match (k, sigma) {
+            (None, _) => eigen::eigen(m, u),
+            (Some(k), Some(sigma)) => {
+                rom_core::shift_invert::nearest(m, u, k, sigma, &Default::default())
+            }
+            (Some(k), None) => rom_core::stability::rightmost(m, u, k),
+        })?;
         Ok(PyEigen::new(py, &e))
     }
 
@@ -589,9 +583,7 @@ impl PyModel {
         u_max: Option<f64>,
     ) -> PyResult<PyFlutter> {
         let m = &*self.inner;
-        let f = py
-            .detach(|| rom_core::stability::flutter(m, u_min, u_max))
-            .map_err(py_err)?;
+        let f = crate::run::released(py, || rom_core::stability::flutter(m, u_min, u_max))?;
         Ok(PyFlutter {
             u: f.u,
             frequency: f.frequency,
@@ -619,7 +611,7 @@ impl PyModel {
     ) -> PyResult<Bound<'py, PyArray2<C64>>> {
         let us = vector("us", us, None)?;
         let m = &*self.inner;
-        let rows = py.detach(|| eigen::trace(m, &us)).map_err(py_err)?;
+        let rows = crate::run::released(py, || eigen::trace(m, &us))?;
         Ok(matrix(py, rows.len(), m.dim(), |i, j| rows[i][j]))
     }
 

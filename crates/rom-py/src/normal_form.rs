@@ -216,7 +216,7 @@ pub fn hopf_normal_form(
     };
     let inner = if let Ok(m) = model_or_rom.cast::<PyModel>() {
         let model = m.get().inner.clone();
-        py.detach(|| {
+        crate::run::released(py, || {
             let u = match u {
                 Some(u) => u,
                 None => rom_core::stability::flutter(&*model, u_min, u_max)?.u,
@@ -225,7 +225,7 @@ pub fn hopf_normal_form(
         })
     } else if let Ok(r) = model_or_rom.cast::<PyRom>() {
         let rom = r.get().inner.clone();
-        py.detach(|| {
+        crate::run::released(py, || {
             let u = match u {
                 Some(u) => u,
                 None => {
@@ -240,7 +240,5 @@ pub fn hopf_normal_form(
             "model_or_rom: must be an lcorom model (e.g. Aerofoil) or a Rom",
         ));
     };
-    Ok(PyNormalForm {
-        inner: inner.map_err(py_err)?,
-    })
+    Ok(PyNormalForm { inner: inner? })
 }

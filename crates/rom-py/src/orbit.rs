@@ -1,10 +1,10 @@
 //! Periodic orbits: branches of limit cycles by continuation from the Hopf point.
 
 use crate::convert::matrix;
-use crate::lco::interruptible;
 use crate::models::PyModel;
 use crate::py_err;
 use crate::rom::PyRom;
+use crate::run::interruptible;
 use num_complex::Complex64 as C64;
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;

@@ -2,9 +2,9 @@
 
 use crate::convert::{matrix, vector};
 use crate::gust::PyGust;
-use crate::lco::interruptible;
 use crate::models::{initial_state, PyModel, SimArgs};
 use crate::py_err;
+use crate::run::interruptible;
 use crate::solution::PySolution;
 use num_complex::Complex64 as C64;
 use numpy::{PyArray1, PyArray2};
@@ -134,21 +134,20 @@ fn build_on(
                     "executor: only a method=\"fd\" build spends residual evaluations",
                 ));
             }
-            let rom = py
-                .detach(|| Rom::from_modes(&*inner, u0, modes, order, param_order, method))
-                .map_err(py_err)?;
+            let rom = crate::run::released(py, || {
+                Rom::from_modes(&*inner, u0, modes, order, param_order, method)
+            })?;
             return Ok(PyRom {
                 inner: Arc::new(rom),
             });
         }
         Method::FiniteDifference(fd) => fd,
     };
-    let build = FdBuild::new(&*inner, u0, modes, order, param_order, fd)
-        .map_err(|e| py_err(rename_fd(e)))?;
+    let build = crate::run::released(py, || {
+        FdBuild::new(&*inner, u0, modes, order, param_order, fd).map_err(rename_fd)
+    })?;
     let evals = match executor {
-        None => py
-            .detach(|| build.evaluate(&*inner, batch))
-            .map_err(py_err)?,
+        None => crate::run::released(py, || build.evaluate(&*inner, batch))?,
         Some(ex) => {
             let total = build.len();
             // By default ⌈N/EXECUTOR_BATCHES⌉ points (N evaluations) under the size cap, so
@@ -184,9 +183,7 @@ fn build_on(
             }
         }
     };
-    let rom = py
-        .detach(|| build.finish(&*inner, &evals))
-        .map_err(py_err)?;
+    let rom = crate::run::released(py, || build.finish(&*inner, &evals))?;
     Ok(PyRom {
         inner: Arc::new(rom),
     })
@@ -248,7 +245,7 @@ pub fn _fd_evaluate<'py>(
     let projection = Projection::Rows(rows);
     let inner = model.inner.clone();
     let (mut values, mut scales) = (vec![0.0; k * len], vec![0.0; k]);
-    py.detach(|| {
+    crate::run::released(py, || {
         rom_core::tensor::evaluate_batch(
             &*inner,
             &basis,
@@ -257,8 +254,8 @@ pub fn _fd_evaluate<'py>(
             &mut values,
             &mut scales,
         )
-    })
-    .map_err(|e| py_err(e.at_evaluation(offset)))?;
+        .map_err(|e| e.at_evaluation(offset))
+    })?;
     Ok((
         matrix(py, k, len, |i, j| values[i * len + j]),
         PyArray1::from_vec(py, scales),
@@ -331,9 +328,7 @@ impl PyRom {
                 sel.len()
             )));
         }
-        let chosen = py
-            .detach(|| Modes::select(&*inner, u0, &sel))
-            .map_err(py_err)?;
+        let chosen = crate::run::released(py, || Modes::select(&*inner, u0, &sel))?;
         build_on(
             py,
             model,
@@ -420,7 +415,7 @@ impl PyRom {
     /// file), so that a ROM can be sent to a worker process.
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let r = &*self.inner;
-        let bytes = py.detach(|| r.to_bytes()).map_err(py_err)?;
+        let bytes = crate::run::released(py, || r.to_bytes())?;
         let f = py.import("lcorom._core")?.getattr("_rom_from_bytes")?;
         (f, (pyo3::types::PyBytes::new(py, &bytes),))
             .into_pyobject(py)
@@ -441,7 +436,7 @@ impl PyRom {
     /// dangling link is refused. OSError when the directory cannot be written.
     fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
         let r = &*self.inner;
-        py.detach(|| r.save(&path)).map_err(py_err)
+        crate::run::released(py, || r.save(&path))
     }
 
     /// Loads a reduced model saved by `Rom.save`; the full-order model is not needed.
@@ -458,7 +453,7 @@ impl PyRom {
                 path.display()
             )));
         }
-        let rom = py.detach(|| Rom::load(&path)).map_err(py_err)?;
+        let rom = crate::run::released(py, || Rom::load(&path))?;
         Ok(PyRom {
             inner: Arc::new(rom),
         })
@@ -694,9 +689,7 @@ impl PyRom {
 /// Unpickling of a `Rom`: the contents of a ROM file, parsed in memory (no temporary file).
 #[pyfunction]
 pub fn _rom_from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<PyRom> {
-    let rom = py
-        .detach(|| Rom::from_bytes(data, "<pickled Rom>"))
-        .map_err(py_err)?;
+    let rom = crate::run::released(py, || Rom::from_bytes(data, "<pickled Rom>"))?;
     Ok(PyRom {
         inner: Arc::new(rom),
     })

@@ -163,7 +163,7 @@ impl PyWing {
         let k = usize::try_from(k)
             .map_err(|_| PyValueError::new_err(format!("k: must be positive, got {k}")))?;
         let w = &self.wing;
-        let f = py.detach(|| w.natural_frequencies(k)).map_err(py_err)?;
+        let f = crate::run::released(py, || w.natural_frequencies(k))?;
         Ok(numpy::PyArray1::from_vec(py, f))
     }
 
