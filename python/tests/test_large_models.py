@@ -135,8 +135,9 @@ def test_sparse_jacobian_of_a_pattern_model_equals_its_matrix():
     j = m.sparse_jacobian(2.0)
     assert isinstance(j, sp.csc_array)
     # The cubic couples every state: its central difference over a colour of m ≈ n/3
-    # columns with step h = ε^(1/3)/m^(1/3) leaves m·h² ≈ 2.2e-10 on the diagonal.
-    assert abs(j - 2.0 * a).max() < 1e-9
+    # columns with step h = √ε leaves m·h² ≈ 4e-14 on the diagonal, beside rounding
+    # O(ε|A|).
+    assert abs(j - 2.0 * a).max() < 1e-12
 
 
 def test_jacobian_may_be_any_scipy_sparse_matrix():

@@ -16,10 +16,12 @@ use crate::error::{Error, Result};
 use crate::model::{check_residual_finite, Theta};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 
-/// The step of the central difference at the equilibrium: ε^(1/3), which balances the
-/// truncation error O(h²) against the rounding error O(ε/h) for a residual of unit scale
-/// (divided by m^(1/3) for a colour of m columns; see [`step`]).
-pub const CENTRAL_STEP: f64 = 6.055454452393343e-6;
+/// The step of the central difference at an equilibrium: √ε. There R(±h e) = ±hAe + O(h³)
+/// and the rounding of the residual is relative to hAe, so the difference quotient
+/// carries O(ε|A|) whatever h, and a small step only shrinks the truncation error O(h²)
+/// (also that of a nonlinearity coupling all the m columns of a colour, O(m h²)); √ε
+/// keeps the residual's own offset from exact equilibrium, O(ε), at O(ε/h) = O(√ε).
+pub const CENTRAL_STEP: f64 = 1.4901161193847656e-8;
 
 /// At most this many state values are perturbed in one batched call (2^22 values, 32 MiB),
 /// so that memory stays O(n) for any number of colours.
@@ -161,7 +163,7 @@ impl Pattern {
     }
 
     /// The Jacobian at the state `w0` and parameters `theta` by the coloured central
-    /// difference with step h/m^(1/3) on each state of a colour of m columns, from `eval(points, thetas, out)`,
+    /// difference with step `h` on every perturbed state, from `eval(points, thetas, out)`,
     /// a batched residual (points point-major, k·n values in and out). Costs
     /// 2·[`Pattern::colours`] evaluations, at most [`BATCH_VALUES`] state values per call.
     /// Entries outside the pattern are taken to be zero (not checked).
@@ -201,10 +203,9 @@ impl Pattern {
                 let (plus, minus) = points[2 * b * n..(2 * b + 2) * n].split_at_mut(n);
                 plus.copy_from_slice(w0);
                 minus.copy_from_slice(w0);
-                let hc = step(h, members[c].len());
                 for &j in &members[c] {
-                    plus[j] += hc;
-                    minus[j] -= hc;
+                    plus[j] += h;
+                    minus[j] -= h;
                 }
             }
             let mut out = crate::error::try_zeros(k * n, "the perturbed residuals")?;
@@ -214,8 +215,7 @@ impl Pattern {
                 let (plus, minus) = out[2 * b * n..(2 * b + 2) * n].split_at(n);
                 for &j in &members[c] {
                     // The actual steps, as represented in floating point.
-                    let hc = step(h, members[c].len());
-                    let step = (w0[j] + hc) - (w0[j] - hc);
+                    let step = (w0[j] + h) - (w0[j] - h);
                     for p in self.col_ptr[j]..self.col_ptr[j + 1] {
                         let i = self.rows[p];
                         vals[p] = (plus[i] - minus[i]) / step;
@@ -228,15 +228,6 @@ impl Pattern {
             SymbolicSparseColMat::new_checked(n, n, self.col_ptr.clone(), None, self.rows.clone());
         Ok(SparseColMat::new(symbolic, vals))
     }
-}
-
-/// The step on each of the m columns of one colour: h/m^(1/3). A nonlinearity that
-/// couples every state (a membrane stretching ∫(w′)², a norm) adds to each column a
-/// truncation error that grows with the whole perturbation, O(m h_c²), against the rounding
-/// error O(ε/h_c); h/m^(1/3) balances the two for such a term and costs a local one
-/// (O(h_c²) truncation) only a factor m^(1/3) in rounding.
-fn step(h: f64, m: usize) -> f64 {
-    h / (m.max(1) as f64).cbrt()
 }
 
 #[cfg(test)]

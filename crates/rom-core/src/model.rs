@@ -446,9 +446,9 @@ pub fn check_u(positive: bool, u: f64) -> Result<f64> {
 }
 
 /// The Jacobian A(ū) at the equilibrium, dense n × n (for small models): from the model's
-/// [`LinearPart`] (a descriptor pair solved as E⁻¹Â), otherwise column by column from
-/// [`Residual::jvp`] along the unit vectors (2n residuals by default), which is refused
-/// above [`DENSE_FD_MAX_DIM`] states.
+/// [`LinearPart`] (a descriptor pair solved as E⁻¹Â), otherwise by central differences of
+/// the residual along every unit vector with step √ε (2n residuals in batched
+/// calls), which is refused above [`DENSE_FD_MAX_DIM`] states.
 pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Mat<f64>> {
     let n = model.dim();
     match linear_part(model, u)? {
@@ -464,20 +464,8 @@ pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Mat<f64>> {
     if n > DENSE_FD_MAX_DIM {
         return Err(too_large_for_dense(n));
     }
-    let w = vec![0.0; n];
-    let mut e = vec![0.0; n];
-    let mut col = vec![0.0; n];
-    let mut a = Mat::zeros(n, n);
-    for j in 0..n {
-        e[j] = 1.0;
-        model.jvp(&w, Theta::at(u), &e, &mut col)?;
-        e[j] = 0.0;
-        check_residual_finite(&col, n, 0)?;
-        for i in 0..n {
-            a[(i, j)] = col[i];
-        }
-    }
-    Ok(a)
+    // Every column its own colour: 2n residuals in batched calls.
+    Ok(coloured_jacobian(model, &Pattern::dense(n), u)?.to_dense())
 }
 
 /// The gust input ∂R/∂W_g at the equilibrium: analytic when known, otherwise by a central

@@ -243,19 +243,25 @@ impl<'a, M: Residual + ?Sized> Forms<'a, M> {
         Ok(acc.into_iter().map(|x| x * f).collect())
     }
 
-    /// g_k = Tₖ(d, …, d)/k! from the symmetrised central stencil along real d.
+    /// g_k = Tₖ(d, …, d)/k! from the symmetrised central stencil along real d, its 2L
+    /// residuals in one batched call.
     fn directional(&self, k: usize, d: &[f64], h: f64, weights: &[f64]) -> Result<Vec<f64>> {
         let n = d.len();
-        let th = Theta::at(self.u);
-        let (mut rp, mut rm) = (vec![0.0; n], vec![0.0; n]);
-        let mut w = vec![0.0; n];
-        let mut g = vec![0.0; n];
-        for (l, wl) in weights.iter().enumerate() {
+        let l_max = weights.len();
+        let mut points = vec![0.0; 2 * l_max * n];
+        for (l, pair) in points.chunks_mut(2 * n).enumerate() {
             let s = (l + 1) as f64 * h;
-            w.iter_mut().zip(d).for_each(|(x, y)| *x = s * y);
-            residual_checked(self.model, &w, th, &mut rp)?;
-            w.iter_mut().zip(d).for_each(|(x, y)| *x = -s * y);
-            residual_checked(self.model, &w, th, &mut rm)?;
+            let (plus, minus) = pair.split_at_mut(n);
+            plus.iter_mut().zip(d).for_each(|(x, y)| *x = s * y);
+            minus.iter_mut().zip(d).for_each(|(x, y)| *x = -s * y);
+        }
+        let mut r = vec![0.0; points.len()];
+        self.model
+            .residual_batch(&points, &vec![Theta::at(self.u); 2 * l_max], &mut r)?;
+        crate::model::check_residual_finite(&r, n, 0)?;
+        let mut g = vec![0.0; n];
+        for (wl, pair) in weights.iter().zip(r.chunks(2 * n)) {
+            let (rp, rm) = pair.split_at(n);
             for i in 0..n {
                 let sym = if k % 2 == 1 {
                     0.5 * (rp[i] - rm[i])
@@ -265,7 +271,7 @@ impl<'a, M: Residual + ?Sized> Forms<'a, M> {
                 g[i] += wl * sym;
             }
         }
-        self.evals.set(self.evals.get() + 2 * weights.len());
+        self.evals.set(self.evals.get() + 2 * l_max);
         let hk = h.powi(k as i32);
         Ok(g.into_iter().map(|x| x / hk).collect())
     }

@@ -670,6 +670,15 @@ pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Resul
     }
 }
 
+/// The factorisation of A − σI, or of A − σ′I with σ′ = [`nudged`] σ when σ is an
+/// eigenvalue (a shift placed at a mode's own frequency).
+fn shifted_off_eigenvalues(a: &Linear, sigma: C64) -> Result<ShiftedLu> {
+    match a.shifted(sigma) {
+        Err(Error::InvalidArgument { name, .. }) if name == "sigma" => a.shifted(nudged(sigma)),
+        r => r,
+    }
+}
+
 /// A shift moved off an eigenvalue it may sit on: by 10⁻⁷·max(|σ|, 1) at 45° (off the real
 /// axis, so that a real eigenvalue's conjugate-symmetric neighbours are not favoured).
 fn nudged(sigma: C64) -> C64 {
@@ -1136,7 +1145,7 @@ fn modes_near<M: Residual + ?Sized>(
     let converged: Vec<Option<Tracked>> = frequencies
         .par_iter()
         .map(|&w| {
-            let f = a.shifted(C64::new(0.0, w))?;
+            let f = shifted_off_eigenvalues(&a, C64::new(0.0, w))?;
             let (mut phi, mut psi) = (start_vector(n), start_vector(n));
             let mut guess = f.sigma();
             for _ in 0..4 {

@@ -118,7 +118,90 @@ pub fn flutter<M: Residual + ?Sized>(
         return eigen::flutter(model, lo, hi);
     }
     let f = frequencies(model, lo, MODES)?;
-    shift_invert::flutter_near(model, (lo, hi), &f, &Options::default())
+    match shift_invert::flutter_near(model, (lo, hi), &f, &Options::default()) {
+        // Modes followed from ū_min can lose the one that turns unstable where two modes
+        // coalesce (panel flutter): then the rightmost mode found afresh at each ū.
+        Err(Error::NotFound(_)) => flutter_scan(model, lo, hi),
+        r => r,
+    }
+}
+
+/// Points of the grid of [`flutter_scan`].
+pub const SCAN_POINTS: usize = 24;
+
+/// The first ū in (`lo`, `hi`] where g(ū) = Re λ of the rightmost complex mode
+/// ([`rightmost`], found afresh at every ū, so that no mode is followed) crosses zero
+/// from below: the first sign change on a grid of [`SCAN_POINTS`], then Illinois false
+/// position to |Δū| ≤ 10⁻¹²(|ū| + 1) or g = 0. One shift-invert search per evaluation.
+pub fn flutter_scan<M: Residual + ?Sized>(model: &M, lo: f64, hi: f64) -> Result<Flutter> {
+    let g = |u: f64| -> Result<C64> { Ok(rightmost(model, u, 1)?.values[0]) };
+    let mut a = (lo, g(lo)?);
+    if a.1.re >= 0.0 {
+        return Err(Error::NotFound(format!(
+            "no flutter point in [{lo}, {hi}]: the rightmost complex mode is unstable at \
+             u = {lo} ({:.6e})",
+            a.1
+        )));
+    }
+    let mut b = None;
+    for i in 1..=SCAN_POINTS {
+        let u = lo + (hi - lo) * i as f64 / SCAN_POINTS as f64;
+        let l = g(u)?;
+        if l.re >= 0.0 {
+            b = Some((u, l));
+            break;
+        }
+        a = (u, l);
+    }
+    let Some(mut b) = b else {
+        return Err(Error::NotFound(format!(
+            "no flutter point in [{lo}, {hi}]: the rightmost complex mode is {:.6e} at u = {hi}",
+            a.1
+        )));
+    };
+    // Illinois false position on Re λ (a: Re < 0, b: Re ≥ 0).
+    let (mut fa, mut fb) = (a.1.re, b.1.re);
+    let mut side = 0;
+    for _ in 0..100 {
+        if (b.0 - a.0).abs() <= 1e-12 * (b.0.abs() + 1.0) || fb == 0.0 {
+            break;
+        }
+        let u = (a.0 * fb - b.0 * fa) / (fb - fa);
+        let u = if u > a.0 && u < b.0 {
+            u
+        } else {
+            0.5 * (a.0 + b.0)
+        };
+        let l = g(u)?;
+        if l.re < 0.0 {
+            a = (u, l);
+            fa = l.re;
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = (u, l);
+            fb = l.re;
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    let (u, lambda) = if a.1.re.abs() < b.1.re.abs() { a } else { b };
+    if lambda.re.abs() > 1e-6 * lambda.norm() {
+        return Err(Error::NotFound(format!(
+            "the rightmost complex mode jumps across zero at u = {u} (Re λ = {:.3e} at the \
+             closest point): no Hopf crossing found in [{lo}, {hi}]",
+            lambda.re
+        )));
+    }
+    Ok(Flutter {
+        u,
+        frequency: lambda.im,
+        lambda,
+    })
 }
 
 /// The `k` eigenpairs with Im λ ≥ 0 (one member of each complex pair) of largest real

@@ -1,0 +1,90 @@
+"""The panel-flutter model written in Python (examples/panel_flutter.py) at n ≈ 10³–10⁵:
+flutter point (shift-invert on its sparse Jacobian), FD ROM build on the critical pair
+(order 5, parameter order 3), and the ROM's LCO run at λ = 360 against the full-order
+BDF run where that is affordable. Each N in a fresh process (peak memory its own).
+
+Run: python benches/panel.py [N ...]          (default N = 500 5000 50000; n = 2(N − 1))
+     python benches/panel.py --bdf N ...      (also the full-order BDF run at those N)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "examples"))
+
+
+def case(n_intervals: int, bdf: bool) -> dict:
+    import lcorom
+    from panel_flutter import Panel
+
+    panel = Panel(n_intervals, mu_m=0.01)
+    calls = {"n": 0}
+
+    def residual(w, lam, wg):
+        calls["n"] += w.shape[1]
+        return panel.residual(w, lam, wg)
+
+    m = lcorom.Model.from_function(residual, panel.n, vectorized=True, jacobian=panel.jacobian,
+                                   outputs=panel.outputs, u_range=(100.0, 600.0))
+    out = {"N": n_intervals, "n": panel.n}
+    t = time.perf_counter()
+    f = m.flutter()
+    out["flutter_s"], out["lambda_f"], out["omega_f"] = time.perf_counter() - t, f.u, f.frequency
+    calls["n"] = 0
+    t = time.perf_counter()
+    rom = lcorom.Rom.build(m, f.u, ["critical"], order=5, param_order=3, method="fd")
+    out["rom_s"], out["rom_evals"] = time.perf_counter() - t, calls["n"]
+    w0 = np.zeros(panel.n)
+    w0[: panel.m] = 0.1 * np.sin(np.pi * panel.x)
+    te = np.linspace(48.0, 60.0, 2401)
+    t = time.perf_counter()
+    sol = rom.simulate(360.0, 60.0, w0=w0, outputs=["w_0.75"], t_eval=te)
+    out["rom_lco_s"] = time.perf_counter() - t
+    out["rom_amp"] = 0.5 * float(sol.y[0].max() - sol.y[0].min())
+    if bdf:
+        t = time.perf_counter()
+        full = m.simulate(360.0, 60.0, w0=w0, outputs=["w_0.75"], t_eval=te, method="BDF",
+                          rtol=1e-6, atol=1e-8)
+        out["bdf_s"] = time.perf_counter() - t
+        out["bdf_amp"] = 0.5 * float(full.y[0].max() - full.y[0].min())
+    out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return out
+
+
+def main(argv: list[str]) -> None:
+    if argv[:1] == ["--case"]:
+        print(json.dumps(case(int(argv[1]), argv[2] == "bdf")), flush=True)
+        return
+    bdf = argv[:1] == ["--bdf"]
+    ns = [int(a) for a in (argv[1:] if bdf else argv)] or [500, 5000, 50000]
+    rows = []
+    for n in ns:
+        r = subprocess.run([sys.executable, __file__, "--case", str(n), "bdf" if bdf else "-"],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            print(r.stderr, file=sys.stderr)
+            continue
+        row = json.loads(r.stdout.strip().splitlines()[-1])
+        print(json.dumps(row), file=sys.stderr, flush=True)
+        rows.append(row)
+    print("| N | n | flutter (s) | λ_F | FD ROM build (s) | residual points | ROM LCO (s) | "
+          "ROM amplitude | BDF (s) | BDF amplitude | peak (MB) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        b = (f"{r['bdf_s']:.3g} | {r['bdf_amp']:.5f}" if "bdf_s" in r else "– | –")
+        print(f"| {r['N']} | {r['n']} | {r['flutter_s']:.3g} | {r['lambda_f']:.6f} | "
+              f"{r['rom_s']:.3g} | {r['rom_evals']} | {r['rom_lco_s']:.3g} | "
+              f"{r['rom_amp']:.5f} | {b} | {r['peak_mb']:.0f} |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
