@@ -159,3 +159,16 @@ def test_rom_lco_amplitude_equals_the_full_order_bdf_run():
     # (λ − λ_F)³, so a few tenths of a percent here.
     assert amp["full"] > 0.2
     assert abs(amp["rom"] / amp["full"] - 1.0) < 0.01
+
+
+def test_the_undamped_panel_flutters_where_its_first_two_modes_coalesce():
+    # μ/M = 0: every eigenvalue is on the imaginary axis (Re λ ≈ ±1e-13 from rounding)
+    # until modes 1 and 2 coalesce; the crossing test allows for that rounding. Near the
+    # coalescence the pair is nearly defective, so the dense eigenvalues carry rounding of
+    # order √(ε‖A‖) ≈ 1e-7 in Re λ and the onset is found to about 1e-5 (measured 1.1e-5).
+    panel = pf.Panel(16, mu_m=0.0)
+    mine, omega = panel.flutter()
+    f = panel.model().flutter()
+    assert f.u == pytest.approx(mine, rel=3e-5)
+    # Im λ of the merging pair also varies as √(λ_c − λ) there (measured 1.6e-3 apart).
+    assert f.frequency == pytest.approx(omega, rel=5e-3)

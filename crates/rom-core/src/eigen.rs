@@ -19,7 +19,7 @@ use num_complex::Complex64 as C64;
 pub const DEFECTIVE_OVERLAP: f64 = 1e-8;
 
 /// Imaginary parts below this (relative to |λ|) count as a real eigenvalue.
-const REAL_TOL: f64 = 1e-12;
+pub const REAL_TOL: f64 = 1e-12;
 
 /// Eigenpairs of a real matrix (all of them, or a computed subset), scaled as Eq. (8) and
 /// footnote 1.
@@ -474,6 +474,26 @@ pub struct Flutter {
     pub lambda: C64,
 }
 
+/// The flutter point (`u`, λ) if λ is a Hopf crossing: a complex pair (Im λ above
+/// [`REAL_TOL`]|λ|) on the imaginary axis (|Re λ| ≤ 10⁻⁶|λ|). Otherwise the sign change
+/// that was bracketed is a jump (a pair born unstable where two real eigenvalues merge),
+/// and the error says so.
+pub fn hopf_crossing(u: f64, lambda: C64, range: (f64, f64)) -> Result<Flutter> {
+    let (a, b) = range;
+    if lambda.im <= REAL_TOL * lambda.norm() || lambda.re.abs() > 1e-6 * lambda.norm() {
+        return Err(Error::NotFound(format!(
+            "no Hopf point in [{a}, {b}]: at u = {u} the largest real part among complex \
+             pairs jumps across zero (λ = {lambda:.6e}), as when two real eigenvalues merge \
+             into an unstable complex pair"
+        )));
+    }
+    Ok(Flutter {
+        u,
+        frequency: lambda.im,
+        lambda,
+    })
+}
+
 /// The largest real part among complex eigenvalues, and the index of that eigenvalue.
 fn critical(e: &Eigen) -> Option<usize> {
     (0..e.values.len())
@@ -609,11 +629,28 @@ pub fn flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Resul
             format!("must be finite and greater than u_min, got {u_max}"),
         ));
     }
-    let growth = |u: f64| -> Result<(f64, Eigen, usize)> {
+    // Re λ of the critical pair, less `offset`.
+    let critical_at = |u: f64| -> Result<(Eigen, usize)> {
         let e = eigen(model, u)?;
         let k = critical(&e)
             .ok_or_else(|| Error::NotFound(format!("no complex eigenvalue pair at u = {u}")))?;
-        Ok((e.values[k].re, e, k))
+        Ok((e, k))
+    };
+    // An undamped model's imaginary-axis pairs start with Re λ = ±1e-13 from rounding:
+    // then Re λ counts as positive only above the decomposition's rounding, 64ε·max|λ|.
+    let offset = {
+        let (e, k) = critical_at(u_min)?;
+        let radius = e.values.iter().fold(0.0f64, |m, l| m.max(l.norm()));
+        let tol = 64.0 * f64::EPSILON * radius;
+        if e.values[k].re < 0.0 || e.values[k].re >= tol {
+            0.0
+        } else {
+            tol
+        }
+    };
+    let growth = |u: f64| -> Result<(f64, Eigen, usize)> {
+        let (e, k) = critical_at(u)?;
+        Ok((e.values[k].re - offset, e, k))
     };
     let steps = 200;
     let mut lo = u_min;
@@ -649,11 +686,7 @@ pub fn flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Resul
         }
         if (next - u).abs() <= 1e-14 * u.abs().max(1.0) || hi - lo <= 1e-14 * u.abs().max(1.0) {
             let (_, e, k) = growth(next)?;
-            return Ok(Flutter {
-                u: next,
-                frequency: e.values[k].im,
-                lambda: e.values[k],
-            });
+            return hopf_crossing(next, e.values[k], (u_min, u_max));
         }
         u = next;
     }

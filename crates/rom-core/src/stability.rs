@@ -122,7 +122,8 @@ pub fn flutter<M: Residual + ?Sized>(
         // Modes followed from ū_min can lose the one that turns unstable where two modes
         // coalesce (panel flutter): then the rightmost mode found afresh at each ū.
         Err(Error::NotFound(_)) => flutter_scan(model, lo, hi),
-        r => r,
+        Ok(f) => eigen::hopf_crossing(f.u, f.lambda, (lo, hi)),
+        Err(e) => Err(e),
     }
 }
 
@@ -190,18 +191,7 @@ pub fn flutter_scan<M: Residual + ?Sized>(model: &M, lo: f64, hi: f64) -> Result
         }
     }
     let (u, lambda) = if a.1.re.abs() < b.1.re.abs() { a } else { b };
-    if lambda.re.abs() > 1e-6 * lambda.norm() {
-        return Err(Error::NotFound(format!(
-            "the rightmost complex mode jumps across zero at u = {u} (Re λ = {:.3e} at the \
-             closest point): no Hopf crossing found in [{lo}, {hi}]",
-            lambda.re
-        )));
-    }
-    Ok(Flutter {
-        u,
-        frequency: lambda.im,
-        lambda,
-    })
+    eigen::hopf_crossing(u, lambda, (lo, hi))
 }
 
 /// The `k` eigenpairs with Im λ ≥ 0 (one member of each complex pair) of largest real
