@@ -278,11 +278,17 @@ def test_process_pool_worker_death_is_a_broken_pool(uf, modes, tmp_path):
     assert any("no model was assembled" in n for n in info.value.__notes__)
 
 
+# Rom.from_modes first checks that the two modes are eigenpairs of the model: 4 residual
+# evaluations per mode, in the calling process, before any batch of the build.
+CHECK = 8
+
+
 @pytest.mark.parametrize("where", ["serial", "threads", "processes"])
 def test_a_raising_residual_raises_the_users_exception(uf, modes, where):
     # A worker process receives a fresh copy of the model with each batch (call count 0),
-    # so there the residual fails at its first call; in-process at the 20th.
-    f = om.RaiseAfter(om.RefResidual(**SUB), after=1 if where == "processes" else 20)
+    # so there the residual fails at its (CHECK + 1)-th call, in its first batch;
+    # in-process at the 20th evaluation of the build.
+    f = om.RaiseAfter(om.RefResidual(**SUB), after=CHECK + 1 if where == "processes" else CHECK + 20)
     m = lcorom.Model.from_function(f, N_STATES)
     if where == "serial":
         with pytest.raises(om.ModelFailure) as info:
@@ -299,7 +305,7 @@ def test_a_raising_residual_raises_the_users_exception(uf, modes, where):
     if where == "threads":
         # One worker thread: the batches after the failing one were cancelled, not run
         # (245 evaluations in 16 batches; it failed in the second).
-        assert f.calls < 3 * 16 + 1
+        assert f.calls < CHECK + 3 * 16 + 1
 
 
 def _bad(value, vectorized=False):
@@ -361,7 +367,7 @@ def test_keyboard_interrupt_from_a_worker_cancels_the_build(uf, modes):
     # A residual on a worker thread sends SIGINT to this process, as Ctrl-C would, and is
     # held until lcorom has raised, so the build cannot finish first.
     release = threading.Event()
-    f = om.Interrupt(om.RefResidual(**SUB), after=20, release=release, pid=os.getpid())
+    f = om.Interrupt(om.RefResidual(**SUB), after=CHECK + 20, release=release, pid=os.getpid())
     m = lcorom.Model.from_function(f, N_STATES)
     with cf.ThreadPoolExecutor(1) as pool:
         ex = Recording(pool)
@@ -373,14 +379,14 @@ def test_keyboard_interrupt_from_a_worker_cancels_the_build(uf, modes):
     assert len(ex.futures) == 16
     # The batch of call 20 (the second) was running; the 14 queued after it never ran.
     assert sum(fu.cancelled() for fu in ex.futures) == 14
-    assert f.calls == 32
+    assert f.calls == CHECK + 32
 
 
 def test_keyboard_interrupt_from_progress_cancels_the_build(uf, modes):
     # The third batch is held until lcorom has raised, so the build is still running when
     # the callback raises after the second.
     release = threading.Event()
-    m = lcorom.Model.from_function(om.Interrupt(om.RefResidual(**SUB), 33, release), N_STATES)
+    m = lcorom.Model.from_function(om.Interrupt(om.RefResidual(**SUB), CHECK + 33, release), N_STATES)
 
     def progress(done, total):
         assert total == 245

@@ -32,3 +32,21 @@ def test_a_genuine_crossing_next_to_it_is_still_found():
     f = lcorom.Model.from_function(crossing, 4).flutter(u_min=0.5, u_max=2.0)
     assert f.u == pytest.approx(1.5, abs=1e-10)
     assert f.frequency == pytest.approx(1.0, abs=1e-10)
+
+
+def test_modes_handed_in_must_be_eigenpairs_of_the_model():
+    af = lcorom.Aerofoil(beta3=3.0)
+    uf = af.flutter_speed()
+    e = af.eigen(uf)
+    k = int(np.argmax(np.where(e.values.imag > 0, e.values.real, -np.inf)))
+    lam, right, left = e.values[[k]], e.right[:, [k]], e.left[:, [k]]
+    # Three times the true eigenvalue with the true vectors: refused, naming the mode.
+    with pytest.raises(ValueError, match=r"eigenvalues: mode 0 .* is not an eigenpair"):
+        lcorom.Rom.from_modes(af, uf, 3.0 * lam, right, left, order=3, param_order=1)
+    with pytest.raises(ValueError, match=r"eigenvalues: mode 0"):
+        lcorom.Rom.from_modes(af, uf, 3.0 * lam, right, left, order=3, param_order=1, method="fd")
+    # The true pair builds the same ROM as Rom.build on "critical".
+    a = lcorom.Rom.from_modes(af, uf, lam, right, left, order=3, param_order=1)
+    b = lcorom.Rom.build(af, uf, ["critical"], order=3, param_order=1)
+    for (xa, ca), (xb, cb) in zip(a.terms, b.terms):
+        assert np.array_equal(xa, xb) and np.allclose(ca, cb, rtol=1e-12, atol=1e-14)

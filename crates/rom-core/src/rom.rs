@@ -64,6 +64,11 @@ pub struct Modes {
     pub psi: Vec<Vec<C64>>,
 }
 
+/// Relative tolerance of [`Modes::check_eigenpairs`]: well above the O(√ε) error of the
+/// difference Aφ, far below what a wrong eigenvalue leaves (a relative error δ in λ gives
+/// about δ/2).
+pub const EIGENPAIR_TOL: f64 = 1e-6;
+
 /// Relative tolerance of the biorthonormality check of [`Modes::new`].
 pub const BIORTHONORMAL_TOL: f64 = 1e-8;
 
@@ -152,6 +157,102 @@ impl Modes {
             phi: sel.iter().map(|&k| eig.phi(k)).collect::<Result<_>>()?,
             psi: sel.iter().map(|&k| eig.psi(k)).collect::<Result<_>>()?,
         })
+    }
+
+    /// Checks that the modes are eigenpairs of A(ū₀): ‖Aφ − λφ‖ ≤ [`EIGENPAIR_TOL`]·(‖Aφ‖ +
+    /// |λ|‖φ‖) for every mode, with Aφ from central differences of the residual along Re φ
+    /// and Im φ (4 evaluations per mode, one batch), and the same for the left vectors,
+    /// ‖Aᴴψ − λ̄ψ‖, where the model gives its Jacobian (dense or sparse; left vectors of a
+    /// model known only by evaluations or in descriptor form are not checked).
+    /// An error names the mode and whether its eigenvalue or its vectors are at fault.
+    pub fn check_eigenpairs<M: Residual + ?Sized>(&self, model: &M, u0: f64) -> Result<()> {
+        let n = model.dim();
+        let m = self.eigenvalues.len();
+        let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+        let h = crate::fd_jacobian::CENTRAL_STEP;
+        let mut points = crate::error::try_zeros(4 * m * n, "the eigenpair check")?;
+        let mut steps = Vec::with_capacity(2 * m);
+        for (j, phi) in self.phi.iter().enumerate() {
+            for (part, im) in [false, true].into_iter().enumerate() {
+                let d: Vec<f64> = phi.iter().map(|z| if im { z.im } else { z.re }).collect();
+                let dn = d.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+                let hd = if dn > 0.0 { h / dn } else { 0.0 };
+                steps.push(hd);
+                for (s, sign) in [1.0, -1.0].into_iter().enumerate() {
+                    let at = ((2 * j + part) * 2 + s) * n;
+                    for (x, di) in points[at..at + n].iter_mut().zip(&d) {
+                        *x = sign * hd * di;
+                    }
+                }
+            }
+        }
+        let mut out = crate::error::try_zeros(points.len(), "the eigenpair check")?;
+        model.residual_batch(&points, &vec![crate::model::Theta::at(u0); 4 * m], &mut out)?;
+        crate::model::check_residual_finite(&out, n, 0)?;
+        let refuse = |j: usize, which: &str, r: f64, scale: f64| {
+            Error::invalid(
+                which,
+                format!(
+                    "mode {j} (λ = {:.6e}) is not an eigenpair of A at u0 = {u0}: \
+                     ‖Aφ − λφ‖ is {:.2e} of ‖Aφ‖ + |λ|‖φ‖ (allowed {EIGENPAIR_TOL:.0e}); \
+                     give the eigenvalue that belongs to the vectors",
+                    self.eigenvalues[j],
+                    r / scale
+                ),
+            )
+        };
+        for (j, (phi, lambda)) in self.phi.iter().zip(&self.eigenvalues).enumerate() {
+            let part = |k: usize, i: usize| -> f64 {
+                let hd = steps[2 * j + k];
+                if hd == 0.0 {
+                    return 0.0;
+                }
+                let at = |s: usize| out[((2 * j + k) * 2 + s) * n + i];
+                (at(0) - at(1)) / (2.0 * hd)
+            };
+            let aphi: Vec<C64> = (0..n).map(|i| C64::new(part(0, i), part(1, i))).collect();
+            let r: Vec<C64> = aphi.iter().zip(phi).map(|(a, p)| a - lambda * p).collect();
+            let scale = norm(&aphi) + lambda.norm() * norm(phi);
+            if norm(&r) > EIGENPAIR_TOL * scale {
+                return Err(refuse(j, "eigenvalues", norm(&r), scale));
+            }
+        }
+        // Aᴴψ from a Jacobian the model gives (no evaluations); not checked otherwise.
+        let ah = |psi: &[C64]| -> Result<Option<Vec<C64>>> {
+            Ok(match model.linear_part(u0)? {
+                crate::model::LinearPart::Dense(a) => Some(
+                    (0..n)
+                        .map(|c| (0..n).map(|i| psi[i] * a[(i, c)]).sum::<C64>())
+                        .collect(),
+                ),
+                crate::model::LinearPart::Sparse(a) => {
+                    let (sym, val) = (a.symbolic(), a.val());
+                    Some(
+                        (0..n)
+                            .map(|c| {
+                                sym.col_range(c)
+                                    .map(|p| psi[sym.row_idx()[p]] * val[p])
+                                    .sum()
+                            })
+                            .collect(),
+                    )
+                }
+                _ => None,
+            })
+        };
+        for (j, (psi, lambda)) in self.psi.iter().zip(&self.eigenvalues).enumerate() {
+            let Some(ah) = ah(psi)? else { break };
+            let r: Vec<C64> = ah
+                .iter()
+                .zip(psi)
+                .map(|(x, p)| x - lambda.conj() * p)
+                .collect();
+            let scale = norm(&ah) + lambda.norm() * norm(psi);
+            if norm(&r) > EIGENPAIR_TOL * scale {
+                return Err(refuse(j, "left", norm(&r), scale));
+            }
+        }
+        Ok(())
     }
 
     /// Modes computed elsewhere, checked: finite, of one length n, Im λ ≥ 0, real vectors
@@ -493,6 +594,9 @@ impl FdBuild {
     ) -> Result<FdBuild> {
         let u0 = check_u0(model, u0)?;
         tensor::check_orders(order, param_order)?;
+        if modes.phi.first().is_some_and(|p| p.len() == model.dim()) {
+            modes.check_eigenpairs(model, u0)?;
+        }
         if modes.phi[0].len() != model.dim() {
             return Err(Error::invalid(
                 "modes",
@@ -691,6 +795,9 @@ impl Rom {
         match method {
             Method::Analytic => {
                 let u0 = check_u0(model, u0)?;
+                if modes.phi.first().is_some_and(|p| p.len() == model.dim()) {
+                    modes.check_eigenpairs(model, u0)?;
+                }
                 let (basis, coords) = real_basis(&modes.phi, &modes.real())?;
                 let projection = modes.projection();
                 let tc =
