@@ -75,7 +75,8 @@ class Model:
         product. With ``mass`` (a constant (n, n) matrix E, dense or sparse) the model is
         E Ẇ = F(W, u): ``residual`` gives F, ``jacobian``/``jac_sparsity``/``jvp`` are of
         F, and the eigen-analysis factors Â − σE. ``u_range`` is the parameter interval
-        searched by default (flutter)."""
+        searched by default (flutter). ``jac_sparsity``, ``mass`` and the sparse results
+        (``sparse_jacobian``, ``sparse_descriptor``) need scipy; a dense model does not."""
     @property
     def n(self) -> int: ...
     @property

@@ -263,3 +263,24 @@ def test_hopf_normal_form_on_the_sparse_path_equals_the_dense_one():
     assert abs(b.l2 - a.l2) < 1e-7 * max(1.0, abs(a.l2))
     assert abs(a.dlambda_du - 1.0) < 1e-7 and abs(b.dlambda_du - 1.0) < 1e-7
     assert a.criticality == b.criticality == "supercritical"
+
+
+def test_a_model_with_a_dense_jacobian_needs_no_scipy():
+    # scipy is needed only for the sparse arguments and results; hide it in a fresh
+    # interpreter and run a dense model with its own Jacobian.
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "sys.modules['scipy'] = None\n"
+        "sys.modules['scipy.sparse'] = None\n"
+        "import numpy as np, lcorom\n"
+        "f = lambda w, u, wg: np.array([(u - 1) * w[0] - w[1], w[0] + (u - 1) * w[1]])\n"
+        "j = lambda u: np.array([[u - 1.0, -1.0], [1.0, u - 1.0]])\n"
+        "m = lcorom.Model.from_function(f, 2, jacobian=j, positive=False, u_range=(0.5, 1.5))\n"
+        "print(round(m.flutter().u, 12))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "1.0"

@@ -176,11 +176,9 @@ impl FunctionModel {
         let n = self.n;
         Python::attach(|py| {
             let a = f.call1(py, (u,)).map_err(callback)?.into_bound(py);
-            let sparse = py
-                .import("scipy.sparse")
-                .and_then(|sp| sp.call_method1("issparse", (&a,)))
-                .and_then(|b| b.extract::<bool>())
-                .map_err(callback)?;
+            // A scipy.sparse matrix (scipy itself is optional: a dense array needs none).
+            let sparse =
+                a.hasattr("tocoo").map_err(callback)? && a.hasattr("nnz").map_err(callback)?;
             if sparse {
                 return crate::convert::sparse_matrix(py, "jacobian", &a, n)
                     .map(LinearPart::Sparse)
