@@ -1,7 +1,7 @@
 //! Eigenpairs, biorthonormal scaling, the flutter point and the modal round trip.
 
 use lcorom::eigen::{decompose, eigen, flutter, select_modes, ModeSelector};
-use lcorom::{Aerofoil, AerofoilParams};
+use lcorom::{Aerofoil, AerofoilParams, Residual, Theta};
 use num_complex::Complex64 as C64;
 
 fn dot_h(a: &[C64], b: &[C64]) -> C64 {
@@ -293,6 +293,37 @@ fn badly_scaled_matrix_keeps_its_eigenvalues() {
                 r.norm() <= 1e-10 * row.max(1e-300),
                 "mode {k}, row {i}: {r}"
             );
+        }
+    }
+}
+
+/// Two real eigenvalues 0.2 ± √(1 − u) that merge at u = 1 into the pair 0.2 ± i√(u − 1),
+/// born unstable, beside the stable oscillator −0.1 ± i: the largest real part among
+/// complex pairs jumps from −0.1 to 0.2 at u = 1 without crossing zero.
+struct Merging;
+
+impl Residual for Merging {
+    fn dim(&self) -> usize {
+        4
+    }
+    fn residual(&self, w: &[f64], t: Theta, out: &mut [f64]) -> lcorom::Result<()> {
+        out[0] = 0.2 * w[0] + w[1];
+        out[1] = -(t.u - 1.0) * w[0] + 0.2 * w[1];
+        out[2] = -0.1 * w[2] - w[3];
+        out[3] = w[2] - 0.1 * w[3];
+        Ok(())
+    }
+}
+
+#[test]
+fn real_eigenvalues_merging_into_an_unstable_pair_are_no_flutter_point() {
+    for r in [
+        flutter(&Merging, 0.5, 2.0),
+        lcorom::stability::flutter(&Merging, Some(0.5), Some(2.0)),
+    ] {
+        match r {
+            Err(lcorom::Error::NotFound(msg)) => assert!(msg.contains("no Hopf point"), "{msg}"),
+            other => panic!("expected no Hopf point, got {other:?}"),
         }
     }
 }

@@ -50,3 +50,14 @@ def test_modes_handed_in_must_be_eigenpairs_of_the_model():
     b = lcorom.Rom.build(af, uf, ["critical"], order=3, param_order=1)
     for (xa, ca), (xb, cb) in zip(a.terms, b.terms):
         assert np.array_equal(xa, xb) and np.allclose(ca, cb, rtol=1e-12, atol=1e-14)
+
+
+def test_booleans_and_negative_counts_are_not_sizes():
+    f = lambda w, u, wg: -w  # noqa: E731
+    with pytest.raises(ValueError, match="n: must be an integer, not a bool"):
+        lcorom.Model.from_function(f, True)
+    m = lcorom.Model.from_function(f, 2)
+    for k, match in ((-1, "k: must be an integer of at least 1, got -1"),
+                     (True, "k: must be an integer, not a bool")):
+        with pytest.raises(ValueError, match=match):
+            m.eigen(1.0, k=k)

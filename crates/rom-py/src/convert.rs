@@ -128,3 +128,28 @@ pub fn to_scipy<'py>(
         Some(&[("shape", (a.nrows(), a.ncols()))].into_py_dict(py)?),
     )
 }
+
+/// A count argument (a size, a number of pairs): a Python integer of at least `min`, not a
+/// bool (True is not a size); a ValueError naming `name` otherwise.
+pub fn count(name: &str, value: &Bound<'_, PyAny>, min: usize) -> PyResult<usize> {
+    if value.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(PyValueError::new_err(format!(
+            "{name}: must be an integer, not a bool ({value})"
+        )));
+    }
+    let v: i128 = value.extract().map_err(|_| {
+        PyValueError::new_err(format!(
+            "{name}: must be an integer, got {}",
+            value
+                .get_type()
+                .name()
+                .map_or("?".into(), |n| n.to_string())
+        ))
+    })?;
+    if v < min as i128 || v > usize::MAX as i128 {
+        return Err(PyValueError::new_err(format!(
+            "{name}: must be an integer of at least {min}, got {v}"
+        )));
+    }
+    Ok(v as usize)
+}

@@ -261,7 +261,7 @@ impl PyModel {
     fn from_function(
         py: Python<'_>,
         residual: Bound<'_, PyAny>,
-        n: i64,
+        n: Bound<'_, PyAny>,
         state_names: Option<Vec<String>>,
         outputs: Option<Bound<'_, pyo3::types::PyDict>>,
         parameter: &str,
@@ -277,12 +277,7 @@ impl PyModel {
         if !residual.is_callable() {
             return Err(PyValueError::new_err("residual: must be callable"));
         }
-        if n < 1 {
-            return Err(PyValueError::new_err(format!(
-                "n: must be a positive integer, got {n}"
-            )));
-        }
-        let n = n as usize;
+        let n = crate::convert::count("n", &n, 1)?;
         let names = match state_names.clone() {
             Some(s) if s.len() != n => {
                 return Err(PyValueError::new_err(format!(
@@ -543,9 +538,10 @@ impl PyModel {
         &self,
         py: Python<'_>,
         u: f64,
-        k: Option<usize>,
+        k: Option<Bound<'_, PyAny>>,
         sigma: Option<C64>,
     ) -> PyResult<PyEigen> {
+        let k = k.map(|k| crate::convert::count("k", &k, 1)).transpose()?;
         let u = self.u(u)?;
         let m = &*self.inner;
         if k.is_none() && sigma.is_some() {
@@ -854,8 +850,11 @@ impl PyHopf {
 /// Rebuilds a pickled `Model.from_function` model from its arguments.
 #[pyfunction]
 pub fn _model_from_spec(py: Python<'_>, spec: &Bound<'_, PyAny>) -> PyResult<PyModel> {
-    let (residual, n, kw): (Bound<'_, PyAny>, i64, Bound<'_, pyo3::types::PyDict>) =
-        spec.extract()?;
+    let (residual, n, kw): (
+        Bound<'_, PyAny>,
+        Bound<'_, PyAny>,
+        Bound<'_, pyo3::types::PyDict>,
+    ) = spec.extract()?;
     let get = |k: &str| -> PyResult<Option<Bound<'_, PyAny>>> {
         Ok(kw.get_item(k)?.filter(|v| !v.is_none()))
     };
