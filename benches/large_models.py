@@ -11,11 +11,11 @@ Run: python benches/large_models.py [N ...]        (default N = 30 100 1000)
 from __future__ import annotations
 
 import json
-import os
 import resource
-import subprocess
 import sys
 import time
+
+from fresh_process import run_case
 
 U = 120.0  # m/s, for the eigenpairs
 
@@ -67,14 +67,9 @@ def main(argv: list[str]) -> None:
     rows = []
     for n_el in ns:
         for kind in ("native", "black box"):
-            r = subprocess.run([sys.executable, __file__, "--case", kind, str(n_el)],
-                               capture_output=True, text=True, env=os.environ)
-            if r.returncode != 0:
-                print(r.stderr, file=sys.stderr)
-                continue
-            row = json.loads(r.stdout.strip().splitlines()[-1])
-            print(json.dumps(row), file=sys.stderr, flush=True)
-            rows.append(row)
+            row = run_case(__file__, kind, str(n_el))
+            if row is not None:
+                rows.append(row)
     print("| N | n | model | flutter (s) | U_F (m/s) | eigen k=6 (s) | FD ROM build (s) | "
           "residual calls (flutter / eigen / ROM) | peak (MB) |")
     print("|---|---|---|---|---|---|---|---|---|")

@@ -12,9 +12,10 @@ from __future__ import annotations
 import json
 import os
 import resource
-import subprocess
 import sys
 import time
+
+from fresh_process import run_case
 
 import numpy as np
 
@@ -68,14 +69,9 @@ def main(argv: list[str]) -> None:
     ns = [int(a) for a in (argv[1:] if bdf else argv)] or [500, 5000, 50000]
     rows = []
     for n in ns:
-        r = subprocess.run([sys.executable, __file__, "--case", str(n), "bdf" if bdf else "-"],
-                           capture_output=True, text=True)
-        if r.returncode != 0:
-            print(r.stderr, file=sys.stderr)
-            continue
-        row = json.loads(r.stdout.strip().splitlines()[-1])
-        print(json.dumps(row), file=sys.stderr, flush=True)
-        rows.append(row)
+        row = run_case(__file__, str(n), "bdf" if bdf else "-")
+        if row is not None:
+            rows.append(row)
     print("| N | n | flutter (s) | λ_F | FD ROM build (s) | residual points | ROM LCO (s) | "
           "ROM amplitude | BDF (s) | BDF amplitude | peak (MB) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")

@@ -27,6 +27,10 @@ pub const CENTRAL_STEP: f64 = 1.4901161193847656e-8;
 /// so that memory stays O(n) for any number of colours.
 const BATCH_VALUES: usize = 1 << 22;
 
+/// A batched residual `eval(points, thetas, out)`: k points point-major (k·n values in and
+/// out) at the k parameter values.
+pub type BatchedResidual<'a> = dyn FnMut(&[f64], &[Theta], &mut [f64]) -> Result<()> + 'a;
+
 /// Where the Jacobian of an n-state model may have nonzeros, with a column colouring.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pattern {
@@ -172,7 +176,7 @@ impl Pattern {
         w0: &[f64],
         theta: Theta,
         h: f64,
-        eval: &mut dyn FnMut(&[f64], &[Theta], &mut [f64]) -> Result<()>,
+        eval: &mut BatchedResidual<'_>,
     ) -> Result<SparseColMat<usize, f64>> {
         let n = self.n;
         if w0.len() != n {
@@ -216,9 +220,9 @@ impl Pattern {
                 for &j in &members[c] {
                     // The actual steps, as represented in floating point.
                     let step = (w0[j] + h) - (w0[j] - h);
-                    for p in self.col_ptr[j]..self.col_ptr[j + 1] {
-                        let i = self.rows[p];
-                        vals[p] = (plus[i] - minus[i]) / step;
+                    let col = self.col_ptr[j]..self.col_ptr[j + 1];
+                    for (v, &i) in vals[col.clone()].iter_mut().zip(&self.rows[col]) {
+                        *v = (plus[i] - minus[i]) / step;
                     }
                 }
             }

@@ -583,9 +583,9 @@ enum LinearSolves {
     /// bordered system is solved by deflation: x = P(σI − A)⁻¹P(b − sq) with P = I − qpᴴ,
     /// refined with the exact operator until the residual stops falling.
     Sparse {
-        linear: crate::shift_invert::Linear,
+        linear: Box<crate::shift_invert::Linear>,
         shifted: Vec<crate::shift_invert::ShiftedLu>,
-        near: crate::shift_invert::ShiftedLu,
+        near: Box<crate::shift_invert::ShiftedLu>,
         q: Vec<C64>,
         p: Vec<C64>,
         omega: f64,
@@ -640,9 +640,9 @@ impl LinearSolves {
             })?;
         let near = linear.shifted(C64::new(0.0, omega * (1.0 + DEFLATION_OFFSET)))?;
         Ok(LinearSolves::Sparse {
-            linear,
+            linear: Box::new(linear),
             shifted,
-            near,
+            near: Box::new(near),
             q: q.to_vec(),
             p: p.to_vec(),
             omega,
