@@ -327,3 +327,55 @@ fn real_eigenvalues_merging_into_an_unstable_pair_are_no_flutter_point() {
         }
     }
 }
+
+/// An oscillator about W = 0 with the residual `offset` at W = 0 and a linear part the
+/// model may state (dense) or leave to differences.
+struct Offset {
+    offset: f64,
+    dense: bool,
+}
+
+impl Residual for Offset {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn residual(&self, w: &[f64], t: Theta, out: &mut [f64]) -> lcorom::Result<()> {
+        out[0] = (t.u - 1.0) * w[0] - w[1] + self.offset;
+        out[1] = w[0] + (t.u - 1.0) * w[1];
+        Ok(())
+    }
+    fn linear_part(&self, u: f64) -> lcorom::Result<lcorom::model::LinearPart> {
+        Ok(if self.dense {
+            lcorom::model::LinearPart::Dense(lcorom::faer::Mat::from_fn(2, 2, |i, j| {
+                [[u - 1.0, -1.0], [1.0, u - 1.0]][i][j]
+            }))
+        } else {
+            lcorom::model::LinearPart::Unknown
+        })
+    }
+}
+
+/// Expected: the residual of a unit state of signs ±1 is at most |u − 1| + 1 (= 1.2 at
+/// u = 1.2, 1 at the crossing), so an offset of 1e-3 is 1e-3 of the residual's scale and
+/// far above the allowed 1e-8: refused by eigen, flutter and the equilibrium check
+/// itself, whether A is given or differenced; the exact equilibrium passes and flutters
+/// at u = 1 with frequency 1.
+#[test]
+fn an_equilibrium_offset_is_refused_and_an_exact_one_passes() {
+    for dense in [false, true] {
+        let bad = Offset { offset: 1e-3, dense };
+        let refused = |r: lcorom::Result<()>| match r {
+            Err(lcorom::Error::InvalidArgument { name, reason }) => {
+                assert_eq!(name, "model");
+                assert!(reason.contains("not an equilibrium at u = 1.2"), "{reason}");
+            }
+            other => panic!("expected the offset to be refused, got {other:?}"),
+        };
+        refused(eigen(&bad, 1.2).map(|_| ()));
+        refused(lcorom::model::check_equilibrium(&bad, 1.2, None));
+        assert!(flutter(&bad, 0.5, 2.0).is_err());
+        let good = Offset { offset: 0.0, dense };
+        let f = flutter(&good, 0.5, 2.0).unwrap();
+        assert!((f.u - 1.0).abs() < 1e-10 && (f.frequency - 1.0).abs() < 1e-10);
+    }
+}

@@ -539,11 +539,11 @@ fn aerofoil_coefficients_analytic_and_fd_agree() {
 }
 
 /// Expected: a ROM on every mode is the full-order polynomial system in other coordinates,
-/// so its c₁, c₂ equal the full model's up to the scaling of q (|σ|² from the ratio of
-/// the pitch gains |c·q|), and its amplitude predictions are the same. A ROM on the
-/// critical mode alone keeps c₁ (B = 0, so c₁ involves only C on the critical mode) but
-/// not c₂, which needs h₂₁ in the other modes' directions (a Galerkin projection does not
-/// slave them).
+/// and its normal form is reported in the model's normalisation (‖W(q)‖ = 1), so its c₁,
+/// c₂, l₁, gains and amplitude predictions equal the full model's. A ROM on the critical
+/// mode alone keeps c₁ (B = 0, so c₁ involves only C on the critical mode) but not c₂,
+/// which needs h₂₁ in the other modes' directions (a Galerkin projection does not slave
+/// them).
 #[test]
 fn rom_normal_form_matches_the_full_order_model() {
     let af = aerofoil(-3.0, 20.0);
@@ -559,20 +559,22 @@ fn rom_normal_form_matches_the_full_order_model() {
     for (modes, whole) in [(all, true), (vec![eigen::ModeSelector::Critical], false)] {
         let rom = Rom::build(&af, u, &modes, 5, 3, Method::Analytic).unwrap();
         let nr = normal_form::hopf_rom(&rom, u, &Options::default()).unwrap();
-        let s2 = (full.gain("alpha").unwrap() / nr.gain("alpha").unwrap()).powi(2);
         println!(
             "ROM on {} modes: c1 rel. error {:.2e}, c2 rel. error {:.2e}, dλ/dū rel. error {:.2e}",
             rom.m(),
-            crel(nr.c1 * s2, full.c1),
-            crel(nr.c2 * s2 * s2, full.c2),
+            crel(nr.c1, full.c1),
+            crel(nr.c2, full.c2),
             crel(nr.dlambda_du, full.dlambda_du)
         );
-        assert!(crel(nr.c1 * s2, full.c1) < 1e-9);
+        assert!(crel(nr.c1, full.c1) < 1e-9);
+        assert!(rel(nr.l1, full.l1) < 1e-9);
+        assert!(rel(nr.gain("alpha").unwrap(), full.gain("alpha").unwrap()) < 1e-9);
         assert!(crel(nr.dlambda_du, full.dlambda_du) < 1e-9);
         if whole {
-            assert!(crel(nr.c2 * s2 * s2, full.c2) < 1e-8);
+            assert!(crel(nr.c2, full.c2) < 1e-8);
+            assert!(rel(nr.l2, full.l2) < 1e-8);
         } else {
-            assert!(crel(nr.c2 * s2 * s2, full.c2) > 0.1);
+            assert!(crel(nr.c2, full.c2) > 0.1);
         }
         let (a, b) = (
             full.amplitude(1.01 * u, "xi", 3).unwrap(),

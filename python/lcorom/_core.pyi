@@ -375,7 +375,12 @@ def unstable_branch(
 ) -> Branch: ...
 
 class NormalForm:
-    """The Hopf normal form ż = iωz + c₁z|z|² + c₂z|z|⁴ at a flutter point."""
+    """The Hopf normal form ż = iωz + c₁z|z|² + c₂z|z|⁴ at a flutter point.
+
+    W = z q + z̄ q̄ + O(|z|²) with ‖q‖₂ = 1 in the full-order model's coordinates, also
+    for a `Rom` (whose q is scaled so that its lifted vector Φz + Φ̄z̄ has unit norm), so
+    that c₁, c₂, l₁ = Re c₁/ω and l₂ = Re c₂/ω of a model and of its ROM agree.
+    """
 
     @property
     def u(self) -> float: ...

@@ -70,10 +70,11 @@ def test_coloured_difference_equals_the_wings_analytic_descriptor(wing, vectoriz
     m, f, a = black_box(wing, vectorized)
     f.calls = f.points = 0
     e2, a2 = m.sparse_descriptor(U)
-    # E is handed back as given; Â from 2 evaluations per colour of the Python colouring.
+    # E is handed back as given; Â from 2 evaluations per colour of the Python colouring,
+    # and one more for the equilibrium check (R(0) = 0 exactly, so no scale is needed).
     assert abs(e2 - wing.sparse_descriptor(U)[0]).max() == 0.0
-    assert f.points == 2 * greedy_colours(a != 0)
-    assert f.calls == (1 if vectorized else f.points)
+    assert f.points == 2 * greedy_colours(a != 0) + 1
+    assert f.calls == (2 if vectorized else f.points)
     # F is linear in W here (no root spring), so the central difference is exact up to
     # rounding of F's loads, O(ε·|Â|·|W|/h).
     err = abs(a2 - a).max() / abs(a).max()

@@ -88,8 +88,8 @@ def test_aerofoil_analytic_and_fd_forms_agree(params):
 
 def test_subcritical_fold_and_rom():
     """The quintic truncation of the subcritical aerofoil has a fold below ū_L; a ROM on
-    the critical mode gives the same c₁ (scaled by its own q) and the same cubic
-    amplitudes, found from its own flutter point."""
+    the critical mode gives the same c₁ and l₁ (reported in the model's normalisation)
+    and the same cubic amplitudes, found from its own flutter point."""
     af = lcorom.Aerofoil(**SUB)
     nf = lcorom.hopf_normal_form(af)
     uf, amp = nf.fold()
@@ -101,8 +101,9 @@ def test_subcritical_fold_and_rom():
     nr = lcorom.hopf_normal_form(rom)
     assert nr.method == "fd"
     assert nr.u == pytest.approx(nf.u, rel=1e-10)
-    s2 = (nf.gain("alpha") / nr.gain("alpha")) ** 2
-    assert nr.c1 * s2 == pytest.approx(nf.c1, rel=1e-9)
+    assert nr.gain("alpha") == pytest.approx(nf.gain("alpha"), rel=1e-9)
+    assert nr.c1 == pytest.approx(nf.c1, rel=1e-9)
+    assert nr.l1 == pytest.approx(nf.l1, rel=1e-8)
     assert nr.amplitude(0.995 * nf.u, "xi") == pytest.approx(nf.amplitude(0.995 * nf.u, "xi"), rel=1e-8)
 
 

@@ -278,9 +278,10 @@ def test_process_pool_worker_death_is_a_broken_pool(uf, modes, tmp_path):
     assert any("no model was assembled" in n for n in info.value.__notes__)
 
 
-# Rom.from_modes first checks that the two modes are eigenpairs of the model: 4 residual
-# evaluations per mode, in the calling process, before any batch of the build.
-CHECK = 8
+# Rom.from_modes first checks that W = 0 is the equilibrium (R(0) = 0 exactly: one
+# evaluation) and that the two modes are eigenpairs of the model (4 evaluations per
+# mode), in the calling process, before any batch of the build.
+CHECK = 1 + 8
 
 
 @pytest.mark.parametrize("where", ["serial", "threads", "processes"])

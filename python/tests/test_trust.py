@@ -61,3 +61,93 @@ def test_booleans_and_negative_counts_are_not_sizes():
                      (True, "k: must be an integer, not a bool")):
         with pytest.raises(ValueError, match=match):
             m.eigen(1.0, k=k)
+
+
+def offset_oscillator(offset):
+    """A damped oscillator about W = 0 (unit-state residual ‖A v‖∞ = 1.1 for v = ±1)
+    whose residual at W = 0 is `offset`."""
+    def f(w, u, wg):
+        x, y = w
+        return np.array([(u - 1.0) * x - y + offset, x + (u - 1.0) * y])
+    return f
+
+
+def test_an_equilibrium_offset_is_refused_and_an_exact_one_passes():
+    # R(0) = 1e-3 of the residual of a unit state: flutter, eigen and the ROM refuse,
+    # naming the residual and ū; the exact equilibrium gives the crossing at u = 1.
+    bad = lcorom.Model.from_function(offset_oscillator(1.1e-3), 2)
+    for call in (lambda: bad.flutter(u_min=0.5, u_max=2.0), lambda: bad.eigen(1.2),
+                 lambda: bad.jacobian(1.2), lambda: lcorom.Rom.build(bad, 1.0, method="fd")):
+        with pytest.raises(ValueError, match=r"model: W = 0 is not an equilibrium at u = "):
+            call()
+    good = lcorom.Model.from_function(offset_oscillator(0.0), 2)
+    assert good.flutter(u_min=0.5, u_max=2.0).u == pytest.approx(1.0, abs=1e-10)
+
+
+LORENZ = dict(sigma=10.0, b=8.0 / 3.0)
+
+
+def lorenz_about_c_plus(w, r, wg):
+    """Lorenz about its equilibrium C+ = (s, s, r − 1), s = √(b(r − 1)), which moves with
+    r: W = X − C+(r), so that W = 0 is the equilibrium at every r."""
+    sigma, b = LORENZ["sigma"], LORENZ["b"]
+    s = np.sqrt(b * (r - 1.0))
+    x, y, z = w[0] + s, w[1] + s, w[2] + r - 1.0
+    return np.array([sigma * (y - x), x * (r - z) - y, x * y - b * z])
+
+
+def lorenz_dlambda_dr(r):
+    """dλ/dr of the critical eigenvalue at C+ from the analytic A(r) and A'(r):
+    λ' = pᴴA'q / pᴴq with A = [[−σ, σ, 0], [1, −1, −s], [s, s, −b]], s' = b/(2s)."""
+    sigma, b = LORENZ["sigma"], LORENZ["b"]
+    s = np.sqrt(b * (r - 1.0))
+    a = np.array([[-sigma, sigma, 0.0], [1.0, -1.0, -s], [s, s, -b]])
+    ds = b / (2.0 * s)
+    da = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -ds], [ds, ds, 0.0]])
+    lam, right = np.linalg.eig(a)
+    k = int(np.argmax(np.where(lam.imag > 0, lam.real, -np.inf)))
+    laml, left = np.linalg.eig(a.conj().T)
+    p = left[:, int(np.argmin(np.abs(laml - lam[k].conj())))]
+    q = right[:, k]
+    return (p.conj() @ da @ q) / (p.conj() @ q)
+
+
+def test_eigenvalue_derivative_of_models_known_only_by_their_residual():
+    # Lorenz at its subcritical Hopf point r_H = σ(σ + b + 3)/(σ − b − 1), against the
+    # analytic derivative; the Brusselator ẋ = a − (b + 1)x + x²y, ẏ = bx − x²y about
+    # (a, b/a), whose trace is b − 1 − a², at b_H = 1 + a²: dλ/db = 1/2 exactly.
+    sigma, b = LORENZ["sigma"], LORENZ["b"]
+    r_h = sigma * (sigma + b + 3.0) / (sigma - b - 1.0)
+    lorenz = lcorom.Model.from_function(lorenz_about_c_plus, 3, parameter="r")
+    nf = lcorom.hopf_normal_form(lorenz, u=r_h)
+    exact = lorenz_dlambda_dr(r_h)
+    assert exact.real == pytest.approx(0.030222, abs=5e-7)
+    assert abs(nf.dlambda_du - exact) < 1e-6 * abs(exact)
+
+    a = 1.5
+
+    def brusselator(w, bb, wg):
+        x, y = w[0] + a, w[1] + bb / a
+        return np.array([a - (bb + 1.0) * x + x * x * y, bb * x - x * x * y])
+
+    nf = lcorom.hopf_normal_form(lcorom.Model.from_function(brusselator, 2), u=1.0 + a * a)
+    assert abs(nf.dlambda_du - 0.5) < 1e-6
+
+
+def test_an_fd_rom_built_at_zero_parameter_is_accurate():
+    # ẍ − (μ − x²)ẋ + x = 0, a Hopf point at μ = 0: x = √μ y turns it into van der Pol
+    # with parameter μ, whose cycle has amplitude 2(1 + μ²/192 + O(μ⁴)) in y, so the
+    # amplitude in x at μ = 0.2 is 2√μ(1 + μ²/192). The ROM on the critical pair of this
+    # 2-state model is the model itself (cubic, linear in μ): only its ū-step matters.
+    def vdp(w, mu, wg):
+        x, v = w
+        return np.array([v, -x + (mu - x * x) * v])
+
+    m = lcorom.Model.from_function(vdp, 2, state_names=["x", "v"], parameter="mu",
+                                   positive=False)
+    rom = lcorom.Rom.build(m, 0.0, "critical", method="fd")
+    mu = 0.2
+    sol = rom.simulate(mu, 300.0, w0=[0.9, 0.0], rtol=1e-10, atol=1e-12)
+    amp = lcorom.lco_amplitude(sol, "x")
+    assert amp.settled
+    assert amp.value == pytest.approx(2.0 * np.sqrt(mu) * (1.0 + mu**2 / 192.0), abs=1e-4)

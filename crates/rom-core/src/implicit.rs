@@ -295,7 +295,7 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
         non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
     }
     let sys = FullOrder::new(model, u, w0, None)?;
-    let descriptor = match crate::model::linear_part(model, u)? {
+    let descriptor = match crate::model::resolved_linear_part(model, u)? {
         LinearPart::Descriptor(e, a) => Some((e, a)),
         _ => None,
     };

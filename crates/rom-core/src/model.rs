@@ -126,7 +126,11 @@ pub trait Residual: Sync {
     }
 
     /// The Jacobian-vector product ∂R/∂W(W, Θ)·v at any state, into `out`. The default is
-    /// a central difference with step h = √ε·(1 + ‖W‖∞)/‖v‖∞ (two residuals).
+    /// a central difference with step h = √ε·(1 + ‖W‖∞)/‖v‖∞ (two residuals). The step
+    /// that balances truncation O(h²|R'''|) against rounding O(ε|R|/h) is ε^(1/3) only where
+    /// |R'''| ~ |R| on the scale 1 + ‖W‖∞; on the aerofoil's orbits, whose aerodynamic lag
+    /// states are large, ε^(1/3) is the worse step (the shooting's trivial multiplier is
+    /// off by 2e-6 instead of under 1e-6), so √ε stays.
     fn jvp(&self, w: &[f64], theta: Theta, v: &[f64], out: &mut [f64]) -> Result<()> {
         let vn = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         if vn == 0.0 {
@@ -134,7 +138,7 @@ pub trait Residual: Sync {
             return Ok(());
         }
         let wn = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let h = 1.5e-8 * (1.0 + wn) / vn;
+        let h = crate::fd_jacobian::CENTRAL_STEP * (1.0 + wn) / vn;
         let wp: Vec<f64> = w.iter().zip(v).map(|(a, b)| a + h * b).collect();
         let wm: Vec<f64> = w.iter().zip(v).map(|(a, b)| a - h * b).collect();
         let mut rm = vec![0.0; out.len()];
@@ -348,8 +352,9 @@ fn check_square(what: &str, rows: usize, cols: usize, n: usize) -> Result<()> {
 
 /// A(ū) as a sparse matrix, for any model: its sparse Jacobian, the coloured difference
 /// of its pattern, its dense Jacobian with the zeros dropped, or (up to
-/// [`DENSE_FD_MAX_DIM`] states) the dense difference. A descriptor pair is refused (its
-/// A = E⁻¹Â is dense; use [`linear_part`] and factor Â − σE).
+/// [`DENSE_FD_MAX_DIM`] states) the dense difference, after [`check_equilibrium`]. A
+/// descriptor pair is refused (its A = E⁻¹Â is dense; use [`linear_part`] and factor
+/// Â − σE).
 pub fn sparse_jacobian<M: Residual + ?Sized>(
     model: &M,
     u: f64,
@@ -359,16 +364,20 @@ pub fn sparse_jacobian<M: Residual + ?Sized>(
         check_square("the Jacobian", d.nrows(), d.ncols(), n)?;
         Ok(sparse_from_dense(&d))
     };
-    match linear_part(model, u)? {
-        LinearPart::Sparse(a) => Ok(a),
-        LinearPart::Dense(d) => dense(d),
-        LinearPart::Unknown => dense(jacobian(model, u)?),
+    let a = match resolved_linear_part(model, u)? {
+        LinearPart::Sparse(a) => a,
+        LinearPart::Dense(d) => dense(d)?,
+        LinearPart::Unknown => return dense(jacobian(model, u)?),
         LinearPart::Pattern(_) => unreachable!("linear_part resolves a pattern"),
-        LinearPart::Descriptor(..) => Err(Error::invalid(
-            "model",
-            "has a descriptor form E dW/dt = Â W, whose A = E⁻¹Â is not sparse",
-        )),
-    }
+        LinearPart::Descriptor(..) => {
+            return Err(Error::invalid(
+                "model",
+                "has a descriptor form E dW/dt = Â W, whose A = E⁻¹Â is not sparse",
+            ))
+        }
+    };
+    check_equilibrium(model, u, Some(probe_scale(a.as_ref())))?;
+    Ok(a)
 }
 
 /// The nonzero entries of a dense matrix as a sparse one.
@@ -392,8 +401,22 @@ pub fn sparse_from_dense(d: &Mat<f64>) -> SparseColMat<usize, f64> {
 }
 
 /// The model's [`Residual::linear_part`] at `u`, checked for size, with a pattern resolved
-/// into the sparse matrix of its coloured difference.
+/// into the sparse matrix of its coloured difference, after [`check_equilibrium`] at `u`
+/// (one more evaluation, R(0, ū), when that is exactly zero).
 pub fn linear_part<M: Residual + ?Sized>(model: &M, u: f64) -> Result<LinearPart> {
+    let part = resolved_linear_part(model, u)?;
+    let scale = match &part {
+        LinearPart::Dense(a) => Some(dense_probe_scale(a)),
+        LinearPart::Sparse(a) => Some(probe_scale(a.as_ref())),
+        _ => None,
+    };
+    check_equilibrium(model, u, scale)?;
+    Ok(part)
+}
+
+/// [`linear_part`] without the equilibrium check, for a linearisation that is not about
+/// the equilibrium (the Newton matrix of an implicit integration).
+pub fn resolved_linear_part<M: Residual + ?Sized>(model: &M, u: f64) -> Result<LinearPart> {
     let n = model.dim();
     let part = model.linear_part(u)?;
     match &part {
@@ -436,6 +459,98 @@ pub fn check_residual_finite(out: &[f64], n: usize, offset: usize) -> Result<()>
     }
 }
 
+/// How far from zero the residual at W = 0 may be: [`check_equilibrium`] allows
+/// ‖R(0, ū)‖∞ up to this fraction of the residual of a unit state, ‖A v‖∞ with ‖v‖∞ = 1.
+pub const EQUILIBRIUM_TOL: f64 = 1e-8;
+
+/// `Ok` when W = 0 is an equilibrium of the model at `u`: ‖R(0, ū)‖∞ ≤ [`EQUILIBRIUM_TOL`]
+/// · s, with s = ‖A v‖∞ the residual of a unit state v of pseudo-random signs (a state
+/// offset by δ from the true equilibrium leaves R(0) ≈ −Aδ). One evaluation, R(0), when
+/// it is exactly zero; otherwise s is `scale` when the caller knows A, else the central
+/// difference along ±√ε v (two more evaluations, one batch). lcorom expands the model
+/// about W = 0, so an offset equilibrium would silently move every eigenvalue and
+/// amplitude: the error names the residual and ū.
+pub fn check_equilibrium<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    scale: Option<f64>,
+) -> Result<()> {
+    let n = model.dim();
+    let inf = |x: &[f64]| x.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let mut r0 = crate::error::try_zeros(n, "the equilibrium check")?;
+    model.residual_batch(&vec![0.0; n], &[Theta::at(u)], &mut r0)?;
+    check_residual_finite(&r0, n, 0)?;
+    let offset = inf(&r0);
+    if offset == 0.0 {
+        return Ok(());
+    }
+    let scale = match scale {
+        Some(s) => s,
+        None => {
+            let (v, h) = (unit_probe(n), crate::fd_jacobian::CENTRAL_STEP);
+            let mut w = crate::error::try_zeros(2 * n, "the equilibrium check")?;
+            for (i, vi) in v.iter().enumerate() {
+                w[i] = h * vi;
+                w[n + i] = -h * vi;
+            }
+            let mut out = crate::error::try_zeros(2 * n, "the equilibrium check")?;
+            model.residual_batch(&w, &[Theta::at(u); 2], &mut out)?;
+            check_residual_finite(&out, n, 1)?;
+            let d: Vec<f64> = (0..n).map(|i| out[i] - out[n + i]).collect();
+            inf(&d) / (2.0 * h)
+        }
+    };
+    if offset > EQUILIBRIUM_TOL * scale {
+        return Err(Error::invalid(
+            "model",
+            format!(
+                "W = 0 is not an equilibrium at u = {u}: the residual there has max |R_i| = \
+                 {offset:.3e} ({:.1e} of the residual of a unit state, {scale:.3e}; allowed \
+                 {EQUILIBRIUM_TOL:.0e}); lcorom expands the model about W = 0, so shift the \
+                 state by the equilibrium (W = W_model − W_eq)",
+                offset / scale
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A unit state of pseudo-random signs (deterministic: a SplitMix64 bit of the index).
+fn unit_probe(n: usize) -> Vec<f64> {
+    (0..n as u64)
+        .map(|i| {
+            let mut z = i.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            if (z ^ (z >> 31)) & 1 == 0 {
+                1.0
+            } else {
+                -1.0
+            }
+        })
+        .collect()
+}
+
+/// ‖A v‖∞ for the [`unit_probe`] v, of a sparse A.
+fn probe_scale(a: faer::sparse::SparseColMatRef<'_, usize, f64>) -> f64 {
+    let v = unit_probe(a.ncols());
+    let mut av = vec![0.0; a.nrows()];
+    for (j, vj) in v.iter().enumerate() {
+        for p in a.symbolic().col_range(j) {
+            av[a.symbolic().row_idx()[p]] += a.val()[p] * vj;
+        }
+    }
+    av.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// ‖A v‖∞ for the [`unit_probe`] v, of a dense A.
+fn dense_probe_scale(a: &Mat<f64>) -> f64 {
+    let v = unit_probe(a.ncols());
+    (0..a.nrows())
+        .map(|i| (0..a.ncols()).map(|j| a[(i, j)] * v[j]).sum::<f64>().abs())
+        .fold(0.0, f64::max)
+}
+
 /// `Ok(u)` when `u` is finite, and positive if `positive` is set; errors name "u".
 pub fn check_u(positive: bool, u: f64) -> Result<f64> {
     if positive {
@@ -448,24 +563,23 @@ pub fn check_u(positive: bool, u: f64) -> Result<f64> {
 /// The Jacobian A(ū) at the equilibrium, dense n × n (for small models): from the model's
 /// [`LinearPart`] (a descriptor pair solved as E⁻¹Â), otherwise by central differences of
 /// the residual along every unit vector with step √ε (2n residuals in batched
-/// calls), which is refused above [`DENSE_FD_MAX_DIM`] states.
+/// calls), which is refused above [`DENSE_FD_MAX_DIM`] states; then [`check_equilibrium`].
 pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Mat<f64>> {
     let n = model.dim();
-    match linear_part(model, u)? {
-        LinearPart::Dense(a) => return Ok(a),
-        LinearPart::Sparse(a) => return Ok(a.to_dense()),
+    let a = match resolved_linear_part(model, u)? {
+        LinearPart::Dense(a) => a,
+        LinearPart::Sparse(a) => a.to_dense(),
         LinearPart::Descriptor(e, a) => {
             use faer::linalg::solvers::Solve;
-            return Ok(e.to_dense().partial_piv_lu().solve(a.to_dense()));
+            e.to_dense().partial_piv_lu().solve(a.to_dense())
         }
         LinearPart::Pattern(_) => unreachable!("linear_part resolves a pattern"),
-        LinearPart::Unknown => {}
-    }
-    if n > DENSE_FD_MAX_DIM {
-        return Err(too_large_for_dense(n));
-    }
-    // Every column its own colour: 2n residuals in batched calls.
-    Ok(coloured_jacobian(model, &Pattern::dense(n), u)?.to_dense())
+        LinearPart::Unknown if n > DENSE_FD_MAX_DIM => return Err(too_large_for_dense(n)),
+        // Every column its own colour: 2n residuals in batched calls.
+        LinearPart::Unknown => coloured_jacobian(model, &Pattern::dense(n), u)?.to_dense(),
+    };
+    check_equilibrium(model, u, Some(dense_probe_scale(&a)))?;
+    Ok(a)
 }
 
 /// The gust input ∂R/∂W_g at the equilibrium: analytic when known, otherwise by a central

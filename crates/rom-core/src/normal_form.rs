@@ -924,13 +924,26 @@ fn coefficients_by<M: Residual + ?Sized>(
 /// The candidate that agrees best with both its neighbours is taken.
 pub const MODEL_STEPS: [f64; 6] = [0.005, 0.01, 0.02, 0.04, 0.08, 0.16];
 
+/// The normal form of `model` at `u`. `lift` maps the model's coordinates to those the
+/// coefficients are reported in (none for a full-order model, W = Φz + Φ̄z̄ for a reduced
+/// one): q is scaled to ‖lift(q)‖₂ = 1 (and p to keep pᴴq = 1), so that c₁, c₂, l₁ and l₂
+/// are the same numbers whichever object they are computed from.
 fn normal_form<M: Residual + ?Sized>(
     model: &M,
     u: f64,
     plan: &FormsPlan,
     opts: &Options,
+    lift: Option<&dyn Fn(&[C64]) -> Vec<C64>>,
     gains: impl Fn(&[C64]) -> Vec<(String, f64)>,
 ) -> Result<NormalForm> {
+    let unit = |q: Vec<C64>, p: Vec<C64>| -> (Vec<C64>, Vec<C64>) {
+        let Some(lift) = lift else { return (q, p) };
+        let s = lift(&q).iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+        if s == 0.0 {
+            return (q, p);
+        }
+        (q.iter().map(|x| x / s).collect(), p.iter().map(|x| x * s).collect())
+    };
     // The critical pair and the solves: from the full decomposition of a small model,
     // by shift-invert on the sparse linear part of a large one (no n × n matrix).
     let (lambda, q, p, solves) = if crate::stability::is_dense(model, u)? {
@@ -942,14 +955,14 @@ fn normal_form<M: Residual + ?Sized>(
         for m in MULTIPLES {
             check_nonresonant(&e.values, lambda.im, m)?;
         }
-        let (q, p) = (e.phi(k)?, e.psi(k)?);
+        let (q, p) = unit(e.phi(k)?, e.psi(k)?);
         let solves = LinearSolves::dense(&a, lambda.im, &q, &p);
         (lambda, q, p, solves)
     } else {
         let e = crate::stability::rightmost(model, u, 1)?;
         let lambda = e.values[0];
         check_hopf(u, lambda)?;
-        let (q, p) = (e.phi(0)?, e.psi(0)?);
+        let (q, p) = unit(e.phi(0)?, e.psi(0)?);
         let linear = crate::shift_invert::linear(model, u)?;
         let solves = LinearSolves::sparse(linear, lambda.im, &q, &p)?;
         (lambda, q, p, solves)
@@ -1020,7 +1033,7 @@ pub fn hopf<M: Residual + ?Sized>(model: &M, u: f64, opts: &Options) -> Result<N
     };
     let names = model.state_names();
     let outputs = model.outputs();
-    normal_form(model, u, &plan, opts, |q| {
+    normal_form(model, u, &plan, opts, None, |q| {
         let mut g: Vec<(String, f64)> = names
             .iter()
             .zip(q)
@@ -1036,7 +1049,9 @@ pub fn hopf<M: Residual + ?Sized>(model: &M, u: f64, opts: &Options) -> Result<N
 
 /// The Hopf normal form of a reduced model at its Hopf point ū (see [`RomModel`]), from
 /// finite-difference forms with one step (exact for the polynomial); the named outputs
-/// are the full-order states, W = Φz + Φ̄z̄.
+/// are the full-order states, W = Φz + Φ̄z̄. The coefficients are in the full-order
+/// model's normalisation (‖W(q)‖₂ = 1 for the lifted critical vector), so they equal
+/// [`hopf`]'s of the model for an exact reduced model.
 pub fn hopf_rom(rom: &Rom, u: f64, opts: &Options) -> Result<NormalForm> {
     if opts.method == FormsMethod::Analytic {
         return Err(Error::invalid(
@@ -1047,7 +1062,8 @@ pub fn hopf_rom(rom: &Rom, u: f64, opts: &Options) -> Result<NormalForm> {
     let model = RomModel::new(rom);
     let u = model.check_u(u)?;
     let h = crate::error::positive("fd_step", opts.fd_step.unwrap_or(ROM_STEP))?;
-    normal_form(&model, u, &FormsPlan::Steps(vec![h]), opts, |q| {
+    let lift = |q: &[C64]| model.full_order(q);
+    normal_form(&model, u, &FormsPlan::Steps(vec![h]), opts, Some(&lift), |q| {
         let w = model.full_order(q);
         rom.state_names
             .iter()

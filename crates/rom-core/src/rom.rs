@@ -165,7 +165,9 @@ impl Modes {
     /// ‖Aᴴψ − λ̄ψ‖, where the model gives its Jacobian (dense or sparse; left vectors of a
     /// model known only by evaluations or in descriptor form are not checked).
     /// An error names the mode and whether its eigenvalue or its vectors are at fault.
+    /// First W = 0 is checked to be the equilibrium at ū₀ ([`crate::model::check_equilibrium`]).
     pub fn check_eigenpairs<M: Residual + ?Sized>(&self, model: &M, u0: f64) -> Result<()> {
+        crate::model::check_equilibrium(model, u0, None)?;
         let n = model.dim();
         let m = self.eigenvalues.len();
         let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
@@ -609,9 +611,11 @@ impl FdBuild {
         }
         let (basis, coords) = real_basis(&modes.phi, &modes.real())?;
         let check = |u: f64| model.check_u(u);
+        let u_scale = tensor::param_scale(model, u0);
         let mut plans = vec![FdPlan::new(
             basis.len(),
             u0,
+            u_scale,
             order,
             param_order,
             fd,
@@ -622,6 +626,7 @@ impl FdBuild {
             plans.push(FdPlan::new(
                 basis.len(),
                 u0,
+                u_scale,
                 order,
                 param_order,
                 tensor::doubled(fd),

@@ -299,7 +299,8 @@ pub fn analytic_projected<M: Residual + ?Sized>(
 pub struct FdOptions {
     /// State step h along directions built from basis vectors of unit max-norm.
     pub state: f64,
-    /// Reduced-velocity step, relative to ū₀.
+    /// Parameter step, relative to [`param_scale`]: |ū₀| for a reduced velocity (which is
+    /// positive), max(|ū₀|, 1) for a parameter that may take any value (also 0).
     pub param: f64,
     /// Also estimate the error of every term by a second pass with doubled steps
     /// (doubles the residual evaluations).
@@ -439,12 +440,27 @@ pub struct FdPlan {
     pub steps: FdOptions,
 }
 
+/// The scale of the parameter step at ū₀: |ū₀| for a model whose ū must be positive (a
+/// reduced velocity, for which a relative step suits terms like 1/ū), otherwise
+/// max(|ū₀|, 1), so that a build at ū₀ = 0 has an absolute step rather than one that
+/// vanishes with ū₀ (whose ε/h_ūᵖ round-off would swamp the ū-derivatives).
+pub fn param_scale<M: Residual + ?Sized>(model: &M, u0: f64) -> f64 {
+    if model.positive_u() {
+        u0.abs().max(1e-3)
+    } else {
+        u0.abs().max(1.0)
+    }
+}
+
 impl FdPlan {
     /// The plan for q basis vectors at ū₀, with the two W_g = ±1 points of the gust input
-    /// when `gust` is set; `check_u` validates every parameter value of the stencil.
+    /// when `gust` is set; the ū step is `steps.param`·`u_scale` (see [`param_scale`]) and
+    /// `check_u` validates every parameter value of the stencil.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         q: usize,
         u0: f64,
+        u_scale: f64,
         order: usize,
         param_order: usize,
         steps: FdOptions,
@@ -459,7 +475,7 @@ impl FdPlan {
             return Err(Error::invalid("basis", "needs at least one vector"));
         }
         let (p_half, _) = param_weights(param_order);
-        let hu = steps.param * u0.abs().max(1e-3);
+        let hu = steps.param * u_scale;
         let plan = FdPlan {
             q,
             order,
@@ -815,7 +831,8 @@ pub fn finite_difference<M: Residual + ?Sized>(
     param_order: usize,
     steps: FdOptions,
 ) -> Result<TaylorCoefficients> {
-    let plan = FdPlan::new(basis.len(), u0, order, param_order, steps, false, &|u| {
+    let scale = param_scale(model, u0);
+    let plan = FdPlan::new(basis.len(), u0, scale, order, param_order, steps, false, &|u| {
         model.check_u(u)
     })?;
     let proj = Projection::Identity(model.dim());

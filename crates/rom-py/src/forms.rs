@@ -156,8 +156,8 @@ impl PyTaylorForms {
 /// (n, q) real, up to state order `order` ≤ 5 and ū-order `param_order` ≤ 3: from the
 /// model's analytic forms (`method="analytic"`) or by central finite differences of the
 /// residual only (`method="fd"`, steps `fd_step` along basis directions scaled to unit
-/// max-norm, default 0.2, and `fd_param_step` relative to ū₀, default 0.003;
-/// `fd_error=True` adds an error estimate from a second pass with doubled steps).
+/// max-norm, default 0.2, and `fd_param_step` relative to |ū₀| (to max(|ū₀|, 1) for a
+/// parameter that need not be positive), default 0.003; `fd_error=True` adds an error estimate from a second pass with doubled steps).
 #[pyfunction]
 #[pyo3(signature = (model, u0, basis, order=5, param_order=3, method="analytic",
                     fd_step=None, fd_param_step=None, fd_error=false))]

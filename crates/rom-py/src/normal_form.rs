@@ -14,7 +14,9 @@ use rom_core::normal_form::{self, FormsMethod, NormalForm, Options, RomModel};
 ///
 /// Normalisation: W = z q + z̄ q̄ + O(|z|²) with A q = iω q, ‖q‖₂ = 1 (largest component
 /// real positive), Aᴴ p = −iω p, pᴴq = 1; real time. `l1` = Re c₁/ω and `l2` = Re c₂/ω are
-/// the first and second Lyapunov coefficients; `dlambda_du` is dλ/dū at ū₀. Only signs and
+/// the first and second Lyapunov coefficients; `dlambda_du` is dλ/dū at ū₀. For a `Rom`
+/// the same normalisation holds for the full-order vector W(q) = Φz + Φ̄z̄ of the ROM's
+/// critical vector, so a ROM's coefficients are the model's numbers. Only signs and
 /// scale-free combinations (Re c₂·Re dλ/dū/(Re c₁)², the fold, the amplitudes) do not
 /// depend on the scaling of q. The amplitudes are local, leading-order predictions
 /// (relative error O(ū − ū₀)); the quintic truncation is consistent only near a
