@@ -54,6 +54,7 @@ pub mod ode;
 pub mod orbit;
 pub mod poly;
 pub mod rom;
+pub mod rom_check;
 pub mod rom_file;
 pub mod shift_invert;
 pub mod stability;

@@ -214,6 +214,28 @@ impl<'a> RomFamily<'a> {
     }
 }
 
+impl RomFamily<'_> {
+    /// The modal coordinates z of an active state y (a real mode's z is real).
+    pub fn modal(&self, y: &[f64]) -> Vec<C64> {
+        let m = self.rom.m();
+        let mut s = [0.0; 2 * MAX_MODES];
+        for (&i, v) in self.active.iter().zip(y) {
+            s[i] = *v;
+        }
+        (0..m).map(|j| C64::new(s[j], s[m + j])).collect()
+    }
+
+    /// The active state of modal coordinates z (the imaginary parts of real modes are
+    /// dropped).
+    pub fn active_state(&self, z: &[C64]) -> Vec<f64> {
+        let m = self.rom.m();
+        self.active
+            .iter()
+            .map(|&i| if i < m { z[i].re } else { z[i - m].im })
+            .collect()
+    }
+}
+
 /// A reduced system seen on its active coordinates only.
 struct Restricted<'a, S> {
     inner: S,
