@@ -49,32 +49,87 @@ fn full_order_amplitude(model: &Aerofoil, rom: &Rom, u: f64, i: usize) -> (f64, 
     }
 }
 
+/// Expected: the true relative error of the reduced amplitude of α, from the full-order
+/// limit cycle (Newton shooting on the full model); the check's estimate must have its sign
+/// and lie within 25 % of it, and rank the ROMs as their true errors do. Supercritical
+/// aerofoil (β₃ = 3) at 1.05 U_F: the critical mode alone is 1.2 % low, the paper's three
+/// modes 0.1 % high.
 #[test]
-fn explore() {
+fn the_estimated_amplitude_error_matches_the_full_order_one() {
     let cancel = AtomicBool::new(false);
-    for (b3, b5) in [(3.0, 0.0), (-3.0, 20.0)] {
-        let af = aerofoil(b3, b5);
-        let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
-        let e = eigen::eigen(&af, uf).unwrap();
-        let sets: Vec<(&str, Vec<ModeSelector>)> = vec![
-            ("critical", vec![ModeSelector::Critical]),
-            ("paper 3", vec![ModeSelector::Critical, ModeSelector::Near(lcorom::num_complex::Complex64::new(-0.0438, 0.0759)), ModeSelector::Near(lcorom::num_complex::Complex64::new(-0.1393, 0.0))]),
-            ("critical+wagner", vec![ModeSelector::Critical, ModeSelector::Near(lcorom::num_complex::Complex64::new(-0.03178, 0.0))]),
-        ];
-        let _ = e;
-        for (name, modes) in sets {
-            let rom = Rom::build(&af, uf, &modes, 5, 3, Method::Analytic).unwrap();
-            for ratio in [1.01, 1.05, 1.1, 1.2] {
-                let u = uf * ratio;
-                let mut eval = |w: &[f64], th: &[lcorom::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
-                let c = rom_check::check(&rom, &af, u, Some("alpha"), &CheckOptions::default(), &mut eval, &cancel);
-                let c = match c { Ok(c) => c, Err(err) => { println!("{b3} {name} {ratio}: {err}"); continue; } };
-                let (truth, how) = full_order_amplitude(&af, &rom, u, 1);
-                println!(
-                    "β3={b3} {name:16} u/uF={ratio} ({how}): A_rom={:.6} true={:.6} true err={:+.3e} est={:+.3e} defect={:.2e} in={:.2e} out={:.2e} evals={}",
-                    c.amplitude, truth, (c.amplitude - truth) / truth, c.amplitude_error, c.defect, c.defect_inside, c.defect_outside, c.evaluations
-                );
-            }
-        }
+    let af = aerofoil(3.0, 0.0);
+    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let u = 1.05 * uf;
+    let c64 = lcorom::num_complex::Complex64::new;
+    let sets = [
+        vec![ModeSelector::Critical],
+        vec![
+            ModeSelector::Critical,
+            ModeSelector::Near(c64(-0.0438, 0.0759)),
+            ModeSelector::Near(c64(-0.1393, 0.0)),
+        ],
+    ];
+    let mut found = Vec::new();
+    for modes in &sets {
+        let rom = Rom::build(&af, uf, modes, 5, 3, Method::Analytic).unwrap();
+        let mut eval = |w: &[f64], th: &[lcorom::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+        let c = rom_check::check(&rom, &af, u, Some("alpha"), &CheckOptions::default(), &mut eval, &cancel)
+            .unwrap();
+        let (truth, how) = full_order_amplitude(&af, &rom, u, 1);
+        assert_eq!(how, "orbit");
+        let true_error = (c.amplitude - truth) / truth;
+        println!(
+            "{} modes: true error {true_error:+.3e}, estimated {:+.3e}, defect {:.2e} (inside {:.2e}), {} evaluations",
+            rom.m(), c.amplitude_error, c.defect, c.defect_inside, c.evaluations
+        );
+        assert!((c.amplitude_error / true_error - 1.0).abs() < 0.25);
+        assert_eq!(c.evaluations, 2 * CheckOptions::default().samples + 1);
+        assert!(c.defect > c.defect_inside);
+        found.push((true_error.abs(), c.amplitude_error.abs()));
+    }
+    assert!(found[1].0 < found[0].0 && found[1].1 < found[0].1);
+}
+
+/// Expected: a reduced model on every mode of the aerofoil is the full model in other
+/// coordinates (its polynomial is exact at K = 5, p = 3 in ū about the build point itself),
+/// so its defect is round-off and its estimated error negligible.
+#[test]
+fn a_reduced_model_on_every_mode_checks_as_exact() {
+    let cancel = AtomicBool::new(false);
+    let af = aerofoil(3.0, 0.0);
+    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let e = eigen::eigen(&af, uf).unwrap();
+    let all: Vec<ModeSelector> = e
+        .values
+        .iter()
+        .filter(|l| l.im >= 0.0)
+        .map(|&l| ModeSelector::Near(l))
+        .collect();
+    let rom = Rom::build(&af, uf * 1.05, &all, 5, 3, Method::Analytic).unwrap();
+    let mut eval = |w: &[f64], th: &[lcorom::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+    let c = rom_check::check(&rom, &af, uf * 1.05, None, &CheckOptions::default(), &mut eval, &cancel)
+        .unwrap();
+    assert!(c.defect < 1e-8, "{c:?}");
+    assert!(c.amplitude_error.abs() < 1e-8, "{c:?}");
+}
+
+/// Expected: errors name what is wrong: a model of another size, and a speed at which the
+/// reduced model has no limit cycle (below flutter its response decays).
+#[test]
+fn check_errors_name_the_problem() {
+    let cancel = AtomicBool::new(false);
+    let af = aerofoil(3.0, 0.0);
+    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let rom = Rom::build(&af, uf, &[ModeSelector::Critical], 5, 3, Method::Analytic).unwrap();
+    let mut eval = |w: &[f64], th: &[lcorom::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+    let opts = CheckOptions::default();
+    match rom_check::check(&rom, &af, 0.9 * uf, None, &opts, &mut eval, &cancel) {
+        Err(lcorom::Error::NotFound(m)) => assert!(m.contains("no stable limit cycle"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    let other = lcorom::HopfNormalForm::new(1.0, -1.0, 0.0, 1.0).unwrap();
+    match rom_check::check(&rom, &other, uf, None, &opts, &mut eval, &cancel) {
+        Err(lcorom::Error::InvalidArgument { name, .. }) => assert_eq!(name, "model"),
+        other => panic!("{other:?}"),
     }
 }

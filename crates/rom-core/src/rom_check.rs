@@ -34,8 +34,10 @@
 //! estimate is within a few per cent of the true error (the supercritical aerofoil, up to
 //! 1.2 U_F). On orbits of large amplitude with strongly varying stiffness (the
 //! subcritical aerofoil's upper branch, whose pitch stiffness varies tenfold over a cycle)
-//! it can be several times too small. (Adding (J(t) − A)e alone to the slaved response,
-//! without the coupling back through the retained modes, makes it worse everywhere.)
+//! it can be several times too small. (Neither the fixed-point iteration of the slaved
+//! response with J(t), nor a GMRES solve of the coupled Newton step preconditioned by
+//! these two solves, improved on the sweep in trials on the aerofoil: the first diverges,
+//! the second was further off for the supercritical cases.)
 
 use crate::error::{Error, Result};
 use crate::lco::{self, AmplitudeOptions, Status};
@@ -504,67 +506,91 @@ pub fn check<M: Residual + ?Sized>(
         }
         Ok(x)
     };
-    let e = slaved(&outside)?;
-    // The feedback g = Ψᴴ R(W_r + e_⊥) − ż on the retained modes.
-    let mut r2 = crate::error::try_zeros(big_n * n, "the feedback")?;
-    let shifted: Vec<f64> = w.iter().zip(&e).map(|(a, b)| a + b).collect();
-    eval(&shifted, &thetas, &mut r2)?;
-    crate::model::check_residual_finite(&r2, n, big_n)?;
-    let mut g = vec![0.0; big_n * d];
-    for j in 0..big_n {
-        let rc: Vec<C64> = r2[j * n..(j + 1) * n].iter().map(|&x| C64::new(x, 0.0)).collect();
-        let gz: Vec<C64> = project(&rc).iter().zip(&zdot[j]).map(|(a, b)| a - b).collect();
-        g[j * d..(j + 1) * d].copy_from_slice(&family.active_state(&gz));
-    }
-    let g = Fourier::new(&g, d, period, big_n / 2 - 1);
-    // The reduced orbit's periodic response to g, with its period free.
-    let forced = Forced { f: &*sys, g: &g, d };
-    let respond = |zeta0: &[f64]| -> Result<crate::ode::Trajectory> {
-        let mut s0 = orbit.y0.clone();
-        s0.extend_from_slice(zeta0);
-        let mut times = t.clone();
-        times.push(period);
-        Problem::new(&forced, &s0, period)
-            .t_eval(&times)
-            .options(opts.orbit.ode)
-            .cancel(cancel)
-            .solve()
-    };
-    let eta = respond(&vec![0.0; d])?;
-    let eta_t = &eta.state(big_n)?[d..];
+    // The reduced orbit's periodic response ζ to a forcing g (samples, N × d), its period
+    // free: ζ on the samples (with the period term δT·(t/T)·f) and δT.
     let mut f0 = vec![0.0; d];
     sys.rhs(0.0, &orbit.y0, &mut f0)?;
-    let m = &orbit.shot.monodromy;
+    let monodromy = &orbit.shot.monodromy;
     let bordered = Mat::from_fn(d + 1, d + 1, |i, j| match (i < d, j < d) {
-        (true, true) => m[(i, j)] - if i == j { 1.0 } else { 0.0 },
+        (true, true) => monodromy[(i, j)] - if i == j { 1.0 } else { 0.0 },
         (true, false) => f0[i],
         (false, true) => f0[j],
         (false, false) => 0.0,
     });
-    let rhs: Vec<f64> = eta_t.iter().map(|x| -x).chain([0.0]).collect();
-    let x = orbit::solve(&bordered, &rhs).ok_or_else(|| {
-        Error::NotFound("the reduced orbit's response problem is singular".into())
-    })?;
-    let (zeta0, dt) = (&x[..d], x[d]);
-    let resp = respond(zeta0)?;
+    let fs: Vec<Vec<f64>> = (0..big_n)
+        .map(|j| {
+            let mut f = vec![0.0; d];
+            sys.rhs(t[j], &ys[j], &mut f).map(|_| f)
+        })
+        .collect::<Result<_>>()?;
+    let reduced = |g: &[f64]| -> Result<(Vec<f64>, f64)> {
+        let g = Fourier::new(g, d, period, big_n / 2 - 1);
+        let forced = Forced { f: &*sys, g: &g, d };
+        let respond = |zeta0: &[f64]| -> Result<crate::ode::Trajectory> {
+            let mut s0 = orbit.y0.clone();
+            s0.extend_from_slice(zeta0);
+            let mut times = t.clone();
+            times.push(period);
+            Problem::new(&forced, &s0, period)
+                .t_eval(&times)
+                .options(opts.orbit.ode)
+                .cancel(cancel)
+                .solve()
+        };
+        let eta = respond(&vec![0.0; d])?;
+        let rhs: Vec<f64> = eta.state(big_n)?[d..].iter().map(|x| -x).chain([0.0]).collect();
+        let x = orbit::solve(&bordered, &rhs).ok_or_else(|| {
+            Error::NotFound("the reduced orbit's response problem is singular".into())
+        })?;
+        let (zeta0, dt) = (&x[..d], x[d]);
+        let resp = respond(zeta0)?;
+        let mut zeta = vec![0.0; big_n * d];
+        for j in 0..big_n {
+            let s = &resp.state(j)?[d..];
+            for i in 0..d {
+                zeta[j * d + i] = s[i] + dt * t[j] / period * fs[j][i];
+            }
+        }
+        Ok((zeta, dt))
+    };
+    // Ψᴴv of full-order samples in the reduced model's active coordinates.
+    let modal = |v: &[f64]| -> Vec<f64> {
+        let mut out = vec![0.0; big_n * d];
+        for j in 0..big_n {
+            let vc: Vec<C64> = v[j * n..(j + 1) * n].iter().map(|&x| C64::new(x, 0.0)).collect();
+            out[j * d..(j + 1) * d].copy_from_slice(&family.active_state(&project(&vc)));
+        }
+        out
+    };
+    let lifted = |zeta: &[f64]| -> Vec<f64> {
+        let mut out = vec![0.0; big_n * n];
+        for j in 0..big_n {
+            lift(&family.modal(&zeta[j * d..(j + 1) * d]), &mut out[j * n..(j + 1) * n]);
+        }
+        out
+    };
+    // The slaved response to A, then the reduced orbit's response to the feedback
+    // g = Ψᴴ R(W_r + e_⊥) − ż (which also carries the in-span defect).
+    let e = slaved(&outside)?;
+    let shifted: Vec<f64> = w.iter().zip(&e).map(|(a, b)| a + b).collect();
+    let mut r2 = crate::error::try_zeros(big_n * n, "the feedback")?;
+    eval(&shifted, &thetas, &mut r2)?;
+    crate::model::check_residual_finite(&r2, n, big_n)?;
+    let g: Vec<f64> = modal(&r2)
+        .iter()
+        .zip((0..big_n).flat_map(|j| family.active_state(&zdot[j])))
+        .map(|(a, b)| a - b)
+        .collect();
+    let (zeta, dt) = reduced(&g)?;
     // δW on the samples and the amplitude of the judged output.
     let output = judged_output(rom, state, &w)?;
+    let dwz = lifted(&zeta);
     let mut y_out = Vec::with_capacity(big_n);
     let mut dy_out = Vec::with_capacity(big_n);
-    let mut dw = vec![0.0; n];
     for j in 0..big_n {
-        let s = resp.state(j)?;
-        let mut zeta: Vec<f64> = s[d..].to_vec();
-        let mut f = vec![0.0; d];
-        sys.rhs(t[j], &ys[j], &mut f)?;
-        zeta.iter_mut()
-            .zip(&f)
-            .for_each(|(a, b)| *a += dt * t[j] / period * b);
-        lift(&family.modal(&zeta), &mut dw);
-        dw.iter_mut()
-            .zip(&e[j * n..(j + 1) * n])
-            .for_each(|(a, b)| *a += b);
-        y_out.push(output.eval(&w[j * n..(j + 1) * n]));
+        let span = j * n..(j + 1) * n;
+        let dw: Vec<f64> = dwz[span.clone()].iter().zip(&e[span.clone()]).map(|(a, b)| a + b).collect();
+        y_out.push(output.eval(&w[span]));
         dy_out.push(output.eval(&dw));
     }
     let (amplitude, delta) = amplitude_change(&y_out, &dy_out, period);
@@ -608,4 +634,5 @@ fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64) {
     fd.at(lo.1, &mut b);
     (0.5 * (hi.0 - lo.0), 0.5 * (a[0] - b[0]))
 }
+
 
