@@ -133,3 +133,24 @@ fn check_errors_name_the_problem() {
         other => panic!("{other:?}"),
     }
 }
+
+/// Expected: of the critical pair with one more of the aerofoil's modes, the paper's
+/// choice, the second structural mode (≈ −0.0438 + 0.0759i at U_L), checks best (its true
+/// amplitude error at 1.05 U_F is 0.1 % against 1.2 % for the critical mode alone, from the
+/// test above), and the greedy choice of two modes picks it.
+#[test]
+fn mode_ranking_picks_the_second_structural_mode() {
+    let cancel = AtomicBool::new(false);
+    let af = aerofoil(3.0, 0.0);
+    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let opts = rom_check::RankOptions::default();
+    let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &opts, &cancel).unwrap();
+    for r in &ranked {
+        println!("{:?}: {:+.3e} {:?}", r.eigenvalues, r.amplitude_error, r.failure);
+    }
+    let second = lcorom::num_complex::Complex64::new(-0.0438, 0.0759);
+    assert_eq!(ranked[0].eigenvalues.len(), 2);
+    assert!((ranked[0].eigenvalues[1] - second).norm() < 1e-3);
+    let (chosen, _) = rom_check::choose_modes(&af, uf, 2, &[1.05 * uf], &opts, &cancel).unwrap();
+    assert_eq!(chosen, ranked[0].eigenvalues);
+}

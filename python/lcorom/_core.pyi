@@ -209,6 +209,8 @@ class Rom:
         executor: Any | None = None,
         batch_size: int | None = None,
         progress: bool | Callable[[int, int], Any] | None = None,
+        *,
+        n_modes: int | None = None,
     ) -> Rom: ...
     @staticmethod
     def from_modes(
@@ -269,6 +271,17 @@ class Rom:
         *,
         outputs: Sequence[str] | None = None,
     ) -> Solution: ...
+    def check(
+        self,
+        model: Model,
+        u: float,
+        *,
+        state: str | None = None,
+        executor: Any | None = None,
+        samples: int = 64,
+    ) -> RomCheck:
+        """The estimated error of this ROM's limit-cycle amplitude at ``u`` (2·samples
+        full-order residual evaluations along its orbit)."""
     def project(self, w: ArrayLike) -> ComplexArray: ...
     def reconstruct(self, z: ArrayLike) -> FloatArray: ...
     @property
@@ -299,6 +312,58 @@ class Rom:
     def state_names(self) -> list[str]: ...
     @property
     def n_terms(self) -> int: ...
+
+class RomCheck:
+    """How good a reduced model is at one ū (``Rom.check``)."""
+
+    @property
+    def u(self) -> float: ...
+    @property
+    def state(self) -> str: ...
+    @property
+    def amplitude(self) -> float: ...
+    @property
+    def corrected_amplitude(self) -> float: ...
+    @property
+    def amplitude_error(self) -> float:
+        """Estimated relative error (A − A*)/A* of the ROM's amplitude."""
+    @property
+    def period(self) -> float: ...
+    @property
+    def period_error(self) -> float: ...
+    @property
+    def defect(self) -> float: ...
+    @property
+    def defect_inside(self) -> float: ...
+    @property
+    def defect_outside(self) -> float: ...
+    @property
+    def evaluations(self) -> int: ...
+
+class RankedModes:
+    """One trial mode set of ``rank_modes`` and what its check found."""
+
+    @property
+    def modes(self) -> ComplexArray: ...
+    @property
+    def amplitude_error(self) -> float: ...
+    @property
+    def checks(self) -> list[RomCheck]: ...
+    @property
+    def failure(self) -> str | None: ...
+
+def rank_modes(
+    model: Model,
+    u0: float,
+    *,
+    candidates: int = 6,
+    u: float | Sequence[float] | None = None,
+    state: str | None = None,
+    order: int = 5,
+    param_order: int = 3,
+) -> list[RankedModes]:
+    """Mode sets (critical pair alone and with each candidate) ranked by their checked
+    amplitude error, best first."""
 
 class Amplitude:
     """Half peak-to-peak amplitudes over the settled end of a response."""

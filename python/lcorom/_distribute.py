@@ -80,50 +80,28 @@ def _note(exc, text):
         exc.add_note(text)
 
 
-def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=None):
-    """Evaluates every point on `executor`; returns (values (N, L), scales (N,)).
-
-    Raises the first failing batch's exception (with a note naming its evaluations) after
-    cancelling the outstanding batches; KeyboardInterrupt cancels them too. No partial
-    result is ever returned.
-    """
+def _check_executor(executor):
     if not callable(getattr(executor, "submit", None)):
         raise ValueError(
             "executor: must have a submit(fn, *args) method (a concurrent.futures "
             f"executor or a Dask Client), got {type(executor).__name__}"
         )
-    total = len(u)
-    starts = list(range(0, total, batch_size))
-    client = _scatter(executor)
-    if client is not None:
-        # Fresh keys (hash=False): content-hashed keys would repeat those of an earlier
-        # build with the same basis, which the scheduler may still be releasing, and a
-        # task waiting on a released key never runs.
-        consts = client.scatter([model, basis, rows], broadcast=True, hash=False)
-        submit = client.submit
-    else:
-        submit = executor.submit
-    shared = None
-    if client is None and isinstance(executor, ProcessPoolExecutor):
-        shared = tempfile.mkdtemp(prefix="lcorom-fd-")
-        path = os.path.join(shared, "constants.npy")
-        np.save(path, np.vstack([basis, rows]))
-        task, consts = _fd_evaluate_shared, [model, path, len(basis)]
-    elif client is None:
-        task, consts = _core._fd_evaluate, [model, basis, rows]
-    else:
-        task = _core._fd_evaluate
-    futures = []
-    report = _Progress(progress, total)
+
+
+def _run(executor, client, task, consts, batches, total, report, what):
+    """Submits `task(*consts, *batch)` for every batch (its points given by `(start, stop)`
+    and its arguments), collects the results in batch order, and on any failure or
+    interrupt cancels what is outstanding and re-raises, noting the failing batch."""
+    submit = client.submit if client is not None else executor.submit
+    futures, spans = [], []
     failed = None
     try:
-        for s in starts:
-            e = min(s + batch_size, total)
-            args = (*consts, coords[s:e], u[s:e], wg[s:e], s)
+        for (start, stop), args in batches:
+            spans.append((start, stop))
             if client is not None:
-                futures.append(submit(task, *args, pure=False))
+                futures.append(submit(task, *consts, *args, pure=False))
             else:
-                futures.append(submit(task, *args))
+                futures.append(submit(task, *consts, *args))
         parts = [None] * len(futures)
         count = 0
         while any(p is None for p in parts):
@@ -134,7 +112,7 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
                     parts[i] = f.result()  # raises the batch's exception here
                     failed = None
                     progressed = True
-                    count += min(batch_size, total - starts[i])
+                    count += spans[i][1] - spans[i][0]
             if progressed:
                 report(count)
             else:
@@ -143,16 +121,67 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
         for f in futures:
             f.cancel()
         if failed is not None:
-            s = starts[failed]
-            _note(
-                exc,
-                f"lcorom: in the batch of residual evaluations {s}..{min(s + batch_size, total) - 1}; "
-                "the build was cancelled and no model was assembled",
-            )
+            s, e = spans[failed]
+            _note(exc, f"lcorom: in the batch of residual evaluations {s}..{e - 1}; {what}")
         raise
+    return parts
+
+
+def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=None):
+    """Evaluates every point on `executor`; returns (values (N, L), scales (N,)).
+
+    Raises the first failing batch's exception (with a note naming its evaluations) after
+    cancelling the outstanding batches; KeyboardInterrupt cancels them too. No partial
+    result is ever returned.
+    """
+    _check_executor(executor)
+    total = len(u)
+    client = _scatter(executor)
+    if client is not None:
+        # Fresh keys (hash=False): content-hashed keys would repeat those of an earlier
+        # build with the same basis, which the scheduler may still be releasing, and a
+        # task waiting on a released key never runs.
+        consts = client.scatter([model, basis, rows], broadcast=True, hash=False)
+    shared = None
+    if client is None and isinstance(executor, ProcessPoolExecutor):
+        shared = tempfile.mkdtemp(prefix="lcorom-fd-")
+        path = os.path.join(shared, "constants.npy")
+        np.save(path, np.vstack([basis, rows]))
+        task, consts = _fd_evaluate_shared, [model, path, len(basis)]
+    elif client is None:
+        task, consts = _core._fd_evaluate, [model, basis, rows]
+    else:
+        task = _core._fd_evaluate
+    batches = [
+        ((s, min(s + batch_size, total)),
+         (coords[s:s + batch_size], u[s:s + batch_size], wg[s:s + batch_size], s))
+        for s in range(0, total, batch_size)
+    ]
+    try:
+        parts = _run(executor, client, task, consts, batches, total, _Progress(progress, total),
+                     "the build was cancelled and no model was assembled")
     finally:
         if shared is not None:
             shutil.rmtree(shared, ignore_errors=True)
     values = np.concatenate([p[0] for p in parts], axis=0)
     scales = np.concatenate([p[1] for p in parts])
     return values, scales
+
+
+def residuals(executor, model, w, u, wg, offset, batches=8):
+    """The residuals R(w_i, u_i, wg_i) of the k states `w` (k, n) on `executor`, in at most
+    `batches` tasks; returns (k, n). `offset` numbers the evaluations in error notes."""
+    _check_executor(executor)
+    total = len(u)
+    size = max(1, -(-total // batches))
+    client = _scatter(executor)
+    consts = (client.scatter([model], broadcast=True, hash=False) if client is not None
+              else [model])
+    work = [
+        ((offset + s, offset + min(s + size, total)),
+         (w[s:s + size], u[s:s + size], wg[s:s + size], offset + s))
+        for s in range(0, total, size)
+    ]
+    parts = _run(executor, client, _core._residuals, consts, work, total, lambda done: None,
+                 "the check was cancelled")
+    return np.concatenate(parts, axis=0)

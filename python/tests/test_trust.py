@@ -151,3 +151,101 @@ def test_an_fd_rom_built_at_zero_parameter_is_accurate():
     amp = lcorom.lco_amplitude(sol, "x")
     assert amp.settled
     assert amp.value == pytest.approx(2.0 * np.sqrt(mu) * (1.0 + mu**2 / 192.0), abs=1e-4)
+
+
+def branch_amplitude(branch, u, state):
+    """The amplitude of `state` at `u` on the last segment of a continued branch that
+    crosses u, by the cubic through the four nearest orbits there."""
+    us, amp = np.asarray(branch.u), np.asarray(branch.amplitude(state))
+    k = max(i for i in range(len(us) - 1) if (us[i] - u) * (us[i + 1] - u) <= 0.0)
+    lo = max(0, min(k - 1, len(us) - 4))
+    sl = slice(lo, lo + 4)
+    return float(np.polyval(np.polyfit(us[sl] - u, amp[sl], 3), 0.0))
+
+
+def test_a_rom_estimates_its_own_amplitude_error():
+    # Expected: the true relative error of the ROM's amplitude of α against the full
+    # model's limit cycle (supercritical aerofoil, 1.05 U_F; its branch continued and
+    # interpolated to 1.05 U_F by a cubic through four orbits): the critical mode alone is
+    # about 1.2 % low, the paper's three modes 0.1 % high. The estimate must carry the
+    # sign, lie within 25 % of it and rank the two ROMs the same way.
+    af = lcorom.Aerofoil(beta3=3.0)
+    uf = af.flutter_speed()
+    u = 1.05 * uf
+    # The full model's own limit cycles, continued from its Hopf point past u.
+    full = lcorom.continue_orbits(af, 0.5 * uf, 1.08 * uf, state="alpha", ds_max=0.01,
+                                  max_points=1000)
+    truth = branch_amplitude(full, u, "alpha")
+    found = []
+    for modes in (["critical"], ["critical", complex(-0.0438, 0.0759), -0.1393]):
+        rom = lcorom.Rom.build(af, uf, modes)
+        chk = rom.check(af, u, state="alpha")
+        true_error = (chk.amplitude - truth) / truth
+        assert chk.amplitude_error == pytest.approx(true_error, rel=0.25)
+        assert chk.state == "alpha" and chk.u == u
+        assert chk.corrected_amplitude == pytest.approx(truth, rel=2e-3)
+        assert chk.defect > chk.defect_inside >= 0.0
+        assert chk.evaluations == 2 * 64 + 1
+        found.append((abs(true_error), abs(chk.amplitude_error)))
+    assert found[1][0] < found[0][0] and found[1][1] < found[0][1]
+
+
+def test_the_check_of_a_model_known_by_evaluations_runs_anywhere():
+    # The aerofoil as a black box: the check spends 2·samples evaluations plus the dense
+    # difference Jacobian's 2n + 1, the same numbers in-process and on an executor, and a
+    # residual's own exception comes back as itself.
+    import concurrent.futures as cf
+
+    af = lcorom.Aerofoil(beta3=3.0)
+    uf = af.flutter_speed()
+    calls = []
+
+    def residual(w, u, wg):
+        calls.append(1)
+        return af.residual(w, u, wg)
+
+    m = lcorom.Model.from_function(residual, af.n, state_names=af.state_names)
+    rom = lcorom.Rom.build(m, uf, "critical", method="fd")
+    calls.clear()
+    serial = rom.check(m, 1.05 * uf, state="alpha", samples=32)
+    assert serial.evaluations == len(calls) == 2 * 32 + 2 * af.n + 1
+    with cf.ThreadPoolExecutor(2) as ex:
+        spread = rom.check(m, 1.05 * uf, state="alpha", samples=32, executor=ex)
+    assert spread.amplitude_error == serial.amplitude_error
+    assert spread.defect == serial.defect
+
+    class Broken(Exception):
+        pass
+
+    def broken(w, u, wg):
+        if abs(w).max() > 1e-3:
+            raise Broken("no")
+        return af.residual(w, u, wg)
+
+    with pytest.raises(Broken):
+        rom.check(lcorom.Model.from_function(broken, af.n), 1.05 * uf)
+    with pytest.raises(ValueError, match="samples: must be at least 16"):
+        rom.check(m, 1.05 * uf, samples=8)
+    with pytest.raises(ValueError, match="state"):
+        rom.check(m, 1.05 * uf, state="nope")
+
+
+def test_modes_chosen_by_evidence_are_the_papers():
+    # On the supercritical aerofoil the critical pair with the second structural mode
+    # (≈ −0.0438 + 0.0759i) checks best of the two-mode sets; greedily a third mode adds
+    # the gust mode −0.1393: the paper's three-mode ROM.
+    af = lcorom.Aerofoil(beta3=3.0)
+    uf = af.flutter_speed()
+    ranked = lcorom.rank_modes(af, uf, state="alpha")
+    assert len(ranked) == 7 and all(r.failure is None for r in ranked)
+    errors = [abs(r.amplitude_error) for r in ranked]
+    assert errors == sorted(errors)
+    best = ranked[0].modes
+    assert len(best) == 2 and abs(best[1] - complex(-0.0438, 0.0759)) < 1e-3
+    rom = lcorom.Rom.build(af, uf, "auto", n_modes=3)
+    e = np.sort_complex(rom.eigenvalues)
+    assert np.allclose(e, np.sort_complex([ranked[0].modes[0], best[1], -0.1393]), atol=1e-3)
+    with pytest.raises(ValueError, match="n_modes: applies to modes=\"auto\" only"):
+        lcorom.Rom.build(af, uf, "critical", n_modes=2)
+    with pytest.raises(ValueError, match="candidates"):
+        lcorom.rank_modes(af, uf, candidates=-1)

@@ -636,3 +636,245 @@ fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64) {
 }
 
 
+
+/// Settings of [`rank_modes`] and [`choose_modes`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RankOptions {
+    /// How many modes besides those already chosen are tried: the eigenvalues nearest
+    /// the critical one (one member of each pair, Im ≥ 0).
+    pub candidates: usize,
+    /// Orders of the trial reduced models.
+    pub order: usize,
+    /// ū-orders of the trial reduced models.
+    pub param_order: usize,
+    /// How the trial models are built; `None`: from the model's analytic forms where it
+    /// has them, otherwise by finite differences.
+    pub method: Option<crate::rom::Method>,
+    /// The state or output whose amplitude is judged (`None`: each check's state of
+    /// largest amplitude).
+    pub state: Option<String>,
+    /// The check of each trial model.
+    pub check: CheckOptions,
+}
+
+impl Default for RankOptions {
+    fn default() -> Self {
+        RankOptions {
+            candidates: 6,
+            order: 5,
+            param_order: 3,
+            method: None,
+            state: None,
+            check: CheckOptions::default(),
+        }
+    }
+}
+
+/// One trial mode set and what its check found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RankedModes {
+    /// The modes' eigenvalues at ū₀ (Im ≥ 0), the critical one first.
+    pub eigenvalues: Vec<C64>,
+    /// The largest estimated relative amplitude error over the checked ū (signed), +∞
+    /// when a check failed.
+    pub amplitude_error: f64,
+    /// The checks, one per ū (empty when the model could not be built).
+    pub checks: Vec<RomCheck>,
+    /// Why the set could not be built or checked.
+    pub failure: Option<String>,
+}
+
+/// The method of the trial models: analytic where the model gives its second-order form.
+fn trial_method<M: Residual + ?Sized>(model: &M, u0: f64) -> crate::rom::Method {
+    let n = model.dim();
+    let z = vec![ZERO; n];
+    let mut out = vec![ZERO; n];
+    if model.form(2, 0, u0, &[&z, &z], &mut out) {
+        crate::rom::Method::Analytic
+    } else {
+        crate::rom::Method::FiniteDifference(Default::default())
+    }
+}
+
+/// The candidate eigenvalues at ū₀ besides `chosen`: the `count` nearest the critical
+/// eigenvalue `critical` (Im ≥ 0), from the dense decomposition of a small model or by
+/// shift-invert about `critical` on a large one.
+fn candidate_eigenvalues<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    critical: C64,
+    chosen: &[C64],
+    count: usize,
+) -> Result<Vec<C64>> {
+    let values = if crate::stability::is_dense(model, u0)? {
+        crate::eigen::eigen(model, u0)?.values
+    } else {
+        let linear = crate::shift_invert::linear(model, u0)?;
+        let k = (2 * (count + chosen.len()) + 2).min(model.dim());
+        let opts = crate::shift_invert::Options::default();
+        crate::shift_invert::nearest_linear(&linear, k, critical, &opts)?.values
+    };
+    let same = |a: C64, b: C64| (a - b).norm() <= 1e-8 * (1.0 + b.norm());
+    let mut found: Vec<C64> = Vec::new();
+    for l in values.into_iter().filter(|l| l.im >= 0.0) {
+        if !chosen.iter().any(|&c| same(l, c)) && !found.iter().any(|&c| same(l, c)) {
+            found.push(l);
+        }
+    }
+    found.sort_by(|a, b| (a - critical).norm().total_cmp(&(b - critical).norm()));
+    found.truncate(count);
+    Ok(found)
+}
+
+/// The trial set `eigenvalues`: built at ū₀ and checked at every ū of `us`.
+fn trial<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    eigenvalues: Vec<C64>,
+    us: &[f64],
+    method: crate::rom::Method,
+    opts: &RankOptions,
+    cancel: &AtomicBool,
+) -> Result<RankedModes> {
+    let selectors: Vec<_> = std::iter::once(crate::eigen::ModeSelector::Critical)
+        .chain(eigenvalues[1..].iter().map(|&l| crate::eigen::ModeSelector::Near(l)))
+        .collect();
+    let built = crate::rom::Modes::select(model, u0, &selectors).and_then(|modes| {
+        Rom::from_modes(model, u0, modes, opts.order, opts.param_order, method)
+    });
+    let rom = match built {
+        Ok(rom) => rom,
+        Err(e) if matches!(e, Error::Integration { failure: crate::Failure::Interrupted, .. }) => {
+            return Err(e)
+        }
+        Err(e) => {
+            return Ok(RankedModes {
+                eigenvalues,
+                amplitude_error: f64::INFINITY,
+                checks: Vec::new(),
+                failure: Some(e.to_string()),
+            })
+        }
+    };
+    let mut checks = Vec::new();
+    let mut worst = 0.0f64;
+    for &u in us {
+        let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| model.residual_batch(w, th, out);
+        match check(&rom, model, u, opts.state.as_deref(), &opts.check, &mut eval, cancel) {
+            Ok(c) => {
+                if c.amplitude_error.abs() > worst.abs() {
+                    worst = c.amplitude_error;
+                }
+                checks.push(c);
+            }
+            Err(e @ Error::Integration { failure: crate::Failure::Interrupted, .. }) => {
+                return Err(e)
+            }
+            Err(e) => {
+                return Ok(RankedModes {
+                    eigenvalues,
+                    amplitude_error: f64::INFINITY,
+                    checks,
+                    failure: Some(format!("at u = {u}: {e}")),
+                })
+            }
+        }
+    }
+    Ok(RankedModes {
+        eigenvalues,
+        amplitude_error: worst,
+        checks,
+        failure: None,
+    })
+}
+
+/// The default ū of the checks: 5 % above ū₀ (by 0.05·max(|ū₀|, 1) for a parameter that
+/// need not be positive).
+pub fn default_check_speed<M: Residual + ?Sized>(model: &M, u0: f64) -> f64 {
+    if model.positive_u() {
+        1.05 * u0
+    } else {
+        u0 + 0.05 * u0.abs().max(1.0)
+    }
+}
+
+/// Mode sets ranked by evidence, best first: the modes `chosen` (the critical pair when
+/// empty) alone and with each of [`RankOptions::candidates`] further modes, each built at
+/// `u0` and [`check`]ed at every ū of `us` against the model; ranked by the largest
+/// estimated amplitude error (sets that could not be built or checked last).
+pub fn rank_modes<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    chosen: &[C64],
+    us: &[f64],
+    opts: &RankOptions,
+    cancel: &AtomicBool,
+) -> Result<Vec<RankedModes>> {
+    let u0 = model.check_u(u0)?;
+    if us.is_empty() {
+        return Err(Error::invalid("u", "needs at least one value"));
+    }
+    for &u in us {
+        model.check_u(u)?;
+    }
+    let critical = crate::rom::Modes::select(model, u0, &[crate::eigen::ModeSelector::Critical])?
+        .eigenvalues[0];
+    let mut base = vec![critical];
+    base.extend(chosen.iter().filter(|c| (**c - critical).norm() > 1e-8 * (1.0 + critical.norm())));
+    let method = opts.method.unwrap_or_else(|| trial_method(model, u0));
+    let extra = candidate_eigenvalues(model, u0, critical, &base, opts.candidates)?;
+    let mut ranked = vec![trial(model, u0, base.clone(), us, method, opts, cancel)?];
+    for l in extra {
+        let mut set = base.clone();
+        set.push(l);
+        ranked.push(trial(model, u0, set, us, method, opts, cancel)?);
+    }
+    ranked.sort_by(|a, b| a.amplitude_error.abs().total_cmp(&b.amplitude_error.abs()));
+    Ok(ranked)
+}
+
+/// `n_modes` modes chosen greedily by evidence: from the critical pair, the candidate
+/// whose addition checks best at `us` ([`rank_modes`]), until there are `n_modes`; the
+/// eigenvalues (critical first) and the ranking of the last step.
+pub fn choose_modes<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    n_modes: usize,
+    us: &[f64],
+    opts: &RankOptions,
+    cancel: &AtomicBool,
+) -> Result<(Vec<C64>, Vec<RankedModes>)> {
+    if n_modes == 0 || n_modes > crate::poly::MAX_MODES {
+        return Err(Error::invalid(
+            "n_modes",
+            format!("must be 1..={}, got {n_modes}", crate::poly::MAX_MODES),
+        ));
+    }
+    let mut chosen: Vec<C64> = Vec::new();
+    loop {
+        let ranked = rank_modes(model, u0, &chosen, us, opts, cancel)?;
+        let size = 1 + chosen.len();
+        if size >= n_modes {
+            let base = ranked
+                .iter()
+                .find(|r| r.eigenvalues.len() == size)
+                .map(|r| r.eigenvalues.clone())
+                .unwrap_or_default();
+            return Ok((base, ranked));
+        }
+        let best = ranked
+            .iter()
+            .find(|r| r.eigenvalues.len() == size + 1 && r.failure.is_none())
+            .ok_or_else(|| {
+                Error::NotFound(format!(
+                    "no candidate mode gives a reduced model that can be checked at u = {us:?} \
+                     (with {size} modes chosen)"
+                ))
+            })?;
+        if size + 1 == n_modes {
+            let modes = best.eigenvalues.clone();
+            return Ok((modes, ranked));
+        }
+        chosen = best.eigenvalues[1..].to_vec();
+    }
+}

@@ -24,7 +24,7 @@ impl std::fmt::Display for PyCallbackError {
 
 impl std::error::Error for PyCallbackError {}
 
-fn callback(e: PyErr) -> Error {
+pub(crate) fn callback(e: PyErr) -> Error {
     Error::from_model(PyCallbackError(e))
 }
 

@@ -7,6 +7,7 @@ use rom_core::{Error, Failure};
 
 mod alloc;
 mod cases;
+mod check;
 mod convert;
 mod forms;
 mod function_model;
@@ -71,6 +72,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<wing::PyWing>()?;
     m.add_class::<models::PyEigen>()?;
     m.add_class::<rom::PyRom>()?;
+    m.add_class::<check::PyRomCheck>()?;
+    m.add_class::<check::PyRankedModes>()?;
     m.add_class::<models::PyFlutter>()?;
     m.add_class::<solution::PySolution>()?;
     m.add_class::<lco::PyAmplitude>()?;
@@ -78,6 +81,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(models::_model_from_spec, m)?)?;
     m.add_function(wrap_pyfunction!(wing::_wing_from_params, m)?)?;
     m.add_function(wrap_pyfunction!(rom::_fd_evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(check::_residuals, m)?)?;
+    m.add_function(wrap_pyfunction!(check::rank_modes, m)?)?;
     m.add_function(wrap_pyfunction!(lco::lco_amplitude, m)?)?;
     m.add_function(wrap_pyfunction!(cases::_simulate_many, m)?)?;
     m.add_class::<forms::PyTaylorForms>()?;

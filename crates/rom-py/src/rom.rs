@@ -293,10 +293,14 @@ impl PyRom {
     /// bit-identical however the evaluations were distributed. `progress`: None (shown on a
     /// terminal), False, True, or a callable(done, total). Ctrl-C cancels the
     /// outstanding batches; a failed batch re-raises its exception and cancels the rest.
+    ///
+    /// `modes="auto"` chooses `n_modes` modes (default 2) by evidence: from the critical
+    /// pair, greedily the candidate whose trial model (same order and method) checks best
+    /// against the model 5 % above `u0` (`lcorom.rank_modes`).
     #[staticmethod]
     #[pyo3(signature = (model, u0, modes=None, order=5, param_order=3, method="analytic",
                         fd_step=None, fd_param_step=None, fd_error=false, fd_drop_tolerance=None,
-                        executor=None, batch_size=None, progress=None))]
+                        executor=None, batch_size=None, progress=None, *, n_modes=None))]
     #[allow(clippy::too_many_arguments)]
     fn build(
         py: Python<'_>,
@@ -313,14 +317,48 @@ impl PyRom {
         executor: Option<Bound<'_, PyAny>>,
         batch_size: Option<i64>,
         progress: Option<Bound<'_, PyAny>>,
+        n_modes: Option<i64>,
     ) -> PyResult<Self> {
-        let sel = match &modes {
-            Some(m) => selectors(m)?,
-            None => vec![ModeSelector::Critical],
-        };
+        let auto = modes
+            .as_ref()
+            .and_then(|m| m.cast::<PyString>().ok().map(|s| s.to_str().map(|s| s == "auto")))
+            .transpose()?
+            .unwrap_or(false);
+        if n_modes.is_some() && !auto {
+            return Err(PyValueError::new_err(
+                "n_modes: applies to modes=\"auto\" only",
+            ));
+        }
         let method = parse_method(method, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
         let inner = model.get().inner.clone();
         let u0 = inner.check_u(u0).map_err(|e| py_err(rename(e, "u0")))?;
+        let sel = match &modes {
+            _ if auto => {
+                let k = match n_modes.unwrap_or(2) {
+                    k if k >= 1 => k as usize,
+                    k => {
+                        return Err(PyValueError::new_err(format!(
+                            "n_modes: must be at least 1, got {k}"
+                        )))
+                    }
+                };
+                let opts = rom_core::rom_check::RankOptions {
+                    order: order.max(1) as usize,
+                    param_order: param_order.max(0) as usize,
+                    method: Some(method),
+                    ..Default::default()
+                };
+                let u = rom_core::rom_check::default_check_speed(&*inner, u0);
+                let (chosen, _) = interruptible(py, None, |cancel| {
+                    rom_core::rom_check::choose_modes(&*inner, u0, k, &[u], &opts, cancel)
+                })?;
+                std::iter::once(ModeSelector::Critical)
+                    .chain(chosen[1..].iter().map(|&l| ModeSelector::Near(l)))
+                    .collect()
+            }
+            Some(m) => selectors(m)?,
+            None => vec![ModeSelector::Critical],
+        };
         if sel.len() > rom_core::poly::MAX_MODES {
             return Err(PyValueError::new_err(format!(
                 "modes: at most {} modes are supported, got {}",
@@ -542,6 +580,27 @@ impl PyRom {
             Some((z, rom.m())),
             &[],
         )
+    }
+
+    /// How good this reduced model is at `u` against its full-order `model`: a `RomCheck`
+    /// with the estimated relative error of the limit-cycle amplitude of `state` (a state
+    /// or output name; None: the state of largest amplitude), the defect of the reduced
+    /// orbit in the full model and the residual evaluations spent (2·`samples`, in two
+    /// batches, on `executor` when given, and those of the linear part where it is
+    /// differenced). The reduced model's stable limit cycle at `u` is found by simulation
+    /// from a small disturbance and Newton shooting; `ValueError`/`RuntimeError` where it has
+    /// none.
+    #[pyo3(signature = (model, u, *, state=None, executor=None, samples=64))]
+    fn check(
+        &self,
+        py: Python<'_>,
+        model: &Bound<'_, PyModel>,
+        u: f64,
+        state: Option<String>,
+        executor: Option<Bound<'_, PyAny>>,
+        samples: usize,
+    ) -> PyResult<crate::check::PyRomCheck> {
+        crate::check::check(py, &self.inner, model, u, state, executor, samples)
     }
 
     /// Modal amplitudes z = Ψᴴw of a full-order state, shape (m,).

@@ -1,0 +1,115 @@
+"""Validation of `Rom.check`: the estimated relative error of a ROM's LCO amplitude
+against the true one, from the full model's own limit cycle, over models, speeds and
+mode sets, with the estimate's cost.
+
+- The aerofoil (supercritical β₃ = 3 and subcritical β₃ = −3, β₅ = 20): ROMs on the
+  critical pair alone, with the Wagner lag mode, and the paper's three modes; true
+  amplitude of α from the full model's own branch of limit cycles (orbit continuation
+  from its Hopf point, interpolated to each speed).
+- The Goland wing with the root spring (N = 10, β₃ = 100): the FD ROM on the critical
+  pair and its two nearest complex neighbours; true tip twist from the full model's BDF
+  run, settled.
+
+Run: python benches/rom_check.py [aerofoil] [wing]
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+import lcorom
+
+
+def branch_amplitude(branch, u, state):
+    """The amplitude of `state` at `u` on the last segment of a continued branch that
+    crosses u, by the cubic through the four nearest orbits there."""
+    us, amp = np.asarray(branch.u), np.asarray(branch.amplitude(state))
+    k = max(i for i in range(len(us) - 1) if (us[i] - u) * (us[i + 1] - u) <= 0.0)
+    lo = max(0, min(k - 1, len(us) - 4))
+    sl = slice(lo, lo + 4)
+    return float(np.polyval(np.polyfit(us[sl] - u, amp[sl], 3), 0.0))
+
+
+def aerofoil_rows():
+    rows = []
+    sets = {
+        "critical": ["critical"],
+        "critical + Wagner": ["critical", -0.03178],
+        "paper's three": ["critical", complex(-0.0438, 0.0759), -0.1393],
+    }
+    for label, params in (("supercritical", dict(beta3=3.0)),
+                          ("subcritical", dict(beta3=-3.0, beta5=20.0))):
+        af = lcorom.Aerofoil(**params)
+        uf = af.flutter_speed()
+        # The full model's own limit cycles, continued from its Hopf point.
+        full = lcorom.continue_orbits(af, 0.5 * uf, 1.25 * uf, state="alpha", ds_max=0.01,
+                                      max_points=3000)
+        for name, modes in sets.items():
+            rom = lcorom.Rom.build(af, uf, modes)
+            for ratio in (1.01, 1.05, 1.1, 1.2):
+                u = ratio * uf
+                t = time.perf_counter()
+                try:
+                    c = rom.check(af, u, state="alpha")
+                except (RuntimeError, ValueError) as e:
+                    rows.append((f"aerofoil {label}", name, ratio, None, None, str(e)[:60], 0, 0.0))
+                    continue
+                cost = time.perf_counter() - t
+                truth = branch_amplitude(full, u, "alpha")
+                true_err = (c.amplitude - truth) / truth
+                rows.append((f"aerofoil {label}", name, ratio, true_err, c.amplitude_error,
+                             "", c.evaluations, cost))
+    return rows
+
+
+def wing_rows():
+    rows = []
+    spring = dict(root_stiffness=3e5, damping_stiffness=1e-4)
+    lin = lcorom.Wing(n_elements=10, **spring)
+    f = lin.flutter(40.0, 200.0)
+    values = np.asarray(lin.eigen(f.u).values)
+    values = values[(values.imag > 0) & (np.abs(values - f.eigenvalue) > 1e-6 * abs(f.eigenvalue))]
+    near = [complex(v) for v in values[np.argsort(np.abs(values - f.eigenvalue))][:2]]
+    w = lcorom.Wing(n_elements=10, beta3=100.0, **spring)
+    rom = lcorom.Rom.build(w, f.u, ["critical", *near], method="fd")
+    for ratio in (1.02, 1.05, 1.1):
+        u = ratio * f.u
+        t = time.perf_counter()
+        c = rom.check(w, u, state="tip_twist")
+        cost = time.perf_counter() - t
+        w0 = np.zeros(w.n)
+        for i, name in enumerate(w.state_names):
+            if name.startswith("theta"):
+                w0[i] = 0.02
+        t_end = 400.0 * c.period
+        sol = w.simulate(u, t_end, w0=w0, method="BDF", rtol=1e-7, atol=1e-10,
+                         t_eval=np.linspace(0.8 * t_end, t_end, 8001), outputs=["tip_twist"])
+        a = lcorom.lco_amplitude((sol.t, sol.y[0]), settle_tol=1e-3)
+        true_err = (c.amplitude - a.value) / a.value
+        rows.append(("wing N = 10, root spring", "critical + 2 nearest (FD)", ratio, true_err,
+                     c.amplitude_error, a.status, c.evaluations, cost))
+    return rows
+
+
+def main(argv):
+    which = argv or ["aerofoil", "wing"]
+    rows = []
+    if "aerofoil" in which:
+        rows += aerofoil_rows()
+    if "wing" in which:
+        rows += wing_rows()
+    print("| model | modes | U/U_F | true error | estimated | ratio | evaluations | check (s) | note |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for model, modes, ratio, true_err, est, note, evals, cost in rows:
+        if true_err is None:
+            print(f"| {model} | {modes} | {ratio} | – | – | – | – | – | {note} |")
+            continue
+        print(f"| {model} | {modes} | {ratio} | {true_err:+.2e} | {est:+.2e} | "
+              f"{est / true_err:.2f} | {evals} | {cost:.3f} | {note} |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

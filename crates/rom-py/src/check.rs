@@ -1,0 +1,282 @@
+//! A reduced model's a-posteriori check against its full-order model (`Rom.check`).
+
+use crate::models::PyModel;
+use crate::run::interruptible;
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use rom_core::rom::Rom;
+use rom_core::rom_check::{self, CheckOptions, RomCheck};
+use rom_core::Theta;
+use std::sync::Arc;
+
+/// How good a reduced model is at one ū: the estimated relative error of its
+/// limit-cycle amplitude and the defect of its orbit in the full-order model.
+///
+/// `amplitude_error` = (A − A*)/A* with A the reduced model's half peak-to-peak of
+/// `state` and A* ≈ `corrected_amplitude` the first-order corrected one (the defect's
+/// slaved response in the modes left out and its feedback on the reduced orbit).
+/// `defect`, `defect_inside` and `defect_outside` are RMS norms over one period of
+/// R(W_r) − Ẇ_r, of its part in the modes' span and of the rest, relative to the RMS of
+/// Ẇ_r; `evaluations` counts the full-order residual evaluations spent.
+#[pyclass(name = "RomCheck", module = "lcorom._core", frozen)]
+pub struct PyRomCheck {
+    inner: RomCheck,
+}
+
+#[pymethods]
+impl PyRomCheck {
+    #[getter]
+    fn u(&self) -> f64 {
+        self.inner.u
+    }
+    #[getter]
+    fn state(&self) -> &str {
+        &self.inner.state
+    }
+    #[getter]
+    fn amplitude(&self) -> f64 {
+        self.inner.amplitude
+    }
+    #[getter]
+    fn corrected_amplitude(&self) -> f64 {
+        self.inner.corrected_amplitude
+    }
+    #[getter]
+    fn amplitude_error(&self) -> f64 {
+        self.inner.amplitude_error
+    }
+    #[getter]
+    fn period(&self) -> f64 {
+        self.inner.period
+    }
+    #[getter]
+    fn period_error(&self) -> f64 {
+        self.inner.period_error
+    }
+    #[getter]
+    fn defect(&self) -> f64 {
+        self.inner.defect
+    }
+    #[getter]
+    fn defect_inside(&self) -> f64 {
+        self.inner.defect_inside
+    }
+    #[getter]
+    fn defect_outside(&self) -> f64 {
+        self.inner.defect_outside
+    }
+    #[getter]
+    fn evaluations(&self) -> usize {
+        self.inner.evaluations
+    }
+    fn __repr__(&self) -> String {
+        let c = &self.inner;
+        format!(
+            "RomCheck(u={:.6}, state={:?}, amplitude={:.6e}, amplitude_error={:+.3e}, \
+             defect={:.3e}, evaluations={})",
+            c.u, c.state, c.amplitude, c.amplitude_error, c.defect, c.evaluations
+        )
+    }
+}
+
+/// `rom.check(model, u, ...)`: the full-order evaluations in one batched call per
+/// batch, or spread over `executor` (a few tasks per batch).
+pub(crate) fn check(
+    py: Python<'_>,
+    rom: &Arc<Rom>,
+    model: &Bound<'_, PyModel>,
+    u: f64,
+    state: Option<String>,
+    executor: Option<Bound<'_, PyAny>>,
+    samples: usize,
+) -> PyResult<PyRomCheck> {
+    crate::convert::scalar("u", u)?;
+    if samples < 16 {
+        return Err(PyValueError::new_err(format!(
+            "samples: must be at least 16, got {samples}"
+        )));
+    }
+    let inner = model.get().inner.clone();
+    let opts = CheckOptions {
+        samples,
+        ..Default::default()
+    };
+    let distribute = match executor {
+        Some(ex) => Some((ex.unbind(), model.clone().unbind())),
+        None => None,
+    };
+    let mut offset = 0usize;
+    let n = inner.dim();
+    let result = interruptible(py, None, |cancel| {
+        let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| -> rom_core::Result<()> {
+            let base = offset;
+            offset += th.len();
+            match &distribute {
+                None => inner.residual_batch(w, th, out).map_err(|e| e.at_evaluation(base)),
+                Some((ex, m)) => Python::attach(|py| {
+                    let k = th.len();
+                    let wk = PyArray1::from_slice(py, w)
+                        .reshape([k, n])
+                        .map_err(crate::function_model::callback)?;
+                    let us = PyArray1::from_iter(py, th.iter().map(|t| t.u));
+                    let wgs = PyArray1::from_iter(py, th.iter().map(|t| t.wg));
+                    let r = py
+                        .import("lcorom._distribute")
+                        .and_then(|d| d.getattr("residuals"))
+                        .and_then(|f| f.call1((ex.bind(py), m.bind(py), wk, us, wgs, base)))
+                        .map_err(crate::function_model::callback)?;
+                    let r: PyReadonlyArray2<f64> =
+                        r.extract().map_err(crate::function_model::callback)?;
+                    out.iter_mut()
+                        .zip(r.as_array().iter())
+                        .for_each(|(o, v)| *o = *v);
+                    Ok(())
+                }),
+            }
+        };
+        rom_check::check(rom, &*inner, u, state.as_deref(), &opts, &mut eval, cancel)
+    })?;
+    Ok(PyRomCheck { inner: result })
+}
+
+/// The residuals of `model` at the k states `w` (k, n) and parameters (u[i], wg[i]):
+/// (k, n). Errors name the evaluation as `offset` + its index. The task a worker runs for
+/// `Rom.check(..., executor=...)`.
+#[pyfunction]
+pub fn _residuals<'py>(
+    py: Python<'py>,
+    model: PyRef<'py, PyModel>,
+    w: PyReadonlyArray2<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    wg: PyReadonlyArray1<'py, f64>,
+    offset: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let inner = model.inner.clone();
+    let n = inner.dim();
+    let (k, cols) = (w.as_array().nrows(), w.as_array().ncols());
+    if cols != n || u.len()? != k || wg.len()? != k {
+        return Err(PyValueError::new_err(format!(
+            "w: must be (k, {n}) with u and wg of length k, got {k} × {cols}"
+        )));
+    }
+    let flat: Vec<f64> = w.as_array().iter().copied().collect();
+    let theta: Vec<Theta> = u
+        .as_array()
+        .iter()
+        .zip(wg.as_array().iter())
+        .map(|(&u, &wg)| Theta { u, wg })
+        .collect();
+    let mut out = vec![0.0; k * n];
+    crate::run::released(py, || {
+        inner
+            .residual_batch(&flat, &theta, &mut out)
+            .map_err(|e| e.at_evaluation(offset))
+    })?;
+    Ok(crate::convert::matrix(py, k, n, |i, j| out[i * n + j]))
+}
+
+/// One trial mode set of `lcorom.rank_modes`: `modes` (its eigenvalues at ū₀, Im ≥ 0,
+/// the critical one first), `amplitude_error` (the largest estimated relative amplitude
+/// error over the checked ū, signed; inf when the set could not be built or checked),
+/// `checks` (one `RomCheck` per ū) and `failure` (why not, or None).
+#[pyclass(name = "RankedModes", module = "lcorom._core", frozen)]
+pub struct PyRankedModes {
+    inner: rom_core::rom_check::RankedModes,
+}
+
+#[pymethods]
+impl PyRankedModes {
+    #[getter]
+    fn modes<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<num_complex::Complex64>> {
+        PyArray1::from_slice(py, &self.inner.eigenvalues)
+    }
+    #[getter]
+    fn amplitude_error(&self) -> f64 {
+        self.inner.amplitude_error
+    }
+    #[getter]
+    fn checks(&self) -> Vec<PyRomCheck> {
+        self.inner
+            .checks
+            .iter()
+            .map(|c| PyRomCheck { inner: c.clone() })
+            .collect()
+    }
+    #[getter]
+    fn failure(&self) -> Option<String> {
+        self.inner.failure.clone()
+    }
+    fn __repr__(&self) -> String {
+        let modes: Vec<String> = self
+            .inner
+            .eigenvalues
+            .iter()
+            .map(|l| format!("{:.4}{:+.4}j", l.re, l.im))
+            .collect();
+        format!(
+            "RankedModes(modes=[{}], amplitude_error={:+.3e}{})",
+            modes.join(", "),
+            self.inner.amplitude_error,
+            self.inner
+                .failure
+                .as_ref()
+                .map(|f| format!(", failure={f:?}"))
+                .unwrap_or_default()
+        )
+    }
+}
+
+/// Mode sets for a reduced model of `model` at `u0`, ranked by evidence, best first: the
+/// critical pair alone and with each of the `candidates` eigenvalues nearest it, each
+/// built (order 5, param_order 3; analytic where the model has forms, else by finite
+/// differences) and checked (`Rom.check`) at `u` (a value or a sequence; default 5 %
+/// above `u0`), ranked by the largest estimated amplitude error of `state` (None: each
+/// check's state of largest amplitude).
+#[pyfunction]
+#[pyo3(signature = (model, u0, *, candidates=6, u=None, state=None, order=5, param_order=3))]
+#[allow(clippy::too_many_arguments)]
+pub fn rank_modes(
+    py: Python<'_>,
+    model: &Bound<'_, PyModel>,
+    u0: f64,
+    candidates: i64,
+    u: Option<Bound<'_, PyAny>>,
+    state: Option<String>,
+    order: i64,
+    param_order: i64,
+) -> PyResult<Vec<PyRankedModes>> {
+    let inner = model.get().inner.clone();
+    crate::convert::scalar("u0", u0)?;
+    if candidates < 0 {
+        return Err(PyValueError::new_err(format!(
+            "candidates: must be a non-negative integer, got {candidates}"
+        )));
+    }
+    let us: Vec<f64> = match u {
+        None => vec![rom_core::rom_check::default_check_speed(&*inner, u0)],
+        Some(u) => match u.extract::<f64>() {
+            Ok(x) => vec![x],
+            Err(_) => u.extract::<Vec<f64>>().map_err(|_| {
+                PyValueError::new_err("u: must be a number or a sequence of numbers")
+            })?,
+        },
+    };
+    for &x in &us {
+        crate::convert::scalar("u", x)?;
+    }
+    let opts = rom_core::rom_check::RankOptions {
+        candidates: candidates as usize,
+        order: order.max(0) as usize,
+        param_order: param_order.max(0) as usize,
+        state,
+        ..Default::default()
+    };
+    let ranked = interruptible(py, None, |cancel| {
+        rom_core::rom_check::rank_modes(&*inner, u0, &[], &us, &opts, cancel)
+    })?;
+    Ok(ranked
+        .into_iter()
+        .map(|inner| PyRankedModes { inner })
+        .collect())
+}
