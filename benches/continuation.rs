@@ -51,7 +51,7 @@ fn pitch_at(fam: &dyn Family, br: &OrbitBranch, u: f64, stable: bool) -> f64 {
 
 fn report(name: &str, fam: &dyn Family, ul: f64) -> OrbitBranch {
     let t = Instant::now();
-    let br = continue_orbits(fam, 0.8 * ul, 1.2 * ul, &options(), &NEVER).unwrap();
+    let br = continue_orbits(fam, 0.8 * ul, 1.2 * ul, &options(), &Control::default()).unwrap();
     let dt = t.elapsed();
     let f = br.folds().next().expect("a fold");
     let alpha = br.index("alpha").unwrap();
@@ -83,10 +83,10 @@ fn continuation(c: &mut Criterion) {
     let mut g = c.benchmark_group("continuation");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     g.bench_function("full_order_branch", |b| {
-        b.iter(|| continue_orbits(&fom, 0.8 * ul, 1.2 * ul, &options(), &NEVER).unwrap())
+        b.iter(|| continue_orbits(&fom, 0.8 * ul, 1.2 * ul, &options(), &Control::default()).unwrap())
     });
     g.bench_function("rom3_branch", |b| {
-        b.iter(|| continue_orbits(&red, 0.8 * ul, 1.2 * ul, &options(), &NEVER).unwrap())
+        b.iter(|| continue_orbits(&red, 0.8 * ul, 1.2 * ul, &options(), &Control::default()).unwrap())
     });
     // The transient alternative at the same ū points (stable amplitudes only).
     let us: Vec<f64> = br.points.iter().map(|p| p.u).collect();

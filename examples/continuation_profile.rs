@@ -85,7 +85,7 @@ fn run(name: &str, fam: &dyn Family, ul: f64) {
         ds_max: 0.08,
         ..Default::default()
     };
-    let never = &std::sync::atomic::AtomicBool::new(false);
+    let never = &lcorom::lco::Control::default();
     // Time uncounted (best of three, wall and CPU), then count once.
     let (mut best, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
     let mut br = None;

@@ -8,7 +8,7 @@ use lcorom::continuation::{continue_orbits, BifurcationKind, ContinuationOptions
 use lcorom::eigen::{flutter, ModeSelector};
 use lcorom::lco::{self, Status};
 use lcorom::model::simulate;
-use lcorom::model::Simulation;
+use lcorom::model::{Control, Simulation};
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::orbit::{amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily};
 use lcorom::rom::{Method, Rom};
@@ -85,7 +85,7 @@ fn hopf_normal_form_branch_is_exact() {
         -1.0,
         1.0,
         &ContinuationOptions::default(),
-        &NEVER,
+        &Control::default(),
     )
     .unwrap();
     assert!(br.points.len() > 20);
@@ -139,7 +139,7 @@ fn subcritical_aerofoil_branch_matches_long_simulations() {
         0.8 * ul,
         1.2 * ul,
         &ContinuationOptions::default(),
-        &NEVER,
+        &Control::default(),
     )
     .unwrap();
     let alpha = br.index("alpha").unwrap();
@@ -198,7 +198,7 @@ fn supercritical_aerofoil_branch_matches_long_simulations() {
         ds_max: 0.1,
         ..Default::default()
     };
-    let br = continue_orbits(&fam, 0.8 * ul, 1.2 * ul, &opts, &NEVER).unwrap();
+    let br = continue_orbits(&fam, 0.8 * ul, 1.2 * ul, &opts, &Control::default()).unwrap();
     let alpha = br.index("alpha").unwrap();
     // Supercritical: stable cycles above ū_L, no fold.
     assert!(br
@@ -233,8 +233,8 @@ fn reduced_model_branch_follows_the_full_order_branch() {
     };
     let (fom, rf) = (ModelFamily::new(&af), RomFamily::new(&rom));
     assert_eq!(rf.dim(), 5);
-    let full = continue_orbits(&fom, 0.9 * ul, 1.1 * ul, &opts, &NEVER).unwrap();
-    let red = continue_orbits(&rf, 0.9 * ul, 1.1 * ul, &opts, &NEVER).unwrap();
+    let full = continue_orbits(&fom, 0.9 * ul, 1.1 * ul, &opts, &Control::default()).unwrap();
+    let red = continue_orbits(&rf, 0.9 * ul, 1.1 * ul, &opts, &Control::default()).unwrap();
     assert!((red.hopf.u - full.hopf.u).abs() < 1e-6 * ul);
     let alpha = full.index("alpha").unwrap();
     assert_eq!(red.index("alpha").unwrap(), alpha);
@@ -261,7 +261,7 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
     let af = aerofoil(3.0, 0.0);
     let fam = ModelFamily::new(&af);
     let o = ContinuationOptions::default();
-    let bad = |o: ContinuationOptions, name: &str| match continue_orbits(&fam, 5.0, 7.0, &o, &NEVER)
+    let bad = |o: ContinuationOptions, name: &str| match continue_orbits(&fam, 5.0, 7.0, &o, &Control::default())
     {
         Err(Error::InvalidArgument { name: n, .. }) => assert_eq!(n, name),
         r => panic!("expected an invalid {name}, got {r:?}"),
@@ -271,16 +271,16 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
     bad(ContinuationOptions { max_points: 1, ..o }, "max_points");
     bad(ContinuationOptions { samples: 2, ..o }, "samples");
     assert!(matches!(
-        continue_orbits(&fam, 7.0, 5.0, &o, &NEVER),
+        continue_orbits(&fam, 7.0, 5.0, &o, &Control::default()),
         Err(Error::InvalidArgument { .. })
     ));
     // The flutter speed is 6.285: no Hopf point below 6.
     assert!(matches!(
-        continue_orbits(&fam, 2.0, 6.0, &o, &NEVER),
+        continue_orbits(&fam, 2.0, 6.0, &o, &Control::default()),
         Err(Error::NotFound(_))
     ));
     // A cancel flag that is set ends the continuation with an interrupt.
-    let r = continue_orbits(&fam, 5.0, 7.0, &o, &AtomicBool::new(true));
+    let r = continue_orbits(&fam, 5.0, 7.0, &o, &Control { progress: &|_, _| {}, cancel: &AtomicBool::new(true) });
     assert!(matches!(
         r,
         Err(Error::Integration {
@@ -355,7 +355,7 @@ fn period_doubling_and_neimark_sacker_points_are_located() {
             -0.5,
             0.5,
             &Default::default(),
-            &NEVER,
+            &Control::default(),
         )
         .unwrap();
         assert_eq!(br.bifurcations.len(), 1, "{:?}", br.bifurcations);

@@ -491,6 +491,7 @@ def hopf_normal_form(
     method: str = "auto",
     fd_step: float | None = None,
     degenerate_tol: float = 1e-6,
+    progress: bool | Callable[[int, int], Any] | None = None,
 ) -> NormalForm: ...
 class OrbitBranch:
     """A branch of periodic orbits (limit cycles) from a Hopf point, in arclength order."""
@@ -550,6 +551,7 @@ def continue_orbits(
     atol: float = 1e-12,
     tol: float = 1e-7,
     max_iter: int = 10,
+    progress: bool | Callable[[int, int], Any] | None = None,
 ) -> OrbitBranch: ...
 
 def _rom_from_bytes(data: bytes) -> Rom: ...

@@ -249,3 +249,20 @@ def test_modes_chosen_by_evidence_are_the_papers():
         lcorom.Rom.build(af, uf, "critical", n_modes=2)
     with pytest.raises(ValueError, match="candidates"):
         lcorom.rank_modes(af, uf, candidates=-1)
+
+
+def test_long_calls_report_progress():
+    # A serial FD build, the normal form's candidate steps and the orbit continuation call
+    # progress(done, total) as they go, ending at done == total.
+    hopf = lcorom.HopfNormalForm(omega=1.0, a=-1.0, b=0.0, u_c=1.0)
+    m = lcorom.Model.from_function(lambda w, u, wg: hopf.residual(w, u, wg), 2, positive=False)
+    for call in (
+        lambda p: lcorom.Rom.build(m, 1.0, "critical", method="fd", progress=p),
+        lambda p: lcorom.hopf_normal_form(m, u=1.0, progress=p),
+        lambda p: lcorom.continue_orbits(m, 0.5, 1.5, max_points=30, progress=p),
+    ):
+        seen = []
+        call(lambda done, total: seen.append((done, total)))
+        assert seen and seen[-1][0] == seen[-1][1]
+        assert all(d <= t for d, t in seen)
+        assert [d for d, _ in seen] == sorted(d for d, _ in seen)

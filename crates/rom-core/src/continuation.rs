@@ -489,15 +489,17 @@ impl Tracer<'_, '_> {
 }
 
 /// Continues the periodic orbits born at the first Hopf point of `family` in
-/// (`u_min`, `u_max`] (see the module docs). Setting `cancel` ends the continuation with
+/// (`u_min`, `u_max`] (see the module docs). `ctl` is told the orbits computed (out of
+/// `max_points`) after each one; setting its cancel flag ends the continuation with
 /// [`crate::Failure::Interrupted`] (it is polled during every integration).
 pub fn continue_orbits(
     family: &dyn Family,
     u_min: f64,
     u_max: f64,
     opts: &ContinuationOptions,
-    cancel: &AtomicBool,
+    ctl: &crate::model::Control<'_>,
 ) -> Result<OrbitBranch> {
+    let cancel = ctl.cancel;
     opts.validate()?;
     let hopf = family.hopf(u_min, u_max)?;
     if hopf.omega.is_nan() || hopf.omega <= 0.0 {
@@ -598,6 +600,7 @@ pub fn continue_orbits(
                 Ok(node) => {
                     detect(&mut tr, &nodes, &node, &mut bifurcations)?;
                     nodes.push(node);
+                    (ctl.progress)(nodes.len(), opts.max_points);
                 }
                 Err(e) if is_convergence_failure(&e) => {}
                 Err(e) => return Err(e),
@@ -607,12 +610,14 @@ pub fn continue_orbits(
         }
         detect(&mut tr, &nodes, &next, &mut bifurcations)?;
         nodes.push(next);
+        (ctl.progress)(nodes.len(), opts.max_points);
         if iters <= 3 {
             ds = (ds * 1.5).min(opts.ds_max);
         } else if iters >= 6 {
             ds = (ds * 0.7).max(opts.ds_min);
         }
     }
+    (ctl.progress)(nodes.len(), nodes.len());
     Ok(OrbitBranch {
         hopf,
         names: family.observables(),

@@ -11,7 +11,7 @@ use crate::model::{simulate_watched, Output, Record, Residual, Simulation};
 use crate::ode::{Options, Trajectory};
 use crate::rom::Rom;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// What a response did by its end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -393,28 +393,7 @@ fn check_probe(p: &Output, n: usize) -> Result<()> {
 /// One point of a branch: amplitudes of the probed states and the status.
 pub type BranchPoint = Amplitude;
 
-/// Progress reporting and cancellation of a sweep.
-pub struct Control<'a> {
-    /// Called with (points done, total) as points finish.
-    pub progress: &'a (dyn Fn(usize, usize) + Sync),
-    /// When set, running integrations stop with [`Failure::Interrupted`].
-    pub cancel: &'a AtomicBool,
-}
-
-fn no_progress(_done: usize, _total: usize) {}
-
-/// A cancel flag that is never set.
-static NEVER: AtomicBool = AtomicBool::new(false);
-
-impl Default for Control<'static> {
-    /// No progress reporting and no cancellation.
-    fn default() -> Self {
-        Control {
-            progress: &no_progress,
-            cancel: &NEVER,
-        }
-    }
-}
+pub use crate::model::Control;
 
 /// The stable LCO branch: for each ū, the response from `w0` (typically a large initial
 /// pitch) and its amplitudes in the `probes` outputs. Points run in parallel; a diverged

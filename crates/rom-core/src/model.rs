@@ -205,6 +205,43 @@ pub trait Residual: Sync {
     }
 }
 
+/// Progress reporting and cancellation of a long computation (a sweep, a case grid, the
+/// evaluations of a finite-difference build).
+pub struct Control<'a> {
+    /// Called with (items done, total) as items finish.
+    pub progress: &'a (dyn Fn(usize, usize) + Sync),
+    /// When set, the computation stops with [`crate::Failure::Interrupted`].
+    pub cancel: &'a AtomicBool,
+}
+
+fn no_progress(_done: usize, _total: usize) {}
+
+/// A cancel flag that is never set.
+static NEVER: AtomicBool = AtomicBool::new(false);
+
+impl Default for Control<'static> {
+    /// No progress reporting and no cancellation.
+    fn default() -> Self {
+        Control {
+            progress: &no_progress,
+            cancel: &NEVER,
+        }
+    }
+}
+
+impl Control<'_> {
+    /// `Err(Interrupted)` once the cancel flag is set.
+    pub fn check(&self) -> Result<()> {
+        if self.cancel.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(Error::Integration {
+                t: 0.0,
+                failure: crate::error::Failure::Interrupted,
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The descriptor pair (E, Â) of [`LinearPart::Descriptor`].
 pub type SparseDescriptor = (SparseColMat<usize, f64>, SparseColMat<usize, f64>);
 

@@ -56,7 +56,7 @@
 //! use rom_core::{normal_form, HopfNormalForm};
 //! // ṙ = μr + a r³ in the plane: l₁ = 2a/ω, amplitude √(−μ/a).
 //! let model = HopfNormalForm::new(1.0, -0.5, 0.0, 2.0)?;
-//! let nf = normal_form::hopf(&model, 2.0, &Default::default())?;
+//! let nf = normal_form::hopf(&model, 2.0, &Default::default(), &Default::default())?;
 //! assert_eq!(nf.criticality, normal_form::Criticality::Supercritical);
 //! assert!((nf.l1 + 1.0).abs() < 1e-12);
 //! let amp = nf.amplitude(2.01, "x", 3)?;
@@ -842,6 +842,7 @@ fn coefficients_by<M: Residual + ?Sized>(
     q: &[C64],
     p: &[C64],
     omega: f64,
+    ctl: &crate::model::Control<'_>,
 ) -> Result<Coefficients> {
     let steps = match plan {
         FormsPlan::Analytic => {
@@ -861,7 +862,9 @@ fn coefficients_by<M: Residual + ?Sized>(
     let mut runs = Vec::new();
     let mut evals = 0;
     let mut first_err = None;
-    for &h in steps {
+    for (i, &h) in steps.iter().enumerate() {
+        ctl.check()?;
+        (ctl.progress)(i, steps.len());
         let forms = Forms::finite_difference(model, u, h)?;
         let r = coefficients(&forms, solves, q, p);
         evals += forms.residual_evals();
@@ -872,6 +875,7 @@ fn coefficients_by<M: Residual + ?Sized>(
             }
         }
     }
+    (ctl.progress)(steps.len(), steps.len());
     // Differences between consecutive steps, against scales that do not vanish with c₁ or
     // c₂: the size s₁ of c₁'s terms, and s₁²/ω for c₂ (r² ~ ω/|c₁| makes c₂r⁴ comparable
     // to c₁r²). Truncation falls and round-off grows as h decreases; the step that agrees
@@ -935,6 +939,7 @@ fn normal_form<M: Residual + ?Sized>(
     opts: &Options,
     lift: Option<&dyn Fn(&[C64]) -> Vec<C64>>,
     gains: impl Fn(&[C64]) -> Vec<(String, f64)>,
+    ctl: &crate::model::Control<'_>,
 ) -> Result<NormalForm> {
     let unit = |q: Vec<C64>, p: Vec<C64>| -> (Vec<C64>, Vec<C64>) {
         let Some(lift) = lift else { return (q, p) };
@@ -968,7 +973,7 @@ fn normal_form<M: Residual + ?Sized>(
         (lambda, q, p, solves)
     };
     let omega = lambda.im;
-    let co = coefficients_by(model, u, plan, &solves, &q, &p, omega)?;
+    let co = coefficients_by(model, u, plan, &solves, &q, &p, omega, ctl)?;
     let (c1, c2, c1_scale) = (co.c1, co.c2, co.c1_scale);
     let dlambda_du = eigen::eigenvalue_derivatives(model, u, &[(&q, &p)])?[0];
     // Finite differences: also below ten times the estimated error of c₁.
@@ -1014,7 +1019,15 @@ fn normal_form<M: Residual + ?Sized>(
 
 /// The Hopf normal form of a full-order model at its Hopf point ū (find one with
 /// [`eigen::flutter`]); named outputs are the states and [`Residual::outputs`].
-pub fn hopf<M: Residual + ?Sized>(model: &M, u: f64, opts: &Options) -> Result<NormalForm> {
+///
+/// `ctl` is told the finite-difference steps done (of the candidates) and can cancel
+/// between them.
+pub fn hopf<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    opts: &Options,
+    ctl: &crate::model::Control<'_>,
+) -> Result<NormalForm> {
     let u = model.check_u(u)?;
     let steps = match opts.fd_step {
         Some(h) => vec![crate::error::positive("fd_step", h)?],
@@ -1033,7 +1046,7 @@ pub fn hopf<M: Residual + ?Sized>(model: &M, u: f64, opts: &Options) -> Result<N
     };
     let names = model.state_names();
     let outputs = model.outputs();
-    normal_form(model, u, &plan, opts, None, |q| {
+    let gains = |q: &[C64]| {
         let mut g: Vec<(String, f64)> = names
             .iter()
             .zip(q)
@@ -1044,7 +1057,8 @@ pub fn hopf<M: Residual + ?Sized>(model: &M, u: f64, opts: &Options) -> Result<N
             (o.name.clone(), y.norm())
         }));
         g
-    })
+    };
+    normal_form(model, u, &plan, opts, None, gains, ctl)
 }
 
 /// The Hopf normal form of a reduced model at its Hopf point ū (see [`RomModel`]), from
@@ -1052,7 +1066,12 @@ pub fn hopf<M: Residual + ?Sized>(model: &M, u: f64, opts: &Options) -> Result<N
 /// are the full-order states, W = Φz + Φ̄z̄. The coefficients are in the full-order
 /// model's normalisation (‖W(q)‖₂ = 1 for the lifted critical vector), so they equal
 /// [`hopf`]'s of the model for an exact reduced model.
-pub fn hopf_rom(rom: &Rom, u: f64, opts: &Options) -> Result<NormalForm> {
+pub fn hopf_rom(
+    rom: &Rom,
+    u: f64,
+    opts: &Options,
+    ctl: &crate::model::Control<'_>,
+) -> Result<NormalForm> {
     if opts.method == FormsMethod::Analytic {
         return Err(Error::invalid(
             "method",
@@ -1063,14 +1082,16 @@ pub fn hopf_rom(rom: &Rom, u: f64, opts: &Options) -> Result<NormalForm> {
     let u = model.check_u(u)?;
     let h = crate::error::positive("fd_step", opts.fd_step.unwrap_or(ROM_STEP))?;
     let lift = |q: &[C64]| model.full_order(q);
-    normal_form(&model, u, &FormsPlan::Steps(vec![h]), opts, Some(&lift), |q| {
+    let gains = |q: &[C64]| {
         let w = model.full_order(q);
         rom.state_names
             .iter()
             .zip(&w)
             .map(|(nm, x)| (nm.clone(), x.norm()))
             .collect()
-    })
+    };
+    let plan = FormsPlan::Steps(vec![h]);
+    normal_form(&model, u, &plan, opts, Some(&lift), gains, ctl)
 }
 
 /// A reduced model as a [`Residual`] in real coordinates s: (Re z_j, Im z_j) for each

@@ -669,12 +669,15 @@ impl FdBuild {
         ))
     }
 
-    /// Evaluates every point in-process, in parallel batches (rayon).
+    /// Evaluates every point in-process, in parallel batches (rayon), reporting the points
+    /// done through `ctl` and stopping between batches once it is cancelled.
     pub fn evaluate<M: Residual + ?Sized>(
         &self,
         model: &M,
         batch_size: usize,
+        ctl: &crate::model::Control<'_>,
     ) -> Result<Evaluations> {
+        let total = self.len();
         let mut all = Evaluations {
             values: Vec::with_capacity(self.len() * self.projection.len()),
             scales: Vec::with_capacity(self.len()),
@@ -682,8 +685,13 @@ impl FdBuild {
         };
         let mut offset = 0;
         for p in &self.plans {
+            let progress = |d: usize, _: usize| (ctl.progress)(offset + d, total);
+            let part = crate::model::Control {
+                progress: &progress,
+                cancel: ctl.cancel,
+            };
             let e = p
-                .evaluate(model, &self.basis, &self.projection, batch_size)
+                .evaluate(model, &self.basis, &self.projection, batch_size, &part)
                 .map_err(|e| e.at_evaluation(offset))?;
             all.values.extend(e.values);
             all.scales.extend(e.scales);
@@ -815,7 +823,11 @@ impl Rom {
             Method::FiniteDifference(fd) => {
                 // The build calls only the residual: the model's analytic forms are unused.
                 let build = FdBuild::new(model, u0, modes, order, param_order, fd)?;
-                let evals = build.evaluate(model, tensor::default_batch_size(model.dim()))?;
+                let evals = build.evaluate(
+                    model,
+                    tensor::default_batch_size(model.dim()),
+                    &Default::default(),
+                )?;
                 build.finish(model, &evals)
             }
         }

@@ -566,14 +566,16 @@ impl FdPlan {
     }
 
     /// Evaluates every point of the plan on `model`, in parallel batches of `batch_size`
-    /// points (rayon), projecting each residual as it arrives. The first failing point (in
-    /// plan order) is reported, with its index.
+    /// points (rayon), projecting each residual as it arrives, with the points done reported
+    /// through `ctl` after each batch and no batch started once it is cancelled. The first
+    /// failing point (in plan order) is reported, with its index.
     pub fn evaluate<M: Residual + ?Sized>(
         &self,
         model: &M,
         basis: &[Vec<f64>],
         projection: &Projection,
         batch_size: usize,
+        ctl: &crate::model::Control<'_>,
     ) -> Result<Evaluations> {
         use rayon::prelude::*;
         check_basis(basis, model.dim())?;
@@ -588,18 +590,23 @@ impl FdPlan {
         let len = projection.len();
         let mut values = vec![0.0; total * len];
         let mut scales = vec![0.0; total];
+        let done = std::sync::atomic::AtomicUsize::new(0);
         let results: Vec<Result<()>> = values
             .par_chunks_mut(bs * len.max(1))
             .zip(scales.par_chunks_mut(bs))
             .enumerate()
             .map(|(c, (vals, sc))| {
+                ctl.check()?;
                 let first = c * bs;
                 let k = sc.len();
                 let points: Vec<EvalPoint> = (first..first + k)
                     .map(|i| self.point(i))
                     .collect::<Result<_>>()?;
                 evaluate_batch(model, basis, projection, &points, vals, sc)
-                    .map_err(|e| e.at_evaluation(first))
+                    .map_err(|e| e.at_evaluation(first))?;
+                let d = done.fetch_add(k, std::sync::atomic::Ordering::Relaxed) + k;
+                (ctl.progress)(d, total);
+                Ok(())
             })
             .collect();
         results.into_iter().collect::<Result<Vec<()>>>()?;
@@ -836,7 +843,13 @@ pub fn finite_difference<M: Residual + ?Sized>(
         model.check_u(u)
     })?;
     let proj = Projection::Identity(model.dim());
-    let evals = plan.evaluate(model, basis, &proj, default_batch_size(model.dim()))?;
+    let evals = plan.evaluate(
+        model,
+        basis,
+        &proj,
+        default_batch_size(model.dim()),
+        &Default::default(),
+    )?;
     Ok(plan.assemble(&evals)?.coefficients)
 }
 

@@ -173,8 +173,10 @@ fn checked_order(order: i64) -> PyResult<usize> {
 /// by default a model's step is chosen among 0.005…0.16 by agreement of neighbouring
 /// steps, and `fd_error` reports the estimated error. l₁ counts as zero ("degenerate")
 /// when |Re c₁| ≤ `degenerate_tol` times the sum of the magnitudes of its terms.
+/// `progress`: None (shown on a terminal), False, True, or a callable(steps done, steps)
+/// over the candidate finite-difference steps. Ctrl-C interrupts between steps.
 #[pyfunction]
-#[pyo3(signature = (model_or_rom, u=None, *, u_min=None, u_max=None, method="auto", fd_step=None, degenerate_tol=1e-6))]
+#[pyo3(signature = (model_or_rom, u=None, *, u_min=None, u_max=None, method="auto", fd_step=None, degenerate_tol=1e-6, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn hopf_normal_form(
     py: Python<'_>,
@@ -185,7 +187,9 @@ pub fn hopf_normal_form(
     method: &str,
     fd_step: Option<f64>,
     degenerate_tol: f64,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<PyNormalForm> {
+    let show = crate::progress::Progress::new(py, progress.as_ref(), "normal form")?;
     let method = match method {
         "auto" => FormsMethod::Auto,
         "analytic" => FormsMethod::Analytic,
@@ -218,12 +222,16 @@ pub fn hopf_normal_form(
     };
     let inner = if let Ok(m) = model_or_rom.cast::<PyModel>() {
         let model = m.get().inner.clone();
-        crate::run::released(py, || {
+        crate::run::interruptible(py, Some(&show), |cancel| {
             let u = match u {
                 Some(u) => u,
                 None => rom_core::stability::flutter(&*model, u_min, u_max)?.u,
             };
-            normal_form::hopf(&*model, u, &opts)
+            let ctl = rom_core::model::Control {
+                progress: &|d, t| show.update(d, t),
+                cancel,
+            };
+            normal_form::hopf(&*model, u, &opts, &ctl)
         })
     } else if let Ok(r) = model_or_rom.cast::<PyRom>() {
         let rom = r.get().inner.clone();
@@ -235,7 +243,7 @@ pub fn hopf_normal_form(
                     eigen::flutter(&RomModel::new(&rom), rom.u0 - d, rom.u0 + d)?.u
                 }
             };
-            normal_form::hopf_rom(&rom, u, &opts)
+            normal_form::hopf_rom(&rom, u, &opts, &Default::default())
         })
     } else {
         return Err(PyValueError::new_err(

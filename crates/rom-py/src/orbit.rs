@@ -171,11 +171,13 @@ impl PyOrbitBranch {
 /// `u_max` (its last orbit on the bound), after `max_points` orbits, or past an orbit whose
 /// largest amplitude exceeds `max_amplitude` (None: no limit). `samples` per period give the amplitudes;
 /// `rtol`, `atol` control the integration and `tol` the Newton iteration (relative closure
-/// and step) with at most `max_iter` shots per orbit. Releases the GIL; Ctrl-C interrupts.
+/// and step) with at most `max_iter` shots per orbit. `progress`: None (shown on a
+/// terminal), False, True, or a callable(orbits, max_points). Releases the GIL; Ctrl-C
+/// interrupts.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, u_min, u_max, *, state=None, epsilon=1e-3, ds=0.01,
     ds_min=1e-6, ds_max=0.05, max_points=200, max_amplitude=None, samples=256,
-    locate=true, rtol=1e-9, atol=1e-12, tol=1e-7, max_iter=10))]
+    locate=true, rtol=1e-9, atol=1e-12, tol=1e-7, max_iter=10, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn continue_orbits(
     py: Python<'_>,
@@ -195,7 +197,9 @@ pub fn continue_orbits(
     atol: f64,
     tol: f64,
     max_iter: usize,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<PyOrbitBranch> {
+    let show = crate::progress::Progress::new(py, progress.as_ref(), "orbits")?;
     let opts = ContinuationOptions {
         epsilon,
         ds,
@@ -229,8 +233,12 @@ pub fn continue_orbits(
             None if names.iter().any(|n| n == "alpha") => "alpha".into(),
             None => names.first().cloned().unwrap_or_default(),
         };
-        let inner = interruptible(py, None, |cancel| {
-            continuation::continue_orbits(fam, u_min, u_max, &opts, cancel)
+        let inner = interruptible(py, Some(&show), |cancel| {
+            let ctl = rom_core::model::Control {
+                progress: &|d, t| show.update(d, t),
+                cancel,
+            };
+            continuation::continue_orbits(fam, u_min, u_max, &opts, &ctl)
         })?;
         Ok(PyOrbitBranch { inner, state })
     };

@@ -147,7 +147,16 @@ fn build_on(
         FdBuild::new(&*inner, u0, modes, order, param_order, fd).map_err(rename_fd)
     })?;
     let evals = match executor {
-        None => crate::run::released(py, || build.evaluate(&*inner, batch))?,
+        None => {
+            let show = crate::progress::Progress::new(py, progress.as_ref(), "FD build")?;
+            interruptible(py, Some(&show), |cancel| {
+                let ctl = rom_core::model::Control {
+                    progress: &|d, t| show.update(d, t),
+                    cancel,
+                };
+                build.evaluate(&*inner, batch, &ctl)
+            })?
+        }
         Some(ex) => {
             let total = build.len();
             // By default ⌈N/EXECUTOR_BATCHES⌉ points (N evaluations) under the size cap, so
