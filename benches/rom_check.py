@@ -94,7 +94,53 @@ def wing_rows():
     return rows
 
 
+def wing_truth(w, u, period):
+    """The wing's full-order tip-twist LCO amplitude at u (BDF from a small rigid twist,
+    settled over 400 periods)."""
+    w0 = np.zeros(w.n)
+    for i, name in enumerate(w.state_names):
+        if name.startswith("theta"):
+            w0[i] = 0.02
+    t_end = 400.0 * period
+    sol = w.simulate(u, t_end, w0=w0, method="BDF", rtol=1e-7, atol=1e-10,
+                     t_eval=np.linspace(0.8 * t_end, t_end, 8001), outputs=["tip_twist"])
+    return lcorom.lco_amplitude((sol.t, sol.y[0]), settle_tol=1e-3).value
+
+
+def wing_modes():
+    """Mode sets for the root-spring wing ranked by the check at 1.02, 1.05, 1.1 U_F, the
+    greedy choice of 2–5 modes, and each chosen set against the full-order BDF run."""
+    spring = dict(root_stiffness=3e5, damping_stiffness=1e-4)
+    w = lcorom.Wing(n_elements=10, beta3=100.0, **spring)
+    f = w.flutter(40.0, 200.0)
+    ratios = (1.02, 1.05, 1.1)
+    us = [r * f.u for r in ratios]
+    t = time.perf_counter()
+    ranked = lcorom.rank_modes(w, f.u, u=us, candidates=8)
+    print(f"rank_modes: {time.perf_counter() - t:.1f} s")
+    for r in ranked:
+        print("  ", r)
+    truths = {}
+    print("| modes | U/U_F | true error | estimated |")
+    print("|---|---|---|---|")
+    for k in (2, 3, 4, 5):
+        t = time.perf_counter()
+        rom = lcorom.Rom.build(w, f.u, "auto", n_modes=k)
+        cost = time.perf_counter() - t
+        label = ", ".join(f"{z.real:.2f}{z.imag:+.2f}i" for z in rom.eigenvalues)
+        for ratio, u in zip(ratios, us):
+            c = rom.check(w, u, state="tip_twist")
+            if ratio not in truths:
+                truths[ratio] = wing_truth(w, u, c.period)
+            true_err = (c.amplitude - truths[ratio]) / truths[ratio]
+            print(f"| auto {k} ({label}; chosen in {cost:.1f} s) | {ratio} | {true_err:+.2e} | "
+                  f"{c.amplitude_error:+.2e} |")
+
+
 def main(argv):
+    if argv == ["wing_modes"]:
+        wing_modes()
+        return
     which = argv or ["aerofoil", "wing"]
     rows = []
     if "aerofoil" in which:

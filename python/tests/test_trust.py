@@ -266,3 +266,22 @@ def test_long_calls_report_progress():
         assert seen and seen[-1][0] == seen[-1][1]
         assert all(d <= t for d, t in seen)
         assert [d for d, _ in seen] == sorted(d for d, _ in seen)
+
+
+def test_the_subcritical_lorenz_branch_is_unstable_throughout():
+    # Expected: the cycles born in Lorenz's subcritical Hopf bifurcation at r_H (on the
+    # side r < r_H where C+ is stable) are all unstable; none is a fold or a branch point
+    # (the family is smooth from r_H down towards the homoclinic orbit near r ≈ 13.93).
+    # Next to r_H one multiplier tends to 1, so the first orbits' flags are those of the
+    # first orbit whose multipliers decide them.
+    m = lcorom.Model.from_function(lorenz_about_c_plus, 3, parameter="r",
+                                   state_names=["x", "y", "z"])
+    br = lcorom.continue_orbits(m, 20.0, 30.0, max_points=40)
+    r_h = 10.0 * (10.0 + 8.0 / 3.0 + 3.0) / (10.0 - 8.0 / 3.0 - 1.0)
+    assert br.u.max() <= r_h + 1e-6 and br.u[-1] < r_h - 0.1
+    assert not br.stable.any()
+    assert br.folds == [] and br.bifurcations == []
+    # Beyond the first orbits the largest multiplier is outside the unit circle by more
+    # than ten times the orbit's own accuracy (the trivial multiplier's error).
+    lead = np.abs(br.multipliers[5:, 1:]).max(axis=1)
+    assert (lead - 1.0 > 10.0 * br.trivial_error[5:]).all()

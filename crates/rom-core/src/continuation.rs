@@ -125,7 +125,9 @@ pub struct BranchPoint {
     pub multipliers: Vec<C64>,
     /// |μ_trivial − 1|.
     pub trivial_error: f64,
-    /// Every non-trivial |μ| < 1.
+    /// Every non-trivial |μ| < 1. Where a non-trivial multiplier lies within 10 times the
+    /// trivial one's error of the unit circle (next to the Hopf point), the flag of the
+    /// nearest orbit of the branch whose multipliers decide it.
     pub stable: bool,
     /// dū/ds along the branch (scaled; its sign change marks a fold).
     pub du_ds: f64,
@@ -287,6 +289,39 @@ fn tests(p: &BranchPoint) -> [f64; 4] {
         .filter(|m| m.im > 1e-9 * m.norm().max(1e-300) && (*m - one).norm() > 1e-3)
         .fold(1.0, |a, m| a * (m.norm_sqr() - 1.0));
     [p.du_ds, plus, minus, ns]
+}
+
+/// Factor on the trivial multiplier's error |μ₁ − 1| within which a non-trivial
+/// multiplier counts as on the unit circle (its side undecided by the orbit's accuracy).
+const UNDECIDED: f64 = 10.0;
+
+/// Whether every non-trivial multiplier of `p` lies clearly inside or outside the unit
+/// circle (further from it than [`UNDECIDED`] times the trivial multiplier's error).
+fn decided(p: &BranchPoint) -> bool {
+    let tol = UNDECIDED * p.trivial_error;
+    p.multipliers[1..]
+        .iter()
+        .all(|m| (m.norm() - 1.0).abs() > tol)
+}
+
+/// Stability flags that the multipliers cannot decide (next to the Hopf point, where the
+/// amplitude direction's multiplier tends to 1) are taken from the nearest orbit along the
+/// branch whose multipliers decide it.
+fn settle_stability(points: &mut [BranchPoint]) {
+    let decided: Vec<bool> = points.iter().map(decided).collect();
+    let flags: Vec<bool> = points.iter().map(|p| p.stable).collect();
+    for i in 0..points.len() {
+        if decided[i] {
+            continue;
+        }
+        let nearest = (1..points.len())
+            .flat_map(|d| [i.checked_add(d), i.checked_sub(d)])
+            .flatten()
+            .find(|&j| j < points.len() && decided[j]);
+        if let Some(j) = nearest {
+            points[i].stable = flags[j];
+        }
+    }
 }
 
 /// Complex multipliers (upper members) counted as in the Neimark–Sacker test.
@@ -618,10 +653,12 @@ pub fn continue_orbits(
         }
     }
     (ctl.progress)(nodes.len(), nodes.len());
+    let mut points: Vec<BranchPoint> = nodes.into_iter().map(|n| n.point).collect();
+    settle_stability(&mut points);
     Ok(OrbitBranch {
         hopf,
         names: family.observables(),
-        points: nodes.into_iter().map(|n| n.point).collect(),
+        points,
         bifurcations,
         stop: stop_reason,
         corrections: tr.corrections,
@@ -639,11 +676,16 @@ fn detect(
     let a = nodes.last().unwrap_or_else(|| unreachable!());
     let (ta, tb) = (tests(&a.point), tests(&next.point));
     let flips: Vec<bool> = (0..4).map(|i| (ta[i] > 0.0) != (tb[i] > 0.0)).collect();
-    let fold = flips[0];
+    // The branch leaves the Hopf point perpendicular to the u axis with a multiplier at 1
+    // (the amplitude direction): there du/ds and Π(μ − 1) are at rounding level and their
+    // signs mean nothing, so the fold and +1 tests start from the second orbit, and a +1
+    // test whose near-unit multiplier is within the orbit's accuracy is no branch point.
+    let first = nodes.len() == 1;
+    let fold = flips[0] && !first;
     let mut found = Vec::new();
     if fold {
         found.push((BifurcationKind::Fold, 0));
-    } else if flips[1] {
+    } else if flips[1] && !first && decided(&a.point) && decided(&next.point) {
         found.push((BifurcationKind::BranchPoint, 1));
     }
     if flips[2] {

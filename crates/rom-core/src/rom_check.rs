@@ -379,7 +379,9 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 /// Checks `rom` against its full-order `model` at `u` (see the module docs), judging the
-/// amplitude of `state` (a state or output name; `None`: the state of largest amplitude).
+/// amplitude of `state` (a state or output name; `None`: the model's output with the
+/// largest estimated error, or for a model without outputs its state of largest
+/// amplitude).
 /// The full-order residuals along the orbit are evaluated by `eval` (batches of
 /// [`CheckOptions::samples`] points), so that they can run wherever the caller likes.
 pub fn check<M: Residual + ?Sized>(
@@ -391,6 +393,23 @@ pub fn check<M: Residual + ?Sized>(
     eval: &mut Evaluator<'_>,
     cancel: &AtomicBool,
 ) -> Result<RomCheck> {
+    Ok(check_detailed(rom, model, u, state, opts, eval, cancel)?.0)
+}
+
+/// The slaved response of a check by harmonic: (k, x_k) with e_⊥(t) = Re Σ_k w_k x_k
+/// e^{ikωt} (w₀ = 1, else 2), and the judged output.
+type Slaved = (Vec<(usize, Vec<C64>)>, Output);
+
+/// [`check`], also returning the slaved response's harmonics and the judged output.
+fn check_detailed<M: Residual + ?Sized>(
+    rom: &Rom,
+    model: &M,
+    u: f64,
+    state: Option<&str>,
+    opts: &CheckOptions,
+    eval: &mut Evaluator<'_>,
+    cancel: &AtomicBool,
+) -> Result<(RomCheck, Slaved)> {
     let n = model.dim();
     if n != rom.n() {
         return Err(Error::invalid(
@@ -473,7 +492,7 @@ pub fn check<M: Residual + ?Sized>(
     let top = opts.harmonics.min(big_n / 2 - 1);
     // The band-limited solution x of ẋ − Ax = v (harmonics ≤ top, retained modes
     // removed) on the samples.
-    let mut slaved = |v: &[f64]| -> Result<Vec<f64>> {
+    let mut slaved = |v: &[f64]| -> Result<(Vec<f64>, Vec<(usize, Vec<C64>)>)> {
         let spectrum = Fourier::new(v, n, period, top);
         let peak = spectrum
             .coef
@@ -481,6 +500,7 @@ pub fn check<M: Residual + ?Sized>(
             .map(|c| c.iter().map(|x| x.norm()).fold(0.0, f64::max))
             .fold(0.0, f64::max);
         let mut x = crate::error::try_zeros(big_n * n, "the slaved response")?;
+        let mut harmonics = Vec::new();
         for (k, b) in spectrum.coef.iter().enumerate() {
             if b.iter().map(|c| c.norm()).fold(0.0, f64::max) <= 1e-12 * peak {
                 continue;
@@ -503,8 +523,9 @@ pub fn check<M: Residual + ?Sized>(
                     x[j * n + i] += (xk[i] * ph).re;
                 }
             }
+            harmonics.push((k, xk));
         }
-        Ok(x)
+        Ok((x, harmonics))
     };
     // The reduced orbit's periodic response ζ to a forcing g (samples, N × d), its period
     // free: ζ on the samples (with the period term δT·(t/T)·f) and δT.
@@ -571,7 +592,7 @@ pub fn check<M: Residual + ?Sized>(
     };
     // The slaved response to A, then the reduced orbit's response to the feedback
     // g = Ψᴴ R(W_r + e_⊥) − ż (which also carries the in-span defect).
-    let e = slaved(&outside)?;
+    let (e, harmonics) = slaved(&outside)?;
     let shifted: Vec<f64> = w.iter().zip(&e).map(|(a, b)| a + b).collect();
     let mut r2 = crate::error::try_zeros(big_n * n, "the feedback")?;
     eval(&shifted, &thetas, &mut r2)?;
@@ -582,22 +603,34 @@ pub fn check<M: Residual + ?Sized>(
         .map(|(a, b)| a - b)
         .collect();
     let (zeta, dt) = reduced(&g)?;
-    // δW on the samples and the amplitude of the judged output.
-    let output = judged_output(rom, state, &w)?;
+    // δW on the samples and the amplitude of the judged output: the one named, else the
+    // model's output with the largest estimated error, else its state of largest amplitude.
     let dwz = lifted(&zeta);
-    let mut y_out = Vec::with_capacity(big_n);
-    let mut dy_out = Vec::with_capacity(big_n);
-    for j in 0..big_n {
-        let span = j * n..(j + 1) * n;
-        let dw: Vec<f64> = dwz[span.clone()].iter().zip(&e[span.clone()]).map(|(a, b)| a + b).collect();
-        y_out.push(output.eval(&w[span]));
-        dy_out.push(output.eval(&dw));
-    }
-    let (amplitude, delta) = amplitude_change(&y_out, &dy_out, period);
+    let dw: Vec<f64> = dwz.iter().zip(&e).map(|(a, b)| a + b).collect();
+    let judge = |output: &Output| -> (f64, f64) {
+        let (y, dy): (Vec<f64>, Vec<f64>) = (0..big_n)
+            .map(|j| {
+                let span = j * n..(j + 1) * n;
+                (output.eval(&w[span.clone()]), output.eval(&dw[span]))
+            })
+            .unzip();
+        amplitude_change(&y, &dy, period)
+    };
+    let relative = |(a, d): (f64, f64)| (d / (a + d)).abs();
+    let output = match state {
+        None if !rom.outputs.is_empty() => rom
+            .outputs
+            .iter()
+            .max_by(|a, b| relative(judge(a)).total_cmp(&relative(judge(b))))
+            .cloned()
+            .unwrap_or_else(|| unreachable!("the outputs are not empty")),
+        _ => judged_output(rom, state, &w)?,
+    };
+    let (amplitude, delta) = judge(&output);
     let corrected = amplitude + delta;
-    Ok(RomCheck {
+    let report = RomCheck {
         u,
-        state: output.name,
+        state: output.name.clone(),
         amplitude,
         corrected_amplitude: corrected,
         amplitude_error: -delta / corrected,
@@ -607,7 +640,8 @@ pub fn check<M: Residual + ?Sized>(
         defect_inside: rel(sq_in),
         defect_outside: rel(sq_out),
         evaluations: 2 * big_n + counted.count.into_inner(),
-    })
+    };
+    Ok((report, (harmonics, output)))
 }
 
 /// Half the peak-to-peak A of the periodic samples `y` and its first-order change δA by
@@ -640,8 +674,9 @@ fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64) {
 /// Settings of [`rank_modes`] and [`choose_modes`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct RankOptions {
-    /// How many modes besides those already chosen are tried: the eigenvalues nearest
-    /// the critical one (one member of each pair, Im ≥ 0).
+    /// How many modes besides those already chosen are tried: those that take the largest
+    /// part in the slaved response of the chosen set's check (one member of each pair,
+    /// Im ≥ 0).
     pub candidates: usize,
     /// Orders of the trial reduced models.
     pub order: usize,
@@ -650,8 +685,7 @@ pub struct RankOptions {
     /// How the trial models are built; `None`: from the model's analytic forms where it
     /// has them, otherwise by finite differences.
     pub method: Option<crate::rom::Method>,
-    /// The state or output whose amplitude is judged (`None`: each check's state of
-    /// largest amplitude).
+    /// The state or output whose amplitude is judged (`None`: as in [`check`]).
     pub state: Option<String>,
     /// The check of each trial model.
     pub check: CheckOptions,
@@ -696,34 +730,92 @@ fn trial_method<M: Residual + ?Sized>(model: &M, u0: f64) -> crate::rom::Method 
     }
 }
 
-/// The candidate eigenvalues at ū₀ besides `chosen`: the `count` nearest the critical
-/// eigenvalue `critical` (Im ≥ 0), from the dense decomposition of a small model or by
-/// shift-invert about `critical` on a large one.
-fn candidate_eigenvalues<M: Residual + ?Sized>(
-    model: &M,
-    u0: f64,
-    critical: C64,
-    chosen: &[C64],
-    count: usize,
-) -> Result<Vec<C64>> {
-    let values = if crate::stability::is_dense(model, u0)? {
-        crate::eigen::eigen(model, u0)?.values
-    } else {
-        let linear = crate::shift_invert::linear(model, u0)?;
-        let k = (2 * (count + chosen.len()) + 2).min(model.dim());
-        let opts = crate::shift_invert::Options::default();
-        crate::shift_invert::nearest_linear(&linear, k, critical, &opts)?.values
-    };
-    let same = |a: C64, b: C64| (a - b).norm() <= 1e-8 * (1.0 + b.norm());
-    let mut found: Vec<C64> = Vec::new();
-    for l in values.into_iter().filter(|l| l.im >= 0.0) {
-        if !chosen.iter().any(|&c| same(l, c)) && !found.iter().any(|&c| same(l, c)) {
-            found.push(l);
+/// Eigenpairs of A(ū₀) for the candidate pool: every one of a small model; for a large
+/// one those nearest 0, iω, 2iω and 3iω, the harmonics a cubic nonlinearity drives
+/// (shift-invert, `k` each; a Krylov run that cannot separate a cluster is retried with
+/// more pairs).
+fn pool<M: Residual + ?Sized>(model: &M, u0: f64, omega: f64, k: usize) -> Result<crate::eigen::Eigen> {
+    if crate::stability::is_dense(model, u0)? {
+        return crate::eigen::eigen(model, u0);
+    }
+    let linear = crate::shift_invert::linear(model, u0)?;
+    let opts = crate::shift_invert::Options::default();
+    let n = model.dim();
+    let mut found: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = Vec::new();
+    for m in [0.0, 1.0, 2.0, 3.0] {
+        let sigma = C64::new(0.0, m * omega);
+        let e = (0..4)
+            .map(|extra| {
+                crate::shift_invert::nearest_linear(&linear, (k + 3 * extra).min(n), sigma, &opts)
+            })
+            .find(|r| r.is_ok())
+            .unwrap_or_else(|| crate::shift_invert::nearest_linear(&linear, k.min(n), sigma, &opts))?;
+        for j in 0..e.values.len() {
+            let l = e.values[j];
+            if found.iter().any(|f| (f.0 - l).norm() <= 1e-10 * (1.0 + l.norm())) {
+                continue;
+            }
+            found.push((
+                l,
+                (0..n).map(|i| e.right[(i, j)]).collect(),
+                (0..n).map(|i| e.left[(i, j)]).collect(),
+                e.overlap[j],
+            ));
         }
     }
-    found.sort_by(|a, b| (a - critical).norm().total_cmp(&(b - critical).norm()));
-    found.truncate(count);
-    Ok(found)
+    Ok(crate::eigen::Eigen {
+        values: found.iter().map(|f| f.0).collect(),
+        right: Mat::from_fn(n, found.len(), |i, j| found[j].1[i]),
+        left: Mat::from_fn(n, found.len(), |i, j| found[j].2[i]),
+        overlap: found.iter().map(|f| f.3).collect(),
+    })
+}
+
+/// The candidate eigenvalues besides `chosen`, by evidence: the `count` modes of the pool
+/// that take the largest part in the slaved response of the base model's check, measured
+/// in the judged output, Σ_k w_k |c·φ_j| |ψ_jᴴ x_k|.
+fn candidate_eigenvalues(
+    eig: &crate::eigen::Eigen,
+    chosen: &[C64],
+    slaved: &Slaved,
+    count: usize,
+) -> Vec<C64> {
+    let (harmonics, output) = slaved;
+    let n = eig.right.nrows();
+    let same = |a: C64, b: C64| (a - b).norm() <= 1e-8 * (1.0 + b.norm());
+    let mut scored: Vec<(f64, C64)> = Vec::new();
+    for j in 0..eig.values.len() {
+        let l = eig.values[j];
+        if l.im < 0.0 || chosen.iter().any(|&c| same(l, c)) || scored.iter().any(|s| same(l, s.1)) {
+            continue;
+        }
+        let gain: C64 = output.weights.iter().map(|&(i, c)| eig.right[(i, j)] * c).sum();
+        let part: f64 = harmonics
+            .iter()
+            .map(|(k, x)| {
+                let a: C64 = (0..n).map(|i| eig.left[(i, j)].conj() * x[i]).sum();
+                (if *k == 0 { 1.0 } else { 2.0 }) * a.norm()
+            })
+            .sum();
+        scored.push((gain.norm() * part, l));
+    }
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+    scored.into_iter().take(count).map(|s| s.1).collect()
+}
+
+/// The reduced model on the critical pair and the modes nearest `eigenvalues[1..]`.
+fn build_trial<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    eigenvalues: &[C64],
+    method: crate::rom::Method,
+    opts: &RankOptions,
+) -> Result<Rom> {
+    let selectors: Vec<_> = std::iter::once(crate::eigen::ModeSelector::Critical)
+        .chain(eigenvalues[1..].iter().map(|&l| crate::eigen::ModeSelector::Near(l)))
+        .collect();
+    let modes = crate::rom::Modes::select(model, u0, &selectors)?;
+    Rom::from_modes(model, u0, modes, opts.order, opts.param_order, method)
 }
 
 /// The trial set `eigenvalues`: built at ū₀ and checked at every ū of `us`.
@@ -736,13 +828,7 @@ fn trial<M: Residual + ?Sized>(
     opts: &RankOptions,
     cancel: &AtomicBool,
 ) -> Result<RankedModes> {
-    let selectors: Vec<_> = std::iter::once(crate::eigen::ModeSelector::Critical)
-        .chain(eigenvalues[1..].iter().map(|&l| crate::eigen::ModeSelector::Near(l)))
-        .collect();
-    let built = crate::rom::Modes::select(model, u0, &selectors).and_then(|modes| {
-        Rom::from_modes(model, u0, modes, opts.order, opts.param_order, method)
-    });
-    let rom = match built {
+    let rom = match build_trial(model, u0, &eigenvalues, method, opts) {
         Ok(rom) => rom,
         Err(e) if matches!(e, Error::Integration { failure: crate::Failure::Interrupted, .. }) => {
             return Err(e)
@@ -801,7 +887,10 @@ pub fn default_check_speed<M: Residual + ?Sized>(model: &M, u0: f64) -> f64 {
 /// Mode sets ranked by evidence, best first: the modes `chosen` (the critical pair when
 /// empty) alone and with each of [`RankOptions::candidates`] further modes, each built at
 /// `u0` and [`check`]ed at every ū of `us` against the model; ranked by the largest
-/// estimated amplitude error (sets that could not be built or checked last).
+/// estimated amplitude error (sets that could not be built or checked last). The
+/// candidates are the modes that take the largest part in the slaved response of the
+/// base set's check at `us[0]` (in the judged output): every mode of a small model is
+/// considered, and those nearest 0, iω, 2iω and 3iω of a large one.
 pub fn rank_modes<M: Residual + ?Sized>(
     model: &M,
     u0: f64,
@@ -822,8 +911,25 @@ pub fn rank_modes<M: Residual + ?Sized>(
     let mut base = vec![critical];
     base.extend(chosen.iter().filter(|c| (**c - critical).norm() > 1e-8 * (1.0 + critical.norm())));
     let method = opts.method.unwrap_or_else(|| trial_method(model, u0));
-    let extra = candidate_eigenvalues(model, u0, critical, &base, opts.candidates)?;
-    let mut ranked = vec![trial(model, u0, base.clone(), us, method, opts, cancel)?];
+    let first = trial(model, u0, base.clone(), us, method, opts, cancel)?;
+    // The evidence for the candidates: the slaved response of the base model's check.
+    let (rom, slaved) = match &first.failure {
+        Some(f) => {
+            return Err(Error::NotFound(format!(
+                "the reduced model on the modes chosen so far cannot be checked: {f}"
+            )))
+        }
+        None => {
+            let rom = build_trial(model, u0, &base, method, opts)?;
+            let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| model.residual_batch(w, th, out);
+            let state = opts.state.as_deref();
+            (rom.clone(), check_detailed(&rom, model, us[0], state, &opts.check, &mut eval, cancel)?.1)
+        }
+    };
+    let omega = rom.eigenvalues[critical_mode(&rom)?].im;
+    let eig = pool(model, u0, omega, 2 * opts.candidates + 2)?;
+    let extra = candidate_eigenvalues(&eig, &base, &slaved, opts.candidates);
+    let mut ranked = vec![first];
     for l in extra {
         let mut set = base.clone();
         set.push(l);

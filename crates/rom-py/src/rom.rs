@@ -593,7 +593,8 @@ impl PyRom {
 
     /// How good this reduced model is at `u` against its full-order `model`: a `RomCheck`
     /// with the estimated relative error of the limit-cycle amplitude of `state` (a state
-    /// or output name; None: the state of largest amplitude), the defect of the reduced
+    /// or output name; None: the model's output with the largest estimated error, or the
+    /// state of largest amplitude for a model without outputs), the defect of the reduced
     /// orbit in the full model and the residual evaluations spent (2·`samples`, in two
     /// batches, on `executor` when given, and those of the linear part where it is
     /// differenced). The reduced model's stable limit cycle at `u` is found by simulation
