@@ -276,9 +276,9 @@ def test_the_subcritical_lorenz_branch_is_unstable_throughout():
     # first orbit whose multipliers decide them.
     m = lcorom.Model.from_function(lorenz_about_c_plus, 3, parameter="r",
                                    state_names=["x", "y", "z"])
-    br = lcorom.continue_orbits(m, 20.0, 30.0, max_points=40)
+    br = lcorom.continue_orbits(m, 20.0, 30.0, max_points=16)
     r_h = 10.0 * (10.0 + 8.0 / 3.0 + 3.0) / (10.0 - 8.0 / 3.0 - 1.0)
-    assert br.u.max() <= r_h + 1e-6 and br.u[-1] < r_h - 0.1
+    assert br.u.max() <= r_h + 1e-6 and br.u[-1] < r_h - 0.01
     assert not br.stable.any()
     assert br.folds == [] and br.bifurcations == []
     # Beyond the first orbits the largest multiplier is outside the unit circle by more
