@@ -731,10 +731,16 @@ fn trial_method<M: Residual + ?Sized>(model: &M, u0: f64) -> crate::rom::Method 
 }
 
 /// Eigenpairs of A(ū₀) for the candidate pool: every one of a small model; for a large
-/// one those nearest 0, iω, 2iω and 3iω, the harmonics a cubic nonlinearity drives
-/// (shift-invert, `k` each; a Krylov run that cannot separate a cluster is retried with
-/// more pairs).
-fn pool<M: Residual + ?Sized>(model: &M, u0: f64, omega: f64, k: usize) -> Result<crate::eigen::Eigen> {
+/// one those nearest the harmonics 0, iω, …, H iω that the check's slaved response
+/// resolves (shift-invert, `k` each; a Krylov run that cannot separate a cluster is
+/// retried with more pairs).
+fn pool<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    omega: f64,
+    harmonics: usize,
+    k: usize,
+) -> Result<crate::eigen::Eigen> {
     if crate::stability::is_dense(model, u0)? {
         return crate::eigen::eigen(model, u0);
     }
@@ -742,8 +748,8 @@ fn pool<M: Residual + ?Sized>(model: &M, u0: f64, omega: f64, k: usize) -> Resul
     let opts = crate::shift_invert::Options::default();
     let n = model.dim();
     let mut found: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = Vec::new();
-    for m in [0.0, 1.0, 2.0, 3.0] {
-        let sigma = C64::new(0.0, m * omega);
+    for m in 0..=harmonics {
+        let sigma = C64::new(0.0, m as f64 * omega);
         let e = (0..4)
             .map(|extra| {
                 crate::shift_invert::nearest_linear(&linear, (k + 3 * extra).min(n), sigma, &opts)
@@ -890,7 +896,8 @@ pub fn default_check_speed<M: Residual + ?Sized>(model: &M, u0: f64) -> f64 {
 /// estimated amplitude error (sets that could not be built or checked last). The
 /// candidates are the modes that take the largest part in the slaved response of the
 /// base set's check at `us[0]` (in the judged output): every mode of a small model is
-/// considered, and those nearest 0, iω, 2iω and 3iω of a large one.
+/// considered, and those nearest the harmonics 0, iω, …, H iω of a large one
+/// ([`CheckOptions::harmonics`]).
 pub fn rank_modes<M: Residual + ?Sized>(
     model: &M,
     u0: f64,
@@ -927,7 +934,7 @@ pub fn rank_modes<M: Residual + ?Sized>(
         }
     };
     let omega = rom.eigenvalues[critical_mode(&rom)?].im;
-    let eig = pool(model, u0, omega, 2 * opts.candidates + 2)?;
+    let eig = pool(model, u0, omega, opts.check.harmonics, 2 * opts.candidates + 2)?;
     let extra = candidate_eigenvalues(&eig, &base, &slaved, opts.candidates);
     let mut ranked = vec![first];
     for l in extra {

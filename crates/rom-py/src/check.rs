@@ -234,8 +234,8 @@ impl PyRankedModes {
 /// above `u0`), ranked by the largest estimated amplitude error of `state` (None: as in
 /// `Rom.check`, the model's output with the largest estimated error). The candidates are
 /// the modes that take the largest part in the slaved response of the critical pair's
-/// check (every mode of a small model is considered; those nearest 0, iω, 2iω and 3iω
-/// of a large one).
+/// check (every mode of a small model is considered; those nearest the harmonics 0, iω,
+/// …, 7iω of a large one).
 #[pyfunction]
 #[pyo3(signature = (model, u0, *, candidates=6, u=None, state=None, order=5, param_order=3))]
 #[allow(clippy::too_many_arguments)]
