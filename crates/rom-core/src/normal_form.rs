@@ -928,6 +928,9 @@ fn coefficients_by<M: Residual + ?Sized>(
 /// The candidate that agrees best with both its neighbours is taken.
 pub const MODEL_STEPS: [f64; 6] = [0.005, 0.01, 0.02, 0.04, 0.08, 0.16];
 
+/// A map from a model's coordinates to those the coefficients are reported in.
+type Lift<'a> = dyn Fn(&[C64]) -> Vec<C64> + 'a;
+
 /// The normal form of `model` at `u`. `lift` maps the model's coordinates to those the
 /// coefficients are reported in (none for a full-order model, W = Φz + Φ̄z̄ for a reduced
 /// one): q is scaled to ‖lift(q)‖₂ = 1 (and p to keep pᴴq = 1), so that c₁, c₂, l₁ and l₂
@@ -937,7 +940,7 @@ fn normal_form<M: Residual + ?Sized>(
     u: f64,
     plan: &FormsPlan,
     opts: &Options,
-    lift: Option<&dyn Fn(&[C64]) -> Vec<C64>>,
+    lift: Option<&Lift<'_>>,
     gains: impl Fn(&[C64]) -> Vec<(String, f64)>,
     ctl: &crate::model::Control<'_>,
 ) -> Result<NormalForm> {

@@ -396,9 +396,12 @@ pub fn check<M: Residual + ?Sized>(
     Ok(check_detailed(rom, model, u, state, opts, eval, cancel)?.0)
 }
 
-/// The slaved response of a check by harmonic: (k, x_k) with e_⊥(t) = Re Σ_k w_k x_k
-/// e^{ikωt} (w₀ = 1, else 2), and the judged output.
-type Slaved = (Vec<(usize, Vec<C64>)>, Output);
+/// The slaved response by harmonic: (k, x_k) with e_⊥(t) = Re Σ_k w_k x_k e^{ikωt}
+/// (w₀ = 1, else 2).
+type Harmonics = Vec<(usize, Vec<C64>)>;
+
+/// The slaved response of a check by harmonic and the judged output.
+type Slaved = (Harmonics, Output);
 
 /// [`check`], also returning the slaved response's harmonics and the judged output.
 fn check_detailed<M: Residual + ?Sized>(
@@ -492,7 +495,7 @@ fn check_detailed<M: Residual + ?Sized>(
     let top = opts.harmonics.min(big_n / 2 - 1);
     // The band-limited solution x of ẋ − Ax = v (harmonics ≤ top, retained modes
     // removed) on the samples.
-    let mut slaved = |v: &[f64]| -> Result<(Vec<f64>, Vec<(usize, Vec<C64>)>)> {
+    let mut slaved = |v: &[f64]| -> Result<(Vec<f64>, Harmonics)> {
         let spectrum = Fourier::new(v, n, period, top);
         let peak = spectrum
             .coef

@@ -102,10 +102,7 @@ pub(crate) fn check(
         samples,
         ..Default::default()
     };
-    let distribute = match executor {
-        Some(ex) => Some((ex.unbind(), model.clone().unbind())),
-        None => None,
-    };
+    let distribute = executor.map(|ex| (ex.unbind(), model.clone().unbind()));
     let mut offset = 0usize;
     let n = inner.dim();
     let result = interruptible(py, None, |cancel| {
