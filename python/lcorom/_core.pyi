@@ -65,6 +65,7 @@ class Model:
         jvp: Callable[[FloatArray, float, FloatArray], ArrayLike] | None = None,
         mass: Any | None = None,
         u_range: tuple[float, float] | None = None,
+        check_jacobian: bool = True,
     ) -> Model:
         """A model from ``residual(w, u, wg) -> (n,)``. The linear part, in the order used:
         ``jacobian(u)`` (a dense array or any scipy.sparse matrix); ``jac_sparsity`` (an
@@ -75,7 +76,9 @@ class Model:
         product. With ``mass`` (a constant (n, n) matrix E, dense or sparse) the model is
         E Ẇ = F(W, u): ``residual`` gives F, ``jacobian``/``jac_sparsity``/``jvp`` are of
         F, and the eigen-analysis factors Â − σE. ``u_range`` is the parameter interval
-        searched by default (flutter). ``jac_sparsity``, ``mass`` and the sparse results
+        searched by default (flutter). A given ``jacobian`` is checked once against
+        central differences of the residual (``check_jacobian=False`` skips it).
+        ``jac_sparsity``, ``mass`` and the sparse results
         (``sparse_jacobian``, ``sparse_descriptor``) need scipy; a dense model does not."""
     @property
     def n(self) -> int: ...
@@ -112,6 +115,7 @@ class Model:
         *,
         outputs: Sequence[str] | None = None,
         method: Literal["RK45", "BDF"] = "RK45",
+        max_steps: int | None = None,
     ) -> Solution: ...
 
 class Aerofoil(Model):
@@ -270,6 +274,7 @@ class Rom:
         max_step: float | None = None,
         *,
         outputs: Sequence[str] | None = None,
+        max_steps: int | None = None,
     ) -> Solution: ...
     def check(
         self,

@@ -285,3 +285,50 @@ def test_the_subcritical_lorenz_branch_is_unstable_throughout():
     # than ten times the orbit's own accuracy (the trivial multiplier's error).
     lead = np.abs(br.multipliers[5:, 1:]).max(axis=1)
     assert (lead - 1.0 > 10.0 * br.trivial_error[5:]).all()
+
+
+def test_a_non_finite_residual_during_a_simulation_is_the_residuals_failure():
+    # A residual that returns NaN once the state passes 0.5 (the state itself finite): the
+    # error names the residual and the time, rather than a non-finite state.
+    def f(w, u, wg):
+        x, y = w
+        r = np.array([0.1 * x - y, x + 0.1 * y])
+        if abs(x) > 0.5:
+            r[1] = np.nan
+        return r
+
+    m = lcorom.Model.from_function(f, 2, state_names=["x", "y"])
+    for method in ("RK45", "BDF"):
+        with pytest.raises(ValueError, match=r"the residual returned NaN in entry 1 at t = "):
+            m.simulate(1.0, 100.0, w0=[0.1, 0.0], method=method)
+
+
+def test_a_step_limit_ends_a_run_with_an_integration_error():
+    af = lcorom.Aerofoil(beta3=3.0)
+    rom = lcorom.Rom.build(af, af.flutter_speed(), "critical")
+    for target in (af, rom):
+        with pytest.raises(lcorom.IntegrationError, match="step limit of 50"):
+            target.simulate(6.6, 3000.0, alpha0=0.1, max_steps=50)
+        with pytest.raises(ValueError, match="max_steps: must be an integer, not a bool"):
+            target.simulate(6.6, 10.0, alpha0=0.1, max_steps=True)
+        with pytest.raises(ValueError, match="max_steps: must be an integer of at least 1"):
+            target.simulate(6.6, 10.0, alpha0=0.1, max_steps=0)
+    with pytest.raises(lcorom.IntegrationError, match="step limit of 20"):
+        af.simulate(6.6, 3000.0, alpha0=0.1, max_steps=20, method="BDF")
+
+
+def test_a_given_jacobian_is_checked_against_the_residual():
+    # The merging block's true Jacobian passes; the same with one entry's sign flipped is
+    # refused at its first use, naming jacobian; check_jacobian=False lets it through.
+    def jac(u, flip=1.0):
+        return np.array([[0.2, 1.0, 0, 0], [-(u - 1.0), 0.2, 0, 0],
+                         [0, 0, -0.1, -1.0], [0, 0, flip * 1.0, -0.1]])
+
+    good = lcorom.Model.from_function(merging, 4, jacobian=jac)
+    assert np.array_equal(good.jacobian(1.5), jac(1.5))
+    bad = lcorom.Model.from_function(merging, 4, jacobian=lambda u: jac(u, -1.0))
+    with pytest.raises(ValueError, match="jacobian: does not match the residual at u = 1.5"):
+        bad.jacobian(1.5)
+    unchecked = lcorom.Model.from_function(merging, 4, jacobian=lambda u: jac(u, -1.0),
+                                           check_jacobian=False)
+    assert unchecked.jacobian(1.5)[3, 2] == -1.0

@@ -677,9 +677,20 @@ impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
         self.model.dim()
     }
 
+    /// A non-finite residual at a finite state is the residual's failure (named with t),
+    /// not the integration's: the state has not left the floating-point range.
     fn rhs(&self, t: f64, w: &[f64], dw: &mut [f64]) -> Result<()> {
         let wg = self.gust.map_or(0.0, |g| g.value(t));
         self.model.residual(w, Theta { u: self.u, wg }, dw)?;
+        if let Some(i) = dw.iter().position(|x| !x.is_finite()) {
+            if w.iter().all(|x| x.is_finite()) {
+                return Err(Error::residual(format!(
+                    "the residual returned {} in entry {i} at t = {t} (u = {}) from a finite \
+                     state",
+                    dw[i], self.u
+                )));
+            }
+        }
         for (rate, dir) in &self.forcing {
             let x = rate * t;
             if x < FORCING_CUTOFF {

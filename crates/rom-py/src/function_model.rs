@@ -54,7 +54,12 @@ pub struct FunctionModel {
     pub gust_input: Option<Py<PyAny>>,
     pub vectorized: bool,
     pub name: String,
+    /// Whether a given `jacobian` is still to be checked against the residual (once).
+    pub check_jacobian: std::sync::atomic::AtomicBool,
 }
+
+/// How far a given Jacobian may be from the residual's central differences, relative.
+const JACOBIAN_TOL: f64 = 1e-6;
 
 /// `value` as a C-contiguous float64 array, or a ValueError naming `what`: the function's
 /// result must be real (integer or floating dtype) and of exactly `shape`. With
@@ -168,6 +173,69 @@ impl FunctionModel {
             Some(m) => m.solve(out),
             None => Ok(()),
         }
+    }
+
+    /// Compares a given Jacobian J (of the function as given: R, or F with a mass matrix)
+    /// with central differences of that function at W = 0 along two probe states of
+    /// signs ±1 (4 evaluations, one batch): ‖Jv − (f(hv) − f(−hv))/2h‖∞ ≤ 1e-6·(‖Jv‖∞ +
+    /// ‖difference‖∞), else an error naming `jacobian`.
+    fn compare_jacobian(&self, a: &LinearPart, u: f64) -> Result<()> {
+        let n = self.n;
+        let h = CENTRAL_STEP;
+        let probes: [Vec<f64>; 2] = [
+            (0..n).map(|i| if (i * 7 + 3) % 5 < 2 { -1.0 } else { 1.0 }).collect(),
+            (0..n).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect(),
+        ];
+        let mut w = vec![0.0; 4 * n];
+        for (p, v) in probes.iter().enumerate() {
+            for i in 0..n {
+                w[(2 * p) * n + i] = h * v[i];
+                w[(2 * p + 1) * n + i] = -h * v[i];
+            }
+        }
+        let mut out = vec![0.0; 4 * n];
+        self.call_batch(&w, &[Theta::at(u); 4], &mut out)?;
+        rom_core::model::check_residual_finite(&out, n, 0)?;
+        let inf = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (p, v) in probes.iter().enumerate() {
+            let jv: Vec<f64> = match a {
+                LinearPart::Dense(d) => (0..n).map(|i| (0..n).map(|j| d[(i, j)] * v[j]).sum()).collect(),
+                LinearPart::Sparse(s) => {
+                    let mut y = vec![0.0; n];
+                    for (j, vj) in v.iter().enumerate() {
+                        for q in s.symbolic().col_range(j) {
+                            y[s.symbolic().row_idx()[q]] += s.val()[q] * vj;
+                        }
+                    }
+                    y
+                }
+                _ => return Ok(()),
+            };
+            let fd: Vec<f64> = (0..n)
+                .map(|i| (out[(2 * p) * n + i] - out[(2 * p + 1) * n + i]) / (2.0 * h))
+                .collect();
+            let diff: Vec<f64> = jv.iter().zip(&fd).map(|(a, b)| a - b).collect();
+            let scale = inf(&jv) + inf(&fd);
+            if inf(&diff) > JACOBIAN_TOL * scale {
+                let i = (0..n)
+                    .max_by(|&x, &y| diff[x].abs().total_cmp(&diff[y].abs()))
+                    .unwrap_or(0);
+                return Err(bad_output(
+                    "jacobian",
+                    format!(
+                        "does not match the residual at u = {u}: along a probe state of signs \
+                         ±1, row {i} of J·v is {:.6e} and the residual's central difference \
+                         {:.6e} ({:.1e} of the scale, allowed {JACOBIAN_TOL:.0e}); give the \
+                         Jacobian of the residual as passed (of F with a mass matrix), or \
+                         check_jacobian=False",
+                        jv[i],
+                        fd[i],
+                        inf(&diff) / scale
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The function given as `jacobian(u)`: a dense array or a scipy.sparse matrix, checked
@@ -286,7 +354,16 @@ impl Residual for FunctionModel {
 
     fn linear_part(&self, u: f64) -> Result<LinearPart> {
         let given = match &self.jacobian {
-            Some(f) => Some(self.user_jacobian(f, u)?),
+            Some(f) => {
+                let a = self.user_jacobian(f, u)?;
+                if self
+                    .check_jacobian
+                    .swap(false, std::sync::atomic::Ordering::Relaxed)
+                {
+                    self.compare_jacobian(&a, u)?;
+                }
+                Some(a)
+            }
             None => None,
         };
         let Some(mass) = &self.mass else {

@@ -34,6 +34,23 @@ impl SimArgs {
         atol: f64,
         max_step: Option<f64>,
     ) -> PyResult<Self> {
+        Self::limited(t_end, t_eval, rtol, atol, max_step, None)
+    }
+
+    /// As [`SimArgs::new`], with a limit on the steps (accepted and rejected) of the run:
+    /// `max_steps` an integer of at least 1 (not a bool); None keeps the default.
+    pub fn limited(
+        t_end: f64,
+        t_eval: Option<&Bound<'_, PyAny>>,
+        rtol: f64,
+        atol: f64,
+        max_step: Option<f64>,
+        max_steps: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let steps = match max_steps {
+            None => Options::default().max_steps,
+            Some(v) => crate::convert::count("max_steps", v, 1)?,
+        };
         let t_end = scalar("t_end", t_end)?;
         if t_end < 0.0 {
             return Err(PyValueError::new_err(format!(
@@ -48,6 +65,7 @@ impl SimArgs {
             rtol,
             atol,
             max_step: max_step.unwrap_or(f64::INFINITY),
+            max_steps: steps,
             ..Options::default()
         };
         opts.validate().map_err(py_err)?;
@@ -248,7 +266,10 @@ impl PyModel {
     /// parameter must be positive), ``jacobian(u) -> (n, n)`` (∂R/∂W at the
     /// equilibrium; otherwise by finite differences of the residual), ``gust_input`` (∂R/∂W_g
     /// at the equilibrium: an array (n,) or a function of u; otherwise by a difference in
-    /// wg). The model works everywhere a built-in one does; its reduced models are built by
+    /// wg). A given ``jacobian`` is checked once, at its first use, against central
+    /// differences of the residual along two probe states (4 evaluations; ValueError
+    /// naming ``jacobian`` when it disagrees by more than 1e-6 relative;
+    /// ``check_jacobian=False`` skips it). The model works everywhere a built-in one does; its reduced models are built by
     /// finite differences (``method="fd"``), need no Python afterwards and can be saved.
     /// Exceptions raised by the functions reach the caller unchanged (with a note naming the
     /// evaluation); results of the wrong shape or dtype raise ValueError. To pickle the model
@@ -256,7 +277,8 @@ impl PyModel {
     #[staticmethod]
     #[pyo3(signature = (residual, n, *, state_names=None, outputs=None, parameter="u",
                         positive=true, jacobian=None, gust_input=None, vectorized=false,
-                        jac_sparsity=None, jvp=None, mass=None, u_range=None))]
+                        jac_sparsity=None, jvp=None, mass=None, u_range=None,
+                        check_jacobian=true))]
     #[allow(clippy::too_many_arguments)]
     fn from_function(
         py: Python<'_>,
@@ -273,6 +295,7 @@ impl PyModel {
         jvp: Option<Bound<'_, PyAny>>,
         mass: Option<Bound<'_, PyAny>>,
         u_range: Option<(f64, f64)>,
+        check_jacobian: bool,
     ) -> PyResult<Self> {
         if !residual.is_callable() {
             return Err(PyValueError::new_err("residual: must be callable"));
@@ -350,6 +373,7 @@ impl PyModel {
         kwargs.set_item("jvp", jvp.clone())?;
         kwargs.set_item("mass", mass)?;
         kwargs.set_item("u_range", u_range)?;
+        kwargs.set_item("check_jacobian", check_jacobian)?;
         let spec = (residual.clone(), n, kwargs)
             .into_pyobject(py)?
             .into_any()
@@ -369,6 +393,7 @@ impl PyModel {
             gust_input: gust_input.map(|g| g.unbind()),
             vectorized,
             name,
+            check_jacobian: std::sync::atomic::AtomicBool::new(check_jacobian),
         };
         Ok(PyModel {
             inner: Arc::new(model),
@@ -619,9 +644,12 @@ impl PyModel {
     /// states or outputs) records only those rows in `y` instead of every state. `method`
     /// is ``"RK45"`` (Dormand–Prince, explicit) or ``"BDF"`` (implicit, with sparse LU, for
     /// stiff models such as a finely discretised wing; no gust, `max_step` ignored).
-    /// Raises `IntegrationError` on divergence or numerical failure; Ctrl-C interrupts.
+    /// `max_steps` (default 2,000,000) bounds the steps taken, accepted and rejected.
+    /// Raises `IntegrationError` on divergence, numerical failure or the step limit; Ctrl-C
+    /// interrupts.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
-                        rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None, method="RK45"))]
+                        rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None, method="RK45",
+                        max_steps=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -638,12 +666,13 @@ impl PyModel {
         max_step: Option<f64>,
         outputs: Option<Vec<String>>,
         method: &str,
+        max_steps: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
         let names = self.inner.state_names();
         let u = self.u(u)?;
         let w0 = initial_state(&names, alpha0, xi0, w0)?;
         let m = &*self.inner;
-        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?
+        let args = SimArgs::limited(t_end, t_eval, rtol, atol, max_step, max_steps)?
             .outputs(&FullOrderSim(m), outputs)?;
         let implicit = match method {
             "RK45" | "rk45" => false,
@@ -875,5 +904,6 @@ pub fn _model_from_spec(py: Python<'_>, spec: &Bound<'_, PyAny>) -> PyResult<PyM
         get("jvp")?,
         get("mass")?,
         get("u_range")?.map(|v| v.extract()).transpose()?,
+        get("check_jacobian")?.map_or(Ok(true), |v| v.extract())?,
     )
 }

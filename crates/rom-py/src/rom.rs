@@ -559,7 +559,8 @@ impl PyRom {
     /// rows, computed from z without reconstructing the state: O(m) per value instead of
     /// O(n·m) per time, which is what a ROM of a large model wants.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
-                        rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None))]
+                        rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None,
+                        max_steps=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -575,10 +576,12 @@ impl PyRom {
         atol: f64,
         max_step: Option<f64>,
         outputs: Option<Vec<String>>,
+        max_steps: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
         let rom = &*self.inner;
         let w0 = initial_state(&rom.state_names, alpha0, xi0, w0)?;
-        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step)?.outputs(rom, outputs)?;
+        let args = SimArgs::limited(t_end, t_eval, rtol, atol, max_step, max_steps)?
+            .outputs(rom, outputs)?;
         let g = gust.as_ref().map(|g| g.inner.clone());
         let sim = args.simulation(u, &w0, g.as_ref());
         let (tr, z) = interruptible(py, None, |cancel| rom.simulate(&sim.cancel(cancel)))?;
