@@ -83,10 +83,14 @@ fn continuation(c: &mut Criterion) {
     let mut g = c.benchmark_group("continuation");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     g.bench_function("full_order_branch", |b| {
-        b.iter(|| continue_orbits(&fom, 0.8 * ul, 1.2 * ul, &options(), &Control::default()).unwrap())
+        b.iter(|| {
+            continue_orbits(&fom, 0.8 * ul, 1.2 * ul, &options(), &Control::default()).unwrap()
+        })
     });
     g.bench_function("rom3_branch", |b| {
-        b.iter(|| continue_orbits(&red, 0.8 * ul, 1.2 * ul, &options(), &Control::default()).unwrap())
+        b.iter(|| {
+            continue_orbits(&red, 0.8 * ul, 1.2 * ul, &options(), &Control::default()).unwrap()
+        })
     });
     // The transient alternative at the same ū points (stable amplitudes only).
     let us: Vec<f64> = br.points.iter().map(|p| p.u).collect();

@@ -363,7 +363,10 @@ impl Residual for Offset {
 #[test]
 fn an_equilibrium_offset_is_refused_and_an_exact_one_passes() {
     for dense in [false, true] {
-        let bad = Offset { offset: 1e-3, dense };
+        let bad = Offset {
+            offset: 1e-3,
+            dense,
+        };
         let refused = |r: lcorom::Result<()>| match r {
             Err(lcorom::Error::InvalidArgument { name, reason }) => {
                 assert_eq!(name, "model");

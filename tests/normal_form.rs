@@ -121,7 +121,8 @@ fn check_hopf_exact(nf: &NormalForm, hopf: &HopfNormalForm, tol: f64) {
 fn hopf_model_coefficients_are_exact() {
     for (a, b) in [(-0.7, 0.0), (-0.7, 0.4), (0.5, -1.2), (0.3, 0.0)] {
         let hopf = HopfNormalForm::new(1.3, a, b, 2.0).unwrap();
-        let analytic = normal_form::hopf(&hopf, 2.0, &Options::default(), &Default::default()).unwrap();
+        let analytic =
+            normal_form::hopf(&hopf, 2.0, &Options::default(), &Default::default()).unwrap();
         assert!(analytic.analytic);
         check_hopf_exact(&analytic, &hopf, 1e-12);
         let fdnf = normal_form::hopf(&BlackBox(&hopf), 2.0, &fd(), &Default::default()).unwrap();
@@ -490,7 +491,8 @@ fn aerofoil_coefficients_analytic_and_fd_agree() {
         aerofoil(0.0, 20.0),
     );
     let u = eigen::flutter(&sup, 1.0, 20.0).unwrap().u;
-    let nf = |m: &Aerofoil| normal_form::hopf(m, u, &Options::default(), &Default::default()).unwrap();
+    let nf =
+        |m: &Aerofoil| normal_form::hopf(m, u, &Options::default(), &Default::default()).unwrap();
     let (a, b, c) = (nf(&sup), nf(&sub), nf(&quintic));
     for (m, exact) in [(&sup, &a), (&sub, &b)] {
         let f = normal_form::hopf(&BlackBox(m), u, &fd(), &Default::default()).unwrap();

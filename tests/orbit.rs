@@ -261,8 +261,13 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
     let af = aerofoil(3.0, 0.0);
     let fam = ModelFamily::new(&af);
     let o = ContinuationOptions::default();
-    let bad = |o: ContinuationOptions, name: &str| match continue_orbits(&fam, 5.0, 7.0, &o, &Control::default())
-    {
+    let bad = |o: ContinuationOptions, name: &str| match continue_orbits(
+        &fam,
+        5.0,
+        7.0,
+        &o,
+        &Control::default(),
+    ) {
         Err(Error::InvalidArgument { name: n, .. }) => assert_eq!(n, name),
         r => panic!("expected an invalid {name}, got {r:?}"),
     };
@@ -280,7 +285,16 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
         Err(Error::NotFound(_))
     ));
     // A cancel flag that is set ends the continuation with an interrupt.
-    let r = continue_orbits(&fam, 5.0, 7.0, &o, &Control { progress: &|_, _| {}, cancel: &AtomicBool::new(true) });
+    let r = continue_orbits(
+        &fam,
+        5.0,
+        7.0,
+        &o,
+        &Control {
+            progress: &|_, _| {},
+            cancel: &AtomicBool::new(true),
+        },
+    );
     assert!(matches!(
         r,
         Err(Error::Integration {

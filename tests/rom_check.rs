@@ -28,14 +28,23 @@ fn full_order_amplitude(model: &Aerofoil, rom: &Rom, u: f64, i: usize) -> (f64, 
     let full = ModelFamily::new(model);
     let sys = full.system(u).unwrap();
     let t_end = 400.0 * ro.period;
-    let t: Vec<f64> = (0..=8000).map(|k| t_end * (0.9 + 0.1 * k as f64 / 8000.0)).collect();
+    let t: Vec<f64> = (0..=8000)
+        .map(|k| t_end * (0.9 + 0.1 * k as f64 / 8000.0))
+        .collect();
     let tr = lcorom::ode::Problem::new(&*sys, &w0, t_end)
         .t_eval(&t)
         .options(OrbitOptions::default().ode)
         .solve()
         .unwrap();
     let y_end = tr.state(t.len() - 1).unwrap().to_vec();
-    match orbit::periodic_orbit(&full, u, &y_end, ro.period, &OrbitOptions::default(), &cancel) {
+    match orbit::periodic_orbit(
+        &full,
+        u,
+        &y_end,
+        ro.period,
+        &OrbitOptions::default(),
+        &cancel,
+    ) {
         Ok(o) => {
             let ode = OrbitOptions::default().ode;
             let amps = orbit::amplitudes(&full, u, &o.y0, o.period, 512, &ode, &cancel).unwrap();
@@ -72,9 +81,18 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
     let mut found = Vec::new();
     for modes in &sets {
         let rom = Rom::build(&af, uf, modes, 5, 3, Method::Analytic).unwrap();
-        let mut eval = |w: &[f64], th: &[lcorom::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
-        let c = rom_check::check(&rom, &af, u, Some("alpha"), &CheckOptions::default(), &mut eval, &cancel)
-            .unwrap();
+        let mut eval =
+            |w: &[f64], th: &[lcorom::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+        let c = rom_check::check(
+            &rom,
+            &af,
+            u,
+            Some("alpha"),
+            &CheckOptions::default(),
+            &mut eval,
+            &cancel,
+        )
+        .unwrap();
         let (truth, how) = full_order_amplitude(&af, &rom, u, 1);
         assert_eq!(how, "orbit");
         let true_error = (c.amplitude - truth) / truth;
@@ -107,8 +125,16 @@ fn a_reduced_model_on_every_mode_checks_as_exact() {
         .collect();
     let rom = Rom::build(&af, uf * 1.05, &all, 5, 3, Method::Analytic).unwrap();
     let mut eval = |w: &[f64], th: &[lcorom::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
-    let c = rom_check::check(&rom, &af, uf * 1.05, None, &CheckOptions::default(), &mut eval, &cancel)
-        .unwrap();
+    let c = rom_check::check(
+        &rom,
+        &af,
+        uf * 1.05,
+        None,
+        &CheckOptions::default(),
+        &mut eval,
+        &cancel,
+    )
+    .unwrap();
     assert!(c.defect < 1e-8, "{c:?}");
     assert!(c.amplitude_error.abs() < 1e-8, "{c:?}");
 }
@@ -146,7 +172,10 @@ fn mode_ranking_picks_the_second_structural_mode() {
     let opts = rom_check::RankOptions::default();
     let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &opts, &cancel).unwrap();
     for r in &ranked {
-        println!("{:?}: {:+.3e} {:?}", r.eigenvalues, r.amplitude_error, r.failure);
+        println!(
+            "{:?}: {:+.3e} {:?}",
+            r.eigenvalues, r.amplitude_error, r.failure
+        );
     }
     let second = lcorom::num_complex::Complex64::new(-0.0438, 0.0759);
     assert_eq!(ranked[0].eigenvalues.len(), 2);

@@ -295,140 +295,146 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
         non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
     }
     let sys = FullOrder::new(model, u, w0, None)?;
-    let descriptor = match crate::model::resolved_linear_part(model, u)? {
-        LinearPart::Descriptor(e, a) => Some((e, a)),
-        _ => None,
-    };
-    let nz = pattern(model, u, descriptor.as_ref())?;
-    let ctx = FaerContext::default();
-    let mass = match descriptor {
-        Some((e, _)) => {
-            // `entries` lists E's (row, column) in the order of its values.
-            let idx = entries(&e, n, "the mass matrix E")?;
-            let m = M::try_from_triplets(n, n, idx, e.val().to_vec(), ctx)
-                .map_err(|err| Error::residual(format!("the mass matrix E: {err}")))?;
-            Some((e, m))
-        }
-        None => None,
-    };
-    let sparsity = <SymbolicSparseColMat<usize> as diffsol::matrix::sparsity::MatrixSparsity<
-        M,
-    >>::try_from_indices(n, n, nz.clone())
-    .map_err(|e| Error::residual(format!("sparsity pattern: {e}")))?;
-    let coloring = JacobianColoring::new(&sparsity, &nz, ctx);
-    let wrapped = Wrap(model);
-    let eqn = Equations {
-        model: &wrapped,
-        sys: &sys,
-        theta: Theta::at(u),
-        w0: w0.to_vec(),
-        sparsity,
-        coloring,
-        mass,
-        scratch: RefCell::new(vec![0.0; n]),
-        error: RefCell::new(None),
-        nfev: Cell::new(0),
-        ctx,
-    };
-    let mut problem = OdeBuilder::<M>::new()
-        .rtol(opts.rtol)
-        .atol([opts.atol])
-        .build_from_eqn(eqn)
-        .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
-    // diffsol stops at 5000 steps by default; the limit here is the options' max_steps.
-    problem.ode_options.max_number_timesteps = opts.max_steps + 1;
-    let eqn = &problem.eqn;
-    let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
-    let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(|_| {
-        eqn.error
-            .borrow_mut()
-            .take()
-            .unwrap_or(fail(0.0, Failure::NonFinite))
-    })?;
-    solver
-        .set_stop_time(t_end)
-        .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
-
-    let guard = opts.divergence_guard;
-    let (mut ts, mut ys) = (Vec::new(), Vec::new());
-    let mut next_out = 0;
-    if let Some(te) = t_eval {
-        while next_out < te.len() && te[next_out] <= 0.0 {
-            ts.push(te[next_out]);
-            sim.record.push(w0, &mut ys);
-            next_out += 1;
-        }
-    } else {
-        ts.push(0.0);
-        sim.record.push(w0, &mut ys);
-    }
-    loop {
-        let step = solver.step();
-        if let Some(e) = eqn.error.borrow_mut().take() {
-            return Err(e);
-        }
-        let state = solver.state();
-        let t = state.t;
-        let reason = step.map_err(|_| {
-            let y = state.y.clone_as_vec();
-            if y.iter().all(|v| v.is_finite()) {
-                fail(t, Failure::StepUnderflow { h: state.h })
-            } else {
-                fail(t, Failure::NonFinite)
+    // A failure on a non-finite state after the residual returned non-finite values at a
+    // finite state is the residual's (see `FullOrder::blame`).
+    let run = || -> Result<Trajectory> {
+        let descriptor = match crate::model::resolved_linear_part(model, u)? {
+            LinearPart::Descriptor(e, a) => Some((e, a)),
+            _ => None,
+        };
+        let nz = pattern(model, u, descriptor.as_ref())?;
+        let ctx = FaerContext::default();
+        let mass = match descriptor {
+            Some((e, _)) => {
+                // `entries` lists E's (row, column) in the order of its values.
+                let idx = entries(&e, n, "the mass matrix E")?;
+                let m = M::try_from_triplets(n, n, idx, e.val().to_vec(), ctx)
+                    .map_err(|err| Error::residual(format!("the mass matrix E: {err}")))?;
+                Some((e, m))
             }
+            None => None,
+        };
+        let sparsity = <SymbolicSparseColMat<usize> as diffsol::matrix::sparsity::MatrixSparsity<
+            M,
+        >>::try_from_indices(n, n, nz.clone())
+        .map_err(|e| Error::residual(format!("sparsity pattern: {e}")))?;
+        let coloring = JacobianColoring::new(&sparsity, &nz, ctx);
+        let wrapped = Wrap(model);
+        let eqn = Equations {
+            model: &wrapped,
+            sys: &sys,
+            theta: Theta::at(u),
+            w0: w0.to_vec(),
+            sparsity,
+            coloring,
+            mass,
+            scratch: RefCell::new(vec![0.0; n]),
+            error: RefCell::new(None),
+            nfev: Cell::new(0),
+            ctx,
+        };
+        let mut problem = OdeBuilder::<M>::new()
+            .rtol(opts.rtol)
+            .atol([opts.atol])
+            .build_from_eqn(eqn)
+            .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
+        // diffsol stops at 5000 steps by default; the limit here is the options' max_steps.
+        problem.ode_options.max_number_timesteps = opts.max_steps + 1;
+        let eqn = &problem.eqn;
+        let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
+        let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(|_| {
+            eqn.error
+                .borrow_mut()
+                .take()
+                .unwrap_or(fail(0.0, Failure::NonFinite))
         })?;
-        let y = state.y.clone_as_vec();
-        if !y.iter().all(|v| v.is_finite()) {
-            return Err(fail(t, Failure::NonFinite));
+        solver
+            .set_stop_time(t_end)
+            .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
+
+        let guard = opts.divergence_guard;
+        let (mut ts, mut ys) = (Vec::new(), Vec::new());
+        let mut next_out = 0;
+        if let Some(te) = t_eval {
+            while next_out < te.len() && te[next_out] <= 0.0 {
+                ts.push(te[next_out]);
+                sim.record.push(w0, &mut ys);
+                next_out += 1;
+            }
+        } else {
+            ts.push(0.0);
+            sim.record.push(w0, &mut ys);
         }
-        let big = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if big > guard {
-            return Err(fail(t, Failure::Diverged { norm: big, guard }));
-        }
-        match t_eval {
-            Some(te) => {
-                while next_out < te.len() && te[next_out] <= t {
-                    let w = solver
-                        .interpolate(te[next_out])
-                        .map_err(|_| fail(t, Failure::NonFinite))?;
-                    ts.push(te[next_out]);
-                    sim.record.push(&w.clone_as_vec(), &mut ys);
-                    next_out += 1;
+        loop {
+            let step = solver.step();
+            if let Some(e) = eqn.error.borrow_mut().take() {
+                return Err(e);
+            }
+            let state = solver.state();
+            let t = state.t;
+            let reason = step.map_err(|_| {
+                let y = state.y.clone_as_vec();
+                if y.iter().all(|v| v.is_finite()) {
+                    fail(t, Failure::StepUnderflow { h: state.h })
+                } else {
+                    fail(t, Failure::NonFinite)
+                }
+            })?;
+            let y = state.y.clone_as_vec();
+            if !y.iter().all(|v| v.is_finite()) {
+                return Err(fail(t, Failure::NonFinite));
+            }
+            let big = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if big > guard {
+                return Err(fail(t, Failure::Diverged { norm: big, guard }));
+            }
+            match t_eval {
+                Some(te) => {
+                    while next_out < te.len() && te[next_out] <= t {
+                        let w = solver
+                            .interpolate(te[next_out])
+                            .map_err(|_| fail(t, Failure::NonFinite))?;
+                        ts.push(te[next_out]);
+                        sim.record.push(&w.clone_as_vec(), &mut ys);
+                        next_out += 1;
+                    }
+                }
+                None => {
+                    ts.push(t);
+                    sim.record.push(&y, &mut ys);
                 }
             }
-            None => {
-                ts.push(t);
-                sim.record.push(&y, &mut ys);
+            let st = solver.get_statistics();
+            if matches!(reason, OdeSolverStopReason::TstopReached) || t >= t_end {
+                let stats = Stats {
+                    nfev: eqn.nfev.get(),
+                    accepted: st.number_of_steps,
+                    rejected: st.number_of_error_test_failures
+                        + st.number_of_nonlinear_solver_fails,
+                };
+                return Ok(Trajectory {
+                    t: ts,
+                    y: ys,
+                    n: sim.recorded_len(n),
+                    stats,
+                    events: Vec::new(),
+                    end: crate::ode::End::Completed,
+                });
+            }
+            if st.number_of_steps >= opts.max_steps {
+                return Err(fail(
+                    t,
+                    Failure::StepLimit {
+                        steps: opts.max_steps,
+                    },
+                ));
+            }
+            if sim.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return Err(fail(t, Failure::Interrupted));
             }
         }
-        let st = solver.get_statistics();
-        if matches!(reason, OdeSolverStopReason::TstopReached) || t >= t_end {
-            let stats = Stats {
-                nfev: eqn.nfev.get(),
-                accepted: st.number_of_steps,
-                rejected: st.number_of_error_test_failures + st.number_of_nonlinear_solver_fails,
-            };
-            return Ok(Trajectory {
-                t: ts,
-                y: ys,
-                n: sim.recorded_len(n),
-                stats,
-                events: Vec::new(),
-                end: crate::ode::End::Completed,
-            });
-        }
-        if st.number_of_steps >= opts.max_steps {
-            return Err(fail(
-                t,
-                Failure::StepLimit {
-                    steps: opts.max_steps,
-                },
-            ));
-        }
-        if sim.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            return Err(fail(t, Failure::Interrupted));
-        }
-    }
+    };
+    run().map_err(|e| sys.blame(e))
 }
 
 /// A `Residual` as a trait object.

@@ -656,9 +656,35 @@ pub struct FullOrder<'a, M: Residual + ?Sized> {
     u: f64,
     gust: Option<&'a Gust>,
     forcing: Vec<(f64, Vec<f64>)>,
+    /// The first non-finite residual at a finite state, described: the cause of a run
+    /// that then fails on a non-finite state or a collapsed step (a stage state may also
+    /// overflow on its way to a rejected step, which the step control absorbs).
+    non_finite: std::sync::Mutex<Option<String>>,
 }
 
 impl<'a, M: Residual + ?Sized> FullOrder<'a, M> {
+    /// A run's error, blamed on the residual where the run failed on a non-finite state or
+    /// a collapsed step after the residual had returned a non-finite value at a finite
+    /// state.
+    pub fn blame(&self, e: Error) -> Error {
+        use crate::error::Failure;
+        match &e {
+            Error::Integration {
+                failure: Failure::NonFinite | Failure::StepUnderflow { .. },
+                ..
+            } => match self
+                .non_finite
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .take()
+            {
+                Some(what) => Error::residual(what),
+                None => e,
+            },
+            _ => e,
+        }
+    }
+
     /// The system at reduced velocity `u`, started from `w0`, with an optional gust.
     pub fn new(model: &'a M, u: f64, w0: &[f64], gust: Option<&'a Gust>) -> Result<Self> {
         model.check_u(u)?;
@@ -668,6 +694,7 @@ impl<'a, M: Residual + ?Sized> FullOrder<'a, M> {
             u,
             gust,
             forcing: initial_forcing_for(model, w0),
+            non_finite: std::sync::Mutex::new(None),
         })
     }
 }
@@ -677,18 +704,22 @@ impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
         self.model.dim()
     }
 
-    /// A non-finite residual at a finite state is the residual's failure (named with t),
-    /// not the integration's: the state has not left the floating-point range.
+    /// A non-finite residual at a finite state is recorded ([`FullOrder::blame`]).
     fn rhs(&self, t: f64, w: &[f64], dw: &mut [f64]) -> Result<()> {
         let wg = self.gust.map_or(0.0, |g| g.value(t));
         self.model.residual(w, Theta { u: self.u, wg }, dw)?;
         if let Some(i) = dw.iter().position(|x| !x.is_finite()) {
             if w.iter().all(|x| x.is_finite()) {
-                return Err(Error::residual(format!(
-                    "the residual returned {} in entry {i} at t = {t} (u = {}) from a finite \
-                     state",
-                    dw[i], self.u
-                )));
+                let mut slot = self.non_finite.lock().unwrap_or_else(|e| e.into_inner());
+                slot.get_or_insert_with(|| {
+                    format!(
+                        "the residual returned {} in entry {i} at t = {t} (u = {}) from a \
+                         finite state (max |W| = {:.3e})",
+                        dw[i],
+                        self.u,
+                        w.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+                    )
+                });
             }
         }
         for (rate, dir) in &self.forcing {
@@ -894,18 +925,22 @@ pub fn simulate_watched<M: Residual + ?Sized>(
     sim.check_record(n)?;
     let sys = FullOrder::new(model, sim.u, sim.w0, sim.gust)?;
     let problem = sim.problem(&sys, sim.w0);
-    match sim.record {
+    let run = match sim.record {
         Record::States => problem.solve_with(&mut [], watch),
         Record::Outputs(outs) => {
             let mut y = vec![0.0; outs.len()];
-            let mut tr = problem.solve_with(&mut [], &mut |t, w| {
-                for (yi, o) in y.iter_mut().zip(outs) {
-                    *yi = o.eval(w);
-                }
-                watch(t, &y)
-            })?;
-            sim.record.apply(&mut tr);
-            Ok(tr)
+            problem
+                .solve_with(&mut [], &mut |t, w| {
+                    for (yi, o) in y.iter_mut().zip(outs) {
+                        *yi = o.eval(w);
+                    }
+                    watch(t, &y)
+                })
+                .map(|mut tr| {
+                    sim.record.apply(&mut tr);
+                    tr
+                })
         }
-    }
+    };
+    run.map_err(|e| sys.blame(e))
 }

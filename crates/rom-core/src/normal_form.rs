@@ -950,7 +950,10 @@ fn normal_form<M: Residual + ?Sized>(
         if s == 0.0 {
             return (q, p);
         }
-        (q.iter().map(|x| x / s).collect(), p.iter().map(|x| x * s).collect())
+        (
+            q.iter().map(|x| x / s).collect(),
+            p.iter().map(|x| x * s).collect(),
+        )
     };
     // The critical pair and the solves: from the full decomposition of a small model,
     // by shift-invert on the sparse linear part of a large one (no n × n matrix).

@@ -109,7 +109,12 @@ pub type Evaluator<'a> = dyn FnMut(&[f64], &[Theta], &mut [f64]) -> Result<()> +
 
 /// The reduced model's stable limit cycle at `u`: a reduced simulation from a small
 /// disturbance of the critical mode until the cycle has settled, then Newton shooting.
-pub fn limit_cycle(rom: &Rom, u: f64, opts: &CheckOptions, cancel: &AtomicBool) -> Result<orbit::Orbit> {
+pub fn limit_cycle(
+    rom: &Rom,
+    u: f64,
+    opts: &CheckOptions,
+    cancel: &AtomicBool,
+) -> Result<orbit::Orbit> {
     let family = RomFamily::new(rom);
     let u = family.check_u(u)?;
     let c = critical_mode(rom)?;
@@ -155,8 +160,8 @@ pub fn limit_cycle(rom: &Rom, u: f64, opts: &CheckOptions, cancel: &AtomicBool) 
                 )))
             }
             Status::Settled if (a.values[0] - previous).abs() <= 1e-4 * a.values[0] => {
-                let period = crossing_period(&t[t.len() / 2..], &signal[t.len() / 2..])
-                    .unwrap_or(a.period);
+                let period =
+                    crossing_period(&t[t.len() / 2..], &signal[t.len() / 2..]).unwrap_or(a.period);
                 return orbit::periodic_orbit(&family, u, &y, period, &opts.orbit, cancel);
             }
             _ => previous = a.values[0],
@@ -263,7 +268,8 @@ impl<M: Residual + ?Sized> Residual for Counted<'_, M> {
         self.model.check_u(u)
     }
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
-        self.count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.count
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         self.model.residual(w, theta, out)
     }
     fn residual_batch(&self, w: &[f64], theta: &[Theta], out: &mut [f64]) -> Result<()> {
@@ -291,12 +297,16 @@ fn judged_output(rom: &Rom, name: Option<&str>, w: &[f64]) -> Result<Output> {
             if let Some(i) = rom.state_names.iter().position(|s| s == name) {
                 return Ok(Output::state(name, i));
             }
-            rom.outputs.iter().find(|o| o.name == name).cloned().ok_or_else(|| {
-                Error::invalid(
-                    "state",
-                    format!("the model has no state or output `{name}`"),
-                )
-            })
+            rom.outputs
+                .iter()
+                .find(|o| o.name == name)
+                .cloned()
+                .ok_or_else(|| {
+                    Error::invalid(
+                        "state",
+                        format!("the model has no state or output `{name}`"),
+                    )
+                })
         }
         None => {
             let amp = |i: usize| {
@@ -307,7 +317,9 @@ fn judged_output(rom: &Rom, name: Option<&str>, w: &[f64]) -> Result<Output> {
                     });
                 hi - lo
             };
-            let i = (0..n).max_by(|&a, &b| amp(a).total_cmp(&amp(b))).unwrap_or(0);
+            let i = (0..n)
+                .max_by(|&a, &b| amp(a).total_cmp(&amp(b)))
+                .unwrap_or(0);
             Ok(Output::state(rom.state_names[i].clone(), i))
         }
     }
@@ -342,7 +354,9 @@ impl Fourier {
 
     /// The interpolant at t into `out`.
     fn at(&self, t: f64, out: &mut [f64]) {
-        out.iter_mut().zip(&self.coef[0]).for_each(|(o, c)| *o = c.re);
+        out.iter_mut()
+            .zip(&self.coef[0])
+            .for_each(|(o, c)| *o = c.re);
         for (k, c) in self.coef.iter().enumerate().skip(1) {
             let e = C64::from_polar(2.0, k as f64 * self.omega * t);
             out.iter_mut().zip(c).for_each(|(o, ck)| *o += (ck * e).re);
@@ -429,7 +443,9 @@ fn check_detailed<M: Residual + ?Sized>(
     let family = RomFamily::new(rom);
     let sys = family.system(u)?;
     let period = orbit.period;
-    let t: Vec<f64> = (0..big_n).map(|j| period * j as f64 / big_n as f64).collect();
+    let t: Vec<f64> = (0..big_n)
+        .map(|j| period * j as f64 / big_n as f64)
+        .collect();
     let tr = Problem::new(&*sys, &orbit.y0, period)
         .t_eval(&t)
         .options(opts.orbit.ode)
@@ -562,7 +578,11 @@ fn check_detailed<M: Residual + ?Sized>(
                 .solve()
         };
         let eta = respond(&vec![0.0; d])?;
-        let rhs: Vec<f64> = eta.state(big_n)?[d..].iter().map(|x| -x).chain([0.0]).collect();
+        let rhs: Vec<f64> = eta.state(big_n)?[d..]
+            .iter()
+            .map(|x| -x)
+            .chain([0.0])
+            .collect();
         let x = orbit::solve(&bordered, &rhs).ok_or_else(|| {
             Error::NotFound("the reduced orbit's response problem is singular".into())
         })?;
@@ -581,7 +601,10 @@ fn check_detailed<M: Residual + ?Sized>(
     let modal = |v: &[f64]| -> Vec<f64> {
         let mut out = vec![0.0; big_n * d];
         for j in 0..big_n {
-            let vc: Vec<C64> = v[j * n..(j + 1) * n].iter().map(|&x| C64::new(x, 0.0)).collect();
+            let vc: Vec<C64> = v[j * n..(j + 1) * n]
+                .iter()
+                .map(|&x| C64::new(x, 0.0))
+                .collect();
             out[j * d..(j + 1) * d].copy_from_slice(&family.active_state(&project(&vc)));
         }
         out
@@ -589,7 +612,10 @@ fn check_detailed<M: Residual + ?Sized>(
     let lifted = |zeta: &[f64]| -> Vec<f64> {
         let mut out = vec![0.0; big_n * n];
         for j in 0..big_n {
-            lift(&family.modal(&zeta[j * d..(j + 1) * d]), &mut out[j * n..(j + 1) * n]);
+            lift(
+                &family.modal(&zeta[j * d..(j + 1) * d]),
+                &mut out[j * n..(j + 1) * n],
+            );
         }
         out
     };
@@ -652,7 +678,10 @@ fn check_detailed<M: Residual + ?Sized>(
 /// of y located on a grid 16 times finer.
 fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64) {
     let top = y.len() / 2 - 1;
-    let (fy, fd) = (Fourier::new(y, 1, period, top), Fourier::new(dy, 1, period, top));
+    let (fy, fd) = (
+        Fourier::new(y, 1, period, top),
+        Fourier::new(dy, 1, period, top),
+    );
     let fine = 16 * y.len();
     let (mut hi, mut lo) = ((f64::NEG_INFINITY, 0.0), (f64::INFINITY, 0.0));
     let mut v = [0.0];
@@ -671,8 +700,6 @@ fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64) {
     fd.at(lo.1, &mut b);
     (0.5 * (hi.0 - lo.0), 0.5 * (a[0] - b[0]))
 }
-
-
 
 /// Settings of [`rank_modes`] and [`choose_modes`].
 #[derive(Debug, Clone, PartialEq)]
@@ -758,10 +785,15 @@ fn pool<M: Residual + ?Sized>(
                 crate::shift_invert::nearest_linear(&linear, (k + 3 * extra).min(n), sigma, &opts)
             })
             .find(|r| r.is_ok())
-            .unwrap_or_else(|| crate::shift_invert::nearest_linear(&linear, k.min(n), sigma, &opts))?;
+            .unwrap_or_else(|| {
+                crate::shift_invert::nearest_linear(&linear, k.min(n), sigma, &opts)
+            })?;
         for j in 0..e.values.len() {
             let l = e.values[j];
-            if found.iter().any(|f| (f.0 - l).norm() <= 1e-10 * (1.0 + l.norm())) {
+            if found
+                .iter()
+                .any(|f| (f.0 - l).norm() <= 1e-10 * (1.0 + l.norm()))
+            {
                 continue;
             }
             found.push((
@@ -798,7 +830,11 @@ fn candidate_eigenvalues(
         if l.im < 0.0 || chosen.iter().any(|&c| same(l, c)) || scored.iter().any(|s| same(l, s.1)) {
             continue;
         }
-        let gain: C64 = output.weights.iter().map(|&(i, c)| eig.right[(i, j)] * c).sum();
+        let gain: C64 = output
+            .weights
+            .iter()
+            .map(|&(i, c)| eig.right[(i, j)] * c)
+            .sum();
         let part: f64 = harmonics
             .iter()
             .map(|(k, x)| {
@@ -821,7 +857,11 @@ fn build_trial<M: Residual + ?Sized>(
     opts: &RankOptions,
 ) -> Result<Rom> {
     let selectors: Vec<_> = std::iter::once(crate::eigen::ModeSelector::Critical)
-        .chain(eigenvalues[1..].iter().map(|&l| crate::eigen::ModeSelector::Near(l)))
+        .chain(
+            eigenvalues[1..]
+                .iter()
+                .map(|&l| crate::eigen::ModeSelector::Near(l)),
+        )
         .collect();
     let modes = crate::rom::Modes::select(model, u0, &selectors)?;
     Rom::from_modes(model, u0, modes, opts.order, opts.param_order, method)
@@ -839,7 +879,15 @@ fn trial<M: Residual + ?Sized>(
 ) -> Result<RankedModes> {
     let rom = match build_trial(model, u0, &eigenvalues, method, opts) {
         Ok(rom) => rom,
-        Err(e) if matches!(e, Error::Integration { failure: crate::Failure::Interrupted, .. }) => {
+        Err(e)
+            if matches!(
+                e,
+                Error::Integration {
+                    failure: crate::Failure::Interrupted,
+                    ..
+                }
+            ) =>
+        {
             return Err(e)
         }
         Err(e) => {
@@ -855,16 +903,27 @@ fn trial<M: Residual + ?Sized>(
     let mut worst = 0.0f64;
     for &u in us {
         let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| model.residual_batch(w, th, out);
-        match check(&rom, model, u, opts.state.as_deref(), &opts.check, &mut eval, cancel) {
+        match check(
+            &rom,
+            model,
+            u,
+            opts.state.as_deref(),
+            &opts.check,
+            &mut eval,
+            cancel,
+        ) {
             Ok(c) => {
                 if c.amplitude_error.abs() > worst.abs() {
                     worst = c.amplitude_error;
                 }
                 checks.push(c);
             }
-            Err(e @ Error::Integration { failure: crate::Failure::Interrupted, .. }) => {
-                return Err(e)
-            }
+            Err(
+                e @ Error::Integration {
+                    failure: crate::Failure::Interrupted,
+                    ..
+                },
+            ) => return Err(e),
             Err(e) => {
                 return Ok(RankedModes {
                     eigenvalues,
@@ -919,7 +978,11 @@ pub fn rank_modes<M: Residual + ?Sized>(
     let critical = crate::rom::Modes::select(model, u0, &[crate::eigen::ModeSelector::Critical])?
         .eigenvalues[0];
     let mut base = vec![critical];
-    base.extend(chosen.iter().filter(|c| (**c - critical).norm() > 1e-8 * (1.0 + critical.norm())));
+    base.extend(
+        chosen
+            .iter()
+            .filter(|c| (**c - critical).norm() > 1e-8 * (1.0 + critical.norm())),
+    );
     let method = opts.method.unwrap_or_else(|| trial_method(model, u0));
     let first = trial(model, u0, base.clone(), us, method, opts, cancel)?;
     // The evidence for the candidates: the slaved response of the base model's check.
@@ -931,13 +994,23 @@ pub fn rank_modes<M: Residual + ?Sized>(
         }
         None => {
             let rom = build_trial(model, u0, &base, method, opts)?;
-            let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| model.residual_batch(w, th, out);
+            let mut eval =
+                |w: &[f64], th: &[Theta], out: &mut [f64]| model.residual_batch(w, th, out);
             let state = opts.state.as_deref();
-            (rom.clone(), check_detailed(&rom, model, us[0], state, &opts.check, &mut eval, cancel)?.1)
+            (
+                rom.clone(),
+                check_detailed(&rom, model, us[0], state, &opts.check, &mut eval, cancel)?.1,
+            )
         }
     };
     let omega = rom.eigenvalues[critical_mode(&rom)?].im;
-    let eig = pool(model, u0, omega, opts.check.harmonics, 2 * opts.candidates + 2)?;
+    let eig = pool(
+        model,
+        u0,
+        omega,
+        opts.check.harmonics,
+        2 * opts.candidates + 2,
+    )?;
     let extra = candidate_eigenvalues(&eig, &base, &slaved, opts.candidates);
     let mut ranked = vec![first];
     for l in extra {

@@ -839,9 +839,16 @@ pub fn finite_difference<M: Residual + ?Sized>(
     steps: FdOptions,
 ) -> Result<TaylorCoefficients> {
     let scale = param_scale(model, u0);
-    let plan = FdPlan::new(basis.len(), u0, scale, order, param_order, steps, false, &|u| {
-        model.check_u(u)
-    })?;
+    let plan = FdPlan::new(
+        basis.len(),
+        u0,
+        scale,
+        order,
+        param_order,
+        steps,
+        false,
+        &|u| model.check_u(u),
+    )?;
     let proj = Projection::Identity(model.dim());
     let evals = plan.evaluate(
         model,

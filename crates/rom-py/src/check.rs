@@ -110,7 +110,9 @@ pub(crate) fn check(
             let base = offset;
             offset += th.len();
             match &distribute {
-                None => inner.residual_batch(w, th, out).map_err(|e| e.at_evaluation(base)),
+                None => inner
+                    .residual_batch(w, th, out)
+                    .map_err(|e| e.at_evaluation(base)),
                 Some((ex, m)) => Python::attach(|py| {
                     let k = th.len();
                     let wk = PyArray1::from_slice(py, w)

@@ -183,8 +183,12 @@ impl FunctionModel {
         let n = self.n;
         let h = CENTRAL_STEP;
         let probes: [Vec<f64>; 2] = [
-            (0..n).map(|i| if (i * 7 + 3) % 5 < 2 { -1.0 } else { 1.0 }).collect(),
-            (0..n).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect(),
+            (0..n)
+                .map(|i| if (i * 7 + 3) % 5 < 2 { -1.0 } else { 1.0 })
+                .collect(),
+            (0..n)
+                .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+                .collect(),
         ];
         let mut w = vec![0.0; 4 * n];
         for (p, v) in probes.iter().enumerate() {
@@ -199,7 +203,9 @@ impl FunctionModel {
         let inf = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for (p, v) in probes.iter().enumerate() {
             let jv: Vec<f64> = match a {
-                LinearPart::Dense(d) => (0..n).map(|i| (0..n).map(|j| d[(i, j)] * v[j]).sum()).collect(),
+                LinearPart::Dense(d) => (0..n)
+                    .map(|i| (0..n).map(|j| d[(i, j)] * v[j]).sum())
+                    .collect(),
                 LinearPart::Sparse(s) => {
                     let mut y = vec![0.0; n];
                     for (j, vj) in v.iter().enumerate() {

@@ -330,7 +330,11 @@ impl PyRom {
     ) -> PyResult<Self> {
         let auto = modes
             .as_ref()
-            .and_then(|m| m.cast::<PyString>().ok().map(|s| s.to_str().map(|s| s == "auto")))
+            .and_then(|m| {
+                m.cast::<PyString>()
+                    .ok()
+                    .map(|s| s.to_str().map(|s| s == "auto"))
+            })
             .transpose()?
             .unwrap_or(false);
         if n_modes.is_some() && !auto {
