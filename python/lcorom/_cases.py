@@ -77,15 +77,16 @@ class CaseResults:
         )
 
 
-def _chunk_task(model_or_rom, cases, t_end, t_eval, keep, rtol, atol, dt):
+def _chunk_task(model_or_rom, cases, t_end, t_eval, keep, rtol, atol, dt, max_steps):
     return simulate_many(
         model_or_rom, cases, t_end, t_eval=t_eval, keep=keep, rtol=rtol, atol=atol,
-        progress=False, dt=dt,
+        progress=False, dt=dt, max_steps=max_steps,
     )
 
 
 def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rtol=1e-8,
-                  atol=1e-10, executor=None, progress=None, chunks=None, dt=0.1):
+                  atol=1e-10, executor=None, progress=None, chunks=None, dt=0.1,
+                  max_steps=None):
     """Responses of `model_or_rom` (a model or a Rom) for every case of `cases`, in parallel.
 
     A case is a dict with keys among ``u`` (required), ``alpha0``, ``xi0``, ``w0`` (the
@@ -96,7 +97,9 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
     every state and output and the LCO amplitude over the last quarter are computed while
     integrating; `keep="histories"` also keeps each ``Solution`` (output at `t_eval`, or
     every step). The amplitude is read from the samples at `t_eval` when given, else from
-    samples every `dt` over the window (summary) or every step (histories).
+    samples every `dt` over the window (summary) or every step (histories). `max_steps`
+    bounds the steps of each case's run (a case that reaches it gets that failure as its
+    status).
 
     `executor` (anything with ``submit``: concurrent.futures pools, Dask's
     ``client.get_executor()``) receives the grid in `chunks` pieces (default: 4 per worker,
@@ -107,7 +110,8 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
     cases = list(cases)
     if executor is None:
         out = _core._simulate_many(model_or_rom, cases, t_end, t_eval=t_eval, keep=keep,
-                                   rtol=rtol, atol=atol, progress=progress, dt=dt)
+                                   rtol=rtol, atol=atol, progress=progress, dt=dt,
+                                   max_steps=max_steps)
         return CaseResults(*out)
     if not callable(getattr(executor, "submit", None)):
         raise ValueError("executor: must have a submit(fn, *args) method")
@@ -117,7 +121,8 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
     chunks = max(1, min(int(chunks), len(cases)))
     bounds = np.linspace(0, len(cases), chunks + 1).round().astype(int)
     futures = [
-        executor.submit(_chunk_task, model_or_rom, cases[a:b], t_end, t_eval, keep, rtol, atol, dt)
+        executor.submit(_chunk_task, model_or_rom, cases[a:b], t_end, t_eval, keep, rtol, atol,
+                        dt, max_steps)
         for a, b in zip(bounds[:-1], bounds[1:])
     ]
     parts = []

@@ -415,6 +415,8 @@ def stable_branch(
     atol: float = 1e-10,
     progress: bool | Callable[[int, int], object] | None = None,
     states: Sequence[str] | None = None,
+    *,
+    max_steps: int | None = None,
 ) -> Branch: ...
 def critical_alpha0(
     model_or_rom: Model | Rom,
@@ -428,6 +430,8 @@ def critical_alpha0(
     atol: float = 1e-10,
     direction: ArrayLike | None = None,
     probe: str | None = None,
+    *,
+    max_steps: int | None = None,
 ) -> float: ...
 def unstable_branch(
     model_or_rom: Model | Rom,
@@ -442,6 +446,8 @@ def unstable_branch(
     progress: bool | Callable[[int, int], object] | None = None,
     states: Sequence[str] | None = None,
     hi: Sequence[float] | None = None,
+    *,
+    max_steps: int | None = None,
 ) -> Branch: ...
 
 class NormalForm:
@@ -570,6 +576,7 @@ def _simulate_many(
     atol: float = 1e-10,
     progress: bool | None = None,
     dt: float = 0.1,
+    max_steps: int | None = None,
 ) -> tuple[
     list[str], list[str], FloatArray, FloatArray, list[str | None], list[Solution | None] | None
 ]: ...

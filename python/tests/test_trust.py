@@ -61,6 +61,8 @@ def test_booleans_and_negative_counts_are_not_sizes():
                      (True, "k: must be an integer, not a bool")):
         with pytest.raises(ValueError, match=match):
             m.eigen(1.0, k=k)
+    with pytest.raises(ValueError, match="n_elements: must be an integer, not a bool"):
+        lcorom.Wing(n_elements=True)
 
 
 def offset_oscillator(offset):
@@ -315,6 +317,14 @@ def test_a_step_limit_ends_a_run_with_an_integration_error():
             target.simulate(6.6, 10.0, alpha0=0.1, max_steps=0)
     with pytest.raises(lcorom.IntegrationError, match="step limit of 20"):
         af.simulate(6.6, 3000.0, alpha0=0.1, max_steps=20, method="BDF")
+    # The sweeps raise it; a case grid reports it as the case's status.
+    for sweep in (lambda: lcorom.stable_branch(af, [6.6], alpha0=0.1, max_steps=50),
+                  lambda: lcorom.critical_alpha0(af, 6.0, max_steps=50),
+                  lambda: lcorom.unstable_branch(af, [6.0], max_steps=50)):
+        with pytest.raises(lcorom.IntegrationError, match="step limit of 50"):
+            sweep()
+    res = lcorom.simulate_many(af, [dict(u=6.6, alpha0=0.1)], 3000.0, max_steps=50)
+    assert "step limit of 50" in res.status[0]
 
 
 def test_a_given_jacobian_is_checked_against_the_residual():

@@ -73,7 +73,7 @@ fn case(i: usize, obj: &Bound<'_, PyAny>, names: &[String], t_end: f64) -> PyRes
 /// lco_status, solutions or None).
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, cases, t_end, t_eval=None, keep="summary",
-                    rtol=1e-8, atol=1e-10, progress=None, dt=0.1))]
+                    rtol=1e-8, atol=1e-10, progress=None, dt=0.1, max_steps=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _simulate_many<'py>(
     py: Python<'py>,
@@ -86,6 +86,7 @@ pub fn _simulate_many<'py>(
     atol: f64,
     progress: Option<&Bound<'py, PyAny>>,
     dt: f64,
+    max_steps: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
     let target = Target::from(model_or_rom)?;
     let histories = match keep {
@@ -97,7 +98,7 @@ pub fn _simulate_many<'py>(
             )))
         }
     };
-    let args = crate::models::SimArgs::new(t_end, None, rtol, atol, None)?;
+    let args = crate::models::SimArgs::new(t_end, None, rtol, atol, None, max_steps)?;
     let t_eval = t_eval
         .map(|a| crate::convert::vector("t_eval", a, None))
         .transpose()?;

@@ -43,8 +43,14 @@ impl Target {
     }
 }
 
-fn sweep_options(t_end: f64, dt: f64, rtol: f64, atol: f64) -> PyResult<SweepOptions> {
-    let args = SimArgs::new(t_end, None, rtol, atol, None)?;
+fn sweep_options(
+    t_end: f64,
+    dt: f64,
+    rtol: f64,
+    atol: f64,
+    max_steps: Option<&Bound<'_, PyAny>>,
+) -> PyResult<SweepOptions> {
+    let args = SimArgs::new(t_end, None, rtol, atol, None, max_steps)?;
     if !(dt > 0.0 && dt.is_finite()) {
         return Err(PyValueError::new_err(format!(
             "dt: must be positive, got {dt}"
@@ -377,7 +383,7 @@ fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
 /// sweep and is raised).
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, alpha0=0.0, xi0=0.0, w0=None, t_end=3000.0, dt=0.1,
-                    rtol=1e-8, atol=1e-10, progress=None, states=None))]
+                    rtol=1e-8, atol=1e-10, progress=None, states=None, *, max_steps=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn stable_branch(
     py: Python<'_>,
@@ -392,10 +398,11 @@ pub fn stable_branch(
     atol: f64,
     progress: Option<&Bound<'_, PyAny>>,
     states: Option<Vec<String>>,
+    max_steps: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyBranch> {
     let target = Target::from(model_or_rom)?;
     let us = vector("us", us, None)?;
-    let opts = sweep_options(t_end, dt, rtol, atol)?;
+    let opts = sweep_options(t_end, dt, rtol, atol, max_steps)?;
     let names = target.with(|s| s.state_names());
     let w0 = crate::models::initial_state(&names, alpha0, xi0, w0)?;
     if w0.iter().all(|&x| x == 0.0) {
@@ -431,7 +438,8 @@ pub fn stable_branch(
 /// the large LCO and the one from `lo` must decay.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, u, lo=0.0, hi=None, tol=1e-4, component="alpha",
-                    t_end=3000.0, rtol=1e-8, atol=1e-10, direction=None, probe=None))]
+                    t_end=3000.0, rtol=1e-8, atol=1e-10, direction=None, probe=None, *,
+                    max_steps=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn critical_alpha0(
     py: Python<'_>,
@@ -446,9 +454,10 @@ pub fn critical_alpha0(
     atol: f64,
     direction: Option<&Bound<'_, PyAny>>,
     probe: Option<&str>,
+    max_steps: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<f64> {
     let target = Target::from(model_or_rom)?;
-    let opts = sweep_options(t_end, 0.1, rtol, atol)?;
+    let opts = sweep_options(t_end, 0.1, rtol, atol, max_steps)?;
     let hi = hi.unwrap_or(0.5);
     let n = target.with(|s| s.n());
     let d = match direction {
@@ -503,7 +512,8 @@ pub fn critical_alpha0(
 /// for `stable_branch`.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, lo=0.0, hi_alpha=0.5, hi_xi=3.0, tol=1e-4, t_end=3000.0,
-                    rtol=1e-8, atol=1e-10, progress=None, states=None, hi=None))]
+                    rtol=1e-8, atol=1e-10, progress=None, states=None, hi=None, *,
+                    max_steps=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn unstable_branch(
     py: Python<'_>,
@@ -519,10 +529,11 @@ pub fn unstable_branch(
     progress: Option<&Bound<'_, PyAny>>,
     states: Option<Vec<String>>,
     hi: Option<Vec<f64>>,
+    max_steps: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyBranch> {
     let target = Target::from(model_or_rom)?;
     let us = vector("us", us, None)?;
-    let opts = sweep_options(t_end, 0.1, rtol, atol)?;
+    let opts = sweep_options(t_end, 0.1, rtol, atol, max_steps)?;
     let states = states.unwrap_or_else(|| vec!["alpha".into(), "xi".into()]);
     let tops = match hi {
         Some(h) if h.len() != states.len() => {

@@ -27,19 +27,9 @@ pub struct SimArgs {
 }
 
 impl SimArgs {
-    pub fn new(
-        t_end: f64,
-        t_eval: Option<&Bound<'_, PyAny>>,
-        rtol: f64,
-        atol: f64,
-        max_step: Option<f64>,
-    ) -> PyResult<Self> {
-        Self::limited(t_end, t_eval, rtol, atol, max_step, None)
-    }
-
-    /// As [`SimArgs::new`], with a limit on the steps (accepted and rejected) of the run:
+    /// The arguments of a run, with a limit on its steps (accepted and rejected):
     /// `max_steps` an integer of at least 1 (not a bool); None keeps the default.
-    pub fn limited(
+    pub fn new(
         t_end: f64,
         t_eval: Option<&Bound<'_, PyAny>>,
         rtol: f64,
@@ -672,7 +662,7 @@ impl PyModel {
         let u = self.u(u)?;
         let w0 = initial_state(&names, alpha0, xi0, w0)?;
         let m = &*self.inner;
-        let args = SimArgs::limited(t_end, t_eval, rtol, atol, max_step, max_steps)?
+        let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?
             .outputs(&FullOrderSim(m), outputs)?;
         let implicit = match method {
             "RK45" | "rk45" => false,

@@ -584,8 +584,8 @@ impl PyRom {
     ) -> PyResult<PySolution> {
         let rom = &*self.inner;
         let w0 = initial_state(&rom.state_names, alpha0, xi0, w0)?;
-        let args = SimArgs::limited(t_end, t_eval, rtol, atol, max_step, max_steps)?
-            .outputs(rom, outputs)?;
+        let args =
+            SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?.outputs(rom, outputs)?;
         let g = gust.as_ref().map(|g| g.inner.clone());
         let sim = args.simulation(u, &w0, g.as_ref());
         let (tr, z) = interruptible(py, None, |cancel| rom.simulate(&sim.cancel(cancel)))?;

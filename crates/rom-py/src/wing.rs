@@ -30,6 +30,11 @@ pub struct PyWing {
     wing: Arc<Wing>,
 }
 
+/// `n_elements` as a count: an integer of at least 1, not a bool.
+fn element_count(v: &Bound<'_, PyAny>) -> PyResult<usize> {
+    crate::convert::count("n_elements", v, 1)
+}
+
 #[pymethods]
 impl PyWing {
     #[new]
@@ -39,7 +44,7 @@ impl PyWing {
                         damping_stiffness=0.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        n_elements: i64,
+        #[pyo3(from_py_with = element_count)] n_elements: usize,
         rho: f64,
         root_stiffness: Option<f64>,
         beta3: f64,
@@ -55,9 +60,6 @@ impl PyWing {
         damping_mass: f64,
         damping_stiffness: f64,
     ) -> PyResult<PyClassInitializer<Self>> {
-        let n_elements = usize::try_from(n_elements).map_err(|_| {
-            PyValueError::new_err(format!("n_elements: must be positive, got {n_elements}"))
-        })?;
         let p = WingParams {
             n_elements,
             semi_span,
