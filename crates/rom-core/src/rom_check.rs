@@ -38,6 +38,24 @@
 //! response with J(t), nor a GMRES solve of the coupled Newton step preconditioned by
 //! these two solves, improved on the sweep in trials on the aerofoil: the first diverges,
 //! the second was further off for the supercritical cases.)
+//!
+//! ```
+//! use rom_core::prelude::*;
+//! use rom_core::rom_check::{self, CheckOptions};
+//! use std::sync::atomic::AtomicBool;
+//! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
+//! let uf = eigen::flutter(&af, 1.0, 20.0)?.u;
+//! let rom = Rom::build(&af, uf, &[ModeSelector::Critical], 5, 3, Method::Analytic)?;
+//! // The full-order residuals along the ROM's orbit, evaluated here in-process.
+//! let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+//! let never = AtomicBool::new(false);
+//! let opts = CheckOptions::default();
+//! let c = rom_check::check(&rom, &af, 1.05 * uf, Some("alpha"), &opts, &mut eval, &never)?;
+//! // The true error of this ROM's pitch amplitude is −1.16 % (the full model's orbit).
+//! assert!((c.amplitude_error + 0.0111).abs() < 5e-4);
+//! assert_eq!(c.evaluations, 2 * opts.samples + 1);
+//! # Ok::<(), rom_core::Error>(())
+//! ```
 
 use crate::error::{Error, Result};
 use crate::lco::{self, AmplitudeOptions, Status};
