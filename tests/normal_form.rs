@@ -5,6 +5,9 @@
 //!
 //! Run with `--nocapture` to see the measured numbers.
 
+mod support;
+use support::aerofoil;
+
 use lcorom::eigen;
 use lcorom::faer::Mat;
 use lcorom::model::Simulation;
@@ -469,15 +472,6 @@ fn nonlinear_change_of_coordinates_keeps_lyapunov_coefficients() {
 // ---------------------------------------------------------------------------------------
 // 4. The aerofoil.
 // ---------------------------------------------------------------------------------------
-
-fn aerofoil(beta3: f64, beta5: f64) -> Aerofoil {
-    Aerofoil::new(AerofoilParams {
-        beta3,
-        beta5,
-        ..Default::default()
-    })
-    .unwrap()
-}
 
 /// Expected: analytic and finite-difference forms give the same coefficients (the residual
 /// is a polynomial of degree 5, so only round-off separates them); with B = D = 0,

@@ -4,6 +4,9 @@
 //!
 //! Run with `--nocapture` to see the measured differences.
 
+mod support;
+use support::aerofoil;
+
 use lcorom::continuation::{continue_orbits, BifurcationKind, ContinuationOptions, OrbitBranch};
 use lcorom::eigen::{flutter, ModeSelector};
 use lcorom::lco::{self, Status};
@@ -12,21 +15,12 @@ use lcorom::model::{Control, Simulation};
 use lcorom::num_complex::Complex64 as C64;
 use lcorom::orbit::{amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily};
 use lcorom::rom::{Method, Rom};
-use lcorom::{Aerofoil, AerofoilParams, Error, HopfNormalForm, Options};
+use lcorom::{Aerofoil, Error, HopfNormalForm, Options};
 use std::f64::consts::PI;
 use std::sync::atomic::AtomicBool;
 
 /// A cancel flag that is never set.
 static NEVER: AtomicBool = AtomicBool::new(false);
-
-fn aerofoil(beta3: f64, beta5: f64) -> Aerofoil {
-    Aerofoil::new(AerofoilParams {
-        beta3,
-        beta5,
-        ..Default::default()
-    })
-    .unwrap()
-}
 
 /// The orbit of `family` at `u` on the branch's stable (or unstable) part, corrected at
 /// exactly `u` from the branch points around it; returns its amplitudes.

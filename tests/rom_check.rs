@@ -1,20 +1,14 @@
 //! The a-posteriori check of a reduced model against its full-order model.
 
+mod support;
+use support::aerofoil;
+
 use lcorom::eigen::{self, ModeSelector};
 use lcorom::orbit::{self, Family, ModelFamily, OrbitOptions, RomFamily};
 use lcorom::rom::{Method, Rom};
 use lcorom::rom_check::{self, CheckOptions};
-use lcorom::{Aerofoil, AerofoilParams, Residual};
+use lcorom::{Aerofoil, Residual};
 use std::sync::atomic::AtomicBool;
-
-fn aerofoil(beta3: f64, beta5: f64) -> Aerofoil {
-    Aerofoil::new(AerofoilParams {
-        beta3,
-        beta5,
-        ..Default::default()
-    })
-    .unwrap()
-}
 
 /// The full-order limit cycle's half peak-to-peak of state `i`: the full model's flow from
 /// the reduced orbit lifted, settled over 400 periods, then refined by Newton shooting

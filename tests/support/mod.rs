@@ -1,1 +1,12 @@
 pub mod chain;
+
+/// The paper's aerofoil with the spring coefficients β₃, β₅.
+#[allow(dead_code)]
+pub fn aerofoil(beta3: f64, beta5: f64) -> lcorom::Aerofoil {
+    lcorom::Aerofoil::new(lcorom::AerofoilParams {
+        beta3,
+        beta5,
+        ..Default::default()
+    })
+    .unwrap()
+}

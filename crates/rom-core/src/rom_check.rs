@@ -894,70 +894,56 @@ fn trial<M: Residual + ?Sized>(
     method: crate::rom::Method,
     opts: &RankOptions,
     cancel: &AtomicBool,
-) -> Result<RankedModes> {
+) -> Result<(RankedModes, Option<(Rom, Slaved)>)> {
+    let interrupted = |e: &Error| {
+        matches!(
+            e,
+            Error::Integration {
+                failure: crate::Failure::Interrupted,
+                ..
+            }
+        )
+    };
+    let failed = |eigenvalues, checks, why: String| RankedModes {
+        eigenvalues,
+        amplitude_error: f64::INFINITY,
+        checks,
+        failure: Some(why),
+    };
     let rom = match build_trial(model, u0, &eigenvalues, method, opts) {
         Ok(rom) => rom,
-        Err(e)
-            if matches!(
-                e,
-                Error::Integration {
-                    failure: crate::Failure::Interrupted,
-                    ..
-                }
-            ) =>
-        {
-            return Err(e)
-        }
-        Err(e) => {
-            return Ok(RankedModes {
-                eigenvalues,
-                amplitude_error: f64::INFINITY,
-                checks: Vec::new(),
-                failure: Some(e.to_string()),
-            })
-        }
+        Err(e) if interrupted(&e) => return Err(e),
+        Err(e) => return Ok((failed(eigenvalues, Vec::new(), e.to_string()), None)),
     };
-    let mut checks = Vec::new();
+    let (mut checks, mut evidence) = (Vec::new(), None);
     let mut worst = 0.0f64;
     for &u in us {
         let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| model.residual_batch(w, th, out);
-        match check(
-            &rom,
-            model,
-            u,
-            opts.state.as_deref(),
-            &opts.check,
-            &mut eval,
-            cancel,
-        ) {
-            Ok(c) => {
+        let state = opts.state.as_deref();
+        match check_detailed(&rom, model, u, state, &opts.check, &mut eval, cancel) {
+            Ok((c, slaved)) => {
                 if c.amplitude_error.abs() > worst.abs() {
                     worst = c.amplitude_error;
                 }
                 checks.push(c);
+                evidence.get_or_insert(slaved);
             }
-            Err(
-                e @ Error::Integration {
-                    failure: crate::Failure::Interrupted,
-                    ..
-                },
-            ) => return Err(e),
+            Err(e) if interrupted(&e) => return Err(e),
             Err(e) => {
-                return Ok(RankedModes {
-                    eigenvalues,
-                    amplitude_error: f64::INFINITY,
-                    checks,
-                    failure: Some(format!("at u = {u}: {e}")),
-                })
+                return Ok((
+                    failed(eigenvalues, checks, format!("at u = {u}: {e}")),
+                    None,
+                ))
             }
         }
     }
-    Ok(RankedModes {
+    let ranked = RankedModes {
         eigenvalues,
         amplitude_error: worst,
         checks,
         failure: None,
-    })
+    };
+    Ok((ranked, evidence.map(|slaved| (rom, slaved))))
 }
 
 /// The default ū of the checks: 5 % above ū₀ (by 0.05·max(|ū₀|, 1) for a parameter that
@@ -1002,24 +988,14 @@ pub fn rank_modes<M: Residual + ?Sized>(
             .filter(|c| (**c - critical).norm() > 1e-8 * (1.0 + critical.norm())),
     );
     let method = opts.method.unwrap_or_else(|| trial_method(model, u0));
-    let first = trial(model, u0, base.clone(), us, method, opts, cancel)?;
-    // The evidence for the candidates: the slaved response of the base model's check.
-    let (rom, slaved) = match &first.failure {
-        Some(f) => {
-            return Err(Error::NotFound(format!(
-                "the reduced model on the modes chosen so far cannot be checked: {f}"
-            )))
-        }
-        None => {
-            let rom = build_trial(model, u0, &base, method, opts)?;
-            let mut eval =
-                |w: &[f64], th: &[Theta], out: &mut [f64]| model.residual_batch(w, th, out);
-            let state = opts.state.as_deref();
-            (
-                rom.clone(),
-                check_detailed(&rom, model, us[0], state, &opts.check, &mut eval, cancel)?.1,
-            )
-        }
+    // The evidence for the candidates: the slaved response of the base model's check at
+    // the first ū.
+    let (first, evidence) = trial(model, u0, base.clone(), us, method, opts, cancel)?;
+    let Some((rom, slaved)) = evidence else {
+        return Err(Error::NotFound(format!(
+            "the reduced model on the modes chosen so far cannot be checked: {}",
+            first.failure.as_deref().unwrap_or("no check")
+        )));
     };
     let omega = rom.eigenvalues[critical_mode(&rom)?].im;
     let eig = pool(
@@ -1034,7 +1010,7 @@ pub fn rank_modes<M: Residual + ?Sized>(
     for l in extra {
         let mut set = base.clone();
         set.push(l);
-        ranked.push(trial(model, u0, set, us, method, opts, cancel)?);
+        ranked.push(trial(model, u0, set, us, method, opts, cancel)?.0);
     }
     ranked.sort_by(|a, b| a.amplitude_error.abs().total_cmp(&b.amplitude_error.abs()));
     Ok(ranked)
