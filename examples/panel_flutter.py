@@ -16,8 +16,9 @@ p − p∞ = (2q/β)[∂w*/∂x* + (1/U)(∂w*/∂t* − W_g)], for M ≫ 1 (β 
 uniform upwash, is a uniform pressure load λ·w_g.
 
 Two discretisations:
-- `Panel`: central finite differences on N intervals, first-order state W = [w, ẇ] at the
-  N − 1 interior nodes, with the analytic sparse Jacobian at W = 0.
+- `Panel`: central finite differences on N intervals, first-order state W = [w, w'', ẇ] at
+  the N − 1 interior nodes (curvature as a state keeps the Jacobian's entries O(1/h²)),
+  with the analytic sparse Jacobian at W = 0.
 - `galerkin_*`: w = Σ_{m=1..M} a_m(t) sin(mπx), the independent reference.
 
     python examples/panel_flutter.py      # convergence tables, LCO and lcorom checks (~7 min)
@@ -76,33 +77,50 @@ def half_peak_to_peak(y):
 class Panel:
     """Finite differences on N = `n_nodes` intervals, h = 1/N (nodes x_j = jh, j = 0..N).
 
-    Unknowns: the N − 1 interior nodes, W = [w_1..w_{N−1}, v_1..v_{N−1}], v = ẇ,
-    n = 2(N − 1). Simple support by antisymmetric ghost nodes w_{−j} = −w_j about each
-    end, so that w = w'' = 0 there; then w'''' ≈ D2·D2·w with D2 the Dirichlet second
-    difference (1, −2, 1)/h², w' ≈ D1·w = (w_{j+1} − w_{j−1})/(2h) and
-    ∫(w')² ≈ Σ_{j=0..N−1} (w_{j+1} − w_j)²/h = −h wᵀD2w, all O(h²), and
+    Simple support by antisymmetric ghost nodes w_{−j} = −w_j about each end, so that
+    w = w'' = 0 there; then w'' ≈ D2·w with D2 the Dirichlet second difference
+    (1, −2, 1)/h², w'''' ≈ D2·D2·w, w' ≈ D1·w = (w_{j+1} − w_{j−1})/(2h) and
+    ∫(w')² ≈ Σ_{j=0..N−1} (w_{j+1} − w_j)²/h = −h wᵀD2w, all O(h²).
 
-        ẇ = v,   v̇ = −D2²w + [R_x + 6(1−ν²)·(−h wᵀD2w)] D2w − λ(D1w − w_g) − √(λμ/M) v.
+    Unknowns at the m = N − 1 interior nodes: deflection w, curvature κ = D2·w and
+    velocity v = ẇ, W = [w, κ, v], n = 3m. The bending term is D2·κ rather than D2²·w:
+    every entry of the Jacobian is O(1/h²), not O(1/h⁴), so its low eigenvalues carry
+    rounding of order ε/h² rather than ε/h⁴ (≈ 0.1 at N = 5000 with [w, v] states alone).
+    The curvature follows κ̇ = D2·v − γ(κ − D2·w): on κ = D2·w this is the derivative of
+    the definition, and a departure z = κ − D2·w decays as ż = −γz (m eigenvalues −γ,
+    real, far left of the flutter pair; the structural modes have z = 0 exactly). So
+
+        ẇ = v,   κ̇ = D2v − γ(κ − D2w),
+        v̇ = −D2κ + [R_x + 6(1−ν²)·(−h wᵀD2w)] κ − λ(D1w − w_g) − √(λμ/M) v.
+
+    Start a run on the manifold κ = D2·w (`state`).
     """
 
-    def __init__(self, n_nodes=32, mu_m=0.0, nu=0.3, rx=0.0):
+    def __init__(self, n_nodes=32, mu_m=0.0, nu=0.3, rx=0.0, decay=1000.0):
         if n_nodes < 2:
             raise ValueError(f"n_nodes: need at least 2 intervals, got {n_nodes}")
+        if not decay > 0.0:
+            raise ValueError(f"decay: the curvature constraint's decay rate must be > 0, got {decay}")
         self.intervals = int(n_nodes)
         self.h = 1.0 / self.intervals
         self.m = self.intervals - 1  # interior nodes
-        self.n = 2 * self.m
+        self.n = 3 * self.m
         self.x = self.h * np.arange(1, self.intervals)
-        self.mu_m, self.nu, self.rx = float(mu_m), float(nu), float(rx)
+        self.mu_m, self.nu, self.rx, self.decay = float(mu_m), float(nu), float(rx), float(decay)
         self.stretch = 6.0 * (1.0 - self.nu**2)
         m, h = self.m, self.h
         self.d1 = sp.diags_array([-np.ones(m - 1), np.ones(m - 1)], offsets=[-1, 1]) / (2 * h)
         self.d2 = sp.diags_array(
             [np.ones(m - 1), -2.0 * np.ones(m), np.ones(m - 1)], offsets=[-1, 0, 1]
         ) / h**2
-        self.d4 = (self.d2 @ self.d2).tocsr()
-        self.state_names = [f"w{j}" for j in range(1, m + 1)] + [f"v{j}" for j in range(1, m + 1)]
+        self.state_names = [f"{q}{j}" for q in "wkv" for j in range(1, m + 1)]
         self.outputs = {f"w_{X_OUT}": self.deflection_weights(X_OUT)}
+
+    def state(self, w, v=None):
+        """The state [w, D2·w, v] on the curvature manifold (v = 0 by default)."""
+        w = np.asarray(w, dtype=float)
+        v = np.zeros(self.m) if v is None else np.asarray(v, dtype=float)
+        return np.concatenate([w, self.second_difference(w), v])
 
     def deflection_weights(self, x):
         """Weights c (n,) with c·W = w(x), linear between nodes (w = 0 at the ends)."""
@@ -136,38 +154,43 @@ class Panel:
         column = W.ndim == 1
         W = W[:, None] if column else W
         lam, wg = np.asarray(lam, dtype=float), np.asarray(wg, dtype=float)
-        w, v = W[: self.m], W[self.m :]
-        w_xx = self.second_difference(w)
+        m = self.m
+        w, kappa, v = W[:m], W[m : 2 * m], W[2 * m :]
         pad = np.zeros((1,) + w.shape[1:])
         p = np.concatenate([pad, w, pad])
         w_x = (p[2:] - p[:-2]) / (2.0 * self.h)
         tension = self.rx + self.stretch * self.stretching(w)
         damping = np.sqrt(lam * self.mu_m)
-        acc = -self.second_difference(w_xx) + tension * w_xx - lam * (w_x - wg) - damping * v
-        out = np.concatenate([v, acc])
+        kappa_dot = self.second_difference(v) - self.decay * (kappa - self.second_difference(w))
+        v_dot = -self.second_difference(kappa) + tension * kappa - lam * (w_x - wg) - damping * v
+        out = np.concatenate([v, kappa_dot, v_dot])
         return out[:, 0] if column else out
 
     def stiffness(self, lam):
-        """K(λ) = D2² − R_x D2 + λ D1 (m, m), sparse: the linear part is ẅ = −Kw − cẇ."""
-        return (self.d4 - self.rx * self.d2 + lam * self.d1).tocsc()
+        """K(λ) = D2² − R_x D2 + λ D1 (m, m), sparse: on the manifold ẅ = −Kw − cẇ."""
+        return (self.d2 @ self.d2 - self.rx * self.d2 + lam * self.d1).tocsc()
 
     def jacobian(self, lam, state=None):
-        """∂Ẇ/∂W as a csc_array: at W = 0 by default (exact, the stretching being cubic).
+        """∂Ẇ/∂W as a csc_array: at W = 0 by default (exact, the stretching being cubic),
 
-        At another `state` W the banded part only: the stretching adds
-        6(1−ν²)·(∫(w')²)·D2 (banded, included) and the dense rank-one
-        6(1−ν²)·(D2w)·(2∫w'δw') = −12(1−ν²)h·(D2w)(D2w)ᵀ (omitted). An implicit integrator
-        given this matrix (or `jac_sparsity`, whose difference quotients alias the rank-one
-        part onto the band) therefore runs a modified Newton iteration: the converged
-        solution is unchanged, convergence is linear rather than quadratic.
+            [[0,     0,       I  ],
+             [γD2,  −γI,      D2 ],
+             [−λD1, T − D2,   −cI]],   T = R_x.
+
+        At another `state` W the banded part only: T = R_x + 6(1−ν²)∫(w')² (included) and
+        the dense rank-one 6(1−ν²)·κ·(2∫w'δw') = −12(1−ν²)h·κ(D2w)ᵀ (omitted). An implicit
+        integrator given this matrix (or `jac_sparsity`, whose difference quotients alias
+        the rank-one part onto the band) therefore runs a modified Newton iteration: the
+        converged solution is unchanged, convergence is linear rather than quadratic.
         """
         tension = self.rx
         if state is not None:
             tension = tension + self.stretch * float(self.stretching(np.asarray(state)[: self.m]))
-        eye = sp.eye_array(self.m)
-        stiff = self.d4 - tension * self.d2 + lam * self.d1
+        eye, g = sp.eye_array(self.m), self.decay
         damp = np.sqrt(lam * self.mu_m) * eye
-        return sp.block_array([[None, eye], [-stiff, -damp]], format="csc")
+        return sp.block_array([[None, None, eye],
+                               [g * self.d2, -g * eye, self.d2],
+                               [-lam * self.d1, tension * eye - self.d2, -damp]], format="csc")
 
     def dense_jacobian(self, lam):
         """`jacobian(lam)` as a dense (n, n) array."""
@@ -175,12 +198,13 @@ class Panel:
 
     @property
     def jac_sparsity(self):
-        """The (n, n) boolean pattern of the Jacobian at W = 0: [[0, I], [pentadiagonal, I]]."""
+        """The (n, n) boolean pattern of the Jacobian at W = 0: tridiagonal blocks."""
         m = self.m
-        offsets = [k for k in range(-2, 3) if abs(k) < m]
-        penta = sp.diags_array([np.ones(m - abs(k)) for k in offsets], offsets=offsets)
+        offsets = [k for k in range(-1, 2) if abs(k) < m]
+        tri = sp.diags_array([np.ones(m - abs(k)) for k in offsets], offsets=offsets)
         eye = sp.eye_array(m)
-        return sp.block_array([[None, eye], [penta, eye]], format="csc").astype(bool)
+        return sp.block_array([[None, None, eye], [tri, eye, tri], [tri, tri, eye]],
+                              format="csc").astype(bool)
 
     def growth(self, lam):
         """The critical eigenvalue of `jacobian(lam)`, from the eigenvalues of K(λ)."""
@@ -212,10 +236,10 @@ class Panel:
         """Half peak-to-peak of w(0.75) over the last 20 % of a BDF run from w = a0 sin(πx).
 
         The Newton matrix is the banded `jacobian(lam, state=W)`. Slow (minutes at N = 32):
-        the grid modes up to ω ≈ 16/h² are damped only by c/2, and BDF orders 3–5 are not
+        the grid modes up to ω ≈ 4/h² are damped only by c/2, and BDF orders 3–5 are not
         A-stable near the imaginary axis, so the steps stay near 0.5/ω_max.
         """
-        y0 = np.concatenate([a0 * np.sin(np.pi * self.x), np.zeros(self.m)])
+        y0 = self.state(a0 * np.sin(np.pi * self.x))
         sol = solve_ivp(lambda _, y: self.residual(y, lam), (0.0, t_end), y0, method="BDF",
                         t_eval=settled_times(t_end), rtol=rtol, atol=atol,
                         jac=lambda _, y: self.jacobian(lam, state=y))

@@ -415,6 +415,39 @@ fn rightmost_eigenvalues_match_the_dense_spectrum() {
 }
 
 #[test]
+fn traced_modes_of_the_sparse_path_stay_on_the_dense_branches() {
+    // Expected: eigen::trace, full decompositions with branches matched by overlap. The
+    // sparse path (n = 98) follows three modes by inverse iteration from their predicted
+    // λ + (dλ/dū)Δū, through the flutter speed (about 137 m/s).
+    let w = goland(8);
+    let us: Vec<f64> = (0..11).map(|i| 60.0 + 10.0 * i as f64).collect();
+    let few = lcorom::stability::trace(&w, &us, Some(3)).unwrap();
+    let full = eigen::trace(&w, &us).unwrap();
+    assert_eq!((few.len(), few[0].len()), (11, 3));
+    for j in 0..3 {
+        let l = few[0][j];
+        let c = (0..full[0].len())
+            .min_by(|&a, &b| (full[0][a] - l).norm().total_cmp(&(full[0][b] - l).norm()))
+            .unwrap();
+        for (i, (a, b)) in few.iter().zip(&full).enumerate() {
+            assert!(
+                (a[j] - b[c]).norm() < 1e-8 * b[c].norm(),
+                "mode {j} at u = {}: {} vs {}",
+                us[i],
+                a[j],
+                b[c]
+            );
+        }
+    }
+    // Tracing every mode of a large sparse model is refused at once, naming k.
+    let big = goland(300);
+    assert!(matches!(
+        lcorom::stability::trace(&big, &[100.0, 110.0], None),
+        Err(lcorom::Error::InvalidArgument { ref name, .. }) if name == "k"
+    ));
+}
+
+#[test]
 #[ignore = "timing of the large wing; run with --ignored --nocapture"]
 fn wing_flutter_timing() {
     let sizes: Vec<usize> = std::env::var("WING_SIZES").map_or(vec![16, 64, 1000, 10000], |s| {

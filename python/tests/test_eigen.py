@@ -117,6 +117,20 @@ def test_coarse_trace_follows_the_fine_one():
     np.testing.assert_allclose(coarse, fine[idx], atol=1e-12)
 
 
+def test_tracing_k_modes_on_the_dense_path_keeps_their_columns_of_the_full_trace():
+    # The aerofoil (10 states) takes the dense path: the k complex modes of largest real
+    # part at us[0], as the matching columns of the full trace.
+    af = lcorom.Aerofoil()
+    us = np.linspace(3.0, 9.0, 13)
+    full = af.trace_eigenvalues(us)
+    upper = np.flatnonzero(full[0].imag > 0)
+    columns = upper[np.argsort(-full[0, upper].real)][:2]
+    np.testing.assert_array_equal(af.trace_eigenvalues(us, k=2), full[:, columns])
+    for bad in (0, 11):
+        with pytest.raises(ValueError, match="k"):
+            af.trace_eigenvalues(us, k=bad)
+
+
 def test_eigen_rejects_invalid_velocity():
     af = lcorom.Aerofoil()
     for bad in (0.0, -1.0, float("nan")):

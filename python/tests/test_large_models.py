@@ -285,3 +285,39 @@ def test_a_model_with_a_dense_jacobian_needs_no_scipy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "1.0"
+
+
+def test_tracing_a_few_modes_of_a_sparse_model_follows_the_dense_branches(wing):
+    # The black-box wing (n = 122, the sparse path: shift-invert from the slowest modes'
+    # frequencies, then inverse iteration from each prediction) against the native wing's
+    # full trace (dense decompositions, branches matched by overlap) over 60–160 m/s,
+    # through the flutter speed: each mode followed stays on one dense branch.
+    us = np.linspace(60.0, 160.0, 11)
+    full = wing.trace_eigenvalues(us)
+    m, _, _ = black_box(wing)
+    # The native wing starts from its in-vacuo frequencies, the black box from those of
+    # its slowest modes: different candidates, each followed on its own dense branch.
+    for model in (m, wing):
+        few = model.trace_eigenvalues(us, k=3)
+        assert few.shape == (11, 3)
+        columns = [int(np.argmin(np.abs(full[0] - l))) for l in few[0]]
+        assert len(set(columns)) == 3
+        np.testing.assert_allclose(few, full[:, columns], rtol=1e-8)
+    # The black box's critical mode crosses: Re λ changes sign between 130 and 140 m/s.
+    few = m.trace_eigenvalues(us, k=3)
+    crit = few[:, np.argmax(few[-1].real)]
+    assert crit[7].real < 0 < crit[8].real
+
+
+def test_tracing_every_mode_of_a_large_sparse_model_is_refused():
+    residual, n, pattern = chain(1501)
+    m = lcorom.Model.from_function(residual, n, jac_sparsity=pattern, positive=False)
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match="give k"):
+        m.trace_eigenvalues([0.9, 1.0])
+    assert time.perf_counter() - start < 1.0
+    tr = m.trace_eigenvalues(np.linspace(0.95, 1.15, 5), k=1)
+    # The rightmost complex mode is the chain's head, λ = (u − 1) + i exactly: its block
+    # depends on no other state (the chain feeds forward only), and every other mode has
+    # Re λ = −d_k ≤ −0.1.
+    np.testing.assert_allclose(tr[:, 0], np.linspace(-0.05, 0.15, 5) + 1j, atol=1e-9)

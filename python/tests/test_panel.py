@@ -36,7 +36,7 @@ def test_jacobian_is_the_central_difference_of_the_residual():
 def test_gust_is_a_uniform_pressure_load():
     panel, lam, wg = pf.Panel(8), 300.0, 0.02
     rdot = panel.residual(np.zeros(panel.n), lam, wg)
-    assert np.array_equal(rdot, np.concatenate([np.zeros(panel.m), np.full(panel.m, lam * wg)]))
+    assert np.array_equal(rdot, np.concatenate([np.zeros(2 * panel.m), np.full(panel.m, lam * wg)]))
 
 
 def test_banded_jacobian_away_from_zero_misses_only_the_rank_one_part():
@@ -48,12 +48,15 @@ def test_banded_jacobian_away_from_zero_misses_only_the_rank_one_part():
         (panel.residual(state + eps * e, lam) - panel.residual(state - eps * e, lam)) / (2 * eps)
         for e in np.eye(panel.n)
     ])
-    d2w = panel.second_difference(state[: panel.m])
+    # ∂(T κ)/∂w with T = 6(1−ν²)∫(w')² = −6(1−ν²)h wᵀD2w: the outer product κ (−2h D2w)ᵀ.
+    m = panel.m
+    d2w, kappa = panel.second_difference(state[:m]), state[m : 2 * m]
     rank_one = np.zeros((panel.n, panel.n))
-    rank_one[panel.m :, : panel.m] = -2 * panel.h * panel.stretch * np.outer(d2w, d2w)
+    rank_one[2 * m :, :m] = -2 * panel.h * panel.stretch * np.outer(kappa, d2w)
     banded = panel.jacobian(lam, state=state).toarray()
     assert np.abs(banded + rank_one - fd).max() < 1e-6 * np.abs(fd).max()
-    assert np.abs(banded - fd).max() > 1e-2 * np.abs(fd).max()  # the part is not negligible
+    # The part is not negligible beside the rows it sits in (those of v̇).
+    assert np.abs(banded - fd)[2 * m :].max() > 1e-2 * np.abs(fd[2 * m :]).max()
 
 
 def test_vectorised_residual_equals_column_by_column_bit_for_bit():
@@ -70,7 +73,7 @@ def test_vectorised_residual_equals_column_by_column_bit_for_bit():
 
 def test_output_interpolates_linearly_between_nodes():
     panel = pf.Panel(10)  # x = 0.75 lies midway between nodes 7 and 8
-    W = np.concatenate([panel.x**2, np.zeros(panel.m)])
+    W = np.concatenate([panel.x**2, np.zeros(2 * panel.m)])
     assert panel.outputs["w_0.75"] @ W == pytest.approx(0.5 * (0.7**2 + 0.8**2), rel=1e-14)
     assert np.count_nonzero(pf.Panel(16).outputs["w_0.75"]) == 1  # a node of N = 16
 
@@ -148,8 +151,7 @@ def test_rom_lco_amplitude_equals_the_full_order_bdf_run():
     m = panel.model()
     f = m.flutter()
     rom = lcorom.Rom.build(m, f.u, ["critical"], order=5, param_order=3, method="fd")
-    w0 = np.zeros(panel.n)
-    w0[: panel.m] = 0.1 * np.sin(np.pi * panel.x)
+    w0 = panel.state(0.1 * np.sin(np.pi * panel.x))
     t = np.linspace(48.0, 60.0, 2401)
     amp = {}
     for name, model, kw in (("rom", rom, {}), ("full", m, {"method": "BDF", "rtol": 1e-6, "atol": 1e-8})):

@@ -1235,6 +1235,35 @@ pub fn rightmost_near<M: Residual + ?Sized>(
     Ok(e)
 }
 
+/// The flutter point nearest `u` within `range` from the eigenpairs `modes` at `u` (as
+/// [`flutter`], without the search for candidates): the march and Newton iteration on the
+/// real part of the one of largest real part.
+pub fn flutter_from<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    modes: &Eigen,
+    range: (f64, f64),
+    opts: &Options,
+) -> Result<Flutter> {
+    opts.validate()?;
+    check_range(model, range)?;
+    let tracked: Vec<Tracked> = (0..modes.values.len())
+        .filter(|&j| modes.values[j].im > 0.0)
+        .map(|j| {
+            Ok(Tracked {
+                u,
+                lambda: modes.values[j],
+                phi: modes.phi(j)?,
+                psi: modes.psi(j)?,
+            })
+        })
+        .collect::<Result<_>>()?;
+    if tracked.is_empty() {
+        return Err(Error::NotFound(format!("no complex mode given at u = {u}")));
+    }
+    march(model, tracked, None, range, opts)
+}
+
 /// The march and Newton iteration of [`flutter`] from the candidate modes at one ū.
 fn march<M: Residual + ?Sized>(
     model: &M,
@@ -1393,4 +1422,91 @@ fn march<M: Residual + ?Sized>(
         "the flutter point did not converge in {} Newton steps",
         opts.max_newton
     )))
+}
+
+/// The modes of `start` (eigenpairs at `us[0]`, Im λ > 0) followed over `us`: one row of
+/// eigenvalues per ū, one column per mode. Each step predicts λ + (dλ/dū)Δū from the
+/// eigenvalue derivatives (one batch of residuals for all modes) and follows each mode by
+/// two-sided Rayleigh-quotient iteration ([`follow`]); a step that loses a mode (no
+/// convergence, an eigenvector turned by more than 60°, the pair become real) is halved,
+/// down to 1/2⁸ of its length. Cost per ū: one sparse analysis shared by all modes and a
+/// few numeric LUs per mode — O(nnz(L + U)), no decomposition of the spectrum.
+pub fn trace<M: Residual + ?Sized>(
+    model: &M,
+    us: &[f64],
+    start: &Eigen,
+    opts: &Options,
+) -> Result<Vec<Vec<C64>>> {
+    opts.validate()?;
+    let Some(&u0) = us.first() else {
+        return Ok(Vec::new());
+    };
+    let mut modes: Vec<Tracked> = (0..start.values.len())
+        .map(|j| {
+            Ok(Tracked {
+                u: u0,
+                lambda: start.values[j],
+                phi: start.phi(j)?,
+                psi: start.psi(j)?,
+            })
+        })
+        .collect::<Result<_>>()?;
+    let mut rows = vec![start.values.clone()];
+    let mut previous: Option<Linear> = None;
+    for (i, &u) in us.iter().enumerate().skip(1) {
+        let u = model.check_u(u).map_err(|_| {
+            Error::invalid(
+                "us",
+                format!("entry {i} must be a valid parameter, got {u}"),
+            )
+        })?;
+        modes = follow_all(model, modes, u, &mut previous, TRACE_HALVINGS, opts)?;
+        rows.push(modes.iter().map(|m| m.lambda).collect());
+    }
+    Ok(rows)
+}
+
+/// Halvings of a step of [`trace`] before a mode counts as lost.
+pub const TRACE_HALVINGS: usize = 8;
+
+/// Every mode of `modes` (all at one ū) followed to `u`, halving the step while one is lost.
+fn follow_all<M: Residual + ?Sized>(
+    model: &M,
+    modes: Vec<Tracked>,
+    u: f64,
+    previous: &mut Option<Linear>,
+    halvings: usize,
+    opts: &Options,
+) -> Result<Vec<Tracked>> {
+    let from = modes.first().map_or(u, |m| m.u);
+    let pairs: Vec<(&[C64], &[C64])> = modes
+        .iter()
+        .map(|m| (m.phi.as_slice(), m.psi.as_slice()))
+        .collect();
+    let slopes = crate::eigen::eigenvalue_derivatives(model, from, &pairs)?;
+    let a = linear(model, u)?;
+    if let Some(p) = previous.as_ref() {
+        a.share_analysis(p);
+    }
+    a.analyse()?;
+    let followed: Vec<Option<Tracked>> = modes
+        .par_iter()
+        .zip(slopes.par_iter())
+        .map(|(m, &d)| follow(&a, m, d, u, opts))
+        .collect::<Result<_>>()?;
+    *previous = Some(a);
+    if followed.iter().all(Option::is_some) {
+        return Ok(followed.into_iter().flatten().collect());
+    }
+    let lost = followed.iter().position(Option::is_none).unwrap_or(0);
+    if halvings == 0 {
+        return Err(Error::NotFound(format!(
+            "the mode at λ = {:.6} (u = {from}) was lost on the way to u = {u}: give `us` a \
+             finer spacing there",
+            modes[lost].lambda
+        )));
+    }
+    let mid = 0.5 * (from + u);
+    let half = follow_all(model, modes, mid, previous, halvings - 1, opts)?;
+    follow_all(model, half, u, previous, halvings - 1, opts)
 }

@@ -132,11 +132,14 @@ pub const SCAN_POINTS: usize = 24;
 
 /// The first ū in (`lo`, `hi`] where g(ū) = Re λ of the rightmost complex mode
 /// ([`rightmost`], found afresh at every ū, so that no mode is followed) crosses zero
-/// from below: the first sign change on a grid of [`SCAN_POINTS`], then Illinois false
-/// position to |Δū| ≤ 10⁻¹²(|ū| + 1) or g = 0. One shift-invert search per evaluation.
+/// from below: the first sign change on a grid of [`SCAN_POINTS`], then Newton on the
+/// unstable mode at the bracket's top followed down to its crossing
+/// ([`shift_invert::flutter_from`]), or where
+/// that fails Illinois false position to |Δū| ≤ 10⁻¹²(|ū| + 1) or g = 0. One shift-invert
+/// search per grid point.
 pub fn flutter_scan<M: Residual + ?Sized>(model: &M, lo: f64, hi: f64) -> Result<Flutter> {
-    let g = |u: f64| -> Result<C64> { Ok(rightmost(model, u, 1)?.values[0]) };
-    let mut a = (lo, g(lo)?);
+    let g = |u: f64| -> Result<Eigen> { rightmost(model, u, 1) };
+    let mut a = (lo, g(lo)?.values[0]);
     if a.1.re >= 0.0 {
         return Err(Error::NotFound(format!(
             "no flutter point in [{lo}, {hi}]: the rightmost complex mode is unstable at \
@@ -147,20 +150,30 @@ pub fn flutter_scan<M: Residual + ?Sized>(model: &M, lo: f64, hi: f64) -> Result
     let mut b = None;
     for i in 1..=SCAN_POINTS {
         let u = lo + (hi - lo) * i as f64 / SCAN_POINTS as f64;
-        let l = g(u)?;
-        if l.re >= 0.0 {
-            b = Some((u, l));
+        let e = g(u)?;
+        if e.values[0].re >= 0.0 {
+            b = Some((u, e));
             break;
         }
-        a = (u, l);
+        a = (u, e.values[0]);
     }
-    let Some(mut b) = b else {
+    let Some((bu, unstable)) = b else {
         return Err(Error::NotFound(format!(
             "no flutter point in [{lo}, {hi}]: the rightmost complex mode is {:.6e} at u = {hi}",
             a.1
         )));
     };
-    // Illinois false position on Re λ (a: Re < 0, b: Re ≥ 0).
+    // Inside the bracket the unstable mode at its top is the one that crosses: Newton on
+    // its Re λ, followed down from there (a few LUs a step, no searches).
+    if let Ok(f) = shift_invert::flutter_from(model, bu, &unstable, (a.0, bu), &Options::default())
+    {
+        if f.u >= a.0 && f.u <= bu {
+            return eigen::hopf_crossing(f.u, f.lambda, (lo, hi));
+        }
+    }
+    let mut b = (bu, unstable.values[0]);
+    let g = |u: f64| -> Result<C64> { Ok(g(u)?.values[0]) };
+    // Else Illinois false position on Re λ (a: Re < 0, b: Re ≥ 0).
     let (mut fa, mut fb) = (a.1.re, b.1.re);
     let mut side = 0;
     for _ in 0..100 {
@@ -233,3 +246,68 @@ pub fn rightmost<M: Residual + ?Sized>(model: &M, u: f64, k: usize) -> Result<Ei
         overlap: keep.iter().map(|&j| e.overlap[j]).collect(),
     })
 }
+
+/// Eigenvalues over the sequence `us`, one continuous branch per column.
+///
+/// Without `k`, every eigenvalue, from full decompositions ([`eigen::trace`]; dense, so
+/// refused above [`TRACE_DENSE_MAX_DIM`] states). With `k`, the `k` complex modes
+/// (Im λ > 0) of largest real part at `us[0]` ([`rightmost`]), followed: on the dense path
+/// as the matching columns of [`eigen::trace`], on the sparse path by
+/// [`shift_invert::trace`] (per ū, one sparse analysis and a few LUs per mode).
+pub fn trace<M: Residual + ?Sized>(
+    model: &M,
+    us: &[f64],
+    k: Option<usize>,
+) -> Result<Vec<Vec<C64>>> {
+    let Some(&u0) = us.first() else {
+        return Ok(Vec::new());
+    };
+    let u0 = model.check_u(u0).map_err(|_| {
+        Error::invalid("us", format!("entry 0 must be a valid parameter, got {u0}"))
+    })?;
+    let n = model.dim();
+    let dense = is_dense(model, u0)?;
+    let Some(k) = k else {
+        if !dense && n > TRACE_DENSE_MAX_DIM {
+            return Err(Error::invalid(
+                "k",
+                format!(
+                    "tracing all {n} eigenvalues takes {n}-by-{n} decompositions at every u; \
+                     give k, the number of rightmost modes to follow (the sparse path)"
+                ),
+            ));
+        }
+        return eigen::trace(model, us);
+    };
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    if !dense {
+        let start = rightmost(model, u0, k)?;
+        return shift_invert::trace(model, us, &start, &Options::default());
+    }
+    let rows = eigen::trace(model, us)?;
+    let mut columns: Vec<usize> = (0..n).filter(|&j| rows[0][j].im > 0.0).collect();
+    columns.sort_by(|&a, &b| rows[0][b].re.total_cmp(&rows[0][a].re));
+    if columns.len() < k {
+        return Err(Error::invalid(
+            "k",
+            format!(
+                "the model has {} complex modes at u = {u0}, fewer than k = {k}",
+                columns.len()
+            ),
+        ));
+    }
+    columns.truncate(k);
+    Ok(rows
+        .iter()
+        .map(|r| columns.iter().map(|&j| r[j]).collect())
+        .collect())
+}
+
+/// Models with a sparse linear part and more states than this are not traced in full
+/// ([`trace`] without `k`): each ū would cost an O(n³) decomposition.
+pub const TRACE_DENSE_MAX_DIM: usize = 3000;

@@ -614,16 +614,23 @@ impl PyModel {
     }
 
     /// Eigenvalues at each ū of `us`, shape (len(us), n); each column is one continuous
-    /// branch, followed by eigenvector overlap and eigenvalue distance.
+    /// branch, followed by eigenvector overlap and eigenvalue distance. With `k`, only the
+    /// `k` complex modes (Im λ > 0) of largest real part at `us[0]`, shape (len(us), k):
+    /// on a large sparse model each is followed by shift-invert inverse iteration from
+    /// its predicted λ + (dλ/dū)Δū (no full decompositions; a step that loses a mode is
+    /// halved). Without `k`, a sparse model above 3000 states is refused (`ValueError`).
+    #[pyo3(signature = (us, k=None))]
     fn trace_eigenvalues<'py>(
         &self,
         py: Python<'py>,
         us: &Bound<'py, PyAny>,
+        k: Option<usize>,
     ) -> PyResult<Bound<'py, PyArray2<C64>>> {
         let us = vector("us", us, None)?;
         let m = &*self.inner;
-        let rows = crate::run::released(py, || eigen::trace(m, &us))?;
-        Ok(matrix(py, rows.len(), m.dim(), |i, j| rows[i][j]))
+        let rows = crate::run::released(py, || rom_core::stability::trace(m, &us, k))?;
+        let cols = rows.first().map_or(k.unwrap_or(m.dim()), Vec::len);
+        Ok(matrix(py, rows.len(), cols, |i, j| rows[i][j]))
     }
 
     /// Integrates the full-order model from τ = 0 to `t_end`.
