@@ -94,7 +94,8 @@ def dask_case(n_intervals: int, seconds: float = 0.020) -> None:
                            dashboard_address=None)
     client = Client(cluster)
     try:
-        client.submit(int, 0).result()
+        # Warm workers, as a standing cluster has them: lcorom and the model imported.
+        client.run(lambda: [__import__(m) for m in ("lcorom", "panel_flutter", "own_models")])
         t_d, r_d = timed(executor=client)
     finally:
         client.close()
