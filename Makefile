@@ -10,7 +10,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 PYTHON3 ?= python3
 OUT     ?= paper-out
 
-.PHONY: all build test test-rust test-python paper bench clean
+.PHONY: all build lint test test-rust test-python paper bench clean
 
 all: build
 
@@ -27,13 +27,21 @@ build: $(STAMP)
 	$(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
 	$(PY) -m pip install --quiet --force-reinstall --no-deps $(WHEELS)/lcorom-*.whl
 
+# Formatting and clippy (warnings are errors; the allowed lints are listed in Cargo.toml).
+lint:
+	@if cargo fmt --version >/dev/null 2>&1; then cargo fmt --all --check; \
+	else echo "lint: rustfmt is not installed; skipped"; fi
+	@if cargo clippy --version >/dev/null 2>&1; then \
+		cargo clippy --release --workspace --all-targets --quiet -- -D warnings; \
+	else echo "lint: clippy is not installed; skipped"; fi
+
 test-rust: $(STAMP)
 	cargo test --release --workspace --exclude rom-py
 
 test-python: build
 	$(PY) -m pytest -q
 
-test: build test-rust test-python
+test: build lint test-rust test-python
 
 paper: build
 	$(PY) -m lcorom paper --out $(OUT)

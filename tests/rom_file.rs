@@ -153,7 +153,9 @@ fn damaged_and_foreign_files_are_refused() {
             b.extend(new.chars().flat_map(|c| (c as u32).to_le_bytes()));
         })
     };
-    let cases: Vec<(&str, Box<dyn Fn(&std::path::Path)>, &str)> = vec![
+    // (name, how the file is damaged, what the error says)
+    type Case<'a> = (&'a str, Box<dyn Fn(&std::path::Path) + 'a>, &'a str);
+    let cases: Vec<Case> = vec![
         (
             "truncated",
             Box::new(|p| std::fs::write(p, &bytes[..bytes.len() / 2]).unwrap()),

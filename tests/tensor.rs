@@ -538,14 +538,13 @@ fn check_fd_against_analytic<M: Residual + ?Sized>(
             );
             // The O(h_ū²) truncations (3-point first derivative, 5-point third derivative)
             // are resolved at k = 1, 3: without the τ shift the comparison would fail.
-            if (j, param_order) == (1, 1) || (j, param_order) == (3, 3) {
-                if k < 5 && t != 0.0 {
-                    assert!(
-                        tol < 0.5 * t.abs() * scale,
-                        "{label} j={j} k={k}: τ not resolved"
-                    );
-                    assert!(raw > 0.5 * t.abs() * scale);
-                }
+            let resolved = (j, param_order) == (1, 1) || (j, param_order) == (3, 3);
+            if resolved && k < 5 && t != 0.0 {
+                assert!(
+                    tol < 0.5 * t.abs() * scale,
+                    "{label} j={j} k={k}: τ not resolved"
+                );
+                assert!(raw > 0.5 * t.abs() * scale);
             }
         }
     }

@@ -681,7 +681,7 @@ pub fn flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Resul
         }
         let d = eigenvalue_derivative(model, u, &e, k)?.re;
         let mut next = u - g / d;
-        if !(next > lo && next < hi) || !next.is_finite() {
+        if !(next > lo && next < hi) {
             next = 0.5 * (lo + hi);
         }
         if (next - u).abs() <= 1e-14 * u.abs().max(1.0) || hi - lo <= 1e-14 * u.abs().max(1.0) {

@@ -493,11 +493,14 @@ fn from_projected(v: &[f64]) -> Vec<C64> {
     v.chunks_exact(2).map(|c| C64::new(c[0], -c[1])).collect()
 }
 
+/// Real basis vectors e_r and the coordinates (j_r, κ_r) of [`real_basis`].
+type RealBasis = (Vec<Vec<f64>>, Vec<(usize, C64)>);
+
 /// The real basis of the modes' span with unit max-norm vectors, and the coordinates of
 /// w = Φz + Φ̄z̄ = Σ x_r e_r in it: x_r = Re(κ_r z_{j_r}), listed as (j_r, κ_r). A complex
 /// mode gives e = Re φ/s_re with κ = 2s_re and e = Im φ/s_im with κ = 2i·s_im; a real mode
 /// (real z, footnote 1) gives e = φ/s with κ = 2s.
-fn real_basis(phi: &[Vec<C64>], real: &[bool]) -> Result<(Vec<Vec<f64>>, Vec<(usize, C64)>)> {
+fn real_basis(phi: &[Vec<C64>], real: &[bool]) -> Result<RealBasis> {
     let mut basis = Vec::new();
     let mut coords = Vec::new();
     let unit = |v: Vec<f64>| -> Result<(Vec<f64>, f64)> {
@@ -523,12 +526,15 @@ fn real_basis(phi: &[Vec<C64>], real: &[bool]) -> Result<(Vec<Vec<f64>>, Vec<(us
     Ok((basis, coords))
 }
 
+/// The round-off bounds of a finite-difference build, its projection and the tolerance.
+type Noise<'a> = (&'a [Vec<Vec<f64>>], &'a Projection, f64);
+
 /// The projected Taylor terms Ψᴴ a^{(j)}_β as monomials in the real coordinates, except the
 /// θ⁰ linear part (which is Λ). With `noise` (finite-difference builds), a monomial whose
 /// every coefficient lies within `tol` times its round-off bound is left out.
 fn project_terms(
     tc: &TaylorCoefficients,
-    noise: Option<(&[Vec<Vec<f64>>], &Projection, f64)>,
+    noise: Option<Noise<'_>>,
 ) -> BTreeMap<Vec<u8>, Vec<Vec<C64>>> {
     let mut terms = BTreeMap::new();
     let m = tc.len / 2;
@@ -1012,7 +1018,7 @@ impl Rom {
     fn run_reduced(
         &self,
         sim: &Simulation<'_>,
-        mut watch: Option<&mut dyn FnMut(f64, &[f64]) -> bool>,
+        mut watch: Option<Watch<'_>>,
     ) -> Result<(Trajectory, Vec<C64>)> {
         sim.check_record(self.n())?;
         let sys = self.system(sim.u, sim.w0, sim.gust)?;
@@ -1284,3 +1290,6 @@ impl OdeSystem for ReducedSystem<'_> {
         (quad(e) / n).sqrt() / (opts.atol + opts.rtol * (scale / n).sqrt())
     }
 }
+
+/// A callback after each step of a reduced run, (t, z) → stop?
+type Watch<'a> = &'a mut dyn FnMut(f64, &[f64]) -> bool;

@@ -218,8 +218,10 @@ fn rename_fd(e: rom_core::Error) -> rom_core::Error {
 /// `model` at the states W = Σ_r coords[i, r] basis[r] and parameters (u[i], wg[i]),
 /// projected by `rows`: returns (values (k, L), scales (k,)) with scales the max-norm of
 /// each residual; errors name the evaluation as `offset` + its index in the batch. Used by
-/// `Rom.build(..., executor=...)`.
+/// `Rom.build(..., executor=...)`. (Its arguments are the positional ones of the task a
+/// worker runs, hence their number.)
 #[pyfunction]
+#[allow(clippy::too_many_arguments)]
 pub fn _fd_evaluate<'py>(
     py: Python<'py>,
     model: PyRef<'py, PyModel>,
@@ -229,7 +231,7 @@ pub fn _fd_evaluate<'py>(
     u: numpy::PyReadonlyArray1<'py, f64>,
     wg: numpy::PyReadonlyArray1<'py, f64>,
     offset: usize,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<Evaluated<'py>> {
     let to_rows = |a: &numpy::PyReadonlyArray2<'py, f64>| -> Vec<Vec<f64>> {
         a.as_array()
             .rows()
@@ -514,10 +516,7 @@ impl PyRom {
     /// stored monomial, with `exponents` (q,) the powers of the real modal coordinates x
     /// and `coefficients` (p+1, m) complex the θʲ-derivatives of its coefficient in ż.
     #[getter]
-    fn terms<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<Vec<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<C64>>)>> {
+    fn terms<'py>(&self, py: Python<'py>) -> PyResult<Vec<Term<'py>>> {
         let r = &*self.inner;
         let q = r.coords.len();
         (0..r.poly.len())
@@ -770,3 +769,9 @@ pub fn _rom_from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<PyRom> {
         inner: Arc::new(rom),
     })
 }
+
+/// The projected residuals (k, L) and their scales (k,) of a batch of evaluations.
+type Evaluated<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// One stored monomial of the reduced polynomial: its exponents and coefficients.
+type Term<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<C64>>);
