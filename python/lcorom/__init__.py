@@ -11,6 +11,7 @@ from ._core import (
     Branch,
     Eigen,
     Flutter,
+    FlutterBoundary,
     HopfNormalForm,
     Model,
     NormalForm,
@@ -36,6 +37,7 @@ from ._core import (
     taylor_forms,
     unstable_branch,
 )
+from ._boundary import flutter_boundary
 from ._cases import CaseResults, simulate_many
 
 __all__ = [
@@ -44,6 +46,7 @@ __all__ = [
     "Branch",
     "Eigen",
     "Flutter",
+    "FlutterBoundary",
     "HopfNormalForm",
     "Model",
     "NormalForm",
@@ -61,6 +64,7 @@ __all__ = [
     "__version__",
     "continue_orbits",
     "critical_alpha0",
+    "flutter_boundary",
     "hopf_normal_form",
     "lco_amplitude",
     "rank_modes",

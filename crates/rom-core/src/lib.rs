@@ -39,6 +39,7 @@
 //! ```
 
 pub mod aerofoil;
+pub mod boundary;
 pub mod cases;
 pub mod continuation;
 pub mod eigen;

@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 use rom_core::{Error, Failure};
 
 mod alloc;
+mod boundary;
 mod cases;
 mod check;
 mod convert;
@@ -94,6 +95,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<normal_form::PyNormalForm>()?;
     m.add_function(wrap_pyfunction!(normal_form::hopf_normal_form, m)?)?;
     m.add_class::<orbit::PyOrbitBranch>()?;
+    m.add_class::<boundary::PyFlutterBoundary>()?;
+    m.add_function(wrap_pyfunction!(boundary::_flutter_boundary, m)?)?;
     m.add_function(wrap_pyfunction!(orbit::continue_orbits, m)?)?;
     gust::register(m)?;
     Ok(())

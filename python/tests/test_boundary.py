@@ -1,0 +1,123 @@
+"""Flutter boundaries in two parameters (`lcorom.flutter_boundary`) on families with known
+answers: the Bautin normal form, a Hopf curve with a fold in p, and the aerofoil against
+its own one-parameter flutter search at each p."""
+
+import numpy as np
+import pytest
+
+import lcorom
+
+OMEGA, S = 2.0, -0.5
+
+
+def bautin(mu2):
+    """ż = (μ₁ + iω)z + μ₂ z|z|² + s z|z|⁴ with μ₁ = u − 1, in x = Re z, y = Im z."""
+
+    def f(w, u, wg):
+        x, y = w
+        r2 = x * x + y * y
+        g = (u - 1.0) + mu2 * r2 + S * r2 * r2
+        return np.array([g * x - OMEGA * y, OMEGA * x + g * y])
+
+    # Vectorised (W of shape (2, k)): the normal form's difference stencils are one call.
+    return lcorom.Model.from_function(f, 2, u_range=(0.5, 1.5), vectorized=True)
+
+
+def test_the_bautin_normal_form_has_its_exact_hopf_line_and_bautin_point():
+    fb = lcorom.flutter_boundary(bautin, "mu2", (-0.4, 0.6))
+    assert fb.end == "reached p_max" and fb.p[0] == -0.4 and fb.p[-1] == 0.6
+    assert np.all(np.diff(fb.p) > 0)
+    # Exact: the Hopf line μ₁ = 0 (u = 1) at frequency ω for every μ₂.
+    np.testing.assert_allclose(fb.u, 1.0, atol=1e-12)
+    np.testing.assert_allclose(fb.frequency, OMEGA, rtol=1e-12)
+    # Exact: with ‖q‖₂ = 1, q = (1, −i)/√2, so z = √2 ζ and ζ̇ = iωζ + 2μ₂ζ|ζ|² + 4sζ|ζ|⁴:
+    # l₁ = 2μ₂/ω and l₂ = 4s/ω.
+    np.testing.assert_allclose(fb.l1, 2.0 * fb.p / OMEGA, atol=1e-9)
+    np.testing.assert_allclose(fb.l2, 4.0 * S / OMEGA, rtol=1e-8)
+    assert [c for c, p in zip(fb.criticality, fb.p) if p < 0] == ["supercritical"] * int(np.sum(fb.p < 0))
+    assert all(c == "subcritical" for c, p in zip(fb.criticality, fb.p) if p > 0)
+    # One Bautin point, at μ₂ = 0 exactly.
+    (b,) = fb.special_points
+    assert b["kind"] == "bautin"
+    assert abs(b["p"]) < 1e-9 and b["u"] == pytest.approx(1.0, abs=1e-12)
+    assert b["l2"] == pytest.approx(4.0 * S / OMEGA, rel=1e-8)
+
+
+def fold(p):
+    """Re λ = (u − 1)² + p − 1: the Hopf curve p = 1 − (u − 1)², with a fold at (1, 1)."""
+
+    def f(w, u, wg):
+        x, y = w
+        r2 = x * x + y * y
+        a = (u - 1.0) ** 2 + p - 1.0
+        return np.array([a * x - OMEGA * y - r2 * x, OMEGA * x + a * y - r2 * y])
+
+    return lcorom.Model.from_function(f, 2, u_range=(1.5, 3.0), positive=False, vectorized=True)
+
+
+def test_a_hopf_curve_is_followed_through_its_fold_in_p():
+    fb = lcorom.flutter_boundary(fold, "p", (0.0, 2.0))
+    # From (p, u) = (0, 2) up to the fold and back down, out of the range at p = 0.
+    assert fb.u[0] == pytest.approx(2.0, abs=1e-12) and fb.p[0] == 0.0
+    assert "left the p range" in fb.end and fb.u[-1] < 0.5
+    np.testing.assert_allclose(fb.p, 1.0 - (fb.u - 1.0) ** 2, atol=1e-10)
+    (f,) = fb.special_points
+    assert f["kind"] == "fold"
+    assert f["p"] == pytest.approx(1.0, abs=1e-10) and f["u"] == pytest.approx(1.0, abs=1e-6)
+    # Every point supercritical: the cubic −z|z|² gives l₁ = −2/ω.
+    np.testing.assert_allclose(fb.l1, -2.0 / OMEGA, rtol=1e-8)
+
+
+def test_the_aerofoils_boundary_in_a_h_is_its_flutter_speed_at_each_a_h():
+    # Reference: Aerofoil(a_h=p).flutter(), the one-parameter search (a scan of full
+    # decompositions and Newton), run independently at each p of the curve.
+    fb = lcorom.flutter_boundary(lcorom.Aerofoil(beta3=3.0), "a_h", (-0.6, -0.2))
+    assert fb.end == "reached p_max" and len(fb) >= 5
+    for p, u, w in zip(fb.p, fb.u, fb.frequency):
+        f = lcorom.Aerofoil(a_h=p, beta3=3.0).flutter()
+        assert u == pytest.approx(f.u, rel=1e-9)
+        assert w == pytest.approx(f.frequency, rel=1e-9)
+    # A hardening cubic spring: supercritical all along.
+    assert set(fb.criticality) == {"supercritical"}
+    assert fb.u[0] > fb.u[-1]  # the flutter speed falls as the elastic axis moves aft
+
+
+def test_the_aerofoils_bautin_point_in_beta3_is_at_zero_with_l2_from_beta5():
+    # β₃ does not enter the linear part, so the curve is ū = ū_L for every β₃; c₁ is
+    # linear in β₃ (l₁ ∝ β₃), so the Bautin point is β₃ = 0, where the quintic β₅ decides.
+    fb = lcorom.flutter_boundary(lcorom.Aerofoil(beta5=20.0), "beta3", (-1.0, 1.0))
+    u_l = lcorom.Aerofoil().flutter_speed()
+    np.testing.assert_allclose(fb.u, u_l, rtol=1e-10)
+    inner = np.abs(fb.p) > 1e-3
+    ratio = fb.l1[inner] / fb.p[inner]
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-7)
+    (b,) = fb.special_points
+    assert b["kind"] == "bautin" and abs(b["p"]) < 1e-9
+    direct = lcorom.hopf_normal_form(lcorom.Aerofoil(beta3=0.0, beta5=20.0))
+    assert b["l2"] == pytest.approx(direct.l2, rel=1e-8)
+    assert b["l2"] < 0  # the hardening quintic stabilises the cycles at the Bautin point
+    assert fb.criticality[0] == "subcritical" and fb.criticality[-1] == "supercritical"
+
+
+def test_bad_arguments_are_value_errors():
+    af = lcorom.Aerofoil()
+    with pytest.raises(ValueError, match="p: must be one of"):
+        lcorom.flutter_boundary(af, "nope", (0.0, 1.0))
+    with pytest.raises(ValueError, match="p_range"):
+        lcorom.flutter_boundary(af, "a_h", (-0.2, -0.6))
+    with pytest.raises(ValueError, match="p_range"):
+        lcorom.flutter_boundary(af, "a_h", -0.2)
+    with pytest.raises(ValueError, match="no named parameters"):
+        lcorom.flutter_boundary(bautin(0.0), "mu2", (0.0, 1.0))
+    with pytest.raises(ValueError, match="must return an lcorom model"):
+        lcorom.flutter_boundary(lambda p: 3, "x", (0.0, 1.0))
+
+
+def test_a_users_exception_in_the_family_passes_through():
+    def family(p):
+        if p > 0.3:
+            raise KeyError("no model there")
+        return bautin(p)
+
+    with pytest.raises(KeyError, match="no model there"):
+        lcorom.flutter_boundary(family, "mu2", (0.0, 1.0))
