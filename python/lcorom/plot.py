@@ -19,6 +19,7 @@ import numpy as np
 __all__ = [
     "amplitude_diagram",
     "eigenvalue_traces",
+    "flutter_boundary",
     "orbit_branches",
     "spring",
     "term_counts",
@@ -374,6 +375,43 @@ def orbit_branches(
              Line2D([], [], color="0.3", linestyle="--", label="unstable"),
              Line2D([], [], color="0.3", marker="x", linestyle="none", label="fold")]
     ax.legend(handles=labelled + kinds, loc="upper left", fontsize="small")
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+_CRITICALITY = {"supercritical": "tab:blue", "subcritical": "tab:red", "degenerate": "0.4"}
+
+
+def flutter_boundary(boundary, ax=None, title: str | None = None, u_label: str | None = None):
+    """The flutter boundary ū(p) of ``lcorom.flutter_boundary``: p across, ū up, each
+    segment coloured by the criticality of its points (supercritical blue, subcritical
+    red, degenerate grey), Bautin points (o) and folds in p (x) marked. Draws into `ax`
+    when given."""
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.4, 4.6), constrained_layout=True)
+    else:
+        fig = ax.figure
+    p, u, crit = np.asarray(boundary.p), np.asarray(boundary.u), list(boundary.criticality)
+    for k in range(len(p) - 1):
+        # A segment takes the criticality of its end away from a degenerate point.
+        c = crit[k] if crit[k] != "degenerate" else crit[k + 1]
+        ax.plot(p[k:k + 2], u[k:k + 2], color=_CRITICALITY[c], linewidth=1.8)
+    for sp in boundary.special_points:
+        ax.plot([sp["p"]], [sp["u"]], linestyle="none", color="k", markersize=7,
+                marker="o" if sp["kind"] == "bautin" else "x", markerfacecolor="none",
+                markeredgewidth=1.5)
+    ax.set_xlabel(boundary.parameter)
+    ax.set_ylabel(u_label or r"flutter speed $\bar u_F$")
+    ax.grid(True, alpha=0.3)
+    handles = [Line2D([], [], color=c, label=k) for k, c in _CRITICALITY.items() if k in crit]
+    handles += [Line2D([], [], color="k", marker="o", markerfacecolor="none", linestyle="none",
+                       label="Bautin point"),
+                Line2D([], [], color="k", marker="x", linestyle="none", label="fold in p")]
+    ax.legend(handles=handles, fontsize="small")
     if title:
         ax.set_title(title)
     return fig

@@ -121,3 +121,26 @@ def test_a_users_exception_in_the_family_passes_through():
 
     with pytest.raises(KeyError, match="no model there"):
         lcorom.flutter_boundary(family, "mu2", (0.0, 1.0))
+
+
+def test_the_plot_colours_the_boundary_by_criticality_and_marks_the_bautin_point():
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    from lcorom import plot
+
+    fb = lcorom.flutter_boundary(lcorom.Aerofoil(beta5=20.0), "beta3", (-1.0, 1.0))
+    fig = plot.flutter_boundary(fb)
+    ax = fig.axes[0]
+    colours = {ln.get_color() for ln in ax.lines if len(ln.get_xdata()) == 2}
+    assert colours == {"tab:red", "tab:blue"}  # subcritical for β₃ < 0, supercritical above
+    # Each segment left of the Bautin point red, right of it blue.
+    for ln in ax.lines:
+        x = ln.get_xdata()
+        if len(x) == 2 and max(x) < -1e-9:
+            assert ln.get_color() == "tab:red"
+        elif len(x) == 2 and min(x) > 1e-9:
+            assert ln.get_color() == "tab:blue"
+    (mark,) = [ln for ln in ax.lines if ln.get_marker() == "o"]
+    assert abs(mark.get_xdata()[0]) < 1e-9
+    assert ax.get_xlabel() == "beta3"
+    matplotlib.pyplot.close(fig)

@@ -107,6 +107,8 @@ pub struct FlutterBoundary {
 #[derive(Clone)]
 struct State {
     x: [f64; 2],
+    /// p itself (exactly p_max on the last point).
+    p: f64,
     lambda: C64,
     /// ∇λ in the scaled coordinates.
     grad: [C64; 2],
@@ -133,10 +135,11 @@ impl Curve<'_> {
     }
 
     /// λ and its gradient in the scaled coordinates, by central differences (relative
-    /// steps 10⁻⁶ of the scales).
-    fn eval(&self, x: [f64; 2], sigma: C64) -> Result<(C64, [C64; 2])> {
+    /// steps 10⁻⁶ of the scales); λ itself at p = `p` when given (else x's).
+    fn eval(&self, x: [f64; 2], sigma: C64, p: Option<f64>) -> Result<(C64, [C64; 2])> {
         self.ctl.check()?;
-        let (u, p) = self.unscale(x);
+        let (u, px) = self.unscale(x);
+        let p = p.unwrap_or(px);
         let l = self.lambda(u, p, sigma)?;
         let h = 1e-6;
         let mut grad = [C64::new(0.0, 0.0); 2];
@@ -153,7 +156,14 @@ impl Curve<'_> {
     }
 
     /// The state at x with its tangent oriented along `along` (or towards +p).
-    fn state(&self, x: [f64; 2], lambda: C64, grad: [C64; 2], along: Option<[f64; 2]>) -> State {
+    fn state(
+        &self,
+        x: [f64; 2],
+        p: Option<f64>,
+        lambda: C64,
+        grad: [C64; 2],
+        along: Option<[f64; 2]>,
+    ) -> State {
         let (gu, gp) = (grad[0].re, grad[1].re);
         let n = gu.hypot(gp);
         let mut t = [-gp / n, gu / n];
@@ -164,7 +174,14 @@ impl Curve<'_> {
         if flip {
             t = [-t[0], -t[1]];
         }
-        State { x, lambda, grad, t }
+        let p = p.unwrap_or(self.unscale(x).1);
+        State {
+            x,
+            p,
+            lambda,
+            grad,
+            t,
+        }
     }
 
     /// Newton's method on [Re λ(x) = 0, tᵀ(x − x_pred) = 0] from x_pred = s.x + h·s.t;
@@ -178,7 +195,7 @@ impl Curve<'_> {
         // The predicted eigenvalue: λ + ∇λ·Δx.
         let mut sigma = s.lambda + s.grad[0] * (x[0] - s.x[0]) + s.grad[1] * (x[1] - s.x[1]);
         for _ in 0..CORRECTOR_STEPS {
-            let (l, grad) = self.eval(x, sigma)?;
+            let (l, grad) = self.eval(x, sigma, fixed_p)?;
             let (gu, gp) = (grad[0].re, grad[1].re);
             let (row, r2) = match fixed_p {
                 Some(_) => ([0.0, 1.0], 0.0),
@@ -197,8 +214,8 @@ impl Curve<'_> {
             sigma = l + grad[0] * dx[0] + grad[1] * dx[1];
             let small = dx[0].hypot(dx[1]) <= 1e-11;
             if small && l.re.abs() <= 1e-9 * l.norm() {
-                let (l, grad) = self.eval(x, sigma)?;
-                return Ok(self.state(x, l, grad, Some(s.t)));
+                let (l, grad) = self.eval(x, sigma, fixed_p)?;
+                return Ok(self.state(x, fixed_p, l, grad, Some(s.t)));
             }
         }
         Err(Error::NotFound(format!(
@@ -209,7 +226,7 @@ impl Curve<'_> {
 
     /// The boundary point of a state: its normal form at that member of the family.
     fn point(&self, s: &State, opts: &normal_form::Options) -> Result<BoundaryPoint> {
-        let (u, p) = self.unscale(s.x);
+        let (u, p) = (self.unscale(s.x).0, s.p);
         let m = (self.family)(p)?;
         let nf: NormalForm = normal_form::hopf(&*m, u, opts, &Control::default())?;
         Ok(BoundaryPoint {
@@ -290,8 +307,8 @@ pub fn flutter_boundary(
         ctl,
     };
     let x0 = [f0.u / curve.scale[0], p_min / curve.scale[1]];
-    let (l0, g0) = curve.eval(x0, f0.lambda)?;
-    let mut s = curve.state(x0, l0, g0, None);
+    let (l0, g0) = curve.eval(x0, f0.lambda, Some(p_min))?;
+    let mut s = curve.state(x0, Some(p_min), l0, g0, None);
     let mut points = vec![curve.point(&s, &opts.normal_form)?];
     let mut special = Vec::new();
     let mut h = opts.step.min(opts.max_step);
@@ -312,7 +329,7 @@ pub fn flutter_boundary(
             }
             Err(e) => return Err(e),
         };
-        let (_, p) = curve.unscale(next.x);
+        let p = next.p;
         // Past p_max: land on it. Back below p_min: the curve has left the range.
         let (next, last) = if p > p_max {
             match curve.correct(&s, h, Some(p_max)) {
