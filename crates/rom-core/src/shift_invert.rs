@@ -1008,16 +1008,9 @@ fn follow(
     }
 }
 
-/// The complex modes (Im λ > 0) among the `k` eigenpairs nearest σ at ū.
-fn complex_modes<M: Residual + ?Sized>(
-    model: &M,
-    u: f64,
-    k: usize,
-    sigma: C64,
-    opts: &Options,
-) -> Result<Vec<Tracked>> {
-    let e = nearest_linear(&linear(model, u)?, k, sigma, opts)?;
-    let modes: Vec<Tracked> = (0..e.values.len())
+/// The eigenpairs of `e` (at ū = `u`) with Im λ > 0, as modes to follow.
+fn complex_members(e: &Eigen, u: f64) -> Result<Vec<Tracked>> {
+    (0..e.values.len())
         .filter(|&j| e.values[j].im > 0.0)
         .map(|j| {
             Ok(Tracked {
@@ -1027,7 +1020,19 @@ fn complex_modes<M: Residual + ?Sized>(
                 psi: e.psi(j)?,
             })
         })
-        .collect::<Result<_>>()?;
+        .collect()
+}
+
+/// The complex modes (Im λ > 0) among the `k` eigenpairs nearest σ at ū.
+fn complex_modes<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Vec<Tracked>> {
+    let e = nearest_linear(&linear(model, u)?, k, sigma, opts)?;
+    let modes = complex_members(&e, u)?;
     if modes.is_empty() {
         return Err(Error::NotFound(format!(
             "no complex eigenvalue among the {k} nearest {sigma} at u = {u}"
@@ -1247,17 +1252,7 @@ pub fn flutter_from<M: Residual + ?Sized>(
 ) -> Result<Flutter> {
     opts.validate()?;
     check_range(model, range)?;
-    let tracked: Vec<Tracked> = (0..modes.values.len())
-        .filter(|&j| modes.values[j].im > 0.0)
-        .map(|j| {
-            Ok(Tracked {
-                u,
-                lambda: modes.values[j],
-                phi: modes.phi(j)?,
-                psi: modes.psi(j)?,
-            })
-        })
-        .collect::<Result<_>>()?;
+    let tracked = complex_members(modes, u)?;
     if tracked.is_empty() {
         return Err(Error::NotFound(format!("no complex mode given at u = {u}")));
     }
@@ -1424,7 +1419,7 @@ fn march<M: Residual + ?Sized>(
     )))
 }
 
-/// The modes of `start` (eigenpairs at `us[0]`, Im λ > 0) followed over `us`: one row of
+/// The modes of `start` (eigenpairs at `us[0]`, each with Im λ > 0) followed over `us`: one row of
 /// eigenvalues per ū, one column per mode. Each step predicts λ + (dλ/dū)Δū from the
 /// eigenvalue derivatives (one batch of residuals for all modes) and follows each mode by
 /// two-sided Rayleigh-quotient iteration ([`follow`]); a step that loses a mode (no
@@ -1441,16 +1436,13 @@ pub fn trace<M: Residual + ?Sized>(
     let Some(&u0) = us.first() else {
         return Ok(Vec::new());
     };
-    let mut modes: Vec<Tracked> = (0..start.values.len())
-        .map(|j| {
-            Ok(Tracked {
-                u: u0,
-                lambda: start.values[j],
-                phi: start.phi(j)?,
-                psi: start.psi(j)?,
-            })
-        })
-        .collect::<Result<_>>()?;
+    let mut modes = complex_members(start, u0)?;
+    if modes.len() != start.values.len() {
+        return Err(Error::invalid(
+            "start",
+            "every mode to trace must be complex (Im λ > 0)",
+        ));
+    }
     let mut rows = vec![start.values.clone()];
     let mut previous: Option<Linear> = None;
     for (i, &u) in us.iter().enumerate().skip(1) {
