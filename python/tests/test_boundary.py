@@ -4,6 +4,7 @@ its own one-parameter flutter search at each p."""
 
 import numpy as np
 import pytest
+from scipy.optimize import fsolve
 
 import lcorom
 
@@ -80,6 +81,66 @@ def test_the_aerofoils_boundary_in_a_h_is_its_flutter_speed_at_each_a_h():
     # A hardening cubic spring: supercritical all along.
     assert set(fb.criticality) == {"supercritical"}
     assert fb.u[0] > fb.u[-1]  # the flutter speed falls as the elastic axis moves aft
+
+
+# R. T. Jones's approximation of the Wagner function, φ(τ) = 1 − Σ ψ_k e^(−ε_k τ), whose
+# Laplace transform gives Theodorsen's function as C(s) = sΦ(s) = 1 − Σ ψ_k s/(s + ε_k).
+JONES = ((0.165, 0.0455), (0.335, 0.3))
+
+
+def theodorsen_determinant(s, u, a_h=-0.5, mu=100.0, omega_bar=0.2, x_alpha=0.25, r_alpha=0.5):
+    """det M(s, ū) of the pitch–plunge aerofoil in the frequency domain (Lee et al. 1999,
+    the paper's Eqs. 13–18 with the Duhamel integrals transformed): harmonic motion
+    (ξ, α)e^(sτ), unsteady lift and moment through C(s), no structural damping."""
+    c = 1.0 - sum(psi * s / (s + eps) for psi, eps in JONES)
+    # Coefficients of (ξ, α) in Q = α + ξ' + (1/2 − a_h)α', the downwash at ¾ chord.
+    q = np.array([s, 1.0 + (0.5 - a_h) * s])
+    lift = np.pi * np.array([s * s, s - a_h * s * s]) + 2.0 * np.pi * c * q
+    moment = (np.pi * (0.5 + a_h) * c * q + 0.5 * np.pi * a_h * np.array([s * s, -a_h * s * s])
+              - np.array([0.0, 0.5 * np.pi * (0.5 - a_h) * s + np.pi / 16.0 * s * s]))
+    plunge = np.array([s * s + (omega_bar / u) ** 2, x_alpha * s * s]) + lift / (np.pi * mu)
+    pitch = (np.array([x_alpha / r_alpha**2 * s * s, s * s + 1.0 / u**2])
+             - 2.0 * moment / (np.pi * mu * r_alpha**2))
+    return plunge[0] * pitch[1] - plunge[1] * pitch[0]
+
+
+def theodorsen_flutter(guess, **params):
+    """(ū_F, Ω_F) with det M(iΩ, ū) = 0: its real and imaginary parts by Newton (fsolve)."""
+    def parts(x):
+        d = theodorsen_determinant(1j * x[1], x[0], **params)
+        return [d.real, d.imag]
+
+    x, _, ok, msg = fsolve(parts, guess, full_output=True, xtol=1e-14)
+    # 1: converged; 3: no further improvement possible at this xtol (rounding level).
+    assert ok in (1, 3), msg
+    assert max(abs(v) for v in parts(x)) < 1e-12 * x[1] ** 4, msg  # |det| vs its Ω⁴ terms
+    return x
+
+
+def test_the_frequency_domain_solution_gives_the_published_flutter_speed():
+    u, omega = theodorsen_flutter([6.0, 0.08])
+    assert u == pytest.approx(6.285, abs=5e-4)  # ū_L ≈ 6.285 (paper, Sect. 4)
+    f = lcorom.Aerofoil().flutter()
+    assert u == pytest.approx(f.u, rel=1e-10) and omega == pytest.approx(f.frequency, rel=1e-10)
+
+
+@pytest.mark.parametrize("p, p_range", [("a_h", (-0.6, -0.2)), ("mu", (50.0, 200.0))])
+def test_the_aerofoils_boundary_equals_the_frequency_domain_solution(p, p_range):
+    # Reference: the Theodorsen–Jones determinant solved at each p of the curve, each
+    # solve started from the previous one's root (the first from ū = 6, Ω = 0.08 at the
+    # paper's case), so no lcorom value enters it.
+    fb = lcorom.flutter_boundary(lcorom.Aerofoil(), p, p_range)
+    params = {"a_h": -0.5, "mu": 100.0}
+    guess = theodorsen_flutter([6.0, 0.08])
+    order = np.argsort(np.abs(fb.p - params[p]))  # from the paper's value outwards
+    roots = {}
+    for side in (fb.p >= params[p], fb.p < params[p]):
+        g = guess
+        for i in [i for i in order if side[i]]:
+            g = roots[i] = theodorsen_flutter(g, **{**params, p: fb.p[i]})
+    for i, (u, omega) in roots.items():
+        assert fb.u[i] == pytest.approx(u, rel=1e-9), (p, fb.p[i])
+        assert fb.frequency[i] == pytest.approx(omega, rel=1e-9)
 
 
 def test_the_aerofoils_bautin_point_in_beta3_is_at_zero_with_l2_from_beta5():
