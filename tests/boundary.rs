@@ -3,7 +3,7 @@
 //! of full decompositions (`eigen::flutter`).
 
 use lcorom::boundary::{flutter_boundary, BoundaryOptions, Member};
-use lcorom::model::{Control, Residual};
+use lcorom::model::Control;
 use lcorom::{eigen, Aerofoil, AerofoilParams, Error, Wing, WingParams};
 use std::sync::Arc;
 

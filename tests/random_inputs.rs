@@ -81,7 +81,7 @@ fn residual_and_reduced_dynamics_accept_any_input_without_panicking() {
                 let mut dz = [C64::new(0.0, 0.0); 2];
                 sys.zdot(g.next(), &z, &mut dz);
             }
-            Err(_) => assert!(!all_finite || th.u <= 0.0),
+            Err(_) => assert!(!all_finite || th.u < lcorom::model::MIN_POSITIVE_U),
         }
     }
 }

@@ -204,3 +204,53 @@ def test_eigen_overlap_is_the_scale_free_cosine_of_each_pair():
     np.testing.assert_allclose(e.overlap, cos, rtol=1e-10)
     assert np.all(e.overlap > 1e-3)
     np.testing.assert_allclose(lcorom.HopfNormalForm().eigen(1.2).overlap, 1.0, rtol=1e-12)
+
+
+def _decay(w, u, wg):
+    return -np.asarray(w, dtype=float)
+
+
+@pytest.mark.parametrize("names, message", [(["a", "a"], "appears more than once"),
+                                            (["", "b"], "entry 0 is empty")])
+def test_state_names_must_be_distinct_and_non_empty(names, message):
+    with pytest.raises(ValueError, match=f"state_names: .*{message}"):
+        lcorom.Model.from_function(_decay, 2, state_names=names)
+
+
+def test_an_integer_residual_is_refused_where_a_matrix_may_be_integer():
+    # An integer residual cannot change under the steps lcorom differences with (its FD
+    # Jacobian would be zero); an integer Jacobian is a matrix like any other.
+    m = lcorom.Model.from_function(lambda w, u, wg: np.array([1, 2]) * 0, 2)
+    with pytest.raises(ValueError, match="residual: .*int64.*floating-point"):
+        m.eigen(1.0)
+    with pytest.raises(ValueError, match="residual: .*bool"):
+        lcorom.Model.from_function(lambda w, u, wg: np.zeros(2, dtype=bool), 2).eigen(1.0)
+    rot = lcorom.Model.from_function(lambda w, u, wg: np.array([w[1], -w[0]]), 2,
+                                     jacobian=lambda u: np.array([[0, 1], [-1, 0]]))
+    np.testing.assert_allclose(np.sort(rot.eigen(1.0).values.imag), [-1.0, 1.0], atol=1e-14)
+
+
+def test_a_users_exception_in_a_run_says_when_it_was_raised():
+    def residual(w, u, wg):
+        if abs(w[0]) < 0.5:  # reached at t = ln 2 from w = 1 under ẇ = −w
+            raise KeyError("the table ends")
+        return -np.asarray(w)
+
+    m = lcorom.Model.from_function(residual, 1)
+    with pytest.raises(KeyError, match="the table ends") as info:
+        m.simulate(1.0, 2.0, w0=[1.0])
+    (note,) = [n for n in info.value.__notes__ if "at t =" in n]
+    t = float(note.rsplit("=", 1)[1])
+    assert 0.5 < t < 0.75  # the step that crossed ln 2 ≈ 0.693
+
+
+@pytest.mark.parametrize("make, name", [
+    (lambda: lcorom.Aerofoil().eigen(1e-300), "u"),
+    (lambda: lcorom.Aerofoil().simulate(1e-300, 1.0, alpha0=0.1), "u"),
+    (lambda: lcorom.Aerofoil(mu=1e-300), "mu"),
+])
+def test_vanishing_speeds_and_mass_ratios_are_refused_naming_them(make, name):
+    # ū enters as 1/ū² and μ as 1/μ: below about 1e-154 they overflow, which used to
+    # surface as a NaN residual or as a non-positive-definite mass matrix blamed on x_alpha.
+    with pytest.raises(ValueError, match=f"^{name}: "):
+        make()

@@ -196,6 +196,12 @@ impl Aerofoil {
             ],
         ];
         let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+        if !det.is_finite() {
+            return Err(crate::error::Error::invalid(
+                "mu",
+                format!("is too small: the aerodynamic mass 1/mu overflows (mu = {mu:e})"),
+            ));
+        }
         if !(det > 0.0) {
             return Err(crate::error::Error::invalid(
                 "x_alpha",

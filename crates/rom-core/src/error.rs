@@ -87,10 +87,14 @@ pub enum Error {
     #[error("{path}: {reason}")]
     File { path: String, reason: String },
     /// The model's residual failed or returned non-finite values; `evaluation` is the index
-    /// of the evaluation (within the batch or build that asked for it) where known.
-    #[error("the residual failed{}: {cause}", evaluation.map(|i| format!(" at evaluation {i}")).unwrap_or_default())]
+    /// of the evaluation (within the batch or build that asked for it) and `t` the time of
+    /// the run that asked for it, where known.
+    #[error("the residual failed{}{}: {cause}",
+        evaluation.map(|i| format!(" at evaluation {i}")).unwrap_or_default(),
+        t.map(|t| format!(" at t = {t}")).unwrap_or_default())]
     Residual {
         evaluation: Option<usize>,
+        t: Option<f64>,
         cause: ModelError,
     },
     /// Memory for `what` (`bytes` bytes) could not be allocated.
@@ -123,6 +127,7 @@ impl Error {
     pub fn residual(message: impl Into<String>) -> Self {
         Error::Residual {
             evaluation: None,
+            t: None,
             cause: ModelError(std::sync::Arc::new(Message(message.into()))),
         }
     }
@@ -131,7 +136,23 @@ impl Error {
     pub fn from_model(cause: impl std::error::Error + Send + Sync + 'static) -> Self {
         Error::Residual {
             evaluation: None,
+            t: None,
             cause: ModelError(std::sync::Arc::new(cause)),
+        }
+    }
+
+    /// Sets the time of a residual error (the run's t when the residual failed); other
+    /// errors pass unchanged.
+    pub fn at_time(self, time: f64) -> Self {
+        match self {
+            Error::Residual {
+                evaluation, cause, ..
+            } => Error::Residual {
+                evaluation,
+                t: Some(time),
+                cause,
+            },
+            e => e,
         }
     }
 
@@ -139,8 +160,13 @@ impl Error {
     /// larger set of evaluations), or sets it when unknown; other errors pass unchanged.
     pub fn at_evaluation(self, offset: usize) -> Self {
         match self {
-            Error::Residual { evaluation, cause } => Error::Residual {
+            Error::Residual {
+                evaluation,
+                t,
+                cause,
+            } => Error::Residual {
                 evaluation: Some(evaluation.map_or(offset, |i| i + offset)),
+                t,
                 cause,
             },
             e => e,

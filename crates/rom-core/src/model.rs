@@ -588,10 +588,22 @@ fn dense_probe_scale(a: &Mat<f64>) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// `Ok(u)` when `u` is finite, and positive if `positive` is set; errors name "u".
+/// The smallest positive parameter accepted: a speed-like ū enters models as 1/ū², which
+/// overflows below about 10⁻¹⁵⁴.
+pub const MIN_POSITIVE_U: f64 = 1e-150;
+
+/// `Ok(u)` when `u` is finite, and at least [`MIN_POSITIVE_U`] if `positive` is set;
+/// errors name "u".
 pub fn check_u(positive: bool, u: f64) -> Result<f64> {
     if positive {
-        crate::error::positive("u", u)
+        let u = crate::error::positive("u", u)?;
+        if u < MIN_POSITIVE_U {
+            return Err(Error::invalid(
+                "u",
+                format!("must be at least {MIN_POSITIVE_U:e} (1/u² overflows below), got {u:e}"),
+            ));
+        }
+        Ok(u)
     } else {
         crate::error::finite("u", u)
     }
@@ -707,7 +719,9 @@ impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
     /// A non-finite residual at a finite state is recorded ([`FullOrder::blame`]).
     fn rhs(&self, t: f64, w: &[f64], dw: &mut [f64]) -> Result<()> {
         let wg = self.gust.map_or(0.0, |g| g.value(t));
-        self.model.residual(w, Theta { u: self.u, wg }, dw)?;
+        self.model
+            .residual(w, Theta { u: self.u, wg }, dw)
+            .map_err(|e| e.at_time(t))?;
         if let Some(i) = dw.iter().position(|x| !x.is_finite()) {
             if w.iter().all(|x| x.is_finite()) {
                 let mut slot = self.non_finite.lock().unwrap_or_else(|e| e.into_inner());

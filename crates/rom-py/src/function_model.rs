@@ -62,7 +62,9 @@ pub struct FunctionModel {
 const JACOBIAN_TOL: f64 = 1e-6;
 
 /// `value` as a C-contiguous float64 array, or a ValueError naming `what`: the function's
-/// result must be real (integer or floating dtype) and of exactly `shape`. With
+/// result must be real and of exactly `shape`, and floating-point for a residual or a
+/// Jacobian-vector product (an integer result cannot carry the small changes that
+/// differences measure; a matrix or input vector may be integer). With
 /// `transpose` its axes are reversed first, so that a column-major result (as numpy makes
 /// from the transposed batch it was given) needs no copy.
 fn real_array<'py>(
@@ -79,11 +81,18 @@ fn real_array<'py>(
         .and_then(|d| d.getattr("kind"))
         .and_then(|k| k.extract())
         .map_err(callback)?;
-    if !matches!(kind.as_str(), "f" | "i" | "u") {
+    let floats_only = matches!(what, "residual" | "jvp");
+    if !(kind == "f" || (!floats_only && matches!(kind.as_str(), "i" | "u"))) {
         let dtype = arr.getattr("dtype").map_or("?".into(), |d| d.to_string());
+        let why = if matches!(kind.as_str(), "i" | "u") {
+            "it must be floating-point: an integer result cannot carry the small changes \
+             that lcorom differences"
+        } else {
+            "it must be real (float)"
+        };
         return Err(bad_output(
             what,
-            format!("returned an array of dtype {dtype}; it must be real (float)"),
+            format!("returned an array of dtype {dtype}; {why}"),
         ));
     }
     let got: Vec<usize> = arr
@@ -418,13 +427,20 @@ impl Residual for FunctionModel {
             } else {
                 f.clone_ref(py)
             };
-            Ok(Some(to_vec(&real_array(
+            let b = to_vec(&real_array(
                 py,
                 "gust_input",
                 b.into_bound(py),
                 &[self.n],
                 false,
-            )?)?))
+            )?)?;
+            if let Some(i) = b.iter().position(|x| !x.is_finite()) {
+                return Err(bad_output(
+                    "gust_input",
+                    format!("entry {i} is {} at u = {u}", b[i]),
+                ));
+            }
+            Ok(Some(b))
         })
     }
 }

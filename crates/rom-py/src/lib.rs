@@ -36,12 +36,23 @@ create_exception!(
 /// Converts a rom-core error into the natural Python exception. An exception raised by a
 /// model's own Python function comes back as itself, with a note naming the evaluation.
 pub(crate) fn py_err(e: Error) -> PyErr {
-    if let Error::Residual { evaluation, cause } = &e {
+    if let Error::Residual {
+        evaluation,
+        t,
+        cause,
+    } = &e
+    {
         if let Some(cb) = cause.0.downcast_ref::<function_model::PyCallbackError>() {
             return Python::attach(|py| {
                 let err = cb.0.clone_ref(py);
+                let mut notes = Vec::new();
                 if let Some(i) = evaluation {
-                    let note = format!("lcorom: raised in residual evaluation {i}");
+                    notes.push(format!("lcorom: raised in residual evaluation {i}"));
+                }
+                if let Some(t) = t {
+                    notes.push(format!("lcorom: raised in the residual at t = {t}"));
+                }
+                for note in notes {
                     let _ = err.value(py).call_method1("add_note", (note,));
                 }
                 err

@@ -298,7 +298,20 @@ impl PyModel {
                     s.len()
                 )))
             }
-            Some(s) => s,
+            Some(s) => {
+                if let Some(i) = s.iter().position(|x| x.is_empty()) {
+                    return Err(PyValueError::new_err(format!(
+                        "state_names: entry {i} is empty"
+                    )));
+                }
+                let mut seen = std::collections::HashSet::new();
+                if let Some(x) = s.iter().find(|x| !seen.insert(x.as_str())) {
+                    return Err(PyValueError::new_err(format!(
+                        "state_names: {x:?} appears more than once"
+                    )));
+                }
+                s
+            }
             None => (0..n).map(|i| format!("w{i}")).collect(),
         };
         if let Some(j) = &jacobian {
