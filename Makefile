@@ -27,12 +27,14 @@ build: $(STAMP)
 	$(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
 	$(PY) -m pip install --quiet --force-reinstall --no-deps $(WHEELS)/lcorom-*.whl
 
-# Formatting and clippy (warnings are errors; the allowed lints are listed in Cargo.toml).
+# Formatting and clippy (warnings are errors; the allowed lints are listed in Cargo.toml),
+# also of rom-core without its optional parts.
 lint:
 	@if cargo fmt --version >/dev/null 2>&1; then cargo fmt --all --check; \
 	else echo "lint: rustfmt is not installed; skipped"; fi
 	@if cargo clippy --version >/dev/null 2>&1; then \
-		cargo clippy --release --workspace --all-targets --quiet -- -D warnings; \
+		cargo clippy --release --workspace --all-targets --quiet -- -D warnings && \
+		cargo clippy --release -p rom-core --no-default-features --quiet -- -D warnings; \
 	else echo "lint: clippy is not installed; skipped"; fi
 
 test-rust: $(STAMP)

@@ -37,7 +37,7 @@ from ._core import (
     taylor_forms,
     unstable_branch,
 )
-from ._boundary import flutter_boundary
+from ._boundary import FoldCurve, flutter_boundary, fold_curve
 from ._cases import CaseResults, simulate_many
 
 __all__ = [
@@ -65,6 +65,8 @@ __all__ = [
     "continue_orbits",
     "critical_alpha0",
     "flutter_boundary",
+    "fold_curve",
+    "FoldCurve",
     "hopf_normal_form",
     "lco_amplitude",
     "rank_modes",

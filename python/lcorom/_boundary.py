@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Callable
+
+import numpy as np
 
 from . import _core
 
@@ -60,3 +63,70 @@ def flutter_boundary(
         _family(model, p), str(p), p_min, p_max, u_min, u_max, step, max_step, max_points,
         progress,
     )
+
+
+@dataclass(frozen=True)
+class FoldCurve:
+    """The folds of cycles of ``fold_curve``: per value of p, the speed below which no
+    limit cycle of the branch exists (NaN where the branch has no fold in the range)."""
+
+    parameter: str
+    state: str
+    p: np.ndarray
+    """The values of the second parameter."""
+    u_hopf: np.ndarray
+    """The Hopf (flutter) point of each member."""
+    u: np.ndarray
+    """The fold of cycles: the lowest ū of the branch's located folds."""
+    amplitude: np.ndarray
+    """The amplitude of `state` at the fold."""
+
+
+def fold_curve(
+    model: Any,
+    p: str,
+    values: Any,
+    u_range: tuple[float, float],
+    *,
+    rom_modes: Any = None,
+    order: int = 5,
+    param_order: int = 3,
+    state: str | None = None,
+    **continuation: Any,
+) -> FoldCurve:
+    """The fold of cycles (the lowest speed at which limit cycles exist) versus a second
+    parameter p, one value at a time.
+
+    `model` and `p` as for ``flutter_boundary``. At each of `values`: the member's flutter
+    point in `u_range`, then ``continue_orbits`` over `u_range` from it (on the member
+    itself, or with `rom_modes` on a ROM built at that flutter point with `order` and
+    `param_order`, which is cheap for a large model), and the lowest located fold of the
+    branch. Further keywords go to ``continue_orbits``. This follows the fold from value to
+    value by recomputing the branch; it does not continue the fold as a curve.
+    """
+    from . import _core as core
+
+    family = _family(model, p)
+    try:
+        lo, hi = (float(v) for v in u_range)
+    except (TypeError, ValueError):
+        raise ValueError(f"u_range: must be a pair (u_min, u_max), got {u_range!r}") from None
+    ps = np.asarray(values, dtype=float).ravel()
+    if ps.size == 0 or not np.all(np.isfinite(ps)):
+        raise ValueError("values: must be a non-empty array of finite numbers")
+    rows = []
+    name = state
+    for v in ps:
+        member = family(v)
+        hopf = member.flutter(lo, hi)
+        system = member
+        if rom_modes is not None:
+            system = core.Rom.build(member, hopf.u, rom_modes, order=order,
+                                    param_order=param_order)
+        branch = core.continue_orbits(system, lo, hi, state=state, **continuation)
+        name = branch.state
+        folds = branch.folds
+        u, a = min(folds) if folds else (np.nan, np.nan)
+        rows.append((hopf.u, u, a))
+    u_hopf, u, amp = (np.array(c) for c in zip(*rows))
+    return FoldCurve(parameter=str(p), state=str(name), p=ps, u_hopf=u_hopf, u=u, amplitude=amp)

@@ -205,3 +205,41 @@ def test_the_plot_colours_the_boundary_by_criticality_and_marks_the_bautin_point
     assert abs(mark.get_xdata()[0]) < 1e-9
     assert ax.get_xlabel() == "beta3"
     matplotlib.pyplot.close(fig)
+
+
+def test_the_fold_of_cycles_of_the_bautin_normal_form_is_exact():
+    # ṙ = μr + a r³ + s r⁵ (HopfNormalForm, μ = u − 1): cycles where μ + aρ + sρ² = 0,
+    # ρ = r²; the two meet where a² = 4sμ, so the fold is at u = 1 + a²/(4s) with r = √ρ,
+    # ρ = −a/(2s). With s = −0.5: u = 1 − a²/2, amplitude √a.
+    fc = lcorom.fold_curve(lambda a: lcorom.HopfNormalForm(omega=2.0, a=a, b=S), "a",
+                           [0.2, 0.4, 0.6], (0.5, 1.5))
+    assert isinstance(fc, lcorom.FoldCurve) and fc.state == "x"
+    np.testing.assert_allclose(fc.u_hopf, 1.0, atol=1e-12)
+    np.testing.assert_allclose(fc.u, 1.0 + fc.p**2 / (4.0 * S), atol=1e-7)
+    np.testing.assert_allclose(fc.amplitude, np.sqrt(-fc.p / (2.0 * S)), rtol=1e-6)
+
+
+def test_the_aerofoils_fold_speed_from_its_rom_matches_full_order_continuation():
+    # The subcritical aerofoil (β₃ = −3) at two quintic springs: the fold of cycles of
+    # the paper's four-mode set's ROM (K = 5, p = 3, rebuilt at each β₅) against
+    # continue_orbits on the full model. Measured 1.4e-4 (β₅ = 15) and 1.4e-5 (β₅ = 30)
+    # apart in ū, 2.7e-4 and 1.3e-4 in the pitch amplitude.
+    kw = dict(state="alpha")
+    af = lcorom.Aerofoil(beta3=-3.0)
+    rom = lcorom.fold_curve(af, "beta5", [15.0, 30.0], (5.0, 7.0),
+                            rom_modes=["critical", -0.0438 + 0.0759j, -0.03178], **kw)
+    full = lcorom.fold_curve(af, "beta5", [15.0, 30.0], (5.0, 7.0), **kw)
+    assert np.all(full.u < full.u_hopf)  # subcritical: cycles below the flutter speed
+    assert full.u[0] < full.u[1]  # a stiffer quintic spring keeps the cycles nearer flutter
+    np.testing.assert_allclose(rom.u, full.u, rtol=5e-4)
+    np.testing.assert_allclose(rom.amplitude, full.amplitude, rtol=1e-3)
+
+
+def test_fold_curve_arguments_are_checked():
+    af = lcorom.Aerofoil(beta3=-3.0)
+    with pytest.raises(ValueError, match="u_range"):
+        lcorom.fold_curve(af, "beta5", [20.0], 5.0)
+    with pytest.raises(ValueError, match="values"):
+        lcorom.fold_curve(af, "beta5", [], (5.0, 7.0))
+    with pytest.raises(ValueError, match="p: must be one of"):
+        lcorom.fold_curve(af, "nope", [1.0], (5.0, 7.0))

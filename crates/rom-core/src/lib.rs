@@ -47,6 +47,7 @@ pub mod error;
 pub mod fd_jacobian;
 pub mod gust;
 pub mod hopf;
+#[cfg(feature = "bdf")]
 pub mod implicit;
 pub mod lco;
 pub mod model;
@@ -56,10 +57,12 @@ pub mod orbit;
 pub mod poly;
 pub mod rom;
 pub mod rom_check;
+#[cfg(feature = "rom-file")]
 pub mod rom_file;
 pub mod shift_invert;
 pub mod stability;
 pub mod tensor;
+#[cfg(feature = "wing")]
 pub mod wing;
 
 /// The dense linear-algebra crate of the public API (Jacobians are `faer::Mat`).
@@ -72,6 +75,7 @@ pub use gust::Gust;
 pub use hopf::HopfNormalForm;
 pub use model::{Record, Residual, Simulation, Theta};
 pub use ode::{Options, Stats, Trajectory};
+#[cfg(feature = "wing")]
 pub use wing::{Wing, WingParams};
 
 /// The README's Rust example, compiled and run as a doc test.
