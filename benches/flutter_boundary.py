@@ -5,6 +5,8 @@ with β₅ > 0, and the Goland wing (with a nonlinear root spring) versus air de
 one-parameter flutter search at that p. Figures into DIR when given.
 
 Run: python benches/flutter_boundary.py [DIR]
+     python benches/flutter_boundary.py --wing N    (the wing's curve alone at N elements:
+                                                    points, time, peak memory)
 """
 
 from __future__ import annotations
@@ -44,7 +46,26 @@ def run(name, model, p, p_range, check, **kw):
     return fb
 
 
+ROOT = dict(root_stiffness=3e5, damping_stiffness=1e-4, beta3=-3.0, beta5=20.0)
+
+
+def wing_only(n):
+    import resource
+
+    wing = lcorom.Wing(n_elements=n, **ROOT)
+    t = time.perf_counter()
+    fb = lcorom.flutter_boundary(wing, "rho", (RHO_10KM, RHO_SL), u_min=40.0, u_max=400.0)
+    dt = time.perf_counter() - t
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"N = {n} (n = {wing.n}): {len(fb)} points in {dt:.1f} s, {fb.end}; U_F from "
+          f"{fb.u[0]:.4f} to {fb.u[-1]:.4f} m/s, {sorted(set(fb.criticality))}; "
+          f"peak {peak:.0f} MB")
+
+
 def main(argv):
+    if argv[:1] == ["--wing"]:
+        wing_only(int(argv[1]))
+        return
     out = argv[0] if argv else None
     spring = dict(beta3=3.0)
     boundaries = {
@@ -55,7 +76,7 @@ def main(argv):
         "beta3": run("Aerofoil (β₅ = 20), cubic spring", lcorom.Aerofoil(beta5=20.0), "beta3",
                      (-1.0, 1.0), lambda v: lcorom.Aerofoil(beta3=v, beta5=20.0).flutter()),
     }
-    root = dict(root_stiffness=3e5, damping_stiffness=1e-4, beta3=-3.0, beta5=20.0)
+    root = ROOT
     for n in (8, 100):
         wing = lcorom.Wing(n_elements=n, **root)
         fb = run(f"Goland wing N = {n} (n = {wing.n}), softening root spring, air density",
