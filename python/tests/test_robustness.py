@@ -254,3 +254,19 @@ def test_vanishing_speeds_and_mass_ratios_are_refused_naming_them(make, name):
     # surface as a NaN residual or as a non-positive-definite mass matrix blamed on x_alpha.
     with pytest.raises(ValueError, match=f"^{name}: "):
         make()
+
+
+def test_a_model_of_any_size_is_declared_without_allocating_for_its_states():
+    # Nothing of size n is made before the model is used: the default names w0 … w{n−1}
+    # are generated when asked for (a 10¹²-state model used to abort the interpreter).
+    start = time.perf_counter()
+    m = lcorom.Model.from_function(_decay, 10**12)
+    assert time.perf_counter() - start < 0.5
+    assert m.n == 10**12
+    small = lcorom.Model.from_function(_decay, 3)
+    assert small.state_names == ["w0", "w1", "w2"]
+    # The defaults still clash with an output of the same name, and only they do.
+    with pytest.raises(ValueError, match="`w1` is already a state name"):
+        lcorom.Model.from_function(_decay, 3, outputs={"w1": [0.0, 1.0, 0.0]})
+    ok = lcorom.Model.from_function(_decay, 3, outputs={"w3": [1.0, 0.0, 0.0], "w01": [0, 0, 1]})
+    assert ok.outputs == ["w3", "w01"]

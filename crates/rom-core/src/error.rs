@@ -105,12 +105,18 @@ pub enum Error {
 /// A vector of `len` zeros, or [`Error::OutOfMemory`] naming `what` when the allocation
 /// fails (a size a user controls must not abort the process).
 pub fn try_zeros(len: usize, what: &str) -> Result<Vec<f64>> {
+    let mut v = try_with_capacity(len, what)?;
+    v.resize(len, 0.0);
+    Ok(v)
+}
+
+/// An empty vector with room for `len` elements, or [`Error::OutOfMemory`] naming `what`.
+pub fn try_with_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
     let mut v = Vec::new();
     v.try_reserve_exact(len).map_err(|_| Error::OutOfMemory {
         what: what.into(),
-        bytes: len.saturating_mul(std::mem::size_of::<f64>()),
+        bytes: len.saturating_mul(std::mem::size_of::<T>()),
     })?;
-    v.resize(len, 0.0);
     Ok(v)
 }
 

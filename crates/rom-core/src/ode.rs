@@ -15,7 +15,9 @@
 //! continuous extension and early stops that keep the trajectory) or advanced one accepted
 //! step at a time by its [`Stepper`]; both are the same code.
 
-use crate::error::{finite, non_negative, positive, Error, Failure, Result};
+use crate::error::{
+    finite, non_negative, positive, try_with_capacity, try_zeros, Error, Failure, Result,
+};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A first-order system ẏ = f(t, y) with real state.
@@ -507,8 +509,8 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
         let t_eval = self.t_eval;
         let rows = t_eval.map_or(0, <[f64]>::len);
         let mut out = Trajectory {
-            t: Vec::with_capacity(rows),
-            y: Vec::with_capacity(rows * n),
+            t: try_with_capacity(rows, "the output times")?,
+            y: try_with_capacity(rows.saturating_mul(n), "the output states")?,
             n,
             stats: Stats::default(),
             events: Vec::new(),
@@ -730,9 +732,11 @@ impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
             y: p.y0.to_vec(),
             t_prev: t0,
             y_prev: p.y0.to_vec(),
-            k: vec![vec![0.0; n]; 7],
-            tmp: vec![0.0; n],
-            err: vec![0.0; n],
+            k: (0..7)
+                .map(|_| try_zeros(n, "the integrator's stages"))
+                .collect::<Result<_>>()?,
+            tmp: try_zeros(n, "the integrator's stage state")?,
+            err: try_zeros(n, "the integrator's error estimate")?,
             h_abs: 0.0,
             restart: false,
             started: false,

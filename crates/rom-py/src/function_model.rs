@@ -36,7 +36,9 @@ fn bad_output(what: &str, msg: String) -> Error {
 pub struct FunctionModel {
     pub residual: Py<PyAny>,
     pub n: usize,
-    pub state_names: Vec<String>,
+    /// The names given, or None for the defaults w0 … w{n−1} (made only when asked for:
+    /// nothing of size n is allocated before the model is used).
+    pub state_names: Option<Vec<String>>,
     pub outputs: Vec<Output>,
     pub parameter: String,
     pub positive: bool,
@@ -305,7 +307,9 @@ impl Residual for FunctionModel {
     }
 
     fn state_names(&self) -> Vec<String> {
-        self.state_names.clone()
+        self.state_names
+            .clone()
+            .unwrap_or_else(|| (0..self.n).map(|i| format!("w{i}")).collect())
     }
 
     fn description(&self) -> String {
@@ -445,12 +449,20 @@ impl Residual for FunctionModel {
     }
 }
 
-/// Checks a user's `outputs` mapping {name: weights (n,)} against the state names.
+/// Whether `name` is one of the default state names w0 … w{n−1}.
+fn is_default_name(name: &str, n: usize) -> bool {
+    name.strip_prefix('w')
+        .and_then(|d| d.parse::<usize>().ok())
+        .is_some_and(|i| i < n && format!("w{i}") == name)
+}
+
+/// Checks a user's `outputs` mapping {name: weights (n,)} against the state names (the
+/// given ones, or the defaults of `n` states).
 pub fn outputs(
-    names: &[String],
+    names: Option<&[String]>,
+    n: usize,
     outputs: Option<&Bound<'_, pyo3::types::PyDict>>,
 ) -> PyResult<Vec<Output>> {
-    let n = names.len();
     let Some(d) = outputs else {
         return Ok(Vec::new());
     };
@@ -459,7 +471,11 @@ pub fn outputs(
         let name: String = k
             .extract()
             .map_err(|_| PyValueError::new_err("outputs: keys must be names (str)"))?;
-        if names.contains(&name) {
+        let clash = match names {
+            Some(names) => names.contains(&name),
+            None => is_default_name(&name, n),
+        };
+        if clash {
             return Err(PyValueError::new_err(format!(
                 "outputs: `{name}` is already a state name"
             )));

@@ -310,9 +310,9 @@ impl PyModel {
                         "state_names: {x:?} appears more than once"
                     )));
                 }
-                s
+                Some(s)
             }
-            None => (0..n).map(|i| format!("w{i}")).collect(),
+            None => None,
         };
         if let Some(j) = &jacobian {
             if !j.is_callable() {
@@ -358,7 +358,7 @@ impl PyModel {
                 )));
             }
         }
-        let outs = crate::function_model::outputs(&names, outputs.as_ref())?;
+        let outs = crate::function_model::outputs(names.as_deref(), n, outputs.as_ref())?;
         let name = residual
             .getattr("__qualname__")
             .or_else(|_| residual.getattr("__name__"))
