@@ -311,11 +311,11 @@ def test_tracing_a_few_modes_of_a_sparse_model_follows_the_dense_branches(wing):
 
 def test_tracing_every_mode_of_a_large_sparse_model_is_refused():
     residual, n, pattern = chain(1501)
-    m = lcorom.Model.from_function(residual, n, jac_sparsity=pattern, positive=False)
-    start = time.perf_counter()
+    counted = Counting(residual)
+    m = lcorom.Model.from_function(counted, n, jac_sparsity=pattern, positive=False)
     with pytest.raises(ValueError, match="give k"):
         m.trace_eigenvalues([0.9, 1.0])
-    assert time.perf_counter() - start < 1.0
+    assert counted.calls == 0  # refused before any work
     tr = m.trace_eigenvalues(np.linspace(0.95, 1.15, 5), k=1)
     # The rightmost complex mode is the chain's head, λ = (u − 1) + i exactly: its block
     # depends on no other state (the chain feeds forward only), and every other mode has

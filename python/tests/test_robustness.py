@@ -259,9 +259,7 @@ def test_vanishing_speeds_and_mass_ratios_are_refused_naming_them(make, name):
 def test_a_model_of_any_size_is_declared_without_allocating_for_its_states():
     # Nothing of size n is made before the model is used: the default names w0 … w{n−1}
     # are generated when asked for (a 10¹²-state model used to abort the interpreter).
-    start = time.perf_counter()
-    m = lcorom.Model.from_function(_decay, 10**12)
-    assert time.perf_counter() - start < 0.5
+    m = lcorom.Model.from_function(_decay, 10**12)  # 10¹² names would abort the process
     assert m.n == 10**12
     small = lcorom.Model.from_function(_decay, 3)
     assert small.state_names == ["w0", "w1", "w2"]
