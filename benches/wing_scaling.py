@@ -1,4 +1,4 @@
-"""Cost of the wing's analyses versus its size: runs examples/wing_scaling.rs in a fresh
+"""Cost of the wing's analyses versus its size: runs crates/rom-core/examples/wing_scaling.rs in a fresh
 process per N, fits the exponent of each cost against n (least squares on log-log), and
 prints a Markdown table.
 
@@ -59,7 +59,7 @@ def main(argv: list[str]) -> None:
         rows.sort(key=lambda r: r["n"])
     else:
         ns = [int(a) for a in argv] or [10, 30, 100, 300, 1000, 3000, 10000]
-        subprocess.run(["cargo", "build", "--release", "--example", "wing_scaling"], cwd=ROOT, check=True)
+        subprocess.run(["cargo", "build", "--release", "-p", "rom-core", "--example", "wing_scaling"], cwd=ROOT, check=True)
         rows = []
         for n_el in ns:
             r = run(n_el)

@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use rom_core::eigen::ModeSelector;
+use rom_core::linalg::eigen::ModeSelector;
 use rom_core::model::Residual;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::{Method, Rom};

@@ -68,7 +68,7 @@ def test_all_modes_reproduce_the_full_order_model_at_u0(flutter_speed):
     """The aerofoil residual is exactly quintic in W: with all n modes and K = 5 the ROM at
     ū = ū₀ is the full-order model in other coordinates. The FD build keeps every term here
     (fd_drop_tolerance=0): dropping the terms at round-off level is the default and is tested
-    on its own (tests/rom.rs); with all ten modes and the large lag states their sum reaches
+    on its own (crates/rom-core/tests/integration/rom.rs); with all ten modes and the large lag states their sum reaches
     ~1e-6 of the response."""
     af = lcorom.Aerofoil(**SUB)
     every = [complex(v) for v in af.eigen(flutter_speed).values if v.imag >= 0]

@@ -2,28 +2,38 @@
 //! after Gai & Timme, "Nonlinear reduced-order modelling for limit-cycle oscillation
 //! analysis", Nonlinear Dynamics 84 (2016).
 //!
-//! The modules follow the method:
+//! The folders follow the method, and each uses only those listed above it:
 //!
-//! * [`model`]: the full-order model Ẇ = R(W, Θ) as the [`Residual`] trait; built in are the
-//!   pitch–plunge [`aerofoil`], the flexible [`wing`] and the [`hopf`] normal form, driven by a
-//!   [`gust`];
-//! * [`fd_jacobian`]: sparse Jacobians of models that can only be evaluated, by coloured
-//!   central differences of a sparsity pattern;
-//! * [`eigen`]: left and right eigenvectors, biorthonormal scaling, tracing, flutter point;
-//! * [`shift_invert`]: a few eigenpairs of a large sparse Jacobian, and its flutter point;
-//! * [`tensor`]: the Taylor forms B–E and their ū-derivatives, analytic or matrix-free;
-//! * [`normal_form`]: the Hopf normal form at a flutter point, Lyapunov coefficients and
-//!   the limit-cycle amplitude near onset;
-//! * [`rom`]: the reduced-order model of Eq. (11), stored as one sparse [`poly`]nomial;
-//! * [`ode`]: the Dormand–Prince integrator that serves every model, as an initial-value
-//!   [`ode::Problem`] solved at once (with events) or stepped one step at a time;
-//! * [`lco`]: limit-cycle amplitudes and branches;
-//! * [`orbit`] and [`continuation`]: periodic orbits by shooting, Floquet multipliers, and
-//!   their branches from a Hopf point through folds;
-//! * [`implicit`]: a BDF integrator with sparse LU for stiff full-order models.
+//! * [`model`]: the full-order model Ẇ = R(W, Θ) as the [`Residual`] trait, its
+//!   [`Simulation`] and the checks every analysis applies to it;
+//! * [`linalg`]: sparse Jacobians of evaluate-only models by coloured differences
+//!   ([`linalg::fd_jacobian`]), dense eigenpairs with biorthonormal scaling and the choice of
+//!   modes ([`linalg::eigen`]), and a few eigenpairs of a large sparse pencil by
+//!   shift-invert Krylov–Schur ([`linalg::shift_invert`]);
+//! * [`integrate`]: the Dormand–Prince integrator that serves every model
+//!   ([`integrate::ode`], as an initial-value problem solved at once or stepped) and BDF with
+//!   sparse LU for stiff full-order models (`integrate::implicit`, feature `bdf`);
+//! * [`models`]: the built-in models, the pitch–plunge [`models::aerofoil`], the flexible
+//!   Goland wing (`models::wing`, feature `wing`) and the [`models::hopf`] normal form,
+//!   driven by a [`models::gust`];
+//! * [`stability`]: the flutter point and eigenvalue tracing by the path that suits the
+//!   model's size;
+//! * [`rom`]: the reduced-order model of Eq. (11): the Taylor forms B–E and their
+//!   ū-derivatives ([`rom::tensor`], analytic or matrix-free), the one sparse polynomial that
+//!   stores it ([`rom::poly`]) and its files (`rom::file`, feature `rom-file`);
+//! * [`analysis`]: limit-cycle amplitudes and branches ([`analysis::lco`]), case grids
+//!   ([`analysis::cases`]), the Hopf normal form ([`analysis::normal_form`]), periodic orbits
+//!   with Floquet multipliers ([`analysis::orbit`]) and their branches through folds
+//!   ([`analysis::continuation`]), flutter boundaries in two parameters
+//!   ([`analysis::boundary`]) and a ROM's estimate of its own error
+//!   ([`analysis::rom_check`]).
+//!
+//! The exception is [`model`], which every folder uses: a model's [`Simulation`] runs
+//! [`integrate::ode`] with a [`models::gust`], and its sparsity patterns are
+//! [`linalg::fd_jacobian`]'s.
 //!
 //! ```
-//! use rom_core::{eigen, lco, rom::{Method, Rom}, Aerofoil, AerofoilParams, Simulation};
+//! use rom_core::{linalg::eigen, analysis::lco, rom::{Method, Rom}, Aerofoil, AerofoilParams, Simulation};
 //! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
 //! let flutter = eigen::flutter(&af, 1.0, 20.0)?;
 //! assert!((flutter.u - 6.2851).abs() < 1e-4);
@@ -38,45 +48,27 @@
 //! # Ok::<(), rom_core::Error>(())
 //! ```
 
-pub mod aerofoil;
-pub mod boundary;
-pub mod cases;
-pub mod continuation;
-pub mod eigen;
+pub mod analysis;
 pub mod error;
-pub mod fd_jacobian;
-pub mod gust;
-pub mod hopf;
-#[cfg(feature = "bdf")]
-pub mod implicit;
-pub mod lco;
+pub mod integrate;
+pub mod linalg;
 pub mod model;
-pub mod normal_form;
-pub mod ode;
-pub mod orbit;
-pub mod poly;
+pub mod models;
 pub mod rom;
-pub mod rom_check;
-#[cfg(feature = "rom-file")]
-pub mod rom_file;
-pub mod shift_invert;
 pub mod stability;
-pub mod tensor;
-#[cfg(feature = "wing")]
-pub mod wing;
 
 /// The dense linear-algebra crate of the public API (Jacobians are `faer::Mat`).
 pub use faer;
 pub use num_complex;
 
-pub use aerofoil::{Aerofoil, AerofoilParams, PitchDamping};
 pub use error::{Error, Failure, Result};
-pub use gust::Gust;
-pub use hopf::HopfNormalForm;
+pub use integrate::ode::{Options, Stats, Trajectory};
 pub use model::{Record, Residual, Simulation, Theta};
-pub use ode::{Options, Stats, Trajectory};
+pub use models::aerofoil::{Aerofoil, AerofoilParams, PitchDamping};
+pub use models::gust::Gust;
+pub use models::hopf::HopfNormalForm;
 #[cfg(feature = "wing")]
-pub use wing::{Wing, WingParams};
+pub use models::wing::{Wing, WingParams};
 
 /// The README's Rust example, compiled and run as a doc test.
 #[cfg(doctest)]
@@ -85,14 +77,14 @@ pub struct ReadmeExample;
 
 /// The names a library user needs, in one import: `use rom_core::prelude::*;`.
 pub mod prelude {
-    pub use crate::aerofoil::{Aerofoil, AerofoilParams};
-    pub use crate::cases::{Case, CaseOptions};
-    pub use crate::eigen::{self, ModeSelector};
+    pub use crate::analysis::cases::{Case, CaseOptions};
+    pub use crate::analysis::lco::{self, AmplitudeOptions, Control, Simulator, SweepOptions};
     pub use crate::error::{Error, Result};
-    pub use crate::gust::Gust;
-    pub use crate::lco::{self, AmplitudeOptions, Control, Simulator, SweepOptions};
+    pub use crate::integrate::ode::{Options, Trajectory};
+    pub use crate::linalg::eigen::{self, ModeSelector};
     pub use crate::model::{Output, Record, Residual, Simulation, Theta};
-    pub use crate::ode::{Options, Trajectory};
+    pub use crate::models::aerofoil::{Aerofoil, AerofoilParams};
+    pub use crate::models::gust::Gust;
+    pub use crate::rom::tensor::FdOptions;
     pub use crate::rom::{Method, Modes, Rom};
-    pub use crate::tensor::FdOptions;
 }

@@ -10,8 +10,8 @@
 //! analytically overrides [`Residual::form`].
 
 use crate::error::{finite_vector, Error, Result};
-pub use crate::fd_jacobian::Pattern;
-use crate::gust::Gust;
+pub use crate::linalg::fd_jacobian::Pattern;
+use crate::models::gust::Gust;
 use faer::sparse::SparseColMat;
 use faer::Mat;
 use num_complex::Complex64 as C64;
@@ -138,7 +138,7 @@ pub trait Residual: Sync {
             return Ok(());
         }
         let wn = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let h = crate::fd_jacobian::CENTRAL_STEP * (1.0 + wn) / vn;
+        let h = crate::linalg::fd_jacobian::CENTRAL_STEP * (1.0 + wn) / vn;
         let wp: Vec<f64> = w.iter().zip(v).map(|(a, b)| a + h * b).collect();
         let wm: Vec<f64> = w.iter().zip(v).map(|(a, b)| a - h * b).collect();
         let mut rm = vec![0.0; out.len()];
@@ -372,7 +372,7 @@ pub fn coloured_jacobian<M: Residual + ?Sized>(
     pattern.jacobian(
         &vec![0.0; n],
         Theta::at(u),
-        crate::fd_jacobian::CENTRAL_STEP,
+        crate::linalg::fd_jacobian::CENTRAL_STEP,
         &mut |w, th, out| model.residual_batch(w, th, out),
     )
 }
@@ -524,7 +524,7 @@ pub fn check_equilibrium<M: Residual + ?Sized>(
     let scale = match scale {
         Some(s) => s,
         None => {
-            let (v, h) = (unit_probe(n), crate::fd_jacobian::CENTRAL_STEP);
+            let (v, h) = (unit_probe(n), crate::linalg::fd_jacobian::CENTRAL_STEP);
             let mut w = crate::error::try_zeros(2 * n, "the equilibrium check")?;
             for (i, vi) in v.iter().enumerate() {
                 w[i] = h * vi;
@@ -711,7 +711,7 @@ impl<'a, M: Residual + ?Sized> FullOrder<'a, M> {
     }
 }
 
-impl<M: Residual + ?Sized> crate::ode::OdeSystem for FullOrder<'_, M> {
+impl<M: Residual + ?Sized> crate::integrate::ode::OdeSystem for FullOrder<'_, M> {
     fn dim(&self) -> usize {
         self.model.dim()
     }
@@ -788,7 +788,7 @@ pub struct Simulation<'a> {
     /// What the trajectory holds.
     pub record: Record<'a>,
     /// Integration tolerances and limits.
-    pub options: crate::ode::Options,
+    pub options: crate::integrate::ode::Options,
     /// When the flag is set, the run ends with [`crate::Failure::Interrupted`].
     pub cancel: Option<&'a AtomicBool>,
 }
@@ -804,7 +804,7 @@ pub enum Record<'a> {
 
 impl Record<'_> {
     /// Replaces the full-order states of `tr` by what this record names.
-    pub fn apply(&self, tr: &mut crate::ode::Trajectory) {
+    pub fn apply(&self, tr: &mut crate::integrate::ode::Trajectory) {
         if let Record::Outputs(outs) = self {
             let mut y = Vec::with_capacity(tr.t.len() * outs.len());
             for w in tr.y.chunks_exact(tr.n.max(1)) {
@@ -836,7 +836,7 @@ impl<'a> Simulation<'a> {
             gust: None,
             t_eval: None,
             record: Record::States,
-            options: crate::ode::Options::default(),
+            options: crate::integrate::ode::Options::default(),
             cancel: None,
         }
     }
@@ -859,7 +859,7 @@ impl<'a> Simulation<'a> {
         Simulation { record, ..self }
     }
     /// Integrates with `options`.
-    pub fn options(self, options: crate::ode::Options) -> Self {
+    pub fn options(self, options: crate::integrate::ode::Options) -> Self {
         Simulation { options, ..self }
     }
     /// Ends with [`crate::Failure::Interrupted`] once `flag` is set.
@@ -898,15 +898,15 @@ impl<'a> Simulation<'a> {
 
     /// The integration problem for the state `y0` of `system`, with this run's end, output
     /// times, options and cancel flag.
-    pub fn problem<'s, S: crate::ode::OdeSystem + ?Sized>(
+    pub fn problem<'s, S: crate::integrate::ode::OdeSystem + ?Sized>(
         &self,
         system: &'s S,
         y0: &'s [f64],
-    ) -> crate::ode::Problem<'s, S>
+    ) -> crate::integrate::ode::Problem<'s, S>
     where
         'a: 's,
     {
-        crate::ode::Problem {
+        crate::integrate::ode::Problem {
             system,
             t0: 0.0,
             y0,
@@ -919,22 +919,22 @@ impl<'a> Simulation<'a> {
 }
 
 /// Integrates the full-order model as `sim` asks (explicit Dormand–Prince; see
-/// [`crate::implicit::simulate`] for stiff models). The trajectory holds what `sim.record`
+/// [`crate::integrate::implicit::simulate`] for stiff models). The trajectory holds what `sim.record`
 /// names.
 pub fn simulate<M: Residual + ?Sized>(
     model: &M,
     sim: &Simulation<'_>,
-) -> Result<crate::ode::Trajectory> {
+) -> Result<crate::integrate::ode::Trajectory> {
     simulate_watched(model, sim, &mut |_, _| false)
 }
 
 /// As [`simulate`], calling `watch(t, recorded)` after every step; the run ends there,
-/// keeping what it has computed ([`crate::ode::End::Stopped`]), when it returns `true`.
+/// keeping what it has computed ([`crate::integrate::ode::End::Stopped`]), when it returns `true`.
 pub fn simulate_watched<M: Residual + ?Sized>(
     model: &M,
     sim: &Simulation<'_>,
     watch: &mut dyn FnMut(f64, &[f64]) -> bool,
-) -> Result<crate::ode::Trajectory> {
+) -> Result<crate::integrate::ode::Trajectory> {
     let n = model.dim();
     sim.check_record(n)?;
     let sys = FullOrder::new(model, sim.u, sim.w0, sim.gust)?;

@@ -1,5 +1,5 @@
 //! `flutter_boundary`: the Hopf curve of a model family in two parameters
-//! (`rom_core::boundary`). The family is a Python callable p ↦ model, called with the
+//! (`rom_core::analysis::boundary`). The family is a Python callable p ↦ model, called with the
 //! GIL for each member; everything else runs in rom-core.
 
 use crate::function_model::callback;
@@ -8,8 +8,8 @@ use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rom_core::boundary::{self, BoundaryOptions, BoundaryPoint, Member};
-use rom_core::normal_form;
+use rom_core::analysis::boundary::{self, BoundaryOptions, BoundaryPoint, Member};
+use rom_core::analysis::normal_form;
 
 /// The flutter boundary: arrays along the Hopf curve and its special points.
 #[pyclass(name = "FlutterBoundary", module = "lcorom._core", frozen)]

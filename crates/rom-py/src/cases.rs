@@ -9,8 +9,8 @@ use crate::solution::PySolution;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use rom_core::cases::{self, Case, CaseOptions};
-use rom_core::lco::Control;
+use rom_core::analysis::cases::{self, Case, CaseOptions};
+use rom_core::analysis::lco::Control;
 use rom_core::model::Output;
 
 const KEYS: [&str; 6] = ["u", "alpha0", "xi0", "w0", "gust", "t_end"];

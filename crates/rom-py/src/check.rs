@@ -5,8 +5,8 @@ use crate::run::interruptible;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use rom_core::analysis::rom_check::{self, CheckOptions, RomCheck};
 use rom_core::rom::Rom;
-use rom_core::rom_check::{self, CheckOptions, RomCheck};
 use rom_core::Theta;
 use std::sync::Arc;
 
@@ -181,7 +181,7 @@ pub fn _residuals<'py>(
 /// `checks` (one `RomCheck` per ū) and `failure` (why not, or None).
 #[pyclass(name = "RankedModes", module = "lcorom._core", frozen)]
 pub struct PyRankedModes {
-    inner: rom_core::rom_check::RankedModes,
+    inner: rom_core::analysis::rom_check::RankedModes,
 }
 
 #[pymethods]
@@ -256,7 +256,9 @@ pub fn rank_modes(
         )));
     }
     let us: Vec<f64> = match u {
-        None => vec![rom_core::rom_check::default_check_speed(&*inner, u0)],
+        None => vec![rom_core::analysis::rom_check::default_check_speed(
+            &*inner, u0,
+        )],
         Some(u) => match u.extract::<f64>() {
             Ok(x) => vec![x],
             Err(_) => u.extract::<Vec<f64>>().map_err(|_| {
@@ -267,7 +269,7 @@ pub fn rank_modes(
     for &x in &us {
         crate::convert::scalar("u", x)?;
     }
-    let opts = rom_core::rom_check::RankOptions {
+    let opts = rom_core::analysis::rom_check::RankOptions {
         candidates: candidates as usize,
         order: order.max(0) as usize,
         param_order: param_order.max(0) as usize,
@@ -275,7 +277,7 @@ pub fn rank_modes(
         ..Default::default()
     };
     let ranked = interruptible(py, None, |cancel| {
-        rom_core::rom_check::rank_modes(&*inner, u0, &[], &us, &opts, cancel)
+        rom_core::analysis::rom_check::rank_modes(&*inner, u0, &[], &us, &opts, cancel)
     })?;
     Ok(ranked
         .into_iter()

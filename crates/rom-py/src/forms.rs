@@ -6,7 +6,7 @@ use num_complex::Complex64 as C64;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use rom_core::tensor::{self, FdOptions, TaylorCoefficients};
+use rom_core::rom::tensor::{self, FdOptions, TaylorCoefficients};
 
 /// Taylor coefficients of R(B x, ū) about (0, ū₀) on the span of the basis B (n, q):
 /// ∂ʲ_ū R(Bx) = Σ_k Σ_β a^(j)_β x^β over sorted multi-indices β of degree k ≤ `order`,

@@ -6,7 +6,7 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rom_core::faer::Mat;
-use rom_core::fd_jacobian::{Pattern, CENTRAL_STEP};
+use rom_core::linalg::fd_jacobian::{Pattern, CENTRAL_STEP};
 use rom_core::model::{LinearPart, MassMatrix, Output};
 use rom_core::{Error, Residual, Result, Theta};
 use std::sync::Arc;

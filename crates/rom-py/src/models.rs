@@ -10,8 +10,8 @@ use numpy::PyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::PyClassInitializer;
-use rom_core::eigen::{self, Eigen};
-use rom_core::lco::{self, FullOrderSim, Simulator};
+use rom_core::analysis::lco::{self, FullOrderSim, Simulator};
+use rom_core::linalg::eigen::{self, Eigen};
 use rom_core::model::{self, initial_forcing_for, Output, Record, Residual, Simulation};
 use rom_core::Gust;
 use rom_core::{Aerofoil, AerofoilParams, HopfNormalForm, Options, PitchDamping, Theta};
@@ -49,7 +49,7 @@ impl SimArgs {
         }
         let t_eval = t_eval.map(|a| vector("t_eval", a, None)).transpose()?;
         if let Some(te) = &t_eval {
-            rom_core::ode::check_t_eval(te, 0.0, t_end).map_err(py_err)?;
+            rom_core::integrate::ode::check_t_eval(te, 0.0, t_end).map_err(py_err)?;
         }
         let opts = Options {
             rtol,
@@ -332,7 +332,7 @@ impl PyModel {
             Some(p) => {
                 let a = crate::convert::sparse_matrix(py, "jac_sparsity", p, n)?;
                 Some(Arc::new(
-                    rom_core::fd_jacobian::Pattern::of(
+                    rom_core::linalg::fd_jacobian::Pattern::of(
                         &a.symbolic()
                             .to_owned()
                             .map_err(|e| PyValueError::new_err(format!("jac_sparsity: {e:?}")))?,
@@ -580,7 +580,7 @@ impl PyModel {
         let e = crate::run::released(py, || match (k, sigma) {
             (None, _) => eigen::eigen(m, u),
             (Some(k), Some(sigma)) => {
-                rom_core::shift_invert::nearest(m, u, k, sigma, &Default::default())
+                rom_core::linalg::shift_invert::nearest(m, u, k, sigma, &Default::default())
             }
             (Some(k), None) => rom_core::stability::rightmost(m, u, k),
         })?;
@@ -698,7 +698,7 @@ impl PyModel {
         let tr = interruptible(py, None, |cancel| {
             let sim = sim.cancel(cancel);
             if implicit {
-                rom_core::implicit::simulate(m, &sim)
+                rom_core::integrate::implicit::simulate(m, &sim)
             } else {
                 model::simulate(m, &sim)
             }

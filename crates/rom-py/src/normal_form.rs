@@ -7,8 +7,8 @@ use num_complex::Complex64 as C64;
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use rom_core::eigen;
-use rom_core::normal_form::{self, FormsMethod, NormalForm, Options, RomModel};
+use rom_core::analysis::normal_form::{self, FormsMethod, NormalForm, Options, RomModel};
+use rom_core::linalg::eigen;
 
 /// The Hopf normal form ż = iωz + c₁z|z|² + c₂z|z|⁴ at a flutter point ū₀.
 ///

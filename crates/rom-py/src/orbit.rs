@@ -10,8 +10,8 @@ use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rom_core::continuation::{self, ContinuationOptions, OrbitBranch, StopReason};
-use rom_core::orbit::{Family, ModelFamily, OrbitOptions, RomFamily};
+use rom_core::analysis::continuation::{self, ContinuationOptions, OrbitBranch, StopReason};
+use rom_core::analysis::orbit::{Family, ModelFamily, OrbitOptions, RomFamily};
 use rom_core::Options;
 
 /// A branch of periodic orbits (limit cycles) from a Hopf point, in arclength order.

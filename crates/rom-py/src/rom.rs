@@ -11,9 +11,9 @@ use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
-use rom_core::eigen::ModeSelector;
+use rom_core::linalg::eigen::ModeSelector;
+use rom_core::rom::tensor::{EvalPoint, Evaluations, FdOptions, Projection};
 use rom_core::rom::{FdBuild, Method, Modes, Rom};
-use rom_core::tensor::{EvalPoint, Evaluations, FdOptions, Projection};
 use std::sync::Arc;
 
 /// Parses `modes`: "critical", or a sequence of "critical" and eigenvalue targets.
@@ -119,7 +119,7 @@ fn build_on(
     let (order, param_order) = (order as usize, param_order as usize);
     let inner = model.get().inner.clone();
     let batch = match batch_size {
-        None => rom_core::tensor::default_batch_size(inner.dim()),
+        None => rom_core::rom::tensor::default_batch_size(inner.dim()),
         Some(b) if b >= 1 => b as usize,
         Some(b) => {
             return Err(PyValueError::new_err(format!(
@@ -257,7 +257,7 @@ pub fn _fd_evaluate<'py>(
     let inner = model.inner.clone();
     let (mut values, mut scales) = (vec![0.0; k * len], vec![0.0; k]);
     crate::run::released(py, || {
-        rom_core::tensor::evaluate_batch(
+        rom_core::rom::tensor::evaluate_batch(
             &*inner,
             &basis,
             &projection,
@@ -357,15 +357,15 @@ impl PyRom {
                         )))
                     }
                 };
-                let opts = rom_core::rom_check::RankOptions {
+                let opts = rom_core::analysis::rom_check::RankOptions {
                     order: order.max(1) as usize,
                     param_order: param_order.max(0) as usize,
                     method: Some(method),
                     ..Default::default()
                 };
-                let u = rom_core::rom_check::default_check_speed(&*inner, u0);
+                let u = rom_core::analysis::rom_check::default_check_speed(&*inner, u0);
                 let (chosen, _) = interruptible(py, None, |cancel| {
-                    rom_core::rom_check::choose_modes(&*inner, u0, k, &[u], &opts, cancel)
+                    rom_core::analysis::rom_check::choose_modes(&*inner, u0, k, &[u], &opts, cancel)
                 })?;
                 std::iter::once(ModeSelector::Critical)
                     .chain(chosen[1..].iter().map(|&l| ModeSelector::Near(l)))
@@ -374,10 +374,10 @@ impl PyRom {
             Some(m) => selectors(m)?,
             None => vec![ModeSelector::Critical],
         };
-        if sel.len() > rom_core::poly::MAX_MODES {
+        if sel.len() > rom_core::rom::poly::MAX_MODES {
             return Err(PyValueError::new_err(format!(
                 "modes: at most {} modes are supported, got {}",
-                rom_core::poly::MAX_MODES,
+                rom_core::rom::poly::MAX_MODES,
                 sel.len()
             )));
         }

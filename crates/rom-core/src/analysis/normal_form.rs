@@ -1,0 +1,1225 @@
+//! The Hopf normal form at a flutter point: the first and second Lyapunov coefficients,
+//! criticality, and the limit-cycle amplitude they predict near onset.
+//!
+//! At ū₀ the Jacobian A has the critical pair λ = ±iω, A q = iω q, Aᴴ p = −iω p, pᴴq = 1
+//! (q = φ and p = ψ of [`crate::linalg::eigen`]: ‖q‖₂ = 1 with its largest component real and
+//! positive). With the Taylor forms B, C, D, E of the residual (Eq. 4),
+//!
+//! Ẇ = A W + B(W,W)/2 + C(W,W,W)/6 + D(W⁴)/24 + E(W⁵)/120 + …,
+//!
+//! the centre manifold W = z q + z̄ q̄ + Σ_{j+k≥2} h_jk z^j z̄^k/(j! k!) carries the
+//! normal form (Kuznetsov, *Elements of Applied Bifurcation Theory*, 3rd ed., Sect. 3.5
+//! and 8.7; Kuznetsov, SIAM J. Numer. Anal. 36, 1999)
+//!
+//! ż = iω z + c₁ z|z|² + c₂ z|z|⁴ + O(|z|⁶).
+//!
+//! Matching the coefficients of z^j z̄^k/(j! k!) in the invariance equation gives
+//!
+//! (i(j−k)ω I − A) h_jk = N_jk − Σ_l [c_l j!k!/((j−l−1)!(k−l)!) + c̄_l j!k!/((j−l)!(k−l−1)!)] h_{j−l,k−l},
+//!
+//! N_jk = j!k! Σ_{m≥2} Σ_{multisets {(a_i,b_i)}, Σ = (j,k)} Tₘ(h_{a₁b₁}, …) / Π(a_i! b_i!) Π(mult!),
+//!
+//! with h₁₀ = q, h₀₁ = q̄, h_kj = h̄_jk, and the resonant c_k of j = k + 1 found from the
+//! solvability condition by a bordered solve [[iωI − A, q], [pᴴ, 0]] (so pᴴh_{k+1,k} = 0).
+//! This reproduces Kuznetsov's formulas term by term: h₂₀ = (2iωI − A)⁻¹B(q,q),
+//! h₁₁ = −A⁻¹B(q,q̄), c₁ = ½pᴴ[C(q,q,q̄) + B(q̄,h₂₀) + 2B(q,h₁₁)], then h₃₀, h₂₁, h₃₁, h₂₂ and
+//! c₂ = (1/12)pᴴ[E(q,q,q,q̄,q̄) + D(q,q,q,h̄₂₀) + 3D(q,q̄,q̄,h₂₀) + 6D(q,q,q̄,h₁₁) + …] as in
+//! MatCont's `nf_GH` and DDE-BifTool's `nmfm_genh`.
+//!
+//! **Normalisation.** c₁, c₂ refer to the coordinate z of W = z q + z̄ q̄ with q as above and
+//! real time τ. The first and second Lyapunov coefficients are l₁ = Re c₁/ω and
+//! l₂ = Re c₂/ω (MatCont's L1, L2; l₂ is Kuznetsov's second Lyapunov coefficient at a
+//! Bautin point, where l₁ = 0). Rescaling q by s scales c₁ by |s|⁻² and c₂ by |s|⁻⁴;
+//! Im c₂ also depends on the (free) resonant part of the cubic coordinate change, Re c₂
+//! does not. Convention-free are the signs and combinations such as Re c₂ α₁/(Re c₁)².
+//!
+//! **Amplitudes.** With μ = ū − ū₀ and α₁ = Re dλ/dū, the radius obeys
+//! ṙ = r(α₁μ + Re c₁ r² + Re c₂ r⁴). The cubic truncation gives r² = −α₁μ/Re c₁, the
+//! quintic the positive roots of Re c₂ r⁴ + Re c₁ r² + α₁μ = 0, with a fold of cycles at
+//! r² = −Re c₁/(2 Re c₂), μ = (Re c₁)²/(4 α₁ Re c₂) when Re c₁ Re c₂ < 0. An output
+//! y = c·W oscillates with half peak-to-peak 2r|c·q| to leading order. These are local
+//! predictions. The cubic one has relative error O(μ). The quintic truncation leaves out
+//! μ ∂_ū(Re c₁) r² and μ² ∂²_ū(Re λ)/2, which are of the same order as Re c₂ r⁴ when
+//! r² = O(μ); it is consistent only near a degenerate point (small l₁, where μ ~ l₁² and
+//! r² ~ l₁ make them higher order). Elsewhere it can be worse than the cubic one (for the
+//! supercritical aerofoil at ū/ū_L = 1.001 the cubic error is 4e-4, the quintic 1e-2),
+//! in particular near a flutter point whose neighbouring mode is close, and a fold far
+//! from ū₀ is out of its reach.
+//!
+//! **Forms.** The forms come from [`Residual::form`] when the model has them, otherwise
+//! from [`Forms`]' matrix-free finite differences of the residual: each complex argument
+//! tuple is reduced by the polarisation identity ([`crate::rom::tensor::polarize`]) to diagonal
+//! values Tₖ(s, …, s), each of those by a discrete Fourier sum to real directional
+//! derivatives along Re(e^{−iθ}s), and each of those by one central stencil.
+//!
+//! ```
+//! use rom_core::{analysis::normal_form, HopfNormalForm};
+//! // ṙ = μr + a r³ in the plane: l₁ = 2a/ω, amplitude √(−μ/a).
+//! let model = HopfNormalForm::new(1.0, -0.5, 0.0, 2.0)?;
+//! let nf = normal_form::hopf(&model, 2.0, &Default::default(), &Default::default())?;
+//! assert_eq!(nf.criticality, normal_form::Criticality::Supercritical);
+//! assert!((nf.l1 + 1.0).abs() < 1e-12);
+//! let amp = nf.amplitude(2.01, "x", 3)?;
+//! assert!((amp[0] - 0.02f64.sqrt()).abs() < 1e-12);
+//! # Ok::<(), rom_core::Error>(())
+//! ```
+
+use crate::error::{Error, Result};
+use crate::integrate::ode::OdeSystem;
+use crate::linalg::eigen::{self, ModeSelector};
+use crate::model::{jacobian, residual_checked, Residual, Theta};
+use crate::rom::tensor::polarize;
+use crate::rom::Rom;
+use faer::linalg::solvers::{DenseSolveCore, Solve};
+use faer::Mat;
+use num_complex::Complex64 as C64;
+use std::cell::Cell;
+use std::collections::BTreeMap;
+
+const ZERO: C64 = C64::new(0.0, 0.0);
+
+/// Stencil half-width L of the finite-difference forms: the central stencil on ±h…±Lh is
+/// exact for residuals polynomial of degree ≤ 2L = 12.
+pub const HALF_WIDTH: usize = 6;
+
+/// Default step for a reduced model, whose right-hand side is a polynomial of degree ≤ 5
+/// in its coordinates: the stencil is exact, and the larger step lowers round-off.
+pub const ROM_STEP: f64 = 0.1;
+
+/// Default relative tolerance below which l₁ counts as zero (see [`Criticality`]).
+pub const DEGENERATE_TOL: f64 = 1e-6;
+
+/// Where the forms B–E come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FormsMethod {
+    /// The model's analytic forms when it has them, otherwise finite differences.
+    Auto,
+    /// The model's analytic forms ([`Residual::form`]); an error if it has none.
+    Analytic,
+    /// Matrix-free finite differences of the residual alone.
+    FiniteDifference,
+}
+
+/// Settings of the normal-form computation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Where the forms come from.
+    pub method: FormsMethod,
+    /// Finite-difference step. `None`: for a full-order model, the best-agreeing of the
+    /// candidate steps [`MODEL_STEPS`] (six computations; the differences to the
+    /// neighbouring steps are reported as `fd_error`), for a reduced model [`ROM_STEP`].
+    pub fd_step: Option<f64>,
+    /// l₁ is degenerate when |Re c₁| ≤ `degenerate_tol` × Σ|terms of c₁| (see
+    /// [`Criticality`]).
+    pub degenerate_tol: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            method: FormsMethod::Auto,
+            fd_step: None,
+            degenerate_tol: DEGENERATE_TOL,
+        }
+    }
+}
+
+/// The multilinear forms Tₖ(x₁, …, x_k) of a residual at its equilibrium W₀ = 0 and one ū,
+/// for complex arguments: analytic, or by finite differences (see the module docs).
+pub struct Forms<'a, M: ?Sized> {
+    model: &'a M,
+    u: f64,
+    /// `None`: analytic; `Some(h)`: finite differences with step h.
+    step: Option<f64>,
+    r0: Vec<f64>,
+    evals: Cell<usize>,
+}
+
+impl<'a, M: Residual + ?Sized> Forms<'a, M> {
+    /// The model's analytic forms at ū; an error naming `method` if it has none.
+    pub fn analytic(model: &'a M, u: f64) -> Result<Self> {
+        let n = model.dim();
+        let x = vec![ZERO; n];
+        let mut out = vec![ZERO; n];
+        if !model.form(2, 0, u, &[&x, &x], &mut out) {
+            return Err(Error::invalid(
+                "method",
+                "\"analytic\" needs a model with analytic forms; use \"fd\"",
+            ));
+        }
+        Ok(Forms {
+            model,
+            u,
+            step: None,
+            r0: Vec::new(),
+            evals: Cell::new(0),
+        })
+    }
+
+    /// Finite-difference forms at ū with state step `step` (> 0).
+    pub fn finite_difference(model: &'a M, u: f64, step: f64) -> Result<Self> {
+        let step = crate::error::positive("fd_step", step)?;
+        let n = model.dim();
+        let mut r0 = vec![0.0; n];
+        residual_checked(model, &vec![0.0; n], Theta::at(u), &mut r0)?;
+        Ok(Forms {
+            model,
+            u,
+            step: Some(step),
+            r0,
+            evals: Cell::new(1),
+        })
+    }
+
+    /// Whether the forms are the model's analytic ones.
+    pub fn is_analytic(&self) -> bool {
+        self.step.is_none()
+    }
+
+    /// Residual evaluations spent so far.
+    pub fn residual_evals(&self) -> usize {
+        self.evals.get()
+    }
+
+    /// Tₖ(x₁, …, x_k), k = `args.len()` ∈ 1..=5, each argument of length n.
+    pub fn eval(&self, args: &[&[C64]]) -> Result<Vec<C64>> {
+        let n = self.model.dim();
+        let k = args.len();
+        let Some(h) = self.step else {
+            let mut out = vec![ZERO; n];
+            if !self.model.form(k, 0, self.u, args, &mut out) {
+                return Err(Error::invalid("method", "the model has no analytic forms"));
+            }
+            return Ok(out);
+        };
+        // Multilinearity: unit max-norm arguments keep the polarisation well scaled.
+        let mut scale = 1.0;
+        let mut unit = Vec::with_capacity(k);
+        for a in args {
+            let s = max_norm(a);
+            if s == 0.0 {
+                return Ok(vec![ZERO; n]);
+            }
+            scale *= s;
+            unit.push(a.iter().map(|x| x / s).collect::<Vec<C64>>());
+        }
+        let refs: Vec<&[C64]> = unit.iter().map(|v| v.as_slice()).collect();
+        let weights = stencil(HALF_WIDTH, k);
+        let mut err = None;
+        let out = polarize(&refs, |s| match self.diagonal(k, s, h, &weights) {
+            Ok(v) => v,
+            Err(e) => {
+                err.get_or_insert(e);
+                vec![ZERO; n]
+            }
+        });
+        match err {
+            Some(e) => Err(e),
+            None => Ok(out.into_iter().map(|x| x * scale).collect()),
+        }
+    }
+
+    /// Tₖ(s, …, s) for complex s from real directions d_t = Re(e^{−iθ_t} s), θ_t = 2πt/N:
+    /// Tₖ(d^k) = 2^{−k} Σ_j C(k,j) e^{−i(k−2j)θ} Tₖ(s^{k−j} s̄^j), and for odd N > k only
+    /// j = 0 survives the average of e^{ikθ_t} Tₖ(d_t^k).
+    fn diagonal(&self, k: usize, s: &[C64], h: f64, weights: &[f64]) -> Result<Vec<C64>> {
+        let n = s.len();
+        let nu = max_norm(s);
+        if nu == 0.0 {
+            return Ok(vec![ZERO; n]);
+        }
+        let big_n = k + 1 + (k & 1);
+        let mut acc = vec![ZERO; n];
+        let mut d = vec![0.0; n];
+        for t in 0..big_n {
+            let theta = 2.0 * std::f64::consts::PI * t as f64 / big_n as f64;
+            let e = C64::from_polar(1.0 / nu, -theta);
+            d.iter_mut().zip(s).for_each(|(di, si)| *di = (e * si).re);
+            let g = self.directional(k, &d, h, weights)?;
+            let ph = C64::from_polar(1.0, k as f64 * theta);
+            acc.iter_mut().zip(&g).for_each(|(a, gi)| *a += ph * gi);
+        }
+        let f = 2f64.powi(k as i32) * factorial(k) / big_n as f64 * nu.powi(k as i32);
+        Ok(acc.into_iter().map(|x| x * f).collect())
+    }
+
+    /// g_k = Tₖ(d, …, d)/k! from the symmetrised central stencil along real d, its 2L
+    /// residuals in one batched call.
+    fn directional(&self, k: usize, d: &[f64], h: f64, weights: &[f64]) -> Result<Vec<f64>> {
+        let n = d.len();
+        let l_max = weights.len();
+        let mut points = vec![0.0; 2 * l_max * n];
+        for (l, pair) in points.chunks_mut(2 * n).enumerate() {
+            let s = (l + 1) as f64 * h;
+            let (plus, minus) = pair.split_at_mut(n);
+            plus.iter_mut().zip(d).for_each(|(x, y)| *x = s * y);
+            minus.iter_mut().zip(d).for_each(|(x, y)| *x = -s * y);
+        }
+        let mut r = vec![0.0; points.len()];
+        self.model
+            .residual_batch(&points, &vec![Theta::at(self.u); 2 * l_max], &mut r)?;
+        crate::model::check_residual_finite(&r, n, 0)?;
+        let mut g = vec![0.0; n];
+        for (wl, pair) in weights.iter().zip(r.chunks(2 * n)) {
+            let (rp, rm) = pair.split_at(n);
+            for i in 0..n {
+                let sym = if k % 2 == 1 {
+                    0.5 * (rp[i] - rm[i])
+                } else {
+                    0.5 * (rp[i] + rm[i]) - self.r0[i]
+                };
+                g[i] += wl * sym;
+            }
+        }
+        self.evals.set(self.evals.get() + 2 * l_max);
+        let hk = h.powi(k as i32);
+        Ok(g.into_iter().map(|x| x / hk).collect())
+    }
+}
+
+/// Weights w_l (l = 1..L) with Σ_l w_l S_l = g_k h^k, where S_l is the symmetrised stencil
+/// value (odd k: (R₊ₗ − R₋ₗ)/2 = Σ_{odd m} g_m (lh)^m; even k: (R₊ₗ + R₋ₗ)/2 − R₀).
+fn stencil(l_max: usize, k: usize) -> Vec<f64> {
+    let parity = (k + 1) % 2;
+    let exps: Vec<i32> = (0..l_max).map(|i| (2 * i + 1 + parity) as i32).collect();
+    let v = Mat::from_fn(l_max, l_max, |l, c| ((l + 1) as f64).powi(exps[c]));
+    let inv = v.full_piv_lu().inverse();
+    let row = exps.iter().position(|&e| e == k as i32).unwrap_or(0);
+    (0..l_max).map(|l| inv[(row, l)]).collect()
+}
+
+fn factorial(k: usize) -> f64 {
+    (1..=k).product::<usize>() as f64
+}
+
+fn max_norm(v: &[C64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.norm()))
+}
+
+fn dot_h(a: &[C64], b: &[C64]) -> C64 {
+    a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
+}
+
+fn conj(v: &[C64]) -> Vec<C64> {
+    v.iter().map(|x| x.conj()).collect()
+}
+
+/// The type of a Hopf bifurcation, from the sign of l₁.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Criticality {
+    /// l₁ < 0: stable limit cycles grow from the flutter point above it.
+    Supercritical,
+    /// l₁ > 0: unstable limit cycles exist on the stable side.
+    Subcritical,
+    /// |Re c₁| ≤ tol × Σ|terms of c₁| (all terms zero included), or, with automatically
+    /// stepped finite-difference forms, ≤ 10 × the estimated error of c₁: a Bautin point,
+    /// or a linear model; the quintic coefficient decides, and the predictions take
+    /// Re c₁ = 0.
+    Degenerate,
+}
+
+impl Criticality {
+    /// "supercritical", "subcritical" or "degenerate".
+    pub fn name(&self) -> &'static str {
+        match self {
+            Criticality::Supercritical => "supercritical",
+            Criticality::Subcritical => "subcritical",
+            Criticality::Degenerate => "degenerate",
+        }
+    }
+}
+
+/// The Hopf normal form at a flutter point (see the module docs for the normalisation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NormalForm {
+    /// The Hopf point ū₀.
+    pub u: f64,
+    /// Frequency ω = Im λ at ū₀.
+    pub omega: f64,
+    /// The critical eigenvalue at ū₀ (real part ≈ 0).
+    pub eigenvalue: C64,
+    /// dλ/dū at ū₀; its real part α₁ is the transversality coefficient.
+    pub dlambda_du: C64,
+    /// Right eigenvector q (A q = iω q, ‖q‖₂ = 1), in the model's coordinates.
+    pub q: Vec<C64>,
+    /// Left eigenvector p (Aᴴ p = −iω p, pᴴq = 1).
+    pub p: Vec<C64>,
+    /// Cubic normal-form coefficient c₁.
+    pub c1: C64,
+    /// Quintic normal-form coefficient c₂.
+    pub c2: C64,
+    /// First Lyapunov coefficient l₁ = Re c₁/ω.
+    pub l1: f64,
+    /// Second Lyapunov coefficient l₂ = Re c₂/ω.
+    pub l2: f64,
+    /// Σ of the magnitudes of the terms of c₁ (the scale of the degeneracy test).
+    pub c1_scale: f64,
+    /// Supercritical, subcritical or degenerate.
+    pub criticality: Criticality,
+    /// Whether analytic forms were used.
+    pub analytic: bool,
+    /// Residual evaluations spent on the forms (0 when analytic).
+    pub residual_evals: usize,
+    /// The finite-difference step used (`None` when analytic).
+    pub fd_step: Option<f64>,
+    /// Estimated errors (|Δc₁|, |Δc₂|) of the finite-difference forms, when the step was
+    /// chosen automatically: the larger difference to the neighbouring candidate steps.
+    pub fd_error: Option<(f64, f64)>,
+    /// |c·q| of each named output y = c·W (states first): y's amplitude is 2r|c·q|.
+    pub gains: Vec<(String, f64)>,
+}
+
+impl NormalForm {
+    /// α₁ = Re dλ/dū.
+    pub fn alpha1(&self) -> f64 {
+        self.dlambda_du.re
+    }
+
+    /// Re c₁ as the predictions use it: zero when l₁ is degenerate.
+    fn re_c1(&self) -> f64 {
+        if self.criticality == Criticality::Degenerate {
+            0.0
+        } else {
+            self.c1.re
+        }
+    }
+
+    /// The limit-cycle radii r > 0 predicted at ū by the cubic (`order` 3) or quintic
+    /// (`order` 5) truncation, ascending; empty where there are none.
+    pub fn radii(&self, u: f64, order: usize) -> Result<Vec<f64>> {
+        let u = crate::error::finite("u", u)?;
+        let mu = u - self.u;
+        let (a, b, c) = (self.c2.re, self.re_c1(), self.alpha1() * mu);
+        // Roots ρ = r² of a ρ² + b ρ + c = 0.
+        let mut rho = Vec::new();
+        match order {
+            3 => {
+                if b != 0.0 {
+                    rho.push(-c / b);
+                }
+            }
+            5 => {
+                if a == 0.0 {
+                    if b != 0.0 {
+                        rho.push(-c / b);
+                    }
+                } else {
+                    let disc = b * b - 4.0 * a * c;
+                    if disc >= 0.0 {
+                        let q = -0.5 * (b + b.signum() * disc.sqrt());
+                        if q != 0.0 {
+                            rho.push(q / a);
+                            rho.push(c / q);
+                        } else {
+                            rho.push(0.0);
+                        }
+                    }
+                }
+            }
+            _ => {
+                return Err(Error::invalid(
+                    "order",
+                    format!("must be 3 or 5, got {}", order as i64),
+                ))
+            }
+        }
+        let mut r: Vec<f64> = rho
+            .into_iter()
+            .filter(|x| *x > 0.0 && x.is_finite())
+            .map(f64::sqrt)
+            .collect();
+        r.sort_by(f64::total_cmp);
+        r.dedup();
+        Ok(r)
+    }
+
+    /// |c·q| of the named state or output; an error naming `state` if there is none.
+    pub fn gain(&self, name: &str) -> Result<f64> {
+        self.gains
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|&(_, g)| g)
+            .ok_or_else(|| {
+                let names: Vec<&str> = self.gains.iter().map(|(n, _)| n.as_str()).collect();
+                Error::invalid(
+                    "state",
+                    format!("no state or output {name:?}; have {}", names.join(", ")),
+                )
+            })
+    }
+
+    /// Predicted amplitudes (half peak-to-peak, leading order 2r|c·q|) of the named state
+    /// or output at ū, ascending; `order` 3 or 5.
+    pub fn amplitude(&self, u: f64, state: &str, order: usize) -> Result<Vec<f64>> {
+        let g = self.gain(state)?;
+        Ok(self
+            .radii(u, order)?
+            .into_iter()
+            .map(|r| 2.0 * r * g)
+            .collect())
+    }
+
+    /// The fold of cycles of the quintic truncation, (ū, r), when Re c₁ Re c₂ < 0.
+    pub fn fold(&self) -> Option<(f64, f64)> {
+        let (b, a, al) = (self.re_c1(), self.c2.re, self.alpha1());
+        if b * a < 0.0 && al != 0.0 {
+            let u = self.u + b * b / (4.0 * a * al);
+            let r = (-b / (2.0 * a)).sqrt();
+            (u.is_finite() && r.is_finite()).then_some((u, r))
+        } else {
+            None
+        }
+    }
+
+    /// The fold as (ū, amplitude of the named state or output).
+    pub fn fold_amplitude(&self, state: &str) -> Result<Option<(f64, f64)>> {
+        let g = self.gain(state)?;
+        Ok(self.fold().map(|(u, r)| (u, 2.0 * r * g)))
+    }
+}
+
+/// The centre-manifold coefficients h_jk (j ≥ k stored; h_kj = h̄_jk).
+struct Manifold {
+    h: BTreeMap<(usize, usize), Vec<C64>>,
+}
+
+impl Manifold {
+    fn get(&self, j: usize, k: usize) -> Option<Vec<C64>> {
+        if j >= k {
+            self.h.get(&(j, k)).cloned()
+        } else {
+            self.h.get(&(k, j)).map(|v| conj(v))
+        }
+    }
+}
+
+/// All multisets of parts (indices into `parts`, non-decreasing) with 2 ≤ size ≤ 5 whose
+/// sum is `rem`.
+fn multisets(
+    parts: &[(usize, usize)],
+    start: usize,
+    rem: (usize, usize),
+    cur: &mut Vec<usize>,
+    out: &mut Vec<Vec<usize>>,
+) {
+    if rem == (0, 0) {
+        if cur.len() >= 2 {
+            out.push(cur.clone());
+        }
+        return;
+    }
+    if cur.len() == 5 {
+        return;
+    }
+    for (i, &(a, b)) in parts.iter().enumerate().skip(start) {
+        if a <= rem.0 && b <= rem.1 {
+            cur.push(i);
+            multisets(parts, i, (rem.0 - a, rem.1 - b), cur, out);
+            cur.pop();
+        }
+    }
+}
+
+/// N_jk (see the module docs) and Σ|pᴴ term| over its terms.
+fn nonlinear<M: Residual + ?Sized>(
+    forms: &Forms<'_, M>,
+    mf: &Manifold,
+    p: &[C64],
+    j: usize,
+    k: usize,
+) -> Result<(Vec<C64>, f64)> {
+    let mut parts = Vec::new();
+    let mut vecs = Vec::new();
+    for a in 0..=j {
+        for b in 0..=k {
+            if (a, b) == (0, 0) || (a, b) == (j, k) {
+                continue;
+            }
+            if let Some(v) = mf.get(a, b) {
+                parts.push((a, b));
+                vecs.push(v);
+            }
+        }
+    }
+    let mut sets = Vec::new();
+    multisets(&parts, 0, (j, k), &mut Vec::new(), &mut sets);
+    let n = p.len();
+    let mut acc = vec![ZERO; n];
+    let mut scale = 0.0;
+    for set in sets {
+        let mut w = factorial(j) * factorial(k);
+        for &i in &set {
+            w /= factorial(parts[i].0) * factorial(parts[i].1);
+        }
+        let mut run = 1;
+        for pair in set.windows(2) {
+            if pair[0] == pair[1] {
+                run += 1;
+                w /= run as f64;
+            } else {
+                run = 1;
+            }
+        }
+        let args: Vec<&[C64]> = set.iter().map(|&i| vecs[i].as_slice()).collect();
+        let t = forms.eval(&args)?;
+        scale += w * dot_h(p, &t).norm();
+        acc.iter_mut().zip(&t).for_each(|(a, x)| *a += x * w);
+    }
+    Ok((acc, scale))
+}
+
+/// The linear solves of the centre-manifold recursion at a Hopf point λ = iω with
+/// A q = iωq, pᴴA = iωpᴴ, pᴴq = 1: (imωI − A) x = b for m = 0, 2, 3, and the bordered
+/// system [[iωI − A, q], [pᴴ, 0]] [x; s] = [b; 0], i.e. s = pᴴb and x with pᴴx = 0. Each
+/// matrix is factorised once, for all the steps of a finite-difference plan.
+enum LinearSolves {
+    /// Dense LUs (small models): of imωI − A for m = 0, 2, 3, and of the bordered matrix.
+    Dense {
+        shifted: Vec<faer::linalg::solvers::FullPivLu<C64>>,
+        bordered: faer::linalg::solvers::FullPivLu<C64>,
+    },
+    /// Sparse LUs of the model's linear part (a matrix or a descriptor pair): of A − imωI,
+    /// and of A − σI at σ = iω(1 + η) next to the critical eigenvalue, where the singular
+    /// bordered system is solved by deflation: x = P(σI − A)⁻¹P(b − sq) with P = I − qpᴴ,
+    /// refined with the exact operator until the residual stops falling.
+    Sparse {
+        linear: Box<crate::linalg::shift_invert::Linear>,
+        shifted: Vec<crate::linalg::shift_invert::ShiftedLu>,
+        near: Box<crate::linalg::shift_invert::ShiftedLu>,
+        q: Vec<C64>,
+        p: Vec<C64>,
+        omega: f64,
+    },
+}
+
+/// The relative offset η of the deflation shift iω(1 + η) from the critical eigenvalue.
+const DEFLATION_OFFSET: f64 = 1e-7;
+
+/// The multiples m of iω at which (imωI − A) is solved.
+const MULTIPLES: [usize; 3] = [0, 2, 3];
+
+impl LinearSolves {
+    fn dense(a: &Mat<f64>, omega: f64, q: &[C64], p: &[C64]) -> Self {
+        let n = a.nrows();
+        let shifted = MULTIPLES
+            .iter()
+            .map(|&m| {
+                let sigma = C64::new(0.0, m as f64 * omega);
+                Mat::from_fn(n, n, |i, j| (if i == j { sigma } else { ZERO }) - a[(i, j)])
+                    .full_piv_lu()
+            })
+            .collect();
+        let sigma = C64::new(0.0, omega);
+        let bordered = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+            (true, true) => (if i == j { sigma } else { ZERO }) - a[(i, j)],
+            (true, false) => q[i],
+            (false, true) => p[j].conj(),
+            (false, false) => ZERO,
+        })
+        .full_piv_lu();
+        LinearSolves::Dense { shifted, bordered }
+    }
+
+    fn sparse(
+        linear: crate::linalg::shift_invert::Linear,
+        omega: f64,
+        q: &[C64],
+        p: &[C64],
+    ) -> Result<Self> {
+        let shifted = MULTIPLES
+            .iter()
+            .map(|&m| linear.shifted(C64::new(0.0, m as f64 * omega)))
+            .collect::<Result<Vec<_>>>()
+            .map_err(|e| match e {
+                Error::InvalidArgument { .. } => Error::invalid(
+                    "u",
+                    "the Hopf normal form is undefined: A has an eigenvalue at 0, 2iω or 3iω \
+                     (resonance)",
+                ),
+                e => e,
+            })?;
+        let near = linear.shifted(C64::new(0.0, omega * (1.0 + DEFLATION_OFFSET)))?;
+        Ok(LinearSolves::Sparse {
+            linear: Box::new(linear),
+            shifted,
+            near: Box::new(near),
+            q: q.to_vec(),
+            p: p.to_vec(),
+            omega,
+        })
+    }
+
+    /// x = (imωI − A)⁻¹ b for m in [`MULTIPLES`].
+    fn shifted(&self, m: usize, b: &[C64]) -> Result<Vec<C64>> {
+        let i = MULTIPLES
+            .iter()
+            .position(|&x| x == m)
+            .expect("a multiple in MULTIPLES");
+        match self {
+            LinearSolves::Dense { shifted, .. } => {
+                let rhs = Mat::from_fn(b.len(), 1, |r, _| b[r]);
+                let x = shifted[i].solve(&rhs);
+                Ok((0..b.len()).map(|r| x[(r, 0)]).collect())
+            }
+            LinearSolves::Sparse { shifted, .. } => {
+                // (A − σI)⁻¹ of the factorisation, negated.
+                let mut x = b.to_vec();
+                shifted[i].solve(&mut x)?;
+                x.iter_mut().for_each(|v| *v = -*v);
+                Ok(x)
+            }
+        }
+    }
+
+    /// The bordered solve: (x, s) with (iωI − A)x + sq = b and pᴴx = 0.
+    fn bordered(&self, b: &[C64]) -> Result<(Vec<C64>, C64)> {
+        match self {
+            LinearSolves::Dense { bordered, .. } => {
+                let n = b.len();
+                let rhs = Mat::from_fn(n + 1, 1, |i, _| if i < n { b[i] } else { ZERO });
+                let x = bordered.solve(&rhs);
+                Ok(((0..n).map(|i| x[(i, 0)]).collect(), x[(n, 0)]))
+            }
+            LinearSolves::Sparse {
+                linear,
+                near,
+                q,
+                p,
+                omega,
+                ..
+            } => {
+                let s = dot_h(p, b);
+                let project = |v: &mut Vec<C64>| {
+                    let c = dot_h(p, v);
+                    v.iter_mut().zip(q).for_each(|(x, qi)| *x -= c * qi);
+                };
+                // r = b − sq lies in the range of iωI − A (pᴴr = 0).
+                let mut r: Vec<C64> = b.iter().zip(q).map(|(bi, qi)| bi - s * qi).collect();
+                let scale = max_norm(&r).max(1e-300);
+                let mut x = vec![ZERO; b.len()];
+                let mut ax = vec![ZERO; b.len()];
+                let mut last = f64::INFINITY;
+                for _ in 0..8 {
+                    // dx = −(A − σ'I)⁻¹ r, projected: the near-singular direction q removed.
+                    let mut dx = r.clone();
+                    near.solve(&mut dx)?;
+                    dx.iter_mut().for_each(|v| *v = -*v);
+                    project(&mut dx);
+                    x.iter_mut().zip(&dx).for_each(|(a, d)| *a += d);
+                    // r = b − sq − (iωI − A)x with the exact operator.
+                    linear.apply(&x, &mut ax)?;
+                    let iw = C64::new(0.0, *omega);
+                    r = b
+                        .iter()
+                        .zip(q)
+                        .zip(x.iter().zip(&ax))
+                        .map(|((bi, qi), (xi, axi))| bi - s * qi - (iw * xi - axi))
+                        .collect();
+                    project(&mut r);
+                    let res = max_norm(&r) / scale;
+                    if res <= 1e-14 || res >= 0.5 * last {
+                        break;
+                    }
+                    last = res;
+                }
+                Ok((x, s))
+            }
+        }
+    }
+}
+
+/// `Ok` when σ = i m ω is not an eigenvalue of A (no strong resonance 1:m with the
+/// critical pair, and no zero eigenvalue for m = 0), judged by the eigenvalue distance.
+fn check_nonresonant(values: &[C64], omega: f64, m: usize) -> Result<()> {
+    let sigma = C64::new(0.0, m as f64 * omega);
+    let scale = values.iter().fold(omega.abs(), |s, l| s.max(l.norm()));
+    if let Some(l) = values.iter().find(|l| (*l - sigma).norm() <= 1e-8 * scale) {
+        return Err(Error::invalid(
+            "u",
+            format!(
+                "the Hopf normal form is undefined: A has the eigenvalue {l:.6} at {m}iω (resonance)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The complex normal-form coefficients c₁, c₂ and the scale of c₁'s terms.
+fn coefficients<M: Residual + ?Sized>(
+    forms: &Forms<'_, M>,
+    solves: &LinearSolves,
+    q: &[C64],
+    p: &[C64],
+) -> Result<(C64, C64, f64)> {
+    let mut mf = Manifold { h: BTreeMap::new() };
+    mf.h.insert((1, 0), q.to_vec());
+    // c[l] is the coefficient of z^{l+1} z̄^l.
+    let mut c: Vec<C64> = vec![ZERO];
+    let mut c1_scale = 0.0;
+    let inv_fact = |x: isize| {
+        if x < 0 {
+            0.0
+        } else {
+            1.0 / factorial(x as usize)
+        }
+    };
+    for (j, k) in [(2, 0), (1, 1), (3, 0), (2, 1), (3, 1), (2, 2), (3, 2)] {
+        let (mut rhs, scale) = nonlinear(forms, &mf, p, j, k)?;
+        let jk = factorial(j) * factorial(k);
+        for (l, cl) in c.iter().enumerate().skip(1) {
+            if l > k {
+                break;
+            }
+            let (ji, ki, li) = (j as isize, k as isize, l as isize);
+            let w1 = jk * inv_fact(ji - li - 1) * inv_fact(ki - li);
+            let w2 = jk * inv_fact(ji - li) * inv_fact(ki - li - 1);
+            let coef = cl * w1 + cl.conj() * w2;
+            if let Some(hv) = mf.get(j - l, k - l) {
+                rhs.iter_mut().zip(&hv).for_each(|(r, x)| *r -= coef * x);
+            }
+        }
+        let h = if j == k + 1 {
+            let (h, s) = solves.bordered(&rhs)?;
+            c.push(s / jk);
+            if (j, k) == (2, 1) {
+                c1_scale = scale / jk;
+            }
+            h
+        } else {
+            solves.shifted(j - k, &rhs)?
+        };
+        if h.iter().any(|x| !(x.re.is_finite() && x.im.is_finite())) {
+            return Err(Error::invalid(
+                "u",
+                format!("the centre-manifold coefficient h{j}{k} is not finite"),
+            ));
+        }
+        mf.h.insert((j, k), h);
+    }
+    Ok((c[1], c[2], c1_scale))
+}
+
+/// Relative size of |Re λ|/|λ| above which ū is not accepted as a Hopf point.
+pub const HOPF_TOL: f64 = 1e-6;
+
+/// `Ok` when the critical eigenvalue λ at `u` lies on the imaginary axis (to [`HOPF_TOL`]).
+fn check_hopf(u: f64, lambda: C64) -> Result<()> {
+    if lambda.re.abs() > HOPF_TOL * lambda.norm() {
+        return Err(Error::invalid(
+            "u",
+            format!(
+                "{u} is not a Hopf point: the critical eigenvalue is {lambda:.6e}; \
+                 use the flutter point"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// How the forms of one normal-form computation are obtained.
+enum FormsPlan {
+    Analytic,
+    /// Finite differences at each candidate step (more than one: selected by agreement).
+    Steps(Vec<f64>),
+}
+
+/// c₁, c₂ from one set of forms.
+struct Coefficients {
+    c1: C64,
+    c2: C64,
+    c1_scale: f64,
+    evals: usize,
+    step: Option<f64>,
+    error: Option<(f64, f64)>,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn coefficients_by<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    plan: &FormsPlan,
+    solves: &LinearSolves,
+    q: &[C64],
+    p: &[C64],
+    omega: f64,
+    ctl: &crate::model::Control<'_>,
+) -> Result<Coefficients> {
+    let steps = match plan {
+        FormsPlan::Analytic => {
+            let forms = Forms::analytic(model, u)?;
+            let (c1, c2, c1_scale) = coefficients(&forms, solves, q, p)?;
+            return Ok(Coefficients {
+                c1,
+                c2,
+                c1_scale,
+                evals: 0,
+                step: None,
+                error: None,
+            });
+        }
+        FormsPlan::Steps(s) => s,
+    };
+    let mut runs = Vec::new();
+    let mut evals = 0;
+    let mut first_err = None;
+    for (i, &h) in steps.iter().enumerate() {
+        ctl.check()?;
+        (ctl.progress)(i, steps.len());
+        let forms = Forms::finite_difference(model, u, h)?;
+        let r = coefficients(&forms, solves, q, p);
+        evals += forms.residual_evals();
+        match r {
+            Ok(c) => runs.push((h, c)),
+            Err(err) => {
+                first_err.get_or_insert(err);
+            }
+        }
+    }
+    (ctl.progress)(steps.len(), steps.len());
+    // Differences between consecutive steps, against scales that do not vanish with c₁ or
+    // c₂: the size s₁ of c₁'s terms, and s₁²/ω for c₂ (r² ~ ω/|c₁| makes c₂r⁴ comparable
+    // to c₁r²). Truncation falls and round-off grows as h decreases; the step that agrees
+    // best with both neighbours is kept, and its larger difference is the error estimate.
+    let diffs: Vec<(f64, (f64, f64))> = runs
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (&w[0].1, &w[1].1);
+            let s1 = a.2.max(a.0.norm()).max(1e-300);
+            let s2 = a.1.norm().max(s1 * s1 / omega.abs()).max(1e-300);
+            let err = ((a.0 - b.0).norm(), (a.1 - b.1).norm());
+            (err.0 / s1 + err.1 / s2, err)
+        })
+        .collect();
+    let pick = |i: usize, err: Option<(f64, f64)>| {
+        let (h, c) = &runs[i];
+        Ok(Coefficients {
+            c1: c.0,
+            c2: c.1,
+            c1_scale: c.2,
+            evals,
+            step: Some(*h),
+            error: err,
+        })
+    };
+    match runs.len() {
+        0 => Err(first_err.unwrap_or_else(|| Error::invalid("fd_step", "no step succeeded"))),
+        1 if steps.len() == 1 => pick(0, None),
+        1 => Err(first_err.unwrap_or_else(|| Error::invalid("fd_step", "one step succeeded"))),
+        2 => pick(0, Some(diffs[0].1)),
+        len => {
+            let i = (1..len - 1)
+                .min_by(|&a, &b| {
+                    let d = |i: usize| diffs[i - 1].0 + diffs[i].0;
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap_or(1);
+            let (l, r) = (diffs[i - 1].1, diffs[i].1);
+            pick(i, Some((l.0.max(r.0), l.1.max(r.1))))
+        }
+    }
+}
+
+/// Candidate steps h of the automatic choice for a full-order model, in state units along
+/// directions of unit max-norm (the stencil reaches 6h). For a smooth residual with
+/// nonlinear scale ρ the truncation error of Tₖ is O((h/ρ)^{13−k}) and the round-off
+/// O(ε/h^k), so the best step depends on the model: for a rational test residual with
+/// ρ ≈ 1 the steps 0.005, 0.01, 0.02 give errors 8e-6, 1e-7, 3e-6 on Re c₂ ≈ −2.8, while a
+/// polynomial residual (the aerofoil) has only round-off and prefers the largest steps.
+/// The candidate that agrees best with both its neighbours is taken.
+pub const MODEL_STEPS: [f64; 6] = [0.005, 0.01, 0.02, 0.04, 0.08, 0.16];
+
+/// A map from a model's coordinates to those the coefficients are reported in.
+type Lift<'a> = dyn Fn(&[C64]) -> Vec<C64> + 'a;
+
+/// The normal form of `model` at `u`. `lift` maps the model's coordinates to those the
+/// coefficients are reported in (none for a full-order model, W = Φz + Φ̄z̄ for a reduced
+/// one): q is scaled to ‖lift(q)‖₂ = 1 (and p to keep pᴴq = 1), so that c₁, c₂, l₁ and l₂
+/// are the same numbers whichever object they are computed from.
+fn normal_form<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    plan: &FormsPlan,
+    opts: &Options,
+    lift: Option<&Lift<'_>>,
+    gains: impl Fn(&[C64]) -> Vec<(String, f64)>,
+    ctl: &crate::model::Control<'_>,
+) -> Result<NormalForm> {
+    let unit = |q: Vec<C64>, p: Vec<C64>| -> (Vec<C64>, Vec<C64>) {
+        let Some(lift) = lift else { return (q, p) };
+        let s = lift(&q).iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+        if s == 0.0 {
+            return (q, p);
+        }
+        (
+            q.iter().map(|x| x / s).collect(),
+            p.iter().map(|x| x * s).collect(),
+        )
+    };
+    // The critical pair and the solves: from the full decomposition of a small model,
+    // by shift-invert on the sparse linear part of a large one (no n × n matrix).
+    let (lambda, q, p, solves) = if crate::stability::is_dense(model, u)? {
+        let a = jacobian(model, u)?;
+        let e = eigen::decompose(a.as_ref())?;
+        let k = eigen::select_modes(&e, &[ModeSelector::Critical])?[0];
+        let lambda = e.values[k];
+        check_hopf(u, lambda)?;
+        for m in MULTIPLES {
+            check_nonresonant(&e.values, lambda.im, m)?;
+        }
+        let (q, p) = unit(e.phi(k)?, e.psi(k)?);
+        let solves = LinearSolves::dense(&a, lambda.im, &q, &p);
+        (lambda, q, p, solves)
+    } else {
+        let e = crate::stability::rightmost(model, u, 1)?;
+        let lambda = e.values[0];
+        check_hopf(u, lambda)?;
+        let (q, p) = unit(e.phi(0)?, e.psi(0)?);
+        let linear = crate::linalg::shift_invert::linear(model, u)?;
+        let solves = LinearSolves::sparse(linear, lambda.im, &q, &p)?;
+        (lambda, q, p, solves)
+    };
+    let omega = lambda.im;
+    let co = coefficients_by(model, u, plan, &solves, &q, &p, omega, ctl)?;
+    let (c1, c2, c1_scale) = (co.c1, co.c2, co.c1_scale);
+    let dlambda_du = eigen::eigenvalue_derivatives(model, u, &[(&q, &p)])?[0];
+    // Finite differences: also below ten times the estimated error of c₁.
+    let noise = co.error.map_or(0.0, |e| 10.0 * e.0);
+    let threshold = (opts.degenerate_tol * c1_scale).max(noise);
+    let criticality = if c1.re.abs() <= threshold || c1_scale == 0.0 {
+        Criticality::Degenerate
+    } else if c1.re < 0.0 {
+        Criticality::Supercritical
+    } else {
+        Criticality::Subcritical
+    };
+    let nf = NormalForm {
+        u,
+        omega,
+        eigenvalue: lambda,
+        dlambda_du,
+        gains: gains(&q),
+        q,
+        p,
+        c1,
+        c2,
+        l1: c1.re / omega,
+        l2: c2.re / omega,
+        c1_scale,
+        criticality,
+        analytic: matches!(plan, FormsPlan::Analytic),
+        residual_evals: co.evals,
+        fd_step: co.step,
+        fd_error: co.error,
+    };
+    if [nf.c1, nf.c2, nf.dlambda_du]
+        .iter()
+        .any(|x| !(x.re.is_finite() && x.im.is_finite()))
+    {
+        return Err(Error::invalid(
+            "u",
+            "the normal-form coefficients are not finite",
+        ));
+    }
+    Ok(nf)
+}
+
+/// The Hopf normal form of a full-order model at its Hopf point ū (find one with
+/// [`eigen::flutter`]); named outputs are the states and [`Residual::outputs`].
+///
+/// `ctl` is told the finite-difference steps done (of the candidates) and can cancel
+/// between them.
+pub fn hopf<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    opts: &Options,
+    ctl: &crate::model::Control<'_>,
+) -> Result<NormalForm> {
+    let u = model.check_u(u)?;
+    let steps = match opts.fd_step {
+        Some(h) => vec![crate::error::positive("fd_step", h)?],
+        None => MODEL_STEPS.to_vec(),
+    };
+    let plan = match opts.method {
+        FormsMethod::Analytic => {
+            Forms::analytic(model, u)?;
+            FormsPlan::Analytic
+        }
+        FormsMethod::FiniteDifference => FormsPlan::Steps(steps),
+        FormsMethod::Auto => match Forms::analytic(model, u) {
+            Ok(_) => FormsPlan::Analytic,
+            Err(_) => FormsPlan::Steps(steps),
+        },
+    };
+    let names = model.state_names();
+    let outputs = model.outputs();
+    let gains = |q: &[C64]| {
+        let mut g: Vec<(String, f64)> = names
+            .iter()
+            .zip(q)
+            .map(|(nm, x)| (nm.clone(), x.norm()))
+            .collect();
+        g.extend(outputs.iter().map(|o| {
+            let y: C64 = o.weights.iter().map(|&(i, c)| q[i] * c).sum();
+            (o.name.clone(), y.norm())
+        }));
+        g
+    };
+    normal_form(model, u, &plan, opts, None, gains, ctl)
+}
+
+/// The Hopf normal form of a reduced model at its Hopf point ū (see [`RomModel`]), from
+/// finite-difference forms with one step (exact for the polynomial); the named outputs
+/// are the full-order states, W = Φz + Φ̄z̄. The coefficients are in the full-order
+/// model's normalisation (‖W(q)‖₂ = 1 for the lifted critical vector), so they equal
+/// [`hopf`]'s of the model for an exact reduced model.
+pub fn hopf_rom(
+    rom: &Rom,
+    u: f64,
+    opts: &Options,
+    ctl: &crate::model::Control<'_>,
+) -> Result<NormalForm> {
+    if opts.method == FormsMethod::Analytic {
+        return Err(Error::invalid(
+            "method",
+            "a reduced model has no analytic forms; use \"fd\" or \"auto\"",
+        ));
+    }
+    let model = RomModel::new(rom);
+    let u = model.check_u(u)?;
+    let h = crate::error::positive("fd_step", opts.fd_step.unwrap_or(ROM_STEP))?;
+    let lift = |q: &[C64]| model.full_order(q);
+    let gains = |q: &[C64]| {
+        let w = model.full_order(q);
+        rom.state_names
+            .iter()
+            .zip(&w)
+            .map(|(nm, x)| (nm.clone(), x.norm()))
+            .collect()
+    };
+    let plan = FormsPlan::Steps(vec![h]);
+    normal_form(&model, u, &plan, opts, Some(&lift), gains, ctl)
+}
+
+/// A reduced model as a [`Residual`] in real coordinates s: (Re z_j, Im z_j) for each
+/// complex mode and Re z_j for each real one (whose z stays real), so that the reduced
+/// dynamics can be analysed like any model (eigenvalues, flutter point, normal form).
+/// Its Jacobian and ū-derivative are exact: central stencils that a polynomial of degree
+/// ≤ 6 in s and ≤ 4 in ū cannot tell from the derivative.
+pub struct RomModel<'a> {
+    rom: &'a Rom,
+    /// For each coordinate: (mode j, whether it is the imaginary part).
+    coords: Vec<(usize, bool)>,
+}
+
+impl<'a> RomModel<'a> {
+    /// The reduced model `rom` as a residual.
+    pub fn new(rom: &'a Rom) -> Self {
+        let mut coords = Vec::new();
+        for (j, &real) in rom.real.iter().enumerate() {
+            coords.push((j, false));
+            if !real {
+                coords.push((j, true));
+            }
+        }
+        RomModel { rom, coords }
+    }
+
+    /// The full-order vector W = Φz + Φ̄z̄ of coordinates s (complex-linearly extended).
+    pub fn full_order(&self, s: &[C64]) -> Vec<C64> {
+        let mut w = vec![ZERO; self.rom.n()];
+        for (&(j, im), x) in self.coords.iter().zip(s) {
+            // z_j = Re + i Im: W += 2 Re(φ_j) Re z_j − 2 Im(φ_j) Im z_j.
+            for (wi, ph) in w.iter_mut().zip(&self.rom.phi[j]) {
+                *wi += x * if im { -2.0 * ph.im } else { 2.0 * ph.re };
+            }
+        }
+        w
+    }
+
+    fn jacobian_at(&self, u: f64) -> Result<Mat<f64>> {
+        let d = self.dim();
+        let (h, th) = (0.1, Theta::at(u));
+        let mut a = Mat::zeros(d, d);
+        let weights = stencil(3, 1);
+        let (mut w, mut rp, mut rm) = (vec![0.0; d], vec![0.0; d], vec![0.0; d]);
+        for c in 0..d {
+            for (l, wl) in weights.iter().enumerate() {
+                w[c] = (l + 1) as f64 * h;
+                self.residual(&w, th, &mut rp)?;
+                w[c] = -w[c];
+                self.residual(&w, th, &mut rm)?;
+                for r in 0..d {
+                    a[(r, c)] += wl * 0.5 * (rp[r] - rm[r]) / h;
+                }
+            }
+            w[c] = 0.0;
+        }
+        Ok(a)
+    }
+}
+
+impl Residual for RomModel<'_> {
+    fn dim(&self) -> usize {
+        self.coords.len()
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.coords
+            .iter()
+            .map(|&(j, im)| format!("{}z{j}", if im { "Im " } else { "Re " }))
+            .collect()
+    }
+
+    fn positive_u(&self) -> bool {
+        self.rom.positive_u
+    }
+
+    fn residual(&self, s: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        let m = self.rom.m();
+        let sys = self.rom.system(theta.u, &vec![0.0; self.rom.n()], None)?;
+        let mut y = vec![0.0; 2 * m];
+        for (&(j, im), x) in self.coords.iter().zip(s) {
+            y[if im { m + j } else { j }] = *x;
+        }
+        let mut dy = vec![0.0; 2 * m];
+        sys.rhs(0.0, &y, &mut dy)?;
+        for (o, &(j, im)) in out.iter_mut().zip(&self.coords) {
+            *o = dy[if im { m + j } else { j }];
+        }
+        Ok(())
+    }
+
+    fn linear_part(&self, u: f64) -> Result<crate::model::LinearPart> {
+        self.jacobian_at(u).map(crate::model::LinearPart::Dense)
+    }
+
+    /// Only the ū-derivative of the Jacobian (k = 1, j = 1), by the five-point stencil,
+    /// exact for the ROM's polynomial of degree ≤ 3 in ū.
+    fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {
+        if (k, j) != (1, 1) {
+            return false;
+        }
+        let h = if self.rom.positive_u {
+            0.25 * u.abs()
+        } else {
+            0.25 * u.abs().max(1.0)
+        };
+        let d = self.dim();
+        let mut da = Mat::<f64>::zeros(d, d);
+        for (c, du) in [(-1.0, 2.0), (8.0, 1.0), (-8.0, -1.0), (1.0, -2.0)] {
+            let Ok(a) = self.jacobian_at(u + du * h) else {
+                return false;
+            };
+            let f = c / (12.0 * h);
+            for r in 0..d {
+                for col in 0..d {
+                    da[(r, col)] += f * a[(r, col)];
+                }
+            }
+        }
+        for (r, o) in out.iter_mut().enumerate().take(d) {
+            *o = (0..d).map(|c| args[0][c] * da[(r, c)]).sum();
+        }
+        true
+    }
+}

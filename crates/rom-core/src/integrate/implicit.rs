@@ -1,0 +1,453 @@
+//! An implicit (BDF) integrator for stiff full-order models, by diffsol with faer's sparse
+//! LU.
+//!
+//! The system is the same Ẇ = R(W, ū) + b_a(τ; W(0)) as [`crate::model::simulate`] runs
+//! with the explicit Dormand–Prince method. diffsol's variable-order BDF method (orders 1
+//! to 5) solves each step's implicit equations by Newton's method with the iteration
+//! matrix I − hγJ, factorised by faer's sparse LU. The Jacobian J = ∂R/∂W is evaluated at
+//! the current state, by Jacobian-vector products ([`Residual::jvp`]: the model's own, or
+//! the default central difference) on a column colouring of its sparsity pattern: columns
+//! that share no row are probed together, so a banded or block-sparse J costs a few
+//! products, not n. The pattern is that of the model's sparse [`Residual::linear_part`]
+//! at the equilibrium (a sparse Jacobian or a pattern; assumed to hold the structural
+//! non-zeros at every state: where it does not, as for a nonlinearity that couples every
+//! state away from equilibrium, Newton's method runs with the partial Jacobian and only
+//! converges more slowly), or full for a model without one (small models). diffsol refreshes J only when Newton's convergence slows.
+//!
+//! A model with a descriptor form E Ẇ = Â W ([`LinearPart::Descriptor`]) is
+//! integrated as E Ẇ = E R(W) with E as diffsol's mass matrix: the iteration matrix
+//! E − hγEJ then has the pattern of Â ∪ E, sparse even where J's rows E⁻¹(·) are full (the
+//! wing's velocity rows), so that each step costs O(n) at any size.
+
+use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
+use crate::integrate::ode::{check_t_eval, OdeSystem, Stats, Trajectory};
+use crate::model::{FullOrder, LinearPart, Residual, Simulation, Theta};
+use diffsol::{
+    FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, LinearOp, Matrix,
+    OdeBuilder, OdeEquations, OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op,
+    ParameterisedOp, UnitCallable, Vector,
+};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use std::cell::{Cell, RefCell};
+use std::sync::atomic::Ordering;
+
+type M = FaerSparseMat<f64>;
+type V = FaerVec<f64>;
+
+/// The full-order system as diffsol equations.
+struct Equations<'m> {
+    model: &'m dyn Residual,
+    sys: &'m dyn OdeSystem,
+    theta: Theta,
+    w0: Vec<f64>,
+    sparsity: SymbolicSparseColMat<usize>,
+    coloring: JacobianColoring<M>,
+    /// The descriptor form E Ẇ = E R(W): E and diffsol's copy of it; the right-hand side
+    /// and its Jacobian-vector products are then E R and E J, whose pattern is Â's.
+    mass: Option<(SparseColMat<usize, f64>, M)>,
+    /// Scratch for R(W) before the product with E.
+    scratch: RefCell<Vec<f64>>,
+    /// The first failure of the model, reported after the step that met it.
+    error: RefCell<Option<Error>>,
+    nfev: Cell<usize>,
+    ctx: FaerContext,
+}
+
+impl Equations<'_> {
+    /// y ← E y in the descriptor form (nothing otherwise).
+    fn times_mass(&self, y: &mut [f64]) {
+        if let Some((e, _)) = &self.mass {
+            let mut x = self.scratch.borrow_mut();
+            x.copy_from_slice(y);
+            mass_product(e, &x, 0.0, y);
+        }
+    }
+
+    fn fail(&self, e: Error, y: &mut [f64]) {
+        // NaN makes diffsol reject the step; the error is reported after it.
+        y.iter_mut().for_each(|v| *v = f64::NAN);
+        self.error.borrow_mut().get_or_insert(e);
+    }
+}
+
+macro_rules! op_types {
+    () => {
+        type T = f64;
+        type V = V;
+        type M = M;
+        type C = FaerContext;
+    };
+}
+
+impl Op for Equations<'_> {
+    op_types!();
+    fn context(&self) -> &FaerContext {
+        &self.ctx
+    }
+    fn nstates(&self) -> usize {
+        self.w0.len()
+    }
+    fn nout(&self) -> usize {
+        self.w0.len()
+    }
+    fn nparams(&self) -> usize {
+        0
+    }
+}
+
+/// R(W, ū) + b_a(τ) and its Jacobian.
+struct Rhs<'a, 'm>(&'a Equations<'m>);
+/// W(0).
+struct Init<'a, 'm>(&'a Equations<'m>);
+/// E of the descriptor form.
+struct Mass<'a, 'm>(&'a Equations<'m>);
+
+macro_rules! sub_op {
+    ($name:ident) => {
+        impl Op for $name<'_, '_> {
+            op_types!();
+            fn context(&self) -> &FaerContext {
+                &self.0.ctx
+            }
+            fn nstates(&self) -> usize {
+                self.0.w0.len()
+            }
+            fn nout(&self) -> usize {
+                self.0.w0.len()
+            }
+            fn nparams(&self) -> usize {
+                0
+            }
+        }
+    };
+}
+sub_op!(Rhs);
+sub_op!(Init);
+sub_op!(Mass);
+
+/// y = E x + βy.
+fn mass_product(e: &SparseColMat<usize, f64>, x: &[f64], beta: f64, y: &mut [f64]) {
+    if beta == 0.0 {
+        y.iter_mut().for_each(|v| *v = 0.0);
+    } else {
+        y.iter_mut().for_each(|v| *v *= beta);
+    }
+    let (s, val) = (e.symbolic(), e.val());
+    for (j, xj) in x.iter().enumerate() {
+        for p in s.col_range(j) {
+            y[s.row_idx()[p]] += val[p] * xj;
+        }
+    }
+}
+
+impl LinearOp for Mass<'_, '_> {
+    fn gemv_inplace(&self, x: &V, _t: f64, beta: f64, y: &mut V) {
+        let (e, _) = self
+            .0
+            .mass
+            .as_ref()
+            .expect("a mass operator only with a descriptor");
+        y.for_each_batch_host([x], |y, [x], _| mass_product(e, x, beta, y));
+    }
+
+    fn matrix_inplace(&self, _t: f64, y: &mut M) {
+        let (_, m) = self
+            .0
+            .mass
+            .as_ref()
+            .expect("a mass operator only with a descriptor");
+        y.copy_from(m);
+    }
+
+    fn sparsity(&self) -> Option<SymbolicSparseColMat<usize>> {
+        self.0
+            .mass
+            .as_ref()
+            .map(|(e, _)| e.symbolic().to_owned().expect("valid pattern"))
+    }
+}
+
+impl diffsol::NonLinearOp for Rhs<'_, '_> {
+    fn call_inplace(&self, x: &V, t: f64, y: &mut V) {
+        let e = self.0;
+        e.nfev.set(e.nfev.get() + 1);
+        y.for_each_batch_host([x], |y, [x], _| match e.sys.rhs(t, x, y) {
+            Ok(()) => e.times_mass(y),
+            Err(err) => e.fail(err, y),
+        });
+    }
+}
+
+impl diffsol::NonLinearOpJacobian for Rhs<'_, '_> {
+    fn jac_mul_inplace(&self, x: &V, _t: f64, v: &V, y: &mut V) {
+        let e = self.0;
+        y.for_each_batch_host([x, v], |y, [x, v], _| match e.model.jvp(x, e.theta, v, y) {
+            Ok(()) => e.times_mass(y),
+            Err(err) => e.fail(err, y),
+        });
+    }
+
+    fn jacobian_inplace(&self, x: &V, t: f64, y: &mut M) {
+        self.0.coloring.jacobian_inplace(self, x, t, y);
+    }
+
+    fn jacobian_sparsity(&self) -> Option<SymbolicSparseColMat<usize>> {
+        Some(self.0.sparsity.clone())
+    }
+}
+
+impl diffsol::ConstantOp for Init<'_, '_> {
+    fn call_inplace(&self, _t: f64, y: &mut V) {
+        let w0 = &self.0.w0;
+        y.for_each_batch_host([], |y, [], _| y.copy_from_slice(w0));
+    }
+}
+
+impl<'a, 'm> OdeEquationsRef<'a> for Equations<'m> {
+    type Mass = Mass<'a, 'm>;
+    type Rhs = Rhs<'a, 'm>;
+    type Root = ParameterisedOp<'a, UnitCallable<M>>;
+    type Init = Init<'a, 'm>;
+    type Out = ParameterisedOp<'a, UnitCallable<M>>;
+    type Reset = ParameterisedOp<'a, UnitCallable<M>>;
+}
+
+impl<'m> OdeEquations for Equations<'m> {
+    fn rhs(&self) -> Rhs<'_, 'm> {
+        Rhs(self)
+    }
+    fn mass(&self) -> Option<Mass<'_, 'm>> {
+        self.mass.as_ref().map(|_| Mass(self))
+    }
+    fn init(&self) -> Init<'_, 'm> {
+        Init(self)
+    }
+    fn set_params(&mut self, _p: &V) {}
+    fn get_params(&self, _p: &mut V) {}
+}
+
+/// The (row, column) entries of a sparse matrix, checked to be n × n.
+fn entries(a: &SparseColMat<usize, f64>, n: usize, what: &str) -> Result<Vec<(usize, usize)>> {
+    if a.nrows() != n || a.ncols() != n {
+        return Err(Error::residual(format!(
+            "{what} returned a {} × {} matrix for a model of dimension {n}",
+            a.nrows(),
+            a.ncols()
+        )));
+    }
+    let s = a.symbolic();
+    Ok((0..n)
+        .flat_map(|j| s.col_range(j).map(move |p| (s.row_idx()[p], j)))
+        .collect())
+}
+
+/// The structural pattern of the Jacobian of the right-hand side diffsol sees, with the
+/// diagonal (the iteration matrix E − hγJ has it): Â ∪ E of the descriptor form, else the
+/// model's sparse Jacobian, else full.
+fn pattern<S: Residual + ?Sized>(
+    model: &S,
+    u: f64,
+    descriptor: Option<&crate::model::SparseDescriptor>,
+) -> Result<Vec<(usize, usize)>> {
+    let n = model.dim();
+    let mut nz = match descriptor {
+        Some((e, a)) => {
+            let mut nz = entries(a, n, "the descriptor matrix Â")?;
+            nz.extend(entries(e, n, "the mass matrix E")?);
+            nz
+        }
+        None => match model.linear_part(u)? {
+            LinearPart::Sparse(a) => entries(&a, n, "the sparse Jacobian")?,
+            LinearPart::Pattern(p) => p.entries(),
+            _ => return Ok((0..n).flat_map(|j| (0..n).map(move |i| (i, j))).collect()),
+        },
+    };
+    nz.extend((0..n).map(|i| (i, i)));
+    nz.sort_unstable_by_key(|&(i, j)| (j, i));
+    nz.dedup();
+    Ok(nz)
+}
+
+/// Integrates the full-order model as `sim` asks (no gust) with the BDF method, at the
+/// tolerances, step limit and divergence guard of `sim.options` (its step-size settings
+/// do not apply), returning what `sim.record` names at `sim.t_eval` or at every step. `stats.accepted` counts steps,
+/// `stats.rejected` the error-test and Newton failures, `stats.nfev` right-hand sides
+/// (the Jacobian-vector products of the Jacobian evaluations not included).
+///
+/// Fails with [`Error::Integration`] when the state leaves the divergence guard, becomes non-finite or the step size collapses, and with the
+/// model's [`Error::Residual`] when its residual fails.
+pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result<Trajectory> {
+    let n = model.dim();
+    let (u, t_end, w0, t_eval) = (sim.u, sim.t_end, sim.w0, sim.t_eval);
+    let opts = &sim.options;
+    opts.validate()?;
+    positive("t_end", t_end)?;
+    finite_vector("w0", w0, n)?;
+    sim.check_record(n)?;
+    if sim.gust.is_some() {
+        return Err(Error::invalid(
+            "gust",
+            "the implicit integrator runs responses without a gust; use the explicit one",
+        ));
+    }
+    if let Some(te) = t_eval {
+        check_t_eval(te, 0.0, t_end)?;
+        non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
+    }
+    let sys = FullOrder::new(model, u, w0, None)?;
+    // A failure on a non-finite state after the residual returned non-finite values at a
+    // finite state is the residual's (see `FullOrder::blame`).
+    let run = || -> Result<Trajectory> {
+        let descriptor = match crate::model::resolved_linear_part(model, u)? {
+            LinearPart::Descriptor(e, a) => Some((e, a)),
+            _ => None,
+        };
+        let nz = pattern(model, u, descriptor.as_ref())?;
+        let ctx = FaerContext::default();
+        let mass = match descriptor {
+            Some((e, _)) => {
+                // `entries` lists E's (row, column) in the order of its values.
+                let idx = entries(&e, n, "the mass matrix E")?;
+                let m = M::try_from_triplets(n, n, idx, e.val().to_vec(), ctx)
+                    .map_err(|err| Error::residual(format!("the mass matrix E: {err}")))?;
+                Some((e, m))
+            }
+            None => None,
+        };
+        let sparsity = <SymbolicSparseColMat<usize> as diffsol::matrix::sparsity::MatrixSparsity<
+            M,
+        >>::try_from_indices(n, n, nz.clone())
+        .map_err(|e| Error::residual(format!("sparsity pattern: {e}")))?;
+        let coloring = JacobianColoring::new(&sparsity, &nz, ctx);
+        let wrapped = Wrap(model);
+        let eqn = Equations {
+            model: &wrapped,
+            sys: &sys,
+            theta: Theta::at(u),
+            w0: w0.to_vec(),
+            sparsity,
+            coloring,
+            mass,
+            scratch: RefCell::new(vec![0.0; n]),
+            error: RefCell::new(None),
+            nfev: Cell::new(0),
+            ctx,
+        };
+        let mut problem = OdeBuilder::<M>::new()
+            .rtol(opts.rtol)
+            .atol([opts.atol])
+            .build_from_eqn(eqn)
+            .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
+        // diffsol stops at 5000 steps by default; the limit here is the options' max_steps.
+        problem.ode_options.max_number_timesteps = opts.max_steps + 1;
+        let eqn = &problem.eqn;
+        let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
+        let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(|_| {
+            eqn.error
+                .borrow_mut()
+                .take()
+                .unwrap_or(fail(0.0, Failure::NonFinite))
+        })?;
+        solver
+            .set_stop_time(t_end)
+            .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
+
+        let guard = opts.divergence_guard;
+        let (mut ts, mut ys) = (Vec::new(), Vec::new());
+        let mut next_out = 0;
+        if let Some(te) = t_eval {
+            while next_out < te.len() && te[next_out] <= 0.0 {
+                ts.push(te[next_out]);
+                sim.record.push(w0, &mut ys);
+                next_out += 1;
+            }
+        } else {
+            ts.push(0.0);
+            sim.record.push(w0, &mut ys);
+        }
+        loop {
+            let step = solver.step();
+            if let Some(e) = eqn.error.borrow_mut().take() {
+                return Err(e);
+            }
+            let state = solver.state();
+            let t = state.t;
+            let reason = step.map_err(|_| {
+                let y = state.y.clone_as_vec();
+                if y.iter().all(|v| v.is_finite()) {
+                    fail(t, Failure::StepUnderflow { h: state.h })
+                } else {
+                    fail(t, Failure::NonFinite)
+                }
+            })?;
+            let y = state.y.clone_as_vec();
+            if !y.iter().all(|v| v.is_finite()) {
+                return Err(fail(t, Failure::NonFinite));
+            }
+            let big = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if big > guard {
+                return Err(fail(t, Failure::Diverged { norm: big, guard }));
+            }
+            match t_eval {
+                Some(te) => {
+                    while next_out < te.len() && te[next_out] <= t {
+                        let w = solver
+                            .interpolate(te[next_out])
+                            .map_err(|_| fail(t, Failure::NonFinite))?;
+                        ts.push(te[next_out]);
+                        sim.record.push(&w.clone_as_vec(), &mut ys);
+                        next_out += 1;
+                    }
+                }
+                None => {
+                    ts.push(t);
+                    sim.record.push(&y, &mut ys);
+                }
+            }
+            let st = solver.get_statistics();
+            if matches!(reason, OdeSolverStopReason::TstopReached) || t >= t_end {
+                let stats = Stats {
+                    nfev: eqn.nfev.get(),
+                    accepted: st.number_of_steps,
+                    rejected: st.number_of_error_test_failures
+                        + st.number_of_nonlinear_solver_fails,
+                };
+                return Ok(Trajectory {
+                    t: ts,
+                    y: ys,
+                    n: sim.recorded_len(n),
+                    stats,
+                    events: Vec::new(),
+                    end: crate::integrate::ode::End::Completed,
+                });
+            }
+            if st.number_of_steps >= opts.max_steps {
+                return Err(fail(
+                    t,
+                    Failure::StepLimit {
+                        steps: opts.max_steps,
+                    },
+                ));
+            }
+            if sim.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return Err(fail(t, Failure::Interrupted));
+            }
+        }
+    };
+    run().map_err(|e| sys.blame(e))
+}
+
+/// A `Residual` as a trait object.
+struct Wrap<'a, S: Residual + ?Sized>(&'a S);
+
+impl<S: Residual + ?Sized> Residual for Wrap<'_, S> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        self.0.residual(w, theta, out)
+    }
+    fn jvp(&self, w: &[f64], theta: Theta, v: &[f64], out: &mut [f64]) -> Result<()> {
+        self.0.jvp(w, theta, v, out)
+    }
+}

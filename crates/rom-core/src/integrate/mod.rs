@@ -1,0 +1,5 @@
+//! Time integration of any model or ROM.
+
+#[cfg(feature = "bdf")]
+pub mod implicit;
+pub mod ode;

@@ -1,0 +1,5 @@
+//! The linear algebra of the method: Jacobians, eigenpairs and their scaling.
+
+pub mod eigen;
+pub mod fd_jacobian;
+pub mod shift_invert;

@@ -1,0 +1,1504 @@
+//! A few eigenpairs of a large sparse Jacobian by shift-invert Krylov–Schur, and the flutter
+//! point by Newton iteration on the critical eigenvalue.
+//!
+//! For a shift σ ∈ ℂ the operator (A − σI)⁻¹ has the eigenvalues μ = 1/(λ − σ) with the same
+//! eigenvectors as A, so its eigenvalues of largest modulus belong to the λ nearest σ. A
+//! Krylov–Schur iteration finds them, each application of the operator one pair of
+//! triangular solves with faer's sparse LU of A − σI. The left eigenvectors (Aᴴψ = λ̄ψ) come
+//! from the same factorisation: (A − σI)⁻ᴴ = (Aᴴ − σ̄I)⁻¹ has the eigenvalues μ̄ and the
+//! eigenvectors ψ (the two Krylov runs go in parallel). Each left vector is matched to its
+//! right one by eigenvalue and overlap (ψᵢᴴφⱼ = 0 for λᵢ ≠ λⱼ), each eigenvalue is refined by one two-sided inverse step (the Rayleigh quotient of
+//! (A − σI)⁻¹, which unlike ψᴴAφ/ψᴴφ never multiplies a stiff A), and the pairs are
+//! scaled biorthonormally as in [`crate::linalg::eigen`]: ψᴴφ = 1 for a complex λ, φ and ψ real
+//! with ψᴴφ = ½ for a real one.
+//!
+//! Nothing on this path is dense n × n when the model provides
+//! a sparse [`crate::model::LinearPart`]: memory is O(n·p + nnz(LU)) with a Krylov space of
+//! p = max(2k + 12, 48) vectors. (faer's own `matrix_free::eigen::partial_eigen` keeps at
+//! least 64 vectors and orthogonalises one column at a time; on the test model with
+//! n = 10⁵ it took six times longer and three times the memory, hence the compact
+//! implementation here.) A model without a sparse Jacobian falls back to the dense
+//! [`crate::model::jacobian`], converted to sparse: fine for small models only.
+//!
+//! A model with a descriptor form E Ẇ = Â W ([`crate::model::LinearPart::Descriptor`], A = E⁻¹Â)
+//! is solved without forming A, whose rows E⁻¹(·) may be dense: (A − σI)⁻¹ = (Â − σE)⁻¹E
+//! and (A − σI)⁻ᴴ = Eᴴ(Â − σE)⁻ᴴ, one sparse LU of Â − σE, and Ax = E⁻¹(Âx) by a sparse
+//! LU of E ([`Linear`]).
+
+use crate::error::{finite, positive, Error, Result};
+use crate::linalg::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
+use crate::model::{LinearPart, Residual};
+use faer::linalg::solvers::SolveCore;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
+use faer::{Conj, Mat, MatMut};
+use num_complex::Complex64 as C64;
+use rayon::prelude::*;
+use std::sync::{Arc, OnceLock};
+
+/// |ψᴴφ| / (|ψ||φ|) above which a left vector belongs to a right one: the inverse of the
+/// largest eigenvalue condition number accepted (a left vector of another eigenvalue is
+/// orthogonal to φ up to rounding).
+const MATCH_OVERLAP: f64 = 1e-6;
+
+/// Tolerances and limits of the shift-invert solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Krylov–Schur convergence: a Ritz pair of (A − σI)⁻¹ is accepted when its residual is
+    /// below `tol` times the largest Ritz value's modulus.
+    pub tol: f64,
+    /// Largest number of Krylov–Schur restarts.
+    pub max_restarts: usize,
+    /// Eigenvalues with |Im λ| ≤ `real_tol`·|λ| count as real (their vectors are made real).
+    pub real_tol: f64,
+    /// Newton iteration of [`flutter`]: convergence when |Δū| ≤ `u_tol`·ū.
+    pub u_tol: f64,
+    /// Largest number of Newton steps of [`flutter`].
+    pub max_newton: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            tol: 1e-12,
+            max_restarts: 1000,
+            real_tol: 1e-9,
+            u_tol: 1e-13,
+            max_newton: 60,
+        }
+    }
+}
+
+impl Options {
+    /// Checks every field, naming the offending one.
+    pub fn validate(&self) -> Result<()> {
+        positive("tol", self.tol)?;
+        positive("real_tol", self.real_tol)?;
+        positive("u_tol", self.u_tol)?;
+        if self.max_restarts == 0 {
+            return Err(Error::invalid("max_restarts", "must be at least 1"));
+        }
+        if self.max_newton == 0 {
+            return Err(Error::invalid("max_newton", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// The Jacobian A(ū) as a sparse matrix ([`crate::model::sparse_jacobian`]).
+pub use crate::model::sparse_jacobian;
+
+/// An LU factorisation computed when first needed.
+type LazyLu = OnceLock<Lu<usize, C64>>;
+
+/// The linear part A(ū) of a model as the shift-invert solves see it: a sparse matrix A,
+/// or a sparse descriptor pair (E, Â) with A = E⁻¹Â never formed.
+#[derive(Debug, Clone)]
+pub struct Linear {
+    /// A, or Â of the descriptor pair.
+    a: SparseColMat<usize, f64>,
+    /// E and, once [`Linear::apply`] needs it, its LU factorisation (None: E = I).
+    e: Option<(Arc<SparseColMat<usize, f64>>, LazyLu)>,
+    /// The sparsity of Â − σE, one for every σ (and every ū with the same sparsity
+    /// pattern, [`Linear::share_analysis`]).
+    shape: OnceLock<Arc<Shape>>,
+}
+
+/// The sparsity of Â − σE for every σ: the merged pattern, where Â's and E's entries sit in
+/// its values, and its symbolic LU analysis.
+#[derive(Debug)]
+struct Shape {
+    pattern: SymbolicSparseColMat<usize>,
+    a_pos: Vec<usize>,
+    e_pos: Vec<usize>,
+    analysis: SymbolicLu<usize>,
+}
+
+impl Linear {
+    /// A sparse square matrix A.
+    pub fn matrix(a: SparseColMat<usize, f64>) -> Result<Self> {
+        if a.nrows() != a.ncols() {
+            return Err(Error::invalid("a", "must be square"));
+        }
+        Ok(Linear {
+            a,
+            e: None,
+            shape: OnceLock::new(),
+        })
+    }
+
+    /// The pencil E Ẇ = Â W: A = E⁻¹Â with E invertible (factorised when first needed).
+    pub fn descriptor(e: SparseColMat<usize, f64>, a: SparseColMat<usize, f64>) -> Result<Self> {
+        let n = a.nrows();
+        if a.ncols() != n || e.nrows() != n || e.ncols() != n {
+            return Err(Error::invalid(
+                "e",
+                format!(
+                    "E ({} × {}) and Â ({} × {}) must be square of one size",
+                    e.nrows(),
+                    e.ncols(),
+                    a.nrows(),
+                    a.ncols()
+                ),
+            ));
+        }
+        if let Some(v) = e.val().iter().find(|v| !v.is_finite()) {
+            return Err(Error::invalid("e", format!("must be finite, has {v}")));
+        }
+        Ok(Linear {
+            a,
+            e: Some((Arc::new(e), OnceLock::new())),
+            shape: OnceLock::new(),
+        })
+    }
+
+    /// Takes over the sparsity and symbolic analysis of `other` (the same model at another
+    /// ū) when the two have the same pattern, so that a factorisation here is numeric only.
+    pub fn share_analysis(&self, other: &Linear) {
+        let same = |x: SparseColMatRef<'_, usize, f64>, y: SparseColMatRef<'_, usize, f64>| {
+            let (x, y) = (x.symbolic(), y.symbolic());
+            x.nrows() == y.nrows() && x.col_ptr() == y.col_ptr() && x.row_idx() == y.row_idx()
+        };
+        let e_same = match (&self.e, &other.e) {
+            (None, None) => true,
+            (Some((x, _)), Some((y, _))) => same((**x).as_ref(), (**y).as_ref()),
+            _ => false,
+        };
+        if let Some(s) = other.shape.get() {
+            if e_same && same(self.a.as_ref(), other.a.as_ref()) {
+                let _ = self.shape.set(s.clone());
+            }
+        }
+    }
+
+    /// The dimension n.
+    pub fn dim(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// y = A x (Âx followed by a solve with E for a descriptor pair).
+    pub fn apply(&self, x: &[C64], y: &mut [C64]) -> Result<()> {
+        apply(self.a.as_ref(), x, y);
+        if let Some((e, lu)) = &self.e {
+            let n = self.dim();
+            let lu = match lu.get() {
+                Some(lu) => lu,
+                None => {
+                    let ec = complex((**e).as_ref())?;
+                    let symbolic = SymbolicLu::try_new(ec.symbolic())
+                        .map_err(|e| Error::invalid("e", format!("symbolic LU failed: {e:?}")))?;
+                    let f = Lu::try_new_with_symbolic(symbolic, ec.as_ref())
+                        .map_err(|_| Error::invalid("e", "is singular"))?;
+                    lu.get_or_init(|| f)
+                }
+            };
+            lu.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(y, n, 1));
+            if !y.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+                return Err(Error::invalid("e", "is singular"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Computes the sparsity and symbolic analysis of Â − σE now, once for the factorisations
+    /// that follow (which may run in parallel).
+    pub fn analyse(&self) -> Result<()> {
+        if self.shape.get().is_none() {
+            let e_entries = e_entries(self.a.nrows(), self.e.as_ref().map(|(e, _)| e));
+            let sh = Arc::new(Shape::new(self.a.as_ref(), &e_entries)?);
+            let _ = self.shape.set(sh);
+        }
+        Ok(())
+    }
+
+    /// The factorisation of A − σI.
+    pub fn shifted(&self, sigma: C64) -> Result<ShiftedLu> {
+        ShiftedLu::build(
+            self.a.as_ref(),
+            self.e.as_ref().map(|(e, _)| e),
+            sigma,
+            &self.shape,
+        )
+    }
+}
+
+/// The linear part of a model at ū as the pencil that shift-invert factors: its
+/// descriptor pair (E, Â) when it has one, else its sparse Jacobian
+/// ([`crate::model::linear_part`]).
+pub fn linear<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Linear> {
+    match crate::model::linear_part(model, u)? {
+        LinearPart::Descriptor(e, a) => Linear::descriptor(e, a).map_err(|err| {
+            Error::residual(format!("the descriptor pair (E, Â) is unusable: {err}"))
+        }),
+        LinearPart::Sparse(a) => Linear::matrix(a),
+        _ => Linear::matrix(sparse_jacobian(model, u)?),
+    }
+}
+
+/// A copy of a sparse matrix.
+fn owned(a: SparseColMatRef<'_, usize, f64>) -> Result<SparseColMat<usize, f64>> {
+    let s = a
+        .symbolic()
+        .to_owned()
+        .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
+    Ok(SparseColMat::new(s, a.val().to_vec()))
+}
+
+/// A real sparse matrix as a complex one.
+fn complex(a: SparseColMatRef<'_, usize, f64>) -> Result<SparseColMat<usize, C64>> {
+    let (s, val) = (a.symbolic(), a.val());
+    let rows = s.row_idx();
+    let mut t = Vec::with_capacity(val.len());
+    for j in 0..a.ncols() {
+        for p in s.col_range(j) {
+            t.push(Triplet::new(rows[p], j, C64::new(val[p], 0.0)));
+        }
+    }
+    SparseColMat::try_new_from_triplets(a.nrows(), a.ncols(), &t)
+        .map_err(|e| Error::invalid("a", format!("{e:?}")))
+}
+
+/// y = Aᵀ x for a real sparse A and a complex x.
+fn apply_transpose(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
+    let (s, val) = (a.symbolic(), a.val());
+    let rows = s.row_idx();
+    for (j, yj) in y.iter_mut().enumerate().take(a.ncols()) {
+        *yj = s.col_range(j).map(|p| x[rows[p]] * val[p]).sum();
+    }
+}
+
+/// y = A x for a real sparse A and a complex x.
+pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
+    y.iter_mut().for_each(|v| *v = C64::new(0.0, 0.0));
+    let (s, val) = (a.symbolic(), a.val());
+    let rows = s.row_idx();
+    for (j, &xj) in x.iter().enumerate().take(a.ncols()) {
+        for p in s.col_range(j) {
+            y[rows[p]] += xj * val[p];
+        }
+    }
+}
+
+/// The sparse LU factorisation of A − σI, for solves with A − σI and with its adjoint
+/// Aᴴ − σ̄I; the shift can be moved at the cost of a numeric refactorisation only. For a
+/// descriptor pair (A = E⁻¹Â) it factorises Â − σE and applies E around the solves.
+#[derive(Debug, Clone)]
+pub struct ShiftedLu {
+    lu: Lu<usize, C64>,
+    symbolic: SymbolicLu<usize>,
+    /// Â − σE, and the positions of E's entries in its values with their values.
+    shifted: SparseColMat<usize, C64>,
+    shift_entries: Vec<(usize, f64)>,
+    e: Option<Arc<SparseColMat<usize, f64>>>,
+    n: usize,
+    sigma: C64,
+}
+
+/// E's entries (i, j, e_ij) column by column: the identity's diagonal without a descriptor.
+fn e_entries(n: usize, e: Option<&Arc<SparseColMat<usize, f64>>>) -> Vec<(usize, usize, f64)> {
+    match e {
+        None => (0..n).map(|j| (j, j, 1.0)).collect(),
+        Some(e) => {
+            let (es, ev) = (e.symbolic(), e.val());
+            (0..n)
+                .flat_map(|j| es.col_range(j).map(move |p| (es.row_idx()[p], j, ev[p])))
+                .collect()
+        }
+    }
+}
+
+impl Shape {
+    /// The merged pattern of Â and E's entries, their positions in it, and its analysis.
+    fn new(a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> Result<Self> {
+        let n = a.nrows();
+        let s = a.symbolic();
+        let a_entries: Vec<(usize, usize)> = (0..n)
+            .flat_map(|j| s.col_range(j).map(move |p| (s.row_idx()[p], j)))
+            .collect();
+        let t: Vec<Triplet<usize, usize, f64>> = a_entries
+            .iter()
+            .copied()
+            .chain(e_entries.iter().map(|&(i, j, _)| (i, j)))
+            .map(|(i, j)| Triplet::new(i, j, 0.0))
+            .collect();
+        let merged = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &t)
+            .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
+        let pattern = merged
+            .symbolic()
+            .to_owned()
+            .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
+        let at = |(i, j): (usize, usize)| -> usize {
+            let range = pattern.col_range(j);
+            let start = range.start;
+            start
+                + pattern.row_idx()[range]
+                    .binary_search(&i)
+                    .expect("the entry was inserted")
+        };
+        let a_pos = a_entries.into_iter().map(at).collect();
+        let e_pos = e_entries.iter().map(|&(i, j, _)| at((i, j))).collect();
+        let analysis = SymbolicLu::try_new(pattern.as_ref())
+            .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
+        Ok(Shape {
+            pattern,
+            a_pos,
+            e_pos,
+            analysis,
+        })
+    }
+}
+
+impl ShiftedLu {
+    /// Factorises A − σI (A square, finite).
+    pub fn new(a: SparseColMatRef<'_, usize, f64>, sigma: C64) -> Result<Self> {
+        Self::build(a, None, sigma, &OnceLock::new())
+    }
+
+    /// Factorises Â − σE (E = I when `None`) on the sparsity `shape` (computed here when
+    /// empty): the values are filled in place, the symbolic analysis reused.
+    fn build(
+        a: SparseColMatRef<'_, usize, f64>,
+        e: Option<&Arc<SparseColMat<usize, f64>>>,
+        sigma: C64,
+        shape: &OnceLock<Arc<Shape>>,
+    ) -> Result<Self> {
+        let n = a.nrows();
+        if a.ncols() != n {
+            return Err(Error::invalid("a", "must be square"));
+        }
+        finite("sigma", sigma.re)?;
+        finite("sigma", sigma.im)?;
+        if let Some(v) = a.val().iter().find(|v| !v.is_finite()) {
+            return Err(Error::invalid("a", format!("must be finite, has {v}")));
+        }
+        let (s, val) = (a.symbolic(), a.val());
+        let e_entries = e_entries(n, e);
+        let shape = match shape.get() {
+            Some(sh) => sh.clone(),
+            None => {
+                let sh = Arc::new(Shape::new(a, &e_entries)?);
+                shape.get_or_init(|| sh).clone()
+            }
+        };
+        let mut values = vec![C64::new(0.0, 0.0); shape.pattern.compute_nnz()];
+        for (p, v) in shape.a_pos.iter().zip(val) {
+            values[*p] += C64::new(*v, 0.0);
+        }
+        for (p, &(_, _, v)) in shape.e_pos.iter().zip(&e_entries) {
+            values[*p] -= sigma * v;
+        }
+        let shifted = SparseColMat::new(shape.pattern.clone(), values);
+        let shift_entries = shape
+            .e_pos
+            .iter()
+            .zip(&e_entries)
+            .map(|(p, &(_, _, v))| (*p, v))
+            .collect();
+        debug_assert_eq!(s.compute_nnz(), shape.a_pos.len());
+        let symbolic = shape.analysis.clone();
+        let lu = Lu::try_new_with_symbolic(symbolic.clone(), shifted.as_ref())
+            .map_err(|_| singular(sigma))?;
+        let f = ShiftedLu {
+            lu,
+            symbolic,
+            shifted,
+            shift_entries,
+            e: e.cloned(),
+            n,
+            sigma,
+        };
+        f.check()?;
+        Ok(f)
+    }
+
+    /// Moves the shift to `sigma`: the diagonal changes, the symbolic analysis is kept.
+    pub fn reshift(&mut self, sigma: C64) -> Result<()> {
+        finite("sigma", sigma.re)?;
+        finite("sigma", sigma.im)?;
+        let d = self.sigma - sigma;
+        let val = self.shifted.val_mut();
+        for &(p, v) in &self.shift_entries {
+            val[p] += d * v;
+        }
+        self.sigma = sigma;
+        self.lu = Lu::try_new_with_symbolic(self.symbolic.clone(), self.shifted.as_ref())
+            .map_err(|_| singular(sigma))?;
+        self.check()
+    }
+
+    /// A zero pivot shows as a non-finite solution.
+    fn check(&self) -> Result<()> {
+        let mut x = vec![C64::new(1.0, 0.0); self.n];
+        self.solve(&mut x)
+    }
+
+    /// The shift σ.
+    pub fn sigma(&self) -> C64 {
+        self.sigma
+    }
+
+    /// x ← (A − σI)⁻¹ x (= (Â − σE)⁻¹E x).
+    pub fn solve(&self, x: &mut [C64]) -> Result<()> {
+        if let Some(e) = &self.e {
+            let t = x.to_vec();
+            apply((**e).as_ref(), &t, x);
+        }
+        self.lu
+            .solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(x, self.n, 1));
+        check_solution(x, self.sigma)
+    }
+
+    /// x ← (A − σI)⁻ᴴ x = (Aᴴ − σ̄I)⁻¹ x (= Eᵀ(Â − σE)⁻ᴴ x).
+    pub fn solve_adjoint(&self, x: &mut [C64]) -> Result<()> {
+        self.lu.solve_transpose_in_place_with_conj(
+            Conj::Yes,
+            MatMut::from_column_major_slice_mut(x, self.n, 1),
+        );
+        if let Some(e) = &self.e {
+            let t = x.to_vec();
+            apply_transpose((**e).as_ref(), &t, x);
+        }
+        check_solution(x, self.sigma)
+    }
+}
+
+fn singular(sigma: C64) -> Error {
+    Error::invalid(
+        "sigma",
+        format!("A − σI is singular at σ = {sigma}: σ is an eigenvalue; move the shift"),
+    )
+}
+
+fn check_solution(x: &[C64], sigma: C64) -> Result<()> {
+    if x.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+        Ok(())
+    } else {
+        Err(singular(sigma))
+    }
+}
+
+/// (A − σI)⁻¹, or (A − σI)⁻ᴴ when `adjoint`, applied by the solves of one factorisation.
+struct Inverse<'a> {
+    f: &'a ShiftedLu,
+    adjoint: bool,
+}
+
+/// A fixed, well-spread start vector (a Weyl sequence: no zero entries, no structure).
+fn start_vector(n: usize) -> Vec<C64> {
+    let g = 0.618_033_988_749_894_9;
+    (0..n)
+        .map(|i| {
+            let x = (i as f64 * g).fract();
+            let y = (i as f64 * g * g + 0.3).fract();
+            C64::new(0.5 + x, y - 0.5)
+        })
+        .collect()
+}
+
+/// x ← (A − σI)⁻¹x, or (A − σI)⁻ᴴx for the adjoint operator.
+fn apply_inverse(op: &Inverse<'_>, x: &mut [C64]) -> Result<()> {
+    if op.adjoint {
+        op.f.solve_adjoint(x)
+    } else {
+        op.f.solve(x)
+    }
+}
+
+/// w ← w − V(Vᴴw) twice (classical Gram–Schmidt with one re-orthogonalisation, which keeps
+/// the basis orthonormal to working precision); returns the coefficients Vᴴw.
+fn orthogonalise(v: &[Vec<C64>], w: &mut [C64]) -> Vec<C64> {
+    let mut h = vec![C64::new(0.0, 0.0); v.len()];
+    for _ in 0..2 {
+        for (hi, vi) in h.iter_mut().zip(v) {
+            let c = dot_h(vi, w);
+            w.iter_mut().zip(vi).for_each(|(x, y)| *x -= c * y);
+            *hi += c;
+        }
+    }
+    h
+}
+
+/// The `m` eigenpairs of largest |μ| of the operator by the Krylov–Schur method (Stewart
+/// 2001) in its Krylov-decomposition form: an orthonormal basis V (n × s) and a Rayleigh
+/// quotient G (s × s) with Op·V = V G + v gᵀ. Arnoldi steps extend the decomposition to
+/// s = p vectors; the eigenpairs (θ, y) of G give Ritz pairs (θ, V y) with residual
+/// |gᵀy| (‖y‖ = 1); a Ritz pair is accepted when that is below `tol`·max|θ|. Otherwise
+/// the decomposition is cut to the span of the `keep` leading Ritz vectors (orthonormalised:
+/// V ← VQ, G ← QᴴGQ, gᵀ ← gᵀQ, exact since that span is G-invariant) and extended again.
+/// Memory is (p + 1) vectors of length n with p = max(2m + 8, 48): a space wider than 2m
+/// converges much faster next to a cluster (the wing's lag states: 3.2 s against 17 s for
+/// six pairs at n = 12006).
+fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
+    let n = op.f.n;
+    let p = (2 * m + 8).max(48).min(n);
+    let keep = (m + (p - m) / 2).min(p - 1).max(m);
+    let zero = C64::new(0.0, 0.0);
+    let mut x = start_vector(n);
+    let nx = norm(&x);
+    x.iter_mut().for_each(|v| *v /= nx);
+    let mut basis: Vec<Vec<C64>> = vec![x];
+    let mut g = Mat::<C64>::zeros(p, p);
+    // Coefficients of the last basis vector in Op·V (the row gᵀ) before the extension.
+    let mut row: Vec<C64> = Vec::new();
+    for _ in 0..opts.max_restarts.max(1) {
+        let start = basis.len() - 1;
+        for (i, r) in row.iter().enumerate() {
+            g[(start, i)] = *r;
+        }
+        let mut beta = 0.0;
+        let mut size = p;
+        for j in start..p {
+            let mut w = basis[j].clone();
+            apply_inverse(op, &mut w)?;
+            let scale = norm(&w);
+            let h = orthogonalise(&basis, &mut w);
+            for (i, hi) in h.iter().enumerate() {
+                g[(i, j)] = *hi;
+            }
+            beta = norm(&w);
+            if beta <= 1e-14 * scale {
+                // An invariant subspace: the Ritz pairs of G are exact.
+                size = j + 1;
+                beta = 0.0;
+                break;
+            }
+            w.iter_mut().for_each(|v| *v /= beta);
+            basis.push(w);
+            if j + 1 < p {
+                g[(j + 1, j)] = C64::new(beta, 0.0);
+            }
+        }
+        let gs = g.as_ref().submatrix(0, 0, size, size).to_owned();
+        let ev = gs.eigen().map_err(|_| Error::EigenFailed)?;
+        let (theta, y) = (ev.S(), ev.U());
+        let mut order: Vec<usize> = (0..size).collect();
+        order.sort_by(|&a, &b| theta[b].norm().total_cmp(&theta[a].norm()));
+        if size < m {
+            return Err(Error::NotFound(format!(
+                "the Krylov space became invariant at dimension {size} < {m}"
+            )));
+        }
+        let top = theta[order[0]].norm();
+        let ynorm = |j: usize| (0..size).map(|i| y[(i, j)].norm_sqr()).sum::<f64>().sqrt();
+        let residual = |j: usize| beta * y[(size - 1, j)].norm() / ynorm(j);
+        if order[..m].iter().all(|&j| residual(j) <= opts.tol * top) {
+            return Ok(order[..m]
+                .iter()
+                .map(|&j| {
+                    let mut v = vec![zero; n];
+                    for (l, b) in basis.iter().take(size).enumerate() {
+                        let c = y[(l, j)];
+                        v.iter_mut().zip(b).for_each(|(x, bv)| *x += c * bv);
+                    }
+                    let nv = norm(&v);
+                    v.iter_mut().for_each(|x| *x /= nv);
+                    (theta[j], v)
+                })
+                .collect());
+        }
+        if size < p {
+            return Err(Error::NotFound(
+                "the Krylov space became invariant early".into(),
+            ));
+        }
+        // Restart on the span of the `keep` leading Ritz vectors.
+        let yk = Mat::<C64>::from_fn(size, keep, |i, c| y[(i, order[c])]);
+        let q = yk.qr().compute_thin_Q();
+        let new_g = q.adjoint() * &gs * &q;
+        let mut next: Vec<Vec<C64>> = (0..keep)
+            .map(|c| {
+                let mut v = vec![zero; n];
+                for (l, b) in basis.iter().take(size).enumerate() {
+                    let qc = q[(l, c)];
+                    v.iter_mut().zip(b).for_each(|(x, bv)| *x += qc * bv);
+                }
+                v
+            })
+            .collect();
+        row = (0..keep).map(|c| q[(size - 1, c)] * beta).collect();
+        next.push(basis.pop().expect("the residual vector"));
+        basis = next;
+        g.fill(zero);
+        for i in 0..keep {
+            for j in 0..keep {
+                g[(i, j)] = new_g[(i, j)];
+            }
+        }
+    }
+    Err(Error::NotFound(format!(
+        "shift-invert Krylov–Schur did not converge {m} eigenpairs in {} restarts",
+        opts.max_restarts
+    )))
+}
+
+/// The `k` eigenpairs of the sparse matrix A nearest the shift σ, with left eigenvectors,
+/// scaled biorthonormally; `values` sorted as in [`crate::linalg::eigen::decompose`] (decreasing
+/// real part, then decreasing imaginary part). A real σ gives complex eigenvalues in
+/// conjugate pairs; a σ in the upper half-plane favours the members with Im λ > 0 (the
+/// ones [`crate::linalg::eigen::select_modes`] uses).
+pub fn nearest_matrix(
+    a: SparseColMatRef<'_, usize, f64>,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Eigen> {
+    nearest_linear(&Linear::matrix(owned(a)?)?, k, sigma, opts)
+}
+
+/// The `k` eigenpairs of A nearest σ as [`nearest_matrix`], for a matrix or a descriptor
+/// pair.
+pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen> {
+    opts.validate()?;
+    let n = a.dim();
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    match nearest_at(a, k, sigma, opts) {
+        // σ on (or within rounding of) an eigenvalue: A − σI is singular, or the Krylov
+        // space of its huge inverse collapses onto that one eigenvector. A shift moved by
+        // 10⁻⁷|σ| off the eigenvalue finds it as the nearest.
+        Err(Error::InvalidArgument { name, .. }) if name == "sigma" => {
+            nearest_at(a, k, nudged(sigma), opts)
+        }
+        Err(Error::NotFound(msg)) if msg.contains("invariant") => {
+            nearest_at(a, k, nudged(sigma), opts)
+        }
+        r => r,
+    }
+}
+
+/// The factorisation of A − σI, or of A − σ′I with σ′ = [`nudged`] σ when σ is an
+/// eigenvalue (a shift placed at a mode's own frequency).
+fn shifted_off_eigenvalues(a: &Linear, sigma: C64) -> Result<ShiftedLu> {
+    match a.shifted(sigma) {
+        Err(Error::InvalidArgument { name, .. }) if name == "sigma" => a.shifted(nudged(sigma)),
+        r => r,
+    }
+}
+
+/// A shift moved off an eigenvalue it may sit on: by 10⁻⁷·max(|σ|, 1) at 45° (off the real
+/// axis, so that a real eigenvalue's conjugate-symmetric neighbours are not favoured).
+fn nudged(sigma: C64) -> C64 {
+    let d = 1e-7 * sigma.norm().max(1.0) * std::f64::consts::FRAC_1_SQRT_2;
+    sigma + C64::new(d, d)
+}
+
+/// [`nearest_linear`] at one shift.
+fn nearest_at(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen> {
+    let n = a.dim();
+    let f = a.shifted(sigma)?;
+    // Two spare pairs so that the k nearest appear in both the right and the left set.
+    let m = (k + 2).min(n);
+    let (right, left) = rayon::join(
+        || krylov_schur(&f_op(&f, false), m, opts),
+        || krylov_schur(&f_op(&f, true), m, opts),
+    );
+    let (right, left) = (right?, left?);
+    let lam = |mu: C64| sigma + C64::new(1.0, 0.0) / mu;
+    // Right eigenvalues, nearest σ first.
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&i, &j| right[j].0.norm().total_cmp(&right[i].0.norm()));
+    let left_lam: Vec<C64> = left.iter().map(|(nu, _)| lam(nu.conj())).collect();
+    let mut taken = vec![false; m];
+    let mut pairs = Vec::with_capacity(k);
+    for &j in order.iter().take(k) {
+        let l = lam(right[j].0);
+        let phi = &right[j].1;
+        // The left vector of the same eigenvalue: among the left pairs near λ (the two
+        // Krylov runs agree to the eigenvalue's condition, which is poor in the lag states'
+        // clusters) the one least orthogonal to φ, since ψᵢᴴφⱼ = 0 for λᵢ ≠ λⱼ.
+        let near = 1e-3 * (1.0 + l.norm());
+        let overlap = |i: usize| dot_h(&left[i].1, phi).norm() / (norm(&left[i].1) * norm(phi));
+        let best = (0..m)
+            .filter(|&i| !taken[i] && (left_lam[i] - l).norm() <= near)
+            .map(|i| (i, overlap(i)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .filter(|&(_, ov)| ov > MATCH_OVERLAP)
+            .ok_or_else(|| {
+                Error::NotFound(format!(
+                    "no left eigenvector matches the right eigenvalue {l:.6} (σ = {sigma}): \
+                     it lies in a cluster the two Krylov runs resolved differently; ask for \
+                     fewer pairs or another shift"
+                ))
+            })?
+            .0;
+        taken[best] = true;
+        pairs.push((phi.clone(), left[best].1.clone()));
+    }
+    // Each eigenvalue refined by one more two-sided inverse step with the same shift.
+    let refined = pairs
+        .into_iter()
+        .map(|(mut phi, mut psi)| {
+            let l = inverse_step(&f, &mut phi, &mut psi)?;
+            Ok((l, phi, psi))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    finish(n, refined, opts)
+}
+
+fn f_op(f: &ShiftedLu, adjoint: bool) -> Inverse<'_> {
+    Inverse { f, adjoint }
+}
+
+/// Refines each eigenvalue by its two-sided Rayleigh quotient, scales each pair, sorts.
+fn finish(n: usize, pairs: Vec<(C64, Vec<C64>, Vec<C64>)>, opts: &Options) -> Result<Eigen> {
+    let mut modes: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = pairs
+        .into_iter()
+        .map(|(mut l, mut phi, mut psi)| {
+            let real = l.im.abs() <= opts.real_tol * l.norm();
+            if real {
+                l.im = 0.0;
+            }
+            let ov = scale_pair(&mut phi, &mut psi, real);
+            (l, phi, psi, ov)
+        })
+        .collect();
+    if modes
+        .iter()
+        .any(|m| !(m.0.re.is_finite() && m.0.im.is_finite()))
+    {
+        return Err(Error::EigenFailed);
+    }
+    modes.sort_by(|x, y| {
+        (y.0.re, y.0.im)
+            .partial_cmp(&(x.0.re, x.0.im))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let k = modes.len();
+    let right = Mat::<C64>::from_fn(n, k, |i, j| modes[j].1[i]);
+    let left = Mat::<C64>::from_fn(n, k, |i, j| modes[j].2[i]);
+    Ok(Eigen {
+        values: modes.iter().map(|m| m.0).collect(),
+        right,
+        left,
+        overlap: modes.iter().map(|m| m.3).collect(),
+    })
+}
+
+/// The `k` eigenpairs of a model's Jacobian A(ū) nearest σ (see [`nearest_matrix`]).
+pub fn nearest<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Eigen> {
+    let u = model.check_u(u)?;
+    nearest_linear(&linear(model, u)?, k, sigma, opts)
+}
+
+/// The critical mode in a frequency band without the full spectrum: the complex eigenvalue
+/// with the largest real part among those with ω_lo ≤ Im λ ≤ ω_hi, searched with `k`
+/// eigenpairs nearest each of `shifts` shifts σ = iω spread evenly over the band. Returns
+/// the decomposition from the shift that found it and the mode's index in it.
+///
+/// A mode of the band is found when it is among the `k` nearest some shift: take
+/// `shifts`·`k` above the number of eigenvalues in the band's neighbourhood.
+pub fn critical<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    band: (f64, f64),
+    k: usize,
+    shifts: usize,
+    opts: &Options,
+) -> Result<(Eigen, usize)> {
+    let u = model.check_u(u)?;
+    let (lo, hi) = band;
+    if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+        return Err(Error::invalid(
+            "band",
+            format!("must be finite with 0 ≤ low ≤ high, got ({lo}, {hi})"),
+        ));
+    }
+    if shifts == 0 {
+        return Err(Error::invalid("shifts", "must be at least 1"));
+    }
+    let a = linear(model, u)?;
+    let mut best: Option<(Eigen, usize)> = None;
+    for s in 0..shifts {
+        let w = if shifts == 1 {
+            0.5 * (lo + hi)
+        } else {
+            lo + (hi - lo) * s as f64 / (shifts - 1) as f64
+        };
+        let e = nearest_linear(&a, k, C64::new(0.0, w), opts)?;
+        let found = (0..e.values.len())
+            .filter(|&j| e.values[j].im > 0.0 && (lo..=hi).contains(&e.values[j].im))
+            .max_by(|&x, &y| e.values[x].re.total_cmp(&e.values[y].re));
+        if let Some(j) = found {
+            let better = match &best {
+                None => true,
+                Some((b, i)) => e.values[j].re > b.values[*i].re,
+            };
+            if better {
+                best = Some((e, j));
+            }
+        }
+    }
+    best.ok_or_else(|| {
+        Error::NotFound(format!(
+            "no complex eigenvalue with imaginary part in [{lo}, {hi}] at u = {u}"
+        ))
+    })
+}
+
+/// One tracked eigenpair: λ, φ, ψ (ψᴴφ = 1) at ū.
+#[derive(Debug, Clone)]
+struct Tracked {
+    u: f64,
+    lambda: C64,
+    phi: Vec<C64>,
+    psi: Vec<C64>,
+}
+
+/// One step of two-sided inverse iteration with the shift σ of `f`: φ′ = (A − σI)⁻¹φ,
+/// ψ′ = (A − σI)⁻ᴴψ, returned normalised, and the eigenvalue estimate σ + ψᴴφ′/ψ′ᴴφ′ —
+/// the two-sided Rayleigh quotient of (A − σI)⁻¹ at (φ′, ψ), which never multiplies by A.
+/// (ψᴴAφ amplifies the rounding in φ by ‖A‖: for the wing at N = 10⁴, ‖A‖ ≈ 10²⁰, it left
+/// λ uncertain by 3·10⁻⁴|λ|; this estimate amplifies it by |λ − σ| only.) Falls back to
+/// ψᴴAφ/ψᴴφ when ψ′ᴴφ′ vanishes.
+fn inverse_step(f: &ShiftedLu, phi: &mut [C64], psi: &mut [C64]) -> Result<C64> {
+    let old = psi.to_vec();
+    f.solve(phi)?;
+    f.solve_adjoint(psi)?;
+    let l = f.sigma() + dot_h(&old, phi) / dot_h(psi, phi);
+    let (np, nq) = (norm(phi), norm(psi));
+    phi.iter_mut().for_each(|x| *x /= np);
+    psi.iter_mut().for_each(|x| *x /= nq);
+    if l.re.is_finite() && l.im.is_finite() {
+        Ok(l)
+    } else {
+        Err(Error::NotFound(
+            "the inverse-iteration estimate is not finite".into(),
+        ))
+    }
+}
+
+/// ‖b − a·c/|c|‖ for unit vectors a, b with c = aᴴb: how far b moved from a's direction.
+fn vector_change(a: &[C64], b: &[C64]) -> f64 {
+    let c = dot_h(a, b);
+    let rot = if c.norm() > 0.0 {
+        c / c.norm()
+    } else {
+        C64::new(1.0, 0.0)
+    };
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (y - x * rot).norm_sqr())
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Two-sided inverse iteration at ū from the shift σ (a prediction of λ) and the vectors of
+/// a nearby ū: φ ← (A − sI)⁻¹φ, ψ ← (A − sI)⁻ᴴψ and λ from [`inverse_step`], two solves a
+/// sweep, until λ settles. The shift s (that of `lu` when given, else σ) stays while that
+/// converges fast (λ within 1 % and each change below a tenth of the last: a good
+/// prediction costs one LU); otherwise s ← λ, a Rayleigh-quotient step (one numeric LU,
+/// the symbolic analysis kept; cubic convergence near the eigenpair). Returns ψ scaled to
+/// ψᴴφ = 1.
+fn inverse_iteration(
+    a: &Linear,
+    u: f64,
+    sigma: C64,
+    (mut phi, mut psi): (Vec<C64>, Vec<C64>),
+    mut lu: Option<ShiftedLu>,
+) -> Result<Tracked> {
+    let mut lambda = sigma;
+    let mut converged = false;
+    let mut last = f64::INFINITY;
+    let mut last_moved = f64::INFINITY;
+    let mut refactor = lu.is_none();
+    let mut factorisations = 0;
+    for _ in 0..24 {
+        // Whether this sweep's shift is the current estimate (a Rayleigh-quotient step).
+        let fresh = refactor;
+        if refactor {
+            if factorisations == 12 {
+                break;
+            }
+            factorisations += 1;
+            let shifted = if let Some(g) = lu.as_mut() {
+                g.reshift(lambda)
+            } else {
+                a.shifted(lambda).map(|g| lu = Some(g))
+            };
+            match shifted {
+                Ok(()) => {}
+                // λ is an eigenvalue to working precision: the vectors are converged.
+                Err(Error::InvalidArgument { .. }) => {
+                    converged = true;
+                    break;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let f = lu.as_ref().expect("factorised above");
+        let before = phi.clone();
+        let next = match inverse_step(f, &mut phi, &mut psi) {
+            Ok(l) => l,
+            Err(_) => {
+                converged = true;
+                break;
+            }
+        };
+        // Converged: the change of λ below 10⁻¹³|λ|, or Rayleigh-quotient steps stalled (no
+        // longer halving) below 10⁻⁴|λ|, at the rounding level of a stiff model's solves;
+        // and φ settled too (λ, a two-sided quotient, converges twice as fast as the
+        // vectors on a fixed shift): its change below 10⁻¹⁰ or no longer halving.
+        let change = (next - lambda).norm();
+        let scale = 1.0 + next.norm();
+        let moved = vector_change(&before, &phi);
+        let settled = moved <= 1e-10 || moved >= 0.5 * last_moved;
+        converged = settled
+            && (change <= 1e-13 * scale
+                || (fresh && change <= 1e-4 * scale && change >= 0.5 * last));
+        refactor = change > 0.1 * last || change > 1e-2 * scale;
+        last = change;
+        last_moved = moved;
+        lambda = next;
+        if converged {
+            break;
+        }
+    }
+    if !converged {
+        return Err(Error::NotFound(format!(
+            "inverse iteration at u = {u} did not converge from the shift {sigma:.6}"
+        )));
+    }
+    let c = dot_h(&psi, &phi);
+    if c.norm() <= DEFECTIVE_OVERLAP {
+        return Err(Error::DefectiveMode {
+            lambda: format!("{lambda:.6}"),
+            overlap: c.norm(),
+        });
+    }
+    let s = (C64::new(1.0, 0.0) / c).conj();
+    psi.iter_mut().for_each(|x| *x *= s);
+    Ok(Tracked {
+        u,
+        lambda,
+        phi,
+        psi,
+    })
+}
+
+/// The mode `m` followed from its ū to `u` (Jacobian `a`) from the first-order prediction
+/// λ + (dλ/dū)Δū, or `None` when it is lost: no convergence, a real eigenvalue, or an
+/// eigenvector turned by more than 60°.
+fn follow(
+    a: &Linear,
+    m: &Tracked,
+    dlambda: C64,
+    u: f64,
+    opts: &Options,
+) -> Result<Option<Tracked>> {
+    let predicted = m.lambda + dlambda * (u - m.u);
+    match inverse_iteration(a, u, predicted, (m.phi.clone(), m.psi.clone()), None) {
+        Ok(t)
+            if t.lambda.im > opts.real_tol * t.lambda.norm()
+                && dot_h(&m.phi, &t.phi).norm() >= 0.5 * norm(&m.phi) * norm(&t.phi) =>
+        {
+            Ok(Some(t))
+        }
+        Ok(_) | Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+/// The eigenpairs of `e` (at ū = `u`) with Im λ > 0, as modes to follow.
+fn complex_members(e: &Eigen, u: f64) -> Result<Vec<Tracked>> {
+    (0..e.values.len())
+        .filter(|&j| e.values[j].im > 0.0)
+        .map(|j| {
+            Ok(Tracked {
+                u,
+                lambda: e.values[j],
+                phi: e.phi(j)?,
+                psi: e.psi(j)?,
+            })
+        })
+        .collect()
+}
+
+/// The complex modes (Im λ > 0) among the `k` eigenpairs nearest σ at ū.
+fn complex_modes<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    sigma: C64,
+    opts: &Options,
+) -> Result<Vec<Tracked>> {
+    let e = nearest_linear(&linear(model, u)?, k, sigma, opts)?;
+    let modes = complex_members(&e, u)?;
+    if modes.is_empty() {
+        return Err(Error::NotFound(format!(
+            "no complex eigenvalue among the {k} nearest {sigma} at u = {u}"
+        )));
+    }
+    Ok(modes)
+}
+
+/// Index of the mode with the largest real part.
+fn leading(modes: &[Tracked]) -> usize {
+    (0..modes.len())
+        .max_by(|&x, &y| modes[x].lambda.re.total_cmp(&modes[y].lambda.re))
+        .unwrap_or(0)
+}
+
+/// The flutter (Hopf) point nearest `u0` within `range` = (ū_lo, ū_hi), by Newton iteration
+/// on the real part of the critical eigenvalue, without full decompositions.
+///
+/// At `u0` the `k` eigenpairs nearest the shift `sigma` (a guess of the critical eigenvalue
+/// there, say iω) are computed once by [`nearest`]; its complex members (Im λ > 0) are
+/// the candidate modes, and the critical one is the candidate with the largest real part.
+/// Every step moves ū by Newton's ū − Re λ / Re(dλ/dū) ([`crate::linalg::eigen::eigenvalue_derivative`]) and
+/// follows each candidate to the new ū by two-sided Rayleigh-quotient iteration from its
+/// first-order prediction (a few sparse factorisations and solves per mode, the shift
+/// updated to the current λ); candidates that become real or are lost are dropped, so
+/// the critical mode may change from step to step, as in coalescence flutter.
+///
+/// Until Re λ has changed sign the steps march towards the crossing (up from a stable
+/// `u0`, down from an unstable one), a Newton step when it points that way within a reach
+/// that doubles on each success and shrinks when every candidate is lost, else the reach.
+/// Once it has, only the critical mode is followed, and Newton steps outside the bracket
+/// of the sign change are replaced by bisection. Returns [`Error::NotFound`] when no
+/// candidate crosses inside `range` or the modes cannot be followed.
+pub fn flutter<M: Residual + ?Sized>(
+    model: &M,
+    u0: f64,
+    range: (f64, f64),
+    sigma: C64,
+    k: usize,
+    opts: &Options,
+) -> Result<Flutter> {
+    opts.validate()?;
+    check_range(model, range)?;
+    let (u_lo, u_hi) = range;
+    let u0 = model.check_u(u0)?;
+    if !(u_lo..=u_hi).contains(&u0) {
+        return Err(Error::invalid(
+            "u0",
+            format!("must lie in the range [{u_lo}, {u_hi}], got {u0}"),
+        ));
+    }
+    let modes = complex_modes(model, u0, k, sigma, opts)?;
+    march(model, modes, None, range, opts)
+}
+
+/// `Ok` for a range (ū_lo, ū_hi) of valid parameters with ū_lo < ū_hi.
+fn check_range<M: Residual + ?Sized>(model: &M, range: (f64, f64)) -> Result<()> {
+    let (u_lo, u_hi) = range;
+    if !(u_lo.is_finite() && u_hi.is_finite() && u_lo < u_hi) || model.check_u(u_lo).is_err() {
+        return Err(Error::invalid(
+            "range",
+            format!("must be valid parameters with low < high, got ({u_lo}, {u_hi})"),
+        ));
+    }
+    Ok(())
+}
+
+/// The first flutter point above ū_lo of the modes near given frequencies: as [`flutter`]
+/// from ū₀ = ū_lo, with as candidates the complex modes found by inverse iteration from the
+/// shifts iω for ω in `frequencies`. The march upwards follows all of them, so the
+/// crossing found is that of the largest real part among them, whichever mode that is.
+pub fn flutter_near<M: Residual + ?Sized>(
+    model: &M,
+    range: (f64, f64),
+    frequencies: &[f64],
+    opts: &Options,
+) -> Result<Flutter> {
+    opts.validate()?;
+    check_range(model, range)?;
+    let (modes, linear_lo) = modes_near(model, range.0, frequencies, opts)?;
+    if modes.is_empty() {
+        return Err(Error::NotFound(format!(
+            "no complex eigenvalue found near the frequencies {frequencies:?} at u = {}",
+            range.0
+        )));
+    }
+    march(model, modes, Some(linear_lo), range, opts)
+}
+
+/// Inverse iterations from the shifts iω/(A − iωI)⁻¹ applied four times to a fixed start
+/// vector (and its adjoint to the left one), then two-sided Rayleigh-quotient iteration:
+/// the eigenpair nearest each shift, when the nearest is well separated from the next (as
+/// an aeroelastic model's low modes are from each other and from its lag eigenvalues, whose
+/// near-repeated clusters defeat a Krylov method asked for all eigenvalues nearest a
+/// shift). Returns the distinct complex modes found (Im λ > 0), and the linear part at ū
+/// (whose analysis the next ū can share).
+fn modes_near<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    frequencies: &[f64],
+    opts: &Options,
+) -> Result<(Vec<Tracked>, Linear)> {
+    let u = model.check_u(u)?;
+    if let Some(w) = frequencies.iter().find(|w| !w.is_finite()) {
+        return Err(Error::invalid(
+            "frequencies",
+            format!("must be finite, has {w}"),
+        ));
+    }
+    let a = linear(model, u)?;
+    a.analyse()?;
+    let n = a.dim();
+    // The shifts in parallel, each with its own factorisation; then the distinct modes in
+    // the order of the frequencies.
+    let converged: Vec<Option<Tracked>> = frequencies
+        .par_iter()
+        .map(|&w| {
+            let f = shifted_off_eigenvalues(&a, C64::new(0.0, w))?;
+            let (mut phi, mut psi) = (start_vector(n), start_vector(n));
+            let mut guess = f.sigma();
+            for _ in 0..4 {
+                guess = inverse_step(&f, &mut phi, &mut psi)?;
+            }
+            match inverse_iteration(&a, u, guess, (phi, psi), Some(f)) {
+                Ok(t) => Ok(Some(t)),
+                Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => Ok(None),
+                Err(e) => Err(e),
+            }
+        })
+        .collect::<Result<_>>()?;
+    let mut found: Vec<Tracked> = Vec::new();
+    for t in converged.into_iter().flatten() {
+        let l = t.lambda;
+        let new = found.iter().all(|m| !same_mode(m, &t));
+        if l.im > opts.real_tol * l.norm() && new {
+            found.push(t);
+        }
+    }
+    Ok((found, a))
+}
+
+/// Whether two converged pairs are one mode: equal eigenvalues, or close ones (within
+/// 1e-3 relative, where a large model's rounding can leave the same mode) whose vectors
+/// are not biorthogonal: |ψ_aᴴφ_b| is at least half of |ψ_aᴴφ_a| relative to the norms
+/// (distinct modes have ψ_aᴴφ_b = 0 up to the rounding defect).
+fn same_mode(a: &Tracked, b: &Tracked) -> bool {
+    let d = (a.lambda - b.lambda).norm();
+    let scale = 1.0 + b.lambda.norm();
+    if d <= 1e-8 * scale {
+        return true;
+    }
+    if d > 1e-3 * scale {
+        return false;
+    }
+    let dot = |x: &[C64], y: &[C64]| -> f64 {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| p.conj() * q)
+            .sum::<C64>()
+            .norm()
+    };
+    let norm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+    let (na, nb) = (norm(&a.psi) * norm(&a.phi), norm(&a.psi) * norm(&b.phi));
+    na > 0.0 && nb > 0.0 && dot(&a.psi, &b.phi) / nb >= 0.5 * dot(&a.psi, &a.phi) / na
+}
+
+/// The `k` complex eigenpairs (Im λ > 0) of largest real part among those inverse iteration
+/// finds from the shifts iω, ω in `frequencies`; scaled and sorted as in
+/// [`crate::linalg::eigen::decompose`]. The rightmost eigenvalues when they belong to modes near
+/// those frequencies, as an aeroelastic model's low modes do below and near flutter.
+pub fn rightmost_near<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    k: usize,
+    frequencies: &[f64],
+    opts: &Options,
+) -> Result<Eigen> {
+    opts.validate()?;
+    let n = model.dim();
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    let (modes, _) = modes_near(model, u, frequencies, opts)?;
+    if modes.len() < k {
+        return Err(Error::NotFound(format!(
+            "only {} complex modes found near the frequencies {frequencies:?}, fewer than k = {k}",
+            modes.len()
+        )));
+    }
+    let mut e = finish(
+        n,
+        modes
+            .into_iter()
+            .map(|m| (m.lambda, m.phi, m.psi))
+            .collect(),
+        opts,
+    )?;
+    e.values.truncate(k);
+    e.overlap.truncate(k);
+    e.right = e.right.subcols(0, k).to_owned();
+    e.left = e.left.subcols(0, k).to_owned();
+    Ok(e)
+}
+
+/// The flutter point nearest `u` within `range` from the eigenpairs `modes` at `u` (as
+/// [`flutter`], without the search for candidates): the march and Newton iteration on the
+/// real part of the one of largest real part.
+pub fn flutter_from<M: Residual + ?Sized>(
+    model: &M,
+    u: f64,
+    modes: &Eigen,
+    range: (f64, f64),
+    opts: &Options,
+) -> Result<Flutter> {
+    opts.validate()?;
+    check_range(model, range)?;
+    let tracked = complex_members(modes, u)?;
+    if tracked.is_empty() {
+        return Err(Error::NotFound(format!("no complex mode given at u = {u}")));
+    }
+    march(model, tracked, None, range, opts)
+}
+
+/// The march and Newton iteration of [`flutter`] from the candidate modes at one ū.
+fn march<M: Residual + ?Sized>(
+    model: &M,
+    mut modes: Vec<Tracked>,
+    mut previous: Option<Linear>,
+    range: (f64, f64),
+    opts: &Options,
+) -> Result<Flutter> {
+    let (u_lo, u_hi) = range;
+    let mut c = leading(&modes);
+    let u0 = modes[c].u;
+    let up = modes[c].lambda.re < 0.0;
+    // The last ū with Re λ < 0 and with Re λ ≥ 0 of the critical mode.
+    let (mut neg, mut pos) = if up {
+        (Some(u0), None)
+    } else {
+        (None, Some(u0))
+    };
+    let mut reach = 0.05 * (u_hi - u_lo);
+    // `previous`: the last ū's linear part, whose analysis the next ū's factorisations reuse.
+    // The bracketed iterate of smallest |Re λ|, and the steps since |Re λ| last fell tenfold.
+    let mut best: Option<Flutter> = None;
+    let mut stalls = 0;
+    let at = |u: f64, previous: &Option<Linear>| -> Result<Linear> {
+        let a = linear(model, u)?;
+        if let Some(p) = previous {
+            a.share_analysis(p);
+        }
+        a.analyse()?;
+        Ok(a)
+    };
+    for _ in 0..opts.max_newton {
+        let u = modes[c].u;
+        let pairs: Vec<(&[C64], &[C64])> = modes
+            .iter()
+            .map(|m| (m.phi.as_slice(), m.psi.as_slice()))
+            .collect();
+        let derivs = crate::linalg::eigen::eigenvalue_derivatives(model, u, &pairs)?;
+        let newton = u - modes[c].lambda.re / derivs[c].re;
+        let bracket = match (neg, pos) {
+            (Some(a), Some(b)) => Some((a.min(b), a.max(b))),
+            _ => None,
+        };
+        let next = match bracket {
+            Some((a, b)) if newton.is_finite() && newton > a && newton < b => newton,
+            Some((a, b)) => 0.5 * (a + b),
+            None => {
+                let far = if up {
+                    (u + reach).min(u_hi)
+                } else {
+                    (u - reach).max(u_lo)
+                };
+                let ahead = if up { newton > u } else { newton < u };
+                if newton.is_finite() && ahead && (newton - u).abs() < (far - u).abs() {
+                    newton
+                } else {
+                    far
+                }
+            }
+        };
+        let mut next = next;
+        let followed: Vec<Tracked> = if bracket.is_some() {
+            // Inside the bracket: the critical mode only, halving the step towards ū
+            // while the mode is lost (a long Newton or bisection step past a strongly
+            // curved branch).
+            loop {
+                let a = at(next, &previous)?;
+                let f = follow(&a, &modes[c], derivs[c], next, opts)?;
+                previous = Some(a);
+                if f.is_some() || (next - u).abs() <= 1e-6 * (u_hi - u_lo) {
+                    break f.into_iter().collect();
+                }
+                next = u + 0.5 * (next - u);
+            }
+        } else {
+            let a = at(next, &previous)?;
+            let v: Vec<Option<Tracked>> = modes
+                .par_iter()
+                .zip(&derivs)
+                .map(|(m, d)| follow(&a, m, *d, next, opts))
+                .collect::<Result<_>>()?;
+            previous = Some(a);
+            v.into_iter().flatten().collect()
+        };
+        if followed.is_empty() {
+            if bracket.is_none() && (next - u).abs() > 1e-6 * (u_hi - u_lo) {
+                reach = 0.25 * (next - u).abs();
+                continue;
+            }
+            return Err(Error::NotFound(format!(
+                "the critical mode could not be followed from u = {u} to {next}"
+            )));
+        }
+        modes = followed;
+        c = leading(&modes);
+        let l = modes[c].lambda;
+        if l.re < 0.0 {
+            neg = Some(next);
+        } else {
+            pos = Some(next);
+        }
+        if bracket.is_none() {
+            reach *= 2.0;
+            let at_end = if up { next >= u_hi } else { next <= u_lo };
+            if at_end && (neg.is_none() || pos.is_none()) {
+                return Err(Error::NotFound(format!(
+                    "no flutter point in [{u_lo}, {u_hi}]: the critical eigenvalue is {l:.6} at u = {next}"
+                )));
+            }
+        }
+        let width = match (neg, pos) {
+            (Some(a), Some(b)) => (a - b).abs(),
+            _ => f64::INFINITY,
+        };
+        // Inside the bracket and below 10⁻⁶|λ|, Newton makes Re λ fall tenfold a step until
+        // it reaches the rounding of the solves (about 10⁻¹⁰|λ| for the wing at N = 3000);
+        // three steps without that end the iteration at the best iterate, rather than
+        // bisecting rounding noise.
+        if width.is_finite() {
+            let last = best
+                .as_ref()
+                .map_or(f64::INFINITY, |b: &Flutter| b.lambda.re.abs());
+            let small = l.re.abs() <= 1e-6 * l.norm();
+            stalls = if small && l.re.abs() > 0.1 * last {
+                stalls + 1
+            } else {
+                0
+            };
+            if l.re.abs() < last {
+                best = Some(Flutter {
+                    u: next,
+                    frequency: l.im,
+                    lambda: l,
+                });
+            }
+            if stalls >= 3 {
+                return Ok(best.expect("set at the first bracketed step"));
+            }
+        }
+        if (next - u).abs() <= opts.u_tol * next.abs() || width <= opts.u_tol * next.abs() {
+            // Newton may converge from one side: a zero of Re λ to rounding is a crossing.
+            if width.is_infinite() && l.re.abs() > 1e-10 * l.norm() {
+                return Err(Error::NotFound(format!(
+                    "Re λ has a minimum {:.3e} without crossing zero near u = {next}",
+                    l.re
+                )));
+            }
+            return Ok(Flutter {
+                u: next,
+                frequency: l.im,
+                lambda: l,
+            });
+        }
+    }
+    Err(Error::NotFound(format!(
+        "the flutter point did not converge in {} Newton steps",
+        opts.max_newton
+    )))
+}
+
+/// The modes of `start` (eigenpairs at `us[0]`, each with Im λ > 0) followed over `us`: one row of
+/// eigenvalues per ū, one column per mode. Each step predicts λ + (dλ/dū)Δū from the
+/// eigenvalue derivatives (one batch of residuals for all modes) and follows each mode by
+/// two-sided Rayleigh-quotient iteration; a step that loses a mode (no
+/// convergence, an eigenvector turned by more than 60°, the pair become real) is halved,
+/// down to 1/2⁸ of its length. Cost per ū: one sparse analysis shared by all modes and a
+/// few numeric LUs per mode — O(nnz(L + U)), no decomposition of the spectrum.
+pub fn trace<M: Residual + ?Sized>(
+    model: &M,
+    us: &[f64],
+    start: &Eigen,
+    opts: &Options,
+) -> Result<Vec<Vec<C64>>> {
+    opts.validate()?;
+    let Some(&u0) = us.first() else {
+        return Ok(Vec::new());
+    };
+    let mut modes = complex_members(start, u0)?;
+    if modes.len() != start.values.len() {
+        return Err(Error::invalid(
+            "start",
+            "every mode to trace must be complex (Im λ > 0)",
+        ));
+    }
+    let mut rows = vec![start.values.clone()];
+    let mut previous: Option<Linear> = None;
+    for (i, &u) in us.iter().enumerate().skip(1) {
+        let u = model.check_u(u).map_err(|_| {
+            Error::invalid(
+                "us",
+                format!("entry {i} must be a valid parameter, got {u}"),
+            )
+        })?;
+        modes = follow_all(model, modes, u, &mut previous, TRACE_HALVINGS, opts)?;
+        rows.push(modes.iter().map(|m| m.lambda).collect());
+    }
+    Ok(rows)
+}
+
+/// Halvings of a step of [`trace`] before a mode counts as lost.
+pub const TRACE_HALVINGS: usize = 8;
+
+/// Every mode of `modes` (all at one ū) followed to `u`, halving the step while one is lost.
+fn follow_all<M: Residual + ?Sized>(
+    model: &M,
+    modes: Vec<Tracked>,
+    u: f64,
+    previous: &mut Option<Linear>,
+    halvings: usize,
+    opts: &Options,
+) -> Result<Vec<Tracked>> {
+    let from = modes.first().map_or(u, |m| m.u);
+    let pairs: Vec<(&[C64], &[C64])> = modes
+        .iter()
+        .map(|m| (m.phi.as_slice(), m.psi.as_slice()))
+        .collect();
+    let slopes = crate::linalg::eigen::eigenvalue_derivatives(model, from, &pairs)?;
+    let a = linear(model, u)?;
+    if let Some(p) = previous.as_ref() {
+        a.share_analysis(p);
+    }
+    a.analyse()?;
+    let followed: Vec<Option<Tracked>> = modes
+        .par_iter()
+        .zip(slopes.par_iter())
+        .map(|(m, &d)| follow(&a, m, d, u, opts))
+        .collect::<Result<_>>()?;
+    *previous = Some(a);
+    if followed.iter().all(Option::is_some) {
+        return Ok(followed.into_iter().flatten().collect());
+    }
+    let lost = followed.iter().position(Option::is_none).unwrap_or(0);
+    if halvings == 0 {
+        return Err(Error::NotFound(format!(
+            "the mode at λ = {:.6} (u = {from}) was lost on the way to u = {u}: give `us` a \
+             finer spacing there",
+            modes[lost].lambda
+        )));
+    }
+    let mid = 0.5 * (from + u);
+    let half = follow_all(model, modes, mid, previous, halvings - 1, opts)?;
+    follow_all(model, half, u, previous, halvings - 1, opts)
+}

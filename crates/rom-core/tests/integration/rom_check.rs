@@ -1,0 +1,180 @@
+//! The a-posteriori check of a reduced model against its full-order model.
+
+use crate::support::aerofoil;
+
+use rom_core::analysis::orbit::{self, Family, ModelFamily, OrbitOptions, RomFamily};
+use rom_core::analysis::rom_check::{self, CheckOptions};
+use rom_core::linalg::eigen::{self, ModeSelector};
+use rom_core::rom::{Method, Rom};
+use rom_core::{Aerofoil, Residual};
+use std::sync::atomic::AtomicBool;
+
+/// The full-order limit cycle's half peak-to-peak of state `i`: the full model's flow from
+/// the reduced orbit lifted, settled over 400 periods, then refined by Newton shooting
+/// (or, where that fails, the settled simulation's amplitude).
+fn full_order_amplitude(model: &Aerofoil, rom: &Rom, u: f64, i: usize) -> (f64, &'static str) {
+    let cancel = AtomicBool::new(false);
+    let opts = CheckOptions::default();
+    let ro = rom_check::limit_cycle(rom, u, &opts, &cancel).unwrap();
+    let fam = RomFamily::new(rom);
+    let w0 = rom.reconstruct(&fam.modal(&ro.y0)).unwrap();
+    let full = ModelFamily::new(model);
+    let sys = full.system(u).unwrap();
+    let t_end = 400.0 * ro.period;
+    let t: Vec<f64> = (0..=8000)
+        .map(|k| t_end * (0.9 + 0.1 * k as f64 / 8000.0))
+        .collect();
+    let tr = rom_core::integrate::ode::Problem::new(&*sys, &w0, t_end)
+        .t_eval(&t)
+        .options(OrbitOptions::default().ode)
+        .solve()
+        .unwrap();
+    let y_end = tr.state(t.len() - 1).unwrap().to_vec();
+    match orbit::periodic_orbit(
+        &full,
+        u,
+        &y_end,
+        ro.period,
+        &OrbitOptions::default(),
+        &cancel,
+    ) {
+        Ok(o) => {
+            let ode = OrbitOptions::default().ode;
+            let amps = orbit::amplitudes(&full, u, &o.y0, o.period, 512, &ode, &cancel).unwrap();
+            (amps[i], "orbit")
+        }
+        Err(_) => {
+            let sig = tr.component(i).unwrap();
+            let a = rom_core::analysis::lco::amplitude(&t, &[&sig], &Default::default()).unwrap();
+            (a.values[0], a.status.name())
+        }
+    }
+}
+
+/// Expected: the true relative error of the reduced amplitude of α, from the full-order
+/// limit cycle (Newton shooting on the full model); the check's estimate must have its sign
+/// and lie within 25 % of it, and rank the ROMs as their true errors do. Supercritical
+/// aerofoil (β₃ = 3) at 1.05 U_F: the critical mode alone is 1.2 % low, the paper's three
+/// modes 0.1 % high.
+#[test]
+fn the_estimated_amplitude_error_matches_the_full_order_one() {
+    let cancel = AtomicBool::new(false);
+    let af = aerofoil(3.0, 0.0);
+    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let u = 1.05 * uf;
+    let c64 = rom_core::num_complex::Complex64::new;
+    let sets = [
+        vec![ModeSelector::Critical],
+        vec![
+            ModeSelector::Critical,
+            ModeSelector::Near(c64(-0.0438, 0.0759)),
+            ModeSelector::Near(c64(-0.1393, 0.0)),
+        ],
+    ];
+    let mut found = Vec::new();
+    for modes in &sets {
+        let rom = Rom::build(&af, uf, modes, 5, 3, Method::Analytic).unwrap();
+        let mut eval =
+            |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+        let c = rom_check::check(
+            &rom,
+            &af,
+            u,
+            Some("alpha"),
+            &CheckOptions::default(),
+            &mut eval,
+            &cancel,
+        )
+        .unwrap();
+        let (truth, how) = full_order_amplitude(&af, &rom, u, 1);
+        assert_eq!(how, "orbit");
+        let true_error = (c.amplitude - truth) / truth;
+        println!(
+            "{} modes: true error {true_error:+.3e}, estimated {:+.3e}, defect {:.2e} (inside {:.2e}), {} evaluations",
+            rom.m(), c.amplitude_error, c.defect, c.defect_inside, c.evaluations
+        );
+        assert!((c.amplitude_error / true_error - 1.0).abs() < 0.25);
+        assert_eq!(c.evaluations, 2 * CheckOptions::default().samples + 1);
+        assert!(c.defect > c.defect_inside);
+        found.push((true_error.abs(), c.amplitude_error.abs()));
+    }
+    assert!(found[1].0 < found[0].0 && found[1].1 < found[0].1);
+}
+
+/// Expected: a reduced model on every mode of the aerofoil is the full model in other
+/// coordinates (its polynomial is exact at K = 5, p = 3 in ū about the build point itself),
+/// so its defect is round-off and its estimated error negligible.
+#[test]
+fn a_reduced_model_on_every_mode_checks_as_exact() {
+    let cancel = AtomicBool::new(false);
+    let af = aerofoil(3.0, 0.0);
+    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let e = eigen::eigen(&af, uf).unwrap();
+    let all: Vec<ModeSelector> = e
+        .values
+        .iter()
+        .filter(|l| l.im >= 0.0)
+        .map(|&l| ModeSelector::Near(l))
+        .collect();
+    let rom = Rom::build(&af, uf * 1.05, &all, 5, 3, Method::Analytic).unwrap();
+    let mut eval =
+        |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+    let c = rom_check::check(
+        &rom,
+        &af,
+        uf * 1.05,
+        None,
+        &CheckOptions::default(),
+        &mut eval,
+        &cancel,
+    )
+    .unwrap();
+    assert!(c.defect < 1e-8, "{c:?}");
+    assert!(c.amplitude_error.abs() < 1e-8, "{c:?}");
+}
+
+/// Expected: errors name what is wrong: a model of another size, and a speed at which the
+/// reduced model has no limit cycle (below flutter its response decays).
+#[test]
+fn check_errors_name_the_problem() {
+    let cancel = AtomicBool::new(false);
+    let af = aerofoil(3.0, 0.0);
+    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let rom = Rom::build(&af, uf, &[ModeSelector::Critical], 5, 3, Method::Analytic).unwrap();
+    let mut eval =
+        |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+    let opts = CheckOptions::default();
+    match rom_check::check(&rom, &af, 0.9 * uf, None, &opts, &mut eval, &cancel) {
+        Err(rom_core::Error::NotFound(m)) => assert!(m.contains("no stable limit cycle"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    let other = rom_core::HopfNormalForm::new(1.0, -1.0, 0.0, 1.0).unwrap();
+    match rom_check::check(&rom, &other, uf, None, &opts, &mut eval, &cancel) {
+        Err(rom_core::Error::InvalidArgument { name, .. }) => assert_eq!(name, "model"),
+        other => panic!("{other:?}"),
+    }
+}
+
+/// Expected: of the critical pair with one more of the aerofoil's modes, the paper's
+/// choice, the second structural mode (≈ −0.0438 + 0.0759i at U_L), checks best (its true
+/// amplitude error at 1.05 U_F is 0.1 % against 1.2 % for the critical mode alone, from the
+/// test above), and the greedy choice of two modes picks it.
+#[test]
+fn mode_ranking_picks_the_second_structural_mode() {
+    let cancel = AtomicBool::new(false);
+    let af = aerofoil(3.0, 0.0);
+    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let opts = rom_check::RankOptions::default();
+    let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &opts, &cancel).unwrap();
+    for r in &ranked {
+        println!(
+            "{:?}: {:+.3e} {:?}",
+            r.eigenvalues, r.amplitude_error, r.failure
+        );
+    }
+    let second = rom_core::num_complex::Complex64::new(-0.0438, 0.0759);
+    assert_eq!(ranked[0].eigenvalues.len(), 2);
+    assert!((ranked[0].eigenvalues[1] - second).norm() < 1e-3);
+    let (chosen, _) = rom_check::choose_modes(&af, uf, 2, &[1.05 * uf], &opts, &cancel).unwrap();
+    assert_eq!(chosen, ranked[0].eigenvalues);
+}
