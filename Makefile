@@ -37,8 +37,10 @@ lint:
 		cargo clippy --release -p rom-core --no-default-features --quiet -- -D warnings; \
 	else echo "lint: clippy is not installed; skipped"; fi
 
+# rom-core's tests in the same feature resolution as the extension (rom-py selected too,
+# the benchmarks' criterion left out), so that they reuse its release build.
 test-rust: $(STAMP)
-	cargo test --release --workspace --exclude rom-py
+	cargo test --release --workspace --exclude rom-bench
 
 test-python: build
 	$(PY) -m pytest -q

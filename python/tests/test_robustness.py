@@ -244,6 +244,25 @@ def test_a_users_exception_in_a_run_says_when_it_was_raised():
     assert 0.5 < t < 0.75  # the step that crossed ln 2 ≈ 0.693
 
 
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, SystemExit])
+def test_an_interrupt_or_exit_from_the_residual_ends_a_batch_of_cases(exc):
+    # The residual of the second case raises on the state w[0] = 2 that only that case
+    # starts from. An Exception there is that case's status and the others run; a
+    # KeyboardInterrupt or SystemExit (not Exceptions) must reach the caller instead.
+    def residual(w, u, wg, err):
+        if w[0] == 2.0:
+            raise err("stop")
+        return -np.asarray(w)
+
+    cases = [dict(u=1.0, w0=[1.0]), dict(u=1.0, w0=[2.0]), dict(u=1.0, w0=[3.0])]
+    soft = lcorom.Model.from_function(lambda w, u, wg: residual(w, u, wg, LookupError), 1)
+    res = lcorom.simulate_many(soft, cases, 1.0)
+    assert res.status[0] == res.status[2] == "ok" and "stop" in res.status[1]
+    hard = lcorom.Model.from_function(lambda w, u, wg: residual(w, u, wg, exc), 1)
+    with pytest.raises(exc):
+        lcorom.simulate_many(hard, cases, 1.0)
+
+
 @pytest.mark.parametrize("make, name", [
     (lambda: lcorom.Aerofoil().eigen(1e-300), "u"),
     (lambda: lcorom.Aerofoil().simulate(1e-300, 1.0, alpha0=0.1), "u"),

@@ -34,17 +34,26 @@ impl std::fmt::Display for Failure {
 /// (for example an exception raised in a user's Python function), kept so that a caller
 /// can recover it by downcasting.
 #[derive(Debug, Clone)]
-pub struct ModelError(pub std::sync::Arc<dyn std::error::Error + Send + Sync>);
+pub struct ModelError {
+    /// The model's error value.
+    pub cause: std::sync::Arc<dyn std::error::Error + Send + Sync>,
+    /// The model asks that this error end the whole computation, not only the run it arose
+    /// in (an interrupt or exit raised in a user's callback): batches of independent runs
+    /// pass it on instead of recording it as one run's failure ([`Error::aborts`]).
+    pub aborts: bool,
+}
 
 impl std::fmt::Display for ModelError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        self.0.fmt(f)
+        self.cause.fmt(f)
     }
 }
 
 impl PartialEq for ModelError {
     fn eq(&self, other: &Self) -> bool {
-        std::sync::Arc::ptr_eq(&self.0, &other.0) || self.to_string() == other.to_string()
+        self.aborts == other.aborts
+            && (std::sync::Arc::ptr_eq(&self.cause, &other.cause)
+                || self.to_string() == other.to_string())
     }
 }
 
@@ -134,7 +143,10 @@ impl Error {
         Error::Residual {
             evaluation: None,
             t: None,
-            cause: ModelError(std::sync::Arc::new(Message(message.into()))),
+            cause: ModelError {
+                cause: std::sync::Arc::new(Message(message.into())),
+                aborts: false,
+            },
         }
     }
 
@@ -143,7 +155,37 @@ impl Error {
         Error::Residual {
             evaluation: None,
             t: None,
-            cause: ModelError(std::sync::Arc::new(cause)),
+            cause: ModelError {
+                cause: std::sync::Arc::new(cause),
+                aborts: false,
+            },
+        }
+    }
+
+    /// An [`Error::Residual`] carrying the model's own error value that ends the whole
+    /// computation ([`ModelError::aborts`]).
+    pub fn aborting(cause: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Error::Residual {
+            evaluation: None,
+            t: None,
+            cause: ModelError {
+                cause: std::sync::Arc::new(cause),
+                aborts: true,
+            },
+        }
+    }
+
+    /// Whether the error ends a whole computation rather than one of its runs: a
+    /// cancellation ([`Failure::Interrupted`]) or a model error that aborts. Batches of
+    /// independent runs (case grids, mode rankings) record other failures per run.
+    pub fn aborts(&self) -> bool {
+        match self {
+            Error::Integration {
+                failure: Failure::Interrupted,
+                ..
+            } => true,
+            Error::Residual { cause, .. } => cause.aborts,
+            _ => false,
         }
     }
 

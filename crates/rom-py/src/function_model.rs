@@ -3,7 +3,7 @@
 //! numerical method stays in rom-core.
 
 use numpy::{PyArray1, PyArrayMethods};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use rom_core::faer::Mat;
 use rom_core::linalg::fd_jacobian::{Pattern, CENTRAL_STEP};
@@ -24,8 +24,16 @@ impl std::fmt::Display for PyCallbackError {
 
 impl std::error::Error for PyCallbackError {}
 
+/// A Python exception from a user's callable as a model error. One that is not an
+/// `Exception` (`KeyboardInterrupt`, `SystemExit`) aborts the whole computation, so that a
+/// batch of runs passes it on instead of recording it as one run's failure.
 pub(crate) fn callback(e: PyErr) -> Error {
-    Error::from_model(PyCallbackError(e))
+    let fatal = Python::attach(|py| !e.is_instance_of::<PyException>(py));
+    if fatal {
+        Error::aborting(PyCallbackError(e))
+    } else {
+        Error::from_model(PyCallbackError(e))
+    }
 }
 
 fn bad_output(what: &str, msg: String) -> Error {

@@ -42,7 +42,10 @@ pub(crate) fn py_err(e: Error) -> PyErr {
         cause,
     } = &e
     {
-        if let Some(cb) = cause.0.downcast_ref::<function_model::PyCallbackError>() {
+        if let Some(cb) = cause
+            .cause
+            .downcast_ref::<function_model::PyCallbackError>()
+        {
             return Python::attach(|py| {
                 let err = cb.0.clone_ref(py);
                 let mut notes = Vec::new();

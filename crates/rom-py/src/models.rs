@@ -47,10 +47,8 @@ impl SimArgs {
                 "t_end: must be non-negative, got {t_end}"
             )));
         }
+        // Checked by the integrator itself (check_t_eval), before its first step.
         let t_eval = t_eval.map(|a| vector("t_eval", a, None)).transpose()?;
-        if let Some(te) = &t_eval {
-            rom_core::integrate::ode::check_t_eval(te, 0.0, t_end).map_err(py_err)?;
-        }
         let opts = Options {
             rtol,
             atol,

@@ -203,7 +203,9 @@ fn one(
     }
     let mut tr = match r {
         Ok(tr) => tr,
-        Err(e @ (Error::Integration { .. } | Error::Residual { .. } | Error::EigenFailed)) => {
+        Err(e @ (Error::Integration { .. } | Error::Residual { .. } | Error::EigenFailed))
+            if !e.aborts() =>
+        {
             return Ok(Outcome {
                 failure: Some(e),
                 peak: vec![f64::NAN; probes.len()],

@@ -903,15 +903,6 @@ fn trial<M: Residual + ?Sized>(
     opts: &RankOptions,
     cancel: &AtomicBool,
 ) -> Result<(RankedModes, Option<(Rom, Slaved)>)> {
-    let interrupted = |e: &Error| {
-        matches!(
-            e,
-            Error::Integration {
-                failure: crate::Failure::Interrupted,
-                ..
-            }
-        )
-    };
     let failed = |eigenvalues, checks, why: String| RankedModes {
         eigenvalues,
         amplitude_error: f64::INFINITY,
@@ -920,7 +911,7 @@ fn trial<M: Residual + ?Sized>(
     };
     let rom = match build_trial(model, u0, &eigenvalues, method, opts) {
         Ok(rom) => rom,
-        Err(e) if interrupted(&e) => return Err(e),
+        Err(e) if e.aborts() => return Err(e),
         Err(e) => return Ok((failed(eigenvalues, Vec::new(), e.to_string()), None)),
     };
     let (mut checks, mut evidence) = (Vec::new(), None);
@@ -936,7 +927,7 @@ fn trial<M: Residual + ?Sized>(
                 checks.push(c);
                 evidence.get_or_insert(slaved);
             }
-            Err(e) if interrupted(&e) => return Err(e),
+            Err(e) if e.aborts() => return Err(e),
             Err(e) => {
                 return Ok((
                     failed(eigenvalues, checks, format!("at u = {u}: {e}")),

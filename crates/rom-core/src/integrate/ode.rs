@@ -18,6 +18,7 @@
 use crate::error::{
     finite, non_negative, positive, try_with_capacity, try_zeros, Error, Failure, Result,
 };
+use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A first-order system ẏ = f(t, y) with real state.
@@ -305,14 +306,12 @@ fn error_estimate(err: &mut [f64], k: &[Vec<f64>], h: f64) {
     }
 }
 
-/// Appends y(tᵢ) for every output time tᵢ of one accepted step (t, t + h] to `out`:
-/// y(t + xh) = y + h Σₛ bₛ(x) kₛ with bₛ(x) = Σⱼ P[s][j] x^(j+1), the fourth-order continuous
-/// extension. One pass over the step's output times, written straight into the (reserved)
-/// output buffer; the sums run in the same order for every time, so each value is the
-/// same floating-point number whichever times share a step.
+/// The coefficients cⱼ = h Σₛ P[s][j] kₛ (j = 0..3, each of length n, in `c`) of the
+/// fourth-order continuous extension y(t + xh) = y + h Σₛ bₛ(x) kₛ, bₛ(x) = Σⱼ P[s][j]
+/// x^(j+1), written as the polynomial y + x(c₀ + x(c₁ + x(c₂ + x c₃))) in x.
 #[inline]
-fn dense_output(out: &mut Vec<f64>, times: &[f64], t: f64, h: f64, y: &[f64], k: &[Vec<f64>]) {
-    let n = y.len();
+fn dense_coefficients(c: &mut [f64], h: f64, k: &[Vec<f64>]) {
+    let n = c.len() / 4;
     let (k0, k1, k2, k3, k4, k5, k6) = (
         &k[0][..n],
         &k[1][..n],
@@ -322,32 +321,116 @@ fn dense_output(out: &mut Vec<f64>, times: &[f64], t: f64, h: f64, y: &[f64], k:
         &k[5][..n],
         &k[6][..n],
     );
-    let start = out.len();
-    out.resize(start + times.len() * n, 0.0);
-    for (row, &ti) in out[start..].chunks_exact_mut(n).zip(times) {
-        let x = (ti - t) / h;
-        // bₛ accumulated over j in order, all seven s side by side.
-        let mut b = [0.0; 7];
-        let mut xp = x;
-        for pj in &P_T {
-            for (bs, p) in b.iter_mut().zip(pj) {
-                *bs += p * xp;
-            }
-            xp *= x;
-        }
-        let row = &mut row[..n];
+    for (cj, pj) in c.chunks_exact_mut(n).zip(&P_T) {
+        let p = pj.map(|x| h * x);
         for i in 0..n {
-            let acc = 0.0
-                + b[0] * k0[i]
-                + b[1] * k1[i]
-                + b[2] * k2[i]
-                + b[3] * k3[i]
-                + b[4] * k4[i]
-                + b[5] * k5[i]
-                + b[6] * k6[i];
-            row[i] = y[i] + h * acc;
+            cj[i] = p[0] * k0[i]
+                + p[1] * k1[i]
+                + p[2] * k2[i]
+                + p[3] * k3[i]
+                + p[4] * k4[i]
+                + p[5] * k5[i]
+                + p[6] * k6[i];
         }
     }
+}
+
+/// One accepted step's continuous extension: its start t, length h, and [y, c₀, c₁, c₂,
+/// c₃] ([`dense_coefficients`]) in `kept`, 5n values.
+#[derive(Clone, Copy)]
+struct DenseStep {
+    t: f64,
+    h: f64,
+}
+
+/// The rows y(tᵢ), time-major, of one step's extension `d` (5n values: y, c₀ … c₃) at
+/// `times`, written into `rows` (n per time). The values depend on the step alone, not on
+/// which times share it, and are bit-identical on every x86-64 CPU (see [`horner_rows`]).
+fn write_rows(rows: &mut [MaybeUninit<f64>], times: &[f64], s: DenseStep, d: &[f64]) {
+    let n = d.len() / 5;
+    let (y, c) = d.split_at(n);
+    let (c0, c) = c.split_at(n);
+    let (c1, c) = c.split_at(n);
+    let (c2, c3) = c.split_at(n);
+    let c = [c0, c1, c2, c3];
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked just above).
+        return unsafe { horner_rows_avx(rows, times, s.t, s.h, y, c) };
+    }
+    horner_rows(rows, times, s.t, s.h, y, c)
+}
+
+/// Output values above which a run's long output steps are filled after the run, in
+/// parallel (below it the threads would cost more than they save).
+const PARALLEL_FILL_VALUES: usize = 1 << 18;
+/// Output times a step needs to be filled after the run: its kept extension (5n values)
+/// is then at most 5/4 of its output, so keeping it costs at most that in memory.
+const PARALLEL_FILL_ROWS: usize = 4;
+
+/// Writes the kept steps' rows into `out` (the spare capacity of the output buffer, rows
+/// from 0), in parallel: the steps' row ranges are disjoint, and each value is computed as
+/// it would have been during the run.
+fn fill_kept(
+    out: &mut [MaybeUninit<f64>],
+    te: &[f64],
+    steps: &[(usize, usize, DenseStep)],
+    kept: &[f64],
+    n: usize,
+) {
+    use rayon::prelude::*;
+    let mut jobs = Vec::with_capacity(steps.len());
+    let (mut rest, mut at) = (out, 0);
+    for (i, &(row, rows, s)) in steps.iter().enumerate() {
+        let (_, tail) = std::mem::take(&mut rest).split_at_mut(row * n - at);
+        let (mine, tail) = tail.split_at_mut(rows * n);
+        jobs.push((
+            mine,
+            &te[row..row + rows],
+            s,
+            &kept[i * 5 * n..(i + 1) * 5 * n],
+        ));
+        (rest, at) = (tail, (row + rows) * n);
+    }
+    jobs.into_par_iter()
+        .with_min_len(8)
+        .for_each(|(rows, times, s, d)| write_rows(rows, times, s, d));
+}
+
+/// Row k of `rows` = y + x(c₀ + x(c₁ + x(c₂ + x c₃))) at x = (times[k] − t)/h: Horner's
+/// rule, 4 multiply-adds per value, each value written once.
+#[inline(always)]
+fn horner_rows(
+    rows: &mut [MaybeUninit<f64>],
+    times: &[f64],
+    t: f64,
+    h: f64,
+    y: &[f64],
+    [c0, c1, c2, c3]: [&[f64]; 4],
+) {
+    let n = y.len();
+    for (row, &ti) in rows.chunks_exact_mut(n.max(1)).zip(times) {
+        let x = (ti - t) / h;
+        for i in 0..n {
+            row[i].write(y[i] + x * (c0[i] + x * (c1[i] + x * (c2[i] + x * c3[i]))));
+        }
+    }
+}
+
+/// [`horner_rows`] compiled for AVX: four lanes instead of SSE2's two, and the same
+/// separate multiplies and adds (no fused multiply-add), so the values are bit-identical on
+/// every x86-64 CPU.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn horner_rows_avx(
+    rows: &mut [MaybeUninit<f64>],
+    times: &[f64],
+    t: f64,
+    h: f64,
+    y: &[f64],
+    c: [&[f64]; 4],
+) {
+    horner_rows(rows, times, t, h, y, c)
 }
 
 /// [`P`] transposed: `P_T[j][s] = P[s][j]`.
@@ -381,17 +464,21 @@ pub fn rms_scaled(e: &[f64], y: &[f64], y_new: &[f64], o: &Options) -> f64 {
 
 /// Checks an output grid: finite, non-decreasing, within [t0, t_end].
 pub fn check_t_eval(t_eval: &[f64], t0: f64, t_end: f64) -> Result<()> {
-    if let Some(i) = t_eval.iter().position(|t| !t.is_finite()) {
-        return Err(Error::invalid(
-            "t_eval",
-            format!("must be finite, entry {i} is {}", t_eval[i]),
-        ));
-    }
-    if t_eval.windows(2).any(|p| p[1] < p[0]) {
-        return Err(Error::invalid(
-            "t_eval",
-            "must be sorted in increasing order",
-        ));
+    let mut prev = f64::NEG_INFINITY;
+    for (i, &t) in t_eval.iter().enumerate() {
+        if !t.is_finite() {
+            return Err(Error::invalid(
+                "t_eval",
+                format!("must be finite, entry {i} is {t}"),
+            ));
+        }
+        if t < prev {
+            return Err(Error::invalid(
+                "t_eval",
+                "must be sorted in increasing order",
+            ));
+        }
+        prev = t;
     }
     if let (Some(&a), Some(&b)) = (t_eval.first(), t_eval.last()) {
         if a < t0 || b > t_end {
@@ -530,6 +617,12 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
                 }
             }
         }
+        // With t_eval, rows after the first `base` are written in place into the reserved
+        // buffer; a long output keeps its steps with several rows for a parallel fill after
+        // the run (see PARALLEL_FILL_VALUES).
+        let base = te_idx;
+        let parallel = rows.saturating_mul(n) >= PARALLEL_FILL_VALUES;
+        let (mut kept, mut kept_steps, mut scratch) = (Vec::new(), Vec::new(), Vec::new());
         let mut g_prev: Vec<f64> = events.iter_mut().map(|e| (e.g)(st.t, &st.y)).collect();
         while st.step()? {
             // A terminal event cuts the step at its time.
@@ -558,9 +651,34 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
             out.events.retain(|h| h.t <= t_stop);
             match t_eval {
                 Some(te) => {
-                    let stop = te_idx + te[te_idx..].partition_point(|&s| s <= t_stop);
+                    // A forward scan, not a bisection: the step's times follow te_idx in
+                    // memory, and a bisection of a long grid misses the cache every step.
+                    let stop = te[te_idx..]
+                        .iter()
+                        .position(|&s| s > t_stop)
+                        .map_or(te.len(), |k| te_idx + k);
                     if stop > te_idx {
-                        st.interpolate_into(&te[te_idx..stop], &mut out.y);
+                        if parallel && stop - te_idx >= PARALLEL_FILL_ROWS {
+                            kept.try_reserve(5 * n).map_err(|_| Error::OutOfMemory {
+                                what: "the output steps".into(),
+                                bytes: (kept.len() + 5 * n) * 8,
+                            })?;
+                            kept_steps.push((
+                                te_idx - base,
+                                stop - te_idx,
+                                st.keep_dense(&mut kept),
+                            ));
+                        } else {
+                            scratch.clear();
+                            let s = st.keep_dense(&mut scratch);
+                            let rows = &mut out.y.spare_capacity_mut()[(te_idx - base) * n..];
+                            write_rows(
+                                &mut rows[..(stop - te_idx) * n],
+                                &te[te_idx..stop],
+                                s,
+                                &scratch,
+                            );
+                        }
                         out.t.extend_from_slice(&te[te_idx..stop]);
                         te_idx = stop;
                     }
@@ -590,6 +708,18 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
                 out.end = End::Stopped;
                 break;
             }
+        }
+        if let Some(te) = t_eval {
+            fill_kept(
+                out.y.spare_capacity_mut(),
+                &te[base..],
+                &kept_steps,
+                &kept,
+                n,
+            );
+            // SAFETY: every row of t_eval[base..te_idx] was written, in place during the run
+            // or by fill_kept, and the buffer was reserved for all of t_eval.
+            unsafe { out.y.set_len(te_idx * n) };
         }
         out.stats = st.stats;
         Ok(out)
@@ -897,8 +1027,22 @@ impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
 
     /// Appends y(tᵢ) for times tᵢ in the last step (t_prev, t] to `out`, time-major.
     pub fn interpolate_into(&self, times: &[f64], out: &mut Vec<f64>) {
-        let h = self.t - self.t_prev;
-        dense_output(out, times, self.t_prev, h, &self.y_prev, &self.k);
+        let mut d = Vec::with_capacity(5 * self.y.len());
+        let s = self.keep_dense(&mut d);
+        let (start, len) = (out.len(), times.len() * self.y.len());
+        out.reserve(len);
+        write_rows(&mut out.spare_capacity_mut()[..len], times, s, &d);
+        // SAFETY: write_rows wrote all `len` values after `start`.
+        unsafe { out.set_len(start + len) };
+    }
+
+    /// Appends the last step's extension [y, c₀ … c₃] (5n values) to `kept`.
+    fn keep_dense(&self, kept: &mut Vec<f64>) -> DenseStep {
+        let (n, start, h) = (self.y.len(), kept.len(), self.t - self.t_prev);
+        kept.extend_from_slice(&self.y_prev);
+        kept.resize(start + 5 * n, 0.0);
+        dense_coefficients(&mut kept[start + n..], h, &self.k);
+        DenseStep { t: self.t_prev, h }
     }
 
     /// y(`t`) into `out`, for `t` within the last step [t_prev, t].

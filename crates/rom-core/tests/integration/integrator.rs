@@ -96,12 +96,14 @@ fn dense_output_matches_exact_solution_between_steps() {
 
 /// The step sequence does not depend on the output times, so the value at an output time
 /// is the same floating-point number whether it is requested alone, with many others in
-/// the same step, or at a step's end (where it equals the step's own state).
+/// the same step, or at a step's end (where it equals the step's own state). The full grid
+/// (300,003 values) is long enough to be filled in parallel after the run; the picks are
+/// written during it.
 #[test]
 fn dense_output_values_do_not_depend_on_the_other_output_times() {
     let y0 = [0.3, -1.0, 2.0];
     let o = Options::default();
-    let all: Vec<f64> = (0..=20_000).map(|k| k as f64 * 5e-4).collect();
+    let all: Vec<f64> = (0..=100_000).map(|k| k as f64 * 1e-4).collect();
     let full = Problem::new(&Linear, &y0, 10.0)
         .t_eval(&all)
         .options(o)
@@ -110,8 +112,8 @@ fn dense_output_values_do_not_depend_on_the_other_output_times() {
     assert_eq!(full.y.len(), all.len() * 3);
     for pick in [
         vec![7usize],
-        vec![1, 2, 3, 4000, 19_999],
-        (0..20_001).step_by(97).collect(),
+        vec![1, 2, 3, 4000, 99_999],
+        (0..100_001).step_by(97).collect(),
     ] {
         let te: Vec<f64> = pick.iter().map(|&k| all[k]).collect();
         let some = Problem::new(&Linear, &y0, 10.0)
