@@ -204,6 +204,26 @@ def test_hopf_normal_form_rom_finds_the_exact_limit_cycle():
         lcorom.Rom.build(h, 1.0, "critical", method="exact")
 
 
+def test_the_default_method_is_analytic_where_the_model_has_forms_and_fd_otherwise():
+    # The Hopf normal form as a built-in model has analytic forms; the same equations as a
+    # function model have only a residual. An explicit "analytic" on the latter is refused
+    # with a message in Python's terms.
+    h = lcorom.HopfNormalForm(omega=1.0, a=1.0, b=-1.0, u_c=1.0)
+
+    def residual(w, u, wg):
+        x, y = w
+        r2 = x * x + y * y
+        g = (u - 1.0) + r2 - r2 * r2
+        return np.array([g * x - y, x + g * y])
+
+    f = lcorom.Model.from_function(residual, 2)
+    assert lcorom.Rom.build(h, 1.0, order=3).provenance["method"] == "analytic"
+    assert lcorom.Rom.build(f, 1.0, order=3).provenance["method"] == "fd"
+    with pytest.raises(ValueError, match='^method: "analytic" needs') as info:
+        lcorom.Rom.build(f, 1.0, order=3, method="analytic")
+    assert "::" not in str(info.value)
+
+
 @pytest.mark.parametrize(
     "kwargs, name",
     [

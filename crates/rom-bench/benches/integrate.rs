@@ -4,8 +4,9 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ode_solvers::{Dopri5, OutputType, SVector, System};
-use rom_core::model::Simulation;
-use rom_core::model::{simulate, Residual};
+use rom_core::integrate::simulation::simulate;
+use rom_core::integrate::simulation::Simulation;
+use rom_core::model::Residual;
 use rom_core::rom::{Method, Rom};
 use rom_core::{Options, Theta};
 use std::hint::black_box;
@@ -17,7 +18,7 @@ const T_END: f64 = 3000.0;
 
 /// The same residual (with the same initial-condition forcing) for ode_solvers.
 struct Peer<'a> {
-    sys: rom_core::model::FullOrder<'a, rom_core::Aerofoil>,
+    sys: rom_core::integrate::simulation::FullOrder<'a, rom_core::Aerofoil>,
 }
 
 impl System<f64, SVector<f64, 10>> for Peer<'_> {
@@ -65,7 +66,7 @@ fn integrate(c: &mut Criterion) {
     });
 
     let peer_run = |report: bool| {
-        let sys = rom_core::model::FullOrder::new(&af, u, &w0, None).unwrap();
+        let sys = rom_core::integrate::simulation::FullOrder::new(&af, u, &w0, None).unwrap();
         let y0 = SVector::<f64, 10>::from_column_slice(&w0);
         let mut s = Dopri5::new(Peer { sys }, 0.0, T_END, T_END, y0, 1e-8, 1e-10);
         s.set_output(OutputType::Sparse);

@@ -11,7 +11,7 @@
 //!
 //! Run with `cargo run --release --example custom_model`.
 
-use rom_core::model::Simulation;
+use rom_core::integrate::simulation::Simulation;
 use rom_core::prelude::*;
 
 /// The oscillator; `u` is the bifurcation parameter.

@@ -5,8 +5,8 @@
 #[path = "../tests/integration/support/chain.rs"]
 mod chain;
 
+use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::shift_invert::{self, Options};
-use rom_core::model::Simulation;
 use rom_core::num_complex::Complex64 as C64;
 use std::time::Instant;
 

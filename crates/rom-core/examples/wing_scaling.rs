@@ -21,8 +21,9 @@
 //! from /proc/self/status after resetting it through /proc/self/clear_refs).
 
 use rom_core::integrate::ode::OdeSystem;
+use rom_core::integrate::simulation::{Record, Simulation};
 use rom_core::linalg::shift_invert::{self, Linear, Options};
-use rom_core::model::{Output, Record, Residual, Simulation};
+use rom_core::model::{Output, Residual};
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::tensor::FdOptions;
 use rom_core::rom::{Method, Modes, Rom};

@@ -2,22 +2,26 @@
 //! after Gai & Timme, "Nonlinear reduced-order modelling for limit-cycle oscillation
 //! analysis", Nonlinear Dynamics 84 (2016).
 //!
-//! The folders follow the method, and each uses only those listed above it:
+//! The folders follow the method, and each imports only from those listed above it:
 //!
-//! * [`model`]: the full-order model Ẇ = R(W, Θ) as the [`Residual`] trait, its
-//!   [`Simulation`] and the checks every analysis applies to it;
-//! * [`linalg`]: sparse Jacobians of evaluate-only models by coloured differences
+//! * [`model`] (with [`error`]): the full-order model Ẇ = R(W, Θ) as the [`Residual`]
+//!   trait, with its capabilities (linear part, Taylor forms, an [`model::Input`] such as a
+//!   gust) and sparsity [`model::Pattern`]s;
+//! * [`linalg`]: the linear part of any model and the equilibrium check
+//!   ([`linalg::jacobian`]), coloured central differences of a pattern
 //!   ([`linalg::fd_jacobian`]), dense eigenpairs with biorthonormal scaling and the choice of
 //!   modes ([`linalg::eigen`]), and a few eigenpairs of a large sparse pencil by
 //!   shift-invert Krylov–Schur ([`linalg::shift_invert`]);
 //! * [`integrate`]: the Dormand–Prince integrator that serves every model
-//!   ([`integrate::ode`], as an initial-value problem solved at once or stepped) and BDF with
-//!   sparse LU for stiff full-order models (`integrate::implicit`, feature `bdf`);
+//!   ([`integrate::ode`], as an initial-value problem solved at once or stepped), BDF with
+//!   sparse LU for stiff full-order models (`integrate::implicit`, feature `bdf`), and a
+//!   model's response, described by the one [`Simulation`] of any run
+//!   ([`integrate::simulation`]);
+//! * [`stability`]: the flutter point and eigenvalue tracing by the path that suits the
+//!   model's size;
 //! * [`models`]: the built-in models, the pitch–plunge [`models::aerofoil`], the flexible
 //!   Goland wing (`models::wing`, feature `wing`) and the [`models::hopf`] normal form,
 //!   driven by a [`models::gust`];
-//! * [`stability`]: the flutter point and eigenvalue tracing by the path that suits the
-//!   model's size;
 //! * [`rom`]: the reduced-order model of Eq. (11): the Taylor forms B–E and their
 //!   ū-derivatives ([`rom::tensor`], analytic or matrix-free), the one sparse polynomial that
 //!   stores it ([`rom::poly`]) and its files (`rom::file`, feature `rom-file`);
@@ -27,10 +31,6 @@
 //!   ([`analysis::continuation`]), flutter boundaries in two parameters
 //!   ([`analysis::boundary`]) and a ROM's estimate of its own error
 //!   ([`analysis::rom_check`]).
-//!
-//! The exception is [`model`], which every folder uses: a model's [`Simulation`] runs
-//! [`integrate::ode`] with a [`models::gust`], and its sparsity patterns are
-//! [`linalg::fd_jacobian`]'s.
 //!
 //! ```
 //! use rom_core::{linalg::eigen, analysis::lco, rom::{Method, Rom}, Aerofoil, AerofoilParams, Simulation};
@@ -63,7 +63,8 @@ pub use num_complex;
 
 pub use error::{Error, Failure, Result};
 pub use integrate::ode::{Options, Stats, Trajectory};
-pub use model::{Record, Residual, Simulation, Theta};
+pub use integrate::simulation::{Record, Simulation};
+pub use model::{Residual, Theta};
 pub use models::aerofoil::{Aerofoil, AerofoilParams, PitchDamping};
 pub use models::gust::Gust;
 pub use models::hopf::HopfNormalForm;
@@ -81,8 +82,9 @@ pub mod prelude {
     pub use crate::analysis::lco::{self, AmplitudeOptions, Control, Simulator, SweepOptions};
     pub use crate::error::{Error, Result};
     pub use crate::integrate::ode::{Options, Trajectory};
+    pub use crate::integrate::simulation::{Record, Simulation};
     pub use crate::linalg::eigen::{self, ModeSelector};
-    pub use crate::model::{Output, Record, Residual, Simulation, Theta};
+    pub use crate::model::{Output, Residual, Theta};
     pub use crate::models::aerofoil::{Aerofoil, AerofoilParams};
     pub use crate::models::gust::Gust;
     pub use crate::rom::tensor::FdOptions;

@@ -9,10 +9,8 @@
 //! evaluations) says so in [`Residual::linear_part`]; one that knows its derivative forms
 //! analytically overrides [`Residual::form`].
 
-use crate::error::{finite_vector, Error, Result};
-pub use crate::linalg::fd_jacobian::Pattern;
-use crate::models::gust::Gust;
-use faer::sparse::SparseColMat;
+use crate::error::{Error, Result};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use faer::Mat;
 use num_complex::Complex64 as C64;
 use std::sync::atomic::AtomicBool;
@@ -35,6 +33,15 @@ impl Theta {
     pub fn at(u: f64) -> Self {
         Theta { u, wg: 0.0 }
     }
+}
+
+/// An exogenous input W_g(τ) that drives a model through Θ (a gust): its value at each
+/// time and the times where it is not smooth (the integrator steps onto them).
+pub trait Input: Sync {
+    /// W_g(τ).
+    fn value(&self, tau: f64) -> f64;
+    /// The times where W_g or a derivative jumps, in increasing order.
+    fn breakpoints(&self) -> Vec<f64>;
 }
 
 /// One decaying term of the initial-condition forcing,
@@ -138,7 +145,7 @@ pub trait Residual: Sync {
             return Ok(());
         }
         let wn = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let h = crate::linalg::fd_jacobian::CENTRAL_STEP * (1.0 + wn) / vn;
+        let h = CENTRAL_STEP * (1.0 + wn) / vn;
         let wp: Vec<f64> = w.iter().zip(v).map(|(a, b)| a + h * b).collect();
         let wm: Vec<f64> = w.iter().zip(v).map(|(a, b)| a - h * b).collect();
         let mut rm = vec![0.0; out.len()];
@@ -164,7 +171,7 @@ pub trait Residual: Sync {
     /// What the model knows of its linear part A(ū) = ∂R/∂W at the equilibrium (see
     /// [`LinearPart`]); an error if computing it failed. The default,
     /// [`LinearPart::Unknown`], leaves lcorom to difference the residual along every unit
-    /// vector: n dense columns, refused above [`DENSE_FD_MAX_DIM`] states.
+    /// vector: n dense columns, refused above [`crate::linalg::jacobian::DENSE_FD_MAX_DIM`] states.
     fn linear_part(&self, _u: f64) -> Result<LinearPart> {
         Ok(LinearPart::Unknown)
     }
@@ -277,6 +284,149 @@ impl LinearPart {
     }
 }
 
+/// The step of the central difference at an equilibrium: √ε. There R(±h e) = ±hAe + O(h³)
+/// and the rounding of the residual is relative to hAe, so the difference quotient
+/// carries O(ε|A|) whatever h, and a small step only shrinks the truncation error O(h²)
+/// (also that of a nonlinearity coupling all the m columns of a colour, O(m h²)); √ε
+/// keeps the residual's own offset from exact equilibrium, O(ε), at O(ε/h) = O(√ε).
+pub const CENTRAL_STEP: f64 = 1.4901161193847656e-8;
+
+/// Where the Jacobian of an n-state model may have nonzeros, with a column colouring.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pattern {
+    pub(crate) n: usize,
+    /// Column pointers (n + 1) and sorted row indices, as a CSC structure.
+    pub(crate) col_ptr: Vec<usize>,
+    pub(crate) rows: Vec<usize>,
+    /// The colour of each column, and the number of colours.
+    pub(crate) colour: Vec<usize>,
+    pub(crate) colours: usize,
+}
+
+impl Pattern {
+    /// The pattern of the (row, column) `entries` of an n × n matrix (duplicates allowed;
+    /// the diagonal is not added), coloured. Errors name `what` when an entry is out of
+    /// range.
+    pub fn new(n: usize, entries: &[(usize, usize)], what: &str) -> Result<Pattern> {
+        if let Some(&(i, j)) = entries.iter().find(|&&(i, j)| i >= n || j >= n) {
+            return Err(Error::invalid(
+                what,
+                format!("entry ({i}, {j}) lies outside the {n} × {n} matrix"),
+            ));
+        }
+        let mut by_col = entries.to_vec();
+        by_col.sort_unstable_by_key(|&(i, j)| (j, i));
+        by_col.dedup();
+        let mut col_ptr = vec![0usize; n + 1];
+        for &(_, j) in &by_col {
+            col_ptr[j + 1] += 1;
+        }
+        for j in 0..n {
+            col_ptr[j + 1] += col_ptr[j];
+        }
+        let rows: Vec<usize> = by_col.iter().map(|&(i, _)| i).collect();
+        // The columns of each row, to find the columns a column shares a row with.
+        let mut row_ptr = vec![0usize; n + 1];
+        for &(i, _) in &by_col {
+            row_ptr[i + 1] += 1;
+        }
+        for i in 0..n {
+            row_ptr[i + 1] += row_ptr[i];
+        }
+        let mut next = row_ptr.clone();
+        let mut cols = vec![0usize; by_col.len()];
+        for &(i, j) in &by_col {
+            cols[next[i]] = j;
+            next[i] += 1;
+        }
+        const NONE: usize = usize::MAX;
+        let mut colour = vec![NONE; n];
+        // forbidden[c] == j marks colour c as taken by a neighbour of column j.
+        let mut forbidden: Vec<usize> = Vec::new();
+        let mut colours = 0;
+        for j in 0..n {
+            for &i in &rows[col_ptr[j]..col_ptr[j + 1]] {
+                for &k in &cols[row_ptr[i]..row_ptr[i + 1]] {
+                    if colour[k] != NONE {
+                        forbidden[colour[k]] = j;
+                    }
+                }
+            }
+            let c = (0..colours).find(|&c| forbidden[c] != j).unwrap_or(colours);
+            if c == colours {
+                colours += 1;
+                forbidden.push(NONE);
+            }
+            colour[j] = c;
+        }
+        Ok(Pattern {
+            n,
+            col_ptr,
+            rows,
+            colour,
+            colours,
+        })
+    }
+
+    /// The full n × n pattern (n colours): the dense difference, batched.
+    pub fn dense(n: usize) -> Pattern {
+        Pattern {
+            n,
+            col_ptr: (0..=n).map(|j| j * n).collect(),
+            rows: (0..n * n).map(|p| p % n.max(1)).collect(),
+            colour: (0..n).collect(),
+            colours: n,
+        }
+    }
+
+    /// The pattern of a sparse matrix's stored entries (zeros included).
+    pub fn of(a: &SymbolicSparseColMat<usize>, what: &str) -> Result<Pattern> {
+        let n = a.nrows();
+        if a.ncols() != n {
+            return Err(Error::invalid(
+                what,
+                format!("must be square, got {} × {}", a.nrows(), a.ncols()),
+            ));
+        }
+        let mut entries = Vec::new();
+        for j in 0..n {
+            entries.extend(a.row_idx_of_col(j).map(|i| (i, j)));
+        }
+        Pattern::new(n, &entries, what)
+    }
+
+    /// The matrix dimension n.
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// The number of structural nonzeros.
+    pub fn nnz(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// The (row, column) entries, column by column.
+    pub fn entries(&self) -> Vec<(usize, usize)> {
+        (0..self.n)
+            .flat_map(|j| {
+                self.rows[self.col_ptr[j]..self.col_ptr[j + 1]]
+                    .iter()
+                    .map(move |&i| (i, j))
+            })
+            .collect()
+    }
+
+    /// The number of colours (a Jacobian costs twice as many residual evaluations).
+    pub fn colours(&self) -> usize {
+        self.colours
+    }
+
+    /// The colour of each column.
+    pub fn colouring(&self) -> &[usize] {
+        &self.colour
+    }
+}
+
 /// The constant mass matrix E of a model given in descriptor form E Ẇ = F(W, Θ), with
 /// its sparse LU, so that the residual R = E⁻¹F can be evaluated for any number of points.
 pub struct MassMatrix {
@@ -334,143 +484,6 @@ impl MassMatrix {
     }
 }
 
-/// Above this many states a model that knows nothing of its linear part is refused by
-/// the analyses that need it, rather than differenced column by column: 2n residual
-/// evaluations and 8n² bytes (72 MB at 3000 states) grow past what a user would wait for.
-pub const DENSE_FD_MAX_DIM: usize = 3000;
-
-/// The error for a model of `n` states whose linear part would have to be differenced
-/// densely (names `jac_sparsity`, the argument that avoids it).
-pub fn too_large_for_dense(n: usize) -> Error {
-    Error::invalid(
-        "jac_sparsity",
-        format!(
-            "the model has {n} states and no sparse linear part: differencing its Jacobian \
-             densely would take {} residual evaluations and {:.1} GB; give the model its \
-             Jacobian's sparsity pattern (jac_sparsity), its sparse Jacobian (jacobian) or \
-             its descriptor form (mass)",
-            2 * n,
-            8.0 * (n as f64).powi(2) / 1e9
-        ),
-    )
-}
-
-/// The sparse A(ū) of a [`LinearPart::Pattern`], by coloured central differences of the
-/// model's batched residual at the equilibrium.
-pub fn coloured_jacobian<M: Residual + ?Sized>(
-    model: &M,
-    pattern: &Pattern,
-    u: f64,
-) -> Result<SparseColMat<usize, f64>> {
-    let n = model.dim();
-    if pattern.dim() != n {
-        return Err(Error::invalid(
-            "jac_sparsity",
-            format!("is {0} × {0} for a model of {n} states", pattern.dim()),
-        ));
-    }
-    pattern.jacobian(
-        &vec![0.0; n],
-        Theta::at(u),
-        crate::linalg::fd_jacobian::CENTRAL_STEP,
-        &mut |w, th, out| model.residual_batch(w, th, out),
-    )
-}
-
-/// Checks that a matrix `what` returned by a model is n × n.
-fn check_square(what: &str, rows: usize, cols: usize, n: usize) -> Result<()> {
-    if rows != n || cols != n {
-        return Err(Error::residual(format!(
-            "{what} is {rows} × {cols} for a model of dimension {n}"
-        )));
-    }
-    Ok(())
-}
-
-/// A(ū) as a sparse matrix, for any model: its sparse Jacobian, the coloured difference
-/// of its pattern, its dense Jacobian with the zeros dropped, or (up to
-/// [`DENSE_FD_MAX_DIM`] states) the dense difference, after [`check_equilibrium`]. A
-/// descriptor pair is refused (its A = E⁻¹Â is dense; use [`linear_part`] and factor
-/// Â − σE).
-pub fn sparse_jacobian<M: Residual + ?Sized>(
-    model: &M,
-    u: f64,
-) -> Result<SparseColMat<usize, f64>> {
-    let n = model.dim();
-    let dense = |d: Mat<f64>| -> Result<SparseColMat<usize, f64>> {
-        check_square("the Jacobian", d.nrows(), d.ncols(), n)?;
-        Ok(sparse_from_dense(&d))
-    };
-    let a = match resolved_linear_part(model, u)? {
-        LinearPart::Sparse(a) => a,
-        LinearPart::Dense(d) => dense(d)?,
-        LinearPart::Unknown => return dense(jacobian(model, u)?),
-        LinearPart::Pattern(_) => unreachable!("linear_part resolves a pattern"),
-        LinearPart::Descriptor(..) => {
-            return Err(Error::invalid(
-                "model",
-                "has a descriptor form E dW/dt = Â W, whose A = E⁻¹Â is not sparse",
-            ))
-        }
-    };
-    check_equilibrium(model, u, Some(probe_scale(a.as_ref())))?;
-    Ok(a)
-}
-
-/// The nonzero entries of a dense matrix as a sparse one.
-pub fn sparse_from_dense(d: &Mat<f64>) -> SparseColMat<usize, f64> {
-    let (rows, cols) = (d.nrows(), d.ncols());
-    let mut col_ptr = Vec::with_capacity(cols + 1);
-    let (mut row_idx, mut val) = (Vec::new(), Vec::new());
-    col_ptr.push(0);
-    for j in 0..cols {
-        for i in 0..rows {
-            if d[(i, j)] != 0.0 {
-                row_idx.push(i);
-                val.push(d[(i, j)]);
-            }
-        }
-        col_ptr.push(row_idx.len());
-    }
-    let symbolic =
-        faer::sparse::SymbolicSparseColMat::new_checked(rows, cols, col_ptr, None, row_idx);
-    SparseColMat::new(symbolic, val)
-}
-
-/// The model's [`Residual::linear_part`] at `u`, checked for size, with a pattern resolved
-/// into the sparse matrix of its coloured difference, after [`check_equilibrium`] at `u`
-/// (one more evaluation, R(0, ū), when that is exactly zero).
-pub fn linear_part<M: Residual + ?Sized>(model: &M, u: f64) -> Result<LinearPart> {
-    let part = resolved_linear_part(model, u)?;
-    let scale = match &part {
-        LinearPart::Dense(a) => Some(dense_probe_scale(a)),
-        LinearPart::Sparse(a) => Some(probe_scale(a.as_ref())),
-        _ => None,
-    };
-    check_equilibrium(model, u, scale)?;
-    Ok(part)
-}
-
-/// [`linear_part`] without the equilibrium check, for a linearisation that is not about
-/// the equilibrium (the Newton matrix of an implicit integration).
-pub fn resolved_linear_part<M: Residual + ?Sized>(model: &M, u: f64) -> Result<LinearPart> {
-    let n = model.dim();
-    let part = model.linear_part(u)?;
-    match &part {
-        LinearPart::Dense(a) => check_square("the Jacobian", a.nrows(), a.ncols(), n)?,
-        LinearPart::Sparse(a) => check_square("the sparse Jacobian", a.nrows(), a.ncols(), n)?,
-        LinearPart::Descriptor(e, a) => {
-            check_square("the mass matrix E", e.nrows(), e.ncols(), n)?;
-            check_square("the descriptor matrix Â", a.nrows(), a.ncols(), n)?;
-        }
-        LinearPart::Pattern(p) => {
-            return Ok(LinearPart::Sparse(coloured_jacobian(model, p, u)?));
-        }
-        LinearPart::Unknown => {}
-    }
-    Ok(part)
-}
-
 /// R(W, Θ), checked: a non-finite entry is an [`Error::Residual`] naming the entry.
 pub fn residual_checked<M: Residual + ?Sized>(
     model: &M,
@@ -496,98 +509,6 @@ pub fn check_residual_finite(out: &[f64], n: usize, offset: usize) -> Result<()>
     }
 }
 
-/// How far from zero the residual at W = 0 may be: [`check_equilibrium`] allows
-/// ‖R(0, ū)‖∞ up to this fraction of the residual of a unit state, ‖A v‖∞ with ‖v‖∞ = 1.
-pub const EQUILIBRIUM_TOL: f64 = 1e-8;
-
-/// `Ok` when W = 0 is an equilibrium of the model at `u`: ‖R(0, ū)‖∞ ≤ [`EQUILIBRIUM_TOL`]
-/// · s, with s = ‖A v‖∞ the residual of a unit state v of pseudo-random signs (a state
-/// offset by δ from the true equilibrium leaves R(0) ≈ −Aδ). One evaluation, R(0), when
-/// it is exactly zero; otherwise s is `scale` when the caller knows A, else the central
-/// difference along ±√ε v (two more evaluations, one batch). lcorom expands the model
-/// about W = 0, so an offset equilibrium would silently move every eigenvalue and
-/// amplitude: the error names the residual and ū.
-pub fn check_equilibrium<M: Residual + ?Sized>(
-    model: &M,
-    u: f64,
-    scale: Option<f64>,
-) -> Result<()> {
-    let n = model.dim();
-    let inf = |x: &[f64]| x.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-    let mut r0 = crate::error::try_zeros(n, "the equilibrium check")?;
-    model.residual_batch(&vec![0.0; n], &[Theta::at(u)], &mut r0)?;
-    check_residual_finite(&r0, n, 0)?;
-    let offset = inf(&r0);
-    if offset == 0.0 {
-        return Ok(());
-    }
-    let scale = match scale {
-        Some(s) => s,
-        None => {
-            let (v, h) = (unit_probe(n), crate::linalg::fd_jacobian::CENTRAL_STEP);
-            let mut w = crate::error::try_zeros(2 * n, "the equilibrium check")?;
-            for (i, vi) in v.iter().enumerate() {
-                w[i] = h * vi;
-                w[n + i] = -h * vi;
-            }
-            let mut out = crate::error::try_zeros(2 * n, "the equilibrium check")?;
-            model.residual_batch(&w, &[Theta::at(u); 2], &mut out)?;
-            check_residual_finite(&out, n, 1)?;
-            let d: Vec<f64> = (0..n).map(|i| out[i] - out[n + i]).collect();
-            inf(&d) / (2.0 * h)
-        }
-    };
-    if offset > EQUILIBRIUM_TOL * scale {
-        return Err(Error::invalid(
-            "model",
-            format!(
-                "W = 0 is not an equilibrium at u = {u}: the residual there has max |R_i| = \
-                 {offset:.3e} ({:.1e} of the residual of a unit state, {scale:.3e}; allowed \
-                 {EQUILIBRIUM_TOL:.0e}); lcorom expands the model about W = 0, so shift the \
-                 state by the equilibrium (W = W_model − W_eq)",
-                offset / scale
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// A unit state of pseudo-random signs (deterministic: a SplitMix64 bit of the index).
-fn unit_probe(n: usize) -> Vec<f64> {
-    (0..n as u64)
-        .map(|i| {
-            let mut z = i.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            if (z ^ (z >> 31)) & 1 == 0 {
-                1.0
-            } else {
-                -1.0
-            }
-        })
-        .collect()
-}
-
-/// ‖A v‖∞ for the [`unit_probe`] v, of a sparse A.
-fn probe_scale(a: faer::sparse::SparseColMatRef<'_, usize, f64>) -> f64 {
-    let v = unit_probe(a.ncols());
-    let mut av = vec![0.0; a.nrows()];
-    for (j, vj) in v.iter().enumerate() {
-        for p in a.symbolic().col_range(j) {
-            av[a.symbolic().row_idx()[p]] += a.val()[p] * vj;
-        }
-    }
-    av.iter().fold(0.0f64, |m, x| m.max(x.abs()))
-}
-
-/// ‖A v‖∞ for the [`unit_probe`] v, of a dense A.
-fn dense_probe_scale(a: &Mat<f64>) -> f64 {
-    let v = unit_probe(a.ncols());
-    (0..a.nrows())
-        .map(|i| (0..a.ncols()).map(|j| a[(i, j)] * v[j]).sum::<f64>().abs())
-        .fold(0.0, f64::max)
-}
-
 /// The smallest positive parameter accepted: a speed-like ū enters models as 1/ū², which
 /// overflows below about 10⁻¹⁵⁴.
 pub const MIN_POSITIVE_U: f64 = 1e-150;
@@ -607,28 +528,6 @@ pub fn check_u(positive: bool, u: f64) -> Result<f64> {
     } else {
         crate::error::finite("u", u)
     }
-}
-
-/// The Jacobian A(ū) at the equilibrium, dense n × n (for small models): from the model's
-/// [`LinearPart`] (a descriptor pair solved as E⁻¹Â), otherwise by central differences of
-/// the residual along every unit vector with step √ε (2n residuals in batched
-/// calls), which is refused above [`DENSE_FD_MAX_DIM`] states; then [`check_equilibrium`].
-pub fn jacobian<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Mat<f64>> {
-    let n = model.dim();
-    let a = match resolved_linear_part(model, u)? {
-        LinearPart::Dense(a) => a,
-        LinearPart::Sparse(a) => a.to_dense(),
-        LinearPart::Descriptor(e, a) => {
-            use faer::linalg::solvers::Solve;
-            e.to_dense().partial_piv_lu().solve(a.to_dense())
-        }
-        LinearPart::Pattern(_) => unreachable!("linear_part resolves a pattern"),
-        LinearPart::Unknown if n > DENSE_FD_MAX_DIM => return Err(too_large_for_dense(n)),
-        // Every column its own colour: 2n residuals in batched calls.
-        LinearPart::Unknown => coloured_jacobian(model, &Pattern::dense(n), u)?.to_dense(),
-    };
-    check_equilibrium(model, u, Some(dense_probe_scale(&a)))?;
-    Ok(a)
 }
 
 /// The gust input ∂R/∂W_g at the equilibrium: analytic when known, otherwise by a central
@@ -656,305 +555,4 @@ pub fn initial_forcing_for<M: Residual + ?Sized>(model: &M, w0: &[f64]) -> Vec<(
             (c != 0.0).then(|| (f.rate, f.direction.iter().map(|d| d * c).collect()))
         })
         .collect()
-}
-
-/// A decaying forcing term is dropped once exp(−rate·τ) < 1e-16 (rate·τ > 36.84): it has
-/// then fallen below double-precision resolution of its own initial size.
-pub const FORCING_CUTOFF: f64 = 36.84;
-
-/// The full-order system Ẇ = R(W, (ū, W_g(τ))) + b_a(τ; W(0)) as an ODE right-hand side.
-pub struct FullOrder<'a, M: Residual + ?Sized> {
-    model: &'a M,
-    u: f64,
-    gust: Option<&'a Gust>,
-    forcing: Vec<(f64, Vec<f64>)>,
-    /// The first non-finite residual at a finite state, described: the cause of a run
-    /// that then fails on a non-finite state or a collapsed step (a stage state may also
-    /// overflow on its way to a rejected step, which the step control absorbs).
-    non_finite: std::sync::Mutex<Option<String>>,
-}
-
-impl<'a, M: Residual + ?Sized> FullOrder<'a, M> {
-    /// A run's error, blamed on the residual where the run failed on a non-finite state or
-    /// a collapsed step after the residual had returned a non-finite value at a finite
-    /// state.
-    pub fn blame(&self, e: Error) -> Error {
-        use crate::error::Failure;
-        match &e {
-            Error::Integration {
-                failure: Failure::NonFinite | Failure::StepUnderflow { .. },
-                ..
-            } => match self
-                .non_finite
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .take()
-            {
-                Some(what) => Error::residual(what),
-                None => e,
-            },
-            _ => e,
-        }
-    }
-
-    /// The system at reduced velocity `u`, started from `w0`, with an optional gust.
-    pub fn new(model: &'a M, u: f64, w0: &[f64], gust: Option<&'a Gust>) -> Result<Self> {
-        model.check_u(u)?;
-        finite_vector("w0", w0, model.dim())?;
-        Ok(FullOrder {
-            model,
-            u,
-            gust,
-            forcing: initial_forcing_for(model, w0),
-            non_finite: std::sync::Mutex::new(None),
-        })
-    }
-}
-
-impl<M: Residual + ?Sized> crate::integrate::ode::OdeSystem for FullOrder<'_, M> {
-    fn dim(&self) -> usize {
-        self.model.dim()
-    }
-
-    /// A non-finite residual at a finite state is recorded ([`FullOrder::blame`]).
-    fn rhs(&self, t: f64, w: &[f64], dw: &mut [f64]) -> Result<()> {
-        let wg = self.gust.map_or(0.0, |g| g.value(t));
-        self.model
-            .residual(w, Theta { u: self.u, wg }, dw)
-            .map_err(|e| e.at_time(t))?;
-        if let Some(i) = dw.iter().position(|x| !x.is_finite()) {
-            if w.iter().all(|x| x.is_finite()) {
-                let mut slot = self.non_finite.lock().unwrap_or_else(|e| e.into_inner());
-                slot.get_or_insert_with(|| {
-                    format!(
-                        "the residual returned {} in entry {i} at t = {t} (u = {}) from a \
-                         finite state (max |W| = {:.3e})",
-                        dw[i],
-                        self.u,
-                        w.iter().fold(0.0f64, |m, x| m.max(x.abs()))
-                    )
-                });
-            }
-        }
-        for (rate, dir) in &self.forcing {
-            let x = rate * t;
-            if x < FORCING_CUTOFF {
-                let e = (-x).exp();
-                for (d, b) in dw.iter_mut().zip(dir) {
-                    *d += e * b;
-                }
-            }
-        }
-        Ok(())
-    }
-
-    fn breakpoints(&self) -> Vec<f64> {
-        self.gust.map_or_else(Vec::new, |g| g.breakpoints())
-    }
-
-    fn jvp(&self, t: f64, w: &[f64], v: &[f64], out: &mut [f64]) -> Result<()> {
-        let wg = self.gust.map_or(0.0, |g| g.value(t));
-        self.model.jvp(w, Theta { u: self.u, wg }, v, out)
-    }
-}
-
-/// One response to compute, of a full-order model or of a reduced-order model of it: the
-/// system at parameter `u` from W(0) = `w0` (with the initial-condition forcing b_a that
-/// W(0) implies), driven by an optional gust, to `t_end`; what to record and how to
-/// integrate.
-///
-/// ```
-/// use rom_core::{model::{self, Simulation}, Aerofoil, AerofoilParams};
-/// let af = Aerofoil::new(AerofoilParams::default())?;
-/// let mut w0 = vec![0.0; 10];
-/// w0[1] = 0.05;
-/// let t: Vec<f64> = (0..=100).map(|k| k as f64).collect();
-/// let tr = model::simulate(&af, &Simulation::new(5.0, 100.0, &w0).t_eval(&t))?;
-/// assert_eq!(tr.t.len(), 101);
-/// # Ok::<(), rom_core::Error>(())
-/// ```
-#[derive(Clone, Copy)]
-pub struct Simulation<'a> {
-    /// The bifurcation parameter (reduced velocity ū for the aerofoil).
-    pub u: f64,
-    /// Final time.
-    pub t_end: f64,
-    /// Initial full-order state W(0).
-    pub w0: &'a [f64],
-    /// The gust W_g(τ), if any.
-    pub gust: Option<&'a Gust>,
-    /// Output times (sorted, within [0, t_end]); `None`: 0 and every accepted step.
-    pub t_eval: Option<&'a [f64]>,
-    /// What the trajectory holds.
-    pub record: Record<'a>,
-    /// Integration tolerances and limits.
-    pub options: crate::integrate::ode::Options,
-    /// When the flag is set, the run ends with [`crate::Failure::Interrupted`].
-    pub cancel: Option<&'a AtomicBool>,
-}
-
-/// What a simulated trajectory holds at every output time.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Record<'a> {
-    /// The full-order state (reconstructed by a reduced-order model: O(n·m) per time).
-    States,
-    /// Only these linear outputs y = c·W (O(m) each per time for a reduced-order model).
-    Outputs(&'a [Output]),
-}
-
-impl Record<'_> {
-    /// Replaces the full-order states of `tr` by what this record names.
-    pub fn apply(&self, tr: &mut crate::integrate::ode::Trajectory) {
-        if let Record::Outputs(outs) = self {
-            let mut y = Vec::with_capacity(tr.t.len() * outs.len());
-            for w in tr.y.chunks_exact(tr.n.max(1)) {
-                self.push(w, &mut y);
-            }
-            tr.y = y;
-            tr.n = outs.len();
-        }
-    }
-
-    /// Appends what this record names of the state `w` to `y` (recording as the
-    /// integration goes keeps memory at O(n) for outputs).
-    pub fn push(&self, w: &[f64], y: &mut Vec<f64>) {
-        match self {
-            Record::States => y.extend_from_slice(w),
-            Record::Outputs(outs) => y.extend(outs.iter().map(|o| o.eval(w))),
-        }
-    }
-}
-
-impl<'a> Simulation<'a> {
-    /// The response at `u` from `w0` to `t_end`: no gust, output at every step, the full
-    /// state recorded, default tolerances.
-    pub fn new(u: f64, t_end: f64, w0: &'a [f64]) -> Self {
-        Simulation {
-            u,
-            t_end,
-            w0,
-            gust: None,
-            t_eval: None,
-            record: Record::States,
-            options: crate::integrate::ode::Options::default(),
-            cancel: None,
-        }
-    }
-    /// Driven by `gust`.
-    pub fn gust(self, gust: &'a Gust) -> Self {
-        Simulation {
-            gust: Some(gust),
-            ..self
-        }
-    }
-    /// Output at `t_eval` only.
-    pub fn t_eval(self, t_eval: &'a [f64]) -> Self {
-        Simulation {
-            t_eval: Some(t_eval),
-            ..self
-        }
-    }
-    /// Records `record`.
-    pub fn record(self, record: Record<'a>) -> Self {
-        Simulation { record, ..self }
-    }
-    /// Integrates with `options`.
-    pub fn options(self, options: crate::integrate::ode::Options) -> Self {
-        Simulation { options, ..self }
-    }
-    /// Ends with [`crate::Failure::Interrupted`] once `flag` is set.
-    pub fn cancel(self, flag: &'a AtomicBool) -> Self {
-        Simulation {
-            cancel: Some(flag),
-            ..self
-        }
-    }
-
-    /// The number of recorded values per time for a model with `n` states.
-    pub fn recorded_len(&self, n: usize) -> usize {
-        match self.record {
-            Record::States => n,
-            Record::Outputs(o) => o.len(),
-        }
-    }
-
-    /// Checks the recorded outputs' indices against the state length `n`.
-    pub fn check_record(&self, n: usize) -> Result<()> {
-        if let Record::Outputs(outs) = self.record {
-            for o in outs {
-                if let Some(&(i, _)) = o.weights.iter().find(|(i, _)| *i >= n) {
-                    return Err(Error::invalid(
-                        "record",
-                        format!(
-                            "output {:?} weights state {i}, beyond the {n} states",
-                            o.name
-                        ),
-                    ));
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// The integration problem for the state `y0` of `system`, with this run's end, output
-    /// times, options and cancel flag.
-    pub fn problem<'s, S: crate::integrate::ode::OdeSystem + ?Sized>(
-        &self,
-        system: &'s S,
-        y0: &'s [f64],
-    ) -> crate::integrate::ode::Problem<'s, S>
-    where
-        'a: 's,
-    {
-        crate::integrate::ode::Problem {
-            system,
-            t0: 0.0,
-            y0,
-            t_end: self.t_end,
-            t_eval: self.t_eval,
-            options: self.options,
-            cancel: self.cancel,
-        }
-    }
-}
-
-/// Integrates the full-order model as `sim` asks (explicit Dormand–Prince; see
-/// [`crate::integrate::implicit::simulate`] for stiff models). The trajectory holds what `sim.record`
-/// names.
-pub fn simulate<M: Residual + ?Sized>(
-    model: &M,
-    sim: &Simulation<'_>,
-) -> Result<crate::integrate::ode::Trajectory> {
-    simulate_watched(model, sim, &mut |_, _| false)
-}
-
-/// As [`simulate`], calling `watch(t, recorded)` after every step; the run ends there,
-/// keeping what it has computed ([`crate::integrate::ode::End::Stopped`]), when it returns `true`.
-pub fn simulate_watched<M: Residual + ?Sized>(
-    model: &M,
-    sim: &Simulation<'_>,
-    watch: &mut dyn FnMut(f64, &[f64]) -> bool,
-) -> Result<crate::integrate::ode::Trajectory> {
-    let n = model.dim();
-    sim.check_record(n)?;
-    let sys = FullOrder::new(model, sim.u, sim.w0, sim.gust)?;
-    let problem = sim.problem(&sys, sim.w0);
-    let run = match sim.record {
-        Record::States => problem.solve_with(&mut [], watch),
-        Record::Outputs(outs) => {
-            let mut y = vec![0.0; outs.len()];
-            problem
-                .solve_with(&mut [], &mut |t, w| {
-                    for (yi, o) in y.iter_mut().zip(outs) {
-                        *yi = o.eval(w);
-                    }
-                    watch(t, &y)
-                })
-                .map(|mut tr| {
-                    sim.record.apply(&mut tr);
-                    tr
-                })
-        }
-    };
-    run.map_err(|e| sys.blame(e))
 }

@@ -6,8 +6,8 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use rom_core::faer::Mat;
-use rom_core::linalg::fd_jacobian::{Pattern, CENTRAL_STEP};
 use rom_core::model::{LinearPart, MassMatrix, Output};
+use rom_core::model::{Pattern, CENTRAL_STEP};
 use rom_core::{Error, Residual, Result, Theta};
 use std::sync::Arc;
 
@@ -404,14 +404,14 @@ impl Residual for FunctionModel {
         // differences of F.
         let a = match given {
             Some(LinearPart::Sparse(a)) => a,
-            Some(LinearPart::Dense(d)) => rom_core::model::sparse_from_dense(&d),
+            Some(LinearPart::Dense(d)) => rom_core::linalg::jacobian::sparse_from_dense(&d),
             Some(_) => unreachable!("user_jacobian gives a dense or sparse matrix"),
             None => {
                 let dense;
                 let p = match &self.pattern {
                     Some(p) => &**p,
-                    None if self.n > rom_core::model::DENSE_FD_MAX_DIM => {
-                        return Err(rom_core::model::too_large_for_dense(self.n));
+                    None if self.n > rom_core::linalg::jacobian::DENSE_FD_MAX_DIM => {
+                        return Err(rom_core::linalg::jacobian::too_large_for_dense(self.n));
                     }
                     None => {
                         dense = Pattern::dense(self.n);

@@ -11,8 +11,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::PyClassInitializer;
 use rom_core::analysis::lco::{self, FullOrderSim, Simulator};
+use rom_core::integrate::simulation::{Record, Simulation};
 use rom_core::linalg::eigen::{self, Eigen};
-use rom_core::model::{self, initial_forcing_for, Output, Record, Residual, Simulation};
+use rom_core::model::{self, initial_forcing_for, Output, Residual};
 use rom_core::Gust;
 use rom_core::{Aerofoil, AerofoilParams, HopfNormalForm, Options, PitchDamping, Theta};
 use std::sync::Arc;
@@ -97,7 +98,7 @@ impl SimArgs {
         gust: Option<&'a Gust>,
     ) -> Simulation<'a> {
         let mut sim = Simulation::new(u, self.t_end, w0).options(self.opts);
-        sim.gust = gust;
+        sim.gust = gust.map(|g| g as &dyn rom_core::model::Input);
         sim.t_eval = self.t_eval.as_deref();
         if let Some((outs, _)) = &self.outputs {
             sim = sim.record(Record::Outputs(outs));
@@ -330,7 +331,7 @@ impl PyModel {
             Some(p) => {
                 let a = crate::convert::sparse_matrix(py, "jac_sparsity", p, n)?;
                 Some(Arc::new(
-                    rom_core::linalg::fd_jacobian::Pattern::of(
+                    rom_core::model::Pattern::of(
                         &a.symbolic()
                             .to_owned()
                             .map_err(|e| PyValueError::new_err(format!("jac_sparsity: {e:?}")))?,
@@ -493,7 +494,7 @@ impl PyModel {
     /// The Jacobian A(ū) = ∂R/∂W at the equilibrium (Eq. 32), shape (n, n).
     fn jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (m, u) = (&*self.inner, self.u(u)?);
-        let a = crate::run::released(py, || model::jacobian(m, u))?;
+        let a = crate::run::released(py, || rom_core::linalg::jacobian::jacobian(m, u))?;
         Ok(matrix(py, a.nrows(), a.ncols(), |i, j| a[(i, j)]))
     }
 
@@ -506,18 +507,24 @@ impl PyModel {
     fn sparse_jacobian<'py>(&self, py: Python<'py>, u: f64) -> PyResult<Bound<'py, PyAny>> {
         let u = self.u(u)?;
         let m = &*self.inner;
-        let a = crate::run::released(py, || match model::linear_part(m, u)? {
-            model::LinearPart::Descriptor(..) if m.dim() > model::DENSE_FD_MAX_DIM => {
-                Err(rom_core::Error::invalid(
-                    "u",
-                    "the model is in descriptor form E dW/dt = Â W, whose A = E⁻¹Â is \
+        let a = crate::run::released(py, || {
+            match rom_core::linalg::jacobian::linear_part(m, u)? {
+                model::LinearPart::Descriptor(..)
+                    if m.dim() > rom_core::linalg::jacobian::DENSE_FD_MAX_DIM =>
+                {
+                    Err(rom_core::Error::invalid(
+                        "u",
+                        "the model is in descriptor form E dW/dt = Â W, whose A = E⁻¹Â is \
                          dense: use sparse_descriptor",
-                ))
+                    ))
+                }
+                model::LinearPart::Descriptor(..) => {
+                    Ok(rom_core::linalg::jacobian::sparse_from_dense(
+                        &rom_core::linalg::jacobian::jacobian(m, u)?,
+                    ))
+                }
+                _ => rom_core::linalg::jacobian::sparse_jacobian(m, u),
             }
-            model::LinearPart::Descriptor(..) => {
-                Ok(model::sparse_from_dense(&model::jacobian(m, u)?))
-            }
-            _ => model::sparse_jacobian(m, u),
         })?;
         crate::convert::to_scipy(py, &a)
     }
@@ -532,7 +539,7 @@ impl PyModel {
     ) -> PyResult<Option<Bound<'py, PyAny>>> {
         let u = self.u(u)?;
         let m = &*self.inner;
-        match crate::run::released(py, || model::linear_part(m, u))? {
+        match crate::run::released(py, || rom_core::linalg::jacobian::linear_part(m, u))? {
             model::LinearPart::Descriptor(e, a) => {
                 let pair = (
                     crate::convert::to_scipy(py, &e)?,
@@ -698,7 +705,7 @@ impl PyModel {
             if implicit {
                 rom_core::integrate::implicit::simulate(m, &sim)
             } else {
-                model::simulate(m, &sim)
+                rom_core::integrate::simulation::simulate(m, &sim)
             }
         })?;
         PySolution::new(py, tr, args.row_names(names), None, &[])

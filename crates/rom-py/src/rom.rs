@@ -43,8 +43,11 @@ fn selectors(modes: &Bound<'_, PyAny>) -> PyResult<Vec<ModeSelector>> {
     items.map(|x| one(&x?)).collect()
 }
 
-/// `method` with its finite-difference settings.
+/// `method` with its finite-difference settings: "analytic", "fd", or "auto" (analytic
+/// where `model` has forms at `u0`, else fd).
 fn parse_method(
+    model: &(dyn rom_core::Residual + Send + Sync),
+    u0: f64,
     method: &str,
     fd_step: Option<f64>,
     fd_param_step: Option<f64>,
@@ -59,7 +62,7 @@ fn parse_method(
             "method: fd_step, fd_param_step, fd_error and fd_drop_tolerance need method=\"fd\"",
         )),
         "analytic" => Ok(Method::Analytic),
-        "fd" => {
+        "fd" | "auto" => {
             let check = |name: &str, v: Option<f64>, dflt: f64, zero_ok: bool| -> PyResult<f64> {
                 let x = v.unwrap_or(dflt);
                 if x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0)) {
@@ -71,7 +74,7 @@ fn parse_method(
                     )))
                 }
             };
-            Ok(Method::FiniteDifference(FdOptions {
+            let fd = FdOptions {
                 state: check("fd_step", fd_step, d.state, false)?,
                 param: check("fd_param_step", fd_param_step, d.param, false)?,
                 estimate_error: fd_error,
@@ -81,10 +84,15 @@ fn parse_method(
                     d.drop_tolerance,
                     true,
                 )?,
-            }))
+            };
+            Ok(if method == "auto" {
+                Method::auto(model, u0, fd)
+            } else {
+                Method::FiniteDifference(fd)
+            })
         }
         other => Err(PyValueError::new_err(format!(
-            "method: must be \"analytic\" or \"fd\", got {other:?}"
+            "method: must be \"auto\", \"analytic\" or \"fd\", got {other:?}"
         ))),
     }
 }
@@ -290,11 +298,13 @@ impl PyRom {
     /// member with positive imaginary part; a target matches when the eigenvalue lies within
     /// 0.25·|target| + 1e-6 of it, else `ValueError`).
     /// `order` K ∈ 1..5 is the highest state derivative kept, `param_order` p ∈ 0..3 the
-    /// highest ū-derivative. `method` is "analytic" (the model's own derivative forms) or
-    /// "fd" (matrix-free finite differences of the residual only, with state step `fd_step`
+    /// highest ū-derivative. `method` is "analytic" (the model's own derivative forms), "fd"
+    /// (matrix-free finite differences of the residual only, with state step `fd_step`
     /// on unit max-norm directions and relative ū step `fd_param_step`; `fd_error=True` adds
     /// an error estimate from a second pass at doubled steps; terms within
-    /// `fd_drop_tolerance` times their round-off level are dropped, 0 keeps all).
+    /// `fd_drop_tolerance` times their round-off level are dropped, 0 keeps all), or
+    /// "auto" (the default: "analytic" where the model has forms, as the built-in ones do,
+    /// else "fd" with the fd_* settings).
     ///
     /// The FD build's residual evaluations run in parallel threads, or, with `executor`
     /// (anything with `concurrent.futures.Executor.submit`: a thread or process pool, a Dask
@@ -309,7 +319,7 @@ impl PyRom {
     /// pair, greedily the candidate whose trial model (same order and method) checks best
     /// against the model 5 % above `u0` (`lcorom.rank_modes`).
     #[staticmethod]
-    #[pyo3(signature = (model, u0, modes=None, order=5, param_order=3, method="analytic",
+    #[pyo3(signature = (model, u0, modes=None, order=5, param_order=3, method="auto",
                         fd_step=None, fd_param_step=None, fd_error=false, fd_drop_tolerance=None,
                         executor=None, batch_size=None, progress=None, *, n_modes=None))]
     #[allow(clippy::too_many_arguments)]
@@ -344,9 +354,17 @@ impl PyRom {
                 "n_modes: applies to modes=\"auto\" only",
             ));
         }
-        let method = parse_method(method, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
         let inner = model.get().inner.clone();
         let u0 = inner.check_u(u0).map_err(|e| py_err(rename(e, "u0")))?;
+        let method = parse_method(
+            &*inner,
+            u0,
+            method,
+            fd_step,
+            fd_param_step,
+            fd_error,
+            fd_drop_tolerance,
+        )?;
         let sel = match &modes {
             _ if auto => {
                 let k = match n_modes.unwrap_or(2) {
@@ -402,7 +420,7 @@ impl PyRom {
     /// ψᴴφ = ½); this is checked. Other arguments as in `Rom.build`.
     #[staticmethod]
     #[pyo3(signature = (model, u0, eigenvalues, right, left, order=5, param_order=3,
-                        method="analytic", fd_step=None, fd_param_step=None, fd_error=false,
+                        method="auto", fd_step=None, fd_param_step=None, fd_error=false,
                         fd_drop_tolerance=None, executor=None, batch_size=None, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn from_modes(
@@ -423,7 +441,15 @@ impl PyRom {
         batch_size: Option<i64>,
         progress: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let method = parse_method(method, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
+        let method = parse_method(
+            &*model.get().inner,
+            u0,
+            method,
+            fd_step,
+            fd_param_step,
+            fd_error,
+            fd_drop_tolerance,
+        )?;
         let lam: Vec<C64> = eigenvalues
             .extract::<numpy::PyArrayLike1<C64, numpy::AllowTypeChange>>()
             .map_err(|_| {

@@ -11,7 +11,8 @@
 use crate::analysis::lco::{self, Amplitude, AmplitudeOptions, Control, Simulator};
 use crate::error::{finite, finite_vector, positive, Error, Failure, Result};
 use crate::integrate::ode::{Options, Trajectory};
-use crate::model::{Output, Record, Simulation};
+use crate::integrate::simulation::{Record, Simulation};
+use crate::model::Output;
 use crate::models::gust::Gust;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -186,7 +187,7 @@ fn one(
         .record(record)
         .options(opts.ode)
         .cancel(ctl.cancel);
-    run.gust = c.gust.as_ref();
+    run.gust = c.gust.as_ref().map(|g| g as &dyn crate::model::Input);
     run.t_eval = t_eval.as_deref();
     let mut peak = vec![0.0f64; probes.len()];
     let r = sim.run(&run, &mut |_, w| {
@@ -308,7 +309,11 @@ mod tests {
         // Peaks against a single run with output at every step (same steps: t_eval does
         // not change the step sequence).
         for (c, o) in cases.iter().zip(&out).take(2) {
-            let tr = crate::model::simulate(&hopf, &Simulation::new(c.u, c.t_end, &c.w0)).unwrap();
+            let tr = crate::integrate::simulation::simulate(
+                &hopf,
+                &Simulation::new(c.u, c.t_end, &c.w0),
+            )
+            .unwrap();
             let m = tr
                 .component(0)
                 .unwrap()

@@ -8,7 +8,8 @@
 
 use crate::error::{positive, Error, Failure, Result};
 use crate::integrate::ode::{Options, Trajectory};
-use crate::model::{simulate_watched, Output, Record, Residual, Simulation};
+use crate::integrate::simulation::{simulate_watched, Record, Simulation};
+use crate::model::{Output, Residual};
 use crate::rom::Rom;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -281,7 +282,7 @@ impl<M: Residual + ?Sized> Simulator for FullOrderSim<'_, M> {
     }
     fn growth_rate(&self, u: f64) -> Result<f64> {
         let u = self.0.check_u(u)?;
-        largest_real_part(crate::model::jacobian(self.0, u)?.as_ref())
+        largest_real_part(crate::linalg::jacobian::jacobian(self.0, u)?.as_ref())
     }
 }
 

@@ -67,7 +67,8 @@
 use crate::error::{Error, Result};
 use crate::integrate::ode::OdeSystem;
 use crate::linalg::eigen::{self, ModeSelector};
-use crate::model::{jacobian, residual_checked, Residual, Theta};
+use crate::linalg::jacobian::jacobian;
+use crate::model::{residual_checked, Residual, Theta};
 use crate::rom::tensor::polarize;
 use crate::rom::Rom;
 use faer::linalg::solvers::{DenseSolveCore, Solve};
@@ -138,14 +139,8 @@ pub struct Forms<'a, M: ?Sized> {
 impl<'a, M: Residual + ?Sized> Forms<'a, M> {
     /// The model's analytic forms at ū; an error naming `method` if it has none.
     pub fn analytic(model: &'a M, u: f64) -> Result<Self> {
-        let n = model.dim();
-        let x = vec![ZERO; n];
-        let mut out = vec![ZERO; n];
-        if !model.form(2, 0, u, &[&x, &x], &mut out) {
-            return Err(Error::invalid(
-                "method",
-                "\"analytic\" needs a model with analytic forms; use \"fd\"",
-            ));
+        if !crate::rom::tensor::has_forms(model, u) {
+            return Err(crate::rom::tensor::no_forms());
         }
         Ok(Forms {
             model,

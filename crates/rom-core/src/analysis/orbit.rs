@@ -44,8 +44,9 @@
 
 use crate::error::{finite_vector, Error, Failure, Result};
 use crate::integrate::ode::{OdeSystem, Options, Problem, Stats, Trajectory};
+use crate::integrate::simulation::FullOrder;
 use crate::linalg::eigen::{self, Flutter};
-use crate::model::{FullOrder, Output, Residual, Theta};
+use crate::model::{Output, Residual, Theta};
 use crate::rom::poly::MAX_MODES;
 use crate::rom::{ReducedSystem, Rom};
 use faer::linalg::solvers::Solve;

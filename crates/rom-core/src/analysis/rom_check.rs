@@ -226,7 +226,7 @@ enum Resolvent {
 impl Resolvent {
     fn new<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Resolvent> {
         Ok(if crate::stability::is_dense(model, u)? {
-            Resolvent::Dense(crate::model::jacobian(model, u)?, Vec::new())
+            Resolvent::Dense(crate::linalg::jacobian::jacobian(model, u)?, Vec::new())
         } else {
             Resolvent::Sparse(
                 Box::new(crate::linalg::shift_invert::linear(model, u)?),

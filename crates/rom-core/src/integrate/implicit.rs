@@ -1,7 +1,7 @@
 //! An implicit (BDF) integrator for stiff full-order models, by diffsol with faer's sparse
 //! LU.
 //!
-//! The system is the same Ẇ = R(W, ū) + b_a(τ; W(0)) as [`crate::model::simulate`] runs
+//! The system is the same Ẇ = R(W, ū) + b_a(τ; W(0)) as [`crate::integrate::simulation::simulate`] runs
 //! with the explicit Dormand–Prince method. diffsol's variable-order BDF method (orders 1
 //! to 5) solves each step's implicit equations by Newton's method with the iteration
 //! matrix I − hγJ, factorised by faer's sparse LU. The Jacobian J = ∂R/∂W is evaluated at
@@ -21,7 +21,8 @@
 
 use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
 use crate::integrate::ode::{check_t_eval, OdeSystem, Stats, Trajectory};
-use crate::model::{FullOrder, LinearPart, Residual, Simulation, Theta};
+use crate::integrate::simulation::{FullOrder, Simulation};
+use crate::model::{LinearPart, Residual, Theta};
 use diffsol::{
     FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, LinearOp, Matrix,
     OdeBuilder, OdeEquations, OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op,
@@ -298,7 +299,7 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
     // A failure on a non-finite state after the residual returned non-finite values at a
     // finite state is the residual's (see `FullOrder::blame`).
     let run = || -> Result<Trajectory> {
-        let descriptor = match crate::model::resolved_linear_part(model, u)? {
+        let descriptor = match crate::linalg::jacobian::resolved_linear_part(model, u)? {
             LinearPart::Descriptor(e, a) => Some((e, a)),
             _ => None,
         };

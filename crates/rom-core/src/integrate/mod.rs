@@ -3,3 +3,4 @@
 #[cfg(feature = "bdf")]
 pub mod implicit;
 pub mod ode;
+pub mod simulation;

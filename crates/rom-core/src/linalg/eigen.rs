@@ -9,7 +9,8 @@
 //! largest component real and positive.
 
 use crate::error::{Error, Result};
-use crate::model::{jacobian, Residual, Theta};
+use crate::linalg::jacobian::jacobian;
+use crate::model::{Residual, Theta};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self, ComputeEigenvectors};
 use faer::{Mat, MatRef, Par};

@@ -13,15 +13,8 @@
 //! same evaluations, and the same Jacobian bit for bit, on any executor.
 
 use crate::error::{Error, Result};
-use crate::model::{check_residual_finite, Theta};
+use crate::model::{check_residual_finite, Pattern, Theta};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
-
-/// The step of the central difference at an equilibrium: √ε. There R(±h e) = ±hAe + O(h³)
-/// and the rounding of the residual is relative to hAe, so the difference quotient
-/// carries O(ε|A|) whatever h, and a small step only shrinks the truncation error O(h²)
-/// (also that of a nonlinearity coupling all the m columns of a colour, O(m h²)); √ε
-/// keeps the residual's own offset from exact equilibrium, O(ε), at O(ε/h) = O(√ε).
-pub const CENTRAL_STEP: f64 = 1.4901161193847656e-8;
 
 /// At most this many state values are perturbed in one batched call (2^22 values, 32 MiB),
 /// so that memory stays O(n) for any number of colours.
@@ -31,141 +24,7 @@ const BATCH_VALUES: usize = 1 << 22;
 /// out) at the k parameter values.
 pub type BatchedResidual<'a> = dyn FnMut(&[f64], &[Theta], &mut [f64]) -> Result<()> + 'a;
 
-/// Where the Jacobian of an n-state model may have nonzeros, with a column colouring.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Pattern {
-    n: usize,
-    /// Column pointers (n + 1) and sorted row indices, as a CSC structure.
-    col_ptr: Vec<usize>,
-    rows: Vec<usize>,
-    /// The colour of each column, and the number of colours.
-    colour: Vec<usize>,
-    colours: usize,
-}
-
 impl Pattern {
-    /// The pattern of the (row, column) `entries` of an n × n matrix (duplicates allowed;
-    /// the diagonal is not added), coloured. Errors name `what` when an entry is out of
-    /// range.
-    pub fn new(n: usize, entries: &[(usize, usize)], what: &str) -> Result<Pattern> {
-        if let Some(&(i, j)) = entries.iter().find(|&&(i, j)| i >= n || j >= n) {
-            return Err(Error::invalid(
-                what,
-                format!("entry ({i}, {j}) lies outside the {n} × {n} matrix"),
-            ));
-        }
-        let mut by_col = entries.to_vec();
-        by_col.sort_unstable_by_key(|&(i, j)| (j, i));
-        by_col.dedup();
-        let mut col_ptr = vec![0usize; n + 1];
-        for &(_, j) in &by_col {
-            col_ptr[j + 1] += 1;
-        }
-        for j in 0..n {
-            col_ptr[j + 1] += col_ptr[j];
-        }
-        let rows: Vec<usize> = by_col.iter().map(|&(i, _)| i).collect();
-        // The columns of each row, to find the columns a column shares a row with.
-        let mut row_ptr = vec![0usize; n + 1];
-        for &(i, _) in &by_col {
-            row_ptr[i + 1] += 1;
-        }
-        for i in 0..n {
-            row_ptr[i + 1] += row_ptr[i];
-        }
-        let mut next = row_ptr.clone();
-        let mut cols = vec![0usize; by_col.len()];
-        for &(i, j) in &by_col {
-            cols[next[i]] = j;
-            next[i] += 1;
-        }
-        const NONE: usize = usize::MAX;
-        let mut colour = vec![NONE; n];
-        // forbidden[c] == j marks colour c as taken by a neighbour of column j.
-        let mut forbidden: Vec<usize> = Vec::new();
-        let mut colours = 0;
-        for j in 0..n {
-            for &i in &rows[col_ptr[j]..col_ptr[j + 1]] {
-                for &k in &cols[row_ptr[i]..row_ptr[i + 1]] {
-                    if colour[k] != NONE {
-                        forbidden[colour[k]] = j;
-                    }
-                }
-            }
-            let c = (0..colours).find(|&c| forbidden[c] != j).unwrap_or(colours);
-            if c == colours {
-                colours += 1;
-                forbidden.push(NONE);
-            }
-            colour[j] = c;
-        }
-        Ok(Pattern {
-            n,
-            col_ptr,
-            rows,
-            colour,
-            colours,
-        })
-    }
-
-    /// The full n × n pattern (n colours): the dense difference, batched.
-    pub fn dense(n: usize) -> Pattern {
-        Pattern {
-            n,
-            col_ptr: (0..=n).map(|j| j * n).collect(),
-            rows: (0..n * n).map(|p| p % n.max(1)).collect(),
-            colour: (0..n).collect(),
-            colours: n,
-        }
-    }
-
-    /// The pattern of a sparse matrix's stored entries (zeros included).
-    pub fn of(a: &SymbolicSparseColMat<usize>, what: &str) -> Result<Pattern> {
-        let n = a.nrows();
-        if a.ncols() != n {
-            return Err(Error::invalid(
-                what,
-                format!("must be square, got {} × {}", a.nrows(), a.ncols()),
-            ));
-        }
-        let mut entries = Vec::new();
-        for j in 0..n {
-            entries.extend(a.row_idx_of_col(j).map(|i| (i, j)));
-        }
-        Pattern::new(n, &entries, what)
-    }
-
-    /// The matrix dimension n.
-    pub fn dim(&self) -> usize {
-        self.n
-    }
-
-    /// The number of structural nonzeros.
-    pub fn nnz(&self) -> usize {
-        self.rows.len()
-    }
-
-    /// The (row, column) entries, column by column.
-    pub fn entries(&self) -> Vec<(usize, usize)> {
-        (0..self.n)
-            .flat_map(|j| {
-                self.rows[self.col_ptr[j]..self.col_ptr[j + 1]]
-                    .iter()
-                    .map(move |&i| (i, j))
-            })
-            .collect()
-    }
-
-    /// The number of colours (a Jacobian costs twice as many residual evaluations).
-    pub fn colours(&self) -> usize {
-        self.colours
-    }
-
-    /// The colour of each column.
-    pub fn colouring(&self) -> &[usize] {
-        &self.colour
-    }
-
     /// The Jacobian at the state `w0` and parameters `theta` by the coloured central
     /// difference with step `h` on every perturbed state, from `eval(points, thetas, out)`,
     /// a batched residual (points point-major, k·n values in and out). Costs
@@ -237,6 +96,7 @@ impl Pattern {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::CENTRAL_STEP;
 
     /// A tridiagonal pattern needs three colours (columns j, j+3, … share one).
     #[test]

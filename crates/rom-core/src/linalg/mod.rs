@@ -2,4 +2,5 @@
 
 pub mod eigen;
 pub mod fd_jacobian;
+pub mod jacobian;
 pub mod shift_invert;

@@ -18,7 +18,7 @@
 //! least 64 vectors and orthogonalises one column at a time; on the test model with
 //! n = 10⁵ it took six times longer and three times the memory, hence the compact
 //! implementation here.) A model without a sparse Jacobian falls back to the dense
-//! [`crate::model::jacobian`], converted to sparse: fine for small models only.
+//! [`crate::linalg::jacobian::jacobian`], converted to sparse: fine for small models only.
 //!
 //! A model with a descriptor form E Ẇ = Â W ([`crate::model::LinearPart::Descriptor`], A = E⁻¹Â)
 //! is solved without forming A, whose rows E⁻¹(·) may be dense: (A − σI)⁻¹ = (Â − σE)⁻¹E
@@ -85,8 +85,8 @@ impl Options {
     }
 }
 
-/// The Jacobian A(ū) as a sparse matrix ([`crate::model::sparse_jacobian`]).
-pub use crate::model::sparse_jacobian;
+/// The Jacobian A(ū) as a sparse matrix ([`crate::linalg::jacobian::sparse_jacobian`]).
+pub use crate::linalg::jacobian::sparse_jacobian;
 
 /// An LU factorisation computed when first needed.
 type LazyLu = OnceLock<Lu<usize, C64>>;
@@ -224,9 +224,9 @@ impl Linear {
 
 /// The linear part of a model at ū as the pencil that shift-invert factors: its
 /// descriptor pair (E, Â) when it has one, else its sparse Jacobian
-/// ([`crate::model::linear_part`]).
+/// ([`crate::linalg::jacobian::linear_part`]).
 pub fn linear<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Linear> {
-    match crate::model::linear_part(model, u)? {
+    match crate::linalg::jacobian::linear_part(model, u)? {
         LinearPart::Descriptor(e, a) => Linear::descriptor(e, a).map_err(|err| {
             Error::residual(format!("the descriptor pair (E, Â) is unusable: {err}"))
         }),

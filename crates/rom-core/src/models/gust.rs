@@ -105,6 +105,15 @@ impl Gust {
     }
 }
 
+impl crate::model::Input for Gust {
+    fn value(&self, tau: f64) -> f64 {
+        Gust::value(self, tau)
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        Gust::breakpoints(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

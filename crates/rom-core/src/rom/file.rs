@@ -1440,7 +1440,9 @@ mod tests {
             let mut w0 = vec![0.0; big.n()];
             w0[0] = 0.1;
             let (tr, _) = big
-                .simulate(&crate::model::Simulation::new(6.0, 5.0, &w0))
+                .simulate(&crate::integrate::simulation::Simulation::new(
+                    6.0, 5.0, &w0,
+                ))
                 .unwrap();
             assert!(tr.y.iter().all(|y| y.is_finite()));
         }

@@ -17,10 +17,9 @@ pub mod tensor;
 
 use crate::error::{Error, Result};
 use crate::integrate::ode::{OdeSystem, Options, Trajectory};
+use crate::integrate::simulation::{Record, Simulation};
 use crate::linalg::eigen::{self, ModeSelector};
 use crate::model::{Output, Residual};
-use crate::model::{Record, Simulation};
-use crate::models::gust::Gust;
 use crate::rom::poly::{Collapsed, ReducedPoly, MAX_MODES};
 use crate::rom::tensor::{
     binomial, multi_indices, EvalPoint, Evaluations, FdOptions, FdPlan, Projection,
@@ -38,6 +37,18 @@ pub enum Method {
     Analytic,
     /// Matrix-free central differences of the residual alone.
     FiniteDifference(FdOptions),
+}
+
+impl Method {
+    /// The model's analytic forms where it has them ([`tensor::has_forms`]), else central
+    /// differences with `fd`.
+    pub fn auto<M: Residual + ?Sized>(model: &M, u0: f64, fd: FdOptions) -> Method {
+        if tensor::has_forms(model, u0) {
+            Method::Analytic
+        } else {
+            Method::FiniteDifference(fd)
+        }
+    }
 }
 
 /// Numbers of terms of one order of the reduced polynomial.
@@ -170,13 +181,13 @@ impl Modes {
     /// ‖Aᴴψ − λ̄ψ‖, where the model gives its Jacobian (dense or sparse; left vectors of a
     /// model known only by evaluations or in descriptor form are not checked).
     /// An error names the mode and whether its eigenvalue or its vectors are at fault.
-    /// First W = 0 is checked to be the equilibrium at ū₀ ([`crate::model::check_equilibrium`]).
+    /// First W = 0 is checked to be the equilibrium at ū₀ ([`crate::linalg::jacobian::check_equilibrium`]).
     pub fn check_eigenpairs<M: Residual + ?Sized>(&self, model: &M, u0: f64) -> Result<()> {
-        crate::model::check_equilibrium(model, u0, None)?;
+        crate::linalg::jacobian::check_equilibrium(model, u0, None)?;
         let n = model.dim();
         let m = self.eigenvalues.len();
         let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
-        let h = crate::linalg::fd_jacobian::CENTRAL_STEP;
+        let h = crate::model::CENTRAL_STEP;
         let mut points = crate::error::try_zeros(4 * m * n, "the eigenpair check")?;
         let mut steps = Vec::with_capacity(2 * m);
         for (j, phi) in self.phi.iter().enumerate() {
@@ -963,7 +974,7 @@ impl Rom {
         &'a self,
         u: f64,
         w0: &[f64],
-        gust: Option<&'a Gust>,
+        gust: Option<&'a dyn crate::model::Input>,
     ) -> Result<ReducedSystem<'a>> {
         crate::model::check_u(self.positive_u, u)?;
         crate::error::finite_vector("w0", w0, self.n())?;
@@ -1094,7 +1105,7 @@ impl Rom {
 pub struct ReducedSystem<'a> {
     rom: &'a Rom,
     poly: Collapsed<'a>,
-    gust: Option<&'a Gust>,
+    gust: Option<&'a dyn crate::model::Input>,
     forcing: Vec<(f64, Vec<C64>)>,
 }
 
@@ -1139,7 +1150,7 @@ impl ReducedSystem<'_> {
         }
         for (rate, h) in &self.forcing {
             let x = rate * t;
-            if x < crate::model::FORCING_CUTOFF {
+            if x < crate::integrate::simulation::FORCING_CUTOFF {
                 let e = (-x).exp();
                 out.iter_mut().zip(h).for_each(|(o, f)| *o += f * e);
             }

@@ -244,6 +244,22 @@ pub fn analytic<M: Residual + ?Sized>(
     )
 }
 
+/// Whether the model gives analytic forms (its [`Residual::form`] answers the second-order
+/// form at ū).
+pub fn has_forms<M: Residual + ?Sized>(model: &M, u: f64) -> bool {
+    let x = vec![C64::new(0.0, 0.0); model.dim()];
+    let mut out = x.clone();
+    model.form(2, 0, u, &[&x, &x], &mut out)
+}
+
+/// The error of an analytic build or normal form on a model without forms.
+pub fn no_forms() -> Error {
+    Error::invalid(
+        "method",
+        "\"analytic\" needs a model with analytic forms; use finite differences (\"fd\", or \"auto\" to choose)",
+    )
+}
+
 /// Taylor coefficients from the model's analytic forms, each projected as it is computed
 /// (memory O(len) per coefficient).
 pub fn analytic_projected<M: Residual + ?Sized>(
@@ -271,11 +287,7 @@ pub fn analytic_projected<M: Residual + ?Sized>(
             for idx in multi_indices(q, k) {
                 let args: Vec<&[C64]> = idx.iter().map(|&r| cb[r].as_slice()).collect();
                 if !model.form(k, j, u0, &args, &mut out) {
-                    return Err(Error::invalid(
-                        "method",
-                        "Method::Analytic needs a model with analytic forms (Residual::form); \
-                         use Method::FiniteDifference",
-                    ));
+                    return Err(no_forms());
                 }
                 let w = multiplicity_factorial(&idx);
                 re.iter_mut().zip(&out).for_each(|(r, v)| *r = v.re / w);

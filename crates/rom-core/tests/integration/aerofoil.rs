@@ -1,7 +1,7 @@
 //! The aerofoil's analytic Jacobian against central finite differences of its residual.
 
+use rom_core::integrate::simulation::Simulation;
 use rom_core::model::Residual;
-use rom_core::model::Simulation;
 use rom_core::{Aerofoil, AerofoilParams, Theta};
 
 fn fd_jacobian(af: &Aerofoil, w: &[f64], u: f64) -> Vec<Vec<f64>> {
@@ -42,7 +42,7 @@ fn jacobian_matches_central_differences() {
             })
             .unwrap();
             for u in [2.0, 4.5, 6.2851, 8.0] {
-                let a = rom_core::model::jacobian(&af, u).unwrap();
+                let a = rom_core::linalg::jacobian::jacobian(&af, u).unwrap();
                 for w in &states {
                     if beta.0 != 0.0 && w.iter().any(|&x| x != 0.0) {
                         continue;
@@ -161,7 +161,7 @@ fn free_oscillation_in_vacuo_decays_with_the_requested_damping_ratio() {
         let mut w0 = vec![0.0; 10];
         w0[state] = 0.1;
         let opts = rom_core::Options::default();
-        let tr = rom_core::model::simulate(
+        let tr = rom_core::integrate::simulation::simulate(
             &af,
             &Simulation::new(u, t[300], &w0).t_eval(&t).options(opts),
         )

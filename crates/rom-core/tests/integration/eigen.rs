@@ -86,7 +86,7 @@ fn random_nonsymmetric_matrices_have_biorthonormal_pairs() {
 #[test]
 fn aerofoil_pairs_are_biorthonormal() {
     let af = Aerofoil::new(AerofoilParams::default()).unwrap();
-    check_residuals(&rom_core::model::jacobian(&af, 6.2851).unwrap());
+    check_residuals(&rom_core::linalg::jacobian::jacobian(&af, 6.2851).unwrap());
 }
 
 /// Paper Sect. 4.1: ū_L ≈ 6.285 (Lee et al. 1999: 6.2851); Sect. 4.2: at flutter the
@@ -375,7 +375,9 @@ fn an_equilibrium_offset_is_refused_and_an_exact_one_passes() {
             other => panic!("expected the offset to be refused, got {other:?}"),
         };
         refused(eigen(&bad, 1.2).map(|_| ()));
-        refused(rom_core::model::check_equilibrium(&bad, 1.2, None));
+        refused(rom_core::linalg::jacobian::check_equilibrium(
+            &bad, 1.2, None,
+        ));
         assert!(flutter(&bad, 0.5, 2.0).is_err());
         let good = Offset { offset: 0.0, dense };
         let f = flutter(&good, 0.5, 2.0).unwrap();

@@ -4,8 +4,8 @@ use crate::support::chain::Chain;
 use rom_core::faer::sparse::{SparseColMat, Triplet};
 use rom_core::integrate::implicit;
 use rom_core::integrate::ode::Options;
-use rom_core::model::Simulation;
-use rom_core::model::{self, Residual, Theta};
+use rom_core::integrate::simulation::{self, Simulation};
+use rom_core::model::{Residual, Theta};
 use rom_core::{Aerofoil, AerofoilParams, Error, Result};
 
 fn rk45(
@@ -34,7 +34,7 @@ fn rk45(
         atol,
         ..Default::default()
     };
-    model::simulate(&D(m), &Simulation::new(u, t_end, w0).t_eval(t).options(o)).unwrap()
+    simulation::simulate(&D(m), &Simulation::new(u, t_end, w0).t_eval(t).options(o)).unwrap()
 }
 
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {

@@ -4,9 +4,9 @@
 
 use rom_core::analysis::lco::{self, AmplitudeOptions};
 use rom_core::integrate::ode::{OdeSystem, Options, Problem};
+use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::{self, ModeSelector};
 use rom_core::model::Residual;
-use rom_core::model::Simulation;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::poly::ReducedPoly;
 use rom_core::{Aerofoil, AerofoilParams, Error, Gust, HopfNormalForm, Theta};
@@ -59,7 +59,8 @@ fn trajectory_component_and_state_out_of_range() {
     let af = aerofoil();
     let mut w0 = vec![0.0; 10];
     w0[1] = 0.1;
-    let tr = rom_core::model::simulate(&af, &Simulation::new(5.0, 1.0, &w0)).unwrap();
+    let tr =
+        rom_core::integrate::simulation::simulate(&af, &Simulation::new(5.0, 1.0, &w0)).unwrap();
     // Component 10 of a 10-state trajectory used to return component 0 shifted by a row.
     names(tr.component(10), "i");
     names(tr.state(tr.t.len()), "k");

@@ -9,9 +9,10 @@ use crate::support::aerofoil;
 
 use rom_core::analysis::normal_form::{self, Criticality, Forms, FormsMethod, NormalForm, Options};
 use rom_core::faer::Mat;
+use rom_core::integrate::simulation::simulate;
+use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen;
-use rom_core::model::Simulation;
-use rom_core::model::{simulate, Output, Residual};
+use rom_core::model::{Output, Residual};
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::{Method, Rom};
 use rom_core::{analysis::lco, Aerofoil, AerofoilParams, HopfNormalForm, Result, Theta};

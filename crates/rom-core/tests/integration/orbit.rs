@@ -13,9 +13,10 @@ use rom_core::analysis::lco::{self, Status};
 use rom_core::analysis::orbit::{
     amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily,
 };
+use rom_core::integrate::simulation::simulate;
+use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::{flutter, ModeSelector};
-use rom_core::model::simulate;
-use rom_core::model::{Control, Simulation};
+use rom_core::model::Control;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::{Method, Rom};
 use rom_core::{Aerofoil, Error, HopfNormalForm, Options};

@@ -2,9 +2,9 @@
 //! reduced dynamics, projection and the public constructors never panic, and invalid ones
 //! are errors. (A bounded, deterministic stand-in for coverage-guided fuzzing.)
 
+use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::ModeSelector;
 use rom_core::model::Residual;
-use rom_core::model::Simulation;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::{Method, Rom};
 use rom_core::{Aerofoil, AerofoilParams, Gust, Options, Theta};
@@ -115,7 +115,7 @@ fn constructors_and_integration_reject_bad_input_without_panicking() {
             max_steps: 5_000,
             ..Options::default()
         };
-        let r = rom_core::model::simulate(
+        let r = rom_core::integrate::simulation::simulate(
             &af,
             &Simulation::new(g.next(), 50.0 * g.next().abs().min(10.0), &w0).options(opts),
         );

@@ -5,9 +5,9 @@
 //! Run with `--nocapture` to see the measured differences.
 
 use rom_core::integrate::ode::{Problem, Trajectory};
+use rom_core::integrate::simulation::simulate;
+use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::{eigen, flutter, ModeSelector};
-use rom_core::model::simulate;
-use rom_core::model::Simulation;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::tensor::FdOptions;
 use rom_core::rom::{Method, Rom};
@@ -90,7 +90,7 @@ struct Case<'a> {
     u: f64,
     t_end: f64,
     w0: Vec<f64>,
-    gust: Option<&'a Gust>,
+    gust: Option<&'a dyn rom_core::model::Input>,
     t_eval: Vec<f64>,
 }
 
@@ -249,7 +249,7 @@ fn duhamel_bound(rom: &Rom, other: &Rom, case: &Case) -> f64 {
 /// term of the aerofoil's residual, which is exactly quintic in W; the gust input b_e and the
 /// initial-condition terms b_a (Eq. 41) are linear and projected exactly. So the ROM is the
 /// full-order ODE in other coordinates and the two responses differ by integration error
-/// only. Expected value: the full-order response (`model::simulate`). Tolerance, analytic
+/// only. Expected value: the full-order response (`simulation::simulate`). Tolerance, analytic
 /// build: 1.5·(e_full + e_rom), the two integrations' own global errors at rtol = 1e-9
 /// (measured against rtol = 1e-12), with 50 % for the reference runs and for the
 /// different error weighting of the two coordinate systems. FD build keeping every term: its j = 0
@@ -726,7 +726,7 @@ fn invalid_arguments_name_the_argument() {
 // The parameter domain of the model carries over to its ROM.
 
 /// A ROM accepts every ū its model accepts. The Hopf normal form accepts any finite ū
-/// (`Residual::positive_u` is false), and `model::simulate` runs it at ū = −0.1; its ROM —
+/// (`Residual::positive_u` is false), and `simulation::simulate` runs it at ū = −0.1; its ROM —
 /// exact for this model — runs there too. Expected value: the full-order response (the ROM
 /// is exact, as in `all_mode_rom_reproduces_the_hopf_normal_form`).
 #[test]

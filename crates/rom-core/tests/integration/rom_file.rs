@@ -1,8 +1,8 @@
 //! ROM files: a saved and loaded model is the same model, bit for bit; damaged and foreign
 //! files are refused with an error that names the file.
 
+use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::ModeSelector;
-use rom_core::model::Simulation;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::tensor::FdOptions;
 use rom_core::rom::{Method, Rom};

@@ -163,7 +163,7 @@ fn chain_matches_dense_at_moderate_size() {
     // The sparse Jacobian equals the dense one, and the dense one the residual's own
     // finite-difference Jacobian (the test model is consistent).
     let sp = shift_invert::sparse_jacobian(&ch, u).unwrap();
-    let de = rom_core::model::jacobian(&ch, u).unwrap();
+    let de = rom_core::linalg::jacobian::jacobian(&ch, u).unwrap();
     struct NoJac<'a>(&'a Chain);
     impl Residual for NoJac<'_> {
         fn dim(&self) -> usize {
@@ -173,7 +173,7 @@ fn chain_matches_dense_at_moderate_size() {
             self.0.residual(w, t, o)
         }
     }
-    let fd = rom_core::model::jacobian(&NoJac(&ch), u).unwrap();
+    let fd = rom_core::linalg::jacobian::jacobian(&NoJac(&ch), u).unwrap();
     let dsp = sp.to_dense();
     for i in 0..500 {
         for j in 0..500 {

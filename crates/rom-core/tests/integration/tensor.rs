@@ -5,7 +5,8 @@
 //! Run with `--nocapture` to see the measured errors per (ū-derivative j, state order k).
 
 use rom_core::linalg::eigen::{eigen, select_modes, ModeSelector};
-use rom_core::model::{jacobian, Residual};
+use rom_core::linalg::jacobian::jacobian;
+use rom_core::model::Residual;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::tensor::{
     analytic, finite_difference, finite_difference_error, multi_indices, multiplicity_factorial,

@@ -2,7 +2,7 @@
 //! descriptor form and its in-vacuo limit against the eigen-analysis, and its argument
 //! checks.
 
-use rom_core::model::{self, Residual};
+use rom_core::model::Residual;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::{linalg::eigen, Error, Theta, Wing, WingParams};
 
@@ -77,7 +77,7 @@ fn jacobian_matches_central_differences_and_sparse_equals_dense() {
         assert_eq!(diff, 0.0);
         // The generic dense path solves the descriptor pair, E⁻¹Â, by LU: the same to
         // the solve's rounding.
-        let d = model::jacobian(&w, u).unwrap();
+        let d = rom_core::linalg::jacobian::jacobian(&w, u).unwrap();
         let diff = max_abs(
             (0..n)
                 .flat_map(|i| (0..n).map(move |j| (i, j)))
@@ -97,7 +97,7 @@ fn descriptor_pair_reproduces_the_jacobian() {
     let w = wing(4, Some(3.0e5), 0.0, 0.0);
     let n = w.dim();
     let u = 90.0;
-    let a = model::jacobian(&w, u).unwrap();
+    let a = rom_core::linalg::jacobian::jacobian(&w, u).unwrap();
     let (e, ahat) = w.descriptor(u);
     let ea = e.to_dense() * &a;
     let ahat = ahat.to_dense();
@@ -140,7 +140,7 @@ fn parameter_derivatives_match_differences_in_u() {
         assert!(err < 1e-9 * scale, "j = {j}: error {err} (scale {scale})");
     }
     // form(1, 0) is the Jacobian-vector product.
-    let a = model::jacobian(&w, u).unwrap();
+    let a = rom_core::linalg::jacobian::jacobian(&w, u).unwrap();
     let d = ax(0, u);
     let err =
         max_abs((0..n).map(|i| ((0..n).map(|k| x[k] * a[(i, k)]).sum::<C64>() - d[i]).norm()));

@@ -18,8 +18,8 @@
 //! (BDF at rtol 10⁻⁷, RK45 at 10⁻⁸) and the amplitude extraction (settled to 10⁻³) are
 //! far smaller.
 
+use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::{self, ModeSelector};
-use rom_core::model::Simulation;
 use rom_core::model::{Output, Residual};
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::{Method, Rom};

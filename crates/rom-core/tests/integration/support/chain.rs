@@ -49,7 +49,8 @@ impl Chain {
 
     /// The Jacobian's entries as triplets (the aerofoil block from its analytic Jacobian).
     fn triplets(&self, u: f64) -> Vec<Triplet<usize, usize, f64>> {
-        let ja = rom_core::model::jacobian(&self.af, u).expect("the aerofoil's analytic Jacobian");
+        let ja = rom_core::linalg::jacobian::jacobian(&self.af, u)
+            .expect("the aerofoil's analytic Jacobian");
         let mut t = Vec::with_capacity(NA * NA + 3 * self.m + 2);
         for j in 0..NA {
             for i in 0..NA {

@@ -1,0 +1,309 @@
+//! A model's response: the full-order system Ẇ = R(W, (ū, W_g(τ))) + b_a(τ; W(0)) as an
+//! initial-value problem ([`FullOrder`]), and the one description of a run of a model or a
+//! reduced-order model ([`Simulation`]): parameter, start, input, output times, what is
+//! recorded, tolerances, cancellation.
+
+use crate::error::{finite_vector, Error, Result};
+use crate::model::{initial_forcing_for, Input, Output, Residual, Theta};
+use std::sync::atomic::AtomicBool;
+
+/// A decaying forcing term is dropped once exp(−rate·τ) < 1e-16 (rate·τ > 36.84): it has
+/// then fallen below double-precision resolution of its own initial size.
+pub const FORCING_CUTOFF: f64 = 36.84;
+
+/// The full-order system Ẇ = R(W, (ū, W_g(τ))) + b_a(τ; W(0)) as an ODE right-hand side.
+pub struct FullOrder<'a, M: Residual + ?Sized> {
+    model: &'a M,
+    u: f64,
+    gust: Option<&'a dyn Input>,
+    forcing: Vec<(f64, Vec<f64>)>,
+    /// The first non-finite residual at a finite state, described: the cause of a run
+    /// that then fails on a non-finite state or a collapsed step (a stage state may also
+    /// overflow on its way to a rejected step, which the step control absorbs).
+    non_finite: std::sync::Mutex<Option<String>>,
+}
+
+impl<'a, M: Residual + ?Sized> FullOrder<'a, M> {
+    /// A run's error, blamed on the residual where the run failed on a non-finite state or
+    /// a collapsed step after the residual had returned a non-finite value at a finite
+    /// state.
+    pub fn blame(&self, e: Error) -> Error {
+        use crate::error::Failure;
+        match &e {
+            Error::Integration {
+                failure: Failure::NonFinite | Failure::StepUnderflow { .. },
+                ..
+            } => match self
+                .non_finite
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .take()
+            {
+                Some(what) => Error::residual(what),
+                None => e,
+            },
+            _ => e,
+        }
+    }
+
+    /// The system at reduced velocity `u`, started from `w0`, with an optional gust.
+    pub fn new(model: &'a M, u: f64, w0: &[f64], gust: Option<&'a dyn Input>) -> Result<Self> {
+        model.check_u(u)?;
+        finite_vector("w0", w0, model.dim())?;
+        Ok(FullOrder {
+            model,
+            u,
+            gust,
+            forcing: initial_forcing_for(model, w0),
+            non_finite: std::sync::Mutex::new(None),
+        })
+    }
+}
+
+impl<M: Residual + ?Sized> crate::integrate::ode::OdeSystem for FullOrder<'_, M> {
+    fn dim(&self) -> usize {
+        self.model.dim()
+    }
+
+    /// A non-finite residual at a finite state is recorded ([`FullOrder::blame`]).
+    fn rhs(&self, t: f64, w: &[f64], dw: &mut [f64]) -> Result<()> {
+        let wg = self.gust.map_or(0.0, |g| g.value(t));
+        self.model
+            .residual(w, Theta { u: self.u, wg }, dw)
+            .map_err(|e| e.at_time(t))?;
+        if let Some(i) = dw.iter().position(|x| !x.is_finite()) {
+            if w.iter().all(|x| x.is_finite()) {
+                let mut slot = self.non_finite.lock().unwrap_or_else(|e| e.into_inner());
+                slot.get_or_insert_with(|| {
+                    format!(
+                        "the residual returned {} in entry {i} at t = {t} (u = {}) from a \
+                         finite state (max |W| = {:.3e})",
+                        dw[i],
+                        self.u,
+                        w.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+                    )
+                });
+            }
+        }
+        for (rate, dir) in &self.forcing {
+            let x = rate * t;
+            if x < FORCING_CUTOFF {
+                let e = (-x).exp();
+                for (d, b) in dw.iter_mut().zip(dir) {
+                    *d += e * b;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        self.gust.map_or_else(Vec::new, |g| g.breakpoints())
+    }
+
+    fn jvp(&self, t: f64, w: &[f64], v: &[f64], out: &mut [f64]) -> Result<()> {
+        let wg = self.gust.map_or(0.0, |g| g.value(t));
+        self.model.jvp(w, Theta { u: self.u, wg }, v, out)
+    }
+}
+
+/// One response to compute, of a full-order model or of a reduced-order model of it: the
+/// system at parameter `u` from W(0) = `w0` (with the initial-condition forcing b_a that
+/// W(0) implies), driven by an optional gust, to `t_end`; what to record and how to
+/// integrate.
+///
+/// ```
+/// use rom_core::{integrate::simulation::{self, Simulation}, Aerofoil, AerofoilParams};
+/// let af = Aerofoil::new(AerofoilParams::default())?;
+/// let mut w0 = vec![0.0; 10];
+/// w0[1] = 0.05;
+/// let t: Vec<f64> = (0..=100).map(|k| k as f64).collect();
+/// let tr = simulation::simulate(&af, &Simulation::new(5.0, 100.0, &w0).t_eval(&t))?;
+/// assert_eq!(tr.t.len(), 101);
+/// # Ok::<(), rom_core::Error>(())
+/// ```
+#[derive(Clone, Copy)]
+pub struct Simulation<'a> {
+    /// The bifurcation parameter (reduced velocity ū for the aerofoil).
+    pub u: f64,
+    /// Final time.
+    pub t_end: f64,
+    /// Initial full-order state W(0).
+    pub w0: &'a [f64],
+    /// The gust W_g(τ), if any.
+    pub gust: Option<&'a dyn Input>,
+    /// Output times (sorted, within [0, t_end]); `None`: 0 and every accepted step.
+    pub t_eval: Option<&'a [f64]>,
+    /// What the trajectory holds.
+    pub record: Record<'a>,
+    /// Integration tolerances and limits.
+    pub options: crate::integrate::ode::Options,
+    /// When the flag is set, the run ends with [`crate::Failure::Interrupted`].
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+/// What a simulated trajectory holds at every output time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Record<'a> {
+    /// The full-order state (reconstructed by a reduced-order model: O(n·m) per time).
+    States,
+    /// Only these linear outputs y = c·W (O(m) each per time for a reduced-order model).
+    Outputs(&'a [Output]),
+}
+
+impl Record<'_> {
+    /// Replaces the full-order states of `tr` by what this record names.
+    pub fn apply(&self, tr: &mut crate::integrate::ode::Trajectory) {
+        if let Record::Outputs(outs) = self {
+            let mut y = Vec::with_capacity(tr.t.len() * outs.len());
+            for w in tr.y.chunks_exact(tr.n.max(1)) {
+                self.push(w, &mut y);
+            }
+            tr.y = y;
+            tr.n = outs.len();
+        }
+    }
+
+    /// Appends what this record names of the state `w` to `y` (recording as the
+    /// integration goes keeps memory at O(n) for outputs).
+    pub fn push(&self, w: &[f64], y: &mut Vec<f64>) {
+        match self {
+            Record::States => y.extend_from_slice(w),
+            Record::Outputs(outs) => y.extend(outs.iter().map(|o| o.eval(w))),
+        }
+    }
+}
+
+impl<'a> Simulation<'a> {
+    /// The response at `u` from `w0` to `t_end`: no gust, output at every step, the full
+    /// state recorded, default tolerances.
+    pub fn new(u: f64, t_end: f64, w0: &'a [f64]) -> Self {
+        Simulation {
+            u,
+            t_end,
+            w0,
+            gust: None,
+            t_eval: None,
+            record: Record::States,
+            options: crate::integrate::ode::Options::default(),
+            cancel: None,
+        }
+    }
+    /// Driven by `gust`.
+    pub fn gust(self, gust: &'a dyn Input) -> Self {
+        Simulation {
+            gust: Some(gust),
+            ..self
+        }
+    }
+    /// Output at `t_eval` only.
+    pub fn t_eval(self, t_eval: &'a [f64]) -> Self {
+        Simulation {
+            t_eval: Some(t_eval),
+            ..self
+        }
+    }
+    /// Records `record`.
+    pub fn record(self, record: Record<'a>) -> Self {
+        Simulation { record, ..self }
+    }
+    /// Integrates with `options`.
+    pub fn options(self, options: crate::integrate::ode::Options) -> Self {
+        Simulation { options, ..self }
+    }
+    /// Ends with [`crate::Failure::Interrupted`] once `flag` is set.
+    pub fn cancel(self, flag: &'a AtomicBool) -> Self {
+        Simulation {
+            cancel: Some(flag),
+            ..self
+        }
+    }
+
+    /// The number of recorded values per time for a model with `n` states.
+    pub fn recorded_len(&self, n: usize) -> usize {
+        match self.record {
+            Record::States => n,
+            Record::Outputs(o) => o.len(),
+        }
+    }
+
+    /// Checks the recorded outputs' indices against the state length `n`.
+    pub fn check_record(&self, n: usize) -> Result<()> {
+        if let Record::Outputs(outs) = self.record {
+            for o in outs {
+                if let Some(&(i, _)) = o.weights.iter().find(|(i, _)| *i >= n) {
+                    return Err(Error::invalid(
+                        "record",
+                        format!(
+                            "output {:?} weights state {i}, beyond the {n} states",
+                            o.name
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The integration problem for the state `y0` of `system`, with this run's end, output
+    /// times, options and cancel flag.
+    pub fn problem<'s, S: crate::integrate::ode::OdeSystem + ?Sized>(
+        &self,
+        system: &'s S,
+        y0: &'s [f64],
+    ) -> crate::integrate::ode::Problem<'s, S>
+    where
+        'a: 's,
+    {
+        crate::integrate::ode::Problem {
+            system,
+            t0: 0.0,
+            y0,
+            t_end: self.t_end,
+            t_eval: self.t_eval,
+            options: self.options,
+            cancel: self.cancel,
+        }
+    }
+}
+
+/// Integrates the full-order model as `sim` asks (explicit Dormand–Prince; see
+/// [`crate::integrate::implicit::simulate`] for stiff models). The trajectory holds what `sim.record`
+/// names.
+pub fn simulate<M: Residual + ?Sized>(
+    model: &M,
+    sim: &Simulation<'_>,
+) -> Result<crate::integrate::ode::Trajectory> {
+    simulate_watched(model, sim, &mut |_, _| false)
+}
+
+/// As [`simulate`], calling `watch(t, recorded)` after every step; the run ends there,
+/// keeping what it has computed ([`crate::integrate::ode::End::Stopped`]), when it returns `true`.
+pub fn simulate_watched<M: Residual + ?Sized>(
+    model: &M,
+    sim: &Simulation<'_>,
+    watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+) -> Result<crate::integrate::ode::Trajectory> {
+    let n = model.dim();
+    sim.check_record(n)?;
+    let sys = FullOrder::new(model, sim.u, sim.w0, sim.gust)?;
+    let problem = sim.problem(&sys, sim.w0);
+    let run = match sim.record {
+        Record::States => problem.solve_with(&mut [], watch),
+        Record::Outputs(outs) => {
+            let mut y = vec![0.0; outs.len()];
+            problem
+                .solve_with(&mut [], &mut |t, w| {
+                    for (yi, o) in y.iter_mut().zip(outs) {
+                        *yi = o.eval(w);
+                    }
+                    watch(t, &y)
+                })
+                .map(|mut tr| {
+                    sim.record.apply(&mut tr);
+                    tr
+                })
+        }
+    };
+    run.map_err(|e| sys.blame(e))
+}
