@@ -48,6 +48,36 @@ def test_normal_form_branch_fold_and_multipliers_are_exact():
     assert br.hopf == pytest.approx((u_c, omega), abs=1e-10)
 
 
+def test_a_vectorised_model_shoots_in_two_calls_per_stage_and_matches_the_scalar_one():
+    # The variational equations need, at every stage, f, ∂f/∂ū (two more states) and the
+    # difference Jacobian (2n more): 2n + 3 = 7 residual values for n = 2. A vectorised
+    # model is asked for them in two calls; a scalar one in seven. The values, and so the
+    # branch, are the same (the normal form's cycles: r² = u − 1, period 2π).
+    class Counted:
+        def __init__(self, vectorized):
+            self.vectorized, self.calls, self.points = vectorized, 0, 0
+
+        def __call__(self, w, u, wg):
+            self.calls += 1
+            self.points += w.shape[1] if self.vectorized else 1
+            x, y = w[0], w[1]
+            r2 = x * x + y * y
+            return np.array([(u - 1.0) * x - y - r2 * x, x + (u - 1.0) * y - r2 * y])
+
+    branches, counts = [], []
+    for vectorized in (False, True):
+        f = Counted(vectorized)
+        m = lcorom.Model.from_function(f, 2, positive=False, vectorized=vectorized)
+        branches.append(lcorom.continue_orbits(m, 1.0, 1.2, max_points=4))
+        counts.append(f)
+    scalar, vector = branches
+    np.testing.assert_allclose(vector.u, scalar.u, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(vector.amplitude("w0") ** 2, vector.u - 1.0, atol=1e-6)
+    np.testing.assert_allclose(vector.period, 2 * math.pi, rtol=1e-7)
+    assert counts[1].points == counts[0].points
+    assert counts[1].calls < 0.4 * counts[0].calls
+
+
 def test_subcritical_branch_shape(sub):
     af, ul, br = sub
     assert br.state == "alpha"

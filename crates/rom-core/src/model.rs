@@ -157,6 +157,16 @@ pub trait Residual: Sync {
         Ok(())
     }
 
+    /// The Jacobian ∂R/∂W(W, Θ) at any state (along an orbit, say), n × n column-major
+    /// (column j is J e_j), into `out`. The default is the central difference of
+    /// [`Residual::jvp`]'s default along every unit vector, its 2n states in one
+    /// [`Residual::residual_batch`] call ([`difference_jacobian_at`]): the same numbers as n
+    /// calls of that jvp. A model that overrides `jvp` overrides this too (n calls of its
+    /// own jvp, or its analytic Jacobian).
+    fn jacobian_at(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        difference_jacobian_at(self, w, theta, out)
+    }
+
     /// Whether ū must be positive (a reduced velocity); a model whose parameter may take
     /// any finite value (a general bifurcation parameter) returns `false`.
     fn positive_u(&self) -> bool {
@@ -210,6 +220,38 @@ pub trait Residual: Sync {
     fn initial_forcing(&self) -> Vec<DecayingForcing> {
         Vec::new()
     }
+}
+
+/// ∂R/∂W(W, Θ) by central differences along every unit vector with the step of the
+/// default [`Residual::jvp`], h = √ε(1 + ‖W‖∞), the 2n perturbed states evaluated in one
+/// [`Residual::residual_batch`] call; n × n column-major into `out`.
+pub fn difference_jacobian_at<M: Residual + ?Sized>(
+    model: &M,
+    w: &[f64],
+    theta: Theta,
+    out: &mut [f64],
+) -> Result<()> {
+    let n = model.dim();
+    let wn = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let h = CENTRAL_STEP * (1.0 + wn);
+    let mut points = crate::error::try_zeros(2 * n * n, "the difference Jacobian")?;
+    for (j, pair) in points.chunks_exact_mut(2 * n).enumerate() {
+        let (p, m) = pair.split_at_mut(n);
+        for i in 0..n {
+            let e = if i == j { 1.0 } else { 0.0 };
+            p[i] = w[i] + h * e;
+            m[i] = w[i] - h * e;
+        }
+    }
+    let mut r = crate::error::try_zeros(2 * n * n, "the difference Jacobian")?;
+    model.residual_batch(&points, &vec![theta; 2 * n], &mut r)?;
+    for (col, pair) in out.chunks_exact_mut(n).zip(r.chunks_exact(2 * n)) {
+        let (rp, rm) = pair.split_at(n);
+        for i in 0..n {
+            col[i] = (rp[i] - rm[i]) / (2.0 * h);
+        }
+    }
+    Ok(())
 }
 
 /// Progress reporting and cancellation of a long computation (a sweep, a case grid, the

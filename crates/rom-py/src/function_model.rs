@@ -346,6 +346,21 @@ impl Residual for FunctionModel {
         self.solve_mass(out)
     }
 
+    /// With `jvp=`, one call of it per unit vector; else the central differences in one
+    /// batched (for `vectorized=True`, one) call of the residual.
+    fn jacobian_at(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        if self.jvp.is_none() {
+            return rom_core::model::difference_jacobian_at(self, w, theta, out);
+        }
+        let mut e = vec![0.0; self.n];
+        for (j, col) in out.chunks_exact_mut(self.n).enumerate() {
+            e[j] = 1.0;
+            self.jvp(w, theta, &e, col)?;
+            e[j] = 0.0;
+        }
+        Ok(())
+    }
+
     fn jvp(&self, w: &[f64], theta: Theta, v: &[f64], out: &mut [f64]) -> Result<()> {
         let Some(f) = &self.jvp else {
             return jvp_default(self, w, theta, v, out);

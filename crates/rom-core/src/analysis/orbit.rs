@@ -104,7 +104,28 @@ pub trait Member: OdeSystem {
     }
 }
 
-impl<M: Residual + ?Sized> Member for FullOrder<'_, M> {}
+/// The relative ū step of the central difference ∂f/∂ū in the variational equations.
+const PARAMETER_STEP: f64 = 6e-6;
+
+/// f and ∂f/∂ū in one batched evaluation of the model, and its Jacobian in another
+/// ([`Residual::jacobian_at`]): two calls per stage of the variational equations.
+impl<M: Residual + ?Sized> Member for FullOrder<'_, M> {
+    fn gives_parameter_derivative(&self) -> bool {
+        true
+    }
+    fn linearise(
+        &self,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        jac: &mut [f64],
+        du: &mut [f64],
+    ) -> Result<()> {
+        let h = PARAMETER_STEP * self.parameter().abs().max(1.0);
+        self.rhs_and_parameter_difference(t, y, h, f, du)?;
+        self.jacobian(t, y, jac)
+    }
+}
 
 /// A Hopf point of the equilibrium: ū_H, the critical eigenvalue λ = iω and its right
 /// eigenvector φ (unit 2-norm, largest component real) in the family's coordinates. Small
@@ -485,7 +506,7 @@ pub fn shoot(
     let shifted = if f.gives_parameter_derivative() {
         None
     } else {
-        let h = 6e-6 * u.abs().max(1.0);
+        let h = PARAMETER_STEP * u.abs().max(1.0);
         Some(Shifted {
             plus: family.system(u + h)?,
             minus: family.system(u - h)?,

@@ -46,6 +46,60 @@ impl<'a, M: Residual + ?Sized> FullOrder<'a, M> {
         }
     }
 
+    /// The parameter ū of the system.
+    pub fn parameter(&self) -> f64 {
+        self.u
+    }
+
+    /// Adds the initial-condition forcing b_a(t) to `dw`.
+    fn add_forcing(&self, t: f64, dw: &mut [f64]) {
+        for (rate, dir) in &self.forcing {
+            let x = rate * t;
+            if x < FORCING_CUTOFF {
+                let e = (-x).exp();
+                for (d, b) in dw.iter_mut().zip(dir) {
+                    *d += e * b;
+                }
+            }
+        }
+    }
+
+    /// f(t, w) into `f` and the central difference (f(ū + h) − f(ū − h))/(2h) of the same
+    /// state into `du`, the three evaluations in one [`Residual::residual_batch`] call.
+    pub fn rhs_and_parameter_difference(
+        &self,
+        t: f64,
+        w: &[f64],
+        h: f64,
+        f: &mut [f64],
+        du: &mut [f64],
+    ) -> Result<()> {
+        let n = w.len();
+        let wg = self.gust.map_or(0.0, |g| g.value(t));
+        let mut points = crate::error::try_with_capacity(3 * n, "the parameter difference")?;
+        (0..3).for_each(|_| points.extend_from_slice(w));
+        let thetas = [self.u, self.u + h, self.u - h].map(|u| Theta { u, wg });
+        let mut r = crate::error::try_zeros(3 * n, "the parameter difference")?;
+        self.model
+            .residual_batch(&points, &thetas, &mut r)
+            .map_err(|e| e.at_time(t))?;
+        f.copy_from_slice(&r[..n]);
+        self.add_forcing(t, f);
+        for (d, (p, m)) in du.iter_mut().zip(r[n..2 * n].iter().zip(&r[2 * n..])) {
+            *d = (p - m) / (2.0 * h);
+        }
+        Ok(())
+    }
+
+    /// ∂f/∂W at (t, w), n × n column-major ([`Residual::jacobian_at`]; the initial-condition
+    /// forcing does not depend on the state).
+    pub fn jacobian(&self, t: f64, w: &[f64], out: &mut [f64]) -> Result<()> {
+        let wg = self.gust.map_or(0.0, |g| g.value(t));
+        self.model
+            .jacobian_at(w, Theta { u: self.u, wg }, out)
+            .map_err(|e| e.at_time(t))
+    }
+
     /// The system at reduced velocity `u`, started from `w0`, with an optional gust.
     pub fn new(model: &'a M, u: f64, w0: &[f64], gust: Option<&'a dyn Input>) -> Result<Self> {
         model.check_u(u)?;
@@ -85,15 +139,7 @@ impl<M: Residual + ?Sized> crate::integrate::ode::OdeSystem for FullOrder<'_, M>
                 });
             }
         }
-        for (rate, dir) in &self.forcing {
-            let x = rate * t;
-            if x < FORCING_CUTOFF {
-                let e = (-x).exp();
-                for (d, b) in dw.iter_mut().zip(dir) {
-                    *d += e * b;
-                }
-            }
-        }
+        self.add_forcing(t, dw);
         Ok(())
     }
 
