@@ -342,3 +342,37 @@ def test_a_given_jacobian_is_checked_against_the_residual():
     unchecked = lcorom.Model.from_function(merging, 4, jacobian=lambda u: jac(u, -1.0),
                                            check_jacobian=False)
     assert unchecked.jacobian(1.5)[3, 2] == -1.0
+
+
+def test_left_vectors_of_pattern_and_descriptor_models_are_checked():
+    # Two coupled damped oscillators, Ẇ = A W with A = E⁻¹Â, given once by the residual
+    # A W and its sparsity pattern and once as E Ẇ = Â W with a mass matrix. Left vectors
+    # changed along a direction orthogonal to φ and φ̄ keep Ψᴴ Φ = I and Ψᴴ Φ̄ = O, so only
+    # the check Aᴴψ = λ̄ψ (on the coloured difference of the pattern, or as Âᴴ E⁻ᴴ ψ) can
+    # refuse them; numpy's own left vectors pass.
+    k = np.array([[2.0, -1.0], [-1.0, 2.0]])
+    z, i2 = np.zeros((2, 2)), np.eye(2)
+    a_hat = np.block([[z, i2], [-k, -0.05 * i2]])
+    e = np.block([[i2, z], [z, np.diag([1.0, 2.0])]])
+    a = np.linalg.solve(e, a_hat)
+    lam, right = np.linalg.eig(a)
+    j = int(np.argmax(np.where(lam.imag > 0, lam.real, -np.inf)))
+    laml, left = np.linalg.eig(a.conj().T)
+    phi = right[:, j]
+    psi = left[:, int(np.argmin(np.abs(laml - lam[j].conj())))]
+    psi = psi / np.conj(psi.conj() @ phi)
+    basis, _ = np.linalg.qr(np.column_stack([phi, phi.conj()]), mode="complete")
+    wrong = psi + 0.3 * basis[:, 2]  # orthogonal to φ and φ̄
+    assert abs(wrong.conj() @ phi - 1.0) < 1e-12 and abs(wrong.conj() @ phi.conj()) < 1e-12
+    models = {
+        "pattern": lcorom.Model.from_function(lambda w, u, wg: a @ w, 4, jac_sparsity=a != 0),
+        "descriptor": lcorom.Model.from_function(lambda w, u, wg: a_hat @ w, 4, mass=e,
+                                                 jac_sparsity=a_hat != 0),
+    }
+    for name, m in models.items():
+        build = lambda left_vector: lcorom.Rom.from_modes(
+            m, 1.0, [lam[j]], phi[:, None], left_vector[:, None], order=2, param_order=0)
+        with pytest.raises(ValueError, match="^left: mode 0"):
+            build(wrong)
+        rom = build(psi)
+        np.testing.assert_allclose(rom.eigenvalues, [lam[j]], rtol=1e-12)

@@ -524,6 +524,22 @@ impl MassMatrix {
         }
         Ok(())
     }
+
+    /// Overwrites the k·n values `x` (k points, point-major) with E⁻ᵀx (E is real, so
+    /// this serves the real and imaginary parts of E⁻ᴴ alike).
+    pub fn solve_transpose(&self, x: &mut [f64]) -> Result<()> {
+        use faer::linalg::solvers::SolveCore;
+        let n = self.dim();
+        let k = x.len() / n.max(1);
+        self.lu.solve_transpose_in_place_with_conj(
+            faer::Conj::No,
+            faer::MatMut::from_column_major_slice_mut(x, n, k),
+        );
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid("mass", "is singular"));
+        }
+        Ok(())
+    }
 }
 
 /// R(W, Θ), checked: a non-finite entry is an [`Error::Residual`] naming the entry.

@@ -235,25 +235,43 @@ impl Modes {
                 return Err(refuse(j, "eigenvalues", norm(&r), scale));
             }
         }
-        // Aᴴψ from a Jacobian the model gives (no evaluations); not checked otherwise.
+        // Aᴴψ from the linear part, once for all modes: a Jacobian the model gives, the
+        // coloured difference of its pattern (2·colours evaluations), or Âᴴ E⁻ᴴ ψ of its
+        // descriptor pair. A model known only by evaluations has no left-vector check.
+        let linear = crate::linalg::jacobian::resolved_linear_part(model, u0)?;
+        let mass = match &linear {
+            crate::model::LinearPart::Descriptor(e, _) => {
+                Some(crate::model::MassMatrix::new(e.clone())?)
+            }
+            _ => None,
+        };
+        let sparse_ah = |a: &faer::sparse::SparseColMat<usize, f64>, psi: &[C64]| -> Vec<C64> {
+            let (sym, val) = (a.symbolic(), a.val());
+            (0..n)
+                .map(|c| {
+                    sym.col_range(c)
+                        .map(|p| psi[sym.row_idx()[p]] * val[p])
+                        .sum()
+                })
+                .collect()
+        };
         let ah = |psi: &[C64]| -> Result<Option<Vec<C64>>> {
-            Ok(match model.linear_part(u0)? {
+            Ok(match &linear {
                 crate::model::LinearPart::Dense(a) => Some(
                     (0..n)
                         .map(|c| (0..n).map(|i| psi[i] * a[(i, c)]).sum::<C64>())
                         .collect(),
                 ),
-                crate::model::LinearPart::Sparse(a) => {
-                    let (sym, val) = (a.symbolic(), a.val());
-                    Some(
-                        (0..n)
-                            .map(|c| {
-                                sym.col_range(c)
-                                    .map(|p| psi[sym.row_idx()[p]] * val[p])
-                                    .sum()
-                            })
-                            .collect(),
-                    )
+                crate::model::LinearPart::Sparse(a) => Some(sparse_ah(a, psi)),
+                crate::model::LinearPart::Descriptor(_, a_hat) => {
+                    // E⁻ᴴψ: real E, so E⁻ᵀ on the real and imaginary parts.
+                    let mut parts: Vec<f64> = psi.iter().map(|z| z.re).collect();
+                    parts.extend(psi.iter().map(|z| z.im));
+                    mass.as_ref()
+                        .expect("factorised above")
+                        .solve_transpose(&mut parts)?;
+                    let x: Vec<C64> = (0..n).map(|i| C64::new(parts[i], parts[n + i])).collect();
+                    Some(sparse_ah(a_hat, &x))
                 }
                 _ => None,
             })
