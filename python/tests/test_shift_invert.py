@@ -49,3 +49,29 @@ def test_bad_arguments_raise_value_error():
         af.eigen(5.0, k=11)
     with pytest.raises(ValueError, match="sigma"):
         af.eigen(5.0, k=2, sigma=complex("nan"))
+
+
+def test_a_repeated_eigenvalue_is_found_as_often_as_asked():
+    # A = diag(−0.1, …) with a rotation block [[u − 1, −1], [1, u − 1]] at the top: −0.1 has
+    # multiplicity n − 2, which one Krylov start vector cannot resolve (its Krylov space
+    # becomes invariant after three vectors). The eigensolver goes on from new directions,
+    # so the six eigenvalues nearest 0.5i are i and five times −0.1, exactly, with
+    # eigenvectors; and a ROM on the critical pair builds.
+    sp = pytest.importorskip("scipy.sparse")
+    n = 200
+
+    def residual(w, u, wg):
+        r = -0.1 * np.asarray(w, dtype=float)
+        r[0], r[1] = (u - 1.0) * w[0] - w[1], w[0] + (u - 1.0) * w[1]
+        return r
+
+    pattern = sp.identity(n, format="csc") + sp.eye(n, k=1) + sp.eye(n, k=-1)
+    m = lcorom.Model.from_function(residual, n, jac_sparsity=pattern)
+    e = m.eigen(1.0, k=6, sigma=0.5j)
+    values = np.sort_complex(e.values)
+    np.testing.assert_allclose(values, [-0.1] * 5 + [1j], atol=1e-12)
+    a = m.jacobian(1.0)
+    for lam, phi in zip(e.values, e.right.T):
+        assert np.linalg.norm(a @ phi - lam * phi) < 1e-10 * np.linalg.norm(phi)
+    rom = lcorom.Rom.build(m, 1.0, order=3, method="fd")
+    np.testing.assert_allclose(rom.eigenvalues, [1j], atol=1e-12)

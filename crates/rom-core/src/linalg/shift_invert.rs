@@ -495,6 +495,27 @@ fn start_vector(n: usize) -> Vec<C64> {
         .collect()
 }
 
+/// A unit direction orthogonal to `basis`, for an Arnoldi process that has found an
+/// invariant subspace: a Weyl sequence like [`start_vector`]'s, offset by `seed`. `None`
+/// when nothing is left after orthogonalisation (the basis spans the space).
+fn fresh_direction(basis: &[Vec<C64>], n: usize, seed: usize) -> Option<Vec<C64>> {
+    let g = 0.618_033_988_749_894_9;
+    let offset = 7919.0 * (seed + 1) as f64;
+    let mut w: Vec<C64> = (0..n)
+        .map(|i| {
+            let k = i as f64 + offset;
+            C64::new((k * g).fract() - 0.5, (k * g * g + 0.1).fract() - 0.5)
+        })
+        .collect();
+    let before = norm(&w);
+    orthogonalise(basis, &mut w);
+    let after = norm(&w);
+    (after > 1e-8 * before).then(|| {
+        w.iter_mut().for_each(|v| *v /= after);
+        w
+    })
+}
+
 /// x ← (A − σI)⁻¹x, or (A − σI)⁻ᴴx for the adjoint operator.
 fn apply_inverse(op: &Inverse<'_>, x: &mut [C64]) -> Result<()> {
     if op.adjoint {
@@ -557,10 +578,22 @@ fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, 
             }
             beta = norm(&w);
             if beta <= 1e-14 * scale {
-                // An invariant subspace: the Ritz pairs of G are exact.
-                size = j + 1;
-                beta = 0.0;
-                break;
+                // An invariant subspace: the Ritz pairs of G are exact. As ARPACK does, go
+                // on from a new direction orthogonal to it (G's subdiagonal entry stays 0),
+                // so that repeated eigenvalues, which one start vector cannot resolve, still
+                // give m pairs; stop when the basis spans the whole space.
+                match (j + 1 < p).then(|| fresh_direction(&basis, n, j)).flatten() {
+                    Some(v) => {
+                        basis.push(v);
+                        beta = 0.0;
+                        continue;
+                    }
+                    None => {
+                        size = j + 1;
+                        beta = 0.0;
+                        break;
+                    }
+                }
             }
             w.iter_mut().for_each(|v| *v /= beta);
             basis.push(w);
