@@ -512,29 +512,26 @@ impl MassMatrix {
     /// Overwrites the k·n values `x` (k points, point-major) with E⁻¹x; an error naming
     /// `mass` if the solve is not finite (a singular E).
     pub fn solve(&self, x: &mut [f64]) -> Result<()> {
-        use faer::linalg::solvers::SolveCore;
-        let n = self.dim();
-        let k = x.len() / n.max(1);
-        self.lu.solve_in_place_with_conj(
-            faer::Conj::No,
-            faer::MatMut::from_column_major_slice_mut(x, n, k),
-        );
-        if x.iter().any(|v| !v.is_finite()) {
-            return Err(Error::invalid("mass", "is singular"));
-        }
-        Ok(())
+        self.solve_in_place(x, false)
     }
 
     /// Overwrites the k·n values `x` (k points, point-major) with E⁻ᵀx (E is real, so
     /// this serves the real and imaginary parts of E⁻ᴴ alike).
     pub fn solve_transpose(&self, x: &mut [f64]) -> Result<()> {
+        self.solve_in_place(x, true)
+    }
+
+    fn solve_in_place(&self, x: &mut [f64], transpose: bool) -> Result<()> {
         use faer::linalg::solvers::SolveCore;
         let n = self.dim();
         let k = x.len() / n.max(1);
-        self.lu.solve_transpose_in_place_with_conj(
-            faer::Conj::No,
-            faer::MatMut::from_column_major_slice_mut(x, n, k),
-        );
+        let x_mat = faer::MatMut::from_column_major_slice_mut(x, n, k);
+        if transpose {
+            self.lu
+                .solve_transpose_in_place_with_conj(faer::Conj::No, x_mat);
+        } else {
+            self.lu.solve_in_place_with_conj(faer::Conj::No, x_mat);
+        }
         if x.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("mass", "is singular"));
         }

@@ -261,14 +261,7 @@ const P: [[f64; 4]; 7] = [
 fn stage(tmp: &mut [f64], y: &[f64], k: &[Vec<f64>], s: usize, h: f64) {
     let n = y.len();
     let a: [f64; 6] = A[s].map(|x| h * x);
-    let (k0, k1, k2, k3, k4, k5) = (
-        &k[0][..n],
-        &k[1][..n],
-        &k[2][..n],
-        &k[3][..n],
-        &k[4][..n],
-        &k[5][..n],
-    );
+    let [k0, k1, k2, k3, k4, k5, _] = stage_slices(k, n);
     let tmp = &mut tmp[..n];
     match s {
         1 => (0..n).for_each(|i| tmp[i] = y[i] + a[0] * k0[i]),
@@ -287,19 +280,18 @@ fn stage(tmp: &mut [f64], y: &[f64], k: &[Vec<f64>], s: usize, h: f64) {
     }
 }
 
+/// The seven stage derivatives kₛ of a step, each cut to the state's length n.
+#[inline]
+fn stage_slices(k: &[Vec<f64>], n: usize) -> [&[f64]; 7] {
+    std::array::from_fn(|s| &k[s][..n])
+}
+
 /// err = h Σ_s E_s k_s (E_1 = 0), one pass over the state.
 #[inline]
 fn error_estimate(err: &mut [f64], k: &[Vec<f64>], h: f64) {
     let n = err.len();
     let e: [f64; 7] = E.map(|x| h * x);
-    let (k0, k2, k3, k4, k5, k6) = (
-        &k[0][..n],
-        &k[2][..n],
-        &k[3][..n],
-        &k[4][..n],
-        &k[5][..n],
-        &k[6][..n],
-    );
+    let [k0, _, k2, k3, k4, k5, k6] = stage_slices(k, n);
     for i in 0..n {
         err[i] =
             e[0] * k0[i] + e[2] * k2[i] + e[3] * k3[i] + e[4] * k4[i] + e[5] * k5[i] + e[6] * k6[i];
@@ -312,15 +304,7 @@ fn error_estimate(err: &mut [f64], k: &[Vec<f64>], h: f64) {
 #[inline]
 fn dense_coefficients(c: &mut [f64], h: f64, k: &[Vec<f64>]) {
     let n = c.len() / 4;
-    let (k0, k1, k2, k3, k4, k5, k6) = (
-        &k[0][..n],
-        &k[1][..n],
-        &k[2][..n],
-        &k[3][..n],
-        &k[4][..n],
-        &k[5][..n],
-        &k[6][..n],
-    );
+    let [k0, k1, k2, k3, k4, k5, k6] = stage_slices(k, n);
     for (cj, pj) in c.chunks_exact_mut(n).zip(&P_T) {
         let p = pj.map(|x| h * x);
         for i in 0..n {
