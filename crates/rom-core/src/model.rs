@@ -144,8 +144,7 @@ pub trait Residual: Sync {
             out.iter_mut().for_each(|o| *o = 0.0);
             return Ok(());
         }
-        let wn = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let h = CENTRAL_STEP * (1.0 + wn) / vn;
+        let h = difference_step(w) / vn;
         let wp: Vec<f64> = w.iter().zip(v).map(|(a, b)| a + h * b).collect();
         let wm: Vec<f64> = w.iter().zip(v).map(|(a, b)| a - h * b).collect();
         let mut rm = vec![0.0; out.len()];
@@ -222,6 +221,12 @@ pub trait Residual: Sync {
     }
 }
 
+/// The central-difference step along a unit max-norm direction at the state `w`:
+/// √ε(1 + ‖W‖∞) (the default [`Residual::jvp`] divides it by ‖v‖∞).
+fn difference_step(w: &[f64]) -> f64 {
+    CENTRAL_STEP * (1.0 + w.iter().fold(0.0f64, |m, x| m.max(x.abs())))
+}
+
 /// ∂R/∂W(W, Θ) by central differences along every unit vector with the step of the
 /// default [`Residual::jvp`], h = √ε(1 + ‖W‖∞), the 2n perturbed states evaluated in one
 /// [`Residual::residual_batch`] call; n × n column-major into `out`.
@@ -232,8 +237,7 @@ pub fn difference_jacobian_at<M: Residual + ?Sized>(
     out: &mut [f64],
 ) -> Result<()> {
     let n = model.dim();
-    let wn = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let h = CENTRAL_STEP * (1.0 + wn);
+    let h = difference_step(w);
     let mut points = crate::error::try_zeros(2 * n * n, "the difference Jacobian")?;
     for (j, pair) in points.chunks_exact_mut(2 * n).enumerate() {
         let (p, m) = pair.split_at_mut(n);

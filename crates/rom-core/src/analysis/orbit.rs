@@ -104,8 +104,10 @@ pub trait Member: OdeSystem {
     }
 }
 
-/// The relative ū step of the central difference ∂f/∂ū in the variational equations.
-const PARAMETER_STEP: f64 = 6e-6;
+/// The ū step of the central difference ∂f/∂ū in the variational equations at `u`.
+fn parameter_step(u: f64) -> f64 {
+    6e-6 * u.abs().max(1.0)
+}
 
 /// f and ∂f/∂ū in one batched evaluation of the model, and its Jacobian in another
 /// ([`Residual::jacobian_at`]): two calls per stage of the variational equations.
@@ -121,7 +123,7 @@ impl<M: Residual + ?Sized> Member for FullOrder<'_, M> {
         jac: &mut [f64],
         du: &mut [f64],
     ) -> Result<()> {
-        let h = PARAMETER_STEP * self.parameter().abs().max(1.0);
+        let h = parameter_step(self.parameter());
         self.rhs_and_parameter_difference(t, y, h, f, du)?;
         self.jacobian(t, y, jac)
     }
@@ -506,7 +508,7 @@ pub fn shoot(
     let shifted = if f.gives_parameter_derivative() {
         None
     } else {
-        let h = PARAMETER_STEP * u.abs().max(1.0);
+        let h = parameter_step(u);
         Some(Shifted {
             plus: family.system(u + h)?,
             minus: family.system(u - h)?,

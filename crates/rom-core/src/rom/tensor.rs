@@ -253,7 +253,7 @@ pub fn has_forms<M: Residual + ?Sized>(model: &M, u: f64) -> bool {
 }
 
 /// The error of an analytic build or normal form on a model without forms.
-pub fn no_forms() -> Error {
+pub(crate) fn no_forms() -> Error {
     Error::invalid(
         "method",
         "\"analytic\" needs a model with analytic forms; use finite differences (\"fd\", or \"auto\" to choose)",
