@@ -539,6 +539,28 @@ fn orthogonalise(v: &[Vec<C64>], w: &mut [C64]) -> Vec<C64> {
     h
 }
 
+/// The Ritz values a [`krylov_schur`] run must converge.
+struct Want<'a> {
+    /// How many: the `count` wanted ones of largest |θ|.
+    count: usize,
+    /// Which Ritz values θ of the inverse are wanted at all.
+    filter: &'a dyn Fn(C64) -> bool,
+    /// Whether a run that cannot converge `count` of them (its restarts spent, or its space
+    /// invariant) returns those among them that have converged instead of failing.
+    at_most: bool,
+}
+
+impl Want<'_> {
+    /// The `count` Ritz values of largest |θ|, all of them converged.
+    fn nearest(count: usize) -> Want<'static> {
+        Want {
+            count,
+            filter: &|_| true,
+            at_most: false,
+        }
+    }
+}
+
 /// The `m` eigenpairs of largest |μ| of the operator by the Krylov–Schur method (Stewart
 /// 2001) in its Krylov-decomposition form: an orthonormal basis V (n × s) and a Rayleigh
 /// quotient G (s × s) with Op·V = V G + v gᵀ. Arnoldi steps extend the decomposition to
@@ -548,8 +570,11 @@ fn orthogonalise(v: &[Vec<C64>], w: &mut [C64]) -> Vec<C64> {
 /// V ← VQ, G ← QᴴGQ, gᵀ ← gᵀQ, exact since that span is G-invariant) and extended again.
 /// Memory is (p + 1) vectors of length n with p = max(2m + 8, 48): a space wider than 2m
 /// converges much faster next to a cluster (the wing's lag states: 3.2 s against 17 s for
-/// six pairs at n = 12006).
-fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
+/// six pairs at n = 12006). Only the Ritz values that `want` filters count: its `count`
+/// wanted ones of largest |θ| must converge, and they lead the restart, so that unwanted
+/// eigenvalues near the shift (a cluster of real lag eigenvalues) need not converge at all.
+fn krylov_schur(op: &Inverse<'_>, want: &Want<'_>, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
+    let (m, wanted) = (want.count, want.filter);
     let n = op.f.n;
     let p = (2 * m + 8).max(48).min(n);
     let keep = (m + (p - m) / 2).min(p - 1).max(m);
@@ -561,7 +586,8 @@ fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, 
     let mut g = Mat::<C64>::zeros(p, p);
     // Coefficients of the last basis vector in Op·V (the row gᵀ) before the extension.
     let mut row: Vec<C64> = Vec::new();
-    for _ in 0..opts.max_restarts.max(1) {
+    let restarts = opts.max_restarts.max(1);
+    for restart in 0..restarts {
         let start = basis.len() - 1;
         for (i, r) in row.iter().enumerate() {
             g[(start, i)] = *r;
@@ -606,27 +632,36 @@ fn krylov_schur(op: &Inverse<'_>, m: usize, opts: &Options) -> Result<Vec<(C64, 
         let (theta, y) = (ev.S(), ev.U());
         let mut order: Vec<usize> = (0..size).collect();
         order.sort_by(|&a, &b| theta[b].norm().total_cmp(&theta[a].norm()));
-        if size < m {
+        let top = theta[order[0]].norm();
+        order.sort_by_key(|&j| !wanted(theta[j]));
+        if size < m && !want.at_most {
             return Err(Error::NotFound(format!(
                 "the Krylov space became invariant at dimension {size} < {m}"
             )));
         }
-        let top = theta[order[0]].norm();
         let ynorm = |j: usize| (0..size).map(|i| y[(i, j)].norm_sqr()).sum::<f64>().sqrt();
-        let residual = |j: usize| beta * y[(size - 1, j)].norm() / ynorm(j);
-        if order[..m].iter().all(|&j| residual(j) <= opts.tol * top) {
-            return Ok(order[..m]
+        let converged = |j: usize| {
+            wanted(theta[j]) && beta * y[(size - 1, j)].norm() / ynorm(j) <= opts.tol * top
+        };
+        let ritz = |j: usize| {
+            let mut v = vec![zero; n];
+            for (l, b) in basis.iter().take(size).enumerate() {
+                let c = y[(l, j)];
+                v.iter_mut().zip(b).for_each(|(x, bv)| *x += c * bv);
+            }
+            let nv = norm(&v);
+            v.iter_mut().for_each(|x| *x /= nv);
+            (theta[j], v)
+        };
+        if size >= m && order[..m].iter().all(|&j| converged(j)) {
+            return Ok(order[..m].iter().map(|&j| ritz(j)).collect());
+        }
+        if want.at_most && (restart + 1 == restarts || size < p) {
+            return Ok(order
                 .iter()
-                .map(|&j| {
-                    let mut v = vec![zero; n];
-                    for (l, b) in basis.iter().take(size).enumerate() {
-                        let c = y[(l, j)];
-                        v.iter_mut().zip(b).for_each(|(x, bv)| *x += c * bv);
-                    }
-                    let nv = norm(&v);
-                    v.iter_mut().for_each(|x| *x /= nv);
-                    (theta[j], v)
-                })
+                .take(m)
+                .filter(|&&j| converged(j))
+                .map(|&j| ritz(j))
                 .collect());
         }
         if size < p {
@@ -726,8 +761,8 @@ fn nearest_at(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen>
     // Two spare pairs so that the k nearest appear in both the right and the left set.
     let m = (k + 2).min(n);
     let (right, left) = rayon::join(
-        || krylov_schur(&f_op(&f, false), m, opts),
-        || krylov_schur(&f_op(&f, true), m, opts),
+        || krylov_schur(&f_op(&f, false), &Want::nearest(m), opts),
+        || krylov_schur(&f_op(&f, true), &Want::nearest(m), opts),
     );
     let (right, left) = (right?, left?);
     let lam = |mu: C64| sigma + C64::new(1.0, 0.0) / mu;
@@ -770,6 +805,63 @@ fn nearest_at(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen>
         })
         .collect::<Result<Vec<_>>>()?;
     finish(n, refined, opts)
+}
+
+/// Eigenvalues with Im λ > [`OSCILLATORY`]·|λ| count as oscillatory (damping ratio below
+/// 0.995) in [`oscillatory_near`].
+pub const OSCILLATORY: f64 = 0.1;
+
+/// At most `k` oscillatory eigenvalues (Im λ > [`OSCILLATORY`]·|λ|) of A nearest σ,
+/// nearest first: eigenvalues only, from one Krylov–Schur run on (A − σI)⁻¹ whose wanted
+/// set leaves out real and heavily damped eigenvalues, so that a cluster of them nearer σ
+/// (an aeroelastic model's lag states) need not converge. Fewer than `k` (none, perhaps)
+/// when only those converge in `opts.max_restarts` restarts. For placing shifts, not for
+/// eigenpairs: `opts.tol` may be loose.
+pub fn oscillatory_near(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Vec<C64>> {
+    opts.validate()?;
+    let n = a.dim();
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    let f = shifted_off_eigenvalues(a, sigma)?;
+    let lam = |mu: C64| f.sigma() + C64::new(1.0, 0.0) / mu;
+    let wanted = |mu: C64| {
+        let l = lam(mu);
+        l.im > OSCILLATORY * l.norm()
+    };
+    let want = Want {
+        count: k,
+        filter: &wanted,
+        at_most: true,
+    };
+    let ritz = krylov_schur(&f_op(&f, false), &want, opts)?;
+    Ok(ritz.into_iter().map(|(mu, _)| lam(mu)).collect())
+}
+
+/// An estimate of the modulus of A's eigenvalues nearest 0, 1/‖A⁻¹x‖ after six steps of
+/// the power method on A⁻¹ (A − σ′I for the nudged σ′ where A is singular): the scale, not
+/// a converged eigenvalue, which a cluster of near-equal slow eigenvalues would deny.
+pub fn slowest_modulus(a: &Linear) -> Result<f64> {
+    let f = shifted_off_eigenvalues(a, C64::new(0.0, 0.0))?;
+    let mut x = start_vector(a.dim());
+    let mut growth = 0.0;
+    for _ in 0..6 {
+        let before = norm(&x);
+        f.solve(&mut x)?;
+        let after = norm(&x);
+        growth = after / before;
+        x.iter_mut().for_each(|v| *v /= after);
+    }
+    if growth.is_finite() && growth > 0.0 {
+        Ok(1.0 / growth)
+    } else {
+        Err(Error::NotFound(
+            "the power method on the inverse of the linear part did not give a scale".into(),
+        ))
+    }
 }
 
 fn f_op(f: &ShiftedLu, adjoint: bool) -> Inverse<'_> {

@@ -39,56 +39,64 @@ pub fn is_dense<M: Residual + ?Sized>(model: &M, u: f64) -> Result<bool> {
 }
 
 /// The frequencies where the sparse path starts its inverse iterations at `u`: the
-/// model's [`Residual::mode_frequencies`], else the imaginary parts of the complex members
-/// among the slowest modes (the 2`count` + 4 eigenvalues nearest 0). Where those are all
-/// real (a model whose lag states are slower than its oscillations, as an aeroelastic
-/// model's aerodynamic states are), shifts iω climb the imaginary axis from the largest of
-/// their moduli r in factors of [`SWEEP_FACTOR`] (at most [`SWEEP_SHIFTS`] of them, one LU
-/// each) until complex modes appear.
+/// model's [`Residual::mode_frequencies`], else the imaginary parts of the (at most)
+/// `count` slowest oscillatory modes. They are those nearest 0
+/// ([`shift_invert::oscillatory_near`], which lets real eigenvalues be, however many lie
+/// nearer), or, where fewer converge in [`SWEEP_RESTARTS`] restarts (a model whose many
+/// lag states are much slower than its oscillations, as an aeroelastic model's
+/// aerodynamic states are), those found near shifts iω that climb the imaginary axis from
+/// the modulus of the slowest eigenvalues in factors of [`SWEEP_FACTOR`], at most
+/// [`SWEEP_SHIFTS`] of them (one LU each), until `count` are found or the shift is
+/// [`SWEEP_FACTOR`] times above the fastest found.
 pub fn frequencies<M: Residual + ?Sized>(model: &M, u: f64, count: usize) -> Result<Vec<f64>> {
     if let Some(f) = model.mode_frequencies(count) {
         return Ok(f);
     }
-    let opts = Options::default();
+    let count = count.clamp(1, model.dim());
     let linear = shift_invert::linear(model, u)?;
-    let k = (2 * count + 4).min(model.dim());
-    let e = shift_invert::nearest_linear(&linear, k, C64::new(0.0, 0.0), &opts)?;
-    let complex = |values: &[C64]| -> Vec<f64> {
-        values.iter().filter(|l| l.im > 0.0).map(|l| l.im).collect()
+    let opts = Options {
+        tol: SWEEP_TOL,
+        max_restarts: SWEEP_RESTARTS,
+        ..Options::default()
     };
-    let f = complex(&e.values);
-    if !f.is_empty() {
-        return Ok(f);
-    }
-    let mut f: Vec<f64> = Vec::new();
-    let mut omega = e.values.iter().fold(0.0f64, |m, l| m.max(l.norm()));
-    let mut shifts = 0;
-    while f.len() < count.max(1) && omega > 0.0 && shifts < SWEEP_SHIFTS {
-        omega *= SWEEP_FACTOR;
-        shifts += 1;
-        let sigma = C64::new(0.0, omega);
-        match shift_invert::nearest_linear(&linear, k.min(count + 2), sigma, &opts) {
-            Ok(e) => {
-                for w in complex(&e.values) {
-                    if !f.iter().any(|x| (x - w).abs() <= 1e-8 * w) {
-                        f.push(w);
-                    }
-                }
+    let add = |found: &mut Vec<f64>, sigma: C64| -> Result<()> {
+        for l in shift_invert::oscillatory_near(&linear, count, sigma, &opts)? {
+            if !found.iter().any(|w| (w - l.im).abs() <= 1e-6 * l.im) {
+                found.push(l.im);
             }
-            // σ on an eigenvalue: the next shift.
-            Err(Error::InvalidArgument { .. }) => {}
-            Err(e) => return Err(e),
+        }
+        Ok(())
+    };
+    let mut found = Vec::new();
+    add(&mut found, C64::new(0.0, 0.0))?;
+    let mut omega = 0.0;
+    if found.len() < count {
+        omega = shift_invert::slowest_modulus(&linear)?;
+        for _ in 0..SWEEP_SHIFTS {
+            let fastest = found.iter().fold(0.0f64, |a, &w| a.max(w));
+            if found.len() >= count || (fastest > 0.0 && omega > SWEEP_FACTOR * fastest) {
+                break;
+            }
+            omega *= SWEEP_FACTOR;
+            add(&mut found, C64::new(0.0, omega))?;
         }
     }
-    if f.is_empty() {
+    if found.is_empty() {
         return Err(Error::NotFound(format!(
-            "no complex eigenvalue among the slowest modes at u = {u} nor near the imaginary \
-             axis up to {omega:.3e} to place the shifts"
+            "no oscillatory eigenvalue found near 0 at u = {u} nor near the imaginary axis up \
+             to {omega:.3e} to place the shifts"
         )));
     }
-    f.sort_by(f64::total_cmp);
-    Ok(f)
+    found.sort_by(f64::total_cmp);
+    found.truncate(count);
+    Ok(found)
 }
+
+/// Tolerance of the searches in [`frequencies`]: the shifts need only a frequency.
+pub const SWEEP_TOL: f64 = 1e-8;
+
+/// Krylov–Schur restarts of each search in [`frequencies`] before the next shift.
+pub const SWEEP_RESTARTS: usize = 20;
 
 /// The factor between successive shifts iω of the sweep in [`frequencies`].
 pub const SWEEP_FACTOR: f64 = 4.0;

@@ -376,6 +376,64 @@ fn wing_flutter_sparse_path_matches_the_dense_scan() {
 }
 
 #[test]
+fn the_slowest_oscillatory_modes_are_found_past_the_lag_cluster() {
+    // Expected: the dense decomposition's eigenvalues with Im λ > 0.1|λ| of smallest modulus.
+    // The wing seen without its in-vacuo frequencies (as a black box is): at 10 m/s its
+    // 2·N lag eigenvalues lie within 2·10⁻⁴ of −0.4974, nearer 0 than any structural mode,
+    // and the search for the oscillatory ones must not wait for that cluster to converge.
+    struct Blind<'a>(&'a rom_core::Wing);
+    impl Residual for Blind<'_> {
+        fn dim(&self) -> usize {
+            self.0.dim()
+        }
+        fn residual(&self, w: &[f64], t: rom_core::Theta, o: &mut [f64]) -> rom_core::Result<()> {
+            self.0.residual(w, t, o)
+        }
+        fn linear_part(&self, u: f64) -> rom_core::Result<rom_core::model::LinearPart> {
+            self.0.linear_part(u)
+        }
+        fn flutter_range(&self) -> (f64, f64) {
+            self.0.flutter_range()
+        }
+    }
+    let w = goland(30);
+    let blind = Blind(&w);
+    assert!(blind.mode_frequencies(3).is_none());
+    let u = 10.0;
+    let d = eigen::eigen(&w, u).unwrap();
+    let lag = d
+        .values
+        .iter()
+        .filter(|l| l.im == 0.0 && (l.re + 0.4975).abs() < 1e-3);
+    assert!(lag.count() >= 60, "the lag cluster nearer 0 than any mode");
+    let mut slow: Vec<C64> = d
+        .values
+        .iter()
+        .copied()
+        .filter(|l| l.im > shift_invert::OSCILLATORY * l.norm())
+        .collect();
+    slow.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
+    let f = rom_core::stability::frequencies(&blind, u, 3).unwrap();
+    assert_eq!(f.len(), 3);
+    for (a, b) in f.iter().zip(&slow) {
+        assert!((a - b.im).abs() < 1e-6 * b.im, "{a} vs {b}");
+    }
+    // And the flutter point from them is the native wing's (which starts from its in-vacuo
+    // frequencies), to the Newton iteration's precision.
+    let (native, found) = (
+        rom_core::stability::flutter(&w, None, None).unwrap(),
+        rom_core::stability::flutter(&blind, None, None).unwrap(),
+    );
+    assert!(
+        (found.u - native.u).abs() < 1e-9 * native.u,
+        "{} vs {}",
+        found.u,
+        native.u
+    );
+    assert!((found.frequency - native.frequency).abs() < 1e-9 * native.frequency);
+}
+
+#[test]
 fn rightmost_eigenvalues_match_the_dense_spectrum() {
     // Expected: the dense decomposition's complex eigenvalues nearest the shifts iω at the
     // wing's three lowest in-vacuo frequencies, in decreasing real part. (Not the rightmost
