@@ -1,14 +1,11 @@
 //! The Hopf normal form at a flutter point.
 
-use crate::models::PyModel;
 use crate::py_err;
-use crate::rom::PyRom;
 use num_complex::Complex64 as C64;
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use rom_core::analysis::normal_form::{self, FormsMethod, NormalForm, Options, RomModel};
-use rom_core::linalg::eigen;
+use rom_core::analysis::normal_form::{self, FormsMethod, NormalForm, Options};
 
 /// The Hopf normal form ż = iωz + c₁z|z|² + c₂z|z|⁴ at a flutter point ū₀.
 ///
@@ -166,7 +163,7 @@ fn checked_order(order: i64) -> PyResult<usize> {
 ///
 /// `u=None` locates the flutter point first: for a model in (`u_min`, `u_max`] (by default
 /// the model's own range: 0.5–20 for the aerofoil, 10–400 m/s for the wing, `u_range` of
-/// `Model.from_function`), for a ROM within 10 % of its expansion point ū₀. `method` is "auto" (the model's analytic
+/// `Model.from_function`), for a ROM by default within 10 % of its expansion point ū₀. `method` is "auto" (the model's analytic
 /// forms when it has them), "analytic" or "fd" (finite differences of the residual; a ROM
 /// always uses them, with a step at which its polynomial is differentiated exactly).
 /// `fd_step` fixes the finite-difference step (state units, unit max-norm directions);
@@ -220,35 +217,28 @@ pub fn hopf_normal_form(
         fd_step,
         degenerate_tol,
     };
-    let inner = if let Ok(m) = model_or_rom.cast::<PyModel>() {
-        let model = m.get().inner.clone();
-        crate::run::interruptible(py, Some(&show), |cancel| {
-            let u = match u {
-                Some(u) => u,
-                None => rom_core::stability::flutter(&*model, u_min, u_max)?.u,
-            };
-            let ctl = rom_core::model::Control {
-                progress: &|d, t| show.update(d, t),
-                cancel,
-            };
-            normal_form::hopf(&*model, u, &opts, &ctl)
-        })
-    } else if let Ok(r) = model_or_rom.cast::<PyRom>() {
-        let rom = r.get().inner.clone();
-        crate::run::released(py, || {
-            let u = match u {
-                Some(u) => u,
-                None => {
-                    let d = 0.1 * rom.u0.abs().max(1e-3);
-                    eigen::flutter(&RomModel::new(&rom), rom.u0 - d, rom.u0 + d)?.u
-                }
-            };
-            normal_form::hopf_rom(&rom, u, &opts, &Default::default())
-        })
-    } else {
-        return Err(PyValueError::new_err(
-            "model_or_rom: must be an lcorom model (e.g. Aerofoil) or a Rom",
-        ));
-    };
+    let target = crate::lco::Target::from(model_or_rom)?;
+    let inner = crate::run::interruptible(py, Some(&show), |cancel| {
+        let ctl = rom_core::model::Control {
+            progress: &|d, t| show.update(d, t),
+            cancel,
+        };
+        match &target {
+            crate::lco::Target::Model(model) => {
+                let u = match u {
+                    Some(u) => u,
+                    None => rom_core::stability::flutter(&**model, u_min, u_max)?.u,
+                };
+                normal_form::hopf(&**model, u, &opts, &ctl)
+            }
+            crate::lco::Target::Rom(rom) => {
+                let u = match u {
+                    Some(u) => u,
+                    None => rom_core::stability::flutter(&**rom, u_min, u_max)?.u,
+                };
+                normal_form::hopf_rom(rom, u, &opts, &ctl)
+            }
+        }
+    });
     Ok(PyNormalForm { inner: inner? })
 }

@@ -253,8 +253,11 @@ pub trait Simulator: Sync {
     fn growth_rate(&self, u: f64) -> Result<f64>;
 }
 
-fn largest_real_part(a: faer::MatRef<'_, f64>) -> Result<f64> {
-    Ok(crate::linalg::eigen::decompose(a)?
+/// The largest real part of the spectrum of a model's linear part at `u`.
+fn growth_rate<M: Residual + ?Sized>(model: &M, u: f64) -> Result<f64> {
+    let u = model.check_u(u)?;
+    let a = crate::linalg::jacobian::jacobian(model, u)?;
+    Ok(crate::linalg::eigen::decompose(a.as_ref())?
         .values
         .iter()
         .fold(f64::NEG_INFINITY, |m, l| m.max(l.re)))
@@ -281,8 +284,7 @@ impl<M: Residual + ?Sized> Simulator for FullOrderSim<'_, M> {
         simulate_watched(self.0, sim, watch)
     }
     fn growth_rate(&self, u: f64) -> Result<f64> {
-        let u = self.0.check_u(u)?;
-        largest_real_part(crate::linalg::jacobian::jacobian(self.0, u)?.as_ref())
+        growth_rate(self.0, u)
     }
 }
 
@@ -303,28 +305,10 @@ impl Simulator for Rom {
     ) -> Result<Trajectory> {
         self.simulate_watched(sim, watch).map(|(tr, _)| tr)
     }
-    /// From the reduced dynamics' Jacobian at z = 0 in (Re z, Im z), by central
-    /// differences (the nonlinear terms are O(|z|³), so a small step gives the linear part).
+    /// From the reduced dynamics' exact Jacobian in the real coordinates
+    /// ([`crate::rom::model`]), where a real mode's frozen Im z is no state.
     fn growth_rate(&self, u: f64) -> Result<f64> {
-        use crate::integrate::ode::OdeSystem;
-        let sys = self.system(u, &vec![0.0; Rom::n(self)], None)?;
-        let d = sys.dim();
-        let h = 1e-7;
-        let (mut yp, mut ym) = (vec![0.0; d], vec![0.0; d]);
-        let (mut fp, mut fm) = (vec![0.0; d], vec![0.0; d]);
-        let mut a = faer::Mat::zeros(d, d);
-        for j in 0..d {
-            yp[j] = h;
-            ym[j] = -h;
-            sys.rhs(0.0, &yp, &mut fp)?;
-            sys.rhs(0.0, &ym, &mut fm)?;
-            yp[j] = 0.0;
-            ym[j] = 0.0;
-            for i in 0..d {
-                a[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
-            }
-        }
-        largest_real_part(a.as_ref())
+        growth_rate(self, u)
     }
 }
 

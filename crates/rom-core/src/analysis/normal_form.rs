@@ -65,7 +65,6 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::integrate::ode::OdeSystem;
 use crate::linalg::eigen::{self, ModeSelector};
 use crate::linalg::jacobian::jacobian;
 use crate::model::{residual_checked, Residual, Theta};
@@ -1062,11 +1061,12 @@ pub fn hopf<M: Residual + ?Sized>(
     normal_form(model, u, &plan, opts, None, gains, ctl)
 }
 
-/// The Hopf normal form of a reduced model at its Hopf point ū (see [`RomModel`]), from
-/// finite-difference forms with one step (exact for the polynomial); the named outputs
-/// are the full-order states, W = Φz + Φ̄z̄. The coefficients are in the full-order
-/// model's normalisation (‖W(q)‖₂ = 1 for the lifted critical vector), so they equal
-/// [`hopf`]'s of the model for an exact reduced model.
+/// The Hopf normal form of a reduced model at its Hopf point ū (the ROM as a model in its
+/// real coordinates, [`crate::rom::model`]), from finite-difference forms with one step
+/// (exact for the polynomial); the named outputs are the full-order states,
+/// W = Φz + Φ̄z̄. The coefficients are in the full-order model's normalisation
+/// (‖W(q)‖₂ = 1 for the lifted critical vector), so they equal [`hopf`]'s of the model
+/// for an exact reduced model.
 pub fn hopf_rom(
     rom: &Rom,
     u: f64,
@@ -1079,12 +1079,11 @@ pub fn hopf_rom(
             "a reduced model has no analytic forms; use \"fd\" or \"auto\"",
         ));
     }
-    let model = RomModel::new(rom);
-    let u = model.check_u(u)?;
+    let u = rom.check_u(u)?;
     let h = crate::error::positive("fd_step", opts.fd_step.unwrap_or(ROM_STEP))?;
-    let lift = |q: &[C64]| model.full_order(q);
+    let lift = |q: &[C64]| rom.lift(q);
     let gains = |q: &[C64]| {
-        let w = model.full_order(q);
+        let w = rom.lift(q);
         rom.state_names
             .iter()
             .zip(&w)
@@ -1092,129 +1091,5 @@ pub fn hopf_rom(
             .collect()
     };
     let plan = FormsPlan::Steps(vec![h]);
-    normal_form(&model, u, &plan, opts, Some(&lift), gains, ctl)
-}
-
-/// A reduced model as a [`Residual`] in real coordinates s: (Re z_j, Im z_j) for each
-/// complex mode and Re z_j for each real one (whose z stays real), so that the reduced
-/// dynamics can be analysed like any model (eigenvalues, flutter point, normal form).
-/// Its Jacobian and ū-derivative are exact: central stencils that a polynomial of degree
-/// ≤ 6 in s and ≤ 4 in ū cannot tell from the derivative.
-pub struct RomModel<'a> {
-    rom: &'a Rom,
-    /// For each coordinate: (mode j, whether it is the imaginary part).
-    coords: Vec<(usize, bool)>,
-}
-
-impl<'a> RomModel<'a> {
-    /// The reduced model `rom` as a residual.
-    pub fn new(rom: &'a Rom) -> Self {
-        let mut coords = Vec::new();
-        for (j, &real) in rom.real.iter().enumerate() {
-            coords.push((j, false));
-            if !real {
-                coords.push((j, true));
-            }
-        }
-        RomModel { rom, coords }
-    }
-
-    /// The full-order vector W = Φz + Φ̄z̄ of coordinates s (complex-linearly extended).
-    pub fn full_order(&self, s: &[C64]) -> Vec<C64> {
-        let mut w = vec![ZERO; self.rom.n()];
-        for (&(j, im), x) in self.coords.iter().zip(s) {
-            // z_j = Re + i Im: W += 2 Re(φ_j) Re z_j − 2 Im(φ_j) Im z_j.
-            for (wi, ph) in w.iter_mut().zip(&self.rom.phi[j]) {
-                *wi += x * if im { -2.0 * ph.im } else { 2.0 * ph.re };
-            }
-        }
-        w
-    }
-
-    fn jacobian_at(&self, u: f64) -> Result<Mat<f64>> {
-        let d = self.dim();
-        let (h, th) = (0.1, Theta::at(u));
-        let mut a = Mat::zeros(d, d);
-        let weights = stencil(3, 1);
-        let (mut w, mut rp, mut rm) = (vec![0.0; d], vec![0.0; d], vec![0.0; d]);
-        for c in 0..d {
-            for (l, wl) in weights.iter().enumerate() {
-                w[c] = (l + 1) as f64 * h;
-                self.residual(&w, th, &mut rp)?;
-                w[c] = -w[c];
-                self.residual(&w, th, &mut rm)?;
-                for r in 0..d {
-                    a[(r, c)] += wl * 0.5 * (rp[r] - rm[r]) / h;
-                }
-            }
-            w[c] = 0.0;
-        }
-        Ok(a)
-    }
-}
-
-impl Residual for RomModel<'_> {
-    fn dim(&self) -> usize {
-        self.coords.len()
-    }
-
-    fn state_names(&self) -> Vec<String> {
-        self.coords
-            .iter()
-            .map(|&(j, im)| format!("{}z{j}", if im { "Im " } else { "Re " }))
-            .collect()
-    }
-
-    fn positive_u(&self) -> bool {
-        self.rom.positive_u
-    }
-
-    fn residual(&self, s: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
-        let m = self.rom.m();
-        let sys = self.rom.system(theta.u, &vec![0.0; self.rom.n()], None)?;
-        let mut y = vec![0.0; 2 * m];
-        for (&(j, im), x) in self.coords.iter().zip(s) {
-            y[if im { m + j } else { j }] = *x;
-        }
-        let mut dy = vec![0.0; 2 * m];
-        sys.rhs(0.0, &y, &mut dy)?;
-        for (o, &(j, im)) in out.iter_mut().zip(&self.coords) {
-            *o = dy[if im { m + j } else { j }];
-        }
-        Ok(())
-    }
-
-    fn linear_part(&self, u: f64) -> Result<crate::model::LinearPart> {
-        self.jacobian_at(u).map(crate::model::LinearPart::Dense)
-    }
-
-    /// Only the ū-derivative of the Jacobian (k = 1, j = 1), by the five-point stencil,
-    /// exact for the ROM's polynomial of degree ≤ 3 in ū.
-    fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {
-        if (k, j) != (1, 1) {
-            return false;
-        }
-        let h = if self.rom.positive_u {
-            0.25 * u.abs()
-        } else {
-            0.25 * u.abs().max(1.0)
-        };
-        let d = self.dim();
-        let mut da = Mat::<f64>::zeros(d, d);
-        for (c, du) in [(-1.0, 2.0), (8.0, 1.0), (-8.0, -1.0), (1.0, -2.0)] {
-            let Ok(a) = self.jacobian_at(u + du * h) else {
-                return false;
-            };
-            let f = c / (12.0 * h);
-            for r in 0..d {
-                for col in 0..d {
-                    da[(r, col)] += f * a[(r, col)];
-                }
-            }
-        }
-        for (r, o) in out.iter_mut().enumerate().take(d) {
-            *o = (0..d).map(|c| args[0][c] * da[(r, c)]).sum();
-        }
-        true
-    }
+    normal_form(rom, u, &plan, opts, Some(&lift), gains, ctl)
 }

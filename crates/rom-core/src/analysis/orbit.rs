@@ -46,7 +46,7 @@ use crate::error::{finite_vector, Error, Failure, Result};
 use crate::integrate::ode::{OdeSystem, Options, Problem, Stats, Trajectory};
 use crate::integrate::simulation::FullOrder;
 use crate::linalg::eigen::{self, Flutter};
-use crate::model::{Output, Residual, Theta};
+use crate::model::{Output, Residual};
 use crate::rom::poly::MAX_MODES;
 use crate::rom::{ReducedSystem, Rom};
 use faer::linalg::solvers::Solve;
@@ -226,13 +226,9 @@ pub struct RomFamily<'a> {
 impl<'a> RomFamily<'a> {
     /// The family of `rom`'s reduced dynamics.
     pub fn new(rom: &'a Rom) -> Self {
-        let m = rom.m();
-        let active = (0..m)
-            .chain((0..m).filter(|&j| !rom.real[j]).map(|j| m + j))
-            .collect();
         RomFamily {
             rom,
-            active,
+            active: rom.coordinates(),
             zeros: vec![0.0; rom.n()],
         }
     }
@@ -350,21 +346,6 @@ impl Member for Restricted<'_, ReducedSystem<'_>> {
     }
 }
 
-/// The reduced dynamics as a [`Residual`] (for the Hopf search on its own Jacobian).
-struct RomResidual<'a, 'b>(&'b RomFamily<'a>);
-
-impl Residual for RomResidual<'_, '_> {
-    fn dim(&self) -> usize {
-        self.0.active.len()
-    }
-    fn positive_u(&self) -> bool {
-        self.0.rom.positive_u
-    }
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
-        self.0.system(theta.u)?.rhs(0.0, w, out)
-    }
-}
-
 impl Family for RomFamily<'_> {
     fn dim(&self) -> usize {
         self.active.len()
@@ -396,7 +377,7 @@ impl Family for RomFamily<'_> {
         }
     }
     fn hopf(&self, u_min: f64, u_max: f64) -> Result<HopfPoint> {
-        hopf_point(&RomResidual(self), u_min, u_max)
+        hopf_point(self.rom, u_min, u_max)
     }
 }
 

@@ -1084,11 +1084,33 @@ mod tests {
         .unwrap()
     }
 
-    fn dir(test: &str) -> PathBuf {
+    /// A scratch directory, removed with what it holds when dropped.
+    struct Scratch(PathBuf);
+
+    impl Drop for Scratch {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    impl std::ops::Deref for Scratch {
+        type Target = std::path::Path;
+        fn deref(&self) -> &std::path::Path {
+            &self.0
+        }
+    }
+
+    impl AsRef<std::path::Path> for Scratch {
+        fn as_ref(&self) -> &std::path::Path {
+            &self.0
+        }
+    }
+
+    fn dir(test: &str) -> Scratch {
         let d = std::env::temp_dir().join(format!("lcorom-unit-{test}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
-        d
+        Scratch(d)
     }
 
     /// The names in `d`, sorted.
@@ -1297,7 +1319,7 @@ mod tests {
         let fifo = d.join("fifo");
         mkfifo(&fifo);
         let (tx, rx) = std::sync::mpsc::channel();
-        let (f, dd) = (fifo.clone(), d.clone());
+        let (f, dd) = (fifo.clone(), d.to_path_buf());
         std::thread::spawn(move || {
             let r = [
                 is_path_error(&load(&f), "a FIFO"),

@@ -12,6 +12,7 @@
 
 #[cfg(feature = "rom-file")]
 pub mod file;
+pub mod model;
 pub mod poly;
 pub mod tensor;
 

@@ -13,6 +13,7 @@ mod random_inputs;
 mod rom;
 mod rom_check;
 mod rom_file;
+mod rom_model;
 mod shift_invert;
 mod support;
 mod tensor;

@@ -28,10 +28,33 @@ fn rom(method: Method) -> Rom {
     Rom::build(&subcritical(), 6.2851, &modes, 5, 3, method).unwrap()
 }
 
-fn dir(test: &str) -> PathBuf {
+/// A scratch directory, removed with what it holds when dropped.
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+fn dir(test: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("lcorom-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 fn trajectory(r: &Rom) -> Vec<f64> {
