@@ -81,10 +81,35 @@ pub struct Modes {
     pub psi: Vec<Vec<C64>>,
 }
 
-/// Relative tolerance of [`Modes::check_eigenpairs`]: well above the O(√ε) error of the
-/// difference Aφ, far below what a wrong eigenvalue leaves (a relative error δ in λ gives
-/// about δ/2).
+/// Relative tolerance of [`Modes::check_eigenpairs`]: well above the rounding of Aφ from
+/// a linear part, and above the O(√ε) error of its difference for a well-scaled residual,
+/// far below what a wrong eigenvalue leaves (a relative error δ in λ gives about δ/2).
 pub const EIGENPAIR_TOL: f64 = 1e-6;
+
+/// The right residual of [`Modes::check_eigenpairs`] ({} is its size).
+const RIGHT: &str = "‖Aφ − λφ‖ is {} of ‖Aφ‖ + |λ|‖φ‖";
+
+/// The left residual of [`Modes::check_eigenpairs`].
+const LEFT: &str = "‖Aᴴψ − λ̄ψ‖ is {} of ‖Aᴴψ‖ + |λ|‖ψ‖";
+
+/// The refusal of a mode whose residual, `formula` with its size `ratio`, is too large.
+fn not_an_eigenpair(
+    which: &str,
+    j: usize,
+    lambda: C64,
+    u0: f64,
+    formula: &str,
+    ratio: f64,
+) -> Error {
+    Error::invalid(
+        which,
+        format!(
+            "mode {j} (λ = {lambda:.6e}) is not an eigenpair of A at u0 = {u0}: {} (allowed \
+             {EIGENPAIR_TOL:.0e}); give the eigenvalue that belongs to the vectors",
+            formula.replace("{}", &format!("{ratio:.2e}"))
+        ),
+    )
+}
 
 /// Relative tolerance of the biorthonormality check of [`Modes::new`].
 pub const BIORTHONORMAL_TOL: f64 = 1e-8;
@@ -177,14 +202,113 @@ impl Modes {
     }
 
     /// Checks that the modes are eigenpairs of A(ū₀): ‖Aφ − λφ‖ ≤ [`EIGENPAIR_TOL`]·(‖Aφ‖ +
-    /// |λ|‖φ‖) for every mode, with Aφ from central differences of the residual along Re φ
-    /// and Im φ (4 evaluations per mode, one batch), and the same for the left vectors,
-    /// ‖Aᴴψ − λ̄ψ‖, where the model gives its Jacobian (dense or sparse; left vectors of a
-    /// model known only by evaluations or in descriptor form are not checked).
+    /// |λ|‖φ‖) for every mode, and the same for the left vectors, ‖Aᴴψ − λ̄ψ‖. A comes from
+    /// the model's linear part: a Jacobian it gives (dense or sparse), the coloured
+    /// difference of its pattern (2·colours evaluations), or its descriptor pair (E, Â),
+    /// for which the right residual is ‖Âφ − λEφ‖ of ‖Âφ‖ + |λ|‖Eφ‖ (no solve with E,
+    /// whose rounding at large n would exceed the tolerance) and Aᴴψ = ÂᴴE⁻ᴴψ. A model known
+    /// only by evaluations has Aφ from central differences of the residual along Re φ and
+    /// Im φ (4 evaluations per mode, one batch) and no left-vector check.
     /// An error names the mode and whether its eigenvalue or its vectors are at fault.
     /// First W = 0 is checked to be the equilibrium at ū₀ ([`crate::linalg::jacobian::check_equilibrium`]).
     pub fn check_eigenpairs<M: Residual + ?Sized>(&self, model: &M, u0: f64) -> Result<()> {
+        use crate::model::LinearPart;
         crate::linalg::jacobian::check_equilibrium(model, u0, None)?;
+        let n = model.dim();
+        let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+        let refuse = |j: usize, which: &str, formula: &str, r: f64, scale: f64| {
+            not_an_eigenpair(which, j, self.eigenvalues[j], u0, formula, r / scale)
+        };
+        let linear = crate::linalg::jacobian::resolved_linear_part(model, u0)?;
+        let sparse_a = |a: &faer::sparse::SparseColMat<usize, f64>, x: &[C64]| -> Vec<C64> {
+            let mut y = vec![C64::new(0.0, 0.0); n];
+            crate::linalg::shift_invert::apply(a.as_ref(), x, &mut y);
+            y
+        };
+        // Right vectors: (Aφ, Bφ) with B = I, or B = E for a descriptor pair.
+        for (j, (phi, lambda)) in self.phi.iter().zip(&self.eigenvalues).enumerate() {
+            let (aphi, bphi, formula) = match &linear {
+                LinearPart::Dense(a) => {
+                    let aphi = (0..n)
+                        .map(|i| (0..n).map(|c| a[(i, c)] * phi[c]).sum::<C64>())
+                        .collect();
+                    (aphi, phi.clone(), RIGHT)
+                }
+                LinearPart::Sparse(a) => (sparse_a(a, phi), phi.clone(), RIGHT),
+                LinearPart::Descriptor(e, a_hat) => (
+                    sparse_a(a_hat, phi),
+                    sparse_a(e, phi),
+                    "‖Âφ − λEφ‖ is {} of ‖Âφ‖ + |λ|‖Eφ‖",
+                ),
+                _ => {
+                    self.check_by_differences(model, u0)?;
+                    break;
+                }
+            };
+            let r: Vec<C64> = aphi
+                .iter()
+                .zip(&bphi)
+                .map(|(a, b)| a - lambda * b)
+                .collect();
+            let scale = norm(&aphi) + lambda.norm() * norm(&bphi);
+            if norm(&r) > EIGENPAIR_TOL * scale {
+                return Err(refuse(j, "eigenvalues", formula, norm(&r), scale));
+            }
+        }
+        // Aᴴψ once for all modes: Aᴴ of a Jacobian, or ÂᴴE⁻ᴴψ of a descriptor pair.
+        let mass = match &linear {
+            LinearPart::Descriptor(e, _) => Some(crate::model::MassMatrix::new(e.clone())?),
+            _ => None,
+        };
+        let sparse_ah = |a: &faer::sparse::SparseColMat<usize, f64>, psi: &[C64]| -> Vec<C64> {
+            let (sym, val) = (a.symbolic(), a.val());
+            (0..n)
+                .map(|c| {
+                    sym.col_range(c)
+                        .map(|p| psi[sym.row_idx()[p]] * val[p])
+                        .sum()
+                })
+                .collect()
+        };
+        let ah = |psi: &[C64]| -> Result<Option<Vec<C64>>> {
+            Ok(match &linear {
+                LinearPart::Dense(a) => Some(
+                    (0..n)
+                        .map(|c| (0..n).map(|i| psi[i] * a[(i, c)]).sum::<C64>())
+                        .collect(),
+                ),
+                LinearPart::Sparse(a) => Some(sparse_ah(a, psi)),
+                LinearPart::Descriptor(_, a_hat) => {
+                    // E⁻ᴴψ: real E, so E⁻ᵀ on the real and imaginary parts.
+                    let mut parts: Vec<f64> = psi.iter().map(|z| z.re).collect();
+                    parts.extend(psi.iter().map(|z| z.im));
+                    mass.as_ref()
+                        .expect("factorised above")
+                        .solve_transpose(&mut parts)?;
+                    let x: Vec<C64> = (0..n).map(|i| C64::new(parts[i], parts[n + i])).collect();
+                    Some(sparse_ah(a_hat, &x))
+                }
+                _ => None,
+            })
+        };
+        for (j, (psi, lambda)) in self.psi.iter().zip(&self.eigenvalues).enumerate() {
+            let Some(ah) = ah(psi)? else { break };
+            let r: Vec<C64> = ah
+                .iter()
+                .zip(psi)
+                .map(|(x, p)| x - lambda.conj() * p)
+                .collect();
+            let scale = norm(&ah) + lambda.norm() * norm(psi);
+            if norm(&r) > EIGENPAIR_TOL * scale {
+                return Err(refuse(j, "left", LEFT, norm(&r), scale));
+            }
+        }
+        Ok(())
+    }
+
+    /// The right-vector check of [`Modes::check_eigenpairs`] for a model known only by
+    /// evaluations: Aφ by central differences of the residual along Re φ and Im φ.
+    fn check_by_differences<M: Residual + ?Sized>(&self, model: &M, u0: f64) -> Result<()> {
         let n = model.dim();
         let m = self.eigenvalues.len();
         let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
@@ -208,18 +332,6 @@ impl Modes {
         let mut out = crate::error::try_zeros(points.len(), "the eigenpair check")?;
         model.residual_batch(&points, &vec![crate::model::Theta::at(u0); 4 * m], &mut out)?;
         crate::model::check_residual_finite(&out, n, 0)?;
-        let refuse = |j: usize, which: &str, r: f64, scale: f64| {
-            Error::invalid(
-                which,
-                format!(
-                    "mode {j} (λ = {:.6e}) is not an eigenpair of A at u0 = {u0}: \
-                     ‖Aφ − λφ‖ is {:.2e} of ‖Aφ‖ + |λ|‖φ‖ (allowed {EIGENPAIR_TOL:.0e}); \
-                     give the eigenvalue that belongs to the vectors",
-                    self.eigenvalues[j],
-                    r / scale
-                ),
-            )
-        };
         for (j, (phi, lambda)) in self.phi.iter().zip(&self.eigenvalues).enumerate() {
             let part = |k: usize, i: usize| -> f64 {
                 let hd = steps[2 * j + k];
@@ -233,60 +345,14 @@ impl Modes {
             let r: Vec<C64> = aphi.iter().zip(phi).map(|(a, p)| a - lambda * p).collect();
             let scale = norm(&aphi) + lambda.norm() * norm(phi);
             if norm(&r) > EIGENPAIR_TOL * scale {
-                return Err(refuse(j, "eigenvalues", norm(&r), scale));
-            }
-        }
-        // Aᴴψ from the linear part, once for all modes: a Jacobian the model gives, the
-        // coloured difference of its pattern (2·colours evaluations), or Âᴴ E⁻ᴴ ψ of its
-        // descriptor pair. A model known only by evaluations has no left-vector check.
-        let linear = crate::linalg::jacobian::resolved_linear_part(model, u0)?;
-        let mass = match &linear {
-            crate::model::LinearPart::Descriptor(e, _) => {
-                Some(crate::model::MassMatrix::new(e.clone())?)
-            }
-            _ => None,
-        };
-        let sparse_ah = |a: &faer::sparse::SparseColMat<usize, f64>, psi: &[C64]| -> Vec<C64> {
-            let (sym, val) = (a.symbolic(), a.val());
-            (0..n)
-                .map(|c| {
-                    sym.col_range(c)
-                        .map(|p| psi[sym.row_idx()[p]] * val[p])
-                        .sum()
-                })
-                .collect()
-        };
-        let ah = |psi: &[C64]| -> Result<Option<Vec<C64>>> {
-            Ok(match &linear {
-                crate::model::LinearPart::Dense(a) => Some(
-                    (0..n)
-                        .map(|c| (0..n).map(|i| psi[i] * a[(i, c)]).sum::<C64>())
-                        .collect(),
-                ),
-                crate::model::LinearPart::Sparse(a) => Some(sparse_ah(a, psi)),
-                crate::model::LinearPart::Descriptor(_, a_hat) => {
-                    // E⁻ᴴψ: real E, so E⁻ᵀ on the real and imaginary parts.
-                    let mut parts: Vec<f64> = psi.iter().map(|z| z.re).collect();
-                    parts.extend(psi.iter().map(|z| z.im));
-                    mass.as_ref()
-                        .expect("factorised above")
-                        .solve_transpose(&mut parts)?;
-                    let x: Vec<C64> = (0..n).map(|i| C64::new(parts[i], parts[n + i])).collect();
-                    Some(sparse_ah(a_hat, &x))
-                }
-                _ => None,
-            })
-        };
-        for (j, (psi, lambda)) in self.psi.iter().zip(&self.eigenvalues).enumerate() {
-            let Some(ah) = ah(psi)? else { break };
-            let r: Vec<C64> = ah
-                .iter()
-                .zip(psi)
-                .map(|(x, p)| x - lambda.conj() * p)
-                .collect();
-            let scale = norm(&ah) + lambda.norm() * norm(psi);
-            if norm(&r) > EIGENPAIR_TOL * scale {
-                return Err(refuse(j, "left", norm(&r), scale));
+                return Err(not_an_eigenpair(
+                    "eigenvalues",
+                    j,
+                    *lambda,
+                    u0,
+                    RIGHT,
+                    norm(&r) / scale,
+                ));
             }
         }
         Ok(())

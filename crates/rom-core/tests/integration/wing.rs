@@ -416,3 +416,67 @@ fn rejects_invalid_parameters() {
     assert!(w.natural_frequencies(0).is_err());
     assert!(w.natural_frequencies(w.n_dofs() + 1).is_err());
 }
+
+#[test]
+fn modes_of_a_large_wing_are_checked_on_its_descriptor_pair() {
+    // Expected: the critical eigenpair from shift-invert on the pencil (Â, E), whose pencil
+    // residual ‖Âφ − λEφ‖ is at rounding level. The explicit A = E⁻¹Â is only as good as
+    // a solve with E: a difference of the residual along φ misses λφ by 7.6e-7 of
+    // ‖Aφ‖ + |λ|‖φ‖ at N = 3000, 4.0e-6 at N = 5000 (n = 60006, this test) and 3.4e-5 at
+    // N = 10⁴, more than the eigenpair check allows: the check must use the pair.
+    use rom_core::linalg::shift_invert::apply;
+    let w = Wing::new(WingParams {
+        n_elements: 5000,
+        ..Default::default()
+    })
+    .unwrap();
+    let u = 137.33;
+    let e = rom_core::stability::rightmost(&w, u, 1).unwrap();
+    let (lambda, phi) = (e.values[0], e.phi(0).unwrap());
+    let n = w.dim();
+    let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+    let rom_core::model::LinearPart::Descriptor(ee, a_hat) = w.linear_part(u).unwrap() else {
+        panic!("the wing gives its descriptor pair");
+    };
+    let (mut aphi, mut ephi) = (vec![C64::new(0.0, 0.0); n], vec![C64::new(0.0, 0.0); n]);
+    apply(a_hat.as_ref(), &phi, &mut aphi);
+    apply(ee.as_ref(), &phi, &mut ephi);
+    let r: Vec<C64> = aphi
+        .iter()
+        .zip(&ephi)
+        .map(|(a, b)| a - lambda * b)
+        .collect();
+    assert!(norm(&r) < 1e-9 * (norm(&aphi) + lambda.norm() * norm(&ephi)));
+    // The explicit residual's central difference along Re φ and Im φ.
+    let h = 1e-6;
+    let mut fd = vec![C64::new(0.0, 0.0); n];
+    for im in [false, true] {
+        let d: Vec<f64> = phi.iter().map(|z| if im { z.im } else { z.re }).collect();
+        let s = h / d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let (mut rp, mut rm) = (vec![0.0; n], vec![0.0; n]);
+        let wp: Vec<f64> = d.iter().map(|x| s * x).collect();
+        let wm: Vec<f64> = d.iter().map(|x| -s * x).collect();
+        w.residual(&wp, Theta::at(u), &mut rp).unwrap();
+        w.residual(&wm, Theta::at(u), &mut rm).unwrap();
+        for (f, (p, m)) in fd.iter_mut().zip(rp.iter().zip(&rm)) {
+            let x = (p - m) / (2.0 * s);
+            *f += if im {
+                C64::new(0.0, x)
+            } else {
+                C64::new(x, 0.0)
+            };
+        }
+    }
+    let rfd: Vec<C64> = fd.iter().zip(&phi).map(|(a, p)| a - lambda * p).collect();
+    let tol = rom_core::rom::EIGENPAIR_TOL;
+    assert!(norm(&rfd) > tol * (norm(&fd) + lambda.norm() * norm(&phi)));
+    // The check accepts the pair, and still refuses a wrong eigenvalue.
+    let modes = |l: C64| {
+        rom_core::rom::Modes::new(vec![l], vec![phi.clone()], vec![e.psi(0).unwrap()]).unwrap()
+    };
+    modes(lambda).check_eigenpairs(&w, u).unwrap();
+    assert!(matches!(
+        modes(lambda * 1.001).check_eigenpairs(&w, u),
+        Err(Error::InvalidArgument { ref name, .. }) if name == "eigenvalues"
+    ));
+}
