@@ -73,26 +73,51 @@ pub fn binomial(a: usize, b: usize) -> usize {
 /// The polarisation identity: a symmetric k-linear form from its diagonal,
 /// T(x₁, …, x_k) = 1/(2ᵏ k!) Σ_{ε ∈ {±1}ᵏ} ε₁⋯ε_k T(s, …, s), s = Σ ε_i x_i,
 /// given `diag(s)` = T(s, …, s). Exact for any symmetric form.
+///
+/// Equal arguments are grouped: for distinct x_g repeated m_g times the signs within a
+/// group enter only through their sum m_g − 2j_g (j_g of them negative, C(m_g, j_g) ways,
+/// sign (−1)^{j_g}), and a choice and its complement (every j_g → m_g − j_g) give −s with
+/// the same contribution, so that Π(m_g + 1)/2 diagonal values (s = 0 left out) replace 2ᵏ:
+/// 6 instead of 32 for T(q, q, q, q̄, q̄), 1 instead of 4 for T(q, q).
 pub fn polarize(args: &[&[C64]], mut diag: impl FnMut(&[C64]) -> Vec<C64>) -> Vec<C64> {
     let k = args.len();
     let len = args.first().map_or(0, |a| a.len());
-    let mut acc: Option<Vec<C64>> = None;
-    let mut s = vec![C64::new(0.0, 0.0); len];
-    for mask in 0..(1u32 << k) {
-        let mut sign = 1.0;
-        s.iter_mut().for_each(|x| *x = C64::new(0.0, 0.0));
-        for (i, a) in args.iter().enumerate() {
-            let e = if mask & (1 << i) != 0 {
-                sign = -sign;
-                -1.0
-            } else {
-                1.0
-            };
-            s.iter_mut().zip(a.iter()).for_each(|(x, y)| *x += y * e);
+    // The distinct arguments and how often each occurs.
+    let mut groups: Vec<(&[C64], usize)> = Vec::new();
+    for a in args {
+        match groups.iter_mut().find(|(x, _)| x == a) {
+            Some(g) => g.1 += 1,
+            None => groups.push((a, 1)),
         }
-        let v = diag(&s);
-        let acc = acc.get_or_insert_with(|| vec![C64::new(0.0, 0.0); v.len()]);
-        acc.iter_mut().zip(&v).for_each(|(a, b)| *a += b * sign);
+    }
+    let mut s = vec![C64::new(0.0, 0.0); len];
+    if k == 0 {
+        return diag(&s);
+    }
+    let mut acc: Option<Vec<C64>> = None;
+    let mut j = vec![0usize; groups.len()];
+    loop {
+        // (j_g) and its complement give the same term: take the one that is
+        // lexicographically smaller, twice; a self-complementary choice has s = 0.
+        let complement: Vec<usize> = j.iter().zip(&groups).map(|(&x, g)| g.1 - x).collect();
+        if j < complement {
+            let mut weight = 2.0;
+            s.iter_mut().for_each(|x| *x = C64::new(0.0, 0.0));
+            for (&jg, &(x, m)) in j.iter().zip(&groups) {
+                weight *= binomial(m, jg) as f64 * if jg % 2 == 1 { -1.0 } else { 1.0 };
+                let c = m as f64 - 2.0 * jg as f64;
+                s.iter_mut().zip(x).for_each(|(si, xi)| *si += xi * c);
+            }
+            let v = diag(&s);
+            let acc = acc.get_or_insert_with(|| vec![C64::new(0.0, 0.0); v.len()]);
+            acc.iter_mut().zip(&v).for_each(|(a, b)| *a += b * weight);
+        }
+        // The next choice (j_g ∈ 0..=m_g, odometer order).
+        let Some(g) = (0..j.len()).find(|&g| j[g] < groups[g].1) else {
+            break;
+        };
+        j[g] += 1;
+        j[..g].iter_mut().for_each(|x| *x = 0);
     }
     let scale = 1.0 / ((1u64 << k) as f64 * (1..=k).product::<usize>() as f64);
     acc.unwrap_or_default()

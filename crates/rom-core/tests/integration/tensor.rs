@@ -270,6 +270,54 @@ fn polarisation_reproduces_random_symmetric_forms() {
     }
 }
 
+/// Repeated arguments, as the normal form asks for them (T(q, q, q, q̄, q̄), T(q, q̄, q)):
+/// polarisation groups equal arguments and evaluates Π(m_g + 1)/2 diagonals instead of
+/// 2ᴷ, with the same bound as above (the group sums still have |s| ≤ σ entrywise, and the
+/// binomial weights sum to 2ᴷ). Expected: the explicit symmetrisation.
+#[test]
+fn polarisation_of_repeated_arguments_reproduces_random_symmetric_forms() {
+    let mut rng = Lcg(20161224);
+    let (d, n, terms) = (4, 3, 3);
+    let patterns: [&[usize]; 7] = [
+        &[0, 0],
+        &[0, 1, 0],
+        &[0, 0, 0],
+        &[0, 0, 0, 1, 1],
+        &[1, 0, 1, 0, 1],
+        &[0, 0, 0, 0, 0],
+        &[0, 1, 2, 2],
+    ];
+    for pattern in patterns {
+        let k = pattern.len();
+        let t = RandomForm::new(&mut rng, k, d, n, terms);
+        let distinct: Vec<Vec<C64>> = (0..3).map(|_| rng.cvec(d)).collect();
+        let args: Vec<Vec<C64>> = pattern.iter().map(|&i| distinct[i].clone()).collect();
+        let a = as_slices(&args);
+        let mut calls = 0;
+        let got = polarize(&a, |s| {
+            calls += 1;
+            t.diag(s)
+        });
+        let want = t.eval(&a);
+        let sigma: Vec<f64> = (0..d)
+            .map(|r| args.iter().map(|x| x[r].norm()).sum())
+            .collect();
+        let n_ops = ((1usize << k) + k * (d + 1) + terms + 8) as f64;
+        let tol = 2.0 * n_ops * EPS * t.abs_diag(&sigma) / factorial(k);
+        let err = max_diff(&got, &want);
+        assert!(
+            err <= tol,
+            "{pattern:?}: |polarize − T| = {err:e} > {tol:e}"
+        );
+        assert!(tol < 1e-9 * max_abs(&want));
+        // Π(m_g + 1)/2 diagonals, rounded down when s = 0 is among them (all m_g even).
+        let mut m = [0usize; 3];
+        pattern.iter().for_each(|&i| m[i] += 1);
+        let choices: usize = m.iter().map(|x| x + 1).product();
+        assert_eq!(calls, choices / 2, "{pattern:?}");
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // 2. Multi-indices and Table 1.
 
