@@ -45,6 +45,10 @@ class Solution:
     def stats(self) -> dict[str, int]: ...
     @property
     def state_names(self) -> list[str]: ...
+    def __getitem__(self, name: str) -> FloatArray:
+        """The history of a state or recorded output by name (``KeyError`` if absent)."""
+    def state(self, name: str) -> FloatArray:
+        """The history of a state or recorded output by name (``ValueError`` if absent)."""
 
 class Model:
     """A full-order model Ẇ = R(W, Θ) + b_a(τ); base class of the built-in models."""
@@ -116,6 +120,7 @@ class Model:
         outputs: Sequence[str] | None = None,
         method: Literal["RK45", "BDF"] = "RK45",
         max_steps: int | None = None,
+        initial: dict[str, float] | None = None,
     ) -> Solution: ...
 
 class Aerofoil(Model):
@@ -275,6 +280,7 @@ class Rom:
         *,
         outputs: Sequence[str] | None = None,
         max_steps: int | None = None,
+        initial: dict[str, float] | None = None,
     ) -> Solution: ...
     def check(
         self,
@@ -417,6 +423,7 @@ def stable_branch(
     states: Sequence[str] | None = None,
     *,
     max_steps: int | None = None,
+    initial: dict[str, float] | None = None,
 ) -> Branch: ...
 def critical_alpha0(
     model_or_rom: Model | Rom,
@@ -433,6 +440,23 @@ def critical_alpha0(
     *,
     max_steps: int | None = None,
 ) -> float: ...
+def critical_disturbance(
+    model_or_rom: Model | Rom,
+    u: float,
+    *,
+    state: str | None = None,
+    direction: ArrayLike | None = None,
+    probe: str | None = None,
+    lo: float = 0.0,
+    hi: float = 0.5,
+    tol: float = 1e-4,
+    t_end: float = 3000.0,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_steps: int | None = None,
+) -> float:
+    """The smallest initial value of ``state`` (or multiple of ``direction``) whose response
+    at ``u`` ends on the large stable LCO rather than decaying, by bisection to ``tol``."""
 def unstable_branch(
     model_or_rom: Model | Rom,
     us: ArrayLike,

@@ -13,7 +13,7 @@ use rom_core::analysis::cases::{self, Case, CaseOptions};
 use rom_core::analysis::lco::Control;
 use rom_core::model::Output;
 
-const KEYS: [&str; 6] = ["u", "alpha0", "xi0", "w0", "gust", "t_end"];
+const KEYS: [&str; 7] = ["u", "alpha0", "xi0", "w0", "initial", "gust", "t_end"];
 
 fn case(i: usize, obj: &Bound<'_, PyAny>, names: &[String], t_end: f64) -> PyResult<Case> {
     let d = obj
@@ -37,12 +37,13 @@ fn case(i: usize, obj: &Bound<'_, PyAny>, names: &[String], t_end: f64) -> PyRes
         }
     };
     let u = f("u", None)?;
-    let w0 = d.get_item("w0")?;
+    let (w0, initial) = (d.get_item("w0")?, d.get_item("initial")?);
     let w0 = crate::models::initial_state(
         names,
         f("alpha0", Some(0.0))?,
         f("xi0", Some(0.0))?,
         w0.as_ref(),
+        initial.as_ref(),
     )
     .map_err(|e| {
         Python::attach(|py| PyValueError::new_err(format!("cases[{i}].{}", e.value(py))))

@@ -127,14 +127,14 @@ fn signals(py: Python<'_>, sol: &Bound<'_, PyAny>, state: Option<&str>) -> PyRes
         return match state {
             Some(name) => Ok(Signals {
                 t,
-                rows: vec![s.state(py, name).map_err(|_| {
+                rows: vec![s.state_history(py, name).map_err(|_| {
                     PyValueError::new_err(format!("state: the solution has no state `{name}`"))
                 })?],
                 aerofoil: None,
                 single: true,
             }),
             None => {
-                let (xi, alpha) = (s.state(py, "xi"), s.state(py, "alpha"));
+                let (xi, alpha) = (s.state_history(py, "xi"), s.state_history(py, "alpha"));
                 match (xi, alpha) {
                     (Ok(xi), Ok(alpha)) => Ok(Signals {
                         t,
@@ -370,8 +370,9 @@ fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
     }
 }
 
-/// The stable LCO branch: at each ū of `us`, the response from the initial state — pitch
-/// `alpha0` (rad) and plunge `xi0` for the aerofoil, or any full state `w0` — over `t_end`,
+/// The stable LCO branch: at each ū of `us`, the response from the initial state — any full
+/// state `w0`, named states `initial` (a dict, all others zero), or pitch `alpha0` (rad)
+/// and plunge `xi0` for the aerofoil — over `t_end`,
 /// sampled every `dt` (the amplitude is read from these samples), and the amplitudes (half
 /// peak-to-peak over the settled end) of the `states` (names of states or outputs; default
 /// all; extremes are refined by parabolic interpolation; the integrator's steps are chosen
@@ -383,7 +384,8 @@ fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
 /// sweep and is raised).
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, us, alpha0=0.0, xi0=0.0, w0=None, t_end=3000.0, dt=0.1,
-                    rtol=1e-8, atol=1e-10, progress=None, states=None, *, max_steps=None))]
+                    rtol=1e-8, atol=1e-10, progress=None, states=None, *, max_steps=None,
+                    initial=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn stable_branch(
     py: Python<'_>,
@@ -399,15 +401,16 @@ pub fn stable_branch(
     progress: Option<&Bound<'_, PyAny>>,
     states: Option<Vec<String>>,
     max_steps: Option<&Bound<'_, PyAny>>,
+    initial: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyBranch> {
     let target = Target::from(model_or_rom)?;
     let us = vector("us", us, None)?;
     let opts = sweep_options(t_end, dt, rtol, atol, max_steps)?;
     let names = target.with(|s| s.state_names());
-    let w0 = crate::models::initial_state(&names, alpha0, xi0, w0)?;
+    let w0 = crate::models::initial_state(&names, alpha0, xi0, w0, initial)?;
     if w0.iter().all(|&x| x == 0.0) {
         return Err(PyValueError::new_err(
-            "alpha0: the initial disturbance is zero; give alpha0, xi0 or w0",
+            "initial: the initial disturbance is zero; give w0, initial or alpha0/xi0",
         ));
     }
     let show = Progress::new(py, progress, "stable branch")?;
@@ -430,12 +433,9 @@ pub fn stable_branch(
     ))
 }
 
-/// The critical disturbance at ū = `u` (the paper's unstable branch): the smallest a in
-/// (`lo`, `hi`] whose response from a·`direction` ends on the large stable LCO, by bisection
-/// to `tol`; the large cycle is told from decay by the state or output `probe`. By default
-/// the disturbance is state `component` alone ("alpha": initial pitch in rad, all other
-/// states zero), measured by itself. `hi` defaults to 0.5; the response from `hi` must reach
-/// the large LCO and the one from `lo` must decay.
+/// The critical disturbance at ū = `u` (the paper's unstable branch) of the aerofoil's
+/// vocabulary: [`critical_disturbance`] of the state `component` ("alpha": initial pitch
+/// in rad, all other states zero), or along `direction` measured by `probe`.
 #[pyfunction]
 #[pyo3(signature = (model_or_rom, u, lo=0.0, hi=None, tol=1e-4, component="alpha",
                     t_end=3000.0, rtol=1e-8, atol=1e-10, direction=None, probe=None, *,
@@ -456,28 +456,130 @@ pub fn critical_alpha0(
     probe: Option<&str>,
     max_steps: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<f64> {
+    let along = match direction {
+        Some(d) => Along::Direction(d),
+        None => Along::State(component, "component"),
+    };
+    let search = Search {
+        u,
+        lo,
+        hi: hi.unwrap_or(0.5),
+        tol,
+        t_end,
+        rtol,
+        atol,
+        max_steps,
+    };
+    disturbance_search(py, model_or_rom, along, probe, &search)
+}
+
+/// The critical disturbance at ū = `u`: the smallest a in (`lo`, `hi`] whose response from
+/// a·d ends on the large stable LCO rather than decaying (the unstable branch between
+/// them), by bisection to `tol`. The disturbance d is the state `state` alone (its initial
+/// value a, every other state zero), measured by itself unless `probe` names another state
+/// or output; or the full state `direction`, measured by `probe` (required then). The
+/// response from `hi` must reach the large LCO and the one from `lo` must decay. Runs of
+/// `t_end` with tolerances `rtol`, `atol`; Ctrl-C interrupts.
+#[pyfunction]
+#[pyo3(signature = (model_or_rom, u, *, state=None, direction=None, probe=None, lo=0.0,
+                    hi=0.5, tol=1e-4, t_end=3000.0, rtol=1e-8, atol=1e-10, max_steps=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn critical_disturbance(
+    py: Python<'_>,
+    model_or_rom: &Bound<'_, PyAny>,
+    u: f64,
+    state: Option<&str>,
+    direction: Option<&Bound<'_, PyAny>>,
+    probe: Option<&str>,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+    t_end: f64,
+    rtol: f64,
+    atol: f64,
+    max_steps: Option<&Bound<'_, PyAny>>,
+) -> PyResult<f64> {
+    let along = match (state, direction) {
+        (Some(s), None) => Along::State(s, "state"),
+        (None, Some(d)) => Along::Direction(d),
+        _ => {
+            return Err(PyValueError::new_err(
+                "state: give the name of the disturbed state, or a direction (not both)",
+            ))
+        }
+    };
+    let search = Search {
+        u,
+        lo,
+        hi,
+        tol,
+        t_end,
+        rtol,
+        atol,
+        max_steps,
+    };
+    disturbance_search(py, model_or_rom, along, probe, &search)
+}
+
+/// What a critical-disturbance search disturbs.
+enum Along<'a, 'py> {
+    /// One state, by name (and the argument that named it).
+    State(&'a str, &'static str),
+    /// A full state.
+    Direction(&'a Bound<'py, PyAny>),
+}
+
+/// The bisection settings of a critical-disturbance search.
+struct Search<'a, 'py> {
+    u: f64,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+    t_end: f64,
+    rtol: f64,
+    atol: f64,
+    max_steps: Option<&'a Bound<'py, PyAny>>,
+}
+
+/// The search behind both.
+fn disturbance_search(
+    py: Python<'_>,
+    model_or_rom: &Bound<'_, PyAny>,
+    along: Along<'_, '_>,
+    probe: Option<&str>,
+    search: &Search<'_, '_>,
+) -> PyResult<f64> {
     let target = Target::from(model_or_rom)?;
-    let opts = sweep_options(t_end, 0.1, rtol, atol, max_steps)?;
-    let hi = hi.unwrap_or(0.5);
+    let Search { u, lo, hi, tol, .. } = *search;
+    let opts = sweep_options(
+        search.t_end,
+        0.1,
+        search.rtol,
+        search.atol,
+        search.max_steps,
+    )?;
     let n = target.with(|s| s.n());
-    let d = match direction {
-        None => {
+    let probe_of = |p: &str| {
+        target
+            .with(|s| lco::probe(s, p))
+            .map_err(|e| py_err(rename(e, "probe")))
+    };
+    let d = match along {
+        Along::State(name, arg) => {
             let i = target
-                .with(|s| lco::state_index(s, component))
-                .map_err(|e| py_err(rename(e, "component")))?;
+                .with(|s| lco::state_index(s, name))
+                .map_err(|e| py_err(rename(e, arg)))?;
             let mut d = lco::Disturbance {
                 lo,
                 tol,
-                ..lco::Disturbance::of_state(component, i, n, hi)
+                ..lco::Disturbance::of_state(name, i, n, hi)
             };
             if let Some(p) = probe {
-                d.probe = target
-                    .with(|s| lco::probe(s, p))
-                    .map_err(|e| py_err(rename(e, "probe")))?;
+                d.probe = probe_of(p)?;
             }
             d
         }
-        Some(dir) => {
+        Along::Direction(dir) => {
             let p = probe.ok_or_else(|| {
                 PyValueError::new_err(
                     "probe: name the state or output that measures the response to `direction`",
@@ -485,9 +587,7 @@ pub fn critical_alpha0(
             })?;
             lco::Disturbance {
                 direction: vector("direction", dir, Some(n))?,
-                probe: target
-                    .with(|s| lco::probe(s, p))
-                    .map_err(|e| py_err(rename(e, "probe")))?,
+                probe: probe_of(p)?,
                 lo,
                 hi,
                 tol,

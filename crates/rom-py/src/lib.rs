@@ -105,6 +105,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rom::_rom_from_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(lco::stable_branch, m)?)?;
     m.add_function(wrap_pyfunction!(lco::critical_alpha0, m)?)?;
+    m.add_function(wrap_pyfunction!(lco::critical_disturbance, m)?)?;
     m.add_function(wrap_pyfunction!(lco::unstable_branch, m)?)?;
     m.add_class::<normal_form::PyNormalForm>()?;
     m.add_function(wrap_pyfunction!(normal_form::hopf_normal_form, m)?)?;

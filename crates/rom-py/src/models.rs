@@ -112,39 +112,70 @@ impl SimArgs {
     }
 }
 
-/// The initial full-order state from `w0`, or from `alpha0`/`xi0` with all else zero.
+/// The initial full-order state: `w0` (an array of every state), `initial` (a dict of
+/// state name → value, all others zero) or the aerofoil's shorthands `alpha0`/`xi0`; at
+/// most one of the three.
 pub fn initial_state(
     names: &[String],
     alpha0: f64,
     xi0: f64,
     w0: Option<&Bound<'_, PyAny>>,
+    initial: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Vec<f64>> {
     let n = names.len();
-    match w0 {
-        Some(w) => {
-            if alpha0 != 0.0 || xi0 != 0.0 {
-                return Err(PyValueError::new_err(
-                    "w0: give either w0 or alpha0/xi0, not both",
-                ));
+    let shorthand = alpha0 != 0.0 || xi0 != 0.0;
+    if [w0.is_some(), initial.is_some(), shorthand]
+        .iter()
+        .filter(|&&b| b)
+        .count()
+        > 1
+    {
+        return Err(PyValueError::new_err(format!(
+            "{}: give one of w0, initial or alpha0/xi0",
+            if initial.is_some() { "initial" } else { "w0" }
+        )));
+    }
+    if let Some(w) = w0 {
+        return vector("w0", w, Some(n));
+    }
+    let mut w = vec![0.0; n];
+    let mut set = |arg: &str, name: &str, v: f64| -> PyResult<()> {
+        let v = scalar(arg, v)?;
+        let i = names.iter().position(|s| s == name).ok_or_else(|| {
+            let shown: Vec<&str> = names.iter().take(8).map(String::as_str).collect();
+            PyValueError::new_err(format!(
+                "{arg}: this model has no state `{name}` (its states: {}{})",
+                shown.join(", "),
+                if n > 8 { ", …" } else { "" }
+            ))
+        })?;
+        w[i] = v;
+        Ok(())
+    };
+    match initial {
+        Some(d) => {
+            let d = d.cast::<pyo3::types::PyDict>().map_err(|_| {
+                PyValueError::new_err("initial: must be a dict of state name → value")
+            })?;
+            for (k, v) in d.iter() {
+                let name: String = k
+                    .extract()
+                    .map_err(|_| PyValueError::new_err("initial: keys must be state names"))?;
+                let v: f64 = v.extract().map_err(|_| {
+                    PyValueError::new_err(format!("initial[{name:?}]: must be a number"))
+                })?;
+                set("initial", &name, v)?;
             }
-            vector("w0", w, Some(n))
         }
         None => {
-            let mut w = vec![0.0; n];
-            for (name, v) in [("xi", xi0), ("alpha", alpha0)] {
-                let v = scalar(if name == "xi" { "xi0" } else { "alpha0" }, v)?;
-                if v != 0.0 {
-                    let i = names.iter().position(|s| s == name).ok_or_else(|| {
-                        PyValueError::new_err(format!(
-                            "{name}0: this model has no state `{name}`; pass w0"
-                        ))
-                    })?;
-                    w[i] = v;
+            for (arg, name, v) in [("xi0", "xi", xi0), ("alpha0", "alpha", alpha0)] {
+                if v != 0.0 || !v.is_finite() {
+                    set(arg, name, v)?;
                 }
             }
-            Ok(w)
         }
     }
+    Ok(w)
 }
 
 /// A full-order model Ẇ = R(W, Θ) + b_a(τ): the base class of the built-in models.
@@ -653,8 +684,9 @@ impl PyModel {
 
     /// Integrates the full-order model from τ = 0 to `t_end`.
     ///
-    /// The initial state is `w0`, or pitch `alpha0` (rad) and plunge `xi0` with every other
-    /// state zero. Output at `t_eval` (sorted, within [0, t_end]) or at every step; `max_step`
+    /// The initial state is `w0` (every state), or `initial` (a dict of state name → value,
+    /// every other state zero), or for the aerofoil pitch `alpha0` (rad) and plunge `xi0`.
+    /// Output at `t_eval` (sorted, within [0, t_end]) or at every step; `max_step`
     /// bounds the step, and steps end on the gust's breakpoints. `outputs` (names of
     /// states or outputs) records only those rows in `y` instead of every state. `method`
     /// is ``"RK45"`` (Dormand–Prince, explicit) or ``"BDF"`` (implicit, with sparse LU, for
@@ -664,7 +696,7 @@ impl PyModel {
     /// interrupts.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
                         rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None, method="RK45",
-                        max_steps=None))]
+                        max_steps=None, initial=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -682,10 +714,11 @@ impl PyModel {
         outputs: Option<Vec<String>>,
         method: &str,
         max_steps: Option<&Bound<'_, PyAny>>,
+        initial: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
         let names = self.inner.state_names();
         let u = self.u(u)?;
-        let w0 = initial_state(&names, alpha0, xi0, w0)?;
+        let w0 = initial_state(&names, alpha0, xi0, w0, initial)?;
         let m = &*self.inner;
         let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?
             .outputs(&FullOrderSim(m), outputs)?;

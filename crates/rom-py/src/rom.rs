@@ -589,7 +589,7 @@ impl PyRom {
     /// O(n·m) per time, which is what a ROM of a large model wants.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
                         rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None,
-                        max_steps=None))]
+                        max_steps=None, initial=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -606,9 +606,10 @@ impl PyRom {
         max_step: Option<f64>,
         outputs: Option<Vec<String>>,
         max_steps: Option<&Bound<'_, PyAny>>,
+        initial: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
         let rom = &*self.inner;
-        let w0 = initial_state(&rom.state_names, alpha0, xi0, w0)?;
+        let w0 = initial_state(&rom.state_names, alpha0, xi0, w0, initial)?;
         let args =
             SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?.outputs(rom, outputs)?;
         let g = gust.as_ref().map(|g| g.inner.clone());

@@ -2,7 +2,7 @@
 
 use num_complex::Complex64 as C64;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
-use pyo3::exceptions::PyAttributeError;
+use pyo3::exceptions::{PyAttributeError, PyKeyError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rom_core::Trajectory;
@@ -68,7 +68,7 @@ impl PySolution {
     }
 
     /// The history of a named state as a vector.
-    pub fn state(&self, py: Python<'_>, name: &str) -> PyResult<Vec<f64>> {
+    pub fn state_history(&self, py: Python<'_>, name: &str) -> PyResult<Vec<f64>> {
         Ok(self.row(py, name)?.readonly().as_array().to_vec())
     }
 
@@ -76,8 +76,32 @@ impl PySolution {
         let i = self.names.iter().position(|s| s == name).ok_or_else(|| {
             PyAttributeError::new_err(format!("this model has no state `{name}`"))
         })?;
+        Ok(self.row_at(py, i))
+    }
+
+    fn row_at<'py>(&self, py: Python<'py>, i: usize) -> Bound<'py, PyArray1<f64>> {
         let y = self.y.bind(py).readonly();
-        Ok(PyArray1::from_vec(py, y.as_array().row(i).to_vec()))
+        PyArray1::from_vec(py, y.as_array().row(i).to_vec())
+    }
+
+    /// The row of `name` in `y`, or `missing(message)` naming the recorded ones.
+    fn named<'py>(
+        &self,
+        py: Python<'py>,
+        name: &str,
+        missing: fn(String) -> PyErr,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        match self.names.iter().position(|s| s == name) {
+            Some(i) => Ok(self.row_at(py, i)),
+            None => {
+                let shown: Vec<&str> = self.names.iter().take(8).map(String::as_str).collect();
+                Err(missing(format!(
+                    "no state or output `{name}` in this solution (it has: {}{})",
+                    shown.join(", "),
+                    if self.names.len() > 8 { ", …" } else { "" }
+                )))
+            }
+        }
     }
 }
 
@@ -119,6 +143,16 @@ impl PySolution {
     #[getter]
     fn state_names(&self) -> Vec<String> {
         self.names.clone()
+    }
+    /// `sol["name"]`: the history of a state or recorded output, shape (nt,) (a copy of
+    /// that row of `y`); `KeyError` for a name not in `state_names`.
+    fn __getitem__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.named(py, name, PyKeyError::new_err)
+    }
+    /// The history of the state or recorded output `name`, shape (nt,), as `sol[name]`;
+    /// `ValueError` naming `name` when it is not in `state_names`.
+    fn state<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.named(py, name, |m| PyValueError::new_err(format!("name: {m}")))
     }
     fn __repr__(&self, py: Python<'_>) -> String {
         let t = self.t.bind(py).readonly();
