@@ -28,10 +28,11 @@
 use crate::error::{finite, positive, Error, Result};
 use crate::linalg::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
 use crate::model::{LinearPart, Residual};
+use faer::linalg::matmul::matmul;
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
-use faer::{Conj, Mat, MatMut};
+use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
 use num_complex::Complex64 as C64;
 use rayon::prelude::*;
 use std::sync::{Arc, OnceLock};
@@ -495,20 +496,20 @@ fn start_vector(n: usize) -> Vec<C64> {
         .collect()
 }
 
-/// A unit direction orthogonal to `basis`, for an Arnoldi process that has found an
-/// invariant subspace: a Weyl sequence like [`start_vector`]'s, offset by `seed`. `None`
-/// when nothing is left after orthogonalisation (the basis spans the space).
-fn fresh_direction(basis: &[Vec<C64>], n: usize, seed: usize) -> Option<Vec<C64>> {
+/// A unit direction orthogonal to the first `k` columns of `basis`, for an Arnoldi process
+/// that has found an invariant subspace: a Weyl sequence like [`start_vector`]'s, offset
+/// by `seed`. `None` when nothing is left after orthogonalisation (they span the space).
+fn fresh_direction(basis: &Mat<C64>, k: usize, seed: usize) -> Option<Vec<C64>> {
     let g = 0.618_033_988_749_894_9;
     let offset = 7919.0 * (seed + 1) as f64;
-    let mut w: Vec<C64> = (0..n)
+    let mut w: Vec<C64> = (0..basis.nrows())
         .map(|i| {
             let k = i as f64 + offset;
             C64::new((k * g).fract() - 0.5, (k * g * g + 0.1).fract() - 0.5)
         })
         .collect();
     let before = norm(&w);
-    orthogonalise(basis, &mut w);
+    orthogonalise(basis, k, &mut w);
     let after = norm(&w);
     (after > 1e-8 * before).then(|| {
         w.iter_mut().for_each(|v| *v /= after);
@@ -525,12 +526,14 @@ fn apply_inverse(op: &Inverse<'_>, x: &mut [C64]) -> Result<()> {
     }
 }
 
-/// w ← w − V(Vᴴw) twice (classical Gram–Schmidt with one re-orthogonalisation, which keeps
-/// the basis orthonormal to working precision); returns the coefficients Vᴴw.
-fn orthogonalise(v: &[Vec<C64>], w: &mut [C64]) -> Vec<C64> {
-    let mut h = vec![C64::new(0.0, 0.0); v.len()];
+/// w ← w − V(Vᴴw) twice for the first `k` columns V of `basis`, one column at a time
+/// (Gram–Schmidt with one re-orthogonalisation, which keeps the basis orthonormal to
+/// working precision); returns the coefficients Vᴴw.
+fn orthogonalise(basis: &Mat<C64>, k: usize, w: &mut [C64]) -> Vec<C64> {
+    let mut h = vec![C64::new(0.0, 0.0); k];
     for _ in 0..2 {
-        for (hi, vi) in h.iter_mut().zip(v) {
+        for (i, hi) in h.iter_mut().enumerate() {
+            let vi = basis.col_as_slice(i);
             let c = dot_h(vi, w);
             w.iter_mut().zip(vi).for_each(|(x, y)| *x -= c * y);
             *hi += c;
@@ -538,6 +541,25 @@ fn orthogonalise(v: &[Vec<C64>], w: &mut [C64]) -> Vec<C64> {
     }
     h
 }
+
+/// V·y for the first y.len() columns of V, into a new vector.
+fn combine(v: MatRef<'_, C64>, y: &[C64]) -> Vec<C64> {
+    let n = v.nrows();
+    let mut out = vec![C64::new(0.0, 0.0); n];
+    matmul(
+        MatMut::from_column_major_slice_mut(&mut out, n, 1),
+        Accum::Replace,
+        v.subcols(0, y.len()),
+        MatRef::from_column_major_slice(y, y.len(), 1),
+        C64::new(1.0, 0.0),
+        Par::Seq,
+    );
+    out
+}
+
+/// Rows of V replaced in blocks of this many by V·Q at a restart (a buffer of this many
+/// rows instead of a second basis).
+const RESTART_ROWS: usize = 2048;
 
 /// The Ritz values a [`krylov_schur`] run must converge.
 struct Want<'a> {
@@ -579,26 +601,30 @@ fn krylov_schur(op: &Inverse<'_>, want: &Want<'_>, opts: &Options) -> Result<Vec
     let p = (2 * m + 8).max(48).min(n);
     let keep = (m + (p - m) / 2).min(p - 1).max(m);
     let zero = C64::new(0.0, 0.0);
+    // The basis V in columns 0..len of one n × (p + 1) block: the last one is the residual
+    // direction v of Op·V = V G + v gᵀ.
+    let mut basis = Mat::<C64>::zeros(n, p + 1);
     let mut x = start_vector(n);
     let nx = norm(&x);
     x.iter_mut().for_each(|v| *v /= nx);
-    let mut basis: Vec<Vec<C64>> = vec![x];
+    basis.col_as_slice_mut(0).copy_from_slice(&x);
     let mut g = Mat::<C64>::zeros(p, p);
     // Coefficients of the last basis vector in Op·V (the row gᵀ) before the extension.
     let mut row: Vec<C64> = Vec::new();
     let restarts = opts.max_restarts.max(1);
     for restart in 0..restarts {
-        let start = basis.len() - 1;
+        // Columns 0..keep hold the kept Ritz vectors after a restart, the residual next.
+        let start = if restart == 0 { 0 } else { keep };
         for (i, r) in row.iter().enumerate() {
             g[(start, i)] = *r;
         }
         let mut beta = 0.0;
         let mut size = p;
         for j in start..p {
-            let mut w = basis[j].clone();
+            let mut w = basis.col_as_slice(j).to_vec();
             apply_inverse(op, &mut w)?;
             let scale = norm(&w);
-            let h = orthogonalise(&basis, &mut w);
+            let h = orthogonalise(&basis, j + 1, &mut w);
             for (i, hi) in h.iter().enumerate() {
                 g[(i, j)] = *hi;
             }
@@ -608,21 +634,23 @@ fn krylov_schur(op: &Inverse<'_>, want: &Want<'_>, opts: &Options) -> Result<Vec
                 // on from a new direction orthogonal to it (G's subdiagonal entry stays 0),
                 // so that repeated eigenvalues, which one start vector cannot resolve, still
                 // give m pairs; stop when the basis spans the whole space.
-                match (j + 1 < p).then(|| fresh_direction(&basis, n, j)).flatten() {
+                let fresh = (j + 1 < p)
+                    .then(|| fresh_direction(&basis, j + 1, j))
+                    .flatten();
+                beta = 0.0;
+                match fresh {
                     Some(v) => {
-                        basis.push(v);
-                        beta = 0.0;
+                        basis.col_as_slice_mut(j + 1).copy_from_slice(&v);
                         continue;
                     }
                     None => {
                         size = j + 1;
-                        beta = 0.0;
                         break;
                     }
                 }
             }
             w.iter_mut().for_each(|v| *v /= beta);
-            basis.push(w);
+            basis.col_as_slice_mut(j + 1).copy_from_slice(&w);
             if j + 1 < p {
                 g[(j + 1, j)] = C64::new(beta, 0.0);
             }
@@ -644,11 +672,8 @@ fn krylov_schur(op: &Inverse<'_>, want: &Want<'_>, opts: &Options) -> Result<Vec
             wanted(theta[j]) && beta * y[(size - 1, j)].norm() / ynorm(j) <= opts.tol * top
         };
         let ritz = |j: usize| {
-            let mut v = vec![zero; n];
-            for (l, b) in basis.iter().take(size).enumerate() {
-                let c = y[(l, j)];
-                v.iter_mut().zip(b).for_each(|(x, bv)| *x += c * bv);
-            }
+            let yj: Vec<C64> = (0..size).map(|i| y[(i, j)]).collect();
+            let mut v = combine(basis.as_ref(), &yj);
             let nv = norm(&v);
             v.iter_mut().for_each(|x| *x /= nv);
             (theta[j], v)
@@ -669,23 +694,33 @@ fn krylov_schur(op: &Inverse<'_>, want: &Want<'_>, opts: &Options) -> Result<Vec
                 "the Krylov space became invariant early".into(),
             ));
         }
-        // Restart on the span of the `keep` leading Ritz vectors.
+        // Restart on the span of the `keep` leading Ritz vectors: V ← VQ in place, a block
+        // of rows at a time, then the residual direction after them.
         let yk = Mat::<C64>::from_fn(size, keep, |i, c| y[(i, order[c])]);
         let q = yk.qr().compute_thin_Q();
         let new_g = q.adjoint() * &gs * &q;
-        let mut next: Vec<Vec<C64>> = (0..keep)
-            .map(|c| {
-                let mut v = vec![zero; n];
-                for (l, b) in basis.iter().take(size).enumerate() {
-                    let qc = q[(l, c)];
-                    v.iter_mut().zip(b).for_each(|(x, bv)| *x += qc * bv);
-                }
-                v
-            })
-            .collect();
+        let mut block = Mat::<C64>::zeros(RESTART_ROWS.min(n), keep);
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = RESTART_ROWS.min(n - r0);
+            let mut b = block.as_mut().subrows_mut(0, rows);
+            matmul(
+                b.as_mut(),
+                Accum::Replace,
+                basis.as_ref().submatrix(r0, 0, rows, size),
+                q.as_ref(),
+                C64::new(1.0, 0.0),
+                Par::Seq,
+            );
+            basis
+                .as_mut()
+                .submatrix_mut(r0, 0, rows, keep)
+                .copy_from(b.as_ref());
+            r0 += rows;
+        }
+        let residual = basis.col_as_slice(size).to_vec();
+        basis.col_as_slice_mut(keep).copy_from_slice(&residual);
         row = (0..keep).map(|c| q[(size - 1, c)] * beta).collect();
-        next.push(basis.pop().expect("the residual vector"));
-        basis = next;
         g.fill(zero);
         for i in 0..keep {
             for j in 0..keep {
@@ -724,16 +759,15 @@ pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Resul
             format!("must be between 1 and n = {n}, got {k}"),
         ));
     }
-    match nearest_at(a, k, sigma, opts) {
+    match nearest_at(a, k, sigma, opts, false) {
         // σ on (or within rounding of) an eigenvalue: A − σI is singular, or the Krylov
-        // space of its huge inverse collapses onto that one eigenvector. A shift moved by
-        // 10⁻⁷|σ| off the eigenvalue finds it as the nearest.
+        // space of its huge inverse collapses onto that one eigenvector, or the other
+        // Ritz values, converged only relative to that huge one, do not pair with the left
+        // run's. A shift moved by 10⁻⁷|σ| off the eigenvalue finds it as the nearest.
         Err(Error::InvalidArgument { name, .. }) if name == "sigma" => {
-            nearest_at(a, k, nudged(sigma), opts)
+            nearest_at(a, k, nudged(sigma), opts, true)
         }
-        Err(Error::NotFound(msg)) if msg.contains("invariant") => {
-            nearest_at(a, k, nudged(sigma), opts)
-        }
+        Err(e @ Error::NotFound(_)) => nearest_at(a, k, nudged(sigma), opts, true).map_err(|_| e),
         r => r,
     }
 }
@@ -754,8 +788,10 @@ fn nudged(sigma: C64) -> C64 {
     sigma + C64::new(d, d)
 }
 
-/// [`nearest_linear`] at one shift.
-fn nearest_at(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen> {
+/// [`nearest_linear`] at one shift. With `own_shifts` (a shift next to an eigenvalue, whose
+/// solves amplify rounding for every other eigenvalue) each pair is refined with an LU at
+/// its own eigenvalue instead of the search's.
+fn nearest_at(a: &Linear, k: usize, sigma: C64, opts: &Options, own_shifts: bool) -> Result<Eigen> {
     let n = a.dim();
     let f = a.shifted(sigma)?;
     // Two spare pairs so that the k nearest appear in both the right and the left set.
@@ -784,23 +820,30 @@ fn nearest_at(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen>
             .filter(|&i| !taken[i] && (left_lam[i] - l).norm() <= near)
             .map(|i| (i, overlap(i)))
             .max_by(|a, b| a.1.total_cmp(&b.1))
-            .filter(|&(_, ov)| ov > MATCH_OVERLAP)
-            .ok_or_else(|| {
-                Error::NotFound(format!(
-                    "no left eigenvector matches the right eigenvalue {l:.6} (σ = {sigma}): \
-                     it lies in a cluster the two Krylov runs resolved differently; ask for \
-                     fewer pairs or another shift"
-                ))
-            })?
-            .0;
-        taken[best] = true;
-        pairs.push((phi.clone(), left[best].1.clone()));
+            .filter(|&(_, ov)| ov > MATCH_OVERLAP);
+        let psi = match best {
+            Some((i, _)) => {
+                taken[i] = true;
+                left[i].1.clone()
+            }
+            // The left run resolved the cluster differently: the left vector of λ itself,
+            // by inverse iteration on the adjoint with a shift at λ (one more LU).
+            None => left_vector(a, l, phi, sigma)?,
+        };
+        pairs.push((phi.clone(), psi));
     }
-    // Each eigenvalue refined by one more two-sided inverse step with the same shift.
+    // Each eigenvalue refined by one more two-sided inverse step with the same shift, or
+    // by two at its own (cubic convergence of the two-sided Rayleigh quotient).
     let refined = pairs
         .into_iter()
         .map(|(mut phi, mut psi)| {
-            let l = inverse_step(&f, &mut phi, &mut psi)?;
+            let mut l = inverse_step(&f, &mut phi, &mut psi)?;
+            if own_shifts {
+                let g = shifted_off_eigenvalues(a, l)?;
+                for _ in 0..2 {
+                    l = inverse_step(&g, &mut phi, &mut psi)?;
+                }
+            }
             Ok((l, phi, psi))
         })
         .collect::<Result<Vec<_>>>()?;
@@ -861,6 +904,29 @@ pub fn slowest_modulus(a: &Linear) -> Result<f64> {
         Err(Error::NotFound(
             "the power method on the inverse of the linear part did not give a scale".into(),
         ))
+    }
+}
+
+/// The left eigenvector of the converged right pair (λ, φ): three steps of
+/// ψ ← (A − sI)⁻ᴴψ from the fixed start vector with s at λ ([`nudged`] off it), which
+/// converge at the rate |λ − s|/|λ′ − s| ≈ 10⁻⁷|λ|/|λ′ − λ| even inside a cluster of
+/// near-equal eigenvalues λ′. An error when the result is orthogonal to φ (a defective
+/// or unconverged pair); `sigma` is the search's shift, for the message.
+fn left_vector(a: &Linear, lambda: C64, phi: &[C64], sigma: C64) -> Result<Vec<C64>> {
+    let f = a.shifted(nudged(lambda))?;
+    let mut psi = start_vector(a.dim());
+    for _ in 0..3 {
+        f.solve_adjoint(&mut psi)?;
+        let s = norm(&psi);
+        psi.iter_mut().for_each(|x| *x /= s);
+    }
+    if dot_h(&psi, phi).norm() / norm(phi) > MATCH_OVERLAP {
+        Ok(psi)
+    } else {
+        Err(Error::NotFound(format!(
+            "no left eigenvector matches the right eigenvalue {lambda:.6} (σ = {sigma}): \
+             inverse iteration on the adjoint found one orthogonal to it"
+        )))
     }
 }
 
