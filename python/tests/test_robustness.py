@@ -135,6 +135,44 @@ def test_keyboard_interrupt_stops_a_long_run(call):
     assert time.perf_counter() - start < 5.0
 
 
+@pytest.mark.parametrize(
+    "call",
+    ["m.flutter()", "lcorom.hopf_normal_form(m)", "m.trace_eigenvalues(np.linspace(0.5, 2.0, 400))"],
+)
+def test_keyboard_interrupt_stops_a_flutter_search_at_the_next_evaluation(call):
+    """SIGINT during an eigenvalue analysis of a slow Python model (2 ms a residual) ends it
+    at the model's next evaluation. Uninterrupted, the flutter search takes 1276
+    evaluations (about 2.6 s; the normal form begins with it, the trace takes more); the
+    signal comes 0.3 s in, so an analysis that finished first would report at least that
+    many."""
+    code = (
+        "import signal\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "import time, numpy as np, lcorom\n"
+        "calls = [0]\n"
+        "def r(w, u, wg):\n"
+        "    calls[0] += 1\n"
+        "    time.sleep(0.002)\n"
+        "    a, b, x, y = w\n"
+        "    return np.array([(u - 1) * a - b, a + (u - 1) * b, -0.1 * x - y, x - 0.1 * y])\n"
+        "m = lcorom.Model.from_function(r, 4, positive=False, u_range=(0.5, 2.0))\n"
+        "try:\n"
+        "    print('ready', flush=True)\n"
+        f"    {call}\n"
+        "    print('finished', calls[0], flush=True)\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', calls[0], flush=True)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(0.3)
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    word, calls = out.split()
+    assert word == "interrupted"
+    assert int(calls) < 638
+
+
 finite = st.floats(allow_nan=False, allow_infinity=False)
 
 

@@ -295,6 +295,89 @@ impl Control<'_> {
     }
 }
 
+/// A model whose evaluations stop once a cancel flag is set: every residual, product,
+/// Jacobian and linear part first checks the flag and then fails with
+/// [`crate::Failure::Interrupted`], so that any analysis of the model (a flutter search,
+/// eigenvalue tracing) ends at its next evaluation without a flag of its own.
+pub struct Cancellable<'a, M: ?Sized> {
+    model: &'a M,
+    cancel: &'a AtomicBool,
+}
+
+impl<'a, M: Residual + ?Sized> Cancellable<'a, M> {
+    /// `model`, stopping once `cancel` is set.
+    pub fn new(model: &'a M, cancel: &'a AtomicBool) -> Self {
+        Cancellable { model, cancel }
+    }
+
+    fn check(&self) -> Result<()> {
+        Control {
+            progress: &no_progress,
+            cancel: self.cancel,
+        }
+        .check()
+    }
+}
+
+impl<M: Residual + ?Sized> Residual for Cancellable<'_, M> {
+    fn dim(&self) -> usize {
+        self.model.dim()
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.model.state_names()
+    }
+    fn description(&self) -> String {
+        self.model.description()
+    }
+    fn parameter_name(&self) -> String {
+        self.model.parameter_name()
+    }
+    fn outputs(&self) -> Vec<Output> {
+        self.model.outputs()
+    }
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        self.check()?;
+        self.model.residual(w, theta, out)
+    }
+    fn residual_batch(&self, w: &[f64], theta: &[Theta], out: &mut [f64]) -> Result<()> {
+        self.check()?;
+        self.model.residual_batch(w, theta, out)
+    }
+    fn jvp(&self, w: &[f64], theta: Theta, v: &[f64], out: &mut [f64]) -> Result<()> {
+        self.check()?;
+        self.model.jvp(w, theta, v, out)
+    }
+    fn jacobian_at(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        self.check()?;
+        self.model.jacobian_at(w, theta, out)
+    }
+    fn positive_u(&self) -> bool {
+        self.model.positive_u()
+    }
+    fn check_u(&self, u: f64) -> Result<f64> {
+        self.model.check_u(u)
+    }
+    fn linear_part(&self, u: f64) -> Result<LinearPart> {
+        self.check()?;
+        self.model.linear_part(u)
+    }
+    fn flutter_range(&self) -> (f64, f64) {
+        self.model.flutter_range()
+    }
+    fn mode_frequencies(&self, count: usize) -> Option<Vec<f64>> {
+        self.model.mode_frequencies(count)
+    }
+    fn form(&self, k: usize, j: usize, u: f64, args: &[&[C64]], out: &mut [C64]) -> bool {
+        self.model.form(k, j, u, args, out)
+    }
+    fn gust_input(&self, u: f64) -> Result<Option<Vec<f64>>> {
+        self.model.gust_input(u)
+    }
+    fn initial_forcing(&self) -> Vec<DecayingForcing> {
+        self.model.initial_forcing()
+    }
+}
+
 /// The descriptor pair (E, Â) of [`LinearPart::Descriptor`].
 pub type SparseDescriptor = (SparseColMat<usize, f64>, SparseColMat<usize, f64>);
 

@@ -634,7 +634,8 @@ impl PyModel {
     /// inverse iteration from shifts at the model's lowest mode frequencies (for the wing
     /// its three lowest in-vacuo frequencies), then a march and Newton iteration on the
     /// critical eigenvalue, each step a few sparse LU factorisations, O(n) memory. The two
-    /// agree to 1e-8 where both run (tested at N = 4, 8).
+    /// agree to 1e-8 where both run (tested at N = 4, 8). Ctrl-C interrupts at the next
+    /// evaluation of the model.
     #[pyo3(signature = (u_min=None, u_max=None))]
     fn flutter(
         &self,
@@ -643,7 +644,9 @@ impl PyModel {
         u_max: Option<f64>,
     ) -> PyResult<PyFlutter> {
         let m = &*self.inner;
-        let f = crate::run::released(py, || rom_core::stability::flutter(m, u_min, u_max))?;
+        let f = interruptible(py, None, |cancel| {
+            rom_core::stability::flutter(&model::Cancellable::new(m, cancel), u_min, u_max)
+        })?;
         Ok(PyFlutter {
             u: f.u,
             frequency: f.frequency,
@@ -677,7 +680,9 @@ impl PyModel {
     ) -> PyResult<Bound<'py, PyArray2<C64>>> {
         let us = vector("us", us, None)?;
         let m = &*self.inner;
-        let rows = crate::run::released(py, || rom_core::stability::trace(m, &us, k))?;
+        let rows = interruptible(py, None, |cancel| {
+            rom_core::stability::trace(&model::Cancellable::new(m, cancel), &us, k)
+        })?;
         let cols = rows.first().map_or(k.unwrap_or(m.dim()), Vec::len);
         Ok(matrix(py, rows.len(), cols, |i, j| rows[i][j]))
     }

@@ -227,7 +227,10 @@ pub fn hopf_normal_form(
             crate::lco::Target::Model(model) => {
                 let u = match u {
                     Some(u) => u,
-                    None => rom_core::stability::flutter(&**model, u_min, u_max)?.u,
+                    None => {
+                        let stoppable = rom_core::model::Cancellable::new(&**model, cancel);
+                        rom_core::stability::flutter(&stoppable, u_min, u_max)?.u
+                    }
                 };
                 normal_form::hopf(&**model, u, &opts, &ctl)
             }

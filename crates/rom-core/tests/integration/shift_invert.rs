@@ -574,3 +574,33 @@ fn a_shift_on_the_critical_eigenvalue_at_the_flutter_point_finds_it() {
         .unwrap();
     assert!((critical - sigma).norm() < 1e-8 * omega, "{critical}");
 }
+
+#[test]
+fn a_cancelled_model_stops_the_flutter_search_and_the_trace() {
+    // A set flag fails the next evaluation with Interrupted, which ends the whole analysis
+    // (dense path for the aerofoil, shift-invert for the wing); a clear flag changes nothing.
+    use rom_core::model::Cancellable;
+    use std::sync::atomic::AtomicBool;
+    let (af, w) = (aerofoil(), goland(8));
+    let (set, clear) = (AtomicBool::new(true), AtomicBool::new(false));
+    let interrupted = |r: rom_core::Result<rom_core::linalg::eigen::Flutter>| {
+        matches!(r, Err(ref e) if e.aborts()
+            && matches!(e, rom_core::Error::Integration { failure: rom_core::Failure::Interrupted, .. }))
+    };
+    assert!(interrupted(rom_core::stability::flutter(
+        &Cancellable::new(&af, &set),
+        None,
+        None
+    )));
+    assert!(interrupted(rom_core::stability::flutter(
+        &Cancellable::new(&w, &set),
+        None,
+        None
+    )));
+    assert!(
+        rom_core::stability::trace(&Cancellable::new(&w, &set), &[100.0, 110.0], Some(2)).is_err()
+    );
+    let free = rom_core::stability::flutter(&Cancellable::new(&w, &clear), None, None).unwrap();
+    let plain = rom_core::stability::flutter(&w, None, None).unwrap();
+    assert_eq!((free.u, free.frequency), (plain.u, plain.frequency));
+}
