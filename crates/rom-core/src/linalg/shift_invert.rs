@@ -734,6 +734,17 @@ fn krylov_schur(op: &Inverse<'_>, want: &Want<'_>, opts: &Options) -> Result<Vec
     )))
 }
 
+/// `Ok` for a number of eigenpairs `k` in 1..=n.
+fn check_count(k: usize, n: usize) -> Result<()> {
+    if k == 0 || k > n {
+        return Err(Error::invalid(
+            "k",
+            format!("must be between 1 and n = {n}, got {k}"),
+        ));
+    }
+    Ok(())
+}
+
 /// The `k` eigenpairs of the sparse matrix A nearest the shift σ, with left eigenvectors,
 /// scaled biorthonormally; `values` sorted as in [`crate::linalg::eigen::decompose`] (decreasing
 /// real part, then decreasing imaginary part). A real σ gives complex eigenvalues in
@@ -753,12 +764,7 @@ pub fn nearest_matrix(
 pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen> {
     opts.validate()?;
     let n = a.dim();
-    if k == 0 || k > n {
-        return Err(Error::invalid(
-            "k",
-            format!("must be between 1 and n = {n}, got {k}"),
-        ));
-    }
+    check_count(k, n)?;
     match nearest_at(a, k, sigma, opts, false) {
         // σ on (or within rounding of) an eigenvalue: A − σI is singular, or the Krylov
         // space of its huge inverse collapses onto that one eigenvector, or the other
@@ -863,12 +869,7 @@ pub const OSCILLATORY: f64 = 0.1;
 pub fn oscillatory_near(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Vec<C64>> {
     opts.validate()?;
     let n = a.dim();
-    if k == 0 || k > n {
-        return Err(Error::invalid(
-            "k",
-            format!("must be between 1 and n = {n}, got {k}"),
-        ));
-    }
+    check_count(k, n)?;
     let f = shifted_off_eigenvalues(a, sigma)?;
     let lam = |mu: C64| f.sigma() + C64::new(1.0, 0.0) / mu;
     let wanted = |mu: C64| {
@@ -1403,12 +1404,7 @@ pub fn rightmost_near<M: Residual + ?Sized>(
 ) -> Result<Eigen> {
     opts.validate()?;
     let n = model.dim();
-    if k == 0 || k > n {
-        return Err(Error::invalid(
-            "k",
-            format!("must be between 1 and n = {n}, got {k}"),
-        ));
-    }
+    check_count(k, n)?;
     let (modes, _) = modes_near(model, u, frequencies, opts)?;
     if modes.len() < k {
         return Err(Error::NotFound(format!(

@@ -246,28 +246,38 @@ fn polarisation_reproduces_random_symmetric_forms() {
         for _trial in 0..5 {
             let t = RandomForm::new(&mut rng, k, d, n, terms);
             let args: Vec<Vec<C64>> = (0..k).map(|_| rng.cvec(d)).collect();
-            let a = as_slices(&args);
-            let got = polarize(&a, |s| t.diag(s));
-            let want = t.eval(&a);
-            let sigma: Vec<f64> = (0..d)
-                .map(|r| args.iter().map(|x| x[r].norm()).sum())
-                .collect();
-            let n_ops = ((1usize << k) + k * (d + 1) + terms + 8) as f64;
-            let tol = 2.0 * n_ops * EPS * t.abs_diag(&sigma) / factorial(k);
-            let err = max_diff(&got, &want);
+            let (err, tol, size, _) = polarised_against_explicit(&t, &args, terms);
             assert!(
                 err <= tol,
-                "K={k}: |polarize − T| = {err:e} > {tol:e} (|T| = {:e})",
-                max_abs(&want)
+                "K={k}: |polarize − T| = {err:e} > {tol:e} (|T| = {size:e})"
             );
             // Not vacuous: any error in the identity's signs or 1/(2ᴷK!) would be O(|T|).
-            assert!(
-                tol < 1e-9 * max_abs(&want),
-                "K={k}: tol {tol:e} vs |T| {:e}",
-                max_abs(&want)
-            );
+            assert!(tol < 1e-9 * size, "K={k}: tol {tol:e} vs |T| {size:e}");
         }
     }
+}
+
+/// `polarize(args)` of the random form against its explicit symmetrisation: the error,
+/// its rounding bound (see the test above), |T| and how many diagonal values it took.
+fn polarised_against_explicit(
+    t: &RandomForm,
+    args: &[Vec<C64>],
+    terms: usize,
+) -> (f64, f64, f64, usize) {
+    let (k, d) = (args.len(), args[0].len());
+    let a = as_slices(args);
+    let mut calls = 0;
+    let got = polarize(&a, |s| {
+        calls += 1;
+        t.diag(s)
+    });
+    let want = t.eval(&a);
+    let sigma: Vec<f64> = (0..d)
+        .map(|r| args.iter().map(|x| x[r].norm()).sum())
+        .collect();
+    let n_ops = ((1usize << k) + k * (d + 1) + terms + 8) as f64;
+    let tol = 2.0 * n_ops * EPS * t.abs_diag(&sigma) / factorial(k);
+    (max_diff(&got, &want), tol, max_abs(&want), calls)
 }
 
 /// Repeated arguments, as the normal form asks for them (T(q, q, q, q̄, q̄), T(q, q̄, q)):
@@ -292,24 +302,12 @@ fn polarisation_of_repeated_arguments_reproduces_random_symmetric_forms() {
         let t = RandomForm::new(&mut rng, k, d, n, terms);
         let distinct: Vec<Vec<C64>> = (0..3).map(|_| rng.cvec(d)).collect();
         let args: Vec<Vec<C64>> = pattern.iter().map(|&i| distinct[i].clone()).collect();
-        let a = as_slices(&args);
-        let mut calls = 0;
-        let got = polarize(&a, |s| {
-            calls += 1;
-            t.diag(s)
-        });
-        let want = t.eval(&a);
-        let sigma: Vec<f64> = (0..d)
-            .map(|r| args.iter().map(|x| x[r].norm()).sum())
-            .collect();
-        let n_ops = ((1usize << k) + k * (d + 1) + terms + 8) as f64;
-        let tol = 2.0 * n_ops * EPS * t.abs_diag(&sigma) / factorial(k);
-        let err = max_diff(&got, &want);
+        let (err, tol, size, calls) = polarised_against_explicit(&t, &args, terms);
         assert!(
             err <= tol,
             "{pattern:?}: |polarize − T| = {err:e} > {tol:e}"
         );
-        assert!(tol < 1e-9 * max_abs(&want));
+        assert!(tol < 1e-9 * size);
         // Π(m_g + 1)/2 diagonals, rounded down when s = 0 is among them (all m_g even).
         let mut m = [0usize; 3];
         pattern.iter().for_each(|&i| m[i] += 1);
