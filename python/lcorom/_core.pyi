@@ -199,6 +199,25 @@ class Wing(Model):
     def mass_matrix(self) -> FloatArray: ...
     def stiffness_matrix(self) -> FloatArray: ...
 
+class FdOptions:
+    """The settings of a finite-difference build as one value (``Rom.build(..., fd=...)``)."""
+
+    def __init__(
+        self,
+        step: float | None = None,
+        param_step: float | None = None,
+        error: bool = False,
+        drop_tolerance: float | None = None,
+    ) -> None: ...
+    @property
+    def step(self) -> float | None: ...
+    @property
+    def param_step(self) -> float | None: ...
+    @property
+    def error(self) -> bool: ...
+    @property
+    def drop_tolerance(self) -> float | None: ...
+
 class Rom:
     """A nonlinear reduced-order model (Eq. 11) built once at ū₀ on a few eigenmodes."""
 
@@ -220,6 +239,7 @@ class Rom:
         progress: bool | Callable[[int, int], Any] | None = None,
         *,
         n_modes: int | None = None,
+        fd: FdOptions | None = None,
     ) -> Rom: ...
     @staticmethod
     def from_modes(
@@ -238,6 +258,8 @@ class Rom:
         executor: Any | None = None,
         batch_size: int | None = None,
         progress: bool | Callable[[int, int], Any] | None = None,
+        *,
+        fd: FdOptions | None = None,
     ) -> Rom: ...
     def save(self, path: str | os.PathLike[str]) -> None:
         """Saves the model to `path`, an ``.npz`` archive that ``numpy.load`` opens.

@@ -642,3 +642,31 @@ def test_process_pool_batches_do_not_carry_the_basis(pym, uf, modes, small_seria
         assert not any(isinstance(x, np.ndarray) and x.ndim == 2 and x.shape[1] == n for x in args)
         path = next(x for x in args if isinstance(x, str))
         assert not os.path.exists(path)
+
+
+def test_fd_settings_as_one_value_build_the_same_rom():
+    # fd=FdOptions(...) is the same build as the flat fd_* keywords (terms bit for bit);
+    # both at once are refused, naming fd, and bad settings name the field.
+    af = lcorom.Aerofoil(beta3=3.0)
+    u0 = af.flutter_speed()
+    flat = lcorom.Rom.build(af, u0, ["critical"], order=3, param_order=1, method="fd",
+                            fd_step=0.02, fd_error=True)
+    one = lcorom.Rom.build(af, u0, ["critical"], order=3, param_order=1, method="fd",
+                           fd=lcorom.FdOptions(step=0.02, error=True))
+    for (xa, ca), (xb, cb) in zip(flat.terms, one.terms):
+        assert np.array_equal(xa, xb) and np.array_equal(ca, cb)
+    assert one.residual_evals == flat.residual_evals
+    e = af.eigen(u0)
+    k = int(np.argmax(np.where(e.values.imag > 0, e.values.real, -np.inf)))
+    modes = (e.values[[k]], e.right[:, [k]], e.left[:, [k]])
+    by_modes = lcorom.Rom.from_modes(af, u0, *modes, order=3, param_order=1, method="fd",
+                                     fd=lcorom.FdOptions(step=0.02, error=True))
+    for (xa, ca), (xb, cb) in zip(by_modes.terms, one.terms):
+        assert np.array_equal(xa, xb) and np.allclose(ca, cb, rtol=1e-12, atol=1e-14)
+    with pytest.raises(ValueError, match="fd: give the settings either"):
+        lcorom.Rom.build(af, u0, ["critical"], method="fd", fd_step=0.02,
+                         fd=lcorom.FdOptions(step=0.02))
+    with pytest.raises(ValueError, match="step: must be positive"):
+        lcorom.FdOptions(step=-1.0)
+    assert repr(lcorom.FdOptions(error=True)) == (
+        "FdOptions(step=None, param_step=None, error=True, drop_tolerance=None)")

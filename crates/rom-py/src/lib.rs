@@ -87,6 +87,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<wing::PyWing>()?;
     m.add_class::<models::PyEigen>()?;
     m.add_class::<rom::PyRom>()?;
+    m.add_class::<rom::PyFdOptions>()?;
     m.add_class::<check::PyRomCheck>()?;
     m.add_class::<check::PyRankedModes>()?;
     m.add_class::<models::PyFlutter>()?;

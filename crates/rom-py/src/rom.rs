@@ -284,6 +284,95 @@ pub fn _fd_evaluate<'py>(
 /// A nonlinear reduced-order model (Eq. 11) built once at ū₀ on a few eigenmodes.
 ///
 /// Build it with `Rom.build`; simulate it at any ū and gust without the full-order model.
+/// The settings of a finite-difference build, as one value: `Rom.build(..., fd=FdOptions(...))`.
+///
+/// `step`: the state step on unit max-norm directions (default: chosen for the model);
+/// `param_step`: the relative ū step; `error`: also estimate the coefficients' error from
+/// a second pass at doubled steps; `drop_tolerance`: terms within this many times their
+/// round-off level are dropped (0 keeps all).
+#[pyclass(name = "FdOptions", module = "lcorom._core", frozen)]
+#[derive(Clone)]
+pub struct PyFdOptions {
+    #[pyo3(get)]
+    step: Option<f64>,
+    #[pyo3(get)]
+    param_step: Option<f64>,
+    #[pyo3(get)]
+    error: bool,
+    #[pyo3(get)]
+    drop_tolerance: Option<f64>,
+}
+
+#[pymethods]
+impl PyFdOptions {
+    #[new]
+    #[pyo3(signature = (step=None, param_step=None, error=false, drop_tolerance=None))]
+    fn new(
+        step: Option<f64>,
+        param_step: Option<f64>,
+        error: bool,
+        drop_tolerance: Option<f64>,
+    ) -> PyResult<Self> {
+        for (name, v) in [("step", step), ("param_step", param_step)] {
+            if let Some(v) = v {
+                if !(v > 0.0 && v.is_finite()) {
+                    return Err(PyValueError::new_err(format!(
+                        "{name}: must be positive and finite, got {v}"
+                    )));
+                }
+            }
+        }
+        if let Some(d) = drop_tolerance {
+            if !(d >= 0.0 && d.is_finite()) {
+                return Err(PyValueError::new_err(format!(
+                    "drop_tolerance: must be non-negative and finite, got {d}"
+                )));
+            }
+        }
+        Ok(PyFdOptions {
+            step,
+            param_step,
+            error,
+            drop_tolerance,
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        let opt = |v: Option<f64>| v.map_or("None".to_string(), |x| format!("{x}"));
+        format!(
+            "FdOptions(step={}, param_step={}, error={}, drop_tolerance={})",
+            opt(self.step),
+            opt(self.param_step),
+            if self.error { "True" } else { "False" },
+            opt(self.drop_tolerance)
+        )
+    }
+}
+
+/// The finite-difference settings from `fd=` or the flat `fd_*` keywords (not both).
+fn fd_settings(
+    fd: Option<PyRef<'_, PyFdOptions>>,
+    step: Option<f64>,
+    param_step: Option<f64>,
+    error: bool,
+    drop_tolerance: Option<f64>,
+) -> PyResult<PyFdOptions> {
+    match fd {
+        None => Ok(PyFdOptions {
+            step,
+            param_step,
+            error,
+            drop_tolerance,
+        }),
+        Some(_) if step.is_some() || param_step.is_some() || error || drop_tolerance.is_some() => {
+            Err(PyValueError::new_err(
+                "fd: give the settings either as fd=FdOptions(...) or as fd_* keywords, not both",
+            ))
+        }
+        Some(f) => Ok((*f).clone()),
+    }
+}
+
 #[pyclass(name = "Rom", module = "lcorom._core", frozen)]
 pub struct PyRom {
     pub inner: Arc<Rom>,
@@ -304,7 +393,8 @@ impl PyRom {
     /// an error estimate from a second pass at doubled steps; terms within
     /// `fd_drop_tolerance` times their round-off level are dropped, 0 keeps all), or
     /// "auto" (the default: "analytic" where the model has forms, as the built-in ones do,
-    /// else "fd" with the fd_* settings).
+    /// else "fd" with the fd_* settings). The same settings may be given as one value,
+    /// `fd=FdOptions(step=…, param_step=…, error=…, drop_tolerance=…)`.
     ///
     /// The FD build's residual evaluations run in parallel threads, or, with `executor`
     /// (anything with `concurrent.futures.Executor.submit`: a thread or process pool, a Dask
@@ -321,7 +411,8 @@ impl PyRom {
     #[staticmethod]
     #[pyo3(signature = (model, u0, modes=None, order=5, param_order=3, method="auto",
                         fd_step=None, fd_param_step=None, fd_error=false, fd_drop_tolerance=None,
-                        executor=None, batch_size=None, progress=None, *, n_modes=None))]
+                        executor=None, batch_size=None, progress=None, *, n_modes=None,
+                        fd=None))]
     #[allow(clippy::too_many_arguments)]
     fn build(
         py: Python<'_>,
@@ -339,7 +430,9 @@ impl PyRom {
         batch_size: Option<i64>,
         progress: Option<Bound<'_, PyAny>>,
         n_modes: Option<i64>,
+        fd: Option<PyRef<'_, PyFdOptions>>,
     ) -> PyResult<Self> {
+        let fd = fd_settings(fd, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
         let auto = modes
             .as_ref()
             .and_then(|m| {
@@ -360,10 +453,10 @@ impl PyRom {
             &*inner,
             u0,
             method,
-            fd_step,
-            fd_param_step,
-            fd_error,
-            fd_drop_tolerance,
+            fd.step,
+            fd.param_step,
+            fd.error,
+            fd.drop_tolerance,
         )?;
         let sel = match &modes {
             _ if auto => {
@@ -421,7 +514,8 @@ impl PyRom {
     #[staticmethod]
     #[pyo3(signature = (model, u0, eigenvalues, right, left, order=5, param_order=3,
                         method="auto", fd_step=None, fd_param_step=None, fd_error=false,
-                        fd_drop_tolerance=None, executor=None, batch_size=None, progress=None))]
+                        fd_drop_tolerance=None, executor=None, batch_size=None, progress=None,
+                        *, fd=None))]
     #[allow(clippy::too_many_arguments)]
     fn from_modes(
         py: Python<'_>,
@@ -440,15 +534,17 @@ impl PyRom {
         executor: Option<Bound<'_, PyAny>>,
         batch_size: Option<i64>,
         progress: Option<Bound<'_, PyAny>>,
+        fd: Option<PyRef<'_, PyFdOptions>>,
     ) -> PyResult<Self> {
+        let fd = fd_settings(fd, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
         let method = parse_method(
             &*model.get().inner,
             u0,
             method,
-            fd_step,
-            fd_param_step,
-            fd_error,
-            fd_drop_tolerance,
+            fd.step,
+            fd.param_step,
+            fd.error,
+            fd.drop_tolerance,
         )?;
         let lam: Vec<C64> = eigenvalues
             .extract::<numpy::PyArrayLike1<C64, numpy::AllowTypeChange>>()
