@@ -15,7 +15,7 @@ import pytest
 
 import lcorom
 from lcorom import paper
-from lcorom.paper_cases import FOM, GUST, STRUCT2, SUB, SUB_ROM, WAGNER
+from lcorom.paper.cases import FOM, GUST, STRUCT2, SUB, SUB_ROM, WAGNER
 from reference import RefAerofoil
 
 FIGURES = [1, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15]

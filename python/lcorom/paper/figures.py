@@ -1,4 +1,4 @@
-"""Figures of ``lcorom paper`` drawn from result records (``paper_compute``) with lcorom.plot.
+"""Figures of ``lcorom paper`` drawn from result records (``lcorom.paper.computations``) with lcorom.plot.
 Each function returns a matplotlib figure; saving is the caller's."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from . import plot
-from .paper_cases import FOM
-from .paper_compute import AmplitudeRecord, Beta3Record, EigenTraceRecord, SubcriticalOrbitsRecord, TransientRecord
+from .. import plot
+from .cases import FOM
+from .computations import AmplitudeRecord, Beta3Record, EigenTraceRecord, SubcriticalOrbitsRecord, TransientRecord
 
 
 def term_counts():

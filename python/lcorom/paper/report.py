@@ -1,4 +1,4 @@
-"""Report writing of ``lcorom paper``: result records (``paper_compute``) → Markdown lines.
+"""Report writing of ``lcorom paper``: result records (``lcorom.paper.computations``) → Markdown lines.
 
 One function per section; each takes the section's record (and the names of its figure files)
 and returns its lines. Numerical choices the paper does not state are written into the text."""
@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from .paper_cases import FOM, TRANSIENT, Config
-from .paper_compute import (
+from .cases import FOM, TRANSIENT, Config
+from .computations import (
     AmplitudeRecord,
     Beta3Record,
     FdBuildRecord,

@@ -2,9 +2,9 @@
 
 ``compute(out, quick)`` writes ``fig01_term_counts.png`` … ``fig15_subcritical_orbits.png``
 and ``report.md`` into `out` and returns the result records (``PaperResults``); ``run`` is the
-command-line entry. Layout: ``paper_cases`` (parameter sets, mode sets, grids, settings),
-``paper_compute`` (computations returning records), ``paper_report`` (records → Markdown),
-``paper_figures`` (records → figures); this module only orchestrates: which cases, in which
+command-line entry. Layout: ``lcorom.paper.cases`` (parameter sets, mode sets, grids,
+settings), ``.computations`` (computations returning records), ``.report`` (records → Markdown),
+``.figures`` (records → figures); this module only orchestrates: which cases, in which
 order, progress messages, saving. All reduced models are built once at the flutter point ū_L
 and compared with the full-order model (FOM) at other ū and under a gust, as in the paper. The
 command line is ``python -m lcorom paper --out DIR [--quick]``.
@@ -24,8 +24,11 @@ import numpy as np
 
 import lcorom
 
-from . import paper_cases, paper_compute, paper_figures, paper_report
-from .paper_cases import (
+from . import cases as paper_cases
+from . import computations as paper_compute
+from . import figures as paper_figures
+from . import report as paper_report
+from .cases import (
     CRIT,
     FIG9_SOFT,
     FIG9_SUPER,
@@ -40,7 +43,7 @@ from .paper_cases import (
     WAGNER,
     Config,
 )
-from .paper_compute import (
+from .computations import (
     AmplitudeRecord,
     Beta3Record,
     EigenTraceRecord,

@@ -21,7 +21,7 @@ import numpy as np
 
 import lcorom
 
-from .paper_cases import (
+from .cases import (
     FOM,
     MODESETS,
     ORBIT_RANGE,
