@@ -240,9 +240,10 @@ impl Modes {
                     sparse_a(e, phi),
                     "‖Âφ − λEφ‖ is {} of ‖Âφ‖ + |λ|‖Eφ‖",
                 ),
-                _ => {
-                    self.check_by_differences(model, u0)?;
-                    break;
+                // Known by evaluations alone (a pattern is resolved to its sparse matrix
+                // above): differences of the residual, and no left-vector check.
+                LinearPart::Unknown | LinearPart::Pattern(_) => {
+                    return self.check_by_differences(model, u0)
                 }
             };
             let r: Vec<C64> = aphi
