@@ -28,7 +28,7 @@ build: $(STAMP)
 	$(PY) -m pip install --quiet --force-reinstall --no-deps $(WHEELS)/lcorom-*.whl
 
 # Formatting and clippy (warnings are errors; the allowed lints are listed in Cargo.toml),
-# also of rom-core without its optional parts.
+# also of rom-core without its optional parts; the declared rust-version against Cargo.lock.
 lint:
 	@if cargo fmt --version >/dev/null 2>&1; then cargo fmt --all --check; \
 	else echo "lint: rustfmt is not installed; skipped"; fi
@@ -36,6 +36,7 @@ lint:
 		cargo clippy --release --workspace --all-targets --quiet -- -D warnings && \
 		cargo clippy --release -p rom-core --no-default-features --quiet -- -D warnings; \
 	else echo "lint: clippy is not installed; skipped"; fi
+	@$(PYTHON3) .ci/msrv.py
 
 # rom-core's tests in the same feature resolution as the extension (rom-py selected too,
 # the benchmarks' criterion left out), so that they reuse its release build.

@@ -7,7 +7,7 @@ use libfuzzer_sys::fuzz_target;
 use rom_core::linalg::eigen::ModeSelector;
 use rom_core::model::Residual;
 use rom_core::num_complex::Complex64 as C64;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Aerofoil, AerofoilParams, Theta};
 use std::sync::OnceLock;
 
@@ -25,7 +25,7 @@ fn rom() -> &'static Rom {
             ModeSelector::Near(C64::new(-0.0438, 0.0759)),
             ModeSelector::Near(C64::new(-0.03178, 0.0)),
         ];
-        Rom::build(&af, 6.2851, &modes, 5, 3, Method::Analytic).unwrap()
+        Rom::build(&af, 6.2851, &modes, RomOptions { order: 5, param_order: 3, ..Default::default() }).unwrap()
     })
 }
 

@@ -135,6 +135,22 @@ def test_keyboard_interrupt_stops_a_long_run(call):
     assert time.perf_counter() - start < 5.0
 
 
+def test_importing_lcorom_loads_numpys_api_before_any_call():
+    """numpy's C API and rust-numpy's borrow-checking capsule are loaded once per process,
+    at their first use; a Ctrl-C pending at that moment (a signal during the first long
+    call, before it returns its first array) made the load fail as a PanicException. After
+    the import alone, before any call, the capsule is there (numpy sets no such attribute
+    of its own)."""
+    code = (
+        "import numpy\n"
+        "import lcorom\n"
+        "print(hasattr(numpy._core.multiarray, '_RUST_NUMPY_BORROW_CHECKING_API'))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "True"
+
+
 @pytest.mark.parametrize(
     "call",
     ["m.flutter()", "lcorom.hopf_normal_form(m)", "m.trace_eigenvalues(np.linspace(0.5, 2.0, 400))"],

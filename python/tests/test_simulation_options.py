@@ -72,5 +72,18 @@ def test_bad_outputs_and_method_raise_value_error(aerofoil):
         aerofoil.simulate(6.0, 1.0, alpha0=0.01, outputs=[])
     with pytest.raises(ValueError, match="method"):
         aerofoil.simulate(6.0, 1.0, alpha0=0.01, method="euler")
-    with pytest.raises(ValueError, match="gust"):
-        aerofoil.simulate(6.0, 1.0, gust=lcorom.OneMinusCosine(), method="BDF")
+
+
+def test_bdf_runs_gusts_and_honours_max_step(aerofoil):
+    """BDF takes a gust and `max_step` as RK45 does. Expected: RK45 at tight tolerance on
+    the same equations (the 1-cosine gust from rest below flutter)."""
+    gust = lcorom.OneMinusCosine(w0=0.05, length=20.0, t0=10.0)
+    t = np.linspace(0.0, 80.0, 81)
+    a = aerofoil.simulate(6.0, 80.0, gust=gust, t_eval=t, rtol=1e-11, atol=1e-13)
+    b = aerofoil.simulate(6.0, 80.0, gust=gust, t_eval=t, rtol=1e-9, atol=1e-12, method="BDF")
+    assert np.max(np.abs(a.alpha)) > 1e-3
+    assert np.max(np.abs(b.y - a.y)) < 1e-7
+    steps = aerofoil.simulate(6.0, 80.0, gust=gust, rtol=1e-9, atol=1e-12, method="BDF",
+                              max_step=0.25)
+    assert np.max(np.diff(steps.t)) <= 0.25 * (1 + 1e-12)
+    assert {10.0, 30.0} <= set(steps.t.tolist())

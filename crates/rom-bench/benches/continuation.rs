@@ -9,7 +9,7 @@ use rom_core::analysis::lco::{stable_branch, Control, FullOrderSim, SweepOptions
 use rom_core::analysis::orbit::{
     amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily,
 };
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
@@ -77,7 +77,17 @@ fn report(name: &str, fam: &dyn Family, ul: f64) -> OrbitBranch {
 fn continuation(c: &mut Criterion) {
     let af = common::subcritical();
     let ul = common::flutter_speed(&af);
-    let rom = Rom::build(&af, ul, &common::three_mode(), 5, 3, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &af,
+        ul,
+        &common::three_mode(),
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let (fom, red) = (ModelFamily::new(&af), RomFamily::new(&rom));
     let br = report("full order", &fom, ul);
     report("three-mode ROM", &red, ul);

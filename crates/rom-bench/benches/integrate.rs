@@ -7,7 +7,7 @@ use ode_solvers::{Dopri5, OutputType, SVector, System};
 use rom_core::integrate::simulation::simulate;
 use rom_core::integrate::simulation::Simulation;
 use rom_core::model::Residual;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Options, Theta};
 use std::hint::black_box;
 
@@ -88,7 +88,17 @@ fn integrate(c: &mut Criterion) {
         ("rom2", common::paper_modes(2)),
         ("rom3", common::three_mode()),
     ] {
-        let rom = Rom::build(&af, u_l, &modes, 5, 3, Method::Analytic).unwrap();
+        let rom = Rom::build(
+            &af,
+            u_l,
+            &modes,
+            RomOptions {
+                order: 5,
+                param_order: 3,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let (tr, _) = rom
             .simulate(&Simulation::new(u, T_END, &w0).t_eval(&[]).options(opts))
             .unwrap();

@@ -2,7 +2,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rom_core::rom::tensor::FdOptions;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Method, Rom, RomOptions};
 use std::time::Duration;
 
 #[path = "common.rs"]
@@ -23,7 +23,17 @@ fn rom_build(c: &mut Criterion) {
                     ("analytic", Method::Analytic),
                     ("fd", Method::FiniteDifference(FdOptions::default())),
                 ] {
-                    let rom = Rom::build(&af, u0, &modes, order, p, method).unwrap();
+                    let rom = Rom::build(
+                        &af,
+                        u0,
+                        &modes,
+                        RomOptions {
+                            order,
+                            param_order: p,
+                            method,
+                        },
+                    )
+                    .unwrap();
                     let id = format!("{name}/m{m}/K{order}/p{p}");
                     println!(
                         "{id}: residual evaluations {}, stored terms {}",
@@ -31,7 +41,19 @@ fn rom_build(c: &mut Criterion) {
                         rom.poly.len()
                     );
                     g.bench_function(BenchmarkId::from_parameter(&id), |b| {
-                        b.iter(|| Rom::build(&af, u0, &modes, order, p, method).unwrap())
+                        b.iter(|| {
+                            Rom::build(
+                                &af,
+                                u0,
+                                &modes,
+                                RomOptions {
+                                    order,
+                                    param_order: p,
+                                    method,
+                                },
+                            )
+                            .unwrap()
+                        })
                     });
                 }
             }
@@ -40,23 +62,67 @@ fn rom_build(c: &mut Criterion) {
     // The paper's three-mode ROM (q = 5) and a four-complex-mode ROM (q = 8), K = 5, p = 3.
     let fd = Method::FiniteDifference(FdOptions::default());
     let three = common::three_mode();
-    let rom = Rom::build(&af, u0, &three, 5, 3, fd).unwrap();
+    let rom = Rom::build(
+        &af,
+        u0,
+        &three,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            method: fd,
+        },
+    )
+    .unwrap();
     println!(
         "fd/three_mode/K5/p3: residual evaluations {}",
         rom.residual_evals
     );
     g.bench_function("fd/three_mode/K5/p3", |b| {
-        b.iter(|| Rom::build(&af, u0, &three, 5, 3, fd).unwrap())
+        b.iter(|| {
+            Rom::build(
+                &af,
+                u0,
+                &three,
+                RomOptions {
+                    order: 5,
+                    param_order: 3,
+                    method: fd,
+                },
+            )
+            .unwrap()
+        })
     });
     let chain = common::HopfChain;
     let modes = common::chain_modes(1.0);
-    let rom = Rom::build(&chain, 1.0, &modes, 5, 3, fd).unwrap();
+    let rom = Rom::build(
+        &chain,
+        1.0,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            method: fd,
+        },
+    )
+    .unwrap();
     println!(
         "fd/four_complex/K5/p3: residual evaluations {}",
         rom.residual_evals
     );
     g.bench_function("fd/four_complex/K5/p3", |b| {
-        b.iter(|| Rom::build(&chain, 1.0, &modes, 5, 3, fd).unwrap())
+        b.iter(|| {
+            Rom::build(
+                &chain,
+                1.0,
+                &modes,
+                RomOptions {
+                    order: 5,
+                    param_order: 3,
+                    method: fd,
+                },
+            )
+            .unwrap()
+        })
     });
     g.finish();
 }

@@ -2,7 +2,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rom_core::num_complex::Complex64 as C64;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use std::hint::black_box;
 
 #[path = "common.rs"]
@@ -13,7 +13,17 @@ fn rom_rhs(c: &mut Criterion) {
     let u0 = common::flutter_speed(&af);
     let mut g = c.benchmark_group("rom_rhs");
     for m in 1..=4 {
-        let rom = Rom::build(&af, u0, &common::paper_modes(m), 5, 3, Method::Analytic).unwrap();
+        let rom = Rom::build(
+            &af,
+            u0,
+            &common::paper_modes(m),
+            RomOptions {
+                order: 5,
+                param_order: 3,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let w0: Vec<f64> = (0..10).map(|i| 0.01 * (i as f64 + 1.0)).collect();
         let sys = rom.system(0.97 * u0, &w0, None).unwrap();
         let z: Vec<C64> = (0..m)

@@ -8,7 +8,7 @@ use rom_core::analysis::orbit::{Family, HopfPoint, Member, ModelFamily, RomFamil
 use rom_core::integrate::ode::{OdeSystem, Options};
 use rom_core::linalg::eigen::ModeSelector;
 use rom_core::num_complex::Complex64 as C64;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Aerofoil, AerofoilParams, Result};
 use std::cell::Cell;
 use std::time::Instant;
@@ -228,7 +228,17 @@ fn main() {
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
         ModeSelector::Near(C64::new(-0.03178, 0.0)),
     ];
-    let rom = Rom::build(&af, ul, &modes, 5, 3, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &af,
+        ul,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     kernels("full order", &ModelFamily::new(&af), 0.97 * ul);
     kernels("three-mode ROM", &RomFamily::new(&rom), 0.97 * ul);
     if std::env::args().any(|a| a == "--kernels") {

@@ -50,9 +50,11 @@ fn main() -> Result<()> {
         &model,
         hopf.u,
         &[ModeSelector::Critical],
-        3,
-        1,
-        Method::FiniteDifference(FdOptions::default()),
+        RomOptions {
+            order: 3,
+            param_order: 1,
+            method: Method::FiniteDifference(FdOptions::default()),
+        },
     )?;
 
     // The response from a small disturbance at u = 1.1 grows onto the limit cycle.

@@ -6,7 +6,7 @@
 mod chain;
 
 use rom_core::integrate::simulation::Simulation;
-use rom_core::linalg::shift_invert::{self, Options};
+use rom_core::linalg::shift_invert::{self, ShiftInvertOptions};
 use rom_core::num_complex::Complex64 as C64;
 use std::time::Instant;
 
@@ -16,7 +16,7 @@ fn main() {
     let what = args.get(2).map(String::as_str).unwrap_or("eigen");
     let ch = chain::Chain::new(m, 0.01);
     let n = m + chain::NA;
-    let o = Options::default();
+    let o = ShiftInvertOptions::default();
     let t = Instant::now();
     match what {
         "eigen" => {

@@ -22,11 +22,11 @@
 
 use rom_core::integrate::ode::OdeSystem;
 use rom_core::integrate::simulation::{Record, Simulation};
-use rom_core::linalg::shift_invert::{self, Linear, Options};
+use rom_core::linalg::shift_invert::{self, Linear, ShiftInvertOptions};
 use rom_core::model::{Output, Residual};
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::tensor::FdOptions;
-use rom_core::rom::{Method, Modes, Rom};
+use rom_core::rom::{Method, Modes, Rom, RomOptions};
 use rom_core::{analysis::lco, integrate::implicit, stability, Theta, Wing, WingParams};
 use std::time::Instant;
 
@@ -179,7 +179,7 @@ fn main() {
     put("n", n.to_string());
     put("setup_s", json_num(t));
     put("setup_mb", json_num(mem));
-    let o = Options::default();
+    let o = ShiftInvertOptions::default();
     let sigma = C64::new(0.0, r.frequency);
     if has("eigen") {
         let (e, t, mem) = measure(|| shift_invert::nearest(&w, r.u, 6, sigma, &o));
@@ -261,8 +261,18 @@ fn main() {
             state: FD_STEP,
             ..FdOptions::default()
         };
-        let (built, t, mem) =
-            measure(|| Rom::from_modes(&w, u_f, m, 5, 3, Method::FiniteDifference(fd)));
+        let (built, t, mem) = measure(|| {
+            Rom::from_modes(
+                &w,
+                u_f,
+                m,
+                RomOptions {
+                    order: 5,
+                    param_order: 3,
+                    method: Method::FiniteDifference(fd),
+                },
+            )
+        });
         let built = built.expect("FD build");
         put("rom_s", json_num(t));
         put("rom_mb", json_num(mem));

@@ -2,6 +2,7 @@
 
 /// Why an integration stopped before reaching its end time.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum Failure {
     /// A state component or a right-hand side became NaN or infinite.
     NonFinite,
@@ -69,58 +70,145 @@ impl std::fmt::Display for Message {
 impl std::error::Error for Message {}
 
 /// Errors of lcorom.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+///
+/// [`std::error::Error::source`] gives the operating system's [`std::io::Error`] of an
+/// [`Error::Io`] and the model's own error value of an [`Error::Residual`], each also in
+/// the message.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
 pub enum Error {
     /// An argument is outside its allowed range; `name` is the argument's name.
-    #[error("{name}: {reason}")]
     InvalidArgument { name: String, reason: String },
     /// Time integration failed at time `t`.
-    #[error("integration failed at t = {t:.6}: {failure}")]
     Integration { t: f64, failure: Failure },
     /// A selected mode cannot be scaled biorthonormally: its left and right eigenvectors are
     /// (numerically) orthogonal, as for a defective or repeated eigenvalue.
-    #[error(
-        "eigenvalue {lambda} is defective or repeated: |ψᴴφ| = {overlap:.3e} relative to |ψ||φ|"
-    )]
     DefectiveMode { lambda: String, overlap: f64 },
     /// The dense eigensolver did not converge.
-    #[error("the eigen-decomposition did not converge")]
     EigenFailed,
     /// A root search (e.g. for the flutter speed) found no sign change or did not converge.
-    #[error("{0}")]
     NotFound(String),
-    /// A file could not be read or written (the operating system's message).
-    #[error("{path}: {message}")]
-    Io { path: String, message: String },
+    /// A file could not be read or written: the operating system's error.
+    Io {
+        path: String,
+        source: std::sync::Arc<std::io::Error>,
+    },
     /// A file is not a valid lcorom file: damaged, foreign, or of a newer format version.
-    #[error("{path}: {reason}")]
     File { path: String, reason: String },
     /// The model's residual failed or returned non-finite values; `evaluation` is the index
     /// of the evaluation (within the batch or build that asked for it) and `t` the time of
     /// the run that asked for it, where known.
-    #[error("the residual failed{}{}: {cause}",
-        evaluation.map(|i| format!(" at evaluation {i}")).unwrap_or_default(),
-        t.map(|t| format!(" at t = {t}")).unwrap_or_default())]
     Residual {
         evaluation: Option<usize>,
         t: Option<f64>,
         cause: ModelError,
     },
     /// Memory for `what` (`bytes` bytes) could not be allocated.
-    #[error("out of memory: {what} needs {bytes} bytes")]
     OutOfMemory { what: String, bytes: usize },
+}
+
+impl std::fmt::Display for Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Error::InvalidArgument { name, reason } => write!(f, "{name}: {reason}"),
+            Error::Integration { t, failure } => {
+                write!(f, "integration failed at t = {t:.6}: {failure}")
+            }
+            Error::DefectiveMode { lambda, overlap } => write!(
+                f,
+                "eigenvalue {lambda} is defective or repeated: \
+                 |ψᴴφ| = {overlap:.3e} relative to |ψ||φ|"
+            ),
+            Error::EigenFailed => write!(f, "the eigen-decomposition did not converge"),
+            Error::NotFound(message) => f.write_str(message),
+            Error::Io { path, source } => write!(f, "{path}: {source}"),
+            Error::File { path, reason } => write!(f, "{path}: {reason}"),
+            Error::Residual {
+                evaluation,
+                t,
+                cause,
+            } => {
+                write!(f, "the residual failed")?;
+                if let Some(i) = evaluation {
+                    write!(f, " at evaluation {i}")?;
+                }
+                if let Some(t) = t {
+                    write!(f, " at t = {t}")?;
+                }
+                write!(f, ": {cause}")
+            }
+            Error::OutOfMemory { what, bytes } => {
+                write!(f, "out of memory: {what} needs {bytes} bytes")
+            }
+        }
+    }
+}
+
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Error::Io { source, .. } => Some(&**source),
+            Error::Residual { cause, .. } => Some(&*cause.cause),
+            _ => None,
+        }
+    }
+}
+
+/// Two errors are equal when they are the same variant with equal fields; two
+/// [`Error::Io`] compare the path, the [`std::io::ErrorKind`] and the message.
+impl PartialEq for Error {
+    fn eq(&self, other: &Self) -> bool {
+        use Error::*;
+        match (self, other) {
+            (InvalidArgument { name, reason }, InvalidArgument { name: n, reason: r }) => {
+                name == n && reason == r
+            }
+            (Integration { t, failure }, Integration { t: s, failure: g }) => {
+                t == s && failure == g
+            }
+            (
+                DefectiveMode { lambda, overlap },
+                DefectiveMode {
+                    lambda: l,
+                    overlap: o,
+                },
+            ) => lambda == l && overlap == o,
+            (EigenFailed, EigenFailed) => true,
+            (NotFound(a), NotFound(b)) => a == b,
+            (Io { path, source }, Io { path: p, source: s }) => {
+                path == p && source.kind() == s.kind() && source.to_string() == s.to_string()
+            }
+            (File { path, reason }, File { path: p, reason: r }) => path == p && reason == r,
+            (
+                Residual {
+                    evaluation,
+                    t,
+                    cause,
+                },
+                Residual {
+                    evaluation: e,
+                    t: s,
+                    cause: c,
+                },
+            ) => evaluation == e && t == s && cause == c,
+            (OutOfMemory { what, bytes }, OutOfMemory { what: w, bytes: b }) => {
+                what == w && bytes == b
+            }
+            _ => false,
+        }
+    }
 }
 
 /// A vector of `len` zeros, or [`Error::OutOfMemory`] naming `what` when the allocation
 /// fails (a size a user controls must not abort the process).
-pub fn try_zeros(len: usize, what: &str) -> Result<Vec<f64>> {
+pub(crate) fn try_zeros(len: usize, what: &str) -> Result<Vec<f64>> {
     let mut v = try_with_capacity(len, what)?;
     v.resize(len, 0.0);
     Ok(v)
 }
 
 /// An empty vector with room for `len` elements, or [`Error::OutOfMemory`] naming `what`.
-pub fn try_with_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
+pub(crate) fn try_with_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
     let mut v = Vec::new();
     v.try_reserve_exact(len).map_err(|_| Error::OutOfMemory {
         what: what.into(),
@@ -130,6 +218,14 @@ pub fn try_with_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
 }
 
 impl Error {
+    /// An [`Error::Io`] on `path` from the operating system's error.
+    pub fn io(path: impl Into<String>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source: std::sync::Arc::new(source),
+        }
+    }
+
     /// An [`Error::InvalidArgument`] naming the argument.
     pub fn invalid(name: impl Into<String>, reason: impl Into<String>) -> Self {
         Error::InvalidArgument {
@@ -222,8 +318,8 @@ impl Error {
     }
 }
 
-/// Result with the crate's [`Error`].
-pub type Result<T> = std::result::Result<T, Error>;
+/// Result with the crate's [`Error`] by default.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// `Ok(x)` when `x` is finite, else an [`Error::InvalidArgument`] naming it.
 pub fn finite(name: &str, x: f64) -> Result<f64> {
@@ -235,7 +331,7 @@ pub fn finite(name: &str, x: f64) -> Result<f64> {
 }
 
 /// `Ok(x)` when `x` is finite and strictly positive.
-pub fn positive(name: &str, x: f64) -> Result<f64> {
+pub(crate) fn positive(name: &str, x: f64) -> Result<f64> {
     if x.is_finite() && x > 0.0 {
         Ok(x)
     } else {
@@ -247,7 +343,7 @@ pub fn positive(name: &str, x: f64) -> Result<f64> {
 }
 
 /// `Ok(x)` when `x` is finite and not negative.
-pub fn non_negative(name: &str, x: f64) -> Result<f64> {
+pub(crate) fn non_negative(name: &str, x: f64) -> Result<f64> {
     if x.is_finite() && x >= 0.0 {
         Ok(x)
     } else {
@@ -259,7 +355,7 @@ pub fn non_negative(name: &str, x: f64) -> Result<f64> {
 }
 
 /// `Ok(())` when `v` has length `n` and only finite entries.
-pub fn finite_vector(name: &str, v: &[f64], n: usize) -> Result<()> {
+pub(crate) fn finite_vector(name: &str, v: &[f64], n: usize) -> Result<()> {
     if v.len() != n {
         return Err(Error::invalid(
             name,
@@ -298,4 +394,42 @@ pub(crate) fn form_shapes(
     out: &[num_complex::Complex64],
 ) -> bool {
     args.len() == k && out.len() == n && args.iter().all(|a| a.len() == n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::error::Error as _;
+
+    #[derive(Debug)]
+    struct Mine(u32);
+
+    impl std::fmt::Display for Mine {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "mine {}", self.0)
+        }
+    }
+
+    impl std::error::Error for Mine {}
+
+    /// `source()` gives back the model's own error value as itself and the operating
+    /// system's error with its kind; an error of lcorom's own has none.
+    #[test]
+    fn sources_are_the_models_error_and_the_operating_systems() {
+        let e = Error::from_model(Mine(7)).at_time(1.5);
+        let mine = e.source().and_then(|s| s.downcast_ref::<Mine>());
+        assert_eq!(mine.map(|m| m.0), Some(7));
+        assert_eq!(e.to_string(), "the residual failed at t = 1.5: mine 7");
+
+        let path = "/nonexistent/lcorom";
+        let e = Error::io(path, std::fs::File::open(path).unwrap_err());
+        let os = e.source().and_then(|s| s.downcast_ref::<std::io::Error>());
+        assert_eq!(os.map(|s| s.kind()), Some(std::io::ErrorKind::NotFound));
+        assert!(e.to_string().starts_with(path), "{e}");
+        assert_eq!(e.clone(), e);
+        let elsewhere = Error::io("/elsewhere", std::fs::File::open(path).unwrap_err());
+        assert_ne!(e, elsewhere);
+
+        assert!(Error::invalid("x", "must be positive").source().is_none());
+    }
 }

@@ -33,11 +33,12 @@
 //!   ([`analysis::rom_check`]).
 //!
 //! ```
-//! use rom_core::{linalg::eigen, analysis::lco, rom::{Method, Rom}, Aerofoil, AerofoilParams, Simulation};
+//! use rom_core::{linalg::eigen, analysis::lco, rom::{Rom, RomOptions}, Aerofoil, AerofoilParams, Simulation};
 //! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
 //! let flutter = eigen::flutter(&af, 1.0, 20.0)?;
 //! assert!((flutter.u - 6.2851).abs() < 1e-4);
-//! let rom = Rom::build(&af, flutter.u, &[eigen::ModeSelector::Critical], 5, 3, Method::Analytic)?;
+//! // Quintic in the modal coordinates, cubic in ū − ū₀, from the analytic forms.
+//! let rom = Rom::build(&af, flutter.u, &[eigen::ModeSelector::Critical], RomOptions::default())?;
 //! let mut w0 = vec![0.0; 10];
 //! w0[1] = 5f64.to_radians();
 //! let t: Vec<f64> = (0..=3000).map(|k| k as f64).collect();
@@ -63,7 +64,7 @@ pub use num_complex;
 
 pub use error::{Error, Failure, Result};
 pub use integrate::ode::{Options, Stats, Trajectory};
-pub use integrate::simulation::{Record, Simulation};
+pub use integrate::simulation::{Integrator, Record, Simulation};
 pub use model::{Residual, Theta};
 pub use models::aerofoil::{Aerofoil, AerofoilParams, PitchDamping};
 pub use models::gust::Gust;
@@ -82,11 +83,11 @@ pub mod prelude {
     pub use crate::analysis::lco::{self, AmplitudeOptions, Control, Simulator, SweepOptions};
     pub use crate::error::{Error, Result};
     pub use crate::integrate::ode::{Options, Trajectory};
-    pub use crate::integrate::simulation::{Record, Simulation};
+    pub use crate::integrate::simulation::{Integrator, Record, Simulation};
     pub use crate::linalg::eigen::{self, ModeSelector};
     pub use crate::model::{Output, Residual, Theta};
     pub use crate::models::aerofoil::{Aerofoil, AerofoilParams};
     pub use crate::models::gust::Gust;
     pub use crate::rom::tensor::FdOptions;
-    pub use crate::rom::{Method, Modes, Rom};
+    pub use crate::rom::{Method, Modes, Rom, RomOptions};
 }

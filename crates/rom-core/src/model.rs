@@ -385,6 +385,7 @@ pub type SparseDescriptor = (SparseColMat<usize, f64>, SparseColMat<usize, f64>)
 /// give it; every analysis takes the path its size and this allow (dense below a few
 /// dozen states, sparse LU and shift-invert above).
 #[derive(Debug, Clone)]
+#[non_exhaustive]
 pub enum LinearPart {
     /// Nothing is known: lcorom differences the residual along each unit vector (dense,
     /// 2n evaluations; small models only).

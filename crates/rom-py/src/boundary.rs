@@ -8,7 +8,7 @@ use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rom_core::analysis::boundary::{self, BoundaryOptions, BoundaryPoint, Member};
+use rom_core::analysis::boundary::{self, BoundaryOptions, BoundaryPoint, SharedModel};
 use rom_core::analysis::normal_form;
 
 /// The flutter boundary: arrays along the Hopf curve and its special points.
@@ -145,10 +145,10 @@ pub fn _flutter_boundary(
         step,
         max_step,
         max_points,
-        normal_form: normal_form::Options::default(),
+        normal_form: normal_form::NormalFormOptions::default(),
         ..Default::default()
     };
-    let member = |p: f64| -> rom_core::Result<Member> {
+    let member = |p: f64| -> rom_core::Result<SharedModel> {
         Python::attach(|py| {
             let m = family.call1(py, (p,)).map_err(callback)?;
             let m = m.bind(py).cast::<PyModel>().map_err(|_| {

@@ -77,8 +77,20 @@ pub(crate) fn py_err(e: Error) -> PyErr {
     }
 }
 
+/// Loads numpy's C API and rust-numpy's borrow-checking capsule. Each is loaded once per
+/// process at its first use, and a load that fails (a Ctrl-C pending at that moment makes the
+/// import it runs raise) is a panic in rust-numpy; loading both at import keeps every later
+/// call from being the first.
+fn load_numpy_api(py: Python<'_>) -> PyResult<()> {
+    use numpy::{PyArray1, PyArrayMethods};
+    let probe = PyArray1::<f64>::zeros(py, 1, false);
+    drop(probe.try_readwrite()?);
+    Ok(())
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    load_numpy_api(m.py())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("IntegrationError", m.py().get_type::<IntegrationError>())?;
     m.add_class::<models::PyModel>()?;

@@ -11,7 +11,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::PyClassInitializer;
 use rom_core::analysis::lco::{self, FullOrderSim, Simulator};
-use rom_core::integrate::simulation::{Record, Simulation};
+use rom_core::integrate::simulation::{Integrator, Record, Simulation};
 use rom_core::linalg::eigen::{self, Eigen};
 use rom_core::model::{self, initial_forcing_for, Output, Residual};
 use rom_core::Gust;
@@ -695,7 +695,7 @@ impl PyModel {
     /// bounds the step, and steps end on the gust's breakpoints. `outputs` (names of
     /// states or outputs) records only those rows in `y` instead of every state. `method`
     /// is ``"RK45"`` (Dormand–Prince, explicit) or ``"BDF"`` (implicit, with sparse LU, for
-    /// stiff models such as a finely discretised wing; no gust, `max_step` ignored).
+    /// stiff models such as a finely discretised wing), with the same options.
     /// `max_steps` (default 2,000,000) bounds the steps taken, accepted and rejected.
     /// Raises `IntegrationError` on divergence, numerical failure or the step limit; Ctrl-C
     /// interrupts.
@@ -727,9 +727,9 @@ impl PyModel {
         let m = &*self.inner;
         let args = SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?
             .outputs(&FullOrderSim(m), outputs)?;
-        let implicit = match method {
-            "RK45" | "rk45" => false,
-            "BDF" | "bdf" => true,
+        let integrator = match method {
+            "RK45" | "rk45" => Integrator::Rk45,
+            "BDF" | "bdf" => Integrator::Bdf,
             _ => {
                 return Err(PyValueError::new_err(format!(
                     "method: must be \"RK45\" or \"BDF\", got {method:?}"
@@ -739,12 +739,7 @@ impl PyModel {
         let g = gust.as_ref().map(|g| g.inner.clone());
         let sim = args.simulation(u, &w0, g.as_ref());
         let tr = interruptible(py, None, |cancel| {
-            let sim = sim.cancel(cancel);
-            if implicit {
-                rom_core::integrate::implicit::simulate(m, &sim)
-            } else {
-                rom_core::integrate::simulation::simulate(m, &sim)
-            }
+            rom_core::integrate::simulation::simulate(m, &sim.integrator(integrator).cancel(cancel))
         })?;
         PySolution::new(py, tr, args.row_names(names), None, &[])
     }

@@ -5,7 +5,7 @@ use num_complex::Complex64 as C64;
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use rom_core::analysis::normal_form::{self, FormsMethod, NormalForm, Options};
+use rom_core::analysis::normal_form::{self, FormsMethod, NormalForm, NormalFormOptions};
 
 /// The Hopf normal form ż = iωz + c₁z|z|² + c₂z|z|⁴ at a flutter point ū₀.
 ///
@@ -212,7 +212,7 @@ pub fn hopf_normal_form(
     if let Some(u) = u {
         crate::convert::scalar("u", u)?;
     }
-    let opts = Options {
+    let opts = NormalFormOptions {
         method,
         fd_step,
         degenerate_tol,

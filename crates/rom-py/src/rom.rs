@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use rom_core::linalg::eigen::ModeSelector;
 use rom_core::rom::tensor::{EvalPoint, Evaluations, FdOptions, Projection};
-use rom_core::rom::{FdBuild, Method, Modes, Rom};
+use rom_core::rom::{FdBuild, Method, Modes, Rom, RomOptions};
 use std::sync::Arc;
 
 /// Parses `modes`: "critical", or a sequence of "critical" and eigenvalue targets.
@@ -143,7 +143,16 @@ fn build_on(
                 ));
             }
             let rom = crate::run::released(py, || {
-                Rom::from_modes(&*inner, u0, modes, order, param_order, method)
+                Rom::from_modes(
+                    &*inner,
+                    u0,
+                    modes,
+                    RomOptions {
+                        order,
+                        param_order,
+                        method,
+                    },
+                )
             })?;
             return Ok(PyRom {
                 inner: Arc::new(rom),

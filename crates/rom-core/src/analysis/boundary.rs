@@ -20,7 +20,7 @@ use num_complex::Complex64 as C64;
 use std::sync::Arc;
 
 /// One member of a model family.
-pub type Member = Arc<dyn Residual + Send + Sync>;
+pub type SharedModel = Arc<dyn Residual + Send + Sync>;
 
 /// Settings of [`flutter_boundary`].
 #[derive(Debug, Clone)]
@@ -37,7 +37,7 @@ pub struct BoundaryOptions {
     /// At most this many points.
     pub max_points: usize,
     /// Normal form at each point.
-    pub normal_form: normal_form::Options,
+    pub normal_form: normal_form::NormalFormOptions,
 }
 
 impl Default for BoundaryOptions {
@@ -48,7 +48,7 @@ impl Default for BoundaryOptions {
             max_step: 0.1,
             min_step: 1e-5,
             max_points: 200,
-            normal_form: normal_form::Options::default(),
+            normal_form: normal_form::NormalFormOptions::default(),
         }
     }
 }
@@ -67,6 +67,7 @@ pub struct BoundaryPoint {
 
 /// What a special point of the curve is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum SpecialKind {
     /// l₁ = 0: the flutter turns from supercritical to subcritical; l₂ decides there.
     Bautin,
@@ -117,7 +118,7 @@ struct State {
 }
 
 struct Curve<'a> {
-    family: &'a (dyn Fn(f64) -> Result<Member> + Sync),
+    family: &'a (dyn Fn(f64) -> Result<SharedModel> + Sync),
     scale: [f64; 2],
     ctl: &'a Control<'a>,
 }
@@ -225,7 +226,7 @@ impl Curve<'_> {
     }
 
     /// The boundary point of a state: its normal form at that member of the family.
-    fn point(&self, s: &State, opts: &normal_form::Options) -> Result<BoundaryPoint> {
+    fn point(&self, s: &State, opts: &normal_form::NormalFormOptions) -> Result<BoundaryPoint> {
         let (u, p) = (self.unscale(s.x).0, s.p);
         let m = (self.family)(p)?;
         let nf: NormalForm = normal_form::hopf(&*m, u, opts, &Control::default())?;
@@ -261,7 +262,7 @@ fn nearest(model: &dyn Residual, u: f64, sigma: C64) -> Result<C64> {
         u,
         1,
         &[sigma.im],
-        &crate::linalg::shift_invert::Options::default(),
+        &crate::linalg::shift_invert::ShiftInvertOptions::default(),
     )?;
     Ok(e.values[0])
 }
@@ -274,7 +275,7 @@ fn nearest(model: &dyn Residual, u: f64, sigma: C64) -> Result<C64> {
 /// along the step where l₁ changes sign, folds by the secant method on the tangent's
 /// p component; `ctl` is told the points done and can cancel between evaluations.
 pub fn flutter_boundary(
-    family: &(dyn Fn(f64) -> Result<Member> + Sync),
+    family: &(dyn Fn(f64) -> Result<SharedModel> + Sync),
     p_range: (f64, f64),
     opts: &BoundaryOptions,
     ctl: &Control<'_>,

@@ -137,6 +137,7 @@ pub struct BranchPoint {
 
 /// Kinds of bifurcation of cycles detected along a branch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum BifurcationKind {
     /// Fold (saddle-node) of cycles: dū/ds changes sign, a multiplier passes +1.
     Fold,
@@ -178,6 +179,7 @@ pub struct Bifurcation {
 
 /// Why the continuation ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub enum StopReason {
     /// The branch reached a bound of the ū range (the last orbit lies on it).
     ParameterBound(f64),

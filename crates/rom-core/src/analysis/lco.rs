@@ -16,6 +16,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// What a response did by its end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Status {
     /// The oscillation died out: amplitude 0.
     Decayed,
@@ -389,7 +390,8 @@ pub use crate::model::Control;
 /// // The supercritical aerofoil (β₃ = 3) beyond its flutter speed 6.2851: an LCO whose
 /// // amplitude grows with ū.
 /// let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
-/// let rom = Rom::build(&af, 6.2851, &[ModeSelector::Critical], 3, 1, Method::Analytic)?;
+/// let cubic = RomOptions { order: 3, param_order: 1, ..Default::default() };
+/// let rom = Rom::build(&af, 6.2851, &[ModeSelector::Critical], cubic)?;
 /// let mut w0 = vec![0.0; 10];
 /// w0[1] = 5f64.to_radians();
 /// let pitch = lco::probe(&rom, "alpha")?;

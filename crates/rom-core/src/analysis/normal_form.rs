@@ -91,6 +91,7 @@ pub const DEGENERATE_TOL: f64 = 1e-6;
 
 /// Where the forms B–E come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum FormsMethod {
     /// The model's analytic forms when it has them, otherwise finite differences.
     Auto,
@@ -102,7 +103,7 @@ pub enum FormsMethod {
 
 /// Settings of the normal-form computation.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Options {
+pub struct NormalFormOptions {
     /// Where the forms come from.
     pub method: FormsMethod,
     /// Finite-difference step. `None`: for a full-order model, the best-agreeing of the
@@ -114,9 +115,9 @@ pub struct Options {
     pub degenerate_tol: f64,
 }
 
-impl Default for Options {
+impl Default for NormalFormOptions {
     fn default() -> Self {
-        Options {
+        NormalFormOptions {
             method: FormsMethod::Auto,
             fd_step: None,
             degenerate_tol: DEGENERATE_TOL,
@@ -933,7 +934,7 @@ fn normal_form<M: Residual + ?Sized>(
     model: &M,
     u: f64,
     plan: &FormsPlan,
-    opts: &Options,
+    opts: &NormalFormOptions,
     lift: Option<&Lift<'_>>,
     gains: impl Fn(&[C64]) -> Vec<(String, f64)>,
     ctl: &crate::model::Control<'_>,
@@ -1025,7 +1026,7 @@ fn normal_form<M: Residual + ?Sized>(
 pub fn hopf<M: Residual + ?Sized>(
     model: &M,
     u: f64,
-    opts: &Options,
+    opts: &NormalFormOptions,
     ctl: &crate::model::Control<'_>,
 ) -> Result<NormalForm> {
     let u = model.check_u(u)?;
@@ -1070,7 +1071,7 @@ pub fn hopf<M: Residual + ?Sized>(
 pub fn hopf_rom(
     rom: &Rom,
     u: f64,
-    opts: &Options,
+    opts: &NormalFormOptions,
     ctl: &crate::model::Control<'_>,
 ) -> Result<NormalForm> {
     if opts.method == FormsMethod::Analytic {

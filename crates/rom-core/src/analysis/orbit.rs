@@ -947,7 +947,7 @@ mod tests {
         // (rounding, ε‖f‖/h ≈ 1e-13, is negligible above 1e-10).
         use crate::linalg::eigen::ModeSelector;
         use crate::models::aerofoil::{Aerofoil, AerofoilParams};
-        use crate::rom::Method;
+        use crate::rom::RomOptions;
         let af = Aerofoil::new(AerofoilParams {
             beta3: -3.0,
             beta5: 20.0,
@@ -960,7 +960,17 @@ mod tests {
             ModeSelector::Near(C64::new(-0.0438, 0.0759)),
             ModeSelector::Near(C64::new(-0.03178, 0.0)),
         ];
-        let rom = Rom::build(&af, ul, &modes, 5, 3, Method::Analytic).unwrap();
+        let rom = Rom::build(
+            &af,
+            ul,
+            &modes,
+            RomOptions {
+                order: 5,
+                param_order: 3,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let fam = RomFamily::new(&rom);
         let n = fam.dim();
         let u = 0.95 * ul;

@@ -45,7 +45,7 @@
 //! use std::sync::atomic::AtomicBool;
 //! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
 //! let uf = eigen::flutter(&af, 1.0, 20.0)?.u;
-//! let rom = Rom::build(&af, uf, &[ModeSelector::Critical], 5, 3, Method::Analytic)?;
+//! let rom = Rom::build(&af, uf, &[ModeSelector::Critical], RomOptions::default())?;
 //! // The full-order residuals along the ROM's orbit, evaluated here in-process.
 //! let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| af.residual_batch(w, th, out);
 //! let never = AtomicBool::new(false);
@@ -62,7 +62,7 @@ use crate::analysis::orbit::{self, Family, Member, OrbitOptions, RomFamily};
 use crate::error::{Error, Result};
 use crate::integrate::ode::{OdeSystem, Problem};
 use crate::model::{Output, Residual, Theta};
-use crate::rom::Rom;
+use crate::rom::{Rom, RomOptions};
 use faer::Mat;
 use num_complex::Complex64 as C64;
 use std::f64::consts::PI;
@@ -796,7 +796,7 @@ fn pool<M: Residual + ?Sized>(
         return crate::linalg::eigen::eigen(model, u0);
     }
     let linear = crate::linalg::shift_invert::linear(model, u0)?;
-    let opts = crate::linalg::shift_invert::Options::default();
+    let opts = crate::linalg::shift_invert::ShiftInvertOptions::default();
     let n = model.dim();
     let mut found: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = Vec::new();
     for m in 0..=harmonics {
@@ -890,7 +890,16 @@ fn build_trial<M: Residual + ?Sized>(
         )
         .collect();
     let modes = crate::rom::Modes::select(model, u0, &selectors)?;
-    Rom::from_modes(model, u0, modes, opts.order, opts.param_order, method)
+    Rom::from_modes(
+        model,
+        u0,
+        modes,
+        RomOptions {
+            order: opts.order,
+            param_order: opts.param_order,
+            method,
+        },
+    )
 }
 
 /// The trial set `eigenvalues`: built at ū₀ and checked at every ū of `us`.

@@ -20,9 +20,9 @@
 //! wing's velocity rows), so that each step costs O(n) at any size.
 
 use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
-use crate::integrate::ode::{check_t_eval, OdeSystem, Stats, Trajectory};
+use crate::integrate::ode::{check_t_eval, End, OdeSystem, Stats, Trajectory};
 use crate::integrate::simulation::{FullOrder, Simulation};
-use crate::model::{LinearPart, Residual, Theta};
+use crate::model::{LinearPart, Residual};
 use diffsol::{
     FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, LinearOp, Matrix,
     OdeBuilder, OdeEquations, OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op,
@@ -37,9 +37,7 @@ type V = FaerVec<f64>;
 
 /// The full-order system as diffsol equations.
 struct Equations<'m> {
-    model: &'m dyn Residual,
     sys: &'m dyn OdeSystem,
-    theta: Theta,
     w0: Vec<f64>,
     sparsity: SymbolicSparseColMat<usize>,
     coloring: JacobianColoring<M>,
@@ -180,9 +178,9 @@ impl diffsol::NonLinearOp for Rhs<'_, '_> {
 }
 
 impl diffsol::NonLinearOpJacobian for Rhs<'_, '_> {
-    fn jac_mul_inplace(&self, x: &V, _t: f64, v: &V, y: &mut V) {
+    fn jac_mul_inplace(&self, x: &V, t: f64, v: &V, y: &mut V) {
         let e = self.0;
-        y.for_each_batch_host([x, v], |y, [x, v], _| match e.model.jvp(x, e.theta, v, y) {
+        y.for_each_batch_host([x, v], |y, [x, v], _| match e.sys.jvp(t, x, v, y) {
             Ok(()) => e.times_mass(y),
             Err(err) => e.fail(err, y),
         });
@@ -269,15 +267,29 @@ fn pattern<S: Residual + ?Sized>(
     Ok(nz)
 }
 
-/// Integrates the full-order model as `sim` asks (no gust) with the BDF method, at the
-/// tolerances, step limit and divergence guard of `sim.options` (its step-size settings
-/// do not apply), returning what `sim.record` names at `sim.t_eval` or at every step. `stats.accepted` counts steps,
-/// `stats.rejected` the error-test and Newton failures, `stats.nfev` right-hand sides
-/// (the Jacobian-vector products of the Jacobian evaluations not included).
+/// Integrates the full-order model as `sim` asks with the BDF method, at the tolerances,
+/// largest step, step limit and divergence guard of `sim.options` (`first_step` does not
+/// apply: diffsol chooses the first step), returning what `sim.record` names at
+/// `sim.t_eval` or at every step. Steps end on the gust's breakpoints, and the method
+/// restarts there from first order with the derivative of the right limit, as the
+/// explicit integrator does. `stats.accepted` counts steps, `stats.rejected` the
+/// error-test and Newton failures, `stats.nfev` right-hand sides (the Jacobian-vector
+/// products of the Jacobian evaluations not included).
 ///
-/// Fails with [`Error::Integration`] when the state leaves the divergence guard, becomes non-finite or the step size collapses, and with the
-/// model's [`Error::Residual`] when its residual fails.
+/// Fails with [`Error::Integration`] when the state leaves the divergence guard, becomes
+/// non-finite or the step size collapses, and with the model's [`Error::Residual`] when
+/// its residual fails.
 pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result<Trajectory> {
+    simulate_watched(model, sim, &mut |_, _| false)
+}
+
+/// As [`simulate`], calling `watch(t, recorded)` after every step; the run ends there,
+/// keeping what it has computed ([`End::Stopped`]), when it returns `true`.
+pub fn simulate_watched<S: Residual + ?Sized>(
+    model: &S,
+    sim: &Simulation<'_>,
+    watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+) -> Result<Trajectory> {
     let n = model.dim();
     let (u, t_end, w0, t_eval) = (sim.u, sim.t_end, sim.w0, sim.t_eval);
     let opts = &sim.options;
@@ -285,20 +297,14 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
     positive("t_end", t_end)?;
     finite_vector("w0", w0, n)?;
     sim.check_record(n)?;
-    if sim.gust.is_some() {
-        return Err(Error::invalid(
-            "gust",
-            "the implicit integrator runs responses without a gust; use the explicit one",
-        ));
-    }
     if let Some(te) = t_eval {
         check_t_eval(te, 0.0, t_end)?;
         non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
     }
-    let sys = FullOrder::new(model, u, w0, None)?;
+    let sys = FullOrder::new(model, u, w0, sim.gust)?;
     // A failure on a non-finite state after the residual returned non-finite values at a
     // finite state is the residual's (see `FullOrder::blame`).
-    let run = || -> Result<Trajectory> {
+    let mut run = || -> Result<Trajectory> {
         let descriptor = match crate::linalg::jacobian::resolved_linear_part(model, u)? {
             LinearPart::Descriptor(e, a) => Some((e, a)),
             _ => None,
@@ -320,11 +326,8 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
         >>::try_from_indices(n, n, nz.clone())
         .map_err(|e| Error::residual(format!("sparsity pattern: {e}")))?;
         let coloring = JacobianColoring::new(&sparsity, &nz, ctx);
-        let wrapped = Wrap(model);
         let eqn = Equations {
-            model: &wrapped,
             sys: &sys,
-            theta: Theta::at(u),
             w0: w0.to_vec(),
             sparsity,
             coloring,
@@ -349,12 +352,23 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
                 .take()
                 .unwrap_or(fail(0.0, Failure::NonFinite))
         })?;
+        // Stops: the gust's breakpoints inside (0, t_end), then t_end.
+        let mut stops: Vec<f64> = sys
+            .breakpoints()
+            .into_iter()
+            .filter(|&b| b > 0.0 && b < t_end)
+            .collect();
+        stops.sort_by(f64::total_cmp);
+        stops.dedup();
+        stops.push(t_end);
+        let mut next_stop = 0;
         solver
-            .set_stop_time(t_end)
+            .set_stop_time(stops[0])
             .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
 
         let guard = opts.divergence_guard;
         let (mut ts, mut ys) = (Vec::new(), Vec::new());
+        let mut recorded = Vec::with_capacity(sim.recorded_len(n));
         let mut next_out = 0;
         if let Some(te) = t_eval {
             while next_out < te.len() && te[next_out] <= 0.0 {
@@ -366,17 +380,18 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
             ts.push(0.0);
             sim.record.push(w0, &mut ys);
         }
+        let mut right_limit = vec![0.0; n];
         loop {
             let step = solver.step();
             if let Some(e) = eqn.error.borrow_mut().take() {
                 return Err(e);
             }
             let state = solver.state();
-            let t = state.t;
+            let (t, h) = (state.t, state.h);
             let reason = step.map_err(|_| {
                 let y = state.y.clone_as_vec();
                 if y.iter().all(|v| v.is_finite()) {
-                    fail(t, Failure::StepUnderflow { h: state.h })
+                    fail(t, Failure::StepUnderflow { h })
                 } else {
                     fail(t, Failure::NonFinite)
                 }
@@ -406,20 +421,25 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
                 }
             }
             let st = solver.get_statistics();
-            if matches!(reason, OdeSolverStopReason::TstopReached) || t >= t_end {
-                let stats = Stats {
-                    nfev: eqn.nfev.get(),
-                    accepted: st.number_of_steps,
-                    rejected: st.number_of_error_test_failures
-                        + st.number_of_nonlinear_solver_fails,
-                };
+            let stats = Stats {
+                nfev: eqn.nfev.get(),
+                accepted: st.number_of_steps,
+                rejected: st.number_of_error_test_failures + st.number_of_nonlinear_solver_fails,
+            };
+            let reached = matches!(reason, OdeSolverStopReason::TstopReached);
+            let at_stop = reached && t == stops[next_stop];
+            let done = (at_stop && next_stop + 1 == stops.len()) || t >= t_end;
+            recorded.clear();
+            sim.record.push(&y, &mut recorded);
+            let stopped = !done && watch(t, &recorded);
+            if done || stopped {
                 return Ok(Trajectory {
                     t: ts,
                     y: ys,
                     n: sim.recorded_len(n),
                     stats,
                     events: Vec::new(),
-                    end: crate::integrate::ode::End::Completed,
+                    end: if done { End::Completed } else { End::Stopped },
                 });
             }
             if st.number_of_steps >= opts.max_steps {
@@ -433,22 +453,29 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
             if sim.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 return Err(fail(t, Failure::Interrupted));
             }
+            if at_stop {
+                // A breakpoint: the input may jump, so the method restarts from first order
+                // with the right limit's derivative (diffsol re-initialises a modified state).
+                sys.rhs(t, &y, &mut right_limit)?;
+                next_stop += 1;
+                let dy = solver.state_mut().dy;
+                dy.for_each_batch_host([], |d, [], _| d.copy_from_slice(&right_limit));
+            }
+            // The next step ends at the next stop or after at most `max_step`: a stop closer
+            // than the step diffsol proposes shortens that step to land on it.
+            let stop = stops[next_stop];
+            let cap = t + opts.max_step;
+            let proposed = solver.state().h;
+            if cap < stop && t + proposed > cap {
+                solver
+                    .set_stop_time(cap)
+                    .map_err(|e| Error::invalid("max_step", format!("{e}")))?;
+            } else if reached {
+                solver
+                    .set_stop_time(stop)
+                    .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
+            }
         }
     };
     run().map_err(|e| sys.blame(e))
-}
-
-/// A `Residual` as a trait object.
-struct Wrap<'a, S: Residual + ?Sized>(&'a S);
-
-impl<S: Residual + ?Sized> Residual for Wrap<'_, S> {
-    fn dim(&self) -> usize {
-        self.0.dim()
-    }
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
-        self.0.residual(w, theta, out)
-    }
-    fn jvp(&self, w: &[f64], theta: Theta, v: &[f64], out: &mut [f64]) -> Result<()> {
-        self.0.jvp(w, theta, v, out)
-    }
 }

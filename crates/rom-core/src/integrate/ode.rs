@@ -556,7 +556,10 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
 
     /// A stepper positioned at (t₀, y₀), for stepping one accepted step at a time.
     pub fn stepper(&self) -> Result<Stepper<'a, S>> {
-        Stepper::new(self)
+        if let Some(te) = self.t_eval {
+            check_t_eval(te, self.t0, self.t_end)?;
+        }
+        Stepper::new(self.system, self.t0, self.y0, self.t_end, self.options)
     }
 
     /// Integrates to `t_end` (see [`Problem::solve_with`]).
@@ -815,19 +818,15 @@ pub struct Stepper<'a, S: ?Sized> {
 }
 
 impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
-    fn new(p: &Problem<'a, S>) -> Result<Self> {
-        let opts = p.options;
+    /// A stepper for ẏ = f(t, y) positioned at (`t0`, `y0`), ending at `t_end`; it keeps its
+    /// own copy of y₀ and borrows only the system.
+    pub fn new(sys: &'a S, t0: f64, y0: &[f64], t_end: f64, opts: Options) -> Result<Self> {
         opts.validate()?;
-        let sys = p.system;
         let n = sys.dim();
-        let (t0, t_end) = (p.t0, p.t_end);
         finite("t0", t0)?;
         finite("t_end", t_end)?;
         non_negative("t_end - t0", t_end - t0)?;
-        crate::error::finite_vector("y0", p.y0, n)?;
-        if let Some(te) = p.t_eval {
-            check_t_eval(te, t0, t_end)?;
-        }
+        crate::error::finite_vector("y0", y0, n)?;
         let mut bps: Vec<f64> = sys
             .breakpoints()
             .into_iter()
@@ -843,9 +842,9 @@ impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
             bps,
             next_bp: 0,
             t: t0,
-            y: p.y0.to_vec(),
+            y: y0.to_vec(),
             t_prev: t0,
-            y_prev: p.y0.to_vec(),
+            y_prev: y0.to_vec(),
             k: (0..7)
                 .map(|_| try_zeros(n, "the integrator's stages"))
                 .collect::<Result<_>>()?,
@@ -1196,6 +1195,23 @@ mod tests {
         }
         assert_eq!(k + 1, tr.t.len());
         assert_eq!(st.stats(), tr.stats);
+    }
+
+    #[test]
+    fn a_stepper_keeps_its_own_initial_state() {
+        // Built from a y₀ that is gone before the first step (it compiles only because the
+        // stepper borrows nothing but the system), it takes the same steps as `solve`.
+        let mut st = {
+            let y0 = vec![1.0, 0.0];
+            Stepper::new(&Spiral, 0.0, &y0, 5.0, Options::default()).unwrap()
+        };
+        let tr = Problem::new(&Spiral, &[1.0, 0.0], 5.0).solve().unwrap();
+        let mut k = 0;
+        while st.step().unwrap() {
+            k += 1;
+            assert_eq!(st.y(), tr.state(k).unwrap());
+        }
+        assert_eq!(k + 1, tr.t.len());
     }
 
     #[test]

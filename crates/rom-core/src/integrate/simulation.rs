@@ -186,10 +186,25 @@ pub struct Simulation<'a> {
     pub options: crate::integrate::ode::Options,
     /// When the flag is set, the run ends with [`crate::Failure::Interrupted`].
     pub cancel: Option<&'a AtomicBool>,
+    /// The time integrator of a full-order run.
+    pub integrator: Integrator,
+}
+
+/// The time integrator of a full-order run ([`simulate`]); a reduced model's run is always
+/// explicit (its dynamics are not stiff).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// The explicit Dormand–Prince 5(4) pair with its continuous extension (RK45).
+    #[default]
+    Rk45,
+    /// diffsol's variable-order BDF with sparse LU, for stiff models such as a finely
+    /// discretised wing ([`crate::integrate::implicit`]; the `bdf` feature).
+    Bdf,
 }
 
 /// What a simulated trajectory holds at every output time.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub enum Record<'a> {
     /// The full-order state (reconstructed by a reduced-order model: O(n·m) per time).
     States,
@@ -233,6 +248,7 @@ impl<'a> Simulation<'a> {
             record: Record::States,
             options: crate::integrate::ode::Options::default(),
             cancel: None,
+            integrator: Integrator::Rk45,
         }
     }
     /// Driven by `gust`.
@@ -263,6 +279,10 @@ impl<'a> Simulation<'a> {
             cancel: Some(flag),
             ..self
         }
+    }
+    /// Integrates a full-order run with `integrator`.
+    pub fn integrator(self, integrator: Integrator) -> Self {
+        Simulation { integrator, ..self }
     }
 
     /// The number of recorded values per time for a model with `n` states.
@@ -313,9 +333,8 @@ impl<'a> Simulation<'a> {
     }
 }
 
-/// Integrates the full-order model as `sim` asks (explicit Dormand–Prince; see
-/// [`crate::integrate::implicit::simulate`] for stiff models). The trajectory holds what `sim.record`
-/// names.
+/// Integrates the full-order model as `sim` asks, with `sim.integrator`. The trajectory
+/// holds what `sim.record` names.
 pub fn simulate<M: Residual + ?Sized>(
     model: &M,
     sim: &Simulation<'_>,
@@ -326,6 +345,24 @@ pub fn simulate<M: Residual + ?Sized>(
 /// As [`simulate`], calling `watch(t, recorded)` after every step; the run ends there,
 /// keeping what it has computed ([`crate::integrate::ode::End::Stopped`]), when it returns `true`.
 pub fn simulate_watched<M: Residual + ?Sized>(
+    model: &M,
+    sim: &Simulation<'_>,
+    watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+) -> Result<crate::integrate::ode::Trajectory> {
+    match sim.integrator {
+        Integrator::Rk45 => explicit(model, sim, watch),
+        #[cfg(feature = "bdf")]
+        Integrator::Bdf => crate::integrate::implicit::simulate_watched(model, sim, watch),
+        #[cfg(not(feature = "bdf"))]
+        Integrator::Bdf => Err(Error::invalid(
+            "integrator",
+            "BDF needs rom-core's `bdf` feature",
+        )),
+    }
+}
+
+/// The run by the explicit Dormand–Prince method.
+fn explicit<M: Residual + ?Sized>(
     model: &M,
     sim: &Simulation<'_>,
     watch: &mut dyn FnMut(f64, &[f64]) -> bool,

@@ -306,6 +306,7 @@ impl Eigen {
 
 /// How modes are chosen at ū₀.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum ModeSelector {
     /// The least-damped complex pair: the one whose real part crosses zero at a Hopf point.
     Critical,

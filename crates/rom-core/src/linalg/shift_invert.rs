@@ -44,7 +44,7 @@ const MATCH_OVERLAP: f64 = 1e-6;
 
 /// Tolerances and limits of the shift-invert solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Options {
+pub struct ShiftInvertOptions {
     /// Krylov–Schur convergence: a Ritz pair of (A − σI)⁻¹ is accepted when its residual is
     /// below `tol` times the largest Ritz value's modulus.
     pub tol: f64,
@@ -58,9 +58,9 @@ pub struct Options {
     pub max_newton: usize,
 }
 
-impl Default for Options {
+impl Default for ShiftInvertOptions {
     fn default() -> Self {
-        Options {
+        ShiftInvertOptions {
             tol: 1e-12,
             max_restarts: 1000,
             real_tol: 1e-9,
@@ -70,7 +70,7 @@ impl Default for Options {
     }
 }
 
-impl Options {
+impl ShiftInvertOptions {
     /// Checks every field, naming the offending one.
     pub fn validate(&self) -> Result<()> {
         positive("tol", self.tol)?;
@@ -595,7 +595,11 @@ impl Want<'_> {
 /// six pairs at n = 12006). Only the Ritz values that `want` filters count: its `count`
 /// wanted ones of largest |θ| must converge, and they lead the restart, so that unwanted
 /// eigenvalues near the shift (a cluster of real lag eigenvalues) need not converge at all.
-fn krylov_schur(op: &Inverse<'_>, want: &Want<'_>, opts: &Options) -> Result<Vec<(C64, Vec<C64>)>> {
+fn krylov_schur(
+    op: &Inverse<'_>,
+    want: &Want<'_>,
+    opts: &ShiftInvertOptions,
+) -> Result<Vec<(C64, Vec<C64>)>> {
     let (m, wanted) = (want.count, want.filter);
     let n = op.f.n;
     let p = (2 * m + 8).max(48).min(n);
@@ -754,14 +758,19 @@ pub fn nearest_matrix(
     a: SparseColMatRef<'_, usize, f64>,
     k: usize,
     sigma: C64,
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Eigen> {
     nearest_linear(&Linear::matrix(owned(a)?)?, k, sigma, opts)
 }
 
 /// The `k` eigenpairs of A nearest σ as [`nearest_matrix`], for a matrix or a descriptor
 /// pair.
-pub fn nearest_linear(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Eigen> {
+pub fn nearest_linear(
+    a: &Linear,
+    k: usize,
+    sigma: C64,
+    opts: &ShiftInvertOptions,
+) -> Result<Eigen> {
     opts.validate()?;
     let n = a.dim();
     check_count(k, n)?;
@@ -797,7 +806,13 @@ fn nudged(sigma: C64) -> C64 {
 /// [`nearest_linear`] at one shift. With `own_shifts` (a shift next to an eigenvalue, whose
 /// solves amplify rounding for every other eigenvalue) each pair is refined with an LU at
 /// its own eigenvalue instead of the search's.
-fn nearest_at(a: &Linear, k: usize, sigma: C64, opts: &Options, own_shifts: bool) -> Result<Eigen> {
+fn nearest_at(
+    a: &Linear,
+    k: usize,
+    sigma: C64,
+    opts: &ShiftInvertOptions,
+    own_shifts: bool,
+) -> Result<Eigen> {
     let n = a.dim();
     let f = a.shifted(sigma)?;
     // Two spare pairs so that the k nearest appear in both the right and the left set.
@@ -866,7 +881,12 @@ pub const OSCILLATORY: f64 = 0.1;
 /// (an aeroelastic model's lag states) need not converge. Fewer than `k` (none, perhaps)
 /// when only those converge in `opts.max_restarts` restarts. For placing shifts, not for
 /// eigenpairs: `opts.tol` may be loose.
-pub fn oscillatory_near(a: &Linear, k: usize, sigma: C64, opts: &Options) -> Result<Vec<C64>> {
+pub fn oscillatory_near(
+    a: &Linear,
+    k: usize,
+    sigma: C64,
+    opts: &ShiftInvertOptions,
+) -> Result<Vec<C64>> {
     opts.validate()?;
     let n = a.dim();
     check_count(k, n)?;
@@ -936,7 +956,11 @@ fn f_op(f: &ShiftedLu, adjoint: bool) -> Inverse<'_> {
 }
 
 /// Refines each eigenvalue by its two-sided Rayleigh quotient, scales each pair, sorts.
-fn finish(n: usize, pairs: Vec<(C64, Vec<C64>, Vec<C64>)>, opts: &Options) -> Result<Eigen> {
+fn finish(
+    n: usize,
+    pairs: Vec<(C64, Vec<C64>, Vec<C64>)>,
+    opts: &ShiftInvertOptions,
+) -> Result<Eigen> {
     let mut modes: Vec<(C64, Vec<C64>, Vec<C64>, f64)> = pairs
         .into_iter()
         .map(|(mut l, mut phi, mut psi)| {
@@ -976,7 +1000,7 @@ pub fn nearest<M: Residual + ?Sized>(
     u: f64,
     k: usize,
     sigma: C64,
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Eigen> {
     let u = model.check_u(u)?;
     nearest_linear(&linear(model, u)?, k, sigma, opts)
@@ -995,7 +1019,7 @@ pub fn critical<M: Residual + ?Sized>(
     band: (f64, f64),
     k: usize,
     shifts: usize,
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<(Eigen, usize)> {
     let u = model.check_u(u)?;
     let (lo, hi) = band;
@@ -1185,7 +1209,7 @@ fn follow(
     m: &Tracked,
     dlambda: C64,
     u: f64,
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Option<Tracked>> {
     let predicted = m.lambda + dlambda * (u - m.u);
     match inverse_iteration(a, u, predicted, (m.phi.clone(), m.psi.clone()), None) {
@@ -1221,7 +1245,7 @@ fn complex_modes<M: Residual + ?Sized>(
     u: f64,
     k: usize,
     sigma: C64,
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Vec<Tracked>> {
     let e = nearest_linear(&linear(model, u)?, k, sigma, opts)?;
     let modes = complex_members(&e, u)?;
@@ -1264,7 +1288,7 @@ pub fn flutter<M: Residual + ?Sized>(
     range: (f64, f64),
     sigma: C64,
     k: usize,
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Flutter> {
     opts.validate()?;
     check_range(model, range)?;
@@ -1300,7 +1324,7 @@ pub fn flutter_near<M: Residual + ?Sized>(
     model: &M,
     range: (f64, f64),
     frequencies: &[f64],
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Flutter> {
     opts.validate()?;
     check_range(model, range)?;
@@ -1325,7 +1349,7 @@ fn modes_near<M: Residual + ?Sized>(
     model: &M,
     u: f64,
     frequencies: &[f64],
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<(Vec<Tracked>, Linear)> {
     let u = model.check_u(u)?;
     if let Some(w) = frequencies.iter().find(|w| !w.is_finite()) {
@@ -1400,7 +1424,7 @@ pub fn rightmost_near<M: Residual + ?Sized>(
     u: f64,
     k: usize,
     frequencies: &[f64],
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Eigen> {
     opts.validate()?;
     let n = model.dim();
@@ -1435,7 +1459,7 @@ pub fn flutter_from<M: Residual + ?Sized>(
     u: f64,
     modes: &Eigen,
     range: (f64, f64),
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Flutter> {
     opts.validate()?;
     check_range(model, range)?;
@@ -1452,7 +1476,7 @@ fn march<M: Residual + ?Sized>(
     mut modes: Vec<Tracked>,
     mut previous: Option<Linear>,
     range: (f64, f64),
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Flutter> {
     let (u_lo, u_hi) = range;
     let mut c = leading(&modes);
@@ -1617,7 +1641,7 @@ pub fn trace<M: Residual + ?Sized>(
     model: &M,
     us: &[f64],
     start: &Eigen,
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Vec<Vec<C64>>> {
     opts.validate()?;
     let Some(&u0) = us.first() else {
@@ -1655,7 +1679,7 @@ fn follow_all<M: Residual + ?Sized>(
     u: f64,
     previous: &mut Option<Linear>,
     halvings: usize,
-    opts: &Options,
+    opts: &ShiftInvertOptions,
 ) -> Result<Vec<Tracked>> {
     let from = modes.first().map_or(u, |m| m.u);
     let pairs: Vec<(&[C64], &[C64])> = modes

@@ -837,7 +837,7 @@ impl Wing {
             &pencil,
             (2 * k).min(2 * nq),
             C64::new(0.0, 0.0),
-            &crate::linalg::shift_invert::Options::default(),
+            &crate::linalg::shift_invert::ShiftInvertOptions::default(),
         )?;
         let mut omega: Vec<f64> = eig
             .values

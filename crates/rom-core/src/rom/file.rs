@@ -134,9 +134,11 @@ impl Array {
 
 /// The archive of `rom` (the contents of its file) in memory; `shown` names it in errors.
 fn encode(rom: &Rom, shown: &str) -> Result<Vec<u8>> {
-    let zip_err = |e: zip::result::ZipError| Error::Io {
-        path: shown.to_string(),
-        message: format!("cannot build the archive: {e}"),
+    let zip_err = |e: zip::result::ZipError| {
+        Error::io(
+            shown,
+            std::io::Error::other(format!("cannot build the archive: {e}")),
+        )
     };
     let members: Vec<(String, Vec<u8>)> = arrays(rom)?
         .into_iter()
@@ -205,10 +207,7 @@ fn kind(t: &std::fs::FileType) -> &'static str {
 /// symbolic link names (resolved) when that is a regular file; and the permissions of the
 /// file replaced. Anything else is refused, naming `path`.
 fn save_target(path: &Path, shown: &str) -> Result<(PathBuf, Option<std::fs::Permissions>)> {
-    let io = |e: std::io::Error| Error::Io {
-        path: shown.to_string(),
-        message: e.to_string(),
-    };
+    let io = |e: std::io::Error| Error::io(shown, e);
     let refuse = |what: String| {
         Error::invalid(
             "path",
@@ -317,10 +316,7 @@ fn create_temp(
 /// temporary file named with suffixes drawn from `suffix`.
 fn write_atomic(path: &Path, bytes: &[u8], suffix: &mut dyn FnMut() -> u64) -> Result<()> {
     let shown = path.display().to_string();
-    let io = |e: std::io::Error| Error::Io {
-        path: shown.clone(),
-        message: e.to_string(),
-    };
+    let io = |e: std::io::Error| Error::io(shown.as_str(), e);
     let (target, permissions) = save_target(path, &shown)?;
     let name = target
         .file_name()
@@ -733,10 +729,7 @@ fn parse_archive(bytes: &[u8], shown: &str) -> Result<Archive> {
 /// The contents of the regular file at `path`, of at most [`MAX_FILE_BYTES`]; anything but
 /// a regular file is refused before it is opened.
 fn read_file(path: &Path, shown: &str) -> Result<Vec<u8>> {
-    let io = |e: std::io::Error| Error::Io {
-        path: shown.to_string(),
-        message: e.to_string(),
-    };
+    let io = |e: std::io::Error| Error::io(shown, e);
     let regular = |md: &std::fs::Metadata| -> Result<()> {
         if md.is_file() {
             Ok(())
@@ -1062,6 +1055,7 @@ mod tests {
     use super::*;
     use crate::linalg::eigen::ModeSelector;
     use crate::models::aerofoil::{Aerofoil, AerofoilParams};
+    use crate::rom::RomOptions;
     use std::io::Cursor;
 
     /// A small analytic ROM of the subcritical aerofoil (critical pair, K = `order`, p = 1);
@@ -1077,9 +1071,11 @@ mod tests {
             &af,
             6.2851,
             &[ModeSelector::Critical],
-            order,
-            1,
-            Method::Analytic,
+            RomOptions {
+                order,
+                param_order: 1,
+                ..Default::default()
+            },
         )
         .unwrap()
     }

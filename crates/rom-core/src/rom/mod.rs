@@ -52,6 +52,39 @@ impl Method {
     }
 }
 
+/// What a ROM is built with besides the model, ū₀ and its modes.
+///
+/// ```
+/// use rom_core::prelude::*;
+/// // Cubic in the modal coordinates, linear in ū − ū₀, from residual evaluations alone.
+/// let opts = RomOptions {
+///     order: 3,
+///     param_order: 1,
+///     method: Method::FiniteDifference(FdOptions::default()),
+/// };
+/// assert_eq!(RomOptions::default().order, 5);
+/// # let _ = opts;
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RomOptions {
+    /// Highest degree K of the terms in the modal coordinates (1 to 5; default 5).
+    pub order: usize,
+    /// Highest power of ū − ū₀ (0 to 3; default 3).
+    pub param_order: usize,
+    /// How the Taylor terms are obtained (default: the model's analytic forms).
+    pub method: Method,
+}
+
+impl Default for RomOptions {
+    fn default() -> Self {
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            method: Method::Analytic,
+        }
+    }
+}
+
 /// Numbers of terms of one order of the reduced polynomial.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TermCount {
@@ -122,7 +155,7 @@ fn candidates<M: Residual + ?Sized>(
     u0: f64,
     selectors: &[ModeSelector],
 ) -> Result<eigen::Eigen> {
-    let opts = shift_invert::Options::default();
+    let opts = shift_invert::ShiftInvertOptions::default();
     let mut found: Vec<eigen::Eigen> = Vec::new();
     if selectors.contains(&ModeSelector::Critical) {
         found.push(stability::rightmost(model, u0, 1)?);
@@ -873,10 +906,12 @@ impl Rom {
     /// let af = Aerofoil::new(AerofoilParams::default())?;
     /// // The critical pair and the gust mode of the paper, cubic terms, linear in ū.
     /// let modes = [ModeSelector::Critical, ModeSelector::Near((-0.1393).into())];
-    /// let rom = Rom::build(&af, 6.2851, &modes, 3, 1, Method::Analytic)?;
+    /// let cubic = RomOptions { order: 3, param_order: 1, ..Default::default() };
+    /// let rom = Rom::build(&af, 6.2851, &modes, cubic)?;
     /// assert_eq!((rom.m(), rom.n()), (2, 10));
     /// // The same from residual evaluations alone.
-    /// let fd = Rom::build(&af, 6.2851, &modes, 3, 1, Method::FiniteDifference(FdOptions::default()))?;
+    /// let by_differences = RomOptions { method: Method::FiniteDifference(FdOptions::default()), ..cubic };
+    /// let fd = Rom::build(&af, 6.2851, &modes, by_differences)?;
     /// assert_eq!(fd.m(), 2);
     /// # Ok::<(), rom_core::Error>(())
     /// ```
@@ -884,12 +919,10 @@ impl Rom {
         model: &M,
         u0: f64,
         modes: &[ModeSelector],
-        order: usize,
-        param_order: usize,
-        method: Method,
+        options: RomOptions,
     ) -> Result<Rom> {
         let u0 = check_u0(model, u0)?;
-        tensor::check_orders(order, param_order)?;
+        tensor::check_orders(options.order, options.param_order)?;
         if modes.len() > MAX_MODES {
             return Err(Error::invalid(
                 "modes",
@@ -900,7 +933,7 @@ impl Rom {
             ));
         }
         let modes = Modes::select(model, u0, modes)?;
-        Rom::from_modes(model, u0, modes, order, param_order, method)
+        Rom::from_modes(model, u0, modes, options)
     }
 
     /// Builds the reduced model on modes computed elsewhere (see [`Modes::new`]); nothing
@@ -909,10 +942,13 @@ impl Rom {
         model: &M,
         u0: f64,
         modes: Modes,
-        order: usize,
-        param_order: usize,
-        method: Method,
+        options: RomOptions,
     ) -> Result<Rom> {
+        let RomOptions {
+            order,
+            param_order,
+            method,
+        } = options;
         match method {
             Method::Analytic => {
                 let u0 = check_u0(model, u0)?;
@@ -1088,7 +1124,8 @@ impl Rom {
     /// ```
     /// use rom_core::prelude::*;
     /// let af = Aerofoil::new(AerofoilParams::default())?;
-    /// let rom = Rom::build(&af, 6.2851, &[ModeSelector::Critical], 3, 1, Method::Analytic)?;
+    /// let cubic = RomOptions { order: 3, param_order: 1, ..Default::default() };
+    /// let rom = Rom::build(&af, 6.2851, &[ModeSelector::Critical], cubic)?;
     /// // A 1-cosine gust below the flutter speed, output every unit of time.
     /// let gust = Gust::one_minus_cosine(0.05, 20.0, 5.0)?;
     /// let t: Vec<f64> = (0..=100).map(f64::from).collect();
@@ -1123,6 +1160,12 @@ impl Rom {
         mut watch: Option<Watch<'_>>,
     ) -> Result<(Trajectory, Vec<C64>)> {
         sim.check_record(self.n())?;
+        if sim.integrator != crate::integrate::simulation::Integrator::Rk45 {
+            return Err(Error::invalid(
+                "integrator",
+                "a reduced model is integrated by RK45 (its dynamics are not stiff)",
+            ));
+        }
         let sys = self.system(sim.u, sim.w0, sim.gust)?;
         let z0 = self.project(sim.w0)?;
         let m = self.m();

@@ -62,7 +62,7 @@ pub fn multiplicity_factorial(idx: &[usize]) -> f64 {
 }
 
 /// The binomial coefficient C(a, b).
-pub fn binomial(a: usize, b: usize) -> usize {
+pub(crate) fn binomial(a: usize, b: usize) -> usize {
     if b > a {
         return 0;
     }
@@ -241,7 +241,7 @@ pub fn check_orders(order: usize, param_order: usize) -> Result<()> {
 }
 
 /// Checks a real basis: q ≥ 1 vectors of one length n, finite.
-pub fn check_basis(basis: &[Vec<f64>], n: usize) -> Result<()> {
+pub(crate) fn check_basis(basis: &[Vec<f64>], n: usize) -> Result<()> {
     if basis.is_empty() {
         return Err(Error::invalid("basis", "needs at least one vector"));
     }
@@ -287,7 +287,7 @@ pub(crate) fn no_forms() -> Error {
 
 /// Taylor coefficients from the model's analytic forms, each projected as it is computed
 /// (memory O(len) per coefficient).
-pub fn analytic_projected<M: Residual + ?Sized>(
+pub(crate) fn analytic_projected<M: Residual + ?Sized>(
     model: &M,
     basis: &[Vec<f64>],
     projection: &Projection,
@@ -481,7 +481,7 @@ pub struct FdPlan {
 /// reduced velocity, for which a relative step suits terms like 1/ū), otherwise
 /// max(|ū₀|, 1), so that a build at ū₀ = 0 has an absolute step rather than one that
 /// vanishes with ū₀ (whose ε/h_ūᵖ round-off would swamp the ū-derivatives).
-pub fn param_scale<M: Residual + ?Sized>(model: &M, u0: f64) -> f64 {
+pub(crate) fn param_scale<M: Residual + ?Sized>(model: &M, u0: f64) -> f64 {
     if model.positive_u() {
         u0.abs().max(1e-3)
     } else {

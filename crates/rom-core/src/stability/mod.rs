@@ -14,7 +14,7 @@
 
 use crate::error::{Error, Result};
 use crate::linalg::eigen::{self, Eigen, Flutter};
-use crate::linalg::shift_invert::{self, Options};
+use crate::linalg::shift_invert::{self, ShiftInvertOptions};
 use crate::model::Residual;
 use num_complex::Complex64 as C64;
 
@@ -54,10 +54,10 @@ pub fn frequencies<M: Residual + ?Sized>(model: &M, u: f64, count: usize) -> Res
     }
     let count = count.clamp(1, model.dim());
     let linear = shift_invert::linear(model, u)?;
-    let opts = Options {
+    let opts = ShiftInvertOptions {
         tol: SWEEP_TOL,
         max_restarts: SWEEP_RESTARTS,
-        ..Options::default()
+        ..ShiftInvertOptions::default()
     };
     let add = |found: &mut Vec<f64>, sigma: C64| -> Result<()> {
         for l in shift_invert::oscillatory_near(&linear, count, sigma, &opts)? {
@@ -126,7 +126,7 @@ pub fn flutter<M: Residual + ?Sized>(
         return eigen::flutter(model, lo, hi);
     }
     let f = frequencies(model, lo, MODES)?;
-    match shift_invert::flutter_near(model, (lo, hi), &f, &Options::default()) {
+    match shift_invert::flutter_near(model, (lo, hi), &f, &ShiftInvertOptions::default()) {
         // Modes followed from ū_min can lose the one that turns unstable where two modes
         // coalesce (panel flutter): then the rightmost mode found afresh at each ū.
         Err(Error::NotFound(_)) => flutter_scan(model, lo, hi),
@@ -173,8 +173,13 @@ pub fn flutter_scan<M: Residual + ?Sized>(model: &M, lo: f64, hi: f64) -> Result
     };
     // Inside the bracket the unstable mode at its top is the one that crosses: Newton on
     // its Re λ, followed down from there (a few LUs a step, no searches).
-    if let Ok(f) = shift_invert::flutter_from(model, bu, &unstable, (a.0, bu), &Options::default())
-    {
+    if let Ok(f) = shift_invert::flutter_from(
+        model,
+        bu,
+        &unstable,
+        (a.0, bu),
+        &ShiftInvertOptions::default(),
+    ) {
         if f.u >= a.0 && f.u <= bu {
             return eigen::hopf_crossing(f.u, f.lambda, (lo, hi));
         }
@@ -231,7 +236,7 @@ pub fn rightmost<M: Residual + ?Sized>(model: &M, u: f64, k: usize) -> Result<Ei
     }
     if !is_dense(model, u)? {
         let f = frequencies(model, u, k.max(MODES) + 2)?;
-        return shift_invert::rightmost_near(model, u, k, &f, &Options::default());
+        return shift_invert::rightmost_near(model, u, k, &f, &ShiftInvertOptions::default());
     }
     let e = eigen::eigen(model, u)?;
     let keep: Vec<usize> = (0..e.values.len())
@@ -295,7 +300,7 @@ pub fn trace<M: Residual + ?Sized>(
     }
     if !dense {
         let start = rightmost(model, u0, k)?;
-        return shift_invert::trace(model, us, &start, &Options::default());
+        return shift_invert::trace(model, us, &start, &ShiftInvertOptions::default());
     }
     let rows = eigen::trace(model, us)?;
     let mut columns: Vec<usize> = (0..n).filter(|&j| rows[0][j].im > 0.0).collect();

@@ -2,13 +2,13 @@
 //! one-parameter flutter search run independently at each p of the curve: the dense scan
 //! of full decompositions (`eigen::flutter`).
 
-use rom_core::analysis::boundary::{flutter_boundary, BoundaryOptions, Member};
+use rom_core::analysis::boundary::{flutter_boundary, BoundaryOptions, SharedModel};
 use rom_core::model::Control;
 use rom_core::{linalg::eigen, Aerofoil, AerofoilParams, Error, Wing, WingParams};
 use std::sync::Arc;
 
 fn check_against_the_dense_search(
-    family: &(dyn Fn(f64) -> rom_core::Result<Member> + Sync),
+    family: &(dyn Fn(f64) -> rom_core::Result<SharedModel> + Sync),
     range: (f64, f64),
 ) -> usize {
     let fb = flutter_boundary(
@@ -38,7 +38,7 @@ fn check_against_the_dense_search(
 
 #[test]
 fn the_aerofoils_boundary_in_a_h_is_its_flutter_speed_at_each_a_h() {
-    let family = |a_h: f64| -> rom_core::Result<Member> {
+    let family = |a_h: f64| -> rom_core::Result<SharedModel> {
         let m = Aerofoil::new(AerofoilParams {
             a_h,
             beta3: 3.0,
@@ -53,7 +53,7 @@ fn the_aerofoils_boundary_in_a_h_is_its_flutter_speed_at_each_a_h() {
 fn the_wings_boundary_in_air_density_on_the_sparse_path_matches_the_dense_search() {
     // N = 8 (98 states): the curve follows its mode by shift-invert inverse iteration;
     // the reference decomposes the whole spectrum. Air density from 10 km (ISA) to sea level.
-    let family = |rho: f64| -> rom_core::Result<Member> {
+    let family = |rho: f64| -> rom_core::Result<SharedModel> {
         let m = Wing::new(WingParams {
             n_elements: 8,
             rho,
@@ -66,7 +66,7 @@ fn the_wings_boundary_in_air_density_on_the_sparse_path_matches_the_dense_search
 
 #[test]
 fn bad_ranges_and_steps_are_errors() {
-    let family = |a_h: f64| -> rom_core::Result<Member> {
+    let family = |a_h: f64| -> rom_core::Result<SharedModel> {
         Ok(Arc::new(Aerofoil::new(AerofoilParams {
             a_h,
             ..Default::default()

@@ -4,7 +4,7 @@ use crate::support::chain::Chain;
 use rom_core::faer::sparse::{SparseColMat, Triplet};
 use rom_core::integrate::implicit;
 use rom_core::integrate::ode::Options;
-use rom_core::integrate::simulation::{self, Simulation};
+use rom_core::integrate::simulation::{self, Integrator, Simulation};
 use rom_core::model::{Residual, Theta};
 use rom_core::{Aerofoil, AerofoilParams, Error, Result};
 
@@ -309,5 +309,121 @@ fn long_runs_are_not_cut_at_five_thousand_steps() {
     assert!(
         (end[0] - 1.0).abs() < 1e-2 && end[1].abs() < 1e-2,
         "{end:?}"
+    );
+}
+
+/// The aerofoil below flutter (ū = 6.0) from rest, driven by `gust`: BDF at rtol 1e-9,
+/// atol 1e-12 and the largest step `max_step`, against RK45 at 1e-11, 1e-13 on the same
+/// equations; the BDF trajectory at every step and max |W_bdf − W_rk45| at t = 0, 1, …, 80.
+fn gust_response(gust: &rom_core::Gust, max_step: f64) -> (rom_core::Trajectory, f64) {
+    let af = Aerofoil::new(AerofoilParams::default()).unwrap();
+    let w0 = vec![0.0; 10];
+    let t: Vec<f64> = (0..=80).map(f64::from).collect();
+    let tight = Options {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..Options::default()
+    };
+    let reference = Simulation::new(6.0, 80.0, &w0).gust(gust).options(tight);
+    let r = simulation::simulate(&af, &reference.t_eval(&t)).unwrap();
+    let bdf = Simulation::new(6.0, 80.0, &w0)
+        .gust(gust)
+        .integrator(Integrator::Bdf)
+        .options(Options {
+            rtol: 1e-9,
+            atol: 1e-12,
+            max_step,
+            ..Options::default()
+        });
+    let b = simulation::simulate(&af, &bdf.t_eval(&t)).unwrap();
+    assert_eq!(b.t, t);
+    let steps = simulation::simulate(&af, &bdf).unwrap();
+    (steps, max_abs_diff(&b.y, &r.y))
+}
+
+#[test]
+fn gust_responses_agree_with_rk45_and_steps_end_on_the_breakpoints() {
+    // The sharp-edged gust jumps at τ = 10: a BDF step across it would see the jump inside
+    // one step's interpolant; the 1-cosine gust has kinks at τ = 10 and 30.
+    let sharp = rom_core::Gust::sharp_edged(0.01, 10.0).unwrap();
+    let cosine = rom_core::Gust::one_minus_cosine(0.05, 20.0, 10.0).unwrap();
+    for (gust, breakpoints) in [(&sharp, vec![10.0]), (&cosine, vec![10.0, 30.0])] {
+        let (steps, d) = gust_response(gust, f64::INFINITY);
+        let peak = steps.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        // The response is excited (max |W| ≈ 4–6, the aerodynamic states included) and
+        // agrees to 1e-7 (measured: 4e-9 and 8e-9).
+        assert!(peak > 1.0, "{gust:?}: peak {peak:e}");
+        assert!(d < 1e-7, "{gust:?}: max |W_bdf − W_rk45| = {d:e}");
+        for b in breakpoints {
+            assert!(steps.t.contains(&b), "{gust:?}: no step ends at τ = {b}");
+        }
+    }
+}
+
+#[test]
+fn bdf_steps_are_at_most_max_step() {
+    let gust = rom_core::Gust::one_minus_cosine(0.05, 20.0, 10.0).unwrap();
+    let (free, _) = gust_response(&gust, f64::INFINITY);
+    let widest = free.t.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    // Without a bound the BDF steps grow beyond 0.5 on this smooth response …
+    assert!(widest > 0.5, "widest step {widest}");
+    // … and with max_step = 0.25 none is wider, with the same answer (measured: 5e-9).
+    let (bounded, d) = gust_response(&gust, 0.25);
+    let widest = bounded
+        .t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(0.0, f64::max);
+    assert!(widest <= 0.25 * (1.0 + 1e-12), "widest step {widest}");
+    assert!(d < 1e-7, "max |W_bdf − W_rk45| = {d:e}");
+}
+
+#[test]
+fn the_one_entry_point_runs_bdf_as_the_implicit_module_does_and_a_watch_stops_it() {
+    let af = Aerofoil::new(AerofoilParams {
+        beta3: 3.0,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut w0 = vec![0.0; 10];
+    w0[1] = 0.05;
+    let sim = Simulation::new(6.6, 50.0, &w0).options(Options {
+        rtol: 1e-8,
+        atol: 1e-11,
+        ..Options::default()
+    });
+    // Bit for bit: `simulate` with Integrator::Bdf is the implicit module's run.
+    let a = simulation::simulate(&af, &sim.integrator(Integrator::Bdf)).unwrap();
+    let b = implicit::simulate(&af, &sim).unwrap();
+    assert_eq!((&a.t, &a.y), (&b.t, &b.y));
+    // A watch that asks to stop past τ = 20 ends the run at the first step beyond it,
+    // keeping the steps so far: they are the uninterrupted run's.
+    let mut calls = 0;
+    let stopped =
+        simulation::simulate_watched(&af, &sim.integrator(Integrator::Bdf), &mut |t, w| {
+            calls += 1;
+            assert_eq!(w.len(), 10);
+            t > 20.0
+        })
+        .unwrap();
+    assert_eq!(stopped.end, rom_core::integrate::ode::End::Stopped);
+    let k = stopped.t.len();
+    assert!(stopped.t[k - 1] > 20.0 && stopped.t[k - 2] <= 20.0);
+    assert_eq!(calls, k - 1);
+    assert_eq!(&stopped.t[..], &a.t[..k]);
+    assert_eq!(&stopped.y[..], &a.y[..10 * k]);
+}
+
+#[test]
+fn a_reduced_model_refuses_the_implicit_integrator() {
+    use rom_core::rom::{Rom, RomOptions};
+    let af = Aerofoil::new(AerofoilParams::default()).unwrap();
+    let modes = [rom_core::linalg::eigen::ModeSelector::Critical];
+    let rom = Rom::build(&af, 6.2851, &modes, RomOptions::default()).unwrap();
+    let w0 = vec![0.0; 10];
+    let r = rom.simulate(&Simulation::new(6.0, 1.0, &w0).integrator(Integrator::Bdf));
+    assert!(
+        matches!(&r, Err(Error::InvalidArgument { name, .. }) if name == "integrator"),
+        "{r:?}"
     );
 }

@@ -7,14 +7,16 @@
 
 use crate::support::aerofoil;
 
-use rom_core::analysis::normal_form::{self, Criticality, Forms, FormsMethod, NormalForm, Options};
+use rom_core::analysis::normal_form::{
+    self, Criticality, Forms, FormsMethod, NormalForm, NormalFormOptions,
+};
 use rom_core::faer::Mat;
 use rom_core::integrate::simulation::simulate;
 use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen;
 use rom_core::model::{Output, Residual};
 use rom_core::num_complex::Complex64 as C64;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::{analysis::lco, Aerofoil, AerofoilParams, HopfNormalForm, Result, Theta};
 
 /// A model with its analytic derivatives hidden: every form comes from finite differences.
@@ -35,8 +37,8 @@ impl<M: Residual + ?Sized> Residual for BlackBox<'_, M> {
     }
 }
 
-fn fd() -> Options {
-    Options {
+fn fd() -> NormalFormOptions {
+    NormalFormOptions {
         method: FormsMethod::FiniteDifference,
         ..Default::default()
     }
@@ -124,8 +126,13 @@ fn check_hopf_exact(nf: &NormalForm, hopf: &HopfNormalForm, tol: f64) {
 fn hopf_model_coefficients_are_exact() {
     for (a, b) in [(-0.7, 0.0), (-0.7, 0.4), (0.5, -1.2), (0.3, 0.0)] {
         let hopf = HopfNormalForm::new(1.3, a, b, 2.0).unwrap();
-        let analytic =
-            normal_form::hopf(&hopf, 2.0, &Options::default(), &Default::default()).unwrap();
+        let analytic = normal_form::hopf(
+            &hopf,
+            2.0,
+            &NormalFormOptions::default(),
+            &Default::default(),
+        )
+        .unwrap();
         assert!(analytic.analytic);
         check_hopf_exact(&analytic, &hopf, 1e-12);
         let fdnf = normal_form::hopf(&BlackBox(&hopf), 2.0, &fd(), &Default::default()).unwrap();
@@ -148,7 +155,13 @@ fn hopf_model_coefficients_are_exact() {
 #[test]
 fn linear_model_is_degenerate_and_bad_arguments_are_rejected() {
     let hopf = HopfNormalForm::new(1.0, 0.0, 0.0, 0.5).unwrap();
-    let nf = normal_form::hopf(&hopf, 0.5, &Options::default(), &Default::default()).unwrap();
+    let nf = normal_form::hopf(
+        &hopf,
+        0.5,
+        &NormalFormOptions::default(),
+        &Default::default(),
+    )
+    .unwrap();
     assert_eq!(nf.criticality, Criticality::Degenerate);
     assert!(nf.amplitude(0.6, "x", 3).unwrap().is_empty());
     assert!(nf.amplitude(0.6, "x", 4).is_err());
@@ -157,7 +170,13 @@ fn linear_model_is_degenerate_and_bad_arguments_are_rejected() {
     // the quintic truncation alone predicts A⁴ = −μ/b.
     let bautin = HopfNormalForm::new(1.0, 0.0, -2.0, 0.5).unwrap();
     for nf in [
-        normal_form::hopf(&bautin, 0.5, &Options::default(), &Default::default()).unwrap(),
+        normal_form::hopf(
+            &bautin,
+            0.5,
+            &NormalFormOptions::default(),
+            &Default::default(),
+        )
+        .unwrap(),
         normal_form::hopf(&BlackBox(&bautin), 0.5, &fd(), &Default::default()).unwrap(),
     ] {
         assert_eq!(nf.criticality, Criticality::Degenerate, "c1 = {}", nf.c1);
@@ -168,14 +187,20 @@ fn linear_model_is_degenerate_and_bad_arguments_are_rejected() {
         assert!(nf.fold().is_none());
     }
     // Not a Hopf point.
-    assert!(normal_form::hopf(&hopf, 0.7, &Options::default(), &Default::default()).is_err());
+    assert!(normal_form::hopf(
+        &hopf,
+        0.7,
+        &NormalFormOptions::default(),
+        &Default::default()
+    )
+    .is_err());
     // No analytic forms to be had.
-    let opts = Options {
+    let opts = NormalFormOptions {
         method: FormsMethod::Analytic,
         ..Default::default()
     };
     assert!(normal_form::hopf(&BlackBox(&hopf), 0.5, &opts, &Default::default()).is_err());
-    let opts = Options {
+    let opts = NormalFormOptions {
         fd_step: Some(-1.0),
         ..fd()
     };
@@ -354,11 +379,13 @@ fn coefficients_are_invariant_under_linear_changes_of_coordinates() {
     ] {
         let af = Aerofoil::new(params).unwrap();
         let u = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
-        let orig = normal_form::hopf(&af, u, &Options::default(), &Default::default()).unwrap();
+        let orig =
+            normal_form::hopf(&af, u, &NormalFormOptions::default(), &Default::default()).unwrap();
         let lin = Linear::new(&af, 11);
         let names = af.state_names();
         // Analytic forms, transformed exactly.
-        let tr = normal_form::hopf(&lin, u, &Options::default(), &Default::default()).unwrap();
+        let tr =
+            normal_form::hopf(&lin, u, &NormalFormOptions::default(), &Default::default()).unwrap();
         assert!(tr.analytic);
         check_transformed(&orig, &tr, &lin.t, &names[..2]);
         // Finite differences of the transformed residual.
@@ -444,7 +471,13 @@ fn nonlinear_change_of_coordinates_keeps_lyapunov_coefficients() {
         let b11 = forms.eval(&[&e1, &e1]).unwrap();
         let d = forms.eval(&[&e1, &e1, &e1, &e1]).unwrap();
         assert!(b11[0].norm() > 0.1 && d.iter().any(|x| x.norm() > 0.1));
-        let nf = normal_form::hopf(&warped, 0.0, &Options::default(), &Default::default()).unwrap();
+        let nf = normal_form::hopf(
+            &warped,
+            0.0,
+            &NormalFormOptions::default(),
+            &Default::default(),
+        )
+        .unwrap();
         assert!(!nf.analytic);
         println!(
             "a={a} b={b}: c1 = {:.10} (exact {}), c2 = {:.10} (Re exact {}), {} evals, step {:?}, error estimate {:?}",
@@ -485,8 +518,9 @@ fn aerofoil_coefficients_analytic_and_fd_agree() {
         aerofoil(0.0, 20.0),
     );
     let u = eigen::flutter(&sup, 1.0, 20.0).unwrap().u;
-    let nf =
-        |m: &Aerofoil| normal_form::hopf(m, u, &Options::default(), &Default::default()).unwrap();
+    let nf = |m: &Aerofoil| {
+        normal_form::hopf(m, u, &NormalFormOptions::default(), &Default::default()).unwrap()
+    };
     let (a, b, c) = (nf(&sup), nf(&sub), nf(&quintic));
     for (m, exact) in [(&sup, &a), (&sub, &b)] {
         let f = normal_form::hopf(&BlackBox(m), u, &fd(), &Default::default()).unwrap();
@@ -544,7 +578,8 @@ fn aerofoil_coefficients_analytic_and_fd_agree() {
 fn rom_normal_form_matches_the_full_order_model() {
     let af = aerofoil(-3.0, 20.0);
     let u = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
-    let full = normal_form::hopf(&af, u, &Options::default(), &Default::default()).unwrap();
+    let full =
+        normal_form::hopf(&af, u, &NormalFormOptions::default(), &Default::default()).unwrap();
     let e = eigen::eigen(&af, u).unwrap();
     let all: Vec<eigen::ModeSelector> = e
         .values
@@ -553,8 +588,19 @@ fn rom_normal_form_matches_the_full_order_model() {
         .map(|&l| eigen::ModeSelector::Near(l))
         .collect();
     for (modes, whole) in [(all, true), (vec![eigen::ModeSelector::Critical], false)] {
-        let rom = Rom::build(&af, u, &modes, 5, 3, Method::Analytic).unwrap();
-        let nr = normal_form::hopf_rom(&rom, u, &Options::default(), &Default::default()).unwrap();
+        let rom = Rom::build(
+            &af,
+            u,
+            &modes,
+            RomOptions {
+                order: 5,
+                param_order: 3,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let nr = normal_form::hopf_rom(&rom, u, &NormalFormOptions::default(), &Default::default())
+            .unwrap();
         println!(
             "ROM on {} modes: c1 rel. error {:.2e}, c2 rel. error {:.2e}, dλ/dū rel. error {:.2e}",
             rom.m(),
@@ -588,7 +634,8 @@ fn rom_normal_form_matches_the_full_order_model() {
 fn aerofoil_cubic_amplitude_converges_to_simulation() {
     let af = aerofoil(3.0, 0.0);
     let ul = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
-    let nf = normal_form::hopf(&af, ul, &Options::default(), &Default::default()).unwrap();
+    let nf =
+        normal_form::hopf(&af, ul, &NormalFormOptions::default(), &Default::default()).unwrap();
     let period = 2.0 * std::f64::consts::PI / nf.omega;
     let mut errors = Vec::new();
     for ratio in [1.001, 1.004, 1.016] {

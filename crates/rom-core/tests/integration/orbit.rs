@@ -18,7 +18,7 @@ use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::{flutter, ModeSelector};
 use rom_core::model::Control;
 use rom_core::num_complex::Complex64 as C64;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Aerofoil, Error, HopfNormalForm, Options};
 use std::f64::consts::PI;
 use std::sync::atomic::AtomicBool;
@@ -224,7 +224,17 @@ fn reduced_model_branch_follows_the_full_order_branch() {
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
         ModeSelector::Near(C64::new(-0.03178, 0.0)),
     ];
-    let rom = Rom::build(&af, ul, &modes, 5, 3, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &af,
+        ul,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let opts = ContinuationOptions {
         ds_max: 0.1,
         ..Default::default()

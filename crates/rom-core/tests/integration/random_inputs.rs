@@ -6,7 +6,7 @@ use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::ModeSelector;
 use rom_core::model::Residual;
 use rom_core::num_complex::Complex64 as C64;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Aerofoil, AerofoilParams, Gust, Options, Theta};
 
 /// Deterministic generator of awkward floats: ordinary values, huge, tiny, ±0, ±∞, NaN.
@@ -46,9 +46,11 @@ fn residual_and_reduced_dynamics_accept_any_input_without_panicking() {
             ModeSelector::Critical,
             ModeSelector::Near(C64::new(-0.03178, 0.0)),
         ],
-        5,
-        3,
-        Method::Analytic,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
     )
     .unwrap();
     let mut g = Awkward(7);

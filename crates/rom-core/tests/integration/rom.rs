@@ -10,7 +10,7 @@ use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::{eigen, flutter, ModeSelector};
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::tensor::FdOptions;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Method, Rom, RomOptions};
 use rom_core::{Aerofoil, AerofoilParams, Error, Gust, HopfNormalForm, Options, Residual, Theta};
 
 const EPS: f64 = f64::EPSILON;
@@ -266,8 +266,28 @@ fn check_full_rom<M: Residual + ?Sized>(
         let e = eigen(model, u0).unwrap();
         e.values.iter().filter(|l| l.im >= 0.0).count()
     });
-    let an = Rom::build(model, u0, &modes, 5, param_order, Method::Analytic).unwrap();
-    let fdr = Rom::build(model, u0, &modes, 5, param_order, fd_all_terms()).unwrap();
+    let an = Rom::build(
+        model,
+        u0,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let fdr = Rom::build(
+        model,
+        u0,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order,
+            method: fd_all_terms(),
+        },
+    )
+    .unwrap();
     assert_eq!(
         an.coords.len(),
         model.dim(),
@@ -402,7 +422,17 @@ fn term_counts_match_table_1() {
         ];
         for method in [Method::Analytic, fd_all_terms()] {
             for p in [0, 3] {
-                let rom = Rom::build(&af, uf, &paper[..m], 5, p, method).unwrap();
+                let rom = Rom::build(
+                    &af,
+                    uf,
+                    &paper[..m],
+                    RomOptions {
+                        order: 5,
+                        param_order: p,
+                        method,
+                    },
+                )
+                .unwrap();
                 let q = rom.coords.len();
                 let n_real = rom.real.iter().filter(|&&r| r).count();
                 assert_eq!(q, 2 * m - n_real);
@@ -447,7 +477,17 @@ fn term_counts_match_table_1() {
 fn reconstruct_inverts_project_with_all_modes() {
     let af = subcritical();
     let u0 = 6.2851;
-    let rom = Rom::build(&af, u0, &all_modes(&af, u0), 1, 0, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &af,
+        u0,
+        &all_modes(&af, u0),
+        RomOptions {
+            order: 1,
+            param_order: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let n = rom.n();
     let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
     let cond: f64 = rom
@@ -474,7 +514,17 @@ fn reconstruct_inverts_project_with_all_modes() {
         ModeSelector::Near(C64::new(-0.1393, 0.0)),
         ModeSelector::Near(C64::new(-0.03178, 0.0)),
     ];
-    let rom = Rom::build(&af, uf, &four, 1, 0, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &af,
+        uf,
+        &four,
+        RomOptions {
+            order: 1,
+            param_order: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let cond: f64 = rom
         .phi
         .iter()
@@ -518,7 +568,17 @@ fn hopf_rom_lco_radius_matches_the_normal_form() {
         (1.0, -1.0, vec![-0.2, -0.1, 0.1, 0.3]),
     ] {
         let h = HopfNormalForm::new(1.0, a, b, 1.0).unwrap();
-        let rom = Rom::build(&h, 1.0, &[ModeSelector::Critical], 5, 1, fd()).unwrap();
+        let rom = Rom::build(
+            &h,
+            1.0,
+            &[ModeSelector::Critical],
+            RomOptions {
+                order: 5,
+                param_order: 1,
+                method: fd(),
+            },
+        )
+        .unwrap();
         assert_eq!(rom.m(), 1);
         for mu in mus {
             let u = 1.0 + mu;
@@ -603,8 +663,28 @@ fn fd_and_analytic_roms_agree_on_the_subcritical_transient() {
         ModeSelector::Critical,
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
     ];
-    let an = Rom::build(&af, uf, &modes, 5, 3, Method::Analytic).unwrap();
-    let fdr = Rom::build(&af, uf, &modes, 5, 3, fd()).unwrap();
+    let an = Rom::build(
+        &af,
+        uf,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let fdr = Rom::build(
+        &af,
+        uf,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            method: fd(),
+        },
+    )
+    .unwrap();
     let case = Case {
         u: 6.097,
         t_end: 1000.0,
@@ -626,7 +706,17 @@ fn fd_and_analytic_roms_agree_on_the_subcritical_transient() {
     assert!(d <= tol, "|FD − analytic| = {d:e} > {tol:e}");
     // Not vacuous: the tolerance resolves the third ū-derivative terms (θ³/6 · ∂³_ū), i.e.
     // an analytic ROM with p = 2 differs from the p = 3 one by far more than it.
-    let an2 = Rom::build(&af, uf, &modes, 5, 2, Method::Analytic).unwrap();
+    let an2 = Rom::build(
+        &af,
+        uf,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let (r2, _) = case.reduced(&an2, &case.w0, 1e-9);
     let d3 = max_diff(&ra.y, &r2.y);
     println!("    |p=3 − p=2| = {d3:.2e}");
@@ -658,7 +748,16 @@ fn invalid_arguments_name_the_argument() {
     let crit = [ModeSelector::Critical];
     for method in [Method::Analytic, fd()] {
         let build = |modes: &[ModeSelector], order: usize, p: usize| {
-            Rom::build(&af, u0, modes, order, p, method)
+            Rom::build(
+                &af,
+                u0,
+                modes,
+                RomOptions {
+                    order,
+                    param_order: p,
+                    method,
+                },
+            )
         };
         assert_eq!(invalid_name(build(&crit, 0, 1)), "order");
         assert_eq!(invalid_name(build(&crit, 6, 1)), "order");
@@ -694,11 +793,29 @@ fn invalid_arguments_name_the_argument() {
             "modes"
         );
         assert_eq!(
-            invalid_name(Rom::build(&af, -1.0, &crit, 5, 1, method)),
+            invalid_name(Rom::build(
+                &af,
+                -1.0,
+                &crit,
+                RomOptions {
+                    order: 5,
+                    param_order: 1,
+                    method
+                }
+            )),
             "u0"
         );
         assert_eq!(
-            invalid_name(Rom::build(&af, f64::NAN, &crit, 5, 1, method)),
+            invalid_name(Rom::build(
+                &af,
+                f64::NAN,
+                &crit,
+                RomOptions {
+                    order: 5,
+                    param_order: 1,
+                    method
+                }
+            )),
             "u0"
         );
     }
@@ -707,7 +824,16 @@ fn invalid_arguments_name_the_argument() {
         ..Default::default()
     });
     assert_eq!(
-        invalid_name(Rom::build(&af, u0, &crit, 5, 1, bad_step)),
+        invalid_name(Rom::build(
+            &af,
+            u0,
+            &crit,
+            RomOptions {
+                order: 5,
+                param_order: 1,
+                method: bad_step
+            }
+        )),
         "FdOptions::state"
     );
     let bad_param = Method::FiniteDifference(FdOptions {
@@ -715,11 +841,30 @@ fn invalid_arguments_name_the_argument() {
         ..Default::default()
     });
     assert_eq!(
-        invalid_name(Rom::build(&af, u0, &crit, 5, 1, bad_param)),
+        invalid_name(Rom::build(
+            &af,
+            u0,
+            &crit,
+            RomOptions {
+                order: 5,
+                param_order: 1,
+                method: bad_param
+            }
+        )),
         "FdOptions::param"
     );
     // A valid build for contrast.
-    assert!(Rom::build(&af, u0, &crit, 5, 1, Method::Analytic).is_ok());
+    assert!(Rom::build(
+        &af,
+        u0,
+        &crit,
+        RomOptions {
+            order: 5,
+            param_order: 1,
+            ..Default::default()
+        }
+    )
+    .is_ok());
 }
 
 // ---------------------------------------------------------------------------------------
@@ -732,7 +877,17 @@ fn invalid_arguments_name_the_argument() {
 #[test]
 fn rom_accepts_every_u_its_model_accepts() {
     let h = HopfNormalForm::new(1.0, -1.0, 0.0, 0.0).unwrap();
-    let rom = Rom::build(&h, 0.0, &[ModeSelector::Critical], 5, 1, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &h,
+        0.0,
+        &[ModeSelector::Critical],
+        RomOptions {
+            order: 5,
+            param_order: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let t_eval: Vec<f64> = (0..=40).map(|k| k as f64).collect();
     let case = Case {
         u: -0.1,
@@ -776,17 +931,67 @@ fn fd_build_drops_round_off_terms() {
         })
         .unwrap();
         let uf = flutter(&af, 1.0, 20.0).unwrap().u;
-        let an = Rom::build(&af, uf, &paper[..m], 5, 3, Method::Analytic).unwrap();
-        let fdr = Rom::build(&af, uf, &paper[..m], 5, 3, fd()).unwrap();
-        let kept = Rom::build(&af, uf, &paper[..m], 5, 3, fd_all_terms()).unwrap();
+        let an = Rom::build(
+            &af,
+            uf,
+            &paper[..m],
+            RomOptions {
+                order: 5,
+                param_order: 3,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let fdr = Rom::build(
+            &af,
+            uf,
+            &paper[..m],
+            RomOptions {
+                order: 5,
+                param_order: 3,
+                method: fd(),
+            },
+        )
+        .unwrap();
+        let kept = Rom::build(
+            &af,
+            uf,
+            &paper[..m],
+            RomOptions {
+                order: 5,
+                param_order: 3,
+                method: fd_all_terms(),
+            },
+        )
+        .unwrap();
         assert_eq!(an.poly.len(), analytic_terms, "m = {m}");
         assert_eq!(kept.poly.len(), all_terms, "m = {m}");
         assert_eq!(monomials(&fdr), monomials(&an), "m = {m}");
     }
     let af = subcritical();
     let uf = flutter(&af, 1.0, 20.0).unwrap().u;
-    let an = Rom::build(&af, uf, &paper, 5, 3, Method::Analytic).unwrap();
-    let fdr = Rom::build(&af, uf, &paper, 5, 3, fd()).unwrap();
+    let an = Rom::build(
+        &af,
+        uf,
+        &paper,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let fdr = Rom::build(
+        &af,
+        uf,
+        &paper,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            method: fd(),
+        },
+    )
+    .unwrap();
     let kept = monomials(&fdr);
     assert!(kept.is_subset(&monomials(&an)));
     let (mut largest, mut dropped) = (0.0f64, 0.0f64);

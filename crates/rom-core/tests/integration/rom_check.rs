@@ -5,7 +5,7 @@ use crate::support::aerofoil;
 use rom_core::analysis::orbit::{self, Family, ModelFamily, OrbitOptions, RomFamily};
 use rom_core::analysis::rom_check::{self, CheckOptions};
 use rom_core::linalg::eigen::{self, ModeSelector};
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Aerofoil, Residual};
 use std::sync::atomic::AtomicBool;
 
@@ -73,7 +73,17 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
     ];
     let mut found = Vec::new();
     for modes in &sets {
-        let rom = Rom::build(&af, uf, modes, 5, 3, Method::Analytic).unwrap();
+        let rom = Rom::build(
+            &af,
+            uf,
+            modes,
+            RomOptions {
+                order: 5,
+                param_order: 3,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let mut eval =
             |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
         let c = rom_check::check(
@@ -116,7 +126,17 @@ fn a_reduced_model_on_every_mode_checks_as_exact() {
         .filter(|l| l.im >= 0.0)
         .map(|&l| ModeSelector::Near(l))
         .collect();
-    let rom = Rom::build(&af, uf * 1.05, &all, 5, 3, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &af,
+        uf * 1.05,
+        &all,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let mut eval =
         |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
     let c = rom_check::check(
@@ -140,7 +160,17 @@ fn check_errors_name_the_problem() {
     let cancel = AtomicBool::new(false);
     let af = aerofoil(3.0, 0.0);
     let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
-    let rom = Rom::build(&af, uf, &[ModeSelector::Critical], 5, 3, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &af,
+        uf,
+        &[ModeSelector::Critical],
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let mut eval =
         |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
     let opts = CheckOptions::default();

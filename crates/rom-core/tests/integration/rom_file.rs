@@ -5,7 +5,7 @@ use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::ModeSelector;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::tensor::FdOptions;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Method, Rom, RomOptions};
 use rom_core::{Aerofoil, AerofoilParams, Error, Gust};
 use std::io::Write;
 use std::path::PathBuf;
@@ -25,7 +25,17 @@ fn rom(method: Method) -> Rom {
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
         ModeSelector::Near(C64::new(-0.1393, 0.0)),
     ];
-    Rom::build(&subcritical(), 6.2851, &modes, 5, 3, method).unwrap()
+    Rom::build(
+        &subcritical(),
+        6.2851,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            method,
+        },
+    )
+    .unwrap()
 }
 
 /// A scratch directory, removed with what it holds when dropped.

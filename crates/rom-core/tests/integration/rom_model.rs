@@ -6,7 +6,7 @@ use rom_core::analysis::lco::Simulator;
 use rom_core::linalg::eigen::{self, ModeSelector};
 use rom_core::model::{Residual, Theta};
 use rom_core::num_complex::Complex64 as C64;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Aerofoil, AerofoilParams};
 
 fn aerofoil() -> Aerofoil {
@@ -23,7 +23,17 @@ fn rom_with_a_real_mode(af: &Aerofoil, u0: f64) -> Rom {
         ModeSelector::Critical,
         ModeSelector::Near(C64::new(-0.0455, 0.0)),
     ];
-    Rom::build(af, u0, &modes, 3, 2, Method::Analytic).unwrap()
+    Rom::build(
+        af,
+        u0,
+        &modes,
+        RomOptions {
+            order: 3,
+            param_order: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap()
 }
 
 #[test]

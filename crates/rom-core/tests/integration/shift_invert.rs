@@ -3,7 +3,7 @@
 
 use crate::support::chain::Chain;
 use rom_core::linalg::eigen::{self, select_modes, Eigen, ModeSelector};
-use rom_core::linalg::shift_invert::{self, Options};
+use rom_core::linalg::shift_invert::{self, ShiftInvertOptions};
 use rom_core::model::Residual;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::{Aerofoil, AerofoilParams};
@@ -92,7 +92,14 @@ fn aerofoil_matches_dense_near_a_complex_shift() {
     let u = 5.0;
     let dense = eigen::eigen(&af, u).unwrap();
     // Expected values: the dense Schur decomposition of the same Jacobian.
-    let s = shift_invert::nearest(&af, u, 4, C64::new(0.0, 0.1), &Options::default()).unwrap();
+    let s = shift_invert::nearest(
+        &af,
+        u,
+        4,
+        C64::new(0.0, 0.1),
+        &ShiftInvertOptions::default(),
+    )
+    .unwrap();
     assert_eq!(s.values.len(), 4);
     assert_eq!((s.right.nrows(), s.right.ncols()), (10, 4));
     check_against_dense(&s, &dense, 1e-10, 1e-8);
@@ -118,11 +125,24 @@ fn aerofoil_matches_dense_with_real_modes() {
     // and ψᴴφ = ½, and complex pairs with both members.
     let af = aerofoil();
     let dense = eigen::eigen(&af, 4.0).unwrap();
-    let s = shift_invert::nearest(&af, 4.0, 6, C64::new(-0.05, 0.0), &Options::default()).unwrap();
+    let s = shift_invert::nearest(
+        &af,
+        4.0,
+        6,
+        C64::new(-0.05, 0.0),
+        &ShiftInvertOptions::default(),
+    )
+    .unwrap();
     assert!((0..6).any(|j| s.is_real(j).unwrap()), "{:?}", s.values);
     check_against_dense(&s, &dense, 1e-10, 1e-8);
-    let all =
-        shift_invert::nearest(&af, 4.0, 10, C64::new(-0.05, 0.0), &Options::default()).unwrap();
+    let all = shift_invert::nearest(
+        &af,
+        4.0,
+        10,
+        C64::new(-0.05, 0.0),
+        &ShiftInvertOptions::default(),
+    )
+    .unwrap();
     check_against_dense(&all, &dense, 1e-10, 1e-8);
 }
 
@@ -137,7 +157,7 @@ fn aerofoil_flutter_matches_dense() {
         (1.0, 20.0),
         C64::new(0.0, 0.1),
         4,
-        &Options::default(),
+        &ShiftInvertOptions::default(),
     )
     .unwrap();
     assert!(
@@ -182,15 +202,30 @@ fn chain_matches_dense_at_moderate_size() {
         }
     }
     let dense = eigen::eigen(&ch, u).unwrap();
-    let s = shift_invert::nearest(&ch, u, 6, C64::new(0.0, 0.1), &Options::default()).unwrap();
+    let s = shift_invert::nearest(
+        &ch,
+        u,
+        6,
+        C64::new(0.0, 0.1),
+        &ShiftInvertOptions::default(),
+    )
+    .unwrap();
     check_against_dense(&s, &dense, 1e-10, 1e-8);
     // Inside the chain's cluster of real eigenvalues (spacing ~1e-3 at −0.6): many
     // restarts, and real vectors throughout.
-    let s = shift_invert::nearest(&ch, u, 12, C64::new(-0.6, 0.0), &Options::default()).unwrap();
+    let s = shift_invert::nearest(
+        &ch,
+        u,
+        12,
+        C64::new(-0.6, 0.0),
+        &ShiftInvertOptions::default(),
+    )
+    .unwrap();
     assert!((0..12).all(|j| s.is_real(j).unwrap()));
     check_against_dense(&s, &dense, 1e-10, 1e-8);
     // The band search finds the dense critical mode without the full spectrum.
-    let (e, j) = shift_invert::critical(&ch, u, (0.02, 0.3), 4, 3, &Options::default()).unwrap();
+    let (e, j) =
+        shift_invert::critical(&ch, u, (0.02, 0.3), 4, 3, &ShiftInvertOptions::default()).unwrap();
     let c = select_modes(&dense, &[ModeSelector::Critical]).unwrap()[0];
     assert!((e.values[j] - dense.values[c]).norm() < 1e-10);
 }
@@ -204,7 +239,7 @@ fn chain_flutter_is_a_zero_crossing_of_the_dense_spectrum() {
         (1.0, 20.0),
         C64::new(0.0, 0.1),
         6,
-        &Options::default(),
+        &ShiftInvertOptions::default(),
     )
     .unwrap();
     // Expected: at ū_F the dense spectrum's critical eigenvalue is f.λ with Re λ = 0, and
@@ -228,7 +263,7 @@ fn chain_flutter_is_a_zero_crossing_of_the_dense_spectrum() {
         (1.0, 20.0),
         C64::new(0.0, 0.1),
         6,
-        &Options::default(),
+        &ShiftInvertOptions::default(),
     )
     .unwrap();
     assert!((g.u - f.u).abs() < 1e-10 * f.u, "{} vs {}", g.u, f.u);
@@ -237,7 +272,7 @@ fn chain_flutter_is_a_zero_crossing_of_the_dense_spectrum() {
 #[test]
 fn bad_arguments_are_errors() {
     let af = aerofoil();
-    let o = Options::default();
+    let o = ShiftInvertOptions::default();
     let name = |r: rom_core::Result<Eigen>| match r {
         Err(rom_core::Error::InvalidArgument { name, .. }) => name,
         other => panic!("expected an invalid argument, got {other:?}"),
@@ -264,7 +299,7 @@ fn bad_arguments_are_errors() {
         name(shift_invert::nearest(&af, -1.0, 2, C64::new(0.0, 0.1), &o)),
         "u"
     );
-    let bad = Options { tol: 0.0, ..o };
+    let bad = ShiftInvertOptions { tol: 0.0, ..o };
     assert_eq!(
         name(shift_invert::nearest(&af, 5.0, 2, C64::new(0.0, 0.1), &bad)),
         "tol"
@@ -310,7 +345,14 @@ fn wing_descriptor_pencil_matches_the_dense_spectrum() {
     let w = goland(4);
     let u = 120.0;
     let d = eigen::eigen(&w, u).unwrap();
-    let s = shift_invert::nearest(&w, u, 6, C64::new(0.0, 70.0), &Options::default()).unwrap();
+    let s = shift_invert::nearest(
+        &w,
+        u,
+        6,
+        C64::new(0.0, 70.0),
+        &ShiftInvertOptions::default(),
+    )
+    .unwrap();
     for (j, l) in s.values.iter().enumerate() {
         let i = (0..d.values.len())
             .min_by(|&a, &b| {
@@ -352,7 +394,8 @@ fn wing_flutter_sparse_path_matches_the_dense_scan() {
         // Five shifts for three modes, as stability::rightmost uses; two shifts may find the
         // same mode (past flutter both lowest shifts are nearest the unstable one).
         let freqs = w.mode_frequencies(5).unwrap();
-        let s = shift_invert::flutter_near(&w, (lo, hi), &freqs, &Options::default()).unwrap();
+        let s = shift_invert::flutter_near(&w, (lo, hi), &freqs, &ShiftInvertOptions::default())
+            .unwrap();
         assert!(
             (s.u - d.u).abs() < 1e-8 * d.u,
             "N = {n}: {} vs {}",
@@ -516,7 +559,7 @@ fn wing_flutter_timing() {
         let td = t.elapsed();
         let t = std::time::Instant::now();
         let f = w.mode_frequencies(3).unwrap();
-        shift_invert::flutter_near(&w, (10.0, 400.0), &f, &Options::default()).unwrap();
+        shift_invert::flutter_near(&w, (10.0, 400.0), &f, &ShiftInvertOptions::default()).unwrap();
         println!(
             "N = {n}: dense {td:.2?} (u = {:.6}), sparse {:.2?}",
             d.u,
@@ -549,7 +592,7 @@ fn a_shift_on_the_critical_eigenvalue_at_the_flutter_point_finds_it() {
     let f = rom_core::stability::flutter(&w, None, None).unwrap();
     assert!((f.u - u).abs() < 1e-9 * u && (f.frequency - omega).abs() < 1e-9 * omega);
     let sigma = C64::new(0.0, omega);
-    let s = shift_invert::nearest(&w, u, 6, sigma, &Options::default()).unwrap();
+    let s = shift_invert::nearest(&w, u, 6, sigma, &ShiftInvertOptions::default()).unwrap();
     let d = eigen::eigen(&w, u).unwrap();
     // The others are lag eigenvalues near −6.2 and −6.85, 10⁻³ apart with condition numbers
     // up to 1500: refined at their own shifts they agree with the dense values to ~1.5·10⁻⁷

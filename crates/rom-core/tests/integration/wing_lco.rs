@@ -22,7 +22,7 @@ use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::{self, ModeSelector};
 use rom_core::model::{Output, Residual};
 use rom_core::num_complex::Complex64 as C64;
-use rom_core::rom::{Method, Rom};
+use rom_core::rom::{Rom, RomOptions};
 use rom_core::Options;
 use rom_core::{analysis::lco, integrate::implicit, Trajectory, Wing, WingParams};
 
@@ -80,7 +80,17 @@ fn amplitudes(beta3: f64, beta5: f64, ratio: f64, theta0: f64, t_end: f64) -> (f
         ModeSelector::Near(others[0]),
         ModeSelector::Near(others[1]),
     ];
-    let rom = Rom::build(&w, f.u, &modes, 5, 3, Method::Analytic).unwrap();
+    let rom = Rom::build(
+        &w,
+        f.u,
+        &modes,
+        RomOptions {
+            order: 5,
+            param_order: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let u = ratio * f.u;
     let w0 = twist(&w, theta0);
     let t_eval: Vec<f64> = (0..=(t_end * 400.0) as usize)
