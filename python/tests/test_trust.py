@@ -344,12 +344,13 @@ def test_a_given_jacobian_is_checked_against_the_residual():
     assert unchecked.jacobian(1.5)[3, 2] == -1.0
 
 
-def test_left_vectors_of_pattern_and_descriptor_models_are_checked():
-    # Two coupled damped oscillators, Ẇ = A W with A = E⁻¹Â, given once by the residual
-    # A W and its sparsity pattern and once as E Ẇ = Â W with a mass matrix. Left vectors
+def test_left_vectors_are_checked_for_every_kind_of_model():
+    # Two coupled damped oscillators, Ẇ = A W with A = E⁻¹Â, given by the residual A W
+    # with its sparsity pattern, as E Ẇ = Â W with a mass matrix, and by A W alone. Left vectors
     # changed along a direction orthogonal to φ and φ̄ keep Ψᴴ Φ = I and Ψᴴ Φ̄ = O, so only
-    # the check Aᴴψ = λ̄ψ (on the coloured difference of the pattern, or as Âᴴ E⁻ᴴ ψ) can
-    # refuse them; numpy's own left vectors pass.
+    # the check Aᴴψ = λ̄ψ (on the coloured difference of the pattern, or as Âᴴ E⁻ᴴ ψ, or
+    # along probe states for a model given by its residual alone) can refuse them; numpy's
+    # own left vectors pass.
     k = np.array([[2.0, -1.0], [-1.0, 2.0]])
     z, i2 = np.zeros((2, 2)), np.eye(2)
     a_hat = np.block([[z, i2], [-k, -0.05 * i2]])
@@ -368,6 +369,8 @@ def test_left_vectors_of_pattern_and_descriptor_models_are_checked():
         "pattern": lcorom.Model.from_function(lambda w, u, wg: a @ w, 4, jac_sparsity=a != 0),
         "descriptor": lcorom.Model.from_function(lambda w, u, wg: a_hat @ w, 4, mass=e,
                                                  jac_sparsity=a_hat != 0),
+        # Known by evaluations alone: ψᴴ(Av) = λψᴴv along two probe states v.
+        "evaluations": lcorom.Model.from_function(lambda w, u, wg: a @ w, 4),
     }
     for name, m in models.items():
         build = lambda left_vector: lcorom.Rom.from_modes(

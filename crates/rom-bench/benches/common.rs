@@ -17,7 +17,9 @@ pub fn subcritical() -> Aerofoil {
 
 /// The flutter speed ū_L.
 pub fn flutter_speed(af: &Aerofoil) -> f64 {
-    rom_core::linalg::eigen::flutter(af, 1.0, 20.0).unwrap().u
+    rom_core::linalg::eigen::dense_flutter(af, 1.0, 20.0)
+        .unwrap()
+        .u
 }
 
 /// The paper's modes in order: critical, second structural, gust, Wagner (paper Sect. 4).

@@ -222,7 +222,9 @@ fn main() {
         ..Default::default()
     })
     .unwrap();
-    let ul = rom_core::linalg::eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let ul = rom_core::stability::flutter(&af, Some(1.0), Some(20.0))
+        .unwrap()
+        .u;
     let modes = [
         ModeSelector::Critical,
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),

@@ -39,7 +39,7 @@ fn main() -> Result<()> {
     let model = Oscillator { omega: 0.5, c: 2.0 };
 
     // The Hopf point: where the least-damped pair crosses the imaginary axis.
-    let hopf = eigen::flutter(&model, 0.5, 2.0)?;
+    let hopf = stability::flutter(&model, Some(0.5), Some(2.0))?;
     println!("Hopf point u = {:.8} (exact 1)", hopf.u);
     assert!((hopf.u - 1.0).abs() < 1e-8);
 

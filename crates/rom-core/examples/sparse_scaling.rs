@@ -52,7 +52,8 @@ fn main() {
         }
         _ => {
             let f =
-                shift_invert::flutter(&ch, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 6, &o).unwrap();
+                shift_invert::flutter_near_shift(&ch, 5.0, (1.0, 20.0), C64::new(0.0, 0.1), 6, &o)
+                    .unwrap();
             println!(
                 "n = {n}: flutter u = {:.12}, λ = {:.3e} in {:.3} s",
                 f.u,

@@ -115,7 +115,8 @@ fn start(n: usize) -> Vec<C64> {
 /// Reference flutter point of the benchmark wing at small N (dense analysis): the range
 /// of the flutter searches and the shift iω_F.
 fn reference() -> rom_core::linalg::eigen::Flutter {
-    rom_core::linalg::eigen::flutter(&wing(8), 40.0, 200.0).expect("flutter of the reference wing")
+    rom_core::linalg::eigen::dense_flutter(&wing(8), 40.0, 200.0)
+        .expect("flutter of the reference wing")
 }
 
 /// The state of a rigid twist θ (rad) of the whole wing, root included, at rest.

@@ -33,9 +33,9 @@
 //!   ([`analysis::rom_check`]).
 //!
 //! ```
-//! use rom_core::{linalg::eigen, analysis::lco, rom::{Rom, RomOptions}, Aerofoil, AerofoilParams, Simulation};
+//! use rom_core::{linalg::eigen, analysis::lco, rom::{Rom, RomOptions}, stability, Aerofoil, AerofoilParams, Simulation};
 //! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
-//! let flutter = eigen::flutter(&af, 1.0, 20.0)?;
+//! let flutter = stability::flutter(&af, Some(1.0), Some(20.0))?;
 //! assert!((flutter.u - 6.2851).abs() < 1e-4);
 //! // Quintic in the modal coordinates, cubic in ū − ū₀, from the analytic forms.
 //! let rom = Rom::build(&af, flutter.u, &[eigen::ModeSelector::Critical], RomOptions::default())?;
@@ -90,4 +90,5 @@ pub mod prelude {
     pub use crate::models::gust::Gust;
     pub use crate::rom::tensor::FdOptions;
     pub use crate::rom::{Method, Modes, Rom, RomOptions};
+    pub use crate::stability;
 }

@@ -91,6 +91,40 @@ impl Output {
 /// Only [`Residual::dim`] and [`Residual::residual`] are required. A residual may fail
 /// (a solver that does not converge, an exception in a user's code): the error reaches
 /// the caller as [`Error::Residual`], with the evaluation it came from.
+///
+/// A model of one's own needs only those two; every analysis then works from evaluations:
+///
+/// ```
+/// use rom_core::prelude::*;
+///
+/// /// ẋ = (u − 1)x − y − x(x² + y²), ẏ = x + (u − 1)y − y(x² + y²): a Hopf point at u = 1
+/// /// with frequency 1.
+/// struct Oscillator;
+///
+/// impl Residual for Oscillator {
+///     fn dim(&self) -> usize {
+///         2
+///     }
+///     fn residual(&self, w: &[f64], th: Theta, out: &mut [f64]) -> rom_core::Result<()> {
+///         let (x, y, r2) = (w[0], w[1], w[0] * w[0] + w[1] * w[1]);
+///         out[0] = (th.u - 1.0) * x - y - x * r2;
+///         out[1] = x + (th.u - 1.0) * y - y * r2;
+///         Ok(())
+///     }
+/// }
+///
+/// let hopf = stability::flutter(&Oscillator, Some(0.5), Some(2.0))?;
+/// assert!((hopf.u - 1.0).abs() < 1e-8 && (hopf.frequency - 1.0).abs() < 1e-8);
+/// // A cubic ROM on the critical pair, from residual evaluations alone.
+/// let by_differences = RomOptions {
+///     order: 3,
+///     param_order: 1,
+///     method: Method::FiniteDifference(FdOptions::default()),
+/// };
+/// let rom = Rom::build(&Oscillator, hopf.u, &[ModeSelector::Critical], by_differences)?;
+/// assert_eq!((rom.m(), rom.n()), (1, 2));
+/// # Ok::<(), rom_core::Error>(())
+/// ```
 pub trait Residual: Sync {
     /// Number of states n.
     fn dim(&self) -> usize;

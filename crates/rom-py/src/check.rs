@@ -242,11 +242,11 @@ pub fn rank_modes(
     py: Python<'_>,
     model: &Bound<'_, PyModel>,
     u0: f64,
-    candidates: i64,
+    #[pyo3(from_py_with = crate::convert::int_arg)] candidates: i64,
     u: Option<Bound<'_, PyAny>>,
     state: Option<String>,
-    order: i64,
-    param_order: i64,
+    #[pyo3(from_py_with = crate::convert::int_arg)] order: i64,
+    #[pyo3(from_py_with = crate::convert::int_arg)] param_order: i64,
 ) -> PyResult<Vec<PyRankedModes>> {
     let inner = model.get().inner.clone();
     crate::convert::scalar("u0", u0)?;

@@ -7,6 +7,7 @@ use pyo3::types::IntoPyDict;
 
 /// A 1-D float array argument as a vector, checked for length (when given) and finiteness.
 pub fn vector(name: &str, a: &Bound<'_, PyAny>, len: Option<usize>) -> PyResult<Vec<f64>> {
+    real(name, a)?;
     let arr: PyArrayLike1<f64, AllowTypeChange> = a
         .extract()
         .map_err(|_| PyValueError::new_err(format!("{name}: must be a 1-D array of floats")))?;
@@ -26,6 +27,18 @@ pub fn vector(name: &str, a: &Bound<'_, PyAny>, len: Option<usize>) -> PyResult<
         )));
     }
     Ok(v)
+}
+
+/// `Ok` unless `a` holds complex values, which a cast to float would silently drop the
+/// imaginary part of (numpy only warns).
+pub fn real(name: &str, a: &Bound<'_, PyAny>) -> PyResult<()> {
+    let numpy = a.py().import("numpy")?;
+    if numpy.call_method1("iscomplexobj", (a,))?.is_truthy()? {
+        return Err(PyValueError::new_err(format!(
+            "{name}: must be real, got complex values"
+        )));
+    }
+    Ok(())
 }
 
 /// A float argument that must be finite.
@@ -127,6 +140,25 @@ pub fn to_scipy<'py>(
         ((data, indices, indptr),),
         Some(&[("shape", (a.nrows(), a.ncols()))].into_py_dict(py)?),
     )
+}
+
+/// An integer argument with a literal default (`from_py_with`): a bool is a TypeError (pyo3
+/// names the argument), True not being a size or an order; an integer beyond i64 saturates,
+/// so that the argument's range check names it with a ValueError instead of the conversion
+/// raising OverflowError.
+pub fn int_arg(value: &Bound<'_, PyAny>) -> PyResult<i64> {
+    if value.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "must be an integer, not a bool ({value})"
+        )));
+    }
+    match value.extract::<i64>() {
+        Ok(v) => Ok(v),
+        Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(value.py()) => {
+            Ok(if value.lt(0)? { i64::MIN } else { i64::MAX })
+        }
+        Err(e) => Err(e),
+    }
 }
 
 /// A count argument (a size, a number of pairs): a Python integer of at least `min`, not a

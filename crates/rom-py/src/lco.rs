@@ -158,6 +158,7 @@ fn signals(py: Python<'_>, sol: &Bound<'_, PyAny>, state: Option<&str>) -> PyRes
         .extract()
         .map_err(|_| PyValueError::new_err("sol: must be a Solution or a pair (t, y) of arrays"))?;
     let t = vector("sol", &t, None)?;
+    crate::convert::real("sol", &y)?;
     if let Ok(row) = vector("sol", &y, Some(t.len())) {
         return Ok(Signals {
             t,

@@ -111,7 +111,12 @@ impl PyNormalForm {
     /// a state or named output at `u`, ascending; empty where there are none. `order` 3
     /// uses ṙ = r(α₁μ + Re c₁ r²), 5 adds Re c₂ r⁴ (μ = u − ū₀, α₁ = Re dλ/dū).
     #[pyo3(signature = (u, state="alpha", order=3))]
-    fn amplitude(&self, u: f64, state: &str, order: i64) -> PyResult<Vec<f64>> {
+    fn amplitude(
+        &self,
+        u: f64,
+        state: &str,
+        #[pyo3(from_py_with = crate::convert::int_arg)] order: i64,
+    ) -> PyResult<Vec<f64>> {
         self.inner
             .amplitude(u, state, checked_order(order)?)
             .map_err(py_err)
@@ -119,7 +124,11 @@ impl PyNormalForm {
 
     /// The predicted radii r of z = r e^{iφ} at `u`, ascending (see `amplitude`).
     #[pyo3(signature = (u, order=3))]
-    fn radius(&self, u: f64, order: i64) -> PyResult<Vec<f64>> {
+    fn radius(
+        &self,
+        u: f64,
+        #[pyo3(from_py_with = crate::convert::int_arg)] order: i64,
+    ) -> PyResult<Vec<f64>> {
         self.inner.radii(u, checked_order(order)?).map_err(py_err)
     }
 

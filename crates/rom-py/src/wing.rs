@@ -160,7 +160,7 @@ impl PyWing {
     fn natural_frequencies<'py>(
         &self,
         py: Python<'py>,
-        k: i64,
+        #[pyo3(from_py_with = crate::convert::int_arg)] k: i64,
     ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
         let k = usize::try_from(k)
             .map_err(|_| PyValueError::new_err(format!("k: must be positive, got {k}")))?;

@@ -1019,7 +1019,7 @@ fn normal_form<M: Residual + ?Sized>(
 }
 
 /// The Hopf normal form of a full-order model at its Hopf point ū (find one with
-/// [`eigen::flutter`]); named outputs are the states and [`Residual::outputs`].
+/// [`eigen::dense_flutter`]); named outputs are the states and [`Residual::outputs`].
 ///
 /// `ctl` is told the finite-difference steps done (of the candidates) and can cancel
 /// between them.

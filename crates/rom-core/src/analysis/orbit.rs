@@ -144,13 +144,13 @@ pub struct HopfPoint {
     pub phi: Vec<C64>,
 }
 
-/// The Hopf point of a model: [`eigen::flutter`] and the eigenvector of its eigenvalue.
+/// The Hopf point of a model: [`eigen::dense_flutter`] and the eigenvector of its eigenvalue.
 pub fn hopf_point<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Result<HopfPoint> {
     let Flutter {
         u,
         frequency,
         lambda,
-    } = eigen::flutter(model, u_min, u_max)?;
+    } = eigen::dense_flutter(model, u_min, u_max)?;
     let e = eigen::eigen(model, u)?;
     let k = (0..e.values.len())
         .min_by(|&a, &b| {
@@ -954,7 +954,7 @@ mod tests {
             ..Default::default()
         })
         .unwrap();
-        let ul = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+        let ul = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
         let modes = [
             ModeSelector::Critical,
             ModeSelector::Near(C64::new(-0.0438, 0.0759)),

@@ -44,7 +44,7 @@
 //! use rom_core::analysis::rom_check::{self, CheckOptions};
 //! use std::sync::atomic::AtomicBool;
 //! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
-//! let uf = eigen::flutter(&af, 1.0, 20.0)?.u;
+//! let uf = stability::flutter(&af, Some(1.0), Some(20.0))?.u;
 //! let rom = Rom::build(&af, uf, &[ModeSelector::Critical], RomOptions::default())?;
 //! // The full-order residuals along the ROM's orbit, evaluated here in-process.
 //! let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| af.residual_batch(w, th, out);

@@ -621,7 +621,7 @@ pub fn eigenvalue_derivatives<M: Residual + ?Sized>(
 /// The first ū in (`u_min`, `u_max`] where the real part of a complex pair crosses zero
 /// from below: bracketed on a grid, then refined by safeguarded Newton steps with
 /// dλ/dū = ψᴴ(∂A/∂ū)φ/ψᴴφ.
-pub fn flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Result<Flutter> {
+pub fn dense_flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) -> Result<Flutter> {
     let u_min = model
         .check_u(u_min)
         .map_err(|_| Error::invalid("u_min", format!("must be positive, got {u_min}")))?;

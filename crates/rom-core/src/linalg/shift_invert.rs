@@ -52,9 +52,9 @@ pub struct ShiftInvertOptions {
     pub max_restarts: usize,
     /// Eigenvalues with |Im λ| ≤ `real_tol`·|λ| count as real (their vectors are made real).
     pub real_tol: f64,
-    /// Newton iteration of [`flutter`]: convergence when |Δū| ≤ `u_tol`·ū.
+    /// Newton iteration of [`flutter_near_shift`]: convergence when |Δū| ≤ `u_tol`·ū.
     pub u_tol: f64,
-    /// Largest number of Newton steps of [`flutter`].
+    /// Largest number of Newton steps of [`flutter_near_shift`].
     pub max_newton: usize,
 }
 
@@ -774,17 +774,90 @@ pub fn nearest_linear(
     opts.validate()?;
     let n = a.dim();
     check_count(k, n)?;
-    match nearest_at(a, k, sigma, opts, false) {
+    let found = match nearest_at(a, k, sigma, opts, false) {
         // σ on (or within rounding of) an eigenvalue: A − σI is singular, or the Krylov
         // space of its huge inverse collapses onto that one eigenvector, or the other
         // Ritz values, converged only relative to that huge one, do not pair with the left
         // run's. A shift moved by 10⁻⁷|σ| off the eigenvalue finds it as the nearest.
         Err(Error::InvalidArgument { name, .. }) if name == "sigma" => {
-            nearest_at(a, k, nudged(sigma), opts, true)
+            nearest_at(a, k, nudged(sigma), opts, true)?
         }
-        Err(e @ Error::NotFound(_)) => nearest_at(a, k, nudged(sigma), opts, true).map_err(|_| e),
-        r => r,
+        Err(e @ Error::NotFound(_)) => {
+            nearest_at(a, k, nudged(sigma), opts, true).map_err(|_| e)?
+        }
+        // λ = σ + 1/μ overflowed: a shift beyond the range of the spectrum's scale.
+        Err(Error::EigenFailed) => return Err(too_far(sigma)),
+        r => r?,
+    };
+    // The Ritz values are converged relative to the largest eigenvalue of (A − σI)⁻¹, so
+    // each λ = σ + 1/μ carries an error of order tol·|λ − σ|²/|λ_nearest − σ|: far from the
+    // spectrum they stop being eigenvalues. Each pair's backward error is checked on A
+    // itself; where one fails, every pair is refined at its own eigenvalue once, and a
+    // failure then means σ is too far to separate the eigenvalues nearest it.
+    if backward_errors_pass(a, &found)? {
+        return Ok(found);
     }
+    match nearest_at(a, k, sigma, opts, true) {
+        Ok(refined) if backward_errors_pass(a, &refined)? && distinct(&refined.values) => {
+            Ok(refined)
+        }
+        Ok(_) | Err(Error::EigenFailed) => Err(too_far(sigma)),
+        Err(e) => Err(e),
+    }
+}
+
+/// The refusal of a shift whose eigenpairs are not eigenpairs of A to [`BACKWARD_TOL`].
+fn too_far(sigma: C64) -> Error {
+    Error::invalid(
+        "sigma",
+        format!(
+            "the eigenpairs found nearest σ = {sigma} are not eigenpairs of A to \
+             {BACKWARD_TOL:.0e} (‖Aφ − λφ‖ relative to (‖A‖₁ + |λ|)‖φ‖): σ is too far from the \
+             spectrum to separate the eigenvalues nearest it; give a shift nearer the \
+             eigenvalues of interest"
+        ),
+    )
+}
+
+/// Largest backward error ‖Aφ − λφ‖/((‖A‖₁ + |λ|)‖φ‖) (‖Âφ − λEφ‖/((‖Â‖₁ + |λ|‖E‖₁)‖φ‖)
+/// for a descriptor pair) of the pairs [`nearest_linear`] returns.
+pub const BACKWARD_TOL: f64 = 1e-6;
+
+/// The 1-norm of a sparse matrix: its largest column sum of |aᵢⱼ|.
+fn norm1(a: SparseColMatRef<'_, usize, f64>) -> f64 {
+    (0..a.ncols())
+        .map(|j| a.val_of_col(j).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
+/// Whether every right pair of `e` has a backward error on `a` of at most [`BACKWARD_TOL`].
+fn backward_errors_pass(a: &Linear, e: &Eigen) -> Result<bool> {
+    let n = a.dim();
+    let (mut ax, mut ex) = (vec![C64::new(0.0, 0.0); n], vec![C64::new(0.0, 0.0); n]);
+    let norm_a = norm1(a.a.as_ref());
+    let norm_e = a.e.as_ref().map_or(1.0, |(m, _)| norm1((**m).as_ref()));
+    for (j, &l) in e.values.iter().enumerate() {
+        let phi: Vec<C64> = (0..n).map(|i| e.right[(i, j)]).collect();
+        apply(a.a.as_ref(), &phi, &mut ax);
+        match &a.e {
+            Some((m, _)) => apply((**m).as_ref(), &phi, &mut ex),
+            None => ex.copy_from_slice(&phi),
+        }
+        let r: Vec<C64> = ax.iter().zip(&ex).map(|(p, q)| p - l * q).collect();
+        if !(norm(&r) <= BACKWARD_TOL * (norm_a + l.norm() * norm_e) * norm(&phi)) {
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
+
+/// Whether no two eigenvalues coincide (to 10⁻⁸ relative).
+fn distinct(values: &[C64]) -> bool {
+    values.iter().enumerate().all(|(i, a)| {
+        values[i + 1..]
+            .iter()
+            .all(|b| (a - b).norm() > 1e-8 * (1.0 + a.norm()))
+    })
 }
 
 /// The factorisation of A − σI, or of A − σ′I with σ′ = [`nudged`] σ when σ is an
@@ -1282,7 +1355,7 @@ fn leading(modes: &[Tracked]) -> usize {
 /// Once it has, only the critical mode is followed, and Newton steps outside the bracket
 /// of the sign change are replaced by bisection. Returns [`Error::NotFound`] when no
 /// candidate crosses inside `range` or the modes cannot be followed.
-pub fn flutter<M: Residual + ?Sized>(
+pub fn flutter_near_shift<M: Residual + ?Sized>(
     model: &M,
     u0: f64,
     range: (f64, f64),
@@ -1316,7 +1389,7 @@ fn check_range<M: Residual + ?Sized>(model: &M, range: (f64, f64)) -> Result<()>
     Ok(())
 }
 
-/// The first flutter point above ū_lo of the modes near given frequencies: as [`flutter`]
+/// The first flutter point above ū_lo of the modes near given frequencies: as [`flutter_near_shift`]
 /// from ū₀ = ū_lo, with as candidates the complex modes found by inverse iteration from the
 /// shifts iω for ω in `frequencies`. The march upwards follows all of them, so the
 /// crossing found is that of the largest real part among them, whichever mode that is.
@@ -1328,7 +1401,22 @@ pub fn flutter_near<M: Residual + ?Sized>(
 ) -> Result<Flutter> {
     opts.validate()?;
     check_range(model, range)?;
-    let (modes, linear_lo) = modes_near(model, range.0, frequencies, opts)?;
+    let linear_lo = linear(model, model.check_u(range.0)?)?;
+    flutter_near_on(model, range, frequencies, linear_lo, opts)
+}
+
+/// [`flutter_near`] with the linear part at ū_lo already formed (as the search for the
+/// frequencies formed it).
+pub(crate) fn flutter_near_on<M: Residual + ?Sized>(
+    model: &M,
+    range: (f64, f64),
+    frequencies: &[f64],
+    linear_lo: Linear,
+    opts: &ShiftInvertOptions,
+) -> Result<Flutter> {
+    opts.validate()?;
+    check_range(model, range)?;
+    let modes = modes_near(&linear_lo, model.check_u(range.0)?, frequencies, opts)?;
     if modes.is_empty() {
         return Err(Error::NotFound(format!(
             "no complex eigenvalue found near the frequencies {frequencies:?} at u = {}",
@@ -1343,22 +1431,19 @@ pub fn flutter_near<M: Residual + ?Sized>(
 /// the eigenpair nearest each shift, when the nearest is well separated from the next (as
 /// an aeroelastic model's low modes are from each other and from its lag eigenvalues, whose
 /// near-repeated clusters defeat a Krylov method asked for all eigenvalues nearest a
-/// shift). Returns the distinct complex modes found (Im λ > 0), and the linear part at ū
-/// (whose analysis the next ū can share).
-fn modes_near<M: Residual + ?Sized>(
-    model: &M,
+/// shift). Returns the distinct complex modes found (Im λ > 0) of the linear part `a` at ū.
+fn modes_near(
+    a: &Linear,
     u: f64,
     frequencies: &[f64],
     opts: &ShiftInvertOptions,
-) -> Result<(Vec<Tracked>, Linear)> {
-    let u = model.check_u(u)?;
+) -> Result<Vec<Tracked>> {
     if let Some(w) = frequencies.iter().find(|w| !w.is_finite()) {
         return Err(Error::invalid(
             "frequencies",
             format!("must be finite, has {w}"),
         ));
     }
-    let a = linear(model, u)?;
     a.analyse()?;
     let n = a.dim();
     // The shifts in parallel, each with its own factorisation; then the distinct modes in
@@ -1366,13 +1451,13 @@ fn modes_near<M: Residual + ?Sized>(
     let converged: Vec<Option<Tracked>> = frequencies
         .par_iter()
         .map(|&w| {
-            let f = shifted_off_eigenvalues(&a, C64::new(0.0, w))?;
+            let f = shifted_off_eigenvalues(a, C64::new(0.0, w))?;
             let (mut phi, mut psi) = (start_vector(n), start_vector(n));
             let mut guess = f.sigma();
             for _ in 0..4 {
                 guess = inverse_step(&f, &mut phi, &mut psi)?;
             }
-            match inverse_iteration(&a, u, guess, (phi, psi), Some(f)) {
+            match inverse_iteration(a, u, guess, (phi, psi), Some(f)) {
                 Ok(t) => Ok(Some(t)),
                 Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => Ok(None),
                 Err(e) => Err(e),
@@ -1387,7 +1472,7 @@ fn modes_near<M: Residual + ?Sized>(
             found.push(t);
         }
     }
-    Ok((found, a))
+    Ok(found)
 }
 
 /// Whether two converged pairs are one mode: equal eigenvalues, or close ones (within
@@ -1429,7 +1514,8 @@ pub fn rightmost_near<M: Residual + ?Sized>(
     opts.validate()?;
     let n = model.dim();
     check_count(k, n)?;
-    let (modes, _) = modes_near(model, u, frequencies, opts)?;
+    let u = model.check_u(u)?;
+    let modes = modes_near(&linear(model, u)?, u, frequencies, opts)?;
     if modes.len() < k {
         return Err(Error::NotFound(format!(
             "only {} complex modes found near the frequencies {frequencies:?}, fewer than k = {k}",
@@ -1452,7 +1538,7 @@ pub fn rightmost_near<M: Residual + ?Sized>(
 }
 
 /// The flutter point nearest `u` within `range` from the eigenpairs `modes` at `u` (as
-/// [`flutter`], without the search for candidates): the march and Newton iteration on the
+/// [`flutter_near_shift`], without the search for candidates): the march and Newton iteration on the
 /// real part of the one of largest real part.
 pub fn flutter_from<M: Residual + ?Sized>(
     model: &M,
@@ -1470,7 +1556,7 @@ pub fn flutter_from<M: Residual + ?Sized>(
     march(model, tracked, None, range, opts)
 }
 
-/// The march and Newton iteration of [`flutter`] from the candidate modes at one ū.
+/// The march and Newton iteration of [`flutter_near_shift`] from the candidate modes at one ū.
 fn march<M: Residual + ?Sized>(
     model: &M,
     mut modes: Vec<Tracked>,

@@ -113,11 +113,11 @@
 //! pencil.
 //!
 //! ```
-//! use rom_core::{linalg::eigen, Wing, WingParams};
+//! use rom_core::{stability, Wing, WingParams};
 //! let wing = Wing::new(WingParams { n_elements: 4, ..Default::default() })?;
 //! let omega = wing.natural_frequencies(2)?; // rad/s, in vacuo
 //! assert!((omega[0] - 48.1762).abs() < 1e-3);
-//! let f = eigen::flutter(&wing, 125.0, 155.0)?; // U in m/s
+//! let f = stability::flutter(&wing, Some(125.0), Some(155.0))?; // U in m/s
 //! assert!((f.u - 138.6034).abs() < 1e-3 && (f.frequency - 69.5677).abs() < 1e-3);
 //! # Ok::<(), rom_core::Error>(())
 //! ```

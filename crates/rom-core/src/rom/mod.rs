@@ -125,6 +125,10 @@ const RIGHT: &str = "‖Aφ − λφ‖ is {} of ‖Aφ‖ + |λ|‖φ‖";
 /// The left residual of [`Modes::check_eigenpairs`].
 const LEFT: &str = "‖Aᴴψ − λ̄ψ‖ is {} of ‖Aᴴψ‖ + |λ|‖ψ‖";
 
+/// The left residual of a model known only by evaluations, along a probe state v.
+const LEFT_PROBE: &str =
+    "|ψᴴAv − λψᴴv| along a probe state v of signs ±1 is {} of ‖ψ‖(‖Av‖ + |λ|‖v‖)";
+
 /// The refusal of a mode whose residual, `formula` with its size `ratio`, is too large.
 fn not_an_eigenpair(
     which: &str,
@@ -241,7 +245,8 @@ impl Modes {
     /// for which the right residual is ‖Âφ − λEφ‖ of ‖Âφ‖ + |λ|‖Eφ‖ (no solve with E,
     /// whose rounding at large n would exceed the tolerance) and Aᴴψ = ÂᴴE⁻ᴴψ. A model known
     /// only by evaluations has Aφ from central differences of the residual along Re φ and
-    /// Im φ (4 evaluations per mode, one batch) and no left-vector check.
+    /// Im φ (4 evaluations per mode), and its left vectors are checked along two probe
+    /// states (4 evaluations; see `check_by_differences`), all in one batch.
     /// An error names the mode and whether its eigenvalue or its vectors are at fault.
     /// First W = 0 is checked to be the equilibrium at ū₀ ([`crate::linalg::jacobian::check_equilibrium`]).
     pub fn check_eigenpairs<M: Residual + ?Sized>(&self, model: &M, u0: f64) -> Result<()> {
@@ -274,7 +279,7 @@ impl Modes {
                     "‖Âφ − λEφ‖ is {} of ‖Âφ‖ + |λ|‖Eφ‖",
                 ),
                 // Known by evaluations alone (a pattern is resolved to its sparse matrix
-                // above): differences of the residual, and no left-vector check.
+                // above): differences of the residual.
                 LinearPart::Unknown | LinearPart::Pattern(_) => {
                     return self.check_by_differences(model, u0)
                 }
@@ -340,42 +345,66 @@ impl Modes {
         Ok(())
     }
 
-    /// The right-vector check of [`Modes::check_eigenpairs`] for a model known only by
-    /// evaluations: Aφ by central differences of the residual along Re φ and Im φ.
+    /// The check of [`Modes::check_eigenpairs`] for a model known only by evaluations, in
+    /// one batch of 4m + 4 evaluations: Aφ by central differences of the residual along
+    /// Re φ and Im φ; and, since Aᴴψ would need the whole Jacobian, the left vectors along
+    /// two probe states v of signs ±1: ψᴴA = λψᴴ holds exactly when ψᴴ(Av) = λψᴴv for
+    /// every v, and a wrong ψ (or λ) leaves |ψᴴ(Av) − λψᴴv| of order ‖ψ‖‖v‖|Δλ|/√n
+    /// for such v, far above the tolerance.
     fn check_by_differences<M: Residual + ?Sized>(&self, model: &M, u0: f64) -> Result<()> {
         let n = model.dim();
         let m = self.eigenvalues.len();
         let norm = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
         let h = crate::model::CENTRAL_STEP;
-        let mut points = crate::error::try_zeros(4 * m * n, "the eigenpair check")?;
-        let mut steps = Vec::with_capacity(2 * m);
-        for (j, phi) in self.phi.iter().enumerate() {
-            for (part, im) in [false, true].into_iter().enumerate() {
-                let d: Vec<f64> = phi.iter().map(|z| if im { z.im } else { z.re }).collect();
-                let dn = d.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-                let hd = if dn > 0.0 { h / dn } else { 0.0 };
-                steps.push(hd);
-                for (s, sign) in [1.0, -1.0].into_iter().enumerate() {
-                    let at = ((2 * j + part) * 2 + s) * n;
-                    for (x, di) in points[at..at + n].iter_mut().zip(&d) {
-                        *x = sign * hd * di;
-                    }
+        // Directions: Re φ_j and Im φ_j for each mode, then the probes.
+        let mut directions: Vec<Vec<f64>> = Vec::with_capacity(2 * m + 2);
+        for phi in &self.phi {
+            directions.push(phi.iter().map(|z| z.re).collect());
+            directions.push(phi.iter().map(|z| z.im).collect());
+        }
+        directions.push(
+            (0..n)
+                .map(|i| if (i * 7 + 3) % 5 < 2 { -1.0 } else { 1.0 })
+                .collect(),
+        );
+        directions.push(
+            (0..n)
+                .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+                .collect(),
+        );
+        let d = directions.len();
+        let mut points = crate::error::try_zeros(2 * d * n, "the eigenpair check")?;
+        let mut steps = Vec::with_capacity(d);
+        for (k, dir) in directions.iter().enumerate() {
+            let dn = dir.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let hd = if dn > 0.0 { h / dn } else { 0.0 };
+            steps.push(hd);
+            for (s, sign) in [1.0, -1.0].into_iter().enumerate() {
+                let at = (2 * k + s) * n;
+                for (x, di) in points[at..at + n].iter_mut().zip(dir) {
+                    *x = sign * hd * di;
                 }
             }
         }
         let mut out = crate::error::try_zeros(points.len(), "the eigenpair check")?;
-        model.residual_batch(&points, &vec![crate::model::Theta::at(u0); 4 * m], &mut out)?;
+        model.residual_batch(&points, &vec![crate::model::Theta::at(u0); 2 * d], &mut out)?;
         crate::model::check_residual_finite(&out, n, 0)?;
+        // A along direction k, by the central difference.
+        let along = |k: usize| -> Vec<f64> {
+            let hd = steps[k];
+            (0..n)
+                .map(|i| {
+                    if hd == 0.0 {
+                        0.0
+                    } else {
+                        (out[2 * k * n + i] - out[(2 * k + 1) * n + i]) / (2.0 * hd)
+                    }
+                })
+                .collect()
+        };
         for (j, (phi, lambda)) in self.phi.iter().zip(&self.eigenvalues).enumerate() {
-            let part = |k: usize, i: usize| -> f64 {
-                let hd = steps[2 * j + k];
-                if hd == 0.0 {
-                    return 0.0;
-                }
-                let at = |s: usize| out[((2 * j + k) * 2 + s) * n + i];
-                (at(0) - at(1)) / (2.0 * hd)
-            };
-            let aphi: Vec<C64> = (0..n).map(|i| C64::new(part(0, i), part(1, i))).collect();
+            let (re, im) = (along(2 * j), along(2 * j + 1));
+            let aphi: Vec<C64> = re.iter().zip(&im).map(|(&a, &b)| C64::new(a, b)).collect();
             let r: Vec<C64> = aphi.iter().zip(phi).map(|(a, p)| a - lambda * p).collect();
             let scale = norm(&aphi) + lambda.norm() * norm(phi);
             if norm(&r) > EIGENPAIR_TOL * scale {
@@ -387,6 +416,26 @@ impl Modes {
                     RIGHT,
                     norm(&r) / scale,
                 ));
+            }
+        }
+        for p in [d - 2, d - 1] {
+            let (v, av) = (&directions[p], along(p));
+            let real_norm = |x: &[f64]| x.iter().map(|a| a * a).sum::<f64>().sqrt();
+            for (j, (psi, lambda)) in self.psi.iter().zip(&self.eigenvalues).enumerate() {
+                // ψᴴx = Σ conj(ψᵢ) xᵢ.
+                let dot = |x: &[f64]| -> C64 { psi.iter().zip(x).map(|(a, b)| a.conj() * b).sum() };
+                let r = (dot(&av) - lambda * dot(v)).norm();
+                let scale = norm(psi) * (real_norm(&av) + lambda.norm() * real_norm(v));
+                if r > EIGENPAIR_TOL * scale {
+                    return Err(not_an_eigenpair(
+                        "left",
+                        j,
+                        *lambda,
+                        u0,
+                        LEFT_PROBE,
+                        r / scale,
+                    ));
+                }
             }
         }
         Ok(())

@@ -2,7 +2,7 @@
 //! size.
 //!
 //! A small model, or one without a sparse [`Residual::linear_part`], takes the dense path: the full decomposition
-//! ([`eigen::eigen`]) and, for the flutter point, [`eigen::flutter`]'s scan of 200 full
+//! ([`eigen::eigen`]) and, for the flutter point, [`eigen::dense_flutter`]'s scan of 200 full
 //! decompositions over the range, then Newton steps. A model with more than
 //! [`DENSE_MAX_DIM`] states and a sparse linear part takes the shift-invert path of
 //! [`shift_invert`]: inverse iterations from shifts iω at the model's mode frequencies
@@ -14,7 +14,7 @@
 
 use crate::error::{Error, Result};
 use crate::linalg::eigen::{self, Eigen, Flutter};
-use crate::linalg::shift_invert::{self, ShiftInvertOptions};
+use crate::linalg::shift_invert::{self, Linear, ShiftInvertOptions};
 use crate::model::Residual;
 use num_complex::Complex64 as C64;
 
@@ -52,15 +52,19 @@ pub fn frequencies<M: Residual + ?Sized>(model: &M, u: f64, count: usize) -> Res
     if let Some(f) = model.mode_frequencies(count) {
         return Ok(f);
     }
-    let count = count.clamp(1, model.dim());
-    let linear = shift_invert::linear(model, u)?;
+    sweep(&shift_invert::linear(model, u)?, u, count)
+}
+
+/// The search of [`frequencies`] on the linear part at `u`.
+fn sweep(linear: &Linear, u: f64, count: usize) -> Result<Vec<f64>> {
+    let count = count.clamp(1, linear.dim());
     let opts = ShiftInvertOptions {
         tol: SWEEP_TOL,
         max_restarts: SWEEP_RESTARTS,
         ..ShiftInvertOptions::default()
     };
     let add = |found: &mut Vec<f64>, sigma: C64| -> Result<()> {
-        for l in shift_invert::oscillatory_near(&linear, count, sigma, &opts)? {
+        for l in shift_invert::oscillatory_near(linear, count, sigma, &opts)? {
             if !found.iter().any(|w| (w - l.im).abs() <= 1e-6 * l.im) {
                 found.push(l.im);
             }
@@ -71,7 +75,7 @@ pub fn frequencies<M: Residual + ?Sized>(model: &M, u: f64, count: usize) -> Res
     add(&mut found, C64::new(0.0, 0.0))?;
     let mut omega = 0.0;
     if found.len() < count {
-        omega = shift_invert::slowest_modulus(&linear)?;
+        omega = shift_invert::slowest_modulus(linear)?;
         for _ in 0..SWEEP_SHIFTS {
             let fastest = found.iter().fold(0.0f64, |a, &w| a.max(w));
             if found.len() >= count || (fastest > 0.0 && omega > SWEEP_FACTOR * fastest) {
@@ -123,10 +127,16 @@ pub fn flutter<M: Residual + ?Sized>(
         ));
     }
     if is_dense(model, lo)? {
-        return eigen::flutter(model, lo, hi);
+        return eigen::dense_flutter(model, lo, hi);
     }
-    let f = frequencies(model, lo, MODES)?;
-    match shift_invert::flutter_near(model, (lo, hi), &f, &ShiftInvertOptions::default()) {
+    // The linear part at ū_min serves both the frequencies and the march's first step.
+    let linear_lo = shift_invert::linear(model, lo)?;
+    let f = match model.mode_frequencies(MODES) {
+        Some(f) => f,
+        None => sweep(&linear_lo, lo, MODES)?,
+    };
+    let opts = ShiftInvertOptions::default();
+    match shift_invert::flutter_near_on(model, (lo, hi), &f, linear_lo, &opts) {
         // Modes followed from ū_min can lose the one that turns unstable where two modes
         // coalesce (panel flutter): then the rightmost mode found afresh at each ū.
         Err(Error::NotFound(_)) => flutter_scan(model, lo, hi),

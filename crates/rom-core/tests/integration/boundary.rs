@@ -1,6 +1,6 @@
 //! Flutter boundaries in two parameters (`boundary::flutter_boundary`) against the
 //! one-parameter flutter search run independently at each p of the curve: the dense scan
-//! of full decompositions (`eigen::flutter`).
+//! of full decompositions (`eigen::dense_flutter`).
 
 use rom_core::analysis::boundary::{flutter_boundary, BoundaryOptions, SharedModel};
 use rom_core::model::Control;
@@ -23,7 +23,7 @@ fn check_against_the_dense_search(
     for q in &fb.points {
         let m = family(q.p).unwrap();
         let (lo, hi) = m.flutter_range();
-        let d = eigen::flutter(&*m, lo, hi).unwrap();
+        let d = eigen::dense_flutter(&*m, lo, hi).unwrap();
         assert!(
             (q.u - d.u).abs() < 1e-8 * d.u,
             "p = {}: {} vs {}",

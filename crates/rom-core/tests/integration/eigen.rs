@@ -1,7 +1,7 @@
 //! Eigenpairs, biorthonormal scaling, the flutter point and the modal round trip.
 
 use num_complex::Complex64 as C64;
-use rom_core::linalg::eigen::{decompose, eigen, flutter, select_modes, ModeSelector};
+use rom_core::linalg::eigen::{decompose, dense_flutter, eigen, select_modes, ModeSelector};
 use rom_core::{Aerofoil, AerofoilParams, Residual, Theta};
 
 fn dot_h(a: &[C64], b: &[C64]) -> C64 {
@@ -95,7 +95,7 @@ fn aerofoil_pairs_are_biorthonormal() {
 #[test]
 fn flutter_point_and_spectrum_match_the_paper() {
     let af = Aerofoil::new(AerofoilParams::default()).unwrap();
-    let f = flutter(&af, 1.0, 20.0).unwrap();
+    let f = dense_flutter(&af, 1.0, 20.0).unwrap();
     assert!((f.u - 6.2851).abs() < 5e-5, "u_L = {}", f.u);
     assert!(f.lambda.re.abs() < 1e-12);
     // The reference implementation (python/tests/reference.py) gives 0.084044.
@@ -132,7 +132,7 @@ fn flutter_speed_off_mid_chord_elastic_axis() {
         ..Default::default()
     })
     .unwrap();
-    let f = flutter(&af, 1.0, 20.0).unwrap();
+    let f = dense_flutter(&af, 1.0, 20.0).unwrap();
     assert!((f.u - 4.5396).abs() < 5e-5, "u_L = {}", f.u);
 }
 
@@ -155,7 +155,7 @@ fn round_trip_pitch(af: &Aerofoil, u: f64, selectors: &[ModeSelector]) -> f64 {
 #[test]
 fn projection_round_trip_loses_pitch_with_the_critical_mode_only() {
     let af = Aerofoil::new(AerofoilParams::default()).unwrap();
-    let u = flutter(&af, 1.0, 20.0).unwrap().u;
+    let u = dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let one = round_trip_pitch(&af, u, &[ModeSelector::Critical]);
     let two = round_trip_pitch(
         &af,
@@ -318,7 +318,7 @@ impl Residual for Merging {
 #[test]
 fn real_eigenvalues_merging_into_an_unstable_pair_are_no_flutter_point() {
     for r in [
-        flutter(&Merging, 0.5, 2.0),
+        dense_flutter(&Merging, 0.5, 2.0),
         rom_core::stability::flutter(&Merging, Some(0.5), Some(2.0)),
     ] {
         match r {
@@ -378,9 +378,9 @@ fn an_equilibrium_offset_is_refused_and_an_exact_one_passes() {
         refused(rom_core::linalg::jacobian::check_equilibrium(
             &bad, 1.2, None,
         ));
-        assert!(flutter(&bad, 0.5, 2.0).is_err());
+        assert!(dense_flutter(&bad, 0.5, 2.0).is_err());
         let good = Offset { offset: 0.0, dense };
-        let f = flutter(&good, 0.5, 2.0).unwrap();
+        let f = dense_flutter(&good, 0.5, 2.0).unwrap();
         assert!((f.u - 1.0).abs() < 1e-10 && (f.frequency - 1.0).abs() < 1e-10);
     }
 }

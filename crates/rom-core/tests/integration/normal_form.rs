@@ -378,7 +378,7 @@ fn coefficients_are_invariant_under_linear_changes_of_coordinates() {
         },
     ] {
         let af = Aerofoil::new(params).unwrap();
-        let u = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+        let u = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
         let orig =
             normal_form::hopf(&af, u, &NormalFormOptions::default(), &Default::default()).unwrap();
         let lin = Linear::new(&af, 11);
@@ -517,7 +517,7 @@ fn aerofoil_coefficients_analytic_and_fd_agree() {
         aerofoil(-3.0, 20.0),
         aerofoil(0.0, 20.0),
     );
-    let u = eigen::flutter(&sup, 1.0, 20.0).unwrap().u;
+    let u = eigen::dense_flutter(&sup, 1.0, 20.0).unwrap().u;
     let nf = |m: &Aerofoil| {
         normal_form::hopf(m, u, &NormalFormOptions::default(), &Default::default()).unwrap()
     };
@@ -577,7 +577,7 @@ fn aerofoil_coefficients_analytic_and_fd_agree() {
 #[test]
 fn rom_normal_form_matches_the_full_order_model() {
     let af = aerofoil(-3.0, 20.0);
-    let u = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let u = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let full =
         normal_form::hopf(&af, u, &NormalFormOptions::default(), &Default::default()).unwrap();
     let e = eigen::eigen(&af, u).unwrap();
@@ -633,7 +633,7 @@ fn rom_normal_form_matches_the_full_order_model() {
 #[test]
 fn aerofoil_cubic_amplitude_converges_to_simulation() {
     let af = aerofoil(3.0, 0.0);
-    let ul = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let ul = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let nf =
         normal_form::hopf(&af, ul, &NormalFormOptions::default(), &Default::default()).unwrap();
     let period = 2.0 * std::f64::consts::PI / nf.omega;

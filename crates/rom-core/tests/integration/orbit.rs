@@ -15,7 +15,7 @@ use rom_core::analysis::orbit::{
 };
 use rom_core::integrate::simulation::simulate;
 use rom_core::integrate::simulation::Simulation;
-use rom_core::linalg::eigen::{flutter, ModeSelector};
+use rom_core::linalg::eigen::{dense_flutter, ModeSelector};
 use rom_core::model::Control;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::{Rom, RomOptions};
@@ -130,7 +130,7 @@ fn hopf_normal_form_branch_is_exact() {
 #[test]
 fn subcritical_aerofoil_branch_matches_long_simulations() {
     let af = aerofoil(-3.0, 20.0);
-    let ul = flutter(&af, 1.0, 20.0).unwrap().u;
+    let ul = dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let fam = ModelFamily::new(&af);
     let br = continue_orbits(
         &fam,
@@ -190,7 +190,7 @@ fn subcritical_aerofoil_branch_matches_long_simulations() {
 #[test]
 fn supercritical_aerofoil_branch_matches_long_simulations() {
     let af = aerofoil(3.0, 0.0);
-    let ul = flutter(&af, 1.0, 20.0).unwrap().u;
+    let ul = dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let fam = ModelFamily::new(&af);
     let opts = ContinuationOptions {
         ds_max: 0.1,
@@ -218,7 +218,7 @@ fn reduced_model_branch_follows_the_full_order_branch() {
     // The three-mode ROM (critical, second structural, Wagner) built at ū_L against the
     // full model's branch: the paper's claim is that such a ROM reproduces the LCO branch.
     let af = aerofoil(-3.0, 20.0);
-    let ul = flutter(&af, 1.0, 20.0).unwrap().u;
+    let ul = dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let modes = [
         ModeSelector::Critical,
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),

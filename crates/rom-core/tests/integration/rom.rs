@@ -7,7 +7,7 @@
 use rom_core::integrate::ode::{Problem, Trajectory};
 use rom_core::integrate::simulation::simulate;
 use rom_core::integrate::simulation::Simulation;
-use rom_core::linalg::eigen::{eigen, flutter, ModeSelector};
+use rom_core::linalg::eigen::{dense_flutter, eigen, ModeSelector};
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::tensor::FdOptions;
 use rom_core::rom::{Method, Rom, RomOptions};
@@ -402,7 +402,7 @@ fn all_mode_rom_reproduces_the_hopf_normal_form() {
 #[test]
 fn term_counts_match_table_1() {
     let af = subcritical();
-    let uf = flutter(&af, 1.0, 20.0).unwrap().u;
+    let uf = dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let paper = [
         ModeSelector::Critical,
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
@@ -507,7 +507,7 @@ fn reconstruct_inverts_project_with_all_modes() {
         assert!(tol < 1e-9 * wn);
     }
     // The paper's four modes (2 complex, 2 real).
-    let uf = flutter(&af, 1.0, 20.0).unwrap().u;
+    let uf = dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let four = [
         ModeSelector::Critical,
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
@@ -658,7 +658,7 @@ fn hopf_rom_lco_radius_matches_the_normal_form() {
 #[test]
 fn fd_and_analytic_roms_agree_on_the_subcritical_transient() {
     let af = subcritical();
-    let uf = flutter(&af, 1.0, 20.0).unwrap().u;
+    let uf = dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let modes = [
         ModeSelector::Critical,
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
@@ -930,7 +930,7 @@ fn fd_build_drops_round_off_terms() {
             ..Default::default()
         })
         .unwrap();
-        let uf = flutter(&af, 1.0, 20.0).unwrap().u;
+        let uf = dense_flutter(&af, 1.0, 20.0).unwrap().u;
         let an = Rom::build(
             &af,
             uf,
@@ -969,7 +969,7 @@ fn fd_build_drops_round_off_terms() {
         assert_eq!(monomials(&fdr), monomials(&an), "m = {m}");
     }
     let af = subcritical();
-    let uf = flutter(&af, 1.0, 20.0).unwrap().u;
+    let uf = dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let an = Rom::build(
         &af,
         uf,

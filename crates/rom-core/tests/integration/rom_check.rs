@@ -60,7 +60,7 @@ fn full_order_amplitude(model: &Aerofoil, rom: &Rom, u: f64, i: usize) -> (f64, 
 fn the_estimated_amplitude_error_matches_the_full_order_one() {
     let cancel = AtomicBool::new(false);
     let af = aerofoil(3.0, 0.0);
-    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let u = 1.05 * uf;
     let c64 = rom_core::num_complex::Complex64::new;
     let sets = [
@@ -118,7 +118,7 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
 fn a_reduced_model_on_every_mode_checks_as_exact() {
     let cancel = AtomicBool::new(false);
     let af = aerofoil(3.0, 0.0);
-    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let e = eigen::eigen(&af, uf).unwrap();
     let all: Vec<ModeSelector> = e
         .values
@@ -159,7 +159,7 @@ fn a_reduced_model_on_every_mode_checks_as_exact() {
 fn check_errors_name_the_problem() {
     let cancel = AtomicBool::new(false);
     let af = aerofoil(3.0, 0.0);
-    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let rom = Rom::build(
         &af,
         uf,
@@ -193,7 +193,7 @@ fn check_errors_name_the_problem() {
 fn mode_ranking_picks_the_second_structural_mode() {
     let cancel = AtomicBool::new(false);
     let af = aerofoil(3.0, 0.0);
-    let uf = eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let opts = rom_check::RankOptions::default();
     let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &opts, &cancel).unwrap();
     for r in &ranked {

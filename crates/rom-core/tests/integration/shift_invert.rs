@@ -1,5 +1,5 @@
 //! Shift-invert Krylov–Schur eigenpairs and the Newton flutter point against the dense
-//! decomposition (`eigen::eigen`, faer's full real Schur form) and `eigen::flutter`.
+//! decomposition (`eigen::eigen`, faer's full real Schur form) and `eigen::dense_flutter`.
 
 use crate::support::chain::Chain;
 use rom_core::linalg::eigen::{self, select_modes, Eigen, ModeSelector};
@@ -150,8 +150,8 @@ fn aerofoil_matches_dense_with_real_modes() {
 fn aerofoil_flutter_matches_dense() {
     let af = aerofoil();
     // Expected: the dense scan-and-Newton flutter point (6.285092… in the paper's units).
-    let d = eigen::flutter(&af, 1.0, 20.0).unwrap();
-    let s = shift_invert::flutter(
+    let d = eigen::dense_flutter(&af, 1.0, 20.0).unwrap();
+    let s = shift_invert::flutter_near_shift(
         &af,
         5.0,
         (1.0, 20.0),
@@ -233,7 +233,7 @@ fn chain_matches_dense_at_moderate_size() {
 #[test]
 fn chain_flutter_is_a_zero_crossing_of_the_dense_spectrum() {
     let mut ch = Chain::new(490, 0.01);
-    let f = shift_invert::flutter(
+    let f = shift_invert::flutter_near_shift(
         &ch,
         5.0,
         (1.0, 20.0),
@@ -253,11 +253,11 @@ fn chain_flutter_is_a_zero_crossing_of_the_dense_spectrum() {
     assert!(l.re.abs() < 1e-12, "Re λ = {:e}", l.re);
     assert!(crit(f.u * (1.0 - 1e-6)).re < 0.0 && crit(f.u * (1.0 + 1e-6)).re > 0.0);
     // The coupling moves the flutter point off the aerofoil's own.
-    let af = eigen::flutter(&aerofoil(), 1.0, 20.0).unwrap();
+    let af = eigen::dense_flutter(&aerofoil(), 1.0, 20.0).unwrap();
     assert!((f.u - af.u).abs() > 1e-8);
     // ∂A/∂ū·φ by a difference of two sparse Jacobians instead of the analytic form.
     ch.du_form = false;
-    let g = shift_invert::flutter(
+    let g = shift_invert::flutter_near_shift(
         &ch,
         5.0,
         (1.0, 20.0),
@@ -299,6 +299,13 @@ fn bad_arguments_are_errors() {
         name(shift_invert::nearest(&af, -1.0, 2, C64::new(0.0, 0.1), &o)),
         "u"
     );
+    // A shift so far from the spectrum (|σ| = 1e12 against ‖A‖₁ ≈ 3.6) that the Ritz values
+    // of (A − σI)⁻¹ no longer separate its eigenvalues: refused, not answered with pairs
+    // whose backward error is 10⁻² (as before the check).
+    assert_eq!(
+        name(shift_invert::nearest(&af, 1.0, 3, C64::new(0.0, 1e12), &o)),
+        "sigma"
+    );
     let bad = ShiftInvertOptions { tol: 0.0, ..o };
     assert_eq!(
         name(shift_invert::nearest(&af, 5.0, 2, C64::new(0.0, 0.1), &bad)),
@@ -321,11 +328,11 @@ fn bad_arguments_are_errors() {
     }
     // No crossing in the range, and a range that starts unstable.
     assert!(matches!(
-        shift_invert::flutter(&af, 2.0, (1.0, 3.0), C64::new(0.0, 0.3), 4, &o),
+        shift_invert::flutter_near_shift(&af, 2.0, (1.0, 3.0), C64::new(0.0, 0.3), 4, &o),
         Err(rom_core::Error::NotFound(_))
     ));
     assert!(matches!(
-        shift_invert::flutter(&af, 8.0, (7.0, 9.0), C64::new(0.0, 0.1), 4, &o),
+        shift_invert::flutter_near_shift(&af, 8.0, (7.0, 9.0), C64::new(0.0, 0.1), 4, &o),
         Err(rom_core::Error::NotFound(_))
     ));
 }
@@ -384,13 +391,13 @@ fn wing_descriptor_pencil_matches_the_dense_spectrum() {
 
 #[test]
 fn wing_flutter_sparse_path_matches_the_dense_scan() {
-    // Expected: the dense scan-and-Newton flutter point (eigen::flutter, full decompositions)
+    // Expected: the dense scan-and-Newton flutter point (eigen::dense_flutter, full decompositions)
     // on the same model; the sparse path (shift-invert over the wing's frequency band,
     // Newton on the critical eigenvalue) must find the same crossing to solver precision.
     for n in [4, 8] {
         let w = goland(n);
         let (lo, hi) = w.flutter_range();
-        let d = eigen::flutter(&w, lo, hi).unwrap();
+        let d = eigen::dense_flutter(&w, lo, hi).unwrap();
         // Five shifts for three modes, as stability::rightmost uses; two shifts may find the
         // same mode (past flutter both lowest shifts are nearest the unstable one).
         let freqs = w.mode_frequencies(5).unwrap();
@@ -555,7 +562,7 @@ fn wing_flutter_timing() {
     for n in [4usize, 8, 16] {
         let w = goland(n);
         let t = std::time::Instant::now();
-        let d = eigen::flutter(&w, 10.0, 400.0).unwrap();
+        let d = eigen::dense_flutter(&w, 10.0, 400.0).unwrap();
         let td = t.elapsed();
         let t = std::time::Instant::now();
         let f = w.mode_frequencies(3).unwrap();

@@ -94,7 +94,9 @@ fn aerofoil_case(a_h: f64) -> (Aerofoil, f64, Vec<Vec<f64>>) {
         ..Default::default()
     })
     .unwrap();
-    let u0 = rom_core::linalg::eigen::flutter(&af, 1.0, 20.0).unwrap().u;
+    let u0 = rom_core::linalg::eigen::dense_flutter(&af, 1.0, 20.0)
+        .unwrap()
+        .u;
     let e = eigen(&af, u0).unwrap();
     let mut sel: Vec<ModeSelector> = e
         .values

@@ -65,7 +65,7 @@ fn output_amplitude(tr: &Trajectory, out: &Output) -> lco::Amplitude {
 /// (ROM, full-order) tip-twist amplitudes at `ratio`·U_F from a rigid twist `theta0`.
 fn amplitudes(beta3: f64, beta5: f64, ratio: f64, theta0: f64, t_end: f64) -> (f64, f64) {
     let w = wing(beta3, beta5);
-    let f = eigen::flutter(&w, 40.0, 200.0).unwrap();
+    let f = eigen::dense_flutter(&w, 40.0, 200.0).unwrap();
     let e = eigen::eigen(&w, f.u).unwrap();
     // The two complex modes nearest the critical eigenvalue.
     let mut others: Vec<C64> = e
