@@ -80,6 +80,28 @@ class FoldCurve:
     """The fold of cycles: the lowest ū of the branch's located folds."""
     amplitude: np.ndarray
     """The amplitude of `state` at the fold."""
+    period: np.ndarray
+    """The period of the orbit at the fold."""
+    continued: np.ndarray
+    """Whether the fold at each value was followed from the previous one (``cycle_fold``)
+    rather than located on a branch computed afresh."""
+
+
+def _rom_coordinates(rom: Any, w: np.ndarray) -> np.ndarray:
+    """A full-order state as a ROM's orbit coordinates (Re z, then Im z of its complex
+    modes), as ``continue_orbits`` on the ROM uses them."""
+    z = rom.project(w)
+    complex_modes = np.asarray(rom.eigenvalues).imag != 0.0
+    return np.concatenate([z.real, z.imag[complex_modes]])
+
+
+def _rom_state(rom: Any, s: np.ndarray) -> np.ndarray:
+    """The full-order state of a ROM's orbit coordinates (the inverse of the above)."""
+    m = len(rom.eigenvalues)
+    complex_modes = np.flatnonzero(np.asarray(rom.eigenvalues).imag != 0.0)
+    z = np.asarray(s[:m], dtype=complex).copy()
+    z[complex_modes] += 1j * np.asarray(s[m:])
+    return rom.reconstruct(z)
 
 
 def fold_curve(
@@ -95,14 +117,19 @@ def fold_curve(
     **continuation: Any,
 ) -> FoldCurve:
     """The fold of cycles (the lowest speed at which limit cycles exist) versus a second
-    parameter p, one value at a time.
+    parameter p.
 
-    `model` and `p` as for ``flutter_boundary``. At each of `values`: the member's flutter
-    point in `u_range`, then ``continue_orbits`` over `u_range` from it (on the member
-    itself, or with `rom_modes` on a ROM built at that flutter point with `order` and
-    `param_order`, which is cheap for a large model), and the lowest located fold of the
-    branch. Further keywords go to ``continue_orbits``. This follows the fold from value to
-    value by recomputing the branch; it does not continue the fold as a curve.
+    `model` and `p` as for ``flutter_boundary``; `values` in the order to follow. At the
+    first value: the member's flutter point in `u_range`, ``continue_orbits`` over
+    `u_range` from it (on the member itself, or with `rom_modes` on a ROM built at that
+    flutter point with `order` and `param_order`, cheap for a large model), and the
+    lowest located fold of the branch. At each next value the fold is followed:
+    ``cycle_fold`` (Newton's method on the orbit equations and the fold condition) from
+    the previous fold, predicted linearly in p from the last two; with `rom_modes` each
+    value has its own ROM, and the previous fold's state passes to it through the
+    full-order state. Where that fails the branch is computed afresh, as at the first
+    value (``FoldCurve.continued`` says which). Further keywords go to
+    ``continue_orbits``.
     """
     from . import _core as core
 
@@ -114,7 +141,8 @@ def fold_curve(
     ps = np.asarray(values, dtype=float).ravel()
     if ps.size == 0 or not np.all(np.isfinite(ps)):
         raise ValueError("values: must be a non-empty array of finite numbers")
-    rows = []
+    integration = {k: continuation[k] for k in ("rtol", "atol", "tol") if k in continuation}
+    rows, folds = [], []  # folds: (p, u, period, full-order y0) of the followed folds
     name = state
     for v in ps:
         member = family(v)
@@ -123,10 +151,41 @@ def fold_curve(
         if rom_modes is not None:
             system = core.Rom.build(member, hopf.u, rom_modes, order=order,
                                     param_order=param_order)
-        branch = core.continue_orbits(system, lo, hi, state=state, **continuation)
-        name = branch.state
-        folds = branch.folds
-        u, a = min(folds) if folds else (np.nan, np.nan)
-        rows.append((hopf.u, u, a))
-    u_hopf, u, amp = (np.array(c) for c in zip(*rows))
-    return FoldCurve(parameter=str(p), state=str(name), p=ps, u_hopf=u_hopf, u=u, amplitude=amp)
+        to_system = (lambda w: w) if rom_modes is None else (
+            lambda w, rom=system: _rom_coordinates(rom, w))
+        to_state = (lambda s: s) if rom_modes is None else (
+            lambda s, rom=system: _rom_state(rom, s))
+        fold = None
+        if folds:
+            # Linear prediction in p from the last two folds (or the last one).
+            if len(folds) >= 2:
+                (p1, *a), (p2, *b) = folds[-2], folds[-1]
+                t = (v - p2) / (p2 - p1) if p2 != p1 else 0.0
+                guess = [bj + t * (bj - aj) for aj, bj in zip(a, b)]
+            else:
+                guess = list(folds[-1][1:])
+            u0, period0, w0 = guess
+            try:
+                fold = core.cycle_fold(system, u0, to_system(np.asarray(w0)), period0,
+                                       **integration)
+            except RuntimeError:
+                fold = None
+            if fold is not None and not lo <= fold["u"] <= hi:
+                fold = None
+        continued = fold is not None
+        if fold is None:
+            branch = core.continue_orbits(system, lo, hi, state=state, **continuation)
+            name = branch.state
+            located = [b for b in branch.bifurcations if b["kind"] == "fold" and b["located"]]
+            fold = min(located, key=lambda b: b["u"]) if located else None
+        if fold is None:
+            rows.append((hopf.u, np.nan, np.nan, np.nan, False))
+            folds.clear()
+            continue
+        if name is None:
+            name = "alpha" if "alpha" in fold["amplitude"] else next(iter(fold["amplitude"]))
+        rows.append((hopf.u, fold["u"], fold["amplitude"][name], fold["period"], continued))
+        folds.append((v, fold["u"], fold["period"], to_state(np.asarray(fold["y0"]))))
+    u_hopf, u, amp, period, cont = (np.array(c) for c in zip(*rows))
+    return FoldCurve(parameter=str(p), state=str(name), p=ps, u_hopf=u_hopf, u=u,
+                     amplitude=amp, period=period, continued=cont.astype(bool))

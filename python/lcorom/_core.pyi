@@ -590,6 +590,19 @@ class OrbitBranch:
     def amplitude(self, state: str) -> FloatArray: ...
     def __len__(self) -> int: ...
 
+def cycle_fold(
+    model_or_rom: Model | Rom,
+    u: float,
+    y0: ArrayLike,
+    period: float,
+    *,
+    rtol: float = 1e-9,
+    atol: float = 1e-12,
+    tol: float = 1e-7,
+    max_iter: int = 20,
+) -> dict[str, Any]:
+    """The fold of cycles near an orbit guess: "u", "period", "y0", "multipliers",
+    "amplitude" (a dict by state), "shots"."""
 def continue_orbits(
     model_or_rom: Model | Rom,
     u_min: float,

@@ -243,3 +243,35 @@ def test_fold_curve_arguments_are_checked():
         lcorom.fold_curve(af, "beta5", [], (5.0, 7.0))
     with pytest.raises(ValueError, match="p: must be one of"):
         lcorom.fold_curve(af, "nope", [1.0], (5.0, 7.0))
+
+
+def test_the_fold_of_cycles_is_followed_along_the_exact_curve():
+    # ṙ = μr + ar³ + br⁵ (μ = u − u_c, a > 0 > b) has its fold of cycles at
+    # r² = −a/(2b), u = u_c + a²/(4b), period 2π/ω: with b = −1, u_c = 1,
+    # u = 1 − a²/4 and amplitude of x = r = √(a/2).
+    values = np.array([0.8, 0.9, 1.0, 1.1, 1.2])
+    fc = lcorom.fold_curve(
+        lambda a: lcorom.HopfNormalForm(omega=1.0, a=a, b=-1.0, u_c=1.0), "a", values,
+        (0.2, 1.5), state="x",
+    )
+    # The first from a branch, the rest followed by cycle_fold from the previous fold.
+    assert fc.continued.tolist() == [False, True, True, True, True]
+    np.testing.assert_allclose(fc.u, 1.0 - values**2 / 4.0, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(fc.amplitude, np.sqrt(values / 2.0), rtol=1e-6)
+    np.testing.assert_allclose(fc.period, 2.0 * np.pi, rtol=1e-8)
+    np.testing.assert_allclose(fc.u_hopf, 1.0, atol=1e-8)
+
+
+def test_cycle_fold_finds_the_fold_from_a_branchs_located_one_and_refuses_no_fold():
+    hnf = lcorom.HopfNormalForm(omega=2.0, a=0.5, b=-2.0, u_c=1.0)
+    branch = lcorom.continue_orbits(hnf, 0.5, 1.5, state="x")
+    (located,) = [b for b in branch.bifurcations if b["kind"] == "fold"]
+    fold = lcorom.cycle_fold(hnf, located["u"], located["y0"], located["period"])
+    assert fold["u"] == pytest.approx(1.0 + 0.25 / (4.0 * -2.0), abs=1e-9)
+    assert fold["amplitude"]["x"] == pytest.approx((0.5 / 4.0) ** 0.5, rel=1e-6)
+    # The fold's second multiplier at 1, beside the trivial one.
+    assert np.all(np.abs(fold["multipliers"] - 1.0) < 1e-5)
+    # A supercritical branch has no fold: Newton finds none near an orbit of it.
+    sup = lcorom.HopfNormalForm(omega=1.0, a=-1.0, b=0.0, u_c=1.0)
+    with pytest.raises(RuntimeError, match="fold"):
+        lcorom.cycle_fold(sup, 1.2, [0.2 ** 0.5, 0.0], 2.0 * np.pi)

@@ -280,8 +280,9 @@ def test_process_pool_worker_death_is_a_broken_pool(uf, modes, tmp_path):
 
 # Rom.from_modes first checks that W = 0 is the equilibrium (R(0) = 0 exactly: one
 # evaluation) and that the two modes are eigenpairs of the model (4 evaluations per
-# mode), in the calling process, before any batch of the build.
-CHECK = 1 + 8
+# mode for the right vectors, 4 along two probe states for the left ones), in the
+# calling process, before any batch of the build.
+CHECK = 1 + 8 + 4
 
 
 @pytest.mark.parametrize("where", ["serial", "threads", "processes"])

@@ -126,6 +126,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<boundary::PyFlutterBoundary>()?;
     m.add_function(wrap_pyfunction!(boundary::_flutter_boundary, m)?)?;
     m.add_function(wrap_pyfunction!(orbit::continue_orbits, m)?)?;
+    m.add_function(wrap_pyfunction!(orbit::cycle_fold, m)?)?;
     gust::register(m)?;
     Ok(())
 }

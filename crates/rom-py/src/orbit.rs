@@ -11,7 +11,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rom_core::analysis::continuation::{self, ContinuationOptions, OrbitBranch, StopReason};
-use rom_core::analysis::orbit::{Family, ModelFamily, OrbitOptions, RomFamily};
+use rom_core::analysis::orbit::{
+    amplitudes, Family, ModelFamily, OrbitOptions, RomFamily, Section,
+};
 use rom_core::Options;
 
 /// A branch of periodic orbits (limit cycles) from a Hopf point, in arclength order.
@@ -138,6 +140,7 @@ impl PyOrbitBranch {
                 )?;
                 d.set_item("located", b.located)?;
                 d.set_item("after", b.after)?;
+                d.set_item("y0", PyArray1::from_slice(py, &b.point.y0))?;
                 Ok(d)
             })
             .collect()
@@ -242,6 +245,95 @@ pub fn continue_orbits(
         })?;
         Ok(PyOrbitBranch { inner, state })
     };
+    with_family(model_or_rom, run)
+}
+
+/// The fold of cycles of `model_or_rom` near the orbit guess (`u`, `y0`, `period`): where
+/// the branch of periodic orbits turns back in u, found directly by Newton's method on the
+/// orbit equations and a bordered fold condition (the Jacobian of the orbit equations in
+/// (y0, T) singular), with the phase condition the section through `y0` normal to the
+/// flow. `y0` is in the coordinates of `continue_orbits`' branch (`OrbitBranch.y0`, a
+/// bifurcation's "y0"): the model's states, or a ROM's coordinates. Returns a dict with
+/// "u", "period", "y0", "multipliers" (trivial first; the fold's second one is also near
+/// 1), "amplitude" (a dict: half peak-to-peak of every state and output over the orbit)
+/// and "shots". `rtol`, `atol` control the integration, `tol` the Newton iteration
+/// (relative closure and step), which takes at most `max_iter` steps of 2·(dim + 2) + 1
+/// shots each. Raises RuntimeError when it does not converge (no fold near the guess).
+#[pyfunction]
+#[pyo3(signature = (model_or_rom, u, y0, period, *, rtol=1e-9, atol=1e-12, tol=1e-7,
+    max_iter=20))]
+#[allow(clippy::too_many_arguments)]
+pub fn cycle_fold<'py>(
+    py: Python<'py>,
+    model_or_rom: &Bound<'py, PyAny>,
+    u: f64,
+    y0: &Bound<'py, PyAny>,
+    period: f64,
+    rtol: f64,
+    atol: f64,
+    tol: f64,
+    #[pyo3(from_py_with = crate::convert::int_arg)] max_iter: i64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = OrbitOptions {
+        ode: Options {
+            rtol,
+            atol,
+            ..OrbitOptions::default().ode
+        },
+        tol,
+        max_iter: usize::try_from(max_iter).unwrap_or(0),
+    };
+    opts.validate().map_err(py_err)?;
+    let y0 = crate::convert::vector("y0", y0, None)?;
+    crate::convert::scalar("u", u)?;
+    crate::convert::scalar("period", period)?;
+    let run = |fam: &dyn Family| -> PyResult<Bound<'py, PyDict>> {
+        if y0.len() != fam.dim() {
+            return Err(PyValueError::new_err(format!(
+                "y0: must have length {}, got {}",
+                fam.dim(),
+                y0.len()
+            )));
+        }
+        let fold = interruptible(py, None, |cancel| {
+            let mut normal = vec![0.0; y0.len()];
+            fam.system(u)?.rhs(0.0, &y0, &mut normal)?;
+            let section = Section {
+                point: y0.clone(),
+                normal,
+            };
+            let mut guess = y0.clone();
+            guess.extend([period, u]);
+            let fold = rom_core::analysis::fold::cycle_fold(fam, &guess, &section, &opts, cancel)?;
+            let o = &fold.orbit;
+            let amplitude = amplitudes(fam, o.u, &o.y0, o.period, 256, &opts.ode, cancel)?;
+            Ok((fold, amplitude))
+        })?;
+        let (fold, amplitude) = fold;
+        let d = PyDict::new(py);
+        let amp = PyDict::new(py);
+        for (n, a) in fam.observables().iter().zip(&amplitude) {
+            amp.set_item(n, a)?;
+        }
+        d.set_item("amplitude", amp)?;
+        d.set_item("u", fold.orbit.u)?;
+        d.set_item("period", fold.orbit.period)?;
+        d.set_item("y0", PyArray1::from_slice(py, &fold.orbit.y0))?;
+        d.set_item(
+            "multipliers",
+            PyArray1::from_vec(py, fold.orbit.floquet.multipliers.clone()),
+        )?;
+        d.set_item("shots", fold.shots)?;
+        Ok(d)
+    };
+    with_family(model_or_rom, run)
+}
+
+/// `run` on the orbit family of a model (its states) or of a ROM (its coordinates).
+fn with_family<T>(
+    model_or_rom: &Bound<'_, PyAny>,
+    run: impl FnOnce(&dyn Family) -> PyResult<T>,
+) -> PyResult<T> {
     if let Ok(m) = model_or_rom.cast::<PyModel>() {
         let model = m.get().inner.clone();
         return run(&ModelFamily::new(&*model));

@@ -4,6 +4,7 @@
 mod aerofoil;
 mod boundary;
 mod eigen;
+mod fold;
 mod implicit;
 mod integrator;
 mod no_panic;
