@@ -275,3 +275,19 @@ def test_cycle_fold_finds_the_fold_from_a_branchs_located_one_and_refuses_no_fol
     sup = lcorom.HopfNormalForm(omega=1.0, a=-1.0, b=0.0, u_c=1.0)
     with pytest.raises(RuntimeError, match="fold"):
         lcorom.cycle_fold(sup, 1.2, [0.2 ** 0.5, 0.0], 2.0 * np.pi)
+
+
+def test_a_fold_followed_across_roms_equals_the_fold_of_each_roms_own_branch():
+    # Each value of β₅ has its own ROM (built at its flutter point); the fold passes from
+    # one ROM to the next through the full-order state. Expected: the fold located on a
+    # branch computed afresh on the same ROM (fold_curve at that value alone).
+    af = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
+    values = [20.0, 24.0, 28.0]
+    kw = dict(rom_modes=["critical"], order=5, param_order=3, state="alpha")
+    fc = lcorom.fold_curve(af, "beta5", values, (5.0, 6.5), **kw)
+    assert fc.continued.tolist() == [False, True, True]
+    for v, u, a in zip(values, fc.u, fc.amplitude):
+        alone = lcorom.fold_curve(af, "beta5", [v], (5.0, 6.5), **kw)
+        assert not alone.continued[0]
+        assert u == pytest.approx(alone.u[0], rel=1e-7)
+        assert a == pytest.approx(alone.amplitude[0], rel=1e-5)
