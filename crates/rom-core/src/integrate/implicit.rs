@@ -267,6 +267,56 @@ fn pattern<S: Residual + ?Sized>(
     Ok(nz)
 }
 
+/// The diffsol problem of the full-order system `sys` from `w0`: the Jacobian's pattern
+/// (of the descriptor pair when the model has one, which then becomes the mass matrix), its
+/// colouring, and the tolerances of `opts`.
+fn equations<'m, S: Residual + ?Sized>(
+    model: &S,
+    sys: &'m FullOrder<'m, S>,
+    u: f64,
+    w0: &[f64],
+    opts: &crate::integrate::ode::Options,
+) -> Result<diffsol::OdeSolverProblem<Equations<'m>>> {
+    let n = model.dim();
+    let descriptor = match crate::linalg::jacobian::resolved_linear_part(model, u)? {
+        LinearPart::Descriptor(e, a) => Some((e, a)),
+        _ => None,
+    };
+    let nz = pattern(model, u, descriptor.as_ref())?;
+    let ctx = FaerContext::default();
+    let mass = match descriptor {
+        Some((e, _)) => {
+            // `entries` lists E's (row, column) in the order of its values.
+            let idx = entries(&e, n, "the mass matrix E")?;
+            let m = M::try_from_triplets(n, n, idx, e.val().to_vec(), ctx)
+                .map_err(|err| Error::residual(format!("the mass matrix E: {err}")))?;
+            Some((e, m))
+        }
+        None => None,
+    };
+    let sparsity = <SymbolicSparseColMat<usize> as diffsol::matrix::sparsity::MatrixSparsity<
+        M,
+    >>::try_from_indices(n, n, nz.clone())
+    .map_err(|e| Error::residual(format!("sparsity pattern: {e}")))?;
+    let coloring = JacobianColoring::new(&sparsity, &nz, ctx);
+    let eqn = Equations {
+        sys,
+        w0: w0.to_vec(),
+        sparsity,
+        coloring,
+        mass,
+        scratch: RefCell::new(vec![0.0; n]),
+        error: RefCell::new(None),
+        nfev: Cell::new(0),
+        ctx,
+    };
+    OdeBuilder::<M>::new()
+        .rtol(opts.rtol)
+        .atol([opts.atol])
+        .build_from_eqn(eqn)
+        .map_err(|e| Error::invalid("rtol", format!("{e}")))
+}
+
 /// Integrates the full-order model as `sim` asks with the BDF method, at the tolerances,
 /// largest step, step limit and divergence guard of `sim.options` (`first_step` does not
 /// apply: diffsol chooses the first step), returning what `sim.record` names at
@@ -305,43 +355,7 @@ pub fn simulate_watched<S: Residual + ?Sized>(
     // A failure on a non-finite state after the residual returned non-finite values at a
     // finite state is the residual's (see `FullOrder::blame`).
     let mut run = || -> Result<Trajectory> {
-        let descriptor = match crate::linalg::jacobian::resolved_linear_part(model, u)? {
-            LinearPart::Descriptor(e, a) => Some((e, a)),
-            _ => None,
-        };
-        let nz = pattern(model, u, descriptor.as_ref())?;
-        let ctx = FaerContext::default();
-        let mass = match descriptor {
-            Some((e, _)) => {
-                // `entries` lists E's (row, column) in the order of its values.
-                let idx = entries(&e, n, "the mass matrix E")?;
-                let m = M::try_from_triplets(n, n, idx, e.val().to_vec(), ctx)
-                    .map_err(|err| Error::residual(format!("the mass matrix E: {err}")))?;
-                Some((e, m))
-            }
-            None => None,
-        };
-        let sparsity = <SymbolicSparseColMat<usize> as diffsol::matrix::sparsity::MatrixSparsity<
-            M,
-        >>::try_from_indices(n, n, nz.clone())
-        .map_err(|e| Error::residual(format!("sparsity pattern: {e}")))?;
-        let coloring = JacobianColoring::new(&sparsity, &nz, ctx);
-        let eqn = Equations {
-            sys: &sys,
-            w0: w0.to_vec(),
-            sparsity,
-            coloring,
-            mass,
-            scratch: RefCell::new(vec![0.0; n]),
-            error: RefCell::new(None),
-            nfev: Cell::new(0),
-            ctx,
-        };
-        let mut problem = OdeBuilder::<M>::new()
-            .rtol(opts.rtol)
-            .atol([opts.atol])
-            .build_from_eqn(eqn)
-            .map_err(|e| Error::invalid("rtol", format!("{e}")))?;
+        let mut problem = equations(model, &sys, u, w0, opts)?;
         // diffsol stops at 5000 steps by default; the limit here is the options' max_steps.
         problem.ode_options.max_number_timesteps = opts.max_steps + 1;
         let eqn = &problem.eqn;
