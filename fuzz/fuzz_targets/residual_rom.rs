@@ -25,7 +25,7 @@ fn rom() -> &'static Rom {
             ModeSelector::Near(C64::new(-0.0438, 0.0759)),
             ModeSelector::Near(C64::new(-0.03178, 0.0)),
         ];
-        Rom::build(&af, 6.2851, &modes, RomOptions { order: 5, param_order: 3, ..Default::default() }).unwrap()
+        Rom::build(&af, 6.2851, &modes, RomOptions::default()).unwrap()
     })
 }
 

@@ -77,17 +77,7 @@ fn report(name: &str, fam: &dyn Family, ul: f64) -> OrbitBranch {
 fn continuation(c: &mut Criterion) {
     let af = common::subcritical();
     let ul = common::flutter_speed(&af);
-    let rom = Rom::build(
-        &af,
-        ul,
-        &common::three_mode(),
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let rom = Rom::build(&af, ul, &common::three_mode(), RomOptions::default()).unwrap();
     let (fom, red) = (ModelFamily::new(&af), RomFamily::new(&rom));
     let br = report("full order", &fom, ul);
     report("three-mode ROM", &red, ul);

@@ -88,17 +88,7 @@ fn integrate(c: &mut Criterion) {
         ("rom2", common::paper_modes(2)),
         ("rom3", common::three_mode()),
     ] {
-        let rom = Rom::build(
-            &af,
-            u_l,
-            &modes,
-            RomOptions {
-                order: 5,
-                param_order: 3,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let rom = Rom::build(&af, u_l, &modes, RomOptions::default()).unwrap();
         let (tr, _) = rom
             .simulate(&Simulation::new(u, T_END, &w0).t_eval(&[]).options(opts))
             .unwrap();

@@ -23,17 +23,12 @@ fn rom_build(c: &mut Criterion) {
                     ("analytic", Method::Analytic),
                     ("fd", Method::FiniteDifference(FdOptions::default())),
                 ] {
-                    let rom = Rom::build(
-                        &af,
-                        u0,
-                        &modes,
-                        RomOptions {
-                            order,
-                            param_order: p,
-                            method,
-                        },
-                    )
-                    .unwrap();
+                    let opts = RomOptions {
+                        order,
+                        param_order: p,
+                        method,
+                    };
+                    let rom = Rom::build(&af, u0, &modes, opts).unwrap();
                     let id = format!("{name}/m{m}/K{order}/p{p}");
                     println!(
                         "{id}: residual evaluations {}, stored terms {}",
@@ -41,88 +36,35 @@ fn rom_build(c: &mut Criterion) {
                         rom.poly.len()
                     );
                     g.bench_function(BenchmarkId::from_parameter(&id), |b| {
-                        b.iter(|| {
-                            Rom::build(
-                                &af,
-                                u0,
-                                &modes,
-                                RomOptions {
-                                    order,
-                                    param_order: p,
-                                    method,
-                                },
-                            )
-                            .unwrap()
-                        })
+                        b.iter(|| Rom::build(&af, u0, &modes, opts).unwrap())
                     });
                 }
             }
         }
     }
     // The paper's three-mode ROM (q = 5) and a four-complex-mode ROM (q = 8), K = 5, p = 3.
-    let fd = Method::FiniteDifference(FdOptions::default());
+    let fd = RomOptions {
+        method: Method::FiniteDifference(FdOptions::default()),
+        ..Default::default()
+    };
     let three = common::three_mode();
-    let rom = Rom::build(
-        &af,
-        u0,
-        &three,
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            method: fd,
-        },
-    )
-    .unwrap();
+    let rom = Rom::build(&af, u0, &three, fd).unwrap();
     println!(
         "fd/three_mode/K5/p3: residual evaluations {}",
         rom.residual_evals
     );
     g.bench_function("fd/three_mode/K5/p3", |b| {
-        b.iter(|| {
-            Rom::build(
-                &af,
-                u0,
-                &three,
-                RomOptions {
-                    order: 5,
-                    param_order: 3,
-                    method: fd,
-                },
-            )
-            .unwrap()
-        })
+        b.iter(|| Rom::build(&af, u0, &three, fd).unwrap())
     });
     let chain = common::HopfChain;
     let modes = common::chain_modes(1.0);
-    let rom = Rom::build(
-        &chain,
-        1.0,
-        &modes,
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            method: fd,
-        },
-    )
-    .unwrap();
+    let rom = Rom::build(&chain, 1.0, &modes, fd).unwrap();
     println!(
         "fd/four_complex/K5/p3: residual evaluations {}",
         rom.residual_evals
     );
     g.bench_function("fd/four_complex/K5/p3", |b| {
-        b.iter(|| {
-            Rom::build(
-                &chain,
-                1.0,
-                &modes,
-                RomOptions {
-                    order: 5,
-                    param_order: 3,
-                    method: fd,
-                },
-            )
-            .unwrap()
-        })
+        b.iter(|| Rom::build(&chain, 1.0, &modes, fd).unwrap())
     });
     g.finish();
 }

@@ -13,17 +13,7 @@ fn rom_rhs(c: &mut Criterion) {
     let u0 = common::flutter_speed(&af);
     let mut g = c.benchmark_group("rom_rhs");
     for m in 1..=4 {
-        let rom = Rom::build(
-            &af,
-            u0,
-            &common::paper_modes(m),
-            RomOptions {
-                order: 5,
-                param_order: 3,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let rom = Rom::build(&af, u0, &common::paper_modes(m), RomOptions::default()).unwrap();
         let w0: Vec<f64> = (0..10).map(|i| 0.01 * (i as f64 + 1.0)).collect();
         let sys = rom.system(0.97 * u0, &w0, None).unwrap();
         let z: Vec<C64> = (0..m)

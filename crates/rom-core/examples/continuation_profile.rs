@@ -230,17 +230,7 @@ fn main() {
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
         ModeSelector::Near(C64::new(-0.03178, 0.0)),
     ];
-    let rom = Rom::build(
-        &af,
-        ul,
-        &modes,
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let rom = Rom::build(&af, ul, &modes, RomOptions::default()).unwrap();
     kernels("full order", &ModelFamily::new(&af), 0.97 * ul);
     kernels("three-mode ROM", &RomFamily::new(&rom), 0.97 * ul);
     if std::env::args().any(|a| a == "--kernels") {

@@ -268,9 +268,8 @@ fn main() {
                 u_f,
                 m,
                 RomOptions {
-                    order: 5,
-                    param_order: 3,
                     method: Method::FiniteDifference(fd),
+                    ..Default::default()
                 },
             )
         });

@@ -158,14 +158,7 @@ fn newton(
         let gap: Vec<f64> = shot.y_end.iter().zip(y0).map(|(a, b)| a - b).collect();
         let closure = norm(&gap) / scale;
         let mut r = gap;
-        r.push(
-            section
-                .normal
-                .iter()
-                .zip(y0.iter().zip(&section.point))
-                .map(|(c, (a, b))| c * (a - b))
-                .sum(),
-        );
+        r.push(section.residual(y0));
         r.push(g_of(&shot, &right, &left)?);
         // ∇g by central differences, each step 10⁻⁴ of the unknown's scale.
         let size = y0.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(floor);

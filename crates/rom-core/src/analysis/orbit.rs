@@ -606,6 +606,17 @@ pub struct Section {
     pub normal: Vec<f64>,
 }
 
+impl Section {
+    /// normal·(y₀ − point), zero on the section.
+    pub fn residual(&self, y0: &[f64]) -> f64 {
+        self.normal
+            .iter()
+            .zip(y0.iter().zip(&self.point))
+            .map(|(c, (a, b))| c * (a - b))
+            .sum()
+    }
+}
+
 /// The closing linear equation row·(y₀, T, ū) = value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Constraint {
@@ -735,14 +746,7 @@ pub(crate) fn correct_counted(
         let scale = norm(y0).max(floor);
         let closure = norm(&gap) / scale;
         let mut r = gap;
-        r.push(
-            section
-                .normal
-                .iter()
-                .zip(y0.iter().zip(&section.point))
-                .map(|(c, (a, b))| c * (a - b))
-                .sum(),
-        );
+        r.push(section.residual(y0));
         r.push(
             constraint
                 .row
@@ -960,17 +964,7 @@ mod tests {
             ModeSelector::Near(C64::new(-0.0438, 0.0759)),
             ModeSelector::Near(C64::new(-0.03178, 0.0)),
         ];
-        let rom = Rom::build(
-            &af,
-            ul,
-            &modes,
-            RomOptions {
-                order: 5,
-                param_order: 3,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let rom = Rom::build(&af, ul, &modes, RomOptions::default()).unwrap();
         let fam = RomFamily::new(&rom);
         let n = fam.dim();
         let u = 0.95 * ul;

@@ -588,17 +588,7 @@ fn rom_normal_form_matches_the_full_order_model() {
         .map(|&l| eigen::ModeSelector::Near(l))
         .collect();
     for (modes, whole) in [(all, true), (vec![eigen::ModeSelector::Critical], false)] {
-        let rom = Rom::build(
-            &af,
-            u,
-            &modes,
-            RomOptions {
-                order: 5,
-                param_order: 3,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let rom = Rom::build(&af, u, &modes, RomOptions::default()).unwrap();
         let nr = normal_form::hopf_rom(&rom, u, &NormalFormOptions::default(), &Default::default())
             .unwrap();
         println!(

@@ -224,17 +224,7 @@ fn reduced_model_branch_follows_the_full_order_branch() {
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
         ModeSelector::Near(C64::new(-0.03178, 0.0)),
     ];
-    let rom = Rom::build(
-        &af,
-        ul,
-        &modes,
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let rom = Rom::build(&af, ul, &modes, RomOptions::default()).unwrap();
     let opts = ContinuationOptions {
         ds_max: 0.1,
         ..Default::default()

@@ -46,11 +46,7 @@ fn residual_and_reduced_dynamics_accept_any_input_without_panicking() {
             ModeSelector::Critical,
             ModeSelector::Near(C64::new(-0.03178, 0.0)),
         ],
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
+        RomOptions::default(),
     )
     .unwrap();
     let mut g = Awkward(7);

@@ -663,25 +663,14 @@ fn fd_and_analytic_roms_agree_on_the_subcritical_transient() {
         ModeSelector::Critical,
         ModeSelector::Near(C64::new(-0.0438, 0.0759)),
     ];
-    let an = Rom::build(
-        &af,
-        uf,
-        &modes,
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let an = Rom::build(&af, uf, &modes, RomOptions::default()).unwrap();
     let fdr = Rom::build(
         &af,
         uf,
         &modes,
         RomOptions {
-            order: 5,
-            param_order: 3,
             method: fd(),
+            ..Default::default()
         },
     )
     .unwrap();
@@ -931,25 +920,14 @@ fn fd_build_drops_round_off_terms() {
         })
         .unwrap();
         let uf = dense_flutter(&af, 1.0, 20.0).unwrap().u;
-        let an = Rom::build(
-            &af,
-            uf,
-            &paper[..m],
-            RomOptions {
-                order: 5,
-                param_order: 3,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let an = Rom::build(&af, uf, &paper[..m], RomOptions::default()).unwrap();
         let fdr = Rom::build(
             &af,
             uf,
             &paper[..m],
             RomOptions {
-                order: 5,
-                param_order: 3,
                 method: fd(),
+                ..Default::default()
             },
         )
         .unwrap();
@@ -958,9 +936,8 @@ fn fd_build_drops_round_off_terms() {
             uf,
             &paper[..m],
             RomOptions {
-                order: 5,
-                param_order: 3,
                 method: fd_all_terms(),
+                ..Default::default()
             },
         )
         .unwrap();
@@ -970,25 +947,14 @@ fn fd_build_drops_round_off_terms() {
     }
     let af = subcritical();
     let uf = dense_flutter(&af, 1.0, 20.0).unwrap().u;
-    let an = Rom::build(
-        &af,
-        uf,
-        &paper,
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let an = Rom::build(&af, uf, &paper, RomOptions::default()).unwrap();
     let fdr = Rom::build(
         &af,
         uf,
         &paper,
         RomOptions {
-            order: 5,
-            param_order: 3,
             method: fd(),
+            ..Default::default()
         },
     )
     .unwrap();

@@ -73,17 +73,7 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
     ];
     let mut found = Vec::new();
     for modes in &sets {
-        let rom = Rom::build(
-            &af,
-            uf,
-            modes,
-            RomOptions {
-                order: 5,
-                param_order: 3,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let rom = Rom::build(&af, uf, modes, RomOptions::default()).unwrap();
         let mut eval =
             |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
         let c = rom_check::check(
@@ -126,17 +116,7 @@ fn a_reduced_model_on_every_mode_checks_as_exact() {
         .filter(|l| l.im >= 0.0)
         .map(|&l| ModeSelector::Near(l))
         .collect();
-    let rom = Rom::build(
-        &af,
-        uf * 1.05,
-        &all,
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let rom = Rom::build(&af, uf * 1.05, &all, RomOptions::default()).unwrap();
     let mut eval =
         |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
     let c = rom_check::check(
@@ -160,17 +140,7 @@ fn check_errors_name_the_problem() {
     let cancel = AtomicBool::new(false);
     let af = aerofoil(3.0, 0.0);
     let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
-    let rom = Rom::build(
-        &af,
-        uf,
-        &[ModeSelector::Critical],
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let rom = Rom::build(&af, uf, &[ModeSelector::Critical], RomOptions::default()).unwrap();
     let mut eval =
         |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
     let opts = CheckOptions::default();

@@ -80,17 +80,7 @@ fn amplitudes(beta3: f64, beta5: f64, ratio: f64, theta0: f64, t_end: f64) -> (f
         ModeSelector::Near(others[0]),
         ModeSelector::Near(others[1]),
     ];
-    let rom = Rom::build(
-        &w,
-        f.u,
-        &modes,
-        RomOptions {
-            order: 5,
-            param_order: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let rom = Rom::build(&w, f.u, &modes, RomOptions::default()).unwrap();
     let u = ratio * f.u;
     let w0 = twist(&w, theta0);
     let t_eval: Vec<f64> = (0..=(t_end * 400.0) as usize)
