@@ -291,3 +291,17 @@ def test_a_fold_followed_across_roms_equals_the_fold_of_each_roms_own_branch():
         assert not alone.continued[0]
         assert u == pytest.approx(alone.u[0], rel=1e-7)
         assert a == pytest.approx(alone.amplitude[0], rel=1e-5)
+
+
+def test_the_roms_fold_curve_agrees_with_the_full_order_one():
+    # The subcritical aerofoil's fold of cycles followed over β₅ on the full order (n = 10)
+    # and on a two-mode ROM rebuilt at each value. Expected: the full order's; measured
+    # 0.01 % in ū and 0.05 % in amplitude.
+    af = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
+    values = [20.0, 28.0]
+    full = lcorom.fold_curve(af, "beta5", values, (5.0, 6.5), state="alpha")
+    rom = lcorom.fold_curve(af, "beta5", values, (5.0, 6.5), state="alpha",
+                            rom_modes=["critical", -0.0438 + 0.0759j], order=5, param_order=3)
+    assert full.continued.tolist() == rom.continued.tolist() == [False, True]
+    np.testing.assert_allclose(rom.u, full.u, rtol=1e-3)
+    np.testing.assert_allclose(rom.amplitude, full.amplitude, rtol=5e-3)
