@@ -10,10 +10,11 @@
 //! [[J, b], [cᵀ, 0]] [v; g] = [0; 1],
 //!
 //! which vanishes exactly where J is singular, for border vectors b and c not orthogonal to
-//! J's left and right null vectors (here J's approximate null vectors at the start, by
-//! inverse iteration). Newton's method takes the first n + 1 rows of its Jacobian from the
-//! shot's monodromy, f(φ(T)) and ∂φ/∂ū, and the last, ∇g, by central differences: two shots
-//! per unknown.
+//! J's left and right null vectors (here J's approximate null vectors at each iterate, by
+//! inverse iteration, oriented as the previous ones). Newton's method takes the first n + 1
+//! rows of its Jacobian from the shot's monodromy, f(φ(T)) and ∂φ/∂ū, and the last, ∇g, by
+//! central differences: two shots per unknown; its steps are damped to a tenth of each
+//! unknown's scale.
 
 use crate::analysis::orbit::{
     bordered, correct_counted, floquet, is_convergence_failure, shoot, solve, Constraint, Family,
@@ -99,7 +100,7 @@ pub fn cycle_fold(
         Err(e) if is_convergence_failure(&e) => {
             let fixed = Constraint::fixed_u(n, guess[n + 1]);
             let orbit = correct_counted(family, guess, section, &fixed, opts, cancel, &mut shots)
-                .map_err(|_| e)?;
+                .map_err(|c| if is_convergence_failure(&c) { e } else { c })?;
             let mut x = orbit.y0.clone();
             x.extend([orbit.period, orbit.u]);
             newton(family, &x, section, opts, cancel, &mut shots)
