@@ -8,8 +8,10 @@ them in order, so the result does not depend on where or in which order batches 
 An executor is anything with ``submit(fn, *args)`` returning a future with ``result()``
 and ``done()``: ``concurrent.futures`` pools, ``mpi4py.futures.MPIPoolExecutor``, a Dask
 ``Client`` or ``client.get_executor()``. The basis and the projection (2·q·n numbers) are
-not sent with every batch where that can be avoided: Dask scatters them (and the model) to
-every worker once; a local ``ProcessPoolExecutor`` reads them from one temporary ``.npy``
+not sent with every batch where that can be avoided: on Dask they (and the model) are the
+results of tasks of their own, computed once and fetched by each worker that needs them, so
+that Dask can compute them again when the worker that held them dies (scattered data could
+not be recovered); a local ``ProcessPoolExecutor`` reads them from one temporary ``.npy``
 file that each worker process memory-maps once; other executors (an MPI pool, say) receive
 them with each batch.
 """
@@ -29,8 +31,8 @@ import numpy as np
 from . import _core
 
 
-def _scatter(executor):
-    """The Dask client behind `executor`, if any (for scattering constant data once)."""
+def _dask_client(executor):
+    """The Dask client behind `executor`, if any (for shipping constant data once)."""
     for obj in (executor, getattr(executor, "_client", None)):
         if obj is not None and callable(getattr(obj, "scatter", None)):
             return obj
@@ -78,6 +80,18 @@ def _fd_evaluate_shared(model, path, q, coords, u, wg, offset):
 def _note(exc, text):
     if hasattr(exc, "add_note"):
         exc.add_note(text)
+
+
+def _same(value):
+    return value
+
+
+def _on_dask(client, values):
+    """Futures of `values` held as task results, not scattered data: the scheduler keeps
+    each task, so a value lost with its worker is computed again. Fresh keys (pure=False):
+    a key repeated from an earlier build could still be being released, and a task
+    waiting on a released key never runs."""
+    return [client.submit(_same, v, pure=False) for v in values]
 
 
 def _check_executor(executor):
@@ -136,12 +150,9 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
     """
     _check_executor(executor)
     total = len(u)
-    client = _scatter(executor)
+    client = _dask_client(executor)
     if client is not None:
-        # Fresh keys (hash=False): content-hashed keys would repeat those of an earlier
-        # build with the same basis, which the scheduler may still be releasing, and a
-        # task waiting on a released key never runs.
-        consts = client.scatter([model, basis, rows], broadcast=True, hash=False)
+        consts = _on_dask(client, [model, basis, rows])
     shared = None
     if client is None and isinstance(executor, ProcessPoolExecutor):
         shared = tempfile.mkdtemp(prefix="lcorom-fd-")
@@ -174,9 +185,8 @@ def residuals(executor, model, w, u, wg, offset, batches=8):
     _check_executor(executor)
     total = len(u)
     size = max(1, -(-total // batches))
-    client = _scatter(executor)
-    consts = (client.scatter([model], broadcast=True, hash=False) if client is not None
-              else [model])
+    client = _dask_client(executor)
+    consts = _on_dask(client, [model]) if client is not None else [model]
     work = [
         ((offset + s, offset + min(s + size, total)),
          (w[s:s + size], u[s:s + size], wg[s:s + size], offset + s))

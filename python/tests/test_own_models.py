@@ -254,18 +254,18 @@ def test_executor_builds_split_into_many_batches_by_default(pym, uf, modes, smal
 
 # ------------------------------------------------------------------------------- faults
 def test_dask_worker_killed_during_a_build(pym, uf, modes, small_serial, dask_client, tmp_path):
-    marker = tmp_path / "killed"
-    killer = lcorom.Model.from_function(om.KillOnce(om.RefResidual(**SUB), marker), N_STATES)
-    try:
-        rom = within(TIMEOUT, lcorom.Rom.from_modes, killer, uf, *modes, executor=dask_client, **SMALL)
-    except Exception as exc:  # a clear error is acceptable; a partial ROM is not
-        print(f"the build failed: {type(exc).__name__}: {exc}")
-        assert str(exc)
-    else:
-        # Dask reran the lost batch on the restarted worker: the same ROM.
+    # The first residual evaluation on a worker kills it, typically the worker that holds
+    # the build's constants (model, basis, projection). They are task results, so Dask
+    # computes them again on the surviving worker and reruns the lost batch: the build
+    # survives and gives the serial ROM bit for bit (before, the constants were scattered
+    # data that the scheduler could not recover: "FutureCancelledError ... already
+    # forgotten" in about one build in ten).
+    for executor in (dask_client, dask_client.get_executor()):
+        marker = tmp_path / f"killed-{type(executor).__name__}"
+        killer = lcorom.Model.from_function(om.KillOnce(om.RefResidual(**SUB), marker), N_STATES)
+        rom = within(TIMEOUT, lcorom.Rom.from_modes, killer, uf, *modes, executor=executor, **SMALL)
+        assert marker.exists()  # a worker really died
         assert same_rom(rom, small_serial)
-    assert marker.exists()  # a worker really died
-    dask_client.wait_for_workers(2, timeout=60)
 
 
 def test_process_pool_worker_death_is_a_broken_pool(uf, modes, tmp_path):
