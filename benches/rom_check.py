@@ -109,7 +109,8 @@ def wing_truth(w, u, period):
 
 def wing_modes():
     """Mode sets for the root-spring wing ranked by the check at 1.02, 1.05, 1.1 U_F, the
-    greedy choice of 2–5 modes, and each chosen set against the full-order BDF run."""
+    greedy choice of 2–6 modes at order 5 and of 2–3 at order 7, and each chosen set
+    against the full-order BDF run."""
     spring = dict(root_stiffness=3e5, damping_stiffness=1e-4)
     w = lcorom.Wing(n_elements=10, beta3=100.0, **spring)
     f = w.flutter(40.0, 200.0)
@@ -123,11 +124,13 @@ def wing_modes():
     truths = {}
     print("| modes | U/U_F | true error | estimated |")
     print("|---|---|---|---|")
-    for k in (2, 3, 4, 5):
+    # Up to six modes at order 5, then the higher order on the smaller sets: what more
+    # modes buy against what a higher-degree polynomial buys.
+    for k, order in [(2, 5), (3, 5), (4, 5), (5, 5), (6, 5), (2, 7), (3, 7)]:
         t = time.perf_counter()
-        rom = lcorom.Rom.build(w, f.u, "auto", n_modes=k)
+        rom = lcorom.Rom.build(w, f.u, "auto", n_modes=k, order=order)
         cost = time.perf_counter() - t
-        label = ", ".join(f"{z.real:.2f}{z.imag:+.2f}i" for z in rom.eigenvalues)
+        label = f"K = {order}: " + ", ".join(f"{z.real:.2f}{z.imag:+.2f}i" for z in rom.eigenvalues)
         for ratio, u in zip(ratios, us):
             c = rom.check(w, u, state="tip_twist")
             if ratio not in truths:

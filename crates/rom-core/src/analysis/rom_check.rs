@@ -438,6 +438,255 @@ type Harmonics = Vec<(usize, Vec<C64>)>;
 /// The slaved response of a check by harmonic and the judged output.
 type Slaved = (Harmonics, Output);
 
+/// The full-order state Φz + conj(Φz) of modal coordinates z.
+fn lift(rom: &Rom, z: &[C64], out: &mut [f64]) {
+    out.iter_mut().for_each(|o| *o = 0.0);
+    for (ph, zj) in rom.phi.iter().zip(z) {
+        for (o, p) in out.iter_mut().zip(ph) {
+            *o += 2.0 * (p * zj).re;
+        }
+    }
+}
+
+/// The reduced orbit sampled at N equally spaced times of its period, with the maps
+/// between the reduced model's coordinates and full-order states. Full-order samples are
+/// point-major N × n, reduced ones N × d.
+struct Samples<'a> {
+    rom: &'a Rom,
+    family: &'a RomFamily<'a>,
+    sys: &'a dyn Member,
+    period: f64,
+    t: Vec<f64>,
+    /// The reduced model's rates f(y_j).
+    fs: Vec<Vec<f64>>,
+    /// ż_j, the modal rates.
+    zdot: Vec<Vec<C64>>,
+    /// W_r = Φz and Ẇ_r = Φż on the samples.
+    w: Vec<f64>,
+    wdot: Vec<f64>,
+}
+
+impl<'a> Samples<'a> {
+    fn new(
+        rom: &'a Rom,
+        family: &'a RomFamily<'a>,
+        sys: &'a dyn Member,
+        orbit: &orbit::Orbit,
+        big_n: usize,
+        opts: &CheckOptions,
+        cancel: &AtomicBool,
+    ) -> Result<Self> {
+        let (n, d, period) = (rom.n(), family.dim(), orbit.period);
+        let t: Vec<f64> = (0..big_n)
+            .map(|j| period * j as f64 / big_n as f64)
+            .collect();
+        let tr = Problem::new(sys, &orbit.y0, period)
+            .t_eval(&t)
+            .options(opts.orbit.ode)
+            .cancel(cancel)
+            .solve()?;
+        let mut w = crate::error::try_zeros(big_n * n, "the orbit samples")?;
+        let mut wdot = crate::error::try_zeros(big_n * n, "the orbit samples")?;
+        let (mut fs, mut zdot) = (Vec::with_capacity(big_n), Vec::with_capacity(big_n));
+        for (j, &tj) in t.iter().enumerate() {
+            let y = tr.state(j)?.to_vec();
+            let mut f = vec![0.0; d];
+            sys.rhs(tj, &y, &mut f)?;
+            let (z, zd) = (family.modal(&y), family.modal(&f));
+            lift(rom, &z, &mut w[j * n..(j + 1) * n]);
+            lift(rom, &zd, &mut wdot[j * n..(j + 1) * n]);
+            fs.push(f);
+            zdot.push(zd);
+        }
+        Ok(Samples {
+            rom,
+            family,
+            sys,
+            period,
+            t,
+            fs,
+            zdot,
+            w,
+            wdot,
+        })
+    }
+
+    fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    fn lift(&self, z: &[C64], out: &mut [f64]) {
+        lift(self.rom, z, out);
+    }
+
+    /// Ψᴴw.
+    fn project(&self, w: &[C64]) -> Vec<C64> {
+        self.rom
+            .psi
+            .iter()
+            .map(|ps| ps.iter().zip(w).map(|(a, b)| a.conj() * b).sum())
+            .collect()
+    }
+
+    /// Ψᴴv of full-order samples in the reduced model's active coordinates.
+    fn modal(&self, v: &[f64]) -> Vec<f64> {
+        let (n, d) = (self.rom.n(), self.family.dim());
+        let mut out = vec![0.0; self.len() * d];
+        for j in 0..self.len() {
+            let vc: Vec<C64> = v[j * n..(j + 1) * n]
+                .iter()
+                .map(|&x| C64::new(x, 0.0))
+                .collect();
+            out[j * d..(j + 1) * d].copy_from_slice(&self.family.active_state(&self.project(&vc)));
+        }
+        out
+    }
+
+    /// The full-order samples of reduced-coordinate samples ζ.
+    fn lifted(&self, zeta: &[f64]) -> Vec<f64> {
+        let (n, d) = (self.rom.n(), self.family.dim());
+        let mut out = vec![0.0; self.len() * n];
+        for j in 0..self.len() {
+            self.lift(
+                &self.family.modal(&zeta[j * d..(j + 1) * d]),
+                &mut out[j * n..(j + 1) * n],
+            );
+        }
+        out
+    }
+
+    /// The part outside the modal span of the defect d = R(W_r) − Ẇ_r (`r` the residuals
+    /// on the samples), with the relative sizes ‖d‖, ‖d_∥‖, ‖d_⊥‖ over ‖Ẇ_r‖.
+    fn split_defect(&self, r: &[f64]) -> Result<(Vec<f64>, [f64; 3])> {
+        let n = self.rom.n();
+        let mut outside = crate::error::try_zeros(self.len() * n, "the defect")?;
+        let (mut sq_d, mut sq_in, mut sq_out, mut sq_rate) = (0.0, 0.0, 0.0, 0.0);
+        for j in 0..self.len() {
+            let span = j * n..(j + 1) * n;
+            let dj: Vec<f64> = r[span.clone()]
+                .iter()
+                .zip(&self.wdot[span.clone()])
+                .map(|(a, b)| a - b)
+                .collect();
+            let dc: Vec<C64> = dj.iter().map(|&x| C64::new(x, 0.0)).collect();
+            let mut inside = vec![0.0; n];
+            self.lift(&self.project(&dc), &mut inside);
+            for i in 0..n {
+                outside[j * n + i] = dj[i] - inside[i];
+            }
+            sq_d += norm(&dj).powi(2);
+            sq_in += norm(&inside).powi(2);
+            sq_out += norm(&outside[span.clone()]).powi(2);
+            sq_rate += norm(&self.wdot[span]).powi(2);
+        }
+        let rel = |x: f64| (x / sq_rate.max(f64::MIN_POSITIVE)).sqrt();
+        Ok((outside, [rel(sq_d), rel(sq_in), rel(sq_out)]))
+    }
+
+    /// The band-limited periodic solution x of ẋ − Ax = v (harmonics up to `top`, the
+    /// retained modes removed) on the samples, and its harmonics.
+    fn slaved(
+        &self,
+        resolvent: &mut Resolvent,
+        v: &[f64],
+        top: usize,
+    ) -> Result<(Vec<f64>, Harmonics)> {
+        let n = self.rom.n();
+        let omega = 2.0 * PI / self.period;
+        let spectrum = Fourier::new(v, n, self.period, top);
+        let peak = spectrum
+            .coef
+            .iter()
+            .map(|c| c.iter().map(|x| x.norm()).fold(0.0, f64::max))
+            .fold(0.0, f64::max);
+        let mut x = crate::error::try_zeros(self.len() * n, "the slaved response")?;
+        let mut harmonics = Vec::new();
+        for (k, b) in spectrum.coef.iter().enumerate() {
+            if b.iter().map(|c| c.norm()).fold(0.0, f64::max) <= 1e-12 * peak {
+                continue;
+            }
+            let sigma = C64::new(0.0, k as f64 * omega);
+            let mut xk = resolvent.solve(sigma, b)?;
+            // Remove what the near-singular solve put into the retained modes:
+            // x −= Σ_j φ_j (ψ_jᴴx) + φ̄_j (ψ̄_jᴴx), with ψ̄_jᴴx = conj(ψ_jᴴx̄).
+            let a = self.project(&xk);
+            let bc = self.project(&xk.iter().map(|v| v.conj()).collect::<Vec<_>>());
+            for ((ph, aj), bj) in self.rom.phi.iter().zip(&a).zip(&bc) {
+                for (xi, p) in xk.iter_mut().zip(ph) {
+                    *xi -= p * aj + (p * bj).conj();
+                }
+            }
+            let weight = if k == 0 { 1.0 } else { 2.0 };
+            for (j, tj) in self.t.iter().enumerate() {
+                let ph = C64::from_polar(weight, k as f64 * omega * tj);
+                for i in 0..n {
+                    x[j * n + i] += (xk[i] * ph).re;
+                }
+            }
+            harmonics.push((k, xk));
+        }
+        Ok((x, harmonics))
+    }
+
+    /// The reduced orbit's periodic response ζ to a forcing g (samples, N × d), its period
+    /// free: ζ on the samples (with the period term δT·(t/T)·f) and δT. The response is
+    /// ζ(0) + δT from the bordered system [M − I, f(y₀); f(y₀)ᵀ, 0], M the monodromy.
+    fn reduced_response(
+        &self,
+        orbit: &orbit::Orbit,
+        g: &[f64],
+        opts: &CheckOptions,
+        cancel: &AtomicBool,
+    ) -> Result<(Vec<f64>, f64)> {
+        let (d, big_n, period) = (self.family.dim(), self.len(), self.period);
+        let mut f0 = vec![0.0; d];
+        self.sys.rhs(0.0, &orbit.y0, &mut f0)?;
+        let monodromy = &orbit.shot.monodromy;
+        let bordered = Mat::from_fn(d + 1, d + 1, |i, j| match (i < d, j < d) {
+            (true, true) => monodromy[(i, j)] - if i == j { 1.0 } else { 0.0 },
+            (true, false) => f0[i],
+            (false, true) => f0[j],
+            (false, false) => 0.0,
+        });
+        let g = Fourier::new(g, d, period, big_n / 2 - 1);
+        let forced = Forced {
+            f: self.sys,
+            g: &g,
+            d,
+        };
+        let respond = |zeta0: &[f64]| -> Result<crate::integrate::ode::Trajectory> {
+            let mut s0 = orbit.y0.clone();
+            s0.extend_from_slice(zeta0);
+            let mut times = self.t.clone();
+            times.push(period);
+            Problem::new(&forced, &s0, period)
+                .t_eval(&times)
+                .options(opts.orbit.ode)
+                .cancel(cancel)
+                .solve()
+        };
+        let eta = respond(&vec![0.0; d])?;
+        let rhs: Vec<f64> = eta.state(big_n)?[d..]
+            .iter()
+            .map(|x| -x)
+            .chain([0.0])
+            .collect();
+        let x = orbit::solve(&bordered, &rhs).ok_or_else(|| {
+            Error::NotFound("the reduced orbit's response problem is singular".into())
+        })?;
+        let (zeta0, dt) = (&x[..d], x[d]);
+        let resp = respond(zeta0)?;
+        let mut zeta = vec![0.0; big_n * d];
+        for j in 0..big_n {
+            let s = &resp.state(j)?[d..];
+            for i in 0..d {
+                zeta[j * d + i] = s[i] + dt * self.t[j] / period * self.fs[j][i];
+            }
+        }
+        Ok((zeta, dt))
+    }
+}
+
 /// [`check`], also returning the slaved response's harmonics and the judged output.
 fn check_detailed<M: Residual + ?Sized>(
     rom: &Rom,
@@ -463,199 +712,37 @@ fn check_detailed<M: Residual + ?Sized>(
     let orbit = limit_cycle(rom, u, opts, cancel)?;
     let family = RomFamily::new(rom);
     let sys = family.system(u)?;
-    let period = orbit.period;
-    let t: Vec<f64> = (0..big_n)
-        .map(|j| period * j as f64 / big_n as f64)
-        .collect();
-    let tr = Problem::new(&*sys, &orbit.y0, period)
-        .t_eval(&t)
-        .options(opts.orbit.ode)
-        .cancel(cancel)
-        .solve()?;
-    let d = family.dim();
-    let lift = |z: &[C64], out: &mut [f64]| {
-        out.iter_mut().for_each(|o| *o = 0.0);
-        for (ph, zj) in rom.phi.iter().zip(z) {
-            for (o, p) in out.iter_mut().zip(ph) {
-                *o += 2.0 * (p * zj).re;
-            }
-        }
-    };
-    let project = |w: &[C64]| -> Vec<C64> {
-        rom.psi
-            .iter()
-            .map(|ps| ps.iter().zip(w).map(|(a, b)| a.conj() * b).sum())
-            .collect()
-    };
-    // The sampled orbit W_r, its rate Ẇ_r and ż.
-    let mut w = crate::error::try_zeros(big_n * n, "the orbit samples")?;
-    let mut wdot = crate::error::try_zeros(big_n * n, "the orbit samples")?;
-    let (mut ys, mut zdot) = (Vec::with_capacity(big_n), Vec::with_capacity(big_n));
-    for j in 0..big_n {
-        let y = tr.state(j)?.to_vec();
-        let mut f = vec![0.0; d];
-        sys.rhs(t[j], &y, &mut f)?;
-        let (z, zd) = (family.modal(&y), family.modal(&f));
-        lift(&z, &mut w[j * n..(j + 1) * n]);
-        lift(&zd, &mut wdot[j * n..(j + 1) * n]);
-        ys.push(y);
-        zdot.push(zd);
-    }
+    let samples = Samples::new(rom, &family, &*sys, &orbit, big_n, opts, cancel)?;
+    let (w, period) = (&samples.w, samples.period);
     // The defect d = R(W_r) − Ẇ_r and its split.
     let thetas = vec![Theta::at(u); big_n];
     let mut r = crate::error::try_zeros(big_n * n, "the defect")?;
-    eval(&w, &thetas, &mut r)?;
+    eval(w, &thetas, &mut r)?;
     crate::model::check_residual_finite(&r, n, 0)?;
-    let mut outside = crate::error::try_zeros(big_n * n, "the defect")?;
-    let (mut sq_d, mut sq_in, mut sq_out, mut sq_rate) = (0.0, 0.0, 0.0, 0.0);
-    for j in 0..big_n {
-        let dj: Vec<f64> = (0..n).map(|i| r[j * n + i] - wdot[j * n + i]).collect();
-        let dc: Vec<C64> = dj.iter().map(|&x| C64::new(x, 0.0)).collect();
-        let mut inside = vec![0.0; n];
-        lift(&project(&dc), &mut inside);
-        for i in 0..n {
-            outside[j * n + i] = dj[i] - inside[i];
-        }
-        sq_d += norm(&dj).powi(2);
-        sq_in += norm(&inside).powi(2);
-        sq_out += norm(&outside[j * n..(j + 1) * n]).powi(2);
-        sq_rate += norm(&wdot[j * n..(j + 1) * n]).powi(2);
-    }
-    let rel = |x: f64| (x / sq_rate.max(f64::MIN_POSITIVE)).sqrt();
-    // The slaved response e_⊥ of ė − Ae = d_⊥, harmonic by harmonic, on the samples.
+    let (outside, [defect, defect_inside, defect_outside]) = samples.split_defect(&r)?;
+    // The slaved response e_⊥ of ė − Ae = d_⊥, then the reduced orbit's response to the
+    // feedback g = Ψᴴ R(W_r + e_⊥) − ż (which also carries the in-span defect).
     let counted = Counted {
         model,
         count: 0.into(),
     };
     let mut resolvent = Resolvent::new(&counted, u)?;
-    let omega = 2.0 * PI / period;
     let top = opts.harmonics.min(big_n / 2 - 1);
-    // The band-limited solution x of ẋ − Ax = v (harmonics ≤ top, retained modes
-    // removed) on the samples.
-    let mut slaved = |v: &[f64]| -> Result<(Vec<f64>, Harmonics)> {
-        let spectrum = Fourier::new(v, n, period, top);
-        let peak = spectrum
-            .coef
-            .iter()
-            .map(|c| c.iter().map(|x| x.norm()).fold(0.0, f64::max))
-            .fold(0.0, f64::max);
-        let mut x = crate::error::try_zeros(big_n * n, "the slaved response")?;
-        let mut harmonics = Vec::new();
-        for (k, b) in spectrum.coef.iter().enumerate() {
-            if b.iter().map(|c| c.norm()).fold(0.0, f64::max) <= 1e-12 * peak {
-                continue;
-            }
-            let sigma = C64::new(0.0, k as f64 * omega);
-            let mut xk = resolvent.solve(sigma, b)?;
-            // Remove what the near-singular solve put into the retained modes:
-            // x −= Σ_j φ_j (ψ_jᴴx) + φ̄_j (ψ̄_jᴴx), with ψ̄_jᴴx = conj(ψ_jᴴx̄).
-            let a = project(&xk);
-            let bc = project(&xk.iter().map(|v| v.conj()).collect::<Vec<_>>());
-            for ((ph, aj), bj) in rom.phi.iter().zip(&a).zip(&bc) {
-                for (xi, p) in xk.iter_mut().zip(ph) {
-                    *xi -= p * aj + (p * bj).conj();
-                }
-            }
-            let weight = if k == 0 { 1.0 } else { 2.0 };
-            for (j, tj) in t.iter().enumerate() {
-                let ph = C64::from_polar(weight, k as f64 * omega * tj);
-                for i in 0..n {
-                    x[j * n + i] += (xk[i] * ph).re;
-                }
-            }
-            harmonics.push((k, xk));
-        }
-        Ok((x, harmonics))
-    };
-    // The reduced orbit's periodic response ζ to a forcing g (samples, N × d), its period
-    // free: ζ on the samples (with the period term δT·(t/T)·f) and δT.
-    let mut f0 = vec![0.0; d];
-    sys.rhs(0.0, &orbit.y0, &mut f0)?;
-    let monodromy = &orbit.shot.monodromy;
-    let bordered = Mat::from_fn(d + 1, d + 1, |i, j| match (i < d, j < d) {
-        (true, true) => monodromy[(i, j)] - if i == j { 1.0 } else { 0.0 },
-        (true, false) => f0[i],
-        (false, true) => f0[j],
-        (false, false) => 0.0,
-    });
-    let fs: Vec<Vec<f64>> = (0..big_n)
-        .map(|j| {
-            let mut f = vec![0.0; d];
-            sys.rhs(t[j], &ys[j], &mut f).map(|_| f)
-        })
-        .collect::<Result<_>>()?;
-    let reduced = |g: &[f64]| -> Result<(Vec<f64>, f64)> {
-        let g = Fourier::new(g, d, period, big_n / 2 - 1);
-        let forced = Forced { f: &*sys, g: &g, d };
-        let respond = |zeta0: &[f64]| -> Result<crate::integrate::ode::Trajectory> {
-            let mut s0 = orbit.y0.clone();
-            s0.extend_from_slice(zeta0);
-            let mut times = t.clone();
-            times.push(period);
-            Problem::new(&forced, &s0, period)
-                .t_eval(&times)
-                .options(opts.orbit.ode)
-                .cancel(cancel)
-                .solve()
-        };
-        let eta = respond(&vec![0.0; d])?;
-        let rhs: Vec<f64> = eta.state(big_n)?[d..]
-            .iter()
-            .map(|x| -x)
-            .chain([0.0])
-            .collect();
-        let x = orbit::solve(&bordered, &rhs).ok_or_else(|| {
-            Error::NotFound("the reduced orbit's response problem is singular".into())
-        })?;
-        let (zeta0, dt) = (&x[..d], x[d]);
-        let resp = respond(zeta0)?;
-        let mut zeta = vec![0.0; big_n * d];
-        for j in 0..big_n {
-            let s = &resp.state(j)?[d..];
-            for i in 0..d {
-                zeta[j * d + i] = s[i] + dt * t[j] / period * fs[j][i];
-            }
-        }
-        Ok((zeta, dt))
-    };
-    // Ψᴴv of full-order samples in the reduced model's active coordinates.
-    let modal = |v: &[f64]| -> Vec<f64> {
-        let mut out = vec![0.0; big_n * d];
-        for j in 0..big_n {
-            let vc: Vec<C64> = v[j * n..(j + 1) * n]
-                .iter()
-                .map(|&x| C64::new(x, 0.0))
-                .collect();
-            out[j * d..(j + 1) * d].copy_from_slice(&family.active_state(&project(&vc)));
-        }
-        out
-    };
-    let lifted = |zeta: &[f64]| -> Vec<f64> {
-        let mut out = vec![0.0; big_n * n];
-        for j in 0..big_n {
-            lift(
-                &family.modal(&zeta[j * d..(j + 1) * d]),
-                &mut out[j * n..(j + 1) * n],
-            );
-        }
-        out
-    };
-    // The slaved response to A, then the reduced orbit's response to the feedback
-    // g = Ψᴴ R(W_r + e_⊥) − ż (which also carries the in-span defect).
-    let (e, harmonics) = slaved(&outside)?;
+    let (e, harmonics) = samples.slaved(&mut resolvent, &outside, top)?;
     let shifted: Vec<f64> = w.iter().zip(&e).map(|(a, b)| a + b).collect();
     let mut r2 = crate::error::try_zeros(big_n * n, "the feedback")?;
     eval(&shifted, &thetas, &mut r2)?;
     crate::model::check_residual_finite(&r2, n, big_n)?;
-    let g: Vec<f64> = modal(&r2)
+    let g: Vec<f64> = samples
+        .modal(&r2)
         .iter()
-        .zip((0..big_n).flat_map(|j| family.active_state(&zdot[j])))
+        .zip((0..big_n).flat_map(|j| family.active_state(&samples.zdot[j])))
         .map(|(a, b)| a - b)
         .collect();
-    let (zeta, dt) = reduced(&g)?;
+    let (zeta, dt) = samples.reduced_response(&orbit, &g, opts, cancel)?;
     // δW on the samples and the amplitude of the judged output: the one named, else the
     // model's output with the largest estimated error, else its state of largest amplitude.
-    let dwz = lifted(&zeta);
+    let dwz = samples.lifted(&zeta);
     let dw: Vec<f64> = dwz.iter().zip(&e).map(|(a, b)| a + b).collect();
     let judge = |output: &Output| -> (f64, f64) {
         let (y, dy): (Vec<f64>, Vec<f64>) = (0..big_n)
@@ -674,7 +761,7 @@ fn check_detailed<M: Residual + ?Sized>(
             .max_by(|a, b| relative(judge(a)).total_cmp(&relative(judge(b))))
             .cloned()
             .unwrap_or_else(|| unreachable!("the outputs are not empty")),
-        _ => judged_output(rom, state, &w)?,
+        _ => judged_output(rom, state, w)?,
     };
     let (amplitude, delta) = judge(&output);
     let corrected = amplitude + delta;
@@ -686,9 +773,9 @@ fn check_detailed<M: Residual + ?Sized>(
         amplitude_error: -delta / corrected,
         period,
         period_error: -dt / (period + dt),
-        defect: rel(sq_d),
-        defect_inside: rel(sq_in),
-        defect_outside: rel(sq_out),
+        defect,
+        defect_inside,
+        defect_outside,
         evaluations: 2 * big_n + counted.count.into_inner(),
     };
     Ok((report, (harmonics, output)))

@@ -218,6 +218,65 @@ impl WingParams {
     pub fn x_theta(&self) -> f64 {
         (self.centre_of_gravity - self.elastic_axis) * self.chord
     }
+
+    /// The conditions of [`Wing::new`], each failure naming its parameter.
+    fn validate(&self) -> Result<()> {
+        if self.n_elements == 0 || self.n_elements > MAX_ELEMENTS {
+            return Err(Error::invalid(
+                "n_elements",
+                format!("must be in 1..={MAX_ELEMENTS}, got {}", self.n_elements),
+            ));
+        }
+        positive("semi_span", self.semi_span)?;
+        positive("chord", self.chord)?;
+        for (name, x) in [
+            ("elastic_axis", self.elastic_axis),
+            ("centre_of_gravity", self.centre_of_gravity),
+        ] {
+            if !(0.0..=1.0).contains(&x) {
+                return Err(Error::invalid(
+                    name,
+                    format!("must be a fraction of the chord in [0, 1], got {x}"),
+                ));
+            }
+        }
+        positive("mass", self.mass)?;
+        positive("inertia", self.inertia)?;
+        positive("ei", self.ei)?;
+        positive("gj", self.gj)?;
+        non_negative("rho", self.rho)?;
+        non_negative("damping_mass", self.damping_mass)?;
+        non_negative("damping_stiffness", self.damping_stiffness)?;
+        finite("beta3", self.beta3)?;
+        finite("beta5", self.beta5)?;
+        match self.root_stiffness {
+            Some(k) => {
+                positive("root_stiffness", k)?;
+            }
+            None => {
+                for (name, x) in [("beta3", self.beta3), ("beta5", self.beta5)] {
+                    if x != 0.0 {
+                        return Err(Error::invalid(
+                            name,
+                            "acts on the root spring: give root_stiffness, or leave it 0 for a clamped root",
+                        ));
+                    }
+                }
+            }
+        }
+        let xt = self.x_theta();
+        if self.inertia <= self.mass * xt * xt {
+            return Err(Error::invalid(
+                "inertia",
+                format!(
+                    "must exceed mass·x_theta² = {} (the inertia about the c.g. must be positive), got {}",
+                    self.mass * xt * xt,
+                    self.inertia
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// A sparse matrix in compressed rows, for the residual's matrix–vector products.
@@ -455,164 +514,151 @@ enum Dof {
     Twist = 2,
 }
 
-impl Wing {
-    /// Builds the wing. Every length, mass, inertia and stiffness must be positive and
-    /// finite, the axis positions within the chord, I_θ > m x_θ² (a positive-definite mass
-    /// matrix), ρ and the damping coefficients non-negative, `n_elements` in
-    /// 1..=[`MAX_ELEMENTS`]; β₃ and β₅ need a root spring.
-    pub fn new(p: WingParams) -> Result<Self> {
-        if p.n_elements == 0 || p.n_elements > MAX_ELEMENTS {
-            return Err(Error::invalid(
-                "n_elements",
-                format!("must be in 1..={MAX_ELEMENTS}, got {}", p.n_elements),
-            ));
-        }
-        positive("semi_span", p.semi_span)?;
-        positive("chord", p.chord)?;
-        for (name, x) in [
-            ("elastic_axis", p.elastic_axis),
-            ("centre_of_gravity", p.centre_of_gravity),
-        ] {
-            if !(0.0..=1.0).contains(&x) {
-                return Err(Error::invalid(
-                    name,
-                    format!("must be a fraction of the chord in [0, 1], got {x}"),
-                ));
-            }
-        }
-        positive("mass", p.mass)?;
-        positive("inertia", p.inertia)?;
-        positive("ei", p.ei)?;
-        positive("gj", p.gj)?;
-        non_negative("rho", p.rho)?;
-        non_negative("damping_mass", p.damping_mass)?;
-        non_negative("damping_stiffness", p.damping_stiffness)?;
-        finite("beta3", p.beta3)?;
-        finite("beta5", p.beta5)?;
-        match p.root_stiffness {
-            Some(k) => {
-                positive("root_stiffness", k)?;
-            }
-            None => {
-                for (name, x) in [("beta3", p.beta3), ("beta5", p.beta5)] {
-                    if x != 0.0 {
-                        return Err(Error::invalid(
-                            name,
-                            "acts on the root spring: give root_stiffness, or leave it 0 for a clamped root",
-                        ));
-                    }
-                }
-            }
-        }
-        let xt = p.x_theta();
-        if p.inertia <= p.mass * xt * xt {
-            return Err(Error::invalid(
-                "inertia",
-                format!(
-                    "must exceed mass·x_theta² = {} (the inertia about the c.g. must be positive), got {}",
-                    p.mass * xt * xt,
-                    p.inertia
-                ),
-            ));
-        }
+/// The element matrices of the module documentation on the local DOFs
+/// [w₁, w′₁, θ₁, w₂, w′₂, θ₂] of one element.
+struct ElementMatrices {
+    /// Structural mass M_s, stiffness K_s (without k_θ) and apparent mass M_a.
+    ms: Matrix6,
+    ks: Matrix6,
+    ma: Matrix6,
+    /// Apparent damping C_nc (per unit U).
+    cnc: Matrix6,
+    /// The load distribution P of the circulatory lift (acting at the quarter chord).
+    p: Matrix6,
+    /// The gust load ℓ = ∫[H, b(½ + a)Λ]ᵀ.
+    gust: Vector6,
+}
 
-        let n_el = p.n_elements;
-        let nq = 3 * n_el + usize::from(p.root_stiffness.is_some());
-        let el = Element::new(p.semi_span / n_el as f64);
-        let (b, a, rho, m) = (p.semi_chord(), p.a(), p.rho, p.mass);
-        let z2 = Matrix2x4::zeros();
-        let z4 = Matrix4x2::zeros();
-        let nc = PI * rho * b * b;
+impl ElementMatrices {
+    fn new(p: &WingParams, el: &Element) -> Self {
+        let (b, a, m, xt) = (p.semi_chord(), p.a(), p.mass, p.x_theta());
+        let (z2, z4) = (Matrix2x4::zeros(), Matrix4x2::zeros());
+        let nc = PI * p.rho * b * b;
         let arm = b * (0.5 + a);
-        let ms_e = blocks(
-            &(el.gww * m),
-            &(el.gwt * (-m * xt)),
-            &(el.gwt.transpose() * (-m * xt)),
-            &(el.gtt * p.inertia),
-        );
-        let ks_e = blocks(&(el.kb * p.ei), &z4, &z2, &(el.kt * p.gj));
-        let ma_e = blocks(
-            &(el.gww * nc),
-            &(el.gwt * (nc * b * a)),
-            &(el.gwt.transpose() * (nc * b * a)),
-            &(el.gtt * (nc * b * b * (0.125 + a * a))),
-        );
-        let cnc_e = blocks(
-            &Matrix4::zeros(),
-            &(el.gwt * (-nc)),
-            &z2,
-            &(el.gtt * (nc * b * (0.5 - a))),
-        );
-        let p_e = blocks(
-            &el.gww,
-            &el.gwt,
-            &(el.gwt.transpose() * arm),
-            &(el.gtt * arm),
-        );
-        let mut l_e = Vector6::zeros();
+        let mut gust = Vector6::zeros();
         for (i, &r) in BENDING.iter().enumerate() {
-            l_e[r] = el.iw[i];
+            gust[r] = el.iw[i];
         }
         for (i, &r) in TORSION.iter().enumerate() {
-            l_e[r] = arm * el.it[i];
+            gust[r] = arm * el.it[i];
         }
+        ElementMatrices {
+            ms: blocks(
+                &(el.gww * m),
+                &(el.gwt * (-m * xt)),
+                &(el.gwt.transpose() * (-m * xt)),
+                &(el.gtt * p.inertia),
+            ),
+            ks: blocks(&(el.kb * p.ei), &z4, &z2, &(el.kt * p.gj)),
+            ma: blocks(
+                &(el.gww * nc),
+                &(el.gwt * (nc * b * a)),
+                &(el.gwt.transpose() * (nc * b * a)),
+                &(el.gtt * (nc * b * b * (0.125 + a * a))),
+            ),
+            cnc: blocks(
+                &Matrix4::zeros(),
+                &(el.gwt * (-nc)),
+                &z2,
+                &(el.gtt * (nc * b * (0.5 - a))),
+            ),
+            p: blocks(
+                &el.gww,
+                &el.gwt,
+                &(el.gwt.transpose() * arm),
+                &(el.gtt * arm),
+            ),
+            gust,
+        }
+    }
+}
 
-        let root_spring = p.root_stiffness.is_some();
-        let dof = |node: usize, kind: Dof| -> Option<usize> {
-            match (node, root_spring) {
-                (0, false) => None,
-                (0, true) => (kind == Dof::Twist).then_some(0),
-                (i, s) => Some(usize::from(s) + 3 * (i - 1) + kind as usize),
-            }
-        };
-        let local = |e: usize| -> [Option<usize>; 6] {
-            [
-                dof(e, Dof::W),
-                dof(e, Dof::Slope),
-                dof(e, Dof::Twist),
-                dof(e + 1, Dof::W),
-                dof(e + 1, Dof::Slope),
-                dof(e + 1, Dof::Twist),
-            ]
-        };
-        let assemble = |e6: &Matrix6, extra: &[(usize, usize, f64)]| -> Csr {
-            let mut t = Vec::with_capacity(36 * n_el + extra.len());
-            for e in 0..n_el {
-                let map = local(e);
-                for (i, gi) in map.iter().enumerate() {
-                    for (j, gj) in map.iter().enumerate() {
-                        if let (Some(r), Some(c)) = (gi, gj) {
-                            if e6[(i, j)] != 0.0 {
-                                t.push((*r, *c, e6[(i, j)]));
-                            }
+/// The numbering of the nodal DOFs: node by node from the root, [w, w′, θ] each; a clamped
+/// root has none at node 0, a root spring keeps its twist θ₀ as DOF 0.
+struct Dofs {
+    n_el: usize,
+    root_spring: bool,
+}
+
+impl Dofs {
+    /// n_q = 3N (+1).
+    fn count(&self) -> usize {
+        3 * self.n_el + usize::from(self.root_spring)
+    }
+
+    fn dof(&self, node: usize, kind: Dof) -> Option<usize> {
+        match (node, self.root_spring) {
+            (0, false) => None,
+            (0, true) => (kind == Dof::Twist).then_some(0),
+            (i, s) => Some(usize::from(s) + 3 * (i - 1) + kind as usize),
+        }
+    }
+
+    /// Element e's local DOFs (nodes e and e + 1) as global ones.
+    fn local(&self, e: usize) -> [Option<usize>; 6] {
+        [
+            self.dof(e, Dof::W),
+            self.dof(e, Dof::Slope),
+            self.dof(e, Dof::Twist),
+            self.dof(e + 1, Dof::W),
+            self.dof(e + 1, Dof::Slope),
+            self.dof(e + 1, Dof::Twist),
+        ]
+    }
+
+    /// Σₑ of the element matrix on every element, plus `extra` entries.
+    fn assemble(&self, e6: &Matrix6, extra: &[(usize, usize, f64)]) -> Csr {
+        let mut t = Vec::with_capacity(36 * self.n_el + extra.len());
+        for e in 0..self.n_el {
+            let map = self.local(e);
+            for (i, gi) in map.iter().enumerate() {
+                for (j, gj) in map.iter().enumerate() {
+                    if let (Some(r), Some(c)) = (gi, gj) {
+                        if e6[(i, j)] != 0.0 {
+                            t.push((*r, *c, e6[(i, j)]));
                         }
                     }
                 }
             }
-            t.extend_from_slice(extra);
-            Csr::from_triplets(nq, nq, t)
-        };
-        let root_k: Vec<(usize, usize, f64)> = p
-            .root_stiffness
-            .map(|k| vec![(0, 0, k)])
-            .unwrap_or_default();
-        let ms = assemble(&ms_e, &[]);
-        let ks = assemble(&ks_e, &root_k);
-        let mtot = assemble(&(ms_e + ma_e), &[]);
-        let cs = assemble(&(ms_e * p.damping_mass), &[]);
-        // Strains: element e's end curvatures sit in the bending slots of its outboard
-        // node e + 1; the twists stay nodal.
-        let ei_gkk = el.gkk * p.ei;
-        let loads = el.curvature.transpose() * ei_gkk;
-        let (mut kin_t, mut kq_t) = (Vec::new(), root_k.clone());
-        for e in 0..n_el {
-            let slots =
-                [dof(e + 1, Dof::W), dof(e + 1, Dof::Slope)].map(|d| d.expect("node e + 1 > 0"));
+        }
+        t.extend_from_slice(extra);
+        let nq = self.count();
+        Csr::from_triplets(nq, nq, t)
+    }
+
+    /// Σₑ of the element vector on every element.
+    fn assemble_vector(&self, v6: &Vector6) -> Vec<f64> {
+        let mut v = vec![0.0; self.count()];
+        for e in 0..self.n_el {
+            for (i, g) in self.local(e).iter().enumerate() {
+                if let Some(r) = g {
+                    v[*r] += v6[i];
+                }
+            }
+        }
+        v
+    }
+
+    /// S (the strains from the nodal DOFs) and K_q (the elastic loads from the strains,
+    /// with k_θ in `root_k`), K_q S = K_s. Element e's end curvatures sit in the bending
+    /// slots of its outboard node e + 1; the twists stay nodal.
+    fn strain_operators(
+        &self,
+        el: &Element,
+        ei: f64,
+        gj: f64,
+        root_k: &[(usize, usize, f64)],
+    ) -> (Csr, Csr) {
+        let loads = el.curvature.transpose() * (el.gkk * ei);
+        let (mut kin_t, mut kq_t) = (Vec::new(), root_k.to_vec());
+        for e in 0..self.n_el {
+            let slots = [self.dof(e + 1, Dof::W), self.dof(e + 1, Dof::Slope)]
+                .map(|d| d.expect("node e + 1 > 0"));
             let nodal = [
-                dof(e, Dof::W),
-                dof(e, Dof::Slope),
-                dof(e + 1, Dof::W),
-                dof(e + 1, Dof::Slope),
+                self.dof(e, Dof::W),
+                self.dof(e, Dof::Slope),
+                self.dof(e + 1, Dof::W),
+                self.dof(e + 1, Dof::Slope),
             ];
             for (r, &slot) in slots.iter().enumerate() {
                 for (j, d) in nodal.iter().enumerate() {
@@ -622,40 +668,63 @@ impl Wing {
                     }
                 }
             }
-            let twists = [dof(e, Dof::Twist), dof(e + 1, Dof::Twist)];
+            let twists = [self.dof(e, Dof::Twist), self.dof(e + 1, Dof::Twist)];
             for (i, ti) in twists.iter().enumerate() {
                 for (j, tj) in twists.iter().enumerate() {
                     if let (Some(r), Some(c)) = (ti, tj) {
-                        kq_t.push((*r, *c, p.gj * el.kt[(i, j)]));
+                        kq_t.push((*r, *c, gj * el.kt[(i, j)]));
                     }
                 }
             }
         }
-        for i in 0..=n_el {
-            if let Some(t) = dof(i, Dof::Twist) {
+        for i in 0..=self.n_el {
+            if let Some(t) = self.dof(i, Dof::Twist) {
                 kin_t.push((t, t, 1.0));
             }
         }
-        let kin = Csr::from_triplets(nq, nq, kin_t);
-        let kq = Csr::from_triplets(nq, nq, kq_t);
-        let pm = assemble(&p_e, &[]);
-        let mut gust_load = vec![0.0; nq];
-        for e in 0..n_el {
-            for (i, g) in local(e).iter().enumerate() {
-                if let Some(r) = g {
-                    gust_load[*r] += l_e[i];
-                }
-            }
-        }
-        let twist = |i: usize| (i + 3 - usize::from(root_spring)) % 3 == 2;
+        let nq = self.count();
+        (
+            Csr::from_triplets(nq, nq, kin_t),
+            Csr::from_triplets(nq, nq, kq_t),
+        )
+    }
+}
+
+impl Wing {
+    /// Builds the wing. Every length, mass, inertia and stiffness must be positive and
+    /// finite, the axis positions within the chord, I_θ > m x_θ² (a positive-definite mass
+    /// matrix), ρ and the damping coefficients non-negative, `n_elements` in
+    /// 1..=[`MAX_ELEMENTS`]; β₃ and β₅ need a root spring.
+    pub fn new(p: WingParams) -> Result<Self> {
+        p.validate()?;
+        let dofs = Dofs {
+            n_el: p.n_elements,
+            root_spring: p.root_stiffness.is_some(),
+        };
+        let nq = dofs.count();
+        let el = Element::new(p.semi_span / p.n_elements as f64);
+        let e = ElementMatrices::new(&p, &el);
+        let root_k: Vec<(usize, usize, f64)> = p
+            .root_stiffness
+            .map(|k| vec![(0, 0, k)])
+            .unwrap_or_default();
+        let ms = dofs.assemble(&e.ms, &[]);
+        let ks = dofs.assemble(&e.ks, &root_k);
+        let mtot = dofs.assemble(&(e.ms + e.ma), &[]);
+        let cs = dofs.assemble(&(e.ms * p.damping_mass), &[]);
+        let (kin, kq) = dofs.strain_operators(&el, p.ei, p.gj, &root_k);
+        let pm = dofs.assemble(&e.p, &[]);
+        let gust_load = dofs.assemble_vector(&e.gust);
+        let (b, a) = (p.semi_chord(), p.a());
+        let twist = |i: usize| (i + 3 - usize::from(dofs.root_spring)) % 3 == 2;
         let ev: Vec<f64> = (0..nq)
             .map(|i| if twist(i) { b * (0.5 - a) } else { -1.0 })
             .collect();
         let ep: Vec<f64> = (0..nq).map(|i| f64::from(u8::from(twist(i)))).collect();
         // F_v = −C_nc + 2πρbΦ(0) P E_v and F_q = 2πρbΦ(0) P E_p (column scalings of P).
         let phi0 = 1.0 - WAGNER[0] - WAGNER[1];
-        let circ = 2.0 * PI * rho * b * phi0;
-        let cnc = assemble(&cnc_e, &[]);
+        let circ = 2.0 * PI * p.rho * b * phi0;
+        let cnc = dofs.assemble(&e.cnc, &[]);
         let mut fv_t: Vec<_> = cnc.entries().map(|(r, c, v)| (r, c, -v)).collect();
         fv_t.extend(pm.entries().map(|(r, c, v)| (r, c, circ * v * ev[c])));
         let fv = Csr::from_triplets(nq, nq, fv_t);
@@ -689,7 +758,7 @@ impl Wing {
             gust_load,
             root: None,
         };
-        if root_spring {
+        if dofs.root_spring {
             let mut e0 = vec![0.0; nq];
             e0[0] = 1.0;
             wing.solve_mass(&mut e0);

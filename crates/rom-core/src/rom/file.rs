@@ -789,76 +789,99 @@ pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Rom> {
     parse(parse_archive(bytes, name)?)
 }
 
-/// The model held by the arrays of `ar`, every field checked.
-fn parse(ar: Archive) -> Result<Rom> {
-    let meta: Value = serde_json::from_str(&ar.text("metadata")?)
-        .map_err(|e| ar.bad(format!("the metadata record is not JSON: {e}")))?;
-    if meta.get("format").and_then(Value::as_str) != Some(FORMAT) {
-        return Err(ar.bad(format!(
-            "not an lcorom ROM file (format is not \"{FORMAT}\")"
-        )));
+/// The metadata record of an archive, its fields read with the archive's errors.
+struct Meta<'a> {
+    value: Value,
+    ar: &'a Archive,
+}
+
+impl<'a> Meta<'a> {
+    fn new(ar: &'a Archive) -> Result<Self> {
+        let value: Value = serde_json::from_str(&ar.text("metadata")?)
+            .map_err(|e| ar.bad(format!("the metadata record is not JSON: {e}")))?;
+        if value.get("format").and_then(Value::as_str) != Some(FORMAT) {
+            return Err(ar.bad(format!(
+                "not an lcorom ROM file (format is not \"{FORMAT}\")"
+            )));
+        }
+        let version = value
+            .get("format_version")
+            .and_then(Value::as_u64)
+            .ok_or_else(|| ar.bad("the metadata has no format_version"))?;
+        if version > FORMAT_VERSION {
+            return Err(ar.bad(format!(
+                "format version {version} is newer than this lcorom reads ({FORMAT_VERSION}); upgrade lcorom"
+            )));
+        }
+        Ok(Meta { value, ar })
     }
-    let version = meta
-        .get("format_version")
-        .and_then(Value::as_u64)
-        .ok_or_else(|| ar.bad("the metadata has no format_version"))?;
-    if version > FORMAT_VERSION {
-        return Err(ar.bad(format!(
-            "format version {version} is newer than this lcorom reads ({FORMAT_VERSION}); upgrade lcorom"
-        )));
-    }
-    let num = |k: &str| -> Result<f64> {
-        meta.get(k)
+
+    fn num(&self, k: &str) -> Result<f64> {
+        self.value
+            .get(k)
             .and_then(Value::as_f64)
             .filter(|x| x.is_finite())
-            .ok_or_else(|| ar.bad(format!("metadata field `{k}` is missing or not a number")))
-    };
-    let int = |k: &str| -> Result<usize> {
-        meta.get(k)
+            .ok_or_else(|| {
+                self.ar
+                    .bad(format!("metadata field `{k}` is missing or not a number"))
+            })
+    }
+
+    fn int(&self, k: &str) -> Result<usize> {
+        self.value
+            .get(k)
             .and_then(Value::as_u64)
             .and_then(|x| usize::try_from(x).ok())
-            .ok_or_else(|| ar.bad(format!("metadata field `{k}` is missing or not an integer")))
-    };
-    let text = |k: &str| -> Result<String> {
-        meta.get(k)
+            .ok_or_else(|| {
+                self.ar
+                    .bad(format!("metadata field `{k}` is missing or not an integer"))
+            })
+    }
+
+    fn flag(&self, k: &str) -> Result<bool> {
+        self.value
+            .get(k)
+            .and_then(Value::as_bool)
+            .ok_or_else(|| self.ar.bad(format!("metadata field `{k}` is missing")))
+    }
+
+    fn text(&self, k: &str) -> Result<String> {
+        self.value
+            .get(k)
             .and_then(Value::as_str)
             .map(String::from)
-            .ok_or_else(|| ar.bad(format!("metadata field `{k}` is missing or not text")))
-    };
-    let list = |k: &str| -> Result<&Vec<Value>> {
-        meta.get(k)
-            .and_then(Value::as_array)
-            .ok_or_else(|| ar.bad(format!("metadata field `{k}` is missing or not a list")))
-    };
-    let strings = |k: &str| -> Result<Vec<String>> {
-        list(k)?
+            .ok_or_else(|| {
+                self.ar
+                    .bad(format!("metadata field `{k}` is missing or not text"))
+            })
+    }
+
+    fn list(&self, k: &str) -> Result<&Vec<Value>> {
+        self.value.get(k).and_then(Value::as_array).ok_or_else(|| {
+            self.ar
+                .bad(format!("metadata field `{k}` is missing or not a list"))
+        })
+    }
+
+    fn strings(&self, k: &str) -> Result<Vec<String>> {
+        self.list(k)?
             .iter()
             .map(|v| v.as_str().map(String::from))
             .collect::<Option<_>>()
-            .ok_or_else(|| ar.bad(format!("metadata field `{k}` must list text")))
-    };
-    let positive_u = meta
-        .get("positive_u")
-        .and_then(Value::as_bool)
-        .ok_or_else(|| ar.bad("metadata field `positive_u` is missing"))?;
-    let u0 = num("u0")?;
-    if positive_u && u0 <= 0.0 {
-        return Err(ar.bad(format!(
-            "metadata field `u0` must be positive for this model (positive_u), got {u0}"
-        )));
+            .ok_or_else(|| self.ar.bad(format!("metadata field `{k}` must list text")))
     }
-    let (order, param_order) = (int("order")?, int("param_order")?);
-    crate::rom::tensor::check_orders(order, param_order)
-        .map_err(|e| ar.bad(format!("metadata field {e}")))?;
-    let method = {
-        let m = meta
+
+    /// The build method, its steps as `Rom::build` accepts them: positive (the drop
+    /// tolerance non-negative) and finite.
+    fn method(&self) -> Result<Method> {
+        let ar = self.ar;
+        let m = self
+            .value
             .get("method")
             .ok_or_else(|| ar.bad("metadata field `method` is missing"))?;
         match m.get("kind").and_then(Value::as_str) {
-            Some("analytic") => Method::Analytic,
+            Some("analytic") => Ok(Method::Analytic),
             Some("fd") => {
-                // The steps as `Rom::build` accepts them: positive (the drop tolerance
-                // non-negative) and finite.
                 let f = |k: &str, zero_ok: bool| {
                     let x = m
                         .get(k)
@@ -873,7 +896,7 @@ fn parse(ar: Archive) -> Result<Rom> {
                         )))
                     }
                 };
-                Method::FiniteDifference(FdOptions {
+                Ok(Method::FiniteDifference(FdOptions {
                     state: f("state_step", false)?,
                     param: f("param_step", false)?,
                     estimate_error: m
@@ -881,11 +904,81 @@ fn parse(ar: Archive) -> Result<Rom> {
                         .and_then(Value::as_bool)
                         .ok_or_else(|| ar.bad("method field `estimate_error` is missing"))?,
                     drop_tolerance: f("drop_tolerance", true)?,
-                })
+                }))
             }
-            _ => return Err(ar.bad("metadata field `method` has an unknown kind")),
+            _ => Err(ar.bad("metadata field `method` has an unknown kind")),
         }
+    }
+}
+
+/// The model held by the arrays of `ar`, every field checked.
+fn parse(ar: Archive) -> Result<Rom> {
+    let meta = Meta::new(&ar)?;
+    let positive_u = meta.flag("positive_u")?;
+    let u0 = meta.num("u0")?;
+    if positive_u && u0 <= 0.0 {
+        return Err(ar.bad(format!(
+            "metadata field `u0` must be positive for this model (positive_u), got {u0}"
+        )));
+    }
+    let (order, param_order) = (meta.int("order")?, meta.int("param_order")?);
+    crate::rom::tensor::check_orders(order, param_order)
+        .map_err(|e| ar.bad(format!("metadata field {e}")))?;
+    let method = meta.method()?;
+    let (modes, real, n) = parse_modes(&ar, &meta)?;
+    let m = modes.eigenvalues.len();
+    let coords = parse_coordinates(&ar, &meta, &real)?;
+    let poly = parse_terms(&ar, m, coords.len(), order, param_order)?;
+    let (_, gust_input) = ar.c64s("gust_input", &[Some(m)])?;
+    let forcing = parse_forcing(&ar, &meta, m, n)?;
+    let outputs = parse_outputs(&ar, &meta, n)?;
+    let fd_error = if ar.arrays.contains_key("fd_error") {
+        let (_, e) = ar.f64s("fd_error", &[Some(param_order + 1), Some(order + 1)])?;
+        Some(e.chunks(order + 1).map(|c| c.to_vec()).collect())
+    } else {
+        None
     };
+    let state_names = meta.strings("state_names")?;
+    if state_names.len() != n {
+        return Err(ar.bad(format!(
+            "metadata lists {} state names for {n} states",
+            state_names.len()
+        )));
+    }
+    let residual_evals = meta.int("residual_evals")?;
+    let term_counts = term_counts(&poly, order);
+    let gram = gram_matrix(&modes.phi);
+    Ok(Rom {
+        u0,
+        order,
+        param_order,
+        eigenvalues: modes.eigenvalues,
+        real,
+        coords,
+        phi: modes.phi,
+        psi: modes.psi,
+        poly,
+        gust_input,
+        forcing,
+        residual_evals,
+        fd_error,
+        term_counts,
+        method,
+        state_names,
+        outputs,
+        positive_u,
+        gram,
+        provenance: Provenance {
+            model: meta.text("model")?,
+            parameter: meta.text("parameter")?,
+            version: meta.text("lcorom_version")?,
+        },
+    })
+}
+
+/// The eigenvalues with their right and left vectors (checked as at a build), which modes
+/// are real, and the number of states n.
+fn parse_modes(ar: &Archive, meta: &Meta) -> Result<(Modes, Vec<bool>, usize)> {
     let (shape, eigenvalues) = ar.c64s("eigenvalues", &[None])?;
     let m = shape[0];
     let (shape, phi) = ar.c64s("right", &[Some(m), None])?;
@@ -896,7 +989,8 @@ fn parse(ar: Archive) -> Result<Rom> {
     };
     let modes = Modes::new(eigenvalues, rows(phi, n), rows(psi, n))
         .map_err(|e| ar.bad(format!("the modes are invalid: {e}")))?;
-    let real: Vec<bool> = list("real")?
+    let real: Vec<bool> = meta
+        .list("real")?
         .iter()
         .map(Value::as_bool)
         .collect::<Option<_>>()
@@ -904,22 +998,39 @@ fn parse(ar: Archive) -> Result<Rom> {
     if real != modes.real() {
         return Err(ar.bad("metadata field `real` disagrees with the eigenvalues"));
     }
+    Ok((modes, real, n))
+}
+
+/// The real coordinates (mode, scale) as the build lists them: x = Re(κ z_j) for each
+/// mode j, then x = Re(κ' z_j) for a complex one.
+fn parse_coordinates(ar: &Archive, meta: &Meta, real: &[bool]) -> Result<Vec<(usize, C64)>> {
+    let m = real.len();
     let (shape, scales) = ar.c64s("coord_scales", &[None])?;
     let q = shape[0];
-    let coord_modes: Vec<usize> = list("coord_modes")?
+    let coord_modes: Vec<usize> = meta
+        .list("coord_modes")?
         .iter()
         .map(|v| v.as_u64().map(|x| x as usize).filter(|&x| x < m))
         .collect::<Option<_>>()
         .ok_or_else(|| ar.bad("metadata field `coord_modes` must list mode indices"))?;
-    // As the build lists them: x = Re(κ z_j) for each mode j, then x = Re(κ' z_j) for a
-    // complex one.
     let pattern: Vec<usize> = (0..m)
         .flat_map(|j| std::iter::repeat_n(j, if real[j] { 1 } else { 2 }))
         .collect();
     if coord_modes != pattern || q != pattern.len() {
         return Err(ar.bad("the real coordinates do not match the modes"));
     }
-    let coords: Vec<(usize, C64)> = coord_modes.into_iter().zip(scales).collect();
+    Ok(coord_modes.into_iter().zip(scales).collect())
+}
+
+/// The polynomial's terms: monomials in the q real coordinates (sorted variable indices,
+/// padded with −1, of degree at most `order`) with their coefficients in ū.
+fn parse_terms(
+    ar: &Archive,
+    m: usize,
+    q: usize,
+    order: usize,
+    param_order: usize,
+) -> Result<ReducedPoly> {
     let (shape, monos) = ar.i64s("monomials", &[None, Some(5)])?;
     let t = shape[0];
     let (_, coefs) = ar.c64s("coefficients", &[Some(param_order + 1), Some(t), Some(m)])?;
@@ -947,9 +1058,19 @@ fn parse(ar: Archive) -> Result<Rom> {
     if poly.len() != t {
         return Err(ar.bad("the polynomial has all-zero terms"));
     }
-    let (_, gust_input) = ar.c64s("gust_input", &[Some(m)])?;
-    // Decay rates of exp(−rate·τ): a negative rate would grow without bound.
-    let rates: Vec<f64> = list("forcing_rates")?
+    Ok(poly)
+}
+
+/// The forcing terms (rate, full-order weights, projected weights) of the initial
+/// condition; decay rates of exp(−rate·τ): a negative rate would grow without bound.
+fn parse_forcing(
+    ar: &Archive,
+    meta: &Meta,
+    m: usize,
+    n: usize,
+) -> Result<Vec<(f64, Vec<f64>, Vec<C64>)>> {
+    let rates: Vec<f64> = meta
+        .list("forcing_rates")?
         .iter()
         .map(|v| v.as_f64().filter(|x| x.is_finite() && *x >= 0.0))
         .collect::<Option<_>>()
@@ -959,7 +1080,7 @@ fn parse(ar: Archive) -> Result<Rom> {
     let nf = rates.len();
     let (_, fw) = ar.f64s("forcing_weights", &[Some(nf), Some(n)])?;
     let (_, fp) = ar.c64s("forcing_projected", &[Some(nf), Some(m)])?;
-    let forcing = (0..nf)
+    Ok((0..nf)
         .map(|i| {
             (
                 rates[i],
@@ -967,10 +1088,14 @@ fn parse(ar: Archive) -> Result<Rom> {
                 fp[i * m..(i + 1) * m].to_vec(),
             )
         })
-        .collect();
-    let output_names = strings("outputs")?;
+        .collect())
+}
+
+/// The named outputs, their weights on the n states kept where non-zero.
+fn parse_outputs(ar: &Archive, meta: &Meta, n: usize) -> Result<Vec<Output>> {
+    let output_names = meta.strings("outputs")?;
     let (_, ow) = ar.f64s("output_weights", &[Some(output_names.len()), Some(n)])?;
-    let outputs = output_names
+    Ok(output_names
         .into_iter()
         .enumerate()
         .map(|(i, name)| Output {
@@ -982,49 +1107,7 @@ fn parse(ar: Archive) -> Result<Rom> {
                 .map(|(j, &c)| (j, c))
                 .collect(),
         })
-        .collect();
-    let fd_error = if ar.arrays.contains_key("fd_error") {
-        let (_, e) = ar.f64s("fd_error", &[Some(param_order + 1), Some(order + 1)])?;
-        Some(e.chunks(order + 1).map(|c| c.to_vec()).collect())
-    } else {
-        None
-    };
-    let state_names = strings("state_names")?;
-    if state_names.len() != n {
-        return Err(ar.bad(format!(
-            "metadata lists {} state names for {n} states",
-            state_names.len()
-        )));
-    }
-    let residual_evals = int("residual_evals")?;
-    let term_counts = term_counts(&poly, order);
-    let gram = gram_matrix(&modes.phi);
-    Ok(Rom {
-        u0,
-        order,
-        param_order,
-        eigenvalues: modes.eigenvalues,
-        real,
-        coords,
-        phi: modes.phi,
-        psi: modes.psi,
-        poly,
-        gust_input,
-        forcing,
-        residual_evals,
-        fd_error,
-        term_counts,
-        method,
-        state_names,
-        outputs,
-        positive_u,
-        gram,
-        provenance: Provenance {
-            model: text("model")?,
-            parameter: text("parameter")?,
-            version: text("lcorom_version")?,
-        },
-    })
+        .collect())
 }
 
 impl Rom {
