@@ -58,7 +58,7 @@ use crate::error::{Error, Result};
 use crate::model::Output;
 use crate::rom::poly::ReducedPoly;
 use crate::rom::tensor::FdOptions;
-use crate::rom::{gram_matrix, term_counts, Method, Modes, Provenance, Rom};
+use crate::rom::{gram_matrix, term_counts, Forcing, Method, Modes, Provenance, Rom};
 use num_complex::Complex64 as C64;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -1063,12 +1063,7 @@ fn parse_terms(
 
 /// The forcing terms (rate, full-order weights, projected weights) of the initial
 /// condition; decay rates of exp(−rate·τ): a negative rate would grow without bound.
-fn parse_forcing(
-    ar: &Archive,
-    meta: &Meta,
-    m: usize,
-    n: usize,
-) -> Result<Vec<(f64, Vec<f64>, Vec<C64>)>> {
+fn parse_forcing(ar: &Archive, meta: &Meta, m: usize, n: usize) -> Result<Vec<Forcing>> {
     let rates: Vec<f64> = meta
         .list("forcing_rates")?
         .iter()

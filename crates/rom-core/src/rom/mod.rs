@@ -621,8 +621,8 @@ pub struct Rom {
     pub poly: ReducedPoly,
     /// Ψᴴ b_e: the response of ż to unit gust velocity.
     pub gust_input: Vec<C64>,
-    /// Initial-condition forcing: (rate, weights on W(0), Ψᴴ direction).
-    pub forcing: Vec<(f64, Vec<f64>, Vec<C64>)>,
+    /// Initial-condition forcing terms.
+    pub forcing: Vec<Forcing>,
     /// Residual evaluations spent building the model (0 when analytic).
     pub residual_evals: usize,
     /// For a finite-difference build with error estimation: `fd_error[j][k]`, the estimated
@@ -678,6 +678,9 @@ fn from_projected(v: &[f64]) -> Vec<C64> {
 }
 
 /// Real basis vectors e_r and the coordinates (j_r, κ_r) of [`real_basis`].
+/// One initial-condition forcing term: (decay rate, weights on W(0), Ψᴴ direction).
+pub type Forcing = (f64, Vec<f64>, Vec<C64>);
+
 type RealBasis = (Vec<Vec<f64>>, Vec<(usize, C64)>);
 
 /// The real basis of the modes' span with unit max-norm vectors, and the coordinates of
