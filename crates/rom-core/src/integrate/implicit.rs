@@ -333,6 +333,115 @@ pub fn simulate<S: Residual + ?Sized>(model: &S, sim: &Simulation<'_>) -> Result
     simulate_watched(model, sim, &mut |_, _| false)
 }
 
+/// The checks of a run's arguments on a model of `n` states.
+fn check_simulation(sim: &Simulation<'_>, n: usize) -> Result<()> {
+    sim.options.validate()?;
+    positive("t_end", sim.t_end)?;
+    finite_vector("w0", sim.w0, n)?;
+    sim.check_record(n)?;
+    if let Some(te) = sim.t_eval {
+        check_t_eval(te, 0.0, sim.t_end)?;
+        non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
+    }
+    Ok(())
+}
+
+/// Where steps must end: the input's breakpoints inside (0, t_end), then t_end.
+fn stop_times(breakpoints: Vec<f64>, t_end: f64) -> Vec<f64> {
+    let mut stops: Vec<f64> = breakpoints
+        .into_iter()
+        .filter(|&b| b > 0.0 && b < t_end)
+        .collect();
+    stops.sort_by(f64::total_cmp);
+    stops.dedup();
+    stops.push(t_end);
+    stops
+}
+
+/// The run's output so far: the recorded states at the `t_eval` times (interpolated within
+/// each step) or after every step.
+struct Recorder<'s, 'a> {
+    sim: &'s Simulation<'a>,
+    ts: Vec<f64>,
+    ys: Vec<f64>,
+    /// The next `t_eval` index to fill.
+    next: usize,
+}
+
+impl<'s, 'a> Recorder<'s, 'a> {
+    /// The output at t = 0 (and at any `t_eval` times before it).
+    fn new(sim: &'s Simulation<'a>) -> Self {
+        let mut r = Recorder {
+            sim,
+            ts: Vec::new(),
+            ys: Vec::new(),
+            next: 0,
+        };
+        match sim.t_eval {
+            Some(te) => {
+                while r.next < te.len() && te[r.next] <= 0.0 {
+                    r.ts.push(te[r.next]);
+                    sim.record.push(sim.w0, &mut r.ys);
+                    r.next += 1;
+                }
+            }
+            None => {
+                r.ts.push(0.0);
+                sim.record.push(sim.w0, &mut r.ys);
+            }
+        }
+        r
+    }
+
+    /// The output of a step that ended at (t, y); `interpolate(τ)` is the state at τ within it.
+    fn step(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        mut interpolate: impl FnMut(f64) -> Result<Vec<f64>>,
+    ) -> Result<()> {
+        match self.sim.t_eval {
+            Some(te) => {
+                while self.next < te.len() && te[self.next] <= t {
+                    let w = interpolate(te[self.next])?;
+                    self.ts.push(te[self.next]);
+                    self.sim.record.push(&w, &mut self.ys);
+                    self.next += 1;
+                }
+            }
+            None => {
+                self.ts.push(t);
+                self.sim.record.push(y, &mut self.ys);
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(self, n: usize, stats: Stats, end: End) -> Trajectory {
+        Trajectory {
+            t: self.ts,
+            y: self.ys,
+            n: self.sim.recorded_len(n),
+            stats,
+            events: Vec::new(),
+            end,
+        }
+    }
+}
+
+/// A step's end state is finite and within the divergence guard.
+fn check_state(t: f64, y: &[f64], guard: f64) -> Result<()> {
+    let fail = |f: Failure| Error::Integration { t, failure: f };
+    if !y.iter().all(|v| v.is_finite()) {
+        return Err(fail(Failure::NonFinite));
+    }
+    let big = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if big > guard {
+        return Err(fail(Failure::Diverged { norm: big, guard }));
+    }
+    Ok(())
+}
+
 /// As [`simulate`], calling `watch(t, recorded)` after every step; the run ends there,
 /// keeping what it has computed ([`End::Stopped`]), when it returns `true`.
 pub fn simulate_watched<S: Residual + ?Sized>(
@@ -341,16 +450,9 @@ pub fn simulate_watched<S: Residual + ?Sized>(
     watch: &mut dyn FnMut(f64, &[f64]) -> bool,
 ) -> Result<Trajectory> {
     let n = model.dim();
-    let (u, t_end, w0, t_eval) = (sim.u, sim.t_end, sim.w0, sim.t_eval);
+    let (u, t_end, w0) = (sim.u, sim.t_end, sim.w0);
     let opts = &sim.options;
-    opts.validate()?;
-    positive("t_end", t_end)?;
-    finite_vector("w0", w0, n)?;
-    sim.check_record(n)?;
-    if let Some(te) = t_eval {
-        check_t_eval(te, 0.0, t_end)?;
-        non_negative("t_eval", te.first().copied().unwrap_or(0.0))?;
-    }
+    check_simulation(sim, n)?;
     let sys = FullOrder::new(model, u, w0, sim.gust)?;
     // A failure on a non-finite state after the residual returned non-finite values at a
     // finite state is the residual's (see `FullOrder::blame`).
@@ -366,34 +468,13 @@ pub fn simulate_watched<S: Residual + ?Sized>(
                 .take()
                 .unwrap_or(fail(0.0, Failure::NonFinite))
         })?;
-        // Stops: the gust's breakpoints inside (0, t_end), then t_end.
-        let mut stops: Vec<f64> = sys
-            .breakpoints()
-            .into_iter()
-            .filter(|&b| b > 0.0 && b < t_end)
-            .collect();
-        stops.sort_by(f64::total_cmp);
-        stops.dedup();
-        stops.push(t_end);
+        let stops = stop_times(sys.breakpoints(), t_end);
         let mut next_stop = 0;
         solver
             .set_stop_time(stops[0])
             .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
-
-        let guard = opts.divergence_guard;
-        let (mut ts, mut ys) = (Vec::new(), Vec::new());
+        let mut out = Recorder::new(sim);
         let mut recorded = Vec::with_capacity(sim.recorded_len(n));
-        let mut next_out = 0;
-        if let Some(te) = t_eval {
-            while next_out < te.len() && te[next_out] <= 0.0 {
-                ts.push(te[next_out]);
-                sim.record.push(w0, &mut ys);
-                next_out += 1;
-            }
-        } else {
-            ts.push(0.0);
-            sim.record.push(w0, &mut ys);
-        }
         let mut right_limit = vec![0.0; n];
         loop {
             let step = solver.step();
@@ -411,29 +492,13 @@ pub fn simulate_watched<S: Residual + ?Sized>(
                 }
             })?;
             let y = state.y.clone_as_vec();
-            if !y.iter().all(|v| v.is_finite()) {
-                return Err(fail(t, Failure::NonFinite));
-            }
-            let big = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if big > guard {
-                return Err(fail(t, Failure::Diverged { norm: big, guard }));
-            }
-            match t_eval {
-                Some(te) => {
-                    while next_out < te.len() && te[next_out] <= t {
-                        let w = solver
-                            .interpolate(te[next_out])
-                            .map_err(|_| fail(t, Failure::NonFinite))?;
-                        ts.push(te[next_out]);
-                        sim.record.push(&w.clone_as_vec(), &mut ys);
-                        next_out += 1;
-                    }
-                }
-                None => {
-                    ts.push(t);
-                    sim.record.push(&y, &mut ys);
-                }
-            }
+            check_state(t, &y, opts.divergence_guard)?;
+            out.step(t, &y, |tau| {
+                solver
+                    .interpolate(tau)
+                    .map(|w| w.clone_as_vec())
+                    .map_err(|_| fail(t, Failure::NonFinite))
+            })?;
             let st = solver.get_statistics();
             let stats = Stats {
                 nfev: eqn.nfev.get(),
@@ -447,14 +512,8 @@ pub fn simulate_watched<S: Residual + ?Sized>(
             sim.record.push(&y, &mut recorded);
             let stopped = !done && watch(t, &recorded);
             if done || stopped {
-                return Ok(Trajectory {
-                    t: ts,
-                    y: ys,
-                    n: sim.recorded_len(n),
-                    stats,
-                    events: Vec::new(),
-                    end: if done { End::Completed } else { End::Stopped },
-                });
+                let end = if done { End::Completed } else { End::Stopped };
+                return Ok(out.finish(n, stats, end));
             }
             if st.number_of_steps >= opts.max_steps {
                 return Err(fail(

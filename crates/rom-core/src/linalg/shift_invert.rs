@@ -1556,6 +1556,104 @@ pub fn flutter_from<M: Residual + ?Sized>(
     march(model, tracked, None, range, opts)
 }
 
+/// The last ū with Re λ < 0 and the last with Re λ ≥ 0 of the critical mode.
+#[derive(Default)]
+struct Bracket {
+    neg: Option<f64>,
+    pos: Option<f64>,
+}
+
+impl Bracket {
+    fn record(&mut self, u: f64, re: f64) {
+        if re < 0.0 {
+            self.neg = Some(u);
+        } else {
+            self.pos = Some(u);
+        }
+    }
+
+    /// The interval once both signs have been seen.
+    fn interval(&self) -> Option<(f64, f64)> {
+        match (self.neg, self.pos) {
+            (Some(a), Some(b)) => Some((a.min(b), a.max(b))),
+            _ => None,
+        }
+    }
+
+    fn width(&self) -> f64 {
+        self.interval().map_or(f64::INFINITY, |(a, b)| b - a)
+    }
+}
+
+/// The bracketed iterate of smallest |Re λ|, and the steps since |Re λ| last fell tenfold.
+/// Inside the bracket and below 10⁻⁶|λ|, Newton makes Re λ fall tenfold a step until it
+/// reaches the rounding of the solves (about 10⁻¹⁰|λ| for the wing at N = 3000); three
+/// steps without that end the iteration at the best iterate, rather than bisecting
+/// rounding noise.
+#[derive(Default)]
+struct Stalls {
+    best: Option<Flutter>,
+    count: usize,
+}
+
+impl Stalls {
+    /// Records the bracketed iterate λ at ū; the best iterate once the iteration stalls.
+    fn record(&mut self, u: f64, l: C64) -> Option<Flutter> {
+        let last = self
+            .best
+            .as_ref()
+            .map_or(f64::INFINITY, |b| b.lambda.re.abs());
+        let small = l.re.abs() <= 1e-6 * l.norm();
+        self.count = if small && l.re.abs() > 0.1 * last {
+            self.count + 1
+        } else {
+            0
+        };
+        if l.re.abs() < last {
+            self.best = Some(Flutter {
+                u,
+                frequency: l.im,
+                lambda: l,
+            });
+        }
+        if self.count >= 3 {
+            self.best
+        } else {
+            None
+        }
+    }
+}
+
+/// The next ū of the march from `u`, where Newton's step on Re λ gives `newton`: inside the
+/// bracket Newton's, or the midpoint where Newton leaves it; before a bracket Newton's if it
+/// moves on (`up`: towards larger ū) by less than `reach`, else `reach` on, within `range`.
+fn next_u(
+    u: f64,
+    newton: f64,
+    bracket: Option<(f64, f64)>,
+    up: bool,
+    reach: f64,
+    (u_lo, u_hi): (f64, f64),
+) -> f64 {
+    match bracket {
+        Some((a, b)) if newton.is_finite() && newton > a && newton < b => newton,
+        Some((a, b)) => 0.5 * (a + b),
+        None => {
+            let far = if up {
+                (u + reach).min(u_hi)
+            } else {
+                (u - reach).max(u_lo)
+            };
+            let ahead = if up { newton > u } else { newton < u };
+            if newton.is_finite() && ahead && (newton - u).abs() < (far - u).abs() {
+                newton
+            } else {
+                far
+            }
+        }
+    }
+}
+
 /// The march and Newton iteration of [`flutter_near_shift`] from the candidate modes at one ū.
 fn march<M: Residual + ?Sized>(
     model: &M,
@@ -1566,19 +1664,12 @@ fn march<M: Residual + ?Sized>(
 ) -> Result<Flutter> {
     let (u_lo, u_hi) = range;
     let mut c = leading(&modes);
-    let u0 = modes[c].u;
     let up = modes[c].lambda.re < 0.0;
-    // The last ū with Re λ < 0 and with Re λ ≥ 0 of the critical mode.
-    let (mut neg, mut pos) = if up {
-        (Some(u0), None)
-    } else {
-        (None, Some(u0))
-    };
+    let mut bracket = Bracket::default();
+    bracket.record(modes[c].u, modes[c].lambda.re);
     let mut reach = 0.05 * (u_hi - u_lo);
     // `previous`: the last ū's linear part, whose analysis the next ū's factorisations reuse.
-    // The bracketed iterate of smallest |Re λ|, and the steps since |Re λ| last fell tenfold.
-    let mut best: Option<Flutter> = None;
-    let mut stalls = 0;
+    let mut stalls = Stalls::default();
     let at = |u: f64, previous: &Option<Linear>| -> Result<Linear> {
         let a = linear(model, u)?;
         if let Some(p) = previous {
@@ -1595,29 +1686,9 @@ fn march<M: Residual + ?Sized>(
             .collect();
         let derivs = crate::linalg::eigen::eigenvalue_derivatives(model, u, &pairs)?;
         let newton = u - modes[c].lambda.re / derivs[c].re;
-        let bracket = match (neg, pos) {
-            (Some(a), Some(b)) => Some((a.min(b), a.max(b))),
-            _ => None,
-        };
-        let next = match bracket {
-            Some((a, b)) if newton.is_finite() && newton > a && newton < b => newton,
-            Some((a, b)) => 0.5 * (a + b),
-            None => {
-                let far = if up {
-                    (u + reach).min(u_hi)
-                } else {
-                    (u - reach).max(u_lo)
-                };
-                let ahead = if up { newton > u } else { newton < u };
-                if newton.is_finite() && ahead && (newton - u).abs() < (far - u).abs() {
-                    newton
-                } else {
-                    far
-                }
-            }
-        };
-        let mut next = next;
-        let followed: Vec<Tracked> = if bracket.is_some() {
+        let interval = bracket.interval();
+        let mut next = next_u(u, newton, interval, up, reach, range);
+        let followed: Vec<Tracked> = if interval.is_some() {
             // Inside the bracket: the critical mode only, halving the step towards ū
             // while the mode is lost (a long Newton or bisection step past a strongly
             // curved branch).
@@ -1641,7 +1712,7 @@ fn march<M: Residual + ?Sized>(
             v.into_iter().flatten().collect()
         };
         if followed.is_empty() {
-            if bracket.is_none() && (next - u).abs() > 1e-6 * (u_hi - u_lo) {
+            if interval.is_none() && (next - u).abs() > 1e-6 * (u_hi - u_lo) {
                 reach = 0.25 * (next - u).abs();
                 continue;
             }
@@ -1652,47 +1723,20 @@ fn march<M: Residual + ?Sized>(
         modes = followed;
         c = leading(&modes);
         let l = modes[c].lambda;
-        if l.re < 0.0 {
-            neg = Some(next);
-        } else {
-            pos = Some(next);
-        }
-        if bracket.is_none() {
+        bracket.record(next, l.re);
+        if interval.is_none() {
             reach *= 2.0;
             let at_end = if up { next >= u_hi } else { next <= u_lo };
-            if at_end && (neg.is_none() || pos.is_none()) {
+            if at_end && bracket.interval().is_none() {
                 return Err(Error::NotFound(format!(
                     "no flutter point in [{u_lo}, {u_hi}]: the critical eigenvalue is {l:.6} at u = {next}"
                 )));
             }
         }
-        let width = match (neg, pos) {
-            (Some(a), Some(b)) => (a - b).abs(),
-            _ => f64::INFINITY,
-        };
-        // Inside the bracket and below 10⁻⁶|λ|, Newton makes Re λ fall tenfold a step until
-        // it reaches the rounding of the solves (about 10⁻¹⁰|λ| for the wing at N = 3000);
-        // three steps without that end the iteration at the best iterate, rather than
-        // bisecting rounding noise.
+        let width = bracket.width();
         if width.is_finite() {
-            let last = best
-                .as_ref()
-                .map_or(f64::INFINITY, |b: &Flutter| b.lambda.re.abs());
-            let small = l.re.abs() <= 1e-6 * l.norm();
-            stalls = if small && l.re.abs() > 0.1 * last {
-                stalls + 1
-            } else {
-                0
-            };
-            if l.re.abs() < last {
-                best = Some(Flutter {
-                    u: next,
-                    frequency: l.im,
-                    lambda: l,
-                });
-            }
-            if stalls >= 3 {
-                return Ok(best.expect("set at the first bracketed step"));
+            if let Some(best) = stalls.record(next, l) {
+                return Ok(best);
             }
         }
         if (next - u).abs() <= opts.u_tol * next.abs() || width <= opts.u_tol * next.abs() {
