@@ -10,7 +10,8 @@ mode sets, with the estimate's cost.
   pair and its two nearest complex neighbours; true tip twist from the full model's BDF
   run, settled.
 
-Run: python benches/rom_check.py [aerofoil] [wing]
+Run: python benches/rom_check.py [aerofoil] [wing], or `wing_modes` (the greedy choice
+of modes) or `wing_sets` (mode sets chosen by hand) alone.
 """
 
 from __future__ import annotations
@@ -109,8 +110,7 @@ def wing_truth(w, u, period):
 
 def wing_modes():
     """Mode sets for the root-spring wing ranked by the check at 1.02, 1.05, 1.1 U_F, the
-    greedy choice of 2–6 modes at order 5 and of 2–3 at order 7, and each chosen set
-    against the full-order BDF run."""
+    greedy choice of 2–6 modes, and each chosen set against the full-order BDF run."""
     spring = dict(root_stiffness=3e5, damping_stiffness=1e-4)
     w = lcorom.Wing(n_elements=10, beta3=100.0, **spring)
     f = w.flutter(40.0, 200.0)
@@ -124,13 +124,11 @@ def wing_modes():
     truths = {}
     print("| modes | U/U_F | true error | estimated |")
     print("|---|---|---|---|")
-    # Up to six modes at order 5, then the higher order on the smaller sets: what more
-    # modes buy against what a higher-degree polynomial buys.
-    for k, order in [(2, 5), (3, 5), (4, 5), (5, 5), (6, 5), (2, 7), (3, 7)]:
+    for k in (2, 3, 4, 5, 6):
         t = time.perf_counter()
-        rom = lcorom.Rom.build(w, f.u, "auto", n_modes=k, order=order)
+        rom = lcorom.Rom.build(w, f.u, "auto", n_modes=k)
         cost = time.perf_counter() - t
-        label = f"K = {order}: " + ", ".join(f"{z.real:.2f}{z.imag:+.2f}i" for z in rom.eigenvalues)
+        label = ", ".join(f"{z.real:.2f}{z.imag:+.2f}i" for z in rom.eigenvalues)
         for ratio, u in zip(ratios, us):
             c = rom.check(w, u, state="tip_twist")
             if ratio not in truths:
@@ -140,9 +138,57 @@ def wing_modes():
                   f"{c.amplitude_error:+.2e} |")
 
 
+def wing_sets():
+    """The root-spring wing's mode sets chosen by hand (the modes nearest the odd harmonics
+    that the cubic spring drives) against the full-order BDF run, and the estimate of
+    every mode added to the first three (what a greedy step that tried them all would
+    see)."""
+    spring = dict(root_stiffness=3e5, damping_stiffness=1e-4)
+    w = lcorom.Wing(n_elements=10, beta3=100.0, **spring)
+    f = w.flutter(40.0, 200.0)
+    ratios = (1.02, 1.05, 1.1)
+    vals = np.asarray(w.eigen(f.u).values)
+    upper = vals[vals.imag > 1.0]
+
+    def near(x):
+        return complex(upper[np.argmin(np.abs(upper.imag - x))])
+
+    base = ["critical", near(193.6), near(291.1)]
+    sets = {
+        "critical, 193.6i, 291.1i, 716.1i": base + [near(716.1)],
+        "+ 400.5i": base + [near(716.1), near(400.5)],
+        "+ 400.5i, 519.1i": base + [near(716.1), near(400.5), near(519.1)],
+    }
+    truths = {}
+    print("| modes (by hand) | U/U_F | true error | estimated |")
+    print("|---|---|---|---|")
+    for label, modes in sets.items():
+        rom = lcorom.Rom.build(w, f.u, modes)
+        for ratio in ratios:
+            c = rom.check(w, ratio * f.u, state="tip_twist")
+            if ratio not in truths:
+                truths[ratio] = wing_truth(w, ratio * f.u, c.period)
+            true_err = (c.amplitude - truths[ratio]) / truths[ratio]
+            print(f"| {label} | {ratio} | {true_err:+.2e} | {c.amplitude_error:+.2e} |")
+    print("| added to critical, 193.6i, 291.1i | worst estimated error over U/U_F |")
+    print("|---|---|")
+    rows = []
+    for x in {complex(v) for v in vals if v.imag >= 0.0}:
+        if abs(x - f.eigenvalue) < 1e-6 * abs(x) or any(abs(x - b) < 1e-6 for b in base[1:]):
+            continue
+        rom = lcorom.Rom.build(w, f.u, base + [x])
+        errs = [rom.check(w, r * f.u, state="tip_twist").amplitude_error for r in ratios]
+        rows.append((max(errs, key=abs), x))
+    for worst, x in sorted(rows, key=lambda r: abs(r[0]))[:8]:
+        print(f"| {x.real:.2f}{x.imag:+.2f}i | {worst:+.2e} |")
+
+
 def main(argv):
     if argv == ["wing_modes"]:
         wing_modes()
+        return
+    if argv == ["wing_sets"]:
+        wing_sets()
         return
     which = argv or ["aerofoil", "wing"]
     rows = []

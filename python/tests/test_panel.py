@@ -146,16 +146,18 @@ def test_a_larger_panel_takes_the_sparse_path_to_the_same_flutter_point(linear_p
 def test_rom_lco_amplitude_equals_the_full_order_bdf_run():
     # N = 16: the ROM on the critical pair built at the flutter point against lcorom's
     # BDF run of the full model (every grid mode, the stretching's full Jacobian
-    # approximated by its band), both from w = 0.1 sin(πx), at λ 4.6 % above flutter.
+    # approximated by its band), both from w = 0.1 sin(πx), at λ 4.6 % above flutter. Both
+    # have settled by t = 12: the full order's amplitude over 12..16 equals that over
+    # 48..60 to 1e-6 (0.2843051 and 0.2843053), the ROM's to 2e-6.
     panel = pf.Panel(16, mu_m=0.01)
     m = panel.model()
     f = m.flutter()
     rom = lcorom.Rom.build(m, f.u, ["critical"], order=5, param_order=3, method="fd")
     w0 = panel.state(0.1 * np.sin(np.pi * panel.x))
-    t = np.linspace(48.0, 60.0, 2401)
+    t = np.linspace(12.0, 16.0, 801)
     amp = {}
     for name, model, kw in (("rom", rom, {}), ("full", m, {"method": "BDF", "rtol": 1e-6, "atol": 1e-8})):
-        sol = model.simulate(360.0, 60.0, w0=w0, outputs=["w_0.75"], t_eval=t, **kw)
+        sol = model.simulate(360.0, 16.0, w0=w0, outputs=["w_0.75"], t_eval=t, **kw)
         amp[name] = 0.5 * (sol.y[0].max() - sol.y[0].min())
     # Measured 0.2851 against 0.2843 (0.27 %); the ROM's truncation at order 5 grows as
     # (λ − λ_F)³, so a few tenths of a percent here.

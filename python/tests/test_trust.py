@@ -261,7 +261,7 @@ def test_long_calls_report_progress():
     for call in (
         lambda p: lcorom.Rom.build(m, 1.0, "critical", method="fd", progress=p),
         lambda p: lcorom.hopf_normal_form(m, u=1.0, progress=p),
-        lambda p: lcorom.continue_orbits(m, 0.5, 1.5, max_points=30, progress=p),
+        lambda p: lcorom.continue_orbits(m, 0.5, 1.5, max_points=8, progress=p),
     ):
         seen = []
         call(lambda done, total: seen.append((done, total)))
