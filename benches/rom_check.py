@@ -109,15 +109,16 @@ def wing_truth(w, u, period):
 
 
 def wing_modes():
-    """Mode sets for the root-spring wing ranked by the check at 1.02, 1.05, 1.1 U_F, the
-    greedy choice of 2–6 modes, and each chosen set against the full-order BDF run."""
+    """Mode sets for the root-spring wing ranked by the check of the tip twist at 1.02,
+    1.05, 1.1 U_F, the greedy choice of 2–6 modes by the same checks, and each chosen set
+    against the full-order BDF run."""
     spring = dict(root_stiffness=3e5, damping_stiffness=1e-4)
     w = lcorom.Wing(n_elements=10, beta3=100.0, **spring)
     f = w.flutter(40.0, 200.0)
     ratios = (1.02, 1.05, 1.1)
     us = [r * f.u for r in ratios]
     t = time.perf_counter()
-    ranked = lcorom.rank_modes(w, f.u, u=us, candidates=8)
+    ranked = lcorom.rank_modes(w, f.u, u=us, candidates=8, state="tip_twist")
     print(f"rank_modes: {time.perf_counter() - t:.1f} s")
     for r in ranked:
         print("  ", r)
@@ -126,7 +127,7 @@ def wing_modes():
     print("|---|---|---|---|")
     for k in (2, 3, 4, 5, 6):
         t = time.perf_counter()
-        rom = lcorom.Rom.build(w, f.u, "auto", n_modes=k)
+        rom = lcorom.Rom.build(w, f.u, "auto", n_modes=k, u=us, state="tip_twist")
         cost = time.perf_counter() - t
         label = ", ".join(f"{z.real:.2f}{z.imag:+.2f}i" for z in rom.eigenvalues)
         for ratio, u in zip(ratios, us):

@@ -240,6 +240,8 @@ class Rom:
         *,
         n_modes: int | None = None,
         fd: FdOptions | None = None,
+        u: float | Sequence[float] | None = None,
+        state: str | None = None,
     ) -> Rom: ...
     @staticmethod
     def from_modes(

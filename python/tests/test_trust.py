@@ -253,6 +253,28 @@ def test_modes_chosen_by_evidence_are_the_papers():
         lcorom.rank_modes(af, uf, candidates=-1)
 
 
+def test_the_automatic_choice_checks_where_and_what_it_is_told():
+    # Rom.build(modes="auto") ranks its trial models as rank_modes does with the same `u`
+    # and `state`. On the supercritical aerofoil the two-mode choice depends on both
+    # (measured by rank_modes): checked at 1.02 and 1.1 U_F and judged by the state of
+    # largest amplitude it is the Wagner mode −0.0318; judged by alpha there, or at the
+    # default 1.05 U_F, the second structural mode −0.0438 + 0.0759i.
+    af = lcorom.Aerofoil(beta3=3.0)
+    uf = af.flutter_speed()
+    us = [1.02 * uf, 1.1 * uf]
+    cases = [({}, complex(-0.0438, 0.0759)), ({"u": us}, -0.0318),
+             ({"u": us, "state": "alpha"}, complex(-0.0438, 0.0759))]
+    for kw, expected in cases:
+        rom = lcorom.Rom.build(af, uf, "auto", n_modes=2, **kw)
+        second = min(rom.eigenvalues, key=lambda z: abs(z - expected))
+        assert abs(second - expected) < 1e-3, kw
+        top = lcorom.rank_modes(af, uf, **kw)[0].modes
+        assert np.allclose(np.sort_complex(rom.eigenvalues), np.sort_complex(top), atol=1e-9), kw
+    for kw in ({"u": us}, {"state": "alpha"}):
+        with pytest.raises(ValueError, match=f"{next(iter(kw))}: applies to modes=\"auto\" only"):
+            lcorom.Rom.build(af, uf, "critical", **kw)
+
+
 def test_long_calls_report_progress():
     # A serial FD build, the normal form's candidate steps and the orbit continuation call
     # progress(done, total) as they go, ending at done == total.

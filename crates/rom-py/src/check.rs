@@ -226,6 +226,30 @@ impl PyRankedModes {
     }
 }
 
+/// The speeds of the checks that rank modes: `u` (a number or a sequence), by default 5 %
+/// above ū₀.
+pub fn check_speeds(
+    model: &dyn rom_core::Residual,
+    u0: f64,
+    u: Option<Bound<'_, PyAny>>,
+) -> PyResult<Vec<f64>> {
+    let us: Vec<f64> = match u {
+        None => vec![rom_core::analysis::rom_check::default_check_speed(
+            model, u0,
+        )],
+        Some(u) => match u.extract::<f64>() {
+            Ok(x) => vec![x],
+            Err(_) => u.extract::<Vec<f64>>().map_err(|_| {
+                PyValueError::new_err("u: must be a number or a sequence of numbers")
+            })?,
+        },
+    };
+    for &x in &us {
+        crate::convert::scalar("u", x)?;
+    }
+    Ok(us)
+}
+
 /// Mode sets for a reduced model of `model` at `u0`, ranked by evidence, best first: the
 /// critical pair alone and with each of the `candidates` eigenvalues nearest it, each
 /// built (order 5, param_order 3; analytic where the model has forms, else by finite
@@ -255,20 +279,7 @@ pub fn rank_modes(
             "candidates: must be a non-negative integer, got {candidates}"
         )));
     }
-    let us: Vec<f64> = match u {
-        None => vec![rom_core::analysis::rom_check::default_check_speed(
-            &*inner, u0,
-        )],
-        Some(u) => match u.extract::<f64>() {
-            Ok(x) => vec![x],
-            Err(_) => u.extract::<Vec<f64>>().map_err(|_| {
-                PyValueError::new_err("u: must be a number or a sequence of numbers")
-            })?,
-        },
-    };
-    for &x in &us {
-        crate::convert::scalar("u", x)?;
-    }
+    let us = check_speeds(&*inner, u0, u)?;
     let opts = rom_core::analysis::rom_check::RankOptions {
         candidates: candidates as usize,
         order: order.max(0) as usize,

@@ -416,12 +416,14 @@ impl PyRom {
     ///
     /// `modes="auto"` chooses `n_modes` modes (default 2) by evidence: from the critical
     /// pair, greedily the candidate whose trial model (same order and method) checks best
-    /// against the model 5 % above `u0` (`lcorom.rank_modes`).
+    /// against the model at `u` (a speed or a sequence; by default 5 % above `u0`), judged
+    /// by the amplitude of `state` (a state or output name; by default each check's output
+    /// with the largest estimated error), as `lcorom.rank_modes` ranks them.
     #[staticmethod]
     #[pyo3(signature = (model, u0, modes=None, order=5, param_order=3, method="auto",
                         fd_step=None, fd_param_step=None, fd_error=false, fd_drop_tolerance=None,
                         executor=None, batch_size=None, progress=None, *, n_modes=None,
-                        fd=None))]
+                        fd=None, u=None, state=None))]
     #[allow(clippy::too_many_arguments)]
     fn build(
         py: Python<'_>,
@@ -440,6 +442,8 @@ impl PyRom {
         progress: Option<Bound<'_, PyAny>>,
         n_modes: Option<i64>,
         fd: Option<PyRef<'_, PyFdOptions>>,
+        u: Option<Bound<'_, PyAny>>,
+        state: Option<String>,
     ) -> PyResult<Self> {
         let fd = fd_settings(fd, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
         let auto = modes
@@ -451,10 +455,16 @@ impl PyRom {
             })
             .transpose()?
             .unwrap_or(false);
-        if n_modes.is_some() && !auto {
-            return Err(PyValueError::new_err(
-                "n_modes: applies to modes=\"auto\" only",
-            ));
+        for (name, given) in [
+            ("n_modes", n_modes.is_some()),
+            ("u", u.is_some()),
+            ("state", state.is_some()),
+        ] {
+            if given && !auto {
+                return Err(PyValueError::new_err(format!(
+                    "{name}: applies to modes=\"auto\" only"
+                )));
+            }
         }
         let inner = model.get().inner.clone();
         let u0 = inner.check_u(u0).map_err(|e| py_err(rename(e, "u0")))?;
@@ -481,11 +491,12 @@ impl PyRom {
                     order: order.max(1) as usize,
                     param_order: param_order.max(0) as usize,
                     method: Some(method),
+                    state,
                     ..Default::default()
                 };
-                let u = rom_core::analysis::rom_check::default_check_speed(&*inner, u0);
+                let us = crate::check::check_speeds(&*inner, u0, u)?;
                 let (chosen, _) = interruptible(py, None, |cancel| {
-                    rom_core::analysis::rom_check::choose_modes(&*inner, u0, k, &[u], &opts, cancel)
+                    rom_core::analysis::rom_check::choose_modes(&*inner, u0, k, &us, &opts, cancel)
                 })?;
                 std::iter::once(ModeSelector::Critical)
                     .chain(chosen[1..].iter().map(|&l| ModeSelector::Near(l)))
