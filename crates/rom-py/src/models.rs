@@ -272,6 +272,64 @@ impl PyFlutter {
     }
 }
 
+/// The state names of a model from a function: n non-empty, distinct names (or none).
+fn state_names_arg(names: Option<&[String]>, n: usize) -> PyResult<Option<Vec<String>>> {
+    let Some(s) = names else { return Ok(None) };
+    if s.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "state_names: must have {n} names, got {}",
+            s.len()
+        )));
+    }
+    if let Some(i) = s.iter().position(|x| x.is_empty()) {
+        return Err(PyValueError::new_err(format!(
+            "state_names: entry {i} is empty"
+        )));
+    }
+    let mut seen = std::collections::HashSet::new();
+    if let Some(x) = s.iter().find(|x| !seen.insert(x.as_str())) {
+        return Err(PyValueError::new_err(format!(
+            "state_names: {x:?} appears more than once"
+        )));
+    }
+    Ok(Some(s.to_vec()))
+}
+
+/// An optional function argument must be callable as `usage` says.
+fn callable_arg(name: &str, f: Option<&Bound<'_, PyAny>>, usage: &str) -> PyResult<()> {
+    match f {
+        Some(f) if !f.is_callable() => Err(PyValueError::new_err(format!(
+            "{name}: must be callable, {usage}"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// The sparsity pattern `jac_sparsity` of an (n, n) array-like or scipy.sparse matrix.
+fn pattern_arg(
+    py: Python<'_>,
+    p: &Bound<'_, PyAny>,
+    n: usize,
+) -> PyResult<rom_core::model::Pattern> {
+    let a = crate::convert::sparse_matrix(py, "jac_sparsity", p, n)?;
+    let symbolic = a
+        .symbolic()
+        .to_owned()
+        .map_err(|e| PyValueError::new_err(format!("jac_sparsity: {e:?}")))?;
+    rom_core::model::Pattern::of(&symbolic, "jac_sparsity").map_err(py_err)
+}
+
+/// A declared parameter range: finite, increasing, and positive for a positive parameter.
+fn u_range_arg((lo, hi): (f64, f64), positive: bool) -> PyResult<()> {
+    if !(lo.is_finite() && hi.is_finite() && lo < hi) || (positive && lo <= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "u_range: must be finite (u_min, u_max) with u_min < u_max{}, got ({lo}, {hi})",
+            if positive { " and u_min > 0" } else { "" }
+        )));
+    }
+    Ok(())
+}
+
 #[pymethods]
 impl PyModel {
     /// A model defined by a Python function: ``residual(w, u, wg) -> (n,)`` gives
@@ -321,56 +379,15 @@ impl PyModel {
             return Err(PyValueError::new_err("residual: must be callable"));
         }
         let n = crate::convert::count("n", &n, 1)?;
-        let names = match state_names.clone() {
-            Some(s) if s.len() != n => {
-                return Err(PyValueError::new_err(format!(
-                    "state_names: must have {n} names, got {}",
-                    s.len()
-                )))
-            }
-            Some(s) => {
-                if let Some(i) = s.iter().position(|x| x.is_empty()) {
-                    return Err(PyValueError::new_err(format!(
-                        "state_names: entry {i} is empty"
-                    )));
-                }
-                let mut seen = std::collections::HashSet::new();
-                if let Some(x) = s.iter().find(|x| !seen.insert(x.as_str())) {
-                    return Err(PyValueError::new_err(format!(
-                        "state_names: {x:?} appears more than once"
-                    )));
-                }
-                Some(s)
-            }
-            None => None,
-        };
-        if let Some(j) = &jacobian {
-            if !j.is_callable() {
-                return Err(PyValueError::new_err(
-                    "jacobian: must be callable, jacobian(u) -> (n, n) array or scipy.sparse matrix",
-                ));
-            }
-        }
-        if let Some(j) = &jvp {
-            if !j.is_callable() {
-                return Err(PyValueError::new_err(
-                    "jvp: must be callable, jvp(w, u, v) -> (n,)",
-                ));
-            }
-        }
+        let names = state_names_arg(state_names.as_deref(), n)?;
+        callable_arg(
+            "jacobian",
+            jacobian.as_ref(),
+            "jacobian(u) -> (n, n) array or scipy.sparse matrix",
+        )?;
+        callable_arg("jvp", jvp.as_ref(), "jvp(w, u, v) -> (n,)")?;
         let pattern = match &jac_sparsity {
-            Some(p) => {
-                let a = crate::convert::sparse_matrix(py, "jac_sparsity", p, n)?;
-                Some(Arc::new(
-                    rom_core::model::Pattern::of(
-                        &a.symbolic()
-                            .to_owned()
-                            .map_err(|e| PyValueError::new_err(format!("jac_sparsity: {e:?}")))?,
-                        "jac_sparsity",
-                    )
-                    .map_err(py_err)?,
-                ))
-            }
+            Some(p) => Some(Arc::new(pattern_arg(py, p, n)?)),
             None => None,
         };
         let mass_matrix = match &mass {
@@ -380,13 +397,8 @@ impl PyModel {
             ),
             None => None,
         };
-        if let Some((lo, hi)) = u_range {
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) || (positive && lo <= 0.0) {
-                return Err(PyValueError::new_err(format!(
-                    "u_range: must be finite (u_min, u_max) with u_min < u_max{}, got ({lo}, {hi})",
-                    if positive { " and u_min > 0" } else { "" }
-                )));
-            }
+        if let Some(range) = u_range {
+            u_range_arg(range, positive)?;
         }
         let outs = crate::function_model::outputs(names.as_deref(), n, outputs.as_ref())?;
         let name = residual

@@ -346,6 +346,62 @@ struct Tracer<'a, 'b> {
 }
 
 impl Tracer<'_, '_> {
+    /// The first orbit: y₀ = 2ε Re φ with period 2π/ω (`t_h`) at the Hopf point, corrected
+    /// with the arclength along (Re φ, 0, 0).
+    fn first_orbit(&mut self, hopf: &HopfPoint, t_h: f64) -> Result<Node> {
+        let (family, opts) = (self.family, self.opts);
+        let re_phi: Vec<f64> = hopf.phi.iter().map(|p| p.re).collect();
+        let mut guess: Vec<f64> = re_phi.iter().map(|p| 2.0 * opts.epsilon * p).collect();
+        let mut normal = vec![0.0; self.n];
+        family.system(hopf.u)?.rhs(0.0, &guess, &mut normal)?;
+        let section = Section {
+            point: guess.clone(),
+            normal,
+        };
+        guess.extend([t_h, hopf.u]);
+        let mut dir = re_phi;
+        dir.extend([0.0, 0.0]);
+        let dir = unit(self.scale.hat(&dir));
+        let row: Vec<f64> = dir.iter().zip(&self.scale.0).map(|(t, d)| t * d).collect();
+        let value = dot(&row, &guess);
+        self.solve(&guess, &section, &Constraint { row, value }, &dir)
+            .map_err(|e| {
+                if is_convergence_failure(&e) {
+                    Error::NotFound(format!(
+                        "no periodic orbit of size epsilon = {} near the Hopf point u = {}: {e}",
+                        opts.epsilon, hopf.u
+                    ))
+                } else {
+                    e
+                }
+            })
+    }
+
+    /// The orbit on the range's `bound`, which the step from `last` to `next` crossed:
+    /// corrected at ū = bound from the linear interpolation between them; `None` when that
+    /// correction does not converge.
+    fn onto_bound(
+        &mut self,
+        last: &Node,
+        next: &Node,
+        section: &Section,
+        bound: f64,
+    ) -> Result<Option<Node>> {
+        let f = (bound - last.point.u) / (next.point.u - last.point.u);
+        let guess: Vec<f64> = last
+            .x
+            .iter()
+            .zip(&next.x)
+            .map(|(a, b)| a + f * (b - a))
+            .collect();
+        let fixed = Constraint::fixed_u(self.n, bound);
+        match self.solve(&guess, section, &fixed, &last.tangent) {
+            Ok(node) => Ok(Some(node)),
+            Err(e) if is_convergence_failure(&e) => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+
     /// Corrects `guess`, then computes the tangent (oriented by `orient`) and the point.
     fn solve(
         &mut self,
@@ -560,33 +616,7 @@ pub fn continue_orbits(
         shots: 0,
     };
 
-    // The first orbit: y₀ = 2ε Re φ, corrected with the arclength along (Re φ, 0, 0).
-    let re_phi: Vec<f64> = hopf.phi.iter().map(|p| p.re).collect();
-    let mut guess: Vec<f64> = re_phi.iter().map(|p| 2.0 * opts.epsilon * p).collect();
-    let mut normal = vec![0.0; n];
-    family.system(hopf.u)?.rhs(0.0, &guess, &mut normal)?;
-    let section = Section {
-        point: guess.clone(),
-        normal,
-    };
-    guess.extend([t_h, hopf.u]);
-    let mut dir = re_phi.clone();
-    dir.extend([0.0, 0.0]);
-    let dir = unit(tr.scale.hat(&dir));
-    let row: Vec<f64> = dir.iter().zip(&tr.scale.0).map(|(t, d)| t * d).collect();
-    let value = dot(&row, &guess);
-    let first = tr
-        .solve(&guess, &section, &Constraint { row, value }, &dir)
-        .map_err(|e| {
-            if is_convergence_failure(&e) {
-                Error::NotFound(format!(
-                    "no periodic orbit of size epsilon = {} near the Hopf point u = {}: {e}",
-                    opts.epsilon, hopf.u
-                ))
-            } else {
-                e
-            }
-        })?;
+    let first = tr.first_orbit(&hopf, t_h)?;
 
     let mut nodes = vec![first];
     let mut bifurcations = Vec::new();
@@ -620,27 +650,10 @@ pub fn continue_orbits(
         let u_new = next.point.u;
         if u_new < u_min || u_new > u_max {
             let bound = if u_new < u_min { u_min } else { u_max };
-            let f = (bound - last.point.u) / (u_new - last.point.u);
-            let guess: Vec<f64> = last
-                .x
-                .iter()
-                .zip(&next.x)
-                .map(|(a, b)| a + f * (b - a))
-                .collect();
-            let end = tr.solve(
-                &guess,
-                &section,
-                &Constraint::fixed_u(n, bound),
-                &last.tangent,
-            );
-            match end {
-                Ok(node) => {
-                    detect(&mut tr, &nodes, &node, &mut bifurcations)?;
-                    nodes.push(node);
-                    (ctl.progress)(nodes.len(), opts.max_points);
-                }
-                Err(e) if is_convergence_failure(&e) => {}
-                Err(e) => return Err(e),
+            if let Some(node) = tr.onto_bound(&last, &next, &section, bound)? {
+                detect(&mut tr, &nodes, &node, &mut bifurcations)?;
+                nodes.push(node);
+                (ctl.progress)(nodes.len(), opts.max_points);
             }
             stop_reason = StopReason::ParameterBound(bound);
             break;
