@@ -20,7 +20,9 @@
 //! wing's velocity rows), so that each step costs O(n) at any size.
 
 use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
-use crate::integrate::ode::{check_t_eval, End, OdeSystem, Stats, Trajectory};
+use crate::integrate::ode::{
+    check_t_eval, step_events, End, EventHit, OdeSystem, Stats, StepEvents, Trajectory,
+};
 use crate::integrate::simulation::{FullOrder, Simulation};
 use crate::model::{LinearPart, Residual};
 use diffsol::{
@@ -417,13 +419,13 @@ impl<'s, 'a> Recorder<'s, 'a> {
         Ok(())
     }
 
-    fn finish(self, n: usize, stats: Stats, end: End) -> Trajectory {
+    fn finish(self, n: usize, stats: Stats, events: Vec<EventHit>, end: End) -> Trajectory {
         Trajectory {
             t: self.ts,
             y: self.ys,
             n: self.sim.recorded_len(n),
             stats,
-            events: Vec::new(),
+            events,
             end,
         }
     }
@@ -476,6 +478,8 @@ pub fn simulate_watched<S: Residual + ?Sized>(
         let mut out = Recorder::new(sim);
         let mut recorded = Vec::with_capacity(sim.recorded_len(n));
         let mut right_limit = vec![0.0; n];
+        let mut g_prev: Vec<f64> = sim.events.iter().map(|e| (e.g)(0.0, w0)).collect();
+        let (mut t_prev, mut hits) = (0.0, Vec::new());
         loop {
             let step = solver.step();
             if let Some(e) = eqn.error.borrow_mut().take() {
@@ -493,18 +497,39 @@ pub fn simulate_watched<S: Residual + ?Sized>(
             })?;
             let y = state.y.clone_as_vec();
             check_state(t, &y, opts.divergence_guard)?;
-            out.step(t, &y, |tau| {
+            let interpolate = |tau: f64| {
                 solver
                     .interpolate(tau)
                     .map(|w| w.clone_as_vec())
                     .map_err(|_| fail(t, Failure::NonFinite))
+            };
+            // Events on BDF's interpolant of the step; a terminal one ends the run there.
+            let StepEvents {
+                hits: found,
+                terminal,
+            } = step_events(sim.events, &mut g_prev, (t_prev, t), &y, &mut |tau, w| {
+                w.copy_from_slice(&interpolate(tau)?);
+                Ok(())
             })?;
+            t_prev = t;
+            let stop = terminal.map(|(i, tc)| {
+                let at = found.iter().rfind(|h| h.event == i && h.t == tc);
+                (i, tc, at.map_or_else(|| y.clone(), |h| h.y.clone()))
+            });
+            hits.extend(found);
+            match &stop {
+                Some((_, tc, yc)) => out.step(*tc, yc, interpolate)?,
+                None => out.step(t, &y, interpolate)?,
+            }
             let st = solver.get_statistics();
             let stats = Stats {
                 nfev: eqn.nfev.get(),
                 accepted: st.number_of_steps,
                 rejected: st.number_of_error_test_failures + st.number_of_nonlinear_solver_fails,
             };
+            if let Some((i, _, _)) = stop {
+                return Ok(out.finish(n, stats, hits, End::Event(i)));
+            }
             let reached = matches!(reason, OdeSolverStopReason::TstopReached);
             let at_stop = reached && t == stops[next_stop];
             let done = (at_stop && next_stop + 1 == stops.len()) || t >= t_end;
@@ -513,7 +538,7 @@ pub fn simulate_watched<S: Residual + ?Sized>(
             let stopped = !done && watch(t, &recorded);
             if done || stopped {
                 let end = if done { End::Completed } else { End::Stopped };
-                return Ok(out.finish(n, stats, end));
+                return Ok(out.finish(n, stats, hits, end));
             }
             if st.number_of_steps >= opts.max_steps {
                 return Err(fail(

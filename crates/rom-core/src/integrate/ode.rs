@@ -564,7 +564,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
 
     /// Integrates to `t_end` (see [`Problem::solve_with`]).
     pub fn solve(&self) -> Result<Trajectory> {
-        self.solve_with(&mut [], &mut |_, _| false)
+        self.solve_with(&[], &mut |_, _| false)
     }
 
     /// Integrates to `t_end`, or until a terminal event or `watch`. After every accepted
@@ -575,7 +575,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
     /// Either way the trajectory computed so far is returned.
     pub fn solve_with(
         &self,
-        events: &mut [Event<'_>],
+        events: &[Event<'_>],
         watch: &mut dyn FnMut(f64, &[f64]) -> bool,
     ) -> Result<Trajectory> {
         let mut st = self.stepper()?;
@@ -610,32 +610,24 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
         let base = te_idx;
         let parallel = rows.saturating_mul(n) >= PARALLEL_FILL_VALUES;
         let (mut kept, mut kept_steps, mut scratch) = (Vec::new(), Vec::new(), Vec::new());
-        let mut g_prev: Vec<f64> = events.iter_mut().map(|e| (e.g)(st.t, &st.y)).collect();
+        let mut g_prev: Vec<f64> = events.iter().map(|e| (e.g)(st.t, &st.y)).collect();
         while st.step()? {
             // A terminal event cuts the step at its time.
-            let mut t_stop = st.t;
-            let mut end = End::Completed;
-            let first_hit = out.events.len();
-            for (i, e) in events.iter_mut().enumerate() {
-                let g = (e.g)(st.t, &st.y);
-                if e.direction.crosses(g_prev[i], g) {
-                    let (tc, yc) = st.locate(&mut *e.g, g_prev[i], g)?;
-                    if tc <= t_stop {
-                        out.events.push(EventHit {
-                            event: i,
-                            t: tc,
-                            y: yc,
-                        });
-                        if e.terminal {
-                            t_stop = tc;
-                            end = End::Event(i);
-                        }
-                    }
-                }
-                g_prev[i] = g;
-            }
-            out.events[first_hit..].sort_by(|a, b| a.t.total_cmp(&b.t));
-            out.events.retain(|h| h.t <= t_stop);
+            let StepEvents {
+                hits,
+                terminal: stop,
+            } = step_events(
+                events,
+                &mut g_prev,
+                (st.t_prev, st.t),
+                &st.y,
+                &mut |c, y| st.interpolate(c, y),
+            )?;
+            out.events.extend(hits);
+            let (t_stop, end) = match stop {
+                Some((i, tc)) => (tc, End::Event(i)),
+                None => (st.t, End::Completed),
+            };
             match t_eval {
                 Some(te) => {
                     // A forward scan, not a bisection: the step's times follow te_idx in
@@ -714,10 +706,11 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
 }
 
 /// An event function g(t, y).
-pub type EventFn<'a> = Box<dyn FnMut(f64, &[f64]) -> f64 + 'a>;
+pub type EventFn<'a> = &'a (dyn Fn(f64, &[f64]) -> f64 + Sync + 'a);
 
 /// A scalar function g(t, y) whose zeros are located during an integration (as scipy's
 /// `solve_ivp` events).
+#[derive(Clone, Copy)]
 pub struct Event<'a> {
     /// g(t, y).
     pub g: EventFn<'a>,
@@ -729,9 +722,9 @@ pub struct Event<'a> {
 
 impl<'a> Event<'a> {
     /// A non-terminal event at the zeros of `g` crossed in `direction`.
-    pub fn new(g: impl FnMut(f64, &[f64]) -> f64 + 'a, direction: Direction) -> Self {
+    pub fn new(g: EventFn<'a>, direction: Direction) -> Self {
         Event {
-            g: Box::new(g),
+            g,
             direction,
             terminal: false,
         }
@@ -743,6 +736,106 @@ impl<'a> Event<'a> {
             ..self
         }
     }
+}
+
+impl std::fmt::Debug for Event<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Event")
+            .field("direction", &self.direction)
+            .field("terminal", &self.terminal)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The events' zeros found in one step.
+pub(crate) struct StepEvents {
+    /// In time order, none after the terminal one.
+    pub hits: Vec<EventHit>,
+    /// The first terminal event's index and time: the run ends there.
+    pub terminal: Option<(usize, f64)>,
+}
+
+/// The events' zeros in the step (t₀, t₁] that ended at `y`: `g_prev` holds each g at t₀
+/// and is moved on to t₁; a sign change in the event's direction is located on the step's
+/// continuous extension `interpolate` (Illinois false position to a few ulps of t).
+pub(crate) fn step_events(
+    events: &[Event<'_>],
+    g_prev: &mut [f64],
+    (t0, t1): (f64, f64),
+    y: &[f64],
+    interpolate: &mut dyn FnMut(f64, &mut [f64]) -> Result<()>,
+) -> Result<StepEvents> {
+    let mut hits = Vec::new();
+    let mut stop: Option<(usize, f64)> = None;
+    for (i, e) in events.iter().enumerate() {
+        let g = (e.g)(t1, y);
+        if e.direction.crosses(g_prev[i], g) {
+            let (tc, yc) = locate_zero(e.g, (t0, g_prev[i]), (t1, g), y.len(), interpolate)?;
+            if stop.is_none_or(|(_, ts)| tc <= ts) {
+                hits.push(EventHit {
+                    event: i,
+                    t: tc,
+                    y: yc,
+                });
+                if e.terminal {
+                    stop = Some((i, tc));
+                }
+            }
+        }
+        g_prev[i] = g;
+    }
+    hits.sort_by(|a, b| a.t.total_cmp(&b.t));
+    if let Some((_, ts)) = stop {
+        hits.retain(|h| h.t <= ts);
+    }
+    Ok(StepEvents {
+        hits,
+        terminal: stop,
+    })
+}
+
+/// The zero of `g` in (a, b), where it changes sign from g_a to g_b, by Illinois false
+/// position on the interpolant: the time and the state there.
+fn locate_zero(
+    g: EventFn<'_>,
+    (mut a, mut ga): (f64, f64),
+    (mut b, mut gb): (f64, f64),
+    n: usize,
+    interpolate: &mut dyn FnMut(f64, &mut [f64]) -> Result<()>,
+) -> Result<(f64, Vec<f64>)> {
+    let mut y = vec![0.0; n];
+    let mut side = 0i8;
+    for _ in 0..100 {
+        if b - a <= 4.0 * f64::EPSILON * b.abs().max(a.abs()).max(f64::MIN_POSITIVE) {
+            break;
+        }
+        let mut c = b - gb * (b - a) / (gb - ga);
+        if !(c > a && c < b) {
+            c = 0.5 * (a + b);
+        }
+        interpolate(c, &mut y)?;
+        let gc = g(c, &y);
+        if gc == 0.0 {
+            return Ok((c, y));
+        }
+        if (gc < 0.0) == (ga < 0.0) {
+            a = c;
+            ga = gc;
+            if side == -1 {
+                gb *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = c;
+            gb = gc;
+            if side == 1 {
+                ga *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    interpolate(b, &mut y)?;
+    Ok((b, y))
 }
 
 /// The sign changes of an event function that count.
@@ -1055,52 +1148,6 @@ impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
         out.copy_from_slice(&row);
         Ok(())
     }
-
-    /// The zero of `g` in the last step, where g changes sign from `g0` (at t_prev) to `g1`
-    /// (at t): Illinois false position on the continuous extension.
-    fn locate(
-        &self,
-        g: &mut dyn FnMut(f64, &[f64]) -> f64,
-        g0: f64,
-        g1: f64,
-    ) -> Result<(f64, Vec<f64>)> {
-        let n = self.y.len();
-        let (mut a, mut b) = (self.t_prev, self.t);
-        let (mut ga, mut gb) = (g0, g1);
-        let mut y = vec![0.0; n];
-        let mut side = 0i8;
-        for _ in 0..100 {
-            if b - a <= 4.0 * f64::EPSILON * b.abs().max(a.abs()).max(f64::MIN_POSITIVE) {
-                break;
-            }
-            let mut c = b - gb * (b - a) / (gb - ga);
-            if !(c > a && c < b) {
-                c = 0.5 * (a + b);
-            }
-            self.interpolate(c, &mut y)?;
-            let gc = g(c, &y);
-            if gc == 0.0 {
-                return Ok((c, y));
-            }
-            if (gc < 0.0) == (ga < 0.0) {
-                a = c;
-                ga = gc;
-                if side == -1 {
-                    gb *= 0.5;
-                }
-                side = -1;
-            } else {
-                b = c;
-                gb = gc;
-                if side == 1 {
-                    ga *= 0.5;
-                }
-                side = 1;
-            }
-        }
-        self.interpolate(b, &mut y)?;
-        Ok((b, y))
-    }
 }
 
 /// The first step of scipy's `select_initial_step` (Hairer, Nørsett & Wanner, II.4).
@@ -1224,11 +1271,11 @@ mod tests {
             ..Options::default()
         };
         let p = Problem::new(&Spiral, &y0, 10.0).options(o);
-        let mut ev = [
-            Event::new(|_, y| y[1], Direction::Either),
-            Event::new(|_, y| y[1], Direction::Rising),
+        let ev = [
+            Event::new(&|_, y| y[1], Direction::Either),
+            Event::new(&|_, y| y[1], Direction::Rising),
         ];
-        let tr = p.solve_with(&mut ev, &mut |_, _| false).unwrap();
+        let tr = p.solve_with(&ev, &mut |_, _| false).unwrap();
         let either: Vec<f64> = tr
             .events
             .iter()
@@ -1257,8 +1304,8 @@ mod tests {
         }
         assert!(tr.events.windows(2).all(|w| w[0].t <= w[1].t));
         // A terminal event ends the trajectory at its time, with the state there.
-        let mut ev = [Event::new(|_, y| y[1], Direction::Falling).terminal()];
-        let tr = p.solve_with(&mut ev, &mut |_, _| false).unwrap();
+        let ev = [Event::new(&|_, y| y[1], Direction::Falling).terminal()];
+        let tr = p.solve_with(&ev, &mut |_, _| false).unwrap();
         let t_hit = std::f64::consts::FRAC_PI_2; // the first fall of sin 2t
         assert_eq!(tr.end, End::Event(0));
         assert!((tr.t.last().unwrap() - t_hit).abs() < 1e-8);
@@ -1268,10 +1315,7 @@ mod tests {
         );
         // With output times, none after the event.
         let te: Vec<f64> = (0..=100).map(|k| 0.1 * k as f64).collect();
-        let tr = p
-            .t_eval(&te)
-            .solve_with(&mut ev, &mut |_, _| false)
-            .unwrap();
+        let tr = p.t_eval(&te).solve_with(&ev, &mut |_, _| false).unwrap();
         assert_eq!(tr.t.len(), te.iter().filter(|&&t| t <= t_hit).count());
     }
 
@@ -1279,7 +1323,7 @@ mod tests {
     fn a_watch_stops_early_and_keeps_the_trajectory() {
         let y0 = [1.0, 0.0];
         let p = Problem::new(&Spiral, &y0, 10.0);
-        let tr = p.solve_with(&mut [], &mut |t, _| t > 2.0).unwrap();
+        let tr = p.solve_with(&[], &mut |t, _| t > 2.0).unwrap();
         assert_eq!(tr.end, End::Stopped);
         let last = *tr.t.last().unwrap();
         assert!(last > 2.0 && last < 10.0);

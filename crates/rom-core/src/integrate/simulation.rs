@@ -188,6 +188,10 @@ pub struct Simulation<'a> {
     pub cancel: Option<&'a AtomicBool>,
     /// The time integrator of a full-order run.
     pub integrator: Integrator,
+    /// Events g(t, W) of the full-order state W (a reduced model's reconstruction), located
+    /// on the way with either integrator: their zeros are the trajectory's `events` (with
+    /// W there), and a terminal one ends the run ([`crate::integrate::ode::End::Event`]).
+    pub events: &'a [crate::integrate::ode::Event<'a>],
 }
 
 /// The time integrator of a full-order run ([`simulate`]); a reduced model's run is always
@@ -249,6 +253,7 @@ impl<'a> Simulation<'a> {
             options: crate::integrate::ode::Options::default(),
             cancel: None,
             integrator: Integrator::Rk45,
+            events: &[],
         }
     }
     /// Driven by `gust`.
@@ -283,6 +288,10 @@ impl<'a> Simulation<'a> {
     /// Integrates a full-order run with `integrator`.
     pub fn integrator(self, integrator: Integrator) -> Self {
         Simulation { integrator, ..self }
+    }
+    /// Locates the zeros of `events` on the way.
+    pub fn events(self, events: &'a [crate::integrate::ode::Event<'a>]) -> Self {
+        Simulation { events, ..self }
     }
 
     /// The number of recorded values per time for a model with `n` states.
@@ -372,11 +381,11 @@ fn explicit<M: Residual + ?Sized>(
     let sys = FullOrder::new(model, sim.u, sim.w0, sim.gust)?;
     let problem = sim.problem(&sys, sim.w0);
     let run = match sim.record {
-        Record::States => problem.solve_with(&mut [], watch),
+        Record::States => problem.solve_with(sim.events, watch),
         Record::Outputs(outs) => {
             let mut y = vec![0.0; outs.len()];
             problem
-                .solve_with(&mut [], &mut |t, w| {
+                .solve_with(sim.events, &mut |t, w| {
                     for (yi, o) in y.iter_mut().zip(outs) {
                         *yi = o.eval(w);
                     }

@@ -17,7 +17,7 @@ pub mod poly;
 pub mod tensor;
 
 use crate::error::{Error, Result};
-use crate::integrate::ode::{OdeSystem, Options, Trajectory};
+use crate::integrate::ode::{Event, OdeSystem, Options, Trajectory};
 use crate::integrate::simulation::{Record, Simulation};
 use crate::linalg::eigen::{self, ModeSelector};
 use crate::model::{Output, Residual};
@@ -1205,6 +1205,18 @@ impl Rom {
         self.run_reduced(sim, Some(watch))
     }
 
+    /// The full-order state W = Σⱼ 2 Re(φⱼ zⱼ) of the reduced state s = (Re z, Im z).
+    fn full_state(&self, s: &[f64], out: &mut [f64]) {
+        let m = self.m();
+        out.iter_mut().for_each(|x| *x = 0.0);
+        for (j, ph) in self.phi.iter().enumerate() {
+            let zj = C64::new(s[j], s[m + j]);
+            for (wi, p) in out.iter_mut().zip(ph) {
+                *wi += 2.0 * (p * zj).re;
+            }
+        }
+    }
+
     /// The run behind both: what is recorded is formed after each step only for a watch.
     fn run_reduced(
         &self,
@@ -1241,15 +1253,7 @@ impl Rom {
         };
         let len = sim.recorded_len(self.n());
         let record = |s: &[f64], out: &mut [f64]| match sim.record {
-            Record::States => {
-                out.iter_mut().for_each(|x| *x = 0.0);
-                for (j, ph) in self.phi.iter().enumerate() {
-                    let zj = C64::new(s[j], s[m + j]);
-                    for (wi, p) in out.iter_mut().zip(ph) {
-                        *wi += 2.0 * (p * zj).re;
-                    }
-                }
-            }
+            Record::States => self.full_state(s, out),
             Record::Outputs(_) => {
                 for (o, a) in out.iter_mut().zip(&weights) {
                     *o = a
@@ -1260,16 +1264,42 @@ impl Rom {
                 }
             }
         };
+        // The events are functions of the full-order state: g(t, W(s)).
+        let n = self.n();
+        type Lifted<'g> = Box<dyn Fn(f64, &[f64]) -> f64 + Sync + 'g>;
+        let lifted: Vec<Lifted<'_>> = sim
+            .events
+            .iter()
+            .map(|e| {
+                let g = e.g;
+                Box::new(move |t: f64, s: &[f64]| {
+                    let mut w = vec![0.0; n];
+                    self.full_state(s, &mut w);
+                    g(t, &w)
+                }) as Lifted<'_>
+            })
+            .collect();
+        let events: Vec<Event<'_>> = sim
+            .events
+            .iter()
+            .zip(&lifted)
+            .map(|(e, g)| Event { g: &**g, ..*e })
+            .collect();
         let mut buf = vec![0.0; len];
-        let tr = sim
+        let mut tr = sim
             .problem(&sys, &y0)
-            .solve_with(&mut [], &mut |t, s| match &mut watch {
+            .solve_with(&events, &mut |t, s| match &mut watch {
                 Some(w) => {
                     record(s, &mut buf);
                     w(t, &buf)
                 }
                 None => false,
             })?;
+        for hit in &mut tr.events {
+            let mut w = vec![0.0; n];
+            self.full_state(&hit.y, &mut w);
+            hit.y = w;
+        }
         let nt = tr.t.len();
         let mut z = Vec::with_capacity(nt * m);
         let mut y = vec![0.0; nt * len];

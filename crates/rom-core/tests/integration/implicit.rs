@@ -427,3 +427,79 @@ fn a_reduced_model_refuses_the_implicit_integrator() {
         "{r:?}"
     );
 }
+
+#[test]
+fn events_are_located_through_a_simulation_by_either_integrator_and_on_a_reduced_model() {
+    use rom_core::integrate::ode::{Direction, End, Event};
+    use rom_core::linalg::eigen::ModeSelector;
+    use rom_core::rom::{Rom, RomOptions};
+    // The linear aerofoil below flutter (ū = 6 < 6.2851) from a pitch disturbance: α = W[1]
+    // oscillates (period about 75) and decays. Rising zeros of α.
+    let af = Aerofoil::new(AerofoilParams::default()).unwrap();
+    let mut w0 = vec![0.0; 10];
+    w0[1] = 0.05;
+    let tight = Options {
+        rtol: 1e-10,
+        atol: 1e-13,
+        ..Options::default()
+    };
+    let alpha = |_: f64, w: &[f64]| w[1];
+    let rising = [Event::new(&alpha, Direction::Rising)];
+    let sim = Simulation::new(6.0, 600.0, &w0).options(tight);
+    let rk = simulation::simulate(&af, &sim.events(&rising)).unwrap();
+    assert!(rk.events.len() >= 5, "{}", rk.events.len());
+    // Expected: α vanishes at each located time, as a run without events computes it
+    // there by its dense output, and rises (α slightly later is positive).
+    for h in &rk.events {
+        assert_eq!((h.event, h.y.len()), (0, 10));
+        assert!(h.y[1].abs() < 1e-12, "{}", h.y[1]);
+        let at = [h.t, h.t + 1e-3];
+        let check = simulation::simulate(&af, &sim.t_eval(&at)).unwrap();
+        assert!(check.y[1].abs() < 1e-9, "{}", check.y[1]);
+        assert!(check.y[10 + 1] > 0.0);
+    }
+    // BDF on the same equations finds the same zeros: α from the RK45 run's dense output
+    // vanishes at BDF's times to 1e-10 (measured up to 3e-11). Their times differ by up to
+    // 2e-5 late in the run, as α's slope decays with the oscillation.
+    let bdf_opts = Options {
+        rtol: 1e-10,
+        atol: 1e-12,
+        ..Options::default()
+    };
+    let bdf = sim.options(bdf_opts).integrator(Integrator::Bdf);
+    let b = simulation::simulate(&af, &bdf.events(&rising)).unwrap();
+    assert_eq!(b.events.len(), rk.events.len());
+    let at: Vec<f64> = b.events.iter().map(|h| h.t).collect();
+    let check = simulation::simulate(&af, &sim.t_eval(&at)).unwrap();
+    for (k, h) in b.events.iter().enumerate() {
+        assert!(h.y[1].abs() < 1e-12, "{}", h.y[1]);
+        assert!(check.y[10 * k + 1].abs() < 1e-10, "{}", check.y[10 * k + 1]);
+    }
+    // A terminal event ends either run at the first zero, with the state there last.
+    let first = [Event::new(&alpha, Direction::Rising).terminal()];
+    for s in [sim, bdf] {
+        let tr = simulation::simulate(&af, &s.events(&first)).unwrap();
+        assert_eq!((tr.end, tr.events.len()), (End::Event(0), 1));
+        let t_last = *tr.t.last().unwrap();
+        assert!((t_last - rk.events[0].t).abs() < 1e-7, "{t_last}");
+        assert_eq!(t_last, tr.events[0].t);
+        assert!(tr.state(tr.t.len() - 1).unwrap()[1].abs() < 1e-9);
+    }
+    // A reduced model: the events see its reconstructed full-order state, and the hits
+    // hold that state.
+    let rom = Rom::build(
+        &af,
+        6.2851,
+        &[ModeSelector::Critical],
+        RomOptions::default(),
+    )
+    .unwrap();
+    let (tr, _) = rom.simulate(&sim.events(&rising)).unwrap();
+    assert!(tr.events.len() >= 5);
+    for h in &tr.events {
+        assert_eq!(h.y.len(), 10);
+        assert!(h.y[1].abs() < 1e-12, "{}", h.y[1]);
+        let (check, _) = rom.simulate(&sim.t_eval(&[h.t])).unwrap();
+        assert!(check.y[1].abs() < 1e-9, "{}", check.y[1]);
+    }
+}
