@@ -44,6 +44,12 @@ class Solution:
     @property
     def stats(self) -> dict[str, int]: ...
     @property
+    def t_events(self) -> list[FloatArray] | None:
+        """Per event function, the times of its located zeros (``None`` without ``events``)."""
+    @property
+    def y_events(self) -> list[FloatArray] | None:
+        """Per event function, the full-order states at its zeros, shape (k, n)."""
+    @property
     def state_names(self) -> list[str]: ...
     def __getitem__(self, name: str) -> FloatArray:
         """The history of a state or recorded output by name (``KeyError`` if absent)."""
@@ -121,6 +127,9 @@ class Model:
         method: Literal["RK45", "BDF"] = "RK45",
         max_steps: int | None = None,
         initial: dict[str, float] | None = None,
+        events: Callable[[float, FloatArray], float]
+        | Sequence[Callable[[float, FloatArray], float]]
+        | None = None,
     ) -> Solution: ...
 
 class Aerofoil(Model):
@@ -305,6 +314,9 @@ class Rom:
         outputs: Sequence[str] | None = None,
         max_steps: int | None = None,
         initial: dict[str, float] | None = None,
+        events: Callable[[float, FloatArray], float]
+        | Sequence[Callable[[float, FloatArray], float]]
+        | None = None,
     ) -> Solution: ...
     def check(
         self,

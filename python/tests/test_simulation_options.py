@@ -87,3 +87,69 @@ def test_bdf_runs_gusts_and_honours_max_step(aerofoil):
                               max_step=0.25)
     assert np.max(np.diff(steps.t)) <= 0.25 * (1 + 1e-12)
     assert {10.0, 30.0} <= set(steps.t.tolist())
+
+
+def test_events_are_located_at_the_exact_zeros_by_either_method():
+    # x'' + 2ζx' + x = 0 from x = 1, x' = −ζ: x = e^{−ζt} cos(ω_d t), ω_d = √(1 − ζ²), so x
+    # rises through zero exactly at t = (3π/2 + 2kπ)/ω_d.
+    zeta = 0.05
+    wd = np.sqrt(1.0 - zeta**2)
+    m = lcorom.Model.from_function(
+        lambda w, u, wg: np.array([w[1], -w[0] - 2.0 * zeta * w[1]]), 2, positive=False
+    )
+
+    def rising(t, w):
+        return w[0]
+
+    rising.direction = 1.0
+    exact = (1.5 * np.pi + 2.0 * np.pi * np.arange(5)) / wd
+    for method, tol in (("RK45", 1e-8), ("BDF", 1e-5)):
+        sol = m.simulate(0.0, 30.0, w0=[1.0, -zeta], rtol=1e-10, atol=1e-12, method=method,
+                         events=rising)
+        assert len(sol.t_events) == 1 and len(sol.t_events[0]) == 5
+        np.testing.assert_allclose(sol.t_events[0], exact, atol=tol)
+        assert sol.y_events[0].shape == (5, 2)
+        assert np.abs(sol.y_events[0][:, 0]).max() < 1e-10
+    # A terminal event ends the run at its first zero; a falling one is not counted.
+    def first(t, w):
+        return w[0]
+
+    first.terminal, first.direction = True, 1.0
+    falling = lambda t, w: w[0]  # noqa: E731
+    falling.direction = -1.0
+    sol = m.simulate(0.0, 30.0, w0=[1.0, -zeta], rtol=1e-10, atol=1e-12,
+                     events=[falling, first])
+    assert sol.t[-1] == sol.t_events[1][0] and abs(sol.t[-1] - exact[0]) < 1e-8
+    np.testing.assert_allclose(sol.t_events[0], [0.5 * np.pi / wd], atol=1e-8)
+    # Without events there are none to report.
+    assert m.simulate(0.0, 1.0, w0=[1.0, 0.0]).t_events is None
+
+
+def test_events_of_a_reduced_model_see_its_reconstructed_state_and_errors_pass_through():
+    af = lcorom.Aerofoil()
+    rom = lcorom.Rom.build(af, af.flutter_speed(), ["critical"])
+    t = np.linspace(0.0, 600.0, 60001)
+    dense = rom.simulate(6.0, 600.0, alpha0=0.05, t_eval=t, rtol=1e-10, atol=1e-13)
+    sol = rom.simulate(6.0, 600.0, alpha0=0.05, rtol=1e-10, atol=1e-13,
+                       events=lambda t, w: w[1])
+    # Expected: the sign changes of α on a 0.01 grid of the same run, and α ≈ 0 at each.
+    crossings = np.flatnonzero(np.diff(np.sign(dense.alpha)) != 0)
+    assert len(sol.t_events[0]) == len(crossings) > 10
+    assert np.all(np.abs(sol.t_events[0] - t[crossings]) <= 0.01)
+    assert sol.y_events[0].shape == (len(crossings), 10)
+    assert np.abs(sol.y_events[0][:, 1]).max() < 1e-12
+
+    class Boom(Exception):
+        pass
+
+    def bad(t, w):
+        if t > 10.0:
+            raise Boom("from the event")
+        return w[1]
+
+    with pytest.raises(Boom):
+        af.simulate(6.0, 100.0, alpha0=0.05, events=bad)
+    with pytest.raises(ValueError, match="events"):
+        af.simulate(6.0, 1.0, alpha0=0.05, events=5)
+    with pytest.raises(ValueError, match=r"events\[0\]"):
+        af.simulate(6.0, 1.0, alpha0=0.05, events=lambda t, w: float("nan"))

@@ -10,6 +10,7 @@ mod boundary;
 mod cases;
 mod check;
 mod convert;
+mod events;
 mod forms;
 mod function_model;
 mod gust;

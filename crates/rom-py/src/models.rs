@@ -709,11 +709,15 @@ impl PyModel {
     /// is ``"RK45"`` (Dormand–Prince, explicit) or ``"BDF"`` (implicit, with sparse LU, for
     /// stiff models such as a finely discretised wing), with the same options.
     /// `max_steps` (default 2,000,000) bounds the steps taken, accepted and rejected.
+    /// `events`: a function g(t, w) of the state, or a sequence of them, as for scipy's
+    /// `solve_ivp` (attributes `terminal` and `direction`); their zeros are located on the
+    /// way by either method and returned as `sol.t_events` and `sol.y_events`, and a
+    /// terminal one ends the run there. An exception raised by one is raised after the run.
     /// Raises `IntegrationError` on divergence, numerical failure or the step limit; Ctrl-C
     /// interrupts.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
                         rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None, method="RK45",
-                        max_steps=None, initial=None))]
+                        max_steps=None, initial=None, events=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -732,6 +736,7 @@ impl PyModel {
         method: &str,
         max_steps: Option<&Bound<'_, PyAny>>,
         initial: Option<&Bound<'_, PyAny>>,
+        events: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
         let names = self.inner.state_names();
         let u = self.u(u)?;
@@ -749,11 +754,23 @@ impl PyModel {
             }
         };
         let g = gust.as_ref().map(|g| g.inner.clone());
-        let sim = args.simulation(u, &w0, g.as_ref());
-        let tr = interruptible(py, None, |cancel| {
+        let events = crate::events::PyEvents::parse(events)?;
+        let boxed = events.as_ref().map_or_else(Vec::new, |e| e.boxed());
+        let evs = events.as_ref().map_or_else(Vec::new, |e| e.events(&boxed));
+        let sim = args.simulation(u, &w0, g.as_ref()).events(&evs);
+        let run = interruptible(py, None, |cancel| {
             rom_core::integrate::simulation::simulate(m, &sim.integrator(integrator).cancel(cancel))
-        })?;
-        PySolution::new(py, tr, args.row_names(names), None, &[])
+        });
+        let found = events.as_ref().map(|e| match &run {
+            Ok(tr) => e.finish(py, &tr.events, m.dim()),
+            Err(_) => e.finish(py, &[], m.dim()),
+        });
+        let tr = run?;
+        let sol = PySolution::new(py, tr, args.row_names(names), None, &[])?;
+        match found {
+            Some(f) => Ok(sol.with_events(f?)),
+            None => Ok(sol),
+        }
     }
 }
 

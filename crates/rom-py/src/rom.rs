@@ -698,14 +698,14 @@ impl PyRom {
         Ok(d)
     }
 
-    /// Integrates the reduced model from z₀ = Ψᴴw₀ (same arguments as `Model.simulate`);
-    /// the solution holds the reconstructed full-order states `y` and the modal
-    /// amplitudes `z`. With `outputs` (names of states or outputs) `y` holds only those
+    /// Integrates the reduced model from z₀ = Ψᴴw₀ (same arguments as `Model.simulate`;
+    /// `events` see the reconstructed full-order state); the solution holds the
+    /// reconstructed full-order states `y` and the modal amplitudes `z`. With `outputs` (names of states or outputs) `y` holds only those
     /// rows, computed from z without reconstructing the state: O(m) per value instead of
     /// O(n·m) per time, which is what a ROM of a large model wants.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
                         rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None,
-                        max_steps=None, initial=None))]
+                        max_steps=None, initial=None, events=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -723,21 +723,34 @@ impl PyRom {
         outputs: Option<Vec<String>>,
         max_steps: Option<&Bound<'_, PyAny>>,
         initial: Option<&Bound<'_, PyAny>>,
+        events: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
         let rom = &*self.inner;
         let w0 = initial_state(&rom.state_names, alpha0, xi0, w0, initial)?;
         let args =
             SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?.outputs(rom, outputs)?;
         let g = gust.as_ref().map(|g| g.inner.clone());
-        let sim = args.simulation(u, &w0, g.as_ref());
-        let (tr, z) = interruptible(py, None, |cancel| rom.simulate(&sim.cancel(cancel)))?;
-        PySolution::new(
+        let events = crate::events::PyEvents::parse(events)?;
+        let boxed = events.as_ref().map_or_else(Vec::new, |e| e.boxed());
+        let evs = events.as_ref().map_or_else(Vec::new, |e| e.events(&boxed));
+        let sim = args.simulation(u, &w0, g.as_ref()).events(&evs);
+        let run = interruptible(py, None, |cancel| rom.simulate(&sim.cancel(cancel)));
+        let found = events.as_ref().map(|e| match &run {
+            Ok((tr, _)) => e.finish(py, &tr.events, rom.n()),
+            Err(_) => e.finish(py, &[], rom.n()),
+        });
+        let (tr, z) = run?;
+        let sol = PySolution::new(
             py,
             tr,
             args.row_names(rom.state_names.clone()),
             Some((z, rom.m())),
             &[],
-        )
+        )?;
+        match found {
+            Some(f) => Ok(sol.with_events(f?)),
+            None => Ok(sol),
+        }
     }
 
     /// How good this reduced model is at `u` against its full-order `model`: a `RomCheck`

@@ -16,6 +16,8 @@ pub struct PySolution {
     z: Option<Py<PyArray2<C64>>>,
     stats: Py<PyDict>,
     names: Vec<String>,
+    /// The located zeros of the run's events (scipy's layout), if it had any.
+    events: Option<(Py<PyAny>, Py<PyAny>)>,
 }
 
 /// A time-major buffer (`nt` rows of `n` values) as a state-major (n, nt) array without a
@@ -59,7 +61,16 @@ impl PySolution {
             z,
             stats: stats.unbind(),
             names,
+            events: None,
         })
+    }
+
+    /// The same solution with the located zeros of its events, `t_events` and `y_events`.
+    pub fn with_events(self, events: (Py<PyAny>, Py<PyAny>)) -> Self {
+        PySolution {
+            events: Some(events),
+            ..self
+        }
     }
 
     /// The output times as a vector.
@@ -138,6 +149,18 @@ impl PySolution {
     #[getter]
     fn stats<'py>(&self, py: Python<'py>) -> Bound<'py, PyDict> {
         self.stats.bind(py).clone()
+    }
+    /// The times of each event's zeros, one array per event (as scipy's `solve_ivp`);
+    /// `None` for a run without `events`.
+    #[getter]
+    fn t_events<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
+        self.events.as_ref().map(|(t, _)| t.bind(py).clone())
+    }
+    /// The full-order state at each event's zeros, one (k, n) array per event (a reduced
+    /// model's reconstruction); `None` for a run without `events`.
+    #[getter]
+    fn y_events<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
+        self.events.as_ref().map(|(_, y)| y.bind(py).clone())
     }
     /// Names of the rows of `y`.
     #[getter]
