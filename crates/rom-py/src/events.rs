@@ -14,12 +14,15 @@ pub struct PyEvents {
     error: Mutex<Option<PyErr>>,
 }
 
+/// The located zeros in scipy's layout: `t_events` and `y_events`, one array per event.
+pub type Found = (Py<PyAny>, Py<PyAny>);
+
 /// A boxed event function, as the run's events borrow it.
 type Boxed<'a> = Box<dyn Fn(f64, &[f64]) -> f64 + Sync + 'a>;
 
 impl PyEvents {
     /// `events`: a callable or a sequence of callables; `None` for none.
-    pub fn parse(events: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Self>> {
+    fn parse(events: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Self>> {
         let Some(ev) = events else { return Ok(None) };
         let list: Vec<Bound<'_, PyAny>> = if ev.is_callable() {
             vec![ev.clone()]
@@ -67,7 +70,7 @@ impl PyEvents {
     /// The functions as the run calls them (with the GIL taken for each call). An exception,
     /// or a value that is not a finite number, is kept and the function reads NaN from then
     /// on, so that it finds no more zeros; [`PyEvents::finish`] raises it after the run.
-    pub fn boxed(&self) -> Vec<Boxed<'_>> {
+    fn boxed(&self) -> Vec<Boxed<'_>> {
         (0..self.funcs.len())
             .map(|i| Box::new(move |t: f64, w: &[f64]| self.call(i, t, w)) as Boxed<'_>)
             .collect()
@@ -101,7 +104,7 @@ impl PyEvents {
     }
 
     /// The run's events from the boxed functions.
-    pub fn events<'a>(&self, boxed: &'a [Boxed<'a>]) -> Vec<Event<'a>> {
+    fn events<'a>(&self, boxed: &'a [Boxed<'a>]) -> Vec<Event<'a>> {
         boxed
             .iter()
             .zip(&self.funcs)
@@ -113,14 +116,28 @@ impl PyEvents {
             .collect()
     }
 
+    /// Runs `run` with the events of `events` (none for `None`) and returns its result
+    /// with the located zeros (`hits` reads them from the result); an exception an event
+    /// function raised comes first, then the run's own error.
+    pub fn run<T>(
+        py: Python<'_>,
+        events: Option<&Bound<'_, PyAny>>,
+        n: usize,
+        run: impl FnOnce(&[Event<'_>]) -> PyResult<T>,
+        hits: impl Fn(&T) -> &[EventHit],
+    ) -> PyResult<(T, Option<Found>)> {
+        let Some(events) = Self::parse(events)? else {
+            return Ok((run(&[])?, None));
+        };
+        let boxed = events.boxed();
+        let result = run(&events.events(&boxed));
+        let found = events.finish(py, result.as_ref().map_or(&[][..], &hits), n)?;
+        Ok((result?, Some(found)))
+    }
+
     /// After the run: the exception an event function raised, or the located zeros as
     /// scipy gives them, per event `t_events[i]` (k,) and `y_events[i]` (k, n).
-    pub fn finish(
-        &self,
-        py: Python<'_>,
-        hits: &[EventHit],
-        n: usize,
-    ) -> PyResult<(Py<PyAny>, Py<PyAny>)> {
+    fn finish(&self, py: Python<'_>, hits: &[EventHit], n: usize) -> PyResult<Found> {
         if let Some(e) = self.error.lock().ok().and_then(|mut e| e.take()) {
             return Err(e);
         }

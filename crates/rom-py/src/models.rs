@@ -754,23 +754,23 @@ impl PyModel {
             }
         };
         let g = gust.as_ref().map(|g| g.inner.clone());
-        let events = crate::events::PyEvents::parse(events)?;
-        let boxed = events.as_ref().map_or_else(Vec::new, |e| e.boxed());
-        let evs = events.as_ref().map_or_else(Vec::new, |e| e.events(&boxed));
-        let sim = args.simulation(u, &w0, g.as_ref()).events(&evs);
-        let run = interruptible(py, None, |cancel| {
-            rom_core::integrate::simulation::simulate(m, &sim.integrator(integrator).cancel(cancel))
-        });
-        let found = events.as_ref().map(|e| match &run {
-            Ok(tr) => e.finish(py, &tr.events, m.dim()),
-            Err(_) => e.finish(py, &[], m.dim()),
-        });
-        let tr = run?;
+        let sim = args.simulation(u, &w0, g.as_ref()).integrator(integrator);
+        let (tr, found) = crate::events::PyEvents::run(
+            py,
+            events,
+            m.dim(),
+            |evs| {
+                interruptible(py, None, |cancel| {
+                    rom_core::integrate::simulation::simulate(m, &sim.events(evs).cancel(cancel))
+                })
+            },
+            |tr| &tr.events,
+        )?;
         let sol = PySolution::new(py, tr, args.row_names(names), None, &[])?;
-        match found {
-            Some(f) => Ok(sol.with_events(f?)),
-            None => Ok(sol),
-        }
+        Ok(match found {
+            Some(f) => sol.with_events(f),
+            None => sol,
+        })
     }
 }
 

@@ -730,16 +730,18 @@ impl PyRom {
         let args =
             SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?.outputs(rom, outputs)?;
         let g = gust.as_ref().map(|g| g.inner.clone());
-        let events = crate::events::PyEvents::parse(events)?;
-        let boxed = events.as_ref().map_or_else(Vec::new, |e| e.boxed());
-        let evs = events.as_ref().map_or_else(Vec::new, |e| e.events(&boxed));
-        let sim = args.simulation(u, &w0, g.as_ref()).events(&evs);
-        let run = interruptible(py, None, |cancel| rom.simulate(&sim.cancel(cancel)));
-        let found = events.as_ref().map(|e| match &run {
-            Ok((tr, _)) => e.finish(py, &tr.events, rom.n()),
-            Err(_) => e.finish(py, &[], rom.n()),
-        });
-        let (tr, z) = run?;
+        let sim = args.simulation(u, &w0, g.as_ref());
+        let ((tr, z), found) = crate::events::PyEvents::run(
+            py,
+            events,
+            rom.n(),
+            |evs| {
+                interruptible(py, None, |cancel| {
+                    rom.simulate(&sim.events(evs).cancel(cancel))
+                })
+            },
+            |(tr, _)| &tr.events,
+        )?;
         let sol = PySolution::new(
             py,
             tr,
@@ -747,10 +749,10 @@ impl PyRom {
             Some((z, rom.m())),
             &[],
         )?;
-        match found {
-            Some(f) => Ok(sol.with_events(f?)),
-            None => Ok(sol),
-        }
+        Ok(match found {
+            Some(f) => sol.with_events(f),
+            None => sol,
+        })
     }
 
     /// How good this reduced model is at `u` against its full-order `model`: a `RomCheck`

@@ -17,7 +17,7 @@ pub struct PySolution {
     stats: Py<PyDict>,
     names: Vec<String>,
     /// The located zeros of the run's events (scipy's layout), if it had any.
-    events: Option<(Py<PyAny>, Py<PyAny>)>,
+    events: Option<crate::events::Found>,
 }
 
 /// A time-major buffer (`nt` rows of `n` values) as a state-major (n, nt) array without a
@@ -66,7 +66,7 @@ impl PySolution {
     }
 
     /// The same solution with the located zeros of its events, `t_events` and `y_events`.
-    pub fn with_events(self, events: (Py<PyAny>, Py<PyAny>)) -> Self {
+    pub fn with_events(self, events: crate::events::Found) -> Self {
         PySolution {
             events: Some(events),
             ..self
