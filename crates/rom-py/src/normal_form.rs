@@ -174,11 +174,12 @@ fn checked_order(order: i64) -> PyResult<usize> {
 /// the model's own range: 0.5–20 for the aerofoil, 10–400 m/s for the wing, `u_range` of
 /// `Model.from_function`), for a ROM by default within 10 % of its expansion point ū₀. `method` is "auto" (the model's analytic
 /// forms when it has them), "analytic" or "fd" (finite differences of the residual; a ROM
-/// always uses them, with a step at which its polynomial is differentiated exactly).
+/// always uses them, with a step at which c₁ of its polynomial is exact to round-off).
 /// `fd_step` fixes the finite-difference step (state units, unit max-norm directions);
 /// by default a model's step is chosen among 0.005…0.16 by agreement of neighbouring
 /// steps, and `fd_error` reports the estimated error. l₁ counts as zero ("degenerate")
-/// when |Re c₁| ≤ `degenerate_tol` times the sum of the magnitudes of its terms.
+/// when |Re c₁| ≤ `degenerate_tol` times the sum of the magnitudes of its cubic part and of
+/// its part through the second-order manifold (h₂₀, h₁₁).
 /// `progress`: None (shown on a terminal), False, True, or a callable(steps done, steps)
 /// over the candidate finite-difference steps. Ctrl-C interrupts between steps.
 #[pyfunction]

@@ -46,11 +46,11 @@
 //! in particular near a flutter point whose neighbouring mode is close, and a fold far
 //! from ū₀ is out of its reach.
 //!
-//! **Forms.** The forms come from [`Residual::form`] when the model has them, otherwise
-//! from [`Forms`]' matrix-free finite differences of the residual: each complex argument
-//! tuple is reduced by the polarisation identity ([`crate::rom::tensor::polarize`]) to diagonal
-//! values Tₖ(s, …, s), each of those by a discrete Fourier sum to real directional
-//! derivatives along Re(e^{−iθ}s), and each of those by one central stencil.
+//! **Terms.** N_jk is the coefficient j!k! [zʲz̄ᵏ] of R(W(z)) on the manifold of the
+//! lower orders (the linear part A h_jk is not yet in it). It comes term by term from the
+//! analytic forms ([`Residual::form`]) when the model has them, otherwise from [`Curve`]'s
+//! matrix-free finite differences of the residual along that manifold: 48 residual values
+//! per order and step, in one batch, whatever n (the forms' polarisation needed thousands).
 //!
 //! ```
 //! use rom_core::{analysis::normal_form, HopfNormalForm};
@@ -68,9 +68,8 @@ use crate::error::{Error, Result};
 use crate::linalg::eigen::{self, ModeSelector};
 use crate::linalg::jacobian::jacobian;
 use crate::model::{residual_checked, Residual, Theta};
-use crate::rom::tensor::polarize;
 use crate::rom::Rom;
-use faer::linalg::solvers::{DenseSolveCore, Solve};
+use faer::linalg::solvers::Solve;
 use faer::Mat;
 use num_complex::Complex64 as C64;
 use std::cell::Cell;
@@ -78,12 +77,15 @@ use std::collections::BTreeMap;
 
 const ZERO: C64 = C64::new(0.0, 0.0);
 
-/// Stencil half-width L of the finite-difference forms: the central stencil on ±h…±Lh is
-/// exact for residuals polynomial of degree ≤ 2L = 12.
+/// Stencil half-width L of the finite differences along the manifold ([`Curve`]): the
+/// central stencil on ±h…±Lh gives the Taylor coefficients of order ≤ 2L = 12 along each
+/// line, exactly when R(W(z)) is a polynomial of degree ≤ 12 in τ there.
 pub const HALF_WIDTH: usize = 6;
 
 /// Default step for a reduced model, whose right-hand side is a polynomial of degree ≤ 5
-/// in its coordinates: the stencil is exact, and the larger step lowers round-off.
+/// in its coordinates: along the manifold of the orders below 3, R(W(z)) has degree ≤ 10
+/// and c₁ is exact to round-off; c₂'s truncation (degree up to 20) is O(h⁸), about 1e-8
+/// relative at this step, where round-off is of the same size.
 pub const ROM_STEP: f64 = 0.1;
 
 /// Default relative tolerance below which l₁ counts as zero (see [`Criticality`]).
@@ -110,7 +112,7 @@ pub struct NormalFormOptions {
     /// candidate steps [`MODEL_STEPS`] (six computations; the differences to the
     /// neighbouring steps are reported as `fd_error`), for a reduced model [`ROM_STEP`].
     pub fd_step: Option<f64>,
-    /// l₁ is degenerate when |Re c₁| ≤ `degenerate_tol` × Σ|terms of c₁| (see
+    /// l₁ is degenerate when |Re c₁| ≤ `degenerate_tol` × `c1_scale` of [`NormalForm`] (see
     /// [`Criticality`]).
     pub degenerate_tol: f64,
 }
@@ -125,15 +127,11 @@ impl Default for NormalFormOptions {
     }
 }
 
-/// The multilinear forms Tₖ(x₁, …, x_k) of a residual at its equilibrium W₀ = 0 and one ū,
-/// for complex arguments: analytic, or by finite differences (see the module docs).
+/// The model's analytic multilinear forms Tₖ(x₁, …, x_k) at its equilibrium W₀ = 0 and one
+/// ū ([`Residual::form`]), for complex arguments.
 pub struct Forms<'a, M: ?Sized> {
     model: &'a M,
     u: f64,
-    /// `None`: analytic; `Some(h)`: finite differences with step h.
-    step: Option<f64>,
-    r0: Vec<f64>,
-    evals: Cell<usize>,
 }
 
 impl<'a, M: Residual + ?Sized> Forms<'a, M> {
@@ -142,33 +140,51 @@ impl<'a, M: Residual + ?Sized> Forms<'a, M> {
         if !crate::rom::tensor::has_forms(model, u) {
             return Err(crate::rom::tensor::no_forms());
         }
-        Ok(Forms {
-            model,
-            u,
-            step: None,
-            r0: Vec::new(),
-            evals: Cell::new(0),
-        })
+        Ok(Forms { model, u })
     }
 
-    /// Finite-difference forms at ū with state step `step` (> 0).
-    pub fn finite_difference(model: &'a M, u: f64, step: f64) -> Result<Self> {
-        let step = crate::error::positive("fd_step", step)?;
+    /// Tₖ(x₁, …, x_k), k = `args.len()` ∈ 1..=5, each argument of length n.
+    pub fn eval(&self, args: &[&[C64]]) -> Result<Vec<C64>> {
+        let mut out = vec![ZERO; self.model.dim()];
+        if !self.model.form(args.len(), 0, self.u, args, &mut out) {
+            return Err(Error::invalid("method", "the model has no analytic forms"));
+        }
+        Ok(out)
+    }
+}
+
+/// Lines through the origin of the z-plane on which [`Curve`] samples the residual.
+pub const LINES: usize = 4;
+
+/// Matrix-free finite differences of the residual along the centre manifold (see the
+/// module docs): N_jk = j!k! [zʲz̄ᵏ] R(W(z)) for W(z) = Σ h_ab zᵃz̄ᵇ/(a!b!) over the
+/// coefficients known so far, a real state for every complex z.
+///
+/// R is evaluated on the lines z = τe^{iθ_t}, θ_t = πt/[`LINES`], at τ = ±l h/(2‖q‖∞),
+/// l = 1..[`HALF_WIDTH`] (so that the linear part zq + z̄q̄ has max-norm ≤ lh). One central
+/// stencil per line gives the Taylor coefficients g_m(θ_t) of τ ↦ R(W(τe^{iθ_t})) − R(0)
+/// for m ≤ 2L (the stencil of [`crate::rom::tensor`]), and since g_m(θ + π) = (−1)ᵐ g_m(θ),
+/// the Fourier sum [zʲz̄ᵏ] = (1/LINES) Σ_t g_{j+k}(θ_t) e^{−i(j−k)θ_t} is free of aliasing
+/// for j < LINES. All of one curve's 2L·LINES points go to the model in one batch.
+pub struct Curve<'a, M: ?Sized> {
+    model: &'a M,
+    u: f64,
+    r0: Vec<f64>,
+    evals: Cell<usize>,
+}
+
+impl<'a, M: Residual + ?Sized> Curve<'a, M> {
+    /// Finite differences of `model` at ū (evaluates R(0)).
+    pub fn new(model: &'a M, u: f64) -> Result<Self> {
         let n = model.dim();
         let mut r0 = vec![0.0; n];
         residual_checked(model, &vec![0.0; n], Theta::at(u), &mut r0)?;
-        Ok(Forms {
+        Ok(Curve {
             model,
             u,
-            step: Some(step),
             r0,
             evals: Cell::new(1),
         })
-    }
-
-    /// Whether the forms are the model's analytic ones.
-    pub fn is_analytic(&self) -> bool {
-        self.step.is_none()
     }
 
     /// Residual evaluations spent so far.
@@ -176,111 +192,78 @@ impl<'a, M: Residual + ?Sized> Forms<'a, M> {
         self.evals.get()
     }
 
-    /// Tₖ(x₁, …, x_k), k = `args.len()` ∈ 1..=5, each argument of length n.
-    pub fn eval(&self, args: &[&[C64]]) -> Result<Vec<C64>> {
+    /// N_jk for each of `pairs` (j + k ≤ 2L, j < [`LINES`]) on the curve of `mf`, with state
+    /// step `h`.
+    fn terms(&self, mf: &Manifold, pairs: &[(usize, usize)], h: f64) -> Result<Vec<Vec<C64>>> {
         let n = self.model.dim();
-        let k = args.len();
-        let Some(h) = self.step else {
-            let mut out = vec![ZERO; n];
-            if !self.model.form(k, 0, self.u, args, &mut out) {
-                return Err(Error::invalid("method", "the model has no analytic forms"));
+        let l_max = HALF_WIDTH;
+        let q = mf.get(1, 0).expect("the manifold starts at q");
+        let c = h / (2.0 * max_norm(&q));
+        let thetas: Vec<f64> = (0..LINES)
+            .map(|t| std::f64::consts::PI * t as f64 / LINES as f64)
+            .collect();
+        // Points (t, l, ±) in that order.
+        let mut points = Vec::with_capacity(LINES * 2 * l_max * n);
+        for &theta in &thetas {
+            for l in 1..=l_max {
+                for sign in [1.0, -1.0] {
+                    points.extend(mf.state(C64::from_polar(sign * l as f64 * c, theta)));
+                }
             }
-            return Ok(out);
-        };
-        // Multilinearity: unit max-norm arguments keep the polarisation well scaled.
-        let mut scale = 1.0;
-        let mut unit = Vec::with_capacity(k);
-        for a in args {
-            let s = max_norm(a);
-            if s == 0.0 {
-                return Ok(vec![ZERO; n]);
-            }
-            scale *= s;
-            unit.push(a.iter().map(|x| x / s).collect::<Vec<C64>>());
         }
-        let refs: Vec<&[C64]> = unit.iter().map(|v| v.as_slice()).collect();
-        let weights = stencil(HALF_WIDTH, k);
-        let mut err = None;
-        let out = polarize(&refs, |s| match self.diagonal(k, s, h, &weights) {
-            Ok(v) => v,
-            Err(e) => {
-                err.get_or_insert(e);
-                vec![ZERO; n]
-            }
-        });
-        match err {
-            Some(e) => Err(e),
-            None => Ok(out.into_iter().map(|x| x * scale).collect()),
-        }
-    }
-
-    /// Tₖ(s, …, s) for complex s from real directions d_t = Re(e^{−iθ_t} s), θ_t = 2πt/N:
-    /// Tₖ(d^k) = 2^{−k} Σ_j C(k,j) e^{−i(k−2j)θ} Tₖ(s^{k−j} s̄^j), and for odd N > k only
-    /// j = 0 survives the average of e^{ikθ_t} Tₖ(d_t^k).
-    fn diagonal(&self, k: usize, s: &[C64], h: f64, weights: &[f64]) -> Result<Vec<C64>> {
-        let n = s.len();
-        let nu = max_norm(s);
-        if nu == 0.0 {
-            return Ok(vec![ZERO; n]);
-        }
-        let big_n = k + 1 + (k & 1);
-        let mut acc = vec![ZERO; n];
-        let mut d = vec![0.0; n];
-        for t in 0..big_n {
-            let theta = 2.0 * std::f64::consts::PI * t as f64 / big_n as f64;
-            let e = C64::from_polar(1.0 / nu, -theta);
-            d.iter_mut().zip(s).for_each(|(di, si)| *di = (e * si).re);
-            let g = self.directional(k, &d, h, weights)?;
-            let ph = C64::from_polar(1.0, k as f64 * theta);
-            acc.iter_mut().zip(&g).for_each(|(a, gi)| *a += ph * gi);
-        }
-        let f = 2f64.powi(k as i32) * factorial(k) / big_n as f64 * nu.powi(k as i32);
-        Ok(acc.into_iter().map(|x| x * f).collect())
-    }
-
-    /// g_k = Tₖ(d, …, d)/k! from the symmetrised central stencil along real d, its 2L
-    /// residuals in one batched call.
-    fn directional(&self, k: usize, d: &[f64], h: f64, weights: &[f64]) -> Result<Vec<f64>> {
-        let n = d.len();
-        let l_max = weights.len();
-        let mut points = vec![0.0; 2 * l_max * n];
-        for (l, pair) in points.chunks_mut(2 * n).enumerate() {
-            let s = (l + 1) as f64 * h;
-            let (plus, minus) = pair.split_at_mut(n);
-            plus.iter_mut().zip(d).for_each(|(x, y)| *x = s * y);
-            minus.iter_mut().zip(d).for_each(|(x, y)| *x = -s * y);
-        }
+        let count = LINES * 2 * l_max;
         let mut r = vec![0.0; points.len()];
         self.model
-            .residual_batch(&points, &vec![Theta::at(self.u); 2 * l_max], &mut r)?;
+            .residual_batch(&points, &vec![Theta::at(self.u); count], &mut r)?;
         crate::model::check_residual_finite(&r, n, 0)?;
-        let mut g = vec![0.0; n];
-        for (wl, pair) in weights.iter().zip(r.chunks(2 * n)) {
-            let (rp, rm) = pair.split_at(n);
-            for i in 0..n {
-                let sym = if k % 2 == 1 {
-                    0.5 * (rp[i] - rm[i])
-                } else {
-                    0.5 * (rp[i] + rm[i]) - self.r0[i]
-                };
-                g[i] += wl * sym;
+        self.evals.set(self.evals.get() + count);
+        let weights = crate::rom::tensor::stencil_weights(l_max);
+        let mut out = Vec::with_capacity(pairs.len());
+        for &(j, k) in pairs {
+            let (m, d) = (j + k, j as f64 - k as f64);
+            let mut acc = vec![ZERO; n];
+            for (t, line) in r.chunks(2 * l_max * n).enumerate() {
+                // g_m(θ_t) = Σ_l w_ml S_l / c^m, S_l symmetrised in ±τ.
+                let mut g = vec![0.0; n];
+                for (w, pair) in weights[m - 1].iter().zip(line.chunks(2 * n)) {
+                    let (rp, rm) = pair.split_at(n);
+                    for i in 0..n {
+                        g[i] += w * if m % 2 == 1 {
+                            0.5 * (rp[i] - rm[i])
+                        } else {
+                            0.5 * (rp[i] + rm[i]) - self.r0[i]
+                        };
+                    }
+                }
+                let e = C64::from_polar(1.0, -d * thetas[t]);
+                acc.iter_mut().zip(&g).for_each(|(a, gi)| *a += e * gi);
             }
+            let f = factorial(j) * factorial(k) / (LINES as f64 * c.powi(m as i32));
+            out.push(acc.into_iter().map(|x| x * f).collect());
         }
-        self.evals.set(self.evals.get() + 2 * l_max);
-        let hk = h.powi(k as i32);
-        Ok(g.into_iter().map(|x| x / hk).collect())
+        Ok(out)
     }
 }
 
-/// Weights w_l (l = 1..L) with Σ_l w_l S_l = g_k h^k, where S_l is the symmetrised stencil
-/// value (odd k: (R₊ₗ − R₋ₗ)/2 = Σ_{odd m} g_m (lh)^m; even k: (R₊ₗ + R₋ₗ)/2 − R₀).
-fn stencil(l_max: usize, k: usize) -> Vec<f64> {
-    let parity = (k + 1) % 2;
-    let exps: Vec<i32> = (0..l_max).map(|i| (2 * i + 1 + parity) as i32).collect();
-    let v = Mat::from_fn(l_max, l_max, |l, c| ((l + 1) as f64).powi(exps[c]));
-    let inv = v.full_piv_lu().inverse();
-    let row = exps.iter().position(|&e| e == k as i32).unwrap_or(0);
-    (0..l_max).map(|l| inv[(row, l)]).collect()
+/// Where the nonlinear terms N_jk of the recursion come from.
+enum Terms<'a, 'm, M: ?Sized> {
+    /// The analytic forms, term by term.
+    Forms(&'a Forms<'m, M>),
+    /// Finite differences along the manifold with state step h.
+    Curve(&'a Curve<'m, M>, f64),
+}
+
+impl<M: Residual + ?Sized> Terms<'_, '_, M> {
+    /// N_jk for each of `pairs` on the manifold `mf` so far.
+    fn get(&self, mf: &Manifold, pairs: &[(usize, usize)]) -> Result<Vec<Vec<C64>>> {
+        match self {
+            Terms::Forms(forms) => pairs
+                .iter()
+                .map(|&(j, k)| nonlinear(forms, mf, j, k))
+                .collect(),
+            Terms::Curve(curve, h) => curve.terms(mf, pairs, *h),
+        }
+    }
 }
 
 fn factorial(k: usize) -> f64 {
@@ -306,7 +289,7 @@ pub enum Criticality {
     Supercritical,
     /// l₁ > 0: unstable limit cycles exist on the stable side.
     Subcritical,
-    /// |Re c₁| ≤ tol × Σ|terms of c₁| (all terms zero included), or, with automatically
+    /// |Re c₁| ≤ tol × `c1_scale` (all terms zero included), or, with automatically
     /// stepped finite-difference forms, ≤ 10 × the estimated error of c₁: a Bautin point,
     /// or a linear model; the quintic coefficient decides, and the predictions take
     /// Re c₁ = 0.
@@ -347,7 +330,7 @@ pub struct NormalForm {
     pub l1: f64,
     /// Second Lyapunov coefficient l₂ = Re c₂/ω.
     pub l2: f64,
-    /// Σ of the magnitudes of the terms of c₁ (the scale of the degeneracy test).
+    /// |c₁'s cubic part| + |its part through h₂₀, h₁₁| (the scale of the degeneracy test).
     pub c1_scale: f64,
     /// Supercritical, subcritical or degenerate.
     pub criticality: Criticality,
@@ -486,6 +469,18 @@ impl Manifold {
             self.h.get(&(k, j)).map(|v| conj(v))
         }
     }
+
+    /// The real state W(z) = Σ_{a>b} 2 Re(h_ab zᵃz̄ᵇ)/(a!b!) + Σ_a Re(h_aa)|z|^{2a}/(a!)².
+    fn state(&self, z: C64) -> Vec<f64> {
+        let n = self.h.values().next().map_or(0, |v| v.len());
+        let mut w = vec![0.0; n];
+        for (&(a, b), h) in &self.h {
+            let f = z.powu(a as u32) * z.conj().powu(b as u32) / (factorial(a) * factorial(b));
+            let f = if a > b { 2.0 * f } else { f };
+            w.iter_mut().zip(h).for_each(|(wi, hi)| *wi += (f * hi).re);
+        }
+        w
+    }
 }
 
 /// All multisets of parts (indices into `parts`, non-decreasing) with 2 ≤ size ≤ 5 whose
@@ -515,14 +510,13 @@ fn multisets(
     }
 }
 
-/// N_jk (see the module docs) and Σ|pᴴ term| over its terms.
+/// N_jk (see the module docs) from the analytic forms, term by term.
 fn nonlinear<M: Residual + ?Sized>(
     forms: &Forms<'_, M>,
     mf: &Manifold,
-    p: &[C64],
     j: usize,
     k: usize,
-) -> Result<(Vec<C64>, f64)> {
+) -> Result<Vec<C64>> {
     let mut parts = Vec::new();
     let mut vecs = Vec::new();
     for a in 0..=j {
@@ -538,9 +532,8 @@ fn nonlinear<M: Residual + ?Sized>(
     }
     let mut sets = Vec::new();
     multisets(&parts, 0, (j, k), &mut Vec::new(), &mut sets);
-    let n = p.len();
+    let n = vecs[0].len();
     let mut acc = vec![ZERO; n];
-    let mut scale = 0.0;
     for set in sets {
         let mut w = factorial(j) * factorial(k);
         for &i in &set {
@@ -557,10 +550,9 @@ fn nonlinear<M: Residual + ?Sized>(
         }
         let args: Vec<&[C64]> = set.iter().map(|&i| vecs[i].as_slice()).collect();
         let t = forms.eval(&args)?;
-        scale += w * dot_h(p, &t).norm();
         acc.iter_mut().zip(&t).for_each(|(a, x)| *a += x * w);
     }
-    Ok((acc, scale))
+    Ok(acc)
 }
 
 /// The linear solves of the centre-manifold recursion at a Hopf point λ = iω with
@@ -739,9 +731,19 @@ fn check_nonresonant(values: &[C64], omega: f64, m: usize) -> Result<()> {
     Ok(())
 }
 
-/// The complex normal-form coefficients c₁, c₂ and the scale of c₁'s terms.
+/// The orders of the recursion: the N_jk of one order depend only on lower ones.
+const ORDERS: [&[(usize, usize)]; 4] = [
+    &[(2, 0), (1, 1)],
+    &[(3, 0), (2, 1)],
+    &[(3, 1), (2, 2)],
+    &[(3, 2)],
+];
+
+/// The complex normal-form coefficients c₁, c₂ and the scale of c₁'s terms,
+/// |pᴴN₂₁(q)| + |pᴴ(N₂₁ − N₂₁(q))| / 2: its cubic part (on the manifold of q alone) and the
+/// rest (through h₂₀, h₁₁), whose cancellation makes l₁ degenerate.
 fn coefficients<M: Residual + ?Sized>(
-    forms: &Forms<'_, M>,
+    terms: &Terms<'_, '_, M>,
     solves: &LinearSolves,
     q: &[C64],
     p: &[C64],
@@ -751,6 +753,7 @@ fn coefficients<M: Residual + ?Sized>(
     // c[l] is the coefficient of z^{l+1} z̄^l.
     let mut c: Vec<C64> = vec![ZERO];
     let mut c1_scale = 0.0;
+    let mut cubic = None;
     let inv_fact = |x: isize| {
         if x < 0 {
             0.0
@@ -758,38 +761,51 @@ fn coefficients<M: Residual + ?Sized>(
             1.0 / factorial(x as usize)
         }
     };
-    for (j, k) in [(2, 0), (1, 1), (3, 0), (2, 1), (3, 1), (2, 2), (3, 2)] {
-        let (mut rhs, scale) = nonlinear(forms, &mf, p, j, k)?;
-        let jk = factorial(j) * factorial(k);
-        for (l, cl) in c.iter().enumerate().skip(1) {
-            if l > k {
-                break;
-            }
-            let (ji, ki, li) = (j as isize, k as isize, l as isize);
-            let w1 = jk * inv_fact(ji - li - 1) * inv_fact(ki - li);
-            let w2 = jk * inv_fact(ji - li) * inv_fact(ki - li - 1);
-            let coef = cl * w1 + cl.conj() * w2;
-            if let Some(hv) = mf.get(j - l, k - l) {
-                rhs.iter_mut().zip(&hv).for_each(|(r, x)| *r -= coef * x);
-            }
-        }
-        let h = if j == k + 1 {
-            let (h, s) = solves.bordered(&rhs)?;
-            c.push(s / jk);
-            if (j, k) == (2, 1) {
-                c1_scale = scale / jk;
-            }
-            h
-        } else {
-            solves.shifted(j - k, &rhs)?
+    for (order, pairs) in ORDERS.iter().enumerate() {
+        // At the first order, also N₂₁ of q alone (the same evaluations).
+        let wanted: Vec<(usize, usize)> = match order {
+            0 => [*pairs, &[(2, 1)]].concat(),
+            _ => pairs.to_vec(),
         };
-        if h.iter().any(|x| !(x.re.is_finite() && x.im.is_finite())) {
-            return Err(Error::invalid(
-                "u",
-                format!("the centre-manifold coefficient h{j}{k} is not finite"),
-            ));
+        let mut found = terms.get(&mf, &wanted)?;
+        if order == 0 {
+            cubic = found.pop().map(|v| dot_h(p, &v));
         }
-        mf.h.insert((j, k), h);
+        let mut computed = Vec::with_capacity(pairs.len());
+        for (&(j, k), mut rhs) in pairs.iter().zip(found) {
+            let jk = factorial(j) * factorial(k);
+            if (j, k) == (2, 1) {
+                let cubic = cubic.expect("N₂₁ of q");
+                c1_scale = (cubic.norm() + (dot_h(p, &rhs) - cubic).norm()) / jk;
+            }
+            for (l, cl) in c.iter().enumerate().skip(1) {
+                if l > k {
+                    break;
+                }
+                let (ji, ki, li) = (j as isize, k as isize, l as isize);
+                let w1 = jk * inv_fact(ji - li - 1) * inv_fact(ki - li);
+                let w2 = jk * inv_fact(ji - li) * inv_fact(ki - li - 1);
+                let coef = cl * w1 + cl.conj() * w2;
+                if let Some(hv) = mf.get(j - l, k - l) {
+                    rhs.iter_mut().zip(&hv).for_each(|(r, x)| *r -= coef * x);
+                }
+            }
+            let h = if j == k + 1 {
+                let (h, s) = solves.bordered(&rhs)?;
+                c.push(s / jk);
+                h
+            } else {
+                solves.shifted(j - k, &rhs)?
+            };
+            if h.iter().any(|x| !(x.re.is_finite() && x.im.is_finite())) {
+                return Err(Error::invalid(
+                    "u",
+                    format!("the centre-manifold coefficient h{j}{k} is not finite"),
+                ));
+            }
+            computed.push(((j, k), h));
+        }
+        mf.h.extend(computed);
     }
     Ok((c[1], c[2], c1_scale))
 }
@@ -842,7 +858,7 @@ fn coefficients_by<M: Residual + ?Sized>(
     let steps = match plan {
         FormsPlan::Analytic => {
             let forms = Forms::analytic(model, u)?;
-            let (c1, c2, c1_scale) = coefficients(&forms, solves, q, p)?;
+            let (c1, c2, c1_scale) = coefficients(&Terms::Forms(&forms), solves, q, p)?;
             return Ok(Coefficients {
                 c1,
                 c2,
@@ -855,15 +871,12 @@ fn coefficients_by<M: Residual + ?Sized>(
         FormsPlan::Steps(s) => s,
     };
     let mut runs = Vec::new();
-    let mut evals = 0;
     let mut first_err = None;
+    let curve = Curve::new(model, u)?;
     for (i, &h) in steps.iter().enumerate() {
         ctl.check()?;
         (ctl.progress)(i, steps.len());
-        let forms = Forms::finite_difference(model, u, h)?;
-        let r = coefficients(&forms, solves, q, p);
-        evals += forms.residual_evals();
-        match r {
+        match coefficients(&Terms::Curve(&curve, h), solves, q, p) {
             Ok(c) => runs.push((h, c)),
             Err(err) => {
                 first_err.get_or_insert(err);
@@ -871,6 +884,7 @@ fn coefficients_by<M: Residual + ?Sized>(
         }
     }
     (ctl.progress)(steps.len(), steps.len());
+    let evals = curve.residual_evals();
     // Differences between consecutive steps, against scales that do not vanish with c₁ or
     // c₂: the size s₁ of c₁'s terms, and s₁²/ω for c₂ (r² ~ ω/|c₁| makes c₂r⁴ comparable
     // to c₁r²). Truncation falls and round-off grows as h decreases; the step that agrees
@@ -1063,8 +1077,8 @@ pub fn hopf<M: Residual + ?Sized>(
 }
 
 /// The Hopf normal form of a reduced model at its Hopf point ū (the ROM as a model in its
-/// real coordinates, [`crate::rom::model`]), from finite-difference forms with one step
-/// (exact for the polynomial); the named outputs are the full-order states,
+/// real coordinates, [`crate::rom::model`]), from finite differences with one step
+/// ([`ROM_STEP`]); the named outputs are the full-order states,
 /// W = Φz + Φ̄z̄. The coefficients are in the full-order model's normalisation
 /// (‖W(q)‖₂ = 1 for the lifted critical vector), so they equal [`hopf`]'s of the model
 /// for an exact reduced model.
@@ -1093,4 +1107,69 @@ pub fn hopf_rom(
     };
     let plan = FormsPlan::Steps(vec![h]);
     normal_form(rom, u, &plan, opts, Some(&lift), gains, ctl)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Aerofoil, AerofoilParams};
+
+    /// Finite differences along a manifold equal the analytic forms' terms, order by order.
+    /// Expected: N_jk summed term by term from the aerofoil's analytic forms
+    /// ([`Residual::form`]) on the same manifold, whose h_jk are pseudo-random vectors
+    /// (not solutions of the recursion: the identity holds for any curve). The aerofoil is
+    /// quintic, so R(W(z)) has degree 5(j + k − 1) in z and the stencil's truncation, not
+    /// only round-off, separates the two at the highest order.
+    #[test]
+    fn differences_along_the_manifold_match_the_analytic_terms() {
+        let af = Aerofoil::new(AerofoilParams {
+            beta3: -3.0,
+            beta5: 20.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let u = 6.0;
+        let forms = Forms::analytic(&af, u).unwrap();
+        let curve = Curve::new(&af, u).unwrap();
+        let mut seed = 7u64;
+        let mut random = |size: f64| -> Vec<C64> {
+            let mut next = || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            (0..af.dim())
+                .map(|_| C64::new(size * next(), size * next()))
+                .collect()
+        };
+        let mut mf = Manifold { h: BTreeMap::new() };
+        mf.h.insert((1, 0), random(2.0));
+        for pairs in ORDERS {
+            let fd = curve.terms(&mf, pairs, 0.04).unwrap();
+            for (&(j, k), f) in pairs.iter().zip(&fd) {
+                let exact = nonlinear(&forms, &mf, j, k).unwrap();
+                let scale = max_norm(&exact);
+                let err = exact
+                    .iter()
+                    .zip(f)
+                    .fold(0.0f64, |m, (x, y)| m.max((x - y).norm()));
+                println!("N{j}{k}: |fd − analytic| = {err:.3e} (scale {scale:.3e})");
+                // N₂₀ = N₁₁ = 0 exactly: the aerofoil has no quadratic terms.
+                assert!(err <= 1e-7 * scale, "N{j}{k}: {err:.3e}");
+                // h_kk is real on a real manifold (h_kj = h̄_jk).
+                let h: Vec<C64> = random(0.5);
+                let h = if j == k {
+                    h.iter().map(|x| C64::new(x.re, 0.0)).collect()
+                } else {
+                    h
+                };
+                mf.h.insert((j, k), h);
+            }
+        }
+        assert_eq!(
+            curve.residual_evals(),
+            1 + ORDERS.len() * 2 * HALF_WIDTH * LINES
+        );
+    }
 }

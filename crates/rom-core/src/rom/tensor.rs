@@ -381,7 +381,7 @@ fn half_width(order: usize) -> usize {
 /// Weights turning stencil values into directional terms g_k = Tₖ(d,…,d)/k!:
 /// `w[k-1][l]` multiplies R(W₀ + l h d) − R(W₀) symmetrised (l = 1..L), over hᵏ.
 /// Odd k use (R₊ₗ − R₋ₗ)/2 = Σ_{odd k} g_k (lh)ᵏ, even k use (R₊ₗ + R₋ₗ)/2 − R₀.
-fn stencil_weights(l_max: usize) -> Vec<Vec<f64>> {
+pub(crate) fn stencil_weights(l_max: usize) -> Vec<Vec<f64>> {
     let mut w = vec![vec![0.0; l_max]; 2 * l_max];
     for parity in 0..2 {
         // Unknowns g_k for k = parity + 1, parity + 3, …; equations l = 1..L.

@@ -8,7 +8,7 @@
 use crate::support::aerofoil;
 
 use rom_core::analysis::normal_form::{
-    self, Criticality, Forms, FormsMethod, NormalForm, NormalFormOptions,
+    self, Criticality, FormsMethod, NormalForm, NormalFormOptions,
 };
 use rom_core::faer::Mat;
 use rom_core::integrate::simulation::simulate;
@@ -205,46 +205,6 @@ fn linear_model_is_degenerate_and_bad_arguments_are_rejected() {
         ..fd()
     };
     assert!(normal_form::hopf(&hopf, 0.5, &opts, &Default::default()).is_err());
-}
-
-// ---------------------------------------------------------------------------------------
-// Finite-difference forms against analytic ones for random complex arguments.
-// Expected: the aerofoil's analytic forms (Residual::form).
-// ---------------------------------------------------------------------------------------
-
-#[test]
-fn finite_difference_forms_match_analytic_forms() {
-    let af = Aerofoil::new(AerofoilParams {
-        beta3: -3.0,
-        beta5: 20.0,
-        ..Default::default()
-    })
-    .unwrap();
-    let u = 6.0;
-    let exact = Forms::analytic(&af, u).unwrap();
-    let bb = BlackBox(&af);
-    let approx = Forms::finite_difference(&bb, u, 0.02).unwrap();
-    let mut g = Lcg(7);
-    let args: Vec<Vec<C64>> = (0..5)
-        .map(|_| {
-            (0..10)
-                .map(|_| C64::new(g.uniform(), g.uniform()))
-                .collect()
-        })
-        .collect();
-    for k in 1..=5 {
-        let a: Vec<&[C64]> = args[..k].iter().map(|v| v.as_slice()).collect();
-        let (e, f) = (exact.eval(&a).unwrap(), approx.eval(&a).unwrap());
-        let scale = e.iter().fold(0.0f64, |m, x| m.max(x.norm()));
-        let err = e
-            .iter()
-            .zip(&f)
-            .fold(0.0f64, |m, (x, y)| m.max((x - y).norm()));
-        println!("T{k}: max |fd − analytic| = {err:.3e} (scale {scale:.3e})");
-        // Even orders vanish for the aerofoil; the odd ones carry round-off ~ε/h^k.
-        let bound = if k % 2 == 0 { 1e-9 } else { 1e-6 * scale };
-        assert!(err < bound, "T{k}: {err:.3e}");
-    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -465,12 +425,19 @@ fn nonlinear_change_of_coordinates_keeps_lyapunov_coefficients() {
             q: [[0.6, -0.9, 0.4], [-0.5, 0.7, 1.1]],
             c: [[0.3, -0.6, 0.5, 0.2], [-0.4, 0.25, -0.7, 0.6]],
         };
-        // The change really produces quadratic and quartic terms.
-        let forms = Forms::finite_difference(&warped, 0.0, 0.02).unwrap();
-        let e1 = [C64::new(1.0, 0.0), C64::new(0.0, 0.0)];
-        let b11 = forms.eval(&[&e1, &e1]).unwrap();
-        let d = forms.eval(&[&e1, &e1, &e1, &e1]).unwrap();
-        assert!(b11[0].norm() > 0.1 && d.iter().any(|x| x.norm() > 0.1));
+        // The change really produces quadratic terms: the even part of R along e₁,
+        // (R(εe₁) + R(−εe₁))/2 ≈ B(e₁, e₁)ε²/2.
+        let even = |eps: f64| {
+            let (mut rp, mut rm) = ([0.0; 2], [0.0; 2]);
+            warped
+                .residual(&[eps, 0.0], Theta::at(0.0), &mut rp)
+                .unwrap();
+            warped
+                .residual(&[-eps, 0.0], Theta::at(0.0), &mut rm)
+                .unwrap();
+            (0.5 * (rp[0] + rm[0]) / (eps * eps)).abs()
+        };
+        assert!(even(1e-3) > 0.05);
         let nf = normal_form::hopf(
             &warped,
             0.0,
