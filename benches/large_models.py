@@ -1,6 +1,7 @@
 """Large models from Python: the Goland wing as a black box (its descriptor residual F,
 its mass matrix E and the pattern of Â, wrapped by Model.from_function) against the
-native wing, on the same analyses: flutter, six eigenpairs nearest 70i rad/s, and an FD
+native wing, on the same analyses (the black box also vectorised: one call for many
+states): flutter, six eigenpairs nearest 70i rad/s, and an FD
 ROM on the three rightmost complex modes (order 5, parameter order 3).
 
 Each (N, kind) runs in a fresh process, so that its peak memory (ru_maxrss) is its own.
@@ -29,23 +30,25 @@ def case(kind: str, n_el: int) -> dict:
         model = wing
     else:
         e, a = wing.sparse_descriptor(U)
+        vectorized = kind == "black box, vectorised"
 
         def residual(w, u, wg):
             calls["residual"] += 1
-            calls["points"] += 1
+            calls["points"] += w.shape[1] if vectorized else 1
             return wing.descriptor_residual(w, u, wg)
 
         model = lcorom.Model.from_function(residual, wing.n, mass=e, jac_sparsity=(a != 0),
-                                           u_range=(10.0, 400.0))
+                                           u_range=(10.0, 400.0), vectorized=vectorized)
     out = {"kind": kind, "N": n_el, "n": wing.n}
 
     def timed(key, f):
-        before = calls["points"]
+        before, before_calls = calls["points"], calls["residual"]
         t = time.perf_counter()
         r = f()
         out[key + "_s"] = time.perf_counter() - t
         if kind != "native":
             out[key + "_evals"] = calls["points"] - before
+            out[key + "_calls"] = calls["residual"] - before_calls
         return r
 
     fl = timed("flutter", model.flutter)
@@ -66,18 +69,20 @@ def main(argv: list[str]) -> None:
     ns = [int(a) for a in argv] or [30, 100, 1000]
     rows = []
     for n_el in ns:
-        for kind in ("native", "black box"):
+        for kind in ("native", "black box", "black box, vectorised"):
             row = run_case(__file__, kind, str(n_el))
             if row is not None:
                 rows.append(row)
     print("| N | n | model | flutter (s) | U_F (m/s) | eigen k=6 (s) | FD ROM build (s) | "
-          "residual calls (flutter / eigen / ROM) | peak (MB) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "residual evaluations (flutter / eigen / ROM) | Python calls | peak (MB) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        evals = ("–" if r["kind"] == "native" else
-                 f"{r['flutter_evals']} / {r['eigen_evals']} / {r['rom_evals']}")
+        native = r["kind"] == "native"
+        evals = "–" if native else f"{r['flutter_evals']} / {r['eigen_evals']} / {r['rom_evals']}"
+        calls = "–" if native else f"{r['flutter_calls']} / {r['eigen_calls']} / {r['rom_calls']}"
         print(f"| {r['N']} | {r['n']} | {r['kind']} | {r['flutter_s']:.3g} | {r['u_f']:.6f} | "
-              f"{r['eigen_s']:.3g} | {r['rom_s']:.3g} | {evals} | {r['peak_mb']:.0f} |")
+              f"{r['eigen_s']:.3g} | {r['rom_s']:.3g} | {evals} | {calls} | "
+              f"{r['peak_mb']:.0f} |")
 
 
 if __name__ == "__main__":

@@ -97,6 +97,24 @@ def test_descriptor_residual_times_inverse_mass_is_the_residual(wing):
     assert np.max(np.abs(e @ r - f)) < 1e-10 * np.max(np.abs(f))
 
 
+def test_descriptor_residual_takes_many_states_at_once(wing):
+    # Expected: the columns of the (n, k) call are the one-state calls, bit for bit, with
+    # u and wg per column or shared; a wrong shape is refused naming the argument.
+    rng = np.random.default_rng(2)
+    w = 1e-3 * rng.standard_normal((wing.n, 3))
+    us, wgs = np.array([100.0, 120.0, 140.0]), np.array([0.0, 0.01, -0.02])
+    many = wing.descriptor_residual(w, us, wgs)
+    assert many.shape == (wing.n, 3)
+    for i in range(3):
+        assert np.array_equal(many[:, i], wing.descriptor_residual(w[:, i], us[i], wgs[i]))
+    shared = wing.descriptor_residual(w, U)
+    assert np.array_equal(shared[:, 1], wing.descriptor_residual(w[:, 1], U))
+    with pytest.raises(ValueError, match="w: must have shape"):
+        wing.descriptor_residual(np.zeros((wing.n + 1, 2)), U)
+    with pytest.raises(ValueError, match="u: must have length 3"):
+        wing.descriptor_residual(w, us[:2])
+
+
 def test_black_box_wing_gives_the_native_flutter_point_and_eigenpairs(wing):
     m, f, _ = black_box(wing)
     native = wing.flutter()
@@ -242,6 +260,35 @@ def test_rom_build_on_a_large_model_selects_modes_by_shift_invert():
     assert got.keys() == want.keys()
     scale = max(np.max(np.abs(c)) for c in want.values())
     assert max(np.max(np.abs(got[k] - want[k])) for k in want) < 1e-8 * scale
+
+
+def test_orbits_of_a_large_model_are_refused_and_taken_on_its_rom():
+    # 600 states, above the shooting limit: orbit shooting would integrate 360,000
+    # variational states. Refused before any evaluation, naming the argument and the way
+    # out; the ROM of the same model has its orbits. Expected amplitude: the driving Hopf
+    # oscillator's r = √(u − 1) (r' = (u − 1)r − r³), which the chain does not feed back.
+    residual, n, pattern = chain(300)
+    calls = []
+
+    def counted(w, u, wg):
+        calls.append(1)
+        return residual(w, u, wg)
+
+    m = lcorom.Model.from_function(counted, n, jac_sparsity=pattern, positive=False)
+    calls.clear()  # from_function's own check of the output's shape
+    y0 = np.zeros(n)
+    y0[0] = 0.3
+    for call in (lambda: lcorom.continue_orbits(m, 0.9, 1.2),
+                 lambda: lcorom.cycle_fold(m, 1.09, y0, 2 * np.pi)):
+        with pytest.raises(ValueError, match="model_or_rom: .*600 states.*reduced model"):
+            call()
+    assert not calls
+    rom = lcorom.Rom.build(m, 1.0, ["critical"], order=3, param_order=1, method="fd")
+    branch = lcorom.continue_orbits(rom, 0.95, 1.1)
+    name = branch.names[0]
+    r = branch.amplitude(name)
+    assert len(branch) > 3
+    assert np.max(np.abs(r - np.sqrt(branch.u - 1.0))) < 1e-6
 
 
 def test_hopf_normal_form_on_the_sparse_path_equals_the_dense_one():

@@ -29,6 +29,30 @@ pub fn vector(name: &str, a: &Bound<'_, PyAny>, len: Option<usize>) -> PyResult<
     Ok(v)
 }
 
+/// A state argument of shape (n,), or (n, k) for k points as `Model.from_function(...,
+/// vectorized=True)` passes them: the points one after another, their number k and whether
+/// the argument was 2-D; checked for shape and finiteness.
+pub fn states(name: &str, a: &Bound<'_, PyAny>, n: usize) -> PyResult<(Vec<f64>, usize, bool)> {
+    real(name, a)?;
+    let numpy = a.py().import("numpy")?;
+    let arr = numpy
+        .call_method1("asarray", (a, "float64"))
+        .map_err(|_| PyValueError::new_err(format!("{name}: must be an array of floats")))?;
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    let (k, two_d) = match shape[..] {
+        [len] if len == n => (1, false),
+        [rows, k] if rows == n => (k, true),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "{name}: must have shape ({n},) or ({n}, k), got {shape:?}"
+            )))
+        }
+    };
+    // Column after column: the points one after another.
+    let v = vector(name, &arr.getattr("T")?.call_method0("ravel")?, Some(n * k))?;
+    Ok((v, k, two_d))
+}
+
 /// `Ok` unless `a` holds complex values, which a cast to float would silently drop the
 /// imaginary part of (numpy only warns).
 pub fn real(name: &str, a: &Bound<'_, PyAny>) -> PyResult<()> {

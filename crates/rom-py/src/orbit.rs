@@ -165,7 +165,9 @@ impl PyOrbitBranch {
 /// Continues the periodic orbits (limit cycles) born at the first Hopf point of
 /// `model_or_rom` in (`u_min`, `u_max`], by single shooting and pseudo-arclength
 /// continuation through folds, with Floquet stability; folds of cycles, period doublings
-/// and Neimark–Sacker points are detected and located.
+/// and Neimark–Sacker points are detected and located. A system of more than 500 states
+/// is refused with a ValueError (shooting carries its n × n monodromy): take its orbits on
+/// a ROM.
 ///
 /// `state` names the state or output whose amplitude `OrbitBranch.folds` reports (default
 /// "alpha" when the model has it, else its first state). The first orbit has size
@@ -296,6 +298,7 @@ pub fn cycle_fold<'py>(
             )));
         }
         let fold = interruptible(py, None, |cancel| {
+            rom_core::analysis::orbit::check_size(fam)?;
             let mut normal = vec![0.0; y0.len()];
             fam.system(u)?.rhs(0.0, &y0, &mut normal)?;
             let section = Section {

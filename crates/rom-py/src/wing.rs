@@ -35,6 +35,14 @@ fn element_count(v: &Bound<'_, PyAny>) -> PyResult<usize> {
     crate::convert::count("n_elements", v, 1)
 }
 
+/// A number, or one per point (shape (k,)), as k values.
+fn per_point(name: &str, a: &Bound<'_, PyAny>, k: usize) -> PyResult<Vec<f64>> {
+    match a.extract::<f64>() {
+        Ok(x) => Ok(vec![crate::convert::scalar(name, x)?; k]),
+        Err(_) => vector(name, a, Some(k)),
+    }
+}
+
 #[pymethods]
 impl PyWing {
     #[new]
@@ -171,27 +179,36 @@ impl PyWing {
 
     /// The right-hand side F(W, Θ) of the wing's descriptor form E Ẇ = F(W, Θ), with E the
     /// first matrix of `sparse_descriptor(u)` (constant in u): the residual before the
-    /// solve with the mass matrix, so that E·residual(w, u, wg) = F. With E and the pattern
-    /// of Â, the wing can be wrapped as a black box:
-    /// ``Model.from_function(wing.descriptor_residual, wing.n, mass=E, jac_sparsity=A != 0)``.
-    #[pyo3(signature = (w, u, wg=0.0))]
+    /// solve with the mass matrix, so that E·residual(w, u, wg) = F. `w` of shape (n,), or
+    /// (n, k) for k states at once with `u` and `wg` numbers or of shape (k,), as
+    /// `Model.from_function(..., vectorized=True)` passes them (the result then has shape
+    /// (n, k)). With E and the pattern of Â, the wing can be wrapped as a black box:
+    /// ``Model.from_function(wing.descriptor_residual, wing.n, mass=E, jac_sparsity=A != 0,
+    /// vectorized=True)``.
+    #[pyo3(signature = (w, u, wg=None))]
     fn descriptor_residual<'py>(
         &self,
         py: Python<'py>,
         w: &Bound<'py, PyAny>,
-        u: f64,
-        wg: f64,
-    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        u: &Bound<'py, PyAny>,
+        wg: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         use rom_core::Residual;
         let n = self.wing.dim();
-        let w = vector("w", w, Some(n))?;
-        let u = self.wing.check_u(u).map_err(py_err)?;
-        let wg = crate::convert::scalar("wg", wg)?;
-        let mut out = vec![0.0; n];
-        self.wing
-            .descriptor_residual(&w, rom_core::Theta { u, wg }, &mut out)
-            .map_err(py_err)?;
-        Ok(numpy::PyArray1::from_vec(py, out))
+        let (w, k, two_d) = crate::convert::states("w", w, n)?;
+        let us = per_point("u", u, k)?;
+        let wgs = wg.map_or(Ok(vec![0.0; k]), |wg| per_point("wg", wg, k))?;
+        let mut out = vec![0.0; n * k];
+        for ((wi, oi), (&u, &wg)) in w.chunks(n).zip(out.chunks_mut(n)).zip(us.iter().zip(&wgs)) {
+            let u = self.wing.check_u(u).map_err(py_err)?;
+            self.wing
+                .descriptor_residual(wi, rom_core::Theta { u, wg }, oi)
+                .map_err(py_err)?;
+        }
+        if !two_d {
+            return Ok(numpy::PyArray1::from_vec(py, out).into_any());
+        }
+        Ok(matrix(py, n, k, |i, j| out[j * n + i]).into_any())
     }
 
     /// The structural mass matrix M_s over the DOFs `dof_names` (dense, (n_q, n_q)).

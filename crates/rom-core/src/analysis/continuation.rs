@@ -594,6 +594,7 @@ pub fn continue_orbits(
 ) -> Result<OrbitBranch> {
     let cancel = ctl.cancel;
     opts.validate()?;
+    crate::analysis::orbit::check_size(family)?;
     let hopf = family.hopf(u_min, u_max)?;
     if hopf.omega.is_nan() || hopf.omega <= 0.0 {
         return Err(Error::NotFound(format!(

@@ -86,6 +86,7 @@ pub fn cycle_fold(
     cancel: &AtomicBool,
 ) -> Result<CycleFold> {
     opts.validate()?;
+    crate::analysis::orbit::check_size(family)?;
     let n = family.dim();
     finite_vector("guess", guess, n + 2)?;
     finite_vector("section.point", &section.point, n)?;

@@ -468,7 +468,34 @@ fn flow<S: OdeSystem + ?Sized>(
 }
 
 /// Checks a start (ū, y₀, T) of an orbit computation, returning the accepted ū.
+/// The largest system whose orbits are computed by shooting: the variational equations
+/// carry n(n + 2) states and cost n Jacobian-vector products per stage, each Newton step
+/// O(n³) more, so that a shot grows as n² to n³ (7 s for three orbits of the 66-state
+/// wing). Larger models take their orbits on a reduced model.
+pub const MAX_DIM: usize = 500;
+
+/// `Ok` when `family` is small enough for shooting ([`MAX_DIM`]); otherwise an error
+/// naming `model_or_rom` that points to the reduced model.
+pub fn check_size(family: &dyn Family) -> Result<()> {
+    let n = family.dim();
+    if n > MAX_DIM {
+        return Err(Error::invalid(
+            "model_or_rom",
+            format!(
+                "the system has {n} states: shooting its periodic orbits integrates {} \
+                 variational states with {n} Jacobian-vector products per stage (refused \
+                 above {MAX_DIM} states); take them on a reduced model, e.g. \
+                 Rom.build(model, u_flutter, \"critical\") or modes=\"auto\", whose \
+                 orbits give the full-order states through Rom.reconstruct",
+                n * (n + 2)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn check_start(family: &dyn Family, u: f64, y0: &[f64], period: f64) -> Result<f64> {
+    check_size(family)?;
     finite_vector("y0", y0, family.dim())?;
     crate::error::positive("period", period)?;
     family.check_u(u)
