@@ -11,7 +11,8 @@ mode sets, with the estimate's cost.
   run, settled.
 
 Run: python benches/rom_check.py [aerofoil] [wing], or `wing_modes` (the greedy choice
-of modes) or `wing_sets` (mode sets chosen by hand) alone.
+of modes), `wing_sets` (mode sets chosen by hand) or `flap_modes` (the ranking on the
+flap section of examples/flap_section.py) alone.
 """
 
 from __future__ import annotations
@@ -184,7 +185,39 @@ def wing_sets():
         print(f"| {x.real:.2f}{x.imag:+.2f}i | {worst:+.2e} |")
 
 
+def flap_modes():
+    """The mode ranking on the flap section of examples/flap_section.py, judged by the
+    flap's amplitude at 1.02 and 1.05 ū_F, against the error of each ranked set's own ROM
+    branch relative to the full model's branch."""
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    import flap_section
+
+    model = flap_section.FlapSection().model()
+    uf = model.flutter().u
+    us = [1.02 * uf, 1.05 * uf]
+    full = lcorom.continue_orbits(model, uf, 1.06 * uf, state="beta", progress=False)
+    truth = [branch_amplitude(full, u, "beta") for u in us]
+    t = time.perf_counter()
+    ranked = lcorom.rank_modes(model, uf, u=us, state="beta")
+    took = time.perf_counter() - t
+    print(f"ū_F = {uf:.6f}; rank_modes took {took:.2f} s")
+    print("| modes | estimated (worst of the speeds) | true 1.02 ū_F | true 1.05 ū_F | ratio at 1.05 |")
+    print("|---|---|---|---|---|")
+    for r in ranked:
+        rom = lcorom.Rom.build(model, uf, list(r.modes), order=5, param_order=3, method="fd")
+        branch = lcorom.continue_orbits(rom, uf, 1.06 * uf, state="beta", progress=False)
+        errs = [branch_amplitude(branch, u, "beta") / a - 1.0 for u, a in zip(us, truth)]
+        modes = ", ".join(f"{m:.4f}" for m in r.modes)
+        print(f"| {modes} | {r.amplitude_error:+.2%} | {errs[0]:+.2%} | {errs[1]:+.2%} | "
+              f"{r.amplitude_error / errs[1]:.2f} |")
+
+
 def main(argv):
+    if argv == ["flap_modes"]:
+        flap_modes()
+        return
     if argv == ["wing_modes"]:
         wing_modes()
         return
