@@ -412,9 +412,10 @@ def rank_modes(
     state: str | None = None,
     order: int = 5,
     param_order: int = 3,
+    progress: bool | Callable[[int, int], Any] | None = None,
 ) -> list[RankedModes]:
     """Mode sets (critical pair alone and with each candidate) ranked by their checked
-    amplitude error, best first."""
+    amplitude error, best first; `progress` over the sets checked."""
 
 class Amplitude:
     """Half peak-to-peak amplitudes over the settled end of a response."""

@@ -276,14 +276,16 @@ def test_the_automatic_choice_checks_where_and_what_it_is_told():
 
 
 def test_long_calls_report_progress():
-    # A serial FD build, the normal form's candidate steps and the orbit continuation call
-    # progress(done, total) as they go, ending at done == total.
+    # A serial FD build, the normal form's candidate steps, the orbit continuation and the
+    # mode ranking's sets call progress(done, total) as they go, ending at done == total.
     hopf = lcorom.HopfNormalForm(omega=1.0, a=-1.0, b=0.0, u_c=1.0)
     m = lcorom.Model.from_function(lambda w, u, wg: hopf.residual(w, u, wg), 2, positive=False)
+    af = lcorom.Aerofoil(beta3=3.0)
     for call in (
         lambda p: lcorom.Rom.build(m, 1.0, "critical", method="fd", progress=p),
         lambda p: lcorom.hopf_normal_form(m, u=1.0, progress=p),
         lambda p: lcorom.continue_orbits(m, 0.5, 1.5, max_points=8, progress=p),
+        lambda p: lcorom.rank_modes(af, af.flutter_speed(), candidates=2, progress=p),
     ):
         seen = []
         call(lambda done, total: seen.append((done, total)))

@@ -17,7 +17,6 @@ use std::time::{Duration, Instant};
 mod common;
 
 /// A cancel flag that is never set.
-static NEVER: AtomicBool = AtomicBool::new(false);
 
 /// Options giving ≥ 40 orbits on the full-order branch.
 fn options() -> ContinuationOptions {
@@ -46,8 +45,17 @@ fn pitch_at(fam: &dyn Family, br: &OrbitBranch, u: f64, stable: bool) -> f64 {
         .collect();
     let period = p[k - 1].period + f * (p[k].period - p[k - 1].period);
     let o = OrbitOptions::default();
-    let orb = periodic_orbit(fam, u, &y0, period, &o, &NEVER).unwrap();
-    let a = amplitudes(fam, u, &orb.y0, orb.period, 256, &o.ode, &NEVER).unwrap();
+    let orb = periodic_orbit(fam, u, &y0, period, &o, &Default::default()).unwrap();
+    let a = amplitudes(
+        fam,
+        u,
+        &orb.y0,
+        orb.period,
+        256,
+        &o.ode,
+        &Default::default(),
+    )
+    .unwrap();
     a[br.index("alpha").unwrap()].to_degrees()
 }
 

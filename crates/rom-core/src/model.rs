@@ -316,7 +316,15 @@ impl Default for Control<'static> {
     }
 }
 
-impl Control<'_> {
+impl<'a> Control<'a> {
+    /// Cancellation by `cancel`, without progress reporting.
+    pub fn cancelled_by(cancel: &'a AtomicBool) -> Self {
+        Control {
+            progress: &no_progress,
+            cancel,
+        }
+    }
+
     /// `Err(Interrupted)` once the cancel flag is set.
     pub fn check(&self) -> Result<()> {
         if self.cancel.load(std::sync::atomic::Ordering::Relaxed) {
@@ -345,11 +353,7 @@ impl<'a, M: Residual + ?Sized> Cancellable<'a, M> {
     }
 
     fn check(&self) -> Result<()> {
-        Control {
-            progress: &no_progress,
-            cancel: self.cancel,
-        }
-        .check()
+        Control::cancelled_by(self.cancel).check()
     }
 }
 

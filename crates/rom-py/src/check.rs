@@ -6,6 +6,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArra
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rom_core::analysis::rom_check::{self, CheckOptions, RomCheck};
+use rom_core::model::Control;
 use rom_core::rom::Rom;
 use rom_core::Theta;
 use std::sync::Arc;
@@ -134,7 +135,15 @@ pub(crate) fn check(
                 }),
             }
         };
-        rom_check::check(rom, &*inner, u, state.as_deref(), &opts, &mut eval, cancel)
+        rom_check::check(
+            rom,
+            &*inner,
+            u,
+            state.as_deref(),
+            &opts,
+            &mut eval,
+            &Control::cancelled_by(cancel),
+        )
     })?;
     Ok(PyRomCheck { inner: result })
 }
@@ -258,9 +267,11 @@ pub fn check_speeds(
 /// `Rom.check`, the model's output with the largest estimated error). The candidates are
 /// the modes that take the largest part in the slaved response of the critical pair's
 /// check (every mode of a small model is considered; those nearest the harmonics 0, iω,
-/// …, 7iω of a large one).
+/// …, 7iω of a large one). `progress`: None (shown on a terminal), False, True, or a
+/// callable(sets checked, sets); Ctrl-C interrupts between sets.
 #[pyfunction]
-#[pyo3(signature = (model, u0, *, candidates=6, u=None, state=None, order=5, param_order=3))]
+#[pyo3(signature = (model, u0, *, candidates=6, u=None, state=None, order=5, param_order=3,
+    progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn rank_modes(
     py: Python<'_>,
@@ -271,6 +282,7 @@ pub fn rank_modes(
     state: Option<String>,
     #[pyo3(from_py_with = crate::convert::int_arg)] order: i64,
     #[pyo3(from_py_with = crate::convert::int_arg)] param_order: i64,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<Vec<PyRankedModes>> {
     let inner = model.get().inner.clone();
     crate::convert::scalar("u0", u0)?;
@@ -287,8 +299,13 @@ pub fn rank_modes(
         state,
         ..Default::default()
     };
-    let ranked = interruptible(py, None, |cancel| {
-        rom_core::analysis::rom_check::rank_modes(&*inner, u0, &[], &us, &opts, cancel)
+    let show = crate::progress::Progress::new(py, progress.as_ref(), "mode sets")?;
+    let ranked = interruptible(py, Some(&show), |cancel| {
+        let ctl = Control {
+            progress: &|d, t| show.update(d, t),
+            cancel,
+        };
+        rom_core::analysis::rom_check::rank_modes(&*inner, u0, &[], &us, &opts, &ctl)
     })?;
     Ok(ranked
         .into_iter()

@@ -307,9 +307,10 @@ pub fn cycle_fold<'py>(
             };
             let mut guess = y0.clone();
             guess.extend([period, u]);
-            let fold = rom_core::analysis::fold::cycle_fold(fam, &guess, &section, &opts, cancel)?;
+            let ctl = rom_core::model::Control::cancelled_by(cancel);
+            let fold = rom_core::analysis::fold::cycle_fold(fam, &guess, &section, &opts, &ctl)?;
             let o = &fold.orbit;
-            let amplitude = amplitudes(fam, o.u, &o.y0, o.period, 256, &opts.ode, cancel)?;
+            let amplitude = amplitudes(fam, o.u, &o.y0, o.period, 256, &opts.ode, &ctl)?;
             Ok((fold, amplitude))
         })?;
         let (fold, amplitude) = fold;

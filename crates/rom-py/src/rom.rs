@@ -496,7 +496,8 @@ impl PyRom {
                 };
                 let us = crate::check::check_speeds(&*inner, u0, u)?;
                 let (chosen, _) = interruptible(py, None, |cancel| {
-                    rom_core::analysis::rom_check::choose_modes(&*inner, u0, k, &us, &opts, cancel)
+                    let ctl = rom_core::model::Control::cancelled_by(cancel);
+                    rom_core::analysis::rom_check::choose_modes(&*inner, u0, k, &us, &opts, &ctl)
                 })?;
                 std::iter::once(ModeSelector::Critical)
                     .chain(chosen[1..].iter().map(|&l| ModeSelector::Near(l)))

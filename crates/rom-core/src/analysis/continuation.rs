@@ -443,7 +443,7 @@ impl Tracer<'_, '_> {
             orbit.period,
             self.opts.samples,
             &self.opts.orbit.ode,
-            self.cancel,
+            &crate::model::Control::cancelled_by(self.cancel),
         )?;
         let mut x = orbit.y0.clone();
         x.extend([orbit.period, orbit.u]);

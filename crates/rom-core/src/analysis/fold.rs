@@ -21,6 +21,7 @@ use crate::analysis::orbit::{
     Orbit, OrbitOptions, Section, Shot,
 };
 use crate::error::{finite_vector, Error, Result};
+use crate::model::Control;
 use faer::Mat;
 use std::sync::atomic::AtomicBool;
 
@@ -83,8 +84,9 @@ pub fn cycle_fold(
     guess: &[f64],
     section: &Section,
     opts: &OrbitOptions,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<CycleFold> {
+    let cancel = ctl.cancel;
     opts.validate()?;
     crate::analysis::orbit::check_size(family)?;
     let n = family.dim();
@@ -139,7 +141,14 @@ fn newton(
             )));
         }
         *shots += 1;
-        shoot(family, u, &x[..n], period, &opts.ode, cancel)
+        shoot(
+            family,
+            u,
+            &x[..n],
+            period,
+            &opts.ode,
+            &Control::cancelled_by(cancel),
+        )
     };
     let mut shot = shot_at(&x)?;
     let mut borders: Option<(Vec<f64>, Vec<f64>)> = None;

@@ -46,7 +46,7 @@ use crate::error::{finite_vector, Error, Failure, Result};
 use crate::integrate::ode::{OdeSystem, Options, Problem, Stats, Trajectory};
 use crate::integrate::simulation::FullOrder;
 use crate::linalg::eigen::{self, Flutter};
-use crate::model::{Output, Residual};
+use crate::model::{Control, Output, Residual};
 use crate::rom::poly::MAX_MODES;
 use crate::rom::{ReducedSystem, Rom};
 use faer::linalg::solvers::Solve;
@@ -508,8 +508,9 @@ pub fn shoot(
     y0: &[f64],
     period: f64,
     opts: &Options,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<Shot> {
+    let cancel = ctl.cancel;
     let n = family.dim();
     let u = check_start(family, u, y0, period)?;
     let f = family.system(u)?;
@@ -736,8 +737,9 @@ pub fn correct(
     section: &Section,
     constraint: &Constraint,
     opts: &OrbitOptions,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<Orbit> {
+    let cancel = ctl.cancel;
     correct_counted(family, guess, section, constraint, opts, cancel, &mut 0)
 }
 
@@ -768,7 +770,14 @@ pub(crate) fn correct_counted(
             )));
         }
         *shots += 1;
-        let shot = shoot(family, u, y0, period, &opts.ode, cancel)?;
+        let shot = shoot(
+            family,
+            u,
+            y0,
+            period,
+            &opts.ode,
+            &Control::cancelled_by(cancel),
+        )?;
         let gap: Vec<f64> = shot.y_end.iter().zip(y0).map(|(a, b)| a - b).collect();
         let scale = norm(y0).max(floor);
         let closure = norm(&gap) / scale;
@@ -822,7 +831,7 @@ pub fn periodic_orbit(
     y0: &[f64],
     period: f64,
     opts: &OrbitOptions,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<Orbit> {
     let n = family.dim();
     let u = check_start(family, u, y0, period)?;
@@ -843,7 +852,7 @@ pub fn periodic_orbit(
         &section,
         &Constraint::fixed_u(n, u),
         opts,
-        cancel,
+        ctl,
     )
 }
 
@@ -857,8 +866,9 @@ pub fn amplitudes(
     period: f64,
     samples: usize,
     opts: &Options,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<Vec<f64>> {
+    let cancel = ctl.cancel;
     if samples < 8 {
         return Err(Error::invalid("samples", "must be at least 8"));
     }
@@ -913,7 +923,7 @@ mod tests {
         let fam = ModelFamily::new(&hnf);
         let opts = OrbitOptions::default().ode;
         let (u, y0, t) = (-0.1, [0.5, 0.2], 3.0);
-        let shot = shoot(&fam, u, &y0, t, &opts, &AtomicBool::new(false)).unwrap();
+        let shot = shoot(&fam, u, &y0, t, &opts, &Default::default()).unwrap();
         let flow = |y: &[f64], u: f64| {
             let sys = fam.system(u).unwrap();
             let te = [t];

@@ -42,15 +42,14 @@
 //! ```
 //! use rom_core::prelude::*;
 //! use rom_core::analysis::rom_check::{self, CheckOptions};
-//! use std::sync::atomic::AtomicBool;
 //! let af = Aerofoil::new(AerofoilParams { beta3: 3.0, ..Default::default() })?;
 //! let uf = stability::flutter(&af, Some(1.0), Some(20.0))?.u;
 //! let rom = Rom::build(&af, uf, &[ModeSelector::Critical], RomOptions::default())?;
 //! // The full-order residuals along the ROM's orbit, evaluated here in-process.
 //! let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| af.residual_batch(w, th, out);
-//! let never = AtomicBool::new(false);
 //! let opts = CheckOptions::default();
-//! let c = rom_check::check(&rom, &af, 1.05 * uf, Some("alpha"), &opts, &mut eval, &never)?;
+//! let ctl = Default::default(); // no progress, no cancellation
+//! let c = rom_check::check(&rom, &af, 1.05 * uf, Some("alpha"), &opts, &mut eval, &ctl)?;
 //! // The true error of this ROM's pitch amplitude is −1.16 % (the full model's orbit).
 //! assert!((c.amplitude_error + 0.0111).abs() < 5e-4);
 //! assert_eq!(c.evaluations, 2 * opts.samples + 1);
@@ -61,7 +60,7 @@ use crate::analysis::lco::{self, AmplitudeOptions, Status};
 use crate::analysis::orbit::{self, Family, Member, OrbitOptions, RomFamily};
 use crate::error::{Error, Result};
 use crate::integrate::ode::{OdeSystem, Problem};
-use crate::model::{Output, Residual, Theta};
+use crate::model::{Control, Output, Residual, Theta};
 use crate::rom::{Rom, RomOptions};
 use faer::Mat;
 use num_complex::Complex64 as C64;
@@ -131,8 +130,9 @@ pub fn limit_cycle(
     rom: &Rom,
     u: f64,
     opts: &CheckOptions,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<orbit::Orbit> {
+    let cancel = ctl.cancel;
     let family = RomFamily::new(rom);
     let u = family.check_u(u)?;
     let c = critical_mode(rom)?;
@@ -180,7 +180,7 @@ pub fn limit_cycle(
             Status::Settled if (a.values[0] - previous).abs() <= 1e-4 * a.values[0] => {
                 let period =
                     crossing_period(&t[t.len() / 2..], &signal[t.len() / 2..]).unwrap_or(a.period);
-                return orbit::periodic_orbit(&family, u, &y, period, &opts.orbit, cancel);
+                return orbit::periodic_orbit(&family, u, &y, period, &opts.orbit, ctl);
             }
             _ => previous = a.values[0],
         }
@@ -426,8 +426,9 @@ pub fn check<M: Residual + ?Sized>(
     state: Option<&str>,
     opts: &CheckOptions,
     eval: &mut Evaluator<'_>,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<RomCheck> {
+    let cancel = ctl.cancel;
     Ok(check_detailed(rom, model, u, state, opts, eval, cancel)?.0)
 }
 
@@ -709,7 +710,7 @@ fn check_detailed<M: Residual + ?Sized>(
         return Err(Error::invalid("samples", "must be at least 16"));
     }
     let big_n = opts.samples;
-    let orbit = limit_cycle(rom, u, opts, cancel)?;
+    let orbit = limit_cycle(rom, u, opts, &Control::cancelled_by(cancel))?;
     let family = RomFamily::new(rom);
     let sys = family.system(u)?;
     let samples = Samples::new(rom, &family, &*sys, &orbit, big_n, opts, cancel)?;
@@ -1058,15 +1059,17 @@ pub fn default_check_speed<M: Residual + ?Sized>(model: &M, u0: f64) -> f64 {
 /// candidates are the modes that take the largest part in the slaved response of the
 /// base set's check at `us[0]` (in the judged output): every mode of a small model is
 /// considered, and those nearest the harmonics 0, iω, …, H iω of a large one
-/// ([`CheckOptions::harmonics`]).
+/// ([`CheckOptions::harmonics`]). `ctl` is told the sets checked (of 1 + candidates) and
+/// can cancel.
 pub fn rank_modes<M: Residual + ?Sized>(
     model: &M,
     u0: f64,
     chosen: &[C64],
     us: &[f64],
     opts: &RankOptions,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<Vec<RankedModes>> {
+    let cancel = ctl.cancel;
     let u0 = model.check_u(u0)?;
     if us.is_empty() {
         return Err(Error::invalid("u", "needs at least one value"));
@@ -1102,11 +1105,14 @@ pub fn rank_modes<M: Residual + ?Sized>(
         2 * opts.candidates + 2,
     )?;
     let extra = candidate_eigenvalues(&eig, &base, &slaved, opts.candidates);
+    let total = 1 + extra.len();
+    (ctl.progress)(1, total);
     let mut ranked = vec![first];
     for l in extra {
         let mut set = base.clone();
         set.push(l);
         ranked.push(trial(model, u0, set, us, method, opts, cancel)?.0);
+        (ctl.progress)(ranked.len(), total);
     }
     ranked.sort_by(|a, b| a.amplitude_error.abs().total_cmp(&b.amplitude_error.abs()));
     Ok(ranked)
@@ -1121,7 +1127,7 @@ pub fn choose_modes<M: Residual + ?Sized>(
     n_modes: usize,
     us: &[f64],
     opts: &RankOptions,
-    cancel: &AtomicBool,
+    ctl: &Control<'_>,
 ) -> Result<(Vec<C64>, Vec<RankedModes>)> {
     if n_modes == 0 || n_modes > crate::rom::poly::MAX_MODES {
         return Err(Error::invalid(
@@ -1131,7 +1137,7 @@ pub fn choose_modes<M: Residual + ?Sized>(
     }
     let mut chosen: Vec<C64> = Vec::new();
     loop {
-        let ranked = rank_modes(model, u0, &chosen, us, opts, cancel)?;
+        let ranked = rank_modes(model, u0, &chosen, us, opts, ctl)?;
         let size = 1 + chosen.len();
         if size >= n_modes {
             let base = ranked

@@ -4,7 +4,6 @@
 use rom_core::analysis::fold::cycle_fold;
 use rom_core::analysis::orbit::{Family, ModelFamily, OrbitOptions, Section};
 use rom_core::HopfNormalForm;
-use std::sync::atomic::AtomicBool;
 
 /// ṙ = μr + ar³ + br⁵ (μ = ū − ū_c) has cycles where a r² + b r⁴ = −μ; with a > 0 > b the
 /// branch turns back at r² = −a/(2b), ū = ū_c + a²/(4b), with period 2π/ω.
@@ -39,7 +38,7 @@ fn the_fold_of_the_quintic_normal_form_is_found_from_a_rough_guess() {
             &guess,
             &section,
             &OrbitOptions::default(),
-            &AtomicBool::new(false),
+            &Default::default(),
         )
         .unwrap();
         let o = &fold.orbit;

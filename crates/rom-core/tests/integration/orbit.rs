@@ -23,9 +23,6 @@ use rom_core::{Aerofoil, Error, HopfNormalForm, Options};
 use std::f64::consts::PI;
 use std::sync::atomic::AtomicBool;
 
-/// A cancel flag that is never set.
-static NEVER: AtomicBool = AtomicBool::new(false);
-
 /// The orbit of `family` at `u` on the branch's stable (or unstable) part, corrected at
 /// exactly `u` from the branch points around it; returns its amplitudes.
 fn orbit_at(family: &dyn Family, br: &OrbitBranch, u: f64, stable: bool) -> Vec<f64> {
@@ -47,9 +44,18 @@ fn orbit_at(family: &dyn Family, br: &OrbitBranch, u: f64, stable: bool) -> Vec<
         .collect();
     let period = lerp(p[k - 1].period, p[k].period);
     let o = OrbitOptions::default();
-    let orbit = periodic_orbit(family, u, &y0, period, &o, &NEVER).unwrap();
+    let orbit = periodic_orbit(family, u, &y0, period, &o, &Default::default()).unwrap();
     assert_eq!(orbit.floquet.stable, stable);
-    amplitudes(family, u, &orbit.y0, orbit.period, 256, &o.ode, &NEVER).unwrap()
+    amplitudes(
+        family,
+        u,
+        &orbit.y0,
+        orbit.period,
+        256,
+        &o.ode,
+        &Default::default(),
+    )
+    .unwrap()
 }
 
 /// The settled half peak-to-peak of the pitch of a long simulation from α(0) = `alpha0`.

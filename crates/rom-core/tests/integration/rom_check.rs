@@ -5,17 +5,17 @@ use crate::support::aerofoil;
 use rom_core::analysis::orbit::{self, Family, ModelFamily, OrbitOptions, RomFamily};
 use rom_core::analysis::rom_check::{self, CheckOptions};
 use rom_core::linalg::eigen::{self, ModeSelector};
+use rom_core::model::Control;
 use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Aerofoil, Residual};
-use std::sync::atomic::AtomicBool;
 
 /// The full-order limit cycle's half peak-to-peak of state `i`: the full model's flow from
 /// the reduced orbit lifted, settled over 400 periods, then refined by Newton shooting
 /// (or, where that fails, the settled simulation's amplitude).
 fn full_order_amplitude(model: &Aerofoil, rom: &Rom, u: f64, i: usize) -> (f64, &'static str) {
-    let cancel = AtomicBool::new(false);
+    let ctl = Control::default();
     let opts = CheckOptions::default();
-    let ro = rom_check::limit_cycle(rom, u, &opts, &cancel).unwrap();
+    let ro = rom_check::limit_cycle(rom, u, &opts, &ctl).unwrap();
     let fam = RomFamily::new(rom);
     let w0 = rom.reconstruct(&fam.modal(&ro.y0)).unwrap();
     let full = ModelFamily::new(model);
@@ -30,17 +30,10 @@ fn full_order_amplitude(model: &Aerofoil, rom: &Rom, u: f64, i: usize) -> (f64, 
         .solve()
         .unwrap();
     let y_end = tr.state(t.len() - 1).unwrap().to_vec();
-    match orbit::periodic_orbit(
-        &full,
-        u,
-        &y_end,
-        ro.period,
-        &OrbitOptions::default(),
-        &cancel,
-    ) {
+    match orbit::periodic_orbit(&full, u, &y_end, ro.period, &OrbitOptions::default(), &ctl) {
         Ok(o) => {
             let ode = OrbitOptions::default().ode;
-            let amps = orbit::amplitudes(&full, u, &o.y0, o.period, 512, &ode, &cancel).unwrap();
+            let amps = orbit::amplitudes(&full, u, &o.y0, o.period, 512, &ode, &ctl).unwrap();
             (amps[i], "orbit")
         }
         Err(_) => {
@@ -58,7 +51,7 @@ fn full_order_amplitude(model: &Aerofoil, rom: &Rom, u: f64, i: usize) -> (f64, 
 /// modes 0.1 % high.
 #[test]
 fn the_estimated_amplitude_error_matches_the_full_order_one() {
-    let cancel = AtomicBool::new(false);
+    let ctl = Control::default();
     let af = aerofoil(3.0, 0.0);
     let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let u = 1.05 * uf;
@@ -83,7 +76,7 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
             Some("alpha"),
             &CheckOptions::default(),
             &mut eval,
-            &cancel,
+            &ctl,
         )
         .unwrap();
         let (truth, how) = full_order_amplitude(&af, &rom, u, 1);
@@ -106,7 +99,7 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
 /// so its defect is round-off and its estimated error negligible.
 #[test]
 fn a_reduced_model_on_every_mode_checks_as_exact() {
-    let cancel = AtomicBool::new(false);
+    let ctl = Control::default();
     let af = aerofoil(3.0, 0.0);
     let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let e = eigen::eigen(&af, uf).unwrap();
@@ -126,7 +119,7 @@ fn a_reduced_model_on_every_mode_checks_as_exact() {
         None,
         &CheckOptions::default(),
         &mut eval,
-        &cancel,
+        &ctl,
     )
     .unwrap();
     assert!(c.defect < 1e-8, "{c:?}");
@@ -137,19 +130,19 @@ fn a_reduced_model_on_every_mode_checks_as_exact() {
 /// reduced model has no limit cycle (below flutter its response decays).
 #[test]
 fn check_errors_name_the_problem() {
-    let cancel = AtomicBool::new(false);
+    let ctl = Control::default();
     let af = aerofoil(3.0, 0.0);
     let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let rom = Rom::build(&af, uf, &[ModeSelector::Critical], RomOptions::default()).unwrap();
     let mut eval =
         |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
     let opts = CheckOptions::default();
-    match rom_check::check(&rom, &af, 0.9 * uf, None, &opts, &mut eval, &cancel) {
+    match rom_check::check(&rom, &af, 0.9 * uf, None, &opts, &mut eval, &ctl) {
         Err(rom_core::Error::NotFound(m)) => assert!(m.contains("no stable limit cycle"), "{m}"),
         other => panic!("{other:?}"),
     }
     let other = rom_core::HopfNormalForm::new(1.0, -1.0, 0.0, 1.0).unwrap();
-    match rom_check::check(&rom, &other, uf, None, &opts, &mut eval, &cancel) {
+    match rom_check::check(&rom, &other, uf, None, &opts, &mut eval, &ctl) {
         Err(rom_core::Error::InvalidArgument { name, .. }) => assert_eq!(name, "model"),
         other => panic!("{other:?}"),
     }
@@ -161,11 +154,11 @@ fn check_errors_name_the_problem() {
 /// test above), and the greedy choice of two modes picks it.
 #[test]
 fn mode_ranking_picks_the_second_structural_mode() {
-    let cancel = AtomicBool::new(false);
+    let ctl = Control::default();
     let af = aerofoil(3.0, 0.0);
     let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let opts = rom_check::RankOptions::default();
-    let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &opts, &cancel).unwrap();
+    let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &opts, &ctl).unwrap();
     for r in &ranked {
         println!(
             "{:?}: {:+.3e} {:?}",
@@ -175,6 +168,6 @@ fn mode_ranking_picks_the_second_structural_mode() {
     let second = rom_core::num_complex::Complex64::new(-0.0438, 0.0759);
     assert_eq!(ranked[0].eigenvalues.len(), 2);
     assert!((ranked[0].eigenvalues[1] - second).norm() < 1e-3);
-    let (chosen, _) = rom_check::choose_modes(&af, uf, 2, &[1.05 * uf], &opts, &cancel).unwrap();
+    let (chosen, _) = rom_check::choose_modes(&af, uf, 2, &[1.05 * uf], &opts, &ctl).unwrap();
     assert_eq!(chosen, ranked[0].eigenvalues);
 }
