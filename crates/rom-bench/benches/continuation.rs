@@ -16,8 +16,6 @@ use std::time::{Duration, Instant};
 #[path = "common.rs"]
 mod common;
 
-/// A cancel flag that is never set.
-
 /// Options giving ≥ 40 orbits on the full-order branch.
 fn options() -> ContinuationOptions {
     ContinuationOptions {

@@ -6,7 +6,8 @@
 //! The family is a function p ↦ model. The mode is followed by its eigenvalue: at each
 //! (ū, p) the eigenvalue of A(ū; p) nearest the prediction (the full decomposition on the
 //! dense path, inverse iteration from iω on the sparse one, so no n × n work for a large
-//! model). ∇g comes from central differences of that eigenvalue in ū and in p.
+//! model). ∇g comes from that eigenvalue's vectors, ∂λ/∂x = ψᴴ(∂A/∂x)φ/ψᴴφ, with (∂A/∂x)φ
+//! from mixed central differences of the residual in ū and across the members at p ± δ.
 //!
 //! In the coordinates x = (ū/ū_s, p/p_s), with ū_s = |ū₀| at the start and p_s the width
 //! of the p range, the tangent is t = (−∂g/∂p, ∂g/∂ū)/‖·‖ (scaled), and a step predicts
@@ -14,6 +15,7 @@
 
 use crate::analysis::normal_form::{self, Criticality, NormalForm};
 use crate::error::{Error, Result};
+use crate::linalg::eigen;
 use crate::model::{Control, Residual};
 use crate::stability;
 use num_complex::Complex64 as C64;
@@ -128,32 +130,22 @@ impl Curve<'_> {
         (x[0] * self.scale[0], x[1] * self.scale[1])
     }
 
-    /// The eigenvalue of A(ū; p) nearest σ (Im λ > 0).
-    fn lambda(&self, u: f64, p: f64, sigma: C64) -> Result<C64> {
-        let m = (self.family)(p)?;
-        let u = m.check_u(u)?;
-        nearest(&*m, u, sigma)
-    }
-
-    /// λ and its gradient in the scaled coordinates, by central differences (relative
-    /// steps 10⁻⁶ of the scales); λ itself at p = `p` when given (else x's).
+    /// λ of A(ū; p) nearest σ (Im λ > 0) and its gradient in the scaled coordinates from
+    /// its eigenvectors: ∂λ/∂ū by [`eigen::eigenvalue_derivatives`], ∂λ/∂p by
+    /// [`eigen::parameter_derivative`] with the members at p ± ε^(1/4)·(p range), so that a
+    /// step costs one eigenvalue computation; λ itself at p = `p` when given (else x's).
     fn eval(&self, x: [f64; 2], sigma: C64, p: Option<f64>) -> Result<(C64, [C64; 2])> {
         self.ctl.check()?;
         let (u, px) = self.unscale(x);
         let p = p.unwrap_or(px);
-        let l = self.lambda(u, p, sigma)?;
-        let h = 1e-6;
-        let mut grad = [C64::new(0.0, 0.0); 2];
-        for (k, g) in grad.iter_mut().enumerate() {
-            let mut a = x;
-            let mut b = x;
-            a[k] += h;
-            b[k] -= h;
-            let (ua, pa) = self.unscale(a);
-            let (ub, pb) = self.unscale(b);
-            *g = (self.lambda(ua, pa, l)? - self.lambda(ub, pb, l)?) / (2.0 * h);
-        }
-        Ok((l, grad))
+        let m = (self.family)(p)?;
+        let u = m.check_u(u)?;
+        let (l, phi, psi) = nearest(&*m, u, sigma)?;
+        let du = eigen::eigenvalue_derivatives(&*m, u, &[(&phi, &psi)])?[0];
+        let delta = P_STEP * self.scale[1];
+        let (plus, minus) = ((self.family)(p + delta)?, (self.family)(p - delta)?);
+        let dp = eigen::parameter_derivative(&*plus, &*minus, delta, u, &phi, &psi)?;
+        Ok((l, [du * self.scale[0], dp * self.scale[1]]))
     }
 
     /// The state at x with its tangent oriented along `along` (or towards +p).
@@ -195,6 +187,7 @@ impl Curve<'_> {
         let pred = x;
         // The predicted eigenvalue: λ + ∇λ·Δx.
         let mut sigma = s.lambda + s.grad[0] * (x[0] - s.x[0]) + s.grad[1] * (x[1] - s.x[1]);
+        let mut last = f64::INFINITY;
         for _ in 0..CORRECTOR_STEPS {
             let (l, grad) = self.eval(x, sigma, fixed_p)?;
             let (gu, gp) = (grad[0].re, grad[1].re);
@@ -213,8 +206,12 @@ impl Curve<'_> {
             let dx = [(r1 * row[1] - gp * r2) / det, (gu * r2 - row[0] * r1) / det];
             x = [x[0] + dx[0], x[1] + dx[1]];
             sigma = l + grad[0] * dx[0] + grad[1] * dx[1];
-            let small = dx[0].hypot(dx[1]) <= 1e-11;
-            if small && l.re.abs() <= 1e-9 * l.norm() {
+            // Converged: a step below 10⁻¹¹, or one that no longer shrinks (λ's own
+            // round-off is reached), with Re λ on the axis.
+            let size = dx[0].hypot(dx[1]);
+            let settled = size <= 1e-11 || size >= 0.5 * last;
+            last = size;
+            if settled && l.re.abs() <= 1e-9 * l.norm() {
                 let (l, grad) = self.eval(x, sigma, fixed_p)?;
                 return Ok(self.state(x, fixed_p, l, grad, Some(s.t)));
             }
@@ -244,36 +241,43 @@ impl Curve<'_> {
 /// Newton steps of the corrector before a step is halved.
 pub const CORRECTOR_STEPS: usize = 12;
 
-/// The eigenvalue of A(ū) with Im λ > 0 nearest σ: from the full decomposition on the
-/// dense path, by inverse iteration from iIm σ on the sparse one.
-fn nearest(model: &dyn Residual, u: f64, sigma: C64) -> Result<C64> {
-    if stability::is_dense(model, u)? {
-        let e = crate::linalg::eigen::eigen(model, u)?;
-        return e
-            .values
-            .iter()
-            .copied()
-            .filter(|l| l.im > 0.0)
-            .min_by(|a, b| (a - sigma).norm().total_cmp(&(b - sigma).norm()))
-            .ok_or_else(|| Error::NotFound(format!("no complex eigenvalue at u = {u}")));
-    }
-    let e = crate::linalg::shift_invert::rightmost_near(
-        model,
-        u,
-        1,
-        &[sigma.im],
-        &crate::linalg::shift_invert::ShiftInvertOptions::default(),
-    )?;
-    Ok(e.values[0])
+/// The relative step in p of [`eigen::parameter_derivative`] (ε^(1/4) of the p range).
+const P_STEP: f64 = 1.220703125e-4;
+
+/// The eigenpair (λ, φ, ψ) of A(ū) with Im λ > 0 nearest σ: from the full decomposition on
+/// the dense path, by inverse iteration from iIm σ on the sparse one.
+fn nearest(model: &dyn Residual, u: f64, sigma: C64) -> Result<(C64, Vec<C64>, Vec<C64>)> {
+    let (e, k) = if stability::is_dense(model, u)? {
+        let e = eigen::eigen(model, u)?;
+        let k = (0..e.values.len())
+            .filter(|&k| e.values[k].im > 0.0)
+            .min_by(|&a, &b| {
+                (e.values[a] - sigma)
+                    .norm()
+                    .total_cmp(&(e.values[b] - sigma).norm())
+            })
+            .ok_or_else(|| Error::NotFound(format!("no complex eigenvalue at u = {u}")))?;
+        (e, k)
+    } else {
+        let e = crate::linalg::shift_invert::rightmost_near(
+            model,
+            u,
+            1,
+            &[sigma.im],
+            &crate::linalg::shift_invert::ShiftInvertOptions::default(),
+        )?;
+        (e, 0)
+    };
+    Ok((e.values[k], e.phi(k)?, e.psi(k)?))
 }
 
 /// The Hopf curve of the mode that flutters first at p_min, continued from p_min while p
 /// stays in `p_range` (to p_max, or until it turns back out of the range).
 ///
-/// Each point costs five eigenvalue computations per Newton step (λ and its differences
-/// in ū and p) and one normal form. Bautin points are located by the secant method on l₁
-/// along the step where l₁ changes sign, folds by the secant method on the tangent's
-/// p component; `ctl` is told the points done and can cancel between evaluations.
+/// Each point costs one eigenvalue computation per Newton step (λ with its eigenvectors,
+/// which give its derivatives in ū and p) and one normal form. Bautin points are located
+/// by the secant method on l₁ along the step where l₁ changes sign, folds by the secant
+/// method on the tangent's p component; `ctl` is told the points done and can cancel between evaluations.
 pub fn flutter_boundary(
     family: &(dyn Fn(f64) -> Result<SharedModel> + Sync),
     p_range: (f64, f64),

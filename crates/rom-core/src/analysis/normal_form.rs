@@ -203,16 +203,18 @@ impl<'a, M: Residual + ?Sized> Curve<'a, M> {
             .map(|t| std::f64::consts::PI * t as f64 / LINES as f64)
             .collect();
         // Points (t, l, ±) in that order.
-        let mut points = Vec::with_capacity(LINES * 2 * l_max * n);
+        let count = LINES * 2 * l_max;
+        let mut points = crate::error::try_zeros(count * n, "the points along the manifold")?;
+        let mut slots = points.chunks_mut(n.max(1));
         for &theta in &thetas {
             for l in 1..=l_max {
                 for sign in [1.0, -1.0] {
-                    points.extend(mf.state(C64::from_polar(sign * l as f64 * c, theta)));
+                    let w = mf.state(C64::from_polar(sign * l as f64 * c, theta));
+                    slots.next().expect("a slot per point").copy_from_slice(&w);
                 }
             }
         }
-        let count = LINES * 2 * l_max;
-        let mut r = vec![0.0; points.len()];
+        let mut r = crate::error::try_zeros(count * n, "the residuals along the manifold")?;
         self.model
             .residual_batch(&points, &vec![Theta::at(self.u); count], &mut r)?;
         crate::model::check_residual_finite(&r, n, 0)?;

@@ -618,6 +618,73 @@ pub fn eigenvalue_derivatives<M: Residual + ?Sized>(
     Ok(result)
 }
 
+/// dλ/dp = ψᴴ(∂A/∂p)φ / ψᴴφ of an eigenpair (φ, ψ) of A(ū; p), for a family of models in
+/// a second parameter p, from its members `plus` and `minus` at p ± δ: along the real and
+/// imaginary parts d of φ,
+///
+///   (∂A/∂p) d ≈ [R₊(hd) − R₊(−hd) − R₋(hd) + R₋(−hd)] / (4hδ),  h = ε^(1/4)/‖d‖∞,
+///
+/// each member's four points in one batched call (truncation O(h² + δ²), rounding
+/// O(ε/(hδ)): δ ≈ ε^(1/4) times the scale of p balances them).
+pub fn parameter_derivative<M: Residual + ?Sized>(
+    plus: &M,
+    minus: &M,
+    delta: f64,
+    u: f64,
+    phi: &[C64],
+    psi: &[C64],
+) -> Result<C64> {
+    const EPS4: f64 = 1.220703125e-4; // ε^(1/4)
+    let n = plus.dim();
+    if minus.dim() != n || phi.len() != n || psi.len() != n {
+        return Err(Error::invalid(
+            "phi",
+            format!("the members and the mode must have one length, the model has {n} states"),
+        ));
+    }
+    let delta = crate::error::positive("delta", delta)?;
+    let parts: Vec<(Vec<f64>, f64)> = [false, true]
+        .iter()
+        .map(|&im| {
+            let d: Vec<f64> = phi.iter().map(|z| if im { z.im } else { z.re }).collect();
+            let dn = d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            (d, if dn > 0.0 { EPS4 / dn } else { 0.0 })
+        })
+        .collect();
+    // Points (part, ±h) of each member: R(hd), R(−hd) for d = Re φ, Im φ.
+    let mut points = crate::error::try_zeros(4 * n, "the difference points")?;
+    for (k, (d, h)) in parts.iter().enumerate() {
+        for (s, sign) in [1.0, -1.0].iter().enumerate() {
+            let at = (2 * k + s) * n;
+            points[at..at + n]
+                .iter_mut()
+                .zip(d)
+                .for_each(|(x, di)| *x = sign * h * di);
+        }
+    }
+    let thetas = vec![Theta::at(u); 4];
+    let mut rp = crate::error::try_zeros(4 * n, "the difference residuals")?;
+    let mut rm = crate::error::try_zeros(4 * n, "the difference residuals")?;
+    plus.residual_batch(&points, &thetas, &mut rp)?;
+    minus.residual_batch(&points, &thetas, &mut rm)?;
+    crate::model::check_residual_finite(&rp, n, 0)?;
+    crate::model::check_residual_finite(&rm, n, 0)?;
+    let dphi: Vec<C64> = (0..n)
+        .map(|i| {
+            let part = |k: usize| -> f64 {
+                let h = parts[k].1;
+                if h == 0.0 {
+                    return 0.0;
+                }
+                let (a, b) = ((2 * k) * n + i, (2 * k + 1) * n + i);
+                (rp[a] - rp[b] - rm[a] + rm[b]) / (4.0 * h * delta)
+            };
+            C64::new(part(0), part(1))
+        })
+        .collect();
+    Ok(dot_h(psi, &dphi) / dot_h(psi, phi))
+}
+
 /// The first ū in (`u_min`, `u_max`] where the real part of a complex pair crosses zero
 /// from below: bracketed on a grid, then refined by safeguarded Newton steps with
 /// dλ/dū = ψᴴ(∂A/∂ū)φ/ψᴴφ.

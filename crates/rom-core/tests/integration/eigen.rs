@@ -384,3 +384,57 @@ fn an_equilibrium_offset_is_refused_and_an_exact_one_passes() {
         assert!((f.u - 1.0).abs() < 1e-10 && (f.frequency - 1.0).abs() < 1e-10);
     }
 }
+
+/// The derivative of an eigenvalue in a second parameter from the family's members at
+/// p ± δ. Expected: the aerofoil's critical eigenvalue differenced in its mass ratio μ by
+/// full decompositions at μ ± 10⁻⁵ (an independent computation: eigenvalues, not
+/// eigenvectors and residuals), and, exactly, dλ/dω = i and dλ/du_c = −1 of the Hopf normal
+/// form λ = (u − u_c) + iω.
+#[test]
+fn parameter_derivative_of_an_eigenvalue_matches_differenced_eigenvalues() {
+    use rom_core::linalg::eigen::parameter_derivative;
+    let member = |mu: f64| {
+        Aerofoil::new(AerofoilParams {
+            mu,
+            ..Default::default()
+        })
+        .unwrap()
+    };
+    let (mu, u, delta) = (100.0, 5.0, 1e-2);
+    let base = eigen(&member(mu), u).unwrap();
+    let k = select_modes(&base, &[ModeSelector::Critical]).unwrap()[0];
+    let (phi, psi) = (base.phi(k).unwrap(), base.psi(k).unwrap());
+    let got = parameter_derivative(
+        &member(mu + delta),
+        &member(mu - delta),
+        delta,
+        u,
+        &phi,
+        &psi,
+    )
+    .unwrap();
+    let lam = |m: f64| {
+        let e = eigen(&member(m), u).unwrap();
+        *e.values
+            .iter()
+            .min_by(|a, b| {
+                (*a - base.values[k])
+                    .norm()
+                    .total_cmp(&(*b - base.values[k]).norm())
+            })
+            .unwrap()
+    };
+    let h = 1e-5 * mu;
+    let want = (lam(mu + h) - lam(mu - h)) / (2.0 * h);
+    println!("dλ/dμ = {got:.10e}, differenced eigenvalues {want:.10e}");
+    assert!((got - want).norm() < 1e-6 * want.norm());
+    // The normal form: exact derivatives.
+    let hopf = |omega: f64, uc: f64| rom_core::HopfNormalForm::new(omega, -1.0, 0.0, uc).unwrap();
+    let e = eigen(&hopf(0.7, 1.0), 1.2).unwrap();
+    let k = (0..2).find(|&k| e.values[k].im > 0.0).unwrap();
+    let (phi, psi) = (e.phi(k).unwrap(), e.psi(k).unwrap());
+    let d_omega = parameter_derivative(&hopf(0.71, 1.0), &hopf(0.69, 1.0), 0.01, 1.2, &phi, &psi);
+    let d_uc = parameter_derivative(&hopf(0.7, 1.01), &hopf(0.7, 0.99), 0.01, 1.2, &phi, &psi);
+    assert!((d_omega.unwrap() - C64::new(0.0, 1.0)).norm() < 1e-9);
+    assert!((d_uc.unwrap() - C64::new(-1.0, 0.0)).norm() < 1e-9);
+}
