@@ -53,6 +53,14 @@ pub fn states(name: &str, a: &Bound<'_, PyAny>, n: usize) -> PyResult<(Vec<f64>,
     Ok((v, k, two_d))
 }
 
+/// A number, or one per point (shape (k,)), as k finite values.
+pub fn per_point(name: &str, a: &Bound<'_, PyAny>, k: usize) -> PyResult<Vec<f64>> {
+    match a.extract::<f64>() {
+        Ok(x) => Ok(vec![scalar(name, x)?; k]),
+        Err(_) => vector(name, a, Some(k)),
+    }
+}
+
 /// `Ok` unless `a` holds complex values, which a cast to float would silently drop the
 /// imaginary part of (numpy only warns).
 pub fn real(name: &str, a: &Bound<'_, PyAny>) -> PyResult<()> {

@@ -35,14 +35,6 @@ fn element_count(v: &Bound<'_, PyAny>) -> PyResult<usize> {
     crate::convert::count("n_elements", v, 1)
 }
 
-/// A number, or one per point (shape (k,)), as k values.
-fn per_point(name: &str, a: &Bound<'_, PyAny>, k: usize) -> PyResult<Vec<f64>> {
-    match a.extract::<f64>() {
-        Ok(x) => Ok(vec![crate::convert::scalar(name, x)?; k]),
-        Err(_) => vector(name, a, Some(k)),
-    }
-}
-
 #[pymethods]
 impl PyWing {
     #[new]
@@ -196,8 +188,10 @@ impl PyWing {
         use rom_core::Residual;
         let n = self.wing.dim();
         let (w, k, two_d) = crate::convert::states("w", w, n)?;
-        let us = per_point("u", u, k)?;
-        let wgs = wg.map_or(Ok(vec![0.0; k]), |wg| per_point("wg", wg, k))?;
+        let us = crate::convert::per_point("u", u, k)?;
+        let wgs = wg.map_or(Ok(vec![0.0; k]), |wg| {
+            crate::convert::per_point("wg", wg, k)
+        })?;
         let mut out = vec![0.0; n * k];
         for ((wi, oi), (&u, &wg)) in w.chunks(n).zip(out.chunks_mut(n)).zip(us.iter().zip(&wgs)) {
             let u = self.wing.check_u(u).map_err(py_err)?;

@@ -48,7 +48,7 @@
 //!
 //! **Terms.** N_jk is the coefficient j!k! [zʲz̄ᵏ] of R(W(z)) on the manifold of the
 //! lower orders (the linear part A h_jk is not yet in it). It comes term by term from the
-//! analytic forms ([`Residual::form`]) when the model has them, otherwise from [`Curve`]'s
+//! analytic forms ([`Residual::form`]) when the model has them, otherwise from `Curve`'s
 //! matrix-free finite differences of the residual along that manifold: 48 residual values
 //! per order and step, in one batch, whatever n (the forms' polarisation needed thousands).
 //!
@@ -77,7 +77,7 @@ use std::collections::BTreeMap;
 
 const ZERO: C64 = C64::new(0.0, 0.0);
 
-/// Stencil half-width L of the finite differences along the manifold ([`Curve`]): the
+/// Stencil half-width L of the finite differences along the manifold (`Curve`): the
 /// central stencil on ±h…±Lh gives the Taylor coefficients of order ≤ 2L = 12 along each
 /// line, exactly when R(W(z)) is a polynomial of degree ≤ 12 in τ there.
 pub const HALF_WIDTH: usize = 6;
@@ -153,20 +153,20 @@ impl<'a, M: Residual + ?Sized> Forms<'a, M> {
     }
 }
 
-/// Lines through the origin of the z-plane on which [`Curve`] samples the residual.
-pub const LINES: usize = 4;
+/// Lines through the origin of the z-plane on which `Curve` samples the residual.
+pub(crate) const LINES: usize = 4;
 
 /// Matrix-free finite differences of the residual along the centre manifold (see the
 /// module docs): N_jk = j!k! [zʲz̄ᵏ] R(W(z)) for W(z) = Σ h_ab zᵃz̄ᵇ/(a!b!) over the
 /// coefficients known so far, a real state for every complex z.
 ///
-/// R is evaluated on the lines z = τe^{iθ_t}, θ_t = πt/[`LINES`], at τ = ±l h/(2‖q‖∞),
+/// R is evaluated on the lines z = τe^{iθ_t}, θ_t = πt/`LINES`, at τ = ±l h/(2‖q‖∞),
 /// l = 1..[`HALF_WIDTH`] (so that the linear part zq + z̄q̄ has max-norm ≤ lh). One central
 /// stencil per line gives the Taylor coefficients g_m(θ_t) of τ ↦ R(W(τe^{iθ_t})) − R(0)
 /// for m ≤ 2L (the stencil of [`crate::rom::tensor`]), and since g_m(θ + π) = (−1)ᵐ g_m(θ),
 /// the Fourier sum [zʲz̄ᵏ] = (1/LINES) Σ_t g_{j+k}(θ_t) e^{−i(j−k)θ_t} is free of aliasing
 /// for j < LINES. All of one curve's 2L·LINES points go to the model in one batch.
-pub struct Curve<'a, M: ?Sized> {
+pub(crate) struct Curve<'a, M: ?Sized> {
     model: &'a M,
     u: f64,
     r0: Vec<f64>,
@@ -175,7 +175,7 @@ pub struct Curve<'a, M: ?Sized> {
 
 impl<'a, M: Residual + ?Sized> Curve<'a, M> {
     /// Finite differences of `model` at ū (evaluates R(0)).
-    pub fn new(model: &'a M, u: f64) -> Result<Self> {
+    pub(crate) fn new(model: &'a M, u: f64) -> Result<Self> {
         let n = model.dim();
         let mut r0 = vec![0.0; n];
         residual_checked(model, &vec![0.0; n], Theta::at(u), &mut r0)?;
@@ -188,11 +188,11 @@ impl<'a, M: Residual + ?Sized> Curve<'a, M> {
     }
 
     /// Residual evaluations spent so far.
-    pub fn residual_evals(&self) -> usize {
+    pub(crate) fn residual_evals(&self) -> usize {
         self.evals.get()
     }
 
-    /// N_jk for each of `pairs` (j + k ≤ 2L, j < [`LINES`]) on the curve of `mf`, with state
+    /// N_jk for each of `pairs` (j + k ≤ 2L, j < `LINES`) on the curve of `mf`, with state
     /// step `h`.
     fn terms(&self, mf: &Manifold, pairs: &[(usize, usize)], h: f64) -> Result<Vec<Vec<C64>>> {
         let n = self.model.dim();
