@@ -17,7 +17,7 @@ all: build
 $(STAMP): pyproject.toml
 	$(PYTHON3) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "maturin>=1.16,<2" "numpy>=1.24" "scipy>=1.11" "pytest>=8" "hypothesis>=6" "matplotlib>=3.7" "dask[distributed]>=2024.1"
+	$(PY) -m pip install -q "maturin>=1.16,<2" "numpy>=1.24" "scipy>=1.11" "pytest>=8" "hypothesis>=6" "matplotlib>=3.7" "dask[distributed]>=2024.1" "pytest-xdist>=3"
 	touch $@
 
 WHEELS  := target/wheels
@@ -39,12 +39,16 @@ lint:
 	@$(PYTHON3) .ci/msrv.py
 
 # rom-core's tests in the same feature resolution as the extension (rom-py selected too,
-# the benchmarks' criterion left out), so that they reuse its release build.
+# the benchmarks' criterion left out), so that they reuse its release build. `--tests`
+# builds the test targets only: the examples that are not tests are compiled by clippy's
+# `--all-targets` check in `lint` and need no release build here.
 test-rust: $(STAMP)
-	cargo test --release --workspace --exclude rom-bench
+	cargo test --release --workspace --exclude rom-bench --tests
+	cargo test --release --workspace --exclude rom-bench --doc
 
+# Two worker processes, each test file on one of them (module fixtures are computed once).
 test-python: build
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 test: build lint test-rust test-python
 
