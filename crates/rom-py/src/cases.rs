@@ -9,7 +9,7 @@ use crate::solution::PySolution;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use rom_core::analysis::cases::{self, Case, CaseOptions};
+use rom_core::analysis::cases::{self, Case, CaseOptions, Outcome};
 use rom_core::analysis::lco::Control;
 use rom_core::model::Output;
 
@@ -110,6 +110,7 @@ pub fn _simulate_many<'py>(
         .enumerate()
         .map(|(i, c)| case(i, &c?, &names, args.t_end))
         .collect::<PyResult<_>>()?;
+    // Every state, then the model's named outputs.
     let probes: Vec<Output> = target.with(|s| {
         let mut p: Vec<Output> = names
             .iter()
@@ -150,32 +151,41 @@ pub fn _simulate_many<'py>(
         .iter()
         .map(|o| o.amplitude.as_ref().map(|a| a.status.name()))
         .collect();
-    let sols: Option<Bound<'py, PyList>> = if histories {
-        let list = PyList::empty(py);
-        for o in &outs {
-            match &o.history {
-                None => list.append(py.None())?,
-                Some(tr) => {
-                    let sol = match &target {
-                        Target::Rom(r) => {
-                            let mut z = Vec::with_capacity(tr.t.len() * r.m());
-                            for k in 0..tr.t.len() {
-                                z.extend(r.project(tr.state(k).map_err(py_err)?).map_err(py_err)?);
-                            }
-                            PySolution::new(py, tr.clone(), names.clone(), Some((z, r.m())), &[])?
-                        }
-                        Target::Model(_) => {
-                            PySolution::new(py, tr.clone(), names.clone(), None, &[])?
-                        }
-                    };
-                    list.append(Py::new(py, sol)?)?
-                }
-            }
-        }
-        Some(list)
+    let sols = if histories {
+        Some(solutions(py, &target, &outs, &names)?)
     } else {
         None
     };
     let probe_names: Vec<String> = probes.into_iter().map(|o| o.name).collect();
     (probe_names, status, peak, amp, lco_status, sols).into_pyobject(py)
+}
+
+/// The kept histories of `outs` as `Solution`s (with the modal coordinates for a ROM),
+/// None where a case failed before its history was kept.
+fn solutions<'py>(
+    py: Python<'py>,
+    target: &Target,
+    outs: &[Outcome],
+    names: &[String],
+) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for o in outs {
+        match &o.history {
+            None => list.append(py.None())?,
+            Some(tr) => {
+                let sol = match target {
+                    Target::Rom(r) => {
+                        let mut z = Vec::with_capacity(tr.t.len() * r.m());
+                        for k in 0..tr.t.len() {
+                            z.extend(r.project(tr.state(k).map_err(py_err)?).map_err(py_err)?);
+                        }
+                        PySolution::new(py, tr.clone(), names.to_vec(), Some((z, r.m())), &[])?
+                    }
+                    Target::Model(_) => PySolution::new(py, tr.clone(), names.to_vec(), None, &[])?,
+                };
+                list.append(Py::new(py, sol)?)?
+            }
+        }
+    }
+    Ok(list)
 }

@@ -174,45 +174,97 @@ fn build_on(
                 build.evaluate(&*inner, batch, &ctl)
             })?
         }
-        Some(ex) => {
-            let total = build.len();
-            // By default ⌈N/EXECUTOR_BATCHES⌉ points (N evaluations) under the size cap, so
-            // that the work spreads evenly over the workers even when the cap gives few.
-            let batch = match batch_size {
-                None => batch.min(total.div_ceil(EXECUTOR_BATCHES)).max(1),
-                Some(_) => batch,
-            };
-            let q = build.basis.len();
-            let points = (0..total)
-                .map(|i| build.point(i))
-                .collect::<rom_core::Result<Vec<_>>>()
-                .map_err(py_err)?;
-            let coords = matrix(py, total, q, |i, r| points[i].coords[r]);
-            let us = PyArray1::from_iter(py, points.iter().map(|p| p.u));
-            let wgs = PyArray1::from_iter(py, points.iter().map(|p| p.wg));
-            let n = inner.dim();
-            let basis = matrix(py, q, n, |r, i| build.basis[r][i]);
-            let Projection::Rows(rows) = &build.projection else {
-                unreachable!("a ROM build projects onto its left eigenvectors")
-            };
-            let rows = matrix(py, rows.len(), n, |r, i| rows[r][i]);
-            let out = py
-                .import("lcorom._distribute")?
-                .getattr("evaluate")?
-                .call1((ex, model, basis, rows, coords, us, wgs, batch, progress))?;
-            let (values, scales): (numpy::PyReadonlyArray2<f64>, numpy::PyReadonlyArray1<f64>) =
-                out.extract()?;
-            Evaluations {
-                len: values.as_array().ncols(),
-                values: values.as_array().iter().copied().collect(),
-                scales: scales.as_array().to_vec(),
-            }
-        }
+        Some(ex) => on_executor(py, model, &build, &ex, batch, batch_size, progress)?,
     };
     let rom = crate::run::released(py, || build.finish(&*inner, &evals))?;
     Ok(PyRom {
         inner: Arc::new(rom),
     })
+}
+
+/// The FD build's evaluations by `lcorom._distribute.evaluate` on a user's executor: the
+/// points' coordinates, speeds and gusts, the basis and the projection rows as arrays.
+fn on_executor(
+    py: Python<'_>,
+    model: &Bound<'_, PyModel>,
+    build: &FdBuild,
+    ex: &Bound<'_, PyAny>,
+    batch: usize,
+    batch_size: Option<i64>,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<Evaluations> {
+    let n = model.get().inner.dim();
+    let total = build.len();
+    // By default ⌈N/EXECUTOR_BATCHES⌉ points (N evaluations) under the size cap, so
+    // that the work spreads evenly over the workers even when the cap gives few.
+    let batch = match batch_size {
+        None => batch.min(total.div_ceil(EXECUTOR_BATCHES)).max(1),
+        Some(_) => batch,
+    };
+    let q = build.basis.len();
+    let points = (0..total)
+        .map(|i| build.point(i))
+        .collect::<rom_core::Result<Vec<_>>>()
+        .map_err(py_err)?;
+    let coords = matrix(py, total, q, |i, r| points[i].coords[r]);
+    let us = PyArray1::from_iter(py, points.iter().map(|p| p.u));
+    let wgs = PyArray1::from_iter(py, points.iter().map(|p| p.wg));
+    let basis = matrix(py, q, n, |r, i| build.basis[r][i]);
+    let Projection::Rows(rows) = &build.projection else {
+        unreachable!("a ROM build projects onto its left eigenvectors")
+    };
+    let rows = matrix(py, rows.len(), n, |r, i| rows[r][i]);
+    let out = py
+        .import("lcorom._distribute")?
+        .getattr("evaluate")?
+        .call1((ex, model, basis, rows, coords, us, wgs, batch, progress))?;
+    let (values, scales): (numpy::PyReadonlyArray2<f64>, numpy::PyReadonlyArray1<f64>) =
+        out.extract()?;
+    Ok(Evaluations {
+        len: values.as_array().ncols(),
+        values: values.as_array().iter().copied().collect(),
+        scales: scales.as_array().to_vec(),
+    })
+}
+
+/// Whether `modes` is the string "auto".
+fn is_auto(modes: Option<&Bound<'_, PyAny>>) -> PyResult<bool> {
+    Ok(modes
+        .and_then(|m| {
+            m.cast::<PyString>()
+                .ok()
+                .map(|s| s.to_str().map(|s| s == "auto"))
+        })
+        .transpose()?
+        .unwrap_or(false))
+}
+
+/// The selectors of `modes="auto"`: the critical pair and the `n_modes` − 1 modes whose
+/// ROMs' checks at the speeds `u` estimate the smallest error (`choose_modes`).
+fn auto_selectors(
+    py: Python<'_>,
+    model: &(dyn rom_core::model::Residual + Send + Sync),
+    u0: f64,
+    n_modes: Option<i64>,
+    u: Option<Bound<'_, PyAny>>,
+    opts: &rom_core::analysis::rom_check::RankOptions,
+) -> PyResult<Vec<ModeSelector>> {
+    let k = match n_modes.unwrap_or(2) {
+        k if k >= 1 => k as usize,
+        k => {
+            return Err(PyValueError::new_err(format!(
+                "n_modes: must be at least 1, got {k}"
+            )))
+        }
+    };
+    let us = crate::check::check_speeds(model, u0, u)?;
+    let (chosen, _) = interruptible(py, None, |cancel| {
+        let ctl = rom_core::model::Control::cancelled_by(cancel);
+        rom_core::analysis::rom_check::choose_modes(model, u0, k, &us, opts, &ctl)
+    })?;
+    Ok(std::iter::once(ModeSelector::Critical)
+        .chain(chosen[1..].iter().map(|&l| ModeSelector::Near(l)))
+        .collect())
 }
 
 /// rom-core's names of the FD settings, in the Python spelling.
@@ -446,15 +498,7 @@ impl PyRom {
         state: Option<String>,
     ) -> PyResult<Self> {
         let fd = fd_settings(fd, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
-        let auto = modes
-            .as_ref()
-            .and_then(|m| {
-                m.cast::<PyString>()
-                    .ok()
-                    .map(|s| s.to_str().map(|s| s == "auto"))
-            })
-            .transpose()?
-            .unwrap_or(false);
+        let auto = is_auto(modes.as_ref())?;
         for (name, given) in [
             ("n_modes", n_modes.is_some()),
             ("u", u.is_some()),
@@ -479,14 +523,6 @@ impl PyRom {
         )?;
         let sel = match &modes {
             _ if auto => {
-                let k = match n_modes.unwrap_or(2) {
-                    k if k >= 1 => k as usize,
-                    k => {
-                        return Err(PyValueError::new_err(format!(
-                            "n_modes: must be at least 1, got {k}"
-                        )))
-                    }
-                };
                 let opts = rom_core::analysis::rom_check::RankOptions {
                     order: order.max(1) as usize,
                     param_order: param_order.max(0) as usize,
@@ -494,14 +530,7 @@ impl PyRom {
                     state,
                     ..Default::default()
                 };
-                let us = crate::check::check_speeds(&*inner, u0, u)?;
-                let (chosen, _) = interruptible(py, None, |cancel| {
-                    let ctl = rom_core::model::Control::cancelled_by(cancel);
-                    rom_core::analysis::rom_check::choose_modes(&*inner, u0, k, &us, &opts, &ctl)
-                })?;
-                std::iter::once(ModeSelector::Critical)
-                    .chain(chosen[1..].iter().map(|&l| ModeSelector::Near(l)))
-                    .collect()
+                auto_selectors(py, &*inner, u0, n_modes, u, &opts)?
             }
             Some(m) => selectors(m)?,
             None => vec![ModeSelector::Critical],

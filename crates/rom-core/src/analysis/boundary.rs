@@ -284,26 +284,8 @@ pub fn flutter_boundary(
     opts: &BoundaryOptions,
     ctl: &Control<'_>,
 ) -> Result<FlutterBoundary> {
+    check_arguments(p_range, opts)?;
     let (p_min, p_max) = p_range;
-    if !(p_min.is_finite() && p_max.is_finite() && p_min < p_max) {
-        return Err(Error::invalid(
-            "p_range",
-            format!("must be finite with p_min < p_max, got ({p_min}, {p_max})"),
-        ));
-    }
-    for (name, v) in [
-        ("step", opts.step),
-        ("max_step", opts.max_step),
-        ("min_step", opts.min_step),
-    ] {
-        crate::error::positive(name, v)?;
-    }
-    if opts.max_points < 2 {
-        return Err(Error::invalid(
-            "max_points",
-            format!("must be at least 2, got {}", opts.max_points),
-        ));
-    }
     let m0 = family(p_min)?;
     let f0 = stability::flutter(&*m0, opts.u_range.0, opts.u_range.1)?;
     let curve = Curve {
@@ -350,34 +332,8 @@ pub fn flutter_boundary(
             (next, None)
         };
         let pt = curve.point(&next, &opts.normal_form)?;
-        let prev = points.last().expect("the first point").clone();
-        let dist = ((next.x[0] - s.x[0]).powi(2) + (next.x[1] - s.x[1]).powi(2)).sqrt();
-        // Special points between s and next, located along the step from s.
-        if next.t[1] * s.t[1] < 0.0 {
-            let f = |st: &State, _: &BoundaryPoint| st.t[1];
-            if let Some(sp) = locate(&curve, &s, dist, s.t[1], next.t[1], &f, opts)? {
-                special.push(SpecialPoint {
-                    kind: SpecialKind::Fold,
-                    point: sp,
-                });
-            }
-        }
-        let decided = |c: Criticality| c != Criticality::Degenerate;
-        if prev.l1 * pt.l1 < 0.0 && decided(prev.criticality) && decided(pt.criticality) {
-            let f = |_: &State, b: &BoundaryPoint| b.l1;
-            if let Some(sp) = locate(&curve, &s, dist, prev.l1, pt.l1, &f, opts)? {
-                special.push(SpecialPoint {
-                    kind: SpecialKind::Bautin,
-                    point: sp,
-                });
-            }
-        } else if pt.criticality == Criticality::Degenerate && decided(prev.criticality) {
-            // A point of the curve on the Bautin point itself.
-            special.push(SpecialPoint {
-                kind: SpecialKind::Bautin,
-                point: pt.clone(),
-            });
-        }
+        let prev = points.last().expect("the first point");
+        special.extend(special_points(&curve, &s, &next, prev, &pt, opts)?);
         points.push(pt);
         (ctl.progress)(points.len(), total);
         if let Some(why) = last {
@@ -391,6 +347,73 @@ pub fn flutter_boundary(
         special,
         end,
     })
+}
+
+/// The arguments of [`flutter_boundary`], checked.
+fn check_arguments(p_range: (f64, f64), opts: &BoundaryOptions) -> Result<()> {
+    let (p_min, p_max) = p_range;
+    if !(p_min.is_finite() && p_max.is_finite() && p_min < p_max) {
+        return Err(Error::invalid(
+            "p_range",
+            format!("must be finite with p_min < p_max, got ({p_min}, {p_max})"),
+        ));
+    }
+    for (name, v) in [
+        ("step", opts.step),
+        ("max_step", opts.max_step),
+        ("min_step", opts.min_step),
+    ] {
+        crate::error::positive(name, v)?;
+    }
+    if opts.max_points < 2 {
+        return Err(Error::invalid(
+            "max_points",
+            format!("must be at least 2, got {}", opts.max_points),
+        ));
+    }
+    Ok(())
+}
+
+/// The special points on the step from `s` (boundary point `prev`) to `next` (`pt`): a
+/// fold where the tangent's p component changes sign, a Bautin point where l₁ does (both
+/// located along the step), or `pt` itself when it is degenerate after a decided point.
+fn special_points(
+    curve: &Curve<'_>,
+    s: &State,
+    next: &State,
+    prev: &BoundaryPoint,
+    pt: &BoundaryPoint,
+    opts: &BoundaryOptions,
+) -> Result<Vec<SpecialPoint>> {
+    let mut found = Vec::new();
+    let dist = ((next.x[0] - s.x[0]).powi(2) + (next.x[1] - s.x[1]).powi(2)).sqrt();
+    // Special points between s and next, located along the step from s.
+    if next.t[1] * s.t[1] < 0.0 {
+        let f = |st: &State, _: &BoundaryPoint| st.t[1];
+        if let Some(sp) = locate(curve, s, dist, s.t[1], next.t[1], &f, opts)? {
+            found.push(SpecialPoint {
+                kind: SpecialKind::Fold,
+                point: sp,
+            });
+        }
+    }
+    let decided = |c: Criticality| c != Criticality::Degenerate;
+    if prev.l1 * pt.l1 < 0.0 && decided(prev.criticality) && decided(pt.criticality) {
+        let f = |_: &State, b: &BoundaryPoint| b.l1;
+        if let Some(sp) = locate(curve, s, dist, prev.l1, pt.l1, &f, opts)? {
+            found.push(SpecialPoint {
+                kind: SpecialKind::Bautin,
+                point: sp,
+            });
+        }
+    } else if pt.criticality == Criticality::Degenerate && decided(prev.criticality) {
+        // A point of the curve on the Bautin point itself.
+        found.push(SpecialPoint {
+            kind: SpecialKind::Bautin,
+            point: pt.clone(),
+        });
+    }
+    Ok(found)
 }
 
 /// The point on the step of length `dist` from `s` where `f` (a function of the state

@@ -153,16 +153,7 @@ fn newton(
     let mut shot = shot_at(&x)?;
     let mut borders: Option<(Vec<f64>, Vec<f64>)> = None;
     for _ in 0..opts.max_iter {
-        // The borders: J's approximate null vectors at the current iterate, oriented as the
-        // last ones were so that g keeps its sign convention from step to step.
-        let (mut right, mut left) = null_vectors(&orbit_jacobian(&shot, section))?;
-        if let Some((r0, l0)) = &borders {
-            for (v, v0) in [(&mut right, r0), (&mut left, l0)] {
-                if v.iter().zip(v0).map(|(a, b)| a * b).sum::<f64>() < 0.0 {
-                    v.iter_mut().for_each(|x| *x = -*x);
-                }
-            }
-        }
+        let (right, left) = oriented_null_vectors(&shot, section, borders.as_ref())?;
         borders = Some((right.clone(), left.clone()));
         let (y0, period, u) = (&x[..n], x[n], x[n + 1]);
         let scale = norm(y0).max(floor);
@@ -171,39 +162,10 @@ fn newton(
         let mut r = gap;
         r.push(section.residual(y0));
         r.push(g_of(&shot, &right, &left)?);
-        // ∇g by central differences, each step 10⁻⁴ of the unknown's scale.
-        let size = y0.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(floor);
-        let mut grad = vec![0.0; n + 2];
-        for k in 0..n + 2 {
-            let s = match k {
-                k if k < n => x[k].abs() + size,
-                k if k == n => period,
-                _ => u.abs().max(1.0),
-            };
-            let h = 1e-4 * s;
-            let mut g = [0.0; 2];
-            for (side, sign) in [1.0, -1.0].into_iter().enumerate() {
-                let mut xs = x.clone();
-                xs[k] += sign * h;
-                g[side] = g_of(&shot_at(&xs)?, &right, &left)?;
-            }
-            grad[k] = (g[0] - g[1]) / (2.0 * h);
-        }
+        let grad = test_function_gradient(&x, floor, |xs| g_of(&shot_at(xs)?, &right, &left))?;
         let step = solve(&bordered(&shot, section, &grad), &r)
             .ok_or_else(|| Error::NotFound("the fold iteration met a singular Jacobian".into()))?;
-        // Damped: no unknown moves by more than a tenth of its scale in one step, so that
-        // a rough guess does not jump to the other root of the fold system, the Hopf point
-        // (where the orbit shrinks to the equilibrium and J is singular too).
-        let reach = (0..n + 2)
-            .map(|k| {
-                let s = match k {
-                    k if k < n => scale,
-                    k if k == n => period,
-                    _ => u.abs().max(1.0),
-                };
-                0.1 * s / step[k].abs().max(f64::MIN_POSITIVE)
-            })
-            .fold(1.0f64, f64::min);
+        let reach = damping(&step, scale, period, u);
         x.iter_mut().zip(&step).for_each(|(v, d)| *v -= reach * d);
         let small = reach == 1.0
             && norm(&step[..n]) <= opts.tol * scale
@@ -211,28 +173,99 @@ fn newton(
             && step[n + 1].abs() <= opts.tol * u.abs().max(1.0);
         shot = shot_at(&x)?;
         if small && closure <= opts.tol {
-            let (y0, period, u) = (&x[..n], x[n], x[n + 1]);
-            let gap: Vec<f64> = shot.y_end.iter().zip(y0).map(|(a, b)| a - b).collect();
-            let floquet = floquet(shot.monodromy.as_ref())?;
-            return Ok(CycleFold {
-                orbit: Orbit {
-                    u,
-                    period,
-                    y0: y0.to_vec(),
-                    closure: norm(&gap) / norm(y0).max(floor),
-                    shot,
-                    floquet,
-                    // Both counts are set by the caller, which also counts a correction.
-                    iterations: 0,
-                },
-                shots: 0,
-            });
+            return converged(&x, shot, floor);
         }
     }
     Err(Error::NotFound(format!(
         "the fold-of-cycles iteration did not converge in {} Newton steps",
         opts.max_iter
     )))
+}
+
+/// J's approximate null vectors at the current shot, oriented as the `previous` ones were
+/// so that the test function g keeps its sign convention from step to step.
+fn oriented_null_vectors(
+    shot: &Shot,
+    section: &Section,
+    previous: Option<&(Vec<f64>, Vec<f64>)>,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let (mut right, mut left) = null_vectors(&orbit_jacobian(shot, section))?;
+    if let Some((r0, l0)) = previous {
+        for (v, v0) in [(&mut right, r0), (&mut left, l0)] {
+            if v.iter().zip(v0).map(|(a, b)| a * b).sum::<f64>() < 0.0 {
+                v.iter_mut().for_each(|x| *x = -*x);
+            }
+        }
+    }
+    Ok((right, left))
+}
+
+/// ∇g at x = (y₀, T, ū) by central differences, each step 10⁻⁴ of the unknown's scale
+/// (|y₀ₖ| + max|y₀| for a state, T, max(|ū|, 1)); `g_at` evaluates g at a shifted x.
+fn test_function_gradient(
+    x: &[f64],
+    floor: f64,
+    mut g_at: impl FnMut(&[f64]) -> Result<f64>,
+) -> Result<Vec<f64>> {
+    let n = x.len() - 2;
+    let (period, u) = (x[n], x[n + 1]);
+    let size = x[..n].iter().fold(0.0f64, |m, v| m.max(v.abs())).max(floor);
+    let mut grad = vec![0.0; n + 2];
+    for k in 0..n + 2 {
+        let s = match k {
+            k if k < n => x[k].abs() + size,
+            k if k == n => period,
+            _ => u.abs().max(1.0),
+        };
+        let h = 1e-4 * s;
+        let mut g = [0.0; 2];
+        for (side, sign) in [1.0, -1.0].into_iter().enumerate() {
+            let mut xs = x.to_vec();
+            xs[k] += sign * h;
+            g[side] = g_at(&xs)?;
+        }
+        grad[k] = (g[0] - g[1]) / (2.0 * h);
+    }
+    Ok(grad)
+}
+
+/// The fraction of the Newton `step` taken: no unknown moves by more than a tenth of its
+/// scale (‖y₀‖ for the states, T, max(|ū|, 1)), so that a rough guess does not jump to the
+/// other root of the fold system, the Hopf point (where the orbit shrinks to the
+/// equilibrium and J is singular too).
+fn damping(step: &[f64], scale: f64, period: f64, u: f64) -> f64 {
+    let n = step.len() - 2;
+    (0..n + 2)
+        .map(|k| {
+            let s = match k {
+                k if k < n => scale,
+                k if k == n => period,
+                _ => u.abs().max(1.0),
+            };
+            0.1 * s / step[k].abs().max(f64::MIN_POSITIVE)
+        })
+        .fold(1.0f64, f64::min)
+}
+
+/// The fold at the converged x = (y₀, T, ū) with its `shot`.
+fn converged(x: &[f64], shot: Shot, floor: f64) -> Result<CycleFold> {
+    let n = x.len() - 2;
+    let (y0, period, u) = (&x[..n], x[n], x[n + 1]);
+    let gap: Vec<f64> = shot.y_end.iter().zip(y0).map(|(a, b)| a - b).collect();
+    let floquet = floquet(shot.monodromy.as_ref())?;
+    Ok(CycleFold {
+        orbit: Orbit {
+            u,
+            period,
+            y0: y0.to_vec(),
+            closure: norm(&gap) / norm(y0).max(floor),
+            shot,
+            floquet,
+            // Both counts are set by the caller, which also counts a correction.
+            iterations: 0,
+        },
+        shots: 0,
+    })
 }
 
 fn norm(v: &[f64]) -> f64 {

@@ -21,7 +21,7 @@
 
 use crate::error::{finite_vector, non_negative, positive, Error, Failure, Result};
 use crate::integrate::ode::{
-    check_t_eval, step_events, End, EventHit, OdeSystem, Stats, StepEvents, Trajectory,
+    check_t_eval, step_events, End, Event, EventHit, OdeSystem, Stats, StepEvents, Trajectory,
 };
 use crate::integrate::simulation::{FullOrder, Simulation};
 use crate::model::{LinearPart, Residual};
@@ -32,7 +32,7 @@ use diffsol::{
 };
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use std::cell::{Cell, RefCell};
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 type M = FaerSparseMat<f64>;
 type V = FaerVec<f64>;
@@ -463,13 +463,7 @@ pub fn simulate_watched<S: Residual + ?Sized>(
         // diffsol stops at 5000 steps by default; the limit here is the options' max_steps.
         problem.ode_options.max_number_timesteps = opts.max_steps + 1;
         let eqn = &problem.eqn;
-        let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
-        let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(|_| {
-            eqn.error
-                .borrow_mut()
-                .take()
-                .unwrap_or(fail(0.0, Failure::NonFinite))
-        })?;
+        let mut solver = bdf_solver(&problem)?;
         let stops = stop_times(sys.breakpoints(), t_end);
         let mut next_stop = 0;
         solver
@@ -481,99 +475,209 @@ pub fn simulate_watched<S: Residual + ?Sized>(
         let mut g_prev: Vec<f64> = sim.events.iter().map(|e| (e.g)(0.0, w0)).collect();
         let (mut t_prev, mut hits) = (0.0, Vec::new());
         loop {
-            let step = solver.step();
-            if let Some(e) = eqn.error.borrow_mut().take() {
-                return Err(e);
-            }
-            let state = solver.state();
-            let (t, h) = (state.t, state.h);
-            let reason = step.map_err(|_| {
-                let y = state.y.clone_as_vec();
-                if y.iter().all(|v| v.is_finite()) {
-                    fail(t, Failure::StepUnderflow { h })
-                } else {
-                    fail(t, Failure::NonFinite)
-                }
-            })?;
-            let y = state.y.clone_as_vec();
-            check_state(t, &y, opts.divergence_guard)?;
-            let interpolate = |tau: f64| {
-                solver
-                    .interpolate(tau)
-                    .map(|w| w.clone_as_vec())
-                    .map_err(|_| fail(t, Failure::NonFinite))
-            };
+            let (reason, t, y) = bdf_step(&mut solver, eqn, opts.divergence_guard)?;
+            let interpolate = |tau: f64| state_at(&solver, t, tau);
             // Events on BDF's interpolant of the step; a terminal one ends the run there.
-            let StepEvents {
-                hits: found,
-                terminal,
-            } = step_events(sim.events, &mut g_prev, (t_prev, t), &y, &mut |tau, w| {
-                w.copy_from_slice(&interpolate(tau)?);
-                Ok(())
-            })?;
+            let stop = bdf_step_events(
+                sim.events,
+                &mut g_prev,
+                (t_prev, t),
+                &y,
+                &interpolate,
+                &mut hits,
+            )?;
             t_prev = t;
-            let stop = terminal.map(|(i, tc)| {
-                let at = found.iter().rfind(|h| h.event == i && h.t == tc);
-                (i, tc, at.map_or_else(|| y.clone(), |h| h.y.clone()))
-            });
-            hits.extend(found);
             match &stop {
                 Some((_, tc, yc)) => out.step(*tc, yc, interpolate)?,
                 None => out.step(t, &y, interpolate)?,
             }
             let st = solver.get_statistics();
-            let stats = Stats {
-                nfev: eqn.nfev.get(),
-                accepted: st.number_of_steps,
-                rejected: st.number_of_error_test_failures + st.number_of_nonlinear_solver_fails,
-            };
+            let stats = bdf_stats(st, eqn);
             if let Some((i, _, _)) = stop {
                 return Ok(out.finish(n, stats, hits, End::Event(i)));
             }
             let reached = matches!(reason, OdeSolverStopReason::TstopReached);
             let at_stop = reached && t == stops[next_stop];
             let done = (at_stop && next_stop + 1 == stops.len()) || t >= t_end;
-            recorded.clear();
-            sim.record.push(&y, &mut recorded);
-            let stopped = !done && watch(t, &recorded);
-            if done || stopped {
-                let end = if done { End::Completed } else { End::Stopped };
+            if let Some(end) = watched_end(done, t, &y, sim, &mut recorded, watch) {
                 return Ok(out.finish(n, stats, hits, end));
             }
-            if st.number_of_steps >= opts.max_steps {
-                return Err(fail(
-                    t,
-                    Failure::StepLimit {
-                        steps: opts.max_steps,
-                    },
-                ));
-            }
-            if sim.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-                return Err(fail(t, Failure::Interrupted));
-            }
+            check_limits(t, st.number_of_steps, opts.max_steps, sim.cancel)?;
             if at_stop {
-                // A breakpoint: the input may jump, so the method restarts from first order
-                // with the right limit's derivative (diffsol re-initialises a modified state).
-                sys.rhs(t, &y, &mut right_limit)?;
+                restart_at_breakpoint(&mut solver, &sys, t, &y, &mut right_limit)?;
                 next_stop += 1;
-                let dy = solver.state_mut().dy;
-                dy.for_each_batch_host([], |d, [], _| d.copy_from_slice(&right_limit));
             }
-            // The next step ends at the next stop or after at most `max_step`: a stop closer
-            // than the step diffsol proposes shortens that step to land on it.
-            let stop = stops[next_stop];
-            let cap = t + opts.max_step;
-            let proposed = solver.state().h;
-            if cap < stop && t + proposed > cap {
-                solver
-                    .set_stop_time(cap)
-                    .map_err(|e| Error::invalid("max_step", format!("{e}")))?;
-            } else if reached {
-                solver
-                    .set_stop_time(stop)
-                    .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
-            }
+            set_next_stop_time(&mut solver, t, stops[next_stop], opts.max_step, reached)?;
         }
     };
     run().map_err(|e| sys.blame(e))
+}
+
+/// diffsol's BDF solver of the full-order system.
+type Solver<'p, 'm> = diffsol::Bdf<'p, Equations<'m>, FaerSparseLU<f64>>;
+
+/// The BDF solver of `problem`, set up at t = 0; a failure there is the model's first, else
+/// a non-finite state at t = 0.
+fn bdf_solver<'p, 'm>(
+    problem: &'p diffsol::OdeSolverProblem<Equations<'m>>,
+) -> Result<Solver<'p, 'm>> {
+    let eqn = &problem.eqn;
+    let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
+    problem.bdf::<FaerSparseLU<f64>>().map_err(|_| {
+        eqn.error
+            .borrow_mut()
+            .take()
+            .unwrap_or(fail(0.0, Failure::NonFinite))
+    })
+}
+
+/// One BDF step and its failures: the model's (the first met during the step), else the
+/// solver's — a step-size collapse at a finite state, a non-finite state otherwise — then
+/// an end state that is non-finite or beyond the divergence `guard`. Returns why the step
+/// stopped, its end time t and its state there.
+fn bdf_step(
+    solver: &mut Solver<'_, '_>,
+    eqn: &Equations<'_>,
+    guard: f64,
+) -> Result<(OdeSolverStopReason<f64>, f64, Vec<f64>)> {
+    let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
+    let step = solver.step();
+    if let Some(e) = eqn.error.borrow_mut().take() {
+        return Err(e);
+    }
+    let state = solver.state();
+    let (t, h) = (state.t, state.h);
+    let reason = step.map_err(|_| {
+        let y = state.y.clone_as_vec();
+        if y.iter().all(|v| v.is_finite()) {
+            fail(t, Failure::StepUnderflow { h })
+        } else {
+            fail(t, Failure::NonFinite)
+        }
+    })?;
+    let y = state.y.clone_as_vec();
+    check_state(t, &y, guard)?;
+    Ok((reason, t, y))
+}
+
+/// The state at `tau` on BDF's interpolant of the last step, which ended at `t`; a failure
+/// there is a non-finite state at t.
+fn state_at(solver: &Solver<'_, '_>, t: f64, tau: f64) -> Result<Vec<f64>> {
+    solver
+        .interpolate(tau)
+        .map(|w| w.clone_as_vec())
+        .map_err(|_| Error::Integration {
+            t,
+            failure: Failure::NonFinite,
+        })
+}
+
+/// The events' zeros in the step (t_prev, t] that ended at `y`, located on the step's
+/// interpolant ([`step_events`]) and appended to `hits`. Returns the terminal event among
+/// them: its index, time and state (that of its located zero, else `y`).
+fn bdf_step_events(
+    events: &[Event<'_>],
+    g_prev: &mut [f64],
+    (t_prev, t): (f64, f64),
+    y: &[f64],
+    interpolate: &dyn Fn(f64) -> Result<Vec<f64>>,
+    hits: &mut Vec<EventHit>,
+) -> Result<Option<(usize, f64, Vec<f64>)>> {
+    let StepEvents {
+        hits: found,
+        terminal,
+    } = step_events(events, g_prev, (t_prev, t), y, &mut |tau, w| {
+        w.copy_from_slice(&interpolate(tau)?);
+        Ok(())
+    })?;
+    let stop = terminal.map(|(i, tc)| {
+        let at = found.iter().rfind(|h| h.event == i && h.t == tc);
+        (i, tc, at.map_or_else(|| y.to_vec(), |h| h.y.clone()))
+    });
+    hits.extend(found);
+    Ok(stop)
+}
+
+/// The run's counters: right-hand sides `eqn` counted, the solver's steps, and its
+/// error-test and Newton failures as rejected steps.
+fn bdf_stats(st: &diffsol::ode_solver::OdeSolverStatistics, eqn: &Equations<'_>) -> Stats {
+    Stats {
+        nfev: eqn.nfev.get(),
+        accepted: st.number_of_steps,
+        rejected: st.number_of_error_test_failures + st.number_of_nonlinear_solver_fails,
+    }
+}
+
+/// How the run ends after its step to (t, y), if it does: [`End::Completed`] when it is
+/// `done`, else [`End::Stopped`] when `watch(t, recorded)` asks, `recorded` being what
+/// `sim.record` names of y.
+fn watched_end(
+    done: bool,
+    t: f64,
+    y: &[f64],
+    sim: &Simulation<'_>,
+    recorded: &mut Vec<f64>,
+    watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+) -> Option<End> {
+    recorded.clear();
+    sim.record.push(y, recorded);
+    let stopped = !done && watch(t, recorded);
+    if done || stopped {
+        let end = if done { End::Completed } else { End::Stopped };
+        return Some(end);
+    }
+    None
+}
+
+/// Fails at t when the run has taken `max_steps` steps or its `cancel` flag is set.
+fn check_limits(t: f64, steps: usize, max_steps: usize, cancel: Option<&AtomicBool>) -> Result<()> {
+    let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
+    if steps >= max_steps {
+        return Err(fail(t, Failure::StepLimit { steps: max_steps }));
+    }
+    if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+        return Err(fail(t, Failure::Interrupted));
+    }
+    Ok(())
+}
+
+/// A breakpoint at (t, y): the input may jump, so the method restarts from first order with
+/// the right limit's derivative f(t⁺, y) (`right_limit`, scratch) as the state's ẏ
+/// (diffsol re-initialises a modified state).
+fn restart_at_breakpoint(
+    solver: &mut Solver<'_, '_>,
+    sys: &impl OdeSystem,
+    t: f64,
+    y: &[f64],
+    right_limit: &mut [f64],
+) -> Result<()> {
+    sys.rhs(t, y, right_limit)?;
+    let dy = solver.state_mut().dy;
+    dy.for_each_batch_host([], |d, [], _| d.copy_from_slice(right_limit));
+    Ok(())
+}
+
+/// Sets where the next step from t ends: at the cap t + `max_step` when that comes before
+/// the next `stop` (breakpoint or t_end) and the step diffsol proposes would pass it; else at
+/// `stop`, set again once the last stop time was `reached` (diffsol then unsets it). A stop
+/// closer than the proposed step shortens that step to land on it.
+fn set_next_stop_time(
+    solver: &mut Solver<'_, '_>,
+    t: f64,
+    stop: f64,
+    max_step: f64,
+    reached: bool,
+) -> Result<()> {
+    let cap = t + max_step;
+    let proposed = solver.state().h;
+    if cap < stop && t + proposed > cap {
+        solver
+            .set_stop_time(cap)
+            .map_err(|e| Error::invalid("max_step", format!("{e}")))?;
+    } else if reached {
+        solver
+            .set_stop_time(stop)
+            .map_err(|e| Error::invalid("t_end", format!("{e}")))?;
+    }
+    Ok(())
 }

@@ -590,26 +590,9 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
             events: Vec::new(),
             end: End::Completed,
         };
-        let mut te_idx = 0;
-        match t_eval {
-            None => {
-                out.t.push(st.t);
-                out.y.extend_from_slice(&st.y);
-            }
-            Some(te) => {
-                while te_idx < te.len() && te[te_idx] == st.t {
-                    out.t.push(st.t);
-                    out.y.extend_from_slice(&st.y);
-                    te_idx += 1;
-                }
-            }
-        }
-        // With t_eval, rows after the first `base` are written in place into the reserved
-        // buffer; a long output keeps its steps with several rows for a parallel fill after
-        // the run (see PARALLEL_FILL_VALUES).
-        let base = te_idx;
+        let te_idx = push_initial_rows(&mut out, t_eval, st.t, &st.y);
         let parallel = rows.saturating_mul(n) >= PARALLEL_FILL_VALUES;
-        let (mut kept, mut kept_steps, mut scratch) = (Vec::new(), Vec::new(), Vec::new());
+        let mut eval_rows = t_eval.map(|te| EvalRows::new(te, te_idx, parallel));
         let mut g_prev: Vec<f64> = events.iter().map(|e| (e.g)(st.t, &st.y)).collect();
         while st.step()? {
             // A terminal event cuts the step at its time.
@@ -628,80 +611,156 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
                 Some((i, tc)) => (tc, End::Event(i)),
                 None => (st.t, End::Completed),
             };
-            match t_eval {
-                Some(te) => {
-                    // A forward scan, not a bisection: the step's times follow te_idx in
-                    // memory, and a bisection of a long grid misses the cache every step.
-                    let stop = te[te_idx..]
-                        .iter()
-                        .position(|&s| s > t_stop)
-                        .map_or(te.len(), |k| te_idx + k);
-                    if stop > te_idx {
-                        if parallel && stop - te_idx >= PARALLEL_FILL_ROWS {
-                            kept.try_reserve(5 * n).map_err(|_| Error::OutOfMemory {
-                                what: "the output steps".into(),
-                                bytes: (kept.len() + 5 * n) * 8,
-                            })?;
-                            kept_steps.push((
-                                te_idx - base,
-                                stop - te_idx,
-                                st.keep_dense(&mut kept),
-                            ));
-                        } else {
-                            scratch.clear();
-                            let s = st.keep_dense(&mut scratch);
-                            let rows = &mut out.y.spare_capacity_mut()[(te_idx - base) * n..];
-                            write_rows(
-                                &mut rows[..(stop - te_idx) * n],
-                                &te[te_idx..stop],
-                                s,
-                                &scratch,
-                            );
-                        }
-                        out.t.extend_from_slice(&te[te_idx..stop]);
-                        te_idx = stop;
-                    }
-                }
-                None if t_stop < st.t => {
-                    let start = out.y.len();
-                    out.y.resize(start + n, 0.0);
-                    st.interpolate(t_stop, &mut out.y[start..])?;
-                    out.t.push(t_stop);
-                }
-                None => {
-                    out.t.push(st.t);
-                    out.y.extend_from_slice(&st.y);
-                }
+            match &mut eval_rows {
+                Some(eval_rows) => eval_rows.write_step(&st, &mut out, t_stop)?,
+                None => st.push_step_row(&mut out, t_stop)?,
             }
-            if end != End::Completed {
+            if let Some(end) = self.run_end(end, &st, watch)? {
                 out.end = end;
                 break;
             }
-            if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-                return Err(Error::Integration {
-                    t: st.t,
-                    failure: Failure::Interrupted,
-                });
-            }
-            if watch(st.t, &st.y) {
-                out.end = End::Stopped;
-                break;
-            }
         }
-        if let Some(te) = t_eval {
-            fill_kept(
-                out.y.spare_capacity_mut(),
-                &te[base..],
-                &kept_steps,
-                &kept,
-                n,
-            );
-            // SAFETY: every row of t_eval[base..te_idx] was written, in place during the run
-            // or by fill_kept, and the buffer was reserved for all of t_eval.
-            unsafe { out.y.set_len(te_idx * n) };
+        if let Some(eval_rows) = eval_rows {
+            eval_rows.finish(&mut out);
         }
         out.stats = st.stats;
         Ok(out)
+    }
+
+    /// After a step's output: how the run ends there, if it does — at a terminal event
+    /// (`end`), or where `watch(t, y)` asks to stop ([`End::Stopped`]); fails with
+    /// [`Failure::Interrupted`] when the cancel flag is set (checked in between).
+    fn run_end(
+        &self,
+        end: End,
+        st: &Stepper<'_, S>,
+        watch: &mut dyn FnMut(f64, &[f64]) -> bool,
+    ) -> Result<Option<End>> {
+        if end != End::Completed {
+            return Ok(Some(end));
+        }
+        if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Err(Error::Integration {
+                t: st.t,
+                failure: Failure::Interrupted,
+            });
+        }
+        if watch(st.t, &st.y) {
+            return Ok(Some(End::Stopped));
+        }
+        Ok(None)
+    }
+}
+
+/// The output at t₀ (the time `t`, state `y`): one row without `t_eval`, else a row for each
+/// leading `t_eval` time equal to t₀. Returns the index of the first `t_eval` time left.
+fn push_initial_rows(out: &mut Trajectory, t_eval: Option<&[f64]>, t: f64, y: &[f64]) -> usize {
+    let mut te_idx = 0;
+    match t_eval {
+        None => {
+            out.t.push(t);
+            out.y.extend_from_slice(y);
+        }
+        Some(te) => {
+            while te_idx < te.len() && te[te_idx] == t {
+                out.t.push(t);
+                out.y.extend_from_slice(y);
+                te_idx += 1;
+            }
+        }
+    }
+    te_idx
+}
+
+/// The output at the times `t_eval`. Rows after the first `base` are written in place into
+/// the output buffer reserved for all of `t_eval`; a long output keeps its steps with
+/// several rows for a parallel fill after the run (see PARALLEL_FILL_VALUES).
+struct EvalRows<'t> {
+    te: &'t [f64],
+    /// The next time of `te` to write.
+    te_idx: usize,
+    /// The rows written before the first step (at t₀).
+    base: usize,
+    /// Whether steps with at least PARALLEL_FILL_ROWS rows are kept for the parallel fill.
+    parallel: bool,
+    /// The kept steps' extensions, 5n values each.
+    kept: Vec<f64>,
+    /// The kept steps: first row (counted from `base`), number of rows, step.
+    kept_steps: Vec<(usize, usize, DenseStep)>,
+    /// One step's extension, for the rows written during the run.
+    scratch: Vec<f64>,
+}
+
+impl<'t> EvalRows<'t> {
+    /// Output at `te` from index `te_idx` on, the rows before it already written.
+    fn new(te: &'t [f64], te_idx: usize, parallel: bool) -> Self {
+        EvalRows {
+            te,
+            te_idx,
+            base: te_idx,
+            parallel,
+            kept: Vec::new(),
+            kept_steps: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// The rows y(tᵢ) of the times tᵢ ≤ `t_stop` in the stepper's last step, on its
+    /// continuous extension: written in place now, or the step kept for the parallel fill;
+    /// their times are appended to `out.t` either way.
+    fn write_step<S: OdeSystem + ?Sized>(
+        &mut self,
+        st: &Stepper<'_, S>,
+        out: &mut Trajectory,
+        t_stop: f64,
+    ) -> Result<()> {
+        let (te, te_idx, base, n) = (self.te, self.te_idx, self.base, out.n);
+        // A forward scan, not a bisection: the step's times follow te_idx in
+        // memory, and a bisection of a long grid misses the cache every step.
+        let stop = te[te_idx..]
+            .iter()
+            .position(|&s| s > t_stop)
+            .map_or(te.len(), |k| te_idx + k);
+        if stop > te_idx {
+            if self.parallel && stop - te_idx >= PARALLEL_FILL_ROWS {
+                let kept = &mut self.kept;
+                kept.try_reserve(5 * n).map_err(|_| Error::OutOfMemory {
+                    what: "the output steps".into(),
+                    bytes: (kept.len() + 5 * n) * 8,
+                })?;
+                self.kept_steps
+                    .push((te_idx - base, stop - te_idx, st.keep_dense(kept)));
+            } else {
+                self.scratch.clear();
+                let s = st.keep_dense(&mut self.scratch);
+                let rows = &mut out.y.spare_capacity_mut()[(te_idx - base) * n..];
+                write_rows(
+                    &mut rows[..(stop - te_idx) * n],
+                    &te[te_idx..stop],
+                    s,
+                    &self.scratch,
+                );
+            }
+            out.t.extend_from_slice(&te[te_idx..stop]);
+            self.te_idx = stop;
+        }
+        Ok(())
+    }
+
+    /// Fills the kept steps' rows ([`fill_kept`]) and sets the output's length to the rows
+    /// of `t_eval` reached.
+    fn finish(self, out: &mut Trajectory) {
+        let n = out.n;
+        fill_kept(
+            out.y.spare_capacity_mut(),
+            &self.te[self.base..],
+            &self.kept_steps,
+            &self.kept,
+            n,
+        );
+        // SAFETY: every row of t_eval[base..te_idx] was written, in place during the run
+        // or by fill_kept, and the buffer was reserved for all of t_eval.
+        unsafe { out.y.set_len(self.te_idx * n) };
     }
 }
 
@@ -983,6 +1042,47 @@ impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
 
     /// Takes one accepted step; `Ok(false)` once t_end has been reached.
     pub fn step(&mut self) -> Result<bool> {
+        if !self.begin_step()? {
+            return Ok(false);
+        }
+        let t = self.t;
+        let bound = self.bps[self.next_bp];
+        let min_step = 10.0 * (t.next_up() - t);
+        let mut h_abs = self.h_abs.min(self.opts.max_step).max(min_step);
+        let mut rejected = false;
+        loop {
+            self.count_attempt(t, h_abs, min_step)?;
+            let (t_new, h, hits_bound, norm) = self.trial_step(t, h_abs, bound)?;
+            h_abs = h;
+            if !norm.is_finite() || self.y_prev.iter().any(|v| !v.is_finite()) {
+                // A non-finite trial state: shrink the step; fail if it cannot shrink.
+                self.stats.rejected += 1;
+                rejected = true;
+                h_abs *= 0.2;
+                if h_abs < min_step {
+                    return Err(Error::Integration {
+                        t,
+                        failure: Failure::NonFinite,
+                    });
+                }
+                continue;
+            }
+            if norm < 1.0 {
+                let factor = step_factor(norm, rejected);
+                self.accept(t, t_new, hits_bound, h_abs, factor)?;
+                return Ok(true);
+            }
+            self.stats.rejected += 1;
+            rejected = true;
+            h_abs *= (0.9 * norm.powf(-0.2)).max(0.2);
+        }
+    }
+
+    /// Readies the next step at (t, y), k₀ = f(t, y): on the first, f(t₀, y₀) and the
+    /// first step size (`first_step` or [`initial_step`]'s estimate, at most `max_step`);
+    /// after a breakpoint, f at its right limit; else the last step's last stage (first same
+    /// as last). `Ok(false)` once t_end has been reached.
+    fn begin_step(&mut self) -> Result<bool> {
         if !self.started {
             self.started = true;
             if self.t_end == self.t {
@@ -1010,95 +1110,104 @@ impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
             // First same as last.
             self.k.swap(0, 6);
         }
-        let (sys, opts, t) = (self.sys, &self.opts, self.t);
-        let bound = self.bps[self.next_bp];
-        let min_step = 10.0 * (t.next_up() - t);
-        let mut h_abs = self.h_abs.min(opts.max_step).max(min_step);
-        let mut rejected = false;
-        let y_new = &mut self.y_prev;
-        loop {
-            if h_abs < min_step {
-                return Err(Error::Integration {
-                    t,
-                    failure: Failure::StepUnderflow { h: h_abs },
-                });
-            }
-            self.attempts += 1;
-            if self.attempts > opts.max_steps {
-                return Err(Error::Integration {
-                    t,
-                    failure: Failure::StepLimit {
-                        steps: opts.max_steps,
-                    },
-                });
-            }
-            let mut t_new = t + h_abs;
-            let hits_bound = t_new >= bound;
-            if hits_bound {
-                t_new = bound;
-            }
-            let h = t_new - t;
-            h_abs = h;
-            // Stages at a breakpoint see the input's left limit.
-            let stage_cap = if hits_bound { bound.next_down() } else { t_new };
-            for s in 1..7 {
-                stage(&mut self.tmp, &self.y, &self.k, s, h);
-                let ts = (t + C[s] * h).min(stage_cap);
-                if s == 6 {
-                    y_new.copy_from_slice(&self.tmp);
-                }
-                sys.rhs(ts, &self.tmp, &mut self.k[s])?;
-            }
-            self.stats.nfev += 6;
-            error_estimate(&mut self.err, &self.k, h);
-            let norm = sys.error_norm(&self.err, &self.y, y_new, opts);
-            if !norm.is_finite() || y_new.iter().any(|v| !v.is_finite()) {
-                // A non-finite trial state: shrink the step; fail if it cannot shrink.
-                self.stats.rejected += 1;
-                rejected = true;
-                h_abs *= 0.2;
-                if h_abs < min_step {
-                    return Err(Error::Integration {
-                        t,
-                        failure: Failure::NonFinite,
-                    });
-                }
-                continue;
-            }
-            if norm < 1.0 {
-                let mut factor = if norm == 0.0 {
-                    10.0
-                } else {
-                    (0.9 * norm.powf(-0.2)).min(10.0)
-                };
-                if rejected {
-                    factor = factor.min(1.0);
-                }
-                self.stats.accepted += 1;
-                self.t_prev = t;
-                self.t = t_new;
-                std::mem::swap(&mut self.y, y_new);
-                self.restart = hits_bound;
-                if hits_bound {
-                    self.next_bp = (self.next_bp + 1).min(self.bps.len() - 1);
-                }
-                self.h_abs = h_abs * factor;
-                let big = self.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                if big > opts.divergence_guard {
-                    return Err(Error::Integration {
-                        t: t_new,
-                        failure: Failure::Diverged {
-                            norm: big,
-                            guard: opts.divergence_guard,
-                        },
-                    });
-                }
-                return Ok(true);
-            }
-            self.stats.rejected += 1;
-            rejected = true;
-            h_abs *= (0.9 * norm.powf(-0.2)).max(0.2);
+        Ok(true)
+    }
+
+    /// Counts an attempted step from `t` of size `h_abs`; fails when the size has fallen
+    /// below `min_step` (ten ulps of t) or the attempts exceed `max_steps`.
+    fn count_attempt(&mut self, t: f64, h_abs: f64, min_step: f64) -> Result<()> {
+        if h_abs < min_step {
+            return Err(Error::Integration {
+                t,
+                failure: Failure::StepUnderflow { h: h_abs },
+            });
         }
+        self.attempts += 1;
+        if self.attempts > self.opts.max_steps {
+            return Err(Error::Integration {
+                t,
+                failure: Failure::StepLimit {
+                    steps: self.opts.max_steps,
+                },
+            });
+        }
+        Ok(())
+    }
+
+    /// One trial step from (t, y) of size `h_abs`, cut to end on the next breakpoint `bound`:
+    /// the stages k₁ … k₆, the trial state ŷ (the last stage's argument) in `y_prev`, the
+    /// error estimate e = h Σ Eᵢkᵢ in `err`. Returns its end t_new, its size h = t_new − t,
+    /// whether it ends on `bound`, and the error norm of e.
+    fn trial_step(&mut self, t: f64, h_abs: f64, bound: f64) -> Result<(f64, f64, bool, f64)> {
+        let sys = self.sys;
+        let mut t_new = t + h_abs;
+        let hits_bound = t_new >= bound;
+        if hits_bound {
+            t_new = bound;
+        }
+        let h = t_new - t;
+        // Stages at a breakpoint see the input's left limit.
+        let stage_cap = if hits_bound { bound.next_down() } else { t_new };
+        for s in 1..7 {
+            stage(&mut self.tmp, &self.y, &self.k, s, h);
+            let ts = (t + C[s] * h).min(stage_cap);
+            if s == 6 {
+                self.y_prev.copy_from_slice(&self.tmp);
+            }
+            sys.rhs(ts, &self.tmp, &mut self.k[s])?;
+        }
+        self.stats.nfev += 6;
+        error_estimate(&mut self.err, &self.k, h);
+        let norm = sys.error_norm(&self.err, &self.y, &self.y_prev, &self.opts);
+        Ok((t_new, h, hits_bound, norm))
+    }
+
+    /// Accepts the trial step (t, t_new] of size `h_abs` (its state in `y_prev`): it becomes
+    /// the last step, a breakpoint it ends on is passed, and the next step size is
+    /// h_abs·`factor`. Fails when the new state's largest |yᵢ| exceeds the divergence guard.
+    fn accept(
+        &mut self,
+        t: f64,
+        t_new: f64,
+        hits_bound: bool,
+        h_abs: f64,
+        factor: f64,
+    ) -> Result<()> {
+        self.stats.accepted += 1;
+        self.t_prev = t;
+        self.t = t_new;
+        std::mem::swap(&mut self.y, &mut self.y_prev);
+        self.restart = hits_bound;
+        if hits_bound {
+            self.next_bp = (self.next_bp + 1).min(self.bps.len() - 1);
+        }
+        self.h_abs = h_abs * factor;
+        let big = self.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if big > self.opts.divergence_guard {
+            return Err(Error::Integration {
+                t: t_new,
+                failure: Failure::Diverged {
+                    norm: big,
+                    guard: self.opts.divergence_guard,
+                },
+            });
+        }
+        Ok(())
+    }
+
+    /// The output row of the last step without `t_eval`: its end state, or the state at
+    /// `t_stop` on its continuous extension when a terminal event cut the step there.
+    fn push_step_row(&self, out: &mut Trajectory, t_stop: f64) -> Result<()> {
+        if t_stop < self.t {
+            let start = out.y.len();
+            out.y.resize(start + self.y.len(), 0.0);
+            self.interpolate(t_stop, &mut out.y[start..])?;
+            out.t.push(t_stop);
+        } else {
+            out.t.push(self.t);
+            out.y.extend_from_slice(&self.y);
+        }
+        Ok(())
     }
 
     /// Appends y(tᵢ) for times tᵢ in the last step (t_prev, t] to `out`, time-major.
@@ -1148,6 +1257,20 @@ impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
         out.copy_from_slice(&row);
         Ok(())
     }
+}
+
+/// The step-size factor after a step accepted with error norm `norm` < 1: 0.9·norm^(−1/5),
+/// at most 10 (10 for a zero norm), and at most 1 when the step was rejected before.
+fn step_factor(norm: f64, rejected: bool) -> f64 {
+    let mut factor = if norm == 0.0 {
+        10.0
+    } else {
+        (0.9 * norm.powf(-0.2)).min(10.0)
+    };
+    if rejected {
+        factor = factor.min(1.0);
+    }
+    factor
 }
 
 /// The first step of scipy's `select_initial_step` (Hairer, Nørsett & Wanner, II.4).

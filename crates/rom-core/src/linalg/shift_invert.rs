@@ -28,6 +28,7 @@
 use crate::error::{finite, positive, Error, Result};
 use crate::linalg::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
 use crate::model::{LinearPart, Residual};
+use faer::diag::DiagRef;
 use faer::linalg::matmul::matmul;
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
@@ -604,14 +605,10 @@ fn krylov_schur(
     let n = op.f.n;
     let p = (2 * m + 8).max(48).min(n);
     let keep = (m + (p - m) / 2).min(p - 1).max(m);
-    let zero = C64::new(0.0, 0.0);
     // The basis V in columns 0..len of one n × (p + 1) block: the last one is the residual
     // direction v of Op·V = V G + v gᵀ.
     let mut basis = Mat::<C64>::zeros(n, p + 1);
-    let mut x = start_vector(n);
-    let nx = norm(&x);
-    x.iter_mut().for_each(|v| *v /= nx);
-    basis.col_as_slice_mut(0).copy_from_slice(&x);
+    set_start_vector(&mut basis);
     let mut g = Mat::<C64>::zeros(p, p);
     // Coefficients of the last basis vector in Op·V (the row gᵀ) before the extension.
     let mut row: Vec<C64> = Vec::new();
@@ -619,69 +616,18 @@ fn krylov_schur(
     for restart in 0..restarts {
         // Columns 0..keep hold the kept Ritz vectors after a restart, the residual next.
         let start = if restart == 0 { 0 } else { keep };
-        for (i, r) in row.iter().enumerate() {
-            g[(start, i)] = *r;
-        }
-        let mut beta = 0.0;
-        let mut size = p;
-        for j in start..p {
-            let mut w = basis.col_as_slice(j).to_vec();
-            apply_inverse(op, &mut w)?;
-            let scale = norm(&w);
-            let h = orthogonalise(&basis, j + 1, &mut w);
-            for (i, hi) in h.iter().enumerate() {
-                g[(i, j)] = *hi;
-            }
-            beta = norm(&w);
-            if beta <= 1e-14 * scale {
-                // An invariant subspace: the Ritz pairs of G are exact. As ARPACK does, go
-                // on from a new direction orthogonal to it (G's subdiagonal entry stays 0),
-                // so that repeated eigenvalues, which one start vector cannot resolve, still
-                // give m pairs; stop when the basis spans the whole space.
-                let fresh = (j + 1 < p)
-                    .then(|| fresh_direction(&basis, j + 1, j))
-                    .flatten();
-                beta = 0.0;
-                match fresh {
-                    Some(v) => {
-                        basis.col_as_slice_mut(j + 1).copy_from_slice(&v);
-                        continue;
-                    }
-                    None => {
-                        size = j + 1;
-                        break;
-                    }
-                }
-            }
-            w.iter_mut().for_each(|v| *v /= beta);
-            basis.col_as_slice_mut(j + 1).copy_from_slice(&w);
-            if j + 1 < p {
-                g[(j + 1, j)] = C64::new(beta, 0.0);
-            }
-        }
+        let (beta, size) = arnoldi_extend(op, &mut basis, &mut g, &row, start)?;
         let gs = g.as_ref().submatrix(0, 0, size, size).to_owned();
         let ev = gs.eigen().map_err(|_| Error::EigenFailed)?;
         let (theta, y) = (ev.S(), ev.U());
-        let mut order: Vec<usize> = (0..size).collect();
-        order.sort_by(|&a, &b| theta[b].norm().total_cmp(&theta[a].norm()));
-        let top = theta[order[0]].norm();
-        order.sort_by_key(|&j| !wanted(theta[j]));
+        let (order, top) = ritz_order(theta, wanted);
         if size < m && !want.at_most {
             return Err(Error::NotFound(format!(
                 "the Krylov space became invariant at dimension {size} < {m}"
             )));
         }
-        let ynorm = |j: usize| (0..size).map(|i| y[(i, j)].norm_sqr()).sum::<f64>().sqrt();
-        let converged = |j: usize| {
-            wanted(theta[j]) && beta * y[(size - 1, j)].norm() / ynorm(j) <= opts.tol * top
-        };
-        let ritz = |j: usize| {
-            let yj: Vec<C64> = (0..size).map(|i| y[(i, j)]).collect();
-            let mut v = combine(basis.as_ref(), &yj);
-            let nv = norm(&v);
-            v.iter_mut().for_each(|x| *x /= nv);
-            (theta[j], v)
-        };
+        let converged = |j: usize| wanted(theta[j]) && ritz_residual(y, j, beta) <= opts.tol * top;
+        let ritz = |j: usize| ritz_pair(&basis, theta[j], y, j);
         if size >= m && order[..m].iter().all(|&j| converged(j)) {
             return Ok(order[..m].iter().map(|&j| ritz(j)).collect());
         }
@@ -698,44 +644,160 @@ fn krylov_schur(
                 "the Krylov space became invariant early".into(),
             ));
         }
-        // Restart on the span of the `keep` leading Ritz vectors: V ← VQ in place, a block
-        // of rows at a time, then the residual direction after them.
-        let yk = Mat::<C64>::from_fn(size, keep, |i, c| y[(i, order[c])]);
-        let q = yk.qr().compute_thin_Q();
-        let new_g = q.adjoint() * &gs * &q;
-        let mut block = Mat::<C64>::zeros(RESTART_ROWS.min(n), keep);
-        let mut r0 = 0;
-        while r0 < n {
-            let rows = RESTART_ROWS.min(n - r0);
-            let mut b = block.as_mut().subrows_mut(0, rows);
-            matmul(
-                b.as_mut(),
-                Accum::Replace,
-                basis.as_ref().submatrix(r0, 0, rows, size),
-                q.as_ref(),
-                C64::new(1.0, 0.0),
-                Par::Seq,
-            );
-            basis
-                .as_mut()
-                .submatrix_mut(r0, 0, rows, keep)
-                .copy_from(b.as_ref());
-            r0 += rows;
-        }
-        let residual = basis.col_as_slice(size).to_vec();
-        basis.col_as_slice_mut(keep).copy_from_slice(&residual);
-        row = (0..keep).map(|c| q[(size - 1, c)] * beta).collect();
-        g.fill(zero);
-        for i in 0..keep {
-            for j in 0..keep {
-                g[(i, j)] = new_g[(i, j)];
-            }
-        }
+        row = restart_on_ritz_vectors(&mut basis, &mut g, &gs, y, &order[..keep], beta);
     }
     Err(Error::NotFound(format!(
         "shift-invert Krylov–Schur did not converge {m} eigenpairs in {} restarts",
         opts.max_restarts
     )))
+}
+
+/// Column 0 of `basis` ← x/‖x‖ for the [`start_vector`] x: the first Krylov vector.
+fn set_start_vector(basis: &mut Mat<C64>) {
+    let mut x = start_vector(basis.nrows());
+    let nx = norm(&x);
+    x.iter_mut().for_each(|v| *v /= nx);
+    basis.col_as_slice_mut(0).copy_from_slice(&x);
+}
+
+/// Arnoldi steps extending Op·V = V G + v gᵀ from `start` columns to p (G is p × p): G's
+/// row `start` first takes the row gᵀ kept by a restart; then for j = start..p,
+/// w = Op vⱼ, G[0..=j, j] = Vᴴw ([`orthogonalise`]), β = ‖w − VVᴴw‖, vⱼ₊₁ = w/β and
+/// G[j + 1, j] = β. If β ≤ 10⁻¹⁴‖Op vⱼ‖ the space is invariant: β = 0 (G's subdiagonal
+/// entry stays 0) and the process goes on from a [`fresh_direction`], or stops when none is
+/// left. Returns the last β (the residual gᵀ = β e_sᵀ) and the dimension s reached.
+fn arnoldi_extend(
+    op: &Inverse<'_>,
+    basis: &mut Mat<C64>,
+    g: &mut Mat<C64>,
+    row: &[C64],
+    start: usize,
+) -> Result<(f64, usize)> {
+    let p = g.nrows();
+    for (i, r) in row.iter().enumerate() {
+        g[(start, i)] = *r;
+    }
+    let mut beta = 0.0;
+    let mut size = p;
+    for j in start..p {
+        let mut w = basis.col_as_slice(j).to_vec();
+        apply_inverse(op, &mut w)?;
+        let scale = norm(&w);
+        let h = orthogonalise(basis, j + 1, &mut w);
+        for (i, hi) in h.iter().enumerate() {
+            g[(i, j)] = *hi;
+        }
+        beta = norm(&w);
+        if beta <= 1e-14 * scale {
+            // An invariant subspace: the Ritz pairs of G are exact. As ARPACK does, go
+            // on from a new direction orthogonal to it (G's subdiagonal entry stays 0),
+            // so that repeated eigenvalues, which one start vector cannot resolve, still
+            // give m pairs; stop when the basis spans the whole space.
+            let fresh = (j + 1 < p)
+                .then(|| fresh_direction(basis, j + 1, j))
+                .flatten();
+            beta = 0.0;
+            match fresh {
+                Some(v) => {
+                    basis.col_as_slice_mut(j + 1).copy_from_slice(&v);
+                    continue;
+                }
+                None => {
+                    size = j + 1;
+                    break;
+                }
+            }
+        }
+        w.iter_mut().for_each(|v| *v /= beta);
+        basis.col_as_slice_mut(j + 1).copy_from_slice(&w);
+        if j + 1 < p {
+            g[(j + 1, j)] = C64::new(beta, 0.0);
+        }
+    }
+    Ok((beta, size))
+}
+
+/// The indices of the Ritz values θ: by decreasing |θ|, then (a stable sort) the wanted ones
+/// first; and top = max |θ|, the scale of the convergence test.
+fn ritz_order(theta: DiagRef<'_, C64>, wanted: &dyn Fn(C64) -> bool) -> (Vec<usize>, f64) {
+    let mut order: Vec<usize> = (0..theta.dim()).collect();
+    order.sort_by(|&a, &b| theta[b].norm().total_cmp(&theta[a].norm()));
+    let top = theta[order[0]].norm();
+    order.sort_by_key(|&j| !wanted(theta[j]));
+    (order, top)
+}
+
+/// The residual ‖Op·Vy − θVy‖/‖y‖ = β|yₛ|/‖y‖ of the Ritz pair from column `j` y of `y`
+/// (s × s), for the residual gᵀ = β e_sᵀ.
+fn ritz_residual(y: MatRef<'_, C64>, j: usize, beta: f64) -> f64 {
+    let size = y.nrows();
+    let ynorm = (0..size).map(|i| y[(i, j)].norm_sqr()).sum::<f64>().sqrt();
+    beta * y[(size - 1, j)].norm() / ynorm
+}
+
+/// The Ritz pair (θ, Vy/‖Vy‖) for the eigenvalue `theta` and column `j` y of `y`.
+fn ritz_pair(basis: &Mat<C64>, theta: C64, y: MatRef<'_, C64>, j: usize) -> (C64, Vec<C64>) {
+    let yj: Vec<C64> = (0..y.nrows()).map(|i| y[(i, j)]).collect();
+    let mut v = combine(basis.as_ref(), &yj);
+    let nv = norm(&v);
+    v.iter_mut().for_each(|x| *x /= nv);
+    (theta, v)
+}
+
+/// The restart: the decomposition of dimension s cut to the span of the Ritz vectors V yᵢ,
+/// i ∈ `kept` (k of them). With Q (s × k) the orthonormal factor of the thin QR of those
+/// yᵢ: V ← VQ ([`rotate_basis`]), the residual direction v moves to column k, G ← QᴴGQ
+/// (`gs`: G's leading s × s part, the rest of G zeroed), and the returned row is
+/// gᵀQ = β·(row s − 1 of Q). Exact, since the span of the yᵢ is G-invariant.
+fn restart_on_ritz_vectors(
+    basis: &mut Mat<C64>,
+    g: &mut Mat<C64>,
+    gs: &Mat<C64>,
+    y: MatRef<'_, C64>,
+    kept: &[usize],
+    beta: f64,
+) -> Vec<C64> {
+    let (size, keep) = (gs.nrows(), kept.len());
+    let yk = Mat::<C64>::from_fn(size, keep, |i, c| y[(i, kept[c])]);
+    let q = yk.qr().compute_thin_Q();
+    let new_g = q.adjoint() * gs * &q;
+    rotate_basis(basis, q.as_ref(), size);
+    let residual = basis.col_as_slice(size).to_vec();
+    basis.col_as_slice_mut(keep).copy_from_slice(&residual);
+    let row = (0..keep).map(|c| q[(size - 1, c)] * beta).collect();
+    g.fill(C64::new(0.0, 0.0));
+    for i in 0..keep {
+        for j in 0..keep {
+            g[(i, j)] = new_g[(i, j)];
+        }
+    }
+    row
+}
+
+/// V ← VQ in place for the first `size` columns V of `basis` and Q (size × k): the first k
+/// columns become VQ, computed a block of [`RESTART_ROWS`] rows at a time (one buffer of
+/// that many rows instead of a second basis).
+fn rotate_basis(basis: &mut Mat<C64>, q: MatRef<'_, C64>, size: usize) {
+    let (n, keep) = (basis.nrows(), q.ncols());
+    let mut block = Mat::<C64>::zeros(RESTART_ROWS.min(n), keep);
+    let mut r0 = 0;
+    while r0 < n {
+        let rows = RESTART_ROWS.min(n - r0);
+        let mut b = block.as_mut().subrows_mut(0, rows);
+        matmul(
+            b.as_mut(),
+            Accum::Replace,
+            basis.as_ref().submatrix(r0, 0, rows, size),
+            q,
+            C64::new(1.0, 0.0),
+            Par::Seq,
+        );
+        basis
+            .as_mut()
+            .submatrix_mut(r0, 0, rows, keep)
+            .copy_from(b.as_ref());
+        r0 += rows;
+    }
 }
 
 /// `Ok` for a number of eigenpairs `k` in 1..=n.
@@ -1670,46 +1732,25 @@ fn march<M: Residual + ?Sized>(
     let mut reach = 0.05 * (u_hi - u_lo);
     // `previous`: the last ū's linear part, whose analysis the next ū's factorisations reuse.
     let mut stalls = Stalls::default();
-    let at = |u: f64, previous: &Option<Linear>| -> Result<Linear> {
-        let a = linear(model, u)?;
-        if let Some(p) = previous {
-            a.share_analysis(p);
-        }
-        a.analyse()?;
-        Ok(a)
-    };
     for _ in 0..opts.max_newton {
         let u = modes[c].u;
-        let pairs: Vec<(&[C64], &[C64])> = modes
-            .iter()
-            .map(|m| (m.phi.as_slice(), m.psi.as_slice()))
-            .collect();
-        let derivs = crate::linalg::eigen::eigenvalue_derivatives(model, u, &pairs)?;
+        let derivs = mode_slopes(model, u, &modes)?;
         let newton = u - modes[c].lambda.re / derivs[c].re;
         let interval = bracket.interval();
         let mut next = next_u(u, newton, interval, up, reach, range);
+        // Inside the bracket the critical mode alone, before it every mode.
         let followed: Vec<Tracked> = if interval.is_some() {
-            // Inside the bracket: the critical mode only, halving the step towards ū
-            // while the mode is lost (a long Newton or bisection step past a strongly
-            // curved branch).
-            loop {
-                let a = at(next, &previous)?;
-                let f = follow(&a, &modes[c], derivs[c], next, opts)?;
-                previous = Some(a);
-                if f.is_some() || (next - u).abs() <= 1e-6 * (u_hi - u_lo) {
-                    break f.into_iter().collect();
-                }
-                next = u + 0.5 * (next - u);
-            }
+            follow_critical(
+                model,
+                &modes[c],
+                derivs[c],
+                &mut next,
+                &mut previous,
+                range,
+                opts,
+            )?
         } else {
-            let a = at(next, &previous)?;
-            let v: Vec<Option<Tracked>> = modes
-                .par_iter()
-                .zip(&derivs)
-                .map(|(m, d)| follow(&a, m, *d, next, opts))
-                .collect::<Result<_>>()?;
-            previous = Some(a);
-            v.into_iter().flatten().collect()
+            follow_each(model, &modes, &derivs, next, &mut previous, opts)?
         };
         if followed.is_empty() {
             if interval.is_none() && (next - u).abs() > 1e-6 * (u_hi - u_lo) {
@@ -1726,12 +1767,7 @@ fn march<M: Residual + ?Sized>(
         bracket.record(next, l.re);
         if interval.is_none() {
             reach *= 2.0;
-            let at_end = if up { next >= u_hi } else { next <= u_lo };
-            if at_end && bracket.interval().is_none() {
-                return Err(Error::NotFound(format!(
-                    "no flutter point in [{u_lo}, {u_hi}]: the critical eigenvalue is {l:.6} at u = {next}"
-                )));
-            }
+            check_range_end(&bracket, up, next, range, l)?;
         }
         let width = bracket.width();
         if width.is_finite() {
@@ -1739,25 +1775,129 @@ fn march<M: Residual + ?Sized>(
                 return Ok(best);
             }
         }
-        if (next - u).abs() <= opts.u_tol * next.abs() || width <= opts.u_tol * next.abs() {
-            // Newton may converge from one side: a zero of Re λ to rounding is a crossing.
-            if width.is_infinite() && l.re.abs() > 1e-10 * l.norm() {
-                return Err(Error::NotFound(format!(
-                    "Re λ has a minimum {:.3e} without crossing zero near u = {next}",
-                    l.re
-                )));
-            }
-            return Ok(Flutter {
-                u: next,
-                frequency: l.im,
-                lambda: l,
-            });
+        if let Some(flutter) = converged_flutter(u, next, l, width, opts)? {
+            return Ok(flutter);
         }
     }
     Err(Error::NotFound(format!(
         "the flutter point did not converge in {} Newton steps",
         opts.max_newton
     )))
+}
+
+/// The linear part A(ū) at `u`, taking over the sparsity analysis of `previous` (the last
+/// ū's, [`Linear::share_analysis`]) and analysed.
+fn linear_at<M: Residual + ?Sized>(model: &M, u: f64, previous: Option<&Linear>) -> Result<Linear> {
+    let a = linear(model, u)?;
+    if let Some(p) = previous {
+        a.share_analysis(p);
+    }
+    a.analyse()?;
+    Ok(a)
+}
+
+/// The derivatives dλ/dū at `u` of the eigenvalues of `modes` from their right and left
+/// eigenvectors (φ, ψ), one batch of residuals for all of them.
+fn mode_slopes<M: Residual + ?Sized>(model: &M, u: f64, modes: &[Tracked]) -> Result<Vec<C64>> {
+    let pairs: Vec<(&[C64], &[C64])> = modes
+        .iter()
+        .map(|m| (m.phi.as_slice(), m.psi.as_slice()))
+        .collect();
+    crate::linalg::eigen::eigenvalue_derivatives(model, u, &pairs)
+}
+
+/// A step of the march inside the bracket: the critical mode `mode` (dλ/dū = `slope`) alone
+/// followed from its ū to `next`, the step halved towards ū (next ← ū + ½(next − ū)) while
+/// the mode is lost (a long Newton or bisection step past a strongly curved branch), down
+/// to 10⁻⁶ of the range. Returns the followed mode (empty if lost); `next` becomes the ū
+/// last tried and `previous` the last linear part formed.
+fn follow_critical<M: Residual + ?Sized>(
+    model: &M,
+    mode: &Tracked,
+    slope: C64,
+    next: &mut f64,
+    previous: &mut Option<Linear>,
+    (u_lo, u_hi): (f64, f64),
+    opts: &ShiftInvertOptions,
+) -> Result<Vec<Tracked>> {
+    let u = mode.u;
+    loop {
+        let a = linear_at(model, *next, previous.as_ref())?;
+        let f = follow(&a, mode, slope, *next, opts)?;
+        *previous = Some(a);
+        if f.is_some() || (*next - u).abs() <= 1e-6 * (u_hi - u_lo) {
+            return Ok(f.into_iter().collect());
+        }
+        *next = u + 0.5 * (*next - u);
+    }
+}
+
+/// Before a bracket, after the step to `next` with the critical eigenvalue `l` there: an
+/// error once the march has reached the end of `range` it moves towards (ū_hi when `up`)
+/// with Re λ still of one sign (no bracket yet).
+fn check_range_end(
+    bracket: &Bracket,
+    up: bool,
+    next: f64,
+    (u_lo, u_hi): (f64, f64),
+    l: C64,
+) -> Result<()> {
+    let at_end = if up { next >= u_hi } else { next <= u_lo };
+    if at_end && bracket.interval().is_none() {
+        return Err(Error::NotFound(format!(
+            "no flutter point in [{u_lo}, {u_hi}]: the critical eigenvalue is {l:.6} at u = {next}"
+        )));
+    }
+    Ok(())
+}
+
+/// A step of the march before a bracket: every mode of `modes` (dλ/dū in `slopes`)
+/// followed to `next` in parallel with one linear part there, which becomes `previous`;
+/// the modes not lost.
+fn follow_each<M: Residual + ?Sized>(
+    model: &M,
+    modes: &[Tracked],
+    slopes: &[C64],
+    next: f64,
+    previous: &mut Option<Linear>,
+    opts: &ShiftInvertOptions,
+) -> Result<Vec<Tracked>> {
+    let a = linear_at(model, next, previous.as_ref())?;
+    let v: Vec<Option<Tracked>> = modes
+        .par_iter()
+        .zip(slopes)
+        .map(|(m, d)| follow(&a, m, *d, next, opts))
+        .collect::<Result<_>>()?;
+    *previous = Some(a);
+    Ok(v.into_iter().flatten().collect())
+}
+
+/// The march's convergence test after the step from `u` to `next` with the critical
+/// eigenvalue `l` there: converged when |next − u| ≤ `u_tol`·|next| or the bracket's
+/// `width` ≤ `u_tol`·|next|; without a bracket (infinite width) only if |Re λ| ≤ 10⁻¹⁰|λ|,
+/// else an error (a minimum of Re λ). `None` while not converged.
+fn converged_flutter(
+    u: f64,
+    next: f64,
+    l: C64,
+    width: f64,
+    opts: &ShiftInvertOptions,
+) -> Result<Option<Flutter>> {
+    if (next - u).abs() <= opts.u_tol * next.abs() || width <= opts.u_tol * next.abs() {
+        // Newton may converge from one side: a zero of Re λ to rounding is a crossing.
+        if width.is_infinite() && l.re.abs() > 1e-10 * l.norm() {
+            return Err(Error::NotFound(format!(
+                "Re λ has a minimum {:.3e} without crossing zero near u = {next}",
+                l.re
+            )));
+        }
+        return Ok(Some(Flutter {
+            u: next,
+            frequency: l.im,
+            lambda: l,
+        }));
+    }
+    Ok(None)
 }
 
 /// The modes of `start` (eigenpairs at `us[0]`, each with Im λ > 0) followed over `us`: one row of
@@ -1812,16 +1952,8 @@ fn follow_all<M: Residual + ?Sized>(
     opts: &ShiftInvertOptions,
 ) -> Result<Vec<Tracked>> {
     let from = modes.first().map_or(u, |m| m.u);
-    let pairs: Vec<(&[C64], &[C64])> = modes
-        .iter()
-        .map(|m| (m.phi.as_slice(), m.psi.as_slice()))
-        .collect();
-    let slopes = crate::linalg::eigen::eigenvalue_derivatives(model, from, &pairs)?;
-    let a = linear(model, u)?;
-    if let Some(p) = previous.as_ref() {
-        a.share_analysis(p);
-    }
-    a.analyse()?;
+    let slopes = mode_slopes(model, from, &modes)?;
+    let a = linear_at(model, u, previous.as_ref())?;
     let followed: Vec<Option<Tracked>> = modes
         .par_iter()
         .zip(slopes.par_iter())

@@ -58,7 +58,7 @@ use crate::error::{Error, Result};
 use crate::model::Output;
 use crate::rom::poly::ReducedPoly;
 use crate::rom::tensor::FdOptions;
-use crate::rom::{gram_matrix, term_counts, Forcing, Method, Modes, Provenance, Rom};
+use crate::rom::{Forcing, Method, Modes, Parts, Provenance, Rom};
 use num_complex::Complex64 as C64;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -946,34 +946,27 @@ fn parse(ar: Archive) -> Result<Rom> {
         )));
     }
     let residual_evals = meta.int("residual_evals")?;
-    let term_counts = term_counts(&poly, order);
-    let gram = gram_matrix(&modes.phi);
-    Ok(Rom {
+    Ok(Rom::from_parts(Parts {
         u0,
         order,
         param_order,
-        eigenvalues: modes.eigenvalues,
-        real,
+        modes,
         coords,
-        phi: modes.phi,
-        psi: modes.psi,
         poly,
         gust_input,
         forcing,
         residual_evals,
         fd_error,
-        term_counts,
         method,
         state_names,
         outputs,
         positive_u,
-        gram,
         provenance: Provenance {
             model: meta.text("model")?,
             parameter: meta.text("parameter")?,
             version: meta.text("lcorom_version")?,
         },
-    })
+    }))
 }
 
 /// The eigenvalues with their right and left vectors (checked as at a build), which modes

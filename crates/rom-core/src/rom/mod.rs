@@ -647,6 +647,25 @@ pub struct Rom {
     pub provenance: Provenance,
 }
 
+/// The stored parts of a [`Rom`], from which [`Rom::from_parts`] derives the rest.
+pub(crate) struct Parts {
+    pub u0: f64,
+    pub order: usize,
+    pub param_order: usize,
+    pub modes: Modes,
+    pub coords: Vec<(usize, C64)>,
+    pub poly: ReducedPoly,
+    pub gust_input: Vec<C64>,
+    pub forcing: Vec<Forcing>,
+    pub residual_evals: usize,
+    pub fd_error: Option<Vec<Vec<f64>>>,
+    pub method: Method,
+    pub state_names: Vec<String>,
+    pub outputs: Vec<Output>,
+    pub positive_u: bool,
+    pub provenance: Provenance,
+}
+
 /// G = BᵀB for the reconstruction w = B s, s = (Re z, Im z): columns b_j = 2 Re φ_j and
 /// b_{m+j} = −2 Im φ_j (row-major 2m × 2m).
 pub(crate) fn gram_matrix(phi: &[Vec<C64>]) -> Vec<f64> {
@@ -1045,7 +1064,6 @@ impl Rom {
         let m = modes.len();
         let (order, param_order) = (tc.order, tc.param_order);
         let poly = ReducedPoly::from_terms(m, param_order, terms)?;
-        let term_counts = term_counts(&poly, order);
         let psi = &modes.psi;
         let forcing = model
             .initial_forcing()
@@ -1069,34 +1087,58 @@ impl Rom {
                 ),
             ));
         }
-        let real = modes.real();
-        let gram = gram_matrix(&modes.phi);
-        Ok(Rom {
+        Ok(Rom::from_parts(Parts {
             u0,
             order,
             param_order,
-            eigenvalues: modes.eigenvalues,
-            real,
+            modes,
             coords,
-            phi: modes.phi,
-            psi: modes.psi,
             poly,
             gust_input,
             forcing,
             residual_evals,
             fd_error,
-            term_counts,
             method,
             state_names: model.state_names(),
             outputs,
             positive_u: model.positive_u(),
-            gram,
             provenance: Provenance {
                 model: model.description(),
                 parameter: model.parameter_name(),
                 version: env!("CARGO_PKG_VERSION").to_string(),
             },
-        })
+        }))
+    }
+
+    /// The model of its stored parts, with the fields that follow from them (which modes
+    /// are real, the term counts, the Gram matrix): the one place a `Rom` is assembled,
+    /// whether built or loaded.
+    pub(crate) fn from_parts(p: Parts) -> Rom {
+        let real = p.modes.real();
+        let term_counts = term_counts(&p.poly, p.order);
+        let gram = gram_matrix(&p.modes.phi);
+        Rom {
+            u0: p.u0,
+            order: p.order,
+            param_order: p.param_order,
+            eigenvalues: p.modes.eigenvalues,
+            real,
+            coords: p.coords,
+            phi: p.modes.phi,
+            psi: p.modes.psi,
+            poly: p.poly,
+            gust_input: p.gust_input,
+            forcing: p.forcing,
+            residual_evals: p.residual_evals,
+            fd_error: p.fd_error,
+            term_counts,
+            method: p.method,
+            state_names: p.state_names,
+            outputs: p.outputs,
+            positive_u: p.positive_u,
+            gram,
+            provenance: p.provenance,
+        }
     }
 
     /// The modal weights c·φ_j of a linear output y = c·w, so that y = 2 Re Σ_j c_j z_j.
