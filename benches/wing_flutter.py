@@ -2,9 +2,11 @@
 
 Run: .venv/bin/python benches/wing_flutter.py [N ...]   (default N = 64 500 1000 3000 10000)
 Prints N, n, U_F (m/s), omega_F (rad/s), Re lambda at U_F, the time of Wing.flutter() over its
-default range, the three lowest natural frequencies and their time.
+default range with the process's peak memory after it (run one N per process for that N's
+own peak), the three lowest natural frequencies and their time.
 """
 
+import resource
 import sys
 import time
 
@@ -17,11 +19,13 @@ def main(ns):
         t = time.perf_counter()
         f = w.flutter()
         dt = time.perf_counter() - t
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         t = time.perf_counter()
         om = w.natural_frequencies(3)
         dn = time.perf_counter() - t
         print(
             f"{n_el} {w.n} {f.u:.6f} {f.frequency:.6f} {f.eigenvalue.real:.2e} {dt:.2f} s"
+            f" peak {peak:.0f} MB"
             f"  natural {om} {dn:.2f} s",
             flush=True,
         )

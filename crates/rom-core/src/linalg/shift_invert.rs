@@ -29,8 +29,10 @@ use crate::error::{finite, positive, Error, Result};
 use crate::linalg::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
 use crate::model::{LinearPart, Residual};
 use faer::diag::DiagRef;
+use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
 use faer::linalg::solvers::SolveCore;
+use faer::sparse::linalg::lu::{self as sparse_lu, LuRef, NumericLu};
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
@@ -113,7 +115,7 @@ struct Shape {
     pattern: SymbolicSparseColMat<usize>,
     a_pos: Vec<usize>,
     e_pos: Vec<usize>,
-    analysis: SymbolicLu<usize>,
+    analysis: Arc<sparse_lu::SymbolicLu<usize>>,
 }
 
 impl Linear {
@@ -286,8 +288,7 @@ pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
 /// descriptor pair (A = E⁻¹Â) it factorises Â − σE and applies E around the solves.
 #[derive(Debug, Clone)]
 pub struct ShiftedLu {
-    lu: Lu<usize, C64>,
-    symbolic: SymbolicLu<usize>,
+    lu: Factors,
     /// Â − σE, and the positions of E's entries in its values with their values.
     shifted: SparseColMat<usize, C64>,
     shift_entries: Vec<(usize, f64)>,
@@ -339,13 +340,13 @@ impl Shape {
         };
         let a_pos = a_entries.into_iter().map(at).collect();
         let e_pos = e_entries.iter().map(|&(i, j, _)| at((i, j))).collect();
-        let analysis = SymbolicLu::try_new(pattern.as_ref())
+        let analysis = sparse_lu::factorize_symbolic_lu(pattern.as_ref(), Default::default())
             .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
         Ok(Shape {
             pattern,
             a_pos,
             e_pos,
-            analysis,
+            analysis: Arc::new(analysis),
         })
     }
 }
@@ -397,12 +398,11 @@ impl ShiftedLu {
             .map(|(p, &(_, _, v))| (*p, v))
             .collect();
         debug_assert_eq!(s.compute_nnz(), shape.a_pos.len());
-        let symbolic = shape.analysis.clone();
-        let lu = Lu::try_new_with_symbolic(symbolic.clone(), shifted.as_ref())
+        let mut lu = Factors::new(shape.analysis.clone());
+        lu.factorise(shifted.as_ref())
             .map_err(|_| singular(sigma))?;
         let f = ShiftedLu {
             lu,
-            symbolic,
             shifted,
             shift_entries,
             e: e.cloned(),
@@ -423,9 +423,19 @@ impl ShiftedLu {
             val[p] += d * v;
         }
         self.sigma = sigma;
-        self.lu = Lu::try_new_with_symbolic(self.symbolic.clone(), self.shifted.as_ref())
+        self.lu
+            .factorise(self.shifted.as_ref())
             .map_err(|_| singular(sigma))?;
         self.check()
+    }
+
+    /// The factors of Â − σE; an error after a failed refactorisation.
+    fn factors(&self) -> Result<&Factors> {
+        if self.lu.factorised {
+            Ok(&self.lu)
+        } else {
+            Err(singular(self.sigma))
+        }
     }
 
     /// A zero pivot shows as a non-finite solution.
@@ -445,14 +455,14 @@ impl ShiftedLu {
             let t = x.to_vec();
             apply((**e).as_ref(), &t, x);
         }
-        self.lu
+        self.factors()?
             .solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(x, self.n, 1));
         check_solution(x, self.sigma)
     }
 
     /// x ← (A − σI)⁻ᴴ x = (Aᴴ − σ̄I)⁻¹ x (= Eᵀ(Â − σE)⁻ᴴ x).
     pub fn solve_adjoint(&self, x: &mut [C64]) -> Result<()> {
-        self.lu.solve_transpose_in_place_with_conj(
+        self.factors()?.solve_transpose_in_place_with_conj(
             Conj::Yes,
             MatMut::from_column_major_slice_mut(x, self.n, 1),
         );
@@ -461,6 +471,78 @@ impl ShiftedLu {
             apply_transpose((**e).as_ref(), &t, x);
         }
         check_solution(x, self.sigma)
+    }
+}
+
+/// A sparse LU of Â − σE: the symbolic analysis (shared by every shift) and the numeric
+/// factors, whose storage a refactorisation at another shift reuses, so that it neither
+/// grows the factors' vectors again nor holds two factorisations at once.
+#[derive(Debug, Clone)]
+struct Factors {
+    symbolic: Arc<sparse_lu::SymbolicLu<usize>>,
+    numeric: NumericLu<usize, C64>,
+    /// Whether `numeric` holds the factors of the last matrix given (false after a failure).
+    factorised: bool,
+}
+
+impl Factors {
+    fn new(symbolic: Arc<sparse_lu::SymbolicLu<usize>>) -> Self {
+        Factors {
+            symbolic,
+            numeric: NumericLu::new(),
+            factorised: false,
+        }
+    }
+
+    /// The numeric factorisation of `a` (the analysed pattern) into the kept storage.
+    fn factorise(&mut self, a: SparseColMatRef<'_, usize, C64>) -> std::result::Result<(), ()> {
+        self.factorised = false;
+        let par = faer::get_global_parallelism();
+        let scratch = self
+            .symbolic
+            .factorize_numeric_lu_scratch::<C64>(par, Default::default());
+        let mut buffer = MemBuffer::try_new(scratch).map_err(|_| ())?;
+        self.symbolic
+            .factorize_numeric_lu(
+                &mut self.numeric,
+                a,
+                par,
+                MemStack::new(&mut buffer),
+                Default::default(),
+            )
+            .map_err(|_| ())?;
+        self.factorised = true;
+        Ok(())
+    }
+
+    fn lu(&self) -> LuRef<'_, usize, C64> {
+        LuRef::new_unchecked(&self.symbolic, &self.numeric)
+    }
+
+    /// x ← (Â − σE)⁻¹ x, or its conjugate.
+    fn solve_in_place_with_conj(&self, conj: Conj, x: MatMut<'_, C64>) {
+        let par = faer::get_global_parallelism();
+        let scratch = self.symbolic.solve_in_place_scratch::<C64>(x.ncols(), par);
+        self.lu().solve_in_place_with_conj(
+            conj,
+            x,
+            par,
+            MemStack::new(&mut MemBuffer::new(scratch)),
+        );
+    }
+
+    /// x ← (Â − σE)⁻ᵀ x, or its conjugate.
+    fn solve_transpose_in_place_with_conj(&self, conj: Conj, x: MatMut<'_, C64>) {
+        let par = faer::get_global_parallelism();
+        let scratch = self
+            .symbolic
+            .solve_transpose_in_place_scratch::<C64>(x.ncols(), par);
+        self.lu().solve_transpose_in_place_with_conj(
+            conj,
+            x,
+            par,
+            MemStack::new(&mut MemBuffer::new(scratch)),
+        );
     }
 }
 
