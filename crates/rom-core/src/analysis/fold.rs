@@ -17,8 +17,8 @@
 //! unknown's scale.
 
 use crate::analysis::orbit::{
-    bordered, correct_counted, floquet, is_convergence_failure, shoot, solve, Constraint, Family,
-    Orbit, OrbitOptions, Section, Shot,
+    bordered, correct_counted, floquet, is_convergence_failure, norm, shoot, solve, Constraint,
+    Family, Orbit, OrbitOptions, Section, Shot,
 };
 use crate::error::{finite_vector, Error, Result};
 use crate::model::Control;
@@ -266,8 +266,4 @@ fn converged(x: &[f64], shot: Shot, floor: f64) -> Result<CycleFold> {
         },
         shots: 0,
     })
-}
-
-fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }

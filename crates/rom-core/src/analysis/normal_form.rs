@@ -65,7 +65,7 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::linalg::eigen::{self, ModeSelector};
+use crate::linalg::eigen::{self, dot_h, ModeSelector};
 use crate::linalg::jacobian::jacobian;
 use crate::model::{residual_checked, Residual, Theta};
 use crate::rom::Rom;
@@ -274,10 +274,6 @@ fn factorial(k: usize) -> f64 {
 
 fn max_norm(v: &[C64]) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.norm()))
-}
-
-fn dot_h(a: &[C64], b: &[C64]) -> C64 {
-    a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
 }
 
 fn conj(v: &[C64]) -> Vec<C64> {

@@ -682,7 +682,8 @@ pub struct Orbit {
     pub iterations: usize,
 }
 
-fn norm(v: &[f64]) -> f64 {
+/// The Euclidean norm ‖v‖₂.
+pub(crate) fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 

@@ -57,7 +57,7 @@
 //! ```
 
 use crate::analysis::lco::{self, AmplitudeOptions, Status};
-use crate::analysis::orbit::{self, Family, Member, OrbitOptions, RomFamily};
+use crate::analysis::orbit::{self, norm, Family, Member, OrbitOptions, RomFamily};
 use crate::error::{Error, Result};
 use crate::integrate::ode::{OdeSystem, Problem};
 use crate::model::{Control, Output, Residual, Theta};
@@ -407,10 +407,6 @@ impl OdeSystem for Forced<'_> {
         dzeta.iter_mut().zip(&g).for_each(|(a, b)| *a += b);
         Ok(())
     }
-}
-
-fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
 /// Checks `rom` against its full-order `model` at `u` (see the module docs), judging the

@@ -510,7 +510,7 @@ impl Modes {
                 } else {
                     1.0
                 };
-                let d = dot_hc(&psi[i], &phi[j]);
+                let d = eigen::dot_h(&psi[i], &phi[j]);
                 if (d - expect).norm() > scale.max(BIORTHONORMAL_TOL * expect) {
                     return Err(Error::invalid(
                         "left",
@@ -521,7 +521,7 @@ impl Modes {
                 }
                 let real_self = i == j && eigenvalues[j].im == 0.0;
                 let conj: Vec<C64> = phi[j].iter().map(|x| x.conj()).collect();
-                let dc = dot_hc(&psi[i], &conj);
+                let dc = eigen::dot_h(&psi[i], &conj);
                 if !real_self && dc.norm() > scale {
                     return Err(Error::invalid(
                         "left",
@@ -568,10 +568,6 @@ impl Modes {
                 .collect(),
         )
     }
-}
-
-fn dot_hc(a: &[C64], b: &[C64]) -> C64 {
-    a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
 }
 
 /// Where a reduced model came from: what a ROM file records besides the model itself.
