@@ -654,3 +654,64 @@ fn a_cancelled_model_stops_the_flutter_search_and_the_trace() {
     let plain = rom_core::stability::flutter(&w, None, None).unwrap();
     assert_eq!((free.u, free.frequency), (plain.u, plain.frequency));
 }
+
+/// A factorisation whose shift is moved (`reshift`, which refactorises into the storage of
+/// the previous factors) solves the pencil at the new shift: y = (A − σI)⁻¹x =
+/// (Â − σE)⁻¹Ex by its residual ‖(Â − σE)y − Ex‖, the adjoint z = (A − σI)⁻ᴴx by the
+/// duality zᴴx = xᴴy, on the wing's descriptor pair after moving the shift there and back;
+/// both agree with a fresh factorisation at σ (`Linear::shifted`) to the rounding of the
+/// shifted matrix (the moved one differs from the fresh one in the last bits of its entries).
+#[test]
+fn a_moved_shift_solves_the_pencil_at_the_new_shift() {
+    let w = goland(20);
+    let u = 120.0;
+    let a = shift_invert::linear(&w, u).unwrap();
+    let (e, ahat) = w.descriptor(u);
+    let n = w.dim();
+    let x: Vec<C64> = (0..n)
+        .map(|i| C64::new((i as f64 * 0.37).sin(), (i as f64 * 0.11).cos()))
+        .collect();
+    // M v for a sparse real M.
+    let times = |m: &rom_core::faer::sparse::SparseColMat<usize, f64>, v: &[C64]| {
+        let mut out = vec![C64::new(0.0, 0.0); n];
+        for j in 0..n {
+            for (i, mij) in m.row_idx_of_col(j).zip(m.val_of_col(j)) {
+                out[i] += mij * v[j];
+            }
+        }
+        out
+    };
+    let norm = |v: &[C64]| v.iter().map(|c| c.norm_sqr()).sum::<f64>().sqrt();
+    let residuals = |f: &shift_invert::ShiftedLu, sigma: C64| {
+        let (mut y, mut z) = (x.clone(), x.clone());
+        f.solve(&mut y).unwrap();
+        f.solve_adjoint(&mut z).unwrap();
+        let (ay, ey, ex) = (times(&ahat, &y), times(&e, &y), times(&e, &x));
+        let r1: Vec<C64> = (0..n).map(|i| ay[i] - sigma * ey[i] - ex[i]).collect();
+        let dot = |a: &[C64], b: &[C64]| a.iter().zip(b).map(|(p, q)| p.conj() * q).sum::<C64>();
+        let (zx, xy) = (dot(&z, &x), dot(&x, &y));
+        (norm(&r1) / norm(&ex), (zx - xy).norm() / xy.norm(), y, z)
+    };
+    let (s1, s2) = (C64::new(-1.0, 70.0), C64::new(-0.5, 190.0));
+    let mut moved = a.shifted(s1).unwrap();
+    for sigma in [s2, s1, s2] {
+        moved.reshift(sigma).unwrap();
+        assert_eq!(moved.sigma(), sigma);
+        let (r1, r2, y, z) = residuals(&moved, sigma);
+        let (_, _, yf, zf) = residuals(&a.shifted(sigma).unwrap(), sigma);
+        let gap = |a: &[C64], b: &[C64]| {
+            let d: Vec<C64> = a.iter().zip(b).map(|(p, q)| p - q).collect();
+            norm(&d) / norm(b)
+        };
+        println!(
+            "σ = {sigma}: residuals {r1:.1e} / {r2:.1e}, from a fresh factorisation {:.1e} / {:.1e}",
+            gap(&y, &yf),
+            gap(&z, &zf)
+        );
+        assert!(
+            r1 < 1e-10 && r2 < 1e-10,
+            "σ = {sigma}: residuals {r1:e} / {r2:e}"
+        );
+        assert!(gap(&y, &yf) < 1e-8 && gap(&z, &zf) < 1e-8, "σ = {sigma}");
+    }
+}
