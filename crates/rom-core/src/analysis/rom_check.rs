@@ -37,7 +37,10 @@
 //! it can be several times too small. (Neither the fixed-point iteration of the slaved
 //! response with J(t), nor a GMRES solve of the coupled Newton step preconditioned by
 //! these two solves, improved on the sweep in trials on the aerofoil: the first diverges,
-//! the second was further off for the supercritical cases.)
+//! the second was further off for the supercritical cases. Nor did an Anderson-accelerated
+//! iteration of e_⊥ = (d/dt − A)⁻¹[(I − P)R(W_r + e_⊥) − Ae_⊥] with the reduced orbit held
+//! fixed: for the critical pair alone it does not converge in 10 sweeps, and its estimates
+//! are worse on both aerofoils, of the wrong sign from 1.1 U_F.)
 //!
 //! ```
 //! use rom_core::prelude::*;
