@@ -160,6 +160,29 @@ def test_the_aerofoils_bautin_point_in_beta3_is_at_zero_with_l2_from_beta5():
     assert fb.criticality[0] == "subcritical" and fb.criticality[-1] == "supercritical"
 
 
+
+def test_the_aerofoils_fold_curve_leaves_its_bautin_point_as_the_normal_form_predicts():
+    # Near the Bautin point (β₃ = 0, β₅ = 20) the cycles' fold is small: in the truncated
+    # normal form ṙ = r(μ + l₁r² + l₂r⁴), μ = Re λ'(ū − ū_H), it sits at r² = −l₁/(2l₂),
+    # ū_H − ū = l₁²/(4l₂ Re λ') (`NormalForm.fold`, from the Taylor forms at the Hopf
+    # point). `fold_curve` computes the fold itself, by orbit continuation and shooting
+    # on the full model. Expected: agreement of the fold's distance below flutter and of
+    # its pitch amplitude, better the nearer β₃ is to 0 (the neglected terms are of
+    # higher order in β₃).
+    values = [-0.05, -0.1, -0.2]
+    fc = lcorom.fold_curve(lcorom.Aerofoil(beta5=20.0), "beta3", values, (5.0, 6.4))
+    assert fc.continued[1:].all()  # followed from the first, the branch computed once
+    errors = []
+    for b, u, amp, u_h in zip(values, fc.u, fc.amplitude, fc.u_hopf):
+        nf = lcorom.hopf_normal_form(lcorom.Aerofoil(beta3=b, beta5=20.0))
+        u_nf, amp_nf = nf.fold("alpha")
+        assert nf.u == pytest.approx(u_h, rel=1e-12)
+        errors.append((abs((u_h - u) / (u_h - u_nf) - 1.0), abs(amp / amp_nf - 1.0)))
+    errors = np.array(errors)
+    assert np.all(errors[:2] < 1e-2), errors
+    # The normal form's error falls with β₃, about as β₃² (1.4e-3, 5.6e-3, 2.2e-2).
+    assert np.all(errors[1:] > 2.0 * errors[:-1]), errors
+
 def test_bad_arguments_are_value_errors():
     af = lcorom.Aerofoil()
     with pytest.raises(ValueError, match="p: must be one of"):
