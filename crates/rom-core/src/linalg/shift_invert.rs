@@ -399,8 +399,7 @@ impl ShiftedLu {
             .collect();
         debug_assert_eq!(s.compute_nnz(), shape.a_pos.len());
         let mut lu = Factors::new(shape.analysis.clone());
-        lu.factorise(shifted.as_ref())
-            .map_err(|_| singular(sigma))?;
+        lu.factorise(shifted.as_ref(), sigma)?;
         let f = ShiftedLu {
             lu,
             shifted,
@@ -423,9 +422,7 @@ impl ShiftedLu {
             val[p] += d * v;
         }
         self.sigma = sigma;
-        self.lu
-            .factorise(self.shifted.as_ref())
-            .map_err(|_| singular(sigma))?;
+        self.lu.factorise(self.shifted.as_ref(), sigma)?;
         self.check()
     }
 
@@ -494,14 +491,20 @@ impl Factors {
         }
     }
 
-    /// The numeric factorisation of `a` (the analysed pattern) into the kept storage.
-    fn factorise(&mut self, a: SparseColMatRef<'_, usize, C64>) -> std::result::Result<(), ()> {
+    /// The numeric factorisation of `a` = Â − σE (the analysed pattern) into the kept
+    /// storage: [`Error::OutOfMemory`] when an allocation fails, else a structurally
+    /// singular `a` is σ on an eigenvalue.
+    fn factorise(&mut self, a: SparseColMatRef<'_, usize, C64>, sigma: C64) -> Result<()> {
         self.factorised = false;
         let par = faer::get_global_parallelism();
         let scratch = self
             .symbolic
             .factorize_numeric_lu_scratch::<C64>(par, Default::default());
-        let mut buffer = MemBuffer::try_new(scratch).map_err(|_| ())?;
+        let out_of_memory = || Error::OutOfMemory {
+            what: "the sparse LU of Â − σE".into(),
+            bytes: scratch.unaligned_bytes_required(),
+        };
+        let mut buffer = MemBuffer::try_new(scratch).map_err(|_| out_of_memory())?;
         self.symbolic
             .factorize_numeric_lu(
                 &mut self.numeric,
@@ -510,7 +513,10 @@ impl Factors {
                 MemStack::new(&mut buffer),
                 Default::default(),
             )
-            .map_err(|_| ())?;
+            .map_err(|e| match e {
+                faer::sparse::linalg::LuError::Generic(_) => out_of_memory(),
+                faer::sparse::linalg::LuError::SymbolicSingular { .. } => singular(sigma),
+            })?;
         self.factorised = true;
         Ok(())
     }
