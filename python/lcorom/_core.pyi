@@ -130,6 +130,7 @@ class Model:
         events: Callable[[float, FloatArray], float]
         | Sequence[Callable[[float, FloatArray], float]]
         | None = None,
+        progress: bool | Callable[[int, int], Any] | None = None,
     ) -> Solution: ...
 
 class Aerofoil(Model):
@@ -321,6 +322,7 @@ class Rom:
         events: Callable[[float, FloatArray], float]
         | Sequence[Callable[[float, FloatArray], float]]
         | None = None,
+        progress: bool | Callable[[int, int], Any] | None = None,
     ) -> Solution: ...
     def check(
         self,

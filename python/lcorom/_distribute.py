@@ -102,10 +102,39 @@ def _check_executor(executor):
         )
 
 
-def _run(executor, client, task, consts, batches, total, report, what):
+def _unpack(part, count, what):
+    """The `count` items of a batch's result, which should be a tuple `what`."""
+    if not isinstance(part, (tuple, list)) or len(part) != count:
+        raise ValueError(f"executor: a batch's result should be {what}, got {type(part).__name__}"
+                         f" {_short(part)}")
+    return part
+
+
+def _array(part, shape, what):
+    """A batch's result as a float array of `shape`, or ValueError naming the executor."""
+    try:
+        a = np.asarray(part, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != shape:
+        got = "shape " + str(a.shape) if a is not None else type(part).__name__
+        raise ValueError(f"executor: a batch's {what} should have shape {shape}, got {got} "
+                         f"{_short(part)}")
+    return a
+
+
+def _short(x):
+    """A short description of a value for an error message."""
+    r = repr(x)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _run(executor, client, task, consts, batches, total, report, what, check):
     """Submits `task(*consts, *batch)` for every batch (its points given by `(start, stop)`
     and its arguments), collects the results in batch order, and on any failure or
-    interrupt cancels what is outstanding and re-raises, noting the failing batch."""
+    interrupt cancels what is outstanding and re-raises, noting the failing batch.
+    `check(result, k)` returns the result of a batch of k points, or raises ValueError
+    naming the executor when the executor handed back something else."""
     submit = client.submit if client is not None else executor.submit
     futures, spans = [], []
     failed = None
@@ -117,16 +146,20 @@ def _run(executor, client, task, consts, batches, total, report, what):
             else:
                 futures.append(submit(task, *consts, *args))
         parts = [None] * len(futures)
+        waiting = set(range(len(futures)))
         count = 0
-        while any(p is None for p in parts):
+        while waiting:
             progressed = False
-            for i, f in enumerate(futures):
-                if parts[i] is None and f.done():
+            for i in sorted(waiting):
+                f = futures[i]
+                if f.done():
                     failed = i
-                    parts[i] = f.result()  # raises the batch's exception here
+                    k = spans[i][1] - spans[i][0]
+                    parts[i] = check(f.result(), k)  # raises the batch's exception here
                     failed = None
+                    waiting.discard(i)
                     progressed = True
-                    count += spans[i][1] - spans[i][0]
+                    count += k
             if progressed:
                 report(count)
             else:
@@ -168,9 +201,15 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
          (coords[s:s + batch_size], u[s:s + batch_size], wg[s:s + batch_size], s))
         for s in range(0, total, batch_size)
     ]
+    width = len(rows)
+
+    def check(part, k):
+        values, scales = _unpack(part, 2, "(values, scales)")
+        return (_array(values, (k, width), "values"), _array(scales, (k,), "scales"))
+
     try:
         parts = _run(executor, client, task, consts, batches, total, _Progress(progress, total),
-                     "the build was cancelled and no model was assembled")
+                     "the build was cancelled and no model was assembled", check)
     finally:
         if shared is not None:
             shutil.rmtree(shared, ignore_errors=True)
@@ -192,6 +231,7 @@ def residuals(executor, model, w, u, wg, offset, batches=8):
          (w[s:s + size], u[s:s + size], wg[s:s + size], offset + s))
         for s in range(0, total, size)
     ]
+    n = w.shape[1]
     parts = _run(executor, client, _core._residuals, consts, work, total, lambda done: None,
-                 "the check was cancelled")
+                 "the check was cancelled", lambda part, k: _array(part, (k, n), "residuals"))
     return np.concatenate(parts, axis=0)

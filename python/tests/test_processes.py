@@ -110,3 +110,55 @@ def test_threads_mixing_python_and_built_in_models_do_not_deadlock():
     )
     alive, errors, same, count = out.split()
     assert (alive, errors, same, count) == ("0", "0", "True", "12"), out
+
+
+def test_an_lcorom_call_inside_a_residual_of_a_case_grid_does_not_deadlock():
+    # Every worker of the pool runs a case whose residual simulates another model. The
+    # inner call runs on the worker that made it; before, it was handed to the pool, whose
+    # workers were all waiting in such calls, and the grid never returned. The inner run
+    # does not change the outer one: the grid equals the one with a plain residual.
+    out = run(
+        """
+        def decay(w, u, wg):
+            return -u * w
+
+        def simulating(w, u, wg):
+            af.simulate(6.0, 1.0, alpha0=0.01)
+            return decay(w, u, wg)
+
+        cases = [{"u": 1.0 + 0.1 * i, "w0": [0.1, 0.2]} for i in range(4)]
+        plain, nested = (lcorom.simulate_many(lcorom.Model.from_function(f, 2), cases, 0.5)
+                         for f in (decay, simulating))
+        print(nested.status == ["ok"] * 4, np.array_equal(plain.peak("w0"), nested.peak("w0")))
+        """
+    )
+    assert out.split() == ["True", "True"], out
+
+
+def test_an_executor_that_returns_something_else_is_an_error_naming_it():
+    # A future whose result is None used to be taken for one not yet collected, and the
+    # build polled it forever; a result of the wrong shape failed in numpy's concatenate.
+    out = run(
+        """
+        m = lcorom.Model.from_function(lambda w, u, wg: np.array(
+            [(u - 1) * w[0] - w[1] - w[0] ** 3, w[0] + (u - 1) * w[1]]), 2)
+
+        class Done:
+            def __init__(self, r): self.r = r
+            def done(self): return True
+            def result(self, timeout=None): return self.r
+            def cancel(self): return False
+
+        class Returning:
+            def __init__(self, r): self.r = r
+            def submit(self, fn, *args): return Done(self.r)
+
+        for r in (None, 3.0, (np.zeros((1, 2)), np.zeros(1))):
+            try:
+                lcorom.Rom.build(m, 1.0, "critical", method="fd", executor=Returning(r))
+            except ValueError as e:
+                print(str(e).startswith("executor: "), "batch of residual evaluations" in
+                      " ".join(getattr(e, "__notes__", [])))
+        """
+    )
+    assert out.split() == ["True"] * 6, out

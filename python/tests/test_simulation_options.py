@@ -153,3 +153,38 @@ def test_events_of_a_reduced_model_see_its_reconstructed_state_and_errors_pass_t
         af.simulate(6.0, 1.0, alpha0=0.05, events=5)
     with pytest.raises(ValueError, match=r"events\[0\]"):
         af.simulate(6.0, 1.0, alpha0=0.05, events=lambda t, w: float("nan"))
+
+
+@pytest.mark.parametrize("how", ["RK45", "BDF", "ROM"])
+def test_simulate_reports_progress_through_its_time_span_and_a_callback_can_stop_it(
+    aerofoil, how
+):
+    # progress(done, 100) with the percent of [0, t_end] done, increasing, ending at the whole
+    # span; the run is the one without progress; an exception from the callback stops the
+    # run and is raised as it is (the callback runs on the waiting thread, every 20 ms).
+    if how == "ROM":
+        system, kw = lcorom.Rom.build(aerofoil, aerofoil.flutter_speed()), {}
+    else:
+        system, kw = aerofoil, {"method": how}
+    seen = []
+    sol = system.simulate(6.6, 300.0, alpha0=0.05, progress=lambda d, t: seen.append((d, t)),
+                          **kw)
+    assert seen and seen[-1] == (100, 100)
+    assert all(t == 100 for _, t in seen)
+    assert all(a < b for (a, _), (b, _) in zip(seen, seen[1:]))
+    plain = system.simulate(6.6, 300.0, alpha0=0.05, **kw)
+    np.testing.assert_array_equal(sol.y, plain.y)
+
+    class Enough(Exception):
+        pass
+
+    def stop(done, total):
+        raise Enough(done)
+
+    # Long enough that the waiting thread polls it at least once (seconds for BDF).
+    t_end = 2e6 if how != "BDF" else 2e5
+    with pytest.raises(Enough):
+        system.simulate(6.6, t_end, alpha0=0.05, t_eval=[0.0, t_end], max_steps=10**8,
+                        progress=stop, **kw)
+    with pytest.raises(ValueError, match="progress"):
+        system.simulate(6.6, 1.0, alpha0=0.05, progress="yes", **kw)

@@ -293,7 +293,8 @@ pub fn difference_jacobian_at<M: Residual + ?Sized>(
 }
 
 /// Progress reporting and cancellation of a long computation (a sweep, a case grid, the
-/// evaluations of a finite-difference build).
+/// evaluations of a finite-difference build, a time integration).
+#[derive(Clone, Copy)]
 pub struct Control<'a> {
     /// Called with (items done, total) as items finish.
     pub progress: &'a (dyn Fn(usize, usize) + Sync),
@@ -327,13 +328,77 @@ impl<'a> Control<'a> {
 
     /// `Err(Interrupted)` once the cancel flag is set.
     pub fn check(&self) -> Result<()> {
+        self.check_at(0.0)
+    }
+
+    /// `Err(Interrupted)` at time `t` of an integration once the cancel flag is set.
+    #[inline]
+    pub fn check_at(&self, t: f64) -> Result<()> {
         if self.cancel.load(std::sync::atomic::Ordering::Relaxed) {
             return Err(Error::Integration {
-                t: 0.0,
+                t,
                 failure: crate::error::Failure::Interrupted,
             });
         }
         Ok(())
+    }
+}
+
+/// Progress through the time span [t₀, t_end] of an integration, reported to a
+/// [`Control`] as (percent of the span done, 100), each percent once. A step that
+/// completes none costs one comparison.
+pub(crate) struct SpanProgress {
+    t0: f64,
+    span: f64,
+    shown: usize,
+    /// The time that completes the next percent.
+    next: f64,
+}
+
+impl SpanProgress {
+    /// Percent of the span count from the run's start.
+    pub(crate) const TOTAL: usize = 100;
+
+    /// The span from `t0` to `t_end`; nothing is reported yet.
+    pub(crate) fn new(t0: f64, t_end: f64) -> Self {
+        let span = t_end - t0;
+        SpanProgress {
+            t0,
+            span,
+            shown: 0,
+            next: t0 + span / Self::TOTAL as f64,
+        }
+    }
+
+    /// Reports reaching time `t`, if that completes another percent of the span.
+    #[inline]
+    pub(crate) fn reach(&mut self, ctl: &Control<'_>, t: f64) {
+        if t >= self.next {
+            self.report(ctl, t);
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn report(&mut self, ctl: &Control<'_>, t: f64) {
+        let total = Self::TOTAL as f64;
+        let done = if self.span > 0.0 {
+            ((t - self.t0) / self.span * total)
+                .floor()
+                .clamp(0.0, total)
+        } else {
+            total
+        };
+        let done = done as usize;
+        if done > self.shown {
+            self.shown = done;
+            (ctl.progress)(done, Self::TOTAL);
+        }
+        self.next = if done >= Self::TOTAL {
+            f64::INFINITY
+        } else {
+            self.t0 + self.span * (done + 1) as f64 / total
+        };
     }
 }
 

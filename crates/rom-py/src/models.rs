@@ -713,11 +713,13 @@ impl PyModel {
     /// `solve_ivp` (attributes `terminal` and `direction`); their zeros are located on the
     /// way by either method and returned as `sol.t_events` and `sol.y_events`, and a
     /// terminal one ends the run there. An exception raised by one is raised after the run.
+    /// `progress`: None (printed on a terminal once the run has taken a second), False,
+    /// True, or a callable(done, total) called with the percent of the time span done.
     /// Raises `IntegrationError` on divergence, numerical failure or the step limit; Ctrl-C
     /// interrupts.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
                         rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None, method="RK45",
-                        max_steps=None, initial=None, events=None))]
+                        max_steps=None, initial=None, events=None, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -737,7 +739,9 @@ impl PyModel {
         max_steps: Option<&Bound<'_, PyAny>>,
         initial: Option<&Bound<'_, PyAny>>,
         events: Option<&Bound<'_, PyAny>>,
+        progress: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
+        let show = crate::progress::Progress::span(py, progress, "simulate")?;
         let names = self.inner.state_names();
         let u = self.u(u)?;
         let w0 = initial_state(&names, alpha0, xi0, w0, initial)?;
@@ -760,8 +764,12 @@ impl PyModel {
             events,
             m.dim(),
             |evs| {
-                interruptible(py, None, |cancel| {
-                    rom_core::integrate::simulation::simulate(m, &sim.events(evs).cancel(cancel))
+                interruptible(py, Some(&show), |cancel| {
+                    let ctl = rom_core::model::Control {
+                        progress: &|d, t| show.update(d, t),
+                        cancel,
+                    };
+                    rom_core::integrate::simulation::simulate(m, &sim.events(evs).control(ctl))
                 })
             },
             |tr| &tr.events,

@@ -6,6 +6,9 @@ use pyo3::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
+/// Seconds a time integration runs before its progress is printed.
+const SPAN_DELAY: f64 = 1.0;
+
 enum Mode {
     Silent,
     Print,
@@ -18,6 +21,10 @@ enum Mode {
 pub struct Progress {
     mode: Mode,
     what: &'static str,
+    /// Whether the items are percent of a time span (printed as a percentage, and
+    /// only once the call has taken [`SPAN_DELAY`] seconds, so that short runs stay quiet).
+    span: bool,
+    printed: std::sync::atomic::AtomicBool,
     done: AtomicUsize,
     total: AtomicUsize,
     shown: AtomicUsize,
@@ -80,10 +87,26 @@ impl Progress {
         Ok(Progress {
             mode,
             what,
+            span: false,
+            printed: std::sync::atomic::AtomicBool::new(false),
             done: AtomicUsize::new(0),
             total: AtomicUsize::new(0),
             shown: AtomicUsize::new(0),
             start: Instant::now(),
+        })
+    }
+
+    /// As [`Progress::new`] for the progress of a time integration through its span, which
+    /// reports percent of it: printed as a percentage once the run has taken
+    /// [`SPAN_DELAY`] seconds.
+    pub fn span(
+        py: Python<'_>,
+        progress: Option<&Bound<'_, PyAny>>,
+        what: &'static str,
+    ) -> PyResult<Self> {
+        Ok(Progress {
+            span: true,
+            ..Progress::new(py, progress, what)?
         })
     }
 
@@ -115,8 +138,17 @@ impl Progress {
                 } else {
                     format!(" in {elapsed:.1} s")
                 };
+                if self.span && elapsed < SPAN_DELAY && !self.printed.load(Ordering::Relaxed) {
+                    return Ok(());
+                }
+                self.printed.store(true, Ordering::Relaxed);
                 let end = if done >= total { "\n" } else { "" };
-                let line = format!("\r{}: {done}/{total} points{eta}{end}", self.what);
+                let line = if self.span {
+                    let percent = 100.0 * done as f64 / total as f64;
+                    format!("\r{}: {percent:.0} % of the time span{eta}{end}", self.what)
+                } else {
+                    format!("\r{}: {done}/{total} points{eta}{end}", self.what)
+                };
                 let stderr = py.import("sys")?.getattr("stderr")?;
                 if !stderr.is_none() {
                     stderr.call_method1("write", (line,))?;

@@ -735,7 +735,7 @@ impl PyRom {
     /// O(n·m) per time, which is what a ROM of a large model wants.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
                         rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None,
-                        max_steps=None, initial=None, events=None))]
+                        max_steps=None, initial=None, events=None, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         &self,
@@ -754,7 +754,9 @@ impl PyRom {
         max_steps: Option<&Bound<'_, PyAny>>,
         initial: Option<&Bound<'_, PyAny>>,
         events: Option<&Bound<'_, PyAny>>,
+        progress: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
+        let show = crate::progress::Progress::span(py, progress, "simulate")?;
         let rom = &*self.inner;
         let w0 = initial_state(&rom.state_names, alpha0, xi0, w0, initial)?;
         let args =
@@ -766,8 +768,12 @@ impl PyRom {
             events,
             rom.n(),
             |evs| {
-                interruptible(py, None, |cancel| {
-                    rom.simulate(&sim.events(evs).cancel(cancel))
+                interruptible(py, Some(&show), |cancel| {
+                    let ctl = rom_core::model::Control {
+                        progress: &|d, t| show.update(d, t),
+                        cancel,
+                    };
+                    rom.simulate(&sim.events(evs).control(ctl))
                 })
             },
             |(tr, _)| &tr.events,

@@ -1,10 +1,13 @@
 //! Where lcorom's work runs: one thread pool per process, entered only with the GIL
 //! released.
 //!
-//! Two rules remove by construction the hangs that a pool shared with Python code can
+//! Three rules remove by construction the hangs that a pool shared with Python code can
 //! cause. (1) Work on the pool is started only from [`released`] or [`interruptible`],
 //! which release the GIL first: a thread that held the GIL while waiting for the pool
-//! would deadlock with pool workers waiting for the GIL to call a Python model. (2) The
+//! would deadlock with pool workers waiting for the GIL to call a Python model. (2) A
+//! call made on a worker (a model's Python code calling lcorom) does its work on that
+//! worker rather than handing it to the pool, whose workers may all be waiting in such
+//! calls. (3) The
 //! pool belongs to the process that made it: a process forked after lcorom has run (the
 //! default start method of Linux's process pools) inherits the pool's bookkeeping but
 //! not its threads, so work handed to it would never run. [`pool`] notices the new
@@ -57,7 +60,8 @@ pub(crate) fn released<T: Send>(
 /// Runs `f` on a worker of the thread pool with the GIL released while this thread wakes
 /// every 20 ms (and at once when the worker finishes) to check for signals and report
 /// `progress`; on Ctrl-C (or an exception from a progress callback) the worker is
-/// cancelled through the flag it is given and the exception raised.
+/// cancelled through the flag it is given and the exception raised. Called on a worker
+/// (from a model's Python code), `f` runs there, with the GIL released.
 pub(crate) fn interruptible<R: Send>(
     py: Python<'_>,
     progress: Option<&Progress>,
@@ -95,12 +99,12 @@ pub(crate) fn interruptible<R: Send>(
     };
     let pool = pool()?;
     if pool.current_thread_index().is_some() {
-        // Called from inside the pool (a model's Python code calling lcorom): a thread of
-        // its own, so that waiting cannot starve the pool.
-        std::thread::scope(|s| {
-            s.spawn(|| pool.install(work));
-            wait();
-        });
+        // Called from inside the pool (a model's Python code calling lcorom on a worker):
+        // the work runs on this worker, with the GIL released. Handed to the pool it
+        // could wait forever, when every worker is in such a call (a case grid whose
+        // residual simulates). Only the main thread sees signals; an interrupt there
+        // cancels the outer call, which stops once this one has returned.
+        py.detach(work);
     } else {
         pool.in_place_scope(|s| {
             s.spawn(|_| work());

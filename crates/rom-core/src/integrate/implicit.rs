@@ -24,7 +24,7 @@ use crate::integrate::ode::{
     check_t_eval, step_events, End, Event, EventHit, OdeSystem, Stats, StepEvents, Trajectory,
 };
 use crate::integrate::simulation::{FullOrder, Simulation};
-use crate::model::{LinearPart, Residual};
+use crate::model::{Control, LinearPart, Residual, SpanProgress};
 use diffsol::{
     FaerContext, FaerSparseLU, FaerSparseMat, FaerVec, JacobianColoring, LinearOp, Matrix,
     OdeBuilder, OdeEquations, OdeEquationsRef, OdeSolverMethod, OdeSolverStopReason, Op,
@@ -32,7 +32,6 @@ use diffsol::{
 };
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use std::cell::{Cell, RefCell};
-use std::sync::atomic::{AtomicBool, Ordering};
 
 type M = FaerSparseMat<f64>;
 type V = FaerVec<f64>;
@@ -474,6 +473,7 @@ pub fn simulate_watched<S: Residual + ?Sized>(
         let mut right_limit = vec![0.0; n];
         let mut g_prev: Vec<f64> = sim.events.iter().map(|e| (e.g)(0.0, w0)).collect();
         let (mut t_prev, mut hits) = (0.0, Vec::new());
+        let mut progress = SpanProgress::new(0.0, t_end);
         loop {
             let (reason, t, y) = bdf_step(&mut solver, eqn, opts.divergence_guard)?;
             let interpolate = |tau: f64| state_at(&solver, t, tau);
@@ -499,10 +499,11 @@ pub fn simulate_watched<S: Residual + ?Sized>(
             let reached = matches!(reason, OdeSolverStopReason::TstopReached);
             let at_stop = reached && t == stops[next_stop];
             let done = (at_stop && next_stop + 1 == stops.len()) || t >= t_end;
+            progress.reach(&sim.control, t);
             if let Some(end) = watched_end(done, t, &y, sim, &mut recorded, watch) {
                 return Ok(out.finish(n, stats, hits, end));
             }
-            check_limits(t, st.number_of_steps, opts.max_steps, sim.cancel)?;
+            check_limits(t, st.number_of_steps, opts.max_steps, &sim.control)?;
             if at_stop {
                 restart_at_breakpoint(&mut solver, &sys, t, &y, &mut right_limit)?;
                 next_stop += 1;
@@ -629,16 +630,15 @@ fn watched_end(
     None
 }
 
-/// Fails at t when the run has taken `max_steps` steps or its `cancel` flag is set.
-fn check_limits(t: f64, steps: usize, max_steps: usize, cancel: Option<&AtomicBool>) -> Result<()> {
-    let fail = |t: f64, f: Failure| Error::Integration { t, failure: f };
+/// Fails at t when the run has taken `max_steps` steps or its cancel flag is set.
+fn check_limits(t: f64, steps: usize, max_steps: usize, control: &Control<'_>) -> Result<()> {
     if steps >= max_steps {
-        return Err(fail(t, Failure::StepLimit { steps: max_steps }));
+        return Err(Error::Integration {
+            t,
+            failure: Failure::StepLimit { steps: max_steps },
+        });
     }
-    if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-        return Err(fail(t, Failure::Interrupted));
-    }
-    Ok(())
+    control.check_at(t)
 }
 
 /// A breakpoint at (t, y): the input may jump, so the method restarts from first order with

@@ -10,7 +10,8 @@
 //! (where an input jumps or kinks), and stages that land on a breakpoint see the input's
 //! left limit.
 //!
-//! An integration is a [`Problem`] (system, start, end, output times, options, cancel flag),
+//! An integration is a [`Problem`] (system, start, end, output times, options, progress
+//! and cancellation),
 //! solved at once ([`Problem::solve`], [`Problem::solve_with`] for events located on the
 //! continuous extension and early stops that keep the trajectory) or advanced one accepted
 //! step at a time by its [`Stepper`]; both are the same code.
@@ -18,8 +19,9 @@
 use crate::error::{
     finite, non_negative, positive, try_with_capacity, try_zeros, Error, Failure, Result,
 };
+use crate::model::{Control, SpanProgress};
 use std::mem::MaybeUninit;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// A first-order system ẏ = f(t, y) with real state.
 pub trait OdeSystem {
@@ -280,10 +282,21 @@ fn stage(tmp: &mut [f64], y: &[f64], k: &[Vec<f64>], s: usize, h: f64) {
     }
 }
 
-/// The seven stage derivatives kₛ of a step, each cut to the state's length n.
-#[inline]
+/// The seven stage derivatives kₛ of a step, each cut to the state's length n. Always
+/// inlined, and written out rather than by `array::from_fn`: left a call, it hides the
+/// lengths from the stage loops, which then check bounds at every element instead of
+/// being vectorised (a third slower on the aerofoil).
+#[inline(always)]
 fn stage_slices(k: &[Vec<f64>], n: usize) -> [&[f64]; 7] {
-    std::array::from_fn(|s| &k[s][..n])
+    [
+        &k[0][..n],
+        &k[1][..n],
+        &k[2][..n],
+        &k[3][..n],
+        &k[4][..n],
+        &k[5][..n],
+        &k[6][..n],
+    ]
 }
 
 /// err = h Σ_s E_s k_s (E_1 = 0), one pass over the state.
@@ -506,8 +519,9 @@ pub struct Problem<'a, S: ?Sized> {
     pub t_eval: Option<&'a [f64]>,
     /// Tolerances and limits.
     pub options: Options,
-    /// When the flag is set, the integration ends with [`Failure::Interrupted`].
-    pub cancel: Option<&'a AtomicBool>,
+    /// Progress through [t₀, t_end] (see [`Problem::control`]) and cancellation: when the
+    /// flag is set, the integration ends with [`Failure::Interrupted`].
+    pub control: Control<'a>,
 }
 
 impl<S: ?Sized> Clone for Problem<'_, S> {
@@ -528,7 +542,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
             t_end,
             t_eval: None,
             options: Options::default(),
-            cancel: None,
+            control: Control::default(),
         }
     }
     /// Starts at `t0` instead of 0.
@@ -548,10 +562,16 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
     }
     /// Ends with [`Failure::Interrupted`] once `flag` is set (polled after every step).
     pub fn cancel(self, flag: &'a AtomicBool) -> Self {
-        Problem {
-            cancel: Some(flag),
-            ..self
-        }
+        self.control(Control {
+            cancel: flag,
+            ..self.control
+        })
+    }
+    /// Reports progress to `control` as (percent of [t₀, t_end] done, 100), after the
+    /// steps that complete another percent, and ends with [`Failure::Interrupted`] once
+    /// its flag is set (polled after every step).
+    pub fn control(self, control: Control<'a>) -> Self {
+        Problem { control, ..self }
     }
 
     /// A stepper positioned at (t₀, y₀), for stepping one accepted step at a time.
@@ -594,6 +614,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
         let parallel = rows.saturating_mul(n) >= PARALLEL_FILL_VALUES;
         let mut eval_rows = t_eval.map(|te| EvalRows::new(te, te_idx, parallel));
         let mut g_prev: Vec<f64> = events.iter().map(|e| (e.g)(st.t, &st.y)).collect();
+        let mut progress = SpanProgress::new(self.t0, self.t_end);
         while st.step()? {
             // A terminal event cuts the step at its time.
             let StepEvents {
@@ -619,6 +640,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
                 out.end = end;
                 break;
             }
+            progress.reach(&self.control, st.t);
         }
         if let Some(eval_rows) = eval_rows {
             eval_rows.finish(&mut out);
@@ -639,12 +661,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
         if end != End::Completed {
             return Ok(Some(end));
         }
-        if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            return Err(Error::Integration {
-                t: st.t,
-                failure: Failure::Interrupted,
-            });
-        }
+        self.control.check_at(st.t)?;
         if watch(st.t, &st.y) {
             return Ok(Some(End::Stopped));
         }

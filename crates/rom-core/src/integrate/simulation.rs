@@ -1,10 +1,10 @@
 //! A model's response: the full-order system Ẇ = R(W, (ū, W_g(τ))) + b_a(τ; W(0)) as an
 //! initial-value problem ([`FullOrder`]), and the one description of a run of a model or a
 //! reduced-order model ([`Simulation`]): parameter, start, input, output times, what is
-//! recorded, tolerances, cancellation.
+//! recorded, tolerances, progress and cancellation.
 
 use crate::error::{finite_vector, Error, Result};
-use crate::model::{initial_forcing_for, Input, Output, Residual, Theta};
+use crate::model::{initial_forcing_for, Control, Input, Output, Residual, Theta};
 use std::sync::atomic::AtomicBool;
 
 /// A decaying forcing term is dropped once exp(−rate·τ) < 1e-16 (rate·τ > 36.84): it has
@@ -184,8 +184,8 @@ pub struct Simulation<'a> {
     pub record: Record<'a>,
     /// Integration tolerances and limits.
     pub options: crate::integrate::ode::Options,
-    /// When the flag is set, the run ends with [`crate::Failure::Interrupted`].
-    pub cancel: Option<&'a AtomicBool>,
+    /// Progress through [0, t_end] and cancellation (see [`Simulation::control`]).
+    pub control: Control<'a>,
     /// The time integrator of a full-order run.
     pub integrator: Integrator,
     /// Events g(t, W) of the full-order state W (a reduced model's reconstruction), located
@@ -251,7 +251,7 @@ impl<'a> Simulation<'a> {
             t_eval: None,
             record: Record::States,
             options: crate::integrate::ode::Options::default(),
-            cancel: None,
+            control: Control::default(),
             integrator: Integrator::Rk45,
             events: &[],
         }
@@ -280,10 +280,16 @@ impl<'a> Simulation<'a> {
     }
     /// Ends with [`crate::Failure::Interrupted`] once `flag` is set.
     pub fn cancel(self, flag: &'a AtomicBool) -> Self {
-        Simulation {
-            cancel: Some(flag),
-            ..self
-        }
+        self.control(Control {
+            cancel: flag,
+            ..self.control
+        })
+    }
+    /// Reports progress to `control` as (percent of [0, t_end] done, 100), after the
+    /// steps that complete another percent, with either integrator, and ends with
+    /// [`crate::Failure::Interrupted`] once its flag is set.
+    pub fn control(self, control: Control<'a>) -> Self {
+        Simulation { control, ..self }
     }
     /// Integrates a full-order run with `integrator`.
     pub fn integrator(self, integrator: Integrator) -> Self {
@@ -321,7 +327,7 @@ impl<'a> Simulation<'a> {
     }
 
     /// The integration problem for the state `y0` of `system`, with this run's end, output
-    /// times, options and cancel flag.
+    /// times, options, progress and cancellation.
     pub fn problem<'s, S: crate::integrate::ode::OdeSystem + ?Sized>(
         &self,
         system: &'s S,
@@ -337,7 +343,7 @@ impl<'a> Simulation<'a> {
             t_end: self.t_end,
             t_eval: self.t_eval,
             options: self.options,
-            cancel: self.cancel,
+            control: self.control,
         }
     }
 }

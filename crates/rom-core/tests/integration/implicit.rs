@@ -503,3 +503,75 @@ fn events_are_located_through_a_simulation_by_either_integrator_and_on_a_reduced
         assert!(check.y[1].abs() < 1e-9, "{}", check.y[1]);
     }
 }
+
+#[test]
+fn progress_goes_through_the_time_span_once_with_either_integrator_and_on_a_reduced_model() {
+    use rom_core::linalg::eigen::ModeSelector;
+    use rom_core::model::Control;
+    use rom_core::rom::{Rom, RomOptions};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Mutex;
+    let af = Aerofoil::new(AerofoilParams {
+        beta3: 3.0,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut w0 = vec![0.0; 10];
+    w0[1] = 0.05;
+    let rom = Rom::build(
+        &af,
+        6.2851,
+        &[ModeSelector::Critical],
+        RomOptions::default(),
+    )
+    .unwrap();
+    let t_end = 200.0;
+    let sim = Simulation::new(6.6, t_end, &w0);
+    let cases: [(
+        &str,
+        &dyn Fn(&Simulation<'_>) -> Result<rom_core::Trajectory>,
+    ); 3] = [
+        ("RK45", &|s| simulation::simulate(&af, s)),
+        ("BDF", &|s| {
+            simulation::simulate(&af, &s.integrator(Integrator::Bdf))
+        }),
+        ("ROM", &|s| rom.simulate(s).map(|(tr, _)| tr)),
+    ];
+    for (name, run) in cases {
+        let seen = Mutex::new(Vec::new());
+        let never = AtomicBool::new(false);
+        let report = |d: usize, t: usize| seen.lock().unwrap().push((d, t));
+        let ctl = Control {
+            progress: &report,
+            cancel: &never,
+        };
+        let tr = run(&sim.control(ctl)).unwrap();
+        let seen = seen.into_inner().unwrap();
+        // Thousandths of [0, t_end], increasing, each reported once, ending at the whole
+        // span; the number of reports is at most the number of steps.
+        assert!(seen.iter().all(|&(_, t)| t == 100), "{name}");
+        assert!(seen.windows(2).all(|w| w[0].0 < w[1].0), "{name}");
+        assert_eq!(seen.last(), Some(&(100, 100)), "{name}");
+        assert!(
+            seen.len() > 10 && seen.len() < tr.t.len(),
+            "{name}: {}",
+            seen.len()
+        );
+        // The run is the one without progress, bit for bit.
+        let plain = run(&sim).unwrap();
+        assert_eq!((&plain.t, &plain.y), (&tr.t, &tr.y), "{name}");
+        // The control's flag cancels it, as `cancel` does.
+        let set = AtomicBool::new(true);
+        let r = run(&sim.control(Control::cancelled_by(&set)));
+        assert!(
+            matches!(
+                r,
+                Err(Error::Integration {
+                    failure: rom_core::Failure::Interrupted,
+                    ..
+                })
+            ),
+            "{name}"
+        );
+    }
+}
