@@ -20,8 +20,10 @@ def _family(model: Any, p: str) -> Callable[[float], Any]:
             f"model: {type(model).__name__} has no named parameters to vary; pass a "
             f"function p -> model instead (for example lambda v: Model.from_function(...))"
         )
-    if p not in params:
-        raise ValueError(f"p: must be one of {sorted(params)}, got {p!r}")
+    numeric = sorted(k for k, v in params.items()
+                     if isinstance(v, (int, float)) and not isinstance(v, bool))
+    if p not in numeric:
+        raise ValueError(f"p: must be one of the numeric parameters {numeric}, got {p!r}")
     cls = type(model)
     return lambda value: cls(**{**params, p: float(value)})
 

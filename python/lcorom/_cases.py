@@ -84,6 +84,13 @@ def _chunk_task(model_or_rom, cases, t_end, t_eval, keep, rtol, atol, dt, max_st
     )
 
 
+def _in_other_processes(executor):
+    """Whether `executor` runs its tasks in other processes (a process pool, or Dask)."""
+    from concurrent.futures import ProcessPoolExecutor
+    module = type(executor).__module__ or ""
+    return isinstance(executor, ProcessPoolExecutor) or module.split(".")[0] == "distributed"
+
+
 def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rtol=1e-8,
                   atol=1e-10, executor=None, progress=None, chunks=None, dt=0.1,
                   max_steps=None):
@@ -115,10 +122,18 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
         return CaseResults(*out)
     if not callable(getattr(executor, "submit", None)):
         raise ValueError("executor: must have a submit(fn, *args) method")
+    if keep == "histories" and _in_other_processes(executor):
+        raise ValueError(
+            "keep: \"histories\" needs an executor whose workers share this process (a "
+            "ThreadPoolExecutor): solutions cannot be sent back from worker processes; "
+            "keep summaries, or run without the executor"
+        )
     if chunks is None:
         workers = getattr(executor, "_max_workers", None) or 2
         chunks = 4 * workers
-    chunks = max(1, min(int(chunks), len(cases)))
+    if isinstance(chunks, bool) or not isinstance(chunks, (int, np.integer)) or chunks < 1:
+        raise ValueError(f"chunks: must be a positive integer, got {chunks!r}")
+    chunks = min(int(chunks), len(cases)) if cases else 1
     bounds = np.linspace(0, len(cases), chunks + 1).round().astype(int)
     futures = [
         executor.submit(_chunk_task, model_or_rom, cases[a:b], t_end, t_eval, keep, rtol, atol,

@@ -334,7 +334,7 @@ class Rom:
         samples: int = 64,
     ) -> RomCheck:
         """The estimated error of this ROM's limit-cycle amplitude at ``u`` (2·samples
-        full-order residual evaluations along its orbit)."""
+        full-order residual evaluations along its orbit; samples in 16..4096)."""
     def project(self, w: ArrayLike) -> ComplexArray: ...
     def reconstruct(self, z: ArrayLike) -> FloatArray: ...
     @property

@@ -78,7 +78,59 @@ CASES = [
     (lambda: lcorom.stable_branch(AF, [6.0], alpha0=0.1, rtol=-1.0), "rtol"),
     (lambda: lcorom.critical_alpha0(AF, 6.0, tol=0.0), "tol"),
     (lambda: AF.flutter(u_min=5.0, u_max=4.0), "u_max"),
+    # Sizes that used to abort, hang, overflow or leak a conversion error.
+    (lambda: rom().check(AF, 6.4, samples=5000), "samples"),  # cost grows as samples²
+    (lambda: rom().check(AF, 6.4, samples=-1), "samples"),
+    (lambda: lcorom.continue_orbits(lcorom.HopfNormalForm(), 0.5, 1.5, samples=2**40),
+     "samples"),
+    (lambda: lcorom.continue_orbits(lcorom.HopfNormalForm(), 0.5, 1.5, max_points=-1),
+     "max_points"),
+    (lambda: lcorom.continue_orbits(lcorom.HopfNormalForm(), 0.5, 1.5, max_iter=-1),
+     "max_iter"),
+    (lambda: lcorom.Model.from_function(lambda w, u, wg: -w, 2**63), "n"),
+    (lambda: lcorom.taylor_forms(AF, U_L, np.ones((10, 200))), "basis"),  # 2.9e9 monomials
+    (lambda: AF.trace_eigenvalues([6.0, 6.1], k=-1), "k"),
+    # An amplitude read from too few samples (0, or aliased to a false period) is refused.
+    (lambda: lcorom.stable_branch(lcorom.Aerofoil(beta3=3.0), [6.6], alpha0=0.05,
+                                  t_end=3000.0, dt=1e9), "dt"),
+    (lambda: lcorom.stable_branch(lcorom.Aerofoil(beta3=3.0), [6.6], alpha0=0.05,
+                                  t_end=3000.0, dt=50.0), "dt"),
+    (lambda: lcorom.lco_amplitude((np.arange(0.0, 3000.0, 25.0),
+                                   np.sin(np.arange(0.0, 3000.0, 25.0) * 2 * np.pi / 75.0))),
+     "t"),
+    # Settings that would fail every trial set are the caller's, not the sets'.
+    (lambda: lcorom.rank_modes(AF, U_L, order=0), "order"),
+    (lambda: lcorom.rank_modes(AF, U_L, state="bogus"), "state"),
+    (lambda: lcorom.Rom.build(lcorom.Model.from_function(
+        lambda w, u, wg: np.array([(u - 1) * w[0] - w[1] - w[0] ** 3, w[0] + (u - 1) * w[1]]),
+        2), 1.0, "auto", n_modes=5), "n_modes"),
+    (lambda: lcorom.simulate_many(AF, [{"u": 6.0}], 10.0, executor=_Serial(), chunks=NAN),
+     "chunks"),
+    (lambda: lcorom.Model.from_function(lambda w, u, wg: -w, 2, gust_input=[1.0]), "gust_input"),
+    (lambda: lcorom.Model.from_function(lambda w, u, wg: -w, 2, gust_input=[NAN, 1.0]),
+     "gust_input"),
+    (lambda: lcorom.flutter_boundary(lcorom.Aerofoil(), "pitch_damping", (0.0, 1.0)), "p"),
+    (lambda: lcorom.OneMinusCosine(0.1, 20.0, 10.0)(NAN), "t"),
+    (lambda: AF.simulate(6.0, 10.0, alpha0=0.1, events=_event(direction=NAN)), "direction"),
 ]
+
+
+class _Serial:
+    """An executor that runs each task at once, in this process."""
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+        f = Future()
+        f.set_result(fn(*args))
+        return f
+
+
+def _event(**attributes):
+    def g(t, w):
+        return w[1]
+    for k, v in attributes.items():
+        setattr(g, k, v)
+    return g
 
 
 @pytest.mark.parametrize("call, name", CASES, ids=[f"{i}-{n}" for i, (_, n) in enumerate(CASES)])
@@ -341,3 +393,51 @@ def test_a_model_of_any_size_is_declared_without_allocating_for_its_states():
         lcorom.Model.from_function(_decay, 3, outputs={"w1": [0.0, 1.0, 0.0]})
     ok = lcorom.Model.from_function(_decay, 3, outputs={"w3": [1.0, 0.0, 0.0], "w01": [0, 0, 1]})
     assert ok.outputs == ["w3", "w01"]
+
+
+def test_sizes_beyond_the_address_space_are_memory_errors_not_aborts():
+    # Each asks for more than a 64-bit address space holds (2^47 bytes), so the allocation
+    # fails whatever the operating system's overcommit policy; before, each aborted the
+    # interpreter ("memory allocation of ... bytes failed") or panicked.
+    huge = lcorom.Model.from_function(_decay, 2**44)
+    for call in (
+        lambda: huge.state_names,                         # 2^44 default names
+        lambda: huge.simulate(1.0, 1.0),
+        lambda: lcorom.Rom.build(huge, 1.0, "critical"),  # two states of 2^44 values
+        lambda: lcorom.stable_branch(AF, [6.0], alpha0=0.05, t_end=1e15, max_steps=10),
+        lambda: lcorom.simulate_many(AF, [{"u": 6.0, "alpha0": 0.05, "t_end": 1e19}], 100.0),
+    ):
+        with pytest.raises(MemoryError):
+            call()
+
+
+def test_a_rom_too_far_from_its_model_for_the_estimate_is_told_and_ranked_last():
+    # x, y: a Hopf pair whose cubic term -x s comes from the slow state s (ṡ = -s/2 + x²);
+    # the critical pair alone misses it. With -0.3x³ too the critical ROM has a limit cycle
+    # of amplitude 0.667 against the model's 0.2825 (solve_ivp): its first-order correction
+    # takes the amplitude below zero, and the check refuses rather than report −177 %.
+    # Without -0.3x³ the critical ROM is linear (no limit cycle): rank_modes ranks it last,
+    # with its failure, and the set with the slow mode first (exact: error ~1e-12).
+    def model(cubic):
+        def f(w, u, wg):
+            x, y, s = w
+            return np.array([(u - 1) * x - y - x * s - cubic * x**3, x + (u - 1) * y,
+                             -0.5 * s + x * x])
+        return lcorom.Model.from_function(f, 3, state_names=["x", "y", "s"],
+                                          u_range=(0.5, 2.0))
+
+    m = model(0.3)
+    with pytest.raises(RuntimeError, match="too far from the full one"):
+        lcorom.Rom.build(m, 1.0, "critical").check(m, 1.05, state="x")
+    ranked = lcorom.rank_modes(model(0.0), 1.0, u=[1.05], state="x")
+    assert len(ranked[0].modes) == 2 and ranked[0].failure is None
+    assert abs(ranked[0].amplitude_error) < 1e-8
+    assert len(ranked[-1].modes) == 1 and "diverged" in ranked[-1].failure
+
+
+def test_histories_from_worker_processes_are_refused_before_any_work():
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(1) as ex:
+        with pytest.raises(ValueError, match="^keep: "):
+            lcorom.simulate_many(AF, [{"u": 6.0, "alpha0": 0.05}], 10.0, executor=ex,
+                                 keep="histories")

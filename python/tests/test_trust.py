@@ -226,7 +226,7 @@ def test_the_check_of_a_model_known_by_evaluations_runs_anywhere():
 
     with pytest.raises(Broken):
         rom.check(lcorom.Model.from_function(broken, af.n), 1.05 * uf)
-    with pytest.raises(ValueError, match="samples: must be at least 16"):
+    with pytest.raises(ValueError, match="samples: must be between 16 and 4096"):
         rom.check(m, 1.05 * uf, samples=8)
     with pytest.raises(ValueError, match="state"):
         rom.check(m, 1.05 * uf, state="nope")

@@ -207,6 +207,15 @@ pub(crate) fn try_zeros(len: usize, what: &str) -> Result<Vec<f64>> {
     Ok(v)
 }
 
+/// The k + 1 equally spaced times from `from` to `to` (k ≥ 1), with room for one more,
+/// or [`Error::OutOfMemory`] naming `what` when they do not fit (k from a long span over a
+/// short interval).
+pub(crate) fn try_grid(from: f64, to: f64, k: usize, what: &str) -> Result<Vec<f64>> {
+    let mut t = try_with_capacity(k.saturating_add(2), what)?;
+    t.extend((0..=k).map(|j| from + (to - from) * j as f64 / k as f64));
+    Ok(t)
+}
+
 /// An empty vector with room for `len` elements, or [`Error::OutOfMemory`] naming `what`.
 pub(crate) fn try_with_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
     let mut v = Vec::new();
@@ -218,6 +227,15 @@ pub(crate) fn try_with_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
 }
 
 impl Error {
+    /// This error, an [`Error::InvalidArgument`] renamed to the argument `name` it concerns
+    /// where the caller knows it better (any other error as it is).
+    pub fn renamed(self, name: &str) -> Self {
+        match self {
+            Error::InvalidArgument { reason, .. } => Error::invalid(name, reason),
+            e => e,
+        }
+    }
+
     /// An [`Error::Io`] on `path` from the operating system's error.
     pub fn io(path: impl Into<String>, source: std::io::Error) -> Self {
         Error::Io {

@@ -136,7 +136,7 @@ pub fn _flutter_boundary(
     u_max: Option<f64>,
     step: f64,
     max_step: f64,
-    max_points: usize,
+    #[pyo3(from_py_with = crate::convert::int_arg)] max_points: i64,
     progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<PyFlutterBoundary> {
     let show = crate::progress::Progress::new(py, progress.as_ref(), "flutter boundary")?;
@@ -144,7 +144,7 @@ pub fn _flutter_boundary(
         u_range: (u_min, u_max),
         step,
         max_step,
-        max_points,
+        max_points: crate::convert::size(max_points),
         normal_form: normal_form::NormalFormOptions::default(),
         ..Default::default()
     };

@@ -103,6 +103,7 @@ pub fn _simulate_many<'py>(
     let t_eval = t_eval
         .map(|a| crate::convert::vector("t_eval", a, None))
         .transpose()?;
+    crate::convert::names_fit(target.with(|s| s.n()))?;
     let names = target.with(|s| s.state_names());
     let cases: Vec<Case> = cases
         .try_iter()

@@ -90,19 +90,15 @@ pub(crate) fn check(
     u: f64,
     state: Option<String>,
     executor: Option<Bound<'_, PyAny>>,
-    samples: usize,
+    samples: i64,
 ) -> PyResult<PyRomCheck> {
     crate::convert::scalar("u", u)?;
-    if samples < 16 {
-        return Err(PyValueError::new_err(format!(
-            "samples: must be at least 16, got {samples}"
-        )));
-    }
     let inner = model.get().inner.clone();
     let opts = CheckOptions {
-        samples,
+        samples: crate::convert::size(samples),
         ..Default::default()
     };
+    opts.validate().map_err(crate::py_err)?;
     let distribute = executor.map(|ex| (ex.unbind(), model.clone().unbind()));
     let mut offset = 0usize;
     let n = inner.dim();

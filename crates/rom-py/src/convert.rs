@@ -193,6 +193,38 @@ pub fn int_arg(value: &Bound<'_, PyAny>) -> PyResult<i64> {
     }
 }
 
+/// The most states a model may declare (one state vector would take 2 PiB).
+pub const MAX_STATES: usize = 1 << 48;
+
+/// `Ok` when the names of `n` states fit in memory, else a MemoryError: a model may declare
+/// more states than the machine can hold, and its default names w0 … w{n−1} are made only
+/// when first asked for (a failed allocation there would abort the interpreter).
+pub fn names_fit(n: usize) -> PyResult<()> {
+    // A String and about 16 bytes of text per name.
+    let bytes = n.checked_mul(std::mem::size_of::<String>() + 16);
+    let mut probe: Vec<u8> = Vec::new();
+    match bytes.map(|b| probe.try_reserve_exact(b)) {
+        Some(Ok(())) => Ok(()),
+        _ => Err(pyo3::exceptions::PyMemoryError::new_err(format!(
+            "the names of the model's {n} states do not fit in memory"
+        ))),
+    }
+}
+
+/// An optional [`int_arg`] (`from_py_with` on an argument whose default is None).
+pub fn opt_int_arg(value: &Bound<'_, PyAny>) -> PyResult<Option<i64>> {
+    if value.is_none() {
+        return Ok(None);
+    }
+    int_arg(value).map(Some)
+}
+
+/// An [`int_arg`] as a size for an options value whose check names the argument: a
+/// negative value becomes 0, which every such check refuses.
+pub fn size(value: i64) -> usize {
+    usize::try_from(value).unwrap_or(0)
+}
+
 /// A count argument (a size, a number of pairs): a Python integer of at least `min`, not a
 /// bool (True is not a size); a ValueError naming `name` otherwise.
 pub fn count(name: &str, value: &Bound<'_, PyAny>, min: usize) -> PyResult<usize> {

@@ -49,6 +49,11 @@ impl PyEvents {
                     let d: f64 = v.extract().map_err(|_| {
                         PyValueError::new_err(format!("events[{i}].direction: must be a number"))
                     })?;
+                    if d.is_nan() {
+                        return Err(PyValueError::new_err(format!(
+                            "events[{i}].direction: must be a number, got nan"
+                        )));
+                    }
                     if d > 0.0 {
                         Direction::Rising
                     } else if d < 0.0 {

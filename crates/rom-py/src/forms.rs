@@ -61,7 +61,9 @@ impl PyTaylorForms {
         }))
     }
 
-    /// The coefficients a^(j)_β, shape (terms, n), rows as `indices(k)`.
+    /// The coefficients a^(j)_β of ∂ʲ_ū R(Bx) = Σ_β a^(j)_β x^β, shape (terms, n), rows as
+    /// `indices(k)`: Taylor coefficients in the state, the j-th ū-derivative itself in ū
+    /// (not divided by j!).
     fn coef<'py>(
         &self,
         py: Python<'py>,

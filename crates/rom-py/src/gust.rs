@@ -21,6 +21,8 @@ impl PyGust {
     /// array of floats or integers).
     fn __call__<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         if let Ok(x) = t.extract::<f64>() {
+            // As for an array of times: a time that is not finite is refused.
+            let x = crate::convert::scalar("t", x)?;
             return Ok(self.inner.value(x).into_pyobject(py)?.into_any());
         }
         let v: Vec<f64> = vector("t", t, None)?

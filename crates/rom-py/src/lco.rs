@@ -360,15 +360,8 @@ fn probes(
     };
     names
         .iter()
-        .map(|n| lco::probe(sim, n).map_err(|e| py_err(rename(e, "states"))))
+        .map(|n| lco::probe(sim, n).map_err(|e| py_err(e.renamed("states"))))
         .collect()
-}
-
-fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
-    match e {
-        rom_core::Error::InvalidArgument { reason, .. } => rom_core::Error::invalid(name, reason),
-        e => e,
-    }
 }
 
 /// The stable LCO branch: at each ū of `us`, the response from the initial state — any full
@@ -407,6 +400,7 @@ pub fn stable_branch(
     let target = Target::from(model_or_rom)?;
     let us = vector("us", us, None)?;
     let opts = sweep_options(t_end, dt, rtol, atol, max_steps)?;
+    crate::convert::names_fit(target.with(|s| s.n()))?;
     let names = target.with(|s| s.state_names());
     let w0 = crate::models::initial_state(&names, alpha0, xi0, w0, initial)?;
     if w0.iter().all(|&x| x == 0.0) {
@@ -563,13 +557,13 @@ fn disturbance_search(
     let probe_of = |p: &str| {
         target
             .with(|s| lco::probe(s, p))
-            .map_err(|e| py_err(rename(e, "probe")))
+            .map_err(|e| py_err(e.renamed("probe")))
     };
     let d = match along {
         Along::State(name, arg) => {
             let i = target
                 .with(|s| lco::state_index(s, name))
-                .map_err(|e| py_err(rename(e, arg)))?;
+                .map_err(|e| py_err(e.renamed(arg)))?;
             let mut d = lco::Disturbance {
                 lo,
                 tol,
@@ -663,7 +657,7 @@ pub fn unstable_branch(
         .map(|(s, &h)| {
             let i = target
                 .with(|t| lco::state_index(t, s))
-                .map_err(|e| py_err(rename(e, "states")))?;
+                .map_err(|e| py_err(e.renamed("states")))?;
             Ok(lco::Disturbance {
                 lo,
                 tol,

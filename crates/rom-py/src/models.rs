@@ -379,6 +379,11 @@ impl PyModel {
             return Err(PyValueError::new_err("residual: must be callable"));
         }
         let n = crate::convert::count("n", &n, 1)?;
+        if n > crate::convert::MAX_STATES {
+            return Err(PyValueError::new_err(format!(
+                "n: must be at most 2^48 (one state would take 2 PiB), got {n}"
+            )));
+        }
         let names = state_names_arg(state_names.as_deref(), n)?;
         callable_arg(
             "jacobian",
@@ -440,6 +445,14 @@ impl PyModel {
             name,
             check_jacobian: std::sync::atomic::AtomicBool::new(check_jacobian),
         };
+        // A constant gust input is checked now (a function of u when a build uses it).
+        if model
+            .gust_input
+            .as_ref()
+            .is_some_and(|g| !g.bind(py).is_callable())
+        {
+            model.gust_input(1.0).map_err(py_err)?;
+        }
         Ok(PyModel {
             inner: Arc::new(model),
             spec: Some(spec),
@@ -495,8 +508,9 @@ impl PyModel {
 
     /// Names of the states, in order.
     #[getter]
-    fn state_names(&self) -> Vec<String> {
-        self.inner.state_names()
+    fn state_names(&self) -> PyResult<Vec<String>> {
+        crate::convert::names_fit(self.inner.dim())?;
+        Ok(self.inner.state_names())
     }
 
     /// The residual R(W, Θ) + b_a(τ) of Eq. (31) at state `w`, reduced velocity `u`, gust
@@ -679,7 +693,9 @@ impl PyModel {
 
     /// Eigenvalues at each ū of `us`, shape (len(us), n); each column is one continuous
     /// branch, followed by eigenvector overlap and eigenvalue distance. With `k`, only the
-    /// `k` complex modes (Im λ > 0) of largest real part at `us[0]`, shape (len(us), k):
+    /// `k` complex modes (Im λ > 0) of largest real part at `us[0]`, shape (len(us), k)
+    /// (on a model of more than 64 states with a sparse linear part: of largest real part
+    /// among those found near its lowest mode frequencies, not over the whole spectrum):
     /// on a large sparse model each is followed by shift-invert inverse iteration from
     /// its predicted λ + (dλ/dū)Δū (no full decompositions; a step that loses a mode is
     /// halved). Without `k`, a sparse model above 3000 states is refused (`ValueError`).
@@ -688,8 +704,12 @@ impl PyModel {
         &self,
         py: Python<'py>,
         us: &Bound<'py, PyAny>,
-        k: Option<usize>,
+        k: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<C64>>> {
+        let k = k
+            .filter(|k| !k.is_none())
+            .map(|k| crate::convert::count("k", k, 1))
+            .transpose()?;
         let us = vector("us", us, None)?;
         let m = &*self.inner;
         let rows = interruptible(py, None, |cancel| {
@@ -742,6 +762,7 @@ impl PyModel {
         progress: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySolution> {
         let show = crate::progress::Progress::span(py, progress, "simulate")?;
+        crate::convert::names_fit(self.inner.dim())?;
         let names = self.inner.state_names();
         let u = self.u(u)?;
         let w0 = initial_state(&names, alpha0, xi0, w0, initial)?;

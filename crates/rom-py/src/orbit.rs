@@ -194,14 +194,14 @@ pub fn continue_orbits(
     ds: f64,
     ds_min: f64,
     ds_max: f64,
-    max_points: usize,
+    #[pyo3(from_py_with = crate::convert::int_arg)] max_points: i64,
     max_amplitude: Option<f64>,
-    samples: usize,
+    #[pyo3(from_py_with = crate::convert::int_arg)] samples: i64,
     locate: bool,
     rtol: f64,
     atol: f64,
     tol: f64,
-    max_iter: usize,
+    #[pyo3(from_py_with = crate::convert::int_arg)] max_iter: i64,
     progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<PyOrbitBranch> {
     let show = crate::progress::Progress::new(py, progress.as_ref(), "orbits")?;
@@ -210,9 +210,9 @@ pub fn continue_orbits(
         ds,
         ds_min,
         ds_max,
-        max_points,
+        max_points: crate::convert::size(max_points),
         max_amplitude: max_amplitude.unwrap_or(f64::INFINITY),
-        samples,
+        samples: crate::convert::size(samples),
         locate,
         orbit: OrbitOptions {
             ode: Options {
@@ -221,7 +221,7 @@ pub fn continue_orbits(
                 ..OrbitOptions::default().ode
             },
             tol,
-            max_iter,
+            max_iter: crate::convert::size(max_iter),
         },
     };
     opts.validate().map_err(py_err)?;
@@ -283,7 +283,7 @@ pub fn cycle_fold<'py>(
             ..OrbitOptions::default().ode
         },
         tol,
-        max_iter: usize::try_from(max_iter).unwrap_or(0),
+        max_iter: crate::convert::size(max_iter),
     };
     opts.validate().map_err(py_err)?;
     let y0 = crate::convert::vector("y0", y0, None)?;

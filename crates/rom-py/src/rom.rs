@@ -86,7 +86,7 @@ fn parse_method(
                 )?,
             };
             Ok(if method == "auto" {
-                Method::auto(model, u0, fd)
+                Method::auto(model, u0, fd).map_err(py_err)?
             } else {
                 Method::FiniteDifference(fd)
             })
@@ -94,14 +94,6 @@ fn parse_method(
         other => Err(PyValueError::new_err(format!(
             "method: must be \"auto\", \"analytic\" or \"fd\", got {other:?}"
         ))),
-    }
-}
-
-/// An invalid-argument error renamed to the Python argument it concerns.
-fn rename(e: rom_core::Error, name: &str) -> rom_core::Error {
-    match e {
-        rom_core::Error::InvalidArgument { reason, .. } => rom_core::Error::invalid(name, reason),
-        e => e,
     }
 }
 
@@ -490,7 +482,7 @@ impl PyRom {
         fd_error: bool,
         fd_drop_tolerance: Option<f64>,
         executor: Option<Bound<'_, PyAny>>,
-        batch_size: Option<i64>,
+        #[pyo3(from_py_with = crate::convert::opt_int_arg)] batch_size: Option<i64>,
         progress: Option<Bound<'_, PyAny>>,
         n_modes: Option<i64>,
         fd: Option<PyRef<'_, PyFdOptions>>,
@@ -511,7 +503,7 @@ impl PyRom {
             }
         }
         let inner = model.get().inner.clone();
-        let u0 = inner.check_u(u0).map_err(|e| py_err(rename(e, "u0")))?;
+        let u0 = inner.check_u(u0).map_err(|e| py_err(e.renamed("u0")))?;
         let method = parse_method(
             &*inner,
             u0,
@@ -582,7 +574,7 @@ impl PyRom {
         fd_error: bool,
         fd_drop_tolerance: Option<f64>,
         executor: Option<Bound<'_, PyAny>>,
-        batch_size: Option<i64>,
+        #[pyo3(from_py_with = crate::convert::opt_int_arg)] batch_size: Option<i64>,
         progress: Option<Bound<'_, PyAny>>,
         fd: Option<PyRef<'_, PyFdOptions>>,
     ) -> PyResult<Self> {
@@ -795,8 +787,8 @@ impl PyRom {
     /// with the estimated relative error of the limit-cycle amplitude of `state` (a state
     /// or output name; None: the model's output with the largest estimated error, or the
     /// state of largest amplitude for a model without outputs), the defect of the reduced
-    /// orbit in the full model and the residual evaluations spent (2·`samples`, in two
-    /// batches, on `executor` when given, and those of the linear part where it is
+    /// orbit in the full model and the residual evaluations spent (2·`samples`, 16 to 4096
+    /// of them per period, in two batches, on `executor` when given, and those of the linear part where it is
     /// differenced). The reduced model's stable limit cycle at `u` is found by simulation
     /// from a small disturbance and Newton shooting; `ValueError`/`RuntimeError` where it has
     /// none.
@@ -808,7 +800,7 @@ impl PyRom {
         u: f64,
         state: Option<String>,
         executor: Option<Bound<'_, PyAny>>,
-        samples: usize,
+        #[pyo3(from_py_with = crate::convert::int_arg)] samples: i64,
     ) -> PyResult<crate::check::PyRomCheck> {
         crate::check::check(py, &self.inner, model, u, state, executor, samples)
     }

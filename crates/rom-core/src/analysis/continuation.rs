@@ -52,7 +52,7 @@ pub struct ContinuationOptions {
     /// The continuation ends after the first orbit whose largest amplitude (of any
     /// observable) exceeds this.
     pub max_amplitude: f64,
-    /// Samples per period for the amplitudes.
+    /// Samples per period for the amplitudes, in 8..=[`MAX_SAMPLES`].
     pub samples: usize,
     /// Whether to locate detected bifurcations (otherwise they are reported at the orbit
     /// after the sign change).
@@ -76,6 +76,10 @@ impl Default for ContinuationOptions {
         }
     }
 }
+
+/// The most samples per period [`ContinuationOptions::samples`] takes (each orbit's
+/// amplitudes are read from that many states).
+pub const MAX_SAMPLES: usize = 1 << 20;
 
 impl ContinuationOptions {
     /// Checks every field, naming the offending one.
@@ -103,8 +107,11 @@ impl ContinuationOptions {
                 format!("must be positive, got {}", self.max_amplitude),
             ));
         }
-        if self.samples < 8 {
-            return Err(Error::invalid("samples", "must be at least 8"));
+        if !(8..=MAX_SAMPLES).contains(&self.samples) {
+            return Err(Error::invalid(
+                "samples",
+                format!("must be between 8 and {MAX_SAMPLES}, got {}", self.samples),
+            ));
         }
         self.orbit.validate()
     }

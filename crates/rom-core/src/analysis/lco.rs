@@ -138,7 +138,17 @@ fn cycles(t: &[f64], y: &[f64], from: usize) -> (Vec<f64>, Vec<Cycle>, f64, f64)
     (peaks.iter().map(|p| p.1).collect(), cycles, hi, lo)
 }
 
-/// Amplitudes of `signals` sampled at times `t` (strictly increasing, any spacing).
+/// Fewest samples in the analysed window of [`amplitude`].
+pub const MIN_WINDOW_SAMPLES: usize = 8;
+
+/// Fewest samples per period of the oscillation [`amplitude`] reads (ωh ≤ π/2): the
+/// parabolic estimate of an extremum then errs by at most 0.0235·A(π/2)⁴ = 0.14 A.
+pub const MIN_SAMPLES_PER_PERIOD: f64 = 4.0;
+
+/// Amplitudes of `signals` sampled at times `t` (strictly increasing, any spacing), with at
+/// least [`MIN_WINDOW_SAMPLES`] in the analysed window and, where an oscillation is found,
+/// [`MIN_SAMPLES_PER_PERIOD`] per period; an error naming `t` otherwise (a false amplitude,
+/// 0 or aliased, is what coarser samples give).
 ///
 /// Over the last `opts.tail` of the record, each signal's amplitude is half its
 /// peak-to-peak value, every local extremum refined by the parabola through its three
@@ -187,6 +197,17 @@ pub fn amplitude(t: &[f64], signals: &[&[f64]], opts: &AmplitudeOptions) -> Resu
     let t_end = t[t.len() - 1];
     let t_from = t_end - opts.tail * (t_end - t[0]);
     let from = t.partition_point(|&x| x < t_from).min(t.len() - 1);
+    if t.len() - from < MIN_WINDOW_SAMPLES {
+        return Err(Error::invalid(
+            "t",
+            format!(
+                "the analysed window (the last {} of the record) holds {} samples; at \
+                 least {MIN_WINDOW_SAMPLES} are needed to read an amplitude",
+                opts.tail,
+                t.len() - from
+            ),
+        ));
+    }
     let analysed: Vec<_> = signals.iter().map(|s| cycles(t, s, from)).collect();
     let mut values: Vec<f64> = analysed
         .iter()
@@ -203,6 +224,22 @@ pub fn amplitude(t: &[f64], signals: &[&[f64]], opts: &AmplitudeOptions) -> Resu
     } else {
         0.0
     };
+    let widest = t[from..]
+        .windows(2)
+        .map(|p| p[1] - p[0])
+        .fold(0.0f64, f64::max);
+    if !decayed && period > 0.0 && widest * MIN_SAMPLES_PER_PERIOD > period {
+        return Err(Error::invalid(
+            "t",
+            format!(
+                "the output samples the oscillation {:.1} times per period ({period:.4e}, \
+                 spacing up to {widest:.4e}); at least {MIN_SAMPLES_PER_PERIOD} are needed \
+                 to read its amplitude (an oscillation sampled more coarsely may also \
+                 appear at a false, longer period)",
+                period / widest
+            ),
+        ));
+    }
     let status = if decayed {
         values.iter_mut().for_each(|v| *v = 0.0);
         Status::Decayed
@@ -426,9 +463,7 @@ pub fn stable_branch(
         return Err(Error::invalid("us", format!("entry {i} is not finite")));
     }
     let steps = (opts.t_end / opts.dt).round().max(2.0) as usize;
-    let t_eval: Vec<f64> = (0..=steps)
-        .map(|k| opts.t_end * k as f64 / steps as f64)
-        .collect();
+    let t_eval = crate::error::try_grid(0.0, opts.t_end, steps, "the output times (t_end/dt)")?;
     let done = AtomicUsize::new(0);
     us.par_iter()
         .map(|&u| {
@@ -445,7 +480,8 @@ pub fn stable_branch(
                         .map(|i| tr.component(i))
                         .collect::<Result<_>>()?;
                     let refs: Vec<&[f64]> = sig.iter().map(|s| s.as_slice()).collect();
-                    amplitude(&tr.t, &refs, &opts.amplitude)
+                    // The samples are the run's every dt.
+                    amplitude(&tr.t, &refs, &opts.amplitude).map_err(|e| e.renamed("dt"))
                 }
                 Err(Error::Integration {
                     failure: Failure::Diverged { .. } | Failure::NonFinite,

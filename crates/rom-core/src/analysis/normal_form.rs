@@ -137,7 +137,7 @@ pub struct Forms<'a, M: ?Sized> {
 impl<'a, M: Residual + ?Sized> Forms<'a, M> {
     /// The model's analytic forms at ū; an error naming `method` if it has none.
     pub fn analytic(model: &'a M, u: f64) -> Result<Self> {
-        if !crate::rom::tensor::has_forms(model, u) {
+        if !crate::rom::tensor::has_forms(model, u)? {
             return Err(crate::rom::tensor::no_forms());
         }
         Ok(Forms { model, u })

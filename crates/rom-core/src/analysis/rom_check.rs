@@ -75,7 +75,8 @@ const ZERO: C64 = C64::new(0.0, 0.0);
 /// Settings of [`check`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CheckOptions {
-    /// Samples of the orbit per period, N (full-order evaluations: N per batch).
+    /// Samples of the orbit per period, N (full-order evaluations: N per batch), in
+    /// 16..=[`MAX_SAMPLES`].
     pub samples: usize,
     /// Highest harmonic k of the slaved response solved for (one solve each).
     pub harmonics: usize,
@@ -93,6 +94,24 @@ impl Default for CheckOptions {
             max_periods: 20_000,
             orbit: OrbitOptions::default(),
         }
+    }
+}
+
+/// The most samples per period [`check`] takes. The forcing of the reduced response is
+/// interpolated through every sample's harmonic (N/2 of them), evaluated at every step of
+/// its integration: the cost grows as N², about 4 s at this N for the aerofoil.
+pub const MAX_SAMPLES: usize = 4096;
+
+impl CheckOptions {
+    /// `Ok` for samples in 16..=[`MAX_SAMPLES`], else an error naming `samples`.
+    pub fn validate(&self) -> Result<()> {
+        if !(16..=MAX_SAMPLES).contains(&self.samples) {
+            return Err(Error::invalid(
+                "samples",
+                format!("must be between 16 and {MAX_SAMPLES}, got {}", self.samples),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -418,6 +437,8 @@ impl OdeSystem for Forced<'_> {
 /// amplitude).
 /// The full-order residuals along the orbit are evaluated by `eval` (batches of
 /// [`CheckOptions::samples`] points), so that they can run wherever the caller likes.
+/// [`Error::NotFound`] where the corrected amplitude A + δA is not positive: the reduced
+/// model is then too far from the full one for a first-order estimate.
 pub fn check<M: Residual + ?Sized>(
     rom: &Rom,
     model: &M,
@@ -705,9 +726,7 @@ fn check_detailed<M: Residual + ?Sized>(
         ));
     }
     let u = model.check_u(u)?;
-    if opts.samples < 16 {
-        return Err(Error::invalid("samples", "must be at least 16"));
-    }
+    opts.validate()?;
     let big_n = opts.samples;
     let orbit = limit_cycle(rom, u, opts, &Control::cancelled_by(cancel))?;
     let family = RomFamily::new(rom);
@@ -765,6 +784,16 @@ fn check_detailed<M: Residual + ?Sized>(
     };
     let (amplitude, delta) = judge(&output);
     let corrected = amplitude + delta;
+    if !(corrected > 0.0) {
+        // An amplitude is positive: a first-order correction that takes it to zero or
+        // below is far outside its validity, and its "error" would be meaningless.
+        return Err(Error::NotFound(format!(
+            "the reduced model is too far from the full one at u = {u} for a first-order \
+             estimate: the correction {delta:.4e} of the amplitude {amplitude:.4e} of `{}` \
+             leaves none (its error is of the order of 100 % or more; add modes)",
+            output.name
+        )));
+    }
     let report = RomCheck {
         u,
         state: output.name.clone(),
@@ -961,6 +990,21 @@ fn candidate_eigenvalues(
     scored.into_iter().take(count).map(|s| s.1).collect()
 }
 
+/// Up to `count` eigenvalues of `eig` (Im ≥ 0) not among `chosen`, least damped first.
+fn least_damped(eig: &crate::linalg::eigen::Eigen, chosen: &[C64], count: usize) -> Vec<C64> {
+    let same = |a: C64, b: C64| (a - b).norm() <= 1e-8 * (1.0 + b.norm());
+    let mut found: Vec<C64> = Vec::new();
+    for &l in eig.values.iter() {
+        if l.im >= 0.0 && !chosen.iter().any(|&c| same(l, c)) && !found.iter().any(|&f| same(l, f))
+        {
+            found.push(l);
+        }
+    }
+    found.sort_by(|a, b| b.re.total_cmp(&a.re));
+    found.truncate(count);
+    found
+}
+
 /// The reduced model on the critical pair and the modes nearest `eigenvalues[1..]`.
 fn build_trial<M: Residual + ?Sized>(
     model: &M,
@@ -1058,8 +1102,10 @@ pub fn default_check_speed<M: Residual + ?Sized>(model: &M, u0: f64) -> f64 {
 /// candidates are the modes that take the largest part in the slaved response of the
 /// base set's check at `us[0]` (in the judged output): every mode of a small model is
 /// considered, and those nearest the harmonics 0, iω, …, H iω of a large one
-/// ([`CheckOptions::harmonics`]). `ctl` is told the sets checked (of 1 + candidates) and
-/// can cancel.
+/// ([`CheckOptions::harmonics`]); where the base set cannot be checked, the least damped
+/// of those modes. `ctl` is told the sets checked (of 1 + candidates) and can cancel.
+/// Orders, check settings and `state` are checked first (an error naming them, rather
+/// than every set failing alike).
 pub fn rank_modes<M: Residual + ?Sized>(
     model: &M,
     u0: f64,
@@ -1076,6 +1122,19 @@ pub fn rank_modes<M: Residual + ?Sized>(
     for &u in us {
         model.check_u(u)?;
     }
+    // Settings that would fail every trial are the caller's error, not a set's failure.
+    crate::rom::tensor::check_orders(opts.order, opts.param_order)?;
+    opts.check.validate()?;
+    if let Some(name) = &opts.state {
+        let known =
+            model.state_names().contains(name) || model.outputs().iter().any(|o| &o.name == name);
+        if !known {
+            return Err(Error::invalid(
+                "state",
+                format!("the model has no state or output `{name}`"),
+            ));
+        }
+    }
     let critical =
         crate::rom::Modes::select(model, u0, &[crate::linalg::eigen::ModeSelector::Critical])?
             .eigenvalues[0];
@@ -1087,23 +1146,21 @@ pub fn rank_modes<M: Residual + ?Sized>(
     );
     let method = opts.method.unwrap_or_else(|| trial_method(model, u0));
     // The evidence for the candidates: the slaved response of the base model's check at
-    // the first ū.
+    // the first ū. Without it (the base set cannot be checked: a linear reduced model
+    // without a limit cycle, say) the candidates are the least damped modes, and the base
+    // set is ranked with its failure.
     let (first, evidence) = trial(model, u0, base.clone(), us, method, opts, cancel)?;
-    let Some((rom, slaved)) = evidence else {
-        return Err(Error::NotFound(format!(
-            "the reduced model on the modes chosen so far cannot be checked: {}",
-            first.failure.as_deref().unwrap_or("no check")
-        )));
-    };
-    let omega = rom.eigenvalues[critical_mode(&rom)?].im;
     let eig = pool(
         model,
         u0,
-        omega,
+        critical.im,
         opts.check.harmonics,
         2 * opts.candidates + 2,
     )?;
-    let extra = candidate_eigenvalues(&eig, &base, &slaved, opts.candidates);
+    let extra = match &evidence {
+        Some((_, slaved)) => candidate_eigenvalues(&eig, &base, slaved, opts.candidates),
+        None => least_damped(&eig, &base, opts.candidates),
+    };
     let total = 1 + extra.len();
     (ctl.progress)(1, total);
     let mut ranked = vec![first];
@@ -1145,6 +1202,12 @@ pub fn choose_modes<M: Residual + ?Sized>(
                 .map(|r| r.eigenvalues.clone())
                 .unwrap_or_default();
             return Ok((base, ranked));
+        }
+        if !ranked.iter().any(|r| r.eigenvalues.len() == size + 1) {
+            return Err(Error::invalid(
+                "n_modes",
+                format!("the model has no mode to add to the {size} chosen, got {n_modes}"),
+            ));
         }
         let best = ranked
             .iter()

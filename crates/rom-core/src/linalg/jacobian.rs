@@ -24,7 +24,7 @@ pub fn too_large_for_dense(n: usize) -> Error {
              densely would take {} residual evaluations and {:.1} GB; give the model its \
              Jacobian's sparsity pattern (jac_sparsity), its sparse Jacobian (jacobian) or \
              its descriptor form (mass)",
-            2 * n,
+            2 * n as u128,
             8.0 * (n as f64).powi(2) / 1e9
         ),
     )

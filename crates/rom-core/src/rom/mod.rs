@@ -43,12 +43,12 @@ pub enum Method {
 impl Method {
     /// The model's analytic forms where it has them ([`tensor::has_forms`]), else central
     /// differences with `fd`.
-    pub fn auto<M: Residual + ?Sized>(model: &M, u0: f64, fd: FdOptions) -> Method {
-        if tensor::has_forms(model, u0) {
+    pub fn auto<M: Residual + ?Sized>(model: &M, u0: f64, fd: FdOptions) -> Result<Method> {
+        Ok(if tensor::has_forms(model, u0)? {
             Method::Analytic
         } else {
             Method::FiniteDifference(fd)
-        }
+        })
     }
 }
 
@@ -807,6 +807,9 @@ impl FdBuild {
         if modes.phi.first().is_some_and(|p| p.len() == model.dim()) {
             modes.check_eigenpairs(model, u0)?;
         }
+        // The gust terms come from differences in W_g, but a gust input the model declares
+        // is still checked (its length and values): a wrong one is an error, not ignored.
+        model.gust_input(u0)?;
         if modes.phi[0].len() != model.dim() {
             return Err(Error::invalid(
                 "modes",

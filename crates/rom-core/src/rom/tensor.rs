@@ -240,6 +240,32 @@ pub fn check_orders(order: usize, param_order: usize) -> Result<()> {
     Ok(())
 }
 
+/// The most monomials of degree 1..=K in q variables a set of forms may have: each holds
+/// a coefficient vector, and beyond this the count, not the model, sets the cost (q = 40
+/// real directions, 20 complex modes, have 1.2·10⁶ at K = 5).
+pub const MAX_MONOMIALS: usize = 10_000_000;
+
+/// `Ok` when the monomials of degree 1..=`order` in `q` variables, Σ_k C(q + k − 1, k),
+/// number at most [`MAX_MONOMIALS`]; an error naming `basis` otherwise.
+pub(crate) fn check_monomials(q: usize, order: usize) -> Result<()> {
+    // C(q + k − 1, k) = C(q + k − 2, k − 1)·(q + k − 1)/k, in u128 and saturated.
+    let (mut c, mut total) = (1u128, 0u128);
+    for k in 1..=order as u128 {
+        c = c.saturating_mul(q as u128 + k - 1) / k;
+        total = total.saturating_add(c);
+    }
+    if total > MAX_MONOMIALS as u128 {
+        return Err(Error::invalid(
+            "basis",
+            format!(
+                "{q} basis directions at order {order} make {total} monomials, more than \
+                 {MAX_MONOMIALS}; use fewer modes or a lower order"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Checks a real basis: q ≥ 1 vectors of one length n, finite.
 pub(crate) fn check_basis(basis: &[Vec<f64>], n: usize) -> Result<()> {
     if basis.is_empty() {
@@ -270,11 +296,14 @@ pub fn analytic<M: Residual + ?Sized>(
 }
 
 /// Whether the model gives analytic forms (its [`Residual::form`] answers the second-order
-/// form at ū).
-pub fn has_forms<M: Residual + ?Sized>(model: &M, u: f64) -> bool {
-    let x = vec![C64::new(0.0, 0.0); model.dim()];
-    let mut out = x.clone();
-    model.form(2, 0, u, &[&x, &x], &mut out)
+/// form at ū); an error only when two states do not fit in memory.
+pub fn has_forms<M: Residual + ?Sized>(model: &M, u: f64) -> Result<bool> {
+    let n = model.dim();
+    let mut x = crate::error::try_with_capacity(n, "a state")?;
+    x.resize(n, C64::new(0.0, 0.0));
+    let mut out = crate::error::try_with_capacity(n, "a state")?;
+    out.resize(n, C64::new(0.0, 0.0));
+    Ok(model.form(2, 0, u, &[&x, &x], &mut out))
 }
 
 /// The error of an analytic build or normal form on a model without forms.
@@ -299,6 +328,7 @@ pub(crate) fn analytic_projected<M: Residual + ?Sized>(
     let n = model.dim();
     check_basis(basis, n)?;
     let q = basis.len();
+    check_monomials(q, order)?;
     let cb: Vec<Vec<C64>> = basis
         .iter()
         .map(|e| e.iter().map(|&x| C64::new(x, 0.0)).collect())
@@ -511,6 +541,7 @@ impl FdPlan {
         if q == 0 {
             return Err(Error::invalid("basis", "needs at least one vector"));
         }
+        check_monomials(q, order)?;
         let (p_half, _) = param_weights(param_order);
         let hu = steps.param * u_scale;
         let plan = FdPlan {
@@ -960,6 +991,27 @@ mod tests {
             }
         }
         assert_eq!(multiplicity_factorial(&[0, 0, 1, 2, 2, 2]), 12.0);
+    }
+
+    #[test]
+    fn the_monomial_bound_counts_as_the_multi_indices_do() {
+        // Σ_k C(q + k − 1, k) over k = 1..=K, against the multi-indices themselves and
+        // the closed form C(q + K, K) − 1; 200 directions at K = 5 (2.9·10⁹) are refused
+        // before a multi-index is made, 40 (1.3·10⁶) pass.
+        let total = |q: usize, order: usize| (1..=order).map(|k| multi_indices(q, k).len()).sum();
+        for (q, order) in [(1, 5), (3, 3), (6, 5)] {
+            let t: usize = total(q, order);
+            assert_eq!(t, binomial(q + order, order) - 1);
+            assert!(check_monomials(q, order).is_ok());
+        }
+        assert_eq!(binomial(45, 5) - 1, 1_221_758);
+        assert!(check_monomials(40, 5).is_ok());
+        let e = check_monomials(200, 5).unwrap_err();
+        assert!(
+            matches!(&e, Error::InvalidArgument { name, .. } if name == "basis")
+                && e.to_string().contains(&format!("{}", binomial(205, 5) - 1)),
+            "{e}"
+        );
     }
 
     #[test]
