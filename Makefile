@@ -24,7 +24,7 @@ WHEELS  := target/wheels
 
 build: $(STAMP)
 	rm -f $(WHEELS)/lcorom-*.whl
-	$(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
+	$(OWN_JOBS) $(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
 	$(PY) -m pip install --quiet --force-reinstall --no-deps $(WHEELS)/lcorom-*.whl
 
 # Formatting and clippy (warnings are errors; the allowed lints are listed in Cargo.toml),
@@ -32,12 +32,16 @@ build: $(STAMP)
 # Clippy has a target directory of its own, so that it can run beside the build (cargo
 # locks a target directory for one command at a time).
 LINT_TARGET := target/lint
+# Cargo and maturin run with a jobserver of their own, not make's: under `make -j2` two
+# cargo commands would otherwise share two job slots, and the release build would lose
+# the parallel code generation of its largest crates.
+OWN_JOBS := env -u MAKEFLAGS -u MFLAGS -u CARGO_MAKEFLAGS
 lint:
 	@if cargo fmt --version >/dev/null 2>&1; then cargo fmt --all --check; \
 	else echo "lint: rustfmt is not installed; skipped"; fi
 	@if cargo clippy --version >/dev/null 2>&1; then \
-		CARGO_TARGET_DIR=$(LINT_TARGET) cargo clippy --release --workspace --all-targets --quiet -- -D warnings && \
-		CARGO_TARGET_DIR=$(LINT_TARGET) cargo clippy --release -p rom-core --no-default-features --quiet -- -D warnings; \
+		$(OWN_JOBS) CARGO_TARGET_DIR=$(LINT_TARGET) cargo clippy --release --workspace --all-targets --quiet -- -D warnings && \
+		$(OWN_JOBS) CARGO_TARGET_DIR=$(LINT_TARGET) cargo clippy --release -p rom-core --no-default-features --quiet -- -D warnings; \
 	else echo "lint: clippy is not installed; skipped"; fi
 	@$(PYTHON3) .ci/msrv.py
 
@@ -45,7 +49,7 @@ lint:
 # the benchmarks' criterion left out), so that they reuse its release build. `--tests`
 # builds the test targets only: the examples that are not tests are compiled by clippy's
 # `--all-targets` check in `lint` and need no release build here.
-CARGO_TEST := cargo test --release --workspace --exclude rom-bench
+CARGO_TEST = $(OWN_JOBS) cargo test --release --workspace --exclude rom-bench
 test-rust: $(STAMP)
 	$(CARGO_TEST) --tests
 	$(CARGO_TEST) --doc

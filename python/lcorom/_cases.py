@@ -84,13 +84,6 @@ def _chunk_task(model_or_rom, cases, t_end, t_eval, keep, rtol, atol, dt, max_st
     )
 
 
-def _in_other_processes(executor):
-    """Whether `executor` runs its tasks in other processes (a process pool, or Dask)."""
-    from concurrent.futures import ProcessPoolExecutor
-    module = type(executor).__module__ or ""
-    return isinstance(executor, ProcessPoolExecutor) or module.split(".")[0] == "distributed"
-
-
 def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rtol=1e-8,
                   atol=1e-10, executor=None, progress=None, chunks=None, dt=0.1,
                   max_steps=None):
@@ -111,8 +104,8 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
     `executor` (anything with ``submit``: concurrent.futures pools, Dask's
     ``client.get_executor()``) receives the grid in `chunks` pieces (default: 4 per worker,
     or 8), each run by ``simulate_many`` on a worker; the model or ROM is pickled with each
-    chunk. Solutions cannot come back from worker processes (use a thread pool, or
-    summaries). Returns a ``CaseResults``.
+    chunk, and with `keep="histories"` each ``Solution`` comes back pickled. Returns a
+    ``CaseResults``.
     """
     cases = list(cases)
     if executor is None:
@@ -122,12 +115,6 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
         return CaseResults(*out)
     if not callable(getattr(executor, "submit", None)):
         raise ValueError("executor: must have a submit(fn, *args) method")
-    if keep == "histories" and _in_other_processes(executor):
-        raise ValueError(
-            "keep: \"histories\" needs an executor whose workers share this process (a "
-            "ThreadPoolExecutor): solutions cannot be sent back from worker processes; "
-            "keep summaries, or run without the executor"
-        )
     if chunks is None:
         workers = getattr(executor, "_max_workers", None) or 2
         chunks = 4 * workers

@@ -435,9 +435,21 @@ def test_a_rom_too_far_from_its_model_for_the_estimate_is_told_and_ranked_last()
     assert len(ranked[-1].modes) == 1 and "diverged" in ranked[-1].failure
 
 
-def test_histories_from_worker_processes_are_refused_before_any_work():
+def test_histories_come_back_from_worker_processes_as_the_serial_ones():
+    # A Solution pickles (its arrays, names, counters and events): before, a process pool
+    # computed every case and then failed to send the histories back.
+    import pickle
     from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(1) as ex:
-        with pytest.raises(ValueError, match="^keep: "):
-            lcorom.simulate_many(AF, [{"u": 6.0, "alpha0": 0.05}], 10.0, executor=ex,
-                                 keep="histories")
+    cases = [{"u": u, "alpha0": 0.05} for u in (6.0, 6.2)]
+    serial = lcorom.simulate_many(AF, cases, 50.0, keep="histories")
+    with ProcessPoolExecutor(2) as ex:
+        pooled = lcorom.simulate_many(AF, cases, 50.0, executor=ex, keep="histories")
+    for a, b in zip(serial.solutions, pooled.solutions):
+        np.testing.assert_array_equal(a.t, b.t)
+        np.testing.assert_array_equal(a.y, b.y)
+        assert a.state_names == b.state_names and a.stats == b.stats
+    sol = rom().simulate(6.0, 100.0, alpha0=0.05, events=_event())
+    back = pickle.loads(pickle.dumps(sol))
+    np.testing.assert_array_equal(back.z, sol.z)
+    np.testing.assert_array_equal(back.t_events[0], sol.t_events[0])
+    np.testing.assert_array_equal(back.y_events[0], sol.y_events[0])

@@ -108,6 +108,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<lco::PyAmplitude>()?;
     m.add_class::<lco::PyBranch>()?;
     m.add_function(wrap_pyfunction!(models::_model_from_spec, m)?)?;
+    m.add_function(wrap_pyfunction!(solution::_solution, m)?)?;
     m.add_function(wrap_pyfunction!(wing::_wing_from_params, m)?)?;
     m.add_function(wrap_pyfunction!(rom::_fd_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(check::_residuals, m)?)?;

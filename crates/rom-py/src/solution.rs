@@ -1,7 +1,7 @@
 //! The result of a time integration, shaped like `scipy.integrate.solve_ivp`'s.
 
 use num_complex::Complex64 as C64;
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyAttributeError, PyKeyError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -177,6 +177,24 @@ impl PySolution {
     fn state<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
         self.named(py, name, |m| PyValueError::new_err(format!("name: {m}")))
     }
+    /// Pickling (a solution sent back from a worker process): rebuilt from its arrays.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let rebuild = py.import("lcorom._core")?.getattr("_solution")?;
+        let (t_events, y_events) = match &self.events {
+            Some((t, y)) => (Some(t.clone_ref(py)), Some(y.clone_ref(py))),
+            None => (None, None),
+        };
+        let args = (
+            self.t.clone_ref(py),
+            self.y.clone_ref(py),
+            self.z.as_ref().map(|z| z.clone_ref(py)),
+            self.stats.clone_ref(py),
+            self.names.clone(),
+            t_events,
+            y_events,
+        );
+        Ok((rebuild, args).into_pyobject(py)?.into_any())
+    }
     fn __repr__(&self, py: Python<'_>) -> String {
         let t = self.t.bind(py).readonly();
         let t = t.as_slice().unwrap_or(&[]);
@@ -188,4 +206,43 @@ impl PySolution {
             self.z.is_some()
         )
     }
+}
+
+/// A `Solution` from the parts `Solution.__reduce__` gives (unpickling).
+#[pyfunction]
+#[pyo3(signature = (t, y, z, stats, names, t_events, y_events))]
+#[allow(clippy::too_many_arguments)]
+pub fn _solution(
+    t: Bound<'_, PyArray1<f64>>,
+    y: Bound<'_, PyArray2<f64>>,
+    z: Option<Bound<'_, PyArray2<C64>>>,
+    stats: Bound<'_, PyDict>,
+    names: Vec<String>,
+    t_events: Option<Py<PyAny>>,
+    y_events: Option<Py<PyAny>>,
+) -> PyResult<PySolution> {
+    let nt = t.len();
+    let shape = y.shape();
+    if shape[1] != nt || shape[0] != names.len() {
+        return Err(PyValueError::new_err(format!(
+            "y: must have shape ({}, {nt}), got {shape:?}",
+            names.len()
+        )));
+    }
+    if let Some(z) = &z {
+        if z.shape()[1] != nt {
+            return Err(PyValueError::new_err(format!(
+                "z: must have {nt} columns, got {:?}",
+                z.shape()
+            )));
+        }
+    }
+    Ok(PySolution {
+        t: t.unbind(),
+        y: y.unbind(),
+        z: z.map(Bound::unbind),
+        stats: stats.unbind(),
+        names,
+        events: t_events.zip(y_events),
+    })
 }

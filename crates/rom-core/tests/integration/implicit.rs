@@ -527,10 +527,8 @@ fn progress_goes_through_the_time_span_once_with_either_integrator_and_on_a_redu
     .unwrap();
     let t_end = 200.0;
     let sim = Simulation::new(6.6, t_end, &w0);
-    let cases: [(
-        &str,
-        &dyn Fn(&Simulation<'_>) -> Result<rom_core::Trajectory>,
-    ); 3] = [
+    type Run<'a> = &'a dyn Fn(&Simulation<'_>) -> Result<rom_core::Trajectory>;
+    let cases: [(&str, Run<'_>); 3] = [
         ("RK45", &|s| simulation::simulate(&af, s)),
         ("BDF", &|s| {
             simulation::simulate(&af, &s.integrator(Integrator::Bdf))
