@@ -10,7 +10,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 PYTHON3 ?= python3
 OUT     ?= paper-out
 
-.PHONY: all build lint test test-rust test-python checks paper bench clean
+.PHONY: all build lint test test-rust test-python paper bench clean
 
 all: build
 
@@ -24,24 +24,17 @@ WHEELS  := target/wheels
 
 build: $(STAMP)
 	rm -f $(WHEELS)/lcorom-*.whl
-	$(OWN_JOBS) $(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
+	$(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
 	$(PY) -m pip install --quiet --force-reinstall --no-deps $(WHEELS)/lcorom-*.whl
 
 # Formatting and clippy (warnings are errors; the allowed lints are listed in Cargo.toml),
 # also of rom-core without its optional parts; the declared rust-version against Cargo.lock.
-# Clippy has a target directory of its own, so that it can run beside the build (cargo
-# locks a target directory for one command at a time).
-LINT_TARGET := target/lint
-# Cargo and maturin run with a jobserver of their own, not make's: under `make -j2` two
-# cargo commands would otherwise share two job slots, and the release build would lose
-# the parallel code generation of its largest crates.
-OWN_JOBS := env -u MAKEFLAGS -u MFLAGS -u CARGO_MAKEFLAGS
 lint:
 	@if cargo fmt --version >/dev/null 2>&1; then cargo fmt --all --check; \
 	else echo "lint: rustfmt is not installed; skipped"; fi
 	@if cargo clippy --version >/dev/null 2>&1; then \
-		$(OWN_JOBS) CARGO_TARGET_DIR=$(LINT_TARGET) cargo clippy --release --workspace --all-targets --quiet -- -D warnings && \
-		$(OWN_JOBS) CARGO_TARGET_DIR=$(LINT_TARGET) cargo clippy --release -p rom-core --no-default-features --quiet -- -D warnings; \
+		cargo clippy --release --workspace --all-targets --quiet -- -D warnings && \
+		cargo clippy --release -p rom-core --no-default-features --quiet -- -D warnings; \
 	else echo "lint: clippy is not installed; skipped"; fi
 	@$(PYTHON3) .ci/msrv.py
 
@@ -49,26 +42,15 @@ lint:
 # the benchmarks' criterion left out), so that they reuse its release build. `--tests`
 # builds the test targets only: the examples that are not tests are compiled by clippy's
 # `--all-targets` check in `lint` and need no release build here.
-CARGO_TEST = $(OWN_JOBS) cargo test --release --workspace --exclude rom-bench
 test-rust: $(STAMP)
-	$(CARGO_TEST) --tests
-	$(CARGO_TEST) --doc
+	cargo test --release --workspace --exclude rom-bench --tests
+	cargo test --release --workspace --exclude rom-bench --doc
 
 # Two worker processes, each test file on one of them (module fixtures are computed once).
-PYTEST := $(PY) -m pytest -q -n 2 --dist loadfile
 test-python: build
-	$(PYTEST)
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
-# The build and the tests, one after the other.
-checks: build
-	$(CARGO_TEST) --tests
-	$(CARGO_TEST) --doc
-	$(PYTEST)
-
-# The lint runs beside the build and the tests: the release build compiles its last crates
-# one after the other and leaves one of two cores idle for most of its time.
-test: $(STAMP)
-	$(MAKE) --no-print-directory -j2 --output-sync=target lint checks
+test: build lint test-rust test-python
 
 paper: build
 	$(PY) -m lcorom paper --out $(OUT)
