@@ -36,8 +36,9 @@ of-freedom aerofoil. Both are checked in python/tests/test_flap_section.py, with
 static lift, moment and hinge-moment derivatives against thin-aerofoil theory by
 quadrature.
 
-Run: python examples/flap_section.py   (flutter point, mode ranking, ROM against the full
-model's limit cycles)
+Run: python examples/flap_section.py   (flutter point, eigenvalues, mode ranking; the
+ranking's estimates against the full model's limit cycles are in
+`python benches/rom_check.py flap_modes`)
 """
 
 from __future__ import annotations

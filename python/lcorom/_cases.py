@@ -89,8 +89,8 @@ def simulate_many(model_or_rom, cases, t_end, *, t_eval=None, keep="summary", rt
                   max_steps=None):
     """Responses of `model_or_rom` (a model or a Rom) for every case of `cases`, in parallel.
 
-    A case is a dict with keys among ``u`` (required), ``alpha0``, ``xi0``, ``w0`` (the
-    initial state as in ``simulate``), ``gust`` (an lcorom gust) and ``t_end`` (overrides
+    A case is a dict with keys among ``u`` (required), ``alpha0``, ``xi0``, ``w0``,
+    ``initial`` (the initial state as in ``simulate``), ``gust`` (an lcorom gust) and ``t_end`` (overrides
     the default `t_end`). Cases run in parallel in Rust with the GIL released; a case that
     fails numerically gets its failure as its status instead of failing the batch, while
     invalid input raises ValueError naming the case (``cases[i]``). Per case, the peak of

@@ -55,6 +55,8 @@ class WingResults:
     lco_flutter: float
     branches: dict[str, tuple[np.ndarray, np.ndarray]]
     costs: dict[str, float]
+    # Each branch point's status ("settled", "decayed", "unsettled", ...).
+    branch_status: dict[str, list[str]] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
 
 
@@ -103,15 +105,15 @@ def root_locus(n: int, us: np.ndarray, sigma: complex, k: int = 6) -> tuple[np.n
     return np.array(rows), fallbacks
 
 
-def lco_branches(n: int, ratios: np.ndarray, t_end: float) -> tuple[float, dict, dict]:
+def lco_branches(n: int, ratios: np.ndarray, t_end: float) -> tuple[float, dict, dict, dict]:
     """Tip-twist LCO amplitudes of three-mode ROMs (critical + its two nearest complex
     neighbours, K = 5, p = 3, analytic) of the root-spring wing, built at its flutter speed,
-    along U/U_F = `ratios` from a 0.3 rad rigid twist; plus the cost of one ROM and one
-    full-order LCO run (RK45) at 1.05 U_F."""
+    along U/U_F = `ratios` from a 0.3 rad rigid twist, and each point's status; plus the
+    cost of one ROM and one full-order LCO run (RK45) at 1.05 U_F."""
     lin = lcorom.Wing(n_elements=n, **ROOT_SPRING)
     f = lin.flutter(40.0, 200.0)
     modes = ["critical", *_neighbours(lin, f.u, f.eigenvalue)]
-    branches, costs = {}, {}
+    branches, status, costs = {}, {}, {}
     for name, (b3, b5) in SPRINGS.items():
         w = lcorom.Wing(n_elements=n, beta3=b3, beta5=b5, **ROOT_SPRING)
         t0 = time.perf_counter()
@@ -121,6 +123,7 @@ def lco_branches(n: int, ratios: np.ndarray, t_end: float) -> tuple[float, dict,
             rom, ratios * f.u, w0=_twist_state(w, 0.3), t_end=t_end, dt=0.0025, states=["tip_twist"]
         )
         branches[name] = (np.asarray(ratios), np.asarray(br.amplitude("tip_twist")))
+        status[name] = list(br.status)
         if name == "supercritical":
             w0 = _twist_state(w, 0.02)
             t0 = time.perf_counter()
@@ -133,7 +136,7 @@ def lco_branches(n: int, ratios: np.ndarray, t_end: float) -> tuple[float, dict,
             except lcorom.IntegrationError:
                 # RK45 on the stiff full model (‖A‖ ∝ N⁴) can reach its step limit.
                 costs["full-order LCO run"] = math.nan
-    return f.u, branches, costs
+    return f.u, branches, status, costs
 
 
 def _figures(r: WingResults, out: str) -> list[str]:
@@ -242,8 +245,10 @@ def _report(r: WingResults) -> str:
         "twist (`lcorom.stable_branch`). Springs: "
         + ", ".join(f"{k} β₃ = {v[0]:g}, β₅ = {v[1]:g}" for k, v in SPRINGS.items())
         + ". The subcritical branch has large cycles below U_F (hysteresis); the supercritical one "
-        "grows from zero at U_F. (tests/wing_lco.rs checks the ROM's amplitudes against the "
-        "full-order wing by BDF at 1.02 U_F: within 3 %.)",
+        "grows from zero at U_F. A point marked *unsettled* had not reached its limit cycle by "
+        "the end of the run (near U_F the response changes slowly): its value is the last "
+        "quarter's half peak-to-peak, not an LCO amplitude. (tests/wing_lco.rs checks the ROM's "
+        "amplitudes against the full-order wing by BDF at 1.02 U_F: within 3 %.)",
         "",
         "| U/U_F | " + " | ".join(f"{k} tip twist (rad)" for k in r.branches) + " |",
         "|---|" + "---|" * len(r.branches),
@@ -251,7 +256,12 @@ def _report(r: WingResults) -> str:
     names = list(r.branches)
     ratios = r.branches[names[0]][0]
     for i, x in enumerate(ratios):
-        lines.append(f"| {x:.3f} | " + " | ".join(f"{r.branches[k][1][i]:.5f}" for k in names) + " |")
+        cells = []
+        for k in names:
+            status = r.branch_status.get(k, [])
+            mark = f" *{status[i]}*" if i < len(status) and status[i] not in ("settled", "decayed") else ""
+            cells.append(f"{r.branches[k][1][i]:.5f}{mark}")
+        lines.append(f"| {x:.3f} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "![LCO branches](wing_lco_branches.png)",
@@ -295,7 +305,7 @@ def compute(out: str, quick: bool = False) -> WingResults:
     lco_n = 4 if quick else 6
     # Not at U_F itself, where the response decays too slowly to settle.
     ratios = np.array([0.9, 0.95, 0.99, 1.02, 1.05, 1.1]) if quick else np.linspace(0.8625, 1.1625, 13)
-    lco_flutter, branches, costs = lco_branches(lco_n, ratios, 20.0)
+    lco_flutter, branches, status, costs = lco_branches(lco_n, ratios, 20.0)
     r = WingResults(
         ns=ns,
         frequencies=freqs,
@@ -310,6 +320,7 @@ def compute(out: str, quick: bool = False) -> WingResults:
         lco_flutter=lco_flutter,
         branches=branches,
         costs=costs,
+        branch_status=status,
     )
     r.files = _figures(r, out)
     path = os.path.join(out, "report.md")

@@ -143,6 +143,27 @@ def test_a_larger_panel_takes_the_sparse_path_to_the_same_flutter_point(linear_p
     assert f.frequency == pytest.approx(omega, rel=tol)
 
 
+def test_tracing_the_low_modes_of_a_large_panel_up_to_their_coalescence():
+    # N = 64 (126 states, sparse path). Every structural mode is damped alike (Re λ = −c/2),
+    # so "the k of largest real part" is decided among equals by frequency, lowest first:
+    # the two that coalesce at flutter and the third, as numpy's eigenvalues of the same
+    # Jacobian say. They are followed up to just below flutter; across the coalescence,
+    # where two columns would meet and one mode would be lost, the trace is refused.
+    panel = pf.Panel(64, mu_m=0.01)
+    model = panel.model()
+    uf = model.flutter().u
+    us = np.linspace(0.9, 0.99, 4) * uf
+    traced = model.trace_eigenvalues(us, k=3)
+    for u, row in zip(us, traced):
+        lam = np.linalg.eigvals(model.jacobian(u))
+        upper = lam[lam.imag > 1e-8 * np.abs(lam).max()]  # the complex pairs
+        low = upper[np.argsort(upper.imag)][:3]
+        np.testing.assert_allclose(np.sort(row.imag), np.sort(low.imag), rtol=1e-8)
+        np.testing.assert_allclose(row.real, low.real, rtol=1e-6)
+    with pytest.raises(RuntimeError, match="lost|same eigenvalue"):
+        model.trace_eigenvalues(np.linspace(0.9, 1.1, 3) * uf, k=3)
+
+
 def test_rom_lco_amplitude_equals_the_full_order_bdf_run():
     # N = 16: the ROM on the critical pair built at the flutter point against lcorom's
     # BDF run of the full model (every grid mode, the stretching's full Jacobian

@@ -256,14 +256,15 @@ pub fn check_speeds(
 }
 
 /// Mode sets for a reduced model of `model` at `u0`, ranked by evidence, best first: the
-/// critical pair alone and with each of the `candidates` eigenvalues nearest it, each
-/// built (order 5, param_order 3; analytic where the model has forms, else by finite
-/// differences) and checked (`Rom.check`) at `u` (a value or a sequence; default 5 %
-/// above `u0`), ranked by the largest estimated amplitude error of `state` (None: as in
-/// `Rom.check`, the model's output with the largest estimated error). The candidates are
-/// the modes that take the largest part in the slaved response of the critical pair's
-/// check (every mode of a small model is considered; those nearest the harmonics 0, iω,
-/// …, 7iω of a large one). `progress`: None (shown on a terminal), False, True, or a
+/// critical pair alone and with each of `candidates` further modes, each built (order 5,
+/// param_order 3; analytic where the model has forms, else by finite differences) and
+/// checked (`Rom.check`) at `u` (a value or a sequence; default 5 % above `u0`), ranked
+/// by the largest estimated amplitude error of `state` (None: as in `Rom.check`, the
+/// model's output with the largest estimated error). The candidates are the modes that
+/// take the largest part in the slaved response of the critical pair's check (every mode
+/// of a small model is considered; those nearest the harmonics 0, iω, …, 7iω of a large
+/// one); where the critical pair alone cannot be checked, the least damped of them, and
+/// that set is ranked last with its `failure`. `progress`: None (shown on a terminal), False, True, or a
 /// callable(sets checked, sets); Ctrl-C interrupts between sets.
 #[pyfunction]
 #[pyo3(signature = (model, u0, *, candidates=6, u=None, state=None, order=5, param_order=3,

@@ -615,7 +615,9 @@ impl PyModel {
     /// linear part (the model's descriptor pair or sparse Jacobian, else the dense Jacobian
     /// converted), left vectors from the same factorisation; `right` and `left` are then
     /// (n, k). A `sigma` in the upper half-plane, say 1j·ω near a frequency ω of interest,
-    /// yields the members with Im λ > 0 of the complex pairs near ω. With `sigma` None, the
+    /// yields the k eigenvalues nearest it: the members with Im λ > 0 of the complex pairs
+    /// near ω, and their conjugates too where those are among the k nearest (a pair at
+    /// small |ω|). With `sigma` None, the
     /// k eigenvalues with Im λ ≥ 0 of largest real part: from the dense decomposition for
     /// n ≤ 64 or a model without a sparse linear part; otherwise the complex modes of
     /// largest real part among those found by inverse iteration from the model's lowest

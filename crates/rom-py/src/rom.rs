@@ -150,7 +150,8 @@ fn build_on(
                 inner: Arc::new(rom),
             });
         }
-        Method::FiniteDifference(fd) => fd,
+        // `parse_method` resolves "auto": `Auto` does not arrive here.
+        Method::FiniteDifference(fd) | Method::Auto(fd) => fd,
     };
     let build = crate::run::released(py, || {
         FdBuild::new(&*inner, u0, modes, order, param_order, fd).map_err(rename_fd)
@@ -339,7 +340,10 @@ pub fn _fd_evaluate<'py>(
 /// Build it with `Rom.build`; simulate it at any ū and gust without the full-order model.
 /// The settings of a finite-difference build, as one value: `Rom.build(..., fd=FdOptions(...))`.
 ///
-/// `step`: the state step on unit max-norm directions (default: chosen for the model);
+/// `step`: the state step on unit max-norm directions, absolute, in state units (default
+/// 0.2, for states of order 0.1; the stencil reaches up to 3·step, which must stay inside
+/// the range where the residual's nonlinearity is smooth, or the forms are wrong — check
+/// with `error=True`);
 /// `param_step`: the relative ū step; `error`: also estimate the coefficients' error from
 /// a second pass at doubled steps; `drop_tolerance`: terms within this many times their
 /// round-off level are dropped (0 keeps all).
@@ -916,7 +920,8 @@ impl PyRom {
     fn method(&self) -> &'static str {
         match self.inner.method {
             Method::Analytic => "analytic",
-            Method::FiniteDifference(_) => "fd",
+            // A built model's method is resolved: never `Auto`.
+            Method::FiniteDifference(_) | Method::Auto(_) => "fd",
         }
     }
     /// Names of the full-order states.

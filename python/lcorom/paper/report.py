@@ -70,7 +70,7 @@ def fd_builds(rows: list[FdBuildRecord], t_end: float, fd_all: bool) -> list[str
     ]
     lines += table(
         ["configuration", "modes", "p", "m", "residual evals", "analytic build (ms)", "fd build (ms)", "case",
-         "max |Δα| (deg)", "max |Δξ|", "max |Δy| / max |y|", "pitch amp. diff %"],
+         "max \\|Δα\\| (deg)", "max \\|Δξ\\|", "max \\|Δy\\| / max \\|y\\|", "pitch amp. diff %"],
         [[r.configuration, r.modes, r.p, r.m, r.residual_evals, r.analytic_ms, r.fd_ms, r.case, r.max_dalpha_deg,
           r.max_dxi, r.rel_dy, r.pitch_amp_diff_pct] for r in rows],
     )
@@ -212,7 +212,7 @@ def transient(rec: TransientRecord, figure: str) -> list[str]:
             rows.append([m.label, m.max_dalpha_deg, m.max_dxi, m.alpha0_deg, m.xi0, np.degrees(m.lco_pitch),
                          m.lco_plunge, m.status, m.pitch_err_pct, m.plunge_err_pct])
     lines += table(
-        ["model", "max |Δα| (deg), τ≤%g" % TRANSIENT, "max |Δξ|, τ≤%g" % TRANSIENT, "ROM α(0) (deg)",
+        ["model", "max \\|Δα\\| (deg), τ≤%g" % TRANSIENT, "max \\|Δξ\\|, τ≤%g" % TRANSIENT, "ROM α(0) (deg)",
          "ROM ξ(0)", "LCO pitch (deg)", "LCO plunge", "status", "pitch amp. err %", "plunge amp. err %"],
         rows)
     return lines + _link(figure)

@@ -23,7 +23,8 @@
 //! δA = (c·δW(t_max) − c·δW(t_min))/2 at the extremes of c·W_r (envelope theorem). The
 //! estimated relative error of the reduced amplitude is (A − (A + δA))/(A + δA).
 //!
-//! **Cost.** 2N residual evaluations (N samples per period, two batches), one factorisation
+//! **Cost.** 2N + 1 residual evaluations (N samples per period, two batches, and the
+//! equilibrium check), one factorisation
 //! and solve per harmonic (dense below [`crate::stability::DENSE_MAX_DIM`] states, sparse
 //! LU of ikωI − A or ikωE − Â above), and reduced-model integrations.
 //!

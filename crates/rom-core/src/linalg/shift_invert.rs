@@ -1672,7 +1672,7 @@ pub fn rightmost_near<M: Residual + ?Sized>(
             modes.len()
         )));
     }
-    let mut e = finish(
+    let e = finish(
         n,
         modes
             .into_iter()
@@ -1680,11 +1680,35 @@ pub fn rightmost_near<M: Residual + ?Sized>(
             .collect(),
         opts,
     )?;
-    e.values.truncate(k);
-    e.overlap.truncate(k);
-    e.right = e.right.subcols(0, k).to_owned();
-    e.left = e.left.subcols(0, k).to_owned();
-    Ok(e)
+    let keep = &ties_by_frequency(&e.values)[..k];
+    Ok(Eigen {
+        values: keep.iter().map(|&j| e.values[j]).collect(),
+        right: Mat::from_fn(n, k, |i, c| e.right[(i, keep[c])]),
+        left: Mat::from_fn(n, k, |i, c| e.left[(i, keep[c])]),
+        overlap: keep.iter().map(|&j| e.overlap[j]).collect(),
+    })
+}
+
+/// The indices of `values` (sorted by decreasing real part) with each run of real parts
+/// equal to within 10⁻⁹ of the largest |λ| ordered by frequency, lowest first: modes of
+/// equal damping (a panel's structural modes, damped alike) are ranked by how near they
+/// are to the low modes that flutter rather than by rounding.
+fn ties_by_frequency(values: &[C64]) -> Vec<usize> {
+    let tol = 1e-9 * values.iter().map(|l| l.norm()).fold(0.0, f64::max);
+    let mut order: Vec<usize> = Vec::with_capacity(values.len());
+    let mut start = 0;
+    while start < values.len() {
+        let head = values[start].re;
+        let mut end = start + 1;
+        while end < values.len() && head - values[end].re <= tol {
+            end += 1;
+        }
+        let mut run: Vec<usize> = (start..end).collect();
+        run.sort_by(|&a, &b| values[a].im.total_cmp(&values[b].im));
+        order.extend(run);
+        start = end;
+    }
+    order
 }
 
 /// The flutter point nearest `u` within `range` from the eigenpairs `modes` at `u` (as
@@ -2042,22 +2066,44 @@ fn follow_all<M: Residual + ?Sized>(
     let from = modes.first().map_or(u, |m| m.u);
     let slopes = mode_slopes(model, from, &modes)?;
     let a = linear_at(model, u, previous.as_ref())?;
-    let followed: Vec<Option<Tracked>> = modes
+    let mut followed: Vec<Option<Tracked>> = modes
         .par_iter()
         .zip(slopes.par_iter())
         .map(|(m, &d)| follow(&a, m, d, u, opts))
         .collect::<Result<_>>()?;
     *previous = Some(a);
+    // Two columns that reach one mode (two modes meeting, as at a coalescence flutter)
+    // would trace it twice and lose the other: the later one counts as lost.
+    let mut merged = None;
+    for j in 1..followed.len() {
+        let same = (0..j).find(|&i| match (&followed[i], &followed[j]) {
+            (Some(a), Some(b)) => same_mode(a, b),
+            _ => false,
+        });
+        if let Some(i) = same {
+            followed[j] = None;
+            merged.get_or_insert((i, j));
+        }
+    }
     if followed.iter().all(Option::is_some) {
         return Ok(followed.into_iter().flatten().collect());
     }
     let lost = followed.iter().position(Option::is_none).unwrap_or(0);
     if halvings == 0 {
-        return Err(Error::NotFound(format!(
-            "the mode at λ = {:.6} (u = {from}) was lost on the way to u = {u}: give `us` a \
-             finer spacing there",
-            modes[lost].lambda
-        )));
+        return Err(Error::NotFound(match merged {
+            Some((i, j)) => format!(
+                "the modes at λ = {:.6} and {:.6} (u = {from}) reach the same eigenvalue on \
+                 the way to u = {u} (two modes meeting, as at a coalescence flutter): give \
+                 `us` a finer spacing there, or trace them from beyond the meeting",
+                modes[i].lambda, modes[j].lambda
+            ),
+            None => format!(
+                "the mode at λ = {:.6} (u = {from}) was lost on the way to u = {u}: give `us` \
+                 a finer spacing there (where two modes meet, as at a coalescence flutter, \
+                 no spacing follows them through)",
+                modes[lost].lambda
+            ),
+        }));
     }
     let mid = 0.5 * (from + u);
     let half = follow_all(model, modes, mid, previous, halvings - 1, opts)?;

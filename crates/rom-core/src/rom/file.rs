@@ -353,7 +353,8 @@ fn write_atomic(path: &Path, bytes: &[u8], suffix: &mut dyn FnMut() -> u64) -> R
 fn method_json(method: &Method) -> Value {
     match method {
         Method::Analytic => json!({ "kind": "analytic" }),
-        Method::FiniteDifference(fd) => json!({
+        // A built model's method is resolved: `Auto` does not reach a file.
+        Method::FiniteDifference(fd) | Method::Auto(fd) => json!({
             "kind": "fd",
             "state_step": fd.state,
             "param_step": fd.param,

@@ -38,16 +38,26 @@ pub enum Method {
     Analytic,
     /// Matrix-free central differences of the residual alone.
     FiniteDifference(FdOptions),
+    /// The model's analytic forms where it has them ([`tensor::has_forms`]), else central
+    /// differences with these options: the default, which suits a model of one's own (no
+    /// forms) and the built-in ones alike. A build resolves it ([`Method::resolved`]); a
+    /// built model records which it took.
+    Auto(FdOptions),
 }
 
 impl Method {
-    /// The model's analytic forms where it has them ([`tensor::has_forms`]), else central
-    /// differences with `fd`.
+    /// [`Method::Auto`] with `fd`, resolved for `model` at `u0`.
     pub fn auto<M: Residual + ?Sized>(model: &M, u0: f64, fd: FdOptions) -> Result<Method> {
-        Ok(if tensor::has_forms(model, u0)? {
-            Method::Analytic
-        } else {
-            Method::FiniteDifference(fd)
+        Method::Auto(fd).resolved(model, u0)
+    }
+
+    /// This method with [`Method::Auto`] resolved for `model` at `u0` (the others as they
+    /// are); an error only when two of the model's states do not fit in memory.
+    pub fn resolved<M: Residual + ?Sized>(self, model: &M, u0: f64) -> Result<Method> {
+        Ok(match self {
+            Method::Auto(_) if tensor::has_forms(model, u0)? => Method::Analytic,
+            Method::Auto(fd) => Method::FiniteDifference(fd),
+            m => m,
         })
     }
 }
@@ -80,7 +90,7 @@ impl Default for RomOptions {
         RomOptions {
             order: 5,
             param_order: 3,
-            method: Method::Analytic,
+            method: Method::Auto(FdOptions::default()),
         }
     }
 }
@@ -1019,6 +1029,10 @@ impl Rom {
             param_order,
             method,
         } = options;
+        let method = match method {
+            Method::Auto(_) => method.resolved(model, check_u0(model, u0)?)?,
+            m => m,
+        };
         match method {
             Method::Analytic => {
                 let u0 = check_u0(model, u0)?;
@@ -1034,7 +1048,8 @@ impl Rom {
                 let terms = project_terms(&tc, None);
                 Rom::assemble(model, u0, modes, coords, &tc, terms, gust, method, 0, None)
             }
-            Method::FiniteDifference(fd) => {
+            // (`Auto` is resolved above.)
+            Method::FiniteDifference(fd) | Method::Auto(fd) => {
                 // The build calls only the residual: the model's analytic forms are unused.
                 let build = FdBuild::new(model, u0, modes, order, param_order, fd)?;
                 let evals = build.evaluate(

@@ -392,7 +392,13 @@ impl Default for FdOptions {
     /// ū-derivative near 7e-5 of that term (7.5(h_ū/ū)² for the aerofoil's 1/ū²); on the
     /// quintic terms its ε/h³ round-off is larger, about 2e-3. For a residual that is not
     /// polynomial, the stencils' truncation error is O(h²) relative to the next terms of
-    /// the Taylor series: scale h to the states' physical range.
+    /// the Taylor series: scale h to the states' physical range. The step is absolute, in
+    /// state units, and the stencil reaches L·h along each direction: where that passes
+    /// the radius of convergence of the residual's nonlinearity the forms are wrong, not
+    /// merely inexact (a pitch stiffness α + 3α³/(1 + 10α²), radius 0.32, built at K = 5
+    /// with this step, reach 0.6, gives the Lyapunov coefficient the wrong sign; h = 0.01
+    /// gives it to 4 digits). A model whose states are not of order 0.1 wants its own step,
+    /// and `estimate_error` shows when the step is too large (errors of order 1).
     fn default() -> Self {
         FdOptions {
             state: 0.2,

@@ -117,9 +117,7 @@ pub fn flutter<M: Residual + ?Sized>(
 ) -> Result<Flutter> {
     let (lo, hi) = model.flutter_range();
     let (lo, hi) = (u_min.unwrap_or(lo), u_max.unwrap_or(hi));
-    let lo = model
-        .check_u(lo)
-        .map_err(|_| Error::invalid("u_min", format!("must be a valid parameter, got {lo}")))?;
+    let lo = model.check_u(lo).map_err(|e| e.renamed("u_min"))?;
     if !(hi > lo && hi.is_finite()) {
         return Err(Error::invalid(
             "u_max",

@@ -5,7 +5,7 @@
 //!
 //! Run with `--nocapture` to see the measured numbers.
 
-use crate::support::aerofoil;
+use crate::support::{aerofoil, BlackBox};
 
 use rom_core::analysis::normal_form::{
     self, Criticality, FormsMethod, NormalForm, NormalFormOptions,
@@ -18,24 +18,6 @@ use rom_core::model::{Output, Residual};
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::{Rom, RomOptions};
 use rom_core::{analysis::lco, Aerofoil, AerofoilParams, HopfNormalForm, Result, Theta};
-
-/// A model with its analytic derivatives hidden: every form comes from finite differences.
-struct BlackBox<'a, M: ?Sized>(&'a M);
-
-impl<M: Residual + ?Sized> Residual for BlackBox<'_, M> {
-    fn dim(&self) -> usize {
-        self.0.dim()
-    }
-    fn state_names(&self) -> Vec<String> {
-        self.0.state_names()
-    }
-    fn positive_u(&self) -> bool {
-        self.0.positive_u()
-    }
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
-        self.0.residual(w, theta, out)
-    }
-}
 
 fn fd() -> NormalFormOptions {
     NormalFormOptions {

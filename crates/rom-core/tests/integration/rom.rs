@@ -979,3 +979,38 @@ fn fd_build_drops_round_off_terms() {
         "dropped a quintic term of size {dropped:e} (largest {largest:e})"
     );
 }
+
+#[test]
+fn the_default_method_builds_a_model_without_forms_by_finite_differences() {
+    // RomOptions::default() is Method::Auto: the aerofoil by its analytic forms, the same
+    // aerofoil seen through its residual alone by differences with the default steps,
+    // which is the ROM an explicit finite-difference build gives, bit for bit. (Before,
+    // the default was the analytic method, which fails for every model without forms.)
+    let af = Aerofoil::new(AerofoilParams {
+        beta3: 3.0,
+        ..Default::default()
+    })
+    .unwrap();
+    let (uf, modes) = (6.2851, [ModeSelector::Critical]);
+    let analytic = Rom::build(&af, uf, &modes, RomOptions::default()).unwrap();
+    assert_eq!(analytic.method, Method::Analytic);
+    let own = crate::support::BlackBox(&af);
+    let auto = Rom::build(&own, uf, &modes, RomOptions::default()).unwrap();
+    let fd = RomOptions {
+        method: Method::FiniteDifference(FdOptions::default()),
+        ..Default::default()
+    };
+    let explicit = Rom::build(&own, uf, &modes, fd).unwrap();
+    assert_eq!(auto.method, fd.method);
+    let mut w0 = vec![0.0; 10];
+    w0[1] = 0.05;
+    let sim = Simulation::new(6.6, 300.0, &w0);
+    let (a, b) = (
+        auto.simulate(&sim).unwrap().0,
+        explicit.simulate(&sim).unwrap().0,
+    );
+    assert_eq!((&a.t, &a.y), (&b.t, &b.y));
+    // The same modes as the forms' build (the Jacobian differenced: to 1e-7).
+    let d = (auto.eigenvalues[0] - analytic.eigenvalues[0]).norm();
+    assert!(d < 1e-7 * analytic.eigenvalues[0].norm(), "{d:e}");
+}
