@@ -431,8 +431,6 @@ fn a_reduced_model_refuses_the_implicit_integrator() {
 #[test]
 fn events_are_located_through_a_simulation_by_either_integrator_and_on_a_reduced_model() {
     use rom_core::integrate::ode::{Direction, End, Event};
-    use rom_core::linalg::eigen::ModeSelector;
-    use rom_core::rom::{Rom, RomOptions};
     // The linear aerofoil below flutter (ū = 6 < 6.2851) from a pitch disturbance: α = W[1]
     // oscillates (period about 75) and decays. Rising zeros of α.
     let af = Aerofoil::new(AerofoilParams::default()).unwrap();
@@ -487,13 +485,7 @@ fn events_are_located_through_a_simulation_by_either_integrator_and_on_a_reduced
     }
     // A reduced model: the events see its reconstructed full-order state, and the hits
     // hold that state.
-    let rom = Rom::build(
-        &af,
-        6.2851,
-        &[ModeSelector::Critical],
-        RomOptions::default(),
-    )
-    .unwrap();
+    let rom = critical_rom(&af);
     let (tr, _) = rom.simulate(&sim.events(&rising)).unwrap();
     assert!(tr.events.len() >= 5);
     for h in &tr.events {
@@ -504,27 +496,21 @@ fn events_are_located_through_a_simulation_by_either_integrator_and_on_a_reduced
     }
 }
 
+/// The reduced model of `af` on its critical pair at the paper's flutter speed.
+fn critical_rom(af: &Aerofoil) -> rom_core::rom::Rom {
+    let modes = [rom_core::linalg::eigen::ModeSelector::Critical];
+    rom_core::rom::Rom::build(af, 6.2851, &modes, Default::default()).unwrap()
+}
+
 #[test]
 fn progress_goes_through_the_time_span_once_with_either_integrator_and_on_a_reduced_model() {
-    use rom_core::linalg::eigen::ModeSelector;
     use rom_core::model::Control;
-    use rom_core::rom::{Rom, RomOptions};
     use std::sync::atomic::AtomicBool;
     use std::sync::Mutex;
-    let af = Aerofoil::new(AerofoilParams {
-        beta3: 3.0,
-        ..Default::default()
-    })
-    .unwrap();
+    let af = crate::support::aerofoil(3.0, 0.0);
     let mut w0 = vec![0.0; 10];
     w0[1] = 0.05;
-    let rom = Rom::build(
-        &af,
-        6.2851,
-        &[ModeSelector::Critical],
-        RomOptions::default(),
-    )
-    .unwrap();
+    let rom = critical_rom(&af);
     let t_end = 200.0;
     let sim = Simulation::new(6.6, t_end, &w0);
     type Run<'a> = &'a dyn Fn(&Simulation<'_>) -> Result<rom_core::Trajectory>;

@@ -986,11 +986,7 @@ fn the_default_method_builds_a_model_without_forms_by_finite_differences() {
     // aerofoil seen through its residual alone by differences with the default steps,
     // which is the ROM an explicit finite-difference build gives, bit for bit. (Before,
     // the default was the analytic method, which fails for every model without forms.)
-    let af = Aerofoil::new(AerofoilParams {
-        beta3: 3.0,
-        ..Default::default()
-    })
-    .unwrap();
+    let af = crate::support::aerofoil(3.0, 0.0);
     let (uf, modes) = (6.2851, [ModeSelector::Critical]);
     let analytic = Rom::build(&af, uf, &modes, RomOptions::default()).unwrap();
     assert_eq!(analytic.method, Method::Analytic);
