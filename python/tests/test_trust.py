@@ -15,6 +15,16 @@ def merging(w, u, wg):
                      -0.1 * x - y, x - 0.1 * y])
 
 
+def test_a_range_that_starts_above_flutter_says_so():
+    # The aerofoil flutters at 6.2851: over (7, 10) its pair is unstable throughout. The
+    # error used to say that no complex pair becomes unstable, as for a stable range.
+    with pytest.raises(RuntimeError, match="unstable already at u_min") as info:
+        lcorom.Aerofoil().flutter(u_min=7.0, u_max=10.0)
+    assert "lies below u_min" in str(info.value)
+    with pytest.raises(RuntimeError, match="no complex pair becomes unstable"):
+        lcorom.Aerofoil().flutter(u_min=1.0, u_max=5.0)
+
+
 def test_two_real_eigenvalues_merging_into_an_unstable_pair_are_no_flutter_point():
     m = lcorom.Model.from_function(merging, 4)
     with pytest.raises(RuntimeError, match="no Hopf point in"):

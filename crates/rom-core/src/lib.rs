@@ -77,18 +77,25 @@ pub use models::wing::{Wing, WingParams};
 #[doc = include_str!("../../../README.md")]
 pub struct ReadmeExample;
 
-/// The names a library user needs, in one import: `use rom_core::prelude::*;`.
+/// The names a library user needs, in one import: `use rom_core::prelude::*;`. (The
+/// [`analysis::lco::Simulator`] trait is left out: a [`Rom`](crate::rom::Rom) implements it
+/// and [`Residual`] alike, and both name a `state_names` — the full-order states it records,
+/// and its own real coordinates — so with both in scope `rom.state_names()` would be
+/// ambiguous. Its functions take `&dyn Simulator` without the trait in scope.)
 pub mod prelude {
     pub use crate::analysis::cases::{Case, CaseOptions};
-    pub use crate::analysis::lco::{self, AmplitudeOptions, Control, Simulator, SweepOptions};
+    pub use crate::analysis::lco::{self, AmplitudeOptions, SweepOptions};
+    pub use crate::analysis::orbit::{self, ModelFamily, RomFamily};
+    pub use crate::analysis::{continuation, normal_form};
     pub use crate::error::{Error, Result};
     pub use crate::integrate::ode::{Options, Trajectory};
-    pub use crate::integrate::simulation::{Integrator, Record, Simulation};
+    pub use crate::integrate::simulation::{self, Integrator, Record, Simulation};
     pub use crate::linalg::eigen::{self, ModeSelector};
-    pub use crate::model::{Output, Residual, Theta};
+    pub use crate::model::{Control, Output, Residual, Theta};
     pub use crate::models::aerofoil::{Aerofoil, AerofoilParams};
     pub use crate::models::gust::Gust;
     pub use crate::rom::tensor::FdOptions;
     pub use crate::rom::{Method, Modes, Rom, RomOptions};
     pub use crate::stability;
+    pub use num_complex::Complex64;
 }

@@ -723,7 +723,8 @@ pub fn dense_flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) ->
     };
     let steps = 200;
     let mut lo = u_min;
-    let (mut g_lo, _, _) = growth(lo)?;
+    let (mut g_lo, e_lo, k_lo) = growth(lo)?;
+    let unstable_at_start = (g_lo >= 0.0).then(|| e_lo.values[k_lo]);
     let mut hi = f64::NAN;
     for s in 1..=steps {
         let u = u_min + (u_max - u_min) * s as f64 / steps as f64;
@@ -736,9 +737,16 @@ pub fn dense_flutter<M: Residual + ?Sized>(model: &M, u_min: f64, u_max: f64) ->
         g_lo = g;
     }
     if hi.is_nan() {
-        return Err(Error::NotFound(format!(
-            "no flutter point in [{u_min}, {u_max}]: no complex pair becomes unstable"
-        )));
+        return Err(Error::NotFound(match unstable_at_start {
+            Some(l) => format!(
+                "no flutter point in [{u_min}, {u_max}]: a complex pair is unstable already at \
+                 u_min (λ = {l:.6e}), and none becomes unstable above it; the flutter point, if \
+                 any, lies below u_min"
+            ),
+            _ => {
+                format!("no flutter point in [{u_min}, {u_max}]: no complex pair becomes unstable")
+            }
+        }));
     }
     let mut u = 0.5 * (lo + hi);
     for _ in 0..100 {
