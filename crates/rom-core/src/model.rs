@@ -763,15 +763,15 @@ pub const MIN_POSITIVE_U: f64 = 1e-150;
 /// errors name "u".
 pub fn check_u(positive: bool, u: f64) -> Result<f64> {
     if positive {
-        let u = crate::error::positive("u", u).map_err(|e| {
-            let reason = e.to_string().trim_start_matches("u: ").to_string();
-            Error::invalid(
-                "u",
+        let u = crate::error::positive("u", u).map_err(|e| match e {
+            Error::InvalidArgument { name, reason } => Error::invalid(
+                name,
                 format!(
                     "{reason} (the model declares its parameter positive, as a speed is; a \
                      model whose parameter may take any value declares it so)"
                 ),
-            )
+            ),
+            e => e,
         })?;
         if u < MIN_POSITIVE_U {
             return Err(Error::invalid(
