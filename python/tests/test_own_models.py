@@ -10,6 +10,7 @@ two therefore checks both the Python-model machinery and the equations.
 
 import concurrent.futures as cf
 import json
+import math
 import multiprocessing
 import os
 import pickle
@@ -29,8 +30,11 @@ SUB = dict(beta3=-3.0, beta5=20.0)
 STRUCT2 = -0.0438 + 0.0759j
 TESTS = os.path.dirname(os.path.abspath(__file__))
 # The small build that the executor tests distribute: two modes (q = 4), K = 3, p = 1:
-# 3 ū points × (1 + C(6, 3)·4) + 2 gust points = 245 evaluations.
-SMALL = dict(order=3, param_order=1, method="fd", batch_size=16)
+# 3 ū points × (1 + C(6, 3)·4) + 2 gust points + 4 × 2 for the step check = 253
+# evaluations. At the step 0.025 the check passes at once (the quintic terms leak into
+# the cubic ones as O(h²): 2.7e-4 of them here, 1.75 % at the default 0.2, where the
+# build halves the step three times; `test_a_build_that_halves_its_step_on_an_executor`).
+SMALL = dict(order=3, param_order=1, method="fd", batch_size=16, fd=lcorom.FdOptions(step=0.025))
 TIMEOUT = 120.0  # seconds: a build that takes longer than this has hung
 
 
@@ -223,7 +227,7 @@ def test_lco_amplitude_of_a_simulation_matches_the_builtin_model():
 def test_thread_process_and_dask_builds_are_bit_identical(pym, pyv, uf, modes, small_serial, dask_client):
     # Expected: the serial (in-process, rayon) build. Each evaluation is computed alone
     # and assembled in plan order, so nothing depends on where it ran.
-    assert small_serial.residual_evals == 245
+    assert small_serial.residual_evals == 253
     with cf.ThreadPoolExecutor(2) as ex:
         threads = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **SMALL)
     with spawn_pool() as ex:
@@ -241,15 +245,32 @@ def test_thread_process_and_dask_builds_are_bit_identical(pym, pyv, uf, modes, s
 
 
 def test_executor_builds_split_into_many_batches_by_default(pym, uf, modes, small_serial):
-    # Without batch_size an executor build is cut into ⌈245/64⌉ = 4-point batches (62 of
+    # Without batch_size an executor build is cut into ⌈253/64⌉ = 4-point batches (64 of
     # them), so that two workers share an expensive model's work evenly; the size of the
     # batches does not change the result (each evaluation is computed alone).
     opts = {k: v for k, v in SMALL.items() if k != "batch_size"}
     with cf.ThreadPoolExecutor(2) as pool:
         ex = Recording(pool)
         rom = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **opts)
-    assert len(ex.futures) == 62
+    assert len(ex.futures) == 64
     assert same_rom(rom, small_serial)
+
+
+def test_a_build_that_halves_its_step_on_an_executor(pym, uf, modes):
+    # At the default step 0.2 the step check finds the quintic terms' leak into the cubic
+    # ones, d = 1.75 % of them. It falls as h², so the step that meets the tolerance is
+    # 0.2·0.8·√(1e-3/d) = 0.038: three halvings, to 0.025 (where d = 2.7e-4). On a process
+    # pool as in-process, bit for bit, the evaluations of both passes counted; the terms
+    # are those of the build asked for at 0.025.
+    opts = dict(SMALL, fd=lcorom.FdOptions())
+    serial = lcorom.Rom.from_modes(pym, uf, *modes, **opts)
+    with spawn_pool() as ex:
+        procs = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **opts)
+    assert same_rom(serial, procs)
+    assert serial.provenance["fd_step"] == procs.provenance["fd_step"] == 0.025
+    assert serial.residual_evals == procs.residual_evals == 2 * 253
+    at_last_step = lcorom.Rom.from_modes(pym, uf, *modes, **SMALL)
+    assert same_rom(serial, at_last_step)
 
 
 # ------------------------------------------------------------------------------- faults
@@ -306,7 +327,7 @@ def test_a_raising_residual_raises_the_users_exception(uf, modes, where):
         assert any("batch of residual evaluations" in n for n in notes), notes
     if where == "threads":
         # One worker thread: the batches after the failing one were cancelled, not run
-        # (245 evaluations in 16 batches; it failed in the second).
+        # (253 evaluations in 16 batches; it failed in the second).
         assert f.calls < CHECK + 3 * 16 + 1
 
 
@@ -391,7 +412,7 @@ def test_keyboard_interrupt_from_progress_cancels_the_build(uf, modes):
     m = lcorom.Model.from_function(om.Interrupt(om.RefResidual(**SUB), CHECK + 33, release), N_STATES)
 
     def progress(done, total):
-        assert total == 245
+        assert total == 253
         if done >= 32:
             raise KeyboardInterrupt
 
@@ -418,7 +439,9 @@ def test_save_and_load_round_trip_is_bit_identical(small_serial, saved, uf, tmp_
     back = lcorom.Rom.load(saved)
     assert same_rom(back, small_serial)
     assert back.provenance == small_serial.provenance
-    args = (1.02 * uf, 300.0)
+    # Below flutter: the cubic ROM of the subcritical model has no quintic terms to bound
+    # its cycles above it.
+    args = (0.98 * uf, 300.0)
     kw = dict(alpha0=0.05, t_eval=np.linspace(0.0, 300.0, 301))
     expect = small_serial.simulate(*args, **kw)
     np.testing.assert_array_equal(back.simulate(*args, **kw).y, expect.y)
@@ -537,10 +560,9 @@ def test_from_modes_checks_its_modes(pym, uf, modes):
 
 # ------------------------------------------------- FD on a non-polynomial residual (tanh)
 def tanh_rom(model, h, order=5, fd_error=False):
-    return lcorom.Rom.build(
-        model, 1.0, "critical", order=order, param_order=1, method="fd", fd_step=h,
-        fd_error=fd_error, fd_drop_tolerance=0.0,
-    )
+    """The stencil's own result at step `h`: the step check off."""
+    fd = lcorom.FdOptions(step=h, error=fd_error, drop_tolerance=0.0, step_tolerance=math.inf)
+    return lcorom.Rom.build(model, 1.0, "critical", order=order, param_order=1, method="fd", fd=fd)
 
 
 def tanh_errors(model, rom):
@@ -578,10 +600,49 @@ def test_fd_coefficients_of_a_non_polynomial_residual_converge_at_second_order()
     # Odd residual: the even orders vanish exactly (the ± differences cancel bit for bit).
     assert all(set(e) == {3, 5} for e in e5)
     # The default step h = 0.2 (sized for the aerofoil's states) is coarse for this unit-
-    # scale tanh: cubic terms within 5e-3 (2 % of the largest, 0.236), quintic within
-    # 3e-2 (30 % of the largest, 0.094). fd_error flags it (next test).
-    default = tanh_errors(tm, lcorom.Rom.build(model, 1.0, "critical", order=5, param_order=1, method="fd"))
-    assert default[3] < 6e-3 and default[5] < 3.5e-2, default
+    # scale tanh: unchecked, cubic terms within 5e-3 (2 % of the largest, 0.236), quintic
+    # within 3e-2 (30 % of the largest, 0.094). The step check (tolerance 1e-3 of each
+    # term) sees it and builds again at 0.0125: cubic within 1e-7, quintic within 2e-4
+    # (O(h²) from the measured 3e-2 at 0.2: 3e-2/256 ≈ 1.2e-4).
+    unchecked = tanh_errors(tm, tanh_rom(model, 0.2))
+    assert 4e-3 < unchecked[3] < 6e-3 and 2.5e-2 < unchecked[5] < 3.5e-2, unchecked
+    rom = lcorom.Rom.build(model, 1.0, "critical", order=5, param_order=1, method="fd")
+    assert rom.provenance["fd_step"] == 0.0125 and rom.provenance["fd_step_tolerance"] == 1e-3
+    checked = tanh_errors(tm, rom)
+    assert checked[3] < 1e-6 and checked[5] < 2e-4, checked
+
+
+def soft_spring(w, u, wg=0.0):
+    """x'' + x + 3x³/(1 + 10x²) = (u − x²)x': Hopf at u = 0, a stiffness whose Taylor series
+    converges only for |x| < 1/√10 ≈ 0.32 (inside the default stencil's reach 3·0.2)."""
+    x, y = w
+    return np.array([y, -x - 3 * x**3 / (1 + 10 * x**2) + (u - x**2) * y])
+
+
+def test_the_step_check_finds_a_step_beyond_the_nonlinearity_s_range():
+    # Reference: the full model's own normal form (l₁ = −1/4 from the −x²x' damping; the
+    # conservative stiffness does not enter l₁). Unchecked, the default step gives the
+    # ROM's l₁ the wrong sign; checked (the default), the build halves its step until the
+    # terms agree and l₁ is right to 1e-6.
+    m = lcorom.Model.from_function(soft_spring, 2, state_names=["x", "y"], positive=False)
+    exact = lcorom.hopf_normal_form(m, 0.0).l1
+    assert exact == pytest.approx(-0.25, rel=1e-6)
+    off = lcorom.FdOptions(step_tolerance=math.inf)
+    unchecked = lcorom.Rom.build(m, 0.0, "critical", order=5, param_order=1, fd=off)
+    assert lcorom.hopf_normal_form(unchecked, 0.0).l1 > 0.0
+    rom = lcorom.Rom.build(m, 0.0, "critical", order=5, param_order=1, method="fd")
+    assert rom.provenance["fd_step"] < 0.01
+    assert lcorom.hopf_normal_form(rom, 0.0).l1 == pytest.approx(exact, rel=1e-6)
+    # The Taylor forms check their step the same way.
+    basis = np.eye(2)
+    forms = lcorom.taylor_forms(m, 0.0, basis, order=5, param_order=0, method="fd")
+    assert forms.fd_step < 0.01
+    # The cubic coefficient of x in ẏ is −3 (of 3x³/(1 + 10x²) = 3x³ − 30x⁵ + …).
+    idx = [tuple(int(v) for v in i) for i in forms.indices(3)]
+    assert forms.coef(0, 3)[idx.index((0, 0, 0)), 1] == pytest.approx(-3.0, rel=1e-6)
+    # A step that eight halvings do not bring inside the range is refused, naming it.
+    with pytest.raises(ValueError, match="fd_step: the order-"):
+        lcorom.Rom.build(m, 0.0, "critical", order=5, param_order=1, method="fd", fd_step=1e3)
 
 
 def test_fd_error_estimate_bounds_the_actual_error():
@@ -670,4 +731,8 @@ def test_fd_settings_as_one_value_build_the_same_rom():
     with pytest.raises(ValueError, match="step: must be positive"):
         lcorom.FdOptions(step=-1.0)
     assert repr(lcorom.FdOptions(error=True)) == (
-        "FdOptions(step=None, param_step=None, error=True, drop_tolerance=None)")
+        "FdOptions(step=None, param_step=None, error=True, drop_tolerance=None, step_tolerance=None)")
+    assert repr(lcorom.FdOptions(step_tolerance=math.inf)).endswith("step_tolerance=math.inf)")
+    for bad in (0.0, -1.0, math.nan):
+        with pytest.raises(ValueError, match="step_tolerance: must be positive"):
+            lcorom.FdOptions(step_tolerance=bad)

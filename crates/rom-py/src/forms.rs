@@ -42,6 +42,13 @@ impl PyTaylorForms {
     fn residual_evals(&self) -> usize {
         self.tc.residual_evals
     }
+
+    /// The state step of a finite-difference computation, after any halvings of its step
+    /// check (None for analytic forms).
+    #[getter]
+    fn fd_step(&self) -> Option<f64> {
+        self.tc.state_step
+    }
     /// With `method="fd"` and `fd_error=True`: the estimated error, shape (p+1, K+1), of
     /// each block (j, k), max |a(h) − a(2h)|; otherwise None.
     #[getter]
@@ -159,7 +166,10 @@ impl PyTaylorForms {
 /// model's analytic forms (`method="analytic"`) or by central finite differences of the
 /// residual only (`method="fd"`, steps `fd_step` along basis directions scaled to unit
 /// max-norm, default 0.2, and `fd_param_step` relative to |ū₀| (to max(|ū₀|, 1) for a
-/// parameter that need not be positive), default 0.003; `fd_error=True` adds an error estimate from a second pass with doubled steps).
+/// parameter that need not be positive), default 0.003; `fd_error=True` adds an error
+/// estimate from a second pass with doubled steps). A finite-difference computation
+/// checks its step as `Rom.build` does (`FdOptions.step_tolerance`, 1e-3) and halves it
+/// where the nonlinear terms found with half the step differ; the step used is `.fd_step`.
 #[pyfunction]
 #[pyo3(signature = (model, u0, basis, order=5, param_order=3, method="analytic",
                     fd_step=None, fd_param_step=None, fd_error=false))]

@@ -49,14 +49,14 @@ fn parse_method(
     model: &(dyn rom_core::Residual + Send + Sync),
     u0: f64,
     method: &str,
-    fd_step: Option<f64>,
-    fd_param_step: Option<f64>,
-    fd_error: bool,
-    fd_drop_tolerance: Option<f64>,
+    fd: &PyFdOptions,
 ) -> PyResult<Method> {
     let d = FdOptions::default();
-    let given =
-        fd_step.is_some() || fd_param_step.is_some() || fd_error || fd_drop_tolerance.is_some();
+    let given = fd.step.is_some()
+        || fd.param_step.is_some()
+        || fd.error
+        || fd.drop_tolerance.is_some()
+        || fd.step_tolerance.is_some();
     match method {
         "analytic" if given => Err(PyValueError::new_err(
             "method: fd_step, fd_param_step, fd_error and fd_drop_tolerance need method=\"fd\"",
@@ -75,15 +75,17 @@ fn parse_method(
                 }
             };
             let fd = FdOptions {
-                state: check("fd_step", fd_step, d.state, false)?,
-                param: check("fd_param_step", fd_param_step, d.param, false)?,
-                estimate_error: fd_error,
+                state: check("fd_step", fd.step, d.state, false)?,
+                param: check("fd_param_step", fd.param_step, d.param, false)?,
+                estimate_error: fd.error,
                 drop_tolerance: check(
                     "fd_drop_tolerance",
-                    fd_drop_tolerance,
+                    fd.drop_tolerance,
                     d.drop_tolerance,
                     true,
                 )?,
+                // Validated by `FdOptions(...)`: positive, infinite for no check.
+                step_tolerance: fd.step_tolerance.unwrap_or(d.step_tolerance),
             };
             Ok(if method == "auto" {
                 Method::auto(model, u0, fd).map_err(py_err)?
@@ -153,23 +155,30 @@ fn build_on(
         // `parse_method` resolves "auto": `Auto` does not arrive here.
         Method::FiniteDifference(fd) | Method::Auto(fd) => fd,
     };
-    let build = crate::run::released(py, || {
+    let mut build = crate::run::released(py, || {
         FdBuild::new(&*inner, u0, modes, order, param_order, fd).map_err(rename_fd)
     })?;
-    let evals = match executor {
-        None => {
-            let show = crate::progress::Progress::new(py, progress.as_ref(), "FD build")?;
-            interruptible(py, Some(&show), |cancel| {
-                let ctl = rom_core::model::Control {
-                    progress: &|d, t| show.update(d, t),
-                    cancel,
-                };
-                build.evaluate(&*inner, batch, &ctl)
-            })?
+    // Repeated at a smaller state step while the step check asks (`FdBuild::refined`).
+    let rom = loop {
+        let evals = match &executor {
+            None => {
+                let show = crate::progress::Progress::new(py, progress.as_ref(), "FD build")?;
+                interruptible(py, Some(&show), |cancel| {
+                    let ctl = rom_core::model::Control {
+                        progress: &|d, t| show.update(d, t),
+                        cancel,
+                    };
+                    build.evaluate(&*inner, batch, &ctl)
+                })?
+            }
+            Some(ex) => on_executor(py, model, &build, ex, batch, batch_size, progress.clone())?,
+        };
+        let next = crate::run::released(py, || build.refined(&*inner, &evals).map_err(rename_fd))?;
+        match next {
+            Some(next) => build = next,
+            None => break crate::run::released(py, || build.finish(&*inner, &evals))?,
         }
-        Some(ex) => on_executor(py, model, &build, &ex, batch, batch_size, progress)?,
     };
-    let rom = crate::run::released(py, || build.finish(&*inner, &evals))?;
     Ok(PyRom {
         inner: Arc::new(rom),
     })
@@ -268,6 +277,7 @@ fn rename_fd(e: rom_core::Error) -> rom_core::Error {
                 "FdOptions::state" => "fd_step",
                 "FdOptions::param" => "fd_param_step",
                 "FdOptions::drop_tolerance" => "fd_drop_tolerance",
+                "FdOptions::step_tolerance" => "step_tolerance",
                 other => other,
             };
             rom_core::Error::invalid(py, reason)
@@ -346,7 +356,12 @@ pub fn _fd_evaluate<'py>(
 /// with `error=True`);
 /// `param_step`: the relative ū step; `error`: also estimate the coefficients' error from
 /// a second pass at doubled steps; `drop_tolerance`: terms within this many times their
-/// round-off level are dropped (0 keeps all).
+/// round-off level are dropped (0 keeps all); `step_tolerance`: the step check's tolerance
+/// (default 1e-3; `math.inf` turns it off): along each basis vector the nonlinear terms
+/// are also found with half the step, and where the two differ by more than this
+/// fraction of their size the build is repeated at a step halved as often as needed (at
+/// most 8 times in all, then a ValueError naming `fd_step`); the step used is
+/// `rom.provenance["fd_step"]`.
 #[pyclass(name = "FdOptions", module = "lcorom._core", frozen)]
 #[derive(Clone)]
 pub struct PyFdOptions {
@@ -358,18 +373,29 @@ pub struct PyFdOptions {
     error: bool,
     #[pyo3(get)]
     drop_tolerance: Option<f64>,
+    #[pyo3(get)]
+    step_tolerance: Option<f64>,
 }
 
 #[pymethods]
 impl PyFdOptions {
     #[new]
-    #[pyo3(signature = (step=None, param_step=None, error=false, drop_tolerance=None))]
+    #[pyo3(signature = (step=None, param_step=None, error=false, drop_tolerance=None,
+                        step_tolerance=None))]
     fn new(
         step: Option<f64>,
         param_step: Option<f64>,
         error: bool,
         drop_tolerance: Option<f64>,
+        step_tolerance: Option<f64>,
     ) -> PyResult<Self> {
+        if let Some(t) = step_tolerance {
+            if !(t > 0.0) {
+                return Err(PyValueError::new_err(format!(
+                    "step_tolerance: must be positive (math.inf for no check), got {t}"
+                )));
+            }
+        }
         for (name, v) in [("step", step), ("param_step", param_step)] {
             if let Some(v) = v {
                 if !(v > 0.0 && v.is_finite()) {
@@ -391,17 +417,23 @@ impl PyFdOptions {
             param_step,
             error,
             drop_tolerance,
+            step_tolerance,
         })
     }
 
     fn __repr__(&self) -> String {
-        let opt = |v: Option<f64>| v.map_or("None".to_string(), |x| format!("{x}"));
+        let opt = |v: Option<f64>| match v {
+            None => "None".to_string(),
+            Some(x) if x.is_infinite() => "math.inf".to_string(),
+            Some(x) => format!("{x}"),
+        };
         format!(
-            "FdOptions(step={}, param_step={}, error={}, drop_tolerance={})",
+            "FdOptions(step={}, param_step={}, error={}, drop_tolerance={}, step_tolerance={})",
             opt(self.step),
             opt(self.param_step),
             if self.error { "True" } else { "False" },
-            opt(self.drop_tolerance)
+            opt(self.drop_tolerance),
+            opt(self.step_tolerance)
         )
     }
 }
@@ -420,6 +452,7 @@ fn fd_settings(
             param_step,
             error,
             drop_tolerance,
+            step_tolerance: None,
         }),
         Some(_) if step.is_some() || param_step.is_some() || error || drop_tolerance.is_some() => {
             Err(PyValueError::new_err(
@@ -508,15 +541,7 @@ impl PyRom {
         }
         let inner = model.get().inner.clone();
         let u0 = inner.check_u(u0).map_err(|e| py_err(e.renamed("u0")))?;
-        let method = parse_method(
-            &*inner,
-            u0,
-            method,
-            fd.step,
-            fd.param_step,
-            fd.error,
-            fd.drop_tolerance,
-        )?;
+        let method = parse_method(&*inner, u0, method, &fd)?;
         let sel = match &modes {
             _ if auto => {
                 let opts = rom_core::analysis::rom_check::RankOptions {
@@ -583,15 +608,7 @@ impl PyRom {
         fd: Option<PyRef<'_, PyFdOptions>>,
     ) -> PyResult<Self> {
         let fd = fd_settings(fd, fd_step, fd_param_step, fd_error, fd_drop_tolerance)?;
-        let method = parse_method(
-            &*model.get().inner,
-            u0,
-            method,
-            fd.step,
-            fd.param_step,
-            fd.error,
-            fd.drop_tolerance,
-        )?;
+        let method = parse_method(&*model.get().inner, u0, method, &fd)?;
         let lam: Vec<C64> = eigenvalues
             .extract::<numpy::PyArrayLike1<C64, numpy::AllowTypeChange>>()
             .map_err(|_| {
@@ -718,6 +735,7 @@ impl PyRom {
             d.set_item("fd_step", fd.state)?;
             d.set_item("fd_param_step", fd.param)?;
             d.set_item("fd_drop_tolerance", fd.drop_tolerance)?;
+            d.set_item("fd_step_tolerance", fd.step_tolerance)?;
         }
         d.set_item("residual_evals", r.residual_evals)?;
         d.set_item("lcorom_version", &r.provenance.version)?;

@@ -354,13 +354,20 @@ fn method_json(method: &Method) -> Value {
     match method {
         Method::Analytic => json!({ "kind": "analytic" }),
         // A built model's method is resolved: `Auto` does not reach a file.
-        Method::FiniteDifference(fd) | Method::Auto(fd) => json!({
-            "kind": "fd",
-            "state_step": fd.state,
-            "param_step": fd.param,
-            "estimate_error": fd.estimate_error,
-            "drop_tolerance": fd.drop_tolerance,
-        }),
+        Method::FiniteDifference(fd) | Method::Auto(fd) => {
+            let mut m = json!({
+                "kind": "fd",
+                "state_step": fd.state,
+                "param_step": fd.param,
+                "estimate_error": fd.estimate_error,
+                "drop_tolerance": fd.drop_tolerance,
+            });
+            // An unchecked build (infinite tolerance) leaves the field out.
+            if fd.step_tolerance.is_finite() {
+                m["step_tolerance"] = json!(fd.step_tolerance);
+            }
+            m
+        }
     }
 }
 
@@ -905,6 +912,11 @@ impl<'a> Meta<'a> {
                         .and_then(Value::as_bool)
                         .ok_or_else(|| ar.bad("method field `estimate_error` is missing"))?,
                     drop_tolerance: f("drop_tolerance", true)?,
+                    // Absent from files of builds without the step check.
+                    step_tolerance: match m.get("step_tolerance") {
+                        None => f64::INFINITY,
+                        Some(_) => f("step_tolerance", false)?,
+                    },
                 }))
             }
             _ => Err(ar.bad("metadata field `method` has an unknown kind")),

@@ -800,6 +800,8 @@ pub struct FdBuild {
     coords: Vec<(usize, C64)>,
     u0: f64,
     fd: FdOptions,
+    /// Evaluations spent by the builds this one replaced (at larger steps).
+    spent: usize,
 }
 
 impl FdBuild {
@@ -863,6 +865,87 @@ impl FdBuild {
             coords,
             u0,
             fd,
+            spent: 0,
+        })
+    }
+
+    /// The build to run instead of this one where its step check fails (see
+    /// [`FdOptions::step_tolerance`]): the same at a smaller state step
+    /// ([`FdPlan::refined`]; with a doubled-step pass, if any, at the new step), or, after
+    /// [`tensor::MAX_HALVINGS`] halvings, the refusal; `None` where the check passes and
+    /// [`FdBuild::finish`] may assemble.
+    ///
+    /// ```
+    /// # use rom_core::prelude::*;
+    /// # use rom_core::rom::FdBuild;
+    /// # let af = Aerofoil::new(AerofoilParams::default())?;
+    /// # let modes = Modes::select(&af, 6.2851, &[ModeSelector::Critical])?;
+    /// let mut build = FdBuild::new(&af, 6.2851, modes, 3, 1, FdOptions::default())?;
+    /// let rom = loop {
+    ///     let evals = build.evaluate(&af, 64, &Default::default())?;
+    ///     match build.refined(&af, &evals)? {
+    ///         Some(next) => build = next,
+    ///         None => break build.finish(&af, &evals)?,
+    ///     }
+    /// };
+    /// assert_eq!(rom.m(), 1);
+    /// # Ok::<(), rom_core::Error>(())
+    /// ```
+    pub fn refined<M: Residual + ?Sized>(
+        &self,
+        model: &M,
+        evals: &Evaluations,
+    ) -> Result<Option<FdBuild>> {
+        let first = self.first_evaluations(evals)?;
+        let Some(plan) = self.plans[0].refined(&first, self.projection.max_row_norm1())? else {
+            return Ok(None);
+        };
+        let fd = FdOptions {
+            state: plan.steps.state,
+            ..self.fd
+        };
+        let mut plans = vec![plan];
+        if fd.estimate_error {
+            let check = |u: f64| model.check_u(u);
+            let scale = tensor::param_scale(model, self.u0);
+            plans.push(FdPlan::new(
+                self.basis.len(),
+                self.u0,
+                scale,
+                self.plans[0].order(),
+                self.plans[0].param_order(),
+                tensor::doubled(fd),
+                false,
+                &check,
+            )?);
+        }
+        Ok(Some(FdBuild {
+            plans,
+            fd,
+            spent: self.spent + self.len(),
+            ..self.clone()
+        }))
+    }
+
+    /// The evaluations of the first plan among `evals` (of every plan, in order).
+    fn first_evaluations(&self, evals: &Evaluations) -> Result<Evaluations> {
+        let len = self.projection.len();
+        if evals.len != len || evals.scales.len() != self.len() {
+            return Err(Error::invalid(
+                "evals",
+                format!(
+                    "must hold {} evaluations projected to length {len}, got {} of length {}",
+                    self.len(),
+                    evals.scales.len(),
+                    evals.len
+                ),
+            ));
+        }
+        let p = self.plans[0].len();
+        Ok(Evaluations {
+            values: evals.values[..p * len].to_vec(),
+            scales: evals.scales[..p].to_vec(),
+            len,
         })
     }
 
@@ -924,16 +1007,9 @@ impl FdBuild {
     /// Assembles the reduced model from the evaluations of every point (in order).
     pub fn finish<M: Residual + ?Sized>(&self, model: &M, evals: &Evaluations) -> Result<Rom> {
         let len = self.projection.len();
-        if evals.len != len || evals.scales.len() != self.len() {
-            return Err(Error::invalid(
-                "evals",
-                format!(
-                    "must hold {} evaluations projected to length {len}, got {} of length {}",
-                    self.len(),
-                    evals.scales.len(),
-                    evals.len
-                ),
-            ));
+        let first = self.first_evaluations(evals)?;
+        if let Some(d) = self.plans[0].step_check(&first, self.projection.max_row_norm1())? {
+            return Err(d.error(self.fd.step_tolerance, self.plans[0].halvings(), false));
         }
         let mut offset = 0;
         let mut forms = Vec::new();
@@ -964,7 +1040,7 @@ impl FdBuild {
             terms,
             gust,
             Method::FiniteDifference(self.fd),
-            self.len(),
+            self.spent + self.len(),
             fd_error,
         )
     }
@@ -1051,13 +1127,15 @@ impl Rom {
             // (`Auto` is resolved above.)
             Method::FiniteDifference(fd) | Method::Auto(fd) => {
                 // The build calls only the residual: the model's analytic forms are unused.
-                let build = FdBuild::new(model, u0, modes, order, param_order, fd)?;
-                let evals = build.evaluate(
-                    model,
-                    tensor::default_batch_size(model.dim()),
-                    &Default::default(),
-                )?;
-                build.finish(model, &evals)
+                let mut build = FdBuild::new(model, u0, modes, order, param_order, fd)?;
+                let batch = tensor::default_batch_size(model.dim());
+                loop {
+                    let evals = build.evaluate(model, batch, &Default::default())?;
+                    match build.refined(model, &evals)? {
+                        Some(next) => build = next,
+                        None => return build.finish(model, &evals),
+                    }
+                }
             }
         }
     }

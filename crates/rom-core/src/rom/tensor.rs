@@ -172,6 +172,13 @@ impl Projection {
             Projection::Rows(rows) => rows[i].iter().map(|x| x.abs()).sum(),
         }
     }
+
+    /// The largest ‖P_i‖₁ over the rows.
+    pub fn max_row_norm1(&self) -> f64 {
+        (0..self.len())
+            .map(|i| self.row_norm1(i))
+            .fold(0.0, f64::max)
+    }
 }
 
 /// Taylor coefficients of a residual on a real subspace (see the module docs), each
@@ -191,6 +198,9 @@ pub struct TaylorCoefficients {
     pub coef: Vec<Vec<Vec<f64>>>,
     /// Residual evaluations spent (0 for the analytic path).
     pub residual_evals: usize,
+    /// The state step of a finite-difference computation, after any halvings of its
+    /// step check (`None` for the analytic path).
+    pub state_step: Option<f64>,
 }
 
 impl TaylorCoefficients {
@@ -358,6 +368,7 @@ pub(crate) fn analytic_projected<M: Residual + ?Sized>(
         param_order,
         coef,
         residual_evals: 0,
+        state_step: None,
     })
 }
 
@@ -378,7 +389,22 @@ pub struct FdOptions {
     /// coefficient from the evaluations R_p (independent errors of relative size ε): a
     /// coefficient within 10σ is indistinguishable from round-off at this step.
     pub drop_tolerance: f64,
+    /// The step check: along each basis vector the terms of orders 2..=K are also found
+    /// with the step h/2 (2⌈L/2⌉ more evaluations per vector, L = ⌈K/2⌉), and where the
+    /// two differ, beyond their round-off, by more than `step_tolerance` of the term (or,
+    /// for a term smaller than `step_tolerance` times the largest nonlinear term, of that
+    /// bound; sizes taken at the amplitude of the first step, `state`), the residual is
+    /// not near its Taylor polynomial over the stencil: the build is repeated with the
+    /// step halved as often as the terms' O(h²) convergence says is needed, up to
+    /// [`MAX_HALVINGS`] halvings in all ([`FdPlan::refined`]), and refused if the terms
+    /// still differ.
+    /// `f64::INFINITY` turns the check off.
+    pub step_tolerance: f64,
 }
+
+/// Halvings of the state step a finite-difference build may make to pass its step check
+/// (from the default 0.2 down to 8·10⁻⁴).
+pub const MAX_HALVINGS: u32 = 8;
 
 impl Default for FdOptions {
     /// The state step h = 0.2 spans (with l up to 3) perturbations of the size of the
@@ -395,16 +421,19 @@ impl Default for FdOptions {
     /// the Taylor series: scale h to the states' physical range. The step is absolute, in
     /// state units, and the stencil reaches L·h along each direction: where that passes
     /// the radius of convergence of the residual's nonlinearity the forms are wrong, not
-    /// merely inexact (a pitch stiffness α + 3α³/(1 + 10α²), radius 0.32, built at K = 5
-    /// with this step, reach 0.6, gives the Lyapunov coefficient the wrong sign; h = 0.01
-    /// gives it to 4 digits). A model whose states are not of order 0.1 wants its own step,
-    /// and `estimate_error` shows when the step is too large (errors of order 1).
+    /// merely inexact (the oscillator ẍ + x + 3x³/(1 + 10x²) = (μ − x²)ẋ, radius 0.32,
+    /// built at K = 5 with this step, reach 0.6, has l₁ = +0.21 for the true −0.25; h =
+    /// 0.0125 gives −0.2498). The step check (`step_tolerance`) finds such a step too large
+    /// and halves it; a model whose states are not of order 0.1 is better given its own.
+    /// The check's tolerance 10⁻³ keeps the Lyapunov coefficient of such a model within
+    /// about 1 % (the error of l₁ was 5–7 times the check's measure in trials).
     fn default() -> Self {
         FdOptions {
             state: 0.2,
             param: 0.003,
             estimate_error: false,
             drop_tolerance: 10.0,
+            step_tolerance: 1e-3,
         }
     }
 }
@@ -509,8 +538,58 @@ pub struct FdPlan {
     p_half: usize,
     lattice: Vec<Vec<usize>>,
     gust: bool,
+    check: bool,
+    halvings: u32,
+    /// The step check's measure at the larger step this plan replaced.
+    last_measure: Option<f64>,
     /// The steps the plan was made with.
     pub steps: FdOptions,
+}
+
+/// Where a plan's step check failed: the terms of order `order` along basis vector
+/// `direction` differ between the steps h and h/2 by `measure` of their size (beyond
+/// round-off; see [`FdOptions::step_tolerance`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepDisagreement {
+    /// The basis vector.
+    pub direction: usize,
+    /// The order of the terms.
+    pub order: usize,
+    /// The step h.
+    pub step: f64,
+    /// The difference, relative to the terms' size.
+    pub measure: f64,
+}
+
+impl StepDisagreement {
+    /// The refusal of a build whose check still fails after `halvings` halvings of the
+    /// step, or whose difference `grew` as the step shrank.
+    pub fn error(&self, tolerance: f64, halvings: u32, grew: bool) -> Error {
+        let why = if grew {
+            "the difference grew as the step shrank, so a smaller step does not help; \
+             give a larger step tolerance"
+        } else {
+            "the residual is not near its Taylor polynomial over the stencil; give a \
+             smaller step, or a larger step tolerance"
+        };
+        Error::invalid(
+            "FdOptions::state",
+            format!(
+                "the order-{} terms along basis vector {} differ by {:.2e} of their size \
+                 between the steps {} and {} (tolerance {tolerance}{}): {why}",
+                self.order,
+                self.direction,
+                self.measure,
+                self.step,
+                self.step / 2.0,
+                if halvings > 0 {
+                    format!(", after {halvings} halvings of the step")
+                } else {
+                    String::new()
+                },
+            ),
+        )
+    }
 }
 
 /// The scale of the parameter step at ū₀: |ū₀| for a model whose ū must be positive (a
@@ -544,6 +623,15 @@ impl FdPlan {
         crate::error::positive("FdOptions::state", steps.state)?;
         crate::error::positive("FdOptions::param", steps.param)?;
         crate::error::non_negative("FdOptions::drop_tolerance", steps.drop_tolerance)?;
+        if !(steps.step_tolerance > 0.0) {
+            return Err(Error::invalid(
+                "FdOptions::step_tolerance",
+                format!(
+                    "must be positive (infinite for no check), got {}",
+                    steps.step_tolerance
+                ),
+            ));
+        }
         if q == 0 {
             return Err(Error::invalid("basis", "needs at least one vector"));
         }
@@ -561,6 +649,9 @@ impl FdPlan {
             p_half,
             lattice: multi_indices(q, order),
             gust,
+            check: order >= 2 && steps.step_tolerance.is_finite(),
+            halvings: 0,
+            last_measure: None,
             steps,
         };
         for pt in 0..plan.u_points() {
@@ -587,10 +678,30 @@ impl FdPlan {
         1 + self.lattice.len() * 2 * self.l_max
     }
 
-    /// Number of residual evaluations: (1 + C(q+K−1, K)·2L) per ū point, plus 2 for the
-    /// gust input.
-    pub fn len(&self) -> usize {
+    /// Evaluations at odd multiples of h/2 per basis vector for the step check.
+    fn per_check_vector(&self) -> usize {
+        if self.check {
+            2 * self.l_max.div_ceil(2)
+        } else {
+            0
+        }
+    }
+
+    /// The index of the first step-check point.
+    fn first_check(&self) -> usize {
         self.u_points() * self.per_u_point() + if self.gust { 2 } else { 0 }
+    }
+
+    /// Number of residual evaluations: (1 + C(q+K−1, K)·2L) per ū point, plus 2 for the
+    /// gust input and 2⌈L/2⌉ per basis vector for the step check.
+    pub fn len(&self) -> usize {
+        self.first_check() + self.q * self.per_check_vector()
+    }
+
+    /// The same plan with the step check off (for a second pass that only compares).
+    pub fn unchecked(mut self) -> FdPlan {
+        self.check = false;
+        self
     }
 
     /// Whether the plan has no points (never: it always has the base point).
@@ -603,8 +714,19 @@ impl FdPlan {
         self.q
     }
 
+    /// The state order K.
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// The ū order.
+    pub fn param_order(&self) -> usize {
+        self.param_order
+    }
+
     /// The `i`-th evaluation point. Order: for each ū point, the base state, then for each
-    /// lattice direction d and l = 1..L the states +l h d and −l h d; last the gust points.
+    /// lattice direction d and l = 1..L the states +l h d and −l h d; then the gust points;
+    /// last, for each basis vector e_r and odd l ≤ L, the states ±l (h/2) e_r at ū₀.
     pub fn point(&self, i: usize) -> Result<EvalPoint> {
         if i >= self.len() {
             return Err(Error::invalid(
@@ -614,6 +736,17 @@ impl FdPlan {
         }
         let mut coords = vec![0.0; self.q];
         let stencil = self.u_points() * self.per_u_point();
+        if i >= self.first_check() {
+            let c = i - self.first_check();
+            let (r, rest) = (c / self.per_check_vector(), c % self.per_check_vector());
+            let sign = if rest % 2 == 0 { 1.0 } else { -1.0 };
+            coords[r] = sign * (2 * (rest / 2) + 1) as f64 * self.h / 2.0;
+            return Ok(EvalPoint {
+                coords,
+                u: self.u0,
+                wg: 0.0,
+            });
+        }
         if i >= stencil {
             let wg = if i == stencil { 1.0 } else { -1.0 };
             return Ok(EvalPoint {
@@ -696,16 +829,7 @@ impl FdPlan {
     pub fn assemble(&self, evals: &Evaluations) -> Result<FdForms> {
         let total = self.len();
         let len = evals.len;
-        if evals.values.len() != total * len || evals.scales.len() != total {
-            return Err(Error::invalid(
-                "evals",
-                format!(
-                    "must hold {total} evaluations of length {len}, got {} values and {} scales",
-                    evals.values.len(),
-                    evals.scales.len()
-                ),
-            ));
-        }
+        self.check_evaluations(evals)?;
         if let Some(i) = evals.values.iter().position(|x| !x.is_finite()) {
             return Err(Error::residual(format!(
                 "the projected residual is {} (entry {})",
@@ -743,10 +867,157 @@ impl FdPlan {
                 param_order: self.param_order,
                 coef,
                 residual_evals: total,
+                state_step: Some(self.h),
             },
             noise,
             gust_input,
         })
+    }
+
+    /// The step check of the evaluations `evals` of this plan (see
+    /// [`FdOptions::step_tolerance`]): the worst disagreement beyond the tolerance between
+    /// the terms of orders 2..=K along a basis vector found with the steps h and h/2, or
+    /// `None`. A difference within the terms' round-off level (10σ for independent errors
+    /// of size ε‖R‖∞ ‖P_i‖₁, `row_norm` the largest ‖P_i‖₁ of the projection applied)
+    /// counts as agreement: the check finds the terms to the tolerance or to their
+    /// round-off, whichever is larger.
+    pub fn step_check(
+        &self,
+        evals: &Evaluations,
+        row_norm: f64,
+    ) -> Result<Option<StepDisagreement>> {
+        self.check_evaluations(evals)?;
+        if !self.check {
+            return Ok(None);
+        }
+        let (len, order, h) = (evals.len, self.order, self.h);
+        let value = |p: usize| &evals.values[p * len..(p + 1) * len];
+        let var: Vec<f64> = evals
+            .scales
+            .iter()
+            .map(|s| (f64::EPSILON * s).powi(2))
+            .collect();
+        let variance = |p: usize| &var[p..p + 1];
+        let base = self.p_half * self.per_u_point();
+        let at = |di: usize, l: usize| {
+            let p = base + 1 + (di * self.l_max + (l - 1)) * 2;
+            (p, p + 1)
+        };
+        let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        // Sizes at the amplitude h₀ of the step first asked for.
+        let h0 = h * 2f64.powi(self.halvings as i32);
+        // Per basis vector and order k = 2..=K: (difference, round-off level, size).
+        let mut terms = Vec::with_capacity(self.q);
+        for r in 0..self.q {
+            let di = self
+                .lattice
+                .iter()
+                .position(|b| b.iter().all(|&x| x == r))
+                .ok_or_else(|| Error::invalid("plan", "the lattice lacks a basis vector"))?;
+            let full: Vec<_> = (1..=self.l_max).map(|l| at(di, l)).collect();
+            // On the half step, even multiples of h/2 are points of the full stencil.
+            let half: Vec<_> = (1..=self.l_max)
+                .map(|l| match l % 2 {
+                    0 => at(di, l / 2),
+                    _ => {
+                        let c = self.first_check() + r * self.per_check_vector() + l / 2 * 2;
+                        (c, c + 1)
+                    }
+                })
+                .collect();
+            let g1 = directional_terms(order, len, &value, base, &full, h, false);
+            let g2 = directional_terms(order, len, &value, base, &half, h / 2.0, false);
+            let s1 = directional_terms(order, 1, &variance, base, &full, h, true);
+            let s2 = directional_terms(order, 1, &variance, base, &half, h / 2.0, true);
+            let per_order: Vec<(f64, f64, f64)> = (2..=order)
+                .map(|k| {
+                    let a = h0.powi(k as i32);
+                    let diff = g1[k - 1]
+                        .iter()
+                        .zip(&g2[k - 1])
+                        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                    let noise = 10.0 * row_norm * (s1[k - 1][0].sqrt() + s2[k - 1][0].sqrt());
+                    let size = norm(&g1[k - 1]).max(norm(&g2[k - 1]));
+                    (diff * a, noise * a, size * a)
+                })
+                .collect();
+            terms.push(per_order);
+        }
+        let tol = self.steps.step_tolerance;
+        let largest = terms.iter().flatten().fold(0.0f64, |m, t| m.max(t.2));
+        let mut worst: Option<StepDisagreement> = None;
+        for (r, per_order) in terms.iter().enumerate() {
+            for (k, &(diff, noise, size)) in (2..).zip(per_order) {
+                let excess = (diff - noise).max(0.0);
+                // Relative to the term, or to tol × the largest term (of any basis vector)
+                // where it is smaller.
+                let scale = size.max(tol * largest);
+                let measure = match (excess > 0.0, scale > 0.0) {
+                    (false, _) => 0.0,
+                    (true, true) => excess / scale,
+                    (true, false) => f64::INFINITY,
+                };
+                if measure > tol && worst.is_none_or(|w| measure > w.measure) {
+                    worst = Some(StepDisagreement {
+                        direction: r,
+                        order: k,
+                        step: h,
+                        measure,
+                    });
+                }
+            }
+        }
+        Ok(worst)
+    }
+
+    /// The plan to evaluate instead of this one where its step check fails, or `None`
+    /// where it passes: the same with the state step halved j times, j (1 to 4) from the
+    /// O(h²) convergence of the worst terms (the difference d falls as h², so
+    /// h·0.8·√(tol/d) meets the tolerance). Refused after [`MAX_HALVINGS`] halvings in
+    /// all, or where the difference grew since the larger step (the residual is then
+    /// not smooth enough at this scale for a smaller step to help).
+    pub fn refined(&self, evals: &Evaluations, row_norm: f64) -> Result<Option<FdPlan>> {
+        let Some(d) = self.step_check(evals, row_norm)? else {
+            return Ok(None);
+        };
+        let grew = self.last_measure.is_some_and(|m| d.measure >= m);
+        if self.halvings >= MAX_HALVINGS || grew {
+            return Err(d.error(self.steps.step_tolerance, self.halvings, grew));
+        }
+        let factor = 0.8 * (self.steps.step_tolerance / d.measure).sqrt();
+        let wanted = if factor > 0.0 {
+            (1.0 / factor).log2().ceil()
+        } else {
+            4.0
+        };
+        let j = (wanted.clamp(1.0, 4.0) as u32).min(MAX_HALVINGS - self.halvings);
+        let mut next = self.clone();
+        let shrink = 2f64.powi(j as i32);
+        next.h /= shrink;
+        next.steps.state /= shrink;
+        next.halvings += j;
+        next.last_measure = Some(d.measure);
+        Ok(Some(next))
+    }
+
+    /// Times this plan's state step has been halved from the one asked for.
+    pub fn halvings(&self) -> u32 {
+        self.halvings
+    }
+
+    fn check_evaluations(&self, evals: &Evaluations) -> Result<()> {
+        let (total, len) = (self.len(), evals.len);
+        if evals.values.len() != total * len || evals.scales.len() != total {
+            return Err(Error::invalid(
+                "evals",
+                format!(
+                    "must hold {total} evaluations of length {len}, got {} values and {} scales",
+                    evals.values.len(),
+                    evals.scales.len()
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The linear map from evaluations to coefficients, applied to `vals(p)` (length
@@ -763,7 +1034,6 @@ impl FdPlan {
         let q = self.q;
         let order = self.order;
         let l_max = self.l_max;
-        let sw = stencil_weights(l_max);
         let (_, pw) = param_weights(self.param_order);
         let npts = self.u_points();
         let ndir = self.lattice.len();
@@ -773,24 +1043,19 @@ impl FdPlan {
         // g[pt][dir][k-1]: directional terms at each ū point.
         let mut g = vec![vec![vec![vec![0.0; len]; order]; ndir]; npts];
         for (pt, gp) in g.iter_mut().enumerate() {
-            let r0 = vals(pt * self.per_u_point());
             for (di, gd) in gp.iter_mut().enumerate() {
-                for l in 1..=l_max {
-                    let (rp, rm) = (vals(idx(pt, di, l, false)), vals(idx(pt, di, l, true)));
-                    for k in 1..=order {
-                        let wk = f(sw[k - 1][l - 1] / self.h.powi(k as i32));
-                        let gk = &mut gd[k - 1];
-                        for i in 0..len {
-                            let sym = match (k % 2 == 1, squares) {
-                                (true, false) => 0.5 * (rp[i] - rm[i]),
-                                (false, false) => 0.5 * (rp[i] + rm[i]) - r0[i],
-                                (true, true) => 0.25 * (rp[i] + rm[i]),
-                                (false, true) => 0.25 * (rp[i] + rm[i]) + r0[i],
-                            };
-                            gk[i] += wk * sym;
-                        }
-                    }
-                }
+                let pairs: Vec<_> = (1..=l_max)
+                    .map(|l| (idx(pt, di, l, false), idx(pt, di, l, true)))
+                    .collect();
+                *gd = directional_terms(
+                    order,
+                    len,
+                    vals,
+                    pt * self.per_u_point(),
+                    &pairs,
+                    self.h,
+                    squares,
+                );
             }
         }
         // Lattice points in basis coordinates, (a_r/K).
@@ -844,6 +1109,40 @@ impl FdPlan {
         }
         Ok(coef)
     }
+}
+
+/// The directional terms g_k = Tₖ(d,…,d)/k! (k = 1..=`order`, each of length `width`)
+/// from the values R₀ = `vals(base)` and R(W₀ ± l h d) = `vals(pairs[l−1])` (l = 1..L);
+/// with `squares`, the values are variances and so are the terms (independent errors).
+fn directional_terms<'a>(
+    order: usize,
+    width: usize,
+    vals: &dyn Fn(usize) -> &'a [f64],
+    base: usize,
+    pairs: &[(usize, usize)],
+    h: f64,
+    squares: bool,
+) -> Vec<Vec<f64>> {
+    let mut g = vec![vec![0.0; width]; order];
+    let sw = stencil_weights(pairs.len());
+    let r0 = vals(base);
+    for (l, &(p, m)) in pairs.iter().enumerate() {
+        let (rp, rm) = (vals(p), vals(m));
+        for (k, gk) in (1..).zip(g.iter_mut()) {
+            let w = sw[k - 1][l] / h.powi(k as i32);
+            let wk = if squares { w * w } else { w };
+            for (i, gi) in gk.iter_mut().enumerate() {
+                let sym = match (k % 2 == 1, squares) {
+                    (true, false) => 0.5 * (rp[i] - rm[i]),
+                    (false, false) => 0.5 * (rp[i] + rm[i]) - r0[i],
+                    (true, true) => 0.25 * (rp[i] + rm[i]),
+                    (false, true) => 0.25 * (rp[i] + rm[i]) + r0[i],
+                };
+                *gi += wk * sym;
+            }
+        }
+    }
+    g
 }
 
 /// W = Σ_r c_r e_r into `w` (the state of an evaluation point), in a fixed order.
@@ -924,18 +1223,31 @@ pub fn finite_difference<M: Residual + ?Sized>(
         &|u| model.check_u(u),
     )?;
     let proj = Projection::Identity(model.dim());
-    let evals = plan.evaluate(
-        model,
-        basis,
-        &proj,
-        default_batch_size(model.dim()),
-        &Default::default(),
-    )?;
-    Ok(plan.assemble(&evals)?.coefficients)
+    let mut plan = plan;
+    let mut spent = 0;
+    loop {
+        let evals = plan.evaluate(
+            model,
+            basis,
+            &proj,
+            default_batch_size(model.dim()),
+            &Default::default(),
+        )?;
+        spent += plan.len();
+        match plan.refined(&evals, 1.0)? {
+            Some(next) => plan = next,
+            None => {
+                let mut tc = plan.assemble(&evals)?.coefficients;
+                tc.residual_evals = spent;
+                return Ok(tc);
+            }
+        }
+    }
 }
 
 /// Estimated error of each block of finite-difference coefficients, `err[j][k]` =
 /// max |a(h) − a(2h)| over the block's entries, from a second pass with doubled steps
+/// (the state step doubled from the one `first` ended with)
 /// (for the O(h²) truncation of the stencils this is about three times the error at h;
 /// where round-off dominates it is an upper bound). Returns the estimate and the
 /// evaluations spent.
@@ -946,6 +1258,10 @@ pub fn finite_difference_error<M: Residual + ?Sized>(
     steps: FdOptions,
     first: &TaylorCoefficients,
 ) -> Result<(Vec<Vec<f64>>, usize)> {
+    let steps = FdOptions {
+        state: first.state_step.unwrap_or(steps.state),
+        ..steps
+    };
     let second = finite_difference(
         model,
         basis,
@@ -963,6 +1279,7 @@ pub fn doubled(steps: FdOptions) -> FdOptions {
         state: 2.0 * steps.state,
         param: 2.0 * steps.param,
         estimate_error: false,
+        step_tolerance: f64::INFINITY,
         ..steps
     }
 }

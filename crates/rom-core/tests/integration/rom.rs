@@ -1010,3 +1010,120 @@ fn the_default_method_builds_a_model_without_forms_by_finite_differences() {
     let d = (auto.eigenvalues[0] - analytic.eigenvalues[0]).norm();
     assert!(d < 1e-7 * analytic.eigenvalues[0].norm(), "{d:e}");
 }
+
+// ---------------------------------------------------------------------------------------
+// The step check of finite-difference builds. The oscillator ẍ + x + 3x³/(1 + 10x²) =
+// (u − x²)ẋ has its Hopf point at u = 0 and a pitch-like stiffness that is not a
+// polynomial: its Taylor series converges only for |x| < 1/√10 ≈ 0.32, inside the reach
+// 3h = 0.6 of the default stencil (K = 5). The conservative stiffness does not enter l₁,
+// so the reference is the full model's own normal form (by its own finite differences,
+// steps chosen by agreement), −0.25 for the −x²ẋ damping.
+// ---------------------------------------------------------------------------------------
+
+struct SoftSpring;
+
+impl Residual for SoftSpring {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn positive_u(&self) -> bool {
+        false
+    }
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> rom_core::Result<()> {
+        let (x, y) = (w[0], w[1]);
+        out[0] = y;
+        out[1] = -x - 3.0 * x.powi(3) / (1.0 + 10.0 * x * x) + (theta.u - x * x) * y;
+        Ok(())
+    }
+}
+
+fn soft_spring_rom(fd: FdOptions) -> rom_core::Result<Rom> {
+    let options = RomOptions {
+        order: 5,
+        param_order: 1,
+        method: Method::FiniteDifference(fd),
+    };
+    Rom::build(&SoftSpring, 0.0, &[ModeSelector::Critical], options)
+}
+
+fn rom_l1(rom: &Rom) -> f64 {
+    let opts = rom_core::analysis::normal_form::NormalFormOptions::default();
+    rom_core::analysis::normal_form::hopf_rom(rom, 0.0, &opts, &Default::default())
+        .unwrap()
+        .l1
+}
+
+#[test]
+fn a_step_beyond_the_nonlinearity_s_range_is_found_and_halved() {
+    let opts = rom_core::analysis::normal_form::NormalFormOptions::default();
+    let exact = rom_core::analysis::normal_form::hopf(&SoftSpring, 0.0, &opts, &Default::default())
+        .unwrap()
+        .l1;
+    assert!((exact + 0.25).abs() < 1e-4, "model l1 {exact}");
+    // Unchecked, the default step gives l₁ the wrong sign.
+    let unchecked = soft_spring_rom(FdOptions {
+        step_tolerance: f64::INFINITY,
+        ..Default::default()
+    })
+    .unwrap();
+    assert!(
+        rom_l1(&unchecked) > 0.0,
+        "unchecked l1 {}",
+        rom_l1(&unchecked)
+    );
+    // Checked (the default), the step is halved until the forms agree: l₁ to 1e-4.
+    let checked = soft_spring_rom(FdOptions::default()).unwrap();
+    let Method::FiniteDifference(used) = checked.method else {
+        panic!("an FD build reports its steps")
+    };
+    assert!(used.state < 0.05, "step used {}", used.state);
+    let l1 = rom_l1(&checked);
+    assert!(
+        (l1 - exact).abs() < 1e-4 * exact.abs(),
+        "checked l1 {l1}, model {exact}"
+    );
+    // The evaluations of the larger steps are counted too.
+    assert!(checked.residual_evals > 3 * unchecked.residual_evals);
+    // A step far outside the nonlinearity's range, which eight halvings do not bring
+    // inside it, is refused, naming the step.
+    let err = soft_spring_rom(FdOptions {
+        state: 1e3,
+        ..Default::default()
+    })
+    .unwrap_err();
+    match err {
+        Error::InvalidArgument { name, reason } => {
+            assert_eq!(name, "FdOptions::state");
+            assert!(reason.contains("halvings of the step"), "{reason}");
+        }
+        e => panic!("unexpected error {e}"),
+    }
+}
+
+#[test]
+fn the_step_check_leaves_a_polynomial_model_s_build_as_it_was() {
+    // The quintic aerofoil at K = 5 is a polynomial the stencil reproduces exactly, so the
+    // check passes at the default step and the terms are those of an unchecked build.
+    let af = Aerofoil::new(AerofoilParams {
+        beta3: -3.0,
+        beta5: 20.0,
+        ..Default::default()
+    })
+    .unwrap();
+    let build = |fd| {
+        let options = RomOptions {
+            order: 5,
+            param_order: 1,
+            method: Method::FiniteDifference(fd),
+        };
+        Rom::build(&af, 6.2851, &[ModeSelector::Critical], options).unwrap()
+    };
+    let checked = build(FdOptions::default());
+    let unchecked = build(FdOptions {
+        step_tolerance: f64::INFINITY,
+        ..Default::default()
+    });
+    assert_eq!(checked.poly, unchecked.poly);
+    // Two vectors, ±h/2 and ±3h/2 on each.
+    assert_eq!(checked.residual_evals, unchecked.residual_evals + 8);
+}

@@ -731,8 +731,16 @@ fn fd_evaluation_count() {
             for p in 0..=3usize {
                 let points = [1, 3, 3, 5][p];
                 let l = order.div_ceil(2) as u64;
-                let expect =
-                    points * (1 + binom((q + order - 1) as u64, order as u64) * 2 * l) as usize;
+                // The step check: ±l h/2 for odd l ≤ L on each basis vector, at ū₀ (the
+                // cubic aerofoil passes it at once: no halving).
+                let check = if order >= 2 {
+                    q * 2 * l.div_ceil(2) as usize
+                } else {
+                    0
+                };
+                let expect = points
+                    * (1 + binom((q + order - 1) as u64, order as u64) * 2 * l) as usize
+                    + check;
                 let counting = Counting {
                     model: &af,
                     calls: AtomicUsize::new(0),
@@ -751,8 +759,9 @@ fn fd_evaluation_count() {
                         tc.residual_evals
                     );
                     // By hand: 5·(1 + C(9, 5)·6) = 5·757 for the paper's three-mode ROM
-                    // (2 complex + 1 real mode, q = 5); 5·(1 + C(12, 5)·6) = 5·4753 for q = 8.
-                    let by_hand = if q == 5 { 3785 } else { 23765 };
+                    // (2 complex + 1 real mode, q = 5); 5·(1 + C(12, 5)·6) = 5·4753 for q = 8;
+                    // and 4 per vector for the step check.
+                    let by_hand = if q == 5 { 3785 + 20 } else { 23765 + 32 };
                     assert_eq!(tc.residual_evals, by_hand);
                 }
             }
@@ -787,8 +796,9 @@ fn fd_error_estimate_bounds_the_actual_error() {
         let fd = finite_difference(&af, &basis, u0, 5, 3, steps).unwrap();
         let (est, evals) = finite_difference_error(&af, &basis, u0, steps, &fd).unwrap();
         assert_eq!(
-            evals, fd.residual_evals,
-            "the second pass costs as much as the first"
+            evals + 4 * basis.len(),
+            fd.residual_evals,
+            "the second pass costs as much as the first without its step check"
         );
         println!("a_h = {a_h}: block (j,k): actual/|block|, estimate/|block|, estimate/actual");
         for j in 0..=3 {
