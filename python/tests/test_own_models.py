@@ -30,7 +30,7 @@ SUB = dict(beta3=-3.0, beta5=20.0)
 STRUCT2 = -0.0438 + 0.0759j
 TESTS = os.path.dirname(os.path.abspath(__file__))
 # The small build that the executor tests distribute: two modes (q = 4), K = 3, p = 1:
-# 3 ū points × (1 + C(6, 3)·4) + 2 gust points + 4 × 2 for the step check = 253
+# 3 ū points × (1 + C(6, 3)·4) + 2 gust points + C(6, 3)·2 for the step check = 285
 # evaluations. At the step 0.025 the check passes at once (the quintic terms leak into
 # the cubic ones as O(h²): 2.7e-4 of them here, 1.75 % at the default 0.2, where the
 # build halves the step three times; `test_a_build_that_halves_its_step_on_an_executor`).
@@ -227,7 +227,7 @@ def test_lco_amplitude_of_a_simulation_matches_the_builtin_model():
 def test_thread_process_and_dask_builds_are_bit_identical(pym, pyv, uf, modes, small_serial, dask_client):
     # Expected: the serial (in-process, rayon) build. Each evaluation is computed alone
     # and assembled in plan order, so nothing depends on where it ran.
-    assert small_serial.residual_evals == 253
+    assert small_serial.residual_evals == 285
     with cf.ThreadPoolExecutor(2) as ex:
         threads = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **SMALL)
     with spawn_pool() as ex:
@@ -245,14 +245,14 @@ def test_thread_process_and_dask_builds_are_bit_identical(pym, pyv, uf, modes, s
 
 
 def test_executor_builds_split_into_many_batches_by_default(pym, uf, modes, small_serial):
-    # Without batch_size an executor build is cut into ⌈253/64⌉ = 4-point batches (64 of
+    # Without batch_size an executor build is cut into ⌈285/64⌉ = 5-point batches (57 of
     # them), so that two workers share an expensive model's work evenly; the size of the
     # batches does not change the result (each evaluation is computed alone).
     opts = {k: v for k, v in SMALL.items() if k != "batch_size"}
     with cf.ThreadPoolExecutor(2) as pool:
         ex = Recording(pool)
         rom = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **opts)
-    assert len(ex.futures) == 64
+    assert len(ex.futures) == 57
     assert same_rom(rom, small_serial)
 
 
@@ -268,7 +268,7 @@ def test_a_build_that_halves_its_step_on_an_executor(pym, uf, modes):
         procs = within(TIMEOUT, lcorom.Rom.from_modes, pym, uf, *modes, executor=ex, **opts)
     assert same_rom(serial, procs)
     assert serial.provenance["fd_step"] == procs.provenance["fd_step"] == 0.025
-    assert serial.residual_evals == procs.residual_evals == 2 * 253
+    assert serial.residual_evals == procs.residual_evals == 2 * 285
     at_last_step = lcorom.Rom.from_modes(pym, uf, *modes, **SMALL)
     assert same_rom(serial, at_last_step)
 
@@ -327,7 +327,7 @@ def test_a_raising_residual_raises_the_users_exception(uf, modes, where):
         assert any("batch of residual evaluations" in n for n in notes), notes
     if where == "threads":
         # One worker thread: the batches after the failing one were cancelled, not run
-        # (253 evaluations in 16 batches; it failed in the second).
+        # (285 evaluations in 18 batches; it failed in the second).
         assert f.calls < CHECK + 3 * 16 + 1
 
 
@@ -399,9 +399,9 @@ def test_keyboard_interrupt_from_a_worker_cancels_the_build(uf, modes):
                 lcorom.Rom.from_modes(m, uf, *modes, executor=ex, **SMALL)
         finally:
             release.set()
-    assert len(ex.futures) == 16
-    # The batch of call 20 (the second) was running; the 14 queued after it never ran.
-    assert sum(fu.cancelled() for fu in ex.futures) == 14
+    assert len(ex.futures) == 18
+    # The batch of call 20 (the second) was running; the 16 queued after it never ran.
+    assert sum(fu.cancelled() for fu in ex.futures) == 16
     assert f.calls == CHECK + 32
 
 
@@ -412,7 +412,7 @@ def test_keyboard_interrupt_from_progress_cancels_the_build(uf, modes):
     m = lcorom.Model.from_function(om.Interrupt(om.RefResidual(**SUB), CHECK + 33, release), N_STATES)
 
     def progress(done, total):
-        assert total == 253
+        assert total == 285
         if done >= 32:
             raise KeyboardInterrupt
 
@@ -424,7 +424,8 @@ def test_keyboard_interrupt_from_progress_cancels_the_build(uf, modes):
         finally:
             release.set()
     assert all(fu.done() for fu in ex.futures)
-    assert sum(fu.cancelled() for fu in ex.futures) == 13
+    # 18 batches: two done, the third held, the 15 after it never run.
+    assert sum(fu.cancelled() for fu in ex.futures) == 15
 
 
 # ---------------------------------------------------------------------------- ROM files
@@ -640,9 +641,16 @@ def test_the_step_check_finds_a_step_beyond_the_nonlinearity_s_range():
     # The cubic coefficient of x in ẏ is −3 (of 3x³/(1 + 10x²) = 3x³ − 30x⁵ + …).
     idx = [tuple(int(v) for v in i) for i in forms.indices(3)]
     assert forms.coef(0, 3)[idx.index((0, 0, 0)), 1] == pytest.approx(-3.0, rel=1e-6)
-    # A step that eight halvings do not bring inside the range is refused, naming it.
-    with pytest.raises(ValueError, match="fd_step: the order-"):
-        lcorom.Rom.build(m, 0.0, "critical", order=5, param_order=1, method="fd", fd_step=1e3)
+    # A stiffness that is not smooth at the equilibrium (x|x|, C¹ only) has no Taylor
+    # polynomial: its terms scale with the step, and after eight halvings the build is
+    # refused, naming the step.
+    def kink(w, u, wg=0.0):
+        x, y = w
+        return np.array([y, -x - x * abs(x) + (u - x**2) * y])
+
+    k = lcorom.Model.from_function(kink, 2, positive=False)
+    with pytest.raises(ValueError, match="fd_step: the order-.*after 8 halvings"):
+        lcorom.Rom.build(k, 0.0, "critical", order=3, param_order=1, method="fd")
 
 
 def test_fd_error_estimate_bounds_the_actual_error():

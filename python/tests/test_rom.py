@@ -154,8 +154,9 @@ def test_fd_and_analytic_roms_give_the_same_trajectories(flutter_speed):
     a = lcorom.Rom.build(af, flutter_speed, [CRIT, STRUCT2, WAGNER], method="analytic")
     f = lcorom.Rom.build(af, flutter_speed, [CRIT, STRUCT2, WAGNER], method="fd")
     # q = 5 real basis vectors, K = 5 (L = 3), p = 3: 5 ū points × (1 + C(9,5)·6) + 2 (gust)
-    # + 5 × 4 (the step check, ±h/2 and ±3h/2 on each vector; the quintic model passes it).
-    assert f.residual_evals == 5 * (1 + 126 * 6) + 2 + 5 * 4
+    # + 126 × 4 (the step check, ±h/2 and ±3h/2 along each direction; the quintic model
+    # passes it).
+    assert f.residual_evals == 5 * (1 + 126 * 6) + 2 + 126 * 4
     assert a.residual_evals == 0
     sa, sf = a.simulate(6.097, 600.0, **kw), f.simulate(6.097, 600.0, **kw)
     # The FD terms err by ~1e-4 relative in the third ū-derivative (O(h²) truncation) and

@@ -357,7 +357,7 @@ pub fn _fd_evaluate<'py>(
 /// `param_step`: the relative ū step; `error`: also estimate the coefficients' error from
 /// a second pass at doubled steps; `drop_tolerance`: terms within this many times their
 /// round-off level are dropped (0 keeps all); `step_tolerance`: the step check's tolerance
-/// (default 1e-3; `math.inf` turns it off): along each basis vector the nonlinear terms
+/// (default 1e-3; `math.inf` turns it off): along each lattice direction the nonlinear terms
 /// are also found with half the step, and where the two differ by more than this
 /// fraction of their size the build is repeated at a step halved as often as needed (at
 /// most 8 times in all, then a ValueError naming `fd_step`); the step used is

@@ -109,8 +109,9 @@ pub struct NormalFormOptions {
     /// Where the forms come from.
     pub method: FormsMethod,
     /// Finite-difference step. `None`: for a full-order model, the best-agreeing of the
-    /// candidate steps [`MODEL_STEPS`] (six computations; the differences to the
-    /// neighbouring steps are reported as `fd_error`), for a reduced model [`ROM_STEP`].
+    /// candidate steps [`MODEL_STEPS`] (from the middle three outwards, towards smaller
+    /// differences: three to six computations; the differences to the neighbouring steps
+    /// are reported as `fd_error`), for a reduced model [`ROM_STEP`].
     pub fd_step: Option<f64>,
     /// l₁ is degenerate when |Re c₁| ≤ `degenerate_tol` × `c1_scale` of [`NormalForm`] (see
     /// [`Criticality`]).
@@ -868,63 +869,110 @@ fn coefficients_by<M: Residual + ?Sized>(
         }
         FormsPlan::Steps(s) => s,
     };
-    let mut runs = Vec::new();
-    let mut first_err = None;
     let curve = Curve::new(model, u)?;
-    for (i, &h) in steps.iter().enumerate() {
+    let mut runs: Vec<Option<(C64, C64, f64)>> = vec![None; steps.len()];
+    let mut first_err = None;
+    let mut done = 0;
+    let mut run = |i: usize, runs: &mut Vec<Option<(C64, C64, f64)>>| -> Result<bool> {
         ctl.check()?;
-        (ctl.progress)(i, steps.len());
-        match coefficients(&Terms::Curve(&curve, h), solves, q, p) {
-            Ok(c) => runs.push((h, c)),
+        (ctl.progress)(done, steps.len());
+        done += 1;
+        match coefficients(&Terms::Curve(&curve, steps[i]), solves, q, p) {
+            Ok(c) => runs[i] = Some(c),
             Err(err) => {
                 first_err.get_or_insert(err);
             }
         }
+        Ok(runs[i].is_some())
+    };
+    // The relative difference between the runs at steps i and i + 1, against scales that do
+    // not vanish with c₁ or c₂: the size s₁ of c₁'s terms, and s₁²/ω for c₂ (r² ~ ω/|c₁|
+    // makes c₂r⁴ comparable to c₁r²), with the two differences themselves.
+    let diff = |a: &(C64, C64, f64), b: &(C64, C64, f64)| {
+        let s1 = a.2.max(a.0.norm()).max(1e-300);
+        let s2 = a.1.norm().max(s1 * s1 / omega.abs()).max(1e-300);
+        let err = ((a.0 - b.0).norm(), (a.1 - b.1).norm());
+        (err.0 / s1 + err.1 / s2, err)
+    };
+    // Truncation falls and round-off grows as h decreases, so the differences between
+    // neighbouring steps fall and then rise: starting from the middle three steps, the
+    // window of runs grows towards smaller differences until the step that agrees best
+    // with both neighbours is inside it (or agrees with them to CONVERGED).
+    let (mut lo, mut hi) = if steps.len() >= 3 {
+        let mid = (steps.len() - 1) / 2;
+        (mid - 1, mid + 1)
+    } else {
+        (0, steps.len() - 1)
+    };
+    for i in lo..=hi {
+        run(i, &mut runs)?;
+    }
+    let best = |lo: usize, hi: usize, runs: &[Option<(C64, C64, f64)>]| {
+        let d = |i: usize| match (&runs[i], &runs[i + 1]) {
+            (Some(a), Some(b)) => Some(diff(a, b)),
+            _ => None,
+        };
+        (lo + 1..hi)
+            .filter_map(|i| Some((i, d(i - 1)?, d(i)?)))
+            .min_by(|a, b| (a.1 .0 + a.2 .0).total_cmp(&(b.1 .0 + b.2 .0)))
+    };
+    while steps.len() >= 3 {
+        let Some((i, left, right)) = best(lo, hi, &runs) else {
+            break;
+        };
+        if left.0 + right.0 <= CONVERGED {
+            break;
+        }
+        let grow_down = i == lo + 1 && lo > 0 && left.0 < right.0;
+        let grow_up = i == hi - 1 && hi + 1 < steps.len() && right.0 < left.0;
+        if grow_down {
+            lo -= 1;
+            if !run(lo, &mut runs)? {
+                break;
+            }
+        } else if grow_up {
+            hi += 1;
+            if !run(hi, &mut runs)? {
+                break;
+            }
+        } else {
+            break;
+        }
     }
     (ctl.progress)(steps.len(), steps.len());
     let evals = curve.residual_evals();
-    // Differences between consecutive steps, against scales that do not vanish with c₁ or
-    // c₂: the size s₁ of c₁'s terms, and s₁²/ω for c₂ (r² ~ ω/|c₁| makes c₂r⁴ comparable
-    // to c₁r²). Truncation falls and round-off grows as h decreases; the step that agrees
-    // best with both neighbours is kept, and its larger difference is the error estimate.
-    let diffs: Vec<(f64, (f64, f64))> = runs
-        .windows(2)
-        .map(|w| {
-            let (a, b) = (&w[0].1, &w[1].1);
-            let s1 = a.2.max(a.0.norm()).max(1e-300);
-            let s2 = a.1.norm().max(s1 * s1 / omega.abs()).max(1e-300);
-            let err = ((a.0 - b.0).norm(), (a.1 - b.1).norm());
-            (err.0 / s1 + err.1 / s2, err)
-        })
-        .collect();
     let pick = |i: usize, err: Option<(f64, f64)>| {
-        let (h, c) = &runs[i];
+        let (c1, c2, c1_scale) = runs[i].expect("a successful run");
         Ok(Coefficients {
-            c1: c.0,
-            c2: c.1,
-            c1_scale: c.2,
+            c1,
+            c2,
+            c1_scale,
             evals,
-            step: Some(*h),
+            step: Some(steps[i]),
             error: err,
         })
     };
-    match runs.len() {
-        0 => Err(first_err.unwrap_or_else(|| Error::invalid("fd_step", "no step succeeded"))),
-        1 if steps.len() == 1 => pick(0, None),
-        1 => Err(first_err.unwrap_or_else(|| Error::invalid("fd_step", "one step succeeded"))),
-        2 => pick(0, Some(diffs[0].1)),
-        len => {
-            let i = (1..len - 1)
-                .min_by(|&a, &b| {
-                    let d = |i: usize| diffs[i - 1].0 + diffs[i].0;
-                    d(a).total_cmp(&d(b))
-                })
-                .unwrap_or(1);
-            let (l, r) = (diffs[i - 1].1, diffs[i].1);
-            pick(i, Some((l.0.max(r.0), l.1.max(r.1))))
-        }
+    let ok: Vec<usize> = (0..steps.len()).filter(|&i| runs[i].is_some()).collect();
+    match (ok.len(), best(lo, hi, &runs)) {
+        (0, _) => Err(first_err.unwrap_or_else(|| Error::invalid("fd_step", "no step succeeded"))),
+        (1, _) if steps.len() == 1 => pick(ok[0], None),
+        (_, Some((i, l, r))) => pick(i, Some((l.1 .0.max(r.1 .0), l.1 .1.max(r.1 .1)))),
+        // No interior run with both neighbours: the first successful pair, if adjacent.
+        _ => match ok.windows(2).find(|w| w[1] == w[0] + 1) {
+            Some(w) => pick(
+                w[0],
+                Some(diff(&runs[w[0]].unwrap(), &runs[w[1]].unwrap()).1),
+            ),
+            None => Err(first_err.unwrap_or_else(|| {
+                Error::invalid("fd_step", "no two neighbouring steps succeeded")
+            })),
+        },
     }
 }
+
+/// The relative difference of c₁, c₂ between neighbouring steps below which the step search
+/// stops growing: the coefficients agree to this with both neighbours.
+const CONVERGED: f64 = 1e-9;
 
 /// Candidate steps h of the automatic choice for a full-order model, in state units along
 /// directions of unit max-norm (the stencil reaches 6h). For a smooth residual with

@@ -1009,7 +1009,7 @@ impl FdBuild {
         let len = self.projection.len();
         let first = self.first_evaluations(evals)?;
         if let Some(d) = self.plans[0].step_check(&first, self.projection.max_row_norm1())? {
-            return Err(d.error(self.fd.step_tolerance, self.plans[0].halvings(), false));
+            return Err(d.error(self.fd.step_tolerance, self.plans[0].halvings()));
         }
         let mut offset = 0;
         let mut forms = Vec::new();

@@ -389,11 +389,13 @@ pub struct FdOptions {
     /// coefficient from the evaluations R_p (independent errors of relative size ε): a
     /// coefficient within 10σ is indistinguishable from round-off at this step.
     pub drop_tolerance: f64,
-    /// The step check: along each basis vector the terms of orders 2..=K are also found
-    /// with the step h/2 (2⌈L/2⌉ more evaluations per vector, L = ⌈K/2⌉), and where the
-    /// two differ, beyond their round-off, by more than `step_tolerance` of the term (or,
-    /// for a term smaller than `step_tolerance` times the largest nonlinear term, of that
-    /// bound; sizes taken at the amplitude of the first step, `state`), the residual is
+    /// The step check: along each lattice direction the terms of orders 2..=K are also
+    /// found with the step h/2 at ū₀ (2⌈L/2⌉ more evaluations per direction, L = ⌈K/2⌉;
+    /// 13–67 % more than the build, by the ū order), and where the two differ, beyond
+    /// their round-off, by more than `step_tolerance` of the term (or, for a term smaller
+    /// than `step_tolerance` times the largest nonlinear term or 10⁻⁸ times the linear
+    /// one, of that bound; sizes taken at the amplitude of the first step, `state`), the
+    /// residual is
     /// not near its Taylor polynomial over the stencil: the build is repeated with the
     /// step halved as often as the terms' O(h²) convergence says is needed, up to
     /// [`MAX_HALVINGS`] halvings in all ([`FdPlan::refined`]), and refused if the terms
@@ -401,6 +403,10 @@ pub struct FdOptions {
     /// `f64::INFINITY` turns the check off.
     pub step_tolerance: f64,
 }
+
+/// Nonlinear terms smaller than this fraction of the linear one (at the amplitude of the
+/// step) are negligible to the step check: their differences count against that bound.
+const NEGLIGIBLE: f64 = 1e-8;
 
 /// Halvings of the state step a finite-difference build may make to pass its step check
 /// (from the default 0.2 down to 8·10⁻⁴).
@@ -424,9 +430,13 @@ impl Default for FdOptions {
     /// merely inexact (the oscillator ẍ + x + 3x³/(1 + 10x²) = (μ − x²)ẋ, radius 0.32,
     /// built at K = 5 with this step, reach 0.6, has l₁ = +0.21 for the true −0.25; h =
     /// 0.0125 gives −0.2498). The step check (`step_tolerance`) finds such a step too large
-    /// and halves it; a model whose states are not of order 0.1 is better given its own.
-    /// The check's tolerance 10⁻³ keeps the Lyapunov coefficient of such a model within
-    /// about 1 % (the error of l₁ was 5–7 times the check's measure in trials).
+    /// and halves it (the oscillator's l₁ is then −0.2499999, at h = 0.0016); a model whose
+    /// states are not of order 0.1 is better given its own. The check bounds each term's
+    /// error by the tolerance times its size, not the error of quantities that are small
+    /// differences of terms: l₁ = Re c₁ / ω of a weak nonlinear damping beside a strong
+    /// stiffening (|Re c₁| ≪ |c₁|), or the mixed terms of states of very different scales
+    /// (each basis vector has unit max-norm), can be off by more; a smaller
+    /// `step_tolerance` or a step of one's own then helps.
     fn default() -> Self {
         FdOptions {
             state: 0.2,
@@ -540,19 +550,18 @@ pub struct FdPlan {
     gust: bool,
     check: bool,
     halvings: u32,
-    /// The step check's measure at the larger step this plan replaced.
-    last_measure: Option<f64>,
     /// The steps the plan was made with.
     pub steps: FdOptions,
 }
 
-/// Where a plan's step check failed: the terms of order `order` along basis vector
-/// `direction` differ between the steps h and h/2 by `measure` of their size (beyond
-/// round-off; see [`FdOptions::step_tolerance`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Where a plan's step check failed: the terms of order `order` along the lattice
+/// direction `direction` differ between the steps h and h/2 by `measure` of their size
+/// (beyond round-off; see [`FdOptions::step_tolerance`]).
+#[derive(Debug, Clone, PartialEq)]
 pub struct StepDisagreement {
-    /// The basis vector.
-    pub direction: usize,
+    /// The lattice direction d = Σ_r a_r e_r / K, as the basis-vector indices r of its
+    /// multi-index a (each repeated a_r times).
+    pub direction: Vec<usize>,
     /// The order of the terms.
     pub order: usize,
     /// The step h.
@@ -563,22 +572,28 @@ pub struct StepDisagreement {
 
 impl StepDisagreement {
     /// The refusal of a build whose check still fails after `halvings` halvings of the
-    /// step, or whose difference `grew` as the step shrank.
-    pub fn error(&self, tolerance: f64, halvings: u32, grew: bool) -> Error {
-        let why = if grew {
-            "the difference grew as the step shrank, so a smaller step does not help; \
-             give a larger step tolerance"
-        } else {
-            "the residual is not near its Taylor polynomial over the stencil; give a \
-             smaller step, or a larger step tolerance"
-        };
+    /// step.
+    pub fn error(&self, tolerance: f64, halvings: u32) -> Error {
+        let k = self.direction.len();
+        let mut parts: Vec<String> = Vec::new();
+        for r in 0..=self.direction.iter().copied().max().unwrap_or(0) {
+            match self.direction.iter().filter(|&&x| x == r).count() {
+                0 => {}
+                c if c == k => parts.push(format!("e{r}")),
+                c => parts.push(format!("{c}e{r}/{k}")),
+            }
+        }
         Error::invalid(
             "FdOptions::state",
             format!(
-                "the order-{} terms along basis vector {} differ by {:.2e} of their size \
-                 between the steps {} and {} (tolerance {tolerance}{}): {why}",
+                "the order-{} terms along {} (e_r: the real basis of the modes, Re and Im \
+                 of each complex mode, of unit max-norm) differ by {:.2e} of their size \
+                 between the steps {} and {} (tolerance {tolerance}{}): the residual is not \
+                 near its Taylor polynomial over the stencil, which reaches {} times the \
+                 step (a nonlinearity on a smaller scale, a non-smooth one, or round-off); \
+                 give a step below the nonlinearity's scale, or a larger step tolerance",
                 self.order,
-                self.direction,
+                parts.join(" + "),
                 self.measure,
                 self.step,
                 self.step / 2.0,
@@ -587,6 +602,7 @@ impl StepDisagreement {
                 } else {
                     String::new()
                 },
+                k.div_ceil(2),
             ),
         )
     }
@@ -651,7 +667,6 @@ impl FdPlan {
             gust,
             check: order >= 2 && steps.step_tolerance.is_finite(),
             halvings: 0,
-            last_measure: None,
             steps,
         };
         for pt in 0..plan.u_points() {
@@ -678,8 +693,8 @@ impl FdPlan {
         1 + self.lattice.len() * 2 * self.l_max
     }
 
-    /// Evaluations at odd multiples of h/2 per basis vector for the step check.
-    fn per_check_vector(&self) -> usize {
+    /// Evaluations at odd multiples of h/2 per lattice direction for the step check.
+    fn per_check_direction(&self) -> usize {
         if self.check {
             2 * self.l_max.div_ceil(2)
         } else {
@@ -693,9 +708,9 @@ impl FdPlan {
     }
 
     /// Number of residual evaluations: (1 + C(q+K−1, K)·2L) per ū point, plus 2 for the
-    /// gust input and 2⌈L/2⌉ per basis vector for the step check.
+    /// gust input and 2⌈L/2⌉ per lattice direction for the step check.
     pub fn len(&self) -> usize {
-        self.first_check() + self.q * self.per_check_vector()
+        self.first_check() + self.lattice.len() * self.per_check_direction()
     }
 
     /// The same plan with the step check off (for a second pass that only compares).
@@ -726,7 +741,7 @@ impl FdPlan {
 
     /// The `i`-th evaluation point. Order: for each ū point, the base state, then for each
     /// lattice direction d and l = 1..L the states +l h d and −l h d; then the gust points;
-    /// last, for each basis vector e_r and odd l ≤ L, the states ±l (h/2) e_r at ū₀.
+    /// last, for each lattice direction d and odd l ≤ L, the states ±l (h/2) d at ū₀.
     pub fn point(&self, i: usize) -> Result<EvalPoint> {
         if i >= self.len() {
             return Err(Error::invalid(
@@ -738,9 +753,15 @@ impl FdPlan {
         let stencil = self.u_points() * self.per_u_point();
         if i >= self.first_check() {
             let c = i - self.first_check();
-            let (r, rest) = (c / self.per_check_vector(), c % self.per_check_vector());
+            let (di, rest) = (
+                c / self.per_check_direction(),
+                c % self.per_check_direction(),
+            );
             let sign = if rest % 2 == 0 { 1.0 } else { -1.0 };
-            coords[r] = sign * (2 * (rest / 2) + 1) as f64 * self.h / 2.0;
+            let s = sign * (2 * (rest / 2) + 1) as f64 * self.h / (2.0 * self.order as f64);
+            for &b in &self.lattice[di] {
+                coords[b] += s;
+            }
             return Ok(EvalPoint {
                 coords,
                 u: self.u0,
@@ -876,11 +897,11 @@ impl FdPlan {
 
     /// The step check of the evaluations `evals` of this plan (see
     /// [`FdOptions::step_tolerance`]): the worst disagreement beyond the tolerance between
-    /// the terms of orders 2..=K along a basis vector found with the steps h and h/2, or
-    /// `None`. A difference within the terms' round-off level (10σ for independent errors
-    /// of size ε‖R‖∞ ‖P_i‖₁, `row_norm` the largest ‖P_i‖₁ of the projection applied)
-    /// counts as agreement: the check finds the terms to the tolerance or to their
-    /// round-off, whichever is larger.
+    /// the terms of orders 2..=K along a lattice direction found with the steps h and h/2,
+    /// or `None`. A difference within the terms' round-off level (10σ for independent
+    /// errors of size ε‖R‖∞ ‖P_i‖₁, `row_norm` the largest ‖P_i‖₁ of the projection
+    /// applied) counts as agreement: the check finds the terms to the tolerance or to
+    /// their round-off, whichever is larger.
     pub fn step_check(
         &self,
         evals: &Evaluations,
@@ -906,21 +927,17 @@ impl FdPlan {
         let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         // Sizes at the amplitude h₀ of the step first asked for.
         let h0 = h * 2f64.powi(self.halvings as i32);
-        // Per basis vector and order k = 2..=K: (difference, round-off level, size).
-        let mut terms = Vec::with_capacity(self.q);
-        for r in 0..self.q {
-            let di = self
-                .lattice
-                .iter()
-                .position(|b| b.iter().all(|&x| x == r))
-                .ok_or_else(|| Error::invalid("plan", "the lattice lacks a basis vector"))?;
+        let mut linear = 0.0f64;
+        // Per lattice direction and order k = 2..=K: (difference, round-off level, size).
+        let mut terms = Vec::with_capacity(self.lattice.len());
+        for di in 0..self.lattice.len() {
             let full: Vec<_> = (1..=self.l_max).map(|l| at(di, l)).collect();
             // On the half step, even multiples of h/2 are points of the full stencil.
             let half: Vec<_> = (1..=self.l_max)
                 .map(|l| match l % 2 {
                     0 => at(di, l / 2),
                     _ => {
-                        let c = self.first_check() + r * self.per_check_vector() + l / 2 * 2;
+                        let c = self.first_check() + di * self.per_check_direction() + l / 2 * 2;
                         (c, c + 1)
                     }
                 })
@@ -929,6 +946,7 @@ impl FdPlan {
             let g2 = directional_terms(order, len, &value, base, &half, h / 2.0, false);
             let s1 = directional_terms(order, 1, &variance, base, &full, h, true);
             let s2 = directional_terms(order, 1, &variance, base, &half, h / 2.0, true);
+            linear = linear.max(norm(&g1[0]) * h0);
             let per_order: Vec<(f64, f64, f64)> = (2..=order)
                 .map(|k| {
                     let a = h0.powi(k as i32);
@@ -945,21 +963,22 @@ impl FdPlan {
         }
         let tol = self.steps.step_tolerance;
         let largest = terms.iter().flatten().fold(0.0f64, |m, t| m.max(t.2));
+        // Terms below both bounds are measured against them: negligible beside the
+        // largest nonlinear term, or beside the linear one.
+        let floor = (tol * largest).max(NEGLIGIBLE * linear);
         let mut worst: Option<StepDisagreement> = None;
-        for (r, per_order) in terms.iter().enumerate() {
+        for (di, per_order) in terms.iter().enumerate() {
             for (k, &(diff, noise, size)) in (2..).zip(per_order) {
                 let excess = (diff - noise).max(0.0);
-                // Relative to the term, or to tol × the largest term (of any basis vector)
-                // where it is smaller.
-                let scale = size.max(tol * largest);
+                let scale = size.max(floor);
                 let measure = match (excess > 0.0, scale > 0.0) {
                     (false, _) => 0.0,
                     (true, true) => excess / scale,
                     (true, false) => f64::INFINITY,
                 };
-                if measure > tol && worst.is_none_or(|w| measure > w.measure) {
+                if measure > tol && worst.as_ref().is_none_or(|w| measure > w.measure) {
                     worst = Some(StepDisagreement {
-                        direction: r,
+                        direction: self.lattice[di].clone(),
                         order: k,
                         step: h,
                         measure,
@@ -973,16 +992,14 @@ impl FdPlan {
     /// The plan to evaluate instead of this one where its step check fails, or `None`
     /// where it passes: the same with the state step halved j times, j (1 to 4) from the
     /// O(h²) convergence of the worst terms (the difference d falls as h², so
-    /// h·0.8·√(tol/d) meets the tolerance). Refused after [`MAX_HALVINGS`] halvings in
-    /// all, or where the difference grew since the larger step (the residual is then
-    /// not smooth enough at this scale for a smaller step to help).
+    /// h·0.8·√(tol/d) meets the tolerance); refused after [`MAX_HALVINGS`] halvings in
+    /// all.
     pub fn refined(&self, evals: &Evaluations, row_norm: f64) -> Result<Option<FdPlan>> {
         let Some(d) = self.step_check(evals, row_norm)? else {
             return Ok(None);
         };
-        let grew = self.last_measure.is_some_and(|m| d.measure >= m);
-        if self.halvings >= MAX_HALVINGS || grew {
-            return Err(d.error(self.steps.step_tolerance, self.halvings, grew));
+        if self.halvings >= MAX_HALVINGS {
+            return Err(d.error(self.steps.step_tolerance, self.halvings));
         }
         let factor = 0.8 * (self.steps.step_tolerance / d.measure).sqrt();
         let wanted = if factor > 0.0 {
@@ -996,7 +1013,6 @@ impl FdPlan {
         next.h /= shrink;
         next.steps.state /= shrink;
         next.halvings += j;
-        next.last_measure = Some(d.measure);
         Ok(Some(next))
     }
 

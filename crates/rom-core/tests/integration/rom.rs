@@ -1084,19 +1084,39 @@ fn a_step_beyond_the_nonlinearity_s_range_is_found_and_halved() {
     );
     // The evaluations of the larger steps are counted too.
     assert!(checked.residual_evals > 3 * unchecked.residual_evals);
-    // A step far outside the nonlinearity's range, which eight halvings do not bring
-    // inside it, is refused, naming the step.
-    let err = soft_spring_rom(FdOptions {
-        state: 1e3,
-        ..Default::default()
-    })
-    .unwrap_err();
+    // A residual that is not smooth at the equilibrium (x|x|, C¹ only) has no Taylor
+    // polynomial to converge to: its terms scale with the step, and after eight halvings
+    // the build is refused, naming the step.
+    let options = RomOptions {
+        order: 3,
+        param_order: 1,
+        method: Method::FiniteDifference(FdOptions::default()),
+    };
+    let err = Rom::build(&Kink, 0.0, &[ModeSelector::Critical], options).unwrap_err();
     match err {
         Error::InvalidArgument { name, reason } => {
             assert_eq!(name, "FdOptions::state");
-            assert!(reason.contains("halvings of the step"), "{reason}");
+            assert!(reason.contains("after 8 halvings"), "{reason}");
         }
         e => panic!("unexpected error {e}"),
+    }
+}
+
+/// ẍ + x + x|x| = (u − x²)ẋ: a Hopf point at u = 0 with a stiffness that is C¹ only.
+struct Kink;
+
+impl Residual for Kink {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn positive_u(&self) -> bool {
+        false
+    }
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> rom_core::Result<()> {
+        let (x, y) = (w[0], w[1]);
+        out[0] = y;
+        out[1] = -x - x * x.abs() + (theta.u - x * x) * y;
+        Ok(())
     }
 }
 
@@ -1124,6 +1144,6 @@ fn the_step_check_leaves_a_polynomial_model_s_build_as_it_was() {
         ..Default::default()
     });
     assert_eq!(checked.poly, unchecked.poly);
-    // Two vectors, ±h/2 and ±3h/2 on each.
-    assert_eq!(checked.residual_evals, unchecked.residual_evals + 8);
+    // ±h/2 and ±3h/2 along each of the C(2 + 5 − 1, 5) = 6 lattice directions.
+    assert_eq!(checked.residual_evals, unchecked.residual_evals + 6 * 4);
 }

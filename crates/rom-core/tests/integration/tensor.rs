@@ -731,10 +731,11 @@ fn fd_evaluation_count() {
             for p in 0..=3usize {
                 let points = [1, 3, 3, 5][p];
                 let l = order.div_ceil(2) as u64;
-                // The step check: ±l h/2 for odd l ≤ L on each basis vector, at ū₀ (the
-                // cubic aerofoil passes it at once: no halving).
+                // The step check: ±l h/2 for odd l ≤ L along each lattice direction, at ū₀
+                // (the cubic aerofoil passes it at once: no halving).
+                let dirs = binom((q + order - 1) as u64, order as u64) as usize;
                 let check = if order >= 2 {
-                    q * 2 * l.div_ceil(2) as usize
+                    dirs * 2 * l.div_ceil(2) as usize
                 } else {
                     0
                 };
@@ -760,8 +761,12 @@ fn fd_evaluation_count() {
                     );
                     // By hand: 5·(1 + C(9, 5)·6) = 5·757 for the paper's three-mode ROM
                     // (2 complex + 1 real mode, q = 5); 5·(1 + C(12, 5)·6) = 5·4753 for q = 8;
-                    // and 4 per vector for the step check.
-                    let by_hand = if q == 5 { 3785 + 20 } else { 23765 + 32 };
+                    // and 4 per direction for the step check.
+                    let by_hand = if q == 5 {
+                        3785 + 126 * 4
+                    } else {
+                        23765 + 792 * 4
+                    };
                     assert_eq!(tc.residual_evals, by_hand);
                 }
             }
@@ -795,8 +800,9 @@ fn fd_error_estimate_bounds_the_actual_error() {
         let an = analytic(&af, &basis, u0, 5, 3).unwrap();
         let fd = finite_difference(&af, &basis, u0, 5, 3, steps).unwrap();
         let (est, evals) = finite_difference_error(&af, &basis, u0, steps, &fd).unwrap();
+        let dirs = binom(basis.len() as u64 + 4, 5) as usize;
         assert_eq!(
-            evals + 4 * basis.len(),
+            evals + 4 * dirs,
             fd.residual_evals,
             "the second pass costs as much as the first without its step check"
         );
