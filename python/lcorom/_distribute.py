@@ -175,7 +175,7 @@ def _run(executor, client, task, consts, batches, total, report, what, check):
 
 
 def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=None):
-    """Evaluates every point on `executor`; returns (values (N, L), scales (N,)).
+    """Evaluates every point on `executor`; returns (values (N, L), scales (N, L)).
 
     Raises the first failing batch's exception (with a note naming its evaluations) after
     cancelling the outstanding batches; KeyboardInterrupt cancels them too. No partial
@@ -205,7 +205,7 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
 
     def check(part, k):
         values, scales = _unpack(part, 2, "(values, scales)")
-        return (_array(values, (k, width), "values"), _array(scales, (k,), "scales"))
+        return (_array(values, (k, width), "values"), _array(scales, (k, width), "scales"))
 
     try:
         parts = _run(executor, client, task, consts, batches, total, _Progress(progress, total),
@@ -214,7 +214,7 @@ def evaluate(executor, model, basis, rows, coords, u, wg, batch_size, progress=N
         if shared is not None:
             shutil.rmtree(shared, ignore_errors=True)
     values = np.concatenate([p[0] for p in parts], axis=0)
-    scales = np.concatenate([p[1] for p in parts])
+    scales = np.concatenate([p[1] for p in parts], axis=0)
     return values, scales
 
 

@@ -653,6 +653,26 @@ def test_the_step_check_finds_a_step_beyond_the_nonlinearity_s_range():
         lcorom.Rom.build(k, 0.0, "critical", order=3, param_order=1, method="fd")
 
 
+def test_a_large_state_that_the_modes_project_out_does_not_hide_terms_as_round_off():
+    # x'' + x + x³/3 = (u − x²)x' with an output-like state z' = −z + D x, D = 1e4: z
+    # dominates the critical mode and the residual's largest entries, but the left
+    # eigenvector has no z component. Round-off levels taken from ‖R‖∞ ‖ψ‖₁ (before)
+    # made the cubic terms look like noise at K = 4, 5, which dropped a real one and
+    # halved l₁; per projected value, ε |ψ| |R|, they are kept. Reference: with
+    # q = (1, i, D/(1 + i))/‖·‖₂ the −x²x' damping gives l₁ = −(1/4)·2/(2 + D²/2).
+    D = 1e4
+
+    def f(w, u, wg=0.0):
+        x, v, z = w
+        return np.array([v, -x - x**3 / 3 + (u - x**2) * v, -z + D * x])
+
+    m = lcorom.Model.from_function(f, 3, state_names=["x", "v", "z"], positive=False)
+    exact = -0.5 / (2 + D * D / 2)
+    for order in (3, 4, 5):
+        rom = lcorom.Rom.build(m, 0.0, "critical", order=order, param_order=1, method="fd")
+        assert lcorom.hopf_normal_form(rom, 0.0).l1 == pytest.approx(exact, rel=1e-3), order
+
+
 def test_fd_error_estimate_bounds_the_actual_error():
     tm = om.TanhSin()
     model = lcorom.Model.from_function(tm, 2, jacobian=tm.jacobian)

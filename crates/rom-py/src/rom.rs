@@ -220,12 +220,12 @@ fn on_executor(
         .import("lcorom._distribute")?
         .getattr("evaluate")?
         .call1((ex, model, basis, rows, coords, us, wgs, batch, progress))?;
-    let (values, scales): (numpy::PyReadonlyArray2<f64>, numpy::PyReadonlyArray1<f64>) =
+    let (values, scales): (numpy::PyReadonlyArray2<f64>, numpy::PyReadonlyArray2<f64>) =
         out.extract()?;
     Ok(Evaluations {
         len: values.as_array().ncols(),
         values: values.as_array().iter().copied().collect(),
-        scales: scales.as_array().to_vec(),
+        scales: scales.as_array().iter().copied().collect(),
     })
 }
 
@@ -288,8 +288,8 @@ fn rename_fd(e: rom_core::Error) -> rom_core::Error {
 
 /// The evaluation kernel of a finite-difference build for a worker: the residuals of
 /// `model` at the states W = Σ_r coords[i, r] basis[r] and parameters (u[i], wg[i]),
-/// projected by `rows`: returns (values (k, L), scales (k,)) with scales the max-norm of
-/// each residual; errors name the evaluation as `offset` + its index in the batch. Used by
+/// projected by `rows`: returns (values (k, L), scales (k, L)) with scales |rows| |R|, the
+/// size of each value's round-off; errors name the evaluation as `offset` + its index in the batch. Used by
 /// `Rom.build(..., executor=...)`. (Its arguments are the positional ones of the task a
 /// worker runs, hence their number.)
 #[pyfunction]
@@ -327,7 +327,7 @@ pub fn _fd_evaluate<'py>(
     let len = rows.len();
     let projection = Projection::Rows(rows);
     let inner = model.inner.clone();
-    let (mut values, mut scales) = (vec![0.0; k * len], vec![0.0; k]);
+    let (mut values, mut scales) = (vec![0.0; k * len], vec![0.0; k * len]);
     crate::run::released(py, || {
         rom_core::rom::tensor::evaluate_batch(
             &*inner,
@@ -341,7 +341,7 @@ pub fn _fd_evaluate<'py>(
     })?;
     Ok((
         matrix(py, k, len, |i, j| values[i * len + j]),
-        PyArray1::from_vec(py, scales),
+        matrix(py, k, len, |i, j| scales[i * len + j]),
     ))
 }
 
@@ -979,8 +979,9 @@ pub fn _rom_from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<PyRom> {
     })
 }
 
-/// The projected residuals (k, L) and their scales (k,) of a batch of evaluations.
-type Evaluated<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+/// The projected residuals (k, L) and their round-off scales |P| |R| (k, L) of a batch of
+/// evaluations.
+type Evaluated<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 
 /// One stored monomial of the reduced polynomial: its exponents and coefficients.
 type Term<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<C64>>);

@@ -738,8 +738,8 @@ fn real_basis(phi: &[Vec<C64>], real: &[bool]) -> Result<RealBasis> {
     Ok((basis, coords))
 }
 
-/// The round-off bounds of a finite-difference build, its projection and the tolerance.
-type Noise<'a> = (&'a [Vec<Vec<f64>>], &'a Projection, f64);
+/// The round-off levels of a finite-difference build's coefficients and the tolerance.
+type Noise<'a> = (&'a [Vec<Vec<f64>>], f64);
 
 /// The projected Taylor terms Ψᴴ a^{(j)}_β as monomials in the real coordinates, except the
 /// θ⁰ linear part (which is Λ). With `noise` (finite-difference builds), a monomial whose
@@ -761,17 +761,17 @@ fn project_terms(
                     }
                 })
                 .collect();
-            if let Some((bound, p, tol)) = noise {
+            if let Some((bound, tol)) = noise {
                 // The θ⁰ linear term is Λ, not stored.
                 let is_noise = (0..=tc.param_order).all(|j| {
                     if k == 1 && j == 0 {
                         return true;
                     }
-                    let nb = bound[j][k][b] * tol;
+                    let level = &bound[j][k][b * tc.len..(b + 1) * tc.len];
                     tc.get(j, k, b)
                         .iter()
-                        .enumerate()
-                        .all(|(i, c)| c.abs() <= nb * p.row_norm1(i))
+                        .zip(level)
+                        .all(|(c, l)| c.abs() <= tol * l)
                 });
                 if is_noise {
                     continue;
@@ -897,7 +897,7 @@ impl FdBuild {
         evals: &Evaluations,
     ) -> Result<Option<FdBuild>> {
         let first = self.first_evaluations(evals)?;
-        let Some(plan) = self.plans[0].refined(&first, self.projection.max_row_norm1())? else {
+        let Some(plan) = self.plans[0].refined(&first)? else {
             return Ok(None);
         };
         let fd = FdOptions {
@@ -930,12 +930,14 @@ impl FdBuild {
     /// The evaluations of the first plan among `evals` (of every plan, in order).
     fn first_evaluations(&self, evals: &Evaluations) -> Result<Evaluations> {
         let len = self.projection.len();
-        if evals.len != len || evals.scales.len() != self.len() {
+        if evals.len != len || evals.scales.len() != self.len() * len {
             return Err(Error::invalid(
                 "evals",
                 format!(
-                    "must hold {} evaluations projected to length {len}, got {} of length {}",
+                    "must hold {} evaluations projected to length {len} and their scales, got \
+                     {} values and {} scales of length {}",
                     self.len(),
+                    evals.values.len(),
                     evals.scales.len(),
                     evals.len
                 ),
@@ -944,7 +946,7 @@ impl FdBuild {
         let p = self.plans[0].len();
         Ok(Evaluations {
             values: evals.values[..p * len].to_vec(),
-            scales: evals.scales[..p].to_vec(),
+            scales: evals.scales[..p * len].to_vec(),
             len,
         })
     }
@@ -984,7 +986,7 @@ impl FdBuild {
         let total = self.len();
         let mut all = Evaluations {
             values: Vec::with_capacity(self.len() * self.projection.len()),
-            scales: Vec::with_capacity(self.len()),
+            scales: Vec::with_capacity(self.len() * self.projection.len()),
             len: self.projection.len(),
         };
         let mut offset = 0;
@@ -1008,7 +1010,7 @@ impl FdBuild {
     pub fn finish<M: Residual + ?Sized>(&self, model: &M, evals: &Evaluations) -> Result<Rom> {
         let len = self.projection.len();
         let first = self.first_evaluations(evals)?;
-        if let Some(d) = self.plans[0].step_check(&first, self.projection.max_row_norm1())? {
+        if let Some(d) = self.plans[0].step_check(&first)? {
             return Err(d.error(self.fd.step_tolerance, self.plans[0].halvings()));
         }
         let mut offset = 0;
@@ -1016,7 +1018,7 @@ impl FdBuild {
         for p in &self.plans {
             let part = Evaluations {
                 values: evals.values[offset * len..(offset + p.len()) * len].to_vec(),
-                scales: evals.scales[offset..offset + p.len()].to_vec(),
+                scales: evals.scales[offset * len..(offset + p.len()) * len].to_vec(),
                 len,
             };
             forms.push(p.assemble(&part).map_err(|e| e.at_evaluation(offset))?);
@@ -1029,7 +1031,7 @@ impl FdBuild {
         let gust = from_projected(first.gust_input.as_deref().unwrap_or(&[]));
         let terms = project_terms(
             &first.coefficients,
-            Some((&first.noise, &self.projection, self.fd.drop_tolerance)),
+            Some((&first.noise, self.fd.drop_tolerance)),
         );
         Rom::assemble(
             model,

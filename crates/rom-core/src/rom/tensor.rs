@@ -165,19 +165,19 @@ impl Projection {
         }
     }
 
-    /// ‖P_i‖₁: bounds |P_i δ| by ‖P_i‖₁ ‖δ‖∞ (for the round-off estimate).
-    pub fn row_norm1(&self, i: usize) -> f64 {
+    /// out = |P| |r| (entrywise absolute values): the size of each projected value's
+    /// round-off, ε |P| |r|, for independent relative errors ε of the entries of r.
+    pub fn apply_abs(&self, r: &[f64], out: &mut [f64]) {
         match self {
-            Projection::Identity(_) => 1.0,
-            Projection::Rows(rows) => rows[i].iter().map(|x| x.abs()).sum(),
+            Projection::Identity(_) => {
+                out.iter_mut().zip(r).for_each(|(o, x)| *o = x.abs());
+            }
+            Projection::Rows(rows) => {
+                for (o, row) in out.iter_mut().zip(rows) {
+                    *o = row.iter().zip(r).map(|(a, b)| (a * b).abs()).sum();
+                }
+            }
         }
-    }
-
-    /// The largest ‖P_i‖₁ over the rows.
-    pub fn max_row_norm1(&self) -> f64 {
-        (0..self.len())
-            .map(|i| self.row_norm1(i))
-            .fold(0.0, f64::max)
     }
 }
 
@@ -385,7 +385,7 @@ pub struct FdOptions {
     pub estimate_error: bool,
     /// Terms of the reduced model whose every coefficient is within `drop_tolerance` times
     /// its round-off level are dropped as noise (0 keeps every term). The level is
-    /// σ = ‖P_i‖₁ ε (Σ_p w_p² ‖R_p‖∞²)^½ over the stencil weights w_p that make the
+    /// σ = ε (Σ_p w_p² (|P_i| |R_p|)²)^½ over the stencil weights w_p that make the
     /// coefficient from the evaluations R_p (independent errors of relative size ε): a
     /// coefficient within 10σ is indistinguishable from round-off at this step.
     pub drop_tolerance: f64,
@@ -505,12 +505,13 @@ pub struct EvalPoint {
 }
 
 /// The residual evaluations of a plan, projected: `values[p * len..(p + 1) * len]` = P R_p
-/// and `scales[p]` = ‖R_p‖∞ (for the round-off bound), in the plan's point order.
+/// and `scales[p * len..(p + 1) * len]` = |P| |R_p| (the scale of each projected value's
+/// round-off), in the plan's point order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Evaluations {
     /// Projected residuals, point-major.
     pub values: Vec<f64>,
-    /// Max-norm of each full residual.
+    /// |P| |R_p| of each evaluation, point-major.
     pub scales: Vec<f64>,
     /// Projected length.
     pub len: usize,
@@ -521,8 +522,9 @@ pub struct Evaluations {
 pub struct FdForms {
     /// The projected Taylor coefficients.
     pub coefficients: TaylorCoefficients,
-    /// `noise[j][k][b]`: the round-off level of coefficient (j, k, β_b) per unit ‖P_i‖₁: the
-    /// standard deviation for independent errors of size ε‖R_p‖∞ in the evaluations.
+    /// `noise[j][k]`: the round-off level of each coefficient of block (j, k), laid out as
+    /// the coefficients are: the standard deviation for independent errors of size
+    /// ε |P| |R_p| in the projected evaluations.
     pub noise: Vec<Vec<Vec<f64>>>,
     /// P ∂R/∂W_g at the equilibrium (central difference in W_g), when the plan has it.
     pub gust_input: Option<Vec<f64>>,
@@ -817,16 +819,16 @@ impl FdPlan {
         let bs = batch_size.max(1);
         let len = projection.len();
         let mut values = vec![0.0; total * len];
-        let mut scales = vec![0.0; total];
+        let mut scales = vec![0.0; total * len];
         let done = std::sync::atomic::AtomicUsize::new(0);
         let results: Vec<Result<()>> = values
             .par_chunks_mut(bs * len.max(1))
-            .zip(scales.par_chunks_mut(bs))
+            .zip(scales.par_chunks_mut(bs * len.max(1)))
             .enumerate()
             .map(|(c, (vals, sc))| {
                 ctl.check()?;
                 let first = c * bs;
-                let k = sc.len();
+                let k = sc.len() / len.max(1);
                 let points: Vec<EvalPoint> = (first..first + k)
                     .map(|i| self.point(i))
                     .collect::<Result<_>>()?;
@@ -863,15 +865,17 @@ impl FdPlan {
         let value = |p: usize| &evals.values[p * len..(p + 1) * len];
         let variance: Vec<f64> = evals.scales.iter().map(|s| (eps * s).powi(2)).collect();
         let coef = self.solve(len, &|p| value(p), false)?;
-        let noise = self.solve(1, &|p| &variance[p..p + 1], true).map(|c| {
-            c.into_iter()
-                .map(|cj| {
-                    cj.into_iter()
-                        .map(|ck| ck.iter().map(|v| v.sqrt()).collect())
-                        .collect()
-                })
-                .collect()
-        })?;
+        let noise = self
+            .solve(len, &|p| &variance[p * len..(p + 1) * len], true)
+            .map(|c| {
+                c.into_iter()
+                    .map(|cj| {
+                        cj.into_iter()
+                            .map(|ck| ck.iter().map(|v| v.sqrt()).collect())
+                            .collect()
+                    })
+                    .collect()
+            })?;
         let gust_input = self.gust.then(|| {
             let base = self.u_points() * self.per_u_point();
             value(base)
@@ -899,14 +903,9 @@ impl FdPlan {
     /// [`FdOptions::step_tolerance`]): the worst disagreement beyond the tolerance between
     /// the terms of orders 2..=K along a lattice direction found with the steps h and h/2,
     /// or `None`. A difference within the terms' round-off level (10σ for independent
-    /// errors of size ε‖R‖∞ ‖P_i‖₁, `row_norm` the largest ‖P_i‖₁ of the projection
-    /// applied) counts as agreement: the check finds the terms to the tolerance or to
-    /// their round-off, whichever is larger.
-    pub fn step_check(
-        &self,
-        evals: &Evaluations,
-        row_norm: f64,
-    ) -> Result<Option<StepDisagreement>> {
+    /// errors of size ε |P| |R| in the projected evaluations) counts as agreement: the
+    /// check finds the terms to the tolerance or to their round-off, whichever is larger.
+    pub fn step_check(&self, evals: &Evaluations) -> Result<Option<StepDisagreement>> {
         self.check_evaluations(evals)?;
         if !self.check {
             return Ok(None);
@@ -918,7 +917,7 @@ impl FdPlan {
             .iter()
             .map(|s| (f64::EPSILON * s).powi(2))
             .collect();
-        let variance = |p: usize| &var[p..p + 1];
+        let variance = |p: usize| &var[p * len..(p + 1) * len];
         let base = self.p_half * self.per_u_point();
         let at = |di: usize, l: usize| {
             let p = base + 1 + (di * self.l_max + (l - 1)) * 2;
@@ -944,17 +943,21 @@ impl FdPlan {
                 .collect();
             let g1 = directional_terms(order, len, &value, base, &full, h, false);
             let g2 = directional_terms(order, len, &value, base, &half, h / 2.0, false);
-            let s1 = directional_terms(order, 1, &variance, base, &full, h, true);
-            let s2 = directional_terms(order, 1, &variance, base, &half, h / 2.0, true);
+            let s1 = directional_terms(order, len, &variance, base, &full, h, true);
+            let s2 = directional_terms(order, len, &variance, base, &half, h / 2.0, true);
             linear = linear.max(norm(&g1[0]) * h0);
             let per_order: Vec<(f64, f64, f64)> = (2..=order)
                 .map(|k| {
                     let a = h0.powi(k as i32);
-                    let diff = g1[k - 1]
-                        .iter()
-                        .zip(&g2[k - 1])
-                        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-                    let noise = 10.0 * row_norm * (s1[k - 1][0].sqrt() + s2[k - 1][0].sqrt());
+                    // The largest difference beyond each entry's round-off level, and
+                    // the largest level.
+                    let (mut diff, mut noise) = (0.0f64, 0.0f64);
+                    for i in 0..len {
+                        let level = 10.0 * (s1[k - 1][i].sqrt() + s2[k - 1][i].sqrt());
+                        let d = (g1[k - 1][i] - g2[k - 1][i]).abs();
+                        diff = diff.max((d - level).max(0.0));
+                        noise = noise.max(level);
+                    }
                     let size = norm(&g1[k - 1]).max(norm(&g2[k - 1]));
                     (diff * a, noise * a, size * a)
                 })
@@ -968,8 +971,7 @@ impl FdPlan {
         let floor = (tol * largest).max(NEGLIGIBLE * linear);
         let mut worst: Option<StepDisagreement> = None;
         for (di, per_order) in terms.iter().enumerate() {
-            for (k, &(diff, noise, size)) in (2..).zip(per_order) {
-                let excess = (diff - noise).max(0.0);
+            for (k, &(excess, _, size)) in (2..).zip(per_order) {
                 let scale = size.max(floor);
                 let measure = match (excess > 0.0, scale > 0.0) {
                     (false, _) => 0.0,
@@ -994,8 +996,8 @@ impl FdPlan {
     /// O(h²) convergence of the worst terms (the difference d falls as h², so
     /// h·0.8·√(tol/d) meets the tolerance); refused after [`MAX_HALVINGS`] halvings in
     /// all.
-    pub fn refined(&self, evals: &Evaluations, row_norm: f64) -> Result<Option<FdPlan>> {
-        let Some(d) = self.step_check(evals, row_norm)? else {
+    pub fn refined(&self, evals: &Evaluations) -> Result<Option<FdPlan>> {
+        let Some(d) = self.step_check(evals)? else {
             return Ok(None);
         };
         if self.halvings >= MAX_HALVINGS {
@@ -1023,11 +1025,12 @@ impl FdPlan {
 
     fn check_evaluations(&self, evals: &Evaluations) -> Result<()> {
         let (total, len) = (self.len(), evals.len);
-        if evals.values.len() != total * len || evals.scales.len() != total {
+        if evals.values.len() != total * len || evals.scales.len() != total * len {
             return Err(Error::invalid(
                 "evals",
                 format!(
-                    "must hold {total} evaluations of length {len}, got {} values and {} scales",
+                    "must hold {total} evaluations of length {len} and their scales, got {} \
+                     values and {} scales",
                     evals.values.len(),
                     evals.scales.len()
                 ),
@@ -1172,7 +1175,8 @@ pub fn combine(basis: &[Vec<f64>], coords: &[f64], w: &mut [f64]) {
 }
 
 /// The evaluation kernel: R at each point (one [`Residual::residual_batch`] call), checked
-/// for finite values, projected into `values` (k × len) with ‖R‖∞ into `scales` (k).
+/// for finite values, projected into `values` (k × len) with |P| |R| into `scales` (k ×
+/// len).
 /// Errors name the point's index within the batch.
 pub fn evaluate_batch<M: Residual + ?Sized>(
     model: &M,
@@ -1185,10 +1189,10 @@ pub fn evaluate_batch<M: Residual + ?Sized>(
     let n = model.dim();
     let k = points.len();
     let len = projection.len();
-    if values.len() != k * len || scales.len() != k {
+    if values.len() != k * len || scales.len() != k * len {
         return Err(Error::invalid(
             "values",
-            format!("must have room for {k} × {len} values and {k} scales"),
+            format!("must have room for {k} × {len} values and as many scales"),
         ));
     }
     let mut w = vec![0.0; k * n];
@@ -1205,7 +1209,7 @@ pub fn evaluate_batch<M: Residual + ?Sized>(
     crate::model::check_residual_finite(&r, n, 0)?;
     for (p, rp) in r.chunks_exact(n.max(1)).enumerate() {
         projection.apply(rp, &mut values[p * len..(p + 1) * len]);
-        scales[p] = rp.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        projection.apply_abs(rp, &mut scales[p * len..(p + 1) * len]);
     }
     Ok(())
 }
@@ -1250,7 +1254,7 @@ pub fn finite_difference<M: Residual + ?Sized>(
             &Default::default(),
         )?;
         spent += plan.len();
-        match plan.refined(&evals, 1.0)? {
+        match plan.refined(&evals)? {
             Some(next) => plan = next,
             None => {
                 let mut tc = plan.assemble(&evals)?.coefficients;
