@@ -1020,9 +1020,10 @@ fn the_default_method_builds_a_model_without_forms_by_finite_differences() {
 // steps chosen by agreement), −0.25 for the −x²ẋ damping.
 // ---------------------------------------------------------------------------------------
 
-struct SoftSpring;
+/// ẍ + x + s(x) = (u − x²)ẋ with the stiffness s.
+struct Oscillator(fn(f64) -> f64);
 
-impl Residual for SoftSpring {
+impl Residual for Oscillator {
     fn dim(&self) -> usize {
         2
     }
@@ -1032,10 +1033,13 @@ impl Residual for SoftSpring {
     fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> rom_core::Result<()> {
         let (x, y) = (w[0], w[1]);
         out[0] = y;
-        out[1] = -x - 3.0 * x.powi(3) / (1.0 + 10.0 * x * x) + (theta.u - x * x) * y;
+        out[1] = -x - (self.0)(x) + (theta.u - x * x) * y;
         Ok(())
     }
 }
+
+/// The soft spring 3x³/(1 + 10x²).
+const SOFT_SPRING: Oscillator = Oscillator(|x| 3.0 * x.powi(3) / (1.0 + 10.0 * x * x));
 
 fn soft_spring_rom(fd: FdOptions) -> rom_core::Result<Rom> {
     let options = RomOptions {
@@ -1043,7 +1047,7 @@ fn soft_spring_rom(fd: FdOptions) -> rom_core::Result<Rom> {
         param_order: 1,
         method: Method::FiniteDifference(fd),
     };
-    Rom::build(&SoftSpring, 0.0, &[ModeSelector::Critical], options)
+    Rom::build(&SOFT_SPRING, 0.0, &[ModeSelector::Critical], options)
 }
 
 fn rom_l1(rom: &Rom) -> f64 {
@@ -1056,9 +1060,10 @@ fn rom_l1(rom: &Rom) -> f64 {
 #[test]
 fn a_step_beyond_the_nonlinearity_s_range_is_found_and_halved() {
     let opts = rom_core::analysis::normal_form::NormalFormOptions::default();
-    let exact = rom_core::analysis::normal_form::hopf(&SoftSpring, 0.0, &opts, &Default::default())
-        .unwrap()
-        .l1;
+    let exact =
+        rom_core::analysis::normal_form::hopf(&SOFT_SPRING, 0.0, &opts, &Default::default())
+            .unwrap()
+            .l1;
     assert!((exact + 0.25).abs() < 1e-4, "model l1 {exact}");
     // Unchecked, the default step gives l₁ the wrong sign.
     let unchecked = soft_spring_rom(FdOptions {
@@ -1092,31 +1097,15 @@ fn a_step_beyond_the_nonlinearity_s_range_is_found_and_halved() {
         param_order: 1,
         method: Method::FiniteDifference(FdOptions::default()),
     };
-    let err = Rom::build(&Kink, 0.0, &[ModeSelector::Critical], options).unwrap_err();
+    // ẍ + x + x|x| = (u − x²)ẋ.
+    let kink = Oscillator(|x| x * x.abs());
+    let err = Rom::build(&kink, 0.0, &[ModeSelector::Critical], options).unwrap_err();
     match err {
         Error::InvalidArgument { name, reason } => {
             assert_eq!(name, "FdOptions::state");
             assert!(reason.contains("after 8 halvings"), "{reason}");
         }
         e => panic!("unexpected error {e}"),
-    }
-}
-
-/// ẍ + x + x|x| = (u − x²)ẋ: a Hopf point at u = 0 with a stiffness that is C¹ only.
-struct Kink;
-
-impl Residual for Kink {
-    fn dim(&self) -> usize {
-        2
-    }
-    fn positive_u(&self) -> bool {
-        false
-    }
-    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> rom_core::Result<()> {
-        let (x, y) = (w[0], w[1]);
-        out[0] = y;
-        out[1] = -x - x * x.abs() + (theta.u - x * x) * y;
-        Ok(())
     }
 }
 
