@@ -753,6 +753,11 @@ def test_fd_settings_as_one_value_build_the_same_rom():
                                      fd=lcorom.FdOptions(step=0.02, error=True))
     for (xa, ca), (xb, cb) in zip(by_modes.terms, one.terms):
         assert np.array_equal(xa, xb) and np.allclose(ca, cb, rtol=1e-12, atol=1e-14)
+    # method="auto" builds the aerofoil's analytic forms: settings it would ignore are
+    # refused, naming method.
+    for kw in (dict(fd_step=0.02), dict(fd=lcorom.FdOptions(step_tolerance=1e-4))):
+        with pytest.raises(ValueError, match="method: \"auto\" builds this model's analytic"):
+            lcorom.Rom.build(af, u0, ["critical"], order=3, param_order=1, **kw)
     with pytest.raises(ValueError, match="fd: give the settings either"):
         lcorom.Rom.build(af, u0, ["critical"], method="fd", fd_step=0.02,
                          fd=lcorom.FdOptions(step=0.02))

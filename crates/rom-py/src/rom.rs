@@ -87,11 +87,18 @@ fn parse_method(
                 // Validated by `FdOptions(...)`: positive, infinite for no check.
                 step_tolerance: fd.step_tolerance.unwrap_or(d.step_tolerance),
             };
-            Ok(if method == "auto" {
-                Method::auto(model, u0, fd).map_err(py_err)?
-            } else {
-                Method::FiniteDifference(fd)
-            })
+            match method {
+                "auto" => match Method::auto(model, u0, fd).map_err(py_err)? {
+                    // Settings that would be ignored are refused, not dropped.
+                    Method::Analytic if given => Err(PyValueError::new_err(
+                        "method: \"auto\" builds this model's analytic forms, so the \
+                         finite-difference settings would be ignored; give method=\"fd\" to \
+                         build by finite differences",
+                    )),
+                    m => Ok(m),
+                },
+                _ => Ok(Method::FiniteDifference(fd)),
+            }
         }
         other => Err(PyValueError::new_err(format!(
             "method: must be \"auto\", \"analytic\" or \"fd\", got {other:?}"
@@ -483,8 +490,10 @@ impl PyRom {
     /// an error estimate from a second pass at doubled steps; terms within
     /// `fd_drop_tolerance` times their round-off level are dropped, 0 keeps all), or
     /// "auto" (the default: "analytic" where the model has forms, as the built-in ones do,
-    /// else "fd" with the fd_* settings). The same settings may be given as one value,
-    /// `fd=FdOptions(step=…, param_step=…, error=…, drop_tolerance=…)`.
+    /// else "fd" with the fd_* settings; settings "auto" would ignore are a ValueError).
+    /// The same settings may be given as one value, `fd=FdOptions(step=…, param_step=…,
+    /// error=…, drop_tolerance=…, step_tolerance=…)`; the build checks its step (see
+    /// `FdOptions`) and repeats at a smaller one where the forms are not converged.
     ///
     /// The FD build's residual evaluations run in parallel threads, or, with `executor`
     /// (anything with `concurrent.futures.Executor.submit`: a thread or process pool, a Dask
