@@ -729,4 +729,5 @@ def taylor_forms(
     fd_step: float | None = None,
     fd_param_step: float | None = None,
     fd_error: bool = False,
+    fd_step_tolerance: float | None = None,
 ) -> TaylorForms: ...

@@ -651,6 +651,17 @@ def test_the_step_check_finds_a_step_beyond_the_nonlinearity_s_range():
     k = lcorom.Model.from_function(kink, 2, positive=False)
     with pytest.raises(ValueError, match="fd_step: the order-.*after 8 halvings"):
         lcorom.Rom.build(k, 0.0, "critical", order=3, param_order=1, method="fd")
+    # The same refusal from the Taylor forms and from the mode ranking, in Python's names.
+    with pytest.raises(ValueError, match="fd_step: the order-") as info:
+        lcorom.taylor_forms(k, 0.0, np.eye(2), order=3, param_order=1, method="fd")
+    assert "::" not in str(info.value)
+    ranked = lcorom.rank_modes(k, 0.0, u=0.05, order=3, param_order=1)
+    assert ranked[0].failure.startswith("fd_step: the order-"), ranked[0].failure
+    assert all("::" not in (r.failure or "") for r in ranked)
+    # With the check off the forms are those of the step asked for.
+    off = lcorom.taylor_forms(k, 0.0, np.eye(2), order=3, param_order=1, method="fd",
+                              fd_step_tolerance=math.inf)
+    assert off.fd_step == 0.2
 
 
 def test_a_large_state_that_the_modes_project_out_does_not_hide_terms_as_round_off():

@@ -209,7 +209,7 @@ impl PyRankedModes {
     }
     #[getter]
     fn failure(&self) -> Option<String> {
-        self.inner.failure.clone()
+        self.inner.failure.as_deref().map(crate::rom::python_names)
     }
     fn __repr__(&self) -> String {
         let modes: Vec<String> = self
@@ -222,9 +222,7 @@ impl PyRankedModes {
             "RankedModes(modes=[{}], amplitude_error={:+.3e}{})",
             modes.join(", "),
             self.inner.amplitude_error,
-            self.inner
-                .failure
-                .as_ref()
+            self.failure()
                 .map(|f| format!(", failure={f:?}"))
                 .unwrap_or_default()
         )

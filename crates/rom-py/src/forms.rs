@@ -168,11 +168,12 @@ impl PyTaylorForms {
 /// max-norm, default 0.2, and `fd_param_step` relative to |ū₀| (to max(|ū₀|, 1) for a
 /// parameter that need not be positive), default 0.003; `fd_error=True` adds an error
 /// estimate from a second pass with doubled steps). A finite-difference computation
-/// checks its step as `Rom.build` does (`FdOptions.step_tolerance`, 1e-3) and halves it
-/// where the nonlinear terms found with half the step differ; the step used is `.fd_step`.
+/// checks its step as `Rom.build` does (`fd_step_tolerance`, default 1e-3, `math.inf`
+/// for no check) and halves it where the nonlinear terms found with half the step differ;
+/// the step used is `.fd_step`.
 #[pyfunction]
 #[pyo3(signature = (model, u0, basis, order=5, param_order=3, method="analytic",
-                    fd_step=None, fd_param_step=None, fd_error=false))]
+                    fd_step=None, fd_param_step=None, fd_error=false, fd_step_tolerance=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn taylor_forms(
     py: Python<'_>,
@@ -185,6 +186,7 @@ pub fn taylor_forms(
     fd_step: Option<f64>,
     fd_param_step: Option<f64>,
     fd_error: bool,
+    fd_step_tolerance: Option<f64>,
 ) -> PyResult<PyTaylorForms> {
     let m = model.inner.clone();
     let n = m.dim();
@@ -206,9 +208,11 @@ pub fn taylor_forms(
     let cols: Vec<Vec<f64>> = (0..b.ncols()).map(|r| b.column(r).to_vec()).collect();
     let (order, param_order) = (order.max(-1) as usize, param_order.max(-1) as usize);
     tensor::check_orders(order, param_order).map_err(py_err)?;
-    if method == "analytic" && (fd_step.is_some() || fd_param_step.is_some() || fd_error) {
+    let given = fd_step.is_some() || fd_param_step.is_some() || fd_error;
+    if method == "analytic" && (given || fd_step_tolerance.is_some()) {
         return Err(PyValueError::new_err(
-            "method: fd_step, fd_param_step and fd_error apply to method=\"fd\"",
+            "method: fd_step, fd_param_step, fd_error and fd_step_tolerance apply to \
+             method=\"fd\"",
         ));
     }
     let mut steps = FdOptions::default();
@@ -218,15 +222,25 @@ pub fn taylor_forms(
     if let Some(h) = fd_param_step {
         steps.param = h;
     }
+    if let Some(t) = fd_step_tolerance {
+        if !(t > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "fd_step_tolerance: must be positive (math.inf for no check), got {t}"
+            )));
+        }
+        steps.step_tolerance = t;
+    }
     let (tc, error) = match method {
         "analytic" => (
             crate::run::released(py, || tensor::analytic(&*m, &cols, u0, order, param_order))?,
             None,
         ),
         "fd" => crate::run::released(py, || {
-            let tc = tensor::finite_difference(&*m, &cols, u0, order, param_order, steps)?;
+            let tc = tensor::finite_difference(&*m, &cols, u0, order, param_order, steps)
+                .map_err(crate::rom::rename_fd)?;
             if fd_error {
-                let (e, extra) = tensor::finite_difference_error(&*m, &cols, u0, steps, &tc)?;
+                let (e, extra) = tensor::finite_difference_error(&*m, &cols, u0, steps, &tc)
+                    .map_err(crate::rom::rename_fd)?;
                 let mut tc = tc;
                 tc.residual_evals += extra;
                 Ok((tc, Some(e)))

@@ -59,7 +59,8 @@ fn parse_method(
         || fd.step_tolerance.is_some();
     match method {
         "analytic" if given => Err(PyValueError::new_err(
-            "method: fd_step, fd_param_step, fd_error and fd_drop_tolerance need method=\"fd\"",
+            "method: fd_step, fd_param_step, fd_error, fd_drop_tolerance and step_tolerance \
+             need method=\"fd\"",
         )),
         "analytic" => Ok(Method::Analytic),
         "fd" | "auto" => {
@@ -276,21 +277,33 @@ fn auto_selectors(
         .collect())
 }
 
-/// rom-core's names of the FD settings, in the Python spelling.
-fn rename_fd(e: rom_core::Error) -> rom_core::Error {
+/// rom-core's names of the FD settings and their Python spelling.
+const FD_NAMES: [(&str, &str); 4] = [
+    ("FdOptions::state", "fd_step"),
+    ("FdOptions::param", "fd_param_step"),
+    ("FdOptions::drop_tolerance", "fd_drop_tolerance"),
+    ("FdOptions::step_tolerance", "step_tolerance"),
+];
+
+/// An error naming an FD setting, with the setting's Python name.
+pub(crate) fn rename_fd(e: rom_core::Error) -> rom_core::Error {
     match e {
         rom_core::Error::InvalidArgument { name, reason } => {
-            let py = match name.as_str() {
-                "FdOptions::state" => "fd_step",
-                "FdOptions::param" => "fd_param_step",
-                "FdOptions::drop_tolerance" => "fd_drop_tolerance",
-                "FdOptions::step_tolerance" => "step_tolerance",
-                other => other,
-            };
+            let py = FD_NAMES
+                .iter()
+                .find(|(rust, _)| *rust == name)
+                .map_or(name.as_str(), |(_, py)| py);
             rom_core::Error::invalid(py, reason)
         }
         e => e,
     }
+}
+
+/// A message (an error's text) with the FD settings' Python names.
+pub(crate) fn python_names(text: &str) -> String {
+    FD_NAMES
+        .iter()
+        .fold(text.to_string(), |t, (rust, py)| t.replace(rust, py))
 }
 
 /// The evaluation kernel of a finite-difference build for a worker: the residuals of

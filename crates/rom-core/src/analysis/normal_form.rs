@@ -885,9 +885,9 @@ fn coefficients_by<M: Residual + ?Sized>(
         }
         Ok(runs[i].is_some())
     };
-    // The relative difference between the runs at steps i and i + 1, against scales that do
-    // not vanish with c₁ or c₂: the size s₁ of c₁'s terms, and s₁²/ω for c₂ (r² ~ ω/|c₁|
-    // makes c₂r⁴ comparable to c₁r²), with the two differences themselves.
+    // The relative difference between two runs, against scales that do not vanish with c₁
+    // or c₂: the size s₁ of c₁'s terms, and s₁²/ω for c₂ (r² ~ ω/|c₁| makes c₂r⁴
+    // comparable to c₁r²), with the two differences themselves.
     let diff = |a: &(C64, C64, f64), b: &(C64, C64, f64)| {
         let s1 = a.2.max(a.0.norm()).max(1e-300);
         let s2 = a.1.norm().max(s1 * s1 / omega.abs()).max(1e-300);
@@ -897,49 +897,52 @@ fn coefficients_by<M: Residual + ?Sized>(
     // Truncation falls and round-off grows as h decreases, so the differences between
     // neighbouring steps fall and then rise: starting from the middle three steps, the
     // window of runs grows towards smaller differences until the step that agrees best
-    // with both neighbours is inside it (or agrees with them to CONVERGED).
-    let (mut lo, mut hi) = if steps.len() >= 3 {
-        let mid = (steps.len() - 1) / 2;
+    // with both neighbours is inside it (or agrees with them to CONVERGED). Where a step
+    // fails (a stencil outside the residual's domain), every step is run instead.
+    let n_steps = steps.len();
+    let (mut lo, mut hi) = if n_steps >= 3 {
+        let mid = (n_steps - 1) / 2;
         (mid - 1, mid + 1)
     } else {
-        (0, steps.len() - 1)
+        (0, n_steps - 1)
     };
+    let mut failed = false;
     for i in lo..=hi {
-        run(i, &mut runs)?;
+        failed |= !run(i, &mut runs)?;
     }
-    let best = |lo: usize, hi: usize, runs: &[Option<(C64, C64, f64)>]| {
-        let d = |i: usize| match (&runs[i], &runs[i + 1]) {
-            (Some(a), Some(b)) => Some(diff(a, b)),
-            _ => None,
-        };
-        (lo + 1..hi)
-            .filter_map(|i| Some((i, d(i - 1)?, d(i)?)))
+    // The best of the successful runs `ok` (indices into `runs`, in order), each judged by
+    // its differences to its neighbours in `ok`.
+    let best = |ok: &[usize], runs: &[Option<(C64, C64, f64)>]| {
+        let d = |a: usize, b: usize| diff(runs[a].as_ref().unwrap(), runs[b].as_ref().unwrap());
+        (1..ok.len().saturating_sub(1))
+            .map(|w| (ok[w], d(ok[w - 1], ok[w]), d(ok[w], ok[w + 1])))
             .min_by(|a, b| (a.1 .0 + a.2 .0).total_cmp(&(b.1 .0 + b.2 .0)))
     };
-    while steps.len() >= 3 {
-        let Some((i, left, right)) = best(lo, hi, &runs) else {
+    while !failed && n_steps >= 3 {
+        let window: Vec<usize> = (lo..=hi).collect();
+        let Some((i, left, right)) = best(&window, &runs) else {
             break;
         };
         if left.0 + right.0 <= CONVERGED {
             break;
         }
-        let grow_down = i == lo + 1 && lo > 0 && left.0 < right.0;
-        let grow_up = i == hi - 1 && hi + 1 < steps.len() && right.0 < left.0;
-        if grow_down {
+        if i == lo + 1 && lo > 0 && left.0 < right.0 {
             lo -= 1;
-            if !run(lo, &mut runs)? {
-                break;
-            }
-        } else if grow_up {
+            failed = !run(lo, &mut runs)?;
+        } else if i == hi - 1 && hi + 1 < n_steps && right.0 < left.0 {
             hi += 1;
-            if !run(hi, &mut runs)? {
-                break;
-            }
+            failed = !run(hi, &mut runs)?;
         } else {
             break;
         }
     }
-    (ctl.progress)(steps.len(), steps.len());
+    if failed {
+        // The runs so far are the window lo..=hi.
+        for i in (0..lo).chain(hi + 1..n_steps) {
+            run(i, &mut runs)?;
+        }
+    }
+    (ctl.progress)(n_steps, n_steps);
     let evals = curve.residual_evals();
     let pick = |i: usize, err: Option<(f64, f64)>| {
         let (c1, c2, c1_scale) = runs[i].expect("a successful run");
@@ -952,21 +955,17 @@ fn coefficients_by<M: Residual + ?Sized>(
             error: err,
         })
     };
-    let ok: Vec<usize> = (0..steps.len()).filter(|&i| runs[i].is_some()).collect();
-    match (ok.len(), best(lo, hi, &runs)) {
+    let ok: Vec<usize> = (0..n_steps).filter(|&i| runs[i].is_some()).collect();
+    match (ok.len(), best(&ok, &runs)) {
         (0, _) => Err(first_err.unwrap_or_else(|| Error::invalid("fd_step", "no step succeeded"))),
-        (1, _) if steps.len() == 1 => pick(ok[0], None),
+        (1, _) if n_steps == 1 => pick(ok[0], None),
+        (1, _) => Err(first_err.unwrap_or_else(|| Error::invalid("fd_step", "one step succeeded"))),
+        (2, _) => pick(
+            ok[0],
+            Some(diff(runs[ok[0]].as_ref().unwrap(), runs[ok[1]].as_ref().unwrap()).1),
+        ),
         (_, Some((i, l, r))) => pick(i, Some((l.1 .0.max(r.1 .0), l.1 .1.max(r.1 .1)))),
-        // No interior run with both neighbours: the first successful pair, if adjacent.
-        _ => match ok.windows(2).find(|w| w[1] == w[0] + 1) {
-            Some(w) => pick(
-                w[0],
-                Some(diff(&runs[w[0]].unwrap(), &runs[w[1]].unwrap()).1),
-            ),
-            None => Err(first_err.unwrap_or_else(|| {
-                Error::invalid("fd_step", "no two neighbouring steps succeeded")
-            })),
-        },
+        (_, None) => Err(Error::invalid("fd_step", "no step has two neighbours")),
     }
 }
 

@@ -873,7 +873,9 @@ impl FdBuild {
     /// [`FdOptions::step_tolerance`]): the same at a smaller state step
     /// ([`FdPlan::refined`]; with a doubled-step pass, if any, at the new step), or, after
     /// [`tensor::MAX_HALVINGS`] halvings, the refusal; `None` where the check passes and
-    /// [`FdBuild::finish`] may assemble.
+    /// [`FdBuild::finish`] may assemble. The evaluations of the build replaced, its
+    /// doubled-step pass included, count in the model's `residual_evals`; a driver's
+    /// progress starts again with each build.
     ///
     /// ```
     /// # use rom_core::prelude::*;
@@ -930,7 +932,10 @@ impl FdBuild {
     /// The evaluations of the first plan among `evals` (of every plan, in order).
     fn first_evaluations(&self, evals: &Evaluations) -> Result<Evaluations> {
         let len = self.projection.len();
-        if evals.len != len || evals.scales.len() != self.len() * len {
+        if evals.len != len
+            || evals.values.len() != self.len() * len
+            || evals.scales.len() != self.len() * len
+        {
             return Err(Error::invalid(
                 "evals",
                 format!(

@@ -390,8 +390,9 @@ pub struct FdOptions {
     /// coefficient within 10σ is indistinguishable from round-off at this step.
     pub drop_tolerance: f64,
     /// The step check: along each lattice direction the terms of orders 2..=K are also
-    /// found with the step h/2 at ū₀ (2⌈L/2⌉ more evaluations per direction, L = ⌈K/2⌉;
-    /// 13–67 % more than the build, by the ū order), and where the two differ, beyond
+    /// found with the step h/2 at ū₀ (2⌈L/2⌉ more evaluations per direction, L = ⌈K/2⌉:
+    /// 10–100 % more than the build by K and the ū order, 13–67 % at K = 5), and where the
+    /// two differ, beyond
     /// their round-off, by more than `step_tolerance` of the term (or, for a term smaller
     /// than `step_tolerance` times the largest nonlinear term or 10⁻⁸ times the linear
     /// one, of that bound; sizes taken at the amplitude of the first step, `state`), the

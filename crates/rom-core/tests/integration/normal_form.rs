@@ -627,3 +627,37 @@ fn aerofoil_cubic_amplitude_converges_to_simulation() {
         assert!((3.0..5.0).contains(&ratio), "error ratio {ratio}");
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// A residual defined only near its equilibrium (|x|, |y| ≤ 0.1): the candidate steps whose
+// stencils (reaching 6h) leave that domain fail, and the step search falls back to the
+// steps that work. Expected: ẍ + x = (u − x²)ẋ, l₁ = −1/4 with q of unit 2-norm.
+// ---------------------------------------------------------------------------------------
+
+struct Bounded;
+
+impl Residual for Bounded {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn positive_u(&self) -> bool {
+        false
+    }
+    fn residual(&self, w: &[f64], theta: Theta, out: &mut [f64]) -> Result<()> {
+        let (x, y) = (w[0], w[1]);
+        if x.abs() > 0.1 || y.abs() > 0.1 {
+            return Err(rom_core::Error::residual("outside the domain"));
+        }
+        out[0] = y;
+        out[1] = -x + (theta.u - x * x) * y;
+        Ok(())
+    }
+}
+
+#[test]
+fn steps_whose_stencils_leave_the_residual_s_domain_are_passed_over() {
+    let nf = normal_form::hopf(&Bounded, 0.0, &fd(), &Default::default()).unwrap();
+    assert!((nf.l1 + 0.25).abs() < 1e-6, "l1 {}", nf.l1);
+    // Only the two smallest steps keep 6h·(1/√2 + …) inside the domain.
+    assert!(nf.fd_step.is_some_and(|h| h <= 0.01), "{:?}", nf.fd_step);
+}
