@@ -787,7 +787,9 @@ fn project_terms(
 /// points of the build (and, with error estimation, of its doubled-step pass), the basis
 /// and projection they need, and the assembly into a [`Rom`]. [`Rom::from_modes`] runs it
 /// in-process; a caller can instead evaluate the points anywhere (a process pool, a
-/// cluster, MPI) with [`tensor::evaluate_batch`] and hand the values to [`FdBuild::finish`].
+/// cluster, MPI) with [`tensor::evaluate_batch`] and hand the values to
+/// [`FdBuild::refined`], which gives the build to evaluate instead where the step check
+/// asks for a smaller step, and then to [`FdBuild::finish`].
 #[derive(Debug, Clone)]
 pub struct FdBuild {
     /// The build's plan, and the doubled-step plan when the error is estimated.
