@@ -925,6 +925,7 @@ impl FdPlan {
             (p, p + 1)
         };
         let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let sw = stencil_weights(self.l_max);
         // Sizes at the amplitude h₀ of the step first asked for.
         let h0 = h * 2f64.powi(self.halvings as i32);
         let mut linear = 0.0f64;
@@ -942,10 +943,20 @@ impl FdPlan {
                     }
                 })
                 .collect();
-            let g1 = directional_terms(order, len, &value, base, &full, h, false);
-            let g2 = directional_terms(order, len, &value, base, &half, h / 2.0, false);
-            let s1 = directional_terms(order, len, &variance, base, &full, h, true);
-            let s2 = directional_terms(order, len, &variance, base, &half, h / 2.0, true);
+            let full = Line {
+                base,
+                pairs: &full,
+                h,
+            };
+            let half = Line {
+                base,
+                pairs: &half,
+                h: h / 2.0,
+            };
+            let g1 = directional_terms(order, len, &value, &full, &sw, false);
+            let g2 = directional_terms(order, len, &value, &half, &sw, false);
+            let s1 = directional_terms(order, len, &variance, &full, &sw, true);
+            let s2 = directional_terms(order, len, &variance, &half, &sw, true);
             linear = linear.max(norm(&g1[0]) * h0);
             let per_order: Vec<(f64, f64, f64)> = (2..=order)
                 .map(|k| {
@@ -1061,21 +1072,19 @@ impl FdPlan {
             pt * self.per_u_point() + 1 + (di * l_max + (l - 1)) * 2 + minus as usize
         };
         // g[pt][dir][k-1]: directional terms at each ū point.
+        let sw = stencil_weights(l_max);
         let mut g = vec![vec![vec![vec![0.0; len]; order]; ndir]; npts];
         for (pt, gp) in g.iter_mut().enumerate() {
             for (di, gd) in gp.iter_mut().enumerate() {
                 let pairs: Vec<_> = (1..=l_max)
                     .map(|l| (idx(pt, di, l, false), idx(pt, di, l, true)))
                     .collect();
-                *gd = directional_terms(
-                    order,
-                    len,
-                    vals,
-                    pt * self.per_u_point(),
-                    &pairs,
-                    self.h,
-                    squares,
-                );
+                let line = Line {
+                    base: pt * self.per_u_point(),
+                    pairs: &pairs,
+                    h: self.h,
+                };
+                *gd = directional_terms(order, len, vals, &line, &sw, squares);
             }
         }
         // Lattice points in basis coordinates, (a_r/K).
@@ -1131,21 +1140,29 @@ impl FdPlan {
     }
 }
 
+/// One stencil line through W₀: the indices of the values R₀ (`base`) and R(W₀ ± l h d)
+/// (`pairs[l−1]`, l = 1..L) at step `h`.
+struct Line<'p> {
+    base: usize,
+    pairs: &'p [(usize, usize)],
+    h: f64,
+}
+
 /// The directional terms g_k = Tₖ(d,…,d)/k! (k = 1..=`order`, each of length `width`)
-/// from the values R₀ = `vals(base)` and R(W₀ ± l h d) = `vals(pairs[l−1])` (l = 1..L);
-/// with `squares`, the values are variances and so are the terms (independent errors).
+/// on `line` from the values `vals`, with the weights `sw` of [`stencil_weights`] for its
+/// half-width; with `squares`, the values are variances and so are the terms
+/// (independent errors).
 fn directional_terms<'a>(
     order: usize,
     width: usize,
     vals: &dyn Fn(usize) -> &'a [f64],
-    base: usize,
-    pairs: &[(usize, usize)],
-    h: f64,
+    line: &Line<'_>,
+    sw: &[Vec<f64>],
     squares: bool,
 ) -> Vec<Vec<f64>> {
     let mut g = vec![vec![0.0; width]; order];
-    let sw = stencil_weights(pairs.len());
-    let r0 = vals(base);
+    let (pairs, h) = (line.pairs, line.h);
+    let r0 = vals(line.base);
     for (l, &(p, m)) in pairs.iter().enumerate() {
         let (rp, rm) = (vals(p), vals(m));
         for (k, gk) in (1..).zip(g.iter_mut()) {
