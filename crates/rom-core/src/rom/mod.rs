@@ -992,8 +992,14 @@ impl FdBuild {
     ) -> Result<Evaluations> {
         let total = self.len();
         let mut all = Evaluations {
-            values: Vec::with_capacity(self.len() * self.projection.len()),
-            scales: Vec::with_capacity(self.len() * self.projection.len()),
+            values: crate::error::try_with_capacity(
+                self.len() * self.projection.len(),
+                "the projected evaluations",
+            )?,
+            scales: crate::error::try_with_capacity(
+                self.len() * self.projection.len(),
+                "the evaluations' round-off scales",
+            )?,
             len: self.projection.len(),
         };
         let mut offset = 0;

@@ -819,8 +819,8 @@ impl FdPlan {
         let total = self.len();
         let bs = batch_size.max(1);
         let len = projection.len();
-        let mut values = vec![0.0; total * len];
-        let mut scales = vec![0.0; total * len];
+        let mut values = crate::error::try_zeros(total * len, "the projected evaluations")?;
+        let mut scales = crate::error::try_zeros(total * len, "the evaluations' round-off scales")?;
         let done = std::sync::atomic::AtomicUsize::new(0);
         let results: Vec<Result<()>> = values
             .par_chunks_mut(bs * len.max(1))
