@@ -68,6 +68,7 @@ use crate::error::{Error, Result};
 use crate::linalg::eigen::{self, dot_h, ModeSelector};
 use crate::linalg::jacobian::jacobian;
 use crate::model::{residual_checked, Residual, Theta};
+use crate::rom::stencil::{stencil_weights, taylor_terms, Stencil};
 use crate::rom::Rom;
 use faer::linalg::solvers::Solve;
 use faer::Mat;
@@ -164,9 +165,10 @@ pub(crate) const LINES: usize = 4;
 /// R is evaluated on the lines z = τe^{iθ_t}, θ_t = πt/`LINES`, at τ = ±l h/(2‖q‖∞),
 /// l = 1..[`HALF_WIDTH`] (so that the linear part zq + z̄q̄ has max-norm ≤ lh). One central
 /// stencil per line gives the Taylor coefficients g_m(θ_t) of τ ↦ R(W(τe^{iθ_t})) − R(0)
-/// for m ≤ 2L (the stencil of [`crate::rom::tensor`]), and since g_m(θ + π) = (−1)ᵐ g_m(θ),
-/// the Fourier sum [zʲz̄ᵏ] = (1/LINES) Σ_t g_{j+k}(θ_t) e^{−i(j−k)θ_t} is free of aliasing
-/// for j < LINES. All of one curve's 2L·LINES points go to the model in one batch.
+/// for m ≤ 2L (the stencil of [`crate::rom::stencil`], which the Taylor forms also use),
+/// and since g_m(θ + π) = (−1)ᵐ g_m(θ), the Fourier sum
+/// [zʲz̄ᵏ] = (1/LINES) Σ_t g_{j+k}(θ_t) e^{−i(j−k)θ_t} is free of aliasing for j < LINES.
+/// All of one curve's 2L·LINES points go to the model in one batch.
 pub(crate) struct Curve<'a, M: ?Sized> {
     model: &'a M,
     u: f64,
@@ -220,29 +222,38 @@ impl<'a, M: Residual + ?Sized> Curve<'a, M> {
             .residual_batch(&points, &vec![Theta::at(self.u); count], &mut r)?;
         crate::model::check_residual_finite(&r, n, 0)?;
         self.evals.set(self.evals.get() + count);
-        let weights = crate::rom::tensor::stencil_weights(l_max);
-        let mut out = Vec::with_capacity(pairs.len());
-        for &(j, k) in pairs {
-            let (m, d) = (j + k, j as f64 - k as f64);
-            let mut acc = vec![ZERO; n];
-            for (t, line) in r.chunks(2 * l_max * n).enumerate() {
-                // g_m(θ_t) = Σ_l w_ml S_l / c^m, S_l symmetrised in ±τ.
-                let mut g = vec![0.0; n];
-                for (w, pair) in weights[m - 1].iter().zip(line.chunks(2 * n)) {
-                    let (rp, rm) = pair.split_at(n);
-                    for i in 0..n {
-                        g[i] += w * if m % 2 == 1 {
-                            0.5 * (rp[i] - rm[i])
-                        } else {
-                            0.5 * (rp[i] + rm[i]) - self.r0[i]
-                        };
-                    }
-                }
-                let e = C64::from_polar(1.0, -d * thetas[t]);
-                acc.iter_mut().zip(&g).for_each(|(a, gi)| *a += e * gi);
+        // Each line is one stencil along τ ↦ W(τe^{iθ_t}), through R(0) (index `count`).
+        let weights = stencil_weights(l_max);
+        let value = |p: usize| match p {
+            p if p == count => &self.r0[..],
+            p => &r[p * n..(p + 1) * n],
+        };
+        let m_max = pairs.iter().map(|&(j, k)| j + k).max().unwrap_or(0);
+        let mut acc = vec![vec![ZERO; n]; pairs.len()];
+        for (t, &theta) in thetas.iter().enumerate() {
+            let at: Vec<_> = (0..l_max)
+                .map(|l| {
+                    let p = (t * l_max + l) * 2;
+                    (p, p + 1)
+                })
+                .collect();
+            let stencil = Stencil {
+                base: count,
+                pairs: &at,
+                h: c,
+            };
+            let g = taylor_terms(m_max, n, &value, &stencil, &weights, false);
+            for (a, &(j, k)) in acc.iter_mut().zip(pairs) {
+                let e = C64::from_polar(1.0, -(j as f64 - k as f64) * theta);
+                a.iter_mut()
+                    .zip(&g[j + k - 1])
+                    .for_each(|(x, gi)| *x += e * gi);
             }
-            let f = factorial(j) * factorial(k) / (LINES as f64 * c.powi(m as i32));
-            out.push(acc.into_iter().map(|x| x * f).collect());
+        }
+        let mut out = Vec::with_capacity(pairs.len());
+        for (a, &(j, k)) in acc.into_iter().zip(pairs) {
+            let f = factorial(j) * factorial(k) / LINES as f64;
+            out.push(a.into_iter().map(|x| x * f).collect());
         }
         Ok(out)
     }

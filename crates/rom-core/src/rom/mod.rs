@@ -14,6 +14,7 @@
 pub mod file;
 pub mod model;
 pub mod poly;
+pub(crate) mod stencil;
 pub mod tensor;
 
 use crate::error::{Error, Result};

@@ -13,7 +13,8 @@
 //!
 //! The finite-difference path uses only real residual evaluations. Along a direction d,
 //! one central stencil R(W₀ + l h d), l = 0, ±1, …, ±L, yields every directional term
-//! Tₖ(d, …, d)/k! for k = 1..2L at once (Eq. 53 generalised to all orders). The directions
+//! Tₖ(d, …, d)/k! for k = 1..2L at once (Eq. 53 generalised to all orders;
+//! the crate's stencil module, which the normal form's differences also use). The directions
 //! are the principal lattice d_a = Σ (a_r/K) e_r, a ∈ ℕ^q, |a| = K, whose C(q+K−1, K)
 //! members are unisolvent for homogeneous polynomials of degree K on the subspace, and
 //! therefore (after multiplication by (Σ a_r/K)^{K−k} = 1) for every degree k ≤ K; each
@@ -23,6 +24,7 @@
 
 use crate::error::{Error, Result};
 use crate::model::{Residual, Theta};
+use crate::rom::stencil::{stencil_weights, taylor_terms, Stencil};
 use faer::linalg::solvers::{DenseSolveCore, SolveLstsq};
 use faer::Mat;
 use num_complex::Complex64 as C64;
@@ -452,25 +454,6 @@ impl Default for FdOptions {
 /// Stencil half-width L for state order K: 2L ≥ K.
 fn half_width(order: usize) -> usize {
     order.div_ceil(2)
-}
-
-/// Weights turning stencil values into directional terms g_k = Tₖ(d,…,d)/k!:
-/// `w[k-1][l]` multiplies R(W₀ + l h d) − R(W₀) symmetrised (l = 1..L), over hᵏ.
-/// Odd k use (R₊ₗ − R₋ₗ)/2 = Σ_{odd k} g_k (lh)ᵏ, even k use (R₊ₗ + R₋ₗ)/2 − R₀.
-pub(crate) fn stencil_weights(l_max: usize) -> Vec<Vec<f64>> {
-    let mut w = vec![vec![0.0; l_max]; 2 * l_max];
-    for parity in 0..2 {
-        // Unknowns g_k for k = parity + 1, parity + 3, …; equations l = 1..L.
-        let ks: Vec<usize> = (0..l_max).map(|i| 2 * i + 1 + parity).collect();
-        let v = Mat::from_fn(l_max, l_max, |l, c| ((l + 1) as f64).powi(ks[c] as i32));
-        let inv = v.full_piv_lu().inverse();
-        for (c, &k) in ks.iter().enumerate() {
-            for l in 0..l_max {
-                w[k - 1][l] = inv[(c, l)];
-            }
-        }
-    }
-    w
 }
 
 /// Weights of central differences in ū on points i = −P..P (P = 1 for p ≤ 2, 2 for p = 3):
@@ -943,20 +926,20 @@ impl FdPlan {
                     }
                 })
                 .collect();
-            let full = Line {
+            let full = Stencil {
                 base,
                 pairs: &full,
                 h,
             };
-            let half = Line {
+            let half = Stencil {
                 base,
                 pairs: &half,
                 h: h / 2.0,
             };
-            let g1 = directional_terms(order, len, &value, &full, &sw, false);
-            let g2 = directional_terms(order, len, &value, &half, &sw, false);
-            let s1 = directional_terms(order, len, &variance, &full, &sw, true);
-            let s2 = directional_terms(order, len, &variance, &half, &sw, true);
+            let g1 = taylor_terms(order, len, &value, &full, &sw, false);
+            let g2 = taylor_terms(order, len, &value, &half, &sw, false);
+            let s1 = taylor_terms(order, len, &variance, &full, &sw, true);
+            let s2 = taylor_terms(order, len, &variance, &half, &sw, true);
             linear = linear.max(norm(&g1[0]) * h0);
             let per_order: Vec<(f64, f64, f64)> = (2..=order)
                 .map(|k| {
@@ -1079,12 +1062,12 @@ impl FdPlan {
                 let pairs: Vec<_> = (1..=l_max)
                     .map(|l| (idx(pt, di, l, false), idx(pt, di, l, true)))
                     .collect();
-                let line = Line {
+                let line = Stencil {
                     base: pt * self.per_u_point(),
                     pairs: &pairs,
                     h: self.h,
                 };
-                *gd = directional_terms(order, len, vals, &line, &sw, squares);
+                *gd = taylor_terms(order, len, vals, &line, &sw, squares);
             }
         }
         // Lattice points in basis coordinates, (a_r/K).
@@ -1138,48 +1121,6 @@ impl FdPlan {
         }
         Ok(coef)
     }
-}
-
-/// One stencil line through W₀: the indices of the values R₀ (`base`) and R(W₀ ± l h d)
-/// (`pairs[l−1]`, l = 1..L) at step `h`.
-struct Line<'p> {
-    base: usize,
-    pairs: &'p [(usize, usize)],
-    h: f64,
-}
-
-/// The directional terms g_k = Tₖ(d,…,d)/k! (k = 1..=`order`, each of length `width`)
-/// on `line` from the values `vals`, with the weights `sw` of [`stencil_weights`] for its
-/// half-width; with `squares`, the values are variances and so are the terms
-/// (independent errors).
-fn directional_terms<'a>(
-    order: usize,
-    width: usize,
-    vals: &dyn Fn(usize) -> &'a [f64],
-    line: &Line<'_>,
-    sw: &[Vec<f64>],
-    squares: bool,
-) -> Vec<Vec<f64>> {
-    let mut g = vec![vec![0.0; width]; order];
-    let (pairs, h) = (line.pairs, line.h);
-    let r0 = vals(line.base);
-    for (l, &(p, m)) in pairs.iter().enumerate() {
-        let (rp, rm) = (vals(p), vals(m));
-        for (k, gk) in (1..).zip(g.iter_mut()) {
-            let w = sw[k - 1][l] / h.powi(k as i32);
-            let wk = if squares { w * w } else { w };
-            for (i, gi) in gk.iter_mut().enumerate() {
-                let sym = match (k % 2 == 1, squares) {
-                    (true, false) => 0.5 * (rp[i] - rm[i]),
-                    (false, false) => 0.5 * (rp[i] + rm[i]) - r0[i],
-                    (true, true) => 0.25 * (rp[i] + rm[i]),
-                    (false, true) => 0.25 * (rp[i] + rm[i]) + r0[i],
-                };
-                *gi += wk * sym;
-            }
-        }
-    }
-    g
 }
 
 /// W = Σ_r c_r e_r into `w` (the state of an evaluation point), in a fixed order.
@@ -1373,29 +1314,5 @@ mod tests {
                 && e.to_string().contains(&format!("{}", binomial(205, 5) - 1)),
             "{e}"
         );
-    }
-
-    #[test]
-    fn stencil_weights_reproduce_monomials() {
-        // For p(s) = sᵏ the symmetrised stencil must return g_k = 1 and g_j = 0 otherwise.
-        let l_max = 3;
-        let w = stencil_weights(l_max);
-        for k in 1..=6 {
-            for kk in 1..=6 {
-                let g: f64 = (1..=l_max)
-                    .map(|l| {
-                        let (p, m) = ((l as f64).powi(k), (-(l as f64)).powi(k));
-                        let sym = if kk % 2 == 1 {
-                            0.5 * (p - m)
-                        } else {
-                            0.5 * (p + m)
-                        };
-                        w[kk - 1][l - 1] * sym
-                    })
-                    .sum();
-                let expect = if k as usize == kk { 1.0 } else { 0.0 };
-                assert!((g - expect).abs() < 1e-12, "k={k} kk={kk} g={g}");
-            }
-        }
     }
 }
