@@ -209,10 +209,22 @@ pub(crate) fn try_zeros(len: usize, what: &str) -> Result<Vec<f64>> {
 
 /// The k + 1 equally spaced times from `from` to `to` (k ≥ 1), with room for one more,
 /// or [`Error::OutOfMemory`] naming `what` when they do not fit (k from a long span over a
-/// short interval).
-pub(crate) fn try_grid(from: f64, to: f64, k: usize, what: &str) -> Result<Vec<f64>> {
+/// short interval). A long grid is written in blocks, between which `ctl`'s cancellation
+/// is honoured: writing the first gigabytes of a fresh block of memory takes seconds.
+pub(crate) fn try_grid(
+    from: f64,
+    to: f64,
+    k: usize,
+    what: &str,
+    ctl: &crate::model::Control<'_>,
+) -> Result<Vec<f64>> {
+    const BLOCK: usize = 1 << 20;
     let mut t = try_with_capacity(k.saturating_add(2), what)?;
-    t.extend((0..=k).map(|j| from + (to - from) * j as f64 / k as f64));
+    for start in (0..=k).step_by(BLOCK) {
+        ctl.check()?;
+        let end = k.min(start + BLOCK - 1);
+        t.extend((start..=end).map(|j| from + (to - from) * j as f64 / k as f64));
+    }
     Ok(t)
 }
 
@@ -418,6 +430,35 @@ pub(crate) fn form_shapes(
 mod tests {
     use super::*;
     use std::error::Error as _;
+
+    /// Expected: the grid's points are from + (to − from)·j/k for j = 0..=k across the
+    /// blocks it is written in (k spans three of them), with room for one more; a set
+    /// cancel flag stops the writing with `Interrupted` instead.
+    #[test]
+    fn a_long_grid_is_written_in_blocks_and_stops_when_cancelled() {
+        let k = 2_500_001;
+        let t = try_grid(1.0, 3.0, k, "grid", &Default::default()).unwrap();
+        assert_eq!(t.len(), k + 1);
+        assert!(t.capacity() > k + 1);
+        for j in [0, 1, (1 << 20) - 1, 1 << 20, (1 << 21) + 7, k] {
+            assert_eq!(t[j], 1.0 + 2.0 * j as f64 / k as f64);
+        }
+        let flag = std::sync::atomic::AtomicBool::new(true);
+        let e = try_grid(
+            1.0,
+            3.0,
+            k,
+            "grid",
+            &crate::model::Control::cancelled_by(&flag),
+        );
+        assert!(matches!(
+            e,
+            Err(Error::Integration {
+                failure: Failure::Interrupted,
+                ..
+            })
+        ));
+    }
 
     #[derive(Debug)]
     struct Mine(u32);

@@ -138,7 +138,7 @@ pub fn run(
 }
 
 /// The samples the amplitude is read from, for a case of length `t_end`.
-fn samples(opts: &CaseOptions, t_end: f64) -> Result<Option<Vec<f64>>> {
+fn samples(opts: &CaseOptions, t_end: f64, ctl: &Control<'_>) -> Result<Option<Vec<f64>>> {
     Ok(match &opts.t_eval {
         Some(te) => Some(te.iter().copied().filter(|&t| t <= t_end).collect()),
         None if opts.histories => None,
@@ -146,7 +146,7 @@ fn samples(opts: &CaseOptions, t_end: f64) -> Result<Option<Vec<f64>>> {
             let from = (1.0 - opts.amplitude.tail) * t_end;
             let k = ((t_end - from) / opts.dt).ceil().max(1.0) as usize;
             let what = "the samples of the amplitude's window (its length over dt)";
-            Some(crate::error::try_grid(from, t_end, k, what)?)
+            Some(crate::error::try_grid(from, t_end, k, what, ctl)?)
         }
     })
 }
@@ -161,7 +161,7 @@ fn one(
     // The state at t = 0 as the model sees it (a ROM starts from the reconstruction of
     // its projection of w0) seeds the running maxima: an output at t = 0 is added to the
     // samples when they lack it, and removed again afterwards.
-    let mut t_eval = samples(opts, c.t_end)?;
+    let mut t_eval = samples(opts, c.t_end, ctl)?;
     let added0 = match &mut t_eval {
         Some(te) if te.first() != Some(&0.0) => {
             te.insert(0, 0.0);

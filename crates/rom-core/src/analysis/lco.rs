@@ -463,7 +463,8 @@ pub fn stable_branch(
         return Err(Error::invalid("us", format!("entry {i} is not finite")));
     }
     let steps = (opts.t_end / opts.dt).round().max(2.0) as usize;
-    let t_eval = crate::error::try_grid(0.0, opts.t_end, steps, "the output times (t_end/dt)")?;
+    let what = "the output times (t_end/dt)";
+    let t_eval = crate::error::try_grid(0.0, opts.t_end, steps, what, ctl)?;
     let done = AtomicUsize::new(0);
     us.par_iter()
         .map(|&u| {

@@ -996,6 +996,18 @@ impl<'a, S: OdeSystem + ?Sized> Stepper<'a, S> {
         finite("t_end", t_end)?;
         non_negative("t_end - t0", t_end - t0)?;
         crate::error::finite_vector("y0", y0, n)?;
+        // A start beyond the divergence guard fails as its first step would, before the
+        // system is evaluated where its terms may overflow.
+        let big = y0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if big > opts.divergence_guard {
+            return Err(Error::Integration {
+                t: t0,
+                failure: Failure::Diverged {
+                    norm: big,
+                    guard: opts.divergence_guard,
+                },
+            });
+        }
         let mut bps: Vec<f64> = sys
             .breakpoints()
             .into_iter()
