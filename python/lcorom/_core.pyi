@@ -337,7 +337,10 @@ class Rom:
         samples: int = 64,
     ) -> RomCheck:
         """The estimated error of this ROM's limit-cycle amplitude at ``u`` (2·samples
-        full-order residual evaluations along its orbit; samples in 16..4096)."""
+        full-order residual evaluations along its orbit; samples in 16..4096).
+        RuntimeError where the estimate would be out of its validity (the correction's
+        second-order part larger than its first-order part and than 1e-3 of the
+        amplitude)."""
     def project(self, w: ArrayLike) -> ComplexArray: ...
     def reconstruct(self, z: ArrayLike) -> FloatArray: ...
     @property

@@ -242,10 +242,35 @@ def test_the_check_of_a_model_known_by_evaluations_runs_anywhere():
         rom.check(m, 1.05 * uf, state="nope")
 
 
+def test_a_check_whose_correction_is_beyond_first_order_is_refused():
+    # On the subcritical aerofoil's upper branch the critical-pair ROM's orbit is far from
+    # the full one (frequency 6-11 % off): its first-order estimates of the pitch error
+    # were -0.45 % and -1.3 % at 1.01 and 1.05 U_F where the true errors are -2.5 % and
+    # -3.7 % (BENCHMARKS, from the full model's continued branch). The correction's own
+    # second-order part shows it: the amplitude of the corrected orbit differs from
+    # A + dA by more than dA, and the check says so instead of answering. The paper's
+    # three-mode ROM there (true +0.20 %) is still estimated.
+    af = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
+    uf = af.flutter_speed()
+    rom = lcorom.Rom.build(af, uf, ["critical"])
+    for ratio in (1.01, 1.05):
+        with pytest.raises(RuntimeError, match="first order but by .* in full"):
+            rom.check(af, ratio * uf, state="alpha")
+    three = lcorom.Rom.build(af, uf, ["critical", complex(-0.0438, 0.0759), -0.1393])
+    c = three.check(af, 1.01 * uf, state="alpha")
+    assert 0.0 < c.amplitude_error < 0.01
+
+
 def test_modes_chosen_by_evidence_are_the_papers():
     # On the supercritical aerofoil the critical pair with the second structural mode
-    # (≈ −0.0438 + 0.0759i) checks best of the two-mode sets; greedily a third mode adds
-    # the gust mode −0.1393: the paper's three-mode ROM.
+    # (≈ −0.0438 + 0.0759i) checks best of the two-mode sets judged by the pitch, the
+    # quantity the paper shows, and the greedy choice of three modes keeps that pair and
+    # adds a lag mode (the paper's third, the gust mode −0.1393, serves the gust input,
+    # which the check of the limit cycle does not judge). Judged by the default, the state
+    # of largest amplitude (the lag state w1), the set with the structural mode is refused
+    # rather than estimated: its correction changes w1's amplitude by −1.2e-2 to first
+    # order but by +7.9e-2 in full (its true w1 error is −1.39 % from both models'
+    # continued branches, where the first-order estimate said +0.23 %).
     af = lcorom.Aerofoil(beta3=3.0)
     uf = af.flutter_speed()
     ranked = lcorom.rank_modes(af, uf, state="alpha")
@@ -254,9 +279,15 @@ def test_modes_chosen_by_evidence_are_the_papers():
     assert errors == sorted(errors)
     best = ranked[0].modes
     assert len(best) == 2 and abs(best[1] - complex(-0.0438, 0.0759)) < 1e-3
-    rom = lcorom.Rom.build(af, uf, "auto", n_modes=3)
-    e = np.sort_complex(rom.eigenvalues)
-    assert np.allclose(e, np.sort_complex([ranked[0].modes[0], best[1], -0.1393]), atol=1e-3)
+    rom = lcorom.Rom.build(af, uf, "auto", n_modes=3, state="alpha")
+    e = rom.eigenvalues
+    assert all(min(abs(e - z)) < 1e-3 for z in best)
+    third = [z for z in e if min(abs(np.asarray(best) - z)) > 1e-3]
+    assert len(third) == 1 and third[0].imag == 0.0 and third[0].real < 0.0
+    by_default = lcorom.rank_modes(af, uf)
+    refused = [r for r in by_default if min(abs(np.asarray(r.modes) - best[1])) < 1e-3]
+    assert len(refused) == 1 and "in full" in refused[0].failure
+    assert by_default[-1] is refused[0] or by_default[-1].failure is not None
     with pytest.raises(ValueError, match="n_modes: applies to modes=\"auto\" only"):
         lcorom.Rom.build(af, uf, "critical", n_modes=2)
     with pytest.raises(ValueError, match="candidates"):
@@ -266,18 +297,23 @@ def test_modes_chosen_by_evidence_are_the_papers():
 def test_the_automatic_choice_checks_where_and_what_it_is_told():
     # Rom.build(modes="auto") ranks its trial models as rank_modes does with the same `u`
     # and `state`. On the supercritical aerofoil the two-mode choice depends on both
-    # (measured by rank_modes): checked at 1.02 and 1.1 U_F and judged by the state of
-    # largest amplitude it is the Wagner mode −0.0318; judged by alpha there, or at the
-    # default 1.05 U_F, the second structural mode −0.0438 + 0.0759i.
+    # (measured by rank_modes): judged by the state of largest amplitude (w1), whose
+    # estimate for the set with the second structural mode is refused as beyond first
+    # order, it is the Wagner mode −0.0318 at the default 1.05 U_F (estimated −2.0 %
+    # against −4.7 % for the next); judged by alpha, the second structural mode
+    # −0.0438 + 0.0759i at 1.05 U_F and at 1.02 and 1.1 U_F (0.1 % and 0.3 % against
+    # 1.1 % and 2.0 %). Judged by w1 at 1.02 and 1.1 U_F the two best sets are estimated
+    # at −9.95 % and −9.97 %, so only the agreement with rank_modes is asserted there.
     af = lcorom.Aerofoil(beta3=3.0)
     uf = af.flutter_speed()
     us = [1.02 * uf, 1.1 * uf]
-    cases = [({}, complex(-0.0438, 0.0759)), ({"u": us}, -0.0318),
+    cases = [({}, -0.0318), ({"u": us}, None), ({"state": "alpha"}, complex(-0.0438, 0.0759)),
              ({"u": us, "state": "alpha"}, complex(-0.0438, 0.0759))]
     for kw, expected in cases:
         rom = lcorom.Rom.build(af, uf, "auto", n_modes=2, **kw)
-        second = min(rom.eigenvalues, key=lambda z: abs(z - expected))
-        assert abs(second - expected) < 1e-3, kw
+        if expected is not None:
+            second = min(rom.eigenvalues, key=lambda z: abs(z - expected))
+            assert abs(second - expected) < 1e-3, kw
         top = lcorom.rank_modes(af, uf, **kw)[0].modes
         assert np.allclose(np.sort_complex(rom.eigenvalues), np.sort_complex(top), atol=1e-9), kw
     for kw in ({"u": us}, {"state": "alpha"}):

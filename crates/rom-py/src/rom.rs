@@ -835,7 +835,11 @@ impl PyRom {
     /// of them per period, in two batches, on `executor` when given, and those of the linear part where it is
     /// differenced). The reduced model's stable limit cycle at `u` is found by simulation
     /// from a small disturbance and Newton shooting; `ValueError`/`RuntimeError` where it has
-    /// none.
+    /// none. A `RuntimeError` too where the estimate would be out of its validity: where
+    /// the first-order correction leaves no amplitude, or where its own second-order part
+    /// (the amplitude of the corrected orbit against A + δA) exceeds both δA and 10⁻³ A,
+    /// as it does on orbits far from the full model's; more modes, or the state that
+    /// matters (`state=`), then give an estimate.
     #[pyo3(signature = (model, u, *, state=None, executor=None, samples=64))]
     fn check(
         &self,

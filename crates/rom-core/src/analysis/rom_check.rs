@@ -35,8 +35,16 @@
 //! estimate is within a few per cent of the true error (the supercritical aerofoil, up to
 //! 1.2 U_F). On orbits of large amplitude with strongly varying stiffness (the
 //! subcritical aerofoil's upper branch, whose pitch stiffness varies tenfold over a cycle)
-//! it can be several times too small. (Neither the fixed-point iteration of the slaved
-//! response with J(t), nor a GMRES solve of the coupled Newton step preconditioned by
+//! it can be several times too small; there the reduced orbit is far from the true one
+//! (its frequency 6–26 % off, states off by 26–200 % of their amplitude), and no
+//! first-order estimate from it holds: a full Newton step of the full-order orbit problem
+//! from it, by Fourier collocation with J(t), was 2–10 times too large in trials. The
+//! check therefore measures its correction's own second-order part, the amplitude of
+//! y + δy itself against A + δA: where that part exceeds both |δA| and
+//! [`SECOND_ORDER_FLOOR`]·A, the estimate is refused as out of its validity
+//! ([`Error::NotFound`]), as it is where A + δA ≤ 0. On the subcritical aerofoil this
+//! refuses six of the seven estimates that are 3–8 times off, and none on the
+//! supercritical one. (Neither the fixed-point iteration of the slaved response with J(t), nor a GMRES solve of the coupled Newton step preconditioned by
 //! these two solves, improved on the sweep in trials on the aerofoil: the first diverges,
 //! the second was further off for the supercritical cases. Nor did an Anderson-accelerated
 //! iteration of e_⊥ = (d/dt − A)⁻¹[(I − P)R(W_r + e_⊥) − Ae_⊥] with the reduced orbit held
@@ -72,6 +80,10 @@ use std::f64::consts::PI;
 use std::sync::atomic::AtomicBool;
 
 const ZERO: C64 = C64::new(0.0, 0.0);
+
+/// The check refuses to estimate where the second-order part of its correction, the
+/// amplitude of y + δy less A + δA, exceeds both |δA| and this fraction of A.
+pub const SECOND_ORDER_FLOOR: f64 = 1e-3;
 
 /// Settings of [`check`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -764,7 +776,7 @@ fn check_detailed<M: Residual + ?Sized>(
     // model's output with the largest estimated error, else its state of largest amplitude.
     let dwz = samples.lifted(&zeta);
     let dw: Vec<f64> = dwz.iter().zip(&e).map(|(a, b)| a + b).collect();
-    let judge = |output: &Output| -> (f64, f64) {
+    let judge = |output: &Output| -> (f64, f64, f64) {
         let (y, dy): (Vec<f64>, Vec<f64>) = (0..big_n)
             .map(|j| {
                 let span = j * n..(j + 1) * n;
@@ -773,7 +785,7 @@ fn check_detailed<M: Residual + ?Sized>(
             .unzip();
         amplitude_change(&y, &dy, period)
     };
-    let relative = |(a, d): (f64, f64)| (d / (a + d)).abs();
+    let relative = |(a, d, _): (f64, f64, f64)| (d / (a + d)).abs();
     let output = match state {
         None if !rom.outputs.is_empty() => rom
             .outputs
@@ -783,7 +795,7 @@ fn check_detailed<M: Residual + ?Sized>(
             .unwrap_or_else(|| unreachable!("the outputs are not empty")),
         _ => judged_output(rom, state, w)?,
     };
-    let (amplitude, delta) = judge(&output);
+    let (amplitude, delta, direct) = judge(&output);
     let corrected = amplitude + delta;
     if !(corrected > 0.0) {
         // An amplitude is positive: a first-order correction that takes it to zero or
@@ -793,6 +805,18 @@ fn check_detailed<M: Residual + ?Sized>(
              estimate: the correction {delta:.4e} of the amplitude {amplitude:.4e} of `{}` \
              leaves none (its error is of the order of 100 % or more; add modes)",
             output.name
+        )));
+    }
+    // The correction's own second-order part: the amplitude of y + δy against A + δA.
+    let second = (direct - amplitude - delta).abs();
+    if second > delta.abs().max(SECOND_ORDER_FLOOR * amplitude) {
+        return Err(Error::NotFound(format!(
+            "the reduced model is too far from the full one at u = {u} for a first-order \
+             estimate: the correction changes the amplitude {amplitude:.4e} of `{}` by \
+             {delta:.4e} to first order but by {:.4e} in full, so its error may be well \
+             beyond the estimate (add modes)",
+            output.name,
+            direct - amplitude
         )));
     }
     let report = RomCheck {
@@ -811,10 +835,10 @@ fn check_detailed<M: Residual + ?Sized>(
     Ok((report, (harmonics, output)))
 }
 
-/// Half the peak-to-peak A of the periodic samples `y` and its first-order change δA by
-/// the perturbation `dy`, both read off their trigonometric interpolants at the extremes
-/// of y located on a grid 16 times finer.
-fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64) {
+/// Half the peak-to-peak A of the periodic samples `y`, its first-order change δA by the
+/// perturbation `dy` (read off their trigonometric interpolants at the extremes of y,
+/// located on a grid 16 times finer), and the amplitude of y + dy itself on that grid.
+fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64, f64) {
     let top = y.len() / 2 - 1;
     let (fy, fd) = (
         Fourier::new(y, 1, period, top),
@@ -822,21 +846,29 @@ fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64) {
     );
     let fine = 16 * y.len();
     let (mut hi, mut lo) = ((f64::NEG_INFINITY, 0.0), (f64::INFINITY, 0.0));
-    let mut v = [0.0];
+    let (mut hi_sum, mut lo_sum) = (f64::NEG_INFINITY, f64::INFINITY);
+    let (mut v, mut d) = ([0.0], [0.0]);
     for k in 0..fine {
         let tk = period * k as f64 / fine as f64;
         fy.at(tk, &mut v);
+        fd.at(tk, &mut d);
         if v[0] > hi.0 {
             hi = (v[0], tk);
         }
         if v[0] < lo.0 {
             lo = (v[0], tk);
         }
+        hi_sum = hi_sum.max(v[0] + d[0]);
+        lo_sum = lo_sum.min(v[0] + d[0]);
     }
     let (mut a, mut b) = ([0.0], [0.0]);
     fd.at(hi.1, &mut a);
     fd.at(lo.1, &mut b);
-    (0.5 * (hi.0 - lo.0), 0.5 * (a[0] - b[0]))
+    (
+        0.5 * (hi.0 - lo.0),
+        0.5 * (a[0] - b[0]),
+        0.5 * (hi_sum - lo_sum),
+    )
 }
 
 /// Settings of [`rank_modes`] and [`choose_modes`].

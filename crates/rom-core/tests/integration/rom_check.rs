@@ -149,15 +149,37 @@ fn check_errors_name_the_problem() {
 }
 
 /// Expected: of the critical pair with one more of the aerofoil's modes, the paper's
-/// choice, the second structural mode (≈ −0.0438 + 0.0759i at U_L), checks best (its true
-/// amplitude error at 1.05 U_F is 0.1 % against 1.2 % for the critical mode alone, from the
-/// test above), and the greedy choice of two modes picks it.
+/// choice, the second structural mode (≈ −0.0438 + 0.0759i at U_L), checks best judged by
+/// the pitch (its true amplitude error at 1.05 U_F is 0.1 % against 1.2 % for the
+/// critical mode alone, from the test above), and the greedy choice of two modes picks
+/// it. Judged by the default, the state of largest amplitude (the lag state w1), that
+/// set's check is refused: its correction changes w1's amplitude by −1.24e-2 to first
+/// order but by +7.9e-2 in full (the ROM's true w1 error there is −1.39 %, from both
+/// models' continued branches; the first-order estimate said +0.23 %).
 #[test]
 fn mode_ranking_picks_the_second_structural_mode() {
     let ctl = Control::default();
     let af = aerofoil(3.0, 0.0);
     let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
-    let opts = rom_check::RankOptions::default();
+    let by_default = rom_check::RankOptions::default();
+    let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &by_default, &ctl).unwrap();
+    let second = rom_core::num_complex::Complex64::new(-0.0438, 0.0759);
+    let refused = ranked
+        .iter()
+        .find(|r| r.eigenvalues.iter().any(|l| (l - second).norm() < 1e-3))
+        .unwrap();
+    assert!(
+        refused
+            .failure
+            .as_deref()
+            .is_some_and(|f| f.contains("in full")),
+        "{:?}",
+        refused.failure
+    );
+    let opts = rom_check::RankOptions {
+        state: Some("alpha".into()),
+        ..Default::default()
+    };
     let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &opts, &ctl).unwrap();
     for r in &ranked {
         println!(
@@ -165,7 +187,6 @@ fn mode_ranking_picks_the_second_structural_mode() {
             r.eigenvalues, r.amplitude_error, r.failure
         );
     }
-    let second = rom_core::num_complex::Complex64::new(-0.0438, 0.0759);
     assert_eq!(ranked[0].eigenvalues.len(), 2);
     assert!((ranked[0].eigenvalues[1] - second).norm() < 1e-3);
     let (chosen, _) = rom_check::choose_modes(&af, uf, 2, &[1.05 * uf], &opts, &ctl).unwrap();
