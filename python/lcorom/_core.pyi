@@ -630,6 +630,29 @@ def cycle_fold(
 ) -> dict[str, Any]:
     """The fold of cycles near an orbit guess: "u", "period", "y0", "multipliers",
     "amplitude" (a dict by state), "shots"."""
+def harmonic_balance(
+    model: Model,
+    u: float,
+    start: Rom | ArrayLike,
+    *,
+    period: float | None = None,
+    samples: int = 64,
+    tol: float = 1e-9,
+    max_iter: int = 20,
+    executor: Any | None = None,
+) -> dict[str, Any]:
+    """The full model's periodic orbit at ``u`` by harmonic balance (Fourier collocation
+    in time on N samples of one period) and matrix-free Newton–Krylov: GMRES on
+    Jacobian-vector products by central differences (2N residual evaluations each, in
+    one batch, on `executor` when given), preconditioned by the equilibrium's linear part
+    harmonic by harmonic (sparse LU for a large model). `start` is a ``Rom`` (its stable
+    limit cycle at ``u``, lifted to the full state at `samples` times; `samples` even, 8 to
+    1024) or an (N, n) array of states at t_j = j·period/N with `period`. Converged when
+    the collocation residual is below `tol` relative to the orbit's rate. Returns "u",
+    "period", "t" (N,), "w" (N, n), "amplitude" (half peak-to-peak by state),
+    "residual", "newton_steps", "krylov_iterations", "evaluations". RuntimeError when
+    Newton stalls, falls to the equilibrium or does not converge in `max_iter` steps."""
+
 def continue_orbits(
     model_or_rom: Model | Rom,
     u_min: float,

@@ -449,3 +449,49 @@ def test_left_vectors_are_checked_for_every_kind_of_model():
             build(wrong)
         rom = build(psi)
         np.testing.assert_allclose(rom.eigenvalues, [lam[j]], rtol=1e-12)
+
+
+def test_harmonic_balance_gives_the_full_models_cycle_from_a_roms():
+    # The subcritical aerofoil at 1.05 U_F: the paper's three-mode ROM is 5.3 % off the
+    # full model's pitch amplitude (BENCHMARKS, from the full model's continued branch).
+    # Harmonic balance from the ROM's cycle converges on the full model's own cycle: its
+    # pitch amplitude equals the full model's continued branch (shooting) at that speed
+    # (the cubic through the four nearest orbits) to 1e-5, and restarted from its own samples,
+    # shifted in time and perturbed, it returns the same orbit; on a thread pool the
+    # result is bit-identical.
+    from concurrent.futures import ThreadPoolExecutor
+
+    af = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
+    uf = af.flutter_speed()
+    u = 1.05 * uf
+    rom = lcorom.Rom.build(af, uf, ["critical", complex(-0.0438, 0.0759), -0.1393])
+    hb = lcorom.harmonic_balance(af, u, rom)
+    assert hb["residual"] <= 1e-9 and hb["w"].shape == (64, af.n)
+    # The branch turns at its fold below U_F; the cycle at u is on its upper part.
+    branch = lcorom.continue_orbits(af, 0.5 * uf, 1.06 * uf, state="alpha", ds_max=0.01,
+                                    max_points=1000)
+    us, amp = np.asarray(branch.u), np.asarray(branch.amplitude("alpha"))
+    upper = np.flatnonzero(amp > 0.3)
+    near = upper[np.argsort(np.abs(us[upper] - u))[:4]]
+    reference = np.polyval(np.polyfit(us[near] - u, amp[near], 3), 0.0)
+    assert abs(hb["amplitude"]["alpha"] / reference - 1.0) < 1e-5
+    c = rom.check(af, u, state="alpha")
+    true_error = (c.amplitude - hb["amplitude"]["alpha"]) / hb["amplitude"]["alpha"]
+    assert -0.06 < true_error < -0.05
+    shifted = np.roll(hb["w"], 5, axis=0) * (1.0 + 1e-3)
+    again = lcorom.harmonic_balance(af, u, shifted, period=hb["period"] * 1.001)
+    # Each converged to a residual below 1e-9 of the orbit's rate: their periods agree
+    # to a few times that (the period's sensitivity to the residual).
+    assert abs(again["period"] / hb["period"] - 1.0) < 1e-8
+    assert abs(again["amplitude"]["alpha"] / hb["amplitude"]["alpha"] - 1.0) < 1e-7
+    with ThreadPoolExecutor(2) as ex:
+        spread = lcorom.harmonic_balance(af, u, rom, executor=ex)
+    assert np.array_equal(spread["w"], hb["w"]) and spread["evaluations"] == hb["evaluations"]
+    with pytest.raises(ValueError, match="period"):
+        lcorom.harmonic_balance(af, u, rom, period=75.0)
+    with pytest.raises(ValueError, match="period"):
+        lcorom.harmonic_balance(af, u, hb["w"])
+    with pytest.raises(ValueError, match="start"):
+        lcorom.harmonic_balance(af, u, hb["w"][:, :3], period=hb["period"])
+    with pytest.raises(ValueError, match="samples"):
+        lcorom.harmonic_balance(af, u, hb["w"][:63], period=hb["period"])

@@ -29,8 +29,9 @@
 //!   ([`analysis::cases`]), the Hopf normal form ([`analysis::normal_form`]), periodic orbits
 //!   with Floquet multipliers ([`analysis::orbit`]) and their branches through folds
 //!   ([`analysis::continuation`]), flutter boundaries in two parameters
-//!   ([`analysis::boundary`]) and a ROM's estimate of its own error
-//!   ([`analysis::rom_check`]).
+//!   ([`analysis::boundary`]), a ROM's estimate of its own error
+//!   ([`analysis::rom_check`]), and the full model's own limit cycle from a ROM's by
+//!   harmonic balance and matrix-free Newton–Krylov ([`analysis::harmonic_balance`]).
 //!
 //! ```
 //! use rom_core::{linalg::eigen, analysis::lco, rom::{Rom, RomOptions}, stability, Aerofoil, AerofoilParams, Simulation};

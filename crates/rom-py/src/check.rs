@@ -5,8 +5,10 @@ use crate::run::interruptible;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use rom_core::analysis::orbit::Family;
 use rom_core::analysis::rom_check::{self, CheckOptions, RomCheck};
 use rom_core::model::Control;
+use rom_core::model::Residual;
 use rom_core::rom::Rom;
 use rom_core::Theta;
 use std::sync::Arc;
@@ -100,37 +102,8 @@ pub(crate) fn check(
     };
     opts.validate().map_err(crate::py_err)?;
     let distribute = executor.map(|ex| (ex.unbind(), model.clone().unbind()));
-    let mut offset = 0usize;
-    let n = inner.dim();
     let result = interruptible(py, None, |cancel| {
-        let mut eval = |w: &[f64], th: &[Theta], out: &mut [f64]| -> rom_core::Result<()> {
-            let base = offset;
-            offset += th.len();
-            match &distribute {
-                None => inner
-                    .residual_batch(w, th, out)
-                    .map_err(|e| e.at_evaluation(base)),
-                Some((ex, m)) => Python::attach(|py| {
-                    let k = th.len();
-                    let wk = PyArray1::from_slice(py, w)
-                        .reshape([k, n])
-                        .map_err(crate::function_model::callback)?;
-                    let us = PyArray1::from_iter(py, th.iter().map(|t| t.u));
-                    let wgs = PyArray1::from_iter(py, th.iter().map(|t| t.wg));
-                    let r = py
-                        .import("lcorom._distribute")
-                        .and_then(|d| d.getattr("residuals"))
-                        .and_then(|f| f.call1((ex.bind(py), m.bind(py), wk, us, wgs, base)))
-                        .map_err(crate::function_model::callback)?;
-                    let r: PyReadonlyArray2<f64> =
-                        r.extract().map_err(crate::function_model::callback)?;
-                    out.iter_mut()
-                        .zip(r.as_array().iter())
-                        .for_each(|(o, v)| *o = *v);
-                    Ok(())
-                }),
-            }
-        };
+        let mut eval = evaluator(&inner, &distribute);
         rom_check::check(
             rom,
             &*inner,
@@ -142,6 +115,164 @@ pub(crate) fn check(
         )
     })?;
     Ok(PyRomCheck { inner: result })
+}
+
+/// Batched full-order evaluations for the analyses along an orbit: in this process, or
+/// on `distribute`'s executor (with the model sent to its workers), numbering the
+/// evaluations in the order they are asked for.
+fn evaluator<'a>(
+    inner: &'a Arc<dyn Residual + Send + Sync>,
+    distribute: &'a Option<(Py<PyAny>, Py<PyModel>)>,
+) -> impl FnMut(&[f64], &[Theta], &mut [f64]) -> rom_core::Result<()> + 'a {
+    let n = inner.dim();
+    let mut offset = 0usize;
+    move |w: &[f64], th: &[Theta], out: &mut [f64]| -> rom_core::Result<()> {
+        let base = offset;
+        offset += th.len();
+        match distribute {
+            None => inner
+                .residual_batch(w, th, out)
+                .map_err(|e| e.at_evaluation(base)),
+            Some((ex, m)) => Python::attach(|py| {
+                let k = th.len();
+                let wk = PyArray1::from_slice(py, w)
+                    .reshape([k, n])
+                    .map_err(crate::function_model::callback)?;
+                let us = PyArray1::from_iter(py, th.iter().map(|t| t.u));
+                let wgs = PyArray1::from_iter(py, th.iter().map(|t| t.wg));
+                let r = py
+                    .import("lcorom._distribute")
+                    .and_then(|d| d.getattr("residuals"))
+                    .and_then(|f| f.call1((ex.bind(py), m.bind(py), wk, us, wgs, base)))
+                    .map_err(crate::function_model::callback)?;
+                let r: PyReadonlyArray2<f64> =
+                    r.extract().map_err(crate::function_model::callback)?;
+                out.iter_mut()
+                    .zip(r.as_array().iter())
+                    .for_each(|(o, v)| *o = *v);
+                Ok(())
+            }),
+        }
+    }
+}
+
+/// `lcorom.harmonic_balance`: the full model's periodic orbit at `u` by harmonic balance,
+/// from a ROM's limit cycle (`start` a `Rom`) or from samples of one period (`start` an
+/// (N, n) array with `period`).
+#[pyfunction]
+#[pyo3(signature = (model, u, start, *, period=None, samples=64, tol=1e-9, max_iter=20, executor=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn harmonic_balance<'py>(
+    py: Python<'py>,
+    model: &Bound<'py, PyModel>,
+    u: f64,
+    start: &Bound<'py, PyAny>,
+    period: Option<f64>,
+    #[pyo3(from_py_with = crate::convert::int_arg)] samples: i64,
+    tol: f64,
+    #[pyo3(from_py_with = crate::convert::int_arg)] max_iter: i64,
+    executor: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use rom_core::analysis::harmonic_balance::{self, BalanceOptions};
+    crate::convert::scalar("u", u)?;
+    let inner = model.get().inner.clone();
+    let n = inner.dim();
+    let opts = BalanceOptions {
+        tol,
+        max_iter: crate::convert::size(max_iter),
+        ..Default::default()
+    };
+    let rom = start
+        .cast::<crate::rom::PyRom>()
+        .ok()
+        .map(|r| r.get().inner.clone());
+    let given = match &rom {
+        Some(r) => {
+            if r.n() != n {
+                return Err(PyValueError::new_err(format!(
+                    "start: the reduced model was built on {} states, the model has {n}",
+                    r.n()
+                )));
+            }
+            if period.is_some() {
+                return Err(PyValueError::new_err(
+                    "period: is taken from the reduced model's limit cycle; give it only \
+                     with samples as start",
+                ));
+            }
+            None
+        }
+        None => {
+            let w: PyReadonlyArray2<f64> = start.extract().map_err(|_| {
+                PyValueError::new_err(
+                    "start: must be a Rom or an (N, n) array of states over one period",
+                )
+            })?;
+            let (rows, cols) = (w.as_array().nrows(), w.as_array().ncols());
+            if cols != n {
+                return Err(PyValueError::new_err(format!(
+                    "start: must have {n} columns (the model's states), got {rows} × {cols}"
+                )));
+            }
+            let Some(t) = period else {
+                return Err(PyValueError::new_err(
+                    "period: must be given with samples as start",
+                ));
+            };
+            Some((w.as_array().iter().copied().collect::<Vec<f64>>(), t))
+        }
+    };
+    let distribute = executor.map(|ex| (ex.unbind(), model.clone().unbind()));
+    let orbit = interruptible(py, None, |cancel| {
+        let ctl = Control::cancelled_by(cancel);
+        let (w0, t0) = match (&rom, given) {
+            (Some(r), _) => rom_check::lifted_cycle(
+                r,
+                u,
+                crate::convert::size(samples),
+                &CheckOptions::default(),
+                &ctl,
+            )?,
+            (None, Some(g)) => g,
+            (None, None) => unreachable!("a start was given"),
+        };
+        let mut eval = evaluator(&inner, &distribute);
+        harmonic_balance::periodic_orbit(&*inner, u, &w0, t0, &opts, &mut eval, &ctl)
+    })?;
+    let d = pyo3::types::PyDict::new(py);
+    let big_n = orbit.w.len() / n;
+    // The amplitudes of the model's states, then of its outputs.
+    let family = rom_core::analysis::orbit::ModelFamily::new(&*inner);
+    let names = family.observables();
+    let mut observed = vec![0.0; big_n * names.len()];
+    for (j, o) in observed.chunks_exact_mut(names.len()).enumerate() {
+        family.observe(&orbit.w[j * n..(j + 1) * n], o);
+    }
+    let amplitudes = rom_core::analysis::harmonic_balance::periodic_amplitudes(
+        &observed,
+        names.len(),
+        orbit.period,
+    );
+    let amp = pyo3::types::PyDict::new(py);
+    for (name, a) in names.iter().zip(amplitudes) {
+        amp.set_item(name, a)?;
+    }
+    d.set_item("u", orbit.u)?;
+    d.set_item("period", orbit.period)?;
+    let t: Vec<f64> = (0..big_n)
+        .map(|j| orbit.period * j as f64 / big_n as f64)
+        .collect();
+    d.set_item("t", PyArray1::from_vec(py, t))?;
+    d.set_item(
+        "w",
+        crate::convert::matrix(py, big_n, n, |i, j| orbit.w[i * n + j]),
+    )?;
+    d.set_item("amplitude", amp)?;
+    d.set_item("residual", orbit.residual)?;
+    d.set_item("newton_steps", orbit.newton_steps)?;
+    d.set_item("krylov_iterations", orbit.krylov_iterations)?;
+    d.set_item("evaluations", orbit.evaluations)?;
+    Ok(d)
 }
 
 /// The residuals of `model` at the k states `w` (k, n) and parameters (u[i], wg[i]):

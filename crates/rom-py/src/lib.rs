@@ -113,6 +113,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rom::_fd_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(check::_residuals, m)?)?;
     m.add_function(wrap_pyfunction!(check::rank_modes, m)?)?;
+    m.add_function(wrap_pyfunction!(check::harmonic_balance, m)?)?;
     m.add_function(wrap_pyfunction!(lco::lco_amplitude, m)?)?;
     m.add_function(wrap_pyfunction!(cases::_simulate_many, m)?)?;
     m.add_class::<forms::PyTaylorForms>()?;

@@ -250,7 +250,7 @@ fn critical_mode(rom: &Rom) -> Result<usize> {
 }
 
 /// The linear solves (σI − A)x = b at the shifts σ = ikω, each factorised once.
-enum Resolvent {
+pub(crate) enum Resolvent {
     Dense(Mat<f64>, Vec<(C64, faer::linalg::solvers::FullPivLu<C64>)>),
     Sparse(
         Box<crate::linalg::shift_invert::Linear>,
@@ -259,8 +259,19 @@ enum Resolvent {
 }
 
 impl Resolvent {
-    fn new<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Resolvent> {
-        Ok(if crate::stability::is_dense(model, u)? {
+    pub(crate) fn new<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Resolvent> {
+        Self::dense_up_to(model, u, crate::stability::DENSE_MAX_DIM)
+    }
+
+    /// Dense LUs for at most `dense_max` states or a model without a sparse linear part,
+    /// sparse ones otherwise.
+    pub(crate) fn dense_up_to<M: Residual + ?Sized>(
+        model: &M,
+        u: f64,
+        dense_max: usize,
+    ) -> Result<Resolvent> {
+        let dense = model.dim() <= dense_max || crate::stability::is_dense(model, u)?;
+        Ok(if dense {
             Resolvent::Dense(crate::linalg::jacobian::jacobian(model, u)?, Vec::new())
         } else {
             Resolvent::Sparse(
@@ -271,7 +282,7 @@ impl Resolvent {
     }
 
     /// x = (σI − A)⁻¹ b.
-    fn solve(&mut self, sigma: C64, b: &[C64]) -> Result<Vec<C64>> {
+    pub(crate) fn solve(&mut self, sigma: C64, b: &[C64]) -> Result<Vec<C64>> {
         match self {
             Resolvent::Dense(a, lus) => {
                 use faer::linalg::solvers::Solve;
@@ -308,9 +319,23 @@ impl Resolvent {
 }
 
 /// A model whose evaluations are counted.
-struct Counted<'a, M: ?Sized> {
+pub(crate) struct Counted<'a, M: ?Sized> {
     model: &'a M,
     count: std::sync::atomic::AtomicUsize,
+}
+
+impl<'a, M: ?Sized> Counted<'a, M> {
+    /// `model`, its evaluations counted from zero.
+    pub(crate) fn new(model: &'a M) -> Self {
+        Counted {
+            model,
+            count: 0.into(),
+        }
+    }
+    /// The evaluations so far.
+    pub(crate) fn evaluations(&self) -> usize {
+        self.count.load(std::sync::atomic::Ordering::Relaxed)
+    }
 }
 
 impl<M: Residual + ?Sized> Residual for Counted<'_, M> {
@@ -384,13 +409,13 @@ fn judged_output(rom: &Rom, name: Option<&str>, w: &[f64]) -> Result<Output> {
 /// The trigonometric interpolant of N samples of a real T-periodic vector signal
 /// (point-major, `len` per sample) up to harmonic `top` < N/2:
 /// x(t) = ĉ₀ + 2 Re Σ_{k=1..top} ĉ_k e^{ikωt}, ĉ_k = (1/N) Σ_j x_j e^{−ikωt_j}.
-struct Fourier {
+pub(crate) struct Fourier {
     coef: Vec<Vec<C64>>,
     omega: f64,
 }
 
 impl Fourier {
-    fn new(samples: &[f64], len: usize, period: f64, top: usize) -> Fourier {
+    pub(crate) fn new(samples: &[f64], len: usize, period: f64, top: usize) -> Fourier {
         let n = samples.len() / len;
         let coef = (0..=top)
             .map(|k| {
@@ -408,8 +433,17 @@ impl Fourier {
         }
     }
 
+    /// Component `i` of the interpolant at t.
+    pub(crate) fn component_at(&self, i: usize, t: f64) -> f64 {
+        let mut x = self.coef[0][i].re;
+        for (k, c) in self.coef.iter().enumerate().skip(1) {
+            x += (c[i] * C64::from_polar(2.0, k as f64 * self.omega * t)).re;
+        }
+        x
+    }
+
     /// The interpolant at t into `out`.
-    fn at(&self, t: f64, out: &mut [f64]) {
+    pub(crate) fn at(&self, t: f64, out: &mut [f64]) {
         out.iter_mut()
             .zip(&self.coef[0])
             .for_each(|(o, c)| *o = c.re);
@@ -471,6 +505,23 @@ type Harmonics = Vec<(usize, Vec<C64>)>;
 
 /// The slaved response of a check by harmonic and the judged output.
 type Slaved = (Harmonics, Output);
+
+/// The reduced model's stable limit cycle at `u` ([`limit_cycle`]) lifted to the full
+/// state: `samples` states W_r(t_j) = Φz + Φ̄z̄ at t_j = jT/N (point-major N × n) and the
+/// period T, the start [`crate::analysis::harmonic_balance::periodic_orbit`] takes.
+pub fn lifted_cycle(
+    rom: &Rom,
+    u: f64,
+    samples: usize,
+    opts: &CheckOptions,
+    ctl: &Control<'_>,
+) -> Result<(Vec<f64>, f64)> {
+    let orbit = limit_cycle(rom, u, opts, ctl)?;
+    let family = RomFamily::new(rom);
+    let sys = family.system(orbit.u)?;
+    let s = Samples::new(rom, &family, &*sys, &orbit, samples, opts, ctl.cancel)?;
+    Ok((s.w, s.period))
+}
 
 /// The full-order state Φz + conj(Φz) of modal coordinates z.
 fn lift(rom: &Rom, z: &[C64], out: &mut [f64]) {

@@ -192,3 +192,73 @@ fn mode_ranking_picks_the_second_structural_mode() {
     let (chosen, _) = rom_check::choose_modes(&af, uf, 2, &[1.05 * uf], &opts, &ctl).unwrap();
     assert_eq!(chosen, ranked[0].eigenvalues);
 }
+
+/// Expected: the full model's own limit cycle, found by harmonic balance from a reduced
+/// model's, equals the one Newton shooting finds on the full model (an independent
+/// method: single shooting with RK45 and the variational equations, to 1e-11) — the
+/// period to 1e-8 and the pitch amplitude to 1e-6 — for the supercritical aerofoil at 1.05 U_F from the
+/// critical-pair ROM (1.2 % off in amplitude) and the subcritical one at 1.05 U_F from the
+/// paper's three modes (5.3 % off); the start is refused naming `samples` when N is odd.
+#[test]
+fn harmonic_balance_from_a_rom_finds_the_full_models_limit_cycle() {
+    use rom_core::analysis::harmonic_balance::{self, BalanceOptions};
+    let ctl = Control::default();
+    let c64 = rom_core::num_complex::Complex64::new;
+    for (af, samples, modes) in [
+        (aerofoil(3.0, 0.0), 64, vec![ModeSelector::Critical]),
+        (
+            aerofoil(-3.0, 20.0),
+            128,
+            vec![
+                ModeSelector::Critical,
+                ModeSelector::Near(c64(-0.0438, 0.0759)),
+                ModeSelector::Near(c64(-0.1393, 0.0)),
+            ],
+        ),
+    ] {
+        let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
+        let u = 1.05 * uf;
+        let rom = Rom::build(&af, uf, &modes, RomOptions::default()).unwrap();
+        let (w0, period) =
+            rom_check::lifted_cycle(&rom, u, samples, &CheckOptions::default(), &ctl).unwrap();
+        let mut eval =
+            |w: &[f64], th: &[rom_core::Theta], out: &mut [f64]| af.residual_batch(w, th, out);
+        let opts = BalanceOptions::default();
+        let hb =
+            harmonic_balance::periodic_orbit(&af, u, &w0, period, &opts, &mut eval, &ctl).unwrap();
+        let n = af.dim();
+        let full = ModelFamily::new(&af);
+        // Shooting to 1e-11, integrated to 1e-12.
+        let tight = OrbitOptions {
+            ode: rom_core::integrate::ode::Options {
+                rtol: 1e-12,
+                atol: 1e-14,
+                ..OrbitOptions::default().ode
+            },
+            tol: 1e-11,
+            max_iter: 20,
+        };
+        let shot = orbit::periodic_orbit(&full, u, &hb.w[..n], hb.period, &tight, &ctl).unwrap();
+        let ode = tight.ode;
+        let amps = orbit::amplitudes(&full, u, &shot.y0, shot.period, 8192, &ode, &ctl).unwrap();
+        let balanced = hb.amplitudes();
+        println!(
+            "HB: {} Newton, {} Krylov, {} evaluations; period {} vs {}; amplitude {} vs {}",
+            hb.newton_steps,
+            hb.krylov_iterations,
+            hb.evaluations,
+            hb.period,
+            shot.period,
+            balanced[1],
+            amps[1]
+        );
+        assert!(hb.residual <= opts.tol);
+        assert!(((hb.period - shot.period) / shot.period).abs() < 1e-8);
+        assert!(((balanced[1] - amps[1]) / amps[1]).abs() < 1e-6);
+        let odd = &w0[..(samples - 1) * n];
+        match harmonic_balance::periodic_orbit(&af, u, odd, period, &opts, &mut eval, &ctl) {
+            Err(rom_core::Error::InvalidArgument { name, .. }) => assert_eq!(name, "samples"),
+            other => panic!("{other:?}"),
+        }
+    }
+}
