@@ -20,43 +20,33 @@ import time
 import numpy as np
 
 import lcorom
-from rom_check import branch_amplitude, wing_truth
+from rom_check import AEROFOIL_SETS, aerofoil_roms, branch_amplitude, wing_truth
 
 
 def aerofoil():
     print("| model | modes | U/U_F | HB (s) | Newton | Krylov | evaluations | HB − branch | true error | check |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    sets = {
-        "critical": ["critical"],
-        "paper's three": ["critical", complex(-0.0438, 0.0759), -0.1393],
-    }
-    for label, params in (("supercritical", dict(beta3=3.0)),
-                          ("subcritical", dict(beta3=-3.0, beta5=20.0))):
-        af = lcorom.Aerofoil(**params)
-        uf = af.flutter_speed()
-        full = lcorom.continue_orbits(af, 0.5 * uf, 1.25 * uf, state="alpha", ds_max=0.01,
-                                      max_points=3000)
-        for name, modes in sets.items():
-            rom = lcorom.Rom.build(af, uf, modes)
-            for ratio in (1.01, 1.05, 1.1, 1.2):
-                u = ratio * uf
-                t = time.perf_counter()
-                try:
-                    hb = lcorom.harmonic_balance(af, u, rom)
-                except (RuntimeError, ValueError) as e:
-                    print(f"| aerofoil {label} | {name} | {ratio} | – | – | – | – | – | – | {str(e)[:50]} |")
-                    continue
-                cost = time.perf_counter() - t
-                a = hb["amplitude"]["alpha"]
-                ref = branch_amplitude(full, u, "alpha")
-                try:
-                    c = rom.check(af, u, state="alpha")
-                    est, true = f"{c.amplitude_error:+.2e}", f"{(c.amplitude - a) / a:+.2e}"
-                except RuntimeError as e:
-                    est, true = "refused", "–"
-                print(f"| aerofoil {label} | {name} | {ratio} | {cost:.3f} | {hb['newton_steps']} | "
-                      f"{hb['krylov_iterations']} | {hb['evaluations']} | {(a - ref) / ref:+.1e} | "
-                      f"{true} | {est} |", flush=True)
+    sets = {k: v for k, v in AEROFOIL_SETS.items() if k != "critical + Wagner"}
+    for label, af, uf, full, name, rom in aerofoil_roms(sets):
+        for ratio in (1.01, 1.05, 1.1, 1.2):
+            u = ratio * uf
+            t = time.perf_counter()
+            try:
+                hb = lcorom.harmonic_balance(af, u, rom)
+            except (RuntimeError, ValueError) as e:
+                print(f"| aerofoil {label} | {name} | {ratio} | – | – | – | – | – | – | {str(e)[:50]} |")
+                continue
+            cost = time.perf_counter() - t
+            a = hb["amplitude"]["alpha"]
+            ref = branch_amplitude(full, u, "alpha")
+            try:
+                c = rom.check(af, u, state="alpha")
+                est, true = f"{c.amplitude_error:+.2e}", f"{(c.amplitude - a) / a:+.2e}"
+            except RuntimeError:
+                est, true = "refused", "–"
+            print(f"| aerofoil {label} | {name} | {ratio} | {cost:.3f} | {hb['newton_steps']} | "
+                  f"{hb['krylov_iterations']} | {hb['evaluations']} | {(a - ref) / ref:+.1e} | "
+                  f"{true} | {est} |", flush=True)
 
 
 def wing(n_elements, bdf):

@@ -35,13 +35,16 @@ def branch_amplitude(branch, u, state):
     return float(np.polyval(np.polyfit(us[sl] - u, amp[sl], 3), 0.0))
 
 
-def aerofoil_rows():
-    rows = []
-    sets = {
-        "critical": ["critical"],
-        "critical + Wagner": ["critical", -0.03178],
-        "paper's three": ["critical", complex(-0.0438, 0.0759), -0.1393],
-    }
+AEROFOIL_SETS = {
+    "critical": ["critical"],
+    "critical + Wagner": ["critical", -0.03178],
+    "paper's three": ["critical", complex(-0.0438, 0.0759), -0.1393],
+}
+
+
+def aerofoil_roms(sets=AEROFOIL_SETS):
+    """(label, model, U_F, the full model's continued branch, set name, ROM) for the super-
+    and subcritical aerofoil and each mode set."""
     for label, params in (("supercritical", dict(beta3=3.0)),
                           ("subcritical", dict(beta3=-3.0, beta5=20.0))):
         af = lcorom.Aerofoil(**params)
@@ -50,20 +53,25 @@ def aerofoil_rows():
         full = lcorom.continue_orbits(af, 0.5 * uf, 1.25 * uf, state="alpha", ds_max=0.01,
                                       max_points=3000)
         for name, modes in sets.items():
-            rom = lcorom.Rom.build(af, uf, modes)
-            for ratio in (1.01, 1.05, 1.1, 1.2):
-                u = ratio * uf
-                t = time.perf_counter()
-                try:
-                    c = rom.check(af, u, state="alpha")
-                except (RuntimeError, ValueError) as e:
-                    rows.append((f"aerofoil {label}", name, ratio, None, None, str(e)[:60], 0, 0.0))
-                    continue
-                cost = time.perf_counter() - t
-                truth = branch_amplitude(full, u, "alpha")
-                true_err = (c.amplitude - truth) / truth
-                rows.append((f"aerofoil {label}", name, ratio, true_err, c.amplitude_error,
-                             "", c.evaluations, cost))
+            yield label, af, uf, full, name, lcorom.Rom.build(af, uf, modes)
+
+
+def aerofoil_rows():
+    rows = []
+    for label, af, uf, full, name, rom in aerofoil_roms():
+        for ratio in (1.01, 1.05, 1.1, 1.2):
+            u = ratio * uf
+            t = time.perf_counter()
+            try:
+                c = rom.check(af, u, state="alpha")
+            except (RuntimeError, ValueError) as e:
+                rows.append((f"aerofoil {label}", name, ratio, None, None, str(e)[:60], 0, 0.0))
+                continue
+            cost = time.perf_counter() - t
+            truth = branch_amplitude(full, u, "alpha")
+            true_err = (c.amplitude - truth) / truth
+            rows.append((f"aerofoil {label}", name, ratio, true_err, c.amplitude_error,
+                         "", c.evaluations, cost))
     return rows
 
 
