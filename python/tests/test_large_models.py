@@ -265,7 +265,8 @@ def test_rom_build_on_a_large_model_selects_modes_by_shift_invert():
 def test_orbits_of_a_large_model_are_refused_and_taken_on_its_rom():
     # 600 states, above the shooting limit: orbit shooting would integrate 360,000
     # variational states. Refused before any evaluation, naming the argument and the way
-    # out; the ROM of the same model has its orbits. Expected amplitude: the driving Hopf
+    # out; the ROM of the same model has its orbits, and harmonic balance from them the
+    # full model's. Expected amplitude: the driving Hopf
     # oscillator's r = √(u − 1) (r' = (u − 1)r − r³), which the chain does not feed back.
     residual, n, pattern = chain(300)
     calls = []
@@ -289,6 +290,13 @@ def test_orbits_of_a_large_model_are_refused_and_taken_on_its_rom():
     r = branch.amplitude(name)
     assert len(branch) > 3
     assert np.max(np.abs(r - np.sqrt(branch.u - 1.0))) < 1e-6
+    # The full model's own cycle at one speed, by harmonic balance from the ROM's: the
+    # driving oscillator's r = √(u − 1) and period 2π exactly (its frequency does not
+    # depend on the amplitude), on the sparse path (600 states, one sparse LU per
+    # harmonic), where shooting is refused.
+    hb = lcorom.harmonic_balance(m, 1.05, rom)
+    assert abs(hb["amplitude"][name] - np.sqrt(0.05)) < 1e-8
+    assert abs(hb["period"] - 2.0 * np.pi) < 1e-8
 
 
 def test_hopf_normal_form_on_the_sparse_path_equals_the_dense_one():

@@ -486,7 +486,8 @@ pub fn check_size(family: &dyn Family) -> Result<()> {
                  variational states with {n} Jacobian-vector products per stage (refused \
                  above {MAX_DIM} states); take them on a reduced model, e.g. \
                  Rom.build(model, u_flutter, \"critical\") or modes=\"auto\", whose \
-                 orbits give the full-order states through Rom.reconstruct",
+                 orbits give the full-order states through Rom.reconstruct; the full \
+                 model's own cycle at one u is harmonic_balance(model, u, rom)",
                 n * (n + 2)
             ),
         ));
