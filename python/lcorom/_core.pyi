@@ -636,7 +636,7 @@ def harmonic_balance(
     start: Rom | ArrayLike,
     *,
     period: float | None = None,
-    samples: int = 64,
+    samples: int | None = None,
     tol: float = 1e-9,
     max_iter: int = 20,
     executor: Any | None = None,
@@ -646,12 +646,14 @@ def harmonic_balance(
     Jacobian-vector products by central differences (2N residual evaluations each, in
     one batch, on `executor` when given), preconditioned by the equilibrium's linear part
     harmonic by harmonic (sparse LU for a large model). `start` is a ``Rom`` (its stable
-    limit cycle at ``u``, lifted to the full state at `samples` times; `samples` even, 8 to
-    1024) or an (N, n) array of states at t_j = j·period/N with `period`. Converged when
-    the collocation residual is below `tol` relative to the orbit's rate. Returns "u",
-    "period", "t" (N,), "w" (N, n), "amplitude" (half peak-to-peak by state),
-    "residual", "newton_steps", "krylov_iterations", "evaluations". RuntimeError when
-    Newton stalls, falls to the equilibrium or does not converge in `max_iter` steps."""
+    limit cycle at ``u``, lifted to the full state at `samples` times, 64 by default; even,
+    8 to 1024) or an (N, n) array of states at t_j = j·period/N with `period`. Converged
+    when the collocation residual is below `tol` relative to the orbit's rate, or, where
+    round-off keeps it above that, when no Newton step reduces it and it is below 1e-5
+    ("residual" says which). Returns "u", "period", "t" (N,), "w" (N, n), "amplitude"
+    (half peak-to-peak of each state and output), "residual", "newton_steps",
+    "krylov_iterations", "evaluations". RuntimeError when Newton stalls above that,
+    falls to the equilibrium or does not converge in `max_iter` steps."""
 
 def continue_orbits(
     model_or_rom: Model | Rom,

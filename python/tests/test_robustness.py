@@ -153,14 +153,15 @@ def test_divergence_raises_integration_error_quickly(make):
     assert "diverged" in str(info.value) and "t = " in str(info.value)
 
 
+@pytest.mark.parametrize("method", ["RK45", "BDF"])
 @pytest.mark.parametrize("alpha0", [1e30, 1e200])
-def test_a_start_beyond_the_divergence_guard_is_an_integration_error(alpha0):
+def test_a_start_beyond_the_divergence_guard_is_an_integration_error(alpha0, method):
     """A start above the guard (1e4) fails as a diverged run at t = 0, also where the
     quintic spring's terms would overflow to inf − inf = NaN at the first evaluation
     (α⁵ of 1e200), which was reported as the residual's failure."""
     af = lcorom.Aerofoil(beta3=3.0, beta5=20.0)
     with pytest.raises(lcorom.IntegrationError, match="diverged") as info:
-        af.simulate(6.6, 10.0, alpha0=alpha0)
+        af.simulate(6.6, 10.0, alpha0=alpha0, method=method)
     assert "t = 0" in str(info.value)
 
 

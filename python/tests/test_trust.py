@@ -458,7 +458,8 @@ def test_harmonic_balance_gives_the_full_models_cycle_from_a_roms():
     # pitch amplitude equals the full model's continued branch (shooting) at that speed
     # (the cubic through the four nearest orbits) to 1e-5, and restarted from its own samples,
     # shifted in time and perturbed, it returns the same orbit; on a thread pool the
-    # result is bit-identical.
+    # result is bit-identical. Bad starts are ValueErrors naming the argument before any
+    # work (samples=10**12 used to allocate them and abort).
     from concurrent.futures import ThreadPoolExecutor
 
     af = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
@@ -493,5 +494,12 @@ def test_harmonic_balance_gives_the_full_models_cycle_from_a_roms():
         lcorom.harmonic_balance(af, u, hb["w"])
     with pytest.raises(ValueError, match="start"):
         lcorom.harmonic_balance(af, u, hb["w"][:, :3], period=hb["period"])
-    with pytest.raises(ValueError, match="samples"):
+    with pytest.raises(ValueError, match="start: must have an even number of rows"):
         lcorom.harmonic_balance(af, u, hb["w"][:63], period=hb["period"])
+    with pytest.raises(ValueError, match="samples: the start has 64 rows"):
+        lcorom.harmonic_balance(af, u, hb["w"], period=hb["period"], samples=32)
+    for samples in (7, -4, 10**12):
+        with pytest.raises(ValueError, match="samples: must be even"):
+            lcorom.harmonic_balance(af, u, rom, samples=samples)
+    with pytest.raises(ValueError, match="start: is constant"):
+        lcorom.harmonic_balance(af, u, np.zeros((64, af.n)), period=hb["period"])

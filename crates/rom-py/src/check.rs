@@ -160,7 +160,7 @@ fn evaluator<'a>(
 /// from a ROM's limit cycle (`start` a `Rom`) or from samples of one period (`start` an
 /// (N, n) array with `period`).
 #[pyfunction]
-#[pyo3(signature = (model, u, start, *, period=None, samples=64, tol=1e-9, max_iter=20, executor=None))]
+#[pyo3(signature = (model, u, start, *, period=None, samples=None, tol=1e-9, max_iter=20, executor=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn harmonic_balance<'py>(
     py: Python<'py>,
@@ -168,15 +168,25 @@ pub fn harmonic_balance<'py>(
     u: f64,
     start: &Bound<'py, PyAny>,
     period: Option<f64>,
-    #[pyo3(from_py_with = crate::convert::int_arg)] samples: i64,
+    #[pyo3(from_py_with = crate::convert::opt_int_arg)] samples: Option<i64>,
     tol: f64,
     #[pyo3(from_py_with = crate::convert::int_arg)] max_iter: i64,
     executor: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-    use rom_core::analysis::harmonic_balance::{self, BalanceOptions};
+    use rom_core::analysis::harmonic_balance::{self, BalanceOptions, MAX_SAMPLES};
     crate::convert::scalar("u", u)?;
     let inner = model.get().inner.clone();
     let n = inner.dim();
+    if max_iter < 0 {
+        return Err(PyValueError::new_err(format!(
+            "max_iter: must be at least 0, got {max_iter}"
+        )));
+    }
+    let bad_samples = |s: i64| {
+        PyValueError::new_err(format!(
+            "samples: must be even and between 8 and {MAX_SAMPLES}, got {s}"
+        ))
+    };
     let opts = BalanceOptions {
         tol,
         max_iter: crate::convert::size(max_iter),
@@ -186,6 +196,7 @@ pub fn harmonic_balance<'py>(
         .cast::<crate::rom::PyRom>()
         .ok()
         .map(|r| r.get().inner.clone());
+    // From a ROM: its cycle at `samples` times. From samples: their own N rows.
     let given = match &rom {
         Some(r) => {
             if r.n() != n {
@@ -200,59 +211,77 @@ pub fn harmonic_balance<'py>(
                      with samples as start",
                 ));
             }
-            None
+            let s = samples.unwrap_or(64);
+            let big_n = usize::try_from(s).map_err(|_| bad_samples(s))?;
+            harmonic_balance::check_samples(big_n).map_err(|_| bad_samples(s))?;
+            Err(big_n)
         }
         None => {
-            let w: PyReadonlyArray2<f64> = start.extract().map_err(|_| {
-                PyValueError::new_err(
-                    "start: must be a Rom or an (N, n) array of states over one period",
-                )
-            })?;
-            let (rows, cols) = (w.as_array().nrows(), w.as_array().ncols());
-            if cols != n {
+            // (N, n) → (n, N): the samples as the columns `states` reads one after another.
+            let columns = py
+                .import("numpy")?
+                .call_method1("asarray", (start,))
+                .and_then(|a| a.getattr("T"));
+            let (w, rows, _) = columns
+                .and_then(|c| crate::convert::states("start", &c, n))
+                .map_err(|_| {
+                    PyValueError::new_err(format!(
+                        "start: must be a Rom or an (N, {n}) array of finite states over \
+                         one period"
+                    ))
+                })?;
+            if let Some(s) = samples.filter(|&s| s != rows as i64) {
                 return Err(PyValueError::new_err(format!(
-                    "start: must have {n} columns (the model's states), got {rows} × {cols}"
+                    "samples: the start has {rows} rows, got samples={s}"
                 )));
             }
+            harmonic_balance::check_samples(rows).map_err(|_| {
+                PyValueError::new_err(format!(
+                    "start: must have an even number of rows between 8 and {MAX_SAMPLES}, \
+                     got {rows}"
+                ))
+            })?;
             let Some(t) = period else {
                 return Err(PyValueError::new_err(
                     "period: must be given with samples as start",
                 ));
             };
-            Some((w.as_array().iter().copied().collect::<Vec<f64>>(), t))
+            Ok((w, t))
         }
     };
     let distribute = executor.map(|ex| (ex.unbind(), model.clone().unbind()));
-    let orbit = interruptible(py, None, |cancel| {
+    let family = rom_core::analysis::orbit::ModelFamily::new(&*inner);
+    let names = family.observables();
+    let (orbit, amplitudes) = interruptible(py, None, |cancel| {
         let ctl = Control::cancelled_by(cancel);
         let (w0, t0) = match (&rom, given) {
-            (Some(r), _) => rom_check::lifted_cycle(
-                r,
-                u,
-                crate::convert::size(samples),
-                &CheckOptions::default(),
-                &ctl,
-            )?,
-            (None, Some(g)) => g,
-            (None, None) => unreachable!("a start was given"),
+            (Some(r), Err(big_n)) => {
+                rom_check::lifted_cycle(r, u, big_n, &CheckOptions::default(), &ctl)?
+            }
+            (_, Ok(g)) => g,
+            (None, Err(_)) => unreachable!("samples as start give their states"),
         };
         let mut eval = evaluator(&inner, &distribute);
-        harmonic_balance::periodic_orbit(&*inner, u, &w0, t0, &opts, &mut eval, &ctl)
+        let orbit = harmonic_balance::periodic_orbit(&*inner, u, &w0, t0, &opts, &mut eval, &ctl)
+            .map_err(|e| match e {
+            // The samples given as the start.
+            rom_core::Error::InvalidArgument { name, reason } if name == "w0" => {
+                rom_core::Error::invalid("start", reason)
+            }
+            e => e,
+        })?;
+        // The amplitudes of the model's states, then of its outputs.
+        let big_n = orbit.w.len() / n;
+        let mut observed = vec![0.0; big_n * names.len()];
+        for (j, o) in observed.chunks_exact_mut(names.len()).enumerate() {
+            family.observe(&orbit.w[j * n..(j + 1) * n], o);
+        }
+        let amplitudes =
+            harmonic_balance::periodic_amplitudes(&observed, names.len(), orbit.period);
+        Ok((orbit, amplitudes))
     })?;
     let d = pyo3::types::PyDict::new(py);
     let big_n = orbit.w.len() / n;
-    // The amplitudes of the model's states, then of its outputs.
-    let family = rom_core::analysis::orbit::ModelFamily::new(&*inner);
-    let names = family.observables();
-    let mut observed = vec![0.0; big_n * names.len()];
-    for (j, o) in observed.chunks_exact_mut(names.len()).enumerate() {
-        family.observe(&orbit.w[j * n..(j + 1) * n], o);
-    }
-    let amplitudes = rom_core::analysis::harmonic_balance::periodic_amplitudes(
-        &observed,
-        names.len(),
-        orbit.period,
-    );
     let amp = pyo3::types::PyDict::new(py);
     for (name, a) in names.iter().zip(amplitudes) {
         amp.set_item(name, a)?;

@@ -17,18 +17,20 @@
 //! Each Newton step solves [ω D⊗I − diag J_j, D W; (D W_s)ᵀ, 0] δX = −(F, p) by restarted
 //! GMRES, matrix-free: J_j v_j = (R(W_j + εv_j) − R(W_j − εv_j))/(2ε), all N samples in
 //! one batch of 2N evaluations per product. It is preconditioned on the right by the
-//! linear part, (ω D⊗I − I⊗A)⁻¹ with A = ∂R/∂W at the equilibrium, which the Fourier
-//! transform in θ splits into one solve (ikω I − A) y_k = x_k per harmonic k = 0..N/2
-//! (dense LU below [`crate::stability::DENSE_MAX_DIM`] states, sparse LU of the pencil
-//! above; each factorised once): exact where the orbit is linear, so that GMRES iterates
+//! linear part, (ω₀ D⊗I − I⊗A)⁻¹ with A = ∂R/∂W at the equilibrium, which the Fourier
+//! transform in θ splits into one solve (ikω₀ I − A) y_k = x_k per harmonic k = 0..N/2
+//! (dense LU up to 200 states, sparse LU of the pencil above; N/2 factorisations, since
+//! k = 0 and the Nyquist harmonic share the shift 0, each kept while ω stays within 2 % of
+//! the ω₀ they were made at): exact where the orbit is linear, so that GMRES iterates
 //! only on what the nonlinearity adds. Steps are damped by halving until ‖F‖ falls. The
 //! iteration has converged when ‖F‖ ≤ tol·‖ω D W‖, or, where the residual's round-off
 //! keeps it above that (a stiff model's residual is a small difference of large terms),
-//! when no step reduces it any more and it is below √tol.
+//! when no step reduces it any more and it is below [`FLOOR`].
 //!
-//! *Cost:* N evaluations per residual, 2N per Krylov iteration, N/2 + 1 factorisations
-//! and O(N² n) for the transforms per preconditioner application; memory O((m + 3) N n)
-//! for the Krylov basis of m vectors (m = 40 by default: 250 MB at n = 12,000, N = 64). *Why not shooting:* shooting a large stiff model
+//! *Cost:* N evaluations per residual, 2N per Krylov iteration and 2N per GMRES cycle (its
+//! true residual), N/2 factorisations, and O(N² n) for the transforms per preconditioner
+//! application; memory about (m + 8) N n values for GMRES(m) (m = 40 by default: 300 MB
+//! at n = 12,000, N = 64). *Why not shooting:* shooting a large stiff model
 //! needs an implicit integration per Krylov iteration and its monodromy is dominated by
 //! the stiff modes; collocation treats all modes alike and the preconditioner removes the
 //! stiff linear ones.
@@ -43,7 +45,7 @@ use std::f64::consts::PI;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BalanceOptions {
     /// Converged when ‖F‖ ≤ `tol`·‖ω D W‖ (RMS norms over the samples), or at the
-    /// residual's round-off floor when that is below √`tol` (module docs).
+    /// residual's round-off floor when that is below [`FLOOR`] (module docs).
     pub tol: f64,
     /// Newton steps at most.
     pub max_iter: usize,
@@ -67,9 +69,17 @@ impl Default for BalanceOptions {
 /// The most samples per period (the transforms cost O(N² n)).
 pub const MAX_SAMPLES: usize = 1024;
 
-/// The most states for which the N/2 + 1 shifted solves use dense LUs (a model with a
-/// sparse linear part above it takes sparse ones).
+/// The most states for which the shifted solves use dense LUs (a model with a sparse
+/// linear part above it takes sparse ones).
 const DENSE_MAX: usize = 200;
+
+/// A stalled iteration is accepted as converged at its round-off floor only below this
+/// relative residual.
+pub const FLOOR: f64 = 1e-5;
+
+/// The preconditioner is refactorised when ω has moved by more than this fraction from the
+/// ω₀ its factorisations were made at.
+const REFACTOR: f64 = 0.02;
 
 /// A periodic orbit of the full-order model by [`periodic_orbit`].
 #[derive(Debug, Clone, PartialEq)]
@@ -103,7 +113,7 @@ impl BalancedOrbit {
 /// Half the peak-to-peak of each component of a T-periodic signal from N equally spaced
 /// samples (point-major, `len` per sample, N even), by its trigonometric interpolant
 /// (harmonics below N/2): its extremes on a grid 16 times finer than the samples, each
-/// refined by the parabola through it and its two neighbours (error O(h⁴) in the grid
+/// refined by the parabola through it and its two neighbours (error O(h³) in the grid
 /// spacing h).
 pub fn periodic_amplitudes(samples: &[f64], len: usize, period: f64) -> Vec<f64> {
     let big_n = samples.len() / len.max(1);
@@ -195,6 +205,8 @@ struct Problem<'e, 'f> {
     cos: Vec<f64>,
     sin: Vec<f64>,
     resolvent: Resolvent,
+    /// The ω₀ of the factorisations in `resolvent`.
+    omega0: f64,
     eval: &'e mut Evaluator<'f>,
     evaluations: usize,
 }
@@ -280,9 +292,10 @@ impl Problem<'_, '_> {
         Ok(y)
     }
 
-    /// The preconditioner (ω D⊗I − I⊗A)⁻¹ on the W part (identity on δω), harmonic by
+    /// The preconditioner (ω₀ D⊗I − I⊗A)⁻¹ on the W part (identity on δω), harmonic by
     /// harmonic.
-    fn precondition(&mut self, omega: f64, x: &[f64]) -> Result<Vec<f64>> {
+    fn precondition(&mut self, x: &[f64]) -> Result<Vec<f64>> {
+        let omega = self.omega0;
         let (n, big_n) = (self.n, self.big_n);
         let half = big_n / 2;
         let mut y = vec![0.0; x.len()];
@@ -304,7 +317,7 @@ impl Problem<'_, '_> {
             };
             let s = self.resolvent.solve(sigma, &b)?;
             // x_j = (1/N)(x̂_0 + 2 Σ_{0<k<N/2} Re(x̂_k e^{ikθ_j}) + x̂_{N/2}(−1)ʲ).
-            let weight = if k == 0 || k == half { 1.0 } else { 2.0 } / big_n as f64;
+            let weight = (if k == 0 || k == half { 1.0 } else { 2.0 }) / big_n as f64;
             for j in 0..big_n {
                 let e = C64::new(self.cos[k * big_n + j], self.sin[k * big_n + j]);
                 y[j * n..(j + 1) * n]
@@ -317,25 +330,41 @@ impl Problem<'_, '_> {
     }
 }
 
+/// How [`gmres`] solves: to `rtol` relative, `restart` vectors per cycle, `max_iter`
+/// iterations at most, and whether the true residual must confirm convergence.
+#[derive(Clone, Copy)]
+struct Krylov {
+    rtol: f64,
+    restart: usize,
+    max_iter: usize,
+    verify: bool,
+}
+
 /// Restarted GMRES with right preconditioning for J δ = b from δ = 0 (Saad, *Iterative
 /// Methods for Sparse Linear Systems*, §9.3): the Krylov space of J M⁻¹, the iterate
-/// δ = M⁻¹V y; stops when the residual is below `rtol`·‖b‖ or after `max_iter`
-/// iterations. Returns δ and the iterations taken.
+/// δ = M⁻¹V y; stops when the least-squares residual (with `verify`, the true residual
+/// b − Jδ) is below `rtol`·‖b‖, or after `max_iter` iterations (see [`Krylov`]). Returns δ and the
+/// iterations taken.
 fn gmres(
     apply: &mut dyn FnMut(&[f64]) -> Result<Vec<f64>>,
     precondition: &mut dyn FnMut(&[f64]) -> Result<Vec<f64>>,
     b: &[f64],
-    rtol: f64,
-    restart: usize,
-    max_iter: usize,
+    solve: &Krylov,
     ctl: &Control<'_>,
 ) -> Result<(Vec<f64>, usize)> {
+    let Krylov {
+        rtol,
+        restart,
+        max_iter,
+        verify,
+    } = *solve;
     let norm = |v: &[f64]| dot(v, v).sqrt();
     let target = rtol * norm(b);
     let mut x = vec![0.0; b.len()];
     let mut r = b.to_vec();
     let mut iterations = 0;
     while iterations < max_iter {
+        ctl.check()?;
         let beta = norm(&r);
         if beta <= target {
             break;
@@ -397,10 +426,27 @@ fn gmres(
         }
         let dx = precondition(&vy)?;
         x.iter_mut().zip(&dx).for_each(|(a, b)| *a += b);
+        if (g[k].abs() <= target && !verify) || iterations >= max_iter {
+            break;
+        }
+        // The true residual, to restart from or to confirm the estimate's convergence
+        // (with differenced products the two can differ).
         let jx = apply(&x)?;
         r = b.iter().zip(&jx).map(|(a, c)| a - c).collect();
     }
     Ok((x, iterations))
+}
+
+/// `Ok` for a number of samples N that is even and in 8..=[`MAX_SAMPLES`], else an error
+/// naming `samples`.
+pub fn check_samples(big_n: usize) -> Result<()> {
+    if !big_n.is_multiple_of(2) || !(8..=MAX_SAMPLES).contains(&big_n) {
+        return Err(Error::invalid(
+            "samples",
+            format!("must be even and between 8 and {MAX_SAMPLES}, got {big_n}"),
+        ));
+    }
+    Ok(())
 }
 
 /// The periodic orbit of `model` at `u` near the start `w0` (N × n point-major samples of
@@ -428,15 +474,28 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
         ));
     }
     let big_n = w0.len() / n;
-    if !big_n.is_multiple_of(2) || !(8..=MAX_SAMPLES).contains(&big_n) {
+    check_samples(big_n)?;
+    crate::error::finite_vector("w0", w0, w0.len())?;
+    if !(2.0 * PI / period).is_finite() {
         return Err(Error::invalid(
-            "samples",
-            format!("must be even and between 8 and {MAX_SAMPLES}, got {big_n}"),
+            "period",
+            format!("is too small, got {period:e}"),
         ));
     }
-    crate::error::finite_vector("w0", w0, w0.len())?;
+    if opts.restart == 0 || opts.max_krylov == 0 {
+        return Err(Error::invalid(
+            "opts",
+            "restart and max_krylov must be at least 1",
+        ));
+    }
     let d = differentiation(big_n);
     let normal = derivative(&d, w0, n);
+    if rms(&normal) == 0.0 {
+        return Err(Error::invalid(
+            "w0",
+            "is constant over the period: no orbit to start from",
+        ));
+    }
     let half = big_n / 2;
     let (mut cos, mut sin) = (vec![0.0; (half + 1) * big_n], vec![0.0; (half + 1) * big_n]);
     for k in 0..=half {
@@ -447,7 +506,7 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
         }
     }
     let counted = crate::analysis::rom_check::Counted::new(model);
-    // N/2 + 1 factorisations: dense ones only for small n.
+    // N/2 factorisations: dense ones only for small n.
     let resolvent = Resolvent::dense_up_to(&counted, u, DENSE_MAX)?;
     let linear_evals = counted.evaluations();
     let mut p = Problem {
@@ -460,6 +519,7 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
         cos,
         sin,
         resolvent,
+        omega0: 2.0 * PI / period,
         eval,
         evaluations: 0,
     };
@@ -469,8 +529,14 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
     let r = p.residuals(&w)?;
     let mut f = p.equations(&w, omega, &r);
     let mut krylov = 0;
+    // A zero rate (the iterates at the equilibrium) never counts as converged.
     let measure = |f: &[f64], w: &[f64], omega: f64, d: &[f64]| {
-        rms(&f[..f.len() - 1]) / (omega.abs() * rms(&derivative(d, w, n))).max(f64::MIN_POSITIVE)
+        let rate = omega.abs() * rms(&derivative(d, w, n));
+        if rate > 0.0 {
+            rms(&f[..f.len() - 1]) / rate
+        } else {
+            f64::INFINITY
+        }
     };
     let done =
         |w, omega: f64, residual, newton_steps, krylov_iterations, evaluations| BalancedOrbit {
@@ -491,46 +557,57 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
         if step == opts.max_iter {
             break;
         }
+        ctl.check()?;
+        if (omega - p.omega0).abs() > REFACTOR * p.omega0 {
+            p.omega0 = omega;
+            p.resolvent.forget();
+        }
         let dw = derivative(&p.d, &w, n);
         let b: Vec<f64> = f.iter().map(|v| -v).collect();
-        let (delta, its) = {
-            let pr = std::cell::RefCell::new(&mut p);
-            let mut apply = |x: &[f64]| pr.borrow_mut().apply(&w, &dw, omega, x);
-            let mut pre = |x: &[f64]| pr.borrow_mut().precondition(omega, x);
-            // Inexact Newton: the linear solve to a fraction of the current residual.
-            let rtol = (0.1 * rel).clamp(1e-6, 1e-3);
-            gmres(
-                &mut apply,
-                &mut pre,
-                &b,
-                rtol,
-                opts.restart,
-                opts.max_krylov,
-                ctl,
-            )?
-        };
-        krylov += its;
-        // Damped step: halve until ‖F‖ falls.
         let norm_f = dot(&f, &f).sqrt();
-        let mut s = 1.0;
-        let accepted = loop {
-            let wt: Vec<f64> = w.iter().zip(&delta).map(|(a, b)| a + s * b).collect();
-            let ot = omega + s * delta[w.len()];
-            if ot > 0.0 {
-                let rt = p.trial(&wt)?;
-                let ft = p.equations(&wt, ot, &rt);
-                // A non-finite residual compares false: the step is halved.
-                if dot(&ft, &ft).sqrt() < (1.0 - 1e-4 * s) * norm_f {
-                    break Some((wt, ot, ft));
+        // The step from the least-squares residual's convergence first; where it does not
+        // reduce ‖F‖ (the differenced products made that estimate optimistic), again with
+        // the true residual confirmed.
+        let mut accepted = None;
+        for verify in [false, true] {
+            let (delta, its) = {
+                let pr = std::cell::RefCell::new(&mut p);
+                let mut apply = |x: &[f64]| pr.borrow_mut().apply(&w, &dw, omega, x);
+                let mut pre = |x: &[f64]| pr.borrow_mut().precondition(x);
+                // Inexact Newton: the linear solve to a fraction of the current residual.
+                let solve = Krylov {
+                    rtol: (0.1 * rel).clamp(1e-6, 1e-3),
+                    restart: opts.restart,
+                    max_iter: opts.max_krylov,
+                    verify,
+                };
+                gmres(&mut apply, &mut pre, &b, &solve, ctl)?
+            };
+            krylov += its;
+            // Damped step: halve until ‖F‖ falls.
+            let mut s = 1.0;
+            accepted = loop {
+                let wt: Vec<f64> = w.iter().zip(&delta).map(|(a, b)| a + s * b).collect();
+                let ot = omega + s * delta[w.len()];
+                if ot > 0.0 {
+                    let rt = p.trial(&wt)?;
+                    let ft = p.equations(&wt, ot, &rt);
+                    // A non-finite residual compares false: the step is halved.
+                    if dot(&ft, &ft).sqrt() < (1.0 - 1e-4 * s) * norm_f {
+                        break Some((wt, ot, ft));
+                    }
                 }
+                s *= 0.5;
+                if s < 1.0 / 64.0 {
+                    break None;
+                }
+            };
+            if accepted.is_some() {
+                break;
             }
-            s *= 0.5;
-            if s < 1.0 / 64.0 {
-                break None;
-            }
-        };
+        }
         let Some((wt, ot, ft)) = accepted else {
-            if rel <= opts.tol.sqrt() {
+            if rel <= FLOOR {
                 // The residual's own round-off keeps it above `tol`: converged at its floor.
                 return Ok(done(w, omega, rel, step, krylov, p.evaluations));
             }

@@ -43,8 +43,8 @@
 //! y + δy itself against A + δA: where that part exceeds both |δA| and
 //! [`SECOND_ORDER_FLOOR`]·A, the estimate is refused as out of its validity
 //! ([`Error::NotFound`]), as it is where A + δA ≤ 0. On the subcritical aerofoil this
-//! refuses six of the seven estimates that are 3–8 times off, and none on the
-//! supercritical one. (Neither the fixed-point iteration of the slaved response with J(t), nor a GMRES solve of the coupled Newton step preconditioned by
+//! refuses six of the seven estimates of the pitch that are 3–8 times off, and none of
+//! the pitch on the supercritical one. (Neither the fixed-point iteration of the slaved response with J(t), nor a GMRES solve of the coupled Newton step preconditioned by
 //! these two solves, improved on the sweep in trials on the aerofoil: the first diverges,
 //! the second was further off for the supercritical cases. Nor did an Anderson-accelerated
 //! iteration of e_⊥ = (d/dt − A)⁻¹[(I − P)R(W_r + e_⊥) − Ae_⊥] with the reduced orbit held
@@ -263,8 +263,8 @@ impl Resolvent {
         Self::dense_up_to(model, u, crate::stability::DENSE_MAX_DIM)
     }
 
-    /// Dense LUs for at most `dense_max` states or a model without a sparse linear part,
-    /// sparse ones otherwise.
+    /// Dense LUs for at most `dense_max` states (or [`crate::stability::DENSE_MAX_DIM`],
+    /// whichever is larger) or a model without a sparse linear part, sparse ones otherwise.
     pub(crate) fn dense_up_to<M: Residual + ?Sized>(
         model: &M,
         u: f64,
@@ -279,6 +279,14 @@ impl Resolvent {
                 Vec::new(),
             )
         })
+    }
+
+    /// Drops the factorisations made so far.
+    pub(crate) fn forget(&mut self) {
+        match self {
+            Resolvent::Dense(_, lus) => lus.clear(),
+            Resolvent::Sparse(_, lus) => lus.clear(),
+        }
     }
 
     /// x = (σI − A)⁻¹ b.
@@ -516,6 +524,7 @@ pub fn lifted_cycle(
     opts: &CheckOptions,
     ctl: &Control<'_>,
 ) -> Result<(Vec<f64>, f64)> {
+    crate::analysis::harmonic_balance::check_samples(samples)?;
     let orbit = limit_cycle(rom, u, opts, ctl)?;
     let family = RomFamily::new(rom);
     let sys = family.system(orbit.u)?;

@@ -454,6 +454,8 @@ pub fn simulate_watched<S: Residual + ?Sized>(
     let (u, t_end, w0) = (sim.u, sim.t_end, sim.w0);
     let opts = &sim.options;
     check_simulation(sim, n)?;
+    // A start beyond the guard fails as its first step would, before any evaluation.
+    check_state(0.0, w0, opts.divergence_guard)?;
     let sys = FullOrder::new(model, u, w0, sim.gust)?;
     // A failure on a non-finite state after the residual returned non-finite values at a
     // finite state is the residual's (see `FullOrder::blame`).

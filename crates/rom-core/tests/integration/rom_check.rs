@@ -198,7 +198,8 @@ fn mode_ranking_picks_the_second_structural_mode() {
 /// method: single shooting with RK45 and the variational equations, to 1e-11) — the
 /// period to 1e-8 and the pitch amplitude to 1e-6 — for the supercritical aerofoil at 1.05 U_F from the
 /// critical-pair ROM (1.2 % off in amplitude) and the subcritical one at 1.05 U_F from the
-/// paper's three modes (5.3 % off); the start is refused naming `samples` when N is odd.
+/// paper's three modes (5.3 % off); the start is refused naming `samples` when N is odd,
+/// and options without a Krylov space naming `opts`.
 #[test]
 fn harmonic_balance_from_a_rom_finds_the_full_models_limit_cycle() {
     use rom_core::analysis::harmonic_balance::{self, BalanceOptions};
@@ -258,6 +259,12 @@ fn harmonic_balance_from_a_rom_finds_the_full_models_limit_cycle() {
         let odd = &w0[..(samples - 1) * n];
         match harmonic_balance::periodic_orbit(&af, u, odd, period, &opts, &mut eval, &ctl) {
             Err(rom_core::Error::InvalidArgument { name, .. }) => assert_eq!(name, "samples"),
+            other => panic!("{other:?}"),
+        }
+        // GMRES(0) would never iterate.
+        let none = BalanceOptions { restart: 0, ..opts };
+        match harmonic_balance::periodic_orbit(&af, u, &w0, period, &none, &mut eval, &ctl) {
+            Err(rom_core::Error::InvalidArgument { name, .. }) => assert_eq!(name, "opts"),
             other => panic!("{other:?}"),
         }
     }
