@@ -330,6 +330,13 @@ impl Problem<'_, '_> {
     }
 }
 
+/// c·x in a new vector allocated fallibly (a Krylov basis vector: N·n values each).
+fn scaled(x: &[f64], c: f64) -> Result<Vec<f64>> {
+    let mut v = crate::error::try_with_capacity(x.len(), "the Krylov basis")?;
+    v.extend(x.iter().map(|a| a * c));
+    Ok(v)
+}
+
 /// How [`gmres`] solves: to `rtol` relative, `restart` vectors per cycle, `max_iter`
 /// iterations at most, and whether the true residual must confirm convergence.
 #[derive(Clone, Copy)]
@@ -370,7 +377,8 @@ fn gmres(
             break;
         }
         let m = restart.min(max_iter - iterations);
-        let mut v: Vec<Vec<f64>> = vec![r.iter().map(|x| x / beta).collect()];
+        let mut v: Vec<Vec<f64>> = crate::error::try_with_capacity(m + 1, "the Krylov basis")?;
+        v.push(scaled(&r, 1.0 / beta)?);
         let mut h = vec![vec![0.0; m]; m + 1];
         let (mut cs, mut sn) = (vec![0.0; m], vec![0.0; m]);
         let mut g = vec![0.0; m + 1];
@@ -407,7 +415,7 @@ fn gmres(
             if g[k].abs() <= target || next == 0.0 {
                 break;
             }
-            v.push(w.iter().map(|x| x / next).collect());
+            v.push(scaled(&w, 1.0 / next)?);
         }
         // The least-squares solution of the Hessenberg system, then δ += M⁻¹ V y (one
         // more preconditioner application instead of keeping M⁻¹V).
@@ -530,8 +538,8 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
     let mut f = p.equations(&w, omega, &r);
     let mut krylov = 0;
     // A zero rate (the iterates at the equilibrium) never counts as converged.
-    let measure = |f: &[f64], w: &[f64], omega: f64, d: &[f64]| {
-        let rate = omega.abs() * rms(&derivative(d, w, n));
+    let measure = |f: &[f64], dw: &[f64], omega: f64| {
+        let rate = omega.abs() * rms(dw);
         if rate > 0.0 {
             rms(&f[..f.len() - 1]) / rate
         } else {
@@ -550,7 +558,8 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
             evaluations: evaluations + linear_evals,
         };
     for step in 0..=opts.max_iter {
-        let rel = measure(&f, &w, omega, &p.d);
+        let dw = derivative(&p.d, &w, n);
+        let rel = measure(&f, &dw, omega);
         if rel <= opts.tol {
             return Ok(done(w, omega, rel, step, krylov, p.evaluations));
         }
@@ -562,7 +571,6 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
             p.omega0 = omega;
             p.resolvent.forget();
         }
-        let dw = derivative(&p.d, &w, n);
         let b: Vec<f64> = f.iter().map(|v| -v).collect();
         let norm_f = dot(&f, &f).sqrt();
         // The step from the least-squares residual's convergence first; where it does not
@@ -629,7 +637,7 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
         "harmonic balance at u = {u} did not converge in {} Newton steps (relative \
          residual {:.3e})",
         opts.max_iter,
-        measure(&f, &w, omega, &p.d)
+        measure(&f, &derivative(&p.d, &w, n), omega)
     )))
 }
 
