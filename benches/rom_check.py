@@ -61,17 +61,26 @@ def aerofoil_rows():
     for label, af, uf, full, name, rom in aerofoil_roms():
         for ratio in (1.01, 1.05, 1.1, 1.2):
             u = ratio * uf
-            t = time.perf_counter()
-            try:
-                c = rom.check(af, u, state="alpha")
-            except (RuntimeError, ValueError) as e:
-                rows.append((f"aerofoil {label}", name, ratio, None, None, str(e)[:60], 0, 0.0))
-                continue
-            cost = time.perf_counter() - t
-            truth = branch_amplitude(full, u, "alpha")
-            true_err = (c.amplitude - truth) / truth
-            rows.append((f"aerofoil {label}", name, ratio, true_err, c.amplitude_error,
-                         "", c.evaluations, cost))
+            for state in ("alpha", "xi"):
+                truth = branch_amplitude(full, u, state)
+                t = time.perf_counter()
+                try:
+                    c = rom.check(af, u, state=state)
+                except (RuntimeError, ValueError) as e:
+                    # The ROM's own cycle, settled from a small disturbance, where it has one.
+                    try:
+                        b = lcorom.stable_branch(rom, [u], alpha0=0.01, t_end=20000.0)
+                        true_err = b.amplitude(state)[0] / truth - 1.0
+                    except (RuntimeError, ValueError):
+                        true_err = None
+                    rows.append((f"aerofoil {label}", name, ratio, state, true_err, None,
+                                 str(e)[:60], 0, 0.0))
+                    continue
+                cost = time.perf_counter() - t
+                true_err = (c.amplitude - truth) / truth
+                rows.append((f"aerofoil {label}", name, ratio, state, true_err,
+                             c.amplitude_error, f"{c.corrections} corrections", c.evaluations,
+                             cost))
     return rows
 
 
@@ -99,8 +108,9 @@ def wing_rows():
                          t_eval=np.linspace(0.8 * t_end, t_end, 8001), outputs=["tip_twist"])
         a = lcorom.lco_amplitude((sol.t, sol.y[0]), settle_tol=1e-3)
         true_err = (c.amplitude - a.value) / a.value
-        rows.append(("wing N = 10, root spring", "critical + 2 nearest (FD)", ratio, true_err,
-                     c.amplitude_error, a.status, c.evaluations, cost))
+        rows.append(("wing N = 10, root spring", "critical + 2 nearest (FD)", ratio,
+                     "tip_twist", true_err, c.amplitude_error,
+                     f"{c.corrections} corrections; BDF {a.status}", c.evaluations, cost))
     return rows
 
 
@@ -238,13 +248,15 @@ def main(argv):
         rows += aerofoil_rows()
     if "wing" in which:
         rows += wing_rows()
-    print("| model | modes | U/U_F | true error | estimated | ratio | evaluations | check (s) | note |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for model, modes, ratio, true_err, est, note, evals, cost in rows:
-        if true_err is None:
-            print(f"| {model} | {modes} | {ratio} | – | – | – | – | – | {note} |")
+    print("| model | modes | U/U_F | judged | true error | estimated | ratio | evaluations | "
+          "check (s) | note |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for model, modes, ratio, state, true_err, est, note, evals, cost in rows:
+        true = "–" if true_err is None else f"{true_err:+.2e}"
+        if est is None:
+            print(f"| {model} | {modes} | {ratio} | {state} | {true} | refused | – | – | – | {note} |")
             continue
-        print(f"| {model} | {modes} | {ratio} | {true_err:+.2e} | {est:+.2e} | "
+        print(f"| {model} | {modes} | {ratio} | {state} | {true} | {est:+.2e} | "
               f"{est / true_err:.2f} | {evals} | {cost:.3f} | {note} |")
 
 

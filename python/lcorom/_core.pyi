@@ -335,12 +335,14 @@ class Rom:
         state: str | None = None,
         executor: Any | None = None,
         samples: int = 64,
+        rtol: float = 0.01,
+        max_corrections: int = 16,
     ) -> RomCheck:
-        """The estimated error of this ROM's limit-cycle amplitude at ``u`` (2·samples
-        full-order residual evaluations along its orbit; samples in 16..4096).
-        RuntimeError where the estimate would be out of its validity (the correction's
-        second-order part larger than its first-order part and than 1e-3 of the
-        amplitude)."""
+        """The estimated error of this ROM's limit-cycle amplitude at ``u``: its orbit
+        (``samples`` times per period, 16..4096) corrected towards the full model's
+        until the amplitude settles to ``rtol`` of its error (2·samples full-order
+        residual evaluations per correction, at most ``max_corrections``).
+        RuntimeError where the corrections do not settle."""
     def project(self, w: ArrayLike) -> ComplexArray: ...
     def reconstruct(self, z: ArrayLike) -> FloatArray: ...
     @property
@@ -396,6 +398,10 @@ class RomCheck:
     def defect_inside(self) -> float: ...
     @property
     def defect_outside(self) -> float: ...
+    @property
+    def corrected_defect(self) -> float: ...
+    @property
+    def corrections(self) -> int: ...
     @property
     def evaluations(self) -> int: ...
 

@@ -426,8 +426,9 @@ def test_sizes_beyond_the_address_space_are_memory_errors_not_aborts():
 def test_a_rom_too_far_from_its_model_for_the_estimate_is_told_and_ranked_last():
     # x, y: a Hopf pair whose cubic term -x s comes from the slow state s (ṡ = -s/2 + x²);
     # the critical pair alone misses it. With -0.3x³ too the critical ROM has a limit cycle
-    # of amplitude 0.667 against the model's 0.2825 (solve_ivp): its first-order correction
-    # takes the amplitude below zero, and the check refuses rather than report −177 %.
+    # of amplitude 0.667 against the model's 0.2825 (solve_ivp): a first-order correction
+    # took the amplitude below zero (−177 %), and corrected towards the model's orbit its
+    # defect grows, so the check refuses.
     # Without -0.3x³ the critical ROM is linear (no limit cycle): rank_modes ranks it last,
     # with its failure, and the set with the slow mode first (exact: error ~1e-12).
     def model(cubic):
@@ -439,7 +440,7 @@ def test_a_rom_too_far_from_its_model_for_the_estimate_is_told_and_ranked_last()
                                           u_range=(0.5, 2.0))
 
     m = model(0.3)
-    with pytest.raises(RuntimeError, match="too far from the full one"):
+    with pytest.raises(RuntimeError, match="too far from the full one.*does not settle"):
         lcorom.Rom.build(m, 1.0, "critical").check(m, 1.05, state="x")
     ranked = lcorom.rank_modes(model(0.0), 1.0, u=[1.05], state="x")
     assert len(ranked[0].modes) == 2 and ranked[0].failure is None

@@ -179,8 +179,10 @@ def test_a_rom_estimates_its_own_amplitude_error():
     # Expected: the true relative error of the ROM's amplitude of α against the full
     # model's limit cycle (supercritical aerofoil, 1.05 U_F; its branch continued and
     # interpolated to 1.05 U_F by a cubic through four orbits): the critical mode alone is
-    # about 1.2 % low, the paper's three modes 0.1 % high. The estimate must carry the
-    # sign, lie within 25 % of it and rank the two ROMs the same way.
+    # about 1.2 % low, the paper's three modes 0.1 % high. The corrections stop when the
+    # amplitude has settled to 1 % of its error (rtol), so the estimate must lie within 3 %
+    # of the true error, the corrected amplitude within 5e-4 of the true one, and rank the
+    # two ROMs the same way.
     af = lcorom.Aerofoil(beta3=3.0)
     uf = af.flutter_speed()
     u = 1.05 * uf
@@ -193,19 +195,22 @@ def test_a_rom_estimates_its_own_amplitude_error():
         rom = lcorom.Rom.build(af, uf, modes)
         chk = rom.check(af, u, state="alpha")
         true_error = (chk.amplitude - truth) / truth
-        assert chk.amplitude_error == pytest.approx(true_error, rel=0.25)
+        assert chk.amplitude_error == pytest.approx(true_error, rel=0.03)
         assert chk.state == "alpha" and chk.u == u
-        assert chk.corrected_amplitude == pytest.approx(truth, rel=2e-3)
+        assert chk.corrected_amplitude == pytest.approx(truth, rel=5e-4)
         assert chk.defect > chk.defect_inside >= 0.0
-        assert chk.evaluations == 2 * 64 + 1
+        assert chk.defect > chk.corrected_defect
+        # R(W_r), then two batches per correction, and R(0) for the equilibrium check.
+        assert chk.corrections >= 1
+        assert chk.evaluations == (2 * chk.corrections + 1) * 64 + 1
         found.append((abs(true_error), abs(chk.amplitude_error)))
     assert found[1][0] < found[0][0] and found[1][1] < found[0][1]
 
 
 def test_the_check_of_a_model_known_by_evaluations_runs_anywhere():
-    # The aerofoil as a black box: the check spends 2·samples evaluations plus the dense
-    # difference Jacobian's 2n + 1, the same numbers in-process and on an executor, and a
-    # residual's own exception comes back as itself.
+    # The aerofoil as a black box: the check spends (2·corrections + 1)·samples
+    # evaluations plus the dense difference Jacobian's 2n + 1, the same numbers in-process
+    # and on an executor, and a residual's own exception comes back as itself.
     import concurrent.futures as cf
 
     af = lcorom.Aerofoil(beta3=3.0)
@@ -220,7 +225,8 @@ def test_the_check_of_a_model_known_by_evaluations_runs_anywhere():
     rom = lcorom.Rom.build(m, uf, "critical", method="fd")
     calls.clear()
     serial = rom.check(m, 1.05 * uf, state="alpha", samples=32)
-    assert serial.evaluations == len(calls) == 2 * 32 + 2 * af.n + 1
+    k = serial.corrections
+    assert serial.evaluations == len(calls) == (2 * k + 1) * 32 + 2 * af.n + 1
     with cf.ThreadPoolExecutor(2) as ex:
         spread = rom.check(m, 1.05 * uf, state="alpha", samples=32, executor=ex)
     assert spread.amplitude_error == serial.amplitude_error
@@ -240,25 +246,38 @@ def test_the_check_of_a_model_known_by_evaluations_runs_anywhere():
         rom.check(m, 1.05 * uf, samples=8)
     with pytest.raises(ValueError, match="state"):
         rom.check(m, 1.05 * uf, state="nope")
+    with pytest.raises(ValueError, match="rtol"):
+        rom.check(m, 1.05 * uf, rtol=0.0)
+    with pytest.raises(ValueError, match="max_corrections"):
+        rom.check(m, 1.05 * uf, max_corrections=0)
 
 
-def test_a_check_whose_correction_is_beyond_first_order_is_refused():
+def test_a_check_whose_corrections_do_not_settle_is_refused():
     # On the subcritical aerofoil's upper branch the critical-pair ROM's orbit is far from
-    # the full one (frequency 6-11 % off): its first-order estimates of the pitch error
-    # were -0.45 % and -1.3 % at 1.01 and 1.05 U_F where the true errors are -2.5 % and
-    # -3.7 % (BENCHMARKS, from the full model's continued branch). The correction's own
-    # second-order part shows it: the amplitude of the corrected orbit differs from
-    # A + dA by more than dA, and the check says so instead of answering. The paper's
-    # three-mode ROM there (true +0.20 %) is still estimated.
+    # the full one (frequency 6-11 % off; true pitch errors -2.5 % and -3.7 % at 1.01 and
+    # 1.05 U_F, BENCHMARKS): corrected towards the full model's orbit, its defect stops
+    # falling (a single first-order correction there had given -0.45 % and -1.3 %), and
+    # the check says so instead of answering. The paper's three-mode ROM at 1.01 U_F is
+    # estimated: its true error, +0.20 % against the full model's continued branch (the
+    # cubic through the four nearest orbits of its upper part), to 10 %.
     af = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
     uf = af.flutter_speed()
     rom = lcorom.Rom.build(af, uf, ["critical"])
     for ratio in (1.01, 1.05):
-        with pytest.raises(RuntimeError, match="first order but by .* in full"):
+        with pytest.raises(RuntimeError, match="does not settle|still moving"):
             rom.check(af, ratio * uf, state="alpha")
     three = lcorom.Rom.build(af, uf, ["critical", complex(-0.0438, 0.0759), -0.1393])
-    c = three.check(af, 1.01 * uf, state="alpha")
-    assert 0.0 < c.amplitude_error < 0.01
+    u = 1.01 * uf
+    c = three.check(af, u, state="alpha")
+    branch = lcorom.continue_orbits(af, 0.5 * uf, 1.03 * uf, state="alpha", ds_max=0.01,
+                                    max_points=1000)
+    us, amp = np.asarray(branch.u), np.asarray(branch.amplitude("alpha"))
+    upper = np.flatnonzero(amp > 0.3)
+    near = upper[np.argsort(np.abs(us[upper] - u))[:4]]
+    truth = np.polyval(np.polyfit(us[near] - u, amp[near], 3), 0.0)
+    true_error = c.amplitude / truth - 1.0
+    assert 1e-3 < true_error < 3e-3
+    assert c.amplitude_error == pytest.approx(true_error, rel=0.1)
 
 
 def test_modes_chosen_by_evidence_are_the_papers():
@@ -267,10 +286,9 @@ def test_modes_chosen_by_evidence_are_the_papers():
     # quantity the paper shows, and the greedy choice of three modes keeps that pair and
     # adds a lag mode (the paper's third, the gust mode −0.1393, serves the gust input,
     # which the check of the limit cycle does not judge). Judged by the default, the state
-    # of largest amplitude (the lag state w1), the set with the structural mode is refused
-    # rather than estimated: its correction changes w1's amplitude by −1.2e-2 to first
-    # order but by +7.9e-2 in full (its true w1 error is −1.39 % from both models'
-    # continued branches, where the first-order estimate said +0.23 %).
+    # of largest amplitude (the lag state w1), that set's estimate is its true w1 error,
+    # −1.39 % against the full model's continued branch (a single first-order correction
+    # had said +0.23 %), to 3 %.
     af = lcorom.Aerofoil(beta3=3.0)
     uf = af.flutter_speed()
     ranked = lcorom.rank_modes(af, uf, state="alpha")
@@ -285,9 +303,14 @@ def test_modes_chosen_by_evidence_are_the_papers():
     third = [z for z in e if min(abs(np.asarray(best) - z)) > 1e-3]
     assert len(third) == 1 and third[0].imag == 0.0 and third[0].real < 0.0
     by_default = lcorom.rank_modes(af, uf)
-    refused = [r for r in by_default if min(abs(np.asarray(r.modes) - best[1])) < 1e-3]
-    assert len(refused) == 1 and "in full" in refused[0].failure
-    assert by_default[-1] is refused[0] or by_default[-1].failure is not None
+    paper = [r for r in by_default if min(abs(np.asarray(r.modes) - best[1])) < 1e-3]
+    assert len(paper) == 1 and paper[0].failure is None
+    (c,) = paper[0].checks
+    full = lcorom.continue_orbits(af, 0.5 * uf, 1.08 * uf, state="alpha", ds_max=0.01,
+                                  max_points=1000)
+    true_error = c.amplitude / branch_amplitude(full, 1.05 * uf, "w1") - 1.0
+    assert c.state == "w1" and -0.015 < true_error < -0.013
+    assert c.amplitude_error == pytest.approx(true_error, rel=0.03)
     with pytest.raises(ValueError, match="n_modes: applies to modes=\"auto\" only"):
         lcorom.Rom.build(af, uf, "critical", n_modes=2)
     with pytest.raises(ValueError, match="candidates"):
@@ -297,17 +320,15 @@ def test_modes_chosen_by_evidence_are_the_papers():
 def test_the_automatic_choice_checks_where_and_what_it_is_told():
     # Rom.build(modes="auto") ranks its trial models as rank_modes does with the same `u`
     # and `state`. On the supercritical aerofoil the two-mode choice depends on both
-    # (measured by rank_modes): judged by the state of largest amplitude (w1), whose
-    # estimate for the set with the second structural mode is refused as beyond first
-    # order, it is the Wagner mode −0.0318 at the default 1.05 U_F (estimated −2.0 %
-    # against −4.7 % for the next); judged by alpha, the second structural mode
-    # −0.0438 + 0.0759i at 1.05 U_F and at 1.02 and 1.1 U_F (0.1 % and 0.3 % against
-    # 1.1 % and 2.0 %). Judged by w1 at 1.02 and 1.1 U_F the two best sets are estimated
-    # at −9.95 % and −9.97 %, so only the agreement with rank_modes is asserted there.
+    # (measured by rank_modes): judged by the state of largest amplitude (w1), it is the
+    # lag mode −0.0455 at the default 1.05 U_F (estimated +0.36 % against −1.37 % for the
+    # next); judged by alpha, the second structural mode −0.0438 + 0.0759i at 1.05 U_F
+    # and at 1.02 and 1.1 U_F (0.1 % and 0.3 % against 1.1 % and 2.0 %). Judged by w1 at
+    # 1.02 and 1.1 U_F only the agreement with rank_modes is asserted.
     af = lcorom.Aerofoil(beta3=3.0)
     uf = af.flutter_speed()
     us = [1.02 * uf, 1.1 * uf]
-    cases = [({}, -0.0318), ({"u": us}, None), ({"state": "alpha"}, complex(-0.0438, 0.0759)),
+    cases = [({}, -0.0455), ({"u": us}, None), ({"state": "alpha"}, complex(-0.0438, 0.0759)),
              ({"u": us, "state": "alpha"}, complex(-0.0438, 0.0759))]
     for kw, expected in cases:
         rom = lcorom.Rom.build(af, uf, "auto", n_modes=2, **kw)
@@ -476,9 +497,13 @@ def test_harmonic_balance_gives_the_full_models_cycle_from_a_roms():
     near = upper[np.argsort(np.abs(us[upper] - u))[:4]]
     reference = np.polyval(np.polyfit(us[near] - u, amp[near], 3), 0.0)
     assert abs(hb["amplitude"]["alpha"] / reference - 1.0) < 1e-5
-    c = rom.check(af, u, state="alpha")
-    true_error = (c.amplitude - hb["amplitude"]["alpha"]) / hb["amplitude"]["alpha"]
+    # The ROM's own cycle (settled from a small disturbance) is 5.3 % low; its check,
+    # whose corrections do not settle there, refuses to estimate that.
+    rom_amplitude = lcorom.stable_branch(rom, [u], alpha0=0.01, t_end=20000.0).amplitude("alpha")[0]
+    true_error = rom_amplitude / hb["amplitude"]["alpha"] - 1.0
     assert -0.06 < true_error < -0.05
+    with pytest.raises(RuntimeError, match="does not settle|still moving"):
+        rom.check(af, u, state="alpha")
     shifted = np.roll(hb["w"], 5, axis=0) * (1.0 + 1e-3)
     again = lcorom.harmonic_balance(af, u, shifted, period=hb["period"] * 1.001)
     # Each converged to a residual below 1e-9 of the orbit's rate: their periods agree

@@ -17,11 +17,13 @@ use std::sync::Arc;
 /// limit-cycle amplitude and the defect of its orbit in the full-order model.
 ///
 /// `amplitude_error` = (A − A*)/A* with A the reduced model's half peak-to-peak of
-/// `state` and A* ≈ `corrected_amplitude` the first-order corrected one (the defect's
-/// slaved response in the modes left out and its feedback on the reduced orbit).
-/// `defect`, `defect_inside` and `defect_outside` are RMS norms over one period of
-/// R(W_r) − Ẇ_r, of its part in the modes' span and of the rest, relative to the RMS of
-/// Ẇ_r; `evaluations` counts the full-order residual evaluations spent.
+/// `state` and A* = `corrected_amplitude` that of its orbit corrected towards the full
+/// model's (each correction: the defect's slaved response in the modes left out and its
+/// feedback on the reduced orbit), `corrections` times until the amplitude settles;
+/// `period_error` the same of the period. `defect`, `defect_inside` and `defect_outside`
+/// are RMS norms over one period of R(W_r) − Ẇ_r, of its part in the modes' span and of
+/// the rest, relative to the RMS of Ẇ_r; `corrected_defect` the same of the corrected
+/// orbit's; `evaluations` counts the full-order residual evaluations spent.
 #[pyclass(name = "RomCheck", module = "lcorom._core", frozen)]
 pub struct PyRomCheck {
     inner: RomCheck,
@@ -70,6 +72,14 @@ impl PyRomCheck {
         self.inner.defect_outside
     }
     #[getter]
+    fn corrected_defect(&self) -> f64 {
+        self.inner.corrected_defect
+    }
+    #[getter]
+    fn corrections(&self) -> usize {
+        self.inner.corrections
+    }
+    #[getter]
     fn evaluations(&self) -> usize {
         self.inner.evaluations
     }
@@ -77,8 +87,8 @@ impl PyRomCheck {
         let c = &self.inner;
         format!(
             "RomCheck(u={:.6}, state={:?}, amplitude={:.6e}, amplitude_error={:+.3e}, \
-             defect={:.3e}, evaluations={})",
-            c.u, c.state, c.amplitude, c.amplitude_error, c.defect, c.evaluations
+             defect={:.3e}, corrections={}, evaluations={})",
+            c.u, c.state, c.amplitude, c.amplitude_error, c.defect, c.corrections, c.evaluations
         )
     }
 }
@@ -92,14 +102,11 @@ pub(crate) fn check(
     u: f64,
     state: Option<String>,
     executor: Option<Bound<'_, PyAny>>,
-    samples: i64,
+    opts: CheckOptions,
 ) -> PyResult<PyRomCheck> {
     crate::convert::scalar("u", u)?;
+    crate::convert::scalar("rtol", opts.rtol)?;
     let inner = model.get().inner.clone();
-    let opts = CheckOptions {
-        samples: crate::convert::size(samples),
-        ..Default::default()
-    };
     opts.validate().map_err(crate::py_err)?;
     let distribute = executor.map(|ex| (ex.unbind(), model.clone().unbind()));
     let result = interruptible(py, None, |cancel| {

@@ -831,16 +831,20 @@ impl PyRom {
     /// with the estimated relative error of the limit-cycle amplitude of `state` (a state
     /// or output name; None: the model's output with the largest estimated error, or the
     /// state of largest amplitude for a model without outputs), the defect of the reduced
-    /// orbit in the full model and the residual evaluations spent (2·`samples`, 16 to 4096
-    /// of them per period, in two batches, on `executor` when given, and those of the linear part where it is
-    /// differenced). The reduced model's stable limit cycle at `u` is found by simulation
-    /// from a small disturbance and Newton shooting; `ValueError`/`RuntimeError` where it has
-    /// none. A `RuntimeError` too where the estimate would be out of its validity: where
-    /// the first-order correction leaves no amplitude, or where its own second-order part
-    /// (the amplitude of the corrected orbit against A + δA) exceeds both δA and 10⁻³ A,
-    /// as it does on orbits far from the full model's; more modes, or the state that
-    /// matters (`state=`), then give an estimate.
-    #[pyo3(signature = (model, u, *, state=None, executor=None, samples=64))]
+    /// orbit in the full model and the residual evaluations spent. The reduced model's
+    /// stable limit cycle at `u` is found by simulation from a small disturbance and Newton
+    /// shooting (`ValueError`/`RuntimeError` where it has none), sampled `samples` times
+    /// per period (16 to 4096), and corrected towards the full model's orbit (the defect's
+    /// slaved response in the modes left out, then the reduced orbit's response to its
+    /// feedback) until the judged amplitude has settled to `rtol` of its error, at most
+    /// `max_corrections` times: (2·corrections + 1)·`samples` evaluations in batches of
+    /// `samples`, on `executor` when given, and those of the linear part where it is
+    /// differenced. A `RuntimeError` where the corrections do not settle (a correction
+    /// that does not reduce the defect, or still moving at the last), as on orbits far
+    /// from the full model's; more modes then give an estimate, and `harmonic_balance` the
+    /// full model's orbit.
+    #[pyo3(signature = (model, u, *, state=None, executor=None, samples=64, rtol=0.01, max_corrections=16))]
+    #[allow(clippy::too_many_arguments)]
     fn check(
         &self,
         py: Python<'_>,
@@ -849,8 +853,16 @@ impl PyRom {
         state: Option<String>,
         executor: Option<Bound<'_, PyAny>>,
         #[pyo3(from_py_with = crate::convert::int_arg)] samples: i64,
+        rtol: f64,
+        #[pyo3(from_py_with = crate::convert::int_arg)] max_corrections: i64,
     ) -> PyResult<crate::check::PyRomCheck> {
-        crate::check::check(py, &self.inner, model, u, state, executor, samples)
+        let opts = rom_core::analysis::rom_check::CheckOptions {
+            samples: crate::convert::size(samples),
+            rtol,
+            max_corrections: crate::convert::size(max_corrections),
+            ..Default::default()
+        };
+        crate::check::check(py, &self.inner, model, u, state, executor, opts)
     }
 
     /// Modal amplitudes z = Ψᴴw of a full-order state, shape (m,).

@@ -150,7 +150,7 @@ pub fn periodic_amplitudes(samples: &[f64], len: usize, period: f64) -> Vec<f64>
 }
 
 /// The Fourier differentiation matrix of period 2π on N (even) points, row-major.
-fn differentiation(big_n: usize) -> Vec<f64> {
+pub(crate) fn differentiation(big_n: usize) -> Vec<f64> {
     let h = 2.0 * PI / big_n as f64;
     let mut d = vec![0.0; big_n * big_n];
     for i in 0..big_n {
@@ -166,7 +166,7 @@ fn differentiation(big_n: usize) -> Vec<f64> {
 }
 
 /// Y = D X for point-major samples X (N × n): (D X)_j = Σ_l D_jl X_l.
-fn derivative(d: &[f64], x: &[f64], n: usize) -> Vec<f64> {
+pub(crate) fn derivative(d: &[f64], x: &[f64], n: usize) -> Vec<f64> {
     let big_n = x.len() / n.max(1);
     let mut y = vec![0.0; x.len()];
     for j in 0..big_n {

@@ -1,5 +1,6 @@
 //! How good a reduced model is at one ū: an a-posteriori estimate of the error of its
-//! limit-cycle amplitude from a few full-order residual evaluations along its orbit.
+//! limit-cycle amplitude from a few hundred full-order residual evaluations along its
+//! orbit.
 //!
 //! The reduced model's periodic orbit z(t) (period T, ω = 2π/T) is lifted to
 //! W_r(t) = Φz + Φ̄z̄. Were it an orbit of the full model, the *defect*
@@ -19,37 +20,39 @@
 //! orbit's first-order response to g, with its period free, solves the periodic linear
 //! problem ζ̇ = J(t)ζ + g(t) + (δT/T) f, ζ(T) = ζ(0), f(y₀)·ζ(0) = 0 — by the monodromy
 //! M: (M − I)ζ₀ + δT f(y₀) = −η(T), η the response from η(0) = 0. Then
-//! δW = Φζ + Φ̄ζ̄ + e_⊥ and, with the output y = c·W, the amplitude changes by
-//! δA = (c·δW(t_max) − c·δW(t_min))/2 at the extremes of c·W_r (envelope theorem). The
-//! estimated relative error of the reduced amplitude is (A − (A + δA))/(A + δA).
+//! δW = Φζ + Φ̄ζ̄ + e_⊥, the orbit's samples at the phases jT/N of the corrected period.
 //!
-//! **Cost.** 2N + 1 residual evaluations (N samples per period, two batches, and the
-//! equilibrium check), one factorisation
-//! and solve per harmonic (dense below [`crate::stability::DENSE_MAX_DIM`] states, sparse
-//! LU of ikωI − A or ikωE − Â above), and reduced-model integrations.
+//! **Corrections until the amplitude settles.** One correction is a block Gauss–Seidel
+//! sweep (the slaved modes from the reduced orbit, then the reduced orbit from them) of
+//! the full model's periodic-orbit problem, with the equilibrium's A for the modes left
+//! out and the reduced orbit's monodromy for those kept. It is repeated from the
+//! corrected orbit X (period T*, its rate Ẋ by spectral differentiation, its defect
+//! R(X) − Ẋ): a chord iteration towards the full model's own orbit. The defect's decrease
+//! q from one correction to the next (of its part a correction acts on: the in-span part
+//! and the harmonics up to [`CheckOptions::harmonics`] of the rest) estimates the
+//! iteration's contraction, and so the remaining change of each judged amplitude,
+//! q/(1 − q)·|A_s − A_{s−1}|; the corrections stop when that is below
+//! [`CheckOptions::rtol`]·|A − A_s| + [`AMPLITUDE_ATOL`]·A_s, or when the defect is below
+//! [`DEFECT_FLOOR`]. The estimate is then the corrected orbit's own: the error of the
+//! reduced amplitude (A − A*)/A*, A* the half peak-to-peak of the output c·X (its
+//! trigonometric interpolant, the extremes refined by parabolas), and of the period
+//! (T − T*)/T*.
 //!
-//! **What it neglects.** The slaved response uses A at the equilibrium rather than the
-//! Jacobian J(t) along the orbit, and the correction is one block Gauss–Seidel sweep (the
-//! slaved modes from the reduced orbit, then the reduced orbit from them), not a Newton
-//! step of the coupled problem. Both are higher order near the Hopf point, where the
-//! estimate is within a few per cent of the true error (the supercritical aerofoil, up to
-//! 1.2 U_F). On orbits of large amplitude with strongly varying stiffness (the
-//! subcritical aerofoil's upper branch, whose pitch stiffness varies tenfold over a cycle)
-//! it can be several times too small; there the reduced orbit is far from the true one
-//! (its frequency 6–26 % off, states off by 26–200 % of their amplitude), and no
-//! first-order estimate from it holds: a full Newton step of the full-order orbit problem
-//! from it, by Fourier collocation with J(t), was 2–10 times too large in trials. The
-//! check therefore measures its correction's own second-order part, the amplitude of
-//! y + δy itself against A + δA: where that part exceeds both |δA| and
-//! [`SECOND_ORDER_FLOOR`]·A, the estimate is refused as out of its validity
-//! ([`Error::NotFound`]), as it is where A + δA ≤ 0. On the subcritical aerofoil this
-//! refuses six of the seven estimates of the pitch that are 3–8 times off, and none of
-//! the pitch on the supercritical one. (Neither the fixed-point iteration of the slaved response with J(t), nor a GMRES solve of the coupled Newton step preconditioned by
-//! these two solves, improved on the sweep in trials on the aerofoil: the first diverges,
-//! the second was further off for the supercritical cases. Nor did an Anderson-accelerated
-//! iteration of e_⊥ = (d/dt − A)⁻¹[(I − P)R(W_r + e_⊥) − Ae_⊥] with the reduced orbit held
-//! fixed: for the critical pair alone it does not converge in 10 sweeps, and its estimates
-//! are worse on both aerofoils, of the wrong sign from 1.1 U_F.)
+//! **Where it refuses.** Where a correction does not reduce the defect, or the amplitude
+//! is still moving after [`CheckOptions::max_corrections`], the reduced orbit is too far
+//! from the full one for this iteration ([`Error::NotFound`], "does not settle"): a single
+//! first-order correction there can be several times off or of the wrong sign (on the
+//! subcritical aerofoil's upper branch, with pitch stiffness varying tenfold over a
+//! cycle, the reduced orbits are 6–26 % off in frequency; on the supercritical aerofoil at
+//! 1.2 U_F with the critical pair alone, one correction gave the plunge's error as −15 %
+//! where it is +3.4 %). [`crate::analysis::harmonic_balance`] then finds the full model's
+//! orbit by Newton–Krylov.
+//!
+//! **Cost.** (2s + 1)N + 1 residual evaluations for s corrections (N samples per period:
+//! R(W_r), then two batches per correction, and the equilibrium check), one factorisation
+//! per harmonic kept for all corrections (dense below [`crate::stability::DENSE_MAX_DIM`]
+//! states, sparse LU of ikωI − A or ikωE − Â above), and two reduced-model integrations
+//! per correction. On the aerofoil and the Goland wing's table (BENCHMARKS) s = 1–9.
 //!
 //! ```
 //! use rom_core::prelude::*;
@@ -63,11 +66,12 @@
 //! let ctl = Default::default(); // no progress, no cancellation
 //! let c = rom_check::check(&rom, &af, 1.05 * uf, Some("alpha"), &opts, &mut eval, &ctl)?;
 //! // The true error of this ROM's pitch amplitude is −1.16 % (the full model's orbit).
-//! assert!((c.amplitude_error + 0.0111).abs() < 5e-4);
-//! assert_eq!(c.evaluations, 2 * opts.samples + 1);
+//! assert!((c.amplitude_error + 0.0116).abs() < 2e-4);
+//! assert_eq!(c.evaluations, (2 * c.corrections + 1) * opts.samples + 1);
 //! # Ok::<(), rom_core::Error>(())
 //! ```
 
+use crate::analysis::harmonic_balance::periodic_amplitudes;
 use crate::analysis::lco::{self, AmplitudeOptions, Status};
 use crate::analysis::orbit::{self, norm, Family, Member, OrbitOptions, RomFamily};
 use crate::error::{Error, Result};
@@ -81,9 +85,14 @@ use std::sync::atomic::AtomicBool;
 
 const ZERO: C64 = C64::new(0.0, 0.0);
 
-/// The check refuses to estimate where the second-order part of its correction, the
-/// amplitude of y + δy less A + δA, exceeds both |δA| and this fraction of A.
-pub const SECOND_ORDER_FLOOR: f64 = 1e-3;
+/// The relative defect (RMS of R(X) − Ẋ over that of Ẇ_r) at which an orbit needs no
+/// correction: above the round-off of the rate by spectral differentiation on N ≥ 16
+/// samples of a smooth orbit.
+pub const DEFECT_FLOOR: f64 = 1e-7;
+
+/// The absolute part of the corrections' stopping test, relative to the amplitude: below
+/// the round-off of the sampled orbit's amplitude, above that of its band-limited defect.
+pub const AMPLITUDE_ATOL: f64 = 1e-6;
 
 /// Settings of [`check`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -97,6 +106,11 @@ pub struct CheckOptions {
     pub max_periods: usize,
     /// The periodic-orbit iteration and the integrations.
     pub orbit: OrbitOptions,
+    /// The most corrections of the orbit (2N evaluations each).
+    pub max_corrections: usize,
+    /// The relative accuracy asked of the estimated error: the corrections stop once the
+    /// judged amplitude's remaining change is below `rtol`·|A − A*| + [`AMPLITUDE_ATOL`]·A*.
+    pub rtol: f64,
 }
 
 impl Default for CheckOptions {
@@ -106,6 +120,8 @@ impl Default for CheckOptions {
             harmonics: 7,
             max_periods: 20_000,
             orbit: OrbitOptions::default(),
+            max_corrections: 16,
+            rtol: 0.01,
         }
     }
 }
@@ -118,6 +134,15 @@ pub const MAX_SAMPLES: usize = 4096;
 impl CheckOptions {
     /// `Ok` for samples in 16..=[`MAX_SAMPLES`], else an error naming `samples`.
     pub fn validate(&self) -> Result<()> {
+        if !(self.rtol > 0.0 && self.rtol < 1.0) {
+            return Err(Error::invalid(
+                "rtol",
+                format!("must be in (0, 1), got {}", self.rtol),
+            ));
+        }
+        if self.max_corrections == 0 {
+            return Err(Error::invalid("max_corrections", "must be at least 1"));
+        }
         if !(16..=MAX_SAMPLES).contains(&self.samples) {
             return Err(Error::invalid(
                 "samples",
@@ -137,13 +162,13 @@ pub struct RomCheck {
     pub state: String,
     /// The reduced model's limit-cycle amplitude of `state` (half peak-to-peak).
     pub amplitude: f64,
-    /// The first-order corrected amplitude A + δA.
+    /// The corrected orbit's amplitude A*.
     pub corrected_amplitude: f64,
-    /// The estimated relative error of `amplitude`, (A − (A + δA))/(A + δA).
+    /// The estimated relative error of `amplitude`, (A − A*)/A*.
     pub amplitude_error: f64,
     /// The reduced orbit's period T.
     pub period: f64,
-    /// The estimated relative error of the period, −δT/(T + δT).
+    /// The estimated relative error of the period, (T − T*)/T*.
     pub period_error: f64,
     /// RMS over the period of ‖d‖ relative to the RMS of ‖Ẇ_r‖.
     pub defect: f64,
@@ -151,6 +176,10 @@ pub struct RomCheck {
     pub defect_inside: f64,
     /// The same of the part outside, (I − P) d.
     pub defect_outside: f64,
+    /// The same of the corrected orbit's defect R(X) − Ẋ.
+    pub corrected_defect: f64,
+    /// Corrections made.
+    pub corrections: usize,
     /// Full-order residual evaluations spent (the batches along the orbit, and those of
     /// the linear part when it is differenced).
     pub evaluations: usize,
@@ -492,8 +521,8 @@ impl OdeSystem for Forced<'_> {
 /// amplitude).
 /// The full-order residuals along the orbit are evaluated by `eval` (batches of
 /// [`CheckOptions::samples`] points), so that they can run wherever the caller likes.
-/// [`Error::NotFound`] where the corrected amplitude A + δA is not positive: the reduced
-/// model is then too far from the full one for a first-order estimate.
+/// [`Error::NotFound`] where the corrections do not settle: the reduced model is then too
+/// far from the full one for this estimate.
 pub fn check<M: Residual + ?Sized>(
     rom: &Rom,
     model: &M,
@@ -553,8 +582,6 @@ struct Samples<'a> {
     t: Vec<f64>,
     /// The reduced model's rates f(y_j).
     fs: Vec<Vec<f64>>,
-    /// ż_j, the modal rates.
-    zdot: Vec<Vec<C64>>,
     /// W_r = Φz and Ẇ_r = Φż on the samples.
     w: Vec<f64>,
     wdot: Vec<f64>,
@@ -581,7 +608,7 @@ impl<'a> Samples<'a> {
             .solve()?;
         let mut w = crate::error::try_zeros(big_n * n, "the orbit samples")?;
         let mut wdot = crate::error::try_zeros(big_n * n, "the orbit samples")?;
-        let (mut fs, mut zdot) = (Vec::with_capacity(big_n), Vec::with_capacity(big_n));
+        let mut fs = Vec::with_capacity(big_n);
         for (j, &tj) in t.iter().enumerate() {
             let y = tr.state(j)?.to_vec();
             let mut f = vec![0.0; d];
@@ -590,7 +617,6 @@ impl<'a> Samples<'a> {
             lift(rom, &z, &mut w[j * n..(j + 1) * n]);
             lift(rom, &zd, &mut wdot[j * n..(j + 1) * n]);
             fs.push(f);
-            zdot.push(zd);
         }
         Ok(Samples {
             rom,
@@ -599,7 +625,6 @@ impl<'a> Samples<'a> {
             period,
             t,
             fs,
-            zdot,
             w,
             wdot,
         })
@@ -649,19 +674,15 @@ impl<'a> Samples<'a> {
         out
     }
 
-    /// The part outside the modal span of the defect d = R(W_r) − Ẇ_r (`r` the residuals
-    /// on the samples), with the relative sizes ‖d‖, ‖d_∥‖, ‖d_⊥‖ over ‖Ẇ_r‖.
-    fn split_defect(&self, r: &[f64]) -> Result<(Vec<f64>, [f64; 3])> {
+    /// The part outside the modal span of the defect d = R(X) − Ẋ (`r` the residuals on
+    /// the samples, `rate` Ẋ), with the relative sizes ‖d‖, ‖d_∥‖, ‖d_⊥‖ over ‖Ẇ_r‖.
+    fn split_defect(&self, r: &[f64], rate: &[f64]) -> Result<(Vec<f64>, [f64; 3])> {
         let n = self.rom.n();
         let mut outside = crate::error::try_zeros(self.len() * n, "the defect")?;
         let (mut sq_d, mut sq_in, mut sq_out, mut sq_rate) = (0.0, 0.0, 0.0, 0.0);
         for j in 0..self.len() {
             let span = j * n..(j + 1) * n;
-            let dj: Vec<f64> = r[span.clone()]
-                .iter()
-                .zip(&self.wdot[span.clone()])
-                .map(|(a, b)| a - b)
-                .collect();
+            let dj = sub(&r[span.clone()], &rate[span.clone()]);
             let dc: Vec<C64> = dj.iter().map(|&x| C64::new(x, 0.0)).collect();
             let mut inside = vec![0.0; n];
             self.lift(&self.project(&dc), &mut inside);
@@ -675,6 +696,37 @@ impl<'a> Samples<'a> {
         }
         let rel = |x: f64| (x / sq_rate.max(f64::MIN_POSITIVE)).sqrt();
         Ok((outside, [rel(sq_d), rel(sq_in), rel(sq_out)]))
+    }
+
+    /// Half the peak-to-peak of each output over the orbit X of period `period` sampled
+    /// at the reduced orbit's phases ([`periodic_amplitudes`]).
+    fn amplitudes(&self, outputs: &[Output], x: &[f64], period: f64) -> Vec<f64> {
+        let n = self.rom.n();
+        let y: Vec<f64> = x
+            .chunks_exact(n)
+            .flat_map(|s| outputs.iter().map(move |o| o.eval(s)))
+            .collect();
+        periodic_amplitudes(&y, outputs.len(), period)
+    }
+
+    /// The part of the defect R(X) − Ẋ that a correction acts on, relative as in
+    /// [`Samples::split_defect`]: its part in the modes' span, and of the rest the
+    /// harmonics up to `top`, those the slaved response is solved for (Parseval:
+    /// Σ_j |x_j|² = N(|ĉ₀|² + 2Σ_k |ĉ_k|²) for the band-limited part).
+    fn correctable(&self, r: &[f64], rate: &[f64], top: usize) -> Result<f64> {
+        let (outside, [_, inside, _]) = self.split_defect(r, rate)?;
+        let spectrum = Fourier::new(&outside, self.rom.n(), self.period, top);
+        let band: f64 = spectrum
+            .coef
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                let w = if k == 0 { 1.0 } else { 2.0 };
+                w * c.iter().map(|x| x.norm_sqr()).sum::<f64>()
+            })
+            .sum();
+        let sq_rate: f64 = self.wdot.iter().map(|v| v * v).sum();
+        Ok((inside * inside + self.len() as f64 * band / sq_rate.max(f64::MIN_POSITIVE)).sqrt())
     }
 
     /// The band-limited periodic solution x of ẋ − Ax = v (harmonics up to `top`, the
@@ -781,7 +833,8 @@ impl<'a> Samples<'a> {
     }
 }
 
-/// [`check`], also returning the slaved response's harmonics and the judged output.
+/// [`check`], also returning the first correction's slaved response by harmonic and the
+/// judged output.
 fn check_detailed<M: Residual + ?Sized>(
     rom: &Rom,
     model: &M,
@@ -805,130 +858,139 @@ fn check_detailed<M: Residual + ?Sized>(
     let family = RomFamily::new(rom);
     let sys = family.system(u)?;
     let samples = Samples::new(rom, &family, &*sys, &orbit, big_n, opts, cancel)?;
-    let (w, period) = (&samples.w, samples.period);
-    // The defect d = R(W_r) − Ẇ_r and its split.
+    let period = samples.period;
     let thetas = vec![Theta::at(u); big_n];
-    let mut r = crate::error::try_zeros(big_n * n, "the defect")?;
-    eval(w, &thetas, &mut r)?;
-    crate::model::check_residual_finite(&r, n, 0)?;
-    let (outside, [defect, defect_inside, defect_outside]) = samples.split_defect(&r)?;
-    // The slaved response e_⊥ of ė − Ae = d_⊥, then the reduced orbit's response to the
-    // feedback g = Ψᴴ R(W_r + e_⊥) − ż (which also carries the in-span defect).
-    let counted = Counted {
-        model,
-        count: 0.into(),
+    let mut evaluations = 0;
+    let mut residuals = |x: &[f64]| -> Result<Vec<f64>> {
+        let mut r = crate::error::try_zeros(big_n * n, "the residuals along the orbit")?;
+        eval(x, &thetas, &mut r)?;
+        crate::model::check_residual_finite(&r, n, evaluations)?;
+        evaluations += big_n;
+        Ok(r)
     };
+    // The first iterate is the lifted reduced orbit W_r with its exact rate Ẇ_r = Φż.
+    let mut it = Iterate {
+        r: residuals(&samples.w)?,
+        x: samples.w.clone(),
+        rate: samples.wdot.clone(),
+        period,
+    };
+    let (_, [defect, defect_inside, defect_outside]) = samples.split_defect(&it.r, &it.rate)?;
+    // The judged outputs: the one named, else every output of the model (the one with the
+    // largest estimated error is reported), else its state of largest amplitude.
+    let outputs = match state {
+        None if !rom.outputs.is_empty() => rom.outputs.clone(),
+        _ => vec![judged_output(rom, state, &samples.w)?],
+    };
+    let reduced = samples.amplitudes(&outputs, &samples.w, period);
+    let counted = Counted::new(model);
     let mut resolvent = Resolvent::new(&counted, u)?;
     let top = opts.harmonics.min(big_n / 2 - 1);
-    let (e, harmonics) = samples.slaved(&mut resolvent, &outside, top)?;
-    let shifted: Vec<f64> = w.iter().zip(&e).map(|(a, b)| a + b).collect();
-    let mut r2 = crate::error::try_zeros(big_n * n, "the feedback")?;
-    eval(&shifted, &thetas, &mut r2)?;
-    crate::model::check_residual_finite(&r2, n, big_n)?;
-    let g: Vec<f64> = samples
-        .modal(&r2)
-        .iter()
-        .zip((0..big_n).flat_map(|j| family.active_state(&samples.zdot[j])))
-        .map(|(a, b)| a - b)
-        .collect();
-    let (zeta, dt) = samples.reduced_response(&orbit, &g, opts, cancel)?;
-    // δW on the samples and the amplitude of the judged output: the one named, else the
-    // model's output with the largest estimated error, else its state of largest amplitude.
-    let dwz = samples.lifted(&zeta);
-    let dw: Vec<f64> = dwz.iter().zip(&e).map(|(a, b)| a + b).collect();
-    let judge = |output: &Output| -> (f64, f64, f64) {
-        let (y, dy): (Vec<f64>, Vec<f64>) = (0..big_n)
-            .map(|j| {
-                let span = j * n..(j + 1) * n;
-                (output.eval(&w[span.clone()]), output.eval(&dw[span]))
-            })
-            .unzip();
-        amplitude_change(&y, &dy, period)
-    };
-    let relative = |(a, d, _): (f64, f64, f64)| (d / (a + d)).abs();
-    let output = match state {
-        None if !rom.outputs.is_empty() => rom
-            .outputs
-            .iter()
-            .max_by(|a, b| relative(judge(a)).total_cmp(&relative(judge(b))))
-            .cloned()
-            .unwrap_or_else(|| unreachable!("the outputs are not empty")),
-        _ => judged_output(rom, state, w)?,
-    };
-    let (amplitude, delta, direct) = judge(&output);
-    let corrected = amplitude + delta;
-    if !(corrected > 0.0) {
-        // An amplitude is positive: a first-order correction that takes it to zero or
-        // below is far outside its validity, and its "error" would be meaningless.
-        return Err(Error::NotFound(format!(
-            "the reduced model is too far from the full one at u = {u} for a first-order \
-             estimate: the correction {delta:.4e} of the amplitude {amplitude:.4e} of `{}` \
-             leaves none (its error is of the order of 100 % or more; add modes)",
-            output.name
-        )));
+    let diff = crate::analysis::harmonic_balance::differentiation(big_n);
+    // The judged amplitudes and the correctable defect of the current iterate.
+    let (mut amplitudes, mut residual) =
+        (reduced.clone(), samples.correctable(&it.r, &it.rate, top)?);
+    let mut first = None;
+    let mut corrections = 0;
+    // Corrections until the amplitudes settle: the defect's decrease q estimates the
+    // iteration's contraction, and so the amplitudes' remaining change q/(1 − q)·|A_s −
+    // A_{s−1}|; an orbit whose defect is at the floor needs none.
+    while residual > DEFECT_FLOOR {
+        if corrections == opts.max_corrections {
+            return Err(unsettled(
+                u,
+                defect,
+                format!("is still moving after {corrections} corrections"),
+            ));
+        }
+        Control::cancelled_by(cancel).check()?;
+        corrections += 1;
+        // One correction: the slaved response e_⊥ of ė − Ae = d_⊥, then the reduced
+        // orbit's response ζ to the feedback g = Ψᴴ(R(X + e_⊥) − Ẋ); X += Φζ + Φ̄ζ̄ + e_⊥.
+        let (outside, _) = samples.split_defect(&it.r, &it.rate)?;
+        let (e, harmonics) = samples.slaved(&mut resolvent, &outside, top)?;
+        first.get_or_insert(harmonics);
+        let shifted: Vec<f64> = it.x.iter().zip(&e).map(|(a, b)| a + b).collect();
+        let fed_back = residuals(&shifted)?;
+        let g = samples.modal(&sub(&fed_back, &it.rate));
+        let (zeta, dt) = samples.reduced_response(&orbit, &g, opts, cancel)?;
+        let step = samples.lifted(&zeta);
+        it.x.iter_mut()
+            .zip(step.iter().zip(&e))
+            .for_each(|(x, (a, b))| *x += a + b);
+        it.period += dt;
+        it.rate = crate::analysis::harmonic_balance::derivative(&diff, &it.x, n);
+        it.rate.iter_mut().for_each(|v| *v *= 2.0 * PI / it.period);
+        it.r = residuals(&it.x)?;
+        let now = samples.correctable(&it.r, &it.rate, top)?;
+        let next = samples.amplitudes(&outputs, &it.x, it.period);
+        let q = now / residual;
+        if next.iter().any(|a| !(*a > 0.0)) {
+            return Err(unsettled(
+                u,
+                defect,
+                format!("falls to the equilibrium at correction {corrections}"),
+            ));
+        }
+        if !(q < 1.0) {
+            return Err(unsettled(
+                u,
+                defect,
+                format!("does not settle: correction {corrections} took its defect from {residual:.3e} to {now:.3e}"),
+            ));
+        }
+        let settled = (0..outputs.len()).all(|i| {
+            let remaining = (next[i] - amplitudes[i]).abs() * q / (1.0 - q);
+            remaining <= opts.rtol * (reduced[i] - next[i]).abs() + AMPLITUDE_ATOL * next[i]
+        });
+        (amplitudes, residual) = (next, now);
+        if settled {
+            break;
+        }
     }
-    // The correction's own second-order part: the amplitude of y + δy against A + δA.
-    let second = (direct - amplitude - delta).abs();
-    if second > delta.abs().max(SECOND_ORDER_FLOOR * amplitude) {
-        return Err(Error::NotFound(format!(
-            "the reduced model is too far from the full one at u = {u} for a first-order \
-             estimate: the correction changes the amplitude {amplitude:.4e} of `{}` by \
-             {delta:.4e} to first order but by {:.4e} in full, so its error may be well \
-             beyond the estimate (add modes)",
-            output.name,
-            direct - amplitude
-        )));
-    }
+    let error = |i: usize| (reduced[i] - amplitudes[i]) / amplitudes[i];
+    let i = (0..outputs.len())
+        .max_by(|&a, &b| error(a).abs().total_cmp(&error(b).abs()))
+        .unwrap_or(0);
     let report = RomCheck {
         u,
-        state: output.name.clone(),
-        amplitude,
-        corrected_amplitude: corrected,
-        amplitude_error: -delta / corrected,
+        state: outputs[i].name.clone(),
+        amplitude: reduced[i],
+        corrected_amplitude: amplitudes[i],
+        amplitude_error: error(i),
         period,
-        period_error: -dt / (period + dt),
+        period_error: (period - it.period) / it.period,
         defect,
         defect_inside,
         defect_outside,
-        evaluations: 2 * big_n + counted.count.into_inner(),
+        corrected_defect: samples.split_defect(&it.r, &it.rate)?.1[0],
+        corrections,
+        evaluations: evaluations + counted.evaluations(),
     };
-    Ok((report, (harmonics, output)))
+    Ok((report, (first.unwrap_or_default(), outputs[i].clone())))
 }
 
-/// Half the peak-to-peak A of the periodic samples `y`, its first-order change δA by the
-/// perturbation `dy` (read off their trigonometric interpolants at the extremes of y,
-/// located on a grid 16 times finer), and the amplitude of y + dy itself on that grid.
-fn amplitude_change(y: &[f64], dy: &[f64], period: f64) -> (f64, f64, f64) {
-    let top = y.len() / 2 - 1;
-    let (fy, fd) = (
-        Fourier::new(y, 1, period, top),
-        Fourier::new(dy, 1, period, top),
-    );
-    let fine = 16 * y.len();
-    let (mut hi, mut lo) = ((f64::NEG_INFINITY, 0.0), (f64::INFINITY, 0.0));
-    let (mut hi_sum, mut lo_sum) = (f64::NEG_INFINITY, f64::INFINITY);
-    let (mut v, mut d) = ([0.0], [0.0]);
-    for k in 0..fine {
-        let tk = period * k as f64 / fine as f64;
-        fy.at(tk, &mut v);
-        fd.at(tk, &mut d);
-        if v[0] > hi.0 {
-            hi = (v[0], tk);
-        }
-        if v[0] < lo.0 {
-            lo = (v[0], tk);
-        }
-        hi_sum = hi_sum.max(v[0] + d[0]);
-        lo_sum = lo_sum.min(v[0] + d[0]);
-    }
-    let (mut a, mut b) = ([0.0], [0.0]);
-    fd.at(hi.1, &mut a);
-    fd.at(lo.1, &mut b);
-    (
-        0.5 * (hi.0 - lo.0),
-        0.5 * (a[0] - b[0]),
-        0.5 * (hi_sum - lo_sum),
-    )
+/// The refusal of an estimate whose corrections do not settle (`why`).
+fn unsettled(u: f64, defect: f64, why: String) -> Error {
+    Error::NotFound(format!(
+        "the reduced model is too far from the full one at u = {u} for an estimate: its \
+         orbit, corrected towards the full model's (defect {defect:.3e} of the reduced \
+         orbit), {why}; its error may be well beyond any estimate from it (add modes)"
+    ))
+}
+
+/// An iterate of the corrected orbit: samples X at the reduced orbit's phases jT/N
+/// (point-major N × n), its period, its rate Ẋ and the residuals R(X).
+struct Iterate {
+    x: Vec<f64>,
+    period: f64,
+    rate: Vec<f64>,
+    r: Vec<f64>,
+}
+
+/// a − b.
+fn sub(a: &[f64], b: &[f64]) -> Vec<f64> {
+    a.iter().zip(b).map(|(x, y)| x - y).collect()
 }
 
 /// Settings of [`rank_modes`] and [`choose_modes`].

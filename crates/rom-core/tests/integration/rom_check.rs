@@ -45,10 +45,10 @@ fn full_order_amplitude(model: &Aerofoil, rom: &Rom, u: f64, i: usize) -> (f64, 
 }
 
 /// Expected: the true relative error of the reduced amplitude of α, from the full-order
-/// limit cycle (Newton shooting on the full model); the check's estimate must have its sign
-/// and lie within 25 % of it, and rank the ROMs as their true errors do. Supercritical
-/// aerofoil (β₃ = 3) at 1.05 U_F: the critical mode alone is 1.2 % low, the paper's three
-/// modes 0.1 % high.
+/// limit cycle (Newton shooting on the full model); the check's corrections stop when the
+/// amplitude has settled to 1 % of its error, so its estimate must lie within 3 % of it,
+/// and rank the ROMs as their true errors do. Supercritical aerofoil (β₃ = 3) at 1.05 U_F:
+/// the critical mode alone is 1.2 % low, the paper's three modes 0.1 % high.
 #[test]
 fn the_estimated_amplitude_error_matches_the_full_order_one() {
     let ctl = Control::default();
@@ -86,9 +86,12 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
             "{} modes: true error {true_error:+.3e}, estimated {:+.3e}, defect {:.2e} (inside {:.2e}), {} evaluations",
             rom.m(), c.amplitude_error, c.defect, c.defect_inside, c.evaluations
         );
-        assert!((c.amplitude_error / true_error - 1.0).abs() < 0.25);
-        assert_eq!(c.evaluations, 2 * CheckOptions::default().samples + 1);
-        assert!(c.defect > c.defect_inside);
+        assert!((c.amplitude_error / true_error - 1.0).abs() < 0.03);
+        // R(W_r), two batches per correction, and R(0) for the equilibrium check.
+        let samples = CheckOptions::default().samples;
+        assert!(c.corrections >= 1);
+        assert_eq!(c.evaluations, (2 * c.corrections + 1) * samples + 1);
+        assert!(c.defect > c.defect_inside && c.defect > c.corrected_defect);
         found.push((true_error.abs(), c.amplitude_error.abs()));
     }
     assert!(found[1].0 < found[0].0 && found[1].1 < found[0].1);
@@ -96,7 +99,7 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
 
 /// Expected: a reduced model on every mode of the aerofoil is the full model in other
 /// coordinates (its polynomial is exact at K = 5, p = 3 in ū about the build point itself),
-/// so its defect is round-off and its estimated error negligible.
+/// so its defect is round-off, it needs no correction and its estimated error is zero.
 #[test]
 fn a_reduced_model_on_every_mode_checks_as_exact() {
     let ctl = Control::default();
@@ -123,7 +126,8 @@ fn a_reduced_model_on_every_mode_checks_as_exact() {
     )
     .unwrap();
     assert!(c.defect < 1e-8, "{c:?}");
-    assert!(c.amplitude_error.abs() < 1e-8, "{c:?}");
+    assert_eq!(c.corrections, 0);
+    assert_eq!(c.amplitude_error, 0.0);
 }
 
 /// Expected: errors name what is wrong: a model of another size, and a speed at which the
@@ -153,29 +157,31 @@ fn check_errors_name_the_problem() {
 /// the pitch (its true amplitude error at 1.05 U_F is 0.1 % against 1.2 % for the
 /// critical mode alone, from the test above), and the greedy choice of two modes picks
 /// it. Judged by the default, the state of largest amplitude (the lag state w1), that
-/// set's check is refused: its correction changes w1's amplitude by −1.24e-2 to first
-/// order but by +7.9e-2 in full (the ROM's true w1 error there is −1.39 %, from both
-/// models' continued branches; the first-order estimate said +0.23 %).
+/// set's estimate is its true w1 error (−1.39 %, against the full model's orbit by
+/// Newton shooting; a single first-order correction had said +0.23 %) to 3 %.
 #[test]
 fn mode_ranking_picks_the_second_structural_mode() {
     let ctl = Control::default();
     let af = aerofoil(3.0, 0.0);
     let uf = eigen::dense_flutter(&af, 1.0, 20.0).unwrap().u;
     let by_default = rom_check::RankOptions::default();
-    let ranked = rom_check::rank_modes(&af, uf, &[], &[1.05 * uf], &by_default, &ctl).unwrap();
+    let u = 1.05 * uf;
+    let ranked = rom_check::rank_modes(&af, uf, &[], &[u], &by_default, &ctl).unwrap();
     let second = rom_core::num_complex::Complex64::new(-0.0438, 0.0759);
-    let refused = ranked
+    let paper = ranked
         .iter()
         .find(|r| r.eigenvalues.iter().any(|l| (l - second).norm() < 1e-3))
         .unwrap();
-    assert!(
-        refused
-            .failure
-            .as_deref()
-            .is_some_and(|f| f.contains("in full")),
-        "{:?}",
-        refused.failure
-    );
+    assert!(paper.failure.is_none(), "{:?}", paper.failure);
+    let c = &paper.checks[0];
+    let selectors = [ModeSelector::Critical, ModeSelector::Near(second)];
+    let rom = Rom::build(&af, uf, &selectors, RomOptions::default()).unwrap();
+    let w1 = rom.state_names.iter().position(|s| s == "w1").unwrap();
+    let (truth, how) = full_order_amplitude(&af, &rom, u, w1);
+    assert_eq!((c.state.as_str(), how), ("w1", "orbit"));
+    let true_error = (c.amplitude - truth) / truth;
+    assert!((-0.015..-0.013).contains(&true_error), "{true_error}");
+    assert!((c.amplitude_error / true_error - 1.0).abs() < 0.03, "{c:?}");
     let opts = rom_check::RankOptions {
         state: Some("alpha".into()),
         ..Default::default()
