@@ -67,12 +67,12 @@ def aerofoil_rows():
                 try:
                     c = rom.check(af, u, state=state)
                 except (RuntimeError, ValueError) as e:
-                    # The ROM's own cycle, settled from a small disturbance, where it has one.
-                    try:
+                    # The ROM's own cycle, settled from a small disturbance, where it has one
+                    # (the check found it and refused its estimate).
+                    true_err = None
+                    if "does not settle" in str(e) or "still moving" in str(e):
                         b = lcorom.stable_branch(rom, [u], alpha0=0.01, t_end=20000.0)
                         true_err = b.amplitude(state)[0] / truth - 1.0
-                    except (RuntimeError, ValueError):
-                        true_err = None
                     rows.append((f"aerofoil {label}", name, ratio, state, true_err, None,
                                  str(e)[:60], 0, 0.0))
                     continue

@@ -81,8 +81,9 @@ def test_the_mode_ranking_estimates_the_full_models_limit_cycle():
         branch = lcorom.continue_orbits(rom, uf, u, state="beta", progress=False)
         true = branch.amplitude("beta")[-1] / full.amplitude("beta")[-1] - 1.0
         trues.append(true)
-        # Same sign, within 20 % of the true error (errors of 2–3 % here).
-        assert 0.8 < r.amplitude_error / true < 1.2, (r.modes, r.amplitude_error, true)
+        # Within 5 % of the true error (errors of 2–3 % here; the corrections stop when
+        # the amplitude has settled to 1 % of its error).
+        assert 0.95 < r.amplitude_error / true < 1.05, (r.modes, r.amplitude_error, true)
     # The set ranked first is at least as good as the critical pair alone.
     alone = next(i for i, r in enumerate(ranked) if len(r.modes) == 1)
     assert alone < 3 and abs(trues[0]) <= abs(trues[alone])

@@ -528,3 +528,24 @@ def test_harmonic_balance_gives_the_full_models_cycle_from_a_roms():
             lcorom.harmonic_balance(af, u, rom, samples=samples)
     with pytest.raises(ValueError, match="start: is constant"):
         lcorom.harmonic_balance(af, u, np.zeros((64, af.n)), period=hb["period"])
+
+
+def test_candidate_modes_come_from_the_checks_that_pass():
+    # The root-spring Goland wing (N = 10, cubic root spring): at 1.1 U_F the critical
+    # pair alone is too far from the full model for its check (the corrections do not
+    # settle), at 1.02 U_F it is checked. The candidate modes then come from that check's
+    # slaved response (modes near the harmonics 3ω, 5ω, 9ω the cubic spring drives), not
+    # from the least damped ones (lag modes near −4, which change nothing), so the best
+    # two-mode set has the mode nearest 3ω ≈ 170 rad/s (193.6i; BENCHMARKS, "Mode choice
+    # by evidence": −5.1 % true tip-twist error at 1.1 U_F, the only two-mode set checked
+    # there).
+    w = lcorom.Wing(n_elements=10, beta3=100.0, root_stiffness=3e5, damping_stiffness=1e-4)
+    f = lcorom.Wing(n_elements=10, root_stiffness=3e5, damping_stiffness=1e-4).flutter(40.0, 200.0)
+    ranked = lcorom.rank_modes(w, f.u, u=[1.02 * f.u, 1.1 * f.u], candidates=4,
+                               state="tip_twist")
+    alone = next(r for r in ranked if len(r.modes) == 1)
+    assert "does not settle" in alone.failure or "still moving" in alone.failure
+    best = ranked[0]
+    assert best.failure is None and len(best.modes) == 2
+    assert abs(best.modes[1].imag - 193.6) < 1.0
+    assert -0.06 < best.amplitude_error < -0.045

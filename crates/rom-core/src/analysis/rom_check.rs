@@ -1224,10 +1224,12 @@ fn trial<M: Residual + ?Sized>(
             }
             Err(e) if e.aborts() => return Err(e),
             Err(e) => {
+                // The checks that passed still say which modes the slaved response is in.
+                let why = format!("at u = {u}: {e}");
                 return Ok((
-                    failed(eigenvalues, checks, format!("at u = {u}: {e}")),
-                    None,
-                ))
+                    failed(eigenvalues, checks, why),
+                    evidence.map(|slaved| (rom, slaved)),
+                ));
             }
         }
     }
@@ -1300,10 +1302,10 @@ pub fn rank_modes<M: Residual + ?Sized>(
             .filter(|c| (**c - critical).norm() > 1e-8 * (1.0 + critical.norm())),
     );
     let method = opts.method.unwrap_or_else(|| trial_method(model, u0));
-    // The evidence for the candidates: the slaved response of the base model's check at
-    // the first ū. Without it (the base set cannot be checked: a linear reduced model
-    // without a limit cycle, say) the candidates are the least damped modes, and the base
-    // set is ranked with its failure.
+    // The evidence for the candidates: the slaved response of the base model's first
+    // check that passed (the base set is ranked with its failure if a later ū refuses).
+    // Without it (no ū can be checked: a linear reduced model without a limit cycle, say)
+    // the candidates are the least damped modes.
     let (first, evidence) = trial(model, u0, base.clone(), us, method, opts, cancel)?;
     let eig = pool(
         model,
