@@ -64,13 +64,19 @@ def wing(n_elements, bdf):
         hb = lcorom.harmonic_balance(w, u, rom)
         cost = time.perf_counter() - t
         a = hb["amplitude"]["tip_twist"]
-        c = rom.check(w, u, state="tip_twist")
+        # The ROM's own amplitude, and the check's estimate where it gives one.
+        rom_amplitude = lcorom.stable_branch(rom, [u], w0=hb["w"][0], t_end=400.0 * hb["period"],
+                                             states=["tip_twist"]).amplitude("tip_twist")[0]
+        try:
+            est = f"{rom.check(w, u, state='tip_twist').amplitude_error:+.3e}"
+        except RuntimeError:
+            est = "refused"
         row = (f"| wing N = {n_elements} (n = {w.n}) | {ratio} | {cost:.2f} | {hb['newton_steps']} | "
-               f"{hb['krylov_iterations']} | {hb['evaluations']} | {(c.amplitude - a) / a:+.3e} | "
-               f"{c.amplitude_error:+.3e}")
+               f"{hb['krylov_iterations']} | {hb['evaluations']} | {rom_amplitude / a - 1.0:+.3e} | "
+               f"{est}")
         if bdf:
             t = time.perf_counter()
-            ref = wing_truth(w, u, c.period)
+            ref = wing_truth(w, u, hb["period"])
             row += f" | {(a - ref) / ref:+.1e} | {time.perf_counter() - t:.1f}"
         print(row + " |", flush=True)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

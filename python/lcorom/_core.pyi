@@ -339,10 +339,11 @@ class Rom:
         max_corrections: int = 16,
     ) -> RomCheck:
         """The estimated error of this ROM's limit-cycle amplitude at ``u``: its orbit
-        (``samples`` times per period, 16..4096) corrected towards the full model's
-        until the amplitude settles to ``rtol`` of its error (2·samples full-order
-        residual evaluations per correction, at most ``max_corrections``).
-        RuntimeError where the corrections do not settle."""
+        (``samples`` times per period, even, 16..4096) corrected towards the full model's
+        until the amplitude settles to ``rtol`` of its error, at least once and at most
+        ``max_corrections`` times ((2·corrections + 1)·samples + 1 full-order residual
+        evaluations, and 2n + 1 for a differenced linear part). RuntimeError where the
+        corrections do not settle; ValueError for a named state that does not oscillate."""
     def project(self, w: ArrayLike) -> ComplexArray: ...
     def reconstruct(self, z: ArrayLike) -> FloatArray: ...
     @property

@@ -242,14 +242,16 @@ def test_the_check_of_a_model_known_by_evaluations_runs_anywhere():
 
     with pytest.raises(Broken):
         rom.check(lcorom.Model.from_function(broken, af.n), 1.05 * uf)
-    with pytest.raises(ValueError, match="samples: must be between 16 and 4096"):
+    with pytest.raises(ValueError, match="samples: must be even and between 16 and 4096"):
         rom.check(m, 1.05 * uf, samples=8)
+    with pytest.raises(ValueError, match="samples: must be even"):
+        rom.check(m, 1.05 * uf, samples=65)  # the spectral rate needs an even N
     with pytest.raises(ValueError, match="state"):
         rom.check(m, 1.05 * uf, state="nope")
     with pytest.raises(ValueError, match="rtol"):
         rom.check(m, 1.05 * uf, rtol=0.0)
-    with pytest.raises(ValueError, match="max_corrections"):
-        rom.check(m, 1.05 * uf, max_corrections=0)
+    with pytest.raises(ValueError, match="max_corrections: must be at least 1, got -1"):
+        rom.check(m, 1.05 * uf, max_corrections=-1)
 
 
 def test_a_check_whose_corrections_do_not_settle_is_refused():
@@ -257,9 +259,9 @@ def test_a_check_whose_corrections_do_not_settle_is_refused():
     # the full one (frequency 6-11 % off; true pitch errors -2.5 % and -3.7 % at 1.01 and
     # 1.05 U_F, BENCHMARKS): corrected towards the full model's orbit, its defect stops
     # falling (a single first-order correction there had given -0.45 % and -1.3 %), and
-    # the check says so instead of answering. The paper's three-mode ROM at 1.01 U_F is
-    # estimated: its true error, +0.20 % against the full model's continued branch (the
-    # cubic through the four nearest orbits of its upper part), to 10 %.
+    # the check says so instead of answering. The paper's three-mode ROM at 1.01 U_F (true
+    # +0.20 %) is refused too: its defect falls from 0.5 to 7e-4 in three corrections, then
+    # grows seventeenfold at the fourth, so the iteration has not shown that it converges.
     af = lcorom.Aerofoil(beta3=-3.0, beta5=20.0)
     uf = af.flutter_speed()
     rom = lcorom.Rom.build(af, uf, ["critical"])
@@ -267,17 +269,11 @@ def test_a_check_whose_corrections_do_not_settle_is_refused():
         with pytest.raises(RuntimeError, match="does not settle|still moving"):
             rom.check(af, ratio * uf, state="alpha")
     three = lcorom.Rom.build(af, uf, ["critical", complex(-0.0438, 0.0759), -0.1393])
-    u = 1.01 * uf
-    c = three.check(af, u, state="alpha")
-    branch = lcorom.continue_orbits(af, 0.5 * uf, 1.03 * uf, state="alpha", ds_max=0.01,
-                                    max_points=1000)
-    us, amp = np.asarray(branch.u), np.asarray(branch.amplitude("alpha"))
-    upper = np.flatnonzero(amp > 0.3)
-    near = upper[np.argsort(np.abs(us[upper] - u))[:4]]
-    truth = np.polyval(np.polyfit(us[near] - u, amp[near], 3), 0.0)
-    true_error = c.amplitude / truth - 1.0
-    assert 1e-3 < true_error < 3e-3
-    assert c.amplitude_error == pytest.approx(true_error, rel=0.1)
+    with pytest.raises(RuntimeError, match=r"correction 4 took its defect from 7\.\d+e-4 to 1\.\d+e-2"):
+        three.check(af, 1.01 * uf, state="alpha")
+    # With the corrections capped where they were still falling, the refusal says so.
+    with pytest.raises(RuntimeError, match="still moving after 3 correction.*max_corrections"):
+        three.check(af, 1.01 * uf, state="alpha", max_corrections=3)
 
 
 def test_modes_chosen_by_evidence_are_the_papers():

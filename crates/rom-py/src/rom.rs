@@ -834,12 +834,13 @@ impl PyRom {
     /// orbit in the full model and the residual evaluations spent. The reduced model's
     /// stable limit cycle at `u` is found by simulation from a small disturbance and Newton
     /// shooting (`ValueError`/`RuntimeError` where it has none), sampled `samples` times
-    /// per period (16 to 4096), and corrected towards the full model's orbit (the defect's
-    /// slaved response in the modes left out, then the reduced orbit's response to its
-    /// feedback) until the judged amplitude has settled to `rtol` of its error, at most
-    /// `max_corrections` times: (2·corrections + 1)·`samples` evaluations in batches of
-    /// `samples`, on `executor` when given, and those of the linear part where it is
-    /// differenced. A `RuntimeError` where the corrections do not settle (a correction
+    /// per period (even, 16 to 4096), and corrected towards the full model's orbit (the
+    /// defect's slaved response in the modes left out, then the reduced orbit's response to
+    /// its feedback) until the judged amplitude has settled to `rtol` of its error, at
+    /// least once and at most `max_corrections` times: (2·corrections + 1)·`samples` + 1
+    /// evaluations in batches of `samples`, on `executor` when given, and those of the
+    /// linear part where it is differenced. A named `state` that does not oscillate on the
+    /// reduced orbit is a `ValueError`; by default outputs that do not are not judged. A `RuntimeError` where the corrections do not settle (a correction
     /// that does not reduce the defect, or still moving at the last), as on orbits far
     /// from the full model's; more modes then give an estimate, and `harmonic_balance` the
     /// full model's orbit.
@@ -856,6 +857,11 @@ impl PyRom {
         rtol: f64,
         #[pyo3(from_py_with = crate::convert::int_arg)] max_corrections: i64,
     ) -> PyResult<crate::check::PyRomCheck> {
+        if max_corrections < 1 {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "max_corrections: must be at least 1, got {max_corrections}"
+            )));
+        }
         let opts = rom_core::analysis::rom_check::CheckOptions {
             samples: crate::convert::size(samples),
             rtol,

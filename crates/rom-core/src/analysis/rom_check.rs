@@ -31,9 +31,10 @@
 //! q from one correction to the next (of its part a correction acts on: the in-span part
 //! and the harmonics up to [`CheckOptions::harmonics`] of the rest) estimates the
 //! iteration's contraction, and so the remaining change of each judged amplitude,
-//! q/(1 − q)·|A_s − A_{s−1}|; the corrections stop when that is below
-//! [`CheckOptions::rtol`]·|A − A_s| + [`AMPLITUDE_ATOL`]·A_s, or when the defect is below
-//! [`DEFECT_FLOOR`]. The estimate is then the corrected orbit's own: the error of the
+//! q/(1 − q)·|ΔA_s|. They stop when that is below [`CheckOptions::rtol`]·|A − A_s| +
+//! [`AMPLITUDE_ATOL`]·A_s at two corrections in a row (the amplitudes overshoot and turn
+//! where the defect falls steadily), or, once the defect is at its floor
+//! [`DEFECT_FLOOR`], when the last change itself is. The estimate is then the corrected orbit's own: the error of the
 //! reduced amplitude (A − A*)/A*, A* the half peak-to-peak of the output c·X (its
 //! trigonometric interpolant, the extremes refined by parabolas), and of the period
 //! (T − T*)/T*.
@@ -85,19 +86,27 @@ use std::sync::atomic::AtomicBool;
 
 const ZERO: C64 = C64::new(0.0, 0.0);
 
-/// The relative defect (RMS of R(X) − Ẋ over that of Ẇ_r) at which an orbit needs no
-/// correction: above the round-off of the rate by spectral differentiation on N ≥ 16
-/// samples of a smooth orbit.
+/// The relative defect (RMS of R(X) − Ẋ over that of Ẇ_r) below which a correction is not
+/// asked to reduce it further: about the truncation error of the rate by spectral
+/// differentiation on N ≥ 16 samples of a smooth orbit (the harmonics from N/2 up).
 pub const DEFECT_FLOOR: f64 = 1e-7;
 
-/// The absolute part of the corrections' stopping test, relative to the amplitude: below
-/// the round-off of the sampled orbit's amplitude, above that of its band-limited defect.
+/// Outputs whose amplitude on the reduced orbit is below this fraction of the largest
+/// (or of the largest state's) do not oscillate: a relative error of theirs is noise.
+pub const QUIET_OUTPUT: f64 = 1e-8;
+
+/// A corrected amplitude below this fraction of the reduced one: the corrections take the
+/// orbit to the equilibrium.
+pub const COLLAPSE: f64 = 1e-3;
+
+/// The absolute part of the corrections' stopping test, relative to the amplitude: an
+/// amplitude known to this is known to the accuracy of its reading from N samples.
 pub const AMPLITUDE_ATOL: f64 = 1e-6;
 
 /// Settings of [`check`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CheckOptions {
-    /// Samples of the orbit per period, N (full-order evaluations: N per batch), in
+    /// Samples of the orbit per period, N (full-order evaluations: N per batch), even, in
     /// 16..=[`MAX_SAMPLES`].
     pub samples: usize,
     /// Highest harmonic k of the slaved response solved for (one solve each).
@@ -128,11 +137,14 @@ impl Default for CheckOptions {
 
 /// The most samples per period [`check`] takes. The forcing of the reduced response is
 /// interpolated through every sample's harmonic (N/2 of them), evaluated at every step of
-/// its integration: the cost grows as N², about 4 s at this N for the aerofoil.
+/// its integration, and the corrected orbit's rate is the N × N differentiation matrix
+/// applied to it: the cost grows as N² per correction, about 4 s per correction at this N
+/// for the aerofoil.
 pub const MAX_SAMPLES: usize = 4096;
 
 impl CheckOptions {
-    /// `Ok` for samples in 16..=[`MAX_SAMPLES`], else an error naming `samples`.
+    /// `Ok` for even samples in 16..=[`MAX_SAMPLES`], `rtol` in (0, 1) and at least one
+    /// correction, else an error naming the setting.
     pub fn validate(&self) -> Result<()> {
         if !(self.rtol > 0.0 && self.rtol < 1.0) {
             return Err(Error::invalid(
@@ -143,10 +155,13 @@ impl CheckOptions {
         if self.max_corrections == 0 {
             return Err(Error::invalid("max_corrections", "must be at least 1"));
         }
-        if !(16..=MAX_SAMPLES).contains(&self.samples) {
+        if !(16..=MAX_SAMPLES).contains(&self.samples) || !self.samples.is_multiple_of(2) {
             return Err(Error::invalid(
                 "samples",
-                format!("must be between 16 and {MAX_SAMPLES}, got {}", self.samples),
+                format!(
+                    "must be even and between 16 and {MAX_SAMPLES}, got {}",
+                    self.samples
+                ),
             ));
         }
         Ok(())
@@ -536,6 +551,10 @@ pub fn check<M: Residual + ?Sized>(
     Ok(check_detailed(rom, model, u, state, opts, eval, cancel)?.0)
 }
 
+/// The defect's part outside the modes' span (samples) and the relative sizes of the
+/// defect, its part inside and its part outside ([`Samples::split_defect`]).
+type Split = (Vec<f64>, [f64; 3]);
+
 /// The slaved response by harmonic: (k, x_k) with e_⊥(t) = Re Σ_k w_k x_k e^{ikωt}
 /// (w₀ = 1, else 2).
 type Harmonics = Vec<(usize, Vec<C64>)>;
@@ -662,21 +681,21 @@ impl<'a> Samples<'a> {
     }
 
     /// The full-order samples of reduced-coordinate samples ζ.
-    fn lifted(&self, zeta: &[f64]) -> Vec<f64> {
+    fn lifted(&self, zeta: &[f64]) -> Result<Vec<f64>> {
         let (n, d) = (self.rom.n(), self.family.dim());
-        let mut out = vec![0.0; self.len() * n];
+        let mut out = crate::error::try_zeros(self.len() * n, "the corrected orbit")?;
         for j in 0..self.len() {
             self.lift(
                 &self.family.modal(&zeta[j * d..(j + 1) * d]),
                 &mut out[j * n..(j + 1) * n],
             );
         }
-        out
+        Ok(out)
     }
 
     /// The part outside the modal span of the defect d = R(X) − Ẋ (`r` the residuals on
     /// the samples, `rate` Ẋ), with the relative sizes ‖d‖, ‖d_∥‖, ‖d_⊥‖ over ‖Ẇ_r‖.
-    fn split_defect(&self, r: &[f64], rate: &[f64]) -> Result<(Vec<f64>, [f64; 3])> {
+    fn split_defect(&self, r: &[f64], rate: &[f64]) -> Result<Split> {
         let n = self.rom.n();
         let mut outside = crate::error::try_zeros(self.len() * n, "the defect")?;
         let (mut sq_d, mut sq_in, mut sq_out, mut sq_rate) = (0.0, 0.0, 0.0, 0.0);
@@ -698,6 +717,11 @@ impl<'a> Samples<'a> {
         Ok((outside, [rel(sq_d), rel(sq_in), rel(sq_out)]))
     }
 
+    /// Half the peak-to-peak of each full-order state over the reduced orbit.
+    fn amplitudes_of_states(&self) -> Vec<f64> {
+        periodic_amplitudes(&self.w, self.rom.n(), self.period)
+    }
+
     /// Half the peak-to-peak of each output over the orbit X of period `period` sampled
     /// at the reduced orbit's phases ([`periodic_amplitudes`]).
     fn amplitudes(&self, outputs: &[Output], x: &[f64], period: f64) -> Vec<f64> {
@@ -713,8 +737,9 @@ impl<'a> Samples<'a> {
     /// [`Samples::split_defect`]: its part in the modes' span, and of the rest the
     /// harmonics up to `top`, those the slaved response is solved for (Parseval:
     /// Σ_j |x_j|² = N(|ĉ₀|² + 2Σ_k |ĉ_k|²) for the band-limited part).
-    fn correctable(&self, r: &[f64], rate: &[f64], top: usize) -> Result<f64> {
-        let (outside, [_, inside, _]) = self.split_defect(r, rate)?;
+    fn correctable(&self, r: &[f64], rate: &[f64], top: usize) -> Result<(Split, f64)> {
+        let (outside, norms) = self.split_defect(r, rate)?;
+        let inside = norms[1];
         let spectrum = Fourier::new(&outside, self.rom.n(), self.period, top);
         let band: f64 = spectrum
             .coef
@@ -726,7 +751,9 @@ impl<'a> Samples<'a> {
             })
             .sum();
         let sq_rate: f64 = self.wdot.iter().map(|v| v * v).sum();
-        Ok((inside * inside + self.len() as f64 * band / sq_rate.max(f64::MIN_POSITIVE)).sqrt())
+        let value =
+            (inside * inside + self.len() as f64 * band / sq_rate.max(f64::MIN_POSITIVE)).sqrt();
+        Ok(((outside, norms), value))
     }
 
     /// The band-limited periodic solution x of ẋ − Ax = v (harmonics up to `top`, the
@@ -876,33 +903,63 @@ fn check_detailed<M: Residual + ?Sized>(
         period,
     };
     let (_, [defect, defect_inside, defect_outside]) = samples.split_defect(&it.r, &it.rate)?;
-    // The judged outputs: the one named, else every output of the model (the one with the
-    // largest estimated error is reported), else its state of largest amplitude.
-    let outputs = match state {
+    // The judged outputs: the one named, else every output of the model that oscillates
+    // on the reduced orbit (the one with the largest estimated error is reported), else
+    // its state of largest amplitude.
+    let mut outputs = match state {
         None if !rom.outputs.is_empty() => rom.outputs.clone(),
         _ => vec![judged_output(rom, state, &samples.w)?],
     };
-    let reduced = samples.amplitudes(&outputs, &samples.w, period);
+    let mut reduced = samples.amplitudes(&outputs, &samples.w, period);
+    if state.is_none() && outputs.len() > 1 {
+        let top = reduced.iter().cloned().fold(0.0, f64::max);
+        let keep: Vec<bool> = reduced.iter().map(|&a| a > QUIET_OUTPUT * top).collect();
+        let mut k = keep.iter();
+        outputs.retain(|_| *k.next().unwrap_or(&false));
+        let mut k = keep.iter();
+        reduced.retain(|_| *k.next().unwrap_or(&false));
+    }
+    let largest_state = samples
+        .amplitudes_of_states()
+        .into_iter()
+        .fold(0.0, f64::max);
+    if let Some(i) = (0..outputs.len()).find(|&i| !(reduced[i] > QUIET_OUTPUT * largest_state)) {
+        return Err(Error::invalid(
+            "state",
+            format!(
+                "`{}` does not oscillate on the reduced model's orbit at u = {u} (amplitude \
+                 {:.3e}); name a state or output that does",
+                outputs[i].name, reduced[i]
+            ),
+        ));
+    }
     let counted = Counted::new(model);
     let mut resolvent = Resolvent::new(&counted, u)?;
     let top = opts.harmonics.min(big_n / 2 - 1);
-    let diff = crate::analysis::harmonic_balance::differentiation(big_n);
-    // The judged amplitudes and the correctable defect of the current iterate.
-    let (mut amplitudes, mut residual) =
-        (reduced.clone(), samples.correctable(&it.r, &it.rate, top)?);
+    let diff = crate::error::try_zeros(big_n * big_n, "the differentiation matrix")
+        .map(|_| crate::analysis::harmonic_balance::differentiation(big_n))?;
+    let rate_of = |x: &[f64], period: f64| -> Result<Vec<f64>> {
+        crate::error::try_zeros(x.len(), "the orbit's rate")?;
+        let mut rate = crate::analysis::harmonic_balance::derivative(&diff, x, n);
+        rate.iter_mut().for_each(|v| *v *= 2.0 * PI / period);
+        Ok(rate)
+    };
+    // The judged amplitudes and the correctable defect of the current iterate, the latter
+    // with the spectral rate as for every later iterate (so that their ratio compares
+    // like with like).
+    let mut amplitudes = reduced.clone();
+    let mut residual = samples.correctable(&it.r, &rate_of(&it.x, period)?, top)?.1;
+    let mut changes: Vec<f64> = vec![0.0; outputs.len()];
+    let mut passed_before = false;
     let mut first = None;
     let mut corrections = 0;
-    // Corrections until the amplitudes settle: the defect's decrease q estimates the
-    // iteration's contraction, and so the amplitudes' remaining change q/(1 − q)·|A_s −
-    // A_{s−1}|; an orbit whose defect is at the floor needs none.
-    while residual > DEFECT_FLOOR {
-        if corrections == opts.max_corrections {
-            return Err(unsettled(
-                u,
-                defect,
-                format!("is still moving after {corrections} corrections"),
-            ));
-        }
+    // At least one correction; then until the amplitudes settle. The decrease q of the
+    // correctable defect estimates the iteration's contraction, and so the amplitudes'
+    // remaining change q/(1 − q)·|ΔA_s|; it must be below the tolerance at two corrections
+    // in a row, since the amplitudes overshoot and turn where the defect falls steadily.
+    // At the defect's floor (a further correction cannot reduce it) the last change itself
+    // must be below the tolerance.
+    loop {
         Control::cancelled_by(cancel).check()?;
         corrections += 1;
         // One correction: the slaved response e_⊥ of ė − Ae = d_⊥, then the reduced
@@ -910,73 +967,99 @@ fn check_detailed<M: Residual + ?Sized>(
         let (outside, _) = samples.split_defect(&it.r, &it.rate)?;
         let (e, harmonics) = samples.slaved(&mut resolvent, &outside, top)?;
         first.get_or_insert(harmonics);
-        let shifted: Vec<f64> = it.x.iter().zip(&e).map(|(a, b)| a + b).collect();
-        let fed_back = residuals(&shifted)?;
-        let g = samples.modal(&sub(&fed_back, &it.rate));
-        let (zeta, dt) = samples.reduced_response(&orbit, &g, opts, cancel)?;
-        let step = samples.lifted(&zeta);
+        let mut shifted = crate::error::try_zeros(it.x.len(), "the corrected orbit")?;
+        shifted
+            .iter_mut()
+            .zip(it.x.iter().zip(&e))
+            .for_each(|(s, (a, b))| *s = a + b);
+        let mut g = residuals(&shifted)?;
+        g.iter_mut().zip(&it.rate).for_each(|(a, b)| *a -= b);
+        let (zeta, dt) = samples.reduced_response(&orbit, &samples.modal(&g), opts, cancel)?;
+        let step = samples.lifted(&zeta)?;
         it.x.iter_mut()
             .zip(step.iter().zip(&e))
             .for_each(|(x, (a, b))| *x += a + b);
         it.period += dt;
-        it.rate = crate::analysis::harmonic_balance::derivative(&diff, &it.x, n);
-        it.rate.iter_mut().for_each(|v| *v *= 2.0 * PI / it.period);
+        it.rate = rate_of(&it.x, it.period)?;
         it.r = residuals(&it.x)?;
-        let now = samples.correctable(&it.r, &it.rate, top)?;
+        let ((_, [corrected, _, _]), now) = samples.correctable(&it.r, &it.rate, top)?;
         let next = samples.amplitudes(&outputs, &it.x, it.period);
-        let q = now / residual;
-        if next.iter().any(|a| !(*a > 0.0)) {
+        if !now.is_finite() || next.iter().any(|a| !a.is_finite()) {
+            return Err(Error::NotFound(format!(
+                "the corrected orbit's defect or amplitude at u = {u} is not finite after \
+                 correction {corrections}"
+            )));
+        }
+        if (0..outputs.len()).any(|i| next[i] < COLLAPSE * reduced[i]) {
             return Err(unsettled(
                 u,
                 defect,
                 format!("falls to the equilibrium at correction {corrections}"),
             ));
         }
-        if !(q < 1.0) {
+        let at_floor = now <= DEFECT_FLOOR;
+        let q = now / residual;
+        if !at_floor && !(q < 1.0) {
             return Err(unsettled(
                 u,
                 defect,
-                format!("does not settle: correction {corrections} took its defect from {residual:.3e} to {now:.3e}"),
+                format!(
+                    "does not settle: correction {corrections} took its defect from \
+                     {residual:.3e} to {now:.3e}"
+                ),
             ));
         }
-        let settled = (0..outputs.len()).all(|i| {
-            let remaining = (next[i] - amplitudes[i]).abs() * q / (1.0 - q);
-            remaining <= opts.rtol * (reduced[i] - next[i]).abs() + AMPLITUDE_ATOL * next[i]
+        let passed = (0..outputs.len()).all(|i| {
+            let change = (next[i] - amplitudes[i]).abs();
+            let tolerance = opts.rtol * (reduced[i] - next[i]).abs() + AMPLITUDE_ATOL * next[i];
+            if at_floor {
+                return change <= tolerance;
+            }
+            q / (1.0 - q) * change <= tolerance
         });
+        let settled = passed && (passed_before || at_floor);
+        passed_before = passed;
+        for i in 0..outputs.len() {
+            changes[i] = (next[i] - amplitudes[i]).abs();
+        }
         (amplitudes, residual) = (next, now);
         if settled {
-            break;
+            let error = |i: usize| (reduced[i] - amplitudes[i]) / amplitudes[i];
+            let i = (0..outputs.len())
+                .max_by(|&a, &b| error(a).abs().total_cmp(&error(b).abs()))
+                .unwrap_or(0);
+            let report = RomCheck {
+                u,
+                state: outputs[i].name.clone(),
+                amplitude: reduced[i],
+                corrected_amplitude: amplitudes[i],
+                amplitude_error: error(i),
+                period,
+                period_error: (period - it.period) / it.period,
+                defect,
+                defect_inside,
+                defect_outside,
+                corrected_defect: corrected,
+                corrections,
+                evaluations: evaluations + counted.evaluations(),
+            };
+            return Ok((report, (first.unwrap_or_default(), outputs[i].clone())));
+        }
+        if corrections == opts.max_corrections {
+            let worst = (0..outputs.len())
+                .map(|i| changes[i] / amplitudes[i])
+                .fold(0.0, f64::max);
+            return Err(unsettled(
+                u,
+                defect,
+                format!(
+                    "is still moving after {corrections} correction(s) (the last changed the \
+                     amplitude by {worst:.2e} of itself, the defect ratio q = {q:.3}; a larger \
+                     `max_corrections` may settle it)"
+                ),
+            ));
         }
     }
-    let error = |i: usize| (reduced[i] - amplitudes[i]) / amplitudes[i];
-    let i = (0..outputs.len())
-        .max_by(|&a, &b| error(a).abs().total_cmp(&error(b).abs()))
-        .unwrap_or(0);
-    let report = RomCheck {
-        u,
-        state: outputs[i].name.clone(),
-        amplitude: reduced[i],
-        corrected_amplitude: amplitudes[i],
-        amplitude_error: error(i),
-        period,
-        period_error: (period - it.period) / it.period,
-        defect,
-        defect_inside,
-        defect_outside,
-        corrected_defect: samples.split_defect(&it.r, &it.rate)?.1[0],
-        corrections,
-        evaluations: evaluations + counted.evaluations(),
-    };
-    Ok((report, (first.unwrap_or_default(), outputs[i].clone())))
-}
-
-/// The refusal of an estimate whose corrections do not settle (`why`).
-fn unsettled(u: f64, defect: f64, why: String) -> Error {
-    Error::NotFound(format!(
-        "the reduced model is too far from the full one at u = {u} for an estimate: its \
-         orbit, corrected towards the full model's (defect {defect:.3e} of the reduced \
-         orbit), {why}; its error may be well beyond any estimate from it (add modes)"
-    ))
 }
 
 /// An iterate of the corrected orbit: samples X at the reduced orbit's phases jT/N
@@ -986,6 +1069,15 @@ struct Iterate {
     period: f64,
     rate: Vec<f64>,
     r: Vec<f64>,
+}
+
+/// The refusal of an estimate whose corrections do not settle (`why`).
+fn unsettled(u: f64, defect: f64, why: String) -> Error {
+    Error::NotFound(format!(
+        "the reduced model is too far from the full one at u = {u} for an estimate: its \
+         orbit, corrected towards the full model's (defect {defect:.3e} of the reduced \
+         orbit), {why}; its error may be well beyond any estimate from it (add modes)"
+    ))
 }
 
 /// a − b.

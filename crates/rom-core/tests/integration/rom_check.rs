@@ -99,7 +99,8 @@ fn the_estimated_amplitude_error_matches_the_full_order_one() {
 
 /// Expected: a reduced model on every mode of the aerofoil is the full model in other
 /// coordinates (its polynomial is exact at K = 5, p = 3 in ū about the build point itself),
-/// so its defect is round-off, it needs no correction and its estimated error is zero.
+/// so its defect is round-off; after the one correction every check makes (which only
+/// moves it to the floor of the spectral rate) its estimated error is negligible.
 #[test]
 fn a_reduced_model_on_every_mode_checks_as_exact() {
     let ctl = Control::default();
@@ -126,8 +127,8 @@ fn a_reduced_model_on_every_mode_checks_as_exact() {
     )
     .unwrap();
     assert!(c.defect < 1e-8, "{c:?}");
-    assert_eq!(c.corrections, 0);
-    assert_eq!(c.amplitude_error, 0.0);
+    assert_eq!(c.corrections, 1);
+    assert!(c.amplitude_error.abs() < 1e-8, "{c:?}");
 }
 
 /// Expected: errors name what is wrong: a model of another size, and a speed at which the
