@@ -545,3 +545,31 @@ def test_candidate_modes_come_from_the_checks_that_pass():
     assert best.failure is None and len(best.modes) == 2
     assert abs(best.modes[1].imag - 193.6) < 1.0
     assert -0.06 < best.amplitude_error < -0.045
+
+
+def test_outputs_that_do_not_oscillate_are_not_judged():
+    # The aerofoil as a Python model with three outputs: the pitch, the pitch and plunge
+    # together, and one that reads no state at all. By default the check judges the
+    # outputs that oscillate (a relative error of a zero amplitude is 0/0) and reports the
+    # one of largest estimated error; the quiet output named is a ValueError naming
+    # `state`. The pitch's estimate is the one of `state="alpha"` (same orbit, same
+    # corrections) to the corrections' tolerance.
+    af = lcorom.Aerofoil(beta3=3.0)
+    uf = af.flutter_speed()
+    n = af.n
+    pitch = np.zeros(n)
+    pitch[af.state_names.index("alpha")] = 1.0
+    both = pitch.copy()
+    both[af.state_names.index("xi")] = 1.0
+    m = lcorom.Model.from_function(lambda w, u, wg: af.residual(w, u, wg), n,
+                                   state_names=af.state_names,
+                                   outputs={"pitch": pitch, "both": both, "quiet": np.zeros(n)})
+    rom = lcorom.Rom.build(m, uf, "critical", method="fd")
+    u = 1.05 * uf
+    c = rom.check(m, u)
+    assert c.state in ("pitch", "both") and np.isfinite(c.amplitude_error)
+    by_name = rom.check(m, u, state="pitch")
+    assert by_name.amplitude_error == pytest.approx(rom.check(m, u, state="alpha").amplitude_error,
+                                                    rel=0.02)
+    with pytest.raises(ValueError, match="state: `quiet` does not oscillate"):
+        rom.check(m, u, state="quiet")
