@@ -150,9 +150,9 @@ pub fn periodic_amplitudes(samples: &[f64], len: usize, period: f64) -> Vec<f64>
 }
 
 /// The Fourier differentiation matrix of period 2π on N (even) points, row-major.
-pub(crate) fn differentiation(big_n: usize) -> Vec<f64> {
+pub(crate) fn differentiation(big_n: usize) -> Result<Vec<f64>> {
     let h = 2.0 * PI / big_n as f64;
-    let mut d = vec![0.0; big_n * big_n];
+    let mut d = crate::error::try_zeros(big_n * big_n, "the differentiation matrix")?;
     for i in 0..big_n {
         for j in 0..big_n {
             if i != j {
@@ -162,13 +162,19 @@ pub(crate) fn differentiation(big_n: usize) -> Vec<f64> {
             }
         }
     }
-    d
+    Ok(d)
 }
 
 /// Y = D X for point-major samples X (N × n): (D X)_j = Σ_l D_jl X_l.
 pub(crate) fn derivative(d: &[f64], x: &[f64], n: usize) -> Vec<f64> {
-    let big_n = x.len() / n.max(1);
     let mut y = vec![0.0; x.len()];
+    derivative_into(d, x, n, &mut y);
+    y
+}
+
+/// [`derivative`] into `y` (zeros, of X's length).
+pub(crate) fn derivative_into(d: &[f64], x: &[f64], n: usize, y: &mut [f64]) {
+    let big_n = x.len() / n.max(1);
     for j in 0..big_n {
         let yj = &mut y[j * n..(j + 1) * n];
         for l in 0..big_n {
@@ -180,7 +186,6 @@ pub(crate) fn derivative(d: &[f64], x: &[f64], n: usize) -> Vec<f64> {
             }
         }
     }
-    y
 }
 
 /// RMS of a vector.
@@ -496,7 +501,7 @@ pub fn periodic_orbit<M: Residual + ?Sized>(
             "restart and max_krylov must be at least 1",
         ));
     }
-    let d = differentiation(big_n);
+    let d = differentiation(big_n)?;
     let normal = derivative(&d, w0, n);
     if rms(&normal) == 0.0 {
         return Err(Error::invalid(
@@ -649,7 +654,7 @@ mod tests {
     #[test]
     fn the_differentiation_matrix_is_exact_on_trigonometric_polynomials() {
         let big_n = 16;
-        let d = differentiation(big_n);
+        let d = differentiation(big_n).unwrap();
         let th: Vec<f64> = (0..big_n)
             .map(|j| 2.0 * PI * j as f64 / big_n as f64)
             .collect();

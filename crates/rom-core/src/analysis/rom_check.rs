@@ -902,7 +902,8 @@ fn check_detailed<M: Residual + ?Sized>(
         rate: samples.wdot.clone(),
         period,
     };
-    let (_, [defect, defect_inside, defect_outside]) = samples.split_defect(&it.r, &it.rate)?;
+    let (mut outside, [defect, defect_inside, defect_outside]) =
+        samples.split_defect(&it.r, &it.rate)?;
     // The judged outputs: the one named, else every output of the model that oscillates
     // on the reduced orbit (the one with the largest estimated error is reported), else
     // its state of largest amplitude.
@@ -936,11 +937,10 @@ fn check_detailed<M: Residual + ?Sized>(
     let counted = Counted::new(model);
     let mut resolvent = Resolvent::new(&counted, u)?;
     let top = opts.harmonics.min(big_n / 2 - 1);
-    let diff = crate::error::try_zeros(big_n * big_n, "the differentiation matrix")
-        .map(|_| crate::analysis::harmonic_balance::differentiation(big_n))?;
+    let diff = crate::analysis::harmonic_balance::differentiation(big_n)?;
     let rate_of = |x: &[f64], period: f64| -> Result<Vec<f64>> {
-        crate::error::try_zeros(x.len(), "the orbit's rate")?;
-        let mut rate = crate::analysis::harmonic_balance::derivative(&diff, x, n);
+        let mut rate = crate::error::try_zeros(x.len(), "the orbit's rate")?;
+        crate::analysis::harmonic_balance::derivative_into(&diff, x, n, &mut rate);
         rate.iter_mut().for_each(|v| *v *= 2.0 * PI / period);
         Ok(rate)
     };
@@ -964,7 +964,6 @@ fn check_detailed<M: Residual + ?Sized>(
         corrections += 1;
         // One correction: the slaved response e_⊥ of ė − Ae = d_⊥, then the reduced
         // orbit's response ζ to the feedback g = Ψᴴ(R(X + e_⊥) − Ẋ); X += Φζ + Φ̄ζ̄ + e_⊥.
-        let (outside, _) = samples.split_defect(&it.r, &it.rate)?;
         let (e, harmonics) = samples.slaved(&mut resolvent, &outside, top)?;
         first.get_or_insert(harmonics);
         let mut shifted = crate::error::try_zeros(it.x.len(), "the corrected orbit")?;
@@ -982,7 +981,8 @@ fn check_detailed<M: Residual + ?Sized>(
         it.period += dt;
         it.rate = rate_of(&it.x, it.period)?;
         it.r = residuals(&it.x)?;
-        let ((_, [corrected, _, _]), now) = samples.correctable(&it.r, &it.rate, top)?;
+        let ((split, [corrected, _, _]), now) = samples.correctable(&it.r, &it.rate, top)?;
+        outside = split;
         let next = samples.amplitudes(&outputs, &it.x, it.period);
         if !now.is_finite() || next.iter().any(|a| !a.is_finite()) {
             return Err(Error::NotFound(format!(
