@@ -840,10 +840,11 @@ impl PyRom {
     /// least once and at most `max_corrections` times: (2·corrections + 1)·`samples` + 1
     /// evaluations in batches of `samples`, on `executor` when given, and those of the
     /// linear part where it is differenced. A named `state` that does not oscillate on the
-    /// reduced orbit is a `ValueError`; by default outputs that do not are not judged. A `RuntimeError` where the corrections do not settle (a correction
-    /// that does not reduce the defect, or still moving at the last), as on orbits far
-    /// from the full model's; more modes then give an estimate, and `harmonic_balance` the
-    /// full model's orbit.
+    /// reduced orbit is a `ValueError`; by default outputs that do not are not judged. A
+    /// `RuntimeError` where the corrections do not settle (a correction that does not
+    /// reduce the defect, or still moving at the last), as on orbits far from the full
+    /// model's; more modes then give an estimate, and `harmonic_balance` the full model's
+    /// orbit.
     #[pyo3(signature = (model, u, *, state=None, executor=None, samples=64, rtol=0.01, max_corrections=16))]
     #[allow(clippy::too_many_arguments)]
     fn check(
