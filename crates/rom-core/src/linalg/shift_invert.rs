@@ -615,18 +615,35 @@ fn apply_inverse(op: &Inverse<'_>, x: &mut [C64]) -> Result<()> {
     }
 }
 
-/// w ← w − V(Vᴴw) twice for the first `k` columns V of `basis`, one column at a time
-/// (Gram–Schmidt with one re-orthogonalisation, which keeps the basis orthonormal to
-/// working precision); returns the coefficients Vᴴw.
+/// w ← w − V(Vᴴw) twice for the first `k` columns V of `basis` (classical Gram–Schmidt
+/// with one re-orthogonalisation, which keeps the basis orthonormal to working precision);
+/// returns the coefficients Vᴴw. Each pass is two blocked matrix–vector products that
+/// stream V once each (memory-bound at large n: a column-at-a-time modified Gram–Schmidt
+/// was three to four times slower on the wing's n = 1.2·10⁵).
 fn orthogonalise(basis: &Mat<C64>, k: usize, w: &mut [C64]) -> Vec<C64> {
+    let n = w.len();
+    let one = C64::new(1.0, 0.0);
+    let v = basis.as_ref().subcols(0, k);
     let mut h = vec![C64::new(0.0, 0.0); k];
+    let mut c = vec![C64::new(0.0, 0.0); k];
     for _ in 0..2 {
-        for (i, hi) in h.iter_mut().enumerate() {
-            let vi = basis.col_as_slice(i);
-            let c = dot_h(vi, w);
-            w.iter_mut().zip(vi).for_each(|(x, y)| *x -= c * y);
-            *hi += c;
-        }
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut c, k, 1),
+            Accum::Replace,
+            v.adjoint(),
+            MatRef::from_column_major_slice(w, n, 1),
+            one,
+            Par::Seq,
+        );
+        matmul(
+            MatMut::from_column_major_slice_mut(w, n, 1),
+            Accum::Add,
+            v,
+            MatRef::from_column_major_slice(&c, k, 1),
+            -one,
+            Par::Seq,
+        );
+        h.iter_mut().zip(&c).for_each(|(hi, ci)| *hi += ci);
     }
     h
 }
