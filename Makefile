@@ -3,6 +3,7 @@
 # it into .venv, so that pytest runs against what users install; cargo tests reuse the build.
 VENV    := .venv
 PY      := $(abspath $(VENV))/bin/python
+TOOLS   := $(VENV)/.maturin
 STAMP   := $(VENV)/.installed
 # cargo and maturin must agree on the interpreter, or each rebuilds pyo3 for the other.
 export PYO3_PYTHON := $(PY)
@@ -10,22 +11,33 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 PYTHON3 ?= python3
 OUT     ?= paper-out
 
-.PHONY: all build lint test test-rust test-python paper bench clean
+.PHONY: all build wheel lint test test-rust test-python paper bench clean
 
 all: build
 
-$(STAMP): pyproject.toml
+# The venv with the build tool, then the packages that the module, its tests and the
+# paper's figures use.
+$(TOOLS): pyproject.toml
 	$(PYTHON3) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "maturin>=1.16,<2" "numpy>=1.24" "scipy>=1.11" "pytest>=8" "hypothesis>=6" "matplotlib>=3.7" "dask[distributed]>=2024.1" "pytest-xdist>=3"
+	$(PY) -m pip install -q "maturin>=1.16,<2"
+	touch $@
+
+$(STAMP): $(TOOLS)
+	$(PY) -m pip install -q "numpy>=1.24" "scipy>=1.11" "pytest>=8" "hypothesis>=6" "matplotlib>=3.7" "dask[distributed]>=2024.1" "pytest-xdist>=3"
 	touch $@
 
 WHEELS  := target/wheels
 
-build: $(STAMP)
-	rm -f $(WHEELS)/lcorom-*.whl
-	$(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
+# The packages download and install while the wheel compiles (two jobs; cargo keeps its
+# own parallelism rather than sharing make's two job slots).
+build: $(TOOLS)
+	$(MAKE) --no-print-directory -j2 $(STAMP) wheel
 	$(PY) -m pip install --quiet --force-reinstall --no-deps $(WHEELS)/lcorom-*.whl
+
+wheel: $(TOOLS)
+	rm -f $(WHEELS)/lcorom-*.whl
+	env -u MAKEFLAGS -u MFLAGS $(VENV)/bin/maturin build --release --quiet --out $(WHEELS)
 
 # Formatting and clippy (warnings are errors; the allowed lints are listed in Cargo.toml),
 # also of rom-core without its optional parts; the declared rust-version against Cargo.lock.
@@ -42,7 +54,7 @@ lint:
 # the benchmarks' criterion left out), so that they reuse its release build. `--tests`
 # builds the test targets only: the examples that are not tests are compiled by clippy's
 # `--all-targets` check in `lint` and need no release build here.
-test-rust: $(STAMP)
+test-rust: $(TOOLS)
 	cargo test --release --workspace --exclude rom-bench --tests
 	cargo test --release --workspace --exclude rom-bench --doc
 
