@@ -127,11 +127,12 @@ use crate::model::{Output, Residual, Theta};
 use crate::models::aerofoil::{KUSSNER, WAGNER};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::Llt;
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat, Triplet};
 use faer::{Mat, MatMut, Par, Side};
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, SMatrix, Vector2, Vector4};
 use num_complex::Complex64 as C64;
 use std::f64::consts::PI;
+use std::sync::OnceLock;
 
 /// The largest number of DOFs whose [`Wing::natural_frequencies`] are computed dense.
 pub const DENSE_DOFS: usize = 400;
@@ -504,7 +505,25 @@ pub struct Wing {
     gust_load: Vec<f64>,
     /// Index of θ₀ among the DOFs (root spring only) and M⁻¹e_θ₀.
     root: Option<(usize, Vec<f64>)>,
+    /// The descriptor pair's sparsity, assembled at the first [`Wing::descriptor`].
+    pencil: OnceLock<Pencil>,
 }
+
+/// The descriptor pair (E, Â(U)) with its sparsity fixed: E, constant in U, and Â's pattern
+/// with each of its entries' terms sᵢ(U)·v (a block's scale at U times a stored value), so
+/// that Â at a new U is a sum over the terms, without sorting.
+#[derive(Debug)]
+struct Pencil {
+    e: SparseColMat<usize, f64>,
+    a: SymbolicSparseColMat<usize>,
+    /// The terms in the order of Â's entries: the index of the scale sᵢ(U), with
+    /// [`NEXT_ENTRY`] set on the first term of each entry, and v.
+    scale: Vec<u8>,
+    value: Vec<f64>,
+}
+
+/// The flag of [`Pencil::scale`] that starts a new entry of Â.
+const NEXT_ENTRY: u8 = 0x80;
 
 /// Kind of a nodal DOF.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -757,6 +776,7 @@ impl Wing {
             ep,
             gust_load,
             root: None,
+            pencil: OnceLock::new(),
         };
         if dofs.root_spring {
             let mut e0 = vec![0.0; nq];
@@ -928,8 +948,58 @@ impl Wing {
     /// The descriptor form E Ẇ = Â(U) W of the linear part, E = [I, 0, 0; βK_q, M, 0;
     /// 0, 0, I] with M = M_s + M_a (the stiffness-proportional damping βK_q q̇ of the
     /// strain rates moved to the left): both sparse, so that shift-invert eigen-analysis
-    /// can factor Â − σE without forming M⁻¹. A(U) = E⁻¹Â(U).
+    /// can factor Â − σE without forming M⁻¹. A(U) = E⁻¹Â(U). The sparsity is the same at
+    /// every U (assembled at the first call and kept, so that a later U only sums the
+    /// entries' terms; an entry whose terms vanish stays as an explicit zero).
     pub fn descriptor(&self, u: f64) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>) {
+        let pencil = self.pencil.get_or_init(|| self.pencil());
+        let scales = self.descriptor_scales(u);
+        let mut values: Vec<f64> = Vec::with_capacity(pencil.a.compute_nnz());
+        for (&k, &v) in pencil.scale.iter().zip(&pencil.value) {
+            let term = scales[usize::from(k & !NEXT_ENTRY)] * v;
+            match values.last_mut() {
+                Some(last) if k & NEXT_ENTRY == 0 => *last += term,
+                _ => values.push(term),
+            }
+        }
+        (
+            pencil.e.clone(),
+            SparseColMat::new(pencil.a.clone(), values),
+        )
+    }
+
+    /// The scales sᵢ(U) of the blocks of Â(U), indexed as in [`Wing::pencil`]: the
+    /// structure (1, −1), the aerodynamic stiffness U², damping U, the Wagner and Küssner
+    /// lag couplings and rates.
+    fn descriptor_scales(&self, u: f64) -> [f64; 14] {
+        let b = self.params.semi_chord();
+        let circ = 2.0 * PI * self.params.rho * b;
+        let [psi1, psi2, eps1, eps2] = WAGNER;
+        let [psi3, psi4, eps3, eps4] = KUSSNER;
+        let u2 = u * u;
+        [
+            1.0,
+            -1.0,
+            u2,
+            u,
+            u * circ * psi1 * eps1,
+            u * circ * psi2 * eps2,
+            u / b,
+            u2 / b,
+            -u / b * eps1,
+            -u / b * eps2,
+            u * circ * psi3 * eps3,
+            u * circ * psi4 * eps4,
+            -u / b * eps3,
+            -u / b * eps4,
+        ]
+    }
+
+    /// E and the sparsity of Â with its terms: E = [I, 0, 0; βK_q, M, 0; 0, 0, I] and
+    /// Â(U) = [0, S, 0; −K_q + U²F_q, −αM_s + UF_v, U·2πρb ψᵢεᵢ P; (U²/b)E_p, (U/b)E_v,
+    /// −(U/b)εᵢ] on the strains, velocities and Wagner lag states, and the Küssner states'
+    /// gust column and rates.
+    fn pencil(&self) -> Pencil {
         let n = self.dim();
         let nq = self.nq;
         let mut e: Vec<Triplet<usize, usize, f64>> = Vec::new();
@@ -951,39 +1021,55 @@ impl Wing {
                     .map(|(r, c, v)| Triplet::new(nq + r, c, beta * v)),
             );
         }
-        let mut a: Vec<(usize, usize, f64)> = Vec::new();
-        let block = |a: &mut Vec<(usize, usize, f64)>, csr: &Csr, s: f64, r0: usize, c0: usize| {
-            a.extend(csr.entries().map(|(r, c, v)| (r0 + r, c0 + c, s * v)));
+        let e = SparseColMat::try_new_from_triplets(n, n, &e).expect("valid triplets");
+        // (row, column, scale index, value) of every term.
+        let mut t: Vec<(usize, usize, u8, f64)> = Vec::new();
+        let block = |t: &mut Vec<_>, csr: &Csr, k: u8, r0: usize, c0: usize| {
+            t.extend(csr.entries().map(|(r, c, v)| (r0 + r, c0 + c, k, v)));
         };
-        let b = self.params.semi_chord();
-        let u2 = u * u;
         let (qo, vo) = (0, nq);
-        block(&mut a, &self.kin, 1.0, qo, vo);
-        block(&mut a, &self.kq, -1.0, vo, qo);
-        block(&mut a, &self.fq, u2, vo, qo);
-        block(&mut a, &self.cs, -1.0, vo, vo);
-        block(&mut a, &self.fv, u, vo, vo);
-        let [psi1, psi2, eps1, eps2] = WAGNER;
-        let circ = 2.0 * PI * self.params.rho * b;
-        for (i, (psi, eps)) in [(psi1, eps1), (psi2, eps2)].into_iter().enumerate() {
-            let zo = (2 + i) * nq;
-            block(&mut a, &self.p, u * circ * psi * eps, vo, zo);
+        block(&mut t, &self.kin, 0, qo, vo);
+        block(&mut t, &self.kq, 1, vo, qo);
+        block(&mut t, &self.fq, 2, vo, qo);
+        block(&mut t, &self.cs, 1, vo, vo);
+        block(&mut t, &self.fv, 3, vo, vo);
+        for i in 0..2u8 {
+            let zo = (2 + usize::from(i)) * nq;
+            block(&mut t, &self.p, 4 + i, vo, zo);
             for d in 0..nq {
-                a.push((zo + d, vo + d, u / b * self.ev[d]));
-                a.push((zo + d, qo + d, u2 / b * self.ep[d]));
-                a.push((zo + d, zo + d, -u / b * eps));
+                t.push((zo + d, vo + d, 6, self.ev[d]));
+                t.push((zo + d, qo + d, 7, self.ep[d]));
+                t.push((zo + d, zo + d, 8 + i, 1.0));
             }
         }
-        let [psi3, psi4, eps3, eps4] = KUSSNER;
-        for (k, (psi, eps)) in [(psi3, eps3), (psi4, eps4)].into_iter().enumerate() {
-            let g = 4 * nq + k;
-            a.extend((0..nq).map(|d| (vo + d, g, u * circ * psi * eps * self.gust_load[d])));
-            a.push((g, g, -u / b * eps));
+        for k in 0..2u8 {
+            let g = 4 * nq + usize::from(k);
+            t.extend((0..nq).map(|d| (vo + d, g, 10 + k, self.gust_load[d])));
+            t.push((g, g, 12 + k, 1.0));
         }
-        a.retain(|t| t.2 != 0.0);
-        let a = Csr::from_triplets(n, n, a).to_faer();
-        let e = SparseColMat::try_new_from_triplets(n, n, &e).expect("valid triplets");
-        (e, a)
+        t.retain(|t| t.3 != 0.0);
+        // Columns in order, rows sorted in each: the pattern, and the terms in its order.
+        t.sort_unstable_by_key(|&(r, c, _, _)| (c, r));
+        let mut col_ptr = vec![0usize; n + 1];
+        let mut row_idx = Vec::new();
+        let (mut scale, mut value) = (Vec::with_capacity(t.len()), Vec::with_capacity(t.len()));
+        let mut last = None;
+        for (r, c, k, v) in t {
+            if last == Some((r, c)) {
+                scale.push(k);
+            } else {
+                row_idx.push(r);
+                col_ptr[c + 1] += 1;
+                last = Some((r, c));
+                scale.push(k | NEXT_ENTRY);
+            }
+            value.push(v);
+        }
+        for c in 0..n {
+            col_ptr[c + 1] += col_ptr[c];
+        }
+        let a = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        Pencil { e, a, scale, value }
     }
 
     /// x ← M⁻¹x.

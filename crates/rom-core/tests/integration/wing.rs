@@ -91,27 +91,32 @@ fn jacobian_matches_central_differences_and_sparse_equals_dense() {
 }
 
 /// E·A(U) = Â(U) for the descriptor pair (up to rounding of M·M⁻¹), with E carrying the
-/// stiffness-proportional damping βK_q.
+/// stiffness-proportional damping βK_q; at two speeds of one wing, the second from the
+/// sparsity and terms kept from the first.
 #[test]
 fn descriptor_pair_reproduces_the_jacobian() {
     let w = wing(4, Some(3.0e5), 0.0, 0.0);
     let n = w.dim();
-    let u = 90.0;
-    let a = rom_core::linalg::jacobian::jacobian(&w, u).unwrap();
-    let (e, ahat) = w.descriptor(u);
-    let ea = e.to_dense() * &a;
-    let ahat = ahat.to_dense();
-    let scale = max_abs(
-        (0..n)
-            .flat_map(|i| (0..n).map(move |j| (i, j)))
-            .map(|(i, j)| ahat[(i, j)]),
-    );
-    let diff = max_abs(
-        (0..n)
-            .flat_map(|i| (0..n).map(move |j| (i, j)))
-            .map(|(i, j)| ea[(i, j)] - ahat[(i, j)]),
-    );
-    assert!(diff < 1e-10 * scale, "E·A − Â = {diff} (scale {scale})");
+    for u in [90.0, 35.0] {
+        let a = rom_core::linalg::jacobian::jacobian(&w, u).unwrap();
+        let (e, ahat) = w.descriptor(u);
+        let ea = e.to_dense() * &a;
+        let ahat = ahat.to_dense();
+        let scale = max_abs(
+            (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| ahat[(i, j)]),
+        );
+        let diff = max_abs(
+            (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| ea[(i, j)] - ahat[(i, j)]),
+        );
+        assert!(
+            diff < 1e-10 * scale,
+            "u = {u}: E·A − Â = {diff} (scale {scale})"
+        );
+    }
 }
 
 /// ∂ʲA/∂Uʲ·x of `form(1, j, ..)` against central differences in U of A(U)·x (exact up to
