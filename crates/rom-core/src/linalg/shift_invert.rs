@@ -958,19 +958,24 @@ pub fn nearest_linear(
     };
     // The Ritz values are converged relative to the largest eigenvalue of (A − σI)⁻¹, so
     // each λ = σ + 1/μ carries an error of order tol·|λ − σ|²/|λ_nearest − σ|: far from the
-    // spectrum they stop being eigenvalues. Each pair's backward error is checked on A
-    // itself; where one fails, every pair is refined at its own eigenvalue once, and a
-    // failure then means σ is too far to separate the eigenvalues nearest it.
+    // spectrum, or with σ within rounding of one eigenvalue, the others stop being
+    // eigenvalues. Each pair's backward error is checked on A itself; where one fails,
+    // every pair is refined at its own eigenvalue once, from σ and then from σ moved off
+    // an eigenvalue it may sit on, and a failure then means σ is too far to separate the
+    // eigenvalues nearest it.
     if backward_errors_pass(a, &found)? {
         return Ok(found);
     }
-    match nearest_at(a, k, sigma, opts, true) {
-        Ok(refined) if backward_errors_pass(a, &refined)? && distinct(&refined.values) => {
-            Ok(refined)
+    for shift in [sigma, nudged(sigma)] {
+        match nearest_at(a, k, shift, opts, true) {
+            Ok(refined) if backward_errors_pass(a, &refined)? && distinct(&refined.values) => {
+                return Ok(refined)
+            }
+            Ok(_) | Err(Error::EigenFailed) => {}
+            Err(e) => return Err(e),
         }
-        Ok(_) | Err(Error::EigenFailed) => Err(too_far(sigma)),
-        Err(e) => Err(e),
     }
+    Err(too_far(sigma))
 }
 
 /// The refusal of a shift whose eigenpairs are not eigenpairs of A to [`BACKWARD_TOL`].
@@ -1351,10 +1356,10 @@ fn vector_change(a: &[C64], b: &[C64]) -> f64 {
 /// Two-sided inverse iteration at ū from the shift σ (a prediction of λ) and the vectors of
 /// a nearby ū: φ ← (A − sI)⁻¹φ, ψ ← (A − sI)⁻ᴴψ and λ from [`inverse_step`], two solves a
 /// sweep, until λ settles. The shift s (that of `lu` when given, else σ) stays while that
-/// converges fast (λ within 1 % and each change below a tenth of the last: a good
-/// prediction costs one LU); otherwise s ← λ, a Rayleigh-quotient step (one numeric LU,
-/// the symbolic analysis kept; cubic convergence near the eigenpair). Returns ψ scaled to
-/// ψᴴφ = 1.
+/// converges fast (λ within 1 % and each change below a tenth of the last, or λ settled to
+/// 10⁻¹⁰ and φ's change falling tenfold: a good prediction costs one LU); otherwise
+/// s ← λ, a Rayleigh-quotient step (one numeric LU, the symbolic analysis kept; cubic
+/// convergence near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
 fn inverse_iteration(
     a: &Linear,
     u: f64,
@@ -1403,15 +1408,25 @@ fn inverse_iteration(
         // Converged: the change of λ below 10⁻¹³|λ|, or Rayleigh-quotient steps stalled (no
         // longer halving) below 10⁻⁴|λ|, at the rounding level of a stiff model's solves;
         // and φ settled too (λ, a two-sided quotient, converges twice as fast as the
-        // vectors on a fixed shift): its change below 10⁻¹⁰ or no longer halving.
+        // vectors on a fixed shift): its change below 10⁻¹⁰ or no longer halving. Or φ's
+        // change below 10⁻¹⁰ with λ's below 10⁻¹⁰|λ|, at any shift.
         let change = (next - lambda).norm();
         let scale = 1.0 + next.norm();
         let moved = vector_change(&before, &phi);
         let settled = moved <= 1e-10 || moved >= 0.5 * last_moved;
-        converged = settled
-            && (change <= 1e-13 * scale
-                || (fresh && change <= 1e-4 * scale && change >= 0.5 * last));
-        refactor = change > 0.1 * last || change > 1e-2 * scale;
+        // λ at the level where its changes are rounding: the shift stays while φ still
+        // converges fast (its change falling tenfold each sweep), since a new factorisation
+        // would only refine what the next few sweeps give at two solves each.
+        let floor = change <= 1e-10 * scale;
+        converged = (floor && moved <= 1e-10)
+            || settled
+                && (change <= 1e-13 * scale
+                    || (fresh && change <= 1e-4 * scale && change >= 0.5 * last));
+        refactor = if floor {
+            moved > 0.1 * last_moved
+        } else {
+            change > 0.1 * last || change > 1e-2 * scale
+        };
         last = change;
         last_moved = moved;
         lambda = next;

@@ -591,38 +591,47 @@ fn a_shift_on_the_critical_eigenvalue_at_the_flutter_point_finds_it() {
     // Expected: the dense decomposition at U_F, where the critical eigenvalue is iω_F
     // itself. With σ = iω_F the shifted operator is singular to rounding: its one huge Ritz
     // value leaves the others converged only relative to it, so that they did not pair
-    // with the left run's, and the search is repeated from a shift moved 10⁻⁷|σ| off (as
+    // with the left run's, or paired but failed the backward-error check even when refined
+    // at their own shifts, and the search is repeated from a shift moved 10⁻⁷|σ| off (as
     // for an exactly singular A − σI); the critical eigenvalue is then exact to rounding.
-    // (u, σ) as the wing report's root locus meets them: U_F and ω_F of N = 8 to rounding.
+    // (u, σ) as the wing report's root locus meets them: U_F and ω_F of N = 8 to rounding,
+    // as recorded from an earlier search (the first failure) and as this search gives them
+    // (the second, 7·10⁻¹² nearer the eigenvalue).
     let w = goland(8);
-    let (u, omega) = (137.65261251640283, 69.40094178728752);
     let f = rom_core::stability::flutter(&w, None, None).unwrap();
-    assert!((f.u - u).abs() < 1e-9 * u && (f.frequency - omega).abs() < 1e-9 * omega);
-    let sigma = C64::new(0.0, omega);
-    let s = shift_invert::nearest(&w, u, 6, sigma, &ShiftInvertOptions::default()).unwrap();
-    let d = eigen::eigen(&w, u).unwrap();
-    // The others are lag eigenvalues near −6.2 and −6.85, 10⁻³ apart with condition numbers
-    // up to 1500: refined at their own shifts they agree with the dense values to ~1.5·10⁻⁷
-    // relative, the accuracy either solver has for them (without that refinement, at the
-    // shift next to iω_F, one was off by 1.7·10⁻⁵).
-    for l in &s.values {
-        let near = d
+    let recorded = (137.65261251640283, 69.40094178728752);
+    assert!(
+        (f.u - recorded.0).abs() < 1e-9 * recorded.0
+            && (f.frequency - recorded.1).abs() < 1e-9 * recorded.1
+    );
+    let d = eigen::eigen(&w, f.u).unwrap();
+    for (u, omega) in [recorded, (f.u, f.frequency)] {
+        let sigma = C64::new(0.0, omega);
+        let s = shift_invert::nearest(&w, u, 6, sigma, &ShiftInvertOptions::default())
+            .unwrap_or_else(|e| panic!("σ = {sigma} at u = {u}: {e}"));
+        // The others are lag eigenvalues near −6.2 and −6.85, 10⁻³ apart with condition
+        // numbers up to 1500: refined at their own shifts they agree with the dense values
+        // to ~1.5·10⁻⁷ relative, the accuracy either solver has for them (without that
+        // refinement, at the shift next to iω_F, one was off by 1.7·10⁻⁵).
+        for l in &s.values {
+            let near = d
+                .values
+                .iter()
+                .map(|x| (x - l).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                near < 1e-6 * l.norm(),
+                "{l}: {near:e} from the dense spectrum"
+            );
+        }
+        let critical = s
             .values
             .iter()
-            .map(|x| (x - l).norm())
-            .fold(f64::INFINITY, f64::min);
-        assert!(
-            near < 1e-6 * l.norm(),
-            "{l}: {near:e} from the dense spectrum"
-        );
+            .copied()
+            .min_by(|a, b| (a - sigma).norm().total_cmp(&(b - sigma).norm()))
+            .unwrap();
+        assert!((critical - sigma).norm() < 1e-8 * omega, "{critical}");
     }
-    let critical = s
-        .values
-        .iter()
-        .copied()
-        .min_by(|a, b| (a - sigma).norm().total_cmp(&(b - sigma).norm()))
-        .unwrap();
-    assert!((critical - sigma).norm() < 1e-8 * omega, "{critical}");
 }
 
 #[test]
