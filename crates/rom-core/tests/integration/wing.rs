@@ -36,6 +36,15 @@ fn max_abs(v: impl IntoIterator<Item = f64>) -> f64 {
     v.into_iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
+/// max |f(i, j)| over the entries of an n × n matrix.
+fn max_entry(n: usize, f: impl Fn(usize, usize) -> f64) -> f64 {
+    max_abs(
+        (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j)))
+            .map(|(i, j)| f(i, j)),
+    )
+}
+
 /// The residual vanishes at the equilibrium; the analytic Jacobian equals central
 /// differences of the residual (exact up to rounding for this linear-in-W residual away
 /// from the root spring's nonlinearity, which vanishes at W = 0); the sparse Jacobian equals
@@ -51,11 +60,7 @@ fn jacobian_matches_central_differences_and_sparse_equals_dense() {
             .all(|&x| x == 0.0));
         let a = w.jacobian(u);
         let zero = vec![0.0; n];
-        let scale = max_abs(
-            (0..n)
-                .flat_map(|i| (0..n).map(move |j| (i, j)))
-                .map(|(i, j)| a[(i, j)]),
-        );
+        let scale = max_entry(n, |i, j| a[(i, j)]);
         let h = 1e-6;
         let mut err = 0.0f64;
         for j in 0..n {
@@ -69,20 +74,12 @@ fn jacobian_matches_central_differences_and_sparse_equals_dense() {
         }
         assert!(err < 1e-7 * scale, "Jacobian error {err} (scale {scale})");
         let s = w.sparse_jacobian(u).unwrap().to_dense();
-        let diff = max_abs(
-            (0..n)
-                .flat_map(|i| (0..n).map(move |j| (i, j)))
-                .map(|(i, j)| s[(i, j)] - a[(i, j)]),
-        );
+        let diff = max_entry(n, |i, j| s[(i, j)] - a[(i, j)]);
         assert_eq!(diff, 0.0);
         // The generic dense path solves the descriptor pair, E⁻¹Â, by LU: the same to
         // the solve's rounding.
         let d = rom_core::linalg::jacobian::jacobian(&w, u).unwrap();
-        let diff = max_abs(
-            (0..n)
-                .flat_map(|i| (0..n).map(move |j| (i, j)))
-                .map(|(i, j)| d[(i, j)] - a[(i, j)]),
-        );
+        let diff = max_entry(n, |i, j| d[(i, j)] - a[(i, j)]);
         assert!(
             diff < 1e-12 * scale,
             "E⁻¹Â differs by {diff} (scale {scale})"
@@ -102,16 +99,8 @@ fn descriptor_pair_reproduces_the_jacobian() {
         let (e, ahat) = w.descriptor(u);
         let ea = e.to_dense() * &a;
         let ahat = ahat.to_dense();
-        let scale = max_abs(
-            (0..n)
-                .flat_map(|i| (0..n).map(move |j| (i, j)))
-                .map(|(i, j)| ahat[(i, j)]),
-        );
-        let diff = max_abs(
-            (0..n)
-                .flat_map(|i| (0..n).map(move |j| (i, j)))
-                .map(|(i, j)| ea[(i, j)] - ahat[(i, j)]),
-        );
+        let scale = max_entry(n, |i, j| ahat[(i, j)]);
+        let diff = max_entry(n, |i, j| ea[(i, j)] - ahat[(i, j)]);
         assert!(
             diff < 1e-10 * scale,
             "u = {u}: E·A − Â = {diff} (scale {scale})"
