@@ -17,7 +17,7 @@
 //! step at a time by its [`Stepper`]; both are the same code.
 
 use crate::error::{
-    finite, non_negative, positive, try_with_capacity, try_zeros, Error, Failure, Result,
+    finite, non_negative, positive, try_output_capacity, try_zeros, Error, Failure, Result,
 };
 use crate::model::{Control, SpanProgress};
 use std::mem::MaybeUninit;
@@ -406,10 +406,39 @@ fn horner_rows(
     [c0, c1, c2, c3]: [&[f64]; 4],
 ) {
     let n = y.len();
-    for (row, &ti) in rows.chunks_exact_mut(n.max(1)).zip(times) {
-        let x = (ti - t) / h;
+    if n == 0 {
+        return;
+    }
+    // Every slice of length n, so that the loops below need no bounds checks; as many rows
+    // as times.
+    let (c0, c1, c2, c3) = (&c0[..n], &c1[..n], &c2[..n], &c3[..n]);
+    let count = (rows.len() / n).min(times.len());
+    let (rows, times) = (&mut rows[..count * n], &times[..count]);
+    let value = |i: usize, x: f64| y[i] + x * (c0[i] + x * (c1[i] + x * (c2[i] + x * c3[i])));
+    // Four rows at a time: four independent chains of multiply-adds per state, which the
+    // CPU overlaps, where one row's chains would wait on each other's latency.
+    let mut quads = rows.chunks_exact_mut(4 * n);
+    let mut at = times.chunks_exact(4);
+    for (block, ts) in (&mut quads).zip(&mut at) {
+        let x = [0, 1, 2, 3].map(|k| (ts[k] - t) / h);
+        let (r0, rest) = block.split_at_mut(n);
+        let (r1, rest) = rest.split_at_mut(n);
+        let (r2, r3) = rest.split_at_mut(n);
         for i in 0..n {
-            row[i].write(y[i] + x * (c0[i] + x * (c1[i] + x * (c2[i] + x * c3[i]))));
+            r0[i].write(value(i, x[0]));
+            r1[i].write(value(i, x[1]));
+            r2[i].write(value(i, x[2]));
+            r3[i].write(value(i, x[3]));
+        }
+    }
+    for (row, &ti) in quads
+        .into_remainder()
+        .chunks_exact_mut(n)
+        .zip(at.remainder())
+    {
+        let x = (ti - t) / h;
+        for (i, r) in row.iter_mut().enumerate() {
+            r.write(value(i, x));
         }
     }
 }
@@ -603,8 +632,8 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
         let t_eval = self.t_eval;
         let rows = t_eval.map_or(0, <[f64]>::len);
         let mut out = Trajectory {
-            t: try_with_capacity(rows, "the output times")?,
-            y: try_with_capacity(rows.saturating_mul(n), "the output states")?,
+            t: try_output_capacity(rows, "the output times")?,
+            y: try_output_capacity(rows.saturating_mul(n), "the output states")?,
             n,
             stats: Stats::default(),
             events: Vec::new(),
@@ -1365,6 +1394,41 @@ mod tests {
         let y = tr.state(tr.t.len() - 1).unwrap();
         let exact = [(-1.0f64).exp() * 20f64.cos(), (-1.0f64).exp() * 20f64.sin()];
         assert!((y[0] - exact[0]).abs() < 1e-7 && (y[1] - exact[1]).abs() < 1e-7);
+    }
+
+    /// Expected: each value is y + x(c₀ + x(c₁ + x(c₂ + x c₃))) evaluated as written, the same
+    /// bits whether its row is computed in a block of four rows or on its own, and with
+    /// more rows than times only as many rows as times written.
+    #[test]
+    fn dense_rows_are_the_same_numbers_in_blocks_and_alone() {
+        let n = 3;
+        let d: Vec<f64> = (0..5 * n)
+            .map(|i| ((i * 7919) % 101) as f64 / 37.0 - 1.3)
+            .collect();
+        let (t, h) = (0.3, 0.7);
+        let times = [0.31, 0.45, 0.52, 0.6, 0.71, 0.83, 0.99];
+        let step = DenseStep { t, h };
+        let mut all = vec![MaybeUninit::new(f64::NAN); times.len() * n];
+        write_rows(&mut all, &times, step, &d);
+        for (k, &tk) in times.iter().enumerate() {
+            let mut one = vec![MaybeUninit::new(f64::NAN); n];
+            write_rows(&mut one, &[tk], step, &d);
+            let x = (tk - t) / h;
+            for i in 0..n {
+                let c = |j: usize| d[(j + 1) * n + i];
+                let expected = d[i] + x * (c(0) + x * (c(1) + x * (c(2) + x * c(3))));
+                // SAFETY: every entry was initialised above (NaN or written).
+                let (a, b) = unsafe { (all[k * n + i].assume_init(), one[i].assume_init()) };
+                assert_eq!(a.to_bits(), expected.to_bits(), "row {k}, state {i}");
+                assert_eq!(b.to_bits(), expected.to_bits(), "row {k} alone, state {i}");
+            }
+        }
+        let mut longer = vec![MaybeUninit::new(f64::NAN); (times.len() + 2) * n];
+        write_rows(&mut longer, &times, step, &d);
+        // SAFETY: as above.
+        assert!(longer[times.len() * n..]
+            .iter()
+            .all(|v| unsafe { v.assume_init() }.is_nan()));
     }
 
     #[test]
