@@ -240,6 +240,7 @@ pub(crate) fn try_with_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
 
 /// Room of at least this many bytes is asked for in huge pages by [`try_output_capacity`]
 /// (numpy's threshold for its own arrays).
+#[cfg(target_os = "linux")]
 const HUGE_PAGE_OUTPUT: usize = 4 << 20;
 
 /// [`try_with_capacity`] for a long output written once after its allocation: on Linux,
@@ -248,26 +249,36 @@ const HUGE_PAGE_OUTPUT: usize = 4 << 20;
 /// take one page fault per 2 MiB instead of per 4 KiB: 48 MB of fresh output is written in
 /// 3–5 ms instead of 14–30 ms. A hint only: where the kernel declines it, nothing changes.
 pub(crate) fn try_output_capacity<T>(len: usize, what: &str) -> Result<Vec<T>> {
+    #[cfg_attr(not(target_os = "linux"), allow(unused_mut))]
     let mut v: Vec<T> = try_with_capacity(len, what)?;
-    let bytes = v.capacity().saturating_mul(std::mem::size_of::<T>());
     #[cfg(target_os = "linux")]
-    if bytes >= HUGE_PAGE_OUTPUT {
-        // The whole 4 KiB pages inside the allocation.
-        const PAGE: usize = 4096;
-        let at = v.as_mut_ptr() as usize;
-        let (start, end) = (at.div_ceil(PAGE) * PAGE, (at + bytes) / PAGE * PAGE);
-        if end > start {
-            // SAFETY: [start, end) lies inside the vector's own allocation, and
-            // MADV_HUGEPAGE changes how its pages are backed, never their contents; its
-            // failure (an old kernel, THP disabled) leaves the memory as it was.
-            unsafe {
-                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
-            }
+    advise_huge_pages(&mut v);
+    Ok(v)
+}
+
+/// Marks the whole pages inside `v`'s allocation for transparent huge pages, from
+/// [`HUGE_PAGE_OUTPUT`] bytes up.
+#[cfg(target_os = "linux")]
+fn advise_huge_pages<T>(v: &mut Vec<T>) {
+    let bytes = v.capacity().saturating_mul(std::mem::size_of::<T>());
+    // SAFETY: sysconf reads a constant of the system.
+    let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
+    let Ok(page) = usize::try_from(page) else {
+        return;
+    };
+    if bytes < HUGE_PAGE_OUTPUT || page == 0 {
+        return;
+    }
+    let at = v.as_mut_ptr() as usize;
+    let (start, end) = (at.div_ceil(page) * page, (at + bytes) / page * page);
+    if end > start {
+        // SAFETY: [start, end) is whole pages inside the vector's own allocation, and
+        // MADV_HUGEPAGE changes how they are backed, never their contents; its failure
+        // (an old kernel, huge pages disabled) leaves the memory as it was.
+        unsafe {
+            libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
         }
     }
-    #[cfg(not(target_os = "linux"))]
-    let _ = bytes;
-    Ok(v)
 }
 
 impl Error {

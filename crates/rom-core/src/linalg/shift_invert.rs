@@ -941,41 +941,51 @@ pub fn nearest_linear(
     opts.validate()?;
     let n = a.dim();
     check_count(k, n)?;
-    let found = match nearest_at(a, k, sigma, opts, false) {
+    // `at_sigma`: whether the pairs come from σ itself (else from the moved shift, already
+    // refined at the pairs' own eigenvalues).
+    let (found, at_sigma) = match nearest_at(a, k, sigma, opts, false) {
         // σ on (or within rounding of) an eigenvalue: A − σI is singular, or the Krylov
         // space of its huge inverse collapses onto that one eigenvector, or the other
         // Ritz values, converged only relative to that huge one, do not pair with the left
         // run's. A shift moved by 10⁻⁷|σ| off the eigenvalue finds it as the nearest.
         Err(Error::InvalidArgument { name, .. }) if name == "sigma" => {
-            nearest_at(a, k, nudged(sigma), opts, true)?
+            (nearest_at(a, k, nudged(sigma), opts, true)?, false)
         }
-        Err(e @ Error::NotFound(_)) => {
-            nearest_at(a, k, nudged(sigma), opts, true).map_err(|_| e)?
-        }
+        Err(e @ Error::NotFound(_)) => (
+            nearest_at(a, k, nudged(sigma), opts, true).map_err(|_| e)?,
+            false,
+        ),
         // λ = σ + 1/μ overflowed: a shift beyond the range of the spectrum's scale.
         Err(Error::EigenFailed) => return Err(too_far(sigma)),
-        r => r?,
+        r => (r?, true),
     };
     // The Ritz values are converged relative to the largest eigenvalue of (A − σI)⁻¹, so
     // each λ = σ + 1/μ carries an error of order tol·|λ − σ|²/|λ_nearest − σ|: far from the
     // spectrum, or with σ within rounding of one eigenvalue, the others stop being
     // eigenvalues. Each pair's backward error is checked on A itself; where one fails,
-    // every pair is refined at its own eigenvalue once, from σ and then from σ moved off
-    // an eigenvalue it may sit on, and a failure then means σ is too far to separate the
-    // eigenvalues nearest it.
+    // every pair is refined at its own eigenvalue, from σ and, where that fails too (or
+    // is not computed: a near-singular shift's solves), from σ moved off an eigenvalue it
+    // may sit on; a failure then means σ is too far to separate the eigenvalues nearest it.
     if backward_errors_pass(a, &found)? {
         return Ok(found);
     }
-    for shift in [sigma, nudged(sigma)] {
-        match nearest_at(a, k, shift, opts, true) {
-            Ok(refined) if backward_errors_pass(a, &refined)? && distinct(&refined.values) => {
-                return Ok(refined)
-            }
-            Ok(_) | Err(Error::EigenFailed) => {}
-            Err(e) => return Err(e),
-        }
+    if !at_sigma {
+        return Err(too_far(sigma));
     }
-    Err(too_far(sigma))
+    let refined = |shift: C64| -> Result<Option<Eigen>> {
+        match nearest_at(a, k, shift, opts, true) {
+            Ok(r) if backward_errors_pass(a, &r)? && distinct(&r.values) => Ok(Some(r)),
+            Ok(_) | Err(Error::EigenFailed) => Ok(None),
+            Err(e) => Err(e),
+        }
+    };
+    match refined(sigma) {
+        Ok(Some(r)) => return Ok(r),
+        Ok(None) | Err(Error::NotFound(_)) | Err(Error::DefectiveMode { .. }) => {}
+        Err(Error::InvalidArgument { name, .. }) if name == "sigma" => {}
+        Err(e) => return Err(e),
+    }
+    refined(nudged(sigma))?.ok_or_else(|| too_far(sigma))
 }
 
 /// The refusal of a shift whose eigenpairs are not eigenpairs of A to [`BACKWARD_TOL`].
