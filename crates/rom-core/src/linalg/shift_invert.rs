@@ -1363,13 +1363,32 @@ fn vector_change(a: &[C64], b: &[C64]) -> f64 {
         .sqrt()
 }
 
+/// Sweeps of [`inverse_iteration`] (two solves each) worth one numeric factorisation: a
+/// new LU at the current λ is made only when the vectors, converging at the current
+/// shift, would need more sweeps than this (the wing's numeric LU costs about 30 solves).
+const SWEEPS_PER_LU: f64 = 4.0;
+
+/// The sweeps for a change falling from `moved` (the last sweep's) at the rate
+/// `moved`/`before` (the sweep before's) to reach `target`: 0 when it is there, infinite
+/// when it no longer falls.
+fn sweeps_to(target: f64, moved: f64, before: f64) -> f64 {
+    if moved <= target {
+        0.0
+    } else if moved >= before {
+        f64::INFINITY
+    } else {
+        (target / moved).ln() / (moved / before).ln()
+    }
+}
+
 /// Two-sided inverse iteration at ū from the shift σ (a prediction of λ) and the vectors of
 /// a nearby ū: φ ← (A − sI)⁻¹φ, ψ ← (A − sI)⁻ᴴψ and λ from [`inverse_step`], two solves a
 /// sweep, until λ settles. The shift s (that of `lu` when given, else σ) stays while that
-/// converges fast (λ within 1 % and each change below a tenth of the last, or λ settled to
-/// 10⁻¹⁰ and φ's change falling tenfold: a good prediction costs one LU); otherwise
-/// s ← λ, a Rayleigh-quotient step (one numeric LU, the symbolic analysis kept; cubic
-/// convergence near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
+/// converges fast (λ within 1 % and each change below a tenth of the last, or — λ settled
+/// to 10⁻¹⁰ or s within 10⁻⁸|λ| of it — φ's change due to reach 10⁻¹⁰ within
+/// [`SWEEPS_PER_LU`] sweeps: a good prediction costs one LU); otherwise s ← λ, a
+/// Rayleigh-quotient step (one numeric LU, the symbolic analysis kept; cubic convergence
+/// near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
 fn inverse_iteration(
     a: &Linear,
     u: f64,
@@ -1424,16 +1443,22 @@ fn inverse_iteration(
         let scale = 1.0 + next.norm();
         let moved = vector_change(&before, &phi);
         let settled = moved <= 1e-10 || moved >= 0.5 * last_moved;
-        // λ at the level where its changes are rounding: the shift stays while φ still
-        // converges fast (its change falling tenfold each sweep), since a new factorisation
-        // would only refine what the next few sweeps give at two solves each.
+        // A new factorisation at λ pays only while the shift is poor. Once λ's changes are
+        // rounding (`floor`) or the shift is within 10⁻⁸|λ| of λ (`near`: each sweep then
+        // shrinks φ's error by |λ − s|/gap, as a Rayleigh-quotient step would), the shift
+        // stays unless φ's change, falling at this sweep's rate, needs more than
+        // SWEEPS_PER_LU further sweeps to reach 10⁻¹⁰; right after a factorisation at
+        // such a shift it stays for the next sweep in any case.
         let floor = change <= 1e-10 * scale;
+        let near = (next - f.sigma()).norm() <= 1e-8 * scale;
         converged = (floor && moved <= 1e-10)
             || settled
                 && (change <= 1e-13 * scale
                     || (fresh && change <= 1e-4 * scale && change >= 0.5 * last));
-        refactor = if floor {
-            moved > 0.1 * last_moved
+        refactor = if fresh && near {
+            false
+        } else if floor || near {
+            sweeps_to(1e-10, moved, last_moved) > SWEEPS_PER_LU
         } else {
             change > 0.1 * last || change > 1e-2 * scale
         };
@@ -1801,11 +1826,12 @@ impl Bracket {
     }
 }
 
-/// The bracketed iterate of smallest |Re λ|, and the steps since |Re λ| last fell tenfold.
-/// Inside the bracket and below 10⁻⁶|λ|, Newton makes Re λ fall tenfold a step until it
-/// reaches the rounding of the solves (about 10⁻¹⁰|λ| for the wing at N = 3000); three
-/// steps without that end the iteration at the best iterate, rather than bisecting
-/// rounding noise.
+/// The bracketed iterate of smallest |Re λ|, and the steps that did not make it fall
+/// tenfold. Inside the bracket and below 10⁻⁶|λ|, Newton makes Re λ fall tenfold a step
+/// until it reaches the rounding of the solves (about 10⁻¹⁰|λ| for the wing at N = 3000,
+/// 10⁻⁹|λ| at N = 10⁴); three steps without that, in a row or not (a step on rounding
+/// noise may land nearer zero by chance), end the iteration at the best iterate, rather
+/// than bisecting the noise.
 #[derive(Default)]
 struct Stalls {
     best: Option<Flutter>,
@@ -1820,11 +1846,9 @@ impl Stalls {
             .as_ref()
             .map_or(f64::INFINITY, |b| b.lambda.re.abs());
         let small = l.re.abs() <= 1e-6 * l.norm();
-        self.count = if small && l.re.abs() > 0.1 * last {
-            self.count + 1
-        } else {
-            0
-        };
+        if small && l.re.abs() > 0.1 * last {
+            self.count += 1;
+        }
         if l.re.abs() < last {
             self.best = Some(Flutter {
                 u,
@@ -2150,4 +2174,23 @@ fn follow_all<M: Residual + ?Sized>(
     let mid = 0.5 * (from + u);
     let half = follow_all(model, modes, mid, previous, halvings - 1, opts)?;
     follow_all(model, half, u, previous, halvings - 1, opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sweeps_to;
+
+    /// A change falling tenfold a sweep from 10⁻⁶ needs four sweeps to reach 10⁻¹⁰ (by
+    /// hand: 10⁻⁶·10⁻⁴ = 10⁻¹⁰); one already there needs none; one that no longer falls
+    /// never gets there.
+    #[test]
+    fn sweeps_to_counts_the_sweeps_at_the_last_rate() {
+        assert!((sweeps_to(1e-10, 1e-6, 1e-5) - 4.0).abs() < 1e-12);
+        assert!((sweeps_to(1e-10, 1e-8, 1e-6) - 1.0).abs() < 1e-12);
+        assert_eq!(sweeps_to(1e-10, 1e-11, 1e-9), 0.0);
+        assert_eq!(sweeps_to(1e-10, 1e-8, 1e-8), f64::INFINITY);
+        // The first sweep has no rate yet (the change before it is infinite): 0, the
+        // shift kept for a second sweep, as a tenfold fall would keep it.
+        assert_eq!(sweeps_to(1e-10, 1e-8, f64::INFINITY), 0.0);
+    }
 }
