@@ -219,6 +219,13 @@ pub trait Residual: Sync {
         Ok(LinearPart::Unknown)
     }
 
+    /// Where the large-model paths keep the sparsity analysis of this model's linear part
+    /// between analyses ([`crate::linalg::shift_invert::AnalysisCache`]), if the model holds
+    /// one; `None` by default (every analysis orders Â − σE afresh).
+    fn analysis_cache(&self) -> Option<crate::linalg::shift_invert::AnalysisCache> {
+        None
+    }
+
     /// The parameter interval searched for a flutter point when the caller gives none.
     /// The default (0.5, 20) suits reduced velocities ū = U/(bω_α) of the order of the
     /// aerofoil's; a model in other units overrides it.
@@ -463,6 +470,9 @@ impl<M: Residual + ?Sized> Residual for Cancellable<'_, M> {
     fn linear_part(&self, u: f64) -> Result<LinearPart> {
         self.check()?;
         self.model.linear_part(u)
+    }
+    fn analysis_cache(&self) -> Option<crate::linalg::shift_invert::AnalysisCache> {
+        self.model.analysis_cache()
     }
     fn flutter_range(&self) -> (f64, f64) {
         self.model.flutter_range()

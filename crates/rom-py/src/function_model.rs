@@ -66,6 +66,8 @@ pub struct FunctionModel {
     pub name: String,
     /// Whether a given `jacobian` is still to be checked against the residual (once).
     pub check_jacobian: std::sync::atomic::AtomicBool,
+    /// The sparsity analysis of the linear part, kept between analyses.
+    pub analysis: rom_core::linalg::shift_invert::AnalysisCache,
 }
 
 /// How far a given Jacobian may be from the residual's central differences, relative.
@@ -392,6 +394,10 @@ impl Residual for FunctionModel {
 
     fn flutter_range(&self) -> (f64, f64) {
         self.u_range.unwrap_or((0.5, 20.0))
+    }
+
+    fn analysis_cache(&self) -> Option<rom_core::linalg::shift_invert::AnalysisCache> {
+        Some(self.analysis.clone())
     }
 
     fn linear_part(&self, u: f64) -> Result<LinearPart> {

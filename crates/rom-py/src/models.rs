@@ -444,6 +444,7 @@ impl PyModel {
             vectorized,
             name,
             check_jacobian: std::sync::atomic::AtomicBool::new(check_jacobian),
+            analysis: Default::default(),
         };
         // A constant gust input is checked now (a function of u when a build uses it).
         if model

@@ -413,6 +413,9 @@ impl<M: Residual + ?Sized> Residual for Counted<'_, M> {
     fn linear_part(&self, u: f64) -> Result<crate::model::LinearPart> {
         self.model.linear_part(u)
     }
+    fn analysis_cache(&self) -> Option<crate::linalg::shift_invert::AnalysisCache> {
+        self.model.analysis_cache()
+    }
     fn mode_frequencies(&self, count: usize) -> Option<Vec<f64>> {
         self.model.mode_frequencies(count)
     }

@@ -38,7 +38,7 @@ use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet}
 use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
 use num_complex::Complex64 as C64;
 use rayon::prelude::*;
-use std::sync::{Arc, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// |ψᴴφ| / (|ψ||φ|) above which a left vector belongs to a right one: the inverse of the
 /// largest eigenvalue condition number accepted (a left vector of another eigenvalue is
@@ -106,6 +106,44 @@ pub struct Linear {
     /// The sparsity of Â − σE, one for every σ (and every ū with the same sparsity
     /// pattern, [`Linear::share_analysis`]).
     shape: OnceLock<Arc<Shape>>,
+    /// The model's store of that sparsity between analyses, if it keeps one.
+    cache: Option<AnalysisCache>,
+}
+
+/// The sparsity analysis of a model's pencil kept between analyses: a model that holds one
+/// and returns it from [`Residual::analysis_cache`] has the merged pattern of Â − σE and its
+/// fill-reducing ordering (COLAMD, 0.4–0.7 s for the wing at n = 1.2·10⁵) computed once for
+/// all its eigen-analyses, flutter searches and traces, as long as its linear part keeps
+/// that sparsity (checked entry by entry; another pattern replaces the kept one). Clones
+/// share one store.
+#[derive(Debug, Clone, Default)]
+pub struct AnalysisCache(Arc<Mutex<Option<Arc<Shape>>>>);
+
+impl AnalysisCache {
+    /// Whether no analysis is kept yet.
+    pub fn is_empty(&self) -> bool {
+        self.lock().is_none()
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Option<Arc<Shape>>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The kept shape, if Â (`a`) and E's entries fit it.
+    fn fitting(
+        &self,
+        a: SparseColMatRef<'_, usize, f64>,
+        e_entries: &[(usize, usize, f64)],
+    ) -> Option<Arc<Shape>> {
+        self.lock()
+            .as_ref()
+            .filter(|s| s.fits(a, e_entries))
+            .cloned()
+    }
+
+    fn keep(&self, shape: &Arc<Shape>) {
+        *self.lock() = Some(shape.clone());
+    }
 }
 
 /// The sparsity of Â − σE for every σ: the merged pattern, where Â's and E's entries sit in
@@ -128,6 +166,7 @@ impl Linear {
             a,
             e: None,
             shape: OnceLock::new(),
+            cache: None,
         })
     }
 
@@ -153,7 +192,16 @@ impl Linear {
             a,
             e: Some((Arc::new(e), OnceLock::new())),
             shape: OnceLock::new(),
+            cache: None,
         })
+    }
+
+    /// This linear part with the model's store of its sparsity analysis (see
+    /// [`AnalysisCache`]): its analysis is taken from there when the pattern fits, and kept
+    /// there when computed.
+    pub fn with_cache(mut self, cache: Option<AnalysisCache>) -> Self {
+        self.cache = cache;
+        self
     }
 
     /// Takes over the sparsity and symbolic analysis of `other` (the same model at another
@@ -209,7 +257,15 @@ impl Linear {
     pub fn analyse(&self) -> Result<()> {
         if self.shape.get().is_none() {
             let e_entries = e_entries(self.a.nrows(), self.e.as_ref().map(|(e, _)| e));
-            let sh = Arc::new(Shape::new(self.a.as_ref(), &e_entries)?);
+            let kept = self.cache.as_ref();
+            let sh = match kept.and_then(|c| c.fitting(self.a.as_ref(), &e_entries)) {
+                Some(sh) => sh,
+                None => {
+                    let sh = Arc::new(Shape::new(self.a.as_ref(), &e_entries)?);
+                    kept.inspect(|c| c.keep(&sh));
+                    sh
+                }
+            };
             let _ = self.shape.set(sh);
         }
         Ok(())
@@ -217,6 +273,7 @@ impl Linear {
 
     /// The factorisation of A − σI.
     pub fn shifted(&self, sigma: C64) -> Result<ShiftedLu> {
+        self.analyse()?;
         ShiftedLu::build(
             self.a.as_ref(),
             self.e.as_ref().map(|(e, _)| e),
@@ -237,6 +294,7 @@ pub fn linear<M: Residual + ?Sized>(model: &M, u: f64) -> Result<Linear> {
         LinearPart::Sparse(a) => Linear::matrix(a),
         _ => Linear::matrix(sparse_jacobian(model, u)?),
     }
+    .map(|a| a.with_cache(model.analysis_cache()))
 }
 
 /// A copy of a sparse matrix.
@@ -311,6 +369,26 @@ fn e_entries(n: usize, e: Option<&Arc<SparseColMat<usize, f64>>>) -> Vec<(usize,
 }
 
 impl Shape {
+    /// Whether Â (`a`) and E's entries are those this shape was made from, entry by entry
+    /// (the same pattern), so that its positions and analysis serve them.
+    fn fits(&self, a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> bool {
+        let (p, s, n) = (&self.pattern, a.symbolic(), a.nrows());
+        let at =
+            |pos: usize, i: usize, j: usize| p.col_range(j).contains(&pos) && p.row_idx()[pos] == i;
+        let a_entries = (0..n).flat_map(|j| s.col_range(j).map(move |q| (s.row_idx()[q], j)));
+        p.nrows() == n
+            && a.ncols() == n
+            && self.a_pos.len() == s.compute_nnz()
+            && self.e_pos.len() == e_entries.len()
+            && a_entries
+                .zip(&self.a_pos)
+                .all(|((i, j), &pos)| at(pos, i, j))
+            && e_entries
+                .iter()
+                .zip(&self.e_pos)
+                .all(|(&(i, j, _), &pos)| at(pos, i, j))
+    }
+
     /// The merged pattern of Â and E's entries, their positions in it, and its analysis.
     fn new(a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> Result<Self> {
         let n = a.nrows();
@@ -2201,9 +2279,42 @@ fn follow_all<M: Residual + ?Sized>(
 
 #[cfg(test)]
 mod tests {
-    use super::{sweeps_to, Stalls};
+    use super::{e_entries, sweeps_to, Shape, Stalls};
     use crate::linalg::eigen::Flutter;
+    use faer::sparse::{SparseColMat, Triplet};
     use num_complex::Complex64 as C64;
+
+    fn sparse(n: usize, entries: &[(usize, usize)]) -> SparseColMat<usize, f64> {
+        let t: Vec<_> = entries
+            .iter()
+            .map(|&(i, j)| Triplet::new(i, j, 1.0))
+            .collect();
+        SparseColMat::try_new_from_triplets(n, n, &t).unwrap()
+    }
+
+    /// A kept shape serves Â and E of the pattern it was made from, and refuses Â with
+    /// fewer entries, an entry elsewhere or another size, and E's entries elsewhere.
+    #[test]
+    fn a_kept_shape_fits_its_own_pattern_and_parts_of_it_only() {
+        let a = sparse(3, &[(0, 0), (1, 0), (0, 1), (2, 2)]);
+        let e = sparse(3, &[(0, 0), (1, 1), (2, 2)]);
+        let ee = e_entries(3, Some(&std::sync::Arc::new(e)));
+        let shape = Shape::new(a.as_ref(), &ee).unwrap();
+        assert!(shape.fits(a.as_ref(), &ee));
+        let identity = e_entries(3, None);
+        assert!(
+            shape.fits(a.as_ref(), &identity),
+            "E = I: the same diagonal entries"
+        );
+        let part = sparse(3, &[(1, 0), (2, 2)]);
+        assert!(!shape.fits(part.as_ref(), &ee));
+        let other = sparse(3, &[(0, 0), (2, 0), (0, 1), (2, 2)]);
+        assert!(!shape.fits(other.as_ref(), &ee));
+        let bigger = sparse(4, &[(0, 0), (1, 0), (0, 1), (2, 2)]);
+        assert!(!shape.fits(bigger.as_ref(), &e_entries(4, None)));
+        let moved_e = vec![(0, 0, 1.0), (2, 1, 1.0), (2, 2, 1.0)];
+        assert!(!shape.fits(a.as_ref(), &moved_e));
+    }
 
     /// Steps like the wing's last Newton steps at N = 10⁴ (slope 0.34 − 0.17i, λ'' ≈ 0.012):
     /// a step of 0.011 leaving Re λ = −5·10⁻⁷, below its quadratic term (½·0.012·0.011² =

@@ -507,6 +507,9 @@ pub struct Wing {
     root: Option<(usize, Vec<f64>)>,
     /// The descriptor pair's sparsity, assembled at the first [`Wing::descriptor`].
     pencil: OnceLock<Pencil>,
+    /// The sparsity analysis of Â − σE, computed at the first shift-invert analysis and
+    /// kept for the later ones (the same pattern at every U).
+    analysis: crate::linalg::shift_invert::AnalysisCache,
 }
 
 /// The descriptor pair (E, Â(U)) with its sparsity fixed: E, constant in U, and Â's pattern
@@ -777,6 +780,7 @@ impl Wing {
             gust_load,
             root: None,
             pencil: OnceLock::new(),
+            analysis: Default::default(),
         };
         if dofs.root_spring {
             let mut e0 = vec![0.0; nq];
@@ -1283,6 +1287,10 @@ impl Residual for Wing {
     fn linear_part(&self, u: f64) -> Result<crate::model::LinearPart> {
         let (e, a) = self.descriptor(u);
         Ok(crate::model::LinearPart::Descriptor(e, a))
+    }
+
+    fn analysis_cache(&self) -> Option<crate::linalg::shift_invert::AnalysisCache> {
+        Some(self.analysis.clone())
     }
 
     /// (10, 400) m/s: from well below to well above the Goland wing's 137 m/s, up to the

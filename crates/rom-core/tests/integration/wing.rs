@@ -474,3 +474,25 @@ fn modes_of_a_large_wing_are_checked_on_its_descriptor_pair() {
         Err(Error::InvalidArgument { ref name, .. }) if name == "eigenvalues"
     ));
 }
+
+/// The wing keeps the sparsity analysis of Â − σE from its first shift-invert analysis
+/// (the pattern is the same at every U) and its later analyses use it: the eigenpairs of
+/// a wing that has analysed before are the same numbers as a fresh wing's, which orders
+/// the pencil itself (COLAMD is deterministic), and so is its flutter point.
+#[test]
+fn a_kept_sparsity_analysis_gives_the_same_eigenpairs_and_flutter_point() {
+    use rom_core::linalg::shift_invert::{self, ShiftInvertOptions};
+    let o = ShiftInvertOptions::default();
+    let sigma = C64::new(0.0, 70.0);
+    let used = wing(40, None, 0.0, 0.0);
+    let cache = used.analysis_cache().expect("the wing keeps its analysis");
+    assert!(cache.is_empty());
+    shift_invert::nearest(&used, 90.0, 4, sigma, &o).unwrap();
+    assert!(!cache.is_empty());
+    let again = shift_invert::nearest(&used, 120.0, 4, sigma, &o).unwrap();
+    let fresh = shift_invert::nearest(&wing(40, None, 0.0, 0.0), 120.0, 4, sigma, &o).unwrap();
+    assert_eq!(again.values, fresh.values);
+    let range = (60.0, 200.0);
+    let at = |w: &Wing| shift_invert::flutter_near(w, range, &[48.0, 96.0], &o).unwrap();
+    assert_eq!(at(&used), at(&wing(40, None, 0.0, 0.0)));
+}
