@@ -1910,32 +1910,13 @@ impl Bracket {
 /// 10⁻⁹|λ| at N = 10⁴); three steps without that, in a row or not (a step on rounding
 /// noise may land nearer zero by chance), end the iteration at the best iterate, rather
 /// than bisecting the noise.
-///
-/// A Newton step whose result is already at that rounding also ends it: when |Re λ| there
-/// is at most 10⁻⁸|λ| and more than ten times the quadratic term ½|Re λ''|Δū² that the step
-/// leaves (λ'' from the slopes at both ends), the iterate's Re λ is noise that further
-/// steps would only chase (one to three LUs each at the wing's N = 10⁴).
 #[derive(Default)]
 struct Stalls {
     best: Option<Flutter>,
     count: usize,
-    /// The ū and slope dλ/dū from which a Newton step inside the bracket gave the last
-    /// iterate.
-    newton_from: Option<(f64, C64)>,
 }
 
 impl Stalls {
-    /// At the last iterate (ū, λ) with the slope dλ/dū there: the best iterate if the
-    /// Newton step to it ended at λ's rounding.
-    fn at_rounding(&self, u: f64, l: C64, slope: C64) -> Option<Flutter> {
-        let (from, s) = self.newton_from?;
-        let quadratic = 0.5 * (slope - s).re.abs() * (u - from).abs();
-        let r = l.re.abs();
-        (r <= 1e-8 * l.norm() && r > 10.0 * quadratic)
-            .then_some(self.best)
-            .flatten()
-    }
-
     /// Records the bracketed iterate λ at ū; the best iterate once the iteration stalls.
     fn record(&mut self, u: f64, l: C64) -> Option<Flutter> {
         let last = self
@@ -2010,9 +1991,6 @@ fn march<M: Residual + ?Sized>(
     for _ in 0..opts.max_newton {
         let u = modes[c].u;
         let derivs = mode_slopes(model, u, &modes)?;
-        if let Some(best) = stalls.at_rounding(u, modes[c].lambda, derivs[c]) {
-            return Ok(best);
-        }
         let newton = u - modes[c].lambda.re / derivs[c].re;
         let interval = bracket.interval();
         let mut next = next_u(u, newton, interval, up, reach, range);
@@ -2048,7 +2026,6 @@ fn march<M: Residual + ?Sized>(
             check_range_end(&bracket, up, next, range, l)?;
         }
         let width = bracket.width();
-        stalls.newton_from = (interval.is_some() && next == newton).then_some((u, derivs[c]));
         if width.is_finite() {
             if let Some(best) = stalls.record(next, l) {
                 return Ok(best);
@@ -2279,10 +2256,8 @@ fn follow_all<M: Residual + ?Sized>(
 
 #[cfg(test)]
 mod tests {
-    use super::{e_entries, sweeps_to, Shape, Stalls};
-    use crate::linalg::eigen::Flutter;
+    use super::{e_entries, sweeps_to, Shape};
     use faer::sparse::{SparseColMat, Triplet};
-    use num_complex::Complex64 as C64;
 
     fn sparse(n: usize, entries: &[(usize, usize)]) -> SparseColMat<usize, f64> {
         let t: Vec<_> = entries
@@ -2314,44 +2289,6 @@ mod tests {
         assert!(!shape.fits(bigger.as_ref(), &e_entries(4, None)));
         let moved_e = vec![(0, 0, 1.0), (2, 1, 1.0), (2, 2, 1.0)];
         assert!(!shape.fits(a.as_ref(), &moved_e));
-    }
-
-    /// Steps like the wing's last Newton steps at N = 10⁴ (slope 0.34 − 0.17i, λ'' ≈ 0.012):
-    /// a step of 0.011 leaving Re λ = −5·10⁻⁷, below its quadratic term (½·0.012·0.011² =
-    /// 7.3·10⁻⁷), goes on; a step of 2.2·10⁻⁶ leaving 2.5·10⁻⁷, ten million times its
-    /// quadratic term, is at λ's rounding and ends the search at the best iterate; a
-    /// residual above 10⁻⁸|λ| never does, nor a step that was not Newton's.
-    #[test]
-    fn a_newton_step_ends_the_search_only_at_the_rounding_of_lambda() {
-        let best = Flutter {
-            u: 137.3,
-            frequency: 69.35,
-            lambda: C64::new(2.5e-7, 69.35),
-        };
-        let slope = C64::new(0.34, -0.17);
-        let curved = |du: f64| slope + C64::new(0.012 * du, 0.0);
-        let stalls = |from: f64| Stalls {
-            best: Some(best),
-            count: 0,
-            newton_from: Some((from, slope)),
-        };
-        let quadratic = stalls(137.3 - 0.011);
-        assert_eq!(
-            quadratic.at_rounding(137.3, C64::new(-5e-7, 69.35), curved(0.011)),
-            None
-        );
-        let noise = stalls(137.3 - 2.2e-6);
-        assert_eq!(
-            noise.at_rounding(137.3, best.lambda, curved(2.2e-6)),
-            Some(best)
-        );
-        let large = C64::new(1e-6, 69.35);
-        assert_eq!(noise.at_rounding(137.3, large, curved(2.2e-6)), None);
-        let after_bisection = Stalls {
-            newton_from: None,
-            ..stalls(0.0)
-        };
-        assert_eq!(after_bisection.at_rounding(137.3, best.lambda, slope), None);
     }
 
     /// A change falling tenfold a sweep from 10⁻⁶ needs four sweeps to reach 10⁻¹⁰ (by
