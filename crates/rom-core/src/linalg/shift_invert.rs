@@ -135,10 +135,9 @@ impl AnalysisCache {
         a: SparseColMatRef<'_, usize, f64>,
         e_entries: &[(usize, usize, f64)],
     ) -> Option<Arc<Shape>> {
-        self.lock()
-            .as_ref()
-            .filter(|s| s.fits(a, e_entries))
-            .cloned()
+        // The check (O(nnz)) outside the lock.
+        let kept = self.lock().clone();
+        kept.filter(|s| s.fits(a, e_entries))
     }
 
     fn keep(&self, shape: &Arc<Shape>) {
@@ -462,8 +461,11 @@ impl ShiftedLu {
             }
         };
         let mut values = vec![C64::new(0.0, 0.0); shape.pattern.compute_nnz()];
-        for (p, v) in shape.a_pos.iter().zip(val) {
-            values[*p] += C64::new(*v, 0.0);
+        // Â's values in the order of its entries, column by column (as `a_pos`), which is
+        // not the storage order of a matrix with room left in its columns.
+        let a_values = (0..n).flat_map(|j| s.col_range(j).map(|q| val[q]));
+        for (p, v) in shape.a_pos.iter().zip(a_values) {
+            values[*p] += C64::new(v, 0.0);
         }
         for (p, &(_, _, v)) in shape.e_pos.iter().zip(&e_entries) {
             values[*p] -= sigma * v;
@@ -1441,9 +1443,10 @@ fn vector_change(a: &[C64], b: &[C64]) -> f64 {
         .sqrt()
 }
 
-/// Sweeps of [`inverse_iteration`] (two solves each) worth one numeric factorisation: a
-/// new LU at the current λ is made only when the vectors, converging at the current
-/// shift, would need more sweeps than this (the wing's numeric LU costs about 30 solves).
+/// Sweeps of [`inverse_iteration`] (two solves each) that keep a shift rather than
+/// factorising at the current λ: a new LU is made only when the vectors, converging at the
+/// current shift, would need more sweeps than this. A numeric LU of the wing costs about
+/// 30 solves (15 sweeps); 4 leaves room for a rate that slows on the way.
 const SWEEPS_PER_LU: f64 = 4.0;
 
 /// The sweeps for a change falling from `moved` (the last sweep's) at the rate
@@ -1462,8 +1465,8 @@ fn sweeps_to(target: f64, moved: f64, before: f64) -> f64 {
 /// Two-sided inverse iteration at ū from the shift σ (a prediction of λ) and the vectors of
 /// a nearby ū: φ ← (A − sI)⁻¹φ, ψ ← (A − sI)⁻ᴴψ and λ from [`inverse_step`], two solves a
 /// sweep, until λ settles. The shift s (that of `lu` when given, else σ) stays while that
-/// converges fast (λ within 1 % and each change below a tenth of the last, or — λ settled
-/// to 10⁻¹⁰ or s within 10⁻⁸|λ| of it — φ's change due to reach 10⁻¹⁰ within
+/// converges fast (λ within 1 % and each change below a tenth of the last, or — λ's change
+/// below 10⁻¹⁰(1 + |λ|) or s within 10⁻⁸(1 + |λ|) of it — φ's change due to reach 10⁻¹⁰ within
 /// [`SWEEPS_PER_LU`] sweeps: a good prediction costs one LU); otherwise s ← λ, a
 /// Rayleigh-quotient step (one numeric LU, the symbolic analysis kept; cubic convergence
 /// near the eigenpair). Returns ψ scaled to ψᴴφ = 1.
@@ -1522,7 +1525,7 @@ fn inverse_iteration(
         let moved = vector_change(&before, &phi);
         let settled = moved <= 1e-10 || moved >= 0.5 * last_moved;
         // A new factorisation at λ pays only while the shift is poor. Once λ's changes are
-        // rounding (`floor`) or the shift is within 10⁻⁸|λ| of λ (`near`: each sweep then
+        // rounding (`floor`) or the shift is within 10⁻⁸(1 + |λ|) of λ (`near`: each sweep then
         // shrinks φ's error by |λ − s|/gap, as a Rayleigh-quotient step would), the shift
         // stays unless φ's change, falling at this sweep's rate, needs more than
         // SWEEPS_PER_LU further sweeps to reach 10⁻¹⁰; right after a factorisation at
@@ -1536,7 +1539,7 @@ fn inverse_iteration(
         refactor = if fresh && near {
             false
         } else if floor || near {
-            sweeps_to(1e-10, moved, last_moved) > SWEEPS_PER_LU
+            !(sweeps_to(1e-10, moved, last_moved) <= SWEEPS_PER_LU)
         } else {
             change > 0.1 * last || change > 1e-2 * scale
         };
@@ -1904,12 +1907,11 @@ impl Bracket {
     }
 }
 
-/// The bracketed iterate of smallest |Re λ|, and the steps that did not make it fall
-/// tenfold. Inside the bracket and below 10⁻⁶|λ|, Newton makes Re λ fall tenfold a step
-/// until it reaches the rounding of the solves (about 10⁻¹⁰|λ| for the wing at N = 3000,
-/// 10⁻⁹|λ| at N = 10⁴); three steps without that, in a row or not (a step on rounding
-/// noise may land nearer zero by chance), end the iteration at the best iterate, rather
-/// than bisecting the noise.
+/// The bracketed iterate of smallest |Re λ|, and the steps since |Re λ| last fell tenfold.
+/// Inside the bracket and below 10⁻⁶|λ|, Newton makes Re λ fall tenfold a step until it
+/// reaches the rounding of the solves (about 10⁻¹⁰|λ| for the wing at N = 3000); three
+/// steps without that end the iteration at the best iterate, rather than bisecting
+/// rounding noise.
 #[derive(Default)]
 struct Stalls {
     best: Option<Flutter>,
@@ -1924,9 +1926,11 @@ impl Stalls {
             .as_ref()
             .map_or(f64::INFINITY, |b| b.lambda.re.abs());
         let small = l.re.abs() <= 1e-6 * l.norm();
-        if small && l.re.abs() > 0.1 * last {
-            self.count += 1;
-        }
+        self.count = if small && l.re.abs() > 0.1 * last {
+            self.count + 1
+        } else {
+            0
+        };
         if l.re.abs() < last {
             self.best = Some(Flutter {
                 u,
@@ -2258,6 +2262,7 @@ fn follow_all<M: Residual + ?Sized>(
 mod tests {
     use super::{e_entries, sweeps_to, Shape};
     use faer::sparse::{SparseColMat, Triplet};
+    use num_complex::Complex64 as C64;
 
     fn sparse(n: usize, entries: &[(usize, usize)]) -> SparseColMat<usize, f64> {
         let t: Vec<_> = entries
@@ -2267,10 +2272,73 @@ mod tests {
         SparseColMat::try_new_from_triplets(n, n, &t).unwrap()
     }
 
+    /// A linear part with the model's store takes the kept analysis (the same shape, not a
+    /// new one) when its pattern is the same, and a new one, which it keeps, when not.
+    #[test]
+    fn a_linear_part_takes_the_kept_analysis_of_its_pattern() {
+        use super::{AnalysisCache, Linear};
+        let cache = AnalysisCache::default();
+        let a = || sparse(3, &[(0, 0), (1, 0), (1, 1), (2, 2)]);
+        let first = Linear::matrix(a()).unwrap().with_cache(Some(cache.clone()));
+        first.analyse().unwrap();
+        let second = Linear::matrix(a()).unwrap().with_cache(Some(cache.clone()));
+        second.analyse().unwrap();
+        let (x, y) = (first.shape.get().unwrap(), second.shape.get().unwrap());
+        assert!(std::sync::Arc::ptr_eq(x, y));
+        let other = Linear::matrix(sparse(3, &[(0, 0), (1, 1), (2, 1), (2, 2)]))
+            .unwrap()
+            .with_cache(Some(cache.clone()));
+        other.analyse().unwrap();
+        let z = other.shape.get().unwrap();
+        assert!(!std::sync::Arc::ptr_eq(x, z));
+        assert!(std::sync::Arc::ptr_eq(
+            &cache
+                .fitting(other.a.as_ref(), &e_entries(3, None))
+                .unwrap(),
+            z
+        ));
+    }
+
+    /// A matrix with room left in its columns (entries in storage that are not its values)
+    /// factors as its compressed copy does: Â's values are read column by column.
+    #[test]
+    fn a_matrix_with_room_in_its_columns_factors_as_its_compressed_copy() {
+        use super::ShiftedLu;
+        use faer::sparse::SymbolicSparseColMat;
+        // [[2, 1, 0], [1, 3, 0], [0, 0, 4]] with a free slot after each column.
+        let s = SymbolicSparseColMat::new_checked(
+            3,
+            3,
+            vec![0, 3, 6, 8],
+            Some(vec![2, 2, 1]),
+            vec![0, 1, 0, 0, 1, 0, 2, 0],
+        );
+        let roomy = SparseColMat::new(s, vec![2.0, 1.0, 99.0, 1.0, 3.0, 99.0, 4.0, 99.0]);
+        let t = [
+            (0, 0, 2.0),
+            (1, 0, 1.0),
+            (0, 1, 1.0),
+            (1, 1, 3.0),
+            (2, 2, 4.0),
+        ];
+        let t: Vec<_> = t.iter().map(|&(i, j, v)| Triplet::new(i, j, v)).collect();
+        let tight = SparseColMat::try_new_from_triplets(3, 3, &t).unwrap();
+        let sigma = C64::new(0.5, 0.25);
+        let solve = |a: &SparseColMat<usize, f64>| {
+            let mut x = vec![C64::new(1.0, 0.0), C64::new(-2.0, 0.5), C64::new(0.0, 1.0)];
+            ShiftedLu::new(a.as_ref(), sigma)
+                .unwrap()
+                .solve(&mut x)
+                .unwrap();
+            x
+        };
+        assert_eq!(solve(&roomy), solve(&tight));
+    }
+
     /// A kept shape serves Â and E of the pattern it was made from, and refuses Â with
     /// fewer entries, an entry elsewhere or another size, and E's entries elsewhere.
     #[test]
-    fn a_kept_shape_fits_its_own_pattern_and_parts_of_it_only() {
+    fn a_kept_shape_fits_only_the_pattern_it_was_made_from() {
         let a = sparse(3, &[(0, 0), (1, 0), (0, 1), (2, 2)]);
         let e = sparse(3, &[(0, 0), (1, 1), (2, 2)]);
         let ee = e_entries(3, Some(&std::sync::Arc::new(e)));
