@@ -346,8 +346,10 @@ pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
 #[derive(Debug, Clone)]
 pub struct ShiftedLu {
     lu: Factors,
-    /// Â − σE, and the positions of E's entries in its values with their values.
-    shifted: SparseColMat<usize, C64>,
+    /// The sparsity of Â − σE (shared with the linear part and its other factorisations)
+    /// and its values; the positions of E's entries in the values, with E's values.
+    shape: Arc<Shape>,
+    values: Vec<C64>,
     shift_entries: Vec<(usize, f64)>,
     e: Option<Arc<SparseColMat<usize, f64>>>,
     n: usize,
@@ -470,7 +472,6 @@ impl ShiftedLu {
         for (p, &(_, _, v)) in shape.e_pos.iter().zip(&e_entries) {
             values[*p] -= sigma * v;
         }
-        let shifted = SparseColMat::new(shape.pattern.clone(), values);
         let shift_entries = shape
             .e_pos
             .iter()
@@ -479,10 +480,11 @@ impl ShiftedLu {
             .collect();
         debug_assert_eq!(s.compute_nnz(), shape.a_pos.len());
         let mut lu = Factors::new(shape.analysis.clone());
-        lu.factorise(shifted.as_ref(), sigma)?;
+        lu.factorise(SparseColMatRef::new(shape.pattern.as_ref(), &values), sigma)?;
         let f = ShiftedLu {
             lu,
-            shifted,
+            shape,
+            values,
             shift_entries,
             e: e.cloned(),
             n,
@@ -497,12 +499,12 @@ impl ShiftedLu {
         finite("sigma", sigma.re)?;
         finite("sigma", sigma.im)?;
         let d = self.sigma - sigma;
-        let val = self.shifted.val_mut();
         for &(p, v) in &self.shift_entries {
-            val[p] += d * v;
+            self.values[p] += d * v;
         }
         self.sigma = sigma;
-        self.lu.factorise(self.shifted.as_ref(), sigma)?;
+        let shifted = SparseColMatRef::new(self.shape.pattern.as_ref(), &self.values);
+        self.lu.factorise(shifted, sigma)?;
         self.check()
     }
 
