@@ -115,18 +115,26 @@ pub struct Linear {
 /// fill-reducing ordering (COLAMD, 0.4–0.7 s for the wing at n = 1.2·10⁵) computed once for
 /// all its eigen-analyses, flutter searches and traces, as long as its linear part keeps
 /// that sparsity (checked entry by entry; another pattern replaces the kept one). Clones
-/// share one store.
+/// share one store. The store is only ever tried, never waited for: an analysis that finds
+/// it busy (another thread's analysis at that instant, or a lock left held in a process
+/// forked at that instant) orders its pencil itself, so it can neither block nor hang.
 #[derive(Debug, Clone, Default)]
 pub struct AnalysisCache(Arc<Mutex<Option<Arc<Shape>>>>);
 
 impl AnalysisCache {
-    /// Whether no analysis is kept yet.
+    /// Whether no analysis is available: none kept yet, or the store busy.
     pub fn is_empty(&self) -> bool {
-        self.lock().is_none()
+        self.lock().is_none_or(|g| g.is_none())
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, Option<Arc<Shape>>> {
-        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    /// The store, unless another thread holds it (a poisoned store is still whole: it is
+    /// only ever replaced in one assignment).
+    fn lock(&self) -> Option<std::sync::MutexGuard<'_, Option<Arc<Shape>>>> {
+        match self.0.try_lock() {
+            Ok(g) => Some(g),
+            Err(std::sync::TryLockError::Poisoned(e)) => Some(e.into_inner()),
+            Err(std::sync::TryLockError::WouldBlock) => None,
+        }
     }
 
     /// The kept shape, if Â (`a`) and E's entries fit it.
@@ -136,12 +144,14 @@ impl AnalysisCache {
         e_entries: &[(usize, usize, f64)],
     ) -> Option<Arc<Shape>> {
         // The check (O(nnz)) outside the lock.
-        let kept = self.lock().clone();
+        let kept = self.lock()?.clone();
         kept.filter(|s| s.fits(a, e_entries))
     }
 
     fn keep(&self, shape: &Arc<Shape>) {
-        *self.lock() = Some(shape.clone());
+        if let Some(mut g) = self.lock() {
+            *g = Some(shape.clone());
+        }
     }
 }
 
@@ -261,7 +271,9 @@ impl Linear {
                 Some(sh) => sh,
                 None => {
                     let sh = Arc::new(Shape::new(self.a.as_ref(), &e_entries)?);
-                    kept.inspect(|c| c.keep(&sh));
+                    if let Some(c) = kept {
+                        c.keep(&sh);
+                    }
                     sh
                 }
             };
@@ -2275,7 +2287,8 @@ mod tests {
     }
 
     /// A linear part with the model's store takes the kept analysis (the same shape, not a
-    /// new one) when its pattern is the same, and a new one, which it keeps, when not.
+    /// new one) when its pattern is the same, and a new one, which it keeps, when not; a
+    /// busy store is passed by, never waited for.
     #[test]
     fn a_linear_part_takes_the_kept_analysis_of_its_pattern() {
         use super::{AnalysisCache, Linear};
@@ -2299,6 +2312,21 @@ mod tests {
                 .unwrap(),
             z
         ));
+        // A busy store (held, as a lock left held in a forked child would be) is passed by:
+        // the analysis is made afresh, not kept, and the call returns.
+        let held = cache.0.lock().unwrap();
+        let busy = Linear::matrix(sparse(3, &[(0, 0), (1, 1), (2, 1), (2, 2)]))
+            .unwrap()
+            .with_cache(Some(cache.clone()));
+        busy.analyse().unwrap();
+        assert!(!std::sync::Arc::ptr_eq(z, busy.shape.get().unwrap()));
+        assert!(cache.is_empty());
+        drop(held);
+        assert!(!cache.is_empty());
+        let kept = cache
+            .fitting(other.a.as_ref(), &e_entries(3, None))
+            .unwrap();
+        assert!(std::sync::Arc::ptr_eq(&kept, z));
     }
 
     /// A matrix with room left in its columns (entries in storage that are not its values)
