@@ -155,14 +155,19 @@ impl AnalysisCache {
     }
 }
 
+/// The index type of the factorisations: 32-bit row indices and positions take a sixth less
+/// memory per factor entry than `usize` (20 bytes with a complex value, not 24) and less
+/// bandwidth in each triangular solve; n and the entries of Â − σE must stay below 2³².
+type Ix = u32;
+
 /// The sparsity of Â − σE for every σ: the merged pattern, where Â's and E's entries sit in
 /// its values, and its symbolic LU analysis.
 #[derive(Debug)]
 struct Shape {
-    pattern: SymbolicSparseColMat<usize>,
-    a_pos: Vec<usize>,
-    e_pos: Vec<usize>,
-    analysis: Arc<sparse_lu::SymbolicLu<usize>>,
+    pattern: SymbolicSparseColMat<Ix>,
+    a_pos: Vec<Ix>,
+    e_pos: Vec<Ix>,
+    analysis: Arc<sparse_lu::SymbolicLu<Ix>>,
 }
 
 impl Linear {
@@ -386,8 +391,10 @@ impl Shape {
     /// (the same pattern), so that its positions and analysis serve them.
     fn fits(&self, a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> bool {
         let (p, s, n) = (&self.pattern, a.symbolic(), a.nrows());
-        let at =
-            |pos: usize, i: usize, j: usize| p.col_range(j).contains(&pos) && p.row_idx()[pos] == i;
+        let at = |pos: Ix, i: usize, j: usize| {
+            let pos = pos as usize;
+            p.col_range(j).contains(&pos) && p.row_idx()[pos] as usize == i
+        };
         let a_entries = (0..n).flat_map(|j| s.col_range(j).map(move |q| (s.row_idx()[q], j)));
         p.nrows() == n
             && a.ncols() == n
@@ -406,28 +413,39 @@ impl Shape {
     fn new(a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> Result<Self> {
         let n = a.nrows();
         let s = a.symbolic();
+        let entries = s.compute_nnz() + e_entries.len();
+        if Ix::try_from(n.max(entries)).is_err() {
+            return Err(Error::invalid(
+                "a",
+                format!(
+                    "n = {n} and {entries} entries in Â and E: the sparse LU indexes both \
+                     with 32 bits, fewer than 2³² of each"
+                ),
+            ));
+        }
         let a_entries: Vec<(usize, usize)> = (0..n)
             .flat_map(|j| s.col_range(j).map(move |p| (s.row_idx()[p], j)))
             .collect();
-        let t: Vec<Triplet<usize, usize, f64>> = a_entries
+        // Below 2³² as checked.
+        let t: Vec<Triplet<Ix, Ix, f64>> = a_entries
             .iter()
             .copied()
             .chain(e_entries.iter().map(|&(i, j, _)| (i, j)))
-            .map(|(i, j)| Triplet::new(i, j, 0.0))
+            .map(|(i, j)| Triplet::new(i as Ix, j as Ix, 0.0))
             .collect();
-        let merged = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &t)
+        let merged = SparseColMat::<Ix, f64>::try_new_from_triplets(n, n, &t)
             .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
         let pattern = merged
             .symbolic()
             .to_owned()
             .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
-        let at = |(i, j): (usize, usize)| -> usize {
+        let at = |(i, j): (usize, usize)| -> Ix {
             let range = pattern.col_range(j);
             let start = range.start;
-            start
+            (start
                 + pattern.row_idx()[range]
-                    .binary_search(&i)
-                    .expect("the entry was inserted")
+                    .binary_search(&(i as Ix))
+                    .expect("the entry was inserted")) as Ix
         };
         let a_pos = a_entries.into_iter().map(at).collect();
         let e_pos = e_entries.iter().map(|&(i, j, _)| at((i, j))).collect();
@@ -478,17 +496,17 @@ impl ShiftedLu {
         // Â's values in the order of its entries, column by column (as `a_pos`), which is
         // not the storage order of a matrix with room left in its columns.
         let a_values = (0..n).flat_map(|j| s.col_range(j).map(|q| val[q]));
-        for (p, v) in shape.a_pos.iter().zip(a_values) {
-            values[*p] += C64::new(v, 0.0);
+        for (&p, v) in shape.a_pos.iter().zip(a_values) {
+            values[p as usize] += C64::new(v, 0.0);
         }
-        for (p, &(_, _, v)) in shape.e_pos.iter().zip(&e_entries) {
-            values[*p] -= sigma * v;
+        for (&p, &(_, _, v)) in shape.e_pos.iter().zip(&e_entries) {
+            values[p as usize] -= sigma * v;
         }
         let shift_entries = shape
             .e_pos
             .iter()
             .zip(&e_entries)
-            .map(|(p, &(_, _, v))| (*p, v))
+            .map(|(&p, &(_, _, v))| (p as usize, v))
             .collect();
         debug_assert_eq!(s.compute_nnz(), shape.a_pos.len());
         let mut lu = Factors::new(shape.analysis.clone());
@@ -570,14 +588,14 @@ impl ShiftedLu {
 /// grows the factors' vectors again nor holds two factorisations at once.
 #[derive(Debug, Clone)]
 struct Factors {
-    symbolic: Arc<sparse_lu::SymbolicLu<usize>>,
-    numeric: NumericLu<usize, C64>,
+    symbolic: Arc<sparse_lu::SymbolicLu<Ix>>,
+    numeric: NumericLu<Ix, C64>,
     /// Whether `numeric` holds the factors of the last matrix given (false after a failure).
     factorised: bool,
 }
 
 impl Factors {
-    fn new(symbolic: Arc<sparse_lu::SymbolicLu<usize>>) -> Self {
+    fn new(symbolic: Arc<sparse_lu::SymbolicLu<Ix>>) -> Self {
         Factors {
             symbolic,
             numeric: NumericLu::new(),
@@ -588,7 +606,7 @@ impl Factors {
     /// The numeric factorisation of `a` = Â − σE (the analysed pattern) into the kept
     /// storage: [`Error::OutOfMemory`] when an allocation fails, else a structurally
     /// singular `a` is σ on an eigenvalue.
-    fn factorise(&mut self, a: SparseColMatRef<'_, usize, C64>, sigma: C64) -> Result<()> {
+    fn factorise(&mut self, a: SparseColMatRef<'_, Ix, C64>, sigma: C64) -> Result<()> {
         self.factorised = false;
         let par = faer::get_global_parallelism();
         let scratch = self
@@ -615,7 +633,7 @@ impl Factors {
         Ok(())
     }
 
-    fn lu(&self) -> LuRef<'_, usize, C64> {
+    fn lu(&self) -> LuRef<'_, Ix, C64> {
         LuRef::new_unchecked(&self.symbolic, &self.numeric)
     }
 
