@@ -25,7 +25,7 @@
 //! and (A − σI)⁻ᴴ = Eᴴ(Â − σE)⁻ᴴ, one sparse LU of Â − σE, and Ax = E⁻¹(Âx) by a sparse
 //! LU of E ([`Linear`]).
 
-use crate::error::{finite, positive, Error, Result};
+use crate::error::{finite, positive, try_with_capacity, Error, Result};
 use crate::linalg::eigen::{dot_h, norm, scale_pair, Eigen, Flutter, DEFECTIVE_OVERLAP};
 use crate::model::{LinearPart, Residual};
 use faer::diag::DiagRef;
@@ -99,8 +99,8 @@ type LazyLu = OnceLock<Lu<usize, C64>>;
 /// or a sparse descriptor pair (E, Â) with A = E⁻¹Â never formed.
 #[derive(Debug, Clone)]
 pub struct Linear {
-    /// A, or Â of the descriptor pair.
-    a: SparseColMat<usize, f64>,
+    /// A, or Â of the descriptor pair (shared with its factorisations).
+    a: Arc<SparseColMat<usize, f64>>,
     /// E and, once [`Linear::apply`] needs it, its LU factorisation (None: E = I).
     e: Option<(Arc<SparseColMat<usize, f64>>, LazyLu)>,
     /// The sparsity of Â − σE, one for every σ (and every ū with the same sparsity
@@ -177,7 +177,7 @@ impl Linear {
             return Err(Error::invalid("a", "must be square"));
         }
         Ok(Linear {
-            a,
+            a: Arc::new(a),
             e: None,
             shape: OnceLock::new(),
             cache: None,
@@ -203,7 +203,7 @@ impl Linear {
             return Err(Error::invalid("e", format!("must be finite, has {v}")));
         }
         Ok(Linear {
-            a,
+            a: Arc::new(a),
             e: Some((Arc::new(e), OnceLock::new())),
             shape: OnceLock::new(),
             cache: None,
@@ -231,7 +231,7 @@ impl Linear {
             _ => false,
         };
         if let Some(s) = other.shape.get() {
-            if e_same && same(self.a.as_ref(), other.a.as_ref()) {
+            if e_same && same((*self.a).as_ref(), (*other.a).as_ref()) {
                 let _ = self.shape.set(s.clone());
             }
         }
@@ -244,7 +244,7 @@ impl Linear {
 
     /// y = A x (Âx followed by a solve with E for a descriptor pair).
     pub fn apply(&self, x: &[C64], y: &mut [C64]) -> Result<()> {
-        apply(self.a.as_ref(), x, y);
+        apply((*self.a).as_ref(), x, y);
         if let Some((e, lu)) = &self.e {
             let n = self.dim();
             let lu = match lu.get() {
@@ -272,10 +272,10 @@ impl Linear {
         if self.shape.get().is_none() {
             let e_entries = e_entries(self.a.nrows(), self.e.as_ref().map(|(e, _)| e));
             let kept = self.cache.as_ref();
-            let sh = match kept.and_then(|c| c.fitting(self.a.as_ref(), &e_entries)) {
+            let sh = match kept.and_then(|c| c.fitting((*self.a).as_ref(), &e_entries)) {
                 Some(sh) => sh,
                 None => {
-                    let sh = Arc::new(Shape::new(self.a.as_ref(), &e_entries)?);
+                    let sh = Arc::new(Shape::new((*self.a).as_ref(), &e_entries)?);
                     if let Some(c) = kept {
                         c.keep(&sh);
                     }
@@ -291,7 +291,7 @@ impl Linear {
     pub fn shifted(&self, sigma: C64) -> Result<ShiftedLu> {
         self.analyse()?;
         ShiftedLu::build(
-            self.a.as_ref(),
+            self.a.clone(),
             self.e.as_ref().map(|(e, _)| e),
             sigma,
             &self.shape,
@@ -363,14 +363,20 @@ pub fn apply(a: SparseColMatRef<'_, usize, f64>, x: &[C64], y: &mut [C64]) {
 #[derive(Debug, Clone)]
 pub struct ShiftedLu {
     lu: Factors,
-    /// The sparsity of Â − σE (shared with the linear part and its other factorisations)
-    /// and its values; the positions of E's entries in the values, with E's values.
+    /// Â and E, and the sparsity of Â − σE, all shared with the linear part and its other
+    /// factorisations: the values of Â − σE exist only while it is factorised.
+    a: Arc<SparseColMat<usize, f64>>,
     shape: Arc<Shape>,
-    values: Vec<C64>,
-    shift_entries: Vec<(usize, f64)>,
     e: Option<Arc<SparseColMat<usize, f64>>>,
     n: usize,
     sigma: C64,
+}
+
+/// A sparse matrix's values column by column (the order of [`Shape`]'s positions), which is
+/// not the storage order of a matrix with room left in its columns.
+fn by_column<'a>(m: SparseColMatRef<'a, usize, f64>) -> impl Iterator<Item = f64> + 'a {
+    let (s, v) = (m.symbolic(), m.val());
+    (0..m.ncols()).flat_map(move |j| s.col_range(j).map(move |q| v[q]))
 }
 
 /// E's entries (i, j, e_ij) column by column: the identity's diagonal without a descriptor.
@@ -463,13 +469,13 @@ impl Shape {
 impl ShiftedLu {
     /// Factorises A − σI (A square, finite).
     pub fn new(a: SparseColMatRef<'_, usize, f64>, sigma: C64) -> Result<Self> {
-        Self::build(a, None, sigma, &OnceLock::new())
+        Self::build(Arc::new(owned(a)?), None, sigma, &OnceLock::new())
     }
 
     /// Factorises Â − σE (E = I when `None`) on the sparsity `shape` (computed here when
-    /// empty): the values are filled in place, the symbolic analysis reused.
+    /// empty), whose symbolic analysis it reuses.
     fn build(
-        a: SparseColMatRef<'_, usize, f64>,
+        a: Arc<SparseColMat<usize, f64>>,
         e: Option<&Arc<SparseColMat<usize, f64>>>,
         sigma: C64,
         shape: &OnceLock<Arc<Shape>>,
@@ -483,58 +489,58 @@ impl ShiftedLu {
         if let Some(v) = a.val().iter().find(|v| !v.is_finite()) {
             return Err(Error::invalid("a", format!("must be finite, has {v}")));
         }
-        let (s, val) = (a.symbolic(), a.val());
-        let e_entries = e_entries(n, e);
         let shape = match shape.get() {
             Some(sh) => sh.clone(),
             None => {
-                let sh = Arc::new(Shape::new(a, &e_entries)?);
+                let sh = Arc::new(Shape::new((*a).as_ref(), &e_entries(n, e))?);
                 shape.get_or_init(|| sh).clone()
             }
         };
-        let mut values = vec![C64::new(0.0, 0.0); shape.pattern.compute_nnz()];
-        // Â's values in the order of its entries, column by column (as `a_pos`), which is
-        // not the storage order of a matrix with room left in its columns.
-        let a_values = (0..n).flat_map(|j| s.col_range(j).map(|q| val[q]));
-        for (&p, v) in shape.a_pos.iter().zip(a_values) {
-            values[p as usize] += C64::new(v, 0.0);
-        }
-        for (&p, &(_, _, v)) in shape.e_pos.iter().zip(&e_entries) {
-            values[p as usize] -= sigma * v;
-        }
-        let shift_entries = shape
-            .e_pos
-            .iter()
-            .zip(&e_entries)
-            .map(|(&p, &(_, _, v))| (p as usize, v))
-            .collect();
-        debug_assert_eq!(s.compute_nnz(), shape.a_pos.len());
-        let mut lu = Factors::new(shape.analysis.clone());
-        lu.factorise(SparseColMatRef::new(shape.pattern.as_ref(), &values), sigma)?;
-        let f = ShiftedLu {
-            lu,
+        debug_assert_eq!(a.compute_nnz(), shape.a_pos.len());
+        let mut f = ShiftedLu {
+            lu: Factors::new(shape.analysis.clone()),
+            a,
             shape,
-            values,
-            shift_entries,
             e: e.cloned(),
             n,
             sigma,
         };
-        f.check()?;
+        f.factorise(sigma)?;
         Ok(f)
     }
 
-    /// Moves the shift to `sigma`: the diagonal changes, the symbolic analysis is kept.
+    /// Moves the shift to `sigma`: a numeric refactorisation, the symbolic analysis kept.
     pub fn reshift(&mut self, sigma: C64) -> Result<()> {
         finite("sigma", sigma.re)?;
         finite("sigma", sigma.im)?;
-        let d = self.sigma - sigma;
-        for &(p, v) in &self.shift_entries {
-            self.values[p] += d * v;
+        self.factorise(sigma)
+    }
+
+    /// Factorises Â − σE at `sigma`, its values assembled on the kept sparsity for the
+    /// factorisation only.
+    fn factorise(&mut self, sigma: C64) -> Result<()> {
+        let shape = &self.shape;
+        let nnz = shape.pattern.compute_nnz();
+        let mut values: Vec<C64> = try_with_capacity(nnz, "the values of Â − σE")?;
+        values.resize(nnz, C64::new(0.0, 0.0));
+        for (&p, v) in shape.a_pos.iter().zip(by_column((*self.a).as_ref())) {
+            values[p as usize] += C64::new(v, 0.0);
+        }
+        match &self.e {
+            Some(e) => {
+                for (&p, v) in shape.e_pos.iter().zip(by_column((**e).as_ref())) {
+                    values[p as usize] -= sigma * v;
+                }
+            }
+            None => shape
+                .e_pos
+                .iter()
+                .for_each(|&p| values[p as usize] -= sigma),
         }
         self.sigma = sigma;
-        let shifted = SparseColMatRef::new(self.shape.pattern.as_ref(), &self.values);
-        self.lu.factorise(shifted, sigma)?;
+        self.lu
+            .factorise(SparseColMatRef::new(shape.pattern.as_ref(), &values), sigma)?;
+        drop(values);
         self.check()
     }
 
@@ -1128,11 +1134,11 @@ fn norm1(a: SparseColMatRef<'_, usize, f64>) -> f64 {
 fn backward_errors_pass(a: &Linear, e: &Eigen) -> Result<bool> {
     let n = a.dim();
     let (mut ax, mut ex) = (vec![C64::new(0.0, 0.0); n], vec![C64::new(0.0, 0.0); n]);
-    let norm_a = norm1(a.a.as_ref());
+    let norm_a = norm1((*a.a).as_ref());
     let norm_e = a.e.as_ref().map_or(1.0, |(m, _)| norm1((**m).as_ref()));
     for (j, &l) in e.values.iter().enumerate() {
         let phi: Vec<C64> = (0..n).map(|i| e.right[(i, j)]).collect();
-        apply(a.a.as_ref(), &phi, &mut ax);
+        apply((*a.a).as_ref(), &phi, &mut ax);
         match &a.e {
             Some((m, _)) => apply((**m).as_ref(), &phi, &mut ex),
             None => ex.copy_from_slice(&phi),
@@ -2326,7 +2332,7 @@ mod tests {
         assert!(!std::sync::Arc::ptr_eq(x, z));
         assert!(std::sync::Arc::ptr_eq(
             &cache
-                .fitting(other.a.as_ref(), &e_entries(3, None))
+                .fitting((*other.a).as_ref(), &e_entries(3, None))
                 .unwrap(),
             z
         ));
@@ -2342,7 +2348,7 @@ mod tests {
         drop(held);
         assert!(!cache.is_empty());
         let kept = cache
-            .fitting(other.a.as_ref(), &e_entries(3, None))
+            .fitting((*other.a).as_ref(), &e_entries(3, None))
             .unwrap();
         assert!(std::sync::Arc::ptr_eq(&kept, z));
     }
