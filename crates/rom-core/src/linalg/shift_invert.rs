@@ -155,19 +155,14 @@ impl AnalysisCache {
     }
 }
 
-/// The index type of the factorisations: 32-bit row indices and positions take a sixth less
-/// memory per factor entry than `usize` (20 bytes with a complex value, not 24) and less
-/// bandwidth in each triangular solve; n and the entries of Â − σE must stay below 2³².
-type Ix = u32;
-
 /// The sparsity of Â − σE for every σ: the merged pattern, where Â's and E's entries sit in
 /// its values, and its symbolic LU analysis.
 #[derive(Debug)]
 struct Shape {
-    pattern: SymbolicSparseColMat<Ix>,
-    a_pos: Vec<Ix>,
-    e_pos: Vec<Ix>,
-    analysis: Arc<sparse_lu::SymbolicLu<Ix>>,
+    pattern: SymbolicSparseColMat<usize>,
+    a_pos: Vec<usize>,
+    e_pos: Vec<usize>,
+    analysis: Arc<sparse_lu::SymbolicLu<usize>>,
 }
 
 impl Linear {
@@ -223,7 +218,10 @@ impl Linear {
     pub fn share_analysis(&self, other: &Linear) {
         let same = |x: SparseColMatRef<'_, usize, f64>, y: SparseColMatRef<'_, usize, f64>| {
             let (x, y) = (x.symbolic(), y.symbolic());
-            x.nrows() == y.nrows() && x.col_ptr() == y.col_ptr() && x.row_idx() == y.row_idx()
+            x.nrows() == y.nrows()
+                && x.col_ptr() == y.col_ptr()
+                && x.col_nnz() == y.col_nnz()
+                && x.row_idx() == y.row_idx()
         };
         let e_same = match (&self.e, &other.e) {
             (None, None) => true,
@@ -397,10 +395,8 @@ impl Shape {
     /// (the same pattern), so that its positions and analysis serve them.
     fn fits(&self, a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> bool {
         let (p, s, n) = (&self.pattern, a.symbolic(), a.nrows());
-        let at = |pos: Ix, i: usize, j: usize| {
-            let pos = pos as usize;
-            p.col_range(j).contains(&pos) && p.row_idx()[pos] as usize == i
-        };
+        let at =
+            |pos: usize, i: usize, j: usize| p.col_range(j).contains(&pos) && p.row_idx()[pos] == i;
         let a_entries = (0..n).flat_map(|j| s.col_range(j).map(move |q| (s.row_idx()[q], j)));
         p.nrows() == n
             && a.ncols() == n
@@ -419,39 +415,28 @@ impl Shape {
     fn new(a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> Result<Self> {
         let n = a.nrows();
         let s = a.symbolic();
-        let entries = s.compute_nnz() + e_entries.len();
-        if Ix::try_from(n.max(entries)).is_err() {
-            return Err(Error::invalid(
-                "a",
-                format!(
-                    "n = {n} and {entries} entries in Â and E: the sparse LU indexes both \
-                     with 32 bits, fewer than 2³² of each"
-                ),
-            ));
-        }
         let a_entries: Vec<(usize, usize)> = (0..n)
             .flat_map(|j| s.col_range(j).map(move |p| (s.row_idx()[p], j)))
             .collect();
-        // Below 2³² as checked.
-        let t: Vec<Triplet<Ix, Ix, f64>> = a_entries
+        let t: Vec<Triplet<usize, usize, f64>> = a_entries
             .iter()
             .copied()
             .chain(e_entries.iter().map(|&(i, j, _)| (i, j)))
-            .map(|(i, j)| Triplet::new(i as Ix, j as Ix, 0.0))
+            .map(|(i, j)| Triplet::new(i, j, 0.0))
             .collect();
-        let merged = SparseColMat::<Ix, f64>::try_new_from_triplets(n, n, &t)
+        let merged = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &t)
             .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
         let pattern = merged
             .symbolic()
             .to_owned()
             .map_err(|e| Error::invalid("a", format!("{e:?}")))?;
-        let at = |(i, j): (usize, usize)| -> Ix {
+        let at = |(i, j): (usize, usize)| -> usize {
             let range = pattern.col_range(j);
             let start = range.start;
-            (start
+            start
                 + pattern.row_idx()[range]
-                    .binary_search(&(i as Ix))
-                    .expect("the entry was inserted")) as Ix
+                    .binary_search(&i)
+                    .expect("the entry was inserted")
         };
         let a_pos = a_entries.into_iter().map(at).collect();
         let e_pos = e_entries.iter().map(|&(i, j, _)| at((i, j))).collect();
@@ -486,7 +471,7 @@ impl ShiftedLu {
         }
         finite("sigma", sigma.re)?;
         finite("sigma", sigma.im)?;
-        if let Some(v) = a.val().iter().find(|v| !v.is_finite()) {
+        if let Some(v) = by_column((*a).as_ref()).find(|v| !v.is_finite()) {
             return Err(Error::invalid("a", format!("must be finite, has {v}")));
         }
         let shape = match shape.get() {
@@ -524,18 +509,15 @@ impl ShiftedLu {
         let mut values: Vec<C64> = try_with_capacity(nnz, "the values of Â − σE")?;
         values.resize(nnz, C64::new(0.0, 0.0));
         for (&p, v) in shape.a_pos.iter().zip(by_column((*self.a).as_ref())) {
-            values[p as usize] += C64::new(v, 0.0);
+            values[p] += C64::new(v, 0.0);
         }
         match &self.e {
             Some(e) => {
                 for (&p, v) in shape.e_pos.iter().zip(by_column((**e).as_ref())) {
-                    values[p as usize] -= sigma * v;
+                    values[p] -= sigma * v;
                 }
             }
-            None => shape
-                .e_pos
-                .iter()
-                .for_each(|&p| values[p as usize] -= sigma),
+            None => shape.e_pos.iter().for_each(|&p| values[p] -= sigma),
         }
         self.sigma = sigma;
         self.lu
@@ -594,14 +576,14 @@ impl ShiftedLu {
 /// grows the factors' vectors again nor holds two factorisations at once.
 #[derive(Debug, Clone)]
 struct Factors {
-    symbolic: Arc<sparse_lu::SymbolicLu<Ix>>,
-    numeric: NumericLu<Ix, C64>,
+    symbolic: Arc<sparse_lu::SymbolicLu<usize>>,
+    numeric: NumericLu<usize, C64>,
     /// Whether `numeric` holds the factors of the last matrix given (false after a failure).
     factorised: bool,
 }
 
 impl Factors {
-    fn new(symbolic: Arc<sparse_lu::SymbolicLu<Ix>>) -> Self {
+    fn new(symbolic: Arc<sparse_lu::SymbolicLu<usize>>) -> Self {
         Factors {
             symbolic,
             numeric: NumericLu::new(),
@@ -612,7 +594,7 @@ impl Factors {
     /// The numeric factorisation of `a` = Â − σE (the analysed pattern) into the kept
     /// storage: [`Error::OutOfMemory`] when an allocation fails, else a structurally
     /// singular `a` is σ on an eigenvalue.
-    fn factorise(&mut self, a: SparseColMatRef<'_, Ix, C64>, sigma: C64) -> Result<()> {
+    fn factorise(&mut self, a: SparseColMatRef<'_, usize, C64>, sigma: C64) -> Result<()> {
         self.factorised = false;
         let par = faer::get_global_parallelism();
         let scratch = self
@@ -639,7 +621,7 @@ impl Factors {
         Ok(())
     }
 
-    fn lu(&self) -> LuRef<'_, Ix, C64> {
+    fn lu(&self) -> LuRef<'_, usize, C64> {
         LuRef::new_unchecked(&self.symbolic, &self.numeric)
     }
 
@@ -2359,7 +2341,8 @@ mod tests {
     fn a_matrix_with_room_in_its_columns_factors_as_its_compressed_copy() {
         use super::ShiftedLu;
         use faer::sparse::SymbolicSparseColMat;
-        // [[2, 1, 0], [1, 3, 0], [0, 0, 4]] with a free slot after each column.
+        // [[2, 1, 0], [1, 3, 0], [0, 0, 4]] with a free slot after each column, holding a
+        // NaN that is no entry of the matrix (so neither read nor refused).
         let s = SymbolicSparseColMat::new_checked(
             3,
             3,
@@ -2367,7 +2350,8 @@ mod tests {
             Some(vec![2, 2, 1]),
             vec![0, 1, 0, 0, 1, 0, 2, 0],
         );
-        let roomy = SparseColMat::new(s, vec![2.0, 1.0, 99.0, 1.0, 3.0, 99.0, 4.0, 99.0]);
+        let nan = f64::NAN;
+        let roomy = SparseColMat::new(s, vec![2.0, 1.0, nan, 1.0, 3.0, nan, 4.0, nan]);
         let t = [
             (0, 0, 2.0),
             (1, 0, 1.0),

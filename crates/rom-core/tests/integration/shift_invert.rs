@@ -668,8 +668,8 @@ fn a_cancelled_model_stops_the_flutter_search_and_the_trace() {
 /// the previous factors) solves the pencil at the new shift: y = (A − σI)⁻¹x =
 /// (Â − σE)⁻¹Ex by its residual ‖(Â − σE)y − Ex‖, the adjoint z = (A − σI)⁻ᴴx by the
 /// duality zᴴx = xᴴy, on the wing's descriptor pair after moving the shift there and back;
-/// both agree with a fresh factorisation at σ (`Linear::shifted`) to the rounding of the
-/// shifted matrix (the moved one differs from the fresh one in the last bits of its entries).
+/// both are those of a fresh factorisation at σ (`Linear::shifted`) bit for bit, since the
+/// values of Â − σE are assembled afresh at every shift rather than updated by its change.
 #[test]
 fn a_moved_shift_solves_the_pencil_at_the_new_shift() {
     let w = goland(20);
@@ -708,19 +708,14 @@ fn a_moved_shift_solves_the_pencil_at_the_new_shift() {
         assert_eq!(moved.sigma(), sigma);
         let (r1, r2, y, z) = residuals(&moved, sigma);
         let (_, _, yf, zf) = residuals(&a.shifted(sigma).unwrap(), sigma);
-        let gap = |a: &[C64], b: &[C64]| {
-            let d: Vec<C64> = a.iter().zip(b).map(|(p, q)| p - q).collect();
-            norm(&d) / norm(b)
-        };
-        println!(
-            "σ = {sigma}: residuals {r1:.1e} / {r2:.1e}, from a fresh factorisation {:.1e} / {:.1e}",
-            gap(&y, &yf),
-            gap(&z, &zf)
-        );
+        println!("σ = {sigma}: residuals {r1:.1e} / {r2:.1e}");
         assert!(
             r1 < 1e-10 && r2 < 1e-10,
             "σ = {sigma}: residuals {r1:e} / {r2:e}"
         );
-        assert!(gap(&y, &yf) < 1e-8 && gap(&z, &zf) < 1e-8, "σ = {sigma}");
+        assert!(
+            y == yf && z == zf,
+            "σ = {sigma}: not the fresh factorisation's solves"
+        );
     }
 }
