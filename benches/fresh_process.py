@@ -18,3 +18,12 @@ def run_case(script: str, *args: str) -> dict | None:
     row = json.loads(r.stdout.strip().splitlines()[-1])
     print(json.dumps(row), file=sys.stderr, flush=True)
     return row
+
+
+def answer_case(argv: list[str], case) -> bool:
+    """The other side of `run_case`: for `argv` = `--case what N`, prints the JSON record of
+    `case(what, int(N))` as the last line of output and returns True; else False."""
+    if argv[:1] != ["--case"]:
+        return False
+    print(json.dumps(case(argv[1], int(argv[2]))), flush=True)
+    return True

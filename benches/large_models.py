@@ -11,12 +11,11 @@ Run: python benches/large_models.py [N ...]        (default N = 30 100 1000)
 
 from __future__ import annotations
 
-import json
 import resource
 import sys
 import time
 
-from fresh_process import run_case
+from fresh_process import answer_case, run_case
 
 U = 120.0  # m/s, for the eigenpairs
 
@@ -63,8 +62,7 @@ def case(kind: str, n_el: int) -> dict:
 
 
 def main(argv: list[str]) -> None:
-    if argv[:1] == ["--case"]:
-        print(json.dumps(case(argv[1], int(argv[2]))), flush=True)
+    if answer_case(argv, case):
         return
     ns = [int(a) for a in argv] or [30, 100, 1000]
     rows = []

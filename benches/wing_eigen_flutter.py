@@ -11,12 +11,11 @@ Run: python benches/wing_eigen_flutter.py [N] [repeats]        (default N = 1000
 
 from __future__ import annotations
 
-import json
 import resource
 import sys
 import time
 
-from fresh_process import run_case
+from fresh_process import answer_case, run_case
 
 CASES = ("eigen", "flutter", "both")
 
@@ -42,8 +41,7 @@ def case(what: str, n_el: int) -> dict:
 
 
 def main(argv: list[str]) -> None:
-    if argv[:1] == ["--case"]:
-        print(json.dumps(case(argv[1], int(argv[2]))), flush=True)
+    if answer_case(argv, case):
         return
     n_el = int(argv[0]) if argv else 10000
     repeats = int(argv[1]) if len(argv) > 1 else 3

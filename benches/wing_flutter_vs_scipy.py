@@ -16,14 +16,13 @@ Run: python benches/wing_flutter_vs_scipy.py [N ...]        (default N = 3000 10
 
 from __future__ import annotations
 
-import json
 import resource
 import sys
 import time
 
 import numpy as np
 
-from fresh_process import run_case
+from fresh_process import answer_case, run_case
 
 U_MIN, U_MAX, STEP = 10.0, 400.0, 30.0
 
@@ -106,8 +105,7 @@ def scipy_flutter(wing, omegas):
 
 
 def main(argv: list[str]) -> None:
-    if argv[:1] == ["--case"]:
-        print(json.dumps(case(argv[1], int(argv[2]))), flush=True)
+    if answer_case(argv, case):
         return
     ns = [int(a) for a in argv] or [3000, 10000]
     print("| N | n | library | U_F (m/s) | ω_F (rad/s) | wall (s) | CPU (s) | LUs | "

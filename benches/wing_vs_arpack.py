@@ -15,14 +15,13 @@ Run: python benches/wing_vs_arpack.py [N ...]        (default N = 3000 10000)
 
 from __future__ import annotations
 
-import json
 import resource
 import sys
 import time
 
 import numpy as np
 
-from fresh_process import run_case
+from fresh_process import answer_case, run_case
 
 U, SIGMA, K = 120.0, 70j, 6
 
@@ -107,8 +106,7 @@ def agreement(x, y) -> float:
 
 
 def main(argv: list[str]) -> None:
-    if argv[:1] == ["--case"]:
-        print(json.dumps(case(argv[1], int(argv[2]))), flush=True)
+    if answer_case(argv, case):
         return
     ns = [int(a) for a in argv] or [3000, 10000]
     rows = []
