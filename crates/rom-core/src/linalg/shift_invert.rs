@@ -194,7 +194,7 @@ impl Linear {
                 ),
             ));
         }
-        if let Some(v) = e.val().iter().find(|v| !v.is_finite()) {
+        if let Some(v) = by_column(e.as_ref()).find(|v| !v.is_finite()) {
             return Err(Error::invalid("e", format!("must be finite, has {v}")));
         }
         Ok(Linear {
@@ -2371,6 +2371,18 @@ mod tests {
             x
         };
         assert_eq!(solve(&roomy), solve(&tight));
+        // As E of a descriptor pair, the same: (Â − σE)⁻¹E x for Â = E = the matrix.
+        let pencil = |e: &SparseColMat<usize, f64>| {
+            let mut x = vec![C64::new(1.0, 0.0), C64::new(-2.0, 0.5), C64::new(0.0, 1.0)];
+            super::Linear::descriptor(e.clone(), tight.clone())
+                .unwrap()
+                .shifted(sigma)
+                .unwrap()
+                .solve(&mut x)
+                .unwrap();
+            x
+        };
+        assert_eq!(pencil(&roomy), pencil(&tight));
     }
 
     /// A kept shape serves Â and E of the pattern it was made from, and refuses Â with
