@@ -141,7 +141,7 @@ impl AnalysisCache {
     fn fitting(
         &self,
         a: SparseColMatRef<'_, usize, f64>,
-        e_entries: &[(usize, usize, f64)],
+        e_entries: &[(usize, usize)],
     ) -> Option<Arc<Shape>> {
         // The check (O(nnz)) outside the lock.
         let kept = self.lock()?.clone();
@@ -377,51 +377,48 @@ fn by_column<'a>(m: SparseColMatRef<'a, usize, f64>) -> impl Iterator<Item = f64
     (0..m.ncols()).flat_map(move |j| s.col_range(j).map(move |q| v[q]))
 }
 
-/// E's entries (i, j, e_ij) column by column: the identity's diagonal without a descriptor.
-fn e_entries(n: usize, e: Option<&Arc<SparseColMat<usize, f64>>>) -> Vec<(usize, usize, f64)> {
+/// A sparse matrix's entries (i, j) in the order of [`by_column`].
+fn entries<'a>(m: SparseColMatRef<'a, usize, f64>) -> impl Iterator<Item = (usize, usize)> + 'a {
+    let s = m.symbolic();
+    (0..m.ncols()).flat_map(move |j| s.col_range(j).map(move |q| (s.row_idx()[q], j)))
+}
+
+/// E's entries (i, j) column by column: the identity's diagonal without a descriptor.
+fn e_entries(n: usize, e: Option<&Arc<SparseColMat<usize, f64>>>) -> Vec<(usize, usize)> {
     match e {
-        None => (0..n).map(|j| (j, j, 1.0)).collect(),
-        Some(e) => {
-            let (es, ev) = (e.symbolic(), e.val());
-            (0..n)
-                .flat_map(|j| es.col_range(j).map(move |p| (es.row_idx()[p], j, ev[p])))
-                .collect()
-        }
+        None => (0..n).map(|j| (j, j)).collect(),
+        Some(e) => entries((**e).as_ref()).collect(),
     }
 }
 
 impl Shape {
     /// Whether Â (`a`) and E's entries are those this shape was made from, entry by entry
     /// (the same pattern), so that its positions and analysis serve them.
-    fn fits(&self, a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> bool {
+    fn fits(&self, a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize)]) -> bool {
         let (p, s, n) = (&self.pattern, a.symbolic(), a.nrows());
         let at =
             |pos: usize, i: usize, j: usize| p.col_range(j).contains(&pos) && p.row_idx()[pos] == i;
-        let a_entries = (0..n).flat_map(|j| s.col_range(j).map(move |q| (s.row_idx()[q], j)));
         p.nrows() == n
             && a.ncols() == n
             && self.a_pos.len() == s.compute_nnz()
             && self.e_pos.len() == e_entries.len()
-            && a_entries
+            && entries(a)
                 .zip(&self.a_pos)
                 .all(|((i, j), &pos)| at(pos, i, j))
             && e_entries
                 .iter()
                 .zip(&self.e_pos)
-                .all(|(&(i, j, _), &pos)| at(pos, i, j))
+                .all(|(&(i, j), &pos)| at(pos, i, j))
     }
 
     /// The merged pattern of Â and E's entries, their positions in it, and its analysis.
-    fn new(a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize, f64)]) -> Result<Self> {
+    fn new(a: SparseColMatRef<'_, usize, f64>, e_entries: &[(usize, usize)]) -> Result<Self> {
         let n = a.nrows();
-        let s = a.symbolic();
-        let a_entries: Vec<(usize, usize)> = (0..n)
-            .flat_map(|j| s.col_range(j).map(move |p| (s.row_idx()[p], j)))
-            .collect();
+        let a_entries: Vec<(usize, usize)> = entries(a).collect();
         let t: Vec<Triplet<usize, usize, f64>> = a_entries
             .iter()
             .copied()
-            .chain(e_entries.iter().map(|&(i, j, _)| (i, j)))
+            .chain(e_entries.iter().copied())
             .map(|(i, j)| Triplet::new(i, j, 0.0))
             .collect();
         let merged = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &t)
@@ -439,7 +436,7 @@ impl Shape {
                     .expect("the entry was inserted")
         };
         let a_pos = a_entries.into_iter().map(at).collect();
-        let e_pos = e_entries.iter().map(|&(i, j, _)| at((i, j))).collect();
+        let e_pos = e_entries.iter().map(|&ij| at(ij)).collect();
         let analysis = sparse_lu::factorize_symbolic_lu(pattern.as_ref(), Default::default())
             .map_err(|e| Error::invalid("a", format!("symbolic LU failed: {e:?}")))?;
         Ok(Shape {
@@ -2405,7 +2402,7 @@ mod tests {
         assert!(!shape.fits(other.as_ref(), &ee));
         let bigger = sparse(4, &[(0, 0), (1, 0), (0, 1), (2, 2)]);
         assert!(!shape.fits(bigger.as_ref(), &e_entries(4, None)));
-        let moved_e = vec![(0, 0, 1.0), (2, 1, 1.0), (2, 2, 1.0)];
+        let moved_e = vec![(0, 0), (2, 1), (2, 2)];
         assert!(!shape.fits(a.as_ref(), &moved_e));
     }
 
