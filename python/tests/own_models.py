@@ -7,6 +7,7 @@ because the tests directory is on their `sys.path` (see `conftest.py`).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -120,6 +121,18 @@ class RaiseAfter:
         if c >= self.after:
             raise ModelFailure(f"the model failed at call {c}")
         return self.inner(w, u, wg)
+
+
+@contextlib.contextmanager
+def python_sigint():
+    """Python's own SIGINT handler (KeyboardInterrupt) for the duration, whatever the
+    process started with: a shell starts background jobs with SIGINT ignored, and Python
+    then keeps it ignored, so an interrupt sent to the process would be lost."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
 
 
 class Interrupt:

@@ -392,7 +392,7 @@ def test_keyboard_interrupt_from_a_worker_cancels_the_build(uf, modes):
     release = threading.Event()
     f = om.Interrupt(om.RefResidual(**SUB), after=CHECK + 20, release=release, pid=os.getpid())
     m = lcorom.Model.from_function(f, N_STATES)
-    with cf.ThreadPoolExecutor(1) as pool:
+    with om.python_sigint(), cf.ThreadPoolExecutor(1) as pool:
         ex = Recording(pool)
         try:
             with pytest.raises(KeyboardInterrupt):
