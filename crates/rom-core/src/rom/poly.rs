@@ -362,40 +362,66 @@ impl Collapsed<'_> {
     /// Adds the polynomial at real coordinates `x` (at least [`ReducedPoly::vars`] of them)
     /// to `out` (its first min(len, m) entries).
     pub fn eval_add(&self, x: &[f64], out: &mut [C64]) -> Result<()> {
-        let p = self.poly;
-        let m = p.m;
         self.check_x(x)?;
+        // Unrolled for the usual small numbers of modes, whose sums then stay in registers.
+        match self.poly.m {
+            1 => self.eval::<1>(x, out),
+            2 => self.eval::<2>(x, out),
+            3 => self.eval::<3>(x, out),
+            4 => self.eval::<4>(x, out),
+            5 => self.eval::<5>(x, out),
+            6 => self.eval::<6>(x, out),
+            7 => self.eval::<7>(x, out),
+            8 => self.eval::<8>(x, out),
+            _ => self.eval::<0>(x, out),
+        }
+        Ok(())
+    }
 
+    /// [`Collapsed::eval_add`] for M = m modes (M = 0: any m), compiled for AVX where the
+    /// CPU has it (four lanes instead of SSE2's two; the same separate multiplies and adds,
+    /// no fused multiply-add, so the values are bit-identical on every x86-64 CPU).
+    #[inline(always)]
+    fn eval<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX (checked just above).
+            return unsafe { self.eval_avx::<M>(x, out) };
+        }
+        self.eval_terms::<M>(x, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn eval_avx<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
+        self.eval_terms::<M>(x, out)
+    }
+
+    /// Σ_t c_t Π_{v ∈ t} x_v added to `out`, the terms in their stored order: each output's
+    /// sum is accumulated term by term (in registers for M > 0), each product left to
+    /// right.
+    #[inline(always)]
+    fn eval_terms<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
+        let p = self.poly;
+        let m = if M > 0 { M } else { p.m };
+        let x = |v: u8| x[v as usize];
         let mut acc = [C64::new(0.0, 0.0); MAX_MODES];
-        let acc = &mut acc[..m];
         for ((c, vars), &deg) in self.coefs.chunks_exact(m).zip(&p.padded).zip(&p.degree) {
             // Unused slots of `vars` point at x[0] and are masked by the degree.
             let prod = match deg {
                 0 => 1.0,
-                1 => x[vars[0] as usize],
-                2 => x[vars[0] as usize] * x[vars[1] as usize],
-                3 => x[vars[0] as usize] * x[vars[1] as usize] * x[vars[2] as usize],
-                4 => {
-                    x[vars[0] as usize]
-                        * x[vars[1] as usize]
-                        * x[vars[2] as usize]
-                        * x[vars[3] as usize]
-                }
-                _ => {
-                    x[vars[0] as usize]
-                        * x[vars[1] as usize]
-                        * x[vars[2] as usize]
-                        * x[vars[3] as usize]
-                        * x[vars[4] as usize]
-                }
+                1 => x(vars[0]),
+                2 => x(vars[0]) * x(vars[1]),
+                3 => x(vars[0]) * x(vars[1]) * x(vars[2]),
+                4 => x(vars[0]) * x(vars[1]) * x(vars[2]) * x(vars[3]),
+                _ => x(vars[0]) * x(vars[1]) * x(vars[2]) * x(vars[3]) * x(vars[4]),
             };
-            for (o, ci) in acc.iter_mut().zip(c) {
+            for (o, ci) in acc[..m].iter_mut().zip(c) {
                 o.re += ci.re * prod;
                 o.im += ci.im * prod;
             }
         }
-        out.iter_mut().zip(acc.iter()).for_each(|(o, a)| *o += a);
-        Ok(())
+        out.iter_mut().zip(&acc[..m]).for_each(|(o, a)| *o += a);
     }
 }
 
@@ -429,6 +455,38 @@ mod tests {
             terms.insert(key, c);
         }
         ReducedPoly::from_terms(m, p, terms).unwrap()
+    }
+
+    #[test]
+    fn every_unrolled_evaluation_is_the_plain_sum_bit_for_bit() {
+        // Expected value: Σ_t c_t(θ) Π_{v ∈ t} x_v written out term by term in stored order,
+        // each product left to right, for m = 1..=10 outputs: the evaluations unrolled for
+        // m ≤ 8 and the general one (m = 9, 10) must give exactly these numbers.
+        let x = [0.31, -0.62, 0.45];
+        for m in 1..=10 {
+            let p = dense(3, m, 1);
+            assert_eq!(p.len(), 56);
+            let c = p.at(0.2);
+            let mut expected = vec![C64::new(0.0, 0.0); m];
+            for t in 0..p.len() {
+                let prod = p
+                    .monomial(t)
+                    .unwrap()
+                    .iter()
+                    .fold(None, |a: Option<f64>, &v| {
+                        Some(a.map_or(x[v as usize], |a| a * x[v as usize]))
+                    });
+                let prod = prod.unwrap_or(1.0);
+                for (e, ci) in expected.iter_mut().zip(&c.coefs[t * m..(t + 1) * m]) {
+                    e.re += ci.re * prod;
+                    e.im += ci.im * prod;
+                }
+            }
+            let mut out = vec![C64::new(1.0, -1.0); m];
+            c.eval_add(&x, &mut out).unwrap();
+            let shifted: Vec<C64> = expected.iter().map(|e| C64::new(1.0, -1.0) + e).collect();
+            assert_eq!(out, shifted, "m = {m}");
+        }
     }
 
     #[test]
