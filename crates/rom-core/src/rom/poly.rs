@@ -365,15 +365,15 @@ impl Collapsed<'_> {
         self.check_x(x)?;
         // Unrolled for the usual small numbers of modes, whose sums then stay in registers.
         match self.poly.m {
-            1 => self.eval::<1>(x, out),
-            2 => self.eval::<2>(x, out),
-            3 => self.eval::<3>(x, out),
-            4 => self.eval::<4>(x, out),
-            5 => self.eval::<5>(x, out),
-            6 => self.eval::<6>(x, out),
-            7 => self.eval::<7>(x, out),
-            8 => self.eval::<8>(x, out),
-            _ => self.eval::<0>(x, out),
+            1 => self.value::<1>(x, out),
+            2 => self.value::<2>(x, out),
+            3 => self.value::<3>(x, out),
+            4 => self.value::<4>(x, out),
+            5 => self.value::<5>(x, out),
+            6 => self.value::<6>(x, out),
+            7 => self.value::<7>(x, out),
+            8 => self.value::<8>(x, out),
+            _ => self.value::<0>(x, out),
         }
         Ok(())
     }
@@ -382,26 +382,26 @@ impl Collapsed<'_> {
     /// CPU has it (four lanes instead of SSE2's two; the same separate multiplies and adds,
     /// no fused multiply-add, so the values are bit-identical on every x86-64 CPU).
     #[inline(always)]
-    fn eval<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
+    fn value<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx") {
             // SAFETY: the CPU has AVX (checked just above).
-            return unsafe { self.eval_avx::<M>(x, out) };
+            return unsafe { self.value_avx::<M>(x, out) };
         }
-        self.eval_terms::<M>(x, out)
+        self.value_terms::<M>(x, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    unsafe fn eval_avx<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
-        self.eval_terms::<M>(x, out)
+    unsafe fn value_avx<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
+        self.value_terms::<M>(x, out)
     }
 
     /// Σ_t c_t Π_{v ∈ t} x_v added to `out`, the terms in their stored order: each output's
     /// sum is accumulated term by term (in registers for M > 0), each product left to
     /// right.
     #[inline(always)]
-    fn eval_terms<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
+    fn value_terms<const M: usize>(&self, x: &[f64], out: &mut [C64]) {
         let p = self.poly;
         let m = if M > 0 { M } else { p.m };
         let x = |v: u8| x[v as usize];
@@ -460,8 +460,9 @@ mod tests {
     #[test]
     fn every_unrolled_evaluation_is_the_plain_sum_bit_for_bit() {
         // Expected value: Σ_t c_t(θ) Π_{v ∈ t} x_v written out term by term in stored order,
-        // each product left to right, for m = 1..=10 outputs: the evaluations unrolled for
-        // m ≤ 8 and the general one (m = 9, 10) must give exactly these numbers.
+        // each product left to right, for m = 1..=10 outputs: the evaluation unrolled for
+        // m ≤ 8, the general one (m = 9, 10) and the value of the pass that also forms the
+        // Jacobian must all give exactly these numbers.
         let x = [0.31, -0.62, 0.45];
         for m in 1..=10 {
             let p = dense(3, m, 1);
@@ -486,6 +487,14 @@ mod tests {
             c.eval_add(&x, &mut out).unwrap();
             let shifted: Vec<C64> = expected.iter().map(|e| C64::new(1.0, -1.0) + e).collect();
             assert_eq!(out, shifted, "m = {m}");
+            // The pass that also forms the derivatives gives the same value.
+            let (mut val, mut jac) = (
+                vec![C64::new(1.0, -1.0); m],
+                vec![C64::new(0.0, 0.0); 3 * m],
+            );
+            c.eval_jacobian_add(&x, &mut val, &mut jac, &mut [])
+                .unwrap();
+            assert_eq!(val, shifted, "m = {m}, with the Jacobian");
         }
     }
 
