@@ -132,7 +132,10 @@ def python_sigint():
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
+        # None: the previous handler was not installed from Python and cannot be put back;
+        # Python's own then stays.
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 class Interrupt:

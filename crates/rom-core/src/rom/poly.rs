@@ -40,7 +40,7 @@ pub struct Collapsed<'a> {
 
 impl ReducedPoly {
     /// Builds from a map monomial → (θ-derivative → m coefficients); monomials whose
-    /// coefficients are all exactly zero are dropped. Needs m ≤ [`MAX_MODES`], monomials of
+    /// coefficients are all exactly zero are dropped. Needs 1 ≤ m ≤ [`MAX_MODES`], monomials of
     /// degree ≤ 5 and, per monomial, at least `param_order + 1` series terms of m coefficients each (further
     /// terms are ignored).
     pub fn from_terms(
@@ -48,10 +48,10 @@ impl ReducedPoly {
         param_order: usize,
         terms: BTreeMap<Vec<u8>, Vec<Vec<C64>>>,
     ) -> Result<Self> {
-        if m > MAX_MODES {
+        if m == 0 || m > MAX_MODES {
             return Err(Error::invalid(
                 "m",
-                format!("at most {MAX_MODES} modes are supported, got {m}"),
+                format!("1 to {MAX_MODES} modes are supported, got {m}"),
             ));
         }
         let mut keys: Vec<&Vec<u8>> = terms.keys().collect();
@@ -457,12 +457,53 @@ mod tests {
         ReducedPoly::from_terms(m, p, terms).unwrap()
     }
 
+    /// Every compiled form of the evaluation of `c` at `x`: the one `eval_add` dispatches
+    /// to for M = m, the same without AVX (and with it where the CPU has it), and the
+    /// general loop (M = 0). Each starts from `out` = 0.
+    fn every_evaluation(c: &Collapsed<'_>, x: &[f64]) -> Vec<Vec<C64>> {
+        fn forms<const M: usize>(c: &Collapsed<'_>, x: &[f64]) -> Vec<Vec<C64>> {
+            let zeros = || vec![C64::new(0.0, 0.0); c.poly.m];
+            let (mut plain, mut general) = (zeros(), zeros());
+            c.value_terms::<M>(x, &mut plain);
+            c.value_terms::<0>(x, &mut general);
+            let mut out = vec![plain, general];
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx") {
+                let mut avx = zeros();
+                // SAFETY: the CPU has AVX (checked just above).
+                unsafe { c.value_avx::<M>(x, &mut avx) };
+                out.push(avx);
+            }
+            out
+        }
+        let mut out = match c.poly.m {
+            1 => forms::<1>(c, x),
+            2 => forms::<2>(c, x),
+            3 => forms::<3>(c, x),
+            4 => forms::<4>(c, x),
+            5 => forms::<5>(c, x),
+            6 => forms::<6>(c, x),
+            7 => forms::<7>(c, x),
+            8 => forms::<8>(c, x),
+            _ => forms::<0>(c, x),
+        };
+        let mut dispatched = vec![C64::new(0.0, 0.0); c.poly.m];
+        c.eval_add(x, &mut dispatched).unwrap();
+        out.push(dispatched);
+        out
+    }
+
+    /// The bits of each real and imaginary part (`==` would not tell −0.0 from +0.0).
+    fn bits(v: &[C64]) -> Vec<(u64, u64)> {
+        v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+    }
+
     #[test]
     fn every_unrolled_evaluation_is_the_plain_sum_bit_for_bit() {
-        // Expected value: Σ_t c_t(θ) Π_{v ∈ t} x_v written out term by term in stored order,
-        // each product left to right, for m = 1..=10 outputs: the evaluation unrolled for
-        // m ≤ 8, the general one (m = 9, 10) and the value of the pass that also forms the
-        // Jacobian must all give exactly these numbers.
+        // Expected value: Σ_t c_t(θ) Π_{v ∈ t} x_v written out term by term in stored order
+        // from +0, each product left to right, for m = 1..=10 outputs: every compiled form
+        // of the evaluation (unrolled for m ≤ 8, with and without AVX, and the general loop)
+        // and the value of the pass that also forms the Jacobian must give these bits.
         let x = [0.31, -0.62, 0.45];
         for m in 1..=10 {
             let p = dense(3, m, 1);
@@ -483,19 +524,23 @@ mod tests {
                     e.im += ci.im * prod;
                 }
             }
-            let mut out = vec![C64::new(1.0, -1.0); m];
-            c.eval_add(&x, &mut out).unwrap();
-            let shifted: Vec<C64> = expected.iter().map(|e| C64::new(1.0, -1.0) + e).collect();
-            assert_eq!(out, shifted, "m = {m}");
-            // The pass that also forms the derivatives gives the same value.
-            let (mut val, mut jac) = (
-                vec![C64::new(1.0, -1.0); m],
-                vec![C64::new(0.0, 0.0); 3 * m],
-            );
+            for (k, value) in every_evaluation(&c, &x).iter().enumerate() {
+                assert_eq!(bits(value), bits(&expected), "m = {m}, form {k}");
+            }
+            let (mut val, mut jac) = (vec![C64::new(0.0, 0.0); m], vec![C64::new(0.0, 0.0); 3 * m]);
             c.eval_jacobian_add(&x, &mut val, &mut jac, &mut [])
                 .unwrap();
-            assert_eq!(val, shifted, "m = {m}, with the Jacobian");
+            assert_eq!(bits(&val), bits(&expected), "m = {m}, with the Jacobian");
         }
+    }
+
+    #[test]
+    fn a_polynomial_has_one_to_max_modes_outputs() {
+        for m in [0, MAX_MODES + 1] {
+            let e = ReducedPoly::from_terms(m, 0, BTreeMap::new()).unwrap_err();
+            assert!(e.to_string().contains("modes are supported"), "{e}");
+        }
+        assert!(ReducedPoly::from_terms(MAX_MODES, 0, BTreeMap::new()).is_ok());
     }
 
     #[test]
