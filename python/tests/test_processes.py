@@ -48,6 +48,26 @@ def test_simulate_in_a_process_forked_after_a_simulation():
     assert out.strip() == "True"
 
 
+def test_work_here_and_on_the_pool_in_a_process_forked_after_both():
+    # An RK45 run works on the calling thread, polled by lcorom's ticker thread; a BDF run
+    # works on the pool. After the parent has used both, a forked child has neither
+    # thread and must start its own of each.
+    out = run(
+        """
+        def both(u):
+            bdf = af.simulate(u, 50.0, alpha0=0.05, method="BDF", t_eval=[50.0])
+            return peak(u), float(bdf.alpha[-1])
+
+        serial = both(6.0)
+        ctx = multiprocessing.get_context("fork")
+        with cf.ProcessPoolExecutor(2, mp_context=ctx) as ex:
+            forked = list(ex.map(both, [6.0, 6.0]))
+        print(serial == forked[0] == forked[1])
+        """
+    )
+    assert out.strip() == "True"
+
+
 def test_simulate_many_on_a_fork_pool_after_a_serial_run():
     out = run(
         """

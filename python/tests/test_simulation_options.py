@@ -1,6 +1,8 @@
 """`simulate(..., outputs=..., method=...)`: recording chosen outputs instead of the state,
 and the implicit BDF integrator for full-order models."""
 
+import threading
+
 import numpy as np
 import pytest
 
@@ -153,6 +155,39 @@ def test_events_of_a_reduced_model_see_its_reconstructed_state_and_errors_pass_t
         af.simulate(6.0, 1.0, alpha0=0.05, events=5)
     with pytest.raises(ValueError, match=r"events\[0\]"):
         af.simulate(6.0, 1.0, alpha0=0.05, events=lambda t, w: float("nan"))
+
+
+def test_an_rk45_run_evaluates_a_python_model_on_the_calling_thread():
+    # Where a Python model's residual runs is visible to it: on the thread that called
+    # simulate for RK45 (no hand-over to a worker), on lcorom's workers for BDF. The
+    # values are the same either way (the same residual, integrated by the same method).
+    seen = set()
+
+    def residual(w, u, wg):
+        seen.add(threading.get_ident())
+        x, y = w
+        s = (u - 1.0) - 2.0 * (x * x + y * y)
+        return np.array([s * x - y, x + s * y])
+
+    m = lcorom.Model.from_function(residual, 2, state_names=["x", "y"])
+    here = m.simulate(1.5, 20.0, w0=[0.1, 0.0])
+    assert seen == {threading.get_ident()}
+    found = {}
+
+    def other():
+        seen.clear()
+        found["y"] = m.simulate(1.5, 20.0, w0=[0.1, 0.0]).y
+        found["seen"] = set(seen)
+        found["me"] = threading.get_ident()
+
+    t = threading.Thread(target=other)
+    t.start()
+    t.join()
+    assert found["seen"] == {found["me"]}
+    np.testing.assert_array_equal(found["y"], here.y)
+    seen.clear()
+    m.simulate(1.5, 20.0, w0=[0.1, 0.0], method="BDF")
+    assert seen and threading.get_ident() not in seen
 
 
 @pytest.mark.parametrize("how", ["RK45", "BDF", "ROM"])

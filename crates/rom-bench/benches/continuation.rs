@@ -10,7 +10,6 @@ use rom_core::analysis::orbit::{
     amplitudes, periodic_orbit, Family, ModelFamily, OrbitOptions, RomFamily,
 };
 use rom_core::rom::{Rom, RomOptions};
-use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 #[path = "common.rs"]
@@ -104,11 +103,7 @@ fn continuation(c: &mut Criterion) {
     let us: Vec<f64> = br.points.iter().map(|p| p.u).collect();
     let mut w0 = vec![0.0; 10];
     w0[1] = 25f64.to_radians();
-    let cancel = AtomicBool::new(false);
-    let ctl = Control {
-        progress: &|_, _| {},
-        cancel: &cancel,
-    };
+    let ctl = Control::default();
     g.bench_function("transient_sweep_same_points", |b| {
         b.iter(|| {
             stable_branch(

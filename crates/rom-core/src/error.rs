@@ -486,7 +486,8 @@ mod tests {
         for j in [0, 1, (1 << 20) - 1, 1 << 20, (1 << 21) + 7, k] {
             assert_eq!(t[j], 1.0 + 2.0 * j as f64 / k as f64);
         }
-        let flag = std::sync::atomic::AtomicBool::new(true);
+        let flag = crate::model::Cancel::new();
+        flag.set();
         let e = try_grid(
             1.0,
             3.0,

@@ -92,7 +92,7 @@ pub mod prelude {
     pub use crate::integrate::ode::{Options, Trajectory};
     pub use crate::integrate::simulation::{self, Integrator, Record, Simulation};
     pub use crate::linalg::eigen::{self, ModeSelector};
-    pub use crate::model::{Control, Output, Residual, Theta};
+    pub use crate::model::{Cancel, Control, Output, Residual, Theta};
     pub use crate::models::aerofoil::{Aerofoil, AerofoilParams};
     pub use crate::models::gust::Gust;
     pub use crate::rom::tensor::FdOptions;

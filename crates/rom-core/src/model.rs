@@ -13,8 +13,9 @@ use crate::error::{Error, Result};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use faer::Mat;
 use num_complex::Complex64 as C64;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::Arc;
+use std::thread::ThreadId;
 
 /// The system parameters Θ = (ū, W_g): reduced velocity and gust velocity.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -299,6 +300,124 @@ pub fn difference_jacobian_at<M: Residual + ?Sized>(
     Ok(())
 }
 
+/// A request to stop a long computation, which the computation checks between its steps
+/// (one atomic load per check). Another thread sets it through a [`CancelHandle`]. The
+/// thread that made it can also be asked to look at its own state from inside the work:
+/// after [`CancelHandle::request_poll`], the next check on that thread runs the `poll`
+/// given to [`Cancel::with_poll`], which says whether to stop. (A caller that keeps the work
+/// on its own thread, such as Python's main thread, polls for signals this way.)
+///
+/// ```
+/// use rom_core::model::Cancel;
+/// let cancel = Cancel::new();
+/// let handle = cancel.handle();
+/// assert!(!cancel.is_set());
+/// std::thread::spawn(move || handle.set()).join().unwrap();
+/// assert!(cancel.is_set());
+/// ```
+pub struct Cancel<'a> {
+    /// `None`: never set.
+    state: Option<Arc<AtomicU8>>,
+    poll: Option<(&'a (dyn Fn() -> bool + Sync), ThreadId)>,
+}
+
+/// Going on, stopped, or going on with a poll asked for.
+const RUNNING: u8 = 0;
+const STOPPED: u8 = 1;
+const POLL: u8 = 2;
+
+/// Sets a [`Cancel`] from any thread; cheap to clone and to keep.
+#[derive(Clone)]
+pub struct CancelHandle(Option<Arc<AtomicU8>>);
+
+impl CancelHandle {
+    /// Stops the computation at its next check.
+    pub fn set(&self) {
+        if let Some(s) = &self.0 {
+            s.store(STOPPED, Ordering::Relaxed);
+        }
+    }
+
+    /// Asks the thread that made the [`Cancel`] to run its poll at its next check (no
+    /// effect once stopped, or without a poll).
+    pub fn request_poll(&self) {
+        if let Some(s) = &self.0 {
+            let _ = s.compare_exchange(RUNNING, POLL, Ordering::Relaxed, Ordering::Relaxed);
+        }
+    }
+}
+
+impl Default for Cancel<'_> {
+    fn default() -> Self {
+        Cancel::new()
+    }
+}
+
+impl<'a> Cancel<'a> {
+    /// A request that is never set (the state of [`Control::default`]).
+    pub const NEVER: Cancel<'static> = Cancel {
+        state: None,
+        poll: None,
+    };
+
+    /// Not set until [`Cancel::set`] or a handle sets it.
+    pub fn new() -> Self {
+        Cancel {
+            state: Some(Arc::new(AtomicU8::new(RUNNING))),
+            poll: None,
+        }
+    }
+
+    /// As [`Cancel::new`]; after a [`CancelHandle::request_poll`], the next check made on
+    /// this thread runs `poll`, and the computation stops if it returns `true`. Checks
+    /// on other threads go on meanwhile.
+    pub fn with_poll(poll: &'a (dyn Fn() -> bool + Sync)) -> Self {
+        Cancel {
+            poll: Some((poll, std::thread::current().id())),
+            ..Cancel::new()
+        }
+    }
+
+    /// A handle that sets this request from another thread.
+    pub fn handle(&self) -> CancelHandle {
+        CancelHandle(self.state.clone())
+    }
+
+    /// Stops the computation at its next check.
+    pub fn set(&self) {
+        self.handle().set()
+    }
+
+    /// Whether the computation should stop now.
+    #[inline]
+    pub fn is_set(&self) -> bool {
+        match &self.state {
+            None => false,
+            Some(s) => match s.load(Ordering::Relaxed) {
+                RUNNING => false,
+                STOPPED => true,
+                _ => self.polled(s),
+            },
+        }
+    }
+
+    #[cold]
+    fn polled(&self, s: &AtomicU8) -> bool {
+        match self.poll {
+            Some((poll, owner)) if std::thread::current().id() == owner => {
+                if poll() {
+                    s.store(STOPPED, Ordering::Relaxed);
+                    return true;
+                }
+                // Back to running unless it was set meanwhile.
+                let _ = s.compare_exchange(POLL, RUNNING, Ordering::Relaxed, Ordering::Relaxed);
+                s.load(Ordering::Relaxed) == STOPPED
+            }
+            _ => false,
+        }
+    }
+}
+
 /// Progress reporting and cancellation of a long computation (a sweep, a case grid, the
 /// evaluations of a finite-difference build, a time integration).
 #[derive(Clone, Copy)]
@@ -306,42 +425,39 @@ pub struct Control<'a> {
     /// Called with (items done, total) as items finish.
     pub progress: &'a (dyn Fn(usize, usize) + Sync),
     /// When set, the computation stops with [`crate::Failure::Interrupted`].
-    pub cancel: &'a AtomicBool,
+    pub cancel: &'a Cancel<'a>,
 }
 
 fn no_progress(_done: usize, _total: usize) {}
-
-/// A cancel flag that is never set.
-static NEVER: AtomicBool = AtomicBool::new(false);
 
 impl Default for Control<'static> {
     /// No progress reporting and no cancellation.
     fn default() -> Self {
         Control {
             progress: &no_progress,
-            cancel: &NEVER,
+            cancel: &Cancel::NEVER,
         }
     }
 }
 
 impl<'a> Control<'a> {
     /// Cancellation by `cancel`, without progress reporting.
-    pub fn cancelled_by(cancel: &'a AtomicBool) -> Self {
+    pub fn cancelled_by(cancel: &'a Cancel<'a>) -> Self {
         Control {
             progress: &no_progress,
             cancel,
         }
     }
 
-    /// `Err(Interrupted)` once the cancel flag is set.
+    /// `Err(Interrupted)` once `cancel` is set.
     pub fn check(&self) -> Result<()> {
         self.check_at(0.0)
     }
 
-    /// `Err(Interrupted)` at time `t` of an integration once the cancel flag is set.
+    /// `Err(Interrupted)` at time `t` of an integration once `cancel` is set.
     #[inline]
     pub fn check_at(&self, t: f64) -> Result<()> {
-        if self.cancel.load(std::sync::atomic::Ordering::Relaxed) {
+        if self.cancel.is_set() {
             return Err(Error::Integration {
                 t,
                 failure: crate::error::Failure::Interrupted,
@@ -415,12 +531,12 @@ impl SpanProgress {
 /// eigenvalue tracing) ends at its next evaluation without a flag of its own.
 pub struct Cancellable<'a, M: ?Sized> {
     model: &'a M,
-    cancel: &'a AtomicBool,
+    cancel: &'a Cancel<'a>,
 }
 
 impl<'a, M: Residual + ?Sized> Cancellable<'a, M> {
     /// `model`, stopping once `cancel` is set.
-    pub fn new(model: &'a M, cancel: &'a AtomicBool) -> Self {
+    pub fn new(model: &'a M, cancel: &'a Cancel<'a>) -> Self {
         Cancellable { model, cancel }
     }
 
@@ -820,4 +936,53 @@ pub fn initial_forcing_for<M: Residual + ?Sized>(model: &M, w0: &[f64]) -> Vec<(
             (c != 0.0).then(|| (f.rate, f.direction.iter().map(|d| d * c).collect()))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Expected: a poll asked for runs at the next check on the thread that made the
+    /// request, and only there; it stops the work when it says so, and the request goes
+    /// back to running otherwise; a set request stays set; [`Cancel::NEVER`] is never set.
+    #[test]
+    fn a_cancel_request_polls_on_its_own_thread_only() {
+        let polls = std::sync::atomic::AtomicUsize::new(0);
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let poll = || {
+            polls.fetch_add(1, Ordering::Relaxed);
+            stop.load(Ordering::Relaxed)
+        };
+        let cancel = Cancel::with_poll(&poll);
+        let handle = cancel.handle();
+        assert!(!cancel.is_set());
+        assert_eq!(polls.load(Ordering::Relaxed), 0);
+        handle.request_poll();
+        // Another thread's check goes on without polling, and leaves the request.
+        std::thread::scope(|s| s.spawn(|| assert!(!cancel.is_set())).join().unwrap());
+        assert_eq!(polls.load(Ordering::Relaxed), 0);
+        assert!(!cancel.is_set());
+        assert_eq!(polls.load(Ordering::Relaxed), 1);
+        assert!(!cancel.is_set());
+        assert_eq!(polls.load(Ordering::Relaxed), 1);
+        stop.store(true, Ordering::Relaxed);
+        handle.request_poll();
+        assert!(cancel.is_set());
+        assert_eq!(polls.load(Ordering::Relaxed), 2);
+        handle.request_poll();
+        assert!(cancel.is_set());
+        assert_eq!(polls.load(Ordering::Relaxed), 2);
+
+        let plain = Cancel::new();
+        plain.handle().request_poll();
+        assert!(!plain.is_set());
+        std::thread::scope(|s| s.spawn(|| plain.handle().set()).join().unwrap());
+        assert!(plain.is_set());
+        assert!(Control::cancelled_by(&plain).check().is_err());
+
+        Cancel::NEVER.set();
+        Cancel::NEVER.handle().request_poll();
+        assert!(!Cancel::NEVER.is_set());
+        assert!(Control::default().check().is_ok());
+    }
 }

@@ -739,7 +739,9 @@ impl PyModel {
     /// `progress`: None (printed on a terminal once the run has taken a second), False,
     /// True, or a callable(done, total) called with the percent of the time span done.
     /// Raises `IntegrationError` on divergence, numerical failure or the step limit; Ctrl-C
-    /// interrupts.
+    /// interrupts. An RK45 run works on the calling thread (with the GIL released), unless
+    /// `t_eval` asks for 2¹⁸ values or more, which are filled in parallel; a BDF run works on
+    /// lcorom's worker threads. A Python model is evaluated there.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
                         rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None, method="RK45",
                         max_steps=None, initial=None, events=None, progress=None))]
@@ -783,12 +785,13 @@ impl PyModel {
         };
         let g = gust.as_ref().map(|g| g.inner.clone());
         let sim = args.simulation(u, &w0, g.as_ref()).integrator(integrator);
+        let place = crate::run::Place::of(&sim, m.dim());
         let (tr, found) = crate::events::PyEvents::run(
             py,
             events,
             m.dim(),
             |evs| {
-                interruptible(py, Some(&show), |cancel| {
+                crate::run::interruptible_at(py, Some(&show), place, |cancel| {
                     let ctl = rom_core::model::Control {
                         progress: &|d, t| show.update(d, t),
                         cancel,

@@ -799,12 +799,13 @@ impl PyRom {
             SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?.outputs(rom, outputs)?;
         let g = gust.as_ref().map(|g| g.inner.clone());
         let sim = args.simulation(u, &w0, g.as_ref());
+        let place = crate::run::Place::of(&sim, rom.n());
         let ((tr, z), found) = crate::events::PyEvents::run(
             py,
             events,
             rom.n(),
             |evs| {
-                interruptible(py, Some(&show), |cancel| {
+                crate::run::interruptible_at(py, Some(&show), place, |cancel| {
                     let ctl = rom_core::model::Control {
                         progress: &|d, t| show.update(d, t),
                         cancel,

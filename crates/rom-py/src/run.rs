@@ -1,8 +1,9 @@
 //! Where lcorom's work runs: one thread pool per process, entered only with the GIL
-//! released.
+//! released; work that keeps to one thread may instead run on the caller's thread
+//! ([`Place::Here`]), which then looks for signals from inside it.
 //!
 //! Three rules remove by construction the hangs that a pool shared with Python code can
-//! cause. (1) Work on the pool is started only from [`released`] or [`interruptible`],
+//! cause. (1) Work on the pool is started only from [`released`] or [`interruptible_at`],
 //! which release the GIL first: a thread that held the GIL while waiting for the pool
 //! would deadlock with pool workers waiting for the GIL to call a Python model. (2) A
 //! call made on a worker (a model's Python code calling lcorom) does its work on that
@@ -11,11 +12,13 @@
 //! pool belongs to the process that made it: a process forked after lcorom has run (the
 //! default start method of Linux's process pools) inherits the pool's bookkeeping but
 //! not its threads, so work handed to it would never run. [`pool`] notices the new
-//! process id and builds the child a pool of its own.
+//! process id and builds the child a pool of its own, and so does the ticker that asks
+//! work on a caller's thread to look for signals.
 
 use crate::progress::Progress;
 use crate::py_err;
 use pyo3::prelude::*;
+use rom_core::model::{Cancel, CancelHandle};
 use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
@@ -57,70 +60,243 @@ pub(crate) fn released<T: Send>(
     py.detach(|| pool.install(f)).map_err(py_err)
 }
 
-/// Runs `f` on a worker of the thread pool with the GIL released while this thread wakes
-/// every 20 ms (and at once when the worker finishes) to check for signals and report
-/// `progress`; on Ctrl-C (or an exception from a progress callback) the worker is
-/// cancelled through the flag it is given and the exception raised. Called on a worker
-/// (from a model's Python code), `f` runs there, with the GIL released.
+/// Where [`interruptible_at`] runs its work.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Place {
+    /// On a worker of the pool while this thread waits and polls: work that runs in
+    /// parallel, or may (faer's linear algebra, a long output's fill).
+    Pool,
+    /// On this thread, polled from inside the work: work that keeps to one thread. It
+    /// saves the hand-over to a worker, which costs 0.1–0.2 ms when the worker has to be
+    /// woken (most of a short simulation).
+    Here,
+}
+
+impl Place {
+    /// Where a simulation of a model of `n` states runs: here if it keeps to one thread.
+    pub(crate) fn of(sim: &rom_core::integrate::simulation::Simulation<'_>, n: usize) -> Place {
+        if sim.is_sequential(n) {
+            Place::Here
+        } else {
+            Place::Pool
+        }
+    }
+}
+
+/// [`interruptible_at`] on the pool.
 pub(crate) fn interruptible<R: Send>(
     py: Python<'_>,
     progress: Option<&Progress>,
-    f: impl FnOnce(&AtomicBool) -> rom_core::Result<R> + Send,
+    f: impl FnOnce(&Cancel<'_>) -> rom_core::Result<R> + Send,
 ) -> PyResult<R> {
-    let cancel = AtomicBool::new(false);
+    interruptible_at(py, progress, Place::Pool, f)
+}
+
+/// Runs `f` with the GIL released and looks every 20 ms (and once at the end) for signals
+/// and reports `progress`; on Ctrl-C (or an exception from a progress callback) `f` is
+/// cancelled through the [`Cancel`] it is given and the exception raised. At
+/// [`Place::Pool`] `f` runs on a worker while this thread waits and looks; at
+/// [`Place::Here`] it runs on this thread, which looks at the first check of the cancel
+/// flag after each tick of [`ticker`]. Called on a worker (from a model's Python code),
+/// `f` runs there, with the GIL released.
+pub(crate) fn interruptible_at<R: Send>(
+    py: Python<'_>,
+    progress: Option<&Progress>,
+    place: Place,
+    f: impl FnOnce(&Cancel<'_>) -> rom_core::Result<R> + Send,
+) -> PyResult<R> {
+    let pool = pool()?;
+    let outcome = if pool.current_thread_index().is_some() {
+        // Called from inside the pool (a model's Python code calling lcorom on a worker):
+        // the work runs on this worker, with the GIL released. Handed to the pool it
+        // could wait forever, when every worker is in such a call (a case grid whose
+        // residual simulates). Only the main thread sees signals; an interrupt there
+        // cancels the outer call, which stops once this one has returned.
+        py.detach(|| run_caught(f, &Cancel::new()))
+    } else if place == Place::Here {
+        here(py, progress, f)?
+    } else {
+        on_pool(py, pool, progress, f)?
+    };
+    if let Some(p) = progress {
+        p.report(py)?;
+    }
+    outcome.unwrap_or_else(|| {
+        Err(pyo3::exceptions::PyRuntimeError::new_err(
+            "internal error in a worker",
+        ))
+    })
+}
+
+/// `f(cancel)` as a Python result; `None` if it panicked.
+fn run_caught<R>(
+    f: impl FnOnce(&Cancel<'_>) -> rom_core::Result<R>,
+    cancel: &Cancel<'_>,
+) -> Option<PyResult<R>> {
+    std::panic::catch_unwind(AssertUnwindSafe(|| f(cancel)))
+        .ok()
+        .map(|r| r.map_err(py_err))
+}
+
+/// Signals and progress, looked at with the GIL: the first exception, if any.
+fn look(py: Python<'_>, progress: Option<&Progress>) -> PyResult<()> {
+    py.check_signals()?;
+    progress.map_or(Ok(()), |p| p.report(py))
+}
+
+/// [`Place::Pool`]: `f` on a worker; this thread wakes every 20 ms (and at once when the
+/// worker finishes) to look. `Err` is the exception that cancelled it.
+fn on_pool<R: Send>(
+    py: Python<'_>,
+    pool: &rayon::ThreadPool,
+    progress: Option<&Progress>,
+    f: impl FnOnce(&Cancel<'_>) -> rom_core::Result<R> + Send,
+) -> PyResult<Option<PyResult<R>>> {
+    let cancel = Cancel::new();
     let done = AtomicBool::new(false);
     let outcome = Mutex::new(None);
     let waiting = std::thread::current();
     let mut signal: Option<PyErr> = None;
     let work = || {
-        let r = std::panic::catch_unwind(AssertUnwindSafe(|| f(&cancel)));
+        let r = run_caught(f, &cancel);
         if let Ok(mut slot) = outcome.lock() {
             *slot = Some(r);
         }
         done.store(true, Ordering::Release);
         waiting.unpark();
     };
-    let mut wait = || {
+    pool.in_place_scope(|s| {
+        s.spawn(|_| work());
         while !done.load(Ordering::Acquire) {
-            py.detach(|| std::thread::park_timeout(Duration::from_millis(20)));
+            py.detach(|| std::thread::park_timeout(TICK));
             if done.load(Ordering::Acquire) {
                 break;
             }
             if signal.is_none() {
-                let polled = py
-                    .check_signals()
-                    .and_then(|_| progress.map_or(Ok(()), |p| p.report(py)));
-                if let Err(e) = polled {
-                    cancel.store(true, Ordering::Relaxed);
+                if let Err(e) = look(py, progress) {
+                    cancel.set();
                     signal = Some(e);
                 }
             }
         }
+    });
+    match signal {
+        Some(e) => Err(e),
+        None => Ok(outcome.into_inner().ok().flatten().flatten()),
+    }
+}
+
+/// [`Place::Here`]: `f` on this thread with the GIL released; the ticker asks its cancel
+/// flag for a poll every 20 ms, and the poll takes the GIL to look.
+fn here<R: Send>(
+    py: Python<'_>,
+    progress: Option<&Progress>,
+    f: impl FnOnce(&Cancel<'_>) -> rom_core::Result<R> + Send,
+) -> PyResult<Option<PyResult<R>>> {
+    let signal: Mutex<Option<PyErr>> = Mutex::new(None);
+    let poll = || {
+        Python::attach(|py| match look(py, progress) {
+            Ok(()) => false,
+            Err(e) => {
+                *signal.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
+                true
+            }
+        })
     };
-    let pool = pool()?;
-    if pool.current_thread_index().is_some() {
-        // Called from inside the pool (a model's Python code calling lcorom on a worker):
-        // the work runs on this worker, with the GIL released. Handed to the pool it
-        // could wait forever, when every worker is in such a call (a case grid whose
-        // residual simulates). Only the main thread sees signals; an interrupt there
-        // cancels the outer call, which stops once this one has returned.
-        py.detach(work);
-    } else {
-        pool.in_place_scope(|s| {
-            s.spawn(|_| work());
-            wait();
-        });
+    let cancel = Cancel::with_poll(&poll);
+    let outcome = {
+        let _ticks = Ticker::watch(&cancel)?;
+        py.detach(|| run_caught(f, &cancel))
+    };
+    match signal.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        Some(e) => Err(e),
+        None => Ok(outcome),
     }
-    if let Some(e) = signal {
-        return Err(e);
+}
+
+/// How often waiting work looks for signals and reports progress.
+const TICK: Duration = Duration::from_millis(20);
+
+/// The ticker of this process: a thread that asks each run at [`Place::Here`] for a poll
+/// every [`TICK`], and sleeps while there is none. Built on first use and again after a
+/// fork, as the pool is.
+struct Ticker {
+    runs: Mutex<Vec<(u64, CancelHandle)>>,
+    next: std::sync::atomic::AtomicU64,
+    thread: std::thread::Thread,
+}
+
+static TICKER: Mutex<Option<(u32, &'static Ticker)>> = Mutex::new(None);
+
+/// A run registered with the ticker, until dropped.
+struct Ticks {
+    ticker: &'static Ticker,
+    id: u64,
+}
+
+impl Ticker {
+    fn get() -> PyResult<&'static Ticker> {
+        let pid = std::process::id();
+        let mut slot = TICKER.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((owner, t)) = *slot {
+            if owner == pid {
+                return Ok(t);
+            }
+        }
+        let (tx, rx) = std::sync::mpsc::channel::<&'static Ticker>();
+        let thread = std::thread::Builder::new()
+            .name("lcorom-ticker".into())
+            .spawn(move || {
+                if let Ok(t) = rx.recv() {
+                    t.run()
+                }
+            })
+            .map_err(|e| {
+                pyo3::exceptions::PyRuntimeError::new_err(format!(
+                    "could not start lcorom's ticker thread: {e}"
+                ))
+            })?;
+        let t: &'static Ticker = Box::leak(Box::new(Ticker {
+            runs: Mutex::new(Vec::new()),
+            next: 0.into(),
+            thread: thread.thread().clone(),
+        }));
+        let _ = tx.send(t);
+        *slot = Some((pid, t));
+        Ok(t)
     }
-    if let Some(p) = progress {
-        p.report(py)?;
+
+    fn run(&self) {
+        loop {
+            let idle = {
+                let runs = self.runs.lock().unwrap_or_else(|e| e.into_inner());
+                runs.iter().for_each(|(_, h)| h.request_poll());
+                runs.is_empty()
+            };
+            if idle {
+                std::thread::park();
+            } else {
+                std::thread::sleep(TICK);
+            }
+        }
     }
-    match outcome.into_inner().ok().flatten() {
-        Some(Ok(r)) => r.map_err(py_err),
-        _ => Err(pyo3::exceptions::PyRuntimeError::new_err(
-            "internal error in a worker",
-        )),
+
+    /// Registers `cancel` for polls while the returned guard lives.
+    fn watch(cancel: &Cancel<'_>) -> PyResult<Ticks> {
+        let ticker = Ticker::get()?;
+        let id = ticker.next.fetch_add(1, Ordering::Relaxed);
+        let mut runs = ticker.runs.lock().unwrap_or_else(|e| e.into_inner());
+        runs.push((id, cancel.handle()));
+        if runs.len() == 1 {
+            ticker.thread.unpark();
+        }
+        Ok(Ticks { ticker, id })
+    }
+}
+
+impl Drop for Ticks {
+    fn drop(&mut self) {
+        let mut runs = self.ticker.runs.lock().unwrap_or_else(|e| e.into_inner());
+        runs.retain(|(id, _)| *id != self.id);
     }
 }

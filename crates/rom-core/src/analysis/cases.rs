@@ -193,7 +193,7 @@ fn one(
         }
         false
     });
-    if ctl.cancel.load(Ordering::Relaxed) {
+    if ctl.cancel.is_set() {
         return Err(Error::Integration {
             t: 0.0,
             failure: Failure::Interrupted,
@@ -271,12 +271,12 @@ fn window_amplitude(
 mod tests {
     use super::*;
     use crate::analysis::lco::FullOrderSim;
+    use crate::model::Cancel;
     use crate::model::Residual;
     use crate::models::hopf::HopfNormalForm;
-    use std::sync::atomic::AtomicBool;
 
     fn ctl_run(sim: &dyn Simulator, cases: &[Case], opts: &CaseOptions) -> Vec<Outcome> {
-        let cancel = AtomicBool::new(false);
+        let cancel = Cancel::new();
         let ctl = Control {
             progress: &|_, _| {},
             cancel: &cancel,

@@ -33,8 +33,8 @@ use crate::analysis::orbit::{
     HopfPoint, Orbit, OrbitOptions, Section,
 };
 use crate::error::{Error, Result};
+use crate::model::Cancel;
 use num_complex::Complex64 as C64;
-use std::sync::atomic::AtomicBool;
 
 /// Settings of the continuation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -347,7 +347,7 @@ struct Tracer<'a, 'b> {
     opts: &'a ContinuationOptions,
     scale: Scale,
     n: usize,
-    cancel: &'b AtomicBool,
+    cancel: &'b Cancel<'b>,
     corrections: usize,
     shots: usize,
 }

@@ -21,9 +21,8 @@ use crate::analysis::orbit::{
     Family, Orbit, OrbitOptions, Section, Shot,
 };
 use crate::error::{finite_vector, Error, Result};
-use crate::model::Control;
+use crate::model::{Cancel, Control};
 use faer::Mat;
-use std::sync::atomic::AtomicBool;
 
 /// A fold of cycles and what it cost.
 #[derive(Debug, Clone)]
@@ -123,7 +122,7 @@ fn newton(
     start: &[f64],
     section: &Section,
     opts: &OrbitOptions,
-    cancel: &AtomicBool,
+    cancel: &Cancel<'_>,
     shots: &mut usize,
 ) -> Result<CycleFold> {
     let n = family.dim();

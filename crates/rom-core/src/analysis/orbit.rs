@@ -46,13 +46,12 @@ use crate::error::{finite_vector, Error, Failure, Result};
 use crate::integrate::ode::{OdeSystem, Options, Problem, Stats, Trajectory};
 use crate::integrate::simulation::FullOrder;
 use crate::linalg::eigen::{self, Flutter};
-use crate::model::{Control, Output, Residual};
+use crate::model::{Cancel, Control, Output, Residual};
 use crate::rom::poly::MAX_MODES;
 use crate::rom::{ReducedSystem, Rom};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef};
 use num_complex::Complex64 as C64;
-use std::sync::atomic::AtomicBool;
 
 /// A family of autonomous systems ẏ = f(y; ū) with real state, the object whose periodic
 /// orbits are computed: a full-order model ([`ModelFamily`]) or a reduced-order model
@@ -458,7 +457,7 @@ fn flow<S: OdeSystem + ?Sized>(
     period: f64,
     t_eval: &[f64],
     opts: &Options,
-    cancel: &AtomicBool,
+    cancel: &Cancel<'_>,
 ) -> Result<Trajectory> {
     Problem::new(sys, y0, period)
         .t_eval(t_eval)
@@ -752,7 +751,7 @@ pub(crate) fn correct_counted(
     section: &Section,
     constraint: &Constraint,
     opts: &OrbitOptions,
-    cancel: &AtomicBool,
+    cancel: &Cancel<'_>,
     shots: &mut usize,
 ) -> Result<Orbit> {
     opts.validate()?;

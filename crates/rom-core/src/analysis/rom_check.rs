@@ -77,12 +77,11 @@ use crate::analysis::lco::{self, AmplitudeOptions, Status};
 use crate::analysis::orbit::{self, norm, Family, Member, OrbitOptions, RomFamily};
 use crate::error::{Error, Result};
 use crate::integrate::ode::{OdeSystem, Problem};
-use crate::model::{Control, Output, Residual, Theta};
+use crate::model::{Cancel, Control, Output, Residual, Theta};
 use crate::rom::{Rom, RomOptions};
 use faer::Mat;
 use num_complex::Complex64 as C64;
 use std::f64::consts::PI;
-use std::sync::atomic::AtomicBool;
 
 const ZERO: C64 = C64::new(0.0, 0.0);
 
@@ -617,7 +616,7 @@ impl<'a> Samples<'a> {
         orbit: &orbit::Orbit,
         big_n: usize,
         opts: &CheckOptions,
-        cancel: &AtomicBool,
+        cancel: &Cancel<'_>,
     ) -> Result<Self> {
         let (n, d, period) = (rom.n(), family.dim(), orbit.period);
         let t: Vec<f64> = (0..big_n)
@@ -812,7 +811,7 @@ impl<'a> Samples<'a> {
         orbit: &orbit::Orbit,
         g: &[f64],
         opts: &CheckOptions,
-        cancel: &AtomicBool,
+        cancel: &Cancel<'_>,
     ) -> Result<(Vec<f64>, f64)> {
         let (d, big_n, period) = (self.family.dim(), self.len(), self.period);
         let mut f0 = vec![0.0; d];
@@ -872,7 +871,7 @@ fn check_detailed<M: Residual + ?Sized>(
     state: Option<&str>,
     opts: &CheckOptions,
     eval: &mut Evaluator<'_>,
-    cancel: &AtomicBool,
+    cancel: &Cancel<'_>,
 ) -> Result<(RomCheck, Slaved)> {
     let n = model.dim();
     if n != rom.n() {
@@ -1291,7 +1290,7 @@ fn trial<M: Residual + ?Sized>(
     us: &[f64],
     method: crate::rom::Method,
     opts: &RankOptions,
-    cancel: &AtomicBool,
+    cancel: &Cancel<'_>,
 ) -> Result<(RankedModes, Option<(Rom, Slaved)>)> {
     let failed = |eigenvalues, checks, why: String| RankedModes {
         eigenvalues,

@@ -19,9 +19,8 @@
 use crate::error::{
     finite, non_negative, positive, try_output_capacity, try_zeros, Error, Failure, Result,
 };
-use crate::model::{Control, SpanProgress};
+use crate::model::{Cancel, Control, SpanProgress};
 use std::mem::MaybeUninit;
-use std::sync::atomic::AtomicBool;
 
 /// A first-order system ẏ = f(t, y) with real state.
 pub trait OdeSystem {
@@ -365,6 +364,11 @@ const PARALLEL_FILL_VALUES: usize = 1 << 18;
 /// is then at most 5/4 of its output, so keeping it costs at most that in memory.
 const PARALLEL_FILL_ROWS: usize = 4;
 
+/// Whether a run of `n` states with `rows` output times fills its output in parallel.
+pub(crate) fn fills_in_parallel(rows: usize, n: usize) -> bool {
+    rows.saturating_mul(n) >= PARALLEL_FILL_VALUES
+}
+
 /// Writes the kept steps' rows into `out` (the spare capacity of the output buffer, rows
 /// from 0), in parallel: the steps' row ranges are disjoint, and each value is computed as
 /// it would have been during the run.
@@ -590,7 +594,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
         Problem { options, ..self }
     }
     /// Ends with [`Failure::Interrupted`] once `flag` is set (polled after every step).
-    pub fn cancel(self, flag: &'a AtomicBool) -> Self {
+    pub fn cancel(self, flag: &'a Cancel<'a>) -> Self {
         self.control(Control {
             cancel: flag,
             ..self.control
@@ -640,7 +644,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
             end: End::Completed,
         };
         let te_idx = push_initial_rows(&mut out, t_eval, st.t, &st.y);
-        let parallel = rows.saturating_mul(n) >= PARALLEL_FILL_VALUES;
+        let parallel = fills_in_parallel(rows, n);
         let mut eval_rows = t_eval.map(|te| EvalRows::new(te, te_idx, parallel));
         let mut g_prev: Vec<f64> = events.iter().map(|e| (e.g)(st.t, &st.y)).collect();
         let mut progress = SpanProgress::new(self.t0, self.t_end);
@@ -1545,7 +1549,8 @@ mod tests {
         assert!(last > 2.0 && last < 10.0);
         assert_eq!(tr.y.len(), tr.t.len() * 2);
         // A cancel flag ends it with an error instead.
-        let flag = AtomicBool::new(true);
+        let flag = Cancel::new();
+        flag.set();
         let r = p.cancel(&flag).solve();
         assert!(matches!(
             r,

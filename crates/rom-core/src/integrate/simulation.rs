@@ -4,8 +4,7 @@
 //! recorded, tolerances, progress and cancellation.
 
 use crate::error::{finite_vector, Error, Result};
-use crate::model::{initial_forcing_for, Control, Input, Output, Residual, Theta};
-use std::sync::atomic::AtomicBool;
+use crate::model::{initial_forcing_for, Cancel, Control, Input, Output, Residual, Theta};
 
 /// A decaying forcing term is dropped once exp(−rate·τ) < 1e-16 (rate·τ > 36.84): it has
 /// then fallen below double-precision resolution of its own initial size.
@@ -279,7 +278,7 @@ impl<'a> Simulation<'a> {
         Simulation { options, ..self }
     }
     /// Ends with [`crate::Failure::Interrupted`] once `flag` is set.
-    pub fn cancel(self, flag: &'a AtomicBool) -> Self {
+    pub fn cancel(self, flag: &'a Cancel<'a>) -> Self {
         self.control(Control {
             cancel: flag,
             ..self.control
@@ -294,6 +293,13 @@ impl<'a> Simulation<'a> {
     /// Integrates a full-order run with `integrator`.
     pub fn integrator(self, integrator: Integrator) -> Self {
         Simulation { integrator, ..self }
+    }
+    /// Whether the run of a model of at most `n` states keeps to the calling thread: by
+    /// RK45, with less output than is filled in parallel (BDF's linear algebra and a long
+    /// output's fill use the thread pool).
+    pub fn is_sequential(&self, n: usize) -> bool {
+        self.integrator == Integrator::Rk45
+            && !crate::integrate::ode::fills_in_parallel(self.t_eval.map_or(0, <[f64]>::len), n)
     }
     /// Locates the zeros of `events` on the way.
     pub fn events(self, events: &'a [crate::integrate::ode::Event<'a>]) -> Self {

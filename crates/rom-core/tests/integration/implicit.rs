@@ -504,8 +504,8 @@ fn critical_rom(af: &Aerofoil) -> rom_core::rom::Rom {
 
 #[test]
 fn progress_goes_through_the_time_span_once_with_either_integrator_and_on_a_reduced_model() {
+    use rom_core::model::Cancel;
     use rom_core::model::Control;
-    use std::sync::atomic::AtomicBool;
     use std::sync::Mutex;
     let af = crate::support::aerofoil(3.0, 0.0);
     let mut w0 = vec![0.0; 10];
@@ -523,7 +523,7 @@ fn progress_goes_through_the_time_span_once_with_either_integrator_and_on_a_redu
     ];
     for (name, run) in cases {
         let seen = Mutex::new(Vec::new());
-        let never = AtomicBool::new(false);
+        let never = Cancel::new();
         let report = |d: usize, t: usize| seen.lock().unwrap().push((d, t));
         let ctl = Control {
             progress: &report,
@@ -545,7 +545,8 @@ fn progress_goes_through_the_time_span_once_with_either_integrator_and_on_a_redu
         let plain = run(&sim).unwrap();
         assert_eq!((&plain.t, &plain.y), (&tr.t, &tr.y), "{name}");
         // The control's flag cancels it, as `cancel` does.
-        let set = AtomicBool::new(true);
+        let set = Cancel::new();
+        set.set();
         let r = run(&sim.control(Control::cancelled_by(&set)));
         assert!(
             matches!(

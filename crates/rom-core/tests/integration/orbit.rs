@@ -16,12 +16,12 @@ use rom_core::analysis::orbit::{
 use rom_core::integrate::simulation::simulate;
 use rom_core::integrate::simulation::Simulation;
 use rom_core::linalg::eigen::{dense_flutter, ModeSelector};
+use rom_core::model::Cancel;
 use rom_core::model::Control;
 use rom_core::num_complex::Complex64 as C64;
 use rom_core::rom::{Rom, RomOptions};
 use rom_core::{Aerofoil, Error, HopfNormalForm, Options};
 use std::f64::consts::PI;
-use std::sync::atomic::AtomicBool;
 
 /// The orbit of `family` at `u` on the branch's stable (or unstable) part, corrected at
 /// exactly `u` from the branch points around it; returns its amplitudes.
@@ -289,6 +289,8 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
         Err(Error::NotFound(_))
     ));
     // A cancel flag that is set ends the continuation with an interrupt.
+    let set = Cancel::new();
+    set.set();
     let r = continue_orbits(
         &fam,
         5.0,
@@ -296,7 +298,7 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
         &o,
         &Control {
             progress: &|_, _| {},
-            cancel: &AtomicBool::new(true),
+            cancel: &set,
         },
     );
     assert!(matches!(

@@ -638,10 +638,11 @@ fn a_shift_on_the_critical_eigenvalue_at_the_flutter_point_finds_it() {
 fn a_cancelled_model_stops_the_flutter_search_and_the_trace() {
     // A set flag fails the next evaluation with Interrupted, which ends the whole analysis
     // (dense path for the aerofoil, shift-invert for the wing); a clear flag changes nothing.
+    use rom_core::model::Cancel;
     use rom_core::model::Cancellable;
-    use std::sync::atomic::AtomicBool;
     let (af, w) = (aerofoil(), goland(8));
-    let (set, clear) = (AtomicBool::new(true), AtomicBool::new(false));
+    let (set, clear) = (Cancel::new(), Cancel::new());
+    set.set();
     let interrupted = |r: rom_core::Result<rom_core::linalg::eigen::Flutter>| {
         matches!(r, Err(ref e) if e.aborts()
             && matches!(e, rom_core::Error::Integration { failure: rom_core::Failure::Interrupted, .. }))
