@@ -97,7 +97,7 @@ pub(crate) fn interruptible<R: Send>(
 /// cancelled through the [`Cancel`] it is given and the exception raised. At
 /// [`Place::Pool`] `f` runs on a worker while this thread waits and looks; at
 /// [`Place::Here`] it runs on this thread, which looks at the first check of the cancel
-/// flag after each tick of [`ticker`]. Called on a worker (from a model's Python code),
+/// flag after each tick of the [`Ticker`]. Called on a worker (from a model's Python code),
 /// `f` runs there, with the GIL released.
 pub(crate) fn interruptible_at<R: Send>(
     py: Python<'_>,
@@ -113,9 +113,10 @@ pub(crate) fn interruptible_at<R: Send>(
         // residual simulates). Only the main thread sees signals; an interrupt there
         // cancels the outer call, which stops once this one has returned.
         py.detach(|| run_caught(f, &Cancel::new()))
-    } else if place == Place::Here {
-        here(py, progress, f)?
+    } else if let Some(ticker) = (place == Place::Here).then(Ticker::get).flatten() {
+        here(py, progress, ticker, f)?
     } else {
+        // Also where the ticker's thread could not be started.
         on_pool(py, pool, progress, f)?
     };
     if let Some(p) = progress {
@@ -191,6 +192,7 @@ fn on_pool<R: Send>(
 fn here<R: Send>(
     py: Python<'_>,
     progress: Option<&Progress>,
+    ticker: &'static Ticker,
     f: impl FnOnce(&Cancel<'_>) -> rom_core::Result<R> + Send,
 ) -> PyResult<Option<PyResult<R>>> {
     let signal: Mutex<Option<PyErr>> = Mutex::new(None);
@@ -205,7 +207,7 @@ fn here<R: Send>(
     };
     let cancel = Cancel::with_poll(&poll);
     let outcome = {
-        let _ticks = Ticker::watch(&cancel)?;
+        let _ticks = ticker.watch(&cancel);
         py.detach(|| run_caught(f, &cancel))
     };
     match signal.into_inner().unwrap_or_else(|e| e.into_inner()) {
@@ -223,7 +225,7 @@ const TICK: Duration = Duration::from_millis(20);
 struct Ticker {
     runs: Mutex<Vec<(u64, CancelHandle)>>,
     next: std::sync::atomic::AtomicU64,
-    thread: std::thread::Thread,
+    thread: std::sync::OnceLock<std::thread::Thread>,
 }
 
 static TICKER: Mutex<Option<(u32, &'static Ticker)>> = Mutex::new(None);
@@ -235,62 +237,54 @@ struct Ticks {
 }
 
 impl Ticker {
-    fn get() -> PyResult<&'static Ticker> {
+    /// This process's ticker; `None` if its thread cannot be started.
+    fn get() -> Option<&'static Ticker> {
         let pid = std::process::id();
         let mut slot = TICKER.lock().unwrap_or_else(|e| e.into_inner());
         if let Some((owner, t)) = *slot {
             if owner == pid {
-                return Ok(t);
+                return Some(t);
             }
         }
-        let (tx, rx) = std::sync::mpsc::channel::<&'static Ticker>();
-        let thread = std::thread::Builder::new()
-            .name("lcorom-ticker".into())
-            .spawn(move || {
-                if let Ok(t) = rx.recv() {
-                    t.run()
-                }
-            })
-            .map_err(|e| {
-                pyo3::exceptions::PyRuntimeError::new_err(format!(
-                    "could not start lcorom's ticker thread: {e}"
-                ))
-            })?;
         let t: &'static Ticker = Box::leak(Box::new(Ticker {
             runs: Mutex::new(Vec::new()),
             next: 0.into(),
-            thread: thread.thread().clone(),
+            thread: std::sync::OnceLock::new(),
         }));
-        let _ = tx.send(t);
+        let thread = std::thread::Builder::new()
+            .name("lcorom-ticker".into())
+            .spawn(|| t.run())
+            .ok()?;
+        let _ = t.thread.set(thread.thread().clone());
         *slot = Some((pid, t));
-        Ok(t)
+        Some(t)
     }
 
+    /// The ticker's thread: a tick after it is woken, and every tick while there are
+    /// runs, a poll for each; then asleep until the next run.
     fn run(&self) {
         loop {
-            let idle = {
+            std::thread::park();
+            loop {
+                std::thread::sleep(TICK);
                 let runs = self.runs.lock().unwrap_or_else(|e| e.into_inner());
                 runs.iter().for_each(|(_, h)| h.request_poll());
-                runs.is_empty()
-            };
-            if idle {
-                std::thread::park();
-            } else {
-                std::thread::sleep(TICK);
+                if runs.is_empty() {
+                    break;
+                }
             }
         }
     }
 
     /// Registers `cancel` for polls while the returned guard lives.
-    fn watch(cancel: &Cancel<'_>) -> PyResult<Ticks> {
-        let ticker = Ticker::get()?;
-        let id = ticker.next.fetch_add(1, Ordering::Relaxed);
-        let mut runs = ticker.runs.lock().unwrap_or_else(|e| e.into_inner());
+    fn watch(&'static self, cancel: &Cancel<'_>) -> Ticks {
+        let id = self.next.fetch_add(1, Ordering::Relaxed);
+        let mut runs = self.runs.lock().unwrap_or_else(|e| e.into_inner());
         runs.push((id, cancel.handle()));
-        if runs.len() == 1 {
-            ticker.thread.unpark();
+        if let (1, Some(thread)) = (runs.len(), self.thread.get()) {
+            thread.unpark();
         }
-        Ok(Ticks { ticker, id })
+        Ticks { ticker: self, id }
     }
 }
 
