@@ -68,6 +68,33 @@ def test_work_here_and_on_the_pool_in_a_process_forked_after_both():
     assert out.strip() == "True"
 
 
+def test_a_run_on_the_callers_thread_starts_no_threads_but_the_ticker():
+    # Runs on the calling thread must keep their work there: nothing may start rayon's
+    # global pool, whose threads a forked child would not have. After one run on the pool
+    # (its workers started), RK45 runs of every built-in kind of model and of Python models
+    # (one with a mass matrix, solved by sparse LU) add exactly one thread: the ticker.
+    out = run(
+        """
+        import os
+        threads = lambda: len(os.listdir("/proc/self/task"))
+        af.simulate(6.0, 1.0, alpha0=0.05, method="BDF")
+        before = threads()
+        te = np.linspace(0.0, 20.0, 201)
+        af.simulate(6.0, 20.0, alpha0=0.05, t_eval=te, progress=lambda d, t: None)
+        af.simulate(6.0, 20.0, alpha0=0.05, progress=lambda d, t: None)
+        rom = lcorom.Rom.build(af, af.flutter_speed())
+        rom.simulate(6.0, 20.0, alpha0=0.05, t_eval=te)
+        wing = lcorom.Wing(n_elements=4)
+        wing.simulate(100.0, 1e-3, w0=np.full(wing.n, 1e-6), t_eval=[0.0, 1e-3])
+        e = np.diag([2.0, 1.0])
+        m = lcorom.Model.from_function(lambda w, u, wg: np.array([w[1], -w[0]]), 2, mass=e)
+        m.simulate(1.0, 20.0, w0=[1.0, 0.0], t_eval=te)
+        print(threads() - before)
+        """
+    )
+    assert out.strip() == "1"
+
+
 def test_simulate_many_on_a_fork_pool_after_a_serial_run():
     out = run(
         """

@@ -151,6 +151,17 @@ def test_events_of_a_reduced_model_see_its_reconstructed_state_and_errors_pass_t
 
     with pytest.raises(Boom):
         af.simulate(6.0, 100.0, alpha0=0.05, events=bad)
+    # The exception ends the run: a Python model is evaluated up to the step after it only.
+    reached = []
+
+    def residual(w, u, wg):
+        x, y = w
+        return np.array([y, -x])
+
+    osc = lcorom.Model.from_function(residual, 2, state_names=["x", "y"])
+    with pytest.raises(Boom):
+        osc.simulate(1.0, 1e4, w0=[1.0, 0.0], events=lambda t, w: reached.append(t) or bad(t, w))
+    assert 10.0 < max(reached) < 12.0
     with pytest.raises(ValueError, match="events"):
         af.simulate(6.0, 1.0, alpha0=0.05, events=5)
     with pytest.raises(ValueError, match=r"events\[0\]"):

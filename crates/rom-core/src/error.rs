@@ -486,8 +486,7 @@ mod tests {
         for j in [0, 1, (1 << 20) - 1, 1 << 20, (1 << 21) + 7, k] {
             assert_eq!(t[j], 1.0 + 2.0 * j as f64 / k as f64);
         }
-        let flag = crate::model::Cancel::new();
-        flag.set();
+        let flag = crate::model::Cancel::stopped();
         let e = try_grid(
             1.0,
             3.0,

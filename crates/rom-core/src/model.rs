@@ -353,13 +353,22 @@ impl Default for Cancel<'_> {
     }
 }
 
-impl<'a> Cancel<'a> {
+impl Cancel<'static> {
     /// A request that is never set (the state of [`Control::default`]).
     pub const NEVER: Cancel<'static> = Cancel {
         state: None,
         poll: None,
     };
 
+    /// A request already set: the computation stops at its first check.
+    pub fn stopped() -> Self {
+        let cancel = Cancel::new();
+        cancel.set();
+        cancel
+    }
+}
+
+impl<'a> Cancel<'a> {
     /// Not set until [`Cancel::set`] or a handle sets it.
     pub fn new() -> Self {
         Cancel {
@@ -404,17 +413,17 @@ impl<'a> Cancel<'a> {
     #[cold]
     fn polled(&self, s: &AtomicU8) -> bool {
         match self.poll {
-            Some((poll, owner)) if std::thread::current().id() == owner => {
-                if poll() {
-                    s.store(STOPPED, Ordering::Relaxed);
-                    return true;
-                }
-                // Back to running unless it was set meanwhile.
-                let _ = s.compare_exchange(POLL, RUNNING, Ordering::Relaxed, Ordering::Relaxed);
-                s.load(Ordering::Relaxed) == STOPPED
+            // Another thread leaves the poll to the owner.
+            Some((_, owner)) if std::thread::current().id() != owner => return false,
+            Some((poll, _)) if poll() => {
+                s.store(STOPPED, Ordering::Relaxed);
+                return true;
             }
-            _ => false,
+            _ => {}
         }
+        // Back to running unless it was set meanwhile.
+        let _ = s.compare_exchange(POLL, RUNNING, Ordering::Relaxed, Ordering::Relaxed);
+        s.load(Ordering::Relaxed) == STOPPED
     }
 }
 
@@ -790,13 +799,12 @@ impl Pattern {
 /// its sparse LU, so that the residual R = E⁻¹F can be evaluated for any number of points.
 pub struct MassMatrix {
     e: SparseColMat<usize, f64>,
-    lu: faer::sparse::linalg::solvers::Lu<usize, f64>,
+    lu: crate::linalg::sparse::Lu,
 }
 
 impl MassMatrix {
     /// E, factorised; an error naming `mass` if it is not square or is singular.
     pub fn new(e: SparseColMat<usize, f64>) -> Result<MassMatrix> {
-        use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
         if e.nrows() != e.ncols() {
             return Err(Error::invalid(
                 "mass",
@@ -806,10 +814,7 @@ impl MassMatrix {
         if e.val().iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("mass", "has non-finite entries"));
         }
-        let symbolic = SymbolicLu::try_new(e.symbolic())
-            .map_err(|err| Error::invalid("mass", format!("symbolic LU failed: {err:?}")))?;
-        let lu = Lu::try_new_with_symbolic(symbolic, e.as_ref())
-            .map_err(|_| Error::invalid("mass", "is singular"))?;
+        let lu = crate::linalg::sparse::Lu::new(e.as_ref(), "mass")?;
         let m = MassMatrix { e, lu };
         let mut probe = vec![1.0; m.dim()];
         m.solve(&mut probe)?;
@@ -839,16 +844,12 @@ impl MassMatrix {
     }
 
     fn solve_in_place(&self, x: &mut [f64], transpose: bool) -> Result<()> {
-        use faer::linalg::solvers::SolveCore;
         let n = self.dim();
         let k = x.len() / n.max(1);
-        let x_mat = faer::MatMut::from_column_major_slice_mut(x, n, k);
-        if transpose {
-            self.lu
-                .solve_transpose_in_place_with_conj(faer::Conj::No, x_mat);
-        } else {
-            self.lu.solve_in_place_with_conj(faer::Conj::No, x_mat);
-        }
+        self.lu.solve_in_place(
+            faer::MatMut::from_column_major_slice_mut(x, n, k),
+            transpose,
+        );
         if x.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("mass", "is singular"));
         }
@@ -976,6 +977,9 @@ mod tests {
         let plain = Cancel::new();
         plain.handle().request_poll();
         assert!(!plain.is_set());
+        let stopped = Cancel::stopped();
+        stopped.handle().request_poll();
+        assert!(stopped.is_set());
         std::thread::scope(|s| s.spawn(|| plain.handle().set()).join().unwrap());
         assert!(plain.is_set());
         assert!(Control::cancelled_by(&plain).check().is_err());

@@ -73,8 +73,9 @@ impl PyEvents {
     }
 
     /// The functions as the run calls them (with the GIL taken for each call). An exception,
-    /// or a value that is not a finite number, is kept and the function reads NaN from then
-    /// on, so that it finds no more zeros; [`PyEvents::finish`] raises it after the run.
+    /// or a value that is not a finite number, is kept and the function reads NaN, which
+    /// ends the run (an event's value must be finite); [`PyEvents::run`] raises it in place
+    /// of the run's error.
     fn boxed(&self) -> Vec<Boxed<'_>> {
         (0..self.funcs.len())
             .map(|i| Box::new(move |t: f64, w: &[f64]| self.call(i, t, w)) as Boxed<'_>)

@@ -735,13 +735,15 @@ impl PyModel {
     /// `events`: a function g(t, w) of the state, or a sequence of them, as for scipy's
     /// `solve_ivp` (attributes `terminal` and `direction`); their zeros are located on the
     /// way by either method and returned as `sol.t_events` and `sol.y_events`, and a
-    /// terminal one ends the run there. An exception raised by one is raised after the run.
+    /// terminal one ends the run there. An exception raised by one ends the run and is
+    /// raised.
     /// `progress`: None (printed on a terminal once the run has taken a second), False,
     /// True, or a callable(done, total) called with the percent of the time span done.
     /// Raises `IntegrationError` on divergence, numerical failure or the step limit; Ctrl-C
-    /// interrupts. An RK45 run works on the calling thread (with the GIL released), unless
-    /// `t_eval` asks for 2¹⁸ values or more, which are filled in parallel; a BDF run works on
-    /// lcorom's worker threads. A Python model is evaluated there.
+    /// interrupts. An RK45 run works on the calling thread (with the GIL released) unless
+    /// its output, len(`t_eval`) × states, has 2¹⁸ values or more, which are filled in
+    /// parallel on lcorom's worker threads, as a BDF run works. A Python model and `events`
+    /// are called on the thread that runs the work, `progress` on the calling thread.
     #[pyo3(signature = (u, t_end, alpha0=0.0, xi0=0.0, w0=None, gust=None, t_eval=None,
                         rtol=1e-8, atol=1e-10, max_step=None, *, outputs=None, method="RK45",
                         max_steps=None, initial=None, events=None, progress=None))]

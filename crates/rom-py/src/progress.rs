@@ -1,6 +1,7 @@
-//! Progress of long calls: workers record it without the GIL; the thread that waits for
-//! them (holding the GIL between polls) reports it through Python's `sys.stderr`, so that
-//! it shows in terminals and in Jupyter alike, or hands it to a user callback.
+//! Progress of long calls: the work records it without the GIL; the thread that waits for
+//! it, or the work itself when it runs on the caller's thread, takes the GIL every 20 ms to
+//! report it through Python's `sys.stderr`, so that it shows in terminals and in Jupyter
+//! alike, or hands it to a user callback.
 
 use pyo3::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -110,13 +111,18 @@ impl Progress {
         })
     }
 
+    /// Whether reports reach the user (printed or called back).
+    pub fn shows(&self) -> bool {
+        !matches!(self.mode, Mode::Silent)
+    }
+
     /// Records that `done` of `total` items are finished (from any thread, no GIL).
     pub fn update(&self, done: usize, total: usize) {
         self.total.store(total, Ordering::Relaxed);
         self.done.fetch_max(done, Ordering::Relaxed);
     }
 
-    /// Reports progress made since the last report (on the waiting thread, with the GIL).
+    /// Reports progress made since the last report (with the GIL).
     pub fn report(&self, py: Python<'_>) -> PyResult<()> {
         let (done, total) = (
             self.done.load(Ordering::Relaxed),

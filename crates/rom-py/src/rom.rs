@@ -799,7 +799,7 @@ impl PyRom {
             SimArgs::new(t_end, t_eval, rtol, atol, max_step, max_steps)?.outputs(rom, outputs)?;
         let g = gust.as_ref().map(|g| g.inner.clone());
         let sim = args.simulation(u, &w0, g.as_ref());
-        let place = crate::run::Place::of(&sim, rom.n());
+        let place = crate::run::Place::of(&sim, 2 * rom.m());
         let ((tr, z), found) = crate::events::PyEvents::run(
             py,
             events,

@@ -27,31 +27,42 @@ use std::time::Duration;
 /// The pool of this process, with the process id it was built in.
 static POOL: Mutex<Option<(u32, &'static rayon::ThreadPool)>> = Mutex::new(None);
 
-/// This process's thread pool, built on first use and again after a fork. (A pool
-/// inherited through fork is left alone: its threads do not exist in the child.)
-pub(crate) fn pool() -> PyResult<&'static rayon::ThreadPool> {
+/// The value in `slot` if this process made it, else a new one from `make`, kept there
+/// with this process's id. (What a forked process inherited is left alone: the threads
+/// behind it do not exist in the child.)
+fn per_process<T: 'static, E>(
+    slot: &Mutex<Option<(u32, &'static T)>>,
+    make: impl FnOnce() -> Result<&'static T, E>,
+) -> Result<&'static T, E> {
     let pid = std::process::id();
-    let mut slot = POOL.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some((owner, pool)) = *slot {
-        if owner == pid {
-            return Ok(pool);
+    let mut slot = slot.lock().unwrap_or_else(|e| e.into_inner());
+    match *slot {
+        Some((owner, value)) if owner == pid => Ok(value),
+        _ => {
+            let value = make()?;
+            *slot = Some((pid, value));
+            Ok(value)
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .thread_name(|i| format!("lcorom-{i}"))
-        .build()
-        .map_err(|e| {
-            pyo3::exceptions::PyRuntimeError::new_err(format!(
-                "could not start lcorom's worker threads: {e}"
-            ))
-        })?;
-    let pool: &'static rayon::ThreadPool = Box::leak(Box::new(pool));
-    *slot = Some((pid, pool));
-    Ok(pool)
 }
 
-/// `f` on this thread with the GIL released and this process's pool as the pool of any
-/// parallel work inside it; its error as the Python exception.
+/// This process's thread pool, built on first use and again after a fork.
+pub(crate) fn pool() -> PyResult<&'static rayon::ThreadPool> {
+    per_process(&POOL, || {
+        rayon::ThreadPoolBuilder::new()
+            .thread_name(|i| format!("lcorom-{i}"))
+            .build()
+            .map(|pool| &*Box::leak(Box::new(pool)))
+            .map_err(|e| {
+                pyo3::exceptions::PyRuntimeError::new_err(format!(
+                    "could not start lcorom's worker threads: {e}"
+                ))
+            })
+    })
+}
+
+/// `f` on a worker of this process's pool (the pool of any parallel work inside it), this
+/// thread waiting with the GIL released; its error as the Python exception.
 pub(crate) fn released<T: Send>(
     py: Python<'_>,
     f: impl FnOnce() -> rom_core::Result<T> + Send,
@@ -64,7 +75,7 @@ pub(crate) fn released<T: Send>(
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Place {
     /// On a worker of the pool while this thread waits and polls: work that runs in
-    /// parallel, or may (faer's linear algebra, a long output's fill).
+    /// parallel, or may (an analysis's linear algebra, a long output's fill).
     Pool,
     /// On this thread, polled from inside the work: work that keeps to one thread. It
     /// saves the hand-over to a worker, which costs 0.1–0.2 ms when the worker has to be
@@ -73,7 +84,7 @@ pub(crate) enum Place {
 }
 
 impl Place {
-    /// Where a simulation of a model of `n` states runs: here if it keeps to one thread.
+    /// Where a simulation integrating `n` states runs: here if it keeps to one thread.
     pub(crate) fn of(sim: &rom_core::integrate::simulation::Simulation<'_>, n: usize) -> Place {
         if sim.is_sequential(n) {
             Place::Here
@@ -92,32 +103,35 @@ pub(crate) fn interruptible<R: Send>(
     interruptible_at(py, progress, Place::Pool, f)
 }
 
-/// Runs `f` with the GIL released and looks every 20 ms (and once at the end) for signals
-/// and reports `progress`; on Ctrl-C (or an exception from a progress callback) `f` is
-/// cancelled through the [`Cancel`] it is given and the exception raised. At
-/// [`Place::Pool`] `f` runs on a worker while this thread waits and looks; at
+/// Runs `f` with the GIL released and looks every 20 ms for signals and reports `progress`
+/// (and reports it once more at the end); on Ctrl-C (or an exception from a progress
+/// callback) `f` is cancelled through the [`Cancel`] it is given and the exception raised.
+/// At [`Place::Pool`] `f` runs on a worker while this thread waits and looks; at
 /// [`Place::Here`] it runs on this thread, which looks at the first check of the cancel
-/// flag after each tick of the [`Ticker`]. Called on a worker (from a model's Python code),
-/// `f` runs there, with the GIL released.
+/// flag after each tick of the [`Ticker`] (off the main thread, which sees no signals,
+/// only to show progress). Called on a worker (from a model's Python code), `f` runs
+/// there, with the GIL released.
 pub(crate) fn interruptible_at<R: Send>(
     py: Python<'_>,
     progress: Option<&Progress>,
     place: Place,
     f: impl FnOnce(&Cancel<'_>) -> rom_core::Result<R> + Send,
 ) -> PyResult<R> {
-    let pool = pool()?;
-    let outcome = if pool.current_thread_index().is_some() {
+    let outcome = if rayon::current_thread_index().is_some() {
         // Called from inside the pool (a model's Python code calling lcorom on a worker):
         // the work runs on this worker, with the GIL released. Handed to the pool it
         // could wait forever, when every worker is in such a call (a case grid whose
         // residual simulates). Only the main thread sees signals; an interrupt there
         // cancels the outer call, which stops once this one has returned.
-        py.detach(|| run_caught(f, &Cancel::new()))
+        py.detach(|| run_caught(f, &Cancel::NEVER))
+    } else if place == Place::Here && !(on_main_thread(py) || progress.is_some_and(Progress::shows))
+    {
+        py.detach(|| run_caught(f, &Cancel::NEVER))
     } else if let Some(ticker) = (place == Place::Here).then(Ticker::get).flatten() {
         here(py, progress, ticker, f)?
     } else {
         // Also where the ticker's thread could not be started.
-        on_pool(py, pool, progress, f)?
+        on_pool(py, pool()?, progress, f)?
     };
     if let Some(p) = progress {
         p.report(py)?;
@@ -127,6 +141,17 @@ pub(crate) fn interruptible_at<R: Send>(
             "internal error in a worker",
         ))
     })
+}
+
+/// Whether this is Python's main thread, the only one that runs signal handlers.
+fn on_main_thread(py: Python<'_>) -> bool {
+    let main = || -> PyResult<bool> {
+        let threading = py.import("threading")?;
+        Ok(threading
+            .call_method0("main_thread")?
+            .is(&threading.call_method0("current_thread")?))
+    };
+    main().unwrap_or(true)
 }
 
 /// `f(cancel)` as a Python result; `None` if it panicked.
@@ -195,12 +220,12 @@ fn here<R: Send>(
     ticker: &'static Ticker,
     f: impl FnOnce(&Cancel<'_>) -> rom_core::Result<R> + Send,
 ) -> PyResult<Option<PyResult<R>>> {
-    let signal: Mutex<Option<PyErr>> = Mutex::new(None);
+    let signal = std::sync::OnceLock::new();
     let poll = || {
         Python::attach(|py| match look(py, progress) {
             Ok(()) => false,
             Err(e) => {
-                *signal.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
+                let _ = signal.set(e);
                 true
             }
         })
@@ -210,7 +235,7 @@ fn here<R: Send>(
         let _ticks = ticker.watch(&cancel);
         py.detach(|| run_caught(f, &cancel))
     };
-    match signal.into_inner().unwrap_or_else(|e| e.into_inner()) {
+    match signal.into_inner() {
         Some(e) => Err(e),
         None => Ok(outcome),
     }
@@ -225,7 +250,7 @@ const TICK: Duration = Duration::from_millis(20);
 struct Ticker {
     runs: Mutex<Vec<(u64, CancelHandle)>>,
     next: std::sync::atomic::AtomicU64,
-    thread: std::sync::OnceLock<std::thread::Thread>,
+    thread: std::thread::Thread,
 }
 
 static TICKER: Mutex<Option<(u32, &'static Ticker)>> = Mutex::new(None);
@@ -234,30 +259,32 @@ static TICKER: Mutex<Option<(u32, &'static Ticker)>> = Mutex::new(None);
 struct Ticks {
     ticker: &'static Ticker,
     id: u64,
+    /// The process that registered it: a process forked during the run (by a progress
+    /// callback) leaves the parent's ticker alone, whose lock it may have inherited held.
+    pid: u32,
 }
 
 impl Ticker {
     /// This process's ticker; `None` if its thread cannot be started.
     fn get() -> Option<&'static Ticker> {
-        let pid = std::process::id();
-        let mut slot = TICKER.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some((owner, t)) = *slot {
-            if owner == pid {
-                return Some(t);
-            }
-        }
-        let t: &'static Ticker = Box::leak(Box::new(Ticker {
-            runs: Mutex::new(Vec::new()),
-            next: 0.into(),
-            thread: std::sync::OnceLock::new(),
-        }));
-        let thread = std::thread::Builder::new()
-            .name("lcorom-ticker".into())
-            .spawn(|| t.run())
-            .ok()?;
-        let _ = t.thread.set(thread.thread().clone());
-        *slot = Some((pid, t));
-        Some(t)
+        per_process(&TICKER, || {
+            let (tx, rx) = std::sync::mpsc::channel::<&'static Ticker>();
+            let thread = std::thread::Builder::new()
+                .name("lcorom-ticker".into())
+                .spawn(move || {
+                    if let Ok(t) = rx.recv() {
+                        t.run()
+                    }
+                })?;
+            let t: &'static Ticker = Box::leak(Box::new(Ticker {
+                runs: Mutex::new(Vec::new()),
+                next: 0.into(),
+                thread: thread.thread().clone(),
+            }));
+            let _ = tx.send(t);
+            Ok::<_, std::io::Error>(t)
+        })
+        .ok()
     }
 
     /// The ticker's thread: a tick after it is woken, and every tick while there are
@@ -281,15 +308,22 @@ impl Ticker {
         let id = self.next.fetch_add(1, Ordering::Relaxed);
         let mut runs = self.runs.lock().unwrap_or_else(|e| e.into_inner());
         runs.push((id, cancel.handle()));
-        if let (1, Some(thread)) = (runs.len(), self.thread.get()) {
-            thread.unpark();
+        if runs.len() == 1 {
+            self.thread.unpark();
         }
-        Ticks { ticker: self, id }
+        Ticks {
+            ticker: self,
+            id,
+            pid: std::process::id(),
+        }
     }
 }
 
 impl Drop for Ticks {
     fn drop(&mut self) {
+        if std::process::id() != self.pid {
+            return;
+        }
         let mut runs = self.ticker.runs.lock().unwrap_or_else(|e| e.into_inner());
         runs.retain(|(id, _)| *id != self.id);
     }

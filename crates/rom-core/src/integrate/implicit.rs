@@ -473,7 +473,7 @@ pub fn simulate_watched<S: Residual + ?Sized>(
         let mut out = Recorder::new(sim);
         let mut recorded = Vec::with_capacity(sim.recorded_len(n));
         let mut right_limit = vec![0.0; n];
-        let mut g_prev: Vec<f64> = sim.events.iter().map(|e| (e.g)(0.0, w0)).collect();
+        let mut g_prev = Event::initial_values(sim.events, 0.0, w0)?;
         let (mut t_prev, mut hits) = (0.0, Vec::new());
         let mut progress = SpanProgress::new(0.0, t_end);
         loop {

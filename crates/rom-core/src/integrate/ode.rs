@@ -380,6 +380,11 @@ fn fill_kept(
     n: usize,
 ) {
     use rayon::prelude::*;
+    // Without steps rayon is not touched: off a pool's thread even an empty parallel loop
+    // starts rayon's global pool, which a run on the caller's thread must not.
+    if steps.is_empty() {
+        return;
+    }
     let mut jobs = Vec::with_capacity(steps.len());
     let (mut rest, mut at) = (out, 0);
     for (i, &(row, rows, s)) in steps.iter().enumerate() {
@@ -646,7 +651,7 @@ impl<'a, S: OdeSystem + ?Sized> Problem<'a, S> {
         let te_idx = push_initial_rows(&mut out, t_eval, st.t, &st.y);
         let parallel = fills_in_parallel(rows, n);
         let mut eval_rows = t_eval.map(|te| EvalRows::new(te, te_idx, parallel));
-        let mut g_prev: Vec<f64> = events.iter().map(|e| (e.g)(st.t, &st.y)).collect();
+        let mut g_prev = Event::initial_values(events, st.t, &st.y)?;
         let mut progress = SpanProgress::new(self.t0, self.t_end);
         while st.step()? {
             // A terminal event cuts the step at its time.
@@ -818,7 +823,8 @@ impl<'t> EvalRows<'t> {
 pub type EventFn<'a> = &'a (dyn Fn(f64, &[f64]) -> f64 + Sync + 'a);
 
 /// A scalar function g(t, y) whose zeros are located during an integration (as scipy's
-/// `solve_ivp` events).
+/// `solve_ivp` events). A value that is not finite ends the run with an
+/// [`Error::InvalidArgument`] naming `events[i]`: on which side of zero it lies is unknown.
 #[derive(Clone, Copy)]
 pub struct Event<'a> {
     /// g(t, y).
@@ -830,6 +836,27 @@ pub struct Event<'a> {
 }
 
 impl<'a> Event<'a> {
+    /// g(t, y) of the event with index `i`; an error naming it when the value is not finite.
+    fn value(&self, i: usize, t: f64, y: &[f64]) -> Result<f64> {
+        let g = (self.g)(t, y);
+        if g.is_finite() {
+            return Ok(g);
+        }
+        Err(Error::invalid(
+            format!("events[{i}]"),
+            format!("returned {g} at t = {t}; it must be finite"),
+        ))
+    }
+
+    /// The events' values at the start (t, y) of a run.
+    pub(crate) fn initial_values(events: &[Event<'_>], t: f64, y: &[f64]) -> Result<Vec<f64>> {
+        events
+            .iter()
+            .enumerate()
+            .map(|(i, e)| e.value(i, t, y))
+            .collect()
+    }
+
     /// A non-terminal event at the zeros of `g` crossed in `direction`.
     pub fn new(g: EventFn<'a>, direction: Direction) -> Self {
         Event {
@@ -877,9 +904,9 @@ pub(crate) fn step_events(
     let mut hits = Vec::new();
     let mut stop: Option<(usize, f64)> = None;
     for (i, e) in events.iter().enumerate() {
-        let g = (e.g)(t1, y);
+        let g = e.value(i, t1, y)?;
         if e.direction.crosses(g_prev[i], g) {
-            let (tc, yc) = locate_zero(e.g, (t0, g_prev[i]), (t1, g), y.len(), interpolate)?;
+            let (tc, yc) = locate_zero(i, e, (t0, g_prev[i]), (t1, g), y.len(), interpolate)?;
             if stop.is_none_or(|(_, ts)| tc <= ts) {
                 hits.push(EventHit {
                     event: i,
@@ -903,10 +930,11 @@ pub(crate) fn step_events(
     })
 }
 
-/// The zero of `g` in (a, b), where it changes sign from g_a to g_b, by Illinois false
-/// position on the interpolant: the time and the state there.
+/// The zero of event `i` (`e`) in (a, b), where its g changes sign from g_a to g_b, by
+/// Illinois false position on the interpolant: the time and the state there.
 fn locate_zero(
-    g: EventFn<'_>,
+    i: usize,
+    e: &Event<'_>,
     (mut a, mut ga): (f64, f64),
     (mut b, mut gb): (f64, f64),
     n: usize,
@@ -923,7 +951,7 @@ fn locate_zero(
             c = 0.5 * (a + b);
         }
         interpolate(c, &mut y)?;
-        let gc = g(c, &y);
+        let gc = e.value(i, c, &y)?;
         if gc == 0.0 {
             return Ok((c, y));
         }
@@ -1537,6 +1565,22 @@ mod tests {
         let te: Vec<f64> = (0..=100).map(|k| 0.1 * k as f64).collect();
         let tr = p.t_eval(&te).solve_with(&ev, &mut |_, _| false).unwrap();
         assert_eq!(tr.t.len(), te.iter().filter(|&&t| t <= t_hit).count());
+        // A value that is not finite, at the start or later, ends the run with an error
+        // naming the event.
+        for t_bad in [0.0, 2.0] {
+            let g = move |t: f64, y: &[f64]| if t >= t_bad { f64::NAN } else { y[1] };
+            let ev = [
+                Event::new(&|_, y| y[0], Direction::Either),
+                Event::new(&g, Direction::Either),
+            ];
+            match p.solve_with(&ev, &mut |_, _| false) {
+                Err(Error::InvalidArgument { name, reason }) => {
+                    assert_eq!(name, "events[1]");
+                    assert!(reason.contains("NaN"), "{reason}");
+                }
+                r => panic!("{:?}", r.map(|tr| tr.end)),
+            }
+        }
     }
 
     #[test]
@@ -1549,8 +1593,7 @@ mod tests {
         assert!(last > 2.0 && last < 10.0);
         assert_eq!(tr.y.len(), tr.t.len() * 2);
         // A cancel flag ends it with an error instead.
-        let flag = Cancel::new();
-        flag.set();
+        let flag = Cancel::stopped();
         let r = p.cancel(&flag).solve();
         assert!(matches!(
             r,

@@ -294,9 +294,10 @@ impl<'a> Simulation<'a> {
     pub fn integrator(self, integrator: Integrator) -> Self {
         Simulation { integrator, ..self }
     }
-    /// Whether the run of a model of at most `n` states keeps to the calling thread: by
-    /// RK45, with less output than is filled in parallel (BDF's linear algebra and a long
-    /// output's fill use the thread pool).
+    /// Whether the integration of `n` states keeps to the calling thread: by RK45, with
+    /// less output than is filled in parallel (BDF's linear algebra and a long output's
+    /// fill use rayon's pool). The built-in models' evaluations keep to it too; a model's
+    /// own evaluations are its own.
     pub fn is_sequential(&self, n: usize) -> bool {
         self.integrator == Integrator::Rk45
             && !crate::integrate::ode::fills_in_parallel(self.t_eval.map_or(0, <[f64]>::len), n)

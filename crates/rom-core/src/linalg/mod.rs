@@ -4,3 +4,4 @@ pub mod eigen;
 pub mod fd_jacobian;
 pub mod jacobian;
 pub mod shift_invert;
+pub(crate) mod sparse;

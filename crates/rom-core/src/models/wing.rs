@@ -125,8 +125,6 @@
 use crate::error::{finite, non_negative, positive, Error, Result};
 use crate::model::{Output, Residual, Theta};
 use crate::models::aerofoil::{KUSSNER, WAGNER};
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::Llt;
 use faer::sparse::{SparseColMat, SymbolicSparseColMat, Triplet};
 use faer::{Mat, MatMut, Par, Side};
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, SMatrix, Vector2, Vector4};
@@ -491,7 +489,7 @@ pub struct Wing {
     kq: Csr,
     /// Total mass M = M_s + M_a and its sparse Cholesky factor.
     m: Csr,
-    m_llt: Llt<usize, f64>,
+    m_llt: crate::linalg::sparse::Cholesky,
     /// Mass-proportional damping α M_s (the stiffness-proportional part acts through K_q).
     cs: Csr,
     /// F_v, F_q and P of the module documentation.
@@ -758,10 +756,8 @@ impl Wing {
                 .map(|(r, c, v)| (r, c, circ * v))
                 .collect(),
         );
-        let m_llt = mtot
-            .to_faer()
-            .sp_cholesky(Side::Lower)
-            .map_err(|_| Error::invalid("inertia", "the mass matrix is not positive definite"))?;
+        let m_llt = crate::linalg::sparse::Cholesky::new(mtot.to_faer().as_ref())
+            .ok_or_else(|| Error::invalid("inertia", "the mass matrix is not positive definite"))?;
         let mut wing = Wing {
             params: p,
             nq,

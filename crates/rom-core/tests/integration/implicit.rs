@@ -545,8 +545,7 @@ fn progress_goes_through_the_time_span_once_with_either_integrator_and_on_a_redu
         let plain = run(&sim).unwrap();
         assert_eq!((&plain.t, &plain.y), (&tr.t, &tr.y), "{name}");
         // The control's flag cancels it, as `cancel` does.
-        let set = Cancel::new();
-        set.set();
+        let set = Cancel::stopped();
         let r = run(&sim.control(Control::cancelled_by(&set)));
         assert!(
             matches!(

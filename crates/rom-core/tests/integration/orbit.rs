@@ -289,8 +289,7 @@ fn bad_arguments_and_missing_hopf_points_are_errors() {
         Err(Error::NotFound(_))
     ));
     // A cancel flag that is set ends the continuation with an interrupt.
-    let set = Cancel::new();
-    set.set();
+    let set = Cancel::stopped();
     let r = continue_orbits(
         &fam,
         5.0,

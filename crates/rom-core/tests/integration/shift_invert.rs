@@ -641,8 +641,7 @@ fn a_cancelled_model_stops_the_flutter_search_and_the_trace() {
     use rom_core::model::Cancel;
     use rom_core::model::Cancellable;
     let (af, w) = (aerofoil(), goland(8));
-    let (set, clear) = (Cancel::new(), Cancel::new());
-    set.set();
+    let (set, clear) = (Cancel::stopped(), Cancel::new());
     let interrupted = |r: rom_core::Result<rom_core::linalg::eigen::Flutter>| {
         matches!(r, Err(ref e) if e.aborts()
             && matches!(e, rom_core::Error::Integration { failure: rom_core::Failure::Interrupted, .. }))
