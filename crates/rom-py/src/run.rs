@@ -124,13 +124,16 @@ pub(crate) fn interruptible_at<R: Send>(
         // residual simulates). Only the main thread sees signals; an interrupt there
         // cancels the outer call, which stops once this one has returned.
         py.detach(|| run_caught(f, &Cancel::NEVER))
-    } else if place == Place::Here && !(on_main_thread(py) || progress.is_some_and(Progress::shows))
-    {
-        py.detach(|| run_caught(f, &Cancel::NEVER))
-    } else if let Some(ticker) = (place == Place::Here).then(Ticker::get).flatten() {
-        here(py, progress, ticker, f)?
+    } else if place == Place::Here {
+        // Off the main thread, which sees no signals, looking serves progress only.
+        let looks = on_main_thread(py) || progress.is_some_and(Progress::shows);
+        match looks.then(Ticker::get) {
+            None => py.detach(|| run_caught(f, &Cancel::NEVER)),
+            Some(Some(ticker)) => here(py, progress, ticker, f)?,
+            // The ticker's thread could not be started.
+            Some(None) => on_pool(py, pool()?, progress, f)?,
+        }
     } else {
-        // Also where the ticker's thread could not be started.
         on_pool(py, pool()?, progress, f)?
     };
     if let Some(p) = progress {
@@ -138,7 +141,7 @@ pub(crate) fn interruptible_at<R: Send>(
     }
     outcome.unwrap_or_else(|| {
         Err(pyo3::exceptions::PyRuntimeError::new_err(
-            "internal error in a worker",
+            "internal error: lcorom's work panicked",
         ))
     })
 }
