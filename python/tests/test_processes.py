@@ -33,25 +33,11 @@ def run(code):
     return p.stdout
 
 
-def test_simulate_in_a_process_forked_after_a_simulation():
-    # The parent has used lcorom's worker threads; a forked child has none of them and
-    # must build its own. Before, the child's first simulate never returned.
-    out = run(
-        """
-        serial = peak(6.0)
-        ctx = multiprocessing.get_context("fork")
-        with cf.ProcessPoolExecutor(2, mp_context=ctx) as ex:
-            forked = list(ex.map(peak, [6.0, 6.0]))
-        print(serial == forked[0] == forked[1])
-        """
-    )
-    assert out.strip() == "True"
-
-
-def test_work_here_and_on_the_pool_in_a_process_forked_after_both():
+def test_simulate_in_a_process_forked_after_simulations():
     # An RK45 run works on the calling thread, polled by lcorom's ticker thread; a BDF run
-    # works on the pool. After the parent has used both, a forked child has neither
-    # thread and must start its own of each.
+    # works on lcorom's worker threads. After the parent has used both, a forked child has
+    # neither thread and must start its own of each. (Before the pool was per process,
+    # the child's first simulate never returned.)
     out = run(
         """
         def both(u):
