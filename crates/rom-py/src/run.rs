@@ -126,7 +126,7 @@ pub(crate) fn interruptible_at<R: Send>(
         py.detach(|| run_caught(f, &Cancel::NEVER))
     } else if place == Place::Here {
         // Off the main thread, which sees no signals, looking serves progress only.
-        let looks = on_main_thread(py) || progress.is_some_and(Progress::shows);
+        let looks = on_main_thread(py)? || progress.is_some_and(Progress::shows);
         match looks.then(Ticker::get) {
             None => py.detach(|| run_caught(f, &Cancel::NEVER)),
             Some(Some(ticker)) => here(py, progress, ticker, f)?,
@@ -146,15 +146,32 @@ pub(crate) fn interruptible_at<R: Send>(
     })
 }
 
-/// Whether this is Python's main thread, the only one that runs signal handlers.
-fn on_main_thread(py: Python<'_>) -> bool {
-    let main = || -> PyResult<bool> {
-        let threading = py.import("threading")?;
-        Ok(threading
-            .call_method0("main_thread")?
-            .is(&threading.call_method0("current_thread")?))
+/// Python's main thread, by `threading.get_ident()`, with the process id it was found in.
+static MAIN_THREAD: Mutex<Option<(u32, u64)>> = Mutex::new(None);
+
+/// Whether this is Python's main thread, the only one that runs signal handlers. Found
+/// once per process, without holding the lock across the Python call (which may let
+/// another thread take the GIL); an exception raised meanwhile (Ctrl-C during that call)
+/// is raised, not lost.
+fn on_main_thread(py: Python<'_>) -> PyResult<bool> {
+    let pid = std::process::id();
+    let known = *MAIN_THREAD.lock().unwrap_or_else(|e| e.into_inner());
+    let main = match known {
+        Some((owner, ident)) if owner == pid => ident,
+        _ => {
+            let ident: u64 = py
+                .import("threading")?
+                .call_method0("main_thread")?
+                .getattr("ident")?
+                .extract()?;
+            *MAIN_THREAD.lock().unwrap_or_else(|e| e.into_inner()) = Some((pid, ident));
+            ident
+        }
     };
-    main().unwrap_or(true)
+    // SAFETY: with the GIL held, `PyThread_get_thread_ident` only reads this thread's id
+    // (what `threading.get_ident()` returns).
+    let this = unsafe { pyo3::ffi::PyThread_get_thread_ident() } as u64;
+    Ok(this == main)
 }
 
 /// `f(cancel)` as a Python result; `None` if it panicked.
@@ -252,8 +269,9 @@ const TICK: Duration = Duration::from_millis(20);
 /// fork, as the pool is.
 struct Ticker {
     runs: Mutex<Vec<(u64, CancelHandle)>>,
+    /// Signalled when a run is registered.
+    started: std::sync::Condvar,
     next: std::sync::atomic::AtomicU64,
-    thread: std::thread::Thread,
 }
 
 static TICKER: Mutex<Option<(u32, &'static Ticker)>> = Mutex::new(None);
@@ -272,7 +290,8 @@ impl Ticker {
     fn get() -> Option<&'static Ticker> {
         per_process(&TICKER, || {
             let (tx, rx) = std::sync::mpsc::channel::<&'static Ticker>();
-            let thread = std::thread::Builder::new()
+            // The thread is started first, so that nothing is leaked if it cannot be.
+            std::thread::Builder::new()
                 .name("lcorom-ticker".into())
                 .spawn(move || {
                     if let Ok(t) = rx.recv() {
@@ -281,8 +300,8 @@ impl Ticker {
                 })?;
             let t: &'static Ticker = Box::leak(Box::new(Ticker {
                 runs: Mutex::new(Vec::new()),
+                started: std::sync::Condvar::new(),
                 next: 0.into(),
-                thread: thread.thread().clone(),
             }));
             let _ = tx.send(t);
             Ok::<_, std::io::Error>(t)
@@ -290,19 +309,18 @@ impl Ticker {
         .ok()
     }
 
-    /// The ticker's thread: a tick after it is woken, and every tick while there are
-    /// runs, a poll for each; then asleep until the next run.
+    /// The ticker's thread: while there are runs, every tick a poll for each; asleep
+    /// while there are none.
     fn run(&self) {
+        let lock = || self.runs.lock().unwrap_or_else(|e| e.into_inner());
         loop {
-            std::thread::park();
-            loop {
-                std::thread::sleep(TICK);
-                let runs = self.runs.lock().unwrap_or_else(|e| e.into_inner());
-                runs.iter().for_each(|(_, h)| h.request_poll());
-                if runs.is_empty() {
-                    break;
-                }
+            let mut runs = lock();
+            while runs.is_empty() {
+                runs = self.started.wait(runs).unwrap_or_else(|e| e.into_inner());
             }
+            drop(runs);
+            std::thread::sleep(TICK);
+            lock().iter().for_each(|(_, h)| h.request_poll());
         }
     }
 
@@ -311,9 +329,7 @@ impl Ticker {
         let id = self.next.fetch_add(1, Ordering::Relaxed);
         let mut runs = self.runs.lock().unwrap_or_else(|e| e.into_inner());
         runs.push((id, cancel.handle()));
-        if runs.len() == 1 {
-            self.thread.unpark();
-        }
+        self.started.notify_one();
         Ticks {
             ticker: self,
             id,
