@@ -58,9 +58,11 @@ test-rust: $(TOOLS)
 	cargo test --release --workspace --exclude rom-bench --tests
 	cargo test --release --workspace --exclude rom-bench --doc
 
-# Two worker processes, each test file on one of them (module fixtures are computed once).
+# PYTEST_WORKERS worker processes (2 unless set), each test file on one of them (module
+# fixtures are computed once).
+PYTEST_WORKERS ?= 2
 test-python: build
-	$(PY) -m pytest -q -n 2 --dist loadfile
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 
 test: build lint test-rust test-python
 
