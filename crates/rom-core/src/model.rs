@@ -849,7 +849,8 @@ impl MassMatrix {
         self.lu.solve_in_place(
             faer::MatMut::from_column_major_slice_mut(x, n, k),
             transpose,
-        );
+            "mass",
+        )?;
         if x.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("mass", "is singular"));
         }

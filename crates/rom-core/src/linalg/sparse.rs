@@ -104,20 +104,32 @@ impl Lu {
         Ok(Lu { symbolic, numeric })
     }
 
-    /// x ← A⁻¹x, or A⁻ᵀx with `transpose`, column by column.
-    pub(crate) fn solve_in_place(&self, x: MatMut<'_, f64>, transpose: bool) {
+    /// x ← A⁻¹x, or A⁻ᵀx with `transpose`, column by column; [`Error::OutOfMemory`] naming
+    /// `name` if the solve's workspace (the size of x) cannot be allocated.
+    pub(crate) fn solve_in_place(
+        &self,
+        x: MatMut<'_, f64>,
+        transpose: bool,
+        name: &str,
+    ) -> Result<()> {
         let par = evaluation_par();
         let lu = LuRef::new_unchecked(&self.symbolic, &self.numeric);
-        if transpose {
-            let scratch = self
-                .symbolic
-                .solve_transpose_in_place_scratch::<f64>(x.ncols(), par);
-            let mut buffer = MemBuffer::new(scratch);
-            lu.solve_transpose_in_place_with_conj(Conj::No, x, par, MemStack::new(&mut buffer));
+        let scratch = if transpose {
+            self.symbolic
+                .solve_transpose_in_place_scratch::<f64>(x.ncols(), par)
         } else {
-            let scratch = self.symbolic.solve_in_place_scratch::<f64>(x.ncols(), par);
-            let mut buffer = MemBuffer::new(scratch);
-            lu.solve_in_place_with_conj(Conj::No, x, par, MemStack::new(&mut buffer));
+            self.symbolic.solve_in_place_scratch::<f64>(x.ncols(), par)
+        };
+        let mut buffer = MemBuffer::try_new(scratch).map_err(|_| Error::OutOfMemory {
+            what: format!("a solve with {name}"),
+            bytes: scratch.unaligned_bytes_required(),
+        })?;
+        let stack = MemStack::new(&mut buffer);
+        if transpose {
+            lu.solve_transpose_in_place_with_conj(Conj::No, x, par, stack);
+        } else {
+            lu.solve_in_place_with_conj(Conj::No, x, par, stack);
         }
+        Ok(())
     }
 }
